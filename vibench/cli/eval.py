@@ -1,0 +1,114 @@
+"""``vibench eval``: score trajectories against ground truth."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from vibench.cli._common import cli_errors, console
+
+_PROGRESS_MIN_FILES = 20
+
+
+def _show_warnings(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    import sys
+
+    print(f"vibench: warning: {message}", file=sys.stderr)
+
+
+@cli_errors
+def eval_command(
+    paths: Annotated[list[Path], typer.Argument(help="Estimate trajectory files or folders of them.",
+                                                show_default=False)],
+    gt: Annotated[Path | None, typer.Option(
+        "--gt", help="Ground truth: a file, or a folder matched by sequence name.")] = None,
+    metric: Annotated[list[str] | None, typer.Option(
+        "--metric", "-m", help="Metric name (repeatable); see `vibench metrics`. [default: ate]")] = None,
+    align: Annotated[str | None, typer.Option(
+        help="none | origin | se3 | sim3 | scale | posyaw. [default: each metric's own]")] = None,
+    align_frames: Annotated[int | None, typer.Option(
+        help="Estimate the alignment from the first N matched pairs only.")] = None,
+    max_diff: Annotated[float, typer.Option(help="Association window in seconds (evo: 0.01).")] = 0.01,
+    t_offset: Annotated[float, typer.Option(help="Seconds added to the estimate's timestamps.")] = 0.0,
+    sync: Annotated[str, typer.Option(help="nearest | interpolate.")] = "nearest",
+    delta: Annotated[float | None, typer.Option(help="rpe/rre pair distance. [default: 1]")] = None,
+    delta_unit: Annotated[str, typer.Option(help="frames | m.")] = "frames",
+    delta_tol: Annotated[float, typer.Option(help="Relative tolerance of metre deltas.")] = 0.1,
+    all_pairs: Annotated[bool, typer.Option(
+        "--all-pairs", help="rpe/rre: all overlapping pairs instead of consecutive ones.")] = False,
+    pairs_from_reference: Annotated[bool, typer.Option(
+        "--pairs-from-reference", help="rpe/rre: select pairs on the reference path.")] = False,
+    est_format: Annotated[str, typer.Option(help="auto | tum | euroc | kitti | penncosyvio.")] = "auto",
+    gt_format: Annotated[str, typer.Option(help="auto | tum | euroc | kitti | penncosyvio.")] = "auto",
+    est_times: Annotated[Path | None, typer.Option(help="KITTI times file of the estimate.")] = None,
+    gt_times: Annotated[Path | None, typer.Option(help="KITTI times file of the ground truth.")] = None,
+    duplicates: Annotated[str, typer.Option(
+        help="Duplicate timestamps: error | first (keep the first pose of each).")] = "error",
+    fmt: Annotated[str, typer.Option(
+        "--format", "-f", help="table | markdown | latex | csv | json.")] = "table",
+    out: Annotated[Path | None, typer.Option(
+        help="Also write the results to FILE (.json, .csv, .md or .tex).")] = None,
+    save_results: Annotated[Path | None, typer.Option(
+        help="Write evo-compatible result zips (readable by evo_res) into DIR.")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+) -> None:
+    """Score estimate trajectories against ground truth with evo-compatible numbers."""
+    from vibench.api import MetricOptions
+    from vibench.errors import UnknownNameError
+    from vibench.evaluation import report
+    from vibench.evaluation.evaluate import EvalSettings, evaluate, expand_estimates
+    from vibench.io_utils import write_text_atomic
+    from vibench.trajectory import SYNC_MODES
+
+    if fmt not in report.OUTPUT_FORMATS:
+        raise UnknownNameError("format", fmt, report.OUTPUT_FORMATS)
+    if sync not in SYNC_MODES:
+        raise UnknownNameError("sync mode", sync, SYNC_MODES)
+    if delta_unit not in ("frames", "m"):
+        raise UnknownNameError("delta unit", delta_unit, ("frames", "m"))
+    out_fmt = report.format_from_suffix(str(out)) if out is not None else None
+    settings = EvalSettings(
+        metrics=metric or ["ate"],
+        align=align,
+        align_frames=align_frames,
+        max_diff=max_diff,
+        t_offset=t_offset,
+        sync=sync,
+        est_format=est_format,
+        gt_format=gt_format,
+        est_times=str(est_times) if est_times else None,
+        gt_times=str(gt_times) if gt_times else None,
+        duplicates=duplicates,
+        options=MetricOptions(delta=delta, delta_unit=delta_unit, all_pairs=all_pairs,
+                              pairs_from_reference=pairs_from_reference, delta_tol=delta_tol),
+    )
+    files = expand_estimates(paths)
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warnings
+        warnings.simplefilter("always")
+        if len(files) >= _PROGRESS_MIN_FILES and not quiet:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+            with Progress("[progress.description]{task.description}", BarColumn(),
+                          MofNCompleteColumn(), TimeRemainingColumn(),
+                          console=console(stderr=True), transient=True) as bar:
+                task = bar.add_task("scoring", total=len(files))
+                results = evaluate(files, gt, settings,
+                                   progress=lambda k, n, p: bar.update(task, completed=k))
+        else:
+            results = evaluate(files, gt, settings)
+    records = [r.record for r in results]
+    # All computed: only now write anything, so a failure never leaves partial output.
+    if save_results is not None:
+        from vibench.evaluation.evo_results import save_all
+
+        save_all(save_results, results)
+    if out is not None and out_fmt is not None:
+        write_text_atomic(out, report.render(records, out_fmt))
+    if fmt == "table":
+        report.print_rich(records, console())
+    else:
+        print(report.render(records, fmt), end="")

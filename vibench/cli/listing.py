@@ -1,0 +1,110 @@
+"""``vibench plugins``, ``methods``, ``datasets``, ``metrics``: what is installed and registered."""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated, Any
+
+import typer
+
+from vibench.cli._common import cli_errors, console
+
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
+
+
+def _print_table(title: str, columns: list[str], rows: list[list[Any]], empty: str) -> None:
+    from rich.table import Table
+
+    out = console()
+    if not rows:
+        out.print(empty)
+        return
+    tab = Table(title=title, title_justify="left")
+    for col in columns:
+        tab.add_column(col, overflow="fold")
+    for row in rows:
+        tab.add_row(*("" if v is None else str(v) for v in row))
+    out.print(tab)
+
+
+@cli_errors
+def plugins_command(as_json: JsonOpt = False) -> None:
+    """List loaded plugins (built-in and installed), their versions, hooks and load errors."""
+    from vibench import registry
+    from vibench.plugins import get_plugins
+
+    loaded = get_plugins()
+    for kind in registry.KINDS:  # run the hooks so hook failures show up as errors too
+        registry.registry(kind)
+    infos = loaded.infos
+    if as_json:
+        print(json.dumps([i.as_dict() for i in infos], indent=2))
+        return
+    rows = [
+        [i.name, i.version, i.module, "built-in" if i.builtin else "installed",
+         i.status if not i.error else f"error: {i.error}", ", ".join(i.hooks)]
+        for i in infos
+    ]
+    _print_table("vibench plugins", ["plugin", "version", "module", "kind", "status", "hooks"],
+                 rows, "no plugins loaded")
+
+
+def _specs(kind: str) -> list[Any]:
+    from vibench import registry
+
+    return registry.registry(kind).specs()
+
+
+@cli_errors
+def methods_command(as_json: JsonOpt = False) -> None:
+    """List training methods, their tasks (default first), inputs and source plugin."""
+    specs = _specs("method")
+    if as_json:
+        print(json.dumps([s.as_dict() for s in specs], indent=2))
+        return
+    rows = [
+        [s.name, ", ".join(s.extra.get("tasks", ())), ", ".join(s.extra.get("inputs", ())),
+         s.source, s.summary]
+        for s in specs
+    ]
+    _print_table("methods", ["method", "tasks", "inputs", "plugin", "summary"], rows,
+                 "no methods registered yet (install a method plugin, or see `vibench plugins`)")
+
+
+@cli_errors
+def datasets_command(as_json: JsonOpt = False) -> None:
+    """List dataset loaders registered by plugins."""
+    specs = _specs("dataset")
+    if as_json:
+        print(json.dumps([s.as_dict() for s in specs], indent=2))
+        return
+    rows = [[s.name, s.source, s.summary] for s in specs]
+    _print_table("dataset loaders", ["loader", "plugin", "summary"], rows,
+                 "no dataset loaders registered yet (see `vibench plugins`)")
+
+
+@cli_errors
+def metrics_command(as_json: JsonOpt = False) -> None:
+    """List metrics with their unit, default alignment and reported statistic."""
+    specs = _specs("metric")
+    rows: list[dict[str, Any]] = []
+    for s in specs:
+        row = s.as_dict()
+        try:
+            target = s.load()
+            row["default_align"] = getattr(target, "default_align", None)
+            row["primary_stat"] = getattr(target, "primary_stat", None)
+        except Exception as exc:  # a broken plugin metric is listed, not fatal
+            row["default_align"] = row["primary_stat"] = None
+            row["error"] = str(exc)
+        rows.append(row)
+    if as_json:
+        print(json.dumps(rows, indent=2))
+        return
+    table_rows = [
+        [r["name"], r.get("unit"), r.get("default_align"), r.get("primary_stat"), r["source"],
+         r.get("error") or r["summary"]]
+        for r in rows
+    ]
+    _print_table("metrics", ["metric", "unit", "align", "stat", "plugin", "summary"], table_rows,
+                 "no metrics registered")

@@ -1,0 +1,100 @@
+"""``vibench table``: result records -> a Markdown, LaTeX or CSV comparison table.
+
+Register with ``app.command("table")(table_command)``. pandas and :mod:`vibench.tables` are imported
+inside the command body, so ``vibench --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from vibench.cli._common import cli_errors, write_text_atomic
+
+
+@cli_errors
+def table_command(
+    results: Annotated[
+        list[Path],
+        typer.Argument(
+            metavar="RESULTS",
+            help="JSON record files, or folders searched recursively for results.json / *.json.",
+            show_default=False,
+        ),
+    ],
+    rows: Annotated[str, typer.Option("--rows", help="Record field of the rows.")] = "method",
+    cols: Annotated[str, typer.Option("--cols", help="Record field of the columns.")] = "sequence",
+    metric: Annotated[str, typer.Option("--metric", help="Metric to tabulate.")] = "ate",
+    stat: Annotated[
+        str | None,
+        typer.Option("--stat", help="Statistic: rmse, mean, median, std, min, max, sse (default: the metric's primary)."),
+    ] = None,
+    quantity: Annotated[
+        str | None,
+        typer.Option("--quantity", help="One quantity of the metric (default: all, as sub-columns)."),
+    ] = None,
+    aggregate: Annotated[
+        str,
+        typer.Option("--aggregate", help="Runs in one cell: mean-std, rpg ('mean, median (min, max)') or median."),
+    ] = "mean-std",
+    decimals: Annotated[int, typer.Option("--decimals", help="Decimals of the values shown.")] = 3,
+    fmt: Annotated[
+        str | None,
+        typer.Option("--format", "-f", help="markdown, latex or csv (default: from --out's suffix, else markdown)."),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Write to this file (atomically) instead of stdout.", dir_okay=False),
+    ] = None,
+    caption: Annotated[
+        str | None, typer.Option("--caption", help="Caption text, put before the generated description.")
+    ] = None,
+    label: Annotated[str | None, typer.Option("--label", help="LaTeX \\label of the table.")] = None,
+    higher_is_better: Annotated[
+        bool | None,
+        typer.Option(
+            "--higher-is-better/--lower-is-better",
+            help="Which way is best (default: as the metric is registered, else lower).",
+            show_default=False,
+        ),
+    ] = None,
+) -> None:
+    """Render result records (vibench eval --format json, results.json of runs) as a table.
+
+    Rows and columns are record fields (default: methods x sequences); each quantity of the metric
+    is a sub-column. Several runs in one cell (seeds) are aggregated. The best value of each column
+    is bold, the worst in italics (Markdown) or dotted underline (LaTeX, needs ulem). The caption
+    states the statistic, the alignment and the association window of the numbers.
+    """
+    from vibench import tables
+
+    fmt = fmt or (tables.format_for(out) if out is not None else "markdown")
+    if fmt not in tables.FORMATS:
+        from vibench.errors import UnknownNameError
+
+        raise UnknownNameError("format", fmt, tables.FORMATS)
+    records = tables.collect_records(results)
+    table = tables.pivot(records, rows, cols, metric, stat, quantity, aggregate)
+    if higher_is_better is None:
+        higher_is_better = _registered_higher_is_better(metric)
+    text = tables.render(table, fmt, caption, label, decimals, higher_is_better)
+    if out is None:
+        sys.stdout.write(text)
+        return
+    write_text_atomic(out, text)
+    typer.echo(f"wrote {out}", err=True)
+
+
+def _registered_higher_is_better(metric: str) -> bool:
+    """Whether the registered metric of that name is better when higher; False if not registered."""
+    from vibench.errors import VibenchError
+
+    try:
+        from vibench.registry import metrics
+
+        return bool(metrics().get(metric).extra.get("higher_is_better", False))
+    except VibenchError:
+        return False

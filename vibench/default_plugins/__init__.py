@@ -1,0 +1,1 @@
+"""vibench's own hook implementations, registered like any third-party plugin's."""

@@ -1,0 +1,38 @@
+"""User-facing errors.
+
+Anything the user can fix (a bad file, an unknown name, an impossible alignment) raises a
+:class:`VibenchError`. The command line prints its message as one line on stderr and exits with a
+non-zero status; it never shows a traceback for these.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+from pathlib import Path
+
+
+class VibenchError(Exception):
+    """An error whose message is meant for the user, complete and on one line."""
+
+
+class InputFileError(VibenchError):
+    """A file that cannot be read as what it claims to be; names the file and line."""
+
+    def __init__(self, path: str | Path, message: str, line: int | None = None) -> None:
+        self.path = str(path)
+        self.line = line
+        where = f"{self.path}:{line}" if line is not None else self.path
+        super().__init__(f"{where}: {message}")
+
+
+class UnknownNameError(VibenchError):
+    """An unknown metric, alignment, format, method, ...; suggests the closest known name."""
+
+    def __init__(self, kind: str, name: str, known: Iterable[str]) -> None:
+        known = sorted(set(known))
+        self.kind, self.name, self.known = kind, name, known
+        close = difflib.get_close_matches(name, known, n=1, cutoff=0.5)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        listing = ", ".join(known) if known else "none registered"
+        super().__init__(f"unknown {kind} '{name}'{hint} (known: {listing})")

@@ -1,0 +1,96 @@
+"""evo-compatible result zips (``evo_res`` reads them; layout of evo 1.38 ``save_res_file``).
+
+A zip holds ``info.json`` (title, ref_name, est_name, label), ``stats.json`` (rmse, mean, median,
+std, min, max, sse), and ``.npy`` arrays: ``error_array``, ``timestamps``, ``seconds_from_start``
+and ``alignment_transformation_sim3``. vibench adds ``vibench.json`` with the full record (evo
+ignores files it does not know).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vibench.io_utils import atomic_open
+
+_TITLES = {
+    "ate": "APE w.r.t. translation part (m)",
+    "are": "APE w.r.t. rotation angle in degrees (deg)",
+    "rpe": "RPE w.r.t. translation part (m)",
+    "rre": "RPE w.r.t. rotation angle in degrees (deg)",
+}
+_ALIGN_TITLES = {
+    "se3": "(with SE(3) Umeyama alignment)",
+    "sim3": "(with Sim(3) Umeyama alignment)",
+    "scale": "(scale corrected)",
+    "origin": "(with origin alignment)",
+    "posyaw": "(with 4-DoF position + yaw alignment)",
+    "none": "(not aligned)",
+}
+
+
+def title(record: dict[str, Any]) -> str:
+    metric = record["metric"]
+    head = _TITLES.get(metric, f"{metric} {record['quantity']} ({record['unit']})")
+    if record.get("delta") is not None:
+        head += f"\nfor delta = {record['delta']:g} ({record['delta_unit']})"
+        head += " using all pairs" if record.get("all_pairs") else " using consecutive pairs"
+    return f"{head}\n{_ALIGN_TITLES.get(record['align'], '(' + record['align'] + ')')}"
+
+
+def write_zip(path: str | Path, result: Any) -> None:
+    """Write one :class:`~vibench.evaluation.evaluate.EvalResult` as an evo result zip."""
+    rec = result.record
+    label_kind = "RPE" if rec["metric"] in ("rpe", "rre", "rel", "kitti") else "APE"
+    info = {
+        "title": title(rec),
+        "ref_name": rec["reference"],
+        "est_name": rec["estimate"],
+        "label": f"{label_kind} ({rec['unit']})",
+    }
+    stats = {k: rec[k] for k in ("rmse", "mean", "median", "std", "min", "max", "sse")}
+    arrays: dict[str, np.ndarray] = {"error_array": np.asarray(result.value.errors, dtype=float)}
+    if result.value.timestamps is not None:
+        stamps = np.asarray(result.value.timestamps, dtype=float)
+        arrays["timestamps"] = stamps
+        arrays["seconds_from_start"] = stamps - result.association.est.t[0]
+    arrays["alignment_transformation_sim3"] = result.alignment.matrix()
+    with atomic_open(path, "wb") as fh, zipfile.ZipFile(fh, "w") as archive:
+        archive.writestr("info.json", json.dumps(info))
+        archive.writestr("stats.json", json.dumps(stats))
+        for name, array in arrays.items():
+            buf = io.BytesIO()
+            np.save(buf, array)
+            archive.writestr(f"{name}.npy", buf.getvalue())
+        archive.writestr("vibench.json", json.dumps(rec, default=str))
+
+
+def zip_name(record: dict[str, Any]) -> str:
+    parts = [record.get("method") or record["label"], record["sequence"]]
+    if record.get("seed") is not None:
+        parts.append(f"seed-{record['seed']}")
+    parts.append(f"{record['metric']}-{record['quantity']}")
+    raw = "__".join(str(p) for p in parts if p)
+    return re.sub(r"[^\w.+-]+", "_", raw) + ".zip"
+
+
+def save_all(folder: str | Path, results: list[Any]) -> list[Path]:
+    folder = Path(folder)
+    used: set[str] = set()
+    written = []
+    for res in results:
+        name = zip_name(res.record)
+        stem, k = name[:-4], 1
+        while name in used:
+            k += 1
+            name = f"{stem}-{k}.zip"
+        used.add(name)
+        write_zip(folder / name, res)
+        written.append(folder / name)
+    return written

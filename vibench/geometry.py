@@ -1,0 +1,151 @@
+"""Quaternion and rigid-body operations, vectorised over leading axes (numpy only).
+
+Conventions (DESIGN.md §4):
+
+- Quaternions are scalar-last ``(x, y, z, w)``, as in TUM files and scipy. Readers convert at the
+  boundary (EuRoC stores ``w`` first).
+- A pose is body-to-world ``T_WB``: a point ``x_B`` in the body frame maps to ``R x_B + p``.
+- Relative pose from a to b, expressed in frame a: ``dp = R_a^T (p_b - p_a)``, ``dq = q_a^-1 q_b``.
+- Rotation angle between two orientations is the angle of ``R_1^T R_2``; computed from the relative
+  quaternion as ``2 atan2(|v|, |w|)``, which equals ``2 arccos(|<q_1, q_2>|)`` but keeps full
+  precision for small angles and is sign-safe (``q`` and ``-q`` are the same rotation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+Array = np.ndarray
+
+
+def normalize(q: Array) -> Array:
+    """Unit quaternions (no check for zero norm: readers reject those)."""
+    q = np.asarray(q, dtype=float)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def canonical(q: Array) -> Array:
+    """The sign representative with ``w >= 0``."""
+    q = np.asarray(q, dtype=float)
+    return np.where(q[..., 3:4] < 0.0, -q, q)
+
+
+def conj(q: Array) -> Array:
+    """Conjugate (= inverse for unit quaternions)."""
+    q = np.asarray(q, dtype=float)
+    out = q.copy()
+    out[..., :3] *= -1.0
+    return out
+
+
+def mul(a: Array, b: Array) -> Array:
+    """Hamilton product ``a * b`` of xyzw quaternions (rotation ``b`` first, then ``a``)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    return np.stack(
+        (
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ),
+        axis=-1,
+    )
+
+
+def rotate(q: Array, v: Array) -> Array:
+    """Rotate vectors ``v`` by unit quaternions ``q`` (``R(q) v``)."""
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    u = q[..., :3]
+    w = q[..., 3:4]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def to_matrix(q: Array) -> Array:
+    """Rotation matrices ``(..., 3, 3)`` of unit quaternions."""
+    x, y, z, w = np.moveaxis(normalize(q), -1, 0)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    m = np.stack(
+        (
+            1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
+            2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
+            2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy),
+        ),
+        axis=-1,
+    )  # fmt: skip
+    return m.reshape(*m.shape[:-1], 3, 3)
+
+
+def from_matrix(r: Array) -> Array:
+    """Unit quaternions (xyzw, ``w >= 0``) of rotation matrices ``(..., 3, 3)``.
+
+    Near-orthonormal input (text files with 6 decimals) is projected onto SO(3) by scipy.
+    """
+    from scipy.spatial.transform import Rotation
+
+    r = np.asarray(r, dtype=float)
+    flat = r.reshape(-1, 3, 3)
+    q = Rotation.from_matrix(flat).as_quat()
+    return canonical(q).reshape(*r.shape[:-2], 4)
+
+
+def angle(q: Array) -> Array:
+    """Rotation angle in radians of unit quaternions, in ``[0, pi]``."""
+    q = np.asarray(q, dtype=float)
+    return 2.0 * np.arctan2(np.linalg.norm(q[..., :3], axis=-1), np.abs(q[..., 3]))
+
+
+def angle_between(q1: Array, q2: Array) -> Array:
+    """Angle in radians of ``R_1^T R_2`` for unit quaternions ``q1``, ``q2``."""
+    return angle(mul(conj(q1), q2))
+
+
+def relative(p_a: Array, q_a: Array, p_b: Array, q_b: Array) -> tuple[Array, Array]:
+    """Relative pose from a to b in frame a: ``(R_a^T (p_b - p_a), q_a^-1 q_b)``."""
+    qa_inv = conj(q_a)
+    return rotate(qa_inv, np.asarray(p_b) - np.asarray(p_a)), mul(qa_inv, q_b)
+
+
+def compose(p_a: Array, q_a: Array, p_ab: Array, q_ab: Array) -> tuple[Array, Array]:
+    """``T_a * T_ab``: ``(p_a + R_a p_ab, q_a q_ab)``."""
+    return np.asarray(p_a) + rotate(q_a, p_ab), mul(q_a, q_ab)
+
+
+def slerp(q0: Array, q1: Array, frac: Array) -> Array:
+    """Spherical linear interpolation along the shorter arc, vectorised.
+
+    ``frac`` has shape ``(...,)``; fractions are used as given (clamp before if needed).
+    """
+    q0 = normalize(q0)
+    q1 = normalize(q1)
+    frac = np.asarray(frac, dtype=float)[..., None]
+    d = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(d < 0.0, -q1, q1)
+    d = np.abs(d)
+    close = d > 1.0 - 1e-12
+    theta = np.arccos(np.clip(d, -1.0, 1.0))
+    sin_theta = np.sin(theta)
+    safe = np.where(close, 1.0, sin_theta)
+    w0 = np.where(close, 1.0 - frac, np.sin((1.0 - frac) * theta) / safe)
+    w1 = np.where(close, frac, np.sin(frac * theta) / safe)
+    return normalize(w0 * q0 + w1 * q1)
+
+
+def rot_z(yaw: float) -> Array:
+    """Rotation matrix about the z (gravity) axis."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def se3_matrix(r: Array, t: Array, s: float = 1.0) -> Array:
+    """4x4 matrix of ``x -> s R x + t`` (a Sim(3) element when ``s != 1``)."""
+    m = np.eye(4)
+    m[:3, :3] = s * np.asarray(r, dtype=float)
+    m[:3, 3] = np.asarray(t, dtype=float)
+    return m

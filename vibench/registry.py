@@ -1,0 +1,220 @@
+"""Name -> spec -> lazily imported target, for methods, datasets and metrics.
+
+Each hook implementation is called on its own, with a ``register`` callback bound to the plugin it
+belongs to, so every spec knows which distribution provided it. Two plugins may register the same
+name: that is an error only when the name is used, and the message names both sources; the
+qualified form ``distribution:name`` picks one.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from vibench.errors import UnknownNameError, VibenchError
+from vibench.plugins import PluginInfo, get_plugins, normalize_dist_name, warn
+
+KINDS = {"method": "register_methods", "dataset": "register_datasets", "metric": "register_metrics"}
+
+
+@dataclass
+class Spec:
+    kind: str
+    name: str
+    target: Any
+    summary: str
+    source: str  # distribution name, "vibench" for built-ins
+    version: str
+    extra: dict[str, Any] = field(default_factory=dict)
+    _loaded: Any = field(default=None, repr=False)
+
+    @property
+    def qualified_name(self) -> str:
+        return f"{self.source}:{self.name}"
+
+    def load(self) -> Any:
+        """Import the target on first use and return it."""
+        if self._loaded is not None:
+            return self._loaded
+        if not isinstance(self.target, str):
+            self._loaded = self.target
+            return self._loaded
+        module_name, _, attr = self.target.partition(":")
+        try:
+            obj: Any = importlib.import_module(module_name)
+            for part in attr.split(".") if attr else []:
+                obj = getattr(obj, part)
+        except Exception as exc:
+            raise VibenchError(
+                f"{self.kind} '{self.name}' from plugin '{self.source}' cannot be loaded "
+                f"({self.target}): {type(exc).__name__}: {exc}"
+            ) from exc
+        self._loaded = obj
+        return obj
+
+    def as_dict(self) -> dict[str, Any]:
+        out = {
+            "name": self.name,
+            "kind": self.kind,
+            "summary": self.summary,
+            "source": self.source,
+            "version": self.version,
+            "target": self.target if isinstance(self.target, str) else repr(self.target),
+        }
+        out.update({k: list(v) if isinstance(v, tuple) else v for k, v in self.extra.items()})
+        return out
+
+
+def _callback(kind: str, info: PluginInfo, sink: list[Spec]) -> Callable[..., None]:
+    def _check_common(name: object, target: object, summary: object) -> None:
+        if not isinstance(name, str) or not name or ":" in name:
+            raise VibenchError(f"plugin '{info.name}' registered an invalid {kind} name {name!r}")
+        if not (isinstance(target, str) and ":" in target) and isinstance(target, str):
+            raise VibenchError(
+                f"plugin '{info.name}': {kind} '{name}' target {target!r} is not 'module:Attribute'"
+            )
+        if not isinstance(summary, str):
+            raise VibenchError(f"plugin '{info.name}': {kind} '{name}' summary must be a string")
+
+    if kind == "method":
+
+        def register_method(
+            name: str,
+            target: Any,
+            *,
+            summary: str,
+            tasks: tuple[str, ...] | list[str],
+            inputs: tuple[str, ...] | list[str],
+            aliases: tuple[str, ...] | list[str] = (),
+            **extra: Any,
+        ) -> None:
+            _check_common(name, target, summary)
+            if not tasks:
+                raise VibenchError(f"plugin '{info.name}': method '{name}' declares no tasks")
+            data = {"tasks": tuple(tasks), "inputs": tuple(inputs), "aliases": tuple(aliases)}
+            data.update(extra)
+            sink.append(Spec(kind, name, target, summary, info.name, info.version, data))
+
+        return register_method
+    if kind == "dataset":
+
+        def register_dataset(name: str, target: Any, *, summary: str, **extra: Any) -> None:
+            _check_common(name, target, summary)
+            sink.append(Spec(kind, name, target, summary, info.name, info.version, dict(extra)))
+
+        return register_dataset
+
+    def register_metric(
+        name: str,
+        target: Any,
+        *,
+        summary: str,
+        unit: str,
+        higher_is_better: bool = False,
+        **extra: Any,
+    ) -> None:
+        _check_common(name, target, summary)
+        data = {"unit": unit, "higher_is_better": bool(higher_is_better)}
+        data.update(extra)
+        sink.append(Spec(kind, name, target, summary, info.name, info.version, data))
+
+    return register_metric
+
+
+class Registry:
+    """All specs of one kind, collected from every loaded plugin."""
+
+    def __init__(self, kind: str, specs: list[Spec]) -> None:
+        self.kind = kind
+        self._specs = specs
+
+    def specs(self) -> list[Spec]:
+        return sorted(self._specs, key=lambda s: (s.name, s.source != "vibench", s.source))
+
+    def names(self) -> list[str]:
+        return sorted({s.name for s in self._specs})
+
+    def _matches(self, name: str) -> list[Spec]:
+        exact = [s for s in self._specs if s.name == name]
+        if exact:
+            return exact
+        return [s for s in self._specs if name in s.extra.get("aliases", ())]
+
+    def get(self, name: str) -> Spec:
+        """Look a name up; ``distribution:name`` selects among plugins that share a name."""
+        if ":" in name:
+            source, _, bare = name.partition(":")
+            found = [
+                s
+                for s in self._matches(bare)
+                if normalize_dist_name(s.source) == normalize_dist_name(source)
+            ]
+            if not found:
+                raise UnknownNameError(self.kind, name, [s.qualified_name for s in self._specs])
+            return found[0]
+        found = self._matches(name)
+        if not found:
+            raise UnknownNameError(self.kind, name, self.names())
+        if len(found) > 1:
+            sources = " and ".join(f"'{s.source}' ({s.qualified_name})" for s in found)
+            raise VibenchError(
+                f"{self.kind} '{name}' is registered by {sources}; "
+                f"pick one with the qualified name, e.g. '{found[-1].qualified_name}'"
+            )
+        return found[0]
+
+    def load(self, name: str) -> Any:
+        return self.get(name).load()
+
+
+_CACHE: dict[str, Registry] = {}
+
+
+def _collect(kind: str) -> Registry:
+    loaded = get_plugins()
+    hook = getattr(loaded.manager.hook, KINDS[kind])
+    specs: list[Spec] = []
+    # pluggy returns implementations last-registered-first; reverse so built-ins come first.
+    for impl in reversed(hook.get_hookimpls()):
+        info = loaded.source_of(impl.plugin)
+        local: list[Spec] = []
+        try:
+            impl.function(register=_callback(kind, info, local))
+        except Exception as exc:
+            import os
+
+            if os.environ.get("VIBENCH_STRICT_PLUGINS", "").strip() not in ("", "0"):
+                raise
+            info.status = "error"
+            info.error = f"{KINDS[kind]}: {type(exc).__name__}: {exc}"
+            warn(f"plugin '{info.name}' failed in {KINDS[kind]}: {type(exc).__name__}: {exc}")
+            continue
+        specs.extend(local)
+    return Registry(kind, specs)
+
+
+def registry(kind: str) -> Registry:
+    """The registry of ``kind`` ("method", "dataset" or "metric"), built on first use."""
+    if kind not in KINDS:
+        raise ValueError(kind)
+    if kind not in _CACHE:
+        _CACHE[kind] = _collect(kind)
+    return _CACHE[kind]
+
+
+def methods() -> Registry:
+    return registry("method")
+
+
+def datasets() -> Registry:
+    return registry("dataset")
+
+
+def metrics() -> Registry:
+    return registry("metric")
+
+
+def reset() -> None:
+    _CACHE.clear()
