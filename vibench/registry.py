@@ -158,6 +158,7 @@ class Registry:
         if not found:
             raise UnknownNameError(self.kind, name, self.names())
         if len(found) > 1:
+            found = sorted(found, key=lambda s: (s.source != "vibench", s.source))
             sources = " and ".join(f"'{s.source}' ({s.qualified_name})" for s in found)
             raise VibenchError(
                 f"{self.kind} '{name}' is registered by {sources}; "

@@ -14,7 +14,8 @@ little without them.
 
 Conventions:
 
-* std over runs is the sample standard deviation (``ddof=1``); a cell of one run shows its value alone.
+* std over runs is the sample standard deviation (``ddof=1``); a cell of one run shows its value
+  alone.
 * Records whose statistic is missing or not finite (``null`` in JSON) are left out of their cell.
 * Best and worst are decided on the values as displayed (rounded to ``decimals``), so ties shown
   as equal are all marked; a column with fewer than two rows, or whose rows are all equal, has no
@@ -111,7 +112,7 @@ class Cell:
 
 @dataclass(frozen=True)
 class Table:
-    """A pivoted table of one metric; render it with :func:`to_markdown`, :func:`to_latex`, :func:`to_csv`.
+    """A pivoted table of one metric, for :func:`to_markdown`, :func:`to_latex` and :func:`to_csv`.
 
     ``columns`` lists (column label, quantity) pairs in display order, grouped by column label;
     ``cells`` maps (row label, column label, quantity) to the runs found there (absent: no record).
@@ -162,7 +163,9 @@ class Table:
         }
         index = pd.Index(list(self.row_labels), name=self.rows)
         frame = pd.DataFrame(data, index=index)
-        frame.columns = pd.MultiIndex.from_tuples(list(data), names=[self.cols, "quantity", "field"])
+        frame.columns = pd.MultiIndex.from_tuples(
+            list(data), names=[self.cols, "quantity", "field"]
+        )
         return frame
 
 
@@ -219,8 +222,10 @@ def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
         raise VibenchError("no result files found in " + ", ".join(str(p) for p in paths))
     records: list[dict[str, Any]] = []
     seen: set[str] = set()
+    skipped = 0
     for path, explicit in files:
         if not explicit and not _looks_like_records(path):
+            skipped += 1
             continue
         for rec in load_records(path):
             fingerprint = json.dumps(rec, sort_keys=True, default=str)
@@ -228,7 +233,8 @@ def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
                 seen.add(fingerprint)
                 records.append(rec)
     if not records:
-        raise VibenchError("no result records in " + ", ".join(str(p) for p in paths))
+        note = f" ({skipped} JSON file(s) there are not record lists)" if skipped else ""
+        raise VibenchError("no result records in " + ", ".join(str(p) for p in paths) + note)
     return records
 
 
@@ -293,7 +299,9 @@ def _check_fields(records: list[dict[str, Any]], rows: str, cols: str) -> None:
         raise VibenchError(f"--rows and --cols are both '{rows}'; pick two different fields")
 
 
-def _select(records: list[dict[str, Any]], metric: str, quantity: str | None) -> list[dict[str, Any]]:
+def _select(
+    records: list[dict[str, Any]], metric: str, quantity: str | None
+) -> list[dict[str, Any]]:
     of_metric = [r for r in records if r.get("metric") == metric]
     if not of_metric:
         raise NotInResultsError("metric", metric, (str(r.get("metric")) for r in records))
@@ -368,7 +376,9 @@ def _check_protocol(records: list[dict[str, Any]], rows: str, cols: str) -> None
                 )
 
 
-def _per_quantity(records: list[dict[str, Any]], get: Callable[[dict[str, Any]], str]) -> dict[str, str]:
+def _per_quantity(
+    records: list[dict[str, Any]], get: Callable[[dict[str, Any]], str]
+) -> dict[str, str]:
     out: dict[str, dict[str, None]] = {}
     for rec in records:
         out.setdefault(str(rec["quantity"]), {}).setdefault(get(rec))
@@ -387,18 +397,20 @@ def _fmt(value: float, decimals: int) -> str:
     return MISSING if not math.isfinite(value) else f"{value:.{decimals}f}"
 
 
-def cell_text(cell: Cell, aggregate: str, decimals: int, pm: str = "±") -> str:
+def cell_text(cell: Cell, aggregate: str, decimals: int) -> str:
     """A cell as text: one run alone; several as ``mean ± std``, rpg's form, or their median."""
     if cell.n == 0:
         return MISSING
     if cell.n == 1:
         return _fmt(cell.values[0], decimals)
-    f = lambda v: _fmt(v, decimals)  # noqa: E731
+    mean, std, median, low, high = (
+        _fmt(v, decimals) for v in (cell.mean, cell.std, cell.median, cell.min, cell.max)
+    )
     if aggregate == "rpg":
-        return f"{f(cell.mean)}, {f(cell.median)} ({f(cell.min)}, {f(cell.max)})"
+        return f"{mean}, {median} ({low}, {high})"
     if aggregate == "median":
-        return f(cell.median)
-    return f"{f(cell.mean)} {pm} {f(cell.std)}"
+        return median
+    return f"{mean} ± {std}"
 
 
 def marks(
@@ -494,7 +506,7 @@ def to_markdown(
     decimals: int = 3,
     higher_is_better: bool = False,
 ) -> str:
-    """A GitHub-flavoured Markdown table (no tabulate), best in ``**bold**``, worst in ``_italics_``.
+    """A GitHub-flavoured Markdown table (no tabulate): best ``**bold**``, worst ``_italics_``.
 
     The caption (``caption`` followed by :func:`describe`) is a paragraph above the table.
     """
@@ -511,7 +523,7 @@ def to_markdown(
     column_marks = [marks(table, c, q, decimals, higher_is_better) for c, q in table.columns]
     for row in table.row_labels:
         cells = [_md_escape(row)]
-        for (col, q), (best, worst) in zip(table.columns, column_marks):
+        for (col, q), (best, worst) in zip(table.columns, column_marks, strict=True):
             text = cell_text(table.cell(row, col, q), table.aggregate, decimals)
             cells.append(f"**{text}**" if row in best else f"_{text}_" if row in worst else text)
         lines.append("| " + " | ".join(cells) + " |")
@@ -541,7 +553,7 @@ _LATEX_SPECIAL = {
 
 
 def latex_escape(text: str) -> str:
-    """Escape LaTeX's special characters (``& % $ # _ { } ~ ^ \\``) and write ``±`` as ``$\\pm$``."""
+    """Escape LaTeX's specials (``& % $ # _ { } ~ ^ \\``) and write ``±`` as ``$\\pm$``."""
     return "".join(_LATEX_SPECIAL.get(ch, ch) for ch in text)
 
 
@@ -559,7 +571,7 @@ def to_latex(
     """
     n = len(table.columns)
     lines = [
-        r"% needs \usepackage{booktabs} and \usepackage[normalem]{ulem} (\dotuline marks the worst value)",
+        r"% needs \usepackage{booktabs} and \usepackage[normalem]{ulem} (\dotuline: worst value)",
         r"\begin{table}[t]",
         r"\centering",
         r"\caption{"
@@ -572,9 +584,15 @@ def to_latex(
     column_marks = [marks(table, c, q, decimals, higher_is_better) for c, q in table.columns]
     for row in table.row_labels:
         cells = [latex_escape(row)]
-        for (col, q), (best, worst) in zip(table.columns, column_marks):
+        for (col, q), (best, worst) in zip(table.columns, column_marks, strict=True):
             text = latex_escape(cell_text(table.cell(row, col, q), table.aggregate, decimals))
-            cells.append(rf"\textbf{{{text}}}" if row in best else rf"\dotuline{{{text}}}" if row in worst else text)
+            cells.append(
+                rf"\textbf{{{text}}}"
+                if row in best
+                else rf"\dotuline{{{text}}}"
+                if row in worst
+                else text
+            )
         lines.append(" & ".join(cells) + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
     return "\n".join(lines) + "\n"
@@ -626,7 +644,7 @@ def to_csv(table: Table) -> str:
     else:
         picked = frame.loc[:, [(c, q, "mean") for c, q in table.columns]]
         picked.columns = [f"{c}/{q}" for c, q in table.columns]
-    return picked.to_csv(lineterminator="\n")
+    return str(picked.to_csv(lineterminator="\n"))
 
 
 RENDERERS = {"markdown": to_markdown, "latex": to_latex, "csv": to_csv}

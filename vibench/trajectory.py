@@ -432,7 +432,8 @@ def format_tum(traj: Trajectory, meta: dict[str, Any] | None = None) -> str:
     else:
         stamps = [f"{s:.9f}" for s in traj.t.tolist()]
     body = np.column_stack((traj.xyz, traj.q))
-    rows = [" ".join([st] + [f"{v:.9g}" for v in row]) for st, row in zip(stamps, body.tolist())]
+    # repr() is the shortest text that reads back to the same float: no precision is lost.
+    rows = [" ".join([st, *map(repr, row)]) for st, row in zip(stamps, body.tolist())]
     return "\n".join(lines + rows) + "\n"
 
 

@@ -42,8 +42,11 @@ def cli_errors(func: F) -> F:
 def console(stderr: bool = False) -> Any:
     from rich.console import Console
 
-    width = os.environ.get("TERMINAL_WIDTH")
-    return Console(stderr=stderr, width=int(width) if width else None, highlight=False)
+    stream = sys.stderr if stderr else sys.stdout
+    width: int | None = int(os.environ["TERMINAL_WIDTH"]) if os.environ.get("TERMINAL_WIDTH") else None
+    if width is None and not stream.isatty():
+        width = 160  # piped output: do not squeeze tables into 80 columns
+    return Console(stderr=stderr, width=width, highlight=False)
 
 
 from vibench.io_utils import write_text_atomic  # noqa: E402  (re-exported for commands)

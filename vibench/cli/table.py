@@ -12,7 +12,8 @@ from typing import Annotated
 
 import typer
 
-from vibench.cli._common import cli_errors, write_text_atomic
+from vibench.cli._common import cli_errors
+from vibench.io_utils import write_text_atomic
 
 
 @cli_errors
@@ -30,29 +31,46 @@ def table_command(
     metric: Annotated[str, typer.Option("--metric", help="Metric to tabulate.")] = "ate",
     stat: Annotated[
         str | None,
-        typer.Option("--stat", help="Statistic: rmse, mean, median, std, min, max, sse (default: the metric's primary)."),
+        typer.Option(
+            "--stat",
+            help="rmse, mean, median, std, min, max or sse (default: the metric's primary).",
+        ),
     ] = None,
     quantity: Annotated[
         str | None,
-        typer.Option("--quantity", help="One quantity of the metric (default: all, as sub-columns)."),
+        typer.Option(
+            "--quantity", help="One quantity of the metric (default: all, as sub-columns)."
+        ),
     ] = None,
     aggregate: Annotated[
         str,
-        typer.Option("--aggregate", help="Runs in one cell: mean-std, rpg ('mean, median (min, max)') or median."),
+        typer.Option(
+            "--aggregate",
+            help="Runs in one cell: mean-std, rpg ('mean, median (min, max)') or median.",
+        ),
     ] = "mean-std",
     decimals: Annotated[int, typer.Option("--decimals", help="Decimals of the values shown.")] = 3,
     fmt: Annotated[
         str | None,
-        typer.Option("--format", "-f", help="markdown, latex or csv (default: from --out's suffix, else markdown)."),
+        typer.Option(
+            "--format",
+            "-f",
+            help="markdown, latex or csv (default: from --out's suffix, else markdown).",
+        ),
     ] = None,
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="Write to this file (atomically) instead of stdout.", dir_okay=False),
+        typer.Option(
+            "--out", "-o", help="Write to this file (atomically) instead of stdout.", dir_okay=False
+        ),
     ] = None,
     caption: Annotated[
-        str | None, typer.Option("--caption", help="Caption text, put before the generated description.")
+        str | None,
+        typer.Option("--caption", help="Caption text, put before the generated description."),
     ] = None,
-    label: Annotated[str | None, typer.Option("--label", help="LaTeX \\label of the table.")] = None,
+    label: Annotated[
+        str | None, typer.Option("--label", help="LaTeX \\label of the table.")
+    ] = None,
     higher_is_better: Annotated[
         bool | None,
         typer.Option(

@@ -95,12 +95,26 @@ def render(records: list[dict[str, Any]], fmt: str) -> str:
     raise UnknownNameError("format", fmt, OUTPUT_FORMATS)
 
 
+def display_name(rec: dict[str, Any]) -> str:
+    """``method/seed-n/sequence`` when the estimate carries that metadata, else its file stem."""
+    if rec.get("method") and rec.get("method") != rec.get("label"):
+        seed = f"/seed-{rec['seed']}" if rec.get("seed") is not None else ""
+        return f"{rec['method']}{seed}/{rec.get('sequence')}"
+    return str(rec.get("label"))
+
+
 def print_rich(records: list[dict[str, Any]], out: Any) -> None:
     from rich.table import Table
 
     tab = Table(caption=caption(records), caption_justify="left")
-    for col in FLAT_COLUMNS:
-        tab.add_column(col, justify="right" if col not in FLAT_COLUMNS[:5] else "left")
+    tab.add_column("estimate", overflow="fold")
+    for col in FLAT_COLUMNS[1:]:
+        tab.add_column(col, justify="left" if col in FLAT_COLUMNS[:5] else "right",
+                       overflow="fold")
     for r in records:
-        tab.add_row(*(_fmt(r.get(c)) for c in FLAT_COLUMNS))
+        cells = [display_name(r)]
+        for c in FLAT_COLUMNS[1:]:
+            v = r.get(c)
+            cells.append(f"{v:.4g}" if isinstance(v, float) else _fmt(v))
+        tab.add_row(*cells)
     out.print(tab)

@@ -1,0 +1,83 @@
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from vibench.trajectory import Trajectory, write_tum
+
+SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+def shared(relpath: str) -> Path:
+    """A file of ../shared/data, or skip the test when the shared data is absent."""
+    path = SHARED_DATA / relpath
+    if not path.exists():
+        pytest.skip(f"shared data file {relpath} not present at {SHARED_DATA}")
+    return path
+
+
+@pytest.fixture(autouse=True)
+def _isolate_plugins(monkeypatch):
+    """Installed third-party plugins never leak into tests; every test gets a fresh manager."""
+    from vibench import plugins
+
+    monkeypatch.setenv("VIBENCH_LOAD_PLUGINS", "")
+    monkeypatch.delenv("VIBENCH_STRICT_PLUGINS", raising=False)
+    monkeypatch.setenv("TERMINAL_WIDTH", "200")
+    plugins.reset()
+    yield
+    plugins.reset()
+
+
+def smooth_trajectory(n: int = 500, rate: float = 20.0, t0: float = 1403715524.0,
+                      seed: int = 0, scale: float = 3.0) -> Trajectory:
+    """A smooth 6-DoF trajectory: a wandering 3-D curve with varying orientation."""
+    rng = np.random.default_rng(seed)
+    t = t0 + np.arange(n) / rate
+    s = np.linspace(0.0, 1.0, n)
+    freqs = rng.uniform(0.5, 2.0, size=3)
+    phases = rng.uniform(0, 2 * np.pi, size=3)
+    xyz = scale * np.stack([np.sin(2 * np.pi * f * s + p) for f, p in zip(freqs, phases)], axis=1)
+    xyz[:, 2] *= 0.3
+    rotvec = np.stack([0.4 * np.sin(3 * s + 1), 0.3 * np.cos(2 * s), 2.5 * np.sin(1.3 * s + 0.2)], 1)
+    q = Rotation.from_rotvec(rotvec).as_quat()
+    return Trajectory(t, xyz, q)
+
+
+def perturb(traj: Trajectory, seed: int = 1, pos_noise: float = 0.05, rot_noise: float = 0.02,
+            transform: bool = True, scale: float = 1.0) -> Trajectory:
+    """A noisy estimate of ``traj``, optionally in another frame and scale."""
+    rng = np.random.default_rng(seed)
+    xyz = traj.xyz + rng.normal(0, pos_noise, traj.xyz.shape)
+    noise = Rotation.from_rotvec(rng.normal(0, rot_noise, (len(traj), 3)))
+    rot = noise * Rotation.from_quat(traj.q)
+    if transform:
+        g = Rotation.from_rotvec([0.2, -0.1, 1.1])
+        xyz = scale * g.apply(xyz) + np.array([1.0, -2.0, 0.5])
+        rot = g * rot
+    return Trajectory(traj.t.copy(), xyz, rot.as_quat())
+
+
+def write(tmp_path: Path, name: str, traj: Trajectory, meta: dict | None = None) -> Path:
+    path = tmp_path / name
+    write_tum(path, traj, meta)
+    return path
+
+
+@pytest.fixture
+def pair_files(tmp_path):
+    """A reference (200 Hz) and a noisy, transformed estimate (20 Hz, jittered stamps)."""
+    ref = smooth_trajectory(n=4000, rate=200.0)
+    est_full = perturb(ref)
+    idx = np.arange(3, 4000, 10)
+    est = est_full.subset(idx)
+    jitter = np.random.default_rng(5).uniform(-0.002, 0.002, len(idx))
+    est = Trajectory(est.t + jitter, est.xyz, est.q)
+    return write(tmp_path, "ref.txt", ref), write(tmp_path, "est.txt", est)
+
+
+os.environ.setdefault("VIBENCH_LOAD_PLUGINS", "")

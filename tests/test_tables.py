@@ -1,0 +1,518 @@
+"""Tests of vibench.tables (pivot; Markdown, LaTeX, CSV) and the ``vibench table`` command."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from vibench import tables
+from vibench.errors import UnknownNameError, VibenchError
+
+UNITS = {"translation": "m", "rotation": "deg", "position": "m", "orientation": "deg"}
+
+
+def record(
+    method: str, sequence: str, quantity: str, value: float | None, **extra: Any
+) -> dict[str, Any]:
+    """A result record as ``vibench eval --format json`` writes it; ``value``: primary statistic."""
+    metric = extra.pop("metric", "ate")
+    primary = extra.pop("primary_stat", "median" if metric == "med" else "rmse")
+    rec: dict[str, Any] = {
+        "estimate": f"runs/{method}/{sequence}.tum",
+        "label": sequence,
+        "sequence": sequence,
+        "method": method,
+        "dataset": "euroc",
+        "seed": None,
+        "metric": metric,
+        "quantity": quantity,
+        "unit": UNITS[quantity],
+        "primary_stat": primary,
+        "align": "se3",
+        "max_diff": 0.01,
+        "sync": "nearest",
+        "rmse": None,
+        "mean": None,
+        "median": None,
+        "std": 0.0,
+        "min": 0.0,
+        "max": 1.0,
+    }
+    rec[primary] = value
+    rec.update(extra)
+    return rec
+
+
+SEEDS_A = (0.10, 0.13, 0.19)  # mean 0.14, sample std sqrt(0.0021)
+SEEDS_B = (0.20, 0.22, 0.24)  # mean 0.22, sample std 0.02
+
+
+@pytest.fixture
+def records() -> list[dict[str, Any]]:
+    """Methods A, B x sequences MH_02 (3 seeds), MH_04 (1 run) of ATE translation and rotation."""
+    recs = []
+    for seed, (a, b) in enumerate(zip(SEEDS_A, SEEDS_B, strict=True)):
+        recs += [
+            record("A", "MH_02", "translation", a, seed=seed),
+            record("A", "MH_02", "rotation", 10 * b, seed=seed),
+            record("B", "MH_02", "translation", b, seed=seed),
+            record("B", "MH_02", "rotation", 10 * a, seed=seed),
+        ]
+    recs += [
+        record("A", "MH_04", "translation", 0.50),
+        record("A", "MH_04", "rotation", 1.5),
+        record("B", "MH_04", "translation", 0.30),
+        record("B", "MH_04", "rotation", 2.5),
+    ]
+    return recs
+
+
+# --------------------------------------------------------------------------------------------
+# pivot
+
+
+def test_pivot_mean_and_sample_std_over_seeds(records: list[dict[str, Any]]) -> None:
+    table = tables.pivot(records)
+    assert table.row_labels == ("A", "B")
+    assert table.columns == (
+        ("MH_02", "translation"),
+        ("MH_02", "rotation"),
+        ("MH_04", "translation"),
+        ("MH_04", "rotation"),
+    )
+    cell = table.cell("A", "MH_02", "translation")
+    assert cell.n == 3
+    assert cell.mean == pytest.approx(0.14)
+    assert cell.std == pytest.approx(
+        math.sqrt(((0.10 - 0.14) ** 2 + (0.13 - 0.14) ** 2 + (0.19 - 0.14) ** 2) / 2)
+    )
+    assert table.cell("B", "MH_02", "translation").std == pytest.approx(0.02)
+    assert table.cell("B", "MH_02", "rotation").mean == pytest.approx(1.4)
+    one = table.cell("B", "MH_04", "translation")
+    assert one.n == 1 and one.mean == 0.30 and math.isnan(one.std)
+    assert table.units == {"translation": "m", "rotation": "deg"}
+    assert table.stats == {"translation": "rmse", "rotation": "rmse"}
+
+
+def test_pivot_cell_texts(records: list[dict[str, Any]]) -> None:
+    table = tables.pivot(records)
+    assert (
+        tables.cell_text(table.cell("A", "MH_02", "translation"), "mean-std", 3) == "0.140 ± 0.046"
+    )
+    assert tables.cell_text(table.cell("B", "MH_04", "translation"), "mean-std", 3) == "0.300"
+    assert (
+        tables.cell_text(table.cell("A", "MH_02", "translation"), "rpg", 2)
+        == "0.14, 0.13 (0.10, 0.19)"
+    )
+    assert tables.cell_text(table.cell("A", "MH_02", "translation"), "median", 3) == "0.130"
+    assert tables.cell_text(tables.Cell(()), "mean-std", 3) == "-"
+
+
+def test_pivot_quantity_stat_and_primary_stat() -> None:
+    recs = [
+        record("A", "S1", "position", 0.9, metric="med", rmse=2.0),
+        record("A", "S1", "orientation", 3.1, metric="med", rmse=4.0),
+        record("A", "S1", "translation", 7.0),  # another metric: ignored
+    ]
+    table = tables.pivot(recs, metric="med")
+    assert table.stats == {"position": "median", "orientation": "median"}
+    assert table.cell("A", "S1", "orientation").values == (3.1,)
+    table = tables.pivot(recs, metric="med", stat="rmse", quantity="orientation")
+    assert table.columns == (("S1", "orientation"),)
+    assert table.cell("A", "S1", "orientation").values == (4.0,)
+
+
+def test_pivot_other_fields_and_missing_values(records: list[dict[str, Any]]) -> None:
+    records.append(record("C", "MH_02", "translation", None))  # a failed run: null statistic
+    table = tables.pivot(records, rows="sequence", cols="method", quantity="translation")
+    assert table.row_labels == ("MH_02", "MH_04")
+    assert table.col_labels == ("A", "B", "C")
+    assert table.cell("MH_02", "C", "translation").n == 0
+    assert table.cell("MH_04", "A", "translation").values == (0.5,)
+
+
+def test_pivot_errors(records: list[dict[str, Any]]) -> None:
+    with pytest.raises(
+        UnknownNameError, match=r"metric 'atee'; did you mean 'ate'\? \(metrics present: ate\)"
+    ):
+        tables.pivot(records, metric="atee")
+    with pytest.raises(UnknownNameError, match="quantity 'rot'; did you mean 'rotation'"):
+        tables.pivot(records, quantity="rot")
+    with pytest.raises(UnknownNameError, match="field 'mehtod'; did you mean 'method'"):
+        tables.pivot(records, rows="mehtod")
+    with pytest.raises(UnknownNameError, match="aggregate 'rgp'; did you mean 'rpg'"):
+        tables.pivot(records, aggregate="rgp")
+    with pytest.raises(UnknownNameError, match="statistic 'rsme'; did you mean 'rmse'"):
+        tables.pivot(records, stat="rsme")
+    with pytest.raises(VibenchError, match="quantities are sub-columns"):
+        tables.pivot(records, cols="quantity")
+    with pytest.raises(VibenchError, match="no result records"):
+        tables.pivot([])
+
+
+def test_pivot_refuses_to_mix_protocols_in_one_cell(records: list[dict[str, Any]]) -> None:
+    records.append(record("A", "MH_04", "translation", 0.4, align="posyaw"))
+    with pytest.raises(VibenchError, match="mixes align 'se3' and 'posyaw'"):
+        tables.pivot(records)
+    table = tables.pivot(records, rows="align", quantity="translation")
+    assert table.cell("posyaw", "MH_04", "translation").values == (0.4,)
+
+
+# --------------------------------------------------------------------------------------------
+# marks
+
+
+def test_marks_best_worst_ties_and_direction() -> None:
+    recs = [
+        record(m, "S", "translation", v)
+        for m, v in (("A", 0.2), ("B", 0.1), ("C", 0.1), ("D", 0.3))
+    ]
+    table = tables.pivot(recs)
+    assert tables.marks(table, "S", "translation", 3) == ({"B", "C"}, {"D"})
+    assert tables.marks(table, "S", "translation", 3, higher_is_better=True) == ({"D"}, {"B", "C"})
+    # ties are decided on the displayed values
+    near = tables.pivot(
+        [
+            record("A", "S", "translation", 0.1001),
+            record("B", "S", "translation", 0.1004),
+            record("C", "S", "translation", 0.2),
+        ]
+    )
+    assert tables.marks(near, "S", "translation", 3)[0] == {"A", "B"}
+    assert tables.marks(near, "S", "translation", 4)[0] == {"A"}
+
+
+def test_no_marks_with_one_row_or_all_equal() -> None:
+    single = tables.pivot(
+        [record("A", "S", "translation", 0.2), record("B", "T", "translation", 0.1)]
+    )
+    assert tables.marks(single, "S", "translation", 3) == (set(), set())
+    equal = tables.pivot(
+        [record("A", "S", "translation", 0.2), record("B", "S", "translation", 0.2)]
+    )
+    assert tables.marks(equal, "S", "translation", 3) == (set(), set())
+    assert "**" not in tables.to_markdown(single).split("\n", 2)[2]
+    assert "\\textbf" not in tables.to_latex(equal)
+
+
+# --------------------------------------------------------------------------------------------
+# Markdown
+
+
+def test_markdown_marks_and_layout(records: list[dict[str, Any]]) -> None:
+    text = tables.to_markdown(tables.pivot(records))
+    lines = text.splitlines()
+    assert (
+        "ATE, rmse; mean ± std over 1-3 runs; alignment se3; association nearest, max_diff 0.01 s."
+        in lines[0]
+    )
+    assert lines[2] == (
+        "| method | MH_02 translation [m] | MH_02 rotation [deg] "
+        "| MH_04 translation [m] | MH_04 rotation [deg] |"
+    )
+    assert lines[3] == "|:---|---:|---:|---:|---:|"
+    assert lines[4] == "| A | **0.140 ± 0.046** | _2.200 ± 0.200_ | _0.500_ | **1.500** |"
+    assert lines[5] == "| B | _0.220 ± 0.020_ | **1.400 ± 0.458** | **0.300** | _2.500_ |"
+
+
+def test_markdown_single_quantity_header_and_escaping() -> None:
+    recs = [record("a|b", "S_1", "translation", 0.2), record("c", "S_1", "translation", 0.1)]
+    text = tables.to_markdown(tables.pivot(recs), caption="My table", decimals=2)
+    assert text.startswith("My table. ATE translation [m], rmse; alignment se3;")
+    assert "| method | S_1 |" in text
+    assert "| a\\|b | _0.20_ |" in text
+    assert "| c | **0.10** |" in text
+
+
+def test_markdown_needs_no_tabulate(
+    records: list[dict[str, Any]], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "tabulate", None)  # `import tabulate` now raises ImportError
+    with pytest.raises(ImportError):
+        import tabulate  # noqa: F401
+    assert "| A | **0.140 ± 0.046** |" in tables.render(tables.pivot(records), "markdown")
+
+
+# --------------------------------------------------------------------------------------------
+# LaTeX
+
+
+def test_latex_booktabs_marks_escapes_and_caption(records: list[dict[str, Any]]) -> None:
+    records += [record("X_1 & 50% #2", "MH_02", "translation", 0.9)]
+    text = tables.to_latex(tables.pivot(records), caption="EuRoC", label="tab:euroc")
+    assert text.startswith("%") and "\\usepackage[normalem]{ulem}" in text.splitlines()[0]
+    for rule in ("\\toprule", "\\midrule", "\\bottomrule", "\\begin{tabular}{lrrrr}"):
+        assert rule in text
+    assert (
+        "\\caption{EuRoC. ATE, rmse; mean $\\pm$ std over 1-3 runs; alignment se3; "
+        "association nearest, max\\_diff 0.01 s." in text
+    )
+    assert "\\label{tab:euroc}" in text
+    assert " & \\multicolumn{2}{c}{MH\\_02} & \\multicolumn{2}{c}{MH\\_04} \\\\" in text
+    assert (
+        "method & translation [m] & rotation [deg] & translation [m] & rotation [deg] \\\\" in text
+    )
+    assert (
+        "A & \\textbf{0.140 $\\pm$ 0.046} & \\dotuline{2.200 $\\pm$ 0.200} & \\dotuline{0.500} & "
+        "\\textbf{1.500} \\\\" in text
+    )
+    assert "X\\_1 \\& 50\\% \\#2 & \\dotuline{0.900} & - & - & - \\\\" in text
+
+
+def test_latex_single_quantity_has_metric_and_unit_header(records: list[dict[str, Any]]) -> None:
+    text = tables.to_latex(tables.pivot(records, quantity="rotation"))
+    assert " & \\multicolumn{2}{c}{ATE rotation [deg]} \\\\" in text
+    assert "method & MH\\_02 & MH\\_04 \\\\" in text
+
+
+def test_latex_escape() -> None:
+    assert tables.latex_escape("a_b&c%d#e$f{g}~^\\") == (
+        "a\\_b\\&c\\%d\\#e\\$f\\{g\\}\\textasciitilde{}\\textasciicircum{}\\textbackslash{}"
+    )
+
+
+@pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex is not installed")
+def test_latex_compiles(records: list[dict[str, Any]], tmp_path: Path) -> None:
+    records += [record("X_1 & 50% #2 ~^", "MH_02", "translation", 0.9)]
+    body = tables.to_latex(
+        tables.pivot(records, aggregate="rpg"), caption="Odd {caption} \\ 5%", label="t"
+    )
+    body += tables.to_latex(tables.pivot(records))
+    doc = tmp_path / "doc.tex"
+    doc.write_text(
+        "\\documentclass{article}\n\\usepackage{booktabs}\n\\usepackage[normalem]{ulem}\n"
+        "\\begin{document}\n" + body + "\\end{document}\n",
+        encoding="utf-8",
+    )
+    proc = subprocess.run(
+        ["pdflatex", "-interaction=nonstopmode", "-halt-on-error", doc.name],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    assert (tmp_path / "doc.pdf").stat().st_size > 0
+
+
+# --------------------------------------------------------------------------------------------
+# CSV
+
+
+def test_csv_round_trip_aggregated(records: list[dict[str, Any]]) -> None:
+    import pandas as pd
+
+    frame = pd.read_csv(io.StringIO(tables.to_csv(tables.pivot(records))), index_col=0)
+    assert frame.index.name == "method"
+    assert list(frame.index) == ["A", "B"]
+    assert list(frame.columns[:3]) == [
+        "MH_02/translation/mean",
+        "MH_02/translation/std",
+        "MH_02/translation/n",
+    ]
+    assert frame.loc["A", "MH_02/translation/mean"] == pytest.approx(0.14, abs=1e-15)
+    assert frame.loc["A", "MH_02/translation/std"] == pytest.approx(math.sqrt(0.0021), abs=1e-15)
+    assert frame.loc["A", "MH_02/translation/n"] == 3
+    assert frame.loc["B", "MH_04/rotation/mean"] == 2.5
+    assert math.isnan(frame.loc["B", "MH_04/rotation/std"])
+
+
+def test_csv_plain_values_and_rpg_fields(records: list[dict[str, Any]]) -> None:
+    import pandas as pd
+
+    single = [r for r in records if r["sequence"] == "MH_04"]
+    frame = pd.read_csv(io.StringIO(tables.to_csv(tables.pivot(single))), index_col=0)
+    assert list(frame.columns) == ["MH_04/translation", "MH_04/rotation"]
+    assert frame.loc["B", "MH_04/translation"] == 0.30
+    rpg = pd.read_csv(
+        io.StringIO(tables.to_csv(tables.pivot(records, aggregate="rpg"))), index_col=0
+    )
+    assert [c.rsplit("/", 1)[1] for c in rpg.columns[:5]] == ["mean", "median", "min", "max", "n"]
+    assert rpg.loc["A", "MH_02/translation/median"] == 0.13
+
+
+def test_render_and_format_for() -> None:
+    assert tables.format_for("out/t.TEX") == "latex"
+    assert tables.format_for("t.md") == "markdown"
+    assert tables.format_for("t.csv") == "csv"
+    with pytest.raises(VibenchError, match="pass --format"):
+        tables.format_for("t.txt")
+    table = tables.pivot([record("A", "S", "translation", 0.1)])
+    with pytest.raises(UnknownNameError, match="did you mean 'latex'"):
+        tables.render(table, "ltx")
+
+
+def test_tables_module_is_light() -> None:
+    code = (
+        "import sys, vibench.tables; print(sorted({'numpy', 'pandas', 'torch'} & set(sys.modules)))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+# --------------------------------------------------------------------------------------------
+# collecting records from files and folders
+
+
+def test_collect_records_from_folders(records: list[dict[str, Any]], tmp_path: Path) -> None:
+    run = tmp_path / "runs" / "euroc" / "A" / "seed-0"
+    run.mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps({"lr": 1e-3}))  # not records: skipped
+    (run / "results.json").write_text(json.dumps(records[:4]))
+    (tmp_path / "runs" / "eval.json").write_text(
+        json.dumps({"records": records})
+    )  # overlaps: deduplicated
+    (tmp_path / "runs" / ".hidden").mkdir()
+    (tmp_path / "runs" / ".hidden" / "x.json").write_text("not json")
+    got = tables.collect_records([tmp_path / "runs"])
+    assert len(got) == len(records)
+    with pytest.raises(VibenchError, match="no such file or folder"):
+        tables.collect_records([tmp_path / "missing.json"])
+    with pytest.raises(VibenchError, match="expected a list of result records"):
+        tables.collect_records([run / "config.json"])  # named explicitly: must be records
+
+
+# --------------------------------------------------------------------------------------------
+# command line
+
+
+@pytest.fixture
+def cli() -> Any:
+    """A local Typer app holding only ``table`` (plus a dummy command, to keep subcommand mode)."""
+    import typer
+
+    from vibench.cli.table import table_command
+
+    app = typer.Typer()
+    app.command("table")(table_command)
+
+    @app.command("dummy")
+    def dummy() -> None:
+        """Placeholder."""
+
+    return app
+
+
+def _invoke(app: Any, *args: str) -> Any:
+    from typer.testing import CliRunner
+
+    return CliRunner().invoke(app, ["table", *args])
+
+
+@pytest.fixture
+def results_file(records: list[dict[str, Any]], tmp_path: Path) -> Path:
+    path = tmp_path / "eval.json"
+    path.write_text(json.dumps(records))
+    return path
+
+
+def test_cli_markdown_to_stdout(cli: Any, results_file: Path) -> None:
+    result = _invoke(cli, str(results_file))
+    assert result.exit_code == 0, result.output
+    assert "| A | **0.140 ± 0.046** | _2.200 ± 0.200_ | _0.500_ | **1.500** |" in result.stdout
+
+
+def test_cli_options(cli: Any, results_file: Path) -> None:
+    result = _invoke(
+        cli,
+        str(results_file),
+        "--quantity",
+        "translation",
+        "--aggregate",
+        "rpg",
+        "--decimals",
+        "2",
+        "--rows",
+        "sequence",
+        "--cols",
+        "method",
+        "--lower-is-better",
+    )
+    assert result.exit_code == 0, result.output
+    assert "| MH_02 | **0.14, 0.13 (0.10, 0.19)** | **0.22, 0.22 (0.20, 0.24)** |" in result.stdout
+    assert "| MH_04 | _0.50_ | _0.30_ |" in result.stdout
+    result = _invoke(cli, str(results_file), "--quantity", "translation", "--higher-is-better")
+    assert "| A | _0.140 ± 0.046_ | **0.500** |" in result.stdout
+    result = _invoke(cli, str(results_file), "--stat", "max", "--quantity", "rotation")
+    assert "| A | 1.000 ± 0.000 | 1.000 |" in result.stdout  # all equal: no marks
+
+
+def test_cli_out_file_format_from_suffix(cli: Any, results_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "tables" / "ate.tex"
+    result = _invoke(
+        cli, str(results_file), "--out", str(out), "--caption", "EuRoC", "--label", "tab:ate"
+    )
+    assert result.exit_code == 0, result.output
+    text = out.read_text(encoding="utf-8")
+    assert "\\toprule" in text and "\\label{tab:ate}" in text and "\\caption{EuRoC." in text
+    assert result.stdout == ""
+    csv_out = tmp_path / "ate.csv"
+    assert _invoke(cli, str(results_file), "-o", str(csv_out)).exit_code == 0
+    assert csv_out.read_text().startswith("method,MH_02/translation/mean,")
+    forced = tmp_path / "ate.txt"
+    assert _invoke(cli, str(results_file), "-o", str(forced), "--format", "markdown").exit_code == 0
+    assert forced.read_text().count("\n| ") == 3
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--metric", "atee"], "did you mean 'ate'? (metrics present: ate)"),
+        (["--format", "ltx"], "unknown format 'ltx'; did you mean 'latex'?"),
+        (["--rows", "mehtod"], "did you mean 'method'?"),
+        (["--aggregate", "mean_std"], "did you mean 'mean-std'?"),
+        (["--stat", "avg"], "unknown statistic 'avg'"),
+        (["--decimals", "-1"], "--decimals must be 0 or more"),
+        (["--out", "table.txt"], "pass --format"),
+    ],
+)
+def test_cli_bad_input_is_one_line(
+    cli: Any, results_file: Path, args: list[str], message: str
+) -> None:
+    result = _invoke(cli, str(results_file), *args)
+    assert result.exit_code == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0]
+    assert "Traceback" not in result.output
+
+
+def test_cli_bad_files_are_one_line(cli: Any, tmp_path: Path) -> None:
+    broken = tmp_path / "broken.json"
+    broken.write_text("[{")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    for path, message in (
+        (broken, "not valid JSON"),
+        (tmp_path / "none.json", "no such file"),
+        (empty, "no result files found"),
+        (tmp_path, "no result records in " + str(tmp_path) + " (1 JSON file(s) there"),
+    ):
+        result = _invoke(cli, str(path))
+        assert result.exit_code == 1
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and message in lines[0], result.output
+
+
+def test_cli_direction_from_metric_registry(
+    cli: Any, results_file: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from types import SimpleNamespace
+
+    import vibench.registry
+
+    spec = SimpleNamespace(extra={"higher_is_better": True})
+    fake = SimpleNamespace(get=lambda name: spec)
+    monkeypatch.setattr(vibench.registry, "metrics", lambda: fake)
+    result = _invoke(cli, str(results_file), "--quantity", "translation")
+    assert "| A | _0.140 ± 0.046_ | **0.500** |" in result.stdout
+    assert "Bold: best (highest)" in result.stdout
+    result = _invoke(cli, str(results_file), "--quantity", "translation", "--lower-is-better")
+    assert "| A | **0.140 ± 0.046** | _0.500_ |" in result.stdout
