@@ -76,3 +76,34 @@ class Metric(ABC):
     @abstractmethod
     def compute(self, pair: AlignedPair, options: MetricOptions) -> list[MetricValue]:
         """Per-sample errors for each quantity of the metric."""
+
+
+class DatasetLoader(ABC):
+    """Reads one dataset (an entry of ``datasets.yaml``) from disk.
+
+    Registered through ``register_datasets``; the entry's ``loader:`` names it. ``config`` is a
+    :class:`vibench.data.config.DatasetConfig` (root, sequences, rates, splits, recipe).
+    """
+
+    def __init__(self, config: Any) -> None:
+        self.config = config
+
+    @abstractmethod
+    def sequence(self, name: str) -> Any:
+        """The lazily loaded :class:`vibench.data.sequence.Sequence` ``name``."""
+
+    @abstractmethod
+    def groundtruth_file(self, name: str) -> Any:
+        """Path of the ground-truth trajectory file of sequence ``name`` (for ``vibench eval``)."""
+
+    def is_present(self, name: str) -> bool:
+        """Whether sequence ``name`` is on disk."""
+        from pathlib import Path
+
+        return Path(self.groundtruth_file(name)).exists()
+
+    def prepare(self, progress: Any = None) -> None:
+        """Make the data available, or raise a clear error saying how (synthetic data generates)."""
+        from vibench.data.loaders import require_present
+
+        require_present(self)

@@ -28,7 +28,10 @@ import pluggy
 from vibench import hookspecs
 
 #: Modules holding vibench's own hook implementations, registered before any entry point.
-DEFAULT_PLUGINS: tuple[str, ...] = ("vibench.default_plugins.metrics",)
+DEFAULT_PLUGINS: tuple[str, ...] = (
+    "vibench.default_plugins.metrics",
+    "vibench.default_plugins.datasets",
+)
 
 BUILTIN_SOURCE = "vibench"
 

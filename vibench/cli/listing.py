@@ -72,15 +72,42 @@ def methods_command(as_json: JsonOpt = False) -> None:
 
 
 @cli_errors
-def datasets_command(as_json: JsonOpt = False) -> None:
-    """List dataset loaders registered by plugins."""
-    specs = _specs("dataset")
+def datasets_command(
+    as_json: JsonOpt = False,
+    datasets: Annotated[str | None, typer.Option(
+        "--datasets", envvar="VIBENCH_DATASETS", help="Extra datasets.yaml merged over the shipped one.")] = None,
+) -> None:
+    """List the datasets of datasets.yaml: loader, whether present on disk, sequences and splits."""
+    from vibench.data.config import load_registry
+    from vibench.data.loaders import make_loader
+
+    rows: list[dict[str, Any]] = []
+    for name, cfg in load_registry(datasets).items():
+        try:
+            loader = make_loader(cfg)
+            present = [s for s in cfg.sequences if loader.is_present(s)]
+            status = f"{len(present)}/{len(cfg.sequences)}"
+        except Exception as exc:  # an unknown loader is shown, not fatal
+            present, status = [], f"error: {exc}"
+        rows.append({
+            "name": name, "loader": cfg.loader, "root": str(cfg.root), "present": status,
+            "sequences": list(cfg.sequences), "present_sequences": present,
+            "splits": {task: list(s) for task, s in cfg.splits.items()},
+            "summary": cfg.summary, "source": cfg.source,
+        })
     if as_json:
-        print(json.dumps([s.as_dict() for s in specs], indent=2))
+        print(json.dumps(rows, indent=2))
         return
-    rows = [[s.name, s.source, s.summary] for s in specs]
-    _print_table("dataset loaders", ["loader", "plugin", "summary"], rows,
-                 "no dataset loaders registered yet (see `vibench plugins`)")
+    table_rows = [
+        [r["name"], r["loader"], r["present"], r["root"], ", ".join(r["sequences"]),
+         "; ".join(f"{t}: {', '.join(n)}" for t, n in r["splits"].items())]
+        for r in rows
+    ]
+    _print_table("datasets", ["dataset", "loader", "on disk", "root", "sequences", "splits"],
+                 table_rows, "no datasets configured")
+    loaders = _specs("dataset")
+    _print_table("dataset loaders", ["loader", "plugin", "summary"],
+                 [[s.name, s.source, s.summary] for s in loaders], "no dataset loaders registered")
 
 
 @cli_errors

@@ -1,0 +1,72 @@
+"""``vibench data``: check and generate datasets."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from vibench.cli._common import cli_errors, console
+
+app = typer.Typer(help="Check datasets on disk and generate the synthetic one.", no_args_is_help=True)
+
+DataRoot = Annotated[Path | None, typer.Option("--data-root", help="Dataset root (overrides datasets.yaml).")]
+DatasetsFile = Annotated[Path | None, typer.Option(
+    "--datasets", envvar="VIBENCH_DATASETS", help="Extra datasets.yaml merged over the shipped one.")]
+
+
+def _fmt_rate(v: float | None) -> str:
+    return "" if v is None else f"{v:.1f} Hz"
+
+
+def _fmt_cov(v: float | None) -> str:
+    return "" if v is None else f"{100 * v:.1f} %"
+
+
+@app.command("check")
+@cli_errors
+def check_command(
+    name: Annotated[str, typer.Argument(help="Dataset name from datasets.yaml.")],
+    sequence: Annotated[list[str] | None, typer.Option("--sequence", "-s", help="Only these.")] = None,
+    data_root: DataRoot = None,
+    datasets: DatasetsFile = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """Validate a dataset on disk: files present, monotonic timestamps, rates, ground-truth coverage."""
+    from vibench.data.check import check_dataset
+    from vibench.data.loaders import open_dataset
+
+    loader = open_dataset(name, data_root=data_root, user_file=datasets)
+    reports = check_dataset(loader, sequence)
+    if as_json:
+        print(json.dumps([r.as_dict() for r in reports], indent=2))
+    else:
+        from rich.table import Table
+
+        tab = Table(title=f"{name} at {loader.config.root}", title_justify="left")
+        for col in ("sequence", "camera", "imu", "ground truth", "duration", "gt covers",
+                    "status"):
+            tab.add_column(col, overflow="fold")
+        for r in reports:
+            status = "[green]ok[/green]" if r.ok else "[red]" + "; ".join(r.errors) + "[/red]"
+            if r.ok and r.warnings:
+                status += " (" + "; ".join(r.warnings) + ")"
+            tab.add_row(
+                r.name,
+                f"{r.camera_frames} @ {_fmt_rate(r.camera_rate)}" if r.camera_frames else "-",
+                f"{r.imu_samples} @ {_fmt_rate(r.imu_rate)}" if r.imu_samples else "-",
+                f"{r.gt_poses} @ {_fmt_rate(r.gt_rate)}" if r.gt_poses else "-",
+                "" if r.duration_s is None else f"{r.duration_s:.1f} s",
+                ", ".join(f"{k} {_fmt_cov(v)}" for k, v in (("cam", r.camera_coverage),
+                                                             ("imu", r.imu_coverage)) if v is not None),
+                status,
+            )
+        console().print(tab)
+    bad = [r for r in reports if not r.ok]
+    if bad:
+        from vibench.cli._common import fail
+
+        raise fail(f"{len(bad)} of {len(reports)} sequences of '{name}' have problems "
+                   f"({', '.join(r.name for r in bad)})")

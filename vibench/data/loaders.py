@@ -1,0 +1,118 @@
+"""The built-in dataset loaders (registered in ``vibench.default_plugins.datasets``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from vibench.api import DatasetLoader
+from vibench.data import euroc
+from vibench.data.sequence import Sequence
+from vibench.errors import VibenchError
+
+
+class DatasetMissingError(VibenchError):
+    pass
+
+
+def require_present(loader: DatasetLoader) -> None:
+    cfg = loader.config
+    missing = [s for s in cfg.sequences if not loader.is_present(s)]
+    if not missing:
+        return
+    if not cfg.root.exists():
+        where = f"its root {cfg.root} does not exist"
+    else:
+        where = f"{len(missing)} of {len(cfg.sequences)} sequences are missing under {cfg.root} " \
+                f"(e.g. {missing[0]} -> {loader.groundtruth_file(missing[0])})"
+    raise DatasetMissingError(
+        f"dataset '{cfg.name}' is not on disk: {where}. Put it there, or set VIBENCH_DATA "
+        f"(vibench looks in $VIBENCH_DATA/{cfg.name}) or pass --data-root DIR. "
+        f"Source: {cfg.source or 'see README'}. The 'synthetic' dataset needs no download."
+    )
+
+
+class EurocLoader(DatasetLoader):
+    """EuRoC MAV in the ASL layout: ``<root>/<folder>/mav0/{cam0,imu0,state_groundtruth_estimate0}``."""
+
+    color = "gray"
+
+    def sequence(self, name: str) -> Sequence:
+        folder = self.config.folder(name)
+        return euroc.load_sequence(self.config.name, name, folder, color=self.color)
+
+    def groundtruth_file(self, name: str) -> Path:
+        folder = self.config.folder(name)
+        mav0 = folder / "mav0" if (folder / "mav0").is_dir() else folder
+        return euroc.groundtruth_path(mav0 if mav0.exists() else folder / "mav0")
+
+
+class IndustryVILoader(EurocLoader):
+    """IndustryVI converted to the EuRoC-ASL layout (RGB camera at 23 Hz, IMU and mocap at 140 Hz).
+
+    Its release format is not described publicly; vibench reads one EuRoC-ASL folder per trajectory:
+    ``<root>/<train1|train2|test1|test2>/mav0/cam0`` (RGB PNGs, ``data.csv``, ``sensor.yaml`` with
+    intrinsics of the Orbbec camera), ``imu0`` (gyro first, ``rate_hz: 140``) and
+    ``state_groundtruth_estimate0/data.csv`` (mocap, 17 or 8 columns, ns, w-first).
+    """
+
+    color = "rgb"
+
+
+class SyntheticLoader(EurocLoader):
+    """The generated dataset: EuRoC-ASL layout written by :mod:`vibench.data.synth` on first use."""
+
+    def recipe(self) -> Any:
+        from vibench.data import synth
+
+        return synth.recipe_from_config(self.config)
+
+    def prepare(self, progress: Any = None) -> None:
+        if all(self.is_present(s) for s in self.config.sequences):
+            return
+        from vibench.data import synth
+
+        synth.generate(self.config.root, self.recipe(), progress=progress)
+        require_present(self)
+
+    def sequence(self, name: str) -> Sequence:
+        self.config.folder(name)  # unknown names fail before generating anything
+        if not self.is_present(name):
+            self.prepare()
+        return super().sequence(name)
+
+
+class PennCosyvioLoader(DatasetLoader):
+    """PennCOSYVIO; see :mod:`vibench.data.penncosyvio` for the exact layout vibench expects."""
+
+    def sequence(self, name: str) -> Sequence:
+        from vibench.data import penncosyvio
+
+        return penncosyvio.load_sequence(self.config.name, name, self.config.root,
+                                         self.config.sequences[name] if name in self.config.sequences
+                                         else self.config.folder(name))
+
+    def groundtruth_file(self, name: str) -> Path:
+        from vibench.data import penncosyvio
+
+        return penncosyvio.groundtruth_path(self.config.root, self.config.sequences.get(name, name))
+
+
+def make_loader(config: Any) -> DatasetLoader:
+    """Instantiate the loader named by ``config.loader`` through the plugin registry."""
+    from vibench import registry
+
+    spec = registry.datasets().get(config.loader)
+    cls = spec.load()
+    loader = cls(config)
+    if not isinstance(loader, DatasetLoader):
+        raise VibenchError(f"dataset loader '{spec.name}' from plugin '{spec.source}' is not a "
+                           "vibench.api.DatasetLoader")
+    return loader
+
+
+def open_dataset(name: str, *, data_root: str | Path | None = None,
+                 user_file: str | Path | None = None) -> DatasetLoader:
+    from vibench.data.config import get_dataset
+
+    return make_loader(get_dataset(name, data_root=data_root, user_file=user_file))
