@@ -66,8 +66,10 @@ def site(tmp_path, monkeypatch):
 
 def test_builtins_come_through_the_hooks():
     loaded = plugins.get_plugins()
-    assert [i.name for i in loaded.infos] == ["vibench"]
-    assert "register_metrics" in loaded.infos[0].hooks
+    assert {i.name for i in loaded.infos} == {"vibench"}
+    hooks = {h for i in loaded.infos for h in i.hooks}
+    assert {"register_metrics", "register_datasets"} <= hooks
+    assert registry.datasets().get("euroc").source == "vibench"
     spec = registry.metrics().get("ate")
     assert spec.source == "vibench" and spec.target == "vibench.evaluation.metrics:ATE"
 
@@ -125,10 +127,10 @@ def test_load_plugins_allowlist(site, monkeypatch):
               GOOD_PLUGIN.format(metric="mb", method="xb", module="vibench_b"), impl=IMPL.format(value=1))
     monkeypatch.setenv("VIBENCH_LOAD_PLUGINS", "")
     plugins.reset()
-    assert [i.name for i in plugins.get_plugins().infos] == ["vibench"]
+    assert {i.name for i in plugins.get_plugins().infos} == {"vibench"}
     monkeypatch.setenv("VIBENCH_LOAD_PLUGINS", "vibench_b")
     plugins.reset()
-    assert [i.name for i in plugins.get_plugins().infos] == ["vibench", "vibench-b"]
+    assert {i.name for i in plugins.get_plugins().infos} == {"vibench", "vibench-b"}
     monkeypatch.delenv("VIBENCH_LOAD_PLUGINS")
     plugins.reset()
     assert {"vibench-a", "vibench-b"} <= {i.name for i in plugins.get_plugins().infos}

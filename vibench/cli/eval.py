@@ -53,6 +53,10 @@ def eval_command(
         help="Also write the results to FILE (.json, .csv, .md or .tex).")] = None,
     save_results: Annotated[Path | None, typer.Option(
         help="Write evo-compatible result zips (readable by evo_res) into DIR.")] = None,
+    data_root: Annotated[Path | None, typer.Option(
+        help="Dataset root for ground truth found through '# dataset:' headers.")] = None,
+    datasets: Annotated[Path | None, typer.Option(
+        "--datasets", envvar="VIBENCH_DATASETS", help="Extra datasets.yaml.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Score estimate trajectories against ground truth with evo-compatible numbers."""
@@ -82,6 +86,8 @@ def eval_command(
         est_times=str(est_times) if est_times else None,
         gt_times=str(gt_times) if gt_times else None,
         duplicates=duplicates,
+        data_root=str(data_root) if data_root else None,
+        datasets_file=str(datasets) if datasets else None,
         options=MetricOptions(delta=delta, delta_unit=delta_unit, all_pairs=all_pairs,
                               pairs_from_reference=pairs_from_reference, delta_tol=delta_tol),
     )

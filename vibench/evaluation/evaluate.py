@@ -34,6 +34,8 @@ class EvalSettings:
     gt_times: str | None = None
     duplicates: str = "error"
     options: MetricOptions = field(default_factory=MetricOptions)
+    data_root: str | None = None  # for ground truth found through a `# dataset:` header
+    datasets_file: str | None = None
 
 
 @dataclass
@@ -147,6 +149,7 @@ class Evaluator:
 
             raise UnknownNameError("alignment", settings.align, alignment.ALIGN_MODES)
         self._refs: dict[tuple[str, str | None], Trajectory] = {}
+        self._loaders: dict[tuple[Any, ...], Any] = {}
 
     def read_reference(self, path: Path) -> Trajectory:
         key = (str(path.resolve()), self.settings.gt_times)
@@ -158,16 +161,37 @@ class Evaluator:
 
     def resolve_reference(self, est_path: Path, est: Trajectory, gt: Path | None) -> Path:
         sequence = est.meta.get("sequence") or est_path.stem
+        if gt is None and est.meta.get("dataset") and est.meta.get("sequence"):
+            return self.reference_from_dataset(est_path, est.meta["dataset"], sequence)
         if gt is None:
             raise VibenchError(
                 f"{est_path}: no ground truth given; pass --gt FILE or --gt FOLDER "
-                f"(sequence '{sequence}')"
+                f"(sequence '{sequence}'), or give the file '# dataset:' and '# sequence:' header lines"
             )
         if gt.is_dir():
             return find_reference(gt, sequence)
         if not gt.exists():
             raise InputFileError(gt, "no such file")
         return gt
+
+    def reference_from_dataset(self, est_path: Path, dataset: str, sequence: str) -> Path:
+        """Ground truth named by the estimate's ``# dataset:`` / ``# sequence:`` header lines."""
+        from vibench.data.loaders import open_dataset
+
+        key = (dataset, self.settings.data_root, self.settings.datasets_file)
+        if key not in self._loaders:
+            self._loaders[key] = open_dataset(dataset, data_root=self.settings.data_root,
+                                              user_file=self.settings.datasets_file)
+        loader = self._loaders[key]
+        if sequence not in loader.config.sequences:
+            from vibench.errors import UnknownNameError
+
+            raise UnknownNameError(f"sequence of dataset '{dataset}' (header of {est_path})",
+                                   sequence, loader.config.sequences)
+        path = Path(loader.groundtruth_file(sequence))
+        if not path.exists():
+            loader.prepare()
+        return path
 
     def evaluate_file(self, est_path: Path, gt: Path | None) -> list[EvalResult]:
         s = self.settings

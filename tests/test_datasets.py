@@ -1,0 +1,267 @@
+"""datasets.yaml, the dataset loaders, `vibench data check` and ground truth found by header."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from conftest import shared, smooth_trajectory
+from vibench.cli import app
+from vibench.data.config import get_dataset, load_registry
+from vibench.data.loaders import DatasetMissingError, make_loader, open_dataset
+from vibench.data.sequence import SequenceWarning
+from vibench.errors import InputFileError, UnknownNameError, VibenchError
+
+runner = CliRunner()
+
+
+def test_shipped_splits_follow_the_paper():
+    reg = load_registry()
+    assert set(reg) == {"euroc", "penncosyvio", "industryvi", "synthetic"}
+    apr = reg["euroc"].split("apr")
+    assert apr.train == ("MH_01", "MH_03", "MH_05") and apr.test == ("MH_02", "MH_04")
+    rpr = reg["euroc"].split("rpr")
+    assert rpr.train == ("MH_01", "MH_03", "MH_05", "V1_02", "V2_01", "V2_03")
+    assert rpr.test == ("MH_02", "MH_04", "V1_01", "V1_03", "V2_02")
+    assert reg["penncosyvio"].split("apr", "fast").train == ("af",)
+    assert reg["penncosyvio"].split("rpr", "slow").test == ("bs",)
+    assert set(reg["industryvi"].splits["apr"]) == {"train1-test1", "train1-test2",
+                                                   "train2-test1", "train2-test2"}
+    for cfg in reg.values():
+        for task in cfg.splits.values():
+            for split in task.values():
+                assert not set(split.test) & set(split.train)
+                assert split.val_fraction == 0.1
+
+
+def test_root_expansion_and_override(monkeypatch, tmp_path):
+    monkeypatch.setenv("VIBENCH_DATA", str(tmp_path / "d"))
+    assert get_dataset("euroc").root == tmp_path / "d" / "euroc"
+    monkeypatch.delenv("VIBENCH_DATA")
+    assert str(get_dataset("euroc").root).endswith(".vibench/data/euroc")
+    assert get_dataset("euroc", data_root=tmp_path).root == tmp_path
+
+
+def _user_file(tmp_path, text):
+    path = tmp_path / "datasets.yaml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("body,pattern", [
+    ("datasets:\n  x: {sequences: [a]}\n", "lacks the required field 'loader'"),
+    ("datasets:\n  x: {loader: euroc, sequences: [a], splits: {apr: {d: {train: [a], test: [b]}}}}\n",
+     "unknown sequence in .*'b'"),
+    ("datasets:\n  x: {loader: euroc, sequences: [a, b], splits: {apr: {d: {train: [a], test: [a]}}}}\n",
+     "a is in test and in train"),
+    ("datasets:\n  x: {loader: euroc, sequences: [a], splits: {aprr: {d: {train: [a], test: [a]}}}}\n",
+     "did you mean 'apr'"),
+    ("datasets:\n  x: {loader: euroc, sequencs: [a]}\n", "did you mean 'sequences'"),
+    ("datasets:\n  x: [\n", r"datasets.yaml:\d+: not valid YAML"),
+])
+def test_schema_errors_are_clear(tmp_path, body, pattern):
+    path = _user_file(tmp_path, body)
+    with pytest.raises(VibenchError, match=pattern):
+        load_registry(path)
+
+
+def test_unknown_loader_errors_when_used(tmp_path):
+    path = _user_file(tmp_path, "datasets:\n  x: {loader: eurok, sequences: [a]}\n")
+    cfg = load_registry(path)["x"]
+    with pytest.raises(UnknownNameError, match="did you mean 'euroc'"):
+        make_loader(cfg)
+
+
+def test_missing_dataset_says_where_and_how(tmp_path):
+    loader = open_dataset("euroc", data_root=tmp_path / "nowhere")
+    with pytest.raises(DatasetMissingError) as info:
+        loader.prepare()
+    msg = str(info.value)
+    assert str(tmp_path / "nowhere") in msg and "VIBENCH_DATA" in msg
+    assert "ethz" in msg and "'synthetic' dataset needs no download" in msg
+
+
+def test_euroc_imu_and_camera_are_read_exactly():
+    root = shared("euroc/V1_01_easy_imu").parent
+    cfg = get_dataset("euroc", data_root=root)
+    cfg.sequences["V1_01"] = "V1_01_easy_imu"
+    seq = make_loader(cfg).sequence("V1_01")
+    imu = seq.imu
+    assert len(imu) == 29120 and imu.t_ns.dtype == np.int64
+    assert imu.t_ns[0] == 1403715273262142976
+    np.testing.assert_allclose(imu.gyro[0], [-0.0020943951023931952, 0.017453292519943295,
+                                             0.07749261878854824])
+    np.testing.assert_allclose(imu.accel[0], [9.0874956666666655, 0.13075533333333333,
+                                              -3.6938381666666662])
+    assert imu.rate_hz == 200 and imu.noise["gyroscope_noise_density"] == pytest.approx(1.6968e-4)
+    cam = seq.camera
+    assert len(cam) == 95 and cam.paths[0].name == "1403715273262142976.png"
+    assert cam.intrinsics == (458.654, 457.296, 367.215, 248.375) and cam.resolution == (752, 480)
+    assert cam.T_BS[0, 3] == pytest.approx(-0.0216401454975)
+    with pytest.raises(InputFileError, match="state_groundtruth_estimate0/data.csv: no such file"):
+        seq.groundtruth
+
+
+# ----------------------------------------------------------------------------- a tiny EuRoC dataset
+
+
+def write_euroc_sequence(root, name, *, seconds=4.0, cam_rate=20.0, imu_rate=200.0, gt_offset=0.0,
+                         images=True, drop_image=None):
+    import cv2
+
+    mav0 = root / name / "mav0"
+    t0 = 1403715273262142976
+    gt = smooth_trajectory(n=int(seconds * 200) + 40, rate=200.0)
+    gt_ns = t0 - 100_000_000 + int(gt_offset * 1e9) + np.arange(len(gt)) * 5_000_000
+    (mav0 / "state_groundtruth_estimate0").mkdir(parents=True)
+    rows = ["#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], "
+            "q_RS_z [], v_x, v_y, v_z, bw_x, bw_y, bw_z, ba_x, ba_y, ba_z"]
+    for ns, p, q in zip(gt_ns.tolist(), gt.xyz.tolist(), gt.q.tolist()):
+        rows.append(",".join([str(ns), *map(repr, p), repr(q[3]), *map(repr, q[:3])] + ["0"] * 9))
+    (mav0 / "state_groundtruth_estimate0" / "data.csv").write_text("\n".join(rows) + "\n")
+    imu_dir = mav0 / "imu0"
+    imu_dir.mkdir()
+    n_imu = int(seconds * imu_rate)
+    imu_ns = t0 + np.round(np.arange(n_imu) * 1e9 / imu_rate).astype(np.int64)
+    lines = ["#timestamp [ns],w_x,w_y,w_z,a_x,a_y,a_z"]
+    lines += [f"{ns},0.1,0.2,0.3,0.0,0.0,9.81" for ns in imu_ns]
+    (imu_dir / "data.csv").write_text("\n".join(lines) + "\n")
+    (imu_dir / "sensor.yaml").write_text("%YAML:1.0\nsensor_type: imu\nrate_hz: 200\n")
+    cam = mav0 / "cam0"
+    (cam / "data").mkdir(parents=True)
+    cam_ns = t0 + np.round(np.arange(int(seconds * cam_rate)) * 1e9 / cam_rate).astype(np.int64)
+    lines = ["#timestamp [ns],filename"]
+    rng = np.random.default_rng(0)
+    for k, ns in enumerate(cam_ns):
+        lines.append(f"{ns},{ns}.png")
+        if images and k != drop_image:
+            cv2.imwrite(str(cam / "data" / f"{ns}.png"), rng.integers(0, 255, (8, 8), dtype=np.uint8))
+    (cam / "data.csv").write_text("\n".join(lines) + "\n")
+    (cam / "sensor.yaml").write_text("%YAML:1.0\nrate_hz: 20\nresolution: [8, 8]\n"
+                                     "intrinsics: [8.0, 8.0, 4.0, 4.0]\n")
+    return mav0
+
+
+@pytest.fixture
+def tiny(tmp_path, monkeypatch):
+    root = tmp_path / "tiny"
+    for name in ("s1", "s2"):
+        write_euroc_sequence(root, name)
+    path = _user_file(tmp_path, f"""
+datasets:
+  tiny:
+    loader: euroc
+    root: {root}
+    rates: {{camera: 20, imu: 200, groundtruth: 200}}
+    sequences: [s1, s2]
+    splits: {{apr: {{default: {{train: [s1], test: [s2]}}}}}}
+""")
+    monkeypatch.setenv("VIBENCH_DATASETS", str(path))
+    return root
+
+
+def test_data_check_passes_on_a_good_dataset(tiny):
+    res = runner.invoke(app, ["data", "check", "tiny", "--json"])
+    assert res.exit_code == 0, res.output
+    reports = json.loads(res.stdout)
+    assert [r["ok"] for r in reports] == [True, True]
+    assert reports[0]["camera_frames"] == 80 and reports[0]["imu_samples"] == 800
+    assert reports[0]["imu_rate"] == pytest.approx(200.0)
+    assert reports[0]["camera_coverage"] == 1.0
+
+
+@pytest.mark.parametrize("problem,pattern", [
+    (dict(drop_image=3), "1 of 80 images listed in data.csv are missing"),
+    (dict(imu_rate=100.0), "IMU rate 100.0 Hz is far from the declared 200 Hz"),
+    (dict(gt_offset=100.0), "ground truth does not cover any camera timestamp"),
+])
+def test_data_check_finds_problems(tiny, problem, pattern):
+    shutil.rmtree(tiny / "s2")
+    write_euroc_sequence(tiny, "s2", **problem)
+    res = runner.invoke(app, ["data", "check", "tiny"])
+    assert res.exit_code == 1
+    assert pattern in res.stdout.replace("\n", " ") or pattern in res.stdout
+    assert "1 of 2 sequences of 'tiny' have problems (s2)" in res.stderr
+
+
+def test_bad_csv_row_names_file_and_line(tiny):
+    csv = tiny / "s1" / "mav0" / "imu0" / "data.csv"
+    lines = csv.read_text().splitlines()
+    lines[5] = "1403715273287142976,0.1,0.2"
+    csv.write_text("\n".join(lines) + "\n")
+    seq = open_dataset("tiny").sequence("s1")
+    with pytest.raises(InputFileError, match=r"imu0/data.csv:6: expected 7 columns"):
+        seq.imu
+
+
+def test_frames_outside_ground_truth_are_dropped_with_a_count(tmp_path):
+    root = tmp_path / "d"
+    write_euroc_sequence(root, "s", gt_offset=2.0)
+    from vibench.data.euroc import load_sequence
+
+    seq = load_sequence("d", "s", root / "s")
+    with pytest.warns(SequenceWarning, match=r"\d+ of 80 camera frames lie outside"):
+        idx = seq.frame_index
+    assert 0 < len(idx) < 80
+    poses = seq.frame_poses
+    assert len(poses) == len(idx)
+    # interpolated ground truth at the frame stamps (linear position between 200 Hz poses)
+    gt = seq.groundtruth
+    k = np.searchsorted(gt.t_ns, poses.t_ns[0])
+    frac = (poses.t_ns[0] - gt.t_ns[k - 1]) / (gt.t_ns[k] - gt.t_ns[k - 1])
+    np.testing.assert_allclose(poses.xyz[0], gt.xyz[k - 1] + frac * (gt.xyz[k] - gt.xyz[k - 1]))
+
+
+def test_sequence_without_camera_loads_for_inertial_methods(tmp_path):
+    root = tmp_path / "d"
+    mav0 = write_euroc_sequence(root, "s")
+    shutil.rmtree(mav0 / "cam0")
+    from vibench.data.euroc import load_sequence
+
+    seq = load_sequence("d", "s", root / "s")
+    assert seq.camera is None and not seq.has_camera and seq.has_imu
+    assert len(seq.imu_poses) == 800
+
+
+def test_eval_finds_ground_truth_from_header(tiny, tmp_path):
+    from vibench.trajectory import write_tum
+
+    seq = open_dataset("tiny").sequence("s2")
+    est = seq.groundtruth.subset(slice(0, None, 10))
+    est = est.with_poses(est.xyz + 0.01, est.q)
+    est.meta = {}
+    write_tum(tmp_path / "pred.tum", est, {"dataset": "tiny", "sequence": "s2", "method": "x"})
+    res = runner.invoke(app, ["eval", str(tmp_path / "pred.tum"), "--format", "json", "--align",
+                              "none"])
+    assert res.exit_code == 0, res.output
+    (rec,) = json.loads(res.stdout)
+    assert rec["reference"].endswith("s2/mav0/state_groundtruth_estimate0/data.csv")
+    assert rec["rmse"] == pytest.approx(np.sqrt(3) * 0.01)
+
+
+# ----------------------------------------------------------------------------- PennCOSYVIO
+
+
+def test_penncosyvio_layout(tmp_path):
+    pose = shared("penncosyvio/af/pose.txt")
+    root = tmp_path / "pc"
+    (root / "ground_truth" / "af").mkdir(parents=True)
+    shutil.copy(pose, root / "ground_truth" / "af" / "pose.txt")
+    vi = root / "visensor" / "af"
+    vi.mkdir(parents=True)
+    t = np.arange(0.0, 10.0, 0.005)
+    imu = np.column_stack([t, np.full_like(t, 1.0), np.full_like(t, 2.0), np.full_like(t, 9.8),
+                           np.full_like(t, 0.1), np.full_like(t, 0.2), np.full_like(t, 0.3)])
+    np.savetxt(vi / "imu.txt", imu)
+    (vi / "timestamps_cameras.txt").write_text("\n".join(f"{k + 1} {k * 0.05:.3f}" for k in range(40)))
+    seq = open_dataset("penncosyvio", data_root=root).sequence("af")
+    assert len(seq.groundtruth) == 2885 and seq.groundtruth.t_ns[0] == 18278000
+    np.testing.assert_allclose(seq.imu.accel[0], [1.0, 2.0, 9.8])  # accelerometer first in the file
+    np.testing.assert_allclose(seq.imu.gyro[0], [0.1, 0.2, 0.3])
+    assert seq.imu.rate_hz == pytest.approx(200.0)
+    assert len(seq.camera) == 40 and seq.camera.paths[1].name == "frame_0002.png"
+    assert seq.camera.t_ns[1] == 50_000_000
