@@ -1,0 +1,35 @@
+"""The paper's appendix parameter counts pin the baseline encoders (reference/methods.md §0)."""
+
+from __future__ import annotations
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder, count_parameters  # noqa: E402
+
+
+def test_googlenet_trunk_matches_torchvision_count():
+    assert count_parameters(GoogLeNetTrunk(3)) == 5_599_904
+    # + FC 2048 + position (3) and quaternion (4) heads = the paper's PoseNet count
+    assert 5_599_904 + (1024 * 2048 + 2048) + (2048 * 3 + 3) + (2048 * 4 + 4) == 7_713_447
+
+
+def test_flownet_encoder_plus_fc2048_matches_paper():
+    assert count_parameters(FlowNetSEncoder(6)) + 1024 * 2048 + 2048 == 16_715_520
+
+
+def test_imunet_count_is_the_described_network_not_the_papers():
+    # The paper's 961,031 cannot be reproduced by the described network; PyTorch's LSTM has two
+    # bias vectors, giving 1,161,735 with the Δp/Δq heads (Keras: 1,159,687).
+    assert count_parameters(IMUEncoder()) + (256 * 3 + 3) + (256 * 4 + 4) == 1_161_735
+
+
+def test_feature_taps_have_the_mmtm_channel_counts():
+    g = GoogLeNetTrunk(3).forward_features(torch.zeros(1, 3, 64, 64))
+    assert [v.shape[1] for v in g.values()] == [832, 832, 1024]
+    f = FlowNetSEncoder(6).forward_features(torch.zeros(1, 6, 64, 64))
+    assert [v.shape[1] for v in f.values()] == [512, 512, 1024]
+    i = IMUEncoder().forward_features(torch.zeros(1, 200, 3), torch.zeros(1, 200, 3))
+    assert [v.shape[1] for v in i.values()] == [256, 256, 256]
+    assert i["conv"].shape[2] == 60  # 200 -> 190 -> 180 -> 60

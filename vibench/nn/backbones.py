@@ -1,0 +1,197 @@
+"""The three baseline encoders of the paper, written from scratch (no torchvision).
+
+- :class:`GoogLeNetTrunk` (APR_V, PoseNet): torchvision's GoogLeNet without auxiliary heads and
+  classifier: BN conv blocks (eps 1e-3), its 3x3 kernel in the "5x5" branch, ceil-mode pooling.
+  5,599,904 parameters for 3-channel input; parameter names match torchvision's state dict.
+- :class:`FlowNetSEncoder` (RPR_V): FlowNetS with batch norm, conv1 .. conv6 (nine convolutions, no
+  conv6_1), LeakyReLU(0.1); 14,616,320 parameters for a 6-channel image pair. Names match
+  ClementPinard/FlowNetPytorch's ``flownets_bn``.
+- :class:`IMUEncoder` (RPR_I, IMUNet): separate gyroscope and accelerometer branches, each
+  Conv1d(3, 128, 11) -> Conv1d(128, 128, 11) -> MaxPool1d(3) (linear convolutions, as the Keras
+  reference), concatenated to 256 channels, then two BiLSTM(128) layers with dropout 0.25.
+
+Each exposes ``forward_features`` returning the named intermediate maps the fusion methods tap
+(GoogLeNet ``inception4e``, ``inception5a``, ``inception5b``; FlowNet ``conv5``, ``conv5_1``,
+``conv6``; IMU ``conv``, ``lstm1``, ``lstm2``) and ``stages`` to run stage by stage.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import torch
+from torch import nn
+
+
+class BasicConv2d(nn.Module):
+    def __init__(self, cin: int, cout: int, **kw: int) -> None:
+        super().__init__()
+        self.conv = nn.Conv2d(cin, cout, bias=False, **kw)
+        self.bn = nn.BatchNorm2d(cout, eps=0.001)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.relu(self.bn(self.conv(x)))
+
+
+class Inception(nn.Module):
+    def __init__(self, cin: int, ch1: int, ch3r: int, ch3: int, ch5r: int, ch5: int, pool: int) -> None:
+        super().__init__()
+        self.branch1 = BasicConv2d(cin, ch1, kernel_size=1)
+        self.branch2 = nn.Sequential(BasicConv2d(cin, ch3r, kernel_size=1),
+                                     BasicConv2d(ch3r, ch3, kernel_size=3, padding=1))
+        # torchvision's GoogLeNet uses a 3x3 kernel here (the paper's parameter count confirms it)
+        self.branch3 = nn.Sequential(BasicConv2d(cin, ch5r, kernel_size=1),
+                                     BasicConv2d(ch5r, ch5, kernel_size=3, padding=1))
+        self.branch4 = nn.Sequential(nn.MaxPool2d(3, stride=1, padding=1, ceil_mode=True),
+                                     BasicConv2d(cin, pool, kernel_size=1))
+        self.out_channels = ch1 + ch3 + ch5 + pool
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.cat([self.branch1(x), self.branch2(x), self.branch3(x), self.branch4(x)], 1)
+
+
+class GoogLeNetTrunk(nn.Module):
+    """GoogLeNet up to inception5b; ``forward`` returns the globally pooled 1024-d feature."""
+
+    out_channels = 1024
+    taps = {"inception4e": 832, "inception5a": 832, "inception5b": 1024}
+
+    def __init__(self, in_channels: int = 3) -> None:
+        super().__init__()
+        self.conv1 = BasicConv2d(in_channels, 64, kernel_size=7, stride=2, padding=3)
+        self.maxpool1 = nn.MaxPool2d(3, stride=2, ceil_mode=True)
+        self.conv2 = BasicConv2d(64, 64, kernel_size=1)
+        self.conv3 = BasicConv2d(64, 192, kernel_size=3, padding=1)
+        self.maxpool2 = nn.MaxPool2d(3, stride=2, ceil_mode=True)
+        self.inception3a = Inception(192, 64, 96, 128, 16, 32, 32)
+        self.inception3b = Inception(256, 128, 128, 192, 32, 96, 64)
+        self.maxpool3 = nn.MaxPool2d(3, stride=2, ceil_mode=True)
+        self.inception4a = Inception(480, 192, 96, 208, 16, 48, 64)
+        self.inception4b = Inception(512, 160, 112, 224, 24, 64, 64)
+        self.inception4c = Inception(512, 128, 128, 256, 24, 64, 64)
+        self.inception4d = Inception(512, 112, 144, 288, 32, 64, 64)
+        self.inception4e = Inception(528, 256, 160, 320, 32, 128, 128)
+        self.maxpool4 = nn.MaxPool2d(2, stride=2, ceil_mode=True)
+        self.inception5a = Inception(832, 256, 160, 320, 32, 128, 128)
+        self.inception5b = Inception(832, 384, 192, 384, 48, 128, 128)
+
+    def stages(self) -> list[tuple[str, nn.Module]]:
+        return [(n, m) for n, m in self.named_children()]
+
+    def forward_features(self, x: torch.Tensor) -> OrderedDict[str, torch.Tensor]:
+        out: OrderedDict[str, torch.Tensor] = OrderedDict()
+        for name, module in self.stages():
+            x = module(x)
+            if name in self.taps:
+                out[name] = x
+        return out
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        for _, module in self.stages():
+            x = module(x)
+        return torch.flatten(nn.functional.adaptive_avg_pool2d(x, 1), 1)
+
+
+def _flownet_conv(cin: int, cout: int, k: int, s: int) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, kernel_size=k, stride=s, padding=(k - 1) // 2, bias=False),
+        nn.BatchNorm2d(cout),
+        nn.LeakyReLU(0.1, inplace=True),
+    )
+
+
+class FlowNetSEncoder(nn.Module):
+    """FlowNetS-BN conv1..conv6 on a channel-stacked image pair; ``forward`` pools conv6 to 1024."""
+
+    out_channels = 1024
+    taps = {"conv5": 512, "conv5_1": 512, "conv6": 1024}
+    LAYERS = (
+        ("conv1", 64, 7, 2), ("conv2", 128, 5, 2), ("conv3", 256, 5, 2), ("conv3_1", 256, 3, 1),
+        ("conv4", 512, 3, 2), ("conv4_1", 512, 3, 1), ("conv5", 512, 3, 2), ("conv5_1", 512, 3, 1),
+        ("conv6", 1024, 3, 2),
+    )
+
+    def __init__(self, in_channels: int = 6) -> None:
+        super().__init__()
+        cin = in_channels
+        for name, cout, k, s in self.LAYERS:
+            self.add_module(name, _flownet_conv(cin, cout, k, s))
+            cin = cout
+
+    def stages(self) -> list[tuple[str, nn.Module]]:
+        return [(n, m) for n, m in self.named_children()]
+
+    def forward_features(self, x: torch.Tensor) -> OrderedDict[str, torch.Tensor]:
+        out: OrderedDict[str, torch.Tensor] = OrderedDict()
+        for name, module in self.stages():
+            x = module(x)
+            if name in self.taps:
+                out[name] = x
+        return out
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        for _, module in self.stages():
+            x = module(x)
+        return torch.flatten(nn.functional.adaptive_avg_pool2d(x, 1), 1)
+
+
+class IMUBranch(nn.Module):
+    def __init__(self, channels: int = 128, kernel: int = 11) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv1d(3, channels, kernel)
+        self.conv2 = nn.Conv1d(channels, channels, kernel)
+        self.pool = nn.MaxPool1d(3)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:  # (B, 3, T) -> (B, C, T')
+        return self.pool(self.conv2(self.conv1(x)))
+
+
+class IMUEncoder(nn.Module):
+    """IMUNet: gyro and accel branches -> concat (256 ch) -> BiLSTM(128) -> BiLSTM(128).
+
+    Input ``gyro`` and ``accel`` of shape (B, T, 3) (T = 200 by default). ``forward`` returns the
+    256-d last output of the second BiLSTM (Keras' last step: forward final state, backward state
+    after the whole reversed sequence).
+    """
+
+    out_channels = 256
+    taps = {"conv": 256, "lstm1": 256, "lstm2": 256}
+
+    def __init__(self, hidden: int = 128, dropout: float = 0.25) -> None:
+        super().__init__()
+        self.gyro = IMUBranch()
+        self.accel = IMUBranch()
+        self.lstm1 = nn.LSTM(256, hidden, batch_first=True, bidirectional=True)
+        self.lstm2 = nn.LSTM(2 * hidden, hidden, batch_first=True, bidirectional=True)
+        self.dropout = nn.Dropout(dropout)
+        self.hidden = hidden
+
+    def conv_features(self, gyro: torch.Tensor, accel: torch.Tensor) -> torch.Tensor:
+        """(B, 256, T') channel-first convolutional features."""
+        g = self.gyro(gyro.transpose(1, 2))
+        a = self.accel(accel.transpose(1, 2))
+        return torch.cat([g, a], dim=1)
+
+    def forward_features(self, gyro: torch.Tensor, accel: torch.Tensor) -> OrderedDict[str, torch.Tensor]:
+        out: OrderedDict[str, torch.Tensor] = OrderedDict()
+        c = self.conv_features(gyro, accel)
+        out["conv"] = c
+        h1, _ = self.lstm1(c.transpose(1, 2))
+        h1 = self.dropout(h1)
+        out["lstm1"] = h1.transpose(1, 2)
+        h2, _ = self.lstm2(h1)
+        out["lstm2"] = h2.transpose(1, 2)
+        return out
+
+    @staticmethod
+    def last_step(seq: torch.Tensor, hidden: int) -> torch.Tensor:
+        """Keras' last output of a BiLSTM over (B, T, 2H): forward at T-1, backward at 0."""
+        return torch.cat([seq[:, -1, :hidden], seq[:, 0, hidden:]], dim=1)
+
+    def forward(self, gyro: torch.Tensor, accel: torch.Tensor) -> torch.Tensor:
+        seq = self.forward_features(gyro, accel)["lstm2"].transpose(1, 2)
+        return self.dropout(self.last_step(seq, self.hidden))
+
+
+def count_parameters(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())
