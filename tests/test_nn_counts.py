@@ -26,9 +26,9 @@ def test_imunet_count_is_the_described_network_not_the_papers():
 
 
 def test_feature_taps_have_the_mmtm_channel_counts():
-    g = GoogLeNetTrunk(3).forward_features(torch.zeros(1, 3, 64, 64))
+    g = GoogLeNetTrunk(3).eval().forward_features(torch.zeros(1, 3, 64, 64))
     assert [v.shape[1] for v in g.values()] == [832, 832, 1024]
-    f = FlowNetSEncoder(6).forward_features(torch.zeros(1, 6, 64, 64))
+    f = FlowNetSEncoder(6).eval().forward_features(torch.zeros(1, 6, 64, 64))
     assert [v.shape[1] for v in f.values()] == [512, 512, 1024]
     i = IMUEncoder().forward_features(torch.zeros(1, 200, 3), torch.zeros(1, 200, 3))
     assert [v.shape[1] for v in i.values()] == [256, 256, 256]
