@@ -233,13 +233,15 @@ def _build(path: Path, paths: list[Path], size: Size, color: str, listed_in: Pat
     tmp = path.with_name(f".{path.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp")
     try:
         array = np.lib.format.open_memmap(tmp, mode="w+", dtype=np.uint8, shape=shape)
-        threads = workers or min(8, os.cpu_count() or 1)
-        with ThreadPoolExecutor(max_workers=threads) as pool:
+        pool = ThreadPoolExecutor(max_workers=workers or min(8, os.cpu_count() or 1))
+        try:
             decoded = pool.map(lambda p: decode_image(p, size, color, listed_in), paths)
             for i, image in enumerate(decoded):
                 array[i] = image
                 if progress is not None:
                     progress(i + 1, len(paths))
+        finally:  # on an error or Ctrl-C, drop the images not yet decoded
+            pool.shutdown(wait=True, cancel_futures=True)
         array.flush()
         del array
         os.replace(tmp, path)
