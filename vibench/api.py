@@ -107,3 +107,104 @@ class DatasetLoader(ABC):
         from vibench.data.loaders import require_present
 
         require_present(self)
+
+
+# ----------------------------------------------------------------------------- training methods
+
+
+@dataclass(frozen=True)
+class SampleSpec:
+    """Which training samples a method consumes (see :mod:`vibench.data.samples`).
+
+    ``kind`` is ``"apr"`` (one image or a tuple), ``"rpr_v"`` (image pairs), ``"rpr_i"`` (IMU
+    windows) or ``"fusion"`` (frame tuples with IMU windows); ``options`` go to the sample dataset
+    (``steps``, ``gap``, ``with_imu``, ``window``).
+    """
+
+    kind: str
+    options: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class ModelContext:
+    """What a method knows when it builds its model."""
+
+    task: str
+    image_channels: int  # channels of one image as the samples deliver it (1 gray, 3 rgb)
+    image_size: tuple[int, int]  # (width, height)
+    stats: Any  # vibench.data.samples.NormStats of the training split
+    config: dict[str, Any]  # the resolved run configuration (engine keys and method options)
+
+
+class Method(ABC):
+    """Base class of training methods, registered through ``register_methods``.
+
+    The method owns its model, its loss and the meaning of its outputs; the engine owns loops,
+    devices, mixed precision, checkpoints, logging and best-epoch selection on validation data.
+
+    Lifecycle: ``method = cls(task, options)``; ``method.sample_spec()``; the engine builds the
+    samples and their statistics; ``model = method.build(context)``; then per batch
+    ``training_step`` (default: ``loss`` + backward + optimiser step) and, for validation and
+    prediction, ``predict``, which returns metric-unit outputs: ``p`` (B, 3) and ``q`` (B, 4, xyzw)
+    for absolute methods, ``dp``/``dq`` for relative ones, optionally ``var_p``/``var_dp`` (B, 3)
+    variances. ``postprocess`` may refine a whole sequence's predictions (pose graph optimisation).
+    """
+
+    #: Tasks the method supports; the first is its default.
+    tasks: ClassVar[tuple[str, ...]] = ("apr",)
+    #: Modalities consumed: "camera", "imu".
+    inputs: ClassVar[tuple[str, ...]] = ("camera",)
+    #: Method options and their defaults; ``--set key=value`` is checked against them (type from
+    #: the default's type).
+    options: ClassVar[dict[str, Any]] = {}
+    #: Per preset ("quick", "paper") overrides of engine values (``epochs``, ``batch_size``,
+    #: ``lr``, ``image_size``) and of options.
+    presets: ClassVar[dict[str, dict[str, Any]]] = {}
+
+    def __init__(self, task: str, options: dict[str, Any]) -> None:
+        self.task = task
+        self.opts = {**self.options, **options}
+        self.context: ModelContext | None = None
+
+    def output_kind(self) -> str:
+        """``"absolute"`` (world poses per frame) or ``"relative"`` (pose changes per frame pair)."""
+        return "absolute" if self.task == "apr" else "relative"
+
+    @abstractmethod
+    def sample_spec(self) -> SampleSpec:
+        """The samples of :mod:`vibench.data.samples` this method trains and predicts on."""
+
+    @abstractmethod
+    def build(self, context: ModelContext) -> Any:
+        """Create the ``torch.nn.Module``; keep ``context`` (``self.context = context``)."""
+
+    @abstractmethod
+    def loss(self, model: Any, batch: dict[str, Any]) -> tuple[Any, dict[str, float]]:
+        """Training loss (a scalar tensor) and values to log."""
+
+    @abstractmethod
+    def predict(self, model: Any, batch: dict[str, Any]) -> dict[str, Any]:
+        """Metric-unit outputs for a batch (see the class docstring)."""
+
+    def training_step(self, model: Any, batch: dict[str, Any], optimizer: Any) -> dict[str, float]:
+        """One optimisation step; override for e.g. bi-level updates."""
+        optimizer.zero_grad(set_to_none=True)
+        loss, logs = self.loss(model, batch)
+        loss.backward()
+        optimizer.step()
+        return {"loss": float(loss.detach()), **logs}
+
+    def configure_optimizer(self, model: Any, lr: float) -> Any:
+        import torch
+
+        return torch.optim.Adam(model.parameters(), lr=lr)
+
+    def postprocess(self, outputs: dict[str, Any], sequence: Any) -> dict[str, Any]:
+        """Refine the predictions of one whole sequence (numpy arrays); default: unchanged."""
+        return outputs
+
+    def load_weights(self, model: Any, path: str) -> None:
+        """Initialise from a local weights file (``--set weights=PATH``)."""
+        from vibench.errors import VibenchError
+
+        raise VibenchError(f"method {type(self).__name__} does not accept a weights file")

@@ -31,6 +31,7 @@ from vibench import hookspecs
 DEFAULT_PLUGINS: tuple[str, ...] = (
     "vibench.default_plugins.metrics",
     "vibench.default_plugins.datasets",
+    "vibench.default_plugins.methods",
 )
 
 BUILTIN_SOURCE = "vibench"

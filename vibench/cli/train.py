@@ -1,0 +1,122 @@
+"""``vibench train``, ``vibench predict``, ``vibench quickstart``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from vibench.cli._common import cli_errors, console
+
+
+class EpochProgress:
+    """A rich progress bar per epoch: loss, validation error, samples/s, ETA."""
+
+    def __init__(self, quiet: bool, label: str) -> None:
+        self.quiet = quiet
+        self.label = label
+        self.bar: Any = None
+        self.task: Any = None
+        self.out = console(stderr=True)
+
+    def start_epoch(self, epoch: int, epochs: int, batches: int) -> None:
+        if self.quiet:
+            return
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+        if self.bar is not None:
+            self.bar.stop()
+        self.bar = Progress(TextColumn(f"{self.label} epoch {epoch}/{epochs}"), BarColumn(),
+                            MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
+                            TimeRemainingColumn(), console=self.out, transient=True)
+        self.bar.start()
+        self.task = self.bar.add_task("train", total=batches, info="")
+
+    def batch(self, done: int, loss: float, rate: float) -> None:
+        if self.bar is not None:
+            self.bar.update(self.task, completed=done, info=f"loss {loss:.4g}  {rate:.0f} samples/s")
+
+    def end_epoch(self, row: dict[str, Any], key: str) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+            self.bar = None
+        if self.quiet:
+            return
+        err = row.get(key)
+        mark = " *" if row.get("best") else ""
+        self.out.print(f"{self.label} epoch {row['epoch']}: loss {row['train_loss']:.4g}, "
+                       f"{key} {err:.4g}{mark}, {row['samples_per_s']:.0f} samples/s, "
+                       f"data wait {100 * row['data_wait_share']:.1f} %, {row['seconds']:.1f} s")
+
+
+def _print_results(records: list[dict[str, Any]], task: str) -> None:
+    from vibench.evaluation import report
+
+    report.print_rich(records, console())
+
+
+@cli_errors
+def train_command(
+    method: Annotated[str, typer.Option("--method", "-m", help="Method name (see `vibench methods`).")],
+    dataset: Annotated[str, typer.Option("--dataset", "-d", help="Dataset name (see `vibench datasets`).")],
+    split: Annotated[str | None, typer.Option(help="Split name of datasets.yaml. [default: the first]")] = None,
+    task: Annotated[str | None, typer.Option(help="apr | rpr. [default: the method's first]")] = None,
+    preset: Annotated[str | None, typer.Option(help="quick | paper. [default: quick for synthetic]")] = None,
+    epochs: Annotated[int | None, typer.Option(help="Epochs (overrides the preset).")] = None,
+    batch_size: Annotated[int | None, typer.Option(help="Batch size.")] = None,
+    lr: Annotated[float | None, typer.Option(help="Learning rate (Adam).")] = None,
+    seed: Annotated[int, typer.Option(help="Seed for python, numpy and torch.")] = 0,
+    device: Annotated[str, typer.Option(help="auto | cpu | cuda.")] = "auto",
+    out: Annotated[Path, typer.Option(help="Runs folder.")] = Path("runs"),
+    sets: Annotated[list[str] | None, typer.Option("--set", help="key=value (repeatable).")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue from checkpoints/last.pt.")] = False,
+    no_eval: Annotated[bool, typer.Option("--no-eval", help="Skip predicting and scoring the test split.")] = False,
+    data_root: Annotated[Path | None, typer.Option(help="Dataset root (overrides datasets.yaml).")] = None,
+    datasets: Annotated[Path | None, typer.Option("--datasets", envvar="VIBENCH_DATASETS",
+                                                  help="Extra datasets.yaml.")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress output.")] = False,
+) -> None:
+    """Train a method on a dataset split, select the best epoch on validation, score the test split."""
+    from vibench.engine.session import RunRequest
+    from vibench.engine.train import train
+
+    req = RunRequest(method=method, dataset=dataset, split=split, task=task, preset=preset,
+                     seed=seed, device=device, out=out, sets=list(sets or []), epochs=epochs,
+                     batch_size=batch_size, lr=lr, resume=resume, evaluate=not no_eval,
+                     quiet=quiet, data_root=str(data_root) if data_root else None,
+                     datasets_file=str(datasets) if datasets else None)
+    result = train(req, progress=EpochProgress(quiet, method))
+    if result.interrupted:
+        from vibench.cli._common import fail
+
+        raise fail(f"interrupted; {result.run_dir}/checkpoints/last.pt holds the last finished "
+                   "epoch, continue with --resume", code=130)
+    if not quiet:
+        best = "none" if result.best_epoch is None else f"epoch {result.best_epoch}"
+        console(stderr=True).print(f"run: {result.run_dir} (best {best})")
+    if result.records:
+        _print_results(result.records, req.task or "")
+
+
+@cli_errors
+def predict_command(
+    run_dir: Annotated[Path, typer.Argument(help="A run directory (holds config.json).")],
+    split: Annotated[str, typer.Option(help="Which part of the split: test | val | train.")] = "test",
+    checkpoint: Annotated[str, typer.Option(help="best | last.")] = "best",
+    corrupt: Annotated[str | None, typer.Option(
+        help="Corrupt the images: NAME[:SEVERITY], e.g. blur:3 (see vibench.data.corruptions).")] = None,
+    record_gates: Annotated[bool, typer.Option(
+        "--record-gates", help="Save fusion gates (SSF masks, MMTM excitations) per frame.")] = False,
+    device: Annotated[str, typer.Option(help="auto | cpu | cuda.")] = "auto",
+    score: Annotated[bool, typer.Option(help="Score the predictions against ground truth.")] = True,
+) -> None:
+    """Predict a split's sequences with a trained run; write predictions/<sequence>.tum."""
+    from vibench.engine.predict import predict_run, score_run
+
+    files = predict_run(run_dir, part=split, which=checkpoint, corrupt=corrupt, device=device,
+                        record_gates=record_gates)
+    console(stderr=True).print(f"wrote {len(files)} predictions to {files[0].parent}")
+    if score and split == "test":
+        records = score_run(run_dir, folder=files[0].parent if corrupt else None)
+        _print_results(records, "")

@@ -1,0 +1,1 @@
+"""Training and prediction: loops, devices, checkpoints, run directories."""

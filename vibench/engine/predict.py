@@ -1,0 +1,172 @@
+"""``vibench predict``: run a trained model over a split's sequences and write TUM trajectories;
+``score_run``: evaluate them against the dataset's ground truth (``results.json``)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from vibench import __version__, geometry
+from vibench.engine import checkpoint as ckpt
+from vibench.engine.loop import to_device
+from vibench.engine.session import pick_device, session_from_run
+from vibench.errors import VibenchError
+from vibench.io_utils import write_text_atomic
+from vibench.trajectory import Trajectory, write_tum
+
+TASK_METRICS = {"apr": ("med", "rel", "ate"), "rpr": ("rel", "ate", "atle")}
+
+
+def integrate(p0: np.ndarray, q0: np.ndarray, dp: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Chain relative poses from (p0, q0): ``p <- p + R(q) dp``, ``q <- q dq`` (normalised)."""
+    n = len(dp)
+    xyz = np.empty((n + 1, 3))
+    q = np.empty((n + 1, 4))
+    xyz[0], q[0] = p0, geometry.normalize(q0)
+    dq = geometry.normalize(dq)
+    for k in range(n):
+        xyz[k + 1] = xyz[k] + geometry.rotate(q[k], dp[k])
+        q[k + 1] = geometry.normalize(geometry.mul(q[k], dq[k]))
+    return xyz, q
+
+
+def _collect(session: Any, model: torch.nn.Module, dataset: Any, device: torch.device,
+             record_gates: bool) -> dict[str, np.ndarray]:
+    loader = DataLoader(dataset, batch_size=int(session.engine["eval_batch_size"]), shuffle=False,
+                        num_workers=int(session.engine["num_workers"]))
+    parts: dict[str, list[np.ndarray]] = {}
+    model.eval()
+    with torch.no_grad():
+        for batch in loader:
+            batch = to_device(batch, device)
+            out = session.method.predict(model, batch)
+            out = {k: v for k, v in out.items() if record_gates or not k.startswith("gate")}
+            out.setdefault("t_ns", batch["t_ns"])
+            for k, v in out.items():
+                parts.setdefault(k, []).append(v.detach().float().cpu().numpy()
+                                               if k != "t_ns" else v.cpu().numpy())
+    return {k: np.concatenate(v) for k, v in parts.items()}
+
+
+def _header(session: Any, seq: Any, kind: str, part: str, which: str,
+            corrupt: str | None) -> dict[str, Any]:
+    meta = {"dataset": session.loader.config.name, "sequence": seq.name,
+            "method": session.spec.name, "task": session.task, "kind": kind,
+            "split": session.split.name, "part": part, "seed": session.request.seed,
+            "checkpoint": which, "vibench": __version__}
+    if corrupt:
+        meta["corruption"] = corrupt
+    return meta
+
+
+def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np.ndarray],
+                    meta: dict[str, Any]) -> Path:
+    t_ns = outputs["t_ns"].astype(np.int64)
+    if session.method.output_kind() == "absolute":
+        stamps = t_ns if t_ns.ndim == 1 else t_ns[:, t_ns.shape[1] // 2]
+        traj = Trajectory(stamps / 1e9, outputs["p"], geometry.canonical(outputs["q"]), stamps)
+        extra_var = outputs.get("var_p")
+    else:
+        if t_ns.ndim != 2 or t_ns.shape[1] != 2:
+            raise VibenchError("relative predictions need (t_a, t_b) stamps per sample")
+        start = seq.poses_at(t_ns[:1, 0])
+        xyz, q = integrate(start.xyz[0], start.q[0], outputs["dp"], outputs["dq"])
+        stamps = np.concatenate([t_ns[:1, 0], t_ns[:, 1]])
+        traj = Trajectory(stamps / 1e9, xyz, geometry.canonical(q), stamps)
+        rel = np.column_stack([outputs["dp"], geometry.normalize(outputs["dq"])])
+        lines = ["# relative poses from frame a to frame b, in frame a",
+                 "# t_a_ns t_b_ns dx dy dz qx qy qz qw"]
+        lines += [f"{a} {b} " + " ".join(map(repr, r))
+                  for a, b, r in zip(t_ns[:, 0].tolist(), t_ns[:, 1].tolist(), rel.tolist())]
+        write_text_atomic(out_dir / f"{seq.name}.relative.txt", "\n".join(lines) + "\n")
+        extra_var = outputs.get("var_dp")
+    path = out_dir / f"{seq.name}.tum"
+    write_tum(path, traj, meta)
+    if extra_var is not None:
+        var_stamps = stamps if session.method.output_kind() == "absolute" else t_ns[:, 1]
+        lines = ["# predicted variances (aleatoric), m^2", "# t_ns var_x var_y var_z"]
+        lines += [f"{t} " + " ".join(map(repr, v))
+                  for t, v in zip(var_stamps.tolist(), np.asarray(extra_var).tolist())]
+        write_text_atomic(out_dir / f"{seq.name}.variance.txt", "\n".join(lines) + "\n")
+    gates = {k: v for k, v in outputs.items() if k.startswith("gate")}
+    if gates:
+        np.savez(out_dir / f"{seq.name}.gates.npz", t_ns=t_ns, **gates)
+    return path
+
+
+def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best",
+                corrupt: str | None = None, device: str = "auto", quiet: bool = True,
+                record_gates: bool = False) -> list[Path]:
+    """Predict every sequence of ``part`` (train | val | test) with checkpoint ``which``."""
+    from vibench.data import samples
+
+    if part not in ("train", "val", "test"):
+        from vibench.errors import UnknownNameError
+
+        raise UnknownNameError("split part", part, ("train", "val", "test"))
+    if which not in ("best", "last"):
+        from vibench.errors import UnknownNameError
+
+        raise UnknownNameError("checkpoint", which, ("best", "last"))
+    session, cfg = session_from_run(Path(run_path), device=device)
+    dev = pick_device(device)
+    corruption = None
+    if corrupt:
+        from vibench.data.corruptions import parse_corruption
+
+        corruption = parse_corruption(corrupt, seed=session.request.seed)
+    stats = samples.NormStats.from_dict(cfg["stats"])
+    path = session.run.checkpoint(which)
+    state = ckpt.load(path)
+    seqs = session.sequences(part)
+    if not seqs:
+        raise VibenchError(f"split '{session.split.name}' has no {part} sequences")
+    spec = session.sample_spec
+    datasets = samples.sequence_datasets(spec.kind, seqs, stats=stats,
+                                         image=session.image_options(), corruption=corruption,
+                                         **spec.options)
+    from vibench.engine.train import image_channels
+
+    model = session.method.build(session.model_context(stats, image_channels(datasets[0])))
+    ckpt.load_model_state(model, state, path)
+    model.to(dev)
+    kind = "absolute" if session.method.output_kind() == "absolute" else "integrated-relative"
+    out_dir = session.run.predictions
+    if corrupt:
+        out_dir = out_dir / ("corrupt-" + corrupt.replace(":", "-").replace("+", "_"))
+    if part != "test":
+        out_dir = out_dir / part
+    written = []
+    for seq, ds in zip(seqs, datasets):
+        outputs = _collect(session, model, ds, dev, record_gates)
+        outputs = session.method.postprocess(outputs, seq)
+        meta = _header(session, seq, kind, part, which, corrupt)
+        written.append(_write_sequence(out_dir, session, seq, outputs, meta))
+    return written
+
+
+def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list[dict[str, Any]]:
+    """Score a run's test predictions; write ``results.json`` and return its records."""
+    from vibench.evaluation.evaluate import EvalSettings, evaluate
+
+    session, cfg = session_from_run(Path(run_path))
+    pred = Path(folder) if folder else session.run.predictions
+    files = sorted(pred.glob("*.tum"))
+    if not files:
+        raise VibenchError(f"{pred}: no predictions to score (run `vibench predict` first)")
+    settings = EvalSettings(metrics=TASK_METRICS[session.task], sync="interpolate",
+                            data_root=cfg.get("data_root"))
+    results = evaluate(files, None, settings)
+    records = [r.record for r in results]
+    for rec in records:
+        rec["split"] = session.split.name
+    payload = {"run": str(session.run.path), "method": cfg["method"], "dataset": cfg["dataset"],
+               "split": cfg["split"], "task": cfg["task"], "seed": cfg["seed"], "records": records}
+    if folder is None:
+        write_text_atomic(session.run.results_file, json.dumps(payload, indent=2, default=str) + "\n")
+    return records

@@ -1,0 +1,228 @@
+"""``vibench train``: fit a method on a dataset split, select the best epoch on validation data,
+then predict and score the test split."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from vibench.engine import checkpoint as ckpt
+from vibench.engine.loop import errors_of, main_error_key, summarize, to_device
+from vibench.engine.session import RunRequest, Session, check_inputs, open_session, pick_device
+from vibench.errors import InputFileError, VibenchError
+
+#: Engine and method values that must match for --resume to continue a run.
+_RESUME_KEYS = ("method", "dataset", "split", "task", "seed", "options")
+
+
+@dataclass
+class TrainResult:
+    run_dir: Path
+    best_epoch: int | None
+    best_error: float | None
+    records: list[dict[str, Any]]
+    interrupted: bool = False
+
+
+def build_training_data(session: Session) -> Any:
+    from vibench.data import samples
+
+    spec = session.sample_spec
+    train_seqs = session.sequences("train")
+    for seq in train_seqs[:1]:
+        check_inputs(session.spec.name, session.method.inputs, seq)
+    opts = dict(spec.options)
+    if session.split.val:
+        data = samples.load_data(spec.kind, train_seqs, image=session.image_options())
+        ranges = [range(0, len(d)) for d in data]
+        stats = samples.compute_stats(data, ranges, opts.get("window", samples.IMU_WINDOW))
+        train = samples.concat([samples.make_dataset(spec.kind, d, r, stats=stats, **opts)
+                                for d, r in zip(data, ranges)])
+        val = samples.concat(samples.sequence_datasets(
+            spec.kind, session.sequences("val"), stats=stats, image=session.image_options(),
+            **opts))
+        return train, val, stats
+    out = samples.training_datasets(spec.kind, train_seqs,
+                                    val_fraction=float(session.engine["val_fraction"]),
+                                    image=session.image_options(), **opts)
+    return out.train, out.val, out.stats
+
+
+def image_channels(dataset: Any) -> int:
+    item = dataset[0]
+    for key in ("image", "images"):
+        if key in item:
+            return int(item[key].shape[-3])
+    return 0
+
+
+def _loader(dataset: Any, batch_size: int, *, shuffle: bool, seed: int, epoch: int,
+            workers: int, pin: bool) -> DataLoader:
+    gen = torch.Generator()
+    gen.manual_seed(seed * 7919 + epoch)
+    return DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, generator=gen,
+                      num_workers=workers, pin_memory=pin,
+                      drop_last=shuffle and len(dataset) > batch_size,
+                      persistent_workers=False)
+
+
+def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.device) -> dict[str, float]:
+    model.eval()
+    parts, losses = [], []
+    loader = _loader(val, int(session.engine["eval_batch_size"]), shuffle=False, seed=0, epoch=0,
+                     workers=int(session.engine["num_workers"]), pin=device.type == "cuda")
+    with torch.no_grad():
+        for batch in loader:
+            batch = to_device(batch, device)
+            outputs = session.method.predict(model, batch)
+            parts.append(errors_of(outputs, batch))
+            loss, _ = session.method.loss(model, batch)
+            losses.append(float(loss))
+    out = summarize(parts)
+    out["val_loss"] = float(np.mean(losses)) if losses else math.nan
+    return out
+
+
+def _check_resume(session: Session, saved: dict[str, Any], path: Path) -> None:
+    now = json.loads(json.dumps(session.config_record(None), default=str))
+    old = json.loads(saved.get("config_json", "{}"))
+    for key in _RESUME_KEYS:
+        if old.get(key) != now.get(key):
+            raise InputFileError(path, f"incompatible checkpoint: its {key} is {old.get(key)!r}, "
+                                       f"this run's is {now.get(key)!r}")
+
+
+def train(req: RunRequest, progress: Any = None) -> TrainResult:
+    """Train, select, and (unless ``req.evaluate`` is False) predict and score the test split."""
+    session = open_session(req)
+    run = session.run
+    device = pick_device(req.device)
+    session.loader.prepare(progress=None)
+    last_path = run.checkpoint("last")
+    if run.path.exists() and last_path.exists() and not req.resume:
+        raise VibenchError(f"{run.path} already holds a run; pass --resume to continue it or "
+                           "--out DIR for a new one")
+    torch.manual_seed(req.seed)
+    np.random.seed(req.seed % 2**32)
+    train_set, val_set, stats = build_training_data(session)
+    if len(train_set) == 0 or len(val_set) == 0:
+        raise VibenchError(f"no training or validation samples for {session.spec.name} on "
+                           f"{session.loader.config.name}/{session.split.name}")
+    channels = image_channels(train_set)
+    method = session.method
+    model = method.build(session.model_context(stats, channels)).to(device)
+    optimizer = method.configure_optimizer(model, float(session.engine["lr"]))
+    config = session.config_record(stats)
+    rows: list[dict[str, Any]] = []
+    start_epoch, best_error, best_epoch = 0, math.inf, None
+    if req.resume and last_path.exists():
+        saved = ckpt.load(last_path)
+        _check_resume(session, saved, last_path)
+        ckpt.load_model_state(model, saved, last_path)
+        try:
+            optimizer.load_state_dict(saved["optimizer"])
+        except (ValueError, KeyError) as exc:
+            raise InputFileError(last_path, f"optimizer state does not fit: {exc}") from None
+        start_epoch = int(saved["epoch"])
+        best_error = float(saved.get("best_error", math.inf))
+        best_epoch = saved.get("best_epoch")
+        rows = run.read_metrics()[:start_epoch]
+    run.path.mkdir(parents=True, exist_ok=True)
+    run.write_config(config)
+
+    kind = method.output_kind()
+    key = main_error_key(kind)
+    epochs = int(session.engine["epochs"])
+    bs = int(session.engine["batch_size"])
+    max_batches = int(session.engine["max_batches"])
+    amp = bool(session.engine["amp"]) and device.type == "cuda"
+    clip = float(session.engine["grad_clip"])
+    interrupted = False
+
+    def state(epoch: int) -> dict[str, Any]:
+        return {"model": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch,
+                "best_error": best_error, "best_epoch": best_epoch,
+                "config_json": json.dumps(config, default=str)}
+
+    if start_epoch == 0 and not run.checkpoint("best").exists():
+        ckpt.save(run.checkpoint("best"), state(0))  # epochs=0 still gives a usable checkpoint
+    try:
+        for epoch in range(start_epoch, epochs):
+            # Every epoch's randomness depends only on (seed, epoch): resuming is exact.
+            torch.manual_seed(req.seed * 100_003 + epoch)
+            model.train()
+            loader = _loader(train_set, bs, shuffle=True, seed=req.seed, epoch=epoch,
+                             workers=int(session.engine["num_workers"]),
+                             pin=device.type == "cuda")
+            n_batches = len(loader) if not max_batches else min(max_batches, len(loader))
+            if progress is not None:
+                progress.start_epoch(epoch + 1, epochs, n_batches)
+            t0 = time.perf_counter()
+            wait = 0.0
+            seen = 0
+            losses: list[float] = []
+            t_ready = time.perf_counter()
+            for b, batch in enumerate(loader):
+                if b >= n_batches:
+                    break
+                wait += time.perf_counter() - t_ready
+                batch = to_device(batch, device)
+                if clip > 0:
+                    logs = _step_with_clip(method, model, batch, optimizer, clip)
+                else:
+                    with torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp):
+                        logs = method.training_step(model, batch, optimizer)
+                if not math.isfinite(logs["loss"]):
+                    raise VibenchError(f"training diverged at epoch {epoch + 1}, batch {b + 1} "
+                                       f"(loss {logs['loss']}); lower --lr")
+                losses.append(logs["loss"])
+                seen += len(next(v for v in batch.values() if isinstance(v, torch.Tensor)))
+                if progress is not None:
+                    progress.batch(b + 1, logs["loss"], seen / max(time.perf_counter() - t0, 1e-9))
+                t_ready = time.perf_counter()
+            train_s = time.perf_counter() - t0
+            val = validate(session, model, val_set, device)
+            seconds = time.perf_counter() - t0
+            error = val.get(key, math.nan)
+            improved = math.isfinite(error) and error < best_error
+            if improved:
+                best_error, best_epoch = error, epoch + 1
+            row = {"epoch": epoch + 1, "train_loss": float(np.mean(losses)) if losses else math.nan,
+                   **val, "samples_per_s": seen / max(train_s, 1e-9),
+                   "data_wait_share": wait / max(train_s, 1e-9), "seconds": seconds,
+                   "lr": float(optimizer.param_groups[0]["lr"]), "best": improved}
+            rows.append(row)
+            ckpt.save(last_path, state(epoch + 1))
+            if improved:
+                ckpt.save(run.checkpoint("best"), state(epoch + 1))
+            run.write_metrics(rows)
+            if progress is not None:
+                progress.end_epoch(row, key)
+    except KeyboardInterrupt:
+        interrupted = True
+    records: list[dict[str, Any]] = []
+    if not interrupted and req.evaluate:
+        from vibench.engine.predict import predict_run, score_run
+
+        predict_run(run.path, device=req.device, quiet=req.quiet)
+        records = score_run(run.path)
+    return TrainResult(run.path, best_epoch, None if best_epoch is None else best_error, records,
+                       interrupted)
+
+
+def _step_with_clip(method: Any, model: torch.nn.Module, batch: dict[str, Any],
+                    optimizer: Any, clip: float) -> dict[str, float]:
+    optimizer.zero_grad(set_to_none=True)
+    loss, logs = method.loss(model, batch)
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(model.parameters(), clip)
+    optimizer.step()
+    return {"loss": float(loss.detach()), **logs}

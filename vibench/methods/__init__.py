@@ -1,0 +1,1 @@
+"""The built-in methods, registered as default plugins through ``register_methods``."""

@@ -1,0 +1,64 @@
+"""Shared pieces of the built-in methods: input preparation, weights files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from vibench.errors import InputFileError, VibenchError
+
+
+def as_rgb(images: torch.Tensor) -> torch.Tensor:
+    """(..., C, H, W) with C = 1 repeated to 3 channels (gray images fed as 3 channels)."""
+    if images.shape[-3] == 1:
+        return images.expand(*images.shape[:-3], 3, *images.shape[-2:])
+    return images
+
+
+def stack_pair(images: torch.Tensor) -> torch.Tensor:
+    """(B, 2, C, H, W) -> (B, 2C, H, W): FlowNet's channel-stacked image pair (C = 3)."""
+    images = as_rgb(images)
+    return images.flatten(1, 2)
+
+
+def load_state_dict_file(path: str | Path) -> dict[str, torch.Tensor]:
+    """A local weights file, read with ``torch.load(weights_only=True)``; unwraps ``state_dict``."""
+    path = Path(path)
+    if not path.exists():
+        raise InputFileError(path, "no such weights file")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise InputFileError(path, f"cannot be read as a torch weights file: {exc}") from None
+    if isinstance(data, dict) and isinstance(data.get("state_dict"), dict):
+        data = data["state_dict"]
+    if not isinstance(data, dict) or not all(isinstance(v, torch.Tensor) for v in data.values()):
+        raise InputFileError(path, "expected a state dict of tensors")
+    return {k.removeprefix("module."): v for k, v in data.items()}
+
+
+def load_into(module: torch.nn.Module, state: dict[str, Any], path: str | Path, what: str,
+              skip_prefixes: tuple[str, ...] = ()) -> int:
+    """Copy matching tensors into ``module``; error when nothing or something mismatched fits."""
+    own = module.state_dict()
+    picked = {k: v for k, v in state.items() if not k.startswith(skip_prefixes)}
+    missing = [k for k in own if k not in picked and not k.endswith("num_batches_tracked")]
+    shape_bad = [k for k, v in picked.items() if k in own and own[k].shape != v.shape]
+    if shape_bad:
+        k = shape_bad[0]
+        raise InputFileError(path, f"{what}: tensor '{k}' has shape {tuple(picked[k].shape)}, "
+                                   f"expected {tuple(own[k].shape)}")
+    usable = {k: v for k, v in picked.items() if k in own}
+    if not usable or missing:
+        raise InputFileError(path, f"not a {what} state dict ({len(missing)} of {len(own)} tensors "
+                                   f"missing, e.g. '{missing[0] if missing else '?'}')")
+    module.load_state_dict(usable, strict=False)
+    return len(usable)
+
+
+def require(batch: dict[str, Any], *keys: str) -> None:
+    for k in keys:
+        if k not in batch:
+            raise VibenchError(f"batch lacks '{k}' (wrong sample kind for this method)")

@@ -1,0 +1,196 @@
+"""The paper's three baselines: PoseNet (APR_V), IMUNet (RPR_I), FlowNet (RPR_V)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from torch import nn
+
+from vibench.api import Method, ModelContext, SampleSpec
+from vibench.methods._common import as_rgb, load_into, load_state_dict_file, stack_pair
+from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder
+from vibench.nn.heads import PoseHead, identity_bias_
+from vibench.nn.losses import (
+    HomoscedasticLoss,
+    normalize_quat,
+    position_distance,
+    quaternion_distance,
+    quaternion_multiplicative_error,
+)
+
+QUICK = {"epochs": 6, "batch_size": 32, "lr": 3e-4, "image_size": 64}
+
+
+class PoseNetNet(nn.Module):
+    """GoogLeNet trunk -> global pooling -> FC 2048 -> position (3) and quaternion (4).
+
+    7,713,447 parameters for 3-channel input (the paper's appendix count).
+    """
+
+    def __init__(self, dropout: float = 0.5) -> None:
+        super().__init__()
+        self.trunk = GoogLeNetTrunk(3)
+        self.head = PoseHead(1024, 2048, dropout)
+
+    def forward(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.head(self.trunk(as_rgb(image)))
+
+
+class WithLoss(nn.Module):
+    """A network plus the learnable weights of its loss (so both are optimised and saved)."""
+
+    def __init__(self, net: nn.Module, criterion: nn.Module) -> None:
+        super().__init__()
+        self.net = net
+        self.criterion = criterion
+
+    def forward(self, *args: Any) -> Any:
+        return self.net(*args)
+
+
+class PoseNet(Method):
+    """APR_V: absolute pose from one image (Kendall & Cipolla's learned loss weighting).
+
+    Positions are regressed in units of the training split's position spread (normalised by its
+    mean and std) and de-normalised in ``predict``.
+    """
+
+    tasks = ("apr",)
+    inputs = ("camera",)
+    options = {"dropout": 0.5, "s_x": 0.0, "s_q": -3.0, "weights": ""}
+    presets = {"quick": QUICK, "paper": {}}
+
+    def sample_spec(self) -> SampleSpec:
+        return SampleSpec("apr")
+
+    def build(self, context: ModelContext) -> nn.Module:
+        self.context = context
+        model = WithLoss(PoseNetNet(self.opts["dropout"]),
+                         HomoscedasticLoss(self.opts["s_x"], self.opts["s_q"]))
+        if self.opts["weights"]:
+            self.load_weights(model, self.opts["weights"])
+        return model
+
+    def _normalize(self, p: torch.Tensor) -> torch.Tensor:
+        s = self.context.stats
+        mean = torch.as_tensor(s.position_mean, dtype=p.dtype, device=p.device)
+        std = torch.as_tensor(s.position_std, dtype=p.dtype, device=p.device)
+        return (p - mean) / std
+
+    def _denormalize(self, p: torch.Tensor) -> torch.Tensor:
+        s = self.context.stats
+        mean = torch.as_tensor(s.position_mean, dtype=p.dtype, device=p.device)
+        std = torch.as_tensor(s.position_std, dtype=p.dtype, device=p.device)
+        return p * std + mean
+
+    def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+        p, q = model(batch["image"])
+        lp = position_distance(p, self._normalize(batch["p"]))
+        lq = quaternion_distance(q, batch["q"])
+        return model.criterion(lp, lq), {"loss_p": float(lp.detach()), "loss_q": float(lq.detach())}
+
+    def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+        p, q = model(batch["image"])
+        return {"p": self._denormalize(p), "q": normalize_quat(q)}
+
+    def load_weights(self, model: nn.Module, path: str) -> None:
+        """torchvision GoogLeNet (ImageNet) state dict: the trunk; its classifier is skipped."""
+        state = load_state_dict_file(path)
+        load_into(model.net.trunk, state, path, "torchvision GoogLeNet",
+                  skip_prefixes=("fc.", "aux1.", "aux2."))
+
+
+class IMUNetNet(nn.Module):
+    """IMUNet (Silva et al.): gyro/accel Conv1d branches, two BiLSTM(128), Δp (3) and Δq (4).
+
+    The paper's appendix gives 961,031 parameters, which the described network cannot produce: it
+    has 1,161,735 in PyTorch (two LSTM bias vectors; 1,159,687 in Keras). We implement the
+    described network.
+    """
+
+    def __init__(self, dropout: float = 0.25) -> None:
+        super().__init__()
+        self.encoder = IMUEncoder(128, dropout)
+        self.head = identity_bias_(PoseHead(256, None))
+
+    def forward(self, gyro: torch.Tensor, accel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.head(self.encoder(gyro, accel))
+
+
+class _Relative(Method):
+    """Shared loss and prediction of the relative-pose baselines (IMUNet's learned weighting)."""
+
+    tasks = ("rpr",)
+
+    def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+        dp, dq = self.forward(model, batch)
+        lp = (dp - batch["dp"]).abs().mean()
+        lq = quaternion_multiplicative_error(dq, batch["dq"])
+        return model.criterion(lp, lq), {"loss_p": float(lp.detach()), "loss_q": float(lq.detach())}
+
+    def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+        dp, dq = self.forward(model, batch)
+        return {"dp": dp, "dq": normalize_quat(dq)}
+
+    def forward(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+        raise NotImplementedError
+
+
+class IMUNet(_Relative):
+    """RPR_I: relative pose between two frames from the 200-sample IMU window ending at the second."""
+
+    inputs = ("imu",)
+    options = {"dropout": 0.25}
+    presets = {"quick": {**QUICK, "epochs": 8, "lr": 1e-3}, "paper": {}}
+
+    def sample_spec(self) -> SampleSpec:
+        return SampleSpec("rpr_i")
+
+    def build(self, context: ModelContext) -> nn.Module:
+        self.context = context
+        return WithLoss(IMUNetNet(self.opts["dropout"]), HomoscedasticLoss(0.0, 0.0))
+
+    def forward(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+        return model(batch["gyro"], batch["accel"])
+
+
+class FlowNetNet(nn.Module):
+    """FlowNetS-BN encoder (conv1..conv6) -> global pooling (1024) -> FC 2048 -> Δp, Δq.
+
+    Encoder + FC 2048 = 16,715,520 parameters (the paper's count, which excludes the 3/4 heads).
+    """
+
+    def __init__(self, dropout: float = 0.5) -> None:
+        super().__init__()
+        self.encoder = FlowNetSEncoder(6)
+        self.head = identity_bias_(PoseHead(1024, 2048, dropout))
+
+    def forward(self, pair: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.head(self.encoder(stack_pair(pair)))
+
+
+class FlowNet(_Relative):
+    """RPR_V: relative pose from two consecutive images stacked on channels."""
+
+    inputs = ("camera",)
+    options = {"dropout": 0.5, "weights": ""}
+    presets = {"quick": {**QUICK, "lr": 3e-4}, "paper": {}}
+
+    def sample_spec(self) -> SampleSpec:
+        return SampleSpec("rpr_v")
+
+    def build(self, context: ModelContext) -> nn.Module:
+        self.context = context
+        model = WithLoss(FlowNetNet(self.opts["dropout"]), HomoscedasticLoss(0.0, 0.0))
+        if self.opts["weights"]:
+            self.load_weights(model, self.opts["weights"])
+        return model
+
+    def forward(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+        return model(batch["images"])
+
+    def load_weights(self, model: nn.Module, path: str) -> None:
+        """FlowNetS-BN checkpoint (ClementPinard/FlowNetPytorch ``flownets_bn``): conv1..conv6."""
+        state = load_state_dict_file(path)
+        load_into(model.net.encoder, state, path, "FlowNetS-BN")

@@ -1,0 +1,70 @@
+"""Losses of the baselines and fusion methods (quaternions xyzw)."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+def normalize_quat(q: torch.Tensor) -> torch.Tensor:
+    return q / q.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+
+
+def canonical_quat(q: torch.Tensor) -> torch.Tensor:
+    """Sign representative with w >= 0 (labels use it; predictions are compared sign-safely)."""
+    return torch.where(q[..., 3:4] < 0, -q, q)
+
+
+def quat_mul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    ax, ay, az, aw = a.unbind(-1)
+    bx, by, bz, bw = b.unbind(-1)
+    return torch.stack((
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ), dim=-1)
+
+
+def quat_conj(q: torch.Tensor) -> torch.Tensor:
+    return torch.cat([-q[..., :3], q[..., 3:]], dim=-1)
+
+
+def position_distance(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean Euclidean distance."""
+    return (pred - target).norm(dim=-1).mean()
+
+
+def quaternion_distance(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean ||q̂/|q̂| - q|| with the sign of q̂ chosen closest to q (q and -q are one rotation)."""
+    qn = normalize_quat(pred)
+    return torch.minimum((qn - target).norm(dim=-1), (qn + target).norm(dim=-1)).mean()
+
+
+def quaternion_multiplicative_error(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """IMUNet's QME: mean |2 vec(q̂/|q̂| * conj(q))| (elementwise, over the 3 vector parts)."""
+    e = quat_mul(normalize_quat(pred), quat_conj(target))
+    e = canonical_quat(e)
+    return (2.0 * e[..., :3]).abs().mean()
+
+
+def quaternion_angle(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Rotation angle (rad) between normalised ``pred`` and ``target``, per sample."""
+    e = quat_mul(quat_conj(target), normalize_quat(pred))
+    return 2.0 * torch.atan2(e[..., :3].norm(dim=-1), e[..., 3].abs())
+
+
+class HomoscedasticLoss(nn.Module):
+    """Kendall & Cipolla's learned weighting: ``L_p exp(-s_x) + s_x + L_q exp(-s_q) + s_q``.
+
+    ``s_x`` and ``s_q`` are learnable log-variances, initialised to 0 and -3 (PoseNet); IMUNet
+    initialises both to 0.
+    """
+
+    def __init__(self, s_x: float = 0.0, s_q: float = -3.0) -> None:
+        super().__init__()
+        self.s_x = nn.Parameter(torch.tensor(float(s_x)))
+        self.s_q = nn.Parameter(torch.tensor(float(s_q)))
+
+    def forward(self, loss_p: torch.Tensor, loss_q: torch.Tensor) -> torch.Tensor:
+        return loss_p * torch.exp(-self.s_x) + self.s_x + loss_q * torch.exp(-self.s_q) + self.s_q
