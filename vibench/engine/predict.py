@@ -160,7 +160,7 @@ def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list
     if not files:
         raise VibenchError(f"{pred}: no predictions to score (run `vibench predict` first)")
     settings = EvalSettings(metrics=TASK_METRICS[session.task], sync="interpolate",
-                            data_root=cfg.get("data_root"))
+                            data_root=cfg.get("data_root"), on_degenerate="nan")
     results = evaluate(files, None, settings)
     records = [r.record for r in results]
     for rec in records:

@@ -36,6 +36,9 @@ class EvalSettings:
     options: MetricOptions = field(default_factory=MetricOptions)
     data_root: str | None = None  # for ground truth found through a `# dataset:` header
     datasets_file: str | None = None
+    #: "error": a degenerate alignment stops the evaluation (the CLI); "nan": the metric's record
+    #: gets NaN statistics and a ``note`` (scoring runs of trivial references, static estimates).
+    on_degenerate: str = "error"
 
 
 @dataclass
@@ -209,13 +212,28 @@ class Evaluator:
         results: list[EvalResult] = []
         for name, metric, extra in self.metrics:
             mode = s.align or metric.default_align
+            note = None
             if mode not in aligned:
-                al = alignment.estimate(assoc, mode, s.align_frames)
-                pair = AlignedPair(replace(assoc, est=al.apply(assoc.est)), al)
-                aligned[mode] = (al, pair)
-            al, pair = aligned[mode]
+                try:
+                    al = alignment.estimate(assoc, mode, s.align_frames)
+                except alignment.AlignmentError as exc:
+                    if s.on_degenerate != "nan":
+                        raise
+                    note = str(exc)
+                    al = replace(alignment.estimate(assoc, "none"), mode=mode)
+                else:
+                    pair = AlignedPair(replace(assoc, est=al.apply(assoc.est)), al)
+                    aligned[mode] = (al, pair)
+            if note is not None:
+                pair = AlignedPair(assoc, al)
+            else:
+                al, pair = aligned[mode]
             for value in metric.compute(pair, s.options):
                 rec = self._record(est_path, ref_path, assoc, name, metric, al, value)
+                if note is not None:
+                    rec.update({k: float("nan") for k in ("rmse", "mean", "median", "std", "min",
+                                                          "max", "sse")})
+                    rec["note"] = note
                 results.append(EvalResult(rec, value, al, pair.association))
         return results
 
