@@ -18,6 +18,7 @@ import os
 import platform
 import re
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -34,7 +35,7 @@ BIN_DIR = Path(sys.executable).parent
 HELP_REPEATS = 7
 SINGLE_PAIR_REPEATS = 5
 AGREE_TOL = 1e-9  # full-precision comparisons (vibench and evo APIs, vibench JSON)
-PRINTED_TOL = 5e-7  # evo_ape prints statistics with 6 decimals
+PRINTED_TOL = 5e-7  # evo_ape prints statistics with 6 decimals: half a unit of the last one
 
 
 # ----------------------------------------------------------------------------- table rows
@@ -74,7 +75,8 @@ def memory_row(case: str, vib_mb: float, evo_mb: float, max_fraction: float) -> 
 
 def agree_row(case: str, vib: float, evo: float, tol: float) -> Row:
     diff = abs(vib - evo)
-    return Row(case, f"{vib:.9g}", f"{evo:.9g}", f"abs diff {diff:.1e}", f"<= {tol:.0e}", diff <= tol)
+    met = diff <= tol * (1 + 1e-6)  # slack for the rounding of the printed value itself
+    return Row(case, f"{vib:.9g}", f"{evo:.9g}", f"abs diff {diff:.1e}", f"<= {tol:.0e}", met)
 
 
 def render(rows: list[Row]) -> str:
@@ -87,7 +89,7 @@ def render(rows: list[Row]) -> str:
     widths = [max(len(row[i]) for row in cells) for i in range(len(header))]
 
     def line(row: tuple[str, ...]) -> str:
-        return "| " + " | ".join(c.ljust(w) for c, w in zip(row, widths)) + " |"
+        return "| " + " | ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) + " |"
 
     rule = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
     return "\n".join([line(cells[0]), rule, *(line(c) for c in cells[1:])])
@@ -247,15 +249,33 @@ def machine_info() -> str:
         except metadata.PackageNotFoundError:
             return "not installed"
 
-    cpu = platform.processor() or platform.machine()
+    return (f"machine: {os.cpu_count()} CPUs ({cpu_model()}), Python {platform.python_version()}, "
+            f"numpy {version('numpy')}, pandas {version('pandas')}, scipy {version('scipy')}, "
+            f"evo {version('evo')}, vibench {version('vibench')} (checkout {git_commit()})")
+
+
+def cpu_model() -> str:
     try:
         with open("/proc/cpuinfo") as fh:
-            cpu = next(line.split(":", 1)[1].strip() for line in fh if line.startswith("model name"))
+            names = (line.split(":", 1)[1].strip() for line in fh if line.startswith("model name"))
+            return next(names)
     except (OSError, StopIteration):
-        pass
-    return (f"machine: {os.cpu_count()} CPUs ({cpu}), Python {platform.python_version()}, "
-            f"numpy {version('numpy')}, pandas {version('pandas')}, scipy {version('scipy')}, "
-            f"evo {version('evo')}, vibench {version('vibench')}")
+        return platform.processor() or platform.machine()
+
+
+def _git(*args: str) -> str:
+    done = subprocess.run(["git", "-C", str(HERE.parent), *args], capture_output=True, text=True,
+                          check=True)
+    return done.stdout.strip()
+
+
+def git_commit() -> str:
+    """The commit of the vibench checkout this script belongs to (``+dirty`` if modified)."""
+    try:
+        dirty = "+dirty" if _git("status", "--porcelain") else ""
+        return _git("rev-parse", "--short", "HEAD") + dirty
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -290,7 +310,7 @@ def generate(workdir: Path, args: argparse.Namespace):
 
 def run_all(workdir: Path, args: argparse.Namespace) -> str:
     (long_ref, long_est), pairs = generate(workdir, args)
-    start = time.perf_counter()
+    start, load_before = time.perf_counter(), os.getloadavg()[0]
     # Quick cases first, so a broken set-up shows before the long evo runs.
     help_rows = bench_help()
     single_rows = bench_single_euroc(*pairs[0])
@@ -302,14 +322,21 @@ def run_all(workdir: Path, args: argparse.Namespace) -> str:
         render(rows),
         "",
         machine_info(),
-        f"sizes: long pair {count(args.poses)} + {count(args.poses)} poses (TUM); "
-        f"{args.pairs} EuRoC-sized pairs of {count(synth.EUROC_REF_POSES)} reference poses "
-        f"(200 Hz; EuRoC csv and TUM alternating) and "
-        f"{count(synth.EUROC_REF_POSES // synth.EUROC_EST_STEP)} estimate poses (20 Hz); "
-        f"association window 0.01 s; seed {args.seed}",
+        sizes_line(args),
+        f"load average (1 min) before / after the measurements: {load_before:.2f} / "
+        f"{os.getloadavg()[0]:.2f} (the measurements themselves keep about 1 of the "
+        f"{os.cpu_count()} CPUs busy; more means other processes competed)",
         "stage seconds on the long pair (API rows time read..are; imports excluded):",
         *(f"  {line}" for line in details),
     ])
+
+
+def sizes_line(args: argparse.Namespace) -> str:
+    est_poses = count(synth.EUROC_REF_POSES // synth.EUROC_EST_STEP)
+    return (f"sizes: long pair {count(args.poses)} + {count(args.poses)} poses (TUM); "
+            f"{args.pairs} EuRoC-sized pairs of {count(synth.EUROC_REF_POSES)} reference poses "
+            f"(200 Hz; EuRoC csv and TUM alternating) and {est_poses} estimate poses (20 Hz); "
+            f"association window 0.01 s; seed {args.seed}")
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -85,14 +85,37 @@ def to_matrix(q: Array) -> Array:
 def from_matrix(r: Array) -> Array:
     """Unit quaternions (xyzw, ``w >= 0``) of rotation matrices ``(..., 3, 3)``.
 
-    Near-orthonormal input (text files with 6 decimals) is projected onto SO(3) by scipy.
+    Shepperd's method (the numerically best of the four candidate formulas per matrix), then
+    normalisation; near-orthonormal input (text files with 6 decimals) gives the nearest unit
+    quaternion of that formula. Pure numpy: no scipy import on the evaluation path.
     """
-    from scipy.spatial.transform import Rotation
-
     r = np.asarray(r, dtype=float)
-    flat = r.reshape(-1, 3, 3)
-    q = Rotation.from_matrix(flat).as_quat()
-    return canonical(q).reshape(*r.shape[:-2], 4)
+    m = r.reshape(-1, 3, 3)
+    m00, m11, m22 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
+    trace = m00 + m11 + m22
+    cand = np.stack([trace, m00, m11, m22], axis=1)
+    k = np.argmax(cand, axis=1)
+    q = np.empty((len(m), 4))
+    # k == 0: w largest
+    s0 = np.sqrt(np.maximum(1.0 + trace, 0.0)) * 2.0
+    s1 = np.sqrt(np.maximum(1.0 + m00 - m11 - m22, 0.0)) * 2.0
+    s2 = np.sqrt(np.maximum(1.0 - m00 + m11 - m22, 0.0)) * 2.0
+    s3 = np.sqrt(np.maximum(1.0 - m00 - m11 + m22, 0.0)) * 2.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cases = [
+            np.stack([(m[:, 2, 1] - m[:, 1, 2]) / s0, (m[:, 0, 2] - m[:, 2, 0]) / s0,
+                      (m[:, 1, 0] - m[:, 0, 1]) / s0, 0.25 * s0], 1),
+            np.stack([0.25 * s1, (m[:, 0, 1] + m[:, 1, 0]) / s1, (m[:, 0, 2] + m[:, 2, 0]) / s1,
+                      (m[:, 2, 1] - m[:, 1, 2]) / s1], 1),
+            np.stack([(m[:, 0, 1] + m[:, 1, 0]) / s2, 0.25 * s2, (m[:, 1, 2] + m[:, 2, 1]) / s2,
+                      (m[:, 0, 2] - m[:, 2, 0]) / s2], 1),
+            np.stack([(m[:, 0, 2] + m[:, 2, 0]) / s3, (m[:, 1, 2] + m[:, 2, 1]) / s3, 0.25 * s3,
+                      (m[:, 1, 0] - m[:, 0, 1]) / s3], 1),
+        ]
+    for j, c in enumerate(cases):
+        sel = k == j
+        q[sel] = c[sel]
+    return canonical(normalize(q)).reshape(*r.shape[:-2], 4)
 
 
 def angle(q: Array) -> Array:

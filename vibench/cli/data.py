@@ -70,3 +70,63 @@ def check_command(
 
         raise fail(f"{len(bad)} of {len(reports)} sequences of '{name}' have problems "
                    f"({', '.join(r.name for r in bad)})")
+
+
+@app.command("synth")
+@cli_errors
+def synth_command(
+    name: Annotated[str, typer.Argument(help="Dataset entry with loader 'synthetic'.")] = "synthetic",
+    out: Annotated[Path | None, typer.Option(help="Write here instead of the dataset root.")] = None,
+    seed: Annotated[int | None, typer.Option(help="Scene and route seed.")] = None,
+    size: Annotated[str | None, typer.Option(help="Image size WxH, e.g. 640x480.")] = None,
+    color: Annotated[str | None, typer.Option(help="gray | rgb.")] = None,
+    preset: Annotated[str | None, typer.Option(help="Motion: mav | handheld.")] = None,
+    pace: Annotated[str | None, typer.Option(help="handheld pace: slow | fast.")] = None,
+    duration: Annotated[float | None, typer.Option(help="Seconds per sequence.")] = None,
+    exposure: Annotated[bool | None, typer.Option("--exposure/--no-exposure", help="Exposure drift.")] = None,
+    blur: Annotated[bool | None, typer.Option("--blur/--no-blur", help="Motion blur.")] = None,
+    imu_noise: Annotated[bool | None, typer.Option("--imu-noise/--no-imu-noise",
+                                                   help="ADIS16448 noise and bias walk.")] = None,
+    trajectory: Annotated[Path | None, typer.Option(
+        help="Drive the sensors along this ground-truth file (EuRoC csv or TUM).")] = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace sequences of another recipe.")] = False,
+    data_root: DataRoot = None,
+    datasets: DatasetsFile = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
+) -> None:
+    """Generate a synthetic visual-inertial dataset (EuRoC ASL layout): rendered camera, IMU, ground truth."""
+    from vibench.data import synth
+    from vibench.data.loaders import open_dataset
+    from vibench.errors import VibenchError
+
+    loader = open_dataset(name, data_root=data_root, user_file=datasets)
+    if loader.config.loader != "synthetic":
+        raise VibenchError(f"dataset '{name}' uses loader '{loader.config.loader}', not 'synthetic'")
+    overrides: dict[str, object] = {}
+    if size:
+        try:
+            w, h = (int(v) for v in size.lower().split("x"))
+        except ValueError:
+            raise VibenchError(f"--size expects WxH, e.g. 64x64, got '{size}'") from None
+        overrides.update(width=w, height=h)
+    for key, value in (("seed", seed), ("color", color), ("preset", preset), ("pace", pace),
+                       ("duration_s", duration), ("exposure", exposure), ("blur", blur),
+                       ("imu_noise", imu_noise),
+                       ("trajectory", str(trajectory.resolve()) if trajectory else None)):
+        if value is not None:
+            overrides[key] = value
+    recipe = synth.recipe_from_config(loader.config)
+    if overrides:
+        recipe = recipe.replace(**overrides)
+    root = out or loader.config.root
+    if quiet:
+        written = synth.generate(root, recipe, overwrite=overwrite)
+    else:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+        with Progress("generating", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                      console=console(stderr=True), transient=True) as bar:
+            task = bar.add_task("frames", total=None)
+            written = synth.generate(root, recipe, overwrite=overwrite,
+                                     progress=lambda d, n: bar.update(task, completed=d, total=n))
+    print(f"{name}: {len(written)} sequence(s) in {root}")

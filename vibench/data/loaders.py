@@ -72,6 +72,8 @@ class SyntheticLoader(EurocLoader):
             return
         from vibench.data import synth
 
+        if progress is None:
+            progress = _synth_progress(self.config.name)
         synth.generate(self.config.root, self.recipe(), progress=progress)
         require_present(self)
 
@@ -80,6 +82,30 @@ class SyntheticLoader(EurocLoader):
         if not self.is_present(name):
             self.prepare()
         return super().sequence(name)
+
+
+def _synth_progress(name: str) -> Any:
+    """A progress callback printing to stderr (a rich bar on terminals) while generating."""
+    import sys
+
+    state: dict[str, Any] = {}
+
+    def progress(done: int, total: int) -> None:
+        if "bar" not in state:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+            from vibench.cli._common import console
+
+            print(f"vibench: generating the '{name}' dataset (first use)", file=sys.stderr)
+            bar = Progress("generating", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                           console=console(stderr=True), transient=True)
+            bar.start()
+            state["bar"], state["task"] = bar, bar.add_task("frames", total=total)
+        state["bar"].update(state["task"], completed=done, total=total)
+        if done >= total:
+            state["bar"].stop()
+
+    return progress
 
 
 class PennCosyvioLoader(DatasetLoader):
