@@ -228,3 +228,19 @@ def test_penncosyvio_layout(tmp_path):
     assert seq.imu.rate_hz == pytest.approx(200.0)
     assert len(seq.camera) == 40 and seq.camera.paths[1].name == "frame_0002.png"
     assert seq.camera.t_ns[1] == 50_000_000
+
+
+def test_data_synth_cli_writes_a_dataset_that_passes_check(tmp_path):
+    out = tmp_path / "synthetic"
+    res = runner.invoke(app, ["data", "synth", "--out", str(out), "--size", "16x16",
+                              "--duration", "2", "-q"])
+    assert res.exit_code == 0, res.output
+    assert "6 sequence(s)" in res.stdout
+    res = runner.invoke(app, ["data", "check", "synthetic", "--data-root", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    reports = json.loads(res.stdout)
+    assert all(r["ok"] for r in reports) and reports[0]["camera_frames"] == 40
+    res = runner.invoke(app, ["data", "synth", "--out", str(out), "--size", "16by16"])
+    assert res.exit_code == 1 and "--size expects WxH" in res.stderr
+    res = runner.invoke(app, ["data", "synth", "euroc"])
+    assert res.exit_code == 1 and "not 'synthetic'" in res.stderr

@@ -58,7 +58,8 @@ def test_every_method_trains_predicts_and_scores(tiny, method, task):
     records = json.loads((run / "results.json").read_text())["records"]
     assert {r["metric"] for r in records} >= {"rel", "ate"}
     assert all(r["pairs"] == 80 for r in records)
-    res = runner.invoke(app, ["eval", str(pred), "--format", "json", "-m", "ate"])
+    # alignment-free metrics: trivial references predict static trajectories
+    res = runner.invoke(app, ["eval", str(pred), "--format", "json", "-m", "rel", "-m", "atle"])
     assert res.exit_code == 0, res.output
 
 

@@ -25,9 +25,31 @@ def _block_after(heading: str) -> str:
 
 @pytest.mark.e2e
 def test_readme_main_job_runs(tmp_path):
+    """The README's main command, on a fresh data folder. The full job trains three networks for
+    ~7 minutes; by default it runs with the trivial references only (set VIBENCH_FULL_MAIN_JOB=1
+    for all of it), which still generates the dataset, trains, predicts, scores and tabulates."""
+    import os
+
     if shutil.which("vibench") is None:
         pytest.skip("vibench is not installed as a command")
     cmd = _block_after("Run the main job")
+    assert cmd == "vibench quickstart"
+    if not os.environ.get("VIBENCH_FULL_MAIN_JOB"):
+        cmd += " -m mean-pose -m zero-motion -m constant-velocity"
+    env = {**os.environ, "VIBENCH_DATA": str(tmp_path / "data"),
+           "VIBENCH_CACHE": str(tmp_path / "cache"), "VIBENCH_LOAD_PLUGINS": ""}
+    proc = subprocess.run(cmd, shell=True, cwd=tmp_path, capture_output=True, text=True,
+                          timeout=1800, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "| method |" in proc.stdout and "mean-pose" in proc.stdout
+    assert (tmp_path / "data" / "synthetic" / "test_1" / "mav0" / "cam0" / "data.csv").exists()
+
+
+@pytest.mark.e2e
+def test_readme_evaluator_example_runs(tmp_path):
+    if shutil.which("vibench") is None:
+        pytest.skip("vibench is not installed as a command")
+    cmd = _block_after("To try only the evaluator")
     proc = subprocess.run(cmd, shell=True, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "| method |" in proc.stdout and "**" in proc.stdout

@@ -116,6 +116,13 @@ def synth_command(
         if value is not None:
             overrides[key] = value
     recipe = synth.recipe_from_config(loader.config)
+    if duration is not None:  # --duration applies to every sequence, overriding per-pass lengths
+        import dataclasses
+
+        overrides["sequences"] = {
+            name: dataclasses.replace(spec, duration_s=duration)
+            for name, spec in recipe.sequences.items()
+        }
     if overrides:
         recipe = recipe.replace(**overrides)
     root = out or loader.config.root

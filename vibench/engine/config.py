@@ -17,6 +17,7 @@ ENGINE_DEFAULTS: dict[str, Any] = {
     "num_workers": 0,  # DataLoader workers; 0 loads in the main process (fast from the cache)
     "amp": False,  # bf16 autocast on CUDA
     "max_batches": 0,  # >0: stop each epoch after that many batches (smoke tests)
+    "samples_per_epoch": 0,  # >0: each epoch draws that many training samples (seeded), 0: all
     "eval_batch_size": 128,
     "grad_clip": 0.0,  # >0: clip the gradient norm
 }

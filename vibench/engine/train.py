@@ -65,12 +65,20 @@ def image_channels(dataset: Any) -> int:
 
 
 def _loader(dataset: Any, batch_size: int, *, shuffle: bool, seed: int, epoch: int,
-            workers: int, pin: bool) -> DataLoader:
+            workers: int, pin: bool, samples: int = 0) -> DataLoader:
+    """Seeded by (seed, epoch) only, so a resumed run draws the same batches."""
     gen = torch.Generator()
     gen.manual_seed(seed * 7919 + epoch)
-    return DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, generator=gen,
-                      num_workers=workers, pin_memory=pin,
-                      drop_last=shuffle and len(dataset) > batch_size,
+    sampler = None
+    n = len(dataset)
+    if shuffle:
+        order = torch.randperm(n, generator=gen)
+        if 0 < samples < n:
+            order = order[:samples]
+        sampler = order.tolist()
+        n = len(sampler)
+    return DataLoader(dataset, batch_size=batch_size, sampler=sampler, num_workers=workers,
+                      pin_memory=pin, drop_last=shuffle and n > batch_size,
                       persistent_workers=False)
 
 
@@ -161,7 +169,8 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
             model.train()
             loader = _loader(train_set, bs, shuffle=True, seed=req.seed, epoch=epoch,
                              workers=int(session.engine["num_workers"]),
-                             pin=device.type == "cuda")
+                             pin=device.type == "cuda",
+                             samples=int(session.engine["samples_per_epoch"]))
             n_batches = len(loader) if not max_batches else min(max_batches, len(loader))
             if progress is not None:
                 progress.start_epoch(epoch + 1, epochs, n_batches)

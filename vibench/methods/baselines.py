@@ -19,7 +19,8 @@ from vibench.nn.losses import (
     quaternion_multiplicative_error,
 )
 
-QUICK = {"epochs": 6, "batch_size": 32, "lr": 3e-4, "image_size": 64}
+#: CPU-sized training: the architectures unchanged, 64x64 input, a fixed sample budget per epoch.
+QUICK = {"epochs": 4, "batch_size": 32, "lr": 3e-4, "image_size": 64, "samples_per_epoch": 1200}
 
 
 class PoseNetNet(nn.Module):
@@ -142,7 +143,7 @@ class IMUNet(_Relative):
 
     inputs = ("imu",)
     options = {"dropout": 0.25}
-    presets = {"quick": {**QUICK, "epochs": 8, "lr": 1e-3}, "paper": {}}
+    presets = {"quick": {**QUICK, "epochs": 6, "lr": 1e-3}, "paper": {}}
 
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("rpr_i")

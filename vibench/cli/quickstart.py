@@ -1,0 +1,37 @@
+"""``vibench quickstart``: the main job on a fresh machine."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from vibench.cli._common import cli_errors, console
+
+
+@cli_errors
+def quickstart_command(
+    out: Annotated[Path, typer.Option(help="Runs folder.")] = Path("runs/quickstart"),
+    method: Annotated[list[str] | None, typer.Option(
+        "--method", "-m", help="Only these methods (repeatable). [default: baselines + references]")] = None,
+    seed: Annotated[int, typer.Option(help="Seed.")] = 0,
+    device: Annotated[str, typer.Option(help="auto | cpu | cuda.")] = "auto",
+    fmt: Annotated[str, typer.Option("--format", help="markdown | latex | csv.")] = "markdown",
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress output.")] = False,
+) -> None:
+    """Generate the synthetic dataset if absent, train and score the baselines (quick preset), print tables."""
+    import sys
+
+    from vibench.cli.train import EpochProgress
+    from vibench.engine.quickstart import run_quickstart, tables
+
+    t0 = time.perf_counter()
+    records = run_quickstart(
+        out, methods=method, seed=seed, device=device, quiet=quiet,
+        progress_factory=lambda m: EpochProgress(quiet, m),
+        log=(lambda s: None) if quiet else (lambda s: print(f"vibench: {s}", file=sys.stderr)))
+    print(tables(records, fmt))
+    if not quiet:
+        console(stderr=True).print(f"quickstart: {time.perf_counter() - t0:.0f} s; runs in {out}")

@@ -1,0 +1,76 @@
+"""``vibench quickstart``: the synthetic dataset, the baselines and trivial references trained with
+the ``quick`` preset, and paper-style tables of their test results."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from vibench.engine.session import RunRequest
+
+#: (method, task) in the order they run; trivial references first (seconds each).
+PLAN: tuple[tuple[str, str], ...] = (
+    ("mean-pose", "apr"),
+    ("zero-motion", "rpr"),
+    ("constant-velocity", "rpr"),
+    ("posenet", "apr"),
+    ("imunet", "rpr"),
+    ("flownet", "rpr"),
+)
+
+#: The paper's tables: APR reports e_med,p/q and Δe_med,p/q; RPR Δe_med,p/q and the ATE.
+TABLES = {"apr": (("med", "median"), ("rel", "median")),
+          "rpr": (("rel", "median"), ("ate", "rmse"), ("atle", "rmse"))}
+
+
+def run_quickstart(out: Path, *, methods: list[str] | None = None, seed: int = 0,
+                   device: str = "auto", quiet: bool = False,
+                   progress_factory: Callable[[str], Any] | None = None,
+                   log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """Train and score every planned method; runs that already have results are reused."""
+    from vibench.data.loaders import open_dataset
+    from vibench.engine.train import train
+
+    plan = [(m, t) for m, t in PLAN if methods is None or m in methods]
+    loader = open_dataset("synthetic")
+    loader.prepare()
+    records: list[dict[str, Any]] = []
+    for method, task in plan:
+        req = RunRequest(method=method, dataset="synthetic", task=task, preset="quick", seed=seed,
+                         device=device, out=out, quiet=quiet)
+        from vibench.engine.session import open_session
+
+        run = open_session(req).run
+        if run.results_file.exists():
+            log(f"{method}: reusing {run.results_file}")
+            records += json.loads(run.results_file.read_text())["records"]
+            continue
+        req.resume = run.checkpoint("last").exists()
+        t0 = time.perf_counter()
+        progress = progress_factory(method) if progress_factory else None
+        result = train(req, progress=progress)
+        if result.interrupted:
+            raise KeyboardInterrupt
+        log(f"{method} ({task}): {time.perf_counter() - t0:.0f} s, best epoch {result.best_epoch}")
+        records += result.records
+    return records
+
+
+def tables(records: list[dict[str, Any]], fmt: str = "markdown") -> str:
+    """Paper-style tables of quickstart records, one per task and metric."""
+    from vibench import tables as tab
+
+    parts = []
+    for task, metrics in TABLES.items():
+        recs = [r for r in records if r.get("task") == task]
+        if not recs:
+            continue
+        for metric, stat in metrics:
+            if not any(r["metric"] == metric for r in recs):
+                continue
+            table = tab.pivot(recs, rows="method", cols="sequence", metric=metric, stat=stat)
+            parts.append(f"**{task.upper()}: {metric}**\n\n" + tab.render(table, fmt=fmt))
+    return "\n".join(parts)
