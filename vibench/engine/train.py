@@ -160,8 +160,10 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
                 "best_error": best_error, "best_epoch": best_epoch,
                 "config_json": json.dumps(config, default=str)}
 
-    if start_epoch == 0 and not run.checkpoint("best").exists():
-        ckpt.save(run.checkpoint("best"), state(0))  # epochs=0 still gives a usable checkpoint
+    if start_epoch == 0:
+        # epochs=0 still gives a usable checkpoint, and Ctrl-C in the first epoch leaves last.pt
+        ckpt.save(run.checkpoint("best"), state(0))
+        ckpt.save(last_path, state(0))
     try:
         for epoch in range(start_epoch, epochs):
             # Every epoch's randomness depends only on (seed, epoch): resuming is exact.

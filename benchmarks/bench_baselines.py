@@ -1,0 +1,105 @@
+"""Honest results of the baselines on the synthetic dataset, and training throughput.
+
+1. Each learned baseline next to its trivial reference on the synthetic test split (quick preset):
+   PoseNet's e_med,p (and e_med,q) against predicting the training-mean pose; IMUNet's and
+   FlowNet's Δe_med,p and ATE against zero motion and constant velocity. Target: the learned
+   baseline at least 2x better on the main error.
+2. Training throughput (samples/s) of each baseline at the quick (64x64) and paper (224x224) input
+   sizes on this machine, with the share of step time spent waiting for data (target < 10 %).
+
+    python benchmarks/bench_baselines.py [--out DIR] [--epochs N] [--skip-throughput]
+
+Runs are kept in --out (default runs/bench-baselines) and reused when they already have results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+from vibench.engine.quickstart import run_quickstart
+from vibench.engine.session import RunRequest
+from vibench.engine.train import train
+
+BASELINES = {"posenet": "apr", "imunet": "rpr", "flownet": "rpr"}
+
+
+def _median(records, method, metric, quantity, stat):
+    vals = [r[stat] for r in records if r["method"] == method and r["metric"] == metric
+            and r["quantity"] == quantity and r[stat] is not None]
+    return statistics.mean(vals) if vals else float("nan")
+
+
+def honest(records):
+    rows = []
+    refs = {"posenet": ("mean-pose",), "imunet": ("zero-motion", "constant-velocity"),
+            "flownet": ("zero-motion", "constant-velocity")}
+    checks = {"apr": (("med", "position", "median", "e_med,p [m]"),
+                      ("med", "orientation", "median", "e_med,q [deg]")),
+              "rpr": (("rel", "position", "median", "Δe_med,p [m]"),
+                      ("ate", "translation", "rmse", "ATE [m]"))}
+    for method, task in BASELINES.items():
+        for k, (metric, quantity, stat, label) in enumerate(checks[task]):
+            mine = _median(records, method, metric, quantity, stat)
+            for ref in refs[method]:
+                theirs = _median(records, ref, metric, quantity, stat)
+                ratio = theirs / mine if mine and mine == mine else float("nan")
+                main = k == 0
+                rows.append((method, label + (" (main)" if main else ""), mine, ref, theirs, ratio,
+                             ">= 2x" if main else "-",
+                             ("yes" if ratio >= 2 else "no") if main else "-"))
+    return rows
+
+
+def throughput(out: Path, batches: int):
+    rows = []
+    for method in BASELINES:
+        for preset, size, bs in (("quick", 64, 32), ("paper", 224, 50)):
+            req = RunRequest(method=method, dataset="synthetic", preset=preset, epochs=1,
+                             out=out / f"throughput-{preset}", evaluate=False, quiet=True,
+                             sets=[f"max_batches={batches}", f"image_size={size}",
+                                   f"batch_size={bs}", "eval_batch_size=64"])
+            run = train(req).run_dir
+            with open(run / "metrics.csv") as fh:
+                row = list(csv.DictReader(fh))[-1]
+            rows.append((method, preset, f"{size}x{size}", bs, float(row["samples_per_s"]),
+                         100 * float(row["data_wait_share"])))
+    return rows
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("runs/bench-baselines"))
+    ap.add_argument("--batches", type=int, default=6, help="batches per throughput measurement")
+    ap.add_argument("--skip-throughput", action="store_true")
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    records = run_quickstart(args.out / "quick", log=lambda s: print(s, file=sys.stderr))
+    print("## Baselines vs trivial references (synthetic test split, quick preset, mean of 2 test "
+          "sequences)\n")
+    print("| method | error | method value | reference | reference value | reference / method | target | met? |")
+    print("|---|---|---:|---|---:|---:|---|---|")
+    for m, label, mine, ref, theirs, ratio, target, met in honest(records):
+        print(f"| {m} | {label} | {mine:.4f} | {ref} | {theirs:.4f} | {ratio:.2f}x | {target} | {met} |")
+    if not args.skip_throughput:
+        print("\n## Training throughput on this CPU\n")
+        print("| method | preset | input | batch | samples/s | data wait |")
+        print("|---|---|---|---:|---:|---:|")
+        for m, preset, size, bs, rate, wait in throughput(args.out, args.batches):
+            print(f"| {m} | {preset} | {size} | {bs} | {rate:.1f} | {wait:.1f} % |")
+    import torch
+
+    print(f"\nmachine: {os.cpu_count()} CPUs, Python {platform.python_version()}, torch "
+          f"{torch.__version__} ({torch.get_num_threads()} threads); total {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
