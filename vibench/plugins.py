@@ -1,10 +1,10 @@
 """The plugin manager: vibench's default plugins plus every entry point in the ``vibench`` group.
 
-Loading rules (see README, "Plugins"):
+Loading rules:
 
 - Default plugins (the built-in metrics, datasets and methods) are registered first, through the same
   hooks a third-party plugin implements.
-- Entry points of the group ``vibench`` are scanned once per process. A plugin whose import fails is
+- Entry points of the group ``vibench`` are scanned once per process (README, "Writing a plugin"). A plugin whose import fails is
   reported with one line on stderr and listed with status ``error``; the rest keeps working.
   ``VIBENCH_STRICT_PLUGINS=1`` re-raises the error instead (for plugin development and CI).
 - ``VIBENCH_LOAD_PLUGINS`` selects third-party distributions: unset loads all, an empty value loads

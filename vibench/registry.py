@@ -71,7 +71,7 @@ def _callback(kind: str, info: PluginInfo, sink: list[Spec]) -> Callable[..., No
     def _check_common(name: object, target: object, summary: object) -> None:
         if not isinstance(name, str) or not name or ":" in name:
             raise VibenchError(f"plugin '{info.name}' registered an invalid {kind} name {name!r}")
-        if not (isinstance(target, str) and ":" in target) and isinstance(target, str):
+        if isinstance(target, str) and ":" not in target:
             raise VibenchError(
                 f"plugin '{info.name}': {kind} '{name}' target {target!r} is not 'module:Attribute'"
             )
@@ -184,9 +184,9 @@ def _collect(kind: str) -> Registry:
         try:
             impl.function(register=_callback(kind, info, local))
         except Exception as exc:
-            import os
+            from vibench.plugins import _strict
 
-            if os.environ.get("VIBENCH_STRICT_PLUGINS", "").strip() not in ("", "0"):
+            if _strict():
                 raise
             info.status = "error"
             info.error = f"{KINDS[kind]}: {type(exc).__name__}: {exc}"

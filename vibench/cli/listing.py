@@ -1,8 +1,10 @@
-"""``vibench plugins``, ``methods``, ``datasets``, ``metrics``: what is installed and registered."""
+"""``vibench plugins``, ``methods``, ``datasets``, ``metrics``: what is installed and registered;
+``vibench plugins new``: a new plugin package (:mod:`vibench.scaffold`)."""
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Annotated, Any
 
 import typer
@@ -25,6 +27,36 @@ def _print_table(title: str, columns: list[str], rows: list[list[Any]], empty: s
     for row in rows:
         tab.add_row(*("" if v is None else str(v) for v in row))
     out.print(tab)
+
+
+plugins_app = typer.Typer(
+    help="List loaded plugins (built-in and installed), their versions, hooks and load errors; "
+    "`vibench plugins new NAME` writes a new plugin package.",
+    invoke_without_command=True,
+    no_args_is_help=False,
+)
+
+
+@plugins_app.callback(invoke_without_command=True)
+def plugins_group(ctx: typer.Context, as_json: JsonOpt = False) -> None:
+    """List loaded plugins (built-in and installed), their versions, hooks and load errors."""
+    if ctx.invoked_subcommand is None:
+        plugins_command(as_json)
+
+
+@plugins_app.command("new")
+@cli_errors
+def new_command(
+    name: Annotated[str, typer.Argument(help="Distribution name, e.g. vibench-mymethod.")],
+    directory: Annotated[Path, typer.Option("--dir", help="Folder to create the package in.")] = Path("."),
+) -> None:
+    """Write a working method-plugin package NAME (pyproject, hook, method, test, README)."""
+    from vibench.scaffold import PluginNames, new_plugin
+
+    target = new_plugin(name, directory)
+    names = PluginNames.of(name)
+    print(f"wrote {target} (module {names.module}, method {names.method})")
+    print(f"next: pip install -e {target} && vibench methods && python -m pytest {target}/tests")
 
 
 @cli_errors

@@ -1,4 +1,5 @@
-"""Shared pieces of the built-in methods: input preparation, weights files."""
+"""Shared pieces of the built-in methods: weights files, batch checks (input preparation is public
+in :mod:`vibench.nn.inputs`)."""
 
 from __future__ import annotations
 
@@ -8,19 +9,7 @@ from typing import Any
 import torch
 
 from vibench.errors import InputFileError, VibenchError
-
-
-def as_rgb(images: torch.Tensor) -> torch.Tensor:
-    """(..., C, H, W) with C = 1 repeated to 3 channels (gray images fed as 3 channels)."""
-    if images.shape[-3] == 1:
-        return images.expand(*images.shape[:-3], 3, *images.shape[-2:])
-    return images
-
-
-def stack_pair(images: torch.Tensor) -> torch.Tensor:
-    """(B, 2, C, H, W) -> (B, 2C, H, W): FlowNet's channel-stacked image pair (C = 3)."""
-    images = as_rgb(images)
-    return images.flatten(1, 2)
+from vibench.nn.inputs import as_rgb, stack_pair  # noqa: F401  (re-exported for the built-ins)
 
 
 def load_state_dict_file(path: str | Path) -> dict[str, torch.Tensor]:
