@@ -78,6 +78,10 @@ def test_run_files(tiny):
     assert len(rows) == 3
     for col in ("epoch", "train_loss", "val_dp_median", "samples_per_s", "seconds", "data_wait_share"):
         assert col in rows[0]
+    # `vibench eval runs/.../predictions/` scores the trajectories, not the side files
+    res = runner.invoke(app, ["eval", str(run / "predictions"), "--format", "json", "-m", "rel"])
+    assert res.exit_code == 0, res.output
+    assert {r["estimate"] for r in json.loads(res.stdout)} == {str(run / "predictions" / "s2.tum")}
     rel = (run / "predictions" / "s2.relative.txt").read_text().splitlines()
     assert rel[1].startswith("# t_a_ns t_b_ns") and len(rel) == 2 + 79
     head = (run / "predictions" / "s2.tum").read_text()

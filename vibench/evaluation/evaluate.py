@@ -18,6 +18,15 @@ from vibench.evaluation.records import statistics
 from vibench.trajectory import Association, Trajectory, associate, read_trajectory
 
 TRAJECTORY_SUFFIXES = (".tum", ".txt", ".csv")
+#: Files in prediction folders that are not trajectories (written beside vibench's predictions).
+SIDE_FILES = (".relative.txt", ".variance.txt", "_times.txt")
+
+
+def is_trajectory_name(name: str) -> bool:
+    """Whether a file found in a folder is scored: trajectory suffix, not hidden, not a side file."""
+    low = name.lower()
+    return (low.endswith(TRAJECTORY_SUFFIXES) and not low.startswith(".")
+            and not low.endswith(SIDE_FILES) and low != "times.txt")
 
 
 @dataclass
@@ -60,15 +69,7 @@ def expand_estimates(paths: Iterable[str | Path]) -> list[Path]:
     for raw in paths:
         p = Path(raw)
         if p.is_dir():
-            found = sorted(
-                f
-                for f in p.rglob("*")
-                if f.is_file()
-                and f.suffix.lower() in TRAJECTORY_SUFFIXES
-                and not f.name.startswith(".")
-                and not f.stem.endswith("_times")
-                and f.name != "times.txt"
-            )
+            found = sorted(f for f in p.rglob("*") if f.is_file() and is_trajectory_name(f.name))
             if not found:
                 raise InputFileError(p, "folder holds no trajectory files (*.tum, *.txt, *.csv)")
             out.extend(found)
