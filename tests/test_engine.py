@@ -191,5 +191,8 @@ def test_cli_train_and_predict_with_corruption(tiny):
     assert res.exit_code == 0, res.output
     corrupted = run / "predictions" / "corrupt-blur-3" / "s2.tum"
     assert read_trajectory(corrupted).meta["corruption"] == "blur:3"
+    res = runner.invoke(app, ["eval", str(run / "predictions"), "--format", "json", "-m", "med"])
+    methods = {r["method"] for r in json.loads(res.stdout)}
+    assert methods == {"posenet", "posenet (blur:3)"}
     res = runner.invoke(app, ["predict", str(run), "--corrupt", "blurr:3"])
     assert res.exit_code == 1 and "did you mean 'blur'" in res.stderr

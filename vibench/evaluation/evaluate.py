@@ -258,7 +258,10 @@ class Evaluator:
             "reference": str(ref_path),
             "label": label,
             "sequence": meta.get("sequence") or assoc.ref.meta.get("sequence") or label,
-            "method": meta.get("method") or label,
+            # corrupted-input predictions are their own rows in tables, e.g. "posenet (blur:3)"
+            "method": (meta.get("method") or label)
+            + (f" ({meta['corruption']})" if meta.get("corruption") else ""),
+            "corruption": meta.get("corruption"),
             "dataset": meta.get("dataset"),
             "task": meta.get("task"),
             "seed": _seed_of(est_path, meta),
