@@ -174,3 +174,21 @@ def test_association_is_one_to_one(tmp_path):
     # make the estimate the longer one so matching starts from the reference, like evo
     assoc = associate(ref_big, est, max_diff=0.01)
     assert len(set(assoc.ref.t.tolist())) == assoc.pairs
+
+
+@pytest.mark.parametrize("body", [
+    "# h: x\n1403636580.838555050 0 0 0 0 0 0 1\n1403636580.888555051\t1 0 0 0 0 0 1\n",
+    "1403636580.838555050 0 0 0 0 0 0 1\r\n1403636580.888555051 1 0 0 0 0 0 1\r\n",
+    "  1403636580.838555050 0 0 0 0 0 0 1\n1403636580.88855505 1 0 0 0 0 0 1\n\n",  # irregular
+    "1403636580.8385551 0 0 0 0 0 0 1\n# mid\n1403636580.8885551 1 0 0 0 0 0 1",
+])
+def test_exact_nanoseconds_from_decimal_seconds(tmp_path, body):
+    from vibench.trajectory import _exact_ns
+
+    path = tmp_path / "x.tum"
+    path.write_bytes(body.encode())
+    traj = read_trajectory(path)
+    tokens = np.array([ln.split()[0] for ln in body.splitlines()
+                       if ln.strip() and not ln.strip().startswith("#")])
+    np.testing.assert_array_equal(traj.t_ns, _exact_ns(tokens))
+    assert traj.t_ns[1] - traj.t_ns[0] in (50_000_000, 50_000_001)

@@ -282,6 +282,41 @@ def _exact_ns(tokens: np.ndarray) -> np.ndarray | None:
     return ints.astype(np.int64) * 1_000_000_000 + frac_ns
 
 
+def _exact_ns_fixed_width(path: Path, rows: int) -> np.ndarray | None:
+    """int64 ns of the first column when every data line starts with ``<int>.<frac>`` of one
+    fixed width (what vibench and most tools write), decoded from the raw bytes in one vectorised
+    pass; None when the layout is irregular (the caller then parses text)."""
+    raw = np.fromfile(path, dtype=np.uint8)
+    if raw.size == 0:
+        return None
+    nl = np.flatnonzero(raw == 10)
+    starts = np.concatenate(([0], nl + 1))
+    starts = starts[starts < raw.size]
+    first = raw[starts]
+    starts = starts[(first != ord("#")) & (first != 10) & (first != 13)]
+    if len(starts) != rows:
+        return None  # blank-with-spaces lines, comments after data, ...: let pandas decide
+    head = raw[starts[0]: starts[0] + 40].tobytes().split(maxsplit=1)[0]
+    width, dot = len(head), head.find(b".")
+    if dot <= 0 or dot > 10 or width - dot - 1 > 9:  # more than 10 integer digits: int64 overflow
+        return None
+    if (starts[-1] + width + 1 > raw.size) or (len(starts) > 1 and np.any(np.diff(starts) <= width)):
+        return None
+    cols = raw[starts[:, None] + np.arange(width + 1)]  # the token and the separator after it
+    if not (np.all(cols[:, dot] == ord(".")) and np.all((cols[:, width] == 32) | (cols[:, width] == 9))):
+        return None
+    digits = np.delete(cols[:, :width], dot, axis=1) - np.uint8(48)  # uint8: 0..9, else wrapped
+    if digits.max() > 9:
+        return None
+    frac_len = width - dot - 1
+    # column by column: int64 work arrays of one column each, not a (rows x width) int64 matrix
+    ns = np.zeros(len(digits), dtype=np.int64)
+    for k in range(digits.shape[1]):
+        ns *= 10
+        ns += digits[:, k]
+    return ns * 10 ** (9 - frac_len)
+
+
 def read_tum(path: str | Path, duplicates: str = "error") -> Trajectory:
     """Read a TUM trajectory file (strict 8 columns)."""
     path = Path(path)
@@ -289,10 +324,12 @@ def read_tum(path: str | Path, duplicates: str = "error") -> Trajectory:
     t_ns = None
     token = _first_data_token(path)
     if token is not None and _NS_TEXT.match(token):
-        import pandas as pd
+        t_ns = _exact_ns_fixed_width(path, len(mat))
+        if t_ns is None:  # irregular layout: parse the column as text
+            import pandas as pd
 
-        col = pd.read_csv(path, sep=r"\s+", comment="#", header=None, usecols=[0], dtype=str)
-        t_ns = _exact_ns(col[0].to_numpy())
+            col = pd.read_csv(path, sep=r"\s+", comment="#", header=None, usecols=[0], dtype=str)
+            t_ns = _exact_ns(col[0].to_numpy())
     return _finish(
         path, mat[:, 0], mat[:, 1:4], mat[:, 4:8], None,
         t_ns=t_ns, meta=_header_meta(path), duplicates=duplicates,
