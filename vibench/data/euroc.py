@@ -20,7 +20,7 @@ import numpy as np
 
 from vibench.data.sequence import CameraStream, ImuStream, Sequence
 from vibench.errors import InputFileError
-from vibench.trajectory import read_euroc
+from vibench.trajectory import _line_of_row, read_euroc
 
 IMU_NOISE_KEYS = (
     "gyroscope_noise_density",
@@ -87,20 +87,9 @@ def _csv_table(path: Path, ncols: int, what: str) -> tuple[np.ndarray, list[str]
     t = np.asarray(stamps, dtype=np.int64)
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
-        raise InputFileError(path, "timestamps must increase strictly", _row_line(path, bad[0] + 1))
+        raise InputFileError(path, "timestamps must increase strictly",
+                             _line_of_row(path, ",", int(bad[0]) + 1))
     return t, rest
-
-
-def _row_line(path: Path, row: int) -> int | None:
-    k = -1
-    with open(path, encoding="utf-8") as fh:
-        for lineno, line in enumerate(fh, start=1):
-            text = line.strip()
-            if text and not text.startswith("#"):
-                k += 1
-                if k == row:
-                    return lineno
-    return None
 
 
 def read_camera(folder: Path, color: str = "gray") -> CameraStream:
@@ -140,11 +129,11 @@ def read_imu(folder: Path) -> ImuStream:
             try:
                 np.asarray(r, dtype=np.float64)
             except ValueError:
-                raise InputFileError(csv, "non-numeric IMU value", _row_line(csv, i)) from None
+                raise InputFileError(csv, "non-numeric IMU value", _line_of_row(csv, ",", i)) from None
         raise
     if not np.isfinite(values).all():
         i = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
-        raise InputFileError(csv, "NaN or inf IMU value", _row_line(csv, i))
+        raise InputFileError(csv, "NaN or inf IMU value", _line_of_row(csv, ",", i))
     meta = read_sensor_yaml(folder / "sensor.yaml") if (folder / "sensor.yaml").exists() else {}
     noise = {k: float(meta[k]) for k in IMU_NOISE_KEYS if k in meta}
     return ImuStream(

@@ -105,22 +105,25 @@ class Sequence:
             out = interpolate(gt, t_ns / 1e9)
         return Trajectory(t_ns / 1e9, out.xyz, out.q, t_ns, {"sequence": self.name}, None)
 
-    @cached_property
-    def frame_index(self) -> np.ndarray:
-        """Indices of camera frames inside the ground-truth span (others dropped, with a warning)."""
-        cam = self.camera
-        if cam is None:
+    def _covered_index(self, stream: CameraStream | ImuStream | None, what: str) -> np.ndarray:
+        """Indices of a stream's stamps inside the ground-truth span; others dropped, with a warning."""
+        if stream is None:
             return np.zeros(0, dtype=np.int64)
-        mask = self.covered(cam.t_ns)
+        mask = self.covered(stream.t_ns)
         dropped = int((~mask).sum())
         if dropped:
             warnings.warn(
-                f"{self.dataset}/{self.name}: {dropped} of {len(mask)} camera frames lie outside the "
+                f"{self.dataset}/{self.name}: {dropped} of {len(mask)} {what} lie outside the "
                 "ground-truth time span and are dropped",
                 SequenceWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
         return np.flatnonzero(mask)
+
+    @cached_property
+    def frame_index(self) -> np.ndarray:
+        """Indices of camera frames inside the ground-truth span (others dropped, with a warning)."""
+        return self._covered_index(self.camera, "camera frames")
 
     @cached_property
     def frame_poses(self) -> Trajectory:
@@ -132,19 +135,7 @@ class Sequence:
 
     @cached_property
     def imu_index(self) -> np.ndarray:
-        imu = self.imu
-        if imu is None:
-            return np.zeros(0, dtype=np.int64)
-        mask = self.covered(imu.t_ns)
-        dropped = int((~mask).sum())
-        if dropped:
-            warnings.warn(
-                f"{self.dataset}/{self.name}: {dropped} of {len(mask)} IMU samples lie outside the "
-                "ground-truth time span and are dropped",
-                SequenceWarning,
-                stacklevel=2,
-            )
-        return np.flatnonzero(mask)
+        return self._covered_index(self.imu, "IMU samples")
 
     @cached_property
     def imu_poses(self) -> Trajectory:

@@ -9,7 +9,6 @@ from typing import Any
 import torch
 
 from vibench.errors import InputFileError, VibenchError
-from vibench.nn.inputs import as_rgb, stack_pair  # noqa: F401  (re-exported for the built-ins)
 
 
 def load_state_dict_file(path: str | Path) -> dict[str, torch.Tensor]:

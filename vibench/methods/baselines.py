@@ -8,7 +8,8 @@ import torch
 from torch import nn
 
 from vibench.api import Method, ModelContext, SampleSpec
-from vibench.methods._common import as_rgb, load_into, load_state_dict_file, stack_pair
+from vibench.methods._common import load_into, load_state_dict_file
+from vibench.nn.inputs import as_rgb, denormalize_position, normalize_position, stack_pair
 from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder
 from vibench.nn.heads import PoseHead, identity_bias_
 from vibench.nn.losses import (
@@ -73,27 +74,15 @@ class PoseNet(Method):
             self.load_weights(model, self.opts["weights"])
         return model
 
-    def _normalize(self, p: torch.Tensor) -> torch.Tensor:
-        s = self.context.stats
-        mean = torch.as_tensor(s.position_mean, dtype=p.dtype, device=p.device)
-        std = torch.as_tensor(s.position_std, dtype=p.dtype, device=p.device)
-        return (p - mean) / std
-
-    def _denormalize(self, p: torch.Tensor) -> torch.Tensor:
-        s = self.context.stats
-        mean = torch.as_tensor(s.position_mean, dtype=p.dtype, device=p.device)
-        std = torch.as_tensor(s.position_std, dtype=p.dtype, device=p.device)
-        return p * std + mean
-
     def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
         p, q = model(batch["image"])
-        lp = position_distance(p, self._normalize(batch["p"]))
+        lp = position_distance(p, normalize_position(batch["p"], self.context.stats))
         lq = quaternion_distance(q, batch["q"])
         return model.criterion(lp, lq), {"loss_p": float(lp.detach()), "loss_q": float(lq.detach())}
 
     def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         p, q = model(batch["image"])
-        return {"p": self._denormalize(p), "q": normalize_quat(q)}
+        return {"p": denormalize_position(p, self.context.stats), "q": normalize_quat(q)}
 
     def load_weights(self, model: nn.Module, path: str) -> None:
         """torchvision GoogLeNet (ImageNet) state dict: the trunk; its classifier is skipped."""

@@ -50,7 +50,30 @@ class Inception(nn.Module):
         return torch.cat([self.branch1(x), self.branch2(x), self.branch3(x), self.branch4(x)], 1)
 
 
-class GoogLeNetTrunk(nn.Module):
+class TappedEncoder(nn.Module):
+    """An encoder run stage by stage (its children in order); ``taps`` names the stages whose
+    outputs ``forward_features`` returns; ``forward`` pools the last map to a vector."""
+
+    taps: dict[str, int] = {}
+
+    def stages(self) -> list[tuple[str, nn.Module]]:
+        return list(self.named_children())
+
+    def forward_features(self, x: torch.Tensor) -> OrderedDict[str, torch.Tensor]:
+        out: OrderedDict[str, torch.Tensor] = OrderedDict()
+        for name, module in self.stages():
+            x = module(x)
+            if name in self.taps:
+                out[name] = x
+        return out
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        for _, module in self.stages():
+            x = module(x)
+        return torch.flatten(nn.functional.adaptive_avg_pool2d(x, 1), 1)
+
+
+class GoogLeNetTrunk(TappedEncoder):
     """GoogLeNet up to inception5b; ``forward`` returns the globally pooled 1024-d feature."""
 
     out_channels = 1024
@@ -75,22 +98,6 @@ class GoogLeNetTrunk(nn.Module):
         self.inception5a = Inception(832, 256, 160, 320, 32, 128, 128)
         self.inception5b = Inception(832, 384, 192, 384, 48, 128, 128)
 
-    def stages(self) -> list[tuple[str, nn.Module]]:
-        return [(n, m) for n, m in self.named_children()]
-
-    def forward_features(self, x: torch.Tensor) -> OrderedDict[str, torch.Tensor]:
-        out: OrderedDict[str, torch.Tensor] = OrderedDict()
-        for name, module in self.stages():
-            x = module(x)
-            if name in self.taps:
-                out[name] = x
-        return out
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        for _, module in self.stages():
-            x = module(x)
-        return torch.flatten(nn.functional.adaptive_avg_pool2d(x, 1), 1)
-
 
 def _flownet_conv(cin: int, cout: int, k: int, s: int) -> nn.Sequential:
     return nn.Sequential(
@@ -100,7 +107,7 @@ def _flownet_conv(cin: int, cout: int, k: int, s: int) -> nn.Sequential:
     )
 
 
-class FlowNetSEncoder(nn.Module):
+class FlowNetSEncoder(TappedEncoder):
     """FlowNetS-BN conv1..conv6 on a channel-stacked image pair; ``forward`` pools conv6 to 1024."""
 
     out_channels = 1024
@@ -117,22 +124,6 @@ class FlowNetSEncoder(nn.Module):
         for name, cout, k, s in self.LAYERS:
             self.add_module(name, _flownet_conv(cin, cout, k, s))
             cin = cout
-
-    def stages(self) -> list[tuple[str, nn.Module]]:
-        return [(n, m) for n, m in self.named_children()]
-
-    def forward_features(self, x: torch.Tensor) -> OrderedDict[str, torch.Tensor]:
-        out: OrderedDict[str, torch.Tensor] = OrderedDict()
-        for name, module in self.stages():
-            x = module(x)
-            if name in self.taps:
-                out[name] = x
-        return out
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        for _, module in self.stages():
-            x = module(x)
-        return torch.flatten(nn.functional.adaptive_avg_pool2d(x, 1), 1)
 
 
 class IMUBranch(nn.Module):
