@@ -54,6 +54,20 @@ def write(tmp_path: Path, name: str, traj: Trajectory, meta: dict | None = None)
     return path
 
 
+#: ``--set`` values that make a training run take a second: small images, two batches per epoch.
+TINY_SETS = ["image_size=32", "max_batches=2", "eval_batch_size=16"]
+
+
+@pytest.fixture
+def tiny(tmp_path, monkeypatch):
+    """A tiny synthetic-style dataset ``tiny`` (sequences s1 train, s2 test, 80 frames each) as
+    the active datasets file, with its own image cache."""
+    path = write_tiny_dataset(tmp_path)
+    monkeypatch.setenv("VIBENCH_DATASETS", str(path))
+    monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
+    return tmp_path
+
+
 @pytest.fixture
 def pair_files(tmp_path):
     """A reference (200 Hz) and a noisy, transformed estimate (20 Hz, jittered stamps)."""

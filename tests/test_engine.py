@@ -15,7 +15,7 @@ torch = pytest.importorskip("torch")
 
 from typer.testing import CliRunner  # noqa: E402
 
-from conftest import write_tiny_dataset  # noqa: E402
+from conftest import TINY_SETS, write_tiny_dataset  # noqa: E402
 from vibench import registry  # noqa: E402
 from vibench.cli import app  # noqa: E402
 from vibench.engine.session import RunRequest  # noqa: E402
@@ -24,15 +24,7 @@ from vibench.errors import InputFileError, UnknownNameError, VibenchError  # noq
 from vibench.trajectory import read_trajectory  # noqa: E402
 
 runner = CliRunner()
-TINY = ["image_size=32", "max_batches=2", "eval_batch_size=16"]
-
-
-@pytest.fixture
-def tiny(tmp_path, monkeypatch):
-    path = write_tiny_dataset(tmp_path)
-    monkeypatch.setenv("VIBENCH_DATASETS", str(path))
-    monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
-    return tmp_path
+TINY = TINY_SETS
 
 
 def _method_tasks():

@@ -158,8 +158,12 @@ class Method(ABC):
     #: the default's type).
     options: ClassVar[dict[str, Any]] = {}
     #: Per preset ("quick", "paper") overrides of engine values (``epochs``, ``batch_size``,
-    #: ``lr``, ``image_size``) and of options.
+    #: ``lr``, ``image_size``, ``samples_per_epoch``) and of options; a key ``"quick:rpr"``
+    #: adds overrides for one task.
     presets: ClassVar[dict[str, dict[str, Any]]] = {}
+
+    #: Gradient-norm clipping of ``training_step`` (> 0), set by the engine from ``grad_clip``.
+    grad_clip: float = 0.0
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         self.task = task
@@ -188,9 +192,13 @@ class Method(ABC):
 
     def training_step(self, model: Any, batch: dict[str, Any], optimizer: Any) -> dict[str, float]:
         """One optimisation step; override for e.g. bi-level updates."""
+        import torch
+
         optimizer.zero_grad(set_to_none=True)
         loss, logs = self.loss(model, batch)
         loss.backward()
+        if self.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), self.grad_clip)
         optimizer.step()
         return {"loss": float(loss.detach()), **logs}
 

@@ -87,6 +87,14 @@ def _specs(kind: str) -> list[Any]:
     return registry.registry(kind).specs()
 
 
+def _tasks_cell(tasks: tuple[str, ...]) -> str:
+    """``apr*, rpr``: the default task (the first declared) starred when there is a choice."""
+    tasks = tuple(tasks)
+    if len(tasks) < 2:
+        return ", ".join(tasks)
+    return ", ".join([tasks[0] + "*", *tasks[1:]])
+
+
 @cli_errors
 def methods_command(as_json: JsonOpt = False) -> None:
     """List training methods, their tasks (default first), inputs and source plugin."""
@@ -95,11 +103,11 @@ def methods_command(as_json: JsonOpt = False) -> None:
         print(json.dumps([s.as_dict() for s in specs], indent=2))
         return
     rows = [
-        [s.name, ", ".join(s.extra.get("tasks", ())), ", ".join(s.extra.get("inputs", ())),
+        [s.name, _tasks_cell(s.extra.get("tasks", ())), ", ".join(s.extra.get("inputs", ())),
          s.source, s.summary]
         for s in specs
     ]
-    _print_table("methods", ["method", "tasks", "inputs", "plugin", "summary"], rows,
+    _print_table("methods", ["method", "tasks (* default)", "inputs", "plugin", "summary"], rows,
                  "no methods registered yet (install a method plugin, or see `vibench plugins`)")
 
 

@@ -26,7 +26,9 @@ kind        key            shape                  meaning
 ``fusion``  ``images``     (S, C, H, W_img)       frames :func:`tuple_indices` (``S >= 2``)
             ``p``, ``q``   (S, 3), (S, 4)         absolute poses of the S frames
             ``dp``, ``dq`` (S-1, 3), (S-1, 4)     relative poses between consecutive frames
-            ``gyro`` ...   (S-1, W, 3)            the window of each consecutive interval
+            ``gyro`` ...   (S-1, W, 3)            the window of each consecutive interval;
+                                                  ``imu_per_frame=True``: (S, W, 3), the window
+                                                  ending at each frame (APR_V-RPR_I fusion)
 all         ``index``      () or (S,) int64       frame-clock indices of the frames used
             ``t_ns``       () or (S,) int64       their stamps (ns)
 =========== ============== ====================== ===========================================
@@ -624,17 +626,20 @@ class FusionSamples(AprSamples):
     needs_imu = True
 
     def __init__(self, data: SequenceData, frames: range | None = None, *, stats: NormStats,
-                 steps: int = 3, gap: int = 1, **options: Any) -> None:
+                 steps: int = 3, gap: int = 1, imu_per_frame: bool = False,
+                 **options: Any) -> None:
         if steps is None or steps < 2:
             raise VibenchError(f"fusion samples need steps >= 2 frames, got {steps}")
         super().__init__(data, frames, stats=stats, steps=steps, gap=gap, **options)
+        self.imu_per_frame = imu_per_frame
 
     def __getitem__(self, idx: int) -> Sample:
         ks = self.frames_of(idx)
         p, q = self._absolute(ks)
         dp, dq = self._relative(ks[:-1], ks[1:])
+        ends = ks if self.imu_per_frame else ks[1:]
         return {"images": _tensor(self._images(ks)), "p": _tensor(p), "q": _tensor(q),
-                "dp": _tensor(dp), "dq": _tensor(dq), **self._window_sample(ks[1:]),
+                "dp": _tensor(dp), "dq": _tensor(dq), **self._window_sample(ends),
                 **self._stamps(ks)}
 
 
@@ -668,7 +673,8 @@ def sample_type(kind: str) -> type[SampleDataset]:
 def make_dataset(kind: str, data: SequenceData, frames: range | None = None, *,
                  stats: NormStats, **options: Any) -> SampleDataset:
     """A dataset of ``kind`` over ``frames`` of ``data``; ``options`` go to its constructor
-    (``steps``, ``gap``, ``with_imu``, ``corruption``, ``corrupt``, ``window``)."""
+    (``steps``, ``gap``, ``with_imu``, ``imu_per_frame``, ``corruption``, ``corrupt``,
+    ``window``)."""
     return sample_type(kind)(data, frames, stats=stats, **options)
 
 

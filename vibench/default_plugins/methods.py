@@ -8,6 +8,9 @@ from vibench import hookimpl
 
 _B = "vibench.methods.baselines"
 _R = "vibench.methods.references"
+_F = "vibench.methods.fusion"
+_M = "vibench.methods.mapnet"
+_VI = ("camera", "imu")
 
 
 @hookimpl
@@ -24,3 +27,23 @@ def register_methods(register: Any) -> None:
              summary="trivial reference: no motion between frames")
     register("constant-velocity", f"{_R}:ConstantVelocity", tasks=("rpr",), inputs=("imu",),
              summary="trivial reference: the training split's mean relative pose per frame")
+    register("mapnet", f"{_M}:MapNet", tasks=("apr",), inputs=("camera",),
+             summary="time-distributed PoseNet with MapNet's relative-pose loss")
+    register("mapnet-pgo", f"{_M}:MapNetPGO", tasks=("apr",), inputs=("camera",),
+             summary="MapNet + jointly trained VO head, pose graph optimisation at inference")
+    register("apr-rpr-pgo", f"{_F}:AprRprPGO", tasks=("apr",), inputs=_VI,
+             summary="APR_V + RPR_I fused (concat + BiLSTM), absolute + relative heads, PGO")
+    register("concat", f"{_F}:Concat", tasks=("apr", "rpr"), inputs=_VI,
+             summary="late fusion: concatenated visual and inertial features")
+    register("concat-bilstm", f"{_F}:ConcatBiLSTM", tasks=("apr", "rpr"), inputs=_VI,
+             summary="late fusion: concatenation + 2-layer BiLSTM(128) over the tuple")
+    register("ssf", f"{_F}:SSF", tasks=("apr", "rpr"), inputs=_VI,
+             summary="selective sensor fusion: soft sigmoid mask (--set hard=true: Gumbel mask)")
+    register("ssf-bilstm", f"{_F}:SSFBiLSTM", tasks=("apr", "rpr"), inputs=_VI,
+             summary="selective sensor fusion + 2-layer BiLSTM(128)")
+    register("mmtm", f"{_F}:MMTMFusion", tasks=("apr", "rpr"), inputs=_VI,
+             summary="intermediate fusion: MMTM modules at 3 insertion points (--set modules=FFF)")
+    register("auxilearn", "vibench.methods.auxilearn:AuxiLearn", tasks=("apr",), inputs=_VI,
+             summary="APR_V main task, RPR_I auxiliary task, learned auxiliary loss (bi-level)")
+    register("bnn", f"{_F}:BNN", tasks=("apr", "rpr"), inputs=_VI,
+             summary="aleatoric late fusion: SSF + BiLSTM predicting mean and log-variance")

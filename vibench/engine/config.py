@@ -77,14 +77,19 @@ def resolve(
     preset: str,
     cli: dict[str, Any],
     sets: list[str] | None,
+    task: str | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Engine values and method options, in increasing priority: defaults, preset (engine's, then
-    the method's), ``--set``, explicit CLI flags. Returns (engine, options)."""
+    the method's ``presets[preset]``, then its task-specific ``presets["<preset>:<task>"]``),
+    ``--set``, explicit CLI flags. Returns (engine, options)."""
     if preset not in PRESETS:
         raise UnknownNameError("preset", preset, PRESETS)
     engine = dict(ENGINE_DEFAULTS)
     options = dict(getattr(method_cls, "options", {}))
-    method_preset = dict(getattr(method_cls, "presets", {}).get(preset, {}))
+    presets = getattr(method_cls, "presets", {})
+    method_preset = dict(presets.get(preset, {}))
+    if task is not None:
+        method_preset.update(presets.get(f"{preset}:{task}", {}))
     engine.update(PRESETS[preset])
     for key, value in method_preset.items():
         (engine if key in engine else options)[key] = value

@@ -48,8 +48,9 @@ def _collect(session: Any, model: torch.nn.Module, dataset: Any, device: torch.d
             out = {k: v for k, v in out.items() if record_gates or not k.startswith("gate")}
             out.setdefault("t_ns", batch["t_ns"])
             for k, v in out.items():
-                parts.setdefault(k, []).append(v.detach().float().cpu().numpy()
-                                               if k != "t_ns" else v.cpu().numpy())
+                v = v.detach().cpu()  # integer outputs (stamps, frame indices) keep their type
+                parts.setdefault(k, []).append(v.float().numpy() if v.is_floating_point()
+                                               else v.numpy())
     return {k: np.concatenate(v) for k, v in parts.items()}
 
 
@@ -74,6 +75,12 @@ def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np
     else:
         if t_ns.ndim != 2 or t_ns.shape[1] != 2:
             raise VibenchError("relative predictions need (t_a, t_b) stamps per sample")
+        # tuples repeat their end frames: zero-length intervals carry no motion and are dropped
+        keep = t_ns[:, 1] != t_ns[:, 0]
+        if not keep.all():
+            n = len(keep)
+            outputs = {k: v[keep] if len(v) == n else v for k, v in outputs.items()}
+            t_ns = t_ns[keep]
         start = seq.poses_at(t_ns[:1, 0])
         xyz, q = integrate(start.xyz[0], start.q[0], outputs["dp"], outputs["dq"])
         stamps = np.concatenate([t_ns[:1, 0], t_ns[:, 1]])

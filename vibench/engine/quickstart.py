@@ -29,12 +29,14 @@ TABLES = {"apr": (("med", "median"), ("rel", "median")),
 def run_quickstart(out: Path, *, methods: list[str] | None = None, seed: int = 0,
                    device: str = "auto", quiet: bool = False,
                    progress_factory: Callable[[str], Any] | None = None,
-                   log: Callable[[str], None] = print) -> list[dict[str, Any]]:
-    """Train and score every planned method; runs that already have results are reused."""
+                   log: Callable[[str], None] = print,
+                   plan: tuple[tuple[str, str], ...] = PLAN) -> list[dict[str, Any]]:
+    """Train and score every (method, task) of ``plan`` on the synthetic dataset with the quick
+    preset; runs that already have results are reused, interrupted ones resumed."""
     from vibench.data.loaders import open_dataset
     from vibench.engine.train import train
 
-    plan = [(m, t) for m, t in PLAN if methods is None or m in methods]
+    plan = tuple((m, t) for m, t in plan if methods is None or m in methods)
     loader = open_dataset("synthetic")
     loader.prepare()
     records: list[dict[str, Any]] = []

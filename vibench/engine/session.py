@@ -148,7 +148,7 @@ def open_session(req: RunRequest) -> Session:
     preset = req.preset or cfgmod.default_preset(loader.config.name)
     req.preset = preset
     engine, options = cfgmod.resolve(
-        cls, preset=preset, sets=req.sets,
+        cls, preset=preset, sets=req.sets, task=task,
         cli={"epochs": req.epochs, "batch_size": req.batch_size, "lr": req.lr})
     method = cls(task, options)
     run = RunDir.for_run(req.out, loader.config.name, split.name, task, spec.name, req.seed)

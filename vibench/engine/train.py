@@ -152,7 +152,7 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     bs = int(session.engine["batch_size"])
     max_batches = int(session.engine["max_batches"])
     amp = bool(session.engine["amp"]) and device.type == "cuda"
-    clip = float(session.engine["grad_clip"])
+    method.grad_clip = float(session.engine["grad_clip"])
     interrupted = False
 
     def state(epoch: int) -> dict[str, Any]:
@@ -186,11 +186,8 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
                     break
                 wait += time.perf_counter() - t_ready
                 batch = to_device(batch, device)
-                if clip > 0:
-                    logs = _step_with_clip(method, model, batch, optimizer, clip)
-                else:
-                    with torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp):
-                        logs = method.training_step(model, batch, optimizer)
+                with torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp):
+                    logs = method.training_step(model, batch, optimizer)
                 if not math.isfinite(logs["loss"]):
                     raise VibenchError(f"training diverged at epoch {epoch + 1}, batch {b + 1} "
                                        f"(loss {logs['loss']}); lower --lr")
@@ -228,12 +225,3 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     return TrainResult(run.path, best_epoch, None if best_epoch is None else best_error, records,
                        interrupted)
 
-
-def _step_with_clip(method: Any, model: torch.nn.Module, batch: dict[str, Any],
-                    optimizer: Any, clip: float) -> dict[str, float]:
-    optimizer.zero_grad(set_to_none=True)
-    loss, logs = method.loss(model, batch)
-    loss.backward()
-    torch.nn.utils.clip_grad_norm_(model.parameters(), clip)
-    optimizer.step()
-    return {"loss": float(loss.detach()), **logs}

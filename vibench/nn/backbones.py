@@ -163,16 +163,25 @@ class IMUEncoder(nn.Module):
         a = self.accel(accel.transpose(1, 2))
         return torch.cat([g, a], dim=1)
 
+    def lstm_stage(self, name: str, x: torch.Tensor) -> torch.Tensor:
+        """Stage ``lstm1`` or ``lstm2`` on a channel-first map (B, 256, T') -> (B, 256, T')."""
+        if name == "lstm1":
+            h, _ = self.lstm1(x.transpose(1, 2))
+            return self.dropout(h).transpose(1, 2)
+        h, _ = self.lstm2(x.transpose(1, 2))
+        return h.transpose(1, 2)
+
     def forward_features(self, gyro: torch.Tensor, accel: torch.Tensor) -> OrderedDict[str, torch.Tensor]:
+        """The three 256-channel maps (channel-first): ``conv``, ``lstm1``, ``lstm2``."""
         out: OrderedDict[str, torch.Tensor] = OrderedDict()
-        c = self.conv_features(gyro, accel)
-        out["conv"] = c
-        h1, _ = self.lstm1(c.transpose(1, 2))
-        h1 = self.dropout(h1)
-        out["lstm1"] = h1.transpose(1, 2)
-        h2, _ = self.lstm2(h1)
-        out["lstm2"] = h2.transpose(1, 2)
+        x = out["conv"] = self.conv_features(gyro, accel)
+        x = out["lstm1"] = self.lstm_stage("lstm1", x)
+        out["lstm2"] = self.lstm_stage("lstm2", x)
         return out
+
+    def pool(self, lstm2: torch.Tensor) -> torch.Tensor:
+        """The 256-d feature of a channel-first ``lstm2`` map (last step, dropout)."""
+        return self.dropout(self.last_step(lstm2.transpose(1, 2), self.hidden))
 
     @staticmethod
     def last_step(seq: torch.Tensor, hidden: int) -> torch.Tensor:
@@ -180,8 +189,7 @@ class IMUEncoder(nn.Module):
         return torch.cat([seq[:, -1, :hidden], seq[:, 0, hidden:]], dim=1)
 
     def forward(self, gyro: torch.Tensor, accel: torch.Tensor) -> torch.Tensor:
-        seq = self.forward_features(gyro, accel)["lstm2"].transpose(1, 2)
-        return self.dropout(self.last_step(seq, self.hidden))
+        return self.pool(self.forward_features(gyro, accel)["lstm2"])
 
 
 def count_parameters(module: nn.Module) -> int:

@@ -22,10 +22,17 @@ class PoseHead(nn.Module):
         self.fc_p = nn.Linear(width, 3)
         self.fc_q = nn.Linear(width, 4)
 
-    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def hidden(self, x: torch.Tensor) -> torch.Tensor:
+        """The features the two output FCs read (PoseNet's 2048-d localisation feature)."""
         if self.fc is not None:
             x = self.dropout(torch.relu(self.fc(x)))
-        return self.fc_p(x), self.fc_q(x)
+        return x
+
+    def outputs(self, h: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.fc_p(h), self.fc_q(h)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.outputs(self.hidden(x))
 
 
 def identity_bias_(head: PoseHead) -> PoseHead:

@@ -30,6 +30,21 @@ def quat_conj(q: torch.Tensor) -> torch.Tensor:
     return torch.cat([-q[..., :3], q[..., 3:]], dim=-1)
 
 
+def quat_rotate(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """``R(q) v`` for unit quaternions ``q`` (..., 4 xyzw) and vectors ``v`` (..., 3)."""
+    u, w = q[..., :3], q[..., 3:]
+    t = 2.0 * torch.cross(u, v, dim=-1)
+    return v + w * t + torch.cross(u, t, dim=-1)
+
+
+def relative_pose(p_a: torch.Tensor, q_a: torch.Tensor, p_b: torch.Tensor,
+                  q_b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Pose of b in frame a: ``dp = R_a^T (p_b - p_a)``, ``dq = q_a^-1 q_b`` (canonical, w >= 0)."""
+    qa = normalize_quat(q_a)
+    dp = quat_rotate(quat_conj(qa), p_b - p_a)
+    return dp, canonical_quat(quat_mul(quat_conj(qa), normalize_quat(q_b)))
+
+
 def position_distance(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """Mean Euclidean distance."""
     return (pred - target).norm(dim=-1).mean()
@@ -68,3 +83,9 @@ class HomoscedasticLoss(nn.Module):
 
     def forward(self, loss_p: torch.Tensor, loss_q: torch.Tensor) -> torch.Tensor:
         return loss_p * torch.exp(-self.s_x) + self.s_x + loss_q * torch.exp(-self.s_q) + self.s_q
+
+
+def aleatoric_loss(pred: torch.Tensor, target: torch.Tensor, log_var: torch.Tensor) -> torch.Tensor:
+    """Kendall & Gal's heteroscedastic loss ``0.5 exp(-s) (y - y_hat)^2 + 0.5 s`` with ``s`` the
+    predicted log-variance per axis, averaged over the last (axis) dimension."""
+    return (0.5 * torch.exp(-log_var) * (pred - target) ** 2 + 0.5 * log_var).mean(-1)

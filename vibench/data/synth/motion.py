@@ -12,9 +12,10 @@ Three kinds of motion:
   absolute pose regression learn, see methods.md section 11: test passes revisit the space the
   training passes covered). Each pass starts at its own place on the loop and has its own seeded
   deviations: speed modulation, lateral offset, height, yaw, roll and pitch. Presets:
-  ``mav`` (EuRoC-like flight, ~0.5-1 m/s, varying height, yaw looking around, moderate roll and
-  pitch) and ``handheld`` (walking at a ``slow`` or ``fast`` pace, PennCOSYVIO/IndustryVI-like:
-  near-constant height with step bobbing and sway, mostly yaw).
+  ``mav`` (EuRoC-like flight: 0.1-1.7 m/s with slow-downs and surges, varying height, yaw looking
+  around, pitched by its acceleration and rotor drag as a multirotor is) and ``handheld`` (walking
+  at a ``slow`` or ``fast`` pace, PennCOSYVIO/IndustryVI-like: near-constant height with step
+  bobbing and sway, mostly yaw).
 - :class:`TrajectoryMotion` -- driven by a ground-truth trajectory file: cubic splines through
   (or smoothing splines near) its positions and sign-continuous quaternions.
 - :class:`LinearMotion` -- constant velocity and orientation (rest included), for checks.
@@ -28,10 +29,12 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import BSpline, CubicSpline, make_interp_spline
 from scipy.spatial.transform import Rotation
 
 from vibench import geometry
+
+_G = 9.81  # m/s^2, as the IMU simulation
 
 if TYPE_CHECKING:
     from vibench.trajectory import Trajectory
@@ -100,6 +103,11 @@ class Sinusoids:
         s, c = np.sin(arg), np.cos(arg)
         return (s @ self.amp, c @ (self.amp * self.omega), -(s @ (self.amp * self.omega**2)))
 
+    def third(self, t: np.ndarray) -> np.ndarray:
+        """The third derivative."""
+        arg = np.asarray(t, dtype=float)[..., None] * self.omega + self.phase
+        return -(np.cos(arg) @ (self.amp * self.omega**3))
+
 
 def euler_zyx(yaw: tuple[np.ndarray, np.ndarray], pitch: tuple[np.ndarray, np.ndarray],
               roll: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -124,7 +132,7 @@ class Route:
     relative to where it goes) -- all shared by every pass.
     """
 
-    spline: CubicSpline
+    spline: BSpline | CubicSpline
     length: float
 
     def samples(self, step: float = 0.05) -> np.ndarray:
@@ -153,7 +161,8 @@ def make_route(seed: int, room_lo: np.ndarray, room_hi: np.ndarray, *, preset: s
     pts = np.vstack([pts, pts[:1]])
     chord = np.linalg.norm(np.diff(pts[:, :2], axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(chord)])
-    return Route(CubicSpline(s, pts, bc_type="periodic"), float(s[-1]))
+    # quintic: the jerk, and with it a multirotor's angular rate, is continuous along the loop
+    return Route(make_interp_spline(s, pts, k=5, bc_type="periodic"), float(s[-1]))
 
 
 # ----------------------------------------------------------------------------- presets
@@ -178,11 +187,14 @@ class Preset:
     sway: float = 0.0  # lateral sway at half the step frequency, m
     surge: float = 0.0  # relative speed fluctuation at the step frequency
     gait_tilt: float = 0.0  # roll (half step) and pitch (step) oscillation, rad
+    drag: float = 0.0  # rotor drag (1/s); > 0: a multirotor, whose thrust direction sets roll
+    # and pitch (the roll/pitch deviations are then unused)
 
 
 PRESETS: dict[str, Preset] = {
-    "mav": Preset(speed=0.7, speed_mod=0.35, base_height=1.55, height_jitter=0.1, height_dev=0.25,
-                  lateral_dev=0.3, yaw_dev=0.3, pitch_dev=0.1, roll_dev=0.1, pitch_bias=0.02),
+    "mav": Preset(speed=0.9, speed_mod=0.9, base_height=1.55, height_jitter=0.1, height_dev=0.25,
+                  lateral_dev=0.3, yaw_dev=0.3, pitch_dev=0.0, roll_dev=0.0, pitch_bias=0.0,
+                  drag=0.35),
     "handheld-slow": Preset(speed=0.8, speed_mod=0.15, base_height=1.45, height_jitter=0.05,
                             height_dev=0.03, lateral_dev=0.25, yaw_dev=0.2, pitch_dev=0.04,
                             roll_dev=0.025, pitch_bias=0.05, step_hz=1.7, bob=0.012, sway=0.015,
@@ -243,7 +255,8 @@ class RouteMotion:
             self.roll = self.roll + Sinusoids.tone(preset.gait_tilt, f / 2, step_phase / 2 + 0.3)
             self.yaw_dev = self.yaw_dev + Sinusoids.tone(preset.gait_tilt, f / 2, step_phase / 2 + 1.0)
 
-    def state(self, t: np.ndarray) -> MotionState:
+    def _kinematics(self, t: np.ndarray) -> dict[str, np.ndarray]:
+        """Position, velocity, acceleration (world) and the Euler angles with their rates."""
         t = np.asarray(t, dtype=float)
         v0 = self.preset.speed
         m, dm, ddm = self.modulation(t)
@@ -276,11 +289,43 @@ class RouteMotion:
         yd, dyd, _ = self.yaw_dev(t)
         pitch, dpitch, _ = self.pitch(t)
         roll, droll, _ = self.roll(t)
-        yaw = heading + r[:, 3] + yd
-        dyaw = dh + r1[:, 3] * ds + dyd
-        q, w = euler_zyx((yaw, dyaw), (self.pitch0 + pitch, dpitch), (roll, droll))
-        return MotionState(t, np.column_stack([p_xy, p_z]), np.column_stack([v_xy, v_z]),
-                           np.column_stack([a_xy, a_z]), q, w)
+        return {"t": t, "p": np.column_stack([p_xy, p_z]), "v": np.column_stack([v_xy, v_z]),
+                "a": np.column_stack([a_xy, a_z]), "yaw": heading + r[:, 3] + yd,
+                "dyaw": dh + r1[:, 3] * ds + dyd, "pitch": self.pitch0 + pitch,
+                "dpitch": dpitch, "roll": roll, "droll": droll}
+
+    def _thrust_attitude(self, k: dict[str, np.ndarray]) -> np.ndarray:
+        """Multirotor attitude (xyzw): body z along the thrust, which supplies the acceleration
+        against gravity and rotor drag ``-drag v`` (horizontal), heading ``yaw``."""
+        f = k["a"] + np.array([0.0, 0.0, _G])
+        f[:, :2] += self.preset.drag * k["v"][:, :2]
+        z_b = f / np.linalg.norm(f, axis=1, keepdims=True)
+        x_c = np.stack([np.cos(k["yaw"]), np.sin(k["yaw"]), np.zeros_like(k["yaw"])], axis=1)
+        y_b = np.cross(z_b, x_c)
+        y_b /= np.linalg.norm(y_b, axis=1, keepdims=True)
+        x_b = np.cross(y_b, z_b)
+        rot = np.stack([x_b, y_b, z_b], axis=2)  # columns: body axes in the world
+        return geometry.canonical(Rotation.from_matrix(rot).as_quat())
+
+    def state(self, t: np.ndarray) -> MotionState:
+        k = self._kinematics(t)
+        if self.preset.drag <= 0:
+            q, w = euler_zyx((k["yaw"], k["dyaw"]), (k["pitch"], k["dpitch"]),
+                             (k["roll"], k["droll"]))
+            return MotionState(k["t"], k["p"], k["v"], k["a"], q, w)
+        # A multirotor accelerates by tilting its thrust (differential flatness): its attitude
+        # follows from the acceleration, the rotor drag and the heading, so the accelerometer
+        # reads about -drag v across the rotor plane (Leishman et al. 2014) -- the speed is in
+        # the IMU data, as on a real MAV. The body rate is the central difference of the
+        # attitude over +-h (h = 1e-4 s; error ~1e-9 rad/s, far below any IMU's noise).
+        h = 1e-4
+        q = self._thrust_attitude(k)
+        q_minus = self._thrust_attitude(self._kinematics(k["t"] - h))
+        q_plus = self._thrust_attitude(self._kinematics(k["t"] + h))
+        step = geometry.mul(geometry.conj(q_minus), q_plus)
+        step = np.where(step[:, 3:4] < 0, -step, step)
+        w = Rotation.from_quat(step).as_rotvec() / (2 * h)
+        return MotionState(k["t"], k["p"], k["v"], k["a"], q, w)
 
 
 class TrajectoryMotion:

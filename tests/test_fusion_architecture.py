@@ -1,0 +1,128 @@
+"""The fusion methods' architecture facts from the paper's appendix (reference/methods.md §0)."""
+
+from __future__ import annotations
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from vibench.errors import VibenchError  # noqa: E402
+from vibench.methods.fusion_net import FusionConfig, VIFusionNet  # noqa: E402
+from vibench.methods.mapnet import MapNetNet  # noqa: E402
+from vibench.nn.backbones import count_parameters  # noqa: E402
+from vibench.nn.fusion import (  # noqa: E402
+    MMTM,
+    ConvAuxNet,
+    HardMask,
+    MonoNonlinearAuxNet,
+    mmtm_parameters,
+    parse_modules,
+)
+
+
+def n(task: str, **kw) -> int:
+    return count_parameters(VIFusionNet(FusionConfig(task, **kw)))
+
+
+@pytest.mark.parametrize("task,extra", [("apr", 65_792), ("rpr", 16_512)])
+def test_ssf_mask_adds_the_papers_count(task, extra):
+    assert n(task, fusion="ssf") - n(task, fusion="concat") == extra
+    assert n(task, fusion="ssf", bilstm=True) - n(task, fusion="concat", bilstm=True) == extra
+
+
+@pytest.mark.parametrize("task,counts", [("apr", (1_185_376, 1_185_376, 1_640_320)),
+                                         ("rpr", (590_976, 590_976, 1_640_320))])
+def test_each_mmtm_module_adds_the_papers_count(task, counts):
+    base = n(task, bilstm=True)
+    for k, expected in enumerate(counts):
+        modules = tuple(i == k for i in range(3))
+        assert n(task, bilstm=True, mmtm=modules) - base == expected
+    # the paper's differences between combinations: FF- minus F--, FFF minus FF-
+    ff_, f__ = n(task, bilstm=True, mmtm=(True, True, False)), n(task, bilstm=True, mmtm=(True, False, False))
+    assert ff_ - f__ == counts[1]
+    assert n(task, bilstm=True, mmtm=(True, True, True)) - ff_ == counts[2]
+    assert mmtm_parameters(832, 256) == 1_185_376 and mmtm_parameters(512, 256) == 590_976
+
+
+def test_rpr_post_fusion_bilstm_is_lstm_128_128_2_bidirectional():
+    net = VIFusionNet(FusionConfig("rpr", bilstm=True))
+    lstm = net.lstm
+    assert (lstm.input_size, lstm.hidden_size, lstm.num_layers, lstm.bidirectional) == (128, 128, 2, True)
+    assert count_parameters(lstm) == 659_456
+    # the paper's concat+BiLSTM minus concat (RPR-RPR): the LSTM plus the wider Δp/Δq heads
+    assert n("rpr", bilstm=True) - n("rpr") == 660_352
+    # apr fuses 128 + 128 features
+    assert VIFusionNet(FusionConfig("apr", bilstm=True)).lstm.input_size == 256
+
+
+def test_auxiliary_networks():
+    assert count_parameters(MonoNonlinearAuxNet(3, 3)) == 19
+    assert count_parameters(ConvAuxNet(3)) == 198  # the paper's count; one stack that has it
+    net = MonoNonlinearAuxNet(3, 3)
+    with torch.no_grad():
+        net.l1.v.fill_(-1.0)
+    net.clamp()
+    assert (net.l1.v >= 0).all() and (net.l1.g >= 0).all()
+    # monotone: a larger loss never lowers the output; the main loss is added unweighted
+    losses = torch.rand(64, 3)
+    net = MonoNonlinearAuxNet(3, 3)
+    bumped = losses.clone()
+    bumped[:, 1] += 0.5
+    assert net(bumped) >= net(losses)
+    zero = MonoNonlinearAuxNet(3, 3)
+    with torch.no_grad():
+        zero.l2.g.zero_()
+    assert torch.isclose(zero(losses), losses[:, 0].mean())
+
+
+def test_mapnet_is_posenet_sized_and_mmtm_gates_start_at_identity():
+    assert count_parameters(MapNetNet()) == 7_713_447
+    m = MMTM(8, 4)
+    for lin in (m.fc_a, m.fc_b):
+        torch.nn.init.zeros_(lin.weight)
+        torch.nn.init.zeros_(lin.bias)
+    a, b = torch.randn(2, 8, 5, 5), torch.randn(2, 4, 7)
+    a2, b2, ga, gb = m(a, b)
+    assert torch.equal(a2, a) and torch.equal(b2, b)  # 2 sigmoid(0) = 1
+    assert ga.shape == (2, 8) and gb.shape == (2, 4)
+
+
+def test_hard_mask_is_binary_and_passes_gradients():
+    mask = HardMask(6)
+    x = torch.randn(10, 6, requires_grad=True)
+    y, m = mask(x)
+    assert set(m.detach().unique().tolist()) <= {0.0, 1.0}
+    y.sum().backward()
+    assert mask.fc.weight.grad is not None and mask.fc.weight.grad.abs().sum() > 0
+    assert int(mask.step) == 1 and mask.temperature() < 1.0
+    mask.eval()
+    assert set(mask(x)[1].unique().tolist()) <= {0.0, 1.0}
+
+
+@pytest.mark.parametrize("text,expected", [("FFF", (True, True, True)), ("F-F", (True, False, True)),
+                                           ("--f", (False, False, True)), ("F,-,-", (True, False, False))])
+def test_mmtm_combinations(text, expected):
+    assert parse_modules(text) == expected
+
+
+@pytest.mark.parametrize("text", ["---", "FF", "FFFF", "FXF", ""])
+def test_invalid_mmtm_combinations(text):
+    with pytest.raises(VibenchError, match="modules="):
+        parse_modules(text)
+
+
+@pytest.mark.parametrize("task", ["apr", "rpr"])
+def test_fusion_net_outputs_and_gates(task):
+    cfg = FusionConfig(task, fusion="ssf", bilstm=True, mmtm=(True, False, True), variance=True,
+                       relative_head=True)
+    net = VIFusionNet(cfg).eval()
+    s = 3
+    t = s if task == "apr" else s - 1
+    out = net(torch.randn(2, s, 1, 32, 32), torch.randn(2, t, 200, 3), torch.randn(2, t, 200, 3))
+    assert out["dp"].shape == (2, t, 3) and out["dq"].shape == (2, t, 4)
+    assert out["log_var"].shape == (2, t, 3)
+    assert ("p" in out) == (task == "apr")
+    gates = out["gates"]
+    assert set(gates) == {"ssf", "mmtm1_visual", "mmtm1_imu", "mmtm3_visual", "mmtm3_imu"}
+    assert gates["mmtm3_visual"].shape == (2, t, 1024) and gates["mmtm1_imu"].shape == (2, t, 256)
+    assert ((gates["mmtm1_visual"] > 0) & (gates["mmtm1_visual"] < 2)).all()

@@ -1,0 +1,121 @@
+"""Fusion methods end to end on tiny data: gates, variances, PGO at inference, AuxiLearn's
+bi-level step, and bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from conftest import TINY_SETS  # noqa: E402
+from typer.testing import CliRunner  # noqa: E402
+from vibench.cli import app  # noqa: E402
+from vibench.engine.session import RunRequest  # noqa: E402
+from vibench.engine.train import train  # noqa: E402
+from vibench.errors import VibenchError  # noqa: E402
+from vibench.trajectory import read_trajectory  # noqa: E402
+
+runner = CliRunner()
+
+
+def run(tiny, method, task, *sets, out="runs"):
+    req = RunRequest(method=method, dataset="tiny", task=task, epochs=1, batch_size=4,
+                     sets=[*TINY_SETS, *sets], out=tiny / out, quiet=True)
+    return train(req).run_dir
+
+
+@pytest.mark.parametrize("task", ["apr", "rpr"])
+def test_record_gates_writes_ssf_masks_and_mmtm_excitations(tiny, task):
+    d = run(tiny, "mmtm", task, "modules=F-F")
+    res = runner.invoke(app, ["predict", str(d), "--record-gates"])
+    assert res.exit_code == 0, res.output
+    gates = np.load(d / "predictions" / "s2.gates.npz")
+    assert set(gates.files) == {"t_ns", "gate_mmtm1_visual", "gate_mmtm1_imu",
+                                "gate_mmtm3_visual", "gate_mmtm3_imu"}
+    rows = 80 if task == "apr" else 79
+    assert gates["gate_mmtm3_visual"].shape == (rows, 1024)
+    assert gates["gate_mmtm1_imu"].shape == (rows, 256)
+    assert ((gates["gate_mmtm1_visual"] > 0) & (gates["gate_mmtm1_visual"] < 2)).all()
+    d = run(tiny, "ssf", task, "hard=true", out="hard")
+    runner.invoke(app, ["predict", str(d), "--record-gates"])
+    mask = np.load(d / "predictions" / "s2.gates.npz")["gate_ssf"]
+    assert mask.shape == (rows, 256 if task == "apr" else 128)
+    assert set(np.unique(mask)) <= {0.0, 1.0}
+
+
+@pytest.mark.parametrize("task", ["apr", "rpr"])
+def test_bnn_writes_positive_variances_per_pose(tiny, task):
+    d = run(tiny, "bnn", task)
+    lines = [ln for ln in (d / "predictions" / "s2.variance.txt").read_text().splitlines()
+             if not ln.startswith("#")]
+    values = np.array([[float(x) for x in ln.split()[1:]] for ln in lines])
+    assert values.shape == ((80, 3) if task == "apr" else (79, 3))
+    assert (values > 0).all() and np.isfinite(values).all()
+
+
+@pytest.mark.parametrize("method", ["apr-rpr-pgo", "mapnet-pgo"])
+def test_pgo_at_inference_moves_the_absolute_predictions(tiny, method):
+    from vibench.engine import predict as pred
+
+    d = run(tiny, method, "apr")
+    assert json.loads((d / "config.json").read_text())["options"]["pgo"] == "window"
+    with_pgo = read_trajectory(d / "predictions" / "s2.tum")
+    original = pred.session_from_run
+
+    def without(path, **kw):
+        s, c = original(path, **kw)
+        s.method.opts["pgo"] = "none"
+        return s, c
+
+    pred.session_from_run = without
+    try:
+        pred.predict_run(d, part="test", which="best")
+    finally:
+        pred.session_from_run = original
+    raw = read_trajectory(d / "predictions" / "s2.tum")
+    assert len(raw) == len(with_pgo) == 80
+    assert np.abs(raw.xyz - with_pgo.xyz).max() > 1e-6  # PGO moved the poses
+
+
+def test_auxilearn_hypergradient_updates_the_auxiliary_network(tiny):
+    from vibench.engine.session import open_session
+    from vibench.engine.train import build_training_data, image_channels
+
+    req = RunRequest(method="auxilearn", dataset="tiny", task="apr", epochs=1, batch_size=8,
+                     sets=[*TINY_SETS, "hypergrad_every=1", "aux_every=2"], out=tiny / "runs", quiet=True)
+    session = open_session(req)
+    session.loader.prepare()
+    train_set, _, stats = build_training_data(session)
+    method = session.method
+    model = method.build(session.model_context(stats, image_channels(train_set)))
+    opt = method.configure_optimizer(model, 1e-3)
+    before = [p.detach().clone() for p in model.auxnet.parameters()]
+    batch = torch.utils.data.default_collate([train_set[i] for i in range(8)])
+    assert method.aux_mask(batch).any() and (~method.aux_mask(batch)).any()
+    logs = method.training_step(model, batch, opt)
+    assert np.isfinite(logs["loss"]) and logs["hypergrad_norm"] > 0
+    after = list(model.auxnet.parameters())
+    assert any(not torch.equal(a, b) for a, b in zip(before, after))
+    assert all((p >= 0).all() for n, p in model.auxnet.named_parameters() if n.endswith(("v", "g")))
+    state = opt.state_dict()
+    assert set(state) == {"primary", "meta"}
+    opt.load_state_dict(state)
+
+
+def test_fusion_bad_input(tiny):
+    with pytest.raises(VibenchError, match="modules=F-X"):
+        run(tiny, "mmtm", "apr", "modules=F-X")
+    with pytest.raises(VibenchError, match="modules="):
+        run(tiny, "mmtm", "rpr", "modules=---")
+    res = runner.invoke(app, ["train", "-m", "mapnet", "-d", "tiny", "--task", "rpr", "-q",
+                              "--out", str(tiny / "r")])
+    assert res.exit_code == 1 and "rpr" in res.stderr and "apr" in res.stderr
+    res = runner.invoke(app, ["train", "-m", "mmtm", "-d", "tiny", "-q", "--out", str(tiny / "r"),
+                              "--set", "modules=FF"])
+    assert res.exit_code == 1 and "modules=FF" in res.stderr and "Traceback" not in res.output
+    res = runner.invoke(app, ["train", "-m", "apr-rpr-pgo", "-d", "tiny", "-q",
+                              "--out", str(tiny / "r"), "--set", "pgo=fast"])
+    assert res.exit_code == 1 and "pgo" in res.stderr

@@ -1,0 +1,173 @@
+"""AuxiLearn (Navon et al.; reference/methods.md §6) for APR_V with RPR_I as the auxiliary task.
+
+Main network: soft fusion + BiLSTM (``ssf-bilstm``) with an absolute head (the main task, APR_V) and
+a relative head (the auxiliary task, RPR_I: the relative pose of each interval of the tuple).
+
+Per training sample the three losses ``[L_apr, L_rpr_p, L_rpr_q]`` (the main task's Kendall-Cipolla
+weighted absolute loss, the relative head's Δp L1 and Δq QME) go through an auxiliary network that
+returns the training loss; the main-task loss is always added unweighted:
+
+- ``auxnet=nonlinear`` (default): monotone, softplus, one hidden layer of 3, weight normalisation
+  (AuxiLearn's ``MonoNonlinearHyperNet``; 19 parameters, the paper's count);
+- ``auxnet=conv``: a small 1-D convolutional network over the loss vector (198 parameters, the
+  paper's count, which its text does not pin to one architecture).
+
+Bi-level optimisation: each step updates the main network on ``auxnet(losses)``. Every
+``hypergrad_every`` steps the auxiliary network is updated with the implicit-differentiation
+hypergradient: ``v = dL_A/dW``, the inverse Hessian of the training loss applied to ``v`` by a
+truncated Neumann series (``neumann`` terms, step ``hpo_lr``), then
+``g_phi = -(d^2 L_T / dphi dW) p``, clipped to norm 25, an SGD step (``meta_lr``, momentum 0.9,
+weight decay 1e-4) and clamping to non-negative weights. ``L_A`` is the main-task loss on the
+auxiliary set: the samples whose middle frame index is a multiple of ``aux_every`` (5 % by
+default), which are never used for the main network's updates -- disjoint from the training
+batches, deterministic, and independent of the batch order (so resumed runs stay exact).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from torch import nn
+
+from vibench.errors import UnknownNameError
+from vibench.methods.fusion import SSFBiLSTM, position_error, quaternion_error
+from vibench.nn.fusion import ConvAuxNet, MonoNonlinearAuxNet
+from vibench.nn.inputs import normalize_position
+
+AUXNETS = {"nonlinear": MonoNonlinearAuxNet, "conv": ConvAuxNet}
+
+
+class OptimizerPair:
+    """The primary (Adam) and meta (SGD) optimisers as one object for the engine: ``state_dict``
+    and ``load_state_dict`` cover both; ``param_groups`` lists the primary's first."""
+
+    def __init__(self, primary: torch.optim.Optimizer, meta: torch.optim.Optimizer) -> None:
+        self.primary, self.meta = primary, meta
+
+    @property
+    def param_groups(self) -> list[dict[str, Any]]:
+        return self.primary.param_groups + self.meta.param_groups
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        self.primary.zero_grad(set_to_none=set_to_none)
+
+    def step(self) -> None:
+        self.primary.step()
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"primary": self.primary.state_dict(), "meta": self.meta.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.primary.load_state_dict(state["primary"])
+        self.meta.load_state_dict(state["meta"])
+
+
+def _subset(batch: dict[str, Any], mask: torch.Tensor) -> dict[str, Any]:
+    return {k: v[mask] if isinstance(v, torch.Tensor) and len(v) == len(mask) else v
+            for k, v in batch.items()}
+
+
+class AuxiLearn(SSFBiLSTM):
+    """APR_V main task with the RPR_I auxiliary task, learned auxiliary loss (bi-level)."""
+
+    tasks = ("apr",)
+    relative_head = True
+    options = {**SSFBiLSTM.options, "auxnet": "nonlinear", "hypergrad_every": 10,
+               "aux_every": 20, "meta_lr": 1e-3, "hpo_lr": 1e-4, "neumann": 3}
+    presets = {"quick": SSFBiLSTM.presets["quick"], "paper": {"hypergrad_every": 50}}
+
+    def __init__(self, task: str, options: dict[str, Any]) -> None:
+        super().__init__(task, options)
+        if self.opts["auxnet"] not in AUXNETS:
+            raise UnknownNameError("--set auxnet", self.opts["auxnet"], AUXNETS)
+        if int(self.opts["aux_every"]) < 2 or int(self.opts["hypergrad_every"]) < 1:
+            from vibench.errors import VibenchError
+
+            raise VibenchError("--set aux_every must be >= 2 and hypergrad_every >= 1")
+
+    def build(self, context: Any) -> nn.Module:
+        model = super().build(context)
+        model.auxnet = AUXNETS[self.opts["auxnet"]](3)
+        model.register_buffer("aux_step", torch.zeros((), dtype=torch.int64))
+        return model
+
+    def configure_optimizer(self, model: nn.Module, lr: float) -> OptimizerPair:
+        main = [p for n, p in model.named_parameters() if not n.startswith("auxnet.")]
+        primary = torch.optim.Adam(main, lr=lr)
+        meta = torch.optim.SGD(model.auxnet.parameters(), lr=float(self.opts["meta_lr"]),
+                               momentum=0.9, weight_decay=1e-4)
+        return OptimizerPair(primary, meta)
+
+    # -- losses
+    def sample_losses(self, model: nn.Module, batch: dict[str, Any]) -> torch.Tensor:
+        """(B, 3): the main task's weighted absolute loss, the auxiliary Δp and Δq losses."""
+        out = self.forward(model, batch)
+        target = normalize_position(batch["p"], self.context.stats)
+        lp = position_error(out["p"], target).mean(1)
+        lq = quaternion_error(out["q"], batch["q"]).mean(1)
+        main = model.criteria["abs"](lp, lq)
+        rp, rq, valid = self.relative_terms(out, batch)
+        m = valid.to(rp.dtype)
+        count = m.sum(1).clamp_min(1.0)
+        return torch.stack([main, (rp * m).sum(1) / count, (rq * m).sum(1) / count], dim=1)
+
+    def aux_mask(self, batch: dict[str, Any]) -> torch.Tensor:
+        middle = batch["index"][:, batch["index"].shape[1] // 2]
+        return middle % int(self.opts["aux_every"]) == 0
+
+    def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+        losses = self.sample_losses(model, batch)
+        total = model.auxnet(losses)
+        mean = losses.detach().mean(0)
+        return total, {"loss_apr": float(mean[0]), "loss_dp": float(mean[1]),
+                       "loss_dq": float(mean[2])}
+
+    # -- bi-level step
+    def training_step(self, model: nn.Module, batch: dict[str, Any], optimizer: Any) -> dict[str, float]:
+        aux = self.aux_mask(batch)
+        train_part = _subset(batch, ~aux) if (~aux).any() else batch
+        optimizer.primary.zero_grad(set_to_none=True)
+        loss, logs = self.loss(model, train_part)
+        loss.backward()
+        if self.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), self.grad_clip)
+        optimizer.primary.step()
+        model.aux_step += 1
+        if int(model.aux_step) % int(self.opts["hypergrad_every"]) == 0 and aux.any():
+            logs["hypergrad_norm"] = self.hypergrad_step(model, train_part, _subset(batch, aux),
+                                                         optimizer.meta)
+        return {"loss": float(loss.detach()), **logs}
+
+    def hypergrad_step(self, model: nn.Module, train_batch: dict[str, Any],
+                       aux_batch: dict[str, Any], meta: torch.optim.Optimizer) -> float:
+        weights = [p for n, p in model.named_parameters()
+                   if not n.startswith("auxnet.") and p.requires_grad]
+        phi = list(model.auxnet.parameters())
+        loss_aux = self.sample_losses(model, aux_batch)[:, 0].mean()
+        loss_train = model.auxnet(self.sample_losses(model, train_batch))
+        v1 = torch.autograd.grad(loss_aux, weights, allow_unused=True)
+        d_train = torch.autograd.grad(loss_train, weights, create_graph=True, allow_unused=True)
+        used = [k for k, (a, b) in enumerate(zip(v1, d_train))
+                if a is not None and b is not None and b.requires_grad]
+        w_used = [weights[k] for k in used]
+        dt = [d_train[k] for k in used]
+        v = [v1[k].detach() for k in used]
+        p = [x.clone() for x in v]
+        lr = float(self.opts["hpo_lr"])
+        for _ in range(int(self.opts["neumann"])):
+            hv = torch.autograd.grad(dt, w_used, grad_outputs=v, retain_graph=True,
+                                     allow_unused=True)
+            v = [x - lr * (h if h is not None else 0.0) for x, h in zip(v, hv)]
+            p = [a + b for a, b in zip(p, v)]
+        g = torch.autograd.grad(dt, phi, grad_outputs=p, allow_unused=True)
+        meta.zero_grad(set_to_none=True)
+        for param, grad in zip(phi, g):
+            param.grad = -grad if grad is not None else torch.zeros_like(param)
+        norm = float(torch.nn.utils.clip_grad_norm_(phi, 25.0))
+        meta.step()
+        model.auxnet.clamp()
+        for param in weights:  # the hypergradient's backward passes leave no trace on W
+            param.grad = None
+        return norm
+

@@ -1,0 +1,354 @@
+"""The paper's fusion methods on :class:`~vibench.methods.fusion_net.VIFusionNet`.
+
+Names (``--task apr`` = APR_V-RPR_I, odometry-aided absolute pose regression; ``--task rpr`` =
+RPR_V-RPR_I, visual-inertial odometry):
+
+==================  =========  ==============================================================
+method              tasks      network
+==================  =========  ==============================================================
+``concat``          apr, rpr   late fusion by concatenation
+``concat-bilstm``   apr, rpr   concatenation + two-layer BiLSTM(128) over the tuple's steps
+``ssf``             apr, rpr   selective sensor fusion, soft mask (``--set hard=true``: Gumbel)
+``ssf-bilstm``      apr, rpr   soft mask + BiLSTM
+``mmtm``            apr, rpr   MMTM intermediate fusion (``--set modules=F-F``), concat + BiLSTM
+``bnn``             apr, rpr   soft mask + BiLSTM predicting mean and log-variance of the
+                               position (aleatoric loss); writes ``<seq>.variance.txt``
+``apr-rpr-pgo``     apr        concat + BiLSTM with absolute and relative heads, PGO at inference
+==================  =========  ==============================================================
+
+Samples: tuples of ``steps`` consecutive frames (``fusion`` samples). For apr every frame has the
+IMU window ending at it and an absolute label; the prediction of a test frame is the middle frame
+of the tuple centred on it. For rpr every interval of the tuple has a relative label; the
+prediction of an interval ``(k, k+1)`` comes from the tuple centred on ``k`` (its interval
+``(steps - 1) // 2``). ``steps`` defaults to 3 with a BiLSTM (so it has context) and to 2 without
+(apr: a frame and its predecessor; rpr: one interval).
+
+Losses. Absolute: position distance in units of the training positions' spread (as PoseNet) and
+quaternion distance, weighted by Kendall & Cipolla's learned log-variances (init 0, -3), over all
+frames of the tuple. Relative: L1 of Δp (metres) and IMUNet's quaternion multiplicative error,
+learned weights (init 0, 0), over the tuple's non-degenerate intervals. ``apr-rpr-pgo``'s loss is
+``gamma * absolute + alpha * relative-from-absolute + beta * relative`` (defaults 1, 1, 1) where the
+relative-from-absolute term is the paper's (and MapNet's) simple differences of consecutive
+predicted absolute poses against those of the labels.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+from torch import nn
+
+from vibench.api import Method, ModelContext, SampleSpec
+from vibench.errors import VibenchError
+from vibench.methods.baselines import QUICK
+from vibench.methods.fusion_net import FusionConfig, VIFusionNet
+from vibench.nn.fusion import parse_modules
+from vibench.nn.inputs import denormalize_position, normalize_position
+from vibench.nn.losses import (
+    HomoscedasticLoss,
+    aleatoric_loss,
+    canonical_quat,
+    normalize_quat,
+    quat_conj,
+    quat_mul,
+)
+
+#: CPU-sized: an apr tuple costs ``steps`` images, so fewer samples per epoch than PoseNet's (the
+#: frames seen per epoch stay comparable); rpr trains 6 epochs as IMUNet.
+FUSION_QUICK = {**QUICK, "batch_size": 16, "samples_per_epoch": 480}
+FUSION_QUICK_RPR = {"epochs": 6, "samples_per_epoch": 800}
+
+
+# ----------------------------------------------------------------------------- per-sample terms
+
+
+def position_error(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    return (pred - target).norm(dim=-1)
+
+
+def quaternion_error(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """``||q̂/|q̂| - q||`` with the sign of q̂ nearest to q, per element."""
+    qn = normalize_quat(pred)
+    return torch.minimum((qn - target).norm(dim=-1), (qn + target).norm(dim=-1))
+
+
+def qme(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """IMUNet's quaternion multiplicative error per element (mean of |2 vec(q̂ q^-1)|)."""
+    e = canonical_quat(quat_mul(normalize_quat(pred), quat_conj(target)))
+    return (2.0 * e[..., :3]).abs().mean(-1)
+
+
+def masked_mean(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    if mask is None:
+        return x.mean()
+    m = mask.to(x.dtype)
+    return (x * m).sum() / m.sum().clamp_min(1.0)
+
+
+def interval_mask(t_ns: torch.Tensor) -> torch.Tensor:
+    """(B, S) frame stamps -> (B, S-1): True where the interval has length (tuples repeat their
+    end frames; such intervals carry no label information)."""
+    return t_ns[:, 1:] != t_ns[:, :-1]
+
+
+class FusionModel(nn.Module):
+    """The network plus the learnable loss weights (optimised and saved with it)."""
+
+    def __init__(self, net: nn.Module, weights: dict[str, tuple[float, float]]) -> None:
+        super().__init__()
+        self.net = net
+        self.criteria = nn.ModuleDict({k: HomoscedasticLoss(*v) for k, v in weights.items()})
+
+    def forward(self, *args: Any) -> Any:
+        return self.net(*args)
+
+
+# ----------------------------------------------------------------------------- methods
+
+
+class FusionMethod(Method):
+    """Base of the VIFusionNet methods; subclasses fix the network through class attributes."""
+
+    tasks: ClassVar[tuple[str, ...]] = ("apr", "rpr")
+    inputs = ("camera", "imu")
+    fusion: ClassVar[str] = "concat"
+    bilstm: ClassVar[bool] = False
+    uses_mmtm: ClassVar[bool] = False
+    variance: ClassVar[bool] = False
+    relative_head: ClassVar[bool] = False  # apr: also an RPR_I head
+    options = {"steps": 0, "dropout": 0.25}
+    presets = {"quick": FUSION_QUICK, "quick:rpr": FUSION_QUICK_RPR, "paper": {}}
+
+    def __init__(self, task: str, options: dict[str, Any]) -> None:
+        super().__init__(task, options)
+        steps = int(self.opts["steps"]) or (3 if self.bilstm else 2)
+        if steps < 2:
+            raise VibenchError(f"--set steps={steps}: fusion tuples need at least 2 frames")
+        self.steps = steps
+        self.modules = (parse_modules(self.opts["modules"]) if self.uses_mmtm
+                        else (False, False, False))
+
+    # -- configuration
+    def config(self) -> FusionConfig:
+        fusion = self.fusion
+        if fusion == "ssf" and self.opts.get("hard"):
+            fusion = "ssf-hard"
+        return FusionConfig(task=self.task, fusion=fusion, bilstm=self.bilstm, mmtm=self.modules,
+                            relative_head=self.relative_head, variance=self.variance,
+                            dropout=float(self.opts["dropout"]))
+
+    def loss_weights(self) -> dict[str, tuple[float, float]]:
+        if self.task == "rpr":
+            return {"rel": (0.0, 0.0)}
+        weights = {"abs": (0.0, -3.0)}
+        if self.relative_head:
+            weights["rel"] = (0.0, 0.0)
+        return weights
+
+    def sample_spec(self) -> SampleSpec:
+        return SampleSpec("fusion", {"steps": self.steps, "imu_per_frame": self.task == "apr"})
+
+    def build(self, context: ModelContext) -> nn.Module:
+        self.context = context
+        return FusionModel(VIFusionNet(self.config()), self.loss_weights())
+
+    # -- loss
+    def forward(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, Any]:
+        return model(batch["images"], batch["gyro"], batch["accel"])
+
+    def absolute_terms(self, model: nn.Module, out: dict[str, Any], batch: dict[str, Any]
+                       ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-sample position and orientation losses over the tuple's frames (B,)."""
+        target = normalize_position(batch["p"], self.context.stats)
+        if self.variance:
+            lp = aleatoric_loss(out["p"], target, out["log_var"])
+        else:
+            lp = position_error(out["p"], target)
+        return lp.mean(1), quaternion_error(out["q"], batch["q"]).mean(1)
+
+    def relative_terms(self, out: dict[str, Any], batch: dict[str, Any]
+                       ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Per-interval Δp (L1, or aleatoric for BNN) and QME, and the valid mask (B, S-1)."""
+        dp, dq = out["dp"], out["dq"]
+        if self.task == "apr":  # the head at frame i predicts the interval (i-1, i)
+            dp, dq = dp[:, 1:], dq[:, 1:]
+        if self.variance and self.task == "rpr":
+            lp = aleatoric_loss(dp, batch["dp"], out["log_var"])
+        else:
+            lp = (dp - batch["dp"]).abs().mean(-1)
+        return lp, qme(dq, batch["dq"]), interval_mask(batch["t_ns"])
+
+    def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+        out = self.forward(model, batch)
+        logs: dict[str, float] = {}
+        total = torch.zeros((), device=batch["images"].device)
+        if "abs" in model.criteria:
+            lp, lq = self.absolute_terms(model, out, batch)
+            lp, lq = lp.mean(), lq.mean()
+            total = total + self.weight("gamma") * model.criteria["abs"](lp, lq)
+            logs.update(loss_p=float(lp.detach()), loss_q=float(lq.detach()))
+        if "vo" in model.criteria:
+            lp, lq = self.vo_terms(out, batch)
+            total = total + self.weight("alpha") * model.criteria["vo"](lp, lq)
+            logs.update(loss_vo_p=float(lp.detach()), loss_vo_q=float(lq.detach()))
+        if "rel" in model.criteria:
+            lp, lq, valid = self.relative_terms(out, batch)
+            lp, lq = masked_mean(lp, valid), masked_mean(lq, valid)
+            total = total + self.weight("beta") * model.criteria["rel"](lp, lq)
+            logs.update(loss_dp=float(lp.detach()), loss_dq=float(lq.detach()))
+        return total, logs
+
+    def weight(self, name: str) -> float:
+        return float(self.opts.get(name, 1.0))
+
+    def vo_terms(self, out: dict[str, Any], batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+        """Relative-from-absolute (the paper's v_ij): simple differences of consecutive predicted
+        poses (normalised positions, normalised quaternions) against those of the labels."""
+        target = normalize_position(batch["p"], self.context.stats)
+        p, q = out["p"], normalize_quat(out["q"])
+        lp = position_error(p[:, 1:] - p[:, :-1], target[:, 1:] - target[:, :-1])
+        lq = (q[:, 1:] - q[:, :-1] - (batch["q"][:, 1:] - batch["q"][:, :-1])).norm(dim=-1)
+        valid = interval_mask(batch["t_ns"])
+        return masked_mean(lp, valid), masked_mean(lq, valid)
+
+    # -- prediction
+    def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+        out = self.forward(model, batch)
+        gates = out["gates"]
+        if self.task == "apr":
+            m = batch["images"].shape[1] // 2
+            res = {"p": denormalize_position(out["p"][:, m], self.context.stats),
+                   "q": normalize_quat(out["q"][:, m]), "t_ns": batch["t_ns"][:, m]}
+            if self.variance:
+                std = torch.as_tensor(self.context.stats.position_std, dtype=out["p"].dtype,
+                                      device=out["p"].device)
+                res["var_p"] = torch.exp(out["log_var"][:, m]) * std**2
+            if "dp" in out and m > 0:  # relative prediction of the interval (m-1, m)
+                res["rel_dp"], res["rel_dq"] = out["dp"][:, m], normalize_quat(out["dq"][:, m])
+                res["rel_index"] = batch["index"][:, m - 1:m + 1]
+                res["node"] = batch["index"][:, m]
+        else:
+            m = (batch["images"].shape[1] - 1) // 2
+            res = {"dp": out["dp"][:, m], "dq": normalize_quat(out["dq"][:, m]),
+                   "t_ns": batch["t_ns"][:, m:m + 2]}
+            if self.variance:
+                res["var_dp"] = torch.exp(out["log_var"][:, m])
+        for name, g in gates.items():
+            res[f"gate_{name}"] = g[:, m]
+        return res
+
+
+class Concat(FusionMethod):
+    """Late fusion by concatenation of the visual and inertial features."""
+
+
+class ConcatBiLSTM(FusionMethod):
+    """Late fusion by concatenation, then a two-layer BiLSTM(128) over the tuple."""
+
+    bilstm = True
+
+
+class SSF(FusionMethod):
+    """Selective sensor fusion: a soft (sigmoid) mask over the concatenated features;
+    ``--set hard=true`` uses the hard (straight-through Gumbel-softmax) mask instead."""
+
+    fusion = "ssf"
+    options = {**FusionMethod.options, "hard": False}
+
+
+class SSFBiLSTM(SSF):
+    """Selective sensor fusion followed by the two-layer BiLSTM(128)."""
+
+    bilstm = True
+
+
+class MMTMFusion(FusionMethod):
+    """MMTM intermediate fusion at the three insertion points (``--set modules=FFF``, any of the
+    seven combinations such as ``F-F``), on the late concatenation + BiLSTM base model."""
+
+    bilstm = True
+    uses_mmtm = True
+    options = {**FusionMethod.options, "modules": "FFF"}
+
+
+class BNN(SSFBiLSTM):
+    """Bayesian (aleatoric) late fusion: soft mask + BiLSTM predicting the position (apr) or Δp
+    (rpr) with a per-axis log-variance, trained with Kendall & Gal's loss; the predicted
+    variances are written beside the trajectory (``<sequence>.variance.txt``)."""
+
+    variance = True
+
+
+# ----------------------------------------------------------------------------- PGO at inference
+
+
+class PGOInference:
+    """Mixin: pose graph optimisation of a sequence's absolute predictions with the relative
+    predictions of an independent head (``rel_dp``, ``rel_dq`` between frames ``rel_index``).
+
+    Options: ``pgo`` = ``window`` (MapNet's sliding window of ``pgo_window`` frames, the middle
+    pose kept), ``full`` (the whole trajectory as one graph) or ``none``; the four ``pgo_sigma_*``
+    standard deviations (metres, radians) of :mod:`vibench.pgo`.
+    """
+
+    pgo_options: ClassVar[dict[str, Any]] = {
+        "pgo": "window", "pgo_window": 7, "pgo_sigma_abs_t": 1.0, "pgo_sigma_abs_r": 0.1,
+        "pgo_sigma_rel_t": 0.05, "pgo_sigma_rel_r": 0.02,
+    }
+    opts: dict[str, Any]
+
+    def check_pgo(self) -> None:
+        if self.opts["pgo"] not in ("window", "full", "none"):
+            from vibench.errors import UnknownNameError
+
+            raise UnknownNameError("--set pgo mode", self.opts["pgo"], ("window", "full", "none"))
+
+    def postprocess(self, outputs: dict[str, Any], sequence: Any) -> dict[str, Any]:
+        from vibench import pgo
+
+        rel_keys = ("rel_dp", "rel_dq", "rel_index", "node")
+        if self.opts["pgo"] == "none" or "rel_dp" not in outputs:
+            return {k: v for k, v in outputs.items() if k not in rel_keys}
+        node = outputs["node"].astype(np.int64)
+        pairs = outputs["rel_index"].astype(np.int64)
+        keep = pairs[:, 0] != pairs[:, 1]
+        a = np.searchsorted(node, pairs[keep, 0])
+        b = np.searchsorted(node, pairs[keep, 1])
+        ok = (a < len(node)) & (b < len(node))
+        ok[ok] &= (node[a[ok]] == pairs[keep][ok, 0]) & (node[b[ok]] == pairs[keep][ok, 1])
+        rel_pairs = np.column_stack([a[ok], b[ok]])
+        dp = outputs["rel_dp"][keep][ok].astype(np.float64)
+        dq = outputs["rel_dq"][keep][ok].astype(np.float64)
+        sig = {k: float(self.opts[f"pgo_{k}"]) for k in
+               ("sigma_abs_t", "sigma_abs_r", "sigma_rel_t", "sigma_rel_r")}
+        p, q = outputs["p"].astype(np.float64), outputs["q"].astype(np.float64)
+        if self.opts["pgo"] == "full" or len(p) < 3:
+            res = pgo.optimize(p, q, rel_pairs, dp, dq, **sig)
+        else:
+            res = pgo.optimize_windows(p, q, rel_pairs, dp, dq, window=int(self.opts["pgo_window"]),
+                                       **sig)
+        out = {k: v for k, v in outputs.items() if k not in rel_keys}
+        out["p"], out["q"] = res.p, res.q
+        return out
+
+
+class AprRprPGO(PGOInference, FusionMethod):
+    """APR_V-RPR_I + PGO: both branches fused (concatenation + BiLSTM, the size the paper's
+    appendix gives this model), absolute and relative heads, loss ``gamma * absolute + alpha *
+    relative-from-absolute + beta * relative``; at inference the absolute predictions and the
+    relative head's predictions between consecutive frames go through pose graph optimisation."""
+
+    tasks = ("apr",)
+    bilstm = True
+    relative_head = True
+    options = {**FusionMethod.options, "gamma": 1.0, "alpha": 1.0, "beta": 1.0,
+               **PGOInference.pgo_options}
+
+    def __init__(self, task: str, options: dict[str, Any]) -> None:
+        super().__init__(task, options)
+        self.check_pgo()
+
+    def loss_weights(self) -> dict[str, tuple[float, float]]:
+        return {"abs": (0.0, -3.0), "vo": (0.0, -3.0), "rel": (0.0, 0.0)}

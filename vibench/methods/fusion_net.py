@@ -1,0 +1,145 @@
+"""The visual-inertial fusion network behind the built-in fusion methods.
+
+One network, configured per method (reference/methods.md §0, §4, §5; the paper's Methodology):
+
+Streams, time-distributed over the ``T`` steps of a sample (the batch is flattened to ``B * T``):
+
+- ``apr`` (APR_V-RPR_I): step ``i`` is frame ``i`` of a tuple of ``S`` frames -- the GoogLeNet trunk
+  on its image and the IMUNet encoder on the IMU window *ending at that frame* (the window of the
+  interval ``(i-1, i)``), so ``T = S``.
+- ``rpr`` (RPR_V-RPR_I): step ``j`` is the interval ``(j, j+1)`` of the tuple -- the FlowNetS
+  encoder on the stacked image pair and the IMUNet encoder on the interval's window, ``T = S - 1``.
+
+Late fusion: the pooled visual feature (1024) and inertial feature (256) go through ``Linear`` +
+ReLU to ``a_V`` and ``a_I`` channels (128 + 128 for apr, 64 + 64 for rpr, the widths the paper's
+SSF counts imply), are concatenated (``D = a_V + a_I``) and optionally re-weighted by SSF's soft or
+hard mask. An optional two-layer bidirectional LSTM(D, 128) runs over the ``T`` steps
+(``LSTM(128, 128, 2, bidirectional)`` for rpr, as the paper's appendix). Linear heads give, per
+step, an absolute pose (``p`` in normalised units, ``q``), a relative pose (``dp`` in metres,
+``dq``) and, for the Bayesian variant, a log-variance of the position output.
+
+Intermediate fusion (MMTM): modules between the visual maps at the paper's three insertion points
+(apr: inception4e, inception5a, inception5b; rpr: conv5, conv5_1, conv6) and the inertial maps at
+the same depth (``conv``, ``lstm1``, ``lstm2``; 256 channels each); the re-weighted maps continue
+in their streams. The rest of the network is late concatenation (+ BiLSTM), the paper's base model.
+
+``forward`` returns a dict: ``p``, ``q`` (B, T, 3|4) when the absolute head exists, ``dp``,
+``dq`` for the relative head, ``log_var`` (B, T, 3), and ``gates`` -- name -> (B, T, C) fusion
+gates (the SSF mask ``ssf``; MMTM excitations ``mmtm1_visual``, ``mmtm1_imu``, ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder
+from vibench.nn.fusion import MMTM, HardMask, SoftMask
+from vibench.nn.heads import PoseHead, identity_bias_
+from vibench.nn.inputs import as_rgb
+
+IMU_STAGES = ("conv", "lstm1", "lstm2")
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    task: str  # "apr" | "rpr"
+    fusion: str = "concat"  # "concat" | "ssf" | "ssf-hard"
+    bilstm: bool = False
+    mmtm: tuple[bool, bool, bool] = (False, False, False)
+    absolute_head: bool = True  # apr only
+    relative_head: bool = False  # apr: an RPR_I-style head per frame; rpr: always
+    variance: bool = False  # a log-variance head for the position output (BNN)
+    dropout: float = 0.25
+
+    @property
+    def widths(self) -> tuple[int, int]:
+        return (128, 128) if self.task == "apr" else (64, 64)
+
+
+class VIFusionNet(nn.Module):
+    def __init__(self, cfg: FusionConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        a_v, a_i = cfg.widths
+        self.visual = GoogLeNetTrunk(3) if cfg.task == "apr" else FlowNetSEncoder(6)
+        self.inertial = IMUEncoder(128, cfg.dropout)
+        taps = list(self.visual.taps.items())
+        self.mmtm = nn.ModuleDict({
+            f"mmtm{k + 1}": MMTM(channels, IMUEncoder.taps[IMU_STAGES[k]])
+            for k, (_, channels) in enumerate(taps) if cfg.mmtm[k]
+        })
+        self.tap_names = [name for name, _ in taps]
+        self.proj_v = nn.Linear(self.visual.out_channels, a_v)
+        self.proj_i = nn.Linear(IMUEncoder.out_channels, a_i)
+        dim = a_v + a_i
+        self.mask: nn.Module | None = None
+        if cfg.fusion == "ssf":
+            self.mask = SoftMask(dim)
+        elif cfg.fusion == "ssf-hard":
+            self.mask = HardMask(dim)
+        self.lstm = nn.LSTM(dim, 128, num_layers=2, batch_first=True, bidirectional=True,
+                            dropout=cfg.dropout) if cfg.bilstm else None
+        width = 256 if cfg.bilstm else dim
+        self.dropout = nn.Dropout(cfg.dropout)
+        self.abs_head = PoseHead(width, None) if cfg.task == "apr" and cfg.absolute_head else None
+        rel = cfg.task == "rpr" or cfg.relative_head
+        self.rel_head = identity_bias_(PoseHead(width, None)) if rel else None
+        self.var_head = nn.Linear(width, 3) if cfg.variance else None
+
+    # -- streams
+    def _visual_input(self, images: torch.Tensor) -> torch.Tensor:
+        images = as_rgb(images)  # (B, S, 3, H, W)
+        if self.cfg.task == "apr":
+            return images.flatten(0, 1)
+        pairs = torch.cat([images[:, :-1], images[:, 1:]], dim=2)  # (B, S-1, 6, H, W)
+        return pairs.flatten(0, 1)
+
+    def encode(self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor
+               ) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+        """Both streams over the flattened steps, MMTMs in between: (N, 1024), (N, 256), gates."""
+        x = self._visual_input(images)
+        g, a = gyro.flatten(0, 1), accel.flatten(0, 1)
+        gates: dict[str, torch.Tensor] = {}
+        if not self.mmtm:
+            v = self.visual(x)
+            return v, self.inertial(g, a), gates
+        imu = self.inertial.conv_features(g, a)
+        stage_of_tap = {name: k for k, name in enumerate(self.tap_names)}
+        for name, module in self.visual.stages():
+            x = module(x)
+            k = stage_of_tap.get(name)
+            if k is None:
+                continue
+            if k > 0:
+                imu = self.inertial.lstm_stage(IMU_STAGES[k], imu)
+            key = f"mmtm{k + 1}"
+            if key in self.mmtm:
+                x, imu, gv, gi = self.mmtm[key](x, imu)
+                gates[f"{key}_visual"], gates[f"{key}_imu"] = gv, gi
+        v = torch.flatten(nn.functional.adaptive_avg_pool2d(x, 1), 1)
+        return v, self.inertial.pool(imu), gates
+
+    def forward(self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor
+                ) -> dict[str, torch.Tensor | dict[str, torch.Tensor]]:
+        b = images.shape[0]
+        v, i, gates = self.encode(images, gyro, accel)
+        f = torch.cat([torch.relu(self.proj_v(v)), torch.relu(self.proj_i(i))], dim=1)
+        if self.mask is not None:
+            f, mask = self.mask(f)
+            gates["ssf"] = mask
+        f = f.unflatten(0, (b, -1))  # (B, T, D)
+        if self.lstm is not None:
+            f, _ = self.lstm(f)
+        f = self.dropout(f)
+        out: dict[str, torch.Tensor | dict[str, torch.Tensor]] = {
+            "gates": {k: g.unflatten(0, (b, -1)) for k, g in gates.items()}}
+        if self.abs_head is not None:
+            out["p"], out["q"] = self.abs_head(f)
+        if self.rel_head is not None:
+            out["dp"], out["dq"] = self.rel_head(f)
+        if self.var_head is not None:
+            out["log_var"] = self.var_head(f)
+        return out
