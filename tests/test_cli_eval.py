@@ -202,6 +202,9 @@ def test_version_and_listings():
         res = run(cmd)
         assert res.exit_code == 0, res.output
     assert "ate" in run("metrics").stdout
+    rows = {line.split("│")[1].strip(): line for line in run("methods").stdout.splitlines()
+            if line.count("│") > 3}
+    assert "apr*, rpr" in rows["mmtm"] and "apr*" not in rows["posenet"]  # the default task starred
 
 
 def test_python_dash_m_entry_point(pair_files):

@@ -119,3 +119,23 @@ def test_fusion_bad_input(tiny):
     res = runner.invoke(app, ["train", "-m", "apr-rpr-pgo", "-d", "tiny", "-q",
                               "--out", str(tiny / "r"), "--set", "pgo=fast"])
     assert res.exit_code == 1 and "pgo" in res.stderr
+
+
+def test_fusion_branches_start_from_trained_baselines(tiny):
+    from vibench.engine import checkpoint as ckpt
+    from vibench.methods.fusion import SSF
+
+    posenet = run(tiny, "posenet", "apr", out="p")
+    imunet = run(tiny, "imunet", "rpr", out="i")
+    method = SSF("apr", {"init_visual": str(posenet), "init_imu": str(imunet / "checkpoints" / "best.pt")})
+    ctx = type("Ctx", (), {"stats": None})()
+    model = method.build(ctx)
+    p_state = ckpt.load(posenet / "checkpoints" / "best.pt")["model"]
+    i_state = ckpt.load(imunet / "checkpoints" / "best.pt")["model"]
+    assert torch.equal(model.net.visual.conv1.conv.weight, p_state["net.trunk.conv1.conv.weight"])
+    assert torch.equal(model.net.visual_fc.weight, p_state["net.head.fc.weight"])
+    assert torch.equal(model.net.inertial.lstm2.weight_hh_l0, i_state["net.encoder.lstm2.weight_hh_l0"])
+    with pytest.raises(VibenchError, match="no GoogLeNet trunk weights"):
+        SSF("apr", {"init_visual": str(imunet)}).build(ctx)
+    with pytest.raises(VibenchError, match="no such weights file"):
+        SSF("apr", {"init_imu": str(tiny / "missing.pt")}).build(ctx)

@@ -30,9 +30,11 @@ def run_quickstart(out: Path, *, methods: list[str] | None = None, seed: int = 0
                    device: str = "auto", quiet: bool = False,
                    progress_factory: Callable[[str], Any] | None = None,
                    log: Callable[[str], None] = print,
-                   plan: tuple[tuple[str, str], ...] = PLAN) -> list[dict[str, Any]]:
+                   plan: tuple[tuple[str, str], ...] = PLAN,
+                   sets: Callable[[str, str], list[str]] | None = None) -> list[dict[str, Any]]:
     """Train and score every (method, task) of ``plan`` on the synthetic dataset with the quick
-    preset; runs that already have results are reused, interrupted ones resumed."""
+    preset (``sets(method, task)``: extra ``--set`` values of a run); runs that already have
+    results are reused, interrupted ones resumed."""
     from vibench.data.loaders import open_dataset
     from vibench.engine.train import train
 
@@ -42,7 +44,8 @@ def run_quickstart(out: Path, *, methods: list[str] | None = None, seed: int = 0
     records: list[dict[str, Any]] = []
     for method, task in plan:
         req = RunRequest(method=method, dataset="synthetic", task=task, preset="quick", seed=seed,
-                         device=device, out=out, quiet=quiet)
+                         device=device, out=out, quiet=quiet,
+                         sets=sets(method, task) if sets else None)
         from vibench.engine.session import open_session
 
         run = open_session(req).run

@@ -12,16 +12,20 @@ from vibench.errors import InputFileError, VibenchError
 
 
 def load_state_dict_file(path: str | Path) -> dict[str, torch.Tensor]:
-    """A local weights file, read with ``torch.load(weights_only=True)``; unwraps ``state_dict``."""
+    """A local weights file, read with ``torch.load(weights_only=True)``; unwraps ``state_dict``
+    and vibench checkpoints (``model``); a vibench run directory means its ``best.pt``."""
     path = Path(path)
+    if path.is_dir() and (path / "checkpoints" / "best.pt").exists():
+        path = path / "checkpoints" / "best.pt"
     if not path.exists():
         raise InputFileError(path, "no such weights file")
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:
         raise InputFileError(path, f"cannot be read as a torch weights file: {exc}") from None
-    if isinstance(data, dict) and isinstance(data.get("state_dict"), dict):
-        data = data["state_dict"]
+    for key in ("state_dict", "model"):
+        if isinstance(data, dict) and isinstance(data.get(key), dict):
+            data = data[key]
     if not isinstance(data, dict) or not all(isinstance(v, torch.Tensor) for v in data.values()):
         raise InputFileError(path, "expected a state dict of tensors")
     return {k.removeprefix("module."): v for k, v in data.items()}
@@ -50,3 +54,20 @@ def require(batch: dict[str, Any], *keys: str) -> None:
     for k in keys:
         if k not in batch:
             raise VibenchError(f"batch lacks '{k}' (wrong sample kind for this method)")
+
+
+def load_branch(module: torch.nn.Module, path: str | Path, prefixes: tuple[str, ...],
+                what: str, optional: bool = False) -> int:
+    """Initialise ``module`` from the tensors of a weights file under the first of ``prefixes``
+    that has them all (e.g. ``net.trunk.`` of a PoseNet run, ``""`` for a bare state dict);
+    ``optional``: return 0 instead of raising when no prefix has them."""
+    state = load_state_dict_file(path)
+    own = [k for k in module.state_dict() if not k.endswith("num_batches_tracked")]
+    for prefix in prefixes:
+        picked = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+        if all(k in picked for k in own):
+            return load_into(module, picked, path, what)
+    if optional:
+        return 0
+    raise InputFileError(path, f"holds no {what} weights (looked for keys under "
+                               f"{', '.join(repr(p) for p in prefixes)})")

@@ -93,8 +93,7 @@ class AuxiLearn(SSFBiLSTM):
         return model
 
     def configure_optimizer(self, model: nn.Module, lr: float) -> OptimizerPair:
-        main = [p for n, p in model.named_parameters() if not n.startswith("auxnet.")]
-        primary = torch.optim.Adam(main, lr=lr)
+        primary = torch.optim.Adam(self.param_groups(model, lr))  # excludes the auxiliary net
         meta = torch.optim.SGD(model.auxnet.parameters(), lr=float(self.opts["meta_lr"]),
                                momentum=0.9, weight_decay=1e-4)
         return OptimizerPair(primary, meta)

@@ -42,6 +42,7 @@ from torch import nn
 
 from vibench.api import Method, ModelContext, SampleSpec
 from vibench.errors import VibenchError
+from vibench.methods._common import load_branch
 from vibench.methods.baselines import QUICK
 from vibench.methods.fusion_net import FusionConfig, VIFusionNet
 from vibench.nn.fusion import parse_modules
@@ -55,10 +56,11 @@ from vibench.nn.losses import (
     quat_mul,
 )
 
-#: CPU-sized: an apr tuple costs ``steps`` images, so fewer samples per epoch than PoseNet's (the
-#: frames seen per epoch stay comparable); rpr trains 6 epochs as IMUNet.
-FUSION_QUICK = {**QUICK, "batch_size": 16, "samples_per_epoch": 480}
-FUSION_QUICK_RPR = {"epochs": 6, "samples_per_epoch": 800}
+#: CPU-sized: an apr tuple costs ``steps`` images, so fewer samples per epoch than PoseNet's. Sized
+#: for fine-tuning from trained baselines (``init_visual``/``init_imu``, as
+#: benchmarks/reproduce_paper.py does); from scratch, train longer (``--epochs``).
+FUSION_QUICK = {**QUICK, "epochs": 3, "batch_size": 16, "samples_per_epoch": 480}
+FUSION_QUICK_RPR = {"epochs": 3, "samples_per_epoch": 800}
 
 
 # ----------------------------------------------------------------------------- per-sample terms
@@ -118,7 +120,8 @@ class FusionMethod(Method):
     uses_mmtm: ClassVar[bool] = False
     variance: ClassVar[bool] = False
     relative_head: ClassVar[bool] = False  # apr: also an RPR_I head
-    options = {"steps": 0, "dropout": 0.25}
+    options = {"steps": 0, "dropout": 0.25, "init_visual": "", "init_imu": "", "head_lr_mult": 10.0,
+               "residual": True}
     presets = {"quick": FUSION_QUICK, "quick:rpr": FUSION_QUICK_RPR, "paper": {}}
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
@@ -137,7 +140,8 @@ class FusionMethod(Method):
             fusion = "ssf-hard"
         return FusionConfig(task=self.task, fusion=fusion, bilstm=self.bilstm, mmtm=self.modules,
                             relative_head=self.relative_head, variance=self.variance,
-                            dropout=float(self.opts["dropout"]))
+                            dropout=float(self.opts["dropout"]),
+                            residual=bool(self.opts["residual"]))
 
     def loss_weights(self) -> dict[str, tuple[float, float]]:
         if self.task == "rpr":
@@ -152,7 +156,49 @@ class FusionMethod(Method):
 
     def build(self, context: ModelContext) -> nn.Module:
         self.context = context
-        return FusionModel(VIFusionNet(self.config()), self.loss_weights())
+        model = FusionModel(VIFusionNet(self.config()), self.loss_weights())
+        self.init_branches(model.net)
+        return model
+
+    def configure_optimizer(self, model: nn.Module, lr: float) -> torch.optim.Optimizer:
+        """Adam; the layers after the encoders (projections, fusion, BiLSTM, heads, loss weights)
+        learn ``head_lr_mult`` times faster than the encoders, which usually start from trained
+        baselines and would otherwise hold the new layers back."""
+        return torch.optim.Adam(self.param_groups(model, lr))
+
+    def param_groups(self, model: nn.Module, lr: float) -> list[dict[str, Any]]:
+        encoder_names = ("net.visual.", "net.visual_fc.", "net.inertial.", "net.mmtm.",
+                         "net.base_abs.", "net.base_rel.",
+                         "net.posenet.trunk.", "net.posenet.head.fc.")
+        enc, rest = [], []
+        for name, p in model.named_parameters():
+            if name.startswith("auxnet."):
+                continue
+            (enc if name.startswith(encoder_names) else rest).append(p)
+        return [{"params": enc, "lr": lr},
+                {"params": rest, "lr": lr * float(self.opts["head_lr_mult"])}]
+
+    def init_branches(self, net: VIFusionNet) -> None:
+        """``--set init_visual=RUN`` / ``init_imu=RUN``: start the visual encoder from a trained
+        PoseNet (apr) or FlowNet (rpr) run, the IMU encoder from an IMUNet run (a run directory,
+        a checkpoint, or a bare state dict of the encoder), as the paper starts from pretrained
+        single-modality networks."""
+        if self.opts["init_visual"]:
+            path = self.opts["init_visual"]
+            load_branch(net.visual, path, ("net.trunk.", "net.encoder.", "net.net.visual.", ""),
+                        "GoogLeNet trunk" if self.task == "apr" else "FlowNetS-BN encoder")
+            # the baseline's FC 2048 too, when the file has it (not in ImageNet/FlyingChairs files)
+            load_branch(net.visual_fc, path, ("net.head.fc.", "net.net.visual_fc."), "FC 2048",
+                        optional=True)
+            if net.base_abs is not None:  # PoseNet's position and orientation FCs
+                load_branch(net.base_abs, path, ("net.head.", "net.net.base_abs."), "PoseNet head",
+                            optional=True)
+        if self.opts["init_imu"]:
+            load_branch(net.inertial, self.opts["init_imu"],
+                        ("net.encoder.", "net.net.inertial.", ""), "IMUNet encoder")
+            if net.base_rel is not None:  # IMUNet's Δp and Δq FCs
+                load_branch(net.base_rel, self.opts["init_imu"], ("net.head.", "net.net.base_rel."),
+                            "IMUNet head", optional=True)
 
     # -- loss
     def forward(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, Any]:

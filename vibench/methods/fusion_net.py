@@ -10,13 +10,18 @@ Streams, time-distributed over the ``T`` steps of a sample (the batch is flatten
 - ``rpr`` (RPR_V-RPR_I): step ``j`` is the interval ``(j, j+1)`` of the tuple -- the FlowNetS
   encoder on the stacked image pair and the IMUNet encoder on the interval's window, ``T = S - 1``.
 
-Late fusion: the pooled visual feature (1024) and inertial feature (256) go through ``Linear`` +
-ReLU to ``a_V`` and ``a_I`` channels (128 + 128 for apr, 64 + 64 for rpr, the widths the paper's
+Late fusion: the pooled visual feature (1024) goes through the baselines' FC 2048 (ReLU, dropout
+0.5; PoseNet's localisation feature, FlowNet's motion feature), then it and the inertial feature
+(256) go through ``Linear`` + ReLU to ``a_V`` and ``a_I`` channels (128 + 128 for apr, 64 + 64 for rpr, the widths the paper's
 SSF counts imply), are concatenated (``D = a_V + a_I``) and optionally re-weighted by SSF's soft or
 hard mask. An optional two-layer bidirectional LSTM(D, 128) runs over the ``T`` steps
 (``LSTM(128, 128, 2, bidirectional)`` for rpr, as the paper's appendix). Linear heads give, per
 step, an absolute pose (``p`` in normalised units, ``q``), a relative pose (``dp`` in metres,
-``dq``) and, for the Bayesian variant, a log-variance of the position output.
+``dq``) and, for the Bayesian variant, a log-variance of the position output. With ``residual``
+(the default) each pose output is the single-modality baseline's head -- PoseNet's on the visual
+FC 2048 feature, IMUNet's on the inertial feature -- plus the fused head, which starts at zero:
+fusion learns a correction of what each sensor alone predicts, and a fine-tune from trained
+baselines (``init_visual``/``init_imu``) starts at their accuracy instead of from a random readout.
 
 Intermediate fusion (MMTM): modules between the visual maps at the paper's three insertion points
 (apr: inception4e, inception5a, inception5b; rpr: conv5, conv5_1, conv6) and the inertial maps at
@@ -43,6 +48,12 @@ from vibench.nn.inputs import as_rgb
 IMU_STAGES = ("conv", "lstm1", "lstm2")
 
 
+def _zero_(head: PoseHead) -> None:
+    for layer in (head.fc_p, head.fc_q):
+        nn.init.zeros_(layer.weight)
+        nn.init.zeros_(layer.bias)
+
+
 @dataclass(frozen=True)
 class FusionConfig:
     task: str  # "apr" | "rpr"
@@ -53,6 +64,7 @@ class FusionConfig:
     relative_head: bool = False  # apr: an RPR_I-style head per frame; rpr: always
     variance: bool = False  # a log-variance head for the position output (BNN)
     dropout: float = 0.25
+    residual: bool = True  # outputs = single-modality head + a zero-initialised fused correction
 
     @property
     def widths(self) -> tuple[int, int]:
@@ -72,7 +84,10 @@ class VIFusionNet(nn.Module):
             for k, (_, channels) in enumerate(taps) if cfg.mmtm[k]
         })
         self.tap_names = [name for name, _ in taps]
-        self.proj_v = nn.Linear(self.visual.out_channels, a_v)
+        # the baselines' FC 2048 (PoseNet's localisation feature, FlowNet's motion feature)
+        self.visual_fc = nn.Linear(self.visual.out_channels, 2048)
+        self.visual_dropout = nn.Dropout(0.5)
+        self.proj_v = nn.Linear(2048, a_v)
         self.proj_i = nn.Linear(IMUEncoder.out_channels, a_i)
         dim = a_v + a_i
         self.mask: nn.Module | None = None
@@ -88,6 +103,17 @@ class VIFusionNet(nn.Module):
         rel = cfg.task == "rpr" or cfg.relative_head
         self.rel_head = identity_bias_(PoseHead(width, None)) if rel else None
         self.var_head = nn.Linear(width, 3) if cfg.variance else None
+        # residual: PoseNet's pose head on the visual FC 2048 feature and IMUNet's relative head on
+        # the inertial feature predict as the baselines do; the fused heads start at zero and
+        # learn the correction (so a fine-tune from trained baselines starts at their accuracy)
+        self.base_abs = self.base_rel = None
+        if cfg.residual:
+            if self.abs_head is not None:
+                self.base_abs = PoseHead(2048, None)
+                _zero_(self.abs_head)
+            if self.rel_head is not None:
+                self.base_rel = identity_bias_(PoseHead(IMUEncoder.out_channels, None))
+                _zero_(self.rel_head)
 
     # -- streams
     def _visual_input(self, images: torch.Tensor) -> torch.Tensor:
@@ -126,6 +152,7 @@ class VIFusionNet(nn.Module):
                 ) -> dict[str, torch.Tensor | dict[str, torch.Tensor]]:
         b = images.shape[0]
         v, i, gates = self.encode(images, gyro, accel)
+        v = self.visual_dropout(torch.relu(self.visual_fc(v)))
         f = torch.cat([torch.relu(self.proj_v(v)), torch.relu(self.proj_i(i))], dim=1)
         if self.mask is not None:
             f, mask = self.mask(f)
@@ -138,8 +165,14 @@ class VIFusionNet(nn.Module):
             "gates": {k: g.unflatten(0, (b, -1)) for k, g in gates.items()}}
         if self.abs_head is not None:
             out["p"], out["q"] = self.abs_head(f)
+            if self.base_abs is not None:
+                bp, bq = self.base_abs(v.unflatten(0, (b, -1)))
+                out["p"], out["q"] = out["p"] + bp, out["q"] + bq
         if self.rel_head is not None:
             out["dp"], out["dq"] = self.rel_head(f)
+            if self.base_rel is not None:
+                bp, bq = self.base_rel(i.unflatten(0, (b, -1)))
+                out["dp"], out["dq"] = out["dp"] + bp, out["dq"] + bq
         if self.var_head is not None:
             out["log_var"] = self.var_head(f)
         return out

@@ -24,8 +24,10 @@ import torch
 from torch import nn
 
 from vibench.api import Method, ModelContext, SampleSpec
-from vibench.methods.baselines import QUICK, PoseNetNet
+from vibench.methods._common import load_branch
+from vibench.methods.baselines import PoseNetNet
 from vibench.methods.fusion import (
+    FUSION_QUICK,
     FusionModel,
     PGOInference,
     interval_mask,
@@ -38,7 +40,7 @@ from vibench.nn.heads import PoseHead, identity_bias_
 from vibench.nn.inputs import as_rgb, denormalize_position, normalize_position
 from vibench.nn.losses import normalize_quat, relative_pose
 
-MAPNET_QUICK = {**QUICK, "batch_size": 16, "samples_per_epoch": 480}
+MAPNET_QUICK = FUSION_QUICK
 
 
 class MapNetNet(nn.Module):
@@ -67,7 +69,7 @@ class MapNet(Method):
     tasks = ("apr",)
     inputs = ("camera",)
     vo_head: ClassVar[bool] = False
-    options = {"steps": 3, "gap": 1, "dropout": 0.5}
+    options = {"steps": 3, "gap": 1, "dropout": 0.5, "init_visual": ""}
     presets = {"quick": MAPNET_QUICK, "paper": {}}
 
     def sample_spec(self) -> SampleSpec:
@@ -78,7 +80,10 @@ class MapNet(Method):
         weights = {"abs": (0.0, -3.0), "vo": (0.0, -3.0)}
         if self.vo_head:
             weights["rel"] = (0.0, 0.0)
-        return FusionModel(MapNetNet(float(self.opts["dropout"]), self.vo_head), weights)
+        model = FusionModel(MapNetNet(float(self.opts["dropout"]), self.vo_head), weights)
+        if self.opts["init_visual"]:  # a trained PoseNet run: MapNet fine-tunes PoseNet
+            load_branch(model.net.posenet, self.opts["init_visual"], ("net.", ""), "PoseNet")
+        return model
 
     def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
         out = model(batch["images"])

@@ -54,7 +54,7 @@ from vibench.data.synth.render import Camera, Renderer, photometric, vignette
 from vibench.data.synth.scene import Scene, build_scene
 from vibench.errors import VibenchError
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2  # 2: multirotor attitude (thrust tilt, rotor drag), quintic routes
 EPOCH_NS = 1_400_000_000_000_000_000
 GT_PAD_S = 0.1
 _EPOCH_LIKE_NS = 10**17  # clocks starting later than 1973 are kept as they are
@@ -437,8 +437,8 @@ def generate(out_root: str | Path, recipe: SynthRecipe, progress: Progress | Non
             continue
         if not overwrite:
             raise VibenchError(
-                f"{target} exists but was not generated from this recipe; delete it (or pass "
-                "overwrite) to regenerate it"
+                f"{target} exists but was not generated from this recipe (or by this version of "
+                "the generator); delete it, or run `vibench data synth --overwrite`, to regenerate it"
             )
         todo.append(name)
     world = build_world(recipe) if todo else None
