@@ -58,6 +58,29 @@ def honest(records):
     return rows
 
 
+def image_motion(step: int = 5) -> list[tuple[str, float, float, float]]:
+    """How far the image moves between consecutive frames of the synthetic test sequences
+    (dense Farneback optical flow, per pair the median over pixels): the visual signal FlowNet
+    has to regress Δp from."""
+    import cv2
+    import numpy as np
+
+    from vibench.data.loaders import open_dataset
+
+    loader = open_dataset("synthetic")
+    rows = []
+    for name in loader.config.split("rpr", None).test:
+        seq = loader.sequence(name)
+        cam = seq.camera
+        mags = []
+        for k in range(0, len(cam.t_ns) - 1, step):
+            a, b = (cv2.imread(str(cam.paths[i]), cv2.IMREAD_GRAYSCALE) for i in (k, k + 1))
+            flow = cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 3, 9, 3, 5, 1.1, 0)
+            mags.append(float(np.median(np.linalg.norm(flow, axis=2))))
+        rows.append((name, *np.percentile(mags, [10, 50, 90])))
+    return rows
+
+
 def throughput(out: Path, batches: int):
     rows = []
     for method in BASELINES:
@@ -88,6 +111,11 @@ def main() -> int:
     print("|---|---|---:|---|---:|---:|---|---|")
     for m, label, mine, ref, theirs, ratio, target, met in honest(records):
         print(f"| {m} | {label} | {mine:.4f} | {ref} | {theirs:.4f} | {ratio:.2f}x | {target} | {met} |")
+    print("\n## Image motion between consecutive frames (what FlowNet sees)\n")
+    print("| sequence | p10 [px] | median [px] | p90 [px] |")
+    print("|---|---:|---:|---:|")
+    for name, p10, p50, p90 in image_motion():
+        print(f"| {name} | {p10:.2f} | {p50:.2f} | {p90:.2f} |")
     if not args.skip_throughput:
         print("\n## Training throughput on this CPU\n")
         print("| method | preset | input | batch | samples/s | data wait |")

@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 from vibench import registry
-from vibench.engine.quickstart import run_quickstart
+from vibench.engine.quickstart import baseline_init_sets, run_quickstart
 
 REFERENCES = {"apr": ("mean-pose",), "rpr": ("zero-motion", "constant-velocity")}
 SINGLE_MODALITY = {"apr": ("posenet",), "rpr": ("imunet", "flownet")}
@@ -52,27 +52,6 @@ def plan(selected: list[str] | None) -> tuple[tuple[str, str], ...]:
         for task in by_name[name].extra["tasks"]:
             out.append((name, task))
     return tuple(out)
-
-
-def init_sets(runs: Path):
-    """Fusion methods start from the trained single-modality baselines of this reproduction (the
-    paper starts from pretrained networks): the visual encoder from PoseNet (apr) or FlowNet (rpr),
-    the IMU encoder from IMUNet. Methods without these options (baselines, references,
-    third-party methods) train from scratch."""
-    base = runs / "synthetic" / "default"
-
-    def sets(method: str, task: str) -> list[str]:
-        spec = registry.methods().get(method)
-        options = getattr(spec.load(), "options", {})
-        out = []
-        if "init_visual" in options:
-            visual = "posenet" if task == "apr" else "flownet"
-            out.append(f"init_visual={base / task / visual / 'seed-0'}")
-        if "init_imu" in options:
-            out.append(f"init_imu={base / 'rpr' / 'imunet' / 'seed-0'}")
-        return out
-
-    return sets
 
 
 def value(records, method, task, metric, stat, quantity) -> float:
@@ -149,7 +128,7 @@ def main() -> int:
             records += json.loads(f.read_text())["records"]
     else:
         print("plan: " + ", ".join(f"{m} ({t})" for m, t in the_plan), file=sys.stderr)
-        records = run_quickstart(runs, plan=the_plan, quiet=True, sets=init_sets(runs),
+        records = run_quickstart(runs, plan=the_plan, quiet=True, sets=baseline_init_sets(runs),
                                  log=lambda s: print(s, file=sys.stderr, flush=True))
     for path in render_tables(args.out, runs):
         print(f"\n#### {path.name}\n")

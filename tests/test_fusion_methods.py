@@ -139,3 +139,16 @@ def test_fusion_branches_start_from_trained_baselines(tiny):
         SSF("apr", {"init_visual": str(imunet)}).build(ctx)
     with pytest.raises(VibenchError, match="no such weights file"):
         SSF("apr", {"init_imu": str(tiny / "missing.pt")}).build(ctx)
+
+
+def test_initialised_runs_are_validated_before_training(tiny):
+    import csv
+
+    imunet = run(tiny, "imunet", "rpr", out="i")
+    flownet = run(tiny, "flownet", "rpr", out="f")
+    d = run(tiny, "concat", "rpr", f"init_imu={imunet}", f"init_visual={flownet}", out="c")
+    rows = list(csv.DictReader(open(d / "metrics.csv")))
+    assert [r["epoch"] for r in rows] == ["0", "1"]
+    base = list(csv.DictReader(open(imunet / "metrics.csv")))
+    # epoch 0 is the initialisation: the residual heads give IMUNet's predictions exactly
+    assert float(rows[0]["val_dp_median"]) == pytest.approx(float(base[-1]["val_dp_median"]), rel=1e-5)

@@ -170,6 +170,12 @@ class Method(ABC):
         self.opts = {**self.options, **options}
         self.context: ModelContext | None = None
 
+    def initialised(self) -> bool:
+        """Whether the model starts from trained weights (e.g. a weights file); the engine then
+        validates it before training (epoch 0), so model selection may keep the start."""
+        return bool(self.opts.get("weights") or self.opts.get("init_visual")
+                    or self.opts.get("init_imu"))
+
     def output_kind(self) -> str:
         """``"absolute"`` (world poses per frame) or ``"relative"`` (pose changes per frame pair)."""
         return "absolute" if self.task == "apr" else "relative"

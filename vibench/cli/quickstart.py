@@ -20,16 +20,20 @@ def quickstart_command(
     device: Annotated[str, typer.Option(help="auto | cpu | cuda.")] = "auto",
     fmt: Annotated[str, typer.Option("--format", help="markdown | latex | csv.")] = "markdown",
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress output.")] = False,
+    fusion: Annotated[bool, typer.Option(
+        "--fusion", help="Also fine-tune two fusion methods from the baselines (ssf apr, concat "
+                         "rpr; about 5 more minutes).")] = False,
 ) -> None:
     """Generate the synthetic dataset if absent, train and score the baselines (quick preset), print tables."""
     import sys
 
     from vibench.cli.train import EpochProgress
-    from vibench.engine.quickstart import run_quickstart, tables
+    from vibench.engine.quickstart import FUSION_PLAN, PLAN, baseline_init_sets, run_quickstart, tables
 
     t0 = time.perf_counter()
     records = run_quickstart(
         out, methods=method, seed=seed, device=device, quiet=quiet,
+        plan=PLAN + FUSION_PLAN if fusion else PLAN, sets=baseline_init_sets(out, seed),
         progress_factory=lambda m: EpochProgress(quiet, m),
         log=(lambda s: None) if quiet else (lambda s: print(f"vibench: {s}", file=sys.stderr)))
     print(tables(records, fmt))

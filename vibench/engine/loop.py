@@ -18,6 +18,10 @@ def to_device(batch: dict[str, Any], device: torch.device) -> dict[str, Any]:
 def errors_of(outputs: dict[str, torch.Tensor], batch: dict[str, Any]) -> dict[str, np.ndarray]:
     """Per-sample position (m) and orientation (deg) errors of absolute or relative outputs."""
     out: dict[str, np.ndarray] = {}
+    keep = None
+    t = outputs.get("t_ns")
+    if isinstance(t, torch.Tensor) and t.dim() == 2 and t.shape[1] == 2:
+        keep = (t[:, 0] != t[:, 1]).cpu().numpy()  # zero-length intervals are not predictions
     for key_p, key_q, label in (("p", "q", "p"), ("dp", "dq", "dp")):
         if key_p in outputs and key_p in batch:
             target_p, target_q = batch[key_p], batch[key_q]
@@ -28,6 +32,8 @@ def errors_of(outputs: dict[str, torch.Tensor], batch: dict[str, Any]) -> dict[s
             qe = torch.rad2deg(quaternion_angle(outputs[key_q].float(), target_q.float()))
             out[f"{label}_err"] = pe.detach().cpu().numpy()
             out[f"{label}_ang"] = qe.detach().cpu().numpy()
+            if keep is not None and label == "dp":
+                out["dp_err"], out["dp_ang"] = out["dp_err"][keep], out["dp_ang"][keep]
     return out
 
 

@@ -21,6 +21,32 @@ PLAN: tuple[tuple[str, str], ...] = (
     ("flownet", "rpr"),
 )
 
+#: ``vibench quickstart --fusion`` adds these (about 5 more minutes), fine-tuned from the baselines.
+FUSION_PLAN: tuple[tuple[str, str], ...] = (("ssf", "apr"), ("concat", "rpr"))
+
+
+def baseline_init_sets(out: Path, seed: int = 0) -> Callable[[str, str], list[str]]:
+    """``--set`` values that start a fusion method from the trained baselines under ``out`` (the
+    paper starts from pretrained single-modality networks): the visual encoder from PoseNet (apr)
+    or FlowNet (rpr), the IMU encoder from IMUNet. Methods without ``init_visual``/``init_imu``
+    options get none."""
+    from vibench import registry
+
+    base = Path(out) / "synthetic" / "default"
+
+    def sets(method: str, task: str) -> list[str]:
+        options = getattr(registry.methods().get(method).load(), "options", {})
+        found = []
+        if "init_visual" in options:
+            visual = "posenet" if task == "apr" else "flownet"
+            found.append(f"init_visual={base / task / visual / f'seed-{seed}'}")
+        if "init_imu" in options:
+            found.append(f"init_imu={base / 'rpr' / 'imunet' / f'seed-{seed}'}")
+        return found
+
+    return sets
+
+
 #: The paper's tables: APR reports e_med,p/q and Δe_med,p/q; RPR Δe_med,p/q and the ATE.
 TABLES = {"apr": (("med", "median"), ("rel", "median")),
           "rpr": (("rel", "median"), ("ate", "rmse"), ("atle", "rmse"))}
@@ -38,6 +64,12 @@ def run_quickstart(out: Path, *, methods: list[str] | None = None, seed: int = 0
     from vibench.data.loaders import open_dataset
     from vibench.engine.train import train
 
+    names = [m for m, _ in plan]
+    for name in methods or ():
+        if name not in names:
+            from vibench.errors import UnknownNameError
+
+            raise UnknownNameError("quickstart method", name, names)
     plan = tuple((m, t) for m, t in plan if methods is None or m in methods)
     loader = open_dataset("synthetic")
     loader.prepare()

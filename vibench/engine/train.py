@@ -142,7 +142,7 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
         start_epoch = int(saved["epoch"])
         best_error = float(saved.get("best_error", math.inf))
         best_epoch = saved.get("best_epoch")
-        rows = run.read_metrics()[:start_epoch]
+        rows = [r for r in run.read_metrics() if int(r["epoch"]) <= start_epoch]
     run.path.mkdir(parents=True, exist_ok=True)
     run.write_config(config)
 
@@ -161,6 +161,18 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
                 "config_json": json.dumps(config, default=str)}
 
     if start_epoch == 0:
+        if method.initialised():
+            # a model that starts from trained weights is a candidate itself (epoch 0): model
+            # selection keeps it when fine-tuning never improves on it
+            t0 = time.perf_counter()
+            val = validate(session, model, val_set, device)
+            error = val.get(key, math.nan)
+            if math.isfinite(error):
+                best_error, best_epoch = error, 0
+            rows.append({"epoch": 0, "train_loss": math.nan, **val, "samples_per_s": math.nan,
+                         "data_wait_share": math.nan, "seconds": time.perf_counter() - t0,
+                         "lr": float(optimizer.param_groups[0]["lr"]), "best": best_epoch == 0})
+            run.write_metrics(rows)
         # epochs=0 still gives a usable checkpoint, and Ctrl-C in the first epoch leaves last.pt
         ckpt.save(run.checkpoint("best"), state(0))
         ckpt.save(last_path, state(0))

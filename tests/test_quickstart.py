@@ -1,0 +1,54 @@
+"""``vibench quickstart`` end to end on a small synthetic dataset (same entry name, tiny recipe)."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("torch")
+
+from typer.testing import CliRunner  # noqa: E402
+
+from vibench.cli import app  # noqa: E402
+
+SMALL = """
+datasets:
+  synthetic:
+    loader: synthetic
+    root: {root}
+    rates: {{camera: 20, imu: 200, groundtruth: 200}}
+    sequences: {{train_0: train_0, test_0: test_0}}
+    splits:
+      apr:
+        default: {{train: [train_0], test: [test_0]}}
+      rpr:
+        default: {{train: [train_0], test: [test_0]}}
+    validation: {{fraction: 0.2}}
+    recipe:
+      width: 16
+      height: 16
+      sequences: {{train_0: {{seed: 1, duration_s: 4.0}}, test_0: {{seed: 2, duration_s: 3.0}}}}
+"""
+
+
+def test_quickstart_generates_data_trains_and_prints_tables(tmp_path, monkeypatch):
+    user = tmp_path / "datasets.yaml"
+    user.write_text(SMALL.format(root=tmp_path / "synthetic"))
+    monkeypatch.setenv("VIBENCH_DATASETS", str(user))
+    monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "runs"
+    args = ["quickstart", "--out", str(out), "-q", "-m", "mean-pose", "-m", "zero-motion",
+            "-m", "constant-velocity"]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "synthetic" / "test_0" / "mav0" / "cam0" / "data.csv").exists()
+    assert "**APR: med**" in res.stdout and "**RPR: rel**" in res.stdout
+    assert "mean-pose" in res.stdout and "constant-velocity" in res.stdout
+    results = sorted(p.relative_to(out).as_posix() for p in out.rglob("results.json"))
+    assert results == ["synthetic/default/apr/mean-pose/seed-0/results.json",
+                       "synthetic/default/rpr/constant-velocity/seed-0/results.json",
+                       "synthetic/default/rpr/zero-motion/seed-0/results.json"]
+    # a second call reuses the finished runs
+    again = CliRunner().invoke(app, args)
+    assert again.exit_code == 0 and again.stdout == res.stdout
+    bad = CliRunner().invoke(app, ["quickstart", "--out", str(out), "-q", "-m", "nosuch"])
+    assert bad.exit_code == 1 and "nosuch" in bad.stderr
