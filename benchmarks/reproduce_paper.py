@@ -51,7 +51,16 @@ def plan(selected: list[str] | None) -> tuple[tuple[str, str], ...]:
             continue
         for task in by_name[name].extra["tasks"]:
             out.append((name, task))
-    return tuple(out)
+    # baselines first (the fusion methods start from them), then the cheaper runs: rpr before apr
+    # (an apr tuple is several GoogLeNet passes), one-step tuples before BiLSTM tuples
+    def cost(entry: tuple[str, str]) -> tuple[int, int, int]:
+        name, task = entry
+        if name in order:
+            return (0, order.index(name), 0)
+        cls = by_name[name].load()
+        return (1, task == "apr", bool(getattr(cls, "bilstm", False) or getattr(cls, "steps", 0)))
+
+    return tuple(sorted(out, key=cost))
 
 
 def value(records, method, task, metric, stat, quantity) -> float:
@@ -72,7 +81,7 @@ def render_tables(out: Path, runs: Path) -> list[Path]:
         for metric, stat in {(c[0], c[1]) for c in COLUMNS[task]}:
             path = tables / f"{task}-{metric}.md"
             cmd = ["vibench", "table", str(folder), "--metric", metric, "--stat", stat,
-                   "--rows", "method", "--cols", "split", "--decimals", "4", "--out", str(path),
+                   "--rows", "method", "--cols", "sequence", "--decimals", "4", "--out", str(path),
                    "--caption", f"{task.upper()} on the synthetic test split (quick preset)."]
             subprocess.run(cmd, check=True)
             written.append(path)

@@ -58,26 +58,23 @@ def test_bnn_writes_positive_variances_per_pose(tiny, task):
 
 @pytest.mark.parametrize("method", ["apr-rpr-pgo", "mapnet-pgo"])
 def test_pgo_at_inference_moves_the_absolute_predictions(tiny, method):
-    from vibench.engine import predict as pred
-
     d = run(tiny, method, "apr")
     assert json.loads((d / "config.json").read_text())["options"]["pgo"] == "window"
     with_pgo = read_trajectory(d / "predictions" / "s2.tum")
-    original = pred.session_from_run
-
-    def without(path, **kw):
-        s, c = original(path, **kw)
-        s.method.opts["pgo"] = "none"
-        return s, c
-
-    pred.session_from_run = without
-    try:
-        pred.predict_run(d, part="test", which="best")
-    finally:
-        pred.session_from_run = original
-    raw = read_trajectory(d / "predictions" / "s2.tum")
+    res = runner.invoke(app, ["predict", str(d), "--set", "pgo=none"])
+    assert res.exit_code == 0, res.output
+    raw = read_trajectory(d / "predictions" / "set-pgo-none" / "s2.tum")
+    assert raw.meta["options"] == "pgo=none"
     assert len(raw) == len(with_pgo) == 80
     assert np.abs(raw.xyz - with_pgo.xyz).max() > 1e-6  # PGO moved the poses
+    assert read_trajectory(d / "predictions" / "s2.tum").xyz.tolist() == with_pgo.xyz.tolist()
+    res = runner.invoke(app, ["predict", str(d), "--set", "pgo=full", "--set", "pgo_sigma_rel_t=0.01"])
+    assert res.exit_code == 0, res.output
+    assert (d / "predictions" / "set-pgo-full_pgo_sigma_rel_t-0.01" / "s2.tum").exists()
+    res = runner.invoke(app, ["predict", str(d), "--set", "pgo=fast"])
+    assert res.exit_code == 1 and "pgo" in res.stderr and "Traceback" not in res.output
+    res = runner.invoke(app, ["predict", str(d), "--set", "nosuch=1"])
+    assert res.exit_code == 1 and "nosuch" in res.stderr
 
 
 def test_auxilearn_hypergradient_updates_the_auxiliary_network(tiny):

@@ -110,13 +110,16 @@ def predict_command(
         "--record-gates", help="Save fusion gates (SSF masks, MMTM excitations) per frame.")] = False,
     device: Annotated[str, typer.Option(help="auto | cpu | cuda.")] = "auto",
     score: Annotated[bool, typer.Option(help="Score the predictions against ground truth.")] = True,
+    sets: Annotated[list[str] | None, typer.Option(
+        "--set", help="Method option for this prediction only, e.g. pgo=none (repeatable); "
+                      "writes predictions/set-.../")] = None,
 ) -> None:
     """Predict a split's sequences with a trained run; write predictions/<sequence>.tum."""
     from vibench.engine.predict import predict_run, score_run
 
     files = predict_run(run_dir, part=split, which=checkpoint, corrupt=corrupt, device=device,
-                        record_gates=record_gates)
+                        record_gates=record_gates, sets=sets)
     console(stderr=True).print(f"wrote {len(files)} predictions to {files[0].parent}")
     if score and split == "test":
-        records = score_run(run_dir, folder=files[0].parent if corrupt else None)
+        records = score_run(run_dir, folder=files[0].parent if (corrupt or sets) else None)
         _print_results(records, "")

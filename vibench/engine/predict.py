@@ -108,8 +108,12 @@ def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np
 
 def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best",
                 corrupt: str | None = None, device: str = "auto", quiet: bool = True,
-                record_gates: bool = False) -> list[Path]:
-    """Predict every sequence of ``part`` (train | val | test) with checkpoint ``which``."""
+                record_gates: bool = False, sets: list[str] | None = None) -> list[Path]:
+    """Predict every sequence of ``part`` (train | val | test) with checkpoint ``which``.
+
+    ``sets``: method options changed for this prediction only (``["pgo=none"]``, PGO sigmas...);
+    the predictions then go to ``predictions/set-<key>-<value>.../`` and the run is unchanged.
+    """
     from vibench.data import samples
 
     if part not in ("train", "val", "test"):
@@ -121,6 +125,12 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
 
         raise UnknownNameError("checkpoint", which, ("best", "last"))
     session, cfg = session_from_run(Path(run_path), device=device)
+    if sets:
+        from vibench.engine.config import parse_sets
+
+        changed = parse_sets(sets, session.method.opts)
+        session.method = type(session.method)(session.task, {**session.method.opts, **changed})
+        session.sample_spec = session.method.sample_spec()
     dev = pick_device(device)
     corruption = None
     if corrupt:
@@ -146,6 +156,9 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
     out_dir = session.run.predictions
     if corrupt:
         out_dir = out_dir / ("corrupt-" + corrupt.replace(":", "-").replace("+", "_"))
+    if sets:
+        out_dir = out_dir / ("set-" + "_".join(sorted(x.replace("=", "-").replace("/", "-")
+                                                      for x in sets)))
     if part != "test":
         out_dir = out_dir / part
     written = []
@@ -153,6 +166,8 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
         outputs = _collect(session, model, ds, dev, record_gates)
         outputs = session.method.postprocess(outputs, seq)
         meta = _header(session, seq, kind, part, which, corrupt)
+        if sets:
+            meta["options"] = ", ".join(sets)
         written.append(_write_sequence(out_dir, session, seq, outputs, meta))
     return written
 
