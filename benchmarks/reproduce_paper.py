@@ -126,10 +126,15 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=Path("runs/reproduce"))
     ap.add_argument("--methods", help="comma-separated subset (default: every registered method)")
     ap.add_argument("--tables-only", action="store_true", help="only render existing results")
+    ap.add_argument("--first", default="", help="comma-separated method:task runs to do first")
     args = ap.parse_args()
     selected = args.methods.split(",") if args.methods else None
     t0 = time.perf_counter()
     the_plan = plan(selected)
+    first = [tuple(x.split(":", 1)) for x in args.first.split(",") if x]
+    the_plan = tuple(sorted(the_plan, key=lambda e: (e not in first and e[0] not in
+                                                     (*REFERENCES["apr"], *REFERENCES["rpr"],
+                                                      "posenet", "imunet", "flownet"),)))
     runs = args.out / "runs"
     if args.tables_only:
         records = []
