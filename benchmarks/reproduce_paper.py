@@ -30,6 +30,8 @@ from vibench.engine.quickstart import baseline_init_sets, run_quickstart
 
 REFERENCES = {"apr": ("mean-pose",), "rpr": ("zero-motion", "constant-velocity")}
 SINGLE_MODALITY = {"apr": ("posenet",), "rpr": ("imunet", "flownet")}
+#: Runs that go first: the fusion methods start from the baselines.
+FIRST = (*REFERENCES["apr"], *REFERENCES["rpr"], "posenet", "imunet", "flownet")
 #: (metric, stat, quantity, label) of the paper's tables; the first is the main error.
 COLUMNS = {
     "apr": (("med", "median", "position", "e_med,p [m]"), ("med", "median", "orientation", "e_med,q [deg]"),
@@ -42,8 +44,7 @@ COLUMNS = {
 def plan(selected: list[str] | None) -> tuple[tuple[str, str], ...]:
     """References and baselines first, then the fusion methods, then third-party methods."""
     specs = registry.methods().specs()
-    order = [*REFERENCES["apr"], *REFERENCES["rpr"], "posenet", "imunet", "flownet"]
-    names = order + [s.name for s in specs if s.name not in order]
+    names = [*FIRST, *(s.name for s in specs if s.name not in FIRST)]
     by_name = {s.name: s for s in specs}
     out = []
     for name in names:
@@ -55,8 +56,8 @@ def plan(selected: list[str] | None) -> tuple[tuple[str, str], ...]:
     # (an apr tuple is several GoogLeNet passes), one-step tuples before BiLSTM tuples
     def cost(entry: tuple[str, str]) -> tuple[int, int, int]:
         name, task = entry
-        if name in order:
-            return (0, order.index(name), 0)
+        if name in FIRST:
+            return (0, FIRST.index(name), 0)
         cls = by_name[name].load()
         return (1, task == "apr", bool(getattr(cls, "bilstm", False) or getattr(cls, "steps", 0)))
 
@@ -132,9 +133,7 @@ def main() -> int:
     t0 = time.perf_counter()
     the_plan = plan(selected)
     first = [tuple(x.split(":", 1)) for x in args.first.split(",") if x]
-    the_plan = tuple(sorted(the_plan, key=lambda e: (e not in first and e[0] not in
-                                                     (*REFERENCES["apr"], *REFERENCES["rpr"],
-                                                      "posenet", "imunet", "flownet"),)))
+    the_plan = tuple(sorted(the_plan, key=lambda e: e not in first and e[0] not in FIRST))
     runs = args.out / "runs"
     if args.tables_only:
         records = []

@@ -171,10 +171,10 @@ class Method(ABC):
         self.context: ModelContext | None = None
 
     def initialised(self) -> bool:
-        """Whether the model starts from trained weights (e.g. a weights file); the engine then
-        validates it before training (epoch 0), so model selection may keep the start."""
-        return bool(self.opts.get("weights") or self.opts.get("init_visual")
-                    or self.opts.get("init_imu"))
+        """Whether the model starts from trained weights (default: a ``weights`` option is set;
+        methods with other initialisation options override this); the engine then validates it
+        before training (epoch 0), so model selection may keep the start."""
+        return bool(self.opts.get("weights"))
 
     def output_kind(self) -> str:
         """``"absolute"`` (world poses per frame) or ``"relative"`` (pose changes per frame pair)."""

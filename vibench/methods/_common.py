@@ -56,12 +56,12 @@ def require(batch: dict[str, Any], *keys: str) -> None:
             raise VibenchError(f"batch lacks '{k}' (wrong sample kind for this method)")
 
 
-def load_branch(module: torch.nn.Module, path: str | Path, prefixes: tuple[str, ...],
-                what: str, optional: bool = False) -> int:
-    """Initialise ``module`` from the tensors of a weights file under the first of ``prefixes``
-    that has them all (e.g. ``net.trunk.`` of a PoseNet run, ``""`` for a bare state dict);
-    ``optional``: return 0 instead of raising when no prefix has them."""
-    state = load_state_dict_file(path)
+def load_branch(module: torch.nn.Module, state: dict[str, torch.Tensor], path: str | Path,
+                prefixes: tuple[str, ...], what: str, optional: bool = False) -> int:
+    """Initialise ``module`` from the tensors of ``state`` (read from ``path`` by
+    :func:`load_state_dict_file`) under the first of ``prefixes`` that has them all (e.g.
+    ``net.trunk.`` of a PoseNet run, ``""`` for a bare state dict); ``optional``: return 0
+    instead of raising when no prefix has them."""
     own = [k for k in module.state_dict() if not k.endswith("num_batches_tracked")]
     for prefix in prefixes:
         picked = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}

@@ -31,9 +31,8 @@ import torch
 from torch import nn
 
 from vibench.errors import UnknownNameError
-from vibench.methods.fusion import SSFBiLSTM, position_error, quaternion_error
+from vibench.methods.fusion import SSFBiLSTM
 from vibench.nn.fusion import ConvAuxNet, MonoNonlinearAuxNet
-from vibench.nn.inputs import normalize_position
 
 AUXNETS = {"nonlinear": MonoNonlinearAuxNet, "conv": ConvAuxNet}
 
@@ -102,10 +101,7 @@ class AuxiLearn(SSFBiLSTM):
     def sample_losses(self, model: nn.Module, batch: dict[str, Any]) -> torch.Tensor:
         """(B, 3): the main task's weighted absolute loss, the auxiliary Δp and Δq losses."""
         out = self.forward(model, batch)
-        target = normalize_position(batch["p"], self.context.stats)
-        lp = position_error(out["p"], target).mean(1)
-        lq = quaternion_error(out["q"], batch["q"]).mean(1)
-        main = model.criteria["abs"](lp, lq)
+        main = model.criteria["abs"](*self.absolute_terms(model, out, batch))
         rp, rq, valid = self.relative_terms(out, batch)
         m = valid.to(rp.dtype)
         count = m.sum(1).clamp_min(1.0)

@@ -42,7 +42,7 @@ from torch import nn
 
 from vibench.api import Method, ModelContext, SampleSpec
 from vibench.errors import VibenchError
-from vibench.methods._common import load_branch
+from vibench.methods._common import load_branch, load_state_dict_file
 from vibench.methods.baselines import QUICK
 from vibench.methods.fusion_net import FusionConfig, VIFusionNet
 from vibench.nn.fusion import parse_modules
@@ -50,10 +50,10 @@ from vibench.nn.inputs import denormalize_position, normalize_position
 from vibench.nn.losses import (
     HomoscedasticLoss,
     aleatoric_loss,
-    canonical_quat,
     normalize_quat,
-    quat_conj,
-    quat_mul,
+    position_errors,
+    quaternion_errors,
+    quaternion_multiplicative_errors,
 )
 
 #: CPU-sized: an apr tuple costs ``steps`` images, so fewer samples per epoch than PoseNet's. Sized
@@ -64,22 +64,6 @@ FUSION_QUICK_RPR = {"epochs": 3, "samples_per_epoch": 800}
 
 
 # ----------------------------------------------------------------------------- per-sample terms
-
-
-def position_error(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    return (pred - target).norm(dim=-1)
-
-
-def quaternion_error(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """``||q̂/|q̂| - q||`` with the sign of q̂ nearest to q, per element."""
-    qn = normalize_quat(pred)
-    return torch.minimum((qn - target).norm(dim=-1), (qn + target).norm(dim=-1))
-
-
-def qme(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """IMUNet's quaternion multiplicative error per element (mean of |2 vec(q̂ q^-1)|)."""
-    e = canonical_quat(quat_mul(normalize_quat(pred), quat_conj(target)))
-    return (2.0 * e[..., :3]).abs().mean(-1)
 
 
 def masked_mean(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
@@ -93,6 +77,27 @@ def interval_mask(t_ns: torch.Tensor) -> torch.Tensor:
     """(B, S) frame stamps -> (B, S-1): True where the interval has length (tuples repeat their
     end frames; such intervals carry no label information)."""
     return t_ns[:, 1:] != t_ns[:, :-1]
+
+
+def simple_difference_terms(p: torch.Tensor, q: torch.Tensor, target_p: torch.Tensor,
+                            target_q: torch.Tensor, t_ns: torch.Tensor
+                            ) -> tuple[torch.Tensor, torch.Tensor]:
+    """The paper's (and MapNet's) relative-from-absolute loss v_ij: simple differences of
+    consecutive predicted poses (positions in normalised units, normalised quaternions) against
+    those of the labels, averaged over the tuple's non-degenerate intervals."""
+    q = normalize_quat(q)
+    lp = position_errors(p[:, 1:] - p[:, :-1], target_p[:, 1:] - target_p[:, :-1])
+    lq = (q[:, 1:] - q[:, :-1] - (target_q[:, 1:] - target_q[:, :-1])).norm(dim=-1)
+    valid = interval_mask(t_ns)
+    return masked_mean(lp, valid), masked_mean(lq, valid)
+
+
+def pgo_outputs(dp: torch.Tensor, dq: torch.Tensor, index: torch.Tensor, m: int
+                ) -> dict[str, torch.Tensor]:
+    """What :class:`PGOInference` reads for the tuple's middle frame ``m``: the relative
+    prediction of the interval ``(m-1, m)`` and the frame indices of both ends."""
+    return {"rel_dp": dp, "rel_dq": normalize_quat(dq), "rel_index": index[:, m - 1:m + 1],
+            "node": index[:, m]}
 
 
 class FusionModel(nn.Module):
@@ -186,20 +191,27 @@ class FusionMethod(Method):
         single-modality networks."""
         if self.opts["init_visual"]:
             path = self.opts["init_visual"]
-            load_branch(net.visual, path, ("net.trunk.", "net.encoder.", "net.net.visual.", ""),
+            state = load_state_dict_file(path)
+            load_branch(net.visual, state, path,
+                        ("net.trunk.", "net.encoder.", "net.net.visual.", ""),
                         "GoogLeNet trunk" if self.task == "apr" else "FlowNetS-BN encoder")
             # the baseline's FC 2048 too, when the file has it (not in ImageNet/FlyingChairs files)
-            load_branch(net.visual_fc, path, ("net.head.fc.", "net.net.visual_fc."), "FC 2048",
-                        optional=True)
+            load_branch(net.visual_fc, state, path, ("net.head.fc.", "net.net.visual_fc."),
+                        "FC 2048", optional=True)
             if net.base_abs is not None:  # PoseNet's position and orientation FCs
-                load_branch(net.base_abs, path, ("net.head.", "net.net.base_abs."), "PoseNet head",
-                            optional=True)
+                load_branch(net.base_abs, state, path, ("net.head.", "net.net.base_abs."),
+                            "PoseNet head", optional=True)
         if self.opts["init_imu"]:
-            load_branch(net.inertial, self.opts["init_imu"],
-                        ("net.encoder.", "net.net.inertial.", ""), "IMUNet encoder")
+            path = self.opts["init_imu"]
+            state = load_state_dict_file(path)
+            load_branch(net.inertial, state, path, ("net.encoder.", "net.net.inertial.", ""),
+                        "IMUNet encoder")
             if net.base_rel is not None:  # IMUNet's Δp and Δq FCs
-                load_branch(net.base_rel, self.opts["init_imu"], ("net.head.", "net.net.base_rel."),
+                load_branch(net.base_rel, state, path, ("net.head.", "net.net.base_rel."),
                             "IMUNet head", optional=True)
+
+    def initialised(self) -> bool:
+        return bool(self.opts["init_visual"] or self.opts["init_imu"])
 
     # -- loss
     def forward(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, Any]:
@@ -212,8 +224,8 @@ class FusionMethod(Method):
         if self.variance:
             lp = aleatoric_loss(out["p"], target, out["log_var"])
         else:
-            lp = position_error(out["p"], target)
-        return lp.mean(1), quaternion_error(out["q"], batch["q"]).mean(1)
+            lp = position_errors(out["p"], target)
+        return lp.mean(1), quaternion_errors(out["q"], batch["q"]).mean(1)
 
     def relative_terms(self, out: dict[str, Any], batch: dict[str, Any]
                        ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -225,7 +237,7 @@ class FusionMethod(Method):
             lp = aleatoric_loss(dp, batch["dp"], out["log_var"])
         else:
             lp = (dp - batch["dp"]).abs().mean(-1)
-        return lp, qme(dq, batch["dq"]), interval_mask(batch["t_ns"])
+        return lp, quaternion_multiplicative_errors(dq, batch["dq"]), interval_mask(batch["t_ns"])
 
     def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
         out = self.forward(model, batch)
@@ -251,14 +263,10 @@ class FusionMethod(Method):
         return float(self.opts.get(name, 1.0))
 
     def vo_terms(self, out: dict[str, Any], batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
-        """Relative-from-absolute (the paper's v_ij): simple differences of consecutive predicted
-        poses (normalised positions, normalised quaternions) against those of the labels."""
-        target = normalize_position(batch["p"], self.context.stats)
-        p, q = out["p"], normalize_quat(out["q"])
-        lp = position_error(p[:, 1:] - p[:, :-1], target[:, 1:] - target[:, :-1])
-        lq = (q[:, 1:] - q[:, :-1] - (batch["q"][:, 1:] - batch["q"][:, :-1])).norm(dim=-1)
-        valid = interval_mask(batch["t_ns"])
-        return masked_mean(lp, valid), masked_mean(lq, valid)
+        """Relative-from-absolute: :func:`simple_difference_terms`."""
+        return simple_difference_terms(out["p"], out["q"],
+                                       normalize_position(batch["p"], self.context.stats),
+                                       batch["q"], batch["t_ns"])
 
     # -- prediction
     def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
@@ -272,10 +280,8 @@ class FusionMethod(Method):
                 std = torch.as_tensor(self.context.stats.position_std, dtype=out["p"].dtype,
                                       device=out["p"].device)
                 res["var_p"] = torch.exp(out["log_var"][:, m]) * std**2
-            if "dp" in out and m > 0:  # relative prediction of the interval (m-1, m)
-                res["rel_dp"], res["rel_dq"] = out["dp"][:, m], normalize_quat(out["dq"][:, m])
-                res["rel_index"] = batch["index"][:, m - 1:m + 1]
-                res["node"] = batch["index"][:, m]
+            if "dp" in out and m > 0:  # the head at frame m predicts the interval (m-1, m)
+                res.update(pgo_outputs(out["dp"][:, m], out["dq"][:, m], batch["index"], m))
         else:
             m = (batch["images"].shape[1] - 1) // 2
             res = {"dp": out["dp"][:, m], "dq": normalize_quat(out["dq"][:, m]),

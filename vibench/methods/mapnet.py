@@ -24,7 +24,7 @@ import torch
 from torch import nn
 
 from vibench.api import Method, ModelContext, SampleSpec
-from vibench.methods._common import load_branch
+from vibench.methods._common import load_branch, load_state_dict_file
 from vibench.methods.baselines import PoseNetNet
 from vibench.methods.fusion import (
     FUSION_QUICK,
@@ -32,15 +32,18 @@ from vibench.methods.fusion import (
     PGOInference,
     interval_mask,
     masked_mean,
-    position_error,
-    qme,
-    quaternion_error,
+    pgo_outputs,
+    simple_difference_terms,
 )
 from vibench.nn.heads import PoseHead, identity_bias_
 from vibench.nn.inputs import as_rgb, denormalize_position, normalize_position
-from vibench.nn.losses import normalize_quat, relative_pose
-
-MAPNET_QUICK = FUSION_QUICK
+from vibench.nn.losses import (
+    normalize_quat,
+    position_distance,
+    quaternion_distance,
+    quaternion_multiplicative_errors,
+    relative_pose,
+)
 
 
 class MapNetNet(nn.Module):
@@ -70,7 +73,7 @@ class MapNet(Method):
     inputs = ("camera",)
     vo_head: ClassVar[bool] = False
     options = {"steps": 3, "gap": 1, "dropout": 0.5, "init_visual": ""}
-    presets = {"quick": MAPNET_QUICK, "paper": {}}
+    presets = {"quick": FUSION_QUICK, "paper": {}}
 
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("apr", {"steps": int(self.opts["steps"]), "gap": int(self.opts["gap"])})
@@ -81,28 +84,29 @@ class MapNet(Method):
         if self.vo_head:
             weights["rel"] = (0.0, 0.0)
         model = FusionModel(MapNetNet(float(self.opts["dropout"]), self.vo_head), weights)
-        if self.opts["init_visual"]:  # a trained PoseNet run: MapNet fine-tunes PoseNet
-            load_branch(model.net.posenet, self.opts["init_visual"], ("net.", ""), "PoseNet")
+        path = self.opts["init_visual"]
+        if path:  # a trained PoseNet run: MapNet fine-tunes PoseNet
+            load_branch(model.net.posenet, load_state_dict_file(path), path, ("net.", ""), "PoseNet")
         return model
+
+    def initialised(self) -> bool:
+        return bool(self.opts["init_visual"])
 
     def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
         out = model(batch["images"])
         target = normalize_position(batch["p"], self.context.stats)
-        lp = position_error(out["p"], target).mean()
-        lq = quaternion_error(out["q"], batch["q"]).mean()
-        valid = interval_mask(batch["t_ns"])
-        p, q = out["p"], normalize_quat(out["q"])
-        vp = masked_mean(position_error(p[:, 1:] - p[:, :-1], target[:, 1:] - target[:, :-1]), valid)
-        vq = masked_mean((q[:, 1:] - q[:, :-1] - (batch["q"][:, 1:] - batch["q"][:, :-1])).norm(dim=-1),
-                         valid)
+        lp = position_distance(out["p"], target)
+        lq = quaternion_distance(out["q"], batch["q"])
+        vp, vq = simple_difference_terms(out["p"], out["q"], target, batch["q"], batch["t_ns"])
         total = model.criteria["abs"](lp, lq) + model.criteria["vo"](vp, vq)
         logs = {"loss_p": float(lp.detach()), "loss_q": float(lq.detach()),
                 "loss_vo_p": float(vp.detach()), "loss_vo_q": float(vq.detach())}
         if self.vo_head:
             dp, dq = relative_pose(batch["p"][:, :-1], batch["q"][:, :-1], batch["p"][:, 1:],
                                    batch["q"][:, 1:])
+            valid = interval_mask(batch["t_ns"])
             rp = masked_mean((out["dp"] - dp).abs().mean(-1), valid)
-            rq = masked_mean(qme(out["dq"], dq), valid)
+            rq = masked_mean(quaternion_multiplicative_errors(out["dq"], dq), valid)
             total = total + model.criteria["rel"](rp, rq)
             logs.update(loss_dp=float(rp.detach()), loss_dq=float(rq.detach()))
         return total, logs
@@ -112,10 +116,8 @@ class MapNet(Method):
         m = batch["images"].shape[1] // 2
         res = {"p": denormalize_position(out["p"][:, m], self.context.stats),
                "q": normalize_quat(out["q"][:, m]), "t_ns": batch["t_ns"][:, m]}
-        if self.vo_head and m > 0:
-            res["rel_dp"], res["rel_dq"] = out["dp"][:, m - 1], normalize_quat(out["dq"][:, m - 1])
-            res["rel_index"] = batch["index"][:, m - 1:m + 1]
-            res["node"] = batch["index"][:, m]
+        if self.vo_head and m > 0:  # the VO head's interval m-1 is (m-1, m)
+            res.update(pgo_outputs(out["dp"][:, m - 1], out["dq"][:, m - 1], batch["index"], m))
         return res
 
 

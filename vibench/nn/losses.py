@@ -45,22 +45,37 @@ def relative_pose(p_a: torch.Tensor, q_a: torch.Tensor, p_b: torch.Tensor,
     return dp, canonical_quat(quat_mul(quat_conj(qa), normalize_quat(q_b)))
 
 
+def position_errors(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Euclidean distance per element (the last dimension is the vector)."""
+    return (pred - target).norm(dim=-1)
+
+
 def position_distance(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """Mean Euclidean distance."""
-    return (pred - target).norm(dim=-1).mean()
+    return position_errors(pred, target).mean()
+
+
+def quaternion_errors(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """||q̂/|q̂| - q|| per element, with the sign of q̂ chosen closest to q (q and -q are one
+    rotation)."""
+    qn = normalize_quat(pred)
+    return torch.minimum((qn - target).norm(dim=-1), (qn + target).norm(dim=-1))
 
 
 def quaternion_distance(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Mean ||q̂/|q̂| - q|| with the sign of q̂ chosen closest to q (q and -q are one rotation)."""
-    qn = normalize_quat(pred)
-    return torch.minimum((qn - target).norm(dim=-1), (qn + target).norm(dim=-1)).mean()
+    """Mean of :func:`quaternion_errors`."""
+    return quaternion_errors(pred, target).mean()
+
+
+def quaternion_multiplicative_errors(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """IMUNet's QME per element: the mean of |2 vec(q̂/|q̂| * conj(q))| over the 3 vector parts."""
+    e = canonical_quat(quat_mul(normalize_quat(pred), quat_conj(target)))
+    return (2.0 * e[..., :3]).abs().mean(-1)
 
 
 def quaternion_multiplicative_error(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """IMUNet's QME: mean |2 vec(q̂/|q̂| * conj(q))| (elementwise, over the 3 vector parts)."""
-    e = quat_mul(normalize_quat(pred), quat_conj(target))
-    e = canonical_quat(e)
-    return (2.0 * e[..., :3]).abs().mean()
+    return quaternion_multiplicative_errors(pred, target).mean()
 
 
 def quaternion_angle(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
