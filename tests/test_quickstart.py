@@ -52,3 +52,19 @@ def test_quickstart_generates_data_trains_and_prints_tables(tmp_path, monkeypatc
     assert again.exit_code == 0 and again.stdout == res.stdout
     bad = CliRunner().invoke(app, ["quickstart", "--out", str(out), "-q", "-m", "nosuch"])
     assert bad.exit_code == 1 and "nosuch" in bad.stderr
+
+
+def test_fusion_runs_start_from_the_quickstart_baselines(tmp_path):
+    from vibench.engine.quickstart import FUSION_PLAN, PLAN, baseline_init_sets
+
+    base = tmp_path / "synthetic" / "default"
+    sets = baseline_init_sets(tmp_path, seed=3)
+    assert sets("ssf", "apr") == [f"init_visual={base / 'apr' / 'posenet' / 'seed-3'}",
+                                  f"init_imu={base / 'rpr' / 'imunet' / 'seed-3'}"]
+    assert sets("concat", "rpr")[0] == f"init_visual={base / 'rpr' / 'flownet' / 'seed-3'}"
+    assert sets("mapnet", "apr") == [f"init_visual={base / 'apr' / 'posenet' / 'seed-3'}"]
+    assert sets("posenet", "apr") == [] and sets("imunet", "rpr") == []
+    # every fusion run of `--fusion` finds its baselines in the plan before it
+    planned = [m for m, _ in PLAN]
+    assert all(m not in planned for m, _ in FUSION_PLAN)
+    assert {"posenet", "imunet", "flownet"} <= set(planned)
