@@ -4,10 +4,13 @@
    PoseNet's e_med,p (and e_med,q) against predicting the training-mean pose; IMUNet's and
    FlowNet's Δe_med,p and ATE against zero motion and constant velocity. Target: the learned
    baseline at least 2x better on the main error.
-2. Training throughput (samples/s) of each baseline at the quick (64x64) and paper (224x224) input
+2. What FlowNet's images allow: how far the image moves between frames, and ridge regressions
+   of Δp and Δq from classical (Farneback) optical flow -- from the flow field's layout and from
+   position-invariant summaries, which is what a globally pooled encoder keeps.
+3. Training throughput (samples/s) of each baseline at the quick (64x64) and paper (224x224) input
    sizes on this machine, with the share of step time spent waiting for data (target < 10 %).
 
-    python benchmarks/bench_baselines.py [--out DIR] [--epochs N] [--skip-throughput]
+    python benchmarks/bench_baselines.py [--out DIR] [--batches N] [--skip-throughput]
 
 Runs are kept in --out (default runs/bench-baselines) and reused when they already have results.
 """
@@ -81,6 +84,65 @@ def image_motion(step: int = 5) -> list[tuple[str, float, float, float]]:
     return rows
 
 
+def _flow_features(seq, step: int):
+    """Per frame pair: the Farneback flow field pooled to 8x8 (128 values), its mean (2) and
+    mean magnitude per axis (2); and the body-frame relative pose (Δp, rotation vector)."""
+    import cv2
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    cam = seq.camera
+    poses = seq.poses_at(cam.t_ns)
+    feats, dps, rvs = [], [], []
+    for k in range(0, len(cam.t_ns) - 1, step):
+        a, b = (cv2.imread(str(cam.paths[i]), cv2.IMREAD_GRAYSCALE) for i in (k, k + 1))
+        flow = cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 3, 9, 3, 5, 1.1, 0)
+        pooled = cv2.resize(flow, (8, 8), interpolation=cv2.INTER_AREA).ravel()
+        flat = flow.reshape(-1, 2)
+        feats.append(np.concatenate([pooled, flat.mean(0), np.abs(flat).mean(0)]))
+        ra, rb = Rotation.from_quat(poses.q[k]), Rotation.from_quat(poses.q[k + 1])
+        dps.append(ra.inv().apply(poses.xyz[k + 1] - poses.xyz[k]))
+        rvs.append((ra.inv() * rb).as_rotvec())
+    return np.array(feats), np.array(dps), np.array(rvs)
+
+
+def flow_readout(lam: float = 1e-3) -> list[tuple[str, float, float]]:
+    """What the images allow: ridge regressions of Δp and Δq from classical optical flow, fitted
+    on the training sequences (every 3rd pair) and scored on every test pair -- from the flow
+    field's 8x8 layout, and from position-invariant summaries (what survives global pooling)."""
+    import numpy as np
+
+    from vibench.data.loaders import open_dataset
+
+    loader = open_dataset("synthetic")
+    split = loader.config.split("rpr", None)
+
+    def stack(names, step):
+        parts = [_flow_features(loader.sequence(n), step) for n in names]
+        return [np.vstack([p[i] for p in parts]) for i in range(3)]
+
+    x, dp, rv = stack(split.train, 3)
+    xt, dpt, rvt = stack(split.test, 1)
+
+    def fit(cols, y):
+        mu, ym = x[:, cols].mean(0), y.mean(0)
+        xc = x[:, cols] - mu
+        beta = np.linalg.solve(xc.T @ xc + lam * len(xc) * np.eye(xc.shape[1]), xc.T @ (y - ym))
+        return (xt[:, cols] - mu) @ beta + ym
+
+    rows = []
+    for name, cols in (("8x8 flow field (128)", slice(0, 128)),
+                       ("mean flow (2)", slice(128, 130)),
+                       ("mean flow + mean |flow| (4)", slice(128, 132))):
+        ep = np.median(np.linalg.norm(fit(cols, dp) - dpt, axis=1))
+        eq = np.degrees(np.median(np.linalg.norm(fit(cols, rv) - rvt, axis=1)))
+        rows.append((name, float(ep), float(eq)))
+    rows.append(("training mean (constant velocity)",
+                 float(np.median(np.linalg.norm(dp.mean(0) - dpt, axis=1))),
+                 float(np.degrees(np.median(np.linalg.norm(rv.mean(0) - rvt, axis=1))))))
+    return rows
+
+
 def throughput(out: Path, batches: int):
     rows = []
     for method in BASELINES:
@@ -116,6 +178,11 @@ def main() -> int:
     print("|---|---:|---:|---:|")
     for name, p10, p50, p90 in image_motion():
         print(f"| {name} | {p10:.2f} | {p50:.2f} | {p90:.2f} |")
+    print("\n## What the images allow: ridge regression from Farneback flow (test pairs)\n")
+    print("| features | Δe_med,p [m] | Δe_med,q [deg] |")
+    print("|---|---:|---:|")
+    for name, ep, eq in flow_readout():
+        print(f"| {name} | {ep:.4f} | {eq:.3f} |")
     if not args.skip_throughput:
         print("\n## Training throughput on this CPU\n")
         print("| method | preset | input | batch | samples/s | data wait |")

@@ -1,7 +1,8 @@
 """Reproduce the paper's comparison on the synthetic dataset: every method for each task it
 supports, with the ``quick`` preset, and the paper-style tables rendered by ``vibench table``.
 
-    python benchmarks/reproduce_paper.py [--out DIR] [--methods a,b,...] [--tables-only]
+    python benchmarks/reproduce_paper.py [--out DIR] [--methods a,b,...] [--tasks apr,rpr]
+                                         [--first m:task,...] [--tables-only]
 
 Runs go to --out (default runs/reproduce); finished runs are reused, interrupted ones resumed, so
 the script can be stopped and restarted. Third-party methods take part when installed (e.g.
@@ -41,8 +42,16 @@ COLUMNS = {
 }
 
 
-def plan(selected: list[str] | None) -> tuple[tuple[str, str], ...]:
-    """References and baselines first, then the fusion methods, then third-party methods."""
+#: The references and baselines a task's table needs (the fusion methods start from the baselines).
+NEEDS = {"apr": ("mean-pose", "posenet", "imunet"),
+         "rpr": ("zero-motion", "constant-velocity", "imunet", "flownet")}
+
+
+def plan(selected: list[str] | None, tasks: tuple[str, ...] = ("apr", "rpr")
+         ) -> tuple[tuple[str, str], ...]:
+    """References and baselines first, then the fusion methods, then third-party methods; only
+    the ``tasks`` given (and the baselines they start from)."""
+    needed = {n for t in tasks for n in NEEDS[t]}
     specs = registry.methods().specs()
     names = [*FIRST, *(s.name for s in specs if s.name not in FIRST)]
     by_name = {s.name: s for s in specs}
@@ -51,7 +60,8 @@ def plan(selected: list[str] | None) -> tuple[tuple[str, str], ...]:
         if name not in by_name or (selected and name not in selected):
             continue
         for task in by_name[name].extra["tasks"]:
-            out.append((name, task))
+            if task in tasks or (name in FIRST and name in needed):
+                out.append((name, task))
     # baselines first (the fusion methods start from them), then the cheaper runs: rpr before apr
     # (an apr tuple is several GoogLeNet passes), one-step tuples before BiLSTM tuples
     def cost(entry: tuple[str, str]) -> tuple[int, int, int]:
@@ -128,10 +138,15 @@ def main() -> int:
     ap.add_argument("--methods", help="comma-separated subset (default: every registered method)")
     ap.add_argument("--tables-only", action="store_true", help="only render existing results")
     ap.add_argument("--first", default="", help="comma-separated method:task runs to do first")
+    ap.add_argument("--tasks", default="apr,rpr",
+                    help="comma-separated tasks to run (with the baselines they need)")
     args = ap.parse_args()
     selected = args.methods.split(",") if args.methods else None
+    tasks = tuple(t for t in args.tasks.split(",") if t)
+    if not tasks or set(tasks) - set(NEEDS):
+        ap.error(f"--tasks: a comma-separated subset of {', '.join(NEEDS)}")
     t0 = time.perf_counter()
-    the_plan = plan(selected)
+    the_plan = plan(selected, tasks)
     first = [tuple(x.split(":", 1)) for x in args.first.split(",") if x]
     the_plan = tuple(sorted(the_plan, key=lambda e: e not in first and e[0] not in FIRST))
     runs = args.out / "runs"

@@ -99,7 +99,9 @@ def _weights(path):
 def test_resume_after_kill_gives_the_same_weights(tiny):
     env = {**os.environ, "VIBENCH_LOAD_PLUGINS": ""}
     base = [sys.executable, "-m", "vibench", "train", "-m", "imunet", "-d", "tiny", "--epochs", "4",
-            "--batch-size", "8", "--no-eval", "-q", "--set", "image_size=32"]
+            "--batch-size", "8", "--no-eval", "-q", "--set", "image_size=32",
+            # the schedule depends on the step only, so it resumes exactly too
+            "--set", "lr_schedule=cosine", "--set", "warmup=0.2"]
     subprocess.run(base + ["--out", str(tiny / "a")], check=True, env=env, timeout=600)
     proc = subprocess.Popen(base + ["--out", str(tiny / "b")], env=env)
     metrics = tiny / "b" / "tiny" / "default" / "rpr" / "imunet" / "seed-0" / "metrics.csv"

@@ -149,3 +149,25 @@ def test_initialised_runs_are_validated_before_training(tiny):
     base = list(csv.DictReader(open(imunet / "metrics.csv")))
     # epoch 0 is the initialisation: the residual heads give IMUNet's predictions exactly
     assert float(rows[0]["val_dp_median"]) == pytest.approx(float(base[-1]["val_dp_median"]), rel=1e-5)
+
+
+def test_freeze_visual_keeps_the_posenet_branch_and_trains_the_fusion(tiny):
+    from vibench.engine import checkpoint as ckpt
+
+    posenet = run(tiny, "posenet", "apr", out="p")
+    imunet = run(tiny, "imunet", "rpr", out="i")
+    d = run(tiny, "concat", "apr", f"init_visual={posenet}", f"init_imu={imunet}",
+            "freeze_visual=true", out="c")
+    p_state = ckpt.load(posenet / "checkpoints" / "best.pt")["model"]
+    f_state = ckpt.load(d / "checkpoints" / "last.pt")["model"]
+    # weights and batch-norm statistics of the trunk, PoseNet's FC 2048 and its pose head
+    for mine, theirs in (("net.visual.conv1.conv.weight", "net.trunk.conv1.conv.weight"),
+                         ("net.visual.inception5b.branch1.bn.running_mean",
+                          "net.trunk.inception5b.branch1.bn.running_mean"),
+                         ("net.visual_fc.weight", "net.head.fc.weight"),
+                         ("net.base_abs.fc_p.weight", "net.head.fc_p.weight")):
+        assert torch.equal(f_state[mine], p_state[theirs]), mine
+    # the fused correction, zero at the start, has trained
+    assert f_state["net.abs_head.fc_p.weight"].abs().sum() > 0
+    assert not torch.equal(f_state["net.inertial.lstm2.weight_hh_l0"],
+                           ckpt.load(imunet / "checkpoints" / "best.pt")["model"]["net.encoder.lstm2.weight_hh_l0"])

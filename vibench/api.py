@@ -164,6 +164,8 @@ class Method(ABC):
 
     #: Gradient-norm clipping of ``training_step`` (> 0), set by the engine from ``grad_clip``.
     grad_clip: float = 0.0
+    #: The 0-based epoch being trained, set by the engine before each epoch (for curricula).
+    epoch: int = 0
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         self.task = task

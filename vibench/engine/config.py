@@ -20,12 +20,17 @@ ENGINE_DEFAULTS: dict[str, Any] = {
     "samples_per_epoch": 0,  # >0: each epoch draws that many training samples (seeded), 0: all
     "eval_batch_size": 128,
     "grad_clip": 0.0,  # >0: clip the gradient norm
+    "lr_schedule": "constant",  # "constant" | "cosine" (per step, from lr down to lr * lr_final)
+    "lr_final": 0.05,  # cosine: the last step's rate as a fraction of lr
+    "warmup": 0.0,  # share of the run's steps with a linear warm-up from 0 (both schedules)
 }
+
+LR_SCHEDULES = ("constant", "cosine")
 
 #: The paper's set-up, and a CPU-sized one that keeps the architectures.
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {"epochs": 1000, "batch_size": 50, "lr": 1e-4, "image_size": 224},
-    "quick": {"epochs": 5, "batch_size": 32, "lr": 3e-4, "image_size": 64},
+    "quick": {"epochs": 5, "batch_size": 32, "lr": 3e-4, "image_size": 64, "lr_schedule": "cosine"},
 }
 
 
@@ -104,6 +109,10 @@ def resolve(
             engine[key] = value
     if engine["epochs"] < 0 or engine["batch_size"] < 1 or engine["lr"] <= 0:
         raise VibenchError("epochs must be >= 0, batch size >= 1 and lr > 0")
+    if engine["lr_schedule"] not in LR_SCHEDULES:
+        raise UnknownNameError("lr_schedule", engine["lr_schedule"], LR_SCHEDULES)
+    if not (0.0 <= engine["warmup"] < 1.0 and 0.0 <= engine["lr_final"] <= 1.0):
+        raise VibenchError("--set warmup must be in [0, 1) and lr_final in [0, 1]")
     return engine, options
 
 

@@ -16,6 +16,7 @@ from torch.utils.data import DataLoader
 
 from vibench.engine import checkpoint as ckpt
 from vibench.engine.loop import errors_of, main_error_key, summarize, to_device
+from vibench.engine.schedule import apply_lr, lr_factor
 from vibench.engine.session import RunRequest, Session, check_inputs, open_session, pick_device
 from vibench.errors import InputFileError, VibenchError
 
@@ -180,6 +181,7 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
         for epoch in range(start_epoch, epochs):
             # Every epoch's randomness depends only on (seed, epoch): resuming is exact.
             torch.manual_seed(req.seed * 100_003 + epoch)
+            method.epoch = epoch
             model.train()
             loader = _loader(train_set, bs, shuffle=True, seed=req.seed, epoch=epoch,
                              workers=int(session.engine["num_workers"]),
@@ -197,6 +199,10 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
                 if b >= n_batches:
                     break
                 wait += time.perf_counter() - t_ready
+                apply_lr(optimizer, lr_factor(epoch * n_batches + b, epochs * n_batches,
+                                              session.engine["lr_schedule"],
+                                              warmup=float(session.engine["warmup"]),
+                                              final=float(session.engine["lr_final"])))
                 batch = to_device(batch, device)
                 with torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp):
                     logs = method.training_step(model, batch, optimizer)

@@ -74,7 +74,7 @@ class AuxiLearn(SSFBiLSTM):
     relative_head = True
     options = {**SSFBiLSTM.options, "auxnet": "nonlinear", "hypergrad_every": 10,
                "aux_every": 20, "meta_lr": 1e-3, "hpo_lr": 1e-4, "neumann": 3}
-    presets = {"quick": SSFBiLSTM.presets["quick"], "paper": {"hypergrad_every": 50}}
+    presets = {**SSFBiLSTM.presets, "paper": {"hypergrad_every": 50}}
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         super().__init__(task, options)

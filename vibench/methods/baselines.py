@@ -160,12 +160,56 @@ class FlowNetNet(nn.Module):
         return self.head(self.encoder(stack_pair(pair)))
 
 
+#: Ranges of the pre-training warps: shift (pixels), rotation (degrees), log-scale.
+WARP_RANGE = (2.0, 1.5, 0.03)
+
+
+def warped_pairs(images: torch.Tensor, u: torch.Tensor | None = None
+                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, C, H, W) images -> pairs (B, 2, C, H, W) of each image and a copy warped by a random
+    similarity transform (shift up to 2 px, rotation up to 1.5 degrees, scale within 3 %), and
+    the transforms' parameters scaled to [-1, 1] (B, 4: shift x, shift y, rotation, log-scale;
+    drawn uniformly unless ``u`` is given). The warped copy at pixel ``x`` shows the image at
+    ``s R x + t`` (about the centre): a shift ``t`` of +1 px in x moves the content 1 px left."""
+    b, _, h, w = images.shape
+    if u is None:
+        u = torch.rand(b, 4, device=images.device, dtype=images.dtype) * 2 - 1
+    shift, rot, log_s = WARP_RANGE
+    tx, ty = u[:, 0] * shift * 2 / w, u[:, 1] * shift * 2 / h  # normalised grid units
+    r = torch.deg2rad(u[:, 2] * rot)
+    s = torch.exp(u[:, 3] * log_s)
+    theta = torch.stack([torch.stack([s * torch.cos(r), -s * torch.sin(r), tx], dim=1),
+                         torch.stack([s * torch.sin(r), s * torch.cos(r), ty], dim=1)], dim=1)
+    grid = nn.functional.affine_grid(theta, list(images.shape), align_corners=False)
+    warped = nn.functional.grid_sample(images, grid, mode="bilinear", padding_mode="border",
+                                       align_corners=False)
+    return torch.stack([images, warped], dim=1), u
+
+
 class FlowNet(_Relative):
     """RPR_V: relative pose from two consecutive images stacked on channels."""
 
     inputs = ("camera",)
-    options = {"dropout": 0.5, "weights": ""}
-    presets = {"quick": {**QUICK, "lr": 3e-4}, "paper": {}}
+    #: ``pretrain_epochs``: the first epochs train on pairs of a training image and a randomly
+    #: warped copy (shift up to 2 px, rotation up to 1.5 degrees, scale within 3 %), regressing the
+    #: warp -- a stand-in, generated from the training images, for the Flying Chairs pre-training
+    #: of the paper's FlowNet (random affine motions), whose weights are not available here. From
+    #: scratch, FlowNetS needs hundreds of steps to see sub-pixel motion at all: on the synthetic
+    #: quick set-up without it, validation Δp and Δq stayed at the constant-velocity reference's
+    #: (0.022-0.026 m, 0.86-1.47 deg over 5 epochs) while the training loss kept falling; with 8
+    #: warp epochs before 8 pose epochs, Δq fell to 0.46-0.52 deg (reference 1.13).
+    options = {"dropout": 0.5, "weights": "", "pretrain_epochs": 0}
+    presets = {"quick": {**QUICK, "lr": 3e-4, "epochs": 16, "pretrain_epochs": 8}, "paper": {}}
+
+    @property
+    def pretrains(self) -> bool:
+        """Warp pre-training runs from scratch only: a weights file brings its own."""
+        return int(self.opts["pretrain_epochs"]) > 0 and not self.opts["weights"]
+
+    def training_step(self, model: nn.Module, batch: dict[str, Any], optimizer: Any) -> dict[str, float]:
+        if self.pretrains and self.epoch < int(self.opts["pretrain_epochs"]):
+            return self.warp_step(model, batch, optimizer)
+        return super().training_step(model, batch, optimizer)
 
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("rpr_v")
@@ -173,12 +217,28 @@ class FlowNet(_Relative):
     def build(self, context: ModelContext) -> nn.Module:
         self.context = context
         model = WithLoss(FlowNetNet(self.opts["dropout"]), HomoscedasticLoss(0.0, 0.0))
+        if self.pretrains:
+            model.net.warp_head = nn.Linear(2048, 4)
         if self.opts["weights"]:
             self.load_weights(model, self.opts["weights"])
         return model
 
     def forward(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
         return model(batch["images"])
+
+    def warp_step(self, model: nn.Module, batch: dict[str, Any], optimizer: Any) -> dict[str, float]:
+        """One step of the motion pre-training: pairs of a training image and a randomly warped
+        copy, the warp's parameters regressed from the FC 2048 feature (see ``pretrain_epochs``)."""
+        pairs, target = warped_pairs(batch["images"][:, 0])
+        optimizer.zero_grad(set_to_none=True)
+        net = model.net
+        pred = net.warp_head(net.head.hidden(net.encoder(stack_pair(pairs))))
+        loss = (pred - target).abs().mean()
+        loss.backward()
+        if self.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), self.grad_clip)
+        optimizer.step()
+        return {"loss": float(loss.detach()), "loss_warp": float(loss.detach())}
 
     def load_weights(self, model: nn.Module, path: str) -> None:
         """FlowNetS-BN checkpoint (ClementPinard/FlowNetPytorch ``flownets_bn``): conv1..conv6."""

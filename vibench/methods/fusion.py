@@ -58,12 +58,22 @@ from vibench.nn.losses import (
 
 #: CPU-sized: an apr tuple costs ``steps`` images, so fewer samples per epoch than PoseNet's. Sized
 #: for fine-tuning from trained baselines (``init_visual``/``init_imu``, as
-#: benchmarks/reproduce_paper.py does); from scratch, train longer (``--epochs``).
-FUSION_QUICK = {**QUICK, "epochs": 3, "batch_size": 16, "samples_per_epoch": 480}
+#: benchmarks/reproduce_paper.py does): a linear warm-up over the first tenth of the steps, then
+#: the quick preset's cosine decay (at a constant 3e-4 with no warm-up, Adam's first full-size
+#: steps threw the fine-tuned PoseNet trunk off its optimum: validation e_med,p 0.97 m at the
+#: start, 1.37-1.80 m after each epoch). From scratch, train longer (``--epochs``).
+FUSION_QUICK = {**QUICK, "epochs": 3, "batch_size": 16, "samples_per_epoch": 480, "lr": 1e-4,
+                "warmup": 0.1}
+#: apr: PoseNet's branch (trunk, FC 2048, pose head) kept as trained, the fusion layers and the IMU
+#: encoder trained at 1e-3 -- fine-tuning the trunk too at 1e-4 over-fitted the four training
+#: passes (validation 0.97 -> 1.06-1.17 m, train loss falling); frozen, apr concat went 0.97 ->
+#: 0.89 m on validation and 0.91 -> 0.77 m on test, in two thirds of the time.
+FUSION_QUICK_APR = {"lr": 1e-3, "freeze_visual": True}
 FUSION_QUICK_RPR = {"epochs": 3, "samples_per_epoch": 800}
 
 
 # ----------------------------------------------------------------------------- per-sample terms
+
 
 
 def masked_mean(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
@@ -107,6 +117,21 @@ class FusionModel(nn.Module):
         super().__init__()
         self.net = net
         self.criteria = nn.ModuleDict({k: HomoscedasticLoss(*v) for k, v in weights.items()})
+        self.frozen: list[nn.Module] = []
+
+    def freeze(self, modules: list[nn.Module]) -> None:
+        """Keep ``modules`` as initialised: no gradients, and evaluation mode (batch-norm running
+        statistics and dropout) even while the rest trains."""
+        for m in modules:
+            m.requires_grad_(False)
+        self.frozen = list(modules)
+        self.train(self.training)
+
+    def train(self, mode: bool = True) -> FusionModel:
+        super().train(mode)
+        for m in self.frozen:
+            m.eval()
+        return self
 
     def forward(self, *args: Any) -> Any:
         return self.net(*args)
@@ -126,8 +151,9 @@ class FusionMethod(Method):
     variance: ClassVar[bool] = False
     relative_head: ClassVar[bool] = False  # apr: also an RPR_I head
     options = {"steps": 0, "dropout": 0.25, "init_visual": "", "init_imu": "", "head_lr_mult": 1.0,
-               "residual": True}
-    presets = {"quick": FUSION_QUICK, "quick:rpr": FUSION_QUICK_RPR, "paper": {}}
+               "residual": True, "freeze_visual": False}
+    presets = {"quick": FUSION_QUICK, "quick:apr": FUSION_QUICK_APR, "quick:rpr": FUSION_QUICK_RPR,
+               "paper": {}}
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         super().__init__(task, options)
@@ -163,6 +189,9 @@ class FusionMethod(Method):
         self.context = context
         model = FusionModel(VIFusionNet(self.config()), self.loss_weights())
         self.init_branches(model.net)
+        if self.opts["freeze_visual"]:
+            net = model.net
+            model.freeze([m for m in (net.visual, net.visual_fc, net.base_abs) if m is not None])
         return model
 
     def configure_optimizer(self, model: nn.Module, lr: float) -> torch.optim.Optimizer:
@@ -178,7 +207,7 @@ class FusionMethod(Method):
                          "net.posenet.trunk.", "net.posenet.head.fc.")
         enc, rest = [], []
         for name, p in model.named_parameters():
-            if name.startswith("auxnet."):
+            if name.startswith("auxnet.") or not p.requires_grad:
                 continue
             (enc if name.startswith(encoder_names) else rest).append(p)
         return [{"params": enc, "lr": lr},

@@ -79,6 +79,11 @@ class MMTM(nn.Module):
         self.fc_squeeze = nn.Linear(dim, hidden)
         self.fc_a = nn.Linear(hidden, channels_a)
         self.fc_b = nn.Linear(hidden, channels_b)
+        # the excitation FCs start at zero: every gate is 2 * sigmoid(0) = 1, so a module inserted
+        # between trained streams starts as the identity and leaves their features unchanged
+        for fc in (self.fc_a, self.fc_b):
+            nn.init.zeros_(fc.weight)
+            nn.init.zeros_(fc.bias)
 
     @staticmethod
     def squeeze(x: torch.Tensor) -> torch.Tensor:
