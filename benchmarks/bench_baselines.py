@@ -47,12 +47,15 @@ def honest(records):
     checks = {"apr": (("med", "position", "median", "e_med,p [m]"),
                       ("med", "orientation", "median", "e_med,q [deg]")),
               "rpr": (("rel", "position", "median", "Δe_med,p [m]"),
+                      ("rel", "orientation", "median", "Δe_med,q [deg]"),
                       ("ate", "translation", "rmse", "ATE [m]"))}
     for method, task in BASELINES.items():
         for k, (metric, quantity, stat, label) in enumerate(checks[task]):
             mine = _median(records, method, metric, quantity, stat)
             for ref in refs[method]:
                 theirs = _median(records, ref, metric, quantity, stat)
+                if theirs != theirs:  # no such score (zero motion has no ATE: nothing to align)
+                    continue
                 ratio = theirs / mine if mine and mine == mine else float("nan")
                 main = k == 0
                 rows.append((method, label + (" (main)" if main else ""), mine, ref, theirs, ratio,
@@ -133,7 +136,7 @@ def flow_readout(lam: float = 1e-3) -> list[tuple[str, float, float]]:
     rows = []
     for name, cols in (("8x8 flow field (128)", slice(0, 128)),
                        ("mean flow (2)", slice(128, 130)),
-                       ("mean flow + mean |flow| (4)", slice(128, 132))):
+                       ("mean flow + mean abs. flow (4)", slice(128, 132))):
         ep = np.median(np.linalg.norm(fit(cols, dp) - dpt, axis=1))
         eq = np.degrees(np.median(np.linalg.norm(fit(cols, rv) - rvt, axis=1)))
         rows.append((name, float(ep), float(eq)))

@@ -161,7 +161,8 @@ def test_sample_specs():
     assert CrossAttention("rpr", {}).sample_spec().options == {"with_imu": True}
     from vibench.methods.baselines import QUICK
 
-    assert CrossAttention.presets["quick"] == QUICK
+    # the baselines' budget, at a constant rate (trained from scratch)
+    assert CrossAttention.presets["quick"] == {**QUICK, "lr_schedule": "constant"}
 
 
 # ----------------------------------------------------------------------------- e2e: pip install

@@ -198,7 +198,10 @@ class CrossAttention(Method):
     inputs = ("camera", "imu")
     options = {"width": 128, "heads": 4, "layers": 2, "ff": 512, "attn_dropout": 0.1,
                "hidden": 2048, "dropout": 0.5, "s_x": 0.0, "s_q": -3.0, "rel_weight": 0.5}
-    presets = {"quick": dict(QUICK), "paper": {}}
+    #: trained from scratch, it keeps a constant rate in ``quick`` (vibench's quick preset decays
+    #: by a cosine, sized for its baselines; over xattn's 4 epochs that left rpr at 0.0237 m on
+    #: validation where the constant rate reached 0.017 m)
+    presets = {"quick": {**QUICK, "lr_schedule": "constant"}, "paper": {}}
 
     def sample_spec(self) -> SampleSpec:
         if self.task == "apr":
