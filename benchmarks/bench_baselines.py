@@ -64,11 +64,18 @@ def honest(records):
     return rows
 
 
+def _pair_flow(cam, k: int):
+    """Dense Farneback optical flow (H, W, 2) from frame ``k`` to frame ``k + 1``."""
+    import cv2
+
+    a, b = (cv2.imread(str(cam.paths[i]), cv2.IMREAD_GRAYSCALE) for i in (k, k + 1))
+    return cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 3, 9, 3, 5, 1.1, 0)
+
+
 def image_motion(step: int = 5) -> list[tuple[str, float, float, float]]:
     """How far the image moves between consecutive frames of the synthetic test sequences
     (dense Farneback optical flow, per pair the median over pixels): the visual signal FlowNet
     has to regress Δp from."""
-    import cv2
     import numpy as np
 
     from vibench.data.loaders import open_dataset
@@ -80,8 +87,7 @@ def image_motion(step: int = 5) -> list[tuple[str, float, float, float]]:
         cam = seq.camera
         mags = []
         for k in range(0, len(cam.t_ns) - 1, step):
-            a, b = (cv2.imread(str(cam.paths[i]), cv2.IMREAD_GRAYSCALE) for i in (k, k + 1))
-            flow = cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 3, 9, 3, 5, 1.1, 0)
+            flow = _pair_flow(cam, k)
             mags.append(float(np.median(np.linalg.norm(flow, axis=2))))
         rows.append((name, *np.percentile(mags, [10, 50, 90])))
     return rows
@@ -98,8 +104,7 @@ def _flow_features(seq, step: int):
     poses = seq.poses_at(cam.t_ns)
     feats, dps, rvs = [], [], []
     for k in range(0, len(cam.t_ns) - 1, step):
-        a, b = (cv2.imread(str(cam.paths[i]), cv2.IMREAD_GRAYSCALE) for i in (k, k + 1))
-        flow = cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 3, 9, 3, 5, 1.1, 0)
+        flow = _pair_flow(cam, k)
         pooled = cv2.resize(flow, (8, 8), interpolation=cv2.INTER_AREA).ravel()
         flat = flow.reshape(-1, 2)
         feats.append(np.concatenate([pooled, flat.mean(0), np.abs(flat).mean(0)]))

@@ -204,11 +204,17 @@ class Method(ABC):
 
         optimizer.zero_grad(set_to_none=True)
         loss, logs = self.loss(model, batch)
+        self.optimise(model, loss, optimizer)
+        return {"loss": float(loss.detach()), **logs}
+
+    def optimise(self, model: Any, loss: Any, optimizer: Any) -> None:
+        """Back-propagate ``loss`` (gradients zeroed by the caller), clip by ``grad_clip``, step."""
+        import torch
+
         loss.backward()
         if self.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(model.parameters(), self.grad_clip)
         optimizer.step()
-        return {"loss": float(loss.detach()), **logs}
 
     def configure_optimizer(self, model: Any, lr: float) -> Any:
         import torch

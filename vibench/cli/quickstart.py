@@ -22,7 +22,7 @@ def quickstart_command(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress output.")] = False,
     fusion: Annotated[bool, typer.Option(
         "--fusion", help="Also fine-tune two fusion methods from the baselines (ssf apr, concat "
-                         "rpr; about 5 more minutes).")] = False,
+                         "rpr; about 2 more minutes).")] = False,
 ) -> None:
     """Generate the synthetic dataset if absent, train and score the baselines (quick preset), print tables."""
     import sys

@@ -21,7 +21,7 @@ PLAN: tuple[tuple[str, str], ...] = (
     ("flownet", "rpr"),
 )
 
-#: ``vibench quickstart --fusion`` adds these (about 5 more minutes), fine-tuned from the baselines.
+#: ``vibench quickstart --fusion`` adds these (about 2 more minutes), fine-tuned from the baselines.
 FUSION_PLAN: tuple[tuple[str, str], ...] = (("ssf", "apr"), ("concat", "rpr"))
 
 

@@ -124,10 +124,7 @@ class AuxiLearn(SSFBiLSTM):
         train_part = _subset(batch, ~aux) if (~aux).any() else batch
         optimizer.primary.zero_grad(set_to_none=True)
         loss, logs = self.loss(model, train_part)
-        loss.backward()
-        if self.grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(model.parameters(), self.grad_clip)
-        optimizer.primary.step()
+        self.optimise(model, loss, optimizer.primary)
         model.aux_step += 1
         if int(model.aux_step) % int(self.opts["hypergrad_every"]) == 0 and aux.any():
             logs["hypergrad_norm"] = self.hypergrad_step(model, train_part, _subset(batch, aux),

@@ -234,10 +234,7 @@ class FlowNet(_Relative):
         net = model.net
         pred = net.warp_head(net.head.hidden(net.encoder(stack_pair(pairs))))
         loss = (pred - target).abs().mean()
-        loss.backward()
-        if self.grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(model.parameters(), self.grad_clip)
-        optimizer.step()
+        self.optimise(model, loss, optimizer)
         return {"loss": float(loss.detach()), "loss_warp": float(loss.detach())}
 
     def load_weights(self, model: nn.Module, path: str) -> None:

@@ -75,7 +75,6 @@ FUSION_QUICK_RPR = {"epochs": 3, "samples_per_epoch": 800}
 # ----------------------------------------------------------------------------- per-sample terms
 
 
-
 def masked_mean(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
     if mask is None:
         return x.mean()
