@@ -126,3 +126,15 @@ def test_fusion_net_outputs_and_gates(task):
     assert set(gates) == {"ssf", "mmtm1_visual", "mmtm1_imu", "mmtm3_visual", "mmtm3_imu"}
     assert gates["mmtm3_visual"].shape == (2, t, 1024) and gates["mmtm1_imu"].shape == (2, t, 256)
     assert ((gates["mmtm1_visual"] > 0) & (gates["mmtm1_visual"] < 2)).all()
+
+
+def test_mmtm_starts_as_the_identity_and_then_learns():
+    torch.manual_seed(0)
+    m = MMTM(8, 4)
+    a, b = torch.randn(3, 8, 5, 5), torch.randn(3, 4, 7)
+    a2, b2, ga, gb = m(a, b)
+    assert torch.equal(ga, torch.ones_like(ga)) and torch.equal(gb, torch.ones_like(gb))
+    assert torch.equal(a2, a) and torch.equal(b2, b)
+    # the zero excitation layers still get gradients, so the gates move after a step
+    (a2.sum() + b2.pow(2).sum()).backward()
+    assert m.fc_a.weight.grad.abs().sum() > 0 and m.fc_b.weight.grad.abs().sum() > 0
