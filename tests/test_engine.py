@@ -170,8 +170,16 @@ def test_resume_refuses_a_different_configuration(tiny):
     req = dict(method="imunet", dataset="tiny", epochs=1, sets=list(TINY), out=tiny / "runs",
                quiet=True, evaluate=False)
     train(RunRequest(**req))
-    with pytest.raises(InputFileError, match="incompatible checkpoint: its options"):
+    with pytest.raises(InputFileError, match=r"--resume continues a run with the settings it was "
+                                             r"started with; this command changes "
+                                             r"options.dropout 0.25 -> 0.1 \("):
         train(RunRequest(**{**req, "sets": [*TINY, "dropout=0.1"]}, resume=True))
+    # engine settings too, every difference listed; num_workers may change (same numbers)
+    with pytest.raises(InputFileError, match=r"changes engine.epochs 1 -> 3; engine.lr 0.0001 -> "
+                                             r"0.001 \("):
+        train(RunRequest(**{**req, "epochs": 3, "lr": 1e-3}, resume=True))
+    result = train(RunRequest(**{**req, "sets": [*TINY, "num_workers=0"]}, resume=True))
+    assert result.best_epoch is not None
 
 
 def test_cli_train_and_predict_with_corruption(tiny):

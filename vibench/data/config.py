@@ -6,6 +6,7 @@ The registry shipped with vibench (``vibench/datasets.yaml``) is merged with a u
 
 from __future__ import annotations
 
+import math
 import os
 import re
 from dataclasses import dataclass, field
@@ -16,6 +17,7 @@ from typing import Any
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
 
 TASKS = ("apr", "rpr")
+SHIPPED_REGISTRY = "vibench/datasets.yaml"  # the origin recorded for the shipped entries
 _KNOWN_KEYS = {"loader", "summary", "source", "root", "rates", "sequences", "splits", "validation",
                "recipe", "options"}
 
@@ -81,105 +83,233 @@ def _err(origin: str, msg: str) -> InputFileError:
     return InputFileError(origin, msg)
 
 
+_SEPARATORS = tuple({"/", "\\", os.sep, *([os.altsep] if os.altsep else [])})
+
+
+def path_component(value: str, what: str, origin: str | None = None) -> str:
+    """``value`` if it can safely name one file or folder: not empty, no path separator, not
+    ``.``/``..``, not absolute, no NUL. Names from datasets.yaml, plugins and file headers become
+    parts of paths (run folders, prediction files, ground-truth look-up); none may escape."""
+    bad = (not value or value in (".", "..") or "\0" in value
+           or any(sep in value for sep in _SEPARATORS) or Path(value).is_absolute())
+    if bad:
+        msg = (f"{what} {value!r} cannot name a file or folder (no path separators, '..' or "
+               "absolute paths)")
+        raise InputFileError(origin, msg) if origin else VibenchError(msg)
+    return value
+
+
+def _scalar_text(value: Any, origin: str, where: str) -> str:
+    """A YAML scalar that reads as text (strings, and numbers written without quotes)."""
+    if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+        raise _err(origin, f"{where} must be a name (text), got {_kind(value)}")
+    return str(value)
+
+
+def _kind(value: Any) -> str:
+    if value is None:
+        return "nothing"
+    return {dict: "a mapping", list: "a list", bool: "true/false", str: f"'{value}'"}.get(
+        type(value), f"{type(value).__name__} {value!r}")
+
+
+def _mapping(value: Any, origin: str, where: str) -> dict[Any, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise _err(origin, f"{where} must be a mapping, got {_kind(value)}")
+    return value
+
+
+def _number(value: Any, origin: str, where: str, *, low: float, high: float | None = None,
+            low_open: bool = False, high_open: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _err(origin, f"{where} must be a number, got {_kind(value)}")
+    x = float(value)
+    too_low = x <= low if low_open else x < low
+    too_high = high is not None and (x >= high if high_open else x > high)
+    if not math.isfinite(x) or too_low or too_high:
+        span = (f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+                if high is not None else f"{'>' if low_open else '>='} {low:g}")
+        raise _err(origin, f"{where} must be {'in ' if high is not None else ''}{span}, got {value!r}")
+    return x
+
+
 def _names(value: Any, origin: str, where: str) -> tuple[str, ...]:
     if isinstance(value, str):
         value = [value]
-    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-        raise _err(origin, f"{where} must be a list of sequence names")
-    return tuple(value)
+    if not isinstance(value, list) or not all(isinstance(v, (str, int)) and not isinstance(v, bool)
+                                              for v in value):
+        raise _err(origin, f"{where} must be a list of sequence names, got {_kind(value)}")
+    return tuple(str(v) for v in value)
+
+
+def _sequences(raw: Any, origin: str, where: str) -> dict[str, str]:
+    if isinstance(raw, list):
+        raw = {s: s for s in raw} if all(not isinstance(s, (dict, list)) for s in raw) else raw
+    if not isinstance(raw, dict) or not raw:
+        raise _err(origin, f"{where} must be a non-empty mapping name -> folder (or a list of "
+                           f"names), got {_kind(raw)}")
+    seqs = {}
+    for key, folder in raw.items():
+        name = _scalar_text(key, origin, f"{where} (a sequence name)")
+        w = f"{where}.{name}"
+        seqs[path_component(name, f"{w}: sequence name", origin)] = path_component(
+            _scalar_text(folder, origin, f"{w} (its folder)"), f"{w}: folder", origin)
+    return seqs
+
+
+_SPLIT_KEYS = {"train", "test", "val", "val_fraction"}
+
+
+def _split(task: str, split_name: Any, body: Any, seqs: dict[str, str], fraction: float,
+           origin: str, where: str) -> Split:
+    name = path_component(_scalar_text(split_name, origin, f"{where} (a split name)"),
+                          f"{where}: split name", origin)
+    sw = f"{where}.{name}"
+    if not isinstance(body, dict) or "train" not in body or "test" not in body:
+        raise _err(origin, f"{sw} needs 'train' and 'test' lists")
+    unknown = set(body) - _SPLIT_KEYS
+    if unknown:
+        raise UnknownNameError(f"field in {origin} {sw}", str(sorted(map(str, unknown))[0]),
+                               _SPLIT_KEYS)
+    split = Split(
+        name=name,
+        task=task,
+        train=_names(body["train"], origin, f"{sw}.train"),
+        test=_names(body["test"], origin, f"{sw}.test"),
+        val=_names(body.get("val", []), origin, f"{sw}.val"),
+        val_fraction=_number(body.get("val_fraction", fraction), origin, f"{sw}.val_fraction",
+                             low=0.0, high=1.0),
+    )
+    for part in ("train", "test", "val"):
+        for seq in getattr(split, part):
+            if seq not in seqs:
+                raise UnknownNameError(f"sequence in {origin} {sw}.{part}", seq, seqs)
+    overlap = set(split.test) & (set(split.train) | set(split.val))
+    if overlap:
+        raise _err(origin, f"{sw}: {', '.join(sorted(overlap))} is in test and in "
+                           "train/val (test sequences are never used for training or selection)")
+    return split
 
 
 def parse_entry(name: str, raw: Any, origin: str) -> DatasetConfig:
     where = f"datasets.{name}"
+    path_component(name, f"{where}: dataset name", origin)
     if not isinstance(raw, dict):
-        raise _err(origin, f"{where} must be a mapping")
-    unknown = set(raw) - _KNOWN_KEYS
+        raise _err(origin, f"{where} must be a mapping, got {_kind(raw)}")
+    unknown = set(map(str, raw)) - _KNOWN_KEYS
     if unknown:
         raise UnknownNameError(f"field in {origin} {where}", sorted(unknown)[0], _KNOWN_KEYS)
     for key in ("loader", "sequences"):
         if key not in raw:
             raise _err(origin, f"{where} lacks the required field '{key}'")
-    seqs = raw["sequences"]
-    if isinstance(seqs, list):
-        seqs = {s: s for s in seqs}
-    if not isinstance(seqs, dict) or not seqs:
-        raise _err(origin, f"{where}.sequences must be a non-empty mapping name -> folder")
-    seqs = {str(k): str(v) for k, v in seqs.items()}
-    root_text = str(raw.get("root") or f"${{VIBENCH_DATA}}/{name}")
-    val_cfg = raw.get("validation") or {}
-    fraction = float(val_cfg.get("fraction", 0.1)) if isinstance(val_cfg, dict) else 0.1
-    if not 0.0 <= fraction < 1.0:
-        raise _err(origin, f"{where}.validation.fraction must be in [0, 1), got {fraction}")
+    seqs = _sequences(raw["sequences"], origin, f"{where}.sequences")
+    root = raw.get("root")
+    root_text = (_scalar_text(root, origin, f"{where}.root") if root not in (None, "")
+                 else f"${{VIBENCH_DATA}}/{name}")
+    val_cfg = _mapping(raw.get("validation"), origin, f"{where}.validation")
+    if set(map(str, val_cfg)) - {"fraction"}:
+        raise UnknownNameError(f"field in {origin} {where}.validation",
+                               sorted(set(map(str, val_cfg)) - {"fraction"})[0], ("fraction",))
+    fraction = _number(val_cfg.get("fraction", 0.1), origin, f"{where}.validation.fraction",
+                       low=0.0, high=1.0)
     splits: dict[str, dict[str, Split]] = {}
-    for task, named in (raw.get("splits") or {}).items():
+    for task, named in _mapping(raw.get("splits"), origin, f"{where}.splits").items():
         if task not in TASKS:
             raise UnknownNameError(f"task in {origin} {where}.splits", str(task), TASKS)
         if not isinstance(named, dict) or not named:
             raise _err(origin, f"{where}.splits.{task} must map split names to train/test lists")
         splits[task] = {}
         for split_name, body in named.items():
-            sw = f"{where}.splits.{task}.{split_name}"
-            if not isinstance(body, dict) or "train" not in body or "test" not in body:
-                raise _err(origin, f"{sw} needs 'train' and 'test' lists")
-            split = Split(
-                name=str(split_name),
-                task=task,
-                train=_names(body["train"], origin, f"{sw}.train"),
-                test=_names(body["test"], origin, f"{sw}.test"),
-                val=_names(body.get("val", []), origin, f"{sw}.val"),
-                val_fraction=float(body.get("val_fraction", fraction)),
-            )
-            for part in ("train", "test", "val"):
-                for seq in getattr(split, part):
-                    if seq not in seqs:
-                        raise UnknownNameError(f"sequence in {origin} {sw}.{part}", seq, seqs)
-            overlap = set(split.test) & (set(split.train) | set(split.val))
-            if overlap:
-                raise _err(origin, f"{sw}: {', '.join(sorted(overlap))} is in test and in "
-                                   "train/val (test sequences are never used for training or selection)")
-            splits[task][str(split_name)] = split
-    rates = raw.get("rates") or {}
-    if not isinstance(rates, dict):
-        raise _err(origin, f"{where}.rates must be a mapping")
+            split = _split(task, split_name, body, seqs, fraction, origin, f"{where}.splits.{task}")
+            splits[task][split.name] = split
+    rates = {}
+    for key, value in _mapping(raw.get("rates"), origin, f"{where}.rates").items():
+        label = _scalar_text(key, origin, f"{where}.rates (a stream name)")
+        rates[label] = _number(value, origin, f"{where}.rates.{label} (Hz)", low=0.0, low_open=True)
     return DatasetConfig(
         name=name,
-        loader=str(raw["loader"]),
+        loader=_scalar_text(raw["loader"], origin, f"{where}.loader"),
         root=_expand(root_text, name),
         sequences=seqs,
-        rates={str(k): float(v) for k, v in rates.items()},
+        rates=rates,
         splits=splits,
-        summary=str(raw.get("summary", "")),
-        source=str(raw.get("source", "")),
-        recipe=dict(raw.get("recipe") or {}),
-        options=dict(raw.get("options") or {}),
+        summary=_scalar_text(raw.get("summary", ""), origin, f"{where}.summary"),
+        source=_scalar_text(raw.get("source", ""), origin, f"{where}.source"),
+        recipe=dict(_mapping(raw.get("recipe"), origin, f"{where}.recipe")),
+        options=dict(_mapping(raw.get("options"), origin, f"{where}.options")),
         origin=origin,
     )
+
+
+def _unique_key_loader() -> Any:
+    """A ``yaml.SafeLoader`` that refuses duplicate keys (PyYAML silently keeps the last)."""
+    import yaml
+
+    class UniqueKeyLoader(yaml.SafeLoader):
+        pass
+
+    def construct_mapping(loader: Any, node: Any, deep: bool = False) -> Any:
+        loader.flatten_mapping(node)
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = loader.construct_object(key_node, deep=True)
+            try:
+                duplicate = key in seen
+            except TypeError:  # unhashable key: let the base constructor report it
+                break
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark)
+            seen.add(key)
+        return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+    UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, construct_mapping)
+    return UniqueKeyLoader
 
 
 def _load_file(text: str, origin: str) -> dict[str, DatasetConfig]:
     import yaml
 
     try:
-        data = yaml.safe_load(text) or {}
+        data = yaml.load(text, Loader=_unique_key_loader()) or {}  # noqa: S506 (a SafeLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         raise InputFileError(origin, f"not valid YAML: {getattr(exc, 'problem', exc)}",
                              None if mark is None else mark.line + 1) from None
-    if not isinstance(data, dict) or not isinstance(data.get("datasets", {}), dict):
+    if not isinstance(data, dict) or not isinstance(data.get("datasets", {}), (dict, type(None))):
         raise InputFileError(origin, "expected a top-level 'datasets:' mapping")
     return {str(n): parse_entry(str(n), raw, origin) for n, raw in (data.get("datasets") or {}).items()}
+
+
+def read_registry_file(path: Path) -> str:
+    """The text of a user datasets.yaml, or one clear error (missing, a folder, not text)."""
+    if not path.exists():
+        raise InputFileError(path, "no such file (named by --datasets / VIBENCH_DATASETS)")
+    if path.is_dir():
+        raise InputFileError(path, "is a folder; --datasets / VIBENCH_DATASETS names a YAML file")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputFileError(path, f"cannot be read ({exc.strerror})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputFileError(path, "not a text file (a datasets.yaml is UTF-8 YAML)") from None
+    if "\0" in text:
+        raise InputFileError(path, "not a text file (it holds NUL bytes)")
+    return text
 
 
 def load_registry(user_file: str | Path | None = None) -> dict[str, DatasetConfig]:
     """All dataset entries: the shipped ones, then the user file's (``VIBENCH_DATASETS``)."""
     shipped = resources.files("vibench").joinpath("datasets.yaml").read_text(encoding="utf-8")
-    entries = _load_file(shipped, "vibench/datasets.yaml")
+    entries = _load_file(shipped, SHIPPED_REGISTRY)
     user = user_file or os.environ.get("VIBENCH_DATASETS")
     if user:
         path = Path(user)
-        if not path.exists():
-            raise InputFileError(path, "no such file (named by --datasets / VIBENCH_DATASETS)")
-        entries.update(_load_file(path.read_text(encoding="utf-8"), str(path)))
+        entries.update(_load_file(read_registry_file(path), str(path)))
     return entries
 
 

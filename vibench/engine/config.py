@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import math
 from typing import Any
 
 from vibench.errors import UnknownNameError, VibenchError
@@ -107,13 +108,69 @@ def resolve(
     for key, value in cli.items():
         if value is not None:
             engine[key] = value
-    if engine["epochs"] < 0 or engine["batch_size"] < 1 or engine["lr"] <= 0:
-        raise VibenchError("epochs must be >= 0, batch size >= 1 and lr > 0")
-    if engine["lr_schedule"] not in LR_SCHEDULES:
-        raise UnknownNameError("lr_schedule", engine["lr_schedule"], LR_SCHEDULES)
-    if not (0.0 <= engine["warmup"] < 1.0 and 0.0 <= engine["lr_final"] <= 1.0):
-        raise VibenchError("--set warmup must be in [0, 1) and lr_final in [0, 1]")
+    check_engine(engine)
+    check_options(options, getattr(method_cls, "options", {}))
     return engine, options
+
+
+#: Engine keys that must be whole numbers, with their least allowed value.
+_INT_MIN = {"epochs": 0, "batch_size": 1, "eval_batch_size": 1, "image_size": 1, "num_workers": 0,
+            "max_batches": 0, "samples_per_epoch": 0}
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def check_engine(engine: dict[str, Any]) -> None:
+    """Refuse engine values no run can use (before any work is done), one message per value."""
+    for key, low in _INT_MIN.items():
+        value = engine.get(key, ENGINE_DEFAULTS[key])
+        if not isinstance(value, int) or isinstance(value, bool) or value < low:
+            raise VibenchError(f"{_flag(key)} must be a whole number >= {low}, got {value!r}")
+    lr = engine.get("lr")
+    if not _is_number(lr) or not math.isfinite(lr) or lr <= 0:
+        raise VibenchError(f"--lr must be a finite number > 0, got {lr!r}")
+    clip = engine.get("grad_clip", 0.0)
+    if not _is_number(clip) or not math.isfinite(clip) or clip < 0:
+        raise VibenchError(f"--set grad_clip must be a finite number >= 0 (0: no clipping), got {clip!r}")
+    frac = engine.get("val_fraction", ENGINE_DEFAULTS["val_fraction"])
+    if not _is_number(frac) or not 0.0 < frac < 1.0:
+        raise VibenchError(f"--set val_fraction must be in (0, 1), got {frac!r}")
+    if not isinstance(engine.get("amp", False), bool):
+        raise VibenchError(f"--set amp must be true or false, got {engine.get('amp')!r}")
+    if engine.get("lr_schedule", "constant") not in LR_SCHEDULES:
+        raise UnknownNameError("lr_schedule", str(engine["lr_schedule"]), LR_SCHEDULES)
+    warmup, final = engine.get("warmup", 0.0), engine.get("lr_final", 0.05)
+    if not (_is_number(warmup) and _is_number(final) and 0.0 <= warmup < 1.0
+            and 0.0 <= final <= 1.0):
+        raise VibenchError("--set warmup must be in [0, 1) and lr_final in [0, 1]")
+
+
+def _flag(key: str) -> str:
+    return f"--{key.replace('_', '-')}" if key in ("epochs", "batch_size", "lr") else f"--set {key}"
+
+
+def check_options(options: dict[str, Any], defaults: dict[str, Any]) -> None:
+    """Method options have their default's type; dropout rates are probabilities in [0, 1)."""
+    for key, value in options.items():
+        default = defaults.get(key)
+        if key in defaults and default is not None and not _same_kind(value, default):
+            raise VibenchError(f"--set {key} must be {type(default).__name__} (default "
+                               f"{default!r}), got {value!r}")
+        if key == "dropout" or key.endswith("_dropout"):
+            if not _is_number(value) or not 0.0 <= value < 1.0:
+                raise VibenchError(f"--set {key} must be in [0, 1), got {value!r}")
+
+
+def _same_kind(value: Any, default: Any) -> bool:
+    if isinstance(default, bool) or isinstance(value, bool):
+        return isinstance(value, bool) and isinstance(default, bool)
+    if isinstance(default, float):
+        return _is_number(value)
+    if isinstance(default, (list, tuple)):
+        return isinstance(value, (list, tuple))
+    return isinstance(value, type(default))
 
 
 def close_key(key: str, known: dict[str, Any]) -> str | None:

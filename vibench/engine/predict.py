@@ -13,10 +13,11 @@ from torch.utils.data import DataLoader
 
 from vibench import __version__, geometry
 from vibench.engine import checkpoint as ckpt
-from vibench.engine.loop import to_device
+from vibench.engine.lock import run_lock
+from vibench.engine.loop import image_channels, to_device
 from vibench.engine.session import pick_device, session_from_run
 from vibench.errors import VibenchError
-from vibench.io_utils import write_text_atomic
+from vibench.io_utils import atomic_open, write_text_atomic
 from vibench.trajectory import Trajectory, write_tum
 
 TASK_METRICS = {"apr": ("med", "rel", "ate"), "rpr": ("rel", "ate", "atle")}
@@ -102,7 +103,8 @@ def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np
         write_text_atomic(out_dir / f"{seq.name}.variance.txt", "\n".join(lines) + "\n")
     gates = {k: v for k, v in outputs.items() if k.startswith("gate")}
     if gates:
-        np.savez(out_dir / f"{seq.name}.gates.npz", t_ns=t_ns, **gates)
+        with atomic_open(out_dir / f"{seq.name}.gates.npz", "wb") as fh:
+            np.savez(fh, t_ns=t_ns, **gates)
     return path
 
 
@@ -113,9 +115,8 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
 
     ``sets``: method options changed for this prediction only (``["pgo=none"]``, PGO sigmas...);
     the predictions then go to ``predictions/set-<key>-<value>.../`` and the run is unchanged.
+    The run folder is locked meanwhile (a training or another prediction in it is refused).
     """
-    from vibench.data import samples
-
     if part not in ("train", "val", "test"):
         from vibench.errors import UnknownNameError
 
@@ -125,6 +126,16 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
 
         raise UnknownNameError("checkpoint", which, ("best", "last"))
     session, cfg = session_from_run(Path(run_path), device=device)
+    with run_lock(session.run.path):
+        return _predict_locked(session, cfg, part=part, which=which, corrupt=corrupt,
+                               device=device, record_gates=record_gates, sets=sets)
+
+
+def _predict_locked(session: Any, cfg: dict[str, Any], *, part: str, which: str,
+                    corrupt: str | None, device: str, record_gates: bool,
+                    sets: list[str] | None) -> list[Path]:
+    from vibench.data import samples
+
     if sets:
         from vibench.engine.config import parse_sets
 
@@ -137,8 +148,18 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
         from vibench.data.corruptions import parse_corruption
 
         corruption = parse_corruption(corrupt, seed=session.request.seed)
-    stats = samples.NormStats.from_dict(cfg["stats"])
+    try:
+        stats = samples.NormStats.from_dict(cfg["stats"])
+    except VibenchError as exc:
+        from vibench.errors import InputFileError
+
+        raise InputFileError(session.run.config_file, f"field 'stats': {exc}") from None
     path = session.run.checkpoint(which)
+    if which == "best" and session.run.checkpoint("last").exists():
+        try:  # a crash between the writes of last.pt and best.pt: best.pt follows last.pt
+            ckpt.reconcile(session.run)
+        except VibenchError:
+            pass  # an unreadable last.pt says nothing about best.pt, which is loaded next
     state = ckpt.load(path)
     seqs = session.sequences(part)
     if not seqs:
@@ -147,8 +168,6 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
     datasets = samples.sequence_datasets(spec.kind, seqs, stats=stats,
                                          image=session.image_options(), corruption=corruption,
                                          **spec.options)
-    from vibench.engine.train import image_channels
-
     model = session.method.build(session.model_context(stats, image_channels(datasets[0])))
     ckpt.load_model_state(model, state, path)
     model.to(dev)
@@ -182,7 +201,8 @@ def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list
     if not files:
         raise VibenchError(f"{pred}: no predictions to score (run `vibench predict` first)")
     settings = EvalSettings(metrics=TASK_METRICS[session.task], sync="interpolate",
-                            data_root=cfg.get("data_root"), on_degenerate="nan")
+                            data_root=cfg.get("data_root"),
+                            datasets_file=cfg.get("datasets_file"), on_degenerate="nan")
     results = evaluate(files, None, settings)
     records = [r.record for r in results]
     for rec in records:
@@ -190,5 +210,7 @@ def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list
     payload = {"run": str(session.run.path), "method": cfg["method"], "dataset": cfg["dataset"],
                "split": cfg["split"], "task": cfg["task"], "seed": cfg["seed"], "records": records}
     if folder is None:
-        write_text_atomic(session.run.results_file, json.dumps(payload, indent=2, default=str) + "\n")
+        with run_lock(session.run.path):
+            write_text_atomic(session.run.results_file,
+                              json.dumps(payload, indent=2, default=str) + "\n")
     return records

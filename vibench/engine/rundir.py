@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vibench.io_utils import atomic_open, write_text_atomic
+from vibench.io_utils import TMP_SUFFIX, atomic_open, fsync_dir, write_text_atomic
 
 
 @dataclass
@@ -19,8 +19,12 @@ class RunDir:
 
     @classmethod
     def for_run(cls, out: Path, dataset: str, split: str, task: str, method: str, seed: int) -> RunDir:
-        safe_method = method.replace(":", "_")
-        return cls(Path(out) / dataset / split / task / safe_method / f"seed-{seed}")
+        from vibench.data.config import path_component
+
+        safe_method = path_component(method.replace(":", "_"), "method name")
+        parts = [path_component(v, what) for v, what in ((dataset, "dataset name"),
+                                                          (split, "split name"), (task, "task"))]
+        return cls(Path(out).joinpath(*parts, safe_method, f"seed-{int(seed)}"))
 
     @property
     def config_file(self) -> Path:
@@ -51,12 +55,28 @@ class RunDir:
     def read_config(self) -> dict[str, Any]:
         from vibench.errors import InputFileError
 
-        if not self.config_file.exists():
-            raise InputFileError(self.config_file, "no such file: not a vibench run directory")
+        path = self.config_file
+        if not self.path.is_dir():
+            raise InputFileError(self.path, "no such run folder" if not self.path.exists()
+                                 else "is a file, not a run folder (one holding config.json)")
+        if not path.exists():
+            raise InputFileError(path, "no such file: not a vibench run directory")
+        if not path.is_file():
+            raise InputFileError(path, "is not a file: not a vibench run directory")
         try:
-            return json.loads(self.config_file.read_text())
+            text = path.read_bytes().decode("utf-8")
+        except UnicodeDecodeError:
+            raise InputFileError(path, "not a text file (config.json is JSON written by "
+                                       "vibench train)") from None
+        except OSError as exc:
+            raise InputFileError(path, f"cannot be read ({exc.strerror})") from None
+        try:
+            config = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise InputFileError(self.config_file, f"not valid JSON ({exc.msg})", exc.lineno) from None
+            raise InputFileError(path, f"not valid JSON ({exc.msg})", exc.lineno) from None
+        if not isinstance(config, dict):
+            raise InputFileError(path, "not a vibench run configuration (expected a JSON object)")
+        return config
 
     def write_metrics(self, rows: list[dict[str, Any]]) -> None:
         """Rewrite metrics.csv with all rows so far (atomic; one row per epoch)."""
@@ -69,6 +89,16 @@ class RunDir:
             writer = csv.DictWriter(fh, fieldnames=fields, lineterminator="\n")
             writer.writeheader()
             writer.writerows(rows)
+
+    def remove_stale_temporaries(self) -> list[Path]:
+        """Delete the ``.*.tmp`` files a killed process left behind (never read; safe to drop
+        while this process holds the run's lock)."""
+        stale = [p for p in self.path.rglob(f".*{TMP_SUFFIX}") if p.is_file()]
+        for p in stale:
+            p.unlink(missing_ok=True)
+        for folder in {p.parent for p in stale}:
+            fsync_dir(folder)
+        return stale
 
     def read_metrics(self) -> list[dict[str, Any]]:
         if not self.metrics_file.exists():

@@ -9,6 +9,7 @@ from typing import Any
 
 from vibench import __version__
 from vibench.api import Method, ModelContext, SampleSpec
+from vibench.data.config import SHIPPED_REGISTRY, TASKS
 from vibench.engine import config as cfgmod
 from vibench.engine.rundir import RunDir, fingerprint, git_commit, plugin_versions
 from vibench.errors import VibenchError
@@ -84,6 +85,7 @@ class Session:
     run: RunDir
     request: RunRequest
     sample_spec: SampleSpec
+    _opened: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
     def task(self) -> str:
@@ -91,7 +93,26 @@ class Session:
 
     def sequences(self, part: str) -> list[Any]:
         names = {"train": self.split.train, "test": self.split.test, "val": self.split.val}[part]
-        return [self.loader.sequence(n) for n in names]
+        for n in names:
+            if n not in self._opened:
+                self._opened[n] = self.loader.sequence(n)
+        return [self._opened[n] for n in names]
+
+    def check_data(self) -> None:
+        """Open every sequence of the split (train, val and test) and read what the method uses,
+        so an unreadable file anywhere is reported before any training."""
+        for part in ("train", "val", "test"):
+            for seq in self.sequences(part):
+                seq.groundtruth  # noqa: B018 (reads and checks the file)
+                check_inputs(self.spec.name, self.method.inputs, seq)
+
+    @property
+    def datasets_file(self) -> str | None:
+        """The user datasets.yaml that defined the dataset (None: the shipped registry)."""
+        origin = getattr(self.loader.config, "origin", "")
+        if not origin or origin == SHIPPED_REGISTRY:
+            return None
+        return str(Path(origin).resolve())
 
     def image_options(self) -> Any:
         from vibench.data.samples import ImageOptions
@@ -110,6 +131,7 @@ class Session:
             "method_source": self.spec.source,
             "dataset": self.loader.config.name,
             "data_root": str(self.loader.config.root),
+            "datasets_file": self.datasets_file,
             "split": self.split.name,
             "task": self.task,
             "seed": self.request.seed,
@@ -155,24 +177,68 @@ def open_session(req: RunRequest) -> Session:
     return Session(spec, method, loader, split, engine, options, run, req, method.sample_spec())
 
 
+#: config.json fields ``predict`` needs, with their JSON types.
+_RUN_FIELDS: dict[str, tuple[type, ...]] = {
+    "method": (str,), "method_source": (str,), "dataset": (str,), "split": (str,), "task": (str,),
+    "seed": (int,), "engine": (dict,), "options": (dict,), "stats": (dict,),
+    "data_root": (str, type(None)), "datasets_file": (str, type(None)), "preset": (str, type(None)),
+}
+_OPTIONAL_RUN_FIELDS = ("data_root", "datasets_file", "preset")
+
+
+def check_run_config(cfg: dict[str, Any], path: Path) -> None:
+    """One clear error for a config.json that lacks a field or holds one of the wrong type."""
+    from vibench.errors import InputFileError
+
+    for key, kinds in _RUN_FIELDS.items():
+        if key not in cfg:
+            if key in _OPTIONAL_RUN_FIELDS:
+                continue
+            raise InputFileError(path, f"lacks the field '{key}' (not a complete vibench run "
+                                       "configuration)")
+        value = cfg[key]
+        if not isinstance(value, kinds) or isinstance(value, bool):
+            names = " or ".join("null" if k is type(None) else
+                                {"str": "text", "dict": "an object", "int": "a whole number"}[k.__name__]
+                                for k in kinds)
+            raise InputFileError(path, f"field '{key}' must be {names}, got {json_kind(value)}")
+    if cfg["task"] not in TASKS:
+        raise InputFileError(path, f"field 'task' must be one of {', '.join(TASKS)}, got {cfg['task']!r}")
+    try:
+        cfgmod.check_engine({**cfgmod.ENGINE_DEFAULTS, **cfg["engine"]})
+    except VibenchError as exc:
+        raise InputFileError(path, f"field 'engine': {exc}".replace("--set ", "").replace("--", "")) from None
+
+
+def json_kind(value: Any) -> str:
+    if value is None:
+        return "null"
+    return {bool: "true/false", str: "text", dict: "an object", list: "a list", int: "a number",
+            float: "a number"}.get(type(value), type(value).__name__) + (
+        f" {value!r}" if isinstance(value, (int, float, str)) and not isinstance(value, bool) else "")
+
+
 def session_from_run(run_path: Path, *, device: str = "auto") -> tuple[Session, dict[str, Any]]:
     """Rebuild the session of an existing run directory from its ``config.json``."""
     from vibench.data.loaders import open_dataset
+    from vibench.errors import InputFileError
 
     run = RunDir(Path(run_path))
     cfg = run.read_config()
+    check_run_config(cfg, run.config_file)
+    spec, cls = load_method(f"{cfg['method_source']}:{cfg['method']}")
     try:
-        spec, cls = load_method(f"{cfg['method_source']}:{cfg['method']}")
-        loader = open_dataset(cfg["dataset"], data_root=cfg.get("data_root"))
-        split = loader.config.split(cfg["task"], cfg["split"])
-        method = cls(cfg["task"], dict(cfg["options"]))
-    except KeyError as exc:
-        from vibench.errors import InputFileError
-
-        raise InputFileError(run.config_file, f"lacks the field {exc}") from None
+        cfgmod.check_options(cfg["options"], getattr(cls, "options", {}))
+    except VibenchError as exc:
+        raise InputFileError(run.config_file, f"field 'options': {exc}".replace("--set ", "")) from None
+    loader = open_dataset(cfg["dataset"], data_root=cfg.get("data_root"),
+                          user_file=cfg.get("datasets_file"))
+    split = loader.config.split(cfg["task"], cfg["split"])
+    method = cls(cfg["task"], dict(cfg["options"]))
     req = RunRequest(method=cfg["method"], dataset=cfg["dataset"], split=cfg["split"],
-                     task=cfg["task"], preset=cfg.get("preset"), seed=int(cfg.get("seed", 0)),
-                     device=device, out=run.path)
-    session = Session(spec, method, loader, split, dict(cfg["engine"]), dict(cfg["options"]), run,
+                     task=cfg["task"], preset=cfg.get("preset"), seed=int(cfg["seed"]),
+                     device=device, out=run.path, datasets_file=cfg.get("datasets_file"))
+    engine = {**cfgmod.ENGINE_DEFAULTS, **cfg["engine"]}
+    session = Session(spec, method, loader, split, engine, dict(cfg["options"]), run,
                       req, method.sample_spec())
     return session, cfg

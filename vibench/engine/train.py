@@ -15,13 +15,17 @@ import torch
 from torch.utils.data import DataLoader
 
 from vibench.engine import checkpoint as ckpt
-from vibench.engine.loop import errors_of, main_error_key, summarize, to_device
+from vibench.engine.loop import errors_of, image_channels, main_error_key, summarize, to_device
 from vibench.engine.schedule import apply_lr, lr_factor
+from vibench.engine.lock import run_lock
 from vibench.engine.session import RunRequest, Session, check_inputs, open_session, pick_device
 from vibench.errors import InputFileError, VibenchError
 
-#: Engine and method values that must match for --resume to continue a run.
-_RESUME_KEYS = ("method", "dataset", "split", "task", "seed", "options")
+#: Values that must match for --resume to continue a run (engine and options key by key).
+_RESUME_KEYS = ("method", "dataset", "split", "task", "seed", "train_sequences", "val_sequences",
+                "test_sequences", "engine", "options")
+#: Engine keys --resume may change: they do not change what is computed.
+_RESUME_FREE = ("num_workers",)
 
 
 @dataclass
@@ -55,14 +59,6 @@ def build_training_data(session: Session) -> Any:
                                     val_fraction=float(session.engine["val_fraction"]),
                                     image=session.image_options(), **opts)
     return out.train, out.val, out.stats
-
-
-def image_channels(dataset: Any) -> int:
-    item = dataset[0]
-    for key in ("image", "images"):
-        if key in item:
-            return int(item[key].shape[-3])
-    return 0
 
 
 def _loader(dataset: Any, batch_size: int, *, shuffle: bool, seed: int, epoch: int,
@@ -100,25 +96,134 @@ def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.d
     return out
 
 
+def _resume_differences(old: dict[str, Any], now: dict[str, Any]) -> list[str]:
+    diffs = []
+    for key in _RESUME_KEYS:
+        a, b = old.get(key), now.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            for k in sorted(set(a) | set(b)):
+                if k not in _RESUME_FREE and a.get(k, "(unset)") != b.get(k, "(unset)"):
+                    diffs.append(f"{key}.{k} {a.get(k, '(unset)')!r} -> {b.get(k, '(unset)')!r}")
+        elif a != b:
+            diffs.append(f"{key} {a!r} -> {b!r}")
+    return diffs
+
+
 def _check_resume(session: Session, saved: dict[str, Any], path: Path) -> None:
     now = json.loads(json.dumps(session.config_record(None), default=str))
-    old = json.loads(saved.get("config_json", "{}"))
-    for key in _RESUME_KEYS:
-        if old.get(key) != now.get(key):
-            raise InputFileError(path, f"incompatible checkpoint: its {key} is {old.get(key)!r}, "
-                                       f"this run's is {now.get(key)!r}")
+    try:
+        old = json.loads(saved.get("config_json", "{}"))
+    except (TypeError, ValueError):
+        raise InputFileError(path, "its recorded configuration is not valid JSON") from None
+    diffs = _resume_differences(old if isinstance(old, dict) else {}, now)
+    if diffs:
+        raise InputFileError(path, "--resume continues a run with the settings it was started with; "
+                                   f"this command changes {'; '.join(diffs)} (pass the run's "
+                                   "settings, see its config.json, or train into another --out)")
+
+
+def _check_out(out: Path, run_path: Path) -> None:
+    """``--out`` and every folder down to the run folder are folders (or do not exist yet)."""
+    for folder in (run_path, *run_path.parents):
+        if folder.exists():
+            if not folder.is_dir():
+                what = "--out" if folder == Path(out) else "a folder of the run path"
+                raise VibenchError(f"{folder}: {what} names an existing file, not a folder")
+            return
+
+
+def _first_missing(path: Path) -> Path | None:
+    """The topmost folder of ``path`` that does not exist yet (what ``mkdir -p`` would create)."""
+    missing = None
+    for folder in (path, *path.parents):
+        if folder.exists():
+            break
+        missing = folder
+    return missing
+
+
+def _holds_finished_run(run: Any) -> bool:
+    """A run folder with a finished epoch (or scored results): only --resume may continue it."""
+    last = run.checkpoint("last")
+    if run.results_file.exists():
+        return True
+    if not last.exists():
+        return False
+    try:
+        return int(ckpt.load(last).get("epoch", 0)) > 0
+    except (InputFileError, TypeError, ValueError):
+        return True  # unreadable: never overwrite it silently
+
+
+def _discard_unfinished(run: Any) -> None:
+    """A previous attempt that stopped before its first finished epoch: start afresh."""
+    import shutil
+
+    for path in (run.checkpoints, run.predictions):
+        if path.is_dir():
+            shutil.rmtree(path)
+    for path in (run.metrics_file, run.results_file):
+        path.unlink(missing_ok=True)
+
+
+def preflight(session: Session, model: torch.nn.Module, dataset: Any, device: torch.device) -> None:
+    """One sample through the network before anything is written: an image size the network
+    cannot take is an error naming ``image_size``, not a traceback deep inside the first epoch."""
+    batch = to_device(next(iter(DataLoader(dataset, batch_size=1))), device)
+    was_training = model.training
+    model.eval()
+    try:
+        with torch.no_grad():
+            session.method.predict(model, batch)
+    except RuntimeError as exc:
+        text = str(exc)
+        if "size" not in text and "kernel" not in text.lower():
+            raise
+        raise VibenchError(
+            f"--set image_size={session.engine['image_size']} is too small for method "
+            f"'{session.spec.name}' ({text.strip().splitlines()[0][:160]}); use a larger image_size"
+        ) from None
+    finally:
+        model.train(was_training)
 
 
 def train(req: RunRequest, progress: Any = None) -> TrainResult:
-    """Train, select, and (unless ``req.evaluate`` is False) predict and score the test split."""
+    """Train, select, and (unless ``req.evaluate`` is False) predict and score the test split.
+
+    Options are checked, and every split's data opened, before anything is written. The run folder
+    is locked while this runs; a run that fails before its first finished epoch leaves no folder
+    behind (when this call created it)."""
     session = open_session(req)
     run = session.run
+    _check_out(req.out, run.path)
     device = pick_device(req.device)
     session.loader.prepare(progress=None)
+    session.check_data()
+    created = _first_missing(run.path)
+    run.path.mkdir(parents=True, exist_ok=True)
+    with run_lock(run.path):
+        finished = [False]
+        try:
+            return _train_locked(session, device, progress, finished)
+        except BaseException as exc:
+            if created is not None and not finished[0] and not isinstance(exc, KeyboardInterrupt):
+                import shutil
+
+                shutil.rmtree(created, ignore_errors=True)
+            raise
+
+
+def _train_locked(session: Session, device: torch.device, progress: Any,
+                  finished: list[bool]) -> TrainResult:
+    req, run = session.request, session.run
     last_path = run.checkpoint("last")
-    if run.path.exists() and last_path.exists() and not req.resume:
+    resuming = req.resume and last_path.exists()
+    if not req.resume and _holds_finished_run(run):
         raise VibenchError(f"{run.path} already holds a run; pass --resume to continue it or "
                            "--out DIR for a new one")
+    run.remove_stale_temporaries()
+    if not resuming:
+        _discard_unfinished(run)
     torch.manual_seed(req.seed)
     np.random.seed(req.seed % 2**32)
     train_set, val_set, stats = build_training_data(session)
@@ -128,12 +233,13 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     channels = image_channels(train_set)
     method = session.method
     model = method.build(session.model_context(stats, channels)).to(device)
+    preflight(session, model, val_set, device)
     optimizer = method.configure_optimizer(model, float(session.engine["lr"]))
     config = session.config_record(stats)
     rows: list[dict[str, Any]] = []
     start_epoch, best_error, best_epoch = 0, math.inf, None
-    if req.resume and last_path.exists():
-        saved = ckpt.load(last_path)
+    if resuming:
+        saved = ckpt.reconcile(run)
         _check_resume(session, saved, last_path)
         ckpt.load_model_state(model, saved, last_path)
         try:
@@ -143,8 +249,8 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
         start_epoch = int(saved["epoch"])
         best_error = float(saved.get("best_error", math.inf))
         best_epoch = saved.get("best_epoch")
-        rows = [r for r in run.read_metrics() if int(r["epoch"]) <= start_epoch]
-    run.path.mkdir(parents=True, exist_ok=True)
+        rows = ckpt.metrics_of(saved, run)
+        finished[0] = True
     run.write_config(config)
 
     kind = method.output_kind()
@@ -157,9 +263,11 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     interrupted = False
 
     def state(epoch: int) -> dict[str, Any]:
+        # the metrics history travels inside the checkpoint: last.pt is the commit point of an
+        # epoch, and metrics.csv / best.pt are rebuilt from it after a crash (ckpt.reconcile)
         return {"model": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch,
                 "best_error": best_error, "best_epoch": best_epoch,
-                "config_json": json.dumps(config, default=str)}
+                "config_json": json.dumps(config, default=str), "metrics": list(rows)}
 
     if start_epoch == 0:
         if method.initialised():
@@ -173,10 +281,8 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
             rows.append({"epoch": 0, "train_loss": math.nan, **val, "samples_per_s": math.nan,
                          "data_wait_share": math.nan, "seconds": time.perf_counter() - t0,
                          "lr": float(optimizer.param_groups[0]["lr"]), "best": best_epoch == 0})
-            run.write_metrics(rows)
         # epochs=0 still gives a usable checkpoint, and Ctrl-C in the first epoch leaves last.pt
-        ckpt.save(run.checkpoint("best"), state(0))
-        ckpt.save(last_path, state(0))
+        ckpt.commit_epoch(run, state(0), best=True)
     try:
         for epoch in range(start_epoch, epochs):
             # Every epoch's randomness depends only on (seed, epoch): resuming is exact.
@@ -226,10 +332,8 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
                    "data_wait_share": wait / max(train_s, 1e-9), "seconds": seconds,
                    "lr": float(optimizer.param_groups[0]["lr"]), "best": improved}
             rows.append(row)
-            ckpt.save(last_path, state(epoch + 1))
-            if improved:
-                ckpt.save(run.checkpoint("best"), state(epoch + 1))
-            run.write_metrics(rows)
+            ckpt.commit_epoch(run, state(epoch + 1), best=improved)
+            finished[0] = True
             if progress is not None:
                 progress.end_epoch(row, key)
     except KeyboardInterrupt:

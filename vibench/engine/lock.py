@@ -1,0 +1,75 @@
+"""Run-folder locks: one process at a time trains, resumes or predicts in a run folder.
+
+The lock is an advisory ``fcntl.flock`` on ``<run>/.lock``, which holds the owner's pid. The kernel
+drops it when the process ends, however it ends (``kill -9`` included), so a stale lock file never
+blocks anyone. Nested use in one process (``train`` predicting its own test split) is re-entrant.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+from vibench.errors import VibenchError
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX: runs are not locked
+    fcntl = None  # type: ignore[assignment]
+
+LOCK_NAME = ".lock"
+
+_held: dict[str, list[int]] = {}  # resolved folder -> [fd, depth]
+
+
+class RunLockedError(VibenchError):
+    """Another process holds the run folder."""
+
+
+def holder_pid(folder: str | Path) -> int | None:
+    """The pid written by the process that holds (or last held) the lock, if any."""
+    try:
+        text = (Path(folder) / LOCK_NAME).read_text(encoding="ascii").strip()
+    except (OSError, UnicodeDecodeError):
+        return None
+    return int(text) if text.isdigit() else None
+
+
+@contextlib.contextmanager
+def run_lock(folder: str | Path, what: str = "run folder") -> Iterator[None]:
+    """Hold the lock of ``folder`` (which must exist) for the ``with`` block, or raise
+    :class:`RunLockedError` naming the holder's pid at once (no waiting)."""
+    folder = Path(folder)
+    key = str(folder.resolve())
+    if key in _held:
+        _held[key][1] += 1
+        try:
+            yield
+        finally:
+            _held[key][1] -= 1
+        return
+    if fcntl is None:
+        yield
+        return
+    fd = os.open(folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        pid = holder_pid(folder)
+        who = f"process {pid}" if pid else "another process"
+        raise RunLockedError(f"{folder}: this {what} is in use by {who} (a vibench train, "
+                             "--resume or predict); wait for it to finish or use another "
+                             "--out") from None
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode("ascii"))
+        _held[key] = [fd, 1]
+        yield
+    finally:
+        _held.pop(key, None)
+        with contextlib.suppress(OSError):
+            os.ftruncate(fd, 0)
+        os.close(fd)  # closing the last descriptor releases the flock
