@@ -69,6 +69,76 @@ def test_schema_errors_are_clear(tmp_path, body, pattern):
         load_registry(path)
 
 
+_E = "datasets:\n  x: {loader: euroc, sequences: [a, b], %s}\n"
+
+
+@pytest.mark.parametrize("body,message", [
+    (_E % "rates: {camera: fast}", "datasets.x.rates.camera (Hz) must be a number, got 'fast'"),
+    (_E % "rates: [20]", "datasets.x.rates must be a mapping, got a list"),
+    (_E % "rates: {camera: -20}", "datasets.x.rates.camera (Hz) must be > 0, got -20"),
+    (_E % "rates: {camera: .nan}", "datasets.x.rates.camera (Hz) must be > 0, got nan"),
+    (_E % "rates: {imu: true}", "datasets.x.rates.imu (Hz) must be a number, got true/false"),
+    (_E % "validation: 0.1", "datasets.x.validation must be a mapping, got float 0.1"),
+    (_E % "validation: {fraction: lots}", "datasets.x.validation.fraction must be a number"),
+    (_E % "validation: {fraction: 1.5}", "datasets.x.validation.fraction must be in [0, 1), got 1.5"),
+    (_E % "validation: {fractoin: 0.2}", "did you mean 'fraction'"),
+    (_E % "splits: [apr]", "datasets.x.splits must be a mapping, got a list"),
+    (_E % "splits: {apr: [a]}", "datasets.x.splits.apr must map split names to train/test lists"),
+    (_E % "splits: {apr: {d: [a]}}", "datasets.x.splits.apr.d needs 'train' and 'test' lists"),
+    (_E % "splits: {apr: {d: {train: a, test: [{b: 1}]}}}",
+     "datasets.x.splits.apr.d.test must be a list of sequence names, got a list"),
+    (_E % "splits: {apr: {d: {train: [a], test: 3.5}}}",
+     "datasets.x.splits.apr.d.test must be a list of sequence names, got float 3.5"),
+    (_E % "splits: {apr: {d: {train: [a], test: [b], val_fraction: x}}}",
+     "datasets.x.splits.apr.d.val_fraction must be a number, got 'x'"),
+    (_E % "splits: {apr: {d: {train: [a], test: [b], vall: [a]}}}", "did you mean 'val'"),
+    (_E % "options: [1, 2]", "datasets.x.options must be a mapping, got a list"),
+    (_E % "recipe: fast", "datasets.x.recipe must be a mapping, got 'fast'"),
+    (_E % "summary: {a: 1}", "datasets.x.summary must be a name (text), got a mapping"),
+    (_E % "root: [a]", "datasets.x.root must be a name (text), got a list"),
+    ("datasets:\n  x: {loader: [euroc], sequences: [a]}\n", "datasets.x.loader must be a name"),
+    ("datasets:\n  x: {loader: euroc, sequences: 3}\n",
+     "datasets.x.sequences must be a non-empty mapping name -> folder"),
+    ("datasets:\n  x: {loader: euroc, sequences: {a: [f]}}\n",
+     "datasets.x.sequences.a (its folder) must be a name (text), got a list"),
+    ("datasets:\n  x: {loader: euroc, sequences: {a: }}\n",
+     "datasets.x.sequences.a (its folder) must be a name (text), got nothing"),
+    ("datasets:\n  x: 3\n", "datasets.x must be a mapping, got int 3"),
+    ("datasets: [x]\n", "expected a top-level 'datasets:' mapping"),
+    ("- a\n- b\n", "expected a top-level 'datasets:' mapping"),
+    ("datasets:\n  x:\n    loader: euroc\n    loader: tum\n    sequences: [a]\n",
+     r"datasets.yaml:4: not valid YAML: duplicate key 'loader'"),
+    ("datasets:\n  x: {loader: euroc, sequences: [a]}\n  x: {loader: tum, sequences: [b]}\n",
+     r"datasets.yaml:3: not valid YAML: duplicate key 'x'"),
+    ("datasets:\n  x: {loader: euroc, sequences: {a: f, a: g}}\n", "duplicate key 'a'"),
+])
+def test_malformed_values_name_file_and_field(tmp_path, body, message):
+    path = _user_file(tmp_path, body)
+    with pytest.raises(InputFileError) as info:
+        load_registry(path)
+    text = str(info.value)
+    assert text.startswith(str(path)) and message in text, text
+    assert "\n" not in text
+    # the CLI: one line, non-zero exit, no traceback
+    res = runner.invoke(app, ["data", "check", "x", "--datasets", str(path)])
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert res.stderr.strip().splitlines() == [f"error: {text}"]
+
+
+def test_a_folder_or_a_binary_file_as_the_datasets_file(tmp_path):
+    (tmp_path / "dir.yaml").mkdir()
+    with pytest.raises(InputFileError, match=r"dir.yaml: is a folder; --datasets"):
+        load_registry(tmp_path / "dir.yaml")
+    (tmp_path / "bin.yaml").write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(InputFileError, match=r"bin.yaml: not a text file"):
+        load_registry(tmp_path / "bin.yaml")
+    (tmp_path / "nul.yaml").write_bytes(b"datasets:\x00\n")
+    with pytest.raises(InputFileError, match=r"nul.yaml: not a text file \(it holds NUL bytes\)"):
+        load_registry(tmp_path / "nul.yaml")
+    res = runner.invoke(app, ["data", "check", "x", "--datasets", str(tmp_path / "dir.yaml")])
+    assert res.exit_code == 1 and res.stderr.count("\n") == 1 and "Traceback" not in res.output
+
+
 def test_unknown_loader_errors_when_used(tmp_path):
     path = _user_file(tmp_path, "datasets:\n  x: {loader: eurok, sequences: [a]}\n")
     cfg = load_registry(path)["x"]
@@ -149,6 +219,55 @@ def test_data_check_finds_problems(tiny, problem, pattern):
     assert res.exit_code == 1
     assert pattern in res.stdout.replace("\n", " ") or pattern in res.stdout
     assert "1 of 2 sequences of 'tiny' have problems (s2)" in res.stderr
+
+
+def test_data_check_says_which_method_kinds_a_sequence_can_feed(tiny):
+    for seq in ("s1", "s2"):
+        shutil.rmtree(tiny / seq / "mav0" / "imu0")
+    expected = tiny / "s1" / "mav0" / "imu0" / "data.csv"
+    res = runner.invoke(app, ["data", "check", "tiny", "--json"])
+    assert res.exit_code == 0, res.output
+    rep = json.loads(res.stdout)[0]
+    assert rep["usable_by"] == {"visual": True, "inertial": False, "visual-inertial": False}
+    assert rep["missing_inputs"] == {"imu": str(expected)} and rep["imu_samples"] == 0
+    res = runner.invoke(app, ["data", "check", "tiny"])
+    assert res.exit_code == 0, res.output
+    out = " ".join(res.stdout.split())
+    assert "ok for visual methods" in out and "[green]" not in out
+    assert "no IMU data (expected" in out and "not usable by inertial or visual-inertial methods" in out
+    assert "imu0/data.csv" in out.replace(" ", "")
+    res = runner.invoke(app, ["data", "check", "tiny", "--method", "imunet"])
+    assert res.exit_code == 1
+    assert res.stderr.strip().splitlines() == [
+        f"error: method 'imunet' needs imu: 2 of 2 sequences of 'tiny' lack it (s1, s2; e.g. s1: "
+        f"no imu at {expected})"]
+    assert runner.invoke(app, ["data", "check", "tiny", "--method", "posenet"]).exit_code == 0
+    shutil.rmtree(tiny / "s2" / "mav0" / "cam0")
+    res = runner.invoke(app, ["data", "check", "tiny", "--method", "ssf", "--json"])
+    assert res.exit_code == 1 and "needs camera and imu" in res.stderr
+    assert json.loads(res.stdout)[1]["usable_by"] == {"visual": False, "inertial": False,
+                                                      "visual-inertial": False}
+
+
+def test_data_check_decodes_a_sample_of_the_images(tiny):
+    frames = sorted((tiny / "s2" / "mav0" / "cam0" / "data").iterdir())
+    frames[-1].write_bytes(b"\x89PNG\r\n\x1a\n but then nothing")
+    res = runner.invoke(app, ["data", "check", "tiny", "--json"])
+    assert res.exit_code == 1
+    reports = json.loads(res.stdout)
+    assert reports[0]["ok"] and reports[0]["images_decoded"] == 5
+    assert reports[1]["errors"] == [f"image {frames[-1]} cannot be decoded (corrupt or not an image)"]
+    assert "1 of 2 sequences of 'tiny' have problems (s2)" in res.stderr
+
+
+def test_data_check_shows_warnings_without_json(tiny):
+    shutil.rmtree(tiny / "s2")
+    write_euroc_sequence(tiny, "s2", gt_offset=1.0)  # ground truth starts 0.9 s after the camera
+    res = runner.invoke(app, ["data", "check", "tiny"])
+    assert res.exit_code == 0, res.output
+    out = " ".join(res.stdout.split())
+    assert "18 camera stamps outside the ground truth (dropped when loading)" in out
+    assert "180 IMU stamps outside the ground truth" in out
 
 
 def test_bad_csv_row_names_file_and_line(tiny):

@@ -25,19 +25,46 @@ def _fmt_cov(v: float | None) -> str:
     return "" if v is None else f"{100 * v:.1f} %"
 
 
+def _status(r: object, inputs: tuple[str, ...] | None) -> str:
+    from vibench.data.check import KINDS
+
+    if not r.ok:  # type: ignore[attr-defined]
+        text = "[red]" + "; ".join(r.errors) + "[/red]"  # type: ignore[attr-defined]
+    elif inputs is not None and not r.ok_for(inputs):  # type: ignore[attr-defined]
+        text = "[red]not usable by this method[/red]"
+    elif all(r.usable_by.values()):  # type: ignore[attr-defined]
+        text = "[green]ok[/green]"
+    else:
+        kinds = [k for k in KINDS if r.usable_by.get(k)]  # type: ignore[attr-defined]
+        text = ("[yellow]ok for " + (", ".join(kinds) if kinds else "no") + " methods[/yellow]")
+    if r.warnings:  # type: ignore[attr-defined]
+        n = len(r.warnings)  # type: ignore[attr-defined]
+        text += f" [yellow]({n} warning{'s' if n > 1 else ''}, below)[/yellow]"
+    return text
+
+
 @app.command("check")
 @cli_errors
 def check_command(
     name: Annotated[str, typer.Argument(help="Dataset name from datasets.yaml.")],
     sequence: Annotated[list[str] | None, typer.Option("--sequence", "-s", help="Only these.")] = None,
+    method: Annotated[str | None, typer.Option(
+        "--method", "-m", help="Also fail when a sequence lacks the inputs this method needs.")] = None,
     data_root: DataRoot = None,
     datasets: DatasetsFile = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
-    """Validate a dataset on disk: files present, monotonic timestamps, rates, ground-truth coverage."""
+    """Validate a dataset on disk: files present, images decode, monotonic timestamps, rates,
+    ground-truth coverage, and which method kinds (visual, inertial, visual-inertial) it can feed."""
     from vibench.data.check import check_dataset
     from vibench.data.loaders import open_dataset
 
+    inputs: tuple[str, ...] | None = None
+    if method:
+        from vibench import registry
+
+        spec = registry.methods().get(method)
+        inputs = tuple(spec.extra.get("inputs") or ())
     loader = open_dataset(name, data_root=data_root, user_file=datasets)
     reports = check_dataset(loader, sequence)
     if as_json:
@@ -50,9 +77,6 @@ def check_command(
                     "status"):
             tab.add_column(col, overflow="fold")
         for r in reports:
-            status = "[green]ok[/green]" if r.ok else "[red]" + "; ".join(r.errors) + "[/red]"
-            if r.ok and r.warnings:
-                status += " (" + "; ".join(r.warnings) + ")"
             tab.add_row(
                 r.name,
                 f"{r.camera_frames} @ {_fmt_rate(r.camera_rate)}" if r.camera_frames else "-",
@@ -61,15 +85,29 @@ def check_command(
                 "" if r.duration_s is None else f"{r.duration_s:.1f} s",
                 ", ".join(f"{k} {_fmt_cov(v)}" for k, v in (("cam", r.camera_coverage),
                                                              ("imu", r.imu_coverage)) if v is not None),
-                status,
+                _status(r, inputs),
             )
-        console().print(tab)
+        out = console()
+        out.print(tab)
+        for r in reports:
+            for w in r.warnings:
+                out.print(f"[yellow]warning[/yellow]: {r.name}: {w}", soft_wrap=True)
     bad = [r for r in reports if not r.ok]
     if bad:
         from vibench.cli._common import fail
 
         raise fail(f"{len(bad)} of {len(reports)} sequences of '{name}' have problems "
                    f"({', '.join(r.name for r in bad)})")
+    unusable = [r for r in reports if inputs is not None and not r.ok_for(inputs)]
+    if unusable:
+        from vibench.cli._common import fail
+
+        first = unusable[0]
+        missing = {k: v for k, v in first.missing_inputs.items() if k in (inputs or ())}
+        raise fail(f"method '{method}' needs {' and '.join(inputs or ())}: "
+                   f"{len(unusable)} of {len(reports)} sequences of '{name}' lack it "
+                   f"({', '.join(r.name for r in unusable)}; e.g. {first.name}: no "
+                   f"{', '.join(missing)} at {', '.join(missing.values())})")
 
 
 @app.command("synth")

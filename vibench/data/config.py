@@ -99,6 +99,11 @@ def path_component(value: str, what: str, origin: str | None = None) -> str:
     return value
 
 
+def _unknown(origin: str, what: str, name: str, known: Any) -> InputFileError:
+    """An unknown field/task/sequence: the file first, then the suggestion of UnknownNameError."""
+    return InputFileError(origin, str(UnknownNameError(what, name, known)))
+
+
 def _scalar_text(value: Any, origin: str, where: str) -> str:
     """A YAML scalar that reads as text (strings, and numbers written without quotes)."""
     if isinstance(value, bool) or not isinstance(value, (str, int, float)):
@@ -154,8 +159,9 @@ def _sequences(raw: Any, origin: str, where: str) -> dict[str, str]:
     for key, folder in raw.items():
         name = _scalar_text(key, origin, f"{where} (a sequence name)")
         w = f"{where}.{name}"
-        seqs[path_component(name, f"{w}: sequence name", origin)] = path_component(
-            _scalar_text(folder, origin, f"{w} (its folder)"), f"{w}: folder", origin)
+        path_component(name, f"{w}: sequence name", origin)
+        seqs[name] = path_component(_scalar_text(folder, origin, f"{w} (its folder)"),
+                                    f"{w}: folder", origin)
     return seqs
 
 
@@ -171,8 +177,7 @@ def _split(task: str, split_name: Any, body: Any, seqs: dict[str, str], fraction
         raise _err(origin, f"{sw} needs 'train' and 'test' lists")
     unknown = set(body) - _SPLIT_KEYS
     if unknown:
-        raise UnknownNameError(f"field in {origin} {sw}", str(sorted(map(str, unknown))[0]),
-                               _SPLIT_KEYS)
+        raise _unknown(origin, f"field in {sw}", sorted(map(str, unknown))[0], _SPLIT_KEYS)
     split = Split(
         name=name,
         task=task,
@@ -185,7 +190,7 @@ def _split(task: str, split_name: Any, body: Any, seqs: dict[str, str], fraction
     for part in ("train", "test", "val"):
         for seq in getattr(split, part):
             if seq not in seqs:
-                raise UnknownNameError(f"sequence in {origin} {sw}.{part}", seq, seqs)
+                raise _unknown(origin, f"sequence in {sw}.{part}", seq, seqs)
     overlap = set(split.test) & (set(split.train) | set(split.val))
     if overlap:
         raise _err(origin, f"{sw}: {', '.join(sorted(overlap))} is in test and in "
@@ -200,7 +205,7 @@ def parse_entry(name: str, raw: Any, origin: str) -> DatasetConfig:
         raise _err(origin, f"{where} must be a mapping, got {_kind(raw)}")
     unknown = set(map(str, raw)) - _KNOWN_KEYS
     if unknown:
-        raise UnknownNameError(f"field in {origin} {where}", sorted(unknown)[0], _KNOWN_KEYS)
+        raise _unknown(origin, f"field in {where}", sorted(unknown)[0], _KNOWN_KEYS)
     for key in ("loader", "sequences"):
         if key not in raw:
             raise _err(origin, f"{where} lacks the required field '{key}'")
@@ -210,14 +215,14 @@ def parse_entry(name: str, raw: Any, origin: str) -> DatasetConfig:
                  else f"${{VIBENCH_DATA}}/{name}")
     val_cfg = _mapping(raw.get("validation"), origin, f"{where}.validation")
     if set(map(str, val_cfg)) - {"fraction"}:
-        raise UnknownNameError(f"field in {origin} {where}.validation",
-                               sorted(set(map(str, val_cfg)) - {"fraction"})[0], ("fraction",))
+        raise _unknown(origin, f"field in {where}.validation",
+                       sorted(set(map(str, val_cfg)) - {"fraction"})[0], ("fraction",))
     fraction = _number(val_cfg.get("fraction", 0.1), origin, f"{where}.validation.fraction",
                        low=0.0, high=1.0)
     splits: dict[str, dict[str, Split]] = {}
     for task, named in _mapping(raw.get("splits"), origin, f"{where}.splits").items():
         if task not in TASKS:
-            raise UnknownNameError(f"task in {origin} {where}.splits", str(task), TASKS)
+            raise _unknown(origin, f"task in {where}.splits", str(task), TASKS)
         if not isinstance(named, dict) or not named:
             raise _err(origin, f"{where}.splits.{task} must map split names to train/test lists")
         splits[task] = {}

@@ -137,9 +137,10 @@ def _predict_locked(session: Any, cfg: dict[str, Any], *, part: str, which: str,
     from vibench.data import samples
 
     if sets:
-        from vibench.engine.config import parse_sets
+        from vibench.engine.config import check_options, parse_sets
 
         changed = parse_sets(sets, session.method.opts)
+        check_options(changed, session.method.opts)
         session.method = type(session.method)(session.task, {**session.method.opts, **changed})
         session.sample_spec = session.method.sample_spec()
     dev = pick_device(device)

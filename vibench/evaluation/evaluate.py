@@ -93,6 +93,9 @@ _GT_SUFFIXES = ("", "_gt", "_groundtruth", "-groundtruth", ".gt")
 
 def find_reference(gt_dir: Path, sequence: str) -> Path:
     """The ground-truth file for ``sequence`` in a folder (by file stem or sub-folder name)."""
+    from vibench.data.config import path_component
+
+    path_component(sequence, "sequence name (a '# sequence:' header or the file name)")
     hits: list[Path] = []
     for suffix in _GT_SUFFIXES:
         for ext in TRAJECTORY_SUFFIXES:
