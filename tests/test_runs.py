@@ -326,7 +326,20 @@ def test_a_first_epoch_that_fails_leaves_no_run_folder(tiny, monkeypatch):
         train(RunRequest(method="imunet", dataset="tiny", epochs=2, sets=list(TINY_SETS),
                          out=tiny / "runs", quiet=True))
     assert not (tiny / "runs").exists()
-    monkeypatch.undo()
+    # a sibling run another process started meanwhile in the folders this call created survives
+    sibling = tiny / "runs" / "tiny" / "default" / "rpr" / "posenet" / "seed-0" / "config.json"
+
+    def sibling_then_diverge(self, model, batch, optimizer):
+        sibling.parent.mkdir(parents=True, exist_ok=True)
+        sibling.write_text("{}")
+        return {"loss": float("nan")}
+
+    monkeypatch.setattr(IMUNet, "training_step", sibling_then_diverge)
+    with pytest.raises(VibenchError, match="training diverged"):
+        train(RunRequest(method="imunet", dataset="tiny", epochs=2, sets=list(TINY_SETS),
+                         out=tiny / "runs", quiet=True))
+    assert sibling.exists() and not (tiny / "runs" / RUN).exists()
+    assert sorted(p.name for p in (tiny / "runs" / "tiny" / "default" / "rpr").iterdir()) == ["posenet"]
 
 
 def test_an_unfinished_folder_is_taken_over_without_resume(tiny):

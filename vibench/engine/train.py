@@ -15,9 +15,9 @@ import torch
 from torch.utils.data import DataLoader
 
 from vibench.engine import checkpoint as ckpt
+from vibench.engine.lock import run_lock
 from vibench.engine.loop import errors_of, image_channels, main_error_key, summarize, to_device
 from vibench.engine.schedule import apply_lr, lr_factor
-from vibench.engine.lock import run_lock
 from vibench.engine.session import RunRequest, Session, check_inputs, open_session, pick_device
 from vibench.errors import InputFileError, VibenchError
 
@@ -142,6 +142,21 @@ def _first_missing(path: Path) -> Path | None:
     return missing
 
 
+def _remove_created(run_path: Path, created: Path) -> None:
+    """Remove the run folder, then the parents this call created while they are empty (another
+    process may be training into a sibling folder meanwhile)."""
+    import shutil
+
+    shutil.rmtree(run_path, ignore_errors=True)
+    for folder in run_path.parents:
+        if not folder.is_relative_to(created):
+            break
+        try:
+            folder.rmdir()
+        except OSError:
+            break
+
+
 def _holds_finished_run(run: Any) -> bool:
     """A run folder with a finished epoch (or scored results): only --resume may continue it."""
     last = run.checkpoint("last")
@@ -207,9 +222,7 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
             return _train_locked(session, device, progress, finished)
         except BaseException as exc:
             if created is not None and not finished[0] and not isinstance(exc, KeyboardInterrupt):
-                import shutil
-
-                shutil.rmtree(created, ignore_errors=True)
+                _remove_created(run.path, created)
             raise
 
 
