@@ -115,11 +115,19 @@ def predict_command(
                       "writes predictions/set-.../")] = None,
 ) -> None:
     """Predict a split's sequences with a trained run; write predictions/<sequence>.tum."""
+    import contextlib
+
+    from vibench.engine.lock import run_lock
     from vibench.engine.predict import predict_run, score_run
 
-    files = predict_run(run_dir, part=split, which=checkpoint, corrupt=corrupt, device=device,
-                        record_gates=record_gates, sets=sets)
-    console(stderr=True).print(f"wrote {len(files)} predictions to {files[0].parent}")
-    if score and split == "test":
-        records = score_run(run_dir, folder=files[0].parent if (corrupt or sets) else None)
+    # one lock over predicting and scoring (predict_run checks the folder before it locks)
+    held = run_lock(run_dir) if (run_dir / "config.json").is_file() else contextlib.nullcontext()
+    with held:
+        files = predict_run(run_dir, part=split, which=checkpoint, corrupt=corrupt, device=device,
+                            record_gates=record_gates, sets=sets)
+        console(stderr=True).print(f"wrote {len(files)} predictions to {files[0].parent}")
+        records = []
+        if score and split == "test":
+            records = score_run(run_dir, folder=files[0].parent if (corrupt or sets) else None)
+    if records:
         _print_results(records, "")
