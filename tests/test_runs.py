@@ -194,11 +194,13 @@ def kill_lab(tmp_path_factory):
     "after-last@1",  # epoch 1 improves: last.pt says best is 1, best.pt still holds epoch 0
     "after-best@1",  # both checkpoints written, metrics.csv lacks the row
     "in-last@2",  # killed inside the write of last.pt: a stale temporary file, epoch 1 state
-    "after-last@3",  # the last epoch's checkpoint written, its row not
+    "after-last@3",  # the last epoch's last.pt written, not best.pt nor its row: with nothing
+    # left to train, only the reconciliation on resume can restore them
     # (a kill between two epochs: test_engine.py::test_resume_after_kill_gives_the_same_weights)
 ])
 def test_kill_between_writes_then_resume_matches_an_uninterrupted_run(kill_lab, point):
     lab, env, reference_run = kill_lab
+    assert [r["best"] for r in _rows(reference_run)] == ["True"] * 3  # every epoch improves
     env = {**env, "KILL_AT": point}
     out = lab / point.replace("@", "-")
     killed = subprocess.run([sys.executable, "-c", KILLER, *_train_args(out)], env=env,
