@@ -104,7 +104,7 @@ class DatasetLoader(ABC):
 
     def prepare(self, progress: Any = None) -> None:
         """Make the data available, or raise a clear error saying how (synthetic data generates)."""
-        from vibench.data.loaders import require_present
+        from vibench.data.presence import require_present
 
         require_present(self)
 

@@ -4,8 +4,12 @@ Loading rules:
 
 - Default plugins (the built-in metrics, datasets and methods) are registered first, through the same
   hooks a third-party plugin implements.
-- Entry points of the group ``vibench`` are scanned once per process (README, "Writing a plugin"). A plugin whose import fails is
-  reported with one line on stderr and listed with status ``error``; the rest keeps working.
+- Entry points of the group ``vibench`` are scanned once per process (README, "Writing a plugin").
+  A plugin that cannot take part is reported with one warning line on stderr, listed with status
+  ``error`` and skipped; the rest keeps working. That covers an import that raises anything,
+  ``SystemExit`` (``sys.exit``) and ``KeyboardInterrupt`` included, hooks pluggy refuses
+  (``PluginValidationError``: a misspelled hook name, wrong arguments), and a plugin without any
+  hook; :mod:`vibench.registry` does the same for hooks that raise or return something.
   ``VIBENCH_STRICT_PLUGINS=1`` re-raises the error instead (for plugin development and CI).
 - ``VIBENCH_LOAD_PLUGINS`` selects third-party distributions: unset loads all, an empty value loads
   none, a comma-separated list loads only those distributions.
@@ -13,11 +17,11 @@ Loading rules:
 
 from __future__ import annotations
 
+import difflib
 import importlib
 import importlib.metadata
 import os
 import re
-import sys
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from types import ModuleType
@@ -26,6 +30,14 @@ from typing import Any
 import pluggy
 
 from vibench import hookspecs
+from vibench.console import warn  # noqa: F401  (vibench.plugins.warn: part of the module's API)
+
+#: What a plugin may raise at import without taking the command line down: SystemExit (sys.exit)
+#: and KeyboardInterrupt raised by the plugin's own code are reported like any other error.
+PLUGIN_ERRORS: tuple[type[BaseException], ...] = (Exception, SystemExit, KeyboardInterrupt)
+
+#: The hooks of :mod:`vibench.hookspecs`.
+HOOK_NAMES: tuple[str, ...] = ("register_methods", "register_datasets", "register_metrics")
 
 #: Modules holding vibench's own hook implementations, registered before any entry point.
 DEFAULT_PLUGINS: tuple[str, ...] = (
@@ -88,17 +100,49 @@ def _selected_distributions() -> set[str] | None:
     return {normalize_dist_name(part) for part in raw.split(",") if part.strip()}
 
 
-def _strict() -> bool:
+def strict() -> bool:
+    """Whether ``VIBENCH_STRICT_PLUGINS`` asks broken plugins to raise instead of being skipped."""
     return os.environ.get("VIBENCH_STRICT_PLUGINS", "").strip() not in ("", "0", "false", "no")
 
 
+_strict = strict  # the name earlier releases used
+
+
+def describe(exc: BaseException) -> str:
+    """``Type: message`` of an exception, on one line."""
+    text = " ".join(str(exc).split())
+    if isinstance(exc, SystemExit):
+        text = f"sys.exit({exc.code!r})" if exc.code is not None else "sys.exit()"
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def mark_broken(info: PluginInfo, message: str, consequence: str = "skipped") -> None:
+    """Record ``message`` as the plugin's error and print it as one warning line."""
+    info.status = "error"
+    info.error = message
+    warn(f"plugin '{info.name}' ({info.module}) {consequence}: {message}")
+
+
 def _hook_names(module: ModuleType | object) -> list[str]:
-    names = ("register_methods", "register_datasets", "register_metrics")
-    return [n for n in names if callable(getattr(module, n, None))]
+    return [n for n in HOOK_NAMES if callable(getattr(module, n, None))]
 
 
-def warn(message: str) -> None:
-    print(f"vibench: warning: {message}", file=sys.stderr)
+def _hook_problem(pm: pluggy.PluginManager, plugin: object) -> str | None:
+    """Why a registered plugin cannot be used, or None: hooks with no spec (a misspelled name, so
+    pluggy's ``check_pending`` would fail every command) or no hook implementation at all."""
+    callers = pm.get_hookcallers(plugin) or []
+    for caller in callers:
+        own = [impl for impl in caller.get_hookimpls() if impl.plugin is plugin]
+        if caller.spec is None and any(not impl.optionalhook for impl in own):
+            close = difflib.get_close_matches(caller.name, HOOK_NAMES, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            return f"unknown hook '{caller.name}'{hint} (hooks: {', '.join(HOOK_NAMES)})"
+    if not callers:
+        unmarked = _hook_names(plugin)
+        if unmarked:
+            return (f"{', '.join(unmarked)} not decorated with @vibench.hookimpl, so never called")
+        return f"no hook implementations (hooks: {', '.join(HOOK_NAMES)})"
+    return None
 
 
 def build_plugin_manager() -> LoadedPlugins:
@@ -129,20 +173,37 @@ def build_plugin_manager() -> LoadedPlugins:
         if selected is not None and normalize_dist_name(dist_name) not in selected:
             continue
         info = PluginInfo(dist_name, version, ep.value, False)
+        infos.append(info)
         try:
             plugin = ep.load()
-            if pm.is_registered(plugin):
-                continue
-            pm.register(plugin, name=f"{dist_name}:{ep.name}")
-            info.hooks = _hook_names(plugin)
-            by_plugin[id(plugin)] = info
-        except Exception as exc:
-            if _strict():
+        except PLUGIN_ERRORS as exc:
+            if strict():
                 raise
-            info.status = "error"
-            info.error = f"{type(exc).__name__}: {exc}"
-            warn(f"plugin '{dist_name}' ({ep.value}) failed to load: {info.error}")
-        infos.append(info)
+            mark_broken(info, f"failed to load: {describe(exc)}")
+            continue
+        if pm.is_registered(plugin):
+            infos.remove(info)
+            continue
+        name = f"{dist_name}:{ep.name}"
+        try:
+            pm.register(plugin, name=name)
+        except (pluggy.PluginValidationError, ValueError) as exc:
+            if strict():
+                raise
+            if pm.is_registered(plugin):  # pluggy may have added some hooks before refusing one
+                pm.unregister(plugin)
+            mark_broken(info, f"invalid hook: {describe(exc)}")
+            continue
+        problem = _hook_problem(pm, plugin)
+        if problem is not None:
+            if strict():
+                pm.check_pending()  # pluggy's own error for a misspelled hook
+                raise pluggy.PluginValidationError(plugin, f"plugin '{dist_name}': {problem}")
+            pm.unregister(plugin)
+            mark_broken(info, problem)
+            continue
+        info.hooks = [c.name for c in pm.get_hookcallers(plugin) or []]
+        by_plugin[id(plugin)] = info
     pm.check_pending()
     return LoadedPlugins(pm, infos, by_plugin)
 
@@ -151,7 +212,8 @@ _LOADED: LoadedPlugins | None = None
 
 
 def get_plugins() -> LoadedPlugins:
-    """The process-wide plugin manager, built on first use."""
+    """The process-wide plugin manager, built on first use (a new object after :func:`reset`, which
+    is how :mod:`vibench.registry` knows to rebuild its registries)."""
     global _LOADED
     if _LOADED is None:
         _LOADED = build_plugin_manager()
@@ -163,6 +225,3 @@ def reset() -> None:
     global _LOADED
     _LOADED = None
     importlib.invalidate_caches()
-    from vibench import registry
-
-    registry.reset()

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from vibench.errors import UnknownNameError, VibenchError
-from vibench.plugins import PluginInfo, get_plugins, normalize_dist_name, warn
+from vibench.plugins import (PLUGIN_ERRORS, LoadedPlugins, PluginInfo, describe, get_plugins,
+                             mark_broken, normalize_dist_name, strict)
 
 KINDS = {"method": "register_methods", "dataset": "register_datasets", "metric": "register_metrics"}
 
@@ -46,10 +47,10 @@ class Spec:
             obj: Any = importlib.import_module(module_name)
             for part in attr.split(".") if attr else []:
                 obj = getattr(obj, part)
-        except Exception as exc:
+        except PLUGIN_ERRORS as exc:
             raise VibenchError(
                 f"{self.kind} '{self.name}' from plugin '{self.source}' cannot be loaded "
-                f"({self.target}): {type(exc).__name__}: {exc}"
+                f"({self.target}): {describe(exc)}"
             ) from exc
         self._loaded = obj
         return obj
@@ -75,8 +76,18 @@ def _callback(kind: str, info: PluginInfo, sink: list[Spec]) -> Callable[..., No
             raise VibenchError(
                 f"plugin '{info.name}': {kind} '{name}' target {target!r} is not 'module:Attribute'"
             )
+        if not isinstance(target, str) and not callable(target):
+            raise VibenchError(f"plugin '{info.name}': {kind} '{name}' target {target!r} is neither "
+                               "'module:Attribute' nor a class")
         if not isinstance(summary, str):
             raise VibenchError(f"plugin '{info.name}': {kind} '{name}' summary must be a string")
+
+    def _names(name: str, field_name: str, value: object, empty_ok: bool = True) -> tuple[str, ...]:
+        if isinstance(value, str) or not isinstance(value, (tuple, list)) \
+                or not all(isinstance(v, str) and v for v in value) or (not value and not empty_ok):
+            raise VibenchError(f"plugin '{info.name}': {kind} '{name}' {field_name} must be a "
+                               f"{'' if empty_ok else 'non-empty '}tuple of names, not {value!r}")
+        return tuple(value)
 
     if kind == "method":
 
@@ -93,7 +104,9 @@ def _callback(kind: str, info: PluginInfo, sink: list[Spec]) -> Callable[..., No
             _check_common(name, target, summary)
             if not tasks:
                 raise VibenchError(f"plugin '{info.name}': method '{name}' declares no tasks")
-            data = {"tasks": tuple(tasks), "inputs": tuple(inputs), "aliases": tuple(aliases)}
+            data = {"tasks": _names(name, "tasks", tasks, empty_ok=False),
+                    "inputs": _names(name, "inputs", inputs),
+                    "aliases": _names(name, "aliases", aliases)}
             data.update(extra)
             sink.append(Spec(kind, name, target, summary, info.name, info.version, data))
 
@@ -116,7 +129,12 @@ def _callback(kind: str, info: PluginInfo, sink: list[Spec]) -> Callable[..., No
         **extra: Any,
     ) -> None:
         _check_common(name, target, summary)
-        data = {"unit": unit, "higher_is_better": bool(higher_is_better)}
+        if not isinstance(unit, str):
+            raise VibenchError(f"plugin '{info.name}': metric '{name}' unit must be a string")
+        if not isinstance(higher_is_better, bool):
+            raise VibenchError(f"plugin '{info.name}': metric '{name}' higher_is_better must be "
+                               f"True or False, not {higher_is_better!r}")
+        data = {"unit": unit, "higher_is_better": higher_is_better}
         data.update(extra)
         sink.append(Spec(kind, name, target, summary, info.name, info.version, data))
 
@@ -171,10 +189,11 @@ class Registry:
 
 
 _CACHE: dict[str, Registry] = {}
+#: The plugin manager the cached registries were collected from.
+_SOURCE: list[LoadedPlugins] = []
 
 
-def _collect(kind: str) -> Registry:
-    loaded = get_plugins()
+def _collect(kind: str, loaded: LoadedPlugins) -> Registry:
     hook = getattr(loaded.manager.hook, KINDS[kind])
     specs: list[Spec] = []
     # pluggy returns implementations last-registered-first; reverse so built-ins come first.
@@ -182,15 +201,15 @@ def _collect(kind: str) -> Registry:
         info = loaded.source_of(impl.plugin)
         local: list[Spec] = []
         try:
-            impl.function(register=_callback(kind, info, local))
-        except Exception as exc:
-            from vibench.plugins import _strict
-
-            if _strict():
+            returned = impl.function(register=_callback(kind, info, local))
+            if returned is not None:
+                raise VibenchError(f"returned {type(returned).__name__} {returned!r:.60}; hooks call "
+                                   "register(...) and return None")
+        except PLUGIN_ERRORS as exc:
+            if strict():
                 raise
-            info.status = "error"
-            info.error = f"{KINDS[kind]}: {type(exc).__name__}: {exc}"
-            warn(f"plugin '{info.name}' failed in {KINDS[kind]}: {type(exc).__name__}: {exc}")
+            mark_broken(info, f"{KINDS[kind]}: {describe(exc)}",
+                        consequence=f"registers no {kind}s")
             continue
         specs.extend(local)
     return Registry(kind, specs)
@@ -200,8 +219,12 @@ def registry(kind: str) -> Registry:
     """The registry of ``kind`` ("method", "dataset" or "metric"), built on first use."""
     if kind not in KINDS:
         raise ValueError(kind)
+    loaded = get_plugins()
+    if not _SOURCE or _SOURCE[0] is not loaded:
+        reset()
+        _SOURCE.append(loaded)
     if kind not in _CACHE:
-        _CACHE[kind] = _collect(kind)
+        _CACHE[kind] = _collect(kind, loaded)
     return _CACHE[kind]
 
 
@@ -218,4 +241,6 @@ def metrics() -> Registry:
 
 
 def reset() -> None:
+    """Forget the collected registries (they are rebuilt on next use)."""
     _CACHE.clear()
+    _SOURCE.clear()

@@ -1,17 +1,20 @@
 """Shared helpers of the command modules: error reporting, consoles, atomic output.
 
-Kept import-light: rich is imported lazily, numpy never.
+Kept import-light: rich is imported lazily, numpy never. Consoles and progress displays live in
+:mod:`vibench.console`, which the library uses too; they are re-exported here for the commands.
 """
 
 from __future__ import annotations
 
 import functools
-import os
 import sys
 from collections.abc import Callable
 from typing import Any, TypeVar
 
 import typer
+
+from vibench.console import console  # noqa: F401  (re-exported for the commands)
+from vibench.io_utils import write_text_atomic  # noqa: F401  (re-exported for the commands)
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -38,15 +41,3 @@ def cli_errors(func: F) -> F:
 
     return wrapper  # type: ignore[return-value]
 
-
-def console(stderr: bool = False) -> Any:
-    from rich.console import Console
-
-    stream = sys.stderr if stderr else sys.stdout
-    width: int | None = int(os.environ["TERMINAL_WIDTH"]) if os.environ.get("TERMINAL_WIDTH") else None
-    if width is None and not stream.isatty():
-        width = 160  # piped output: do not squeeze tables into 80 columns
-    return Console(stderr=stderr, width=width, highlight=False)
-
-
-from vibench.io_utils import write_text_atomic  # noqa: E402  (re-exported for commands)

@@ -8,46 +8,7 @@ from typing import Annotated, Any
 import typer
 
 from vibench.cli._common import cli_errors, console
-
-
-class EpochProgress:
-    """A rich progress bar per epoch: loss, validation error, samples/s, ETA."""
-
-    def __init__(self, quiet: bool, label: str) -> None:
-        self.quiet = quiet
-        self.label = label
-        self.bar: Any = None
-        self.task: Any = None
-        self.out = console(stderr=True)
-
-    def start_epoch(self, epoch: int, epochs: int, batches: int) -> None:
-        if self.quiet:
-            return
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-        if self.bar is not None:
-            self.bar.stop()
-        self.bar = Progress(TextColumn(f"{self.label} epoch {epoch}/{epochs}"), BarColumn(),
-                            MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
-                            TimeRemainingColumn(), console=self.out, transient=True)
-        self.bar.start()
-        self.task = self.bar.add_task("train", total=batches, info="")
-
-    def batch(self, done: int, loss: float, rate: float) -> None:
-        if self.bar is not None:
-            self.bar.update(self.task, completed=done, info=f"loss {loss:.4g}  {rate:.0f} samples/s")
-
-    def end_epoch(self, row: dict[str, Any], key: str) -> None:
-        if self.bar is not None:
-            self.bar.stop()
-            self.bar = None
-        if self.quiet:
-            return
-        err = row.get(key)
-        mark = " *" if row.get("best") else ""
-        self.out.print(f"{self.label} epoch {row['epoch']}: loss {row['train_loss']:.4g}, "
-                       f"{key} {err:.4g}{mark}, {row['samples_per_s']:.0f} samples/s, "
-                       f"data wait {100 * row['data_wait_share']:.1f} %, {row['seconds']:.1f} s")
+from vibench.console import EpochProgress, StepProgress
 
 
 def _print_results(records: list[dict[str, Any]], task: str) -> None:
@@ -118,7 +79,7 @@ def predict_command(
     from vibench.engine.predict import predict_run, score_run
 
     files = predict_run(run_dir, part=split, which=checkpoint, corrupt=corrupt, device=device,
-                        record_gates=record_gates, sets=sets)
+                        record_gates=record_gates, sets=sets, progress=StepProgress())
     console(stderr=True).print(f"wrote {len(files)} predictions to {files[0].parent}")
     if score and split == "test":
         records = score_run(run_dir, folder=files[0].parent if (corrupt or sets) else None)

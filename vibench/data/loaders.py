@@ -1,4 +1,8 @@
-"""The built-in dataset loaders (registered in ``vibench.default_plugins.datasets``)."""
+"""The built-in dataset loaders (registered in ``vibench.default_plugins.datasets``).
+
+``DatasetMissingError`` and ``require_present`` live in :mod:`vibench.data.presence` (below
+:mod:`vibench.api`, which uses them too) and are re-exported here.
+"""
 
 from __future__ import annotations
 
@@ -7,29 +11,12 @@ from typing import Any
 
 from vibench.api import DatasetLoader
 from vibench.data import euroc
+from vibench.data.presence import DatasetMissingError, require_present
 from vibench.data.sequence import Sequence
 from vibench.errors import VibenchError
 
-
-class DatasetMissingError(VibenchError):
-    pass
-
-
-def require_present(loader: DatasetLoader) -> None:
-    cfg = loader.config
-    missing = [s for s in cfg.sequences if not loader.is_present(s)]
-    if not missing:
-        return
-    if not cfg.root.exists():
-        where = f"its root {cfg.root} does not exist"
-    else:
-        where = f"{len(missing)} of {len(cfg.sequences)} sequences are missing under {cfg.root} " \
-                f"(e.g. {missing[0]} -> {loader.groundtruth_file(missing[0])})"
-    raise DatasetMissingError(
-        f"dataset '{cfg.name}' is not on disk: {where}. Put it there, or set VIBENCH_DATA "
-        f"(vibench looks in $VIBENCH_DATA/{cfg.name}) or pass --data-root DIR. "
-        f"Source: {cfg.source or 'see README'}. The 'synthetic' dataset needs no download."
-    )
+__all__ = ["DatasetMissingError", "EurocLoader", "IndustryVILoader", "PennCosyvioLoader",
+           "SyntheticLoader", "make_loader", "open_dataset", "require_present"]
 
 
 class EurocLoader(DatasetLoader):
@@ -85,25 +72,18 @@ class SyntheticLoader(EurocLoader):
 
 
 def _synth_progress(name: str) -> Any:
-    """A progress callback printing to stderr (a rich bar on terminals) while generating."""
-    import sys
+    """A progress callback for generating: a line on stderr, then a bar on terminals."""
+    from vibench.console import Bar, note
 
-    state: dict[str, Any] = {}
+    state: dict[str, Bar] = {}
 
     def progress(done: int, total: int) -> None:
         if "bar" not in state:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
-
-            from vibench.cli._common import console
-
-            print(f"vibench: generating the '{name}' dataset (first use)", file=sys.stderr)
-            bar = Progress("generating", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                           console=console(stderr=True), transient=True)
-            bar.start()
-            state["bar"], state["task"] = bar, bar.add_task("frames", total=total)
-        state["bar"].update(state["task"], completed=done, total=total)
+            note(f"generating the '{name}' dataset (first use)")
+            state["bar"] = Bar("generating", total)
+        state["bar"].update(done, total)
         if done >= total:
-            state["bar"].stop()
+            state["bar"].close()
 
     return progress
 

@@ -12,6 +12,7 @@ import torch
 from torch.utils.data import DataLoader
 
 from vibench import __version__, geometry
+from vibench.console import report_step
 from vibench.engine import checkpoint as ckpt
 from vibench.engine.loop import to_device
 from vibench.engine.session import pick_device, session_from_run
@@ -36,13 +37,13 @@ def integrate(p0: np.ndarray, q0: np.ndarray, dp: np.ndarray, dq: np.ndarray) ->
 
 
 def _collect(session: Any, model: torch.nn.Module, dataset: Any, device: torch.device,
-             record_gates: bool) -> dict[str, np.ndarray]:
+             record_gates: bool, progress: Any = None, stage: str = "predict") -> dict[str, np.ndarray]:
     loader = DataLoader(dataset, batch_size=int(session.engine["eval_batch_size"]), shuffle=False,
                         num_workers=int(session.engine["num_workers"]))
     parts: dict[str, list[np.ndarray]] = {}
     model.eval()
     with torch.no_grad():
-        for batch in loader:
+        for b, batch in enumerate(loader):
             batch = to_device(batch, device)
             out = session.method.predict(model, batch)
             out = {k: v for k, v in out.items() if record_gates or not k.startswith("gate")}
@@ -51,6 +52,7 @@ def _collect(session: Any, model: torch.nn.Module, dataset: Any, device: torch.d
                 v = v.detach().cpu()  # integer outputs (stamps, frame indices) keep their type
                 parts.setdefault(k, []).append(v.float().numpy() if v.is_floating_point()
                                                else v.numpy())
+            report_step(progress, stage, b + 1, len(loader))
     return {k: np.concatenate(v) for k, v in parts.items()}
 
 
@@ -108,8 +110,12 @@ def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np
 
 def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best",
                 corrupt: str | None = None, device: str = "auto", quiet: bool = True,
-                record_gates: bool = False, sets: list[str] | None = None) -> list[Path]:
+                record_gates: bool = False, sets: list[str] | None = None,
+                progress: Any = None) -> list[Path]:
     """Predict every sequence of ``part`` (train | val | test) with checkpoint ``which``.
+
+    ``progress`` hears ``step("predict <sequence>", done, total)`` per batch
+    (:func:`vibench.console.report_step`).
 
     ``sets``: method options changed for this prediction only (``["pgo=none"]``, PGO sigmas...);
     the predictions then go to ``predictions/set-<key>-<value>.../`` and the run is unchanged.
@@ -163,7 +169,7 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
         out_dir = out_dir / part
     written = []
     for seq, ds in zip(seqs, datasets):
-        outputs = _collect(session, model, ds, dev, record_gates)
+        outputs = _collect(session, model, ds, dev, record_gates, progress, f"predict {seq.name}")
         outputs = session.method.postprocess(outputs, seq)
         meta = _header(session, seq, kind, part, which, corrupt)
         if sets:

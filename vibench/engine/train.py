@@ -14,6 +14,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
+from vibench.console import report_step
 from vibench.engine import checkpoint as ckpt
 from vibench.engine.loop import errors_of, main_error_key, summarize, to_device
 from vibench.engine.schedule import apply_lr, lr_factor
@@ -83,18 +84,20 @@ def _loader(dataset: Any, batch_size: int, *, shuffle: bool, seed: int, epoch: i
                       persistent_workers=False)
 
 
-def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.device) -> dict[str, float]:
+def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.device,
+             progress: Any = None) -> dict[str, float]:
     model.eval()
     parts, losses = [], []
     loader = _loader(val, int(session.engine["eval_batch_size"]), shuffle=False, seed=0, epoch=0,
                      workers=int(session.engine["num_workers"]), pin=device.type == "cuda")
     with torch.no_grad():
-        for batch in loader:
+        for b, batch in enumerate(loader):
             batch = to_device(batch, device)
             outputs = session.method.predict(model, batch)
             parts.append(errors_of(outputs, batch))
             loss, _ = session.method.loss(model, batch)
             losses.append(float(loss))
+            report_step(progress, "validation", b + 1, len(loader))
     out = summarize(parts)
     out["val_loss"] = float(np.mean(losses)) if losses else math.nan
     return out
@@ -166,7 +169,7 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
             # a model that starts from trained weights is a candidate itself (epoch 0): model
             # selection keeps it when fine-tuning never improves on it
             t0 = time.perf_counter()
-            val = validate(session, model, val_set, device)
+            val = validate(session, model, val_set, device, progress)
             error = val.get(key, math.nan)
             if math.isfinite(error):
                 best_error, best_epoch = error, 0
@@ -215,7 +218,7 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
                     progress.batch(b + 1, logs["loss"], seen / max(time.perf_counter() - t0, 1e-9))
                 t_ready = time.perf_counter()
             train_s = time.perf_counter() - t0
-            val = validate(session, model, val_set, device)
+            val = validate(session, model, val_set, device, progress)
             seconds = time.perf_counter() - t0
             error = val.get(key, math.nan)
             improved = math.isfinite(error) and error < best_error
@@ -238,7 +241,7 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     if not interrupted and req.evaluate:
         from vibench.engine.predict import predict_run, score_run
 
-        predict_run(run.path, device=req.device, quiet=req.quiet)
+        predict_run(run.path, device=req.device, quiet=req.quiet, progress=progress)
         records = score_run(run.path)
     return TrainResult(run.path, best_epoch, None if best_epoch is None else best_error, records,
                        interrupted)

@@ -104,17 +104,12 @@ def display_name(rec: dict[str, Any]) -> str:
 
 
 def print_rich(records: list[dict[str, Any]], out: Any) -> None:
-    from rich.table import Table
+    """The records as a terminal table: numbers never wrap, estimate names fold."""
+    from vibench.console import Column, print_table
 
-    tab = Table(caption=caption(records), caption_justify="left")
-    tab.add_column("estimate", overflow="fold")
-    for col in FLAT_COLUMNS[1:]:
-        tab.add_column(col, justify="left" if col in FLAT_COLUMNS[:5] else "right",
-                       overflow="fold")
-    for r in records:
-        cells = [display_name(r)]
-        for c in FLAT_COLUMNS[1:]:
-            v = r.get(c)
-            cells.append(f"{v:.4g}" if isinstance(v, float) else _fmt(v))
-        tab.add_row(*cells)
-    out.print(tab)
+    columns = [Column("estimate", key=True)]
+    columns += [Column(c, key=c in ("metric", "quantity"), numeric=c not in FLAT_COLUMNS[:5])
+                for c in FLAT_COLUMNS[1:]]
+    rows = [[display_name(r)] + [f"{v:.4g}" if isinstance(v := r.get(c), float) else _fmt(v)
+                                 for c in FLAT_COLUMNS[1:]] for r in records]
+    print_table(out, columns, rows, caption=caption(records))

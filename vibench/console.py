@@ -1,0 +1,310 @@
+"""Terminal output shared by the command line and the library: consoles, progress, tables.
+
+Rules (issue #14, "Terminal output"):
+
+- Width: ``TERMINAL_WIDTH``, else ``COLUMNS``, else the terminal's; piped output without either
+  is 160 columns wide, so tables are not squeezed into 80.
+- Logs (output that is not a terminal) get no live displays, so no blank line where a progress
+  bar stopped, and no trailing blanks padding lines to the console width.
+- Table cells holding numbers never wrap; text cells (names, paths) fold, and a table wider than
+  the console continues in further blocks below, each repeating the key columns.
+
+Kept import-light: rich is imported inside the functions, numpy never.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, TextIO
+
+#: Width of piped output when neither TERMINAL_WIDTH nor COLUMNS says otherwise.
+LOG_WIDTH = 160
+
+
+def env_width() -> int | None:
+    """The width asked for through ``TERMINAL_WIDTH`` or ``COLUMNS`` (positive integers only)."""
+    for var in ("TERMINAL_WIDTH", "COLUMNS"):
+        raw = os.environ.get(var, "").strip()
+        if raw.isdigit() and int(raw) > 0:
+            return int(raw)
+    return None
+
+
+class _TrimmedLines:
+    """A text stream that drops the blanks rich pads lines with before each newline."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self.stream = stream
+        self._pending = ""  # trailing blanks of the last write: kept only if text follows
+
+    def write(self, text: str) -> int:
+        text = self._pending + text
+        body = text.rstrip(" ")
+        self._pending = text[len(body):]
+        self.stream.write("\n".join(line.rstrip(" ") for line in body.split("\n")))
+        return len(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def isatty(self) -> bool:
+        return False
+
+    def fileno(self) -> int:
+        return self.stream.fileno()
+
+    @property
+    def encoding(self) -> str:
+        return getattr(self.stream, "encoding", None) or "utf-8"
+
+
+def _is_tty(stream: Any) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False
+
+
+def console(stderr: bool = False) -> Any:
+    """A rich Console on stdout (or stderr) following the width and log rules above."""
+    from rich.console import Console
+
+    stream = sys.stderr if stderr else sys.stdout
+    tty = _is_tty(stream)
+    width = env_width()
+    if width is None and not tty:
+        width = LOG_WIDTH
+    # soft_wrap: text lines (messages naming paths) are never broken by rich; tables still fit
+    return Console(file=stream if tty else _TrimmedLines(stream), width=width, highlight=False,
+                   soft_wrap=True)
+
+
+def note(message: str) -> None:
+    """One line on stderr, e.g. about work that takes a while."""
+    print(f"vibench: {message}", file=sys.stderr)
+
+
+def warn(message: str) -> None:
+    """One warning line on stderr."""
+    note(f"warning: {message}")
+
+
+# ----------------------------------------------------------------------------- progress
+
+
+class Bar:
+    """A transient progress bar on terminals; nothing at all in logs."""
+
+    def __init__(self, label: str, total: int, out: Any = None, info: bool = False) -> None:
+        self.out = out if out is not None else console(stderr=True)
+        self.live: Any = None
+        self.task: Any = None
+        if not self.out.is_terminal:
+            return
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+        columns: list[Any] = [TextColumn(label.replace("[", r"\[")), BarColumn(), MofNCompleteColumn()]
+        if info:
+            columns.append(TextColumn("{task.fields[info]}"))
+        self.live = Progress(*columns, TimeRemainingColumn(), console=self.out, transient=True)
+        self.live.start()
+        self.task = self.live.add_task(label, total=total, info="")
+
+    def update(self, done: int, total: int | None = None, info: str = "") -> None:
+        if self.live is not None:
+            self.live.update(self.task, completed=done, total=total, info=info)
+
+    def close(self) -> None:
+        if self.live is not None:
+            self.live.stop()
+            self.live = None
+
+
+def report_step(progress: Any, stage: str, done: int, total: int) -> None:
+    """Tell ``progress`` (any object, or None) that ``done`` of ``total`` steps of ``stage`` are
+    finished; objects without a ``step`` method are left alone. The engine calls this from its
+    validation and prediction loops."""
+    step = getattr(progress, "step", None)
+    if step is not None:
+        step(stage, done, total)
+
+
+class StepProgress:
+    """The display side of :func:`report_step`: one bar per stage on terminals; in logs, one line
+    when a stage named ``predict ...`` finishes (validation is summed up by the epoch line)."""
+
+    def __init__(self, quiet: bool = False, out: Any = None, prefix: str = "") -> None:
+        self.quiet = quiet
+        self.out = out if out is not None else console(stderr=True)
+        self.prefix = prefix  # shown before each stage name
+        self._stage = ""
+        self._bar: Bar | None = None
+        self._t0 = 0.0
+
+    def step(self, stage: str, done: int, total: int) -> None:
+        if self.quiet:
+            return
+        if stage != self._stage or self._bar is None:
+            self.close()
+            self._stage, self._t0 = stage, time.perf_counter()
+            self._bar = Bar(self.prefix + stage, total, self.out)
+        self._bar.update(done, total)
+        if done >= total:
+            self.close()
+            if not self.out.is_terminal and stage.startswith("predict"):
+                self.out.print(f"{self.prefix}{stage}: {total} batches, "
+                               f"{time.perf_counter() - self._t0:.1f} s")
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+            self._stage = ""
+
+
+class EpochProgress(StepProgress):
+    """Training display: a bar per epoch (loss, samples/s, ETA) on terminals, one line per epoch,
+    and the validation / prediction bars of :class:`StepProgress`."""
+
+    def __init__(self, quiet: bool, label: str, out: Any = None) -> None:
+        super().__init__(quiet, out, prefix=f"{label} ")
+        self.label = label
+        self.bar: Bar | None = None
+
+    def start_epoch(self, epoch: int, epochs: int, batches: int) -> None:
+        if self.quiet:
+            return
+        if self.bar is not None:
+            self.bar.close()
+        self.bar = Bar(f"{self.label} epoch {epoch}/{epochs}", batches, self.out, info=True)
+
+    def batch(self, done: int, loss: float, rate: float) -> None:
+        if self.bar is not None:
+            self.bar.update(done, info=f"loss {loss:.4g}  {rate:.0f} samples/s")
+
+    def step(self, stage: str, done: int, total: int) -> None:
+        if self.bar is not None:  # validation follows the epoch's batches: one bar at a time
+            self.bar.close()
+            self.bar = None
+        super().step(stage, done, total)
+
+    def end_epoch(self, row: dict[str, Any], key: str) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+        self.close()
+        if self.quiet:
+            return
+        err = row.get(key)
+        mark = " *" if row.get("best") else ""
+        self.out.print(f"{self.label} epoch {row['epoch']}: loss {row['train_loss']:.4g}, "
+                       f"{key} {err:.4g}{mark}, {row['samples_per_s']:.0f} samples/s, "
+                       f"data wait {100 * row['data_wait_share']:.1f} %, {row['seconds']:.1f} s")
+
+
+# ----------------------------------------------------------------------------- tables
+
+
+@dataclass(frozen=True)
+class Column:
+    """One table column: ``numeric`` cells never wrap; ``key`` columns repeat in every block."""
+
+    name: str
+    numeric: bool = False
+    key: bool = False
+    justify: str = "left"
+
+
+#: Widest a folding text column is planned at when a table has to fit (it may fold narrower).
+TEXT_BUDGET = 24
+
+
+@dataclass(frozen=True)
+class _Style:
+    """Table decoration and the columns it costs: ``fixed + per_column * n``."""
+
+    boxed: bool
+    fixed: int
+    per_column: int
+
+    def cost(self, n: int) -> int:
+        return self.fixed + self.per_column * n
+
+    def table(self, **kwargs: Any) -> Any:
+        from rich import box
+        from rich.table import Table
+
+        if self.boxed:
+            return Table(**kwargs)
+        return Table(box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, collapse_padding=True,
+                     **kwargs)
+
+
+#: rich's default box (a bar and a blank each side of every cell), and a compact header-rule-only
+#: style for tables that would not fit otherwise.
+BOXED = _Style(True, 1, 3)
+COMPACT = _Style(False, -2, 2)
+
+
+def _natural(col: Column, cells: list[str]) -> int:
+    return max([len(col.name), *(len(c) for c in cells)])
+
+
+def column_blocks(columns: Sequence[Column], rows: Sequence[Sequence[str]], width: int,
+                  style: _Style = BOXED) -> list[list[int]]:
+    """Indices of the columns of each block: the key columns, then as many others as fit ``width``
+    with numeric columns at their full width and text columns at most :data:`TEXT_BUDGET` wide."""
+    planned = []
+    for i, col in enumerate(columns):
+        natural = _natural(col, [str(r[i]) for r in rows])
+        planned.append(natural if col.numeric else min(natural, TEXT_BUDGET))
+    keys = [i for i, c in enumerate(columns) if c.key]
+    others = [i for i, c in enumerate(columns) if not c.key]
+
+    def need(idx: list[int]) -> int:
+        return sum(planned[i] for i in idx) + style.cost(len(idx))
+
+    blocks: list[list[int]] = []
+    current = list(keys)
+    for i in others:
+        if need([*current, i]) > width and len(current) > len(keys):
+            blocks.append(current)
+            current = list(keys)
+        current.append(i)
+    blocks.append(current)
+    return blocks
+
+
+def print_table(out: Any, columns: Sequence[Column], rows: Sequence[Sequence[Any]], *,
+                title: str | None = None, caption: str | None = None) -> None:
+    """Print ``rows`` as rich tables that fit ``out.width`` without breaking a number: boxed when
+    it fits in one block, else compact blocks, each repeating the key columns."""
+    cells = [["" if v is None else str(v) for v in row] for row in rows]
+    style = BOXED
+    blocks = column_blocks(columns, cells, out.width, style)
+    if len(blocks) > 1:
+        style = COMPACT
+        blocks = column_blocks(columns, cells, out.width, style)
+    for n, block in enumerate(blocks):
+        tab = style.table(title=title if n == 0 else None, title_justify="left",
+                          caption=caption if n == len(blocks) - 1 else None, caption_justify="left")
+        narrowest = []
+        for i in block:
+            col = columns[i]
+            if col.numeric:
+                natural = _natural(col, [r[i] for r in cells])
+                tab.add_column(col.name, justify="right", no_wrap=True, min_width=natural)
+                narrowest.append(natural)
+            else:
+                tab.add_column(col.name, justify=col.justify, overflow="fold")  # type: ignore[arg-type]
+                narrowest.append(1)
+        for row in cells:
+            tab.add_row(*(row[i] for i in block))
+        # a block that cannot fit even with its text folded to one character is printed wider
+        # than the console rather than squeezing its numbers
+        need = sum(narrowest) + style.cost(len(block))
+        out.print(tab, width=need if need > out.width else None)
