@@ -13,12 +13,14 @@ import typer
 from vibench import __version__
 from vibench.cli import eval as eval_cmd
 from vibench.cli import data, example, listing, quickstart, table, train
+from vibench.cli._help import ReadableGroup
 
 app = typer.Typer(
     name="vibench",
     help="Benchmark deep visual-inertial pose regression: train, predict, and score trajectories "
     "with evo-compatible numbers; render paper-style tables.",
     no_args_is_help=True,
+    cls=ReadableGroup,  # help metavars read as words (PATH..., NAME), see vibench.cli._help
     rich_markup_mode=None,
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
@@ -47,8 +49,8 @@ app.command("predict", rich_help_panel="Train")(train.predict_command)
 app.command("eval", rich_help_panel="Evaluate")(eval_cmd.eval_command)
 app.command("table", rich_help_panel="Evaluate")(table.table_command)
 app.command("example", rich_help_panel="Evaluate")(example.example_command)
-app.add_typer(data.app, name="data", rich_help_panel="Data")
-app.add_typer(listing.plugins_app, name="plugins", rich_help_panel="Plugins")
+app.add_typer(data.app, name="data", rich_help_panel="Data", cls=ReadableGroup)
+app.add_typer(listing.plugins_app, name="plugins", rich_help_panel="Plugins", cls=ReadableGroup)
 app.command("methods", rich_help_panel="Plugins")(listing.methods_command)
 app.command("datasets", rich_help_panel="Plugins")(listing.datasets_command)
 app.command("metrics", rich_help_panel="Plugins")(listing.metrics_command)

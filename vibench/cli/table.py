@@ -28,7 +28,7 @@ def table_command(
     ],
     rows: Annotated[str, typer.Option("--rows", help="Record field of the rows.")] = "method",
     cols: Annotated[str, typer.Option("--cols", help="Record field of the columns.")] = "sequence",
-    metric: Annotated[str, typer.Option("--metric", help="Metric to tabulate.")] = "ate",
+    metric: Annotated[str, typer.Option("--metric", "-m", help="Metric to tabulate.")] = "ate",
     stat: Annotated[
         str | None,
         typer.Option(
