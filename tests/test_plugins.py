@@ -195,3 +195,160 @@ def test_listing_commands_do_not_import_torch():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert "TORCH False" in proc.stdout
+
+
+# ------------------------------------------------------------------ plugins cannot take the CLI down
+
+#: Plugins that must be skipped with one warning line; (module body, text the warning must name).
+HOSTILE = {
+    "misspelled-hook": ('''
+from vibench import hookimpl
+
+@hookimpl
+def register_method(register):
+    register("m", "x:Y", summary="s", tasks=("apr",), inputs=("camera",))
+''', "unknown hook 'register_method'; did you mean 'register_methods'?"),
+    "wrong-hook-argument": ('''
+from vibench import hookimpl
+
+@hookimpl
+def register_metrics(reg):
+    reg("m", "x:Y", summary="s", unit="m")
+''', "invalid hook: PluginValidationError"),
+    "sys-exit-at-import": ("import sys\nsys.exit(3)\n", "failed to load: SystemExit: sys.exit(3)"),
+    "system-exit-at-import": ("raise SystemExit\n", "failed to load: SystemExit: sys.exit()"),
+    "keyboard-interrupt-at-import": ("raise KeyboardInterrupt\n", "failed to load: KeyboardInterrupt"),
+    "hook-returns-garbage": ('''
+from vibench import hookimpl
+
+@hookimpl
+def register_metrics(register):
+    return ["ate2", "vibench.evaluation.metrics:ATE"]
+''', "register_metrics: VibenchError: returned list"),
+    "hook-registers-garbage": ('''
+from vibench import hookimpl
+
+@hookimpl
+def register_methods(register):
+    register("m", 42, summary="s", tasks=("apr",), inputs=("camera",))
+''', "target 42 is neither 'module:Attribute' nor a class"),
+    "tasks-as-a-string": ('''
+from vibench import hookimpl
+
+@hookimpl
+def register_methods(register):
+    register("m", "x:Y", summary="s", tasks="apr", inputs=("camera",))
+''', "tasks must be a non-empty tuple of names, not 'apr'"),
+    "hook-calls-sys-exit": ('''
+import sys
+from vibench import hookimpl
+
+@hookimpl
+def register_metrics(register):
+    sys.exit("bye")
+''', "register_metrics: SystemExit: sys.exit('bye')"),
+    "no-hookimpl-marker": ('''
+def register_metrics(register):
+    register("m", "x:Y", summary="s", unit="m")
+''', "register_metrics not decorated with @vibench.hookimpl"),
+}
+
+#: Commands that must still work with each hostile plugin installed, and what their output shows.
+COMMANDS = [
+    (["plugins", "--json"], '"name": "vibench"'),
+    (["methods"], "posenet"),
+    (["metrics"], "ate"),
+    (["datasets"], "synthetic"),
+    (["--help"], "Usage: vibench"),
+]
+
+
+def run_vibench(site, args, strict=False):
+    """``python -m vibench ARGS`` in a child process that sees the plugin folder ``site``."""
+    import os
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), *sys.path]),
+           "COLUMNS": "120"}
+    env.pop("VIBENCH_LOAD_PLUGINS", None)
+    env.pop("VIBENCH_STRICT_PLUGINS", None)
+    if strict:
+        env["VIBENCH_STRICT_PLUGINS"] = "1"
+    return subprocess.run([sys.executable, "-m", "vibench", *args], capture_output=True, text=True,
+                          timeout=120, env=env)
+
+
+@pytest.mark.parametrize("case", sorted(HOSTILE))
+def test_hostile_plugin_is_skipped_with_one_warning_and_every_command_works(tmp_path, case):
+    body, named = HOSTILE[case]
+    module = "vibench_" + case.replace("-", "_")
+    make_dist(tmp_path, f"vibench-{case}", module, body)
+    for args, shown in COMMANDS:
+        proc = run_vibench(tmp_path, args)
+        assert proc.returncode == 0, (args, proc.stderr)
+        assert shown in proc.stdout, (args, proc.stdout[-500:])
+        assert "Traceback" not in proc.stderr, proc.stderr
+        warnings = [line for line in proc.stderr.splitlines() if f"vibench-{case}" in line]
+        if args == ["--help"]:  # help loads no plugins
+            assert warnings == []
+            continue
+        # a broken hook shows where its registry is used; `plugins` runs every hook
+        assert len(warnings) == 1 if args[0] == "plugins" else len(warnings) <= 1, proc.stderr
+        for line in warnings:
+            assert line.startswith("vibench: warning: plugin ") and named in line, warnings
+    rows = {r["name"]: r for r in json.loads(run_vibench(tmp_path, ["plugins", "--json"]).stdout)}
+    assert rows[f"vibench-{case}"]["status"] == "error"
+    assert named in rows[f"vibench-{case}"]["error"]
+    assert rows["vibench"]["status"] == "ok"
+
+
+@pytest.mark.parametrize("case", ["misspelled-hook", "sys-exit-at-import", "keyboard-interrupt-at-import",
+                                  "hook-returns-garbage"])
+def test_strict_plugins_reraise(tmp_path, case):
+    body, _ = HOSTILE[case]
+    make_dist(tmp_path, f"vibench-{case}", "vibench_" + case.replace("-", "_"), body)
+    proc = run_vibench(tmp_path, ["metrics"], strict=True)
+    # the plugin's own exception comes through: pluggy's error, its exit status, the interrupt
+    # (which the CLI reports as such), the registration error (a one-line user error)
+    expected, code = {"misspelled-hook": ("PluginValidationError: unknown hook 'register_method'", 1),
+                      "sys-exit-at-import": ("", 3),
+                      "keyboard-interrupt-at-import": ("error: interrupted", 130),
+                      "hook-returns-garbage": ("error: returned list", 1)}[case]
+    assert proc.returncode == code, proc.stderr
+    assert expected in proc.stderr
+
+
+def test_good_plugin_keeps_working_beside_a_hostile_one(site):
+    make_dist(site, "vibench-const", "vibench_const3",
+              GOOD_PLUGIN.format(metric="const3", method="m3", module="vibench_const3"),
+              impl=IMPL.format(value=0.5))
+    make_dist(site, "vibench-typo", "vibench_typo", HOSTILE["misspelled-hook"][0])
+    assert registry.metrics().get("const3").source == "vibench-const"
+    infos = {i.name: i for i in plugins.get_plugins().infos}
+    assert infos["vibench-const"].status == "ok"
+    assert sorted(infos["vibench-const"].hooks) == ["register_methods", "register_metrics"]
+    assert infos["vibench-typo"].status == "error" and infos["vibench-typo"].hooks == []
+
+
+def test_a_lazily_loaded_target_calling_sys_exit_is_an_error_not_an_exit(site):
+    make_dist(site, "vibench-exits", "vibench_exits", '''
+from vibench import hookimpl
+
+@hookimpl
+def register_metrics(register):
+    register("exits", "vibench_exits_impl:M", summary="s", unit="m")
+''', impl="import sys\nsys.exit(4)\n")
+    with pytest.raises(VibenchError, match=r"metric 'exits' .* cannot be loaded .*SystemExit: sys.exit\(4\)"):
+        registry.metrics().get("exits").load()
+    res = runner.invoke(app, ["metrics"])
+    assert res.exit_code == 0 and "sys.exit(4)" in res.stdout
+
+
+def test_registries_follow_the_plugin_manager(site):
+    before = registry.metrics()
+    assert registry.metrics() is before
+    make_dist(site, "vibench-late", "vibench_late",
+              GOOD_PLUGIN.format(metric="late", method="m4", module="vibench_late"),
+              impl=IMPL.format(value=1))
+    assert "late" not in before.names()
+    plugins.reset()  # a new manager: the registries are collected again
+    assert "late" in registry.metrics().names()
