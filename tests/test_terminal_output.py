@@ -1,0 +1,218 @@
+"""Terminal output (issue #14): numbers never wrap, logs carry no blank or padded lines, COLUMNS is
+honoured, validation and prediction show progress, help reads as words."""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from conftest import TINY_SETS
+from vibench import console as vc
+from vibench.cli import app
+from vibench.evaluation import report
+
+runner = CliRunner()
+
+NUMBERS = ["2.814", "0.05213", "1.234e-05", "0.6227", "1971", "4.306", "-0.0009999", "600"]
+
+
+def _records(n: int = 3) -> list[dict]:
+    stats = dict(zip(("rmse", "mean", "median", "std", "min", "max"),
+                     (2.814, 0.05213, 1.234e-05, 0.6227, 1971.0, 4.306)))
+    return [{"label": f"runs/synthetic/default/apr/posenet/seed-{k}/predictions/a-rather-long-sequence-name",
+             "metric": "ate", "quantity": "translation" if k % 2 else "orientation", "unit": "m",
+             "align": "se3", "pairs": 600, **stats, "min": -0.0009999 if k == 1 else 1971.0,
+             "max_diff": 0.01, "sync": "nearest"} for k in range(n)]
+
+
+def _render(width: int, records: list[dict]) -> str:
+    from rich.console import Console
+
+    buf = io.StringIO()
+    out = Console(file=buf, width=width, highlight=False, soft_wrap=True)
+    report.print_rich(records, out)
+    return buf.getvalue()
+
+
+@pytest.mark.parametrize("width", [40, 60, 80, 100, 120, 160, 240])
+def test_result_numbers_never_wrap_and_tables_fit(width):
+    text = _render(width, _records())
+    cells = [c for line in text.splitlines() for c in re.split(r"[\s│┃]+", line) if c]
+    for number in NUMBERS:
+        assert number in cells, (number, text)  # each number whole on one line
+    # nothing is lost: every statistic of every record is shown
+    assert sum(cells.count(n) for n in ("2.814", "0.6227", "4.306")) == 9
+    if width >= 60:  # a numeric column plus the folded key columns fits from here on
+        assert max(len(line) for line in text.splitlines()) <= width, text
+
+
+def test_wide_tables_continue_in_blocks_that_repeat_the_keys():
+    text = _render(80, _records(2))
+    headers = [line for line in text.splitlines() if line.lstrip().startswith("estimate")]
+    assert len(headers) >= 2  # the columns continue below, each block names its rows again
+    assert all("metric" in h and "quantity" in h for h in headers)
+    one = _render(200, _records(2))
+    assert len([ln for ln in one.splitlines() if "estimate" in ln]) == 1
+
+
+def test_column_blocks_keep_keys_and_order():
+    cols = [vc.Column("k", key=True), *(vc.Column(f"c{i}", numeric=True) for i in range(6))]
+    rows = [["key", *("123456789",) * 6]]
+    blocks = vc.column_blocks(cols, rows, 40)
+    assert all(b[0] == 0 for b in blocks)
+    assert [i for b in blocks for i in b[1:]] == [1, 2, 3, 4, 5, 6]
+    assert vc.column_blocks(cols, rows, 400) == [[0, 1, 2, 3, 4, 5, 6]]
+
+
+def test_trimmed_lines_drop_padding_but_keep_text():
+    buf = io.StringIO()
+    stream = vc._TrimmedLines(buf)
+    stream.write("a   \nb ")
+    stream.write(" c  ")
+    stream.write("\n  d\n")
+    assert buf.getvalue() == "a\nb  c\n  d\n"
+
+
+def test_columns_is_honoured_and_logs_default_wide(monkeypatch, capsys):
+    monkeypatch.delenv("TERMINAL_WIDTH", raising=False)
+    monkeypatch.setenv("COLUMNS", "90")
+    assert vc.console().width == 90
+    monkeypatch.setenv("TERMINAL_WIDTH", "70")
+    assert vc.console(stderr=True).width == 70
+    monkeypatch.delenv("TERMINAL_WIDTH")
+    monkeypatch.delenv("COLUMNS")
+    assert vc.console().width == vc.LOG_WIDTH
+
+
+def test_progress_in_logs_prints_lines_without_blanks_or_padding(capsys):
+    progress = vc.EpochProgress(False, "posenet")
+    for epoch in (1, 2):
+        progress.start_epoch(epoch, 2, 3)
+        for b in range(3):
+            progress.batch(b + 1, 0.5, 100.0)
+        for b in range(2):
+            vc.report_step(progress, "validation", b + 1, 2)
+        progress.end_epoch({"epoch": epoch, "train_loss": 0.5, "val_p_median": 0.25,
+                            "best": epoch == 1, "samples_per_s": 100.0, "data_wait_share": 0.1,
+                            "seconds": 1.0}, "val_p_median")
+    for b in range(4):
+        vc.report_step(progress, "predict s2", b + 1, 4)
+    err = capsys.readouterr().err
+    lines = err.splitlines()
+    assert lines[0] == ("posenet epoch 1: loss 0.5, val_p_median 0.25 *, 100 samples/s, "
+                        "data wait 10.0 %, 1.0 s")
+    assert lines[1].startswith("posenet epoch 2: loss 0.5, val_p_median 0.25, ")
+    assert re.fullmatch(r"posenet predict s2: 4 batches, \d+\.\d s", lines[2])
+    assert len(lines) == 3 and err.endswith("\n") and "\x1b" not in err
+
+
+def test_progress_on_a_terminal_shows_a_bar_and_clears_it():
+    from rich.console import Console
+
+    buf = io.StringIO()
+    out = Console(file=buf, force_terminal=True, width=80)
+    progress = vc.StepProgress(out=out)
+    for b in range(5):
+        progress.step("validation", b + 1, 5)
+    text = buf.getvalue()
+    assert "validation" in text and "5/5" in text
+    assert progress._bar is None  # finished stages close their bar
+    quiet = vc.StepProgress(quiet=True, out=Console(file=io.StringIO(), force_terminal=True))
+    quiet.step("validation", 1, 1)
+    assert quiet.out.file.getvalue() == ""
+
+
+def test_report_step_ignores_objects_without_step():
+    vc.report_step(None, "validation", 1, 1)
+    vc.report_step(object(), "validation", 1, 1)
+    seen = []
+
+    class Recorder:
+        def step(self, stage, done, total):
+            seen.append((stage, done, total))
+
+    vc.report_step(Recorder(), "predict s1", 2, 3)
+    assert seen == [("predict s1", 2, 3)]
+
+
+def test_train_and_predict_logs_show_progress_and_read_clean(tiny, monkeypatch):
+    monkeypatch.delenv("TERMINAL_WIDTH", raising=False)
+    monkeypatch.setenv("COLUMNS", "80")
+    res = runner.invoke(app, ["train", "-m", "posenet", "-d", "tiny", "--epochs", "2",
+                              "--out", str(tiny / "runs"), "--batch-size", "4",
+                              *sum((["--set", s] for s in TINY_SETS), [])])
+    assert res.exit_code == 0, res.output
+    lines = res.stderr.splitlines()
+    assert [ln.split(":")[0] for ln in lines if ln.startswith("posenet epoch")] == ["posenet epoch 1", "posenet epoch 2"]
+    assert any(re.fullmatch(r"posenet predict s2: \d+ batches, \d+\.\d s", ln) for ln in lines), lines
+    assert all(ln.strip() and ln == ln.rstrip() for ln in lines), lines  # no blank or padded lines
+    out = res.stdout.splitlines()
+    assert out and max(len(ln) for ln in out) <= 80 and all(ln == ln.rstrip() for ln in out)
+    run = tiny / "runs" / "tiny" / "default" / "apr" / "posenet" / "seed-0"
+    records = json.loads((run / "results.json").read_text())["records"]
+    shown = {c for ln in out for c in ln.split()}
+    for rec in records:  # every score is printed whole, as print_rich formats it
+        assert f"{rec['rmse']:.4g}" in shown and f"{rec['max']:.4g}" in shown
+    res = runner.invoke(app, ["predict", str(run), "--no-score"])
+    assert res.exit_code == 0, res.output
+    assert re.fullmatch(r"predict s2: \d+ batches, \d+\.\d s", res.stderr.splitlines()[0])
+    assert res.stderr.splitlines()[-1] == f"wrote 1 predictions to {run / 'predictions'}"
+
+
+def _commands(group, prefix=()):
+    import typer.main
+
+    click_group = typer.main.get_command(group) if isinstance(group, typer.Typer) else group
+    ctx = click_group.make_context("vibench", [], resilient_parsing=True)
+    for name in click_group.list_commands(ctx):
+        cmd = click_group.get_command(ctx, name)
+        yield (*prefix, name), cmd
+        if hasattr(cmd, "list_commands"):
+            yield from _commands(cmd, (*prefix, name))
+
+
+HELP_COMMANDS = [" ".join(path) for path, _ in _commands(app)]
+
+
+@pytest.mark.parametrize("command", HELP_COMMANDS)
+def test_help_metavars_read_as_words(command):
+    res = runner.invoke(app, [*command.split(), "--help"], env={"COLUMNS": "100"})
+    assert res.exit_code == 0, res.output
+    text = res.stdout
+    assert not re.search(r"<(str|int|float|bool|path|file|dir|list\[\w+\])>", text), text
+    usage = text.splitlines()[0]
+    assert "{" not in usage and "}" not in usage, usage
+    assert re.fullmatch(r"Usage: vibench [a-z ]+ \[OPTIONS\]( \[?[A-Z_]+\]?(\.\.\.)?)*( COMMAND \[ARGS\]\.\.\.)?",
+                        usage), usage
+
+
+def test_help_words_by_kind():
+    assert "Usage: vibench eval [OPTIONS] PATH..." in runner.invoke(app, ["eval", "--help"]).stdout
+    train = runner.invoke(app, ["train", "--help"], env={"COLUMNS": "120"}).stdout
+    for expected in ("-m, --method NAME", "--epochs N", "--lr NUMBER", "--out PATH",
+                     "--set KEY=VALUE", "--resume  "):
+        assert expected in train, expected
+    table = runner.invoke(app, ["table", "--help"], env={"COLUMNS": "120"}).stdout
+    assert "Usage: vibench table [OPTIONS] RESULTS..." in table
+    assert "-o, --out FILE" in table and "--rows FIELD" in table
+    assert "Usage: vibench predict [OPTIONS] RUN_DIR" in runner.invoke(app, ["predict", "--help"]).stdout
+    assert "Missing argument 'PATH'" in runner.invoke(app, ["eval"]).output
+
+
+def test_metric_letter_is_the_same_in_eval_and_table(tmp_path, pair_files):
+    for command in ("eval", "table"):
+        text = runner.invoke(app, [command, "--help"], env={"COLUMNS": "120"}).stdout
+        assert re.search(r"-m, --metric NAME", text), (command, text)
+    ref, est = pair_files
+    res = runner.invoke(app, ["eval", str(est), "--gt", str(ref), "-m", "rpe", "--format", "json"])
+    assert res.exit_code == 0, res.output
+    (tmp_path / "r.json").write_text(res.stdout)
+    a = runner.invoke(app, ["table", str(tmp_path / "r.json"), "-m", "rpe", "-o", str(tmp_path / "t.md")])
+    assert a.exit_code == 0, a.output
+    b = runner.invoke(app, ["table", str(tmp_path / "r.json"), "--metric", "rpe"])
+    assert (tmp_path / "t.md").read_text() == b.stdout and b.stdout.startswith("RPE translation")
