@@ -107,9 +107,10 @@ class Bar:
             return
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-        columns: list[Any] = [TextColumn(label.replace("[", r"\[")), BarColumn(), MofNCompleteColumn()]
+        columns: list[Any] = [TextColumn("{task.description}", markup=False), BarColumn(),
+                              MofNCompleteColumn()]
         if info:
-            columns.append(TextColumn("{task.fields[info]}"))
+            columns.append(TextColumn("{task.fields[info]}", markup=False))
         self.live = Progress(*columns, TimeRemainingColumn(), console=self.out, transient=True)
         self.live.start()
         self.task = self.live.add_task(label, total=total, info="")

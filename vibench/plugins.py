@@ -30,7 +30,7 @@ from typing import Any
 import pluggy
 
 from vibench import hookspecs
-from vibench.console import warn  # noqa: F401  (vibench.plugins.warn: part of the module's API)
+from vibench.console import warn
 
 #: What a plugin may raise at import without taking the command line down: SystemExit (sys.exit)
 #: and KeyboardInterrupt raised by the plugin's own code are reported like any other error.
@@ -105,9 +105,6 @@ def strict() -> bool:
     return os.environ.get("VIBENCH_STRICT_PLUGINS", "").strip() not in ("", "0", "false", "no")
 
 
-_strict = strict  # the name earlier releases used
-
-
 def describe(exc: BaseException) -> str:
     """``Type: message`` of an exception, on one line."""
     text = " ".join(str(exc).split())
@@ -173,17 +170,17 @@ def build_plugin_manager() -> LoadedPlugins:
         if selected is not None and normalize_dist_name(dist_name) not in selected:
             continue
         info = PluginInfo(dist_name, version, ep.value, False)
-        infos.append(info)
         try:
             plugin = ep.load()
         except PLUGIN_ERRORS as exc:
             if strict():
                 raise
+            infos.append(info)
             mark_broken(info, f"failed to load: {describe(exc)}")
             continue
-        if pm.is_registered(plugin):
-            infos.remove(info)
+        if pm.is_registered(plugin):  # a second entry point naming the same module
             continue
+        infos.append(info)
         name = f"{dist_name}:{ep.name}"
         try:
             pm.register(plugin, name=name)
