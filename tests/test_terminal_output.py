@@ -164,6 +164,29 @@ def test_train_and_predict_logs_show_progress_and_read_clean(tiny, monkeypatch):
     assert res.stderr.splitlines()[-1] == f"wrote 1 predictions to {run / 'predictions'}"
 
 
+def test_rich_progress_bars_leave_nothing_in_logs(tmp_path, pair_files):
+    # `vibench eval` (20 files or more) and `vibench data synth` drive rich's Progress themselves;
+    # off a terminal it draws nothing, and its parting empty line is dropped
+    ref, est = pair_files
+    for k in range(20):
+        (tmp_path / "many").mkdir(exist_ok=True)
+        (tmp_path / "many" / f"e{k:02d}.txt").write_text(est.read_text())
+    res = runner.invoke(app, ["eval", str(tmp_path / "many"), "--gt", str(ref), "-m", "ate"])
+    assert res.exit_code == 0, res.output
+    assert res.stderr == "", repr(res.stderr)
+    res = runner.invoke(app, ["data", "synth", "--out", str(tmp_path / "synthetic"), "--size", "16x16",
+                              "--duration", "1"])
+    assert res.exit_code == 0, res.output
+    assert res.stderr == "", repr(res.stderr)
+    buf = io.StringIO()
+    out = vc.console()
+    out.file = vc._TrimmedLines(buf)
+    out.print("kept")
+    out.print()
+    out.print("", "")
+    assert buf.getvalue() == "kept\n\n"  # a print with objects still prints, even empty ones
+
+
 def _commands(group, prefix=()):
     import typer.main
 

@@ -69,6 +69,20 @@ def _is_tty(stream: Any) -> bool:
         return False
 
 
+def _log_console_class() -> Any:
+    from rich.console import Console
+
+    class LogConsole(Console):
+        """A console for logs: rich's Progress, which draws nothing off a terminal, still prints
+        an empty line when it stops; that bare ``print()`` is dropped here."""
+
+        def print(self, *objects: Any, **kwargs: Any) -> None:
+            if objects:
+                super().print(*objects, **kwargs)
+
+    return LogConsole
+
+
 def console(stderr: bool = False) -> Any:
     """A rich Console on stdout (or stderr) following the width and log rules above."""
     from rich.console import Console
@@ -79,8 +93,10 @@ def console(stderr: bool = False) -> Any:
     if width is None and not tty:
         width = LOG_WIDTH
     # soft_wrap: text lines (messages naming paths) are never broken by rich; tables still fit
-    return Console(file=stream if tty else _TrimmedLines(stream), width=width, highlight=False,
-                   soft_wrap=True)
+    if tty:
+        return Console(file=stream, width=width, highlight=False, soft_wrap=True)
+    return _log_console_class()(file=_TrimmedLines(stream), width=width, highlight=False,
+                                soft_wrap=True)
 
 
 def note(message: str) -> None:
