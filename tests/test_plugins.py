@@ -224,7 +224,7 @@ from vibench import hookimpl
 @hookimpl
 def register_metrics(register):
     return ["ate2", "vibench.evaluation.metrics:ATE"]
-''', "register_metrics: VibenchError: returned list"),
+''', "register_metrics: returned list"),
     "hook-registers-garbage": ('''
 from vibench import hookimpl
 
@@ -263,18 +263,48 @@ COMMANDS = [
 ]
 
 
-def run_vibench(site, args, strict=False):
-    """``python -m vibench ARGS`` in a child process that sees the plugin folder ``site``."""
+def _child_env(site, strict=False):
     import os
 
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), *sys.path]),
-           "COLUMNS": "120"}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), *sys.path]), "COLUMNS": "120"}
     env.pop("VIBENCH_LOAD_PLUGINS", None)
     env.pop("VIBENCH_STRICT_PLUGINS", None)
     if strict:
         env["VIBENCH_STRICT_PLUGINS"] = "1"
+    return env
+
+
+def run_vibench(site, args, strict=False):
+    """``python -m vibench ARGS`` in a child process that sees the plugin folder ``site``."""
     return subprocess.run([sys.executable, "-m", "vibench", *args], capture_output=True, text=True,
-                          timeout=120, env=env)
+                          timeout=120, env=_child_env(site, strict))
+
+
+#: Runs several commands in one child process, each as a fresh start of vibench (the plugin
+#: manager is rebuilt, so the plugin is imported and registered again), and prints their results.
+RUN_COMMANDS = """
+import contextlib, io, json, sys
+from vibench import plugins
+from vibench.cli import app
+results = []
+for args in json.loads(sys.argv[1]):
+    plugins.reset()
+    out, err, code = io.StringIO(), io.StringIO(), 0
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            app(args, prog_name="vibench")
+        except SystemExit as exc:
+            code = exc.code or 0
+    results.append({"code": code, "stdout": out.getvalue(), "stderr": err.getvalue()})
+print(json.dumps(results))
+"""
+
+
+def run_commands(site, commands):
+    proc = subprocess.run([sys.executable, "-c", RUN_COMMANDS, json.dumps(commands)],
+                          capture_output=True, text=True, timeout=300, env=_child_env(site))
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
+    return json.loads(proc.stdout)
 
 
 @pytest.mark.parametrize("case", sorted(HOSTILE))
@@ -282,23 +312,28 @@ def test_hostile_plugin_is_skipped_with_one_warning_and_every_command_works(tmp_
     body, named = HOSTILE[case]
     module = "vibench_" + case.replace("-", "_")
     make_dist(tmp_path, f"vibench-{case}", module, body)
-    for args, shown in COMMANDS:
-        proc = run_vibench(tmp_path, args)
-        assert proc.returncode == 0, (args, proc.stderr)
-        assert shown in proc.stdout, (args, proc.stdout[-500:])
-        assert "Traceback" not in proc.stderr, proc.stderr
-        warnings = [line for line in proc.stderr.splitlines() if f"vibench-{case}" in line]
+    results = run_commands(tmp_path, [args for args, _ in COMMANDS])
+    for (args, shown), res in zip(COMMANDS, results):
+        assert res["code"] == 0, (args, res["stderr"])
+        assert shown in res["stdout"], (args, res["stdout"][-500:])
+        assert "Traceback" not in res["stderr"], res["stderr"]
+        warnings = [line for line in res["stderr"].splitlines() if f"vibench-{case}" in line]
         if args == ["--help"]:  # help loads no plugins
             assert warnings == []
             continue
         # a broken hook shows where its registry is used; `plugins` runs every hook
-        assert len(warnings) == 1 if args[0] == "plugins" else len(warnings) <= 1, proc.stderr
+        assert len(warnings) == 1 if args[0] == "plugins" else len(warnings) <= 1, res["stderr"]
         for line in warnings:
             assert line.startswith("vibench: warning: plugin ") and named in line, warnings
-    rows = {r["name"]: r for r in json.loads(run_vibench(tmp_path, ["plugins", "--json"]).stdout)}
+    rows = {r["name"]: r for r in json.loads(results[0]["stdout"])}
     assert rows[f"vibench-{case}"]["status"] == "error"
     assert named in rows[f"vibench-{case}"]["error"]
     assert rows["vibench"]["status"] == "ok"
+    # and a real process start (`python -m vibench`) says the same
+    proc = run_vibench(tmp_path, ["plugins", "--json"])
+    assert proc.returncode == 0, proc.stderr
+    assert len([ln for ln in proc.stderr.splitlines() if f"vibench-{case}" in ln]) == 1, proc.stderr
+    assert json.loads(proc.stdout) == json.loads(results[0]["stdout"])
 
 
 @pytest.mark.parametrize("case", ["misspelled-hook", "sys-exit-at-import", "keyboard-interrupt-at-import",

@@ -208,8 +208,12 @@ def _collect(kind: str, loaded: LoadedPlugins) -> Registry:
         except PLUGIN_ERRORS as exc:
             if strict():
                 raise
-            mark_broken(info, f"{KINDS[kind]}: {describe(exc)}",
-                        consequence=f"registers no {kind}s")
+            if isinstance(exc, VibenchError):  # our own message, which names the plugin already
+                what = str(exc).removeprefix(f"plugin '{info.name}': ")
+                what = what.removeprefix(f"plugin '{info.name}' ")
+            else:
+                what = describe(exc)
+            mark_broken(info, f"{KINDS[kind]}: {what}", consequence=f"registers no {kind}s")
             continue
         specs.extend(local)
     return Registry(kind, specs)
