@@ -160,7 +160,7 @@ def test_bad_inputs_give_one_line_and_no_output_file(pair_files, tmp_path):
     assert "did you mean 'json'" in _bad("eval", est, "--gt", ref, "--format", "jsn")
     assert "did you mean 'interpolate'" in _bad("eval", est, "--gt", ref, "--sync", "interp")
     msg = _bad("eval", est, "--gt", ref, "--align-frames", "2", "--out", out)
-    assert "at least 3 matched pose pairs, got 2" in msg
+    assert "--align-frames 2: se3 alignment needs at least 3 pose pairs" in msg
     # a batch where the second file is bad writes nothing at all
     assert "bad.txt" in _bad("eval", est, bad, "--gt", ref, "--out", out,
                              "--save-results", tmp_path / "zips")

@@ -12,7 +12,7 @@ from evo.core.sync_method import SyncMethod
 from evo.core.trajectory import PoseTrajectory3D
 from evo.tools import file_interface
 
-from conftest import perturb, shared, smooth_trajectory, write
+from conftest import SHARED_DATA, perturb, shared, smooth_trajectory, write
 from vibench.api import MetricOptions
 from vibench.evaluation.evaluate import EvalSettings, evaluate
 from vibench.trajectory import Trajectory
@@ -177,15 +177,109 @@ def _dedup(traj: PoseTrajectory3D) -> PoseTrajectory3D:
 
 @pytest.mark.parametrize("align", ["se3", "sim3", "none"])
 def test_euroc_v102_equals_evo(align):
+    """V102.txt repeats 4 timestamps: by default every pose is kept and paired as evo pairs it."""
     gt = shared("euroc/V1_02_medium/V102_groundtruth.csv")
     est = shared("euroc/V1_02_medium/V102.txt")
     for relation, metric in (("trans", "ate"), ("angle", "are")):
-        stats, pairs, scale, _ = evo_pipeline(evo_read(gt, "euroc"), _dedup(evo_read(est)),
+        stats, pairs, scale, _ = evo_pipeline(evo_read(gt, "euroc"), evo_read(est),
                                               relation=relation, align=align)
-        with pytest.warns(UserWarning, match="duplicate timestamp"):
-            rec = vibench_record(est, gt, metric, align=align, duplicates="first")
+        assert pairs == 798
+        with pytest.warns(UserWarning, match=r"V102.txt: 4 pose\(s\) repeat the previous pose's "
+                          "timestamp; kept every pose, as evo does"):
+            rec = vibench_record(est, gt, metric, align=align)
         assert rec["pairs"] == pairs
         assert rec["scale"] == pytest.approx(scale, rel=1e-12)
+        assert_stats(rec, stats)
+
+
+def test_euroc_v102_default_is_evo_number_and_first_drops_four():
+    gt = shared("euroc/V1_02_medium/V102_groundtruth.csv")
+    est = shared("euroc/V1_02_medium/V102.txt")
+    with pytest.warns(UserWarning):
+        rec = vibench_record(est, gt, "ate")
+    assert rec["pairs"] == 798
+    assert rec["rmse"] == pytest.approx(0.0917271152, abs=5e-11)
+    stats, pairs, _, _ = evo_pipeline(evo_read(gt, "euroc"), _dedup(evo_read(est)))
+    with pytest.warns(UserWarning, match="dropped 4 pose"):
+        first = vibench_record(est, gt, "ate", duplicates="first")
+    assert first["pairs"] == pairs == 794
+    assert_stats(first, stats)
+    from vibench.errors import InputFileError
+
+    with pytest.raises(InputFileError, match="V102.txt:[0-9]+: duplicate timestamp"):
+        vibench_record(est, gt, "ate", duplicates="error")
+
+
+#: The official TUM RGB-D fr2/desk ground truth repeats a timestamp (line 10863).
+FR2_DESK = ("tum/fr2_desk_groundtruth.txt", "tum/freiburg2_desk-groundtruth.txt",
+            "tum/rgbd_dataset_freiburg2_desk-groundtruth.txt")
+
+
+def _fr2_desk():
+    for name in FR2_DESK:
+        if (SHARED_DATA / name).exists():
+            return SHARED_DATA / name
+    pytest.skip(f"TUM fr2_desk ground truth not present in {SHARED_DATA} (looked for "
+                f"{', '.join(FR2_DESK)})")
+
+
+@pytest.mark.parametrize("align", ["se3", "none"])
+def test_tum_fr2_desk_groundtruth_with_a_repeated_stamp_equals_evo(tmp_path, align):
+    gt_path = _fr2_desk()
+    gt = evo_read(gt_path)
+    assert np.any(np.diff(gt.timestamps) == 0)
+    # an estimate at ~10 Hz with the reference's own stamps, perturbed: pairs hit the repeat
+    ref = read_tum_plain(gt_path)
+    est = perturb(ref.subset(np.arange(0, len(ref), 10)), seed=3)
+    est_path = write(tmp_path, "est.txt", est)
+    for relation, metric in (("trans", "ate"), ("angle", "are")):
+        stats, pairs, _, _ = evo_pipeline(gt, evo_read(est_path), relation=relation, align=align)
+        with pytest.warns(UserWarning, match="repeat the previous pose's timestamp"):
+            rec = vibench_record(est_path, gt_path, metric, align=align)
+        assert rec["pairs"] == pairs
+        assert_stats(rec, stats)
+    # roles swapped: the ground truth (with its repeat) scored against the sparse file
+    stats, pairs, _, _ = evo_pipeline(evo_read(est_path), gt, align=align)
+    with pytest.warns(UserWarning, match="repeat the previous pose's timestamp"):
+        rec = vibench_record(gt_path, est_path, "ate", align=align)
+    assert rec["pairs"] == pairs
+    assert_stats(rec, stats)
+
+
+def read_tum_plain(path):
+    import warnings
+
+    from vibench.trajectory import read_trajectory
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return read_trajectory(path)
+
+
+@pytest.mark.parametrize("side", ["estimate", "reference"])
+@pytest.mark.parametrize("sync", ["nearest", "interpolate"])
+def test_repeated_stamps_equal_evo_on_either_side(tmp_path, side, sync):
+    """Repeats in the shorter trajectory (two poses, one partner) and in the longer one (evo takes
+    the last repeat from above and the first from below): every number is evo's."""
+    ref = smooth_trajectory(n=2000, rate=200.0)
+    est = perturb(ref).subset(np.arange(1, 2000, 20))
+    rng = np.random.default_rng(2)
+    est = Trajectory(est.t + rng.uniform(-0.003, 0.003, len(est)), est.xyz, est.q)
+    if side == "estimate":
+        rep = np.sort(np.concatenate([np.arange(len(est)), [5, 5, 17, 40, 41]]))
+        est = est.subset(rep)
+        est = Trajectory(est.t, est.xyz + rng.normal(0, 0.01, est.xyz.shape), est.q)
+    else:
+        rep = np.sort(np.concatenate([np.arange(len(ref)), [100, 101, 400, 400, 1500]]))
+        ref = ref.subset(rep)
+        ref = Trajectory(ref.t, ref.xyz + rng.normal(0, 0.01, ref.xyz.shape), ref.q)
+    ref_path, est_path = write(tmp_path, "ref.txt", ref), write(tmp_path, "est.txt", est)
+    for relation, metric in (("trans", "ate"), ("angle", "are")):
+        stats, pairs, _, _ = evo_pipeline(evo_read(ref_path), evo_read(est_path),
+                                          relation=relation, sync=sync)
+        with pytest.warns(UserWarning, match="repeat the previous pose's timestamp"):
+            rec = vibench_record(est_path, ref_path, metric, sync=sync)
+        assert rec["pairs"] == pairs
         assert_stats(rec, stats)
 
 

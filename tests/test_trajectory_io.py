@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -113,7 +115,6 @@ BAD = {
     "nan": ("1 0 0 0 0 0 0 1\n2 0 0 nan 0 0 0 1\n", r"x.txt:2: column 4: nan is not a finite number"),
     "inf": ("# h\n1 0 0 0 0 0 0 1\n2 0 0 0 0 0 0 inf\n", r"x.txt:3: column 8: inf is not a finite"),
     "zero quaternion": ("1 0 0 0 0 0 0 1\n2 0 0 0 0 0 0 0\n", r"x.txt:2: quaternion has zero norm"),
-    "duplicate": ("1 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n", r"x.txt:2: duplicate timestamp"),
     "decreasing": ("# c\n2 0 0 0 0 0 0 1\n\n1 0 0 0 0 0 0 1\n", r"x.txt:4: decreasing timestamp"),
 }
 
@@ -153,6 +154,126 @@ def test_duplicates_first_policy(tmp_path):
     with pytest.warns(TrajectoryWarning, match="dropped 1 pose"):
         traj = read_trajectory(path, duplicates="first")
     assert traj.t.tolist() == [1.0, 2.0] and traj.xyz[:, 0].tolist() == [0.0, 1.0]
+
+
+def test_duplicates_are_kept_by_default_with_one_warning(tmp_path):
+    path = tmp_path / "x.txt"
+    path.write_text("1 0 0 0 0 0 0 1\n1 5 0 0 0 0 0 1\n2 1 0 0 0 0 0 1\n2 2 0 0 0 0 0 1\n"
+                    "3 3 0 0 0 0 0 1\n")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        traj = read_trajectory(path)
+    assert [str(w.message) for w in caught] == [
+        f"{path}: 2 pose(s) repeat the previous pose's timestamp; kept every pose, as evo does "
+        "(--duplicates first keeps the first of each, --duplicates error refuses)"]
+    assert traj.t.tolist() == [1.0, 1.0, 2.0, 2.0, 3.0]
+    assert traj.xyz[:, 0].tolist() == [0.0, 5.0, 1.0, 2.0, 3.0]
+
+
+def test_duplicates_error_policy_names_the_line(tmp_path):
+    path = tmp_path / "x.txt"
+    path.write_text("# h\n1 0 0 0 0 0 0 1\n2 0 0 0 0 0 0 1\n2 0 0 0 0 0 0 1\n")
+    with pytest.raises(InputFileError, match=r"x.txt:4: duplicate timestamp 2.000000000 "
+                       r"\(previous 2.000000000 at line 3\); timestamps must not repeat"):
+        read_trajectory(path, duplicates="error")
+    with pytest.raises(UnknownNameError, match="did you mean 'first'"):
+        read_trajectory(path, duplicates="frist")
+
+
+def test_decreasing_timestamps_are_an_error_under_every_policy(tmp_path):
+    path = tmp_path / "x.txt"
+    path.write_text("1 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n0.5 0 0 0 0 0 0 1\n")
+    for policy in ("keep", "first", "error"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            with pytest.raises(InputFileError, match="x.txt:[23]: (decreasing|duplicate) timestamp"):
+                read_trajectory(path, duplicates=policy)
+
+
+def test_duplicate_stamps_share_their_partner_as_in_evo():
+    """Two estimate poses at one stamp both pair with that stamp's reference pose (evo does);
+    poses at different stamps still never share a partner."""
+    ref = smooth_trajectory(n=10, rate=1.0, t0=0.0)
+    est_t = np.array([0.001, 0.001, 1.002, 2.0, 2.004, 5.0])
+    est = Trajectory(est_t, np.arange(18.0).reshape(6, 3), np.tile([0, 0, 0, 1.0], (6, 1)))
+    assoc = associate(ref, est, max_diff=0.01)
+    assert assoc.est.t.tolist() == [0.001, 0.001, 1.002, 2.0, 5.0]
+    assert assoc.ref.t.tolist() == [0.0, 0.0, 1.0, 2.0, 5.0]
+
+
+W_FIRST = "the quaternions look w-first"
+
+
+def test_w_first_tum_file_gets_a_warning(tmp_path):
+    ref = smooth_trajectory(n=500).subset(slice(0, 40))  # small rotations: |qw| > 0.9 throughout
+    assert np.all(np.abs(ref.q[:, 3]) > 0.9)
+    path = tmp_path / "wfirst.txt"
+    rows = np.column_stack([ref.t, ref.xyz, ref.q[:, [3, 0, 1, 2]]])
+    np.savetxt(path, rows)
+    with pytest.warns(TrajectoryWarning, match=rf"wfirst.txt: {W_FIRST} \(\|qx\| > 0.9 in 100% "
+                      r".*move the qw column to the end"):
+        read_trajectory(path)
+    np.savetxt(path, np.column_stack([ref.t, ref.xyz, ref.q]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        read_trajectory(path)  # the same file in xyzw order: no warning
+
+
+@pytest.mark.parametrize("name", ["euroc/V1_02_medium/V102_groundtruth.csv",
+                                  "tum/freiburg1_xyz-groundtruth.txt", "euroc/V1_02_medium/V102.txt"])
+def test_real_xyzw_files_do_not_look_w_first(tmp_path, name):
+    """EuRoC's body frame and TUM fr1 have |qx| as their largest component for long stretches."""
+    traj = read_trajectory(shared(name))
+    out = tmp_path / "x.txt"
+    np.savetxt(out, np.column_stack([traj.t, traj.xyz, traj.q])[:100])
+    assert np.argmax(np.abs(traj.q[:100]), axis=1).tolist().count(0) >= 60
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        read_trajectory(out)
+
+
+ROTATION = r"rotation block is not a rotation"
+
+
+@pytest.mark.parametrize("block,pattern", [
+    ("0 0 0 0 0 0 0 0 0", rf"{ROTATION} \(max \|R\^T R - I\| = 1, det 0; 1 such pose"),
+    ("2 0 0 0 2 0 0 0 2", rf"{ROTATION} \(max \|R\^T R - I\| = 3, det 8;"),
+    ("-1 0 0 0 1 0 0 0 1", rf"{ROTATION} \(max \|R\^T R - I\| = 0, det -1;"),
+])
+def test_kitti_blocks_that_are_not_rotations_are_errors(tmp_path, block, pattern):
+    r = block.split()
+    bad = f"{r[0]} {r[1]} {r[2]} 1 {r[3]} {r[4]} {r[5]} 2 {r[6]} {r[7]} {r[8]} 3"
+    path = tmp_path / "poses.txt"
+    path.write_text("1 0 0 0 0 1 0 0 0 0 1 0\n" + bad + "\n")
+    with pytest.raises(InputFileError, match=rf"poses.txt:2: {pattern}") as info:
+        read_trajectory(path, "kitti")
+    assert "\n" not in str(info.value)
+    pose = tmp_path / "pose.txt"
+    pose.write_text("0 1 0 0 0 0 1 0 0 0 0 1 0\n0.1 " + bad + "\n")
+    with pytest.raises(InputFileError, match=rf"pose.txt:2: {ROTATION}"):
+        read_trajectory(pose, "penncosyvio")
+
+
+def test_seconds_in_a_euroc_csv_get_a_unit_hint(tmp_path):
+    path = tmp_path / "data.csv"
+    path.write_text("#timestamp,x,y,z,qw,qx,qy,qz\n"
+                    "1403636580.838555,1.0,2.0,3.0,1.0,0.0,0.0,0.0\n"
+                    "1403636580.888555,1.1,2.0,3.0,1.0,0.0,0.0,0.0\n")
+    with pytest.raises(InputFileError, match=r"data.csv:2: timestamp 1403636580.838555 has a "
+                       r"fractional part: EuRoC csv timestamps are integer nanoseconds, these look "
+                       r"like seconds \(multiply them by 1e9\)"):
+        read_trajectory(path)
+
+
+def test_comma_separated_tum_file_gets_a_format_hint(tmp_path):
+    path = tmp_path / "est.txt"
+    path.write_text("1.5,0,0,0,0,0,0,1\n1.6,0,0,0,0,0,0,1\n")
+    with pytest.raises(InputFileError, match=r"est.txt:1: timestamp 1.5 has a fractional part.*"
+                       r"must be space-separated, not comma-separated"):
+        read_trajectory(path)  # detected as a EuRoC csv by its commas
+    with pytest.raises(InputFileError, match=r"est.txt:1: expected 8 columns .*found 1; the line "
+                       r"is comma-separated, but this format is space-separated"):
+        read_trajectory(path, "tum")
 
 
 def test_ns_versus_seconds_is_explained(tmp_path):

@@ -15,9 +15,16 @@ Formats (``read_trajectory(path, fmt="auto")``):
                  (PennCOSYVIO ``pose.txt``; seconds from the start of the sequence).
 
 Every reader validates: missing or empty file, wrong column count, non-numeric fields, NaN/inf,
-zero-norm quaternions, non-increasing or duplicate timestamps -- each a one-line
-:class:`~vibench.errors.InputFileError` naming the file and line. Non-unit quaternions are
-normalised, with a warning when any deviates from unit norm by more than ``1e-3``.
+zero-norm quaternions, rotation blocks that are not rotations (KITTI, PennCOSYVIO), decreasing
+timestamps -- each a one-line :class:`~vibench.errors.InputFileError` naming the file and line.
+Non-unit quaternions are normalised, with a warning when any deviates from unit norm by more than
+``1e-3``. A TUM file whose quaternions look w-first gets a warning. Files that look like another
+format (seconds in a EuRoC csv, commas in a TUM file) get a hint saying so.
+
+Duplicate timestamps (``duplicates=``): ``keep`` (default) keeps every pose, as evo does, with one
+warning naming the file and the count; the association then pairs every pose of a repeated stamp
+with that stamp's partner, as evo's does, so the numbers equal evo's. ``first`` keeps the first
+pose of each stamp; ``error`` refuses the file.
 """
 
 from __future__ import annotations
@@ -35,6 +42,15 @@ from vibench.errors import InputFileError, UnknownNameError, VibenchError
 
 FORMATS = ("tum", "euroc", "kitti", "penncosyvio")
 _QUAT_WARN_TOL = 1e-3
+#: A 3x3 block is a rotation when ``max |R^T R - I| <= tol`` and ``det R > 0`` (text files with
+#: six decimals are orthonormal to ~1e-6; KITTI's own files to 1e-6).
+_ROTATION_TOL = 1e-2
+#: TUM quaternions look w-first when ``|qx| > _W_FIRST_MIN`` in this share of the poses: read as
+#: xyzw every pose is then turned ~180 degrees about x, read w-first every pose is within ~50
+#: degrees of the identity (an estimate that starts at the identity, an attitude near level).
+#: ``|qx|`` merely being the largest is common in honest files (EuRoC's body frame, TUM fr1).
+_W_FIRST_SHARE = 0.99
+_W_FIRST_MIN = 0.9
 
 
 class TrajectoryWarning(UserWarning):
@@ -135,8 +151,12 @@ def _diagnose(path: Path, delimiter: str | None, ncols: tuple[int, ...], what: s
             return InputFileError(path, "trailing delimiter at the end of the line", lineno)
         if len(fields) not in ncols:
             want = " or ".join(str(n) for n in ncols)
+            hint = ""
+            if delimiter is None and any("," in f for f in fields):
+                hint = ("; the line is comma-separated, but this format is space-separated "
+                        "(convert the commas to spaces, or name the format with --est-format/--gt-format)")
             return InputFileError(
-                path, f"expected {want} columns ({what}), found {len(fields)}", lineno
+                path, f"expected {want} columns ({what}), found {len(fields)}{hint}", lineno
             )
         for col, token in enumerate(fields, start=1):
             try:
@@ -181,6 +201,37 @@ def _read_matrix(path: Path, delimiter: str | None, ncols: tuple[int, ...], what
     return mat
 
 
+def _check_rotations(path: Path, rot: np.ndarray, delimiter: str | None) -> None:
+    """Refuse 3x3 blocks that are not rotations (zeros, ``2 I``, reflections), naming the line."""
+    gram = np.einsum("nji,njk->nik", rot, rot) - np.eye(3)
+    err = np.abs(gram).max(axis=(1, 2))
+    det = np.linalg.det(rot)
+    bad = np.flatnonzero((err > _ROTATION_TOL) | (det <= 0) | ~np.isfinite(err))
+    if bad.size:
+        row = int(bad[0])
+        raise InputFileError(
+            path,
+            f"rotation block is not a rotation (max |R^T R - I| = {err[row]:.3g}, det {det[row]:.3g}; "
+            f"{bad.size} such pose(s)); expected an orthonormal 3x3 block with det +1",
+            _line_of_row(path, delimiter, row),
+        )
+
+
+def _warn_if_w_first(path: Path, q: np.ndarray, meta: dict[str, str]) -> None:
+    """Warn when the ``qx`` column of a TUM file behaves like the scalar ``w``."""
+    if len(q) < 3 or "kind" in meta:  # vibench's own predictions are xyzw by construction
+        return
+    share = float(np.mean(np.abs(q[:, 0]) > _W_FIRST_MIN))  # q is normalised
+    if share >= _W_FIRST_SHARE:
+        warnings.warn(
+            f"{path}: the quaternions look w-first (|qx| > {_W_FIRST_MIN} in {100 * share:.0f}% "
+            "of the poses, as a scalar would be); TUM is 't tx ty tz qx qy qz qw' (scalar last): "
+            "if the file is 't tx ty tz qw qx qy qz', move the qw column to the end",
+            TrajectoryWarning,
+            stacklevel=4,
+        )
+
+
 def _header_meta(path: Path) -> dict[str, str]:
     """``# key: value`` lines at the top of a file."""
     meta: dict[str, str] = {}
@@ -208,7 +259,7 @@ def _finish(
     t_ns: np.ndarray | None = None,
     meta: dict[str, str] | None = None,
     stamped: bool = True,
-    duplicates: str = "error",
+    duplicates: str = "keep",
 ) -> Trajectory:
     """Validate quaternions and timestamps, normalise, and build the Trajectory."""
     norms = np.linalg.norm(q, axis=1)
@@ -228,31 +279,36 @@ def _finish(
     traj = Trajectory(t, xyz, q, t_ns, meta or {}, str(path), stamped)
     if stamped and len(t) > 1:
         steps = np.diff(t_ns) if t_ns is not None else np.diff(t)
-        if duplicates == "first" and np.any(steps == 0):
-            keep = np.concatenate(([True], steps != 0))
+        bad = np.flatnonzero(steps <= 0 if duplicates == "error" else steps < 0)
+        if bad.size:
+            i = int(bad[0]) + 1
+            kind = "duplicate" if steps[bad[0]] == 0 else "decreasing"
+            if kind == "duplicate":
+                hint = ("; timestamps must not repeat with --duplicates error (the default, keep, "
+                        "keeps every pose as evo does; first keeps the first of each)")
+            else:
+                hint = "; timestamps must not decrease"
+            raise InputFileError(
+                path,
+                f"{kind} timestamp {t[i]:.9f} (previous {t[i - 1]:.9f} at line "
+                f"{_line_of_row(path, delimiter, i - 1)}){hint}",
+                _line_of_row(path, delimiter, i),
+            )
+        repeated = int(np.sum(steps == 0))
+        if repeated and duplicates == "first":
             warnings.warn(
-                f"{path}: dropped {int(np.sum(~keep))} pose(s) with a duplicate timestamp "
+                f"{path}: dropped {repeated} pose(s) with a duplicate timestamp "
                 "(kept the first of each)",
                 TrajectoryWarning,
                 stacklevel=3,
             )
-            rows = np.flatnonzero(keep)
-            traj = traj.subset(rows)
-            steps = np.diff(traj.t_ns) if traj.t_ns is not None else np.diff(traj.t)
-        else:
-            rows = None
-        bad = np.flatnonzero(steps <= 0)
-        if bad.size:
-            i = int(bad[0]) + 1
-            row = int(rows[i]) if rows is not None else i
-            prev = int(rows[i - 1]) if rows is not None else i - 1
-            kind = "duplicate" if steps[bad[0]] == 0 else "decreasing"
-            hint = " (use --duplicates first to keep the first pose of each)" if kind == "duplicate" else ""
-            raise InputFileError(
-                path,
-                f"{kind} timestamp {t[row]:.9f} (previous {t[prev]:.9f} at line "
-                f"{_line_of_row(path, delimiter, prev)}); timestamps must increase strictly{hint}",
-                _line_of_row(path, delimiter, row),
+            traj = traj.subset(np.concatenate(([0], np.flatnonzero(steps != 0) + 1)))
+        elif repeated:
+            warnings.warn(
+                f"{path}: {repeated} pose(s) repeat the previous pose's timestamp; kept every pose, "
+                "as evo does (--duplicates first keeps the first of each, --duplicates error refuses)",
+                TrajectoryWarning,
+                stacklevel=3,
             )
     return traj
 
@@ -317,7 +373,7 @@ def _exact_ns_fixed_width(path: Path, rows: int) -> np.ndarray | None:
     return ns * 10 ** (9 - frac_len)
 
 
-def read_tum(path: str | Path, duplicates: str = "error") -> Trajectory:
+def read_tum(path: str | Path, duplicates: str = "keep") -> Trajectory:
     """Read a TUM trajectory file (strict 8 columns)."""
     path = Path(path)
     mat = _read_matrix(path, None, (8,), "TUM: t tx ty tz qx qy qz qw")
@@ -330,13 +386,16 @@ def read_tum(path: str | Path, duplicates: str = "error") -> Trajectory:
 
             col = pd.read_csv(path, sep=r"\s+", comment="#", header=None, usecols=[0], dtype=str)
             t_ns = _exact_ns(col[0].to_numpy())
-    return _finish(
+    meta = _header_meta(path)
+    traj = _finish(
         path, mat[:, 0], mat[:, 1:4], mat[:, 4:8], None,
-        t_ns=t_ns, meta=_header_meta(path), duplicates=duplicates,
+        t_ns=t_ns, meta=meta, duplicates=duplicates,
     )
+    _warn_if_w_first(path, traj.q, meta)
+    return traj
 
 
-def read_euroc(path: str | Path, duplicates: str = "error") -> Trajectory:
+def read_euroc(path: str | Path, duplicates: str = "keep") -> Trajectory:
     """Read an EuRoC ASL ground-truth csv (17 or 8 columns; ns timestamps; w-first quaternions)."""
     import pandas as pd
 
@@ -350,6 +409,16 @@ def read_euroc(path: str | Path, duplicates: str = "error") -> Trajectory:
     if np.char.isdigit(stamps).all():
         t_ns = stamps.astype(np.int64)
     else:  # ns written as floats (e.g. "1.403636580838555e+18"): exact only to float precision
+        fractional = np.flatnonzero(mat[:, 0] != np.round(mat[:, 0]))
+        if fractional.size:
+            row = int(fractional[0])
+            raise InputFileError(
+                path,
+                f"timestamp {stamps[row]} has a fractional part: EuRoC csv timestamps are integer "
+                "nanoseconds, these look like seconds (multiply them by 1e9); a TUM file "
+                "('t tx ty tz qx qy qz qw', seconds) must be space-separated, not comma-separated",
+                _line_of_row(path, ",", row),
+            )
         t_ns = np.round(mat[:, 0]).astype(np.int64)
     t = t_ns / 1e9
     q = mat[:, [5, 6, 7, 4]]  # w,x,y,z -> x,y,z,w
@@ -364,12 +433,13 @@ def find_times_file(path: Path) -> Path | None:
 
 
 def read_kitti(
-    path: str | Path, times: str | Path | None = None, duplicates: str = "error"
+    path: str | Path, times: str | Path | None = None, duplicates: str = "keep"
 ) -> Trajectory:
     """Read KITTI poses (3x4 row-major per line), with timestamps from a times file if any."""
     path = Path(path)
     mat = _read_matrix(path, None, (12,), "KITTI: 3x4 pose matrix, row-major")
     rot = mat[:, [0, 1, 2, 4, 5, 6, 8, 9, 10]].reshape(-1, 3, 3)
+    _check_rotations(path, rot, None)
     xyz = mat[:, [3, 7, 11]]
     q = geometry.from_matrix(rot)
     times_path = Path(times) if times is not None else find_times_file(path)
@@ -386,11 +456,12 @@ def read_kitti(
     return _finish(path, tmat[:, 0], xyz, q, None, meta=meta, duplicates=duplicates)
 
 
-def read_penncosyvio(path: str | Path, duplicates: str = "error") -> Trajectory:
+def read_penncosyvio(path: str | Path, duplicates: str = "keep") -> Trajectory:
     """Read PennCOSYVIO ground truth ``pose.txt`` (t + 3x4 row-major, seconds from start)."""
     path = Path(path)
     mat = _read_matrix(path, None, (13,), "PennCOSYVIO: t r11 r12 r13 tx r21 ... r33 tz")
     rot = mat[:, [1, 2, 3, 5, 6, 7, 9, 10, 11]].reshape(-1, 3, 3)
+    _check_rotations(path, rot, None)
     xyz = mat[:, [4, 8, 12]]
     return _finish(
         path, mat[:, 0], xyz, geometry.from_matrix(rot), None,
@@ -425,19 +496,20 @@ def detect_format(path: str | Path) -> str:
     )
 
 
-DUPLICATE_POLICIES = ("error", "first")
+DUPLICATE_POLICIES = ("keep", "first", "error")
 
 
 def read_trajectory(
     path: str | Path,
     fmt: str = "auto",
     times: str | Path | None = None,
-    duplicates: str = "error",
+    duplicates: str = "keep",
 ) -> Trajectory:
     """Read a trajectory file in any supported format (``fmt="auto"`` detects it).
 
-    ``duplicates="first"`` drops poses whose timestamp repeats the previous one (keeping the
-    first) with a warning, instead of the default error.
+    Duplicate timestamps: ``duplicates="keep"`` keeps every pose (evo's behaviour), ``"first"``
+    drops poses whose timestamp repeats the previous one, both with a warning; ``"error"``
+    refuses the file.
     """
     if duplicates not in DUPLICATE_POLICIES:
         raise UnknownNameError("duplicates policy", duplicates, DUPLICATE_POLICIES)
@@ -520,15 +592,22 @@ def _nearest(s1: np.ndarray, s2: np.ndarray, max_diff: float) -> tuple[np.ndarra
     return i1, i2
 
 
-def _one_to_one(i_short: np.ndarray, i_long: np.ndarray, dt: np.ndarray) -> np.ndarray:
-    """Mask keeping, for every long-side index used more than once, only its closest pair."""
+def _one_to_one(
+    i_short: np.ndarray, i_long: np.ndarray, dt: np.ndarray, stamps_short: np.ndarray
+) -> np.ndarray:
+    """Mask keeping, for every long-side index used more than once, only its closest pair.
+
+    Poses of the short side that share one timestamp (duplicates kept, as evo keeps them) are one
+    instant: they all keep the partner of that instant, as in evo.
+    """
     keep = np.ones(len(i_short), dtype=bool)
     if len(i_long) < 2:
         return keep
     order = np.lexsort((dt, i_long))  # by long index, then by time difference
     sorted_long = i_long[order]
-    dup = np.concatenate(([False], sorted_long[1:] == sorted_long[:-1]))
-    keep[order[dup]] = False
+    first = np.concatenate(([True], sorted_long[1:] != sorted_long[:-1]))
+    best = order[np.flatnonzero(first)[np.cumsum(first) - 1]]  # closest pair of each group
+    keep[order] = stamps_short[i_short[order]] == stamps_short[i_short[best]]
     return keep
 
 
@@ -561,7 +640,9 @@ def associate(
     ``nearest`` follows evo's ``associate_trajectories``: starting from the trajectory with fewer
     poses, each pose takes the nearest-in-time pose of the other within ``max_diff`` (after adding
     ``t_offset`` to the estimate's stamps). Unlike evo, pairs are one to one: if two poses would
-    take the same partner, only the closer pair is kept (evo would use that partner twice).
+    take the same partner, only the closer pair is kept (evo would use that partner twice) --
+    except poses that share one timestamp (duplicates), which all keep that stamp's partner, as
+    in evo, so a file with duplicate stamps scores exactly as evo scores it.
 
     ``interpolate`` keeps the estimate poses that have a reference pose within ``max_diff`` and
     interpolates the reference at their stamps (linear position, slerp rotation; evo's
@@ -588,11 +669,11 @@ def associate(
     if len(ref) > len(est):
         i_est, i_ref = _nearest(est_t, ref.t, max_diff)
         dt = np.abs(ref.t[i_ref] - est_t[i_est])
-        keep = _one_to_one(i_est, i_ref, dt)
+        keep = _one_to_one(i_est, i_ref, dt, est_t)
     else:
         i_ref, i_est = _nearest(ref.t, est_t, max_diff)
         dt = np.abs(ref.t[i_ref] - est_t[i_est])
-        keep = _one_to_one(i_ref, i_est, dt)
+        keep = _one_to_one(i_ref, i_est, dt, ref.t)
     i_ref, i_est = i_ref[keep], i_est[keep]
     if len(i_est) == 0:
         raise VibenchError(_time_ranges_message(ref, est, max_diff, t_offset))

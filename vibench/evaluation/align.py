@@ -120,13 +120,12 @@ def estimate(assoc: Association, mode: str, frames: int | None = None) -> Alignm
         r = geometry.to_matrix(ref.q[0]) @ geometry.to_matrix(est.q[0]).T
         return Alignment(mode, r, ref.xyz[0] - r @ est.xyz[0], 1.0, 1)
     n = len(est) if frames is None else min(int(frames), len(est))
-    if frames is not None and frames < 1:
-        raise VibenchError(f"--align-frames must be at least 1, got {frames}")
+    if frames is not None and frames < 3:  # the option, not the data: an error for every file
+        raise VibenchError(f"--align-frames {frames}: {mode} alignment needs at least 3 pose pairs")
     if n < 3:
         raise AlignmentError(
             f"{mode} alignment needs at least 3 matched pose pairs, got {n}"
-            + (f" (from --align-frames {frames})" if frames is not None and frames < 3 else "")
-            + f" between {est.path or 'estimate'} and {ref.path or 'reference'}"
+            f" between {est.path or 'estimate'} and {ref.path or 'reference'}"
         )
     x, y = est.xyz[:n], ref.xyz[:n]
     used = n if frames is not None else None

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import re
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -20,13 +22,50 @@ from vibench.trajectory import Association, Trajectory, associate, read_trajecto
 TRAJECTORY_SUFFIXES = (".tum", ".txt", ".csv")
 #: Files in prediction folders that are not trajectories (written beside vibench's predictions).
 SIDE_FILES = (".relative.txt", ".variance.txt", "_times.txt")
+#: Files of run folders and tools' layouts that are never estimates.
+NOT_TRAJECTORIES = ("times.txt", "metrics.csv")
+#: rpg_trajectory_evaluation's ground truth beside its ``stamped_traj_estimate*.txt``.
+RPG_GROUNDTRUTH = "stamped_groundtruth.txt"
+
+
+class EvaluationWarning(UserWarning):
+    """A trajectory was scored with NaN (degenerate alignment); the batch goes on."""
 
 
 def is_trajectory_name(name: str) -> bool:
     """Whether a file found in a folder is scored: trajectory suffix, not hidden, not a side file."""
     low = name.lower()
     return (low.endswith(TRAJECTORY_SUFFIXES) and not low.startswith(".")
-            and not low.endswith(SIDE_FILES) and low != "times.txt")
+            and not low.endswith(SIDE_FILES) and low not in NOT_TRAJECTORIES)
+
+
+def _is_run_folder(folder: Path) -> bool:
+    """A vibench run folder (``config.json`` beside ``predictions/``)."""
+    return (folder / "config.json").is_file() and (folder / "predictions").is_dir()
+
+
+def _trajectory_files(folder: Path, gt: Path | None) -> list[Path]:
+    """The estimates in a folder tree: in vibench run folders only ``predictions/`` is searched;
+    side files, ``metrics.csv`` and the reference itself (``--gt`` FILE, or rpg's
+    ``stamped_groundtruth.txt`` when it is its folder's reference) are skipped."""
+    gt_file = gt.resolve() if gt is not None and gt.is_file() else None
+    found: list[Path] = []
+    for root, dirs, files in os.walk(folder):
+        here = Path(root)
+        if _is_run_folder(here):
+            dirs[:] = ["predictions"]
+            files = []
+        dirs.sort()
+        for name in files:
+            path = here / name
+            if not is_trajectory_name(name) or not path.is_file():
+                continue
+            if gt_file is not None and path.resolve() == gt_file:
+                continue
+            if name == RPG_GROUNDTRUTH and gt is None:
+                continue
+            found.append(path)
+    return sorted(found)
 
 
 @dataclass
@@ -41,13 +80,14 @@ class EvalSettings:
     gt_format: str = "auto"
     est_times: str | None = None
     gt_times: str | None = None
-    duplicates: str = "error"
+    duplicates: str = "keep"  # keep (as evo) | first | error
     options: MetricOptions = field(default_factory=MetricOptions)
     data_root: str | None = None  # for ground truth found through a `# dataset:` header
     datasets_file: str | None = None
-    #: "error": a degenerate alignment stops the evaluation (the CLI); "nan": the metric's record
-    #: gets NaN statistics and a ``note`` (scoring runs of trivial references, static estimates).
-    on_degenerate: str = "error"
+    #: "nan": a degenerate alignment (static or collinear positions, too few pairs) gives the
+    #: metric's record NaN statistics and a ``note``, with one :class:`EvaluationWarning` naming
+    #: the file, and the batch goes on; "error": it stops the evaluation.
+    on_degenerate: str = "nan"
 
 
 @dataclass
@@ -63,13 +103,15 @@ class EvalResult:
 # ----------------------------------------------------------------------------- inputs
 
 
-def expand_estimates(paths: Iterable[str | Path]) -> list[Path]:
-    """Files as given; folders give their trajectory files (recursively, sorted)."""
+def expand_estimates(paths: Iterable[str | Path], gt: str | Path | None = None) -> list[Path]:
+    """Files as given; folders give their trajectory files (recursively, sorted; see
+    :func:`_trajectory_files` for what is skipped). ``gt``: the ``--gt`` argument."""
     out: list[Path] = []
+    gt_path = Path(gt) if gt is not None else None
     for raw in paths:
         p = Path(raw)
         if p.is_dir():
-            found = sorted(f for f in p.rglob("*") if f.is_file() and is_trajectory_name(f.name))
+            found = _trajectory_files(p, gt_path)
             if not found:
                 raise InputFileError(p, "folder holds no trajectory files (*.tum, *.txt, *.csv)")
             out.extend(found)
@@ -91,23 +133,49 @@ _GT_INSIDE = (
 _GT_SUFFIXES = ("", "_gt", "_groundtruth", "-groundtruth", ".gt")
 
 
-def find_reference(gt_dir: Path, sequence: str) -> Path:
-    """The ground-truth file for ``sequence`` in a folder (by file stem or sub-folder name)."""
+def _reference_candidates(gt_dir: Path, name: str) -> list[Path]:
     hits: list[Path] = []
     for suffix in _GT_SUFFIXES:
         for ext in TRAJECTORY_SUFFIXES:
-            cand = gt_dir / f"{sequence}{suffix}{ext}"
+            cand = gt_dir / f"{name}{suffix}{ext}"
             if cand.is_file():
                 hits.append(cand)
-    sub = gt_dir / sequence
+    sub = gt_dir / name
     if sub.is_dir():
         hits.extend(sub / rel for rel in _GT_INSIDE if (sub / rel).is_file())
+    return hits
+
+
+def sequence_folders(sequence: str, dataset: str | None = None,
+                     datasets_file: str | None = None) -> list[str]:
+    """The folder names datasets.yaml maps ``sequence`` to (``V1_02`` -> ``V1_02_medium``): of
+    ``dataset`` when known, else of every dataset that has the sequence."""
+    from vibench.data.config import load_registry
+
+    entries = load_registry(datasets_file)
+    if dataset in entries:
+        entries = {dataset: entries[dataset]}
+    folders = [cfg.sequences[sequence] for cfg in entries.values() if sequence in cfg.sequences]
+    return [f for f in dict.fromkeys(folders) if f != sequence and "/" not in f and ".." not in f]
+
+
+def find_reference(gt_dir: Path, sequence: str, dataset: str | None = None,
+                   datasets_file: str | None = None) -> Path:
+    """The ground-truth file for ``sequence`` in a folder (by file stem or sub-folder name; a
+    sequence's folder name from datasets.yaml, e.g. ``V1_02_medium`` for ``V1_02``, also counts)."""
+    hits = _reference_candidates(gt_dir, sequence)
+    folders: list[str] = []
     if not hits:
+        folders = sequence_folders(sequence, dataset, datasets_file)
+        for folder in folders:
+            hits.extend(_reference_candidates(gt_dir, folder))
+    if not hits:
+        also = "".join(f", {f}/mav0/..." for f in folders)
         raise InputFileError(
             gt_dir,
             f"no ground truth for sequence '{sequence}' (looked for {sequence}.txt/.tum/.csv, "
             f"{sequence}_gt.*, and {sequence}/mav0/state_groundtruth_estimate0/data.csv, "
-            f"{sequence}/pose.txt)",
+            f"{sequence}/pose.txt{also})",
         )
     return hits[0]
 
@@ -167,13 +235,15 @@ class Evaluator:
         sequence = est.meta.get("sequence") or est_path.stem
         if gt is None and est.meta.get("dataset") and est.meta.get("sequence"):
             return self.reference_from_dataset(est_path, est.meta["dataset"], sequence)
+        if gt is None and (est_path.parent / RPG_GROUNDTRUTH).is_file():
+            return est_path.parent / RPG_GROUNDTRUTH  # rpg_trajectory_evaluation's layout
         if gt is None:
             raise VibenchError(
                 f"{est_path}: no ground truth given; pass --gt FILE or --gt FOLDER "
                 f"(sequence '{sequence}'), or give the file '# dataset:' and '# sequence:' header lines"
             )
         if gt.is_dir():
-            return find_reference(gt, sequence)
+            return find_reference(gt, sequence, est.meta.get("dataset"), self.settings.datasets_file)
         if not gt.exists():
             raise InputFileError(gt, "no such file")
         return gt
@@ -209,26 +279,25 @@ class Evaluator:
         self, assoc: Association, est_path: Path, ref_path: Path
     ) -> list[EvalResult]:
         s = self.settings
-        aligned: dict[str, tuple[alignment.Alignment, AlignedPair]] = {}
+        # mode -> (alignment, aligned pair, note): a degenerate mode is tried (and reported) once
+        aligned: dict[str, tuple[alignment.Alignment, AlignedPair, str | None]] = {}
         results: list[EvalResult] = []
-        for name, metric, extra in self.metrics:
+        for name, metric, _extra in self.metrics:
             mode = s.align or metric.default_align
-            note = None
             if mode not in aligned:
                 try:
                     al = alignment.estimate(assoc, mode, s.align_frames)
                 except alignment.AlignmentError as exc:
                     if s.on_degenerate != "nan":
-                        raise
-                    note = str(exc)
+                        raise VibenchError(f"{est_path}: {exc}") from None
+                    warnings.warn(f"{est_path}: {exc}; its {mode}-aligned records are NaN",
+                                  EvaluationWarning, stacklevel=2)
                     al = replace(alignment.estimate(assoc, "none"), mode=mode)
+                    aligned[mode] = (al, AlignedPair(assoc, al), str(exc))
                 else:
-                    pair = AlignedPair(replace(assoc, est=al.apply(assoc.est)), al)
-                    aligned[mode] = (al, pair)
-            if note is not None:
-                pair = AlignedPair(assoc, al)
-            else:
-                al, pair = aligned[mode]
+                    aligned[mode] = (al, AlignedPair(replace(assoc, est=al.apply(assoc.est)), al),
+                                     None)
+            al, pair, note = aligned[mode]
             for value in metric.compute(pair, s.options):
                 rec = self._record(est_path, ref_path, assoc, name, metric, al, value)
                 if note is not None:
@@ -297,7 +366,7 @@ def evaluate(
     progress: Callable[[int, int, Path], None] | None = None,
 ) -> list[EvalResult]:
     """Score every estimate file; raises a :class:`VibenchError` naming the first bad input."""
-    paths = expand_estimates(estimates)
+    paths = expand_estimates(estimates, gt)
     evaluator = Evaluator(settings)
     gt_path = Path(gt) if gt is not None else None
     out: list[EvalResult] = []
