@@ -14,6 +14,7 @@ import pytest
 from typer.testing import CliRunner
 
 from conftest import perturb, shared, smooth_trajectory, write
+from vibench.trajectory import Trajectory
 from vibench.cli import app
 
 runner = CliRunner()
@@ -213,3 +214,221 @@ def test_python_dash_m_entry_point(pair_files):
                            "--format", "json"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)[0]["pairs"] == 400
+
+
+# ----------------------------------------------------------------------------- evo's inputs
+
+
+def _euroc_gt_tree(root):
+    """``root/V1_02_medium/mav0/state_groundtruth_estimate0/data.csv`` (the real folder name)."""
+    gt_dir = root / "V1_02_medium" / "mav0" / "state_groundtruth_estimate0"
+    gt_dir.mkdir(parents=True)
+    (gt_dir / "data.csv").symlink_to(shared("euroc/V1_02_medium/V102_groundtruth.csv"))
+    return gt_dir / "data.csv"
+
+
+def test_readme_v102_example_runs_as_written_with_evos_number(tmp_path, monkeypatch):
+    """README: `vibench eval V102.txt --gt V1_02_medium/mav0/... -m ate -m are`."""
+    (tmp_path / "V102.txt").symlink_to(shared("euroc/V1_02_medium/V102.txt"))
+    _euroc_gt_tree(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    res = run("eval", "V102.txt", "--gt", "V1_02_medium/mav0/state_groundtruth_estimate0/data.csv",
+              "-m", "ate", "-m", "are", "--format", "json")
+    assert res.exit_code == 0, res.output
+    ate, are = json.loads(res.stdout)
+    assert ate["pairs"] == are["pairs"] == 798
+    assert ate["rmse"] == pytest.approx(0.0917271152, abs=5e-11)
+    assert res.stderr.splitlines() == [
+        "vibench: warning: V102.txt: 4 pose(s) repeat the previous pose's timestamp; kept every "
+        "pose, as evo does (--duplicates first keeps the first of each, --duplicates error refuses)"]
+
+
+@pytest.mark.parametrize("how", ["header", "stem"])
+def test_gt_folder_finds_euroc_sequences_by_their_folder_names(tmp_path, how):
+    """V1_02 -> V1_02_medium/mav0/... through datasets.yaml's sequence map."""
+    data = _euroc_gt_tree(tmp_path / "euroc")
+    body = shared("euroc/V1_02_medium/V102.txt").read_text()
+    if how == "header":
+        est = tmp_path / "pred" / "whatever.tum"
+        est.parent.mkdir()
+        est.write_text("# sequence: V1_02\n# method: orb\n" + body)
+    else:
+        est = tmp_path / "pred" / "V1_02.txt"
+        est.parent.mkdir()
+        est.write_text(body)
+    res = run("eval", est, "--gt", tmp_path / "euroc", "--format", "json")
+    assert res.exit_code == 0, res.output
+    (rec,) = json.loads(res.stdout)
+    assert rec["reference"] == str(data) and rec["sequence"] == "V1_02" and rec["pairs"] == 798
+    assert rec["rmse"] == pytest.approx(0.0917271152, abs=5e-11)
+    miss = _bad("eval", est, "--gt", tmp_path / "euroc" / "V1_02_medium")
+    assert "no ground truth for sequence 'V1_02'" in miss and "V1_02_medium/mav0/..." in miss
+
+
+def _run_folder(root, method, seed, seqs, refs):
+    """A vibench run folder as `train`/`predict` leave it (predictions with their side files)."""
+    run_dir = root / "tiny" / "default" / "apr" / method / f"seed-{seed}"
+    pred = run_dir / "predictions"
+    (run_dir / "checkpoints").mkdir(parents=True)
+    pred.mkdir()
+    (run_dir / "config.json").write_text(json.dumps({"method": method, "seed": seed}))
+    (run_dir / "metrics.csv").write_text("epoch,train_loss,val_loss\n1,0.5,0.6\n")
+    (run_dir / "results.json").write_text("{}")
+    (run_dir / "checkpoints" / "best.pt").write_bytes(b"\x80\x02not a trajectory")
+    for k, seq in enumerate(seqs):
+        est = perturb(refs[seq], seed=seed * 10 + k, transform=False)
+        write(pred, f"{seq}.tum", est, {"dataset": "tiny", "sequence": seq, "method": method,
+                                        "task": "apr", "kind": "absolute", "seed": seed})
+        (pred / f"{seq}.relative.txt").write_text("# relative\n1 2 0 0 0 0 0 0 1\n")
+        (pred / f"{seq}.variance.txt").write_text("# t_ns var_x var_y var_z\n1 0.1 0.1 0.1\n")
+        np.savez(pred / f"{seq}.gates.npz", t_ns=np.arange(3))
+    return run_dir
+
+
+def test_eval_of_a_run_folder_and_a_runs_tree_scores_predictions_only(tmp_path):
+    gt = tmp_path / "gt"
+    refs = {seq: smooth_trajectory(n=200, seed=k) for k, seq in enumerate(["s1", "s2"])}
+    for seq, ref in refs.items():
+        write(gt, f"{seq}.txt", ref)
+    runs = tmp_path / "runs"
+    one = _run_folder(runs, "posenet", 0, ["s1", "s2"], refs)
+    _run_folder(runs, "mapnet", 1, ["s1", "s2"], refs)
+    res = run("eval", one, "--gt", gt, "--format", "json")
+    assert res.exit_code == 0, res.output
+    recs = json.loads(res.stdout)
+    assert [(r["method"], r["sequence"], r["seed"]) for r in recs] == [("posenet", "s1", 0),
+                                                                       ("posenet", "s2", 0)]
+    res = run("eval", runs, "--gt", gt, "--format", "json")
+    assert res.exit_code == 0, res.output
+    recs = json.loads(res.stdout)
+    assert sorted((r["method"], r["sequence"]) for r in recs) == [
+        ("mapnet", "s1"), ("mapnet", "s2"), ("posenet", "s1"), ("posenet", "s2")]
+    assert all(r["estimate"].endswith(".tum") and "/predictions/" in r["estimate"] for r in recs)
+    assert all(0.0 < r["rmse"] < 0.2 for r in recs)
+
+
+def test_rpg_layout_uses_its_stamped_groundtruth_and_does_not_score_it(tmp_path):
+    folder = tmp_path / "rpg" / "laptop" / "vio" / "laptop_vio_MH_01"
+    ref = smooth_trajectory(n=300, rate=200.0)
+    gt_file = write(folder, "stamped_groundtruth.txt", ref)
+    write(folder, "stamped_traj_estimate.txt", perturb(ref.subset(slice(0, None, 10))))
+    for args in ([], ["--gt", gt_file]):
+        res = run("eval", tmp_path / "rpg", *args, "--format", "json")
+        assert res.exit_code == 0, res.output
+        (rec,) = json.loads(res.stdout)
+        assert rec["estimate"].endswith("stamped_traj_estimate.txt")
+        assert rec["reference"] == str(gt_file) and rec["pairs"] == 30
+
+
+def test_degenerate_alignment_is_a_nan_record_and_the_batch_goes_on(tmp_path):
+    gt = tmp_path / "gt"
+    moving = smooth_trajectory(n=200)
+    static = Trajectory(moving.t, np.zeros((200, 3)), moving.q)  # a zero-motion reference
+    write(gt, "still.txt", static)
+    write(gt, "moving.txt", moving)
+    pred = tmp_path / "pred"
+    write(pred, "a.tum", perturb(static, transform=False), {"sequence": "still"})
+    write(pred, "b.tum", perturb(moving, transform=False), {"sequence": "moving"})
+    out = tmp_path / "r.json"
+    res = run("eval", pred, "--gt", gt, "-m", "ate", "-m", "are", "-m", "med", "--out", out,
+              "--format", "json")
+    assert res.exit_code == 0, res.output
+    recs = {(r["sequence"], r["metric"]): r for r in json.loads(res.stdout)}
+    assert recs["still", "ate"]["rmse"] is None and recs["still", "are"]["rmse"] is None  # NaN
+    assert "static or collinear" in recs["still", "ate"]["note"]
+    assert np.isfinite(recs["still", "med"]["median"])  # med does not align: it is scored
+    assert np.isfinite(recs["moving", "ate"]["rmse"]) and "note" not in recs["moving", "ate"]
+    warns = [ln for ln in res.stderr.splitlines() if ln.startswith("vibench: warning")]
+    assert len(warns) == 1  # one line per file and alignment, not per metric
+    assert warns[0].startswith(f"vibench: warning: {pred / 'a.tum'}: degenerate alignment")
+    assert warns[0].endswith("its se3-aligned records are NaN")
+    assert len(json.loads(out.read_text())) == 8  # ate, are, med (position, orientation) x 2
+
+
+def test_out_says_where_it_wrote_and_short_options(pair_files, tmp_path):
+    ref, est = pair_files
+    out, zips = tmp_path / "sub" / "r.json", tmp_path / "zips"
+    res = run("eval", est, "--gt", ref, "-m", "ate", "-m", "are", "-o", out,
+              "--save-results", zips, "--quiet")
+    assert res.exit_code == 0, res.output
+    assert len(json.loads(out.read_text())) == 2
+    assert res.stderr.splitlines() == [f"vibench: wrote 2 evo result zip(s) to {zips}",
+                                       f"vibench: wrote 2 record(s) to {out}"]
+
+
+def test_bad_options_and_output_paths_are_one_line_errors(pair_files, tmp_path):
+    ref, est = pair_files
+    a_file = tmp_path / "plain.txt"
+    a_file.write_text("x")
+    cases = {
+        ("--delta-tol", "0"): "--delta-tol must be greater than 0, got 0",
+        ("--delta-tol", "-0.1"): "--delta-tol must be greater than 0, got -0.1",
+        ("--max-diff", "-1"): "--max-diff must be 0 or more, got -1",
+        ("--max-diff", "nan"): "--max-diff must be a number, got nan",
+        ("--t-offset", "nan"): "--t-offset must be a number, got nan",
+        ("--t-offset", "inf"): "--t-offset must be finite, got inf",
+        ("--delta", "0"): "--delta must be greater than 0, got 0",
+        ("--align-frames", "0"): "--align-frames must be at least 1, got 0",
+        ("--out", str(tmp_path)): f"--out {tmp_path}: is a folder; name a file",
+        ("--out", str(a_file / "r.json")): f"--out {a_file / 'r.json'}: {a_file} is a file, not a folder",
+        ("-o", str(tmp_path / "r.xyz")): "unknown output file suffix '.xyz'",
+        ("--save-results", str(a_file)): f"--save-results {a_file}: is a file; name a folder",
+        ("--save-results", str(a_file / "z")): f"--save-results {a_file / 'z'}: {a_file} is a file",
+    }
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    for args, message in cases.items():
+        assert message in _bad("eval", est, "--gt", ref, *args), args
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written, no *.tmp
+
+
+# ----------------------------------------------------------------------------- evo interop
+
+
+def _two_methods_two_sequences(tmp_path):
+    gt = tmp_path / "gt"
+    pred = tmp_path / "runs"
+    for k, seq in enumerate(["MH_02", "MH_04"]):
+        ref = smooth_trajectory(n=400, rate=200.0, seed=k)
+        write(gt, f"{seq}.txt", ref)
+        for j, method in enumerate(["posenet", "mmtm"]):
+            est = perturb(ref.subset(slice(0, None, 10)), seed=10 * k + j, pos_noise=0.02 * (j + 1))
+            # vibench names every prediction <sequence>.tum: only the header tells them apart
+            write(pred / method / "seed-0" / "predictions", f"{seq}.tum", est,
+                  {"sequence": seq, "method": method, "seed": 0, "kind": "absolute"})
+    return gt, pred
+
+
+def test_result_zips_carry_unique_readable_estimate_names(tmp_path):
+    gt, pred = _two_methods_two_sequences(tmp_path)
+    zips = tmp_path / "zips"
+    res = run("eval", pred, "--gt", gt, "-m", "ate", "-m", "rpe", "--save-results", zips, "-q")
+    assert res.exit_code == 0, res.output
+    names = {}
+    for z in sorted(zips.glob("*.zip")):
+        with zipfile.ZipFile(z) as zf:
+            info = json.loads(zf.read("info.json"))
+        names.setdefault(info["title"].split()[0], []).append(info["est_name"])
+    assert names == {m: ["mmtm, MH_02, seed 0", "mmtm, MH_04, seed 0", "posenet, MH_02, seed 0",
+                         "posenet, MH_04, seed 0"] for m in ("APE", "RPE")}
+
+
+def test_evo_res_reads_the_zips_of_two_methods_over_two_sequences(tmp_path):
+    evo_res = shutil.which("evo_res")
+    if evo_res is None:
+        pytest.skip("evo_res (evo's command line) not on PATH")
+    gt, pred = _two_methods_two_sequences(tmp_path)
+    zips = tmp_path / "zips"
+    res = run("eval", pred, "--gt", gt, "--save-results", zips, "--format", "json", "-q")
+    assert res.exit_code == 0, res.output
+    recs = {f"{r['method']}, {r['sequence']}, seed 0": r for r in json.loads(res.stdout)}
+    table = tmp_path / "table.csv"
+    proc = subprocess.run([evo_res, *map(str, sorted(zips.glob("*.zip"))), "--save_table",
+                           str(table), "--no_warnings"], capture_output=True, text=True,
+                          timeout=300, env={**os.environ, "MPLBACKEND": "Agg"})
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    import pandas as pd
+
+    stats = pd.read_csv(table, index_col=0)
+    assert sorted(stats.index) == sorted(recs)  # legends: method, sequence, seed; no flags needed
+    for name, rec in recs.items():
+        assert stats.loc[name, "rmse"] == pytest.approx(rec["rmse"], rel=1e-9)

@@ -93,6 +93,30 @@ def test_collinear_points_are_degenerate_for_se3():
         align.estimate(_assoc(traj, traj), "se3")
 
 
+@pytest.mark.parametrize("shape", ["static", "collinear"])
+def test_degenerate_reference_in_a_batch_is_a_nan_record_naming_the_file(tmp_path, shape):
+    from vibench.evaluation.evaluate import EvaluationWarning
+
+    ref = smooth_trajectory(n=60)
+    if shape == "static":
+        bad_xyz = np.zeros((60, 3))
+    else:
+        bad_xyz = np.outer(np.linspace(0, 5, 60), [1.0, 0.5, 0.2])
+    bad_ref = write(tmp_path, "bad_ref.txt", Trajectory(ref.t, bad_xyz, ref.q))
+    good_ref = write(tmp_path, "good_ref.txt", ref)
+    est = write(tmp_path, "est.txt", perturb(ref, transform=False))
+    settings = EvalSettings(metrics=["ate", "rpe"])
+    with pytest.warns(EvaluationWarning, match=r"est.txt: degenerate alignment: the matched "
+                      r"positions are static or collinear .*its se3-aligned records are NaN"):
+        ate, rpe = (r.record for r in evaluate([est], bad_ref, settings))
+    assert math.isnan(ate["rmse"]) and "static or collinear" in ate["note"]
+    assert rpe["align"] == "none" and math.isfinite(rpe["rmse"])  # rpe aligns nothing: scored
+    (ok, _) = (r.record for r in evaluate([est], good_ref, settings))
+    assert math.isfinite(ok["rmse"]) and "note" not in ok
+    with pytest.raises(VibenchError, match=r"est.txt: degenerate alignment"):
+        evaluate([est], bad_ref, EvalSettings(metrics=["ate"], on_degenerate="error"))
+
+
 # ----------------------------------------------------------------------------- KITTI
 
 

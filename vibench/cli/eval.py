@@ -19,44 +19,103 @@ def _show_warnings(message, category, filename, lineno, file=None, line=None) ->
     print(f"vibench: warning: {message}", file=sys.stderr)
 
 
+def _blocking_ancestor(path: Path) -> Path | None:
+    """The first existing ancestor of ``path`` that is not a folder (so nothing can be made there)."""
+    for parent in path.absolute().parents:
+        if parent.exists():
+            return None if parent.is_dir() else parent
+    return None
+
+
+def _check_output_file(path: Path, option: str) -> None:
+    from vibench.errors import VibenchError
+
+    if path.is_dir():
+        raise VibenchError(f"{option} {path}: is a folder; name a file (.json, .csv, .md or .tex)")
+    blocker = _blocking_ancestor(path)
+    if blocker is not None:
+        raise VibenchError(f"{option} {path}: {blocker} is a file, not a folder")
+
+
+def _check_output_folder(path: Path, option: str) -> None:
+    from vibench.errors import VibenchError
+
+    if path.exists() and not path.is_dir():
+        raise VibenchError(f"{option} {path}: is a file; name a folder for the result zips")
+    blocker = _blocking_ancestor(path)
+    if blocker is not None:
+        raise VibenchError(f"{option} {path}: {blocker} is a file, not a folder")
+
+
+def _check_number(value: float, option: str, *, positive: bool = False,
+                  non_negative: bool = False, finite: bool = False) -> None:
+    import math
+
+    from vibench.errors import VibenchError
+
+    if math.isnan(value):
+        raise VibenchError(f"{option} must be a number, got nan")
+    if finite and math.isinf(value):
+        raise VibenchError(f"{option} must be finite, got {value}")
+    if positive and value <= 0:
+        raise VibenchError(f"{option} must be greater than 0, got {value:g}")
+    if non_negative and value < 0:
+        raise VibenchError(f"{option} must be 0 or more, got {value:g}")
+
+
 @cli_errors
 def eval_command(
-    paths: Annotated[list[Path], typer.Argument(help="Estimate trajectory files or folders of them.",
-                                                show_default=False)],
+    paths: Annotated[list[Path], typer.Argument(
+        metavar="PATH", help="Estimate trajectory files or folders of them (searched recursively).",
+        show_default=False)],
     gt: Annotated[Path | None, typer.Option(
-        "--gt", help="Ground truth: a file, or a folder matched by sequence name.")] = None,
+        "--gt", metavar="PATH",
+        help="Ground truth: a file, or a folder matched by sequence name.")] = None,
     metric: Annotated[list[str] | None, typer.Option(
-        "--metric", "-m", help="Metric name (repeatable); see `vibench metrics`. [default: ate]")] = None,
+        "--metric", "-m", metavar="NAME",
+        help="Metric name (repeatable); see `vibench metrics`. [default: ate]")] = None,
     align: Annotated[str | None, typer.Option(
+        metavar="MODE",
         help="none | origin | se3 | sim3 | scale | posyaw. [default: each metric's own]")] = None,
     align_frames: Annotated[int | None, typer.Option(
-        help="Estimate the alignment from the first N matched pairs only.")] = None,
-    max_diff: Annotated[float, typer.Option(help="Association window in seconds (evo: 0.01).")] = 0.01,
-    t_offset: Annotated[float, typer.Option(help="Seconds added to the estimate's timestamps.")] = 0.0,
-    sync: Annotated[str, typer.Option(help="nearest | interpolate.")] = "nearest",
-    delta: Annotated[float | None, typer.Option(help="rpe/rre pair distance. [default: 1]")] = None,
-    delta_unit: Annotated[str, typer.Option(help="frames | m.")] = "frames",
-    delta_tol: Annotated[float, typer.Option(help="Relative tolerance of metre deltas.")] = 0.1,
+        metavar="N", help="Estimate the alignment from the first N matched pairs only.")] = None,
+    max_diff: Annotated[float, typer.Option(
+        metavar="SECONDS", help="Association window in seconds (evo: 0.01).")] = 0.01,
+    t_offset: Annotated[float, typer.Option(
+        metavar="SECONDS", help="Seconds added to the estimate's timestamps.")] = 0.0,
+    sync: Annotated[str, typer.Option(metavar="MODE", help="nearest | interpolate.")] = "nearest",
+    delta: Annotated[float | None, typer.Option(
+        metavar="N", help="rpe/rre pair distance. [default: 1]")] = None,
+    delta_unit: Annotated[str, typer.Option(metavar="UNIT", help="frames | m.")] = "frames",
+    delta_tol: Annotated[float, typer.Option(
+        metavar="FRACTION", help="Relative tolerance of metre deltas.")] = 0.1,
     all_pairs: Annotated[bool, typer.Option(
         "--all-pairs", help="rpe/rre: all overlapping pairs instead of consecutive ones.")] = False,
     pairs_from_reference: Annotated[bool, typer.Option(
         "--pairs-from-reference", help="rpe/rre: select pairs on the reference path.")] = False,
-    est_format: Annotated[str, typer.Option(help="auto | tum | euroc | kitti | penncosyvio.")] = "auto",
-    gt_format: Annotated[str, typer.Option(help="auto | tum | euroc | kitti | penncosyvio.")] = "auto",
-    est_times: Annotated[Path | None, typer.Option(help="KITTI times file of the estimate.")] = None,
-    gt_times: Annotated[Path | None, typer.Option(help="KITTI times file of the ground truth.")] = None,
+    est_format: Annotated[str, typer.Option(
+        metavar="FORMAT", help="auto | tum | euroc | kitti | penncosyvio.")] = "auto",
+    gt_format: Annotated[str, typer.Option(
+        metavar="FORMAT", help="auto | tum | euroc | kitti | penncosyvio.")] = "auto",
+    est_times: Annotated[Path | None, typer.Option(
+        metavar="FILE", help="KITTI times file of the estimate.")] = None,
+    gt_times: Annotated[Path | None, typer.Option(
+        metavar="FILE", help="KITTI times file of the ground truth.")] = None,
     duplicates: Annotated[str, typer.Option(
-        help="Duplicate timestamps: error | first (keep the first pose of each).")] = "error",
+        metavar="POLICY", help="Duplicate timestamps: keep (every pose, as evo) | first (the "
+                               "first pose of each) | error.")] = "keep",
     fmt: Annotated[str, typer.Option(
-        "--format", "-f", help="table | markdown | latex | csv | json.")] = "table",
+        "--format", "-f", metavar="FORMAT", help="table | markdown | latex | csv | json.")] = "table",
     out: Annotated[Path | None, typer.Option(
+        "--out", "-o", metavar="FILE",
         help="Also write the results to FILE (.json, .csv, .md or .tex).")] = None,
     save_results: Annotated[Path | None, typer.Option(
+        "--save-results", metavar="DIR",
         help="Write evo-compatible result zips (readable by evo_res) into DIR.")] = None,
     data_root: Annotated[Path | None, typer.Option(
-        help="Dataset root for ground truth found through '# dataset:' headers.")] = None,
+        metavar="DIR", help="Dataset root for ground truth found through '# dataset:' headers.")] = None,
     datasets: Annotated[Path | None, typer.Option(
-        "--datasets", envvar="VIBENCH_DATASETS", help="Extra datasets.yaml.")] = None,
+        "--datasets", metavar="FILE", envvar="VIBENCH_DATASETS", help="Extra datasets.yaml.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Score estimate trajectories against ground truth with evo-compatible numbers."""
@@ -73,7 +132,20 @@ def eval_command(
         raise UnknownNameError("sync mode", sync, SYNC_MODES)
     if delta_unit not in ("frames", "m"):
         raise UnknownNameError("delta unit", delta_unit, ("frames", "m"))
+    _check_number(max_diff, "--max-diff", non_negative=True)
+    _check_number(t_offset, "--t-offset", finite=True)
+    _check_number(delta_tol, "--delta-tol", positive=True, finite=True)
+    if delta is not None:
+        _check_number(delta, "--delta", positive=True, finite=True)
+    if align_frames is not None and align_frames < 1:
+        from vibench.errors import VibenchError
+
+        raise VibenchError(f"--align-frames must be at least 1, got {align_frames}")
+    if out is not None:
+        _check_output_file(out, "--out")
     out_fmt = report.format_from_suffix(str(out)) if out is not None else None
+    if save_results is not None:
+        _check_output_folder(save_results, "--save-results")
     settings = EvalSettings(
         metrics=metric or ["ate"],
         align=align,
@@ -91,7 +163,7 @@ def eval_command(
         options=MetricOptions(delta=delta, delta_unit=delta_unit, all_pairs=all_pairs,
                               pairs_from_reference=pairs_from_reference, delta_tol=delta_tol),
     )
-    files = expand_estimates(paths)
+    files = expand_estimates(paths, gt)
     with warnings.catch_warnings():
         warnings.showwarning = _show_warnings
         warnings.simplefilter("always")
@@ -108,13 +180,26 @@ def eval_command(
             results = evaluate(files, gt, settings)
     records = [r.record for r in results]
     # All computed: only now write anything, so a failure never leaves partial output.
-    if save_results is not None:
-        from vibench.evaluation.evo_results import save_all
+    import sys
 
-        save_all(save_results, results)
-    if out is not None and out_fmt is not None:
-        write_text_atomic(out, report.render(records, out_fmt))
+    written: list[str] = []
+    try:
+        if save_results is not None:
+            from vibench.evaluation.evo_results import save_all
+
+            zips = save_all(save_results, results)
+            written.append(f"wrote {len(zips)} evo result zip(s) to {save_results}")
+        if out is not None and out_fmt is not None:
+            write_text_atomic(out, report.render(records, out_fmt))
+            written.append(f"wrote {len(records)} record(s) to {out}")
+    except OSError as exc:
+        from vibench.errors import VibenchError
+
+        raise VibenchError(f"{exc.filename or out or save_results}: cannot write "
+                           f"({exc.strerror or exc})") from None
     if fmt == "table":
         report.print_rich(records, console())
     else:
         print(report.render(records, fmt), end="")
+    for line in written:
+        print(f"vibench: {line}", file=sys.stderr)

@@ -4,6 +4,11 @@ A zip holds ``info.json`` (title, ref_name, est_name, label), ``stats.json`` (rm
 std, min, max, sse), and ``.npy`` arrays: ``error_array``, ``timestamps``, ``seconds_from_start``
 and ``alignment_transformation_sim3``. vibench adds ``vibench.json`` with the full record (evo
 ignores files it does not know).
+
+``est_name`` is the estimate's readable name, ``<method>, <sequence>, seed <n>`` (see
+:func:`estimate_name`), unique among the zips of one metric written together, so ``evo_res``
+labels its tables and plots by method and sequence without ``--use_filenames`` (every vibench
+prediction of a sequence has the same file name, ``<sequence>.tum``).
 """
 
 from __future__ import annotations
@@ -44,14 +49,27 @@ def title(record: dict[str, Any]) -> str:
     return f"{head}\n{_ALIGN_TITLES.get(record['align'], '(' + record['align'] + ')')}"
 
 
-def write_zip(path: str | Path, result: Any) -> None:
+def estimate_name(record: dict[str, Any]) -> str:
+    """``<method>, <sequence>[, seed <n>]``: the estimate as a legend names it (the method
+    carries its corruption, e.g. ``posenet (blur:3)``); one part when method and sequence are the
+    same (a file without vibench's header lines is named by its stem). No ``/``: evo labels a
+    result by ``os.path.basename(est_name)``."""
+    method = str(record.get("method") or record["label"])
+    sequence = str(record.get("sequence") or record["label"])
+    parts = [method] if method == sequence else [method, sequence]
+    if record.get("seed") is not None:
+        parts.append(f"seed {record['seed']}")
+    return ", ".join(parts).replace("/", "-")
+
+
+def write_zip(path: str | Path, result: Any, est_name: str | None = None) -> None:
     """Write one :class:`~vibench.evaluation.evaluate.EvalResult` as an evo result zip."""
     rec = result.record
     label_kind = "RPE" if rec["metric"] in ("rpe", "rre", "rel", "kitti") else "APE"
     info = {
         "title": title(rec),
         "ref_name": rec["reference"],
-        "est_name": rec["estimate"],
+        "est_name": est_name or estimate_name(rec),
         "label": f"{label_kind} ({rec['unit']})",
     }
     stats = {k: rec[k] for k in ("rmse", "mean", "median", "std", "min", "max", "sse")}
@@ -80,17 +98,29 @@ def zip_name(record: dict[str, Any]) -> str:
     return re.sub(r"[^\w.+-]+", "_", raw) + ".zip"
 
 
+def _unique(name: str, used: set[str], pattern: str) -> str:
+    """``name``, or ``pattern`` filled with 2, 3, ... until unused; marks the result used."""
+    out, k = name, 1
+    while out in used:
+        k += 1
+        out = pattern.format(name=name, k=k)
+    used.add(out)
+    return out
+
+
 def save_all(folder: str | Path, results: list[Any]) -> list[Path]:
+    """One zip per result; file names and, per metric and quantity, ``est_name`` are unique
+    (a repeated one gets `` (2)``, `` (3)``... in the order of ``results``)."""
     folder = Path(folder)
-    used: set[str] = set()
+    used_files: set[str] = set()
+    used_names: dict[tuple[str, str], set[str]] = {}
     written = []
     for res in results:
         name = zip_name(res.record)
-        stem, k = name[:-4], 1
-        while name in used:
-            k += 1
-            name = f"{stem}-{k}.zip"
-        used.add(name)
-        write_zip(folder / name, res)
+        name = _unique(name[:-4], used_files, "{name}-{k}") + ".zip"
+        key = (res.record["metric"], res.record["quantity"])
+        est_name = _unique(estimate_name(res.record), used_names.setdefault(key, set()),
+                           "{name} ({k})")
+        write_zip(folder / name, res, est_name)
         written.append(folder / name)
     return written
