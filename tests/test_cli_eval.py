@@ -432,3 +432,15 @@ def test_evo_res_reads_the_zips_of_two_methods_over_two_sequences(tmp_path):
     assert sorted(stats.index) == sorted(recs)  # legends: method, sequence, seed; no flags needed
     for name, rec in recs.items():
         assert stats.loc[name, "rmse"] == pytest.approx(rec["rmse"], rel=1e-9)
+
+
+@pytest.mark.parametrize("name", ["../../etc/passwd", "a/b", "..", "a\\b"])
+def test_sequence_headers_cannot_name_paths_outside_the_gt_folder(tmp_path, name):
+    gt = tmp_path / "gt"
+    ref = smooth_trajectory(n=100)
+    write(gt, "s.txt", ref)
+    write(tmp_path, "escape.txt", ref)  # what "../escape" would reach from gt/
+    est = write(tmp_path / "pred", "e.tum", perturb(ref), {"sequence": name})
+    msg = _bad("eval", est, "--gt", gt)
+    assert msg == (f"error: {est}: header 'sequence: {name}' is not a plain name (no path "
+                   "separators, '.' or '..'): it names a ground-truth file")

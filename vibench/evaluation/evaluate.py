@@ -233,10 +233,14 @@ class Evaluator:
 
     def resolve_reference(self, est_path: Path, est: Trajectory, gt: Path | None) -> Path:
         sequence = est.meta.get("sequence") or est_path.stem
+        if sequence in (".", "..") or any(c in sequence for c in "/\\") or "\0" in sequence:
+            raise InputFileError(est_path, f"header 'sequence: {sequence}' is not a plain name "
+                                 "(no path separators, '.' or '..'): it names a ground-truth file")
         if gt is None and est.meta.get("dataset") and est.meta.get("sequence"):
             return self.reference_from_dataset(est_path, est.meta["dataset"], sequence)
-        if gt is None and (est_path.parent / RPG_GROUNDTRUTH).is_file():
-            return est_path.parent / RPG_GROUNDTRUTH  # rpg_trajectory_evaluation's layout
+        rpg = est_path.parent / RPG_GROUNDTRUTH
+        if gt is None and rpg.is_file() and est_path.name != RPG_GROUNDTRUTH:
+            return rpg  # rpg_trajectory_evaluation's layout
         if gt is None:
             raise VibenchError(
                 f"{est_path}: no ground truth given; pass --gt FILE or --gt FOLDER "
