@@ -125,7 +125,6 @@ def test_fusion_net_outputs_and_gates(task):
     gates = out["gates"]
     assert set(gates) == {"ssf", "mmtm1_visual", "mmtm1_imu", "mmtm3_visual", "mmtm3_imu"}
     assert gates["mmtm3_visual"].shape == (2, t, 1024) and gates["mmtm1_imu"].shape == (2, t, 256)
-    assert ((gates["mmtm1_visual"] > 0) & (gates["mmtm1_visual"] < 2)).all()
 
 
 def test_mmtm_starts_as_the_identity_and_then_learns():

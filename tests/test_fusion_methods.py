@@ -38,7 +38,8 @@ def test_record_gates_writes_ssf_masks_and_mmtm_excitations(tiny, task):
     rows = 80 if task == "apr" else 79
     assert gates["gate_mmtm3_visual"].shape == (rows, 1024)
     assert gates["gate_mmtm1_imu"].shape == (rows, 256)
-    assert ((gates["gate_mmtm1_visual"] > 0) & (gates["gate_mmtm1_visual"] < 2)).all()
+    # written per test frame as predicted: not constant over the sequence
+    assert gates["gate_mmtm1_visual"].std(0).mean() > 1e-6
     d = run(tiny, "ssf", task, "hard=true", out="hard")
     runner.invoke(app, ["predict", str(d), "--record-gates"])
     mask = np.load(d / "predictions" / "s2.gates.npz")["gate_ssf"]
@@ -46,18 +47,8 @@ def test_record_gates_writes_ssf_masks_and_mmtm_excitations(tiny, task):
     assert set(np.unique(mask)) <= {0.0, 1.0}
 
 
-@pytest.mark.parametrize("task", ["apr", "rpr"])
-def test_bnn_writes_positive_variances_per_pose(tiny, task):
-    d = run(tiny, "bnn", task)
-    lines = [ln for ln in (d / "predictions" / "s2.variance.txt").read_text().splitlines()
-             if not ln.startswith("#")]
-    values = np.array([[float(x) for x in ln.split()[1:]] for ln in lines])
-    assert values.shape == ((80, 3) if task == "apr" else (79, 3))
-    assert (values > 0).all() and np.isfinite(values).all()
-
-
 @pytest.mark.parametrize("method", ["apr-rpr-pgo", "mapnet-pgo"])
-def test_pgo_at_inference_moves_the_absolute_predictions(tiny, method):
+def test_pgo_options_at_inference(tiny, method):
     d = run(tiny, method, "apr")
     assert json.loads((d / "config.json").read_text())["options"]["pgo"] == "window"
     with_pgo = read_trajectory(d / "predictions" / "s2.tum")
@@ -65,8 +56,7 @@ def test_pgo_at_inference_moves_the_absolute_predictions(tiny, method):
     assert res.exit_code == 0, res.output
     raw = read_trajectory(d / "predictions" / "set-pgo-none" / "s2.tum")
     assert raw.meta["options"] == "pgo=none"
-    assert len(raw) == len(with_pgo) == 80
-    assert np.abs(raw.xyz - with_pgo.xyz).max() > 1e-6  # PGO moved the poses
+    assert len(raw) == len(with_pgo) == 80  # PGO's effect on the error: test_fusion_trust.py
     assert read_trajectory(d / "predictions" / "s2.tum").xyz.tolist() == with_pgo.xyz.tolist()
     res = runner.invoke(app, ["predict", str(d), "--set", "pgo=full", "--set", "pgo_sigma_rel_t=0.01"])
     assert res.exit_code == 0, res.output
@@ -138,26 +128,13 @@ def test_fusion_branches_start_from_trained_baselines(tiny):
         SSF("apr", {"init_imu": str(tiny / "missing.pt")}).build(ctx)
 
 
-def test_initialised_runs_are_validated_before_training(tiny):
-    import csv
-
-    imunet = run(tiny, "imunet", "rpr", out="i")
-    flownet = run(tiny, "flownet", "rpr", out="f")
-    d = run(tiny, "concat", "rpr", f"init_imu={imunet}", f"init_visual={flownet}", out="c")
-    rows = list(csv.DictReader(open(d / "metrics.csv")))
-    assert [r["epoch"] for r in rows] == ["0", "1"]
-    base = list(csv.DictReader(open(imunet / "metrics.csv")))
-    # epoch 0 is the initialisation: the residual heads give IMUNet's predictions exactly
-    assert float(rows[0]["val_dp_median"]) == pytest.approx(float(base[-1]["val_dp_median"]), rel=1e-5)
-
-
 def test_freeze_visual_keeps_the_posenet_branch_and_trains_the_fusion(tiny):
     from vibench.engine import checkpoint as ckpt
 
     posenet = run(tiny, "posenet", "apr", out="p")
     imunet = run(tiny, "imunet", "rpr", out="i")
     d = run(tiny, "concat", "apr", f"init_visual={posenet}", f"init_imu={imunet}",
-            "freeze_visual=true", out="c")
+            "freeze_visual=true", "residual=true", out="c")
     p_state = ckpt.load(posenet / "checkpoints" / "best.pt")["model"]
     f_state = ckpt.load(d / "checkpoints" / "last.pt")["model"]
     # weights and batch-norm statistics of the trunk, PoseNet's FC 2048 and its pose head

@@ -222,7 +222,10 @@ class Method(ABC):
         return torch.optim.Adam(model.parameters(), lr=lr)
 
     def postprocess(self, outputs: dict[str, Any], sequence: Any) -> dict[str, Any]:
-        """Refine the predictions of one whole sequence (numpy arrays); default: unchanged."""
+        """Refine the predictions of one whole sequence (numpy arrays); default: unchanged.
+
+        The engine calls it on every test sequence and, so that model selection scores the poses
+        that are reported, on every validation sequence (then ``sequence`` is None)."""
         return outputs
 
     def load_weights(self, model: Any, path: str) -> None:

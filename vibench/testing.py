@@ -68,11 +68,13 @@ def smooth_trajectory(n: int = 500, rate: float = 20.0, t0: float = 1403715524.0
 
 def write_euroc_sequence(root: str | Path, name: str, *, seconds: float = 4.0,
                          cam_rate: float = 20.0, imu_rate: float = 200.0, gt_offset: float = 0.0,
-                         images: bool = True, drop_image: int | None = None) -> Path:
+                         images: bool = True, drop_image: int | None = None,
+                         imu_noise: float = 0.0) -> Path:
     """Write sequence ``name`` in EuRoC ASL layout under ``root`` and return its ``mav0`` folder.
 
     Ground truth at 200 Hz (starting 0.1 s before the first camera frame, shifted by
-    ``gt_offset`` seconds), a constant IMU stream at ``imu_rate``, random 8x8 gray images at
+    ``gt_offset`` seconds), a constant IMU stream at ``imu_rate`` (plus seeded Gaussian noise of
+    std ``imu_noise``, so that models see IMU input that varies), random 8x8 gray images at
     ``cam_rate`` (none with ``images=False``; frame ``drop_image`` listed but missing).
     """
     import cv2
@@ -92,7 +94,10 @@ def write_euroc_sequence(root: str | Path, name: str, *, seconds: float = 4.0,
     n_imu = int(seconds * imu_rate)
     imu_ns = t0 + np.round(np.arange(n_imu) * 1e9 / imu_rate).astype(np.int64)
     lines = ["#timestamp [ns],w_x,w_y,w_z,a_x,a_y,a_z"]
-    lines += [f"{ns},0.1,0.2,0.3,0.0,0.0,9.81" for ns in imu_ns]
+    imu = np.tile([0.1, 0.2, 0.3, 0.0, 0.0, 9.81], (n_imu, 1))
+    if imu_noise:
+        imu = imu + np.random.default_rng(sum(map(ord, name))).normal(0, imu_noise, imu.shape)
+    lines += [f"{ns}," + ",".join(map(repr, row)) for ns, row in zip(imu_ns.tolist(), imu.tolist())]
     (imu_dir / "data.csv").write_text("\n".join(lines) + "\n")
     (imu_dir / "sensor.yaml").write_text("%YAML:1.0\nsensor_type: imu\nrate_hz: 200\n")
     cam = mav0 / "cam0"

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +66,21 @@ def _header(session: Any, seq: Any, kind: str, part: str, which: str,
     return meta
 
 
+def _drop_zero_intervals(t_ns: np.ndarray, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Tuples repeat their end frames: zero-length intervals carry no motion and are dropped."""
+    keep = t_ns[:, 1] != t_ns[:, 0]
+    return (t_ns[keep], *(a[keep] for a in arrays))
+
+
+def _write_relative(path: Path, t_ns: np.ndarray, dp: np.ndarray, dq: np.ndarray) -> None:
+    rel = np.column_stack([dp, geometry.normalize(dq)])
+    lines = ["# relative poses from frame a to frame b, in frame a",
+             "# t_a_ns t_b_ns dx dy dz qx qy qz qw"]
+    lines += [f"{a} {b} " + " ".join(map(repr, r))
+              for a, b, r in zip(t_ns[:, 0].tolist(), t_ns[:, 1].tolist(), rel.tolist())]
+    write_text_atomic(path, "\n".join(lines) + "\n")
+
+
 def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np.ndarray],
                     meta: dict[str, Any]) -> Path:
     t_ns = outputs["t_ns"].astype(np.int64)
@@ -72,10 +88,13 @@ def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np
         stamps = t_ns if t_ns.ndim == 1 else t_ns[:, t_ns.shape[1] // 2]
         traj = Trajectory(stamps / 1e9, outputs["p"], geometry.canonical(outputs["q"]), stamps)
         extra_var = outputs.get("var_p")
+        if "rel_dp" in outputs and "rel_t_ns" in outputs:  # a multi-task model's relative head
+            rel_t, dp, dq = _drop_zero_intervals(outputs["rel_t_ns"].astype(np.int64),
+                                                 outputs["rel_dp"], outputs["rel_dq"])
+            _write_relative(out_dir / f"{seq.name}.relative.txt", rel_t, dp, dq)
     else:
         if t_ns.ndim != 2 or t_ns.shape[1] != 2:
             raise VibenchError("relative predictions need (t_a, t_b) stamps per sample")
-        # tuples repeat their end frames: zero-length intervals carry no motion and are dropped
         keep = t_ns[:, 1] != t_ns[:, 0]
         if not keep.all():
             n = len(keep)
@@ -85,12 +104,7 @@ def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np
         xyz, q = integrate(start.xyz[0], start.q[0], outputs["dp"], outputs["dq"])
         stamps = np.concatenate([t_ns[:1, 0], t_ns[:, 1]])
         traj = Trajectory(stamps / 1e9, xyz, geometry.canonical(q), stamps)
-        rel = np.column_stack([outputs["dp"], geometry.normalize(outputs["dq"])])
-        lines = ["# relative poses from frame a to frame b, in frame a",
-                 "# t_a_ns t_b_ns dx dy dz qx qy qz qw"]
-        lines += [f"{a} {b} " + " ".join(map(repr, r))
-                  for a, b, r in zip(t_ns[:, 0].tolist(), t_ns[:, 1].tolist(), rel.tolist())]
-        write_text_atomic(out_dir / f"{seq.name}.relative.txt", "\n".join(lines) + "\n")
+        _write_relative(out_dir / f"{seq.name}.relative.txt", t_ns, outputs["dp"], outputs["dq"])
         extra_var = outputs.get("var_dp")
     path = out_dir / f"{seq.name}.tum"
     write_tum(path, traj, meta)
@@ -172,9 +186,61 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
     return written
 
 
+def read_relative(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A ``<sequence>.relative.txt`` file: (t_ns (N, 2), dp (N, 3), dq (N, 4))."""
+    from vibench.errors import InputFileError
+
+    try:
+        data = np.loadtxt(path, comments="#", dtype=object, ndmin=2)
+        t_ns = data[:, :2].astype(np.int64)
+        values = data[:, 2:9].astype(np.float64)
+    except (ValueError, IndexError, OSError) as exc:
+        raise InputFileError(path, f"not a relative-pose file: {exc}") from None
+    if values.shape[1] != 7:
+        raise InputFileError(path, "expected 9 columns: t_a_ns t_b_ns dx dy dz qx qy qz qw")
+    return t_ns, values[:, :3], values[:, 3:]
+
+
+def relative_head_results(evaluator: Any, tum: Path, rel_path: Path) -> list[Any]:
+    """Score the relative poses a multi-task apr model wrote beside its absolute trajectory: they
+    are chained into a trajectory (from the identity: relative errors do not depend on the start)
+    and its consecutive poses are scored with the evaluator's relative metrics."""
+    from vibench.trajectory import associate, read_trajectory
+
+    t_ns, dp, dq = read_relative(rel_path)
+    est_abs = read_trajectory(tum)
+    xyz, q = integrate(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), dp, dq)
+    stamps = np.concatenate([t_ns[:1, 0], t_ns[:, 1]])
+    meta = {**est_abs.meta, "kind": "integrated-relative"}
+    est = Trajectory(stamps / 1e9, xyz, geometry.canonical(q), stamps, meta, str(rel_path))
+    ref_path = evaluator.resolve_reference(tum, est_abs, None)
+    ref = evaluator.read_reference(ref_path)
+    s = evaluator.settings
+    assoc = associate(ref, est, max_diff=s.max_diff, t_offset=s.t_offset, sync=s.sync)
+    return evaluator.evaluate_association(assoc, rel_path, ref_path)
+
+
+def selection_info(run: Any) -> dict[str, Any]:
+    """What model selection chose: ``best_epoch`` and ``selected`` ("epoch N", or "epoch 0 =
+    start" when the reported model is the initialisation of a run that started from trained
+    weights, e.g. a fusion method's baselines)."""
+    path = run.checkpoint("best")
+    if not path.exists():
+        return {"best_epoch": None, "selected": None}
+    best = ckpt.load(path).get("best_epoch")
+    best = None if best is None else int(best)
+    label = None if best is None else ("epoch 0 = start" if best == 0 else f"epoch {best}")
+    return {"best_epoch": best, "selected": label}
+
+
 def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list[dict[str, Any]]:
-    """Score a run's test predictions; write ``results.json`` and return its records."""
-    from vibench.evaluation.evaluate import EvalSettings, evaluate
+    """Score a run's test predictions; write ``results.json`` and return its records.
+
+    Every record says what it scored (``scored``): the written ``trajectory``, or, for the
+    relative error of an apr model with a relative head, the ``relative head``'s own poses
+    (``<sequence>.relative.txt``); and what model selection chose (``best_epoch``, ``selected``)
+    and the ``preset``."""
+    from vibench.evaluation.evaluate import EvalSettings, Evaluator, evaluate
 
     session, cfg = session_from_run(Path(run_path))
     pred = Path(folder) if folder else session.run.predictions
@@ -186,9 +252,27 @@ def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list
     results = evaluate(files, None, settings)
     records = [r.record for r in results]
     for rec in records:
+        rec["scored"] = "trajectory"
+    if session.task == "apr":
+        rel_settings = replace(settings, metrics=("rel",))
+        evaluator = Evaluator(rel_settings)
+        for tum in files:
+            rel_path = tum.with_name(tum.stem + ".relative.txt")
+            if not rel_path.exists():
+                continue
+            head = [r.record for r in relative_head_results(evaluator, tum, rel_path)]
+            for rec in head:
+                rec["scored"] = "relative head"
+            records = [r for r in records if not (r["estimate"] == str(tum) and r["metric"] == "rel")]
+            records.extend(head)
+    info = selection_info(session.run)
+    for rec in records:
         rec["split"] = session.split.name
+        rec["preset"] = cfg.get("preset")
+        rec.update(info)
     payload = {"run": str(session.run.path), "method": cfg["method"], "dataset": cfg["dataset"],
-               "split": cfg["split"], "task": cfg["task"], "seed": cfg["seed"], "records": records}
+               "split": cfg["split"], "task": cfg["task"], "seed": cfg["seed"],
+               "preset": cfg.get("preset"), **info, "records": records}
     if folder is None:
         write_text_atomic(session.run.results_file, json.dumps(payload, indent=2, default=str) + "\n")
     return records

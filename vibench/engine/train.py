@@ -83,18 +83,44 @@ def _loader(dataset: Any, batch_size: int, *, shuffle: bool, seed: int, epoch: i
                       persistent_workers=False)
 
 
+def _postprocesses(method: Any) -> bool:
+    from vibench.api import Method
+
+    return type(method).postprocess is not Method.postprocess
+
+
 def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.device) -> dict[str, float]:
+    """Validation errors of the poses the method reports: for a method that post-processes whole
+    sequences (PGO), each validation sequence is predicted, post-processed, then scored."""
     model.eval()
+    method = session.method
+    per_sequence = _postprocesses(method) and hasattr(val, "datasets")
     parts, losses = [], []
-    loader = _loader(val, int(session.engine["eval_batch_size"]), shuffle=False, seed=0, epoch=0,
-                     workers=int(session.engine["num_workers"]), pin=device.type == "cuda")
     with torch.no_grad():
-        for batch in loader:
-            batch = to_device(batch, device)
-            outputs = session.method.predict(model, batch)
-            parts.append(errors_of(outputs, batch))
-            loss, _ = session.method.loss(model, batch)
-            losses.append(float(loss))
+        for ds in (val.datasets if per_sequence else [val]):
+            loader = _loader(ds, int(session.engine["eval_batch_size"]), shuffle=False, seed=0,
+                             epoch=0, workers=int(session.engine["num_workers"]),
+                             pin=device.type == "cuda")
+            outs: dict[str, list[torch.Tensor]] = {}
+            labels: dict[str, list[torch.Tensor]] = {}
+            for batch in loader:
+                batch = to_device(batch, device)
+                outputs = method.predict(model, batch)
+                loss, _ = method.loss(model, batch)
+                losses.append(float(loss))
+                if not per_sequence:
+                    parts.append(errors_of(outputs, batch))
+                    continue
+                for k, v in outputs.items():
+                    outs.setdefault(k, []).append(v.detach().cpu())
+                for k in ("p", "q", "dp", "dq"):
+                    if k in batch:
+                        labels.setdefault(k, []).append(batch[k].detach().cpu())
+            if per_sequence and outs:
+                merged = {k: torch.cat(v).numpy() for k, v in outs.items()}
+                post = method.postprocess(merged, None)
+                post_t = {k: torch.as_tensor(np.asarray(v)) for k, v in post.items()}
+                parts.append(errors_of(post_t, {k: torch.cat(v) for k, v in labels.items()}))
     out = summarize(parts)
     out["val_loss"] = float(np.mean(losses)) if losses else math.nan
     return out
@@ -163,12 +189,14 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
 
     if start_epoch == 0:
         if method.initialised():
-            # a model that starts from trained weights is a candidate itself (epoch 0): model
-            # selection keeps it when fine-tuning never improves on it
+            # a model that starts from trained weights (a fusion method from its baselines) is
+            # validated and recorded as epoch 0, but it is not a selection candidate: the run
+            # reports a trained model of its own, never a silent copy of its start. Only with
+            # --epochs 0 is the start the result, and the records then say "epoch 0 = start".
             t0 = time.perf_counter()
             val = validate(session, model, val_set, device)
             error = val.get(key, math.nan)
-            if math.isfinite(error):
+            if epochs == 0 and math.isfinite(error):
                 best_error, best_epoch = error, 0
             rows.append({"epoch": 0, "train_loss": math.nan, **val, "samples_per_s": math.nan,
                          "data_wait_share": math.nan, "seconds": time.perf_counter() - t0,

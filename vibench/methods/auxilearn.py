@@ -71,8 +71,9 @@ class AuxiLearn(SSFBiLSTM):
     """APR_V main task with the RPR_I auxiliary task, learned auxiliary loss (bi-level)."""
 
     tasks = ("apr",)
-    relative_head = True
-    options = {**SSFBiLSTM.options, "auxnet": "nonlinear", "hypergrad_every": 10,
+    #: the auxiliary network combines the losses, so the fixed weights ``gamma``/``beta`` are not options
+    options = {**{k: v for k, v in SSFBiLSTM.options.items() if k not in ("gamma", "beta")},
+               "auxnet": "nonlinear", "hypergrad_every": 10,
                "aux_every": 20, "meta_lr": 1e-3, "hpo_lr": 1e-4, "neumann": 3}
     presets = {**SSFBiLSTM.presets, "paper": {"hypergrad_every": 50}}
 
@@ -102,7 +103,7 @@ class AuxiLearn(SSFBiLSTM):
         """(B, 3): the main task's weighted absolute loss, the auxiliary Δp and Δq losses."""
         out = self.forward(model, batch)
         main = model.criteria["abs"](*self.absolute_terms(model, out, batch))
-        rp, rq, valid = self.relative_terms(out, batch)
+        rp, rq, valid = self.relative_terms(model, out, batch)
         m = valid.to(rp.dtype)
         count = m.sum(1).clamp_min(1.0)
         return torch.stack([main, (rp * m).sum(1) / count, (rq * m).sum(1) / count], dim=1)

@@ -17,19 +17,32 @@ method              tasks      network
 ==================  =========  ==============================================================
 
 Samples: tuples of ``steps`` consecutive frames (``fusion`` samples). For apr every frame has the
-IMU window ending at it and an absolute label; the prediction of a test frame is the middle frame
-of the tuple centred on it. For rpr every interval of the tuple has a relative label; the
-prediction of an interval ``(k, k+1)`` comes from the tuple centred on ``k`` (its interval
+IMU window of the interval ending at it and an absolute label; the prediction of a test frame is
+the middle frame of the tuple centred on it. For rpr every interval of the tuple has a relative
+label; the prediction of an interval ``(k, k+1)`` comes from the tuple centred on ``k`` (its interval
 ``(steps - 1) // 2``). ``steps`` defaults to 3 with a BiLSTM (so it has context) and to 2 without
 (apr: a frame and its predecessor; rpr: one interval).
+
+Multi-task apr. As the paper's figures say ("four FC layers regress the absolute pose [p, q] and
+the relative pose [Δp, Δq]"), every apr fusion network has an absolute and a relative head on the
+fused feature. Its loss is ``gamma * absolute + beta * relative`` (``--set gamma=... beta=...``,
+defaults 1 and 1, on top of the learned Kendall-Cipolla weights); ``apr-rpr-pgo`` adds ``alpha *
+relative-from-absolute``. ``vibench predict`` writes the relative head's poses beside the
+trajectory (``<sequence>.relative.txt``), and the relative error of the run is scored on them.
 
 Losses. Absolute: position distance in units of the training positions' spread (as PoseNet) and
 quaternion distance, weighted by Kendall & Cipolla's learned log-variances (init 0, -3), over all
 frames of the tuple. Relative: L1 of Δp (metres) and IMUNet's quaternion multiplicative error,
-learned weights (init 0, 0), over the tuple's non-degenerate intervals. ``apr-rpr-pgo``'s loss is
-``gamma * absolute + alpha * relative-from-absolute + beta * relative`` (defaults 1, 1, 1) where the
-relative-from-absolute term is the paper's (and MapNet's) simple differences of consecutive
-predicted absolute poses against those of the labels.
+learned weights (init 0, 0), over the tuple's non-degenerate intervals. The relative-from-absolute
+term of ``apr-rpr-pgo`` is the paper's (and MapNet's) simple differences of consecutive predicted
+absolute poses against those of the labels (quaternions made sign-continuous along the tuple).
+
+Presets. ``paper`` is the paper's network and optimisation: plain fused heads (no residual
+single-modality heads), nothing frozen, Adam at the paper's constant rate. ``quick`` is a
+CPU-budget variant for fine-tuning from trained baselines (``init_visual``/``init_imu``): residual
+heads (each output = the baseline's head + a zero-initialised fused correction, ``residual``),
+a warm-up and cosine decay, and for apr the PoseNet branch kept as trained (``freeze_visual``).
+Every quick value was chosen on the validation split (see the constants below).
 """
 
 from __future__ import annotations
@@ -54,20 +67,25 @@ from vibench.nn.losses import (
     position_errors,
     quaternion_errors,
     quaternion_multiplicative_errors,
+    same_hemisphere,
+    sign_continuous,
 )
 
-#: CPU-sized: an apr tuple costs ``steps`` images, so fewer samples per epoch than PoseNet's. Sized
-#: for fine-tuning from trained baselines (``init_visual``/``init_imu``, as
-#: benchmarks/reproduce_paper.py does): a linear warm-up over the first tenth of the steps, then
-#: the quick preset's cosine decay (at a constant 3e-4 with no warm-up, Adam's first full-size
-#: steps threw the fine-tuned PoseNet trunk off its optimum: validation e_med,p 0.97 m at the
-#: start, 1.37-1.80 m after each epoch). From scratch, train longer (``--epochs``).
+#: CPU-sized engine values: an apr tuple costs ``steps`` images, so fewer samples per epoch than
+#: PoseNet's. Sized for fine-tuning from trained baselines (``init_visual``/``init_imu``): a linear
+#: warm-up over the first tenth of the steps, then the quick preset's cosine decay. Chosen on
+#: validation: at a constant 3e-4 with no warm-up, Adam's first full-size steps threw the fine-tuned
+#: PoseNet trunk off its optimum (apr validation e_med,p 0.97 m at the start, 1.37-1.80 m after each
+#: epoch). From scratch, train longer (``--epochs``).
 FUSION_QUICK = {**QUICK, "epochs": 3, "batch_size": 16, "samples_per_epoch": 480, "lr": 1e-4,
                 "warmup": 0.1}
+#: The quick architecture variant: residual single-modality heads, so a fine-tune from trained
+#: baselines starts at their accuracy instead of from a random readout.
+FUSION_QUICK_OPTIONS = {"residual": True}
 #: apr: PoseNet's branch (trunk, FC 2048, pose head) kept as trained, the fusion layers and the IMU
-#: encoder trained at 1e-3 -- fine-tuning the trunk too at 1e-4 over-fitted the four training
-#: passes (validation 0.97 -> 1.06-1.17 m, train loss falling); frozen, apr concat went 0.97 ->
-#: 0.89 m on validation and 0.91 -> 0.77 m on test, in two thirds of the time.
+#: encoder trained at 1e-3. Chosen on validation: fine-tuning the trunk too at 1e-4 over-fitted the
+#: four training passes (apr concat validation e_med,p 0.97 -> 1.06-1.17 m while the train loss
+#: fell); frozen, validation went 0.97 -> 0.89 m in two thirds of the time.
 FUSION_QUICK_APR = {"lr": 1e-3, "freeze_visual": True}
 FUSION_QUICK_RPR = {"epochs": 3, "samples_per_epoch": 800}
 
@@ -93,20 +111,24 @@ def simple_difference_terms(p: torch.Tensor, q: torch.Tensor, target_p: torch.Te
                             ) -> tuple[torch.Tensor, torch.Tensor]:
     """The paper's (and MapNet's) relative-from-absolute loss v_ij: simple differences of
     consecutive predicted poses (positions in normalised units, normalised quaternions) against
-    those of the labels, averaged over the tuple's non-degenerate intervals."""
-    q = normalize_quat(q)
+    those of the labels, averaged over the tuple's non-degenerate intervals. Labels are made
+    sign-continuous along the tuple and each predicted quaternion takes its label's sign (the
+    absolute loss is sign-blind), so a yaw through 180 degrees is no jump."""
+    target_q = sign_continuous(target_q)
+    q = same_hemisphere(normalize_quat(q), target_q)
     lp = position_errors(p[:, 1:] - p[:, :-1], target_p[:, 1:] - target_p[:, :-1])
     lq = (q[:, 1:] - q[:, :-1] - (target_q[:, 1:] - target_q[:, :-1])).norm(dim=-1)
     valid = interval_mask(t_ns)
     return masked_mean(lp, valid), masked_mean(lq, valid)
 
 
-def pgo_outputs(dp: torch.Tensor, dq: torch.Tensor, index: torch.Tensor, m: int
+def pgo_outputs(dp: torch.Tensor, dq: torch.Tensor, batch: dict[str, Any], m: int
                 ) -> dict[str, torch.Tensor]:
-    """What :class:`PGOInference` reads for the tuple's middle frame ``m``: the relative
-    prediction of the interval ``(m-1, m)`` and the frame indices of both ends."""
-    return {"rel_dp": dp, "rel_dq": normalize_quat(dq), "rel_index": index[:, m - 1:m + 1],
-            "node": index[:, m]}
+    """The relative prediction of the interval ``(m-1, m)`` ending at the tuple's middle frame
+    ``m``: written as ``<sequence>.relative.txt`` (with both ends' stamps ``rel_t_ns``) and read by
+    :class:`PGOInference` (with both ends' frame indices ``rel_index``)."""
+    return {"rel_dp": dp, "rel_dq": normalize_quat(dq), "rel_t_ns": batch["t_ns"][:, m - 1:m + 1],
+            "rel_index": batch["index"][:, m - 1:m + 1], "node": batch["index"][:, m]}
 
 
 class FusionModel(nn.Module):
@@ -148,11 +170,12 @@ class FusionMethod(Method):
     bilstm: ClassVar[bool] = False
     uses_mmtm: ClassVar[bool] = False
     variance: ClassVar[bool] = False
-    relative_head: ClassVar[bool] = False  # apr: also an RPR_I head
+    #: Option defaults are the paper's architecture (``residual`` off, nothing frozen); ``gamma`` and
+    #: ``beta`` weight the absolute and relative losses (apr: both; rpr: only the relative one).
     options = {"steps": 0, "dropout": 0.25, "init_visual": "", "init_imu": "", "head_lr_mult": 1.0,
-               "residual": True, "freeze_visual": False}
-    presets = {"quick": FUSION_QUICK, "quick:apr": FUSION_QUICK_APR, "quick:rpr": FUSION_QUICK_RPR,
-               "paper": {}}
+               "residual": False, "freeze_visual": False, "gamma": 1.0, "beta": 1.0}
+    presets = {"quick": {**FUSION_QUICK, **FUSION_QUICK_OPTIONS}, "quick:apr": FUSION_QUICK_APR,
+               "quick:rpr": FUSION_QUICK_RPR, "paper": {}}
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         super().__init__(task, options)
@@ -169,17 +192,14 @@ class FusionMethod(Method):
         if fusion == "ssf" and self.opts.get("hard"):
             fusion = "ssf-hard"
         return FusionConfig(task=self.task, fusion=fusion, bilstm=self.bilstm, mmtm=self.modules,
-                            relative_head=self.relative_head, variance=self.variance,
+                            relative_head=True, variance=self.variance,
                             dropout=float(self.opts["dropout"]),
                             residual=bool(self.opts["residual"]))
 
     def loss_weights(self) -> dict[str, tuple[float, float]]:
         if self.task == "rpr":
             return {"rel": (0.0, 0.0)}
-        weights = {"abs": (0.0, -3.0)}
-        if self.relative_head:
-            weights["rel"] = (0.0, 0.0)
-        return weights
+        return {"abs": (0.0, -3.0), "rel": (0.0, 0.0)}
 
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("fusion", {"steps": self.steps, "imu_per_frame": self.task == "apr"})
@@ -250,22 +270,31 @@ class FusionMethod(Method):
         """Per-sample position and orientation losses over the tuple's frames (B,)."""
         target = normalize_position(batch["p"], self.context.stats)
         if self.variance:
+            self.observe_errors(model, (out["p"] - target) ** 2)
             lp = aleatoric_loss(out["p"], target, out["log_var"])
         else:
             lp = position_errors(out["p"], target)
         return lp.mean(1), quaternion_errors(out["q"], batch["q"]).mean(1)
 
-    def relative_terms(self, out: dict[str, Any], batch: dict[str, Any]
+    def relative_terms(self, model: nn.Module, out: dict[str, Any], batch: dict[str, Any]
                        ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Per-interval Δp (L1, or aleatoric for BNN) and QME, and the valid mask (B, S-1)."""
         dp, dq = out["dp"], out["dq"]
         if self.task == "apr":  # the head at frame i predicts the interval (i-1, i)
             dp, dq = dp[:, 1:], dq[:, 1:]
+        valid = interval_mask(batch["t_ns"])
         if self.variance and self.task == "rpr":
+            self.observe_errors(model, ((dp - batch["dp"]) ** 2)[valid])
             lp = aleatoric_loss(dp, batch["dp"], out["log_var"])
         else:
             lp = (dp - batch["dp"]).abs().mean(-1)
-        return lp, quaternion_multiplicative_errors(dq, batch["dq"]), interval_mask(batch["t_ns"])
+        return lp, quaternion_multiplicative_errors(dq, batch["dq"]), valid
+
+    @staticmethod
+    def observe_errors(model: nn.Module, sq_err: torch.Tensor) -> None:
+        """Training batches calibrate the BNN's variance scale (:class:`VarianceHead`)."""
+        if model.training:
+            model.net.var_head.observe(sq_err)
 
     def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
         out = self.forward(model, batch)
@@ -281,7 +310,7 @@ class FusionMethod(Method):
             total = total + self.weight("alpha") * model.criteria["vo"](lp, lq)
             logs.update(loss_vo_p=float(lp.detach()), loss_vo_q=float(lq.detach()))
         if "rel" in model.criteria:
-            lp, lq, valid = self.relative_terms(out, batch)
+            lp, lq, valid = self.relative_terms(model, out, batch)
             lp, lq = masked_mean(lp, valid), masked_mean(lq, valid)
             total = total + self.weight("beta") * model.criteria["rel"](lp, lq)
             logs.update(loss_dp=float(lp.detach()), loss_dq=float(lq.detach()))
@@ -308,8 +337,8 @@ class FusionMethod(Method):
                 std = torch.as_tensor(self.context.stats.position_std, dtype=out["p"].dtype,
                                       device=out["p"].device)
                 res["var_p"] = torch.exp(out["log_var"][:, m]) * std**2
-            if "dp" in out and m > 0:  # the head at frame m predicts the interval (m-1, m)
-                res.update(pgo_outputs(out["dp"][:, m], out["dq"][:, m], batch["index"], m))
+            if m > 0:  # the relative head at frame m predicts the interval (m-1, m)
+                res.update(pgo_outputs(out["dp"][:, m], out["dq"][:, m], batch, m))
         else:
             m = (batch["images"].shape[1] - 1) // 2
             res = {"dp": out["dp"][:, m], "dq": normalize_quat(out["dq"][:, m]),
@@ -389,9 +418,9 @@ class PGOInference:
     def postprocess(self, outputs: dict[str, Any], sequence: Any) -> dict[str, Any]:
         from vibench import pgo
 
-        rel_keys = ("rel_dp", "rel_dq", "rel_index", "node")
+        graph_keys = ("rel_index", "node")  # the relative poses themselves are written too
         if self.opts["pgo"] == "none" or "rel_dp" not in outputs:
-            return {k: v for k, v in outputs.items() if k not in rel_keys}
+            return {k: v for k, v in outputs.items() if k not in graph_keys}
         node = outputs["node"].astype(np.int64)
         pairs = outputs["rel_index"].astype(np.int64)
         keep = pairs[:, 0] != pairs[:, 1]
@@ -410,7 +439,7 @@ class PGOInference:
         else:
             res = pgo.optimize_windows(p, q, rel_pairs, dp, dq, window=int(self.opts["pgo_window"]),
                                        **sig)
-        out = {k: v for k, v in outputs.items() if k not in rel_keys}
+        out = {k: v for k, v in outputs.items() if k not in graph_keys}
         out["p"], out["q"] = res.p, res.q
         return out
 
@@ -423,9 +452,7 @@ class AprRprPGO(PGOInference, FusionMethod):
 
     tasks = ("apr",)
     bilstm = True
-    relative_head = True
-    options = {**FusionMethod.options, "gamma": 1.0, "alpha": 1.0, "beta": 1.0,
-               **PGOInference.pgo_options}
+    options = {**FusionMethod.options, "alpha": 1.0, **PGOInference.pgo_options}
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         super().__init__(task, options)

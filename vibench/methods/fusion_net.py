@@ -16,12 +16,15 @@ Late fusion: the pooled visual feature (1024) goes through the baselines' FC 204
 SSF counts imply), are concatenated (``D = a_V + a_I``) and optionally re-weighted by SSF's soft or
 hard mask. An optional two-layer bidirectional LSTM(D, 128) runs over the ``T`` steps
 (``LSTM(128, 128, 2, bidirectional)`` for rpr, as the paper's appendix). Linear heads give, per
-step, an absolute pose (``p`` in normalised units, ``q``), a relative pose (``dp`` in metres,
-``dq``) and, for the Bayesian variant, a log-variance of the position output. With ``residual``
-(the default) each pose output is the single-modality baseline's head -- PoseNet's on the visual
-FC 2048 feature, IMUNet's on the inertial feature -- plus the fused head, which starts at zero:
-fusion learns a correction of what each sensor alone predicts, and a fine-tune from trained
-baselines (``init_visual``/``init_imu``) starts at their accuracy instead of from a random readout.
+step, an absolute pose (apr: ``p`` in normalised units, ``q``), a relative pose (``dp`` in metres,
+``dq``; apr: of the interval ending at the step's frame -- the paper's apr fusion networks are
+multi-task) and, for the Bayesian variant, a per-axis log-variance of the position output
+(:class:`~vibench.nn.heads.VarianceHead`). The defaults are the paper's network. With ``residual``
+(the quick preset's CPU-budget variant) each pose output is the single-modality baseline's head --
+PoseNet's on the visual FC 2048 feature, IMUNet's on the inertial feature -- plus the fused head,
+which starts at zero: fusion learns a correction of what each sensor alone predicts, and a
+fine-tune from trained baselines (``init_visual``/``init_imu``) starts at their accuracy instead of
+from a random readout.
 
 Intermediate fusion (MMTM): modules between the visual maps at the paper's three insertion points
 (apr: inception4e, inception5a, inception5b; rpr: conv5, conv5_1, conv6) and the inertial maps at
@@ -42,7 +45,7 @@ from torch import nn
 
 from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder
 from vibench.nn.fusion import MMTM, HardMask, SoftMask
-from vibench.nn.heads import PoseHead, identity_bias_
+from vibench.nn.heads import PoseHead, VarianceHead, identity_bias_
 from vibench.nn.inputs import as_rgb
 
 IMU_STAGES = ("conv", "lstm1", "lstm2")
@@ -61,10 +64,10 @@ class FusionConfig:
     bilstm: bool = False
     mmtm: tuple[bool, bool, bool] = (False, False, False)
     absolute_head: bool = True  # apr only
-    relative_head: bool = False  # apr: an RPR_I-style head per frame; rpr: always
+    relative_head: bool = True  # apr: an RPR_I-style head per frame (multi-task); rpr: always
     variance: bool = False  # a log-variance head for the position output (BNN)
     dropout: float = 0.25
-    residual: bool = True  # outputs = single-modality head + a zero-initialised fused correction
+    residual: bool = False  # outputs = single-modality head + a zero-initialised fused correction
 
     @property
     def widths(self) -> tuple[int, int]:
@@ -102,7 +105,7 @@ class VIFusionNet(nn.Module):
         self.abs_head = PoseHead(width, None) if cfg.task == "apr" and cfg.absolute_head else None
         rel = cfg.task == "rpr" or cfg.relative_head
         self.rel_head = identity_bias_(PoseHead(width, None)) if rel else None
-        self.var_head = nn.Linear(width, 3) if cfg.variance else None
+        self.var_head = VarianceHead(width, 3) if cfg.variance else None
         # residual: PoseNet's pose head on the visual FC 2048 feature and IMUNet's relative head on
         # the inertial feature predict as the baselines do; the fused heads start at zero and
         # learn the correction (so a fine-tune from trained baselines starts at their accuracy)

@@ -117,7 +117,7 @@ class MapNet(Method):
         res = {"p": denormalize_position(out["p"][:, m], self.context.stats),
                "q": normalize_quat(out["q"][:, m]), "t_ns": batch["t_ns"][:, m]}
         if self.vo_head and m > 0:  # the VO head's interval m-1 is (m-1, m)
-            res.update(pgo_outputs(out["dp"][:, m - 1], out["dq"][:, m - 1], batch["index"], m))
+            res.update(pgo_outputs(out["dp"][:, m - 1], out["dq"][:, m - 1], batch, m))
         return res
 
 

@@ -41,3 +41,42 @@ def identity_bias_(head: PoseHead) -> PoseHead:
         head.fc_q.bias.zero_()
         head.fc_q.bias[3] = 1.0
     return head
+
+
+class VarianceHead(nn.Module):
+    """A per-axis log-variance that trains at any unit scale: ``log s² + Linear(f)``.
+
+    ``s²`` (buffer ``err_var``) is the running mean of the squared errors of the mean prediction,
+    per axis, fed by :meth:`observe` during training (the first call sets it, later calls move it
+    by ``momentum``); the linear layer starts at zero, so the head starts calibrated on average and
+    learns only which samples are harder or easier than that. With a plain ``Linear`` the
+    log-variance would start at 0 (a variance of 1 in the loss's units) and, with errors of
+    millimetres, need tens of thousands of Adam steps to reach them -- untrainable in a
+    fine-tune.
+    """
+
+    def __init__(self, in_dim: int, dims: int = 3, momentum: float = 0.05) -> None:
+        super().__init__()
+        self.fc = nn.Linear(in_dim, dims)
+        nn.init.zeros_(self.fc.weight)
+        nn.init.zeros_(self.fc.bias)
+        self.momentum = momentum
+        self.register_buffer("err_var", torch.ones(dims))
+        self.register_buffer("observed", torch.zeros((), dtype=torch.bool))
+
+    def forward(self, f: torch.Tensor) -> torch.Tensor:
+        return torch.log(self.err_var) + self.fc(f)
+
+    @torch.no_grad()
+    def observe(self, sq_err: torch.Tensor) -> None:
+        """Update the running error variance from squared errors ``(..., dims)``."""
+        flat = sq_err.detach().reshape(-1, sq_err.shape[-1]).float()
+        flat = flat[torch.isfinite(flat).all(-1)]
+        if len(flat) == 0:
+            return
+        batch = flat.mean(0).clamp_min(1e-12)
+        if not bool(self.observed):
+            self.err_var.copy_(batch)
+            self.observed.fill_(True)
+        else:
+            self.err_var.mul_(1.0 - self.momentum).add_(self.momentum * batch)

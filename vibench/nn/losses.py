@@ -15,6 +15,23 @@ def canonical_quat(q: torch.Tensor) -> torch.Tensor:
     return torch.where(q[..., 3:4] < 0, -q, q)
 
 
+def sign_continuous(q: torch.Tensor) -> torch.Tensor:
+    """Quaternions (B, S, 4) with signs flipped along the S axis so that consecutive ones have a
+    non-negative dot product: canonical labels (w >= 0) jump from ``q`` to ``-q`` where a rotation
+    crosses 180 degrees, and simple differences ``q_j - q_i`` of such labels would be ~2 instead of ~0."""
+    out = [q[:, 0]]
+    for i in range(1, q.shape[1]):
+        cur = q[:, i]
+        dot = (cur * out[-1]).sum(-1, keepdim=True)
+        out.append(torch.where(dot < 0, -cur, cur))
+    return torch.stack(out, dim=1)
+
+
+def same_hemisphere(q: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
+    """``q`` or ``-q``, whichever is closer to ``ref`` (elementwise over the leading dims)."""
+    return torch.where((q * ref).sum(-1, keepdim=True) < 0, -q, q)
+
+
 def quat_mul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     ax, ay, az, aw = a.unbind(-1)
     bx, by, bz, bw = b.unbind(-1)

@@ -1,0 +1,254 @@
+"""Comparisons that are evidence: a fusion run reports a trained model of its own (never a silent
+copy of its baselines), apr fusion is multi-task, both modalities change the outputs, BNN
+variances are learned, PGO lowers the error of noisy absolute poses, and quaternion labels are
+sign-continuous in the simple-difference losses."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from conftest import TINY_SETS  # noqa: E402
+from vibench.engine.session import RunRequest  # noqa: E402
+from vibench.engine.train import train  # noqa: E402
+
+
+def run(tiny, method, task, *sets, out="runs", epochs=1):
+    req = RunRequest(method=method, dataset="tiny", task=task, epochs=epochs, batch_size=4,
+                     sets=[*TINY_SETS, *sets], out=tiny / out, quiet=True)
+    return train(req).run_dir
+
+
+def relative_rows(path):
+    return np.array([[float(x) for x in ln.split()[2:]] for ln in path.read_text().splitlines()
+                     if not ln.startswith("#")])
+
+
+@pytest.fixture
+def rpr_baselines(tiny):
+    return run(tiny, "imunet", "rpr", out="i"), run(tiny, "flownet", "rpr", out="f")
+
+
+def test_fusion_from_baselines_reports_a_trained_model_not_its_start(tiny, rpr_baselines):
+    imunet, flownet = rpr_baselines
+    d = run(tiny, "concat", "rpr", f"init_imu={imunet}", f"init_visual={flownet}",
+            "residual=true", out="c")
+    rows = list(csv.DictReader(open(d / "metrics.csv")))
+    assert [r["epoch"] for r in rows] == ["0", "1"]
+    # the start is validated and recorded, but it is not a selection candidate
+    assert rows[0]["best"] == "False" and rows[1]["best"] == "True"
+    results = json.loads((d / "results.json").read_text())
+    assert results["best_epoch"] == 1 and results["selected"] == "epoch 1"
+    assert all(r["best_epoch"] == 1 and r["preset"] == "paper" for r in results["records"])
+    mine = relative_rows(d / "predictions" / "s2.relative.txt")
+    base = relative_rows(imunet / "predictions" / "s2.relative.txt")
+    assert mine.shape == base.shape
+    assert np.abs(mine - base).max() > 1e-5  # not IMUNet's predictions under another name
+
+
+def test_a_run_that_reports_its_start_says_so(tiny, rpr_baselines):
+    imunet, flownet = rpr_baselines
+    d = run(tiny, "ssf", "rpr", f"init_imu={imunet}", f"init_visual={flownet}", "residual=true",
+            out="s", epochs=0)
+    results = json.loads((d / "results.json").read_text())
+    assert results["best_epoch"] == 0 and results["selected"] == "epoch 0 = start"
+    assert {r["selected"] for r in results["records"]} == {"epoch 0 = start"}
+
+
+def test_apr_fusion_is_multitask_and_its_relative_error_scores_its_relative_head(tiny):
+    d = run(tiny, "concat", "apr")
+    rel = d / "predictions" / "s2.relative.txt"
+    assert rel.exists()
+    rows = relative_rows(rel)
+    assert rows.shape == (79, 7)  # every interval of the 80 test frames
+    records = json.loads((d / "results.json").read_text())["records"]
+    by_metric = {r["metric"]: r for r in records}
+    assert by_metric["rel"]["scored"] == "relative head"
+    assert by_metric["rel"]["estimate"].endswith("s2.relative.txt")
+    assert by_metric["med"]["scored"] == by_metric["ate"]["scored"] == "trajectory"
+    assert len([r for r in records if r["metric"] == "rel"]) == len(
+        [r for r in records if r["metric"] == "med"])
+    from vibench.engine import checkpoint as ckpt
+
+    state = ckpt.load(d / "checkpoints" / "last.pt")["model"]
+    assert "criteria.rel.s_x" in state and "net.rel_head.fc_p.weight" in state
+    assert "net.base_abs.fc_p.weight" not in state  # the paper preset has no residual heads
+
+
+def test_rpr_relative_records_score_the_trajectory(tiny):
+    d = run(tiny, "concat", "rpr")
+    records = json.loads((d / "results.json").read_text())["records"]
+    assert {r["scored"] for r in records} == {"trajectory"}
+
+
+@pytest.fixture
+def tiny_imu(tmp_path, monkeypatch):
+    """The tiny dataset with IMU readings that vary (the default stream is constant)."""
+    from vibench.testing import write_tiny_dataset
+
+    monkeypatch.setenv("VIBENCH_DATASETS", str(write_tiny_dataset(tmp_path, imu_noise=0.5)))
+    monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
+    return tmp_path
+
+
+def _trained_model(tiny, method, task, *sets):
+    from vibench.data import samples
+    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.session import session_from_run
+    from vibench.engine.train import image_channels
+
+    d = run(tiny, method, task, "max_batches=20", *sets, out=f"{method}-{task}")
+    session, cfg = session_from_run(d)
+    stats = samples.NormStats.from_dict(cfg["stats"])
+    spec = session.sample_spec
+    datasets = samples.sequence_datasets(spec.kind, session.sequences("test"), stats=stats,
+                                         image=session.image_options(), **spec.options)
+    model = session.method.build(session.model_context(stats, image_channels(datasets[0])))
+    ckpt.load_model_state(model, ckpt.load(session.run.checkpoint("best")), d)
+    model.eval()
+    batch = torch.utils.data.default_collate([datasets[0][i] for i in range(0, 79, 3)])
+    return session.method, model, batch
+
+
+@pytest.mark.parametrize("task", ["apr", "rpr"])
+def test_both_modalities_change_the_outputs_of_a_trained_fusion_model(tiny_imu, task):
+    method, model, batch = _trained_model(tiny_imu, "ssf", task)
+    key = "p" if task == "apr" else "dp"
+    with torch.no_grad():
+        ref = method.predict(model, batch)
+        spread = ref[key].std(0).mean()
+        for field in ("gyro", "accel", "images"):
+            for replacement in (torch.zeros_like(batch[field]), batch[field].flip(0)):
+                out = method.predict(model, {**batch, field: replacement})
+                change = (out[key] - ref[key]).abs().mean()
+                assert change > 1e-3 * spread, (field, float(change), float(spread))
+    mask = ref["gate_ssf"]
+    assert mask.shape[0] == batch["images"].shape[0]
+    assert mask.std(0).mean() > 1e-4  # the soft mask is not constant over the sequence
+
+
+def test_mmtm_excitations_vary_over_a_sequence(tiny_imu):
+    method, model, batch = _trained_model(tiny_imu, "mmtm", "rpr", "modules=F-F")
+    with torch.no_grad():
+        out = method.predict(model, batch)
+    for name in ("gate_mmtm1_visual", "gate_mmtm1_imu", "gate_mmtm3_visual", "gate_mmtm3_imu"):
+        g = out[name]
+        assert g.std(0).mean() > 1e-5, name  # moved away from the identity start, per sample
+        assert (g - 1).abs().mean() > 1e-5, name
+
+
+@pytest.mark.parametrize("task", ["apr", "rpr"])
+def test_bnn_variances_are_learned_at_the_scale_of_the_errors(tiny, task):
+    from vibench.trajectory import read_trajectory
+
+    d = run(tiny, "bnn", task, "max_batches=6")
+    lines = [ln for ln in (d / "predictions" / "s2.variance.txt").read_text().splitlines()
+             if not ln.startswith("#")]
+    var = np.array([[float(x) for x in ln.split()[1:]] for ln in lines])
+    assert var.shape == ((80, 3) if task == "apr" else (79, 3))
+    from vibench.engine import checkpoint as ckpt
+
+    state = ckpt.load(d / "checkpoints" / "last.pt")["model"]
+    assert bool(state["net.var_head.observed"])
+    assert state["net.var_head.fc.weight"].abs().sum() > 0  # the per-sample part trained
+    # squared errors of the mean prediction on the test sequence
+    gt_poses = json.loads((d / "config.json").read_text())
+    if task == "apr":
+        from vibench.data.loaders import open_dataset
+
+        seq = open_dataset(gt_poses["dataset"]).sequence("s2")
+        est = read_trajectory(d / "predictions" / "s2.tum")
+        gt = seq.poses_at(est.t_ns)
+        sq = (est.xyz - gt.xyz) ** 2
+    else:
+        from vibench.data.loaders import open_dataset
+        from vibench.geometry import relative
+
+        seq = open_dataset(gt_poses["dataset"]).sequence("s2")
+        rows = [ln.split() for ln in (d / "predictions" / "s2.relative.txt").read_text().splitlines()
+                if not ln.startswith("#")]
+        t = np.array([[int(r[0]), int(r[1])] for r in rows])
+        dp = np.array([[float(x) for x in r[2:5]] for r in rows])
+        a, b = seq.poses_at(t[:, 0]), seq.poses_at(t[:, 1])
+        sq = (dp - relative(a.xyz, a.q, b.xyz, b.q)[0]) ** 2
+    ratio = np.median(var) / np.median(sq)
+    # an untrained head predicts a variance of 1 m^2 (apr: one position spread squared), orders
+    # of magnitude from the errors; a calibrated one is at their scale
+    assert 0.05 < ratio < 20, ratio
+
+
+def _noisy_graph(n=60, seed=0):
+    from vibench import geometry
+
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 2 * np.pi, n)
+    xyz = np.column_stack([3 * np.cos(t), 3 * np.sin(t), 0.2 * t])
+    yaw = t + np.pi / 2
+    q = np.column_stack([np.zeros(n), np.zeros(n), np.sin(yaw / 2), np.cos(yaw / 2)])
+    dp, dq = geometry.relative(xyz[:-1], q[:-1], xyz[1:], q[1:])
+    noisy_p = xyz + rng.normal(0, 0.4, xyz.shape)
+    outputs = {"p": noisy_p.astype(np.float32), "q": q.astype(np.float32),
+               "rel_dp": (dp + rng.normal(0, 0.005, dp.shape)).astype(np.float32),
+               "rel_dq": dq.astype(np.float32),
+               "rel_index": np.column_stack([np.arange(n - 1), np.arange(1, n)]),
+               "rel_t_ns": np.column_stack([np.arange(n - 1), np.arange(1, n)]) * 50_000_000,
+               "node": np.arange(n), "t_ns": np.arange(n) * 50_000_000}
+    return xyz, outputs
+
+
+@pytest.mark.parametrize("method", ["apr-rpr-pgo", "mapnet-pgo"])
+@pytest.mark.parametrize("mode", ["window", "full"])
+def test_pgo_lowers_the_error_of_noisy_absolute_poses_with_accurate_relative_ones(method, mode):
+    from vibench.methods.fusion import AprRprPGO
+    from vibench.methods.mapnet import MapNetPGO
+
+    cls = {"apr-rpr-pgo": AprRprPGO, "mapnet-pgo": MapNetPGO}[method]
+    xyz, outputs = _noisy_graph()
+    m = cls("apr", {"pgo": mode})
+    before = np.linalg.norm(outputs["p"] - xyz, axis=1).mean()
+    out = m.postprocess(dict(outputs), None)
+    after = np.linalg.norm(out["p"] - xyz, axis=1).mean()
+    assert after < 0.6 * before, (before, after)
+    assert "rel_dp" in out and "rel_index" not in out  # relative poses kept for the side file
+    none = cls("apr", {"pgo": "none"}).postprocess(dict(outputs), None)
+    np.testing.assert_array_equal(none["p"], outputs["p"])
+
+
+def test_model_selection_of_pgo_methods_scores_the_postprocessed_poses(tiny, monkeypatch):
+    from vibench.methods.fusion import AprRprPGO
+
+    real = AprRprPGO.postprocess
+
+    def shifted(self, outputs, sequence):
+        out = real(self, outputs, sequence)
+        out["p"] = out["p"] + np.array([100.0, 0.0, 0.0], dtype=out["p"].dtype)
+        return out
+
+    monkeypatch.setattr(AprRprPGO, "postprocess", shifted)
+    d = run(tiny, "apr-rpr-pgo", "apr", out="pgo-shift")
+    rows = list(csv.DictReader(open(d / "metrics.csv")))
+    assert float(rows[-1]["val_p_median"]) > 90  # validation saw the post-processed poses
+
+
+def test_simple_differences_have_no_jump_at_180_degrees_yaw():
+    from vibench.methods.fusion import simple_difference_terms
+
+    yaw = np.radians([178.0, 180.5, 183.0])
+    q = np.column_stack([np.zeros(3), np.zeros(3), np.sin(yaw / 2), np.cos(yaw / 2)])
+    labels = np.where(q[:, 3:] < 0, -q, q)  # canonical labels flip sign past 180 degrees
+    assert labels[0] @ labels[2] < 0
+    target_q = torch.tensor(labels, dtype=torch.float32)[None]
+    pred_q = torch.tensor(q * np.array([[1.0], [-1.0], [1.0]]), dtype=torch.float32)[None]
+    p = torch.zeros(1, 3, 3)
+    t_ns = torch.tensor([[0, 1, 2]])
+    _, lq = simple_difference_terms(p, pred_q, p, target_q, t_ns)
+    assert float(lq) < 1e-6
+    # a wrong rotation is still penalised
+    wrong = torch.tensor(np.column_stack([np.zeros(3), np.zeros(3), np.sin(yaw / 4),
+                                          np.cos(yaw / 4)]), dtype=torch.float32)[None]
+    assert float(simple_difference_terms(p, wrong, p, target_q, t_ns)[1]) > 1e-3
