@@ -10,19 +10,29 @@ from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder, co
 
 
 def test_googlenet_trunk_matches_torchvision_count():
+    from vibench.methods.baselines import PoseNetNet
+
     assert count_parameters(GoogLeNetTrunk(3)) == 5_599_904
     # + FC 2048 + position (3) and quaternion (4) heads = the paper's PoseNet count
-    assert 5_599_904 + (1024 * 2048 + 2048) + (2048 * 3 + 3) + (2048 * 4 + 4) == 7_713_447
+    assert count_parameters(PoseNetNet()) == 7_713_447
 
 
 def test_flownet_encoder_plus_fc2048_matches_paper():
-    assert count_parameters(FlowNetSEncoder(6)) + 1024 * 2048 + 2048 == 16_715_520
+    from vibench.methods.baselines import FlowNetNet
+
+    net = FlowNetNet()
+    heads = count_parameters(net.head.fc_p) + count_parameters(net.head.fc_q)
+    assert count_parameters(net) - heads == 16_715_520  # the paper leaves the 3/4-unit heads out
+    assert heads == 14_343
 
 
 def test_imunet_count_is_the_described_network_not_the_papers():
+    from vibench.methods.baselines import IMUNetNet
+
     # The paper's 961,031 cannot be reproduced by the described network; PyTorch's LSTM has two
     # bias vectors, giving 1,161,735 with the Δp/Δq heads (Keras: 1,159,687).
-    assert count_parameters(IMUEncoder()) + (256 * 3 + 3) + (256 * 4 + 4) == 1_161_735
+    assert count_parameters(IMUNetNet()) == 1_161_735
+    assert count_parameters(IMUEncoder()) == 1_159_936
 
 
 def test_feature_taps_have_the_mmtm_channel_counts():

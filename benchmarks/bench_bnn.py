@@ -1,0 +1,151 @@
+"""Is the BNN's uncertainty learned and calibrated? Measured on the synthetic dataset.
+
+    python benchmarks/bench_bnn.py [--out DIR] [--tasks apr,rpr] [--corrupt blur,salt-and-pepper]
+
+Trains (or reuses, under --out, default runs/bnn) the baselines and ``bnn`` with the quick preset,
+``bnn`` starting from the baselines as in the reproduction. Then, per task, on the test split:
+
+- Spearman's rank correlation between the predicted variance (sum over the three axes) and the
+  squared error of the mean prediction (apr: the position; rpr: Δp), pooled over the test poses;
+- the Gaussian negative log-likelihood of the errors (per pose, three axes, nats) under the
+  predicted variances, against a constant variance per axis fitted on the *validation* split (the
+  best a model without per-sample uncertainty can do without looking at test);
+- the mean predicted variance on clean images and for each ``--corrupt`` severity 1-5 (the paper's
+  claim: the BNN's uncertainty flags hard images).
+
+Prints one table per task with the targets beside the measured values.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+
+def squared_errors(task: str, folder: Path, loader, sequences: list[str]):
+    """(variances (N, 3), squared errors (N, 3)) over the test files in ``folder``."""
+    from vibench import geometry
+    from vibench.trajectory import read_trajectory
+
+    var_all, sq_all = [], []
+    for name in sequences:
+        seq = loader.sequence(name)
+        var_rows = np.loadtxt(folder / f"{name}.variance.txt", comments="#", ndmin=2)
+        var_t, var = var_rows[:, 0].astype(np.int64), var_rows[:, 1:4]
+        if task == "apr":
+            est = read_trajectory(folder / f"{name}.tum")
+            gt = seq.poses_at(est.t_ns)
+            sq = (est.xyz - gt.xyz) ** 2
+            assert np.array_equal(est.t_ns, var_t)
+        else:
+            data = np.loadtxt(folder / f"{name}.relative.txt", comments="#", dtype=object, ndmin=2)
+            t = data[:, :2].astype(np.int64)
+            dp = data[:, 2:5].astype(np.float64)
+            a, b = seq.poses_at(t[:, 0]), seq.poses_at(t[:, 1])
+            sq = (dp - geometry.relative(a.xyz, a.q, b.xyz, b.q)[0]) ** 2
+            assert np.array_equal(t[:, 1], var_t)
+        var_all.append(var)
+        sq_all.append(sq)
+    return np.concatenate(var_all), np.concatenate(sq_all)
+
+
+def validation_errors(run: Path) -> np.ndarray:
+    """Squared errors (N, 3) of the run's best model on its validation split."""
+    import torch
+
+    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.predict import _collect
+    from vibench.engine.session import pick_device, session_from_run
+    from vibench.engine.train import build_training_data, image_channels
+
+    session, _ = session_from_run(run)
+    _, val, stats = build_training_data(session)
+    model = session.method.build(session.model_context(stats, image_channels(val)))
+    ckpt.load_model_state(model, ckpt.load(session.run.checkpoint("best")), run)
+    device = pick_device("cpu")
+    out = []
+    from vibench import geometry
+
+    for ds in val.datasets:
+        seq = session.loader.sequence(ds.data.name.split("/", 1)[1])
+        with torch.no_grad():
+            pred = _collect(session, model, ds, device, record_gates=False)
+        t = pred["t_ns"].astype(np.int64)
+        if session.task == "apr":
+            out.append((pred["p"] - seq.poses_at(t).xyz) ** 2)
+        else:
+            keep = t[:, 0] != t[:, 1]
+            a, b = seq.poses_at(t[keep, 0]), seq.poses_at(t[keep, 1])
+            out.append((pred["dp"][keep] - geometry.relative(a.xyz, a.q, b.xyz, b.q)[0]) ** 2)
+    return np.concatenate(out)
+
+
+def nll(sq: np.ndarray, var: np.ndarray) -> float:
+    """Mean Gaussian negative log-likelihood per pose (three independent axes), nats."""
+    var = np.broadcast_to(var, sq.shape)
+    return float(np.mean(np.sum(0.5 * (sq / var + np.log(2 * math.pi * var)), axis=1)))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("runs/bnn"))
+    parser.add_argument("--tasks", default="apr,rpr")
+    parser.add_argument("--corrupt", default="blur,salt-and-pepper")
+    args = parser.parse_args()
+    from scipy.stats import spearmanr
+
+    from vibench.data.loaders import open_dataset
+    from vibench.engine.predict import predict_run
+    from vibench.engine.quickstart import baseline_init_sets, run_quickstart
+    from vibench.engine.session import RunRequest, open_session
+
+    tasks = [t for t in args.tasks.split(",") if t]
+    plan = [("posenet", "apr"), ("imunet", "rpr")] if "apr" in tasks else [("imunet", "rpr")]
+    if "rpr" in tasks:
+        plan.append(("flownet", "rpr"))
+    plan += [("bnn", t) for t in tasks]
+    sets = baseline_init_sets(args.out)
+    run_quickstart(args.out, plan=tuple(plan), sets=lambda m, t: sets(m, t) if m == "bnn" else [],
+                   quiet=True)
+    loader = open_dataset("synthetic")
+    for task in tasks:
+        req = RunRequest(method="bnn", dataset="synthetic", task=task, preset="quick",
+                         out=args.out, sets=sets("bnn", task), quiet=True)
+        session = open_session(req)
+        run = session.run.path
+        test = list(session.split.test)
+        var, sq = squared_errors(task, run / "predictions", loader, test)
+        rho = spearmanr(var.sum(1), sq.sum(1)).statistic
+        val_sq = validation_errors(run)
+        const = val_sq.mean(0)
+        rows = [("Spearman(var, squared error), test", f"{rho:.3f}", ">= 0.3"),
+                ("NLL, predicted variance [nats]", f"{nll(sq, var):.3f}", "lower than the next"),
+                ("NLL, constant variance fitted on validation", f"{nll(sq, const):.3f}", ""),
+                ("median predicted / squared error, test",
+                 f"{np.median(var.sum(1)) / np.median(sq.sum(1)):.2f}", "~1"),
+                ("mean predicted variance, clean [m^2]", f"{var.sum(1).mean():.3g}", "")]
+        for name in [c for c in args.corrupt.split(",") if c]:
+            means = []
+            for level in range(1, 6):
+                tag = f"{name}:{level}"
+                folder = run / "predictions" / f"corrupt-{name}-{level}"
+                if not (folder / f"{test[0]}.variance.txt").exists():
+                    predict_run(run, corrupt=tag, quiet=True)
+                v, _ = squared_errors(task, folder, loader, test)
+                means.append(v.sum(1).mean())
+            rising = all(b >= a for a, b in zip(means, means[1:]))
+            rows.append((f"mean predicted variance, {name} 1..5 [m^2]",
+                         " / ".join(f"{m:.3g}" for m in means),
+                         "rises with severity" + (" (yes)" if rising else " (no)")))
+        print(f"\n### bnn {task} ({session.engine['image_size']}x{session.engine['image_size']}, "
+              f"quick preset, seed 0, test sequences {', '.join(test)})\n")
+        print("| measure | measured | target |\n|---|---:|---|")
+        for r in rows:
+            print(f"| {r[0]} | {r[1]} | {r[2]} |")
+
+
+if __name__ == "__main__":
+    main()
