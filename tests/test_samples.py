@@ -196,9 +196,9 @@ def test_apr_single_image(tiny):
         ds[N_FRAMES]
 
 
-def test_imu_window_ends_at_the_later_frame_and_matches_the_csv(tiny):
+def test_causal_imu_window_ends_at_the_later_frame_and_matches_the_csv(tiny):
     data = S.SequenceData(seq_of(tiny), images=None)
-    ds = S.RprInertialSamples(data, stats=IDENTITY)
+    ds = S.RprInertialSamples(data, stats=IDENTITY, imu_window="causal")
     assert len(ds) == N_FRAMES - 1
     for i in range(len(ds)):
         item = ds[i]
@@ -218,12 +218,48 @@ def test_imu_window_ends_at_the_later_frame_and_matches_the_csv(tiny):
     assert ds[20]["imu_valid"].all()
 
 
+def test_centred_imu_window_is_the_default_and_surrounds_the_interval(tiny):
+    data = S.SequenceData(seq_of(tiny), images=None)
+    ds = S.RprInertialSamples(data, stats=IDENTITY)
+    assert ds.imu_window == "centred" == S.DEFAULT_IMU_WINDOW
+    for i in range(len(ds)):
+        item = ds[i]
+        t_a, t_b = tiny.cam_t[i], tiny.cam_t[i + 1]
+        c = int(np.flatnonzero(tiny.imu_t <= (t_a + t_b) // 2)[-1])
+        idx = np.arange(c - 99, c + 101)
+        # the interval lies in the middle: past and future readings around it
+        stamps = tiny.imu_t[idx]
+        assert np.flatnonzero((stamps > t_a) & (stamps <= t_b)).tolist() == list(range(95, 105))
+        assert item["imu_valid"].all()
+        np.testing.assert_allclose(item["gyro"].numpy(), tiny.imu[idx, :3], rtol=1e-6, atol=1e-7)
+    # frames 0 and 1 lie at samples 100.5 and 110.5: the midpoint sample 105 sits at position 99
+    assert ds[0]["imu_valid"].all()
+    np.testing.assert_allclose(ds[0]["gyro"].numpy(), tiny.imu[6:206, :3], rtol=1e-6, atol=1e-7)
+    with pytest.raises(UnknownNameError, match="imu_window"):
+        S.RprInertialSamples(data, stats=IDENTITY, imu_window="centered")
+
+
+def test_centred_window_is_the_imunet_reference_window():
+    # jpsml/6-DOF-Inertial-Odometry load_dataset_6d_quat: x = samples [idx+1, idx+201) for the
+    # label pair (idx+95, idx+105), frames on the 200 Hz IMU grid 10 samples apart
+    imu_t = T0 + IMU_PERIOD * np.arange(2000, dtype=np.int64)
+    idx = np.arange(0, 1700, 10)
+    starts = S.window_starts(imu_t, imu_t[idx + 95], imu_t[idx + 105])
+    np.testing.assert_array_equal(starts, idx + 1)
+    causal = S.window_starts(imu_t, imu_t[idx + 95], imu_t[idx + 105], mode="causal")
+    np.testing.assert_array_equal(causal, idx + 105 - 199)
+    # at the end of the stream indices are clamped to the last sample and marked invalid
+    got, valid = S.window_indices(1900, 200, 2000)
+    assert got[-1] == 1999 and got[99] == 1999 and got[98] == 1998
+    assert valid.tolist() == [True] * 100 + [False] * 100
+
+
 def test_rpr_i_labels_and_imu_normalisation(tiny):
     seq = seq_of(tiny)
     data = S.SequenceData(seq, images=None)
     stats = S.NormStats(gyro_mean=(1.0, 2.0, 3.0), gyro_std=(2.0, 2.0, 4.0),
                         accel_mean=(9.0, 0.0, 0.0), accel_std=(1.0, 0.5, 0.5))
-    item = S.RprInertialSamples(data, stats=stats)[25]
+    item = S.RprInertialSamples(data, stats=stats, imu_window="causal")[25]
     e = int(np.flatnonzero(tiny.imu_t <= tiny.cam_t[26])[-1])
     raw = tiny.imu[e - 199:e + 1]
     np.testing.assert_allclose(item["gyro"].numpy(), (raw[:, :3] - [1, 2, 3]) / [2, 2, 4], atol=1e-5)
@@ -244,7 +280,7 @@ def test_inertial_only_sequence_uses_a_virtual_frame_clock(tmp_path, cache_dir):
         t = data.clock.t_ns
         assert t[0] == gt_t[0] and t[-1] <= gt_t[-1] < t[-1] + period
         assert (np.diff(t) == period).all()
-        ds = S.RprInertialSamples(data, stats=IDENTITY)
+        ds = S.RprInertialSamples(data, stats=IDENTITY, imu_window="causal")
         assert len(ds) == len(t) - 1
         truth = seq.poses_at(t)
         item = ds[len(ds) // 2]
@@ -261,7 +297,8 @@ def test_inertial_only_sequence_uses_a_virtual_frame_clock(tmp_path, cache_dir):
 def test_fusion_samples_hold_frames_windows_and_both_labels(tiny):
     data = data_of(tiny)
     ds = S.FusionSamples(data, stats=IDENTITY, steps=3, gap=2)
-    rpr_i = S.RprInertialSamples(data, stats=IDENTITY)
+    rpr_i = S.RprInertialSamples(data, stats=IDENTITY, imu_window="causal")
+    causal = S.FusionSamples(data, stats=IDENTITY, steps=3, gap=2, imu_window="causal")[10]
     assert len(ds) == N_FRAMES
     item = ds[10]
     ks = item["index"].numpy()
@@ -274,8 +311,15 @@ def test_fusion_samples_hold_frames_windows_and_both_labels(tiny):
         dp, dq = relative_labels(data.clock.p, data.clock.q, ks[j], ks[j + 1])
         np.testing.assert_allclose(item["dp"][j].numpy(), dp, atol=1e-6)
         np.testing.assert_allclose(item["dq"][j].numpy(), dq, atol=1e-6)
-        # the window of (a, b) ends at b's stamp: the same as the RPR_I window ending at b
-        np.testing.assert_array_equal(item["gyro"][j].numpy(), rpr_i[ks[j + 1] - 1]["gyro"].numpy())
+        # the window of (a, b) is centred on the middle of (a, b) (here two frames apart)
+        c = int(np.flatnonzero(tiny.imu_t <= (tiny.cam_t[ks[j]] + tiny.cam_t[ks[j + 1]]) // 2)[-1])
+        np.testing.assert_allclose(item["gyro"][j].numpy(), tiny.imu[c - 99:c + 101, :3], atol=1e-7)
+        # causal: it ends at b's stamp, the same as the causal RPR_I window ending at b
+        np.testing.assert_array_equal(causal["gyro"][j].numpy(), rpr_i[ks[j + 1] - 1]["gyro"].numpy())
+    per_frame = S.FusionSamples(data, stats=IDENTITY, steps=3, gap=2, imu_per_frame=True)[10]
+    for j, k in enumerate(ks):  # one window per frame, centred on the frame's stamp
+        c = int(np.flatnonzero(tiny.imu_t <= tiny.cam_t[k])[-1])
+        np.testing.assert_allclose(per_frame["gyro"][j].numpy(), tiny.imu[c - 99:c + 101, :3], atol=1e-7)
     np.testing.assert_allclose(item["p"].numpy(), data.clock.p[ks], atol=1e-6)
     edge = ds[0]  # clamped tuple (0, 0, 2): a repeated frame has identity relative pose
     assert edge["index"].tolist() == [0, 0, 2]
@@ -328,13 +372,13 @@ def test_training_datasets_carve_each_sequence(tmp_path, cache_dir):
 def test_stats_come_from_the_training_split_only(tiny):
     data = data_of(tiny)
     train, _ = S.carve_validation(len(data))
-    stats = S.compute_stats([data], [train])
+    stats = S.compute_stats([data], [train], imu_window="causal")
     pixels = np.stack([decoded(tiny, k) for k in train]) / 255.0
     np.testing.assert_allclose(stats.image_mean, [pixels.mean()], rtol=1e-9)
     np.testing.assert_allclose(stats.image_std, [pixels.std()], rtol=1e-9)
     everything = np.stack([decoded(tiny, k) for k in range(len(data))]) / 255.0
     assert abs(everything.mean() - pixels.mean()) > 0.05  # val frames (all 250) would show
-    # IMU: exactly the samples the training windows read, none after the last training frame
+    # IMU: exactly the samples the causal training windows read, none after the last training frame
     first = int(np.flatnonzero(tiny.imu_t <= tiny.cam_t[1])[-1]) - 199
     last = int(np.flatnonzero(tiny.imu_t <= tiny.cam_t[train.stop - 1])[-1])
     used = tiny.imu[max(first, 0):last + 1]
@@ -348,8 +392,18 @@ def test_stats_come_from_the_training_split_only(tiny):
     np.testing.assert_allclose(stats.position_std, data.clock.p[train].std(0), rtol=1e-7)
     assert (stats.n_images, stats.n_imu, stats.n_frames) == (len(train), len(used), len(train))
     # training_datasets computes exactly these
-    out = S.training_datasets("apr", [seq_of(tiny)], image=S.ImageOptions(size=SIZE))
+    out = S.training_datasets("apr", [seq_of(tiny)], image=S.ImageOptions(size=SIZE),
+                              imu_window="causal")
     assert out.stats == stats
+    # centred windows read half a window past each end of the training intervals
+    centred = S.compute_stats([data], [train])
+    c_first = int(np.flatnonzero(tiny.imu_t <= (tiny.cam_t[0] + tiny.cam_t[1]) // 2)[-1]) - 99
+    c_last = int(np.flatnonzero(tiny.imu_t <= (tiny.cam_t[train.stop - 2] + tiny.cam_t[train.stop - 1]) // 2)[-1]) + 100
+    used = tiny.imu[c_first:c_last + 1]
+    assert (used[:, :3] == VAL_GYRO).sum() > 0  # the centred windows read into the validation span
+    np.testing.assert_allclose(centred.gyro_mean, used[:, :3].mean(0), rtol=1e-9, atol=1e-12)
+    assert centred.n_imu == len(used)
+    assert S.training_datasets("apr", [seq_of(tiny)], image=S.ImageOptions(size=SIZE)).stats == centred
 
 
 def test_stats_round_trip_through_json():

@@ -104,6 +104,108 @@ def test_imu_noise_discretisation():
     assert np.std(steps) == pytest.approx(3.0e-3 / np.sqrt(rate), rel=0.02)
 
 
+def _bias_columns(seq_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    _, cols = read_gt(seq_dir)
+    return cols[:, 10:13], cols[:, 13:16]
+
+
+def test_euroc_imu_bias_magnitudes_come_from_the_real_groundtruth():
+    from conftest import shared
+
+    path = shared("euroc/V1_02_medium/V102_groundtruth.csv")
+    gt = np.loadtxt(path, delimiter=",", comments="#")
+    bg, ba = gt[:, 11:14], gt[:, 14:17]
+    np.testing.assert_allclose(bg.mean(0), [-0.0022, 0.0208, 0.0758], atol=1e-4)
+    np.testing.assert_allclose(ba.mean(0), [-0.0141, 0.1046, 0.0930], atol=1e-4)
+    assert np.linalg.norm(bg.mean(0)) == pytest.approx(imu_model.EUROC_GYRO_BIAS, abs=1e-4)
+    assert np.linalg.norm(ba.mean(0)) == pytest.approx(imu_model.EUROC_ACCEL_BIAS, abs=1e-4)
+    # nearly constant over the 83 s sequence
+    assert np.abs(bg - bg[0]).max() < 1e-4 and np.abs(ba - ba[0]).max() < 3e-3
+    # the same device in another sequence: V1_01 at rest reads about the same gyroscope bias
+    imu = np.loadtxt(shared("euroc/V1_01_easy_imu/mav0/imu0/data.csv"), delimiter=",", comments="#")
+    np.testing.assert_allclose(imu[:200, 1:4].mean(0), bg.mean(0), atol=4e-3)
+
+
+def test_device_bias_is_shared_by_the_sequences_and_written_to_the_groundtruth(tmp_path):
+    recipe = tiny(sequences={"a": {"seed": 1, "duration_s": 3.0}, "b": {"seed": 2, "duration_s": 3.0}})
+    device_g, device_a = writer.device_biases(recipe)
+    assert np.linalg.norm(device_g) == pytest.approx(0.0786) and np.linalg.norm(device_a) == pytest.approx(0.1407)
+    # drawn from the recipe seed alone: another sequence list keeps it, another seed changes it
+    np.testing.assert_array_equal(writer.device_biases(tiny())[0], device_g)
+    assert np.abs(writer.device_biases(tiny(seed=4))[0] - device_g).max() > 0.01
+    means = {}
+    for path in generate(tmp_path, recipe):
+        bg, ba = _bias_columns(path)
+        means[path.name] = bg.mean(0), ba.mean(0)
+        # device bias + turn-on offset (std 2e-3 rad/s, 2e-2 m/s^2 per axis) + a small walk
+        assert np.abs(bg.mean(0) - device_g).max() < 8e-3
+        assert np.abs(ba.mean(0) - device_a).max() < 8e-2
+        assert np.abs(bg - bg[0]).max() < 1e-3  # gyro random walk over 3 s: ~1e-4 rad/s
+        # the IMU samples carry exactly that bias (white noise aside)
+        world = build_world(recipe)
+        tl = writer.timeline(recipe, world, path.name)
+        gyro, _ = imu_model.ideal(writer.motion_of(recipe, world, path.name).state(tl.motion_time(tl.imu_ns)))
+        seq = load_sequence("synthetic", path.name, path)
+        gt_ns, _ = read_gt(path)
+        bias_at_imu = np.column_stack([np.interp(seq.imu.t_ns - gt_ns[0], gt_ns - gt_ns[0], bg[:, k])
+                                       for k in range(3)])
+        residual = seq.imu.gyro - gyro - bias_at_imu
+        assert np.abs(residual.mean(0)).max() < 5e-4
+        assert residual.std() == pytest.approx(1.6968e-4 * np.sqrt(200.0), rel=0.1)
+    offset = means["a"][0] - means["b"][0]  # per-sequence turn-on offsets differ, a little
+    assert 1e-5 < np.abs(offset).max() < 1.5e-2
+    # a perfect IMU has no bias at all; an explicit vector is used as it is
+    assert not np.any(writer.device_biases(tiny(imu_noise=False))[0])
+    vector = (-0.0022, 0.0208, 0.0758)
+    assert SynthRecipe.from_mapping(tiny(gyro_bias=list(vector)).to_mapping()).gyro_bias == vector
+    np.testing.assert_array_equal(writer.device_biases(tiny(gyro_bias=vector))[0], vector)
+    for bad in (-0.1, [1.0, 2.0], "big", True):
+        with pytest.raises(VibenchError, match="gyro_bias"):
+            tiny(gyro_bias=bad)
+
+
+def test_a_new_generator_version_regenerates_its_own_output_only(tmp_path, monkeypatch):
+    recipe = tiny()
+    monkeypatch.setattr(writer, "GENERATOR_VERSION", writer.GENERATOR_VERSION - 1)
+    generate(tmp_path, recipe)
+    old = writer.stored_fingerprint(tmp_path / "a")
+    monkeypatch.undo()
+    assert writer.stale_sequences(tmp_path, recipe) == ["a"]
+    with pytest.raises(VibenchError, match="by this version"):
+        generate(tmp_path, recipe)
+    generate(tmp_path, recipe, regenerate=True)
+    assert writer.stored_fingerprint(tmp_path / "a") == writer.provenance(recipe, "a")["fingerprint"] != old
+    assert writer.stale_sequences(tmp_path, recipe) == []
+    # a folder the generator did not write is never replaced
+    (tmp_path / "a" / "mav0" / "synth.yaml").unlink()
+    with pytest.raises(VibenchError, match="not generated from this recipe"):
+        generate(tmp_path, recipe.replace(seed=5), regenerate=True)
+
+
+def test_the_synthetic_loader_regenerates_stale_sequences(tmp_path, monkeypatch):
+    from vibench.data.loaders import open_dataset
+
+    root = tmp_path / "synthetic"
+    path = tmp_path / "datasets.yaml"
+    path.write_text(f"""datasets:
+  synthetic:
+    loader: synthetic
+    root: {root}
+    sequences: {{a: a, b: b}}
+    splits: {{rpr: {{default: {{train: [a], test: [b]}}}}}}
+    recipe: {{seed: 3, width: 16, height: 12, sequences: {{a: {{seed: 1, duration_s: 1.0}},
+              b: {{seed: 2, duration_s: 1.0}}}}}}
+""")
+    monkeypatch.setenv("VIBENCH_DATASETS", str(path))
+    monkeypatch.setattr(writer, "GENERATOR_VERSION", writer.GENERATOR_VERSION - 1)
+    open_dataset("synthetic").prepare(progress=lambda d, t: None)
+    old = writer.stored_fingerprint(root / "a")
+    monkeypatch.setattr(writer, "GENERATOR_VERSION", writer.GENERATOR_VERSION + 1)
+    open_dataset("synthetic").prepare(progress=lambda d, t: None)
+    assert writer.stored_fingerprint(root / "a") != old
+    assert writer.stale_sequences(root, open_dataset("synthetic").recipe()) == []
+
+
 # ----------------------------------------------------------------------------- rendering
 
 
@@ -300,7 +402,7 @@ def test_trajectory_file_drives_the_generator(tmp_path, t0):
     poses = seq.frame_poses
     assert np.abs(poses.xyz - want).max() < 1e-4
     assert np.degrees(geometry.angle_between(poses.q, want_q)).max() < 0.01
-    omega = seq.imu.gyro[:, 2]
+    omega = seq.imu.gyro[:, 2] - writer.device_biases(recipe)[0][2]  # the bias (turn-on offset aside)
     assert np.median(omega) == pytest.approx(0.4, abs=0.01)  # yaw rate of the curve
 
 

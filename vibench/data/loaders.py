@@ -68,13 +68,17 @@ class SyntheticLoader(EurocLoader):
         return synth.recipe_from_config(self.config)
 
     def prepare(self, progress: Any = None) -> None:
-        if all(self.is_present(s) for s in self.config.sequences):
-            return
+        """Generate missing sequences, and regenerate those an older generator version (or
+        another recipe) wrote."""
         from vibench.data import synth
 
+        recipe = self.recipe()
+        if (all(self.is_present(s) for s in self.config.sequences)
+                and not synth.stale_sequences(self.config.root, recipe)):
+            return
         if progress is None:
             progress = _synth_progress(self.config.name)
-        synth.generate(self.config.root, self.recipe(), progress=progress)
+        synth.generate(self.config.root, recipe, progress=progress, regenerate=True)
         require_present(self)
 
     def sequence(self, name: str) -> Sequence:

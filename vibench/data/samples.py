@@ -23,12 +23,16 @@ kind        key            shape                  meaning
             ``accel``      (W, 3)
             ``imu_valid``  (W,) bool              False where the window was padded
             ``dp``, ``dq`` (3,), (4,)             relative pose from ``i`` to ``i+1``
+            ``gyro_dq``    (4,)                   only with ``gyro_rotation=True``: the raw
+                                                  gyroscope integrated from ``t_i`` to
+                                                  ``t_{i+1}`` (:mod:`vibench.data.inertial`)
 ``fusion``  ``images``     (S, C, H, W_img)       frames :func:`tuple_indices` (``S >= 2``)
             ``p``, ``q``   (S, 3), (S, 4)         absolute poses of the S frames
             ``dp``, ``dq`` (S-1, 3), (S-1, 4)     relative poses between consecutive frames
             ``gyro`` ...   (S-1, W, 3)            the window of each consecutive interval;
                                                   ``imu_per_frame=True``: (S, W, 3), the window
-                                                  ending at each frame (APR_V-RPR_I fusion)
+                                                  of each frame (the interval ``(k, k)``;
+                                                  APR_V-RPR_I fusion)
 all         ``index``      () or (S,) int64       frame-clock indices of the frames used
             ``t_ns``       () or (S,) int64       their stamps (ns)
 =========== ============== ====================== ===========================================
@@ -42,12 +46,23 @@ Images: uint8 from the image store (:mod:`vibench.data.cache`), optionally corru
 channel with the training-split :class:`NormStats`, as float32 ``C x H x W``.
 
 IMU windows (IMUNet's 200 samples, separate gyro and accelerometer branches; raw sensor-frame
-values, normalised with the training gyro/accel mean and std). The window of the interval from
-frame a to frame b *ends at b's stamp*: with ``e`` the last IMU sample whose stamp is ``<= t_b``
-(``searchsorted(t_imu, t_b, "right") - 1``), it holds samples ``e - W + 1 .. e`` inclusive, in
-time order. Every IMU sample of the stream is used, also those outside the ground-truth span. At
-the start of a stream, indices below 0 are clamped to 0 (sample 0 repeated) and ``imu_valid`` is
-False for them; so it is for all samples of a window when ``t_b`` precedes the first IMU sample.
+values, normalised with the training gyro/accel mean and std). ``imu_window`` (sample option, and
+``--set imu_window=...`` of the methods that take IMU windows) places the window of the interval
+from frame a to frame b, with ``last(t)`` the last IMU sample whose stamp is ``<= t``
+(``searchsorted(t_imu, t, "right") - 1``):
+
+- ``centred`` (default, the paper's "past and future IMU readings" and the IMUNet reference
+  implementation, ``jpsml/6-DOF-Inertial-Odometry`` ``load_dataset_6d_quat``: samples
+  ``idx+1 .. idx+200`` around the label pair ``idx+95, idx+105``): with ``c = last(m)`` at the
+  interval's midpoint ``m = t_a + (t_b - t_a) // 2``, samples ``c - (W - 1) // 2`` onwards (``W``
+  samples), so the interval sits in the middle and the window reads about ``W / 2`` samples
+  (0.5 s at 200 Hz) beyond ``t_b`` -- an offline set-up;
+- ``causal`` (online use): the window *ends at b's stamp*, samples ``last(t_b) - W + 1 ..
+  last(t_b)``.
+
+Samples are in time order. Every IMU sample of the stream is used, also those outside the
+ground-truth span. Indices before the stream's start are clamped to 0 (sample 0 repeated), those
+after its end to the last sample, and ``imu_valid`` is False for them.
 
 Tuples (``apr`` with ``steps``, ``fusion``): MapNet's ``MF.get_indices``, offsets
 ``0, gap, 2 gap, ...`` re-centred on the middle (``offsets -= offsets[S // 2]``), added to ``k``
@@ -57,8 +72,9 @@ relative pose) and the dataset has one sample per frame. Pairs (``rpr_v``, ``rpr
 
 Validation: :func:`split_validation` carves the last ``fraction`` (10 %) of each training
 sequence's frames, contiguous in time; since tuples and pairs stay inside their range, no training
-sample uses a validation frame or label (an IMU window of the first validation interval does read
-up to ``W - 1`` samples of the training span: the window reaches one second back).
+sample uses a validation frame or label. IMU *inputs* cross the boundary: a window of the first
+validation intervals reads samples of the training span, and with ``centred`` windows the last
+training intervals read up to ``W / 2`` samples (0.5 s) of the validation span.
 """
 
 from __future__ import annotations
@@ -82,6 +98,9 @@ from vibench.data.sequence import Sequence
 from vibench.errors import UnknownNameError, VibenchError
 
 IMU_WINDOW = 200
+#: Where an interval's IMU window lies: around the interval (the paper's) or ending at its end.
+IMU_WINDOWS = ("centred", "causal")
+DEFAULT_IMU_WINDOW = "centred"
 VIRTUAL_RATE_HZ = 20.0
 VAL_FRACTION = 0.1
 _STD_FLOOR = 1e-8  # a constant channel gets std 1 instead of dividing by ~0
@@ -151,10 +170,30 @@ def window_ends(imu_t_ns: np.ndarray, frame_t_ns: np.ndarray) -> np.ndarray:
     return np.searchsorted(imu_t_ns, frame_t_ns, side="right").astype(np.int64) - 1
 
 
-def window_indices(end: int, window: int = IMU_WINDOW) -> tuple[np.ndarray, np.ndarray]:
-    """Samples ``end - window + 1 .. end`` clamped at 0, and the mask of the unclamped ones."""
-    idx = np.arange(end - window + 1, end + 1, dtype=np.int64)
-    return np.maximum(idx, 0), idx >= 0
+def check_imu_window(mode: str) -> str:
+    if mode not in IMU_WINDOWS:
+        raise UnknownNameError("imu_window", str(mode), IMU_WINDOWS)
+    return mode
+
+
+def window_starts(imu_t_ns: np.ndarray, t_a_ns: np.ndarray | int, t_b_ns: np.ndarray | int,
+                  window: int = IMU_WINDOW, mode: str = DEFAULT_IMU_WINDOW) -> np.ndarray:
+    """Index of the first IMU sample of the window of each interval ``(t_a, t_b)`` (may lie
+    before 0 or leave the stream at its end; :func:`window_indices` clamps)."""
+    t_a, t_b = np.asarray(t_a_ns, dtype=np.int64), np.asarray(t_b_ns, dtype=np.int64)
+    if check_imu_window(mode) == "causal":
+        return window_ends(imu_t_ns, t_b) - window + 1
+    return window_ends(imu_t_ns, t_a + (t_b - t_a) // 2) - (window - 1) // 2
+
+
+def window_indices(start: int, window: int = IMU_WINDOW,
+                   n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Samples ``start .. start + window - 1`` clamped to ``[0, n)``, and the mask of the
+    unclamped ones (``n`` None: no upper bound)."""
+    idx = np.arange(start, start + window, dtype=np.int64)
+    valid = idx >= 0 if n is None else (idx >= 0) & (idx < n)
+    hi = np.iinfo(np.int64).max if n is None else max(n - 1, 0)
+    return np.clip(idx, 0, hi), valid
 
 
 # ----------------------------------------------------------------------------- per-sequence data
@@ -196,7 +235,6 @@ class SequenceData:
         self.imu_t_ns = imu.t_ns if imu is not None else np.zeros(0, dtype=np.int64)
         self.gyro = imu.gyro if imu is not None else np.zeros((0, 3))
         self.accel = imu.accel if imu is not None else np.zeros((0, 3))
-        self.imu_end = window_ends(self.imu_t_ns, self.clock.t_ns)
 
     def __len__(self) -> int:
         return len(self.clock)
@@ -216,12 +254,30 @@ class SequenceData:
         dp, dq = geometry.relative(c.p[:-1], c.q[:-1], c.p[1:], c.q[1:])
         return dp, geometry.canonical(geometry.normalize(dq))
 
-    def imu_span(self, frames: range, window: int = IMU_WINDOW) -> range:
+    def window_starts(self, a: np.ndarray | int, b: np.ndarray | int, window: int = IMU_WINDOW,
+                      mode: str = DEFAULT_IMU_WINDOW) -> np.ndarray:
+        """First IMU sample of the window of the interval from frame ``a`` to frame ``b``."""
+        t = self.clock.t_ns
+        return window_starts(self.imu_t_ns, t[a], t[b], window, mode)
+
+    def imu_span(self, frames: range, window: int = IMU_WINDOW,
+                 mode: str = DEFAULT_IMU_WINDOW) -> range:
         """IMU sample indices read by the windows of the intervals inside ``frames``."""
         if len(frames) < 2 or not self.has_imu:
             return range(0)
-        first = max(int(self.imu_end[frames.start + 1]) - window + 1, 0)
-        return range(first, max(int(self.imu_end[frames.stop - 1]) + 1, first))
+        n = len(self.imu_t_ns)
+        first = int(self.window_starts(frames.start, frames.start + 1, window, mode))
+        stop = int(self.window_starts(frames.stop - 2, frames.stop - 1, window, mode)) + window
+        first, stop = min(max(first, 0), n), min(max(stop, 0), n)
+        return range(first, max(stop, first))
+
+    @cached_property
+    def gyro_rotations(self) -> np.ndarray:
+        """``(K-1, 4)``: the raw gyroscope integrated over each consecutive frame interval."""
+        from vibench.data.inertial import integrate_gyro
+
+        t = self.clock.t_ns
+        return integrate_gyro(self.imu_t_ns, self.gyro, t[:-1], t[1:])
 
 
 # ----------------------------------------------------------------------------- statistics
@@ -369,8 +425,8 @@ def _image_moments(data: SequenceData, frames: range, chunk: int = 256) -> Momen
                        for i in range(0, len(rows), chunk)), c)
 
 
-def compute_stats(data: list[SequenceData], frames: list[range],
-                  window: int = IMU_WINDOW) -> NormStats:
+def compute_stats(data: list[SequenceData], frames: list[range], window: int = IMU_WINDOW,
+                  imu_window: str = DEFAULT_IMU_WINDOW) -> NormStats:
     """Statistics of the training split only: ``frames[i]`` of ``data[i]``.
 
     Images: every pixel of the (uncorrupted) training frames. IMU: the samples the training
@@ -382,7 +438,7 @@ def compute_stats(data: list[SequenceData], frames: list[range],
     if len(image_channels) > 1:
         raise VibenchError("training sequences mix gray and colour images")
     with_images = [(d, f) for d, f in zip(data, frames) if d.has_images and len(f)]
-    spans = [d.imu_span(f, window) for d, f in zip(data, frames)]
+    spans = [d.imu_span(f, window, imu_window) for d, f in zip(data, frames)]
     image = _merge_all((_image_moments(d, f) for d, f in with_images),
                        image_channels.pop() if image_channels else 1)
     gyro = _merge_all((Moments.of(d.gyro[s.start:s.stop]) for d, s in zip(data, spans)), 3)
@@ -463,7 +519,7 @@ class SampleDataset(Dataset[Sample]):
 
     def __init__(self, data: SequenceData, frames: range | None = None, *, stats: NormStats,
                  corruption: ImageCorruption | str | None = None, corrupt: str = "all",
-                 window: int = IMU_WINDOW) -> None:
+                 window: int = IMU_WINDOW, imu_window: str = DEFAULT_IMU_WINDOW) -> None:
         self.data = data
         self.frames = _check_range(frames, len(data), data.name)
         self.stats = stats
@@ -472,6 +528,7 @@ class SampleDataset(Dataset[Sample]):
             raise UnknownNameError("corrupted frames choice", corrupt, ("all", "last"))
         self.corrupt = corrupt
         self.window = window
+        self.imu_window = check_imu_window(imu_window)
         self._require()
         if self.needs_images:
             self._setup_images()
@@ -511,9 +568,10 @@ class SampleDataset(Dataset[Sample]):
         return np.stack([self._image(int(k), self.corrupt == "all" or i == last)
                          for i, k in enumerate(ks)])
 
-    def _imu(self, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The window of an interval ending at frame ``b``: gyro, accel, valid mask."""
-        idx, valid = window_indices(int(self.data.imu_end[b]), self.window)
+    def _imu(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The window of the interval from frame ``a`` to ``b``: gyro, accel, valid mask."""
+        start = int(self.data.window_starts(a, b, self.window, self.imu_window))
+        idx, valid = window_indices(start, self.window, len(self.data.imu_t_ns))
         return self._gyro[idx], self._accel[idx], valid
 
     def _absolute(self, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -528,8 +586,9 @@ class SampleDataset(Dataset[Sample]):
         ks = np.asarray(ks, dtype=np.int64)
         return {"index": _tensor(ks, np.int64), "t_ns": _tensor(self.data.clock.t_ns[ks], np.int64)}
 
-    def _window_sample(self, ends: np.ndarray) -> Sample:
-        parts = [self._imu(int(b)) for b in ends]
+    def _window_sample(self, starts: np.ndarray, ends: np.ndarray) -> Sample:
+        """Windows of the intervals ``starts[j] -> ends[j]``, stacked."""
+        parts = [self._imu(int(a), int(b)) for a, b in zip(starts, ends)]
         return {"gyro": _tensor(np.stack([p[0] for p in parts])),
                 "accel": _tensor(np.stack([p[1] for p in parts])),
                 "imu_valid": torch.from_numpy(np.stack([p[2] for p in parts]))}
@@ -603,20 +662,30 @@ class RprVisualSamples(_PairSamples):
         ks = self.frames_of(idx)
         sample = {"images": _tensor(self._images(ks)), **self._pair_labels(ks)}
         if self.with_imu:
-            sample.update({k: v[0] for k, v in self._window_sample(ks[1:]).items()})
+            sample.update({k: v[0] for k, v in self._window_sample(ks[:1], ks[1:]).items()})
         return sample
 
 
 class RprInertialSamples(_PairSamples):
-    """RPR_I: the IMU window of the interval ``(i, i+1)`` (ends at ``t_{i+1}``)."""
+    """RPR_I: the IMU window of the interval ``(i, i+1)``; ``gyro_rotation=True`` adds
+    ``gyro_dq``, the raw gyroscope integrated over the interval (the ``gyro-integration``
+    reference)."""
 
     kind = "rpr_i"
     needs_imu = True
 
+    def __init__(self, data: SequenceData, frames: range | None = None, *, stats: NormStats,
+                 gyro_rotation: bool = False, **options: Any) -> None:
+        super().__init__(data, frames, stats=stats, **options)
+        self.gyro_rotation = gyro_rotation
+
     def __getitem__(self, idx: int) -> Sample:
         ks = self.frames_of(idx)
-        window = {k: v[0] for k, v in self._window_sample(ks[1:]).items()}
-        return {**window, **self._pair_labels(ks)}
+        window = {k: v[0] for k, v in self._window_sample(ks[:1], ks[1:]).items()}
+        sample = {**window, **self._pair_labels(ks)}
+        if self.gyro_rotation:
+            sample["gyro_dq"] = _tensor(self.data.gyro_rotations[int(ks[0])])
+        return sample
 
 
 class FusionSamples(AprSamples):
@@ -637,9 +706,9 @@ class FusionSamples(AprSamples):
         ks = self.frames_of(idx)
         p, q = self._absolute(ks)
         dp, dq = self._relative(ks[:-1], ks[1:])
-        ends = ks if self.imu_per_frame else ks[1:]
+        starts, ends = (ks, ks) if self.imu_per_frame else (ks[:-1], ks[1:])
         return {"images": _tensor(self._images(ks)), "p": _tensor(p), "q": _tensor(q),
-                "dp": _tensor(dp), "dq": _tensor(dq), **self._window_sample(ends),
+                "dp": _tensor(dp), "dq": _tensor(dq), **self._window_sample(starts, ends),
                 **self._stamps(ks)}
 
 
@@ -673,8 +742,8 @@ def sample_type(kind: str) -> type[SampleDataset]:
 def make_dataset(kind: str, data: SequenceData, frames: range | None = None, *,
                  stats: NormStats, **options: Any) -> SampleDataset:
     """A dataset of ``kind`` over ``frames`` of ``data``; ``options`` go to its constructor
-    (``steps``, ``gap``, ``with_imu``, ``imu_per_frame``, ``corruption``, ``corrupt``,
-    ``window``)."""
+    (``steps``, ``gap``, ``with_imu``, ``imu_per_frame``, ``gyro_rotation``, ``corruption``,
+    ``corrupt``, ``window``, ``imu_window``)."""
     return sample_type(kind)(data, frames, stats=stats, **options)
 
 
@@ -715,9 +784,9 @@ def training_datasets(kind: str, sequences: Iterable[Sequence], *,
     """
     data = load_data(kind, sequences, image=image, virtual_rate_hz=virtual_rate_hz)
     splits = split_validation(data, val_fraction)
-    window = options.get("window", IMU_WINDOW)
     if stats is None:
-        stats = compute_stats(data, [s.train for s in splits], window)
+        stats = compute_stats(data, [s.train for s in splits], options.get("window", IMU_WINDOW),
+                              options.get("imu_window", DEFAULT_IMU_WINDOW))
     train = [make_dataset(kind, d, s.train, stats=stats, **options) for d, s in zip(data, splits)]
     val = [make_dataset(kind, d, s.val, stats=stats, **options) for d, s in zip(data, splits)]
     return TrainingSamples(concat(train), concat(val), stats, splits, data)

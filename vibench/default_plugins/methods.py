@@ -27,6 +27,8 @@ def register_methods(register: Any) -> None:
              summary="trivial reference: no motion between frames")
     register("constant-velocity", f"{_R}:ConstantVelocity", tasks=("rpr",), inputs=("imu",),
              summary="trivial reference: the training split's mean relative pose per frame")
+    register("gyro-integration", f"{_R}:GyroIntegration", tasks=("rpr",), inputs=("imu",),
+             summary="physics reference: Δq from the integrated raw gyroscope, Δp constant velocity")
     register("mapnet", f"{_M}:MapNet", tasks=("apr",), inputs=("camera",),
              summary="time-distributed PoseNet with MapNet's relative-pose loss")
     register("mapnet-pgo", f"{_M}:MapNetPGO", tasks=("apr",), inputs=("camera",),

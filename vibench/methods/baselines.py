@@ -8,6 +8,7 @@ import torch
 from torch import nn
 
 from vibench.api import Method, ModelContext, SampleSpec
+from vibench.data.samples import DEFAULT_IMU_WINDOW
 from vibench.methods._common import load_into, load_state_dict_file
 from vibench.nn.inputs import as_rgb, denormalize_position, normalize_position, stack_pair
 from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder
@@ -128,14 +129,15 @@ class _Relative(Method):
 
 
 class IMUNet(_Relative):
-    """RPR_I: relative pose between two frames from the 200-sample IMU window ending at the second."""
+    """RPR_I: relative pose between two frames from a 200-sample IMU window, centred on the
+    interval as the paper's (``--set imu_window=causal``: ending at the second frame)."""
 
     inputs = ("imu",)
-    options = {"dropout": 0.25}
+    options = {"dropout": 0.25, "imu_window": DEFAULT_IMU_WINDOW}
     presets = {"quick": {**QUICK, "epochs": 6, "lr": 1e-3}, "paper": {}}
 
     def sample_spec(self) -> SampleSpec:
-        return SampleSpec("rpr_i")
+        return SampleSpec("rpr_i", {"imu_window": self.opts["imu_window"]})
 
     def build(self, context: ModelContext) -> nn.Module:
         self.context = context

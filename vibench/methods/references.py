@@ -5,6 +5,11 @@
 - ``zero-motion`` (rpr): predicts no motion between frames (Δp = 0, Δq = identity).
 - ``constant-velocity`` (rpr): predicts the training split's mean relative pose between consecutive
   frames (a constant body-frame velocity and turn rate).
+- ``gyro-integration`` (rpr): the physics reference. Δq is the raw gyroscope integrated from one
+  frame's stamp to the next (:func:`vibench.data.inertial.integrate_gyro`: exact quaternion
+  integration of the samples, linearly interpolated at the two stamps), with no knowledge of the
+  gyroscope's bias; Δp is constant velocity's (the training mean). A learned IMU model that loses
+  to it on Δq has learned less than the physics.
 
 They "train" by averaging the training labels during the engine's normal epoch loop (no gradient
 steps), so they run through exactly the same engine, checkpoints and scoring as the real methods.
@@ -102,3 +107,14 @@ class ZeroMotion(ConstantVelocity):
         device = batch["t_ns"].device
         dq = torch.tensor([0.0, 0.0, 0.0, 1.0], device=device).expand(n, 4)
         return {"dp": torch.zeros(n, 3, device=device), "dq": dq}
+
+
+class GyroIntegration(ConstantVelocity):
+    """Δq from the integrated raw gyroscope (no bias knowledge), Δp from constant velocity."""
+
+    def sample_spec(self) -> SampleSpec:
+        return SampleSpec("rpr_i", {"gyro_rotation": True})
+
+    def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+        dp, _ = self._repeat(model, batch)
+        return {"dp": dp, "dq": batch["gyro_dq"].to(dp.dtype)}

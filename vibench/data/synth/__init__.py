@@ -54,7 +54,7 @@ from vibench.data.synth.recipe import (
 )
 from vibench.data.synth.render import Camera, Renderer
 from vibench.data.synth.scene import Atlas, Box, Scene, build_scene
-from vibench.data.synth.writer import World, build_world, generate
+from vibench.data.synth.writer import World, build_world, generate, stale_sequences
 
 __all__ = [
     "DEFAULT_SPLITS",
@@ -83,4 +83,5 @@ __all__ = [
     "make_route",
     "preset_for",
     "recipe_from_config",
+    "stale_sequences",
 ]

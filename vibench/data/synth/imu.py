@@ -1,5 +1,5 @@
 """IMU simulation from analytic motion: specific force and angular rate in the body frame, plus
-white noise and random-walk biases (EuRoC's ADIS16448 constants by default).
+white noise and biases as a real MEMS IMU has them (EuRoC's ADIS16448 constants by default).
 
 Model, per sample ``k`` at rate ``f`` (Hz):
 
@@ -9,7 +9,16 @@ Model, per sample ``k`` at rate ``f`` (Hz):
 - white noise ``n ~ N(0, (density * sqrt(f))^2)`` (a continuous noise density in units/sqrt(Hz)
   sampled at ``f``);
 - biases ``b_k+1 = b_k + N(0, (random_walk / sqrt(f))^2)`` (random walk in units*sqrt(Hz), i.e.
-  units/s/sqrt(Hz) integrated over ``1/f``), starting from ``N(0, bias_init^2)``.
+  units/s/sqrt(Hz) integrated over ``1/f``), starting from ``b_0 = b_device + N(0, bias_init^2)``:
+  the *device* bias, one per IMU and so shared by every sequence recorded with it
+  (:func:`device_bias`), plus a small per-sequence turn-on offset.
+
+Real magnitudes. EuRoC's ADIS16448, from the bias columns of the V1_02_medium ground truth
+(``state_groundtruth_estimate0``): gyroscope ``(-0.0022, 0.0208, 0.0758)`` rad/s, ``|b| = 0.0786``,
+accelerometer ``(-0.0141, 0.1046, 0.0930)`` m/s^2, ``|b| = 0.1407``, nearly constant over the
+83 s (drift 1e-5 rad/s and 1.4e-3 m/s^2); V1_01's IMU at rest reads the same gyroscope bias to
+within 4e-3 rad/s. The default device bias has these magnitudes (:data:`EUROC_GYRO_BIAS`,
+:data:`EUROC_ACCEL_BIAS`); the turn-on offsets are 2e-3 rad/s and 2e-2 m/s^2 per axis.
 
 The EuRoC ``imu0/sensor.yaml`` keys carry the same four constants, so files written with these
 values describe themselves correctly.
@@ -22,10 +31,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from vibench import geometry
+from vibench.data.inertial import rotation_steps
 from vibench.data.synth.motion import MotionState
 
 GRAVITY = 9.81
 GRAVITY_W = np.array([0.0, 0.0, -GRAVITY])
+#: |device bias| of EuRoC's ADIS16448 (V1_02_medium ground truth): gyroscope rad/s, accel m/s^2.
+EUROC_GYRO_BIAS = 0.0786
+EUROC_ACCEL_BIAS = 0.1407
 
 
 @dataclass(frozen=True)
@@ -36,8 +49,8 @@ class ImuNoise:
     gyroscope_random_walk: float = 1.9393e-05  # rad/s^2/sqrt(Hz)
     accelerometer_noise_density: float = 2.0e-3  # m/s^2/sqrt(Hz)
     accelerometer_random_walk: float = 3.0e-3  # m/s^3/sqrt(Hz)
-    gyroscope_bias_init: float = 2e-3  # std of the initial gyro bias, rad/s
-    accelerometer_bias_init: float = 2e-2  # std of the initial accelerometer bias, m/s^2
+    gyroscope_bias_init: float = 2e-3  # std of the per-sequence turn-on offset, rad/s
+    accelerometer_bias_init: float = 2e-2  # std of the per-sequence turn-on offset, m/s^2
 
     @classmethod
     def none(cls) -> ImuNoise:
@@ -67,10 +80,20 @@ def ideal(state: MotionState) -> tuple[np.ndarray, np.ndarray]:
     return state.w.copy(), accel
 
 
+def device_bias(value: float | tuple[float, float, float], rng: np.random.Generator) -> np.ndarray:
+    """A device bias ``(3,)``: ``value`` itself when it is a vector, else a vector of length
+    ``value`` in a direction drawn uniformly from ``rng``."""
+    if np.ndim(value) == 1:
+        return np.asarray(value, dtype=float)
+    direction = rng.standard_normal(3)
+    return float(value) * direction / np.linalg.norm(direction)
+
+
 def bias_walk(n: int, rate_hz: float, random_walk: float, init_std: float,
-              rng: np.random.Generator) -> np.ndarray:
-    """``(n, 3)`` bias random walk sampled at ``rate_hz``."""
-    b0 = rng.standard_normal(3) * init_std
+              rng: np.random.Generator, device: np.ndarray | None = None) -> np.ndarray:
+    """``(n, 3)`` bias random walk sampled at ``rate_hz``, starting from the ``device`` bias (zero
+    if None) plus a turn-on offset ``N(0, init_std^2)`` per axis."""
+    b0 = rng.standard_normal(3) * init_std + (0.0 if device is None else np.asarray(device))
     steps = rng.standard_normal((n, 3)) * (random_walk / np.sqrt(rate_hz))
     steps[0] = 0.0
     return b0 + np.cumsum(steps, axis=0)
@@ -98,7 +121,7 @@ def integrate(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, p0: np.ndarray
     """Strapdown integration of bias-free IMU samples from an initial state (world z up).
 
     Rotation: per step the rotation vector ``(w_k + w_k+1) dt / 2 + (w_k x w_k+1) dt^2 / 12``
-    (second-order Magnus expansion, exact to O(dt^4) for linearly varying rates); velocity and
+    (second-order Magnus expansion, :func:`vibench.data.inertial.rotation_steps`); velocity and
     position: trapezoid on the world acceleration, ``p += v dt + (2 a_k + a_k+1) dt^2 / 6`` (exact
     for linearly varying acceleration). Returns positions, velocities, quaternions (xyzw).
     """
@@ -106,8 +129,7 @@ def integrate(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, p0: np.ndarray
 
     t = np.asarray(t, dtype=float)
     dt = np.diff(t)
-    theta = (gyro[:-1] + gyro[1:]) * (dt[:, None] / 2) + np.cross(gyro[:-1], gyro[1:]) * (dt[:, None] ** 2 / 12)
-    steps = Rotation.from_rotvec(theta).as_quat()
+    steps = Rotation.from_rotvec(rotation_steps(t, gyro)).as_quat()
     q = np.empty((len(t), 4))
     q[0] = geometry.normalize(q0)
     for k in range(len(dt)):  # sequential product; cheap compared to everything else

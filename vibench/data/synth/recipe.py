@@ -24,7 +24,14 @@ Recipe fields (also the ``recipe:`` keys in ``datasets.yaml``; every one is opti
                          (False, 5, 0.02)
 ``image_noise``          Gaussian read noise, grey levels (1.0)
 ``vignette``             brightness fall-off towards the corners, 0..1 (0.2)
-``imu_noise``            ADIS16448 noise and bias random walks; False: a perfect IMU (True)
+``imu_noise``            ADIS16448 noise and biases; False: a perfect IMU, no noise, no bias (True)
+``gyro_bias``            the IMU's device bias, shared by every sequence: a length in rad/s (its
+                         direction drawn from ``seed``) or a vector ``[x, y, z]`` (0.0786, the
+                         magnitude of EuRoC's ADIS16448 bias, V1_02: (-0.0022, 0.0208, 0.0758))
+``accel_bias``           the same for the accelerometer, m/s^2 (0.1407; V1_02: (-0.0141, 0.1046,
+                         0.0930)). Each sequence adds a turn-on offset (std 2e-3 rad/s and 2e-2
+                         m/s^2 per axis) and then the bias random walk (:mod:`.imu`); the ground
+                         truth's bias columns hold the bias inside every IMU sample
 ``trajectory``           drive every sequence by this trajectory file (EuRoC csv, TUM, KITTI or
                          PennCOSYVIO, read by :func:`vibench.trajectory.read_trajectory`) instead
                          of the route; the hall is sized around it (None)
@@ -38,9 +45,11 @@ A :class:`SequenceSpec` may override ``duration_s``, ``pace``, ``deviation``, ``
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from vibench.data.synth.imu import EUROC_ACCEL_BIAS, EUROC_GYRO_BIAS
 from vibench.errors import UnknownNameError, VibenchError
 
 DEFAULT_DURATION_S = 60.0
@@ -109,6 +118,8 @@ class SynthRecipe:
     image_noise: float = 1.0
     vignette: float = 0.2
     imu_noise: bool = True
+    gyro_bias: float | tuple[float, float, float] = EUROC_GYRO_BIAS
+    accel_bias: float | tuple[float, float, float] = EUROC_ACCEL_BIAS
     trajectory: str | None = None
     trajectory_smoothing: float | None = None
     T_BC: tuple[tuple[float, ...], ...] | None = None
@@ -118,6 +129,8 @@ class SynthRecipe:
         seqs = {str(k): SequenceSpec.parse(str(k), v) for k, v in dict(self.sequences).items()}
         object.__setattr__(self, "sequences", seqs)
         object.__setattr__(self, "room", tuple(float(x) for x in self.room))
+        for key in ("gyro_bias", "accel_bias"):
+            object.__setattr__(self, key, _bias_value(key, getattr(self, key)))
         if self.T_BC is not None:
             rows = tuple(tuple(float(x) for x in row) for row in self.T_BC)
             if len(rows) != 4 or any(len(r) != 4 for r in rows):
@@ -183,6 +196,9 @@ class SynthRecipe:
         out["sequences"] = {k: ({"seed": v.seed, **v.overrides()} if v.overrides() else v.seed)
                             for k, v in self.sequences.items()}
         out["room"] = list(self.room)
+        for key in ("gyro_bias", "accel_bias"):
+            if isinstance(out[key], tuple):
+                out[key] = list(out[key])
         if self.T_BC is not None:
             out["T_BC"] = [list(r) for r in self.T_BC]
         return out
@@ -207,6 +223,19 @@ def _coerce_numbers(obj: Any) -> None:
         if kind == "int" and float(value) != int(value):
             raise VibenchError(f"synthetic recipe: {f.name} must be a whole number, not {value!r}")
         object.__setattr__(obj, f.name, int(value) if kind == "int" else float(value))
+
+
+def _bias_value(key: str, value: Any) -> float | tuple[float, float, float]:
+    """A bias length (a number >= 0) or a vector of three numbers."""
+    def number(x: Any) -> bool:
+        return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+    if number(value) and value >= 0:
+        return float(value)
+    if isinstance(value, (list, tuple)) and len(value) == 3 and all(number(x) for x in value):
+        return (float(value[0]), float(value[1]), float(value[2]))
+    raise VibenchError(f"synthetic recipe: {key} must be a length >= 0 or a vector [x, y, z], "
+                       f"not {value!r}")
 
 
 def _check_keys(mapping: Any, cls: type, what: str) -> None:

@@ -54,7 +54,9 @@ from vibench.data.synth.render import Camera, Renderer, photometric, vignette
 from vibench.data.synth.scene import Scene, build_scene
 from vibench.errors import VibenchError
 
-GENERATOR_VERSION = 2  # 2: multirotor attitude (thrust tilt, rotor drag), quintic routes
+# 2: multirotor attitude (thrust tilt, rotor drag), quintic routes; 3: a device bias of EuRoC's
+# magnitude shared by the sequences, plus per-sequence turn-on offsets
+GENERATOR_VERSION = 3
 EPOCH_NS = 1_400_000_000_000_000_000
 GT_PAD_S = 0.1
 _EPOCH_LIKE_NS = 10**17  # clocks starting later than 1973 are kept as they are
@@ -68,6 +70,7 @@ Progress = Callable[[int, int], None]
 
 # independent random streams of one pass (changing one setting never changes another stream)
 _MOTION, _IMU, _EXPOSURE, _PIXELS, _EPOCH = range(1, 6)
+_DEVICE = 1  # the device bias: a stream of the recipe seed alone, shared by the sequences
 
 
 @dataclass
@@ -83,6 +86,15 @@ class World:
 
 def _rng(recipe: SynthRecipe, name: str, stream: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([recipe.seed, recipe.sequences[name].seed, stream]))
+
+
+def device_biases(recipe: SynthRecipe) -> tuple[np.ndarray, np.ndarray]:
+    """The IMU's device biases (gyro rad/s, accel m/s^2), the same for every sequence of
+    ``recipe`` (zero for a perfect IMU)."""
+    if not recipe.imu_noise:
+        return np.zeros(3), np.zeros(3)
+    rng = np.random.default_rng(np.random.SeedSequence([recipe.seed, _DEVICE]))
+    return imu_model.device_bias(recipe.gyro_bias, rng), imu_model.device_bias(recipe.accel_bias, rng)
 
 
 def camera_of(recipe: SynthRecipe) -> Camera:
@@ -309,8 +321,9 @@ def imu_and_groundtruth(recipe: SynthRecipe, name: str, motion: Motion,
                         tl: Timeline) -> tuple[imu_model.ImuSamples, MotionState, np.ndarray, np.ndarray]:
     """IMU samples at ``tl.imu_ns`` and ground-truth states and biases at ``tl.groundtruth_ns``.
 
-    The bias random walks are drawn on the IMU clock extended over the ground-truth span and
-    interpolated to the ground-truth stamps (exact where the clocks coincide).
+    The biases start from the recipe's device biases plus this sequence's turn-on offsets; their
+    random walks are drawn on the IMU clock extended over the ground-truth span and interpolated
+    to the ground-truth stamps (exact where the clocks coincide).
     """
     noise = imu_model.ImuNoise() if recipe.imu_noise else imu_model.ImuNoise.none()
     rng = _rng(recipe, name, _IMU)
@@ -319,9 +332,11 @@ def imu_and_groundtruth(recipe: SynthRecipe, name: str, motion: Motion,
     last = int(np.ceil((tl.groundtruth_ns[-1] - tl.start_ns) / period))
     ext_ns = _stamps(tl.start_ns, recipe.imu_rate_hz, first, last - first + 1)
     n = len(ext_ns)
-    bg = imu_model.bias_walk(n, recipe.imu_rate_hz, noise.gyroscope_random_walk, noise.gyroscope_bias_init, rng)
+    device_g, device_a = device_biases(recipe)
+    bg = imu_model.bias_walk(n, recipe.imu_rate_hz, noise.gyroscope_random_walk,
+                             noise.gyroscope_bias_init, rng, device_g)
     ba = imu_model.bias_walk(n, recipe.imu_rate_hz, noise.accelerometer_random_walk,
-                             noise.accelerometer_bias_init, rng)
+                             noise.accelerometer_bias_init, rng, device_a)
     sel = slice(-first, -first + len(tl.imu_ns))
     state = motion.state(tl.motion_time(tl.imu_ns))
     samples = imu_model.simulate(state, recipe.imu_rate_hz, noise, rng, (bg[sel], ba[sel]))
@@ -417,17 +432,30 @@ def _written_frames(folder: Path) -> int:
 # ----------------------------------------------------------------------------- all sequences
 
 
+def stale_sequences(out_root: str | Path, recipe: SynthRecipe) -> list[str]:
+    """Sequences of ``recipe`` present under ``out_root`` that this generator wrote from another
+    recipe or by another version (a ``synth.yaml`` with another fingerprint)."""
+    out = []
+    for name in recipe.sequences:
+        stored = stored_fingerprint(Path(out_root) / name)
+        if stored is not None and stored != provenance(recipe, name)["fingerprint"]:
+            out.append(name)
+    return out
+
+
 def generate(out_root: str | Path, recipe: SynthRecipe, progress: Progress | None = None, *,
-             overwrite: bool = False) -> list[Path]:
+             overwrite: bool = False, regenerate: bool = False) -> list[Path]:
     """Write every sequence of ``recipe`` under ``out_root``; returns their folders in recipe order.
 
     Sequences already present with the same fingerprint are skipped (and counted as done in
     ``progress(done, total)``, whose unit is camera frames). A present sequence made from another
-    recipe is an error unless ``overwrite``.
+    recipe is an error unless ``overwrite``; ``regenerate`` replaces only the :func:`stale_sequences`
+    (the generator's own output, e.g. after a version bump) and still refuses foreign folders.
     """
     out_root = Path(out_root)
     out_root.mkdir(parents=True, exist_ok=True)
     todo: list[str] = []
+    stale = set(stale_sequences(out_root, recipe)) if regenerate else set()
     for name in recipe.sequences:
         target = out_root / name
         if not target.exists():
@@ -435,7 +463,7 @@ def generate(out_root: str | Path, recipe: SynthRecipe, progress: Progress | Non
             continue
         if stored_fingerprint(target) == provenance(recipe, name)["fingerprint"]:
             continue
-        if not overwrite:
+        if not overwrite and name not in stale:
             raise VibenchError(
                 f"{target} exists but was not generated from this recipe (or by this version of "
                 "the generator); delete it, or run `vibench data synth --overwrite`, to regenerate it"
