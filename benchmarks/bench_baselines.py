@@ -42,8 +42,8 @@ def _median(records, method, metric, quantity, stat):
 
 def honest(records):
     rows = []
-    refs = {"posenet": ("mean-pose",), "imunet": ("zero-motion", "constant-velocity"),
-            "flownet": ("zero-motion", "constant-velocity")}
+    rpr_refs = ("zero-motion", "constant-velocity", "gyro-integration")
+    refs = {"posenet": ("mean-pose",), "imunet": rpr_refs, "flownet": rpr_refs}
     checks = {"apr": (("med", "position", "median", "e_med,p [m]"),
                       ("med", "orientation", "median", "e_med,q [deg]")),
               "rpr": (("rel", "position", "median", "Δe_med,p [m]"),

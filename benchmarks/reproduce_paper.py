@@ -8,7 +8,8 @@ Runs go to --out (default runs/reproduce); finished runs are reused, interrupted
 the script can be stopped and restarted. Third-party methods take part when installed (e.g.
 ``pip install -e plugins/vibench-xattn``). Writes ``DIR/tables/{apr,rpr}-{metric}.md`` with
 ``vibench table`` and prints them, then a summary of the honesty checks: every method against the
-trivial references (mean pose for apr; zero motion and constant velocity for rpr), and every
+trivial references (mean pose for apr; zero motion, constant velocity and the gyro-integration
+physics reference for rpr), and every
 fusion method against its single-modality baselines (PoseNet for apr; IMUNet and FlowNet for rpr).
 Numbers are means over the two test sequences. The fusion methods start from the trained
 baselines of the same reproduction (``--set init_visual=... init_imu=...``), as the paper's start
@@ -29,11 +30,14 @@ from pathlib import Path
 from vibench import registry
 from vibench.engine.quickstart import baseline_init_sets, run_quickstart
 
-REFERENCES = {"apr": ("mean-pose",), "rpr": ("zero-motion", "constant-velocity")}
+REFERENCES = {"apr": ("mean-pose",), "rpr": ("zero-motion", "constant-velocity", "gyro-integration")}
 SINGLE_MODALITY = {"apr": ("posenet",), "rpr": ("imunet", "flownet")}
 #: Runs that go first: the fusion methods start from the baselines.
 FIRST = (*REFERENCES["apr"], *REFERENCES["rpr"], "posenet", "imunet", "flownet")
 #: (metric, stat, quantity, label) of the paper's tables; the first is the main error.
+#: How many of a task's first columns get honesty checks: rpr checks Δq too (gyro-integration's
+#: Δq is the physics to beat; its Δp is constant velocity's).
+HONESTY_COLUMNS = {"apr": 1, "rpr": 2}
 COLUMNS = {
     "apr": (("med", "median", "position", "e_med,p [m]"), ("med", "median", "orientation", "e_med,q [deg]"),
             ("rel", "median", "position", "Δe_med,p [m]"), ("rel", "median", "orientation", "Δe_med,q [deg]")),
@@ -44,7 +48,7 @@ COLUMNS = {
 
 #: The references and baselines a task's table needs (the fusion methods start from the baselines).
 NEEDS = {"apr": ("mean-pose", "posenet", "imunet"),
-         "rpr": ("zero-motion", "constant-velocity", "imunet", "flownet")}
+         "rpr": (*REFERENCES["rpr"], "imunet", "flownet")}
 
 
 def plan(selected: list[str] | None, tasks: tuple[str, ...] = ("apr", "rpr")
@@ -105,30 +109,36 @@ def summary(records) -> list[str]:
         methods = sorted({r["method"] for r in records if r.get("task") == task})
         if not methods:
             continue
-        metric, stat, quantity, label = cols[0]
         lines += [f"\n### {task}: all columns (mean of the test sequences)\n",
                   "| method | " + " | ".join(c[3] for c in cols) + " |",
                   "|---|" + "---:|" * len(cols)]
         for m in methods:
             lines.append(f"| {m} | " + " | ".join(f"{value(records, m, task, *c[:3]):.4f}"
                                                  for c in cols) + " |")
-        lines += [f"\n### {task}: honesty checks on {label}\n",
-                  "| method | value | " + " | ".join(f"{r} / method" for r in REFERENCES[task])
-                  + " | " + " | ".join(f"vs {b}" for b in SINGLE_MODALITY[task]) + " | verdict |",
-                  "|---|---:|" + "---:|" * (len(REFERENCES[task]) + len(SINGLE_MODALITY[task])) + "---|"]
-        for m in methods:
-            if m in REFERENCES[task]:
-                continue
-            mine = value(records, m, task, metric, stat, quantity)
-            refs = [value(records, r, task, metric, stat, quantity) / mine for r in REFERENCES[task]]
-            base = [value(records, b, task, metric, stat, quantity) for b in SINGLE_MODALITY[task]]
-            beats_refs = all(x >= 2 for x in refs)
-            worse_than_all = m not in SINGLE_MODALITY[task] and all(mine > b for b in base)
-            verdict = ("beats the references >= 2x" if beats_refs else "below 2x of a reference")
-            if worse_than_all:
-                verdict += "; worse than every single-modality baseline"
-            lines.append(f"| {m} | {mine:.4f} | " + " | ".join(f"{x:.2f}x" for x in refs) + " | "
-                         + " | ".join(f"{b / mine:.2f}x" for b in base) + f" | {verdict} |")
+        for metric, stat, quantity, label in cols[:HONESTY_COLUMNS[task]]:
+            lines += honesty(records, task, methods, metric, stat, quantity, label)
+    return lines
+
+
+def honesty(records, task, methods, metric, stat, quantity, label) -> list[str]:
+    """Every method against the references and the single-modality baselines on one column."""
+    lines = [f"\n### {task}: honesty checks on {label}\n",
+             "| method | value | " + " | ".join(f"{r} / method" for r in REFERENCES[task])
+             + " | " + " | ".join(f"vs {b}" for b in SINGLE_MODALITY[task]) + " | verdict |",
+             "|---|---:|" + "---:|" * (len(REFERENCES[task]) + len(SINGLE_MODALITY[task])) + "---|"]
+    for m in methods:
+        if m in REFERENCES[task]:
+            continue
+        mine = value(records, m, task, metric, stat, quantity)
+        refs = [value(records, r, task, metric, stat, quantity) / mine for r in REFERENCES[task]]
+        base = [value(records, b, task, metric, stat, quantity) for b in SINGLE_MODALITY[task]]
+        beats_refs = all(x >= 2 for x in refs)
+        worse_than_all = m not in SINGLE_MODALITY[task] and all(mine > b for b in base)
+        verdict = ("beats the references >= 2x" if beats_refs else "below 2x of a reference")
+        if worse_than_all:
+            verdict += "; worse than every single-modality baseline"
+        lines.append(f"| {m} | {mine:.4f} | " + " | ".join(f"{x:.2f}x" for x in refs) + " | "
+                     + " | ".join(f"{b / mine:.2f}x" for b in base) + f" | {verdict} |")
     return lines
 
 

@@ -16,6 +16,7 @@ PLAN: tuple[tuple[str, str], ...] = (
     ("mean-pose", "apr"),
     ("zero-motion", "rpr"),
     ("constant-velocity", "rpr"),
+    ("gyro-integration", "rpr"),
     ("posenet", "apr"),
     ("imunet", "rpr"),
     ("flownet", "rpr"),

@@ -1,0 +1,171 @@
+"""The physics reference ``gyro-integration``: gyroscope integration on hand-built IMU streams
+(exact where the rate is linear between samples; degraded by exactly the bias it does not know),
+on the generator's noise-free and biased IMU, and end to end through ``vibench train``."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+from typer.testing import CliRunner
+
+from vibench import geometry
+from vibench.data import samples as S
+from vibench.data.euroc import load_sequence
+from vibench.data.inertial import integrate_gyro
+from vibench.data.synth import SynthRecipe, generate
+
+T0 = 1_403_715_524_000_000_000  # EuRoC-like ns clock (beyond float64 integer precision)
+PERIOD = 5_000_000  # 200 Hz
+
+
+def _stream(n: int = 400) -> np.ndarray:
+    return T0 + PERIOD * np.arange(n, dtype=np.int64)
+
+
+def _frames() -> tuple[np.ndarray, np.ndarray]:
+    """20 Hz frame intervals whose stamps fall between IMU samples (ends interpolated)."""
+    t_a = T0 + 2_300_000 + 50_000_000 * np.arange(30, dtype=np.int64)
+    return t_a, t_a + 50_000_000
+
+
+def test_linear_rate_about_a_fixed_axis_integrates_exactly():
+    imu_t = _stream()
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    s = (imu_t - T0) / 1e9
+    speed = 0.4 + 1.5 * s  # rad/s, linear in time: the piecewise-linear model is exact
+    t_a, t_b = _frames()
+    got = integrate_gyro(imu_t, speed[:, None] * axis, t_a, t_b)
+    sa, sb = (t_a - T0) / 1e9, (t_b - T0) / 1e9
+    angle = 0.4 * (sb - sa) + 0.75 * (sb**2 - sa**2)
+    want = geometry.canonical(Rotation.from_rotvec(angle[:, None] * axis).as_quat())
+    assert np.abs(geometry.angle_between(got, want)).max() < 1e-12
+    np.testing.assert_allclose(got, want, atol=1e-13)
+    # a constant rate with a turning body is exact too, and compositions chain
+    rate = np.tile([0.2, -0.7, 1.1], (len(imu_t), 1))
+    got = integrate_gyro(imu_t, rate, t_a, t_b)
+    want = Rotation.from_rotvec(np.outer((t_b - t_a) / 1e9, rate[0])).as_quat()
+    assert np.abs(geometry.angle_between(got, want)).max() < 1e-12
+    whole = integrate_gyro(imu_t, rate, t_a[:1], t_b[1:2])[0]
+    chained = geometry.mul(got[0], got[1])
+    assert geometry.angle_between(whole, chained) < 1e-12
+
+
+def test_empty_reversed_and_out_of_stream_intervals():
+    imu_t = _stream(50)
+    rate = np.tile([0.0, 0.0, 1.0], (50, 1))
+    q = integrate_gyro(imu_t, rate, np.array([imu_t[10], imu_t[20]]), np.array([imu_t[10], imu_t[5]]))
+    np.testing.assert_array_equal(q, [[0, 0, 0, 1], [0, 0, 0, 1]])
+    # beyond the stream's end the last rate is held
+    after = integrate_gyro(imu_t, rate, imu_t[-1:] + 10_000_000, imu_t[-1:] + 60_000_000)
+    assert geometry.angle(after)[0] == pytest.approx(0.05, abs=1e-12)
+    assert integrate_gyro(imu_t[:0], rate[:0], imu_t[:2], imu_t[2:4]).tolist() == [[0, 0, 0, 1]] * 2
+
+
+def test_an_unknown_gyro_bias_costs_its_integral():
+    imu_t = _stream()
+    t_a, t_b = _frames()
+    dt = (t_b - t_a) / 1e9
+    s = ((imu_t - T0) / 1e9)[:, None]
+    true = np.column_stack([0.3 * np.sin(2 * s[:, 0]), 0.2 * np.cos(3 * s[:, 0]), 0.5 + 0 * s[:, 0]])
+    truth = integrate_gyro(imu_t, true, t_a, t_b)
+    # EuRoC's ADIS16448 gyro bias (V1_02 ground truth), |b| = 0.0786 rad/s
+    bias = np.array([-0.0022, 0.0208, 0.0758])
+    biased = integrate_gyro(imu_t, true + bias, t_a, t_b)
+    err = geometry.angle_between(biased, truth)
+    np.testing.assert_allclose(err, np.linalg.norm(bias) * dt, rtol=0.02)  # 0.0039 rad per 50 ms
+    # no true motion: the error is exactly the bias' rotation
+    still = integrate_gyro(imu_t, np.zeros_like(true) + bias, t_a, t_b)
+    np.testing.assert_allclose(geometry.angle(still), np.linalg.norm(bias) * dt, rtol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory):
+    """One 6 s synthetic pass twice: with a perfect IMU and with the default (biased) IMU."""
+    root = tmp_path_factory.mktemp("refs")
+    out = {}
+    for noise in (False, True):
+        recipe = SynthRecipe(seed=3, sequences={"a": {"seed": 1, "duration_s": 6.0}}, width=16,
+                             height=12, imu_noise=noise)
+        out[noise] = generate(root / str(noise), recipe)[0]
+    return out
+
+
+def test_noise_free_synthetic_imu_recovers_the_relative_rotation(synthetic):
+    data = S.SequenceData(load_sequence("synthetic", "a", synthetic[False]), images=None)
+    _, dq = data.consecutive
+    err = np.degrees(geometry.angle_between(data.gyro_rotations, dq))
+    motion = np.degrees(geometry.angle(dq))
+    assert np.median(motion) > 1.0  # the body does turn (median 1.7 degrees per frame)
+    # the generator's rates are smooth, not linear between the 200 Hz samples: that is the floor
+    assert np.median(err) < 5e-5 and err.max() < 5e-4
+    ds = S.RprInertialSamples(data, stats=S.NormStats.identity(), gyro_rotation=True)
+    item = ds[17]
+    np.testing.assert_allclose(item["gyro_dq"].numpy(), data.gyro_rotations[17], atol=1e-7)
+    assert "gyro_dq" not in S.RprInertialSamples(data, stats=S.NormStats.identity())[17]
+
+
+def test_biased_synthetic_imu_degrades_by_the_groundtruth_bias(synthetic):
+    seq = load_sequence("synthetic", "a", synthetic[True])
+    data = S.SequenceData(seq, images=None)
+    _, dq = data.consecutive
+    err = geometry.angle_between(data.gyro_rotations, dq)
+    gt = np.loadtxt(synthetic[True] / "mav0" / "state_groundtruth_estimate0" / "data.csv",
+                    delimiter=",", comments="#")
+    bias = np.linalg.norm(gt[:, 11:14].mean(0))
+    assert bias == pytest.approx(0.0786, abs=0.01)  # the device bias, turn-on offset aside
+    # per 50 ms interval the error is the bias' integral, white noise aside
+    assert np.median(err) == pytest.approx(bias * 0.05, rel=0.05)
+
+
+SYNTH_YAML = """
+datasets:
+  synthetic:
+    loader: synthetic
+    root: {root}
+    rates: {{camera: 20, imu: 200, groundtruth: 200}}
+    sequences: {{train_0: train_0, test_0: test_0}}
+    splits:
+      rpr:
+        default: {{train: [train_0], test: [test_0]}}
+    validation: {{fraction: 0.2}}
+    recipe:
+      width: 16
+      height: 16
+      imu_noise: {noise}
+      sequences: {{train_0: {{seed: 1, duration_s: 4.0}}, test_0: {{seed: 2, duration_s: 3.0}}}}
+"""
+
+
+def _records(run) -> dict[tuple[str, str], float]:
+    records = json.loads((run / "results.json").read_text())["records"]
+    return {(r["metric"], r["quantity"]): r["median"] for r in records}
+
+
+@pytest.mark.parametrize("noise", [False, True])
+def test_gyro_integration_end_to_end(tmp_path, monkeypatch, noise):
+    from vibench.cli import app
+
+    user = tmp_path / "datasets.yaml"
+    user.write_text(SYNTH_YAML.format(root=tmp_path / "synthetic", noise=str(noise).lower()))
+    monkeypatch.setenv("VIBENCH_DATASETS", str(user))
+    monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
+    runs = tmp_path / "runs"
+    folder = runs / "synthetic" / "default" / "rpr"
+    for method in ("gyro-integration", "constant-velocity"):
+        res = CliRunner().invoke(app, ["train", "-m", method, "-d", "synthetic", "-q",
+                                       "--out", str(runs), "--set", "image_size=16"])
+        assert res.exit_code == 0, res.output
+    gyro, cv = (_records(folder / m / "seed-0") for m in ("gyro-integration", "constant-velocity"))
+    if noise:  # the unknown bias costs 0.0786 rad/s * 50 ms = 0.225 degrees per interval
+        assert gyro[("rel", "orientation")] == pytest.approx(0.225, rel=0.1)
+    else:
+        assert gyro[("rel", "orientation")] < 1e-3
+    assert cv[("rel", "orientation")] > 0.5
+    # Δp is constant velocity's: the same training mean for every interval
+    rel = {m: np.loadtxt(folder / m / "seed-0" / "predictions" / "test_0.relative.txt")
+           for m in ("gyro-integration", "constant-velocity")}
+    np.testing.assert_allclose(rel["gyro-integration"][:, 2:5], rel["constant-velocity"][:, 2:5])
+    assert gyro[("rel", "position")] == pytest.approx(cv[("rel", "position")])
