@@ -54,6 +54,28 @@ def write(tmp_path: Path, name: str, traj: Trajectory, meta: dict | None = None)
     return path
 
 
+#: A datasets.yaml of a small ``synthetic`` dataset (``.format(root=...)``): 16x16 images, one
+#: 4 s training and one 3 s test pass; recipe keys may be appended (six-space indent).
+SMALL_SYNTHETIC = """
+datasets:
+  synthetic:
+    loader: synthetic
+    root: {root}
+    rates: {{camera: 20, imu: 200, groundtruth: 200}}
+    sequences: {{train_0: train_0, test_0: test_0}}
+    splits:
+      apr:
+        default: {{train: [train_0], test: [test_0]}}
+      rpr:
+        default: {{train: [train_0], test: [test_0]}}
+    validation: {{fraction: 0.2}}
+    recipe:
+      width: 16
+      height: 16
+      sequences: {{train_0: {{seed: 1, duration_s: 4.0}}, test_0: {{seed: 2, duration_s: 3.0}}}}
+"""
+
+
 #: ``--set`` values that make a training run take a second: small images, two batches per epoch.
 TINY_SETS = ["image_size=32", "max_batches=2", "eval_batch_size=16"]
 

@@ -8,26 +8,9 @@ pytest.importorskip("torch")
 
 from typer.testing import CliRunner  # noqa: E402
 
+from conftest import SMALL_SYNTHETIC as SMALL  # noqa: E402
 from vibench.cli import app  # noqa: E402
 
-SMALL = """
-datasets:
-  synthetic:
-    loader: synthetic
-    root: {root}
-    rates: {{camera: 20, imu: 200, groundtruth: 200}}
-    sequences: {{train_0: train_0, test_0: test_0}}
-    splits:
-      apr:
-        default: {{train: [train_0], test: [test_0]}}
-      rpr:
-        default: {{train: [train_0], test: [test_0]}}
-    validation: {{fraction: 0.2}}
-    recipe:
-      width: 16
-      height: 16
-      sequences: {{train_0: {{seed: 1, duration_s: 4.0}}, test_0: {{seed: 2, duration_s: 3.0}}}}
-"""
 
 
 def test_quickstart_generates_data_trains_and_prints_tables(tmp_path, monkeypatch):

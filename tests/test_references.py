@@ -11,6 +11,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 from typer.testing import CliRunner
 
+from conftest import SMALL_SYNTHETIC
 from vibench import geometry
 from vibench.data import samples as S
 from vibench.data.euroc import load_sequence
@@ -120,23 +121,6 @@ def test_biased_synthetic_imu_degrades_by_the_groundtruth_bias(synthetic):
     assert np.median(err) == pytest.approx(bias * 0.05, rel=0.05)
 
 
-SYNTH_YAML = """
-datasets:
-  synthetic:
-    loader: synthetic
-    root: {root}
-    rates: {{camera: 20, imu: 200, groundtruth: 200}}
-    sequences: {{train_0: train_0, test_0: test_0}}
-    splits:
-      rpr:
-        default: {{train: [train_0], test: [test_0]}}
-    validation: {{fraction: 0.2}}
-    recipe:
-      width: 16
-      height: 16
-      imu_noise: {noise}
-      sequences: {{train_0: {{seed: 1, duration_s: 4.0}}, test_0: {{seed: 2, duration_s: 3.0}}}}
-"""
 
 
 def _records(run) -> dict[tuple[str, str], float]:
@@ -149,7 +133,8 @@ def test_gyro_integration_end_to_end(tmp_path, monkeypatch, noise):
     from vibench.cli import app
 
     user = tmp_path / "datasets.yaml"
-    user.write_text(SYNTH_YAML.format(root=tmp_path / "synthetic", noise=str(noise).lower()))
+    user.write_text(SMALL_SYNTHETIC.format(root=tmp_path / "synthetic")
+                    + f"      imu_noise: {str(noise).lower()}\n")
     monkeypatch.setenv("VIBENCH_DATASETS", str(user))
     monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
     runs = tmp_path / "runs"
