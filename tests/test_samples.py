@@ -579,3 +579,29 @@ def test_undecodable_image_is_a_clear_error(tiny):
     paths_of(tiny)[2].write_bytes(b"not a png")
     with pytest.raises(InputFileError, match="cannot be decoded as an image"):
         data_of(tiny)
+
+
+def test_imu_window_option_reaches_imunet_samples_end_to_end(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from conftest import TINY_SETS
+    from vibench.cli import app
+    from vibench.testing import write_tiny_dataset
+
+    monkeypatch.setenv("VIBENCH_DATASETS", str(write_tiny_dataset(tmp_path)))
+    monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
+    base = ["train", "-m", "imunet", "-d", "tiny", "--epochs", "1", "-q", "--batch-size", "4",
+            *sum((["--set", s] for s in TINY_SETS), [])]
+    for window in ("centred", "causal"):
+        out = tmp_path / window
+        sets = [] if window == "centred" else ["--set", "imu_window=causal"]
+        res = CliRunner().invoke(app, [*base, "--out", str(out), *sets])
+        assert res.exit_code == 0, res.output
+        run = out / "tiny" / "default" / "rpr" / "imunet" / "seed-0"
+        config = json.loads((run / "config.json").read_text())
+        assert config["samples"]["options"]["imu_window"] == window
+        assert config["options"]["imu_window"] == window
+    bad = CliRunner().invoke(app, [*base, "--out", str(tmp_path / "bad"), "--set", "imu_window=center"])
+    assert bad.exit_code == 1 and "imu_window" in bad.stderr and "centred" in bad.stderr
+    assert "Traceback" not in bad.output
+    assert not list((tmp_path / "bad").rglob("*.pt"))

@@ -218,7 +218,7 @@ README = '''\
 
 A [vibench](https://pypi.org/project/vibench/) method plugin. It registers the method `{method}`
 (task `rpr`, input `imu`): an MLP regressing the relative pose between consecutive frames from
-the 200-sample IMU window that ends at the second frame.
+the 200-sample IMU window centred on the interval between them.
 
 ```
 pip install -e .
