@@ -45,7 +45,8 @@ def build_training_data(session: Session) -> Any:
     if session.split.val:
         data = samples.load_data(spec.kind, train_seqs, image=session.image_options())
         ranges = [range(0, len(d)) for d in data]
-        stats = samples.compute_stats(data, ranges, opts.get("window", samples.IMU_WINDOW))
+        stats = samples.compute_stats(data, ranges, opts.get("window", samples.IMU_WINDOW),
+                                      opts.get("imu_window", samples.DEFAULT_IMU_WINDOW))
         train = samples.concat([samples.make_dataset(spec.kind, d, r, stats=stats, **opts)
                                 for d, r in zip(data, ranges)])
         val = samples.concat(samples.sequence_datasets(

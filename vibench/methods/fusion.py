@@ -16,8 +16,9 @@ method              tasks      network
 ``apr-rpr-pgo``     apr        concat + BiLSTM with absolute and relative heads, PGO at inference
 ==================  =========  ==============================================================
 
-Samples: tuples of ``steps`` consecutive frames (``fusion`` samples). For apr every frame has the
-IMU window of the interval ending at it and an absolute label; the prediction of a test frame is
+Samples: tuples of ``steps`` consecutive frames (``fusion`` samples). For apr every frame has an
+IMU window (``--set imu_window=centred``, the default: past and future readings around the frame,
+as the paper and the IMUNet reference; ``causal``: ending at the frame) and an absolute label; the prediction of a test frame is
 the middle frame of the tuple centred on it. For rpr every interval of the tuple has a relative
 label; the prediction of an interval ``(k, k+1)`` comes from the tuple centred on ``k`` (its interval
 ``(steps - 1) // 2``). ``steps`` defaults to 3 with a BiLSTM (so it has context) and to 2 without
@@ -54,6 +55,7 @@ import torch
 from torch import nn
 
 from vibench.api import Method, ModelContext, SampleSpec
+from vibench.data.samples import DEFAULT_IMU_WINDOW
 from vibench.errors import VibenchError
 from vibench.methods._common import load_branch, load_state_dict_file
 from vibench.methods.baselines import QUICK
@@ -173,7 +175,7 @@ class FusionMethod(Method):
     #: Option defaults are the paper's architecture (``residual`` off, nothing frozen); ``gamma`` and
     #: ``beta`` weight the absolute and relative losses (apr: both; rpr: only the relative one).
     options = {"steps": 0, "dropout": 0.25, "init_visual": "", "init_imu": "", "head_lr_mult": 1.0,
-               "residual": False, "freeze_visual": False, "gamma": 1.0, "beta": 1.0}
+               "imu_window": DEFAULT_IMU_WINDOW, "residual": False, "freeze_visual": False, "gamma": 1.0, "beta": 1.0}
     presets = {"quick": {**FUSION_QUICK, **FUSION_QUICK_OPTIONS}, "quick:apr": FUSION_QUICK_APR,
                "quick:rpr": FUSION_QUICK_RPR, "paper": {}}
 
@@ -202,7 +204,8 @@ class FusionMethod(Method):
         return {"abs": (0.0, -3.0), "rel": (0.0, 0.0)}
 
     def sample_spec(self) -> SampleSpec:
-        return SampleSpec("fusion", {"steps": self.steps, "imu_per_frame": self.task == "apr"})
+        return SampleSpec("fusion", {"steps": self.steps, "imu_per_frame": self.task == "apr",
+                                     "imu_window": self.opts["imu_window"]})
 
     def build(self, context: ModelContext) -> nn.Module:
         self.context = context

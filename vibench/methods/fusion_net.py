@@ -5,8 +5,9 @@ One network, configured per method (reference/methods.md §0, §4, §5; the pape
 Streams, time-distributed over the ``T`` steps of a sample (the batch is flattened to ``B * T``):
 
 - ``apr`` (APR_V-RPR_I): step ``i`` is frame ``i`` of a tuple of ``S`` frames -- the GoogLeNet trunk
-  on its image and the IMUNet encoder on the IMU window *ending at that frame* (the window of the
-  interval ``(i-1, i)``), so ``T = S``.
+  on its image and the IMUNet encoder on the IMU window of that frame (centred on it by default,
+  ending at it with ``imu_window=causal``; its relative head predicts the interval ``(i-1, i)``),
+  so ``T = S``.
 - ``rpr`` (RPR_V-RPR_I): step ``j`` is the interval ``(j, j+1)`` of the tuple -- the FlowNetS
   encoder on the stacked image pair and the IMUNet encoder on the interval's window, ``T = S - 1``.
 
