@@ -14,8 +14,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "vibench"
 CLI_ENTRY_POINTS = {"vibench.__main__"}
 
 #: Circles being broken on another branch of issue #14. The test fails once one is gone, so the
-#: entry is removed with the merge that breaks it (engine: the runs branch).
-BEING_BROKEN = [["vibench.engine.predict", "vibench.engine.train"]]
+#: entry is removed with the merge that breaks it (engine predict <-> train: gone with runs).
+BEING_BROKEN: list[list[str]] = []
 
 
 def module_files(package: Path = PACKAGE) -> dict[str, Path]:
