@@ -425,8 +425,8 @@ def test_method_names_and_headers_cannot_escape(tmp_path):
     est = tmp_path / "est.tum"
     est.write_text("# sequence: ../secret\n0 0 0 0 0 0 0 1\n1 1 0 0 0 0 0 1\n")
     res = runner.invoke(app, ["eval", str(est), "--gt", str(tmp_path / "gt")])
-    assert res.exit_code != 0 and "cannot name a file or folder" in res.output
-    assert "Traceback" not in res.output
+    assert res.exit_code != 0 and "Traceback" not in res.output
+    assert f"{est}: header 'sequence: ../secret' is not a plain name" in res.output
 
 
 # ----------------------------------------------------------------------------- malformed run folders
