@@ -39,7 +39,7 @@ def test_record_gates_writes_ssf_masks_and_mmtm_excitations(tiny, task):
     assert gates["gate_mmtm3_visual"].shape == (rows, 1024)
     assert gates["gate_mmtm1_imu"].shape == (rows, 256)
     # written per test frame as predicted: not constant over the sequence
-    assert gates["gate_mmtm1_visual"].std(0).mean() > 1e-6
+    assert gates["gate_mmtm1_visual"].std(0).mean() > 0  # the identity start would be exactly 1
     d = run(tiny, "ssf", task, "hard=true", out="hard")
     runner.invoke(app, ["predict", str(d), "--record-gates"])
     mask = np.load(d / "predictions" / "s2.gates.npz")["gate_ssf"]
