@@ -1,0 +1,31 @@
+"""``vibench report``: one self-contained HTML page of a runs tree, bench folder or records folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from vibench.cli._common import cli_errors
+
+
+@cli_errors
+def report_command(
+    folder: Annotated[Path, typer.Argument(
+        help="A runs tree, a bench folder, or any folder of records (results.json).",
+        show_default=False)],
+    out: Annotated[Path, typer.Option("--out", "-o", help="The HTML file to write.",
+                                      dir_okay=False)] = Path("report.html"),
+    metric: Annotated[list[str] | None, typer.Option(
+        "--metric", "-m", help="Metrics of the tables (repeatable). [default: all in the records]")] = None,
+    title: Annotated[str | None, typer.Option(help="Page title. [default: the folder's name]")] = None,
+) -> None:
+    """Tables, trajectories, training curves, box plots, robustness and gate figures, and each
+    run's configuration, in one HTML file (figures inlined; no network, no JavaScript)."""
+    from vibench.io_utils import write_text_atomic
+    from vibench.plot.report import build_report
+
+    html = build_report(folder, metrics=metric, title=title)
+    write_text_atomic(out, html)
+    typer.echo(f"wrote {out}", err=True)

@@ -1,0 +1,335 @@
+"""``vibench report``: one self-contained HTML page for a runs tree, a bench folder or any folder
+of records (``results.json``, ``vibench eval --out``), with the estimates they scored.
+
+The page holds the tables of ``vibench table`` (:func:`vibench.tables.pivot`, its cell texts and
+best/worst marks, rendered as HTML), trajectory figures per dataset and sequence (the estimates of
+the records, aligned as they were scored), training curves, box plots, robustness, gate and
+uncertainty figures where the data exist, and each run's configuration in a ``<details>``
+element. Figures are inline SVG; there are no scripts, style sheets or images to fetch, so the
+file opens offline and can be mailed as it is. A figure that cannot be drawn (a missing
+estimate file, say) is replaced by a one-line note; the rest of the page is still written.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from vibench import __version__
+from vibench.errors import InputFileError, VibenchError
+from vibench.plot import style as st
+from vibench.plot.inputs import Run, find_runs
+
+#: Estimates per trajectory figure: the first seed of each method, at most this many methods.
+MAX_TRAJECTORIES = 12
+
+_CSS = """
+body{font-family:system-ui,-apple-system,"Segoe UI",Helvetica,Arial,sans-serif;margin:2em auto;
+max-width:1100px;padding:0 1em;color:#222;line-height:1.4}
+h1{font-size:1.6em}h2{font-size:1.3em;border-bottom:1px solid #ccc;margin-top:2em}
+h3{font-size:1.05em;margin-top:1.5em}
+table{border-collapse:collapse;margin:.5em 0 1.5em;font-size:.9em}
+th,td{border:1px solid #ccc;padding:.25em .6em}td.num{text-align:right;font-variant-numeric:tabular-nums}
+th{background:#f3f3f3}td.best{font-weight:bold}td.worst{font-style:italic;color:#8a1c1c}
+p.caption{color:#555;font-size:.9em;margin-bottom:.2em}
+figure{margin:1em 0}figure svg{max-width:100%;height:auto}figcaption{color:#555;font-size:.9em}
+details{margin:.3em 0}summary{cursor:pointer}pre{background:#f7f7f7;padding:.6em;overflow:auto;
+font-size:.8em}p.note{color:#8a5a00}nav a{margin-right:1em}
+"""
+
+
+@dataclass
+class Page:
+    title: str
+    parts: list[str] = field(default_factory=list)
+    toc: list[tuple[str, str]] = field(default_factory=list)
+
+    def section(self, anchor: str, heading: str) -> None:
+        self.toc.append((anchor, heading))
+        self.parts.append(f'<h2 id="{anchor}">{_e(heading)}</h2>')
+
+    def add(self, text: str) -> None:
+        self.parts.append(text)
+
+    def note(self, text: str) -> None:
+        self.parts.append(f'<p class="note">{_e(text)}</p>')
+
+    def figure(self, caption: str, build: Callable[[], Any]) -> bool:
+        """Draw and inline a figure; a figure that cannot be drawn becomes a note."""
+        try:
+            with st.rc("default"):
+                svg = st.render(build(), "svg").decode("utf-8")
+        except VibenchError as exc:
+            self.note(f"{caption}: not drawn ({exc})")
+            return False
+        svg = svg[svg.index("<svg"):]
+        self.parts.append(f"<figure>{svg}<figcaption>{_e(caption)}</figcaption></figure>")
+        return True
+
+    def html(self) -> str:
+        nav = " ".join(f'<a href="#{a}">{_e(h)}</a>' for a, h in self.toc)
+        stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+        return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+                f"<meta name=\"generator\" content=\"vibench {__version__}\">"
+                f"<title>{_e(self.title)}</title><style>{_CSS}</style></head><body>"
+                f"<h1>{_e(self.title)}</h1><p>vibench {__version__}, {stamp}</p>"
+                f"<nav>{nav}</nav>" + "\n".join(self.parts) + "</body></html>\n")
+
+
+def _e(text: Any) -> str:
+    return html.escape(str(text), quote=True)
+
+
+def _anchor(*parts: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_-]+", "-", "-".join(parts)).strip("-").lower()
+
+
+# ----------------------------------------------------------------------------- tables
+
+
+def table_html(table: Any, decimals: int = 3, higher_is_better: bool = False) -> str:
+    """A :class:`vibench.tables.Table` as an HTML table, with the marks and caption of
+    ``vibench table`` (best bold, worst italics)."""
+    from vibench import tables
+
+    single = len(table.quantities) == 1
+    head = [table.rows] + [c if single else f"{c} {tables._quantity_header(table, q)}"
+                           for c, q in table.columns]
+    better = "highest" if higher_is_better else "lowest"
+    caption = f"{tables.describe(table)} Bold: best ({better}) per column; italics: worst."
+    out = [f'<p class="caption">{_e(caption)}</p><table><thead><tr>'
+           + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr></thead><tbody>"]
+    column_marks = [tables.marks(table, c, q, decimals, higher_is_better) for c, q in table.columns]
+    for row in table.row_labels:
+        cells = [f"<th>{_e(row)}</th>"]
+        for (col, q), (best, worst) in zip(table.columns, column_marks, strict=True):
+            text = tables.cell_text(table.cell(row, col, q), table.aggregate, decimals)
+            cls = "num best" if row in best else "num worst" if row in worst else "num"
+            cells.append(f'<td class="{cls}">{_e(text)}</td>')
+        out.append("<tr>" + "".join(cells) + "</tr>")
+    out.append("</tbody></table>")
+    return "".join(out)
+
+
+def _higher_is_better(metric: str) -> bool:
+    try:
+        from vibench.registry import metrics
+
+        return bool(metrics().get(metric).extra.get("higher_is_better", False))
+    except VibenchError:
+        return False
+
+
+# ----------------------------------------------------------------------------- inputs
+
+
+def _records(folder: Path) -> list[dict[str, Any]]:
+    from vibench import tables
+
+    try:
+        return tables.collect_records([folder])
+    except InputFileError:
+        raise
+    except VibenchError:
+        return []
+
+
+def _group_key(rec: dict[str, Any]) -> tuple[str, str]:
+    return (str(rec.get("dataset") or "-"), str(rec.get("task") or "-"))
+
+
+def _by(items: Sequence[Any], key: Callable[[Any], Any]) -> dict[Any, list[Any]]:
+    out: dict[Any, list[Any]] = {}
+    for it in items:
+        out.setdefault(key(it), []).append(it)
+    return out
+
+
+def _trajectory_choices(records: list[dict[str, Any]]) -> dict[tuple[str, str, str], list[dict]]:
+    """(dataset, sequence, reference) -> one clean record per method (its lowest seed) whose
+    estimate file exists, so each figure shows every method once."""
+    chosen: dict[tuple[str, str, str], dict[str, dict[str, Any]]] = {}
+    for rec in records:
+        if rec.get("corruption") or not rec.get("estimate") or not rec.get("reference"):
+            continue
+        key = (str(rec.get("dataset") or "-"), str(rec.get("sequence")), str(rec["reference"]))
+        method = str(rec.get("method") or rec.get("label"))
+        have = chosen.setdefault(key, {}).get(method)
+        seed = rec.get("seed") if rec.get("seed") is not None else -1
+        if have is None or seed < (have.get("seed") if have.get("seed") is not None else -1):
+            chosen[key][method] = rec
+    return {k: list(v.values())[:MAX_TRAJECTORIES] for k, v in chosen.items()}
+
+
+# ----------------------------------------------------------------------------- the page
+
+
+def build_report(folder: str | Path, metrics: Sequence[str] | None = None,
+                 title: str | None = None) -> str:
+    """The HTML page of ``folder``; raises :class:`VibenchError` when it holds nothing to show."""
+    folder = Path(folder)
+    if not folder.exists():
+        raise InputFileError(folder, "no such folder")
+    if not folder.is_dir():
+        raise InputFileError(folder, "not a folder (vibench report reads a runs tree or a folder "
+                                     "of records)")
+    runs = find_runs(folder)
+    records = _records(folder)
+    if not runs and not records:
+        raise VibenchError(f"{folder}: no runs (config.json) and no result records "
+                           "(results.json, vibench eval --out) to report")
+    page = Page(title or f"vibench report: {folder.resolve().name}")
+    page.add(f"<p>{len(runs)} run(s), {len(records)} result record(s) under "
+             f"<code>{_e(folder)}</code>.</p>")
+    if records:
+        _tables(page, records, metrics)
+        _trajectories(page, records)
+        _boxes(page, records, metrics)
+    if runs:
+        _curves(page, runs)
+    _robustness(page, records, runs)
+    if runs:
+        _gates(page, runs)
+        _uncertainty(page, runs)
+        _configs(page, runs, folder)
+    return page.html()
+
+
+def _metrics_of(records: list[dict[str, Any]], wanted: Sequence[str] | None) -> list[str]:
+    present = list(dict.fromkeys(str(r.get("metric")) for r in records))
+    if not wanted:
+        return present
+    missing = [m for m in wanted if m not in present]
+    if missing and not any(m in present for m in wanted):
+        from vibench.tables import NotInResultsError
+
+        raise NotInResultsError("metric", missing[0], present)
+    return [m for m in wanted if m in present]
+
+
+def _tables(page: Page, records: list[dict[str, Any]], wanted: Sequence[str] | None) -> None:
+    from vibench import tables
+
+    page.section("tables", "Tables")
+    for (dataset, task), group in _by(records, _group_key).items():
+        page.add(f"<h3>{_e(dataset)} · {_e(task)}</h3>")
+        for metric in _metrics_of(group, wanted):
+            try:
+                table = tables.pivot(group, "method", "sequence", metric)
+            except VibenchError as exc:
+                page.note(f"{metric}: no table ({exc})")
+                continue
+            page.add(table_html(table, higher_is_better=_higher_is_better(metric)))
+
+
+def _trajectories(page: Page, records: list[dict[str, Any]]) -> None:
+    from vibench.plot import trajectories as tr
+
+    choices = _trajectory_choices(records)
+    if not choices:
+        return
+    page.section("trajectories", "Trajectories")
+    for (dataset, sequence, ref), recs in choices.items():
+        files = [r["estimate"] for r in recs if Path(r["estimate"]).is_file()]
+        if not files:
+            page.note(f"{dataset} {sequence}: the estimate files of the records are not there")
+            continue
+        first = recs[0]
+        page.figure(f"{dataset} / {sequence}: each method's first seed against ground truth "
+                    f"(aligned se3, as ATE)",
+                    lambda files=files, ref=ref, first=first: tr.trajectory_figure(
+                        tr.score(files, ref, "ate", sync=str(first.get("sync") or "nearest"),
+                                 max_diff=float(first.get("max_diff") or 0.01)), "xy"))
+
+
+def _boxes(page: Page, records: list[dict[str, Any]], wanted: Sequence[str] | None) -> None:
+    from vibench.plot import results
+
+    drawn = False
+    for (dataset, task), group in _by(records, _group_key).items():
+        clean = [r for r in group if not r.get("corruption")]
+        per_method = _by(clean, lambda r: (st.base_method(str(r.get("method"))), r.get("metric"),
+                                           r.get("quantity")))
+        if not any(len(v) > 1 for v in per_method.values()):
+            continue  # one value per method: the table says it all
+        for metric in _metrics_of(clean, wanted):
+            if not drawn:
+                page.section("boxes", "Distributions over seeds and sequences")
+                drawn = True
+            page.figure(f"{dataset} · {task}: {metric} per method over seeds and sequences",
+                        lambda g=clean, m=metric: results.box_figure(g, m))
+
+
+def _curves(page: Page, runs: list[Run]) -> None:
+    from vibench.plot import training
+
+    with_metrics = [r for r in runs if r.metrics_file.is_file()]
+    if not with_metrics:
+        return
+    page.section("curves", "Training curves")
+    for group, rs in _by(with_metrics, lambda r: r.group).items():
+        page.figure(f"{' / '.join(group)}: training and validation curves (star: best epoch)",
+                    lambda rs=rs: training.curves_figure(rs))
+
+
+def _robustness(page: Page, records: list[dict[str, Any]], runs: list[Run]) -> None:
+    from vibench.plot import results
+
+    corrupted = [r for r in records if r.get("corruption")]
+    if corrupted:
+        metric = str(corrupted[0]["metric"])
+        groups = _by([r for r in records if r.get("metric") == metric], _group_key)
+    else:
+        metric = "ate"
+        scored = [rec for run in runs for rec in results.corruption_records(run, metric)]
+        if not any(r.get("corruption") for r in scored):
+            return
+        groups = _by(scored, _group_key)
+    page.section("robustness", "Robustness to image corruption")
+    for (dataset, task), group in groups.items():
+        if any(r.get("corruption") for r in group):
+            page.figure(f"{dataset} · {task}: {metric} against corruption severity",
+                        lambda g=group: results.robustness_figure(g, metric))
+
+
+def _gates(page: Page, runs: list[Run]) -> None:
+    from vibench.plot import gates
+    from vibench.plot.inputs import run_gates
+
+    with_gates = [r for r in runs if run_gates(r)]
+    if not with_gates:
+        return
+    page.section("gates", "Fusion gates")
+    for run in with_gates:
+        page.figure(f"{run.label} ({'/'.join(run.group)}): mean gate per modality against "
+                    "corruption severity", lambda run=run: gates.gates_figure(run))
+
+
+def _uncertainty(page: Page, runs: list[Run]) -> None:
+    from vibench.plot import uncertainty
+
+    with_var = [r for r in runs if any(r.predictions.glob("*.variance.txt"))]
+    if not with_var:
+        return
+    page.section("uncertainty", "Predicted uncertainty")
+    for run in with_var:
+        page.figure(f"{run.label} ({'/'.join(run.group)}): predicted σ and actual error",
+                    lambda run=run: uncertainty.uncertainty_figure(run))
+
+
+def _configs(page: Page, runs: list[Run], root: Path) -> None:
+    page.section("runs", "Runs")
+    for run in runs:
+        try:
+            where = run.path.relative_to(root)
+        except ValueError:
+            where = run.path
+        text = json.dumps(run.config, indent=2, default=str)
+        page.add(f"<details><summary>{_e(run.label)} · {_e('/'.join(run.group))} · "
+                 f"<code>{_e(where)}</code></summary><pre>{_e(text)}</pre></details>")
