@@ -2,7 +2,7 @@
 
 Both score the estimates with :func:`vibench.evaluation.evaluate.evaluate` -- the association,
 alignment and metrics of ``vibench eval`` -- and draw what it computed: the aligned estimate
-(``Alignment.apply``) over the associated reference poses, or the metric's per-pose errors.
+(as the metric saw it) over the associated reference poses, or the metric's per-pose errors.
 """
 
 from __future__ import annotations
@@ -52,10 +52,10 @@ def score(paths: Sequence[str | Path], gt: str | Path | None, metric: str, *,
     out = []
     for rs in by_file.values():
         first = rs[0]
-        assoc = first.association
+        assoc = first.association  # the estimate in it is already aligned, as the metric saw it
         out.append(Scored(estimate_label(first.record, len(sequences) > 1),
                           str(first.record.get("sequence")), first.record, assoc.ref,
-                          first.alignment.apply(assoc.est), [r.value for r in rs]))
+                          assoc.est, [r.value for r in rs]))
     return out
 
 
