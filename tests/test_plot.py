@@ -358,6 +358,14 @@ def test_method_colours_are_stable_and_distinct():
     styles = st.distinct_styles(["ssf/seed-0", "ssf/seed-1", "bnn/seed-0"])
     assert styles["ssf/seed-0"].color == styles["ssf/seed-1"].color
     assert styles["ssf/seed-0"] != styles["ssf/seed-1"]
+    # two plugin names hashed to one colour still differ within a figure
+    by_colour = {}
+    for k in range(200):
+        by_colour.setdefault(st.method_style(f"plugin-{k}"), []).append(f"plugin-{k}")
+    a, b = next(v for v in by_colour.values() if len(v) > 1)[:2]
+    assert st.method_style(a) == st.method_style(b)
+    styles = st.distinct_styles([a, b])
+    assert styles[a].color != styles[b].color
 
 
 def test_help_does_not_import_matplotlib():

@@ -69,8 +69,9 @@ def box_figure(records: list[dict[str, Any]], metric: str, quantity: str | None 
     chosen, quantities = select(clean or records, metric, quantity)
     methods = list(dict.fromkeys(_method(r) for r in chosen))
     groups = list(dict.fromkeys("all" if by == "none" else str(r.get(by)) for r in chosen))
-    fig, axes = st.figure(plot_style, len(quantities), 1, aspect=0.5)
+    fig, axes = st.figure(plot_style, len(quantities), 1, aspect=0.6)
     width = 0.8 / len(methods)
+    styles = st.distinct_styles(methods)
     handles: dict[str, Any] = {}
     for row, (q, unit) in enumerate(quantities):
         ax = axes[row][0]
@@ -83,7 +84,7 @@ def box_figure(records: list[dict[str, Any]], metric: str, quantity: str | None 
                 if not vals:
                     continue
                 pos = gi + (mi - (len(methods) - 1) / 2) * width
-                colour = st.method_style(method).color
+                colour = styles[method].color
                 bp = ax.boxplot([vals], positions=[pos], widths=width * 0.85, patch_artist=True,
                                 showfliers=True, manage_ticks=False,
                                 medianprops={"color": "black", "lw": 1.0},
@@ -100,7 +101,8 @@ def box_figure(records: list[dict[str, Any]], metric: str, quantity: str | None 
         if by != "none":
             ax.set_xlabel(by)
         shown = stat or (chosen[0].get("primary_stat") or "rmse")
-        ax.set_ylabel(f"{metric} {q} {shown} [{unit}]")
+        ax.set_ylabel(f"{metric.upper()} {shown} [{unit}]")
+        ax.set_title(f"{metric.upper()} {q}")
         ax.grid(True, axis="y", lw=0.3, alpha=0.5)
     st.legend(fig, list(handles.values()), list(handles), plot_style)
     return fig
@@ -123,7 +125,7 @@ def robustness_figure(records: list[dict[str, Any]], metric: str, quantity: str 
     methods = list(dict.fromkeys(_method(r) for _, r in conds))
     rows, cols = (1, len(names)) if len(names) <= 3 else (-(-len(names) // 3), 3)
     fig, axes = st.figure(plot_style, rows, cols, aspect=0.8 if cols > 1 else 0.6, sharey=True)
-    styles = {m: st.method_style(m) for m in methods}
+    styles = st.distinct_styles(methods)
     handles: dict[str, Any] = {}
     for k, name in enumerate(names):
         ax = axes[k // cols][k % cols]
@@ -147,7 +149,7 @@ def robustness_figure(records: list[dict[str, Any]], metric: str, quantity: str 
         ax.ticklabel_format(axis="y", useOffset=False)
         if k % cols == 0:
             shown = stat or (chosen[0].get("primary_stat") or "rmse")
-            ax.set_ylabel(f"{metric} {q} {shown} [{unit}]")
+            ax.set_ylabel(f"{metric.upper()} {q} {shown} [{unit}]")
         ax.grid(True, lw=0.3, alpha=0.5)
     for k in range(len(names), rows * cols):
         axes[k // cols][k % cols].set_visible(False)

@@ -71,14 +71,26 @@ def method_style(name: str) -> LineStyle:
 
 
 def distinct_styles(names: list[str]) -> dict[str, LineStyle]:
-    """Styles for labels of one figure: each method its own colour; further labels of the same
-    method (seeds, runs) are told apart by dashes."""
+    """Styles for the labels of one figure. Each method keeps :func:`method_style` unless another
+    method of the figure already has that colour (two plugin names hashed alike): it then takes
+    the first colour still free. Further labels of one method (seeds, runs) differ by dashes."""
     out: dict[str, LineStyle] = {}
-    used: dict[LineStyle, int] = {}
+    of_method: dict[str, LineStyle] = {}
+    owner: dict[str, str] = {}  # colour -> method
+    repeats: dict[str, int] = {}
     for name in names:
-        style = method_style(name)
-        k = used.get(style, 0)
-        used[style] = k + 1
+        base = base_method(name)
+        if base not in of_method:
+            style = method_style(base)
+            if owner.get(style.color, base) != base:
+                free = [c for c in PALETTE if c not in owner]
+                if free:
+                    style = LineStyle(free[0], style.linestyle)
+            owner.setdefault(style.color, base)
+            of_method[base] = style
+        style = of_method[base]
+        k = repeats.get(base, 0)
+        repeats[base] = k + 1
         if k:
             dash = LINESTYLES[(LINESTYLES.index(style.linestyle) + k) % len(LINESTYLES)]
             style = LineStyle(style.color, dash)

@@ -141,7 +141,8 @@ def error_figure(items: list[Scored], along: bool = False, plot_style: str = "de
     if along:
         return _along_figure(items, metric, plot_style)
     quantities = [(v.quantity, v.unit) for v in items[0].values]
-    fig, axes = st.figure(plot_style, len(quantities), 1, aspect=0.45, sharex=True)
+    fig, axes = st.figure(plot_style, len(quantities), 1,
+                          aspect=0.62 if len(quantities) == 1 else 0.42, sharex=True)
     styles = st.distinct_styles([it.label for it in items])
     handles: dict[str, Any] = {}
     for row, (quantity, unit) in enumerate(quantities):

@@ -1,0 +1,79 @@
+"""Regenerate the README's figures (docs/figures/*.png) with the vibench command line.
+
+    python docs/make_figures.py [--work DIR]
+
+What it runs (about 6 minutes on 2 CPU cores, the synthetic dataset generated on first use):
+
+- ``vibench example`` scored with ``vibench eval``: the box plot (3 methods x 3 seeds x 2
+  sequences), the trajectories and the error over time of one sequence;
+- on the synthetic dataset with the ``quick`` preset, shortened (3 epochs, 512 samples per epoch):
+  ``imunet`` (rpr) and ``bnn`` and ``ssf`` (apr) for the training curves and the uncertainty figure;
+  ``ssf`` then predicts with ``--record-gates`` on clean and blurred images (severities 1, 3, 5)
+  and ``bnn`` on blurred ones, for the gates and robustness figures.
+
+Every figure is written with ``--style paper --dpi 150`` (one LaTeX column, small files).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+FIGURES = HERE / "figures"
+EPOCHS = "3"
+SAMPLES = "samples_per_epoch=512"
+SEVERITIES = ("1", "3", "5")
+
+
+def vibench(*args: object) -> None:
+    cmd = [sys.executable, "-m", "vibench", *map(str, args)]
+    print("+ vibench " + " ".join(map(str, args)), flush=True)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+
+
+def plot(kind: str, *args: object, name: str) -> None:
+    vibench("plot", kind, *args, "--style", "paper", "--dpi", "150", "--out", FIGURES / name)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--work", type=Path, default=Path("/tmp/vibench-figures"),
+                        help="Folder for the example and the runs (replaced).")
+    work = parser.parse_args().work
+    shutil.rmtree(work, ignore_errors=True)
+    FIGURES.mkdir(parents=True, exist_ok=True)
+
+    demo = work / "demo"
+    vibench("example", demo)
+    vibench("eval", demo / "predictions", "--gt", demo / "gt", "-m", "ate", "-m", "med",
+            "--out", demo / "results.json", "-q")
+    plot("box", demo / "results.json", "-m", "ate", "--by", "sequence", name="box.png")
+    seq = sorted(p.name for p in (demo / "predictions").glob("*/seed-0/*.tum"))[0]
+    one_seq = sorted((demo / "predictions").glob(f"*/seed-0/{seq}"))
+    plot("traj", *one_seq, "--gt", demo / "gt", name="traj.png")
+    plot("error", *one_seq, "--gt", demo / "gt", "-m", "ate", name="error.png")
+
+    runs = work / "runs"
+    for method, task in (("imunet", "rpr"), ("bnn", "apr"), ("ssf", "apr")):
+        vibench("train", "-m", method, "-d", "synthetic", "--task", task, "--epochs", EPOCHS,
+                "--set", SAMPLES, "--out", runs, "-q")
+    run_of = {m: runs / "synthetic" / "default" / t / m / "seed-0"
+              for m, t in (("imunet", "rpr"), ("bnn", "apr"), ("ssf", "apr"))}
+    plot("curves", *run_of.values(), name="curves.png")
+    plot("uncertainty", run_of["bnn"], name="uncertainty.png")
+    vibench("predict", run_of["ssf"], "--record-gates")
+    for sev in SEVERITIES:
+        vibench("predict", run_of["ssf"], "--record-gates", "--corrupt", f"blur:{sev}")
+        vibench("predict", run_of["bnn"], "--corrupt", f"blur:{sev}")
+    plot("gates", run_of["ssf"], name="gates.png")
+    plot("robustness", run_of["ssf"], run_of["bnn"], "-m", "med", name="robustness.png")
+    vibench("report", runs, "--out", work / "report.html")
+    print(f"figures in {FIGURES}; report of the runs in {work / 'report.html'}")
+
+
+if __name__ == "__main__":
+    main()
