@@ -2,16 +2,17 @@
 
     python docs/make_figures.py [--work DIR]
 
-What it runs (about 6 minutes on 2 CPU cores, the synthetic dataset generated on first use):
+What it runs (about 10 minutes on 2 busy CPU cores, the synthetic dataset generated on first use):
 
 - ``vibench example`` scored with ``vibench eval``: the box plot (3 methods x 3 seeds x 2
   sequences), the trajectories and the error over time of one sequence;
-- on the synthetic dataset with the ``quick`` preset, shortened (3 epochs, 512 samples per epoch):
+- on the synthetic dataset with the ``quick`` preset, shortened (3 epochs of 128 samples):
   ``imunet`` (rpr) and ``bnn`` and ``ssf`` (apr) for the training curves and the uncertainty figure;
-  ``ssf`` then predicts with ``--record-gates`` on clean and blurred images (severities 1, 3, 5)
+  ``ssf`` then predicts with ``--record-gates`` on clean and blurred images (severities 2 and 5)
   and ``bnn`` on blurred ones, for the gates and robustness figures.
 
-Every figure is written with ``--style paper --dpi 150`` (one LaTeX column, small files).
+Figures are written with ``--style paper --dpi 150`` (one LaTeX column, small files); the
+three-panel uncertainty figure with the default style at 90 dpi.
 """
 
 from __future__ import annotations
@@ -25,8 +26,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 FIGURES = HERE / "figures"
 EPOCHS = "3"
-SAMPLES = "samples_per_epoch=512"
-SEVERITIES = ("1", "3", "5")
+SAMPLES = "samples_per_epoch=128"
+SEVERITIES = ("2", "5")
 
 
 def vibench(*args: object) -> None:
@@ -35,8 +36,8 @@ def vibench(*args: object) -> None:
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
 
 
-def plot(kind: str, *args: object, name: str) -> None:
-    vibench("plot", kind, *args, "--style", "paper", "--dpi", "150", "--out", FIGURES / name)
+def plot(kind: str, *args: object, name: str, style: str = "paper", dpi: str = "150") -> None:
+    vibench("plot", kind, *args, "--style", style, "--dpi", dpi, "--out", FIGURES / name)
 
 
 def main() -> None:
@@ -64,7 +65,7 @@ def main() -> None:
     run_of = {m: runs / "synthetic" / "default" / t / m / "seed-0"
               for m, t in (("imunet", "rpr"), ("bnn", "apr"), ("ssf", "apr"))}
     plot("curves", *run_of.values(), name="curves.png")
-    plot("uncertainty", run_of["bnn"], name="uncertainty.png")
+    plot("uncertainty", run_of["bnn"], name="uncertainty.png", style="default", dpi="90")
     vibench("predict", run_of["ssf"], "--record-gates")
     for sev in SEVERITIES:
         vibench("predict", run_of["ssf"], "--record-gates", "--corrupt", f"blur:{sev}")

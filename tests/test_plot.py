@@ -377,3 +377,41 @@ def test_help_does_not_import_matplotlib():
             "assert 'matplotlib' not in sys.modules and 'torch' not in sys.modules, 'heavy'")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_gates_of_mmtm_modules_from_written_files(tmp_path):
+    """MMTM gates are one modality each (``mmtm1_visual``, ``mmtm1_imu``): one row per module;
+    the severity comes from the ``# corruption:`` header of the folder's predictions."""
+    from vibench.plot import gates
+    from vibench.plot import style as st
+    from vibench.plot.inputs import open_run, run_gates
+    from vibench.trajectory import Trajectory, write_tum
+
+    run_dir = tmp_path / "mmtm" / "seed-0"
+    (run_dir / "predictions").mkdir(parents=True)
+    (run_dir / "config.json").write_text(json.dumps({"method": "mmtm", "seed": 0, "task": "apr"}))
+    rng = np.random.default_rng(0)
+    traj = smooth_trajectory(n=20)
+    levels = {None: 1.0, "occlusion:2": 0.8, "occlusion:5": 0.5}
+    for corruption, visual in levels.items():
+        folder = run_dir / "predictions"
+        if corruption:
+            folder = folder / ("corrupt-" + corruption.replace(":", "-"))
+            folder.mkdir()
+        write_tum(folder / "s.tum", Trajectory(traj.t, traj.xyz, traj.q),
+                  {"method": "mmtm", **({"corruption": corruption} if corruption else {})})
+        np.savez(folder / "s.gates.npz", t_ns=np.arange(20),
+                 gate_mmtm1_visual=visual + 0.01 * rng.standard_normal((20, 64)),
+                 gate_mmtm1_imu=np.full((20, 32), 2 - visual),
+                 gate_mmtm3_visual=np.full((20, 16), visual), gate_mmtm3_imu=np.ones((20, 8)))
+    summary = gates.gate_summary(run_gates(open_run(run_dir)))
+    assert list(summary) == [("mmtm1", "occlusion"), ("mmtm3", "occlusion")]
+    imu = summary[("mmtm1", "occlusion")]["inertial"]
+    assert [(s, round(m, 6)) for s, m, _ in imu] == [(0.0, 1.0), (2.0, 1.2), (5.0, 1.5)]
+    out = tmp_path / "g.png"
+    assert run("plot", "gates", run_dir, "--out", out).exit_code == 0
+    assert_non_trivial_png(out)
+    with st.rc("default"):
+        fig = gates.gates_figure(open_run(run_dir))
+    assert [ax.get_title() for ax in fig.axes] == ["mmtm1: occlusion", "mmtm3: occlusion"]
+    st.plt.close(fig)

@@ -105,14 +105,13 @@ def check_style(style: str) -> None:
 
 def figure(style: str, rows: int = 1, cols: int = 1, *, aspect: float = 0.75,
            projection: str | None = None, **kw: Any) -> tuple[Any, Any]:
-    """A figure ``_WIDTH[style]`` wide with ``rows x cols`` axes (a 2-D array, squeezed=False)."""
+    """A figure ``_WIDTH[style]`` wide with ``rows x cols`` axes (a 2-D array, squeeze=False);
+    each axes ``aspect`` times as high as wide. Draw inside :func:`rc` of the same style."""
     check_style(style)
     width = _WIDTH[style]
-    height = width * aspect * rows / cols if cols > 1 else width * aspect * rows
-    with plt.rc_context(_RC[style]):
-        fig, axes = plt.subplots(rows, cols, figsize=(width, max(height, 1.6)), squeeze=False,
-                                 subplot_kw={"projection": projection} if projection else None,
-                                 **kw)
+    height = width * aspect * rows / cols
+    fig, axes = plt.subplots(rows, cols, figsize=(width, max(height, 1.6)), squeeze=False,
+                             subplot_kw={"projection": projection} if projection else None, **kw)
     fig.set_layout_engine("constrained")
     return fig, axes
 
@@ -127,9 +126,7 @@ def legend(fig: Any, handles: list[Any], labels: list[str], style: str) -> None:
     """One legend for the whole figure, below the axes; several columns for many entries."""
     if not handles:
         return
-    per_col = 4 if style == "paper" else 5
-    ncol = min(len(labels), max(1, -(-len(labels) // per_col)) if len(labels) > per_col else len(labels))
-    ncol = min(ncol, 3 if style == "paper" else 4)
+    ncol = min(len(labels), 3 if style == "paper" else 4)  # 10+ entries: a block of rows
     fig.legend(handles, labels, loc="outside lower center", ncol=ncol, frameon=False,
                fontsize=_RC[style]["legend.fontsize"])
 

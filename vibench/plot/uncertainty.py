@@ -96,7 +96,7 @@ def uncertainty_figure(run: Run, plot_style: str = "default") -> Any:
         path_ax.set_xlabel("x [m]")
         path_ax.set_ylabel("y [m]")
         path_ax.set_title(f"{s.sequence}: predicted σ")
-        fig.colorbar(lc, ax=path_ax, label="σ [m]", shrink=0.8)
+        fig.colorbar(lc, ax=path_ax, label="σ [m]", shrink=0.8, format="%.3g")
         time_ax.plot(s.t, s.sigma, color=colour, label="predicted σ")
         time_ax.plot(s.t, s.error, color="black", ls="--", label="actual error")
         time_ax.set_xlabel("time [s]")
@@ -108,6 +108,8 @@ def uncertainty_figure(run: Run, plot_style: str = "default") -> Any:
         scatter_ax.set_xlabel("predicted σ [m]")
         scatter_ax.set_ylabel("actual error [m]")
         scatter_ax.set_title(f"r = {r:.2f}, ρ = {rho:.2f}")
+        scatter_ax.ticklabel_format(useOffset=False)
+        scatter_ax.xaxis.set_major_formatter("{x:.3g}")
         scatter_ax.grid(True, lw=0.3, alpha=0.5)
-    fig.suptitle(run.label)
+    fig.suptitle(f"{run.label} ({run.config.get('task', '?')})")
     return fig
