@@ -56,20 +56,30 @@ def curves_figure(runs: list[Run], plot_style: str = "default") -> Any:
                             markeredgecolor="black", markeredgewidth=0.5, ls="none", zorder=5)
     loss_ax.set_xlabel("epoch")
     loss_ax.set_ylabel("loss")
-    loss_ax.set_title("loss: training —, validation - -")
+    loss_ax.set_title("loss (— train, - - val.)")
     err_ax.set_xlabel("epoch")
     keys = list(dict.fromkeys(err_keys))
     unit = _UNITS.get(keys[0], "") if len(keys) == 1 else ""
-    err_ax.set_title("validation error (selects the best epoch)")
+    err_ax.set_title("validation error")
     err_ax.set_ylabel((keys[0] if len(keys) == 1 else "val error") + (f" [{unit}]" if unit else ""))
     for ax in (loss_ax, err_ax):
         ax.grid(True, lw=0.3, alpha=0.5)
+        _log_if_spread(ax)
     from matplotlib.lines import Line2D
 
     star = Line2D([], [], marker="*", color="0.4", markeredgecolor="black", ls="none",
                   markersize=8)
     st.legend(fig, [*handles.values(), star], [*handles, "best epoch"], plot_style)
     return fig
+
+
+def _log_if_spread(ax: Any) -> None:
+    """A log scale when the curves of several runs differ by more than 20x (losses of absolute
+    and relative methods in one figure), so none is flattened to the axis."""
+    ys = np.concatenate([np.asarray(ln.get_ydata(), float) for ln in ax.lines] or [np.ones(1)])
+    ys = ys[np.isfinite(ys)]
+    if ys.size and ys.min() > 0 and ys.max() / ys.min() > 20:
+        ax.set_yscale("log")
 
 
 def _labels(runs: list[Run]) -> list[str]:
