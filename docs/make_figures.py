@@ -5,7 +5,8 @@
 ``--keep`` reuses the runs of an earlier call in the work folder (only the predictions and
 figures are made again).
 
-What it runs (about half an hour on 2 busy CPU cores; the synthetic dataset generated on first use):
+What it runs (50 minutes measured on 2 heavily shared CPU cores; the synthetic dataset is
+generated on first use):
 
 - ``vibench example`` scored with ``vibench eval``: the box plot (3 methods x 3 seeds x 2
   sequences), the trajectories and the error over time of one sequence;
