@@ -211,7 +211,7 @@ def test_markdown_marks_and_layout(records: list[dict[str, Any]]) -> None:
     text = tables.to_markdown(tables.pivot(records))
     lines = text.splitlines()
     assert (
-        "ATE, rmse; mean ± std over 1-3 runs; alignment se3; association nearest, max_diff 0.01 s."
+        "ATE, rmse; mean ± sample std over 1-3 runs; alignment se3; association nearest, max_diff 0.01 s."
         in lines[0]
     )
     assert lines[2] == (
@@ -252,7 +252,7 @@ def test_latex_booktabs_marks_escapes_and_caption(records: list[dict[str, Any]])
     for rule in ("\\toprule", "\\midrule", "\\bottomrule", "\\begin{tabular}{lrrrr}"):
         assert rule in text
     assert (
-        "\\caption{EuRoC. ATE, rmse; mean $\\pm$ std over 1-3 runs; alignment se3; "
+        "\\caption{EuRoC. ATE, rmse; mean $\\pm$ sample std over 1-3 runs; alignment se3; "
         "association nearest, max\\_diff 0.01 s." in text
     )
     assert "\\label{tab:euroc}" in text
@@ -264,7 +264,9 @@ def test_latex_booktabs_marks_escapes_and_caption(records: list[dict[str, Any]])
         "A & \\textbf{0.140 $\\pm$ 0.046} & \\dotuline{2.200 $\\pm$ 0.200} & \\dotuline{0.500} & "
         "\\textbf{1.500} \\\\" in text
     )
-    assert "X\\_1 \\& 50\\% \\#2 & \\dotuline{0.900} & - & - & - \\\\" in text
+    # one run where the others have three: the row is marked, and the caption says why
+    assert "X\\_1 \\& 50\\% \\#2 $^\\dagger$ & \\dotuline{0.900} & - & - & - \\\\" in text
+    assert "$^\\dagger$: fewer runs than the other methods in some cell." in text
 
 
 def test_latex_single_quantity_has_metric_and_unit_header(records: list[dict[str, Any]]) -> None:
@@ -437,8 +439,10 @@ def test_cli_options(cli: Any, results_file: Path) -> None:
         "--lower-is-better",
     )
     assert result.exit_code == 0, result.output
-    assert "| MH_02 | **0.14, 0.13 (0.10, 0.19)** | **0.22, 0.22 (0.20, 0.24)** |" in result.stdout
-    assert "| MH_04 | _0.50_ | _0.30_ |" in result.stdout
+    # methods are the columns: best and worst are marked along each row (per sequence)
+    assert "| MH_02 | **0.14, 0.13 (0.10, 0.19)** | _0.22, 0.22 (0.20, 0.24)_ |" in result.stdout
+    assert "| MH_04 | _0.50_ | **0.30** |" in result.stdout
+    assert "Bold: best (lowest) per row;" in result.stdout
     result = _invoke(cli, str(results_file), "--quantity", "translation", "--higher-is-better")
     assert "| A | _0.140 ± 0.046_ | **0.500** |" in result.stdout
     result = _invoke(cli, str(results_file), "--stat", "max", "--quantity", "rotation")

@@ -79,6 +79,10 @@ class Cell:
     """The values of one (row, column, quantity): one per run, in input order."""
 
     values: tuple[float, ...]
+    #: the seed of each value (None where unknown), in the same order
+    seeds: tuple[Any, ...] = ()
+    #: an average cell's values per sequence (the strata of its bootstrap); () for a plain cell
+    strata: tuple[tuple[float, ...], ...] = ()
 
     @property
     def n(self) -> int:
@@ -109,6 +113,24 @@ class Cell:
         """The value a cell is ranked by: its median for ``median``, else its mean."""
         return self.median if aggregate == "median" else self.mean
 
+    def interval(self, level: float) -> tuple[float, float]:
+        """Bootstrap interval of the mean (:func:`vibench.stats.bootstrap_ci`): over the runs, or
+        for an average cell stratified over its sequences."""
+        from vibench import stats
+
+        if not self.values:
+            return math.nan, math.nan
+        return stats.bootstrap_ci(self.strata or (self.values,), level)
+
+    def by_seed(self) -> dict[Any, float] | None:
+        """Mean value per seed, or None when a seed is unknown."""
+        if len(self.seeds) != len(self.values) or any(s is None for s in self.seeds):
+            return None
+        out: dict[Any, list[float]] = {}
+        for seed, value in zip(self.seeds, self.values):
+            out.setdefault(seed, []).append(value)
+        return {k: pystats.fmean(v) for k, v in out.items()}
+
 
 @dataclass(frozen=True)
 class Table:
@@ -129,6 +151,30 @@ class Table:
     units: dict[str, str]
     stats: dict[str, str]
     protocol: dict[str, tuple[Any, ...]]
+    #: confidence level (percent) of the bootstrap intervals shown, None: none shown
+    ci: float | None = None
+    #: "rows" or "cols": the axis of the methods; best and worst are marked along it
+    method_axis: str = "rows"
+    #: labels on the method axis built from fewer runs than the others in some cell
+    fewer: frozenset[str] = frozenset()
+    #: label of the average over the other axis (a column, or a row when methods are columns)
+    average: str | None = None
+
+    @property
+    def method_labels(self) -> tuple[str, ...]:
+        return self.row_labels if self.method_axis == "rows" else self.col_labels
+
+    def method_cell(self, method: str, other: str, quantity: str) -> Cell:
+        """The cell of ``method`` at ``other`` (a label of the other axis), in either layout."""
+        if self.method_axis == "rows":
+            return self.cell(method, other, quantity)
+        return self.cell(other, method, quantity)
+
+    @property
+    def other_labels(self) -> tuple[str, ...]:
+        """Labels of the axis that is not the methods' (the average excluded)."""
+        labels = self.col_labels if self.method_axis == "rows" else self.row_labels
+        return tuple(x for x in labels if x != self.average)
 
     @property
     def quantities(self) -> tuple[str, ...]:
@@ -161,6 +207,11 @@ class Table:
             for col, q in self.columns
             for f in fields
         }
+        if self.ci is not None:
+            for col, q in self.columns:
+                bounds = [self.cell(r, col, q).interval(self.ci) for r in self.row_labels]
+                data[(col, q, "ci_low")] = [b[0] for b in bounds]
+                data[(col, q, "ci_high")] = [b[1] for b in bounds]
         index = pd.Index(list(self.row_labels), name=self.rows)
         frame = pd.DataFrame(data, index=index)
         frame.columns = pd.MultiIndex.from_tuples(
@@ -209,11 +260,32 @@ def _looks_like_records(path: Path) -> bool:
     return isinstance(data, list) and all(isinstance(r, dict) and "metric" in r for r in data)
 
 
+def _run_config(path: Path) -> tuple[str, dict[str, Any]] | None:
+    """(configuration hash, its values) of the run whose results file ``path`` is, from the
+    ``config.json`` beside it (see :mod:`vibench.bench.identity`); None outside a run folder."""
+    if not (path.name == "results.json" or path.name.startswith("results.")):
+        return None
+    cfg_path = path.parent / "config.json"
+    if not cfg_path.exists():
+        return None
+    try:
+        cfg = json.loads(cfg_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    if not isinstance(cfg, dict):
+        return None
+    from vibench.bench.identity import config_hash, flat_values
+
+    return config_hash(cfg), flat_values(cfg)
+
+
 def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
     """Read the records of every file and folder given; exact duplicates are dropped.
 
     Files named explicitly must be record files; in folders, ``results.json`` must be one, and
-    other JSON files that are not record lists (``config.json`` of a run) are skipped.
+    other JSON files that are not record lists (``config.json`` of a run) are skipped. Records of
+    a run folder get ``config`` (the hash of its resolved configuration) and ``config_values``
+    (its engine values and options), so that :func:`pivot` keeps configurations apart.
     """
     from vibench.evaluation.records import load_records
 
@@ -227,10 +299,13 @@ def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
         if not explicit and not _looks_like_records(path):
             skipped += 1
             continue
+        config = _run_config(path)
         for rec in load_records(path):
             fingerprint = json.dumps(rec, sort_keys=True, default=str)
             if fingerprint not in seen:
                 seen.add(fingerprint)
+                if config is not None:
+                    rec = {**rec, "config": config[0], "config_values": config[1]}
                 records.append(rec)
     if not records:
         note = f" ({skipped} JSON file(s) there are not record lists)" if skipped else ""
@@ -250,6 +325,8 @@ def pivot(
     stat: str | None = None,
     quantity: str | None = None,
     aggregate: str = "mean-std",
+    ci: float | None = None,
+    average: bool = False,
 ) -> Table:
     """Pivot result records of one metric into a :class:`Table`.
 
@@ -258,6 +335,13 @@ def pivot(
     every column. ``stat`` is the statistic shown (default: each record's ``primary_stat``).
     ``aggregate`` says how several runs in one cell are summarised: ``mean-std``, ``rpg``
     ("mean, median (min, max)") or ``median``.
+
+    Methods are compared along the *method axis*: the columns when ``cols`` is ``method`` (or
+    ``label``/``estimate``) and ``rows`` is not, else the rows. A method whose records come from
+    several configurations (runs with different resolved settings, see
+    :func:`collect_records`) or corruptions gets one label per configuration (:func:`label_configurations`),
+    never one averaged row. ``ci`` (a level in percent) adds bootstrap intervals to the cells;
+    ``average`` adds the average over the other axis (per seed, then over seeds).
     """
     records = list(records)
     if not records:
@@ -267,10 +351,21 @@ def pivot(
     if stat is not None and stat not in STAT_KEYS:
         raise UnknownNameError("statistic", stat, STAT_KEYS)
     _check_fields(records, rows, cols)
+    if ci is not None:
+        from vibench.stats import _check_level
+
+        _check_level(ci)
 
     selected = _select(records, metric, quantity)
+    axis = method_axis(rows, cols)
+    if (rows if axis == "rows" else cols) == "method":
+        selected = label_configurations(selected)
     cells, row_labels, columns = _group(selected, rows, cols, stat)
     _check_protocol(selected, rows, cols)
+    average_label = None
+    if average:
+        average_label = _average_label(rows if axis == "cols" else cols, row_labels, columns)
+        row_labels, columns = _add_average(cells, row_labels, columns, axis, average_label)
     return Table(
         metric=metric,
         rows=rows,
@@ -282,7 +377,121 @@ def pivot(
         units=_per_quantity(selected, lambda r: str(r.get("unit") or "")),
         stats=_per_quantity(selected, lambda r: _stat_of(r, stat)),
         protocol={k: _distinct(r.get(k) for r in selected) for k in PROTOCOL_KEYS},
+        ci=ci,
+        method_axis=axis,
+        fewer=_fewer(cells, row_labels, columns, axis),
+        average=average_label,
     )
+
+
+#: Record fields that name methods: the axis along which best and worst are marked.
+METHOD_FIELDS = ("method", "label", "estimate")
+
+
+def method_axis(rows: str, cols: str) -> str:
+    """``"cols"`` when the columns are methods and the rows are not, else ``"rows"``."""
+    return "cols" if cols in METHOD_FIELDS and rows not in METHOD_FIELDS else "rows"
+
+
+def _short(value: Any) -> str:
+    text = json.dumps(value) if not isinstance(value, str) else value
+    return text if len(text) <= 24 else "..." + text[-21:]
+
+
+def label_configurations(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Records with ``method`` made distinct per configuration and corruption.
+
+    A method with one configuration keeps its name. With several, each label names the values
+    that differ (``posenet (lr=0.0003)``; up to three, else the configuration hash), so runs of
+    different settings are never averaged together; a corrupted test split adds ``[blur:3]``.
+    """
+    variants: dict[str, dict[tuple[Any, Any], dict[str, Any]]] = {}
+    for rec in records:
+        key = (rec.get("config"), rec.get("corruption"))
+        variants.setdefault(str(rec.get("method")), {}).setdefault(key, rec.get("config_values") or {})
+    names: dict[tuple[str, Any, Any], str] = {}
+    for method, found in variants.items():
+        configs: dict[Any, dict[str, Any]] = {}
+        for (config, _), values in found.items():
+            configs.setdefault(config, values)
+        keys = list(dict.fromkeys(k for v in configs.values() for k in v))
+        differing = [k for k in keys if len({json.dumps(v.get(k), sort_keys=True, default=str)
+                                             for v in configs.values()}) > 1]
+        for (config, corruption), values in found.items():
+            parts = []
+            if len(configs) > 1:
+                shown = [k for k in differing if k != "data"]
+                if shown and len(shown) <= 3:
+                    parts.append(", ".join(f"{k}={_short(values.get(k))}" for k in shown))
+                else:
+                    parts.append(f"config {config}" if config else "no config")
+            label = f"{method} ({'; '.join(parts)})" if parts else method
+            names[(method, config, corruption)] = label + (f" [{corruption}]" if corruption else "")
+    return [{**r, "method": names[(str(r.get("method")), r.get("config"), r.get("corruption"))]}
+            for r in records]
+
+
+def _average_label(field: str, row_labels: list[str], columns: list[tuple[str, str]]) -> str:
+    label = "average" if field != "sequence" else "average over sequences"
+    taken = set(row_labels) | {c for c, _ in columns}
+    return label if label not in taken else f"{label} *"
+
+
+def _add_average(
+    cells: dict[Key, Cell],
+    row_labels: list[str],
+    columns: list[tuple[str, str]],
+    axis: str,
+    label: str,
+) -> tuple[list[str], list[tuple[str, str]]]:
+    """Add the average over the other axis for every method and quantity (in ``cells``).
+
+    Per seed that every label of the other axis has, the mean over those labels; the cell holds
+    those per-seed averages (so its ± is the spread over seeds) and keeps each label's runs as the
+    strata of its bootstrap interval. Without seeds, the mean of the cell means (one value). A
+    method missing at some label gets no average.
+    """
+    quantities = list(dict.fromkeys(q for _, q in columns))
+    col_labels = list(dict.fromkeys(c for c, _ in columns))
+    methods, others = (row_labels, col_labels) if axis == "rows" else (col_labels, row_labels)
+    for m in methods:
+        for q in quantities:
+            key = (lambda o: (m, o, q)) if axis == "rows" else (lambda o: (o, m, q))
+            line = [cells.get(key(o), Cell(())) for o in others if (key(o) in cells)]
+            if len(line) != len(others) or any(c.n == 0 for c in line):
+                continue
+            per_seed = [c.by_seed() for c in line]
+            common = (set.intersection(*(set(p) for p in per_seed))
+                      if all(p is not None for p in per_seed) else set())
+            if common:
+                order = sorted(common, key=str)
+                values = tuple(pystats.fmean(p[s] for p in per_seed) for s in order)  # type: ignore[index]
+                seeds: tuple[Any, ...] = tuple(order)
+            else:
+                values, seeds = (pystats.fmean(c.mean for c in line),), ()
+            cells[key(label)] = Cell(values, seeds, tuple(c.values for c in line))
+    if axis == "rows":
+        columns = columns + [(label, q) for q in quantities]
+    else:
+        row_labels = row_labels + [label]
+    return row_labels, columns
+
+
+def _fewer(
+    cells: dict[Key, Cell], row_labels: list[str], columns: list[tuple[str, str]], axis: str
+) -> frozenset[str]:
+    """Method labels with a cell of fewer runs than another method's at the same place."""
+    lines: dict[tuple[str, str], list[tuple[str, int]]] = {}
+    for (r, c, q), cell in cells.items():
+        if not cell.n:
+            continue
+        method, place = (r, (c, q)) if axis == "rows" else (c, (r, q))
+        lines.setdefault(place, []).append((method, cell.n))
+    out = set()
+    for entries in lines.values():
+        most = max(n for _, n in entries)
+        out |= {m for m, n in entries if n < most}
+    return frozenset(out)
 
 
 def _check_fields(records: list[dict[str, Any]], rows: str, cols: str) -> None:
@@ -342,6 +551,7 @@ def _group(
 ) -> tuple[dict[Key, Cell], list[str], list[tuple[str, str]]]:
     """Cells keyed by (row, col, quantity); labels in order of first appearance."""
     values: dict[Key, list[float]] = {}
+    seeds: dict[Key, list[Any]] = {}
     row_labels: dict[str, None] = {}
     col_labels: dict[str, None] = {}
     quantities: dict[str, None] = {}
@@ -351,10 +561,12 @@ def _group(
         col_labels.setdefault(key[1])
         quantities.setdefault(key[2])
         bucket = values.setdefault(key, [])
+        seed_bucket = seeds.setdefault(key, [])
         value = _value(rec, stat)
         if value is not None:
             bucket.append(value)
-    cells = {k: Cell(tuple(v)) for k, v in values.items()}
+            seed_bucket.append(rec.get("seed"))
+    cells = {k: Cell(tuple(v), tuple(seeds[k])) for k, v in values.items()}
     present = {(c, q) for _, c, q in cells}
     columns = [(c, q) for c in col_labels for q in quantities if (c, q) in present]
     return cells, list(row_labels), columns
@@ -397,20 +609,26 @@ def _fmt(value: float, decimals: int) -> str:
     return MISSING if not math.isfinite(value) else f"{value:.{decimals}f}"
 
 
-def cell_text(cell: Cell, aggregate: str, decimals: int) -> str:
-    """A cell as text: one run alone; several as ``mean ± std``, rpg's form, or their median."""
+def cell_text(cell: Cell, aggregate: str, decimals: int, ci: float | None = None) -> str:
+    """A cell as text: one run alone; several as ``mean ± std``, rpg's form, or their median;
+    with ``ci`` (a level in percent) the bootstrap interval of the mean after it, ``[low, high]``.
+    """
     if cell.n == 0:
         return MISSING
+    interval = ""
+    if ci is not None and (cell.n > 1 or len(cell.strata) > 1):
+        low_ci, high_ci = cell.interval(ci)
+        interval = f" [{_fmt(low_ci, decimals)}, {_fmt(high_ci, decimals)}]"
     if cell.n == 1:
-        return _fmt(cell.values[0], decimals)
+        return _fmt(cell.values[0], decimals) + interval
     mean, std, median, low, high = (
         _fmt(v, decimals) for v in (cell.mean, cell.std, cell.median, cell.min, cell.max)
     )
     if aggregate == "rpg":
-        return f"{mean}, {median} ({low}, {high})"
+        return f"{mean}, {median} ({low}, {high})" + interval
     if aggregate == "median":
-        return median
-    return f"{mean} ± {std}"
+        return median + interval
+    return f"{mean} ± {std}" + interval
 
 
 def marks(
@@ -426,6 +644,10 @@ def marks(
         for r in table.row_labels
         if table.cell(r, col, quantity).n
     }
+    return _best_worst(ranked, higher_is_better)
+
+
+def _best_worst(ranked: dict[str, float], higher_is_better: bool) -> tuple[set[str], set[str]]:
     if len(ranked) < 2:
         return set(), set()
     low, high = min(ranked.values()), max(ranked.values())
@@ -433,6 +655,41 @@ def marks(
         return set(), set()
     best, worst = (high, low) if higher_is_better else (low, high)
     return {r for r, v in ranked.items() if v == best}, {r for r, v in ranked.items() if v == worst}
+
+
+def table_marks(
+    table: Table, decimals: int, higher_is_better: bool = False
+) -> tuple[set[Key], set[Key]]:
+    """Cells (row, col, quantity) of the best and of the worst method, compared along the method
+    axis: within each column when methods are rows, within each row (per quantity) when methods
+    are columns. Same rules as :func:`marks`."""
+    best: set[Key] = set()
+    worst: set[Key] = set()
+    if table.method_axis == "rows":
+        for col, q in table.columns:
+            b, w = marks(table, col, q, decimals, higher_is_better)
+            best |= {(r, col, q) for r in b}
+            worst |= {(r, col, q) for r in w}
+        return best, worst
+    for row in table.row_labels:
+        for q in table.quantities:
+            ranked = {
+                c: round(table.cell(row, c, q).central(table.aggregate), decimals)
+                for c, cq in table.columns
+                if cq == q and table.cell(row, c, q).n
+            }
+            b, w = _best_worst(ranked, higher_is_better)
+            best |= {(row, c, q) for c in b}
+            worst |= {(row, c, q) for c in w}
+    return best, worst
+
+
+FEWER_MARK = "†"
+
+
+def _method_label(table: Table, label: str) -> str:
+    """A label of the method axis, with † when its runs are fewer than the others'."""
+    return f"{label} {FEWER_MARK}" if label in table.fewer else label
 
 
 def _quantity_header(table: Table, quantity: str) -> str:
@@ -465,12 +722,22 @@ def describe(table: Table) -> str:
     runs = sorted({c.n for c in table.cells.values() if c.n})
     if table.aggregated:
         n = str(runs[0]) if len(runs) == 1 else f"{runs[0]}-{runs[-1]}"
-        text += f"; {_AGGREGATE_TEXT[table.aggregate]} over {n} runs"
+        how = _AGGREGATE_TEXT[table.aggregate].replace("std", "sample std")
+        text += f"; {how} over {n} runs"
+
     proto = table.protocol
     align = ", ".join(map(str, proto["align"])) or "unknown"
     sync = ", ".join(map(str, proto["sync"])) or "unknown"
     window = ", ".join(f"{_number(v)} s" for v in proto["max_diff"]) or "unknown"
-    return text + f"; alignment {align}; association {sync}, max_diff {window}."
+    text += f"; alignment {align}; association {sync}, max_diff {window}."
+    if table.ci is not None:
+        text += (f" [{_number(table.ci)}% bootstrap interval of the mean, resampling runs"
+                 + ("; stratified by sequence for the average]." if table.average else "]."))
+    if table.average:
+        text += f" {table.average.capitalize()}: the mean over them per seed, then over seeds."
+    if table.fewer:
+        text += f" {FEWER_MARK}: fewer runs than the other methods in some cell."
+    return text
 
 
 def _caption(
@@ -489,7 +756,8 @@ def _caption(
         caption = caption.rstrip()
         text = caption + ("" if caption.endswith((".", "!", "?", ":")) else ".") + " " + text
     better = "highest" if higher_is_better else "lowest"
-    return escape(f"{text} Bold: best ({better}) per column; ") + worst + escape(": worst.")
+    per = "column" if table.method_axis == "rows" else "row"
+    return escape(f"{text} Bold: best ({better}) per {per}; ") + worst + escape(": worst.")
 
 
 # --------------------------------------------------------------------------------------------
@@ -511,8 +779,11 @@ def to_markdown(
     The caption (``caption`` followed by :func:`describe`) is a paragraph above the table.
     """
     single = len(table.quantities) == 1
+    by_col = table.method_axis == "cols"
     header = [table.rows] + [
-        c if single else f"{c} {_quantity_header(table, q)}" for c, q in table.columns
+        (_method_label(table, c) if by_col else c)
+        + ("" if single else f" {_quantity_header(table, q)}")
+        for c, q in table.columns
     ]
     lines = [
         _caption(table, caption, higher_is_better, "_italics_", _md_escape),
@@ -520,12 +791,13 @@ def to_markdown(
         _md_row(header),
         "|" + "|".join([":---"] + ["---:"] * len(table.columns)) + "|",
     ]
-    column_marks = [marks(table, c, q, decimals, higher_is_better) for c, q in table.columns]
+    best, worst = table_marks(table, decimals, higher_is_better)
     for row in table.row_labels:
-        cells = [_md_escape(row)]
-        for (col, q), (best, worst) in zip(table.columns, column_marks, strict=True):
-            text = cell_text(table.cell(row, col, q), table.aggregate, decimals)
-            cells.append(f"**{text}**" if row in best else f"_{text}_" if row in worst else text)
+        cells = [_md_escape(row if by_col else _method_label(table, row))]
+        for col, q in table.columns:
+            text = cell_text(table.cell(row, col, q), table.aggregate, decimals, table.ci)
+            key = (row, col, q)
+            cells.append(f"**{text}**" if key in best else f"_{text}_" if key in worst else text)
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -549,6 +821,7 @@ _LATEX_SPECIAL = {
     "~": r"\textasciitilde{}",
     "^": r"\textasciicircum{}",
     "±": r"$\pm$",
+    "†": r"$^\dagger$",
 }
 
 
@@ -581,16 +854,20 @@ def to_latex(
     if label:
         lines.append(rf"\label{{{label}}}")
     lines += [rf"\begin{{tabular}}{{l{'r' * n}}}", r"\toprule", *_latex_header(table), r"\midrule"]
-    column_marks = [marks(table, c, q, decimals, higher_is_better) for c, q in table.columns]
+    best, worst = table_marks(table, decimals, higher_is_better)
+    by_col = table.method_axis == "cols"
     for row in table.row_labels:
-        cells = [latex_escape(row)]
-        for (col, q), (best, worst) in zip(table.columns, column_marks, strict=True):
-            text = latex_escape(cell_text(table.cell(row, col, q), table.aggregate, decimals))
+        cells = [latex_escape(row if by_col else _method_label(table, row))]
+        for col, q in table.columns:
+            text = latex_escape(
+                cell_text(table.cell(row, col, q), table.aggregate, decimals, table.ci)
+            )
+            key = (row, col, q)
             cells.append(
                 rf"\textbf{{{text}}}"
-                if row in best
+                if key in best
                 else rf"\dotuline{{{text}}}"
-                if row in worst
+                if key in worst
                 else text
             )
         lines.append(" & ".join(cells) + r" \\")
@@ -604,10 +881,13 @@ def _latex_header(table: Table) -> list[str]:
     if len(table.quantities) == 1:
         top = [rf" & \multicolumn{{{n}}}{{c}}{{{latex_escape(_metric_header(table))}}} \\"]
         rules = [rf"\cmidrule(lr){{2-{n + 1}}}"]
-        sub = [latex_escape(c) for c in table.col_labels]
+        by_col = table.method_axis == "cols"
+        sub = [latex_escape(_method_label(table, c) if by_col else c) for c in table.col_labels]
         return top + rules + [" & ".join([latex_escape(table.rows), *sub]) + r" \\"]
     groups: list[tuple[str, int]] = []
     for col, _ in table.columns:
+        if table.method_axis == "cols":
+            col = _method_label(table, col)
         if groups and groups[-1][0] == col:
             groups[-1] = (col, groups[-1][1] + 1)
         else:
@@ -637,8 +917,8 @@ def to_csv(table: Table) -> str:
     ``mean median min max n``; median: ``median n``). Missing values are empty.
     """
     frame = table.frame()
-    if table.aggregated:
-        fields = _CSV_FIELDS[table.aggregate]
+    if table.aggregated or table.ci is not None:
+        fields = _CSV_FIELDS[table.aggregate] + (("ci_low", "ci_high") if table.ci is not None else ())
         picked = frame.loc[:, [(c, q, f) for c, q in table.columns for f in fields]]
         picked.columns = ["/".join(map(str, key)) for key in picked.columns]
     else:

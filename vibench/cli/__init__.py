@@ -12,7 +12,7 @@ import typer
 
 from vibench import __version__
 from vibench.cli import eval as eval_cmd
-from vibench.cli import data, example, listing, quickstart, table, train
+from vibench.cli import bench, data, example, listing, quickstart, table, train
 
 app = typer.Typer(
     name="vibench",
@@ -44,6 +44,7 @@ def root(
 app.command("quickstart", rich_help_panel="Train")(quickstart.quickstart_command)
 app.command("train", rich_help_panel="Train")(train.train_command)
 app.command("predict", rich_help_panel="Train")(train.predict_command)
+app.command("bench", rich_help_panel="Train")(bench.bench_command)
 app.command("eval", rich_help_panel="Evaluate")(eval_cmd.eval_command)
 app.command("table", rich_help_panel="Evaluate")(table.table_command)
 app.command("example", rich_help_panel="Evaluate")(example.example_command)

@@ -1,0 +1,286 @@
+"""Experiment files: the grid of a benchmark, in YAML (read with ``yaml.safe_load``).
+
+::
+
+    name: smoke                    # optional; default: the file's stem
+    preset: quick                  # optional; default: per dataset (quick for synthetic, else paper)
+    seeds: [0, 1, 2]               # a list, or a count (3 -> 0, 1, 2); default [0]
+    tasks: [apr, rpr]              # or all (default): each method runs the tasks it supports
+    datasets:                      # name: [splits] | all;  or a list of names;  or all
+      synthetic: [default]
+    set: {epochs: 2}               # --set values of every run (engine keys or shared options)
+    corruptions: [blur:3]          # also predict and score the test split corrupted like this
+    device: auto                   # auto | cpu | cuda
+    methods:                       # a list of names, all, or name -> settings
+      mean-pose: {}
+      posenet: {set: {samples_per_epoch: 64}}
+      concat:
+        tasks: [rpr]
+        preset: quick
+        set: {epochs: 1}
+        start_from: {visual: flownet, imu: imunet}    # or none
+
+``start_from`` names the runs a fusion method starts from (``init_visual``/``init_imu``, the
+paper's pretrained single-modality networks): by default PoseNet (apr) or FlowNet (rpr) for the
+visual branch and IMUNet for the IMU branch, of the same dataset, split and seed. Those baselines
+must be methods of the experiment; ``start_from: none`` trains from scratch.
+
+Every error names the file and the field (``experiments/x.yaml: methods.concat.set: ...``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vibench.errors import InputFileError, VibenchError
+
+TASKS = ("apr", "rpr")
+TOP_KEYS = ("name", "description", "preset", "seeds", "tasks", "datasets", "set", "corruptions",
+            "device", "methods")
+METHOD_KEYS = ("tasks", "preset", "set", "start_from")
+BRANCHES = {"visual": "init_visual", "imu": "init_imu"}
+#: The run a branch starts from by default, per task of the fusion run.
+DEFAULT_START = {("visual", "apr"): ("posenet", "apr"), ("visual", "rpr"): ("flownet", "rpr"),
+                 ("imu", "apr"): ("imunet", "rpr"), ("imu", "rpr"): ("imunet", "rpr")}
+
+
+@dataclass(frozen=True)
+class MethodEntry:
+    name: str
+    tasks: tuple[str, ...] | None = None  # None: the experiment's tasks
+    preset: str | None = None
+    sets: tuple[str, ...] = ()
+    #: branch -> baseline method name; None: the defaults; {} (start_from: none): none
+    start_from: dict[str, str] | None = None
+
+
+@dataclass(frozen=True)
+class Experiment:
+    path: Path
+    name: str
+    methods: tuple[MethodEntry, ...]
+    datasets: dict[str, tuple[str, ...] | None]  # None: every split
+    tasks: tuple[str, ...] = TASKS
+    seeds: tuple[int, ...] = (0,)
+    preset: str | None = None
+    sets: tuple[str, ...] = ()
+    corruptions: tuple[str, ...] = ()
+    device: str = "auto"
+    description: str = ""
+    all_methods: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def error(self, where: str, message: str) -> InputFileError:
+        return InputFileError(self.path, f"{where}: {message}")
+
+
+def _err(path: Path, where: str, message: str) -> InputFileError:
+    return InputFileError(path, f"{where}: {message}" if where else message)
+
+
+def _check_keys(path: Path, where: str, mapping: dict[str, Any], known: tuple[str, ...]) -> None:
+    import difflib
+
+    for key in mapping:
+        if key not in known:
+            close = difflib.get_close_matches(str(key), known, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise _err(path, f"{where}{'.' if where else ''}{key}",
+                       f"unknown field{hint} (known: {', '.join(known)})")
+
+
+def _names(path: Path, where: str, value: Any, what: str) -> tuple[str, ...]:
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, list) or not value or not all(isinstance(v, str) and v for v in value):
+        raise _err(path, where, f"expected a list of {what} names")
+    return tuple(value)
+
+
+def _sets(path: Path, where: str, value: Any) -> tuple[str, ...]:
+    """``{key: value}`` (or a list of ``key=value``) -> ``("key=value", ...)``."""
+    if value is None:
+        return ()
+    if isinstance(value, list):
+        if not all(isinstance(v, str) and "=" in v for v in value):
+            raise _err(path, where, "expected key: value pairs (or a list of 'key=value')")
+        return tuple(value)
+    if not isinstance(value, dict):
+        raise _err(path, where, "expected key: value pairs")
+    out = []
+    for key, val in value.items():
+        if isinstance(val, (dict, type(None))):
+            raise _err(path, f"{where}.{key}", f"expected a number, text, flag or list, not {val!r}")
+        if isinstance(val, bool):
+            text = "true" if val else "false"
+        elif isinstance(val, list):
+            text = ",".join(str(v) for v in val)
+        else:
+            text = str(val)
+        out.append(f"{key}={text}")
+    return tuple(out)
+
+
+def _seeds(path: Path, value: Any) -> tuple[int, ...]:
+    if value is None:
+        return (0,)
+    if isinstance(value, int) and not isinstance(value, bool):
+        if value < 1:
+            raise _err(path, "seeds", "a count must be 1 or more")
+        return tuple(range(value))
+    if (isinstance(value, list) and value
+            and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value)):
+        if len(set(value)) != len(value):
+            raise _err(path, "seeds", "lists a seed twice")
+        return tuple(value)
+    raise _err(path, "seeds", "expected a count or a list of seeds (whole numbers >= 0)")
+
+
+def _tasks(path: Path, where: str, value: Any) -> tuple[str, ...] | None:
+    if value is None or value == "all":
+        return None
+    tasks = _names(path, where, value, "task")
+    for t in tasks:
+        if t not in TASKS:
+            raise _err(path, where, f"unknown task '{t}' (known: {', '.join(TASKS)})")
+    return tasks
+
+
+def _datasets(path: Path, value: Any) -> dict[str, tuple[str, ...] | None]:
+    from vibench.data.config import load_registry
+
+    known = load_registry()
+    if value is None:
+        raise _err(path, "datasets", "missing (name the datasets, e.g. 'datasets: {synthetic: "
+                                     "[default]}')")
+    if value == "all":
+        return {name: None for name in known}
+    if isinstance(value, (str, list)):
+        value = {name: "all" for name in _names(path, "datasets", value, "dataset")}
+    if not isinstance(value, dict) or not value:
+        raise _err(path, "datasets", "expected dataset: [splits] pairs, a list of names, or all")
+    out: dict[str, tuple[str, ...] | None] = {}
+    for name, splits in value.items():
+        where = f"datasets.{name}"
+        if name not in known:
+            from vibench.errors import UnknownNameError
+
+            raise _err(path, where, str(UnknownNameError("dataset", str(name), known)))
+        if splits is None or splits == "all":
+            out[name] = None
+            continue
+        splits = _names(path, where, splits, "split")
+        defined = {s for per_task in known[name].splits.values() for s in per_task}
+        for s in splits:
+            if s not in defined:
+                raise _err(path, where, f"dataset '{name}' has no split '{s}' "
+                                        f"(it has: {', '.join(sorted(defined))})")
+        out[name] = splits
+    return out
+
+
+def _start_from(path: Path, where: str, value: Any) -> dict[str, str] | None:
+    if value is None:
+        return None
+    if value == "none" or value is False:
+        return {}
+    if not isinstance(value, dict):
+        raise _err(path, where, "expected {visual: METHOD, imu: METHOD} or none")
+    _check_keys(path, where, value, tuple(BRANCHES))
+    for branch, name in value.items():
+        if not isinstance(name, str) or not name:
+            raise _err(path, f"{where}.{branch}", "expected a method name")
+    return dict(value)
+
+
+def _method_entries(path: Path, value: Any) -> tuple[tuple[MethodEntry, ...], bool]:
+    from vibench import registry
+
+    known = registry.methods()
+    if value is None:
+        raise _err(path, "methods", "missing (a list of method names, all, or name: settings)")
+    if value == "all":
+        return tuple(MethodEntry(s.name) for s in known.specs()), True
+    if isinstance(value, (str, list)):
+        value = {n: {} for n in _names(path, "methods", value, "method")}
+    if not isinstance(value, dict) or not value:
+        raise _err(path, "methods", "expected a list of method names, all, or name: settings")
+    entries = []
+    for name, raw in value.items():
+        where = f"methods.{name}"
+        try:
+            spec = known.get(str(name))
+        except VibenchError as exc:
+            raise _err(path, where, str(exc)) from None
+        raw = {} if raw is None else raw
+        if not isinstance(raw, dict):
+            raise _err(path, where, f"expected settings ({', '.join(METHOD_KEYS)}) or nothing")
+        _check_keys(path, where, raw, METHOD_KEYS)
+        tasks = _tasks(path, f"{where}.tasks", raw.get("tasks"))
+        supported = tuple(spec.extra.get("tasks") or ())
+        for t in tasks or ():
+            if supported and t not in supported:
+                raise _err(path, f"{where}.tasks", f"method '{spec.name}' does not support task "
+                                                   f"'{t}' (it supports: {', '.join(supported)})")
+        preset = raw.get("preset")
+        if preset is not None and not isinstance(preset, str):
+            raise _err(path, f"{where}.preset", "expected a preset name")
+        entries.append(MethodEntry(spec.name, tasks, preset, _sets(path, f"{where}.set", raw.get("set")),
+                                   _start_from(path, f"{where}.start_from", raw.get("start_from"))))
+    return tuple(entries), False
+
+
+def load_experiment(path: str | Path) -> Experiment:
+    """Read and check an experiment file; errors name the file and the field."""
+    import yaml
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputFileError(path, "no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(path, f"cannot read it ({exc})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = mark.line + 1 if mark is not None else None
+        raise InputFileError(path, f"not valid YAML ({getattr(exc, 'problem', exc)})", line) from None
+    if not isinstance(data, dict):
+        raise InputFileError(path, "expected a mapping of experiment fields "
+                                   f"({', '.join(TOP_KEYS)})")
+    _check_keys(path, "", data, TOP_KEYS)
+    from vibench.engine.config import PRESETS
+
+    preset = data.get("preset")
+    for where, value in [("preset", preset)] + [
+            (f"methods.{n}.preset", (m or {}).get("preset"))
+            for n, m in (data.get("methods") if isinstance(data.get("methods"), dict) else {}).items()
+            if isinstance(m, dict)]:
+        if value is not None and value not in PRESETS:
+            raise _err(path, where, f"unknown preset '{value}' (known: {', '.join(PRESETS)})")
+    corruptions = data.get("corruptions") or []
+    corruptions = _names(path, "corruptions", corruptions, "corruption") if corruptions else ()
+    for c in corruptions:
+        from vibench.data.corruptions import parse_corruption
+
+        try:
+            parse_corruption(c, seed=0)
+        except VibenchError as exc:
+            raise _err(path, "corruptions", str(exc)) from None
+    device = data.get("device", "auto")
+    if device not in ("auto", "cpu", "cuda") and not str(device).startswith("cuda:"):
+        raise _err(path, "device", f"unknown device '{device}' (known: auto, cpu, cuda)")
+    methods, all_methods = _method_entries(path, data.get("methods"))
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not name:
+        raise _err(path, "name", "expected a text")
+    return Experiment(
+        path=path, name=name, methods=methods, datasets=_datasets(path, data.get("datasets")),
+        tasks=_tasks(path, "tasks", data.get("tasks")) or TASKS, seeds=_seeds(path, data.get("seeds")),
+        preset=preset, sets=_sets(path, "set", data.get("set")), corruptions=corruptions,
+        device=str(device), description=str(data.get("description") or ""),
+        all_methods=all_methods)

@@ -1,0 +1,255 @@
+"""Expansion: an experiment -> runs with their dependencies, each named by its configuration.
+
+A run is one (method, task, dataset, split, seed). Its configuration is resolved exactly as
+``vibench train`` resolves it (:func:`vibench.engine.session.open_session`: defaults, preset,
+method presets, ``--set``), and the hash of its identity (:mod:`vibench.bench.identity`) names
+its folder::
+
+    OUT/<method>-<hash>/<dataset>/<split>/<task>/<method>/seed-<n>/
+
+so a changed setting makes a new folder and never mixes with the old runs, and the seeds of one
+configuration sit side by side. A fusion run that starts from baselines (``start_from``) depends
+on those runs of the same dataset, split and seed; their folders are its ``init_visual`` /
+``init_imu`` options, so a changed baseline changes the fusion run's hash too.
+
+Runs come out in an order where every run follows the runs it depends on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vibench.bench.experiment import BRANCHES, DEFAULT_START, Experiment, MethodEntry
+from vibench.errors import InputFileError, VibenchError
+
+ONLY_KEYS = ("method", "task", "dataset", "split", "seed")
+
+
+@dataclass
+class Run:
+    method: str
+    task: str
+    dataset: str
+    split: str
+    seed: int
+    preset: str
+    sets: tuple[str, ...]
+    corruptions: tuple[str, ...]
+    device: str
+    config_hash: str
+    out: Path  # the --out of the run: OUT/<method>-<hash>
+    path: Path  # the run folder
+    engine: dict[str, Any]
+    options: dict[str, Any]
+    deps: tuple[str, ...] = ()  # keys of the runs this one starts from
+    data_present: bool = True
+    estimate_s: float | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def key(self) -> str:
+        return f"{self.dataset}/{self.split}/{self.task}/{self.method}/seed-{self.seed}"
+
+    @property
+    def epochs(self) -> int:
+        return int(self.engine.get("epochs", 0))
+
+    @property
+    def label(self) -> str:
+        return f"{self.method} {self.task} {self.dataset}/{self.split} seed {self.seed}"
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"key": self.key, "method": self.method, "task": self.task,
+                "dataset": self.dataset, "split": self.split, "seed": self.seed,
+                "preset": self.preset, "sets": list(self.sets),
+                "corruptions": list(self.corruptions), "device": self.device,
+                "config_hash": self.config_hash, "out": str(self.out), "path": str(self.path),
+                "epochs": self.epochs, "deps": list(self.deps), "estimate_s": self.estimate_s}
+
+
+def parse_only(items: list[str] | None) -> dict[str, set[str]]:
+    """``["method=mmtm,ssf,task=rpr"]`` -> ``{"method": {"mmtm", "ssf"}, "task": {"rpr"}}``: a
+    part without ``=`` adds a value to the key before it."""
+    out: dict[str, set[str]] = {}
+    for item in items or []:
+        key = None
+        for part in (p.strip() for p in item.split(",")):
+            if not part:
+                continue
+            if "=" in part:
+                key, _, value = part.partition("=")
+                key = key.strip()
+                if key not in ONLY_KEYS:
+                    from vibench.errors import UnknownNameError
+
+                    raise UnknownNameError("--only field", key, ONLY_KEYS)
+            elif key is None:
+                raise VibenchError(f"--only expects field=value[,value][,field=value], got '{item}'")
+            else:
+                value = part
+            out.setdefault(key, set()).add(value.strip())
+    return out
+
+
+def _matches(run: Run, only: dict[str, set[str]]) -> bool:
+    return all(str(getattr(run, k)) in values for k, values in only.items())
+
+
+def _safe(name: str) -> str:
+    return name.replace(":", "_").replace("/", "_")
+
+
+class Planner:
+    """Resolves runs once each (memoised by key), dependencies first."""
+
+    def __init__(self, experiment: Experiment, out: Path, *, device: str | None = None) -> None:
+        from vibench import registry
+
+        self.exp = experiment
+        self.out = Path(out).resolve()
+        self.device = device or experiment.device
+        self.entries = {e.name: e for e in experiment.methods}
+        self.specs = {e.name: registry.methods().get(e.name) for e in experiment.methods}
+        self.runs: dict[str, Run] = {}
+        self._resolving: set[str] = set()
+
+    # -- what to run
+    def tasks_of(self, entry: MethodEntry) -> tuple[str, ...]:
+        supported = tuple(self.specs[entry.name].extra.get("tasks") or ())
+        wanted = entry.tasks or self.exp.tasks
+        return tuple(t for t in wanted if t in supported)
+
+    def splits_of(self, dataset: str, task: str) -> tuple[str, ...]:
+        from vibench.data.config import get_dataset
+
+        cfg = get_dataset(dataset)
+        defined = tuple(cfg.splits.get(task, {}))
+        chosen = self.exp.datasets[dataset]
+        return defined if chosen is None else tuple(s for s in chosen if s in defined)
+
+    def start_from(self, entry: MethodEntry, task: str) -> dict[str, tuple[str, str]]:
+        """branch -> (baseline method, its task) of a run of ``entry`` for ``task``."""
+        options = getattr(self.specs[entry.name].load(), "options", {})
+        out = {}
+        for branch, option in BRANCHES.items():
+            if option not in options:
+                if entry.start_from and branch in entry.start_from:
+                    raise self.exp.error(f"methods.{entry.name}.start_from.{branch}",
+                                         f"method '{entry.name}' has no {option} option")
+                continue
+            if entry.start_from is None:
+                base, base_task = DEFAULT_START[(branch, task)]
+            elif branch in entry.start_from:
+                base = entry.start_from[branch]
+                default_base, base_task = DEFAULT_START[(branch, task)]
+                supported = tuple(self.specs[base].extra.get("tasks") or ()) if base in self.specs else ()
+                if supported and base_task not in supported:
+                    base_task = supported[0]
+            else:
+                continue
+            if base == entry.name:
+                raise self.exp.error(f"methods.{entry.name}.start_from.{branch}",
+                                     "a method cannot start from itself")
+            if base not in self.entries:
+                where = f"methods.{entry.name}" + (".start_from" if entry.start_from else "")
+                raise self.exp.error(where, f"'{entry.name}' ({task}) starts its {branch} branch "
+                                            f"from '{base}' ({option}), which is not a method of "
+                                            "this experiment; add it, or set start_from: none")
+            out[branch] = (base, base_task)
+        return out
+
+    # -- resolution
+    def resolve(self, method: str, task: str, dataset: str, split: str, seed: int) -> Run:
+        key = f"{dataset}/{split}/{task}/{method}/seed-{seed}"
+        if key in self.runs:
+            return self.runs[key]
+        if key in self._resolving:
+            raise self.exp.error(f"methods.{method}.start_from", "the baselines form a cycle")
+        self._resolving.add(key)
+        entry = self.entries[method]
+        deps, init_sets = [], []
+        for branch, (base, base_task) in self.start_from(entry, task).items():
+            if base_task not in self.tasks_of(MethodEntry(base, (base_task,))):
+                raise self.exp.error(f"methods.{method}.start_from.{branch}",
+                                     f"'{base}' does not run task {base_task}")
+            if split not in self.splits_of_all(dataset, base_task):
+                raise self.exp.error(f"methods.{method}.start_from.{branch}",
+                                     f"dataset '{dataset}' has no {base_task} split '{split}' for "
+                                     f"the baseline '{base}'")
+            dep = self.resolve(base, base_task, dataset, split, seed)
+            deps.append(dep.key)
+            init_sets.append(f"{BRANCHES[branch]}={dep.path}")
+        sets = (*self.exp.sets, *entry.sets, *init_sets)
+        run = self._make(method, task, dataset, split, seed, entry.preset or self.exp.preset, sets)
+        run.deps = tuple(deps)
+        self._resolving.discard(key)
+        self.runs[key] = run
+        return run
+
+    def splits_of_all(self, dataset: str, task: str) -> tuple[str, ...]:
+        from vibench.data.config import get_dataset
+
+        return tuple(get_dataset(dataset).splits.get(task, {}))
+
+    def _make(self, method: str, task: str, dataset: str, split: str, seed: int,
+              preset: str | None, sets: tuple[str, ...]) -> Run:
+        from vibench.bench.identity import config_hash
+        from vibench.engine.rundir import RunDir
+        from vibench.engine.session import RunRequest, open_session
+
+        req = RunRequest(method=method, dataset=dataset, split=split, task=task, preset=preset,
+                         seed=seed, device=self.device, out=self.out, sets=list(sets))
+        try:
+            session = open_session(req)
+        except InputFileError:
+            raise
+        except VibenchError as exc:
+            raise self.exp.error(f"methods.{method}", f"{task} on {dataset}/{split}: {exc}") from None
+        config = session.config_record(None)
+        digest = config_hash(config)
+        out = self.out / f"{_safe(method)}-{digest}"
+        path = RunDir.for_run(out, session.loader.config.name, session.split.name, task,
+                              session.spec.name, seed).path
+        present = all(session.loader.is_present(s) for s in
+                      (*session.split.train, *session.split.val, *session.split.test))
+        return Run(method=method, task=task, dataset=dataset, split=split, seed=seed,
+                   preset=str(req.preset), sets=tuple(sets), corruptions=self.exp.corruptions,
+                   device=self.device, config_hash=digest, out=out, path=path,
+                   engine=dict(session.engine), options=dict(session.options),
+                   data_present=present)
+
+
+def expand(experiment: Experiment, out: str | Path, *, only: dict[str, set[str]] | None = None,
+           device: str | None = None) -> list[Run]:
+    """Every run of the experiment (those matching ``only``, with the runs they depend on),
+    each after its dependencies."""
+    planner = Planner(experiment, Path(out), device=device)
+    for dataset in experiment.datasets:
+        for entry in experiment.methods:
+            for task in planner.tasks_of(entry):
+                for split in planner.splits_of(dataset, task):
+                    for seed in experiment.seeds:
+                        planner.resolve(entry.name, task, dataset, split, seed)
+    runs = list(planner.runs.values())  # dependencies were resolved (inserted) first
+    if not runs:
+        raise experiment.error("methods", "the grid is empty: no method runs any task of the "
+                                          "datasets and splits named")
+    if only:
+        keep: dict[str, Run] = {}
+        by_key = planner.runs
+
+        def add(run: Run) -> None:
+            for dep in run.deps:
+                add(by_key[dep])
+            keep.setdefault(run.key, run)
+
+        for run in runs:
+            if _matches(run, only):
+                add(run)
+        if not keep:
+            raise VibenchError("--only matches no run of " + str(experiment.path))
+        order = {k: i for i, k in enumerate(by_key)}
+        runs = sorted(keep.values(), key=lambda r: order[r.key])
+    return runs

@@ -1,0 +1,172 @@
+"""What a run's folder says about it, and the bench's own files.
+
+In a run folder (besides what ``vibench train`` writes):
+
+- ``bench-job.json``: what the child process runs (request, threads, corruptions);
+- ``bench.log``: the child's whole output (progress lines, warnings, errors, tracebacks);
+- ``bench-running.json``: pid, host and start time while a child runs it;
+- ``bench-failed.json``: the last failure: exit status, the log's last lines, when.
+
+A run is **done** when its folder holds ``results.json`` and a ``config.json`` whose identity hash
+is the planned one (the same resolved configuration and data), with the results of every
+corruption of the experiment (``results.corrupt-<name>.json``). A folder with checkpoints but no
+results is resumed from ``checkpoints/last.pt``.
+
+The bench folder holds ``bench.json``: the experiment, the planned runs and their dependencies
+(``vibench bench status DIR`` reads it).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+from pathlib import Path
+from typing import Any
+
+from vibench.io_utils import write_text_atomic
+
+JOB = "bench-job.json"
+LOG = "bench.log"
+RUNNING = "bench-running.json"
+FAILED = "bench-failed.json"
+PLAN = "bench.json"
+TAIL_LINES = 20
+
+STATES = ("done", "running", "failed", "blocked", "queued")
+
+
+def corruption_file(run_path: Path, corruption: str) -> Path:
+    safe = corruption.replace(":", "-").replace("+", "_")
+    return Path(run_path) / f"results.corrupt-{safe}.json"
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def config_matches(run_path: Path, config_hash: str, seed: int) -> bool:
+    from vibench.bench.identity import config_hash as hash_of
+
+    cfg = _read_json(Path(run_path) / "config.json")
+    return cfg is not None and hash_of(cfg) == config_hash and cfg.get("seed") == seed
+
+
+def is_done(run_path: Path, config_hash: str, seed: int, corruptions: tuple[str, ...] = ()) -> bool:
+    run_path = Path(run_path)
+    if not (run_path / "results.json").exists():
+        return False
+    if not all(corruption_file(run_path, c).exists() for c in corruptions):
+        return False
+    return config_matches(run_path, config_hash, seed)
+
+
+def failure(run_path: Path) -> dict[str, Any] | None:
+    return _read_json(Path(run_path) / FAILED)
+
+
+def running(run_path: Path) -> dict[str, Any] | None:
+    """The running marker, if its process still lives (on this host; other hosts: trusted)."""
+    info = _read_json(Path(run_path) / RUNNING)
+    if info is None:
+        return None
+    if info.get("host") == socket.gethostname():
+        try:
+            os.kill(int(info["pid"]), 0)
+        except (OSError, ValueError, KeyError):
+            return None
+    return info
+
+
+def last_epoch(run_path: Path) -> int:
+    """Epochs finished so far (rows of metrics.csv after epoch 0)."""
+    path = Path(run_path) / "metrics.csv"
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError:
+        return 0
+    epochs = [line.split(",", 1)[0] for line in lines[1:]]
+    return max((int(e) for e in epochs if e.isdigit()), default=0)
+
+
+def epoch_seconds(run_path: Path) -> list[float]:
+    """Seconds of each trained epoch (epoch >= 1) of a run's metrics.csv."""
+    import csv
+
+    try:
+        with open(Path(run_path) / "metrics.csv", encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
+    except OSError:
+        return []
+    out = []
+    for row in rows:
+        try:
+            if int(row["epoch"]) >= 1:
+                out.append(float(row["seconds"]))
+        except (KeyError, ValueError, TypeError):
+            continue
+    return out
+
+
+def log_tail(run_path: Path, lines: int = TAIL_LINES) -> list[str]:
+    try:
+        text = (Path(run_path) / LOG).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return []
+    return [line.rstrip() for line in text.splitlines() if line.strip()][-lines:]
+
+
+def mark_running(run_path: Path, pid: int) -> None:
+    write_text_atomic(Path(run_path) / RUNNING, json.dumps(
+        {"pid": pid, "host": socket.gethostname(), "started": time.time()}) + "\n")
+
+
+def clear_running(run_path: Path) -> None:
+    (Path(run_path) / RUNNING).unlink(missing_ok=True)
+
+
+def mark_failed(run_path: Path, exit_code: int, reason: str, command: list[str]) -> dict[str, Any]:
+    info = {"exit": exit_code, "reason": reason, "tail": log_tail(run_path),
+            "command": command, "when": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    write_text_atomic(Path(run_path) / FAILED, json.dumps(info, indent=2) + "\n")
+    return info
+
+
+def clear_failed(run_path: Path) -> None:
+    (Path(run_path) / FAILED).unlink(missing_ok=True)
+
+
+def write_plan(out: Path, payload: dict[str, Any]) -> None:
+    write_text_atomic(Path(out) / PLAN, json.dumps(payload, indent=2, default=str) + "\n")
+
+
+def read_plan(out: Path) -> dict[str, Any]:
+    from vibench.errors import InputFileError
+
+    path = Path(out) / PLAN
+    if not path.exists():
+        raise InputFileError(path, "no such file: not a bench folder (run `vibench bench FILE "
+                                   "--out DIR` first)")
+    data = _read_json(path)
+    if data is None or not isinstance(data.get("runs"), list):
+        raise InputFileError(path, "not a bench plan (expected JSON with a 'runs' list)")
+    return data
+
+
+def state_of(run: dict[str, Any], failed_keys: set[str] | None = None) -> str:
+    """done | running | failed | blocked | queued for a run of a plan (a :meth:`Run.as_dict`)."""
+    path = Path(run["path"])
+    if is_done(path, run["config_hash"], int(run["seed"]), tuple(run.get("corruptions") or ())):
+        return "done"
+    if running(path) is not None:
+        return "running"
+    if failure(path) is not None:
+        return "failed"
+    if failed_keys and any(d in failed_keys for d in run.get("deps") or ()):
+        return "blocked"
+    return "queued"

@@ -1,0 +1,191 @@
+"""``vibench bench FILE``: run an experiment's grid; ``vibench bench status DIR``: where it stands.
+
+Register with ``app.command("bench")(bench_command)``. Everything heavy (the engine, torch through
+the methods, rich, Ray) is imported inside the command body.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from vibench.cli._common import cli_errors, console, fail
+
+
+@cli_errors
+def bench_command(
+    target: Annotated[list[str], typer.Argument(
+        metavar="FILE | status DIR",
+        help="An experiment file (experiments/*.yaml), or `status DIR` for a bench folder.",
+        show_default=False)],
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Runs at once; each gets max(1, cores // "
+                                      "jobs) threads.")] = 1,
+    executor: Annotated[str, typer.Option(help="local | ray.")] = "local",
+    address: Annotated[str | None, typer.Option(help="Ray cluster address (--executor ray); "
+                                                "default: a local Ray for this call.")] = None,
+    only: Annotated[list[str] | None, typer.Option(
+        "--only", help="Only runs with these fields (and their baselines), e.g. "
+                       "method=mmtm,ssf,task=rpr (fields: method task dataset split seed).")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the runs, their dependencies, "
+                                          "states and a time estimate; run nothing.")] = False,
+    retry_failed: Annotated[bool, typer.Option("--retry-failed",
+                                               help="Run again the runs that failed before.")] = False,
+    out: Annotated[Path | None, typer.Option(help="Bench folder. [default: runs/bench/<name>]")] = None,
+    threads: Annotated[int | None, typer.Option(help="Threads per run (default: cores // jobs).")] = None,
+    device: Annotated[str | None, typer.Option(help="auto | cpu | cuda (default: the experiment's).")] = None,
+    plain: Annotated[bool, typer.Option("--plain", help="Plain progress lines even on a terminal.")] = False,
+) -> None:
+    """Run an experiment file's grid: every (method, task, dataset, split, seed), baselines before
+    the fusion runs that start from them; finished runs are reused, interrupted ones resumed, a
+    failed run is recorded and the rest goes on. Tables: `vibench table DIR --baseline NAME`.
+
+    `vibench bench status DIR` shows what is done, running, failed and queued, with an ETA.
+    """
+    if target[0] == "status":
+        if len(target) != 2:
+            raise fail("usage: vibench bench status DIR")
+        _status(Path(target[1]))
+        return
+    if len(target) != 1:
+        raise fail("expected one experiment file (or: vibench bench status DIR)")
+    if jobs < 1:
+        raise fail("--jobs must be 1 or more")
+    if executor not in ("local", "ray"):
+        from vibench.errors import UnknownNameError
+
+        raise UnknownNameError("executor", executor, ("local", "ray"))
+    if address and executor != "ray":
+        raise fail("--address needs --executor ray")
+    _run(Path(target[0]), jobs=jobs, executor=executor, address=address, only=only,
+         dry_run=dry_run, retry_failed=retry_failed, out=out, threads=threads, device=device,
+         plain=plain)
+
+
+def _run(path: Path, *, jobs: int, executor: str, address: str | None, only: list[str] | None,
+         dry_run: bool, retry_failed: bool, out: Path | None, threads: int | None,
+         device: str | None, plain: bool) -> None:
+    from vibench.bench import estimate, plan, runner, state
+    from vibench.bench.experiment import load_experiment
+
+    exp = load_experiment(path)
+    out = Path(out) if out is not None else Path("runs") / "bench" / exp.name
+    filters = plan.parse_only(only)
+    err = console(stderr=True)
+    if not dry_run:
+        from vibench.data.loaders import open_dataset
+
+        for name in exp.datasets:
+            open_dataset(name).prepare()
+    runs = plan.expand(exp, out, only=filters, device=device)
+    estimate.estimate(runs, out)
+    per_job = runner.threads_per_job(jobs, threads)
+    if dry_run:
+        _print_plan(runs, retry_failed, jobs, per_job)
+        return
+    state.write_plan(out, runner.plan_payload(exp, runs, jobs=jobs, threads=per_job,
+                                              executor=executor))
+    if executor == "ray":
+        from vibench.bench.executors import RayExecutor
+
+        gpus = 1.0 if str(device or exp.device).startswith("cuda") else 0.0
+        ex: Any = RayExecutor(address, per_job, gpus=gpus, cpus=None if address else runner.cores())
+    else:
+        from vibench.bench.executors import LocalExecutor
+
+        ex = LocalExecutor(jobs)
+    from vibench.bench.progress import BenchProgress
+
+    progress = BenchProgress([r.as_dict() for r in runs], runner.initial_states(runs, retry_failed),
+                             jobs if executor == "local" else ex.jobs, live=False if plain else None)
+    try:
+        summary = runner.run_bench(runs, ex, threads=per_job, retry_failed=retry_failed,
+                                   progress=progress)
+    except runner.BenchInterrupted:
+        raise fail(f"interrupted; running runs saved their last epoch. Run the same command again "
+                   f"to continue ({out})", code=130) from None
+    err.print(f"bench {exp.name}: {len(runs)} runs: {len(summary.done)} run now, "
+              f"{len(summary.reused)} already done, {len(summary.failed)} failed, "
+              f"{len(summary.blocked)} skipped; {summary.seconds:.1f} s ({executor}, "
+              f"{jobs if executor == 'local' else ex.jobs} at once, {per_job} thread(s) each)")
+    err.print(f"tables: vibench table {out}")
+    if summary.failed or summary.blocked:
+        by_key = {r.key: r for r in runs}
+        for item in summary.failed:
+            run = by_key[item["key"]]
+            when = " (before; --retry-failed retries it)" if item.get("before") else ""
+            err.print(f"  failed{when}: {run.label}: {item.get('reason', '')} "
+                      f"[{run.path / state.LOG}]")
+        for item in summary.blocked:
+            err.print(f"  skipped: {by_key[item['key']].label}: {item.get('reason', '')}")
+        raise fail(f"{len(summary.failed)} run(s) failed, {len(summary.blocked)} skipped")
+
+
+def _print_plan(runs: list[Any], retry_failed: bool, jobs: int, per_job: int) -> None:
+    from rich.table import Table
+
+    from vibench.bench.progress import duration
+    from vibench.bench.runner import initial_states
+
+    states = initial_states(runs, retry_failed)
+    table = Table(box=None, pad_edge=False)
+    for col in ("run", "config", "state", "epochs", "estimate", "starts from"):
+        table.add_column(col)
+    left, unknown = 0.0, 0
+    for run in runs:
+        s = states[run.key]
+        if s == "queued":
+            if run.estimate_s is None:
+                unknown += 1
+            else:
+                left += run.estimate_s
+        table.add_row(run.key, run.config_hash, s, str(run.epochs), duration(run.estimate_s),
+                      ", ".join(run.deps) or "-")
+    out = console()
+    out.print(table)
+    counts = {s: list(states.values()).count(s) for s in dict.fromkeys(states.values())}
+    note = f"; {unknown} run(s) without an estimate" if unknown else ""
+    out.print(f"{len(runs)} runs (" + ", ".join(f"{n} {s}" for s, n in counts.items()) + "); "
+              f"estimated {duration(left)} of training on one job, about {duration(left / jobs)} "
+              f"with --jobs {jobs} ({per_job} thread(s) each){note}")
+    if not all(r.data_present for r in runs):
+        out.print("note: some datasets are not on disk yet; their runs' configuration hashes "
+                  "change once the data is there (the data fingerprint is part of them)")
+
+
+def _status(out: Path) -> None:
+    from rich.table import Table
+
+    from vibench.bench import state
+    from vibench.bench.progress import duration
+    from vibench.bench.runner import folder_status
+
+    plan, rows = folder_status(out)
+    table = Table(box=None, pad_edge=False)
+    for col in ("run", "state", "epoch", "note"):
+        table.add_column(col)
+    left, unknown = 0.0, 0
+    for run, s in rows:
+        path = Path(run["path"])
+        note = ""
+        if s == "failed":
+            info = state.failure(path) or {}
+            note = f"exit {info.get('exit')}: {info.get('reason', '')} [{path / state.LOG}]"
+        elif s == "blocked":
+            note = "a baseline failed"
+        if s in ("queued", "running"):
+            est = run.get("estimate_s")
+            if est is None:
+                unknown += 1
+            else:
+                done_share = state.last_epoch(path) / max(1, int(run.get("epochs") or 1))
+                left += est * (1.0 - min(1.0, done_share))
+        table.add_row(run["key"], s, f"{state.last_epoch(path)}/{run.get('epochs', '?')}", note)
+    con = console()
+    con.print(table)
+    counts = {s: sum(1 for _, x in rows if x == s) for s in state.STATES}
+    slots = max(1, int(plan.get("jobs") or 1))
+    eta = "?" if unknown else duration(left / slots)
+    con.print(f"{plan.get('name')}: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n)
+              + f"; ETA {eta} at {slots} job(s) at once")
