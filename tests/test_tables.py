@@ -520,3 +520,123 @@ def test_cli_direction_from_metric_registry(
     assert "Bold: best (highest)" in result.stdout
     result = _invoke(cli, str(results_file), "--quantity", "translation", "--lower-is-better")
     assert "| A | **0.140 ± 0.046** | _0.500_ |" in result.stdout
+
+
+# --------------------------------------------------------------------------------------------
+# configurations, statistics, baseline comparison (vibench bench folders)
+
+
+def _run_folder(root: Path, name: str, seed: int, lr: float, values: dict[str, float]) -> Path:
+    """A run folder as ``vibench train`` leaves it: config.json and results.json (ATE)."""
+    run = root / name / f"seed-{seed}"
+    run.mkdir(parents=True)
+    config = {"method": "A", "method_source": "vibench", "dataset": "euroc", "split": "default",
+              "task": "rpr", "seed": seed, "engine": {"lr": lr, "epochs": 5},
+              "options": {"init_visual": f"/runs/flownet/seed-{seed}"},
+              "dataset_fingerprint": "abc"}
+    (run / "config.json").write_text(json.dumps(config))
+    recs = [record("A", seq, "translation", v, seed=seed) for seq, v in values.items()]
+    (run / "results.json").write_text(json.dumps({"records": recs}))
+    return run
+
+
+def test_runs_of_different_configurations_are_separate_rows(tmp_path: Path) -> None:
+    _run_folder(tmp_path, "a-lr3", 0, 3e-4, {"S1": 0.1, "S2": 0.3})
+    _run_folder(tmp_path, "a-lr3", 1, 3e-4, {"S1": 0.2, "S2": 0.5})
+    _run_folder(tmp_path, "a-lr2", 0, 1e-2, {"S1": 0.9, "S2": 0.9})
+    records = tables.collect_records([tmp_path])
+    assert len({r["config"] for r in records}) == 2  # the seeds' baseline paths do not count
+    table = tables.pivot(records)
+    assert table.row_labels == ("A (lr=0.01)", "A (lr=0.0003)")
+    assert table.cell("A (lr=0.0003)", "S1", "translation").values == (0.1, 0.2)
+    assert table.cell("A (lr=0.01)", "S1", "translation").values == (0.9,)
+    # one run where the other configuration has two: marked, and the caption says so
+    assert table.fewer == {"A (lr=0.01)"}
+    text = tables.to_markdown(table)
+    assert "| A (lr=0.01) † |" in text and "†: fewer runs than the other methods" in text
+
+
+def test_average_over_sequences_per_seed_and_its_interval(tmp_path: Path) -> None:
+    _run_folder(tmp_path, "a", 0, 3e-4, {"S1": 0.1, "S2": 0.3})
+    _run_folder(tmp_path, "a", 1, 3e-4, {"S1": 0.2, "S2": 0.5})
+    _run_folder(tmp_path, "a", 2, 3e-4, {"S1": 0.3})  # S2 missing: seed 2 has no average
+    table = tables.pivot(tables.collect_records([tmp_path]), average=True, ci=95)
+    assert table.columns[-1] == ("average over sequences", "translation")
+    avg = table.cell("A", "average over sequences", "translation")
+    assert avg.values == (pytest.approx(0.2), pytest.approx(0.35)) and avg.seeds == (0, 1)
+    assert avg.strata == ((0.1, 0.2, 0.3), (0.3, 0.5))
+    low, high = avg.interval(95)
+    assert low < avg.mean < high
+    # the bootstrap of the average resamples seeds within each sequence: its extremes are the
+    # all-lowest and all-highest draws, 0.5 * (0.1 + 0.3) and 0.5 * (0.3 + 0.5)
+    assert 0.2 - 1e-9 <= low and high <= 0.4 + 1e-9
+    text = tables.cell_text(avg, "mean-std", 3, 95)
+    assert text.startswith("0.275 ± 0.106 [") and text.endswith("]")
+    csv = tables.to_csv(table)
+    assert "average over sequences/translation/ci_low" in csv.splitlines()[0]
+
+
+def test_transposed_table_marks_the_best_method(records: list[dict[str, Any]]) -> None:
+    table = tables.pivot(records, rows="sequence", cols="method", quantity="translation")
+    assert table.method_axis == "cols"
+    best, worst = tables.table_marks(table, 3)
+    assert ("MH_02", "A", "translation") in best and ("MH_02", "B", "translation") in worst
+    assert ("MH_04", "B", "translation") in best and ("MH_04", "A", "translation") in worst
+    # the same methods as rows: the same cells are best
+    rows = tables.pivot(records, quantity="translation")
+    best_rows, _ = tables.table_marks(rows, 3)
+    assert {(c, r) for r, c, _ in best} == {(r, c) for r, c, _ in best_rows}
+
+
+def _seeded(method: str, values: dict[str, tuple[float, ...]]) -> list[dict[str, Any]]:
+    return [record(method, seq, "translation", v, seed=i)
+            for seq, vals in values.items() for i, v in enumerate(vals)]
+
+
+def test_compare_with_a_baseline(records: list[dict[str, Any]]) -> None:
+    recs = (_seeded("base", {"S1": (1.0, 1.2, 0.8), "S2": (2.0, 2.0, 2.2)})
+            + _seeded("half", {"S1": (0.5, 0.6, 0.4), "S2": (1.0, 1.0, 1.1)})
+            + _seeded("same", {"S1": (1.1, 1.0, 0.9), "S2": (2.1, 1.9, 2.2)})
+            + _seeded("few", {"S1": (0.5,), "S2": (1.0,)}))
+    table = tables.pivot(recs, average=True)
+    comp = tables.compare(table, "base")
+    assert comp.methods == ("half", "same", "few")
+    half = comp.results[("half", "translation")]
+    assert half.gain == pytest.approx(2.0) and half.significant and half.p_better == 1.0
+    assert half.pairs == 6  # the average column is not a stratum
+    same = comp.results[("same", "translation")]
+    assert not same.significant and same.low < 1.0 < same.high
+    assert comp.results[("few", "translation")].pairs == 2  # only seed 0 pairs
+    text = tables.render_comparison(comp)
+    assert "| half | 2.00x [2.00, 2.00] | 1.00 | 6 |" in text
+    assert "| same | 1.00x [" in text and "n.s. |" in text.splitlines()[-2]
+    assert "gain = base / method, > 1 is better" in text
+    assert tables.comparison_csv(comp).startswith("method,translation/gain,translation/low,")
+    assert "\\toprule" in tables.render_comparison(comp, "latex")
+    with pytest.raises(UnknownNameError, match=r"no records have method 'bsae'.*\(methods present: base, few"):
+        tables.compare(table, "bsae")
+
+
+def test_baseline_with_several_configurations_must_be_named(tmp_path: Path) -> None:
+    _run_folder(tmp_path, "a-lr3", 0, 3e-4, {"S1": 0.1})
+    _run_folder(tmp_path, "a-lr2", 0, 1e-2, {"S1": 0.9})
+    table = tables.pivot(tables.collect_records([tmp_path]))
+    with pytest.raises(VibenchError, match="several configurations of it"):
+        tables.compare(table, "A")
+    assert tables.compare(table, "A (lr=0.01)").methods == ("A (lr=0.0003)",)
+
+
+def test_cli_baseline_and_ci(cli: Any, tmp_path: Path) -> None:
+    recs = (_seeded("base", {"S1": (1.0, 1.2, 0.8), "S2": (2.0, 2.0, 2.2)})
+            + _seeded("half", {"S1": (0.5, 0.6, 0.4), "S2": (1.0, 1.0, 1.1)}))
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps(recs))
+    result = _invoke(cli, str(path), "--baseline", "base", "--ci", "95")
+    assert result.exit_code == 0, result.output
+    assert "| half | 2.00x [2.00, 2.00] | 1.00 | 6 |" in result.stdout
+    assert "average over sequences" in result.stdout and "95% bootstrap interval" in result.stdout
+    out = tmp_path / "t.csv"
+    assert _invoke(cli, str(path), "--baseline", "base", "-o", str(out)).exit_code == 0
+    assert (tmp_path / "t.vs-base.csv").read_text().startswith("method,translation/gain")
+    bad = _invoke(cli, str(path), "--ci", "1000")
+    assert bad.exit_code == 1 and "--ci must be a confidence level" in bad.stderr

@@ -930,6 +930,159 @@ def to_csv(table: Table) -> str:
 RENDERERS = {"markdown": to_markdown, "latex": to_latex, "csv": to_csv}
 
 
+# --------------------------------------------------------------------------------------------
+# paired comparison with a baseline
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Every method of a table against one baseline, per quantity (:func:`compare`)."""
+
+    table: Table
+    baseline: str
+    methods: tuple[str, ...]
+    results: dict[tuple[str, str], Any]  # (method, quantity) -> vibench.stats.Paired
+    higher_is_better: bool
+    level: float
+
+
+def find_method(table: Table, name: str) -> str:
+    """The method label ``name`` is: itself, or the one configuration of that method."""
+    labels = table.method_labels
+    if name in labels:
+        return name
+    matches = [x for x in labels if x.startswith(f"{name} (") or x.startswith(f"{name} [")]
+    if len(matches) == 1:
+        return matches[0]
+    if len(matches) > 1:
+        raise VibenchError(
+            f"--baseline {name}: the records hold several configurations of it ("
+            + "; ".join(f"'{m}'" for m in matches)
+            + "); give one of these labels"
+        )
+    raise NotInResultsError("method", name, labels, "records", "methods")
+
+
+def _pairs(base: Cell, other: Cell) -> list[tuple[float, float]]:
+    """(method, baseline) values of the same seeds; without seeds, two single runs pair."""
+    a, b = other.by_seed(), base.by_seed()
+    if a is not None and b is not None:
+        return [(a[s], b[s]) for s in sorted(set(a) & set(b), key=str)]
+    if other.n == 1 and base.n == 1:
+        return [(other.values[0], base.values[0])]
+    return []
+
+
+def compare(
+    table: Table, baseline: str, higher_is_better: bool = False, level: float | None = None
+) -> Comparison:
+    """Each method against ``baseline`` on the (sequence, seed) cells both have, per quantity:
+    the gain (> 1: better), its stratified bootstrap interval, the probability of improvement
+    (:func:`vibench.stats.paired_gain`). The average column/row of the table is not a stratum."""
+    from vibench import stats
+
+    level = 95.0 if level is None else level
+    base = find_method(table, baseline)
+    methods = tuple(m for m in table.method_labels if m != base)
+    results = {}
+    for m in methods:
+        for q in table.quantities:
+            strata = [
+                _pairs(table.method_cell(base, o, q), table.method_cell(m, o, q))
+                for o in table.other_labels
+            ]
+            results[(m, q)] = stats.paired_gain(
+                [p for p in strata if p], higher_is_better=higher_is_better, level=level
+            )
+    return Comparison(table, base, methods, results, higher_is_better, level)
+
+
+NOT_SIGNIFICANT = "n.s."
+
+
+def _gain_text(paired: Any, decimals: int) -> str:
+    if not paired.pairs:
+        return MISSING
+    text = f"{paired.gain:.{decimals}f}x [{paired.low:.{decimals}f}, {paired.high:.{decimals}f}]"
+    return text if paired.significant else f"{text} {NOT_SIGNIFICANT}"
+
+
+def comparison_caption(comp: Comparison) -> str:
+    t = comp.table
+    what = _metric_header(t) if len(t.quantities) == 1 else t.metric.upper()
+    stats_used = "/".join(dict.fromkeys(t.stats.values()))
+    ratio = f"method / {comp.baseline}" if comp.higher_is_better else f"{comp.baseline} / method"
+    over = t.cols if t.method_axis == "rows" else t.rows
+    return (
+        f"Paired comparison with {comp.baseline} on {what} ({stats_used}): gain = {ratio}, "
+        f"> 1 is better, over the ({over}, seed) cells both have (mean over {over}s of the "
+        f"means over seeds); [{_number(comp.level)}% bootstrap interval, resampling seeds within "
+        f"each {over}]; {NOT_SIGNIFICANT}: the interval includes 1. P(better): share of the "
+        "paired cells where the method is better."
+    )
+
+
+def comparison_markdown(comp: Comparison, decimals: int = 2) -> str:
+    qs = comp.table.quantities
+    header = ["method"]
+    for q in qs:
+        prefix = "" if len(qs) == 1 else f"{q} "
+        header += [f"{prefix}gain vs {comp.baseline}", f"{prefix}P(better)", f"{prefix}pairs"]
+    lines = [_md_escape(comparison_caption(comp)), "", _md_row(header),
+             "|" + "|".join([":---"] + ["---:"] * (len(header) - 1)) + "|"]
+    for m in comp.methods:
+        cells = [_md_escape(m)]
+        for q in qs:
+            p = comp.results[(m, q)]
+            cells += [_gain_text(p, decimals), _fmt(p.p_better, 2) if p.pairs else MISSING,
+                      str(p.pairs)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def comparison_latex(comp: Comparison, decimals: int = 2) -> str:
+    qs = comp.table.quantities
+    n = 3 * len(qs)
+    lines = [r"\begin{table}[t]", r"\centering",
+             r"\caption{" + latex_escape(comparison_caption(comp)) + "}",
+             rf"\begin{{tabular}}{{l{'r' * n}}}", r"\toprule"]
+    if len(qs) > 1:
+        lines.append(" & " + " & ".join(rf"\multicolumn{{3}}{{c}}{{{latex_escape(q)}}}"
+                                        for q in qs) + r" \\")
+    sub = [f"gain vs {comp.baseline}", "P(better)", "pairs"] * len(qs)
+    lines += [" & ".join(["method", *map(latex_escape, sub)]) + r" \\", r"\midrule"]
+    for m in comp.methods:
+        cells = [latex_escape(m)]
+        for q in qs:
+            p = comp.results[(m, q)]
+            cells += [latex_escape(_gain_text(p, decimals)),
+                      _fmt(p.p_better, 2) if p.pairs else MISSING, str(p.pairs)]
+        lines.append(" & ".join(cells) + r" \\")
+    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
+    return "\n".join(lines) + "\n"
+
+
+def comparison_csv(comp: Comparison) -> str:
+    import pandas as pd
+
+    data: dict[str, list[Any]] = {}
+    for q in comp.table.quantities:
+        for field in ("gain", "low", "high", "p_better", "pairs", "significant"):
+            data[f"{q}/{field}"] = [
+                getattr(comp.results[(m, q)], field) for m in comp.methods
+            ]
+    frame = pd.DataFrame(data, index=pd.Index(list(comp.methods), name="method"))
+    return str(frame.to_csv(lineterminator="\n"))
+
+
+def render_comparison(comp: Comparison, fmt: str = "markdown", decimals: int = 2) -> str:
+    if fmt == "csv":
+        return comparison_csv(comp)
+    if fmt == "latex":
+        return comparison_latex(comp, decimals)
+    return comparison_markdown(comp, decimals)
+
+
 def render(
     table: Table,
     fmt: str = "markdown",

@@ -79,13 +79,44 @@ def table_command(
             show_default=False,
         ),
     ] = None,
+    ci: Annotated[
+        float | None,
+        typer.Option(
+            "--ci",
+            help="Add bootstrap intervals of this level (percent, e.g. 95) to the cells.",
+            show_default=False,
+        ),
+    ] = None,
+    baseline: Annotated[
+        str | None,
+        typer.Option(
+            "--baseline",
+            help="Add a paired comparison of every method with this one: gain, bootstrap "
+            "interval, probability of improvement.",
+            show_default=False,
+        ),
+    ] = None,
+    average: Annotated[
+        bool | None,
+        typer.Option(
+            "--average/--no-average",
+            help="Add the average over sequences (default: with --ci or --baseline).",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Render result records (vibench eval --format json, results.json of runs) as a table.
 
     Rows and columns are record fields (default: methods x sequences); each quantity of the metric
     is a sub-column. Several runs in one cell (seeds) are aggregated. The best value of each column
-    is bold, the worst in italics (Markdown) or dotted underline (LaTeX, needs ulem). The caption
-    states the statistic, the alignment and the association window of the numbers.
+    is bold, the worst in italics (Markdown) or dotted underline (LaTeX, needs ulem), compared
+    among the methods whichever axis they are on. The caption states the statistic, the
+    alignment and the association window of the numbers.
+
+    Runs of one method with different configurations (bench folders, run folders) are separate
+    rows. --ci 95 adds bootstrap intervals (stratified over sequences for the average);
+    --baseline NAME adds a table of paired gains over NAME with intervals, "n.s." where the
+    interval includes 1, and the probability of improvement. A † marks a method with fewer runs.
     """
     from vibench import tables
 
@@ -95,13 +126,26 @@ def table_command(
 
         raise UnknownNameError("format", fmt, tables.FORMATS)
     records = tables.collect_records(results)
-    table = tables.pivot(records, rows, cols, metric, stat, quantity, aggregate)
+    if average is None:
+        average = ci is not None or baseline is not None
+    table = tables.pivot(records, rows, cols, metric, stat, quantity, aggregate, ci=ci,
+                         average=average)
     if higher_is_better is None:
         higher_is_better = _registered_higher_is_better(metric)
     text = tables.render(table, fmt, caption, label, decimals, higher_is_better)
+    extra = None
+    if baseline is not None:
+        comparison = tables.compare(table, baseline, higher_is_better, ci)
+        extra = tables.render_comparison(comparison, fmt, min(decimals, 2))
     if out is None:
-        sys.stdout.write(text)
+        sys.stdout.write(text + ("" if extra is None else "\n" + extra))
         return
+    if extra is not None and fmt == "csv":
+        side = out.with_name(f"{out.stem}.vs-{baseline}{out.suffix}")
+        write_text_atomic(side, extra)
+        typer.echo(f"wrote {side}", err=True)
+    elif extra is not None:
+        text += "\n" + extra
     write_text_atomic(out, text)
     typer.echo(f"wrote {out}", err=True)
 
