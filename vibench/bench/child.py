@@ -92,8 +92,11 @@ def run_job(job: dict[str, Any]) -> int:
                          task=job["task"], preset=job["preset"], seed=int(job["seed"]),
                          device=job["device"], out=Path(job["out"]), sets=list(job["sets"]),
                          resume=(path / "checkpoints" / "last.pt").exists(), quiet=True)
+        import torch
+
         print(f"{label}: {'resuming' if req.resume else 'training'} in {path} with "
-              f"{job['threads']} thread(s)", flush=True)
+              f"{torch.get_num_threads()} thread(s), {torch.get_num_interop_threads()} interop",
+              flush=True)
         result = train(req, progress=LineProgress(label))
         if result.interrupted:
             print(f"{label}: interrupted; checkpoints/last.pt holds the last finished epoch",

@@ -104,7 +104,9 @@ class BenchProgress:
                 "blocked": f"skipped {self._label(key)}: {outcome.get('reason', '')}",
                 "interrupted": f"interrupted {self._label(key)}"}[status]
         if self._live is not None:
-            self._live.console.print(text)
+            from rich.text import Text
+
+            self._live.console.print(Text(text))
         else:
             self._line(f"{text} [{self.headline()}]")
 

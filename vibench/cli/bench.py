@@ -6,6 +6,7 @@ the methods, rich, Ray) is imported inside the command body.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -72,7 +73,6 @@ def _run(path: Path, *, jobs: int, executor: str, address: str | None, only: lis
     exp = load_experiment(path)
     out = Path(out) if out is not None else Path("runs") / "bench" / exp.name
     filters = plan.parse_only(only)
-    err = console(stderr=True)
     if not dry_run:
         from vibench.data.loaders import open_dataset
 
@@ -105,21 +105,32 @@ def _run(path: Path, *, jobs: int, executor: str, address: str | None, only: lis
     except runner.BenchInterrupted:
         raise fail(f"interrupted; running runs saved their last epoch. Run the same command again "
                    f"to continue ({out})", code=130) from None
-    err.print(f"bench {exp.name}: {len(runs)} runs: {len(summary.done)} run now, "
+    say(f"bench {exp.name}: {len(runs)} runs: {len(summary.done)} run now, "
               f"{len(summary.reused)} already done, {len(summary.failed)} failed, "
               f"{len(summary.blocked)} skipped; {summary.seconds:.1f} s ({executor}, "
               f"{jobs if executor == 'local' else ex.jobs} at once, {per_job} thread(s) each)")
-    err.print(f"tables: vibench table {out}")
+    say(f"tables: vibench table {out}")
     if summary.failed or summary.blocked:
         by_key = {r.key: r for r in runs}
         for item in summary.failed:
             run = by_key[item["key"]]
             when = " (before; --retry-failed retries it)" if item.get("before") else ""
-            err.print(f"  failed{when}: {run.label}: {item.get('reason', '')} "
+            say(f"  failed{when}: {run.label}: {item.get('reason', '')} "
                       f"[{run.path / state.LOG}]")
         for item in summary.blocked:
-            err.print(f"  skipped: {by_key[item['key']].label}: {item.get('reason', '')}")
+            say(f"  skipped: {by_key[item['key']].label}: {item.get('reason', '')}")
         raise fail(f"{len(summary.failed)} run(s) failed, {len(summary.blocked)} skipped")
+
+
+def say(text: str) -> None:
+    """One plain line on stderr (paths in brackets are not rich markup)."""
+    print(text, file=sys.stderr, flush=True)
+
+
+def _cells(*values: object) -> list[Any]:
+    from rich.text import Text
+
+    return [Text(str(v)) for v in values]
 
 
 def _print_plan(runs: list[Any], retry_failed: bool, jobs: int, per_job: int) -> None:
@@ -140,15 +151,15 @@ def _print_plan(runs: list[Any], retry_failed: bool, jobs: int, per_job: int) ->
                 unknown += 1
             else:
                 left += run.estimate_s
-        table.add_row(run.key, run.config_hash, s, str(run.epochs), duration(run.estimate_s),
-                      ", ".join(run.deps) or "-")
+        table.add_row(*_cells(run.key, run.config_hash, s, run.epochs, duration(run.estimate_s),
+                              ", ".join(run.deps) or "-"))
     out = console()
     out.print(table)
     counts = {s: list(states.values()).count(s) for s in dict.fromkeys(states.values())}
     note = f"; {unknown} run(s) without an estimate" if unknown else ""
     out.print(f"{len(runs)} runs (" + ", ".join(f"{n} {s}" for s, n in counts.items()) + "); "
               f"estimated {duration(left)} of training on one job, about {duration(left / jobs)} "
-              f"with --jobs {jobs} ({per_job} thread(s) each){note}")
+              f"with --jobs {jobs} ({per_job} thread(s) each){note}", markup=False)
     if not all(r.data_present for r in runs):
         out.print("note: some datasets are not on disk yet; their runs' configuration hashes "
                   "change once the data is there (the data fingerprint is part of them)")
@@ -181,11 +192,12 @@ def _status(out: Path) -> None:
             else:
                 done_share = state.last_epoch(path) / max(1, int(run.get("epochs") or 1))
                 left += est * (1.0 - min(1.0, done_share))
-        table.add_row(run["key"], s, f"{state.last_epoch(path)}/{run.get('epochs', '?')}", note)
+        table.add_row(*_cells(run["key"], s, f"{state.last_epoch(path)}/{run.get('epochs', '?')}",
+                              note))
     con = console()
     con.print(table)
     counts = {s: sum(1 for _, x in rows if x == s) for s in state.STATES}
     slots = max(1, int(plan.get("jobs") or 1))
     eta = "?" if unknown else duration(left / slots)
     con.print(f"{plan.get('name')}: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n)
-              + f"; ETA {eta} at {slots} job(s) at once")
+              + f"; ETA {eta} at {slots} job(s) at once", markup=False)
