@@ -275,3 +275,18 @@ def test_smoke_on_a_local_ray_gives_the_local_executors_results(small):
             for p in sorted(out.rglob("results.json"))}
     assert len(results["local"]) == 6
     assert results["ray"] == results["local"]
+
+
+def test_cheap_runs_first_after_their_dependencies(small):
+    from vibench.bench.plan import cheap_first
+
+    runs = expand(load_experiment(SMOKE), small / "out")
+    for i, run in enumerate(runs):
+        run.estimate_s = {"concat": 1.0, "posenet": 50.0}.get(run.method, 10.0 + i)
+    order = [r.key for r in cheap_first(runs)]
+    assert order[0] == "synthetic/default/apr/mean-pose/seed-0"
+    for run in runs:  # the cheapest fusion run still waits for its baselines
+        for dep in run.deps:
+            assert order.index(dep) < order.index(run.key)
+    assert order.index("synthetic/default/apr/concat/seed-0") == \
+        order.index("synthetic/default/apr/posenet/seed-0") + 1

@@ -640,3 +640,14 @@ def test_cli_baseline_and_ci(cli: Any, tmp_path: Path) -> None:
     assert (tmp_path / "t.vs-base.csv").read_text().startswith("method,translation/gain")
     bad = _invoke(cli, str(path), "--ci", "1000")
     assert bad.exit_code == 1 and "--ci must be a confidence level" in bad.stderr
+
+
+def test_only_filters_records(records: list[dict[str, Any]]) -> None:
+    kept = tables.filter_records(records, ["method=B", "sequence=MH_02,MH_04"])
+    assert {r["method"] for r in kept} == {"B"} and len(kept) == 8
+    with pytest.raises(VibenchError, match="no record matches"):
+        tables.filter_records(records, ["method=C"])
+    with pytest.raises(UnknownNameError, match="no records have field 'tsak'"):
+        tables.filter_records(records, ["tsak=apr"])
+    with pytest.raises(VibenchError, match="--only expects FIELD=VALUE"):
+        tables.filter_records(records, ["method"])

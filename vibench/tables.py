@@ -313,6 +313,26 @@ def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
     return records
 
 
+def filter_records(records: list[dict[str, Any]], where: Sequence[str]) -> list[dict[str, Any]]:
+    """Records whose fields have the values given: ``["task=apr", "sequence=MH_02,MH_04"]``
+    (several values of one field: any of them; several fields: all of them)."""
+    wanted: dict[str, set[str]] = {}
+    for item in where:
+        field_name, sep, values = item.partition("=")
+        if not sep or not field_name.strip() or not values.strip():
+            raise VibenchError(f"--only expects FIELD=VALUE[,VALUE...], got '{item}'")
+        wanted.setdefault(field_name.strip(), set()).update(
+            v.strip() for v in values.split(",") if v.strip())
+    present = {k for r in records for k in r}
+    for name in wanted:
+        if name not in present:
+            raise NotInResultsError("field", name, present)
+    kept = [r for r in records if all(_label(r.get(k)) in v for k, v in wanted.items())]
+    if not kept:
+        raise VibenchError("--only " + " ".join(where) + ": no record matches")
+    return kept
+
+
 # --------------------------------------------------------------------------------------------
 # pivot
 

@@ -47,10 +47,12 @@ def config_hash(config: dict[str, Any], length: int = 10) -> str:
 
 
 def flat_values(config: dict[str, Any]) -> dict[str, Any]:
-    """``engine`` and ``options`` of a config merged into one ``key -> value`` mapping (with
-    ``split`` and the fingerprint), the values that can tell two configurations apart in a label."""
+    """``engine`` and ``options`` of a config merged into one ``key -> value`` mapping (after
+    task, dataset, split and the data fingerprint as ``data``): the values that can tell two
+    configurations apart in a label."""
     ident = identity(config)
-    flat: dict[str, Any] = {"split": ident.get("split"), "data": ident.get("dataset_fingerprint")}
+    flat: dict[str, Any] = {"task": ident.get("task"), "dataset": ident.get("dataset"),
+                            "split": ident.get("split"), "data": ident.get("dataset_fingerprint")}
     for part in ("engine", "options"):
         flat.update(ident.get(part) or {})
     return flat

@@ -253,3 +253,34 @@ def expand(experiment: Experiment, out: str | Path, *, only: dict[str, set[str]]
         order = {k: i for i, k in enumerate(by_key)}
         runs = sorted(keep.values(), key=lambda r: order[r.key])
     return runs
+
+
+def cheap_first(runs: list[Run]) -> list[Run]:
+    """The runs in an order where each follows its dependencies and, among the runs that could
+    go next, the one estimated cheapest goes first (unknown estimates last, then plan order):
+    the references' results come in seconds and failures show early."""
+    import heapq
+
+    index = {r.key: i for i, r in enumerate(runs)}
+    waiting = {r.key: {d for d in r.deps if d in index} for r in runs}
+    users: dict[str, list[str]] = {}
+    for r in runs:
+        for d in waiting[r.key]:
+            users.setdefault(d, []).append(r.key)
+    by_key = {r.key: r for r in runs}
+
+    def priority(key: str) -> tuple[float, int]:
+        est = by_key[key].estimate_s
+        return (est if est is not None else float("inf"), index[key])
+
+    ready = [priority(k) + (k,) for k, deps in waiting.items() if not deps]
+    heapq.heapify(ready)
+    out = []
+    while ready:
+        *_, key = heapq.heappop(ready)
+        out.append(by_key[key])
+        for user in users.get(key, ()):
+            waiting[user].discard(key)
+            if not waiting[user]:
+                heapq.heappush(ready, priority(user) + (user,))
+    return out

@@ -96,6 +96,14 @@ def table_command(
             show_default=False,
         ),
     ] = None,
+    only: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--only",
+            help="Only records with FIELD=VALUE[,VALUE...] (repeatable), e.g. task=apr.",
+            show_default=False,
+        ),
+    ] = None,
     average: Annotated[
         bool | None,
         typer.Option(
@@ -126,6 +134,8 @@ def table_command(
 
         raise UnknownNameError("format", fmt, tables.FORMATS)
     records = tables.collect_records(results)
+    if only:
+        records = tables.filter_records(records, only)
     if average is None:
         average = ci is not None or baseline is not None
     table = tables.pivot(records, rows, cols, metric, stat, quantity, aggregate, ci=ci,

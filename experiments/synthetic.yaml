@@ -1,0 +1,13 @@
+# The reproduction: every registered method (third-party plugins too, when installed) for each
+# task it supports on the synthetic dataset, with the `quick` preset, over three seeds. Fusion
+# methods start from the baselines of the same seed (PoseNet for apr, FlowNet for rpr, IMUNet for
+# the IMU branch), as the paper's start from pretrained single-modality networks.
+#   vibench bench experiments/synthetic.yaml --dry-run        # the plan and a time estimate
+#   vibench bench experiments/synthetic.yaml --jobs 2         # about 1.5 h per seed on 2 cores
+#   vibench table runs/bench/synthetic --only task=apr --metric med --stat median --baseline posenet --ci 95
+name: synthetic
+preset: quick
+seeds: 3
+datasets:
+  synthetic: [default]
+methods: all
