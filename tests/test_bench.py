@@ -53,6 +53,7 @@ name: grid
 seeds: [0]
 datasets: {{synthetic: [default]}}
 set: {{image_size: 32, eval_batch_size: 64}}
+corruptions: [blur:1]
 methods:
   mean-pose: {{}}
   posenet: {{set: {{epochs: 1, samples_per_epoch: 16, batch_size: 8{extra}}}}}
@@ -111,12 +112,20 @@ def test_experiment_errors_name_the_file_and_field(small, text, message):
     assert res.exit_code == 1 and res.stderr.count("\n") == 1 and message in res.stderr
 
 
-def test_a_fusion_method_needs_its_baselines_in_the_experiment(small):
-    path = experiment(small, "methods: [concat, posenet]\ndatasets: [synthetic]\ntasks: [apr]\n")
-    with pytest.raises(InputFileError, match=r"methods.concat: 'concat' \(apr\) starts its imu "
-                                             r"branch from 'imunet' \(init_imu\), which is not a "
-                                             r"method of this experiment"):
-        expand(load_experiment(path), small / "out")
+@pytest.mark.parametrize(("text", "pattern"), [
+    ("methods: [concat, posenet]\ndatasets: [synthetic]\ntasks: [apr]\n",
+     r"exp.yaml: methods.concat: 'concat' \(apr\) starts its imu branch from 'imunet' "
+     r"\(init_imu\), which is not a method of this experiment"),
+    ("methods: {posenet: {set: {lrr: 0.1}}}\ndatasets: [synthetic]\n",
+     r"exp.yaml: methods.posenet: apr on synthetic/default: unknown --set key 'lrr'; did you "
+     r"mean 'lr'\?"),
+])
+def test_planning_errors_name_the_method_field(small, text, pattern):
+    with pytest.raises(InputFileError, match=pattern):
+        expand(load_experiment(experiment(small, text)), small / "out")
+
+
+def test_start_from_none_trains_a_fusion_method_alone(small):
     alone = experiment(small, "methods: {concat: {start_from: none}}\ndatasets: [synthetic]\n"
                               "tasks: [apr]\n", "alone.yaml")
     (run,) = expand(load_experiment(alone), small / "out")
@@ -242,9 +251,14 @@ def test_bench_runs_isolates_a_failure_retries_it_and_reuses_finished_runs(small
     table = CliRunner().invoke(app, ["table", str(out), "--metric", "med", "--stat", "median",
                                      "--baseline", "mean-pose"])
     assert table.exit_code == 0, table.output
-    for method in ("mean-pose", "posenet", "concat"):
+    for method in ("mean-pose", "posenet", "concat", "posenet [blur:1]"):
         assert f"| {method} |" in table.stdout
     assert "gain vs mean-pose" in table.stdout
+    # the corrupted test split is scored for the methods that read images
+    posenet = runs["synthetic/default/apr/posenet/seed-0"]
+    corrupt = json.loads(state.corruption_file(posenet.path, "blur:1").read_text())
+    assert corrupt["corruption"] == "blur:1" and corrupt["records"][0]["corruption"] == "blur:1"
+    assert not list(imunet.path.glob("results.corrupt-*"))
 
 
 def test_bench_command_errors(small):

@@ -10,6 +10,7 @@
       synthetic: [default]
     set: {epochs: 2}               # --set values of every run (engine keys or shared options)
     corruptions: [blur:3]          # also predict and score the test split corrupted like this
+                                   # (methods that read images; results.corrupt-<name>.json)
     device: auto                   # auto | cpu | cuda
     methods:                       # a list of names, all, or name -> settings
       mean-pose: {}

@@ -214,8 +214,11 @@ class Planner:
                               session.spec.name, seed).path
         present = all(session.loader.is_present(s) for s in
                       (*session.split.train, *session.split.val, *session.split.test))
+        # corruptions are of images: methods that read none have nothing to corrupt
+        reads_images = "camera" in tuple(session.method.inputs)
         return Run(method=method, task=task, dataset=dataset, split=split, seed=seed,
-                   preset=str(req.preset), sets=tuple(sets), corruptions=self.exp.corruptions,
+                   preset=str(req.preset), sets=tuple(sets),
+                   corruptions=self.exp.corruptions if reads_images else (),
                    device=self.device, config_hash=digest, out=out, path=path,
                    engine=dict(session.engine), options=dict(session.options),
                    data_present=present)
