@@ -304,3 +304,36 @@ def test_cheap_runs_first_after_their_dependencies(small):
             assert order.index(dep) < order.index(run.key)
     assert order.index("synthetic/default/apr/concat/seed-0") == \
         order.index("synthetic/default/apr/posenet/seed-0") + 1
+
+
+def test_progress_counts_eta_and_the_running_runs_epoch(tmp_path):
+    import io
+
+    from rich.console import Console
+
+    from vibench.bench.progress import BenchProgress
+
+    runs = [{"key": f"k{i}", "method": "posenet", "task": "apr", "dataset": "d", "split": "s",
+             "seed": i, "path": str(tmp_path / f"r{i}"), "epochs": 4, "estimate_s": 100.0}
+            for i in range(4)]
+    stream = io.StringIO()
+    prog = BenchProgress(runs, {"k0": "done", "k1": "queued", "k2": "queued", "k3": "queued"},
+                         slots=2, stream=stream, live=False)
+    assert prog.eta() == pytest.approx(150.0)  # 3 runs of 100 s over 2 slots
+    prog.start()
+    prog.began("k1")
+    (tmp_path / "r1").mkdir()
+    (tmp_path / "r1" / "metrics.csv").write_text("epoch,seconds\n0,1\n1,2\n2,2\n")
+    prog.finished({"key": "k2", "status": "failed", "exit": 1, "reason": "boom", "seconds": 3.0})
+    prog.finished({"key": "k3", "status": "done", "seconds": 50.0})
+    assert prog.counts() == {"done": 2, "running": 1, "failed": 1, "blocked": 0, "queued": 0}
+    # the finished run took half its estimate: the running one is expected to as well
+    assert prog.eta() == pytest.approx(50.0 / 2, abs=1.0)
+    lines = stream.getvalue().splitlines()
+    assert lines[0].startswith("bench: 1 done, 0 running, 0 failed, 3 queued")
+    assert lines[1] == "started posenet apr d/s seed 1"
+    assert lines[2].startswith("FAILED posenet apr d/s seed 2 (exit 1): boom; log: ")
+    out = io.StringIO()
+    Console(file=out, width=120).print(prog._render())
+    assert "2 done, 1 running, 1 failed, 0 queued" in out.getvalue()
+    assert "posenet apr d/s seed 1  2/4" in out.getvalue()  # epoch 2 of 4 from metrics.csv
