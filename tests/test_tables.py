@@ -651,3 +651,14 @@ def test_only_filters_records(records: list[dict[str, Any]]) -> None:
         tables.filter_records(records, ["tsak=apr"])
     with pytest.raises(VibenchError, match="--only expects FIELD=VALUE"):
         tables.filter_records(records, ["method"])
+
+
+def test_configurations_in_different_cells_share_a_row(tmp_path: Path) -> None:
+    # two datasets' runs of one method are two configurations, but never in the same cell
+    _run_folder(tmp_path, "a-euroc", 0, 3e-4, {"MH_02": 0.1})
+    cfg = tmp_path / "a-euroc" / "seed-0" / "config.json"
+    other = _run_folder(tmp_path, "a-penn", 0, 3e-4, {"bf": 0.2})
+    data = json.loads(cfg.read_text())
+    (other / "config.json").write_text(json.dumps({**data, "dataset": "penncosyvio"}))
+    table = tables.pivot(tables.collect_records([tmp_path]))
+    assert table.row_labels == ("A",) and table.col_labels == ("MH_02", "bf")

@@ -379,7 +379,7 @@ def pivot(
     selected = _select(records, metric, quantity)
     axis = method_axis(rows, cols)
     if (rows if axis == "rows" else cols) == "method":
-        selected = label_configurations(selected)
+        selected = label_configurations(selected, cols if axis == "rows" else rows)
     cells, row_labels, columns = _group(selected, rows, cols, stat)
     _check_protocol(selected, rows, cols)
     average_label = None
@@ -418,37 +418,46 @@ def _short(value: Any) -> str:
     return text if len(text) <= 24 else "..." + text[-21:]
 
 
-def label_configurations(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def label_configurations(records: list[dict[str, Any]], other: str) -> list[dict[str, Any]]:
     """Records with ``method`` made distinct per configuration and corruption.
 
-    A method with one configuration keeps its name. With several, each label names the values
-    that differ (``posenet (lr=0.0003)``; up to three, else the configuration hash), so runs of
-    different settings are never averaged together; a corrupted test split adds ``[blur:3]``.
+    A method keeps its name unless records of several of its configurations would share a cell
+    (the same value of ``other``, the field of the other axis, and quantity). Then each label
+    names the values that differ (``posenet (lr=0.0003)``; the task first when it differs, up to
+    three values, else the configuration hash), so runs of different settings are never averaged
+    together. Records of a corrupted test split add ``[blur:3]``.
     """
-    variants: dict[str, dict[tuple[Any, Any], dict[str, Any]]] = {}
+    variants: dict[str, dict[Any, dict[str, Any]]] = {}
+    cells: dict[tuple[str, str, str], set[Any]] = {}
     for rec in records:
-        key = (rec.get("config"), rec.get("corruption"))
-        variants.setdefault(str(rec.get("method")), {}).setdefault(key, rec.get("config_values") or {})
-    names: dict[tuple[str, Any, Any], str] = {}
-    for method, found in variants.items():
-        configs: dict[Any, dict[str, Any]] = {}
-        for (config, _), values in found.items():
-            configs.setdefault(config, values)
+        method = str(rec.get("method"))
+        variants.setdefault(method, {}).setdefault(rec.get("config"), rec.get("config_values") or {})
+        cell = (method, _label(rec.get(other)), str(rec.get("quantity")))
+        cells.setdefault(cell, set()).add(rec.get("config"))
+    collide = {m for (m, _, _), configs in cells.items() if len(configs) > 1}
+    names: dict[tuple[str, Any], str] = {}
+    for method, configs in variants.items():
+        if method not in collide:
+            continue
         keys = list(dict.fromkeys(k for v in configs.values() for k in v))
-        differing = [k for k in keys if len({json.dumps(v.get(k), sort_keys=True, default=str)
-                                             for v in configs.values()}) > 1]
-        for (config, corruption), values in found.items():
-            parts = []
-            if len(configs) > 1:
-                shown = [k for k in differing if k != "data"]
-                if shown and len(shown) <= 3:
-                    parts.append(", ".join(f"{k}={_short(values.get(k))}" for k in shown))
-                else:
-                    parts.append(f"config {config}" if config else "no config")
-            label = f"{method} ({'; '.join(parts)})" if parts else method
-            names[(method, config, corruption)] = label + (f" [{corruption}]" if corruption else "")
-    return [{**r, "method": names[(str(r.get("method")), r.get("config"), r.get("corruption"))]}
-            for r in records]
+        differing = [k for k in keys if k != "data" and len({
+            json.dumps(v.get(k), sort_keys=True, default=str) for v in configs.values()}) > 1]
+        for config, values in configs.items():
+            if differing and len(differing) <= 3:
+                text = ", ".join(f"{k}={_short(values.get(k))}" for k in differing)
+            elif "task" in differing:
+                text = f"task={values.get('task')}, config {config}"
+            else:
+                text = f"config {config}" if config else "no config"
+            names[(method, config)] = f"{method} ({text})"
+    out = []
+    for rec in records:
+        method = str(rec.get("method"))
+        label = names.get((method, rec.get("config")), method)
+        if rec.get("corruption"):
+            label += f" [{rec['corruption']}]"
+        out.append({**rec, "method": label})
+    return out
 
 
 def _average_label(field: str, row_labels: list[str], columns: list[tuple[str, str]]) -> str:
