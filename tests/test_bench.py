@@ -19,6 +19,7 @@ from typer.testing import CliRunner  # noqa: E402
 from vibench.bench import state  # noqa: E402
 from vibench.bench.experiment import load_experiment  # noqa: E402
 from vibench.bench.plan import expand, parse_only  # noqa: E402
+from vibench.bench.runner import cores  # noqa: E402
 from vibench.cli import app  # noqa: E402
 from vibench.errors import InputFileError, VibenchError  # noqa: E402
 
@@ -207,7 +208,7 @@ def test_bench_runs_isolates_a_failure_retries_it_and_reuses_finished_runs(small
     res = bench(str(path), "--out", str(out), "--jobs", "2", "--plain")
     assert res.exit_code == 1, res.output
     assert "1 run(s) failed, 1 skipped" in res.stderr
-    assert f"failed: imunet rpr synthetic/default seed 0:" in res.stderr
+    assert "failed: imunet rpr synthetic/default seed 0:" in res.stderr
     assert str(imunet.path / "bench.log") in res.stderr
     assert "skipped: concat apr synthetic/default seed 0: its baseline " \
            "synthetic/default/rpr/imunet/seed-0 failed" in res.stderr
@@ -217,7 +218,7 @@ def test_bench_runs_isolates_a_failure_retries_it_and_reuses_finished_runs(small
         run = runs[key]
         assert state.is_done(run.path, run.config_hash, 0)
         log = (run.path / state.LOG).read_text()
-        threads = max(1, __import__("vibench.bench.runner").bench.runner.cores() // 2)
+        threads = max(1, cores() // 2)  # --jobs 2: half the cores each
         assert f"with {threads} thread(s), {threads} interop" in log
     assert not (runs["synthetic/default/apr/concat/seed-0"].path / "results.json").exists()
 

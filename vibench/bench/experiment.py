@@ -31,7 +31,7 @@ Every error names the file and the field (``experiments/x.yaml: methods.concat.s
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -71,7 +71,6 @@ class Experiment:
     device: str = "auto"
     description: str = ""
     all_methods: bool = False
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def error(self, where: str, message: str) -> InputFileError:
         return InputFileError(self.path, f"{where}: {message}")

@@ -17,7 +17,7 @@ Runs come out in an order where every run follows the runs it depends on.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +46,6 @@ class Run:
     deps: tuple[str, ...] = ()  # keys of the runs this one starts from
     data_present: bool = True
     estimate_s: float | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def key(self) -> str:
