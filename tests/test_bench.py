@@ -252,7 +252,7 @@ def test_bench_runs_isolates_a_failure_retries_it_and_reuses_finished_runs(small
     table = CliRunner().invoke(app, ["table", str(out), "--metric", "med", "--stat", "median",
                                      "--baseline", "mean-pose"])
     assert table.exit_code == 0, table.output
-    for method in ("mean-pose", "posenet", "concat", "posenet [blur:1]"):
+    for method in ("mean-pose", "posenet", "concat", "posenet (blur:1)"):
         assert f"| {method} |" in table.stdout
     assert "gain vs mean-pose" in table.stdout
     # the corrupted test split is scored for the methods that read images

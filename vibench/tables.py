@@ -425,7 +425,8 @@ def label_configurations(records: list[dict[str, Any]], other: str) -> list[dict
     (the same value of ``other``, the field of the other axis, and quantity). Then each label
     names the values that differ (``posenet (lr=0.0003)``; the task first when it differs, up to
     three values, else the configuration hash), so runs of different settings are never averaged
-    together. Records of a corrupted test split add ``[blur:3]``.
+    together. Records of a corrupted test split whose method does not name the corruption yet
+    add ``[blur:3]``.
     """
     variants: dict[str, dict[Any, dict[str, Any]]] = {}
     cells: dict[tuple[str, str, str], set[Any]] = {}
@@ -454,8 +455,9 @@ def label_configurations(records: list[dict[str, Any]], other: str) -> list[dict
     for rec in records:
         method = str(rec.get("method"))
         label = names.get((method, rec.get("config")), method)
-        if rec.get("corruption"):
-            label += f" [{rec['corruption']}]"
+        corruption = rec.get("corruption")
+        if corruption and str(corruption) not in method:  # eval names it already: "m (blur:3)"
+            label += f" [{corruption}]"
         out.append({**rec, "method": label})
     return out
 
