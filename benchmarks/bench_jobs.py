@@ -5,7 +5,8 @@
 
 Each setting runs ``vibench bench`` in a fresh child on a fresh bench folder (the dataset is
 generated first, outside the timing), so every run trains from scratch; ``--jobs N`` gives each
-run ``max(1, cores // N)`` threads. The reference is ``--jobs 1``. The last row re-runs the
+run ``max(1, cores // N)`` threads, in the order given (``--jobs 2,1`` checks that the order does
+not decide the result). The reference is ``--jobs 1``. The last row re-runs the
 finished grid of the last setting: no training, only planning and the done checks. The load
 average of the machine before and after is printed, since other processes skew the figures.
 """
@@ -65,11 +66,11 @@ def main() -> int:
                      bench(args.experiment, out, jobs, args.only)))
     again = bench(args.experiment, base / f"jobs-{settings[-1]}", settings[-1], args.only)
     load1 = os.getloadavg()
-    ref = rows[0][1]
+    ref = rows[settings.index(1)][1] if 1 in settings else rows[0][1]
     print(f"grid: {args.experiment.name}" + (f" --only {args.only}" if args.only else "")
           + f", {n_runs} runs; {cores()} cores; load average {load0[0]:.1f} before, "
           f"{load1[0]:.1f} after\n")
-    print("| setting | wall time | vs --jobs 1 |")
+    print(f"| setting | wall time | vs --jobs {1 if 1 in settings else settings[0]} |")
     print("|---|---:|---:|")
     for name, seconds in rows:
         print(f"| {name} | {seconds:.1f} s | {ref / seconds:.2f}x faster |")
