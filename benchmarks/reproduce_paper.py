@@ -23,7 +23,8 @@ EXPERIMENT = Path(__file__).resolve().parents[1] / "experiments" / "synthetic.ya
 #: (metric, stat) of the paper's tables per task, and the methods each table compares with
 TABLES = {"apr": (("med", "median"), ("rel", "median")),
           "rpr": (("rel", "median"), ("ate", "rmse"))}
-BASELINES = {"apr": ("posenet", "mean-pose"), "rpr": ("imunet", "flownet", "constant-velocity")}
+BASELINES = {"apr": ("posenet", "mean-pose"),
+             "rpr": ("imunet", "flownet", "constant-velocity", "gyro-integration")}
 
 
 def vibench(*args: str) -> subprocess.CompletedProcess:

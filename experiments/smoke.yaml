@@ -13,6 +13,7 @@ methods:
   mean-pose: {}
   zero-motion: {}
   constant-velocity: {}
+  gyro-integration: {}
   posenet:
     set: {epochs: 1, samples_per_epoch: 32, batch_size: 16}
   imunet:

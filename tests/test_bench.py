@@ -140,7 +140,7 @@ def test_smoke_expands_into_runs_with_dependencies_and_configuration_folders(sma
     exp = load_experiment(SMOKE)
     runs = expand(exp, small / "out")
     keys = [r.key for r in runs]
-    assert len(runs) == 12 and len(set(keys)) == 12
+    assert len(runs) == 14 and len(set(keys)) == 14
     by_key = {r.key: r for r in runs}
     fusion = by_key["synthetic/default/apr/concat/seed-1"]
     assert fusion.deps == ("synthetic/default/apr/posenet/seed-1",
@@ -186,7 +186,7 @@ def test_dry_run_prints_runs_dependencies_and_an_estimate(small):
     assert res.exit_code == 0, res.output
     assert "synthetic/default/apr/concat/seed-0" in res.stdout
     assert "synthetic/default/apr/posenet/seed-0, synthetic/default/rpr/imunet/seed-0" in res.stdout
-    assert "12 runs (12 queued); estimated" in res.stdout and "with --jobs 2" in res.stdout
+    assert "14 runs (14 queued); estimated" in res.stdout and "with --jobs 2" in res.stdout
     assert not (small / "out").exists()  # a dry run writes nothing
 
 

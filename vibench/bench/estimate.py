@@ -26,7 +26,9 @@ from vibench.bench.plan import Run
 
 #: samples/s at 64x64, quick preset, 2 CPU cores, uncontended (benchmarks/README.md).
 REFERENCE_RATES = {"posenet": 59.0, "imunet": 79.0, "flownet": 36.0, "mean-pose": 1500.0,
-                   "zero-motion": 3000.0, "constant-velocity": 3000.0}
+                   "zero-motion": 3000.0, "constant-velocity": 3000.0, "gyro-integration": 3000.0}
+#: references that read no images (their rate does not scale with the image size)
+_IMU_REFERENCES = ("zero-motion", "constant-velocity", "gyro-integration")
 #: process start-up, imports, data loading, prediction and scoring of one run (seconds).
 START_S = 8.0
 _EPOCH_KEYS = ("image_size", "batch_size", "samples_per_epoch", "max_batches")
@@ -82,8 +84,7 @@ def _rate(run: Run) -> float | None:
     size = float(run.engine.get("image_size", 64))
     scale = (64.0 / size) ** 2 if "camera" in inputs else 1.0
     if run.method in REFERENCE_RATES:
-        return REFERENCE_RATES[run.method] * (1.0 if run.method in ("zero-motion",
-                                                                     "constant-velocity") else scale)
+        return REFERENCE_RATES[run.method] * (1.0 if run.method in _IMU_REFERENCES else scale)
     visual = "posenet" if run.task == "apr" else "flownet"
     rates = []
     if "camera" in inputs:

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -12,11 +13,13 @@ import torch
 from torch.utils.data import DataLoader
 
 from vibench import __version__, geometry
+from vibench.console import report_step
 from vibench.engine import checkpoint as ckpt
-from vibench.engine.loop import to_device
+from vibench.engine.lock import run_lock
+from vibench.engine.loop import image_channels, to_device
 from vibench.engine.session import pick_device, session_from_run
 from vibench.errors import VibenchError
-from vibench.io_utils import write_text_atomic
+from vibench.io_utils import atomic_open, write_text_atomic
 from vibench.trajectory import Trajectory, write_tum
 
 TASK_METRICS = {"apr": ("med", "rel", "ate"), "rpr": ("rel", "ate", "atle")}
@@ -36,13 +39,13 @@ def integrate(p0: np.ndarray, q0: np.ndarray, dp: np.ndarray, dq: np.ndarray) ->
 
 
 def _collect(session: Any, model: torch.nn.Module, dataset: Any, device: torch.device,
-             record_gates: bool) -> dict[str, np.ndarray]:
+             record_gates: bool, progress: Any = None, stage: str = "predict") -> dict[str, np.ndarray]:
     loader = DataLoader(dataset, batch_size=int(session.engine["eval_batch_size"]), shuffle=False,
                         num_workers=int(session.engine["num_workers"]))
     parts: dict[str, list[np.ndarray]] = {}
     model.eval()
     with torch.no_grad():
-        for batch in loader:
+        for b, batch in enumerate(loader):
             batch = to_device(batch, device)
             out = session.method.predict(model, batch)
             out = {k: v for k, v in out.items() if record_gates or not k.startswith("gate")}
@@ -51,6 +54,7 @@ def _collect(session: Any, model: torch.nn.Module, dataset: Any, device: torch.d
                 v = v.detach().cpu()  # integer outputs (stamps, frame indices) keep their type
                 parts.setdefault(k, []).append(v.float().numpy() if v.is_floating_point()
                                                else v.numpy())
+            report_step(progress, stage, b + 1, len(loader))
     return {k: np.concatenate(v) for k, v in parts.items()}
 
 
@@ -65,6 +69,21 @@ def _header(session: Any, seq: Any, kind: str, part: str, which: str,
     return meta
 
 
+def _drop_zero_intervals(t_ns: np.ndarray, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Tuples repeat their end frames: zero-length intervals carry no motion and are dropped."""
+    keep = t_ns[:, 1] != t_ns[:, 0]
+    return (t_ns[keep], *(a[keep] for a in arrays))
+
+
+def _write_relative(path: Path, t_ns: np.ndarray, dp: np.ndarray, dq: np.ndarray) -> None:
+    rel = np.column_stack([dp, geometry.normalize(dq)])
+    lines = ["# relative poses from frame a to frame b, in frame a",
+             "# t_a_ns t_b_ns dx dy dz qx qy qz qw"]
+    lines += [f"{a} {b} " + " ".join(map(repr, r))
+              for a, b, r in zip(t_ns[:, 0].tolist(), t_ns[:, 1].tolist(), rel.tolist())]
+    write_text_atomic(path, "\n".join(lines) + "\n")
+
+
 def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np.ndarray],
                     meta: dict[str, Any]) -> Path:
     t_ns = outputs["t_ns"].astype(np.int64)
@@ -72,10 +91,13 @@ def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np
         stamps = t_ns if t_ns.ndim == 1 else t_ns[:, t_ns.shape[1] // 2]
         traj = Trajectory(stamps / 1e9, outputs["p"], geometry.canonical(outputs["q"]), stamps)
         extra_var = outputs.get("var_p")
+        if "rel_dp" in outputs and "rel_t_ns" in outputs:  # a multi-task model's relative head
+            rel_t, dp, dq = _drop_zero_intervals(outputs["rel_t_ns"].astype(np.int64),
+                                                 outputs["rel_dp"], outputs["rel_dq"])
+            _write_relative(out_dir / f"{seq.name}.relative.txt", rel_t, dp, dq)
     else:
         if t_ns.ndim != 2 or t_ns.shape[1] != 2:
             raise VibenchError("relative predictions need (t_a, t_b) stamps per sample")
-        # tuples repeat their end frames: zero-length intervals carry no motion and are dropped
         keep = t_ns[:, 1] != t_ns[:, 0]
         if not keep.all():
             n = len(keep)
@@ -85,12 +107,7 @@ def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np
         xyz, q = integrate(start.xyz[0], start.q[0], outputs["dp"], outputs["dq"])
         stamps = np.concatenate([t_ns[:1, 0], t_ns[:, 1]])
         traj = Trajectory(stamps / 1e9, xyz, geometry.canonical(q), stamps)
-        rel = np.column_stack([outputs["dp"], geometry.normalize(outputs["dq"])])
-        lines = ["# relative poses from frame a to frame b, in frame a",
-                 "# t_a_ns t_b_ns dx dy dz qx qy qz qw"]
-        lines += [f"{a} {b} " + " ".join(map(repr, r))
-                  for a, b, r in zip(t_ns[:, 0].tolist(), t_ns[:, 1].tolist(), rel.tolist())]
-        write_text_atomic(out_dir / f"{seq.name}.relative.txt", "\n".join(lines) + "\n")
+        _write_relative(out_dir / f"{seq.name}.relative.txt", t_ns, outputs["dp"], outputs["dq"])
         extra_var = outputs.get("var_dp")
     path = out_dir / f"{seq.name}.tum"
     write_tum(path, traj, meta)
@@ -102,20 +119,24 @@ def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np
         write_text_atomic(out_dir / f"{seq.name}.variance.txt", "\n".join(lines) + "\n")
     gates = {k: v for k, v in outputs.items() if k.startswith("gate")}
     if gates:
-        np.savez(out_dir / f"{seq.name}.gates.npz", t_ns=t_ns, **gates)
+        with atomic_open(out_dir / f"{seq.name}.gates.npz", "wb") as fh:
+            np.savez(fh, t_ns=t_ns, **gates)
     return path
 
 
 def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best",
                 corrupt: str | None = None, device: str = "auto", quiet: bool = True,
-                record_gates: bool = False, sets: list[str] | None = None) -> list[Path]:
+                record_gates: bool = False, sets: list[str] | None = None,
+                progress: Any = None) -> list[Path]:
     """Predict every sequence of ``part`` (train | val | test) with checkpoint ``which``.
+
+    ``progress`` hears ``step("predict <sequence>", done, total)`` per batch
+    (:func:`vibench.console.report_step`).
 
     ``sets``: method options changed for this prediction only (``["pgo=none"]``, PGO sigmas...);
     the predictions then go to ``predictions/set-<key>-<value>.../`` and the run is unchanged.
+    The run folder is locked meanwhile (a training or another prediction in it is refused).
     """
-    from vibench.data import samples
-
     if part not in ("train", "val", "test"):
         from vibench.errors import UnknownNameError
 
@@ -125,10 +146,22 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
 
         raise UnknownNameError("checkpoint", which, ("best", "last"))
     session, cfg = session_from_run(Path(run_path), device=device)
+    with run_lock(session.run.path):
+        return _predict_locked(session, cfg, part=part, which=which, corrupt=corrupt,
+                               device=device, record_gates=record_gates, sets=sets,
+                               progress=progress)
+
+
+def _predict_locked(session: Any, cfg: dict[str, Any], *, part: str, which: str,
+                    corrupt: str | None, device: str, record_gates: bool,
+                    sets: list[str] | None, progress: Any) -> list[Path]:
+    from vibench.data import samples
+
     if sets:
-        from vibench.engine.config import parse_sets
+        from vibench.engine.config import check_options, parse_sets
 
         changed = parse_sets(sets, session.method.opts)
+        check_options(changed, session.method.opts)
         session.method = type(session.method)(session.task, {**session.method.opts, **changed})
         session.sample_spec = session.method.sample_spec()
     dev = pick_device(device)
@@ -137,8 +170,18 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
         from vibench.data.corruptions import parse_corruption
 
         corruption = parse_corruption(corrupt, seed=session.request.seed)
-    stats = samples.NormStats.from_dict(cfg["stats"])
+    try:
+        stats = samples.NormStats.from_dict(cfg["stats"])
+    except VibenchError as exc:
+        from vibench.errors import InputFileError
+
+        raise InputFileError(session.run.config_file, f"field 'stats': {exc}") from None
     path = session.run.checkpoint(which)
+    if which == "best" and session.run.checkpoint("last").exists():
+        try:  # a crash between the writes of last.pt and best.pt: best.pt follows last.pt
+            ckpt.reconcile(session.run)
+        except VibenchError:
+            pass  # an unreadable last.pt says nothing about best.pt, which is loaded next
     state = ckpt.load(path)
     seqs = session.sequences(part)
     if not seqs:
@@ -147,8 +190,6 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
     datasets = samples.sequence_datasets(spec.kind, seqs, stats=stats,
                                          image=session.image_options(), corruption=corruption,
                                          **spec.options)
-    from vibench.engine.train import image_channels
-
     model = session.method.build(session.model_context(stats, image_channels(datasets[0])))
     ckpt.load_model_state(model, state, path)
     model.to(dev)
@@ -163,7 +204,7 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
         out_dir = out_dir / part
     written = []
     for seq, ds in zip(seqs, datasets):
-        outputs = _collect(session, model, ds, dev, record_gates)
+        outputs = _collect(session, model, ds, dev, record_gates, progress, f"predict {seq.name}")
         outputs = session.method.postprocess(outputs, seq)
         meta = _header(session, seq, kind, part, which, corrupt)
         if sets:
@@ -172,9 +213,61 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
     return written
 
 
+def read_relative(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A ``<sequence>.relative.txt`` file: (t_ns (N, 2), dp (N, 3), dq (N, 4))."""
+    from vibench.errors import InputFileError
+
+    try:
+        data = np.loadtxt(path, comments="#", dtype=object, ndmin=2)
+        t_ns = data[:, :2].astype(np.int64)
+        values = data[:, 2:9].astype(np.float64)
+    except (ValueError, IndexError, OSError) as exc:
+        raise InputFileError(path, f"not a relative-pose file: {exc}") from None
+    if values.shape[1] != 7:
+        raise InputFileError(path, "expected 9 columns: t_a_ns t_b_ns dx dy dz qx qy qz qw")
+    return t_ns, values[:, :3], values[:, 3:]
+
+
+def relative_head_results(evaluator: Any, tum: Path, rel_path: Path) -> list[Any]:
+    """Score the relative poses a multi-task apr model wrote beside its absolute trajectory: they
+    are chained into a trajectory (from the identity: relative errors do not depend on the start)
+    and its consecutive poses are scored with the evaluator's relative metrics."""
+    from vibench.trajectory import associate, read_trajectory
+
+    t_ns, dp, dq = read_relative(rel_path)
+    est_abs = read_trajectory(tum)
+    xyz, q = integrate(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), dp, dq)
+    stamps = np.concatenate([t_ns[:1, 0], t_ns[:, 1]])
+    meta = {**est_abs.meta, "kind": "integrated-relative"}
+    est = Trajectory(stamps / 1e9, xyz, geometry.canonical(q), stamps, meta, str(rel_path))
+    ref_path = evaluator.resolve_reference(tum, est_abs, None)
+    ref = evaluator.read_reference(ref_path)
+    s = evaluator.settings
+    assoc = associate(ref, est, max_diff=s.max_diff, t_offset=s.t_offset, sync=s.sync)
+    return evaluator.evaluate_association(assoc, rel_path, ref_path)
+
+
+def selection_info(run: Any) -> dict[str, Any]:
+    """What model selection chose: ``best_epoch`` and ``selected`` ("epoch N", or "epoch 0 =
+    start" when the reported model is the initialisation of a run that started from trained
+    weights, e.g. a fusion method's baselines)."""
+    path = run.checkpoint("best")
+    if not path.exists():
+        return {"best_epoch": None, "selected": None}
+    best = ckpt.load(path).get("best_epoch")
+    best = None if best is None else int(best)
+    label = None if best is None else ("epoch 0 = start" if best == 0 else f"epoch {best}")
+    return {"best_epoch": best, "selected": label}
+
+
 def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list[dict[str, Any]]:
-    """Score a run's test predictions; write ``results.json`` and return its records."""
-    from vibench.evaluation.evaluate import EvalSettings, evaluate
+    """Score a run's test predictions; write ``results.json`` and return its records.
+
+    Every record says what it scored (``scored``): the written ``trajectory``, or, for the
+    relative error of an apr model with a relative head, the ``relative head``'s own poses
+    (``<sequence>.relative.txt``); and what model selection chose (``best_epoch``, ``selected``)
+    and the ``preset``."""
+    from vibench.evaluation.evaluate import EvalSettings, Evaluator, evaluate
 
     session, cfg = session_from_run(Path(run_path))
     pred = Path(folder) if folder else session.run.predictions
@@ -182,13 +275,34 @@ def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list
     if not files:
         raise VibenchError(f"{pred}: no predictions to score (run `vibench predict` first)")
     settings = EvalSettings(metrics=TASK_METRICS[session.task], sync="interpolate",
-                            data_root=cfg.get("data_root"), on_degenerate="nan")
+                            data_root=cfg.get("data_root"),
+                            datasets_file=cfg.get("datasets_file"), on_degenerate="nan")
     results = evaluate(files, None, settings)
     records = [r.record for r in results]
     for rec in records:
+        rec["scored"] = "trajectory"
+    if session.task == "apr":
+        rel_settings = replace(settings, metrics=("rel",))
+        evaluator = Evaluator(rel_settings)
+        for tum in files:
+            rel_path = tum.with_name(tum.stem + ".relative.txt")
+            if not rel_path.exists():
+                continue
+            head = [r.record for r in relative_head_results(evaluator, tum, rel_path)]
+            for rec in head:
+                rec["scored"] = "relative head"
+            records = [r for r in records if not (r["estimate"] == str(tum) and r["metric"] == "rel")]
+            records.extend(head)
+    info = selection_info(session.run)
+    for rec in records:
         rec["split"] = session.split.name
+        rec["preset"] = cfg.get("preset")
+        rec.update(info)
     payload = {"run": str(session.run.path), "method": cfg["method"], "dataset": cfg["dataset"],
-               "split": cfg["split"], "task": cfg["task"], "seed": cfg["seed"], "records": records}
+               "split": cfg["split"], "task": cfg["task"], "seed": cfg["seed"],
+               "preset": cfg.get("preset"), **info, "records": records}
     if folder is None:
-        write_text_atomic(session.run.results_file, json.dumps(payload, indent=2, default=str) + "\n")
+        with run_lock(session.run.path):
+            write_text_atomic(session.run.results_file,
+                              json.dumps(payload, indent=2, default=str) + "\n")
     return records
