@@ -18,8 +18,9 @@ from vibench.cli._common import cli_errors, console, fail
 @cli_errors
 def bench_command(
     target: Annotated[list[str], typer.Argument(
-        metavar="FILE | status DIR",
-        help="An experiment file (experiments/*.yaml), or `status DIR` for a bench folder.",
+        metavar="FILE",
+        help="An experiment file (experiments/*.yaml); or the two words `status DIR` for the "
+             "state of a bench folder.",
         show_default=False)],
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Runs at once; each gets max(1, cores // "
                                       "jobs) threads.")] = 1,
