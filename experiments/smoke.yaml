@@ -1,5 +1,6 @@
-# Smoke test of the whole bench in seconds: the trivial references and tiny budgets of the
-# baselines and one fusion method (one epoch of 32 samples at 32x32), two seeds.
+# Smoke test of the whole bench: the trivial references and tiny budgets of the baselines and one
+# fusion method (one epoch of 32 samples at 32x32), two seeds. Each run takes seconds (the
+# fusion run about a minute on the full synthetic dataset: it predicts both test sequences).
 #   vibench bench experiments/smoke.yaml --out runs/bench/smoke
 #   vibench table runs/bench/smoke --metric rel --stat median --baseline posenet
 # The numbers say nothing about the methods: the learned runs barely train.
