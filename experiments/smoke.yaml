@@ -2,7 +2,7 @@
 # fusion method (one epoch of 32 samples at 32x32), two seeds. Each run takes seconds (the
 # fusion run about a minute on the full synthetic dataset: it predicts both test sequences).
 #   vibench bench experiments/smoke.yaml --out runs/bench/smoke
-#   vibench table runs/bench/smoke --metric rel --stat median --baseline posenet
+#   vibench table runs/bench/smoke --only task=apr --metric med --stat median --baseline mean-pose
 # The numbers say nothing about the methods: the learned runs barely train.
 name: smoke
 preset: quick
