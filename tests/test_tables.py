@@ -662,3 +662,23 @@ def test_configurations_in_different_cells_share_a_row(tmp_path: Path) -> None:
     (other / "config.json").write_text(json.dumps({**data, "dataset": "penncosyvio"}))
     table = tables.pivot(tables.collect_records([tmp_path]))
     assert table.row_labels == ("A",) and table.col_labels == ("MH_02", "bf")
+
+
+def test_rows_that_report_a_runs_start_are_marked_and_the_preset_is_named():
+    from vibench.tables import pivot, to_latex, to_markdown
+
+    def rec(method, seq, rmse, selected):
+        return {"method": method, "sequence": seq, "metric": "ate", "quantity": "translation",
+                "unit": "m", "primary_stat": "rmse", "rmse": rmse, "align": "se3",
+                "sync": "nearest", "max_diff": 0.01, "seed": 0, "preset": "quick",
+                "selected": selected, "best_epoch": 0 if selected.startswith("epoch 0") else 3}
+
+    records = [rec("imunet", "a", 1.0, "epoch 3"), rec("imunet", "b", 2.0, "epoch 3"),
+               rec("bnn", "a", 1.0, "epoch 0 = start"), rec("bnn", "b", 2.0, "epoch 0 = start")]
+    table = pivot(records, metric="ate")
+    md = to_markdown(table)
+    assert "| bnn ‡ |" in md and "| imunet |" in md
+    assert "selected epoch 0 = start" in md and "Preset: quick." in md
+    assert r"bnn $^\ddagger$" in to_latex(table)
+    clean = pivot(records[:2], metric="ate")
+    assert "‡" not in to_markdown(clean)

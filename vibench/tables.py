@@ -159,6 +159,11 @@ class Table:
     fewer: frozenset[str] = frozenset()
     #: label of the average over the other axis (a column, or a row when methods are columns)
     average: str | None = None
+    #: the presets of the runs in the table (records of ``vibench train``), e.g. ("quick",)
+    presets: tuple[str, ...] = ()
+    #: labels on the method axis with a run whose reported model is its start (epoch 0 selected,
+    #: e.g. a fusion run with ``--epochs 0``: the numbers are its initialisation's)
+    start: frozenset[str] = frozenset()
 
     @property
     def method_labels(self) -> tuple[str, ...]:
@@ -401,6 +406,9 @@ def pivot(
         method_axis=axis,
         fewer=_fewer(cells, row_labels, columns, axis),
         average=average_label,
+        presets=_distinct(r.get("preset") for r in selected if r.get("preset")),
+        start=frozenset(str(r.get(rows if axis == "rows" else cols)) for r in selected
+                        if r.get("selected") == START_SELECTED),
     )
 
 
@@ -716,11 +724,19 @@ def table_marks(
 
 
 FEWER_MARK = "†"
+START_MARK = "‡"
+#: ``selected`` of a record whose run reports its initialisation (see vibench.engine.predict)
+START_SELECTED = "epoch 0 = start"
 
 
 def _method_label(table: Table, label: str) -> str:
-    """A label of the method axis, with † when its runs are fewer than the others'."""
-    return f"{label} {FEWER_MARK}" if label in table.fewer else label
+    """A label of the method axis, with † when its runs are fewer than the others' and ‡ when a
+    run reports its start (epoch 0) instead of a trained model."""
+    if label in table.fewer:
+        label = f"{label} {FEWER_MARK}"
+    if label.split(f" {FEWER_MARK}")[0] in table.start:
+        label = f"{label} {START_MARK}"
+    return label
 
 
 def _quantity_header(table: Table, quantity: str) -> str:
@@ -768,6 +784,11 @@ def describe(table: Table) -> str:
         text += f" {table.average.capitalize()}: the mean over them per seed, then over seeds."
     if table.fewer:
         text += f" {FEWER_MARK}: fewer runs than the other methods in some cell."
+    if table.start:
+        text += (f" {START_MARK}: selected epoch 0 = start, the reported model is the run's"
+                 " initialisation (e.g. its baselines), not a trained one.")
+    if table.presets:
+        text += f" Preset: {', '.join(map(str, table.presets))}."
     return text
 
 
@@ -853,6 +874,7 @@ _LATEX_SPECIAL = {
     "^": r"\textasciicircum{}",
     "±": r"$\pm$",
     "†": r"$^\dagger$",
+    "‡": r"$^\ddagger$",
 }
 
 
