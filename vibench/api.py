@@ -161,6 +161,11 @@ class Method(ABC):
     #: ``lr``, ``image_size``, ``samples_per_epoch``) and of options; a key ``"quick:rpr"``
     #: adds overrides for one task.
     presets: ClassVar[dict[str, dict[str, Any]]] = {}
+    #: Tunable parameters for ``vibench tune`` (engine keys such as ``lr`` or option names):
+    #: ``name -> ("float" | "int", low, high, log)`` for ranges (``log`` True samples the
+    #: logarithm, for rates and weights) or ``name -> [choice, ...]`` for categorical values. See
+    #: :mod:`vibench.tune.space`; ``vibench methods NAME`` lists a method's space.
+    search_space: ClassVar[dict[str, Any]] = {}
 
     #: Gradient-norm clipping of ``training_step`` (> 0), set by the engine from ``grad_clip``.
     grad_clip: float = 0.0

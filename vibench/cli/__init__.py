@@ -12,7 +12,7 @@ import typer
 
 from vibench import __version__
 from vibench.cli import eval as eval_cmd
-from vibench.cli import data, example, listing, quickstart, table, train
+from vibench.cli import data, example, listing, quickstart, table, train, tune
 
 app = typer.Typer(
     name="vibench",
@@ -48,6 +48,7 @@ app.command("eval", rich_help_panel="Evaluate")(eval_cmd.eval_command)
 app.command("table", rich_help_panel="Evaluate")(table.table_command)
 app.command("example", rich_help_panel="Evaluate")(example.example_command)
 app.add_typer(data.app, name="data", rich_help_panel="Data")
+app.add_typer(tune.app, name="tune", rich_help_panel="Train")
 app.add_typer(listing.plugins_app, name="plugins", rich_help_panel="Plugins")
 app.command("methods", rich_help_panel="Plugins")(listing.methods_command)
 app.command("datasets", rich_help_panel="Plugins")(listing.datasets_command)

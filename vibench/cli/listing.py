@@ -95,9 +95,39 @@ def _tasks_cell(tasks: tuple[str, ...]) -> str:
     return ", ".join([tasks[0] + "*", *tasks[1:]])
 
 
+def _method_detail(name: str, as_json: bool) -> None:
+    """One method's options (defaults) and ``vibench tune`` search space."""
+    from vibench.engine.config import ENGINE_DEFAULTS
+    from vibench.engine.session import load_method
+    from vibench.tune.space import format_value, method_space
+
+    spec, cls = load_method(name)
+    space = method_space(cls, spec.name)
+    options = dict(cls.options)
+    names = [*options, *(n for n in space if n not in options)]
+    rows = [{"name": n, "default": options.get(n, ENGINE_DEFAULTS.get(n)),
+             "engine": n not in options, "search": space[n].describe() if n in space else None}
+            for n in names]
+    if as_json:
+        print(json.dumps({**spec.as_dict(), "options": rows}, indent=2, default=str))
+        return
+    _print_table(f"{spec.name}: options (--set) and search space (vibench tune)",
+                 ["option", "default", "search space"],
+                 [[r["name"] + (" (engine)" if r["engine"] else ""), format_value(r["default"]),
+                   r["search"] or ""] for r in rows], f"method '{spec.name}' has no options")
+
+
 @cli_errors
-def methods_command(as_json: JsonOpt = False) -> None:
-    """List training methods, their tasks (default first), inputs and source plugin."""
+def methods_command(
+    name: Annotated[str | None, typer.Argument(
+        help="A method: list its options and tune search space.")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """List training methods, their tasks (default first), inputs and source plugin; with NAME,
+    that method's options and search space."""
+    if name is not None:
+        _method_detail(name, as_json)
+        return
     specs = _specs("method")
     if as_json:
         print(json.dumps([s.as_dict() for s in specs], indent=2))

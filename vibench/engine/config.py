@@ -63,9 +63,15 @@ def _coerce(key: str, text: str, default: Any) -> Any:
 
 
 def parse_sets(items: list[str] | None, known: dict[str, Any]) -> dict[str, Any]:
-    """``["lr=0.001", "modules=F-F"]`` -> typed values, checked against ``known`` defaults."""
+    """``["lr=0.001", "modules=F-F"]`` -> typed values, checked against ``known`` defaults;
+    ``@FILE`` reads a YAML mapping of such values (a preset ``vibench tune`` wrote)."""
     out: dict[str, Any] = {}
     for item in items or []:
+        if item.startswith("@"):
+            from vibench.tune.preset import read_preset
+
+            out.update(read_preset(item[1:], lambda sets: parse_sets(sets, known)))
+            continue
         if "=" not in item:
             raise VibenchError(f"--set expects key=value, got '{item}'")
         key, _, value = item.partition("=")

@@ -140,7 +140,10 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     session = open_session(req)
     run = session.run
     device = pick_device(req.device)
-    session.loader.prepare(progress=None)
+    # without evaluation (tuning) the test split is never opened, so it need not be on disk
+    if req.evaluate or not all(session.loader.is_present(n)
+                               for n in (*session.split.train, *session.split.val)):
+        session.loader.prepare(progress=None)
     last_path = run.checkpoint("last")
     if run.path.exists() and last_path.exists() and not req.resume:
         raise VibenchError(f"{run.path} already holds a run; pass --resume to continue it or "

@@ -76,6 +76,9 @@ class AuxiLearn(SSFBiLSTM):
                "auxnet": "nonlinear", "hypergrad_every": 10,
                "aux_every": 20, "meta_lr": 1e-3, "hpo_lr": 1e-4, "neumann": 3}
     presets = {**SSFBiLSTM.presets, "paper": {"hypergrad_every": 50}}
+    search_space = {**{k: v for k, v in SSFBiLSTM.search_space.items()
+                       if k not in ("gamma", "beta")},
+                    "meta_lr": ("float", 1e-5, 1e-2, True), "hpo_lr": ("float", 1e-6, 1e-3, True)}
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         super().__init__(task, options)

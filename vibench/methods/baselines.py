@@ -22,6 +22,9 @@ from vibench.nn.losses import (
 
 #: CPU-sized training: the architectures unchanged, 64x64 input, a fixed sample budget per epoch.
 QUICK = {"epochs": 4, "batch_size": 32, "lr": 3e-4, "image_size": 64, "samples_per_epoch": 1200}
+#: ``vibench tune`` ranges shared by the built-in methods: Adam's rate and dropout.
+TUNE_LR = {"lr": ("float", 1e-5, 1e-2, True)}
+TUNE_DROPOUT = {"dropout": ("float", 0.0, 0.6, False)}
 
 
 class PoseNetNet(nn.Module):
@@ -61,6 +64,7 @@ class PoseNet(Method):
     tasks = ("apr",)
     inputs = ("camera",)
     options = {"dropout": 0.5, "s_x": 0.0, "s_q": -3.0, "weights": ""}
+    search_space = {**TUNE_LR, **TUNE_DROPOUT, "s_q": ("float", -6.0, 0.0, False)}
     presets = {"quick": QUICK, "paper": {}}
 
     def sample_spec(self) -> SampleSpec:
@@ -132,6 +136,7 @@ class IMUNet(_Relative):
 
     inputs = ("imu",)
     options = {"dropout": 0.25}
+    search_space = {**TUNE_LR, **TUNE_DROPOUT}
     presets = {"quick": {**QUICK, "epochs": 6, "lr": 1e-3}, "paper": {}}
 
     def sample_spec(self) -> SampleSpec:
@@ -199,6 +204,7 @@ class FlowNet(_Relative):
     #: (0.022-0.026 m, 0.86-1.47 deg over 5 epochs) while the training loss kept falling; with 8
     #: warp epochs before 8 pose epochs, Δq fell to 0.46-0.52 deg (reference 1.13).
     options = {"dropout": 0.5, "weights": "", "pretrain_epochs": 0}
+    search_space = {**TUNE_LR, **TUNE_DROPOUT}
     presets = {"quick": {**QUICK, "lr": 3e-4, "epochs": 16, "pretrain_epochs": 8}, "paper": {}}
 
     @property

@@ -56,7 +56,7 @@ from torch import nn
 from vibench.api import Method, ModelContext, SampleSpec
 from vibench.errors import VibenchError
 from vibench.methods._common import load_branch, load_state_dict_file
-from vibench.methods.baselines import QUICK
+from vibench.methods.baselines import QUICK, TUNE_DROPOUT, TUNE_LR
 from vibench.methods.fusion_net import FusionConfig, VIFusionNet
 from vibench.nn.fusion import parse_modules
 from vibench.nn.inputs import denormalize_position, normalize_position
@@ -174,6 +174,9 @@ class FusionMethod(Method):
     #: ``beta`` weight the absolute and relative losses (apr: both; rpr: only the relative one).
     options = {"steps": 0, "dropout": 0.25, "init_visual": "", "init_imu": "", "head_lr_mult": 1.0,
                "residual": False, "freeze_visual": False, "gamma": 1.0, "beta": 1.0}
+    #: loss weights on a log scale around 1 (the paper tunes them with Optuna)
+    search_space = {**TUNE_LR, **TUNE_DROPOUT, "gamma": ("float", 0.1, 10.0, True),
+                    "beta": ("float", 0.1, 10.0, True), "head_lr_mult": ("float", 0.1, 10.0, True)}
     presets = {"quick": {**FUSION_QUICK, **FUSION_QUICK_OPTIONS}, "quick:apr": FUSION_QUICK_APR,
                "quick:rpr": FUSION_QUICK_RPR, "paper": {}}
 
@@ -366,6 +369,7 @@ class SSF(FusionMethod):
 
     fusion = "ssf"
     options = {**FusionMethod.options, "hard": False}
+    search_space = {**FusionMethod.search_space, "hard": [False, True]}
 
 
 class SSFBiLSTM(SSF):
@@ -381,6 +385,8 @@ class MMTMFusion(FusionMethod):
     bilstm = True
     uses_mmtm = True
     options = {**FusionMethod.options, "modules": "FFF"}
+    search_space = {**FusionMethod.search_space,
+                    "modules": ["FFF", "FF-", "F-F", "-FF", "F--", "-F-", "--F"]}
 
 
 class BNN(SSFBiLSTM):
@@ -406,6 +412,11 @@ class PGOInference:
     pgo_options: ClassVar[dict[str, Any]] = {
         "pgo": "window", "pgo_window": 7, "pgo_sigma_abs_t": 1.0, "pgo_sigma_abs_r": 0.1,
         "pgo_sigma_rel_t": 0.05, "pgo_sigma_rel_r": 0.02,
+    }
+    #: PGO standard deviations, a decade either side of the defaults
+    pgo_space: ClassVar[dict[str, Any]] = {
+        "pgo_sigma_abs_t": ("float", 0.1, 10.0, True), "pgo_sigma_abs_r": ("float", 0.01, 1.0, True),
+        "pgo_sigma_rel_t": ("float", 0.005, 0.5, True), "pgo_sigma_rel_r": ("float", 0.002, 0.2, True),
     }
     opts: dict[str, Any]
 
@@ -453,6 +464,8 @@ class AprRprPGO(PGOInference, FusionMethod):
     tasks = ("apr",)
     bilstm = True
     options = {**FusionMethod.options, "alpha": 1.0, **PGOInference.pgo_options}
+    search_space = {**FusionMethod.search_space, "alpha": ("float", 0.1, 10.0, True),
+                    **PGOInference.pgo_space}
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         super().__init__(task, options)

@@ -25,7 +25,7 @@ from torch import nn
 
 from vibench.api import Method, ModelContext, SampleSpec
 from vibench.methods._common import load_branch, load_state_dict_file
-from vibench.methods.baselines import PoseNetNet
+from vibench.methods.baselines import TUNE_DROPOUT, TUNE_LR, PoseNetNet
 from vibench.methods.fusion import (
     FUSION_QUICK,
     FusionModel,
@@ -73,6 +73,7 @@ class MapNet(Method):
     inputs = ("camera",)
     vo_head: ClassVar[bool] = False
     options = {"steps": 3, "gap": 1, "dropout": 0.5, "init_visual": ""}
+    search_space = {**TUNE_LR, **TUNE_DROPOUT}
     presets = {"quick": FUSION_QUICK, "paper": {}}
 
     def sample_spec(self) -> SampleSpec:
@@ -126,6 +127,7 @@ class MapNetPGO(PGOInference, MapNet):
 
     vo_head = True
     options = {**MapNet.options, **PGOInference.pgo_options}
+    search_space = {**MapNet.search_space, **PGOInference.pgo_space}
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         super().__init__(task, options)

@@ -1,0 +1,9 @@
+"""``vibench tune``: Optuna studies over a method's declared search space, on validation only.
+
+- :mod:`vibench.tune.space` -- search spaces (method declarations, ``--space`` files).
+- :mod:`vibench.tune.preset` -- the ``best.yaml`` preset a study writes and ``--set @FILE`` reads.
+- :mod:`vibench.tune.study` -- studies in Optuna's RDB storage, trials as run folders, workers.
+- :mod:`vibench.tune.report` -- ``vibench tune show``: best trials, importances, history.
+
+Optuna is an optional extra (``pip install "vibench[tune]"``), imported only by the last two.
+"""

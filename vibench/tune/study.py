@@ -1,0 +1,416 @@
+"""Studies of ``vibench tune``: Optuna RDB storage, one run folder per trial, parallel workers.
+
+A study lives in a folder (``<out>/<study>/``): ``study.db`` (the default sqlite storage; any
+SQLAlchemy URL may replace it, so several machines can work on one study, Optuna's distributed
+model), ``trials/trial-NNNN/`` (each trial a normal run folder of :func:`vibench.engine.train.train`,
+its ``config.json`` recorded) and ``best.yaml`` (the best parameters, for ``--set @best.yaml``).
+
+The objective is the validation error the engine selects epochs on (``val_p_median`` for
+absolute outputs, ``val_dp_median`` for relative ones) of the trial's best epoch. Trials run
+with ``evaluate=False``: the test split is never predicted, scored or even opened. Pruning uses
+the per-epoch validation reports of the training loop (its ``progress`` hook).
+
+``--trials N`` is the number of finished trials (complete, pruned or failed) the study should
+hold: a re-run continues the study and runs only what is missing. Every worker keeps a heartbeat
+in the storage; the running trial of a killed process goes stale after two heartbeats, is
+recorded failed and retried once with the same parameters.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import sys
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from vibench.engine.session import RunRequest
+from vibench.errors import VibenchError
+from vibench.tune.space import Param, format_value
+
+INSTALL_HINT = 'vibench tune needs Optuna: pip install "vibench[tune]" (or: pip install optuna)'
+PRUNERS = ("median", "none")
+EXECUTORS = ("local", "ray")
+
+
+def require_optuna() -> Any:
+    try:
+        import optuna
+    except ImportError:
+        raise VibenchError(INSTALL_HINT) from None
+    import warnings
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)  # vibench prints one line per trial
+    # heartbeats and stale-trial retries are "experimental" in Optuna since 2.8; used as documented
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    return optuna
+
+
+def parse_duration(text: str | None) -> float | None:
+    """``"90"``, ``"90s"``, ``"30m"``, ``"2h"``, ``"1h30m"`` -> seconds."""
+    if text is None:
+        return None
+    m = re.fullmatch(r"\s*(?:(\d+(?:\.\d+)?)h)?\s*(?:(\d+(?:\.\d+)?)m)?\s*(?:(\d+(?:\.\d+)?)s?)?\s*",
+                     text)
+    if not m or not any(m.groups()):
+        raise VibenchError(f"--timeout {text}: expected a duration such as 90, 30m, 2h or 1h30m")
+    h, mi, s = (float(g) if g else 0.0 for g in m.groups())
+    return h * 3600 + mi * 60 + s
+
+
+@dataclass
+class TuneRequest:
+    """``run`` is the template of every trial (method, dataset, split, task, preset, seed, fixed
+    ``--set`` values, device, data); each trial adds its parameters to ``run.sets``."""
+
+    run: RunRequest
+    trials: int
+    space_file: str | None = None
+    storage: str | None = None
+    study: str | None = None
+    out: str = "tune"
+    jobs: int = 1
+    executor: str = "local"
+    pruner: str = "median"
+    timeout: float | None = None
+    heartbeat: int = 60
+    quiet: bool = False
+
+
+@dataclass
+class Plan:
+    """A request resolved once: names, folder, storage URL, space, the study's identity."""
+
+    request: TuneRequest
+    method: str  # registered name
+    task: str
+    name: str  # study name
+    folder: Path
+    storage_url: str
+    space: dict[str, Param]
+    identity: dict[str, Any]  # what a re-run must match
+
+    def trial_dir(self, number: int) -> Path:
+        return self.folder / "trials" / f"trial-{number:04d}"
+
+    @property
+    def preset_file(self) -> Path:
+        return self.folder / "best.yaml"
+
+
+def _space_record(space: dict[str, Param]) -> dict[str, Any]:
+    return {n: {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(p).items()
+                if k != "name"} for n, p in space.items()}
+
+
+def sqlite_url(folder: Path) -> str:
+    return f"sqlite:///{(folder / 'study.db').resolve()}"
+
+
+def plan(req: TuneRequest) -> Plan:
+    """Check everything that does not need Optuna or data: method, task, space, --set values."""
+    from vibench.engine import config as cfgmod
+    from vibench.engine.session import load_method
+    from vibench.tune.space import method_space, read_space_file
+
+    if req.trials < 1:
+        raise VibenchError(f"--trials {req.trials}: expected at least 1")
+    if req.jobs < 1:
+        raise VibenchError(f"--jobs {req.jobs}: expected at least 1")
+    if req.pruner not in PRUNERS:
+        from vibench.errors import UnknownNameError
+
+        raise UnknownNameError("pruner", req.pruner, PRUNERS)
+    if req.executor not in EXECUTORS:
+        from vibench.errors import UnknownNameError
+
+        raise UnknownNameError("executor", req.executor, EXECUTORS)
+    if req.executor == "ray":
+        raise VibenchError("--executor ray is not yet implemented; use --jobs N (local processes) "
+                           "or start `vibench tune` on several machines with one --storage URL")
+    if req.heartbeat < 1:
+        raise VibenchError(f"--heartbeat {req.heartbeat}: expected at least 1 second")
+    run = req.run
+    spec, cls = load_method(run.method)
+    tasks = tuple(spec.extra.get("tasks") or cls.tasks)
+    task = run.task or tasks[0]
+    if task not in tasks:
+        raise VibenchError(f"method '{spec.name}' does not support task '{task}' "
+                           f"(it supports: {', '.join(tasks)})")
+    space = read_space_file(req.space_file, cls) if req.space_file else method_space(cls, spec.name)
+    if not space:
+        raise VibenchError(f"method '{spec.name}' declares no search space; pass --space FILE "
+                           "(see `vibench methods NAME` for its options)")
+    preset = run.preset or cfgmod.default_preset(run.dataset)
+    cfgmod.resolve(cls, preset=preset, sets=run.sets, task=task, cli={})  # bad --set fails now
+    fixed = sorted({s.partition("=")[0].strip() for s in run.sets if not s.startswith("@")}
+                   & set(space))
+    if fixed:
+        raise VibenchError(f"--set {', '.join(fixed)}: fixes a searched parameter; drop it from "
+                           "--set or from the search space (--space FILE)")
+    name = req.study or f"{spec.name.replace(':', '_')}-{run.dataset}-{task}"
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name):
+        raise VibenchError(f"--study {name!r}: use letters, digits, '.', '_' and '-'")
+    folder = Path(req.out) / name
+    identity = {"method": spec.name, "dataset": run.dataset, "split": run.split, "task": task,
+                "preset": preset, "seed": run.seed, "sets": list(run.sets),
+                "space": _space_record(space)}
+    return Plan(req, spec.name, task, name, folder, req.storage or sqlite_url(folder), space,
+                identity)
+
+
+def storage(url: str, heartbeat: int) -> Any:
+    optuna = require_optuna()
+    from optuna.storages import RDBStorage
+
+    try:  # Optuna >= 4.9
+        from optuna.storages import RetryHeartbeatStaleTrialCallback
+
+        retry = {"heartbeat_stale_trial_callback": RetryHeartbeatStaleTrialCallback(max_retry=1)}
+    except ImportError:
+        from optuna.storages import RetryFailedTrialCallback
+
+        retry = {"failed_trial_callback": RetryFailedTrialCallback(max_retry=1)}
+    kwargs: dict[str, Any] = {}
+    if url.startswith("sqlite"):
+        kwargs["connect_args"] = {"timeout": 60}  # parallel workers wait for the file lock
+    try:
+        return RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=heartbeat,
+                          grace_period=2 * heartbeat, **retry)
+    except (optuna.exceptions.OptunaError, ImportError, ValueError) as exc:
+        raise VibenchError(f"--storage {url}: cannot open ({str(exc).splitlines()[0]})") from None
+    except Exception as exc:  # SQLAlchemy's errors: bad URL, missing driver, no server
+        raise VibenchError(f"--storage {url}: cannot open ({type(exc).__name__}: "
+                           f"{str(exc).splitlines()[0]})") from None
+
+
+def pruner(name: str) -> Any:
+    optuna = require_optuna()
+    return optuna.pruners.MedianPruner() if name == "median" else optuna.pruners.NopPruner()
+
+
+def open_study(p: Plan, *, create: bool, sampler_seed: int = 0) -> Any:
+    """The plan's study (created on the first run); a re-run must ask for the same study."""
+    optuna = require_optuna()
+    if p.storage_url == sqlite_url(p.folder):
+        p.folder.mkdir(parents=True, exist_ok=True)
+    store = storage(p.storage_url, p.request.heartbeat)
+    sampler = optuna.samplers.TPESampler(seed=sampler_seed)
+    if create:
+        study = optuna.create_study(storage=store, study_name=p.name, direction="minimize",
+                                    sampler=sampler, pruner=pruner(p.request.pruner),
+                                    load_if_exists=True)
+    else:
+        study = optuna.load_study(storage=store, study_name=p.name, sampler=sampler,
+                                  pruner=pruner(p.request.pruner))
+    old = study.user_attrs.get("vibench")
+    if old is None:
+        study.set_user_attr("vibench", p.identity)
+    else:
+        for key, value in p.identity.items():
+            if json.dumps(old.get(key), sort_keys=True) != json.dumps(value, sort_keys=True):
+                raise VibenchError(
+                    f"study '{p.name}' in {p.storage_url} was started with {key} "
+                    f"{json.dumps(old.get(key))}, this run asks for {json.dumps(value)}; "
+                    "use --study NAME for a new study")
+    return study
+
+
+def finished_states() -> tuple[Any, ...]:
+    optuna = require_optuna()
+    s = optuna.trial.TrialState
+    return (s.COMPLETE, s.PRUNED, s.FAIL)
+
+
+def count_finished(study: Any) -> int:
+    return len(study.get_trials(deepcopy=False, states=finished_states()))
+
+
+class TrialProgress:
+    """The training loop's progress hook: each epoch's validation error goes to Optuna, which
+    may prune the trial (``optuna.TrialPruned`` leaves the run folder with the epochs done)."""
+
+    def __init__(self, trial: Any) -> None:
+        self.trial = trial
+
+    def start_epoch(self, epoch: int, epochs: int, batches: int) -> None:
+        pass
+
+    def batch(self, done: int, loss: float, rate: float) -> None:
+        pass
+
+    def end_epoch(self, row: dict[str, Any], key: str) -> None:
+        value = row.get(key)
+        if value is None or not math.isfinite(float(value)):
+            return
+        self.trial.report(float(value), int(row["epoch"]))
+        if self.trial.should_prune():
+            import optuna
+
+            raise optuna.TrialPruned(f"pruned after epoch {row['epoch']} ({key} {value:.4g})")
+
+
+def trial_request(p: Plan, number: int, params: dict[str, Any]) -> RunRequest:
+    """The run of trial ``number``: the template, its parameters as ``--set`` values, its own
+    folder, and no evaluation (the test split is never opened)."""
+    run = p.request.run
+    return replace(run, method=p.method, task=p.task, preset=p.identity["preset"],
+                   out=p.trial_dir(number), evaluate=False, quiet=True, resume=False,
+                   sets=[*run.sets, *(f"{k}={format_value(v)}" for k, v in params.items())])
+
+
+def objective(p: Plan) -> Any:
+    from vibench.engine.train import train
+
+    def run_trial(trial: Any) -> float:
+        import optuna
+
+        params = {name: param.suggest(trial) for name, param in p.space.items()}
+        run = trial_request(p, trial.number, params)
+        trial.set_user_attr("trial_dir", str(run.out))
+        try:
+            result = train(run, progress=TrialProgress(trial))
+        except optuna.TrialPruned:
+            raise
+        except Exception as exc:
+            trial.set_user_attr("error", f"{type(exc).__name__}: {exc}")
+            raise
+        trial.set_user_attr("run_dir", str(result.run_dir))
+        if result.interrupted:
+            raise KeyboardInterrupt
+        if result.best_error is None:
+            raise VibenchError(f"{result.run_dir}: no epoch has a finite validation error")
+        trial.set_user_attr("best_epoch", result.best_epoch)
+        return float(result.best_error)
+
+    return run_trial
+
+
+def _say(p: Plan, text: str) -> None:
+    if not p.request.quiet:
+        print(text, file=sys.stderr, flush=True)
+
+
+def trial_line(t: Any) -> str:
+    params = ", ".join(f"{k}={format_value(v)}" for k, v in t.params.items())
+    state = t.state.name.lower()
+    if state == "complete":
+        what = f"{t.value:.6g} (epoch {t.user_attrs.get('best_epoch')})"
+    elif state == "fail":
+        what = "failed: " + str(t.user_attrs.get("error") or "killed or stale (no heartbeat)")
+    else:
+        what = state
+    return f"trial {t.number}: {what}; {params}"
+
+
+def run_worker(p: Plan, worker: int, threads: int | None) -> None:
+    """One process's share: trials until the study holds ``--trials`` finished ones."""
+    optuna = require_optuna()
+    import torch
+
+    if threads is not None:
+        torch.set_num_threads(threads)
+    study = open_study(p, create=True)
+    optuna.storages.fail_stale_trials(study)  # a killed process's running trial: failed, retried
+    done = count_finished(study)
+    # a different sampler stream per worker and per re-run, so no one repeats earlier samples
+    study.sampler = optuna.samplers.TPESampler(seed=p.request.run.seed * 1_000_003 + done * 101
+                                               + worker)
+    remaining = p.request.trials - done
+    if remaining <= 0:
+        return
+    cb = optuna.study.MaxTrialsCallback(p.request.trials, states=finished_states())
+
+    def report(study: Any, trial: Any) -> None:
+        _say(p, trial_line(trial))
+
+    study.optimize(objective(p), n_trials=remaining, timeout=p.request.timeout,
+                   catch=(Exception,), callbacks=[cb, report])
+
+
+def _child(p: Plan, worker: int, threads: int) -> None:
+    try:
+        run_worker(p, worker, threads)
+    except VibenchError as exc:
+        print(f"error: worker {worker}: {exc}", file=sys.stderr)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        sys.exit(130)
+
+
+def cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def thread_limit(jobs: int) -> int:
+    """Threads per parallel trial: the cores shared out (``cores // jobs``, at least 1)."""
+    return max(1, cores() // jobs)
+
+
+@dataclass
+class TuneResult:
+    plan: Plan
+    finished: int
+    best: Any  # FrozenTrial or None
+    preset_file: Path | None
+
+
+def tune(req: TuneRequest) -> TuneResult:
+    p = plan(req)
+    require_optuna()
+    study = open_study(p, create=True)  # checks the identity once, before any worker starts
+    _say(p, f"study '{p.name}': {count_finished(study)} of {req.trials} trials finished; "
+            f"storage {p.storage_url}")
+    if req.jobs == 1:
+        run_worker(p, 0, None)
+    else:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")
+        threads = thread_limit(req.jobs)
+        procs = [ctx.Process(target=_child, args=(p, i, threads), daemon=False)
+                 for i in range(req.jobs)]
+        for proc in procs:
+            proc.start()
+        for proc in procs:
+            proc.join()
+        bad = [i for i, proc in enumerate(procs) if proc.exitcode not in (0, None)]
+        if any(procs[i].exitcode == 130 for i in bad):
+            raise KeyboardInterrupt
+        if bad:
+            raise VibenchError(f"tuning workers {', '.join(map(str, bad))} failed (see above)")
+    study = open_study(p, create=False)
+    return TuneResult(p, count_finished(study), best_trial(study), write_best(p, study))
+
+
+def best_trial(study: Any) -> Any:
+    optuna = require_optuna()
+    done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    return min(done, key=lambda t: t.value) if done else None
+
+
+def write_best(p: Plan, study: Any) -> Path | None:
+    """``best.yaml`` beside the study: the best trial's parameters, usable as ``--set @FILE``."""
+    from vibench.tune.preset import write_preset
+
+    best = best_trial(study)
+    if best is None:
+        return None
+    ident = p.identity
+    comments = [
+        f"vibench tune: study '{p.name}', best of {count_finished(study)} trials: trial "
+        f"{best.number}, validation error {best.value:.6g} (epoch {best.user_attrs.get('best_epoch')})",
+        f"method {ident['method']}, dataset {ident['dataset']}, task {ident['task']}, "
+        f"preset {ident['preset']}, seed {ident['seed']}",
+        "tuned with --set " + (" ".join(ident["sets"]) if ident["sets"] else "(none)"),
+        f"use: vibench train -m {ident['method']} -d {ident['dataset']} --set @{p.preset_file}",
+    ]
+    p.folder.mkdir(parents=True, exist_ok=True)
+    write_preset(p.preset_file, dict(best.params), comments)
+    return p.preset_file
