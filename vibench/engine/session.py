@@ -46,6 +46,16 @@ def load_method(name: str) -> tuple[Any, type[Method]]:
     return spec, cls
 
 
+def method_task(spec: Any, cls: type[Method], task: str | None) -> str:
+    """``task``, or the method's default (its first), checked against the tasks it supports."""
+    tasks = tuple(spec.extra.get("tasks") or cls.tasks)
+    task = task or tasks[0]
+    if task not in tasks:
+        raise VibenchError(f"method '{spec.name}' does not support task '{task}' "
+                           f"(it supports: {', '.join(tasks)})")
+    return task
+
+
 def pick_device(name: str) -> Any:
     import torch
 
@@ -138,11 +148,7 @@ def open_session(req: RunRequest) -> Session:
     from vibench.data.loaders import open_dataset
 
     spec, cls = load_method(req.method)
-    tasks = tuple(spec.extra.get("tasks") or cls.tasks)
-    task = req.task or tasks[0]
-    if task not in tasks:
-        raise VibenchError(f"method '{spec.name}' does not support task '{task}' "
-                           f"(it supports: {', '.join(tasks)})")
+    task = method_task(spec, cls, req.task)
     loader = open_dataset(req.dataset, data_root=req.data_root, user_file=req.datasets_file)
     split = loader.config.split(task, req.split)
     preset = req.preset or cfgmod.default_preset(loader.config.name)

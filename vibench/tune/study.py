@@ -113,7 +113,7 @@ def sqlite_url(folder: Path) -> str:
 def plan(req: TuneRequest) -> Plan:
     """Check everything that does not need Optuna or data: method, task, space, --set values."""
     from vibench.engine import config as cfgmod
-    from vibench.engine.session import load_method
+    from vibench.engine.session import load_method, method_task
     from vibench.tune.space import method_space, read_space_file
 
     if req.trials < 1:
@@ -135,11 +135,7 @@ def plan(req: TuneRequest) -> Plan:
         raise VibenchError(f"--heartbeat {req.heartbeat}: expected at least 1 second")
     run = req.run
     spec, cls = load_method(run.method)
-    tasks = tuple(spec.extra.get("tasks") or cls.tasks)
-    task = run.task or tasks[0]
-    if task not in tasks:
-        raise VibenchError(f"method '{spec.name}' does not support task '{task}' "
-                           f"(it supports: {', '.join(tasks)})")
+    task = method_task(spec, cls, run.task)
     space = read_space_file(req.space_file, cls) if req.space_file else method_space(cls, spec.name)
     if not space:
         raise VibenchError(f"method '{spec.name}' declares no search space; pass --space FILE "
@@ -263,6 +259,8 @@ def trial_request(p: Plan, number: int, params: dict[str, Any]) -> RunRequest:
 
 
 def objective(p: Plan) -> Any:
+    import torch
+
     from vibench.engine.train import train
 
     def run_trial(trial: Any) -> float:
@@ -271,6 +269,7 @@ def objective(p: Plan) -> Any:
         params = {name: param.suggest(trial) for name, param in p.space.items()}
         run = trial_request(p, trial.number, params)
         trial.set_user_attr("trial_dir", str(run.out))
+        trial.set_user_attr("threads", torch.get_num_threads())
         try:
             result = train(run, progress=TrialProgress(trial))
         except optuna.TrialPruned:
@@ -306,34 +305,33 @@ def trial_line(t: Any) -> str:
     return f"trial {t.number}: {what}; {params}"
 
 
-def run_worker(p: Plan, worker: int, threads: int | None) -> None:
-    """One process's share: trials until the study holds ``--trials`` finished ones."""
+def run_worker(p: Plan, worker: int, threads: int | None, share: int) -> None:
+    """One process's ``share`` of the missing trials; it also stops once the study holds
+    ``--trials`` finished ones (other machines may work on the same storage)."""
     optuna = require_optuna()
     import torch
 
     if threads is not None:
         torch.set_num_threads(threads)
     study = open_study(p, create=True)
-    optuna.storages.fail_stale_trials(study)  # a killed process's running trial: failed, retried
     done = count_finished(study)
     # a different sampler stream per worker and per re-run, so no one repeats earlier samples
     study.sampler = optuna.samplers.TPESampler(seed=p.request.run.seed * 1_000_003 + done * 101
                                                + worker)
-    remaining = p.request.trials - done
-    if remaining <= 0:
+    if share <= 0 or done >= p.request.trials:
         return
     cb = optuna.study.MaxTrialsCallback(p.request.trials, states=finished_states())
 
     def report(study: Any, trial: Any) -> None:
         _say(p, trial_line(trial))
 
-    study.optimize(objective(p), n_trials=remaining, timeout=p.request.timeout,
+    study.optimize(objective(p), n_trials=share, timeout=p.request.timeout,
                    catch=(Exception,), callbacks=[cb, report])
 
 
-def _child(p: Plan, worker: int, threads: int) -> None:
+def _child(p: Plan, worker: int, threads: int, share: int) -> None:
     try:
-        run_worker(p, worker, threads)
+        run_worker(p, worker, threads, share)
     except VibenchError as exc:
         print(f"error: worker {worker}: {exc}", file=sys.stderr)
         sys.exit(1)
@@ -363,19 +361,27 @@ class TuneResult:
 
 def tune(req: TuneRequest) -> TuneResult:
     p = plan(req)
-    require_optuna()
+    optuna = require_optuna()
     study = open_study(p, create=True)  # checks the identity once, before any worker starts
-    _say(p, f"study '{p.name}': {count_finished(study)} of {req.trials} trials finished; "
-            f"storage {p.storage_url}")
+    running = {t.number for t in study.get_trials(deepcopy=False,
+                                                  states=(optuna.trial.TrialState.RUNNING,))}
+    optuna.storages.fail_stale_trials(study)  # a killed process's running trial: failed, retried
+    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.FAIL,)):
+        if t.number in running:
+            _say(p, trial_line(t) + " (retried with its parameters)")
+    done = count_finished(study)
+    _say(p, f"study '{p.name}': {done} of {req.trials} trials finished; storage {p.storage_url}")
+    missing = max(0, req.trials - done)
+    shares = [missing // req.jobs + (i < missing % req.jobs) for i in range(req.jobs)]
     if req.jobs == 1:
-        run_worker(p, 0, None)
-    else:
+        run_worker(p, 0, None, shares[0])
+    elif missing:
         import multiprocessing as mp
 
         ctx = mp.get_context("spawn")
         threads = thread_limit(req.jobs)
-        procs = [ctx.Process(target=_child, args=(p, i, threads), daemon=False)
-                 for i in range(req.jobs)]
+        procs = [ctx.Process(target=_child, args=(p, i, threads, share), daemon=False)
+                 for i, share in enumerate(shares) if share]
         for proc in procs:
             proc.start()
         for proc in procs:
