@@ -175,6 +175,7 @@ def test_tune_help_imports_neither_optuna_nor_torch():
     (["--pruner", "hyperband"], "unknown pruner 'hyperband'"),
     (["--timeout", "soon"], "--timeout soon: expected a duration"),
     (["--task", "apr"], "does not support task 'apr'"),
+    (["--storage", "nosuchdb://x"], "--storage nosuchdb://x: cannot open (NoSuchModuleError"),
 ])
 def test_bad_tune_options_are_one_line_errors(tiny, args, message):
     pytest.importorskip("optuna")
@@ -338,3 +339,36 @@ def test_parse_duration():
         [90, 90, 1800, 7200, 5400, None]
     with pytest.raises(VibenchError):
         parse_duration("2 days")
+
+
+def test_parallel_jobs_share_the_study_and_best_yaml_trains(tiny):
+    optuna = pytest.importorskip("optuna")
+    from vibench.tune.study import thread_limit
+
+    out = tiny / "tune"
+    cmd = [sys.executable, "-m", "vibench", "tune", "-m", "imunet", "-d", "tiny", "--trials", "2",
+           "--jobs", "2", "--out", str(out), "--study", "par", "--pruner", "none",
+           *(a for s in TRIAL_SETS for a in ("--set", s))]
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run(cmd, cwd=tiny, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "best parameters: " in proc.stdout
+    study = optuna.load_study(study_name="par", storage=f"sqlite:///{out / 'par' / 'study.db'}")
+    trials = study.trials
+    assert [t.state.name for t in trials] == ["COMPLETE", "COMPLETE"]  # no more than asked
+    assert [t.user_attrs["threads"] for t in trials] == [thread_limit(2)] * 2
+    a, b = trials
+    assert a.datetime_start < b.datetime_complete and b.datetime_start < a.datetime_complete, \
+        "the two trials ran one after the other, not in parallel processes"
+    assert a.params != b.params  # each worker samples its own stream
+
+    preset = out / "par" / "best.yaml"
+    res = runner.invoke(app, ["train", "-m", "imunet", "-d", "tiny", "--set", f"@{preset}",
+                              *(a for s in TRIAL_SETS for a in ("--set", s)), "--no-eval", "-q",
+                              "--out", str(tiny / "runs")])
+    assert res.exit_code == 0, res.output
+    config = json.loads((tiny / "runs" / "tiny" / "default" / "rpr" / "imunet" / "seed-0" /
+                         "config.json").read_text())
+    best = min(trials, key=lambda t: t.value)
+    assert config["engine"]["lr"] == best.params["lr"]
+    assert config["options"]["dropout"] == best.params["dropout"]
