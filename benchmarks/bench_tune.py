@@ -24,7 +24,6 @@ import argparse
 import math
 import statistics
 import sys
-import time
 from pathlib import Path
 
 METHOD = "apr-rpr-pgo"
@@ -66,9 +65,9 @@ def final_run(out: Path, label: str, seed: int, sets: list[str]) -> tuple[float,
     from vibench.engine.session import RunRequest
     from vibench.engine.train import train
 
-    req = RunRequest(method=METHOD, dataset="synthetic", seed=seed, out=out / "final" / label,
-                     sets=sets, quiet=True)
     run_dir = out / "final" / label / "synthetic" / "default" / "apr" / METHOD / f"seed-{seed}"
+    req = RunRequest(method=METHOD, dataset="synthetic", seed=seed, out=out / "final" / label,
+                     sets=sets, quiet=True, resume=(run_dir / "checkpoints" / "last.pt").exists())
     if (run_dir / "results.json").exists():
         records = json.loads((run_dir / "results.json").read_text())["records"]
         from vibench.engine.rundir import RunDir
@@ -103,12 +102,10 @@ def main() -> None:
     fixed = [*init_sets(args.out, args.scratch), f"epochs={args.epochs}", *args.sets]
     space = args.out / "space.yaml"
     space.write_text(SPACE)
-    t0 = time.perf_counter()
     result = tune(TuneRequest(run=RunRequest(method=METHOD, dataset="synthetic", sets=fixed),
                               trials=args.trials, space_file=str(space), out=str(args.out / "tune"),
                               study="loss-weights", jobs=args.jobs,
                               timeout=parse_duration(args.timeout)))
-    tune_s = time.perf_counter() - t0
     if result.best is None:
         sys.exit("no trial completed")
     best = {w: float(result.best.params[w]) for w in WEIGHTS}
@@ -117,6 +114,8 @@ def main() -> None:
     trials = optuna.load_study(study_name="loss-weights",
                                storage=result.plan.storage_url).get_trials(deepcopy=False)
     states = {s: sum(t.state.name.lower() == s for t in trials) for s in ("complete", "pruned", "fail")}
+    timed = [t for t in trials if t.datetime_start and t.datetime_complete]
+    trial_s = sum((t.datetime_complete - t.datetime_start).total_seconds() for t in timed)
 
     rows = []
     for label, weights in (("default", dict.fromkeys(WEIGHTS, 1.0)), ("tuned", best)):
@@ -125,8 +124,8 @@ def main() -> None:
         rows.append((label, weights, list(vals), list(tests)))
 
     print(f"\napr-rpr-pgo loss weights on synthetic: {len(trials)} trials "
-          f"({states['complete']} complete, {states['pruned']} pruned, {states['fail']} failed) in "
-          f"{tune_s:.0f} s of this run, {args.epochs} epoch(s) each; seeds {args.seeds}; "
+          f"({states['complete']} complete, {states['pruned']} pruned, {states['fail']} failed), "
+          f"{trial_s:.0f} s of trials, {args.epochs} epoch(s) each; seeds {args.seeds}; "
           f"{'from scratch' if args.scratch else 'from trained baselines'}; --set {' '.join(args.sets) or '-'}")
     print("\n| weights | gamma | alpha | beta | validation e_med,p [m] | test e_med,p [m] |")
     print("|---|---|---|---|---|---|")
