@@ -7,6 +7,7 @@ import csv
 import json
 import os
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
@@ -27,6 +28,8 @@ from vibench.tune.space import SpaceError, format_value, method_space, parse_spa
 runner = CliRunner()
 #: a trial of imunet on the tiny dataset: two epochs of two batches
 TRIAL_SETS = [*TINY_SETS, "epochs=2", "batch_size=8"]
+#: four epochs: long enough for a test to catch a trial running (killed mid-trial, overlapping)
+LONG_TRIAL_SETS = [*TINY_SETS, "epochs=4", "batch_size=8"]
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -216,22 +219,32 @@ def test_killed_study_resumes_to_its_trial_count_without_the_test_split(tiny):
     out = tiny / "tune"
     cmd = [sys.executable, "-m", "vibench", "tune", "-m", "imunet", "-d", "tiny", "--trials", "4",
            "--out", str(out), "--heartbeat", "1", "--pruner", "none", "--seed", "3",
-           *(a for s in TRIAL_SETS for a in ("--set", s))]
+           *(a for s in LONG_TRIAL_SETS for a in ("--set", s))]
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
     proc = subprocess.Popen(cmd, cwd=tiny, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
-    url = f"sqlite:///{(out / 'imunet-tiny-rpr' / 'study.db').resolve()}"
+    db = out / "imunet-tiny-rpr" / "study.db"
+    url = f"sqlite:///{db.resolve()}"
     states: list[str] = []
     deadline = time.monotonic() + 300
     try:
         while time.monotonic() < deadline and proc.poll() is None:
-            time.sleep(0.2)
-            try:
-                trials = optuna.load_study(study_name="imunet-tiny-rpr", storage=url).trials
-            except Exception:  # not created yet, or the writer holds the lock
+            time.sleep(0.05)
+            try:  # plain sqlite: quicker than Optuna, so the third trial is caught running
+                with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1) as con:
+                    states = [r[0] for r in con.execute("SELECT state FROM trials ORDER BY number")]
+                    beating = con.execute(
+                        "SELECT COUNT(*) FROM trials JOIN trial_heartbeats USING (trial_id) "
+                        "WHERE state = 'RUNNING'").fetchone()[0]
+                    sampled = con.execute(
+                        "SELECT COUNT(*) FROM trials JOIN trial_params USING (trial_id) "
+                        "WHERE state = 'RUNNING'").fetchone()[0]
+            except sqlite3.Error:  # not created yet, or the writer holds the lock
                 continue
-            states = [t.state.name for t in trials]
-            if states.count("COMPLETE") == 2 and "RUNNING" in states:
+            # mid-trial, training: Optuna finds a trial stale by its heartbeat, written just
+            # after the trial starts (a process killed before its first beat leaves it RUNNING),
+            # and retries it with the parameters it had sampled
+            if states.count("COMPLETE") == 2 and "RUNNING" in states and beating and sampled == 2:
                 os.kill(proc.pid, signal.SIGKILL)  # mid-trial: its heartbeat stops
                 break
     finally:
@@ -259,7 +272,7 @@ def test_killed_study_resumes_to_its_trial_count_without_the_test_split(tiny):
         config = json.loads((run_dir / "config.json").read_text())
         assert config["engine"]["lr"] == t.params["lr"]
         assert config["options"]["dropout"] == t.params["dropout"]
-        assert config["engine"]["epochs"] == 2 and config["test_sequences"] == ["s2"]
+        assert config["engine"]["epochs"] == 4 and config["test_sequences"] == ["s2"]
         assert t.value == pytest.approx(_best_val(run_dir), rel=1e-12)
         assert not (run_dir / "predictions").exists() and not (run_dir / "results.json").exists()
     assert len({json.dumps(t.params) for t in trials[:3]}) == 3
@@ -348,7 +361,7 @@ def test_parallel_jobs_share_the_study_and_best_yaml_trains(tiny):
     out = tiny / "tune"
     cmd = [sys.executable, "-m", "vibench", "tune", "-m", "imunet", "-d", "tiny", "--trials", "2",
            "--jobs", "2", "--out", str(out), "--study", "par", "--pruner", "none",
-           *(a for s in TRIAL_SETS for a in ("--set", s))]
+           *(a for s in LONG_TRIAL_SETS for a in ("--set", s))]
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
     proc = subprocess.run(cmd, cwd=tiny, env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
