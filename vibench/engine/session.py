@@ -47,6 +47,16 @@ def load_method(name: str) -> tuple[Any, type[Method]]:
     return spec, cls
 
 
+def method_task(spec: Any, cls: type[Method], task: str | None) -> str:
+    """``task``, or the method's default (its first), checked against the tasks it supports."""
+    tasks = tuple(spec.extra.get("tasks") or cls.tasks)
+    task = task or tasks[0]
+    if task not in tasks:
+        raise VibenchError(f"method '{spec.name}' does not support task '{task}' "
+                           f"(it supports: {', '.join(tasks)})")
+    return task
+
+
 def pick_device(name: str) -> Any:
     import torch
 
@@ -98,10 +108,11 @@ class Session:
                 self._opened[n] = self.loader.sequence(n)
         return [self._opened[n] for n in names]
 
-    def check_data(self) -> None:
-        """Open every sequence of the split (train, val and test) and read what the method uses,
-        so an unreadable file anywhere is reported before any training."""
-        for part in ("train", "val", "test"):
+    def check_data(self, test: bool = True) -> None:
+        """Open every sequence of the split (train, val and, unless ``test`` is False, test) and
+        read what the method uses, so an unreadable file anywhere is reported before any
+        training. Tuning passes ``test=False``: it never opens the test split."""
+        for part in ("train", "val", "test") if test else ("train", "val"):
             for seq in self.sequences(part):
                 seq.groundtruth  # noqa: B018 (reads and checks the file)
                 check_inputs(self.spec.name, self.method.inputs, seq)
@@ -160,11 +171,7 @@ def open_session(req: RunRequest) -> Session:
     from vibench.data.loaders import open_dataset
 
     spec, cls = load_method(req.method)
-    tasks = tuple(spec.extra.get("tasks") or cls.tasks)
-    task = req.task or tasks[0]
-    if task not in tasks:
-        raise VibenchError(f"method '{spec.name}' does not support task '{task}' "
-                           f"(it supports: {', '.join(tasks)})")
+    task = method_task(spec, cls, req.task)
     loader = open_dataset(req.dataset, data_root=req.data_root, user_file=req.datasets_file)
     split = loader.config.split(task, req.split)
     preset = req.preset or cfgmod.default_preset(loader.config.name)

@@ -246,8 +246,11 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     run = session.run
     _check_out(req.out, run.path)
     device = pick_device(req.device)
-    session.loader.prepare(progress=None)
-    session.check_data()
+    # without evaluation (tuning) the test split is never opened, so it need not be on disk
+    if req.evaluate or not all(session.loader.is_present(n)
+                               for n in (*session.split.train, *session.split.val)):
+        session.loader.prepare(progress=None)
+    session.check_data(test=req.evaluate)
     created = _first_missing(run.path)
     run.path.mkdir(parents=True, exist_ok=True)
     with run_lock(run.path):
