@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import difflib
 import math
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
-from vibench.errors import UnknownNameError, VibenchError
+from vibench.errors import InputFileError, UnknownNameError, VibenchError
 
 #: Engine keys, their defaults and meaning (``vibench train --set`` accepts these and the method's).
 ENGINE_DEFAULTS: dict[str, Any] = {
@@ -69,7 +71,6 @@ def parse_sets(items: list[str] | None, known: dict[str, Any]) -> dict[str, Any]
     out: dict[str, Any] = {}
     for item in items or []:
         if item.startswith("@"):
-            from vibench.tune.preset import read_preset
 
             out.update(read_preset(item[1:], lambda sets: parse_sets(sets, known)))
             continue
@@ -182,3 +183,38 @@ def _same_kind(value: Any, default: Any) -> bool:
 def close_key(key: str, known: dict[str, Any]) -> str | None:
     m = difflib.get_close_matches(key, known, n=1)
     return m[0] if m else None
+
+
+def format_value(value: Any) -> str:
+    """A value as ``--set key=value`` spells it (booleans lower case, floats exact)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def read_preset(path: str | Path, parse: Callable[[list[str]], dict[str, Any]]) -> dict[str, Any]:
+    """Values of a preset file, typed by ``parse`` (``parse_sets`` with the run's known keys);
+    a bad file or value is one error naming the file."""
+    import yaml
+
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InputFileError(path, f"cannot read the --set file ({exc.strerror or exc})") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        raise InputFileError(path, "not valid YAML", None if mark is None else mark.line + 1) from None
+    if not isinstance(data, dict):
+        raise InputFileError(path, "expected a mapping of --set keys to values")
+    sets = []
+    for key, value in data.items():
+        if not isinstance(value, (str, int, float, bool)):
+            raise InputFileError(path, f"field '{key}': expected a single value, got {value!r}")
+        sets.append(f"{key}={format_value(value)}")
+    try:
+        return parse(sets)
+    except VibenchError as exc:
+        raise InputFileError(path, str(exc)) from None

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from vibench.engine.config import format_value
 from vibench.errors import InputFileError, VibenchError
 
 KINDS = ("float", "int", "categorical")
@@ -59,15 +60,6 @@ class Param:
         if self.kind == "int":
             return trial.suggest_int(self.name, int(self.low), int(self.high), log=self.log)
         return trial.suggest_float(self.name, float(self.low), float(self.high), log=self.log)
-
-
-def format_value(value: Any) -> str:
-    """A value as ``--set key=value`` spells it (booleans lower case, floats exact)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
 
 
 def _is_number(value: Any) -> bool:
