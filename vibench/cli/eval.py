@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from vibench.cli._common import cli_errors, console
+from vibench.cli._common import check_output_file, check_output_folder, cli_errors, console
 
 _PROGRESS_MIN_FILES = 20
 
@@ -17,34 +17,6 @@ def _show_warnings(message, category, filename, lineno, file=None, line=None) ->
     import sys
 
     print(f"vibench: warning: {message}", file=sys.stderr)
-
-
-def _blocking_ancestor(path: Path) -> Path | None:
-    """The first existing ancestor of ``path`` that is not a folder (so nothing can be made there)."""
-    for parent in path.absolute().parents:
-        if parent.exists():
-            return None if parent.is_dir() else parent
-    return None
-
-
-def _check_output_file(path: Path, option: str) -> None:
-    from vibench.errors import VibenchError
-
-    if path.is_dir():
-        raise VibenchError(f"{option} {path}: is a folder; name a file (.json, .csv, .md or .tex)")
-    blocker = _blocking_ancestor(path)
-    if blocker is not None:
-        raise VibenchError(f"{option} {path}: {blocker} is a file, not a folder")
-
-
-def _check_output_folder(path: Path, option: str) -> None:
-    from vibench.errors import VibenchError
-
-    if path.exists() and not path.is_dir():
-        raise VibenchError(f"{option} {path}: is a file; name a folder for the result zips")
-    blocker = _blocking_ancestor(path)
-    if blocker is not None:
-        raise VibenchError(f"{option} {path}: {blocker} is a file, not a folder")
 
 
 def _check_number(value: float, option: str, *, positive: bool = False,
@@ -120,7 +92,7 @@ def eval_command(
 ) -> None:
     """Score estimate trajectories against ground truth with evo-compatible numbers."""
     from vibench.api import MetricOptions
-    from vibench.errors import UnknownNameError
+    from vibench.errors import UnknownNameError, VibenchError
     from vibench.evaluation import report
     from vibench.evaluation.evaluate import EvalSettings, evaluate, expand_estimates
     from vibench.io_utils import write_text_atomic
@@ -142,10 +114,15 @@ def eval_command(
 
         raise VibenchError(f"--align-frames must be at least 1, got {align_frames}")
     if out is not None:
-        _check_output_file(out, "--out")
-    out_fmt = report.format_from_suffix(str(out)) if out is not None else None
+        check_output_file(out, "--out", "a file (.json, .csv, .md or .tex)")
+    out_fmt = None
+    if out is not None:
+        try:
+            out_fmt = report.format_from_suffix(str(out))
+        except VibenchError as exc:
+            raise VibenchError(f"--out {out}: {exc}") from None
     if save_results is not None:
-        _check_output_folder(save_results, "--save-results")
+        check_output_folder(save_results, "--save-results", "the result zips")
     settings = EvalSettings(
         metrics=metric or ["ate"],
         align=align,

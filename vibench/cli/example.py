@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from vibench.cli._common import cli_errors
+from vibench.cli._common import check_output_folder, cli_errors
 
 
 @cli_errors
@@ -18,6 +18,7 @@ def example_command(
     """Write synthetic ground truth and estimates of three methods x three seeds x two sequences."""
     from vibench.examples import write_example
 
+    check_output_folder(folder, "FOLDER", "the example")
     files = write_example(folder)
     print(f"wrote {len(files)} estimates under {folder}/predictions and ground truth in {folder}/gt")
     print(f"next: vibench eval {folder}/predictions --gt {folder}/gt -m ate -m med "

@@ -9,7 +9,7 @@ from typing import Annotated, Any
 
 import typer
 
-from vibench.cli._common import cli_errors, console
+from vibench.cli._common import check_output_folder, cli_errors, console
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
 
@@ -53,6 +53,7 @@ def new_command(
     """Write a working method-plugin package NAME (pyproject, hook, method, test, README)."""
     from vibench.scaffold import PluginNames, new_plugin
 
+    check_output_folder(directory, "--dir", "the plugin package")
     target = new_plugin(name, directory)
     names = PluginNames.of(name)
     print(f"wrote {target} (module {names.module}, method {names.method})")

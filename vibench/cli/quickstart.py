@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from vibench.cli._common import cli_errors, console
+from vibench.cli._common import check_output_folder, cli_errors, console
 
 
 @cli_errors
@@ -28,8 +28,14 @@ def quickstart_command(
     import sys
 
     from vibench.cli.train import EpochProgress
+    from vibench import tables as table_formats
     from vibench.engine.quickstart import FUSION_PLAN, PLAN, baseline_init_sets, run_quickstart, tables
 
+    if fmt not in table_formats.FORMATS:  # before minutes of training, not after
+        from vibench.errors import UnknownNameError
+
+        raise UnknownNameError("format", fmt, table_formats.FORMATS)
+    check_output_folder(out, "--out", "the runs")
     t0 = time.perf_counter()
     records = run_quickstart(
         out, methods=method, seed=seed, device=device, quiet=quiet,

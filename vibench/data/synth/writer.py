@@ -426,7 +426,6 @@ def generate(out_root: str | Path, recipe: SynthRecipe, progress: Progress | Non
     recipe is an error unless ``overwrite``.
     """
     out_root = Path(out_root)
-    out_root.mkdir(parents=True, exist_ok=True)
     todo: list[str] = []
     for name in recipe.sequences:
         target = out_root / name
@@ -441,7 +440,8 @@ def generate(out_root: str | Path, recipe: SynthRecipe, progress: Progress | Non
                 "the generator); delete it, or run `vibench data synth --overwrite`, to regenerate it"
             )
         todo.append(name)
-    world = build_world(recipe) if todo else None
+    world = build_world(recipe) if todo else None  # reads --trajectory: fails before any write
+    out_root.mkdir(parents=True, exist_ok=True)
     counts = {n: frame_count(recipe, n, world) if n in todo else _written_frames(out_root / n)
               for n in recipe.sequences}
     total = sum(counts.values())
