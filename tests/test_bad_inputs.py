@@ -571,17 +571,20 @@ for _name, _edit, _names in [
     case(f"predict-config-{_name}")(_config_edit(_edit, _names))
 
 
-@case("predict-missing-checkpoint")
+# (best.pt alone may be rebuilt from last.pt after a crash between their writes: break both)
+@case("predict-missing-checkpoints")
 def _(w, d):
     run = _run_copy(w, d)
-    (run / "checkpoints" / "best.pt").unlink()
+    for which in ("best", "last"):
+        (run / "checkpoints" / f"{which}.pt").unlink()
     return _predict(run, names="best.pt")
 
 
-@case("predict-corrupt-checkpoint")
+@case("predict-corrupt-checkpoints")
 def _(w, d):
     run = _run_copy(w, d)
-    _bytes(run / "checkpoints" / "best.pt", BINARY)
+    for which in ("best", "last"):
+        _bytes(run / "checkpoints" / f"{which}.pt", BINARY)
     return _predict(run, names="best.pt")
 
 
@@ -629,6 +632,14 @@ def _(w, d):
     shutil.copytree(w.root / "tiny", root)
     _bytes(root / "s1" / "mav0" / "cam0" / "data.csv", BINARY)
     return Bad(["data", "check", "tiny", "--data-root", str(root)], "s1")
+
+
+@case("data-check-binary-sensor-yaml")
+def _(w, d):
+    root = d / "copy"
+    shutil.copytree(w.root / "tiny", root)
+    _bytes(root / "s2" / "mav0" / "cam0" / "sensor.yaml", BINARY)
+    return Bad(["data", "check", "tiny", "--data-root", str(root)], "s2")  # the report names it
 
 
 def _synth(d: Path, *extra: str, names: str, name: str = "synthetic") -> Bad:

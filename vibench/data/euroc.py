@@ -36,7 +36,7 @@ def read_sensor_yaml(path: Path) -> dict[str, Any]:
 
     if not path.exists():
         raise InputFileError(path, "no such file")
-    text = path.read_text(encoding="utf-8")
+    text = path.read_text(encoding="utf-8", errors="replace")  # binary: a YAML error naming it
     if text.startswith("%YAML"):
         text = text.split("\n", 1)[1] if "\n" in text else ""
     try:
@@ -67,7 +67,7 @@ def _csv_table(path: Path, ncols: int, what: str) -> tuple[np.ndarray, list[str]
         raise InputFileError(path, "no such file")
     stamps: list[int] = []
     rest: list[list[str]] = []
-    with open(path, encoding="utf-8") as fh:
+    with open(path, encoding="utf-8", errors="replace") as fh:
         for lineno, line in enumerate(fh, start=1):
             text = line.strip()
             if not text or text.startswith("#"):

@@ -63,7 +63,7 @@ def read_camera(folder: Path) -> CameraStream:
     if not stamps.exists():
         raise InputFileError(stamps, "no such file")
     t: list[float] = []
-    with open(stamps, encoding="utf-8") as fh:
+    with open(stamps, encoding="utf-8", errors="replace") as fh:
         for lineno, line in enumerate(fh, start=1):
             fields = line.split("#", 1)[0].replace(",", " ").split()
             if not fields:
