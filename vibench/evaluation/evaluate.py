@@ -163,6 +163,9 @@ def find_reference(gt_dir: Path, sequence: str, dataset: str | None = None,
                    datasets_file: str | None = None) -> Path:
     """The ground-truth file for ``sequence`` in a folder (by file stem or sub-folder name; a
     sequence's folder name from datasets.yaml, e.g. ``V1_02_medium`` for ``V1_02``, also counts)."""
+    from vibench.data.config import path_component
+
+    path_component(sequence, "sequence name (a '# sequence:' header or the file name)")
     hits = _reference_candidates(gt_dir, sequence)
     folders: list[str] = []
     if not hits:
