@@ -146,7 +146,11 @@ def synth_command(
             w, h = (int(v) for v in size.lower().split("x"))
         except ValueError:
             raise VibenchError(f"--size expects WxH, e.g. 64x64, got '{size}'") from None
+        if w < 8 or h < 8:
+            raise VibenchError(f"--size {size}: width and height must be at least 8 pixels")
         overrides.update(width=w, height=h)
+    if duration is not None and not duration > 0:  # nan too
+        raise VibenchError(f"--duration must be a positive number of seconds, got {duration}")
     for key, value in (("seed", seed), ("color", color), ("preset", preset), ("pace", pace),
                        ("duration_s", duration), ("exposure", exposure), ("blur", blur),
                        ("imu_noise", imu_noise),

@@ -112,6 +112,11 @@ def load_records(path: str | Path) -> list[dict[str, Any]]:
         raise InputFileError(path, "no such file") from None
     except json.JSONDecodeError as exc:
         raise InputFileError(path, f"not valid JSON ({exc.msg})", line=exc.lineno) from None
+    except UnicodeDecodeError:
+        raise InputFileError(path, "not a text file (binary, or not UTF-8); expected JSON "
+                                   "records") from None
+    except IsADirectoryError:
+        raise InputFileError(path, "is a folder, not a JSON record file") from None
     if isinstance(data, dict) and isinstance(data.get("records"), list):
         data = data["records"]
     if not isinstance(data, list) or not all(isinstance(r, dict) for r in data):
@@ -120,4 +125,9 @@ def load_records(path: str | Path) -> list[dict[str, Any]]:
         missing = [k for k in ("metric", "quantity") if k not in rec]
         if missing:
             raise InputFileError(path, f"record {i} lacks field(s) {', '.join(missing)}")
+        for key in STAT_KEYS:  # a number, or null (NaN as written by to_json)
+            value = rec.get(key)
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            if value is not None and not number:
+                raise InputFileError(path, f"record {i} field '{key}' is {value!r}, not a number")
     return data
