@@ -136,6 +136,16 @@ YAML_CASES: dict[str, Callable[[World, Path], Path]] = {
     "zero-bytes-top-level-text": lambda w, d: _text(d / "bad.yaml", "just words\n"),
 }
 
+YAML_CASES.update({
+    "sequence-folder-escapes": lambda w, d: _yaml_with(w, d, "sequences: ['s1', 's2']",
+                                                       "sequences: {s1: ../../s1, s2: s2}"),
+    "sequence-name-with-slash": lambda w, d: _yaml_with(w, d, "sequences: ['s1', 's2']",
+                                                        "sequences: {a/s1: s1, s2: s2}"),
+    "split-name-with-slash": lambda w, d: _yaml_with(w, d, "apr: {default:", "apr: {de/fault:"),
+    "folder-name-absolute": lambda w, d: _yaml_with(w, d, "sequences: ['s1', 's2']",
+                                                    "sequences: {s1: /etc, s2: s2}"),
+})
+
 for _name, _make in YAML_CASES.items():
     case(f"datasets-yaml-{_name}")(lambda w, d, _make=_make: _datasets(_make(w, d)))
 
@@ -254,6 +264,21 @@ def _(w, d):
     poses = _text(d / "poses.txt", "1 0 0 0 0 1 0 0 0 0 1 0\n" * 3)
     return _eval(w, poses, "--est-format", "kitti", "--est-times", str(d / "times.txt"),
                  names="times.txt")
+
+
+@case("eval-sequence-header-escapes")
+def _(w, d):
+    (d / "gts").mkdir()
+    est = _text(d / "est.tum", "# sequence: ../../etc/passwd\n" + w.est.read_text())
+    return _eval(w, est, gt=d / "gts", names="sequence")
+
+
+@case("eval-datasets-env-binary")
+def _(w, d):
+    os.environ["VIBENCH_DATASETS"] = str(_bytes(d / "env.yaml", BINARY))  # restored by the test
+    est = _text(d / "est.tum", "# dataset: tiny\n# sequence: s2\n" + w.est.read_text())
+    out = d / "results.json"
+    return Bad(["eval", str(est), "--out", str(out)], "env.yaml", [out])
 
 
 @case("eval-gt-missing")
@@ -512,6 +537,16 @@ def _predict(run: Path, *extra: str, names: str) -> Bad:
     return Bad(["predict", str(run), *extra], names, [run / "predictions"])
 
 
+@case("predict-config-datasets-file-missing")
+def _(w, d):
+    run = _run_copy(w, d)
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["datasets_file"] = str(d / "gone.yaml")
+    (run / "config.json").write_text(json.dumps(cfg))
+    os.environ.pop("VIBENCH_DATASETS")  # restored by the test
+    return _predict(run, names="gone.yaml")
+
+
 @case("predict-missing-folder")
 def _(w, d):
     return _predict(d / "norun", names="norun")
@@ -709,6 +744,11 @@ def _(w, d):
 def _(w, d):
     return Bad(["plugins", "new", "vibench-9 lives", "--dir", str(d)], "vibench-9 lives",
                [d / "vibench-9 lives"])
+
+
+@case("plugins-new-empty-name")
+def _(w, d):
+    return Bad(["plugins", "new", "", "--dir", str(d)], "name", [d / "pyproject.toml"])
 
 
 @case("plugins-new-shadows-vibench")
