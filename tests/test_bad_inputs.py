@@ -815,6 +815,80 @@ def _(w, d):
                process=True)
 
 
+# ------------------------------------------------------------------------------ bench, plot, report, tune
+# (registered where the command exists: they come with their own branches)
+
+
+def _has(*path: str) -> bool:
+    import click
+    import typer
+
+    cmd: click.Command | None = typer.main.get_command(app)
+    for name in path:
+        cmd = cmd.commands.get(name) if isinstance(cmd, click.Group) else None
+    return cmd is not None
+
+
+if _has("bench"):
+    @case("bench-experiment-binary")
+    def _(w, d):
+        path = _bytes(d / "exp.yaml", BINARY)
+        return Bad(["bench", str(path), "--dry-run", "--out", str(d / "b")], "exp.yaml", [d / "b"])
+
+    @case("bench-experiment-missing")
+    def _(w, d):
+        return Bad(["bench", str(d / "absent.yaml"), "--dry-run", "--out", str(d / "b")],
+                   "absent.yaml", [d / "b"])
+
+    @case("bench-status-missing-folder")
+    def _(w, d):
+        return Bad(["bench", "status", str(d / "nobench")], "nobench")
+
+
+if _has("plot"):
+    def _figure(*args: str, names: str) -> Callable[[World, Path], Bad]:
+        def build(w: World, d: Path) -> Bad:
+            out = d / "fig.png"
+            binary = _bytes(d / "binary.tum", BINARY)
+            records = _bytes(d / "results.json", BINARY)
+            real = [a.format(binary=binary, records=records, gt=w.gt, d=d) for a in args]
+            return Bad(["plot", *real, "--out", str(out)], names, [out])
+
+        return build
+
+    for _name, _args, _names in [
+        ("traj-binary-estimate", ["traj", "{binary}", "--gt", "{gt}"], "binary.tum"),
+        ("error-binary-estimate", ["error", "{binary}", "--gt", "{gt}"], "binary.tum"),
+        ("box-binary-results", ["box", "{records}"], "results.json"),
+        ("robustness-binary-results", ["robustness", "{records}"], "results.json"),
+        ("curves-missing-run", ["curves", "{d}/norun"], "norun"),
+        ("uncertainty-missing-run", ["uncertainty", "{d}/norun"], "norun"),
+        ("gates-missing-run", ["gates", "{d}/norun"], "norun"),
+    ]:
+        if _has("plot", _name.split("-")[0]):
+            case(f"plot-{_name}")(_figure(*_args, names=_names))
+
+
+if _has("report"):
+    @case("report-missing-folder")
+    def _(w, d):
+        return Bad(["report", str(d / "nothing"), "--out", str(d / "r.html")], "nothing",
+                   [d / "r.html"])
+
+
+if _has("tune"):
+    @case("tune-space-binary")
+    def _(w, d):
+        space = _bytes(d / "space.yaml", BINARY)
+        return Bad(["tune", "-m", "imunet", "-d", "tiny", "--space", str(space), "--trials", "1",
+                    "--out", str(d / "tune")], "space.yaml", [d / "tune"])
+
+    if _has("tune", "show"):
+        @case("tune-show-missing-study")
+        def _(w, d):
+            return Bad(["tune", "show", str(d / "nostudy")], "nostudy")
+
+
 # ------------------------------------------------------------------------------ the world and the test
 
 
