@@ -820,12 +820,11 @@ def _(w, d):
 
 
 def _has(*path: str) -> bool:
-    import click
     import typer
 
-    cmd: click.Command | None = typer.main.get_command(app)
+    cmd = typer.main.get_command(app)
     for name in path:
-        cmd = cmd.commands.get(name) if isinstance(cmd, click.Group) else None
+        cmd = getattr(cmd, "commands", {}).get(name)  # a group (typer vendors click's classes)
     return cmd is not None
 
 
@@ -963,14 +962,12 @@ def test_bad_input_gives_one_line_error(world, tmp_path, monkeypatch, name):
 
 def _command_names() -> list[str]:
     """Every command and subcommand of ``vibench``, as case-name prefixes (``data-check``)."""
-    import click
     import typer
 
     names = []
     for name, cmd in typer.main.get_command(app).commands.items():
-        names.append(name)
-        if isinstance(cmd, click.Group):
-            names += [f"{name}-{sub}" for sub in cmd.commands]
+        names += [name, *(f"{name}-{sub}" for sub in getattr(cmd, "commands", {}))]
+    assert {"data-check", "data-synth", "plugins-new"} <= set(names), names
     return names
 
 
