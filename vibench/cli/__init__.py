@@ -12,7 +12,7 @@ import typer
 
 from vibench import __version__
 from vibench.cli import eval as eval_cmd
-from vibench.cli import bench, data, example, listing, quickstart, table, train
+from vibench.cli import bench, data, example, listing, quickstart, table, train, tune
 from vibench.cli import plot, report
 from vibench.cli._help import ReadableGroup
 
@@ -52,6 +52,7 @@ app.command("eval", rich_help_panel="Evaluate")(eval_cmd.eval_command)
 app.command("table", rich_help_panel="Evaluate")(table.table_command)
 app.command("example", rich_help_panel="Evaluate")(example.example_command)
 app.add_typer(data.app, name="data", rich_help_panel="Data", cls=ReadableGroup)
+app.add_typer(tune.app, name="tune", rich_help_panel="Train", cls=ReadableGroup)
 app.add_typer(plot.app, name="plot", rich_help_panel="Evaluate", cls=ReadableGroup)
 app.command("report", rich_help_panel="Evaluate")(report.report_command)
 app.add_typer(listing.plugins_app, name="plugins", rich_help_panel="Plugins", cls=ReadableGroup)
