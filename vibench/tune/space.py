@@ -187,6 +187,8 @@ def read_space_file(path: str | Path, method_cls: Any) -> dict[str, Param]:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise InputFileError(path, f"cannot read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise InputFileError(path, "not a text file (binary, or not UTF-8); expected YAML") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
