@@ -453,7 +453,6 @@ def generate(out_root: str | Path, recipe: SynthRecipe, progress: Progress | Non
     (the generator's own output, e.g. after a version bump) and still refuses foreign folders.
     """
     out_root = Path(out_root)
-    out_root.mkdir(parents=True, exist_ok=True)
     todo: list[str] = []
     stale = set(stale_sequences(out_root, recipe)) if regenerate else set()
     for name in recipe.sequences:
@@ -469,7 +468,8 @@ def generate(out_root: str | Path, recipe: SynthRecipe, progress: Progress | Non
                 "the generator); delete it, or run `vibench data synth --overwrite`, to regenerate it"
             )
         todo.append(name)
-    world = build_world(recipe) if todo else None
+    world = build_world(recipe) if todo else None  # reads --trajectory: fails before any write
+    out_root.mkdir(parents=True, exist_ok=True)
     counts = {n: frame_count(recipe, n, world) if n in todo else _written_frames(out_root / n)
               for n in recipe.sequences}
     total = sum(counts.values())
