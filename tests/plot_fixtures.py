@@ -53,7 +53,9 @@ def make_runs(root: Path, mp: pytest.MonkeyPatch) -> dict[str, Path]:
     from vibench.engine.session import RunRequest
     from vibench.engine.train import train
 
-    mp.setenv("VIBENCH_DATASETS", str(write_tiny_dataset(root)))
+    # IMU readings that vary: with the default constant stream and a barely trained visual trunk a
+    # model's positions can be constant, and its se3-aligned ATE NaN (degenerate alignment)
+    mp.setenv("VIBENCH_DATASETS", str(write_tiny_dataset(root, imu_noise=0.5)))
     mp.setenv("VIBENCH_CACHE", str(root / "cache"))
     mp.setenv("VIBENCH_LOAD_PLUGINS", "")
     out = root / "runs"
