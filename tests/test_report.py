@@ -122,3 +122,122 @@ def test_report_bad_input(tmp_path):
     one_line_error(run("report", empty, "--out", out), "results.json:1", "not valid JSON")
     one_line_error(run("report", empty / "results.json", "--out", out), "not a folder")
     assert not out.exists() and not list(tmp_path.glob(".r.html*"))
+
+
+# ----------------------------------------------------------------------------- statistics
+
+SEQUENCES = ("S1", "S2")
+
+
+def _bench_run(out: Path, task: str, method: str, seed: int, ate: dict[str, float]) -> None:
+    """A run folder of a bench (``runs/<dataset>/<split>/<task>/<method>/seed-<n>``) as
+    ``vibench bench`` leaves it: config.json and results.json of ATE translation."""
+    run_dir = out / "runs" / "synthetic" / "default" / task / method / f"seed-{seed}"
+    run_dir.mkdir(parents=True)
+    config = {"method": method, "method_source": "vibench", "dataset": "synthetic",
+              "split": "default", "task": task, "seed": seed, "engine": {"lr": 3e-4, "epochs": 1},
+              "options": {}, "dataset_fingerprint": "abc"}
+    (run_dir / "config.json").write_text(json.dumps(config))
+    records = [{"estimate": str(run_dir / "predictions" / f"{seq}.tum"), "sequence": seq,
+                "label": seq, "method": method, "dataset": "synthetic", "task": task,
+                "seed": seed, "metric": "ate", "quantity": "translation", "unit": "m",
+                "primary_stat": "rmse", "rmse": value, "align": "se3", "sync": "nearest",
+                "max_diff": 0.01} for seq, value in ate.items()]
+    (run_dir / "results.json").write_text(json.dumps({"method": method, "task": task,
+                                                      "seed": seed, "records": records}))
+
+
+#: ATE rmse per seed (0, 1, 2) and sequence: concat halves posenet's error; vinet is imunet's
+#: within noise (its gain interval includes 1); flownet is only in seeds 0 and 1.
+BENCH = {
+    ("apr", "posenet"): {"S1": (1.0, 1.2, 0.8), "S2": (2.0, 2.0, 2.2)},
+    ("apr", "concat"): {"S1": (0.5, 0.6, 0.4), "S2": (1.0, 1.0, 1.1)},
+    ("rpr", "imunet"): {"S1": (1.0, 1.2, 0.8), "S2": (2.0, 1.8, 2.2)},
+    ("rpr", "flownet"): {"S1": (3.0, 3.2), "S2": (4.0, 4.4)},
+    ("rpr", "vinet"): {"S1": (1.1, 1.0, 0.9), "S2": (2.1, 1.9, 2.2)},
+}
+
+
+@pytest.fixture
+def bench_folder(tmp_path):
+    out = tmp_path / "bench"
+    for (task, method), values in BENCH.items():
+        for seed in range(len(values["S1"])):
+            _bench_run(out, task, method, seed, {s: values[s][seed] for s in SEQUENCES})
+    (out / "bench.json").write_text(json.dumps({"experiment": "smoke.yaml", "name": "smoke",
+                                                "runs": []}))
+    return out
+
+
+def _tables_part(text: str) -> str:
+    return text[text.index('id="tables"'):text.index('id="runs"')]
+
+
+def test_report_of_a_bench_folder_shows_intervals_average_and_comparisons(bench_folder, tmp_path):
+    from vibench import stats
+
+    out = tmp_path / "bench.html"
+    res = run("report", bench_folder, "--out", out)
+    assert res.exit_code == 0, res.output
+    text = out.read_text(encoding="utf-8")
+    assert "14 run(s), 28 result record(s)" in text and text.count("<details>") == 14
+    part = _tables_part(text)
+    # the 95 % bootstrap interval of a cell, as vibench.stats computes it
+    low, high = stats.bootstrap_ci([BENCH[("apr", "posenet")]["S1"]], 95)
+    assert f"<td class=\"num worst\">1.000 ± 0.200 [{low:.3f}, {high:.3f}]</td>" in part
+    assert "95% bootstrap interval of the mean" in part
+    # the average over sequences: per seed the mean over S1 and S2, then over seeds
+    assert part.count('<th class="avg">average over sequences</th>') == 2  # apr, rpr
+    avg = [np.mean([BENCH[("apr", "concat")][s][k] for s in SEQUENCES]) for k in range(3)]
+    assert f"{np.mean(avg):.3f} ± {np.std(avg, ddof=1):.3f} [" in part
+    # flownet has two seeds where the others have three
+    assert "<th>flownet †</th>" in part
+    # apr: concat against posenet, twice better on every paired cell
+    assert "gain vs posenet" in part
+    assert '<th>concat</th><td class="num">2.00x [2.00, 2.00]</td><td class="num">1.00</td>' \
+           '<td class="num">6</td>' in part
+    # rpr: against imunet (vinet within noise: n.s.) and against flownet (both better)
+    assert "gain vs imunet" in part and "gain vs flownet" in part
+    vinet = re.search(r'<th>vinet</th><td class="num ns">([\d.]+)x \[([\d.]+), ([\d.]+)\] n\.s\.'
+                      r'</td><td class="num ns">([\d.]+)</td><td class="num ns">6</td>', part)
+    assert vinet, part
+    gain, low, high, p_better = map(float, vinet.groups())
+    imunet, vi = BENCH[("rpr", "imunet")], BENCH[("rpr", "vinet")]
+    want = sum(map(np.mean, imunet.values())) / sum(map(np.mean, vi.values()))
+    assert gain == pytest.approx(want, abs=0.005)
+    assert low < 1.0 < high
+    assert p_better == pytest.approx(1.5 / 6, abs=0.005)  # better in S1 seed 2, tied in S1 seed 1
+    assert "n.s.: the interval includes 1. P(better): share of the paired cells" in part
+    # imunet against flownet on the 2 seeds x 2 sequences both have
+    flownet = BENCH[("rpr", "flownet")]
+    want = (sum(map(np.mean, flownet.values()))
+            / sum(np.mean(v[:2]) for v in imunet.values()))
+    assert f'<th>imunet</th><td class="num">{want:.2f}x [' in part
+    assert re.search(r'<th>flownet</th><td class="num">0\.\d\dx \[[\d.]+, [\d.]+\]</td>'
+                     r'<td class="num">0.00</td><td class="num">4</td>', part)
+    assert part.count("gain vs") == 3
+
+    # --baseline replaces the defaults; a name no record has is a one-line error, nothing written
+    res = run("report", bench_folder, "--out", out, "--baseline", "concat")
+    assert res.exit_code == 0, res.output
+    part = _tables_part(out.read_text(encoding="utf-8"))
+    assert "gain vs concat" in part
+    assert "gain vs posenet" not in part and "gain vs imunet" not in part
+    assert '<th>posenet</th><td class="num">0.50x [0.50, 0.50]</td>' in part
+    other = tmp_path / "other.html"
+    one_line_error(run("report", bench_folder, "--out", other, "--baseline", "posent"),
+                   "no records have method 'posent'", "did you mean 'posenet'?")
+    assert not other.exists()
+
+
+def test_report_of_single_runs_has_no_intervals(bench_folder, tmp_path):
+    for seed_dir in bench_folder.glob("runs/*/*/*/*/seed-[12]"):
+        shutil.rmtree(seed_dir)
+    out = tmp_path / "one.html"
+    assert run("report", bench_folder, "--out", out).exit_code == 0
+    part = _tables_part(out.read_text(encoding="utf-8"))
+    assert "bootstrap" not in part and "average over sequences" not in part and "±" not in part
+    assert ('<th>posenet</th><td class="num worst">1.000</td><td class="num worst">2.000</td>'
+            '</tr>') in part  # seed 0 alone
+    assert "no paired comparison with posenet: one run per cell (it needs several seeds)" in part
+    assert "gain vs" not in part

@@ -1075,6 +1075,13 @@ def comparison_caption(comp: Comparison) -> str:
     )
 
 
+def comparison_cells(comp: Comparison, method: str, quantity: str, decimals: int = 2) -> list[str]:
+    """The texts of one method and quantity in a comparison table: gain with its interval (and
+    "n.s."), P(better), pairs."""
+    p = comp.results[(method, quantity)]
+    return [_gain_text(p, decimals), _fmt(p.p_better, 2) if p.pairs else MISSING, str(p.pairs)]
+
+
 def comparison_markdown(comp: Comparison, decimals: int = 2) -> str:
     qs = comp.table.quantities
     header = ["method"]
@@ -1086,9 +1093,7 @@ def comparison_markdown(comp: Comparison, decimals: int = 2) -> str:
     for m in comp.methods:
         cells = [_md_escape(m)]
         for q in qs:
-            p = comp.results[(m, q)]
-            cells += [_gain_text(p, decimals), _fmt(p.p_better, 2) if p.pairs else MISSING,
-                      str(p.pairs)]
+            cells += comparison_cells(comp, m, q, decimals)
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -1107,9 +1112,7 @@ def comparison_latex(comp: Comparison, decimals: int = 2) -> str:
     for m in comp.methods:
         cells = [latex_escape(m)]
         for q in qs:
-            p = comp.results[(m, q)]
-            cells += [latex_escape(_gain_text(p, decimals)),
-                      _fmt(p.p_better, 2) if p.pairs else MISSING, str(p.pairs)]
+            cells += [latex_escape(c) for c in comparison_cells(comp, m, q, decimals)]
         lines.append(" & ".join(cells) + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
     return "\n".join(lines) + "\n"

@@ -20,12 +20,20 @@ def report_command(
     metric: Annotated[list[str] | None, typer.Option(
         "--metric", "-m", help="Metrics of the tables (repeatable). [default: all in the records]")] = None,
     title: Annotated[str | None, typer.Option(help="Page title. [default: the folder's name]")] = None,
+    baseline: Annotated[list[str] | None, typer.Option(
+        "--baseline", metavar="NAME", help="Compare each task's methods with this one, where the "
+        "task has it (repeatable). [default: posenet for apr; imunet and flownet for rpr]")] = None,
 ) -> None:
     """Tables, trajectories, training curves, box plots, robustness and gate figures, and each
-    run's configuration, in one HTML file (figures inlined; no network, no JavaScript)."""
+    run's configuration, in one HTML file (figures inlined; no network, no JavaScript).
+
+    Where runs of several seeds share a cell, the tables show the 95 % bootstrap interval of
+    each cell and the average over sequences, and each task's methods are compared with its
+    baselines (gain, interval, "n.s.", probability of improvement), as vibench table --ci 95
+    --average --baseline NAME shows them."""
     from vibench.io_utils import write_text_atomic
     from vibench.plot.report import build_report
 
-    html = build_report(folder, metrics=metric, title=title)
+    html = build_report(folder, metrics=metric, title=title, baselines=baseline)
     write_text_atomic(out, html)
     typer.echo(f"wrote {out}", err=True)

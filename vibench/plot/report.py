@@ -2,12 +2,16 @@
 of records (``results.json``, ``vibench eval --out``), with the estimates they scored.
 
 The page holds the tables of ``vibench table`` (:func:`vibench.tables.pivot`, its cell texts and
-best/worst marks, rendered as HTML), trajectory figures per dataset and sequence (the estimates of
-the records, aligned as they were scored), training curves, box plots, robustness, gate and
-uncertainty figures where the data exist, and each run's configuration in a ``<details>``
-element. Figures are inline SVG; there are no scripts, style sheets or images to fetch, so the
-file opens offline and can be mailed as it is. A figure that cannot be drawn (a missing
-estimate file, say) is replaced by a one-line note; the rest of the page is still written.
+best/worst marks, rendered as HTML) with the statistics of ``vibench table --ci 95 --average
+--baseline NAME`` where runs of several seeds share a cell: the 95 % bootstrap interval of each
+cell, the average over sequences, and per task a paired comparison with the single-modality
+baselines in the records (:data:`DEFAULT_BASELINES`, or those asked for). Then trajectory
+figures per dataset and sequence (the estimates of the records, aligned as they were scored),
+training curves, box plots, robustness, gate and uncertainty figures where the data exist, and
+each run's configuration in a ``<details>`` element. Figures are inline SVG; there are no
+scripts, style sheets or images to fetch, so the file opens offline and can be mailed as it is. A
+figure that cannot be drawn (a missing estimate file, say) is replaced by a one-line note; the
+rest of the page is still written.
 """
 
 from __future__ import annotations
@@ -28,6 +32,10 @@ from vibench.plot.inputs import Run, find_runs
 
 #: Estimates per trajectory figure: the first seed of each method, at most this many methods.
 MAX_TRAJECTORIES = 12
+#: Level (percent) of the bootstrap intervals, shown where a cell aggregates several runs.
+CI_LEVEL = 95.0
+#: The single-modality baselines each task's methods are compared with, where their records are.
+DEFAULT_BASELINES = {"apr": ("posenet",), "rpr": ("imunet", "flownet")}
 
 _CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",Helvetica,Arial,sans-serif;margin:2em auto;
@@ -37,6 +45,7 @@ h3{font-size:1.05em;margin-top:1.5em}
 table{border-collapse:collapse;margin:.5em 0 1.5em;font-size:.9em}
 th,td{border:1px solid #ccc;padding:.25em .6em}td.num{text-align:right;font-variant-numeric:tabular-nums}
 th{background:#f3f3f3}td.best{font-weight:bold}td.worst{font-style:italic;color:#8a1c1c}
+.avg{border-left:2px solid #888}td.ns{color:#777}
 p.caption{color:#555;font-size:.9em;margin-bottom:.2em}
 figure{margin:1em 0}figure svg{max-width:100%;height:auto}figcaption{color:#555;font-size:.9em}
 details{margin:.3em 0}summary{cursor:pointer}pre{background:#f7f7f7;padding:.6em;overflow:auto;
@@ -94,24 +103,49 @@ def _anchor(*parts: str) -> str:
 
 
 def table_html(table: Any, decimals: int = 3, higher_is_better: bool = False) -> str:
-    """A :class:`vibench.tables.Table` as an HTML table, with the marks and caption of
-    ``vibench table`` (best bold, worst italics)."""
+    """A :class:`vibench.tables.Table` (methods as rows) as an HTML table, with the cell texts,
+    marks and caption of ``vibench table`` (best bold, worst italics; its bootstrap intervals and
+    average column when the table has them; † and ‡ on the method labels)."""
     from vibench import tables
 
     single = len(table.quantities) == 1
-    head = [table.rows] + [c if single else f"{c} {tables._quantity_header(table, q)}"
-                           for c, q in table.columns]
+    avg = (lambda col: ' class="avg"' if col == table.average else "")
+    head = "".join(f"<th{avg(c)}>{_e(c if single else f'{c} {tables._quantity_header(table, q)}')}"
+                   "</th>" for c, q in table.columns)
     better = "highest" if higher_is_better else "lowest"
     caption = f"{tables.describe(table)} Bold: best ({better}) per column; italics: worst."
-    out = [f'<p class="caption">{_e(caption)}</p><table><thead><tr>'
-           + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr></thead><tbody>"]
-    column_marks = [tables.marks(table, c, q, decimals, higher_is_better) for c, q in table.columns]
+    out = [f'<p class="caption">{_e(caption)}</p><table><thead><tr><th>{_e(table.rows)}</th>'
+           f"{head}</tr></thead><tbody>"]
+    best, worst = tables.table_marks(table, decimals, higher_is_better)
     for row in table.row_labels:
-        cells = [f"<th>{_e(row)}</th>"]
-        for (col, q), (best, worst) in zip(table.columns, column_marks, strict=True):
-            text = tables.cell_text(table.cell(row, col, q), table.aggregate, decimals)
-            cls = "num best" if row in best else "num worst" if row in worst else "num"
+        cells = [f"<th>{_e(tables._method_label(table, row))}</th>"]
+        for col, q in table.columns:
+            text = tables.cell_text(table.cell(row, col, q), table.aggregate, decimals, table.ci)
+            key = (row, col, q)
+            cls = "num best" if key in best else "num worst" if key in worst else "num"
+            cls += " avg" if col == table.average else ""
             cells.append(f'<td class="{cls}">{_e(text)}</td>')
+        out.append("<tr>" + "".join(cells) + "</tr>")
+    out.append("</tbody></table>")
+    return "".join(out)
+
+
+def comparison_html(comp: Any, decimals: int = 2) -> str:
+    """A :class:`vibench.tables.Comparison` as an HTML table, with the caption and cell texts of
+    ``vibench table --baseline`` (gain, its interval, "n.s." greyed, P(better), pairs)."""
+    from vibench import tables
+
+    qs = comp.table.quantities
+    head = "".join(f"<th>{_e(('' if len(qs) == 1 else f'{q} ') + h)}</th>" for q in qs
+                   for h in (f"gain vs {comp.baseline}", "P(better)", "pairs"))
+    out = [f'<p class="caption">{_e(tables.comparison_caption(comp))}</p><table><thead><tr>'
+           f"<th>method</th>{head}</tr></thead><tbody>"]
+    for m in comp.methods:
+        cells = [f"<th>{_e(m)}</th>"]
+        for q in qs:
+            ns = "" if comp.results[(m, q)].significant else " ns"
+            cells += [f'<td class="num{ns}">{_e(t)}</td>'
+                      for t in tables.comparison_cells(comp, m, q, decimals)]
         out.append("<tr>" + "".join(cells) + "</tr>")
     out.append("</tbody></table>")
     return "".join(out)
@@ -171,8 +205,11 @@ def _trajectory_choices(records: list[dict[str, Any]]) -> dict[tuple[str, str, s
 
 
 def build_report(folder: str | Path, metrics: Sequence[str] | None = None,
-                 title: str | None = None) -> str:
-    """The HTML page of ``folder``; raises :class:`VibenchError` when it holds nothing to show."""
+                 title: str | None = None, baselines: Sequence[str] | None = None) -> str:
+    """The HTML page of ``folder``; raises :class:`VibenchError` when it holds nothing to show.
+
+    ``baselines``: the methods every task's methods are compared with, where a task has them
+    (default: :data:`DEFAULT_BASELINES`); a name no record has is an error."""
     folder = Path(folder)
     if not folder.exists():
         raise InputFileError(folder, "no such folder")
@@ -184,11 +221,13 @@ def build_report(folder: str | Path, metrics: Sequence[str] | None = None,
     if not runs and not records:
         raise VibenchError(f"{folder}: no runs (config.json) and no result records "
                            "(results.json, vibench eval --out) to report")
+    if baselines:
+        _check_baselines(records, baselines)
     page = Page(title or f"vibench report: {folder.resolve().name}")
     page.add(f"<p>{len(runs)} run(s), {len(records)} result record(s) under "
              f"<code>{_e(folder)}</code>.</p>")
     if records:
-        _tables(page, records, metrics)
+        _tables(page, records, metrics, baselines or None)
         _trajectories(page, records)
         _boxes(page, records, metrics)
     if runs:
@@ -213,19 +252,69 @@ def _metrics_of(records: list[dict[str, Any]], wanted: Sequence[str] | None) -> 
     return [m for m in wanted if m in present]
 
 
-def _tables(page: Page, records: list[dict[str, Any]], wanted: Sequence[str] | None) -> None:
+def _check_baselines(records: list[dict[str, Any]], names: Sequence[str]) -> None:
+    from vibench.tables import NotInResultsError
+
+    methods = list(dict.fromkeys(str(r.get("method")) for r in records))
+    for name in names:
+        if not any(_is_method(m, name) for m in methods):
+            raise NotInResultsError("method", name, methods, "records", "methods")
+
+
+def _is_method(label: str, name: str) -> bool:
+    """Whether a method label is ``name`` or one of its configurations or corruptions."""
+    return label == name or label.startswith((f"{name} (", f"{name} ["))
+
+
+def _stats_table(records: list[dict[str, Any]], metric: str) -> Any:
+    """The table of ``vibench table``; where a cell aggregates several runs, with the bootstrap
+    intervals and (over two or more sequences) the average over sequences."""
     from vibench import tables
 
+    table = tables.pivot(records, "method", "sequence", metric)
+    if not table.aggregated:
+        return table
+    return tables.pivot(records, "method", "sequence", metric, ci=CI_LEVEL,
+                        average=len(table.col_labels) > 1)
+
+
+def _tables(page: Page, records: list[dict[str, Any]], wanted: Sequence[str] | None,
+            baselines: Sequence[str] | None) -> None:
     page.section("tables", "Tables")
     for (dataset, task), group in _by(records, _group_key).items():
         page.add(f"<h3>{_e(dataset)} · {_e(task)}</h3>")
+        names = baselines if baselines is not None else DEFAULT_BASELINES.get(task, ())
         for metric in _metrics_of(group, wanted):
             try:
-                table = tables.pivot(group, "method", "sequence", metric)
+                table = _stats_table(group, metric)
             except VibenchError as exc:
                 page.note(f"{metric}: no table ({exc})")
                 continue
-            page.add(table_html(table, higher_is_better=_higher_is_better(metric)))
+            higher = _higher_is_better(metric)
+            page.add(table_html(table, higher_is_better=higher))
+            for name in names:
+                _comparison(page, table, name, higher)
+
+
+def _comparison(page: Page, table: Any, name: str, higher_is_better: bool) -> None:
+    """The paired comparison of the table's methods with ``name``, where the table has it and
+    other methods; where no cell holds several runs, a note (one pair per sequence has no
+    interval to speak of)."""
+    from vibench import tables
+
+    labels = table.method_labels
+    if not any(_is_method(m, name) for m in labels) or len(labels) < 2:
+        return
+    if table.ci is None:
+        page.note(f"{table.metric}: no paired comparison with {name}: one run per cell (it "
+                  "needs several seeds)")
+        return
+    try:
+        comp = tables.compare(table, name, higher_is_better, table.ci)
+    except VibenchError as exc:
+        page.note(f"{table.metric}: no paired comparison with {name} ({exc})")
+        return
+    page.add(comparison_html(comp))
 
 
 def _trajectories(page: Page, records: list[dict[str, Any]]) -> None:
