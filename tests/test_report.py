@@ -130,9 +130,10 @@ SEQUENCES = ("S1", "S2")
 
 
 def _bench_run(out: Path, task: str, method: str, seed: int, ate: dict[str, float]) -> None:
-    """A run folder of a bench (``runs/<dataset>/<split>/<task>/<method>/seed-<n>``) as
-    ``vibench bench`` leaves it: config.json and results.json of ATE translation."""
-    run_dir = out / "runs" / "synthetic" / "default" / task / method / f"seed-{seed}"
+    """A run folder of a bench (``<method>-<hash>/<dataset>/<split>/<task>/<method>/seed-<n>``)
+    as ``vibench bench`` leaves it: config.json and results.json of ATE translation."""
+    run_dir = (out / f"{method}-0123456789" / "synthetic" / "default" / task / method
+               / f"seed-{seed}")
     run_dir.mkdir(parents=True)
     config = {"method": method, "method_source": "vibench", "dataset": "synthetic",
               "split": "default", "task": task, "seed": seed, "engine": {"lr": 3e-4, "epochs": 1},
@@ -231,7 +232,7 @@ def test_report_of_a_bench_folder_shows_intervals_average_and_comparisons(bench_
 
 
 def test_report_of_single_runs_has_no_intervals(bench_folder, tmp_path):
-    for seed_dir in bench_folder.glob("runs/*/*/*/*/seed-[12]"):
+    for seed_dir in bench_folder.glob("*/*/*/*/*/seed-[12]"):
         shutil.rmtree(seed_dir)
     out = tmp_path / "one.html"
     assert run("report", bench_folder, "--out", out).exit_code == 0

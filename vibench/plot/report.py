@@ -143,7 +143,8 @@ def comparison_html(comp: Any, decimals: int = 2) -> str:
     for m in comp.methods:
         cells = [f"<th>{_e(m)}</th>"]
         for q in qs:
-            ns = "" if comp.results[(m, q)].significant else " ns"
+            paired = comp.results[(m, q)]
+            ns = " ns" if paired.pairs and not paired.significant else ""
             cells += [f'<td class="num{ns}">{_e(t)}</td>'
                       for t in tables.comparison_cells(comp, m, q, decimals)]
         out.append("<tr>" + "".join(cells) + "</tr>")
