@@ -33,8 +33,9 @@ def squared_errors(task: str, folder: Path, loader, sequences: list[str]):
     var_all, sq_all = [], []
     for name in sequences:
         seq = loader.sequence(name)
-        var_rows = np.loadtxt(folder / f"{name}.variance.txt", comments="#", ndmin=2)
-        var_t, var = var_rows[:, 0].astype(np.int64), var_rows[:, 1:4]
+        var_rows = np.loadtxt(folder / f"{name}.variance.txt", comments="#", dtype=object, ndmin=2)
+        # nanosecond stamps do not survive float64: parse them as integers
+        var_t, var = var_rows[:, 0].astype(np.int64), var_rows[:, 1:4].astype(np.float64)
         if task == "apr":
             est = read_trajectory(folder / f"{name}.tum")
             gt = seq.poses_at(est.t_ns)
