@@ -251,11 +251,10 @@ def selection_info(run: Any) -> dict[str, Any]:
     """What model selection chose: ``best_epoch`` and ``selected`` ("epoch N", or "epoch 0 =
     start" when the reported model is the initialisation of a run that started from trained
     weights, e.g. a fusion method's baselines)."""
-    path = run.checkpoint("best")
-    if not path.exists():
-        return {"best_epoch": None, "selected": None}
-    best = ckpt.load(path).get("best_epoch")
-    best = None if best is None else int(best)
+    # the last epoch marked best in metrics.csv is best.pt's (reconciled on resume); reading it
+    # spares loading the whole checkpoint again right after prediction did
+    best = next((int(r["epoch"]) for r in reversed(run.read_metrics())
+                 if str(r.get("best")) == "True"), None)
     label = None if best is None else ("epoch 0 = start" if best == 0 else f"epoch {best}")
     return {"best_epoch": best, "selected": label}
 
