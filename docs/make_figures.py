@@ -1,19 +1,22 @@
-"""Regenerate the README's figures (docs/figures/*.png) with the vibench command line.
+"""Regenerate the README's figures (docs/figures/*.png) from the reproduction's bench folder.
 
-    python docs/make_figures.py [--work DIR] [--keep]
+    vibench bench experiments/synthetic.yaml --jobs 2 --out runs/bench/synthetic   # first, once
+    python docs/make_figures.py [--bench runs/bench/synthetic] [--work DIR] [--keep]
 
-``--keep`` reuses the runs of an earlier call in the work folder (only the predictions and
-figures are made again).
+Every figure is drawn by ``vibench plot`` from files the bench wrote (records, run folders,
+predictions, ``metrics.csv``); nothing is retrained. The runs that are predicted again on
+corrupted images (MMTM and SSF for the gates, PoseNet, MMTM and BNN for the robustness figure)
+are copied into ``--work`` first (without ``last.pt``), so the bench folder is never modified.
+Run it with the ``VIBENCH_DATA`` the bench used (the ground truth is found through the
+predictions' ``# dataset:`` headers). ``--keep`` reuses the corrupted predictions of an earlier
+call in the work folder.
 
-What it runs (50 minutes measured on 2 heavily shared CPU cores; the synthetic dataset is
-generated on first use):
-
-- ``vibench example`` scored with ``vibench eval``: the box plot (3 methods x 3 seeds x 2
-  sequences), the trajectories and the error over time of one sequence;
-- on the synthetic dataset with the ``quick`` preset, shortened (3 epochs of 128 samples):
-  ``imunet`` (rpr) and ``bnn`` and ``ssf`` (apr, 32x32 input) for the training curves and the
-  uncertainty figure; ``ssf`` then predicts with ``--record-gates`` on clean and blurred images
-  (severities 2 and 5) and ``bnn`` on images blurred at 5, for the gates and robustness figures.
+- box: the APR median position error over 3 seeds x 2 test sequences per method;
+- traj / error: seed 0 of PoseNet, APR-RPR+PGO and MMTM on the first test sequence;
+- curves: training and validation curves of seed 0 of PoseNet, IMUNet, FlowNet and MMTM (apr);
+- uncertainty: seed 0 of ``bnn`` (apr) on the test split;
+- gates: MMTM (apr) excitations, clean against blur at severities 1, 3 and 5;
+- robustness: PoseNet, MMTM and BNN (apr) against blur severity.
 
 Figures are written with ``--style paper --dpi 150`` (one LaTeX column, small files); the
 three-panel uncertainty figure with the default style at 90 dpi.
@@ -29,13 +32,12 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 FIGURES = HERE / "figures"
-EPOCHS = "3"
-SAMPLES = "samples_per_epoch=128"
-SEVERITIES = ("2", "5")
-#: (method, task, extra options): ssf at 32x32 input and without the test prediction of `train`,
-#: since `vibench predict --record-gates` writes it again with its gates.
-RUNS = (("imunet", "rpr", ()), ("bnn", "apr", ()),
-        ("ssf", "apr", ("--set", "image_size=32", "--no-eval")))
+SEVERITIES = ("1", "3", "5")
+SEQUENCE = "test_0"
+TRAJ_METHODS = ("posenet", "apr-rpr-pgo", "mmtm")
+CURVES = (("apr", "posenet"), ("rpr", "imunet"), ("rpr", "flownet"), ("apr", "mmtm"))
+#: runs predicted again on corrupted images: (task, method, record gates)
+CORRUPTED = (("apr", "mmtm", True), ("apr", "posenet", False), ("apr", "bnn", False))
 
 
 def vibench(*args: object) -> None:
@@ -48,44 +50,56 @@ def plot(kind: str, *args: object, name: str, style: str = "paper", dpi: str = "
     vibench("plot", kind, *args, "--style", style, "--dpi", dpi, "--out", FIGURES / name)
 
 
+def copy_run(src: Path, dst: Path) -> Path:
+    """A copy of a finished run folder without its resume checkpoint (``last.pt``)."""
+    if not dst.exists():
+        shutil.copytree(src, dst, ignore=shutil.ignore_patterns("last.pt"))
+    return dst
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--bench", type=Path, default=Path("runs/bench/synthetic"),
+                        help="A finished `vibench bench experiments/synthetic.yaml` folder.")
     parser.add_argument("--work", type=Path, default=Path("/tmp/vibench-figures"),
-                        help="Folder for the example and the runs (replaced unless --keep).")
-    parser.add_argument("--keep", action="store_true", help="Reuse the runs already in --work.")
+                        help="Folder for the copied runs predicted on corrupted images.")
+    parser.add_argument("--keep", action="store_true", help="Reuse the copies already in --work.")
     args = parser.parse_args()
-    work = args.work
+    root = args.bench / "synthetic" / "default"
+
+    def run(task: str, method: str, seed: int = 0) -> Path:
+        folder = root / task / method / f"seed-{seed}"
+        if not (folder / "results.json").is_file():
+            sys.exit(f"error: {folder}: not a finished run; run `vibench bench "
+                     f"experiments/synthetic.yaml --out {args.bench}` first")
+        return folder
+
     if not args.keep:
-        shutil.rmtree(work, ignore_errors=True)
-    shutil.rmtree(work / "demo", ignore_errors=True)
+        shutil.rmtree(args.work, ignore_errors=True)
     FIGURES.mkdir(parents=True, exist_ok=True)
 
-    demo = work / "demo"
-    vibench("example", demo)
-    vibench("eval", demo / "predictions", "--gt", demo / "gt", "-m", "ate", "-m", "med",
-            "--out", demo / "results.json", "-q")
-    plot("box", demo / "results.json", "-m", "ate", "--by", "sequence", name="box.png")
-    seq = sorted(p.name for p in (demo / "predictions").glob("*/seed-0/*.tum"))[0]
-    one_seq = sorted((demo / "predictions").glob(f"*/seed-0/{seq}"))
-    plot("traj", *one_seq, "--gt", demo / "gt", name="traj.png")
-    plot("error", *one_seq, "--gt", demo / "gt", "-m", "ate", name="error.png")
+    plot("box", root / "apr", "-m", "med", "--quantity", "position", name="box.png")
+    one_seq = [run("apr", m) / "predictions" / f"{SEQUENCE}.tum" for m in TRAJ_METHODS]
+    plot("traj", *one_seq, name="traj.png")
+    plot("error", *one_seq, "-m", "ate", name="error.png")
+    plot("curves", *(run(t, m) for t, m in CURVES), name="curves.png")
+    plot("uncertainty", run("apr", "bnn"), name="uncertainty.png", style="default", dpi="90")
 
-    runs = work / "runs"
-    if not args.keep:
-        for method, task, extra in RUNS:
-            vibench("train", "-m", method, "-d", "synthetic", "--task", task, "--epochs", EPOCHS,
-                    "--set", SAMPLES, *extra, "--out", runs, "-q")
-    run_of = {m: runs / "synthetic" / "default" / t / m / "seed-0" for m, t, _ in RUNS}
-    plot("curves", *run_of.values(), name="curves.png")
-    plot("uncertainty", run_of["bnn"], name="uncertainty.png", style="default", dpi="90")
-    vibench("predict", run_of["ssf"], "--record-gates")
-    for sev in SEVERITIES:
-        vibench("predict", run_of["ssf"], "--record-gates", "--corrupt", f"blur:{sev}")
-    vibench("predict", run_of["bnn"], "--corrupt", f"blur:{SEVERITIES[-1]}")
-    plot("gates", run_of["ssf"], name="gates.png")
-    plot("robustness", run_of["ssf"], run_of["bnn"], "-m", "med", name="robustness.png")
-    vibench("report", runs, "--out", work / "report.html")
-    print(f"figures in {FIGURES}; report of the runs in {work / 'report.html'}")
+    copies = {}
+    for task, method, gates in CORRUPTED:
+        copy = args.work / task / method
+        fresh = not copy.exists()
+        copies[method] = copy_run(run(task, method), copy)
+        if not fresh:
+            continue
+        flags = ("--record-gates",) if gates else ()
+        if gates:
+            vibench("predict", copy, *flags)
+        for sev in SEVERITIES:
+            vibench("predict", copy, *flags, "--corrupt", f"blur:{sev}")
+    plot("gates", copies["mmtm"], name="gates.png")
+    plot("robustness", *copies.values(), "-m", "med", name="robustness.png")
+    print(f"figures in {FIGURES}")
 
 
 if __name__ == "__main__":
