@@ -18,7 +18,7 @@ ENGINE_DEFAULTS: dict[str, Any] = {
     "image_size": 224,  # square input side in pixels (width = height)
     "val_fraction": 0.1,
     "num_workers": 0,  # DataLoader workers; 0 loads in the main process (fast from the cache)
-    "amp": False,  # bf16 autocast on CUDA
+    "amp": False,  # bf16 autocast of training steps (CUDA; CPUs with AVX512-BF16/AMX)
     "max_batches": 0,  # >0: stop each epoch after that many batches (smoke tests)
     "samples_per_epoch": 0,  # >0: each epoch draws that many training samples (seeded), 0: all
     "eval_batch_size": 128,

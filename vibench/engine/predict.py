@@ -16,8 +16,9 @@ from vibench import __version__, geometry
 from vibench.console import report_step
 from vibench.engine import checkpoint as ckpt
 from vibench.engine.lock import run_lock
-from vibench.engine.loop import image_channels, to_device
+from vibench.engine.loop import image_channels
 from vibench.engine.session import pick_device, session_from_run
+from vibench.engine.step import MEMORY_FORMAT, prepare_batch, prepare_model
 from vibench.errors import VibenchError
 from vibench.io_utils import atomic_open, write_text_atomic
 from vibench.trajectory import Trajectory, write_tum
@@ -44,9 +45,9 @@ def _collect(session: Any, model: torch.nn.Module, dataset: Any, device: torch.d
                         num_workers=int(session.engine["num_workers"]))
     parts: dict[str, list[np.ndarray]] = {}
     model.eval()
-    with torch.no_grad():
+    with torch.inference_mode():
         for b, batch in enumerate(loader):
-            batch = to_device(batch, device)
+            batch = prepare_batch(batch, device, MEMORY_FORMAT)
             out = session.method.predict(model, batch)
             out = {k: v for k, v in out.items() if record_gates or not k.startswith("gate")}
             out.setdefault("t_ns", batch["t_ns"])
@@ -192,7 +193,7 @@ def _predict_locked(session: Any, cfg: dict[str, Any], *, part: str, which: str,
                                          **spec.options)
     model = session.method.build(session.model_context(stats, image_channels(datasets[0])))
     ckpt.load_model_state(model, state, path)
-    model.to(dev)
+    model = prepare_model(model, dev, MEMORY_FORMAT)
     kind = "absolute" if session.method.output_kind() == "absolute" else "integrated-relative"
     out_dir = session.run.predictions
     if corrupt:

@@ -17,9 +17,10 @@ from torch.utils.data import DataLoader
 from vibench.console import report_step
 from vibench.engine import checkpoint as ckpt
 from vibench.engine.lock import run_lock
-from vibench.engine.loop import errors_of, image_channels, main_error_key, summarize, to_device
+from vibench.engine.loop import errors_of, image_channels, main_error_key, summarize
 from vibench.engine.schedule import apply_lr, lr_factor
 from vibench.engine.session import RunRequest, Session, check_inputs, open_session, pick_device
+from vibench.engine.step import MEMORY_FORMAT, check_amp, prepare_batch, prepare_model, train_step
 from vibench.errors import InputFileError, VibenchError
 
 #: Values that must match for --resume to continue a run (engine and options key by key).
@@ -101,12 +102,12 @@ def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.d
                        pin=device.type == "cuda")
                for ds in (val.datasets if per_sequence else [val])]
     total, done = sum(len(ld) for ld in loaders), 0
-    with torch.no_grad():
+    with torch.inference_mode():
         for loader in loaders:
             outs: dict[str, list[torch.Tensor]] = {}
             labels: dict[str, list[torch.Tensor]] = {}
             for batch in loader:
-                batch = to_device(batch, device)
+                batch = prepare_batch(batch, device, MEMORY_FORMAT)
                 outputs = method.predict(model, batch)
                 loss, _ = method.loss(model, batch)
                 losses.append(float(loss))
@@ -218,11 +219,11 @@ def _discard_unfinished(run: Any) -> None:
 def preflight(session: Session, model: torch.nn.Module, dataset: Any, device: torch.device) -> None:
     """One sample through the network before anything is written: an image size the network
     cannot take is an error naming ``image_size``, not a traceback deep inside the first epoch."""
-    batch = to_device(next(iter(DataLoader(dataset, batch_size=1))), device)
+    batch = prepare_batch(next(iter(DataLoader(dataset, batch_size=1))), device, MEMORY_FORMAT)
     was_training = model.training
     model.eval()
     try:
-        with torch.no_grad():
+        with torch.inference_mode():
             session.method.predict(model, batch)
     except RuntimeError as exc:
         text = str(exc)
@@ -246,6 +247,7 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     run = session.run
     _check_out(req.out, run.path)
     device = pick_device(req.device)
+    check_amp(bool(session.engine["amp"]), device)
     # without evaluation (tuning) the test split is never opened, so it need not be on disk
     if req.evaluate or not all(session.loader.is_present(n)
                                for n in (*session.split.train, *session.split.val)):
@@ -282,7 +284,8 @@ def _train_locked(session: Session, device: torch.device, progress: Any,
                            f"{session.loader.config.name}/{session.split.name}")
     channels = image_channels(train_set)
     method = session.method
-    model = method.build(session.model_context(stats, channels)).to(device)
+    model = prepare_model(method.build(session.model_context(stats, channels)), device,
+                          MEMORY_FORMAT)
     preflight(session, model, val_set, device)
     optimizer = method.configure_optimizer(model, float(session.engine["lr"]))
     config = session.config_record(stats)
@@ -308,7 +311,7 @@ def _train_locked(session: Session, device: torch.device, progress: Any,
     epochs = int(session.engine["epochs"])
     bs = int(session.engine["batch_size"])
     max_batches = int(session.engine["max_batches"])
-    amp = bool(session.engine["amp"]) and device.type == "cuda"
+    amp = check_amp(bool(session.engine["amp"]), device)
     method.grad_clip = float(session.engine["grad_clip"])
     interrupted = False
 
@@ -361,9 +364,8 @@ def _train_locked(session: Session, device: torch.device, progress: Any,
                                               session.engine["lr_schedule"],
                                               warmup=float(session.engine["warmup"]),
                                               final=float(session.engine["lr_final"])))
-                batch = to_device(batch, device)
-                with torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp):
-                    logs = method.training_step(model, batch, optimizer)
+                logs = train_step(method, model, batch, optimizer, device, amp=amp,
+                                  memory_format=MEMORY_FORMAT)
                 if not math.isfinite(logs["loss"]):
                     raise VibenchError(f"training diverged at epoch {epoch + 1}, batch {b + 1} "
                                        f"(loss {logs['loss']}); lower --lr")

@@ -1,0 +1,92 @@
+"""One training step as ``vibench train`` takes it, and the settings that decide its speed.
+
+``benchmarks/bench_throughput.py`` times :func:`train_step` itself, so the measured rate is the
+rate of the engine's loop. What is fixed here and what is a setting:
+
+- Layout (``prepare_model`` / ``to_device``): image batches and convolution weights in
+  ``channels_last`` when ``memory_format`` says so (``--set memory_format=channels_last``); the
+  values are the same, only the strides change.
+- Mixed precision (``--set amp=true``): bf16 autocast of the training step on CUDA, and on CPUs
+  with native bf16 (AVX512-BF16 or AMX; :func:`check_amp` refuses others). It changes the numbers,
+  so it is off unless asked for. Validation and prediction stay float32: poses regressed in bf16
+  keep 8 bits of mantissa (centimetres at a few metres).
+"""
+
+from __future__ import annotations
+
+from contextlib import AbstractContextManager
+from typing import Any
+
+import torch
+
+from vibench.engine.loop import to_device
+from vibench.errors import VibenchError
+
+MEMORY_FORMATS = ("contiguous", "channels_last")
+#: The layout ``vibench train`` and ``vibench predict`` use (measured: benchmarks/README.md,
+#: "Training throughput").
+MEMORY_FORMAT = "contiguous"
+
+
+def cpu_has_bf16() -> bool:
+    """Whether oneDNN runs bf16 natively on this CPU (AVX512-BF16 or AMX)."""
+    if not torch.backends.mkldnn.is_available():
+        return False
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
+
+
+def check_amp(amp: bool, device: torch.device) -> bool:
+    """Whether the training step runs under bf16 autocast on ``device``; refuses a CPU without
+    native bf16 (emulated bf16 is slower than float32 there, and changes the numbers)."""
+    if not amp:
+        return False
+    if device.type == "cpu" and not cpu_has_bf16():
+        raise VibenchError("--set amp=true: this CPU has no native bf16 (AVX512-BF16 or AMX), "
+                           "where bf16 autocast is slower than float32; leave amp off")
+    return True
+
+
+def autocast(device: torch.device, amp: bool) -> AbstractContextManager[Any]:
+    """bf16 autocast on ``device`` when ``amp`` (see :func:`check_amp`), else nothing."""
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp)
+
+
+def channels_last(memory_format: str) -> bool:
+    if memory_format not in MEMORY_FORMATS:
+        from vibench.errors import UnknownNameError
+
+        raise UnknownNameError("memory_format", str(memory_format), MEMORY_FORMATS)
+    return memory_format == "channels_last"
+
+
+def prepare_model(model: torch.nn.Module, device: torch.device,
+                  memory_format: str = "contiguous") -> torch.nn.Module:
+    """``model`` on ``device``; 4-D weights (convolutions) in channels_last when asked."""
+    model = model.to(device)
+    if channels_last(memory_format):
+        model = model.to(memory_format=torch.channels_last)
+    return model
+
+
+def prepare_batch(batch: dict[str, Any], device: torch.device,
+                  memory_format: str = "contiguous") -> dict[str, Any]:
+    """``batch`` on ``device``; 4-D float tensors (image batches) in channels_last when asked."""
+    batch = to_device(batch, device)
+    if not channels_last(memory_format):
+        return batch
+    return {k: v.contiguous(memory_format=torch.channels_last)
+            if isinstance(v, torch.Tensor) and v.dim() == 4 and v.is_floating_point() else v
+            for k, v in batch.items()}
+
+
+def train_step(method: Any, model: torch.nn.Module, batch: dict[str, Any], optimizer: Any,
+               device: torch.device, *, amp: bool = False,
+               memory_format: str = "contiguous") -> dict[str, float]:
+    """The engine's step: the batch to the device, the method's ``training_step`` (under
+    autocast when ``amp``). Returns the method's logs (``loss`` first)."""
+    batch = prepare_batch(batch, device, memory_format)
+    with autocast(device, amp):
+        return method.training_step(model, batch, optimizer)
