@@ -27,8 +27,8 @@ samples), this measures:
   validation part), the share of an epoch spent validating.
 
 Variants (``+`` combines them): ``default`` (the engine as it trains), ``channels_last`` /
-``contiguous`` (layout of images and convolution weights), ``fused_adam`` (the method's Adam
-groups with ``fused=True``), ``batch_x2`` (twice the preset's batch), ``amp`` (bf16 autocast, as
+``contiguous`` (layout of images and convolution weights), ``foreach_adam`` / ``fused_adam``
+(the method's Adam groups with ``foreach=True`` / ``fused=True``), ``batch_x2`` (twice the preset's batch), ``amp`` (bf16 autocast, as
 ``--set amp=true``; CPUs with native bf16 only), ``compile`` (``torch.compile`` of the network;
 slow to start, not in the default list). FlowNet is measured in its pose epochs (after the warp
 pre-training). The CPU's bf16 support and the machine's load average are printed with the table.
@@ -55,8 +55,9 @@ from vibench.engine.session import RunRequest, open_session
 from vibench.engine.train import _loader, build_training_data, validate
 
 DEFAULT_METHODS = "posenet,flownet,imunet,mmtm:apr"
-DEFAULT_VARIANTS = "default,channels_last,fused_adam,batch_x2,amp,amp+fused_adam"
-KNOWN = ("default", "channels_last", "contiguous", "fused_adam", "batch_x2", "amp", "compile")
+DEFAULT_VARIANTS = "default,channels_last,foreach_adam,fused_adam,batch_x2,amp,amp+fused_adam"
+KNOWN = ("default", "channels_last", "contiguous", "foreach_adam", "fused_adam", "batch_x2", "amp",
+         "compile")
 
 #: What issue #12 quotes for this machine (PoseNet, quick preset, 2 threads).
 REFERENCE = {"forward GFLOP/sample": 0.244, "train GFLOP/sample": 0.73, "samples/s": 128.0,
@@ -107,13 +108,15 @@ class Setup:
                        pin=False, samples=self.samples_per_epoch)
 
 
-def fused(optimizer: torch.optim.Optimizer) -> torch.optim.Optimizer:
-    """The same Adam groups (rates, betas, eps) with the fused kernel."""
+def adam_as(optimizer: torch.optim.Optimizer, implementation: str) -> torch.optim.Optimizer:
+    """The same Adam groups (rates, betas, eps) with ``implementation`` ("foreach": multi-tensor,
+    the same numbers bit for bit on CPU; "fused": one kernel, float32 rounding apart)."""
     if type(optimizer) is not torch.optim.Adam:
-        raise ValueError(f"fused_adam: the method's optimiser is {type(optimizer).__name__}")
+        raise ValueError(f"{implementation}_adam: the method's optimiser is "
+                         f"{type(optimizer).__name__}")
     groups = [{k: v for k, v in g.items() if k not in ("foreach", "fused")}
               for g in optimizer.param_groups]
-    return torch.optim.Adam(groups, fused=True)
+    return torch.optim.Adam(groups, **{implementation: True})
 
 
 class Variant:
@@ -133,8 +136,9 @@ class Variant:
         self.batch_size = setup.batch_size * (2 if "batch_x2" in parts else 1)
         self.net = setup.model(self.memory_format)
         self.optimizer = setup.method.configure_optimizer(self.net, setup.lr)
-        if "fused_adam" in parts:
-            self.optimizer = fused(self.optimizer)
+        for implementation in ("foreach", "fused"):
+            if f"{implementation}_adam" in parts:
+                self.optimizer = adam_as(self.optimizer, implementation)
         self.model: Any = self.net
         if "compile" in parts:
             self.model = torch.compile(self.net)
