@@ -309,6 +309,8 @@ def main() -> int:
         base = next((v.rate() for v in variants if v.spec == "default"), float("nan"))
         for v in variants:
             results.append((name, v, train_flops, fwd_flops, v.rate(), base))
+            print(f"  {name} {v.spec}: {v.rate():.1f} samples/s, "
+                  f"{train_flops * v.rate() / 1e9:.1f} GFLOP/s", file=sys.stderr, flush=True)
         print(f"{name}: where the time goes, prediction", file=sys.stderr)
         parts.append((name, setup.batch_size, breakdown(setup, args.steps)))
         pred = prediction(setup, args.val_samples)
