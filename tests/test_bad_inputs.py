@@ -353,6 +353,21 @@ def _(w, d):
                "blocker", [blocker / "zips"])
 
 
+@case("eval-save-trajectories-under-a-file")
+def _(w, d):
+    blocker = _text(d / "blocker", "x")
+    return Bad(["eval", str(w.est), "--gt", str(w.gt), "--save-trajectories",
+                str(blocker / "evo"), "--save-results", str(d / "zips")], "blocker",
+               [blocker / "evo", d / "zips"])
+
+
+@case("eval-bad-estimate-with-save-trajectories")
+def _(w, d):
+    est = _bytes(d / "binary.tum", BINARY)
+    return Bad(["eval", str(est), "--gt", str(w.gt), "--save-trajectories", str(d / "evo")],
+               "binary.tum", [d / "evo"])
+
+
 def _eval_option(*extra: str, names: str) -> Callable[[World, Path], Bad]:
     return lambda w, d: _eval(w, Path(shutil.copy(w.est, d / "est.tum")), *extra, names=names)
 
@@ -881,6 +896,11 @@ if _has("tune"):
         space = _bytes(d / "space.yaml", BINARY)
         return Bad(["tune", "-m", "imunet", "-d", "tiny", "--space", str(space), "--trials", "1",
                     "--out", str(d / "tune")], "space.yaml", [d / "tune"])
+
+    @case("tune-address-without-ray")
+    def _(w, d):
+        return Bad(["tune", "-m", "imunet", "-d", "tiny", "--address", "127.0.0.1:6379",
+                    "--trials", "1", "--out", str(d / "tune")], "--address", [d / "tune"])
 
     if _has("tune", "show"):
         @case("tune-show-missing-study")

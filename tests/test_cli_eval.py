@@ -434,6 +434,75 @@ def test_evo_res_reads_the_zips_of_two_methods_over_two_sequences(tmp_path):
         assert stats.loc[name, "rmse"] == pytest.approx(rec["rmse"], rel=1e-9)
 
 
+def _evo_traj_names(evo_traj, files, ref):
+    """The names ``evo_traj tum FILES --ref REF`` gives the trajectories (its "name:" lines: the
+    labels of its plot legend, evo.cli.traj.to_compact_name), estimates first."""
+    proc = subprocess.run([evo_traj, "tum", *map(str, files), "--ref", str(ref), "--no_warnings"],
+                          capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "MPLBACKEND": "Agg"})
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return [ln.split("\t", 1)[1] for ln in proc.stdout.splitlines() if ln.startswith("name:")]
+
+
+def test_saved_trajectories_give_evo_traj_distinct_legends(tmp_path):
+    from vibench.trajectory import read_tum
+
+    gt, pred = _two_methods_two_sequences(tmp_path)
+    out = tmp_path / "evo"
+    res = run("eval", pred, "--gt", gt, "-m", "ate", "-m", "rpe", "--save-trajectories", out, "-q")
+    assert res.exit_code == 0, res.output
+    assert "wrote 4 estimate(s) and their ground truth for evo_traj" in res.stderr
+    assert sorted(p.name for p in out.glob("*.tum")) == [
+        "mmtm-MH_02-seed0.tum", "mmtm-MH_04-seed0.tum", "posenet-MH_02-seed0.tum",
+        "posenet-MH_04-seed0.tum"]  # once per estimate, however many metrics scored it
+    assert sorted(p.name for p in (out / "groundtruth").iterdir()) == ["MH_02.tum", "MH_04.tum"]
+    for method in ("posenet", "mmtm"):  # the same poses, exact stamps and header lines
+        src = read_tum(pred / method / "seed-0" / "predictions" / "MH_04.tum")
+        saved = read_tum(out / f"{method}-MH_04-seed0.tum")
+        assert saved.meta == src.meta and np.array_equal(saved.t_ns, src.t_ns)
+        assert np.array_equal(saved.xyz, src.xyz)
+        # the reader normalises quaternions: a second reading may move the last bit
+        assert np.allclose(saved.q, src.q, rtol=0, atol=1e-15)
+    ref = read_tum(out / "groundtruth" / "MH_04.tum")
+    assert np.array_equal(ref.xyz, read_tum(gt / "MH_04.txt").xyz)
+
+    evo_traj = shutil.which("evo_traj")
+    if evo_traj is None:
+        pytest.skip("evo_traj (evo's command line) not on PATH")
+    originals = sorted(pred.glob("*/seed-0/predictions/MH_02.tum"))
+    assert _evo_traj_names(evo_traj, originals, gt / "MH_02.txt") == ["MH_02"] * 3  # the clash
+    saved = sorted(out.glob("*-MH_02-*.tum"))
+    assert _evo_traj_names(evo_traj, saved, out / "groundtruth" / "MH_02.tum") == \
+        ["mmtm-MH_02-seed0", "posenet-MH_02-seed0", "MH_02"]
+
+
+def test_saved_trajectory_names_are_unique_and_file_safe():
+    from vibench.evaluation.evo_trajectories import trajectory_stem
+
+    assert trajectory_stem({"method": "posenet (blur:3)", "sequence": "MH_01", "seed": 2,
+                            "label": "MH_01"}) == "posenet_blur_3-MH_01-seed2"
+    assert trajectory_stem({"method": "orb", "sequence": "orb", "seed": None,
+                            "label": "orb"}) == "orb"  # a file without header lines: its stem
+
+
+def test_saved_trajectories_of_one_name_twice_are_numbered(tmp_path):
+    gt, pred = _two_methods_two_sequences(tmp_path)
+    copy = tmp_path / "copy"
+    shutil.copytree(pred / "posenet", copy / "posenet")  # a second tree, the same headers
+    out = tmp_path / "evo"
+    res = run("eval", pred / "posenet", copy / "posenet", "--gt", gt, "--save-trajectories", out,
+              "-q")
+    assert res.exit_code == 0, res.output
+    assert sorted(p.name for p in out.glob("*.tum")) == [
+        "posenet-MH_02-seed0-2.tum", "posenet-MH_02-seed0.tum", "posenet-MH_04-seed0-2.tum",
+        "posenet-MH_04-seed0.tum"]
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    msg = _bad("eval", pred, "--gt", gt, "--save-trajectories", blocker)
+    assert msg == f"error: --save-trajectories {blocker}: is a file; name a folder for the " \
+                  "trajectory files"
+
+
 @pytest.mark.parametrize("name", ["../../etc/passwd", "a/b", "..", "a\\b"])
 def test_sequence_headers_cannot_name_paths_outside_the_gt_folder(tmp_path, name):
     gt = tmp_path / "gt"

@@ -171,7 +171,8 @@ def test_tune_help_imports_neither_optuna_nor_torch():
 
 
 @pytest.mark.parametrize("args,message", [
-    (["--executor", "ray"], "--executor ray is not yet implemented"),
+    (["--address", "127.0.0.1:6379"], "--address needs --executor ray"),
+    (["--executor", "dask"], "unknown executor 'dask'"),
     (["--set", "lr=0.01"], "--set lr: fixes a searched parameter"),
     (["--set", "lrr=0.01"], "unknown --set key 'lrr'"),
     (["--trials", "0"], "--trials 0: expected at least 1"),
@@ -186,6 +187,16 @@ def test_bad_tune_options_are_one_line_errors(tiny, args, message):
                               *args])
     assert res.exit_code == 1 and message in res.output, res.output
     assert len(res.output.strip().splitlines()) == 1
+    assert not (tiny / "tune").exists()
+
+
+def test_ray_executor_without_ray_says_how_to_install_it(tiny, monkeypatch):
+    pytest.importorskip("optuna")
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    res = runner.invoke(app, ["tune", "-m", "imunet", "-d", "tiny", "--executor", "ray",
+                              "--out", str(tiny / "tune")])
+    assert res.exit_code == 1
+    assert res.output.strip() == "error: --executor ray needs Ray: pip install 'vibench[ray]'"
     assert not (tiny / "tune").exists()
 
 
@@ -385,3 +396,63 @@ def test_parallel_jobs_share_the_study_and_best_yaml_trains(tiny):
     best = min(trials, key=lambda t: t.value)
     assert config["engine"]["lr"] == best.params["lr"]
     assert config["options"]["dropout"] == best.params["dropout"]
+
+
+#: the trials both executors run (enqueued), so their studies can be compared value for value
+RAY_PARAMS = [{"lr": 0.001, "dropout": 0.1}, {"lr": 0.003, "dropout": 0.3},
+              {"lr": 0.0003, "dropout": 0.0}]
+
+
+@pytest.mark.slow
+def test_trials_on_a_local_ray_end_like_the_local_executors(tiny):
+    """Three cheap imunet trials, two at once, with ``--executor local`` and on a local Ray (as
+    the bench's Ray test: cheapest method, tiny budget, one Ray start): the same trials, values
+    and best.yaml, and the Ray trials ran in parallel with the bench's thread limit."""
+    optuna = pytest.importorskip("optuna")
+    ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'vibench[ray]')")
+    from vibench.tune.study import TuneRequest, open_study, plan, thread_limit
+
+    hide_test_split(tiny)
+    studies, presets = {}, {}
+    for executor in ("local", "ray"):
+        out = tiny / executor
+        args = ["tune", "-m", "imunet", "-d", "tiny", "--trials", "3", "--jobs", "2",
+                "--executor", executor, "--out", str(out), "--study", "s", "--pruner", "none",
+                *(a for s in TRIAL_SETS for a in ("--set", s))]
+        req = TuneRequest(run=RunRequest(method="imunet", dataset="tiny", sets=list(TRIAL_SETS)),
+                          trials=3, study="s", out=str(out), pruner="none")
+        study = open_study(plan(req), create=True)
+        for params in RAY_PARAMS:
+            study.enqueue_trial(params)
+        if executor == "ray":
+            ray.init(num_cpus=2 * thread_limit(2), include_dashboard=False, log_to_driver=False)
+        try:
+            res = runner.invoke(app, args)
+        finally:
+            if executor == "ray":
+                ray.shutdown()
+        assert res.exit_code == 0, res.output
+        assert "study 's': 3 trials, best trial" in res.output
+        studies[executor] = optuna.load_study(study_name="s",
+                                              storage=f"sqlite:///{out / 's' / 'study.db'}").trials
+        presets[executor] = (out / "s" / "best.yaml").read_text()
+        if executor == "ray":
+            assert f"ray: 3 trial task(s), {thread_limit(2)} CPU(s) each, up to 2 at once" \
+                in res.output
+            assert sum(ln.startswith("trial ") for ln in res.output.splitlines()) == 3
+    local, on_ray = studies["local"], studies["ray"]
+    assert [t.state.name for t in on_ray] == ["COMPLETE"] * 3
+    assert sorted((t.params["lr"], t.value) for t in on_ray) == \
+        sorted((t.params["lr"], t.value) for t in local)
+    assert [t.user_attrs["threads"] for t in on_ray] == [thread_limit(2)] * 3
+    a, b = sorted(on_ray, key=lambda t: t.datetime_start)[:2]
+    assert b.datetime_start < a.datetime_complete, "the Ray trials ran one after the other"
+    for t in on_ray:  # each trial a run folder in the study folder, written by its Ray worker
+        run_dir = Path(t.user_attrs["run_dir"])
+        assert run_dir.is_relative_to((tiny / "ray" / "s" / "trials").resolve())
+        assert t.value == pytest.approx(_best_val(run_dir), rel=1e-12)
+        assert not (run_dir / "results.json").exists()
+    # best.yaml: the same parameters and comments, but for the study folder each names
+    assert presets["ray"] == presets["local"].replace(str(tiny / "local"), str(tiny / "ray"))
+    best = min(on_ray, key=lambda t: t.value)
+    assert yaml.safe_load(presets["ray"]) == best.params

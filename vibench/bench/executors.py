@@ -184,6 +184,36 @@ class LocalExecutor:
         return outcomes
 
 
+RAY_HINT = "--executor ray needs Ray: pip install 'vibench[ray]'"
+
+
+def require_ray() -> Any:
+    """The ``ray`` module, or a one-line error saying how to install it."""
+    try:
+        import ray
+    except ImportError:
+        from vibench.errors import VibenchError
+
+        raise VibenchError(RAY_HINT) from None
+    return ray
+
+
+def start_ray(address: str | None, cpus: int | None = None) -> tuple[Any, bool]:
+    """Ray, connected to the cluster at ``address`` or to a local Ray of ``cpus`` CPUs started
+    now (unless this process is connected already); returns ``(ray, started_here)``: who
+    started it shuts it down. Used by ``vibench bench`` and ``vibench tune``."""
+    ray = require_ray()
+    started_here = not ray.is_initialized()
+    if started_here:
+        kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
+                                  "configure_logging": False}
+        if address:
+            ray.init(address=address, **kwargs)
+        else:
+            ray.init(num_cpus=cpus or os.cpu_count() or 1, **kwargs)
+    return ray, started_here
+
+
 def _ray_job(job: dict[str, Any], *deps: dict[str, Any]) -> dict[str, Any]:
     """The body of a Ray task: run the job unless one of its dependencies did not finish."""
     for dep in deps:
@@ -199,21 +229,8 @@ class RayExecutor:
 
     def __init__(self, address: str | None, threads: int, gpus: float = 0.0,
                  cpus: int | None = None) -> None:
-        try:
-            import ray
-        except ImportError:
-            from vibench.errors import VibenchError
-
-            raise VibenchError("--executor ray needs Ray: pip install 'vibench[ray]'") from None
+        ray, self.started_here = start_ray(address, cpus)
         self.ray = ray
-        self.started_here = not ray.is_initialized()
-        if self.started_here:
-            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                                      "configure_logging": False}
-            if address:
-                ray.init(address=address, **kwargs)
-            else:
-                ray.init(num_cpus=cpus or os.cpu_count() or 1, **kwargs)
         self.threads = threads
         self.jobs = max(1, int(ray.cluster_resources().get("CPU", 1)) // max(1, threads))
         self.remote = ray.remote(num_cpus=threads, num_gpus=gpus, max_retries=0)(_ray_job)

@@ -84,6 +84,10 @@ def eval_command(
     save_results: Annotated[Path | None, typer.Option(
         "--save-results", metavar="DIR",
         help="Write evo-compatible result zips (readable by evo_res) into DIR.")] = None,
+    save_trajectories: Annotated[Path | None, typer.Option(
+        "--save-trajectories", metavar="DIR",
+        help="Write each estimate as DIR/<method>-<sequence>-seed<n>.tum and its ground truth as "
+             "DIR/groundtruth/<sequence>.tum, so evo_traj legends tell them apart.")] = None,
     data_root: Annotated[Path | None, typer.Option(
         metavar="DIR", help="Dataset root for ground truth found through '# dataset:' headers.")] = None,
     datasets: Annotated[Path | None, typer.Option(
@@ -123,6 +127,8 @@ def eval_command(
             raise VibenchError(f"--out {out}: {exc}") from None
     if save_results is not None:
         check_output_folder(save_results, "--save-results", "the result zips")
+    if save_trajectories is not None:
+        check_output_folder(save_trajectories, "--save-trajectories", "the trajectory files")
     settings = EvalSettings(
         metrics=metric or ["ate"],
         align=align,
@@ -166,14 +172,20 @@ def eval_command(
 
             zips = save_all(save_results, results)
             written.append(f"wrote {len(zips)} evo result zip(s) to {save_results}")
+        if save_trajectories is not None:
+            from vibench.evaluation.evo_trajectories import save_trajectories as save_tum
+
+            tums = save_tum(save_trajectories, results, settings)
+            written.append(f"wrote {len(tums)} estimate(s) and their ground truth for evo_traj "
+                           f"to {save_trajectories}")
         if out is not None and out_fmt is not None:
             write_text_atomic(out, report.render(records, out_fmt))
             written.append(f"wrote {len(records)} record(s) to {out}")
     except OSError as exc:
         from vibench.errors import VibenchError
 
-        raise VibenchError(f"{exc.filename or out or save_results}: cannot write "
-                           f"({exc.strerror or exc})") from None
+        where = exc.filename or out or save_results or save_trajectories
+        raise VibenchError(f"{where}: cannot write ({exc.strerror or exc})") from None
     if fmt == "table":
         report.print_rich(records, console())
     else:

@@ -36,7 +36,10 @@ def tune_command(
     study: Annotated[str | None, typer.Option(help="Study name. [default: METHOD-DATASET-TASK]")] = None,
     out: Annotated[Path, typer.Option(help="Folder of study folders.")] = Path("tune"),
     jobs: Annotated[int, typer.Option(help="Trials in parallel (processes, cores // N threads each).")] = 1,
-    executor: Annotated[str, typer.Option(help="local (processes); ray: not yet.")] = "local",
+    executor: Annotated[str, typer.Option(help="local (processes) | ray (each trial a Ray task "
+                                               "of cores // jobs CPUs).")] = "local",
+    address: Annotated[str | None, typer.Option(help="Ray cluster address (--executor ray); "
+                                                "default: a local Ray for this call.")] = None,
     pruner: Annotated[str, typer.Option(help="median | none (prunes on per-epoch validation).")] = "median",
     timeout: Annotated[str | None, typer.Option(help="Stop starting trials after e.g. 90s, 30m, 2h.")] = None,
     seed: Annotated[int, typer.Option(help="Training seed of every trial; seeds the sampler.")] = 0,
@@ -65,8 +68,8 @@ def tune_command(
                      datasets_file=str(datasets) if datasets else None)
     req = TuneRequest(run=run, trials=trials, space_file=str(space) if space else None,
                       storage=storage, study=study, out=str(out), jobs=jobs, executor=executor,
-                      pruner=pruner, timeout=parse_duration(timeout), heartbeat=heartbeat,
-                      quiet=quiet)
+                      address=address, pruner=pruner, timeout=parse_duration(timeout),
+                      heartbeat=heartbeat, quiet=quiet)
     result = tune(req)
     err = console(stderr=True)
     if result.best is None:

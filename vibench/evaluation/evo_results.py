@@ -89,16 +89,21 @@ def write_zip(path: str | Path, result: Any, est_name: str | None = None) -> Non
         archive.writestr("vibench.json", json.dumps(rec, default=str))
 
 
+def file_safe(text: str) -> str:
+    """``text`` with every run of characters other than letters, digits, ``.+-_`` as ``_``."""
+    return re.sub(r"[^\w.+-]+", "_", text)
+
+
 def zip_name(record: dict[str, Any]) -> str:
     parts = [record.get("method") or record["label"], record["sequence"]]
     if record.get("seed") is not None:
         parts.append(f"seed-{record['seed']}")
     parts.append(f"{record['metric']}-{record['quantity']}")
     raw = "__".join(str(p) for p in parts if p)
-    return re.sub(r"[^\w.+-]+", "_", raw) + ".zip"
+    return file_safe(raw) + ".zip"
 
 
-def _unique(name: str, used: set[str], pattern: str) -> str:
+def unique_name(name: str, used: set[str], pattern: str) -> str:
     """``name``, or ``pattern`` filled with 2, 3, ... until unused; marks the result used."""
     out, k = name, 1
     while out in used:
@@ -117,9 +122,9 @@ def save_all(folder: str | Path, results: list[Any]) -> list[Path]:
     written = []
     for res in results:
         name = zip_name(res.record)
-        name = _unique(name[:-4], used_files, "{name}-{k}") + ".zip"
+        name = unique_name(name[:-4], used_files, "{name}-{k}") + ".zip"
         key = (res.record["metric"], res.record["quantity"])
-        est_name = _unique(estimate_name(res.record), used_names.setdefault(key, set()),
+        est_name = unique_name(estimate_name(res.record), used_names.setdefault(key, set()),
                            "{name} ({k})")
         write_zip(folder / name, res, est_name)
         written.append(folder / name)

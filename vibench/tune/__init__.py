@@ -3,7 +3,9 @@
 - :mod:`vibench.tune.space` -- search spaces (method declarations, ``--space`` files).
 - :mod:`vibench.tune.preset` -- the ``best.yaml`` preset a study writes and ``--set @FILE`` reads.
 - :mod:`vibench.tune.study` -- studies in Optuna's RDB storage, trials as run folders, workers.
+- :mod:`vibench.tune.ray_trials` -- ``--executor ray``: each trial a Ray task on the storage.
 - :mod:`vibench.tune.report` -- ``vibench tune show``: best trials, importances, history.
 
-Optuna is an optional extra (``pip install "vibench[tune]"``), imported only by the last two.
+Optuna is an optional extra (``pip install "vibench[tune]"``), imported only by the last three;
+Ray (``pip install "vibench[ray]"``) only by ``ray_trials``, through the bench's executor.
 """

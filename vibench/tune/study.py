@@ -14,6 +14,10 @@ the per-epoch validation reports of the training loop (its ``progress`` hook).
 hold: a re-run continues the study and runs only what is missing. Every worker keeps a heartbeat
 in the storage; the running trial of a killed process goes stale after two heartbeats, is
 recorded failed and retried once with the same parameters.
+
+Parallel trials: ``--jobs N`` starts N local worker processes (``cores // N`` threads each);
+``--executor ray`` makes each missing trial a Ray task of that many CPUs
+(:mod:`vibench.tune.ray_trials`). Either way every worker is an Optuna worker on the storage.
 """
 
 from __future__ import annotations
@@ -74,6 +78,7 @@ class TuneRequest:
     out: str = "tune"
     jobs: int = 1
     executor: str = "local"
+    address: str | None = None  # Ray cluster (--executor ray); None: a local Ray for the call
     pruner: str = "median"
     timeout: float | None = None
     heartbeat: int = 60
@@ -128,9 +133,12 @@ def plan(req: TuneRequest) -> Plan:
         from vibench.errors import UnknownNameError
 
         raise UnknownNameError("executor", req.executor, EXECUTORS)
+    if req.address and req.executor != "ray":
+        raise VibenchError("--address needs --executor ray")
     if req.executor == "ray":
-        raise VibenchError("--executor ray is not yet implemented; use --jobs N (local processes) "
-                           "or start `vibench tune` on several machines with one --storage URL")
+        from vibench.bench.executors import require_ray
+
+        require_ray()  # the install hint before anything is written
     if req.heartbeat < 1:
         raise VibenchError(f"--heartbeat {req.heartbeat}: expected at least 1 second")
     run = req.run
@@ -305,9 +313,10 @@ def trial_line(t: Any) -> str:
     return f"trial {t.number}: {what}; {params}"
 
 
-def run_worker(p: Plan, worker: int, threads: int | None, share: int) -> None:
+def run_worker(p: Plan, worker: int, threads: int | None, share: int) -> list[int]:
     """One process's ``share`` of the missing trials; it also stops once the study holds
-    ``--trials`` finished ones (other machines may work on the same storage)."""
+    ``--trials`` finished ones (other machines may work on the same storage). Returns the
+    numbers of the trials it finished."""
     optuna = require_optuna()
     import torch
 
@@ -319,14 +328,44 @@ def run_worker(p: Plan, worker: int, threads: int | None, share: int) -> None:
     study.sampler = optuna.samplers.TPESampler(seed=p.request.run.seed * 1_000_003 + done * 101
                                                + worker)
     if share <= 0 or done >= p.request.trials:
-        return
+        return []
     cb = optuna.study.MaxTrialsCallback(p.request.trials, states=finished_states())
+    numbers: list[int] = []
 
     def report(study: Any, trial: Any) -> None:
+        numbers.append(trial.number)
         _say(p, trial_line(trial))
 
     study.optimize(objective(p), n_trials=share, timeout=p.request.timeout,
                    catch=(Exception,), callbacks=[cb, report])
+    return numbers
+
+
+def ray_trial(p: Plan, index: int, threads: int, deadline: float | None) -> dict[str, Any]:
+    """The body of one ``--executor ray`` task: one trial (none once the ``--timeout`` deadline
+    has passed or the study is full). Returns ``{"trials": [numbers]}`` or ``{"error": line}``."""
+    import time
+
+    if deadline is not None and time.time() >= deadline:
+        return {"trials": []}
+    try:
+        return {"trials": run_worker(p, index, threads, 1)}
+    except VibenchError as exc:
+        return {"error": str(exc)}
+
+
+def _on_ray(p: Plan, missing: int) -> None:
+    """``missing`` trials as Ray tasks; this process prints each trial's line as its task ends."""
+    from vibench.tune.ray_trials import run_on_ray
+
+    study = open_study(p, create=False)
+
+    def report(numbers: list[int]) -> None:
+        trials = study.get_trials(deepcopy=False)
+        for number in numbers:
+            _say(p, trial_line(trials[number]))
+
+    run_on_ray(p, missing, thread_limit(p.request.jobs), cores(), ray_trial, report)
 
 
 def _child(p: Plan, worker: int, threads: int, share: int) -> None:
@@ -373,7 +412,10 @@ def tune(req: TuneRequest) -> TuneResult:
     _say(p, f"study '{p.name}': {done} of {req.trials} trials finished; storage {p.storage_url}")
     missing = max(0, req.trials - done)
     shares = [missing // req.jobs + (i < missing % req.jobs) for i in range(req.jobs)]
-    if req.jobs == 1:
+    if req.executor == "ray":
+        if missing:
+            _on_ray(p, missing)
+    elif req.jobs == 1:
         run_worker(p, 0, None, shares[0])
     elif missing:
         import multiprocessing as mp
