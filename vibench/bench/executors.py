@@ -13,6 +13,9 @@ or clears an old one. Both executors call it:
   Ray starts a fusion run only after its baselines finished. Runs read and write ``--out`` on every
   node: it must be a filesystem shared by the driver and all workers (NFS, a cluster volume), at
   the same path, as must the datasets. Ray is imported only here, when ``--executor ray`` is used.
+
+:func:`start_ray` (a local Ray or the cluster at ``--address``) is also the Ray start-up of
+``vibench tune --executor ray`` (:mod:`vibench.tune.ray_trials`).
 """
 
 from __future__ import annotations
