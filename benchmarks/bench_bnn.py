@@ -1,17 +1,24 @@
 """Is the BNN's uncertainty learned and calibrated? Measured on the synthetic dataset.
 
-    python benchmarks/bench_bnn.py [--out DIR] [--tasks apr,rpr] [--corrupt blur,salt-and-pepper]
+    python benchmarks/bench_bnn.py [--out DIR] [--baselines DIR] [--tasks apr,rpr]
+        [--corrupt blur,salt-and-pepper] [--set KEY=VALUE ...]
 
 Trains (or reuses, under --out, default runs/bnn) the baselines and ``bnn`` with the quick preset,
-``bnn`` starting from the baselines as in the reproduction. Then, per task, on the test split:
+``bnn`` starting from the baselines as in the reproduction (``--baselines``: trained baselines
+under another folder, so that ``bnn`` variants given by ``--set`` train into their own --out
+from the same start). First, what ``bnn`` recorded on the *validation* split at its selected
+epoch (``metrics.csv``: NLL, Spearman's rho, the fitted variance scale), the figures its options
+are chosen by. Then, per task, on the test split:
 
 - Spearman's rank correlation between the predicted variance (sum over the three axes) and the
   squared error of the mean prediction (apr: the position; rpr: Δp), pooled over the test poses;
 - the Gaussian negative log-likelihood of the errors (per pose, three axes, nats) under the
   predicted variances, against a constant variance per axis fitted on the *validation* split (the
   best a model without per-sample uncertainty can do without looking at test);
+- the same rho with the aleatoric variance alone (``mc_samples=0``: no Monte-Carlo dropout);
 - the mean predicted variance on clean images and for each ``--corrupt`` severity 1-5 (the paper's
-  claim: the BNN's uncertainty flags hard images).
+  claim: the BNN's uncertainty flags hard images);
+- the prediction time of the test split with and without the Monte-Carlo passes.
 
 Prints one table per task with the targets beside the measured values.
 """
@@ -19,7 +26,9 @@ Prints one table per task with the targets beside the measured values.
 from __future__ import annotations
 
 import argparse
+import csv
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -90,11 +99,29 @@ def nll(sq: np.ndarray, var: np.ndarray) -> float:
     return float(np.mean(np.sum(0.5 * (sq / var + np.log(2 * math.pi * var)), axis=1)))
 
 
+def selected_row(run: Path) -> dict[str, str]:
+    """The metrics.csv row of the epoch model selection kept (the last marked best)."""
+    rows = list(csv.DictReader(open(run / "metrics.csv")))
+    return [r for r in rows if r["best"] == "True"][-1]
+
+
+def timed_predict(run: Path, **kw) -> float:
+    from vibench.engine.predict import predict_run
+
+    t0 = time.perf_counter()
+    predict_run(run, quiet=True, **kw)
+    return time.perf_counter() - t0
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("runs/bnn"))
+    parser.add_argument("--baselines", type=Path, default=None,
+                        help="trained baselines under this folder (default: --out)")
     parser.add_argument("--tasks", default="apr,rpr")
     parser.add_argument("--corrupt", default="blur,salt-and-pepper")
+    parser.add_argument("--set", dest="sets", action="append", default=[],
+                        help="a bnn option for this measurement (repeatable)")
     args = parser.parse_args()
     from scipy.stats import spearmanr
 
@@ -107,10 +134,14 @@ def main() -> None:
     plan = [("posenet", "apr"), ("imunet", "rpr")] if "apr" in tasks else [("imunet", "rpr")]
     if "rpr" in tasks:
         plan.append(("flownet", "rpr"))
-    plan += [("bnn", t) for t in tasks]
-    sets = baseline_init_sets(args.out)
-    run_quickstart(args.out, plan=tuple(plan), sets=lambda m, t: sets(m, t) if m == "bnn" else [],
-                   quiet=True)
+    base = args.baselines or args.out
+    run_quickstart(base, plan=tuple(plan), quiet=True)
+    init = baseline_init_sets(base)
+
+    def sets(method: str, task: str) -> list[str]:
+        return [*init(method, task), *args.sets]
+
+    run_quickstart(args.out, plan=tuple(("bnn", t) for t in tasks), sets=sets, quiet=True)
     loader = open_dataset("synthetic")
     for task in tasks:
         req = RunRequest(method="bnn", dataset="synthetic", task=task, preset="quick",
@@ -118,16 +149,31 @@ def main() -> None:
         session = open_session(req)
         run = session.run.path
         test = list(session.split.test)
-        var, sq = squared_errors(task, run / "predictions", loader, test)
-        rho = spearmanr(var.sum(1), sq.sum(1)).statistic
+        sel = selected_row(run)
         val_sq = validation_errors(run)
         const = val_sq.mean(0)
-        rows = [("Spearman(var, squared error), test", f"{rho:.3f}", ">= 0.3"),
-                ("NLL, predicted variance [nats]", f"{nll(sq, var):.3f}", "lower than the next"),
-                ("NLL, constant variance fitted on validation", f"{nll(sq, const):.3f}", ""),
-                ("median predicted / squared error, test",
-                 f"{np.median(var.sum(1)) / np.median(sq.sum(1)):.2f}", "~1"),
-                ("mean predicted variance, clean [m^2]", f"{var.sum(1).mean():.3g}", "")]
+        rows = [(f"validation (epoch {sel['epoch']}): Spearman(var, squared error)",
+                 f"{float(sel['val_var_rho']):.3f}", ""),
+                ("validation: NLL, predicted / constant variance [nats]",
+                 f"{float(sel['val_nll']):.3f} / {nll(val_sq, const):.3f}", ""),
+                ("validation: fitted variance scale x / y / z",
+                 " / ".join(f"{float(sel[f'var_scale_{a}']):.3g}" for a in "xyz"), "")]
+        t_mc = timed_predict(run)
+        var, sq = squared_errors(task, run / "predictions", loader, test)
+        t_plain = timed_predict(run, sets=["mc_samples=0"])
+        ale, _ = squared_errors(task, run / "predictions" / "set-mc_samples-0", loader, test)
+        rho = spearmanr(var.sum(1), sq.sum(1)).statistic
+        rho_ale = spearmanr(ale.sum(1), sq.sum(1)).statistic
+        rows += [("test: Spearman(var, squared error)", f"{rho:.3f}", ">= 0.3"),
+                 ("test: the same, aleatoric variance alone (mc_samples=0)", f"{rho_ale:.3f}", ""),
+                 ("test: NLL, predicted variance [nats]", f"{nll(sq, var):.3f}",
+                  "lower than the next"),
+                 ("test: NLL, constant variance fitted on validation", f"{nll(sq, const):.3f}", ""),
+                 ("test: median predicted / squared error",
+                  f"{np.median(var.sum(1)) / np.median(sq.sum(1)):.2f}", "~1"),
+                 ("mean predicted variance, clean [m^2]", f"{var.sum(1).mean():.3g}", ""),
+                 ("prediction of the test split, with / without the MC passes [s]",
+                  f"{t_mc:.1f} / {t_plain:.1f}", "")]
         for name in [c for c in args.corrupt.split(",") if c]:
             means = []
             for level in range(1, 6):
@@ -141,8 +187,11 @@ def main() -> None:
             rows.append((f"mean predicted variance, {name} 1..5 [m^2]",
                          " / ".join(f"{m:.3g}" for m in means),
                          "rises with severity" + (" (yes)" if rising else " (no)")))
+        opts = session.options
         print(f"\n### bnn {task} ({session.engine['image_size']}x{session.engine['image_size']}, "
-              f"quick preset, seed 0, test sequences {', '.join(test)})\n")
+              f"quick preset, seed 0, test sequences {', '.join(test)}; mc_samples "
+              f"{opts['mc_samples']}, calibrate {opts['calibrate']}, var_lr_mult "
+              f"{opts['var_lr_mult']}, var_detach {opts['var_detach']})\n")
         print("| measure | measured | target |\n|---|---:|---|")
         for r in rows:
             print(f"| {r[0]} | {r[1]} | {r[2]} |")

@@ -233,6 +233,17 @@ class Method(ABC):
         that are reported, on every validation sequence (then ``sequence`` is None)."""
         return outputs
 
+    def calibrate(self, model: Any, outputs: dict[str, Any], labels: dict[str, Any]
+                  ) -> dict[str, float]:
+        """Fit post-hoc calibration on the validation split (default: nothing, not called).
+
+        A method that overrides it is called at every validation with the ``predict`` outputs of
+        the whole validation split (tensors, concatenated) and its labels (``p``, ``q``, ``dp``,
+        ``dq``, ``t_ns`` as the batches hold them); it may update the model's buffers, which are
+        saved with the epoch's checkpoint, and returns values for that epoch's ``metrics.csv``
+        row. Only validation data reaches it, never the test split."""
+        return {}
+
     def load_weights(self, model: Any, path: str) -> None:
         """Initialise from a local weights file (``--set weights=PATH``)."""
         from vibench.errors import VibenchError

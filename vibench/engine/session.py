@@ -164,7 +164,7 @@ class Session:
     def model_context(self, stats: Any, channels: int) -> ModelContext:
         size = int(self.engine["image_size"])
         return ModelContext(self.task, channels, (size, size), stats,
-                            {**self.engine, **self.options})
+                            {**self.engine, **self.options, "seed": self.request.seed})
 
 
 def open_session(req: RunRequest) -> Session:

@@ -87,14 +87,27 @@ def _postprocesses(method: Any) -> bool:
     return type(method).postprocess is not Method.postprocess
 
 
+def _calibrates(method: Any) -> bool:
+    from vibench.api import Method
+
+    return type(method).calibrate is not Method.calibrate
+
+
+_LABEL_KEYS = ("p", "q", "dp", "dq", "t_ns")
+
+
 def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.device,
              progress: Any = None) -> dict[str, float]:
     """Validation errors of the poses the method reports: for a method that post-processes whole
-    sequences (PGO), each validation sequence is predicted, post-processed, then scored.
+    sequences (PGO), each validation sequence is predicted, post-processed, then scored. A method
+    that calibrates (:meth:`~vibench.api.Method.calibrate`) then sees the whole split's outputs.
     ``progress`` hears ``step("validation", done, total)`` per batch."""
     model.eval()
     method = session.method
     per_sequence = _postprocesses(method) and hasattr(val, "datasets")
+    calibrates = _calibrates(method)
+    cal_out: dict[str, list[torch.Tensor]] = {}
+    cal_labels: dict[str, list[torch.Tensor]] = {}
     parts, losses = [], []
     loaders = [_loader(ds, int(session.engine["eval_batch_size"]), shuffle=False, seed=0,
                        epoch=0, workers=int(session.engine["num_workers"]),
@@ -112,6 +125,12 @@ def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.d
                 losses.append(float(loss))
                 done += 1
                 report_step(progress, "validation", done, total)
+                if calibrates:
+                    for k, v in outputs.items():
+                        cal_out.setdefault(k, []).append(v.detach().cpu())
+                    for k in _LABEL_KEYS:
+                        if k in batch:
+                            cal_labels.setdefault(k, []).append(batch[k].detach().cpu())
                 if not per_sequence:
                     parts.append(errors_of(outputs, batch))
                     continue
@@ -127,6 +146,9 @@ def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.d
                 parts.append(errors_of(post_t, {k: torch.cat(v) for k, v in labels.items()}))
     out = summarize(parts)
     out["val_loss"] = float(np.mean(losses)) if losses else math.nan
+    if cal_out:
+        out.update(method.calibrate(model, {k: torch.cat(v) for k, v in cal_out.items()},
+                                    {k: torch.cat(v) for k, v in cal_labels.items()}))
     return out
 
 

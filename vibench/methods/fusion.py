@@ -48,6 +48,7 @@ Every quick value was chosen on the validation split (see the constants below).
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import numpy as np
@@ -199,6 +200,7 @@ class FusionMethod(Method):
             fusion = "ssf-hard"
         return FusionConfig(task=self.task, fusion=fusion, bilstm=self.bilstm, mmtm=self.modules,
                             relative_head=True, variance=self.variance,
+                            variance_detach=bool(self.opts.get("var_detach", False)),
                             dropout=float(self.opts["dropout"]),
                             residual=bool(self.opts["residual"]))
 
@@ -231,13 +233,20 @@ class FusionMethod(Method):
         encoder_names = ("net.visual.", "net.visual_fc.", "net.inertial.", "net.mmtm.",
                          "net.base_abs.", "net.base_rel.",
                          "net.posenet.trunk.", "net.posenet.head.fc.")
-        enc, rest = [], []
+        enc, rest, var = [], [], []
         for name, p in model.named_parameters():
             if name.startswith("auxnet.") or not p.requires_grad:
                 continue
-            (enc if name.startswith(encoder_names) else rest).append(p)
-        return [{"params": enc, "lr": lr},
-                {"params": rest, "lr": lr * float(self.opts["head_lr_mult"])}]
+            if name.startswith("net.var_head."):
+                var.append(p)
+            else:
+                (enc if name.startswith(encoder_names) else rest).append(p)
+        groups = [{"params": enc, "lr": lr},
+                  {"params": rest, "lr": lr * float(self.opts["head_lr_mult"])}]
+        if var:  # BNN's log-variance head: ``var_lr_mult`` times the encoders' rate
+            groups.append({"params": var, "lr": lr * float(self.opts.get(
+                "var_lr_mult", self.opts["head_lr_mult"]))})
+        return groups
 
     def init_branches(self, net: VIFusionNet) -> None:
         """``--set init_visual=RUN`` / ``init_imu=RUN``: start the visual encoder from a trained
@@ -341,9 +350,7 @@ class FusionMethod(Method):
             res = {"p": denormalize_position(out["p"][:, m], self.context.stats),
                    "q": normalize_quat(out["q"][:, m]), "t_ns": batch["t_ns"][:, m]}
             if self.variance:
-                std = torch.as_tensor(self.context.stats.position_std, dtype=out["p"].dtype,
-                                      device=out["p"].device)
-                res["var_p"] = torch.exp(out["log_var"][:, m]) * std**2
+                res["var_p"] = self.predictive_variance(model, batch, out, m)
             if m > 0:  # the relative head at frame m predicts the interval (m-1, m)
                 res.update(pgo_outputs(out["dp"][:, m], out["dq"][:, m], batch, m))
         else:
@@ -351,7 +358,7 @@ class FusionMethod(Method):
             res = {"dp": out["dp"][:, m], "dq": normalize_quat(out["dq"][:, m]),
                    "t_ns": batch["t_ns"][:, m:m + 2]}
             if self.variance:
-                res["var_dp"] = torch.exp(out["log_var"][:, m])
+                res["var_dp"] = self.predictive_variance(model, batch, out, m)
         for name, g in gates.items():
             res[f"gate_{name}"] = g[:, m]
         return res
@@ -393,12 +400,109 @@ class MMTMFusion(FusionMethod):
                     "modules": ["FFF", "FF-", "F-F", "-FF", "F--", "-F-", "--F"]}
 
 
+#: BNN's uncertainty options, chosen on the validation split (benchmarks/README.md, "BNN"):
+#: ``mc_samples`` Monte-Carlo dropout passes at prediction (0: aleatoric only), ``calibrate`` the
+#: per-axis variance scale on validation, ``var_lr_mult`` the log-variance head's rate (times the
+#: encoders'), ``var_detach`` the head reading the fused feature without back-propagating into it.
+BNN_OPTIONS = {"mc_samples": 16, "calibrate": True, "var_lr_mult": 10.0, "var_detach": True}
+
+
+def rank_correlation(a: torch.Tensor, b: torch.Tensor) -> float:
+    """Spearman's rho of two 1-d tensors (ranks by sorting; ties are measure-zero here)."""
+    if len(a) < 2:
+        return math.nan
+    ra = torch.argsort(torch.argsort(a)).double()
+    rb = torch.argsort(torch.argsort(b)).double()
+    return float(torch.corrcoef(torch.stack([ra, rb]))[0, 1])
+
+
+def gaussian_nll(sq_err: torch.Tensor, var: torch.Tensor) -> float:
+    """Mean negative log-likelihood per sample (nats) of errors under independent per-axis
+    Gaussians: ``sum_axes 0.5 (e^2 / var + log(2 pi var))``."""
+    var = var.double().clamp_min(1e-30)
+    return float((0.5 * (sq_err.double() / var + torch.log(2 * math.pi * var))).sum(-1).mean())
+
+
 class BNN(SSFBiLSTM):
-    """Bayesian (aleatoric) late fusion: soft mask + BiLSTM predicting the position (apr) or Δp
-    (rpr) with a per-axis log-variance, trained with Kendall & Gal's loss; the predicted
-    variances are written beside the trajectory (``<sequence>.variance.txt``)."""
+    """Bayesian late fusion: soft mask + BiLSTM predicting the position (apr) or Δp (rpr) with a
+    per-axis log-variance, trained with Kendall & Gal's aleatoric loss; the predicted variances are
+    written beside the trajectory (``<sequence>.variance.txt``, m²).
+
+    The written variance is Kendall & Gal's (2017) predictive variance, calibrated:
+    ``calib * (aleatoric + epistemic)``.
+
+    - aleatoric: ``exp(s)`` of the log-variance head (:class:`~vibench.nn.heads.VarianceHead`),
+      with dropout off. It learns what is hard *in the training data*.
+    - epistemic (``--set mc_samples=T``, 0 turns it off): the variance of the position (Δp) over
+      ``T`` passes with the training-time dropout on (Monte-Carlo dropout). It grows where the
+      model is unsure of its own weights, e.g. on inputs unlike the training images, which the
+      aleatoric head never saw. The passes are seeded by the run's seed and the batch, so a
+      prediction is repeatable; the reported pose stays the deterministic (dropout off) one, so
+      the accuracy does not depend on ``T``.
+    - ``calib`` (``--set calibrate=true``): one scale per axis fitted at every validation, on
+      the validation split only (``mean(e^2 / var)``, the scale of least Gaussian NLL), saved in
+      the checkpoint and recorded per epoch in ``metrics.csv`` (``var_scale_x/y/z``, with the
+      validation NLL ``val_nll`` and Spearman's ``val_var_rho`` of variance against squared
+      error).
+
+    ``var_lr_mult`` and ``var_detach`` give the per-sample head its own rate and keep its gradient
+    out of the shared features (the mean's accuracy is then what the other losses make it).
+    """
 
     variance = True
+    options = {**SSFBiLSTM.options, **BNN_OPTIONS}
+
+    def __init__(self, task: str, options: dict[str, Any]) -> None:
+        super().__init__(task, options)
+        passes = int(self.opts["mc_samples"])
+        if passes < 0 or passes == 1:
+            raise VibenchError(f"--set mc_samples={passes}: 0 (aleatoric variance only) or at "
+                               "least 2 Monte-Carlo dropout passes")
+        if not float(self.opts["var_lr_mult"]) > 0:
+            raise VibenchError(f"--set var_lr_mult={self.opts['var_lr_mult']}: must be > 0")
+
+    def predictive_variance(self, model: nn.Module, batch: dict[str, Any], out: dict[str, Any],
+                            m: int) -> torch.Tensor:
+        """Per-axis variance of step ``m``'s position (apr, m²) or Δp (rpr, m²), (B, 3)."""
+        var = torch.exp(out["log_var"][:, m])
+        if int(self.opts["mc_samples"]):
+            var = var + self.dropout_variance(model, batch, m)
+        var = var * model.net.var_head.calib
+        if self.task == "apr":  # normalised units -> metres
+            std = torch.as_tensor(self.context.stats.position_std, dtype=var.dtype,
+                                  device=var.device)
+            var = var * std**2
+        return var
+
+    def dropout_variance(self, model: nn.Module, batch: dict[str, Any], m: int) -> torch.Tensor:
+        """Variance over ``mc_samples`` dropout passes of step ``m``'s position output, (B, 3)."""
+        images = batch["images"]
+        seed = int(self.context.config.get("seed", 0)) * 1_000_003 + int(batch["index"][0, 0])
+        with torch.random.fork_rng(devices=[images.device] if images.is_cuda else []):
+            torch.manual_seed(seed)
+            passes = model.net.dropout_samples(images, batch["gyro"], batch["accel"],
+                                               int(self.opts["mc_samples"]))
+        key = "p" if self.task == "apr" else "dp"
+        return torch.stack([o[key][:, m] for o in passes]).var(0)
+
+    def calibrate(self, model: nn.Module, outputs: dict[str, torch.Tensor],
+                  labels: dict[str, torch.Tensor]) -> dict[str, float]:
+        """Fit the variance scale on the validation predictions (``calibrate``) and report the
+        validation NLL, rank correlation and scale."""
+        if self.task == "apr":
+            target, pred, var, keep = labels["p"], outputs["p"], outputs["var_p"], None
+        else:
+            target, pred, var = labels["dp"], outputs["dp"], outputs["var_dp"]
+            keep = outputs["t_ns"][:, 0] != outputs["t_ns"][:, 1]
+        sq = (pred.double() - target[:, target.shape[1] // 2].double()) ** 2
+        var = var.double()
+        if keep is not None:
+            sq, var = sq[keep], var[keep]
+        if self.opts["calibrate"] and len(sq):
+            var = var * model.net.var_head.fit_scale(sq, var).to(var)
+        scale = model.net.var_head.calib.detach().cpu().tolist()
+        return {"val_nll": gaussian_nll(sq, var), "val_var_rho": rank_correlation(var.sum(1), sq.sum(1)),
+                **{f"var_scale_{axis}": float(v) for axis, v in zip("xyz", scale)}}
 
 
 # ----------------------------------------------------------------------------- PGO at inference

@@ -67,6 +67,7 @@ class FusionConfig:
     absolute_head: bool = True  # apr only
     relative_head: bool = True  # apr: an RPR_I-style head per frame (multi-task); rpr: always
     variance: bool = False  # a log-variance head for the position output (BNN)
+    variance_detach: bool = False  # the log-variance head reads the fused feature detached
     dropout: float = 0.25
     residual: bool = False  # outputs = single-modality head + a zero-initialised fused correction
 
@@ -154,8 +155,32 @@ class VIFusionNet(nn.Module):
 
     def forward(self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor
                 ) -> dict[str, torch.Tensor | dict[str, torch.Tensor]]:
-        b = images.shape[0]
         v, i, gates = self.encode(images, gyro, accel)
+        return self.fuse(images.shape[0], v, i, gates)
+
+    def dropout_samples(self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor,
+                        passes: int) -> list[dict[str, torch.Tensor | dict[str, torch.Tensor]]]:
+        """``passes`` outputs with the training-time dropout on (Monte-Carlo dropout, Gal &
+        Ghahramani 2016), batch-norm statistics as in evaluation. The visual encoder holds no
+        dropout, so without MMTM it runs once and only the IMU encoder and the layers after the
+        encoders are repeated. The caller seeds the random generator."""
+        layers = [m for m in self.modules() if isinstance(m, (nn.Dropout, nn.LSTM))]
+        modes = [m.training for m in layers]
+        try:
+            for m in layers:
+                m.train()
+            if self.mmtm:
+                return [self(images, gyro, accel) for _ in range(passes)]
+            v = self.visual(self._visual_input(images))
+            g, a = gyro.flatten(0, 1), accel.flatten(0, 1)
+            return [self.fuse(images.shape[0], v, self.inertial(g, a), {}) for _ in range(passes)]
+        finally:
+            for m, mode in zip(layers, modes):
+                m.train(mode)
+
+    def fuse(self, b: int, v: torch.Tensor, i: torch.Tensor, gates: dict[str, torch.Tensor]
+             ) -> dict[str, torch.Tensor | dict[str, torch.Tensor]]:
+        """The layers after the encoders on the flattened steps' features: (N, 1024), (N, 256)."""
         v = self.visual_dropout(torch.relu(self.visual_fc(v)))
         f = torch.cat([torch.relu(self.proj_v(v)), torch.relu(self.proj_i(i))], dim=1)
         if self.mask is not None:
@@ -178,5 +203,5 @@ class VIFusionNet(nn.Module):
                 bp, bq = self.base_rel(i.unflatten(0, (b, -1)))
                 out["dp"], out["dq"] = out["dp"] + bp, out["dq"] + bq
         if self.var_head is not None:
-            out["log_var"] = self.var_head(f)
+            out["log_var"] = self.var_head(f.detach() if self.cfg.variance_detach else f)
         return out

@@ -53,6 +53,10 @@ class VarianceHead(nn.Module):
     log-variance would start at 0 (a variance of 1 in the loss's units) and, with errors of
     millimetres, need tens of thousands of Adam steps to reach them -- untrainable in a
     fine-tune.
+
+    ``calib`` (buffer, per axis, 1 until set) is a post-hoc scale of the predicted variance that
+    its owner fits on held-out data (:meth:`fit_scale`); it is saved with the weights and does not
+    enter the training loss.
     """
 
     def __init__(self, in_dim: int, dims: int = 3, momentum: float = 0.05) -> None:
@@ -63,6 +67,7 @@ class VarianceHead(nn.Module):
         self.momentum = momentum
         self.register_buffer("err_var", torch.ones(dims))
         self.register_buffer("observed", torch.zeros((), dtype=torch.bool))
+        self.register_buffer("calib", torch.ones(dims))
 
     def forward(self, f: torch.Tensor) -> torch.Tensor:
         return torch.log(self.err_var) + self.fc(f)
@@ -80,3 +85,14 @@ class VarianceHead(nn.Module):
             self.observed.fill_(True)
         else:
             self.err_var.mul_(1.0 - self.momentum).add_(self.momentum * batch)
+
+    @torch.no_grad()
+    def fit_scale(self, sq_err: torch.Tensor, var: torch.Tensor) -> torch.Tensor:
+        """Rescale ``calib`` so that variances ``var`` (N, dims), predicted with the current
+        ``calib``, fit the squared errors ``sq_err`` (N, dims): per axis, the scale minimising the
+        Gaussian negative log-likelihood is ``mean(sq_err / var)``. Returns the factor applied."""
+        ratio = (sq_err.double() / var.double().clamp_min(1e-30)).mean(0)
+        ok = torch.isfinite(ratio) & (ratio > 0)
+        factor = torch.where(ok, ratio, torch.ones_like(ratio)).to(self.calib.dtype)
+        self.calib.mul_(factor)
+        return factor

@@ -1,0 +1,166 @@
+"""BNN predictive uncertainty: Monte-Carlo dropout (epistemic) on top of the aleatoric head, a
+variance scale fitted on validation only, options checked, predictions repeatable."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from conftest import TINY_SETS  # noqa: E402
+from vibench.engine.session import RunRequest  # noqa: E402
+from vibench.engine.train import train  # noqa: E402
+from vibench.errors import VibenchError  # noqa: E402
+
+
+def run(tiny, task, *sets, out="runs"):
+    req = RunRequest(method="bnn", dataset="tiny", task=task, epochs=1, batch_size=4,
+                     sets=[*TINY_SETS, "max_batches=6", *sets], out=tiny / out, quiet=True)
+    return train(req).run_dir
+
+
+def variances(path):
+    rows = [ln.split() for ln in path.read_text().splitlines() if not ln.startswith("#")]
+    return np.array([[int(r[0])] + [float(x) for x in r[1:]] for r in rows])
+
+
+def _model_and_batch(tiny, task, *sets):
+    from vibench.data import samples
+    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.session import session_from_run
+    from vibench.engine.train import image_channels
+
+    d = run(tiny, task, *sets, out=f"bnn-{task}")
+    session, cfg = session_from_run(d)
+    stats = samples.NormStats.from_dict(cfg["stats"])
+    spec = session.sample_spec
+    ds = samples.sequence_datasets(spec.kind, session.sequences("test"), stats=stats,
+                                   image=session.image_options(), **spec.options)[0]
+    model = session.method.build(session.model_context(stats, image_channels(ds)))
+    ckpt.load_model_state(model, ckpt.load(session.run.checkpoint("best")), d)
+    model.eval()
+    batch = torch.utils.data.default_collate([ds[i] for i in range(0, 60, 3)])
+    return d, session.method, model, batch
+
+
+@pytest.mark.parametrize("task", ["apr", "rpr"])
+def test_dropout_variance_is_positive_repeatable_and_zero_without_dropout(tiny, task):
+    _, method, model, batch = _model_and_batch(tiny, task)
+    m = batch["images"].shape[1] // 2 if task == "apr" else (batch["images"].shape[1] - 1) // 2
+    before = torch.get_rng_state()
+    with torch.no_grad():
+        epi = method.dropout_variance(model, batch, m)
+        again = method.dropout_variance(model, batch, m)
+        ref = method.predict(model, batch)
+    assert torch.equal(torch.get_rng_state(), before)  # the passes draw from a forked generator
+    assert epi.shape == (batch["images"].shape[0], 3)
+    assert (epi > 0).all()
+    assert torch.equal(epi, again)  # seeded: a prediction is repeatable
+    assert not model.net.training and not any(x.training for x in model.net.modules())
+    # the reported pose is the deterministic one (dropout off), whatever the MC passes drew
+    key = "p" if task == "apr" else "dp"
+    with torch.no_grad():
+        plain = type(method)(task, {**method.opts, "mc_samples": 0})
+        plain.context = method.context
+        assert torch.equal(plain.predict(model, batch)[key], ref[key])
+        # the MC part is what the written variance adds to the aleatoric one
+        var_key = "var_p" if task == "apr" else "var_dp"
+        assert (ref[var_key] > plain.predict(model, batch)[var_key]).all()
+        # without dropout every pass is the same network: no epistemic variance
+        for x in model.net.modules():
+            if isinstance(x, torch.nn.Dropout):
+                x.p = 0.0
+            elif isinstance(x, torch.nn.LSTM):
+                x.dropout = 0.0
+        assert float(method.dropout_variance(model, batch, m).abs().max()) < 1e-10
+
+
+def test_variance_scale_fitted_on_validation_has_the_least_nll():
+    from vibench.methods.fusion import gaussian_nll
+    from vibench.nn.heads import VarianceHead
+
+    gen = torch.Generator().manual_seed(0)
+    var = torch.rand(500, 3, generator=gen) + 0.1
+    sq = (torch.randn(500, 3, generator=gen) ** 2) * var * torch.tensor([4.0, 0.25, 1.0])
+    head = VarianceHead(8, 3)
+    head.calib.fill_(2.0)  # a previous fit: the variances given are already scaled by it
+    factor = head.fit_scale(sq, var)
+    assert torch.allclose(factor, (sq / var).mean(0))
+    assert torch.allclose(head.calib, 2.0 * (sq / var).mean(0))
+    assert 2.5 < float(factor[0]) < 5.5 and 0.15 < float(factor[1]) < 0.35
+    best = gaussian_nll(sq, var * factor)
+    for k in (0.7, 1.4):
+        assert gaussian_nll(sq, var * factor * k) > best
+    assert gaussian_nll(sq, var) > best + 0.1
+
+
+def test_rank_correlation_is_spearmans():
+    from scipy.stats import spearmanr
+
+    from vibench.methods.fusion import rank_correlation
+
+    gen = torch.Generator().manual_seed(1)
+    a = torch.rand(200, generator=gen)
+    b = a + 0.3 * torch.rand(200, generator=gen)
+    assert math.isclose(rank_correlation(a, b), spearmanr(a, b).statistic, rel_tol=1e-9)
+    assert math.isclose(rank_correlation(a, -a), -1.0, rel_tol=1e-9)
+
+
+@pytest.mark.parametrize("task", ["apr", "rpr"])
+def test_calibration_is_fitted_on_validation_and_recorded(tiny, task):
+    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.predict import predict_run
+
+    d = run(tiny, task)
+    rows = list(csv.DictReader(open(d / "metrics.csv")))
+    last = rows[-1]
+    scale = [float(last[f"var_scale_{a}"]) for a in "xyz"]
+    assert all(math.isfinite(s) and s > 0 for s in scale)
+    assert any(abs(s - 1.0) > 1e-3 for s in scale)  # a fit, not the initial 1
+    assert math.isfinite(float(last["val_nll"])) and -1 <= float(last["val_var_rho"]) <= 1
+    state = ckpt.load(d / "checkpoints" / "best.pt")["model"]
+    assert np.allclose(state["net.var_head.calib"].numpy(), scale, rtol=1e-5)
+    # the calibrated variance is written, and the MC passes are seeded: predicting again with
+    # the same run gives the same file; without the MC passes every variance is smaller
+    written = variances(d / "predictions" / "s2.variance.txt")
+    predict_run(d)
+    assert np.array_equal(variances(d / "predictions" / "s2.variance.txt"), written)
+    predict_run(d, sets=["mc_samples=0"])
+    aleatoric = variances(d / "predictions" / "set-mc_samples-0" / "s2.variance.txt")
+    assert np.array_equal(aleatoric[:, 0], written[:, 0])
+    assert (written[:, 1:] > aleatoric[:, 1:]).all()
+
+
+def test_calibration_off_keeps_the_scale_at_one(tiny):
+    from vibench.engine import checkpoint as ckpt
+
+    d = run(tiny, "rpr", "calibrate=false")
+    state = ckpt.load(d / "checkpoints" / "best.pt")["model"]
+    assert torch.equal(state["net.var_head.calib"], torch.ones(3))
+
+
+@pytest.mark.parametrize("sets, message", [({"mc_samples": 1}, "mc_samples=1"),
+                                           ({"mc_samples": -2}, "mc_samples=-2"),
+                                           ({"var_lr_mult": 0.0}, "var_lr_mult=0.0")])
+def test_bad_uncertainty_options_are_refused(sets, message):
+    from vibench.methods.fusion import BNN
+
+    with pytest.raises(VibenchError, match=message):
+        BNN("apr", sets)
+
+
+def test_the_log_variance_head_trains_at_its_own_rate():
+    from vibench.methods.fusion import BNN, FusionModel
+    from vibench.methods.fusion_net import VIFusionNet
+
+    method = BNN("rpr", {"var_lr_mult": 7.0, "head_lr_mult": 2.0})
+    model = FusionModel(VIFusionNet(method.config()), method.loss_weights())
+    groups = method.param_groups(model, 1e-4)
+    var_ids = {id(p) for p in model.net.var_head.parameters()}
+    (var_group,) = [g for g in groups if {id(p) for p in g["params"]} == var_ids]
+    assert math.isclose(var_group["lr"], 7e-4)
+    assert all(id(p) not in var_ids for g in groups if g is not var_group for p in g["params"])
