@@ -62,10 +62,13 @@ def squared_errors(task: str, folder: Path, loader, sequences: list[str]):
     return np.concatenate(var_all), np.concatenate(sq_all)
 
 
-def validation_errors(run: Path) -> np.ndarray:
-    """Squared errors (N, 3) of the run's best model on its validation split."""
+def validation_errors(run: Path, passes: list[int]) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+    """Squared errors (N, 3) of the run's best model on its validation split, and its predicted
+    variances (N, 3) with each number of Monte-Carlo dropout passes in ``passes`` (the run's own
+    validation-fitted scale applied; the errors do not depend on the passes)."""
     import torch
 
+    from vibench import geometry
     from vibench.engine import checkpoint as ckpt
     from vibench.engine.predict import _collect
     from vibench.engine.session import pick_device, session_from_run
@@ -76,21 +79,26 @@ def validation_errors(run: Path) -> np.ndarray:
     model = session.method.build(session.model_context(stats, image_channels(val)))
     ckpt.load_model_state(model, ckpt.load(session.run.checkpoint("best")), run)
     device = pick_device("cpu")
-    out = []
-    from vibench import geometry
-
+    sq_all, var_all = [], {n: [] for n in passes}
+    original = session.method
     for ds in val.datasets:
         seq = session.loader.sequence(ds.data.name.split("/", 1)[1])
-        with torch.no_grad():
-            pred = _collect(session, model, ds, device, record_gates=False)
-        t = pred["t_ns"].astype(np.int64)
+        for n in passes:
+            session.method = type(original)(original.task, {**original.opts, "mc_samples": n})
+            session.method.context = original.context
+            with torch.no_grad():
+                pred = _collect(session, model, ds, device, record_gates=False)
+            t = pred["t_ns"].astype(np.int64)
+            key = "var_p" if session.task == "apr" else "var_dp"
+            keep = slice(None) if session.task == "apr" else t[:, 0] != t[:, 1]
+            var_all[n].append(pred[key][keep])
         if session.task == "apr":
-            out.append((pred["p"] - seq.poses_at(t).xyz) ** 2)
+            sq_all.append((pred["p"] - seq.poses_at(t).xyz) ** 2)
         else:
-            keep = t[:, 0] != t[:, 1]
             a, b = seq.poses_at(t[keep, 0]), seq.poses_at(t[keep, 1])
-            out.append((pred["dp"][keep] - geometry.relative(a.xyz, a.q, b.xyz, b.q)[0]) ** 2)
-    return np.concatenate(out)
+            sq_all.append((pred["dp"][keep] - geometry.relative(a.xyz, a.q, b.xyz, b.q)[0]) ** 2)
+    session.method = original
+    return np.concatenate(sq_all), {n: np.concatenate(v) for n, v in var_all.items()}
 
 
 def nll(sq: np.ndarray, var: np.ndarray) -> float:
@@ -120,6 +128,8 @@ def main() -> None:
                         help="trained baselines under this folder (default: --out)")
     parser.add_argument("--tasks", default="apr,rpr")
     parser.add_argument("--corrupt", default="blur,salt-and-pepper")
+    parser.add_argument("--val-mc", default="8,32",
+                        help="also score these numbers of MC passes on validation")
     parser.add_argument("--set", dest="sets", action="append", default=[],
                         help="a bnn option for this measurement (repeatable)")
     args = parser.parse_args()
@@ -150,7 +160,9 @@ def main() -> None:
         run = session.run.path
         test = list(session.split.test)
         sel = selected_row(run)
-        val_sq = validation_errors(run)
+        passes = sorted({0, int(session.options["mc_samples"]),
+                         *(int(x) for x in args.val_mc.split(",") if x)})
+        val_sq, val_var = validation_errors(run, passes)
         const = val_sq.mean(0)
         rows = [(f"validation (epoch {sel['epoch']}): Spearman(var, squared error)",
                  f"{float(sel['val_var_rho']):.3f}", ""),
@@ -158,6 +170,11 @@ def main() -> None:
                  f"{float(sel['val_nll']):.3f} / {nll(val_sq, const):.3f}", ""),
                 ("validation: fitted variance scale x / y / z",
                  " / ".join(f"{float(sel[f'var_scale_{a}']):.3g}" for a in "xyz"), "")]
+        for n in passes:  # the scale refitted on validation for each number of passes
+            v = val_var[n] * (val_sq / val_var[n]).mean(0)
+            rows.append((f"validation, mc_samples={n}: Spearman / NLL (scale refitted)",
+                         f"{spearmanr(v.sum(1), val_sq.sum(1)).statistic:.3f} / "
+                         f"{nll(val_sq, v):.3f}", ""))
         t_mc = timed_predict(run)
         var, sq = squared_errors(task, run / "predictions", loader, test)
         t_plain = timed_predict(run, sets=["mc_samples=0"])

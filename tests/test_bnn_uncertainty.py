@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -28,13 +29,12 @@ def variances(path):
     return np.array([[int(r[0])] + [float(x) for x in r[1:]] for r in rows])
 
 
-def _model_and_batch(tiny, task, *sets):
+def _model_and_batch(d):
     from vibench.data import samples
     from vibench.engine import checkpoint as ckpt
     from vibench.engine.session import session_from_run
     from vibench.engine.train import image_channels
 
-    d = run(tiny, task, *sets, out=f"bnn-{task}")
     session, cfg = session_from_run(d)
     stats = samples.NormStats.from_dict(cfg["stats"])
     spec = session.sample_spec
@@ -44,12 +44,18 @@ def _model_and_batch(tiny, task, *sets):
     ckpt.load_model_state(model, ckpt.load(session.run.checkpoint("best")), d)
     model.eval()
     batch = torch.utils.data.default_collate([ds[i] for i in range(0, 60, 3)])
-    return d, session.method, model, batch
+    return session.method, model, batch
 
 
 @pytest.mark.parametrize("task", ["apr", "rpr"])
-def test_dropout_variance_is_positive_repeatable_and_zero_without_dropout(tiny, task):
-    _, method, model, batch = _model_and_batch(tiny, task)
+def test_calibrated_predictive_variance_of_a_trained_bnn(tiny, task):
+    d = run(tiny, task)
+    check_calibration_is_fitted_on_validation_and_recorded(d)
+    check_dropout_variance_is_positive_repeatable_and_zero_without_dropout(d, task)
+
+
+def check_dropout_variance_is_positive_repeatable_and_zero_without_dropout(d, task):
+    method, model, batch = _model_and_batch(d)
     m = batch["images"].shape[1] // 2 if task == "apr" else (batch["images"].shape[1] - 1) // 2
     before = torch.get_rng_state()
     with torch.no_grad():
@@ -77,6 +83,14 @@ def test_dropout_variance_is_positive_repeatable_and_zero_without_dropout(tiny, 
             elif isinstance(x, torch.nn.LSTM):
                 x.dropout = 0.0
         assert float(method.dropout_variance(model, batch, m).abs().max()) < 1e-10
+    # var_detach (the default): the log-variance's gradient stays out of the shared features
+    for detach in (True, False):
+        model.net.cfg = replace(model.net.cfg, variance_detach=detach)
+        model.zero_grad()
+        model.net(batch["images"], batch["gyro"], batch["accel"])["log_var"].sum().backward()
+        grad = model.net.proj_i.weight.grad
+        assert (grad is None or float(grad.abs().max()) == 0.0) == detach
+        assert float(model.net.var_head.fc.weight.grad.abs().max()) > 0
 
 
 def test_variance_scale_fitted_on_validation_has_the_least_nll():
@@ -110,12 +124,10 @@ def test_rank_correlation_is_spearmans():
     assert math.isclose(rank_correlation(a, -a), -1.0, rel_tol=1e-9)
 
 
-@pytest.mark.parametrize("task", ["apr", "rpr"])
-def test_calibration_is_fitted_on_validation_and_recorded(tiny, task):
+def check_calibration_is_fitted_on_validation_and_recorded(d):
     from vibench.engine import checkpoint as ckpt
     from vibench.engine.predict import predict_run
 
-    d = run(tiny, task)
     rows = list(csv.DictReader(open(d / "metrics.csv")))
     last = rows[-1]
     scale = [float(last[f"var_scale_{a}"]) for a in "xyz"]

@@ -48,4 +48,4 @@ def register_methods(register: Any) -> None:
     register("auxilearn", "vibench.methods.auxilearn:AuxiLearn", tasks=("apr",), inputs=_VI,
              summary="APR_V main task, RPR_I auxiliary task, learned auxiliary loss (bi-level)")
     register("bnn", f"{_F}:BNN", tasks=("apr", "rpr"), inputs=_VI,
-             summary="aleatoric late fusion: SSF + BiLSTM predicting mean and log-variance")
+             summary="Bayesian late fusion: SSF + BiLSTM, aleatoric + MC-dropout variance")

@@ -113,7 +113,8 @@ def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np
     write_tum(path, traj, meta)
     if extra_var is not None:
         var_stamps = stamps if session.method.output_kind() == "absolute" else t_ns[:, 1]
-        lines = ["# predicted variances (aleatoric), m^2", "# t_ns var_x var_y var_z"]
+        lines = ["# predicted variances per axis (the method's predictive variance), m^2",
+                 "# t_ns var_x var_y var_z"]
         lines += [f"{t} " + " ".join(map(repr, v))
                   for t, v in zip(var_stamps.tolist(), np.asarray(extra_var).tolist())]
         write_text_atomic(out_dir / f"{seq.name}.variance.txt", "\n".join(lines) + "\n")

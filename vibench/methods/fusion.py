@@ -12,7 +12,8 @@ method              tasks      network
 ``ssf-bilstm``      apr, rpr   soft mask + BiLSTM
 ``mmtm``            apr, rpr   MMTM intermediate fusion (``--set modules=F-F``), concat + BiLSTM
 ``bnn``             apr, rpr   soft mask + BiLSTM predicting mean and log-variance of the
-                               position (aleatoric loss); writes ``<seq>.variance.txt``
+                               position (aleatoric loss); writes ``<seq>.variance.txt``:
+                               aleatoric + MC-dropout variance, scaled on validation
 ``apr-rpr-pgo``     apr        concat + BiLSTM with absolute and relative heads, PGO at inference
 ==================  =========  ==============================================================
 
@@ -400,10 +401,12 @@ class MMTMFusion(FusionMethod):
                     "modules": ["FFF", "FF-", "F-F", "-FF", "F--", "-F-", "--F"]}
 
 
-#: BNN's uncertainty options, chosen on the validation split (benchmarks/README.md, "BNN"):
-#: ``mc_samples`` Monte-Carlo dropout passes at prediction (0: aleatoric only), ``calibrate`` the
-#: per-axis variance scale on validation, ``var_lr_mult`` the log-variance head's rate (times the
-#: encoders'), ``var_detach`` the head reading the fused feature without back-propagating into it.
+#: BNN's uncertainty options: ``mc_samples`` Monte-Carlo dropout passes at prediction (0:
+#: aleatoric only), ``calibrate`` the per-axis variance scale on validation, ``var_lr_mult`` the
+#: log-variance head's rate (times the encoders'), ``var_detach`` the head reading the fused feature
+#: without back-propagating into it. First choices, NOT yet compared on validation (the CPU was
+#: not free for it); ``benchmarks/bench_bnn.py --set ...`` prints the validation figures (NLL,
+#: Spearman's rho, per number of passes) to choose them by -- never test figures.
 BNN_OPTIONS = {"mc_samples": 16, "calibrate": True, "var_lr_mult": 10.0, "var_detach": True}
 
 
@@ -434,9 +437,11 @@ class BNN(SSFBiLSTM):
     - aleatoric: ``exp(s)`` of the log-variance head (:class:`~vibench.nn.heads.VarianceHead`),
       with dropout off. It learns what is hard *in the training data*.
     - epistemic (``--set mc_samples=T``, 0 turns it off): the variance of the position (Δp) over
-      ``T`` passes with the training-time dropout on (Monte-Carlo dropout). It grows where the
-      model is unsure of its own weights, e.g. on inputs unlike the training images, which the
-      aleatoric head never saw. The passes are seeded by the run's seed and the batch, so a
+      ``T`` passes with the training-time dropout of the layers after the encoders on
+      (Monte-Carlo dropout; the encoders run once, see
+      :meth:`~vibench.methods.fusion_net.VIFusionNet.dropout_samples`). It is meant to grow where
+      the model is unsure of its own weights, e.g. on inputs unlike the training images, which
+      the aleatoric head never saw. The passes are seeded by the run's seed and the batch, so a
       prediction is repeatable; the reported pose stays the deterministic (dropout off) one, so
       the accuracy does not depend on ``T``.
     - ``calib`` (``--set calibrate=true``): one scale per axis fitted at every validation, on
@@ -501,7 +506,8 @@ class BNN(SSFBiLSTM):
         if self.opts["calibrate"] and len(sq):
             var = var * model.net.var_head.fit_scale(sq, var).to(var)
         scale = model.net.var_head.calib.detach().cpu().tolist()
-        return {"val_nll": gaussian_nll(sq, var), "val_var_rho": rank_correlation(var.sum(1), sq.sum(1)),
+        return {"val_nll": gaussian_nll(sq, var),
+                "val_var_rho": rank_correlation(var.sum(1), sq.sum(1)),
                 **{f"var_scale_{axis}": float(v) for axis, v in zip("xyz", scale)}}
 
 

@@ -160,20 +160,21 @@ class VIFusionNet(nn.Module):
 
     def dropout_samples(self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor,
                         passes: int) -> list[dict[str, torch.Tensor | dict[str, torch.Tensor]]]:
-        """``passes`` outputs with the training-time dropout on (Monte-Carlo dropout, Gal &
-        Ghahramani 2016), batch-norm statistics as in evaluation. The visual encoder holds no
-        dropout, so without MMTM it runs once and only the IMU encoder and the layers after the
-        encoders are repeated. The caller seeds the random generator."""
-        layers = [m for m in self.modules() if isinstance(m, (nn.Dropout, nn.LSTM))]
+        """``passes`` outputs with the training-time dropout of the layers after the encoders on
+        (Monte-Carlo dropout, Gal & Ghahramani 2016): the dropout of the visual FC 2048 feature,
+        of the fusion BiLSTM and before the heads. The encoders run once, as in evaluation (the
+        visual one holds no dropout; repeating the IMU encoder's BiLSTMs ``passes`` times would
+        multiply the prediction's cost), so the passes cost little. The caller seeds the random
+        generator."""
+        v, i, gates = self.encode(images, gyro, accel)
+        encoders = {id(m) for enc in (self.visual, self.inertial, self.mmtm) for m in enc.modules()}
+        layers = [m for m in self.modules()
+                  if isinstance(m, (nn.Dropout, nn.LSTM)) and id(m) not in encoders]
         modes = [m.training for m in layers]
         try:
             for m in layers:
                 m.train()
-            if self.mmtm:
-                return [self(images, gyro, accel) for _ in range(passes)]
-            v = self.visual(self._visual_input(images))
-            g, a = gyro.flatten(0, 1), accel.flatten(0, 1)
-            return [self.fuse(images.shape[0], v, self.inertial(g, a), {}) for _ in range(passes)]
+            return [self.fuse(images.shape[0], v, i, dict(gates)) for _ in range(passes)]
         finally:
             for m, mode in zip(layers, modes):
                 m.train(mode)
