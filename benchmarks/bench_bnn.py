@@ -2,6 +2,10 @@
 
     python benchmarks/bench_bnn.py [--out DIR] [--baselines DIR] [--tasks apr,rpr]
         [--corrupt blur,salt-and-pepper] [--set KEY=VALUE ...]
+    python benchmarks/bench_bnn.py --bench runs/bench/synthetic [--out DIR]   # no training
+
+``--bench``: measure seed 0's ``bnn`` runs of the reproduction's bench folder instead (copied
+into --out first, so the corrupted predictions never land in the bench's folders).
 
 Trains (or reuses, under --out, default runs/bnn) the baselines and ``bnn`` with the quick preset,
 ``bnn`` starting from the baselines as in the reproduction (``--baselines``: trained baselines
@@ -27,9 +31,12 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
+import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -121,11 +128,40 @@ def timed_predict(run: Path, **kw) -> float:
     return time.perf_counter() - t0
 
 
+def bench_runs(bench: Path, out: Path, tasks: list[str]) -> dict[str, Path]:
+    """Seed 0's bnn run per task of a reproduction bench folder, copied under ``out`` (without
+    ``last.pt``) so that the corrupted predictions never land in the bench's folders."""
+    import shutil
+
+    from vibench.bench.experiment import load_experiment
+    from vibench.bench.plan import expand
+
+    experiment = load_experiment(Path(__file__).resolve().parents[1] / "experiments" / "synthetic.yaml")
+    found = {}
+    for r in expand(experiment, bench, only={"method": {"bnn"}, "seed": {"0"}}):
+        if r.task not in tasks:
+            continue
+        if not (r.path / "results.json").is_file():
+            sys.exit(f"error: {r.path}: not a finished run; run the bench first")
+        copy = out / "bench-copies" / r.task
+        if not copy.exists():
+            shutil.copytree(r.path, copy, ignore=shutil.ignore_patterns("last.pt"))
+        found[r.task] = copy
+    missing = [t for t in tasks if t not in found]
+    if missing:
+        sys.exit(f"error: {bench}: no bnn run of task(s) {', '.join(missing)}")
+    return found
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("runs/bnn"))
     parser.add_argument("--baselines", type=Path, default=None,
                         help="trained baselines under this folder (default: --out)")
+    parser.add_argument("--bench", type=Path, default=None,
+                        help="measure seed 0's bnn runs of this `vibench bench "
+                             "experiments/synthetic.yaml` folder (copied into --out) instead "
+                             "of training")
     parser.add_argument("--tasks", default="apr,rpr")
     parser.add_argument("--corrupt", default="blur,salt-and-pepper")
     parser.add_argument("--val-mc", default="8,32",
@@ -141,24 +177,31 @@ def main() -> None:
     from vibench.engine.session import RunRequest, open_session
 
     tasks = [t for t in args.tasks.split(",") if t]
-    plan = [("posenet", "apr"), ("imunet", "rpr")] if "apr" in tasks else [("imunet", "rpr")]
-    if "rpr" in tasks:
-        plan.append(("flownet", "rpr"))
-    base = args.baselines or args.out
-    run_quickstart(base, plan=tuple(plan), quiet=True)
-    init = baseline_init_sets(base)
+    if args.bench is not None:
+        runs = bench_runs(args.bench, args.out, tasks)
+    else:
+        plan = [("posenet", "apr"), ("imunet", "rpr")] if "apr" in tasks else [("imunet", "rpr")]
+        if "rpr" in tasks:
+            plan.append(("flownet", "rpr"))
+        base = args.baselines or args.out
+        run_quickstart(base, plan=tuple(plan), quiet=True)
+        init = baseline_init_sets(base)
 
-    def sets(method: str, task: str) -> list[str]:
-        return [*init(method, task), *args.sets]
+        def sets(method: str, task: str) -> list[str]:
+            return [*init(method, task), *args.sets]
 
-    run_quickstart(args.out, plan=tuple(("bnn", t) for t in tasks), sets=sets, quiet=True)
+        run_quickstart(args.out, plan=tuple(("bnn", t) for t in tasks), sets=sets, quiet=True)
+        runs = {}
+        for task in tasks:
+            req = RunRequest(method="bnn", dataset="synthetic", task=task, preset="quick",
+                             out=args.out, sets=sets("bnn", task), quiet=True)
+            runs[task] = open_session(req).run.path
     loader = open_dataset("synthetic")
     for task in tasks:
-        req = RunRequest(method="bnn", dataset="synthetic", task=task, preset="quick",
-                         out=args.out, sets=sets("bnn", task), quiet=True)
-        session = open_session(req)
-        run = session.run.path
-        test = list(session.split.test)
+        run = runs[task]
+        config = json.loads((run / "config.json").read_text())
+        session = SimpleNamespace(options=config["options"], engine=config["engine"])
+        test = list(config["test_sequences"])
         sel = selected_row(run)
         passes = sorted({0, int(session.options["mc_samples"]),
                          *(int(x) for x in args.val_mc.split(",") if x)})
