@@ -11,7 +11,7 @@ Run it with the ``VIBENCH_DATA`` the bench used (the ground truth is found throu
 predictions' ``# dataset:`` headers). ``--keep`` reuses the corrupted predictions of an earlier
 call in the work folder.
 
-- box: the APR median position error over 3 seeds x 2 test sequences per method;
+- box: the APR median position error over 3 seeds x 2 test sequences per learned method;
 - traj / error: seed 0 of PoseNet, APR-RPR+PGO and MMTM on the first test sequence;
 - curves: training and validation curves of seed 0 of PoseNet, IMUNet, FlowNet and MMTM (apr);
 - uncertainty: seed 0 of ``bnn`` (apr) on the test split;
@@ -65,20 +65,27 @@ def main() -> None:
                         help="Folder for the copied runs predicted on corrupted images.")
     parser.add_argument("--keep", action="store_true", help="Reuse the copies already in --work.")
     args = parser.parse_args()
-    root = args.bench / "synthetic" / "default"
+    from vibench.bench.experiment import load_experiment
+    from vibench.bench.plan import expand
+
+    planned = expand(load_experiment(HERE.parent / "experiments" / "synthetic.yaml"), args.bench)
+    folders = {(r.task, r.method, r.seed): r.path for r in planned}
 
     def run(task: str, method: str, seed: int = 0) -> Path:
-        folder = root / task / method / f"seed-{seed}"
-        if not (folder / "results.json").is_file():
-            sys.exit(f"error: {folder}: not a finished run; run `vibench bench "
-                     f"experiments/synthetic.yaml --out {args.bench}` first")
+        folder = folders.get((task, method, seed))
+        if folder is None or not (folder / "results.json").is_file():
+            sys.exit(f"error: {args.bench}: no finished {method} ({task}) run of seed {seed}; run "
+                     f"`vibench bench experiments/synthetic.yaml --out {args.bench}` first")
         return folder
 
     if not args.keep:
         shutil.rmtree(args.work, ignore_errors=True)
     FIGURES.mkdir(parents=True, exist_ok=True)
 
-    plot("box", root / "apr", "-m", "med", "--quantity", "position", name="box.png")
+    # the learned methods (mean-pose's 2.9 m would squash the boxes' scale)
+    apr_runs = [p for (task, method, _), p in sorted(folders.items()) if task == "apr"
+                and method != "mean-pose" and (p / "results.json").is_file()]
+    plot("box", *apr_runs, "-m", "med", "--quantity", "position", name="box.png")
     one_seq = [run("apr", m) / "predictions" / f"{SEQUENCE}.tum" for m in TRAJ_METHODS]
     plot("traj", *one_seq, name="traj.png")
     plot("error", *one_seq, "-m", "ate", name="error.png")
