@@ -139,7 +139,7 @@ def bench_runs(bench: Path, out: Path, tasks: list[str]) -> dict[str, Path]:
     experiment = load_experiment(Path(__file__).resolve().parents[1] / "experiments" / "synthetic.yaml")
     found = {}
     for r in expand(experiment, bench, only={"method": {"bnn"}, "seed": {"0"}}):
-        if r.task not in tasks:
+        if r.method != "bnn" or r.task not in tasks:  # expand() adds the runs bnn depends on
             continue
         if not (r.path / "results.json").is_file():
             sys.exit(f"error: {r.path}: not a finished run; run the bench first")

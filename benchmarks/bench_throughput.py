@@ -1,7 +1,7 @@
 """Training throughput of the baselines as a share of the machine's limit, side by side in one run.
 
     python benchmarks/bench_throughput.py [--methods posenet,flownet,imunet,mmtm:apr]
-        [--variants default,channels_last,fused_adam,batch_x2,amp,amp+fused_adam]
+        [--variants default,loop_adam,foreach_adam,channels_last,batch_x2,amp]
         [--steps 6] [--warmup 2] [--threads N] [--val-samples 256]
 
 For each method, built as the ``quick`` preset builds it (synthetic dataset, the engine's input
@@ -27,8 +27,10 @@ samples), this measures:
   validation part), the share of an epoch spent validating.
 
 Variants (``+`` combines them): ``default`` (the engine as it trains), ``channels_last`` /
-``contiguous`` (layout of images and convolution weights), ``foreach_adam`` / ``fused_adam``
-(the method's Adam groups with ``foreach=True`` / ``fused=True``), ``batch_x2`` (twice the preset's batch), ``amp`` (bf16 autocast, as
+``contiguous`` (layout of images and convolution weights), ``loop_adam`` / ``foreach_adam`` /
+``fused_adam`` (the method's Adam groups with torch's per-parameter loop -- torch's CPU default,
+the engine's before it used :func:`vibench.api.adam` -- / ``foreach=True`` / ``fused=True``, the
+engine's default now), ``batch_x2`` (twice the preset's batch), ``amp`` (bf16 autocast, as
 ``--set amp=true``; CPUs with native bf16 only), ``compile`` (``torch.compile`` of the network;
 slow to start, not in the default list). FlowNet is measured in its pose epochs (after the warp
 pre-training). The CPU's bf16 support and the machine's load average are printed with the table.
@@ -55,9 +57,9 @@ from vibench.engine.session import RunRequest, open_session
 from vibench.engine.train import _loader, build_training_data, validate
 
 DEFAULT_METHODS = "posenet,flownet,imunet,mmtm:apr"
-DEFAULT_VARIANTS = "default,channels_last,foreach_adam,fused_adam,batch_x2,amp,amp+fused_adam"
-KNOWN = ("default", "channels_last", "contiguous", "foreach_adam", "fused_adam", "batch_x2", "amp",
-         "compile")
+DEFAULT_VARIANTS = "default,loop_adam,foreach_adam,channels_last,batch_x2,amp"
+KNOWN = ("default", "channels_last", "contiguous", "loop_adam", "foreach_adam", "fused_adam",
+         "batch_x2", "amp", "compile")
 
 #: What issue #12 quotes for this machine (PoseNet, quick preset, 2 threads).
 REFERENCE = {"forward GFLOP/sample": 0.244, "train GFLOP/sample": 0.73, "samples/s": 128.0,
@@ -109,13 +111,16 @@ class Setup:
 
 
 def adam_as(optimizer: torch.optim.Optimizer, implementation: str) -> torch.optim.Optimizer:
-    """The same Adam groups (rates, betas, eps) with ``implementation`` ("foreach": multi-tensor,
-    the same numbers bit for bit on CPU; "fused": one kernel, float32 rounding apart)."""
+    """The same Adam groups (rates, betas, eps) with ``implementation`` ("loop": one parameter at
+    a time; "foreach": multi-tensor, the same numbers bit for bit on CPU; "fused": one kernel,
+    float32 rounding apart)."""
     if type(optimizer) is not torch.optim.Adam:
         raise ValueError(f"{implementation}_adam: the method's optimiser is "
                          f"{type(optimizer).__name__}")
     groups = [{k: v for k, v in g.items() if k not in ("foreach", "fused")}
               for g in optimizer.param_groups]
+    if implementation == "loop":
+        return torch.optim.Adam(groups, foreach=False, fused=False)
     return torch.optim.Adam(groups, **{implementation: True})
 
 
@@ -136,7 +141,7 @@ class Variant:
         self.batch_size = setup.batch_size * (2 if "batch_x2" in parts else 1)
         self.net = setup.model(self.memory_format)
         self.optimizer = setup.method.configure_optimizer(self.net, setup.lr)
-        for implementation in ("foreach", "fused"):
+        for implementation in ("loop", "foreach", "fused"):
             if f"{implementation}_adam" in parts:
                 self.optimizer = adam_as(self.optimizer, implementation)
         self.model: Any = self.net

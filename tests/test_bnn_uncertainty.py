@@ -49,7 +49,7 @@ def _model_and_batch(d):
 
 @pytest.mark.parametrize("task", ["apr", "rpr"])
 def test_calibrated_predictive_variance_of_a_trained_bnn(tiny, task):
-    d = run(tiny, task)
+    d = run(tiny, task, "mc_samples=16")  # the Monte-Carlo passes are an option (default 0)
     check_calibration_is_fitted_on_validation_and_recorded(d)
     check_dropout_variance_is_positive_repeatable_and_zero_without_dropout(d, task)
 
@@ -157,7 +157,9 @@ def test_calibration_off_keeps_the_scale_at_one(tiny):
 
 @pytest.mark.parametrize("sets, message", [({"mc_samples": 1}, "mc_samples=1"),
                                            ({"mc_samples": -2}, "mc_samples=-2"),
-                                           ({"var_lr_mult": 0.0}, "var_lr_mult=0.0")])
+                                           ({"var_lr_mult": 0.0}, "var_lr_mult=0.0"),
+                                           ({"var_fit_samples": 1}, "var_fit_samples"),
+                                           ({"var_fit_l2": -1.0}, "var_fit_l2")])
 def test_bad_uncertainty_options_are_refused(sets, message):
     from vibench.methods.fusion import BNN
 
@@ -176,3 +178,49 @@ def test_the_log_variance_head_trains_at_its_own_rate():
     (var_group,) = [g for g in groups if {id(p) for p in g["params"]} == var_ids]
     assert math.isclose(var_group["lr"], 7e-4)
     assert all(id(p) not in var_ids for g in groups if g is not var_group for p in g["params"])
+
+
+def test_fit_log_variance_recovers_a_variance_that_depends_on_the_features():
+    from scipy.stats import spearmanr
+
+    from vibench.methods.fusion import gaussian_nll
+    from vibench.nn.heads import VarianceHead, fit_log_variance
+
+    gen = torch.Generator().manual_seed(3)
+    x = torch.randn(2000, 6, generator=gen) * torch.tensor([1.0, 3.0, 0.1, 1.0, 1.0, 1.0]) + 5.0
+    true_log_var = torch.stack([1.2 * (x[:, 0] - 5), -0.4 * (x[:, 1] - 5), 0.0 * x[:, 2]], 1) - 4
+    sq = torch.exp(true_log_var) * torch.randn(2000, 3, generator=gen) ** 2
+    head = VarianceHead(6, 3)
+    head.observe(sq[:100])  # the running error variance the head starts from
+    fitted = fit_log_variance(head, x[:1000], sq[:1000], l2=1e-4)
+    assert fitted["var_fit_steps"] > 1
+    with torch.no_grad():
+        log_var = head(x[1000:])  # the head's own forward, on samples the fit did not see
+    var = torch.exp(log_var)
+    for axis in (0, 1):
+        rho = spearmanr(var[:, axis], torch.exp(true_log_var[1000:, axis])).statistic
+        assert rho > 0.95
+    # the weights are those of the raw features (standardisation folded in): slope 1.2 and -0.4
+    assert head.fc.weight[0, 0].item() == pytest.approx(1.2, abs=0.15)
+    assert head.fc.weight[1, 1].item() == pytest.approx(-0.4, abs=0.06)
+    const = sq[:1000].mean(0).expand_as(sq[1000:])
+    assert gaussian_nll(sq[1000:], var) < gaussian_nll(sq[1000:], const) - 0.3
+
+
+def test_the_head_is_fitted_after_every_epoch_and_changes_only_the_variance(tiny):
+    fitted = run(tiny, "apr", out="fit")
+    plain = run(tiny, "apr", "var_fit=false", out="plain")
+    rows = list(csv.DictReader(open(fitted / "metrics.csv")))
+    assert math.isfinite(float(rows[-1]["var_fit_nll"]))
+    assert float(rows[-1]["var_fit_steps"]) > 1
+    assert "var_fit_nll" not in next(csv.DictReader(open(plain / "metrics.csv")))
+    # the fit reads detached features: the poses are the same, the variances are not
+    assert (fitted / "predictions" / "s2.tum").read_text() == (
+        plain / "predictions" / "s2.tum").read_text()
+    a = variances(fitted / "predictions" / "s2.variance.txt")
+    b = variances(plain / "predictions" / "s2.variance.txt")
+    assert np.array_equal(a[:, 0], b[:, 0]) and not np.allclose(a[:, 1:], b[:, 1:])
+    assert np.std(np.log(a[:, 1:]), axis=0).min() > 1e-3  # per-sample, not one constant
+    with pytest.raises(VibenchError, match="var_detach=true"):
+        run(tiny, "apr", "var_detach=false", out="attached")
+    assert not (tiny / "attached").exists()  # refused before anything was written

@@ -56,7 +56,7 @@ def test_every_abstract_method_of_the_contract_is_documented(name):
 
 
 @pytest.mark.parametrize("name", ["training_step", "configure_optimizer", "postprocess",
-                                  "load_weights", "output_kind"])
+                                  "calibrate", "end_epoch", "load_weights", "output_kind"])
 def test_the_overridable_methods_are_documented(name):
     assert f"`{name}(" in section()
 

@@ -131,3 +131,100 @@ def test_train_with_amp_on_cpu_records_it_and_predicts_in_float32(tiny):
     values = [float(x) for x in next(ln for ln in lines if not ln.startswith("#")).split()[1:4]]
     # float32 predictions: bf16 would round positions to 8 significant bits
     assert any(abs(v - float(torch.tensor(v).bfloat16())) > 0 for v in values)
+
+
+def _method_tasks():
+    from vibench import registry
+
+    return [(spec.name, task) for spec in registry.methods().specs()
+            for task in spec.extra["tasks"]]
+
+
+@pytest.mark.parametrize("method,task", _method_tasks())
+def test_validation_shares_one_forward_and_gives_the_same_figures(tiny, method, task, monkeypatch):
+    """validate() runs predict and loss on one forward pass per batch (shared_forward); its
+    figures equal those of running the model twice, for every registered method."""
+    import contextlib
+    import math
+
+    from vibench.engine import train as engine_train
+
+    req = RunRequest(method=method, dataset="tiny", task=task, sets=list(TINY_SETS), quiet=True,
+                     evaluate=False)
+    session = open_session(req)
+    _, val, stats = build_training_data(session)
+    model = _model(session, stats, image_channels(val), engine_step.MEMORY_FORMAT)
+    session.method.epoch = int(session.method.opts.get("pretrain_epochs", 0) or 0)
+    shared = engine_train.validate(session, model, val, CPU)
+    caches = []
+
+    def counting(m):
+        caches.append(engine_step.shared_forward(m))
+        return caches[-1]
+
+    monkeypatch.setattr(engine_train, "shared_forward", counting)
+    engine_train.validate(session, model, val, CPU)
+    monkeypatch.setattr(engine_train, "shared_forward", lambda m: contextlib.nullcontext())
+    twice = engine_train.validate(session, model, val, CPU)
+    assert set(shared) == set(twice)
+    for key in shared:
+        a, b = shared[key], twice[key]
+        assert (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, rel=1e-6, abs=1e-9), key
+    from vibench.methods.references import _Reference
+
+    if not isinstance(session.method, _Reference):  # references fit an average, no network
+        batches = -(-len(val) // int(session.engine["eval_batch_size"]))
+        assert caches[0].hits == batches, "predict and loss did not share the forward pass"
+    assert "forward" not in vars(model)  # the class's forward is back
+
+
+def test_shared_forward_reuses_only_the_same_arguments():
+    calls = []
+
+    class Net(torch.nn.Module):
+        def forward(self, x, *, scale=1.0):
+            calls.append(x)
+            return {"y": x * scale}
+
+    net = Net().eval()
+    a, b = torch.ones(2), torch.ones(2)
+    with torch.inference_mode(), engine_step.shared_forward(net) as cache:
+        first = net(a)
+        first["extra"] = 1  # a caller changing its dict does not reach the next caller
+        again = net(a)
+        assert "extra" not in again and again["y"] is first["y"]
+        net(b)  # equal values, another tensor: runs again
+        net(b, scale=2.0)  # another keyword value: runs again
+        net(b, scale=2.0)
+    assert len(calls) == 3 and cache.hits == 2
+    net(a)
+    assert len(calls) == 4  # outside the block nothing is cached
+
+
+def test_adam_is_fused_on_cpu_and_steps_as_torch_default_adam():
+    from vibench.api import adam
+
+    torch.manual_seed(0)
+    ref = torch.nn.Sequential(torch.nn.Linear(8, 16), torch.nn.ReLU(), torch.nn.Linear(16, 3))
+    net = torch.nn.Sequential(torch.nn.Linear(8, 16), torch.nn.ReLU(), torch.nn.Linear(16, 3))
+    net.load_state_dict(ref.state_dict())
+    groups = [{"params": net[0].parameters(), "lr": 1e-2}, {"params": net[2].parameters()}]
+    fast = adam(groups, 1e-3)  # generators of parameters are fine, as for torch.optim.Adam
+    slow = torch.optim.Adam([{"params": ref[0].parameters(), "lr": 1e-2},
+                             {"params": ref[2].parameters()}], lr=1e-3, foreach=False)
+    assert fast.defaults["fused"] is True and [g["lr"] for g in fast.param_groups] == [1e-2, 1e-3]
+    x, y = torch.randn(64, 8), torch.randn(64, 3)
+    start = [p.detach().clone() for p in net.parameters()]
+    for _ in range(20):
+        for model, opt in ((net, fast), (ref, slow)):
+            opt.zero_grad()
+            torch.nn.functional.mse_loss(model(x), y).backward()
+            opt.step()
+    assert min((a - b).abs().max() for a, b in zip(net.parameters(), start)) > 1e-3  # it trained
+    for a, b in zip(ref.parameters(), net.parameters()):
+        assert torch.allclose(a, b, rtol=1e-5, atol=1e-6)  # float32 rounding apart
+    assert adam(net.parameters(), 1e-3, fused=False).defaults["fused"] in (None, False)
+    # a parameter torch cannot fuse (not floating point) falls back to the default implementation
+    assert adam([torch.zeros(2, dtype=torch.float64), torch.zeros(2)], 1e-3).defaults["fused"] is True
+    odd = torch.nn.Parameter(torch.zeros(2, dtype=torch.complex64))
+    assert not adam([odd], 1e-3).defaults.get("fused")

@@ -222,9 +222,7 @@ class Method(ABC):
         optimizer.step()
 
     def configure_optimizer(self, model: Any, lr: float) -> Any:
-        import torch
-
-        return torch.optim.Adam(model.parameters(), lr=lr)
+        return adam(model.parameters(), lr)
 
     def postprocess(self, outputs: dict[str, Any], sequence: Any) -> dict[str, Any]:
         """Refine the predictions of one whole sequence (numpy arrays); default: unchanged.
@@ -244,8 +242,46 @@ class Method(ABC):
         row. Only validation data reaches it, never the test split."""
         return {}
 
+    def end_epoch(self, model: Any, train: Any, device: Any) -> dict[str, float]:
+        """Fit what the epoch's gradient steps do not (default: nothing, not called).
+
+        A method that overrides it is called after every training epoch, before that epoch's
+        validation, with the model in eval mode, the training split's dataset ``train`` (the
+        samples ``sample_spec`` describes; any subset of it may be batched with a
+        ``torch.utils.data.DataLoader``) and the training device. It may update the model's
+        parameters and buffers (saved with the epoch's checkpoint); it returns values for that
+        epoch's ``metrics.csv`` row. Only training data reaches it."""
+        return {}
+
     def load_weights(self, model: Any, path: str) -> None:
         """Initialise from a local weights file (``--set weights=PATH``)."""
         from vibench.errors import VibenchError
 
         raise VibenchError(f"method {type(self).__name__} does not accept a weights file")
+
+
+#: Device types whose Adam has a fused (one-kernel) implementation in torch >= 2.4.
+_FUSED_ADAM_DEVICES = ("cpu", "cuda")
+
+
+def adam(params: Any, lr: float, **kwargs: Any) -> Any:
+    """``torch.optim.Adam(params, lr=lr, **kwargs)``, fused where every parameter allows it
+    (floating point, on a CPU or CUDA device), else torch's default implementation.
+
+    The fused kernel gives Adam's update to float32 rounding (it sums in another order) and
+    trains 1.04-1.11x faster end to end on the baselines here (benchmarks/README.md, "Training
+    throughput"); the built-in methods build their optimisers with it, and a plugin's
+    ``configure_optimizer`` may too. ``params``: parameters or parameter groups, as for Adam.
+    Pass ``fused=False`` to keep torch's default.
+    """
+    import torch
+
+    params = [{**g, "params": list(g["params"])} if isinstance(g, dict) else g for g in params]
+    if "fused" not in kwargs:
+        tensors = [t for g in params
+                   for t in (g["params"] if isinstance(g, dict) else [g])]
+        kwargs["fused"] = bool(tensors) and all(
+            t.is_floating_point() and t.device.type in _FUSED_ADAM_DEVICES for t in tensors)
+    if not kwargs["fused"]:
+        kwargs.pop("fused")
+    return torch.optim.Adam(params, lr=lr, **kwargs)

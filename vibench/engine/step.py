@@ -90,3 +90,62 @@ def train_step(method: Any, model: torch.nn.Module, batch: dict[str, Any], optim
     batch = prepare_batch(batch, device, memory_format)
     with autocast(device, amp):
         return method.training_step(model, batch, optimizer)
+
+
+class shared_forward:  # noqa: N801 - used as a context manager, like torch.inference_mode
+    """Within the block, a call of ``model`` with the very same argument objects as its previous
+    call returns the previous output instead of running the network again.
+
+    Validation asks the method for its predictions (``predict``) and for its loss (``loss``) on
+    each batch; both run the model on the batch's tensors, so without this every validation batch
+    costs two forward passes. Only the top-level module's ``forward`` is cached, keyed by the
+    identity of its arguments (the cached arguments are held, so their memory cannot be reused by
+    other tensors while cached); a call with any other argument runs the model as usual. Use it
+    only where the forward is a pure function of its inputs: eval mode (no dropout, no batch-norm
+    updates) and no gradients -- :func:`~vibench.engine.train.validate` enters it inside
+    ``torch.inference_mode`` with the model in eval mode. Submodules (e.g. the Monte-Carlo
+    dropout passes of ``bnn``) are never cached.
+    """
+
+    def __init__(self, model: torch.nn.Module) -> None:
+        self.model = model
+        self.hits = 0
+        self._key: tuple[Any, ...] | None = None
+        self._out: Any = None
+
+    def __enter__(self) -> shared_forward:
+        original = self.model.forward
+
+        def forward(*args: Any, **kwargs: Any) -> Any:
+            if self._key is not None and _same_call(self._key, args, kwargs):
+                self.hits += 1
+                return _fresh(self._out)
+            out = original(*args, **kwargs)
+            self._key, self._out = (args, kwargs), out
+            return _fresh(out)
+
+        self.model.forward = forward  # type: ignore[method-assign]
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        del self.model.forward  # the class's forward again
+        self._key = self._out = None
+
+
+def _same_call(key: tuple[tuple[Any, ...], dict[str, Any]], args: tuple[Any, ...],
+               kwargs: dict[str, Any]) -> bool:
+    """The same argument objects (``is``), positionally and by keyword."""
+    old_args, old_kwargs = key
+    return (len(args) == len(old_args) and all(a is b for a, b in zip(args, old_args))
+            and kwargs.keys() == old_kwargs.keys()
+            and all(kwargs[k] is old_kwargs[k] for k in kwargs))
+
+
+def _fresh(out: Any) -> Any:
+    """A new container of the same outputs (a caller that adds or replaces keys of the dict it
+    got does not change what the next caller gets; the tensors are shared)."""
+    if isinstance(out, dict):
+        return {k: _fresh(v) for k, v in out.items()}
+    if isinstance(out, (list, tuple)) and not hasattr(out, "_fields"):
+        return type(out)(_fresh(v) for v in out)
+    return out

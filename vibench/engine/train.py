@@ -20,7 +20,8 @@ from vibench.engine.lock import run_lock
 from vibench.engine.loop import errors_of, image_channels, main_error_key, summarize
 from vibench.engine.schedule import apply_lr, lr_factor
 from vibench.engine.session import RunRequest, Session, check_inputs, open_session, pick_device
-from vibench.engine.step import MEMORY_FORMAT, check_amp, prepare_batch, prepare_model, train_step
+from vibench.engine.step import (MEMORY_FORMAT, check_amp, prepare_batch, prepare_model,
+                                 shared_forward, train_step)
 from vibench.errors import InputFileError, VibenchError
 
 #: Values that must match for --resume to continue a run (engine and options key by key).
@@ -94,6 +95,12 @@ def _calibrates(method: Any) -> bool:
     return type(method).calibrate is not Method.calibrate
 
 
+def _ends_epochs(method: Any) -> bool:
+    from vibench.api import Method
+
+    return type(method).end_epoch is not Method.end_epoch
+
+
 _LABEL_KEYS = ("p", "q", "dp", "dq", "t_ns")
 
 
@@ -115,7 +122,8 @@ def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.d
                        pin=device.type == "cuda")
                for ds in (val.datasets if per_sequence else [val])]
     total, done = sum(len(ld) for ld in loaders), 0
-    with torch.inference_mode():
+    # predict and loss share one forward pass per batch (shared_forward: same inputs, eval mode)
+    with torch.inference_mode(), shared_forward(model):
         for loader in loaders:
             outs: dict[str, list[torch.Tensor]] = {}
             labels: dict[str, list[torch.Tensor]] = {}
@@ -397,7 +405,11 @@ def _train_locked(session: Session, device: torch.device, progress: Any,
                     progress.batch(b + 1, logs["loss"], seen / max(time.perf_counter() - t0, 1e-9))
                 t_ready = time.perf_counter()
             train_s = time.perf_counter() - t0
-            val = validate(session, model, val_set, device, progress)
+            fitted: dict[str, float] = {}
+            if _ends_epochs(method):
+                model.eval()
+                fitted = method.end_epoch(model, train_set, device)
+            val = {**fitted, **validate(session, model, val_set, device, progress)}
             seconds = time.perf_counter() - t0
             error = val.get(key, math.nan)
             improved = math.isfinite(error) and error < best_error

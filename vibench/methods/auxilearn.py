@@ -30,6 +30,7 @@ from typing import Any
 import torch
 from torch import nn
 
+from vibench.api import adam
 from vibench.errors import UnknownNameError
 from vibench.methods.fusion import SSFBiLSTM
 from vibench.nn.fusion import ConvAuxNet, MonoNonlinearAuxNet
@@ -96,7 +97,7 @@ class AuxiLearn(SSFBiLSTM):
         return model
 
     def configure_optimizer(self, model: nn.Module, lr: float) -> OptimizerPair:
-        primary = torch.optim.Adam(self.param_groups(model, lr))  # excludes the auxiliary net
+        primary = adam(self.param_groups(model, lr), lr)  # excludes the auxiliary net
         meta = torch.optim.SGD(model.auxnet.parameters(), lr=float(self.opts["meta_lr"]),
                                momentum=0.9, weight_decay=1e-4)
         return OptimizerPair(primary, meta)

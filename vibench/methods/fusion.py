@@ -56,7 +56,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from vibench.api import Method, ModelContext, SampleSpec
+from vibench.api import Method, ModelContext, SampleSpec, adam
 from vibench.data.samples import DEFAULT_IMU_WINDOW
 from vibench.errors import VibenchError
 from vibench.methods._common import load_branch, load_state_dict_file
@@ -228,7 +228,7 @@ class FusionMethod(Method):
         weights) at ``head_lr_mult`` times the encoders' rate (default 1: with the residual heads
         a faster rate only adds noise to the baselines' predictions -- measured on rpr concat,
         validation Δp 0.0067 m after one epoch at 1x against 0.017 m at 10x)."""
-        return torch.optim.Adam(self.param_groups(model, lr))
+        return adam(self.param_groups(model, lr), lr)
 
     def param_groups(self, model: nn.Module, lr: float) -> list[dict[str, Any]]:
         encoder_names = ("net.visual.", "net.visual_fc.", "net.inertial.", "net.mmtm.",
@@ -402,12 +402,19 @@ class MMTMFusion(FusionMethod):
 
 
 #: BNN's uncertainty options: ``mc_samples`` Monte-Carlo dropout passes at prediction (0:
-#: aleatoric only), ``calibrate`` the per-axis variance scale on validation, ``var_lr_mult`` the
-#: log-variance head's rate (times the encoders'), ``var_detach`` the head reading the fused feature
-#: without back-propagating into it. First choices, NOT yet compared on validation (the CPU was
-#: not free for it); ``benchmarks/bench_bnn.py --set ...`` prints the validation figures (NLL,
-#: Spearman's rho, per number of passes) to choose them by -- never test figures.
-BNN_OPTIONS = {"mc_samples": 16, "calibrate": True, "var_lr_mult": 10.0, "var_detach": True}
+#: aleatoric only, as the paper), ``calibrate`` the per-axis variance scale on validation,
+#: ``var_lr_mult`` the log-variance head's rate (times the encoders'), ``var_detach`` the head
+#: reading the fused feature without back-propagating into it, ``var_fit`` the head fitted to
+#: convergence after every epoch on ``var_fit_samples`` training samples in eval mode (L2
+#: ``var_fit_l2`` on standardised features; :meth:`BNN.end_epoch`). Chosen on the validation split
+#: of the synthetic dataset (bnn apr, seed 0, quick; benchmarks/README.md): with the head's gradient
+#: steps alone Spearman's rho of variance against squared error was 0.14 on validation; fitted on
+#: eval-mode training features 0.48 (l2 1e-3) to 0.57 (1e-4), NLL 1.73 / 1.68 against 2.09 for a
+#: constant variance; fitted on training-mode features (dropout on) only 0.23. Monte-Carlo dropout
+#: passes made validation worse (rho -0.25 with 16 passes against -0.05 without, before the fit),
+#: so they are off unless asked for. ``benchmarks/bench_bnn.py`` prints these validation figures.
+BNN_OPTIONS = {"mc_samples": 0, "calibrate": True, "var_lr_mult": 10.0, "var_detach": True,
+               "var_fit": True, "var_fit_samples": 1024, "var_fit_l2": 1e-4}
 
 
 def rank_correlation(a: torch.Tensor, b: torch.Tensor) -> float:
@@ -465,6 +472,12 @@ class BNN(SSFBiLSTM):
                                "least 2 Monte-Carlo dropout passes")
         if not float(self.opts["var_lr_mult"]) > 0:
             raise VibenchError(f"--set var_lr_mult={self.opts['var_lr_mult']}: must be > 0")
+        if self.opts["var_fit"] and not self.opts["var_detach"]:
+            raise VibenchError("--set var_fit=true needs var_detach=true (the fit replaces the "
+                               "head, which would otherwise shape the shared features)")
+        if int(self.opts["var_fit_samples"]) < 2 or not float(self.opts["var_fit_l2"]) >= 0:
+            raise VibenchError("--set var_fit_samples must be >= 2 and var_fit_l2 >= 0 (got "
+                               f"{self.opts['var_fit_samples']}, {self.opts['var_fit_l2']})")
 
     def predictive_variance(self, model: nn.Module, batch: dict[str, Any], out: dict[str, Any],
                             m: int) -> torch.Tensor:
@@ -478,6 +491,56 @@ class BNN(SSFBiLSTM):
                                   device=var.device)
             var = var * std**2
         return var
+
+    def end_epoch(self, model: nn.Module, train: Any, device: torch.device) -> dict[str, float]:
+        """``var_fit``: fit the log-variance head to convergence on the training split.
+
+        ``var_fit_samples`` training samples, evenly spaced (the same every epoch), run through
+        the model in eval mode -- the features the head reads at prediction, without dropout --
+        and the head's linear layer is fitted to their squared errors (the units of the loss:
+        normalised positions for apr, metres for rpr Δp) by :func:`~vibench.nn.heads.
+        fit_log_variance`. The head reads detached features (``var_detach``), so the fit changes
+        no prediction of the pose, only its variance."""
+        if not self.opts["var_fit"]:
+            return {}
+        from torch.utils.data import DataLoader, Subset
+
+        from vibench.nn.heads import fit_log_variance
+
+        n = min(int(self.opts["var_fit_samples"]), len(train))
+        if n < 2:
+            return {}
+        index = np.linspace(0, len(train) - 1, n).round().astype(int).tolist()
+        head = model.net.var_head
+        seen: list[torch.Tensor] = []
+        hook = head.register_forward_hook(lambda _m, inputs, _o: seen.append(inputs[0]))
+        feats, errs = [], []
+        try:
+            with torch.inference_mode():
+                for batch in DataLoader(Subset(train, index), batch_size=128, shuffle=False):
+                    batch = {k: v.to(device) if isinstance(v, torch.Tensor) else v
+                             for k, v in batch.items()}
+                    seen.clear()
+                    out = self.forward(model, batch)
+                    f = seen[-1]
+                    if self.task == "apr":
+                        m = batch["images"].shape[1] // 2
+                        target = normalize_position(batch["p"], self.context.stats)[:, m]
+                        sq, keep = (out["p"][:, m] - target) ** 2, None
+                    else:
+                        m = (batch["images"].shape[1] - 1) // 2
+                        sq = (out["dp"][:, m] - batch["dp"][:, m]) ** 2
+                        keep = interval_mask(batch["t_ns"])[:, m]
+                    f = f[:, m]
+                    if keep is not None:
+                        f, sq = f[keep], sq[keep]
+                    feats.append(f.float().cpu())
+                    errs.append(sq.float().cpu())
+        finally:
+            hook.remove()
+        fitted = fit_log_variance(head, torch.cat(feats), torch.cat(errs),
+                                  float(self.opts["var_fit_l2"]))
+        return fitted
 
     def dropout_variance(self, model: nn.Module, batch: dict[str, Any], m: int) -> torch.Tensor:
         """Variance over ``mc_samples`` dropout passes of step ``m``'s position output, (B, 3)."""

@@ -96,3 +96,48 @@ class VarianceHead(nn.Module):
         factor = torch.where(ok, ratio, torch.ones_like(ratio)).to(self.calib.dtype)
         self.calib.mul_(factor)
         return factor
+
+
+def fit_log_variance(head: VarianceHead, features: torch.Tensor, sq_err: torch.Tensor,
+                     l2: float, max_iter: int = 200) -> dict[str, float]:
+    """Fit ``head``'s linear layer to convergence: the per-axis log-variance
+    ``log s² + W f + b`` of least Gaussian negative log-likelihood of the squared errors
+    ``sq_err`` (N, dims) given the features ``features`` (N, D), with an L2 penalty ``l2`` on the
+    weights of the standardised features (L-BFGS; the loss is convex in ``W`` and ``b``).
+
+    The gradient steps of a fine-tune leave the head far from this optimum (measured on ``bnn``
+    apr: validation Spearman 0.14 after its steps, 0.48-0.57 fitted this way on the same
+    features). Returns the fit's mean NLL per axis (nats, without the constant) and its steps.
+    """
+    with torch.inference_mode(False), torch.enable_grad():
+        x = features.detach().clone().double()
+        e = sq_err.detach().clone().double().clamp_min(0)
+        keep = torch.isfinite(x).all(1) & torch.isfinite(e).all(1)
+        x, e = x[keep], e[keep]
+        if len(x) < 2:
+            return {}
+        mu, sd = x.mean(0), x.std(0).clamp_min(1e-6)
+        xs = (x - mu) / sd
+        base = torch.log(head.err_var.detach().double().clamp_min(1e-12)).to(x.device)
+        w = torch.zeros(x.shape[1], e.shape[1], dtype=x.dtype, device=x.device, requires_grad=True)
+        b = torch.zeros(e.shape[1], dtype=x.dtype, device=x.device, requires_grad=True)
+        opt = torch.optim.LBFGS([w, b], max_iter=max_iter, line_search_fn="strong_wolfe")
+        steps = [0]
+
+        def closure() -> torch.Tensor:
+            opt.zero_grad()
+            s = base + b + xs @ w
+            loss = (0.5 * (e * torch.exp(-s) + s)).mean() + 0.5 * l2 * (w**2).sum()
+            loss.backward()
+            steps[0] += 1
+            return loss
+
+        opt.step(closure)
+        with torch.no_grad():
+            s = base + b + xs @ w
+            nll = float((0.5 * (e * torch.exp(-s) + s)).mean())
+            weight = (w / sd[:, None]).T
+            bias = b - (mu / sd) @ w
+            head.fc.weight.copy_(weight.to(head.fc.weight))
+            head.fc.bias.copy_(bias.to(head.fc.bias))
+    return {"var_fit_nll": nll, "var_fit_steps": float(steps[0])}
