@@ -190,7 +190,8 @@ class VIFusionNet(nn.Module):
         f = f.unflatten(0, (b, -1))  # (B, T, D)
         if self.lstm is not None:
             f, _ = self.lstm(f)
-        f = self.dropout(f)
+        shared = f  # the variance head reads the features before dropout: in training as at
+        f = self.dropout(f)  # prediction, so a head fitted on eval-mode features fits training
         out: dict[str, torch.Tensor | dict[str, torch.Tensor]] = {
             "gates": {k: g.unflatten(0, (b, -1)) for k, g in gates.items()}}
         if self.abs_head is not None:
@@ -204,5 +205,6 @@ class VIFusionNet(nn.Module):
                 bp, bq = self.base_rel(i.unflatten(0, (b, -1)))
                 out["dp"], out["dq"] = out["dp"] + bp, out["dq"] + bq
         if self.var_head is not None:
-            out["log_var"] = self.var_head(f.detach() if self.cfg.variance_detach else f)
+            out["log_var"] = self.var_head(shared.detach() if self.cfg.variance_detach
+                                           else shared)
         return out

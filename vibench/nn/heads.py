@@ -69,8 +69,17 @@ class VarianceHead(nn.Module):
         self.register_buffer("observed", torch.zeros((), dtype=torch.bool))
         self.register_buffer("calib", torch.ones(dims))
 
+    #: The learned term is bounded softly to +-LOG_RANGE (variances within e^-7 ~ 1/1100 and
+    #: 1100 times the running error variance), so a head fitted on one set of features cannot
+    #: overflow the loss's ``exp(-s)`` on another.
+    LOG_RANGE = 7.0
+
     def forward(self, f: torch.Tensor) -> torch.Tensor:
-        return torch.log(self.err_var) + self.fc(f)
+        return torch.log(self.err_var) + self.bounded(self.fc(f))
+
+    @classmethod
+    def bounded(cls, z: torch.Tensor) -> torch.Tensor:
+        return cls.LOG_RANGE * torch.tanh(z / cls.LOG_RANGE)
 
     @torch.no_grad()
     def observe(self, sq_err: torch.Tensor) -> None:
@@ -101,7 +110,7 @@ class VarianceHead(nn.Module):
 def fit_log_variance(head: VarianceHead, features: torch.Tensor, sq_err: torch.Tensor,
                      l2: float, max_iter: int = 200) -> dict[str, float]:
     """Fit ``head``'s linear layer to convergence: the per-axis log-variance
-    ``log s² + W f + b`` of least Gaussian negative log-likelihood of the squared errors
+    ``log s² + bounded(W f + b)`` (:meth:`VarianceHead.forward`) of least Gaussian negative log-likelihood of the squared errors
     ``sq_err`` (N, dims) given the features ``features`` (N, D), with an L2 penalty ``l2`` on the
     weights of the standardised features (L-BFGS; the loss is convex in ``W`` and ``b``).
 
@@ -126,7 +135,7 @@ def fit_log_variance(head: VarianceHead, features: torch.Tensor, sq_err: torch.T
 
         def closure() -> torch.Tensor:
             opt.zero_grad()
-            s = base + b + xs @ w
+            s = base + head.bounded(b + xs @ w)
             loss = (0.5 * (e * torch.exp(-s) + s)).mean() + 0.5 * l2 * (w**2).sum()
             loss.backward()
             steps[0] += 1
@@ -134,7 +143,7 @@ def fit_log_variance(head: VarianceHead, features: torch.Tensor, sq_err: torch.T
 
         opt.step(closure)
         with torch.no_grad():
-            s = base + b + xs @ w
+            s = base + head.bounded(b + xs @ w)
             nll = float((0.5 * (e * torch.exp(-s) + s)).mean())
             weight = (w / sd[:, None]).T
             bias = b - (mu / sd) @ w
