@@ -224,3 +224,28 @@ def test_the_head_is_fitted_after_every_epoch_and_changes_only_the_variance(tiny
     with pytest.raises(VibenchError, match="var_detach=true"):
         run(tiny, "apr", "var_detach=false", out="attached")
     assert not (tiny / "attached").exists()  # refused before anything was written
+
+
+@pytest.mark.parametrize("attenuate", [True, False])
+def test_without_attenuation_the_means_gradient_ignores_the_predicted_variance(attenuate):
+    from types import SimpleNamespace
+
+    from vibench.methods.fusion import BNN
+    from vibench.nn.heads import VarianceHead
+
+    method = BNN("rpr", {"attenuate": attenuate})
+    head = VarianceHead(4, 3)
+    head.err_var.copy_(torch.tensor([0.5, 2.0, 1.0]))
+    model = SimpleNamespace(net=SimpleNamespace(var_head=head))
+    target = torch.zeros(5, 3)
+    grads = []
+    for log_var in (torch.zeros(5, 3), torch.full((5, 3), 3.0)):
+        pred = torch.full((5, 3), 2.0, requires_grad=True)
+        s = log_var.clone().requires_grad_(True)
+        method.variance_loss(model, pred, target, s).sum().backward()
+        grads.append((pred.grad.clone(), s.grad.clone()))
+        assert float(s.grad.abs().max()) > 0  # the log-variance always learns
+    same = torch.allclose(grads[0][0], grads[1][0])
+    assert same != attenuate
+    if not attenuate:  # the mean is weighted by the running error variance, per axis
+        assert torch.allclose(grads[0][0][0], 2.0 / (3 * head.err_var))

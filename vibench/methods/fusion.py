@@ -288,7 +288,7 @@ class FusionMethod(Method):
         target = normalize_position(batch["p"], self.context.stats)
         if self.variance:
             self.observe_errors(model, (out["p"] - target) ** 2)
-            lp = aleatoric_loss(out["p"], target, out["log_var"])
+            lp = self.variance_loss(model, out["p"], target, out["log_var"])
         else:
             lp = position_errors(out["p"], target)
         return lp.mean(1), quaternion_errors(out["q"], batch["q"]).mean(1)
@@ -302,10 +302,25 @@ class FusionMethod(Method):
         valid = interval_mask(batch["t_ns"])
         if self.variance and self.task == "rpr":
             self.observe_errors(model, ((dp - batch["dp"]) ** 2)[valid])
-            lp = aleatoric_loss(dp, batch["dp"], out["log_var"])
+            lp = self.variance_loss(model, dp, batch["dp"], out["log_var"])
         else:
             lp = (dp - batch["dp"]).abs().mean(-1)
         return lp, quaternion_multiplicative_errors(dq, batch["dq"]), valid
+
+    def variance_loss(self, model: nn.Module, pred: torch.Tensor, target: torch.Tensor,
+                      log_var: torch.Tensor) -> torch.Tensor:
+        """Kendall & Gal's loss of the mean and its log-variance (per sample and step).
+
+        ``attenuate`` (the paper's): one loss, so the mean's errors are weighted by the
+        predicted ``exp(-s)`` (learned loss attenuation). Off: the mean is trained under the
+        running error variance of the head (a constant per axis, the loss's scale the same as
+        with an untrained head) and the log-variance on the detached mean -- the NLL's gradient
+        with respect to the mean no longer depends on the predicted variance (Seitzer et al. 2022,
+        beta-NLL with beta = 1 up to that constant)."""
+        if self.opts.get("attenuate", True):
+            return aleatoric_loss(pred, target, log_var)
+        constant = torch.log(model.net.var_head.err_var.detach()).expand_as(log_var)
+        return aleatoric_loss(pred, target, constant) + aleatoric_loss(pred.detach(), target, log_var)
 
     @staticmethod
     def observe_errors(model: nn.Module, sq_err: torch.Tensor) -> None:
@@ -414,7 +429,7 @@ class MMTMFusion(FusionMethod):
 #: passes made validation worse (rho -0.25 with 16 passes against -0.05 without, before the fit),
 #: so they are off unless asked for. ``benchmarks/bench_bnn.py`` prints these validation figures.
 BNN_OPTIONS = {"mc_samples": 0, "calibrate": True, "var_lr_mult": 10.0, "var_detach": True,
-               "var_fit": True, "var_fit_samples": 1024, "var_fit_l2": 1e-4}
+               "var_fit": True, "var_fit_samples": 1024, "var_fit_l2": 1e-4, "attenuate": False}
 
 
 def rank_correlation(a: torch.Tensor, b: torch.Tensor) -> float:
