@@ -128,15 +128,18 @@ def timed_predict(run: Path, **kw) -> float:
     return time.perf_counter() - t0
 
 
-def bench_runs(bench: Path, out: Path, tasks: list[str]) -> dict[str, Path]:
-    """Seed 0's bnn run per task of a reproduction bench folder, copied under ``out`` (without
-    ``last.pt``) so that the corrupted predictions never land in the bench's folders."""
+def bench_runs(bench: Path, out: Path, tasks: list[str], experiment_file: Path | None = None
+               ) -> dict[str, Path]:
+    """Seed 0's bnn run per task of a bench folder (of ``experiment_file``, default the
+    reproduction's experiments/synthetic.yaml), copied under ``out`` (without ``last.pt``) so
+    that the corrupted predictions never land in the bench's folders."""
     import shutil
 
     from vibench.bench.experiment import load_experiment
     from vibench.bench.plan import expand
 
-    experiment = load_experiment(Path(__file__).resolve().parents[1] / "experiments" / "synthetic.yaml")
+    experiment = load_experiment(experiment_file or Path(__file__).resolve().parents[1]
+                                 / "experiments" / "synthetic.yaml")
     found = {}
     for r in expand(experiment, bench, only={"method": {"bnn"}, "seed": {"0"}}):
         if r.method != "bnn" or r.task not in tasks:  # expand() adds the runs bnn depends on
@@ -162,8 +165,11 @@ def main() -> None:
                         help="measure seed 0's bnn runs of this `vibench bench "
                              "experiments/synthetic.yaml` folder (copied into --out) instead "
                              "of training")
+    parser.add_argument("--experiment", type=Path, default=None,
+                        help="with --bench: the experiment file whose bnn runs to measure "
+                             "(default: experiments/synthetic.yaml)")
     parser.add_argument("--tasks", default="apr,rpr")
-    parser.add_argument("--corrupt", default="blur,salt-and-pepper")
+    parser.add_argument("--corrupt", default="blur,salt-pepper")
     parser.add_argument("--val-mc", default="8,32",
                         help="also score these numbers of MC passes on validation")
     parser.add_argument("--set", dest="sets", action="append", default=[],
@@ -178,7 +184,7 @@ def main() -> None:
 
     tasks = [t for t in args.tasks.split(",") if t]
     if args.bench is not None:
-        runs = bench_runs(args.bench, args.out, tasks)
+        runs = bench_runs(args.bench, args.out, tasks, args.experiment)
     else:
         plan = [("posenet", "apr"), ("imunet", "rpr")] if "apr" in tasks else [("imunet", "rpr")]
         if "rpr" in tasks:

@@ -249,3 +249,37 @@ def test_without_attenuation_the_means_gradient_ignores_the_predicted_variance(a
     assert same != attenuate
     if not attenuate:  # the mean is weighted by the running error variance, per axis
         assert torch.allclose(grads[0][0][0], 2.0 / (3 * head.err_var))
+
+
+def test_corrupted_fit_samples_are_the_corruptions_of_their_uint8_images():
+    from vibench.data.corruptions import Corruption
+    from vibench.data.samples import NormStats
+    from vibench.methods.fusion import corrupt_images
+
+    stats = NormStats(image_mean=(0.4,), image_std=(0.2,))
+    gen = np.random.default_rng(0)
+    raw = gen.integers(0, 256, size=(2, 3, 1, 16, 16), dtype=np.uint8)
+    images = (torch.from_numpy(raw).float() / 255.0 - 0.4) / 0.2
+    keys = np.arange(6).reshape(2, 3)
+    out = corrupt_images(images, stats, ("salt_pepper", "blur"), np.array([5, 2]), keys, seed=7)
+    back = ((out * 0.2 + 0.4) * 255.0).round().numpy().astype(np.uint8)
+    for b, (name, level) in enumerate([("salt_pepper", 5), ("blur", 2)]):
+        for t in range(3):
+            want = Corruption(name, level, 7)(raw[b, t, 0][..., None], key=int(keys[b, t]))[..., 0]
+            assert np.array_equal(back[b, t, 0], want)
+    # salt and pepper at level 5: a quarter of the pixels at 0 or 255
+    changed = (back[0] != raw[0]) & ((back[0] == 0) | (back[0] == 255))
+    assert 0.15 < changed.mean() < 0.3
+
+
+def test_the_head_fitted_on_corrupted_copies_too(tiny):
+    clean = run(tiny, "apr", out="clean")
+    noisy = run(tiny, "apr", "var_fit_corrupt=salt-pepper,blur", out="noisy")
+    a = variances(clean / "predictions" / "s2.variance.txt")
+    b = variances(noisy / "predictions" / "s2.variance.txt")
+    assert (clean / "predictions" / "s2.tum").read_text() == (
+        noisy / "predictions" / "s2.tum").read_text()  # the poses do not learn from them
+    assert not np.allclose(a[:, 1:], b[:, 1:])
+    with pytest.raises(VibenchError, match="var_fit_corrupt"):
+        run(tiny, "apr", "var_fit_corrupt=other-image", out="refused")
+    assert not (tiny / "refused").exists()

@@ -429,7 +429,30 @@ class MMTMFusion(FusionMethod):
 #: passes made validation worse (rho -0.25 with 16 passes against -0.05 without, before the fit),
 #: so they are off unless asked for. ``benchmarks/bench_bnn.py`` prints these validation figures.
 BNN_OPTIONS = {"mc_samples": 0, "calibrate": True, "var_lr_mult": 10.0, "var_detach": True,
-               "var_fit": True, "var_fit_samples": 1024, "var_fit_l2": 1e-4, "attenuate": False}
+               "var_fit": True, "var_fit_samples": 1024, "var_fit_l2": 1e-4, "attenuate": False,
+               "var_fit_corrupt": ""}
+#: corruptions ``var_fit_corrupt`` may name (those that need no other image of the sequence)
+FIT_CORRUPTIONS = ("salt_pepper", "blur", "noise_blur", "occlusion", "patch")
+
+
+def corrupt_images(images: torch.Tensor, stats: Any, names: tuple[str, ...], levels: np.ndarray,
+                   keys: np.ndarray, seed: int) -> torch.Tensor:
+    """Normalised image tuples (B, S, C, H, W) corrupted as ``vibench predict --corrupt`` would
+    corrupt the uint8 images they were made from: sample ``b`` by ``names[b % len(names)]`` at
+    level ``levels[b]`` (1-5), keyed by ``keys[b]`` (its frame rows), seeded by ``seed``."""
+    from vibench.data.corruptions import Corruption
+
+    mean = torch.as_tensor(stats.image_mean, dtype=images.dtype).view(-1, 1, 1)
+    std = torch.as_tensor(stats.image_std, dtype=images.dtype).view(-1, 1, 1)
+    raw = ((images.detach().cpu() * std + mean) * 255.0).round().clamp(0, 255).to(torch.uint8)
+    out = raw.numpy().copy()
+    for b in range(out.shape[0]):
+        fn = Corruption(names[b % len(names)], int(levels[b]), seed)
+        for t in range(out.shape[1]):
+            frame = np.moveaxis(out[b, t], 0, -1)  # (H, W, C)
+            out[b, t] = np.moveaxis(fn(frame, key=int(keys[b, t])), -1, 0)
+    back = (torch.from_numpy(out).to(images.dtype) / 255.0 - mean) / std
+    return back.to(images.device)
 
 
 def rank_correlation(a: torch.Tensor, b: torch.Tensor) -> float:
@@ -487,6 +510,7 @@ class BNN(SSFBiLSTM):
                                "least 2 Monte-Carlo dropout passes")
         if not float(self.opts["var_lr_mult"]) > 0:
             raise VibenchError(f"--set var_lr_mult={self.opts['var_lr_mult']}: must be > 0")
+        self.fit_corruptions()  # an unknown name is refused before anything runs
         if self.opts["var_fit"] and not self.opts["var_detach"]:
             raise VibenchError("--set var_fit=true needs var_detach=true (the fit replaces the "
                                "head, which would otherwise shape the shared features)")
@@ -515,7 +539,13 @@ class BNN(SSFBiLSTM):
         and the head's linear layer is fitted to their squared errors (the units of the loss:
         normalised positions for apr, metres for rpr Δp) by :func:`~vibench.nn.heads.
         fit_log_variance`. The head reads detached features (``var_detach``), so the fit changes
-        no prediction of the pose, only its variance."""
+        no prediction of the pose, only its variance.
+
+        ``var_fit_corrupt`` (comma-separated names of :mod:`vibench.data.corruptions`, e.g.
+        ``salt-pepper``): each fit sample also enters corrupted, by those corruptions in turn at
+        a level 1-5 drawn once per run seed, so the head sees what errors degraded images give --
+        a clean training split has none. Only the variance learns from them.
+        """
         if not self.opts["var_fit"]:
             return {}
         from torch.utils.data import DataLoader, Subset
@@ -525,37 +555,65 @@ class BNN(SSFBiLSTM):
         n = min(int(self.opts["var_fit_samples"]), len(train))
         if n < 2:
             return {}
+        corrupt = self.fit_corruptions()
+        seed = int(self.context.config.get("seed", 0)) if self.context is not None else 0
+        levels = np.random.default_rng([seed, 5]).integers(1, 6, size=n)
         index = np.linspace(0, len(train) - 1, n).round().astype(int).tolist()
         head = model.net.var_head
         seen: list[torch.Tensor] = []
         hook = head.register_forward_hook(lambda _m, inputs, _o: seen.append(inputs[0]))
         feats, errs = [], []
+
+        def passes(batch: dict[str, Any], first: int) -> list[dict[str, Any]]:
+            """The clean batch, then (``var_fit_corrupt``) its corrupted copy."""
+            if not corrupt:
+                return [batch]
+            b = batch["images"].shape[0]
+            keys = batch["index"].cpu().numpy() if "index" in batch else np.zeros((b, 1), int)
+            keys = np.broadcast_to(keys, batch["images"].shape[:2])
+            images = corrupt_images(batch["images"], self.context.stats, corrupt,
+                                    levels[first:first + b], keys, seed)
+            return [batch, {**batch, "images": images}]
+
         try:
             with torch.inference_mode():
-                for batch in DataLoader(Subset(train, index), batch_size=128, shuffle=False):
-                    batch = {k: v.to(device) if isinstance(v, torch.Tensor) else v
-                             for k, v in batch.items()}
-                    seen.clear()
-                    out = self.forward(model, batch)
-                    f = seen[-1]
-                    if self.task == "apr":
-                        m = batch["images"].shape[1] // 2
-                        target = normalize_position(batch["p"], self.context.stats)[:, m]
-                        sq, keep = (out["p"][:, m] - target) ** 2, None
-                    else:
-                        m = (batch["images"].shape[1] - 1) // 2
-                        sq = (out["dp"][:, m] - batch["dp"][:, m]) ** 2
-                        keep = interval_mask(batch["t_ns"])[:, m]
-                    f = f[:, m]
-                    if keep is not None:
-                        f, sq = f[keep], sq[keep]
-                    feats.append(f.float().cpu())
-                    errs.append(sq.float().cpu())
+                first = 0
+                for clean in DataLoader(Subset(train, index), batch_size=128, shuffle=False):
+                    clean = {k: v.to(device) if isinstance(v, torch.Tensor) else v
+                             for k, v in clean.items()}
+                    for batch in passes(clean, first):
+                        seen.clear()
+                        f, sq = self.fit_pair(self.forward(model, batch), batch, seen[-1])
+                        feats.append(f.float().cpu())
+                        errs.append(sq.float().cpu())
+                    first += clean["images"].shape[0]
         finally:
             hook.remove()
-        fitted = fit_log_variance(head, torch.cat(feats), torch.cat(errs),
-                                  float(self.opts["var_fit_l2"]))
-        return fitted
+        return fit_log_variance(head, torch.cat(feats), torch.cat(errs),
+                                float(self.opts["var_fit_l2"]))
+
+    def fit_pair(self, out: dict[str, Any], batch: dict[str, Any], f: torch.Tensor
+                 ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The head's features at the predicted step and their squared errors, in the loss's
+        units (normalised positions for apr, metres of Δp for rpr; rpr's empty intervals left out)."""
+        if self.task == "apr":
+            m = batch["images"].shape[1] // 2
+            target = normalize_position(batch["p"], self.context.stats)[:, m]
+            return f[:, m], (out["p"][:, m] - target) ** 2
+        m = (batch["images"].shape[1] - 1) // 2
+        keep = interval_mask(batch["t_ns"])[:, m]
+        return f[:, m][keep], ((out["dp"][:, m] - batch["dp"][:, m]) ** 2)[keep]
+
+    def fit_corruptions(self) -> tuple[str, ...]:
+        """``var_fit_corrupt``: comma-separated corruption names, or empty."""
+        names = tuple(n.strip().lower().replace("-", "_")
+                      for n in str(self.opts["var_fit_corrupt"]).split(",") if n.strip())
+        for name in names:
+            if name not in FIT_CORRUPTIONS:
+                from vibench.errors import UnknownNameError
+
+                raise UnknownNameError("var_fit_corrupt corruption", name, FIT_CORRUPTIONS)
+        return names
 
     def dropout_variance(self, model: nn.Module, batch: dict[str, Any], m: int) -> torch.Tensor:
         """Variance over ``mc_samples`` dropout passes of step ``m``'s position output, (B, 3)."""
