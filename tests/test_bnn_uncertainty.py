@@ -227,7 +227,7 @@ def test_the_head_is_fitted_after_every_epoch_and_changes_only_the_variance(tiny
 
 
 @pytest.mark.parametrize("attenuate", [True, False])
-def test_without_attenuation_the_means_gradient_ignores_the_predicted_variance(attenuate):
+def test_without_attenuation_the_mean_trains_on_the_fusion_loss_and_the_variance_apart(attenuate):
     from types import SimpleNamespace
 
     from vibench.methods.fusion import BNN
@@ -235,20 +235,26 @@ def test_without_attenuation_the_means_gradient_ignores_the_predicted_variance(a
 
     method = BNN("rpr", {"attenuate": attenuate})
     head = VarianceHead(4, 3)
-    head.err_var.copy_(torch.tensor([0.5, 2.0, 1.0]))
-    model = SimpleNamespace(net=SimpleNamespace(var_head=head))
-    target = torch.zeros(5, 3)
+    model = SimpleNamespace(training=True, net=SimpleNamespace(var_head=head))
+    t_ns = torch.tensor([[0, 50, 100]] * 5)
+    batch = {"dp": torch.zeros(5, 2, 3), "dq": torch.tensor([0.0, 0, 0, 1]).expand(5, 2, 4),
+             "t_ns": t_ns}
     grads = []
-    for log_var in (torch.zeros(5, 3), torch.full((5, 3), 3.0)):
-        pred = torch.full((5, 3), 2.0, requires_grad=True)
-        s = log_var.clone().requires_grad_(True)
-        method.variance_loss(model, pred, target, s).sum().backward()
-        grads.append((pred.grad.clone(), s.grad.clone()))
-        assert float(s.grad.abs().max()) > 0  # the log-variance always learns
-    same = torch.allclose(grads[0][0], grads[1][0])
-    assert same != attenuate
-    if not attenuate:  # the mean is weighted by the running error variance, per axis
-        assert torch.allclose(grads[0][0][0], 2.0 / (3 * head.err_var))
+    for level in (0.0, 3.0):
+        dp = torch.full((5, 2, 3), 2.0, requires_grad=True)
+        log_var = torch.full((5, 2, 3), level, requires_grad=True)
+        method.variance_terms = []
+        out = {"dp": dp, "dq": batch["dq"].clone(), "log_var": log_var}
+        lp, _, valid = method.relative_terms(model, out, batch)
+        total = lp[valid].mean() + sum(method.variance_terms, torch.zeros(()))
+        total.backward()
+        grads.append(dp.grad.clone())
+        assert float(log_var.grad.abs().max()) > 0  # the log-variance always learns
+        assert (len(method.variance_terms) == 1) != attenuate
+    # without attenuation the mean's gradient is the L1 loss's, whatever the variance
+    assert torch.allclose(grads[0], grads[1]) != attenuate
+    if not attenuate:
+        assert torch.allclose(grads[0], torch.full_like(grads[0], 1.0 / 30))
 
 
 def test_corrupted_fit_samples_are_the_corruptions_of_their_uint8_images():

@@ -286,11 +286,15 @@ class FusionMethod(Method):
                        ) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-sample position and orientation losses over the tuple's frames (B,)."""
         target = normalize_position(batch["p"], self.context.stats)
-        if self.variance:
+        if self.variance and self.opts.get("attenuate", True):
             self.observe_errors(model, (out["p"] - target) ** 2)
-            lp = self.variance_loss(model, out["p"], target, out["log_var"])
+            lp = aleatoric_loss(out["p"], target, out["log_var"])
         else:
             lp = position_errors(out["p"], target)
+            if self.variance:  # the log-variance learns on the detached mean (variance_terms)
+                self.observe_errors(model, (out["p"] - target) ** 2)
+                self.variance_terms.append(
+                    aleatoric_loss(out["p"].detach(), target, out["log_var"]).mean())
         return lp.mean(1), quaternion_errors(out["q"], batch["q"]).mean(1)
 
     def relative_terms(self, model: nn.Module, out: dict[str, Any], batch: dict[str, Any]
@@ -300,27 +304,17 @@ class FusionMethod(Method):
         if self.task == "apr":  # the head at frame i predicts the interval (i-1, i)
             dp, dq = dp[:, 1:], dq[:, 1:]
         valid = interval_mask(batch["t_ns"])
-        if self.variance and self.task == "rpr":
+        bnn = self.variance and self.task == "rpr"
+        if bnn and self.opts.get("attenuate", True):
             self.observe_errors(model, ((dp - batch["dp"]) ** 2)[valid])
-            lp = self.variance_loss(model, dp, batch["dp"], out["log_var"])
+            lp = aleatoric_loss(dp, batch["dp"], out["log_var"])
         else:
             lp = (dp - batch["dp"]).abs().mean(-1)
+            if bnn:  # the log-variance learns on the detached mean (variance_terms)
+                self.observe_errors(model, ((dp - batch["dp"]) ** 2)[valid])
+                self.variance_terms.append(masked_mean(
+                    aleatoric_loss(dp.detach(), batch["dp"], out["log_var"]), valid))
         return lp, quaternion_multiplicative_errors(dq, batch["dq"]), valid
-
-    def variance_loss(self, model: nn.Module, pred: torch.Tensor, target: torch.Tensor,
-                      log_var: torch.Tensor) -> torch.Tensor:
-        """Kendall & Gal's loss of the mean and its log-variance (per sample and step).
-
-        ``attenuate`` (the paper's): one loss, so the mean's errors are weighted by the
-        predicted ``exp(-s)`` (learned loss attenuation). Off: the mean is trained under the
-        running error variance of the head (a constant per axis, the loss's scale the same as
-        with an untrained head) and the log-variance on the detached mean -- the NLL's gradient
-        with respect to the mean no longer depends on the predicted variance (Seitzer et al. 2022,
-        beta-NLL with beta = 1 up to that constant)."""
-        if self.opts.get("attenuate", True):
-            return aleatoric_loss(pred, target, log_var)
-        constant = torch.log(model.net.var_head.err_var.detach()).expand_as(log_var)
-        return aleatoric_loss(pred, target, constant) + aleatoric_loss(pred.detach(), target, log_var)
 
     @staticmethod
     def observe_errors(model: nn.Module, sq_err: torch.Tensor) -> None:
@@ -328,7 +322,12 @@ class FusionMethod(Method):
         if model.training:
             model.net.var_head.observe(sq_err)
 
+    #: BNN without ``attenuate``: the log-variance's NLL terms of the batch, added to the loss
+    #: outside the learned task weighting (their gradient reaches the variance head only)
+    variance_terms: list[torch.Tensor]
+
     def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+        self.variance_terms = []
         out = self.forward(model, batch)
         logs: dict[str, float] = {}
         total = torch.zeros((), device=batch["images"].device)
@@ -346,6 +345,10 @@ class FusionMethod(Method):
             lp, lq = masked_mean(lp, valid), masked_mean(lq, valid)
             total = total + self.weight("beta") * model.criteria["rel"](lp, lq)
             logs.update(loss_dp=float(lp.detach()), loss_dq=float(lq.detach()))
+        if self.variance_terms:
+            nll = torch.stack(self.variance_terms).sum()
+            total = total + nll
+            logs.update(loss_var=float(nll.detach()))
         return total, logs
 
     def weight(self, name: str) -> float:
@@ -427,7 +430,13 @@ class MMTMFusion(FusionMethod):
 #: eval-mode training features 0.48 (l2 1e-3) to 0.57 (1e-4), NLL 1.73 / 1.68 against 2.09 for a
 #: constant variance; fitted on training-mode features (dropout on) only 0.23. Monte-Carlo dropout
 #: passes made validation worse (rho -0.25 with 16 passes against -0.05 without, before the fit),
-#: so they are off unless asked for. ``benchmarks/bench_bnn.py`` prints these validation figures.
+#: so they are off unless asked for. ``attenuate`` (the paper's loss): the mean's errors weighted by
+#: the predicted ``exp(-s)``; off, the mean trains on the fusion methods' own loss (L1 of Δp,
+#: PoseNet's position error) and the log-variance on the detached mean, outside the task weighting
+#: -- with the fitted head the attenuated loss let Δp's NLL (variances of ~1e-5 m²) dominate the
+#: shared features: validation Δe_med,q of rpr 0.32° (3 seeds) against 0.22° for ssf-bilstm, the
+#: same network without the variance, and 0.26° for IMUNet. ``benchmarks/bench_bnn.py`` prints the
+#: validation figures.
 BNN_OPTIONS = {"mc_samples": 0, "calibrate": True, "var_lr_mult": 10.0, "var_detach": True,
                "var_fit": True, "var_fit_samples": 1024, "var_fit_l2": 1e-4, "attenuate": False,
                "var_fit_corrupt": ""}
