@@ -17,7 +17,7 @@ Runs come out in an order where every run follows the runs it depends on.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +44,7 @@ class Run:
     engine: dict[str, Any]
     options: dict[str, Any]
     deps: tuple[str, ...] = ()  # keys of the runs this one starts from
+    samples: dict[str, Any] = field(default_factory=dict)  # the sample spec: kind, options
     data_present: bool = True
     estimate_s: float | None = None
 
@@ -220,6 +221,8 @@ class Planner:
                    corruptions=self.exp.corruptions if reads_images else (),
                    device=self.device, config_hash=digest, out=out, path=path,
                    engine=dict(session.engine), options=dict(session.options),
+                   samples={"kind": session.sample_spec.kind,
+                            "options": dict(session.sample_spec.options)},
                    data_present=present)
 
 

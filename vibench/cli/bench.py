@@ -80,9 +80,9 @@ def _run(path: Path, *, jobs: int, executor: str, address: str | None, only: lis
         for name in exp.datasets:
             open_dataset(name).prepare()
     runs = plan.expand(exp, out, only=filters, device=device)
-    estimate.estimate(runs, out)
-    runs = plan.cheap_first(runs)
     per_job = runner.threads_per_job(jobs, threads)
+    estimate.estimate(runs, out, threads=per_job)
+    runs = plan.cheap_first(runs)
     if dry_run:
         _print_plan(runs, retry_failed, jobs, per_job)
         return
@@ -160,7 +160,7 @@ def _print_plan(runs: list[Any], retry_failed: bool, jobs: int, per_job: int) ->
     counts = {s: list(states.values()).count(s) for s in dict.fromkeys(states.values())}
     note = f"; {unknown} run(s) without an estimate (no data on disk, no finished run)" if unknown else ""
     out.print(f"{len(runs)} runs (" + ", ".join(f"{n} {s}" for s, n in counts.items()) + "); "
-              f"estimated {duration(left)} of training on one job, about {duration(left / jobs)} "
+              f"estimated {duration(left)} of runs in all, about {duration(left / jobs)} "
               f"with --jobs {jobs} ({per_job} thread(s) each){note}", markup=False)
     if not all(r.data_present for r in runs):
         out.print("note: some datasets are not on disk yet; their runs' configuration hashes "
