@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -338,3 +339,153 @@ def test_progress_counts_eta_and_the_running_runs_epoch(tmp_path):
     Console(file=out, width=120).print(prog._render())
     assert "2 done, 1 running, 1 failed, 0 queued" in out.getvalue()
     assert "posenet apr d/s seed 1  2/4" in out.getvalue()  # epoch 2 of 4 from metrics.csv
+
+
+# -- time estimates
+
+
+def _planned(small: Path) -> dict[str, Any]:
+    """The smoke grid's seed-0 runs (data on disk, so the cold model can count frames)."""
+    from vibench.data.loaders import open_dataset
+
+    open_dataset("synthetic").prepare()
+    return {f"{r.task}/{r.method}": r for r in expand(load_experiment(SMOKE), small / "out",
+                                                      only={"seed": {"0"}})}
+
+
+def test_cold_estimate_of_a_tiny_known_config():
+    from dataclasses import replace
+
+    from vibench.bench import estimate as est
+    from vibench.bench.plan import Run
+
+    run = Run(method="concat", task="apr", dataset="d", split="s", seed=0, preset="quick", sets=(),
+              corruptions=("blur:1",), device="cpu", config_hash="h", out=Path("o"), path=Path("p"),
+              engine={"epochs": 2, "image_size": 32, "samples_per_epoch": 32, "batch_size": 16,
+                      "max_batches": 0, "val_fraction": 0.1},
+              options={"freeze_visual": True, "init_visual": "posenet-run"},
+              samples={"kind": "fusion", "options": {"steps": 2, "imu_per_frame": True}})
+    frames = est.Frames(train=100, val=10, test=50)
+    # per tuple of 2 frames at 32x32 (a quarter of 64x64's pixels), one thread: the frozen
+    # GoogLeNet forward 2 x 5.6 ms / 4 = 2.8 ms, the IMU encoder 2 x 2.7 ms forward, 2 / 92.9 s
+    # training; validation = predict + loss (two forward passes)
+    forward = 2.8e-3 + 5.4e-3
+    train = 2.8e-3 + 2 / 92.9
+    epoch = 32 * train + 10 * 2 * forward + est.CHECKPOINT_S
+    # the start from trained baselines is validated once; the test split is predicted clean and
+    # blurred
+    fixed = est.START_S + 10 * 2 * forward + 50 * forward * 2
+    parts = est.cold_parts(run, frames, threads=1)
+    assert parts.epoch == pytest.approx(epoch) and parts.fixed == pytest.approx(fixed)
+    assert parts.total(2) == pytest.approx(9.869, abs=1e-3)
+    # samples_per_epoch above the training frames: an epoch is every frame once
+    big = replace(run, engine={**run.engine, "samples_per_epoch": 1000})
+    assert est.cold_parts(big, frames, 1).epoch == pytest.approx(epoch + 68 * train)
+    # BNN's Monte-Carlo passes: one more encoder pass, then 16 passes of the layers after them
+    bnn = replace(run, options={**run.options, "mc_samples": 16})
+    cost = est.sample_cost(bnn, ("camera", "imu"))
+    assert cost.predict == pytest.approx(forward * (2 + 16 * est.MC_PASS_SHARE))
+    assert cost.validate == pytest.approx(cost.predict + forward)
+    # the references fit nothing; a kind of sample the model does not know has no estimate
+    assert est.cold_parts(replace(run, method="mean-pose"), None, 1) == est.Parts(est.START_S, 0.0)
+    assert est.cold_parts(replace(run, samples={"kind": "lidar"}), frames, 1) is None
+    assert est.cold_parts(run, None, 1) is None  # no data on disk
+
+
+def test_fusion_estimate_exceeds_its_branches_training(small):
+    from vibench.bench import estimate as est
+
+    runs = _planned(small)
+    fusion, posenet, imunet = runs["apr/concat"], runs["apr/posenet"], runs["rpr/imunet"]
+    samples = int(fusion.engine["samples_per_epoch"])
+    scale = (int(fusion.engine["image_size"]) / 64) ** 2
+    # both encoders run on every frame of the tuple: more than one PoseNet and one IMUNet
+    # training sample each (the old model took the slower baseline's rate alone)
+    both = samples * (est.ENCODERS["googlenet"].train * scale + est.ENCODERS["imu"].train)
+    parts = est.Estimator(threads=1).parts(fusion)
+    assert parts.epoch > both + est.CHECKPOINT_S
+    # the start's validation and the test split's prediction are counted once
+    frames = est.split_frames(fusion, {})
+    assert frames.test > 0 and frames.val > 0
+    assert parts.fixed > est.START_S + frames.test * est.ENCODERS["imu"].forward
+    assert fusion.estimate_s is None
+    est.estimate(list(runs.values()), small / "out")
+    assert fusion.estimate_s > posenet.estimate_s and fusion.estimate_s > imunet.estimate_s
+
+
+def test_fewer_threads_per_run_raise_the_estimates(small):
+    from vibench.bench import estimate as est
+    from vibench.bench.runner import threads_per_job
+
+    assert est.thread_speedup(1) == 1.0
+    assert est.thread_speedup(2) == pytest.approx(2 / 1.82)  # benchmarks/README.md bench_jobs
+    assert est.thread_speedup(16) < 1.0 / (1.0 - est.PARALLEL_SHARE)
+    runs = list(_planned(small).values())
+    by_threads = {}
+    for jobs in (1, 2):
+        est.estimate(runs, small / "out", threads=threads_per_job(jobs, 2 // jobs))
+        by_threads[jobs] = {r.key: r.estimate_s for r in runs}
+    for run in runs:
+        one, two = by_threads[1][run.key], by_threads[2][run.key]
+        if run.method in est.REFERENCES:
+            assert one == two == est.START_S
+        else:  # the compute (not the start-up and checkpoint writes) is 1.099x slower
+            assert two > one
+            fixed = est.START_S + run.epochs * est.CHECKPOINT_S
+            assert (two - fixed) / (one - fixed) == pytest.approx(est.thread_speedup(2))
+
+
+def _finished(run: Any, epochs: list[float], wall: float, threads: int) -> None:
+    """A finished run folder as the bench leaves it (config, metrics, job, log, results)."""
+    import os
+
+    run.path.mkdir(parents=True)
+    (run.path / "config.json").write_text(json.dumps({
+        "method": run.method, "task": run.task, "dataset": run.dataset, "split": run.split,
+        "seed": run.seed, "engine": run.engine, "options": run.options, "samples": run.samples}))
+    (run.path / "metrics.csv").write_text("epoch,seconds\n0,3.0\n" + "".join(
+        f"{i + 1},{s}\n" for i, s in enumerate(epochs)))
+    (run.path / state.JOB).write_text(json.dumps({"threads": threads}))
+    (run.path / "results.json").write_text("{}")
+    log = run.path / state.LOG
+    log.write_text(f"--- 2026-12-15 10:00:00 python -m vibench.bench.child job\n"
+                   f"{run.method}: training in {run.path} with {threads} thread(s)\n"
+                   f"{run.method}: done in {wall - 1.5:.1f} s\n")
+    began = __import__("time").mktime(__import__("time").strptime("2026-12-15 10:00:00",
+                                                                  "%Y-%m-%d %H:%M:%S"))
+    os.utime(log, (began + wall, began + wall))
+
+
+def test_finished_runs_of_the_same_shape_replace_the_cold_model(small):
+    from dataclasses import replace
+
+    from vibench.bench import estimate as est
+
+    runs = _planned(small)
+    fusion, posenet = runs["apr/concat"], runs["apr/posenet"]
+    cold = est.Estimator(threads=1).seconds(fusion)
+    # another seed of the fusion run finished: 1 epoch of 40 s in a 100 s run, at 1 thread
+    other = replace(fusion, seed=1, path=fusion.path.parent / "seed-1")
+    _finished(other, [40.0], wall=100.0, threads=1)
+    assert est.wall_seconds(other.path) == pytest.approx(100.0)
+    est.estimate([fusion, posenet], small / "out", threads=1)
+    assert fusion.estimate_s == pytest.approx(100.0) and fusion.estimate_s != pytest.approx(cold)
+    assert posenet.estimate_s == pytest.approx(est.Estimator(threads=1).seconds(posenet))
+    # more epochs: the fixed part (60 s) once, the measured epoch per epoch
+    longer = replace(fusion, engine={**fusion.engine, "epochs": 3})
+    est.estimate([longer], small / "out", threads=1)
+    assert longer.estimate_s == pytest.approx(60.0 + 3 * 40.0)
+    # at 2 threads the measured 1-thread run is scaled by the thread speed-up
+    est.estimate([fusion], small / "out", threads=2)
+    assert fusion.estimate_s == pytest.approx(100.0 / est.thread_speedup(2))
+    # a changed tuple length is another shape: the cold model again
+    steps = replace(fusion, samples={**fusion.samples, "options": {**fusion.samples["options"],
+                                                                   "steps": 5}})
+    est.estimate([steps], small / "out", threads=1)
+    assert steps.estimate_s == pytest.approx(est.Estimator(threads=1).seconds(steps))
+    assert steps.estimate_s > cold
+    # a resumed run's log says nothing about its whole wall time
+    log = other.path / state.LOG
+    log.write_text(log.read_text() + "--- 2026-12-15 11:00:00 python -m vibench.bench.child job\n"
+                   "concat: resuming in x\nconcat: done in 5.0 s\n")
+    assert est.wall_seconds(other.path) is None
