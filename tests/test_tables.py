@@ -617,6 +617,33 @@ def test_compare_with_a_baseline(records: list[dict[str, Any]]) -> None:
         tables.compare(table, "bsae")
 
 
+def test_a_significant_gain_near_one_prints_an_interval_that_excludes_one() -> None:
+    from vibench.stats import Paired
+
+    # significant, but at 2 decimals "1.00x [1.00, 1.01]" would read as no change
+    near = Paired(1.0043, 1.0012, 1.0081, 0.8, 6, 95.0)
+    assert tables._gain_text(near, 2) == "1.004x [1.001, 1.008]"
+    worse = Paired(0.9961, 0.99304, 0.99951, 0.2, 6, 95.0)
+    assert tables._gain_text(worse, 2) == "0.9961x [0.9930, 0.9995]"
+    # everything else keeps its decimals: a clear gain, one that rounds apart, a non-significant one
+    assert tables._gain_text(Paired(1.2, 1.1, 1.3, 1.0, 6, 95.0), 2) == "1.20x [1.10, 1.30]"
+    assert tables._gain_text(Paired(1.02, 1.006, 1.03, 1.0, 6, 95.0), 2) == "1.02x [1.01, 1.03]"
+    assert tables._gain_text(Paired(1.004, 0.998, 1.01, 0.5, 6, 95.0), 2) == \
+        "1.00x [1.00, 1.01] n.s."
+    assert tables.gain_decimals(1.0 + 1e-12, 1.1, 2) == 8  # at most 6 more
+    assert tables.gain_decimals(float("nan"), 1.1, 3) == 3
+    # through the table: the decimals follow each cell, not the whole table
+    recs = (_seeded("base", {"S1": (1.000, 1.010, 1.020), "S2": (2.000, 2.010, 2.020)})
+            + _seeded("tiny", {"S1": (0.996, 1.006, 1.016), "S2": (1.992, 2.002, 2.012)}))
+    comp = tables.compare(tables.pivot(recs), "base")
+    tiny = comp.results[("tiny", "translation")]
+    assert tiny.significant and tiny.low > 1.0 and f"{tiny.low:.2f}" == "1.00"
+    text = tables.render_comparison(comp)
+    row = next(line for line in text.splitlines() if line.startswith("| tiny |"))
+    low = float(row.split("[")[1].split(",")[0])
+    assert low > 1.0 and "n.s." not in row
+
+
 def test_baseline_with_several_configurations_must_be_named(tmp_path: Path) -> None:
     _run_folder(tmp_path, "a-lr3", 0, 3e-4, {"S1": 0.1})
     _run_folder(tmp_path, "a-lr2", 0, 1e-2, {"S1": 0.9})

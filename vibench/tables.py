@@ -1053,10 +1053,28 @@ def compare(
 NOT_SIGNIFICANT = "n.s."
 
 
+#: the most decimals a significant gain is printed with so that its interval visibly excludes 1
+_GAIN_EXTRA_DECIMALS = 6
+
+
+def gain_decimals(low: float, high: float, decimals: int) -> int:
+    """``decimals``, or more where the interval [low, high] excludes 1 but would print touching
+    it ("1.00x [1.00, 1.01]" reads as no change): the fewest decimals at which the printed bound
+    nearer 1 is no longer 1 (at most ``decimals`` + 6)."""
+    if not (math.isfinite(low) and math.isfinite(high)) or low <= 1.0 <= high:
+        return decimals
+    near = low if low > 1.0 else high
+    for d in range(decimals, decimals + _GAIN_EXTRA_DECIMALS + 1):
+        if float(f"{near:.{d}f}") != 1.0:
+            return d
+    return decimals + _GAIN_EXTRA_DECIMALS
+
+
 def _gain_text(paired: Any, decimals: int) -> str:
     if not paired.pairs:
         return MISSING
-    text = f"{paired.gain:.{decimals}f}x [{paired.low:.{decimals}f}, {paired.high:.{decimals}f}]"
+    d = gain_decimals(paired.low, paired.high, decimals) if paired.significant else decimals
+    text = f"{paired.gain:.{d}f}x [{paired.low:.{d}f}, {paired.high:.{d}f}]"
     return text if paired.significant else f"{text} {NOT_SIGNIFICANT}"
 
 
