@@ -368,6 +368,60 @@ def test_method_colours_are_stable_and_distinct():
     assert styles[a].color != styles[b].color
 
 
+def _lab(hex_colour: str) -> np.ndarray:
+    """sRGB -> CIE L*a*b* (D65), to measure how far apart two colours look."""
+    from matplotlib.colors import to_rgb
+
+    c = np.array(to_rgb(hex_colour))
+    c = np.where(c > 0.04045, ((c + 0.055) / 1.055) ** 2.4, c / 12.92)
+    xyz = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722],
+                    [0.0193, 0.1192, 0.9505]]) @ c / np.array([0.95047, 1.0, 1.08883])
+    f = np.where(xyz > 0.008856, np.cbrt(xyz), 7.787 * xyz + 16 / 116)
+    return np.array([116 * f[1] - 16, 500 * (f[0] - f[1]), 200 * (f[1] - f[2])])
+
+
+def test_twenty_colours_as_far_apart_as_the_muted_schemes_own():
+    from vibench.plot import style as st
+
+    def closest(colours):
+        return min(np.linalg.norm(_lab(a) - _lab(b))
+                   for i, a in enumerate(colours) for b in colours[i + 1:])
+
+    assert len(set(st.PALETTE)) == len(st.PALETTE) == 20
+    assert closest(st.PALETTE) == pytest.approx(closest(st.PALETTE[:9]))  # Tol's muted: 22.8
+    assert closest(st.PALETTE[:9]) > 22
+    assert all(np.linalg.norm(_lab(c) - _lab(st.GT_COLOUR)) > 40 for c in st.PALETTE)
+
+
+def test_fifteen_methods_get_fifteen_colours_and_baselines_keep_theirs():
+    from vibench.plot import style as st
+
+    # the README's box plot: 11 built-in methods; posenet and ssf shared olive with 9 colours
+    readme = ["apr-rpr-pgo", "auxilearn", "bnn", "concat", "concat-bilstm", "mapnet",
+              "mapnet-pgo", "mmtm", "posenet", "ssf", "ssf-bilstm"]
+    for names in (readme + [f"plugin-{k}" for k in range(4)],  # 15 with four plugins
+                  [f"plugin-{k}" for k in range(15)],  # 15 names no one registered
+                  list(st.KNOWN_METHODS[:15])):
+        styles = st.distinct_styles(names)
+        assert len({styles[n].color for n in names}) == 15, names
+        assert all(styles[n].linestyle == "-" for n in names)
+        for n in names:
+            if n in st.KNOWN_METHODS:  # a baseline looks the same in every figure
+                assert styles[n] == st.method_style(n)
+    assert st.distinct_styles(readme)["posenet"].color == st.PALETTE[0]
+    assert st.distinct_styles(readme)["ssf"].color == st.PALETTE[4]
+    # a plugin name listed before posenet does not take posenet's colour
+    clash = next(f"p{k}" for k in range(500) if st.method_style(f"p{k}").color
+                 == st.method_style("p0").color and k)
+    styles = st.distinct_styles(["p0", clash, "posenet"])
+    assert styles["posenet"].color == st.PALETTE[0]
+    assert len({s.color for s in styles.values()}) == 3
+    # past twenty methods colours repeat, with other dashes
+    many = st.distinct_styles([f"plugin-{k}" for k in range(24)])
+    assert len({(s.color, s.linestyle) for s in many.values()}) == 24
+    assert len({s.color for s in many.values()}) == 20
+
+
 def test_help_does_not_import_matplotlib():
     import subprocess
     import sys

@@ -1,10 +1,14 @@
 """Colours, line styles and figure sizes shared by every figure; saving a figure atomically.
 
-Colours are Paul Tol's *muted* qualitative scheme (colour-blind safe); ground truth is black. A
-method keeps its colour in every figure: built-in methods have fixed slots, other names a slot
-from a stable hash of the name. Past nine methods the line style changes too (solid, dashed,
-dotted, dash-dot), so 10+ methods stay distinguishable in print and for colour-blind readers.
-Legends with many entries get several columns below the axes.
+Twenty colours: Paul Tol's *muted* qualitative scheme (colour-blind safe) first, then eleven more
+from Tol's other schemes, picked so that no two of the twenty are closer (CIE76 distance in Lab)
+than the closest pair of the muted scheme itself; ground truth is black. A method keeps its colour
+in every figure: each built-in method has its own fixed colour, other names one of the four
+colours no built-in method has (from a stable hash of the name). Within a figure every method
+gets a colour of its own (up to twenty methods): a plugin name that meets a colour already taken
+takes a free one, and the built-in methods never move. Past twenty methods the line style changes
+too (solid, dashed, dotted, dash-dot). Legends with many entries get several columns below the
+axes.
 
 ``paper``: a single LaTeX column (3.4 in wide), 8 pt text, thin lines; ``default``: 6.4 in wide.
 """
@@ -26,15 +30,22 @@ import matplotlib.pyplot as plt  # noqa: E402
 from vibench.errors import UnknownNameError, VibenchError  # noqa: E402
 from vibench.io_utils import atomic_open  # noqa: E402
 
-#: Paul Tol's muted scheme (https://personal.sron.nl/~pault/), colour-blind safe.
+#: Paul Tol's muted scheme (https://personal.sron.nl/~pault/), colour-blind safe, then eleven
+#: colours of his vibrant, light, discrete-rainbow and dark schemes, chosen greedily (farthest in
+#: Lab from those already in) from his palettes without greys: the closest pair of the twenty is
+#: the muted scheme's own (olive and sand).
 PALETTE = ("#332288", "#88CCEE", "#44AA99", "#117733", "#999933", "#DDCC77", "#CC6677",
-           "#882255", "#AA4499")
+           "#882255", "#AA4499",
+           "#DC050C", "#F1932D", "#1965B0", "#72190E", "#EE3377", "#666633", "#90C987",
+           "#EE8866", "#D1BBD7", "#AE76A3", "#BBCC33")
 LINESTYLES = ("-", "--", ":", "-.")
 GT_COLOUR = "#000000"
-#: Built-in methods in a fixed order: each has its own colour (and, past nine, its own dashes).
+#: Built-in methods in a fixed order: method k has ``PALETTE[k]``, the same in every figure.
 KNOWN_METHODS = ("posenet", "imunet", "flownet", "concat", "ssf", "mmtm", "bnn", "auxilearn",
                  "mapnet", "concat-bilstm", "ssf-bilstm", "mapnet-pgo", "apr-rpr-pgo",
                  "mean-pose", "zero-motion", "constant-velocity")
+#: The colours of other names (plugins): those no built-in method has.
+OTHER_COLOURS = PALETTE[len(KNOWN_METHODS):]
 STYLES = ("default", "paper")
 FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
 
@@ -63,31 +74,39 @@ def base_method(name: str) -> str:
 
 
 def method_style(name: str) -> LineStyle:
-    """The colour and dashes of a method, the same in every figure."""
+    """The colour and dashes of a method, the same in every figure: a built-in method's own
+    colour, another name one of :data:`OTHER_COLOURS` from a hash of the name; solid."""
     base = base_method(name)
-    slot = KNOWN_METHODS.index(base) if base in KNOWN_METHODS else (
-        len(KNOWN_METHODS) + zlib.crc32(base.encode()) % (len(PALETTE) * len(LINESTYLES)))
-    return LineStyle(PALETTE[slot % len(PALETTE)], LINESTYLES[(slot // len(PALETTE)) % len(LINESTYLES)])
+    if base in KNOWN_METHODS:
+        return LineStyle(PALETTE[KNOWN_METHODS.index(base)], "-")
+    return LineStyle(OTHER_COLOURS[zlib.crc32(base.encode()) % len(OTHER_COLOURS)], "-")
 
 
 def distinct_styles(names: list[str]) -> dict[str, LineStyle]:
-    """Styles for the labels of one figure. Each method keeps :func:`method_style` unless another
-    method of the figure already has that colour (two plugin names hashed alike): it then takes
-    the first colour still free. Further labels of one method (seeds, runs) differ by dashes."""
-    out: dict[str, LineStyle] = {}
+    """Styles for the labels of one figure, a colour per method for up to ``len(PALETTE)``
+    methods. Built-in methods keep :func:`method_style`; another method keeps its own unless the
+    colour is taken in this figure (by a built-in method anywhere in ``names``, or by an earlier
+    name): it then takes the first free colour, those of no built-in method first. Past twenty
+    methods colours repeat with other dashes. Further labels of one method (seeds, runs) differ
+    by dashes."""
+    bases = list(dict.fromkeys(base_method(n) for n in names))
+    taken = {method_style(b).color for b in bases if b in KNOWN_METHODS}
+    spare = list(dict.fromkeys((*OTHER_COLOURS, *PALETTE)))  # those of no built-in method first
     of_method: dict[str, LineStyle] = {}
-    owner: dict[str, str] = {}  # colour -> method
+    for k, base in enumerate(bases):
+        style = method_style(base)
+        if base not in KNOWN_METHODS:
+            if style.color in taken:
+                free = [c for c in spare if c not in taken]
+                style = (LineStyle(free[0], "-") if free else
+                         LineStyle(PALETTE[k % len(PALETTE)],
+                                   LINESTYLES[(k // len(PALETTE) + 1) % len(LINESTYLES)]))
+            taken.add(style.color)
+        of_method[base] = style
+    out: dict[str, LineStyle] = {}
     repeats: dict[str, int] = {}
     for name in names:
         base = base_method(name)
-        if base not in of_method:
-            style = method_style(base)
-            if owner.get(style.color, base) != base:
-                free = [c for c in PALETTE if c not in owner]
-                if free:
-                    style = LineStyle(free[0], style.linestyle)
-            owner.setdefault(style.color, base)
-            of_method[base] = style
         style = of_method[base]
         k = repeats.get(base, 0)
         repeats[base] = k + 1
