@@ -10,6 +10,7 @@ exit path matters (``python -m vibench``'s own start, plugin entry points) run a
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import shutil
@@ -881,6 +882,21 @@ if _has("plot"):
     ]:
         if _has("plot", _name.split("-")[0]):
             case(f"plot-{_name}")(_figure(*_args, names=_names))
+
+
+if _has("plot", "tune") and importlib.util.find_spec("optuna"):  # else: the install hint
+    case("plot-tune-missing-study")(_figure("tune", "{d}/nostudy", names="nostudy"))
+
+    @case("plot-tune-unknown-study-in-storage")
+    def _(w, d):
+        import optuna
+
+        url = f"sqlite:///{d / 'store.db'}"
+        optuna.logging.set_verbosity(optuna.logging.ERROR)
+        optuna.create_study(study_name="other", storage=url)
+        out = d / "fig.png"
+        return Bad(["plot", "tune", "nostudy", "--storage", url, "--out", str(out)], "nostudy",
+                   [out])
 
 
 if _has("report"):

@@ -422,15 +422,17 @@ def test_fifteen_methods_get_fifteen_colours_and_baselines_keep_theirs():
     assert len({s.color for s in many.values()}) == 20
 
 
-def test_help_does_not_import_matplotlib():
+@pytest.mark.parametrize("argv", [["plot"], ["plot", "tune"]])
+def test_help_does_not_import_matplotlib(argv):
     import subprocess
     import sys
 
-    code = ("import sys; from vibench.cli import app; sys.argv=['vibench','plot','--help'];\n"
+    code = (f"import sys; from vibench.cli import app; sys.argv=['vibench',*{argv!r},'--help'];\n"
             "try:\n    app()\nexcept SystemExit:\n    pass\n"
-            "assert 'matplotlib' not in sys.modules and 'torch' not in sys.modules, 'heavy'")
+            "assert not {'matplotlib', 'torch', 'optuna'} & set(sys.modules), 'heavy'")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+    assert "--out" in proc.stdout if argv[-1] == "tune" else "tune" in proc.stdout
 
 
 def test_gates_of_mmtm_modules_from_written_files(tmp_path):

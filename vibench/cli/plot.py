@@ -203,3 +203,29 @@ def robustness_command(
 
     records = res.records_of(results, metric)
     _emit(out, dpi, style, lambda: res.robustness_figure(records, metric, quantity, stat, style))
+
+
+@app.command("tune")
+@cli_errors
+def tune_command(
+    study: Annotated[str, typer.Argument(
+        help="Study folder (holding study.db), or a study name (under --studies, or in --storage).",
+        show_default=False)],
+    out: Out,
+    storage: Annotated[str | None, typer.Option(
+        help="SQLAlchemy URL of the storage. [default: study.db in the study folder]")] = None,
+    studies: Annotated[Path, typer.Option(
+        help="Folder of study folders (vibench tune --out).")] = Path("tune"),
+    dpi: Dpi = None,
+    style: Style = "default",
+) -> None:
+    """A study's optimisation history (each trial's validation error, the best so far, pruned
+    and failed trials, the best trial's parameters) and parameter importances (vibench tune)."""
+    from vibench.plot import style as st
+    from vibench.plot import tuning
+    from vibench.tune.report import load
+
+    st.format_of(out)  # a bad suffix fails before the storage is opened
+    loaded, _ = load(study, storage_url=storage, out=str(studies))
+    hist = tuning.history(loaded)
+    _emit(out, dpi, style, lambda: tuning.tune_figure(hist, style))
