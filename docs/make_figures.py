@@ -2,6 +2,7 @@
 
     vibench bench experiments/synthetic.yaml --jobs 2 --out runs/bench/synthetic   # first, once
     python docs/make_figures.py [--bench runs/bench/synthetic] [--work DIR] [--keep]
+                                [--study runs/bench-tune/tune/loss-weights] [--only box,tune,...]
 
 Every figure is drawn by ``vibench plot`` from files the bench wrote (records, run folders,
 predictions, ``metrics.csv``); nothing is retrained. The runs that are predicted again on
@@ -16,7 +17,12 @@ call in the work folder.
 - curves: training and validation curves of seed 0 of PoseNet, IMUNet, FlowNet and MMTM (apr);
 - uncertainty: seed 0 of ``bnn`` (apr) on the test split;
 - gates: MMTM (apr) excitations, clean against blur at severities 1, 3 and 5;
-- robustness: PoseNet, MMTM and BNN (apr) against blur severity.
+- robustness: PoseNet, MMTM and BNN (apr) against blur severity;
+- tune: the study of ``benchmarks/bench_tune.py`` (``--study``, its folder holding ``study.db``;
+  skipped with a note where there is none).
+
+``--only`` draws some of them (names as above), e.g. ``--only box,traj,error`` after a change of
+colours, without predicting the corrupted copies again.
 
 Figures are written with ``--style paper --dpi 150`` (one LaTeX column, small files); the
 three-panel uncertainty figure with the default style at 90 dpi.
@@ -38,6 +44,7 @@ TRAJ_METHODS = ("posenet", "apr-rpr-pgo", "mmtm")
 CURVES = (("apr", "posenet"), ("rpr", "imunet"), ("rpr", "flownet"), ("apr", "mmtm"))
 #: runs predicted again on corrupted images: (task, method, record gates)
 CORRUPTED = (("apr", "mmtm", True), ("apr", "posenet", False), ("apr", "bnn", False))
+FIGURES_DRAWN = ("box", "traj", "error", "curves", "uncertainty", "gates", "robustness", "tune")
 
 
 def vibench(*args: object) -> None:
@@ -64,7 +71,15 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=Path("/tmp/vibench-figures"),
                         help="Folder for the copied runs predicted on corrupted images.")
     parser.add_argument("--keep", action="store_true", help="Reuse the copies already in --work.")
+    parser.add_argument("--study", type=Path, default=Path("runs/bench-tune/tune/loss-weights"),
+                        help="The study folder of benchmarks/bench_tune.py (for tune.png).")
+    parser.add_argument("--only", default=",".join(FIGURES_DRAWN),
+                        help="Comma-separated figures to draw: " + ", ".join(FIGURES_DRAWN))
     args = parser.parse_args()
+    only = set(args.only.split(","))
+    if only - set(FIGURES_DRAWN):
+        sys.exit(f"error: --only {args.only}: unknown figure(s) "
+                 f"{', '.join(sorted(only - set(FIGURES_DRAWN)))}; known: {', '.join(FIGURES_DRAWN)}")
     from vibench.bench.experiment import load_experiment
     from vibench.bench.plan import expand
 
@@ -78,34 +93,47 @@ def main() -> None:
                      f"`vibench bench experiments/synthetic.yaml --out {args.bench}` first")
         return folder
 
-    if not args.keep:
-        shutil.rmtree(args.work, ignore_errors=True)
     FIGURES.mkdir(parents=True, exist_ok=True)
-
     # the learned methods (mean-pose's 2.9 m would squash the boxes' scale)
     apr_runs = [p for (task, method, _), p in sorted(folders.items()) if task == "apr"
                 and method != "mean-pose" and (p / "results.json").is_file()]
-    plot("box", *apr_runs, "-m", "med", "--quantity", "position", name="box.png")
-    one_seq = [run("apr", m) / "predictions" / f"{SEQUENCE}.tum" for m in TRAJ_METHODS]
-    plot("traj", *one_seq, name="traj.png")
-    plot("error", *one_seq, "-m", "ate", name="error.png")
-    plot("curves", *(run(t, m) for t, m in CURVES), name="curves.png")
-    plot("uncertainty", run("apr", "bnn"), name="uncertainty.png", style="default", dpi="90")
+    one_seq = ([run("apr", m) / "predictions" / f"{SEQUENCE}.tum" for m in TRAJ_METHODS]
+               if only & {"traj", "error"} else [])
+    if "box" in only:
+        plot("box", *apr_runs, "-m", "med", "--quantity", "position", name="box.png")
+    if "traj" in only:
+        plot("traj", *one_seq, name="traj.png")
+    if "error" in only:
+        plot("error", *one_seq, "-m", "ate", name="error.png")
+    if "curves" in only:
+        plot("curves", *(run(t, m) for t, m in CURVES), name="curves.png")
+    if "uncertainty" in only:
+        plot("uncertainty", run("apr", "bnn"), name="uncertainty.png", style="default", dpi="90")
+    if "tune" in only:
+        if (args.study / "study.db").is_file():
+            plot("tune", args.study, name="tune.png")
+        else:
+            print(f"no study at {args.study} (run benchmarks/bench_tune.py first): no tune.png")
 
-    copies = {}
-    for task, method, gates in CORRUPTED:
-        copy = args.work / task / method
-        fresh = not copy.exists()
-        copies[method] = copy_run(run(task, method), copy)
-        if not fresh:
-            continue
-        flags = ("--record-gates",) if gates else ()
-        if gates:
-            vibench("predict", copy, *flags)
-        for sev in SEVERITIES:
-            vibench("predict", copy, *flags, "--corrupt", f"blur:{sev}")
-    plot("gates", copies["mmtm"], name="gates.png")
-    plot("robustness", *copies.values(), "-m", "med", name="robustness.png")
+    if only & {"gates", "robustness"}:
+        if not args.keep:
+            shutil.rmtree(args.work, ignore_errors=True)
+        copies = {}
+        for task, method, gates in CORRUPTED:
+            copy = args.work / task / method
+            fresh = not copy.exists()
+            copies[method] = copy_run(run(task, method), copy)
+            if not fresh:
+                continue
+            flags = ("--record-gates",) if gates else ()
+            if gates:
+                vibench("predict", copy, *flags)
+            for sev in SEVERITIES:
+                vibench("predict", copy, *flags, "--corrupt", f"blur:{sev}")
+        if "gates" in only:
+            plot("gates", copies["mmtm"], name="gates.png")
+        if "robustness" in only:
+            plot("robustness", *copies.values(), "-m", "med", name="robustness.png")
     print(f"figures in {FIGURES}")
 
 

@@ -74,17 +74,19 @@ def test_history_and_importances_are_the_studys(tmp_path):
     from vibench.tune.report import load
 
     folder = make_study(tmp_path)
+    study, _ = load(str(folder))
+    study.enqueue_trial(dict(zip(PARAMS, TRIALS[7][2])))  # a retry waiting for a worker
     out = tmp_path / "tune.png"
     res = run("plot", "tune", folder, "--out", out)
     assert res.exit_code == 0, res.output
     assert_non_trivial_png(out)
+    assert "note: 1 running or waiting trial(s) of 'loss-weights' not drawn" in res.stderr
 
-    study, _ = load(str(folder))
     h = tuning.history(study)
     complete = [(n, v) for n, (k, v, _) in enumerate(TRIALS) if k == "complete"]
     assert h.complete == complete
     assert h.pruned == [(2, 1.1), (5, 1.3), (8, None)]  # the last report of each
-    assert h.failed == [7] and h.unfinished == 0
+    assert h.failed == [7] and h.unfinished == 1
     assert h.best == (4, 0.91, dict(zip(PARAMS, TRIALS[4][2])))
     assert (h.objective, h.unit, h.minimise) == ("val_p_median", "m", True)  # apr: absolute
 

@@ -229,3 +229,6 @@ def tune_command(
     loaded, _ = load(study, storage_url=storage, out=str(studies))
     hist = tuning.history(loaded)
     _emit(out, dpi, style, lambda: tuning.tune_figure(hist, style))
+    if hist.unfinished:
+        typer.echo(f"note: {hist.unfinished} running or waiting trial(s) of '{hist.study}' not "
+                   "drawn", err=True)

@@ -33,10 +33,11 @@ from vibench.io_utils import atomic_open  # noqa: E402
 #: Paul Tol's muted scheme (https://personal.sron.nl/~pault/), colour-blind safe, then eleven
 #: colours of his vibrant, light, discrete-rainbow and dark schemes, chosen greedily (farthest in
 #: Lab from those already in) from his palettes without greys: the closest pair of the twenty is
-#: the muted scheme's own (olive and sand).
+#: the muted scheme's own (olive and sand). The vivid ones go to the fusion methods most often
+#: drawn beside the baselines (apr-rpr-pgo red, mapnet-pgo blue), the dark ones to references.
 PALETTE = ("#332288", "#88CCEE", "#44AA99", "#117733", "#999933", "#DDCC77", "#CC6677",
            "#882255", "#AA4499",
-           "#DC050C", "#F1932D", "#1965B0", "#72190E", "#EE3377", "#666633", "#90C987",
+           "#F1932D", "#EE3377", "#1965B0", "#DC050C", "#666633", "#72190E", "#90C987",
            "#EE8866", "#D1BBD7", "#AE76A3", "#BBCC33")
 LINESTYLES = ("-", "--", ":", "-.")
 GT_COLOUR = "#000000"

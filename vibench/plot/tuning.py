@@ -32,7 +32,7 @@ _OBJECTIVE_OF_TASK = {"apr": ("val_p_median", "m"), "rpr": ("val_dp_median", "m"
 COMPLETE_COLOUR = st.PALETTE[0]
 BEST_COLOUR = st.PALETTE[6]
 PRUNED_COLOUR = "0.45"
-FAILED_COLOUR = st.PALETTE[9]
+FAILED_COLOUR = "#DC050C"  # a red of the palette
 BAR_COLOUR = st.PALETTE[2]
 
 
