@@ -42,12 +42,12 @@ def identity(tmp_path):
     return p.name, p.folder, p.identity
 
 
-def make_study(tmp_path, trials=TRIALS):
+def make_study(tmp_path, trials=TRIALS, direction="minimize"):
     """A study folder `tune/loss-weights/study.db` holding ``trials``, as `vibench tune` lays it out."""
     name, folder, ident = identity(tmp_path)
     folder.mkdir(parents=True)
     study = optuna.create_study(study_name=name, storage=f"sqlite:///{folder / 'study.db'}",
-                                direction="minimize")
+                                direction=direction)
     study.set_user_attr("vibench", ident)
     dists = {p: optuna.distributions.FloatDistribution(0.1, 10.0, log=True) for p in PARAMS}
     state = optuna.trial.TrialState
@@ -188,6 +188,32 @@ def test_a_study_with_only_failed_trials_still_draws(tmp_path):
     with st.rc("default"):
         fig = tuning.tune_figure(h)
     assert [t.get_text() for t in fig.axes[0].texts] == ["no complete or reported trials yet"]
+    st.plt.close(fig)
+
+
+@pytest.mark.parametrize("direction", ["minimize", "maximize"])
+def test_a_wide_spread_gets_a_log_axis_and_the_direction_is_the_studys(tmp_path, direction):
+    from vibench.plot import style as st
+    from vibench.plot import tuning
+    from vibench.tune.report import load
+
+    values = [3.0, 0.5, 50.0, 0.2, 8.0]  # a diverged trial: 250x the best
+    folder = make_study(tmp_path, [("complete", v, TRIALS[0][2]) for v in values],
+                        direction=direction)
+    h = tuning.history(load(str(folder))[0])
+    with st.rc("paper"):
+        fig = tuning.tune_figure(h, "paper")
+    ax = fig.axes[0]
+    assert ax.get_yscale() == "log"
+    (best,) = by_label(ax, "best so far")
+    acc = np.minimum.accumulate if direction == "minimize" else np.maximum.accumulate
+    np.testing.assert_allclose(best.get_ydata()[:-1], acc(values))
+    assert h.best[:2] == ((3, 0.2) if direction == "minimize" else (2, 50.0))
+    assert ("minimised" if direction == "minimize" else "maximised") in ax.get_title()
+    fig.draw_without_rendering()
+    box = ax.texts[0].get_bbox_patch().get_window_extent()
+    (points,) = by_label(ax, "complete")
+    assert ax.transData.transform(points.get_offsets())[:, 1].max() < box.y0
     st.plt.close(fig)
 
 

@@ -9,16 +9,16 @@ horizontal bars (:func:`vibench.tune.report.importances`, as ``vibench tune show
 or why they cannot be computed yet.
 
 Drawn here with matplotlib rather than by ``optuna.visualization.matplotlib``: that module is
-experimental (it warns on every call), draws only complete trials (no pruned or failed ones),
-makes its own figure (so neither the ``paper`` column width nor the atomic save apply), and
-``optuna.visualization`` itself needs plotly. The trials are read from the study as ``vibench
-tune show`` reads them; Optuna is only imported by the caller (:func:`vibench.tune.report.load`).
+experimental (it warns on every call), its history draws only complete trials (no pruned or
+failed ones), and it makes its own figure, so neither the ``paper`` column width nor the atomic
+save would apply; ``optuna.visualization`` proper draws with plotly, which vibench does not
+need. The study comes from :func:`vibench.tune.report.load`, as ``vibench tune show`` reads it;
+this module imports Optuna only through it, inside functions.
 """
 
 from __future__ import annotations
 
 import math
-import textwrap
 from dataclasses import dataclass, field
 from typing import Any
 
