@@ -34,7 +34,8 @@ from vibench.io_utils import atomic_open  # noqa: E402
 #: colours of his vibrant, light, discrete-rainbow and dark schemes, chosen greedily (farthest in
 #: Lab from those already in) from his palettes without greys: the closest pair of the twenty is
 #: the muted scheme's own (olive and sand). The vivid ones go to the fusion methods most often
-#: drawn beside the baselines (apr-rpr-pgo red, mapnet-pgo blue), the dark ones to references.
+#: drawn beside the baselines (apr-rpr-pgo red, mapnet-pgo blue), dark olive and maroon to the
+#: references mean-pose and zero-motion.
 PALETTE = ("#332288", "#88CCEE", "#44AA99", "#117733", "#999933", "#DDCC77", "#CC6677",
            "#882255", "#AA4499",
            "#F1932D", "#EE3377", "#1965B0", "#DC050C", "#666633", "#72190E", "#90C987",
