@@ -368,16 +368,16 @@ def test_cold_estimate_of_a_tiny_known_config():
     frames = est.Frames(train=100, val=10, test=50)
     # per tuple of 2 frames at 32x32 (a quarter of 64x64's pixels), one thread: the frozen
     # GoogLeNet forward 2 x 5.6 ms / 4 = 2.8 ms, the IMU encoder 2 x 2.7 ms forward, 2 / 92.9 s
-    # training; validation = predict + loss (two forward passes)
+    # training; validation = predict and loss on one shared forward pass
     forward = 2.8e-3 + 5.4e-3
     train = 2.8e-3 + 2 / 92.9
-    epoch = 32 * train + 10 * 2 * forward + est.CHECKPOINT_S
+    epoch = 32 * train + 10 * forward + est.CHECKPOINT_S
     # the start from trained baselines is validated once; the test split is predicted clean and
     # blurred
-    fixed = est.START_S + 10 * 2 * forward + 50 * forward * 2
+    fixed = est.START_S + 10 * forward + 50 * forward * 2
     parts = est.cold_parts(run, frames, threads=1)
     assert parts.epoch == pytest.approx(epoch) and parts.fixed == pytest.approx(fixed)
-    assert parts.total(2) == pytest.approx(9.869, abs=1e-3)
+    assert parts.total(2) == pytest.approx(9.623, abs=1e-3)
     # samples_per_epoch above the training frames: an epoch is every frame once
     big = replace(run, engine={**run.engine, "samples_per_epoch": 1000})
     assert est.cold_parts(big, frames, 1).epoch == pytest.approx(epoch + 68 * train)
@@ -385,7 +385,7 @@ def test_cold_estimate_of_a_tiny_known_config():
     bnn = replace(run, options={**run.options, "mc_samples": 16})
     cost = est.sample_cost(bnn, ("camera", "imu"))
     assert cost.predict == pytest.approx(forward * (2 + 16 * est.MC_PASS_SHARE))
-    assert cost.validate == pytest.approx(cost.predict + forward)
+    assert cost.validate == pytest.approx(cost.predict)  # the loss reuses the forward pass
     # the references fit nothing; a kind of sample the model does not know has no estimate
     assert est.cold_parts(replace(run, method="mean-pose"), None, 1) == est.Parts(est.START_S, 0.0)
     assert est.cold_parts(replace(run, samples={"kind": "lidar"}), frames, 1) is None

@@ -20,7 +20,8 @@ Both parts come, in order, from:
    (:data:`ENCODERS`), summed over the branches and the frames of a sample (a fusion method runs
    its visual AND its inertial encoder on every frame of its tuple), counted over the training
    samples, the validation pass of every epoch (each validation batch is predicted and its loss
-   computed: two forward passes; BNN's prediction adds its Monte-Carlo dropout passes) and the
+   computed on one shared forward pass, :class:`vibench.engine.step.shared_forward`; BNN's
+   prediction adds its Monte-Carlo dropout passes) and the
    prediction of the test split (again per corruption), and divided by the speed-up of the run's
    threads (:func:`thread_speedup`; ``--jobs N`` gives each run ``cores // N`` threads).
 
@@ -54,8 +55,8 @@ class EncoderCost:
 #: (``vibench bench experiments/synthetic.yaml --jobs 2``, 1 thread per run, 2026-12-15; medians
 #: over seeds of each baseline's ``metrics.csv``): ``train`` = 1 / training samples/s (PoseNet 68.4,
 #: FlowNet 49.2 pairs/s, IMUNet 92.9 windows/s), ``forward`` = the validation seconds of an epoch
-#: (epoch seconds less samples / rate) over twice the validation samples (validation predicts and
-#: then computes the loss: two forward passes). A quiet-machine probe of the fusion network's
+#: (epoch seconds less samples / rate) over twice the validation samples (when the reproduction
+#: ran, validation predicted and then computed the loss: two forward passes; it shares one now). A quiet-machine probe of the fusion network's
 #: encoders at one thread (inference mode, batches of 32 tuples) gave 5.2, 3.8 and 1.8-1.9 ms per
 #: frame, pair and window: the same to within the reproduction's noise.
 ENCODERS = {
@@ -152,7 +153,8 @@ def sample_cost(run: Run, inputs: tuple[str, ...]) -> SampleCost | None:
     passes = int(run.options.get("mc_samples", 0) or 0)
     # BNN's prediction: the encoders once more for its dropout passes, then the passes
     predict = forward * (1.0 + (1.0 + passes * MC_PASS_SHARE if passes else 0.0))
-    return SampleCost(train=train, predict=predict, validate=predict + forward)
+    # validation predicts and takes the loss on one forward pass (engine.step.shared_forward)
+    return SampleCost(train=train, predict=predict, validate=predict)
 
 
 @dataclass(frozen=True)
