@@ -208,7 +208,11 @@ def test_fit_log_variance_recovers_a_variance_that_depends_on_the_features():
 
 
 def test_the_head_is_fitted_after_every_epoch_and_changes_only_the_variance(tiny):
-    fitted = run(tiny, "apr", out="fit")
+    from vibench.methods.fusion import BNN
+
+    assert BNN.options["var_fit"] and not BNN.presets["paper"]["var_fit"]
+    # the tiny dataset's default preset is `paper`, whose bnn has no fit: ask for it
+    fitted = run(tiny, "apr", "var_fit=true", out="fit")
     plain = run(tiny, "apr", "var_fit=false", out="plain")
     rows = list(csv.DictReader(open(fitted / "metrics.csv")))
     assert math.isfinite(float(rows[-1]["var_fit_nll"]))
@@ -222,7 +226,7 @@ def test_the_head_is_fitted_after_every_epoch_and_changes_only_the_variance(tiny
     assert np.array_equal(a[:, 0], b[:, 0]) and not np.allclose(a[:, 1:], b[:, 1:])
     assert np.std(np.log(a[:, 1:]), axis=0).min() > 1e-3  # per-sample, not one constant
     with pytest.raises(VibenchError, match="var_detach=true"):
-        run(tiny, "apr", "var_detach=false", out="attached")
+        run(tiny, "apr", "var_fit=true", "var_detach=false", out="attached")
     assert not (tiny / "attached").exists()  # refused before anything was written
 
 
@@ -279,8 +283,8 @@ def test_corrupted_fit_samples_are_the_corruptions_of_their_uint8_images():
 
 
 def test_the_head_fitted_on_corrupted_copies_too(tiny):
-    clean = run(tiny, "apr", out="clean")
-    noisy = run(tiny, "apr", "var_fit_corrupt=salt-pepper,blur", out="noisy")
+    clean = run(tiny, "apr", "var_fit=true", out="clean")
+    noisy = run(tiny, "apr", "var_fit=true", "var_fit_corrupt=salt-pepper,blur", out="noisy")
     a = variances(clean / "predictions" / "s2.variance.txt")
     b = variances(noisy / "predictions" / "s2.variance.txt")
     assert (clean / "predictions" / "s2.tum").read_text() == (

@@ -510,6 +510,10 @@ class BNN(SSFBiLSTM):
 
     variance = True
     options = {**SSFBiLSTM.options, **BNN_OPTIONS}
+    #: ``paper``: the paper's loss (attenuated by the predicted variance) and no fit of the head
+    #: (a 1000-epoch training has the steps to train it); ``quick`` keeps the defaults above.
+    presets = {**SSFBiLSTM.presets,
+               "paper": {**SSFBiLSTM.presets.get("paper", {}), "attenuate": True, "var_fit": False}}
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         super().__init__(task, options)
