@@ -179,16 +179,49 @@ def storage(url: str, heartbeat: int) -> Any:
 
         retry = {"failed_trial_callback": RetryFailedTrialCallback(max_retry=1)}
     kwargs: dict[str, Any] = {}
+    cls = RDBStorage
     if url.startswith("sqlite"):
         kwargs["connect_args"] = {"timeout": 60}  # parallel workers wait for the file lock
+        cls = _sqlite_storage_class(RDBStorage)
     try:
-        return RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=heartbeat,
-                          grace_period=2 * heartbeat, **retry)
+        return cls(url, engine_kwargs=kwargs, heartbeat_interval=heartbeat,
+                   grace_period=2 * heartbeat, **retry)
     except (optuna.exceptions.OptunaError, ImportError, ValueError) as exc:
         raise VibenchError(f"--storage {url}: cannot open ({str(exc).splitlines()[0]})") from None
     except Exception as exc:  # SQLAlchemy's errors: bad URL, missing driver, no server
         raise VibenchError(f"--storage {url}: cannot open ({type(exc).__name__}: "
                            f"{str(exc).splitlines()[0]})") from None
+
+
+def _sqlite_storage_class(base: type) -> type:
+    """An RDB storage whose claim of a trial (``set_trial_state_values`` to RUNNING) holds an
+    exclusive lock on a file beside the sqlite database: sqlite ignores ``SELECT ... FOR
+    UPDATE``, so two workers starting at once could both claim the same enqueued (WAITING)
+    trial -- one then trained into a run folder the other held (seen with two Ray tasks).
+    Under the lock the second worker sees RUNNING and Optuna moves it to another trial."""
+    import fcntl
+
+    from optuna.trial import TrialState
+
+    class LockedSqliteStorage(base):  # type: ignore[misc, valid-type]
+        def __init__(self, url: str, **kw: Any) -> None:
+            super().__init__(url, **kw)
+            path = url[len("sqlite:///"):] if url.startswith("sqlite:///") else ""
+            self._claim_lock = f"{path}.claim.lock" if path and path != ":memory:" else None
+
+        def set_trial_state_values(self, trial_id: int, state: Any, values: Any = None) -> bool:
+            if state != TrialState.RUNNING or self._claim_lock is None:
+                return super().set_trial_state_values(trial_id, state, values)
+            with open(self._claim_lock, "a") as handle:
+                fcntl.flock(handle, fcntl.LOCK_EX)
+                try:
+                    if self.get_trial(trial_id).state != TrialState.WAITING:
+                        return False
+                    return super().set_trial_state_values(trial_id, state, values)
+                finally:
+                    fcntl.flock(handle, fcntl.LOCK_UN)
+
+    return LockedSqliteStorage
 
 
 def pruner(name: str) -> Any:
