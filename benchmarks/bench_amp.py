@@ -34,9 +34,10 @@ import argparse
 import csv
 import json
 import statistics
-import subprocess
 import sys
 from pathlib import Path
+
+from bench_runs import run_experiment
 
 #: (metric, quantity, label) per task: the error each task's table leads with
 QUANTITIES = {"apr": (("med", "position", "e_med,p [m]"), ("med", "orientation", "e_med,q [deg]")),
@@ -52,17 +53,6 @@ def experiment(name: str, seeds: int, methods: list[str], amp: bool) -> str:
         extra = ", set: {amp: true}" if amp else ""
         lines.append(f"  {m}: {{tasks: [{TASKS[m]}]{extra}}}")
     return "\n".join(lines) + "\n"
-
-
-def bench(path: Path, out: Path, jobs: int) -> list:
-    from vibench.bench.experiment import load_experiment
-    from vibench.bench.plan import expand
-
-    cmd = [sys.executable, "-m", "vibench", "bench", str(path), "--out", str(out), "--jobs", str(jobs)]
-    print("+ " + " ".join(cmd[2:]), file=sys.stderr, flush=True)
-    if subprocess.run(cmd).returncode != 0:
-        sys.exit(f"error: {path}: the bench did not finish every run")
-    return expand(load_experiment(path), out)
 
 
 def test_errors(run_dir: Path, metric: str, quantity: str) -> dict[str, float]:
@@ -111,7 +101,7 @@ def main() -> None:
     for amp in (False, True):
         path = args.out / ("bf16.yaml" if amp else "fp32.yaml")
         path.write_text(experiment("amp" if amp else "fp32", args.seeds, methods, amp))
-        runs[amp] = {(r.method, r.seed): r.path for r in bench(path, args.bench, args.jobs)}
+        runs[amp] = {(r.method, r.seed): r.path for r in run_experiment(path, args.bench, args.jobs)}
     print(f"\n### bf16 autocast (`--set amp=true`) against float32, quick preset, seeds "
           f"0-{args.seeds - 1}, test split\n")
     print("| method | quantity | float32 | bf16 | float32 / bf16 (paired) [95% CI] | P(bf16 better) "

@@ -26,9 +26,10 @@ import argparse
 import json
 import math
 import statistics
-import subprocess
 import sys
 from pathlib import Path
+
+from bench_runs import run_experiment
 
 METHOD = "apr-rpr-pgo"
 WEIGHTS = ("gamma", "alpha", "beta")
@@ -45,14 +46,7 @@ def experiment(name: str, seeds: int, sets: dict[str, object]) -> str:
 
 def bench(path: Path, out: Path, jobs: int) -> list:
     """Runs the experiment file (reusing finished runs); its apr-rpr-pgo runs, by seed."""
-    from vibench.bench.experiment import load_experiment
-    from vibench.bench.plan import expand
-
-    cmd = [sys.executable, "-m", "vibench", "bench", str(path), "--out", str(out), "--jobs", str(jobs)]
-    print("+ " + " ".join(cmd[2:]), file=sys.stderr, flush=True)
-    if subprocess.run(cmd).returncode != 0:
-        sys.exit(f"error: {path}: the bench did not finish every run")
-    runs = expand(load_experiment(path), out)
+    runs = run_experiment(path, out, jobs)
     return sorted((r for r in runs if r.method == METHOD), key=lambda r: r.seed)
 
 
