@@ -49,7 +49,9 @@ def _model_and_batch(d):
 
 @pytest.mark.parametrize("task", ["apr", "rpr"])
 def test_calibrated_predictive_variance_of_a_trained_bnn(tiny, task):
-    d = run(tiny, task, "mc_samples=16")  # the Monte-Carlo passes are an option (default 0)
+    # the Monte-Carlo passes are an option (default 0); with the plain scale (no temperature)
+    # the MC term can only add to the variance
+    d = run(tiny, task, "mc_samples=16", "var_temper=false")
     check_calibration_is_fitted_on_validation_and_recorded(d)
     check_dropout_variance_is_positive_repeatable_and_zero_without_dropout(d, task)
 
@@ -101,15 +103,46 @@ def test_variance_scale_fitted_on_validation_has_the_least_nll():
     var = torch.rand(500, 3, generator=gen) + 0.1
     sq = (torch.randn(500, 3, generator=gen) ** 2) * var * torch.tensor([4.0, 0.25, 1.0])
     head = VarianceHead(8, 3)
-    head.calib.fill_(2.0)  # a previous fit: the variances given are already scaled by it
-    factor = head.fit_scale(sq, var)
-    assert torch.allclose(factor, (sq / var).mean(0))
-    assert torch.allclose(head.calib, 2.0 * (sq / var).mean(0))
-    assert 2.5 < float(factor[0]) < 5.5 and 0.15 < float(factor[1]) < 0.35
-    best = gaussian_nll(sq, var * factor)
+    head.calib.fill_(2.0)  # a previous fit is replaced, not compounded
+    fit = head.fit_calibration(sq, var, temper=False)
+    assert fit["temper"] == 1.0 and float(head.temper) == 1.0
+    assert torch.allclose(head.calib, (sq / var).mean(0))
+    assert torch.allclose(head.calibrated(var), var * (sq / var).mean(0), rtol=1e-5)
+    assert 2.5 < float(head.calib[0]) < 5.5 and 0.15 < float(head.calib[1]) < 0.35
+    best = gaussian_nll(sq, head.calibrated(var))
+    assert fit["nll"] == pytest.approx(best, rel=1e-6)
     for k in (0.7, 1.4):
-        assert gaussian_nll(sq, var * factor * k) > best
+        assert gaussian_nll(sq, head.calibrated(var) * k) > best
     assert gaussian_nll(sq, var) > best + 0.1
+
+
+def test_the_temperature_fitted_on_held_out_errors_undoes_an_overspread_log_variance():
+    """A head whose log-variances spread twice as wide as the errors' (the true variance is
+    ``v ** 0.5`` up to a scale) is calibrated by a temperature near 0.5, which beats any plain
+    scale on new samples; on a well-spread head the temperature stays near 1."""
+    from vibench.methods.fusion import gaussian_nll
+    from vibench.nn.heads import VarianceHead
+
+    gen = torch.Generator().manual_seed(4)
+    log_v = 3.0 * torch.randn(4000, 3, generator=gen) - 6.0  # the head's (too wide) log-variances
+    true_var = 0.01 * torch.exp(0.5 * log_v)
+    sq = true_var * torch.randn(4000, 3, generator=gen) ** 2
+    v = torch.exp(log_v)
+    head = VarianceHead(8, 3)
+    fit = head.fit_calibration(sq[:2000], v[:2000])
+    assert 0.42 <= fit["temper"] <= 0.58
+    plain = VarianceHead(8, 3)
+    plain.fit_calibration(sq[:2000], v[:2000], temper=False)
+    held_out = gaussian_nll(sq[2000:], head.calibrated(v[2000:]))
+    assert held_out < gaussian_nll(sq[2000:], plain.calibrated(v[2000:])) - 0.5
+    assert held_out < gaussian_nll(sq[2000:], true_var[2000:]) + 0.05  # as good as the truth
+    right = VarianceHead(8, 3)
+    assert 0.9 <= right.fit_calibration(sq[:2000], true_var[:2000])["temper"] <= 1.1
+    # a checkpoint written before the temperature existed loads as the plain scale
+    old = {k: t for k, t in plain.state_dict().items() if k.split(".")[-1] not in ("temper", "centre")}
+    loaded = VarianceHead(8, 3)
+    loaded.load_state_dict(old)
+    assert torch.allclose(loaded.calibrated(v), plain.calibrated(v))
 
 
 def test_rank_correlation_is_spearmans():
@@ -136,6 +169,8 @@ def check_calibration_is_fitted_on_validation_and_recorded(d):
     assert math.isfinite(float(last["val_nll"])) and -1 <= float(last["val_var_rho"]) <= 1
     state = ckpt.load(d / "checkpoints" / "best.pt")["model"]
     assert np.allclose(state["net.var_head.calib"].numpy(), scale, rtol=1e-5)
+    assert float(last["var_temper"]) == 1.0  # var_temper=false
+    assert float(state["net.var_head.temper"]) == pytest.approx(float(last["var_temper"]))
     # the calibrated variance is written, and the MC passes are seeded: predicting again with
     # the same run gives the same file; without the MC passes every variance is smaller
     written = variances(d / "predictions" / "s2.variance.txt")
@@ -153,13 +188,17 @@ def test_calibration_off_keeps_the_scale_at_one(tiny):
     d = run(tiny, "rpr", "calibrate=false")
     state = ckpt.load(d / "checkpoints" / "best.pt")["model"]
     assert torch.equal(state["net.var_head.calib"], torch.ones(3))
+    assert float(state["net.var_head.temper"]) == 1.0
 
 
 @pytest.mark.parametrize("sets, message", [({"mc_samples": 1}, "mc_samples=1"),
                                            ({"mc_samples": -2}, "mc_samples=-2"),
                                            ({"var_lr_mult": 0.0}, "var_lr_mult=0.0"),
                                            ({"var_fit_samples": 1}, "var_fit_samples"),
-                                           ({"var_fit_l2": -1.0}, "var_fit_l2")])
+                                           ({"var_fit_l2": -1.0}, "var_fit_l2"),
+                                           ({"var_fit_corrupt_weight": -0.5},
+                                            "var_fit_corrupt_weight=-0.5"),
+                                           ({"var_fit_corrupt": "rain"}, "rain")])
 def test_bad_uncertainty_options_are_refused(sets, message):
     from vibench.methods.fusion import BNN
 
@@ -212,8 +251,9 @@ def test_the_head_is_fitted_after_every_epoch_and_changes_only_the_variance(tiny
 
     assert BNN.options["var_fit"] and not BNN.presets["paper"]["var_fit"]
     # the tiny dataset's default preset is `paper`, whose bnn has no fit: ask for it
-    fitted = run(tiny, "apr", "var_fit=true", out="fit")
-    plain = run(tiny, "apr", "var_fit=false", out="plain")
+    # the plain scale: on tiny data the temperature fitted on validation may flatten everything
+    fitted = run(tiny, "apr", "var_fit=true", "var_temper=false", out="fit")
+    plain = run(tiny, "apr", "var_fit=false", "var_temper=false", out="plain")
     rows = list(csv.DictReader(open(fitted / "metrics.csv")))
     assert math.isfinite(float(rows[-1]["var_fit_nll"]))
     assert float(rows[-1]["var_fit_steps"]) > 1
@@ -283,13 +323,48 @@ def test_corrupted_fit_samples_are_the_corruptions_of_their_uint8_images():
 
 
 def test_the_head_fitted_on_corrupted_copies_too(tiny):
-    clean = run(tiny, "apr", "var_fit=true", out="clean")
-    noisy = run(tiny, "apr", "var_fit=true", "var_fit_corrupt=salt-pepper,blur", out="noisy")
+    from vibench.methods.fusion import BNN
+
+    assert BNN.options["var_fit_corrupt"] == "salt-pepper,occlusion"  # the default fits on both
+    plain = "var_temper=false"  # tiny data's validation may fit a temperature of 0: a constant
+    clean = run(tiny, "apr", "var_fit=true", "var_fit_corrupt=", plain, out="clean")
+    noisy = run(tiny, "apr", "var_fit=true", plain, out="noisy")
+    unweighted = run(tiny, "apr", "var_fit=true", "var_fit_corrupt_weight=0", plain, out="zero")
     a = variances(clean / "predictions" / "s2.variance.txt")
     b = variances(noisy / "predictions" / "s2.variance.txt")
     assert (clean / "predictions" / "s2.tum").read_text() == (
         noisy / "predictions" / "s2.tum").read_text()  # the poses do not learn from them
     assert not np.allclose(a[:, 1:], b[:, 1:])
+    # a weight of 0 leaves the corrupted copies out of the fit
+    assert np.allclose(variances(unweighted / "predictions" / "s2.variance.txt"), a, rtol=1e-5)
     with pytest.raises(VibenchError, match="var_fit_corrupt"):
         run(tiny, "apr", "var_fit_corrupt=other-image", out="refused")
     assert not (tiny / "refused").exists()
+
+
+def test_fit_weights_count_each_sample_by_its_weight():
+    from vibench.nn.heads import VarianceHead, fit_log_variance
+
+    gen = torch.Generator().manual_seed(5)
+    x = torch.randn(600, 4, generator=gen)
+    sq = torch.exp(0.8 * x[:, :1].expand(600, 2)) * torch.randn(600, 2, generator=gen) ** 2
+    noise = torch.exp(-0.8 * x[:, :1].expand(600, 2)) * torch.randn(600, 2, generator=gen) ** 2
+
+    def fitted(features, errors, weight=None):
+        head = VarianceHead(4, 2)
+        head.observe(sq[:50])
+        fit_log_variance(head, features, errors, l2=0.0, weight=weight)
+        return head
+
+    alone = fitted(x, sq)
+    # the same samples with other samples of weight 0 beside them: the same fit
+    zero = fitted(torch.cat([x, x]), torch.cat([sq, noise]),
+                  torch.cat([torch.ones(600), torch.zeros(600)]))
+    assert torch.allclose(zero.fc.weight, alone.fc.weight, atol=1e-4)
+    # weighted in, the opposite trend pulls the slope down; duplicating a sample = weight 2
+    mixed = fitted(torch.cat([x, x]), torch.cat([sq, noise]),
+                   torch.cat([torch.ones(600), torch.full((600,), 0.25)]))
+    assert 0 < mixed.fc.weight[0, 0] < alone.fc.weight[0, 0] - 0.1
+    twice = fitted(torch.cat([x, x[:300]]), torch.cat([sq, sq[:300]]))
+    weighted = fitted(x, sq, torch.cat([torch.full((300,), 2.0), torch.ones(300)]))
+    assert torch.allclose(twice.fc.weight, weighted.fc.weight, atol=1e-3)

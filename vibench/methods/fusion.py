@@ -369,7 +369,8 @@ class FusionMethod(Method):
             res = {"p": denormalize_position(out["p"][:, m], self.context.stats),
                    "q": normalize_quat(out["q"][:, m]), "t_ns": batch["t_ns"][:, m]}
             if self.variance:
-                res["var_p"] = self.predictive_variance(model, batch, out, m)
+                res["var_p_raw"] = self.predictive_variance(model, batch, out, m)
+                res["var_p"] = model.net.var_head.calibrated(res["var_p_raw"])
             if m > 0:  # the relative head at frame m predicts the interval (m-1, m)
                 res.update(pgo_outputs(out["dp"][:, m], out["dq"][:, m], batch, m))
         else:
@@ -377,7 +378,8 @@ class FusionMethod(Method):
             res = {"dp": out["dp"][:, m], "dq": normalize_quat(out["dq"][:, m]),
                    "t_ns": batch["t_ns"][:, m:m + 2]}
             if self.variance:
-                res["var_dp"] = self.predictive_variance(model, batch, out, m)
+                res["var_dp_raw"] = self.predictive_variance(model, batch, out, m)
+                res["var_dp"] = model.net.var_head.calibrated(res["var_dp_raw"])
         for name, g in gates.items():
             res[f"gate_{name}"] = g[:, m]
         return res
@@ -420,26 +422,33 @@ class MMTMFusion(FusionMethod):
 
 
 #: BNN's uncertainty options: ``mc_samples`` Monte-Carlo dropout passes at prediction (0:
-#: aleatoric only, as the paper), ``calibrate`` the per-axis variance scale on validation,
-#: ``var_lr_mult`` the log-variance head's rate (times the encoders'), ``var_detach`` the head
-#: reading the fused feature without back-propagating into it, ``var_fit`` the head fitted to
-#: convergence after every epoch on ``var_fit_samples`` training samples in eval mode (L2
-#: ``var_fit_l2`` on standardised features; :meth:`BNN.end_epoch`). Chosen on the validation split
-#: of the synthetic dataset (bnn apr, seed 0, quick; benchmarks/README.md): with the head's gradient
-#: steps alone Spearman's rho of variance against squared error was 0.14 on validation; fitted on
-#: eval-mode training features 0.48 (l2 1e-3) to 0.57 (1e-4), NLL 1.73 / 1.68 against 2.09 for a
-#: constant variance; fitted on training-mode features (dropout on) only 0.23. Monte-Carlo dropout
-#: passes made validation worse (rho -0.25 with 16 passes against -0.05 without, before the fit),
-#: so they are off unless asked for. ``attenuate`` (the paper's loss): the mean's errors weighted by
-#: the predicted ``exp(-s)``; off, the mean trains on the fusion methods' own loss (L1 of Δp,
-#: PoseNet's position error) and the log-variance on the detached mean, outside the task weighting
-#: -- with the fitted head the attenuated loss let Δp's NLL (variances of ~1e-5 m²) dominate the
-#: shared features: validation Δe_med,q of rpr 0.32° (3 seeds) against 0.22° for ssf-bilstm, the
-#: same network without the variance, and 0.26° for IMUNet. ``benchmarks/bench_bnn.py`` prints the
-#: validation figures.
-BNN_OPTIONS = {"mc_samples": 0, "calibrate": True, "var_lr_mult": 10.0, "var_detach": True,
-               "var_fit": True, "var_fit_samples": 1024, "var_fit_l2": 1e-4, "attenuate": False,
-               "var_fit_corrupt": ""}
+#: aleatoric only, as the paper), ``calibrate`` the variance's calibration on validation (a scale
+#: per axis and, with ``var_temper``, a temperature of the log-variances), ``var_lr_mult`` the
+#: log-variance head's rate (times the encoders'), ``var_detach`` the head reading the fused
+#: feature without back-propagating into it, ``var_fit`` the head fitted to convergence after
+#: every epoch on ``var_fit_samples`` training samples in eval mode (L2 ``var_fit_l2`` on
+#: standardised features; :meth:`BNN.end_epoch`), each also entering corrupted by every corruption
+#: of ``var_fit_corrupt`` with the weight ``var_fit_corrupt_weight``. Chosen on the validation
+#: split of the synthetic dataset (bnn, seed 0, quick; benchmarks/README.md, bench_bnn.py): with
+#: the head's gradient steps alone Spearman's rho of variance against squared error was 0.14 on
+#: validation; fitted on eval-mode training features 0.48 (l2 1e-3) to 0.57 (1e-4); fitted on
+#: training-mode features (dropout on) only 0.23. Fitted on clean images only, the head was
+#: overconfident on corrupted ones (apr validation NLL 57 and 32 nats on salt-and-pepper and
+#: occlusion copies, against 1.8 clean); the corruptions and their weight are those of least mean
+#: validation NLL over the clean, salt-and-pepper and occlusion copies of the validation split
+#: (apr 4.49 nats with weight 0.25, 4.51 with 0.5, 4.69 with 1, 4.99 adding ``patch``; rpr within
+#: 0.01 nats of each other). Monte-Carlo dropout passes made validation worse (rho -0.25 with 16
+#: passes against -0.05 without, before the fit), so they are off unless asked for.
+#: ``attenuate`` (the paper's loss): the mean's errors weighted by the predicted ``exp(-s)``; off,
+#: the mean trains on the fusion methods' own loss (L1 of Δp, PoseNet's position error) and the
+#: log-variance on the detached mean, outside the task weighting -- with the fitted head the
+#: attenuated loss let Δp's NLL (variances of ~1e-5 m²) dominate the shared features: validation
+#: Δe_med,q of rpr 0.32° (3 seeds) against 0.22° for ssf-bilstm, the same network without the
+#: variance, and 0.26° for IMUNet.
+BNN_OPTIONS = {"mc_samples": 0, "calibrate": True, "var_temper": True, "var_lr_mult": 10.0,
+               "var_detach": True, "var_fit": True, "var_fit_samples": 1024, "var_fit_l2": 1e-4,
+               "attenuate": False, "var_fit_corrupt": "salt-pepper,occlusion",
+               "var_fit_corrupt_weight": 0.25}
 #: corruptions ``var_fit_corrupt`` may name (those that need no other image of the sequence)
 FIT_CORRUPTIONS = ("salt_pepper", "blur", "noise_blur", "occlusion", "patch")
 
@@ -485,8 +494,9 @@ class BNN(SSFBiLSTM):
     per-axis log-variance, trained with Kendall & Gal's aleatoric loss; the predicted variances are
     written beside the trajectory (``<sequence>.variance.txt``, m²).
 
-    The written variance is Kendall & Gal's (2017) predictive variance, calibrated:
-    ``calib * (aleatoric + epistemic)``.
+    The written variance is Kendall & Gal's (2017) predictive variance ``v = aleatoric +
+    epistemic``, calibrated on validation: ``calib * exp(centre + temper * (log v - centre))``
+    (:meth:`~vibench.nn.heads.VarianceHead.calibrated`).
 
     - aleatoric: ``exp(s)`` of the log-variance head (:class:`~vibench.nn.heads.VarianceHead`),
       with dropout off. It learns what is hard *in the training data*.
@@ -498,11 +508,13 @@ class BNN(SSFBiLSTM):
       the aleatoric head never saw. The passes are seeded by the run's seed and the batch, so a
       prediction is repeatable; the reported pose stays the deterministic (dropout off) one, so
       the accuracy does not depend on ``T``.
-    - ``calib`` (``--set calibrate=true``): one scale per axis fitted at every validation, on
-      the validation split only (``mean(e^2 / var)``, the scale of least Gaussian NLL), saved in
-      the checkpoint and recorded per epoch in ``metrics.csv`` (``var_scale_x/y/z``, with the
-      validation NLL ``val_nll`` and Spearman's ``val_var_rho`` of variance against squared
-      error).
+    - calibration (``--set calibrate=true``): fitted at every validation, on the validation split
+      only: the temperature ``temper`` of the log-variances (``var_temper``; 0-2, 1 when off) and
+      one scale ``calib`` per axis of least Gaussian NLL, saved in the checkpoint and recorded per
+      epoch in ``metrics.csv`` (``var_scale_x/y/z``, ``var_temper``, with the validation NLL
+      ``val_nll`` and Spearman's ``val_var_rho`` of variance against squared error). A
+      temperature below 1 says the head's log-variances spread wider than the errors' do on
+      held-out data; the outputs ``var_p_raw`` / ``var_dp_raw`` are the uncalibrated ones.
 
     ``var_lr_mult`` and ``var_detach`` give the per-sample head its own rate and keep its gradient
     out of the shared features (the mean's accuracy is then what the other losses make it).
@@ -530,14 +542,17 @@ class BNN(SSFBiLSTM):
         if int(self.opts["var_fit_samples"]) < 2 or not float(self.opts["var_fit_l2"]) >= 0:
             raise VibenchError("--set var_fit_samples must be >= 2 and var_fit_l2 >= 0 (got "
                                f"{self.opts['var_fit_samples']}, {self.opts['var_fit_l2']})")
+        if not float(self.opts["var_fit_corrupt_weight"]) >= 0:
+            raise VibenchError("--set var_fit_corrupt_weight="
+                               f"{self.opts['var_fit_corrupt_weight']}: must be >= 0")
 
     def predictive_variance(self, model: nn.Module, batch: dict[str, Any], out: dict[str, Any],
                             m: int) -> torch.Tensor:
-        """Per-axis variance of step ``m``'s position (apr, m²) or Δp (rpr, m²), (B, 3)."""
+        """Per-axis *uncalibrated* variance of step ``m``'s position (apr, m²) or Δp (rpr, m²),
+        (B, 3); :meth:`~vibench.nn.heads.VarianceHead.calibrated` gives the written one."""
         var = torch.exp(out["log_var"][:, m])
         if int(self.opts["mc_samples"]):
             var = var + self.dropout_variance(model, batch, m)
-        var = var * model.net.var_head.calib
         if self.task == "apr":  # normalised units -> metres
             std = torch.as_tensor(self.context.stats.position_std, dtype=var.dtype,
                                   device=var.device)
@@ -554,10 +569,12 @@ class BNN(SSFBiLSTM):
         fit_log_variance`. The head reads detached features (``var_detach``), so the fit changes
         no prediction of the pose, only its variance.
 
-        ``var_fit_corrupt`` (comma-separated names of :mod:`vibench.data.corruptions`, e.g.
-        ``salt-pepper``): each fit sample also enters corrupted, by those corruptions in turn at
-        a level 1-5 drawn once per run seed, so the head sees what errors degraded images give --
-        a clean training split has none. Only the variance learns from them.
+        ``var_fit_corrupt`` (comma-separated names of :mod:`vibench.data.corruptions`; default
+        ``salt-pepper,occlusion``, empty for none): each fit sample also enters corrupted by each
+        of those corruptions, at a level 1-5 drawn per sample and corruption once per run seed,
+        weighted ``var_fit_corrupt_weight`` against its clean copy's 1, so the head sees what
+        errors degraded images give -- a clean training split has none. Only the variance learns
+        from them; the poses never see them.
         """
         if not self.opts["var_fit"]:
             return {}
@@ -569,24 +586,28 @@ class BNN(SSFBiLSTM):
         if n < 2:
             return {}
         corrupt = self.fit_corruptions()
+        weight_corrupt = float(self.opts["var_fit_corrupt_weight"])
         seed = int(self.context.config.get("seed", 0)) if self.context is not None else 0
-        levels = np.random.default_rng([seed, 5]).integers(1, 6, size=n)
+        levels = np.random.default_rng([seed, 5]).integers(1, 6, size=(max(len(corrupt), 1), n))
         index = np.linspace(0, len(train) - 1, n).round().astype(int).tolist()
         head = model.net.var_head
         seen: list[torch.Tensor] = []
         hook = head.register_forward_hook(lambda _m, inputs, _o: seen.append(inputs[0]))
-        feats, errs = [], []
+        feats, errs, weights = [], [], []
 
-        def passes(batch: dict[str, Any], first: int) -> list[dict[str, Any]]:
-            """The clean batch, then (``var_fit_corrupt``) its corrupted copy."""
-            if not corrupt:
-                return [batch]
+        def passes(batch: dict[str, Any], first: int) -> list[tuple[dict[str, Any], float]]:
+            """The clean batch (weight 1), then a copy per corruption of ``var_fit_corrupt``."""
+            out = [(batch, 1.0)]
+            if not corrupt or weight_corrupt == 0:
+                return out
             b = batch["images"].shape[0]
             keys = batch["index"].cpu().numpy() if "index" in batch else np.zeros((b, 1), int)
             keys = np.broadcast_to(keys, batch["images"].shape[:2])
-            images = corrupt_images(batch["images"], self.context.stats, corrupt,
-                                    levels[first:first + b], keys, seed)
-            return [batch, {**batch, "images": images}]
+            for k, name in enumerate(corrupt):
+                images = corrupt_images(batch["images"], self.context.stats, (name,),
+                                        levels[k, first:first + b], keys, seed)
+                out.append(({**batch, "images": images}, weight_corrupt))
+            return out
 
         try:
             with torch.inference_mode():
@@ -594,16 +615,17 @@ class BNN(SSFBiLSTM):
                 for clean in DataLoader(Subset(train, index), batch_size=128, shuffle=False):
                     clean = {k: v.to(device) if isinstance(v, torch.Tensor) else v
                              for k, v in clean.items()}
-                    for batch in passes(clean, first):
+                    for batch, weight in passes(clean, first):
                         seen.clear()
                         f, sq = self.fit_pair(self.forward(model, batch), batch, seen[-1])
                         feats.append(f.float().cpu())
                         errs.append(sq.float().cpu())
+                        weights.append(torch.full((len(f),), weight))
                     first += clean["images"].shape[0]
         finally:
             hook.remove()
         return fit_log_variance(head, torch.cat(feats), torch.cat(errs),
-                                float(self.opts["var_fit_l2"]))
+                                float(self.opts["var_fit_l2"]), weight=torch.cat(weights))
 
     def fit_pair(self, out: dict[str, Any], batch: dict[str, Any], f: torch.Tensor
                  ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -641,23 +663,27 @@ class BNN(SSFBiLSTM):
 
     def calibrate(self, model: nn.Module, outputs: dict[str, torch.Tensor],
                   labels: dict[str, torch.Tensor]) -> dict[str, float]:
-        """Fit the variance scale on the validation predictions (``calibrate``) and report the
-        validation NLL, rank correlation and scale."""
+        """Fit the variance's calibration on the validation predictions (``calibrate``: a scale
+        per axis and, with ``var_temper``, a temperature) and report the validation NLL, rank
+        correlation, scale and temperature."""
+        head = model.net.var_head
         if self.task == "apr":
-            target, pred, var, keep = labels["p"], outputs["p"], outputs["var_p"], None
+            target, pred, raw, keep = labels["p"], outputs["p"], outputs["var_p_raw"], None
         else:
-            target, pred, var = labels["dp"], outputs["dp"], outputs["var_dp"]
+            target, pred, raw = labels["dp"], outputs["dp"], outputs["var_dp_raw"]
             keep = outputs["t_ns"][:, 0] != outputs["t_ns"][:, 1]
         sq = (pred.double() - target[:, target.shape[1] // 2].double()) ** 2
-        var = var.double()
+        raw = raw.double()
         if keep is not None:
-            sq, var = sq[keep], var[keep]
+            sq, raw = sq[keep], raw[keep]
         if self.opts["calibrate"] and len(sq):
-            var = var * model.net.var_head.fit_scale(sq, var).to(var)
-        scale = model.net.var_head.calib.detach().cpu().tolist()
+            head.fit_calibration(sq, raw, temper=bool(self.opts["var_temper"]))
+        var = head.calibrated(raw)
+        scale = head.calib.detach().cpu().tolist()
         return {"val_nll": gaussian_nll(sq, var),
                 "val_var_rho": rank_correlation(var.sum(1), sq.sum(1)),
-                **{f"var_scale_{axis}": float(v) for axis, v in zip("xyz", scale)}}
+                **{f"var_scale_{axis}": float(v) for axis, v in zip("xyz", scale)},
+                "var_temper": float(head.temper)}
 
 
 # ----------------------------------------------------------------------------- PGO at inference

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
@@ -54,9 +56,12 @@ class VarianceHead(nn.Module):
     millimetres, need tens of thousands of Adam steps to reach them -- untrainable in a
     fine-tune.
 
-    ``calib`` (buffer, per axis, 1 until set) is a post-hoc scale of the predicted variance that
-    its owner fits on held-out data (:meth:`fit_scale`); it is saved with the weights and does not
-    enter the training loss.
+    Post-hoc calibration, fitted by its owner on held-out data (:meth:`fit_calibration`), saved
+    with the weights and outside the training loss: the calibrated variance of an uncalibrated
+    ``v`` is ``calib * exp(centre + temper * (log v - centre))`` (:meth:`calibrated`) -- a scale
+    per axis (``calib``, 1 until set) and one temperature (``temper``, 1 until set) that shrinks
+    (< 1) or stretches (> 1) the spread of the log-variances around their held-out mean
+    (``centre``, per axis). With ``temper = 1`` it is the plain scale ``calib * v``.
     """
 
     def __init__(self, in_dim: int, dims: int = 3, momentum: float = 0.05) -> None:
@@ -68,6 +73,15 @@ class VarianceHead(nn.Module):
         self.register_buffer("err_var", torch.ones(dims))
         self.register_buffer("observed", torch.zeros((), dtype=torch.bool))
         self.register_buffer("calib", torch.ones(dims))
+        self.register_buffer("temper", torch.ones(()))
+        self.register_buffer("centre", torch.zeros(dims))
+
+    def _load_from_state_dict(self, state_dict: dict, prefix: str, *args: object,
+                              **kwargs: object) -> None:
+        # checkpoints written before the temperature existed: the plain scale (temper 1)
+        state_dict.setdefault(prefix + "temper", torch.ones(()))
+        state_dict.setdefault(prefix + "centre", torch.zeros_like(self.centre))
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)  # type: ignore[arg-type]
 
     #: The learned term is bounded softly to +-LOG_RANGE (variances within e^-7 ~ 1/1100 and
     #: 1100 times the running error variance), so a head fitted on one set of features cannot
@@ -95,20 +109,48 @@ class VarianceHead(nn.Module):
         else:
             self.err_var.mul_(1.0 - self.momentum).add_(self.momentum * batch)
 
+    #: the temperatures :meth:`fit_calibration` tries (0: one constant variance per axis)
+    TEMPERS = tuple(round(0.02 * k, 2) for k in range(101))  # 0, 0.02, ..., 2
+
+    def calibrated(self, var: torch.Tensor) -> torch.Tensor:
+        """The calibrated variance of uncalibrated variances ``var`` (..., dims)."""
+        log = torch.log(var.clamp_min(1e-30))
+        centre = self.centre.to(log)
+        return self.calib.to(var) * torch.exp(centre + self.temper.to(log) * (log - centre))
+
     @torch.no_grad()
-    def fit_scale(self, sq_err: torch.Tensor, var: torch.Tensor) -> torch.Tensor:
-        """Rescale ``calib`` so that variances ``var`` (N, dims), predicted with the current
-        ``calib``, fit the squared errors ``sq_err`` (N, dims): per axis, the scale minimising the
-        Gaussian negative log-likelihood is ``mean(sq_err / var)``. Returns the factor applied."""
-        ratio = (sq_err.double() / var.double().clamp_min(1e-30)).mean(0)
-        ok = torch.isfinite(ratio) & (ratio > 0)
-        factor = torch.where(ok, ratio, torch.ones_like(ratio)).to(self.calib.dtype)
-        self.calib.mul_(factor)
-        return factor
+    def fit_calibration(self, sq_err: torch.Tensor, var: torch.Tensor,
+                        temper: bool = True) -> dict[str, float]:
+        """Fit the calibration to held-out squared errors ``sq_err`` (N, dims) of the mean
+        prediction and their *uncalibrated* variances ``var`` (N, dims): the temperature of least
+        Gaussian negative log-likelihood among :attr:`TEMPERS` (``temper=False``: kept at 1), and
+        for it the scale per axis of least NLL, ``mean(sq_err / v)``. Returns the temperature,
+        the scales and the held-out NLL per sample (nats, all axes)."""
+        e = sq_err.double()
+        log = torch.log(var.double().clamp_min(1e-30))
+        ok = torch.isfinite(e).all(1) & torch.isfinite(log).all(1)
+        e, log = e[ok], log[ok]
+        if len(e) == 0:
+            return {}
+        centre = log.mean(0)
+        best: tuple[float, float, torch.Tensor] | None = None
+        for t in (self.TEMPERS if temper else (1.0,)):
+            v = torch.exp(centre + t * (log - centre))
+            scale = (e / v).mean(0).clamp_min(1e-300)
+            nll = float((0.5 * (e / (v * scale)) + 0.5 * torch.log(2 * math.pi * v * scale))
+                        .sum(1).mean())
+            if best is None or nll < best[0] - 1e-12:
+                best = (nll, t, scale)
+        nll, t, scale = best
+        self.centre.copy_(centre.to(self.centre))
+        self.temper.fill_(t)
+        self.calib.copy_(scale.to(self.calib))
+        return {"temper": t, "nll": nll, **{f"scale_{k}": float(x) for k, x in enumerate(scale)}}
 
 
 def fit_log_variance(head: VarianceHead, features: torch.Tensor, sq_err: torch.Tensor,
-                     l2: float, max_iter: int = 200) -> dict[str, float]:
+                     l2: float, max_iter: int = 200, weight: torch.Tensor | None = None
+                     ) -> dict[str, float]:
     """Fit ``head``'s linear layer to convergence: the per-axis log-variance
     ``log s² + bounded(W f + b)`` (:meth:`VarianceHead.forward`) of least Gaussian negative log-likelihood of the squared errors
     ``sq_err`` (N, dims) given the features ``features`` (N, D), with an L2 penalty ``l2`` on the
@@ -116,13 +158,17 @@ def fit_log_variance(head: VarianceHead, features: torch.Tensor, sq_err: torch.T
 
     The gradient steps of a fine-tune leave the head far from this optimum (measured on ``bnn``
     apr: validation Spearman 0.14 after its steps, 0.48-0.57 fitted this way on the same
-    features). Returns the fit's mean NLL per axis (nats, without the constant) and its steps.
+    features). ``weight`` (N,) weighs the samples in the NLL (default: equally); the
+    standardisation uses every sample. Returns the fit's weighted mean NLL per axis (nats,
+    without the constant) and its steps.
     """
     with torch.inference_mode(False), torch.enable_grad():
         x = features.detach().clone().double()
         e = sq_err.detach().clone().double().clamp_min(0)
-        keep = torch.isfinite(x).all(1) & torch.isfinite(e).all(1)
-        x, e = x[keep], e[keep]
+        wt = (torch.ones(len(x), dtype=x.dtype, device=x.device) if weight is None
+              else weight.detach().clone().to(x))
+        keep = torch.isfinite(x).all(1) & torch.isfinite(e).all(1) & (wt > 0)
+        x, e, wt = x[keep], e[keep], wt[keep] / wt[keep].mean()
         if len(x) < 2:
             return {}
         mu, sd = x.mean(0), x.std(0).clamp_min(1e-6)
@@ -136,7 +182,7 @@ def fit_log_variance(head: VarianceHead, features: torch.Tensor, sq_err: torch.T
         def closure() -> torch.Tensor:
             opt.zero_grad()
             s = base + head.bounded(b + xs @ w)
-            loss = (0.5 * (e * torch.exp(-s) + s)).mean() + 0.5 * l2 * (w**2).sum()
+            loss = ((0.5 * (e * torch.exp(-s) + s)).mean(1) * wt).mean() + 0.5 * l2 * (w**2).sum()
             loss.backward()
             steps[0] += 1
             return loss
@@ -144,7 +190,7 @@ def fit_log_variance(head: VarianceHead, features: torch.Tensor, sq_err: torch.T
         opt.step(closure)
         with torch.no_grad():
             s = base + head.bounded(b + xs @ w)
-            nll = float((0.5 * (e * torch.exp(-s) + s)).mean())
+            nll = float(((0.5 * (e * torch.exp(-s) + s)).mean(1) * wt).mean())
             weight = (w / sd[:, None]).T
             bias = b - (mu / sd) @ w
             head.fc.weight.copy_(weight.to(head.fc.weight))
