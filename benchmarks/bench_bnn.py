@@ -218,7 +218,9 @@ def main() -> None:
                 ("validation: NLL, predicted / constant variance [nats]",
                  f"{float(sel['val_nll']):.3f} / {nll(val_sq, const):.3f}", ""),
                 ("validation: fitted variance scale x / y / z",
-                 " / ".join(f"{float(sel[f'var_scale_{a}']):.3g}" for a in "xyz"), "")]
+                 " / ".join(f"{float(sel[f'var_scale_{a}']):.3g}" for a in "xyz"), ""),
+                ("validation: fitted temperature of the log-variances",
+                 sel.get("var_temper") or "1 (none)", "")]
         for n in passes:  # the scale refitted on validation for each number of passes
             v = val_var[n] * (val_sq / val_var[n]).mean(0)
             rows.append((f"validation, mc_samples={n}: Spearman / NLL (scale refitted)",
@@ -240,19 +242,23 @@ def main() -> None:
                  ("mean predicted variance, clean [m^2]", f"{var.sum(1).mean():.3g}", ""),
                  ("prediction of the test split, with / without the MC passes [s]",
                   f"{t_mc:.1f} / {t_plain:.1f}", "")]
+        rows.append(("mean squared error, clean [m^2]", f"{sq.sum(1).mean():.3g}", ""))
         for name in [c for c in args.corrupt.split(",") if c]:
-            means = []
+            means, errs = [], []
             for level in range(1, 6):
                 tag = f"{name}:{level}"
                 folder = run / "predictions" / f"corrupt-{name}-{level}"
                 if not (folder / f"{test[0]}.variance.txt").exists():
                     predict_run(run, corrupt=tag, quiet=True)
-                v, _ = squared_errors(task, folder, loader, test)
+                v, e = squared_errors(task, folder, loader, test)
                 means.append(v.sum(1).mean())
+                errs.append(e.sum(1).mean())
             rising = all(b >= a for a, b in zip(means, means[1:]))
             rows.append((f"mean predicted variance, {name} 1..5 [m^2]",
                          " / ".join(f"{m:.3g}" for m in means),
                          "rises with severity" + (" (yes)" if rising else " (no)")))
+            rows.append((f"mean squared error, {name} 1..5 [m^2]",
+                         " / ".join(f"{m:.3g}" for m in errs), ""))
         opts = session.options
         print(f"\n### bnn {task} ({session.engine['image_size']}x{session.engine['image_size']}, "
               f"quick preset, seed 0, test sequences {', '.join(test)}; mc_samples "

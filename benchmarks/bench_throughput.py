@@ -1,7 +1,7 @@
 """Training throughput of the baselines as a share of the machine's limit, side by side in one run.
 
     python benchmarks/bench_throughput.py [--methods posenet,flownet,imunet,mmtm:apr]
-        [--variants default,loop_adam,foreach_adam,channels_last,batch_x2,amp]
+        [--variants default,nchw_pool,loop_adam,channels_last,batch_x2,amp]
         [--steps 6] [--warmup 2] [--threads N] [--val-samples 256]
 
 For each method, built as the ``quick`` preset builds it (synthetic dataset, the engine's input
@@ -31,8 +31,10 @@ Variants (``+`` combines them): ``default`` (the engine as it trains), ``channel
 ``fused_adam`` (the method's Adam groups with torch's per-parameter loop -- torch's CPU default,
 the engine's before it used :func:`vibench.api.adam` -- / ``foreach=True`` / ``fused=True``, the
 engine's default now), ``batch_x2`` (twice the preset's batch), ``amp`` (bf16 autocast, as
-``--set amp=true``; CPUs with native bf16 only), ``compile`` (``torch.compile`` of the network;
-slow to start, not in the default list). FlowNet is measured in its pose epochs (after the warp
+``--set amp=true``; CPUs with native bf16 only), ``nchw_pool`` (GoogLeNet's max pools on
+torch's contiguous CPU kernel instead of :class:`vibench.nn.backbones.MaxPool2d`'s channels_last
+one, the engine's before), ``compile`` (``torch.compile`` of the network; slow to start, not in
+the default list). FlowNet is measured in its pose epochs (after the warp
 pre-training). The CPU's bf16 support and the machine's load average are printed with the table.
 """
 
@@ -44,7 +46,6 @@ import platform
 import statistics
 import sys
 import time
-from contextlib import nullcontext
 from typing import Any
 
 import torch
@@ -55,11 +56,12 @@ from vibench.engine import step as engine_step
 from vibench.engine.loop import image_channels
 from vibench.engine.session import RunRequest, open_session
 from vibench.engine.train import _loader, build_training_data, validate
+from vibench.nn.backbones import MaxPool2d
 
 DEFAULT_METHODS = "posenet,flownet,imunet,mmtm:apr"
-DEFAULT_VARIANTS = "default,loop_adam,foreach_adam,channels_last,batch_x2,amp"
+DEFAULT_VARIANTS = "default,nchw_pool,loop_adam,channels_last,batch_x2,amp"
 KNOWN = ("default", "channels_last", "contiguous", "loop_adam", "foreach_adam", "fused_adam",
-         "batch_x2", "amp", "compile")
+         "batch_x2", "amp", "nchw_pool", "compile")
 
 #: What issue #12 quotes for this machine (PoseNet, quick preset, 2 threads).
 REFERENCE = {"forward GFLOP/sample": 0.244, "train GFLOP/sample": 0.73, "samples/s": 128.0,
@@ -144,6 +146,7 @@ class Variant:
         for implementation in ("loop", "foreach", "fused"):
             if f"{implementation}_adam" in parts:
                 self.optimizer = adam_as(self.optimizer, implementation)
+        self.pool_layout = "contiguous" if "nchw_pool" in parts else MaxPool2d.layout
         self.model: Any = self.net
         if "compile" in parts:
             self.model = torch.compile(self.net)
@@ -167,8 +170,12 @@ class Variant:
         t0 = time.perf_counter()
         batch = self.next_batch()
         t1 = time.perf_counter()
-        engine_step.train_step(method, self.model, batch, self.optimizer, torch.device("cpu"),
-                               amp=self.amp, memory_format=self.memory_format)
+        engine_pool, MaxPool2d.layout = MaxPool2d.layout, self.pool_layout  # a class attribute
+        try:
+            engine_step.train_step(method, self.model, batch, self.optimizer, torch.device("cpu"),
+                                   amp=self.amp, memory_format=self.memory_format)
+        finally:
+            MaxPool2d.layout = engine_pool
         t2 = time.perf_counter()
         if record:
             self.data_s.append(t1 - t0)

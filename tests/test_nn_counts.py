@@ -43,3 +43,31 @@ def test_feature_taps_have_the_mmtm_channel_counts():
     i = IMUEncoder().forward_features(torch.zeros(1, 200, 3), torch.zeros(1, 200, 3))
     assert [v.shape[1] for v in i.values()] == [256, 256, 256]
     assert i["conv"].shape[2] == 60  # 200 -> 190 -> 180 -> 60
+
+
+@pytest.mark.parametrize("kernel, stride, padding", [(3, 2, 0), (3, 1, 1), (2, 2, 0)])
+def test_channels_last_pooling_gives_torchs_maxima_and_gradients(kernel, stride, padding):
+    """GoogLeNet's pools run in channels_last on CPU (faster there); outputs, layout and the
+    gradients through a ReLU (where windows of equal values are zeros) are torch's own."""
+    from vibench.nn.backbones import MaxPool2d
+
+    gen = torch.Generator().manual_seed(kernel + stride)
+    x = torch.randn(4, 24, 9, 9, generator=gen)
+    grads = {}
+    for layout in ("channels_last", "contiguous"):
+        pool = MaxPool2d(kernel, stride=stride, padding=padding, ceil_mode=True)
+        pool.layout = layout
+        xi = x.clone().requires_grad_()
+        y = pool(torch.relu(xi))
+        assert y.is_contiguous()
+        (y * torch.arange(y.numel()).reshape(y.shape)).sum().backward()
+        grads[layout] = (y.detach(), xi.grad)
+    ref = torch.nn.functional.max_pool2d(torch.relu(x), kernel, stride, padding, ceil_mode=True)
+    assert torch.equal(grads["channels_last"][0], ref)
+    assert torch.equal(grads["channels_last"][0], grads["contiguous"][0])
+    assert torch.equal(grads["channels_last"][1], grads["contiguous"][1])
+    assert grads["channels_last"][1].abs().sum() > 0
+    # a channels_last input (the whole network in that layout) is pooled as it is
+    cl = torch.relu(x).contiguous(memory_format=torch.channels_last)
+    assert MaxPool2d(kernel, stride=stride, padding=padding, ceil_mode=True)(cl).is_contiguous(
+        memory_format=torch.channels_last)

@@ -18,9 +18,28 @@ Each exposes ``forward_features`` returning the named intermediate maps the fusi
 from __future__ import annotations
 
 from collections import OrderedDict
+from typing import ClassVar
 
 import torch
 from torch import nn
+
+
+class MaxPool2d(nn.MaxPool2d):
+    """``nn.MaxPool2d`` that pools CPU feature maps in channels_last and hands them back
+    contiguous: the same maxima, and the same gradients (the arg-max of a window of equal values
+    apart, which after a ReLU are zeros whose gradient the ReLU drops). torch's contiguous CPU
+    kernel with indices (the one training runs) was 3-11x slower than the channels_last one on
+    GoogLeNet's maps at 64x64 (benchmarks/README.md, "Training throughput"); the rest of the
+    network stays contiguous. ``layout = "contiguous"`` (class attribute) restores torch's own
+    path, for measurement."""
+
+    layout: ClassVar[str] = "channels_last"
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if (self.layout == "channels_last" and x.device.type == "cpu" and x.dim() == 4
+                and not x.is_contiguous(memory_format=torch.channels_last)):
+            return super().forward(x.contiguous(memory_format=torch.channels_last)).contiguous()
+        return super().forward(x)
 
 
 class BasicConv2d(nn.Module):
@@ -42,7 +61,7 @@ class Inception(nn.Module):
         # torchvision's GoogLeNet uses a 3x3 kernel here (the paper's parameter count confirms it)
         self.branch3 = nn.Sequential(BasicConv2d(cin, ch5r, kernel_size=1),
                                      BasicConv2d(ch5r, ch5, kernel_size=3, padding=1))
-        self.branch4 = nn.Sequential(nn.MaxPool2d(3, stride=1, padding=1, ceil_mode=True),
+        self.branch4 = nn.Sequential(MaxPool2d(3, stride=1, padding=1, ceil_mode=True),
                                      BasicConv2d(cin, pool, kernel_size=1))
         self.out_channels = ch1 + ch3 + ch5 + pool
 
@@ -82,19 +101,19 @@ class GoogLeNetTrunk(TappedEncoder):
     def __init__(self, in_channels: int = 3) -> None:
         super().__init__()
         self.conv1 = BasicConv2d(in_channels, 64, kernel_size=7, stride=2, padding=3)
-        self.maxpool1 = nn.MaxPool2d(3, stride=2, ceil_mode=True)
+        self.maxpool1 = MaxPool2d(3, stride=2, ceil_mode=True)
         self.conv2 = BasicConv2d(64, 64, kernel_size=1)
         self.conv3 = BasicConv2d(64, 192, kernel_size=3, padding=1)
-        self.maxpool2 = nn.MaxPool2d(3, stride=2, ceil_mode=True)
+        self.maxpool2 = MaxPool2d(3, stride=2, ceil_mode=True)
         self.inception3a = Inception(192, 64, 96, 128, 16, 32, 32)
         self.inception3b = Inception(256, 128, 128, 192, 32, 96, 64)
-        self.maxpool3 = nn.MaxPool2d(3, stride=2, ceil_mode=True)
+        self.maxpool3 = MaxPool2d(3, stride=2, ceil_mode=True)
         self.inception4a = Inception(480, 192, 96, 208, 16, 48, 64)
         self.inception4b = Inception(512, 160, 112, 224, 24, 64, 64)
         self.inception4c = Inception(512, 128, 128, 256, 24, 64, 64)
         self.inception4d = Inception(512, 112, 144, 288, 32, 64, 64)
         self.inception4e = Inception(528, 256, 160, 320, 32, 128, 128)
-        self.maxpool4 = nn.MaxPool2d(2, stride=2, ceil_mode=True)
+        self.maxpool4 = MaxPool2d(2, stride=2, ceil_mode=True)
         self.inception5a = Inception(832, 256, 160, 320, 32, 128, 128)
         self.inception5b = Inception(832, 384, 192, 384, 48, 128, 128)
 
