@@ -220,7 +220,7 @@ def main() -> None:
                 ("validation: fitted variance scale x / y / z",
                  " / ".join(f"{float(sel[f'var_scale_{a}']):.3g}" for a in "xyz"), ""),
                 ("validation: fitted temperature of the log-variances",
-                 sel.get("var_temper") or "1 (none)", "")]
+                 f"{float(sel['var_temper']):.2f}" if sel.get("var_temper") else "1 (none)", "")]
         for n in passes:  # the scale refitted on validation for each number of passes
             v = val_var[n] * (val_sq / val_var[n]).mean(0)
             rows.append((f"validation, mc_samples={n}: Spearman / NLL (scale refitted)",
