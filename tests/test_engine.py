@@ -50,6 +50,18 @@ def test_every_method_trains_predicts_and_scores(tiny, method, task):
     records = json.loads((run / "results.json").read_text())["records"]
     assert {r["metric"] for r in records} >= {"rel", "ate"}
     assert all(r["pairs"] == 80 for r in records)
+    # every record says which trajectory it scored; an apr method that fuses both sensors is
+    # multi-task: it writes its relative head's poses, and its relative error scores them
+    relative = run / "predictions" / "s2.relative.txt"
+    multitask = task == "apr" and relative.exists()
+    if task == "apr" and set(registry.methods().get(method).extra["inputs"]) >= {"camera", "imu"}:
+        assert multitask, f"{method} apr wrote no {relative.name}"
+        rows = [ln for ln in relative.read_text().splitlines() if not ln.startswith("#")]
+        assert len(rows) == 79  # every interval of the 80 test frames
+    for r in records:
+        want = "relative head" if multitask and r["metric"] == "rel" else "trajectory"
+        assert r["scored"] == want, (r["metric"], r["scored"])
+        assert r["best_epoch"] == 1 and r["selected"] == "epoch 1" and r["preset"] == "paper"
     # alignment-free metrics: trivial references predict static trajectories
     res = runner.invoke(app, ["eval", str(pred), "--format", "json", "-m", "rel", "-m", "atle"])
     assert res.exit_code == 0, res.output

@@ -80,6 +80,59 @@ def test_apr_fusion_is_multitask_and_its_relative_error_scores_its_relative_head
     assert "net.base_abs.fc_p.weight" not in state  # the paper preset has no residual heads
 
 
+#: the apr fusion methods of issue 11's multi-task item (apr-rpr-pgo and auxilearn were already)
+APR_FUSION = ("concat", "concat-bilstm", "ssf", "ssf-bilstm", "mmtm", "bnn")
+
+
+def _apr_batch(steps, b=2, size=32):
+    from vibench.data.samples import NormStats
+
+    g = torch.Generator().manual_seed(0)
+    q = torch.nn.functional.normalize(torch.randn(b, steps, 4, generator=g), dim=-1)
+    dq = torch.nn.functional.normalize(torch.randn(b, steps - 1, 4, generator=g), dim=-1)
+    batch = {"images": torch.randn(b, steps, 1, size, size, generator=g),
+             "gyro": torch.randn(b, steps, 200, 3, generator=g),
+             "accel": torch.randn(b, steps, 200, 3, generator=g),
+             "p": torch.randn(b, steps, 3, generator=g), "q": q,
+             "dp": 0.1 * torch.randn(b, steps - 1, 3, generator=g), "dq": dq,
+             "t_ns": torch.arange(b * steps).reshape(b, steps) * 50_000_000,
+             "index": torch.arange(b * steps).reshape(b, steps)}
+    return batch, NormStats.identity()
+
+
+@pytest.mark.parametrize("name", APR_FUSION)
+def test_every_apr_fusion_method_trains_its_relative_head_with_the_rpr_i_loss(name):
+    """The loss is gamma * absolute + beta * relative (RPR_I): beta is an option, in the tuning
+    space, and the relative head's only gradient comes from that term."""
+    from vibench.engine.config import resolve
+    from vibench.registry import methods
+    from vibench.tune.space import method_space
+
+    cls = methods().get(name).load()
+    space = method_space(cls, name)
+    for weight in ("gamma", "beta"):
+        assert (space[weight].low, space[weight].high, space[weight].log) == (0.1, 10.0, True)
+    losses, grads = {}, {}
+    for beta in (0.0, 1.0, 3.0):
+        _, options = resolve(cls, preset="paper", cli={}, sets=[f"beta={beta}"], task="apr")
+        method = cls("apr", options)
+        batch, stats = _apr_batch(method.steps)
+        ctx = type("Ctx", (), {"stats": stats, "image_channels": 1, "config": {}})()
+        torch.manual_seed(0)
+        model = method.build(ctx).eval()  # dropout off: the same outputs for every beta
+        assert set(model.criteria) == {"abs", "rel"} and model.net.rel_head is not None
+        total, logs = method.loss(model, batch)
+        assert {"loss_p", "loss_q", "loss_dp", "loss_dq"} <= set(logs)
+        total.backward()
+        losses[beta] = float(total.detach())
+        grads[beta] = float(model.net.rel_head.fc_p.weight.grad.abs().sum())
+        rel = float(model.criteria["rel"](torch.tensor(logs["loss_dp"]),
+                                          torch.tensor(logs["loss_dq"])))
+    assert grads[0.0] == 0.0 and grads[1.0] > 0  # only the RPR_I term trains the relative head
+    assert losses[3.0] - losses[1.0] == pytest.approx(2 * rel, rel=1e-4)
+    assert losses[1.0] - losses[0.0] == pytest.approx(rel, rel=1e-4)
+
+
 def test_rpr_relative_records_score_the_trajectory(tiny):
     d = run(tiny, "concat", "rpr")
     records = json.loads((d / "results.json").read_text())["records"]
@@ -106,24 +159,32 @@ def _trained_model(tiny, method, task, *sets):
     session, cfg = session_from_run(d)
     stats = samples.NormStats.from_dict(cfg["stats"])
     spec = session.sample_spec
-    datasets = samples.sequence_datasets(spec.kind, session.sequences("test"), stats=stats,
-                                         image=session.image_options(), **spec.options)
-    model = session.method.build(session.model_context(stats, image_channels(datasets[0])))
+    test, other = (samples.sequence_datasets(spec.kind, session.sequences(part), stats=stats,
+                                             image=session.image_options(), **spec.options)[0]
+                   for part in ("test", "train"))
+    model = session.method.build(session.model_context(stats, image_channels(test)))
     ckpt.load_model_state(model, ckpt.load(session.run.checkpoint("best")), d)
     model.eval()
-    batch = torch.utils.data.default_collate([datasets[0][i] for i in range(0, 79, 3)])
-    return session.method, model, batch
+    batch, other = (torch.utils.data.default_collate([ds[i] for i in range(0, 79, 3)])
+                    for ds in (test, other))
+    return session.method, model, batch, other
 
 
 @pytest.mark.parametrize("task", ["apr", "rpr"])
 def test_both_modalities_change_the_outputs_of_a_trained_fusion_model(tiny_imu, task):
-    method, model, batch = _trained_model(tiny_imu, "ssf", task)
+    method, model, batch, other = _trained_model(tiny_imu, "ssf", task)
     key = "p" if task == "apr" else "dp"
+    assert not torch.equal(other["gyro"], batch["gyro"])  # the training sequence's own IMU
     with torch.no_grad():
         ref = method.predict(model, batch)
         spread = ref[key].std(0).mean()
         for field in ("gyro", "accel", "images"):
-            for replacement in (torch.zeros_like(batch[field]), batch[field].flip(0)):
+            # zeros, other frames of the sequence, and the other sequence's readings (the tiny
+            # dataset's sequences share their random images, so for images only the first two)
+            replacements = [torch.zeros_like(batch[field]), batch[field].flip(0)]
+            if field != "images":
+                replacements.append(other[field])
+            for replacement in replacements:
                 out = method.predict(model, {**batch, field: replacement})
                 change = (out[key] - ref[key]).abs().mean()
                 assert change > 1e-3 * spread, (field, float(change), float(spread))
@@ -133,7 +194,7 @@ def test_both_modalities_change_the_outputs_of_a_trained_fusion_model(tiny_imu, 
 
 
 def test_mmtm_excitations_vary_over_a_sequence(tiny_imu):
-    method, model, batch = _trained_model(tiny_imu, "mmtm", "rpr", "modules=F-F")
+    method, model, batch, _ = _trained_model(tiny_imu, "mmtm", "rpr", "modules=F-F")
     with torch.no_grad():
         out = method.predict(model, batch)
     for name in ("gate_mmtm1_visual", "gate_mmtm1_imu", "gate_mmtm3_visual", "gate_mmtm3_imu"):
@@ -235,20 +296,36 @@ def test_model_selection_of_pgo_methods_scores_the_postprocessed_poses(tiny, mon
     assert float(rows[-1]["val_p_median"]) > 90  # validation saw the post-processed poses
 
 
+def _yaw_quats(yaw):
+    return np.column_stack([np.zeros(len(yaw)), np.zeros(len(yaw)), np.sin(yaw / 2), np.cos(yaw / 2)])
+
+
 def test_simple_differences_have_no_jump_at_180_degrees_yaw():
     from vibench.methods.fusion import simple_difference_terms
 
-    yaw = np.radians([178.0, 180.5, 183.0])
-    q = np.column_stack([np.zeros(3), np.zeros(3), np.sin(yaw / 2), np.cos(yaw / 2)])
-    labels = np.where(q[:, 3:] < 0, -q, q)  # canonical labels flip sign past 180 degrees
-    assert labels[0] @ labels[2] < 0
-    target_q = torch.tensor(labels, dtype=torch.float32)[None]
-    pred_q = torch.tensor(q * np.array([[1.0], [-1.0], [1.0]]), dtype=torch.float32)[None]
-    p = torch.zeros(1, 3, 3)
-    t_ns = torch.tensor([[0, 1, 2]])
-    _, lq = simple_difference_terms(p, pred_q, p, target_q, t_ns)
-    assert float(lq) < 1e-6
-    # a wrong rotation is still penalised
-    wrong = torch.tensor(np.column_stack([np.zeros(3), np.zeros(3), np.sin(yaw / 4),
-                                          np.cos(yaw / 4)]), dtype=torch.float32)[None]
-    assert float(simple_difference_terms(p, wrong, p, target_q, t_ns)[1]) > 1e-3
+    def loss(yaw_deg, offset_deg=0.0, flip=(1.0, 1.0, 1.0)):
+        """The orientation term of a tuple at ``yaw_deg`` whose predictions are off by a
+        constant ``offset_deg`` of yaw, with the signs ``flip`` (q and -q are one rotation)."""
+        yaw = np.radians(np.asarray(yaw_deg))
+        labels = _yaw_quats(yaw)
+        labels = np.where(labels[:, 3:] < 0, -labels, labels)  # canonical labels: w >= 0
+        pred = _yaw_quats(yaw + np.radians(offset_deg)) * np.array(flip)[:, None]
+        as_t = lambda a: torch.tensor(a, dtype=torch.float32)[None]  # noqa: E731
+        p = torch.zeros(1, 3, 3)
+        return float(simple_difference_terms(p, as_t(pred), p, as_t(labels),
+                                             torch.tensor([[0, 1, 2]]))[1])
+
+    crossing = [178.0, 180.5, 183.0]
+    labels = _yaw_quats(np.radians(crossing))
+    labels = np.where(labels[:, 3:] < 0, -labels, labels)
+    assert labels[0] @ labels[1] < 0  # canonical labels flip sign past 180 degrees
+    assert loss(crossing, flip=(1.0, -1.0, 1.0)) < 1e-6
+    # a constant yaw error of 2 degrees costs the same across 180 degrees as far from it: a
+    # global yaw is an isometry of the quaternions, so only a sign jump could tell them apart
+    far = loss([18.0, 20.5, 23.0], offset_deg=2.0)
+    assert far < 1e-3
+    for flip in ((1.0, 1.0, 1.0), (1.0, -1.0, 1.0), (-1.0, -1.0, 1.0)):
+        assert loss(crossing, offset_deg=2.0, flip=flip) == pytest.approx(far, rel=1e-3, abs=1e-7)
+    # a wrong motion (5 degrees too much per interval) is still penalised
+    wrong = loss(crossing, offset_deg=np.array([0.0, 5.0, 10.0]))
+    assert wrong > 1e-2 and wrong > 20 * far
