@@ -75,16 +75,8 @@ def test_auxiliary_networks():
     assert torch.isclose(zero(losses), losses[:, 0].mean())
 
 
-def test_mapnet_is_posenet_sized_and_mmtm_gates_start_at_identity():
+def test_mapnet_is_posenet_sized():
     assert count_parameters(MapNetNet()) == 7_713_447
-    m = MMTM(8, 4)
-    for lin in (m.fc_a, m.fc_b):
-        torch.nn.init.zeros_(lin.weight)
-        torch.nn.init.zeros_(lin.bias)
-    a, b = torch.randn(2, 8, 5, 5), torch.randn(2, 4, 7)
-    a2, b2, ga, gb = m(a, b)
-    assert torch.equal(a2, a) and torch.equal(b2, b)  # 2 sigmoid(0) = 1
-    assert ga.shape == (2, 8) and gb.shape == (2, 4)
 
 
 def test_hard_mask_is_binary_and_passes_gradients():
@@ -132,6 +124,8 @@ def test_mmtm_starts_as_the_identity_and_then_learns():
     m = MMTM(8, 4)
     a, b = torch.randn(3, 8, 5, 5), torch.randn(3, 4, 7)
     a2, b2, ga, gb = m(a, b)
+    assert ga.shape == (3, 8) and gb.shape == (3, 4)  # one gate per channel and sample
+    # as constructed, with no weights zeroed by hand: the module is the identity
     assert torch.equal(ga, torch.ones_like(ga)) and torch.equal(gb, torch.ones_like(gb))
     assert torch.equal(a2, a) and torch.equal(b2, b)
     # the zero excitation layers still get gradients, so the gates move after a step

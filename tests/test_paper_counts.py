@@ -40,12 +40,14 @@ COUNTS = {
 }
 
 
+CTX = type("Ctx", (), {"stats": None, "image_channels": 3, "config": {}})()
+
+
 def paper_preset_count(name: str, task: str, sets: tuple[str, ...]) -> int:
     cls = methods().get(name).load()
     _, options = resolve(cls, preset="paper", cli={}, sets=list(sets), task=task)
     method = cls(task, options)
-    ctx = type("Ctx", (), {"stats": None, "image_channels": 3, "config": {}})()
-    model = method.build(ctx)
+    model = method.build(CTX)
     total = count_parameters(getattr(model, "net", model))
     if hasattr(model, "auxnet"):
         total += count_parameters(model.auxnet)
@@ -62,9 +64,25 @@ def test_paper_preset_count_beside_the_papers(key):
     assert row in DOC.read_text(), f"docs/architecture.md lacks the row {row}"
 
 
-def test_the_paper_preset_has_no_residual_heads_and_nothing_frozen():
-    cls = methods().get("concat").load()
-    _, quick = resolve(cls, preset="quick", cli={}, sets=[], task="apr")
-    _, paper = resolve(cls, preset="paper", cli={}, sets=[], task="apr")
-    assert quick["residual"] and quick["freeze_visual"]
+#: the fusion methods and their tasks
+FUSION = [(name, task) for name in ("concat", "concat-bilstm", "ssf", "ssf-bilstm", "mmtm", "bnn")
+          for task in ("apr", "rpr")] + [("apr-rpr-pgo", "apr"), ("auxilearn", "apr")]
+
+
+@pytest.mark.parametrize("name,task", FUSION)
+def test_the_paper_preset_is_the_papers_network_and_optimisation(name, task):
+    """Plain fused heads, nothing frozen, Adam at the paper's constant 1e-4 (batch 50, 1000
+    epochs, 224x224); ``quick`` is the documented CPU-budget variant."""
+    cls = methods().get(name).load()
+    engine, paper = resolve(cls, preset="paper", cli={}, sets=[], task=task)
     assert not paper["residual"] and not paper["freeze_visual"]
+    assert paper["head_lr_mult"] == 1.0  # one rate for the whole network
+    assert (engine["lr"], engine["batch_size"], engine["epochs"], engine["image_size"]) == \
+        (1e-4, 50, 1000, 224)
+    assert engine["lr_schedule"] == "constant" and engine["warmup"] == 0.0
+    _, quick = resolve(cls, preset="quick", cli={}, sets=[], task=task)
+    assert quick["residual"] and quick["freeze_visual"] == (task == "apr")
+    method = cls(task, paper)
+    optimizer = method.configure_optimizer(method.build(CTX), engine["lr"])
+    assert isinstance(optimizer.primary if hasattr(optimizer, "primary") else optimizer,
+                      torch.optim.Adam)

@@ -204,7 +204,8 @@ class FlowNet(_Relative):
     #: scratch, FlowNetS needs hundreds of steps to see sub-pixel motion at all: on the synthetic
     #: quick set-up without it, validation Δp and Δq stayed at the constant-velocity reference's
     #: (0.022-0.026 m, 0.86-1.47 deg over 5 epochs) while the training loss kept falling; with 8
-    #: warp epochs before 8 pose epochs, Δq fell to 0.46-0.52 deg (reference 1.13).
+    #: warp epochs before 8 pose epochs, validation Δq ends at 0.35-0.64 deg (the reproduction's
+    #: six FlowNet runs, synthetic generator v3, seeds 0-2; constant velocity 1.02 deg).
     options = {"dropout": 0.5, "weights": "", "pretrain_epochs": 0}
     search_space = {**TUNE_LR, **TUNE_DROPOUT}
     presets = {"quick": {**QUICK, "lr": 3e-4, "epochs": 16, "pretrain_epochs": 8}, "paper": {}}
