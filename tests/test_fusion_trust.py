@@ -60,6 +60,28 @@ def test_a_run_that_reports_its_start_says_so(tiny, rpr_baselines):
     assert {r["selected"] for r in results["records"]} == {"epoch 0 = start"}
 
 
+def test_a_fusion_run_stopped_before_its_first_epoch_reports_its_start_as_such(tiny, monkeypatch):
+    """Ctrl-C in the first epoch, then ``vibench predict``: best.pt is still the baselines' copy,
+    and the records say so (so ``vibench table`` marks the row)."""
+    import vibench.engine.train as engine_train
+    from vibench.engine.predict import predict_run, score_run
+
+    imunet = run(tiny, "imunet", "rpr", out="i")
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(engine_train, "train_step", interrupted)
+    req = RunRequest(method="concat", dataset="tiny", task="rpr", epochs=2, batch_size=4,
+                     sets=[*TINY_SETS, f"init_imu={imunet}", "residual=true"], out=tiny / "c",
+                     quiet=True)
+    result = train(req)
+    assert result.interrupted and result.best_epoch is None
+    predict_run(result.run_dir, quiet=True)
+    records = score_run(result.run_dir)
+    assert {(r["best_epoch"], r["selected"]) for r in records} == {(0, "epoch 0 = start")}
+
+
 def test_apr_fusion_is_multitask_and_its_relative_error_scores_its_relative_head(tiny):
     d = run(tiny, "concat", "apr")
     rel = d / "predictions" / "s2.relative.txt"

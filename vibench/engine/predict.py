@@ -251,12 +251,17 @@ def relative_head_results(evaluator: Any, tum: Path, rel_path: Path) -> list[Any
 
 def selection_info(run: Any) -> dict[str, Any]:
     """What model selection chose: ``best_epoch`` and ``selected`` ("epoch N", or "epoch 0 =
-    start" when the reported model is the initialisation of a run that started from trained
-    weights, e.g. a fusion method's baselines)."""
+    start" when the reported model is the run's initialisation: ``--epochs 0``, or no finished
+    epoch improved on it -- for a run that started from trained weights, e.g. a fusion method's
+    baselines, a copy of them)."""
     # the last epoch marked best in metrics.csv is best.pt's (reconciled on resume); reading it
     # spares loading the whole checkpoint again right after prediction did
     best = next((int(r["epoch"]) for r in reversed(run.read_metrics())
                  if str(r.get("best")) == "True"), None)
+    if best is None and run.checkpoint("best").exists():
+        # no epoch improved on the start, or none finished (a run stopped by Ctrl-C): best.pt is
+        # still the state committed before training -- for a fusion method, its baselines
+        best = 0
     label = None if best is None else ("epoch 0 = start" if best == 0 else f"epoch {best}")
     return {"best_epoch": best, "selected": label}
 
