@@ -169,7 +169,7 @@ def main() -> None:
                         help="with --bench: the experiment file whose bnn runs to measure "
                              "(default: experiments/synthetic.yaml)")
     parser.add_argument("--tasks", default="apr,rpr")
-    parser.add_argument("--corrupt", default="blur,salt-pepper")
+    parser.add_argument("--corrupt", default="blur,salt-pepper,occlusion")
     parser.add_argument("--val-mc", default="8,32",
                         help="also score these numbers of MC passes on validation")
     parser.add_argument("--set", dest="sets", action="append", default=[],
