@@ -1,7 +1,7 @@
 """Is the BNN's uncertainty learned and calibrated? Measured on the synthetic dataset.
 
     python benchmarks/bench_bnn.py [--out DIR] [--baselines DIR] [--tasks apr,rpr]
-        [--corrupt blur,salt-and-pepper] [--set KEY=VALUE ...]
+        [--corrupt blur,salt-pepper,occlusion] [--set KEY=VALUE ...]
     python benchmarks/bench_bnn.py --bench runs/bench/synthetic [--out DIR]   # no training
 
 ``--bench``: measure seed 0's ``bnn`` runs of the reproduction's bench folder instead (copied
@@ -21,7 +21,8 @@ are chosen by. Then, per task, on the test split:
   best a model without per-sample uncertainty can do without looking at test);
 - the same rho with the aleatoric variance alone (``mc_samples=0``: no Monte-Carlo dropout);
 - the mean predicted variance on clean images and for each ``--corrupt`` severity 1-5 (the paper's
-  claim: the BNN's uncertainty flags hard images);
+  claim: the BNN's uncertainty flags hard images), beside the mean squared error at that level
+  (a calibrated variance rises where the errors rise);
 - the prediction time of the test split with and without the Monte-Carlo passes.
 
 Prints one table per task with the targets beside the measured values.

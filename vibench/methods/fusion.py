@@ -433,11 +433,12 @@ class MMTMFusion(FusionMethod):
 #: the head's gradient steps alone Spearman's rho of variance against squared error was 0.14 on
 #: validation; fitted on eval-mode training features 0.48 (l2 1e-3) to 0.57 (1e-4); fitted on
 #: training-mode features (dropout on) only 0.23. Fitted on clean images only, the head was
-#: overconfident on corrupted ones (apr validation NLL 57 and 32 nats on salt-and-pepper and
-#: occlusion copies, against 1.8 clean); the corruptions and their weight are those of least mean
+#: overconfident on corrupted ones (apr validation NLL 55.9 and 30.9 nats on salt-and-pepper and
+#: occlusion copies, against 1.75 clean); the corruptions and their weight are those of least mean
 #: validation NLL over the clean, salt-and-pepper and occlusion copies of the validation split
-#: (apr 4.49 nats with weight 0.25, 4.51 with 0.5, 4.69 with 1, 4.99 adding ``patch``; rpr within
-#: 0.01 nats of each other). Monte-Carlo dropout passes made validation worse (rho -0.25 with 16
+#: (``benchmarks/bench_bnn_choice.py``, seed 0: apr 4.39 nats with weight 0.25, 4.49 with 0.5,
+#: 4.68 with 1, 5.09 adding ``patch``; rpr within 0.04 nats of each other; least sum of both).
+#: Blur is in neither the fit nor the choice. Monte-Carlo dropout passes made validation worse (rho -0.25 with 16
 #: passes against -0.05 without, before the fit), so they are off unless asked for.
 #: ``attenuate`` (the paper's loss): the mean's errors weighted by the predicted ``exp(-s)``; off,
 #: the mean trains on the fusion methods' own loss (L1 of Δp, PoseNet's position error) and the
