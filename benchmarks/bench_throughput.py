@@ -289,8 +289,50 @@ def measure(setup: Setup, specs: list[str], steps: int, warmup: int) -> list[Var
     return variants
 
 
+def pool_kernels(batch: int = 32, size: int = 64, reps: int = 10) -> list[tuple]:
+    """GoogLeNet's max pools at ``size``x``size`` input (their input shapes, found by running
+    the trunk): ms per forward with indices (what training runs) on torch's contiguous CPU kernel
+    and through :class:`~vibench.nn.backbones.MaxPool2d` (channels_last and back), and whether
+    both give the same maxima."""
+    from vibench.nn.backbones import GoogLeNetTrunk
+
+    trunk = GoogLeNetTrunk(3).eval()
+    shapes: list[tuple] = []
+    hooks = [m.register_forward_hook(lambda mod, i, _o: shapes.append((mod, tuple(i[0].shape))))
+             for m in trunk.modules() if isinstance(m, MaxPool2d)]
+    with torch.no_grad():
+        trunk(torch.randn(1, 3, size, size))
+    for h in hooks:
+        h.remove()
+    rows = []
+    for mod, shape in shapes:
+        x = torch.randn(batch, *shape[1:]).relu().requires_grad_()
+        times = {}
+        for layout in ("contiguous", "channels_last"):
+            engine_pool, MaxPool2d.layout = MaxPool2d.layout, layout
+            try:
+                mod(x)
+                t0 = time.perf_counter()
+                for _ in range(reps):
+                    out = mod(x)
+                times[layout] = (time.perf_counter() - t0) / reps
+                times[layout + "_out"] = out.detach()
+            finally:
+                MaxPool2d.layout = engine_pool
+        same = torch.equal(times["contiguous_out"], times["channels_last_out"])
+        rows.append((f"{mod.kernel_size}/{mod.stride}", (batch, *shape[1:]),
+                     1e3 * times["contiguous"], 1e3 * times["channels_last"], same))
+    return rows
+
+
 def has_conv2d(setup: Setup) -> bool:
     return any(isinstance(m, torch.nn.Conv2d) for m in setup.model("contiguous").modules())
+
+
+def has_conv2d_name(name: str) -> bool:
+    """Whether a method of ``--methods`` has GoogLeNet's trunk (PoseNet and the apr methods)."""
+    method, _, task = name.strip().partition(":")
+    return method != "imunet" and method != "flownet" and (task or "apr") == "apr"
 
 
 def main() -> int:
@@ -331,6 +373,7 @@ def main() -> int:
         epoch_val = len(setup.val_set) / pred["validate"]
         preds.append((name, setup.eval_batch_size, pred, setup.samples_per_epoch,
                       len(setup.val_set), epoch_val / (epoch_train + epoch_val)))
+    pools = pool_kernels() if any(has_conv2d_name(n) for n in args.methods.split(",")) else []
     load1 = os.getloadavg()
 
     print(f"## Training throughput on this CPU ({threads} threads; fp32 matmul 2048² "
@@ -363,6 +406,14 @@ def main() -> int:
     for name, ebs, p, n_train, n_val, share in preds:
         print(f"| {name} | {ebs} | {p['no_grad']:.1f} | {p['inference_mode']:.1f} | "
               f"{p['validate']:.1f} | {n_train} / {n_val} | {100 * share:.1f} % |")
+    if pools:
+        print("\n## GoogLeNet's max pools, 64x64 input, batch 32 (ms per forward with indices)\n")
+        print("| pool (kernel/stride) | input | torch contiguous | vibench MaxPool2d (channels_last) "
+              "| speed-up | same maxima |")
+        print("|---|---|---:|---:|---:|---|")
+        for kind, shape, t_nchw, t_cl, same in pools:
+            print(f"| {kind} | {'x'.join(map(str, shape))} | {t_nchw:.2f} | {t_cl:.2f} | "
+                  f"{t_nchw / t_cl:.1f}x | {same} |")
     print(f"\nmachine: {os.cpu_count()} CPUs ({platform.processor() or platform.machine()}), "
           f"torch {torch.__version__}, {threads} threads, CPU capability "
           f"{torch.backends.cpu.get_cpu_capability()}, native bf16: {engine_step.cpu_has_bf16()}; "

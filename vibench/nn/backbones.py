@@ -28,9 +28,9 @@ class MaxPool2d(nn.MaxPool2d):
     """``nn.MaxPool2d`` that pools CPU feature maps in channels_last and hands them back
     contiguous: the same maxima, and the same gradients (the arg-max of a window of equal values
     apart, which after a ReLU are zeros whose gradient the ReLU drops). torch's contiguous CPU
-    kernel with indices (the one training runs) was 3-11x slower than the channels_last one on
-    GoogLeNet's maps at 64x64 (benchmarks/README.md, "Training throughput"); the rest of the
-    network stays contiguous. ``layout = "contiguous"`` (class attribute) restores torch's own
+    kernel with indices (the one training runs) is several times slower than the channels_last
+    one on GoogLeNet's maps at 64x64 (``benchmarks/bench_throughput.py`` measures both, per pool
+    and per training step); the rest of the network stays contiguous. ``layout = "contiguous"`` (class attribute) restores torch's own
     path, for measurement."""
 
     layout: ClassVar[str] = "channels_last"
