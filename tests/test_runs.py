@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import csv
+import errno
 import json
 import os
 import shutil
@@ -151,6 +152,14 @@ KILLER = textwrap.dedent("""
             die()
 
     ck.save = killing_save
+    save_as = ck.save_as  # best.pt: a hard link of last.pt
+
+    def killing_save_as(path, source, state):
+        save_as(path, source, state)
+        if point == "after-" + path.stem and state["epoch"] == epoch:
+            die()
+
+    ck.save_as = killing_save_as
     write_metrics = RunDir.write_metrics
 
     def killing_write_metrics(self, rows):
@@ -242,6 +251,28 @@ def test_resume_reconciles_a_kill_after_last_pt(tiny, monkeypatch):
     assert ckpt.load(run.checkpoint("best"))["epoch"] == 1 == state["epoch"]
     assert [r["epoch"] for r in run.read_metrics()] == ["1"]
     assert run.remove_stale_temporaries() == [run.checkpoints / ".last.pt.dead.tmp"]
+
+
+def test_best_pt_shares_last_pt_until_a_worse_epoch_replaces_last_pt(tmp_path, monkeypatch):
+    from vibench.engine import checkpoint as ckpt
+
+    run = RunDir(tmp_path / "run")
+    state = {"model": {"w": torch.arange(4.0)}, "epoch": 1, "best_epoch": 1}
+    ckpt.commit_epoch(run, state, best=True)
+    last, best = run.checkpoint("last"), run.checkpoint("best")
+    assert best.samefile(last) and last.stat().st_nlink == 2  # one file's space, not two
+    ckpt.commit_epoch(run, {**state, "model": {"w": torch.zeros(4)}, "epoch": 2}, best=False)
+    assert not best.samefile(last) and best.stat().st_nlink == 1
+    assert torch.equal(ckpt.load(best)["model"]["w"], torch.arange(4.0))
+    assert ckpt.load(last)["epoch"] == 2 and not list(run.checkpoints.glob(".*.tmp"))
+
+    def no_links(src, dst):
+        raise OSError(errno.EPERM, "Operation not permitted", src)
+
+    monkeypatch.setattr(os, "link", no_links)  # a filesystem without hard links: a second file
+    ckpt.commit_epoch(run, {**state, "epoch": 3}, best=True)
+    assert not best.samefile(last) and ckpt.load(best)["epoch"] == 3 == ckpt.load(last)["epoch"]
+    assert not list(run.checkpoints.glob(".*.tmp"))
 
 
 # ----------------------------------------------------------------------------- permissions

@@ -36,3 +36,12 @@ class UnknownNameError(VibenchError):
         hint = f"; did you mean '{close[0]}'?" if close else ""
         listing = ", ".join(known) if known else "none registered"
         super().__init__(f"unknown {kind} '{name}'{hint} (known: {listing})")
+
+
+class OutputFileError(VibenchError):
+    """A file that could not be written (a full disk, a quota, a read-only or forbidden folder);
+    names the file and the cause."""
+
+    def __init__(self, path: str | Path, message: str) -> None:
+        self.path = str(path)
+        super().__init__(f"{self.path}: {message}")

@@ -15,6 +15,8 @@ Location. ``cache_dir`` argument, else the ``VIBENCH_CACHE`` environment variabl
 Atomicity. A build writes a temporary file in the cache folder and renames it into place
 (``os.replace``) only when every image is decoded and flushed: an interrupted or failed build never
 leaves a file under the final name (a killed process may leave a ``.*.tmp`` file, never read).
+The file's space is reserved before the images are copied in, so a full disk is one error naming the
+cache file, not a SIGBUS in the memory map.
 
 Decoding: ``cv2.imread`` (grayscale or colour, converted BGR -> RGB), resized to the requested
 ``(width, height)`` with ``cv2.INTER_AREA`` (aspect ratio not preserved; no resize when the size
@@ -25,6 +27,7 @@ This module uses numpy and OpenCV only (no torch).
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -38,6 +41,7 @@ from typing import Protocol
 import numpy as np
 
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
+from vibench.io_utils import raise_if_refused
 
 #: Bumped when the cache layout or the decoding changes; part of every key.
 CACHE_FORMAT = 1
@@ -225,6 +229,21 @@ def _open_valid(path: Path, shape: tuple[int, ...]) -> bool:
     return array.shape == shape and array.dtype == np.uint8
 
 
+def _reserve(path: Path) -> None:
+    """Allocate the blocks of ``path`` now: writing a memory map of a sparse file on a full disk
+    kills the process with SIGBUS, where ``posix_fallocate`` raises ENOSPC."""
+    if not hasattr(os, "posix_fallocate"):
+        return
+    fd = os.open(path, os.O_RDWR)
+    try:
+        os.posix_fallocate(fd, 0, os.fstat(fd).st_size)
+    except OSError as exc:
+        if exc.errno not in (errno.EINVAL, errno.EOPNOTSUPP):  # a filesystem without fallocate
+            raise
+    finally:
+        os.close(fd)
+
+
 def _build(path: Path, paths: list[Path], size: Size, color: str, listed_in: Path | None,
            workers: int | None, progress: Progress | None) -> None:
     """Decode every image into a temporary file, then rename it into place."""
@@ -233,6 +252,7 @@ def _build(path: Path, paths: list[Path], size: Size, color: str, listed_in: Pat
     tmp = path.with_name(f".{path.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp")
     try:
         array = np.lib.format.open_memmap(tmp, mode="w+", dtype=np.uint8, shape=shape)
+        _reserve(tmp)
         pool = ThreadPoolExecutor(max_workers=workers or min(8, os.cpu_count() or 1))
         try:
             decoded = pool.map(lambda p: decode_image(p, size, color, listed_in), paths)
@@ -245,6 +265,9 @@ def _build(path: Path, paths: list[Path], size: Size, color: str, listed_in: Pat
         array.flush()
         del array
         os.replace(tmp, path)
+    except OSError as exc:
+        raise_if_refused(exc, path, tmp)
+        raise
     finally:
         tmp.unlink(missing_ok=True)
 

@@ -1,4 +1,8 @@
-"""Checkpoints: written atomically, read with ``torch.load(weights_only=True)``."""
+"""Checkpoints: written atomically, read with ``torch.load(weights_only=True)``.
+
+A write that fails (a full disk, a quota, a read-only folder) is one error naming the checkpoint and
+the cause, never torch's ``inline_container.cc`` message; the previous checkpoint stays as it was.
+"""
 
 from __future__ import annotations
 
@@ -7,13 +11,30 @@ from typing import Any
 
 import torch
 
-from vibench.errors import InputFileError
-from vibench.io_utils import atomic_open
+from vibench.errors import InputFileError, OutputFileError
+from vibench.io_utils import atomic_open, link_atomic
+
+#: Marks of torch's own message for a write of its zip container that failed.
+TORCH_WRITE_FAILED = ("inline_container", "PytorchStreamWriter", "file write failed")
 
 
 def save(path: Path, state: dict[str, Any]) -> None:
-    with atomic_open(path, "wb") as fh:
-        torch.save(state, fh)
+    try:
+        with atomic_open(path, "wb") as fh:
+            torch.save(state, fh)
+    except RuntimeError as exc:  # a failed write torch reports without the OSError behind it
+        text = str(exc).strip()
+        if not any(mark in text for mark in TORCH_WRITE_FAILED):
+            raise
+        first = text.splitlines()[0][:200]
+        raise OutputFileError(path, f"cannot write the checkpoint (torch: {first})") from None
+
+
+def save_as(path: Path, source: Path, state: dict[str, Any]) -> None:
+    """Write ``state``, which the checkpoint ``source`` holds, to ``path``: as a hard link of
+    ``source`` (checkpoints are only ever replaced by rename), else as a second file."""
+    if not link_atomic(source, path):
+        save(path, state)
 
 
 def load(path: Path) -> dict[str, Any]:
@@ -45,8 +66,8 @@ def commit_epoch(run: Any, state: dict[str, Any], *, best: bool) -> None:
     and the metrics history) is the commit point; ``best.pt`` and ``metrics.csv`` follow and are
     rebuilt from it by :func:`reconcile` when a crash comes between the writes."""
     save(run.checkpoint("last"), state)
-    if best:
-        save(run.checkpoint("best"), state)
+    if best:  # the same bytes: best.pt shares last.pt's file until the next last.pt replaces it
+        save_as(run.checkpoint("best"), run.checkpoint("last"), state)
     run.write_metrics(state.get("metrics") or [])
 
 
@@ -72,7 +93,7 @@ def reconcile(run: Any) -> dict[str, Any]:
     if not stale_best and best_epoch == epoch:
         stale_best = _epoch_of(best_path) != epoch
     if stale_best:  # the crash came after last.pt, which holds the best weights, before best.pt
-        save(best_path, last)
+        save_as(best_path, last_path, last)
     rows = last.get("metrics")
     if isinstance(rows, list) and rows:
         on_disk = run.read_metrics()
