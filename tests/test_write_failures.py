@@ -78,14 +78,15 @@ def test_a_refused_fsync_or_temporary_names_the_file_not_the_temporary(tmp_path,
     assert path.read_text() == "old\n" and _temporaries(tmp_path) == []
     real_open = os.open
 
-    def refuse_temporaries(name, flags, mode=0o777):
+    def refuse_temporaries(name, flags, mode=0o777, **kwargs):
         if str(name).endswith(".tmp"):
             raise OSError(code, os.strerror(code), str(name))
-        return real_open(name, flags, mode)
+        return real_open(name, flags, mode, **kwargs)
 
-    monkeypatch.setattr(os, "open", refuse_temporaries)
-    with pytest.raises(OutputFileError) as err:
-        write_text_atomic(path, "new\n")
+    with monkeypatch.context() as mp:
+        mp.setattr(os, "open", refuse_temporaries)
+        with pytest.raises(OutputFileError) as err:
+            write_text_atomic(path, "new\n")
     assert str(err.value) == f"{path}: cannot write ({os.strerror(code)})"  # not the .tmp name
     assert path.read_text() == "old\n"
 
