@@ -10,6 +10,7 @@ exit path matters (``python -m vibench``'s own start, plugin entry points) run a
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import json
 import os
@@ -68,12 +69,14 @@ def case(name: str) -> Callable[[Callable[[World, Path], Bad]], Callable[[World,
 
 def _bytes(path: Path, data: bytes) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
+    path.unlink(missing_ok=True)  # a new file: never write through a link into the world's
     path.write_bytes(data)
     return path
 
 
 def _text(path: Path, text: str) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
+    path.unlink(missing_ok=True)
     path.write_text(text)
     return path
 
@@ -543,9 +546,18 @@ def _(w, d):
 # ------------------------------------------------------------------------------ predict
 
 
+def _link_checkpoints(src: str, dst: str) -> None:
+    if src.endswith(".pt"):  # 14 MB each: hard links of the world's (read-only) checkpoints
+        os.link(src, dst)
+    else:
+        shutil.copy2(src, dst)
+
+
 def _run_copy(w: World, d: Path) -> Path:
+    """A copy of the trained run to corrupt. Its checkpoints are links: a case replaces one with
+    ``_bytes`` (a new file) or unlinks it; vibench replaces them by rename, never in place."""
     run = d / "run"
-    shutil.copytree(w.run, run)
+    shutil.copytree(w.run, run, copy_function=_link_checkpoints)
     return run
 
 
@@ -953,7 +965,13 @@ def world(tmp_path_factory):
         assert res.exit_code == 0, res.output
         (run,) = {p.parent for p in (root / "runs").rglob("config.json")}
         shutil.rmtree(run / "predictions", ignore_errors=True)
+        checkpoints = sorted((run / "checkpoints").glob("*.pt"))
+        for path in checkpoints:
+            path.chmod(0o444)
+        sums = [hashlib.sha256(p.read_bytes()).hexdigest() for p in checkpoints]
         yield World(root, datasets, gt, est, results, run)
+        assert [hashlib.sha256(p.read_bytes()).hexdigest() for p in checkpoints] == sums, \
+            "a case wrote into the checkpoints that every case's run folder links"
 
 
 def _invoke(bad: Bad, cwd: Path) -> tuple[int, str, str]:
