@@ -1,4 +1,4 @@
-"""How `bnn`'s variance-fit defaults were chosen: which corrupted copies, at what weight, on validation.
+"""How `bnn`'s variance-fit defaults were chosen: corrupted copies and their weight, on validation.
 
     python benchmarks/bench_bnn_choice.py RUN [RUN ...] [--weights 0,0.1,0.25,0.5,1]
         [--families salt-pepper+occlusion,salt-pepper+occlusion+patch] [--samples 1024]
@@ -43,7 +43,6 @@ def features(run: Path, samples: int, names: list[str]) -> dict[str, tuple]:
     from vibench.engine import checkpoint as ckpt
     from vibench.engine.session import session_from_run
     from vibench.engine.train import build_training_data, image_channels
-    from vibench.methods.fusion import corrupt_images
 
     session, cfg = session_from_run(run)
     if session.spec.name != "bnn":
@@ -64,11 +63,8 @@ def features(run: Path, samples: int, names: list[str]) -> dict[str, tuple]:
         with torch.inference_mode():
             for batch in DataLoader(dataset, batch_size=128, shuffle=False):
                 if name:
-                    b = batch["images"].shape[0]
-                    keys = batch["index"].numpy() if "index" in batch else np.zeros((b, 1), int)
-                    keys = np.broadcast_to(keys, batch["images"].shape[:2])
-                    batch = {**batch, "images": corrupt_images(
-                        batch["images"], stats, (name,), rng.integers(1, 6, size=b), keys, seed)}
+                    levels = rng.integers(1, 6, size=batch["images"].shape[0])
+                    batch = method.corrupted(batch, name, levels, seed)
                 seen.clear()
                 f, sq = method.fit_pair(method.forward(model, batch), batch, seen[-1])
                 feats.append(f.double())
@@ -90,8 +86,8 @@ def features(run: Path, samples: int, names: list[str]) -> dict[str, tuple]:
 def evaluate(data: dict[str, tuple], family: list[str], weight: float) -> dict[str, float]:
     import torch
 
-    from vibench.methods.fusion import gaussian_nll, rank_correlation
-    from vibench.nn.heads import VarianceHead, fit_log_variance
+    from vibench.methods.fusion import rank_correlation
+    from vibench.nn.heads import VarianceHead, fit_log_variance, gaussian_nll
 
     err_var, l2 = data["err_var"]
     parts = [("train", 1.0)] + [(f"train:{n}", weight) for n in family]

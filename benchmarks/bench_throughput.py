@@ -329,12 +329,6 @@ def has_conv2d(setup: Setup) -> bool:
     return any(isinstance(m, torch.nn.Conv2d) for m in setup.model("contiguous").modules())
 
 
-def has_conv2d_name(name: str) -> bool:
-    """Whether a method of ``--methods`` has GoogLeNet's trunk (PoseNet and the apr methods)."""
-    method, _, task = name.strip().partition(":")
-    return method != "imunet" and method != "flownet" and (task or "apr") == "apr"
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--methods", default=DEFAULT_METHODS, help="method[:task],... (quick preset)")
@@ -352,6 +346,7 @@ def main() -> int:
     mm16 = matmul_rate(dtype=torch.bfloat16) if engine_step.cpu_has_bf16() else float("nan")
     specs = [s.strip() for s in args.variants.split(",") if s.strip()]
     results, parts, preds = [], [], []
+    googlenet = False  # whether a measured model pools with GoogLeNet's MaxPool2d
     for name in [m.strip() for m in args.methods.split(",") if m.strip()]:
         print(f"{name}: building", file=sys.stderr)
         setup = Setup(name)
@@ -360,6 +355,7 @@ def main() -> int:
                 any(p in ("channels_last", "contiguous") for p in s.split("+"))]
         print(f"{name}: {len(mine)} variants x {args.steps} steps", file=sys.stderr)
         variants = measure(setup, mine, args.steps, args.warmup)
+        googlenet |= any(isinstance(m, MaxPool2d) for m in variants[0].net.modules())
         base = next((v.rate() for v in variants if v.spec == "default"), float("nan"))
         for v in variants:
             results.append((name, v, train_flops, fwd_flops, v.rate(), base))
@@ -373,7 +369,7 @@ def main() -> int:
         epoch_val = len(setup.val_set) / pred["validate"]
         preds.append((name, setup.eval_batch_size, pred, setup.samples_per_epoch,
                       len(setup.val_set), epoch_val / (epoch_train + epoch_val)))
-    pools = pool_kernels() if any(has_conv2d_name(n) for n in args.methods.split(",")) else []
+    pools = pool_kernels() if googlenet else []
     load1 = os.getloadavg()
 
     print(f"## Training throughput on this CPU ({threads} threads; fp32 matmul 2048² "

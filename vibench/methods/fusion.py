@@ -63,6 +63,7 @@ from vibench.methods._common import load_branch, load_state_dict_file
 from vibench.methods.baselines import QUICK, TUNE_DROPOUT, TUNE_LR
 from vibench.methods.fusion_net import FusionConfig, VIFusionNet
 from vibench.nn.fusion import parse_modules
+from vibench.nn.heads import gaussian_nll  # noqa: F401 - bnn's NLL; also imported from here
 from vibench.nn.inputs import denormalize_position, normalize_position
 from vibench.nn.losses import (
     HomoscedasticLoss,
@@ -438,8 +439,9 @@ class MMTMFusion(FusionMethod):
 #: validation NLL over the clean, salt-and-pepper and occlusion copies of the validation split
 #: (``benchmarks/bench_bnn_choice.py``, seed 0: apr 4.39 nats with weight 0.25, 4.49 with 0.5,
 #: 4.68 with 1, 5.09 adding ``patch``; rpr within 0.04 nats of each other; least sum of both).
-#: Blur is in neither the fit nor the choice. Monte-Carlo dropout passes made validation worse (rho -0.25 with 16
-#: passes against -0.05 without, before the fit), so they are off unless asked for.
+#: Blur is in neither the fit nor the choice. Monte-Carlo dropout passes made validation worse
+#: (rho -0.25 with 16 passes against -0.05 without, before the fit), so they are off unless asked
+#: for.
 #: ``attenuate`` (the paper's loss): the mean's errors weighted by the predicted ``exp(-s)``; off,
 #: the mean trains on the fusion methods' own loss (L1 of Δp, PoseNet's position error) and the
 #: log-variance on the detached mean, outside the task weighting -- with the fitted head the
@@ -481,13 +483,6 @@ def rank_correlation(a: torch.Tensor, b: torch.Tensor) -> float:
     ra = torch.argsort(torch.argsort(a)).double()
     rb = torch.argsort(torch.argsort(b)).double()
     return float(torch.corrcoef(torch.stack([ra, rb]))[0, 1])
-
-
-def gaussian_nll(sq_err: torch.Tensor, var: torch.Tensor) -> float:
-    """Mean negative log-likelihood per sample (nats) of errors under independent per-axis
-    Gaussians: ``sum_axes 0.5 (e^2 / var + log(2 pi var))``."""
-    var = var.double().clamp_min(1e-30)
-    return float((0.5 * (sq_err.double() / var + torch.log(2 * math.pi * var))).sum(-1).mean())
 
 
 class BNN(SSFBiLSTM):
@@ -602,12 +597,9 @@ class BNN(SSFBiLSTM):
             if not corrupt or weight_corrupt == 0:
                 return out
             b = batch["images"].shape[0]
-            keys = batch["index"].cpu().numpy() if "index" in batch else np.zeros((b, 1), int)
-            keys = np.broadcast_to(keys, batch["images"].shape[:2])
             for k, name in enumerate(corrupt):
-                images = corrupt_images(batch["images"], self.context.stats, (name,),
-                                        levels[k, first:first + b], keys, seed)
-                out.append(({**batch, "images": images}, weight_corrupt))
+                out.append((self.corrupted(batch, name, levels[k, first:first + b], seed),
+                            weight_corrupt))
             return out
 
         try:
@@ -627,6 +619,17 @@ class BNN(SSFBiLSTM):
             hook.remove()
         return fit_log_variance(head, torch.cat(feats), torch.cat(errs),
                                 float(self.opts["var_fit_l2"]), weight=torch.cat(weights))
+
+    def corrupted(self, batch: dict[str, Any], name: str, levels: np.ndarray,
+                  seed: int) -> dict[str, Any]:
+        """``batch`` with its images corrupted by ``name`` at ``levels`` (one per sample, 1-5),
+        keyed by their frame rows, as :func:`corrupt_images` does."""
+        images = batch["images"]
+        b = images.shape[0]
+        keys = batch["index"].cpu().numpy() if "index" in batch else np.zeros((b, 1), int)
+        keys = np.broadcast_to(keys, images.shape[:2])
+        return {**batch, "images": corrupt_images(images, self.context.stats, (name,), levels,
+                                                  keys, seed)}
 
     def fit_pair(self, out: dict[str, Any], batch: dict[str, Any], f: torch.Tensor
                  ) -> tuple[torch.Tensor, torch.Tensor]:

@@ -30,8 +30,8 @@ class MaxPool2d(nn.MaxPool2d):
     apart, which after a ReLU are zeros whose gradient the ReLU drops). torch's contiguous CPU
     kernel with indices (the one training runs) is several times slower than the channels_last
     one on GoogLeNet's maps at 64x64 (``benchmarks/bench_throughput.py`` measures both, per pool
-    and per training step); the rest of the network stays contiguous. ``layout = "contiguous"`` (class attribute) restores torch's own
-    path, for measurement."""
+    and per training step); the rest of the network stays contiguous. ``layout = "contiguous"``
+    (class attribute) restores torch's own path, for measurement."""
 
     layout: ClassVar[str] = "channels_last"
 

@@ -45,6 +45,13 @@ def identity_bias_(head: PoseHead) -> PoseHead:
     return head
 
 
+def gaussian_nll(sq_err: torch.Tensor, var: torch.Tensor) -> float:
+    """Mean negative log-likelihood per sample (nats) of errors under independent per-axis
+    Gaussians: ``sum_axes 0.5 (e^2 / var + log(2 pi var))``."""
+    var = var.double().clamp_min(1e-30)
+    return float((0.5 * (sq_err.double() / var + torch.log(2 * math.pi * var))).sum(-1).mean())
+
+
 class VarianceHead(nn.Module):
     """A per-axis log-variance that trains at any unit scale: ``log s² + Linear(f)``.
 
@@ -137,8 +144,7 @@ class VarianceHead(nn.Module):
         for t in (self.TEMPERS if temper else (1.0,)):
             v = torch.exp(centre + t * (log - centre))
             scale = (e / v).mean(0).clamp_min(1e-300)
-            nll = float((0.5 * (e / (v * scale)) + 0.5 * torch.log(2 * math.pi * v * scale))
-                        .sum(1).mean())
+            nll = gaussian_nll(e, v * scale)
             if best is None or nll < best[0] - 1e-12:
                 best = (nll, t, scale)
         nll, t, scale = best
