@@ -13,9 +13,11 @@ quantity (apr: e_med,p and e_med,q; rpr: Δe_med,p and Δe_med,q, medians over e
 
 - the float32 and bf16 errors, mean over seeds of the mean over test sequences, ± the sample std
   over seeds (the seed noise the comparison is held to);
-- the paired ratio float32 / bf16 over the same (sequence, seed) cells with its 95 % bootstrap
-  interval (``vibench.stats.paired_gain``; > 1: bf16 is better) and the share of cells where bf16 is
-  better; "within seed noise" when the interval includes 1;
+- the ratio float32 / bf16 over seeds (a bf16 run and a float32 run of one seed start from the
+  same initialisation, so they pair): the geometric mean of the per-seed ratios of the means over
+  test sequences with its 95 % paired t-interval (``vibench.results.stats.paired_gain``; > 1:
+  bf16 is better) and the seeds where bf16 is better; "within seed noise" when the interval
+  includes 1;
 - the validation error of the selected epoch, both ways;
 - the training samples/s the runs recorded (``metrics.csv``; the machine's load at the time is in
   the runs' logs, so the ratio of a shared machine is rough -- bench_throughput.py measures it
@@ -87,7 +89,7 @@ def main() -> None:
     ap.add_argument("--methods", default="posenet,imunet,flownet")
     args = ap.parse_args()
     from vibench.engine.step import check_amp
-    from vibench.stats import paired_gain
+    from vibench.results.stats import paired_gain
 
     import torch
 
@@ -104,7 +106,7 @@ def main() -> None:
         runs[amp] = {(r.method, r.seed): r.path for r in run_experiment(path, args.bench, args.jobs)}
     print(f"\n### bf16 autocast (`--set amp=true`) against float32, quick preset, seeds "
           f"0-{args.seeds - 1}, test split\n")
-    print("| method | quantity | float32 | bf16 | float32 / bf16 (paired) [95% CI] | P(bf16 better) "
+    print("| method | quantity | float32 | bf16 | float32 / bf16 (paired) [95% CI] | bf16 better "
           "| verdict | val float32 / bf16 | train samples/s float32 / bf16 |")
     print("|---|---|---:|---:|---:|---:|---|---:|---:|")
     for m in methods:
@@ -117,8 +119,7 @@ def main() -> None:
             sequences = sorted(errs[False][0])
             per_seed = {amp: [statistics.mean(e[q] for q in sequences) for e in errs[amp]]
                         for amp in errs}
-            pairs = [[(errs[True][s][q], errs[False][s][q]) for s in seeds] for q in sequences]
-            g = paired_gain(pairs)
+            g = paired_gain(per_seed[True], per_seed[False])
             verdict = "within seed noise" if g.low <= 1.0 <= g.high else (
                 "bf16 better" if g.gain > 1 else "bf16 WORSE")
             digits = 4 if quantity == "position" else 3
@@ -128,7 +129,7 @@ def main() -> None:
                     f"{statistics.mean(f[1] for f in figs[True]):.0f}")
             print(f"| {m} | {label} | {spread(per_seed[False], digits)} | "
                   f"{spread(per_seed[True], digits)} | {g.gain:.3f}x [{g.low:.3f}, {g.high:.3f}] | "
-                  f"{g.p_better:.2f} | {verdict} | {val if quantity == 'position' else ''} | "
+                  f"{g.wins}/{g.trials} seeds | {verdict} | {val if quantity == 'position' else ''} | "
                   f"{rate if quantity == 'position' else ''} |")
 
 

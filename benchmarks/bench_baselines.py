@@ -27,7 +27,7 @@ import sys
 import time
 from pathlib import Path
 
-from vibench.engine.quickstart import run_quickstart
+from vibench.quickstart import run_quickstart
 from vibench.engine.session import RunRequest
 from vibench.engine.train import train
 

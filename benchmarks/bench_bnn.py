@@ -180,7 +180,7 @@ def main() -> None:
 
     from vibench.data.loaders import open_dataset
     from vibench.engine.predict import predict_run
-    from vibench.engine.quickstart import baseline_init_sets, run_quickstart
+    from vibench.quickstart import baseline_init_sets, run_quickstart
     from vibench.engine.session import RunRequest, open_session
 
     tasks = [t for t in args.tasks.split(",") if t]

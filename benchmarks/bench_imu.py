@@ -80,7 +80,7 @@ def _test(records, method: str, quantity: str) -> float:
 
 
 def windows(out: Path, seed: int) -> list[str]:
-    from vibench.engine.quickstart import run_quickstart
+    from vibench.quickstart import run_quickstart
 
     log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
     rows = []

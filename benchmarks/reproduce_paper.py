@@ -1,25 +1,58 @@
 """Reproduce the paper's comparison on the synthetic dataset: ``vibench bench
-experiments/synthetic.yaml`` (every method, each task it supports, ``quick`` preset, 3 seeds),
-then the paper's tables by ``vibench table`` with 95% bootstrap intervals and the paired
-comparison of every method with its single-modality baseline and the trivial references.
+experiments/synthetic.yaml`` (every method, each task it supports, ``quick`` preset, 5 seeds),
+then the paper's tables by ``vibench table`` with 95% t-intervals and the comparison over seeds
+of every method with its single-modality baseline and the trivial and physics references.
 
     python benchmarks/reproduce_paper.py [--out DIR] [--jobs N] [--only FIELD=VALUE,...]
                                          [--tables-only]
+    python benchmarks/reproduce_paper.py --save DIR      # copy a bench's records into the repo
+    python benchmarks/reproduce_paper.py --readme        # regenerate benchmarks/README.md's tables
+    python benchmarks/reproduce_paper.py --check         # exit 1 if they are stale
 
 The bench reuses finished runs and resumes interrupted ones, so the script can be stopped and
 restarted; ``--only`` is the bench's (e.g. ``method=mmtm,task=rpr``, baselines included).
-Writes ``DIR/tables/<task>-<metric>.md`` and prints them.
+Writes ``DIR/tables/<task>-<metric>-vs-<baseline>.md`` and prints them.
+
+The reproduction's records -- each run's ``results.json`` and ``config.json``, no checkpoints --
+are committed under ``benchmarks/results/synthetic/`` (``--save``), with ``provenance.json``
+(experiment file, code commit, command, wall time). The tables between the markers in
+``benchmarks/README.md`` are generated from them (``--readme``); ``tests/test_benchmark_tables.py``
+regenerates them and fails when the README differs.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import shutil
 import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
-EXPERIMENT = Path(__file__).resolve().parents[1] / "experiments" / "synthetic.yaml"
+ROOT = Path(__file__).resolve().parents[1]
+EXPERIMENT = ROOT / "experiments" / "synthetic.yaml"
+RECORDS = ROOT / "benchmarks" / "results" / "synthetic"
+README = ROOT / "benchmarks" / "README.md"
+BEGIN = ("<!-- reproduction tables: generated from benchmarks/results/synthetic by "
+         "`python benchmarks/reproduce_paper.py --readme`; do not edit by hand -->")
+END = "<!-- end of the generated reproduction tables -->"
+#: The README's tables: (title, task, metric, statistic, {quantity: baselines compared with}).
+README_TABLES = (
+    ("apr: e_med,p [m] and e_med,q [deg] against PoseNet", "apr", "med", "median",
+     {"position": ("posenet",), "orientation": ("posenet",)}),
+    ("apr: Δe_med,p [m] and Δe_med,q [deg] against PoseNet (the fusion methods' own relative "
+     "heads)", "apr", "rel", "median", {"position": ("posenet",), "orientation": ("posenet",)}),
+    ("rpr: Δe_med,p [m] and Δe_med,q [deg] against IMUNet", "rpr", "rel", "median",
+     {"position": ("imunet",), "orientation": ("imunet",)}),
+    ("rpr: the same against the references (FlowNet on Δp, gyroscope integration on Δq)", "rpr",
+     "rel", "median", {"position": ("flownet",), "orientation": ("gyro-integration",)}),
+    ("rpr: ATE [m] (RMSE, SE(3)-aligned) against IMUNet and constant velocity", "rpr", "ate",
+     "rmse", {"translation": ("imunet", "constant-velocity")}),
+)
+#: What a row's label must say beside the method's name.
+NOTES = {"bnn": "bnn (poses = ssf-bilstm's, by construction)"}
 #: (metric, stat) of the paper's tables per task, and the methods each table compares with
 TABLES = {"apr": (("med", "median"), ("rel", "median")),
           "rpr": (("rel", "median"), ("ate", "rmse"))}
@@ -39,12 +72,116 @@ def render_tables(out: Path) -> list[Path]:
             for baseline in BASELINES[task]:
                 path = tables / f"{task}-{metric}-vs-{baseline}.md"
                 done = vibench("table", str(out), "--only", f"task={task}", "--metric", metric,
-                               "--stat", stat, "--ci", "95", "--baseline", baseline,
+                               "--stat", stat, "--ci", "95", "--baseline", baseline, "--p-values",
                                "--decimals", "4", "--out", str(path), "--caption",
                                f"{task.upper()} on the synthetic test split (quick preset).")
                 if done.returncode == 0:
                     written.append(path)
     return written
+
+
+def save_records(bench: Path, dest: Path = RECORDS, seconds: float | None = None) -> int:
+    """Copy each finished run's results.json and config.json of ``bench`` into ``dest`` (same
+    relative paths; the old copy replaced), with provenance.json; returns the runs copied."""
+    runs = sorted(p.parent for p in bench.rglob("results.json") if (p.parent / "config.json")
+                  .exists())
+    if dest.exists():
+        shutil.rmtree(dest)
+    for run in runs:
+        target = dest / run.relative_to(bench)
+        target.mkdir(parents=True)
+        for name in ("results.json", "config.json"):
+            shutil.copy2(run / name, target / name)
+    commits = sorted({json.loads((r / "config.json").read_text()).get("git_commit") or "?"
+                      for r in runs})
+    plan = json.loads((bench / "bench.json").read_text()) if (bench / "bench.json").exists() else {}
+    provenance = {"experiment": str(EXPERIMENT.relative_to(ROOT)),
+                  "experiment_text": EXPERIMENT.read_text(), "code_commits": commits,
+                  "command": "vibench bench experiments/synthetic.yaml --jobs 2",
+                  "runs": len(runs), "planned_runs": len(plan.get("runs", [])),
+                  "wall_seconds": seconds}
+    (dest / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
+    return len(runs)
+
+
+def _label(table: Any, method: str) -> str:
+    """The row's label as ``vibench table`` marks it (†, ‡), with the note it must carry."""
+    from vibench.results.comparison import method_name
+    from vibench.results.formats import method_label
+
+    label, name = method_label(table, method), method_name(method)
+    return label.replace(name, NOTES[name], 1) if name in NOTES else label
+
+
+def readme_table(records: list[dict[str, Any]], task: str, metric: str, stat: str,
+                 baselines: dict[str, tuple[str, ...]]) -> str:
+    """One README table: per method, the average over test sequences (mean ± std over seeds
+    [95% t-interval]) of each quantity, its gain over each baseline (Holm over the rows) and
+    the seeds a gain that is not significant would need."""
+    from vibench.results import comparison, formats
+    from vibench.results.table import pivot
+
+    recs = [r for r in records if r.get("task") == task and r.get("quantity") in baselines]
+    table = pivot(recs, metric=metric, stat=stat, ci=95.0, average=True)
+    avg = table.average
+    comps = {(q, b): comparison.compare(table, b, level=95.0)
+             for q, bases in baselines.items() for b in bases}
+    best, worst = formats.table_marks(table, 4)
+    header = ["method", "seeds"]
+    for q, bases in baselines.items():
+        header.append(f"{q}: mean ± std [95% CI]")
+        for b in bases:
+            header += [f"vs {b}", "seeds needed"]
+    lines = ["| " + " | ".join(header) + " |",
+             "|:---|" + "|".join(["---:"] * (len(header) - 1)) + "|"]
+    for m in sorted(table.method_labels):
+        seeds = max((table.cell(m, avg, q).n for q in baselines), default=0)
+        cells = [formats.md_escape(_label(table, m)), str(seeds)]
+        for q, bases in baselines.items():
+            text = formats.cell_text(table.cell(m, avg, q), table.aggregate, 4, table.ci)
+            key = (m, avg, q)
+            cells.append(f"**{text}**" if key in best else f"_{text}_" if key in worst else text)
+            for b in bases:
+                comp = comps[(q, b)]
+                if m == comp.baseline:
+                    cells += ["1 (baseline)", ""]
+                    continue
+                r = comp.results[(m, q)]
+                cells += [comparison.gain_text(r, 2), comparison.needed_text(r)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def readme_tables(records_dir: Path = RECORDS) -> str:
+    """Every README table, with its heading and the line that says where it comes from."""
+    from vibench.results import collect_records
+
+    records = collect_records([records_dir])
+    prov = json.loads((records_dir / "provenance.json").read_text())
+    parts = [BEGIN, "",
+             f"From {prov['runs']} runs' records in `benchmarks/results/synthetic/` (experiment "
+             f"`{prov['experiment']}`, code {', '.join(c[:10] for c in prov['code_commits'])}). "
+             "Every number is on the test split; each row's mean ± std is over its seeds of the "
+             "mean over the two test sequences, with its 95 % t-interval; \"vs B\" is the gain "
+             "over B (> 1: better) with its 95 % t-interval, paired where the method started from "
+             "B's runs of the same seeds, else Welch; n.s.: not significant after Holm's "
+             "correction over the rows of that column; seeds needed: per method, to detect the "
+             "observed gain with 80 % power at its per-seed spread.", ""]
+    for title, task, metric, stat, baselines in README_TABLES:
+        parts += [f"### {title}", "", readme_table(records, task, metric, stat, baselines)]
+    return "\n".join(parts).rstrip() + "\n" + END + "\n"
+
+
+def readme_with_tables(text: str, tables: str) -> str:
+    """``text`` (the README) with the block between the markers replaced by ``tables``."""
+    start, end = text.index(BEGIN), text.index(END) + len(END) + 1
+    return text[:start] + tables + text[end:]
+
+
+def stale(readme: Path = README, records_dir: Path = RECORDS) -> bool:
+    """Whether ``readme``'s generated block differs from what the records give."""
+    text = readme.read_text(encoding="utf-8")
+    return readme_with_tables(text, readme_tables(records_dir)) != text
 
 
 def main() -> int:
@@ -53,7 +190,28 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--only", action="append", default=[])
     ap.add_argument("--tables-only", action="store_true", help="only render existing results")
+    ap.add_argument("--save", type=Path, metavar="BENCH",
+                    help="copy BENCH's records into benchmarks/results/synthetic and stop")
+    ap.add_argument("--wall", type=float, help="with --save: the grid's wall time in seconds")
+    ap.add_argument("--readme", action="store_true",
+                    help="regenerate benchmarks/README.md's tables from the committed records")
+    ap.add_argument("--check", action="store_true",
+                    help="exit 1 when benchmarks/README.md's tables are not the generated ones")
     args = ap.parse_args()
+    if args.save:
+        print(f"saved {save_records(args.save, seconds=args.wall)} runs' records to {RECORDS}")
+        return 0
+    if args.readme or args.check:
+        if args.check:
+            if stale():
+                print("benchmarks/README.md: the reproduction tables are stale; run "
+                      "python benchmarks/reproduce_paper.py --readme", file=sys.stderr)
+                return 1
+            return 0
+        text = README.read_text(encoding="utf-8")
+        README.write_text(readme_with_tables(text, readme_tables()), encoding="utf-8")
+        print(f"wrote {README}")
+        return 0
     t0 = time.perf_counter()
     if not args.tables_only:
         only = [x for item in args.only for x in ("--only", item)]

@@ -39,7 +39,7 @@ def run_vibench(ref_path: str, est_path: str, ref_format: str, stage: Stages) ->
         from vibench.api import AlignedPair, MetricOptions
         from vibench.evaluation.align import estimate
         from vibench.evaluation.metrics import ARE, ATE
-        from vibench.evaluation.records import statistics
+        from vibench.evaluation.summary import statistics
         from vibench.trajectory import associate, read_trajectory
     with stage("read"):
         ref = read_trajectory(ref_path, ref_format)

@@ -243,7 +243,14 @@ def test_bench_runs_isolates_a_failure_retries_it_and_reuses_finished_runs(small
     res = bench(str(path), "--out", str(out), "--plain")
     assert res.exit_code == 0 and "0 run now, 4 already done" in res.stderr
     assert logs == {k: (r.path / state.LOG).read_text() for k, r in runs.items()}
-    assert "grid: 4 done" in bench("status", str(out)).stdout
+    status = bench("status", str(out)).stdout
+    assert "grid: 4 done" in status
+    # a finished grid: each method against the runs it started from, with the seeds it needs
+    # (one seed: no spread, so no answer yet)
+    assert "against the runs each method started from" in status
+    rows = [line.split() for line in status.splitlines() if line.startswith("apr ")]
+    assert {(r[0], r[1], r[2], r[3]) for r in rows} == {("apr", "med", "concat", "posenet")}
+    assert all(r[-3:] == ["1", "paired", "-"] for r in rows) and len(rows) == 2  # p and q
 
     # a changed setting is a new run in a new folder; the old results stay, and the table
     # shows the two configurations as two rows

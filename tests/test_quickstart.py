@@ -38,7 +38,7 @@ def test_quickstart_generates_data_trains_and_prints_tables(tmp_path, monkeypatc
 
 
 def test_fusion_runs_start_from_the_quickstart_baselines(tmp_path):
-    from vibench.engine.quickstart import FUSION_PLAN, PLAN, baseline_init_sets
+    from vibench.quickstart import FUSION_PLAN, PLAN, baseline_init_sets
 
     base = tmp_path / "synthetic" / "default"
     sets = baseline_init_sets(tmp_path, seed=3)

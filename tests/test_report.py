@@ -131,13 +131,16 @@ SEQUENCES = ("S1", "S2")
 
 def _bench_run(out: Path, task: str, method: str, seed: int, ate: dict[str, float]) -> None:
     """A run folder of a bench (``<method>-<hash>/<dataset>/<split>/<task>/<method>/seed-<n>``)
-    as ``vibench bench`` leaves it: config.json and results.json of ATE translation."""
+    as ``vibench bench`` leaves it: config.json and results.json of ATE translation. concat
+    starts from posenet's run of its seed, as a fusion method does."""
     run_dir = (out / f"{method}-0123456789" / "synthetic" / "default" / task / method
                / f"seed-{seed}")
     run_dir.mkdir(parents=True)
     config = {"method": method, "method_source": "vibench", "dataset": "synthetic",
               "split": "default", "task": task, "seed": seed, "engine": {"lr": 3e-4, "epochs": 1},
-              "options": {}, "dataset_fingerprint": "abc"}
+              "options": ({"init_visual": f"{out}/posenet-0123456789/synthetic/default/apr/"
+                                          f"posenet/seed-{seed}"} if method == "concat" else {}),
+              "dataset_fingerprint": "abc"}
     (run_dir / "config.json").write_text(json.dumps(config))
     records = [{"estimate": str(run_dir / "predictions" / f"{seq}.tum"), "sequence": seq,
                 "label": seq, "method": method, "dataset": "synthetic", "task": task,
@@ -175,7 +178,7 @@ def _tables_part(text: str) -> str:
 
 
 def test_report_of_a_bench_folder_shows_intervals_average_and_comparisons(bench_folder, tmp_path):
-    from vibench import stats
+    from scipy import stats as sps
 
     out = tmp_path / "bench.html"
     res = run("report", bench_folder, "--out", out)
@@ -183,39 +186,45 @@ def test_report_of_a_bench_folder_shows_intervals_average_and_comparisons(bench_
     text = out.read_text(encoding="utf-8")
     assert "14 run(s), 28 result record(s)" in text and text.count("<details>") == 14
     part = _tables_part(text)
-    # the 95 % bootstrap interval of a cell, as vibench.stats computes it
-    low, high = stats.bootstrap_ci([BENCH[("apr", "posenet")]["S1"]], 95)
-    assert f"<td class=\"num worst\">1.000 ± 0.200 [{low:.3f}, {high:.3f}]</td>" in part
-    assert "95% bootstrap interval of the mean" in part
+    # the 95 % t-interval of a cell's mean: 1.0 +- t(0.975, 2) * 0.2 / sqrt(3)
+    half = sps.t.ppf(0.975, 2) * 0.2 / np.sqrt(3)
+    assert f"<td class=\"num worst\">1.000 ± 0.200 [{1 - half:.3f}, {1 + half:.3f}]</td>" in part
+    assert "95% t-interval of the mean over runs" in part
     # the average over sequences: per seed the mean over S1 and S2, then over seeds
     assert part.count('<th class="avg">average over sequences</th>') == 2  # apr, rpr
     avg = [np.mean([BENCH[("apr", "concat")][s][k] for s in SEQUENCES]) for k in range(3)]
     assert f"{np.mean(avg):.3f} ± {np.std(avg, ddof=1):.3f} [" in part
     # flownet has two seeds where the others have three
     assert "<th>flownet †</th>" in part
-    # apr: concat against posenet, twice better on every paired cell
+    # apr: concat started from posenet's runs, so its seeds pair with them: half the error in
+    # every seed, exactly (exact sign-flip p 0.25, the least 3 seeds can give)
     assert "gain vs posenet" in part
-    assert '<th>concat</th><td class="num">2.00x [2.00, 2.00]</td><td class="num">1.00</td>' \
-           '<td class="num">6</td>' in part
-    # rpr: against imunet (vinet within noise: n.s.) and against flownet (both better)
+    assert ('<th>concat</th><td class="num">2.00x [2.00, 2.00]</td><td class="num">0.25</td>'
+            '<td class="num">3/3</td><td class="num">3 paired</td><td class="num"></td>') in part
+    # rpr: against imunet (vinet, independent runs, within noise: n.s.) and against flownet
     assert "gain vs imunet" in part and "gain vs flownet" in part
     vinet = re.search(r'<th>vinet</th><td class="num ns">([\d.]+)x \[([\d.]+), ([\d.]+)\] n\.s\.'
-                      r'</td><td class="num ns">([\d.]+)</td><td class="num ns">6</td>', part)
+                      r'</td><td class="num ns">([\d.]+)</td><td class="num ns">3/9</td>'
+                      r'<td class="num ns">3 vs 3</td><td class="num ns">(\d+)</td>', part)
     assert vinet, part
-    gain, low, high, p_better = map(float, vinet.groups())
+    gain, low, high, p_exact, needed = map(float, vinet.groups())
     imunet, vi = BENCH[("rpr", "imunet")], BENCH[("rpr", "vinet")]
-    want = sum(map(np.mean, imunet.values())) / sum(map(np.mean, vi.values()))
-    assert gain == pytest.approx(want, abs=0.005)
-    assert low < 1.0 < high
-    assert p_better == pytest.approx(1.5 / 6, abs=0.005)  # better in S1 seed 2, tied in S1 seed 1
-    assert "n.s.: the interval includes 1. P(better): share of the paired cells" in part
-    # imunet against flownet on the 2 seeds x 2 sequences both have
+
+    def log_means(values, seeds=3):
+        return np.log([np.mean([values[q][k] for q in SEQUENCES]) for k in range(seeds)])
+
+    want = np.exp(log_means(imunet).mean() - log_means(vi).mean())
+    assert gain == pytest.approx(want, abs=0.005) and low < 1.0 < high and needed > 3
+    assert "not significant at 5% after Holm&#x27;s correction" in part
+    # imunet against flownet: Welch on imunet's 3 seeds and flownet's 2
     flownet = BENCH[("rpr", "flownet")]
-    want = (sum(map(np.mean, flownet.values()))
-            / sum(np.mean(v[:2]) for v in imunet.values()))
+    want = np.exp(log_means(flownet, 2).mean() - log_means(imunet).mean())
     assert f'<th>imunet</th><td class="num">{want:.2f}x [' in part
-    assert re.search(r'<th>flownet</th><td class="num">0\.\d\dx \[[\d.]+, [\d.]+\]</td>'
-                     r'<td class="num">0.00</td><td class="num">4</td>', part)
+    # flownet against imunet: 0.41x, p 0.029 by its own test, not significant after Holm's
+    # correction over the two rows of that table
+    assert re.search(r'<th>flownet</th><td class="num ns">0\.41x \[0\.24, 0\.69\] n\.s\.</td>'
+                     r'<td class="num ns">0\.10</td><td class="num ns">0/6</td>'
+                     r'<td class="num ns">2 vs 3</td>', part)
     assert part.count("gain vs") == 3
 
     # --baseline replaces the defaults; a name no record has is a one-line error, nothing written
@@ -224,7 +233,7 @@ def test_report_of_a_bench_folder_shows_intervals_average_and_comparisons(bench_
     part = _tables_part(out.read_text(encoding="utf-8"))
     assert "gain vs concat" in part
     assert "gain vs posenet" not in part and "gain vs imunet" not in part
-    assert '<th>posenet</th><td class="num">0.50x [0.50, 0.50]</td>' in part
+    assert '<th>posenet</th><td class="num">0.50x [0.50, 0.50]</td>' in part  # paired too
     other = tmp_path / "other.html"
     one_line_error(run("report", bench_folder, "--out", other, "--baseline", "posent"),
                    "no records have method 'posent'", "did you mean 'posenet'?")
@@ -237,7 +246,7 @@ def test_report_of_single_runs_has_no_intervals(bench_folder, tmp_path):
     out = tmp_path / "one.html"
     assert run("report", bench_folder, "--out", out).exit_code == 0
     part = _tables_part(out.read_text(encoding="utf-8"))
-    assert "bootstrap" not in part and "average over sequences" not in part and "±" not in part
+    assert "t-interval" not in part and "average over sequences" not in part and "±" not in part
     assert ('<th>posenet</th><td class="num worst">1.000</td><td class="num worst">2.000</td>'
             '</tr>') in part  # seed 0 alone
     assert "no paired comparison with posenet: one run per cell (it needs several seeds)" in part

@@ -13,7 +13,9 @@ from typing import Any
 
 import pytest
 
-from vibench import tables
+from vibench.results import comparison, formats
+from vibench.results import records as record_files
+from vibench.results import table as tab
 from vibench.errors import UnknownNameError, VibenchError
 
 UNITS = {"translation": "m", "rotation": "deg", "position": "m", "orientation": "deg"}
@@ -80,7 +82,7 @@ def records() -> list[dict[str, Any]]:
 
 
 def test_pivot_mean_and_sample_std_over_seeds(records: list[dict[str, Any]]) -> None:
-    table = tables.pivot(records)
+    table = tab.pivot(records)
     assert table.row_labels == ("A", "B")
     assert table.columns == (
         ("MH_02", "translation"),
@@ -103,17 +105,17 @@ def test_pivot_mean_and_sample_std_over_seeds(records: list[dict[str, Any]]) -> 
 
 
 def test_pivot_cell_texts(records: list[dict[str, Any]]) -> None:
-    table = tables.pivot(records)
+    table = tab.pivot(records)
     assert (
-        tables.cell_text(table.cell("A", "MH_02", "translation"), "mean-std", 3) == "0.140 ± 0.046"
+        formats.cell_text(table.cell("A", "MH_02", "translation"), "mean-std", 3) == "0.140 ± 0.046"
     )
-    assert tables.cell_text(table.cell("B", "MH_04", "translation"), "mean-std", 3) == "0.300"
+    assert formats.cell_text(table.cell("B", "MH_04", "translation"), "mean-std", 3) == "0.300"
     assert (
-        tables.cell_text(table.cell("A", "MH_02", "translation"), "rpg", 2)
+        formats.cell_text(table.cell("A", "MH_02", "translation"), "rpg", 2)
         == "0.14, 0.13 (0.10, 0.19)"
     )
-    assert tables.cell_text(table.cell("A", "MH_02", "translation"), "median", 3) == "0.130"
-    assert tables.cell_text(tables.Cell(()), "mean-std", 3) == "-"
+    assert formats.cell_text(table.cell("A", "MH_02", "translation"), "median", 3) == "0.130"
+    assert formats.cell_text(comparison.Cell(()), "mean-std", 3) == "-"
 
 
 def test_pivot_quantity_stat_and_primary_stat() -> None:
@@ -122,17 +124,17 @@ def test_pivot_quantity_stat_and_primary_stat() -> None:
         record("A", "S1", "orientation", 3.1, metric="med", rmse=4.0),
         record("A", "S1", "translation", 7.0),  # another metric: ignored
     ]
-    table = tables.pivot(recs, metric="med")
+    table = tab.pivot(recs, metric="med")
     assert table.stats == {"position": "median", "orientation": "median"}
     assert table.cell("A", "S1", "orientation").values == (3.1,)
-    table = tables.pivot(recs, metric="med", stat="rmse", quantity="orientation")
+    table = tab.pivot(recs, metric="med", stat="rmse", quantity="orientation")
     assert table.columns == (("S1", "orientation"),)
     assert table.cell("A", "S1", "orientation").values == (4.0,)
 
 
 def test_pivot_other_fields_and_missing_values(records: list[dict[str, Any]]) -> None:
     records.append(record("C", "MH_02", "translation", None))  # a failed run: null statistic
-    table = tables.pivot(records, rows="sequence", cols="method", quantity="translation")
+    table = tab.pivot(records, rows="sequence", cols="method", quantity="translation")
     assert table.row_labels == ("MH_02", "MH_04")
     assert table.col_labels == ("A", "B", "C")
     assert table.cell("MH_02", "C", "translation").n == 0
@@ -143,26 +145,26 @@ def test_pivot_errors(records: list[dict[str, Any]]) -> None:
     with pytest.raises(
         UnknownNameError, match=r"metric 'atee'; did you mean 'ate'\? \(metrics present: ate\)"
     ):
-        tables.pivot(records, metric="atee")
+        tab.pivot(records, metric="atee")
     with pytest.raises(UnknownNameError, match="quantity 'rot'; did you mean 'rotation'"):
-        tables.pivot(records, quantity="rot")
+        tab.pivot(records, quantity="rot")
     with pytest.raises(UnknownNameError, match="field 'mehtod'; did you mean 'method'"):
-        tables.pivot(records, rows="mehtod")
+        tab.pivot(records, rows="mehtod")
     with pytest.raises(UnknownNameError, match="aggregate 'rgp'; did you mean 'rpg'"):
-        tables.pivot(records, aggregate="rgp")
+        tab.pivot(records, aggregate="rgp")
     with pytest.raises(UnknownNameError, match="statistic 'rsme'; did you mean 'rmse'"):
-        tables.pivot(records, stat="rsme")
+        tab.pivot(records, stat="rsme")
     with pytest.raises(VibenchError, match="quantities are sub-columns"):
-        tables.pivot(records, cols="quantity")
+        tab.pivot(records, cols="quantity")
     with pytest.raises(VibenchError, match="no result records"):
-        tables.pivot([])
+        tab.pivot([])
 
 
 def test_pivot_refuses_to_mix_protocols_in_one_cell(records: list[dict[str, Any]]) -> None:
     records.append(record("A", "MH_04", "translation", 0.4, align="posyaw"))
     with pytest.raises(VibenchError, match="mixes align 'se3' and 'posyaw'"):
-        tables.pivot(records)
-    table = tables.pivot(records, rows="align", quantity="translation")
+        tab.pivot(records)
+    table = tab.pivot(records, rows="align", quantity="translation")
     assert table.cell("posyaw", "MH_04", "translation").values == (0.4,)
 
 
@@ -175,32 +177,32 @@ def test_marks_best_worst_ties_and_direction() -> None:
         record(m, "S", "translation", v)
         for m, v in (("A", 0.2), ("B", 0.1), ("C", 0.1), ("D", 0.3))
     ]
-    table = tables.pivot(recs)
-    assert tables.marks(table, "S", "translation", 3) == ({"B", "C"}, {"D"})
-    assert tables.marks(table, "S", "translation", 3, higher_is_better=True) == ({"D"}, {"B", "C"})
+    table = tab.pivot(recs)
+    assert formats.marks(table, "S", "translation", 3) == ({"B", "C"}, {"D"})
+    assert formats.marks(table, "S", "translation", 3, higher_is_better=True) == ({"D"}, {"B", "C"})
     # ties are decided on the displayed values
-    near = tables.pivot(
+    near = tab.pivot(
         [
             record("A", "S", "translation", 0.1001),
             record("B", "S", "translation", 0.1004),
             record("C", "S", "translation", 0.2),
         ]
     )
-    assert tables.marks(near, "S", "translation", 3)[0] == {"A", "B"}
-    assert tables.marks(near, "S", "translation", 4)[0] == {"A"}
+    assert formats.marks(near, "S", "translation", 3)[0] == {"A", "B"}
+    assert formats.marks(near, "S", "translation", 4)[0] == {"A"}
 
 
 def test_no_marks_with_one_row_or_all_equal() -> None:
-    single = tables.pivot(
+    single = tab.pivot(
         [record("A", "S", "translation", 0.2), record("B", "T", "translation", 0.1)]
     )
-    assert tables.marks(single, "S", "translation", 3) == (set(), set())
-    equal = tables.pivot(
+    assert formats.marks(single, "S", "translation", 3) == (set(), set())
+    equal = tab.pivot(
         [record("A", "S", "translation", 0.2), record("B", "S", "translation", 0.2)]
     )
-    assert tables.marks(equal, "S", "translation", 3) == (set(), set())
-    assert "**" not in tables.to_markdown(single).split("\n", 2)[2]
-    assert "\\textbf" not in tables.to_latex(equal)
+    assert formats.marks(equal, "S", "translation", 3) == (set(), set())
+    assert "**" not in formats.to_markdown(single).split("\n", 2)[2]
+    assert "\\textbf" not in formats.to_latex(equal)
 
 
 # --------------------------------------------------------------------------------------------
@@ -208,7 +210,7 @@ def test_no_marks_with_one_row_or_all_equal() -> None:
 
 
 def test_markdown_marks_and_layout(records: list[dict[str, Any]]) -> None:
-    text = tables.to_markdown(tables.pivot(records))
+    text = formats.to_markdown(tab.pivot(records))
     lines = text.splitlines()
     assert (
         "ATE, rmse; mean ± sample std over 1-3 runs; alignment se3; association nearest, max_diff 0.01 s."
@@ -225,7 +227,7 @@ def test_markdown_marks_and_layout(records: list[dict[str, Any]]) -> None:
 
 def test_markdown_single_quantity_header_and_escaping() -> None:
     recs = [record("a|b", "S_1", "translation", 0.2), record("c", "S_1", "translation", 0.1)]
-    text = tables.to_markdown(tables.pivot(recs), caption="My table", decimals=2)
+    text = formats.to_markdown(tab.pivot(recs), caption="My table", decimals=2)
     assert text.startswith("My table. ATE translation [m], rmse; alignment se3;")
     assert "| method | S_1 |" in text
     assert "| a\\|b | _0.20_ |" in text
@@ -238,7 +240,7 @@ def test_markdown_needs_no_tabulate(
     monkeypatch.setitem(sys.modules, "tabulate", None)  # `import tabulate` now raises ImportError
     with pytest.raises(ImportError):
         import tabulate  # noqa: F401
-    assert "| A | **0.140 ± 0.046** |" in tables.render(tables.pivot(records), "markdown")
+    assert "| A | **0.140 ± 0.046** |" in formats.render(tab.pivot(records), "markdown")
 
 
 # --------------------------------------------------------------------------------------------
@@ -247,7 +249,7 @@ def test_markdown_needs_no_tabulate(
 
 def test_latex_booktabs_marks_escapes_and_caption(records: list[dict[str, Any]]) -> None:
     records += [record("X_1 & 50% #2", "MH_02", "translation", 0.9)]
-    text = tables.to_latex(tables.pivot(records), caption="EuRoC", label="tab:euroc")
+    text = formats.to_latex(tab.pivot(records), caption="EuRoC", label="tab:euroc")
     assert text.startswith("%") and "\\usepackage[normalem]{ulem}" in text.splitlines()[0]
     for rule in ("\\toprule", "\\midrule", "\\bottomrule", "\\begin{tabular}{lrrrr}"):
         assert rule in text
@@ -270,13 +272,13 @@ def test_latex_booktabs_marks_escapes_and_caption(records: list[dict[str, Any]])
 
 
 def test_latex_single_quantity_has_metric_and_unit_header(records: list[dict[str, Any]]) -> None:
-    text = tables.to_latex(tables.pivot(records, quantity="rotation"))
+    text = formats.to_latex(tab.pivot(records, quantity="rotation"))
     assert " & \\multicolumn{2}{c}{ATE rotation [deg]} \\\\" in text
     assert "method & MH\\_02 & MH\\_04 \\\\" in text
 
 
 def test_latex_escape() -> None:
-    assert tables.latex_escape("a_b&c%d#e$f{g}~^\\") == (
+    assert comparison.latex_escape("a_b&c%d#e$f{g}~^\\") == (
         "a\\_b\\&c\\%d\\#e\\$f\\{g\\}\\textasciitilde{}\\textasciicircum{}\\textbackslash{}"
     )
 
@@ -284,10 +286,10 @@ def test_latex_escape() -> None:
 @pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex is not installed")
 def test_latex_compiles(records: list[dict[str, Any]], tmp_path: Path) -> None:
     records += [record("X_1 & 50% #2 ~^", "MH_02", "translation", 0.9)]
-    body = tables.to_latex(
-        tables.pivot(records, aggregate="rpg"), caption="Odd {caption} \\ 5%", label="t"
+    body = formats.to_latex(
+        tab.pivot(records, aggregate="rpg"), caption="Odd {caption} \\ 5%", label="t"
     )
-    body += tables.to_latex(tables.pivot(records))
+    body += formats.to_latex(tab.pivot(records))
     doc = tmp_path / "doc.tex"
     doc.write_text(
         "\\documentclass{article}\n\\usepackage{booktabs}\n\\usepackage[normalem]{ulem}\n"
@@ -312,7 +314,7 @@ def test_latex_compiles(records: list[dict[str, Any]], tmp_path: Path) -> None:
 def test_csv_round_trip_aggregated(records: list[dict[str, Any]]) -> None:
     import pandas as pd
 
-    frame = pd.read_csv(io.StringIO(tables.to_csv(tables.pivot(records))), index_col=0)
+    frame = pd.read_csv(io.StringIO(formats.to_csv(tab.pivot(records))), index_col=0)
     assert frame.index.name == "method"
     assert list(frame.index) == ["A", "B"]
     assert list(frame.columns[:3]) == [
@@ -331,30 +333,32 @@ def test_csv_plain_values_and_rpg_fields(records: list[dict[str, Any]]) -> None:
     import pandas as pd
 
     single = [r for r in records if r["sequence"] == "MH_04"]
-    frame = pd.read_csv(io.StringIO(tables.to_csv(tables.pivot(single))), index_col=0)
+    frame = pd.read_csv(io.StringIO(formats.to_csv(tab.pivot(single))), index_col=0)
     assert list(frame.columns) == ["MH_04/translation", "MH_04/rotation"]
     assert frame.loc["B", "MH_04/translation"] == 0.30
     rpg = pd.read_csv(
-        io.StringIO(tables.to_csv(tables.pivot(records, aggregate="rpg"))), index_col=0
+        io.StringIO(formats.to_csv(tab.pivot(records, aggregate="rpg"))), index_col=0
     )
     assert [c.rsplit("/", 1)[1] for c in rpg.columns[:5]] == ["mean", "median", "min", "max", "n"]
     assert rpg.loc["A", "MH_02/translation/median"] == 0.13
 
 
 def test_render_and_format_for() -> None:
-    assert tables.format_for("out/t.TEX") == "latex"
-    assert tables.format_for("t.md") == "markdown"
-    assert tables.format_for("t.csv") == "csv"
+    assert formats.format_for("out/t.TEX") == "latex"
+    assert formats.format_for("t.md") == "markdown"
+    assert formats.format_for("t.csv") == "csv"
     with pytest.raises(VibenchError, match="pass --format"):
-        tables.format_for("t.txt")
-    table = tables.pivot([record("A", "S", "translation", 0.1)])
+        formats.format_for("t.txt")
+    table = tab.pivot([record("A", "S", "translation", 0.1)])
     with pytest.raises(UnknownNameError, match="did you mean 'latex'"):
-        tables.render(table, "ltx")
+        formats.render(table, "ltx")
 
 
 def test_tables_module_is_light() -> None:
     code = (
-        "import sys, vibench.tables; print(sorted({'numpy', 'pandas', 'torch'} & set(sys.modules)))"
+        "import sys, vibench.results, vibench.results.table, vibench.results.formats, "
+        "vibench.results.comparison; "
+        "print(sorted({'numpy', 'pandas', 'scipy', 'torch'} & set(sys.modules)))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
@@ -374,12 +378,12 @@ def test_collect_records_from_folders(records: list[dict[str, Any]], tmp_path: P
     )  # overlaps: deduplicated
     (tmp_path / "runs" / ".hidden").mkdir()
     (tmp_path / "runs" / ".hidden" / "x.json").write_text("not json")
-    got = tables.collect_records([tmp_path / "runs"])
+    got = record_files.collect_records([tmp_path / "runs"])
     assert len(got) == len(records)
     with pytest.raises(VibenchError, match="no such file or folder"):
-        tables.collect_records([tmp_path / "missing.json"])
+        record_files.collect_records([tmp_path / "missing.json"])
     with pytest.raises(VibenchError, match="expected a list of result records"):
-        tables.collect_records([run / "config.json"])  # named explicitly: must be records
+        record_files.collect_records([run / "config.json"])  # named explicitly: must be records
 
 
 # --------------------------------------------------------------------------------------------
@@ -544,15 +548,15 @@ def test_runs_of_different_configurations_are_separate_rows(tmp_path: Path) -> N
     _run_folder(tmp_path, "a-lr3", 0, 3e-4, {"S1": 0.1, "S2": 0.3})
     _run_folder(tmp_path, "a-lr3", 1, 3e-4, {"S1": 0.2, "S2": 0.5})
     _run_folder(tmp_path, "a-lr2", 0, 1e-2, {"S1": 0.9, "S2": 0.9})
-    records = tables.collect_records([tmp_path])
+    records = record_files.collect_records([tmp_path])
     assert len({r["config"] for r in records}) == 2  # the seeds' baseline paths do not count
-    table = tables.pivot(records)
+    table = tab.pivot(records)
     assert table.row_labels == ("A (lr=0.01)", "A (lr=0.0003)")
     assert table.cell("A (lr=0.0003)", "S1", "translation").values == (0.1, 0.2)
     assert table.cell("A (lr=0.01)", "S1", "translation").values == (0.9,)
     # one run where the other configuration has two: marked, and the caption says so
     assert table.fewer == {"A (lr=0.01)"}
-    text = tables.to_markdown(table)
+    text = formats.to_markdown(table)
     assert "| A (lr=0.01) † |" in text and "†: fewer runs than the other methods" in text
 
 
@@ -560,124 +564,45 @@ def test_average_over_sequences_per_seed_and_its_interval(tmp_path: Path) -> Non
     _run_folder(tmp_path, "a", 0, 3e-4, {"S1": 0.1, "S2": 0.3})
     _run_folder(tmp_path, "a", 1, 3e-4, {"S1": 0.2, "S2": 0.5})
     _run_folder(tmp_path, "a", 2, 3e-4, {"S1": 0.3})  # S2 missing: seed 2 has no average
-    table = tables.pivot(tables.collect_records([tmp_path]), average=True, ci=95)
+    table = tab.pivot(record_files.collect_records([tmp_path]), average=True, ci=95)
     assert table.columns[-1] == ("average over sequences", "translation")
     avg = table.cell("A", "average over sequences", "translation")
     assert avg.values == (pytest.approx(0.2), pytest.approx(0.35)) and avg.seeds == (0, 1)
-    assert avg.strata == ((0.1, 0.2, 0.3), (0.3, 0.5))
+    # the interval of the average is over its seeds: mean 0.275 +- t(0.975, 1) * sd / sqrt(2)
     low, high = avg.interval(95)
-    assert low < avg.mean < high
-    # the bootstrap of the average resamples seeds within each sequence: its extremes are the
-    # all-lowest and all-highest draws, 0.5 * (0.1 + 0.3) and 0.5 * (0.3 + 0.5)
-    assert 0.2 - 1e-9 <= low and high <= 0.4 + 1e-9
-    text = tables.cell_text(avg, "mean-std", 3, 95)
-    assert text.startswith("0.275 ± 0.106 [") and text.endswith("]")
-    csv = tables.to_csv(table)
+    half = 12.7062047 * (0.15 / math.sqrt(2)) / math.sqrt(2)
+    assert (low, high) == (pytest.approx(0.275 - half), pytest.approx(0.275 + half))
+    s1 = table.cell("A", "S1", "translation")  # a plain cell: over its three runs, t(0.975, 2)
+    assert s1.interval(95) == (pytest.approx(0.2 - 4.3026527 * 0.1 / math.sqrt(3)),
+                               pytest.approx(0.2 + 4.3026527 * 0.1 / math.sqrt(3)))
+    text = formats.cell_text(avg, "mean-std", 3, 95)
+    assert text == f"0.275 ± 0.106 [{0.275 - half:.3f}, {0.275 + half:.3f}]"
+    csv = formats.to_csv(table)
     assert "average over sequences/translation/ci_low" in csv.splitlines()[0]
+    assert "95% t-interval of the mean over runs" in formats.describe(table)
 
 
 def test_transposed_table_marks_the_best_method(records: list[dict[str, Any]]) -> None:
-    table = tables.pivot(records, rows="sequence", cols="method", quantity="translation")
+    table = tab.pivot(records, rows="sequence", cols="method", quantity="translation")
     assert table.method_axis == "cols"
-    best, worst = tables.table_marks(table, 3)
+    best, worst = formats.table_marks(table, 3)
     assert ("MH_02", "A", "translation") in best and ("MH_02", "B", "translation") in worst
     assert ("MH_04", "B", "translation") in best and ("MH_04", "A", "translation") in worst
     # the same methods as rows: the same cells are best
-    rows = tables.pivot(records, quantity="translation")
-    best_rows, _ = tables.table_marks(rows, 3)
+    rows = tab.pivot(records, quantity="translation")
+    best_rows, _ = formats.table_marks(rows, 3)
     assert {(c, r) for r, c, _ in best} == {(r, c) for r, c, _ in best_rows}
 
 
-def _seeded(method: str, values: dict[str, tuple[float, ...]]) -> list[dict[str, Any]]:
-    return [record(method, seq, "translation", v, seed=i)
-            for seq, vals in values.items() for i, v in enumerate(vals)]
-
-
-def test_compare_with_a_baseline(records: list[dict[str, Any]]) -> None:
-    recs = (_seeded("base", {"S1": (1.0, 1.2, 0.8), "S2": (2.0, 2.0, 2.2)})
-            + _seeded("half", {"S1": (0.5, 0.6, 0.4), "S2": (1.0, 1.0, 1.1)})
-            + _seeded("same", {"S1": (1.1, 1.0, 0.9), "S2": (2.1, 1.9, 2.2)})
-            + _seeded("few", {"S1": (0.5,), "S2": (1.0,)}))
-    table = tables.pivot(recs, average=True)
-    comp = tables.compare(table, "base")
-    assert comp.methods == ("half", "same", "few")
-    half = comp.results[("half", "translation")]
-    assert half.gain == pytest.approx(2.0) and half.significant and half.p_better == 1.0
-    assert half.pairs == 6  # the average column is not a stratum
-    same = comp.results[("same", "translation")]
-    assert not same.significant and same.low < 1.0 < same.high
-    assert comp.results[("few", "translation")].pairs == 2  # only seed 0 pairs
-    text = tables.render_comparison(comp)
-    assert "| half | 2.00x [2.00, 2.00] | 1.00 | 6 |" in text
-    assert "| same | 1.00x [" in text and "n.s. |" in text.splitlines()[-2]
-    assert "gain = base / method, > 1 is better" in text
-    assert tables.comparison_csv(comp).startswith("method,translation/gain,translation/low,")
-    assert "\\toprule" in tables.render_comparison(comp, "latex")
-    with pytest.raises(UnknownNameError, match=r"no records have method 'bsae'.*\(methods present: base, few"):
-        tables.compare(table, "bsae")
-
-
-def test_a_significant_gain_near_one_prints_an_interval_that_excludes_one() -> None:
-    from vibench.stats import Paired
-
-    # significant, but at 2 decimals "1.00x [1.00, 1.01]" would read as no change
-    near = Paired(1.0043, 1.0012, 1.0081, 0.8, 6, 95.0)
-    assert tables._gain_text(near, 2) == "1.004x [1.001, 1.008]"
-    worse = Paired(0.9961, 0.99304, 0.99951, 0.2, 6, 95.0)
-    assert tables._gain_text(worse, 2) == "0.9961x [0.9930, 0.9995]"
-    # everything else keeps its decimals: a clear gain, one that rounds apart, a non-significant one
-    assert tables._gain_text(Paired(1.2, 1.1, 1.3, 1.0, 6, 95.0), 2) == "1.20x [1.10, 1.30]"
-    assert tables._gain_text(Paired(1.02, 1.006, 1.03, 1.0, 6, 95.0), 2) == "1.02x [1.01, 1.03]"
-    assert tables._gain_text(Paired(1.004, 0.998, 1.01, 0.5, 6, 95.0), 2) == \
-        "1.00x [1.00, 1.01] n.s."
-    assert tables.gain_decimals(1.0 + 1e-12, 1.1, 2) == 8  # at most 6 more
-    assert tables.gain_decimals(float("nan"), 1.1, 3) == 3
-    # through the table: the decimals follow each cell, not the whole table
-    recs = (_seeded("base", {"S1": (1.000, 1.010, 1.020), "S2": (2.000, 2.010, 2.020)})
-            + _seeded("tiny", {"S1": (0.996, 1.006, 1.016), "S2": (1.992, 2.002, 2.012)}))
-    comp = tables.compare(tables.pivot(recs), "base")
-    tiny = comp.results[("tiny", "translation")]
-    assert tiny.significant and tiny.low > 1.0 and f"{tiny.low:.2f}" == "1.00"
-    text = tables.render_comparison(comp)
-    row = next(line for line in text.splitlines() if line.startswith("| tiny |"))
-    low = float(row.split("[")[1].split(",")[0])
-    assert low > 1.0 and "n.s." not in row
-
-
-def test_baseline_with_several_configurations_must_be_named(tmp_path: Path) -> None:
-    _run_folder(tmp_path, "a-lr3", 0, 3e-4, {"S1": 0.1})
-    _run_folder(tmp_path, "a-lr2", 0, 1e-2, {"S1": 0.9})
-    table = tables.pivot(tables.collect_records([tmp_path]))
-    with pytest.raises(VibenchError, match="several configurations of it"):
-        tables.compare(table, "A")
-    assert tables.compare(table, "A (lr=0.01)").methods == ("A (lr=0.0003)",)
-
-
-def test_cli_baseline_and_ci(cli: Any, tmp_path: Path) -> None:
-    recs = (_seeded("base", {"S1": (1.0, 1.2, 0.8), "S2": (2.0, 2.0, 2.2)})
-            + _seeded("half", {"S1": (0.5, 0.6, 0.4), "S2": (1.0, 1.0, 1.1)}))
-    path = tmp_path / "r.json"
-    path.write_text(json.dumps(recs))
-    result = _invoke(cli, str(path), "--baseline", "base", "--ci", "95")
-    assert result.exit_code == 0, result.output
-    assert "| half | 2.00x [2.00, 2.00] | 1.00 | 6 |" in result.stdout
-    assert "average over sequences" in result.stdout and "95% bootstrap interval" in result.stdout
-    out = tmp_path / "t.csv"
-    assert _invoke(cli, str(path), "--baseline", "base", "-o", str(out)).exit_code == 0
-    assert (tmp_path / "t.vs-base.csv").read_text().startswith("method,translation/gain")
-    bad = _invoke(cli, str(path), "--ci", "1000")
-    assert bad.exit_code == 1 and "--ci must be a confidence level" in bad.stderr
-
-
 def test_only_filters_records(records: list[dict[str, Any]]) -> None:
-    kept = tables.filter_records(records, ["method=B", "sequence=MH_02,MH_04"])
+    kept = record_files.filter_records(records, ["method=B", "sequence=MH_02,MH_04"])
     assert {r["method"] for r in kept} == {"B"} and len(kept) == 8
     with pytest.raises(VibenchError, match="no record matches"):
-        tables.filter_records(records, ["method=C"])
+        record_files.filter_records(records, ["method=C"])
     with pytest.raises(UnknownNameError, match="no records have field 'tsak'"):
-        tables.filter_records(records, ["tsak=apr"])
+        record_files.filter_records(records, ["tsak=apr"])
     with pytest.raises(VibenchError, match="--only expects FIELD=VALUE"):
-        tables.filter_records(records, ["method"])
+        record_files.filter_records(records, ["method"])
 
 
 def test_configurations_in_different_cells_share_a_row(tmp_path: Path) -> None:
@@ -687,12 +612,13 @@ def test_configurations_in_different_cells_share_a_row(tmp_path: Path) -> None:
     other = _run_folder(tmp_path, "a-penn", 0, 3e-4, {"bf": 0.2})
     data = json.loads(cfg.read_text())
     (other / "config.json").write_text(json.dumps({**data, "dataset": "penncosyvio"}))
-    table = tables.pivot(tables.collect_records([tmp_path]))
+    table = tab.pivot(record_files.collect_records([tmp_path]))
     assert table.row_labels == ("A",) and table.col_labels == ("MH_02", "bf")
 
 
 def test_rows_that_report_a_runs_start_are_marked_and_the_preset_is_named():
-    from vibench.tables import pivot, to_latex, to_markdown
+    from vibench.results.formats import to_latex, to_markdown
+    from vibench.results.table import pivot
 
     def rec(method, seq, rmse, selected):
         return {"method": method, "sequence": seq, "metric": "ate", "quantity": "translation",

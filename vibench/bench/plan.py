@@ -2,7 +2,7 @@
 
 A run is one (method, task, dataset, split, seed). Its configuration is resolved exactly as
 ``vibench train`` resolves it (:func:`vibench.engine.session.open_session`: defaults, preset,
-method presets, ``--set``), and the hash of its identity (:mod:`vibench.bench.identity`) names
+method presets, ``--set``), and the hash of its identity (:mod:`vibench.engine.identity`) names
 its folder::
 
     OUT/<method>-<hash>/<dataset>/<split>/<task>/<method>/seed-<n>/
@@ -195,7 +195,7 @@ class Planner:
 
     def _make(self, method: str, task: str, dataset: str, split: str, seed: int,
               preset: str | None, sets: tuple[str, ...]) -> Run:
-        from vibench.bench.identity import config_hash
+        from vibench.engine.identity import config_hash
         from vibench.engine.rundir import RunDir
         from vibench.engine.session import RunRequest, open_session
 

@@ -203,3 +203,35 @@ def _status(out: Path) -> None:
     eta = "?" if unknown else duration(left / slots)
     con.print(f"{plan.get('name')}: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n)
               + f"; ETA {eta} at {slots} job(s) at once", markup=False)
+    if counts.get("done") and not counts.get("queued") and not counts.get("running"):
+        _seed_advice(out)
+
+
+def _seed_advice(out: Path) -> None:
+    """For a finished grid: each method against the baselines it started from, with the seeds a
+    gain that is not significant would need."""
+    from rich.table import Table
+
+    from vibench.errors import VibenchError
+    from vibench.results import collect_records
+    from vibench.results.comparison import POWER, gain_text, needed_text, seed_advice, seeds_text
+
+    try:
+        advice = seed_advice(collect_records([out]))
+    except VibenchError:
+        return
+    if not advice:
+        return
+    table = Table(box=None, pad_edge=False, title="against the runs each method started from")
+    for col in ("task", "metric", "method", "baseline", "quantity", "gain [95% CI]", "seeds",
+                "seeds needed"):
+        table.add_column(col)
+    for a in advice:
+        table.add_row(a.task, a.metric, a.method, a.baseline, a.quantity, gain_text(a.result, 2),
+                      seeds_text(a.result), needed_text(a.result) or "significant")
+    con = console()
+    con.print(table)
+    con.print(f"seeds needed: per method, to detect the observed gain with {round(POWER * 100)}% "
+              "power at its per-seed spread (paired t, 5% two-sided); n.s. after Holm's "
+              "correction over the methods of each table (vibench table DIR --baseline B "
+              "--min-gain G asks for another gain)", markup=False)

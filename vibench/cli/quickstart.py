@@ -28,8 +28,8 @@ def quickstart_command(
     import sys
 
     from vibench.cli.train import EpochProgress
-    from vibench import tables as table_formats
-    from vibench.engine.quickstart import FUSION_PLAN, PLAN, baseline_init_sets, run_quickstart, tables
+    from vibench.results import formats as table_formats
+    from vibench.quickstart import FUSION_PLAN, PLAN, baseline_init_sets, run_quickstart, tables
 
     if fmt not in table_formats.FORMATS:  # before minutes of training, not after
         from vibench.errors import UnknownNameError

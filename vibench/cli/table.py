@@ -1,6 +1,6 @@
 """``vibench table``: result records -> a Markdown, LaTeX or CSV comparison table.
 
-Register with ``app.command("table")(table_command)``. pandas and :mod:`vibench.tables` are imported
+Register with ``app.command("table")(table_command)``. pandas and :mod:`vibench.results` are imported
 inside the command body, so ``vibench --help`` stays fast.
 """
 
@@ -12,7 +12,7 @@ from typing import Annotated
 
 import typer
 
-from vibench.cli._common import cli_errors
+from vibench.cli._common import cli_errors, fail
 from vibench.io_utils import write_text_atomic
 
 
@@ -83,7 +83,7 @@ def table_command(
         float | None,
         typer.Option(
             "--ci",
-            help="Add bootstrap intervals of this level (percent, e.g. 95) to the cells.",
+            help="Add t-intervals of the mean of this level (percent, e.g. 95) to the cells.",
             show_default=False,
         ),
     ] = None,
@@ -91,8 +91,8 @@ def table_command(
         str | None,
         typer.Option(
             "--baseline",
-            help="Add a paired comparison of every method with this one: gain, bootstrap "
-            "interval, probability of improvement.",
+            help="Add a comparison of every method with this one over seeds: gain, t-interval, "
+            "significance after Holm's correction, exact p, wins, seeds needed.",
             show_default=False,
         ),
     ] = None,
@@ -101,6 +101,19 @@ def table_command(
         typer.Option(
             "--only",
             help="Only records with FIELD=VALUE[,VALUE...] (repeatable), e.g. task=apr.",
+            show_default=False,
+        ),
+    ] = None,
+    p_values: Annotated[
+        bool,
+        typer.Option("--p-values", help="With --baseline: also the raw and Holm-adjusted t p."),
+    ] = False,
+    min_gain: Annotated[
+        float | None,
+        typer.Option(
+            "--min-gain",
+            help="With --baseline: seeds needed to detect this gain (e.g. 1.05) instead of each "
+            "row's observed gain.",
             show_default=False,
         ),
     ] = None,
@@ -122,17 +135,26 @@ def table_command(
     alignment and the association window of the numbers.
 
     Runs of one method with different configurations (bench folders, run folders) are separate
-    rows. --ci 95 adds bootstrap intervals (stratified over sequences for the average);
-    --baseline NAME adds a table of paired gains over NAME with intervals, "n.s." where the
-    interval includes 1, and the probability of improvement. A † marks a method with fewer runs.
+    rows. --ci 95 adds t-intervals of the mean over runs (over seeds for the average);
+    --baseline NAME compares every method with NAME over seeds, the unit of replication: the gain
+    with its t-interval (paired where a method started from NAME's runs, else Welch), "n.s."
+    where it is not significant after Holm's correction over the rows, the exact sign-flip or
+    permutation p, the seeds where it wins, and for rows that are not significant the seeds that
+    would detect the gain (or --min-gain) with 80 % power. A † marks a method with fewer runs.
     """
-    from vibench import tables
+    from vibench import results as tables
 
     fmt = fmt or (tables.format_for(out) if out is not None else "markdown")
     if fmt not in tables.FORMATS:
         from vibench.errors import UnknownNameError
 
         raise UnknownNameError("format", fmt, tables.FORMATS)
+    if ci is not None and not 0.0 < ci < 100.0:
+        raise fail(f"--ci must be a confidence level in percent, between 0 and 100, not {ci:g}")
+    if min_gain is not None and not (min_gain > 0 and min_gain != 1):
+        raise fail(f"--min-gain must be a ratio above 0 other than 1, not {min_gain:g}")
+    if baseline is None and (p_values or min_gain is not None):
+        raise fail("--p-values and --min-gain need --baseline")
     records = tables.collect_records(results)
     if only:
         records = tables.filter_records(records, only)
@@ -145,7 +167,8 @@ def table_command(
     text = tables.render(table, fmt, caption, label, decimals, higher_is_better)
     extra = None
     if baseline is not None:
-        comparison = tables.compare(table, baseline, higher_is_better, ci)
+        comparison = tables.compare(table, baseline, higher_is_better, ci, min_gain=min_gain,
+                                    p_values=p_values)
         extra = tables.render_comparison(comparison, fmt, min(decimals, 2))
     if out is None:
         sys.stdout.write(text + ("" if extra is None else "\n" + extra))

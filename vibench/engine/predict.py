@@ -262,7 +262,9 @@ def selection_info(run: Any) -> dict[str, Any]:
         # no epoch improved on the start, or none finished (a run stopped by Ctrl-C): best.pt is
         # still the state committed before training -- for a fusion method, its baselines
         best = 0
-    label = None if best is None else ("epoch 0 = start" if best == 0 else f"epoch {best}")
+    from vibench.results.records import START_SELECTED
+
+    label = None if best is None else (START_SELECTED if best == 0 else f"epoch {best}")
     return {"best_epoch": best, "selected": label}
 
 

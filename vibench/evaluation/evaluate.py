@@ -16,7 +16,8 @@ from vibench import __version__
 from vibench.api import AlignedPair, Metric, MetricOptions, MetricValue
 from vibench.errors import InputFileError, VibenchError
 from vibench.evaluation import align as alignment
-from vibench.evaluation.records import statistics
+from vibench.evaluation.summary import statistics
+from vibench.results.records import STAT_KEYS
 from vibench.trajectory import Association, Trajectory, associate, read_trajectory
 
 TRAJECTORY_SUFFIXES = (".tum", ".txt", ".csv")
@@ -308,8 +309,7 @@ class Evaluator:
             for value in metric.compute(pair, s.options):
                 rec = self._record(est_path, ref_path, assoc, name, metric, al, value)
                 if note is not None:
-                    rec.update({k: float("nan") for k in ("rmse", "mean", "median", "std", "min",
-                                                          "max", "sse")})
+                    rec.update({k: float("nan") for k in STAT_KEYS})
                     rec["note"] = note
                 results.append(EvalResult(rec, value, al, pair.association))
         return results

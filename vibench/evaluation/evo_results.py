@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from vibench.io_utils import atomic_open
+from vibench.results.records import STAT_KEYS
 
 _TITLES = {
     "ate": "APE w.r.t. translation part (m)",
@@ -72,7 +73,7 @@ def write_zip(path: str | Path, result: Any, est_name: str | None = None) -> Non
         "est_name": est_name or estimate_name(rec),
         "label": f"{label_kind} ({rec['unit']})",
     }
-    stats = {k: rec[k] for k in ("rmse", "mean", "median", "std", "min", "max", "sse")}
+    stats = {k: rec[k] for k in STAT_KEYS}
     arrays: dict[str, np.ndarray] = {"error_array": np.asarray(result.value.errors, dtype=float)}
     if result.value.timestamps is not None:
         stamps = np.asarray(result.value.timestamps, dtype=float)

@@ -7,9 +7,10 @@ import io
 from typing import Any
 
 from vibench.errors import UnknownNameError
+from vibench.results.records import STAT_KEYS
 
 FLAT_COLUMNS = ("label", "metric", "quantity", "unit", "align", "pairs",
-                "rmse", "mean", "median", "std", "min", "max")
+                *(k for k in STAT_KEYS if k != "sse"))
 OUTPUT_FORMATS = ("table", "markdown", "latex", "csv", "json")
 SUFFIX_FORMATS = {".json": "json", ".csv": "csv", ".md": "markdown", ".markdown": "markdown",
                   ".tex": "latex", ".txt": "markdown"}
@@ -71,7 +72,7 @@ def to_latex(records: list[dict[str, Any]]) -> str:
 
 
 def to_csv(records: list[dict[str, Any]]) -> str:
-    from vibench.evaluation.records import FIELDS
+    from vibench.results.records import FIELDS
 
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=list(FIELDS), extrasaction="ignore", lineterminator="\n")
@@ -82,7 +83,7 @@ def to_csv(records: list[dict[str, Any]]) -> str:
 
 
 def render(records: list[dict[str, Any]], fmt: str) -> str:
-    from vibench.evaluation.records import to_json
+    from vibench.results.records import to_json
 
     if fmt == "json":
         return to_json(records)

@@ -1,7 +1,7 @@
 """``vibench report``: one self-contained HTML page for a runs tree, a bench folder or any folder
 of records (``results.json``, ``vibench eval --out``), with the estimates they scored.
 
-The page holds the tables of ``vibench table`` (:func:`vibench.tables.pivot`, its cell texts and
+The page holds the tables of ``vibench table`` (:func:`vibench.results.pivot`, its cell texts and
 best/worst marks, rendered as HTML) with the statistics of ``vibench table --ci 95 --average
 --baseline NAME`` where runs of several seeds share a cell: the 95 % bootstrap interval of each
 cell, the average over sequences, and per task a paired comparison with the single-modality
@@ -103,14 +103,14 @@ def _anchor(*parts: str) -> str:
 
 
 def table_html(table: Any, decimals: int = 3, higher_is_better: bool = False) -> str:
-    """A :class:`vibench.tables.Table` (methods as rows) as an HTML table, with the cell texts,
-    marks and caption of ``vibench table`` (best bold, worst italics; its bootstrap intervals and
+    """A :class:`vibench.results.Table` (methods as rows) as an HTML table, with the cell texts,
+    marks and caption of ``vibench table`` (best bold, worst italics; its t-intervals and
     average column when the table has them; † and ‡ on the method labels)."""
-    from vibench import tables
+    from vibench.results import formats as tables
 
     single = len(table.quantities) == 1
     avg = (lambda col: ' class="avg"' if col == table.average else "")
-    head = "".join(f"<th{avg(c)}>{_e(c if single else f'{c} {tables._quantity_header(table, q)}')}"
+    head = "".join(f"<th{avg(c)}>{_e(c if single else f'{c} {tables.quantity_header(table, q)}')}"
                    "</th>" for c, q in table.columns)
     better = "highest" if higher_is_better else "lowest"
     caption = f"{tables.describe(table)} Bold: best ({better}) per column; italics: worst."
@@ -118,7 +118,7 @@ def table_html(table: Any, decimals: int = 3, higher_is_better: bool = False) ->
            f"{head}</tr></thead><tbody>"]
     best, worst = tables.table_marks(table, decimals, higher_is_better)
     for row in table.row_labels:
-        cells = [f"<th>{_e(tables._method_label(table, row))}</th>"]
+        cells = [f"<th>{_e(tables.method_label(table, row))}</th>"]
         for col, q in table.columns:
             text = tables.cell_text(table.cell(row, col, q), table.aggregate, decimals, table.ci)
             key = (row, col, q)
@@ -131,20 +131,21 @@ def table_html(table: Any, decimals: int = 3, higher_is_better: bool = False) ->
 
 
 def comparison_html(comp: Any, decimals: int = 2) -> str:
-    """A :class:`vibench.tables.Comparison` as an HTML table, with the caption and cell texts of
-    ``vibench table --baseline`` (gain, its interval, "n.s." greyed, P(better), pairs)."""
-    from vibench import tables
+    """A :class:`vibench.results.Comparison` as an HTML table, with the caption and cell texts of
+    ``vibench table --baseline`` (gain, its interval, "n.s." greyed, exact p, wins, seeds, seeds
+    needed)."""
+    from vibench.results import comparison as tables
 
     qs = comp.table.quantities
     head = "".join(f"<th>{_e(('' if len(qs) == 1 else f'{q} ') + h)}</th>" for q in qs
-                   for h in (f"gain vs {comp.baseline}", "P(better)", "pairs"))
+                   for h in tables.comparison_headers(comp))
     out = [f'<p class="caption">{_e(tables.comparison_caption(comp))}</p><table><thead><tr>'
            f"<th>method</th>{head}</tr></thead><tbody>"]
     for m in comp.methods:
         cells = [f"<th>{_e(m)}</th>"]
         for q in qs:
             paired = comp.results[(m, q)]
-            ns = " ns" if paired.pairs and not paired.significant else ""
+            ns = " ns" if paired.seeds and not paired.significant else ""
             cells += [f'<td class="num{ns}">{_e(t)}</td>'
                       for t in tables.comparison_cells(comp, m, q, decimals)]
         out.append("<tr>" + "".join(cells) + "</tr>")
@@ -165,7 +166,7 @@ def _higher_is_better(metric: str) -> bool:
 
 
 def _records(folder: Path) -> list[dict[str, Any]]:
-    from vibench import tables
+    from vibench import results as tables
 
     try:
         return tables.collect_records([folder])
@@ -247,14 +248,14 @@ def _metrics_of(records: list[dict[str, Any]], wanted: Sequence[str] | None) -> 
         return present
     missing = [m for m in wanted if m not in present]
     if missing and not any(m in present for m in wanted):
-        from vibench.tables import NotInResultsError
+        from vibench.results import NotInResultsError
 
         raise NotInResultsError("metric", missing[0], present)
     return [m for m in wanted if m in present]
 
 
 def _check_baselines(records: list[dict[str, Any]], names: Sequence[str]) -> None:
-    from vibench.tables import NotInResultsError
+    from vibench.results import NotInResultsError
 
     methods = list(dict.fromkeys(str(r.get("method")) for r in records))
     for name in names:
@@ -270,7 +271,7 @@ def _is_method(label: str, name: str) -> bool:
 def _stats_table(records: list[dict[str, Any]], metric: str) -> Any:
     """The table of ``vibench table``; where a cell aggregates several runs, with the bootstrap
     intervals and (over two or more sequences) the average over sequences."""
-    from vibench import tables
+    from vibench import results as tables
 
     table = tables.pivot(records, "method", "sequence", metric)
     if not table.aggregated:
@@ -301,7 +302,7 @@ def _comparison(page: Page, table: Any, name: str, higher_is_better: bool) -> No
     """The paired comparison of the table's methods with ``name``, where the table has it and
     other methods; where no cell holds several runs, a note (one pair per sequence has no
     interval to speak of)."""
-    from vibench import tables
+    from vibench import results as tables
 
     labels = table.method_labels
     if not any(_is_method(m, name) for m in labels) or len(labels) < 2:

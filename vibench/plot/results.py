@@ -1,6 +1,6 @@
 """``vibench plot box`` and ``vibench plot robustness``: figures of result records.
 
-Records are read as ``vibench table`` reads them (:func:`vibench.tables.collect_records`); a
+Records are read as ``vibench table`` reads them (:func:`vibench.results.collect_records`); a
 record's value is its statistic ``stat`` (default: the metric's primary one, as in tables).
 Runs of one method (seeds) are grouped by the method name without its corruption suffix.
 """
@@ -30,7 +30,7 @@ def _value(rec: dict[str, Any], stat: str | None) -> float:
 def select(records: list[dict[str, Any]], metric: str, quantity: str | None) -> tuple[
         list[dict[str, Any]], list[tuple[str, str]]]:
     """The records of ``metric`` (and ``quantity``) and the (quantity, unit) pairs, in order."""
-    from vibench.tables import NotInResultsError
+    from vibench.results import NotInResultsError
 
     present = sorted({str(r.get("metric")) for r in records})
     chosen = [r for r in records if r.get("metric") == metric]
@@ -48,7 +48,7 @@ def select(records: list[dict[str, Any]], metric: str, quantity: str | None) -> 
 
 
 def load(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
-    from vibench.tables import collect_records
+    from vibench.results import collect_records
 
     return collect_records(paths)
 

@@ -99,7 +99,7 @@ def run_quickstart(out: Path, *, methods: list[str] | None = None, seed: int = 0
 
 def tables(records: list[dict[str, Any]], fmt: str = "markdown") -> str:
     """Paper-style tables of quickstart records, one per task and metric."""
-    from vibench import tables as tab
+    from vibench import results as tab
 
     parts = []
     for task, metrics in TABLES.items():

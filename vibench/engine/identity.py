@@ -11,7 +11,8 @@ given as an option (``init_visual=.../seed-3``, the baseline a fusion run starts
 without its seed folder: seed n of a fusion method starts from seed n of its baseline, and its
 seeds are still one configuration.
 
-Plain Python (json, hashlib): ``vibench.tables`` imports it to tell configurations apart.
+Plain Python (json, hashlib): :mod:`vibench.results.records` imports it to tell configurations
+apart, and :mod:`vibench.bench` to name run folders.
 """
 
 from __future__ import annotations
