@@ -47,6 +47,27 @@ def test_record_gates_writes_ssf_masks_and_mmtm_excitations(tiny, task):
     assert set(np.unique(mask)) <= {0.0, 1.0}
 
 
+def _relative_residual(traj, rel_path) -> float:
+    """Median distance between the relative translations of ``traj``'s poses (in frame a) and
+    those of a ``.relative.txt`` file, over its pairs."""
+    from scipy.spatial.transform import Rotation
+
+    from vibench.engine.predict import read_relative
+
+    t_ns, dp, _ = read_relative(rel_path)
+    stamps = traj.t_ns if traj.t_ns is not None else np.round(traj.t * 1e9).astype(np.int64)
+
+    def frame(t: np.ndarray) -> np.ndarray:
+        i = np.clip(np.searchsorted(stamps, t), 1, len(stamps) - 1)
+        return np.where(np.abs(stamps[i - 1] - t) <= np.abs(stamps[i] - t), i - 1, i)
+
+    a, b = frame(t_ns[:, 0]), frame(t_ns[:, 1])
+    assert np.abs(stamps[a] - t_ns[:, 0]).max() < 1_000_000  # the same frames, within 1 ms
+    rot = Rotation.from_quat(traj.q[a])
+    moved = rot.inv().apply(traj.xyz[b] - traj.xyz[a])
+    return float(np.median(np.linalg.norm(moved - dp, axis=1)))
+
+
 @pytest.mark.parametrize("method", ["apr-rpr-pgo", "mapnet-pgo"])
 def test_pgo_options_at_inference(tiny, method):
     d = run(tiny, method, "apr")
@@ -60,7 +81,19 @@ def test_pgo_options_at_inference(tiny, method):
     assert read_trajectory(d / "predictions" / "s2.tum").xyz.tolist() == with_pgo.xyz.tolist()
     res = runner.invoke(app, ["predict", str(d), "--set", "pgo=full", "--set", "pgo_sigma_rel_t=0.01"])
     assert res.exit_code == 0, res.output
-    assert (d / "predictions" / "set-pgo-full_pgo_sigma_rel_t-0.01" / "s2.tum").exists()
+    full = read_trajectory(d / "predictions" / "set-pgo-full_pgo_sigma_rel_t-0.01" / "s2.tum")
+    # the options change the poses: PGO moves them away from the network's absolute predictions,
+    # and a full graph with tight relative factors moves them differently than the window
+    assert len(full) == len(raw)
+    assert np.abs(with_pgo.xyz - raw.xyz).max() > 1e-6
+    assert np.abs(full.xyz - with_pgo.xyz).max() > 1e-6
+    rel = d / "predictions" / "s2.relative.txt"
+    if rel.exists():  # apr-rpr-pgo's relative head: the graph's relative factors
+        # PGO pulls the trajectory toward its relative factors: the tighter they are, the closer
+        # the poses' relative translations come to them (raw > window > full with sigma 0.01)
+        residual = {name: _relative_residual(traj, rel)
+                    for name, traj in (("raw", raw), ("window", with_pgo), ("full", full))}
+        assert residual["raw"] > residual["window"] > residual["full"], residual
     res = runner.invoke(app, ["predict", str(d), "--set", "pgo=fast"])
     assert res.exit_code == 1 and "pgo" in res.stderr and "Traceback" not in res.output
     res = runner.invoke(app, ["predict", str(d), "--set", "nosuch=1"])
@@ -90,6 +123,87 @@ def test_auxilearn_hypergradient_updates_the_auxiliary_network(tiny):
     state = opt.state_dict()
     assert set(state) == {"primary", "meta"}
     opt.load_state_dict(state)
+
+
+def test_auxilearn_hypergradient_is_the_implicit_gradient_of_the_auxiliary_loss():
+    """On a problem small enough to solve exactly -- a 2-D weight w trained on auxnet(three
+    quadratic losses) -- the meta gradient AuxiLearn writes into the auxiliary network is the
+    gradient of the auxiliary-set loss at the trained w, L_A(w*(phi)), found by finite
+    differences (scaled by 1 / hpo_lr, the Neumann series' step). Its sign decides whether the
+    meta step helps the main task at all."""
+    from types import SimpleNamespace
+
+    from torch import nn
+
+    from vibench.methods.auxilearn import AuxiLearn
+    from vibench.nn.fusion import MonoNonlinearAuxNet
+
+    torch.manual_seed(0)
+    gen = torch.Generator().manual_seed(1)
+
+    def targets(n, shift):
+        return {k: torch.randn(n, 2, generator=gen, dtype=torch.float64) + shift * j
+                for j, k in enumerate("tur")}
+
+    train_batch, aux_batch = targets(16, 0.7), targets(8, 0.7)
+    aux_batch["t"] = aux_batch["t"] + torch.tensor([0.5, -0.3], dtype=torch.float64)
+
+    class Toy(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.w = nn.Parameter(torch.zeros(2, dtype=torch.float64))
+            self.auxnet = MonoNonlinearAuxNet(3).double()
+
+    def sample_losses(model, batch):  # (B, 3): main, and the two auxiliary losses
+        return torch.stack([((model.w - batch[k]) ** 2).sum(1) for k in "tur"], dim=1)
+
+    model = Toy()
+    model.auxnet.clamp()  # the meta step clamps; start where clamping changes nothing
+
+    def solve():  # w* = argmin_w L_T(w, phi), by Newton's method (L_T is strictly convex)
+        for _ in range(30):
+            w = model.w.detach().clone().requires_grad_(True)
+            with torch.no_grad():
+                model.w.copy_(w)
+
+            def loss_of(x):
+                return model.auxnet(torch.stack([((x - train_batch[k]) ** 2).sum(1)
+                                                 for k in "tur"], dim=1))
+            grad = torch.autograd.functional.jacobian(loss_of, w)
+            hess = torch.autograd.functional.hessian(loss_of, w)
+            with torch.no_grad():
+                model.w -= torch.linalg.solve(hess, grad)
+
+    def aux_loss():
+        solve()
+        with torch.no_grad():
+            return float(sample_losses(model, aux_batch)[:, 0].mean())
+
+    phi = list(model.auxnet.parameters())
+    fd = []
+    eps = 1e-5
+    for param in phi:
+        flat = param.data.view(-1)
+        for i in range(flat.numel()):
+            keep = float(flat[i])
+            flat[i] = keep + eps
+            up = aux_loss()
+            flat[i] = keep - eps
+            down = aux_loss()
+            flat[i] = keep
+            fd.append((up - down) / (2 * eps))
+    fd = torch.tensor(fd, dtype=torch.float64)
+    solve()
+    hpo_lr = 0.05
+    fake = SimpleNamespace(sample_losses=sample_losses, opts={"hpo_lr": hpo_lr, "neumann": 400})
+    meta = torch.optim.SGD(phi, lr=0.0)  # a zero step: the gradient stays for the test to read
+    norm = AuxiLearn.hypergrad_step(fake, model, train_batch, aux_batch, meta)
+    got = torch.cat([p.grad.reshape(-1) for p in phi])
+    assert norm < 25.0  # not clipped, so its scale is the hypergradient's
+    assert float(fd.norm()) > 1e-3  # phi matters for the auxiliary loss here
+    cosine = float(got @ fd / (got.norm() * fd.norm()))
+    assert cosine > 0.999, cosine
+    assert torch.allclose(got * hpo_lr, fd, rtol=0.02, atol=1e-6 * float(fd.abs().max()) + 1e-9)
 
 
 def test_fusion_bad_input(tiny):

@@ -171,13 +171,13 @@ def tiny_imu(tmp_path, monkeypatch):
     return tmp_path
 
 
-def _trained_model(tiny, method, task, *sets):
+def _trained_model(tiny, method, task, *sets, out=None):
     from vibench.data import samples
     from vibench.engine import checkpoint as ckpt
     from vibench.engine.session import session_from_run
     from vibench.engine.train import image_channels
 
-    d = run(tiny, method, task, "max_batches=20", *sets, out=f"{method}-{task}")
+    d = run(tiny, method, task, "max_batches=20", *sets, out=out or f"{method}-{task}")
     session, cfg = session_from_run(d)
     stats = samples.NormStats.from_dict(cfg["stats"])
     spec = session.sample_spec
@@ -226,7 +226,39 @@ def test_mmtm_excitations_vary_over_a_sequence(tiny_imu):
 
 
 @pytest.mark.parametrize("task", ["apr", "rpr"])
-def test_bnn_variances_are_learned_at_the_scale_of_the_errors(tiny, task):
+def test_the_bnn_per_sample_head_ranks_the_errors_a_constant_cannot(tiny, task):
+    """What the per-sample head adds over the running error variance and its calibration: the
+    variance it writes for each sample ranks that sample's squared error (Spearman rho, every
+    axis; 0.51-0.94 measured over seeds 0-2 and both tasks), where the head without its fit
+    gives one constant variance (rho is then noise around 0)."""
+    from scipy.stats import spearmanr
+
+    def rho_and_spread(fit):
+        method, model, batch, _ = _trained_model(tiny, "bnn", task, "var_temper=false",
+                                                 f"var_fit={fit}", out=f"fit-{fit}")
+        with torch.no_grad():
+            out = method.predict(model, batch)
+        if task == "apr":
+            m = batch["images"].shape[1] // 2
+            sq, var = (out["p"] - batch["p"][:, m]) ** 2, out["var_p"]
+        else:
+            m = (batch["images"].shape[1] - 1) // 2
+            sq, var = (out["dp"] - batch["dp"][:, m]) ** 2, out["var_dp"]
+        rho = [spearmanr(var[:, k], sq[:, k]).statistic for k in range(3)]
+        return np.array(rho), float((var.std(0) / var.mean(0)).max())
+
+    rho, spread = rho_and_spread("true")
+    assert rho.min() > 0.3 and rho.mean() > 0.5, rho
+    assert spread > 0.1  # per-sample, not one number
+    _, flat = rho_and_spread("false")
+    assert flat < 1e-3  # without the fit the head's variance is (nearly) one constant
+
+
+@pytest.mark.parametrize("task", ["apr", "rpr"])
+def test_bnn_variance_file_is_calibrated_to_the_scale_of_the_errors(tiny, task):
+    """The written ``.variance.txt`` is in the errors' units (m², or m² of Δp) and at their
+    scale -- which the running error variance and the calibration on validation give it by
+    construction: a check of the file and its units, not of the per-sample head (above)."""
     from vibench.trajectory import read_trajectory
 
     d = run(tiny, "bnn", task, "max_batches=6")
