@@ -88,7 +88,7 @@ def test_pgo_options_at_inference(tiny, method):
     assert np.abs(with_pgo.xyz - raw.xyz).max() > 1e-6
     assert np.abs(full.xyz - with_pgo.xyz).max() > 1e-6
     rel = d / "predictions" / "s2.relative.txt"
-    if rel.exists():  # apr-rpr-pgo's relative head: the graph's relative factors
+    if method == "apr-rpr-pgo":  # its relative head: the graph's relative factors
         # PGO pulls the trajectory toward its relative factors: the tighter they are, the closer
         # the poses' relative translations come to them (raw > window > full with sigma 0.01)
         residual = {name: _relative_residual(traj, rel)
