@@ -95,14 +95,13 @@ def compare_one(table: Table, method: str, baseline: str, quantity: str, *,
     places = [o for o in table.other_labels
               if table.method_cell(method, o, quantity).n
               and table.method_cell(baseline, o, quantity).n]
-    m = per_seed([table.method_cell(method, o, quantity) for o in places]) if places else None
-    b = per_seed([table.method_cell(baseline, o, quantity) for o in places]) if places else None
+    m = per_seed([table.method_cell(method, o, quantity) for o in places]) or {}
+    b = per_seed([table.method_cell(baseline, o, quantity) for o in places]) or {}
     if paired(table, method, baseline):
-        common = sorted(set(m or {}) & set(b or {}), key=str)
-        return stats.paired_gain([m[s] for s in common] if m else [],
-                                 [b[s] for s in common] if b else [],
+        common = sorted(set(m) & set(b), key=str)
+        return stats.paired_gain([m[s] for s in common], [b[s] for s in common],
                                  higher_is_better=higher_is_better, level=level)
-    return stats.unpaired_gain(list((m or {}).values()), list((b or {}).values()),
+    return stats.unpaired_gain(list(m.values()), list(b.values()),
                                higher_is_better=higher_is_better, level=level)
 
 

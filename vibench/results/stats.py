@@ -171,11 +171,6 @@ class Gain:
         p = self.p if math.isnan(self.p_adjusted) else self.p_adjusted
         return math.isfinite(p) and p < self.alpha
 
-    @property
-    def pairs(self) -> int:
-        """Seeds compared (paired), or the smaller of the two seed counts (unpaired)."""
-        return min(self.seeds, self.baseline_seeds)
-
 
 def _empty(design: str, level: float, seeds: int = 0, baseline_seeds: int = 0) -> Gain:
     nan = math.nan
