@@ -16,6 +16,7 @@ numpy, scipy and pandas only, each imported where needed; never torch.
 """
 
 from vibench.results.comparison import Comparison, compare, render_comparison
+from vibench.results.formats import FORMATS, describe, format_for, render
 from vibench.results.records import (
     NotInResultsError,
     collect_records,
@@ -23,7 +24,6 @@ from vibench.results.records import (
     find_record_files,
     load_records,
 )
-from vibench.results.formats import FORMATS, describe, format_for, render
 from vibench.results.table import Cell, Table, pivot
 
 __all__ = [

@@ -17,8 +17,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from vibench.errors import VibenchError
+from vibench.results.formats import (
+    latex_escape,
+    md_escape,
+    md_row,
+    metric_header,
+    number_text,
+)
 from vibench.results.records import MISSING, NotInResultsError
-from vibench.results.formats import latex_escape, md_escape, md_row, metric_header, number_text
 from vibench.results.table import Cell, Table
 
 NOT_SIGNIFICANT = "n.s."

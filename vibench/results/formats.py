@@ -363,7 +363,8 @@ def to_csv(table: Table) -> str:
     """
     frame = table.frame()
     if table.aggregated or table.ci is not None:
-        fields = _CSV_FIELDS[table.aggregate] + (("ci_low", "ci_high") if table.ci is not None else ())
+        bounds = ("ci_low", "ci_high") if table.ci is not None else ()
+        fields = _CSV_FIELDS[table.aggregate] + bounds
         picked = frame.loc[:, [(c, q, f) for c, q in table.columns for f in fields]]
         picked.columns = ["/".join(map(str, key)) for key in picked.columns]
     else:

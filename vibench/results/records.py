@@ -17,8 +17,8 @@ This is the one format every consumer reads: ``vibench eval --format json`` prin
 ``metric``         metric name, e.g. ``ate``
 ``quantity``       ``translation`` | ``rotation`` | ``position`` | ``orientation`` | ...
 ``unit``           ``m``, ``deg``, ``%``, ``deg/100m``
-``primary_stat``   the statistic the metric reports by default (``rmse`` for ate, ``median`` for med)
-``align``          alignment mode used (``none``, ``origin``, ``se3``, ``sim3``, ``scale``, ``posyaw``)
+``primary_stat``   the statistic the metric reports by default (``rmse``: ate; ``median``: med)
+``align``          alignment used (``none``, ``origin``, ``se3``, ``sim3``, ``scale``, ``posyaw``)
 ``align_frames``   number of first matched pairs the alignment used, ``null`` for all
 ``scale``          scale factor of the alignment (1.0 unless sim3/scale)
 ``pairs``          number of associated pose pairs

@@ -322,4 +322,4 @@ def adjust(results: Mapping[Any, Gain]) -> dict[Any, Gain]:
     """The results with Holm-adjusted p-values over all of them (one family)."""
     keys = list(results)
     adjusted = holm([results[k].p for k in keys])
-    return {k: replace(results[k], p_adjusted=a) for k, a in zip(keys, adjusted)}
+    return {k: replace(results[k], p_adjusted=a) for k, a in zip(keys, adjusted, strict=True)}

@@ -99,7 +99,7 @@ class Cell:
         if len(self.seeds) != len(self.values) or any(s is None for s in self.seeds):
             return None
         out: dict[Any, list[float]] = {}
-        for seed, value in zip(self.seeds, self.values):
+        for seed, value in zip(self.seeds, self.values, strict=True):
             out.setdefault(seed, []).append(value)
         return {k: pystats.fmean(v) for k, v in out.items()}
 
@@ -227,7 +227,8 @@ def pivot(
     Methods are compared along the *method axis*: the columns when ``cols`` is ``method`` (or
     ``label``/``estimate``) and ``rows`` is not, else the rows. A method whose records come from
     several configurations (runs with different resolved settings, see
-    :func:`collect_records`) or corruptions gets one label per configuration (:func:`label_configurations`),
+    :func:`collect_records`) or corruptions gets one label per configuration
+    (:func:`label_configurations`),
     never one averaged row. ``ci`` (a level in percent) adds t-intervals of the mean to the cells;
     ``average`` adds the average over the other axis (per seed, then over seeds).
     """
@@ -321,7 +322,8 @@ def label_configurations(records: list[dict[str, Any]], other: str) -> list[dict
     cells: dict[tuple[str, str, str], set[Any]] = {}
     for rec in records:
         method = str(rec.get("method"))
-        variants.setdefault(method, {}).setdefault(rec.get("config"), rec.get("config_values") or {})
+        values = rec.get("config_values") or {}
+        variants.setdefault(method, {}).setdefault(rec.get("config"), values)
         cell = (method, _label(rec.get(other)), str(rec.get("quantity")))
         cells.setdefault(cell, set()).add(rec.get("config"))
     collide = {m for (m, _, _), configs in cells.items() if len(configs) > 1}
@@ -375,8 +377,8 @@ def _add_average(
     methods, others = (row_labels, col_labels) if axis == "rows" else (col_labels, row_labels)
     for m in methods:
         for q in quantities:
-            key = (lambda o: (m, o, q)) if axis == "rows" else (lambda o: (o, m, q))
-            line = [cells.get(key(o), Cell(())) for o in others if (key(o) in cells)]
+            keys = {o: (m, o, q) if axis == "rows" else (o, m, q) for o in others}
+            line = [cells[keys[o]] for o in others if keys[o] in cells]
             if len(line) != len(others) or any(c.n == 0 for c in line):
                 continue
             per_seed = [c.by_seed() for c in line]
@@ -388,7 +390,7 @@ def _add_average(
                 seeds: tuple[Any, ...] = tuple(order)
             else:
                 values, seeds = (pystats.fmean(c.mean for c in line),), ()
-            cells[key(label)] = Cell(values, seeds)
+            cells[(m, label, q) if axis == "rows" else (label, m, q)] = Cell(values, seeds)
     if axis == "rows":
         columns = columns + [(label, q) for q in quantities]
     else:
