@@ -322,14 +322,16 @@ MAIN_METRIC = {"apr": ("med", "median"), "rpr": ("rel", "median")}
 
 def seed_advice(records: list[dict[str, Any]], min_gain: float | None = None,
                 level: float = 95.0) -> list[SeedAdvice]:
-    """For each task's main metric (:data:`MAIN_METRIC`), every method against each method its
-    runs started from (a fusion method against its baselines), per quantity: the comparison of
-    :func:`compare` with its seeds needed. Tasks or metrics the records lack are skipped."""
+    """For each task's main metric (:data:`MAIN_METRIC`) on the clean test split, every method
+    against each method its runs started from (a fusion method against its baselines), per
+    quantity: the comparison of :func:`compare` with its seeds needed. Tasks or metrics the
+    records lack are skipped."""
     from vibench.results.table import pivot
 
     out: list[SeedAdvice] = []
     for task, (metric, stat) in MAIN_METRIC.items():
-        recs = [r for r in records if r.get("task") == task and r.get("metric") == metric]
+        recs = [r for r in records if r.get("task") == task and r.get("metric") == metric
+                and not r.get("corruption")]  # the clean test split: what the runs were for
         if not recs:
             continue
         table = pivot(recs, metric=metric, stat=stat, average=True)
