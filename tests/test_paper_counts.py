@@ -1,5 +1,5 @@
 """Every method's total parameter count in the ``paper`` preset, beside the paper's appendix value;
-docs/architecture.md lists both and explains each difference (it is not hidden by testing only
+docs/parameter-counts.md lists both and explains each difference (it is not hidden by testing only
 differences between variants)."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from vibench.engine.config import resolve  # noqa: E402
 from vibench.nn.backbones import count_parameters  # noqa: E402
 from vibench.registry import methods  # noqa: E402
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
+DOC = Path(__file__).resolve().parents[1] / "docs" / "parameter-counts.md"
 
 #: (method, task, --set) -> (vibench in the paper preset, the paper's table_no_of_params value)
 COUNTS = {
@@ -61,7 +61,7 @@ def test_paper_preset_count_beside_the_papers(key):
     assert paper_preset_count(name, task, sets) == ours
     label = f"{name} (FFF)" if name == "mmtm" else name
     row = f"| {label} | {task} | {ours:,} | {paper:,} | {ours - paper:,} |"
-    assert row in DOC.read_text(), f"docs/architecture.md lacks the row {row}"
+    assert row in DOC.read_text(), f"docs/parameter-counts.md lacks the row {row}"
 
 
 #: the fusion methods and their tasks
