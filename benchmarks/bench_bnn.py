@@ -78,7 +78,7 @@ def validation_errors(run: Path, passes: list[int]) -> tuple[np.ndarray, dict[in
 
     from vibench import geometry
     from vibench.engine import checkpoint as ckpt
-    from vibench.engine.predict import _collect
+    from vibench.engine.predict import collect_outputs
     from vibench.engine.session import pick_device, session_from_run
     from vibench.engine.train import build_training_data, image_channels
 
@@ -95,7 +95,7 @@ def validation_errors(run: Path, passes: list[int]) -> tuple[np.ndarray, dict[in
             session.method = type(original)(original.task, {**original.opts, "mc_samples": n})
             session.method.context = original.context
             with torch.no_grad():
-                pred = _collect(session, model, ds, device, record_gates=False)
+                pred = collect_outputs(session, model, ds, device, record_gates=False)
             t = pred["t_ns"].astype(np.int64)
             key = "var_p" if session.task == "apr" else "var_dp"
             keep = slice(None) if session.task == "apr" else t[:, 0] != t[:, 1]

@@ -86,7 +86,7 @@ def features(run: Path, samples: int, names: list[str]) -> dict[str, tuple]:
 def evaluate(data: dict[str, tuple], family: list[str], weight: float) -> dict[str, float]:
     import torch
 
-    from vibench.methods.fusion import rank_correlation
+    from vibench.methods.bnn import rank_correlation
     from vibench.nn.heads import VarianceHead, fit_log_variance, gaussian_nll
 
     err_var, l2 = data["err_var"]

@@ -12,7 +12,7 @@ samples), this measures:
   under ``torch.utils.flop_counter.FlopCounterMode``, divided by the batch size; and the forward
   alone (``method.predict``);
 - training samples/s of the engine's loop: batches from the engine's loader
-  (``vibench.engine.train._loader``), each through ``vibench.engine.step.train_step`` -- the call
+  (``vibench.engine.train.epoch_loader``), each through ``vibench.engine.step.train_step`` -- the call
   ``vibench train`` makes -- timed from asking the loader for the batch to the end of the step;
   warm-up steps excluded; variants measured round-robin (one step of each in turn), so that a
   change in the machine's load hits all of them alike; the rate is the median step's;
@@ -55,7 +55,7 @@ from torch.utils.flop_counter import FlopCounterMode
 from vibench.engine import step as engine_step
 from vibench.engine.loop import image_channels
 from vibench.engine.session import RunRequest, open_session
-from vibench.engine.train import _loader, build_training_data, validate
+from vibench.engine.train import epoch_loader, build_training_data, validate
 from vibench.nn.backbones import MaxPool2d
 
 DEFAULT_METHODS = "posenet,flownet,imunet,mmtm:apr"
@@ -108,7 +108,7 @@ class Setup:
         return engine_step.prepare_model(net, torch.device("cpu"), memory_format)
 
     def loader(self, batch_size: int, epoch: int) -> Any:
-        return _loader(self.train_set, batch_size, shuffle=True, seed=0, epoch=epoch, workers=0,
+        return epoch_loader(self.train_set, batch_size, shuffle=True, seed=0, epoch=epoch, workers=0,
                        pin=False, samples=self.samples_per_epoch)
 
 
@@ -253,7 +253,7 @@ def prediction(setup: Setup, val_samples: int, reps: int = 3) -> dict[str, float
     net = setup.model(engine_step.MEMORY_FORMAT).eval()
     device = torch.device("cpu")
     batches = [engine_step.prepare_batch(b, device, engine_step.MEMORY_FORMAT)
-               for b in _loader(subset, setup.eval_batch_size, shuffle=False, seed=0, epoch=0,
+               for b in epoch_loader(subset, setup.eval_batch_size, shuffle=False, seed=0, epoch=0,
                                 workers=0, pin=False)]
     n = len(subset)
     out: dict[str, list[float]] = {"no_grad": [], "inference_mode": [], "validate": []}

@@ -13,6 +13,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from conftest import TINY_SETS  # noqa: E402
+
 from vibench.engine.session import RunRequest  # noqa: E402
 from vibench.engine.train import train  # noqa: E402
 from vibench.errors import VibenchError  # noqa: E402
@@ -96,8 +97,7 @@ def check_dropout_variance_is_positive_repeatable_and_zero_without_dropout(d, ta
 
 
 def test_variance_scale_fitted_on_validation_has_the_least_nll():
-    from vibench.methods.fusion import gaussian_nll
-    from vibench.nn.heads import VarianceHead
+    from vibench.nn.heads import VarianceHead, gaussian_nll
 
     gen = torch.Generator().manual_seed(0)
     var = torch.rand(500, 3, generator=gen) + 0.1
@@ -120,8 +120,7 @@ def test_the_temperature_fitted_on_held_out_errors_undoes_an_overspread_log_vari
     """A head whose log-variances spread twice as wide as the errors' (the true variance is
     ``v ** 0.5`` up to a scale) is calibrated by a temperature near 0.5, which beats any plain
     scale on new samples; on a well-spread head the temperature stays near 1."""
-    from vibench.methods.fusion import gaussian_nll
-    from vibench.nn.heads import VarianceHead
+    from vibench.nn.heads import VarianceHead, gaussian_nll
 
     gen = torch.Generator().manual_seed(4)
     log_v = 3.0 * torch.randn(4000, 3, generator=gen) - 6.0  # the head's (too wide) log-variances
@@ -148,7 +147,7 @@ def test_the_temperature_fitted_on_held_out_errors_undoes_an_overspread_log_vari
 def test_rank_correlation_is_spearmans():
     from scipy.stats import spearmanr
 
-    from vibench.methods.fusion import rank_correlation
+    from vibench.methods.bnn import rank_correlation
 
     gen = torch.Generator().manual_seed(1)
     a = torch.rand(200, generator=gen)
@@ -200,14 +199,15 @@ def test_calibration_off_keeps_the_scale_at_one(tiny):
                                             "var_fit_corrupt_weight=-0.5"),
                                            ({"var_fit_corrupt": "rain"}, "rain")])
 def test_bad_uncertainty_options_are_refused(sets, message):
-    from vibench.methods.fusion import BNN
+    from vibench.methods.bnn import BNN
 
     with pytest.raises(VibenchError, match=message):
         BNN("apr", sets)
 
 
 def test_the_log_variance_head_trains_at_its_own_rate():
-    from vibench.methods.fusion import BNN, FusionModel
+    from vibench.methods.bnn import BNN
+    from vibench.methods.fusion import FusionModel
     from vibench.methods.fusion_net import VIFusionNet
 
     method = BNN("rpr", {"var_lr_mult": 7.0, "head_lr_mult": 2.0})
@@ -222,8 +222,7 @@ def test_the_log_variance_head_trains_at_its_own_rate():
 def test_fit_log_variance_recovers_a_variance_that_depends_on_the_features():
     from scipy.stats import spearmanr
 
-    from vibench.methods.fusion import gaussian_nll
-    from vibench.nn.heads import VarianceHead, fit_log_variance
+    from vibench.nn.heads import VarianceHead, fit_log_variance, gaussian_nll
 
     gen = torch.Generator().manual_seed(3)
     x = torch.randn(2000, 6, generator=gen) * torch.tensor([1.0, 3.0, 0.1, 1.0, 1.0, 1.0]) + 5.0
@@ -247,7 +246,7 @@ def test_fit_log_variance_recovers_a_variance_that_depends_on_the_features():
 
 
 def test_the_head_is_fitted_after_every_epoch_and_changes_only_the_variance(tiny):
-    from vibench.methods.fusion import BNN
+    from vibench.methods.bnn import BNN
 
     assert BNN.options["var_fit"] and not BNN.presets["paper"]["var_fit"]
     # the tiny dataset's default preset is `paper`, whose bnn has no fit: ask for it
@@ -274,7 +273,7 @@ def test_the_head_is_fitted_after_every_epoch_and_changes_only_the_variance(tiny
 def test_without_attenuation_the_mean_trains_on_the_fusion_loss_and_the_variance_apart(attenuate):
     from types import SimpleNamespace
 
-    from vibench.methods.fusion import BNN
+    from vibench.methods.bnn import BNN
     from vibench.nn.heads import VarianceHead
 
     method = BNN("rpr", {"attenuate": attenuate})
@@ -304,7 +303,7 @@ def test_without_attenuation_the_mean_trains_on_the_fusion_loss_and_the_variance
 def test_corrupted_fit_samples_are_the_corruptions_of_their_uint8_images():
     from vibench.data.corruptions import Corruption
     from vibench.data.samples import NormStats
-    from vibench.methods.fusion import corrupt_images
+    from vibench.methods.bnn import corrupt_images
 
     stats = NormStats(image_mean=(0.4,), image_std=(0.2,))
     gen = np.random.default_rng(0)
@@ -323,7 +322,7 @@ def test_corrupted_fit_samples_are_the_corruptions_of_their_uint8_images():
 
 
 def test_the_head_fitted_on_corrupted_copies_too(tiny):
-    from vibench.methods.fusion import BNN
+    from vibench.methods.bnn import BNN
 
     assert BNN.options["var_fit_corrupt"] == "salt-pepper,occlusion"  # the default fits on both
     plain = "var_temper=false"  # tiny data's validation may fit a temperature of 0: a constant

@@ -127,7 +127,7 @@ def test_malformed_values_name_file_and_field(tmp_path, body, message):
 
 def test_a_folder_or_a_binary_file_as_the_datasets_file(tmp_path):
     (tmp_path / "dir.yaml").mkdir()
-    with pytest.raises(InputFileError, match=r"dir.yaml: is a folder; --datasets"):
+    with pytest.raises(InputFileError, match=r"dir.yaml: is a folder; `datasets`"):
         load_registry(tmp_path / "dir.yaml")
     (tmp_path / "bin.yaml").write_bytes(bytes(range(256)) * 4)
     with pytest.raises(InputFileError, match=r"bin.yaml: not a text file"):

@@ -113,11 +113,11 @@ def test_gradient_matches_finite_differences():
     """The assembled ``Jᵀ r`` (with the rotation dependence of the relative translation) equals
     the numerical gradient of the cost on the manifold."""
     _, _, ap, aq, pairs, dp, dq = small_graph(seed=5)
-    pr = pgo._prepare(ap, aq, pairs, dp, dq, 0.5, 0.1, 0.05, 0.03, None, None, None)
+    pr = pgo.problem.prepare(ap, aq, pairs, dp, dq, 0.5, 0.1, 0.05, 0.03, None, None, None)
     x_p, x_q = noisy(ap, aq, np.random.default_rng(2), 0.1, 0.1)
-    _, cache = pgo._residuals(pr, x_p, x_q)
-    st = pgo._structure(pr, True, 4)
-    _, g = pgo._normal_equations(pr, cache, st, True)
+    _, cache = pgo.solver.residuals(pr, x_p, x_q)
+    st = pgo.solver.structure(pr, True, 4)
+    _, g = pgo.solver.normal_equations(pr, cache, st, True)
     eps = 1e-6
     num = np.zeros(6 * len(ap))
     for k in range(6 * len(ap)):
@@ -131,7 +131,7 @@ def test_gradient_matches_finite_differences():
                 d = np.zeros(3)
                 d[c - 3] = s
                 qq[node] = geometry.mul(qq[node], pgo.so3_exp(d))
-            costs.append(pgo._residuals(pr, pp, qq)[0])
+            costs.append(pgo.solver.residuals(pr, pp, qq)[0])
         num[k] = (costs[0] - costs[1]) / (2 * eps)
     np.testing.assert_allclose(g, num, rtol=1e-6, atol=1e-5)
 
@@ -216,8 +216,8 @@ def test_no_unary_factor_holds_the_first_node():
 def test_sparse_solver_agrees_with_banded(monkeypatch):
     _, _, ap, aq, pairs, dp, dq = small_graph(seed=9, n=30, extra=((0, 29), (3, 20), (25, 2)))
     banded = pgo.optimize(ap, aq, pairs, dp, dq, **TIGHT)
-    monkeypatch.setattr(pgo, "_MAX_BANDED_GAP", 0)
-    monkeypatch.setattr(pgo, "_MAX_BANDED_ENTRIES", 0)
+    monkeypatch.setattr(pgo.solver, "MAX_BANDED_GAP", 0)
+    monkeypatch.setattr(pgo.solver, "MAX_BANDED_ENTRIES", 0)
     sparse = pgo.optimize(ap, aq, pairs, dp, dq, **TIGHT)
     np.testing.assert_allclose(sparse.p, banded.p, atol=1e-9)
     assert geometry.angle_between(sparse.q, banded.q).max() < 1e-9

@@ -244,9 +244,9 @@ def test_centred_window_is_the_imunet_reference_window():
     # label pair (idx+95, idx+105), frames on the 200 Hz IMU grid 10 samples apart
     imu_t = T0 + IMU_PERIOD * np.arange(2000, dtype=np.int64)
     idx = np.arange(0, 1700, 10)
-    starts = S.window_starts(imu_t, imu_t[idx + 95], imu_t[idx + 105])
+    starts = S.imu_window_starts(imu_t, imu_t[idx + 95], imu_t[idx + 105])
     np.testing.assert_array_equal(starts, idx + 1)
-    causal = S.window_starts(imu_t, imu_t[idx + 95], imu_t[idx + 105], mode="causal")
+    causal = S.imu_window_starts(imu_t, imu_t[idx + 95], imu_t[idx + 105], mode="causal")
     np.testing.assert_array_equal(causal, idx + 105 - 199)
     # at the end of the stream indices are clamped to the last sample and marked invalid
     got, valid = S.window_indices(1900, 200, 2000)

@@ -347,7 +347,7 @@ def test_render_and_format_for() -> None:
     assert formats.format_for("out/t.TEX") == "latex"
     assert formats.format_for("t.md") == "markdown"
     assert formats.format_for("t.csv") == "csv"
-    with pytest.raises(VibenchError, match="pass --format"):
+    with pytest.raises(VibenchError, match=r"name the format \(`fmt`\)"):
         formats.format_for("t.txt")
     table = tab.pivot([record("A", "S", "translation", 0.1)])
     with pytest.raises(UnknownNameError, match="did you mean 'latex'"):
@@ -479,7 +479,7 @@ def test_cli_out_file_format_from_suffix(cli: Any, results_file: Path, tmp_path:
         (["--aggregate", "mean_std"], "did you mean 'mean-std'?"),
         (["--stat", "avg"], "unknown statistic 'avg'"),
         (["--decimals", "-1"], "--decimals must be 0 or more"),
-        (["--out", "table.txt"], "pass --format"),
+        (["--out", "table.txt"], "name the format (--format)"),
     ],
 )
 def test_cli_bad_input_is_one_line(
@@ -601,7 +601,7 @@ def test_only_filters_records(records: list[dict[str, Any]]) -> None:
         record_files.filter_records(records, ["method=C"])
     with pytest.raises(UnknownNameError, match="no records have field 'tsak'"):
         record_files.filter_records(records, ["tsak=apr"])
-    with pytest.raises(VibenchError, match="--only expects FIELD=VALUE"):
+    with pytest.raises(VibenchError, match="`only` expects FIELD=VALUE"):
         record_files.filter_records(records, ["method"])
 
 

@@ -13,7 +13,7 @@ from conftest import TINY_SETS  # noqa: E402
 from vibench.engine import step as engine_step  # noqa: E402
 from vibench.engine.loop import image_channels  # noqa: E402
 from vibench.engine.session import RunRequest, open_session  # noqa: E402
-from vibench.engine.train import _loader, build_training_data, train  # noqa: E402
+from vibench.engine.train import epoch_loader, build_training_data, train  # noqa: E402
 from vibench.errors import UnknownNameError, VibenchError  # noqa: E402
 
 CPU = torch.device("cpu")
@@ -24,7 +24,7 @@ def _setup(method: str, task: str | None = None):
                      evaluate=False)
     session = open_session(req)
     train_set, _, stats = build_training_data(session)
-    batch = next(iter(_loader(train_set, 4, shuffle=True, seed=0, epoch=0, workers=0, pin=False)))
+    batch = next(iter(epoch_loader(train_set, 4, shuffle=True, seed=0, epoch=0, workers=0, pin=False)))
     return session, stats, image_channels(train_set), batch
 
 

@@ -165,7 +165,7 @@ def test_duplicates_are_kept_by_default_with_one_warning(tmp_path):
         traj = read_trajectory(path)
     assert [str(w.message) for w in caught] == [
         f"{path}: 2 pose(s) repeat the previous pose's timestamp; kept every pose, as evo does "
-        "(--duplicates first keeps the first of each, --duplicates error refuses)"]
+        "(`duplicates=first` keeps the first of each, `duplicates=error` refuses)"]
     assert traj.t.tolist() == [1.0, 1.0, 2.0, 2.0, 3.0]
     assert traj.xyz[:, 0].tolist() == [0.0, 5.0, 1.0, 2.0, 3.0]
 
@@ -304,7 +304,7 @@ def test_association_is_one_to_one(tmp_path):
     "1403636580.8385551 0 0 0 0 0 0 1\n# mid\n1403636580.8885551 1 0 0 0 0 0 1",
 ])
 def test_exact_nanoseconds_from_decimal_seconds(tmp_path, body):
-    from vibench.trajectory import _exact_ns
+    from vibench.trajectory.readers import _exact_ns
 
     path = tmp_path / "x.tum"
     path.write_bytes(body.encode())

@@ -104,9 +104,27 @@ class DatasetLoader(ABC):
 
     def prepare(self, progress: Any = None) -> None:
         """Make the data available, or raise a clear error saying how (synthetic data generates)."""
-        from vibench.data.presence import require_present
+        self.require_present()
 
-        require_present(self)
+    def require_present(self) -> None:
+        """Raise :class:`~vibench.errors.DatasetMissingError` unless every sequence of the config is
+        on disk; the message says where vibench looked and how to point it elsewhere."""
+        from vibench.errors import DatasetMissingError
+
+        cfg = self.config
+        missing = [s for s in cfg.sequences if not self.is_present(s)]
+        if not missing:
+            return
+        if not cfg.root.exists():
+            where = f"its root {cfg.root} does not exist"
+        else:
+            where = (f"{len(missing)} of {len(cfg.sequences)} sequences are missing under {cfg.root} "
+                     f"(e.g. {missing[0]} -> {self.groundtruth_file(missing[0])})")
+        raise DatasetMissingError(
+            f"dataset '{cfg.name}' is not on disk: {where}. Put it there, or set VIBENCH_DATA "
+            f"(vibench looks in $VIBENCH_DATA/{cfg.name}) or give another data root. "
+            f"Source: {cfg.source or 'see README'}. The 'synthetic' dataset needs no download."
+        )
 
 
 # ----------------------------------------------------------------------------- training methods

@@ -3,6 +3,11 @@
 Anything the user can fix (a bad file, an unknown name, an impossible alignment) raises a
 :class:`VibenchError`. The command line prints its message as one line on stderr and exits with a
 non-zero status; it never shows a traceback for these.
+
+Messages speak the library's language, not the command line's: a setting is named as the library
+calls it, in backticks (`lr`, `duplicates=first`), and an engine or method option as
+"option `name`". The command line renders each as the flag of the running command
+(:func:`vibench.cli._common.cli_text`: ``--lr``, ``--duplicates first``, ``--set name``).
 """
 
 from __future__ import annotations
@@ -45,3 +50,7 @@ class OutputFileError(VibenchError):
     def __init__(self, path: str | Path, message: str) -> None:
         self.path = str(path)
         super().__init__(f"{self.path}: {message}")
+
+
+class DatasetMissingError(VibenchError):
+    """Sequences of a dataset are not where its datasets.yaml entry (or the data root) says."""

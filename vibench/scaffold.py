@@ -278,7 +278,7 @@ def new_plugin(name: str, directory: str | Path = ".") -> Path:
     names = PluginNames.of(name)
     target = Path(directory) / names.distribution
     if target.exists():
-        raise VibenchError(f"{target} already exists; pick another name or --dir")
+        raise VibenchError(f"{target} already exists; pick another name or `directory`")
     files = render(names)
     for rel, text in files.items():
         path = target / rel

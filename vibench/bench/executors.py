@@ -187,7 +187,7 @@ class LocalExecutor:
         return outcomes
 
 
-RAY_HINT = "--executor ray needs Ray: pip install 'vibench[ray]'"
+RAY_HINT = "`executor=ray` needs Ray: pip install 'vibench[ray]'"
 
 
 def require_ray() -> Any:

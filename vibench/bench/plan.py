@@ -84,9 +84,9 @@ def parse_only(items: list[str] | None) -> dict[str, set[str]]:
                 if key not in ONLY_KEYS:
                     from vibench.errors import UnknownNameError
 
-                    raise UnknownNameError("--only field", key, ONLY_KEYS)
+                    raise UnknownNameError("`only` field", key, ONLY_KEYS)
             elif key is None:
-                raise VibenchError(f"--only expects field=value[,value][,field=value], got '{item}'")
+                raise VibenchError(f"`only` expects field=value[,value][,field=value], got '{item}'")
             else:
                 value = part
             out.setdefault(key, set()).add(value.strip())
@@ -254,7 +254,7 @@ def expand(experiment: Experiment, out: str | Path, *, only: dict[str, set[str]]
             if _matches(run, only):
                 add(run)
         if not keep:
-            raise VibenchError("--only matches no run of " + str(experiment.path))
+            raise VibenchError("`only` matches no run of " + str(experiment.path))
         order = {k: i for i, k in enumerate(by_key)}
         runs = sorted(keep.values(), key=lambda r: order[r.key])
     return runs

@@ -82,7 +82,7 @@ def run_bench(runs: list[Run], executor: Any, *, threads: int, retry_failed: boo
                                    "before": True})
         elif s == "blocked":
             summary.blocked.append({"key": run.key, "status": "blocked",
-                                    "reason": "a baseline failed before (--retry-failed retries)"})
+                                    "reason": "a baseline failed before (`retry_failed` retries it)"})
     jobs = [{**run.as_dict(), "threads": threads} for run in runs if statuses[run.key] == "queued"]
     progress = progress or BenchProgress([r.as_dict() for r in runs], statuses, executor_slots(executor))
     if not jobs:

@@ -150,8 +150,7 @@ def read_plan(out: Path) -> dict[str, Any]:
 
     path = Path(out) / PLAN
     if not path.exists():
-        raise InputFileError(path, "no such file: not a bench folder (run `vibench bench FILE "
-                                   "--out DIR` first)")
+        raise InputFileError(path, "no such file: not a bench folder (vibench bench creates one)")
     data = _read_json(path)
     if data is None or not isinstance(data.get("runs"), list):
         raise InputFileError(path, "not a bench plan (expected JSON with a 'runs' list)")

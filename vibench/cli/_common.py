@@ -7,6 +7,7 @@ Kept import-light: rich is imported lazily, numpy never. Consoles and progress d
 from __future__ import annotations
 
 import functools
+import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -56,6 +57,55 @@ def check_output_folder(path: Path, option: str, what: str = "the output") -> No
         raise VibenchError(f"{option} {path}: {blocker} is a file, not a folder")
 
 
+#: How library messages name settings (see :mod:`vibench.errors`): `name` or `name=value` in
+#: backticks, and "option `name`" for an engine or method option.
+_SETTING = re.compile(r"(option )?`([a-z][a-z0-9_]*)(=[^`\s]*)?`")
+
+
+def command_flags(func: Callable[..., Any]) -> dict[str, str]:
+    """A command function's options by parameter name, from its typer annotations:
+    ``{"est_format": "--est-format", "sets": "--set", ...}`` (arguments are left out)."""
+    import typing
+
+    try:
+        hints = typing.get_type_hints(func, include_extras=True)
+    except Exception:  # an annotation that does not resolve: no flags rather than no error line
+        return {}
+    flags: dict[str, str] = {}
+    for name, hint in hints.items():
+        if name == "return":
+            continue
+        infos = [m for m in getattr(hint, "__metadata__", ()) if hasattr(m, "param_decls")]
+        if any(type(m).__name__ == "ArgumentInfo" for m in infos):
+            continue
+        # in an Annotated typer.Option("--set"), the first flag sits in ``default``
+        names = [n for m in infos for n in (m.default, *(m.param_decls or ()))
+                 if isinstance(n, str) and n.startswith("-")]
+        decls = [d for n in names for d in n.split("/")]
+        longs = [d for d in decls if d.startswith("--") and not d.startswith("--no-")]
+        flags[name] = longs[0] if longs else "--" + name.replace("_", "-")
+    return flags
+
+
+def cli_text(message: str, flags: dict[str, str]) -> str:
+    """A library message in the command line's words: each setting it names becomes the flag
+    that sets it among ``flags`` (:func:`command_flags`): `lr` -> ``--lr``,
+    `est_format`/`gt_format` -> ``--est-format/--gt-format``, `executor=ray` -> ``--executor
+    ray``, option `amp=true` -> ``--set amp=true``; names without a flag stay as they are."""
+    if not flags:
+        return message
+
+    def render(match: re.Match[str]) -> str:
+        option, name, value = match.group(1), match.group(2), match.group(3) or ""
+        if option:
+            return f"--set {name}{value}" if "--set" in flags.values() else f"option {name}{value}"
+        if name in flags:
+            return flags[name] + (f" {value[1:]}" if value else "")
+        return match.group(0)
+
+    return _SETTING.sub(render, message)
+
+
 def cli_errors(func: F) -> F:
     """Turn :class:`vibench.errors.VibenchError` (and an ``OSError`` on a named path) into one stderr
     line and exit status 1."""
@@ -67,7 +117,7 @@ def cli_errors(func: F) -> F:
         try:
             return func(*args, **kwargs)
         except VibenchError as exc:
-            raise fail(str(exc)) from None
+            raise fail(cli_text(str(exc), command_flags(func))) from None
         except OSError as exc:  # a path that is a file, a folder, unreadable, a full disk, ...
             where = exc.filename or "output"
             raise fail(f"{where}: {exc.strerror or exc}") from None

@@ -16,7 +16,9 @@ _PROGRESS_MIN_FILES = 20
 def _show_warnings(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
     import sys
 
-    print(f"vibench: warning: {message}", file=sys.stderr)
+    from vibench.cli._common import cli_text, command_flags
+
+    print(f"vibench: warning: {cli_text(str(message), command_flags(eval_command))}", file=sys.stderr)
 
 
 def _check_number(value: float, option: str, *, positive: bool = False,

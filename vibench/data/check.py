@@ -173,9 +173,7 @@ def _check_streams(rep: SequenceReport, seq: Any, cfg: Any) -> None:
 def check_dataset(loader: Any, sequences: list[str] | None = None) -> list[SequenceReport]:
     names = sequences or list(loader.config.sequences)
     if not loader.config.root.exists():
-        from vibench.data.presence import require_present
-
-        require_present(loader)  # raises the "where vibench looked, how to set it" error
+        loader.require_present()  # raises the "where vibench looked, how to set it" error
     for s in names:
         loader.config.folder(s)  # unknown names: clear error with a suggestion
     return [check_sequence(loader, s) for s in names]

@@ -291,9 +291,9 @@ def _load_file(text: str, origin: str) -> dict[str, DatasetConfig]:
 def read_registry_file(path: Path) -> str:
     """The text of a user datasets.yaml, or one clear error (missing, a folder, not text)."""
     if not path.exists():
-        raise InputFileError(path, "no such file (named by --datasets / VIBENCH_DATASETS)")
+        raise InputFileError(path, "no such file (named by `datasets` / VIBENCH_DATASETS)")
     if path.is_dir():
-        raise InputFileError(path, "is a folder; --datasets / VIBENCH_DATASETS names a YAML file")
+        raise InputFileError(path, "is a folder; `datasets` / VIBENCH_DATASETS names a YAML file")
     try:
         data = path.read_bytes()
     except OSError as exc:

@@ -20,7 +20,8 @@ import numpy as np
 
 from vibench.data.sequence import CameraStream, ImuStream, Sequence
 from vibench.errors import InputFileError
-from vibench.trajectory import _line_of_row, read_euroc
+from vibench.trajectory import read_euroc
+from vibench.trajectory.text import line_of_row
 
 IMU_NOISE_KEYS = (
     "gyroscope_noise_density",
@@ -88,7 +89,7 @@ def _csv_table(path: Path, ncols: int, what: str) -> tuple[np.ndarray, list[str]
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
         raise InputFileError(path, "timestamps must increase strictly",
-                             _line_of_row(path, ",", int(bad[0]) + 1))
+                             line_of_row(path, ",", int(bad[0]) + 1))
     return t, rest
 
 
@@ -129,11 +130,11 @@ def read_imu(folder: Path) -> ImuStream:
             try:
                 np.asarray(r, dtype=np.float64)
             except ValueError:
-                raise InputFileError(csv, "non-numeric IMU value", _line_of_row(csv, ",", i)) from None
+                raise InputFileError(csv, "non-numeric IMU value", line_of_row(csv, ",", i)) from None
         raise
     if not np.isfinite(values).all():
         i = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
-        raise InputFileError(csv, "NaN or inf IMU value", _line_of_row(csv, ",", i))
+        raise InputFileError(csv, "NaN or inf IMU value", line_of_row(csv, ",", i))
     meta = read_sensor_yaml(folder / "sensor.yaml") if (folder / "sensor.yaml").exists() else {}
     noise = {k: float(meta[k]) for k in IMU_NOISE_KEYS if k in meta}
     return ImuStream(

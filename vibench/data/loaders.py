@@ -1,7 +1,7 @@
 """The built-in dataset loaders (registered in ``vibench.default_plugins.datasets``).
 
-``DatasetMissingError`` and ``require_present`` live in :mod:`vibench.data.presence` (below
-:mod:`vibench.api`, which uses them too) and are re-exported here.
+Presence is part of the loader contract (:meth:`vibench.api.DatasetLoader.require_present`);
+``DatasetMissingError`` lives in :mod:`vibench.errors` and is re-exported here.
 """
 
 from __future__ import annotations
@@ -11,12 +11,11 @@ from typing import Any
 
 from vibench.api import DatasetLoader
 from vibench.data import euroc
-from vibench.data.presence import DatasetMissingError, require_present
 from vibench.data.sequence import Sequence
-from vibench.errors import VibenchError
+from vibench.errors import DatasetMissingError, VibenchError
 
 __all__ = ["DatasetMissingError", "EurocLoader", "IndustryVILoader", "PennCosyvioLoader",
-           "SyntheticLoader", "make_loader", "open_dataset", "require_present"]
+           "SyntheticLoader", "make_loader", "open_dataset"]
 
 
 class EurocLoader(DatasetLoader):
@@ -66,7 +65,7 @@ class SyntheticLoader(EurocLoader):
         if progress is None:
             progress = _synth_progress(self.config.name)
         synth.generate(self.config.root, recipe, progress=progress, regenerate=True)
-        require_present(self)
+        self.require_present()
 
     def sequence(self, name: str) -> Sequence:
         self.config.folder(name)  # unknown names fail before generating anything

@@ -29,7 +29,8 @@ import numpy as np
 from vibench.data.euroc import matrix_field, read_sensor_yaml
 from vibench.data.sequence import CameraStream, ImuStream, Sequence
 from vibench.errors import InputFileError
-from vibench.trajectory import _read_matrix, read_penncosyvio
+from vibench.trajectory import read_penncosyvio
+from vibench.trajectory.text import read_matrix
 
 
 def _dirs(root: Path, folder: str) -> tuple[Path, Path]:
@@ -49,7 +50,7 @@ def _seconds_to_ns(t: np.ndarray) -> np.ndarray:
 
 
 def read_imu(path: Path) -> ImuStream:
-    mat = _read_matrix(path, None, (7,), "PennCOSYVIO imu.txt: t acc_x acc_y acc_z gyro_x gyro_y gyro_z")
+    mat = read_matrix(path, None, (7,), "PennCOSYVIO imu.txt: t acc_x acc_y acc_z gyro_x gyro_y gyro_z")
     t_ns = _seconds_to_ns(mat[:, 0])
     bad = np.flatnonzero(np.diff(t_ns) <= 0)
     if bad.size:

@@ -40,12 +40,12 @@ def register_methods(register: Any) -> None:
     register("concat-bilstm", f"{_F}:ConcatBiLSTM", tasks=("apr", "rpr"), inputs=_VI,
              summary="late fusion: concatenation + 2-layer BiLSTM(128) over the tuple")
     register("ssf", f"{_F}:SSF", tasks=("apr", "rpr"), inputs=_VI,
-             summary="selective sensor fusion: soft sigmoid mask (--set hard=true: Gumbel mask)")
+             summary="selective sensor fusion: soft sigmoid mask (option hard=true: Gumbel mask)")
     register("ssf-bilstm", f"{_F}:SSFBiLSTM", tasks=("apr", "rpr"), inputs=_VI,
              summary="selective sensor fusion + 2-layer BiLSTM(128)")
     register("mmtm", f"{_F}:MMTMFusion", tasks=("apr", "rpr"), inputs=_VI,
-             summary="intermediate fusion: MMTM modules at 3 insertion points (--set modules=FFF)")
+             summary="intermediate fusion: MMTM modules at 3 insertion points (option modules=FFF)")
     register("auxilearn", "vibench.methods.auxilearn:AuxiLearn", tasks=("apr",), inputs=_VI,
              summary="APR_V main task, RPR_I auxiliary task, learned auxiliary loss (bi-level)")
-    register("bnn", f"{_F}:BNN", tasks=("apr", "rpr"), inputs=_VI,
+    register("bnn", "vibench.methods.bnn:BNN", tasks=("apr", "rpr"), inputs=_VI,
              summary="Bayesian late fusion: SSF + BiLSTM, aleatoric + MC-dropout variance")

@@ -20,7 +20,7 @@ def register_metrics(register: Any) -> None:
     register("rel", f"{_M}:MedianRelative", unit="m, deg",
              summary="paper's Δe_med,p / Δe_med,q: median error of consecutive relative poses")
     register("rpe", f"{_M}:RPE", unit="m",
-             summary="relative pose error, translation (evo_rpe; --delta, --delta-unit, --all-pairs)")
+             summary="relative pose error, translation (evo_rpe; settings delta, delta_unit, all_pairs)")
     register("rre", f"{_M}:RRE", unit="deg",
              summary="relative pose error, rotation angle (evo_rpe -r angle_deg)")
     register("atle", f"{_M}:ATLE", unit="m",

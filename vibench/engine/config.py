@@ -61,7 +61,7 @@ def _coerce(key: str, text: str, default: Any) -> Any:
         return text
     except ValueError:
         raise VibenchError(
-            f"--set {key}={text}: expected {kind.__name__} (default {default!r})"
+            f"option `{key}={text}`: expected {kind.__name__} (default {default!r})"
         ) from None
 
 
@@ -75,11 +75,11 @@ def parse_sets(items: list[str] | None, known: dict[str, Any]) -> dict[str, Any]
             out.update(read_preset(item[1:], lambda sets: parse_sets(sets, known)))
             continue
         if "=" not in item:
-            raise VibenchError(f"--set expects key=value, got '{item}'")
+            raise VibenchError(f"an option is key=value, got '{item}'")
         key, _, value = item.partition("=")
         key = key.strip()
         if key not in known:
-            raise UnknownNameError("--set key", key, known)
+            raise UnknownNameError("option", key, known)
         out[key] = _coerce(key, value, known[key])
     return out
 
@@ -137,25 +137,25 @@ def check_engine(engine: dict[str, Any]) -> None:
             raise VibenchError(f"{_flag(key)} must be a whole number >= {low}, got {value!r}")
     lr = engine.get("lr")
     if not _is_number(lr) or not math.isfinite(lr) or lr <= 0:
-        raise VibenchError(f"--lr must be a finite number > 0, got {lr!r}")
+        raise VibenchError(f"`lr` must be a finite number > 0, got {lr!r}")
     clip = engine.get("grad_clip", 0.0)
     if not _is_number(clip) or not math.isfinite(clip) or clip < 0:
-        raise VibenchError(f"--set grad_clip must be a finite number >= 0 (0: no clipping), got {clip!r}")
+        raise VibenchError(f"option `grad_clip` must be a finite number >= 0 (0: no clipping), got {clip!r}")
     frac = engine.get("val_fraction", ENGINE_DEFAULTS["val_fraction"])
     if not _is_number(frac) or not 0.0 < frac < 1.0:
-        raise VibenchError(f"--set val_fraction must be in (0, 1), got {frac!r}")
+        raise VibenchError(f"option `val_fraction` must be in (0, 1), got {frac!r}")
     if not isinstance(engine.get("amp", False), bool):
-        raise VibenchError(f"--set amp must be true or false, got {engine.get('amp')!r}")
+        raise VibenchError(f"option `amp` must be true or false, got {engine.get('amp')!r}")
     if engine.get("lr_schedule", "constant") not in LR_SCHEDULES:
         raise UnknownNameError("lr_schedule", str(engine["lr_schedule"]), LR_SCHEDULES)
     warmup, final = engine.get("warmup", 0.0), engine.get("lr_final", 0.05)
     if not (_is_number(warmup) and _is_number(final) and 0.0 <= warmup < 1.0
             and 0.0 <= final <= 1.0):
-        raise VibenchError("--set warmup must be in [0, 1) and lr_final in [0, 1]")
+        raise VibenchError("option `warmup` must be in [0, 1) and option `lr_final` in [0, 1]")
 
 
 def _flag(key: str) -> str:
-    return f"--{key.replace('_', '-')}" if key in ("epochs", "batch_size", "lr") else f"--set {key}"
+    return f"`{key}`" if key in ("epochs", "batch_size", "lr") else f"option `{key}`"
 
 
 def check_options(options: dict[str, Any], defaults: dict[str, Any]) -> None:
@@ -163,11 +163,11 @@ def check_options(options: dict[str, Any], defaults: dict[str, Any]) -> None:
     for key, value in options.items():
         default = defaults.get(key)
         if key in defaults and default is not None and not _same_kind(value, default):
-            raise VibenchError(f"--set {key} must be {type(default).__name__} (default "
+            raise VibenchError(f"option `{key}` must be {type(default).__name__} (default "
                                f"{default!r}), got {value!r}")
         if key == "dropout" or key.endswith("_dropout"):
             if not _is_number(value) or not 0.0 <= value < 1.0:
-                raise VibenchError(f"--set {key} must be in [0, 1), got {value!r}")
+                raise VibenchError(f"option `{key}` must be in [0, 1), got {value!r}")
 
 
 def _same_kind(value: Any, default: Any) -> bool:
@@ -203,12 +203,12 @@ def read_preset(path: str | Path, parse: Callable[[list[str]], dict[str, Any]]) 
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError as exc:
-        raise InputFileError(path, f"cannot read the --set file ({exc.strerror or exc})") from None
+        raise InputFileError(path, f"cannot read the options file ({exc.strerror or exc})") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         raise InputFileError(path, "not valid YAML", None if mark is None else mark.line + 1) from None
     if not isinstance(data, dict):
-        raise InputFileError(path, "expected a mapping of --set keys to values")
+        raise InputFileError(path, "expected a mapping of option keys to values")
     sets = []
     for key, value in data.items():
         if not isinstance(value, (str, int, float, bool)):

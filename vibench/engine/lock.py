@@ -61,8 +61,8 @@ def run_lock(folder: str | Path, what: str = "run folder") -> Iterator[None]:
         pid = holder_pid(folder)
         who = f"process {pid}" if pid else "another process"
         raise RunLockedError(f"{folder}: this {what} is in use by {who} (a vibench train, "
-                             "--resume or predict); wait for it to finish or use another "
-                             "--out") from None
+                             "a resumed training or predict); wait for it to finish or use another "
+                             "`out`") from None
     try:
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode("ascii"))

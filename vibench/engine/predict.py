@@ -39,8 +39,11 @@ def integrate(p0: np.ndarray, q0: np.ndarray, dp: np.ndarray, dq: np.ndarray) ->
     return xyz, q
 
 
-def _collect(session: Any, model: torch.nn.Module, dataset: Any, device: torch.device,
-             record_gates: bool, progress: Any = None, stage: str = "predict") -> dict[str, np.ndarray]:
+def collect_outputs(session: Any, model: torch.nn.Module, dataset: Any, device: torch.device,
+                    record_gates: bool, progress: Any = None,
+                    stage: str = "predict") -> dict[str, np.ndarray]:
+    """The method's outputs over ``dataset`` in order, concatenated per key (``t_ns`` added when
+    the method gives none; gates only with ``record_gates``)."""
     loader = DataLoader(dataset, batch_size=int(session.engine["eval_batch_size"]), shuffle=False,
                         num_workers=int(session.engine["num_workers"]))
     parts: dict[str, list[np.ndarray]] = {}
@@ -206,7 +209,7 @@ def _predict_locked(session: Any, cfg: dict[str, Any], *, part: str, which: str,
         out_dir = out_dir / part
     written = []
     for seq, ds in zip(seqs, datasets):
-        outputs = _collect(session, model, ds, dev, record_gates, progress, f"predict {seq.name}")
+        outputs = collect_outputs(session, model, ds, dev, record_gates, progress, f"predict {seq.name}")
         outputs = session.method.postprocess(outputs, seq)
         meta = _header(session, seq, kind, part, which, corrupt)
         if sets:

@@ -67,7 +67,7 @@ def pick_device(name: str) -> Any:
 
         raise UnknownNameError("device", name, ("auto", "cpu", "cuda"))
     if name.startswith("cuda") and not torch.cuda.is_available():
-        raise VibenchError("--device cuda: no CUDA device is available (use --device cpu or auto)")
+        raise VibenchError("`device=cuda`: no CUDA device is available (use cpu or auto)")
     return torch.device(name)
 
 
@@ -214,7 +214,7 @@ def check_run_config(cfg: dict[str, Any], path: Path) -> None:
     try:
         cfgmod.check_engine({**cfgmod.ENGINE_DEFAULTS, **cfg["engine"]})
     except VibenchError as exc:
-        raise InputFileError(path, f"field 'engine': {exc}".replace("--set ", "").replace("--", "")) from None
+        raise InputFileError(path, f"field 'engine': {exc}") from None
 
 
 def json_kind(value: Any) -> str:
@@ -237,7 +237,7 @@ def session_from_run(run_path: Path, *, device: str = "auto") -> tuple[Session, 
     try:
         cfgmod.check_options(cfg["options"], getattr(cls, "options", {}))
     except VibenchError as exc:
-        raise InputFileError(run.config_file, f"field 'options': {exc}".replace("--set ", "")) from None
+        raise InputFileError(run.config_file, f"field 'options': {exc}") from None
     loader = open_dataset(cfg["dataset"], data_root=cfg.get("data_root"),
                           user_file=cfg.get("datasets_file"))
     split = loader.config.split(cfg["task"], cfg["split"])

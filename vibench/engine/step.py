@@ -44,7 +44,7 @@ def check_amp(amp: bool, device: torch.device) -> bool:
     if not amp:
         return False
     if device.type == "cpu" and not cpu_has_bf16():
-        raise VibenchError("--set amp=true: this CPU has no native bf16 (AVX512-BF16 or AMX), "
+        raise VibenchError("option `amp=true`: this CPU has no native bf16 (AVX512-BF16 or AMX), "
                            "where bf16 autocast is slower than float32; leave amp off")
     return True
 

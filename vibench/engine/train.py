@@ -65,9 +65,10 @@ def build_training_data(session: Session) -> Any:
     return out.train, out.val, out.stats
 
 
-def _loader(dataset: Any, batch_size: int, *, shuffle: bool, seed: int, epoch: int,
-            workers: int, pin: bool, samples: int = 0) -> DataLoader:
-    """Seeded by (seed, epoch) only, so a resumed run draws the same batches."""
+def epoch_loader(dataset: Any, batch_size: int, *, shuffle: bool, seed: int, epoch: int,
+                 workers: int, pin: bool, samples: int = 0) -> DataLoader:
+    """The loader of one epoch (``samples`` > 0: that many drawn without replacement); seeded by
+    (seed, epoch) only, so a resumed run draws the same batches."""
     gen = torch.Generator()
     gen.manual_seed(seed * 7919 + epoch)
     sampler = None
@@ -117,7 +118,7 @@ def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.d
     cal_out: dict[str, list[torch.Tensor]] = {}
     cal_labels: dict[str, list[torch.Tensor]] = {}
     parts, losses = [], []
-    loaders = [_loader(ds, int(session.engine["eval_batch_size"]), shuffle=False, seed=0,
+    loaders = [epoch_loader(ds, int(session.engine["eval_batch_size"]), shuffle=False, seed=0,
                        epoch=0, workers=int(session.engine["num_workers"]),
                        pin=device.type == "cuda")
                for ds in (val.datasets if per_sequence else [val])]
@@ -182,9 +183,9 @@ def _check_resume(session: Session, saved: dict[str, Any], path: Path) -> None:
         raise InputFileError(path, "its recorded configuration is not valid JSON") from None
     diffs = _resume_differences(old if isinstance(old, dict) else {}, now)
     if diffs:
-        raise InputFileError(path, "--resume continues a run with the settings it was started with; "
+        raise InputFileError(path, "`resume` continues a run with the settings it was started with; "
                                    f"this command changes {'; '.join(diffs)} (pass the run's "
-                                   "settings, see its config.json, or train into another --out)")
+                                   "settings, see its config.json, or train into another `out`)")
 
 
 def _check_out(out: Path, run_path: Path) -> None:
@@ -192,7 +193,7 @@ def _check_out(out: Path, run_path: Path) -> None:
     for folder in (run_path, *run_path.parents):
         if folder.exists():
             if not folder.is_dir():
-                what = "--out" if folder == Path(out) else "a folder of the run path"
+                what = "`out`" if folder == Path(out) else "a folder of the run path"
                 raise VibenchError(f"{folder}: {what} names an existing file, not a folder")
             return
 
@@ -260,7 +261,7 @@ def preflight(session: Session, model: torch.nn.Module, dataset: Any, device: to
         if "size" not in text and "kernel" not in text.lower():
             raise
         raise VibenchError(
-            f"--set image_size={session.engine['image_size']} is too small for method "
+            f"option `image_size={session.engine['image_size']}` is too small for method "
             f"'{session.spec.name}' ({text.strip().splitlines()[0][:160]}); use a larger image_size"
         ) from None
     finally:
@@ -301,8 +302,8 @@ def _train_locked(session: Session, device: torch.device, progress: Any,
     last_path = run.checkpoint("last")
     resuming = req.resume and last_path.exists()
     if not req.resume and _holds_finished_run(run):
-        raise VibenchError(f"{run.path} already holds a run; pass --resume to continue it or "
-                           "--out DIR for a new one")
+        raise VibenchError(f"{run.path} already holds a run; continue it with `resume`, or give "
+                           "another `out` for a new one")
     run.remove_stale_temporaries()
     if not resuming:
         _discard_unfinished(run)
@@ -374,7 +375,7 @@ def _train_locked(session: Session, device: torch.device, progress: Any,
             torch.manual_seed(req.seed * 100_003 + epoch)
             method.epoch = epoch
             model.train()
-            loader = _loader(train_set, bs, shuffle=True, seed=req.seed, epoch=epoch,
+            loader = epoch_loader(train_set, bs, shuffle=True, seed=req.seed, epoch=epoch,
                              workers=int(session.engine["num_workers"]),
                              pin=device.type == "cuda",
                              samples=int(session.engine["samples_per_epoch"]))
@@ -398,7 +399,7 @@ def _train_locked(session: Session, device: torch.device, progress: Any,
                                   memory_format=MEMORY_FORMAT)
                 if not math.isfinite(logs["loss"]):
                     raise VibenchError(f"training diverged at epoch {epoch + 1}, batch {b + 1} "
-                                       f"(loss {logs['loss']}); lower --lr")
+                                       f"(loss {logs['loss']}); lower `lr`")
                 losses.append(logs["loss"])
                 seen += len(next(v for v in batch.values() if isinstance(v, torch.Tensor)))
                 if progress is not None:

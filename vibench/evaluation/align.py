@@ -75,7 +75,7 @@ def umeyama(x: np.ndarray, y: np.ndarray, with_scale: bool) -> tuple[np.ndarray,
     if np.count_nonzero(d > np.finfo(d.dtype).eps) < 2:
         raise AlignmentError(
             "degenerate alignment: the matched positions are static or collinear "
-            f"(singular values {d[0]:.3g}, {d[1]:.3g}, {d[2]:.3g}); use --align none/origin "
+            f"(singular values {d[0]:.3g}, {d[1]:.3g}, {d[2]:.3g}); use `align` none/origin "
             "or more/different poses"
         )
     s = np.eye(3)
@@ -103,7 +103,7 @@ def posyaw(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if np.hypot(a, b) <= 1e-12 * scale or np.hypot(a, b) < 1e-24:
         raise AlignmentError(
             "degenerate posyaw alignment: the matched positions do not move horizontally, so the "
-            "yaw is undetermined; use --align none/origin"
+            "yaw is undetermined; use `align` none/origin"
         )
     r = geometry.rot_z(float(np.arctan2(a, b)))
     return r, mean_y - r @ mean_x
@@ -121,7 +121,7 @@ def estimate(assoc: Association, mode: str, frames: int | None = None) -> Alignm
         return Alignment(mode, r, ref.xyz[0] - r @ est.xyz[0], 1.0, 1)
     n = len(est) if frames is None else min(int(frames), len(est))
     if frames is not None and frames < 3:  # the option, not the data: an error for every file
-        raise VibenchError(f"--align-frames {frames}: {mode} alignment needs at least 3 pose pairs")
+        raise VibenchError(f"`align_frames={frames}`: {mode} alignment needs at least 3 pose pairs")
     if n < 3:
         raise AlignmentError(
             f"{mode} alignment needs at least 3 matched pose pairs, got {n}"

@@ -247,7 +247,7 @@ class Evaluator:
             return rpg  # rpg_trajectory_evaluation's layout
         if gt is None:
             raise VibenchError(
-                f"{est_path}: no ground truth given; pass --gt FILE or --gt FOLDER "
+                f"{est_path}: no ground truth given; name a file or folder with `gt` "
                 f"(sequence '{sequence}'), or give the file '# dataset:' and '# sequence:' header lines"
             )
         if gt.is_dir():

@@ -75,7 +75,7 @@ class MedianAbsolute(Metric):
 def pairs_by_frames(n: int, delta: int, all_pairs: bool) -> tuple[np.ndarray, np.ndarray]:
     """evo ``filter_pairs_by_index``."""
     if delta < 1:
-        raise VibenchError(f"--delta in frames must be a positive integer, got {delta}")
+        raise VibenchError(f"`delta` in frames must be a positive integer, got {delta}")
     if all_pairs:
         i = np.arange(max(n - delta, 0))
         return i, i + delta
@@ -93,7 +93,7 @@ def pairs_by_path(
     within ``tol`` (absolute, metres).
     """
     if delta <= 0:
-        raise VibenchError(f"--delta in metres must be positive, got {delta}")
+        raise VibenchError(f"`delta` in metres must be positive, got {delta}")
     steps = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
     dist = np.concatenate(([0.0], np.cumsum(steps)))
     n = len(dist)
@@ -152,7 +152,7 @@ class _RelativeBase(Metric):
         source = pair.ref if options.pairs_from_reference else pair.est
         if options.delta_unit == "frames":
             if float(delta) != int(delta):
-                raise VibenchError(f"--delta must be an integer number of frames, got {delta}")
+                raise VibenchError(f"`delta` must be an integer number of frames, got {delta}")
             i, j = pairs_by_frames(len(source), int(delta), options.all_pairs)
         elif options.delta_unit == "m":
             i, j = pairs_by_path(source.xyz, float(delta), float(delta) * options.delta_tol,
@@ -164,7 +164,7 @@ class _RelativeBase(Metric):
         if len(i) == 0:
             raise VibenchError(
                 f"delta {delta} {options.delta_unit} gives no pose pairs over {len(source)} "
-                "matched poses; use a smaller --delta"
+                "matched poses; use a smaller `delta`"
             )
         return i, j
 

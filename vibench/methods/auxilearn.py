@@ -84,11 +84,11 @@ class AuxiLearn(SSFBiLSTM):
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         super().__init__(task, options)
         if self.opts["auxnet"] not in AUXNETS:
-            raise UnknownNameError("--set auxnet", self.opts["auxnet"], AUXNETS)
+            raise UnknownNameError("option auxnet", self.opts["auxnet"], AUXNETS)
         if int(self.opts["aux_every"]) < 2 or int(self.opts["hypergrad_every"]) < 1:
             from vibench.errors import VibenchError
 
-            raise VibenchError("--set aux_every must be >= 2 and hypergrad_every >= 1")
+            raise VibenchError("option `aux_every` must be >= 2 and option `hypergrad_every` >= 1")
 
     def build(self, context: Any) -> nn.Module:
         model = super().build(context)

@@ -10,9 +10,14 @@ from torch import nn
 from vibench.api import Method, ModelContext, SampleSpec
 from vibench.data.samples import DEFAULT_IMU_WINDOW
 from vibench.methods._common import load_into, load_state_dict_file
-from vibench.nn.inputs import as_rgb, denormalize_position, normalize_position, stack_pair
 from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder
 from vibench.nn.heads import PoseHead, identity_bias_
+from vibench.nn.inputs import (
+    as_rgb,
+    denormalize_position,
+    normalize_position,
+    stack_pair,
+)
 from vibench.nn.losses import (
     HomoscedasticLoss,
     normalize_quat,

@@ -29,12 +29,12 @@ from vibench.methods.baselines import TUNE_DROPOUT, TUNE_LR, PoseNetNet
 from vibench.methods.fusion import (
     FUSION_QUICK,
     FusionModel,
-    PGOInference,
     interval_mask,
     masked_mean,
     pgo_outputs,
     simple_difference_terms,
 )
+from vibench.methods.pgo_inference import PGOInference
 from vibench.nn.heads import PoseHead, identity_bias_
 from vibench.nn.inputs import as_rgb, denormalize_position, normalize_position
 from vibench.nn.losses import (

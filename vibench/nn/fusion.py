@@ -115,7 +115,7 @@ def parse_modules(text: str, points: int = 3) -> tuple[bool, ...]:
     chars = [c for c in str(text).strip().upper() if c not in ", "]
     if len(chars) != points or any(c not in "F-" for c in chars) or "F" not in chars:
         raise VibenchError(
-            f"--set modules={text}: expected {points} characters of F (MMTM) or - (none) with at "
+            f"option `modules={text}`: expected {points} characters of F (MMTM) or - (none) with at "
             f"least one F, one per insertion point, e.g. FFF, F-F, --F")
     return tuple(c == "F" for c in chars)
 

@@ -44,8 +44,8 @@ def gates_figure(run: Run, corrupt: str | None = None, plot_style: str = "defaul
     sets = run_gates(run)
     if not sets:
         raise VibenchError(
-            f"{run.path}: no gates recorded (no predictions/*.gates.npz); run `vibench predict "
-            f"{run.path} --record-gates` (and with --corrupt NAME:SEVERITY) first; only fusion "
+            f"{run.path}: no gates recorded (no predictions/*.gates.npz); predict the run with "
+            "`record_gates` (and with a `corrupt` corruption) first; only fusion "
             "methods with gates (ssf, ssf-bilstm, mmtm) record them")
     if corrupt is not None:
         known = sorted({g.condition.name for g in sets if g.condition.name})

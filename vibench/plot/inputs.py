@@ -283,8 +283,8 @@ def read_gates(folder: Path, condition: Condition) -> GateSet | None:
                     prev = out.gates.get(name)
                     out.gates[name] = arr if prev is None else np.concatenate([prev, arr])
         except (OSError, ValueError) as exc:
-            raise InputFileError(path, f"not a gates file written by `vibench predict "
-                                       f"--record-gates` ({exc})") from None
+            raise InputFileError(path, f"not a gates file written by vibench predict "
+                                       f"with `record_gates` ({exc})") from None
     return out
 
 

@@ -222,7 +222,7 @@ def build_report(folder: str | Path, metrics: Sequence[str] | None = None,
     records = _records(folder)
     if not runs and not records:
         raise VibenchError(f"{folder}: no runs (config.json) and no result records "
-                           "(results.json, vibench eval --out) to report")
+                           "(results.json, written by vibench eval) to report")
     if baselines:
         _check_baselines(records, baselines)
     page = Page(title or f"vibench report: {folder.resolve().name}")

@@ -119,9 +119,9 @@ def robustness_figure(records: list[dict[str, Any]], metric: str, quantity: str 
     names = list(dict.fromkeys(c.name for c, _ in conds if c.name is not None))
     if not names:
         raise VibenchError(
-            f"no {metric} records of corrupted predictions: predict with `vibench predict RUN "
-            "--corrupt NAME:SEVERITY` and score them (`vibench eval RUN/predictions --out "
-            "FILE.json`), or pass run folders that hold predictions/corrupt-*/")
+            f"no {metric} records of corrupted predictions: predict with a `corrupt` "
+            "corruption (NAME:SEVERITY) and score them with vibench eval into a records file, "
+            "or pass run folders that hold predictions/corrupt-*/")
     methods = list(dict.fromkeys(_method(r) for _, r in conds))
     rows, cols = (1, len(names)) if len(names) <= 3 else (-(-len(names) // 3), 3)
     fig, axes = st.figure(plot_style, rows, cols, aspect=0.8 if cols > 1 else 0.6, sharey=True)

@@ -181,7 +181,7 @@ def save(fig: Any, path: str | Path, dpi: float | None = None, style: str = "def
     fmt = format_of(path)
     if dpi is not None and dpi <= 0:
         plt.close(fig)
-        raise VibenchError(f"--dpi must be positive, got {dpi}")
+        raise VibenchError(f"`dpi` must be positive, got {dpi}")
     data = render(fig, fmt, dpi, style)
     with atomic_open(path, "wb") as fh:
         fh.write(data)

@@ -389,7 +389,7 @@ def render(
     if fmt not in RENDERERS:
         raise UnknownNameError("format", fmt, FORMATS)
     if decimals < 0:
-        raise VibenchError(f"--decimals must be 0 or more, not {decimals}")
+        raise VibenchError(f"`decimals` must be 0 or more, not {decimals}")
     if fmt == "csv":
         return to_csv(table)
     if fmt == "latex":
@@ -403,6 +403,6 @@ def format_for(path: str | Path) -> str:
     if suffix not in SUFFIX_FORMATS:
         raise VibenchError(
             f"cannot tell the table format from '{path}' (known suffixes: "
-            f"{', '.join(SUFFIX_FORMATS)}); pass --format"
+            f"{', '.join(SUFFIX_FORMATS)}); name the format (`fmt`)"
         )
     return SUFFIX_FORMATS[suffix]

@@ -104,7 +104,7 @@ def load_records(path: str | Path) -> list[dict[str, Any]]:
     if isinstance(data, dict) and isinstance(data.get("records"), list):
         data = data["records"]
     if not isinstance(data, list) or not all(isinstance(r, dict) for r in data):
-        raise InputFileError(path, "expected a list of result records (vibench eval --format json)")
+        raise InputFileError(path, "expected a list of result records (as vibench eval writes in json)")
     for i, rec in enumerate(data):
         missing = [k for k in ("metric", "quantity") if k not in rec]
         if missing:
@@ -238,7 +238,7 @@ def filter_records(records: list[dict[str, Any]], where: Sequence[str]) -> list[
     for item in where:
         field_name, sep, values = item.partition("=")
         if not sep or not field_name.strip() or not values.strip():
-            raise VibenchError(f"--only expects FIELD=VALUE[,VALUE...], got '{item}'")
+            raise VibenchError(f"`only` expects FIELD=VALUE[,VALUE...], got '{item}'")
         wanted.setdefault(field_name.strip(), set()).update(
             v.strip() for v in values.split(",") if v.strip())
     present = {k for r in records for k in r}
@@ -247,7 +247,7 @@ def filter_records(records: list[dict[str, Any]], where: Sequence[str]) -> list[
             raise NotInResultsError("field", name, present)
     kept = [r for r in records if all(label(r.get(k)) in v for k, v in wanted.items())]
     if not kept:
-        raise VibenchError("--only " + " ".join(where) + ": no record matches")
+        raise VibenchError("`only` " + " ".join(where) + ": no record matches")
     return kept
 
 

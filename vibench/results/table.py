@@ -21,15 +21,18 @@ This module imports neither numpy nor pandas at import time, and never torch.
 
 from __future__ import annotations
 
-import json
 import math
-import re
 import statistics as pystats
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
 from vibench.errors import UnknownNameError, VibenchError
+from vibench.results.labels import (
+    label_configurations,
+    method_axis,
+    run_starts,
+)
 from vibench.results.records import (
     PROTOCOL_KEYS,
     START_SELECTED,
@@ -273,84 +276,8 @@ def pivot(
         presets=_distinct(r.get("preset") for r in selected if r.get("preset")),
         start=frozenset(str(r.get(rows if axis == "rows" else cols)) for r in selected
                         if r.get("selected") == START_SELECTED),
-        starts=_starts(selected, rows if axis == "rows" else cols),
+        starts=run_starts(selected, rows if axis == "rows" else cols),
     )
-
-
-#: a run folder given as an option: ``.../<task>/<method>/seed-*`` (seed folded by the identity)
-_RUN_FOLDER = re.compile(r"([^/\\]+)[/\\]seed-(\d+|\*)[/\\]?$")
-
-
-def _starts(records: list[dict[str, Any]], field_name: str) -> dict[str, frozenset[str]]:
-    """Per method label, the methods named by the run folders in its configuration's values
-    (``init_visual=.../posenet/seed-*``): the runs it started from."""
-    out: dict[str, set[str]] = {}
-    for rec in records:
-        found = out.setdefault(str(rec.get(field_name)), set())
-        for value in (rec.get("config_values") or {}).values():
-            match = _RUN_FOLDER.search(value) if isinstance(value, str) else None
-            if match:
-                found.add(match.group(1))
-    return {k: frozenset(v) for k, v in out.items()}
-
-
-#: Record fields that name methods: the axis along which best and worst are marked.
-METHOD_FIELDS = ("method", "label", "estimate")
-
-
-def method_axis(rows: str, cols: str) -> str:
-    """``"cols"`` when the columns are methods and the rows are not, else ``"rows"``."""
-    return "cols" if cols in METHOD_FIELDS and rows not in METHOD_FIELDS else "rows"
-
-
-def _short(value: Any) -> str:
-    text = json.dumps(value) if not isinstance(value, str) else value
-    return text if len(text) <= 24 else "..." + text[-21:]
-
-
-def label_configurations(records: list[dict[str, Any]], other: str) -> list[dict[str, Any]]:
-    """Records with ``method`` made distinct per configuration and corruption.
-
-    A method keeps its name unless records of several of its configurations would share a cell
-    (the same value of ``other``, the field of the other axis, and quantity). Then each label
-    names the values that differ (``posenet (lr=0.0003)``; the task first when it differs, up to
-    three values, else the configuration hash), so runs of different settings are never averaged
-    together. Records of a corrupted test split whose method does not name the corruption yet
-    add ``[blur:3]``.
-    """
-    variants: dict[str, dict[Any, dict[str, Any]]] = {}
-    cells: dict[tuple[str, str, str], set[Any]] = {}
-    for rec in records:
-        method = str(rec.get("method"))
-        values = rec.get("config_values") or {}
-        variants.setdefault(method, {}).setdefault(rec.get("config"), values)
-        cell = (method, _label(rec.get(other)), str(rec.get("quantity")))
-        cells.setdefault(cell, set()).add(rec.get("config"))
-    collide = {m for (m, _, _), configs in cells.items() if len(configs) > 1}
-    names: dict[tuple[str, Any], str] = {}
-    for method, configs in variants.items():
-        if method not in collide:
-            continue
-        keys = list(dict.fromkeys(k for v in configs.values() for k in v))
-        differing = [k for k in keys if k != "data" and len({
-            json.dumps(v.get(k), sort_keys=True, default=str) for v in configs.values()}) > 1]
-        for config, values in configs.items():
-            if differing and len(differing) <= 3:
-                text = ", ".join(f"{k}={_short(values.get(k))}" for k in differing)
-            elif "task" in differing:
-                text = f"task={values.get('task')}, config {config}"
-            else:
-                text = f"config {config}" if config else "no config"
-            names[(method, config)] = f"{method} ({text})"
-    out = []
-    for rec in records:
-        method = str(rec.get("method"))
-        label = names.get((method, rec.get("config")), method)
-        corruption = rec.get("corruption")
-        if corruption and str(corruption) not in method:  # eval names it already: "m (blur:3)"
-            label += f" [{corruption}]"
-        out.append({**rec, "method": label})
-    return out
 
 
 def _average_label(field: str, row_labels: list[str], columns: list[tuple[str, str]]) -> str:
@@ -420,13 +347,13 @@ def _check_fields(records: list[dict[str, Any]], rows: str, cols: str) -> None:
     for option, name in (("rows", rows), ("cols", cols)):
         if name in _NOT_GROUPABLE:
             raise VibenchError(
-                f"--{option} cannot be '{name}': quantities are sub-columns and statistics are the "
-                "values (use --quantity and --stat to pick them)"
+                f"`{option}` cannot be '{name}': quantities are sub-columns and statistics are the "
+                "values (pick them with `quantity` and `stat`)"
             )
         if name not in present:
             raise NotInResultsError("field", name, present)
     if rows == cols:
-        raise VibenchError(f"--rows and --cols are both '{rows}'; pick two different fields")
+        raise VibenchError(f"`rows` and `cols` are both '{rows}'; pick two different fields")
 
 
 def _select(
@@ -448,7 +375,7 @@ def _stat_of(record: dict[str, Any], stat: str | None) -> str:
     name = stat or record.get("primary_stat")
     if not name:
         raise VibenchError(
-            f"record of {record.get('estimate', '?')} has no primary_stat; pass --stat "
+            f"record of {record.get('estimate', '?')} has no primary_stat; name a `stat` "
             f"({', '.join(STAT_KEYS)})"
         )
     if name not in STAT_KEYS:
@@ -501,7 +428,7 @@ def _check_protocol(records: list[dict[str, Any]], rows: str, cols: str) -> None
                 raise VibenchError(
                     f"cell ({rows}={key[0]}, {cols}={key[1]}, {key[2]}) mixes {k} "
                     f"'{first[k]}' and '{v}'; give only results of one protocol, or make "
-                    f"{k} the rows or columns (--rows {k})"
+                    f"{k} the rows or columns (`rows={k}`)"
                 )
 
 

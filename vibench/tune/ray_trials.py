@@ -69,14 +69,14 @@ def run_on_ray(p: Plan, missing: int, threads: int, cores: int,
     req = p.request
     if req.address and p.storage_url.startswith("sqlite"):
         _say(p, f"note: sqlite storage on a Ray cluster: every node must reach {p.storage_url}; "
-                "across machines use a database server (--storage postgresql://...)")
+                "across machines use a database server (`storage=postgresql://...`)")
     ray, started_here = start_ray(req.address, None if req.address else cores)
     try:
         nodes = [n.get("Resources", {}).get("CPU", 0) for n in ray.nodes() if n.get("Alive")]
         if nodes and threads > max(nodes):
-            raise VibenchError(f"--jobs {req.jobs}: a trial asks for {threads} CPUs (cores // "
+            raise VibenchError(f"`jobs={req.jobs}`: a trial asks for {threads} CPUs (cores // "
                                f"jobs on this machine) but the largest Ray node has "
-                               f"{max(nodes):g}; raise --jobs")
+                               f"{max(nodes):g}; raise `jobs`")
         gpus = 1.0 if str(req.run.device).startswith("cuda") else 0.0
         remote = ray.remote(num_cpus=threads, num_gpus=gpus, max_retries=0)(task)
         at_once = max(1, int(ray.cluster_resources().get("CPU", 1)) // threads)

@@ -20,7 +20,7 @@ def load(study: str, *, storage_url: str | None = None, out: str = "tune",
     if storage_url is None:
         if not (folder / "study.db").is_file():
             raise VibenchError(f"no study at {folder} (no study.db there); pass the study folder, "
-                               "or --storage URL for a study kept elsewhere")
+                               "or the `storage` URL of a study kept elsewhere")
         storage_url = sqlite_url(folder)
     try:
         return optuna.load_study(study_name=name, storage=storage(storage_url, heartbeat)), storage_url

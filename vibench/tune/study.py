@@ -60,7 +60,7 @@ def parse_duration(text: str | None) -> float | None:
     m = re.fullmatch(r"\s*(?:(\d+(?:\.\d+)?)h)?\s*(?:(\d+(?:\.\d+)?)m)?\s*(?:(\d+(?:\.\d+)?)s?)?\s*",
                      text)
     if not m or not any(m.groups()):
-        raise VibenchError(f"--timeout {text}: expected a duration such as 90, 30m, 2h or 1h30m")
+        raise VibenchError(f"`timeout={text}`: expected a duration such as 90, 30m, 2h or 1h30m")
     h, mi, s = (float(g) if g else 0.0 for g in m.groups())
     return h * 3600 + mi * 60 + s
 
@@ -122,9 +122,9 @@ def plan(req: TuneRequest) -> Plan:
     from vibench.tune.space import method_space, read_space_file
 
     if req.trials < 1:
-        raise VibenchError(f"--trials {req.trials}: expected at least 1")
+        raise VibenchError(f"`trials={req.trials}`: expected at least 1")
     if req.jobs < 1:
-        raise VibenchError(f"--jobs {req.jobs}: expected at least 1")
+        raise VibenchError(f"`jobs={req.jobs}`: expected at least 1")
     if req.pruner not in PRUNERS:
         from vibench.errors import UnknownNameError
 
@@ -134,30 +134,30 @@ def plan(req: TuneRequest) -> Plan:
 
         raise UnknownNameError("executor", req.executor, EXECUTORS)
     if req.address and req.executor != "ray":
-        raise VibenchError("--address needs --executor ray")
+        raise VibenchError("`address` needs `executor=ray`")
     if req.executor == "ray":
         from vibench.bench.executors import require_ray
 
         require_ray()  # the install hint before anything is written
     if req.heartbeat < 1:
-        raise VibenchError(f"--heartbeat {req.heartbeat}: expected at least 1 second")
+        raise VibenchError(f"`heartbeat={req.heartbeat}`: expected at least 1 second")
     run = req.run
     spec, cls = load_method(run.method)
     task = method_task(spec, cls, run.task)
     space = read_space_file(req.space_file, cls) if req.space_file else method_space(cls, spec.name)
     if not space:
-        raise VibenchError(f"method '{spec.name}' declares no search space; pass --space FILE "
-                           "(see `vibench methods NAME` for its options)")
+        raise VibenchError(f"method '{spec.name}' declares no search space; give one in a `space` "
+                           "file (vibench methods NAME lists its options)")
     preset = run.preset or cfgmod.default_preset(run.dataset)
     cfgmod.resolve(cls, preset=preset, sets=run.sets, task=task, cli={})  # bad --set fails now
     fixed = sorted({s.partition("=")[0].strip() for s in run.sets if not s.startswith("@")}
                    & set(space))
     if fixed:
-        raise VibenchError(f"--set {', '.join(fixed)}: fixes a searched parameter; drop it from "
-                           "--set or from the search space (--space FILE)")
+        raise VibenchError(f"option {', '.join(fixed)}: fixes a searched parameter; drop it from "
+                           "the fixed options or from the search space (`space`)")
     name = req.study or f"{spec.name.replace(':', '_')}-{run.dataset}-{task}"
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name):
-        raise VibenchError(f"--study {name!r}: use letters, digits, '.', '_' and '-'")
+        raise VibenchError(f"`study={name}`: use letters, digits, '.', '_' and '-'")
     folder = Path(req.out) / name
     identity = {"method": spec.name, "dataset": run.dataset, "split": run.split, "task": task,
                 "preset": preset, "seed": run.seed, "sets": list(run.sets),
@@ -187,9 +187,9 @@ def storage(url: str, heartbeat: int) -> Any:
         return cls(url, engine_kwargs=kwargs, heartbeat_interval=heartbeat,
                    grace_period=2 * heartbeat, **retry)
     except (optuna.exceptions.OptunaError, ImportError, ValueError) as exc:
-        raise VibenchError(f"--storage {url}: cannot open ({str(exc).splitlines()[0]})") from None
+        raise VibenchError(f"`storage={url}`: cannot open ({str(exc).splitlines()[0]})") from None
     except Exception as exc:  # SQLAlchemy's errors: bad URL, missing driver, no server
-        raise VibenchError(f"--storage {url}: cannot open ({type(exc).__name__}: "
+        raise VibenchError(f"`storage={url}`: cannot open ({type(exc).__name__}: "
                            f"{str(exc).splitlines()[0]})") from None
 
 
@@ -252,7 +252,7 @@ def open_study(p: Plan, *, create: bool, sampler_seed: int = 0) -> Any:
                 raise VibenchError(
                     f"study '{p.name}' in {p.storage_url} was started with {key} "
                     f"{json.dumps(old.get(key))}, this run asks for {json.dumps(value)}; "
-                    "use --study NAME for a new study")
+                    "name another `study` for a new study")
     return study
 
 

@@ -465,7 +465,7 @@ def generate(out_root: str | Path, recipe: SynthRecipe, progress: Progress | Non
         if not overwrite and name not in stale:
             raise VibenchError(
                 f"{target} exists but was not generated from this recipe (or by this version of "
-                "the generator); delete it, or run `vibench data synth --overwrite`, to regenerate it"
+                "the generator); delete it, or regenerate it with `overwrite`"
             )
         todo.append(name)
     world = build_world(recipe) if todo else None  # reads --trajectory: fails before any write

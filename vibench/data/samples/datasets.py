@@ -1,0 +1,246 @@
+"""The torch ``Dataset``s of the paper's sample types (``apr``, ``rpr_v``, ``rpr_i``, ``fusion``)."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+import numpy.typing as npt
+import torch
+from torch.utils.data import Dataset
+
+from vibench import geometry
+from vibench.data.cache import ImageStore
+from vibench.data.corruptions import ImageCorruption, parse_corruption
+from vibench.data.samples.clock import check_imu_window, tuple_indices, window_indices
+from vibench.data.samples.constants import DEFAULT_IMU_WINDOW, IMU_WINDOW, Sample
+from vibench.data.samples.normalization import NormStats, normalize_image
+from vibench.data.samples.sequence_data import SequenceData
+from vibench.errors import UnknownNameError, VibenchError
+
+
+def _tensor(array: np.ndarray, dtype: npt.DTypeLike = np.float32) -> torch.Tensor:
+    return torch.from_numpy(np.ascontiguousarray(array, dtype=dtype))
+
+
+def _check_range(frames: range | None, n: int, name: str) -> range:
+    if frames is None:
+        return range(n)
+    if frames.step != 1 or frames.start < 0 or frames.stop > n or frames.start > frames.stop:
+        raise VibenchError(f"{name}: frame range {frames} is not a contiguous part of 0..{n}")
+    return frames
+
+
+def _as_corruption(corruption: ImageCorruption | str | None) -> ImageCorruption | None:
+    return parse_corruption(corruption) if isinstance(corruption, str) else corruption
+
+
+class SampleDataset(Dataset[Sample]):
+    """Base of the sample types: one sequence's frames ``frames`` (default: all)."""
+
+    kind: ClassVar[str] = ""
+    needs_images: ClassVar[bool] = False
+    needs_imu: ClassVar[bool] = False
+
+    def __init__(self, data: SequenceData, frames: range | None = None, *, stats: NormStats,
+                 corruption: ImageCorruption | str | None = None, corrupt: str = "all",
+                 window: int = IMU_WINDOW, imu_window: str = DEFAULT_IMU_WINDOW) -> None:
+        self.data = data
+        self.frames = _check_range(frames, len(data), data.name)
+        self.stats = stats
+        self.corruption = _as_corruption(corruption)
+        if corrupt not in ("all", "last"):
+            raise UnknownNameError("corrupted frames choice", corrupt, ("all", "last"))
+        self.corrupt = corrupt
+        self.window = window
+        self.imu_window = check_imu_window(imu_window)
+        self._require()
+        if self.needs_images:
+            self._setup_images()
+        self._gyro = self._accel = np.zeros((0, 3), dtype=np.float32)
+        if self.uses_imu:
+            self._gyro, self._accel = stats.normalize_imu(data.gyro, data.accel)
+
+    @property
+    def uses_imu(self) -> bool:
+        return self.needs_imu
+
+    def _setup_images(self) -> None:
+        store, rows = self.data.images, self.data.clock.image_rows
+        assert store is not None and rows is not None  # _require checked
+        self._store: ImageStore = store
+        self._rows: np.ndarray = rows
+        self._scale, self._offset = self.stats.image_affine(store.frame_shape[2])
+
+    def _require(self) -> None:
+        if self.needs_images and not self.data.has_images:
+            raise VibenchError(f"{self.data.name}: '{self.kind}' samples need camera images, and "
+                               "this sequence has none (or images were not loaded)")
+        if self.uses_imu and not self.data.has_imu:
+            raise VibenchError(f"{self.data.name}: '{self.kind}' samples need IMU data, and this "
+                               "sequence has none")
+
+    # -- parts of a sample
+    def _image(self, k: int, corrupt: bool) -> np.ndarray:
+        row = int(self._rows[k])
+        image = self._store[row]
+        if corrupt and self.corruption is not None:
+            image = self.corruption(image, key=row, pool=self._store)
+        return normalize_image(image, self._scale, self._offset)
+
+    def _images(self, ks: np.ndarray) -> np.ndarray:
+        last = len(ks) - 1
+        return np.stack([self._image(int(k), self.corrupt == "all" or i == last)
+                         for i, k in enumerate(ks)])
+
+    def _imu(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The window of the interval from frame ``a`` to ``b``: gyro, accel, valid mask."""
+        start = int(self.data.imu_window_starts(a, b, self.window, self.imu_window))
+        idx, valid = window_indices(start, self.window, len(self.data.imu_t_ns))
+        return self._gyro[idx], self._accel[idx], valid
+
+    def _absolute(self, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.data.clock.p[ks], self.data.clock.q[ks]
+
+    def _relative(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c = self.data.clock
+        dp, dq = geometry.relative(c.p[a], c.q[a], c.p[b], c.q[b])
+        return dp, geometry.canonical(geometry.normalize(dq))
+
+    def _stamps(self, ks: np.ndarray | int) -> Sample:
+        ks = np.asarray(ks, dtype=np.int64)
+        return {"index": _tensor(ks, np.int64), "t_ns": _tensor(self.data.clock.t_ns[ks], np.int64)}
+
+    def _window_sample(self, starts: np.ndarray, ends: np.ndarray) -> Sample:
+        """Windows of the intervals ``starts[j] -> ends[j]``, stacked."""
+        parts = [self._imu(int(a), int(b)) for a, b in zip(starts, ends)]
+        return {"gyro": _tensor(np.stack([p[0] for p in parts])),
+                "accel": _tensor(np.stack([p[1] for p in parts])),
+                "imu_valid": torch.from_numpy(np.stack([p[2] for p in parts]))}
+
+
+class AprSamples(SampleDataset):
+    """APR: one image (``steps=None``) or a MapNet tuple of ``steps`` images with gap ``gap``."""
+
+    kind = "apr"
+    needs_images = True
+
+    def __init__(self, data: SequenceData, frames: range | None = None, *, stats: NormStats,
+                 steps: int | None = None, gap: int = 1, **options: Any) -> None:
+        super().__init__(data, frames, stats=stats, **options)
+        if steps is not None:
+            tuple_indices(0, steps, gap, 0, 1)  # validates steps and gap
+        self.steps, self.gap = steps, gap
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def frames_of(self, idx: int) -> np.ndarray:
+        """Frame-clock indices of sample ``idx``: ``(S,)`` for tuples, ``()`` for one image."""
+        k = self.frames.start + _item(idx, len(self))
+        if self.steps is None:
+            return np.asarray(k, dtype=np.int64)
+        return tuple_indices(k, self.steps, self.gap, self.frames.start, self.frames.stop)
+
+    def __getitem__(self, idx: int) -> Sample:
+        ks = self.frames_of(idx)
+        p, q = self._absolute(ks)
+        if self.steps is None:
+            images = {"image": _tensor(self._image(int(ks), corrupt=True))}
+        else:
+            images = {"images": _tensor(self._images(ks))}
+        return {**images, "p": _tensor(p), "q": _tensor(q), **self._stamps(ks)}
+
+
+class _PairSamples(SampleDataset):
+    """Consecutive frames ``(i, i+1)`` inside the range."""
+
+    def __len__(self) -> int:
+        return max(len(self.frames) - 1, 0)
+
+    def frames_of(self, idx: int) -> np.ndarray:
+        i = self.frames.start + _item(idx, len(self))
+        return np.array([i, i + 1], dtype=np.int64)
+
+    def _pair_labels(self, ks: np.ndarray) -> Sample:
+        dp, dq = self.data.consecutive
+        i = int(ks[0])
+        return {"dp": _tensor(dp[i]), "dq": _tensor(dq[i]), **self._stamps(ks)}
+
+
+class RprVisualSamples(_PairSamples):
+    """RPR_V: image pairs ``(i, i+1)``; ``with_imu=True`` adds the interval's IMU window."""
+
+    kind = "rpr_v"
+    needs_images = True
+
+    def __init__(self, data: SequenceData, frames: range | None = None, *, stats: NormStats,
+                 with_imu: bool = False, **options: Any) -> None:
+        self.with_imu = with_imu
+        super().__init__(data, frames, stats=stats, **options)
+
+    @property
+    def uses_imu(self) -> bool:
+        return self.with_imu
+
+    def __getitem__(self, idx: int) -> Sample:
+        ks = self.frames_of(idx)
+        sample = {"images": _tensor(self._images(ks)), **self._pair_labels(ks)}
+        if self.with_imu:
+            sample.update({k: v[0] for k, v in self._window_sample(ks[:1], ks[1:]).items()})
+        return sample
+
+
+class RprInertialSamples(_PairSamples):
+    """RPR_I: the IMU window of the interval ``(i, i+1)``; ``gyro_rotation=True`` adds
+    ``gyro_dq``, the raw gyroscope integrated over the interval (the ``gyro-integration``
+    reference)."""
+
+    kind = "rpr_i"
+    needs_imu = True
+
+    def __init__(self, data: SequenceData, frames: range | None = None, *, stats: NormStats,
+                 gyro_rotation: bool = False, **options: Any) -> None:
+        super().__init__(data, frames, stats=stats, **options)
+        self.gyro_rotation = gyro_rotation
+
+    def __getitem__(self, idx: int) -> Sample:
+        ks = self.frames_of(idx)
+        window = {k: v[0] for k, v in self._window_sample(ks[:1], ks[1:]).items()}
+        sample = {**window, **self._pair_labels(ks)}
+        if self.gyro_rotation:
+            sample["gyro_dq"] = _tensor(self.data.gyro_rotations[int(ks[0])])
+        return sample
+
+
+class FusionSamples(AprSamples):
+    """VI fusion: a tuple of ``steps >= 2`` frames, the windows between them, both label kinds."""
+
+    kind = "fusion"
+    needs_imu = True
+
+    def __init__(self, data: SequenceData, frames: range | None = None, *, stats: NormStats,
+                 steps: int = 3, gap: int = 1, imu_per_frame: bool = False,
+                 **options: Any) -> None:
+        if steps is None or steps < 2:
+            raise VibenchError(f"fusion samples need steps >= 2 frames, got {steps}")
+        super().__init__(data, frames, stats=stats, steps=steps, gap=gap, **options)
+        self.imu_per_frame = imu_per_frame
+
+    def __getitem__(self, idx: int) -> Sample:
+        ks = self.frames_of(idx)
+        p, q = self._absolute(ks)
+        dp, dq = self._relative(ks[:-1], ks[1:])
+        starts, ends = (ks, ks) if self.imu_per_frame else (ks[:-1], ks[1:])
+        return {"images": _tensor(self._images(ks)), "p": _tensor(p), "q": _tensor(q),
+                "dp": _tensor(dp), "dq": _tensor(dq), **self._window_sample(starts, ends),
+                **self._stamps(ks)}
+
+
+def _item(idx: int, n: int) -> int:
+    idx = int(idx)
+    if idx < 0:
+        idx += n
+    if not 0 <= idx < n:
+        raise IndexError(f"sample {idx} out of range for {n} samples")
+    return idx

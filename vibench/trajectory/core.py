@@ -1,0 +1,73 @@
+"""The :class:`Trajectory` type: timestamped poses, as every reader returns and the writer takes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class TrajectoryWarning(UserWarning):
+    """Something in an input file was repaired (e.g. non-unit quaternions normalised)."""
+
+
+@dataclass
+class Trajectory:
+    """Timestamped poses ``T_WB``.
+
+    ``t`` float64 seconds ``(N,)``; ``xyz`` positions ``(N, 3)``; ``q`` unit quaternions xyzw
+    ``(N, 4)``; ``t_ns`` int64 nanoseconds when the source had them exactly (written back
+    without loss); ``stamped`` is False for KITTI files without a times file (``t`` is then the
+    pose index).
+    """
+
+    t: np.ndarray
+    xyz: np.ndarray
+    q: np.ndarray
+    t_ns: np.ndarray | None = None
+    meta: dict[str, str] = field(default_factory=dict)
+    path: str | None = None
+    stamped: bool = True
+
+    def __post_init__(self) -> None:
+        self.t = np.asarray(self.t, dtype=np.float64)
+        self.xyz = np.asarray(self.xyz, dtype=np.float64).reshape(-1, 3)
+        self.q = np.asarray(self.q, dtype=np.float64).reshape(-1, 4)
+        if self.t_ns is not None:
+            self.t_ns = np.asarray(self.t_ns, dtype=np.int64)
+        n = len(self.t)
+        if len(self.xyz) != n or len(self.q) != n or (self.t_ns is not None and len(self.t_ns) != n):
+            raise ValueError("t, xyz, q (and t_ns) must have the same length")
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @property
+    def name(self) -> str:
+        if self.meta.get("sequence"):
+            return self.meta["sequence"]
+        return Path(self.path).stem if self.path else "trajectory"
+
+    def subset(self, idx: Any) -> Trajectory:
+        return Trajectory(
+            self.t[idx],
+            self.xyz[idx],
+            self.q[idx],
+            None if self.t_ns is None else self.t_ns[idx],
+            dict(self.meta),
+            self.path,
+            self.stamped,
+        )
+
+    def with_poses(self, xyz: np.ndarray, q: np.ndarray) -> Trajectory:
+        return Trajectory(self.t, xyz, q, self.t_ns, dict(self.meta), self.path, self.stamped)
+
+    def path_length(self) -> float:
+        return float(np.sum(np.linalg.norm(np.diff(self.xyz, axis=0), axis=1)))
+
+    def distances(self) -> np.ndarray:
+        """Travelled distance from the first pose, per pose."""
+        steps = np.linalg.norm(np.diff(self.xyz, axis=0), axis=1)
+        return np.concatenate(([0.0], np.cumsum(steps)))
