@@ -53,7 +53,7 @@ from torch.utils.data import Subset
 from torch.utils.flop_counter import FlopCounterMode
 
 from vibench.engine import step as engine_step
-from vibench.engine.loop import image_channels
+from vibench.engine.batches import image_channels
 from vibench.engine.session import RunRequest, open_session
 from vibench.engine.train import epoch_loader, build_training_data, validate
 from vibench.nn.backbones import MaxPool2d

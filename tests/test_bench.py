@@ -422,7 +422,7 @@ def test_fusion_estimate_exceeds_its_branches_training(small):
 
 def test_fewer_threads_per_run_raise_the_estimates(small):
     from vibench.bench import estimate as est
-    from vibench.bench.runner import threads_per_job
+    from vibench.engine.threads import threads_per_job
 
     assert est.thread_speedup(1) == 1.0
     assert est.thread_speedup(2) == pytest.approx(2 / 1.82)  # benchmarks/README.md bench_jobs

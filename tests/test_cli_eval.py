@@ -8,6 +8,7 @@ import shutil
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -343,6 +344,40 @@ def test_degenerate_alignment_is_a_nan_record_and_the_batch_goes_on(tmp_path):
     assert warns[0].startswith(f"vibench: warning: {pred / 'a.tum'}: degenerate alignment")
     assert warns[0].endswith("its se3-aligned records are NaN")
     assert len(json.loads(out.read_text())) == 8  # ate, are, med (position, orientation) x 2
+
+
+def test_one_degenerate_file_asked_for_is_one_file_failed(tmp_path):
+    """A 2-pose estimate cannot be SE(3)-aligned (evo refuses it): named alone it fails with one
+    line and a non-zero exit; in a folder of estimates it is a NaN record and the batch goes on."""
+    moving = smooth_trajectory(n=200)
+    gt = write(tmp_path / "gt", "moving.txt", moving)
+    short = write(tmp_path / "pred", "short.tum", moving.subset(slice(10, 12)), {"sequence": "moving"})
+    write(tmp_path / "pred", "full.tum", perturb(moving, transform=False), {"sequence": "moving"})
+    res = run("eval", short, "--gt", gt)
+    assert res.exit_code == 1 and res.stdout == ""
+    assert res.stderr.strip().splitlines() == [
+        f"error: {short}: se3 alignment needs at least 3 matched pose pairs, got 2 between "
+        f"{short} and {gt}"]
+    res = run("eval", tmp_path / "pred", "--gt", gt, "--format", "json")
+    assert res.exit_code == 0, res.output
+    recs = {Path(r["estimate"]).name: r for r in json.loads(res.stdout)}
+    assert recs["short.tum"]["rmse"] is None and np.isfinite(recs["full.tum"]["rmse"])
+
+
+def test_settings_are_checked_in_the_library_too():
+    """score_run and the plots build EvalSettings as vibench eval does: the same refusals."""
+    from vibench.api import MetricOptions
+    from vibench.errors import UnknownNameError, VibenchError
+    from vibench.evaluation.evaluate import EvalSettings
+
+    with pytest.raises(VibenchError, match=r"^`max_diff` must be 0 or more, got -1$"):
+        EvalSettings(max_diff=-1)
+    with pytest.raises(VibenchError, match=r"^`delta` must be greater than 0, got 0$"):
+        EvalSettings(options=MetricOptions(delta=0))
+    with pytest.raises(UnknownNameError, match="unknown sync mode 'nearst'; did you mean 'nearest'"):
+        EvalSettings(sync="nearst")
+    with pytest.raises(UnknownNameError, match="unknown alignment 'se4'"):
+        EvalSettings(align="se4")
 
 
 def test_out_says_where_it_wrote_and_short_options(pair_files, tmp_path):

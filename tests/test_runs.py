@@ -109,7 +109,7 @@ def test_two_trainings_into_one_folder(tiny):
     assert second.returncode == 1
     assert second.stderr.strip().splitlines() == [
         f"error: {tiny / 'runs' / RUN}: this run folder is in use by process {first.pid} (a "
-        "vibench train, --resume or predict); wait for it to finish or use another --out"]
+        "vibench train, a resumed training or predict); wait for it to finish or use another --out"]
 
 
 def test_lock_is_reentrant_in_one_process(tmp_path):
@@ -124,6 +124,18 @@ def test_lock_is_reentrant_in_one_process(tmp_path):
         assert out.returncode == 1 and RunLockedError.__name__ in out.stderr
         assert f"in use by process {os.getpid()}" in out.stderr
     assert holder_pid(tmp_path) is None  # released: the pid is cleared
+    assert not (tmp_path / ".lock").exists()  # and the lock file is gone
+
+
+def test_a_failure_inside_the_lock_leaves_no_lock_file(tmp_path):
+    from vibench.engine.lock import run_lock
+
+    with pytest.raises(RuntimeError), run_lock(tmp_path):
+        assert (tmp_path / ".lock").read_text().strip() == str(os.getpid())
+        raise RuntimeError("predict failed")
+    assert not (tmp_path / ".lock").exists()
+    with run_lock(tmp_path):  # and the folder can be locked again
+        pass
 
 
 # ----------------------------------------------------------------------------- kill points
@@ -285,7 +297,8 @@ def test_outputs_honour_the_umask(tiny):
                                out=tiny / "runs", quiet=True)).run_dir
     finally:
         os.umask(old)
-    files = [p for p in run.rglob("*") if p.is_file() and p.name != ".lock"]
+    assert not (run / ".lock").exists()  # released with the run
+    files = [p for p in run.rglob("*") if p.is_file()]
     assert {p.name for p in files} >= {"config.json", "metrics.csv", "best.pt", "last.pt",
                                        "results.json", "s2.tum", "s2.relative.txt"}
     assert {oct(p.stat().st_mode & 0o777) for p in files} == {oct(0o644)}

@@ -11,7 +11,7 @@ torch = pytest.importorskip("torch")
 
 from conftest import TINY_SETS  # noqa: E402
 from vibench.engine import step as engine_step  # noqa: E402
-from vibench.engine.loop import image_channels  # noqa: E402
+from vibench.engine.batches import image_channels  # noqa: E402
 from vibench.engine.session import RunRequest, open_session  # noqa: E402
 from vibench.engine.train import epoch_loader, build_training_data, train  # noqa: E402
 from vibench.errors import UnknownNameError, VibenchError  # noqa: E402

@@ -15,15 +15,22 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import TINY_SETS
 from typer.testing import CliRunner
 
-from conftest import TINY_SETS
 from vibench import registry
 from vibench.cli import app
 from vibench.engine import config as cfgmod
-from vibench.engine.session import RunRequest, load_method
+from vibench.engine.factory import method_class
+from vibench.engine.session import RunRequest
 from vibench.errors import InputFileError, VibenchError
-from vibench.tune.space import SpaceError, format_value, method_space, parse_space, read_space_file
+from vibench.tune.space import (
+    SpaceError,
+    format_value,
+    method_space,
+    parse_space,
+    read_space_file,
+)
 
 runner = CliRunner()
 #: a trial of imunet on the tiny dataset: two epochs of two batches
@@ -45,21 +52,21 @@ def hide_test_split(tiny: Path) -> Path:
 
 @pytest.mark.parametrize("name", [s.name for s in registry.methods().specs()])
 def test_every_declared_space_gives_valid_set_values(name):
-    _, cls = load_method(name)
+    spec, cls = method_class(name)
+    task = spec.extra["tasks"][0]
     space = method_space(cls, name)
     for param in space.values():
         values = param.choices if param.kind == "categorical" else (param.low, param.high)
         for value in values:
             sets = [f"{param.name}={format_value(value)}"]
-            engine, options = cfgmod.resolve(cls, preset="quick", sets=sets, task=cls.tasks[0],
-                                             cli={})
+            engine, options = cfgmod.resolve(cls, preset="quick", sets=sets, task=task, cli={})
             assert {**engine, **options}[param.name] == value
-            cls(cls.tasks[0], options)  # the method accepts it (MMTM modules, PGO mode, ...)
+            cls(task, options)  # the method accepts it (MMTM modules, PGO mode, ...)
 
 
 def test_builtin_spaces_cover_the_papers_tuned_parameters():
     def space(name):
-        return method_space(load_method(name)[1], name)
+        return method_space(method_class(name)[1], name)
 
     pgo = space("apr-rpr-pgo")
     for weight in ("gamma", "alpha", "beta"):
@@ -89,7 +96,7 @@ def test_builtin_spaces_cover_the_papers_tuned_parameters():
     ({"lr": 0.001}, "lr", "expected a range or choices"),
 ])
 def test_bad_space_declarations_name_the_field(declared, field, message):
-    known = {**cfgmod.ENGINE_DEFAULTS, **load_method("apr-rpr-pgo")[1].options, "hard": False,
+    known = {**cfgmod.ENGINE_DEFAULTS, **method_class("apr-rpr-pgo")[1].options, "hard": False,
              "modules": "FFF"}
     with pytest.raises(SpaceError) as err:
         parse_space(declared, known)
@@ -97,7 +104,7 @@ def test_bad_space_declarations_name_the_field(declared, field, message):
 
 
 def test_space_file_mappings_and_errors(tmp_path):
-    cls = load_method("apr-rpr-pgo")[1]
+    cls = method_class("apr-rpr-pgo")[1]
     good = tmp_path / "space.yaml"
     good.write_text("gamma: {low: 0.5, high: 2.0, log: true}\npgo_window: {low: 3, high: 11}\n"
                     "pgo: {choices: [window, full]}\n")
@@ -118,7 +125,7 @@ def test_space_file_mappings_and_errors(tmp_path):
 
 
 def test_set_file_gives_typed_values_and_names_the_file(tmp_path):
-    cls = load_method("ssf")[1]
+    cls = method_class("ssf")[1]
     preset = tmp_path / "best.yaml"
     preset.write_text("# comment\nlr: 0.00123456789012345\nhard: true\ngamma: 2\n")
     engine, options = cfgmod.resolve(cls, preset="quick", sets=[f"@{preset}", "beta=0.5"],
@@ -275,9 +282,9 @@ def test_killed_study_resumes_to_its_trial_count_without_the_test_split(tiny):
     assert [t.state.name for t in trials] == ["COMPLETE", "COMPLETE", "FAIL", "COMPLETE"]
     assert trials[3].params == trials[2].params  # the killed trial retried with its parameters
     assert "killed or stale" in rerun.stderr
-    from vibench.tune.study import thread_limit
+    from vibench.engine.threads import threads_per_job
 
-    assert trials[3].user_attrs["threads"] == thread_limit(2)
+    assert trials[3].user_attrs["threads"] == threads_per_job(2)
     for t in (trials[0], trials[1], trials[3]):
         run_dir = tiny / t.user_attrs["run_dir"]
         config = json.loads((run_dir / "config.json").read_text())
@@ -293,7 +300,7 @@ def test_killed_study_resumes_to_its_trial_count_without_the_test_split(tiny):
     preset = out / "imunet-tiny-rpr" / "best.yaml"
     assert yaml.safe_load(preset.read_text()) == best.params
     assert f"trial {best.number}, validation error" in preset.read_text()
-    engine, options = cfgmod.resolve(load_method("imunet")[1], preset="paper",
+    engine, options = cfgmod.resolve(method_class("imunet")[1], preset="paper",
                                      sets=[f"@{preset}"], task="rpr", cli={})
     assert engine["lr"] == best.params["lr"] and options["dropout"] == best.params["dropout"]
 
@@ -367,7 +374,7 @@ def test_parse_duration():
 
 def test_parallel_jobs_share_the_study_and_best_yaml_trains(tiny):
     optuna = pytest.importorskip("optuna")
-    from vibench.tune.study import thread_limit
+    from vibench.engine.threads import threads_per_job
 
     out = tiny / "tune"
     cmd = [sys.executable, "-m", "vibench", "tune", "-m", "imunet", "-d", "tiny", "--trials", "2",
@@ -380,7 +387,7 @@ def test_parallel_jobs_share_the_study_and_best_yaml_trains(tiny):
     study = optuna.load_study(study_name="par", storage=f"sqlite:///{out / 'par' / 'study.db'}")
     trials = study.trials
     assert [t.state.name for t in trials] == ["COMPLETE", "COMPLETE"]  # no more than asked
-    assert [t.user_attrs["threads"] for t in trials] == [thread_limit(2)] * 2
+    assert [t.user_attrs["threads"] for t in trials] == [threads_per_job(2)] * 2
     a, b = trials
     assert a.datetime_start < b.datetime_complete and b.datetime_start < a.datetime_complete, \
         "the two trials ran one after the other, not in parallel processes"
@@ -410,7 +417,8 @@ def test_trials_on_a_local_ray_end_like_the_local_executors(tiny):
     and best.yaml, and the Ray trials ran in parallel with the bench's thread limit."""
     optuna = pytest.importorskip("optuna")
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'vibench[ray]')")
-    from vibench.tune.study import TuneRequest, open_study, plan, thread_limit
+    from vibench.engine.threads import threads_per_job
+    from vibench.tune.study import TuneRequest, open_study, plan
 
     hide_test_split(tiny)
     studies, presets = {}, {}
@@ -425,7 +433,7 @@ def test_trials_on_a_local_ray_end_like_the_local_executors(tiny):
         for params in RAY_PARAMS:
             study.enqueue_trial(params)
         if executor == "ray":
-            ray.init(num_cpus=2 * thread_limit(2), include_dashboard=False, log_to_driver=False)
+            ray.init(num_cpus=2 * threads_per_job(2), include_dashboard=False, log_to_driver=False)
         try:
             res = runner.invoke(app, args)
         finally:
@@ -437,14 +445,14 @@ def test_trials_on_a_local_ray_end_like_the_local_executors(tiny):
                                               storage=f"sqlite:///{out / 's' / 'study.db'}").trials
         presets[executor] = (out / "s" / "best.yaml").read_text()
         if executor == "ray":
-            assert f"ray: 3 trial task(s), {thread_limit(2)} CPU(s) each, up to 2 at once" \
+            assert f"ray: 3 trial task(s), {threads_per_job(2)} CPU(s) each, up to 2 at once" \
                 in res.output
             assert sum(ln.startswith("trial ") for ln in res.output.splitlines()) == 3
     local, on_ray = studies["local"], studies["ray"]
     assert [t.state.name for t in on_ray] == ["COMPLETE"] * 3
     assert sorted((t.params["lr"], t.value) for t in on_ray) == \
         sorted((t.params["lr"], t.value) for t in local)
-    assert [t.user_attrs["threads"] for t in on_ray] == [thread_limit(2)] * 3
+    assert [t.user_attrs["threads"] for t in on_ray] == [threads_per_job(2)] * 3
     a, b = sorted(on_ray, key=lambda t: t.datetime_start)[:2]
     assert b.datetime_start < a.datetime_complete, "the Ray trials ran one after the other"
     for t in on_ray:  # each trial a run folder in the study folder, written by its Ray worker

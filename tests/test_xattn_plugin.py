@@ -111,7 +111,8 @@ def test_xattn_network_wiring_and_size():
     torch = pytest.importorskip("torch")
     sys.path.insert(0, str(SRC))
     try:
-        from vibench_xattn.method import CrossAttention, XAttnModel
+        from vibench_xattn.method import CrossAttention
+        from vibench.nn.model import WithLoss
     finally:
         sys.path.remove(str(SRC))
     from vibench.api import ModelContext
@@ -123,7 +124,7 @@ def test_xattn_network_wiring_and_size():
         method = CrossAttention(task, {})
         stats = NormStats.identity(1)
         model = method.build(ModelContext(task, 1, (32, 32), stats, {}))
-        assert isinstance(model, XAttnModel)
+        assert isinstance(model, WithLoss)
         counts[task] = sum(p.numel() for p in model.parameters())
         model.eval()
         if task == "apr":

@@ -1,15 +1,19 @@
 """The contracts plugin authors implement, and the types they receive.
 
-Metrics
--------
-A metric is a :class:`Metric` subclass registered through ``register_metrics``. vibench reads the
-files, associates estimate and reference, aligns the estimate with ``default_align`` (or the user's
-``--align``), and calls :meth:`Metric.compute` with the aligned pair. The metric returns one
-:class:`MetricValue` per quantity it reports (e.g. ``translation``); vibench computes the
-statistics, writes records, evo result zips and tables.
+Plugins register through the hooks of :mod:`vibench.hookspecs` (``register_methods``,
+``register_datasets``, ``register_metrics``); what they register implements one of these:
 
-Later releases add ``Method`` (training methods) and ``DatasetLoader`` contracts here; see the
-CHANGELOG's "Plugin API" section.
+- :class:`Method` -- a training method: its model, loss and outputs for a task (``apr``, ``rpr``;
+  :data:`TASKS`); the engine owns the loops. Built by :func:`vibench.engine.factory.create_method`.
+- :class:`DatasetLoader` -- a dataset layout: sequences (images, IMU, ground truth) from the
+  folder its datasets.yaml entry names, and whether they are on disk.
+- :class:`Metric` -- a trajectory metric. vibench reads the files, associates estimate and
+  reference, aligns the estimate with ``default_align`` (or the user's alignment), and calls
+  :meth:`Metric.compute` with the aligned pair; it returns one :class:`MetricValue` per quantity
+  (e.g. ``translation``), and vibench computes the statistics, records, evo result zips and tables.
+
+This module imports no loader, engine or command-line module, and keeps numpy and torch out of its
+import (they are imported where a method needs them).
 """
 
 from __future__ import annotations
@@ -23,6 +27,10 @@ if TYPE_CHECKING:  # keep `import vibench.api` free of numpy for the CLI start-u
 
     from vibench.evaluation.align import Alignment
     from vibench.trajectory import Association
+
+#: The tasks a method can learn: absolute pose regression (``apr``: the pose of each frame) and
+#: relative pose regression (``rpr``: the motion between consecutive frames, i.e. odometry).
+TASKS = ("apr", "rpr")
 
 
 @dataclass
@@ -160,7 +168,12 @@ class Method(ABC):
     The method owns its model, its loss and the meaning of its outputs; the engine owns loops,
     devices, mixed precision, checkpoints, logging and best-epoch selection on validation data.
 
-    Lifecycle: ``method = cls(task, options)``; ``method.sample_spec()``; the engine builds the
+    Its tasks (the first is its default) and inputs ("camera", "imu") are registered with it
+    (``register(name, target, summary=..., tasks=..., inputs=...)``), not declared on the class,
+    so that the registry lists them without importing it.
+
+    Lifecycle: ``method = cls(task, options)`` (through
+    :func:`vibench.engine.factory.create_method`); ``method.sample_spec()``; the engine builds the
     samples and their statistics; ``model = method.build(context)``; then per batch
     ``training_step`` (default: ``loss`` + backward + optimiser step) and, for validation and
     prediction, ``predict``, which returns metric-unit outputs: ``p`` (B, 3) and ``q`` (B, 4, xyzw)
@@ -168,10 +181,6 @@ class Method(ABC):
     variances. ``postprocess`` may refine a whole sequence's predictions (pose graph optimisation).
     """
 
-    #: Tasks the method supports; the first is its default.
-    tasks: ClassVar[tuple[str, ...]] = ("apr",)
-    #: Modalities consumed: "camera", "imu".
-    inputs: ClassVar[tuple[str, ...]] = ("camera",)
     #: Method options and their defaults; ``--set key=value`` is checked against them (type from
     #: the default's type).
     options: ClassVar[dict[str, Any]] = {}

@@ -142,8 +142,7 @@ class {cls}Net(nn.Module):
 class {cls}(Method):
     """RPR_I with an MLP (IMUNet's loss: L1 on dp, QME on dq, learned weighting)."""
 
-    tasks = ("rpr",)
-    inputs = ("imu",)
+    #: its tasks and inputs are registered with it (plugin.py), not declared here
     #: ``vibench train --set hidden=512`` is checked against these (type from the default)
     options = {{"hidden": 256, "dropout": 0.1}}
     #: per-preset engine values (epochs, batch_size, lr, image_size, samples_per_epoch) and options

@@ -224,29 +224,31 @@ def check_method(name: str, task: str | None = None, *,
 
     from vibench import registry
     from vibench.api import Method
+    from vibench.engine.factory import method_class, method_tasks
     from vibench.engine.predict import predict_run, score_run
-    from vibench.engine.session import RunRequest, load_method
+    from vibench.engine.session import RunRequest
     from vibench.engine.train import train
     from vibench.evaluation.evaluate import EvalSettings, evaluate
 
     try:
-        spec, cls = load_method(name)
+        spec, cls = method_class(name)
     except Exception as exc:
         known = ", ".join(registry.methods().names())
         raise AssertionError(f"vibench.testing.check_method('{name}'): the method cannot be "
                              f"loaded: {exc} (registered methods: {known})") from exc
-    if not issubclass(cls, Method):  # load_method checks too; keep the contract explicit
+    if not issubclass(cls, Method):  # method_class checks too; keep the contract explicit
         raise AssertionError(f"method '{name}' is not a vibench.api.Method subclass")
-    tasks = tuple(spec.extra.get("tasks") or cls.tasks)
+    tasks = method_tasks(spec)
     if task is not None:
         if task not in tasks:
             raise AssertionError(f"vibench.testing.check_method('{name}'): task '{task}' is not "
                                  f"one the method registers ({', '.join(tasks)})")
         tasks = (task,)
+    declared = getattr(cls, "tasks", ())  # a plugin may also declare them on the class
     for t in tasks:
-        if t not in cls.tasks:
+        if declared and t not in declared:
             raise _fail(name, t, f"registered for task '{t}' but the class declares "
-                                 f"tasks={cls.tasks!r}")
+                                 f"tasks={declared!r}")
 
     with contextlib.ExitStack() as stack:
         if workdir is None:

@@ -35,9 +35,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from vibench.api import TASKS
 from vibench.errors import InputFileError, VibenchError
 
-TASKS = ("apr", "rpr")
 TOP_KEYS = ("name", "description", "preset", "seeds", "tasks", "datasets", "set", "corruptions",
             "device", "methods")
 METHOD_KEYS = ("tasks", "preset", "set", "start_from")

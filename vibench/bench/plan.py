@@ -215,7 +215,7 @@ class Planner:
         present = all(session.loader.is_present(s) for s in
                       (*session.split.train, *session.split.val, *session.split.test))
         # corruptions are of images: methods that read none have nothing to corrupt
-        reads_images = "camera" in tuple(session.method.inputs)
+        reads_images = "camera" in session.inputs
         return Run(method=method, task=task, dataset=dataset, split=split, seed=seed,
                    preset=str(req.preset), sets=tuple(sets),
                    corruptions=self.exp.corruptions if reads_images else (),

@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Any
 
 from vibench.bench import state
 from vibench.bench.plan import Run
+from vibench.engine.threads import cores
 
 
 class BenchInterrupted(Exception):
@@ -31,18 +31,6 @@ class Summary:
     failed: list[dict[str, Any]] = field(default_factory=list)  # outcomes (this call or before)
     blocked: list[dict[str, Any]] = field(default_factory=list)
     seconds: float = 0.0
-
-
-def cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
-def threads_per_job(jobs: int, threads: int | None = None) -> int:
-    """``max(1, cores // jobs)`` unless given: N jobs never oversubscribe the cores."""
-    return max(1, int(threads)) if threads else max(1, cores() // max(1, jobs))
 
 
 def plan_payload(experiment: Any, runs: list[Run], **extra: Any) -> dict[str, Any]:

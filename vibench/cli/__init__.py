@@ -11,9 +11,19 @@ from typing import Annotated
 import typer
 
 from vibench import __version__
+from vibench.cli import (
+    bench,
+    data,
+    example,
+    listing,
+    plot,
+    quickstart,
+    report,
+    table,
+    train,
+    tune,
+)
 from vibench.cli import eval as eval_cmd
-from vibench.cli import bench, data, example, listing, quickstart, table, train, tune
-from vibench.cli import plot, report
 from vibench.cli._help import ReadableGroup
 
 app = typer.Typer(

@@ -70,6 +70,7 @@ def _run(path: Path, *, jobs: int, executor: str, address: str | None, only: lis
          device: str | None, plain: bool) -> None:
     from vibench.bench import estimate, plan, runner, state
     from vibench.bench.experiment import load_experiment
+    from vibench.engine.threads import cores, threads_per_job
 
     exp = load_experiment(path)
     out = Path(out) if out is not None else Path("runs") / "bench" / exp.name
@@ -80,7 +81,7 @@ def _run(path: Path, *, jobs: int, executor: str, address: str | None, only: lis
         for name in exp.datasets:
             open_dataset(name).prepare()
     runs = plan.expand(exp, out, only=filters, device=device)
-    per_job = runner.threads_per_job(jobs, threads)
+    per_job = threads_per_job(jobs, threads)
     estimate.estimate(runs, out, threads=per_job)
     runs = plan.cheap_first(runs)
     if dry_run:
@@ -92,7 +93,7 @@ def _run(path: Path, *, jobs: int, executor: str, address: str | None, only: lis
         from vibench.bench.executors import RayExecutor
 
         gpus = 1.0 if str(device or exp.device).startswith("cuda") else 0.0
-        ex: Any = RayExecutor(address, per_job, gpus=gpus, cpus=None if address else runner.cores())
+        ex: Any = RayExecutor(address, per_job, gpus=gpus, cpus=None if address else cores())
     else:
         from vibench.bench.executors import LocalExecutor
 
@@ -214,7 +215,13 @@ def _seed_advice(out: Path) -> None:
 
     from vibench.errors import VibenchError
     from vibench.results import collect_records
-    from vibench.results.comparison import POWER, gain_text, needed_text, seed_advice, seeds_text
+    from vibench.results.comparison import (
+        POWER,
+        gain_text,
+        needed_text,
+        seed_advice,
+        seeds_text,
+    )
 
     try:
         advice = seed_advice(collect_records([out]))

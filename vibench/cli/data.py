@@ -9,12 +9,10 @@ from typing import Annotated
 import typer
 
 from vibench.cli._common import cli_errors, console
+from vibench.cli.options import DataRoot, DatasetsFile
 
 app = typer.Typer(help="Check datasets on disk and generate the synthetic one.", no_args_is_help=True)
 
-DataRoot = Annotated[Path | None, typer.Option("--data-root", help="Dataset root (overrides datasets.yaml).")]
-DatasetsFile = Annotated[Path | None, typer.Option(
-    "--datasets", envvar="VIBENCH_DATASETS", help="Extra datasets.yaml merged over the shipped one.")]
 
 
 def _fmt_rate(v: float | None) -> str:
@@ -171,7 +169,12 @@ def synth_command(
     if quiet:
         written = synth.generate(root, recipe, overwrite=overwrite)
     else:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TimeRemainingColumn,
+        )
 
         with Progress("generating", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                       console=console(stderr=True), transient=True) as bar:

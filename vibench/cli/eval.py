@@ -8,7 +8,13 @@ from typing import Annotated
 
 import typer
 
-from vibench.cli._common import check_output_file, check_output_folder, cli_errors, console
+from vibench.cli._common import (
+    check_output_file,
+    check_output_folder,
+    cli_errors,
+    console,
+)
+from vibench.cli.options import DataRoot, DatasetsFile
 
 _PROGRESS_MIN_FILES = 20
 
@@ -19,22 +25,6 @@ def _show_warnings(message, category, filename, lineno, file=None, line=None) ->
     from vibench.cli._common import cli_text, command_flags
 
     print(f"vibench: warning: {cli_text(str(message), command_flags(eval_command))}", file=sys.stderr)
-
-
-def _check_number(value: float, option: str, *, positive: bool = False,
-                  non_negative: bool = False, finite: bool = False) -> None:
-    import math
-
-    from vibench.errors import VibenchError
-
-    if math.isnan(value):
-        raise VibenchError(f"{option} must be a number, got nan")
-    if finite and math.isinf(value):
-        raise VibenchError(f"{option} must be finite, got {value}")
-    if positive and value <= 0:
-        raise VibenchError(f"{option} must be greater than 0, got {value:g}")
-    if non_negative and value < 0:
-        raise VibenchError(f"{option} must be 0 or more, got {value:g}")
 
 
 @cli_errors
@@ -90,35 +80,23 @@ def eval_command(
         "--save-trajectories", metavar="DIR",
         help="Write each estimate as DIR/<method>-<sequence>-seed<n>.tum and its ground truth as "
              "DIR/groundtruth/<sequence>.tum, so evo_traj legends tell them apart.")] = None,
-    data_root: Annotated[Path | None, typer.Option(
-        metavar="DIR", help="Dataset root for ground truth found through '# dataset:' headers.")] = None,
-    datasets: Annotated[Path | None, typer.Option(
-        "--datasets", metavar="FILE", envvar="VIBENCH_DATASETS", help="Extra datasets.yaml.")] = None,
+    data_root: DataRoot = None,
+    datasets: DatasetsFile = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Score estimate trajectories against ground truth with evo-compatible numbers."""
     from vibench.api import MetricOptions
     from vibench.errors import UnknownNameError, VibenchError
     from vibench.evaluation import report
-    from vibench.evaluation.evaluate import EvalSettings, evaluate, expand_estimates
+    from vibench.evaluation.evaluate import (
+        EvalSettings,
+        evaluate_files,
+        expand_estimates,
+    )
     from vibench.io_utils import write_text_atomic
-    from vibench.trajectory import SYNC_MODES
 
     if fmt not in report.OUTPUT_FORMATS:
         raise UnknownNameError("format", fmt, report.OUTPUT_FORMATS)
-    if sync not in SYNC_MODES:
-        raise UnknownNameError("sync mode", sync, SYNC_MODES)
-    if delta_unit not in ("frames", "m"):
-        raise UnknownNameError("delta unit", delta_unit, ("frames", "m"))
-    _check_number(max_diff, "--max-diff", non_negative=True)
-    _check_number(t_offset, "--t-offset", finite=True)
-    _check_number(delta_tol, "--delta-tol", positive=True, finite=True)
-    if delta is not None:
-        _check_number(delta, "--delta", positive=True, finite=True)
-    if align_frames is not None and align_frames < 1:
-        from vibench.errors import VibenchError
-
-        raise VibenchError(f"--align-frames must be at least 1, got {align_frames}")
     if out is not None:
         check_output_file(out, "--out", "a file (.json, .csv, .md or .tex)")
     out_fmt = None
@@ -131,7 +109,11 @@ def eval_command(
         check_output_folder(save_results, "--save-results", "the result zips")
     if save_trajectories is not None:
         check_output_folder(save_trajectories, "--save-trajectories", "the trajectory files")
+    files = expand_estimates(paths, gt)
     settings = EvalSettings(
+        # one file asked for is one file failed (as evo refuses it); a batch goes on with NaN
+        # records and a warning per degenerate file
+        on_degenerate="error" if len(files) == 1 else "nan",
         metrics=metric or ["ate"],
         align=align,
         align_frames=align_frames,
@@ -148,21 +130,25 @@ def eval_command(
         options=MetricOptions(delta=delta, delta_unit=delta_unit, all_pairs=all_pairs,
                               pairs_from_reference=pairs_from_reference, delta_tol=delta_tol),
     )
-    files = expand_estimates(paths, gt)
     with warnings.catch_warnings():
         warnings.showwarning = _show_warnings
         warnings.simplefilter("always")
         if len(files) >= _PROGRESS_MIN_FILES and not quiet:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TimeRemainingColumn,
+            )
 
             with Progress("[progress.description]{task.description}", BarColumn(),
                           MofNCompleteColumn(), TimeRemainingColumn(),
                           console=console(stderr=True), transient=True) as bar:
                 task = bar.add_task("scoring", total=len(files))
-                results = evaluate(files, gt, settings,
+                results = evaluate_files(files, gt, settings,
                                    progress=lambda k, n, p: bar.update(task, completed=k))
         else:
-            results = evaluate(files, gt, settings)
+            results = evaluate_files(files, gt, settings)
     records = [r.record for r in results]
     # All computed: only now write anything, so a failure never leaves partial output.
     import sys
@@ -175,7 +161,9 @@ def eval_command(
             zips = save_all(save_results, results)
             written.append(f"wrote {len(zips)} evo result zip(s) to {save_results}")
         if save_trajectories is not None:
-            from vibench.evaluation.evo_trajectories import save_trajectories as save_tum
+            from vibench.evaluation.evo_trajectories import (
+                save_trajectories as save_tum,
+            )
 
             tums = save_tum(save_trajectories, results, settings)
             written.append(f"wrote {len(tums)} estimate(s) and their ground truth for evo_traj "

@@ -10,6 +10,7 @@ from typing import Annotated, Any
 import typer
 
 from vibench.cli._common import check_output_folder, cli_errors, console
+from vibench.cli.options import DatasetsFile
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
 
@@ -99,10 +100,10 @@ def _tasks_cell(tasks: tuple[str, ...]) -> str:
 def _method_detail(name: str, as_json: bool) -> None:
     """One method's options (defaults) and ``vibench tune`` search space."""
     from vibench.engine.config import ENGINE_DEFAULTS
-    from vibench.engine.session import load_method
+    from vibench.engine.factory import method_class
     from vibench.tune.space import format_value, method_space
 
-    spec, cls = load_method(name)
+    spec, cls = method_class(name)
     space = method_space(cls, spec.name)
     options = dict(cls.options)
     names = [*options, *(n for n in space if n not in options)]
@@ -145,8 +146,7 @@ def methods_command(
 @cli_errors
 def datasets_command(
     as_json: JsonOpt = False,
-    datasets: Annotated[str | None, typer.Option(
-        "--datasets", envvar="VIBENCH_DATASETS", help="Extra datasets.yaml merged over the shipped one.")] = None,
+    datasets: DatasetsFile = None,
 ) -> None:
     """List the datasets of datasets.yaml: loader, whether present on disk, sequences and splits."""
     from vibench.data.config import load_registry

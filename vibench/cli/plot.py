@@ -13,6 +13,7 @@ from typing import Annotated, Any
 import typer
 
 from vibench.cli._common import cli_errors
+from vibench.cli.options import DataRoot
 
 app = typer.Typer(help="Figures from records, run folders and predictions (matplotlib).",
                   no_args_is_help=True, rich_markup_mode=None)
@@ -26,7 +27,6 @@ Gt = Annotated[Path | None, typer.Option(
                  "[default: from the files' '# dataset:' headers]")]
 Sync = Annotated[str, typer.Option(help="nearest | interpolate (as vibench eval).")]
 MaxDiff = Annotated[float, typer.Option(help="Association window in seconds.")]
-DataRoot = Annotated[Path | None, typer.Option(help="Dataset root for '# dataset:' headers.")]
 Paths = Annotated[list[Path], typer.Argument(
     help="Estimate files, folders of them, or run folders.", show_default=False)]
 Results = Annotated[list[Path], typer.Argument(

@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from vibench.cli._common import check_output_folder, cli_errors, console
+from vibench.cli.options import Device
 
 
 @cli_errors
@@ -17,7 +18,7 @@ def quickstart_command(
     method: Annotated[list[str] | None, typer.Option(
         "--method", "-m", help="Only these methods (repeatable). [default: baselines + references]")] = None,
     seed: Annotated[int, typer.Option(help="Seed.")] = 0,
-    device: Annotated[str, typer.Option(help="auto | cpu | cuda.")] = "auto",
+    device: Device = "auto",
     fmt: Annotated[str, typer.Option("--format", help="markdown | latex | csv.")] = "markdown",
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress output.")] = False,
     fusion: Annotated[bool, typer.Option(
@@ -28,8 +29,14 @@ def quickstart_command(
     import sys
 
     from vibench.cli.train import EpochProgress
+    from vibench.quickstart import (
+        FUSION_PLAN,
+        PLAN,
+        baseline_init_sets,
+        run_quickstart,
+        tables,
+    )
     from vibench.results import formats as table_formats
-    from vibench.quickstart import FUSION_PLAN, PLAN, baseline_init_sets, run_quickstart, tables
 
     if fmt not in table_formats.FORMATS:  # before minutes of training, not after
         from vibench.errors import UnknownNameError

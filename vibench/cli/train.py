@@ -8,6 +8,7 @@ from typing import Annotated, Any
 import typer
 
 from vibench.cli._common import cli_errors, console
+from vibench.cli.options import DataRoot, DatasetsFile, Device
 from vibench.console import EpochProgress, StepProgress
 
 
@@ -28,14 +29,13 @@ def train_command(
     batch_size: Annotated[int | None, typer.Option(help="Batch size.")] = None,
     lr: Annotated[float | None, typer.Option(help="Learning rate (Adam).")] = None,
     seed: Annotated[int, typer.Option(help="Seed for python, numpy and torch.")] = 0,
-    device: Annotated[str, typer.Option(help="auto | cpu | cuda.")] = "auto",
+    device: Device = "auto",
     out: Annotated[Path, typer.Option(help="Runs folder.")] = Path("runs"),
     sets: Annotated[list[str] | None, typer.Option("--set", help="key=value (repeatable).")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue from checkpoints/last.pt.")] = False,
     no_eval: Annotated[bool, typer.Option("--no-eval", help="Skip predicting and scoring the test split.")] = False,
-    data_root: Annotated[Path | None, typer.Option(help="Dataset root (overrides datasets.yaml).")] = None,
-    datasets: Annotated[Path | None, typer.Option("--datasets", envvar="VIBENCH_DATASETS",
-                                                  help="Extra datasets.yaml.")] = None,
+    data_root: DataRoot = None,
+    datasets: DatasetsFile = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress output.")] = False,
 ) -> None:
     """Train a method on a dataset split, select the best epoch on validation, score the test split."""
@@ -69,7 +69,7 @@ def predict_command(
         help="Corrupt the images: NAME[:SEVERITY], e.g. blur:3 (see vibench.data.corruptions).")] = None,
     record_gates: Annotated[bool, typer.Option(
         "--record-gates", help="Save fusion gates (SSF masks, MMTM excitations) per frame.")] = False,
-    device: Annotated[str, typer.Option(help="auto | cpu | cuda.")] = "auto",
+    device: Device = "auto",
     score: Annotated[bool, typer.Option(help="Score the predictions against ground truth.")] = True,
     sets: Annotated[list[str] | None, typer.Option(
         "--set", help="Method option for this prediction only, e.g. pgo=none (repeatable); "

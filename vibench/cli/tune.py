@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from vibench.cli._common import cli_errors, console, fail
+from vibench.cli.options import DataRoot, DatasetsFile, Device
 
 app = typer.Typer(
     help="Tune a method's hyperparameters with Optuna on the validation split (never the test "
@@ -47,10 +48,9 @@ def tune_command(
         help="Seconds between heartbeats; a trial silent for two is failed and retried.")] = 60,
     sets: Annotated[list[str] | None, typer.Option(
         "--set", help="Fixed key=value for every trial, e.g. epochs=3 (repeatable).")] = None,
-    device: Annotated[str, typer.Option(help="auto | cpu | cuda.")] = "auto",
-    data_root: Annotated[Path | None, typer.Option(help="Dataset root (overrides datasets.yaml).")] = None,
-    datasets: Annotated[Path | None, typer.Option("--datasets", envvar="VIBENCH_DATASETS",
-                                                  help="Extra datasets.yaml.")] = None,
+    device: Device = "auto",
+    data_root: DataRoot = None,
+    datasets: DatasetsFile = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No per-trial lines.")] = False,
 ) -> None:
     """Search a method's hyperparameters; every trial is a run folder under the study folder."""

@@ -14,9 +14,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from vibench.api import TASKS
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
 
-TASKS = ("apr", "rpr")
 SHIPPED_REGISTRY = "vibench/datasets.yaml"  # the origin recorded for the shipped entries
 _KNOWN_KEYS = {"loader", "summary", "source", "root", "rates", "sequences", "splits", "validation",
                "recipe", "options"}

@@ -1,8 +1,10 @@
 """Run-folder locks: one process at a time trains, resumes or predicts in a run folder.
 
-The lock is an advisory ``fcntl.flock`` on ``<run>/.lock``, which holds the owner's pid. The kernel
-drops it when the process ends, however it ends (``kill -9`` included), so a stale lock file never
-blocks anyone. Nested use in one process (``train`` predicting its own test split) is re-entrant.
+The lock is an advisory ``fcntl.flock`` on ``<run>/.lock``, which holds the owner's pid while it is
+held and is removed when it is released, whether the work succeeded or failed. The kernel drops the
+flock when the process ends, however it ends (``kill -9`` included), so a lock file left by a killed
+process never blocks anyone. Nested use in one process (``train`` predicting its own test split) is
+re-entrant.
 """
 
 from __future__ import annotations
@@ -53,16 +55,8 @@ def run_lock(folder: str | Path, what: str = "run folder") -> Iterator[None]:
     if fcntl is None:
         yield
         return
-    fd = os.open(folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o666)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        os.close(fd)
-        pid = holder_pid(folder)
-        who = f"process {pid}" if pid else "another process"
-        raise RunLockedError(f"{folder}: this {what} is in use by {who} (a vibench train, "
-                             "a resumed training or predict); wait for it to finish or use another "
-                             "`out`") from None
+    path = folder / LOCK_NAME
+    fd = _acquire(path, folder, what)
     try:
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode("ascii"))
@@ -71,5 +65,28 @@ def run_lock(folder: str | Path, what: str = "run folder") -> Iterator[None]:
     finally:
         _held.pop(key, None)
         with contextlib.suppress(OSError):
-            os.ftruncate(fd, 0)
+            os.unlink(path)  # still holding the flock: nobody can have taken this file meanwhile
         os.close(fd)  # closing the last descriptor releases the flock
+
+
+def _acquire(path: Path, folder: Path, what: str) -> int:
+    """A descriptor of ``path`` holding its flock. A holder removes the file when it releases it,
+    so a lock taken on a file that was meanwhile removed (or replaced) is retried on the new one."""
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            pid = holder_pid(folder)
+            who = f"process {pid}" if pid else "another process"
+            raise RunLockedError(f"{folder}: this {what} is in use by {who} (a vibench train, "
+                                 "a resumed training or predict); wait for it to finish or use "
+                                 "another `out`") from None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            return fd
+        os.close(fd)

@@ -15,8 +15,8 @@ from torch.utils.data import DataLoader
 from vibench import __version__, geometry
 from vibench.console import report_step
 from vibench.engine import checkpoint as ckpt
+from vibench.engine.batches import image_channels
 from vibench.engine.lock import run_lock
-from vibench.engine.loop import image_channels
 from vibench.engine.session import pick_device, session_from_run
 from vibench.engine.step import MEMORY_FORMAT, prepare_batch, prepare_model
 from vibench.errors import VibenchError

@@ -8,9 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from vibench import __version__
-from vibench.api import Method, ModelContext, SampleSpec
-from vibench.data.config import SHIPPED_REGISTRY, TASKS
+from vibench.api import TASKS, Method, ModelContext, SampleSpec
+from vibench.data.config import SHIPPED_REGISTRY
 from vibench.engine import config as cfgmod
+from vibench.engine.factory import create_method, method_class, method_task
 from vibench.engine.rundir import RunDir, fingerprint, git_commit, plugin_versions
 from vibench.errors import VibenchError
 
@@ -34,27 +35,6 @@ class RunRequest:
     quiet: bool = False
     data_root: str | None = None
     datasets_file: str | None = None
-
-
-def load_method(name: str) -> tuple[Any, type[Method]]:
-    from vibench import registry
-
-    spec = registry.methods().get(name)
-    cls = spec.load()
-    if not (isinstance(cls, type) and issubclass(cls, Method)):
-        raise VibenchError(f"method '{spec.name}' from plugin '{spec.source}' is not a "
-                           f"vibench.api.Method subclass ({spec.target})")
-    return spec, cls
-
-
-def method_task(spec: Any, cls: type[Method], task: str | None) -> str:
-    """``task``, or the method's default (its first), checked against the tasks it supports."""
-    tasks = tuple(spec.extra.get("tasks") or cls.tasks)
-    task = task or tasks[0]
-    if task not in tasks:
-        raise VibenchError(f"method '{spec.name}' does not support task '{task}' "
-                           f"(it supports: {', '.join(tasks)})")
-    return task
 
 
 def pick_device(name: str) -> Any:
@@ -115,7 +95,12 @@ class Session:
         for part in ("train", "val", "test") if test else ("train", "val"):
             for seq in self.sequences(part):
                 seq.groundtruth  # noqa: B018 (reads and checks the file)
-                check_inputs(self.spec.name, self.method.inputs, seq)
+                check_inputs(self.spec.name, self.inputs, seq)
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """The modalities the method reads ("camera", "imu"), as its plugin registered them."""
+        return tuple(self.spec.extra.get("inputs", ()))
 
     @property
     def datasets_file(self) -> str | None:
@@ -170,16 +155,14 @@ class Session:
 def open_session(req: RunRequest) -> Session:
     from vibench.data.loaders import open_dataset
 
-    spec, cls = load_method(req.method)
-    task = method_task(spec, cls, req.task)
+    task = method_task(method_class(req.method)[0], req.task)  # an unknown task fails before data
     loader = open_dataset(req.dataset, data_root=req.data_root, user_file=req.datasets_file)
     split = loader.config.split(task, req.split)
     preset = req.preset or cfgmod.default_preset(loader.config.name)
     req.preset = preset
-    engine, options = cfgmod.resolve(
-        cls, preset=preset, sets=req.sets, task=task,
-        cli={"epochs": req.epochs, "batch_size": req.batch_size, "lr": req.lr})
-    method = cls(task, options)
+    made = create_method(req.method, task, preset=preset, sets=req.sets,
+                         overrides={"epochs": req.epochs, "batch_size": req.batch_size, "lr": req.lr})
+    spec, method, engine, options = made.spec, made.method, made.engine, made.options
     run = RunDir.for_run(req.out, loader.config.name, split.name, task, spec.name, req.seed)
     return Session(spec, method, loader, split, engine, options, run, req, method.sample_spec())
 
@@ -233,15 +216,16 @@ def session_from_run(run_path: Path, *, device: str = "auto") -> tuple[Session, 
     run = RunDir(Path(run_path))
     cfg = run.read_config()
     check_run_config(cfg, run.config_file)
-    spec, cls = load_method(f"{cfg['method_source']}:{cfg['method']}")
+    name = f"{cfg['method_source']}:{cfg['method']}"
+    method_class(name)  # an unknown method is not a bad 'options' field
     try:
-        cfgmod.check_options(cfg["options"], getattr(cls, "options", {}))
+        made = create_method(name, cfg["task"], options=dict(cfg["options"]))
     except VibenchError as exc:
         raise InputFileError(run.config_file, f"field 'options': {exc}") from None
+    spec, method = made.spec, made.method
     loader = open_dataset(cfg["dataset"], data_root=cfg.get("data_root"),
                           user_file=cfg.get("datasets_file"))
     split = loader.config.split(cfg["task"], cfg["split"])
-    method = cls(cfg["task"], dict(cfg["options"]))
     req = RunRequest(method=cfg["method"], dataset=cfg["dataset"], split=cfg["split"],
                      task=cfg["task"], preset=cfg.get("preset"), seed=int(cfg["seed"]),
                      device=device, out=run.path, datasets_file=cfg.get("datasets_file"))

@@ -19,7 +19,7 @@ from typing import Any
 
 import torch
 
-from vibench.engine.loop import to_device
+from vibench.engine.batches import to_device
 from vibench.errors import VibenchError
 
 MEMORY_FORMATS = ("contiguous", "channels_last")

@@ -16,12 +16,25 @@ from torch.utils.data import DataLoader
 
 from vibench.console import report_step
 from vibench.engine import checkpoint as ckpt
+from vibench.engine.batches import image_channels
+from vibench.engine.error_summary import errors_of, main_error_key, summarize
 from vibench.engine.lock import run_lock
-from vibench.engine.loop import errors_of, image_channels, main_error_key, summarize
 from vibench.engine.schedule import apply_lr, lr_factor
-from vibench.engine.session import RunRequest, Session, check_inputs, open_session, pick_device
-from vibench.engine.step import (MEMORY_FORMAT, check_amp, prepare_batch, prepare_model,
-                                 shared_forward, train_step)
+from vibench.engine.session import (
+    RunRequest,
+    Session,
+    check_inputs,
+    open_session,
+    pick_device,
+)
+from vibench.engine.step import (
+    MEMORY_FORMAT,
+    check_amp,
+    prepare_batch,
+    prepare_model,
+    shared_forward,
+    train_step,
+)
 from vibench.errors import InputFileError, VibenchError
 
 #: Values that must match for --resume to continue a run (engine and options key by key).
@@ -46,7 +59,7 @@ def build_training_data(session: Session) -> Any:
     spec = session.sample_spec
     train_seqs = session.sequences("train")
     for seq in train_seqs[:1]:
-        check_inputs(session.spec.name, session.method.inputs, seq)
+        check_inputs(session.spec.name, session.inputs, seq)
     opts = dict(spec.options)
     if session.split.val:
         data = samples.load_data(spec.kind, train_seqs, image=session.image_options())
@@ -224,7 +237,7 @@ def _remove_created(run_path: Path, created: Path) -> None:
 
 
 def _holds_finished_run(run: Any) -> bool:
-    """A run folder with a finished epoch (or scored results): only --resume may continue it."""
+    """A run folder with a finished epoch (or scored results): only a resume may continue it."""
     last = run.checkpoint("last")
     if run.results_file.exists():
         return True
@@ -287,17 +300,17 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     created = _first_missing(run.path)
     run.path.mkdir(parents=True, exist_ok=True)
     with run_lock(run.path):
-        finished = [False]
         try:
-            return _train_locked(session, device, progress, finished)
+            return _train_locked(session, device, progress)
         except BaseException as exc:
-            if created is not None and not finished[0] and not isinstance(exc, KeyboardInterrupt):
+            # the folder this call created goes, unless an epoch was finished (read from disk)
+            if created is not None and not isinstance(exc, KeyboardInterrupt) \
+                    and not _holds_finished_run(run):
                 _remove_created(run.path, created)
             raise
 
 
-def _train_locked(session: Session, device: torch.device, progress: Any,
-                  finished: list[bool]) -> TrainResult:
+def _train_locked(session: Session, device: torch.device, progress: Any) -> TrainResult:
     req, run = session.request, session.run
     last_path = run.checkpoint("last")
     resuming = req.resume and last_path.exists()
@@ -334,7 +347,6 @@ def _train_locked(session: Session, device: torch.device, progress: Any,
         best_error = float(saved.get("best_error", math.inf))
         best_epoch = saved.get("best_epoch")
         rows = ckpt.metrics_of(saved, run)
-        finished[0] = True
     run.write_config(config)
 
     kind = method.output_kind()
@@ -376,9 +388,9 @@ def _train_locked(session: Session, device: torch.device, progress: Any,
             method.epoch = epoch
             model.train()
             loader = epoch_loader(train_set, bs, shuffle=True, seed=req.seed, epoch=epoch,
-                             workers=int(session.engine["num_workers"]),
-                             pin=device.type == "cuda",
-                             samples=int(session.engine["samples_per_epoch"]))
+                                  workers=int(session.engine["num_workers"]),
+                                  pin=device.type == "cuda",
+                                  samples=int(session.engine["samples_per_epoch"]))
             n_batches = len(loader) if not max_batches else min(max_batches, len(loader))
             if progress is not None:
                 progress.start_epoch(epoch + 1, epochs, n_batches)
@@ -422,7 +434,6 @@ def _train_locked(session: Session, device: torch.device, progress: Any,
                    "lr": float(optimizer.param_groups[0]["lr"]), "best": improved}
             rows.append(row)
             ckpt.commit_epoch(run, state(epoch + 1), best=improved)
-            finished[0] = True
             if progress is not None:
                 progress.end_epoch(row, key)
     except KeyboardInterrupt:

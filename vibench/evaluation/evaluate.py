@@ -90,6 +90,49 @@ class EvalSettings:
     #: the file, and the batch goes on; "error": it stops the evaluation.
     on_degenerate: str = "nan"
 
+    def __post_init__(self) -> None:
+        """Settings are checked when made, so every caller (vibench eval, a run's scoring, the
+        plots) refuses the same impossible values with the same message."""
+        import math
+
+        from vibench.errors import UnknownNameError
+        from vibench.trajectory import DUPLICATE_POLICIES, FORMATS, SYNC_MODES
+
+        def number(name: str, value: float, *, positive: bool = False,
+                   non_negative: bool = False, finite: bool = False) -> None:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+                raise VibenchError(f"`{name}` must be a number, got {value!r}")
+            if finite and math.isinf(value):
+                raise VibenchError(f"`{name}` must be finite, got {value}")
+            if positive and value <= 0:
+                raise VibenchError(f"`{name}` must be greater than 0, got {value:g}")
+            if non_negative and value < 0:
+                raise VibenchError(f"`{name}` must be 0 or more, got {value:g}")
+
+        if self.sync not in SYNC_MODES:
+            raise UnknownNameError("sync mode", self.sync, SYNC_MODES)
+        if self.duplicates not in DUPLICATE_POLICIES:
+            raise UnknownNameError("duplicates policy", self.duplicates, DUPLICATE_POLICIES)
+        for name in ("est_format", "gt_format"):
+            if getattr(self, name) not in (*FORMATS, "auto"):
+                raise UnknownNameError("trajectory format", getattr(self, name), (*FORMATS, "auto"))
+        if self.align is not None and self.align not in alignment.ALIGN_MODES:
+            raise UnknownNameError("alignment", self.align, alignment.ALIGN_MODES)
+        if self.on_degenerate not in ("nan", "error"):
+            raise UnknownNameError("on_degenerate", self.on_degenerate, ("nan", "error"))
+        number("max_diff", self.max_diff, non_negative=True)
+        number("t_offset", self.t_offset, finite=True)
+        if self.align_frames is not None and (isinstance(self.align_frames, bool)
+                                              or int(self.align_frames) != self.align_frames
+                                              or self.align_frames < 1):
+            raise VibenchError(f"`align_frames` must be at least 1, got {self.align_frames}")
+        opts = self.options
+        if opts.delta_unit not in ("frames", "m"):
+            raise UnknownNameError("delta unit", opts.delta_unit, ("frames", "m"))
+        number("delta_tol", opts.delta_tol, positive=True, finite=True)
+        if opts.delta is not None:
+            number("delta", opts.delta, positive=True, finite=True)
+
 
 @dataclass
 class EvalResult:
@@ -372,8 +415,18 @@ def evaluate(
     settings: EvalSettings,
     progress: Callable[[int, int, Path], None] | None = None,
 ) -> list[EvalResult]:
-    """Score every estimate file; raises a :class:`VibenchError` naming the first bad input."""
-    paths = expand_estimates(estimates, gt)
+    """Score every estimate file (folders expanded, :func:`expand_estimates`); raises a
+    :class:`VibenchError` naming the first bad input."""
+    return evaluate_files(expand_estimates(estimates, gt), gt, settings, progress)
+
+
+def evaluate_files(
+    paths: Sequence[Path],
+    gt: str | Path | None,
+    settings: EvalSettings,
+    progress: Callable[[int, int, Path], None] | None = None,
+) -> list[EvalResult]:
+    """Score estimate files already expanded by :func:`expand_estimates`."""
     evaluator = Evaluator(settings)
     gt_path = Path(gt) if gt is not None else None
     out: list[EvalResult] = []

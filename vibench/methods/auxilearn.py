@@ -71,7 +71,6 @@ def _subset(batch: dict[str, Any], mask: torch.Tensor) -> dict[str, Any]:
 class AuxiLearn(SSFBiLSTM):
     """APR_V main task with the RPR_I auxiliary task, learned auxiliary loss (bi-level)."""
 
-    tasks = ("apr",)
     #: the auxiliary network combines the losses, so the fixed weights ``gamma``/``beta`` are not options
     options = {**{k: v for k, v in SSFBiLSTM.options.items() if k not in ("gamma", "beta")},
                "auxnet": "nonlinear", "hypergrad_every": 10,

@@ -20,11 +20,12 @@ from vibench.nn.inputs import (
 )
 from vibench.nn.losses import (
     HomoscedasticLoss,
-    normalize_quat,
     position_distance,
     quaternion_distance,
     quaternion_multiplicative_error,
 )
+from vibench.nn.model import WithLoss
+from vibench.nn.quaternions import normalize_quat
 
 #: CPU-sized training: the architectures unchanged, 64x64 input, a fixed sample budget per epoch.
 QUICK = {"epochs": 4, "batch_size": 32, "lr": 3e-4, "image_size": 64, "samples_per_epoch": 1200}
@@ -48,18 +49,6 @@ class PoseNetNet(nn.Module):
         return self.head(self.trunk(as_rgb(image)))
 
 
-class WithLoss(nn.Module):
-    """A network plus the learnable weights of its loss (so both are optimised and saved)."""
-
-    def __init__(self, net: nn.Module, criterion: nn.Module) -> None:
-        super().__init__()
-        self.net = net
-        self.criterion = criterion
-
-    def forward(self, *args: Any) -> Any:
-        return self.net(*args)
-
-
 class PoseNet(Method):
     """APR_V: absolute pose from one image (Kendall & Cipolla's learned loss weighting).
 
@@ -67,8 +56,6 @@ class PoseNet(Method):
     mean and std) and de-normalised in ``predict``.
     """
 
-    tasks = ("apr",)
-    inputs = ("camera",)
     options = {"dropout": 0.5, "s_x": 0.0, "s_q": -3.0, "weights": ""}
     search_space = {**TUNE_LR, **TUNE_DROPOUT, "s_q": ("float", -6.0, 0.0, False)}
     presets = {"quick": QUICK, "paper": {}}
@@ -121,7 +108,6 @@ class IMUNetNet(nn.Module):
 class _Relative(Method):
     """Shared loss and prediction of the relative-pose baselines (IMUNet's learned weighting)."""
 
-    tasks = ("rpr",)
 
     def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
         dp, dq = self.forward(model, batch)
@@ -141,7 +127,6 @@ class IMUNet(_Relative):
     """RPR_I: relative pose between two frames from a 200-sample IMU window, centred on the
     interval as the paper's (``--set imu_window=causal``: ending at the second frame)."""
 
-    inputs = ("imu",)
     options = {"dropout": 0.25, "imu_window": DEFAULT_IMU_WINDOW}
     search_space = {**TUNE_LR, **TUNE_DROPOUT}
     presets = {"quick": {**QUICK, "epochs": 6, "lr": 1e-3}, "paper": {}}
@@ -201,7 +186,6 @@ def warped_pairs(images: torch.Tensor, u: torch.Tensor | None = None
 class FlowNet(_Relative):
     """RPR_V: relative pose from two consecutive images stacked on channels."""
 
-    inputs = ("camera",)
     #: ``pretrain_epochs``: the first epochs train on pairs of a training image and a randomly
     #: warped copy (shift up to 2 px, rotation up to 1.5 degrees, scale within 3 %), regressing the
     #: warp -- a stand-in, generated from the training images, for the Flying Chairs pre-training

@@ -66,13 +66,11 @@ from vibench.nn.inputs import denormalize_position, normalize_position
 from vibench.nn.losses import (
     HomoscedasticLoss,
     aleatoric_loss,
-    normalize_quat,
     position_errors,
     quaternion_errors,
     quaternion_multiplicative_errors,
-    same_hemisphere,
-    sign_continuous,
 )
+from vibench.nn.quaternions import normalize_quat, same_hemisphere, sign_continuous
 
 #: CPU-sized engine values: an apr tuple costs ``steps`` images, so fewer samples per epoch than
 #: PoseNet's. Sized for fine-tuning from trained baselines (``init_visual``/``init_imu``): a linear
@@ -167,8 +165,6 @@ class FusionModel(nn.Module):
 class FusionMethod(Method):
     """Base of the VIFusionNet methods; subclasses fix the network through class attributes."""
 
-    tasks: ClassVar[tuple[str, ...]] = ("apr", "rpr")
-    inputs = ("camera", "imu")
     fusion: ClassVar[str] = "concat"
     bilstm: ClassVar[bool] = False
     uses_mmtm: ClassVar[bool] = False
@@ -426,7 +422,6 @@ class AprRprPGO(PGOInference, FusionMethod):
     relative-from-absolute + beta * relative``; at inference the absolute predictions and the
     relative head's predictions between consecutive frames go through pose graph optimisation."""
 
-    tasks = ("apr",)
     bilstm = True
     options = {**FusionMethod.options, "alpha": 1.0, **PGOInference.pgo_options}
     search_space = {**FusionMethod.search_space, "alpha": ("float", 0.1, 10.0, True),

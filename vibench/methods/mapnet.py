@@ -38,12 +38,11 @@ from vibench.methods.pgo_inference import PGOInference
 from vibench.nn.heads import PoseHead, identity_bias_
 from vibench.nn.inputs import as_rgb, denormalize_position, normalize_position
 from vibench.nn.losses import (
-    normalize_quat,
     position_distance,
     quaternion_distance,
     quaternion_multiplicative_errors,
-    relative_pose,
 )
+from vibench.nn.quaternions import normalize_quat, relative_pose
 
 
 class MapNetNet(nn.Module):
@@ -69,8 +68,6 @@ class MapNetNet(nn.Module):
 class MapNet(Method):
     """Time-distributed PoseNet with MapNet's relative-pose loss between predicted poses."""
 
-    tasks = ("apr",)
-    inputs = ("camera",)
     vo_head: ClassVar[bool] = False
     options = {"steps": 3, "gap": 1, "dropout": 0.5, "init_visual": ""}
     search_space = {**TUNE_LR, **TUNE_DROPOUT}

@@ -77,9 +77,6 @@ class _Reference(Method):
 
 
 class MeanPose(_Reference):
-    tasks = ("apr",)
-    inputs = ("camera",)
-
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("apr")
 
@@ -89,8 +86,6 @@ class MeanPose(_Reference):
 
 
 class ConstantVelocity(_Reference):
-    tasks = ("rpr",)
-    inputs = ("imu",)
     labels = ("dp", "dq")
 
     def sample_spec(self) -> SampleSpec:

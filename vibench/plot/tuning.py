@@ -25,7 +25,7 @@ from typing import Any
 from vibench.errors import VibenchError
 from vibench.plot import style as st
 
-#: The error the engine selects epochs on, per output kind (``vibench.engine.loop.main_error_key``):
+#: The error the engine selects epochs on, per output kind (``vibench.engine.error_summary.main_error_key``):
 #: the default output of an apr method is absolute, of an rpr method relative.
 _OBJECTIVE_OF_TASK = {"apr": ("val_p_median", "m"), "rpr": ("val_dp_median", "m")}
 

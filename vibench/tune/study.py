@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import sys
 from dataclasses import asdict, dataclass, replace
@@ -32,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from vibench.engine.session import RunRequest
+from vibench.engine.threads import cores, threads_per_job
 from vibench.errors import VibenchError
 from vibench.tune.space import Param, format_value
 
@@ -118,7 +118,7 @@ def sqlite_url(folder: Path) -> str:
 def plan(req: TuneRequest) -> Plan:
     """Check everything that does not need Optuna or data: method, task, space, --set values."""
     from vibench.engine import config as cfgmod
-    from vibench.engine.session import load_method, method_task
+    from vibench.engine.factory import method_class, method_task
     from vibench.tune.space import method_space, read_space_file
 
     if req.trials < 1:
@@ -142,8 +142,8 @@ def plan(req: TuneRequest) -> Plan:
     if req.heartbeat < 1:
         raise VibenchError(f"`heartbeat={req.heartbeat}`: expected at least 1 second")
     run = req.run
-    spec, cls = load_method(run.method)
-    task = method_task(spec, cls, run.task)
+    spec, cls = method_class(run.method)
+    task = method_task(spec, run.task)
     space = read_space_file(req.space_file, cls) if req.space_file else method_space(cls, spec.name)
     if not space:
         raise VibenchError(f"method '{spec.name}' declares no search space; give one in a `space` "
@@ -398,7 +398,7 @@ def _on_ray(p: Plan, missing: int) -> None:
         for number in numbers:
             _say(p, trial_line(trials[number]))
 
-    run_on_ray(p, missing, thread_limit(p.request.jobs), cores(), ray_trial, report)
+    run_on_ray(p, missing, threads_per_job(p.request.jobs), cores(), ray_trial, report)
 
 
 def _child(p: Plan, worker: int, threads: int, share: int) -> None:
@@ -409,18 +409,6 @@ def _child(p: Plan, worker: int, threads: int, share: int) -> None:
         sys.exit(1)
     except KeyboardInterrupt:
         sys.exit(130)
-
-
-def cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
-def thread_limit(jobs: int) -> int:
-    """Threads per parallel trial: the cores shared out (``cores // jobs``, at least 1)."""
-    return max(1, cores() // jobs)
 
 
 @dataclass
@@ -454,7 +442,7 @@ def tune(req: TuneRequest) -> TuneResult:
         import multiprocessing as mp
 
         ctx = mp.get_context("spawn")
-        threads = thread_limit(req.jobs)
+        threads = threads_per_job(req.jobs)
         procs = [ctx.Process(target=_child, args=(p, i, threads, share), daemon=False)
                  for i, share in enumerate(shares) if share]
         for proc in procs:

@@ -38,14 +38,20 @@ from vibench.api import Method, ModelContext, SampleSpec
 from vibench.methods.baselines import QUICK
 from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUBranch
 from vibench.nn.heads import PoseHead, identity_bias_
-from vibench.nn.inputs import as_rgb, denormalize_position, normalize_position, stack_pair
+from vibench.nn.inputs import (
+    as_rgb,
+    denormalize_position,
+    normalize_position,
+    stack_pair,
+)
 from vibench.nn.losses import (
     HomoscedasticLoss,
-    normalize_quat,
     position_distance,
     quaternion_distance,
     quaternion_multiplicative_error,
 )
+from vibench.nn.model import WithLoss
+from vibench.nn.quaternions import normalize_quat
 
 
 def sinusoid(positions: torch.Tensor, dim: int) -> torch.Tensor:
@@ -179,23 +185,9 @@ class XAttnNet(nn.Module):
         return out
 
 
-class XAttnModel(nn.Module):
-    """The network and the learnable weights of its loss (both optimised and saved)."""
-
-    def __init__(self, net: XAttnNet, criterion: nn.Module) -> None:
-        super().__init__()
-        self.net = net
-        self.criterion = criterion
-
-    def forward(self, *args: Any) -> Any:
-        return self.net(*args)
-
-
 class CrossAttention(Method):
     """VI fusion by bidirectional cross-attention (see the module docstring)."""
 
-    tasks = ("apr", "rpr")
-    inputs = ("camera", "imu")
     options = {"width": 128, "heads": 4, "layers": 2, "ff": 512, "attn_dropout": 0.1,
                "hidden": 2048, "dropout": 0.5, "s_x": 0.0, "s_q": -3.0, "rel_weight": 0.5}
     #: trained from scratch, it keeps a constant rate in ``quick`` (vibench's quick preset decays
@@ -219,7 +211,7 @@ class CrossAttention(Method):
             criterion = HomoscedasticLoss(self.opts["s_x"], self.opts["s_q"])
         else:
             criterion = HomoscedasticLoss(0.0, 0.0)
-        return XAttnModel(XAttnNet(self.task, self.opts), criterion)
+        return WithLoss(XAttnNet(self.task, self.opts), criterion)
 
     @staticmethod
     def _imu(batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:

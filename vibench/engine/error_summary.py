@@ -1,4 +1,5 @@
-"""Batches on devices, validation errors: the helpers training and prediction share."""
+"""Validation errors: per-sample position and orientation errors of a batch, their medians over
+an epoch, and the one the engine selects epochs on."""
 
 from __future__ import annotations
 
@@ -8,20 +9,6 @@ import numpy as np
 import torch
 
 from vibench.nn.losses import quaternion_angle
-
-
-def to_device(batch: dict[str, Any], device: torch.device) -> dict[str, Any]:
-    return {k: v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v
-            for k, v in batch.items()}
-
-
-def image_channels(dataset: Any) -> int:
-    """Channels of a dataset's images (0 for inertial-only samples)."""
-    item = dataset[0]
-    for key in ("image", "images"):
-        if key in item:
-            return int(item[key].shape[-3])
-    return 0
 
 
 def errors_of(outputs: dict[str, torch.Tensor], batch: dict[str, Any]) -> dict[str, np.ndarray]:
@@ -47,6 +34,8 @@ def errors_of(outputs: dict[str, torch.Tensor], batch: dict[str, Any]) -> dict[s
 
 
 def summarize(parts: list[dict[str, np.ndarray]], prefix: str = "val") -> dict[str, float]:
+    """Medians of the per-sample errors of all batches, named as the run's metrics
+    (``val_p_median`` m, ``val_q_median_deg``, ``val_dp_median``, ``val_dq_median_deg``)."""
     if not parts:
         return {}
     merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
@@ -59,4 +48,5 @@ def summarize(parts: list[dict[str, np.ndarray]], prefix: str = "val") -> dict[s
 
 
 def main_error_key(kind: str) -> str:
+    """The validation error epochs are selected on, per output kind (absolute or relative)."""
     return "val_p_median" if kind == "absolute" else "val_dp_median"
