@@ -27,6 +27,8 @@ Every metric works on an associated pair whose estimate is already aligned. Defi
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from vibench import geometry
@@ -100,9 +102,9 @@ def pairs_by_path(
     if all_pairs:
         i = np.arange(n - 1)
         target = dist[i] + delta
-        k = np.searchsorted(dist, target, side="left")
-        lo = np.clip(k - 1, i + 1, n - 1)
-        hi = np.clip(k, i + 1, n - 1)
+        above = np.searchsorted(dist, target, side="left")
+        lo = np.clip(above - 1, i + 1, n - 1)
+        hi = np.clip(above, i + 1, n - 1)
         err_lo = np.abs((dist[lo] - dist[i]) - delta)  # evaluated as evo does, for equal ties
         err_hi = np.abs((dist[hi] - dist[i]) - delta)
         j = np.where(err_lo <= err_hi, lo, hi)
@@ -120,7 +122,7 @@ def pairs_by_path(
         if k <= ids[-1]:
             k = ids[-1] + 1
         ids.append(k)
-        start = dist[k]
+        start = float(dist[k])
     a = np.asarray(ids)
     return a[:-1], a[1:]
 
@@ -217,7 +219,9 @@ KITTI_LENGTHS = (100.0, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0, 800.0)
 KITTI_STEP = 10
 
 
-def kitti_segments(ref_xyz: np.ndarray, lengths=KITTI_LENGTHS, step: int = KITTI_STEP):
+def kitti_segments(
+    ref_xyz: np.ndarray, lengths: Sequence[float] = KITTI_LENGTHS, step: int = KITTI_STEP
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """KITTI devkit segments: (first, last, length) for every ``step``-th first frame and length.
 
     ``last`` is the first frame whose travelled distance exceeds ``dist[first] + length``.
@@ -225,7 +229,9 @@ def kitti_segments(ref_xyz: np.ndarray, lengths=KITTI_LENGTHS, step: int = KITTI
     steps = np.linalg.norm(np.diff(ref_xyz, axis=0), axis=1)
     dist = np.concatenate(([0.0], np.cumsum(steps)))
     firsts = np.arange(0, len(dist), step)
-    out_first, out_last, out_len = [], [], []
+    out_first: list[np.ndarray] = []
+    out_last: list[np.ndarray] = []
+    out_len: list[np.ndarray] = []
     for length in lengths:
         last = np.searchsorted(dist, dist[firsts] + length, side="right")
         ok = last < len(dist)

@@ -3,9 +3,18 @@ relative poses from an independent head (``apr-rpr-pgo``, ``mapnet-pgo``)."""
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypedDict
 
 import numpy as np
+
+
+class _Sigmas(TypedDict):
+    """The standard deviations passed on to :func:`vibench.pgo.optimize` (metres, radians)."""
+
+    sigma_abs_t: float
+    sigma_abs_r: float
+    sigma_rel_t: float
+    sigma_rel_r: float
 
 
 class PGOInference:
@@ -50,8 +59,12 @@ class PGOInference:
         rel_pairs = np.column_stack([a[ok], b[ok]])
         dp = outputs["rel_dp"][keep][ok].astype(np.float64)
         dq = outputs["rel_dq"][keep][ok].astype(np.float64)
-        sig = {k: float(self.opts[f"pgo_{k}"]) for k in
-               ("sigma_abs_t", "sigma_abs_r", "sigma_rel_t", "sigma_rel_r")}
+        sig: _Sigmas = {
+            "sigma_abs_t": float(self.opts["pgo_sigma_abs_t"]),
+            "sigma_abs_r": float(self.opts["pgo_sigma_abs_r"]),
+            "sigma_rel_t": float(self.opts["pgo_sigma_rel_t"]),
+            "sigma_rel_r": float(self.opts["pgo_sigma_rel_r"]),
+        }
         p, q = outputs["p"].astype(np.float64), outputs["q"].astype(np.float64)
         if self.opts["pgo"] == "full" or len(p) < 3:
             res = pgo.optimize(p, q, rel_pairs, dp, dq, **sig)

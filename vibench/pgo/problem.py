@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import scipy.linalg
 import scipy.sparse
 import scipy.sparse.csgraph
@@ -82,8 +83,11 @@ def factor_weights(sigma_t: Any, sigma_r: Any, k: int, name: str) -> Array:
     return out
 
 
-def prepare(abs_p, abs_q, rel_pairs, rel_dp, rel_dq, sigma_abs_t, sigma_abs_r, sigma_rel_t,
-             sigma_rel_r, unary_mask, init_p, init_q) -> Problem:
+def prepare(abs_p: npt.ArrayLike, abs_q: npt.ArrayLike, rel_pairs: npt.ArrayLike | None,
+            rel_dp: npt.ArrayLike, rel_dq: npt.ArrayLike, sigma_abs_t: npt.ArrayLike,
+            sigma_abs_r: npt.ArrayLike, sigma_rel_t: npt.ArrayLike, sigma_rel_r: npt.ArrayLike,
+            unary_mask: npt.ArrayLike | None, init_p: npt.ArrayLike | None,
+            init_q: npt.ArrayLike | None) -> Problem:
     p = as_array(abs_p, "abs_p", 3)
     q = as_array(abs_q, "abs_q", 4)
     n = len(p)

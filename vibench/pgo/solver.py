@@ -3,6 +3,8 @@ equations and the damped solve."""
 
 from __future__ import annotations
 
+from typing import TypedDict
+
 import numpy as np
 import scipy.linalg
 import scipy.sparse
@@ -23,9 +25,23 @@ from vibench.pgo.so3 import jr_inv, mm_product, skew, so3_exp, so3_log, tt_produ
 Array = np.ndarray
 
 
+class Structure(TypedDict, total=False):
+    """What :func:`structure` returns: scatter indices of the normal equations. ``h_idx`` and
+    ``shape`` are set for the banded layout, ``rows`` and ``cols`` for the sparse one."""
+
+    g_idx: Array
+    fixed_cols: Array
+    i_lt_j: Array
+    fixed_u: Array
+    fixed_i: Array
+    fixed_j: Array
+    h_idx: Array
+    shape: tuple[int, int]
+    rows: Array
+    cols: Array
 
 
-def residuals(pr: Problem, p: Array, q: Array) -> tuple[float, dict]:
+def residuals(pr: Problem, p: Array, q: Array) -> tuple[float, dict[str, Array]]:
     """Weighted residuals and the cost ``0.5 Σ ||r/σ||²``, with what the Jacobians need."""
     ru = np.empty((len(pr.u_idx), 6))
     ru[:, :3] = p[pr.u_idx] - pr.u_p
@@ -54,13 +70,13 @@ def block_matrix(a11: Array, a12: Array, a21: Array | None, a22: Array) -> Array
     return out
 
 
-def structure(pr: Problem, banded: bool, gap: int) -> dict:
+def structure(pr: Problem, banded: bool, gap: int) -> Structure:
     """Scatter indices of the normal equations; they depend only on the graph, not the state."""
     six = np.arange(6)
     n = pr.n
     lo = np.minimum(pr.b_i, pr.b_j)
     hi = np.maximum(pr.b_i, pr.b_j)
-    st = {
+    st: Structure = {
         "g_idx": np.concatenate([(6 * pr.u_idx[:, None] + six).ravel(),
                                  (6 * pr.b_i[:, None] + six).ravel(),
                                  (6 * pr.b_j[:, None] + six).ravel()]),
@@ -81,7 +97,7 @@ def structure(pr: Problem, banded: bool, gap: int) -> dict:
         ])
         st["shape"] = (6 * gap + 6, ncol)
     else:
-        def rc(r_nodes, c_nodes):
+        def rc(r_nodes: Array, c_nodes: Array) -> tuple[Array, Array]:
             return (6 * r_nodes[:, None] + oa).ravel(), (6 * c_nodes[:, None] + ob).ravel()
 
         parts = [rc(pr.u_idx, pr.u_idx), rc(pr.b_i, pr.b_i), rc(pr.b_j, pr.b_j), rc(hi, lo),
@@ -91,7 +107,8 @@ def structure(pr: Problem, banded: bool, gap: int) -> dict:
     return st
 
 
-def normal_equations(pr: Problem, c: dict, st: dict, banded: bool):
+def normal_equations(pr: Problem, c: dict[str, Array], st: Structure,
+                     banded: bool) -> tuple[Array | scipy.sparse.csc_matrix, Array]:
     """``H = Jᵀ J`` (banded lower storage, or sparse CSC) and ``g = Jᵀ r``, vectorised.
 
     Weighted Jacobian blocks, 3x3 (rows scaled by ``1/σ``): unary ``[[W_t, 0], [0, W_r Jr⁻¹(r)]]``;
@@ -137,7 +154,7 @@ def normal_equations(pr: Problem, c: dict, st: dict, banded: bool):
     hlo = hba if lt.all() else np.where(lt[:, None, None], hba, np.swapaxes(hba, 1, 2))
     rt, rr = rb_w[:, :3], rb_w[:, 3:]
 
-    def tv(x, v):
+    def tv(x: Array, v: Array) -> Array:
         return np.einsum("kab,ka->kb", x, v)
 
     ga = np.concatenate([tv(at, rt), tv(a_s, rt) + tv(am, rr)], axis=1)
@@ -159,7 +176,7 @@ def normal_equations(pr: Problem, c: dict, st: dict, banded: bool):
     return h, g
 
 
-def solve_damped(h, g: Array, lam: float, banded: bool) -> Array | None:
+def solve_damped(h: Array | scipy.sparse.csc_matrix, g: Array, lam: float, banded: bool) -> Array | None:
     if banded:
         ab = h.copy()
         ab[0] += lam * np.maximum(ab[0], 1e-12)

@@ -105,7 +105,7 @@ def sign_flip_p(d: Sequence[float]) -> float:
     return float(np.mean(stats >= observed - 1e-12 * max(1.0, observed)))
 
 
-def permutation_p(a: Sequence[float], b: Sequence[float]) -> float:
+def permutation_p(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
     """Two-sided p of the exact permutation test of equal means of two independent samples: the
     share of relabellings whose |difference of means| is at least the observed one."""
     x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)

@@ -308,12 +308,13 @@ def _add_average(
             line = [cells[keys[o]] for o in others if keys[o] in cells]
             if len(line) != len(others) or any(c.n == 0 for c in line):
                 continue
-            per_seed = [c.by_seed() for c in line]
+            by_seed = [c.by_seed() for c in line]
+            per_seed = [p for p in by_seed if p is not None]
             common = (set.intersection(*(set(p) for p in per_seed))
-                      if all(p is not None for p in per_seed) else set())
+                      if len(per_seed) == len(by_seed) else set())
             if common:
                 order = sorted(common, key=str)
-                values = tuple(pystats.fmean(p[s] for p in per_seed) for s in order)  # type: ignore[index]
+                values = tuple(pystats.fmean(p[s] for p in per_seed) for s in order)
                 seeds: tuple[Any, ...] = tuple(order)
             else:
                 values, seeds = (pystats.fmean(c.mean for c in line),), ()
