@@ -1,4 +1,5 @@
-"""README.md stays true: its main command runs, and every hook is documented with its signature."""
+"""README.md stays true: its main command runs, its test command is CI's, and every hook is
+documented with its signature (in docs/plugins.md, the page README.md points plugin authors to)."""
 
 from __future__ import annotations
 
@@ -13,12 +14,13 @@ import pytest
 from vibench import hookspecs
 
 README = Path(__file__).resolve().parents[1] / "README.md"
+PLUGINS_DOC = README.parent / "docs" / "plugins.md"
 
 
 def _block_after(heading: str) -> str:
     text = README.read_text()
     start = text.index(heading)
-    m = re.search(r"```\n(.*?)\n```", text[start:], re.S)
+    m = re.search(r"```[a-z]*\n(.*?)\n```", text[start:], re.S)
     assert m, heading
     return m.group(1).strip()
 
@@ -49,7 +51,7 @@ def test_readme_main_job_runs(tmp_path):
 def test_readme_evaluator_example_runs(tmp_path):
     if shutil.which("vibench") is None:
         pytest.skip("vibench is not installed as a command")
-    cmd = _block_after("To try only the evaluator")
+    cmd = " && ".join(_block_after("To try only the evaluator").splitlines())
     proc = subprocess.run(cmd, shell=True, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "| method |" in proc.stdout and "**" in proc.stdout
@@ -62,10 +64,14 @@ def test_readme_test_command_is_what_ci_runs():
     assert cmd in ci
 
 
+def test_readme_points_plugin_authors_to_the_plugin_page():
+    assert "(docs/plugins.md)" in README.read_text()
+
+
 @pytest.mark.parametrize("hook", ["register_methods", "register_datasets", "register_metrics"])
 def test_every_hook_is_documented_with_its_signature(hook):
     params = ", ".join(inspect.signature(getattr(hookspecs, hook)).parameters)
-    assert f"{hook}({params})" in README.read_text()
+    assert f"{hook}({params})" in PLUGINS_DOC.read_text()
     doc = inspect.getdoc(getattr(hookspecs, hook))
     call = re.search(r"register\([^)]*\)", doc).group(0)
-    assert call in README.read_text(), call
+    assert call in PLUGINS_DOC.read_text(), call

@@ -1,5 +1,6 @@
-"""README's "Writing a plugin" stays true: every hook with its signature, the method contract, the
-testing helpers and the scaffold are documented, and its Python examples are valid."""
+"""docs/plugins.md ("Writing a plugin", where README.md sends plugin authors) stays true: every hook
+with its signature, the method contract, the testing helpers and the scaffold are documented, and
+its Python examples are valid."""
 
 from __future__ import annotations
 
@@ -13,16 +14,15 @@ import pytest
 from vibench import hookspecs
 from vibench.api import Method, ModelContext
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+PAGE = Path(__file__).resolve().parents[1] / "docs" / "plugins.md"
 HOOKS = [name for name, obj in vars(hookspecs).items()
          if callable(obj) and hasattr(obj, "vibench_spec")]
 
 
 def section() -> str:
-    text = README.read_text()
-    start = text.index("\n## Writing a plugin\n")
-    end = text.find("\n## ", start + 1)
-    return text[start:end if end > 0 else None]
+    text = PAGE.read_text()
+    assert text.startswith("# Writing a plugin\n")
+    return text
 
 
 def test_the_hooks_are_found():
@@ -36,7 +36,7 @@ def test_every_hook_is_documented_with_its_signature(hook):
     assert f"{hook}({params})" in text
     call = re.search(r"register\([^)]*\)", inspect.getdoc(getattr(hookspecs, hook))).group(0)
     line = next(ln for ln in text.splitlines() if ln.startswith(f"{hook}({params})"))
-    assert call in line, f"{hook}: {call} is not on its line of the README"
+    assert call in line, f"{hook}: {call} is not on its line of docs/plugins.md"
 
 
 def plain(func) -> str:
