@@ -61,10 +61,18 @@ def test_the_overridable_methods_are_documented(name):
     assert f"`{name}(" in section()
 
 
-@pytest.mark.parametrize("attr", ["tasks", "inputs", "options", "presets"])
+@pytest.mark.parametrize("attr", ["options", "presets", "search_space"])
 def test_the_class_attributes_are_documented(attr):
     assert attr in Method.__annotations__
     assert f"`{attr}`" in section()
+
+
+def test_tasks_and_inputs_are_documented_as_registration_arguments():
+    """They are registered with the method, not declared on its class: the page must say so."""
+    for attr in ("tasks", "inputs"):
+        assert attr not in Method.__annotations__, f"Method.{attr} is back: document it"
+    assert "not class attributes" in section()
+    assert "register(name, target, *, summary, tasks, inputs" in section()
 
 
 def test_the_model_context_fields_are_documented():
