@@ -112,33 +112,113 @@ def warn(message: str) -> None:
 # ----------------------------------------------------------------------------- progress
 
 
+#: The live display of an :class:`OverallBar`, while one runs: bars made meanwhile become rows of
+#: it (rich shows one live display at a time), under the overall row.
+_host: Any = None
+
+
+def _progress(out: Any) -> Any:
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    return Progress(TextColumn("{task.description}", markup=False), BarColumn(),
+                    TextColumn("{task.fields[info]}", markup=False), TimeRemainingColumn(),
+                    console=out, transient=True)
+
+
 class Bar:
-    """A transient progress bar on terminals; nothing at all in logs."""
+    """A transient progress bar on terminals; nothing at all in logs. While an
+    :class:`OverallBar` runs, the bar is a row under it."""
 
     def __init__(self, label: str, total: int, out: Any = None, info: bool = False) -> None:
         self.out = out if out is not None else console(stderr=True)
         self.live: Any = None
         self.task: Any = None
+        self.total = total
+        self.shared = False
         if not self.out.is_terminal:
             return
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-        columns: list[Any] = [TextColumn("{task.description}", markup=False), BarColumn(),
-                              MofNCompleteColumn()]
-        if info:
-            columns.append(TextColumn("{task.fields[info]}", markup=False))
-        self.live = Progress(*columns, TimeRemainingColumn(), console=self.out, transient=True)
-        self.live.start()
-        self.task = self.live.add_task(label, total=total, info="")
+        if _host is not None:
+            self.live, self.shared = _host, True
+        else:
+            self.live = _progress(self.out)
+            self.live.start()
+        self.task = self.live.add_task(label, total=total, info=f"0/{total}")
 
     def update(self, done: int, total: int | None = None, info: str = "") -> None:
         if self.live is not None:
-            self.live.update(self.task, completed=done, total=total, info=info)
+            self.total = total if total is not None else self.total
+            text = f"{done}/{self.total}" + (f"  {info}" if info else "")
+            self.live.update(self.task, completed=done, total=total, info=text)
 
     def close(self) -> None:
         if self.live is not None:
-            self.live.stop()
+            if self.shared:
+                self.live.remove_task(self.task)
+            else:
+                self.live.stop()
             self.live = None
+
+
+class OverallBar:
+    """The progress of a whole job made of parts of estimated length (seconds), with the time
+    left; on terminals a bar that stays above the bars of the parts, in logs one line per part
+    done (``label: 3/7 done, about 4 min left``). The time left is the estimate of what remains,
+    scaled by how the finished work compared with its estimate."""
+
+    def __init__(self, label: str, estimates: Sequence[float], out: Any = None) -> None:
+        global _host
+        self.out = out if out is not None else console(stderr=True)
+        self.label, self.estimates = label, [max(float(e), 1e-9) for e in estimates]
+        self.total = sum(self.estimates)
+        self.t0 = time.perf_counter()
+        self.parts_done = 0
+        self.done_s = 0.0  # estimated seconds of the work finished
+        self.live: Any = None
+        if self.out.is_terminal and _host is None:
+            self.live = _progress(self.out)
+            self.live.start()
+            self.task = self.live.add_task(label, total=self.total, info=self._info())
+            _host = self.live
+
+    def _info(self) -> str:
+        return f"{self.parts_done}/{len(self.estimates)} done"
+
+    def remaining_s(self) -> float:
+        """Seconds left: the estimate of the remaining work times the measured/estimated ratio so
+        far (1 before anything finished)."""
+        elapsed = time.perf_counter() - self.t0
+        ratio = elapsed / self.done_s if self.done_s > 0.05 * self.total else 1.0
+        return max(0.0, (self.total - self.done_s) * ratio)
+
+    def advance(self, part: int, fraction: float) -> None:
+        """Part ``part`` (0-based) is ``fraction`` (0..1) done."""
+        done = sum(self.estimates[:part]) + self.estimates[part] * min(max(fraction, 0.0), 1.0)
+        self.done_s = max(self.done_s, done)
+        if self.live is not None:
+            self.live.update(self.task, completed=self.done_s, info=self._info())
+
+    def part_done(self, part: int) -> None:
+        self.parts_done = part + 1
+        self.advance(part, 1.0)
+        if self.live is None:
+            self.out.print(f"{self.label}: {self._info()}, about "
+                           f"{duration_text(self.remaining_s())} left")
+
+    def close(self) -> None:
+        global _host
+        if self.live is not None:
+            self.live.stop()
+            if _host is self.live:
+                _host = None
+            self.live = None
+
+
+def duration_text(seconds: float) -> str:
+    """``45 s``, ``4 min``, ``1 h 05 min``."""
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    minutes = round(seconds / 60)
+    return f"{minutes} min" if minutes < 60 else f"{minutes // 60} h {minutes % 60:02d} min"
 
 
 def report_step(progress: Any, stage: str, done: int, total: int) -> None:

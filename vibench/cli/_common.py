@@ -112,10 +112,18 @@ def cli_errors(func: F) -> F:
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        import warnings
+
         from vibench.errors import VibenchError
 
+        def show(message: Any, category: Any, filename: str, lineno: int, file: Any = None,
+                 line: Any = None) -> None:
+            print(f"vibench: warning: {cli_text(str(message), command_flags(func))}", file=sys.stderr)
+
         try:
-            return func(*args, **kwargs)
+            with warnings.catch_warnings():
+                warnings.showwarning = show  # one line each, in the command's words
+                return func(*args, **kwargs)
         except VibenchError as exc:
             raise fail(cli_text(str(exc), command_flags(func))) from None
         except OSError as exc:  # a path that is a file, a folder, unreadable, a full disk, ...

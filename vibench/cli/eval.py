@@ -19,14 +19,6 @@ from vibench.cli.options import DataRoot, DatasetsFile
 _PROGRESS_MIN_FILES = 20
 
 
-def _show_warnings(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
-    import sys
-
-    from vibench.cli._common import cli_text, command_flags
-
-    print(f"vibench: warning: {cli_text(str(message), command_flags(eval_command))}", file=sys.stderr)
-
-
 @cli_errors
 def eval_command(
     paths: Annotated[list[Path], typer.Argument(
@@ -131,7 +123,6 @@ def eval_command(
                               pairs_from_reference=pairs_from_reference, delta_tol=delta_tol),
     )
     with warnings.catch_warnings():
-        warnings.showwarning = _show_warnings
         warnings.simplefilter("always")
         if len(files) >= _PROGRESS_MIN_FILES and not quiet:
             from rich.progress import (

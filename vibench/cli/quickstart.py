@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -25,15 +26,20 @@ def quickstart_command(
         "--fusion", help="Also fine-tune two fusion methods from the baselines (ssf apr, concat "
                          "rpr; about 2 more minutes).")] = False,
 ) -> None:
-    """Generate the synthetic dataset if absent, train and score the baselines (quick preset), print tables."""
+    """Generate the synthetic dataset if absent, train and score the baselines (quick preset),
+    print tables."""
     import sys
 
-    from vibench.cli.train import EpochProgress
+    from vibench.console import OverallBar, duration_text
     from vibench.quickstart import (
         FUSION_PLAN,
         PLAN,
         baseline_init_sets,
+        dataset_present,
+        estimate_seconds,
+        probe_gflops,
         run_quickstart,
+        select,
         tables,
     )
     from vibench.results import formats as table_formats
@@ -43,12 +49,58 @@ def quickstart_command(
 
         raise UnknownNameError("format", fmt, table_formats.FORMATS)
     check_output_folder(out, "--out", "the runs")
+    plan = select(PLAN + FUSION_PLAN if fusion else PLAN, method)
     t0 = time.perf_counter()
-    records = run_quickstart(
-        out, methods=method, seed=seed, device=device, quiet=quiet,
-        plan=PLAN + FUSION_PLAN if fusion else PLAN, sets=baseline_init_sets(out, seed),
-        progress_factory=lambda m: EpochProgress(quiet, m),
-        log=(lambda s: None) if quiet else (lambda s: print(f"vibench: {s}", file=sys.stderr)))
+    overall = None
+    if not quiet:
+        gflops = probe_gflops()
+        generate = not dataset_present()
+        estimates = estimate_seconds(plan, gflops, with_data=generate)
+        err = console(stderr=True)
+        err.print(f"quickstart: {'generates the synthetic dataset, ' if generate else ''}trains and "
+                  f"scores {', '.join(m for m, _ in plan)} (quick preset) and prints their test "
+                  f"tables; about {duration_text(sum(estimates))} on this machine (fp32 matmul "
+                  f"{gflops:.0f} GFLOP/s)", soft_wrap=True)
+        overall = OverallBar("quickstart", estimates, err)
+    try:
+        records = run_quickstart(
+            out, methods=method, seed=seed, device=device, quiet=quiet,
+            plan=PLAN + FUSION_PLAN if fusion else PLAN, sets=baseline_init_sets(out, seed),
+            progress_factory=lambda m, advance: _run_progress(quiet, m, advance),
+            log=(lambda s: None) if quiet else (lambda s: print(f"vibench: {s}", file=sys.stderr)),
+            overall=overall)
+    finally:
+        if overall is not None:
+            overall.close()
     print(tables(records, fmt))
     if not quiet:
         console(stderr=True).print(f"quickstart: {time.perf_counter() - t0:.0f} s; runs in {out}")
+
+
+def _progress_class() -> type:
+    from vibench.cli.train import EpochProgress
+
+    class RunProgress(EpochProgress):
+        """A run's epoch display that also moves the overall quickstart bar."""
+
+        def __init__(self, quiet: bool, label: str, advance: Callable[[float], None]) -> None:
+            super().__init__(quiet, label)
+            self.advance, self.epoch, self.epochs, self.batches = advance, 0, 1, 1
+
+        def start_epoch(self, epoch: int, epochs: int, batches: int) -> None:
+            self.epoch, self.epochs, self.batches = epoch, max(epochs, 1), max(batches, 1)
+            super().start_epoch(epoch, epochs, batches)
+
+        def batch(self, done: int, loss: float, rate: float) -> None:
+            super().batch(done, loss, rate)
+            self.advance((self.epoch - 1 + done / self.batches) / self.epochs)
+
+        def end_epoch(self, row: dict[str, Any], key: str) -> None:
+            super().end_epoch(row, key)
+            self.advance(int(row.get("epoch", self.epoch)) / self.epochs)
+
+    return RunProgress
+
+
+def _run_progress(quiet: bool, label: str, advance: Callable[[float], None]) -> Any:
+    return _progress_class()(quiet, label, advance)
