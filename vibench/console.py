@@ -19,7 +19,11 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
+
+if TYPE_CHECKING:
+    from rich.console import JustifyMethod
+    from rich.table import Table
 
 #: Width of piped output when neither TERMINAL_WIDTH nor COLUMNS says otherwise.
 LOG_WIDTH = 160
@@ -313,7 +317,7 @@ class Column:
     name: str
     numeric: bool = False
     key: bool = False
-    justify: str = "left"
+    justify: JustifyMethod = "left"
 
 
 #: Widest a folding text column is planned at when a table has to fit (it may fold narrower).
@@ -331,7 +335,7 @@ class _Style:
     def cost(self, n: int) -> int:
         return self.fixed + self.per_column * n
 
-    def table(self, **kwargs: Any) -> Any:
+    def table(self, **kwargs: Any) -> Table:
         from rich import box
         from rich.table import Table
 
@@ -397,7 +401,7 @@ def print_table(out: Any, columns: Sequence[Column], rows: Sequence[Sequence[Any
                 tab.add_column(col.name, justify="right", no_wrap=True, min_width=natural)
                 narrowest.append(natural)
             else:
-                tab.add_column(col.name, justify=col.justify, overflow="fold")  # type: ignore[arg-type]
+                tab.add_column(col.name, justify=col.justify, overflow="fold")
                 narrowest.append(1)
         for row in cells:
             tab.add_row(*(row[i] for i in block))

@@ -67,6 +67,7 @@ def write_example(folder: str | Path) -> list[Path]:
     written = []
     for k, (seq, t0) in enumerate(SEQUENCES.items()):
         gt = ground_truth(t0, seed=k)
+        assert gt.t_ns is not None  # ground_truth's stamps are exact nanoseconds
         header = "#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], q_RS_z []"
         rows = [f"{ns},{p[0]!r},{p[1]!r},{p[2]!r},{q[3]!r},{q[0]!r},{q[1]!r},{q[2]!r}"
                 for ns, p, q in zip(gt.t_ns.tolist(), gt.xyz.tolist(), gt.q.tolist())]

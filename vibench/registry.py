@@ -56,7 +56,7 @@ class Spec:
         return obj
 
     def as_dict(self) -> dict[str, Any]:
-        out = {
+        out: dict[str, Any] = {
             "name": self.name,
             "kind": self.kind,
             "summary": self.summary,

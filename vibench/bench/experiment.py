@@ -256,9 +256,10 @@ def load_experiment(path: str | Path) -> Experiment:
     from vibench.engine.config import PRESETS
 
     preset = data.get("preset")
+    method_fields = data.get("methods")
     for where, value in [("preset", preset)] + [
             (f"methods.{n}.preset", (m or {}).get("preset"))
-            for n, m in (data.get("methods") if isinstance(data.get("methods"), dict) else {}).items()
+            for n, m in (method_fields if isinstance(method_fields, dict) else {}).items()
             if isinstance(m, dict)]:
         if value is not None and value not in PRESETS:
             raise _err(path, where, f"unknown preset '{value}' (known: {', '.join(PRESETS)})")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, TypedDict
 
 import typer
 
@@ -13,6 +13,15 @@ from vibench.cli._common import check_output_folder, cli_errors, console
 from vibench.cli.options import DatasetsFile
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
+
+
+class _OptionRow(TypedDict):
+    """One row of ``vibench methods NAME``: an option (or engine key) and its search space."""
+
+    name: str
+    default: Any
+    engine: bool
+    search: str | None
 
 
 def _print_table(title: str, columns: list[str], rows: list[list[Any]], empty: str) -> None:
@@ -107,7 +116,7 @@ def _method_detail(name: str, as_json: bool) -> None:
     space = method_space(cls, spec.name)
     options = dict(cls.options)
     names = [*options, *(n for n in space if n not in options)]
-    rows = [{"name": n, "default": options.get(n, ENGINE_DEFAULTS.get(n)),
+    rows: list[_OptionRow] = [{"name": n, "default": options.get(n, ENGINE_DEFAULTS.get(n)),
              "engine": n not in options, "search": space[n].describe() if n in space else None}
             for n in names]
     if as_json:

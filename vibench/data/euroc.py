@@ -62,7 +62,7 @@ def matrix_field(data: dict[str, Any], key: str, path: Path) -> np.ndarray:
         raise InputFileError(path, f"field '{key}' is not a 4x4 matrix") from None
 
 
-def _csv_table(path: Path, ncols: int, what: str) -> tuple[np.ndarray, list[str]]:
+def _csv_table(path: Path, ncols: int, what: str) -> tuple[np.ndarray, list[list[str]]]:
     """Rows of a comma-separated file with ``#`` header: (int64 first column, other fields)."""
     if not path.exists():
         raise InputFileError(path, "no such file")

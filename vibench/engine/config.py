@@ -6,7 +6,7 @@ import difflib
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
 
@@ -125,7 +125,8 @@ _INT_MIN = {"epochs": 0, "batch_size": 1, "eval_batch_size": 1, "image_size": 1,
             "max_batches": 0, "samples_per_epoch": 0}
 
 
-def _is_number(value: Any) -> bool:
+def _is_number(value: Any) -> TypeGuard[float]:
+    """An int or a float, not a bool (``float`` here: mypy's float admits int)."""
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 

@@ -122,7 +122,8 @@ def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np
         lines += [f"{t} " + " ".join(map(repr, v))
                   for t, v in zip(var_stamps.tolist(), np.asarray(extra_var).tolist())]
         write_text_atomic(out_dir / f"{seq.name}.variance.txt", "\n".join(lines) + "\n")
-    gates = {k: v for k, v in outputs.items() if k.startswith("gate")}
+    # values typed Any: mypy also matches a **-unpacked dict against savez's `allow_pickle: bool`
+    gates: dict[str, Any] = {k: v for k, v in outputs.items() if k.startswith("gate")}
     if gates:
         with atomic_open(out_dir / f"{seq.name}.gates.npz", "wb") as fh:
             np.savez(fh, t_ns=t_ns, **gates)

@@ -67,7 +67,8 @@ def prepare_model(model: torch.nn.Module, device: torch.device,
     """``model`` on ``device``; 4-D weights (convolutions) in channels_last when asked."""
     model = model.to(device)
     if channels_last(memory_format):
-        model = model.to(memory_format=torch.channels_last)
+        # Module.to(memory_format=...) is a documented call form that torch's overloads omit
+        model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
     return model
 
 
@@ -124,7 +125,7 @@ class shared_forward:  # noqa: N801 - used as a context manager, like torch.infe
             self._key, self._out = (args, kwargs), out
             return _fresh(out)
 
-        self.model.forward = forward  # type: ignore[method-assign]
+        self.model.forward = forward
         return self
 
     def __exit__(self, *exc: Any) -> None:

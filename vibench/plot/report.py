@@ -16,6 +16,7 @@ rest of the page is still written.
 
 from __future__ import annotations
 
+import functools
 import html
 import json
 import re
@@ -187,7 +188,15 @@ def _by(items: Sequence[Any], key: Callable[[Any], Any]) -> dict[Any, list[Any]]
     return out
 
 
-def _trajectory_choices(records: list[dict[str, Any]]) -> dict[tuple[str, str, str], list[dict]]:
+def _seed_order(rec: dict[str, Any]) -> Any:
+    """A record's seed, -1 without one (it sorts first)."""
+    seed = rec.get("seed")
+    return seed if seed is not None else -1
+
+
+def _trajectory_choices(
+    records: list[dict[str, Any]],
+) -> dict[tuple[str, str, str], list[dict[str, Any]]]:
     """(dataset, sequence, reference) -> one clean record per method (its lowest seed) whose
     estimate file exists, so each figure shows every method once."""
     chosen: dict[tuple[str, str, str], dict[str, dict[str, Any]]] = {}
@@ -197,8 +206,7 @@ def _trajectory_choices(records: list[dict[str, Any]]) -> dict[tuple[str, str, s
         key = (str(rec.get("dataset") or "-"), str(rec.get("sequence")), str(rec["reference"]))
         method = str(rec.get("method") or rec.get("label"))
         have = chosen.setdefault(key, {}).get(method)
-        seed = rec.get("seed") if rec.get("seed") is not None else -1
-        if have is None or seed < (have.get("seed") if have.get("seed") is not None else -1):
+        if have is None or _seed_order(rec) < _seed_order(have):
             chosen[key][method] = rec
     return {k: list(v.values())[:MAX_TRAJECTORIES] for k, v in chosen.items()}
 
@@ -319,9 +327,16 @@ def _comparison(page: Page, table: Any, name: str, higher_is_better: bool) -> No
     page.add(comparison_html(comp))
 
 
-def _trajectories(page: Page, records: list[dict[str, Any]]) -> None:
+def _trajectory_figure(files: list[str], ref: str, first: dict[str, Any]) -> Any:
+    """The estimates ``files`` against ``ref`` (aligned se3, as ATE), with the first record's
+    association settings."""
     from vibench.plot import trajectories as tr
 
+    return tr.trajectory_figure(tr.score(files, ref, "ate", sync=str(first.get("sync") or "nearest"),
+                                         max_diff=float(first.get("max_diff") or 0.01)), "xy")
+
+
+def _trajectories(page: Page, records: list[dict[str, Any]]) -> None:
     choices = _trajectory_choices(records)
     if not choices:
         return
@@ -334,9 +349,7 @@ def _trajectories(page: Page, records: list[dict[str, Any]]) -> None:
         first = recs[0]
         page.figure(f"{dataset} / {sequence}: each method's first seed against ground truth "
                     f"(aligned se3, as ATE)",
-                    lambda files=files, ref=ref, first=first: tr.trajectory_figure(
-                        tr.score(files, ref, "ate", sync=str(first.get("sync") or "nearest"),
-                                 max_diff=float(first.get("max_diff") or 0.01)), "xy"))
+                    functools.partial(_trajectory_figure, files, ref, first))
 
 
 def _boxes(page: Page, records: list[dict[str, Any]], wanted: Sequence[str] | None) -> None:
@@ -354,7 +367,7 @@ def _boxes(page: Page, records: list[dict[str, Any]], wanted: Sequence[str] | No
                 page.section("boxes", "Distributions over seeds and sequences")
                 drawn = True
             page.figure(f"{dataset} · {task}: {metric} per method over seeds and sequences",
-                        lambda g=clean, m=metric: results.box_figure(g, m))
+                        functools.partial(results.box_figure, clean, metric))
 
 
 def _curves(page: Page, runs: list[Run]) -> None:
@@ -366,7 +379,7 @@ def _curves(page: Page, runs: list[Run]) -> None:
     page.section("curves", "Training curves")
     for group, rs in _by(with_metrics, lambda r: r.group).items():
         page.figure(f"{' / '.join(group)}: training and validation curves (star: best epoch)",
-                    lambda rs=rs: training.curves_figure(rs))
+                    functools.partial(training.curves_figure, rs))
 
 
 def _robustness(page: Page, records: list[dict[str, Any]], runs: list[Run]) -> None:
@@ -386,7 +399,7 @@ def _robustness(page: Page, records: list[dict[str, Any]], runs: list[Run]) -> N
     for (dataset, task), group in groups.items():
         if any(r.get("corruption") for r in group):
             page.figure(f"{dataset} · {task}: {metric} against corruption severity",
-                        lambda g=group: results.robustness_figure(g, metric))
+                        functools.partial(results.robustness_figure, group, metric))
 
 
 def _gates(page: Page, runs: list[Run]) -> None:
@@ -399,7 +412,7 @@ def _gates(page: Page, runs: list[Run]) -> None:
     page.section("gates", "Fusion gates")
     for run in with_gates:
         page.figure(f"{run.label} ({'/'.join(run.group)}): mean gate per modality against "
-                    "corruption severity", lambda run=run: gates.gates_figure(run))
+                    "corruption severity", functools.partial(gates.gates_figure, run))
 
 
 def _uncertainty(page: Page, runs: list[Run]) -> None:
@@ -411,7 +424,7 @@ def _uncertainty(page: Page, runs: list[Run]) -> None:
     page.section("uncertainty", "Predicted uncertainty")
     for run in with_var:
         page.figure(f"{run.label} ({'/'.join(run.group)}): predicted σ and actual error",
-                    lambda run=run: uncertainty.uncertainty_figure(run))
+                    functools.partial(uncertainty.uncertainty_figure, run))
 
 
 def _configs(page: Page, runs: list[Run], root: Path) -> None:

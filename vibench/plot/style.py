@@ -19,7 +19,7 @@ import io
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -29,6 +29,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from vibench.errors import UnknownNameError, VibenchError  # noqa: E402
 from vibench.io_utils import atomic_open  # noqa: E402
+
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
 
 #: Paul Tol's muted scheme (https://personal.sron.nl/~pault/), colour-blind safe, then eleven
 #: colours of his vibrant, light, discrete-rainbow and dark schemes, chosen greedily (farthest in
@@ -51,7 +54,7 @@ OTHER_COLOURS = PALETTE[len(KNOWN_METHODS):]
 STYLES = ("default", "paper")
 FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
 
-_RC = {
+_RC: dict[str, dict[RcKeyType, Any]] = {
     "default": {"font.size": 10, "axes.titlesize": 10, "axes.labelsize": 10, "legend.fontsize": 8,
                 "lines.linewidth": 1.4, "figure.dpi": 100, "savefig.dpi": 150},
     "paper": {"font.size": 8, "axes.titlesize": 8, "axes.labelsize": 8, "legend.fontsize": 6,

@@ -42,15 +42,15 @@ def curves_figure(runs: list[Run], plot_style: str = "default") -> Any:
                                     markersize=3)
                 if key == "train_loss" or label not in handles:
                     handles[label] = h
-        key = selection_key(m)
-        if key is not None:
-            err_keys.append(key)
-            ok = np.isfinite(m[key])
-            err_ax.plot(epoch[ok], m[key][ok], color=colour, ls=styles[label].linestyle,
+        err_key = selection_key(m)
+        if err_key is not None:
+            err_keys.append(err_key)
+            ok = np.isfinite(m[err_key])
+            err_ax.plot(epoch[ok], m[err_key][ok], color=colour, ls=styles[label].linestyle,
                         marker=".", markersize=3)
         if best is not None:
             row = int(np.flatnonzero(epoch == best)[0])
-            for ax, k in ((loss_ax, "val_loss"), (err_ax, key)):
+            for ax, k in ((loss_ax, "val_loss"), (err_ax, err_key)):
                 if k and k in m and np.isfinite(m[k][row]):
                     ax.plot([best], [m[k][row]], marker="*", markersize=9, color=colour,
                             markeredgecolor="black", markeredgewidth=0.5, ls="none", zorder=5)

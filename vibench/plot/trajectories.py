@@ -178,7 +178,7 @@ def _along_figure(items: list[Scored], metric: str, plot_style: str) -> Any:
         ax.plot(it.est.xyz[:, 0], it.est.xyz[:, 1], color="0.55", lw=0.8, ls="--")
         xy = _error_points(it, len(err))
         segs = np.stack([xy[:-1], xy[1:]], axis=1)
-        lc = LineCollection(segs, cmap="viridis", linewidths=2.0)
+        lc = LineCollection(list(segs), cmap="viridis", linewidths=2.0)  # a (2, 2) array per segment
         lc.set_array(0.5 * (err[:-1] + err[1:]) if len(err) > 1 else err)
         lc.set_clim(0.0, norm_max)
         ax.add_collection(lc)

@@ -88,7 +88,7 @@ def uncertainty_figure(run: Run, plot_style: str = "default") -> Any:
     for row, s in enumerate(series):
         path_ax, time_ax, scatter_ax = axes[row]
         segs = np.stack([s.xy[:-1], s.xy[1:]], axis=1)
-        lc = LineCollection(segs, cmap="viridis", linewidths=2.0)
+        lc = LineCollection(list(segs), cmap="viridis", linewidths=2.0)  # a (2, 2) array per segment
         lc.set_array(0.5 * (s.sigma[:-1] + s.sigma[1:]))
         path_ax.add_collection(lc)
         path_ax.autoscale_view()

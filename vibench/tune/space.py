@@ -57,9 +57,12 @@ class Param:
         """The value an Optuna trial samples for this parameter."""
         if self.kind == "categorical":
             return trial.suggest_categorical(self.name, list(self.choices))
+        low, high = self.low, self.high
+        if low is None or high is None:  # a numeric parameter has both (from parse_range)
+            raise SpaceError(self.name, f"is a {self.kind} parameter without a range")
         if self.kind == "int":
-            return trial.suggest_int(self.name, int(self.low), int(self.high), log=self.log)
-        return trial.suggest_float(self.name, float(self.low), float(self.high), log=self.log)
+            return trial.suggest_int(self.name, int(low), int(high), log=self.log)
+        return trial.suggest_float(self.name, float(low), float(high), log=self.log)
 
 
 def _is_number(value: Any) -> bool:

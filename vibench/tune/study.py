@@ -28,12 +28,15 @@ import re
 import sys
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from vibench.engine.session import RunRequest
 from vibench.engine.threads import cores, threads_per_job
 from vibench.errors import VibenchError
 from vibench.tune.space import Param, format_value
+
+if TYPE_CHECKING:
+    from optuna.storages import RDBStorage
 
 INSTALL_HINT = 'vibench tune needs Optuna: pip install "vibench[tune]" (or: pip install optuna)'
 PRUNERS = ("median", "none")
@@ -153,7 +156,8 @@ def plan(req: TuneRequest) -> Plan:
     fixed = sorted({s.partition("=")[0].strip() for s in run.sets if not s.startswith("@")}
                    & set(space))
     if fixed:
-        raise VibenchError(f"option {', '.join(fixed)}: fixes a searched parameter; drop it from "
+        named = ", ".join(f"option `{k}`" for k in fixed)
+        raise VibenchError(f"{named}: fixes a searched parameter; drop it from "
                            "the fixed options or from the search space (`space`)")
     name = req.study or f"{spec.name.replace(':', '_')}-{run.dataset}-{task}"
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name):
@@ -173,7 +177,9 @@ def storage(url: str, heartbeat: int) -> Any:
     try:  # Optuna >= 4.9
         from optuna.storages import RetryHeartbeatStaleTrialCallback
 
-        retry = {"heartbeat_stale_trial_callback": RetryHeartbeatStaleTrialCallback(max_retry=1)}
+        # the keyword differs between Optuna versions: passed on as **retry
+        retry: dict[str, Any] = {
+            "heartbeat_stale_trial_callback": RetryHeartbeatStaleTrialCallback(max_retry=1)}
     except ImportError:
         from optuna.storages import RetryFailedTrialCallback
 
@@ -182,7 +188,7 @@ def storage(url: str, heartbeat: int) -> Any:
     cls = RDBStorage
     if url.startswith("sqlite"):
         kwargs["connect_args"] = {"timeout": 60}  # parallel workers wait for the file lock
-        cls = _sqlite_storage_class(RDBStorage)
+        cls = _sqlite_storage_class()
     try:
         return cls(url, engine_kwargs=kwargs, heartbeat_interval=heartbeat,
                    grace_period=2 * heartbeat, **retry)
@@ -193,7 +199,7 @@ def storage(url: str, heartbeat: int) -> Any:
                            f"{str(exc).splitlines()[0]})") from None
 
 
-def _sqlite_storage_class(base: type) -> type:
+def _sqlite_storage_class() -> type[RDBStorage]:
     """An RDB storage whose claim of a trial (``set_trial_state_values`` to RUNNING) holds an
     exclusive lock on a file beside the sqlite database: sqlite ignores ``SELECT ... FOR
     UPDATE``, so two workers starting at once could both claim the same enqueued (WAITING)
@@ -201,9 +207,10 @@ def _sqlite_storage_class(base: type) -> type:
     Under the lock the second worker sees RUNNING and Optuna moves it to another trial."""
     import fcntl
 
+    from optuna.storages import RDBStorage
     from optuna.trial import TrialState
 
-    class LockedSqliteStorage(base):  # type: ignore[misc, valid-type]
+    class LockedSqliteStorage(RDBStorage):
         def __init__(self, url: str, **kw: Any) -> None:
             super().__init__(url, **kw)
             path = url[len("sqlite:///"):] if url.startswith("sqlite:///") else ""

@@ -83,10 +83,11 @@ def ideal(state: MotionState) -> tuple[np.ndarray, np.ndarray]:
 def device_bias(value: float | tuple[float, float, float], rng: np.random.Generator) -> np.ndarray:
     """A device bias ``(3,)``: ``value`` itself when it is a vector, else a vector of length
     ``value`` in a direction drawn uniformly from ``rng``."""
-    if np.ndim(value) == 1:
-        return np.asarray(value, dtype=float)
+    v = np.asarray(value, dtype=float)
+    if v.ndim == 1:
+        return v
     direction = rng.standard_normal(3)
-    return float(value) * direction / np.linalg.norm(direction)
+    return float(v) * direction / np.linalg.norm(direction)
 
 
 def bias_walk(n: int, rate_hz: float, random_walk: float, init_std: float,

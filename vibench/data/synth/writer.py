@@ -486,8 +486,8 @@ def generate(out_root: str | Path, recipe: SynthRecipe, progress: Progress | Non
     for name in todo:
         assert world is not None
         target = out_root / name
-        for stale in out_root.glob(f".{name}.partial-*"):
-            shutil.rmtree(stale, ignore_errors=True)
+        for leftover in out_root.glob(f".{name}.partial-*"):
+            shutil.rmtree(leftover, ignore_errors=True)
         tmp = out_root / f".{name}.partial-{os.getpid()}"
         try:
             write_sequence(tmp, recipe, world, name, step)
