@@ -25,14 +25,14 @@ batches, deterministic, and independent of the batch order (so resumed runs stay
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import torch
-from torch import nn
 
 from vibench.api import adam
 from vibench.errors import UnknownNameError
-from vibench.methods.fusion import SSFBiLSTM
+from vibench.methods.fusion import FusionModel, SSFBiLSTM
+from vibench.methods.fusion_net import VIFusionNet
 from vibench.nn.fusion import ConvAuxNet, MonoNonlinearAuxNet
 
 AUXNETS = {"nonlinear": MonoNonlinearAuxNet, "conv": ConvAuxNet}
@@ -63,6 +63,16 @@ class OptimizerPair:
         self.meta.load_state_dict(state["meta"])
 
 
+def _auxnet(model: FusionModel[VIFusionNet]) -> MonoNonlinearAuxNet | ConvAuxNet:
+    """The auxiliary network :meth:`AuxiLearn.build` adds to the model (``model.auxnet``)."""
+    return cast("MonoNonlinearAuxNet | ConvAuxNet", model.auxnet)
+
+
+def _aux_step(model: FusionModel[VIFusionNet]) -> torch.Tensor:
+    """The training-step counter :meth:`AuxiLearn.build` adds to the model (a buffer)."""
+    return cast(torch.Tensor, model.aux_step)
+
+
 def _subset(batch: dict[str, Any], mask: torch.Tensor) -> dict[str, Any]:
     return {k: v[mask] if isinstance(v, torch.Tensor) and len(v) == len(mask) else v
             for k, v in batch.items()}
@@ -89,20 +99,20 @@ class AuxiLearn(SSFBiLSTM):
 
             raise VibenchError("option `aux_every` must be >= 2 and option `hypergrad_every` >= 1")
 
-    def build(self, context: Any) -> nn.Module:
+    def build(self, context: Any) -> FusionModel[VIFusionNet]:
         model = super().build(context)
         model.auxnet = AUXNETS[self.opts["auxnet"]](3)
         model.register_buffer("aux_step", torch.zeros((), dtype=torch.int64))
         return model
 
-    def configure_optimizer(self, model: nn.Module, lr: float) -> OptimizerPair:
+    def configure_optimizer(self, model: FusionModel[VIFusionNet], lr: float) -> OptimizerPair:
         primary = adam(self.param_groups(model, lr), lr)  # excludes the auxiliary net
-        meta = torch.optim.SGD(model.auxnet.parameters(), lr=float(self.opts["meta_lr"]),
+        meta = torch.optim.SGD(_auxnet(model).parameters(), lr=float(self.opts["meta_lr"]),
                                momentum=0.9, weight_decay=1e-4)
         return OptimizerPair(primary, meta)
 
     # -- losses
-    def sample_losses(self, model: nn.Module, batch: dict[str, Any]) -> torch.Tensor:
+    def sample_losses(self, model: FusionModel[VIFusionNet], batch: dict[str, Any]) -> torch.Tensor:
         """(B, 3): the main task's weighted absolute loss, the auxiliary Δp and Δq losses."""
         out = self.forward(model, batch)
         main = model.criteria["abs"](*self.absolute_terms(model, out, batch))
@@ -115,33 +125,37 @@ class AuxiLearn(SSFBiLSTM):
         middle = batch["index"][:, batch["index"].shape[1] // 2]
         return middle % int(self.opts["aux_every"]) == 0
 
-    def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, model: FusionModel[VIFusionNet], batch: dict[str, Any]
+             ) -> tuple[torch.Tensor, dict[str, float]]:
         losses = self.sample_losses(model, batch)
-        total = model.auxnet(losses)
+        total = _auxnet(model)(losses)
         mean = losses.detach().mean(0)
         return total, {"loss_apr": float(mean[0]), "loss_dp": float(mean[1]),
                        "loss_dq": float(mean[2])}
 
     # -- bi-level step
-    def training_step(self, model: nn.Module, batch: dict[str, Any], optimizer: Any) -> dict[str, float]:
+    def training_step(self, model: FusionModel[VIFusionNet], batch: dict[str, Any],
+                      optimizer: Any) -> dict[str, float]:
         aux = self.aux_mask(batch)
         train_part = _subset(batch, ~aux) if (~aux).any() else batch
         optimizer.primary.zero_grad(set_to_none=True)
         loss, logs = self.loss(model, train_part)
         self.optimise(model, loss, optimizer.primary)
-        model.aux_step += 1
-        if int(model.aux_step) % int(self.opts["hypergrad_every"]) == 0 and aux.any():
+        aux_step = _aux_step(model)
+        aux_step.add_(1)  # in place: the model's buffer
+        if int(aux_step) % int(self.opts["hypergrad_every"]) == 0 and aux.any():
             logs["hypergrad_norm"] = self.hypergrad_step(model, train_part, _subset(batch, aux),
                                                          optimizer.meta)
         return {"loss": float(loss.detach()), **logs}
 
-    def hypergrad_step(self, model: nn.Module, train_batch: dict[str, Any],
+    def hypergrad_step(self, model: FusionModel[VIFusionNet], train_batch: dict[str, Any],
                        aux_batch: dict[str, Any], meta: torch.optim.Optimizer) -> float:
         weights = [p for n, p in model.named_parameters()
                    if not n.startswith("auxnet.") and p.requires_grad]
-        phi = list(model.auxnet.parameters())
+        auxnet = _auxnet(model)
+        phi = list(auxnet.parameters())
         loss_aux = self.sample_losses(model, aux_batch)[:, 0].mean()
-        loss_train = model.auxnet(self.sample_losses(model, train_batch))
+        loss_train = auxnet(self.sample_losses(model, train_batch))
         v1 = torch.autograd.grad(loss_aux, weights, allow_unused=True)
         d_train = torch.autograd.grad(loss_train, weights, create_graph=True, allow_unused=True)
         used = [k for k, (a, b) in enumerate(zip(v1, d_train))
@@ -162,7 +176,7 @@ class AuxiLearn(SSFBiLSTM):
             param.grad = -grad if grad is not None else torch.zeros_like(param)
         norm = float(torch.nn.utils.clip_grad_norm_(phi, 25.0))
         meta.step()
-        model.auxnet.clamp()
+        auxnet.clamp()
         for param in weights:  # the hypergradient's backward passes leave no trace on W
             param.grad = None
         return norm

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import torch
 from torch import nn
 
 from vibench.api import Method, ModelContext, SampleSpec
 from vibench.data.samples import DEFAULT_IMU_WINDOW
-from vibench.methods._common import load_into, load_state_dict_file
+from vibench.methods._common import built_context, load_into, load_state_dict_file
 from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder
 from vibench.nn.heads import PoseHead, identity_bias_
 from vibench.nn.inputs import (
@@ -71,17 +71,18 @@ class PoseNet(Method):
             self.load_weights(model, self.opts["weights"])
         return model
 
-    def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, model: WithLoss[PoseNetNet, HomoscedasticLoss], batch: dict[str, Any]
+             ) -> tuple[torch.Tensor, dict[str, float]]:
         p, q = model(batch["image"])
-        lp = position_distance(p, normalize_position(batch["p"], self.context.stats))
+        lp = position_distance(p, normalize_position(batch["p"], built_context(self).stats))
         lq = quaternion_distance(q, batch["q"])
         return model.criterion(lp, lq), {"loss_p": float(lp.detach()), "loss_q": float(lq.detach())}
 
     def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         p, q = model(batch["image"])
-        return {"p": denormalize_position(p, self.context.stats), "q": normalize_quat(q)}
+        return {"p": denormalize_position(p, built_context(self).stats), "q": normalize_quat(q)}
 
-    def load_weights(self, model: nn.Module, path: str) -> None:
+    def load_weights(self, model: WithLoss[PoseNetNet, HomoscedasticLoss], path: str) -> None:
         """torchvision GoogLeNet (ImageNet) state dict: the trunk; its classifier is skipped."""
         state = load_state_dict_file(path)
         load_into(model.net.trunk, state, path, "torchvision GoogLeNet",
@@ -109,7 +110,8 @@ class _Relative(Method):
     """Shared loss and prediction of the relative-pose baselines (IMUNet's learned weighting)."""
 
 
-    def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, model: WithLoss[Any, HomoscedasticLoss], batch: dict[str, Any]
+             ) -> tuple[torch.Tensor, dict[str, float]]:
         dp, dq = self.forward(model, batch)
         lp = (dp - batch["dp"]).abs().mean()
         lq = quaternion_multiplicative_error(dq, batch["dq"])
@@ -204,7 +206,8 @@ class FlowNet(_Relative):
         """Warp pre-training runs from scratch only: a weights file brings its own."""
         return int(self.opts["pretrain_epochs"]) > 0 and not self.opts["weights"]
 
-    def training_step(self, model: nn.Module, batch: dict[str, Any], optimizer: Any) -> dict[str, float]:
+    def training_step(self, model: WithLoss[FlowNetNet, HomoscedasticLoss], batch: dict[str, Any],
+                      optimizer: Any) -> dict[str, float]:
         if self.pretrains and self.epoch < int(self.opts["pretrain_epochs"]):
             return self.warp_step(model, batch, optimizer)
         return super().training_step(model, batch, optimizer)
@@ -224,18 +227,20 @@ class FlowNet(_Relative):
     def forward(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
         return model(batch["images"])
 
-    def warp_step(self, model: nn.Module, batch: dict[str, Any], optimizer: Any) -> dict[str, float]:
+    def warp_step(self, model: WithLoss[FlowNetNet, HomoscedasticLoss], batch: dict[str, Any],
+                  optimizer: Any) -> dict[str, float]:
         """One step of the motion pre-training: pairs of a training image and a randomly warped
         copy, the warp's parameters regressed from the FC 2048 feature (see ``pretrain_epochs``)."""
         pairs, target = warped_pairs(batch["images"][:, 0])
         optimizer.zero_grad(set_to_none=True)
         net = model.net
-        pred = net.warp_head(net.head.hidden(net.encoder(stack_pair(pairs))))
+        warp_head = cast(nn.Linear, net.warp_head)  # added by build while pre-training
+        pred = warp_head(net.head.hidden(net.encoder(stack_pair(pairs))))
         loss = (pred - target).abs().mean()
         self.optimise(model, loss, optimizer)
         return {"loss": float(loss.detach()), "loss_warp": float(loss.detach())}
 
-    def load_weights(self, model: nn.Module, path: str) -> None:
+    def load_weights(self, model: WithLoss[FlowNetNet, HomoscedasticLoss], path: str) -> None:
         """FlowNetS-BN checkpoint (ClementPinard/FlowNetPytorch ``flownets_bn``): conv1..conv6."""
         state = load_state_dict_file(path)
         load_into(model.net.encoder, state, path, "FlowNetS-BN")

@@ -5,14 +5,15 @@ calibrated on validation."""
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
-from torch import nn
 
 from vibench.errors import VibenchError
-from vibench.methods.fusion import SSFBiLSTM, interval_mask
+from vibench.methods._common import built_context
+from vibench.methods.fusion import FusionModel, SSFBiLSTM, interval_mask
+from vibench.methods.fusion_net import VIFusionNet
 from vibench.nn.heads import gaussian_nll
 from vibench.nn.inputs import normalize_position
 
@@ -136,20 +137,21 @@ class BNN(SSFBiLSTM):
             raise VibenchError("option `var_fit_corrupt_weight="
                                f"{self.opts['var_fit_corrupt_weight']}`: must be >= 0")
 
-    def predictive_variance(self, model: nn.Module, batch: dict[str, Any], out: dict[str, Any],
-                            m: int) -> torch.Tensor:
+    def predictive_variance(self, model: FusionModel[VIFusionNet], batch: dict[str, Any],
+                            out: dict[str, Any], m: int) -> torch.Tensor:
         """Per-axis *uncalibrated* variance of step ``m``'s position (apr, m²) or Δp (rpr, m²),
         (B, 3); :meth:`~vibench.nn.heads.VarianceHead.calibrated` gives the written one."""
         var = torch.exp(out["log_var"][:, m])
         if int(self.opts["mc_samples"]):
             var = var + self.dropout_variance(model, batch, m)
         if self.task == "apr":  # normalised units -> metres
-            std = torch.as_tensor(self.context.stats.position_std, dtype=var.dtype,
+            std = torch.as_tensor(built_context(self).stats.position_std, dtype=var.dtype,
                                   device=var.device)
             var = var * std**2
         return var
 
-    def end_epoch(self, model: nn.Module, train: Any, device: torch.device) -> dict[str, float]:
+    def end_epoch(self, model: FusionModel[VIFusionNet], train: Any, device: torch.device
+                  ) -> dict[str, float]:
         """``var_fit``: fit the log-variance head to convergence on the training split.
 
         ``var_fit_samples`` training samples, evenly spaced (the same every epoch), run through
@@ -180,7 +182,7 @@ class BNN(SSFBiLSTM):
         seed = int(self.context.config.get("seed", 0)) if self.context is not None else 0
         levels = np.random.default_rng([seed, 5]).integers(1, 6, size=(max(len(corrupt), 1), n))
         index = np.linspace(0, len(train) - 1, n).round().astype(int).tolist()
-        head = model.net.var_head
+        head = self.variance_head(model)
         seen: list[torch.Tensor] = []
         hook = head.register_forward_hook(lambda _m, inputs, _o: seen.append(inputs[0]))
         feats, errs, weights = [], [], []
@@ -222,8 +224,8 @@ class BNN(SSFBiLSTM):
         b = images.shape[0]
         keys = batch["index"].cpu().numpy() if "index" in batch else np.zeros((b, 1), int)
         keys = np.broadcast_to(keys, images.shape[:2])
-        return {**batch, "images": corrupt_images(images, self.context.stats, (name,), levels,
-                                                  keys, seed)}
+        return {**batch, "images": corrupt_images(images, built_context(self).stats, (name,),
+                                                  levels, keys, seed)}
 
     def fit_pair(self, out: dict[str, Any], batch: dict[str, Any], f: torch.Tensor
                  ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -231,7 +233,7 @@ class BNN(SSFBiLSTM):
         units (normalised positions for apr, metres of Δp for rpr; rpr's empty intervals left out)."""
         if self.task == "apr":
             m = batch["images"].shape[1] // 2
-            target = normalize_position(batch["p"], self.context.stats)[:, m]
+            target = normalize_position(batch["p"], built_context(self).stats)[:, m]
             return f[:, m], (out["p"][:, m] - target) ** 2
         m = (batch["images"].shape[1] - 1) // 2
         keep = interval_mask(batch["t_ns"])[:, m]
@@ -248,23 +250,24 @@ class BNN(SSFBiLSTM):
                 raise UnknownNameError("var_fit_corrupt corruption", name, FIT_CORRUPTIONS)
         return names
 
-    def dropout_variance(self, model: nn.Module, batch: dict[str, Any], m: int) -> torch.Tensor:
+    def dropout_variance(self, model: FusionModel[VIFusionNet], batch: dict[str, Any], m: int
+                         ) -> torch.Tensor:
         """Variance over ``mc_samples`` dropout passes of step ``m``'s position output, (B, 3)."""
         images = batch["images"]
-        seed = int(self.context.config.get("seed", 0)) * 1_000_003 + int(batch["index"][0, 0])
+        seed = int(built_context(self).config.get("seed", 0)) * 1_000_003 + int(batch["index"][0, 0])
         with torch.random.fork_rng(devices=[images.device] if images.is_cuda else []):
             torch.manual_seed(seed)
             passes = model.net.dropout_samples(images, batch["gyro"], batch["accel"],
                                                int(self.opts["mc_samples"]))
-        key = "p" if self.task == "apr" else "dp"
+        key: Literal["p", "dp"] = "p" if self.task == "apr" else "dp"
         return torch.stack([o[key][:, m] for o in passes]).var(0)
 
-    def calibrate(self, model: nn.Module, outputs: dict[str, torch.Tensor],
+    def calibrate(self, model: FusionModel[VIFusionNet], outputs: dict[str, torch.Tensor],
                   labels: dict[str, torch.Tensor]) -> dict[str, float]:
         """Fit the variance's calibration on the validation predictions (``calibrate``: a scale
         per axis and, with ``var_temper``, a temperature) and report the validation NLL, rank
         correlation, scale and temperature."""
-        head = model.net.var_head
+        head = self.variance_head(model)
         if self.task == "apr":
             target, pred, raw, keep = labels["p"], outputs["p"], outputs["var_p_raw"], None
         else:

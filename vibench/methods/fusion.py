@@ -49,7 +49,7 @@ Every quick value was chosen on the validation split (see the constants below).
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Generic
 
 import torch
 from torch import nn
@@ -57,11 +57,12 @@ from torch import nn
 from vibench.api import Method, ModelContext, SampleSpec, adam
 from vibench.data.samples import DEFAULT_IMU_WINDOW
 from vibench.errors import VibenchError
-from vibench.methods._common import load_branch, load_state_dict_file
+from vibench.methods._common import OptimizerLike, built_context, load_branch, load_state_dict_file
 from vibench.methods.baselines import QUICK, TUNE_DROPOUT, TUNE_LR
 from vibench.methods.fusion_net import FusionConfig, VIFusionNet
 from vibench.methods.pgo_inference import PGOInference
 from vibench.nn.fusion import parse_modules
+from vibench.nn.heads import VarianceHead
 from vibench.nn.inputs import denormalize_position, normalize_position
 from vibench.nn.losses import (
     HomoscedasticLoss,
@@ -70,6 +71,7 @@ from vibench.nn.losses import (
     quaternion_errors,
     quaternion_multiplicative_errors,
 )
+from vibench.nn.model import NetT
 from vibench.nn.quaternions import normalize_quat, same_hemisphere, sign_continuous
 
 #: CPU-sized engine values: an apr tuple costs ``steps`` images, so fewer samples per epoch than
@@ -132,12 +134,13 @@ def pgo_outputs(dp: torch.Tensor, dq: torch.Tensor, batch: dict[str, Any], m: in
             "rel_index": batch["index"][:, m - 1:m + 1], "node": batch["index"][:, m]}
 
 
-class FusionModel(nn.Module):
-    """The network plus the learnable loss weights (optimised and saved with it)."""
+class FusionModel(nn.Module, Generic[NetT]):
+    """The network plus the learnable loss weights (optimised and saved with it); generic in the
+    network (``FusionModel[VIFusionNet]``) so that ``model.net`` has its type."""
 
-    def __init__(self, net: nn.Module, weights: dict[str, tuple[float, float]]) -> None:
+    def __init__(self, net: NetT, weights: dict[str, tuple[float, float]]) -> None:
         super().__init__()
-        self.net = net
+        self.net: NetT = net
         self.criteria = nn.ModuleDict({k: HomoscedasticLoss(*v) for k, v in weights.items()})
         self.frozen: list[nn.Module] = []
 
@@ -149,7 +152,7 @@ class FusionModel(nn.Module):
         self.frozen = list(modules)
         self.train(self.training)
 
-    def train(self, mode: bool = True) -> FusionModel:
+    def train(self, mode: bool = True) -> FusionModel[NetT]:
         super().train(mode)
         for m in self.frozen:
             m.eval()
@@ -209,7 +212,7 @@ class FusionMethod(Method):
         return SampleSpec("fusion", {"steps": self.steps, "imu_per_frame": self.task == "apr",
                                      "imu_window": self.opts["imu_window"]})
 
-    def build(self, context: ModelContext) -> nn.Module:
+    def build(self, context: ModelContext) -> FusionModel[VIFusionNet]:
         self.context = context
         model = FusionModel(VIFusionNet(self.config()), self.loss_weights())
         self.init_branches(model.net)
@@ -218,7 +221,7 @@ class FusionMethod(Method):
             model.freeze([m for m in (net.visual, net.visual_fc, net.base_abs) if m is not None])
         return model
 
-    def configure_optimizer(self, model: nn.Module, lr: float) -> torch.optim.Optimizer:
+    def configure_optimizer(self, model: FusionModel[VIFusionNet], lr: float) -> OptimizerLike:
         """Adam; the layers after the encoders (projections, fusion, BiLSTM, fused heads, loss
         weights) at ``head_lr_mult`` times the encoders' rate (default 1: with the residual heads
         a faster rate only adds noise to the baselines' predictions -- measured on rpr concat,
@@ -229,7 +232,9 @@ class FusionMethod(Method):
         encoder_names = ("net.visual.", "net.visual_fc.", "net.inertial.", "net.mmtm.",
                          "net.base_abs.", "net.base_rel.",
                          "net.posenet.trunk.", "net.posenet.head.fc.")
-        enc, rest, var = [], [], []
+        enc: list[nn.Parameter] = []
+        rest: list[nn.Parameter] = []
+        var: list[nn.Parameter] = []
         for name, p in model.named_parameters():
             if name.startswith("auxnet.") or not p.requires_grad:
                 continue
@@ -274,13 +279,13 @@ class FusionMethod(Method):
         return bool(self.opts["init_visual"] or self.opts["init_imu"])
 
     # -- loss
-    def forward(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, Any]:
+    def forward(self, model: FusionModel[VIFusionNet], batch: dict[str, Any]) -> dict[str, Any]:
         return model(batch["images"], batch["gyro"], batch["accel"])
 
-    def absolute_terms(self, model: nn.Module, out: dict[str, Any], batch: dict[str, Any]
+    def absolute_terms(self, model: FusionModel[VIFusionNet], out: dict[str, Any], batch: dict[str, Any]
                        ) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-sample position and orientation losses over the tuple's frames (B,)."""
-        target = normalize_position(batch["p"], self.context.stats)
+        target = normalize_position(batch["p"], built_context(self).stats)
         if self.variance and self.opts.get("attenuate", True):
             self.observe_errors(model, (out["p"] - target) ** 2)
             lp = aleatoric_loss(out["p"], target, out["log_var"])
@@ -292,7 +297,7 @@ class FusionMethod(Method):
                     aleatoric_loss(out["p"].detach(), target, out["log_var"]).mean())
         return lp.mean(1), quaternion_errors(out["q"], batch["q"]).mean(1)
 
-    def relative_terms(self, model: nn.Module, out: dict[str, Any], batch: dict[str, Any]
+    def relative_terms(self, model: FusionModel[VIFusionNet], out: dict[str, Any], batch: dict[str, Any]
                        ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Per-interval Δp (L1, or aleatoric for BNN) and QME, and the valid mask (B, S-1)."""
         dp, dq = out["dp"], out["dq"]
@@ -312,16 +317,30 @@ class FusionMethod(Method):
         return lp, quaternion_multiplicative_errors(dq, batch["dq"]), valid
 
     @staticmethod
-    def observe_errors(model: nn.Module, sq_err: torch.Tensor) -> None:
+    def variance_head(model: FusionModel[VIFusionNet]) -> VarianceHead:
+        """The network's log-variance head (a ``variance`` method's; :class:`VarianceHead`)."""
+        head = model.net.var_head
+        if head is None:
+            raise VibenchError("the fusion network has no variance head (FusionConfig.variance)")
+        return head
+
+    def predictive_variance(self, model: FusionModel[VIFusionNet], batch: dict[str, Any],
+                            out: dict[str, Any], m: int) -> torch.Tensor:
+        """The predicted variance of step ``m``, (B, 3): a ``variance`` method's (``bnn``)."""
+        raise NotImplementedError(f"{type(self).__name__} predicts no variance")
+
+    @staticmethod
+    def observe_errors(model: FusionModel[VIFusionNet], sq_err: torch.Tensor) -> None:
         """Training batches calibrate the BNN's variance scale (:class:`VarianceHead`)."""
         if model.training:
-            model.net.var_head.observe(sq_err)
+            FusionMethod.variance_head(model).observe(sq_err)
 
     #: BNN without ``attenuate``: the log-variance's NLL terms of the batch, added to the loss
     #: outside the learned task weighting (their gradient reaches the variance head only)
     variance_terms: list[torch.Tensor]
 
-    def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, model: FusionModel[VIFusionNet], batch: dict[str, Any]
+             ) -> tuple[torch.Tensor, dict[str, float]]:
         self.variance_terms = []
         out = self.forward(model, batch)
         logs: dict[str, float] = {}
@@ -352,20 +371,21 @@ class FusionMethod(Method):
     def vo_terms(self, out: dict[str, Any], batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
         """Relative-from-absolute: :func:`simple_difference_terms`."""
         return simple_difference_terms(out["p"], out["q"],
-                                       normalize_position(batch["p"], self.context.stats),
+                                       normalize_position(batch["p"], built_context(self).stats),
                                        batch["q"], batch["t_ns"])
 
     # -- prediction
-    def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: FusionModel[VIFusionNet], batch: dict[str, Any]
+                ) -> dict[str, torch.Tensor]:
         out = self.forward(model, batch)
         gates = out["gates"]
         if self.task == "apr":
             m = batch["images"].shape[1] // 2
-            res = {"p": denormalize_position(out["p"][:, m], self.context.stats),
+            res = {"p": denormalize_position(out["p"][:, m], built_context(self).stats),
                    "q": normalize_quat(out["q"][:, m]), "t_ns": batch["t_ns"][:, m]}
             if self.variance:
                 res["var_p_raw"] = self.predictive_variance(model, batch, out, m)
-                res["var_p"] = model.net.var_head.calibrated(res["var_p_raw"])
+                res["var_p"] = self.variance_head(model).calibrated(res["var_p_raw"])
             if m > 0:  # the relative head at frame m predicts the interval (m-1, m)
                 res.update(pgo_outputs(out["dp"][:, m], out["dq"][:, m], batch, m))
         else:
@@ -374,7 +394,7 @@ class FusionMethod(Method):
                    "t_ns": batch["t_ns"][:, m:m + 2]}
             if self.variance:
                 res["var_dp_raw"] = self.predictive_variance(model, batch, out, m)
-                res["var_dp"] = model.net.var_head.calibrated(res["var_dp_raw"])
+                res["var_dp"] = self.variance_head(model).calibrated(res["var_dp_raw"])
         for name, g in gates.items():
             res[f"gate_{name}"] = g[:, m]
         return res

@@ -40,6 +40,7 @@ gates (the SSF mask ``ssf``; MMTM excitations ``mmtm1_visual``, ``mmtm1_imu``, .
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypedDict
 
 import torch
 from torch import nn
@@ -63,7 +64,7 @@ class FusionConfig:
     task: str  # "apr" | "rpr"
     fusion: str = "concat"  # "concat" | "ssf" | "ssf-hard"
     bilstm: bool = False
-    mmtm: tuple[bool, bool, bool] = (False, False, False)
+    mmtm: tuple[bool, ...] = (False, False, False)  # per insertion point (three)
     absolute_head: bool = True  # apr only
     relative_head: bool = True  # apr: an RPR_I-style head per frame (multi-task); rpr: always
     variance: bool = False  # a log-variance head for the position output (BNN)
@@ -74,6 +75,18 @@ class FusionConfig:
     @property
     def widths(self) -> tuple[int, int]:
         return (128, 128) if self.task == "apr" else (64, 64)
+
+
+class FusionOutputs(TypedDict, total=False):
+    """What :meth:`VIFusionNet.forward` returns (see the module docstring): ``gates`` always, the
+    rest where the network has the head."""
+
+    gates: dict[str, torch.Tensor]
+    p: torch.Tensor
+    q: torch.Tensor
+    dp: torch.Tensor
+    dq: torch.Tensor
+    log_var: torch.Tensor
 
 
 class VIFusionNet(nn.Module):
@@ -154,12 +167,12 @@ class VIFusionNet(nn.Module):
         return v, self.inertial.pool(imu), gates
 
     def forward(self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor
-                ) -> dict[str, torch.Tensor | dict[str, torch.Tensor]]:
+                ) -> FusionOutputs:
         v, i, gates = self.encode(images, gyro, accel)
         return self.fuse(images.shape[0], v, i, gates)
 
     def dropout_samples(self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor,
-                        passes: int) -> list[dict[str, torch.Tensor | dict[str, torch.Tensor]]]:
+                        passes: int) -> list[FusionOutputs]:
         """``passes`` outputs with the training-time dropout of the layers after the encoders on
         (Monte-Carlo dropout, Gal & Ghahramani 2016): the dropout of the visual FC 2048 feature,
         of the fusion BiLSTM and before the heads. The encoders run once, as in evaluation (the
@@ -180,7 +193,7 @@ class VIFusionNet(nn.Module):
                 m.train(mode)
 
     def fuse(self, b: int, v: torch.Tensor, i: torch.Tensor, gates: dict[str, torch.Tensor]
-             ) -> dict[str, torch.Tensor | dict[str, torch.Tensor]]:
+             ) -> FusionOutputs:
         """The layers after the encoders on the flattened steps' features: (N, 1024), (N, 256)."""
         v = self.visual_dropout(torch.relu(self.visual_fc(v)))
         f = torch.cat([torch.relu(self.proj_v(v)), torch.relu(self.proj_i(i))], dim=1)
@@ -192,8 +205,7 @@ class VIFusionNet(nn.Module):
             f, _ = self.lstm(f)
         shared = f  # the variance head reads the features before dropout: in training as at
         f = self.dropout(f)  # prediction, so a head fitted on eval-mode features fits training
-        out: dict[str, torch.Tensor | dict[str, torch.Tensor]] = {
-            "gates": {k: g.unflatten(0, (b, -1)) for k, g in gates.items()}}
+        out: FusionOutputs = {"gates": {k: g.unflatten(0, (b, -1)) for k, g in gates.items()}}
         if self.abs_head is not None:
             out["p"], out["q"] = self.abs_head(f)
             if self.base_abs is not None:

@@ -24,7 +24,7 @@ import torch
 from torch import nn
 
 from vibench.api import Method, ModelContext, SampleSpec
-from vibench.methods._common import load_branch, load_state_dict_file
+from vibench.methods._common import built_context, load_branch, load_state_dict_file
 from vibench.methods.baselines import TUNE_DROPOUT, TUNE_LR, PoseNetNet
 from vibench.methods.fusion import (
     FUSION_QUICK,
@@ -76,7 +76,7 @@ class MapNet(Method):
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("apr", {"steps": int(self.opts["steps"]), "gap": int(self.opts["gap"])})
 
-    def build(self, context: ModelContext) -> nn.Module:
+    def build(self, context: ModelContext) -> FusionModel[MapNetNet]:
         self.context = context
         weights = {"abs": (0.0, -3.0), "vo": (0.0, -3.0)}
         if self.vo_head:
@@ -90,9 +90,10 @@ class MapNet(Method):
     def initialised(self) -> bool:
         return bool(self.opts["init_visual"])
 
-    def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, model: FusionModel[MapNetNet], batch: dict[str, Any]
+             ) -> tuple[torch.Tensor, dict[str, float]]:
         out = model(batch["images"])
-        target = normalize_position(batch["p"], self.context.stats)
+        target = normalize_position(batch["p"], built_context(self).stats)
         lp = position_distance(out["p"], target)
         lq = quaternion_distance(out["q"], batch["q"])
         vp, vq = simple_difference_terms(out["p"], out["q"], target, batch["q"], batch["t_ns"])
@@ -109,10 +110,11 @@ class MapNet(Method):
             logs.update(loss_dp=float(rp.detach()), loss_dq=float(rq.detach()))
         return total, logs
 
-    def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: FusionModel[MapNetNet], batch: dict[str, Any]
+                ) -> dict[str, torch.Tensor]:
         out = model(batch["images"])
         m = batch["images"].shape[1] // 2
-        res = {"p": denormalize_position(out["p"][:, m], self.context.stats),
+        res = {"p": denormalize_position(out["p"][:, m], built_context(self).stats),
                "q": normalize_quat(out["q"][:, m]), "t_ns": batch["t_ns"][:, m]}
         if self.vo_head and m > 0:  # the VO head's interval m-1 is (m-1, m)
             res.update(pgo_outputs(out["dp"][:, m - 1], out["dq"][:, m - 1], batch, m))

@@ -17,7 +17,7 @@ steps), so they run through exactly the same engine, checkpoints and scoring as 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import torch
 from torch import nn
@@ -27,6 +27,11 @@ from vibench.api import Method, ModelContext, SampleSpec
 
 class Averager(nn.Module):
     """Running sums of position and quaternion labels (buffers, saved in checkpoints)."""
+
+    # buffers (register_buffer in __init__), declared for the type checker
+    sum_p: torch.Tensor
+    sum_q: torch.Tensor
+    count: torch.Tensor
 
     def __init__(self) -> None:
         super().__init__()
@@ -51,7 +56,7 @@ class Averager(nn.Module):
 
 
 class _Reference(Method):
-    options: dict[str, Any] = {}
+    options: ClassVar[dict[str, Any]] = {}
     presets = {"quick": {"epochs": 1}, "paper": {"epochs": 1}}
     labels = ("p", "q")
 
@@ -59,17 +64,17 @@ class _Reference(Method):
         self.context = context
         return Averager()
 
-    def training_step(self, model: nn.Module, batch: dict[str, Any], optimizer: Any) -> dict[str, float]:
+    def training_step(self, model: Averager, batch: dict[str, Any], optimizer: Any) -> dict[str, float]:
         kp, kq = self.labels
         if model.training:
             with torch.no_grad():
                 model.add(batch[kp].reshape(-1, 3), batch[kq].reshape(-1, 4))
         return {"loss": 0.0}
 
-    def loss(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, model: Averager, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
         return model.dummy * 0.0, {}
 
-    def _repeat(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+    def _repeat(self, model: Averager, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
         n = len(batch["t_ns"])
         p, q = model.mean()
         device = batch["t_ns"].device
@@ -80,7 +85,7 @@ class MeanPose(_Reference):
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("apr")
 
-    def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: Averager, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         p, q = self._repeat(model, batch)
         return {"p": p, "q": q}
 
@@ -91,13 +96,13 @@ class ConstantVelocity(_Reference):
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("rpr_i")
 
-    def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: Averager, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         dp, dq = self._repeat(model, batch)
         return {"dp": dp, "dq": dq}
 
 
 class ZeroMotion(ConstantVelocity):
-    def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: Averager, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         n = len(batch["t_ns"])
         device = batch["t_ns"].device
         dq = torch.tensor([0.0, 0.0, 0.0, 1.0], device=device).expand(n, 4)
@@ -110,6 +115,6 @@ class GyroIntegration(ConstantVelocity):
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("rpr_i", {"gyro_rotation": True})
 
-    def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: Averager, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         dp, _ = self._repeat(model, batch)
         return {"dp": dp, "dq": batch["gyro_dq"].to(dp.dtype)}

@@ -43,9 +43,10 @@ class MaxPool2d(nn.MaxPool2d):
 
 
 class BasicConv2d(nn.Module):
-    def __init__(self, cin: int, cout: int, **kw: int) -> None:
+    def __init__(self, cin: int, cout: int, kernel_size: int, stride: int = 1,
+                 padding: int = 0) -> None:
         super().__init__()
-        self.conv = nn.Conv2d(cin, cout, bias=False, **kw)
+        self.conv = nn.Conv2d(cin, cout, kernel_size, stride=stride, padding=padding, bias=False)
         self.bn = nn.BatchNorm2d(cout, eps=0.001)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

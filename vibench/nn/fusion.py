@@ -46,6 +46,8 @@ class HardMask(nn.Module):
     arg-max of the logits without noise.
     """
 
+    step: torch.Tensor  # a buffer (register_buffer in __init__), declared for the type checker
+
     def __init__(self, dim: int, tau_min: float = 0.5, decay: float = 6e-4) -> None:
         super().__init__()
         self.fc = nn.Linear(dim, 2 * dim)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import torch
 from torch import nn
@@ -71,6 +72,13 @@ class VarianceHead(nn.Module):
     (``centre``, per axis). With ``temper = 1`` it is the plain scale ``calib * v``.
     """
 
+    # buffers (register_buffer in __init__), declared for the type checker
+    err_var: torch.Tensor
+    observed: torch.Tensor
+    calib: torch.Tensor
+    temper: torch.Tensor
+    centre: torch.Tensor
+
     def __init__(self, in_dim: int, dims: int = 3, momentum: float = 0.05) -> None:
         super().__init__()
         self.fc = nn.Linear(in_dim, dims)
@@ -83,12 +91,12 @@ class VarianceHead(nn.Module):
         self.register_buffer("temper", torch.ones(()))
         self.register_buffer("centre", torch.zeros(dims))
 
-    def _load_from_state_dict(self, state_dict: dict, prefix: str, *args: object,
-                              **kwargs: object) -> None:
+    def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any,
+                              **kwargs: Any) -> None:
         # checkpoints written before the temperature existed: the plain scale (temper 1)
         state_dict.setdefault(prefix + "temper", torch.ones(()))
         state_dict.setdefault(prefix + "centre", torch.zeros_like(self.centre))
-        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)  # type: ignore[arg-type]
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     #: The learned term is bounded softly to +-LOG_RANGE (variances within e^-7 ~ 1/1100 and
     #: 1100 times the running error variance), so a head fitted on one set of features cannot
@@ -147,6 +155,7 @@ class VarianceHead(nn.Module):
             nll = gaussian_nll(e, v * scale)
             if best is None or nll < best[0] - 1e-12:
                 best = (nll, t, scale)
+        assert best is not None  # at least one temperature was tried
         nll, t, scale = best
         self.centre.copy_(centre.to(self.centre))
         self.temper.fill_(t)

@@ -4,18 +4,26 @@ methods do."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 from torch import nn
 
+#: the network of a :class:`WithLoss`
+NetT = TypeVar("NetT", bound=nn.Module)
+#: the loss module of a :class:`WithLoss`
+CriterionT = TypeVar("CriterionT", bound=nn.Module)
 
-class WithLoss(nn.Module):
-    """A network plus the learnable weights of its loss (so both are optimised and saved)."""
 
-    def __init__(self, net: nn.Module, criterion: nn.Module) -> None:
+class WithLoss(nn.Module, Generic[NetT, CriterionT]):
+    """A network plus the learnable weights of its loss (so both are optimised and saved).
+
+    Generic in both, so that ``WithLoss[PoseNetNet, HomoscedasticLoss]`` types ``model.net`` and
+    ``model.criterion`` (``nn.Module.__getattr__`` alone types them ``Tensor | Module``)."""
+
+    def __init__(self, net: NetT, criterion: CriterionT) -> None:
         super().__init__()
-        self.net = net
-        self.criterion = criterion
+        self.net: NetT = net
+        self.criterion: CriterionT = criterion
 
     def forward(self, *args: Any) -> Any:
         return self.net(*args)
