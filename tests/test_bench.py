@@ -119,7 +119,7 @@ def test_experiment_errors_name_the_file_and_field(small, text, message):
      r"exp.yaml: methods.concat: 'concat' \(apr\) starts its imu branch from 'imunet' "
      r"\(init_imu\), which is not a method of this experiment"),
     ("methods: {posenet: {set: {lrr: 0.1}}}\ndatasets: [synthetic]\n",
-     r"exp.yaml: methods.posenet: apr on synthetic/default: unknown --set key 'lrr'; did you "
+     r"exp.yaml: methods.posenet: apr on synthetic/default: unknown option 'lrr'; did you "
      r"mean 'lr'\?"),
 ])
 def test_planning_errors_name_the_method_field(small, text, pattern):
@@ -176,9 +176,9 @@ def test_only_keeps_the_runs_asked_for_and_their_baselines(small):
                                      "synthetic/default/apr/posenet/seed-0",
                                      "synthetic/default/rpr/imunet/seed-0",
                                      "synthetic/default/apr/concat/seed-0"]
-    with pytest.raises(VibenchError, match="unknown --only field 'methd'"):
+    with pytest.raises(VibenchError, match="unknown `only` field 'methd'"):
         parse_only(["methd=concat"])
-    with pytest.raises(VibenchError, match="--only matches no run"):
+    with pytest.raises(VibenchError, match="`only` matches no run"):
         expand(load_experiment(SMOKE), small / "out", only={"method": {"flownet"}})
 
 
@@ -194,6 +194,7 @@ def test_dry_run_prints_runs_dependencies_and_an_estimate(small):
 # -- running
 
 
+@pytest.mark.slow
 def test_bench_runs_isolates_a_failure_retries_it_and_reuses_finished_runs(small):
     from vibench.data.loaders import open_dataset
 

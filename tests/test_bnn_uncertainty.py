@@ -48,6 +48,7 @@ def _model_and_batch(d):
     return session.method, model, batch
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", ["apr", "rpr"])
 def test_calibrated_predictive_variance_of_a_trained_bnn(tiny, task):
     # the Monte-Carlo passes are an option (default 0); with the plain scale (no temperature)
@@ -181,6 +182,7 @@ def check_calibration_is_fitted_on_validation_and_recorded(d):
     assert (written[:, 1:] > aleatoric[:, 1:]).all()
 
 
+@pytest.mark.slow
 def test_calibration_off_keeps_the_scale_at_one(tiny):
     from vibench.engine import checkpoint as ckpt
 
@@ -245,6 +247,7 @@ def test_fit_log_variance_recovers_a_variance_that_depends_on_the_features():
     assert gaussian_nll(sq[1000:], var) < gaussian_nll(sq[1000:], const) - 0.3
 
 
+@pytest.mark.slow
 def test_the_head_is_fitted_after_every_epoch_and_changes_only_the_variance(tiny):
     from vibench.methods.bnn import BNN
 
@@ -321,6 +324,7 @@ def test_corrupted_fit_samples_are_the_corruptions_of_their_uint8_images():
     assert 0.15 < changed.mean() < 0.3
 
 
+@pytest.mark.slow
 def test_the_head_fitted_on_corrupted_copies_too(tiny):
     from vibench.methods.bnn import BNN
 

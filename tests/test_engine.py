@@ -144,9 +144,9 @@ def test_bad_requests(tiny):
         train(RunRequest(method="posnet", dataset="tiny", out=out))
     with pytest.raises(VibenchError, match="does not support task 'rpr'"):
         train(RunRequest(method="posenet", dataset="tiny", task="rpr", out=out))
-    with pytest.raises(UnknownNameError, match="--set key 'lrr'.*did you mean 'lr'"):
+    with pytest.raises(UnknownNameError, match="unknown option 'lrr'.*did you mean 'lr'"):
         train(RunRequest(method="posenet", dataset="tiny", sets=["lrr=1"], out=out))
-    with pytest.raises(VibenchError, match="--set epochs=many: expected int"):
+    with pytest.raises(VibenchError, match="option `epochs=many`: expected int"):
         train(RunRequest(method="posenet", dataset="tiny", sets=["epochs=many"], out=out))
     with pytest.raises(UnknownNameError, match="did you mean 'tiny'"):
         train(RunRequest(method="posenet", dataset="tinny", out=out))
@@ -167,7 +167,7 @@ def test_existing_run_is_not_overwritten_and_corrupt_checkpoints_are_reported(ti
     req = dict(method="imunet", dataset="tiny", epochs=1, sets=list(TINY), out=tiny / "runs",
                quiet=True, evaluate=False)
     run = train(RunRequest(**req)).run_dir
-    with pytest.raises(VibenchError, match="already holds a run; pass --resume"):
+    with pytest.raises(VibenchError, match="already holds a run; continue it with `resume`"):
         train(RunRequest(**req))
     (run / "checkpoints" / "last.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(InputFileError, match="last.pt: corrupt or incompatible checkpoint"):
@@ -182,7 +182,7 @@ def test_resume_refuses_a_different_configuration(tiny):
     req = dict(method="imunet", dataset="tiny", epochs=1, sets=list(TINY), out=tiny / "runs",
                quiet=True, evaluate=False)
     train(RunRequest(**req))
-    with pytest.raises(InputFileError, match=r"--resume continues a run with the settings it was "
+    with pytest.raises(InputFileError, match=r"`resume` continues a run with the settings it was "
                                              r"started with; this command changes "
                                              r"options.dropout 0.25 -> 0.1 \("):
         train(RunRequest(**{**req, "sets": [*TINY, "dropout=0.1"]}, resume=True))

@@ -27,6 +27,7 @@ def run(tiny, method, task, *sets, out="runs"):
     return train(req).run_dir
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", ["apr", "rpr"])
 def test_record_gates_writes_ssf_masks_and_mmtm_excitations(tiny, task):
     d = run(tiny, "mmtm", task, "modules=F-F")
@@ -68,6 +69,7 @@ def _relative_residual(traj, rel_path) -> float:
     return float(np.median(np.linalg.norm(moved - dp, axis=1)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["apr-rpr-pgo", "mapnet-pgo"])
 def test_pgo_options_at_inference(tiny, method):
     d = run(tiny, method, "apr")

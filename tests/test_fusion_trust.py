@@ -225,6 +225,7 @@ def test_mmtm_excitations_vary_over_a_sequence(tiny_imu):
         assert (g - 1).abs().mean() > 1e-5, name
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", ["apr", "rpr"])
 def test_the_bnn_per_sample_head_ranks_the_errors_a_constant_cannot(tiny, task):
     """What the per-sample head adds over the running error variance and its calibration: the

@@ -300,7 +300,7 @@ def test_gates_clean_against_each_severity(runs, tmp_path):
 
 def test_gates_bad_input(runs, tmp_path):
     one_line_error(run("plot", "gates", runs["imunet"], "--out", tmp_path / "g.png"),
-                   "no gates recorded", "--record-gates")
+                   "no gates recorded", "`record_gates`")
     one_line_error(run("plot", "gates", runs["ssf"], "--corrupt", "blurr", "--out",
                        tmp_path / "g.png"), "blurr", "did you mean 'blur'")
 
@@ -341,7 +341,7 @@ def test_robustness_from_eval_records(runs, tmp_path):
 
 def test_robustness_without_corruptions(example, tmp_path):
     one_line_error(run("plot", "robustness", example / "results.json", "--out",
-                       tmp_path / "r.png"), "no ate records of corrupted predictions", "--corrupt")
+                       tmp_path / "r.png"), "no ate records of corrupted predictions", "vibench predict's")
     assert not (tmp_path / "r.png").exists()
 
 

@@ -66,6 +66,7 @@ HOLD = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_a_second_process_gets_one_line_naming_the_holder(tiny):
     res = _train_cli(tiny)
     assert res.exit_code == 0, res.output
@@ -91,6 +92,7 @@ def test_a_second_process_gets_one_line_naming_the_holder(tiny):
     assert res.exit_code == 0, res.output
 
 
+@pytest.mark.slow
 def test_two_trainings_into_one_folder(tiny):
     """Two real `vibench train` processes: the second is refused while the first holds the run."""
     cmd = [sys.executable, "-m", "vibench", "train", "-m", "imunet", "-d", "tiny", "--epochs", "40",
@@ -211,6 +213,7 @@ def kill_lab(tmp_path_factory):
     return lab, env, lab / "ref" / RUN
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("point", [
     "after-last@1",  # epoch 1 improves: last.pt says best is 1, best.pt still holds epoch 0
     "after-best@1",  # both checkpoints written, metrics.csv lacks the row
@@ -246,6 +249,7 @@ def test_kill_between_writes_then_resume_matches_an_uninterrupted_run(kill_lab, 
     assert _rows(run) == _rows(reference_run) and len(_rows(run)) == 3
 
 
+@pytest.mark.slow
 def test_resume_reconciles_a_kill_after_last_pt(tiny, monkeypatch):
     """In-process version of the kill point after last.pt (fast): best.pt and metrics.csv follow."""
     from vibench.engine import checkpoint as ckpt
@@ -290,6 +294,7 @@ def test_best_pt_shares_last_pt_until_a_worse_epoch_replaces_last_pt(tmp_path, m
 # ----------------------------------------------------------------------------- permissions
 
 
+@pytest.mark.slow
 def test_outputs_honour_the_umask(tiny):
     old = os.umask(0o022)
     try:
@@ -340,6 +345,7 @@ def test_options_are_checked_before_any_work(tiny, args, message):
     assert not (tiny / "cache").exists()  # no image was decoded either
 
 
+@pytest.mark.slow
 def test_image_size_too_small_for_the_network_leaves_nothing(tiny):
     res = runner.invoke(app, ["train", "-m", "posenet", "-d", "tiny", "--epochs", "1", "-q",
                               "--out", str(tiny / "runs"), "--set", "image_size=8",
@@ -388,6 +394,7 @@ def test_a_first_epoch_that_fails_leaves_no_run_folder(tiny, monkeypatch):
     assert sorted(p.name for p in (tiny / "runs" / "tiny" / "default" / "rpr").iterdir()) == ["posenet"]
 
 
+@pytest.mark.slow
 def test_an_unfinished_folder_is_taken_over_without_resume(tiny):
     """A run killed in its first epoch leaves last.pt of epoch 0: the same command starts afresh."""
     req = dict(method="imunet", dataset="tiny", sets=list(TINY_SETS), out=tiny / "runs",
@@ -396,7 +403,7 @@ def test_an_unfinished_folder_is_taken_over_without_resume(tiny):
     assert torch.load(run / "checkpoints" / "last.pt", weights_only=True)["epoch"] == 0
     result = train(RunRequest(**req, epochs=1))
     assert result.best_epoch == 1 and len(RunDir(run).read_metrics()) == 1
-    with pytest.raises(VibenchError, match="already holds a run; pass --resume"):
+    with pytest.raises(VibenchError, match="already holds a run; continue it with `resume`"):
         train(RunRequest(**req, epochs=1))
 
 
@@ -409,6 +416,7 @@ def test_an_unreadable_test_split_is_found_before_training(tiny):
     assert not (tiny / "runs").exists() and not (tiny / "cache").exists()
 
 
+@pytest.mark.slow
 def test_datasets_file_is_recorded_for_predict_and_scoring(tiny, monkeypatch):
     moved = tiny / "elsewhere.yaml"
     shutil.move(tiny / "tiny.yaml", moved)

@@ -47,7 +47,7 @@ def test_quick_preset_decays_and_bad_values_are_errors():
     assert engine["lr_schedule"] == "constant"  # the paper: Adam at a fixed 1e-4
     with pytest.raises(UnknownNameError, match="unknown lr_schedule 'cosin'; did you mean 'cosine'"):
         resolve(PoseNet, preset="quick", cli={}, sets=["lr_schedule=cosin"])
-    with pytest.raises(VibenchError, match="warmup must be in"):
+    with pytest.raises(VibenchError, match="`warmup` must be in"):
         resolve(PoseNet, preset="quick", cli={}, sets=["warmup=1.5"])
 
 

@@ -140,6 +140,7 @@ def test_report_step_ignores_objects_without_step():
     assert seen == [("predict s1", 2, 3)]
 
 
+@pytest.mark.slow
 def test_train_and_predict_logs_show_progress_and_read_clean(tiny, monkeypatch):
     monkeypatch.delenv("TERMINAL_WIDTH", raising=False)
     monkeypatch.setenv("COLUMNS", "80")

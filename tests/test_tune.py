@@ -132,14 +132,14 @@ def test_set_file_gives_typed_values_and_names_the_file(tmp_path):
                                      task="apr", cli={})
     assert engine["lr"] == 0.00123456789012345 and options["hard"] is True
     assert options["gamma"] == 2.0 and isinstance(options["gamma"], float) and options["beta"] == 0.5
-    for text, message in (("lrr: 0.1\n", "unknown --set key 'lrr'"), ("- 1\n", "expected a mapping"),
+    for text, message in (("lrr: 0.1\n", "unknown option 'lrr'"), ("- 1\n", "expected a mapping"),
                           ("lr: [1, 2]\n", "field 'lr': expected a single value"),
                           ("hard: maybe\n", "expected bool")):
         preset.write_text(text)
         with pytest.raises(InputFileError) as err:
             cfgmod.resolve(cls, preset="quick", sets=[f"@{preset}"], task="apr", cli={})
         assert str(err.value).startswith(str(preset)) and message in str(err.value)
-    with pytest.raises(InputFileError, match="cannot read the --set file"):
+    with pytest.raises(InputFileError, match="cannot read the options file"):
         cfgmod.resolve(cls, preset="quick", sets=[f"@{tmp_path / 'none.yaml'}"], task="apr", cli={})
 
 
@@ -181,7 +181,7 @@ def test_tune_help_imports_neither_optuna_nor_torch():
     (["--address", "127.0.0.1:6379"], "--address needs --executor ray"),
     (["--executor", "dask"], "unknown executor 'dask'"),
     (["--set", "lr=0.01"], "--set lr: fixes a searched parameter"),
-    (["--set", "lrr=0.01"], "unknown --set key 'lrr'"),
+    (["--set", "lrr=0.01"], "unknown option 'lrr'"),
     (["--trials", "0"], "--trials 0: expected at least 1"),
     (["--pruner", "hyperband"], "unknown pruner 'hyperband'"),
     (["--timeout", "soon"], "--timeout soon: expected a duration"),
@@ -231,6 +231,7 @@ def _best_val(run_dir: Path, key: str = "val_dp_median") -> float:
         return min(float(r[key]) for r in csv.DictReader(fh))
 
 
+@pytest.mark.slow
 def test_killed_study_resumes_to_its_trial_count_without_the_test_split(tiny):
     optuna = pytest.importorskip("optuna")
     hide_test_split(tiny)
@@ -372,6 +373,7 @@ def test_parse_duration():
         parse_duration("2 days")
 
 
+@pytest.mark.slow
 def test_parallel_jobs_share_the_study_and_best_yaml_trains(tiny):
     optuna = pytest.importorskip("optuna")
     from vibench.engine.threads import threads_per_job

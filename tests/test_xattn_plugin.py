@@ -76,6 +76,7 @@ def test_xattn_is_registered_lazily(xattn_registered):
     assert "TORCH False" in proc.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", ["apr", "rpr"])
 def test_xattn_conformance(xattn_registered, tmp_path, task):
     pytest.importorskip("torch")
@@ -238,6 +239,7 @@ def test_installed_plugin_is_discovered(venv):
     assert str(root / "venv") in where.stdout, where.stdout + where.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.e2e
 def test_installed_plugin_trains_predicts_and_evaluates(venv):
     python, root, yaml_path = venv

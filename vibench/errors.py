@@ -13,6 +13,7 @@ calls it, in backticks (`lr`, `duplicates=first`), and an engine or method optio
 from __future__ import annotations
 
 import difflib
+import re
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -54,3 +55,12 @@ class OutputFileError(VibenchError):
 
 class DatasetMissingError(VibenchError):
     """Sequences of a dataset are not where its datasets.yaml entry (or the data root) says."""
+
+
+_SETTING = re.compile(r"(?:option )?`([a-z][a-z0-9_]*(?:=[^`\s]*)?)`")
+
+
+def field_text(message: str) -> str:
+    """A settings message reworded for a field of a file (a run's config.json): the names of
+    settings plain, as the file spells them (option `image_size` -> image_size)."""
+    return _SETTING.sub(r"\1", message)

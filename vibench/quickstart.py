@@ -94,11 +94,14 @@ TABLES = {"apr": (("med", "median"), ("rel", "median")),
 def dataset_present() -> bool:
     """Whether the synthetic dataset is on disk and current (else quickstart generates it)."""
     from vibench.data import synth
-    from vibench.data.loaders import open_dataset
+    from vibench.data.loaders import SyntheticLoader, open_dataset
 
     loader = open_dataset("synthetic")
-    return (all(loader.is_present(s) for s in loader.config.sequences)
-            and not synth.stale_sequences(loader.config.root, loader.recipe()))
+    if not all(loader.is_present(s) for s in loader.config.sequences):
+        return False
+    # a datasets.yaml may point 'synthetic' at recorded data: only the generator's data go stale
+    return not (isinstance(loader, SyntheticLoader)
+                and synth.stale_sequences(loader.config.root, loader.recipe()))
 
 
 def run_quickstart(out: Path, *, methods: list[str] | None = None, seed: int = 0,

@@ -13,7 +13,7 @@ from vibench.data.config import SHIPPED_REGISTRY
 from vibench.engine import config as cfgmod
 from vibench.engine.factory import create_method, method_class, method_task
 from vibench.engine.rundir import RunDir, fingerprint, git_commit, plugin_versions
-from vibench.errors import VibenchError
+from vibench.errors import VibenchError, field_text
 
 
 @dataclass
@@ -197,7 +197,7 @@ def check_run_config(cfg: dict[str, Any], path: Path) -> None:
     try:
         cfgmod.check_engine({**cfgmod.ENGINE_DEFAULTS, **cfg["engine"]})
     except VibenchError as exc:
-        raise InputFileError(path, f"field 'engine': {exc}") from None
+        raise InputFileError(path, f"field 'engine': {field_text(str(exc))}") from None
 
 
 def json_kind(value: Any) -> str:
@@ -221,7 +221,7 @@ def session_from_run(run_path: Path, *, device: str = "auto") -> tuple[Session, 
     try:
         made = create_method(name, cfg["task"], options=dict(cfg["options"]))
     except VibenchError as exc:
-        raise InputFileError(run.config_file, f"field 'options': {exc}") from None
+        raise InputFileError(run.config_file, f"field 'options': {field_text(str(exc))}") from None
     spec, method = made.spec, made.method
     loader = open_dataset(cfg["dataset"], data_root=cfg.get("data_root"),
                           user_file=cfg.get("datasets_file"))

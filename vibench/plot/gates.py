@@ -45,7 +45,7 @@ def gates_figure(run: Run, corrupt: str | None = None, plot_style: str = "defaul
     if not sets:
         raise VibenchError(
             f"{run.path}: no gates recorded (no predictions/*.gates.npz); predict the run with "
-            "`record_gates` (and with a `corrupt` corruption) first; only fusion "
+            "gates recorded (`record_gates`, also under corruptions) first; only fusion "
             "methods with gates (ssf, ssf-bilstm, mmtm) record them")
     if corrupt is not None:
         known = sorted({g.condition.name for g in sets if g.condition.name})

@@ -119,8 +119,9 @@ def robustness_figure(records: list[dict[str, Any]], metric: str, quantity: str 
     names = list(dict.fromkeys(c.name for c, _ in conds if c.name is not None))
     if not names:
         raise VibenchError(
-            f"no {metric} records of corrupted predictions: predict with a `corrupt` "
-            "corruption (NAME:SEVERITY) and score them with vibench eval into a records file, "
+            f"no {metric} records of corrupted predictions: predict the runs under corruptions "
+            "(vibench predict's `corrupt`, NAME:SEVERITY) and score them with vibench eval into "
+            "a records file, "
             "or pass run folders that hold predictions/corrupt-*/")
     methods = list(dict.fromkeys(_method(r) for _, r in conds))
     rows, cols = (1, len(names)) if len(names) <= 3 else (-(-len(names) // 3), 3)
