@@ -42,15 +42,23 @@ from pathlib import Path
 from bench_runs import run_experiment
 
 #: (metric, quantity, label) per task: the error each task's table leads with
-QUANTITIES = {"apr": (("med", "position", "e_med,p [m]"), ("med", "orientation", "e_med,q [deg]")),
-              "rpr": (("rel", "position", "Δe_med,p [m]"), ("rel", "orientation", "Δe_med,q [deg]"))}
+QUANTITIES = {
+    "apr": (("med", "position", "e_med,p [m]"), ("med", "orientation", "e_med,q [deg]")),
+    "rpr": (("rel", "position", "Δe_med,p [m]"), ("rel", "orientation", "Δe_med,q [deg]")),
+}
 TASKS = {"posenet": "apr", "imunet": "rpr", "flownet": "rpr"}
 VAL_KEY = {"apr": "val_p_median", "rpr": "val_dp_median"}
 
 
 def experiment(name: str, seeds: int, methods: list[str], amp: bool) -> str:
-    lines = [f"name: {name}", "preset: quick", f"seeds: {seeds}", "datasets:",
-             "  synthetic: [default]", "methods:"]
+    lines = [
+        f"name: {name}",
+        "preset: quick",
+        f"seeds: {seeds}",
+        "datasets:",
+        "  synthetic: [default]",
+        "methods:",
+    ]
     for m in methods:
         extra = ", set: {amp: true}" if amp else ""
         lines.append(f"  {m}: {{tasks: [{TASKS[m]}]{extra}}}")
@@ -59,8 +67,11 @@ def experiment(name: str, seeds: int, methods: list[str], amp: bool) -> str:
 
 def test_errors(run_dir: Path, metric: str, quantity: str) -> dict[str, float]:
     records = json.loads((run_dir / "results.json").read_text())["records"]
-    return {r["sequence"]: float(r["median"]) for r in records
-            if r["metric"] == metric and r["quantity"] == quantity and not r.get("corruption")}
+    return {
+        r["sequence"]: float(r["median"])
+        for r in records
+        if r["metric"] == metric and r["quantity"] == quantity and not r.get("corruption")
+    }
 
 
 def run_figures(run_dir: Path, task: str) -> tuple[float, float]:
@@ -80,18 +91,21 @@ def spread(values: list[float], digits: int) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--bench", type=Path, default=Path("runs/bench/synthetic"),
-                    help="bench folder of the float32 runs and the bf16 ones (the reproduction's)")
-    ap.add_argument("--out", type=Path, default=Path("runs/bench-amp"),
-                    help="folder of the experiment files")
+    ap.add_argument(
+        "--bench",
+        type=Path,
+        default=Path("runs/bench/synthetic"),
+        help="bench folder of the float32 runs and the bf16 ones (the reproduction's)",
+    )
+    ap.add_argument("--out", type=Path, default=Path("runs/bench-amp"), help="folder of the experiment files")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--methods", default="posenet,imunet,flownet")
     args = ap.parse_args()
+    import torch
+
     from vibench.engine.step import check_amp
     from vibench.results.stats import paired_gain
-
-    import torch
 
     check_amp(True, torch.device("cpu"))  # refuses a CPU without native bf16, before any run
     methods = [m for m in args.methods.split(",") if m]
@@ -104,33 +118,44 @@ def main() -> None:
         path = args.out / ("bf16.yaml" if amp else "fp32.yaml")
         path.write_text(experiment("amp" if amp else "fp32", args.seeds, methods, amp))
         runs[amp] = {(r.method, r.seed): r.path for r in run_experiment(path, args.bench, args.jobs)}
-    print(f"\n### bf16 autocast (`--set amp=true`) against float32, quick preset, seeds "
-          f"0-{args.seeds - 1}, test split\n")
-    print("| method | quantity | float32 | bf16 | float32 / bf16 (paired) [95% CI] | bf16 better "
-          "| verdict | val float32 / bf16 | train samples/s float32 / bf16 |")
+    print(
+        f"\n### bf16 autocast (`--set amp=true`) against float32, quick preset, seeds "
+        f"0-{args.seeds - 1}, test split\n"
+    )
+    print(
+        "| method | quantity | float32 | bf16 | float32 / bf16 (paired) [95% CI] | bf16 better "
+        "| verdict | val float32 / bf16 | train samples/s float32 / bf16 |"
+    )
     print("|---|---|---:|---:|---:|---:|---|---:|---:|")
     for m in methods:
         task = TASKS[m]
         seeds = range(args.seeds)
         figs = {amp: [run_figures(runs[amp][(m, s)], task) for s in seeds] for amp in runs}
         for metric, quantity, label in QUANTITIES[task]:
-            errs = {amp: [test_errors(runs[amp][(m, s)], metric, quantity) for s in seeds]
-                    for amp in runs}
+            errs = {amp: [test_errors(runs[amp][(m, s)], metric, quantity) for s in seeds] for amp in runs}
             sequences = sorted(errs[False][0])
-            per_seed = {amp: [statistics.mean(e[q] for q in sequences) for e in errs[amp]]
-                        for amp in errs}
+            per_seed = {amp: [statistics.mean(e[q] for q in sequences) for e in errs[amp]] for amp in errs}
             g = paired_gain(per_seed[True], per_seed[False])
-            verdict = "within seed noise" if g.low <= 1.0 <= g.high else (
-                "bf16 better" if g.gain > 1 else "bf16 WORSE")
+            verdict = (
+                "within seed noise"
+                if g.low <= 1.0 <= g.high
+                else ("bf16 better" if g.gain > 1 else "bf16 WORSE")
+            )
             digits = 4 if quantity == "position" else 3
-            val = (f"{statistics.mean(f[0] for f in figs[False]):.4f} / "
-                   f"{statistics.mean(f[0] for f in figs[True]):.4f}")
-            rate = (f"{statistics.mean(f[1] for f in figs[False]):.0f} / "
-                    f"{statistics.mean(f[1] for f in figs[True]):.0f}")
-            print(f"| {m} | {label} | {spread(per_seed[False], digits)} | "
-                  f"{spread(per_seed[True], digits)} | {g.gain:.3f}x [{g.low:.3f}, {g.high:.3f}] | "
-                  f"{g.wins}/{g.trials} seeds | {verdict} | {val if quantity == 'position' else ''} | "
-                  f"{rate if quantity == 'position' else ''} |")
+            val = (
+                f"{statistics.mean(f[0] for f in figs[False]):.4f} / "
+                f"{statistics.mean(f[0] for f in figs[True]):.4f}"
+            )
+            rate = (
+                f"{statistics.mean(f[1] for f in figs[False]):.0f} / "
+                f"{statistics.mean(f[1] for f in figs[True]):.0f}"
+            )
+            print(
+                f"| {m} | {label} | {spread(per_seed[False], digits)} | "
+                f"{spread(per_seed[True], digits)} | {g.gain:.3f}x [{g.low:.3f}, {g.high:.3f}] | "
+                f"{g.wins}/{g.trials} seeds | {verdict} | {val if quantity == 'position' else ''} | "
+                f"{rate if quantity == 'position' else ''} |"
+            )
 
 
 if __name__ == "__main__":

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import os
 import platform
 import statistics
@@ -27,16 +26,22 @@ import sys
 import time
 from pathlib import Path
 
-from vibench.quickstart import run_quickstart
 from vibench.engine.session import RunRequest
 from vibench.engine.train import train
+from vibench.quickstart import run_quickstart
 
 BASELINES = {"posenet": "apr", "imunet": "rpr", "flownet": "rpr"}
 
 
 def _median(records, method, metric, quantity, stat):
-    vals = [r[stat] for r in records if r["method"] == method and r["metric"] == metric
-            and r["quantity"] == quantity and r[stat] is not None]
+    vals = [
+        r[stat]
+        for r in records
+        if r["method"] == method
+        and r["metric"] == metric
+        and r["quantity"] == quantity
+        and r[stat] is not None
+    ]
     return statistics.mean(vals) if vals else float("nan")
 
 
@@ -44,11 +49,17 @@ def honest(records):
     rows = []
     rpr_refs = ("zero-motion", "constant-velocity", "gyro-integration")
     refs = {"posenet": ("mean-pose",), "imunet": rpr_refs, "flownet": rpr_refs}
-    checks = {"apr": (("med", "position", "median", "e_med,p [m]"),
-                      ("med", "orientation", "median", "e_med,q [deg]")),
-              "rpr": (("rel", "position", "median", "Δe_med,p [m]"),
-                      ("rel", "orientation", "median", "Δe_med,q [deg]"),
-                      ("ate", "translation", "rmse", "ATE [m]"))}
+    checks = {
+        "apr": (
+            ("med", "position", "median", "e_med,p [m]"),
+            ("med", "orientation", "median", "e_med,q [deg]"),
+        ),
+        "rpr": (
+            ("rel", "position", "median", "Δe_med,p [m]"),
+            ("rel", "orientation", "median", "Δe_med,q [deg]"),
+            ("ate", "translation", "rmse", "ATE [m]"),
+        ),
+    }
     for method, task in BASELINES.items():
         for k, (metric, quantity, stat, label) in enumerate(checks[task]):
             mine = _median(records, method, metric, quantity, stat)
@@ -58,9 +69,18 @@ def honest(records):
                     continue
                 ratio = theirs / mine if mine and mine == mine else float("nan")
                 main = k == 0
-                rows.append((method, label + (" (main)" if main else ""), mine, ref, theirs, ratio,
-                             ">= 2x" if main else "-",
-                             ("yes" if ratio >= 2 else "no") if main else "-"))
+                rows.append(
+                    (
+                        method,
+                        label + (" (main)" if main else ""),
+                        mine,
+                        ref,
+                        theirs,
+                        ratio,
+                        ">= 2x" if main else "-",
+                        ("yes" if ratio >= 2 else "no") if main else "-",
+                    )
+                )
     return rows
 
 
@@ -139,15 +159,21 @@ def flow_readout(lam: float = 1e-3) -> list[tuple[str, float, float]]:
         return (xt[:, cols] - mu) @ beta + ym
 
     rows = []
-    for name, cols in (("8x8 flow field (128)", slice(0, 128)),
-                       ("mean flow (2)", slice(128, 130)),
-                       ("mean flow + mean abs. flow (4)", slice(128, 132))):
+    for name, cols in (
+        ("8x8 flow field (128)", slice(0, 128)),
+        ("mean flow (2)", slice(128, 130)),
+        ("mean flow + mean abs. flow (4)", slice(128, 132)),
+    ):
         ep = np.median(np.linalg.norm(fit(cols, dp) - dpt, axis=1))
         eq = np.degrees(np.median(np.linalg.norm(fit(cols, rv) - rvt, axis=1)))
         rows.append((name, float(ep), float(eq)))
-    rows.append(("training mean (constant velocity)",
-                 float(np.median(np.linalg.norm(dp.mean(0) - dpt, axis=1))),
-                 float(np.degrees(np.median(np.linalg.norm(rv.mean(0) - rvt, axis=1))))))
+    rows.append(
+        (
+            "training mean (constant velocity)",
+            float(np.median(np.linalg.norm(dp.mean(0) - dpt, axis=1))),
+            float(np.degrees(np.median(np.linalg.norm(rv.mean(0) - rvt, axis=1)))),
+        )
+    )
     return rows
 
 
@@ -155,15 +181,34 @@ def throughput(out: Path, batches: int):
     rows = []
     for method in BASELINES:
         for preset, size, bs in (("quick", 64, 32), ("paper", 224, 50)):
-            req = RunRequest(method=method, dataset="synthetic", preset=preset, epochs=1,
-                             out=out / f"throughput-{preset}", evaluate=False, quiet=True,
-                             sets=[f"max_batches={batches}", f"image_size={size}",
-                                   f"batch_size={bs}", "eval_batch_size=64"])
+            req = RunRequest(
+                method=method,
+                dataset="synthetic",
+                preset=preset,
+                epochs=1,
+                out=out / f"throughput-{preset}",
+                evaluate=False,
+                quiet=True,
+                sets=[
+                    f"max_batches={batches}",
+                    f"image_size={size}",
+                    f"batch_size={bs}",
+                    "eval_batch_size=64",
+                ],
+            )
             run = train(req).run_dir
             with open(run / "metrics.csv") as fh:
                 row = list(csv.DictReader(fh))[-1]
-            rows.append((method, preset, f"{size}x{size}", bs, float(row["samples_per_s"]),
-                         100 * float(row["data_wait_share"])))
+            rows.append(
+                (
+                    method,
+                    preset,
+                    f"{size}x{size}",
+                    bs,
+                    float(row["samples_per_s"]),
+                    100 * float(row["data_wait_share"]),
+                )
+            )
     return rows
 
 
@@ -175,9 +220,12 @@ def main() -> int:
     args = ap.parse_args()
     t0 = time.perf_counter()
     records = run_quickstart(args.out / "quick", log=lambda s: print(s, file=sys.stderr))
-    print("## Baselines vs trivial references (synthetic test split, quick preset, mean of 2 test "
-          "sequences)\n")
-    print("| method | error | method value | reference | reference value | reference / method | target | met? |")
+    print(
+        "## Baselines vs trivial references (synthetic test split, quick preset, mean of 2 test sequences)\n"
+    )
+    print(
+        "| method | error | method value | reference | reference value | reference / method | target | met? |"
+    )
     print("|---|---|---:|---|---:|---:|---|---|")
     for m, label, mine, ref, theirs, ratio, target, met in honest(records):
         print(f"| {m} | {label} | {mine:.4f} | {ref} | {theirs:.4f} | {ratio:.2f}x | {target} | {met} |")
@@ -199,8 +247,10 @@ def main() -> int:
             print(f"| {m} | {preset} | {size} | {bs} | {rate:.1f} | {wait:.1f} % |")
     import torch
 
-    print(f"\nmachine: {os.cpu_count()} CPUs, Python {platform.python_version()}, torch "
-          f"{torch.__version__} ({torch.get_num_threads()} threads); total {time.perf_counter() - t0:.0f} s")
+    print(
+        f"\nmachine: {os.cpu_count()} CPUs, Python {platform.python_version()}, torch "
+        f"{torch.__version__} ({torch.get_num_threads()} threads); total {time.perf_counter() - t0:.0f} s"
+    )
     return 0
 
 

@@ -129,8 +129,9 @@ def timed_predict(run: Path, **kw) -> float:
     return time.perf_counter() - t0
 
 
-def bench_runs(bench: Path, out: Path, tasks: list[str], experiment_file: Path | None = None
-               ) -> dict[str, Path]:
+def bench_runs(
+    bench: Path, out: Path, tasks: list[str], experiment_file: Path | None = None
+) -> dict[str, Path]:
     """Seed 0's bnn run per task of a bench folder (of ``experiment_file``, default the
     reproduction's experiments/synthetic.yaml), copied under ``out`` (without ``last.pt``) so
     that the corrupted predictions never land in the bench's folders."""
@@ -139,8 +140,9 @@ def bench_runs(bench: Path, out: Path, tasks: list[str], experiment_file: Path |
     from vibench.bench.experiment import load_experiment
     from vibench.bench.plan import expand
 
-    experiment = load_experiment(experiment_file or Path(__file__).resolve().parents[1]
-                                 / "experiments" / "synthetic.yaml")
+    experiment = load_experiment(
+        experiment_file or Path(__file__).resolve().parents[1] / "experiments" / "synthetic.yaml"
+    )
     found = {}
     for r in expand(experiment, bench, only={"method": {"bnn"}, "seed": {"0"}}):
         if r.method != "bnn" or r.task not in tasks:  # expand() adds the runs bnn depends on
@@ -160,28 +162,43 @@ def bench_runs(bench: Path, out: Path, tasks: list[str], experiment_file: Path |
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("runs/bnn"))
-    parser.add_argument("--baselines", type=Path, default=None,
-                        help="trained baselines under this folder (default: --out)")
-    parser.add_argument("--bench", type=Path, default=None,
-                        help="measure seed 0's bnn runs of this `vibench bench "
-                             "experiments/synthetic.yaml` folder (copied into --out) instead "
-                             "of training")
-    parser.add_argument("--experiment", type=Path, default=None,
-                        help="with --bench: the experiment file whose bnn runs to measure "
-                             "(default: experiments/synthetic.yaml)")
+    parser.add_argument(
+        "--baselines", type=Path, default=None, help="trained baselines under this folder (default: --out)"
+    )
+    parser.add_argument(
+        "--bench",
+        type=Path,
+        default=None,
+        help="measure seed 0's bnn runs of this `vibench bench "
+        "experiments/synthetic.yaml` folder (copied into --out) instead "
+        "of training",
+    )
+    parser.add_argument(
+        "--experiment",
+        type=Path,
+        default=None,
+        help="with --bench: the experiment file whose bnn runs to measure "
+        "(default: experiments/synthetic.yaml)",
+    )
     parser.add_argument("--tasks", default="apr,rpr")
     parser.add_argument("--corrupt", default="blur,salt-pepper,occlusion")
-    parser.add_argument("--val-mc", default="8,32",
-                        help="also score these numbers of MC passes on validation")
-    parser.add_argument("--set", dest="sets", action="append", default=[],
-                        help="a bnn option for this measurement (repeatable)")
+    parser.add_argument(
+        "--val-mc", default="8,32", help="also score these numbers of MC passes on validation"
+    )
+    parser.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        help="a bnn option for this measurement (repeatable)",
+    )
     args = parser.parse_args()
     from scipy.stats import spearmanr
 
     from vibench.data.loaders import open_dataset
     from vibench.engine.predict import predict_run
-    from vibench.quickstart import baseline_init_sets, run_quickstart
     from vibench.engine.session import RunRequest, open_session
+    from vibench.quickstart import baseline_init_sets, run_quickstart
 
     tasks = [t for t in args.tasks.split(",") if t]
     if args.bench is not None:
@@ -200,8 +217,15 @@ def main() -> None:
         run_quickstart(args.out, plan=tuple(("bnn", t) for t in tasks), sets=sets, quiet=True)
         runs = {}
         for task in tasks:
-            req = RunRequest(method="bnn", dataset="synthetic", task=task, preset="quick",
-                             out=args.out, sets=sets("bnn", task), quiet=True)
+            req = RunRequest(
+                method="bnn",
+                dataset="synthetic",
+                task=task,
+                preset="quick",
+                out=args.out,
+                sets=sets("bnn", task),
+                quiet=True,
+            )
             runs[task] = open_session(req).run.path
     loader = open_dataset("synthetic")
     for task in tasks:
@@ -210,39 +234,65 @@ def main() -> None:
         session = SimpleNamespace(options=config["options"], engine=config["engine"])
         test = list(config["test_sequences"])
         sel = selected_row(run)
-        passes = sorted({0, int(session.options["mc_samples"]),
-                         *(int(x) for x in args.val_mc.split(",") if x)})
+        passes = sorted(
+            {0, int(session.options["mc_samples"]), *(int(x) for x in args.val_mc.split(",") if x)}
+        )
         val_sq, val_var = validation_errors(run, passes)
         const = val_sq.mean(0)
-        rows = [(f"validation (epoch {sel['epoch']}): Spearman(var, squared error)",
-                 f"{float(sel['val_var_rho']):.3f}", ""),
-                ("validation: NLL, predicted / constant variance [nats]",
-                 f"{float(sel['val_nll']):.3f} / {nll(val_sq, const):.3f}", ""),
-                ("validation: fitted variance scale x / y / z",
-                 " / ".join(f"{float(sel[f'var_scale_{a}']):.3g}" for a in "xyz"), ""),
-                ("validation: fitted temperature of the log-variances",
-                 f"{float(sel['var_temper']):.2f}" if sel.get("var_temper") else "1 (none)", "")]
+        rows = [
+            (
+                f"validation (epoch {sel['epoch']}): Spearman(var, squared error)",
+                f"{float(sel['val_var_rho']):.3f}",
+                "",
+            ),
+            (
+                "validation: NLL, predicted / constant variance [nats]",
+                f"{float(sel['val_nll']):.3f} / {nll(val_sq, const):.3f}",
+                "",
+            ),
+            (
+                "validation: fitted variance scale x / y / z",
+                " / ".join(f"{float(sel[f'var_scale_{a}']):.3g}" for a in "xyz"),
+                "",
+            ),
+            (
+                "validation: fitted temperature of the log-variances",
+                f"{float(sel['var_temper']):.2f}" if sel.get("var_temper") else "1 (none)",
+                "",
+            ),
+        ]
         for n in passes:  # the scale refitted on validation for each number of passes
             v = val_var[n] * (val_sq / val_var[n]).mean(0)
-            rows.append((f"validation, mc_samples={n}: Spearman / NLL (scale refitted)",
-                         f"{spearmanr(v.sum(1), val_sq.sum(1)).statistic:.3f} / "
-                         f"{nll(val_sq, v):.3f}", ""))
+            rows.append(
+                (
+                    f"validation, mc_samples={n}: Spearman / NLL (scale refitted)",
+                    f"{spearmanr(v.sum(1), val_sq.sum(1)).statistic:.3f} / {nll(val_sq, v):.3f}",
+                    "",
+                )
+            )
         t_mc = timed_predict(run)
         var, sq = squared_errors(task, run / "predictions", loader, test)
         t_plain = timed_predict(run, sets=["mc_samples=0"])
         ale, _ = squared_errors(task, run / "predictions" / "set-mc_samples-0", loader, test)
         rho = spearmanr(var.sum(1), sq.sum(1)).statistic
         rho_ale = spearmanr(ale.sum(1), sq.sum(1)).statistic
-        rows += [("test: Spearman(var, squared error)", f"{rho:.3f}", ">= 0.3"),
-                 ("test: the same, aleatoric variance alone (mc_samples=0)", f"{rho_ale:.3f}", ""),
-                 ("test: NLL, predicted variance [nats]", f"{nll(sq, var):.3f}",
-                  "lower than the next"),
-                 ("test: NLL, constant variance fitted on validation", f"{nll(sq, const):.3f}", ""),
-                 ("test: median predicted / squared error",
-                  f"{np.median(var.sum(1)) / np.median(sq.sum(1)):.2f}", "~1"),
-                 ("mean predicted variance, clean [m^2]", f"{var.sum(1).mean():.3g}", ""),
-                 ("prediction of the test split, with / without the MC passes [s]",
-                  f"{t_mc:.1f} / {t_plain:.1f}", "")]
+        rows += [
+            ("test: Spearman(var, squared error)", f"{rho:.3f}", ">= 0.3"),
+            ("test: the same, aleatoric variance alone (mc_samples=0)", f"{rho_ale:.3f}", ""),
+            ("test: NLL, predicted variance [nats]", f"{nll(sq, var):.3f}", "lower than the next"),
+            ("test: NLL, constant variance fitted on validation", f"{nll(sq, const):.3f}", ""),
+            (
+                "test: median predicted / squared error",
+                f"{np.median(var.sum(1)) / np.median(sq.sum(1)):.2f}",
+                "~1",
+            ),
+            ("mean predicted variance, clean [m^2]", f"{var.sum(1).mean():.3g}", ""),
+            (
+                "prediction of the test split, with / without the MC passes [s]",
+                f"{t_mc:.1f} / {t_plain:.1f}",
+                "",
+            ),
+        ]
         rows.append(("mean squared error, clean [m^2]", f"{sq.sum(1).mean():.3g}", ""))
         for name in [c for c in args.corrupt.split(",") if c]:
             means, errs = [], []
@@ -254,17 +304,22 @@ def main() -> None:
                 v, e = squared_errors(task, folder, loader, test)
                 means.append(v.sum(1).mean())
                 errs.append(e.sum(1).mean())
-            rising = all(b >= a for a, b in zip(means, means[1:]))
-            rows.append((f"mean predicted variance, {name} 1..5 [m^2]",
-                         " / ".join(f"{m:.3g}" for m in means),
-                         "rises with severity" + (" (yes)" if rising else " (no)")))
-            rows.append((f"mean squared error, {name} 1..5 [m^2]",
-                         " / ".join(f"{m:.3g}" for m in errs), ""))
+            rising = all(b >= a for a, b in zip(means, means[1:], strict=False))
+            rows.append(
+                (
+                    f"mean predicted variance, {name} 1..5 [m^2]",
+                    " / ".join(f"{m:.3g}" for m in means),
+                    "rises with severity" + (" (yes)" if rising else " (no)"),
+                )
+            )
+            rows.append((f"mean squared error, {name} 1..5 [m^2]", " / ".join(f"{m:.3g}" for m in errs), ""))
         opts = session.options
-        print(f"\n### bnn {task} ({session.engine['image_size']}x{session.engine['image_size']}, "
-              f"quick preset, seed 0, test sequences {', '.join(test)}; mc_samples "
-              f"{opts['mc_samples']}, calibrate {opts['calibrate']}, var_lr_mult "
-              f"{opts['var_lr_mult']}, var_detach {opts['var_detach']})\n")
+        print(
+            f"\n### bnn {task} ({session.engine['image_size']}x{session.engine['image_size']}, "
+            f"quick preset, seed 0, test sequences {', '.join(test)}; mc_samples "
+            f"{opts['mc_samples']}, calibrate {opts['calibrate']}, var_lr_mult "
+            f"{opts['var_lr_mult']}, var_detach {opts['var_detach']})\n"
+        )
         print("| measure | measured | target |\n|---|---:|---|")
         for r in rows:
             print(f"| {r[0]} | {r[1]} | {r[2]} |")

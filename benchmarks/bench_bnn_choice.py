@@ -103,8 +103,10 @@ def evaluate(data: dict[str, tuple], family: list[str], weight: float) -> dict[s
             return torch.exp(head(data[key][0]))
 
     fit = head.fit_calibration(data["val"][1], variance("val"))
-    res = {"temper": fit["temper"],
-           "rho": rank_correlation(head.calibrated(variance("val")).sum(1), data["val"][1].sum(1))}
+    res = {
+        "temper": fit["temper"],
+        "rho": rank_correlation(head.calibrated(variance("val")).sum(1), data["val"][1].sum(1)),
+    }
     for name in CRITERION + SHOWN:
         key = "val" if name == "clean" else f"val:{name}"
         res[name] = gaussian_nll(data[key][1], head.calibrated(variance(key)))
@@ -119,8 +121,11 @@ def main() -> None:
     ap.add_argument("--families", default="salt-pepper+occlusion,salt-pepper+occlusion+patch")
     ap.add_argument("--samples", type=int, default=1024)
     args = ap.parse_args()
-    families = [[n.strip().replace("-", "_") for n in f.split("+") if n.strip()]
-                for f in args.families.split(",") if f.strip()]
+    families = [
+        [n.strip().replace("-", "_") for n in f.split("+") if n.strip()]
+        for f in args.families.split(",")
+        if f.strip()
+    ]
     weights = [float(w) for w in args.weights.split(",") if w.strip()]
     names = sorted({n for f in families for n in f})
     for run in args.runs:
@@ -128,8 +133,10 @@ def main() -> None:
             sys.exit(f"error: {run}: not a finished run")
         data = features(run, args.samples, names)
         print(f"\n### {run} (validation split only)\n")
-        print("| fitted on | weight | temperature | ρ clean | NLL clean | NLL salt-pepper | "
-              "NLL occlusion | **mean (criterion)** | NLL blur (not a criterion) |")
+        print(
+            "| fitted on | weight | temperature | ρ clean | NLL clean | NLL salt-pepper | "
+            "NLL occlusion | **mean (criterion)** | NLL blur (not a criterion) |"
+        )
         print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
         for family in families:
             for weight in weights:
@@ -137,9 +144,12 @@ def main() -> None:
                     continue  # weight 0 is the clean fit whatever the family
                 r = evaluate(data, family, weight)
                 label = "clean only" if weight == 0 else "clean + " + " + ".join(family)
-                print(f"| {label} | {weight:g} | {r['temper']:.2f} | {r['rho']:.3f} | "
-                      f"{r['clean']:.3f} | {r['salt_pepper']:.3f} | {r['occlusion']:.3f} | "
-                      f"**{r['criterion']:.3f}** | {r['blur']:.3f} |", flush=True)
+                print(
+                    f"| {label} | {weight:g} | {r['temper']:.2f} | {r['rho']:.3f} | "
+                    f"{r['clean']:.3f} | {r['salt_pepper']:.3f} | {r['occlusion']:.3f} | "
+                    f"**{r['criterion']:.3f}** | {r['blur']:.3f} |",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

@@ -49,12 +49,23 @@ def run_folders(bench: Path) -> list[tuple[Path, dict[str, Any], dict[str, Any]]
 def make_run(folder: Path, job: dict[str, Any], cfg: dict[str, Any]) -> Any:
     from vibench.bench.plan import Run
 
-    return Run(method=job["method"], task=job["task"], dataset=job["dataset"], split=job["split"],
-               seed=int(job["seed"]), preset=str(job.get("preset")), sets=tuple(job.get("sets") or ()),
-               corruptions=tuple(job.get("corruptions") or ()), device=str(job.get("device")),
-               config_hash=str(job.get("config_hash")), out=Path(job.get("out", folder)),
-               path=folder, engine=dict(cfg["engine"]), options=dict(cfg.get("options") or {}),
-               samples=dict(cfg.get("samples") or {}))
+    return Run(
+        method=job["method"],
+        task=job["task"],
+        dataset=job["dataset"],
+        split=job["split"],
+        seed=int(job["seed"]),
+        preset=str(job.get("preset")),
+        sets=tuple(job.get("sets") or ()),
+        corruptions=tuple(job.get("corruptions") or ()),
+        device=str(job.get("device")),
+        config_hash=str(job.get("config_hash")),
+        out=Path(job.get("out", folder)),
+        path=folder,
+        engine=dict(cfg["engine"]),
+        options=dict(cfg.get("options") or {}),
+        samples=dict(cfg.get("samples") or {}),
+    )
 
 
 def _ratio(a: float | None, b: float | None) -> float | None:
@@ -81,9 +92,11 @@ def main() -> int:
 
     measured = est.measured_runs(args.bench)
     plan = _read(args.bench / "bench.json") or {}
-    print(f"bench folder {args.bench.resolve()}: {len(folders)} runs; its bench.json: jobs "
-          f"{plan.get('jobs', '?')}, threads {plan.get('threads', '?')} (experiment "
-          f"{plan.get('experiment', '?')}; the last bench call into this folder)")
+    print(
+        f"bench folder {args.bench.resolve()}: {len(folders)} runs; its bench.json: jobs "
+        f"{plan.get('jobs', '?')}, threads {plan.get('threads', '?')} (experiment "
+        f"{plan.get('experiment', '?')}; the last bench call into this folder)"
+    )
     threads_seen: dict[int, int] = {}
     rows = []
     frames: dict[Any, Any] = {}
@@ -92,32 +105,50 @@ def main() -> int:
         threads = int(job.get("threads") or 1)
         threads_seen[threads] = threads_seen.get(threads, 0) + 1
         cold = est.Estimator(threads=threads, frames=frames).seconds(run)
-        others = {k: [m for m in v if m.path.resolve() != folder.resolve()]
-                  for k, v in measured.items()}
-        warm = est.Estimator(threads=threads, measured={k: v for k, v in others.items() if v},
-                             frames=frames).seconds(run)
+        others = {k: [m for m in v if m.path.resolve() != folder.resolve()] for k, v in measured.items()}
+        warm = est.Estimator(
+            threads=threads, measured={k: v for k, v in others.items() if v}, frames=frames
+        ).seconds(run)
         wall = est.wall_seconds(folder) if (folder / "results.json").exists() else None
-        rows.append({"method": run.method, "task": run.task, "seed": run.seed, "threads": threads,
-                     "epochs": run.epochs, "recorded": job.get("estimate_s"), "cold": cold,
-                     "warm": warm, "measured": wall})
-    print("threads per run (bench-job.json): " + ", ".join(
-        f"{t}: {n} runs" for t, n in sorted(threads_seen.items())))
+        rows.append(
+            {
+                "method": run.method,
+                "task": run.task,
+                "seed": run.seed,
+                "threads": threads,
+                "epochs": run.epochs,
+                "recorded": job.get("estimate_s"),
+                "cold": cold,
+                "warm": warm,
+                "measured": wall,
+            }
+        )
+    print(
+        "threads per run (bench-job.json): "
+        + ", ".join(f"{t}: {n} runs" for t, n in sorted(threads_seen.items()))
+    )
     if args.runs:
-        print("\n| method | task | seed | threads | epochs | recorded [s] | cold [s] | warm [s] | "
-              "measured [s] | recorded / measured | cold / measured | warm / measured |")
+        print(
+            "\n| method | task | seed | threads | epochs | recorded [s] | cold [s] | warm [s] | "
+            "measured [s] | recorded / measured | cold / measured | warm / measured |"
+        )
         print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         for r in rows:
-            print(f"| {r['method']} | {r['task']} | {r['seed']} | {r['threads']} | {r['epochs']} | "
-                  f"{_fmt(r['recorded'])} | {_fmt(r['cold'])} | {_fmt(r['warm'])} | "
-                  f"{_fmt(r['measured'])} | {_fmt(_ratio(r['recorded'], r['measured']), '.2f')} | "
-                  f"{_fmt(_ratio(r['cold'], r['measured']), '.2f')} | "
-                  f"{_fmt(_ratio(r['warm'], r['measured']), '.2f')} |")
+            print(
+                f"| {r['method']} | {r['task']} | {r['seed']} | {r['threads']} | {r['epochs']} | "
+                f"{_fmt(r['recorded'])} | {_fmt(r['cold'])} | {_fmt(r['warm'])} | "
+                f"{_fmt(r['measured'])} | {_fmt(_ratio(r['recorded'], r['measured']), '.2f')} | "
+                f"{_fmt(_ratio(r['cold'], r['measured']), '.2f')} | "
+                f"{_fmt(_ratio(r['warm'], r['measured']), '.2f')} |"
+            )
     groups: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r["method"], r["task"], r["threads"]), []).append(r)
     print("\nper method (medians over its finished runs; ratio = estimate / measured, 1 is right)")
-    print("\n| method | task | threads | runs | measured [s] | recorded / measured | "
-          "cold [s] | cold / measured | warm / measured |")
+    print(
+        "\n| method | task | threads | runs | measured [s] | recorded / measured | "
+        "cold [s] | cold / measured | warm / measured |"
+    )
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for (method, task, threads), rs in groups.items():
         done = [r for r in rs if r["measured"]]
@@ -129,10 +160,12 @@ def main() -> int:
 
         meas = statistics.median(r["measured"] for r in done) if done else None
         colds = [r["cold"] for r in rs if r["cold"] is not None]
-        print(f"| {method} | {task} | {threads} | {len(done)} of {len(rs)} | {_fmt(meas)} | "
-              f"{_fmt(med('recorded'), '.2f')} | "
-              f"{_fmt(statistics.median(colds) if colds else None)} | "
-              f"{_fmt(med('cold'), '.2f')} | {_fmt(med('warm'), '.2f')} |")
+        print(
+            f"| {method} | {task} | {threads} | {len(done)} of {len(rs)} | {_fmt(meas)} | "
+            f"{_fmt(med('recorded'), '.2f')} | "
+            f"{_fmt(statistics.median(colds) if colds else None)} | "
+            f"{_fmt(med('cold'), '.2f')} | {_fmt(med('warm'), '.2f')} |"
+        )
     load = os.getloadavg()
     print(f"\nload average now {load[0]:.2f} (the runs' own contention is in their files, not here)")
     return 0

@@ -55,8 +55,9 @@ def speed_row(case: str, vib_s: float, evo_s: float, min_speedup: float) -> Row:
     """evo's time / vibench's time must be at least ``min_speedup``."""
     speedup = evo_s / vib_s
     target = f">= {min_speedup:g}x faster" if min_speedup > 1 else "no slower"
-    return Row(case, f"{vib_s:.3g} s", f"{evo_s:.3g} s", speed_ratio(vib_s, evo_s), target,
-               speedup >= min_speedup)
+    return Row(
+        case, f"{vib_s:.3g} s", f"{evo_s:.3g} s", speed_ratio(vib_s, evo_s), target, speedup >= min_speedup
+    )
 
 
 def speed_ratio(vib_s: float, evo_s: float) -> str:
@@ -69,8 +70,14 @@ def speed_ratio(vib_s: float, evo_s: float) -> str:
 def memory_row(case: str, vib_mb: float, evo_mb: float, max_fraction: float) -> Row:
     """vibench's peak RSS / evo's must be at most ``max_fraction``."""
     fraction = vib_mb / evo_mb
-    return Row(case, f"{vib_mb:.0f} MB", f"{evo_mb:.0f} MB", f"{fraction:.2f}x",
-               f"<= {max_fraction:g}x", fraction <= max_fraction)
+    return Row(
+        case,
+        f"{vib_mb:.0f} MB",
+        f"{evo_mb:.0f} MB",
+        f"{fraction:.2f}x",
+        f"<= {max_fraction:g}x",
+        fraction <= max_fraction,
+    )
 
 
 def agree_row(case: str, vib: float, evo: float, tol: float) -> Row:
@@ -82,8 +89,14 @@ def agree_row(case: str, vib: float, evo: float, tol: float) -> Row:
 def render(rows: list[Row]) -> str:
     header = ("case", "vibench", "reference (evo)", "ratio", "target", "met?")
     cells = [header] + [
-        (r.case, r.vibench, r.reference, r.ratio, r.target,
-         "-" if r.met is None else ("yes" if r.met else "NO"))
+        (
+            r.case,
+            r.vibench,
+            r.reference,
+            r.ratio,
+            r.target,
+            "-" if r.met is None else ("yes" if r.met else "NO"),
+        )
         for r in rows
     ]
     widths = [max(len(row[i]) for row in cells) for i in range(len(header))]
@@ -164,23 +177,49 @@ def bench_long_pair(ref: Path, est: Path, n_poses: int) -> tuple[list[Row], list
     cli = measure.run(vibench_eval_cmd(est, ref))
     cli_rmse = vibench_rmse_by_label(cli.stdout)[est.stem]
     rows = [
-        speed_row(f"{size}-pose pair, API: read+associate+SE(3)+ate+are", vib["compute_s"],
-                  evo["compute_s"], 20),
-        memory_row(f"{size}-pose pair, peak RSS: vibench API (ate+are) vs evo_ape -a",
-                   vib_m.peak_rss_mb, ape.peak_rss_mb, 0.5),
-        memory_row(f"{size}-pose pair, peak RSS: vibench eval -m ate vs evo_ape -a",
-                   cli.peak_rss_mb, ape.peak_rss_mb, 0.5),
-        Row(f"{size}-pose pair, CLI wall: vibench eval -m ate vs evo_ape -a",
-            f"{cli.wall_s:.3g} s", f"{ape.wall_s:.3g} s",
-            speed_ratio(cli.wall_s, ape.wall_s), "-", None),
-        Row(f"agree: {size}-pose pair, matched pairs", count(vib["pairs"]), count(evo["pairs"]),
-            f"diff {vib['pairs'] - evo['pairs']}", "equal", vib["pairs"] == evo["pairs"]),
-        agree_row(f"agree: {size}-pose pair, ATE rmse [m] (APIs)", vib["ate_rmse"],
-                  evo["ate_rmse"], AGREE_TOL),
-        agree_row(f"agree: {size}-pose pair, ARE rmse [deg] (APIs)", vib["are_rmse"],
-                  evo["are_rmse"], AGREE_TOL),
-        agree_row(f"agree: {size}-pose pair, ATE rmse [m] (vibench eval vs evo_ape print)",
-                  cli_rmse, evo_ape_rmse(ape.stdout), PRINTED_TOL),
+        speed_row(
+            f"{size}-pose pair, API: read+associate+SE(3)+ate+are", vib["compute_s"], evo["compute_s"], 20
+        ),
+        memory_row(
+            f"{size}-pose pair, peak RSS: vibench API (ate+are) vs evo_ape -a",
+            vib_m.peak_rss_mb,
+            ape.peak_rss_mb,
+            0.5,
+        ),
+        memory_row(
+            f"{size}-pose pair, peak RSS: vibench eval -m ate vs evo_ape -a",
+            cli.peak_rss_mb,
+            ape.peak_rss_mb,
+            0.5,
+        ),
+        Row(
+            f"{size}-pose pair, CLI wall: vibench eval -m ate vs evo_ape -a",
+            f"{cli.wall_s:.3g} s",
+            f"{ape.wall_s:.3g} s",
+            speed_ratio(cli.wall_s, ape.wall_s),
+            "-",
+            None,
+        ),
+        Row(
+            f"agree: {size}-pose pair, matched pairs",
+            count(vib["pairs"]),
+            count(evo["pairs"]),
+            f"diff {vib['pairs'] - evo['pairs']}",
+            "equal",
+            vib["pairs"] == evo["pairs"],
+        ),
+        agree_row(
+            f"agree: {size}-pose pair, ATE rmse [m] (APIs)", vib["ate_rmse"], evo["ate_rmse"], AGREE_TOL
+        ),
+        agree_row(
+            f"agree: {size}-pose pair, ARE rmse [deg] (APIs)", vib["are_rmse"], evo["are_rmse"], AGREE_TOL
+        ),
+        agree_row(
+            f"agree: {size}-pose pair, ATE rmse [m] (vibench eval vs evo_ape print)",
+            cli_rmse,
+            evo_ape_rmse(ape.stdout),
+            PRINTED_TOL,
+        ),
     ]
     details = [
         stage_line("vibench API", vib, vib_m),
@@ -191,8 +230,10 @@ def bench_long_pair(ref: Path, est: Path, n_poses: int) -> tuple[list[Row], list
 
 def stage_line(name: str, result: dict, m: measure.Measurement) -> str:
     stages = ", ".join(f"{k} {v:.3g}" for k, v in result["stages"].items())
-    return (f"{name}: {stages} s (compute {result['compute_s']:.3g} s; child wall "
-            f"{m.wall_s:.3g} s, peak RSS {m.peak_rss_mb:.0f} MB)")
+    return (
+        f"{name}: {stages} s (compute {result['compute_s']:.3g} s; child wall "
+        f"{m.wall_s:.3g} s, peak RSS {m.peak_rss_mb:.0f} MB)"
+    )
 
 
 def bench_euroc_batch(gt_dir: Path, est_dir: Path, pairs: list[tuple[Path, Path]]) -> list[Row]:
@@ -211,8 +252,12 @@ def bench_euroc_batch(gt_dir: Path, est_dir: Path, pairs: list[tuple[Path, Path]
     worst = max(evo_rmse, key=lambda k: abs(vib_rmse[k] - evo_rmse[k]))
     return [
         speed_row(f"{n} EuRoC pairs: 1 vibench eval vs {n} evo_ape -a", vib.wall_s, evo_wall, 10),
-        agree_row(f"agree: {n} EuRoC pairs, worst ATE rmse [m] (vs evo_ape print)",
-                  vib_rmse[worst], evo_rmse[worst], PRINTED_TOL),
+        agree_row(
+            f"agree: {n} EuRoC pairs, worst ATE rmse [m] (vs evo_ape print)",
+            vib_rmse[worst],
+            evo_rmse[worst],
+            PRINTED_TOL,
+        ),
     ]
 
 
@@ -226,8 +271,12 @@ def bench_single_euroc(ref: Path, est: Path) -> list[Row]:
     vib_rmse = vibench_rmse_by_label(vib_m.stdout)[est.stem]
     return [
         speed_row("1 EuRoC pair: vibench eval vs evo_ape -a (median)", vib_s, evo_s, 1),
-        agree_row("agree: 1 EuRoC pair, ATE rmse [m] (vibench eval vs evo API)", vib_rmse,
-                  evo["ate_rmse"], AGREE_TOL),
+        agree_row(
+            "agree: 1 EuRoC pair, ATE rmse [m] (vibench eval vs evo API)",
+            vib_rmse,
+            evo["ate_rmse"],
+            AGREE_TOL,
+        ),
     ]
 
 
@@ -235,8 +284,16 @@ def bench_help() -> list[Row]:
     progress(f"--help: median of {HELP_REPEATS} runs each")
     vib_s, _ = measure.median_wall([executable("vibench"), "--help"], HELP_REPEATS)
     evo_s, _ = measure.median_wall([executable("evo_ape"), "--help"], HELP_REPEATS)
-    return [Row("vibench --help (reference: evo_ape --help), median", f"{vib_s:.3f} s",
-                f"{evo_s:.3f} s", speed_ratio(vib_s, evo_s), "< 0.3 s", vib_s < 0.3)]
+    return [
+        Row(
+            "vibench --help (reference: evo_ape --help), median",
+            f"{vib_s:.3f} s",
+            f"{evo_s:.3f} s",
+            speed_ratio(vib_s, evo_s),
+            "< 0.3 s",
+            vib_s < 0.3,
+        )
+    ]
 
 
 # ----------------------------------------------------------------------------- main
@@ -249,9 +306,11 @@ def machine_info() -> str:
         except metadata.PackageNotFoundError:
             return "not installed"
 
-    return (f"machine: {os.cpu_count()} CPUs ({cpu_model()}), Python {platform.python_version()}, "
-            f"numpy {version('numpy')}, pandas {version('pandas')}, scipy {version('scipy')}, "
-            f"evo {version('evo')}, vibench {version('vibench')} (checkout {git_commit()})")
+    return (
+        f"machine: {os.cpu_count()} CPUs ({cpu_model()}), Python {platform.python_version()}, "
+        f"numpy {version('numpy')}, pandas {version('pandas')}, scipy {version('scipy')}, "
+        f"evo {version('evo')}, vibench {version('vibench')} (checkout {git_commit()})"
+    )
 
 
 def cpu_model() -> str:
@@ -264,8 +323,7 @@ def cpu_model() -> str:
 
 
 def _git(*args: str) -> str:
-    done = subprocess.run(["git", "-C", str(HERE.parent), *args], capture_output=True, text=True,
-                          check=True)
+    done = subprocess.run(["git", "-C", str(HERE.parent), *args], capture_output=True, text=True, check=True)
     return done.stdout.strip()
 
 
@@ -282,11 +340,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--poses", type=int, help="poses of the long pair (default 1,000,000)")
     parser.add_argument("--pairs", type=int, help="EuRoC-sized pairs (default 200)")
-    parser.add_argument("--quick", action="store_true",
-                        help="smaller sizes: 100,000 poses and 20 pairs (unless given)")
-    parser.add_argument("--workdir", type=Path,
-                        help="where to write the trajectories (kept); default a temporary "
-                             "folder, deleted afterwards")
+    parser.add_argument(
+        "--quick", action="store_true", help="smaller sizes: 100,000 poses and 20 pairs (unless given)"
+    )
+    parser.add_argument(
+        "--workdir",
+        type=Path,
+        help="where to write the trajectories (kept); default a temporary folder, deleted afterwards",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the generated data")
     args = parser.parse_args(argv)
     if args.poses is None:
@@ -300,8 +361,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def generate(workdir: Path, args: argparse.Namespace):
     start = time.perf_counter()
-    progress(f"generating a {count(args.poses)}-pose pair and {args.pairs} EuRoC-sized pairs "
-             f"in {workdir} (seed {args.seed}; not timed)")
+    progress(
+        f"generating a {count(args.poses)}-pose pair and {args.pairs} EuRoC-sized pairs "
+        f"in {workdir} (seed {args.seed}; not timed)"
+    )
     long_ref, long_est = synth.long_pair(workdir / "long", args.poses, args.seed)
     pairs = synth.euroc_pairs(workdir / "euroc", args.pairs, args.seed)
     progress(f"generated in {time.perf_counter() - start:.0f} s")
@@ -318,25 +381,29 @@ def run_all(workdir: Path, args: argparse.Namespace) -> str:
     long_rows, details = bench_long_pair(long_ref, long_est, args.poses)
     rows = long_rows + batch_rows + help_rows + single_rows  # the issue's order
     progress(f"measured in {time.perf_counter() - start:.0f} s")
-    return "\n".join([
-        render(rows),
-        "",
-        machine_info(),
-        sizes_line(args),
-        f"load average (1 min) before / after the measurements: {load_before:.2f} / "
-        f"{os.getloadavg()[0]:.2f} (the measurements themselves keep about 1 of the "
-        f"{os.cpu_count()} CPUs busy; more means other processes competed)",
-        "stage seconds on the long pair (API rows time read..are; imports excluded):",
-        *(f"  {line}" for line in details),
-    ])
+    return "\n".join(
+        [
+            render(rows),
+            "",
+            machine_info(),
+            sizes_line(args),
+            f"load average (1 min) before / after the measurements: {load_before:.2f} / "
+            f"{os.getloadavg()[0]:.2f} (the measurements themselves keep about 1 of the "
+            f"{os.cpu_count()} CPUs busy; more means other processes competed)",
+            "stage seconds on the long pair (API rows time read..are; imports excluded):",
+            *(f"  {line}" for line in details),
+        ]
+    )
 
 
 def sizes_line(args: argparse.Namespace) -> str:
     est_poses = count(synth.EUROC_REF_POSES // synth.EUROC_EST_STEP)
-    return (f"sizes: long pair {count(args.poses)} + {count(args.poses)} poses (TUM); "
-            f"{args.pairs} EuRoC-sized pairs of {count(synth.EUROC_REF_POSES)} reference poses "
-            f"(200 Hz; EuRoC csv and TUM alternating) and {est_poses} estimate poses (20 Hz); "
-            f"association window 0.01 s; seed {args.seed}")
+    return (
+        f"sizes: long pair {count(args.poses)} + {count(args.poses)} poses (TUM); "
+        f"{args.pairs} EuRoC-sized pairs of {count(synth.EUROC_REF_POSES)} reference poses "
+        f"(200 Hz; EuRoC csv and TUM alternating) and {est_poses} estimate poses (20 Hz); "
+        f"association window 0.01 s; seed {args.seed}"
+    )
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -29,7 +29,14 @@ from pathlib import Path
 import numpy as np
 
 REFERENCES = ("zero-motion", "constant-velocity", "gyro-integration")
-EUROC_GT = Path(__file__).resolve().parents[2] / "shared" / "data" / "euroc" / "V1_02_medium" / "V102_groundtruth.csv"
+EUROC_GT = (
+    Path(__file__).resolve().parents[2]
+    / "shared"
+    / "data"
+    / "euroc"
+    / "V1_02_medium"
+    / "V102_groundtruth.csv"
+)
 
 
 def _bias_row(name: str, gt: np.ndarray) -> str:
@@ -37,19 +44,25 @@ def _bias_row(name: str, gt: np.ndarray) -> str:
     bg, ba = gt[:, 11:14], gt[:, 14:17]
     span = (gt[-1, 0] - gt[0, 0]) / 1e9
     fmt = lambda v: "(" + ", ".join(f"{x:+.4f}" for x in v) + ")"  # noqa: E731
-    return (f"| {name} | {span:.0f} | {fmt(bg.mean(0))} | {np.linalg.norm(bg.mean(0)):.4f} | "
-            f"{np.abs(bg - bg[0]).max():.1e} | {fmt(ba.mean(0))} | {np.linalg.norm(ba.mean(0)):.4f} | "
-            f"{np.abs(ba - ba[0]).max():.1e} |")
+    return (
+        f"| {name} | {span:.0f} | {fmt(bg.mean(0))} | {np.linalg.norm(bg.mean(0)):.4f} | "
+        f"{np.abs(bg - bg[0]).max():.1e} | {fmt(ba.mean(0))} | {np.linalg.norm(ba.mean(0)):.4f} | "
+        f"{np.abs(ba - ba[0]).max():.1e} |"
+    )
 
 
 def biases() -> list[str]:
     from vibench.data.loaders import open_dataset
 
-    lines = ["### IMU biases: synthetic (generator v3) against the real EuRoC ADIS16448\n",
-             "| sequence | s | gyro bias mean [rad/s] | abs | drift | accel bias mean [m/s²] | abs | drift |",
-             "|---|---:|---|---:|---:|---|---:|---:|"]
+    lines = [
+        "### IMU biases: synthetic (generator v3) against the real EuRoC ADIS16448\n",
+        "| sequence | s | gyro bias mean [rad/s] | abs | drift | accel bias mean [m/s²] | abs | drift |",
+        "|---|---:|---|---:|---:|---|---:|---:|",
+    ]
     if EUROC_GT.exists():
-        lines.append(_bias_row("EuRoC V1_02_medium (real)", np.loadtxt(EUROC_GT, delimiter=",", comments="#")))
+        lines.append(
+            _bias_row("EuRoC V1_02_medium (real)", np.loadtxt(EUROC_GT, delimiter=",", comments="#"))
+        )
     else:
         lines.append(f"| EuRoC V1_02_medium (real) | not present at {EUROC_GT} | | | | | | |")
     loader = open_dataset("synthetic")
@@ -60,8 +73,10 @@ def biases() -> list[str]:
     rng = np.random.default_rng(0)
     draws_g = np.linalg.norm(rng.standard_normal((100_000, 3)) * 0.002, axis=1)
     draws_a = np.linalg.norm(rng.standard_normal((100_000, 3)) * 0.02, axis=1)
-    lines.append(f"| synthetic before v3 (expected) | | N(0, 0.002²) per axis | {draws_g.mean():.4f} | | "
-                 f"N(0, 0.02²) per axis | {draws_a.mean():.4f} | |")
+    lines.append(
+        f"| synthetic before v3 (expected) | | N(0, 0.002²) per axis | {draws_g.mean():.4f} | | "
+        f"N(0, 0.02²) per axis | {draws_a.mean():.4f} | |"
+    )
     return lines
 
 
@@ -74,8 +89,14 @@ def _best_val(run: Path) -> tuple[float, float, int]:
 
 
 def _test(records, method: str, quantity: str) -> float:
-    vals = [r["median"] for r in records if r["method"] == method and r["metric"] == "rel"
-            and r["quantity"] == quantity and r["median"] is not None]
+    vals = [
+        r["median"]
+        for r in records
+        if r["method"] == method
+        and r["metric"] == "rel"
+        and r["quantity"] == quantity
+        and r["median"] is not None
+    ]
     return statistics.mean(vals) if vals else float("nan")
 
 
@@ -86,26 +107,48 @@ def windows(out: Path, seed: int) -> list[str]:
     rows = []
     plan = tuple((m, "rpr") for m in (*REFERENCES, "imunet"))
     records = run_quickstart(out / "centred", plan=plan, seed=seed, quiet=True, log=log)
-    causal = run_quickstart(out / "causal", plan=(("imunet", "rpr"),), seed=seed, quiet=True,
-                            log=log, sets=lambda m, t: ["imu_window=causal"])
+    causal = run_quickstart(
+        out / "causal",
+        plan=(("imunet", "rpr"),),
+        seed=seed,
+        quiet=True,
+        log=log,
+        sets=lambda m, t: ["imu_window=causal"],
+    )
     runs = {m: out / "centred" / "synthetic" / "default" / "rpr" / m / f"seed-{seed}" for m, _ in plan}
     entries = [(m, "-" if m in REFERENCES else "centred", runs[m], records) for m, _ in plan]
-    entries.append(("imunet", "causal", out / "causal" / "synthetic" / "default" / "rpr" / "imunet"
-                    / f"seed-{seed}", causal))
+    entries.append(
+        (
+            "imunet",
+            "causal",
+            out / "causal" / "synthetic" / "default" / "rpr" / "imunet" / f"seed-{seed}",
+            causal,
+        )
+    )
     values = {}
     for method, window, run, recs in entries:
         vp, vq, epoch = _best_val(run)
-        values[(method, window)] = (vp, vq, _test(recs, method, "position"), _test(recs, method, "orientation"))
+        values[(method, window)] = (
+            vp,
+            vq,
+            _test(recs, method, "position"),
+            _test(recs, method, "orientation"),
+        )
         rows.append((method, window, epoch, *values[(method, window)]))
-    lines = ["### IMUNet's IMU window against the references (synthetic, quick preset)\n",
-             "| method | imu_window | best epoch | val Δe_med,p [m] | val Δe_med,q [deg] | "
-             "test Δe_med,p [m] | test Δe_med,q [deg] |",
-             "|---|---|---:|---:|---:|---:|---:|"]
-    lines += [f"| {m} | {w} | {e} | {vp:.4f} | {vq:.4f} | {tp:.4f} | {tq:.4f} |"
-              for m, w, e, vp, vq, tp, tq in rows]
-    lines += ["\n### reference / IMUNet (> 1: IMUNet is better)\n",
-              "| imu_window | " + " | ".join(f"{r} Δp val / test | {r} Δq val / test" for r in REFERENCES) + " |",
-              "|---|" + "---:|" * (2 * len(REFERENCES))]
+    lines = [
+        "### IMUNet's IMU window against the references (synthetic, quick preset)\n",
+        "| method | imu_window | best epoch | val Δe_med,p [m] | val Δe_med,q [deg] | "
+        "test Δe_med,p [m] | test Δe_med,q [deg] |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    lines += [
+        f"| {m} | {w} | {e} | {vp:.4f} | {vq:.4f} | {tp:.4f} | {tq:.4f} |" for m, w, e, vp, vq, tp, tq in rows
+    ]
+    lines += [
+        "\n### reference / IMUNet (> 1: IMUNet is better)\n",
+        "| imu_window | " + " | ".join(f"{r} Δp val / test | {r} Δq val / test" for r in REFERENCES) + " |",
+        "|---|" + "---:|" * (2 * len(REFERENCES)),
+    ]
     for window in ("centred", "causal"):
         mine = values[("imunet", window)]
         cells = []
@@ -127,8 +170,10 @@ def main() -> int:
     print("\n".join(lines))
     import torch
 
-    print(f"\nmachine: {os.cpu_count()} CPUs, torch {torch.__version__} "
-          f"({torch.get_num_threads()} threads); total {time.perf_counter() - t0:.0f} s")
+    print(
+        f"\nmachine: {os.cpu_count()} CPUs, torch {torch.__version__} "
+        f"({torch.get_num_threads()} threads); total {time.perf_counter() - t0:.0f} s"
+    )
     return 0
 
 

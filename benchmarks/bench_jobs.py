@@ -27,8 +27,18 @@ DEFAULT_ONLY = "method=mean-pose,zero-motion,constant-velocity,posenet,imunet"
 
 
 def bench(experiment: Path, out: Path, jobs: int, only: str) -> float:
-    cmd = [sys.executable, "-m", "vibench", "bench", str(experiment), "--out", str(out),
-           "--jobs", str(jobs), "--plain"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "vibench",
+        "bench",
+        str(experiment),
+        "--out",
+        str(out),
+        "--jobs",
+        str(jobs),
+        "--plain",
+    ]
     if only:
         cmd += ["--only", only]
     env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
@@ -62,14 +72,21 @@ def main() -> int:
     settings = [int(j) for j in args.jobs.split(",")]
     for jobs in settings:
         out = base / f"jobs-{jobs}"
-        rows.append((f"--jobs {jobs} ({max(1, cores() // jobs)} thread(s) per run)",
-                     bench(args.experiment, out, jobs, args.only)))
+        rows.append(
+            (
+                f"--jobs {jobs} ({max(1, cores() // jobs)} thread(s) per run)",
+                bench(args.experiment, out, jobs, args.only),
+            )
+        )
     again = bench(args.experiment, base / f"jobs-{settings[-1]}", settings[-1], args.only)
     load1 = os.getloadavg()
     ref = rows[settings.index(1)][1] if 1 in settings else rows[0][1]
-    print(f"grid: {args.experiment.name}" + (f" --only {args.only}" if args.only else "")
-          + f", {n_runs} runs; {cores()} cores; load average {load0[0]:.1f} before, "
-          f"{load1[0]:.1f} after\n")
+    print(
+        f"grid: {args.experiment.name}"
+        + (f" --only {args.only}" if args.only else "")
+        + f", {n_runs} runs; {cores()} cores; load average {load0[0]:.1f} before, "
+        f"{load1[0]:.1f} after\n"
+    )
     print(f"| setting | wall time | vs --jobs {1 if 1 in settings else settings[0]} |")
     print("|---|---:|---:|")
     for name, seconds in rows:

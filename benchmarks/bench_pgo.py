@@ -38,8 +38,12 @@ import numpy as np
 from vibench import geometry, pgo
 from vibench.testing import smooth_trajectory
 
-SIGMA = {"abs_t": pgo.SIGMA_ABS_T, "abs_r": pgo.SIGMA_ABS_R,
-         "rel_t": pgo.SIGMA_REL_T, "rel_r": pgo.SIGMA_REL_R}
+SIGMA = {
+    "abs_t": pgo.SIGMA_ABS_T,
+    "abs_r": pgo.SIGMA_ABS_R,
+    "rel_t": pgo.SIGMA_REL_T,
+    "rel_r": pgo.SIGMA_REL_R,
+}
 
 
 def make_graph(n: int, seed: int):
@@ -110,26 +114,53 @@ def main(argv: list[str] | None = None) -> int:
     args = ap_.parse_args(argv)
     n = args.poses
     p, q, ap, aq, dp, dq = make_graph(n, args.seed)
-    kw = {"sigma_abs_t": SIGMA["abs_t"], "sigma_abs_r": SIGMA["abs_r"],
-          "sigma_rel_t": SIGMA["rel_t"], "sigma_rel_r": SIGMA["rel_r"]}
+    kw = {
+        "sigma_abs_t": SIGMA["abs_t"],
+        "sigma_abs_r": SIGMA["abs_r"],
+        "sigma_rel_t": SIGMA["rel_t"],
+        "sigma_rel_r": SIGMA["rel_r"],
+    }
     rows: list[tuple[str, str, str, str, str, str]] = []
 
     print(f"whole trajectory, {n} poses ...", file=sys.stderr)
     t_whole, res = timed(lambda: pgo.optimize(ap, aq, None, dp, dq, **kw), args.repeats)
-    rows.append((f"whole trajectory, {n:,} poses ({res.iterations} iterations)",
-                 f"{t_whole:.3f} s", "", "", "< 1 s", "yes" if t_whole < 1.0 else "NO"))
+    rows.append(
+        (
+            f"whole trajectory, {n:,} poses ({res.iterations} iterations)",
+            f"{t_whole:.3f} s",
+            "",
+            "",
+            "< 1 s",
+            "yes" if t_whole < 1.0 else "NO",
+        )
+    )
     print(f"sliding window {args.window} ...", file=sys.stderr)
-    t_win, wres = timed(lambda: pgo.optimize_windows(ap, aq, None, dp, dq, window=args.window, **kw),
-                        max(1, args.repeats // 2))
-    rows.append((f"sliding window {args.window}, {n:,} frames ({wres.iterations} iterations)",
-                 f"{t_win:.3f} s", "", "", "< 5 s", "yes" if t_win < 5.0 else "NO"))
+    t_win, wres = timed(
+        lambda: pgo.optimize_windows(ap, aq, None, dp, dq, window=args.window, **kw),
+        max(1, args.repeats // 2),
+    )
+    rows.append(
+        (
+            f"sliding window {args.window}, {n:,} frames ({wres.iterations} iterations)",
+            f"{t_win:.3f} s",
+            "",
+            "",
+            "< 5 s",
+            "yes" if t_win < 5.0 else "NO",
+        )
+    )
 
     def err(pp, qq):
-        return (np.median(np.linalg.norm(pp - p, axis=1)),
-                np.degrees(np.median(geometry.angle_between(qq, q))))
+        return (
+            np.median(np.linalg.norm(pp - p, axis=1)),
+            np.degrees(np.median(geometry.angle_between(qq, q))),
+        )
 
-    for name, (pp, qq) in (("input (absolute poses)", (ap, aq)), ("whole trajectory", (res.p, res.q)),
-                           (f"sliding window {args.window}", (wres.p, wres.q))):
+    for name, (pp, qq) in (
+        ("input (absolute poses)", (ap, aq)),
+        ("whole trajectory", (res.p, res.q)),
+        (f"sliding window {args.window}", (wres.p, wres.q)),
+    ):
         e_p, e_q = err(pp, qq)
         rows.append((f"median error, {name}", f"{e_p:.4f} m, {e_q:.3f} deg", "", "", "", ""))
 
@@ -141,22 +172,40 @@ def main(argv: list[str] | None = None) -> int:
         print("gtsam ...", file=sys.stderr)
         t_g, (values, g_iters) = timed(solve, args.repeats)
         ratio = t_whole / t_g
-        rows.append((f"gtsam {version} LevenbergMarquardt, same chain ({g_iters} iterations)",
-                     f"{t_whole:.3f} s", f"{t_g:.3f} s", f"{ratio:.2f}x", "<= 3x gtsam",
-                     "yes" if ratio <= 3.0 else "NO"))
+        rows.append(
+            (
+                f"gtsam {version} LevenbergMarquardt, same chain ({g_iters} iterations)",
+                f"{t_whole:.3f} s",
+                f"{t_g:.3f} s",
+                f"{ratio:.2f}x",
+                "<= 3x gtsam",
+                "yes" if ratio <= 3.0 else "NO",
+            )
+        )
         gp, gq = to_arrays(values)
         dpos = np.abs(gp - res.p).max()
         drot = np.degrees(geometry.angle_between(gq, res.q).max())
         at_g = pgo.optimize(ap, aq, None, dp, dq, init_p=gp, init_q=gq, max_iter=0, **kw)
         ok = at_g.cost_initial >= res.cost_final * (1 - 1e-12) and dpos < 1e-3 and drot < 0.01
-        case = ("agreement with gtsam: max position diff, max rotation diff; vibench cost at "
-                "gtsam's / own optimum")
-        rows.append((case, f"{dpos:.2e} m, {drot:.2e} deg",
-                     f"{at_g.cost_initial:.6f} / {res.cost_final:.6f}", "",
-                     "< 1 mm, < 0.01 deg, own <= gtsam's", "yes" if ok else "NO"))
+        case = (
+            "agreement with gtsam: max position diff, max rotation diff; vibench cost at "
+            "gtsam's / own optimum"
+        )
+        rows.append(
+            (
+                case,
+                f"{dpos:.2e} m, {drot:.2e} deg",
+                f"{at_g.cost_initial:.6f} / {res.cost_final:.6f}",
+                "",
+                "< 1 mm, < 0.01 deg, own <= gtsam's",
+                "yes" if ok else "NO",
+            )
+        )
 
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-          f"Python {platform.python_version()}, numpy {np.__version__}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+        f"Python {platform.python_version()}, numpy {np.__version__}"
+    )
     print()
     print("| case | vibench | reference (gtsam) | ratio | target | met? |")
     print("|---|---|---|---|---|---|")

@@ -39,10 +39,19 @@ def _state(model: torch.nn.Module, epochs: int = 100) -> dict:
     for p in model.parameters():
         p.grad = torch.zeros_like(p)
     opt.step()
-    rows = [{"epoch": e, "train_loss": 0.1, "val_p_median": 0.2, "seconds": 1.0, "best": True}
-            for e in range(1, epochs + 1)]
-    return {"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epochs,
-            "best_error": 0.2, "best_epoch": epochs, "config_json": "{}", "metrics": rows}
+    rows = [
+        {"epoch": e, "train_loss": 0.1, "val_p_median": 0.2, "seconds": 1.0, "best": True}
+        for e in range(1, epochs + 1)
+    ]
+    return {
+        "model": model.state_dict(),
+        "optimizer": opt.state_dict(),
+        "epoch": epochs,
+        "best_error": 0.2,
+        "best_epoch": epochs,
+        "config_json": "{}",
+        "metrics": rows,
+    }
 
 
 def _median_ms(fn, reps: int) -> float:
@@ -61,11 +70,15 @@ def main() -> None:
     args = ap.parse_args()
     work = args.workdir or Path(tempfile.mkdtemp(prefix="vibench-writes-"))
     work.mkdir(parents=True, exist_ok=True)
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; "
-          f"folder {work} ({os.statvfs(work).f_bsize} B blocks); torch {torch.__version__}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; "
+        f"folder {work} ({os.statvfs(work).f_bsize} B blocks); torch {torch.__version__}"
+    )
     print(f"medians of {args.reps} repetitions, ms per epoch\n")
-    print("| model | state MB | commit_epoch (fsync) | same, no fsync (reference) "
-          "| bare torch.save | fsync share |")
+    print(
+        "| model | state MB | commit_epoch (fsync) | same, no fsync (reference) "
+        "| bare torch.save | fsync share |"
+    )
     print("|---|---:|---:|---:|---:|---:|")
     for name, model in (("IMUNet", IMUNetNet()), ("PoseNet", PoseNetNet())):
         state = _state(model)
@@ -73,7 +86,7 @@ def main() -> None:
         run.checkpoints.mkdir(parents=True, exist_ok=True)
         size = 0
 
-        def commit() -> None:
+        def commit(run: RunDir = run, state: dict = state) -> None:
             ckpt.commit_epoch(run, state, best=True)
 
         commit()
@@ -87,14 +100,13 @@ def main() -> None:
             os.fsync = real_fsync
         bare_path = work / name / "bare.pt"
 
-        def bare() -> None:
+        def bare(bare_path: Path = bare_path, state: dict = state) -> None:
             with open(bare_path, "wb") as fh:
                 torch.save(state, fh)
 
         plain = _median_ms(bare, args.reps)
         share = (synced - unsynced) / synced if synced > 0 else float("nan")
-        print(f"| {name} | {size:.1f} | {synced:.1f} | {unsynced:.1f} | {plain:.1f} "
-              f"| {100 * share:.0f} % |")
+        print(f"| {name} | {size:.1f} | {synced:.1f} | {unsynced:.1f} | {plain:.1f} | {100 * share:.0f} % |")
 
 
 if __name__ == "__main__":

@@ -34,11 +34,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import cv2
-import torch
+import cv2  # noqa: E402 - after the sys.path entry above
+import torch  # noqa: E402
 
-from vibench.data import samples as S
-from vibench.data.euroc import load_sequence
+from vibench.data import samples as S  # noqa: E402
+from vibench.data.euroc import load_sequence  # noqa: E402
 
 POSENET_IMAGES_PER_S = 140.0  # methods.md §11, 64x64, batch 50
 T0 = 1_403_715_524_000_000_000
@@ -76,14 +76,17 @@ def write_sequence(root: Path, frames: int, seed: int = 0) -> None:
     s = (imu_t - T0) / 1e9
     with open(mav0 / "imu0" / "data.csv", "w") as fh:
         fh.write("#timestamp [ns],w_x,w_y,w_z,a_x,a_y,a_z\n")
-        for t, v in zip(imu_t, s):
+        for t, v in zip(imu_t, s, strict=False):
             fh.write(f"{t},{0.1 * np.sin(v)},0.0,0.05,0.0,0.0,9.81\n")
     with open(mav0 / "state_groundtruth_estimate0" / "data.csv", "w") as fh:
         fh.write("#timestamp,p(3),q(w,x,y,z),v(3),b_w(3),b_a(3)\n")
-        for t, v in zip(imu_t, s):
+        for t, v in zip(imu_t, s, strict=False):
             yaw = 0.05 * v
-            fh.write(f"{t},{np.cos(v)},{np.sin(v)},{0.1 * v},{np.cos(yaw / 2)},0,0,{np.sin(yaw / 2)}"
-                     + ",0" * 9 + "\n")
+            fh.write(
+                f"{t},{np.cos(v)},{np.sin(v)},{0.1 * v},{np.cos(yaw / 2)},0,0,{np.sin(yaw / 2)}"
+                + ",0" * 9
+                + "\n"
+            )
 
 
 # ----------------------------------------------------------------------------- timing
@@ -134,8 +137,16 @@ def measure(seq_root: Path, cache_dir: Path, size: int, budget_s: float) -> list
         cached = S.make_dataset(kind, cached_data, stats=stats)
         plain = S.make_dataset(kind, plain_data, stats=stats)
         order = np.random.default_rng(1).permutation(len(cached))
-        rows.append(Row(kind, size, build_s, rate(cached, order, budget_s),
-                        loader_rate(cached, budget_s), rate(plain, order, budget_s)))
+        rows.append(
+            Row(
+                kind,
+                size,
+                build_s,
+                rate(cached, order, budget_s),
+                loader_rate(cached, budget_s),
+                rate(plain, order, budget_s),
+            )
+        )
     return rows
 
 
@@ -143,19 +154,38 @@ def measure(seq_root: Path, cache_dir: Path, size: int, budget_s: float) -> list
 
 
 def render(rows: list[Row]) -> str:
-    header = ("sample", "size", "cache (samples/s)", "cache, DataLoader bs 50", "decode PNG (samples/s)",
-              "cache vs decode", "cache build (one-off)", "target", "met?")
+    header = (
+        "sample",
+        "size",
+        "cache (samples/s)",
+        "cache, DataLoader bs 50",
+        "decode PNG (samples/s)",
+        "cache vs decode",
+        "cache build (one-off)",
+        "target",
+        "met?",
+    )
     cells = [header]
     for r in rows:
         images = KINDS[r.kind]
         need = POSENET_IMAGES_PER_S / images
-        cells.append((r.kind, f"{r.size}x{r.size}", f"{r.cache:,.0f}", f"{r.loader:,.0f}",
-                      f"{r.decode:,.0f}", f"{r.cache / r.decode:.0f}x faster", f"{r.build_s:.2f} s",
-                      f">= {need:.0f} samples/s", "yes" if min(r.cache, r.loader) >= need else "NO"))
+        cells.append(
+            (
+                r.kind,
+                f"{r.size}x{r.size}",
+                f"{r.cache:,.0f}",
+                f"{r.loader:,.0f}",
+                f"{r.decode:,.0f}",
+                f"{r.cache / r.decode:.0f}x faster",
+                f"{r.build_s:.2f} s",
+                f">= {need:.0f} samples/s",
+                "yes" if min(r.cache, r.loader) >= need else "NO",
+            )
+        )
     widths = [max(len(row[i]) for row in cells) for i in range(len(header))]
 
     def line(row: tuple[str, ...]) -> str:
-        return "| " + " | ".join(c.ljust(w) for c, w in zip(row, widths)) + " |"
+        return "| " + " | ".join(c.ljust(w) for c, w in zip(row, widths, strict=False)) + " |"
 
     rule = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
     return "\n".join([line(cells[0]), rule, *(line(c) for c in cells[1:])])
@@ -175,12 +205,16 @@ def main() -> None:
         write_sequence(seq_root, frames)
         png_kb = np.mean([p.stat().st_size for p in (seq_root / "mav0/cam0/data").iterdir()]) / 1024
         rows = [row for size in SIZES for row in measure(seq_root, cache_dir, size, budget)]
-    print(f"Sample loading, {frames} frames of {SOURCE_W}x{SOURCE_H} gray PNG (~{png_kb:.0f} KB each); "
-          f"one process, {BATCH}-sample batches, torch {torch.__version__}, OpenCV {cv2.__version__}, "
-          f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores (cache build uses "
-          "a thread pool; the timed loops one thread).")
-    print(f"Reference: decoding the PNG at every access. Target: PoseNet trains at "
-          f"~{POSENET_IMAGES_PER_S:.0f} images/s at 64x64 (methods.md §11); RPR_V samples hold 2 images.")
+    print(
+        f"Sample loading, {frames} frames of {SOURCE_W}x{SOURCE_H} gray PNG (~{png_kb:.0f} KB each); "
+        f"one process, {BATCH}-sample batches, torch {torch.__version__}, OpenCV {cv2.__version__}, "
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores (cache build uses "
+        "a thread pool; the timed loops one thread)."
+    )
+    print(
+        f"Reference: decoding the PNG at every access. Target: PoseNet trains at "
+        f"~{POSENET_IMAGES_PER_S:.0f} images/s at 64x64 (methods.md §11); RPR_V samples hold 2 images."
+    )
     print()
     print(render(rows))
 

@@ -40,11 +40,15 @@ def main() -> int:
     ap.add_argument("--boot", type=int, default=1000, help="bootstrap resamples, before")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    print(f"### Null grids called significant at 95 % (nominal 5 %), and coverage of a true "
-          f"1.1x gain (nominal 95 %)\n\n{args.grids} grids per cell after, {args.before_grids} "
-          f"before ({args.boot} bootstrap resamples); percent.\n")
-    print("| noise | seeds | sequences | rho | FP before | FP paired t | FP Welch | "
-          "cover before | cover paired t | cover Welch |")
+    print(
+        f"### Null grids called significant at 95 % (nominal 5 %), and coverage of a true "
+        f"1.1x gain (nominal 95 %)\n\n{args.grids} grids per cell after, {args.before_grids} "
+        f"before ({args.boot} bootstrap resamples); percent.\n"
+    )
+    print(
+        "| noise | seeds | sequences | rho | FP before | FP paired t | FP Welch | "
+        "cover before | cover paired t | cover Welch |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     worst = {"fp": 0.0, "cover": 1.0}
     for i, (noise, n, k, rho) in enumerate(itertools.product(cal.NOISES, SEEDS, SEQUENCES, RHOS)):
@@ -52,8 +56,7 @@ def main() -> int:
         null = cal.simulate(args.grids, k, n, rho, noise, seed=i)
         real = cal.simulate(args.grids, k, n, rho, noise, gain=1.1, seed=10_000 + i)
         before_null = cal.simulate(args.before_grids, k, n, rho, noise, seed=20_000 + i)
-        before_real = cal.simulate(args.before_grids, k, n, rho, noise, gain=1.1,
-                                   seed=30_000 + i)
+        before_real = cal.simulate(args.before_grids, k, n, rho, noise, gain=1.1, seed=30_000 + i)
         row.append(cal.false_positive_rate(*cal.bootstrap_rule(before_null, n_boot=args.boot)))
         for paired in (True, False):
             row.append(cal.false_positive_rate(*cal.t_rule(null, paired=paired)))
@@ -63,14 +66,17 @@ def main() -> int:
         worst["fp"] = max(worst["fp"], row[1], row[2])
         worst["cover"] = min(worst["cover"], row[4], row[5])
         print(f"| {noise} | {n} | {k} | {rho:g} | " + " | ".join(map(pct, row)) + " |")
-    print(f"\nAfter, worst cell: {pct(worst['fp'])} % false positives (target <= 6.5), "
-          f"{pct(worst['cover'])} % coverage (target >= 93).\n")
+    print(
+        f"\nAfter, worst cell: {pct(worst['fp'])} % false positives (target <= 6.5), "
+        f"{pct(worst['cover'])} % coverage (target >= 93).\n"
+    )
     print("### The interval of a cell's mean (`--ci 95`): coverage of the true mean, percent\n")
     print("| noise | runs | before (percentile bootstrap) | after (t, n - 1 df) |")
     print("|---|---:|---:|---:|")
     for noise, n in itertools.product(cal.NOISES, SEEDS):
-        before = cal.mean_interval_coverage(args.before_grids * 5, n, noise, rule="bootstrap",
-                                            n_boot=args.boot)
+        before = cal.mean_interval_coverage(
+            args.before_grids * 5, n, noise, rule="bootstrap", n_boot=args.boot
+        )
         after = cal.mean_interval_coverage(args.grids * 2, n, noise)
         print(f"| {noise} | {n} | {pct(before)} | {pct(after)} |")
     print(f"\ntotal {time.perf_counter() - t0:.0f} s", file=sys.stderr)

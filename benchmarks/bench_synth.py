@@ -99,8 +99,10 @@ def main() -> None:
         rows.append((label, frames, fps))
 
     lo, hi = REFERENCE_FPS
-    print(f"# vibench synthetic generator throughput ({platform.processor() or platform.machine()}, "
-          f"python {platform.python_version()}, cv2 {cv2.__version__}, cv2 threads {cv2.getNumThreads()})")
+    print(
+        f"# vibench synthetic generator throughput ({platform.processor() or platform.machine()}, "
+        f"python {platform.python_version()}, cv2 {cv2.__version__}, cv2 threads {cv2.getNumThreads()})"
+    )
     print()
     print("| case | frames | vibench (frames/s) | reference (frames/s) | met? |")
     print("|---|---:|---:|---|---|")

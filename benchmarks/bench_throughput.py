@@ -55,17 +55,33 @@ from torch.utils.flop_counter import FlopCounterMode
 from vibench.engine import step as engine_step
 from vibench.engine.batches import image_channels
 from vibench.engine.session import RunRequest, open_session
-from vibench.engine.train import epoch_loader, build_training_data, validate
+from vibench.engine.train import build_training_data, epoch_loader, validate
 from vibench.nn.backbones import MaxPool2d
 
 DEFAULT_METHODS = "posenet,flownet,imunet,mmtm:apr"
 DEFAULT_VARIANTS = "default,nchw_pool,loop_adam,channels_last,batch_x2,amp"
-KNOWN = ("default", "channels_last", "contiguous", "loop_adam", "foreach_adam", "fused_adam",
-         "batch_x2", "amp", "nchw_pool", "compile")
+KNOWN = (
+    "default",
+    "channels_last",
+    "contiguous",
+    "loop_adam",
+    "foreach_adam",
+    "fused_adam",
+    "batch_x2",
+    "amp",
+    "nchw_pool",
+    "compile",
+)
 
 #: What issue #12 quotes for this machine (PoseNet, quick preset, 2 threads).
-REFERENCE = {"forward GFLOP/sample": 0.244, "train GFLOP/sample": 0.73, "samples/s": 128.0,
-             "GFLOP/s": 94.0, "matmul GFLOP/s": 310.0, "share": 0.30}
+REFERENCE = {
+    "forward GFLOP/sample": 0.244,
+    "train GFLOP/sample": 0.73,
+    "samples/s": 128.0,
+    "GFLOP/s": 94.0,
+    "matmul GFLOP/s": 310.0,
+    "share": 0.30,
+}
 
 
 def matmul_rate(n: int = 2048, dtype: torch.dtype = torch.float32, reps: int = 10) -> float:
@@ -86,8 +102,9 @@ class Setup:
 
     def __init__(self, name: str) -> None:
         method, _, task = name.partition(":")
-        req = RunRequest(method=method, dataset="synthetic", task=task or None, preset="quick",
-                         quiet=True, evaluate=False)
+        req = RunRequest(
+            method=method, dataset="synthetic", task=task or None, preset="quick", quiet=True, evaluate=False
+        )
         self.name = name
         self.session = open_session(req)
         self.method = self.session.method
@@ -108,8 +125,16 @@ class Setup:
         return engine_step.prepare_model(net, torch.device("cpu"), memory_format)
 
     def loader(self, batch_size: int, epoch: int) -> Any:
-        return epoch_loader(self.train_set, batch_size, shuffle=True, seed=0, epoch=epoch, workers=0,
-                       pin=False, samples=self.samples_per_epoch)
+        return epoch_loader(
+            self.train_set,
+            batch_size,
+            shuffle=True,
+            seed=0,
+            epoch=epoch,
+            workers=0,
+            pin=False,
+            samples=self.samples_per_epoch,
+        )
 
 
 def adam_as(optimizer: torch.optim.Optimizer, implementation: str) -> torch.optim.Optimizer:
@@ -117,10 +142,8 @@ def adam_as(optimizer: torch.optim.Optimizer, implementation: str) -> torch.opti
     a time; "foreach": multi-tensor, the same numbers bit for bit on CPU; "fused": one kernel,
     float32 rounding apart)."""
     if type(optimizer) is not torch.optim.Adam:
-        raise ValueError(f"{implementation}_adam: the method's optimiser is "
-                         f"{type(optimizer).__name__}")
-    groups = [{k: v for k, v in g.items() if k not in ("foreach", "fused")}
-              for g in optimizer.param_groups]
+        raise ValueError(f"{implementation}_adam: the method's optimiser is {type(optimizer).__name__}")
+    groups = [{k: v for k, v in g.items() if k not in ("foreach", "fused")} for g in optimizer.param_groups]
     if implementation == "loop":
         return torch.optim.Adam(groups, foreach=False, fused=False)
     return torch.optim.Adam(groups, **{implementation: True})
@@ -172,8 +195,15 @@ class Variant:
         t1 = time.perf_counter()
         engine_pool, MaxPool2d.layout = MaxPool2d.layout, self.pool_layout  # a class attribute
         try:
-            engine_step.train_step(method, self.model, batch, self.optimizer, torch.device("cpu"),
-                                   amp=self.amp, memory_format=self.memory_format)
+            engine_step.train_step(
+                method,
+                self.model,
+                batch,
+                self.optimizer,
+                torch.device("cpu"),
+                amp=self.amp,
+                memory_format=self.memory_format,
+            )
         finally:
             MaxPool2d.layout = engine_pool
         t2 = time.perf_counter()
@@ -183,7 +213,7 @@ class Variant:
 
     def rate(self) -> float:
         """Samples/s of the median step (loader and step)."""
-        totals = [d + s for d, s in zip(self.data_s, self.step_s)]
+        totals = [d + s for d, s in zip(self.data_s, self.step_s, strict=False)]
         return self.batch_size / statistics.median(totals)
 
 
@@ -193,8 +223,14 @@ def count_flops(setup: Setup) -> tuple[float, float]:
     batch = variant.next_batch()
     setup.method.epoch = setup.epoch
     with FlopCounterMode(display=False) as counter:
-        engine_step.train_step(setup.method, variant.model, batch, variant.optimizer,
-                               torch.device("cpu"), memory_format=variant.memory_format)
+        engine_step.train_step(
+            setup.method,
+            variant.model,
+            batch,
+            variant.optimizer,
+            torch.device("cpu"),
+            memory_format=variant.memory_format,
+        )
     train = counter.get_total_flops() / variant.batch_size
     variant.net.eval()
     batch = engine_step.prepare_batch(batch, torch.device("cpu"), variant.memory_format)
@@ -223,8 +259,7 @@ def breakdown(setup: Setup, steps: int) -> dict[str, float]:
     def post(*_: Any) -> None:
         marks["opt"] = marks.get("opt", 0.0) + time.perf_counter() - marks["opt0"]
 
-    handles = [variant.optimizer.register_step_pre_hook(pre),
-               variant.optimizer.register_step_post_hook(post)]
+    handles = [variant.optimizer.register_step_pre_hook(pre), variant.optimizer.register_step_post_hook(post)]
     method.loss = timed_loss  # type: ignore[method-assign]
     rows: dict[str, list[float]] = {"data": [], "forward": [], "optimizer": [], "rest": []}
     try:
@@ -252,9 +287,12 @@ def prediction(setup: Setup, val_samples: int, reps: int = 3) -> dict[str, float
     subset = Subset(setup.val_set, range(min(val_samples, len(setup.val_set))))
     net = setup.model(engine_step.MEMORY_FORMAT).eval()
     device = torch.device("cpu")
-    batches = [engine_step.prepare_batch(b, device, engine_step.MEMORY_FORMAT)
-               for b in epoch_loader(subset, setup.eval_batch_size, shuffle=False, seed=0, epoch=0,
-                                workers=0, pin=False)]
+    batches = [
+        engine_step.prepare_batch(b, device, engine_step.MEMORY_FORMAT)
+        for b in epoch_loader(
+            subset, setup.eval_batch_size, shuffle=False, seed=0, epoch=0, workers=0, pin=False
+        )
+    ]
     n = len(subset)
     out: dict[str, list[float]] = {"no_grad": [], "inference_mode": [], "validate": []}
     for rep in range(reps + 1):
@@ -278,8 +316,7 @@ def measure(setup: Setup, specs: list[str], steps: int, warmup: int) -> list[Var
         try:
             variants.append(Variant(setup, spec))
         except Exception as exc:  # a variant this CPU or method cannot run is reported, not fatal
-            print(f"  {setup.name} {spec}: skipped ({str(exc).splitlines()[0][:120]})",
-                  file=sys.stderr)
+            print(f"  {setup.name} {spec}: skipped ({str(exc).splitlines()[0][:120]})", file=sys.stderr)
     for _ in range(warmup):
         for v in variants:
             v.step(record=False)
@@ -298,8 +335,11 @@ def pool_kernels(batch: int = 32, size: int = 64, reps: int = 10) -> list[tuple]
 
     trunk = GoogLeNetTrunk(3).eval()
     shapes: list[tuple] = []
-    hooks = [m.register_forward_hook(lambda mod, i, _o: shapes.append((mod, tuple(i[0].shape))))
-             for m in trunk.modules() if isinstance(m, MaxPool2d)]
+    hooks = [
+        m.register_forward_hook(lambda mod, i, _o: shapes.append((mod, tuple(i[0].shape))))
+        for m in trunk.modules()
+        if isinstance(m, MaxPool2d)
+    ]
     with torch.no_grad():
         trunk(torch.randn(1, 3, size, size))
     for h in hooks:
@@ -320,8 +360,15 @@ def pool_kernels(batch: int = 32, size: int = 64, reps: int = 10) -> list[tuple]
             finally:
                 MaxPool2d.layout = engine_pool
         same = torch.equal(times["contiguous_out"], times["channels_last_out"])
-        rows.append((f"{mod.kernel_size}/{mod.stride}", (batch, *shape[1:]),
-                     1e3 * times["contiguous"], 1e3 * times["channels_last"], same))
+        rows.append(
+            (
+                f"{mod.kernel_size}/{mod.stride}",
+                (batch, *shape[1:]),
+                1e3 * times["contiguous"],
+                1e3 * times["channels_last"],
+                same,
+            )
+        )
     return rows
 
 
@@ -351,70 +398,105 @@ def main() -> int:
         print(f"{name}: building", file=sys.stderr)
         setup = Setup(name)
         train_flops, fwd_flops = count_flops(setup)
-        mine = [s for s in specs if has_conv2d(setup) or not
-                any(p in ("channels_last", "contiguous") for p in s.split("+"))]
+        mine = [
+            s
+            for s in specs
+            if has_conv2d(setup) or not any(p in ("channels_last", "contiguous") for p in s.split("+"))
+        ]
         print(f"{name}: {len(mine)} variants x {args.steps} steps", file=sys.stderr)
         variants = measure(setup, mine, args.steps, args.warmup)
         googlenet |= any(isinstance(m, MaxPool2d) for m in variants[0].net.modules())
         base = next((v.rate() for v in variants if v.spec == "default"), float("nan"))
         for v in variants:
             results.append((name, v, train_flops, fwd_flops, v.rate(), base))
-            print(f"  {name} {v.spec}: {v.rate():.1f} samples/s, "
-                  f"{train_flops * v.rate() / 1e9:.1f} GFLOP/s", file=sys.stderr, flush=True)
+            print(
+                f"  {name} {v.spec}: {v.rate():.1f} samples/s, {train_flops * v.rate() / 1e9:.1f} GFLOP/s",
+                file=sys.stderr,
+                flush=True,
+            )
         print(f"{name}: where the time goes, prediction", file=sys.stderr)
         parts.append((name, setup.batch_size, breakdown(setup, args.steps)))
         pred = prediction(setup, args.val_samples)
         train_rate = base
         epoch_train = setup.samples_per_epoch / train_rate
         epoch_val = len(setup.val_set) / pred["validate"]
-        preds.append((name, setup.eval_batch_size, pred, setup.samples_per_epoch,
-                      len(setup.val_set), epoch_val / (epoch_train + epoch_val)))
+        preds.append(
+            (
+                name,
+                setup.eval_batch_size,
+                pred,
+                setup.samples_per_epoch,
+                len(setup.val_set),
+                epoch_val / (epoch_train + epoch_val),
+            )
+        )
     pools = pool_kernels() if googlenet else []
     load1 = os.getloadavg()
 
-    print(f"## Training throughput on this CPU ({threads} threads; fp32 matmul 2048² "
-          f"{mm32:.0f} GFLOP/s, bf16 {mm16:.0f} GFLOP/s)\n")
-    print("| method | variant | batch | train GFLOP/sample | fwd GFLOP/sample | samples/s | "
-          "vs default | GFLOP/s | share of fp32 matmul |")
+    print(
+        f"## Training throughput on this CPU ({threads} threads; fp32 matmul 2048² "
+        f"{mm32:.0f} GFLOP/s, bf16 {mm16:.0f} GFLOP/s)\n"
+    )
+    print(
+        "| method | variant | batch | train GFLOP/sample | fwd GFLOP/sample | samples/s | "
+        "vs default | GFLOP/s | share of fp32 matmul |"
+    )
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     ref = REFERENCE
-    print(f"| posenet (issue #12) | reference | 32 | {ref['train GFLOP/sample']:.3f} | "
-          f"{ref['forward GFLOP/sample']:.3f} | {ref['samples/s']:.0f} | - | "
-          f"{ref['GFLOP/s']:.0f} | {100 * ref['share']:.0f} % (of {ref['matmul GFLOP/s']:.0f}) |")
+    print(
+        f"| posenet (issue #12) | reference | 32 | {ref['train GFLOP/sample']:.3f} | "
+        f"{ref['forward GFLOP/sample']:.3f} | {ref['samples/s']:.0f} | - | "
+        f"{ref['GFLOP/s']:.0f} | {100 * ref['share']:.0f} % (of {ref['matmul GFLOP/s']:.0f}) |"
+    )
     for name, v, tf, ff, rate, base in results:
         gflops = tf * rate / 1e9
-        print(f"| {name} | {v.spec} | {v.batch_size} | {tf / 1e9:.3f} | {ff / 1e9:.3f} | "
-              f"{rate:.1f} | {rate / base:.2f}x | {gflops:.1f} | {100 * gflops / mm32:.1f} % |")
+        print(
+            f"| {name} | {v.spec} | {v.batch_size} | {tf / 1e9:.3f} | {ff / 1e9:.3f} | "
+            f"{rate:.1f} | {rate / base:.2f}x | {gflops:.1f} | {100 * gflops / mm32:.1f} % |"
+        )
     print("\n## Where a training step's time goes (default variant, median ms per batch)\n")
-    print("| method | batch | loader | forward + loss | backward (+ zero_grad, clip) | optimiser step "
-          "| total | loader share |")
+    print(
+        "| method | batch | loader | forward + loss | backward (+ zero_grad, clip) | optimiser step "
+        "| total | loader share |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for name, bs, p in parts:
         total = sum(p.values())
-        print(f"| {name} | {bs} | {1e3 * p['data']:.1f} | {1e3 * p['forward']:.1f} | "
-              f"{1e3 * p['rest']:.1f} | {1e3 * p['optimizer']:.1f} | {1e3 * total:.1f} | "
-              f"{100 * p['data'] / total:.1f} % |")
-    print(f"\n## Validation and prediction (first {args.val_samples} validation samples, "
-          "samples/s)\n")
-    print("| method | eval batch | predict, no_grad | predict, inference_mode | validate() "
-          "(predict + loss) | quick epoch: train / val samples | epoch share validating |")
+        print(
+            f"| {name} | {bs} | {1e3 * p['data']:.1f} | {1e3 * p['forward']:.1f} | "
+            f"{1e3 * p['rest']:.1f} | {1e3 * p['optimizer']:.1f} | {1e3 * total:.1f} | "
+            f"{100 * p['data'] / total:.1f} % |"
+        )
+    print(f"\n## Validation and prediction (first {args.val_samples} validation samples, samples/s)\n")
+    print(
+        "| method | eval batch | predict, no_grad | predict, inference_mode | validate() "
+        "(predict + loss) | quick epoch: train / val samples | epoch share validating |"
+    )
     print("|---|---:|---:|---:|---:|---|---:|")
     for name, ebs, p, n_train, n_val, share in preds:
-        print(f"| {name} | {ebs} | {p['no_grad']:.1f} | {p['inference_mode']:.1f} | "
-              f"{p['validate']:.1f} | {n_train} / {n_val} | {100 * share:.1f} % |")
+        print(
+            f"| {name} | {ebs} | {p['no_grad']:.1f} | {p['inference_mode']:.1f} | "
+            f"{p['validate']:.1f} | {n_train} / {n_val} | {100 * share:.1f} % |"
+        )
     if pools:
         print("\n## GoogLeNet's max pools, 64x64 input, batch 32 (ms per forward with indices)\n")
-        print("| pool (kernel/stride) | input | torch contiguous | vibench MaxPool2d (channels_last) "
-              "| speed-up | same maxima |")
+        print(
+            "| pool (kernel/stride) | input | torch contiguous | vibench MaxPool2d (channels_last) "
+            "| speed-up | same maxima |"
+        )
         print("|---|---|---:|---:|---:|---|")
         for kind, shape, t_nchw, t_cl, same in pools:
-            print(f"| {kind} | {'x'.join(map(str, shape))} | {t_nchw:.2f} | {t_cl:.2f} | "
-                  f"{t_nchw / t_cl:.1f}x | {same} |")
-    print(f"\nmachine: {os.cpu_count()} CPUs ({platform.processor() or platform.machine()}), "
-          f"torch {torch.__version__}, {threads} threads, CPU capability "
-          f"{torch.backends.cpu.get_cpu_capability()}, native bf16: {engine_step.cpu_has_bf16()}; "
-          f"load average {load0[0]:.2f} before, {load1[0]:.2f} after; "
-          f"total {time.perf_counter() - t_start:.0f} s")
+            print(
+                f"| {kind} | {'x'.join(map(str, shape))} | {t_nchw:.2f} | {t_cl:.2f} | "
+                f"{t_nchw / t_cl:.1f}x | {same} |"
+            )
+    print(
+        f"\nmachine: {os.cpu_count()} CPUs ({platform.processor() or platform.machine()}), "
+        f"torch {torch.__version__}, {threads} threads, CPU capability "
+        f"{torch.backends.cpu.get_cpu_capability()}, native bf16: {engine_step.cpu_has_bf16()}; "
+        f"load average {load0[0]:.2f} before, {load1[0]:.2f} after; "
+        f"total {time.perf_counter() - t_start:.0f} s"
+    )
     return 0
 
 

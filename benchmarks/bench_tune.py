@@ -39,9 +39,11 @@ SPACE = "".join(f"{w}: {{low: 0.1, high: 10.0, log: true}}\n" for w in WEIGHTS)
 def experiment(name: str, seeds: int, sets: dict[str, object]) -> str:
     """The bench experiment of one weighting: the two baselines and apr-rpr-pgo from them."""
     extra = "".join(f", {k}: {v!r}" for k, v in sets.items())
-    return (f"name: {name}\npreset: quick\nseeds: {seeds}\ndatasets:\n  synthetic: [default]\n"
-            f"methods:\n  posenet: {{tasks: [apr]}}\n  imunet: {{tasks: [rpr]}}\n"
-            f"  {METHOD}: {{tasks: [apr], set: {{{extra.lstrip(', ')}}}}}\n")
+    return (
+        f"name: {name}\npreset: quick\nseeds: {seeds}\ndatasets:\n  synthetic: [default]\n"
+        f"methods:\n  posenet: {{tasks: [apr]}}\n  imunet: {{tasks: [rpr]}}\n"
+        f"  {METHOD}: {{tasks: [apr], set: {{{extra.lstrip(', ')}}}}}\n"
+    )
 
 
 def bench(path: Path, out: Path, jobs: int) -> list:
@@ -79,16 +81,29 @@ def fmt(values: list[float], digits: int = 4) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--bench", type=Path, default=Path("runs/bench/synthetic"),
-                    help="bench folder of the baselines and final runs (the reproduction's)")
-    ap.add_argument("--out", type=Path, default=Path("runs/bench-tune"),
-                    help="folder of the experiment files and the study")
+    ap.add_argument(
+        "--bench",
+        type=Path,
+        default=Path("runs/bench/synthetic"),
+        help="bench folder of the baselines and final runs (the reproduction's)",
+    )
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=Path("runs/bench-tune"),
+        help="folder of the experiment files and the study",
+    )
     ap.add_argument("--trials", type=int, default=20)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--timeout", default=None, help="tuning budget, e.g. 2h (vibench tune --timeout)")
     ap.add_argument("--jobs", type=int, default=1)
-    ap.add_argument("--set", dest="sets", action="append", default=[],
-                    help="fixed key=value for every trial, e.g. samples_per_epoch=160")
+    ap.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        help="fixed key=value for every trial, e.g. samples_per_epoch=160",
+    )
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
 
@@ -103,17 +118,25 @@ def main() -> None:
     fixed = [f"init_visual={start['init_visual']}", f"init_imu={start['init_imu']}", *args.sets]
     space = args.out / "space.yaml"
     space.write_text(SPACE)
-    result = tune(TuneRequest(run=RunRequest(method=METHOD, dataset="synthetic", sets=fixed),
-                              trials=args.trials, space_file=str(space), out=str(args.out / "tune"),
-                              study="loss-weights", jobs=args.jobs,
-                              timeout=parse_duration(args.timeout)))
+    result = tune(
+        TuneRequest(
+            run=RunRequest(method=METHOD, dataset="synthetic", sets=fixed),
+            trials=args.trials,
+            space_file=str(space),
+            out=str(args.out / "tune"),
+            study="loss-weights",
+            jobs=args.jobs,
+            timeout=parse_duration(args.timeout),
+        )
+    )
     if result.best is None:
         sys.exit("no trial completed")
     best = {w: round(float(result.best.params[w]), 4) for w in WEIGHTS}
     import optuna
 
-    trials = optuna.load_study(study_name="loss-weights",
-                               storage=result.plan.storage_url).get_trials(deepcopy=False)
+    trials = optuna.load_study(study_name="loss-weights", storage=result.plan.storage_url).get_trials(
+        deepcopy=False
+    )
     states = {s: sum(t.state.name.lower() == s for t in trials) for s in ("complete", "pruned", "fail")}
     timed = [t for t in trials if t.datetime_start and t.datetime_complete]
     trial_s = sum((t.datetime_complete - t.datetime_start).total_seconds() for t in timed)
@@ -123,25 +146,33 @@ def main() -> None:
     tuned_runs = bench(tuned_file, args.bench, args.jobs)
 
     rows = []
-    for label, weights, runs in (("default", dict.fromkeys(WEIGHTS, 1.0), default_runs),
-                                 ("tuned", best, tuned_runs)):
-        vals, tests = zip(*(scores(r.path) for r in runs))
+    for label, weights, runs in (
+        ("default", dict.fromkeys(WEIGHTS, 1.0), default_runs),
+        ("tuned", best, tuned_runs),
+    ):
+        vals, tests = zip(*(scores(r.path) for r in runs), strict=False)
         rows.append((label, weights, list(vals), list(tests)))
 
-    print(f"\napr-rpr-pgo loss weights on synthetic: {len(trials)} trials "
-          f"({states['complete']} complete, {states['pruned']} pruned, {states['fail']} failed), "
-          f"{trial_s:.0f} s of trials on seed 0's baselines; final runs over {args.seeds} seeds "
-          f"(vibench bench, quick preset); --set {' '.join(args.sets) or '-'}")
+    print(
+        f"\napr-rpr-pgo loss weights on synthetic: {len(trials)} trials "
+        f"({states['complete']} complete, {states['pruned']} pruned, {states['fail']} failed), "
+        f"{trial_s:.0f} s of trials on seed 0's baselines; final runs over {args.seeds} seeds "
+        f"(vibench bench, quick preset); --set {' '.join(args.sets) or '-'}"
+    )
     print("\n| weights | gamma | alpha | beta | validation e_med,p [m] | test e_med,p [m] |")
     print("|---|---|---|---|---|---|")
     for label, w, vals, tests in rows:
         ref = " (reference)" if label == "default" else ""
-        print(f"| {label}{ref} | {w['gamma']:.3g} | {w['alpha']:.3g} | {w['beta']:.3g} | "
-              f"{fmt(vals)} | {fmt(tests)} |")
+        print(
+            f"| {label}{ref} | {w['gamma']:.3g} | {w['alpha']:.3g} | {w['beta']:.3g} | "
+            f"{fmt(vals)} | {fmt(tests)} |"
+        )
     (_, _, v0, t0s), (_, _, v1, t1s) = rows
-    print(f"\ntuned / default, paired per seed (mean ± 95 % t-interval; < 1: tuning helps): "
-          f"validation {fmt([b / a for a, b in zip(v0, v1)], 3)}x, "
-          f"test {fmt([b / a for a, b in zip(t0s, t1s)], 3)}x")
+    print(
+        f"\ntuned / default, paired per seed (mean ± 95 % t-interval; < 1: tuning helps): "
+        f"validation {fmt([b / a for a, b in zip(v0, v1, strict=False)], 3)}x, "
+        f"test {fmt([b / a for a, b in zip(t0s, t1s, strict=False)], 3)}x"
+    )
 
 
 if __name__ == "__main__":

@@ -47,9 +47,7 @@ def run(cmd: Sequence[str], *, keep_stdout: bool = True, cwd: str | None = None)
         stdout = out.read().decode(errors="replace")
         if proc.returncode != 0:
             stderr = err.read().decode(errors="replace")
-            raise CommandError(
-                f"exit status {proc.returncode}: {' '.join(cmd)}\n{_tail(stderr or stdout)}"
-            )
+            raise CommandError(f"exit status {proc.returncode}: {' '.join(cmd)}\n{_tail(stderr or stdout)}")
     return Measurement(wall, usage.ru_maxrss / 1024.0, stdout)  # Linux: ru_maxrss in KiB
 
 

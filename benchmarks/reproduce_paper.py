@@ -35,29 +35,57 @@ ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENT = ROOT / "experiments" / "synthetic.yaml"
 RECORDS = ROOT / "benchmarks" / "results" / "synthetic"
 README = ROOT / "benchmarks" / "README.md"
-BEGIN = ("<!-- reproduction tables: generated from benchmarks/results/synthetic by "
-         "`python benchmarks/reproduce_paper.py --readme`; do not edit by hand -->")
+BEGIN = (
+    "<!-- reproduction tables: generated from benchmarks/results/synthetic by "
+    "`python benchmarks/reproduce_paper.py --readme`; do not edit by hand -->"
+)
 END = "<!-- end of the generated reproduction tables -->"
 #: The README's tables: (title, task, metric, statistic, {quantity: baselines compared with}).
 README_TABLES = (
-    ("apr: e_med,p [m] and e_med,q [deg] against PoseNet", "apr", "med", "median",
-     {"position": ("posenet",), "orientation": ("posenet",)}),
-    ("apr: Δe_med,p [m] and Δe_med,q [deg] against PoseNet (the fusion methods' own relative "
-     "heads)", "apr", "rel", "median", {"position": ("posenet",), "orientation": ("posenet",)}),
-    ("rpr: Δe_med,p [m] and Δe_med,q [deg] against IMUNet", "rpr", "rel", "median",
-     {"position": ("imunet",), "orientation": ("imunet",)}),
-    ("rpr: the same against the references (FlowNet on Δp, gyroscope integration on Δq)", "rpr",
-     "rel", "median", {"position": ("flownet",), "orientation": ("gyro-integration",)}),
-    ("rpr: ATE [m] (RMSE, SE(3)-aligned) against IMUNet and constant velocity", "rpr", "ate",
-     "rmse", {"translation": ("imunet", "constant-velocity")}),
+    (
+        "apr: e_med,p [m] and e_med,q [deg] against PoseNet",
+        "apr",
+        "med",
+        "median",
+        {"position": ("posenet",), "orientation": ("posenet",)},
+    ),
+    (
+        "apr: Δe_med,p [m] and Δe_med,q [deg] against PoseNet (the fusion methods' own relative heads)",
+        "apr",
+        "rel",
+        "median",
+        {"position": ("posenet",), "orientation": ("posenet",)},
+    ),
+    (
+        "rpr: Δe_med,p [m] and Δe_med,q [deg] against IMUNet",
+        "rpr",
+        "rel",
+        "median",
+        {"position": ("imunet",), "orientation": ("imunet",)},
+    ),
+    (
+        "rpr: the same against the references (FlowNet on Δp, gyroscope integration on Δq)",
+        "rpr",
+        "rel",
+        "median",
+        {"position": ("flownet",), "orientation": ("gyro-integration",)},
+    ),
+    (
+        "rpr: ATE [m] (RMSE, SE(3)-aligned) against IMUNet and constant velocity",
+        "rpr",
+        "ate",
+        "rmse",
+        {"translation": ("imunet", "constant-velocity")},
+    ),
 )
 #: What a row's label must say beside the method's name.
 NOTES = {"bnn": "bnn (poses = ssf-bilstm's, by construction)"}
 #: (metric, stat) of the paper's tables per task, and the methods each table compares with
-TABLES = {"apr": (("med", "median"), ("rel", "median")),
-          "rpr": (("rel", "median"), ("ate", "rmse"))}
-BASELINES = {"apr": ("posenet", "mean-pose"),
-             "rpr": ("imunet", "flownet", "constant-velocity", "gyro-integration")}
+TABLES = {"apr": (("med", "median"), ("rel", "median")), "rpr": (("rel", "median"), ("ate", "rmse"))}
+BASELINES = {
+    "apr": ("posenet", "mean-pose"),
+    "rpr": ("imunet", "flownet", "constant-velocity", "gyro-integration"),
+}
 
 
 def vibench(*args: str) -> subprocess.CompletedProcess:
@@ -71,10 +99,27 @@ def render_tables(out: Path) -> list[Path]:
         for metric, stat in metrics:
             for baseline in BASELINES[task]:
                 path = tables / f"{task}-{metric}-vs-{baseline}.md"
-                done = vibench("table", str(out), "--only", f"task={task}", "--metric", metric,
-                               "--stat", stat, "--ci", "95", "--baseline", baseline, "--p-values",
-                               "--decimals", "4", "--out", str(path), "--caption",
-                               f"{task.upper()} on the synthetic test split (quick preset).")
+                done = vibench(
+                    "table",
+                    str(out),
+                    "--only",
+                    f"task={task}",
+                    "--metric",
+                    metric,
+                    "--stat",
+                    stat,
+                    "--ci",
+                    "95",
+                    "--baseline",
+                    baseline,
+                    "--p-values",
+                    "--decimals",
+                    "4",
+                    "--out",
+                    str(path),
+                    "--caption",
+                    f"{task.upper()} on the synthetic test split (quick preset).",
+                )
                 if done.returncode == 0:
                     written.append(path)
     return written
@@ -83,8 +128,7 @@ def render_tables(out: Path) -> list[Path]:
 def save_records(bench: Path, dest: Path = RECORDS, seconds: float | None = None) -> int:
     """Copy each finished run's results.json and config.json of ``bench`` into ``dest`` (same
     relative paths; the old copy replaced), with provenance.json; returns the runs copied."""
-    runs = sorted(p.parent for p in bench.rglob("results.json") if (p.parent / "config.json")
-                  .exists())
+    runs = sorted(p.parent for p in bench.rglob("results.json") if (p.parent / "config.json").exists())
     if dest.exists():
         shutil.rmtree(dest)
     for run in runs:
@@ -92,14 +136,17 @@ def save_records(bench: Path, dest: Path = RECORDS, seconds: float | None = None
         target.mkdir(parents=True)
         for name in ("results.json", "config.json"):
             shutil.copy2(run / name, target / name)
-    commits = sorted({json.loads((r / "config.json").read_text()).get("git_commit") or "?"
-                      for r in runs})
+    commits = sorted({json.loads((r / "config.json").read_text()).get("git_commit") or "?" for r in runs})
     plan = json.loads((bench / "bench.json").read_text()) if (bench / "bench.json").exists() else {}
-    provenance = {"experiment": str(EXPERIMENT.relative_to(ROOT)),
-                  "experiment_text": EXPERIMENT.read_text(), "code_commits": commits,
-                  "command": "vibench bench experiments/synthetic.yaml --jobs 2",
-                  "runs": len(runs), "planned_runs": len(plan.get("runs", [])),
-                  "wall_seconds": seconds}
+    provenance = {
+        "experiment": str(EXPERIMENT.relative_to(ROOT)),
+        "experiment_text": EXPERIMENT.read_text(),
+        "code_commits": commits,
+        "command": "vibench bench experiments/synthetic.yaml --jobs 2",
+        "runs": len(runs),
+        "planned_runs": len(plan.get("runs", [])),
+        "wall_seconds": seconds,
+    }
     (dest / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
     return len(runs)
 
@@ -113,8 +160,9 @@ def _label(table: Any, method: str) -> str:
     return label.replace(name, NOTES[name], 1) if name in NOTES else label
 
 
-def readme_table(records: list[dict[str, Any]], task: str, metric: str, stat: str,
-                 baselines: dict[str, tuple[str, ...]]) -> str:
+def readme_table(
+    records: list[dict[str, Any]], task: str, metric: str, stat: str, baselines: dict[str, tuple[str, ...]]
+) -> str:
     """One README table: per method, the average over test sequences (mean ± std over seeds
     [95% t-interval]) of each quantity, its gain over each baseline (Holm over the rows) and
     the seeds a gain that is not significant would need."""
@@ -124,16 +172,16 @@ def readme_table(records: list[dict[str, Any]], task: str, metric: str, stat: st
     recs = [r for r in records if r.get("task") == task and r.get("quantity") in baselines]
     table = pivot(recs, metric=metric, stat=stat, ci=95.0, average=True)
     avg = table.average
-    comps = {(q, b): comparison.compare(table, b, level=95.0)
-             for q, bases in baselines.items() for b in bases}
+    comps = {
+        (q, b): comparison.compare(table, b, level=95.0) for q, bases in baselines.items() for b in bases
+    }
     best, worst = formats.table_marks(table, 4)
     header = ["method", "seeds"]
     for q, bases in baselines.items():
         header.append(f"{q}: mean ± std [95% CI]")
         for b in bases:
             header += [f"vs {b}", "seeds needed"]
-    lines = ["| " + " | ".join(header) + " |",
-             "|:---|" + "|".join(["---:"] * (len(header) - 1)) + "|"]
+    lines = ["| " + " | ".join(header) + " |", "|:---|" + "|".join(["---:"] * (len(header) - 1)) + "|"]
     for m in sorted(table.method_labels):
         seeds = max((table.cell(m, avg, q).n for q in baselines), default=0)
         cells = [formats.md_escape(_label(table, m)), str(seeds)]
@@ -158,15 +206,19 @@ def readme_tables(records_dir: Path = RECORDS) -> str:
 
     records = collect_records([records_dir])
     prov = json.loads((records_dir / "provenance.json").read_text())
-    parts = [BEGIN, "",
-             f"From {prov['runs']} runs' records in `benchmarks/results/synthetic/` (experiment "
-             f"`{prov['experiment']}`, code {', '.join(c[:10] for c in prov['code_commits'])}). "
-             "Every number is on the test split; each row's mean ± std is over its seeds of the "
-             "mean over the two test sequences, with its 95 % t-interval; \"vs B\" is the gain "
-             "over B (> 1: better) with its 95 % t-interval, paired where the method started from "
-             "B's runs of the same seeds, else Welch; n.s.: not significant after Holm's "
-             "correction over the rows of that column; seeds needed: per method, to detect the "
-             "observed gain with 80 % power at its per-seed spread.", ""]
+    parts = [
+        BEGIN,
+        "",
+        f"From {prov['runs']} runs' records in `benchmarks/results/synthetic/` (experiment "
+        f"`{prov['experiment']}`, code {', '.join(c[:10] for c in prov['code_commits'])}). "
+        "Every number is on the test split; each row's mean ± std is over its seeds of the "
+        'mean over the two test sequences, with its 95 % t-interval; "vs B" is the gain '
+        "over B (> 1: better) with its 95 % t-interval, paired where the method started from "
+        "B's runs of the same seeds, else Welch; n.s.: not significant after Holm's "
+        "correction over the rows of that column; seeds needed: per method, to detect the "
+        "observed gain with 80 % power at its per-seed spread.",
+        "",
+    ]
     for title, task, metric, stat, baselines in README_TABLES:
         parts += [f"### {title}", "", readme_table(records, task, metric, stat, baselines)]
     return "\n".join(parts).rstrip() + "\n" + END + "\n"
@@ -190,13 +242,23 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--only", action="append", default=[])
     ap.add_argument("--tables-only", action="store_true", help="only render existing results")
-    ap.add_argument("--save", type=Path, metavar="BENCH",
-                    help="copy BENCH's records into benchmarks/results/synthetic and stop")
+    ap.add_argument(
+        "--save",
+        type=Path,
+        metavar="BENCH",
+        help="copy BENCH's records into benchmarks/results/synthetic and stop",
+    )
     ap.add_argument("--wall", type=float, help="with --save: the grid's wall time in seconds")
-    ap.add_argument("--readme", action="store_true",
-                    help="regenerate benchmarks/README.md's tables from the committed records")
-    ap.add_argument("--check", action="store_true",
-                    help="exit 1 when benchmarks/README.md's tables are not the generated ones")
+    ap.add_argument(
+        "--readme",
+        action="store_true",
+        help="regenerate benchmarks/README.md's tables from the committed records",
+    )
+    ap.add_argument(
+        "--check",
+        action="store_true",
+        help="exit 1 when benchmarks/README.md's tables are not the generated ones",
+    )
     args = ap.parse_args()
     if args.save:
         print(f"saved {save_records(args.save, seconds=args.wall)} runs' records to {RECORDS}")
@@ -204,8 +266,11 @@ def main() -> int:
     if args.readme or args.check:
         if args.check:
             if stale():
-                print("benchmarks/README.md: the reproduction tables are stale; run "
-                      "python benchmarks/reproduce_paper.py --readme", file=sys.stderr)
+                print(
+                    "benchmarks/README.md: the reproduction tables are stale; run "
+                    "python benchmarks/reproduce_paper.py --readme",
+                    file=sys.stderr,
+                )
                 return 1
             return 0
         text = README.read_text(encoding="utf-8")
@@ -215,8 +280,7 @@ def main() -> int:
     t0 = time.perf_counter()
     if not args.tables_only:
         only = [x for item in args.only for x in ("--only", item)]
-        run = vibench("bench", str(EXPERIMENT), "--out", str(args.out), "--jobs", str(args.jobs),
-                      *only)
+        run = vibench("bench", str(EXPERIMENT), "--out", str(args.out), "--jobs", str(args.jobs), *only)
         if run.returncode not in (0, 1):  # 1: some runs failed, the others are still tabulated
             return run.returncode
     for path in render_tables(args.out):

@@ -66,20 +66,37 @@ def copy_run(src: Path, dst: Path) -> Path:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--bench", type=Path, default=Path("runs/bench/synthetic"),
-                        help="A finished `vibench bench experiments/synthetic.yaml` folder.")
-    parser.add_argument("--work", type=Path, default=Path("/tmp/vibench-figures"),
-                        help="Folder for the copied runs predicted on corrupted images.")
+    parser.add_argument(
+        "--bench",
+        type=Path,
+        default=Path("runs/bench/synthetic"),
+        help="A finished `vibench bench experiments/synthetic.yaml` folder.",
+    )
+    parser.add_argument(
+        "--work",
+        type=Path,
+        default=Path("/tmp/vibench-figures"),
+        help="Folder for the copied runs predicted on corrupted images.",
+    )
     parser.add_argument("--keep", action="store_true", help="Reuse the copies already in --work.")
-    parser.add_argument("--study", type=Path, default=Path("runs/bench-tune/tune/loss-weights"),
-                        help="The study folder of benchmarks/bench_tune.py (for tune.png).")
-    parser.add_argument("--only", default=",".join(FIGURES_DRAWN),
-                        help="Comma-separated figures to draw: " + ", ".join(FIGURES_DRAWN))
+    parser.add_argument(
+        "--study",
+        type=Path,
+        default=Path("runs/bench-tune/tune/loss-weights"),
+        help="The study folder of benchmarks/bench_tune.py (for tune.png).",
+    )
+    parser.add_argument(
+        "--only",
+        default=",".join(FIGURES_DRAWN),
+        help="Comma-separated figures to draw: " + ", ".join(FIGURES_DRAWN),
+    )
     args = parser.parse_args()
     only = set(args.only.split(","))
     if only - set(FIGURES_DRAWN):
-        sys.exit(f"error: --only {args.only}: unknown figure(s) "
-                 f"{', '.join(sorted(only - set(FIGURES_DRAWN)))}; known: {', '.join(FIGURES_DRAWN)}")
+        sys.exit(
+            f"error: --only {args.only}: unknown figure(s) "
+            f"{', '.join(sorted(only - set(FIGURES_DRAWN)))}; known: {', '.join(FIGURES_DRAWN)}"
+        )
     from vibench.bench.experiment import load_experiment
     from vibench.bench.plan import expand
 
@@ -89,16 +106,24 @@ def main() -> None:
     def run(task: str, method: str, seed: int = 0) -> Path:
         folder = folders.get((task, method, seed))
         if folder is None or not (folder / "results.json").is_file():
-            sys.exit(f"error: {args.bench}: no finished {method} ({task}) run of seed {seed}; run "
-                     f"`vibench bench experiments/synthetic.yaml --out {args.bench}` first")
+            sys.exit(
+                f"error: {args.bench}: no finished {method} ({task}) run of seed {seed}; run "
+                f"`vibench bench experiments/synthetic.yaml --out {args.bench}` first"
+            )
         return folder
 
     FIGURES.mkdir(parents=True, exist_ok=True)
     # the learned methods (mean-pose's 2.9 m would squash the boxes' scale)
-    apr_runs = [p for (task, method, _), p in sorted(folders.items()) if task == "apr"
-                and method != "mean-pose" and (p / "results.json").is_file()]
-    one_seq = ([run("apr", m) / "predictions" / f"{SEQUENCE}.tum" for m in TRAJ_METHODS]
-               if only & {"traj", "error"} else [])
+    apr_runs = [
+        p
+        for (task, method, _), p in sorted(folders.items())
+        if task == "apr" and method != "mean-pose" and (p / "results.json").is_file()
+    ]
+    one_seq = (
+        [run("apr", m) / "predictions" / f"{SEQUENCE}.tum" for m in TRAJ_METHODS]
+        if only & {"traj", "error"}
+        else []
+    )
     if "box" in only:
         plot("box", *apr_runs, "-m", "med", "--quantity", "position", name="box.png")
     if "traj" in only:

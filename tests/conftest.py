@@ -34,8 +34,14 @@ def _isolate_plugins(monkeypatch):
     plugins.reset()
 
 
-def perturb(traj: Trajectory, seed: int = 1, pos_noise: float = 0.05, rot_noise: float = 0.02,
-            transform: bool = True, scale: float = 1.0) -> Trajectory:
+def perturb(
+    traj: Trajectory,
+    seed: int = 1,
+    pos_noise: float = 0.05,
+    rot_noise: float = 0.02,
+    transform: bool = True,
+    scale: float = 1.0,
+) -> Trajectory:
     """A noisy estimate of ``traj``, optionally in another frame and scale."""
     rng = np.random.default_rng(seed)
     xyz = traj.xyz + rng.normal(0, pos_noise, traj.xyz.shape)

@@ -61,8 +61,7 @@ def make_runs(root: Path, mp: pytest.MonkeyPatch) -> dict[str, Path]:
     out = root / "runs"
     runs = {}
     for method in ("bnn", "ssf", "imunet"):
-        req = RunRequest(method=method, dataset="tiny", epochs=1, sets=list(TINY_SETS), out=out,
-                         quiet=True)
+        req = RunRequest(method=method, dataset="tiny", epochs=1, sets=list(TINY_SETS), out=out, quiet=True)
         runs[method] = train(req).run_dir
     for corrupt in (None, "blur:2", "blur:4"):
         predict_run(runs["ssf"], corrupt=corrupt, record_gates=True)
@@ -81,7 +80,19 @@ def example(tmp_path_factory):
     """`vibench example` scored with ate and med: 3 methods x 3 seeds x 2 sequences."""
     folder = tmp_path_factory.mktemp("plot-example") / "demo"
     assert run("example", folder).exit_code == 0
-    res = run("eval", folder / "predictions", "--gt", folder / "gt", "-m", "ate", "-m", "med",
-              "--out", folder / "results.json", "--format", "json")
+    res = run(
+        "eval",
+        folder / "predictions",
+        "--gt",
+        folder / "gt",
+        "-m",
+        "ate",
+        "-m",
+        "med",
+        "--out",
+        folder / "results.json",
+        "--format",
+        "json",
+    )
     assert res.exit_code == 0, res.output
     return folder

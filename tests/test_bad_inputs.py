@@ -105,23 +105,29 @@ def _datasets(path: Path, names: str | None = None) -> Bad:
 
 YAML_CASES: dict[str, Callable[[World, Path], Path]] = {
     "rates-not-mapping": lambda w, d: _yaml_with(
-        w, d, "rates: {camera: 20, imu: 200, groundtruth: 200}", "rates: fast"),
+        w, d, "rates: {camera: 20, imu: 200, groundtruth: 200}", "rates: fast"
+    ),
     "rates-value-text": lambda w, d: _yaml_with(
-        w, d, "rates: {camera: 20, imu: 200, groundtruth: 200}", "rates: {camera: fast, imu: 200}"),
+        w, d, "rates: {camera: 20, imu: 200, groundtruth: 200}", "rates: {camera: fast, imu: 200}"
+    ),
     "rates-value-list": lambda w, d: _yaml_with(
-        w, d, "rates: {camera: 20, imu: 200, groundtruth: 200}", "rates: {camera: [20]}"),
+        w, d, "rates: {camera: 20, imu: 200, groundtruth: 200}", "rates: {camera: [20]}"
+    ),
     "validation-list": lambda w, d: _yaml_extra(w, d, "    validation: [0.1]\n"),
     "validation-fraction-text": lambda w, d: _yaml_extra(w, d, "    validation: {fraction: most}\n"),
     "validation-fraction-1": lambda w, d: _yaml_extra(w, d, "    validation: {fraction: 1.5}\n"),
-    "splits-list": lambda w, d: _text(d / "bad.yaml", w.datasets.read_text().split("    splits:")[0]
-                                      + "    splits: [apr, rpr]\n"),
-    "split-train-number": lambda w, d: _yaml_with(w, d, "apr: {default: {train: ['s1']",
-                                                  "apr: {default: {train: 5"),
-    "split-val-fraction-text": lambda w, d: _yaml_with(w, d, "apr: {default: {train: ['s1']",
-                                                       "apr: {default: {val_fraction: some, "
-                                                       "train: ['s1']"),
-    "split-unknown-sequence": lambda w, d: _yaml_with(w, d, "apr: {default: {train: ['s1']",
-                                                      "apr: {default: {train: ['s9']"),
+    "splits-list": lambda w, d: _text(
+        d / "bad.yaml", w.datasets.read_text().split("    splits:")[0] + "    splits: [apr, rpr]\n"
+    ),
+    "split-train-number": lambda w, d: _yaml_with(
+        w, d, "apr: {default: {train: ['s1']", "apr: {default: {train: 5"
+    ),
+    "split-val-fraction-text": lambda w, d: _yaml_with(
+        w, d, "apr: {default: {train: ['s1']", "apr: {default: {val_fraction: some, train: ['s1']"
+    ),
+    "split-unknown-sequence": lambda w, d: _yaml_with(
+        w, d, "apr: {default: {train: ['s1']", "apr: {default: {train: ['s9']"
+    ),
     "split-task-unknown": lambda w, d: _yaml_with(w, d, "      rpr: {default:", "      xyz: {default:"),
     "options-list": lambda w, d: _yaml_extra(w, d, "    options: [1, 2, 3]\n"),
     "options-text": lambda w, d: _yaml_extra(w, d, "    options: fast\n"),
@@ -132,23 +138,29 @@ YAML_CASES: dict[str, Callable[[World, Path], Path]] = {
     "entry-not-mapping": lambda w, d: _text(d / "bad.yaml", "datasets:\n  tiny: 5\n"),
     "datasets-a-list": lambda w, d: _text(d / "bad.yaml", "datasets: [tiny]\n"),
     "unknown-field": lambda w, d: _yaml_extra(w, d, "    sequnces: [s1]\n"),
-    "duplicate-dataset": lambda w, d: _text(d / "bad.yaml", w.datasets.read_text()
-                                            + w.datasets.read_text().split("\n", 1)[1]),
+    "duplicate-dataset": lambda w, d: _text(
+        d / "bad.yaml", w.datasets.read_text() + w.datasets.read_text().split("\n", 1)[1]
+    ),
     "duplicate-field": lambda w, d: _yaml_extra(w, d, "    loader: euroc\n"),
     "not-yaml": lambda w, d: _text(d / "bad.yaml", "datasets:\n  tiny: {loader: [\n"),
     "binary": lambda w, d: _bytes(d / "bad.yaml", BINARY),
     "zero-bytes-top-level-text": lambda w, d: _text(d / "bad.yaml", "just words\n"),
 }
 
-YAML_CASES.update({
-    "sequence-folder-escapes": lambda w, d: _yaml_with(w, d, "sequences: ['s1', 's2']",
-                                                       "sequences: {s1: ../../s1, s2: s2}"),
-    "sequence-name-with-slash": lambda w, d: _yaml_with(w, d, "sequences: ['s1', 's2']",
-                                                        "sequences: {a/s1: s1, s2: s2}"),
-    "split-name-with-slash": lambda w, d: _yaml_with(w, d, "apr: {default:", "apr: {de/fault:"),
-    "folder-name-absolute": lambda w, d: _yaml_with(w, d, "sequences: ['s1', 's2']",
-                                                    "sequences: {s1: /etc, s2: s2}"),
-})
+YAML_CASES.update(
+    {
+        "sequence-folder-escapes": lambda w, d: _yaml_with(
+            w, d, "sequences: ['s1', 's2']", "sequences: {s1: ../../s1, s2: s2}"
+        ),
+        "sequence-name-with-slash": lambda w, d: _yaml_with(
+            w, d, "sequences: ['s1', 's2']", "sequences: {a/s1: s1, s2: s2}"
+        ),
+        "split-name-with-slash": lambda w, d: _yaml_with(w, d, "apr: {default:", "apr: {de/fault:"),
+        "folder-name-absolute": lambda w, d: _yaml_with(
+            w, d, "sequences: ['s1', 's2']", "sequences: {s1: /etc, s2: s2}"
+        ),
+    }
+)
 
 for _name, _make in YAML_CASES.items():
     case(f"datasets-yaml-{_name}")(lambda w, d, _make=_make: _datasets(_make(w, d)))
@@ -175,8 +187,11 @@ def _(w, d):
 def _(w, d):
     path = YAML_CASES["options-list"](w, d)
     out = d / "runs"
-    return Bad(["train", "-m", "imunet", "-d", "tiny", "--datasets", str(path), "--out", str(out),
-                "-q"], path.name, [out])
+    return Bad(
+        ["train", "-m", "imunet", "-d", "tiny", "--datasets", str(path), "--out", str(out), "-q"],
+        path.name,
+        [out],
+    )
 
 
 @case("datasets-yaml-binary-process")
@@ -188,8 +203,15 @@ def _(w, d):
 # ------------------------------------------------------------------------------ eval
 
 
-def _eval(w: World, est: Path, *extra: str, gt: Path | None = None, names: str | None = None,
-          outputs: list[Path] | None = None, out: Path | None = None) -> Bad:
+def _eval(
+    w: World,
+    est: Path,
+    *extra: str,
+    gt: Path | None = None,
+    names: str | None = None,
+    outputs: list[Path] | None = None,
+    out: Path | None = None,
+) -> Bad:
     out = out if out is not None else est.parent / "results.json"
     args = ["eval", str(est), "--gt", str(gt or w.gt), "--out", str(out), *extra]
     return Bad(args, names or est.name, [out, *(outputs or [])])
@@ -266,8 +288,7 @@ def _(w, d):
 @case("eval-kitti-times-missing")
 def _(w, d):
     poses = _text(d / "poses.txt", "1 0 0 0 0 1 0 0 0 0 1 0\n" * 3)
-    return _eval(w, poses, "--est-format", "kitti", "--est-times", str(d / "times.txt"),
-                 names="times.txt")
+    return _eval(w, poses, "--est-format", "kitti", "--est-times", str(d / "times.txt"), names="times.txt")
 
 
 @case("eval-sequence-header-escapes")
@@ -287,20 +308,17 @@ def _(w, d):
 
 @case("eval-gt-missing")
 def _(w, d):
-    return _eval(w, Path(shutil.copy(w.est, d / "est.tum")), gt=d / "absent_gt.txt",
-                 names="absent_gt.txt")
+    return _eval(w, Path(shutil.copy(w.est, d / "est.tum")), gt=d / "absent_gt.txt", names="absent_gt.txt")
 
 
 @case("eval-gt-zero-bytes")
 def _(w, d):
-    return _eval(w, Path(shutil.copy(w.est, d / "est.tum")), gt=_bytes(d / "gt.txt", b""),
-                 names="gt.txt")
+    return _eval(w, Path(shutil.copy(w.est, d / "est.tum")), gt=_bytes(d / "gt.txt", b""), names="gt.txt")
 
 
 @case("eval-gt-binary")
 def _(w, d):
-    return _eval(w, Path(shutil.copy(w.est, d / "est.tum")), gt=_bytes(d / "gt.txt", BINARY),
-                 names="gt.txt")
+    return _eval(w, Path(shutil.copy(w.est, d / "est.tum")), gt=_bytes(d / "gt.txt", BINARY), names="gt.txt")
 
 
 @case("eval-gt-folder-without-match")
@@ -326,50 +344,73 @@ def _(w, d):
 @case("eval-out-is-a-folder")
 def _(w, d):
     (d / "out.json").mkdir()
-    return Bad(["eval", str(w.est), "--gt", str(w.gt), "--out", str(d / "out.json")], "--out",
-               [d / "out.json" / "x"])
+    return Bad(
+        ["eval", str(w.est), "--gt", str(w.gt), "--out", str(d / "out.json")], "--out", [d / "out.json" / "x"]
+    )
 
 
 @case("eval-out-under-a-file")
 def _(w, d):
     blocker = _text(d / "blocker", "x")
-    return Bad(["eval", str(w.est), "--gt", str(w.gt), "--out", str(blocker / "r.json")], "blocker",
-               [blocker / "r.json"])
+    return Bad(
+        ["eval", str(w.est), "--gt", str(w.gt), "--out", str(blocker / "r.json")],
+        "blocker",
+        [blocker / "r.json"],
+    )
 
 
 @case("eval-out-unknown-suffix")
 def _(w, d):
-    return Bad(["eval", str(w.est), "--gt", str(w.gt), "--out", str(d / "r.xyz")], "r.xyz",
-               [d / "r.xyz"])
+    return Bad(["eval", str(w.est), "--gt", str(w.gt), "--out", str(d / "r.xyz")], "r.xyz", [d / "r.xyz"])
 
 
 @case("eval-save-results-is-a-file")
 def _(w, d):
     blocker = _text(d / "zips", "x")
-    return Bad(["eval", str(w.est), "--gt", str(w.gt), "--save-results", str(blocker),
-                "--out", str(d / "r.json")], "--save-results", [d / "r.json"])
+    return Bad(
+        ["eval", str(w.est), "--gt", str(w.gt), "--save-results", str(blocker), "--out", str(d / "r.json")],
+        "--save-results",
+        [d / "r.json"],
+    )
 
 
 @case("eval-save-results-under-a-file")
 def _(w, d):
     blocker = _text(d / "blocker", "x")
-    return Bad(["eval", str(w.est), "--gt", str(w.gt), "--save-results", str(blocker / "zips")],
-               "blocker", [blocker / "zips"])
+    return Bad(
+        ["eval", str(w.est), "--gt", str(w.gt), "--save-results", str(blocker / "zips")],
+        "blocker",
+        [blocker / "zips"],
+    )
 
 
 @case("eval-save-trajectories-under-a-file")
 def _(w, d):
     blocker = _text(d / "blocker", "x")
-    return Bad(["eval", str(w.est), "--gt", str(w.gt), "--save-trajectories",
-                str(blocker / "evo"), "--save-results", str(d / "zips")], "blocker",
-               [blocker / "evo", d / "zips"])
+    return Bad(
+        [
+            "eval",
+            str(w.est),
+            "--gt",
+            str(w.gt),
+            "--save-trajectories",
+            str(blocker / "evo"),
+            "--save-results",
+            str(d / "zips"),
+        ],
+        "blocker",
+        [blocker / "evo", d / "zips"],
+    )
 
 
 @case("eval-bad-estimate-with-save-trajectories")
 def _(w, d):
     est = _bytes(d / "binary.tum", BINARY)
-    return Bad(["eval", str(est), "--gt", str(w.gt), "--save-trajectories", str(d / "evo")],
-               "binary.tum", [d / "evo"])
+    return Bad(
+        ["eval", str(est), "--gt", str(w.gt), "--save-trajectories", str(d / "evo")],
+        "binary.tum",
+        [d / "evo"],
+    )
 
 
 def _eval_option(*extra: str, names: str) -> Callable[[World, Path], Bad]:
@@ -452,8 +493,7 @@ def _(w, d):
 
 
 def _table_option(*extra: str, names: str) -> Callable[[World, Path], Bad]:
-    return lambda w, d: _table(Path(shutil.copy(w.results, d / "results.json")), *extra,
-                               names=names)
+    return lambda w, d: _table(Path(shutil.copy(w.results, d / "results.json")), *extra, names=names)
 
 
 for _name, _extra, _names in [
@@ -471,15 +511,13 @@ for _name, _extra, _names in [
 @case("table-out-is-a-folder")
 def _(w, d):
     (d / "table.md").mkdir()
-    return Bad(["table", str(w.results), "--out", str(d / "table.md")], "table.md",
-               [d / "table.md" / "x"])
+    return Bad(["table", str(w.results), "--out", str(d / "table.md")], "table.md", [d / "table.md" / "x"])
 
 
 @case("table-out-under-a-file")
 def _(w, d):
     blocker = _text(d / "blocker", "x")
-    return Bad(["table", str(w.results), "--out", str(blocker / "t.md")], "blocker",
-               [blocker / "t.md"])
+    return Bad(["table", str(w.results), "--out", str(blocker / "t.md")], "blocker", [blocker / "t.md"])
 
 
 # ------------------------------------------------------------------------------ train
@@ -487,8 +525,27 @@ def _(w, d):
 
 def _train(d: Path, *extra: str, names: str, method: str = "imunet") -> Bad:
     out = d / "runs"
-    return Bad(["train", "-m", method, "-d", "tiny", "--epochs", "1", "--out", str(out), "-q",
-                "--set", "image_size=32", "--set", "max_batches=1", *extra], names, [out])
+    return Bad(
+        [
+            "train",
+            "-m",
+            method,
+            "-d",
+            "tiny",
+            "--epochs",
+            "1",
+            "--out",
+            str(out),
+            "-q",
+            "--set",
+            "image_size=32",
+            "--set",
+            "max_batches=1",
+            *extra,
+        ],
+        names,
+        [out],
+    )
 
 
 for _name, _extra, _names in [
@@ -511,8 +568,7 @@ for _name, _extra, _names in [
     ("unknown-preset", ["--preset", "huge"], "huge"),
     ("unknown-device", ["--device", "tpu"], "tpu"),
 ]:
-    case(f"train-{_name}")(lambda w, d, _extra=_extra, _names=_names: _train(d, *_extra,
-                                                                             names=_names))
+    case(f"train-{_name}")(lambda w, d, _extra=_extra, _names=_names: _train(d, *_extra, names=_names))
 
 
 @case("train-unknown-method")
@@ -523,8 +579,7 @@ def _(w, d):
 @case("train-unknown-dataset")
 def _(w, d):
     out = d / "runs"
-    return Bad(["train", "-m", "imunet", "-d", "tiniest", "--out", str(out), "-q"], "tiniest",
-               [out])
+    return Bad(["train", "-m", "imunet", "-d", "tiniest", "--out", str(out), "-q"], "tiniest", [out])
 
 
 @case("train-out-is-a-file")
@@ -539,8 +594,11 @@ def _(w, d):
 def _(w, d):
     path = _bytes(d / "bad.yaml", BINARY)
     out = d / "runs"
-    return Bad(["train", "-m", "imunet", "-d", "tiny", "--datasets", str(path), "--out", str(out),
-                "-q"], "bad.yaml", [out])
+    return Bad(
+        ["train", "-m", "imunet", "-d", "tiny", "--datasets", str(path), "--out", str(out), "-q"],
+        "bad.yaml",
+        [out],
+    )
 
 
 # ------------------------------------------------------------------------------ predict
@@ -667,8 +725,9 @@ for _name, _extra, _names in [
     ("corruption-severity-text", ["--corrupt", "blur:hard"], "blur"),
     ("set-unknown-key", ["--set", "pgoo=none"], "pgoo"),
 ]:
-    case(f"predict-{_name}")(lambda w, d, _extra=_extra, _names=_names: _predict(
-        _run_copy(w, d), *_extra, names=_names))
+    case(f"predict-{_name}")(
+        lambda w, d, _extra=_extra, _names=_names: _predict(_run_copy(w, d), *_extra, names=_names)
+    )
 
 
 # ------------------------------------------------------------------------------ data
@@ -707,8 +766,7 @@ def _(w, d):
 
 def _synth(d: Path, *extra: str, names: str, name: str = "synthetic") -> Bad:
     out = d / "synth"
-    return Bad(["data", "synth", name, "--out", str(out), "-q", "--duration", "1", *extra], names,
-               [out])
+    return Bad(["data", "synth", name, "--out", str(out), "-q", "--duration", "1", *extra], names, [out])
 
 
 for _name, _extra, _names in [
@@ -722,8 +780,7 @@ for _name, _extra, _names in [
     ("pace-unknown", ["--pace", "walking"], "walking"),
     ("trajectory-missing", ["--trajectory", "/nonexistent/route.txt"], "route.txt"),
 ]:
-    case(f"data-synth-{_name}")(lambda w, d, _extra=_extra, _names=_names: _synth(
-        d, *_extra, names=_names))
+    case(f"data-synth-{_name}")(lambda w, d, _extra=_extra, _names=_names: _synth(d, *_extra, names=_names))
 
 
 @case("data-synth-trajectory-binary")
@@ -745,7 +802,7 @@ def _(w, d):
     return bad
 
 
-# ------------------------------------------------------------------------------ listings, plugins, example, quickstart
+# ------------------------------------------------------------ listings, plugins, example, quickstart
 
 
 @case("methods-extra-argument")
@@ -770,8 +827,9 @@ def _(w, d):
 
 @case("plugins-new-not-a-module-name")
 def _(w, d):
-    return Bad(["plugins", "new", "vibench-9 lives", "--dir", str(d)], "vibench-9 lives",
-               [d / "vibench-9 lives"])
+    return Bad(
+        ["plugins", "new", "vibench-9 lives", "--dir", str(d)], "vibench-9 lives", [d / "vibench-9 lives"]
+    )
 
 
 @case("plugins-new-empty-name")
@@ -781,23 +839,26 @@ def _(w, d):
 
 @case("plugins-new-shadows-vibench")
 def _(w, d):
-    return Bad(["plugins", "new", "vibench", "--dir", str(d)], "vibench", [d / "vibench"],
-               process=True)
+    return Bad(["plugins", "new", "vibench", "--dir", str(d)], "vibench", [d / "vibench"], process=True)
 
 
 @case("plugins-new-dir-is-a-file")
 def _(w, d):
     blocker = _text(d / "blocker", "x")
-    return Bad(["plugins", "new", "vibench-mine", "--dir", str(blocker)], "blocker",
-               [blocker / "vibench-mine"])
+    return Bad(
+        ["plugins", "new", "vibench-mine", "--dir", str(blocker)], "blocker", [blocker / "vibench-mine"]
+    )
 
 
 @case("plugins-new-target-exists")
 def _(w, d):
     (d / "vibench-mine").mkdir()
     _text(d / "vibench-mine" / "keep.txt", "mine")
-    return Bad(["plugins", "new", "vibench-mine", "--dir", str(d)], "vibench-mine",
-               [d / "vibench-mine" / "pyproject.toml"])
+    return Bad(
+        ["plugins", "new", "vibench-mine", "--dir", str(d)],
+        "vibench-mine",
+        [d / "vibench-mine" / "pyproject.toml"],
+    )
 
 
 @case("example-folder-is-a-file")
@@ -814,14 +875,12 @@ def _(w, d):
 
 @case("quickstart-unknown-method")
 def _(w, d):
-    return Bad(["quickstart", "--out", str(d / "qs"), "-q", "-m", "posenett"], "posenett",
-               [d / "qs"])
+    return Bad(["quickstart", "--out", str(d / "qs"), "-q", "-m", "posenett"], "posenett", [d / "qs"])
 
 
 @case("quickstart-unknown-format")
 def _(w, d):
-    return Bad(["quickstart", "--out", str(d / "qs"), "-q", "--format", "html"], "html",
-               [d / "qs"])
+    return Bad(["quickstart", "--out", str(d / "qs"), "-q", "--format", "html"], "html", [d / "qs"])
 
 
 @case("quickstart-out-is-a-file")
@@ -839,8 +898,7 @@ def _(w, d):
 def _(w, d):
     est = _bytes(d / "binary.tum", BINARY)
     out = d / "r.json"
-    return Bad(["eval", str(est), "--gt", str(w.gt), "--out", str(out)], "binary.tum", [out],
-               process=True)
+    return Bad(["eval", str(est), "--gt", str(w.gt), "--out", str(out)], "binary.tum", [out], process=True)
 
 
 # ------------------------------------------------------------------------------ bench, plot, report, tune
@@ -857,6 +915,7 @@ def _has(*path: str) -> bool:
 
 
 if _has("bench"):
+
     @case("bench-experiment-binary")
     def _(w, d):
         path = _bytes(d / "exp.yaml", BINARY)
@@ -864,8 +923,9 @@ if _has("bench"):
 
     @case("bench-experiment-missing")
     def _(w, d):
-        return Bad(["bench", str(d / "absent.yaml"), "--dry-run", "--out", str(d / "b")],
-                   "absent.yaml", [d / "b"])
+        return Bad(
+            ["bench", str(d / "absent.yaml"), "--dry-run", "--out", str(d / "b")], "absent.yaml", [d / "b"]
+        )
 
     @case("bench-status-missing-folder")
     def _(w, d):
@@ -873,6 +933,7 @@ if _has("bench"):
 
 
 if _has("plot"):
+
     def _figure(*args: str, names: str) -> Callable[[World, Path], Bad]:
         def build(w: World, d: Path) -> Bad:
             out = d / "fig.png"
@@ -907,30 +968,61 @@ if _has("plot", "tune") and importlib.util.find_spec("optuna"):  # else: the ins
         optuna.logging.set_verbosity(optuna.logging.ERROR)
         optuna.create_study(study_name="other", storage=url)
         out = d / "fig.png"
-        return Bad(["plot", "tune", "nostudy", "--storage", url, "--out", str(out)], "nostudy",
-                   [out])
+        return Bad(["plot", "tune", "nostudy", "--storage", url, "--out", str(out)], "nostudy", [out])
 
 
 if _has("report"):
+
     @case("report-missing-folder")
     def _(w, d):
-        return Bad(["report", str(d / "nothing"), "--out", str(d / "r.html")], "nothing",
-                   [d / "r.html"])
+        return Bad(["report", str(d / "nothing"), "--out", str(d / "r.html")], "nothing", [d / "r.html"])
 
 
 if _has("tune"):
+
     @case("tune-space-binary")
     def _(w, d):
         space = _bytes(d / "space.yaml", BINARY)
-        return Bad(["tune", "-m", "imunet", "-d", "tiny", "--space", str(space), "--trials", "1",
-                    "--out", str(d / "tune")], "space.yaml", [d / "tune"])
+        return Bad(
+            [
+                "tune",
+                "-m",
+                "imunet",
+                "-d",
+                "tiny",
+                "--space",
+                str(space),
+                "--trials",
+                "1",
+                "--out",
+                str(d / "tune"),
+            ],
+            "space.yaml",
+            [d / "tune"],
+        )
 
     @case("tune-address-without-ray")
     def _(w, d):
-        return Bad(["tune", "-m", "imunet", "-d", "tiny", "--address", "127.0.0.1:6379",
-                    "--trials", "1", "--out", str(d / "tune")], "--address", [d / "tune"])
+        return Bad(
+            [
+                "tune",
+                "-m",
+                "imunet",
+                "-d",
+                "tiny",
+                "--address",
+                "127.0.0.1:6379",
+                "--trials",
+                "1",
+                "--out",
+                str(d / "tune"),
+            ],
+            "--address",
+            [d / "tune"],
+        )
 
     if _has("tune", "show"):
+
         @case("tune-show-missing-study")
         def _(w, d):
             return Bad(["tune", "show", str(d / "nostudy")], "nostudy")
@@ -955,13 +1047,32 @@ def world(tmp_path_factory):
         write_tum(est, gt_traj.subset(list(range(0, 200, 2))))
         results = root / "results.json"
         runner = CliRunner()
-        res = runner.invoke(app, ["eval", str(est), "--gt", str(gt), "-m", "ate", "-m", "rpe",
-                                  "--out", str(results)])
+        res = runner.invoke(
+            app, ["eval", str(est), "--gt", str(gt), "-m", "ate", "-m", "rpe", "--out", str(results)]
+        )
         assert res.exit_code == 0, res.output
-        res = runner.invoke(app, ["train", "-m", "imunet", "-d", "tiny", "--epochs", "1",
-                                  "--batch-size", "4", "--set", "image_size=32",
-                                  "--set", "max_batches=2", "--no-eval", "-q",
-                                  "--out", str(root / "runs")])
+        res = runner.invoke(
+            app,
+            [
+                "train",
+                "-m",
+                "imunet",
+                "-d",
+                "tiny",
+                "--epochs",
+                "1",
+                "--batch-size",
+                "4",
+                "--set",
+                "image_size=32",
+                "--set",
+                "max_batches=2",
+                "--no-eval",
+                "-q",
+                "--out",
+                str(root / "runs"),
+            ],
+        )
         assert res.exit_code == 0, res.output
         (run,) = {p.parent for p in (root / "runs").rglob("config.json")}
         shutil.rmtree(run / "predictions", ignore_errors=True)
@@ -970,16 +1081,26 @@ def world(tmp_path_factory):
             path.chmod(0o444)
         sums = [hashlib.sha256(p.read_bytes()).hexdigest() for p in checkpoints]
         yield World(root, datasets, gt, est, results, run)
-        assert [hashlib.sha256(p.read_bytes()).hexdigest() for p in checkpoints] == sums, \
+        assert [hashlib.sha256(p.read_bytes()).hexdigest() for p in checkpoints] == sums, (
             "a case wrote into the checkpoints that every case's run folder links"
+        )
 
 
 def _invoke(bad: Bad, cwd: Path) -> tuple[int, str, str]:
     if bad.process:
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get(
-            "PYTHONPATH", "")]), "COLUMNS": "120"}
-        proc = subprocess.run([sys.executable, "-m", "vibench", *bad.args], capture_output=True,
-                              text=True, timeout=120, env=env, cwd=cwd)
+        env = {
+            **os.environ,
+            "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+            "COLUMNS": "120",
+        }
+        proc = subprocess.run(
+            [sys.executable, "-m", "vibench", *bad.args],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=env,
+            cwd=cwd,
+        )
         return proc.returncode, proc.stdout, proc.stderr
     res = CliRunner().invoke(app, bad.args, prog_name="vibench")
     stderr = res.stderr
@@ -1029,4 +1150,5 @@ def test_the_table_is_big_and_covers_every_command():
     assert len(CASES) >= 60
     for command in _command_names():
         assert any(case_name.startswith(command + "-") for case_name in CASES), (
-            f"no bad-input case for `vibench {command.replace('-', ' ')}`")
+            f"no bad-input case for `vibench {command.replace('-', ' ')}`"
+        )

@@ -86,25 +86,40 @@ def experiment(tmp_path: Path, text: str, name: str = "exp.yaml") -> Path:
 # -- experiment files
 
 
-@pytest.mark.parametrize(("text", "message"), [
-    ("methods: [posenet]\ndatasets: [synthetic]\nseed: [0]\n",
-     "exp.yaml: seed: unknown field; did you mean 'seeds'?"),
-    ("methods: [posnet]\ndatasets: [synthetic]\n",
-     "exp.yaml: methods.posnet: unknown method 'posnet'; did you mean 'posenet'?"),
-    ("methods: [posenet]\ndatasets: {synthetic: [defualt]}\n",
-     "exp.yaml: datasets.synthetic: dataset 'synthetic' has no split 'defualt' (it has: default)"),
-    ("methods: [posenet]\ndatasets: [euroq]\n", "datasets.euroq: unknown dataset 'euroq'"),
-    ("methods: [posenet]\ndatasets: [synthetic]\nseeds: [0, 0]\n", "seeds: lists a seed twice"),
-    ("methods: {posenet: {tasks: [rpr]}}\ndatasets: [synthetic]\n",
-     "methods.posenet.tasks: method 'posenet' does not support task 'rpr' (it supports: apr)"),
-    ("methods: {posenet: {set: {lr: {a: 1}}}}\ndatasets: [synthetic]\n",
-     "methods.posenet.set.lr: expected a number, text, flag or list"),
-    ("methods: [posenet]\ndatasets: [synthetic]\npreset: fast\n",
-     "preset: unknown preset 'fast' (known: paper, quick)"),
-    ("methods: [posenet]\ndatasets: [synthetic]\ncorruptions: [blurr:3]\n", "corruptions: "),
-    ("methods: [posenet\n", "exp.yaml:2: not valid YAML"),
-    ("- posenet\n", "expected a mapping of experiment fields"),
-])
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "methods: [posenet]\ndatasets: [synthetic]\nseed: [0]\n",
+            "exp.yaml: seed: unknown field; did you mean 'seeds'?",
+        ),
+        (
+            "methods: [posnet]\ndatasets: [synthetic]\n",
+            "exp.yaml: methods.posnet: unknown method 'posnet'; did you mean 'posenet'?",
+        ),
+        (
+            "methods: [posenet]\ndatasets: {synthetic: [defualt]}\n",
+            "exp.yaml: datasets.synthetic: dataset 'synthetic' has no split 'defualt' (it has: default)",
+        ),
+        ("methods: [posenet]\ndatasets: [euroq]\n", "datasets.euroq: unknown dataset 'euroq'"),
+        ("methods: [posenet]\ndatasets: [synthetic]\nseeds: [0, 0]\n", "seeds: lists a seed twice"),
+        (
+            "methods: {posenet: {tasks: [rpr]}}\ndatasets: [synthetic]\n",
+            "methods.posenet.tasks: method 'posenet' does not support task 'rpr' (it supports: apr)",
+        ),
+        (
+            "methods: {posenet: {set: {lr: {a: 1}}}}\ndatasets: [synthetic]\n",
+            "methods.posenet.set.lr: expected a number, text, flag or list",
+        ),
+        (
+            "methods: [posenet]\ndatasets: [synthetic]\npreset: fast\n",
+            "preset: unknown preset 'fast' (known: paper, quick)",
+        ),
+        ("methods: [posenet]\ndatasets: [synthetic]\ncorruptions: [blurr:3]\n", "corruptions: "),
+        ("methods: [posenet\n", "exp.yaml:2: not valid YAML"),
+        ("- posenet\n", "expected a mapping of experiment fields"),
+    ],
+)
 def test_experiment_errors_name_the_file_and_field(small, text, message):
     path = experiment(small, text)
     with pytest.raises(InputFileError) as err:
@@ -114,22 +129,30 @@ def test_experiment_errors_name_the_file_and_field(small, text, message):
     assert res.exit_code == 1 and res.stderr.count("\n") == 1 and message in res.stderr
 
 
-@pytest.mark.parametrize(("text", "pattern"), [
-    ("methods: [concat, posenet]\ndatasets: [synthetic]\ntasks: [apr]\n",
-     r"exp.yaml: methods.concat: 'concat' \(apr\) starts its imu branch from 'imunet' "
-     r"\(init_imu\), which is not a method of this experiment"),
-    ("methods: {posenet: {set: {lrr: 0.1}}}\ndatasets: [synthetic]\n",
-     r"exp.yaml: methods.posenet: apr on synthetic/default: unknown option 'lrr'; did you "
-     r"mean 'lr'\?"),
-])
+@pytest.mark.parametrize(
+    ("text", "pattern"),
+    [
+        (
+            "methods: [concat, posenet]\ndatasets: [synthetic]\ntasks: [apr]\n",
+            r"exp.yaml: methods.concat: 'concat' \(apr\) starts its imu branch from 'imunet' "
+            r"\(init_imu\), which is not a method of this experiment",
+        ),
+        (
+            "methods: {posenet: {set: {lrr: 0.1}}}\ndatasets: [synthetic]\n",
+            r"exp.yaml: methods.posenet: apr on synthetic/default: unknown option 'lrr'; did you "
+            r"mean 'lr'\?",
+        ),
+    ],
+)
 def test_planning_errors_name_the_method_field(small, text, pattern):
     with pytest.raises(InputFileError, match=pattern):
         expand(load_experiment(experiment(small, text)), small / "out")
 
 
 def test_start_from_none_trains_a_fusion_method_alone(small):
-    alone = experiment(small, "methods: {concat: {start_from: none}}\ndatasets: [synthetic]\n"
-                              "tasks: [apr]\n", "alone.yaml")
+    alone = experiment(
+        small, "methods: {concat: {start_from: none}}\ndatasets: [synthetic]\ntasks: [apr]\n", "alone.yaml"
+    )
     (run,) = expand(load_experiment(alone), small / "out")
     assert run.deps == () and run.options["init_visual"] == ""
 
@@ -144,8 +167,7 @@ def test_smoke_expands_into_runs_with_dependencies_and_configuration_folders(sma
     assert len(runs) == 14 and len(set(keys)) == 14
     by_key = {r.key: r for r in runs}
     fusion = by_key["synthetic/default/apr/concat/seed-1"]
-    assert fusion.deps == ("synthetic/default/apr/posenet/seed-1",
-                           "synthetic/default/rpr/imunet/seed-1")
+    assert fusion.deps == ("synthetic/default/apr/posenet/seed-1", "synthetic/default/rpr/imunet/seed-1")
     for dep in fusion.deps:  # every run comes after the runs it starts from
         assert keys.index(dep) < keys.index(fusion.key)
     posenet = by_key[fusion.deps[0]]
@@ -153,17 +175,23 @@ def test_smoke_expands_into_runs_with_dependencies_and_configuration_folders(sma
     assert posenet.engine["epochs"] == 1 and posenet.engine["image_size"] == 32
     # seeds of one configuration share a hash and a folder; the folder names the method and hash
     assert by_key["synthetic/default/apr/concat/seed-0"].config_hash == fusion.config_hash
-    assert posenet.path == (small / "out").resolve() / f"posenet-{posenet.config_hash}" / \
-        "synthetic" / "default" / "apr" / "posenet" / "seed-1"
+    assert (
+        posenet.path
+        == (small / "out").resolve()
+        / f"posenet-{posenet.config_hash}"
+        / "synthetic"
+        / "default"
+        / "apr"
+        / "posenet"
+        / "seed-1"
+    )
     # the same file plans the same hashes; a changed setting makes a new configuration, and
     # the fusion runs that start from it change too
     again = {r.key: r.config_hash for r in expand(exp, small / "out")}
     assert again == {r.key: r.config_hash for r in runs}
-    changed = SMOKE.read_text().replace("posenet:\n    set: {epochs: 1,",
-                                        "posenet:\n    set: {epochs: 2,")
+    changed = SMOKE.read_text().replace("posenet:\n    set: {epochs: 1,", "posenet:\n    set: {epochs: 2,")
     assert changed != SMOKE.read_text()
-    other = {r.key: r.config_hash for r in expand(load_experiment(experiment(small, changed)),
-                                                  small / "out")}
+    other = {r.key: r.config_hash for r in expand(load_experiment(experiment(small, changed)), small / "out")}
     differ = {k for k in other if other[k] != again[k]}
     assert differ == {k for k in again if "/posenet/" in k or "/concat/" in k}
 
@@ -172,10 +200,12 @@ def test_only_keeps_the_runs_asked_for_and_their_baselines(small):
     only = parse_only(["method=concat,mean-pose", "seed=0"])
     assert only == {"method": {"concat", "mean-pose"}, "seed": {"0"}}
     runs = expand(load_experiment(SMOKE), small / "out", only=only)
-    assert [r.key for r in runs] == ["synthetic/default/apr/mean-pose/seed-0",
-                                     "synthetic/default/apr/posenet/seed-0",
-                                     "synthetic/default/rpr/imunet/seed-0",
-                                     "synthetic/default/apr/concat/seed-0"]
+    assert [r.key for r in runs] == [
+        "synthetic/default/apr/mean-pose/seed-0",
+        "synthetic/default/apr/posenet/seed-0",
+        "synthetic/default/rpr/imunet/seed-0",
+        "synthetic/default/apr/concat/seed-0",
+    ]
     with pytest.raises(VibenchError, match="unknown `only` field 'methd'"):
         parse_only(["methd=concat"])
     with pytest.raises(VibenchError, match="`only` matches no run"):
@@ -212,8 +242,10 @@ def test_bench_runs_isolates_a_failure_retries_it_and_reuses_finished_runs(small
     assert "1 run(s) failed, 1 skipped" in res.stderr
     assert "failed: imunet rpr synthetic/default seed 0:" in res.stderr
     assert str(imunet.path / "bench.log") in res.stderr
-    assert "skipped: concat apr synthetic/default seed 0: its baseline " \
-           "synthetic/default/rpr/imunet/seed-0 failed" in res.stderr
+    assert (
+        "skipped: concat apr synthetic/default seed 0: its baseline "
+        "synthetic/default/rpr/imunet/seed-0 failed" in res.stderr
+    )
     info = json.loads((imunet.path / state.FAILED).read_text())
     assert info["exit"] == 1 and "last.pt" in info["reason"] and info["tail"]
     for key in ("synthetic/default/apr/mean-pose/seed-0", "synthetic/default/apr/posenet/seed-0"):
@@ -258,8 +290,9 @@ def test_bench_runs_isolates_a_failure_retries_it_and_reuses_finished_runs(small
     changed = experiment(small, GRID.format(extra=", lr: 0.002"), "changed.yaml")
     plan = bench(str(changed), "--out", str(out), "--dry-run")
     assert "4 runs (2 done, 2 queued)" in plan.stdout
-    table = CliRunner().invoke(app, ["table", str(out), "--metric", "med", "--stat", "median",
-                                     "--baseline", "mean-pose"])
+    table = CliRunner().invoke(
+        app, ["table", str(out), "--metric", "med", "--stat", "median", "--baseline", "mean-pose"]
+    )
     assert table.exit_code == 0, table.output
     for method in ("mean-pose", "posenet", "concat", "posenet (blur:1)"):
         assert f"| {method} |" in table.stdout
@@ -288,15 +321,16 @@ def test_smoke_on_a_local_ray_gives_the_local_executors_results(small):
     results = {}
     for executor in ("local", "ray"):
         out = small / executor
-        res = bench(str(SMOKE), "--out", str(out), "--executor", executor, "--jobs", "2",
-                    "--plain", *only)
+        res = bench(str(SMOKE), "--out", str(out), "--executor", executor, "--jobs", "2", "--plain", *only)
         assert res.exit_code == 0, res.output
         assert "6 runs: 6 run now" in res.stderr and f"({executor}, 2 at once" in res.stderr
         results[executor] = {
             str(p.relative_to(out)): [
                 {k: r[k] for k in ("sequence", "metric", "quantity", "rmse", "median", "mean")}
-                for r in json.loads(p.read_text())["records"]]
-            for p in sorted(out.rglob("results.json"))}
+                for r in json.loads(p.read_text())["records"]
+            ]
+            for p in sorted(out.rglob("results.json"))
+        }
     assert len(results["local"]) == 6
     assert results["ray"] == results["local"]
 
@@ -312,8 +346,10 @@ def test_cheap_runs_first_after_their_dependencies(small):
     for run in runs:  # the cheapest fusion run still waits for its baselines
         for dep in run.deps:
             assert order.index(dep) < order.index(run.key)
-    assert order.index("synthetic/default/apr/concat/seed-0") == \
-        order.index("synthetic/default/apr/posenet/seed-0") + 1
+    assert (
+        order.index("synthetic/default/apr/concat/seed-0")
+        == order.index("synthetic/default/apr/posenet/seed-0") + 1
+    )
 
 
 def test_progress_counts_eta_and_the_running_runs_epoch(tmp_path):
@@ -323,12 +359,28 @@ def test_progress_counts_eta_and_the_running_runs_epoch(tmp_path):
 
     from vibench.bench.progress import BenchProgress
 
-    runs = [{"key": f"k{i}", "method": "posenet", "task": "apr", "dataset": "d", "split": "s",
-             "seed": i, "path": str(tmp_path / f"r{i}"), "epochs": 4, "estimate_s": 100.0}
-            for i in range(4)]
+    runs = [
+        {
+            "key": f"k{i}",
+            "method": "posenet",
+            "task": "apr",
+            "dataset": "d",
+            "split": "s",
+            "seed": i,
+            "path": str(tmp_path / f"r{i}"),
+            "epochs": 4,
+            "estimate_s": 100.0,
+        }
+        for i in range(4)
+    ]
     stream = io.StringIO()
-    prog = BenchProgress(runs, {"k0": "done", "k1": "queued", "k2": "queued", "k3": "queued"},
-                         slots=2, stream=stream, live=False)
+    prog = BenchProgress(
+        runs,
+        {"k0": "done", "k1": "queued", "k2": "queued", "k3": "queued"},
+        slots=2,
+        stream=stream,
+        live=False,
+    )
     assert prog.eta() == pytest.approx(150.0)  # 3 runs of 100 s over 2 slots
     prog.start()
     prog.began("k1")
@@ -357,8 +409,9 @@ def _planned(small: Path) -> dict[str, Any]:
     from vibench.data.loaders import open_dataset
 
     open_dataset("synthetic").prepare()
-    return {f"{r.task}/{r.method}": r for r in expand(load_experiment(SMOKE), small / "out",
-                                                      only={"seed": {"0"}})}
+    return {
+        f"{r.task}/{r.method}": r for r in expand(load_experiment(SMOKE), small / "out", only={"seed": {"0"}})
+    }
 
 
 def test_cold_estimate_of_a_tiny_known_config():
@@ -367,12 +420,30 @@ def test_cold_estimate_of_a_tiny_known_config():
     from vibench.bench import estimate as est
     from vibench.bench.plan import Run
 
-    run = Run(method="concat", task="apr", dataset="d", split="s", seed=0, preset="quick", sets=(),
-              corruptions=("blur:1",), device="cpu", config_hash="h", out=Path("o"), path=Path("p"),
-              engine={"epochs": 2, "image_size": 32, "samples_per_epoch": 32, "batch_size": 16,
-                      "max_batches": 0, "val_fraction": 0.1},
-              options={"freeze_visual": True, "init_visual": "posenet-run"},
-              samples={"kind": "fusion", "options": {"steps": 2, "imu_per_frame": True}})
+    run = Run(
+        method="concat",
+        task="apr",
+        dataset="d",
+        split="s",
+        seed=0,
+        preset="quick",
+        sets=(),
+        corruptions=("blur:1",),
+        device="cpu",
+        config_hash="h",
+        out=Path("o"),
+        path=Path("p"),
+        engine={
+            "epochs": 2,
+            "image_size": 32,
+            "samples_per_epoch": 32,
+            "batch_size": 16,
+            "max_batches": 0,
+            "val_fraction": 0.1,
+        },
+        options={"freeze_visual": True, "init_visual": "posenet-run"},
+        samples={"kind": "fusion", "options": {"steps": 2, "imu_per_frame": True}},
+    )
     frames = est.Frames(train=100, val=10, test=50)
     # per tuple of 2 frames at 32x32 (a quarter of 64x64's pixels), one thread: the frozen
     # GoogLeNet forward 2 x 5.6 ms / 4 = 2.8 ms, the IMU encoder 2 x 2.7 ms forward, 2 / 92.9 s
@@ -448,19 +519,32 @@ def _finished(run: Any, epochs: list[float], wall: float, threads: int) -> None:
     import os
 
     run.path.mkdir(parents=True)
-    (run.path / "config.json").write_text(json.dumps({
-        "method": run.method, "task": run.task, "dataset": run.dataset, "split": run.split,
-        "seed": run.seed, "engine": run.engine, "options": run.options, "samples": run.samples}))
-    (run.path / "metrics.csv").write_text("epoch,seconds\n0,3.0\n" + "".join(
-        f"{i + 1},{s}\n" for i, s in enumerate(epochs)))
+    (run.path / "config.json").write_text(
+        json.dumps(
+            {
+                "method": run.method,
+                "task": run.task,
+                "dataset": run.dataset,
+                "split": run.split,
+                "seed": run.seed,
+                "engine": run.engine,
+                "options": run.options,
+                "samples": run.samples,
+            }
+        )
+    )
+    (run.path / "metrics.csv").write_text(
+        "epoch,seconds\n0,3.0\n" + "".join(f"{i + 1},{s}\n" for i, s in enumerate(epochs))
+    )
     (run.path / state.JOB).write_text(json.dumps({"threads": threads}))
     (run.path / "results.json").write_text("{}")
     log = run.path / state.LOG
-    log.write_text(f"--- 2026-12-15 10:00:00 python -m vibench.bench.child job\n"
-                   f"{run.method}: training in {run.path} with {threads} thread(s)\n"
-                   f"{run.method}: done in {wall - 1.5:.1f} s\n")
-    began = __import__("time").mktime(__import__("time").strptime("2026-12-15 10:00:00",
-                                                                  "%Y-%m-%d %H:%M:%S"))
+    log.write_text(
+        f"--- 2026-12-15 10:00:00 python -m vibench.bench.child job\n"
+        f"{run.method}: training in {run.path} with {threads} thread(s)\n"
+        f"{run.method}: done in {wall - 1.5:.1f} s\n"
+    )
+    began = __import__("time").mktime(__import__("time").strptime("2026-12-15 10:00:00", "%Y-%m-%d %H:%M:%S"))
     os.utime(log, (began + wall, began + wall))
 
 
@@ -487,13 +571,14 @@ def test_finished_runs_of_the_same_shape_replace_the_cold_model(small):
     est.estimate([fusion], small / "out", threads=2)
     assert fusion.estimate_s == pytest.approx(100.0 / est.thread_speedup(2))
     # a changed tuple length is another shape: the cold model again
-    steps = replace(fusion, samples={**fusion.samples, "options": {**fusion.samples["options"],
-                                                                   "steps": 5}})
+    steps = replace(fusion, samples={**fusion.samples, "options": {**fusion.samples["options"], "steps": 5}})
     est.estimate([steps], small / "out", threads=1)
     assert steps.estimate_s == pytest.approx(est.Estimator(threads=1).seconds(steps))
     assert steps.estimate_s > cold
     # a resumed run's log says nothing about its whole wall time
     log = other.path / state.LOG
-    log.write_text(log.read_text() + "--- 2026-12-15 11:00:00 python -m vibench.bench.child job\n"
-                   "concat: resuming in x\nconcat: done in 5.0 s\n")
+    log.write_text(
+        log.read_text() + "--- 2026-12-15 11:00:00 python -m vibench.bench.child job\n"
+        "concat: resuming in x\nconcat: done in 5.0 s\n"
+    )
     assert est.wall_seconds(other.path) is None

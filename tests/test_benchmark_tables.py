@@ -11,8 +11,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _reproduce_paper():
-    spec = importlib.util.spec_from_file_location("reproduce_paper",
-                                                  ROOT / "benchmarks" / "reproduce_paper.py")
+    spec = importlib.util.spec_from_file_location(
+        "reproduce_paper", ROOT / "benchmarks" / "reproduce_paper.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -25,9 +26,11 @@ def test_the_readme_tables_are_generated_from_the_committed_records() -> None:
     assert readme.count(rp.BEGIN) == 1 and readme.count(rp.END) == 1
     generated = rp.readme_tables(rp.RECORDS)
     start = readme.index(rp.BEGIN)
-    shown = readme[start:readme.index(rp.END) + len(rp.END) + 1]
-    assert shown == generated, ("benchmarks/README.md's reproduction tables differ from the "
-                                "records; run python benchmarks/reproduce_paper.py --readme")
+    shown = readme[start : readme.index(rp.END) + len(rp.END) + 1]
+    assert shown == generated, (
+        "benchmarks/README.md's reproduction tables differ from the "
+        "records; run python benchmarks/reproduce_paper.py --readme"
+    )
 
 
 def test_a_hand_edited_number_is_caught(tmp_path: Path) -> None:

@@ -13,15 +13,22 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from conftest import TINY_SETS  # noqa: E402
-
 from vibench.engine.session import RunRequest  # noqa: E402
 from vibench.engine.train import train  # noqa: E402
 from vibench.errors import VibenchError  # noqa: E402
 
 
 def run(tiny, task, *sets, out="runs"):
-    req = RunRequest(method="bnn", dataset="tiny", task=task, epochs=1, batch_size=4,
-                     sets=[*TINY_SETS, "max_batches=6", *sets], out=tiny / out, quiet=True)
+    req = RunRequest(
+        method="bnn",
+        dataset="tiny",
+        task=task,
+        epochs=1,
+        batch_size=4,
+        sets=[*TINY_SETS, "max_batches=6", *sets],
+        out=tiny / out,
+        quiet=True,
+    )
     return train(req).run_dir
 
 
@@ -39,8 +46,9 @@ def _model_and_batch(d):
     session, cfg = session_from_run(d)
     stats = samples.NormStats.from_dict(cfg["stats"])
     spec = session.sample_spec
-    ds = samples.sequence_datasets(spec.kind, session.sequences("test"), stats=stats,
-                                   image=session.image_options(), **spec.options)[0]
+    ds = samples.sequence_datasets(
+        spec.kind, session.sequences("test"), stats=stats, image=session.image_options(), **spec.options
+    )[0]
     model = session.method.build(session.model_context(stats, image_channels(ds)))
     ckpt.load_model_state(model, ckpt.load(session.run.checkpoint("best")), d)
     model.eval()
@@ -192,14 +200,18 @@ def test_calibration_off_keeps_the_scale_at_one(tiny):
     assert float(state["net.var_head.temper"]) == 1.0
 
 
-@pytest.mark.parametrize("sets, message", [({"mc_samples": 1}, "mc_samples=1"),
-                                           ({"mc_samples": -2}, "mc_samples=-2"),
-                                           ({"var_lr_mult": 0.0}, "var_lr_mult=0.0"),
-                                           ({"var_fit_samples": 1}, "var_fit_samples"),
-                                           ({"var_fit_l2": -1.0}, "var_fit_l2"),
-                                           ({"var_fit_corrupt_weight": -0.5},
-                                            "var_fit_corrupt_weight=-0.5"),
-                                           ({"var_fit_corrupt": "rain"}, "rain")])
+@pytest.mark.parametrize(
+    "sets, message",
+    [
+        ({"mc_samples": 1}, "mc_samples=1"),
+        ({"mc_samples": -2}, "mc_samples=-2"),
+        ({"var_lr_mult": 0.0}, "var_lr_mult=0.0"),
+        ({"var_fit_samples": 1}, "var_fit_samples"),
+        ({"var_fit_l2": -1.0}, "var_fit_l2"),
+        ({"var_fit_corrupt_weight": -0.5}, "var_fit_corrupt_weight=-0.5"),
+        ({"var_fit_corrupt": "rain"}, "rain"),
+    ],
+)
 def test_bad_uncertainty_options_are_refused(sets, message):
     from vibench.methods.bnn import BNN
 
@@ -261,8 +273,7 @@ def test_the_head_is_fitted_after_every_epoch_and_changes_only_the_variance(tiny
     assert float(rows[-1]["var_fit_steps"]) > 1
     assert "var_fit_nll" not in next(csv.DictReader(open(plain / "metrics.csv")))
     # the fit reads detached features: the poses are the same, the variances are not
-    assert (fitted / "predictions" / "s2.tum").read_text() == (
-        plain / "predictions" / "s2.tum").read_text()
+    assert (fitted / "predictions" / "s2.tum").read_text() == (plain / "predictions" / "s2.tum").read_text()
     a = variances(fitted / "predictions" / "s2.variance.txt")
     b = variances(plain / "predictions" / "s2.variance.txt")
     assert np.array_equal(a[:, 0], b[:, 0]) and not np.allclose(a[:, 1:], b[:, 1:])
@@ -283,8 +294,7 @@ def test_without_attenuation_the_mean_trains_on_the_fusion_loss_and_the_variance
     head = VarianceHead(4, 3)
     model = SimpleNamespace(training=True, net=SimpleNamespace(var_head=head))
     t_ns = torch.tensor([[0, 50, 100]] * 5)
-    batch = {"dp": torch.zeros(5, 2, 3), "dq": torch.tensor([0.0, 0, 0, 1]).expand(5, 2, 4),
-             "t_ns": t_ns}
+    batch = {"dp": torch.zeros(5, 2, 3), "dq": torch.tensor([0.0, 0, 0, 1]).expand(5, 2, 4), "t_ns": t_ns}
     grads = []
     for level in (0.0, 3.0):
         dp = torch.full((5, 2, 3), 2.0, requires_grad=True)
@@ -336,7 +346,8 @@ def test_the_head_fitted_on_corrupted_copies_too(tiny):
     a = variances(clean / "predictions" / "s2.variance.txt")
     b = variances(noisy / "predictions" / "s2.variance.txt")
     assert (clean / "predictions" / "s2.tum").read_text() == (
-        noisy / "predictions" / "s2.tum").read_text()  # the poses do not learn from them
+        noisy / "predictions" / "s2.tum"
+    ).read_text()  # the poses do not learn from them
     assert not np.allclose(a[:, 1:], b[:, 1:])
     # a weight of 0 leaves the corrupted copies out of the fit
     assert np.allclose(variances(unweighted / "predictions" / "s2.variance.txt"), a, rtol=1e-5)
@@ -361,12 +372,12 @@ def test_fit_weights_count_each_sample_by_its_weight():
 
     alone = fitted(x, sq)
     # the same samples with other samples of weight 0 beside them: the same fit
-    zero = fitted(torch.cat([x, x]), torch.cat([sq, noise]),
-                  torch.cat([torch.ones(600), torch.zeros(600)]))
+    zero = fitted(torch.cat([x, x]), torch.cat([sq, noise]), torch.cat([torch.ones(600), torch.zeros(600)]))
     assert torch.allclose(zero.fc.weight, alone.fc.weight, atol=1e-4)
     # weighted in, the opposite trend pulls the slope down; duplicating a sample = weight 2
-    mixed = fitted(torch.cat([x, x]), torch.cat([sq, noise]),
-                   torch.cat([torch.ones(600), torch.full((600,), 0.25)]))
+    mixed = fitted(
+        torch.cat([x, x]), torch.cat([sq, noise]), torch.cat([torch.ones(600), torch.full((600,), 0.25)])
+    )
     assert 0 < mixed.fc.weight[0, 0] < alone.fc.weight[0, 0] - 0.1
     twice = fitted(torch.cat([x, x[:300]]), torch.cat([sq, sq[:300]]))
     weighted = fitted(x, sq, torch.cat([torch.full((300,), 2.0), torch.ones(300)]))

@@ -15,8 +15,8 @@ import pytest
 from typer.testing import CliRunner
 
 from conftest import perturb, shared, smooth_trajectory, write
-from vibench.trajectory import Trajectory
 from vibench.cli import app
+from vibench.trajectory import Trajectory
 
 runner = CliRunner()
 
@@ -31,15 +31,34 @@ def test_eval_json_records(pair_files):
     assert res.exit_code == 0, res.output
     recs = json.loads(res.stdout)
     assert [(r["metric"], r["quantity"], r["unit"]) for r in recs] == [
-        ("ate", "translation", "m"), ("are", "rotation", "deg")]
-    for key in ("estimate", "reference", "metric", "quantity", "unit", "align", "scale", "pairs",
-                "max_diff", "rmse", "mean", "median", "std", "min", "max"):
+        ("ate", "translation", "m"),
+        ("are", "rotation", "deg"),
+    ]
+    for key in (
+        "estimate",
+        "reference",
+        "metric",
+        "quantity",
+        "unit",
+        "align",
+        "scale",
+        "pairs",
+        "max_diff",
+        "rmse",
+        "mean",
+        "median",
+        "std",
+        "min",
+        "max",
+    ):
         assert key in recs[0]
     assert recs[0]["align"] == "se3" and recs[0]["max_diff"] == 0.01 and recs[0]["pairs"] == 400
 
 
-@pytest.mark.parametrize("fmt,marker", [("markdown", "| label |"), ("latex", "\\toprule"),
-                                        ("csv", "estimate,reference"), ("table", "rmse")])
+@pytest.mark.parametrize(
+    "fmt,marker",
+    [("markdown", "| label |"), ("latex", "\\toprule"), ("csv", "estimate,reference"), ("table", "rmse")],
+)
 def test_eval_formats(pair_files, fmt, marker):
     ref, est = pair_files
     res = run("eval", est, "--gt", ref, "--format", fmt)
@@ -49,10 +68,12 @@ def test_eval_formats(pair_files, fmt, marker):
 
 def test_eval_out_file_format_from_suffix(pair_files, tmp_path):
     ref, est = pair_files
-    for name, check in (("r.json", lambda t: json.loads(t)[0]["metric"] == "ate"),
-                        ("r.csv", lambda t: t.startswith("estimate,")),
-                        ("r.tex", lambda t: "\\bottomrule" in t),
-                        ("r.md", lambda t: t.startswith("| label"))):
+    for name, check in (
+        ("r.json", lambda t: json.loads(t)[0]["metric"] == "ate"),
+        ("r.csv", lambda t: t.startswith("estimate,")),
+        ("r.tex", lambda t: "\\bottomrule" in t),
+        ("r.md", lambda t: t.startswith("| label")),
+    ):
         res = run("eval", est, "--gt", ref, "--out", tmp_path / name, "--quiet")
         assert res.exit_code == 0, res.output
         assert check((tmp_path / name).read_text())
@@ -82,8 +103,16 @@ def test_gt_folder_in_euroc_layout(tmp_path):
     gt_dir = tmp_path / "euroc" / "V102" / "mav0" / "state_groundtruth_estimate0"
     gt_dir.mkdir(parents=True)
     shutil.copy(src, gt_dir / "data.csv")
-    res = run("eval", shared("euroc/V1_02_medium/V102.txt"), "--gt", tmp_path / "euroc",
-              "--duplicates", "first", "--format", "json")
+    res = run(
+        "eval",
+        shared("euroc/V1_02_medium/V102.txt"),
+        "--gt",
+        tmp_path / "euroc",
+        "--duplicates",
+        "first",
+        "--format",
+        "json",
+    )
     assert res.exit_code == 0, res.output
     (rec,) = json.loads(res.stdout)
     assert rec["pairs"] == 794 and rec["reference"].endswith("data.csv")
@@ -99,8 +128,13 @@ def test_save_results_zips_are_read_by_evo_res(pair_files, tmp_path):
     assert [z.name for z in zips] == ["est__est__ate-translation.zip", "est__est__rpe-translation.zip"]
     with zipfile.ZipFile(zips[0]) as zf:
         names = set(zf.namelist())
-        assert {"info.json", "stats.json", "error_array.npy", "timestamps.npy",
-                "alignment_transformation_sim3.npy"} <= names
+        assert {
+            "info.json",
+            "stats.json",
+            "error_array.npy",
+            "timestamps.npy",
+            "alignment_transformation_sim3.npy",
+        } <= names
     from evo.tools import file_interface
 
     loaded = file_interface.load_res_file(str(zips[0]))
@@ -111,17 +145,20 @@ def test_save_results_zips_are_read_by_evo_res(pair_files, tmp_path):
     if evo_res is None:
         pytest.skip("evo_res not on PATH")
     table = tmp_path / "table.csv"
-    proc = subprocess.run([evo_res, str(zips[0]), "--save_table", str(table), "--no_warnings"],
-                          capture_output=True, text=True, timeout=120,
-                          env={**os.environ, "MPLBACKEND": "Agg"})
+    proc = subprocess.run(
+        [evo_res, str(zips[0]), "--save_table", str(table), "--no_warnings"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+    )
     assert proc.returncode == 0, proc.stderr
     assert f"{rec['rmse']:.6f}"[:6] in table.read_text()
 
 
 def test_posyaw_and_align_frames_from_cli(pair_files):
     ref, est = pair_files
-    res = run("eval", est, "--gt", ref, "--align", "posyaw", "--align-frames", "50", "--format",
-              "json")
+    res = run("eval", est, "--gt", ref, "--align", "posyaw", "--align-frames", "50", "--format", "json")
     assert res.exit_code == 0, res.output
     rec = json.loads(res.stdout)[0]
     assert rec["align"] == "posyaw" and rec["align_frames"] == 50
@@ -164,8 +201,7 @@ def test_bad_inputs_give_one_line_and_no_output_file(pair_files, tmp_path):
     msg = _bad("eval", est, "--gt", ref, "--align-frames", "2", "--out", out)
     assert "--align-frames 2: se3 alignment needs at least 3 pose pairs" in msg
     # a batch where the second file is bad writes nothing at all
-    assert "bad.txt" in _bad("eval", est, bad, "--gt", ref, "--out", out,
-                             "--save-results", tmp_path / "zips")
+    assert "bad.txt" in _bad("eval", est, bad, "--gt", ref, "--out", out, "--save-results", tmp_path / "zips")
     assert not out.exists() and not (tmp_path / "zips").exists()
     assert not list(tmp_path.glob(".r.json*"))
 
@@ -204,15 +240,20 @@ def test_version_and_listings():
         res = run(cmd)
         assert res.exit_code == 0, res.output
     assert "ate" in run("metrics").stdout
-    rows = {line.split("│")[1].strip(): line for line in run("methods").stdout.splitlines()
-            if line.count("│") > 3}
+    rows = {
+        line.split("│")[1].strip(): line for line in run("methods").stdout.splitlines() if line.count("│") > 3
+    }
     assert "apr*, rpr" in rows["mmtm"] and "apr*" not in rows["posenet"]  # the default task starred
 
 
 def test_python_dash_m_entry_point(pair_files):
     ref, est = pair_files
-    proc = subprocess.run([sys.executable, "-m", "vibench", "eval", str(est), "--gt", str(ref),
-                           "--format", "json"], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "vibench", "eval", str(est), "--gt", str(ref), "--format", "json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)[0]["pairs"] == 400
 
@@ -233,15 +274,26 @@ def test_readme_v102_example_runs_as_written_with_evos_number(tmp_path, monkeypa
     (tmp_path / "V102.txt").symlink_to(shared("euroc/V1_02_medium/V102.txt"))
     _euroc_gt_tree(tmp_path)
     monkeypatch.chdir(tmp_path)
-    res = run("eval", "V102.txt", "--gt", "V1_02_medium/mav0/state_groundtruth_estimate0/data.csv",
-              "-m", "ate", "-m", "are", "--format", "json")
+    res = run(
+        "eval",
+        "V102.txt",
+        "--gt",
+        "V1_02_medium/mav0/state_groundtruth_estimate0/data.csv",
+        "-m",
+        "ate",
+        "-m",
+        "are",
+        "--format",
+        "json",
+    )
     assert res.exit_code == 0, res.output
     ate, are = json.loads(res.stdout)
     assert ate["pairs"] == are["pairs"] == 798
     assert ate["rmse"] == pytest.approx(0.0917271152, abs=5e-11)
     assert res.stderr.splitlines() == [
         "vibench: warning: V102.txt: 4 pose(s) repeat the previous pose's timestamp; kept every "
-        "pose, as evo does (--duplicates first keeps the first of each, --duplicates error refuses)"]
+        "pose, as evo does (--duplicates first keeps the first of each, --duplicates error refuses)"
+    ]
 
 
 @pytest.mark.parametrize("how", ["header", "stem"])
@@ -278,8 +330,19 @@ def _run_folder(root, method, seed, seqs, refs):
     (run_dir / "checkpoints" / "best.pt").write_bytes(b"\x80\x02not a trajectory")
     for k, seq in enumerate(seqs):
         est = perturb(refs[seq], seed=seed * 10 + k, transform=False)
-        write(pred, f"{seq}.tum", est, {"dataset": "tiny", "sequence": seq, "method": method,
-                                        "task": "apr", "kind": "absolute", "seed": seed})
+        write(
+            pred,
+            f"{seq}.tum",
+            est,
+            {
+                "dataset": "tiny",
+                "sequence": seq,
+                "method": method,
+                "task": "apr",
+                "kind": "absolute",
+                "seed": seed,
+            },
+        )
         (pred / f"{seq}.relative.txt").write_text("# relative\n1 2 0 0 0 0 0 0 1\n")
         (pred / f"{seq}.variance.txt").write_text("# t_ns var_x var_y var_z\n1 0.1 0.1 0.1\n")
         np.savez(pred / f"{seq}.gates.npz", t_ns=np.arange(3))
@@ -297,13 +360,19 @@ def test_eval_of_a_run_folder_and_a_runs_tree_scores_predictions_only(tmp_path):
     res = run("eval", one, "--gt", gt, "--format", "json")
     assert res.exit_code == 0, res.output
     recs = json.loads(res.stdout)
-    assert [(r["method"], r["sequence"], r["seed"]) for r in recs] == [("posenet", "s1", 0),
-                                                                       ("posenet", "s2", 0)]
+    assert [(r["method"], r["sequence"], r["seed"]) for r in recs] == [
+        ("posenet", "s1", 0),
+        ("posenet", "s2", 0),
+    ]
     res = run("eval", runs, "--gt", gt, "--format", "json")
     assert res.exit_code == 0, res.output
     recs = json.loads(res.stdout)
     assert sorted((r["method"], r["sequence"]) for r in recs) == [
-        ("mapnet", "s1"), ("mapnet", "s2"), ("posenet", "s1"), ("posenet", "s2")]
+        ("mapnet", "s1"),
+        ("mapnet", "s2"),
+        ("posenet", "s1"),
+        ("posenet", "s2"),
+    ]
     assert all(r["estimate"].endswith(".tum") and "/predictions/" in r["estimate"] for r in recs)
     assert all(0.0 < r["rmse"] < 0.2 for r in recs)
 
@@ -331,8 +400,9 @@ def test_degenerate_alignment_is_a_nan_record_and_the_batch_goes_on(tmp_path):
     write(pred, "a.tum", perturb(static, transform=False), {"sequence": "still"})
     write(pred, "b.tum", perturb(moving, transform=False), {"sequence": "moving"})
     out = tmp_path / "r.json"
-    res = run("eval", pred, "--gt", gt, "-m", "ate", "-m", "are", "-m", "med", "--out", out,
-              "--format", "json")
+    res = run(
+        "eval", pred, "--gt", gt, "-m", "ate", "-m", "are", "-m", "med", "--out", out, "--format", "json"
+    )
     assert res.exit_code == 0, res.output
     recs = {(r["sequence"], r["metric"]): r for r in json.loads(res.stdout)}
     assert recs["still", "ate"]["rmse"] is None and recs["still", "are"]["rmse"] is None  # NaN
@@ -356,8 +426,8 @@ def test_one_degenerate_file_asked_for_is_one_file_failed(tmp_path):
     res = run("eval", short, "--gt", gt)
     assert res.exit_code == 1 and res.stdout == ""
     assert res.stderr.strip().splitlines() == [
-        f"error: {short}: se3 alignment needs at least 3 matched pose pairs, got 2 between "
-        f"{short} and {gt}"]
+        f"error: {short}: se3 alignment needs at least 3 matched pose pairs, got 2 between {short} and {gt}"
+    ]
     res = run("eval", tmp_path / "pred", "--gt", gt, "--format", "json")
     assert res.exit_code == 0, res.output
     recs = {Path(r["estimate"]).name: r for r in json.loads(res.stdout)}
@@ -383,12 +453,15 @@ def test_settings_are_checked_in_the_library_too():
 def test_out_says_where_it_wrote_and_short_options(pair_files, tmp_path):
     ref, est = pair_files
     out, zips = tmp_path / "sub" / "r.json", tmp_path / "zips"
-    res = run("eval", est, "--gt", ref, "-m", "ate", "-m", "are", "-o", out,
-              "--save-results", zips, "--quiet")
+    res = run(
+        "eval", est, "--gt", ref, "-m", "ate", "-m", "are", "-o", out, "--save-results", zips, "--quiet"
+    )
     assert res.exit_code == 0, res.output
     assert len(json.loads(out.read_text())) == 2
-    assert res.stderr.splitlines() == [f"vibench: wrote 2 evo result zip(s) to {zips}",
-                                       f"vibench: wrote 2 record(s) to {out}"]
+    assert res.stderr.splitlines() == [
+        f"vibench: wrote 2 evo result zip(s) to {zips}",
+        f"vibench: wrote 2 record(s) to {out}",
+    ]
 
 
 def test_bad_options_and_output_paths_are_one_line_errors(pair_files, tmp_path):
@@ -428,8 +501,12 @@ def _two_methods_two_sequences(tmp_path):
         for j, method in enumerate(["posenet", "mmtm"]):
             est = perturb(ref.subset(slice(0, None, 10)), seed=10 * k + j, pos_noise=0.02 * (j + 1))
             # vibench names every prediction <sequence>.tum: only the header tells them apart
-            write(pred / method / "seed-0" / "predictions", f"{seq}.tum", est,
-                  {"sequence": seq, "method": method, "seed": 0, "kind": "absolute"})
+            write(
+                pred / method / "seed-0" / "predictions",
+                f"{seq}.tum",
+                est,
+                {"sequence": seq, "method": method, "seed": 0, "kind": "absolute"},
+            )
     return gt, pred
 
 
@@ -443,8 +520,10 @@ def test_result_zips_carry_unique_readable_estimate_names(tmp_path):
         with zipfile.ZipFile(z) as zf:
             info = json.loads(zf.read("info.json"))
         names.setdefault(info["title"].split()[0], []).append(info["est_name"])
-    assert names == {m: ["mmtm, MH_02, seed 0", "mmtm, MH_04, seed 0", "posenet, MH_02, seed 0",
-                         "posenet, MH_04, seed 0"] for m in ("APE", "RPE")}
+    assert names == {
+        m: ["mmtm, MH_02, seed 0", "mmtm, MH_04, seed 0", "posenet, MH_02, seed 0", "posenet, MH_04, seed 0"]
+        for m in ("APE", "RPE")
+    }
 
 
 def test_evo_res_reads_the_zips_of_two_methods_over_two_sequences(tmp_path):
@@ -457,9 +536,13 @@ def test_evo_res_reads_the_zips_of_two_methods_over_two_sequences(tmp_path):
     assert res.exit_code == 0, res.output
     recs = {f"{r['method']}, {r['sequence']}, seed 0": r for r in json.loads(res.stdout)}
     table = tmp_path / "table.csv"
-    proc = subprocess.run([evo_res, *map(str, sorted(zips.glob("*.zip"))), "--save_table",
-                           str(table), "--no_warnings"], capture_output=True, text=True,
-                          timeout=300, env={**os.environ, "MPLBACKEND": "Agg"})
+    proc = subprocess.run(
+        [evo_res, *map(str, sorted(zips.glob("*.zip"))), "--save_table", str(table), "--no_warnings"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     import pandas as pd
 
@@ -472,9 +555,13 @@ def test_evo_res_reads_the_zips_of_two_methods_over_two_sequences(tmp_path):
 def _evo_traj_names(evo_traj, files, ref):
     """The names ``evo_traj tum FILES --ref REF`` gives the trajectories (its "name:" lines: the
     labels of its plot legend, evo.cli.traj.to_compact_name), estimates first."""
-    proc = subprocess.run([evo_traj, "tum", *map(str, files), "--ref", str(ref), "--no_warnings"],
-                          capture_output=True, text=True, timeout=300,
-                          env={**os.environ, "MPLBACKEND": "Agg"})
+    proc = subprocess.run(
+        [evo_traj, "tum", *map(str, files), "--ref", str(ref), "--no_warnings"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return [ln.split("\t", 1)[1] for ln in proc.stdout.splitlines() if ln.startswith("name:")]
 
@@ -488,8 +575,11 @@ def test_saved_trajectories_give_evo_traj_distinct_legends(tmp_path):
     assert res.exit_code == 0, res.output
     assert "wrote 4 estimate(s) and their ground truth for evo_traj" in res.stderr
     assert sorted(p.name for p in out.glob("*.tum")) == [
-        "mmtm-MH_02-seed0.tum", "mmtm-MH_04-seed0.tum", "posenet-MH_02-seed0.tum",
-        "posenet-MH_04-seed0.tum"]  # once per estimate, however many metrics scored it
+        "mmtm-MH_02-seed0.tum",
+        "mmtm-MH_04-seed0.tum",
+        "posenet-MH_02-seed0.tum",
+        "posenet-MH_04-seed0.tum",
+    ]  # once per estimate, however many metrics scored it
     assert sorted(p.name for p in (out / "groundtruth").iterdir()) == ["MH_02.tum", "MH_04.tum"]
     for method in ("posenet", "mmtm"):  # the same poses, exact stamps and header lines
         src = read_tum(pred / method / "seed-0" / "predictions" / "MH_04.tum")
@@ -507,17 +597,23 @@ def test_saved_trajectories_give_evo_traj_distinct_legends(tmp_path):
     originals = sorted(pred.glob("*/seed-0/predictions/MH_02.tum"))
     assert _evo_traj_names(evo_traj, originals, gt / "MH_02.txt") == ["MH_02"] * 3  # the clash
     saved = sorted(out.glob("*-MH_02-*.tum"))
-    assert _evo_traj_names(evo_traj, saved, out / "groundtruth" / "MH_02.tum") == \
-        ["mmtm-MH_02-seed0", "posenet-MH_02-seed0", "MH_02"]
+    assert _evo_traj_names(evo_traj, saved, out / "groundtruth" / "MH_02.tum") == [
+        "mmtm-MH_02-seed0",
+        "posenet-MH_02-seed0",
+        "MH_02",
+    ]
 
 
 def test_saved_trajectory_names_are_unique_and_file_safe():
     from vibench.evaluation.evo_trajectories import trajectory_stem
 
-    assert trajectory_stem({"method": "posenet (blur:3)", "sequence": "MH_01", "seed": 2,
-                            "label": "MH_01"}) == "posenet_blur_3-MH_01-seed2"
-    assert trajectory_stem({"method": "orb", "sequence": "orb", "seed": None,
-                            "label": "orb"}) == "orb"  # a file without header lines: its stem
+    assert (
+        trajectory_stem({"method": "posenet (blur:3)", "sequence": "MH_01", "seed": 2, "label": "MH_01"})
+        == "posenet_blur_3-MH_01-seed2"
+    )
+    assert (
+        trajectory_stem({"method": "orb", "sequence": "orb", "seed": None, "label": "orb"}) == "orb"
+    )  # a file without header lines: its stem
 
 
 def test_saved_trajectories_of_one_name_twice_are_numbered(tmp_path):
@@ -525,17 +621,18 @@ def test_saved_trajectories_of_one_name_twice_are_numbered(tmp_path):
     copy = tmp_path / "copy"
     shutil.copytree(pred / "posenet", copy / "posenet")  # a second tree, the same headers
     out = tmp_path / "evo"
-    res = run("eval", pred / "posenet", copy / "posenet", "--gt", gt, "--save-trajectories", out,
-              "-q")
+    res = run("eval", pred / "posenet", copy / "posenet", "--gt", gt, "--save-trajectories", out, "-q")
     assert res.exit_code == 0, res.output
     assert sorted(p.name for p in out.glob("*.tum")) == [
-        "posenet-MH_02-seed0-2.tum", "posenet-MH_02-seed0.tum", "posenet-MH_04-seed0-2.tum",
-        "posenet-MH_04-seed0.tum"]
+        "posenet-MH_02-seed0-2.tum",
+        "posenet-MH_02-seed0.tum",
+        "posenet-MH_04-seed0-2.tum",
+        "posenet-MH_04-seed0.tum",
+    ]
     blocker = tmp_path / "file"
     blocker.write_text("x")
     msg = _bad("eval", pred, "--gt", gt, "--save-trajectories", blocker)
-    assert msg == f"error: --save-trajectories {blocker}: is a file; name a folder for the " \
-                  "trajectory files"
+    assert msg == f"error: --save-trajectories {blocker}: is a file; name a folder for the trajectory files"
 
 
 @pytest.mark.parametrize("name", ["../../etc/passwd", "a/b", "..", "a\\b"])
@@ -546,5 +643,7 @@ def test_sequence_headers_cannot_name_paths_outside_the_gt_folder(tmp_path, name
     write(tmp_path, "escape.txt", ref)  # what "../escape" would reach from gt/
     est = write(tmp_path / "pred", "e.tum", perturb(ref), {"sequence": name})
     msg = _bad("eval", est, "--gt", gt)
-    assert msg == (f"error: {est}: header 'sequence: {name}' is not a plain name (no path "
-                   "separators, '.' or '..'): it names a ground-truth file")
+    assert msg == (
+        f"error: {est}: header 'sequence: {name}' is not a plain name (no path "
+        "separators, '.' or '..'): it names a ground-truth file"
+    )

@@ -18,16 +18,26 @@ from vibench.results.records import collect_records
 from vibench.results.table import pivot
 
 
-def record(method: str, sequence: str, value: float, seed: int | None = None,
-           quantity: str = "translation") -> dict[str, Any]:
-    return {"method": method, "sequence": sequence, "metric": "ate", "quantity": quantity,
-            "unit": "m", "primary_stat": "rmse", "rmse": value, "align": "se3",
-            "sync": "nearest", "max_diff": 0.01, "seed": seed}
+def record(
+    method: str, sequence: str, value: float, seed: int | None = None, quantity: str = "translation"
+) -> dict[str, Any]:
+    return {
+        "method": method,
+        "sequence": sequence,
+        "metric": "ate",
+        "quantity": quantity,
+        "unit": "m",
+        "primary_stat": "rmse",
+        "rmse": value,
+        "align": "se3",
+        "sync": "nearest",
+        "max_diff": 0.01,
+        "seed": seed,
+    }
 
 
 def seeded(method: str, values: dict[str, tuple[float, ...]]) -> list[dict[str, Any]]:
-    return [record(method, seq, v, seed=i) for seq, vals in values.items()
-            for i, v in enumerate(vals)]
+    return [record(method, seq, v, seed=i) for seq, vals in values.items() for i, v in enumerate(vals)]
 
 
 BASE = {"S1": (1.0, 1.2, 0.8), "S2": (2.0, 2.0, 2.2)}
@@ -39,8 +49,11 @@ def per_seed_logs(values: dict[str, tuple[float, ...]]) -> np.ndarray:
 
 def test_independent_runs_are_compared_by_welch_on_per_seed_means() -> None:
     same = {"S1": (1.1, 1.0, 0.9), "S2": (2.1, 1.9, 2.2)}
-    recs = seeded("base", BASE) + seeded("half", {k: tuple(v / 2 for v in vals)
-                                                  for k, vals in BASE.items()}) + seeded("same", same)
+    recs = (
+        seeded("base", BASE)
+        + seeded("half", {k: tuple(v / 2 for v in vals) for k, vals in BASE.items()})
+        + seeded("same", same)
+    )
     comp = comparison.compare(pivot(recs, average=True), "base")
     half, other = comp.results[("half", "translation")], comp.results[("same", "translation")]
     assert half.design == "welch" and (half.seeds, half.baseline_seeds) == (3, 3)
@@ -56,13 +69,19 @@ def test_independent_runs_are_compared_by_welch_on_per_seed_means() -> None:
     assert half.needed is None  # a significant row needs none
 
 
-def _run(root: Path, method: str, seed: int, values: dict[str, float],
-         init: str | None = None) -> None:
+def _run(root: Path, method: str, seed: int, values: dict[str, float], init: str | None = None) -> None:
     run = root / method / f"seed-{seed}"
     run.mkdir(parents=True)
     options = {"init_visual": f"/runs/synthetic/default/apr/{init}/seed-{seed}"} if init else {}
-    config = {"method": method, "dataset": "synthetic", "split": "default", "task": "apr",
-              "seed": seed, "engine": {"lr": 1e-4}, "options": options}
+    config = {
+        "method": method,
+        "dataset": "synthetic",
+        "split": "default",
+        "task": "apr",
+        "seed": seed,
+        "engine": {"lr": 1e-4},
+        "options": options,
+    }
     (run / "config.json").write_text(json.dumps(config))
     recs = [record(method, seq, v, seed=seed) for seq, v in values.items()]
     (run / "results.json").write_text(json.dumps({"records": recs}))
@@ -73,8 +92,7 @@ def test_a_method_that_started_from_the_baseline_pairs_with_its_seeds(tmp_path: 
     for seed, (a, b) in base.items():
         _run(tmp_path, "posenet", seed, {"S1": a, "S2": b})
         # the fusion method improves on its own start by 8-12 %: paired, the seed noise cancels
-        _run(tmp_path, "fusion", seed, {"S1": a / (1.08 + 0.01 * seed), "S2": b / 1.1},
-             init="posenet")
+        _run(tmp_path, "fusion", seed, {"S1": a / (1.08 + 0.01 * seed), "S2": b / 1.1}, init="posenet")
         _run(tmp_path, "scratch", seed, {"S1": a / 1.1, "S2": b / (1.08 + 0.01 * (3 - seed))})
     table = pivot(collect_records([tmp_path]))
     assert table.starts["fusion"] == {"posenet"} and table.starts["scratch"] == frozenset()
@@ -82,13 +100,14 @@ def test_a_method_that_started_from_the_baseline_pairs_with_its_seeds(tmp_path: 
     fusion = comp.results[("fusion", "translation")]
     scratch = comp.results[("scratch", "translation")]
     assert fusion.design == "paired" and scratch.design == "welch"
-    d = np.array([math.log((a + b) / (a / (1.08 + 0.01 * s) + b / 1.1))
-                  for s, (a, b) in base.items()])
+    d = np.array([math.log((a + b) / (a / (1.08 + 0.01 * s) + b / 1.1)) for s, (a, b) in base.items()])
     ref = sps.ttest_1samp(d, 0.0)
     assert fusion.p == pytest.approx(ref.pvalue) and fusion.gain == pytest.approx(math.exp(d.mean()))
     half = 3.1824463 * d.std(ddof=1) / 2.0  # t(0.975, 3)
-    assert (fusion.low, fusion.high) == (pytest.approx(math.exp(d.mean() - half)),
-                                         pytest.approx(math.exp(d.mean() + half)))
+    assert (fusion.low, fusion.high) == (
+        pytest.approx(math.exp(d.mean() - half)),
+        pytest.approx(math.exp(d.mean() + half)),
+    )
     assert fusion.p_exact == 0.125 and fusion.wins == 4  # 2 of the 16 sign flips are as extreme
     assert fusion.significant and not scratch.significant  # seed noise swamps the unpaired one
     text = comparison.render_comparison(comp)
@@ -101,8 +120,9 @@ def test_rows_of_a_column_are_one_family_under_holm() -> None:
     base = {s: tuple(rng.lognormal(0.0, 0.1, 5) * mu) for s, mu in (("S1", 1.0), ("S2", 2.0))}
     recs = seeded("base", base)
     for name, gain in (("a", 1.12), ("b", 1.10), ("c", 1.0), ("d", 0.97)):
-        recs += seeded(name, {s: tuple(v / gain * rng.lognormal(0.0, 0.04)
-                                       for v in vals) for s, vals in base.items()})
+        recs += seeded(
+            name, {s: tuple(v / gain * rng.lognormal(0.0, 0.04) for v in vals) for s, vals in base.items()}
+        )
     comp = comparison.compare(pivot(recs), "base", p_values=True)
     res = [comp.results[(m, "translation")] for m in comp.methods]
     assert [r.p_adjusted for r in res] == pytest.approx(stats.holm([r.p for r in res]))
@@ -134,13 +154,11 @@ def test_a_significant_gain_near_one_prints_an_interval_that_excludes_one() -> N
 
     # significant, but at 2 decimals "1.00x [1.00, 1.01]" would read as no change
     assert comparison.gain_text(gain(1.0043, 1.0012, 1.0081, 0.01), 2) == "1.004x [1.001, 1.008]"
-    assert comparison.gain_text(gain(0.9961, 0.99304, 0.99951, 0.01), 2) == \
-        "0.9961x [0.9930, 0.9995]"
+    assert comparison.gain_text(gain(0.9961, 0.99304, 0.99951, 0.01), 2) == "0.9961x [0.9930, 0.9995]"
     assert comparison.gain_text(gain(1.2, 1.1, 1.3, 0.001), 2) == "1.20x [1.10, 1.30]"
     assert comparison.gain_text(gain(1.004, 0.998, 1.01, 0.2), 2) == "1.00x [1.00, 1.01] n.s."
     # significant by the row's own test but not after Holm: n.s., with its own interval
-    adjusted = stats.Gain(1.2, 1.1, 1.3, 0.01, 0.25, "paired", 3, 3, 3, 3, 0.01, 0.01, 95.0,
-                          p_adjusted=0.06)
+    adjusted = stats.Gain(1.2, 1.1, 1.3, 0.01, 0.25, "paired", 3, 3, 3, 3, 0.01, 0.01, 95.0, p_adjusted=0.06)
     assert comparison.gain_text(adjusted, 2) == "1.20x [1.10, 1.30] n.s."
     assert comparison.gain_decimals(1.0 + 1e-12, 1.1, 2) == 8  # at most 6 more
     assert comparison.gain_decimals(float("nan"), 1.1, 3) == 3
@@ -180,18 +198,17 @@ def _invoke(app: Any, *args: str) -> Any:
     return CliRunner().invoke(app, ["table", *args])
 
 
-def grid_records(methods: int, seeds: int, sequences: int, rho: float, gain: float,
-                 seed: int) -> list[dict[str, Any]]:
+def grid_records(
+    methods: int, seeds: int, sequences: int, rho: float, gain: float, seed: int
+) -> list[dict[str, Any]]:
     """A baseline and ``methods`` independent methods, each a grid drawn as
     :func:`vibench.results.calibration.simulate` draws them."""
     recs = []
     g = calibration.simulate(methods, sequences, seeds, rho, gain=gain, seed=seed)
     for j in range(sequences):
-        recs += [record("base", f"S{j}", float(v), seed=s)
-                 for s, v in enumerate(g.baseline[0, j])]
+        recs += [record("base", f"S{j}", float(v), seed=s) for s, v in enumerate(g.baseline[0, j])]
         for m in range(methods):
-            recs += [record(f"m{m:02d}", f"S{j}", float(v), seed=s)
-                     for s, v in enumerate(g.method[m, j])]
+            recs += [record(f"m{m:02d}", f"S{j}", float(v), seed=s) for s, v in enumerate(g.method[m, j])]
     return recs
 
 
@@ -202,8 +219,7 @@ def _significant(out: Path) -> tuple[int, int]:
     return int(frame["translation/significant"].sum()), int((frame["translation/p"] < 0.05).sum())
 
 
-def test_null_grids_are_rarely_called_significant_and_real_gains_are_found(
-        cli: Any, tmp_path: Path) -> None:
+def test_null_grids_are_rarely_called_significant_and_real_gains_are_found(cli: Any, tmp_path: Path) -> None:
     # 40 methods drawn like the baseline, 3 seeds x 2 sequences, seed effect shared (rho 0.7)
     null = tmp_path / "null.json"
     null.write_text(json.dumps(grid_records(40, 3, 2, 0.7, 1.0, seed=11)))
@@ -219,8 +235,7 @@ def test_null_grids_are_rarely_called_significant_and_real_gains_are_found(
 
 
 def test_cli_baseline_p_values_min_gain_and_ci(cli: Any, tmp_path: Path) -> None:
-    recs = seeded("base", BASE) + seeded("half", {k: tuple(v / 2 for v in vals)
-                                                  for k, vals in BASE.items()})
+    recs = seeded("base", BASE) + seeded("half", {k: tuple(v / 2 for v in vals) for k, vals in BASE.items()})
     path = tmp_path / "r.json"
     path.write_text(json.dumps(recs))
     result = _invoke(cli, str(path), "--baseline", "base", "--ci", "95", "--p-values")

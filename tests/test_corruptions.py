@@ -78,7 +78,7 @@ def test_specific_effects():
     hole = apply("patch", image, 5) == 0
     assert 0.45 < hole.mean() <= 0.55 and not (image == 0).any()
     rows, cols = np.flatnonzero(hole.any(1)), np.flatnonzero(hole.any(0))
-    assert hole[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1].all()  # one rectangle
+    assert hole[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1].all()  # one rectangle
     other = apply("other_image", image, 5, key=1)
     assert any(np.array_equal(other, p) for j, p in enumerate(POOL) if j != 1)
     assert not np.array_equal(other, POOL[1])
@@ -137,17 +137,20 @@ def test_unknown_names_suggest_the_closest():
         C.Corruption("fog", 3)
 
 
-@pytest.mark.parametrize("spec,message", [
-    ("blur:7", "level must be 1-5"),
-    ("blur:0", "level must be 1-5"),
-    ("blur:1.5", r"float in \[0, 1\]"),
-    ("blur:-0.2", r"float in \[0, 1\]"),
-    ("blur:abc", "severity 'abc' is not"),
-    ("blur:", "empty severity"),
-    (":3", "missing name"),
-    ("", "expected NAME"),
-    ("blur:3+", "expected NAME"),
-])
+@pytest.mark.parametrize(
+    "spec,message",
+    [
+        ("blur:7", "level must be 1-5"),
+        ("blur:0", "level must be 1-5"),
+        ("blur:1.5", r"float in \[0, 1\]"),
+        ("blur:-0.2", r"float in \[0, 1\]"),
+        ("blur:abc", "severity 'abc' is not"),
+        ("blur:", "empty severity"),
+        (":3", "missing name"),
+        ("", "expected NAME"),
+        ("blur:3+", "expected NAME"),
+    ],
+)
 def test_bad_strings_error_clearly(spec, message):
     with pytest.raises(VibenchError, match=message) as err:
         C.parse_corruption(spec)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from conftest import shared, smooth_trajectory, write_euroc_sequence
+from conftest import shared, write_euroc_sequence
 from vibench.cli import app
 from vibench.data.config import get_dataset, load_registry
 from vibench.data.loaders import DatasetMissingError, make_loader, open_dataset
@@ -29,8 +29,12 @@ def test_shipped_splits_follow_the_paper():
     assert rpr.test == ("MH_02", "MH_04", "V1_01", "V1_03", "V2_02")
     assert reg["penncosyvio"].split("apr", "fast").train == ("af",)
     assert reg["penncosyvio"].split("rpr", "slow").test == ("bs",)
-    assert set(reg["industryvi"].splits["apr"]) == {"train1-test1", "train1-test2",
-                                                   "train2-test1", "train2-test2"}
+    assert set(reg["industryvi"].splits["apr"]) == {
+        "train1-test1",
+        "train1-test2",
+        "train2-test1",
+        "train2-test2",
+    }
     for cfg in reg.values():
         for task in cfg.splits.values():
             for split in task.values():
@@ -52,17 +56,27 @@ def _user_file(tmp_path, text):
     return path
 
 
-@pytest.mark.parametrize("body,pattern", [
-    ("datasets:\n  x: {sequences: [a]}\n", "lacks the required field 'loader'"),
-    ("datasets:\n  x: {loader: euroc, sequences: [a], splits: {apr: {d: {train: [a], test: [b]}}}}\n",
-     "unknown sequence in .*'b'"),
-    ("datasets:\n  x: {loader: euroc, sequences: [a, b], splits: {apr: {d: {train: [a], test: [a]}}}}\n",
-     "a is in test and in train"),
-    ("datasets:\n  x: {loader: euroc, sequences: [a], splits: {aprr: {d: {train: [a], test: [a]}}}}\n",
-     "did you mean 'apr'"),
-    ("datasets:\n  x: {loader: euroc, sequencs: [a]}\n", "did you mean 'sequences'"),
-    ("datasets:\n  x: [\n", r"datasets.yaml:\d+: not valid YAML"),
-])
+@pytest.mark.parametrize(
+    "body,pattern",
+    [
+        ("datasets:\n  x: {sequences: [a]}\n", "lacks the required field 'loader'"),
+        (
+            "datasets:\n  x: {loader: euroc, sequences: [a], splits: {apr: {d: {train: [a], test: [b]}}}}\n",
+            "unknown sequence in .*'b'",
+        ),
+        (
+            "datasets:\n  x: {loader: euroc, sequences: [a, b], "
+            "splits: {apr: {d: {train: [a], test: [a]}}}}\n",
+            "a is in test and in train",
+        ),
+        (
+            "datasets:\n  x: {loader: euroc, sequences: [a], splits: {aprr: {d: {train: [a], test: [a]}}}}\n",
+            "did you mean 'apr'",
+        ),
+        ("datasets:\n  x: {loader: euroc, sequencs: [a]}\n", "did you mean 'sequences'"),
+        ("datasets:\n  x: [\n", r"datasets.yaml:\d+: not valid YAML"),
+    ],
+)
 def test_schema_errors_are_clear(tmp_path, body, pattern):
     path = _user_file(tmp_path, body)
     with pytest.raises(VibenchError, match=pattern):
@@ -72,46 +86,65 @@ def test_schema_errors_are_clear(tmp_path, body, pattern):
 _E = "datasets:\n  x: {loader: euroc, sequences: [a, b], %s}\n"
 
 
-@pytest.mark.parametrize("body,message", [
-    (_E % "rates: {camera: fast}", "datasets.x.rates.camera (Hz) must be a number, got 'fast'"),
-    (_E % "rates: [20]", "datasets.x.rates must be a mapping, got a list"),
-    (_E % "rates: {camera: -20}", "datasets.x.rates.camera (Hz) must be > 0, got -20"),
-    (_E % "rates: {camera: .nan}", "datasets.x.rates.camera (Hz) must be > 0, got nan"),
-    (_E % "rates: {imu: true}", "datasets.x.rates.imu (Hz) must be a number, got true/false"),
-    (_E % "validation: 0.1", "datasets.x.validation must be a mapping, got float 0.1"),
-    (_E % "validation: {fraction: lots}", "datasets.x.validation.fraction must be a number"),
-    (_E % "validation: {fraction: 1.5}", "datasets.x.validation.fraction must be in [0, 1), got 1.5"),
-    (_E % "validation: {fractoin: 0.2}", "did you mean 'fraction'"),
-    (_E % "splits: [apr]", "datasets.x.splits must be a mapping, got a list"),
-    (_E % "splits: {apr: [a]}", "datasets.x.splits.apr must map split names to train/test lists"),
-    (_E % "splits: {apr: {d: [a]}}", "datasets.x.splits.apr.d needs 'train' and 'test' lists"),
-    (_E % "splits: {apr: {d: {train: a, test: [{b: 1}]}}}",
-     "datasets.x.splits.apr.d.test must be a list of sequence names, got a list"),
-    (_E % "splits: {apr: {d: {train: [a], test: 3.5}}}",
-     "datasets.x.splits.apr.d.test must be a list of sequence names, got float 3.5"),
-    (_E % "splits: {apr: {d: {train: [a], test: [b], val_fraction: x}}}",
-     "datasets.x.splits.apr.d.val_fraction must be a number, got 'x'"),
-    (_E % "splits: {apr: {d: {train: [a], test: [b], vall: [a]}}}", "did you mean 'val'"),
-    (_E % "options: [1, 2]", "datasets.x.options must be a mapping, got a list"),
-    (_E % "recipe: fast", "datasets.x.recipe must be a mapping, got 'fast'"),
-    (_E % "summary: {a: 1}", "datasets.x.summary must be a name (text), got a mapping"),
-    (_E % "root: [a]", "datasets.x.root must be a name (text), got a list"),
-    ("datasets:\n  x: {loader: [euroc], sequences: [a]}\n", "datasets.x.loader must be a name"),
-    ("datasets:\n  x: {loader: euroc, sequences: 3}\n",
-     "datasets.x.sequences must be a non-empty mapping name -> folder"),
-    ("datasets:\n  x: {loader: euroc, sequences: {a: [f]}}\n",
-     "datasets.x.sequences.a (its folder) must be a name (text), got a list"),
-    ("datasets:\n  x: {loader: euroc, sequences: {a: }}\n",
-     "datasets.x.sequences.a (its folder) must be a name (text), got nothing"),
-    ("datasets:\n  x: 3\n", "datasets.x must be a mapping, got int 3"),
-    ("datasets: [x]\n", "expected a top-level 'datasets:' mapping"),
-    ("- a\n- b\n", "expected a top-level 'datasets:' mapping"),
-    ("datasets:\n  x:\n    loader: euroc\n    loader: tum\n    sequences: [a]\n",
-     r"datasets.yaml:4: not valid YAML: duplicate key 'loader'"),
-    ("datasets:\n  x: {loader: euroc, sequences: [a]}\n  x: {loader: tum, sequences: [b]}\n",
-     r"datasets.yaml:3: not valid YAML: duplicate key 'x'"),
-    ("datasets:\n  x: {loader: euroc, sequences: {a: f, a: g}}\n", "duplicate key 'a'"),
-])
+@pytest.mark.parametrize(
+    "body,message",
+    [
+        (_E % "rates: {camera: fast}", "datasets.x.rates.camera (Hz) must be a number, got 'fast'"),
+        (_E % "rates: [20]", "datasets.x.rates must be a mapping, got a list"),
+        (_E % "rates: {camera: -20}", "datasets.x.rates.camera (Hz) must be > 0, got -20"),
+        (_E % "rates: {camera: .nan}", "datasets.x.rates.camera (Hz) must be > 0, got nan"),
+        (_E % "rates: {imu: true}", "datasets.x.rates.imu (Hz) must be a number, got true/false"),
+        (_E % "validation: 0.1", "datasets.x.validation must be a mapping, got float 0.1"),
+        (_E % "validation: {fraction: lots}", "datasets.x.validation.fraction must be a number"),
+        (_E % "validation: {fraction: 1.5}", "datasets.x.validation.fraction must be in [0, 1), got 1.5"),
+        (_E % "validation: {fractoin: 0.2}", "did you mean 'fraction'"),
+        (_E % "splits: [apr]", "datasets.x.splits must be a mapping, got a list"),
+        (_E % "splits: {apr: [a]}", "datasets.x.splits.apr must map split names to train/test lists"),
+        (_E % "splits: {apr: {d: [a]}}", "datasets.x.splits.apr.d needs 'train' and 'test' lists"),
+        (
+            _E % "splits: {apr: {d: {train: a, test: [{b: 1}]}}}",
+            "datasets.x.splits.apr.d.test must be a list of sequence names, got a list",
+        ),
+        (
+            _E % "splits: {apr: {d: {train: [a], test: 3.5}}}",
+            "datasets.x.splits.apr.d.test must be a list of sequence names, got float 3.5",
+        ),
+        (
+            _E % "splits: {apr: {d: {train: [a], test: [b], val_fraction: x}}}",
+            "datasets.x.splits.apr.d.val_fraction must be a number, got 'x'",
+        ),
+        (_E % "splits: {apr: {d: {train: [a], test: [b], vall: [a]}}}", "did you mean 'val'"),
+        (_E % "options: [1, 2]", "datasets.x.options must be a mapping, got a list"),
+        (_E % "recipe: fast", "datasets.x.recipe must be a mapping, got 'fast'"),
+        (_E % "summary: {a: 1}", "datasets.x.summary must be a name (text), got a mapping"),
+        (_E % "root: [a]", "datasets.x.root must be a name (text), got a list"),
+        ("datasets:\n  x: {loader: [euroc], sequences: [a]}\n", "datasets.x.loader must be a name"),
+        (
+            "datasets:\n  x: {loader: euroc, sequences: 3}\n",
+            "datasets.x.sequences must be a non-empty mapping name -> folder",
+        ),
+        (
+            "datasets:\n  x: {loader: euroc, sequences: {a: [f]}}\n",
+            "datasets.x.sequences.a (its folder) must be a name (text), got a list",
+        ),
+        (
+            "datasets:\n  x: {loader: euroc, sequences: {a: }}\n",
+            "datasets.x.sequences.a (its folder) must be a name (text), got nothing",
+        ),
+        ("datasets:\n  x: 3\n", "datasets.x must be a mapping, got int 3"),
+        ("datasets: [x]\n", "expected a top-level 'datasets:' mapping"),
+        ("- a\n- b\n", "expected a top-level 'datasets:' mapping"),
+        (
+            "datasets:\n  x:\n    loader: euroc\n    loader: tum\n    sequences: [a]\n",
+            r"datasets.yaml:4: not valid YAML: duplicate key 'loader'",
+        ),
+        (
+            "datasets:\n  x: {loader: euroc, sequences: [a]}\n  x: {loader: tum, sequences: [b]}\n",
+            r"datasets.yaml:3: not valid YAML: duplicate key 'x'",
+        ),
+        ("datasets:\n  x: {loader: euroc, sequences: {a: f, a: g}}\n", "duplicate key 'a'"),
+    ],
+)
 def test_malformed_values_name_file_and_field(tmp_path, body, message):
     path = _user_file(tmp_path, body)
     with pytest.raises(InputFileError) as info:
@@ -163,17 +196,17 @@ def test_euroc_imu_and_camera_are_read_exactly():
     imu = seq.imu
     assert len(imu) == 29120 and imu.t_ns.dtype == np.int64
     assert imu.t_ns[0] == 1403715273262142976
-    np.testing.assert_allclose(imu.gyro[0], [-0.0020943951023931952, 0.017453292519943295,
-                                             0.07749261878854824])
-    np.testing.assert_allclose(imu.accel[0], [9.0874956666666655, 0.13075533333333333,
-                                              -3.6938381666666662])
+    np.testing.assert_allclose(
+        imu.gyro[0], [-0.0020943951023931952, 0.017453292519943295, 0.07749261878854824]
+    )
+    np.testing.assert_allclose(imu.accel[0], [9.0874956666666655, 0.13075533333333333, -3.6938381666666662])
     assert imu.rate_hz == 200 and imu.noise["gyroscope_noise_density"] == pytest.approx(1.6968e-4)
     cam = seq.camera
     assert len(cam) == 95 and cam.paths[0].name == "1403715273262142976.png"
     assert cam.intrinsics == (458.654, 457.296, 367.215, 248.375) and cam.resolution == (752, 480)
     assert cam.T_BS[0, 3] == pytest.approx(-0.0216401454975)
     with pytest.raises(InputFileError, match="state_groundtruth_estimate0/data.csv: no such file"):
-        seq.groundtruth
+        _ = seq.groundtruth
 
 
 # ----------------------------------------------------------------------------- a tiny EuRoC dataset
@@ -184,7 +217,9 @@ def tiny(tmp_path, monkeypatch):
     root = tmp_path / "tiny"
     for name in ("s1", "s2"):
         write_euroc_sequence(root, name)
-    path = _user_file(tmp_path, f"""
+    path = _user_file(
+        tmp_path,
+        f"""
 datasets:
   tiny:
     loader: euroc
@@ -192,7 +227,8 @@ datasets:
     rates: {{camera: 20, imu: 200, groundtruth: 200}}
     sequences: [s1, s2]
     splits: {{apr: {{default: {{train: [s1], test: [s2]}}}}}}
-""")
+""",
+    )
     monkeypatch.setenv("VIBENCH_DATASETS", str(path))
     return root
 
@@ -207,11 +243,14 @@ def test_data_check_passes_on_a_good_dataset(tiny):
     assert reports[0]["camera_coverage"] == 1.0
 
 
-@pytest.mark.parametrize("problem,pattern", [
-    (dict(drop_image=3), "1 of 80 images listed in data.csv are missing"),
-    (dict(imu_rate=100.0), "IMU rate 100.0 Hz is far from the declared 200 Hz"),
-    (dict(gt_offset=100.0), "ground truth does not cover any camera timestamp"),
-])
+@pytest.mark.parametrize(
+    "problem,pattern",
+    [
+        (dict(drop_image=3), "1 of 80 images listed in data.csv are missing"),
+        (dict(imu_rate=100.0), "IMU rate 100.0 Hz is far from the declared 200 Hz"),
+        (dict(gt_offset=100.0), "ground truth does not cover any camera timestamp"),
+    ],
+)
 def test_data_check_finds_problems(tiny, problem, pattern):
     shutil.rmtree(tiny / "s2")
     write_euroc_sequence(tiny, "s2", **problem)
@@ -240,13 +279,17 @@ def test_data_check_says_which_method_kinds_a_sequence_can_feed(tiny):
     assert res.exit_code == 1
     assert res.stderr.strip().splitlines() == [
         f"error: method 'imunet' needs imu: 2 of 2 sequences of 'tiny' lack it (s1, s2; e.g. s1: "
-        f"no imu at {expected})"]
+        f"no imu at {expected})"
+    ]
     assert runner.invoke(app, ["data", "check", "tiny", "--method", "posenet"]).exit_code == 0
     shutil.rmtree(tiny / "s2" / "mav0" / "cam0")
     res = runner.invoke(app, ["data", "check", "tiny", "--method", "ssf", "--json"])
     assert res.exit_code == 1 and "needs camera and imu" in res.stderr
-    assert json.loads(res.stdout)[1]["usable_by"] == {"visual": False, "inertial": False,
-                                                      "visual-inertial": False}
+    assert json.loads(res.stdout)[1]["usable_by"] == {
+        "visual": False,
+        "inertial": False,
+        "visual-inertial": False,
+    }
 
 
 def test_data_check_decodes_a_sample_of_the_images(tiny):
@@ -277,7 +320,7 @@ def test_bad_csv_row_names_file_and_line(tiny):
     csv.write_text("\n".join(lines) + "\n")
     seq = open_dataset("tiny").sequence("s1")
     with pytest.raises(InputFileError, match=r"imu0/data.csv:6: expected 7 columns"):
-        seq.imu
+        _ = seq.imu
 
 
 def test_frames_outside_ground_truth_are_dropped_with_a_count(tmp_path):
@@ -317,8 +360,7 @@ def test_eval_finds_ground_truth_from_header(tiny, tmp_path):
     est = est.with_poses(est.xyz + 0.01, est.q)
     est.meta = {}
     write_tum(tmp_path / "pred.tum", est, {"dataset": "tiny", "sequence": "s2", "method": "x"})
-    res = runner.invoke(app, ["eval", str(tmp_path / "pred.tum"), "--format", "json", "--align",
-                              "none"])
+    res = runner.invoke(app, ["eval", str(tmp_path / "pred.tum"), "--format", "json", "--align", "none"])
     assert res.exit_code == 0, res.output
     (rec,) = json.loads(res.stdout)
     assert rec["reference"].endswith("s2/mav0/state_groundtruth_estimate0/data.csv")
@@ -336,8 +378,17 @@ def test_penncosyvio_layout(tmp_path):
     vi = root / "visensor" / "af"
     vi.mkdir(parents=True)
     t = np.arange(0.0, 10.0, 0.005)
-    imu = np.column_stack([t, np.full_like(t, 1.0), np.full_like(t, 2.0), np.full_like(t, 9.8),
-                           np.full_like(t, 0.1), np.full_like(t, 0.2), np.full_like(t, 0.3)])
+    imu = np.column_stack(
+        [
+            t,
+            np.full_like(t, 1.0),
+            np.full_like(t, 2.0),
+            np.full_like(t, 9.8),
+            np.full_like(t, 0.1),
+            np.full_like(t, 0.2),
+            np.full_like(t, 0.3),
+        ]
+    )
     np.savetxt(vi / "imu.txt", imu)
     (vi / "timestamps_cameras.txt").write_text("\n".join(f"{k + 1} {k * 0.05:.3f}" for k in range(40)))
     seq = open_dataset("penncosyvio", data_root=root).sequence("af")
@@ -351,8 +402,7 @@ def test_penncosyvio_layout(tmp_path):
 
 def test_data_synth_cli_writes_a_dataset_that_passes_check(tmp_path):
     out = tmp_path / "synthetic"
-    res = runner.invoke(app, ["data", "synth", "--out", str(out), "--size", "16x16",
-                              "--duration", "2", "-q"])
+    res = runner.invoke(app, ["data", "synth", "--out", str(out), "--size", "16x16", "--duration", "2", "-q"])
     assert res.exit_code == 0, res.output
     assert "6 sequence(s)" in res.stdout
     res = runner.invoke(app, ["data", "check", "synthetic", "--data-root", str(out), "--json"])

@@ -37,8 +37,16 @@ def _method_tasks():
 
 @pytest.mark.parametrize("method,task", _method_tasks())
 def test_every_method_trains_predicts_and_scores(tiny, method, task):
-    req = RunRequest(method=method, dataset="tiny", task=task, epochs=1, batch_size=4,
-                     sets=list(TINY), out=tiny / "runs", quiet=True)
+    req = RunRequest(
+        method=method,
+        dataset="tiny",
+        task=task,
+        epochs=1,
+        batch_size=4,
+        sets=list(TINY),
+        out=tiny / "runs",
+        quiet=True,
+    )
     result = train(req)
     run = result.run_dir
     assert (run / "checkpoints" / "best.pt").exists() and (run / "checkpoints" / "last.pt").exists()
@@ -68,8 +76,16 @@ def test_every_method_trains_predicts_and_scores(tiny, method, task):
 
 
 def test_run_files(tiny):
-    req = RunRequest(method="imunet", dataset="tiny", epochs=2, batch_size=8, sets=list(TINY),
-                     out=tiny / "runs", quiet=True, seed=3)
+    req = RunRequest(
+        method="imunet",
+        dataset="tiny",
+        epochs=2,
+        batch_size=8,
+        sets=list(TINY),
+        out=tiny / "runs",
+        quiet=True,
+        seed=3,
+    )
     run = train(req).run_dir
     assert run == tiny / "runs" / "tiny" / "default" / "rpr" / "imunet" / "seed-3"
     cfg = json.loads((run / "config.json").read_text())
@@ -93,8 +109,9 @@ def test_run_files(tiny):
 
 
 def test_integration_starts_at_the_first_ground_truth_pose(tiny):
-    run = train(RunRequest(method="imunet", dataset="tiny", epochs=0, sets=list(TINY),
-                           out=tiny / "runs", quiet=True)).run_dir
+    run = train(
+        RunRequest(method="imunet", dataset="tiny", epochs=0, sets=list(TINY), out=tiny / "runs", quiet=True)
+    ).run_dir
     from vibench.data.loaders import open_dataset
 
     seq = open_dataset("tiny").sequence("s2")
@@ -110,10 +127,29 @@ def _weights(path):
 @pytest.mark.slow
 def test_resume_after_kill_gives_the_same_weights(tiny):
     env = {**os.environ, "VIBENCH_LOAD_PLUGINS": ""}
-    base = [sys.executable, "-m", "vibench", "train", "-m", "imunet", "-d", "tiny", "--epochs", "4",
-            "--batch-size", "8", "--no-eval", "-q", "--set", "image_size=32",
-            # the schedule depends on the step only, so it resumes exactly too
-            "--set", "lr_schedule=cosine", "--set", "warmup=0.2"]
+    base = [
+        sys.executable,
+        "-m",
+        "vibench",
+        "train",
+        "-m",
+        "imunet",
+        "-d",
+        "tiny",
+        "--epochs",
+        "4",
+        "--batch-size",
+        "8",
+        "--no-eval",
+        "-q",
+        "--set",
+        "image_size=32",
+        # the schedule depends on the step only, so it resumes exactly too
+        "--set",
+        "lr_schedule=cosine",
+        "--set",
+        "warmup=0.2",
+    ]
     subprocess.run(base + ["--out", str(tiny / "a")], check=True, env=env, timeout=600)
     proc = subprocess.Popen(base + ["--out", str(tiny / "b")], env=env)
     metrics = tiny / "b" / "tiny" / "default" / "rpr" / "imunet" / "seed-0" / "metrics.csv"
@@ -164,8 +200,15 @@ def test_method_needing_a_camera_on_inertial_data(tmp_path, monkeypatch):
 
 
 def test_existing_run_is_not_overwritten_and_corrupt_checkpoints_are_reported(tiny):
-    req = dict(method="imunet", dataset="tiny", epochs=1, sets=list(TINY), out=tiny / "runs",
-               quiet=True, evaluate=False)
+    req = dict(
+        method="imunet",
+        dataset="tiny",
+        epochs=1,
+        sets=list(TINY),
+        out=tiny / "runs",
+        quiet=True,
+        evaluate=False,
+    )
     run = train(RunRequest(**req)).run_dir
     with pytest.raises(VibenchError, match="already holds a run; continue it with `resume`"):
         train(RunRequest(**req))
@@ -179,25 +222,53 @@ def test_existing_run_is_not_overwritten_and_corrupt_checkpoints_are_reported(ti
 
 
 def test_resume_refuses_a_different_configuration(tiny):
-    req = dict(method="imunet", dataset="tiny", epochs=1, sets=list(TINY), out=tiny / "runs",
-               quiet=True, evaluate=False)
+    req = dict(
+        method="imunet",
+        dataset="tiny",
+        epochs=1,
+        sets=list(TINY),
+        out=tiny / "runs",
+        quiet=True,
+        evaluate=False,
+    )
     train(RunRequest(**req))
-    with pytest.raises(InputFileError, match=r"`resume` continues a run with the settings it was "
-                                             r"started with; this command changes "
-                                             r"options.dropout 0.25 -> 0.1 \("):
+    with pytest.raises(
+        InputFileError,
+        match=r"`resume` continues a run with the settings it was "
+        r"started with; this command changes "
+        r"options.dropout 0.25 -> 0.1 \(",
+    ):
         train(RunRequest(**{**req, "sets": [*TINY, "dropout=0.1"]}, resume=True))
     # engine settings too, every difference listed; num_workers may change (same numbers)
-    with pytest.raises(InputFileError, match=r"changes engine.epochs 1 -> 3; engine.lr 0.0001 -> "
-                                             r"0.001 \("):
+    with pytest.raises(
+        InputFileError,
+        match=r"changes engine.epochs 1 -> 3; engine.lr 0.0001 -> "
+        r"0.001 \(",
+    ):
         train(RunRequest(**{**req, "epochs": 3, "lr": 1e-3}, resume=True))
     result = train(RunRequest(**{**req, "sets": [*TINY, "num_workers=0"]}, resume=True))
     assert result.best_epoch is not None
 
 
 def test_cli_train_and_predict_with_corruption(tiny):
-    res = runner.invoke(app, ["train", "-m", "posenet", "-d", "tiny", "--epochs", "1", "-q",
-                              "--out", str(tiny / "runs"), "--batch-size", "4",
-                              *sum((["--set", s] for s in TINY), [])])
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "-m",
+            "posenet",
+            "-d",
+            "tiny",
+            "--epochs",
+            "1",
+            "-q",
+            "--out",
+            str(tiny / "runs"),
+            "--batch-size",
+            "4",
+            *sum((["--set", s] for s in TINY), []),
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert "med" in res.stdout and "position" in res.stdout
     run = tiny / "runs" / "tiny" / "default" / "apr" / "posenet" / "seed-0"

@@ -27,13 +27,14 @@ def evo_read(path, fmt="tum"):
     return file_interface.read_tum_trajectory_file(str(path))
 
 
-def evo_pipeline(ref, est, *, relation="trans", align="se3", n=-1, max_diff=0.01, t_offset=0.0,
-                 sync="nearest", rpe=None):
+def evo_pipeline(
+    ref, est, *, relation="trans", align="se3", n=-1, max_diff=0.01, t_offset=0.0, sync="nearest", rpe=None
+):
     """What evo_ape / evo_rpe do, through evo's Python API."""
     method = SyncMethod.interpolation if sync == "interpolate" else SyncMethod.nearest_time
     ref, est = evo_sync.associate_trajectories(
-        copy.deepcopy(ref), copy.deepcopy(est), max_diff=max_diff, offset_2=t_offset,
-        sync_method=method)
+        copy.deepcopy(ref), copy.deepcopy(est), max_diff=max_diff, offset_2=t_offset, sync_method=method
+    )
     scale = 1.0
     if align in ("se3", "sim3"):
         _, _, scale = est.align(ref, correct_scale=align == "sim3", n=n)
@@ -41,15 +42,22 @@ def evo_pipeline(ref, est, *, relation="trans", align="se3", n=-1, max_diff=0.01
         _, _, scale = est.align(ref, correct_only_scale=True, n=n)
     elif align == "origin":
         est.align_origin(ref)
-    pr = {"trans": evo_metrics.PoseRelation.translation_part,
-          "angle": evo_metrics.PoseRelation.rotation_angle_deg}[relation]
+    pr = {
+        "trans": evo_metrics.PoseRelation.translation_part,
+        "angle": evo_metrics.PoseRelation.rotation_angle_deg,
+    }[relation]
     if rpe is None:
         metric = evo_metrics.APE(pr)
     else:
         unit = evo_metrics.Unit.frames if rpe["unit"] == "frames" else evo_metrics.Unit.meters
-        metric = evo_metrics.RPE(pr, delta=rpe["delta"], delta_unit=unit,
-                                 rel_delta_tol=rpe.get("tol", 0.1), all_pairs=rpe["all_pairs"],
-                                 pairs_from_reference=rpe.get("from_ref", False))
+        metric = evo_metrics.RPE(
+            pr,
+            delta=rpe["delta"],
+            delta_unit=unit,
+            rel_delta_tol=rpe.get("tol", 0.1),
+            all_pairs=rpe["all_pairs"],
+            pairs_from_reference=rpe.get("from_ref", False),
+        )
     metric.process_data((ref, est))
     stats = metric.get_all_statistics()
     return stats, ref.num_poses, scale, len(metric.error)
@@ -70,8 +78,9 @@ def assert_stats(rec, stats):
 @pytest.mark.parametrize("metric,relation", [("ate", "trans"), ("are", "angle")])
 def test_ape_equals_evo(pair_files, align, metric, relation):
     ref_path, est_path = pair_files
-    stats, pairs, scale, _ = evo_pipeline(evo_read(ref_path), evo_read(est_path),
-                                          relation=relation, align=align)
+    stats, pairs, scale, _ = evo_pipeline(
+        evo_read(ref_path), evo_read(est_path), relation=relation, align=align
+    )
     rec = vibench_record(est_path, ref_path, metric, align=align)
     assert rec["pairs"] == pairs
     assert rec["scale"] == pytest.approx(scale, rel=1e-12)
@@ -91,8 +100,9 @@ def test_first_n_alignment_equals_evo(pair_files, align):
 @pytest.mark.parametrize("sync", ["nearest", "interpolate"])
 def test_association_equals_evo(pair_files, max_diff, t_offset, sync):
     ref_path, est_path = pair_files
-    stats, pairs, _, _ = evo_pipeline(evo_read(ref_path), evo_read(est_path), max_diff=max_diff,
-                                      t_offset=t_offset, sync=sync)
+    stats, pairs, _, _ = evo_pipeline(
+        evo_read(ref_path), evo_read(est_path), max_diff=max_diff, t_offset=t_offset, sync=sync
+    )
     rec = vibench_record(est_path, ref_path, "ate", max_diff=max_diff, t_offset=t_offset, sync=sync)
     assert rec["pairs"] == pairs
     assert_stats(rec, stats)
@@ -113,11 +123,16 @@ RPE_CASES = [
 @pytest.mark.parametrize("metric,relation", [("rpe", "trans"), ("rre", "angle")])
 def test_rpe_equals_evo(pair_files, case, metric, relation):
     ref_path, est_path = pair_files
-    stats, _, _, count = evo_pipeline(evo_read(ref_path), evo_read(est_path), relation=relation,
-                                      align="none", rpe=case)
-    opts = MetricOptions(delta=case["delta"], delta_unit=case["unit"], all_pairs=case["all_pairs"],
-                         pairs_from_reference=case.get("from_ref", False),
-                         delta_tol=case.get("tol", 0.1))
+    stats, _, _, count = evo_pipeline(
+        evo_read(ref_path), evo_read(est_path), relation=relation, align="none", rpe=case
+    )
+    opts = MetricOptions(
+        delta=case["delta"],
+        delta_unit=case["unit"],
+        all_pairs=case["all_pairs"],
+        pairs_from_reference=case.get("from_ref", False),
+        delta_tol=case.get("tol", 0.1),
+    )
     rec = vibench_record(est_path, ref_path, metric, options=opts)
     assert rec["count"] == count
     assert_stats(rec, stats)
@@ -126,9 +141,13 @@ def test_rpe_equals_evo(pair_files, case, metric, relation):
 def test_rel_is_evo_rpe_delta_one_median(pair_files):
     ref_path, est_path = pair_files
     for relation, quantity in (("trans", "position"), ("angle", "orientation")):
-        stats, _, _, _ = evo_pipeline(evo_read(ref_path), evo_read(est_path), relation=relation,
-                                      align="none",
-                                      rpe=dict(delta=1, unit="frames", all_pairs=False))
+        stats, _, _, _ = evo_pipeline(
+            evo_read(ref_path),
+            evo_read(est_path),
+            relation=relation,
+            align="none",
+            rpe=dict(delta=1, unit="frames", all_pairs=False),
+        )
         recs = evaluate([est_path], ref_path, EvalSettings(metrics=["rel"]))
         rec = next(r.record for r in recs if r.record["quantity"] == quantity)
         assert rec["primary_stat"] == "median"
@@ -137,11 +156,11 @@ def test_rel_is_evo_rpe_delta_one_median(pair_files):
 
 def test_med_is_unaligned_ape_median(pair_files):
     ref_path, est_path = pair_files
-    recs = {r.record["quantity"]: r.record
-            for r in evaluate([est_path], ref_path, EvalSettings(metrics=["med"]))}
+    recs = {
+        r.record["quantity"]: r.record for r in evaluate([est_path], ref_path, EvalSettings(metrics=["med"]))
+    }
     for relation, quantity in (("trans", "position"), ("angle", "orientation")):
-        stats, _, _, _ = evo_pipeline(evo_read(ref_path), evo_read(est_path), relation=relation,
-                                      align="none")
+        stats, _, _, _ = evo_pipeline(evo_read(ref_path), evo_read(est_path), relation=relation, align="none")
         assert recs[quantity]["align"] == "none"
         assert_stats(recs[quantity], stats)
 
@@ -181,11 +200,15 @@ def test_euroc_v102_equals_evo(align):
     gt = shared("euroc/V1_02_medium/V102_groundtruth.csv")
     est = shared("euroc/V1_02_medium/V102.txt")
     for relation, metric in (("trans", "ate"), ("angle", "are")):
-        stats, pairs, scale, _ = evo_pipeline(evo_read(gt, "euroc"), evo_read(est),
-                                              relation=relation, align=align)
+        stats, pairs, scale, _ = evo_pipeline(
+            evo_read(gt, "euroc"), evo_read(est), relation=relation, align=align
+        )
         assert pairs == 798
-        with pytest.warns(UserWarning, match=r"V102.txt: 4 pose\(s\) repeat the previous pose's "
-                          "timestamp; kept every pose, as evo does"):
+        with pytest.warns(
+            UserWarning,
+            match=r"V102.txt: 4 pose\(s\) repeat the previous pose's "
+            "timestamp; kept every pose, as evo does",
+        ):
             rec = vibench_record(est, gt, metric, align=align)
         assert rec["pairs"] == pairs
         assert rec["scale"] == pytest.approx(scale, rel=1e-12)
@@ -211,16 +234,18 @@ def test_euroc_v102_default_is_evo_number_and_first_drops_four():
 
 
 #: The official TUM RGB-D fr2/desk ground truth repeats a timestamp (line 10863).
-FR2_DESK = ("tum/fr2_desk_groundtruth.txt", "tum/freiburg2_desk-groundtruth.txt",
-            "tum/rgbd_dataset_freiburg2_desk-groundtruth.txt")
+FR2_DESK = (
+    "tum/fr2_desk_groundtruth.txt",
+    "tum/freiburg2_desk-groundtruth.txt",
+    "tum/rgbd_dataset_freiburg2_desk-groundtruth.txt",
+)
 
 
 def _fr2_desk():
     for name in FR2_DESK:
         if (SHARED_DATA / name).exists():
             return SHARED_DATA / name
-    pytest.skip(f"TUM fr2_desk ground truth not present in {SHARED_DATA} (looked for "
-                f"{', '.join(FR2_DESK)})")
+    pytest.skip(f"TUM fr2_desk ground truth not present in {SHARED_DATA} (looked for {', '.join(FR2_DESK)})")
 
 
 @pytest.mark.parametrize("align", ["se3", "none"])
@@ -275,8 +300,9 @@ def test_repeated_stamps_equal_evo_on_either_side(tmp_path, side, sync):
         ref = Trajectory(ref.t, ref.xyz + rng.normal(0, 0.01, ref.xyz.shape), ref.q)
     ref_path, est_path = write(tmp_path, "ref.txt", ref), write(tmp_path, "est.txt", est)
     for relation, metric in (("trans", "ate"), ("angle", "are")):
-        stats, pairs, _, _ = evo_pipeline(evo_read(ref_path), evo_read(est_path),
-                                          relation=relation, sync=sync)
+        stats, pairs, _, _ = evo_pipeline(
+            evo_read(ref_path), evo_read(est_path), relation=relation, sync=sync
+        )
         with pytest.warns(UserWarning, match="repeat the previous pose's timestamp"):
             rec = vibench_record(est_path, ref_path, metric, sync=sync)
         assert rec["pairs"] == pairs
@@ -285,9 +311,9 @@ def test_repeated_stamps_equal_evo_on_either_side(tmp_path, side, sync):
 
 def test_euroc_v102_known_values_from_evo_association():
     """vibench's alignment and ATE on evo's own association reproduce the published numbers."""
+    from vibench.api import AlignedPair
     from vibench.evaluation import align as al
     from vibench.evaluation.metrics import ATE
-    from vibench.api import AlignedPair
     from vibench.trajectory import Association
 
     gt = evo_read(shared("euroc/V1_02_medium/V102_groundtruth.csv"), "euroc")

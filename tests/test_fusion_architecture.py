@@ -30,8 +30,9 @@ def test_ssf_mask_adds_the_papers_count(task, extra):
     assert n(task, fusion="ssf", bilstm=True) - n(task, fusion="concat", bilstm=True) == extra
 
 
-@pytest.mark.parametrize("task,counts", [("apr", (1_185_376, 1_185_376, 1_640_320)),
-                                         ("rpr", (590_976, 590_976, 1_640_320))])
+@pytest.mark.parametrize(
+    "task,counts", [("apr", (1_185_376, 1_185_376, 1_640_320)), ("rpr", (590_976, 590_976, 1_640_320))]
+)
 def test_each_mmtm_module_adds_the_papers_count(task, counts):
     base = n(task, bilstm=True)
     for k, expected in enumerate(counts):
@@ -91,8 +92,15 @@ def test_hard_mask_is_binary_and_passes_gradients():
     assert set(mask(x)[1].unique().tolist()) <= {0.0, 1.0}
 
 
-@pytest.mark.parametrize("text,expected", [("FFF", (True, True, True)), ("F-F", (True, False, True)),
-                                           ("--f", (False, False, True)), ("F,-,-", (True, False, False))])
+@pytest.mark.parametrize(
+    "text,expected",
+    [
+        ("FFF", (True, True, True)),
+        ("F-F", (True, False, True)),
+        ("--f", (False, False, True)),
+        ("F,-,-", (True, False, False)),
+    ],
+)
 def test_mmtm_combinations(text, expected):
     assert parse_modules(text) == expected
 
@@ -105,8 +113,9 @@ def test_invalid_mmtm_combinations(text):
 
 @pytest.mark.parametrize("task", ["apr", "rpr"])
 def test_fusion_net_outputs_and_gates(task):
-    cfg = FusionConfig(task, fusion="ssf", bilstm=True, mmtm=(True, False, True), variance=True,
-                       relative_head=True)
+    cfg = FusionConfig(
+        task, fusion="ssf", bilstm=True, mmtm=(True, False, True), variance=True, relative_head=True
+    )
     net = VIFusionNet(cfg).eval()
     s = 3
     t = s if task == "apr" else s - 1

@@ -10,8 +10,9 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from conftest import TINY_SETS  # noqa: E402
 from typer.testing import CliRunner  # noqa: E402
+
+from conftest import TINY_SETS  # noqa: E402
 from vibench.cli import app  # noqa: E402
 from vibench.engine.session import RunRequest  # noqa: E402
 from vibench.engine.train import train  # noqa: E402
@@ -22,8 +23,16 @@ runner = CliRunner()
 
 
 def run(tiny, method, task, *sets, out="runs"):
-    req = RunRequest(method=method, dataset="tiny", task=task, epochs=1, batch_size=4,
-                     sets=[*TINY_SETS, *sets], out=tiny / out, quiet=True)
+    req = RunRequest(
+        method=method,
+        dataset="tiny",
+        task=task,
+        epochs=1,
+        batch_size=4,
+        sets=[*TINY_SETS, *sets],
+        out=tiny / out,
+        quiet=True,
+    )
     return train(req).run_dir
 
 
@@ -34,8 +43,13 @@ def test_record_gates_writes_ssf_masks_and_mmtm_excitations(tiny, task):
     res = runner.invoke(app, ["predict", str(d), "--record-gates"])
     assert res.exit_code == 0, res.output
     gates = np.load(d / "predictions" / "s2.gates.npz")
-    assert set(gates.files) == {"t_ns", "gate_mmtm1_visual", "gate_mmtm1_imu",
-                                "gate_mmtm3_visual", "gate_mmtm3_imu"}
+    assert set(gates.files) == {
+        "t_ns",
+        "gate_mmtm1_visual",
+        "gate_mmtm1_imu",
+        "gate_mmtm3_visual",
+        "gate_mmtm3_imu",
+    }
     rows = 80 if task == "apr" else 79
     assert gates["gate_mmtm3_visual"].shape == (rows, 1024)
     assert gates["gate_mmtm1_imu"].shape == (rows, 256)
@@ -93,8 +107,10 @@ def test_pgo_options_at_inference(tiny, method):
     if method == "apr-rpr-pgo":  # its relative head: the graph's relative factors
         # PGO pulls the trajectory toward its relative factors: the tighter they are, the closer
         # the poses' relative translations come to them (raw > window > full with sigma 0.01)
-        residual = {name: _relative_residual(traj, rel)
-                    for name, traj in (("raw", raw), ("window", with_pgo), ("full", full))}
+        residual = {
+            name: _relative_residual(traj, rel)
+            for name, traj in (("raw", raw), ("window", with_pgo), ("full", full))
+        }
         assert residual["raw"] > residual["window"] > residual["full"], residual
     res = runner.invoke(app, ["predict", str(d), "--set", "pgo=fast"])
     assert res.exit_code == 1 and "pgo" in res.stderr and "Traceback" not in res.output
@@ -106,8 +122,16 @@ def test_auxilearn_hypergradient_updates_the_auxiliary_network(tiny):
     from vibench.engine.session import open_session
     from vibench.engine.train import build_training_data, image_channels
 
-    req = RunRequest(method="auxilearn", dataset="tiny", task="apr", epochs=1, batch_size=8,
-                     sets=[*TINY_SETS, "hypergrad_every=1", "aux_every=2"], out=tiny / "runs", quiet=True)
+    req = RunRequest(
+        method="auxilearn",
+        dataset="tiny",
+        task="apr",
+        epochs=1,
+        batch_size=8,
+        sets=[*TINY_SETS, "hypergrad_every=1", "aux_every=2"],
+        out=tiny / "runs",
+        quiet=True,
+    )
     session = open_session(req)
     session.loader.prepare()
     train_set, _, stats = build_training_data(session)
@@ -120,7 +144,7 @@ def test_auxilearn_hypergradient_updates_the_auxiliary_network(tiny):
     logs = method.training_step(model, batch, opt)
     assert np.isfinite(logs["loss"]) and logs["hypergrad_norm"] > 0
     after = list(model.auxnet.parameters())
-    assert any(not torch.equal(a, b) for a, b in zip(before, after))
+    assert any(not torch.equal(a, b) for a, b in zip(before, after, strict=False))
     assert all((p >= 0).all() for n, p in model.auxnet.named_parameters() if n.endswith(("v", "g")))
     state = opt.state_dict()
     assert set(state) == {"primary", "meta"}
@@ -144,8 +168,9 @@ def test_auxilearn_hypergradient_is_the_implicit_gradient_of_the_auxiliary_loss(
     gen = torch.Generator().manual_seed(1)
 
     def targets(n, shift):
-        return {k: torch.randn(n, 2, generator=gen, dtype=torch.float64) + shift * j
-                for j, k in enumerate("tur")}
+        return {
+            k: torch.randn(n, 2, generator=gen, dtype=torch.float64) + shift * j for j, k in enumerate("tur")
+        }
 
     train_batch, aux_batch = targets(16, 0.7), targets(8, 0.7)
     aux_batch["t"] = aux_batch["t"] + torch.tensor([0.5, -0.3], dtype=torch.float64)
@@ -169,8 +194,8 @@ def test_auxilearn_hypergradient_is_the_implicit_gradient_of_the_auxiliary_loss(
                 model.w.copy_(w)
 
             def loss_of(x):
-                return model.auxnet(torch.stack([((x - train_batch[k]) ** 2).sum(1)
-                                                 for k in "tur"], dim=1))
+                return model.auxnet(torch.stack([((x - train_batch[k]) ** 2).sum(1) for k in "tur"], dim=1))
+
             grad = torch.autograd.functional.jacobian(loss_of, w)
             hess = torch.autograd.functional.hessian(loss_of, w)
             with torch.no_grad():
@@ -213,14 +238,17 @@ def test_fusion_bad_input(tiny):
         run(tiny, "mmtm", "apr", "modules=F-X")
     with pytest.raises(VibenchError, match="modules="):
         run(tiny, "mmtm", "rpr", "modules=---")
-    res = runner.invoke(app, ["train", "-m", "mapnet", "-d", "tiny", "--task", "rpr", "-q",
-                              "--out", str(tiny / "r")])
+    res = runner.invoke(
+        app, ["train", "-m", "mapnet", "-d", "tiny", "--task", "rpr", "-q", "--out", str(tiny / "r")]
+    )
     assert res.exit_code == 1 and "rpr" in res.stderr and "apr" in res.stderr
-    res = runner.invoke(app, ["train", "-m", "mmtm", "-d", "tiny", "-q", "--out", str(tiny / "r"),
-                              "--set", "modules=FF"])
+    res = runner.invoke(
+        app, ["train", "-m", "mmtm", "-d", "tiny", "-q", "--out", str(tiny / "r"), "--set", "modules=FF"]
+    )
     assert res.exit_code == 1 and "modules=FF" in res.stderr and "Traceback" not in res.output
-    res = runner.invoke(app, ["train", "-m", "apr-rpr-pgo", "-d", "tiny", "-q",
-                              "--out", str(tiny / "r"), "--set", "pgo=fast"])
+    res = runner.invoke(
+        app, ["train", "-m", "apr-rpr-pgo", "-d", "tiny", "-q", "--out", str(tiny / "r"), "--set", "pgo=fast"]
+    )
     assert res.exit_code == 1 and "pgo" in res.stderr
 
 
@@ -249,18 +277,29 @@ def test_freeze_visual_keeps_the_posenet_branch_and_trains_the_fusion(tiny):
 
     posenet = run(tiny, "posenet", "apr", out="p")
     imunet = run(tiny, "imunet", "rpr", out="i")
-    d = run(tiny, "concat", "apr", f"init_visual={posenet}", f"init_imu={imunet}",
-            "freeze_visual=true", "residual=true", out="c")
+    d = run(
+        tiny,
+        "concat",
+        "apr",
+        f"init_visual={posenet}",
+        f"init_imu={imunet}",
+        "freeze_visual=true",
+        "residual=true",
+        out="c",
+    )
     p_state = ckpt.load(posenet / "checkpoints" / "best.pt")["model"]
     f_state = ckpt.load(d / "checkpoints" / "last.pt")["model"]
     # weights and batch-norm statistics of the trunk, PoseNet's FC 2048 and its pose head
-    for mine, theirs in (("net.visual.conv1.conv.weight", "net.trunk.conv1.conv.weight"),
-                         ("net.visual.inception5b.branch1.bn.running_mean",
-                          "net.trunk.inception5b.branch1.bn.running_mean"),
-                         ("net.visual_fc.weight", "net.head.fc.weight"),
-                         ("net.base_abs.fc_p.weight", "net.head.fc_p.weight")):
+    for mine, theirs in (
+        ("net.visual.conv1.conv.weight", "net.trunk.conv1.conv.weight"),
+        ("net.visual.inception5b.branch1.bn.running_mean", "net.trunk.inception5b.branch1.bn.running_mean"),
+        ("net.visual_fc.weight", "net.head.fc.weight"),
+        ("net.base_abs.fc_p.weight", "net.head.fc_p.weight"),
+    ):
         assert torch.equal(f_state[mine], p_state[theirs]), mine
     # the fused correction, zero at the start, has trained
     assert f_state["net.abs_head.fc_p.weight"].abs().sum() > 0
-    assert not torch.equal(f_state["net.inertial.lstm2.weight_hh_l0"],
-                           ckpt.load(imunet / "checkpoints" / "best.pt")["model"]["net.encoder.lstm2.weight_hh_l0"])
+    assert not torch.equal(
+        f_state["net.inertial.lstm2.weight_hh_l0"],
+        ckpt.load(imunet / "checkpoints" / "best.pt")["model"]["net.encoder.lstm2.weight_hh_l0"],
+    )

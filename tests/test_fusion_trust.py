@@ -19,14 +19,23 @@ from vibench.engine.train import train  # noqa: E402
 
 
 def run(tiny, method, task, *sets, out="runs", epochs=1):
-    req = RunRequest(method=method, dataset="tiny", task=task, epochs=epochs, batch_size=4,
-                     sets=[*TINY_SETS, *sets], out=tiny / out, quiet=True)
+    req = RunRequest(
+        method=method,
+        dataset="tiny",
+        task=task,
+        epochs=epochs,
+        batch_size=4,
+        sets=[*TINY_SETS, *sets],
+        out=tiny / out,
+        quiet=True,
+    )
     return train(req).run_dir
 
 
 def relative_rows(path):
-    return np.array([[float(x) for x in ln.split()[2:]] for ln in path.read_text().splitlines()
-                     if not ln.startswith("#")])
+    return np.array(
+        [[float(x) for x in ln.split()[2:]] for ln in path.read_text().splitlines() if not ln.startswith("#")]
+    )
 
 
 @pytest.fixture
@@ -36,8 +45,7 @@ def rpr_baselines(tiny):
 
 def test_fusion_from_baselines_reports_a_trained_model_not_its_start(tiny, rpr_baselines):
     imunet, flownet = rpr_baselines
-    d = run(tiny, "concat", "rpr", f"init_imu={imunet}", f"init_visual={flownet}",
-            "residual=true", out="c")
+    d = run(tiny, "concat", "rpr", f"init_imu={imunet}", f"init_visual={flownet}", "residual=true", out="c")
     rows = list(csv.DictReader(open(d / "metrics.csv")))
     assert [r["epoch"] for r in rows] == ["0", "1"]
     # the start is validated and recorded, but it is not a selection candidate
@@ -53,8 +61,9 @@ def test_fusion_from_baselines_reports_a_trained_model_not_its_start(tiny, rpr_b
 
 def test_a_run_that_reports_its_start_says_so(tiny, rpr_baselines):
     imunet, flownet = rpr_baselines
-    d = run(tiny, "ssf", "rpr", f"init_imu={imunet}", f"init_visual={flownet}", "residual=true",
-            out="s", epochs=0)
+    d = run(
+        tiny, "ssf", "rpr", f"init_imu={imunet}", f"init_visual={flownet}", "residual=true", out="s", epochs=0
+    )
     results = json.loads((d / "results.json").read_text())
     assert results["best_epoch"] == 0 and results["selected"] == "epoch 0 = start"
     assert {r["selected"] for r in results["records"]} == {"epoch 0 = start"}
@@ -72,9 +81,16 @@ def test_a_fusion_run_stopped_before_its_first_epoch_reports_its_start_as_such(t
         raise KeyboardInterrupt
 
     monkeypatch.setattr(engine_train, "train_step", interrupted)
-    req = RunRequest(method="concat", dataset="tiny", task="rpr", epochs=2, batch_size=4,
-                     sets=[*TINY_SETS, f"init_imu={imunet}", "residual=true"], out=tiny / "c",
-                     quiet=True)
+    req = RunRequest(
+        method="concat",
+        dataset="tiny",
+        task="rpr",
+        epochs=2,
+        batch_size=4,
+        sets=[*TINY_SETS, f"init_imu={imunet}", "residual=true"],
+        out=tiny / "c",
+        quiet=True,
+    )
     result = train(req)
     assert result.interrupted and result.best_epoch is None
     predict_run(result.run_dir, quiet=True)
@@ -94,7 +110,8 @@ def test_apr_fusion_is_multitask_and_its_relative_error_scores_its_relative_head
     assert by_metric["rel"]["estimate"].endswith("s2.relative.txt")
     assert by_metric["med"]["scored"] == by_metric["ate"]["scored"] == "trajectory"
     assert len([r for r in records if r["metric"] == "rel"]) == len(
-        [r for r in records if r["metric"] == "med"])
+        [r for r in records if r["metric"] == "med"]
+    )
     from vibench.engine import checkpoint as ckpt
 
     state = ckpt.load(d / "checkpoints" / "last.pt")["model"]
@@ -112,13 +129,17 @@ def _apr_batch(steps, b=2, size=32):
     g = torch.Generator().manual_seed(0)
     q = torch.nn.functional.normalize(torch.randn(b, steps, 4, generator=g), dim=-1)
     dq = torch.nn.functional.normalize(torch.randn(b, steps - 1, 4, generator=g), dim=-1)
-    batch = {"images": torch.randn(b, steps, 1, size, size, generator=g),
-             "gyro": torch.randn(b, steps, 200, 3, generator=g),
-             "accel": torch.randn(b, steps, 200, 3, generator=g),
-             "p": torch.randn(b, steps, 3, generator=g), "q": q,
-             "dp": 0.1 * torch.randn(b, steps - 1, 3, generator=g), "dq": dq,
-             "t_ns": torch.arange(b * steps).reshape(b, steps) * 50_000_000,
-             "index": torch.arange(b * steps).reshape(b, steps)}
+    batch = {
+        "images": torch.randn(b, steps, 1, size, size, generator=g),
+        "gyro": torch.randn(b, steps, 200, 3, generator=g),
+        "accel": torch.randn(b, steps, 200, 3, generator=g),
+        "p": torch.randn(b, steps, 3, generator=g),
+        "q": q,
+        "dp": 0.1 * torch.randn(b, steps - 1, 3, generator=g),
+        "dq": dq,
+        "t_ns": torch.arange(b * steps).reshape(b, steps) * 50_000_000,
+        "index": torch.arange(b * steps).reshape(b, steps),
+    }
     return batch, NormStats.identity()
 
 
@@ -148,8 +169,7 @@ def test_every_apr_fusion_method_trains_its_relative_head_with_the_rpr_i_loss(na
         total.backward()
         losses[beta] = float(total.detach())
         grads[beta] = float(model.net.rel_head.fc_p.weight.grad.abs().sum())
-        rel = float(model.criteria["rel"](torch.tensor(logs["loss_dp"]),
-                                          torch.tensor(logs["loss_dq"])))
+        rel = float(model.criteria["rel"](torch.tensor(logs["loss_dp"]), torch.tensor(logs["loss_dq"])))
     assert grads[0.0] == 0.0 and grads[1.0] > 0  # only the RPR_I term trains the relative head
     assert losses[3.0] - losses[1.0] == pytest.approx(2 * rel, rel=1e-4)
     assert losses[1.0] - losses[0.0] == pytest.approx(rel, rel=1e-4)
@@ -181,14 +201,18 @@ def _trained_model(tiny, method, task, *sets, out=None):
     session, cfg = session_from_run(d)
     stats = samples.NormStats.from_dict(cfg["stats"])
     spec = session.sample_spec
-    test, other = (samples.sequence_datasets(spec.kind, session.sequences(part), stats=stats,
-                                             image=session.image_options(), **spec.options)[0]
-                   for part in ("test", "train"))
+    test, other = (
+        samples.sequence_datasets(
+            spec.kind, session.sequences(part), stats=stats, image=session.image_options(), **spec.options
+        )[0]
+        for part in ("test", "train")
+    )
     model = session.method.build(session.model_context(stats, image_channels(test)))
     ckpt.load_model_state(model, ckpt.load(session.run.checkpoint("best")), d)
     model.eval()
-    batch, other = (torch.utils.data.default_collate([ds[i] for i in range(0, 79, 3)])
-                    for ds in (test, other))
+    batch, other = (
+        torch.utils.data.default_collate([ds[i] for i in range(0, 79, 3)]) for ds in (test, other)
+    )
     return session.method, model, batch, other
 
 
@@ -235,8 +259,9 @@ def test_the_bnn_per_sample_head_ranks_the_errors_a_constant_cannot(tiny, task):
     from scipy.stats import spearmanr
 
     def rho_and_spread(fit):
-        method, model, batch, _ = _trained_model(tiny, "bnn", task, "var_temper=false",
-                                                 f"var_fit={fit}", out=f"fit-{fit}")
+        method, model, batch, _ = _trained_model(
+            tiny, "bnn", task, "var_temper=false", f"var_fit={fit}", out=f"fit-{fit}"
+        )
         with torch.no_grad():
             out = method.predict(model, batch)
         if task == "apr":
@@ -263,8 +288,11 @@ def test_bnn_variance_file_is_calibrated_to_the_scale_of_the_errors(tiny, task):
     from vibench.trajectory import read_trajectory
 
     d = run(tiny, "bnn", task, "max_batches=6")
-    lines = [ln for ln in (d / "predictions" / "s2.variance.txt").read_text().splitlines()
-             if not ln.startswith("#")]
+    lines = [
+        ln
+        for ln in (d / "predictions" / "s2.variance.txt").read_text().splitlines()
+        if not ln.startswith("#")
+    ]
     var = np.array([[float(x) for x in ln.split()[1:]] for ln in lines])
     assert var.shape == ((80, 3) if task == "apr" else (79, 3))
     from vibench.engine import checkpoint as ckpt
@@ -286,8 +314,11 @@ def test_bnn_variance_file_is_calibrated_to_the_scale_of_the_errors(tiny, task):
         from vibench.geometry import relative
 
         seq = open_dataset(gt_poses["dataset"]).sequence("s2")
-        rows = [ln.split() for ln in (d / "predictions" / "s2.relative.txt").read_text().splitlines()
-                if not ln.startswith("#")]
+        rows = [
+            ln.split()
+            for ln in (d / "predictions" / "s2.relative.txt").read_text().splitlines()
+            if not ln.startswith("#")
+        ]
         t = np.array([[int(r[0]), int(r[1])] for r in rows])
         dp = np.array([[float(x) for x in r[2:5]] for r in rows])
         a, b = seq.poses_at(t[:, 0]), seq.poses_at(t[:, 1])
@@ -308,12 +339,16 @@ def _noisy_graph(n=60, seed=0):
     q = np.column_stack([np.zeros(n), np.zeros(n), np.sin(yaw / 2), np.cos(yaw / 2)])
     dp, dq = geometry.relative(xyz[:-1], q[:-1], xyz[1:], q[1:])
     noisy_p = xyz + rng.normal(0, 0.4, xyz.shape)
-    outputs = {"p": noisy_p.astype(np.float32), "q": q.astype(np.float32),
-               "rel_dp": (dp + rng.normal(0, 0.005, dp.shape)).astype(np.float32),
-               "rel_dq": dq.astype(np.float32),
-               "rel_index": np.column_stack([np.arange(n - 1), np.arange(1, n)]),
-               "rel_t_ns": np.column_stack([np.arange(n - 1), np.arange(1, n)]) * 50_000_000,
-               "node": np.arange(n), "t_ns": np.arange(n) * 50_000_000}
+    outputs = {
+        "p": noisy_p.astype(np.float32),
+        "q": q.astype(np.float32),
+        "rel_dp": (dp + rng.normal(0, 0.005, dp.shape)).astype(np.float32),
+        "rel_dq": dq.astype(np.float32),
+        "rel_index": np.column_stack([np.arange(n - 1), np.arange(1, n)]),
+        "rel_t_ns": np.column_stack([np.arange(n - 1), np.arange(1, n)]) * 50_000_000,
+        "node": np.arange(n),
+        "t_ns": np.arange(n) * 50_000_000,
+    }
     return xyz, outputs
 
 
@@ -367,8 +402,7 @@ def test_simple_differences_have_no_jump_at_180_degrees_yaw():
         pred = _yaw_quats(yaw + np.radians(offset_deg)) * np.array(flip)[:, None]
         as_t = lambda a: torch.tensor(a, dtype=torch.float32)[None]  # noqa: E731
         p = torch.zeros(1, 3, 3)
-        return float(simple_difference_terms(p, as_t(pred), p, as_t(labels),
-                                             torch.tensor([[0, 1, 2]]))[1])
+        return float(simple_difference_terms(p, as_t(pred), p, as_t(labels), torch.tensor([[0, 1, 2]]))[1])
 
     crossing = [178.0, 180.5, 183.0]
     labels = _yaw_quats(np.radians(crossing))

@@ -40,8 +40,11 @@ def _imports(tree: ast.AST) -> list[tuple[int, str]]:
 
 
 def test_no_room_holds_too_much():
-    big = {str(p.relative_to(ROOT)): n for p in _modules(LIBRARY)
-           if (n := len(p.read_text().splitlines())) > MAX_LINES}
+    big = {
+        str(p.relative_to(ROOT)): n
+        for p in _modules(LIBRARY)
+        if (n := len(p.read_text().splitlines())) > MAX_LINES
+    }
     assert not big, f"modules over {MAX_LINES} lines (split them by concern): {big}"
 
 
@@ -51,11 +54,18 @@ def _private_crossings(path: Path) -> list[str]:
     bound: dict[str, str] = {}
     out = []
     for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 \
-                and node.module.split(".")[0] in ("vibench", "vibench_xattn"):
+        if (
+            isinstance(node, ast.ImportFrom)
+            and node.module
+            and node.level == 0
+            and node.module.split(".")[0] in ("vibench", "vibench_xattn")
+        ):
             for alias in node.names:
-                if alias.name.startswith("_") and not alias.name.startswith("__") \
-                        and not here.startswith(node.module.rsplit(".", 1)[0] + "."):
+                if (
+                    alias.name.startswith("_")
+                    and not alias.name.startswith("__")
+                    and not here.startswith(node.module.rsplit(".", 1)[0] + ".")
+                ):
                     out.append(f"{path.relative_to(ROOT)}:{node.lineno}: {node.module}.{alias.name}")
                 bound[alias.asname or alias.name] = f"{node.module}.{alias.name}"
         elif isinstance(node, ast.Import):
@@ -75,8 +85,9 @@ def _private_crossings(path: Path) -> list[str]:
 def test_no_private_name_crosses_rooms():
     """A private name is used in its own package only: what another room needs is public there.
     (Tests may look inside; the library, the benchmarks and the shipped plugins may not.)"""
-    crossings = [c for p in _modules(LIBRARY, ROOT / "benchmarks", ROOT / "plugins")
-                 for c in _private_crossings(p)]
+    crossings = [
+        c for p in _modules(LIBRARY, ROOT / "benchmarks", ROOT / "plugins") for c in _private_crossings(p)
+    ]
     assert not crossings, "private names used outside their room:\n" + "\n".join(crossings)
 
 
@@ -92,8 +103,9 @@ def _message_strings(tree: ast.AST) -> list[ast.Constant]:
             name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
             if name == "warn" or name.endswith("Error"):
                 roots.append(node)
-        elif isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id.endswith("_HINT")
-                                                  for t in node.targets):
+        elif isinstance(node, ast.Assign) and any(
+            isinstance(t, ast.Name) and t.id.endswith("_HINT") for t in node.targets
+        ):
             roots.append(node.value)
         for root in roots:
             out += [c for c in ast.walk(root) if isinstance(c, ast.Constant) and isinstance(c.value, str)]
@@ -123,14 +135,30 @@ def test_registered_summaries_speak_no_cli():
 
 #: (rooms, modules they must not import, why)
 LAYERS = [
-    (("vibench.api",), ("vibench.data", "vibench.engine", "vibench.cli", "vibench.methods"),
-     "the contracts import no loader, engine or CLI module"),
-    (("vibench.geometry", "vibench.trajectory", "vibench.evaluation", "vibench.results", "vibench.pgo"),
-     ("torch", "vibench.nn", "vibench.methods", "vibench.engine.train", "vibench.engine.predict",
-      "vibench.engine.session", "vibench.data.samples", "vibench.data.cache"),
-     "the evaluation core never touches torch (run identity, engine.identity, is torch-free)"),
-    (("vibench.nn",), ("vibench.data", "vibench.engine", "vibench.cli", "vibench.bench"),
-     "nn/ knows torch and nothing about files or datasets"),
+    (
+        ("vibench.api",),
+        ("vibench.data", "vibench.engine", "vibench.cli", "vibench.methods"),
+        "the contracts import no loader, engine or CLI module",
+    ),
+    (
+        ("vibench.geometry", "vibench.trajectory", "vibench.evaluation", "vibench.results", "vibench.pgo"),
+        (
+            "torch",
+            "vibench.nn",
+            "vibench.methods",
+            "vibench.engine.train",
+            "vibench.engine.predict",
+            "vibench.engine.session",
+            "vibench.data.samples",
+            "vibench.data.cache",
+        ),
+        "the evaluation core never touches torch (run identity, engine.identity, is torch-free)",
+    ),
+    (
+        ("vibench.nn",),
+        ("vibench.data", "vibench.engine", "vibench.cli", "vibench.bench"),
+        "nn/ knows torch and nothing about files or datasets",
+    ),
 ]
 
 
@@ -152,9 +180,11 @@ def test_the_evaluation_core_loads_without_torch():
     import subprocess
     import sys
 
-    code = ("import sys; import vibench.geometry, vibench.trajectory, vibench.evaluation.evaluate, "
-            "vibench.results, vibench.pgo, vibench.results.comparison, vibench.engine.identity; "
-            "print('torch' in sys.modules)")
+    code = (
+        "import sys; import vibench.geometry, vibench.trajectory, vibench.evaluation.evaluate, "
+        "vibench.results, vibench.pgo, vibench.results.comparison, vibench.engine.identity; "
+        "print('torch' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
@@ -178,11 +208,20 @@ def test_the_cli_renders_settings_as_its_flags():
 
     flags = command_flags(_command)
 
-    assert flags == {"lr": "--lr", "sets": "--set", "duplicates": "--duplicates",
-                     "est_format": "--est-format", "gt_format": "--gt-format", "resume": "--resume"}
-    message = ("`lr` must be > 0; option `amp=true` needs bf16; `duplicates=first` keeps one; "
-               "`est_format`/`gt_format`; `path` and `unknown` stay; continue with `resume`")
+    assert flags == {
+        "lr": "--lr",
+        "sets": "--set",
+        "duplicates": "--duplicates",
+        "est_format": "--est-format",
+        "gt_format": "--gt-format",
+        "resume": "--resume",
+    }
+    message = (
+        "`lr` must be > 0; option `amp=true` needs bf16; `duplicates=first` keeps one; "
+        "`est_format`/`gt_format`; `path` and `unknown` stay; continue with `resume`"
+    )
     assert cli_text(message, flags) == (
         "--lr must be > 0; --set amp=true needs bf16; --duplicates first keeps one; "
-        "--est-format/--gt-format; `path` and `unknown` stay; continue with --resume")
+        "--est-format/--gt-format; `path` and `unknown` stay; continue with --resume"
+    )
     assert cli_text(message, {}) == message  # the library's words

@@ -32,7 +32,8 @@ def _type_checking_only(node: ast.AST) -> bool:
     test = getattr(node, "test", None)
     return isinstance(node, ast.If) and (
         (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING")
-        or (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"))
+        or (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+    )
 
 
 def imported_modules(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
@@ -123,8 +124,9 @@ def test_the_graph_finds_lazy_imports_and_circles(tmp_path):
     (pkg / "sub" / "__init__.py").write_text("")
     (pkg / "a.py").write_text("from pkg.sub import b\n")
     (pkg / "sub" / "b.py").write_text("def f():\n    from ..c import x\n")
-    (pkg / "c.py").write_text("import typing\nif typing.TYPE_CHECKING:\n    import pkg.d\n"
-                              "def g():\n    import pkg.a\n")
+    (pkg / "c.py").write_text(
+        "import typing\nif typing.TYPE_CHECKING:\n    import pkg.d\ndef g():\n    import pkg.a\n"
+    )
     (pkg / "d.py").write_text("from pkg import c\n")
     graph = import_graph(pkg)
     assert graph["pkg.a"] == {"pkg.sub.b"}
@@ -136,15 +138,18 @@ def test_the_graph_finds_lazy_imports_and_circles(tmp_path):
 def test_vibench_has_no_import_circles():
     found = circles(import_graph())
     new = [c for c in found if c not in BEING_BROKEN]
-    assert new == [], "import circles (break them by moving shared helpers below both): " + \
-        "; ".join(" <-> ".join(c) for c in new)
+    assert new == [], "import circles (break them by moving shared helpers below both): " + "; ".join(
+        " <-> ".join(c) for c in new
+    )
     gone = [c for c in BEING_BROKEN if c not in found]
     assert gone == [], f"{gone} is broken now: remove it from BEING_BROKEN"
 
 
 def test_only_the_cli_imports_the_cli():
-    offenders = {name: sorted(m for m in deps if m == "vibench.cli" or m.startswith("vibench.cli."))
-                 for name, deps in import_graph().items()
-                 if not name.startswith("vibench.cli") and name not in CLI_ENTRY_POINTS}
+    offenders = {
+        name: sorted(m for m in deps if m == "vibench.cli" or m.startswith("vibench.cli."))
+        for name, deps in import_graph().items()
+        if not name.startswith("vibench.cli") and name not in CLI_ENTRY_POINTS
+    }
     offenders = {k: v for k, v in offenders.items() if v}
     assert offenders == {}, f"modules importing the CLI (use vibench.console): {offenders}"

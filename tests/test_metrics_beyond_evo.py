@@ -32,8 +32,11 @@ def test_posyaw_matches_brute_force_yaw_search(seed):
     rng = np.random.default_rng(seed)
     true_yaw = rng.uniform(-np.pi, np.pi)
     g = Rotation.from_euler("z", true_yaw)
-    est = Trajectory(ref.t, g.apply(ref.xyz) + rng.normal(0, 0.1, ref.xyz.shape) + [3, -1, 2],
-                     (g * Rotation.from_quat(ref.q)).as_quat())
+    est = Trajectory(
+        ref.t,
+        g.apply(ref.xyz) + rng.normal(0, 0.1, ref.xyz.shape) + [3, -1, 2],
+        (g * Rotation.from_quat(ref.q)).as_quat(),
+    )
     a = align.estimate(_assoc(ref, est), "posyaw")
     yaws = np.linspace(-np.pi, np.pi, 20001)
     costs = np.array([_posyaw_cost(y, est.xyz, ref.xyz) for y in yaws])
@@ -106,8 +109,11 @@ def test_degenerate_reference_in_a_batch_is_a_nan_record_naming_the_file(tmp_pat
     good_ref = write(tmp_path, "good_ref.txt", ref)
     est = write(tmp_path, "est.txt", perturb(ref, transform=False))
     settings = EvalSettings(metrics=["ate", "rpe"])
-    with pytest.warns(EvaluationWarning, match=r"est.txt: degenerate alignment: the matched "
-                      r"positions are static or collinear .*its se3-aligned records are NaN"):
+    with pytest.warns(
+        EvaluationWarning,
+        match=r"est.txt: degenerate alignment: the matched "
+        r"positions are static or collinear .*its se3-aligned records are NaN",
+    ):
         ate, rpe = (r.record for r in evaluate([est], bad_ref, settings))
     assert math.isnan(ate["rmse"]) and "static or collinear" in ate["note"]
     assert rpe["align"] == "none" and math.isfinite(rpe["rmse"])  # rpe aligns nothing: scored
@@ -178,8 +184,7 @@ def test_kitti_on_generated_long_trajectory(tmp_path):
     ref = smooth_trajectory(n=3000, rate=10.0, scale=300.0, seed=3)
     est = perturb(ref, pos_noise=0.3, rot_noise=0.001, transform=False)
     ref_p, est_p = write(tmp_path, "ref.txt", ref), write(tmp_path, "est.txt", est)
-    rec = {r.record["quantity"]: r.record
-           for r in evaluate([est_p], ref_p, EvalSettings(metrics=["kitti"]))}
+    rec = {r.record["quantity"]: r.record for r in evaluate([est_p], ref_p, EvalSettings(metrics=["kitti"]))}
     from vibench.trajectory import read_trajectory
 
     # compare on what the files hold (positions are written with 9 significant digits)

@@ -70,4 +70,5 @@ def test_channels_last_pooling_gives_torchs_maxima_and_gradients(kernel, stride,
     # a channels_last input (the whole network in that layout) is pooled as it is
     cl = torch.relu(x).contiguous(memory_format=torch.channels_last)
     assert MaxPool2d(kernel, stride=stride, padding=padding, ceil_mode=True)(cl).is_contiguous(
-        memory_format=torch.channels_last)
+        memory_format=torch.channels_last
+    )

@@ -65,8 +65,11 @@ def test_paper_preset_count_beside_the_papers(key):
 
 
 #: the fusion methods and their tasks
-FUSION = [(name, task) for name in ("concat", "concat-bilstm", "ssf", "ssf-bilstm", "mmtm", "bnn")
-          for task in ("apr", "rpr")] + [("apr-rpr-pgo", "apr"), ("auxilearn", "apr")]
+FUSION = [
+    (name, task)
+    for name in ("concat", "concat-bilstm", "ssf", "ssf-bilstm", "mmtm", "bnn")
+    for task in ("apr", "rpr")
+] + [("apr-rpr-pgo", "apr"), ("auxilearn", "apr")]
 
 
 @pytest.mark.parametrize("name,task", FUSION)
@@ -77,12 +80,15 @@ def test_the_paper_preset_is_the_papers_network_and_optimisation(name, task):
     engine, paper = resolve(cls, preset="paper", cli={}, sets=[], task=task)
     assert not paper["residual"] and not paper["freeze_visual"]
     assert paper["head_lr_mult"] == 1.0  # one rate for the whole network
-    assert (engine["lr"], engine["batch_size"], engine["epochs"], engine["image_size"]) == \
-        (1e-4, 50, 1000, 224)
+    assert (engine["lr"], engine["batch_size"], engine["epochs"], engine["image_size"]) == (
+        1e-4,
+        50,
+        1000,
+        224,
+    )
     assert engine["lr_schedule"] == "constant" and engine["warmup"] == 0.0
     _, quick = resolve(cls, preset="quick", cli={}, sets=[], task=task)
     assert quick["residual"] and quick["freeze_visual"] == (task == "apr")
     method = cls(task, paper)
     optimizer = method.configure_optimizer(method.build(CTX), engine["lr"])
-    assert isinstance(optimizer.primary if hasattr(optimizer, "primary") else optimizer,
-                      torch.optim.Adam)
+    assert isinstance(optimizer.primary if hasattr(optimizer, "primary") else optimizer, torch.optim.Adam)

@@ -59,7 +59,7 @@ def reference_least_squares(ap, aq, pairs, dp, dq, w_abs, w_rel, mask):
     u = np.flatnonzero(mask)
 
     def unpack(x):
-        return x[: 3 * n].reshape(n, 3), r0 * Rotation.from_rotvec(x[3 * n:].reshape(n, 3))
+        return x[: 3 * n].reshape(n, 3), r0 * Rotation.from_rotvec(x[3 * n :].reshape(n, 3))
 
     def fun(x):
         p, r = unpack(x)
@@ -84,24 +84,29 @@ def test_optimum_equals_scipy_least_squares(case):
     mask = np.ones(n, dtype=bool)
     if case == "per-factor-sigmas":
         rng = np.random.default_rng(1)
-        kw = {"sigma_abs_t": rng.uniform(0.2, 1.0, n), "sigma_abs_r": rng.uniform(0.05, 0.2, (n, 3)),
-              "sigma_rel_t": rng.uniform(0.02, 0.1, (len(pairs), 3)),
-              "sigma_rel_r": rng.uniform(0.01, 0.05, len(pairs))}
+        kw = {
+            "sigma_abs_t": rng.uniform(0.2, 1.0, n),
+            "sigma_abs_r": rng.uniform(0.05, 0.2, (n, 3)),
+            "sigma_rel_t": rng.uniform(0.02, 0.1, (len(pairs), 3)),
+            "sigma_rel_r": rng.uniform(0.01, 0.05, len(pairs)),
+        }
     if case == "masked":
         mask[[1, 2, 4]] = False
     res = pgo.optimize(ap, aq, pairs, dp, dq, unary_mask=mask, **kw, **TIGHT)
     assert res.converged
 
     def w(sig_t, sig_r, k):
-        return 1.0 / np.concatenate([np.broadcast_to(np.reshape(sig_t, (-1, 1)) if np.ndim(sig_t) == 1
-                                                     else sig_t, (k, 3)),
-                                     np.broadcast_to(np.reshape(sig_r, (-1, 1)) if np.ndim(sig_r) == 1
-                                                     else sig_r, (k, 3))], axis=1)
+        return 1.0 / np.concatenate(
+            [
+                np.broadcast_to(np.reshape(sig_t, (-1, 1)) if np.ndim(sig_t) == 1 else sig_t, (k, 3)),
+                np.broadcast_to(np.reshape(sig_r, (-1, 1)) if np.ndim(sig_r) == 1 else sig_r, (k, 3)),
+            ],
+            axis=1,
+        )
 
     w_abs = w(kw["sigma_abs_t"], kw["sigma_abs_r"], n)[mask]
     w_rel = w(kw["sigma_rel_t"], kw["sigma_rel_r"], len(pairs))
-    ref_p, ref_q, ref_cost, ref_cost0 = reference_least_squares(ap, aq, pairs, dp, dq, w_abs,
-                                                                w_rel, mask)
+    ref_p, ref_q, ref_cost, ref_cost0 = reference_least_squares(ap, aq, pairs, dp, dq, w_abs, w_rel, mask)
     assert res.cost_initial == pytest.approx(ref_cost0, rel=1e-12)
     assert res.cost_final < 0.5 * res.cost_initial  # a real compromise, not a no-op
     assert abs(res.cost_final - ref_cost) <= 1e-8 * max(1.0, ref_cost)
@@ -192,9 +197,13 @@ def test_relative_factors_and_one_anchor_integrate_the_chain(anchor):
     res = pgo.optimize(ap, aq, None, dp, dq, unary_mask=mask)
     # chain integrated from the anchor, forwards and backwards
     fp, fq = integrate(ap[anchor], aq[anchor], dp[anchor:], dq[anchor:])
-    bp, bq = integrate(ap[anchor], aq[anchor], *geometry.relative(
-        dp[:anchor][::-1], dq[:anchor][::-1], np.zeros((anchor, 3)), np.tile([0, 0, 0, 1.0],
-                                                                             (anchor, 1))))
+    bp, bq = integrate(
+        ap[anchor],
+        aq[anchor],
+        *geometry.relative(
+            dp[:anchor][::-1], dq[:anchor][::-1], np.zeros((anchor, 3)), np.tile([0, 0, 0, 1.0], (anchor, 1))
+        ),
+    )
     exp_p = np.concatenate([bp[::-1][:-1], fp])
     exp_q = np.concatenate([bq[::-1][:-1], fq])
     assert res.cost_final < 1e-16
@@ -224,17 +233,16 @@ def test_sparse_solver_agrees_with_banded(monkeypatch):
     assert sparse.cost_final == pytest.approx(banded.cost_final, rel=1e-10)
 
 
-@pytest.mark.parametrize("window,stride,extra", [(7, 1, False), (5, 1, True), (6, 3, True),
-                                                 (40, 1, False)])
+@pytest.mark.parametrize("window,stride,extra", [(7, 1, False), (5, 1, True), (6, 3, True), (40, 1, False)])
 def test_sliding_window_matches_naive_per_window_solves(window, stride, extra):
     n = 23
     _, _, ap, aq, pairs, dp, dq = small_graph(
-        seed=11, n=n, extra=((0, 2), (5, 3), (9, 11), (12, 16), (20, 22)) if extra else ())
+        seed=11, n=n, extra=((0, 2), (5, 3), (9, 11), (12, 16), (20, 22)) if extra else ()
+    )
     mask = np.ones(n, dtype=bool)
     if extra:
         mask[[3, 4, 10]] = False
-    got = pgo.optimize_windows(ap, aq, pairs, dp, dq, window=window, stride=stride,
-                               unary_mask=mask, **TIGHT)
+    got = pgo.optimize_windows(ap, aq, pairs, dp, dq, window=window, stride=stride, unary_mask=mask, **TIGHT)
     assert got.converged
     w = min(window, n)
     want_p, want_q = np.empty_like(ap), np.empty_like(aq)
@@ -244,8 +252,15 @@ def test_sliding_window_matches_naive_per_window_solves(window, stride, extra):
         if stride == 1 and w % 2 == 1 and w // 2 <= first < n - w // 2:
             assert first - s == w // 2  # away from the ends the frame is the middle pose
         inside = (pairs >= s).all(1) & (pairs < s + w).all(1)
-        sub = pgo.optimize(ap[s:s + w], aq[s:s + w], pairs[inside] - s, dp[inside], dq[inside],
-                           unary_mask=mask[s:s + w], **TIGHT)
+        sub = pgo.optimize(
+            ap[s : s + w],
+            aq[s : s + w],
+            pairs[inside] - s,
+            dp[inside],
+            dq[inside],
+            unary_mask=mask[s : s + w],
+            **TIGHT,
+        )
         want_p[frames], want_q[frames] = sub.p[frames - s], sub.q[frames - s]
     np.testing.assert_allclose(got.p, want_p, atol=1e-8)
     assert geometry.angle_between(got.q, want_q).max() < 1e-8
@@ -344,8 +359,13 @@ def test_bad_input_gives_one_line_error(case, fn):
     assert "\n" not in msg
 
 
-@pytest.mark.parametrize("kw,msg", [({"window": 1}, "PGO: window must be an integer >= 2"),
-                                    ({"window": 5, "stride": 6}, "PGO: stride must be an integer")])
+@pytest.mark.parametrize(
+    "kw,msg",
+    [
+        ({"window": 1}, "PGO: window must be an integer >= 2"),
+        ({"window": 5, "stride": 6}, "PGO: stride must be an integer"),
+    ],
+)
 def test_bad_window_arguments(kw, msg):
     p, q, dp, dq = _inputs()
     with pytest.raises(VibenchError, match=msg):

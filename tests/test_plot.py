@@ -12,6 +12,7 @@ pytest.importorskip("matplotlib")
 pytest.importorskip("torch")
 
 from conftest import perturb, smooth_trajectory, write  # noqa: E402
+
 pytest.register_assert_rewrite("plot_fixtures")
 from plot_fixtures import assert_non_trivial_png, one_line_error, pixels, run  # noqa: E402
 
@@ -26,10 +27,10 @@ def shifted(tmp_path):
     """A ground truth and two estimates in another frame (rotated, shifted), one noisier."""
     ref = smooth_trajectory(n=300)
     gt = write(tmp_path, "gt.txt", ref)
-    a = write(tmp_path, "a.tum", perturb(ref, seed=1, pos_noise=0.02),
-              {"method": "posenet", "sequence": "seq"})
-    b = write(tmp_path, "b.tum", perturb(ref, seed=2, pos_noise=0.2),
-              {"method": "imunet", "sequence": "seq"})
+    a = write(
+        tmp_path, "a.tum", perturb(ref, seed=1, pos_noise=0.02), {"method": "posenet", "sequence": "seq"}
+    )
+    b = write(tmp_path, "b.tum", perturb(ref, seed=2, pos_noise=0.2), {"method": "imunet", "sequence": "seq"})
     return gt, a, b
 
 
@@ -68,13 +69,25 @@ def test_traj_planes_formats_dpi_and_paper_style(shifted, tmp_path):
         assert run("plot", "traj", a, "--gt", gt, "--out", tmp_path / name).exit_code == 0
     assert b"<svg" in (tmp_path / "t.svg").read_bytes()[:400]
     assert (tmp_path / "t.pdf").read_bytes().startswith(b"%PDF")
-    assert run("plot", "traj", a, "--gt", gt, "--plane", "3d", "--out", tmp_path / "3d.png",
-               "--dpi", "50").exit_code == 0
-    assert run("plot", "traj", a, "--gt", gt, "--plane", "xz", "--out", tmp_path / "xz.png",
-               "--dpi", "100").exit_code == 0
+    assert (
+        run(
+            "plot", "traj", a, "--gt", gt, "--plane", "3d", "--out", tmp_path / "3d.png", "--dpi", "50"
+        ).exit_code
+        == 0
+    )
+    assert (
+        run(
+            "plot", "traj", a, "--gt", gt, "--plane", "xz", "--out", tmp_path / "xz.png", "--dpi", "100"
+        ).exit_code
+        == 0
+    )
     assert pixels(tmp_path / "xz.png").shape[1] == 2 * pixels(tmp_path / "3d.png").shape[1]
-    assert run("plot", "traj", a, "--gt", gt, "--style", "paper", "--dpi", "100",
-               "--out", tmp_path / "p.png").exit_code == 0
+    assert (
+        run(
+            "plot", "traj", a, "--gt", gt, "--style", "paper", "--dpi", "100", "--out", tmp_path / "p.png"
+        ).exit_code
+        == 0
+    )
     assert pixels(tmp_path / "p.png").shape[1] == 340  # one LaTeX column: 3.4 in
 
 
@@ -88,14 +101,15 @@ def test_traj_of_runs_finds_ground_truth_through_headers(runs, tmp_path):
 def test_traj_bad_input(shifted, tmp_path):
     gt, a, _ = shifted
     out = tmp_path / "x.png"
-    one_line_error(run("plot", "traj", tmp_path / "missing.tum", "--gt", gt, "--out", out),
-                   "missing.tum", "no such file")
-    one_line_error(run("plot", "traj", a, "--gt", gt, "--out", tmp_path / "x.jpg"),
-                   "figure file suffix", ".jpg")
+    one_line_error(
+        run("plot", "traj", tmp_path / "missing.tum", "--gt", gt, "--out", out), "missing.tum", "no such file"
+    )
+    one_line_error(
+        run("plot", "traj", a, "--gt", gt, "--out", tmp_path / "x.jpg"), "figure file suffix", ".jpg"
+    )
     one_line_error(run("plot", "traj", a, "--gt", gt, "--plane", "xw", "--out", out), "plane")
     one_line_error(run("plot", "traj", a, "--gt", gt, "--style", "poster", "--out", out), "style")
-    one_line_error(run("plot", "traj", a, "--gt", gt, "--align", "affine", "--out", out),
-                   "alignment")
+    one_line_error(run("plot", "traj", a, "--gt", gt, "--align", "affine", "--out", out), "alignment")
     bad = tmp_path / "bad.tum"
     bad.write_text("1 2 3\n")
     one_line_error(run("plot", "traj", bad, "--gt", gt, "--out", out), "bad.tum")
@@ -119,9 +133,9 @@ def test_error_over_time_shows_the_metric_errors(shifted, tmp_path):
     axes = [ax for ax in fig.axes if ax.lines]
     assert [ax.get_ylabel() for ax in axes] == ["med position [m]", "med orientation [deg]"]
     ev = json.loads(run("eval", a, b, "--gt", gt, "-m", "med", "--format", "json").stdout)
-    for ax, quantity in zip(axes, ("position", "orientation")):
+    for ax, quantity in zip(axes, ("position", "orientation"), strict=False):
         assert len(ax.lines) == 2
-        for line, rec in zip(ax.lines, [r for r in ev if r["quantity"] == quantity]):
+        for line, rec in zip(ax.lines, [r for r in ev if r["quantity"] == quantity], strict=False):
             y = line.get_ydata()
             assert len(y) == rec["count"]
             assert np.median(y) == pytest.approx(rec["median"])
@@ -151,8 +165,11 @@ def test_error_along_the_path_coloured_by_the_error(shifted, tmp_path):
 
 def test_error_bad_metric(shifted, tmp_path):
     gt, a, _ = shifted
-    one_line_error(run("plot", "error", a, "--gt", gt, "-m", "atee", "--out", tmp_path / "e.png"),
-                   "atee", "did you mean 'ate'")
+    one_line_error(
+        run("plot", "error", a, "--gt", gt, "-m", "atee", "--out", tmp_path / "e.png"),
+        "atee",
+        "did you mean 'ate'",
+    )
 
 
 # ----------------------------------------------------------------------------- box
@@ -185,12 +202,13 @@ def test_box_per_method_over_seeds_and_sequences(example, tmp_path):
 
 
 def test_box_bad_input(example, tmp_path):
-    one_line_error(run("plot", "box", example / "results.json", "-m", "rpe",
-                       "--out", tmp_path / "b.png"), "rpe", "ate")
-    one_line_error(run("plot", "box", tmp_path / "none.json", "--out", tmp_path / "b.png"),
-                   "none.json")
-    one_line_error(run("plot", "box", example / "results.json", "--by", "colour",
-                       "--out", tmp_path / "b.png"), "colour")
+    one_line_error(
+        run("plot", "box", example / "results.json", "-m", "rpe", "--out", tmp_path / "b.png"), "rpe", "ate"
+    )
+    one_line_error(run("plot", "box", tmp_path / "none.json", "--out", tmp_path / "b.png"), "none.json")
+    one_line_error(
+        run("plot", "box", example / "results.json", "--by", "colour", "--out", tmp_path / "b.png"), "colour"
+    )
 
 
 # ----------------------------------------------------------------------------- curves
@@ -212,7 +230,7 @@ def test_curves_overlay_runs_and_mark_the_best_epoch(runs, tmp_path):
     stars = [ln for ln in loss_ax.lines if ln.get_marker() == "*"]
     assert len(stars) == 2
     assert len([ln for ln in loss_ax.lines if ln.get_marker() != "*"]) == 4  # train + val each
-    for r, star in zip(rs, stars):
+    for r, star in zip(rs, stars, strict=False):
         m = read_metrics(r)
         best = best_epoch(m)
         assert star.get_xdata()[0] == best
@@ -224,15 +242,15 @@ def test_curves_overlay_runs_and_mark_the_best_epoch(runs, tmp_path):
 
 
 def test_curves_bad_input(tmp_path):
-    one_line_error(run("plot", "curves", tmp_path / "nope", "--out", tmp_path / "c.png"),
-                   "nope", "no such file")
+    one_line_error(
+        run("plot", "curves", tmp_path / "nope", "--out", tmp_path / "c.png"), "nope", "no such file"
+    )
     run_dir = tmp_path / "r"
     run_dir.mkdir()
     (run_dir / "config.json").write_text("{}")
     one_line_error(run("plot", "curves", run_dir, "--out", tmp_path / "c.png"), "metrics.csv")
     (run_dir / "metrics.csv").write_text("epoch,train_loss\n1,abc\n")
-    one_line_error(run("plot", "curves", run_dir, "--out", tmp_path / "c.png"),
-                   "metrics.csv:2", "train_loss")
+    one_line_error(run("plot", "curves", run_dir, "--out", tmp_path / "c.png"), "metrics.csv:2", "train_loss")
 
 
 # ----------------------------------------------------------------------------- uncertainty
@@ -263,10 +281,10 @@ def test_uncertainty_of_a_bnn_run(runs, tmp_path):
 
 
 def test_uncertainty_needs_a_bnn_run(runs, tmp_path):
-    one_line_error(run("plot", "uncertainty", runs["ssf"], "--out", tmp_path / "u.png"),
-                   "not a bnn run")
-    one_line_error(run("plot", "uncertainty", tmp_path, "--out", tmp_path / "u.png"),
-                   "not a vibench run folder")
+    one_line_error(run("plot", "uncertainty", runs["ssf"], "--out", tmp_path / "u.png"), "not a bnn run")
+    one_line_error(
+        run("plot", "uncertainty", tmp_path, "--out", tmp_path / "u.png"), "not a vibench run folder"
+    )
     assert not (tmp_path / "u.png").exists()
 
 
@@ -299,10 +317,16 @@ def test_gates_clean_against_each_severity(runs, tmp_path):
 
 
 def test_gates_bad_input(runs, tmp_path):
-    one_line_error(run("plot", "gates", runs["imunet"], "--out", tmp_path / "g.png"),
-                   "no gates recorded", "`record_gates`")
-    one_line_error(run("plot", "gates", runs["ssf"], "--corrupt", "blurr", "--out",
-                       tmp_path / "g.png"), "blurr", "did you mean 'blur'")
+    one_line_error(
+        run("plot", "gates", runs["imunet"], "--out", tmp_path / "g.png"),
+        "no gates recorded",
+        "`record_gates`",
+    )
+    one_line_error(
+        run("plot", "gates", runs["ssf"], "--corrupt", "blurr", "--out", tmp_path / "g.png"),
+        "blurr",
+        "did you mean 'blur'",
+    )
 
 
 # ----------------------------------------------------------------------------- robustness
@@ -324,7 +348,9 @@ def test_robustness_from_run_folders(runs, tmp_path):
     assert ax.get_title() == "blur"
     lines = {c.get_label(): c.lines[0] for c in ax.containers}  # one errorbar per method
     assert {m: tuple(ln.get_xdata()) for m, ln in lines.items()} == {
-        "ssf": (0.0, 2.0, 4.0), "bnn": (0.0, 4.0)}
+        "ssf": (0.0, 2.0, 4.0),
+        "bnn": (0.0, 4.0),
+    }
     clean = next(r["rmse"] for r in records if r["method"] == "ssf" and r["corruption"] is None)
     assert lines["ssf"].get_ydata()[0] == pytest.approx(clean)
     st.plt.close(fig)
@@ -333,15 +359,32 @@ def test_robustness_from_run_folders(runs, tmp_path):
 def test_robustness_from_eval_records(runs, tmp_path):
     folder = runs["ssf"] / "predictions" / "corrupt-blur-2"
     recs = tmp_path / "blur.json"
-    assert run("eval", folder, runs["ssf"] / "predictions" / "s2.tum", "-m", "ate",
-               "--sync", "interpolate", "--out", recs, "--format", "json").exit_code == 0
+    assert (
+        run(
+            "eval",
+            folder,
+            runs["ssf"] / "predictions" / "s2.tum",
+            "-m",
+            "ate",
+            "--sync",
+            "interpolate",
+            "--out",
+            recs,
+            "--format",
+            "json",
+        ).exit_code
+        == 0
+    )
     assert run("plot", "robustness", recs, "--out", tmp_path / "r.png").exit_code == 0
     assert_non_trivial_png(tmp_path / "r.png")
 
 
 def test_robustness_without_corruptions(example, tmp_path):
-    one_line_error(run("plot", "robustness", example / "results.json", "--out",
-                       tmp_path / "r.png"), "no ate records of corrupted predictions", "vibench predict's")
+    one_line_error(
+        run("plot", "robustness", example / "results.json", "--out", tmp_path / "r.png"),
+        "no ate records of corrupted predictions",
+        "vibench predict's",
+    )
     assert not (tmp_path / "r.png").exists()
 
 
@@ -374,8 +417,11 @@ def _lab(hex_colour: str) -> np.ndarray:
 
     c = np.array(to_rgb(hex_colour))
     c = np.where(c > 0.04045, ((c + 0.055) / 1.055) ** 2.4, c / 12.92)
-    xyz = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722],
-                    [0.0193, 0.1192, 0.9505]]) @ c / np.array([0.95047, 1.0, 1.08883])
+    xyz = (
+        np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]])
+        @ c
+        / np.array([0.95047, 1.0, 1.08883])
+    )
     f = np.where(xyz > 0.008856, np.cbrt(xyz), 7.787 * xyz + 16 / 116)
     return np.array([116 * f[1] - 16, 500 * (f[0] - f[1]), 200 * (f[1] - f[2])])
 
@@ -384,8 +430,7 @@ def test_twenty_colours_as_far_apart_as_the_muted_schemes_own():
     from vibench.plot import style as st
 
     def closest(colours):
-        return min(np.linalg.norm(_lab(a) - _lab(b))
-                   for i, a in enumerate(colours) for b in colours[i + 1:])
+        return min(np.linalg.norm(_lab(a) - _lab(b)) for i, a in enumerate(colours) for b in colours[i + 1 :])
 
     assert len(set(st.PALETTE)) == len(st.PALETTE) == 20
     assert closest(st.PALETTE) == pytest.approx(closest(st.PALETTE[:9]))  # Tol's muted: 22.8
@@ -397,11 +442,24 @@ def test_fifteen_methods_get_fifteen_colours_and_baselines_keep_theirs():
     from vibench.plot import style as st
 
     # the README's box plot: 11 built-in methods; posenet and ssf shared olive with 9 colours
-    readme = ["apr-rpr-pgo", "auxilearn", "bnn", "concat", "concat-bilstm", "mapnet",
-              "mapnet-pgo", "mmtm", "posenet", "ssf", "ssf-bilstm"]
-    for names in (readme + [f"plugin-{k}" for k in range(4)],  # 15 with four plugins
-                  [f"plugin-{k}" for k in range(15)],  # 15 names no one registered
-                  list(st.KNOWN_METHODS[:15])):
+    readme = [
+        "apr-rpr-pgo",
+        "auxilearn",
+        "bnn",
+        "concat",
+        "concat-bilstm",
+        "mapnet",
+        "mapnet-pgo",
+        "mmtm",
+        "posenet",
+        "ssf",
+        "ssf-bilstm",
+    ]
+    for names in (
+        readme + [f"plugin-{k}" for k in range(4)],  # 15 with four plugins
+        [f"plugin-{k}" for k in range(15)],  # 15 names no one registered
+        list(st.KNOWN_METHODS[:15]),
+    ):
         styles = st.distinct_styles(names)
         assert len({styles[n].color for n in names}) == 15, names
         assert all(styles[n].linestyle == "-" for n in names)
@@ -411,8 +469,9 @@ def test_fifteen_methods_get_fifteen_colours_and_baselines_keep_theirs():
     assert st.distinct_styles(readme)["posenet"].color == st.PALETTE[0]
     assert st.distinct_styles(readme)["ssf"].color == st.PALETTE[4]
     # a plugin name listed before posenet does not take posenet's colour
-    clash = next(f"p{k}" for k in range(500) if st.method_style(f"p{k}").color
-                 == st.method_style("p0").color and k)
+    clash = next(
+        f"p{k}" for k in range(500) if st.method_style(f"p{k}").color == st.method_style("p0").color and k
+    )
     styles = st.distinct_styles(["p0", clash, "posenet"])
     assert styles["posenet"].color == st.PALETTE[0]
     assert len({s.color for s in styles.values()}) == 3
@@ -427,9 +486,11 @@ def test_help_does_not_import_matplotlib(argv):
     import subprocess
     import sys
 
-    code = (f"import sys; from vibench.cli import app; sys.argv=['vibench',*{argv!r},'--help'];\n"
-            "try:\n    app()\nexcept SystemExit:\n    pass\n"
-            "assert not {'matplotlib', 'torch', 'optuna'} & set(sys.modules), 'heavy'")
+    code = (
+        f"import sys; from vibench.cli import app; sys.argv=['vibench',*{argv!r},'--help'];\n"
+        "try:\n    app()\nexcept SystemExit:\n    pass\n"
+        "assert not {'matplotlib', 'torch', 'optuna'} & set(sys.modules), 'heavy'"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert "--out" in proc.stdout if argv[-1] == "tune" else "tune" in proc.stdout
@@ -454,12 +515,19 @@ def test_gates_of_mmtm_modules_from_written_files(tmp_path):
         if corruption:
             folder = folder / ("corrupt-" + corruption.replace(":", "-"))
             folder.mkdir()
-        write_tum(folder / "s.tum", Trajectory(traj.t, traj.xyz, traj.q),
-                  {"method": "mmtm", **({"corruption": corruption} if corruption else {})})
-        np.savez(folder / "s.gates.npz", t_ns=np.arange(20),
-                 gate_mmtm1_visual=visual + 0.01 * rng.standard_normal((20, 64)),
-                 gate_mmtm1_imu=np.full((20, 32), 2 - visual),
-                 gate_mmtm3_visual=np.full((20, 16), visual), gate_mmtm3_imu=np.ones((20, 8)))
+        write_tum(
+            folder / "s.tum",
+            Trajectory(traj.t, traj.xyz, traj.q),
+            {"method": "mmtm", **({"corruption": corruption} if corruption else {})},
+        )
+        np.savez(
+            folder / "s.gates.npz",
+            t_ns=np.arange(20),
+            gate_mmtm1_visual=visual + 0.01 * rng.standard_normal((20, 64)),
+            gate_mmtm1_imu=np.full((20, 32), 2 - visual),
+            gate_mmtm3_visual=np.full((20, 16), visual),
+            gate_mmtm3_imu=np.ones((20, 8)),
+        )
     summary = gates.gate_summary(run_gates(open_run(run_dir)))
     assert list(summary) == [("mmtm1", "occlusion"), ("mmtm3", "occlusion")]
     imu = summary[("mmtm1", "occlusion")]["inertial"]

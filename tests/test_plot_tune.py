@@ -36,8 +36,15 @@ def identity(tmp_path):
 
     space = tmp_path / "space.yaml"
     space.write_text("".join(f"{p}: {{low: 0.1, high: 10.0, log: true}}\n" for p in PARAMS))
-    p = plan(TuneRequest(run=RunRequest(method="apr-rpr-pgo", dataset="synthetic"), trials=9,
-                         space_file=str(space), study="loss-weights", out=str(tmp_path / "tune")))
+    p = plan(
+        TuneRequest(
+            run=RunRequest(method="apr-rpr-pgo", dataset="synthetic"),
+            trials=9,
+            space_file=str(space),
+            study="loss-weights",
+            out=str(tmp_path / "tune"),
+        )
+    )
     assert list(p.space) == list(PARAMS)
     return p.name, p.folder, p.identity
 
@@ -46,8 +53,9 @@ def make_study(tmp_path, trials=TRIALS, direction="minimize"):
     """A study folder `tune/loss-weights/study.db` holding ``trials``, as `vibench tune` lays it out."""
     name, folder, ident = identity(tmp_path)
     folder.mkdir(parents=True)
-    study = optuna.create_study(study_name=name, storage=f"sqlite:///{folder / 'study.db'}",
-                                direction=direction)
+    study = optuna.create_study(
+        study_name=name, storage=f"sqlite:///{folder / 'study.db'}", direction=direction
+    )
     study.set_user_attr("vibench", ident)
     dists = {p: optuna.distributions.FloatDistribution(0.1, 10.0, log=True) for p in PARAMS}
     state = optuna.trial.TrialState
@@ -55,17 +63,23 @@ def make_study(tmp_path, trials=TRIALS, direction="minimize"):
         attrs = {"trial_dir": str(folder / "trials" / f"trial-{number:04d}"), "threads": 1}
         if kind == "fail":
             attrs["error"] = "RuntimeError: diverged"
-        study.add_trial(optuna.trial.create_trial(
-            state={"complete": state.COMPLETE, "pruned": state.PRUNED, "fail": state.FAIL}[kind],
-            value=value if kind == "complete" else None,
-            intermediate_values=value if kind == "pruned" else {1: value} if value else None,
-            params=dict(zip(PARAMS, params)), distributions=dists, user_attrs=attrs))
+        study.add_trial(
+            optuna.trial.create_trial(
+                state={"complete": state.COMPLETE, "pruned": state.PRUNED, "fail": state.FAIL}[kind],
+                value=value if kind == "complete" else None,
+                intermediate_values=value if kind == "pruned" else {1: value} if value else None,
+                params=dict(zip(PARAMS, params, strict=False)),
+                distributions=dists,
+                user_attrs=attrs,
+            )
+        )
     return folder
 
 
 def by_label(ax, label):
-    return ([a for a in ax.lines if a.get_label() == label]
-            + [a for a in ax.collections if a.get_label() == label])
+    return [a for a in ax.lines if a.get_label() == label] + [
+        a for a in ax.collections if a.get_label() == label
+    ]
 
 
 def test_history_and_importances_are_the_studys(tmp_path):
@@ -75,7 +89,7 @@ def test_history_and_importances_are_the_studys(tmp_path):
 
     folder = make_study(tmp_path)
     study, _ = load(str(folder))
-    study.enqueue_trial(dict(zip(PARAMS, TRIALS[7][2])))  # a retry waiting for a worker
+    study.enqueue_trial(dict(zip(PARAMS, TRIALS[7][2], strict=False)))  # a retry waiting for a worker
     out = tmp_path / "tune.png"
     res = run("plot", "tune", folder, "--out", out)
     assert res.exit_code == 0, res.output
@@ -87,7 +101,7 @@ def test_history_and_importances_are_the_studys(tmp_path):
     assert h.complete == complete
     assert h.pruned == [(2, 1.1), (5, 1.3), (8, None)]  # the last report of each
     assert h.failed == [7] and h.unfinished == 1
-    assert h.best == (4, 0.91, dict(zip(PARAMS, TRIALS[4][2])))
+    assert h.best == (4, 0.91, dict(zip(PARAMS, TRIALS[4][2], strict=False)))
     assert (h.objective, h.unit, h.minimise) == ("val_p_median", "m", True)  # apr: absolute
 
     with st.rc("default"):
@@ -112,7 +126,8 @@ def test_history_and_importances_are_the_studys(tmp_path):
     assert (star.get_xdata()[0], star.get_ydata()[0]) == (4, 0.91)
     (note,) = hist_ax.texts
     assert note.get_text().replace("\n", " ") == (
-        "best: trial 4, 0.91 m; gamma = 1.25, alpha = 0.704, beta = 1.96")
+        "best: trial 4, 0.91 m; gamma = 1.25, alpha = 0.704, beta = 1.96"
+    )
     assert note.xy == (4, 0.91)  # the arrow points at the best trial
     assert "val_p_median" in hist_ax.get_title() and "minimised" in hist_ax.get_title()
     assert hist_ax.get_ylabel() == "val_p_median [m]"
@@ -128,13 +143,18 @@ def test_history_and_importances_are_the_studys(tmp_path):
     bars = imp_ax.patches
     names = [t.get_text() for t in imp_ax.get_yticklabels()]
     assert sorted(names) == sorted(PARAMS) and len(bars) == 3
-    widths = {n: b.get_width() for n, b in zip(names, bars)}
+    widths = {n: b.get_width() for n, b in zip(names, bars, strict=False)}
     assert widths == pytest.approx(dict(expected))
     assert names[-1] == max(expected, key=expected.get)
     assert sum(widths.values()) == pytest.approx(1.0)
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert labels == ["complete (5)", "best so far", "pruned (3; last report)",
-                      "failed (1; on the axis)", "best trial"]
+    assert labels == [
+        "complete (5)",
+        "best so far",
+        "pruned (3; last report)",
+        "failed (1; on the axis)",
+        "best trial",
+    ]
     st.plt.close(fig)
 
 
@@ -146,12 +166,30 @@ def test_formats_paper_style_and_the_study_found_by_name(tmp_path):
     assert b"<svg" in (tmp_path / "t.svg").read_bytes()[:400]
     assert (tmp_path / "t.pdf").read_bytes().startswith(b"%PDF")
     # a name under --studies, and a name in --storage (the study kept elsewhere)
-    res = run("plot", "tune", folder.name, "--studies", folder.parent, "--style", "paper",
-              "--dpi", "100", "--out", tmp_path / "p.png")
+    res = run(
+        "plot",
+        "tune",
+        folder.name,
+        "--studies",
+        folder.parent,
+        "--style",
+        "paper",
+        "--dpi",
+        "100",
+        "--out",
+        tmp_path / "p.png",
+    )
     assert res.exit_code == 0, res.output
     assert pixels(tmp_path / "p.png").shape[1] == 340  # one LaTeX column: 3.4 in
-    res = run("plot", "tune", folder.name, "--storage", f"sqlite:///{folder / 'study.db'}",
-              "--out", tmp_path / "s.png")
+    res = run(
+        "plot",
+        "tune",
+        folder.name,
+        "--storage",
+        f"sqlite:///{folder / 'study.db'}",
+        "--out",
+        tmp_path / "s.png",
+    )
     assert res.exit_code == 0, res.output
     assert_non_trivial_png(tmp_path / "s.png")
 
@@ -170,7 +208,8 @@ def test_importances_need_two_complete_trials(tmp_path):
     hist_ax, imp_ax = fig.axes
     assert not imp_ax.patches and not imp_ax.axison
     assert [t.get_text() for t in imp_ax.texts] == [
-        "parameter importances: needs at least 2 complete trials (1 so far)"]
+        "parameter importances: needs at least 2 complete trials (1 so far)"
+    ]
     (best,) = by_label(hist_ax, "best so far")
     np.testing.assert_allclose(best.get_ydata(), [0.95, 0.95])  # held to the failed trial 2
     st.plt.close(fig)
@@ -198,8 +237,7 @@ def test_a_wide_spread_gets_a_log_axis_and_the_direction_is_the_studys(tmp_path,
     from vibench.tune.report import load
 
     values = [3.0, 0.5, 50.0, 0.2, 8.0]  # a diverged trial: 250x the best
-    folder = make_study(tmp_path, [("complete", v, TRIALS[0][2]) for v in values],
-                        direction=direction)
+    folder = make_study(tmp_path, [("complete", v, TRIALS[0][2]) for v in values], direction=direction)
     h = tuning.history(load(str(folder))[0])
     with st.rc("paper"):
         fig = tuning.tune_figure(h, "paper")
@@ -218,7 +256,5 @@ def test_a_wide_spread_gets_a_log_axis_and_the_direction_is_the_studys(tmp_path,
 
 
 def test_bad_suffix_fails_before_the_study_is_read(tmp_path):
-    one_line_error(run("plot", "tune", tmp_path / "nostudy", "--out", tmp_path / "t.jpg"),
-                   ".jpg")
+    one_line_error(run("plot", "tune", tmp_path / "nostudy", "--out", tmp_path / "t.jpg"), ".jpg")
     assert not (tmp_path / "t.jpg").exists()
-

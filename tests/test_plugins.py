@@ -17,7 +17,7 @@ from vibench.errors import UnknownNameError, VibenchError
 
 runner = CliRunner()
 
-GOOD_PLUGIN = '''
+GOOD_PLUGIN = """
 from vibench import hookimpl
 
 @hookimpl
@@ -28,9 +28,9 @@ def register_metrics(register):
 def register_methods(register):
     register("{method}", "{module}_impl:Method", summary="a method", tasks=("apr",),
              inputs=("camera",))
-'''
+"""
 
-IMPL = '''
+IMPL = """
 import numpy as np
 from vibench.api import Metric, MetricValue
 
@@ -41,7 +41,7 @@ class Const(Metric):
 
 class Method:
     pass
-'''
+"""
 
 
 def make_dist(root, dist, module, body, version="1.2.3", impl=None):
@@ -75,9 +75,13 @@ def test_builtins_come_through_the_hooks():
 
 
 def test_third_party_plugin_is_discovered(site):
-    make_dist(site, "vibench-const", "vibench_const",
-              GOOD_PLUGIN.format(metric="const", method="m1", module="vibench_const"),
-              impl=IMPL.format(value=0.5))
+    make_dist(
+        site,
+        "vibench-const",
+        "vibench_const",
+        GOOD_PLUGIN.format(metric="const", method="m1", module="vibench_const"),
+        impl=IMPL.format(value=0.5),
+    )
     loaded = plugins.get_plugins()
     info = next(i for i in loaded.infos if i.name == "vibench-const")
     assert info.version == "1.2.3" and info.status == "ok"
@@ -91,9 +95,13 @@ def test_third_party_plugin_is_discovered(site):
 
 
 def test_plugin_metric_is_used_by_eval(site, pair_files):
-    make_dist(site, "vibench-const", "vibench_const2",
-              GOOD_PLUGIN.format(metric="const", method="m1", module="vibench_const2"),
-              impl=IMPL.format(value=0.25))
+    make_dist(
+        site,
+        "vibench-const",
+        "vibench_const2",
+        GOOD_PLUGIN.format(metric="const", method="m1", module="vibench_const2"),
+        impl=IMPL.format(value=0.25),
+    )
     ref, est = pair_files
     res = runner.invoke(app, ["eval", str(est), "--gt", str(ref), "-m", "const", "--format", "json"])
     assert res.exit_code == 0, res.output
@@ -121,10 +129,20 @@ def test_strict_mode_reraises(site, monkeypatch):
 
 
 def test_load_plugins_allowlist(site, monkeypatch):
-    make_dist(site, "vibench-a", "vibench_a",
-              GOOD_PLUGIN.format(metric="ma", method="xa", module="vibench_a"), impl=IMPL.format(value=1))
-    make_dist(site, "vibench-b", "vibench_b",
-              GOOD_PLUGIN.format(metric="mb", method="xb", module="vibench_b"), impl=IMPL.format(value=1))
+    make_dist(
+        site,
+        "vibench-a",
+        "vibench_a",
+        GOOD_PLUGIN.format(metric="ma", method="xa", module="vibench_a"),
+        impl=IMPL.format(value=1),
+    )
+    make_dist(
+        site,
+        "vibench-b",
+        "vibench_b",
+        GOOD_PLUGIN.format(metric="mb", method="xb", module="vibench_b"),
+        impl=IMPL.format(value=1),
+    )
     monkeypatch.setenv("VIBENCH_LOAD_PLUGINS", "")
     plugins.reset()
     assert {i.name for i in plugins.get_plugins().infos} == {"vibench"}
@@ -138,8 +156,13 @@ def test_load_plugins_allowlist(site, monkeypatch):
 
 def test_name_clash_errors_only_when_used_and_qualified_name_resolves(site):
     for dist, mod in (("vibench-one", "vibench_one"), ("vibench-two", "vibench_two")):
-        make_dist(site, dist, mod, GOOD_PLUGIN.format(metric="same", method="dup", module=mod),
-                  impl=IMPL.format(value=1))
+        make_dist(
+            site,
+            dist,
+            mod,
+            GOOD_PLUGIN.format(metric="same", method="dup", module=mod),
+            impl=IMPL.format(value=1),
+        )
     reg = registry.metrics()
     assert reg.get("ate").name == "ate"  # unrelated names keep working
     with pytest.raises(VibenchError, match="'vibench-one'.*'vibench-two'"):
@@ -151,21 +174,31 @@ def test_name_clash_errors_only_when_used_and_qualified_name_resolves(site):
 
 
 def test_a_plugin_may_shadow_nothing_builtin_silently(site):
-    make_dist(site, "vibench-ate", "vibench_ate",
-              GOOD_PLUGIN.format(metric="ate", method="q", module="vibench_ate"), impl=IMPL.format(value=1))
+    make_dist(
+        site,
+        "vibench-ate",
+        "vibench_ate",
+        GOOD_PLUGIN.format(metric="ate", method="q", module="vibench_ate"),
+        impl=IMPL.format(value=1),
+    )
     with pytest.raises(VibenchError, match="registered by 'vibench'.*'vibench-ate'"):
         registry.metrics().get("ate")
     assert registry.metrics().get("vibench:ate").source == "vibench"
 
 
 def test_bad_registration_is_attributed_to_the_plugin(site):
-    make_dist(site, "vibench-sloppy", "vibench_sloppy", '''
+    make_dist(
+        site,
+        "vibench-sloppy",
+        "vibench_sloppy",
+        """
 from vibench import hookimpl
 
 @hookimpl
 def register_metrics(register):
     register("x", "no_colon_here", summary="s", unit="m")
-''')
+""",
+    )
     reg = registry.metrics()
     assert "x" not in reg.names() and "ate" in reg.names()
     info = next(i for i in plugins.get_plugins().infos if i.name == "vibench-sloppy")
@@ -178,20 +211,24 @@ def test_unknown_metric_suggests_closest():
 
 
 def test_help_does_not_import_torch_or_numpy():
-    code = ("import sys; from vibench.cli import app\n"
-            "try:\n    app(['--help'])\nexcept SystemExit:\n    pass\n"
-            "bad = [m for m in ('torch', 'numpy', 'pandas', 'evo', 'scipy') if m in sys.modules]\n"
-            "print('LOADED', bad)")
+    code = (
+        "import sys; from vibench.cli import app\n"
+        "try:\n    app(['--help'])\nexcept SystemExit:\n    pass\n"
+        "bad = [m for m in ('torch', 'numpy', 'pandas', 'evo', 'scipy') if m in sys.modules]\n"
+        "print('LOADED', bad)"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert "LOADED []" in proc.stdout
 
 
 def test_listing_commands_do_not_import_torch():
-    code = ("import sys; from vibench.cli import app\n"
-            "for cmd in (['plugins'], ['methods'], ['datasets'], ['metrics']):\n"
-            "    try:\n        app(cmd)\n    except SystemExit:\n        pass\n"
-            "print('TORCH', 'torch' in sys.modules)")
+    code = (
+        "import sys; from vibench.cli import app\n"
+        "for cmd in (['plugins'], ['methods'], ['datasets'], ['metrics']):\n"
+        "    try:\n        app(cmd)\n    except SystemExit:\n        pass\n"
+        "print('TORCH', 'torch' in sys.modules)"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert "TORCH False" in proc.stdout
@@ -201,56 +238,77 @@ def test_listing_commands_do_not_import_torch():
 
 #: Plugins that must be skipped with one warning line; (module body, text the warning must name).
 HOSTILE = {
-    "misspelled-hook": ('''
+    "misspelled-hook": (
+        """
 from vibench import hookimpl
 
 @hookimpl
 def register_method(register):
     register("m", "x:Y", summary="s", tasks=("apr",), inputs=("camera",))
-''', "unknown hook 'register_method'; did you mean 'register_methods'?"),
-    "wrong-hook-argument": ('''
+""",
+        "unknown hook 'register_method'; did you mean 'register_methods'?",
+    ),
+    "wrong-hook-argument": (
+        """
 from vibench import hookimpl
 
 @hookimpl
 def register_metrics(reg):
     reg("m", "x:Y", summary="s", unit="m")
-''', "invalid hook: PluginValidationError"),
+""",
+        "invalid hook: PluginValidationError",
+    ),
     "sys-exit-at-import": ("import sys\nsys.exit(3)\n", "failed to load: SystemExit: sys.exit(3)"),
     "system-exit-at-import": ("raise SystemExit\n", "failed to load: SystemExit: sys.exit()"),
     "keyboard-interrupt-at-import": ("raise KeyboardInterrupt\n", "failed to load: KeyboardInterrupt"),
-    "hook-returns-garbage": ('''
+    "hook-returns-garbage": (
+        """
 from vibench import hookimpl
 
 @hookimpl
 def register_metrics(register):
     return ["ate2", "vibench.evaluation.metrics:ATE"]
-''', "register_metrics: returned list"),
-    "hook-registers-garbage": ('''
+""",
+        "register_metrics: returned list",
+    ),
+    "hook-registers-garbage": (
+        """
 from vibench import hookimpl
 
 @hookimpl
 def register_methods(register):
     register("m", 42, summary="s", tasks=("apr",), inputs=("camera",))
-''', "target 42 is neither 'module:Attribute' nor a class"),
-    "tasks-as-a-string": ('''
+""",
+        "target 42 is neither 'module:Attribute' nor a class",
+    ),
+    "tasks-as-a-string": (
+        """
 from vibench import hookimpl
 
 @hookimpl
 def register_methods(register):
     register("m", "x:Y", summary="s", tasks="apr", inputs=("camera",))
-''', "tasks must be a non-empty tuple of names, not 'apr'"),
-    "hook-calls-sys-exit": ('''
+""",
+        "tasks must be a non-empty tuple of names, not 'apr'",
+    ),
+    "hook-calls-sys-exit": (
+        """
 import sys
 from vibench import hookimpl
 
 @hookimpl
 def register_metrics(register):
     sys.exit("bye")
-''', "register_metrics: SystemExit: sys.exit('bye')"),
-    "no-hookimpl-marker": ('''
+""",
+        "register_metrics: SystemExit: sys.exit('bye')",
+    ),
+    "no-hookimpl-marker": (
+        """
 def register_metrics(register):
     register("m", "x:Y", summary="s", unit="m")
-''', "register_metrics not decorated with @vibench.hookimpl"),
+""",
+        "register_metrics not decorated with @vibench.hookimpl",
+    ),
 }
 
 #: Commands that must still work with each hostile plugin installed, and what their output shows.
@@ -276,8 +334,13 @@ def _child_env(site, strict=False):
 
 def run_vibench(site, args, strict=False):
     """``python -m vibench ARGS`` in a child process that sees the plugin folder ``site``."""
-    return subprocess.run([sys.executable, "-m", "vibench", *args], capture_output=True, text=True,
-                          timeout=120, env=_child_env(site, strict))
+    return subprocess.run(
+        [sys.executable, "-m", "vibench", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=_child_env(site, strict),
+    )
 
 
 #: Runs several commands in one child process, each as a fresh start of vibench (the plugin
@@ -301,8 +364,13 @@ print(json.dumps(results))
 
 
 def run_commands(site, commands):
-    proc = subprocess.run([sys.executable, "-c", RUN_COMMANDS, json.dumps(commands)],
-                          capture_output=True, text=True, timeout=300, env=_child_env(site))
+    proc = subprocess.run(
+        [sys.executable, "-c", RUN_COMMANDS, json.dumps(commands)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=_child_env(site),
+    )
     assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
     return json.loads(proc.stdout)
 
@@ -313,7 +381,7 @@ def test_hostile_plugin_is_skipped_with_one_warning_and_every_command_works(tmp_
     module = "vibench_" + case.replace("-", "_")
     make_dist(tmp_path, f"vibench-{case}", module, body)
     results = run_commands(tmp_path, [args for args, _ in COMMANDS])
-    for (args, shown), res in zip(COMMANDS, results):
+    for (args, shown), res in zip(COMMANDS, results, strict=False):
         assert res["code"] == 0, (args, res["stderr"])
         assert shown in res["stdout"], (args, res["stdout"][-500:])
         assert "Traceback" not in res["stderr"], res["stderr"]
@@ -336,26 +404,33 @@ def test_hostile_plugin_is_skipped_with_one_warning_and_every_command_works(tmp_
     assert json.loads(proc.stdout) == json.loads(results[0]["stdout"])
 
 
-@pytest.mark.parametrize("case", ["misspelled-hook", "sys-exit-at-import", "keyboard-interrupt-at-import",
-                                  "hook-returns-garbage"])
+@pytest.mark.parametrize(
+    "case", ["misspelled-hook", "sys-exit-at-import", "keyboard-interrupt-at-import", "hook-returns-garbage"]
+)
 def test_strict_plugins_reraise(tmp_path, case):
     body, _ = HOSTILE[case]
     make_dist(tmp_path, f"vibench-{case}", "vibench_" + case.replace("-", "_"), body)
     proc = run_vibench(tmp_path, ["metrics"], strict=True)
     # the plugin's own exception comes through: pluggy's error, its exit status, the interrupt
     # (which the CLI reports as such), the registration error (a one-line user error)
-    expected, code = {"misspelled-hook": ("PluginValidationError: unknown hook 'register_method'", 1),
-                      "sys-exit-at-import": ("", 3),
-                      "keyboard-interrupt-at-import": ("error: interrupted", 130),
-                      "hook-returns-garbage": ("error: returned list", 1)}[case]
+    expected, code = {
+        "misspelled-hook": ("PluginValidationError: unknown hook 'register_method'", 1),
+        "sys-exit-at-import": ("", 3),
+        "keyboard-interrupt-at-import": ("error: interrupted", 130),
+        "hook-returns-garbage": ("error: returned list", 1),
+    }[case]
     assert proc.returncode == code, proc.stderr
     assert expected in proc.stderr
 
 
 def test_good_plugin_keeps_working_beside_a_hostile_one(site):
-    make_dist(site, "vibench-const", "vibench_const3",
-              GOOD_PLUGIN.format(metric="const3", method="m3", module="vibench_const3"),
-              impl=IMPL.format(value=0.5))
+    make_dist(
+        site,
+        "vibench-const",
+        "vibench_const3",
+        GOOD_PLUGIN.format(metric="const3", method="m3", module="vibench_const3"),
+        impl=IMPL.format(value=0.5),
+    )
     make_dist(site, "vibench-typo", "vibench_typo", HOSTILE["misspelled-hook"][0])
     assert registry.metrics().get("const3").source == "vibench-const"
     infos = {i.name: i for i in plugins.get_plugins().infos}
@@ -365,13 +440,19 @@ def test_good_plugin_keeps_working_beside_a_hostile_one(site):
 
 
 def test_a_lazily_loaded_target_calling_sys_exit_is_an_error_not_an_exit(site):
-    make_dist(site, "vibench-exits", "vibench_exits", '''
+    make_dist(
+        site,
+        "vibench-exits",
+        "vibench_exits",
+        """
 from vibench import hookimpl
 
 @hookimpl
 def register_metrics(register):
     register("exits", "vibench_exits_impl:M", summary="s", unit="m")
-''', impl="import sys\nsys.exit(4)\n")
+""",
+        impl="import sys\nsys.exit(4)\n",
+    )
     with pytest.raises(VibenchError, match=r"metric 'exits' .* cannot be loaded .*SystemExit: sys.exit\(4\)"):
         registry.metrics().get("exits").load()
     res = runner.invoke(app, ["metrics"])
@@ -381,9 +462,13 @@ def register_metrics(register):
 def test_registries_follow_the_plugin_manager(site):
     before = registry.metrics()
     assert registry.metrics() is before
-    make_dist(site, "vibench-late", "vibench_late",
-              GOOD_PLUGIN.format(metric="late", method="m4", module="vibench_late"),
-              impl=IMPL.format(value=1))
+    make_dist(
+        site,
+        "vibench-late",
+        "vibench_late",
+        GOOD_PLUGIN.format(metric="late", method="m4", module="vibench_late"),
+        impl=IMPL.format(value=1),
+    )
     assert "late" not in before.names()
     plugins.reset()  # a new manager: the registries are collected again
     assert "late" in registry.metrics().names()

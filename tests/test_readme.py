@@ -38,10 +38,15 @@ def test_readme_main_job_runs(tmp_path):
     assert cmd == "vibench quickstart"
     if not os.environ.get("VIBENCH_FULL_MAIN_JOB"):
         cmd += " -m mean-pose -m zero-motion -m constant-velocity"
-    env = {**os.environ, "VIBENCH_DATA": str(tmp_path / "data"),
-           "VIBENCH_CACHE": str(tmp_path / "cache"), "VIBENCH_LOAD_PLUGINS": ""}
-    proc = subprocess.run(cmd, shell=True, cwd=tmp_path, capture_output=True, text=True,
-                          timeout=1800, env=env)
+    env = {
+        **os.environ,
+        "VIBENCH_DATA": str(tmp_path / "data"),
+        "VIBENCH_CACHE": str(tmp_path / "cache"),
+        "VIBENCH_LOAD_PLUGINS": "",
+    }
+    proc = subprocess.run(
+        cmd, shell=True, cwd=tmp_path, capture_output=True, text=True, timeout=1800, env=env
+    )
     assert proc.returncode == 0, proc.stderr
     assert "| method |" in proc.stdout and "mean-pose" in proc.stdout
     assert (tmp_path / "data" / "synthetic" / "test_1" / "mav0" / "cam0" / "data.csv").exists()

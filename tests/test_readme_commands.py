@@ -15,7 +15,8 @@ How the README's commands meet tiny data, without placeholders in the README:
   given twice the command line takes the last value and ``--set`` values apply in order, so the
   command is otherwise the README's. Everything else runs unchanged.
 - Each ``vibench ...`` command runs in this process through typer's ``CliRunner`` (one torch
-  import for all of them, one torch thread: robust on busy cores); ``&&`` chains and ``\\`` continuations are split as a shell would,
+  import for all of them, one torch thread: robust on busy cores); ``&&`` chains and ``\\``
+  continuations are split as a shell would,
   ``# comments`` dropped. ``PYTHONPATH`` names this checkout, so the child processes of
   ``vibench bench`` import the same vibench.
 
@@ -44,8 +45,18 @@ ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 
 #: appended to ``vibench train`` and ``vibench tune``: a run of seconds on the tiny dataset
-BUDGET = ["--set", "image_size=32", "--set", "batch_size=4", "--set", "max_batches=2",
-          "--set", "eval_batch_size=4", "--set", "epochs=1"]
+BUDGET = [
+    "--set",
+    "image_size=32",
+    "--set",
+    "batch_size=4",
+    "--set",
+    "max_batches=2",
+    "--set",
+    "eval_batch_size=4",
+    "--set",
+    "epochs=1",
+]
 #: appended to ``vibench tune`` besides the budget
 TUNE_BUDGET = ["--trials", "2"]
 
@@ -78,8 +89,7 @@ def fenced_commands(text: str) -> list[list[str]]:
 
 def is_excluded(argv: list[str]) -> bool:
     """The main job, installs and test commands: documented, not run here."""
-    return (argv[0] == "pip" or argv[:3] == ["python", "-m", "pytest"]
-            or argv[:2] == ["vibench", "quickstart"])
+    return argv[0] == "pip" or argv[:3] == ["python", "-m", "pytest"] or argv[:2] == ["vibench", "quickstart"]
 
 
 def with_budget(argv: list[str]) -> list[str]:
@@ -89,12 +99,17 @@ def with_budget(argv: list[str]) -> list[str]:
 
 
 def test_the_parser_reads_blocks_chains_continuations_and_prompts():
-    text = ("```bash\nvibench a --x 1  # note\nvibench b \\\n  --y 'two words' && vibench c\n```\n"
-            "```text\nvibench not-run\n```\n"
-            "```console\n$ vibench d\noutput line\n```\n")
-    assert fenced_commands(text) == [["vibench", "a", "--x", "1"],
-                                     ["vibench", "b", "--y", "two words"], ["vibench", "c"],
-                                     ["vibench", "d"]]
+    text = (
+        "```bash\nvibench a --x 1  # note\nvibench b \\\n  --y 'two words' && vibench c\n```\n"
+        "```text\nvibench not-run\n```\n"
+        "```console\n$ vibench d\noutput line\n```\n"
+    )
+    assert fenced_commands(text) == [
+        ["vibench", "a", "--x", "1"],
+        ["vibench", "b", "--y", "two words"],
+        ["vibench", "c"],
+        ["vibench", "d"],
+    ]
     assert is_excluded(["pip", "install", "-e", "."]) and is_excluded(["vibench", "quickstart"])
     assert with_budget(["vibench", "tune", "-m", "x"])[-2:] == TUNE_BUDGET
     assert with_budget(["vibench", "tune", "show", "s"]) == ["vibench", "tune", "show", "s"]
@@ -104,8 +119,9 @@ def test_the_readme_shows_every_command():
     from vibench.cli import app
 
     names = {c.name for c in app.registered_commands} | {g.name for g in app.registered_groups}
-    shown = {argv[1] for argv in fenced_commands(README.read_text())
-             if argv[0] == "vibench" and len(argv) > 1}
+    shown = {
+        argv[1] for argv in fenced_commands(README.read_text()) if argv[0] == "vibench" and len(argv) > 1
+    }
     assert names - shown == set(), f"commands without an example in README.md: {names - shown}"
 
 
@@ -122,14 +138,17 @@ def test_readme_commands_run(tmp_path, monkeypatch):
     monkeypatch.setenv("VIBENCH_DATA", str(tmp_path / "data"))
     monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
     package_root = str(Path(plugins.__file__).resolve().parents[1])
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(
-        p for p in (package_root, os.environ.get("PYTHONPATH")) if p))
+    monkeypatch.setenv(
+        "PYTHONPATH", os.pathsep.join(p for p in (package_root, os.environ.get("PYTHONPATH")) if p)
+    )
     monkeypatch.chdir(tmp_path)
 
     commands = [argv for argv in fenced_commands(README.read_text()) if not is_excluded(argv)]
     others = [" ".join(argv) for argv in commands if argv[0] != "vibench"]
-    assert not others, f"README commands this test cannot run (make them vibench commands, or " \
-                       f"exclude them in is_excluded): {others}"
+    assert not others, (
+        f"README commands this test cannot run (make them vibench commands, or "
+        f"exclude them in is_excluded): {others}"
+    )
     assert len(commands) >= 20, "the README's tour lost its examples"
     runner = CliRunner()
     timings = []
@@ -154,5 +173,7 @@ def failure(argv: list[str], res, timings: list[str]) -> str:
         import traceback
 
         detail += "".join(traceback.format_exception(res.exception))[-3000:]
-    return (f"README command failed (exit {res.exit_code}): {' '.join(argv)}\n{detail}\n"
-            "ran before it:\n" + "\n".join(timings[:-1]))
+    return (
+        f"README command failed (exit {res.exit_code}): {' '.join(argv)}\n{detail}\n"
+        "ran before it:\n" + "\n".join(timings[:-1])
+    )

@@ -15,8 +15,7 @@ from vibench import hookspecs
 from vibench.api import Method, ModelContext
 
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "plugins.md"
-HOOKS = [name for name, obj in vars(hookspecs).items()
-         if callable(obj) and hasattr(obj, "vibench_spec")]
+HOOKS = [name for name, obj in vars(hookspecs).items() if callable(obj) and hasattr(obj, "vibench_spec")]
 
 
 def section() -> str:
@@ -55,8 +54,18 @@ def test_every_abstract_method_of_the_contract_is_documented(name):
     assert f"`{plain(getattr(Method, name))}" in section(), plain(getattr(Method, name))
 
 
-@pytest.mark.parametrize("name", ["training_step", "configure_optimizer", "postprocess",
-                                  "calibrate", "end_epoch", "load_weights", "output_kind"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "training_step",
+        "configure_optimizer",
+        "postprocess",
+        "calibrate",
+        "end_epoch",
+        "load_weights",
+        "output_kind",
+    ],
+)
 def test_the_overridable_methods_are_documented(name):
     assert f"`{name}(" in section()
 
@@ -85,8 +94,13 @@ def test_testing_helpers_and_scaffold_are_documented():
 
     text = section()
     assert f"`{plain(testing.check_method)}`" in text
-    for name in ("write_tiny_dataset", "write_euroc_sequence", "make_venv", "pip_install_offline",
-                 "offline_build_problem"):
+    for name in (
+        "write_tiny_dataset",
+        "write_euroc_sequence",
+        "make_venv",
+        "pip_install_offline",
+        "offline_build_problem",
+    ):
         assert f"`{name}(" in text, name
     assert "vibench plugins new" in text and "[--dir DIR]" in text
     assert "setuptools>=70.1" in text and "bdist_wheel" in text

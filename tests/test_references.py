@@ -88,8 +88,9 @@ def synthetic(tmp_path_factory):
     root = tmp_path_factory.mktemp("refs")
     out = {}
     for noise in (False, True):
-        recipe = SynthRecipe(seed=3, sequences={"a": {"seed": 1, "duration_s": 6.0}}, width=16,
-                             height=12, imu_noise=noise)
+        recipe = SynthRecipe(
+            seed=3, sequences={"a": {"seed": 1, "duration_s": 6.0}}, width=16, height=12, imu_noise=noise
+        )
         out[noise] = generate(root / str(noise), recipe)[0]
     return out
 
@@ -113,14 +114,13 @@ def test_biased_synthetic_imu_degrades_by_the_groundtruth_bias(synthetic):
     data = S.SequenceData(seq, images=None)
     _, dq = data.consecutive
     err = geometry.angle_between(data.gyro_rotations, dq)
-    gt = np.loadtxt(synthetic[True] / "mav0" / "state_groundtruth_estimate0" / "data.csv",
-                    delimiter=",", comments="#")
+    gt = np.loadtxt(
+        synthetic[True] / "mav0" / "state_groundtruth_estimate0" / "data.csv", delimiter=",", comments="#"
+    )
     bias = np.linalg.norm(gt[:, 11:14].mean(0))
     assert bias == pytest.approx(0.0786, abs=0.01)  # the device bias, turn-on offset aside
     # per 50 ms interval the error is the bias' integral, white noise aside
     assert np.median(err) == pytest.approx(bias * 0.05, rel=0.05)
-
-
 
 
 def _records(run) -> dict[tuple[str, str], float]:
@@ -133,15 +133,18 @@ def test_gyro_integration_end_to_end(tmp_path, monkeypatch, noise):
     from vibench.cli import app
 
     user = tmp_path / "datasets.yaml"
-    user.write_text(SMALL_SYNTHETIC.format(root=tmp_path / "synthetic")
-                    + f"      imu_noise: {str(noise).lower()}\n")
+    user.write_text(
+        SMALL_SYNTHETIC.format(root=tmp_path / "synthetic") + f"      imu_noise: {str(noise).lower()}\n"
+    )
     monkeypatch.setenv("VIBENCH_DATASETS", str(user))
     monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
     runs = tmp_path / "runs"
     folder = runs / "synthetic" / "default" / "rpr"
     for method in ("gyro-integration", "constant-velocity"):
-        res = CliRunner().invoke(app, ["train", "-m", method, "-d", "synthetic", "-q",
-                                       "--out", str(runs), "--set", "image_size=16"])
+        res = CliRunner().invoke(
+            app,
+            ["train", "-m", method, "-d", "synthetic", "-q", "--out", str(runs), "--set", "image_size=16"],
+        )
         assert res.exit_code == 0, res.output
     gyro, cv = (_records(folder / m / "seed-0") for m in ("gyro-integration", "constant-velocity"))
     if noise:  # the unknown bias costs 0.0786 rad/s * 50 ms = 0.225 degrees per interval
@@ -150,7 +153,9 @@ def test_gyro_integration_end_to_end(tmp_path, monkeypatch, noise):
         assert gyro[("rel", "orientation")] < 1e-3
     assert cv[("rel", "orientation")] > 0.5
     # Δp is constant velocity's: the same training mean for every interval
-    rel = {m: np.loadtxt(folder / m / "seed-0" / "predictions" / "test_0.relative.txt")
-           for m in ("gyro-integration", "constant-velocity")}
+    rel = {
+        m: np.loadtxt(folder / m / "seed-0" / "predictions" / "test_0.relative.txt")
+        for m in ("gyro-integration", "constant-velocity")
+    }
     np.testing.assert_allclose(rel["gyro-integration"][:, 2:5], rel["constant-velocity"][:, 2:5])
     assert gyro[("rel", "position")] == pytest.approx(cv[("rel", "position")])

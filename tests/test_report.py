@@ -19,8 +19,7 @@ from plot_fixtures import assert_non_trivial_png, one_line_error, run  # noqa: E
 
 pytest_plugins = ("plot_fixtures",)  # the tiny runs and example folder, trained once per session
 
-CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists()
-                                        else None)
+CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
 
 
 def chromium(page: Path, tmp_path: Path) -> tuple[Path, str, list[str]]:
@@ -29,14 +28,28 @@ def chromium(page: Path, tmp_path: Path) -> tuple[Path, str, list[str]]:
     if CHROMIUM is None:
         pytest.skip("chromium is not installed (.ci/run installs it: apt-get install chromium)")
     shot = tmp_path / "shot.png"
-    common = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-              "--no-first-run", "--disable-background-networking", "--disable-component-update",
-              "--disable-sync", "--enable-logging=stderr", "--v=0", "--window-size=1200,1600"]
+    common = [
+        CHROMIUM,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--enable-logging=stderr",
+        "--v=0",
+        "--window-size=1200,1600",
+    ]
     out = []
     for k, extra in enumerate((["--screenshot=" + str(shot)], ["--dump-dom"])):
-        proc = subprocess.run([*common, f"--user-data-dir={tmp_path / f'profile{k}'}", *extra,
-                               page.resolve().as_uri()], capture_output=True, text=True,
-                              timeout=180)
+        proc = subprocess.run(
+            [*common, f"--user-data-dir={tmp_path / f'profile{k}'}", *extra, page.resolve().as_uri()],
+            capture_output=True,
+            text=True,
+            timeout=180,
+        )
         assert proc.returncode == 0, proc.stderr[-2000:]
         out.append(proc)
     console = [ln for p in out for ln in p.stderr.splitlines() if ":CONSOLE" in ln]
@@ -46,8 +59,7 @@ def chromium(page: Path, tmp_path: Path) -> tuple[Path, str, list[str]]:
 def test_console_errors_are_seen(tmp_path):
     """The check below can fail: a page with a script error is caught."""
     bad = tmp_path / "bad.html"
-    bad.write_text("<html><body><p>hello</p><script>console.error('boom'); nope();</script>"
-                   "</body></html>")
+    bad.write_text("<html><body><p>hello</p><script>console.error('boom'); nope();</script></body></html>")
     _, dom, console = chromium(bad, tmp_path)
     assert "hello" in dom
     assert any("boom" in ln for ln in console) and any("nope" in ln for ln in console)
@@ -62,11 +74,10 @@ def test_report_of_a_runs_tree_in_chromium(runs, tmp_path):
     # self-contained: nothing to fetch, no scripts
     assert "<script" not in text and "<link" not in text and "<img" not in text
     assert not re.search(r'(src|href)="(https?:)?//', text)
-    for anchor in ("tables", "trajectories", "curves", "robustness", "gates", "uncertainty",
-                   "runs"):
+    for anchor in ("tables", "trajectories", "curves", "robustness", "gates", "uncertainty", "runs"):
         assert f'id="{anchor}"' in text, anchor
     assert text.count("<details>") == 3 and text.count("<svg") >= 6
-    assert '&quot;method&quot;: &quot;ssf&quot;' in text  # the config, one click away
+    assert "&quot;method&quot;: &quot;ssf&quot;" in text  # the config, one click away
 
     shot, dom, console = chromium(out, tmp_path)
     assert console == [], console
@@ -75,8 +86,15 @@ def test_report_of_a_runs_tree_in_chromium(runs, tmp_path):
     # the tables' text: methods and the values vibench table shows (3 decimals)
     records = json.loads((runs["imunet"] / "results.json").read_text())["records"]
     ate = next(r for r in records if r["metric"] == "ate")
-    for fragment in ("bnn", "ssf", "imunet", f"{ate['rmse']:.3f}", "ATE translation [m], rmse",
-                     "Training curves", "Fusion gates"):
+    for fragment in (
+        "bnn",
+        "ssf",
+        "imunet",
+        f"{ate['rmse']:.3f}",
+        "ATE translation [m], rmse",
+        "Training curves",
+        "Fusion gates",
+    ):
         assert fragment in dom, fragment
     assert dom.count("<svg") == text.count("<svg")  # every figure parsed as SVG
 
@@ -133,22 +151,47 @@ def _bench_run(out: Path, task: str, method: str, seed: int, ate: dict[str, floa
     """A run folder of a bench (``<method>-<hash>/<dataset>/<split>/<task>/<method>/seed-<n>``)
     as ``vibench bench`` leaves it: config.json and results.json of ATE translation. concat
     starts from posenet's run of its seed, as a fusion method does."""
-    run_dir = (out / f"{method}-0123456789" / "synthetic" / "default" / task / method
-               / f"seed-{seed}")
+    run_dir = out / f"{method}-0123456789" / "synthetic" / "default" / task / method / f"seed-{seed}"
     run_dir.mkdir(parents=True)
-    config = {"method": method, "method_source": "vibench", "dataset": "synthetic",
-              "split": "default", "task": task, "seed": seed, "engine": {"lr": 3e-4, "epochs": 1},
-              "options": ({"init_visual": f"{out}/posenet-0123456789/synthetic/default/apr/"
-                                          f"posenet/seed-{seed}"} if method == "concat" else {}),
-              "dataset_fingerprint": "abc"}
+    config = {
+        "method": method,
+        "method_source": "vibench",
+        "dataset": "synthetic",
+        "split": "default",
+        "task": task,
+        "seed": seed,
+        "engine": {"lr": 3e-4, "epochs": 1},
+        "options": (
+            {"init_visual": f"{out}/posenet-0123456789/synthetic/default/apr/posenet/seed-{seed}"}
+            if method == "concat"
+            else {}
+        ),
+        "dataset_fingerprint": "abc",
+    }
     (run_dir / "config.json").write_text(json.dumps(config))
-    records = [{"estimate": str(run_dir / "predictions" / f"{seq}.tum"), "sequence": seq,
-                "label": seq, "method": method, "dataset": "synthetic", "task": task,
-                "seed": seed, "metric": "ate", "quantity": "translation", "unit": "m",
-                "primary_stat": "rmse", "rmse": value, "align": "se3", "sync": "nearest",
-                "max_diff": 0.01} for seq, value in ate.items()]
-    (run_dir / "results.json").write_text(json.dumps({"method": method, "task": task,
-                                                      "seed": seed, "records": records}))
+    records = [
+        {
+            "estimate": str(run_dir / "predictions" / f"{seq}.tum"),
+            "sequence": seq,
+            "label": seq,
+            "method": method,
+            "dataset": "synthetic",
+            "task": task,
+            "seed": seed,
+            "metric": "ate",
+            "quantity": "translation",
+            "unit": "m",
+            "primary_stat": "rmse",
+            "rmse": value,
+            "align": "se3",
+            "sync": "nearest",
+            "max_diff": 0.01,
+        }
+        for seq, value in ate.items()
+    ]
+    (run_dir / "results.json").write_text(
+        json.dumps({"method": method, "task": task, "seed": seed, "records": records})
+    )
 
 
 #: ATE rmse per seed (0, 1, 2) and sequence: concat halves posenet's error; vinet is imunet's
@@ -168,13 +211,12 @@ def bench_folder(tmp_path):
     for (task, method), values in BENCH.items():
         for seed in range(len(values["S1"])):
             _bench_run(out, task, method, seed, {s: values[s][seed] for s in SEQUENCES})
-    (out / "bench.json").write_text(json.dumps({"experiment": "smoke.yaml", "name": "smoke",
-                                                "runs": []}))
+    (out / "bench.json").write_text(json.dumps({"experiment": "smoke.yaml", "name": "smoke", "runs": []}))
     return out
 
 
 def _tables_part(text: str) -> str:
-    return text[text.index('id="tables"'):text.index('id="runs"')]
+    return text[text.index('id="tables"') : text.index('id="runs"')]
 
 
 def test_report_of_a_bench_folder_shows_intervals_average_and_comparisons(bench_folder, tmp_path):
@@ -188,7 +230,7 @@ def test_report_of_a_bench_folder_shows_intervals_average_and_comparisons(bench_
     part = _tables_part(text)
     # the 95 % t-interval of a cell's mean: 1.0 +- t(0.975, 2) * 0.2 / sqrt(3)
     half = sps.t.ppf(0.975, 2) * 0.2 / np.sqrt(3)
-    assert f"<td class=\"num worst\">1.000 ± 0.200 [{1 - half:.3f}, {1 + half:.3f}]</td>" in part
+    assert f'<td class="num worst">1.000 ± 0.200 [{1 - half:.3f}, {1 + half:.3f}]</td>' in part
     assert "95% t-interval of the mean over runs" in part
     # the average over sequences: per seed the mean over S1 and S2, then over seeds
     assert part.count('<th class="avg">average over sequences</th>') == 2  # apr, rpr
@@ -199,13 +241,18 @@ def test_report_of_a_bench_folder_shows_intervals_average_and_comparisons(bench_
     # apr: concat started from posenet's runs, so its seeds pair with them: half the error in
     # every seed, exactly (exact sign-flip p 0.25, the least 3 seeds can give)
     assert "gain vs posenet" in part
-    assert ('<th>concat</th><td class="num">2.00x [2.00, 2.00]</td><td class="num">0.25</td>'
-            '<td class="num">3/3</td><td class="num">3 paired</td><td class="num"></td>') in part
+    assert (
+        '<th>concat</th><td class="num">2.00x [2.00, 2.00]</td><td class="num">0.25</td>'
+        '<td class="num">3/3</td><td class="num">3 paired</td><td class="num"></td>'
+    ) in part
     # rpr: against imunet (vinet, independent runs, within noise: n.s.) and against flownet
     assert "gain vs imunet" in part and "gain vs flownet" in part
-    vinet = re.search(r'<th>vinet</th><td class="num ns">([\d.]+)x \[([\d.]+), ([\d.]+)\] n\.s\.'
-                      r'</td><td class="num ns">([\d.]+)</td><td class="num ns">3/9</td>'
-                      r'<td class="num ns">3 vs 3</td><td class="num ns">(\d+)</td>', part)
+    vinet = re.search(
+        r'<th>vinet</th><td class="num ns">([\d.]+)x \[([\d.]+), ([\d.]+)\] n\.s\.'
+        r'</td><td class="num ns">([\d.]+)</td><td class="num ns">3/9</td>'
+        r'<td class="num ns">3 vs 3</td><td class="num ns">(\d+)</td>',
+        part,
+    )
     assert vinet, part
     gain, low, high, p_exact, needed = map(float, vinet.groups())
     imunet, vi = BENCH[("rpr", "imunet")], BENCH[("rpr", "vinet")]
@@ -222,9 +269,12 @@ def test_report_of_a_bench_folder_shows_intervals_average_and_comparisons(bench_
     assert f'<th>imunet</th><td class="num">{want:.2f}x [' in part
     # flownet against imunet: 0.41x, p 0.029 by its own test, not significant after Holm's
     # correction over the two rows of that table
-    assert re.search(r'<th>flownet</th><td class="num ns">0\.41x \[0\.24, 0\.69\] n\.s\.</td>'
-                     r'<td class="num ns">0\.10</td><td class="num ns">0/6</td>'
-                     r'<td class="num ns">2 vs 3</td>', part)
+    assert re.search(
+        r'<th>flownet</th><td class="num ns">0\.41x \[0\.24, 0\.69\] n\.s\.</td>'
+        r'<td class="num ns">0\.10</td><td class="num ns">0/6</td>'
+        r'<td class="num ns">2 vs 3</td>',
+        part,
+    )
     assert part.count("gain vs") == 3
 
     # --baseline replaces the defaults; a name no record has is a one-line error, nothing written
@@ -235,8 +285,11 @@ def test_report_of_a_bench_folder_shows_intervals_average_and_comparisons(bench_
     assert "gain vs posenet" not in part and "gain vs imunet" not in part
     assert '<th>posenet</th><td class="num">0.50x [0.50, 0.50]</td>' in part  # paired too
     other = tmp_path / "other.html"
-    one_line_error(run("report", bench_folder, "--out", other, "--baseline", "posent"),
-                   "no records have method 'posent'", "did you mean 'posenet'?")
+    one_line_error(
+        run("report", bench_folder, "--out", other, "--baseline", "posent"),
+        "no records have method 'posent'",
+        "did you mean 'posenet'?",
+    )
     assert not other.exists()
 
 
@@ -247,7 +300,8 @@ def test_report_of_single_runs_has_no_intervals(bench_folder, tmp_path):
     assert run("report", bench_folder, "--out", out).exit_code == 0
     part = _tables_part(out.read_text(encoding="utf-8"))
     assert "t-interval" not in part and "average over sequences" not in part and "±" not in part
-    assert ('<th>posenet</th><td class="num worst">1.000</td><td class="num worst">2.000</td>'
-            '</tr>') in part  # seed 0 alone
+    assert (
+        '<th>posenet</th><td class="num worst">1.000</td><td class="num worst">2.000</td></tr>'
+    ) in part  # seed 0 alone
     assert "no paired comparison with posenet: one run per cell (it needs several seeds)" in part
     assert "gain vs" not in part

@@ -34,9 +34,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _env(tiny: Path) -> dict[str, str]:
-    return {**os.environ, "VIBENCH_LOAD_PLUGINS": "", "PYTHONPATH": str(ROOT),
-            "OMP_NUM_THREADS": "1", "VIBENCH_DATASETS": str(tiny / "tiny.yaml"),
-            "VIBENCH_CACHE": str(tiny / "cache")}
+    return {
+        **os.environ,
+        "VIBENCH_LOAD_PLUGINS": "",
+        "PYTHONPATH": str(ROOT),
+        "OMP_NUM_THREADS": "1",
+        "VIBENCH_DATASETS": str(tiny / "tiny.yaml"),
+        "VIBENCH_CACHE": str(tiny / "cache"),
+    }
 
 
 def _one_line_error(res) -> str:
@@ -48,9 +53,26 @@ def _one_line_error(res) -> str:
 
 
 def _train_cli(tiny: Path, *extra: str, out: str = "runs"):
-    return runner.invoke(app, ["train", "-m", "imunet", "-d", "tiny", "--epochs", "1",
-                               "--batch-size", "8", "-q", "--no-eval", "--out", str(tiny / out),
-                               *SETS, *extra])
+    return runner.invoke(
+        app,
+        [
+            "train",
+            "-m",
+            "imunet",
+            "-d",
+            "tiny",
+            "--epochs",
+            "1",
+            "--batch-size",
+            "8",
+            "-q",
+            "--no-eval",
+            "--out",
+            str(tiny / out),
+            *SETS,
+            *extra,
+        ],
+    )
 
 
 # ----------------------------------------------------------------------------- locks
@@ -71,8 +93,9 @@ def test_a_second_process_gets_one_line_naming_the_holder(tiny):
     res = _train_cli(tiny)
     assert res.exit_code == 0, res.output
     run = tiny / "runs" / RUN
-    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(run)], stdout=subprocess.PIPE,
-                              text=True, env=_env(tiny))
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD, str(run)], stdout=subprocess.PIPE, text=True, env=_env(tiny)
+    )
     try:
         assert holder.stdout.readline().strip() == "held"
         for args in (["predict", str(run)],):
@@ -95,8 +118,25 @@ def test_a_second_process_gets_one_line_naming_the_holder(tiny):
 @pytest.mark.slow
 def test_two_trainings_into_one_folder(tiny):
     """Two real `vibench train` processes: the second is refused while the first holds the run."""
-    cmd = [sys.executable, "-m", "vibench", "train", "-m", "imunet", "-d", "tiny", "--epochs", "40",
-           "--batch-size", "8", "-q", "--no-eval", "--out", str(tiny / "runs"), *SETS]
+    cmd = [
+        sys.executable,
+        "-m",
+        "vibench",
+        "train",
+        "-m",
+        "imunet",
+        "-d",
+        "tiny",
+        "--epochs",
+        "40",
+        "--batch-size",
+        "8",
+        "-q",
+        "--no-eval",
+        "--out",
+        str(tiny / "runs"),
+        *SETS,
+    ]
     first = subprocess.Popen(cmd, env=_env(tiny), stderr=subprocess.PIPE, text=True)
     lock = tiny / "runs" / RUN / ".lock"
     try:
@@ -111,7 +151,8 @@ def test_two_trainings_into_one_folder(tiny):
     assert second.returncode == 1
     assert second.stderr.strip().splitlines() == [
         f"error: {tiny / 'runs' / RUN}: this run folder is in use by process {first.pid} (a "
-        "vibench train, a resumed training or predict); wait for it to finish or use another --out"]
+        "vibench train, a resumed training or predict); wait for it to finish or use another --out"
+    ]
 
 
 def test_lock_is_reentrant_in_one_process(tmp_path):
@@ -121,8 +162,12 @@ def test_lock_is_reentrant_in_one_process(tmp_path):
         with run_lock(tmp_path):  # train predicting its own test split
             assert holder_pid(tmp_path) == os.getpid()
         code = f"from vibench.engine.lock import run_lock\nwith run_lock({str(tmp_path)!r}): pass"
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                             env={**os.environ, "PYTHONPATH": str(ROOT)})
+        out = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            env={**os.environ, "PYTHONPATH": str(ROOT)},
+        )
         assert out.returncode == 1 and RunLockedError.__name__ in out.stderr
         assert f"in use by process {os.getpid()}" in out.stderr
     assert holder_pid(tmp_path) is None  # released: the pid is cleared
@@ -191,8 +236,24 @@ TIMING = {"seconds", "samples_per_s", "data_wait_share"}
 
 
 def _train_args(out: Path) -> list[str]:
-    return ["train", "-m", "imunet", "-d", "tiny", "--epochs", "3", "--batch-size", "8",
-            "--no-eval", "-q", "--out", str(out), "--set", "lr_schedule=cosine", *SETS]
+    return [
+        "train",
+        "-m",
+        "imunet",
+        "-d",
+        "tiny",
+        "--epochs",
+        "3",
+        "--batch-size",
+        "8",
+        "--no-eval",
+        "-q",
+        "--out",
+        str(out),
+        "--set",
+        "lr_schedule=cosine",
+        *SETS,
+    ]
 
 
 def _rows(run: Path) -> list[dict[str, str]]:
@@ -208,34 +269,38 @@ def kill_lab(tmp_path_factory):
     lab = tmp_path_factory.mktemp("kill")
     write_tiny_dataset(lab)
     env = _env(lab)
-    subprocess.run([sys.executable, "-m", "vibench", *_train_args(lab / "ref")], check=True,
-                   env=env, timeout=600)
+    subprocess.run(
+        [sys.executable, "-m", "vibench", *_train_args(lab / "ref")], check=True, env=env, timeout=600
+    )
     return lab, env, lab / "ref" / RUN
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("point", [
-    "after-last@1",  # epoch 1 improves: last.pt says best is 1, best.pt still holds epoch 0
-    "after-best@1",  # both checkpoints written, metrics.csv lacks the row
-    "in-last@2",  # killed inside the write of last.pt: a stale temporary file, epoch 1 state
-    "after-last@3",  # the last epoch's last.pt written, not best.pt nor its row: with nothing
-    # left to train, only the reconciliation on resume can restore them
-    # (a kill between two epochs: test_engine.py::test_resume_after_kill_gives_the_same_weights)
-])
+@pytest.mark.parametrize(
+    "point",
+    [
+        "after-last@1",  # epoch 1 improves: last.pt says best is 1, best.pt still holds epoch 0
+        "after-best@1",  # both checkpoints written, metrics.csv lacks the row
+        "in-last@2",  # killed inside the write of last.pt: a stale temporary file, epoch 1 state
+        "after-last@3",  # the last epoch's last.pt written, not best.pt nor its row: with nothing
+        # left to train, only the reconciliation on resume can restore them
+        # (a kill between two epochs: test_engine.py::test_resume_after_kill_gives_the_same_weights)
+    ],
+)
 def test_kill_between_writes_then_resume_matches_an_uninterrupted_run(kill_lab, point):
     lab, env, reference_run = kill_lab
     assert [r["best"] for r in _rows(reference_run)] == ["True"] * 3  # every epoch improves
     env = {**env, "KILL_AT": point}
     out = lab / point.replace("@", "-")
-    killed = subprocess.run([sys.executable, "-c", KILLER, *_train_args(out)], env=env,
-                            timeout=600)
+    killed = subprocess.run([sys.executable, "-c", KILLER, *_train_args(out)], env=env, timeout=600)
     assert killed.returncode == -9, "the kill point was never reached"
     run = out / RUN
     if point.startswith("in-"):
         assert list(run.rglob(".*.tmp")), "the kill left no temporary file to clean up"
     env.pop("KILL_AT")
-    subprocess.run([sys.executable, "-m", "vibench", *_train_args(out), "--resume"], check=True,
-                   env=env, timeout=600)
+    subprocess.run(
+        [sys.executable, "-m", "vibench", *_train_args(out), "--resume"], check=True, env=env, timeout=600
+    )
     assert not list(run.rglob(".*.tmp"))
     for which in ("last", "best"):
         a = torch.load(reference_run / "checkpoints" / f"{which}.pt", weights_only=True)
@@ -254,8 +319,15 @@ def test_resume_reconciles_a_kill_after_last_pt(tiny, monkeypatch):
     """In-process version of the kill point after last.pt (fast): best.pt and metrics.csv follow."""
     from vibench.engine import checkpoint as ckpt
 
-    req = dict(method="imunet", dataset="tiny", epochs=1, sets=list(TINY_SETS),
-               out=tiny / "runs", quiet=True, evaluate=False)
+    req = dict(
+        method="imunet",
+        dataset="tiny",
+        epochs=1,
+        sets=list(TINY_SETS),
+        out=tiny / "runs",
+        quiet=True,
+        evaluate=False,
+    )
     run = RunDir(train(RunRequest(**req)).run_dir)
     last = ckpt.load(run.checkpoint("last"))
     assert last["epoch"] == 1 and last["best_epoch"] == 1 and len(last["metrics"]) == 1
@@ -298,14 +370,24 @@ def test_best_pt_shares_last_pt_until_a_worse_epoch_replaces_last_pt(tmp_path, m
 def test_outputs_honour_the_umask(tiny):
     old = os.umask(0o022)
     try:
-        run = train(RunRequest(method="imunet", dataset="tiny", epochs=1, sets=list(TINY_SETS),
-                               out=tiny / "runs", quiet=True)).run_dir
+        run = train(
+            RunRequest(
+                method="imunet", dataset="tiny", epochs=1, sets=list(TINY_SETS), out=tiny / "runs", quiet=True
+            )
+        ).run_dir
     finally:
         os.umask(old)
     assert not (run / ".lock").exists()  # released with the run
     files = [p for p in run.rglob("*") if p.is_file()]
-    assert {p.name for p in files} >= {"config.json", "metrics.csv", "best.pt", "last.pt",
-                                       "results.json", "s2.tum", "s2.relative.txt"}
+    assert {p.name for p in files} >= {
+        "config.json",
+        "metrics.csv",
+        "best.pt",
+        "last.pt",
+        "results.json",
+        "s2.tum",
+        "s2.relative.txt",
+    }
     assert {oct(p.stat().st_mode & 0o777) for p in files} == {oct(0o644)}
     os.umask(0o077)
     try:
@@ -320,24 +402,27 @@ def test_outputs_honour_the_umask(tiny):
 # ----------------------------------------------------------------------------- before any work
 
 
-@pytest.mark.parametrize("args,message", [
-    (["--lr", "nan"], "--lr must be a finite number > 0, got nan"),
-    (["--lr", "inf"], "--lr must be a finite number > 0, got inf"),
-    (["--lr", "0"], "--lr must be a finite number > 0, got 0.0"),
-    (["--lr", "-1e-3"], "--lr must be a finite number > 0, got -0.001"),
-    (["--set", "max_batches=-1"], "--set max_batches must be a whole number >= 0, got -1"),
-    (["--set", "samples_per_epoch=-5"], "--set samples_per_epoch must be a whole number >= 0"),
-    (["--set", "grad_clip=-1"], "--set grad_clip must be a finite number >= 0"),
-    (["--set", "grad_clip=nan"], "--set grad_clip must be a finite number >= 0"),
-    (["--set", "eval_batch_size=0"], "--set eval_batch_size must be a whole number >= 1, got 0"),
-    (["--set", "num_workers=-1"], "--set num_workers must be a whole number >= 0, got -1"),
-    (["--set", "image_size=0"], "--set image_size must be a whole number >= 1, got 0"),
-    (["--set", "dropout=1.0"], "--set dropout must be in [0, 1), got 1.0"),
-    (["--set", "dropout=-0.1"], "--set dropout must be in [0, 1), got -0.1"),
-    (["--set", "val_fraction=0"], "--set val_fraction must be in (0, 1), got 0.0"),
-    (["--epochs", "-1"], "--epochs must be a whole number >= 0, got -1"),
-    (["--batch-size", "0"], "--batch-size must be a whole number >= 1, got 0"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--lr", "nan"], "--lr must be a finite number > 0, got nan"),
+        (["--lr", "inf"], "--lr must be a finite number > 0, got inf"),
+        (["--lr", "0"], "--lr must be a finite number > 0, got 0.0"),
+        (["--lr", "-1e-3"], "--lr must be a finite number > 0, got -0.001"),
+        (["--set", "max_batches=-1"], "--set max_batches must be a whole number >= 0, got -1"),
+        (["--set", "samples_per_epoch=-5"], "--set samples_per_epoch must be a whole number >= 0"),
+        (["--set", "grad_clip=-1"], "--set grad_clip must be a finite number >= 0"),
+        (["--set", "grad_clip=nan"], "--set grad_clip must be a finite number >= 0"),
+        (["--set", "eval_batch_size=0"], "--set eval_batch_size must be a whole number >= 1, got 0"),
+        (["--set", "num_workers=-1"], "--set num_workers must be a whole number >= 0, got -1"),
+        (["--set", "image_size=0"], "--set image_size must be a whole number >= 1, got 0"),
+        (["--set", "dropout=1.0"], "--set dropout must be in [0, 1), got 1.0"),
+        (["--set", "dropout=-0.1"], "--set dropout must be in [0, 1), got -0.1"),
+        (["--set", "val_fraction=0"], "--set val_fraction must be in (0, 1), got 0.0"),
+        (["--epochs", "-1"], "--epochs must be a whole number >= 0, got -1"),
+        (["--batch-size", "0"], "--batch-size must be a whole number >= 1, got 0"),
+    ],
+)
 def test_options_are_checked_before_any_work(tiny, args, message):
     line = _one_line_error(_train_cli(tiny, *args))
     assert message in line
@@ -347,16 +432,48 @@ def test_options_are_checked_before_any_work(tiny, args, message):
 
 @pytest.mark.slow
 def test_image_size_too_small_for_the_network_leaves_nothing(tiny):
-    res = runner.invoke(app, ["train", "-m", "posenet", "-d", "tiny", "--epochs", "1", "-q",
-                              "--out", str(tiny / "runs"), "--set", "image_size=8",
-                              "--set", "max_batches=1"])
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "-m",
+            "posenet",
+            "-d",
+            "tiny",
+            "--epochs",
+            "1",
+            "-q",
+            "--out",
+            str(tiny / "runs"),
+            "--set",
+            "image_size=8",
+            "--set",
+            "max_batches=1",
+        ],
+    )
     line = _one_line_error(res)
     assert "--set image_size=8 is too small for method 'posenet'" in line
     assert not (tiny / "runs").exists()
     # the corrected command is accepted as a new run (no --resume needed)
-    res = runner.invoke(app, ["train", "-m", "posenet", "-d", "tiny", "--epochs", "1", "-q",
-                              "--out", str(tiny / "runs"), "--no-eval", "--batch-size", "4",
-                              *SETS])
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "-m",
+            "posenet",
+            "-d",
+            "tiny",
+            "--epochs",
+            "1",
+            "-q",
+            "--out",
+            str(tiny / "runs"),
+            "--no-eval",
+            "--batch-size",
+            "4",
+            *SETS,
+        ],
+    )
     assert res.exit_code == 0, res.output
 
 
@@ -375,8 +492,11 @@ def test_a_first_epoch_that_fails_leaves_no_run_folder(tiny, monkeypatch):
 
     monkeypatch.setattr(IMUNet, "training_step", diverge)
     with pytest.raises(VibenchError, match="training diverged at epoch 1, batch 1"):
-        train(RunRequest(method="imunet", dataset="tiny", epochs=2, sets=list(TINY_SETS),
-                         out=tiny / "runs", quiet=True))
+        train(
+            RunRequest(
+                method="imunet", dataset="tiny", epochs=2, sets=list(TINY_SETS), out=tiny / "runs", quiet=True
+            )
+        )
     assert not (tiny / "runs").exists()
     # a sibling run another process started meanwhile in the folders this call created survives
     sibling = tiny / "runs" / "tiny" / "default" / "rpr" / "posenet" / "seed-0" / "config.json"
@@ -388,8 +508,11 @@ def test_a_first_epoch_that_fails_leaves_no_run_folder(tiny, monkeypatch):
 
     monkeypatch.setattr(IMUNet, "training_step", sibling_then_diverge)
     with pytest.raises(VibenchError, match="training diverged"):
-        train(RunRequest(method="imunet", dataset="tiny", epochs=2, sets=list(TINY_SETS),
-                         out=tiny / "runs", quiet=True))
+        train(
+            RunRequest(
+                method="imunet", dataset="tiny", epochs=2, sets=list(TINY_SETS), out=tiny / "runs", quiet=True
+            )
+        )
     assert sibling.exists() and not (tiny / "runs" / RUN).exists()
     assert sorted(p.name for p in (tiny / "runs" / "tiny" / "default" / "rpr").iterdir()) == ["posenet"]
 
@@ -397,8 +520,9 @@ def test_a_first_epoch_that_fails_leaves_no_run_folder(tiny, monkeypatch):
 @pytest.mark.slow
 def test_an_unfinished_folder_is_taken_over_without_resume(tiny):
     """A run killed in its first epoch leaves last.pt of epoch 0: the same command starts afresh."""
-    req = dict(method="imunet", dataset="tiny", sets=list(TINY_SETS), out=tiny / "runs",
-               quiet=True, evaluate=False)
+    req = dict(
+        method="imunet", dataset="tiny", sets=list(TINY_SETS), out=tiny / "runs", quiet=True, evaluate=False
+    )
     run = train(RunRequest(**req, epochs=0)).run_dir  # what a kill during epoch 1 leaves
     assert torch.load(run / "checkpoints" / "last.pt", weights_only=True)["epoch"] == 0
     result = train(RunRequest(**req, epochs=1))
@@ -411,8 +535,11 @@ def test_an_unreadable_test_split_is_found_before_training(tiny):
     gt = tiny / "tiny" / "s2" / "mav0" / "state_groundtruth_estimate0" / "data.csv"
     gt.write_text(gt.read_text().replace(",", ";", 40))
     with pytest.raises(InputFileError, match=str(gt)):
-        train(RunRequest(method="imunet", dataset="tiny", epochs=1, sets=list(TINY_SETS),
-                         out=tiny / "runs", quiet=True))
+        train(
+            RunRequest(
+                method="imunet", dataset="tiny", epochs=1, sets=list(TINY_SETS), out=tiny / "runs", quiet=True
+            )
+        )
     assert not (tiny / "runs").exists() and not (tiny / "cache").exists()
 
 
@@ -421,9 +548,27 @@ def test_datasets_file_is_recorded_for_predict_and_scoring(tiny, monkeypatch):
     moved = tiny / "elsewhere.yaml"
     shutil.move(tiny / "tiny.yaml", moved)
     monkeypatch.delenv("VIBENCH_DATASETS")
-    res = runner.invoke(app, ["train", "-m", "imunet", "-d", "tiny", "--epochs", "1", "-q",
-                              "--batch-size", "8", "--out", str(tiny / "runs"), *SETS,
-                              "--datasets", str(moved)], env={"VIBENCH_DATASETS": None})
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "-m",
+            "imunet",
+            "-d",
+            "tiny",
+            "--epochs",
+            "1",
+            "-q",
+            "--batch-size",
+            "8",
+            "--out",
+            str(tiny / "runs"),
+            *SETS,
+            "--datasets",
+            str(moved),
+        ],
+        env={"VIBENCH_DATASETS": None},
+    )
     assert res.exit_code == 0, res.output
     run = tiny / "runs" / RUN
     assert json.loads((run / "config.json").read_text())["datasets_file"] == str(moved)
@@ -437,15 +582,20 @@ def test_datasets_file_is_recorded_for_predict_and_scoring(tiny, monkeypatch):
 # ----------------------------------------------------------------------------- names
 
 
-@pytest.mark.parametrize("entry,what", [
-    ("{loader: euroc, sequences: {'../s1': s1}}", "sequences.../s1: sequence name '../s1'"),
-    ("{loader: euroc, sequences: {s1: ../../etc}}", "sequences.s1: folder '../../etc'"),
-    ("{loader: euroc, sequences: {s1: /abs/s1}}", "sequences.s1: folder '/abs/s1'"),
-    ("{loader: euroc, sequences: {s1: 'a\\b'}}", "sequences.s1: folder 'a\\\\b'"),
-    ("{loader: euroc, sequences: [s1, '..']}", "sequences...: sequence name '..'"),
-    ("{loader: euroc, sequences: [s1, s2], splits: {apr: {'x/y': {train: [s1], test: [s2]}}}}",
-     "splits.apr: split name 'x/y'"),
-])
+@pytest.mark.parametrize(
+    "entry,what",
+    [
+        ("{loader: euroc, sequences: {'../s1': s1}}", "sequences.../s1: sequence name '../s1'"),
+        ("{loader: euroc, sequences: {s1: ../../etc}}", "sequences.s1: folder '../../etc'"),
+        ("{loader: euroc, sequences: {s1: /abs/s1}}", "sequences.s1: folder '/abs/s1'"),
+        ("{loader: euroc, sequences: {s1: 'a\\b'}}", "sequences.s1: folder 'a\\\\b'"),
+        ("{loader: euroc, sequences: [s1, '..']}", "sequences...: sequence name '..'"),
+        (
+            "{loader: euroc, sequences: [s1, s2], splits: {apr: {'x/y': {train: [s1], test: [s2]}}}}",
+            "splits.apr: split name 'x/y'",
+        ),
+    ],
+)
 def test_names_from_datasets_yaml_cannot_escape(tmp_path, entry, what):
     from vibench.data.config import load_registry
 
@@ -467,8 +617,10 @@ def test_method_names_and_headers_cannot_escape(tmp_path):
             RunDir.for_run(tmp_path, "tiny", "default", "apr", bad, 0)
     with pytest.raises(VibenchError, match="split name"):
         RunDir.for_run(tmp_path, "tiny", "../up", "apr", "posenet", 0)
-    assert RunDir.for_run(tmp_path, "tiny", "default", "apr", "plugin:m", 0).path == \
-        tmp_path / "tiny/default/apr/plugin_m/seed-0"
+    assert (
+        RunDir.for_run(tmp_path, "tiny", "default", "apr", "plugin:m", 0).path
+        == tmp_path / "tiny/default/apr/plugin_m/seed-0"
+    )
     # a `# sequence:` header used with --gt DIR
     (tmp_path / "gt").mkdir()
     (tmp_path / "secret.txt").write_text("0 0 0 0 0 0 0 1\n")
@@ -486,8 +638,17 @@ def test_method_names_and_headers_cannot_escape(tmp_path):
 
 @pytest.fixture
 def trained_run(tiny):
-    run = train(RunRequest(method="imunet", dataset="tiny", epochs=1, sets=list(TINY_SETS),
-                           out=tiny / "runs", quiet=True, evaluate=False)).run_dir
+    run = train(
+        RunRequest(
+            method="imunet",
+            dataset="tiny",
+            epochs=1,
+            sets=list(TINY_SETS),
+            out=tiny / "runs",
+            quiet=True,
+            evaluate=False,
+        )
+    ).run_dir
     return run
 
 
@@ -501,27 +662,32 @@ def _edit(run: Path, **changes):
     (run / "config.json").write_text(json.dumps(cfg))
 
 
-@pytest.mark.parametrize("damage,message", [
-    (lambda r: (r / "config.json").write_bytes(b"\x80\x81\x00\xff" * 50), "not a text file"),
-    (lambda r: (r / "config.json").write_text('{"method": "imunet", "data'), "not valid JSON"),
-    (lambda r: (r / "config.json").write_text("[1, 2]"), "expected a JSON object"),
-    (lambda r: (r / "config.json").write_text("{}"), "lacks the field 'method'"),
-    (lambda r: _edit(r, engine=...), "lacks the field 'engine'"),
-    (lambda r: _edit(r, seed="zero"), "field 'seed' must be a whole number, got text 'zero'"),
-    (lambda r: _edit(r, engine="fast"), "field 'engine' must be an object"),
-    (lambda r: _edit(r, options=[1]), "field 'options' must be an object, got a list"),
-    (lambda r: _edit(r, stats=None), "field 'stats' must be an object, got null"),
-    (lambda r: _edit(r, stats={"gyro_mean": "x"}), "field 'stats': normalisation statistics"),
-    (lambda r: _edit(r, task="xyz"), "field 'task' must be one of apr, rpr"),
-    (lambda r: _edit(r, dataset=7), "field 'dataset' must be text, got a number 7"),
-    (lambda r: _edit(r, data_root=[]), "field 'data_root' must be text or null"),
-    (lambda r: _edit(r, engine={"image_size": "big"}),
-     "field 'engine': image_size must be a whole number >= 1, got 'big'"),
-    (lambda r: _edit(r, engine={"eval_batch_size": 0}), "eval_batch_size must be a whole number"),
-    (lambda r: _edit(r, options={"dropout": "lots"}), "field 'options': dropout must be float"),
-    (lambda r: (r / "config.json").unlink() or (r / "config.json").mkdir(), "is not a file"),
-    (lambda r: shutil.rmtree(r) or r.write_text("x"), "is a file, not a run folder"),
-])
+@pytest.mark.parametrize(
+    "damage,message",
+    [
+        (lambda r: (r / "config.json").write_bytes(b"\x80\x81\x00\xff" * 50), "not a text file"),
+        (lambda r: (r / "config.json").write_text('{"method": "imunet", "data'), "not valid JSON"),
+        (lambda r: (r / "config.json").write_text("[1, 2]"), "expected a JSON object"),
+        (lambda r: (r / "config.json").write_text("{}"), "lacks the field 'method'"),
+        (lambda r: _edit(r, engine=...), "lacks the field 'engine'"),
+        (lambda r: _edit(r, seed="zero"), "field 'seed' must be a whole number, got text 'zero'"),
+        (lambda r: _edit(r, engine="fast"), "field 'engine' must be an object"),
+        (lambda r: _edit(r, options=[1]), "field 'options' must be an object, got a list"),
+        (lambda r: _edit(r, stats=None), "field 'stats' must be an object, got null"),
+        (lambda r: _edit(r, stats={"gyro_mean": "x"}), "field 'stats': normalisation statistics"),
+        (lambda r: _edit(r, task="xyz"), "field 'task' must be one of apr, rpr"),
+        (lambda r: _edit(r, dataset=7), "field 'dataset' must be text, got a number 7"),
+        (lambda r: _edit(r, data_root=[]), "field 'data_root' must be text or null"),
+        (
+            lambda r: _edit(r, engine={"image_size": "big"}),
+            "field 'engine': image_size must be a whole number >= 1, got 'big'",
+        ),
+        (lambda r: _edit(r, engine={"eval_batch_size": 0}), "eval_batch_size must be a whole number"),
+        (lambda r: _edit(r, options={"dropout": "lots"}), "field 'options': dropout must be float"),
+        (lambda r: (r / "config.json").unlink() or (r / "config.json").mkdir(), "is not a file"),
+        (lambda r: shutil.rmtree(r) or r.write_text("x"), "is a file, not a run folder"),
+    ],
+)
 def test_predict_on_malformed_run_folders(trained_run, damage, message):
     damage(trained_run)
     line = _one_line_error(runner.invoke(app, ["predict", str(trained_run)]))

@@ -69,13 +69,15 @@ def write_tiny(root: Path, n_frames: int = N_FRAMES, camera: bool = True) -> Tin
     (mav0 / "imu0").mkdir(parents=True)
     with open(mav0 / "imu0" / "data.csv", "w") as fh:
         fh.write("#timestamp [ns],w_x,w_y,w_z,a_x,a_y,a_z\n")
-        fh.writelines(f"{t}," + ",".join(f"{v:.9g}" for v in row) + "\n" for t, row in zip(imu_t, imu))
+        fh.writelines(
+            f"{t}," + ",".join(f"{v:.9g}" for v in row) + "\n" for t, row in zip(imu_t, imu, strict=False)
+        )
     gt_t = imu_t[:-1] + 1_000_000
     xyz, q = _pose((gt_t - T0) / 1e9)
     (mav0 / "state_groundtruth_estimate0").mkdir()
     with open(mav0 / "state_groundtruth_estimate0" / "data.csv", "w") as fh:
         fh.write("#timestamp, p_x, p_y, p_z, q_w, q_x, q_y, q_z, v(3), b_w(3), b_a(3)\n")
-        for t, p, qq in zip(gt_t, xyz, q):
+        for t, p, qq in zip(gt_t, xyz, q, strict=False):
             vals = [*p, qq[3], qq[0], qq[1], qq[2]] + [0.0] * 9
             fh.write(f"{t}," + ",".join(f"{v:.12g}" for v in vals) + "\n")
     if camera:
@@ -159,8 +161,7 @@ def test_images_are_normalised_with_the_given_stats(tiny):
     data = data_of(tiny)
     stats = S.NormStats((0.25,), (0.5,), position_mean=(0.0,) * 3, position_std=(1.0,) * 3)
     item = S.AprSamples(data, stats=stats)[3]
-    np.testing.assert_allclose(item["image"][0].numpy(), (decoded(tiny, 3) / 255.0 - 0.25) / 0.5,
-                               atol=1e-5)
+    np.testing.assert_allclose(item["image"][0].numpy(), (decoded(tiny, 3) / 255.0 - 0.25) / 0.5, atol=1e-5)
 
 
 def mapnet_indices(c: int, steps: int, gap: int, lo: int, hi: int) -> list[int]:
@@ -257,13 +258,17 @@ def test_centred_window_is_the_imunet_reference_window():
 def test_rpr_i_labels_and_imu_normalisation(tiny):
     seq = seq_of(tiny)
     data = S.SequenceData(seq, images=None)
-    stats = S.NormStats(gyro_mean=(1.0, 2.0, 3.0), gyro_std=(2.0, 2.0, 4.0),
-                        accel_mean=(9.0, 0.0, 0.0), accel_std=(1.0, 0.5, 0.5))
+    stats = S.NormStats(
+        gyro_mean=(1.0, 2.0, 3.0),
+        gyro_std=(2.0, 2.0, 4.0),
+        accel_mean=(9.0, 0.0, 0.0),
+        accel_std=(1.0, 0.5, 0.5),
+    )
     item = S.RprInertialSamples(data, stats=stats, imu_window="causal")[25]
     e = int(np.flatnonzero(tiny.imu_t <= tiny.cam_t[26])[-1])
-    raw = tiny.imu[e - 199:e + 1]
+    raw = tiny.imu[e - 199 : e + 1]
     np.testing.assert_allclose(item["gyro"].numpy(), (raw[:, :3] - [1, 2, 3]) / [2, 2, 4], atol=1e-5)
-    np.testing.assert_allclose(item["accel"].numpy(), (raw[:, 3:] - [9, 0, 0]) / [1, .5, .5], atol=1e-5)
+    np.testing.assert_allclose(item["accel"].numpy(), (raw[:, 3:] - [9, 0, 0]) / [1, 0.5, 0.5], atol=1e-5)
     dp, dq = relative_labels(seq.frame_poses.xyz, seq.frame_poses.q, 25, 26)
     np.testing.assert_allclose(item["dp"].numpy(), dp, atol=1e-6)
     np.testing.assert_allclose(item["dq"].numpy(), dq, atol=1e-6)
@@ -313,13 +318,13 @@ def test_fusion_samples_hold_frames_windows_and_both_labels(tiny):
         np.testing.assert_allclose(item["dq"][j].numpy(), dq, atol=1e-6)
         # the window of (a, b) is centred on the middle of (a, b) (here two frames apart)
         c = int(np.flatnonzero(tiny.imu_t <= (tiny.cam_t[ks[j]] + tiny.cam_t[ks[j + 1]]) // 2)[-1])
-        np.testing.assert_allclose(item["gyro"][j].numpy(), tiny.imu[c - 99:c + 101, :3], atol=1e-7)
+        np.testing.assert_allclose(item["gyro"][j].numpy(), tiny.imu[c - 99 : c + 101, :3], atol=1e-7)
         # causal: it ends at b's stamp, the same as the causal RPR_I window ending at b
         np.testing.assert_array_equal(causal["gyro"][j].numpy(), rpr_i[ks[j + 1] - 1]["gyro"].numpy())
     per_frame = S.FusionSamples(data, stats=IDENTITY, steps=3, gap=2, imu_per_frame=True)[10]
     for j, k in enumerate(ks):  # one window per frame, centred on the frame's stamp
         c = int(np.flatnonzero(tiny.imu_t <= tiny.cam_t[k])[-1])
-        np.testing.assert_allclose(per_frame["gyro"][j].numpy(), tiny.imu[c - 99:c + 101, :3], atol=1e-7)
+        np.testing.assert_allclose(per_frame["gyro"][j].numpy(), tiny.imu[c - 99 : c + 101, :3], atol=1e-7)
     np.testing.assert_allclose(item["p"].numpy(), data.clock.p[ks], atol=1e-6)
     edge = ds[0]  # clamped tuple (0, 0, 2): a repeated frame has identity relative pose
     assert edge["index"].tolist() == [0, 0, 2]
@@ -356,8 +361,7 @@ def test_training_datasets_carve_each_sequence(tmp_path, cache_dir):
     b = write_tiny(tmp_path / "B", n_frames=30)
     seqs = [seq_of(a, "A"), seq_of(b, "B")]
     splits = S.split_validation(seqs)
-    assert [(s.train, s.val) for s in splits] == [(range(36), range(36, 40)),
-                                                  (range(27), range(27, 30))]
+    assert [(s.train, s.val) for s in splits] == [(range(36), range(36, 40)), (range(27), range(27, 30))]
     out = S.training_datasets("rpr_v", seqs, image=S.ImageOptions(size=SIZE))
     assert len(out.train) == 35 + 26 and len(out.val) == 3 + 2
     train_idx = [out.train[i]["index"] for i in range(len(out.train))]
@@ -381,8 +385,8 @@ def test_stats_come_from_the_training_split_only(tiny):
     # IMU: exactly the samples the causal training windows read, none after the last training frame
     first = int(np.flatnonzero(tiny.imu_t <= tiny.cam_t[1])[-1]) - 199
     last = int(np.flatnonzero(tiny.imu_t <= tiny.cam_t[train.stop - 1])[-1])
-    used = tiny.imu[max(first, 0):last + 1]
-    assert (used[:, :3] != VAL_GYRO).all() and (tiny.imu[last + 1:, :3] == VAL_GYRO).all()
+    used = tiny.imu[max(first, 0) : last + 1]
+    assert (used[:, :3] != VAL_GYRO).all() and (tiny.imu[last + 1 :, :3] == VAL_GYRO).all()
     np.testing.assert_allclose(stats.gyro_mean, used[:, :3].mean(0), rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(stats.gyro_std, used[:, :3].std(0), rtol=1e-7)
     np.testing.assert_allclose(stats.accel_mean, used[:, 3:].mean(0), rtol=1e-9, atol=1e-12)
@@ -392,14 +396,16 @@ def test_stats_come_from_the_training_split_only(tiny):
     np.testing.assert_allclose(stats.position_std, data.clock.p[train].std(0), rtol=1e-7)
     assert (stats.n_images, stats.n_imu, stats.n_frames) == (len(train), len(used), len(train))
     # training_datasets computes exactly these
-    out = S.training_datasets("apr", [seq_of(tiny)], image=S.ImageOptions(size=SIZE),
-                              imu_window="causal")
+    out = S.training_datasets("apr", [seq_of(tiny)], image=S.ImageOptions(size=SIZE), imu_window="causal")
     assert out.stats == stats
     # centred windows read half a window past each end of the training intervals
     centred = S.compute_stats([data], [train])
     c_first = int(np.flatnonzero(tiny.imu_t <= (tiny.cam_t[0] + tiny.cam_t[1]) // 2)[-1]) - 99
-    c_last = int(np.flatnonzero(tiny.imu_t <= (tiny.cam_t[train.stop - 2] + tiny.cam_t[train.stop - 1]) // 2)[-1]) + 100
-    used = tiny.imu[c_first:c_last + 1]
+    c_last = (
+        int(np.flatnonzero(tiny.imu_t <= (tiny.cam_t[train.stop - 2] + tiny.cam_t[train.stop - 1]) // 2)[-1])
+        + 100
+    )
+    used = tiny.imu[c_first : c_last + 1]
     assert (used[:, :3] == VAL_GYRO).sum() > 0  # the centred windows read into the validation span
     np.testing.assert_allclose(centred.gyro_mean, used[:, :3].mean(0), rtol=1e-9, atol=1e-12)
     assert centred.n_imu == len(used)
@@ -407,13 +413,25 @@ def test_stats_come_from_the_training_split_only(tiny):
 
 
 def test_stats_round_trip_through_json():
-    stats = S.NormStats((0.5,), (0.2,), (0.1, 0.2, 0.3), (1.0, 1.0, 2.0), (0.0, 0.0, 9.8),
-                        (1.0, 1.0, 1.0), (1.0, 2.0, 3.0), (4.0, 5.0, 6.0), 10, 2000, 10)
+    stats = S.NormStats(
+        (0.5,),
+        (0.2,),
+        (0.1, 0.2, 0.3),
+        (1.0, 1.0, 2.0),
+        (0.0, 0.0, 9.8),
+        (1.0, 1.0, 1.0),
+        (1.0, 2.0, 3.0),
+        (4.0, 5.0, 6.0),
+        10,
+        2000,
+        10,
+    )
     assert S.NormStats.from_dict(json.loads(json.dumps(stats.to_dict()))) == stats
     with pytest.raises(VibenchError, match="unknown keys"):
         S.NormStats.from_dict({"image_mean": [0.1], "bogus": 1})
-    np.testing.assert_allclose(stats.denormalize_position(stats.normalize_position([1.0, 7.0, 3.0])),
-                               [1.0, 7.0, 3.0])
+    np.testing.assert_allclose(
+        stats.denormalize_position(stats.normalize_position([1.0, 7.0, 3.0])), [1.0, 7.0, 3.0]
+    )
     with pytest.raises(VibenchError, match="no IMU statistics"):
         S.NormStats((0.5,), (0.2,)).normalize_imu(np.zeros((2, 3)), np.zeros((2, 3)))
 
@@ -423,8 +441,7 @@ def test_stats_round_trip_through_json():
 
 def test_concat_over_sequences_and_dataloader(tmp_path, cache_dir):
     a, b = write_tiny(tmp_path / "A"), write_tiny(tmp_path / "B", n_frames=20)
-    data = [S.SequenceData(seq_of(t, n), images=S.ImageOptions(size=SIZE))
-            for t, n in ((a, "A"), (b, "B"))]
+    data = [S.SequenceData(seq_of(t, n), images=S.ImageOptions(size=SIZE)) for t, n in ((a, "A"), (b, "B"))]
     ds = S.concat([S.make_dataset("rpr_v", d, stats=IDENTITY) for d in data])
     assert len(ds) == 39 + 19
     assert ds[39]["index"].tolist() == [0, 1] and ds[39]["t_ns"][0] == b.cam_t[0]
@@ -436,8 +453,9 @@ def test_concat_over_sequences_and_dataloader(tmp_path, cache_dir):
 
 def test_sequence_datasets_cover_whole_sequences_with_run_stats(tiny):
     stats = S.training_datasets("fusion", [seq_of(tiny)], image=S.ImageOptions(size=SIZE)).stats
-    (ds,) = S.sequence_datasets("fusion", [seq_of(tiny)], stats=stats, image=S.ImageOptions(size=SIZE),
-                                steps=3, corruption="blur:3")
+    (ds,) = S.sequence_datasets(
+        "fusion", [seq_of(tiny)], stats=stats, image=S.ImageOptions(size=SIZE), steps=3, corruption="blur:3"
+    )
     assert len(ds) == N_FRAMES and ds.frames == range(N_FRAMES) and ds.stats is stats
     assert ds[N_FRAMES - 1]["index"].tolist() == [N_FRAMES - 2, N_FRAMES - 1, N_FRAMES - 1]
     clean = S.make_dataset("fusion", ds.data, stats=stats, steps=3)[5]
@@ -447,8 +465,7 @@ def test_sequence_datasets_cover_whole_sequences_with_run_stats(tiny):
 
 def test_cache_build_reports_progress(tiny):
     seen = []
-    S.SequenceData(seq_of(tiny), images=S.ImageOptions(size=SIZE),
-                   progress=lambda i, n: seen.append((i, n)))
+    S.SequenceData(seq_of(tiny), images=S.ImageOptions(size=SIZE), progress=lambda i, n: seen.append((i, n)))
     assert seen[0] == (1, N_FRAMES) and seen[-1] == (N_FRAMES, N_FRAMES)
 
 
@@ -476,8 +493,7 @@ def test_corruption_at_load_time_is_deterministic(tiny):
     parsed = parse_corruption("salt_pepper:4")
     two = S.RprVisualSamples(data, stats=IDENTITY, corruption=parsed)[6]["images"]
     assert torch.equal(one, two) and not torch.equal(one[0], clean[0])
-    last = S.RprVisualSamples(data, stats=IDENTITY, corruption="occlusion:5",
-                              corrupt="last")[6]["images"]
+    last = S.RprVisualSamples(data, stats=IDENTITY, corruption="occlusion:5", corrupt="last")[6]["images"]
     assert torch.equal(last[0], clean[0]) and float(last[1].abs().max()) == 0.0
     other = S.AprSamples(data, stats=IDENTITY, corruption="other_image:1.0")[6]["image"]
     matches = [k for k in range(N_FRAMES) if np.allclose(other[0].numpy(), decoded(tiny, k) / 255.0)]
@@ -590,8 +606,19 @@ def test_imu_window_option_reaches_imunet_samples_end_to_end(tmp_path, monkeypat
 
     monkeypatch.setenv("VIBENCH_DATASETS", str(write_tiny_dataset(tmp_path)))
     monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
-    base = ["train", "-m", "imunet", "-d", "tiny", "--epochs", "1", "-q", "--batch-size", "4",
-            *sum((["--set", s] for s in TINY_SETS), [])]
+    base = [
+        "train",
+        "-m",
+        "imunet",
+        "-d",
+        "tiny",
+        "--epochs",
+        "1",
+        "-q",
+        "--batch-size",
+        "4",
+        *sum((["--set", s] for s in TINY_SETS), []),
+    ]
     for window in ("centred", "causal"):
         out = tmp_path / window
         sets = [] if window == "centred" else ["--set", "imu_window=causal"]

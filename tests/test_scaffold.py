@@ -27,8 +27,10 @@ def test_names_are_derived_from_the_distribution():
     assert (n.module, n.method, n.cls) == ("my_imu_mlp", "my-imu-mlp", "MyImuMlp")
 
 
-@pytest.mark.parametrize("bad", ["Vibench-Demo", "1demo", "demo-", "de mo", "vibench", "vibench_",
-                                 "demo--x", "", "import", "vibench-ü"])
+@pytest.mark.parametrize(
+    "bad",
+    ["Vibench-Demo", "1demo", "demo-", "de mo", "vibench", "vibench_", "demo--x", "", "import", "vibench-ü"],
+)
 def test_bad_names_are_refused_with_one_line(bad, tmp_path):
     with pytest.raises(VibenchError, match="invalid plugin name"):
         new_plugin(bad, tmp_path)
@@ -43,17 +45,23 @@ def test_new_writes_a_package_and_refuses_to_overwrite(tmp_path):
     assert res.exit_code == 0, res.output
     root = tmp_path / "vibench-demo"
     files = sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file())
-    assert files == [".gitignore", "CHANGELOG.md", "README.md", "pyproject.toml",
-                     "src/vibench_demo/__init__.py", "src/vibench_demo/method.py",
-                     "tests/test_vibench_demo.py"]
+    assert files == [
+        ".gitignore",
+        "CHANGELOG.md",
+        "README.md",
+        "pyproject.toml",
+        "src/vibench_demo/__init__.py",
+        "src/vibench_demo/method.py",
+        "tests/test_vibench_demo.py",
+    ]
     py = (root / "pyproject.toml").read_text()
     assert 'name = "vibench-demo"' in py and 'requires = ["setuptools>=70.1"]' in py
-    assert '[project.entry-points.vibench]\n' in py and 'vibench_demo = "vibench_demo"' in py
+    assert "[project.entry-points.vibench]\n" in py and 'vibench_demo = "vibench_demo"' in py
     for path in root.rglob("*.py"):
         ast.parse(path.read_text())  # every template renders to valid Python
     hook = (root / "src" / "vibench_demo" / "__init__.py").read_text()
     assert "import torch" not in hook and '"vibench_demo.method:Demo"' in hook
-    assert "check_method(\"demo\"" in (root / "tests" / "test_vibench_demo.py").read_text()
+    assert 'check_method("demo"' in (root / "tests" / "test_vibench_demo.py").read_text()
     before = (root / "README.md").read_text()
     res = runner.invoke(app, ["plugins", "new", "vibench-demo", "--dir", str(tmp_path)])
     assert res.exit_code == 1 and "already exists" in res.stderr
@@ -88,13 +96,22 @@ def test_generated_plugin_installs_is_discovered_and_passes_its_tests(tmp_path):
     project = tmp_path / "src" / "vibench-demo"
     python = make_venv(tmp_path / "venv")
     pip_install_offline(python, project)
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("VIBENCH_LOAD_PLUGINS", "VIBENCH_STRICT_PLUGINS", "PYTHONPATH")}
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("VIBENCH_LOAD_PLUGINS", "VIBENCH_STRICT_PLUGINS", "PYTHONPATH")
+    }
     env["VIBENCH_CACHE"] = str(tmp_path / "cache")
 
     def vibench(*args: str) -> str:
-        proc = subprocess.run([str(python), "-m", "vibench", *args], capture_output=True, text=True,
-                              env=env, cwd=tmp_path, timeout=300)
+        proc = subprocess.run(
+            [str(python), "-m", "vibench", *args],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=tmp_path,
+            timeout=300,
+        )
         assert proc.returncode == 0, proc.stderr
         return proc.stdout
 
@@ -103,9 +120,14 @@ def test_generated_plugin_installs_is_discovered_and_passes_its_tests(tmp_path):
     methods = {m["name"]: m for m in json.loads(vibench("methods", "--json"))}
     assert methods["demo"]["source"] == "vibench-demo" and methods["demo"]["tasks"] == ["rpr"]
     # the generated tests, with the venv's pytest, against the installed plugin
-    proc = subprocess.run([str(python), "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                           str(project / "tests")], capture_output=True, text=True, env=env,
-                          cwd=project, timeout=600)
+    proc = subprocess.run(
+        [str(python), "-m", "pytest", "-q", "-p", "no:cacheprovider", str(project / "tests")],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=project,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "2 passed" in proc.stdout, proc.stdout
     assert sys.executable != str(python)

@@ -17,7 +17,7 @@ def test_constant_and_cosine_factors():
     cos = [lr_factor(s, 11, "cosine", final=0.1) for s in range(11)]
     assert cos[0] == pytest.approx(1.0) and cos[-1] == pytest.approx(0.1)
     assert cos[5] == pytest.approx(0.55)  # half-way: the mean of the two ends
-    assert all(a > b for a, b in zip(cos, cos[1:]))
+    assert all(a > b for a, b in zip(cos, cos[1:], strict=False))
 
 
 def test_warmup_rises_linearly_then_follows_the_schedule():
@@ -57,9 +57,17 @@ def test_engine_applies_the_schedule_per_step(tiny):
     from vibench.engine.session import RunRequest
     from vibench.engine.train import train
 
-    req = RunRequest(method="imunet", dataset="tiny", epochs=3, batch_size=8, lr=1e-3,
-                     sets=[*TINY_SETS, "lr_schedule=cosine", "lr_final=0.1"], out=tiny / "runs",
-                     quiet=True, evaluate=False)
+    req = RunRequest(
+        method="imunet",
+        dataset="tiny",
+        epochs=3,
+        batch_size=8,
+        lr=1e-3,
+        sets=[*TINY_SETS, "lr_schedule=cosine", "lr_final=0.1"],
+        out=tiny / "runs",
+        quiet=True,
+        evaluate=False,
+    )
     run = train(req).run_dir
     rows = list(csv.DictReader((run / "metrics.csv").open()))
     lrs = [float(r["lr"]) for r in rows]

@@ -72,8 +72,7 @@ def test_exact_permutation_p_values() -> None:
     assert stats.sign_flip_p([0.1, 0.2, 0.3]) == 0.25
     assert stats.sign_flip_p([0.1, 0.2, 0.3, 0.1, 0.2]) == 0.0625
     d = np.array([0.3, -0.1, 0.2, 0.05])
-    brute = np.mean([abs(np.dot(s, d)) >= abs(d.sum()) - 1e-12
-                     for s in itertools.product((1, -1), repeat=4)])
+    brute = np.mean([abs(np.dot(s, d)) >= abs(d.sum()) - 1e-12 for s in itertools.product((1, -1), repeat=4)])
     assert stats.sign_flip_p(d) == brute
     # 3 against 3 fully separated: 2 of the 20 relabellings are as extreme
     assert stats.permutation_p([1, 2, 3], [4, 5, 6]) == pytest.approx(0.1)
@@ -92,8 +91,7 @@ def test_seeds_needed_matches_the_power_of_the_t_test() -> None:
     assert stats.seeds_needed(0.1, 0.1) == 10
     # the answer is the first n that reaches the power
     n = stats.seeds_needed(0.05, 0.08)
-    assert stats._power(n, 0.05, 0.08, None, 0.05) >= 0.8 > stats._power(n - 1, 0.05, 0.08,
-                                                                        None, 0.05)
+    assert stats._power(n, 0.05, 0.08, None, 0.05) >= 0.8 > stats._power(n - 1, 0.05, 0.08, None, 0.05)
     # and it holds in simulation: a paired t-test at that n detects the gain ~80 % of the time
     rng = np.random.default_rng(0)
     d = rng.normal(0.05, 0.08, (4000, n))

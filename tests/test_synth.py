@@ -67,7 +67,7 @@ def test_noise_free_imu_integrates_to_groundtruth(ten_seconds):
     t = (imu.t_ns - imu.t_ns[0]) / 1e9
     p, _v, q = integrate(t, imu.gyro, imu.accel, p0, v0, q0)
     k = int(np.flatnonzero(t >= 10.0)[0])
-    ref = seq.poses_at(imu.t_ns[k:k + 1])
+    ref = seq.poses_at(imu.t_ns[k : k + 1])
     assert t[k] == pytest.approx(10.0)
     assert np.linalg.norm(p[k] - ref.xyz[0]) < 0.01
     assert np.degrees(geometry.angle_between(q[k], ref.q[0])) < 0.1
@@ -129,7 +129,9 @@ def test_euroc_imu_bias_magnitudes_come_from_the_real_groundtruth():
 def test_device_bias_is_shared_by_the_sequences_and_written_to_the_groundtruth(tmp_path):
     recipe = tiny(sequences={"a": {"seed": 1, "duration_s": 3.0}, "b": {"seed": 2, "duration_s": 3.0}})
     device_g, device_a = writer.device_biases(recipe)
-    assert np.linalg.norm(device_g) == pytest.approx(0.0786) and np.linalg.norm(device_a) == pytest.approx(0.1407)
+    assert np.linalg.norm(device_g) == pytest.approx(0.0786) and np.linalg.norm(device_a) == pytest.approx(
+        0.1407
+    )
     # drawn from the recipe seed alone: another sequence list keeps it, another seed changes it
     np.testing.assert_array_equal(writer.device_biases(tiny())[0], device_g)
     assert np.abs(writer.device_biases(tiny(seed=4))[0] - device_g).max() > 0.01
@@ -147,8 +149,9 @@ def test_device_bias_is_shared_by_the_sequences_and_written_to_the_groundtruth(t
         gyro, _ = imu_model.ideal(writer.motion_of(recipe, world, path.name).state(tl.motion_time(tl.imu_ns)))
         seq = load_sequence("synthetic", path.name, path)
         gt_ns, _ = read_gt(path)
-        bias_at_imu = np.column_stack([np.interp(seq.imu.t_ns - gt_ns[0], gt_ns - gt_ns[0], bg[:, k])
-                                       for k in range(3)])
+        bias_at_imu = np.column_stack(
+            [np.interp(seq.imu.t_ns - gt_ns[0], gt_ns - gt_ns[0], bg[:, k]) for k in range(3)]
+        )
         residual = seq.imu.gyro - gyro - bias_at_imu
         assert np.abs(residual.mean(0)).max() < 5e-4
         assert residual.std() == pytest.approx(1.6968e-4 * np.sqrt(200.0), rel=0.1)
@@ -211,8 +214,9 @@ def test_the_synthetic_loader_regenerates_stale_sequences(tmp_path, monkeypatch)
 
 @pytest.fixture(scope="module")
 def renderer() -> Renderer:
-    scene = build_scene(0, np.zeros(3), np.array([10.0, 8.0, 4.0]), keep_out=np.array([[5.0, 1.5]]),
-                        clearance=0.8)
+    scene = build_scene(
+        0, np.zeros(3), np.array([10.0, 8.0, 4.0]), keep_out=np.array([[5.0, 1.5]]), clearance=0.8
+    )
     return Renderer(scene, Camera.from_fov(64, 64))
 
 
@@ -230,7 +234,9 @@ def test_images_change_with_pose(renderer):
     assert d_near < 0.15 * d_far
 
 
-def _reference_render(renderer: Renderer, p_wb: np.ndarray, q_wb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _reference_render(
+    renderer: Renderer, p_wb: np.ndarray, q_wb: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Pixel by pixel: the ray against every face rectangle, nearest hit, bilinear texel; also
     returns the face index per pixel."""
     cam, atlas = renderer.camera, renderer.atlas
@@ -248,7 +254,9 @@ def _reference_render(renderer: Renderer, p_wb: np.ndarray, q_wb: np.ndarray) ->
             t = np.sum(normal * (origin - c), axis=1) / (normal @ d)
         hit = c + t[:, None] * d
         a, b = np.sum((hit - origin) * u, axis=1), np.sum((hit - origin) * v, axis=1)
-        inside = (t > 1e-9) & (a >= -1e-6) & (a <= size[:, 0] + 1e-6) & (b >= -1e-6) & (b <= size[:, 1] + 1e-6)
+        inside = (
+            (t > 1e-9) & (a >= -1e-6) & (a <= size[:, 0] + 1e-6) & (b >= -1e-6) & (b <= size[:, 1] + 1e-6)
+        )
         f = int(np.argmin(np.where(inside, t, np.inf)))
         faces[idx] = f
         xy = hit[f] @ atlas.affine[f] + atlas.offset[f]
@@ -258,8 +266,9 @@ def _reference_render(renderer: Renderer, p_wb: np.ndarray, q_wb: np.ndarray) ->
 
 
 def test_vectorised_renderer_matches_per_pixel_reference():
-    scene = build_scene(5, np.zeros(3), np.array([8.0, 6.0, 3.5]), keep_out=np.array([[1.5, 1.5]]),
-                        clearance=0.5, n_boxes=4)
+    scene = build_scene(
+        5, np.zeros(3), np.array([8.0, 6.0, 3.5]), keep_out=np.array([[1.5, 1.5]]), clearance=0.5, n_boxes=4
+    )
     r = Renderer(scene, Camera.from_fov(12, 10, 100.0))
     rng = np.random.default_rng(1)
     seen = set()
@@ -359,8 +368,11 @@ def test_generate_skips_complete_sequences_and_refuses_foreign_ones(tmp_path):
     with pytest.raises(VibenchError, match="not generated from this recipe"):
         generate(tmp_path, recipe.replace(seed=9))
     generate(tmp_path, recipe.replace(seed=9), overwrite=True)
-    assert csv.read_bytes() != b"" and writer.stored_fingerprint(tmp_path / "a") == \
-        writer.provenance(recipe.replace(seed=9), "a")["fingerprint"]
+    assert (
+        csv.read_bytes() != b""
+        and writer.stored_fingerprint(tmp_path / "a")
+        == writer.provenance(recipe.replace(seed=9), "a")["fingerprint"]
+    )
 
 
 def test_interrupted_generation_leaves_nothing_half_written(tmp_path):
@@ -431,8 +443,9 @@ def test_recipe_mapping_round_trip_and_errors():
 
 
 def test_recipe_from_dataset_config():
-    cfg = types.SimpleNamespace(recipe={}, sequences={"train_0": "train_0", "extra": "extra_seq"},
-                                rates={"camera": 10, "imu": 100})
+    cfg = types.SimpleNamespace(
+        recipe={}, sequences={"train_0": "train_0", "extra": "extra_seq"}, rates={"camera": 10, "imu": 100}
+    )
     recipe = recipe_from_config(cfg)
     assert list(recipe.sequences) == ["train_0", "extra_seq"]
     assert recipe.sequences["train_0"] == default_recipe().sequences["train_0"]

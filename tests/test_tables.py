@@ -13,17 +13,15 @@ from typing import Any
 
 import pytest
 
+from vibench.errors import UnknownNameError, VibenchError
 from vibench.results import comparison, formats
 from vibench.results import records as record_files
 from vibench.results import table as tab
-from vibench.errors import UnknownNameError, VibenchError
 
 UNITS = {"translation": "m", "rotation": "deg", "position": "m", "orientation": "deg"}
 
 
-def record(
-    method: str, sequence: str, quantity: str, value: float | None, **extra: Any
-) -> dict[str, Any]:
+def record(method: str, sequence: str, quantity: str, value: float | None, **extra: Any) -> dict[str, Any]:
     """A result record as ``vibench eval --format json`` writes it; ``value``: primary statistic."""
     metric = extra.pop("metric", "ate")
     primary = extra.pop("primary_stat", "median" if metric == "med" else "rmse")
@@ -106,14 +104,9 @@ def test_pivot_mean_and_sample_std_over_seeds(records: list[dict[str, Any]]) -> 
 
 def test_pivot_cell_texts(records: list[dict[str, Any]]) -> None:
     table = tab.pivot(records)
-    assert (
-        formats.cell_text(table.cell("A", "MH_02", "translation"), "mean-std", 3) == "0.140 ± 0.046"
-    )
+    assert formats.cell_text(table.cell("A", "MH_02", "translation"), "mean-std", 3) == "0.140 ± 0.046"
     assert formats.cell_text(table.cell("B", "MH_04", "translation"), "mean-std", 3) == "0.300"
-    assert (
-        formats.cell_text(table.cell("A", "MH_02", "translation"), "rpg", 2)
-        == "0.14, 0.13 (0.10, 0.19)"
-    )
+    assert formats.cell_text(table.cell("A", "MH_02", "translation"), "rpg", 2) == "0.14, 0.13 (0.10, 0.19)"
     assert formats.cell_text(table.cell("A", "MH_02", "translation"), "median", 3) == "0.130"
     assert formats.cell_text(comparison.Cell(()), "mean-std", 3) == "-"
 
@@ -173,10 +166,7 @@ def test_pivot_refuses_to_mix_protocols_in_one_cell(records: list[dict[str, Any]
 
 
 def test_marks_best_worst_ties_and_direction() -> None:
-    recs = [
-        record(m, "S", "translation", v)
-        for m, v in (("A", 0.2), ("B", 0.1), ("C", 0.1), ("D", 0.3))
-    ]
+    recs = [record(m, "S", "translation", v) for m, v in (("A", 0.2), ("B", 0.1), ("C", 0.1), ("D", 0.3))]
     table = tab.pivot(recs)
     assert formats.marks(table, "S", "translation", 3) == ({"B", "C"}, {"D"})
     assert formats.marks(table, "S", "translation", 3, higher_is_better=True) == ({"D"}, {"B", "C"})
@@ -193,13 +183,9 @@ def test_marks_best_worst_ties_and_direction() -> None:
 
 
 def test_no_marks_with_one_row_or_all_equal() -> None:
-    single = tab.pivot(
-        [record("A", "S", "translation", 0.2), record("B", "T", "translation", 0.1)]
-    )
+    single = tab.pivot([record("A", "S", "translation", 0.2), record("B", "T", "translation", 0.1)])
     assert formats.marks(single, "S", "translation", 3) == (set(), set())
-    equal = tab.pivot(
-        [record("A", "S", "translation", 0.2), record("B", "S", "translation", 0.2)]
-    )
+    equal = tab.pivot([record("A", "S", "translation", 0.2), record("B", "S", "translation", 0.2)])
     assert formats.marks(equal, "S", "translation", 3) == (set(), set())
     assert "**" not in formats.to_markdown(single).split("\n", 2)[2]
     assert "\\textbf" not in formats.to_latex(equal)
@@ -234,9 +220,7 @@ def test_markdown_single_quantity_header_and_escaping() -> None:
     assert "| c | **0.10** |" in text
 
 
-def test_markdown_needs_no_tabulate(
-    records: list[dict[str, Any]], monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_markdown_needs_no_tabulate(records: list[dict[str, Any]], monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "tabulate", None)  # `import tabulate` now raises ImportError
     with pytest.raises(ImportError):
         import tabulate  # noqa: F401
@@ -259,9 +243,7 @@ def test_latex_booktabs_marks_escapes_and_caption(records: list[dict[str, Any]])
     )
     assert "\\label{tab:euroc}" in text
     assert " & \\multicolumn{2}{c}{MH\\_02} & \\multicolumn{2}{c}{MH\\_04} \\\\" in text
-    assert (
-        "method & translation [m] & rotation [deg] & translation [m] & rotation [deg] \\\\" in text
-    )
+    assert "method & translation [m] & rotation [deg] & translation [m] & rotation [deg] \\\\" in text
     assert (
         "A & \\textbf{0.140 $\\pm$ 0.046} & \\dotuline{2.200 $\\pm$ 0.200} & \\dotuline{0.500} & "
         "\\textbf{1.500} \\\\" in text
@@ -286,9 +268,7 @@ def test_latex_escape() -> None:
 @pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex is not installed")
 def test_latex_compiles(records: list[dict[str, Any]], tmp_path: Path) -> None:
     records += [record("X_1 & 50% #2 ~^", "MH_02", "translation", 0.9)]
-    body = formats.to_latex(
-        tab.pivot(records, aggregate="rpg"), caption="Odd {caption} \\ 5%", label="t"
-    )
+    body = formats.to_latex(tab.pivot(records, aggregate="rpg"), caption="Odd {caption} \\ 5%", label="t")
     body += formats.to_latex(tab.pivot(records))
     doc = tmp_path / "doc.tex"
     doc.write_text(
@@ -336,9 +316,7 @@ def test_csv_plain_values_and_rpg_fields(records: list[dict[str, Any]]) -> None:
     frame = pd.read_csv(io.StringIO(formats.to_csv(tab.pivot(single))), index_col=0)
     assert list(frame.columns) == ["MH_04/translation", "MH_04/rotation"]
     assert frame.loc["B", "MH_04/translation"] == 0.30
-    rpg = pd.read_csv(
-        io.StringIO(formats.to_csv(tab.pivot(records, aggregate="rpg"))), index_col=0
-    )
+    rpg = pd.read_csv(io.StringIO(formats.to_csv(tab.pivot(records, aggregate="rpg"))), index_col=0)
     assert [c.rsplit("/", 1)[1] for c in rpg.columns[:5]] == ["mean", "median", "min", "max", "n"]
     assert rpg.loc["A", "MH_02/translation/median"] == 0.13
 
@@ -373,9 +351,7 @@ def test_collect_records_from_folders(records: list[dict[str, Any]], tmp_path: P
     run.mkdir(parents=True)
     (run / "config.json").write_text(json.dumps({"lr": 1e-3}))  # not records: skipped
     (run / "results.json").write_text(json.dumps(records[:4]))
-    (tmp_path / "runs" / "eval.json").write_text(
-        json.dumps({"records": records})
-    )  # overlaps: deduplicated
+    (tmp_path / "runs" / "eval.json").write_text(json.dumps({"records": records}))  # overlaps: deduplicated
     (tmp_path / "runs" / ".hidden").mkdir()
     (tmp_path / "runs" / ".hidden" / "x.json").write_text("not json")
     got = record_files.collect_records([tmp_path / "runs"])
@@ -455,9 +431,7 @@ def test_cli_options(cli: Any, results_file: Path) -> None:
 
 def test_cli_out_file_format_from_suffix(cli: Any, results_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "tables" / "ate.tex"
-    result = _invoke(
-        cli, str(results_file), "--out", str(out), "--caption", "EuRoC", "--label", "tab:ate"
-    )
+    result = _invoke(cli, str(results_file), "--out", str(out), "--caption", "EuRoC", "--label", "tab:ate")
     assert result.exit_code == 0, result.output
     text = out.read_text(encoding="utf-8")
     assert "\\toprule" in text and "\\label{tab:ate}" in text and "\\caption{EuRoC." in text
@@ -482,9 +456,7 @@ def test_cli_out_file_format_from_suffix(cli: Any, results_file: Path, tmp_path:
         (["--out", "table.txt"], "name the format (--format)"),
     ],
 )
-def test_cli_bad_input_is_one_line(
-    cli: Any, results_file: Path, args: list[str], message: str
-) -> None:
+def test_cli_bad_input_is_one_line(cli: Any, results_file: Path, args: list[str], message: str) -> None:
     result = _invoke(cli, str(results_file), *args)
     assert result.exit_code == 1
     lines = result.stderr.strip().splitlines()
@@ -534,10 +506,17 @@ def _run_folder(root: Path, name: str, seed: int, lr: float, values: dict[str, f
     """A run folder as ``vibench train`` leaves it: config.json and results.json (ATE)."""
     run = root / name / f"seed-{seed}"
     run.mkdir(parents=True)
-    config = {"method": "A", "method_source": "vibench", "dataset": "euroc", "split": "default",
-              "task": "rpr", "seed": seed, "engine": {"lr": lr, "epochs": 5},
-              "options": {"init_visual": f"/runs/flownet/seed-{seed}"},
-              "dataset_fingerprint": "abc"}
+    config = {
+        "method": "A",
+        "method_source": "vibench",
+        "dataset": "euroc",
+        "split": "default",
+        "task": "rpr",
+        "seed": seed,
+        "engine": {"lr": lr, "epochs": 5},
+        "options": {"init_visual": f"/runs/flownet/seed-{seed}"},
+        "dataset_fingerprint": "abc",
+    }
     (run / "config.json").write_text(json.dumps(config))
     recs = [record("A", seq, "translation", v, seed=seed) for seq, v in values.items()]
     (run / "results.json").write_text(json.dumps({"records": recs}))
@@ -573,8 +552,10 @@ def test_average_over_sequences_per_seed_and_its_interval(tmp_path: Path) -> Non
     half = 12.7062047 * (0.15 / math.sqrt(2)) / math.sqrt(2)
     assert (low, high) == (pytest.approx(0.275 - half), pytest.approx(0.275 + half))
     s1 = table.cell("A", "S1", "translation")  # a plain cell: over its three runs, t(0.975, 2)
-    assert s1.interval(95) == (pytest.approx(0.2 - 4.3026527 * 0.1 / math.sqrt(3)),
-                               pytest.approx(0.2 + 4.3026527 * 0.1 / math.sqrt(3)))
+    assert s1.interval(95) == (
+        pytest.approx(0.2 - 4.3026527 * 0.1 / math.sqrt(3)),
+        pytest.approx(0.2 + 4.3026527 * 0.1 / math.sqrt(3)),
+    )
     text = formats.cell_text(avg, "mean-std", 3, 95)
     assert text == f"0.275 ± 0.106 [{0.275 - half:.3f}, {0.275 + half:.3f}]"
     csv = formats.to_csv(table)
@@ -621,13 +602,29 @@ def test_rows_that_report_a_runs_start_are_marked_and_the_preset_is_named():
     from vibench.results.table import pivot
 
     def rec(method, seq, rmse, selected):
-        return {"method": method, "sequence": seq, "metric": "ate", "quantity": "translation",
-                "unit": "m", "primary_stat": "rmse", "rmse": rmse, "align": "se3",
-                "sync": "nearest", "max_diff": 0.01, "seed": 0, "preset": "quick",
-                "selected": selected, "best_epoch": 0 if selected.startswith("epoch 0") else 3}
+        return {
+            "method": method,
+            "sequence": seq,
+            "metric": "ate",
+            "quantity": "translation",
+            "unit": "m",
+            "primary_stat": "rmse",
+            "rmse": rmse,
+            "align": "se3",
+            "sync": "nearest",
+            "max_diff": 0.01,
+            "seed": 0,
+            "preset": "quick",
+            "selected": selected,
+            "best_epoch": 0 if selected.startswith("epoch 0") else 3,
+        }
 
-    records = [rec("imunet", "a", 1.0, "epoch 3"), rec("imunet", "b", 2.0, "epoch 3"),
-               rec("bnn", "a", 1.0, "epoch 0 = start"), rec("bnn", "b", 2.0, "epoch 0 = start")]
+    records = [
+        rec("imunet", "a", 1.0, "epoch 3"),
+        rec("imunet", "b", 2.0, "epoch 3"),
+        rec("bnn", "a", 1.0, "epoch 0 = start"),
+        rec("bnn", "b", 2.0, "epoch 0 = start"),
+    ]
     table = pivot(records, metric="ate")
     md = to_markdown(table)
     assert "| bnn ‡ |" in md and "| imunet |" in md

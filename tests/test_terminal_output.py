@@ -8,7 +8,6 @@ import json
 import re
 
 import pytest
-import typer
 from typer.testing import CliRunner
 
 from conftest import TINY_SETS
@@ -22,12 +21,28 @@ NUMBERS = ["2.814", "0.05213", "1.234e-05", "0.6227", "1971", "4.306", "-0.00099
 
 
 def _records(n: int = 3) -> list[dict]:
-    stats = dict(zip(("rmse", "mean", "median", "std", "min", "max"),
-                     (2.814, 0.05213, 1.234e-05, 0.6227, 1971.0, 4.306)))
-    return [{"label": f"runs/synthetic/default/apr/posenet/seed-{k}/predictions/a-rather-long-sequence-name",
-             "metric": "ate", "quantity": "translation" if k % 2 else "orientation", "unit": "m",
-             "align": "se3", "pairs": 600, **stats, "min": -0.0009999 if k == 1 else 1971.0,
-             "max_diff": 0.01, "sync": "nearest"} for k in range(n)]
+    stats = dict(
+        zip(
+            ("rmse", "mean", "median", "std", "min", "max"),
+            (2.814, 0.05213, 1.234e-05, 0.6227, 1971.0, 4.306),
+            strict=False,
+        )
+    )
+    return [
+        {
+            "label": f"runs/synthetic/default/apr/posenet/seed-{k}/predictions/a-rather-long-sequence-name",
+            "metric": "ate",
+            "quantity": "translation" if k % 2 else "orientation",
+            "unit": "m",
+            "align": "se3",
+            "pairs": 600,
+            **stats,
+            "min": -0.0009999 if k == 1 else 1971.0,
+            "max_diff": 0.01,
+            "sync": "nearest",
+        }
+        for k in range(n)
+    ]
 
 
 def _render(width: int, records: list[dict]) -> str:
@@ -97,15 +112,25 @@ def test_progress_in_logs_prints_lines_without_blanks_or_padding(capsys):
             progress.batch(b + 1, 0.5, 100.0)
         for b in range(2):
             vc.report_step(progress, "validation", b + 1, 2)
-        progress.end_epoch({"epoch": epoch, "train_loss": 0.5, "val_p_median": 0.25,
-                            "best": epoch == 1, "samples_per_s": 100.0, "data_wait_share": 0.1,
-                            "seconds": 1.0}, "val_p_median")
+        progress.end_epoch(
+            {
+                "epoch": epoch,
+                "train_loss": 0.5,
+                "val_p_median": 0.25,
+                "best": epoch == 1,
+                "samples_per_s": 100.0,
+                "data_wait_share": 0.1,
+                "seconds": 1.0,
+            },
+            "val_p_median",
+        )
     for b in range(4):
         vc.report_step(progress, "predict s2", b + 1, 4)
     err = capsys.readouterr().err
     lines = err.splitlines()
-    assert lines[0] == ("posenet epoch 1: loss 0.5, val_p_median 0.25 *, 100 samples/s, "
-                        "data wait 10.0 %, 1.0 s")
+    assert lines[0] == (
+        "posenet epoch 1: loss 0.5, val_p_median 0.25 *, 100 samples/s, data wait 10.0 %, 1.0 s"
+    )
     assert lines[1].startswith("posenet epoch 2: loss 0.5, val_p_median 0.25, ")
     assert re.fullmatch(r"posenet predict s2: 4 batches, \d+\.\d s", lines[2])
     assert len(lines) == 3 and err.endswith("\n") and "\x1b" not in err
@@ -144,12 +169,29 @@ def test_report_step_ignores_objects_without_step():
 def test_train_and_predict_logs_show_progress_and_read_clean(tiny, monkeypatch):
     monkeypatch.delenv("TERMINAL_WIDTH", raising=False)
     monkeypatch.setenv("COLUMNS", "80")
-    res = runner.invoke(app, ["train", "-m", "posenet", "-d", "tiny", "--epochs", "2",
-                              "--out", str(tiny / "runs"), "--batch-size", "4",
-                              *sum((["--set", s] for s in TINY_SETS), [])])
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "-m",
+            "posenet",
+            "-d",
+            "tiny",
+            "--epochs",
+            "2",
+            "--out",
+            str(tiny / "runs"),
+            "--batch-size",
+            "4",
+            *sum((["--set", s] for s in TINY_SETS), []),
+        ],
+    )
     assert res.exit_code == 0, res.output
     lines = res.stderr.splitlines()
-    assert [ln.split(":")[0] for ln in lines if ln.startswith("posenet epoch")] == ["posenet epoch 1", "posenet epoch 2"]
+    assert [ln.split(":")[0] for ln in lines if ln.startswith("posenet epoch")] == [
+        "posenet epoch 1",
+        "posenet epoch 2",
+    ]
     assert any(re.fullmatch(r"posenet predict s2: \d+ batches, \d+\.\d s", ln) for ln in lines), lines
     assert all(ln.strip() and ln == ln.rstrip() for ln in lines), lines  # no blank or padded lines
     out = res.stdout.splitlines()
@@ -175,8 +217,9 @@ def test_rich_progress_bars_leave_nothing_in_logs(tmp_path, pair_files):
     res = runner.invoke(app, ["eval", str(tmp_path / "many"), "--gt", str(ref), "-m", "ate"])
     assert res.exit_code == 0, res.output
     assert res.stderr == "", repr(res.stderr)
-    res = runner.invoke(app, ["data", "synth", "--out", str(tmp_path / "synthetic"), "--size", "16x16",
-                              "--duration", "1"])
+    res = runner.invoke(
+        app, ["data", "synth", "--out", str(tmp_path / "synthetic"), "--size", "16x16", "--duration", "1"]
+    )
     assert res.exit_code == 0, res.output
     assert res.stderr == "", repr(res.stderr)
     buf = io.StringIO()
@@ -211,15 +254,22 @@ def test_help_metavars_read_as_words(command):
     assert not re.search(r"<(str|int|float|bool|path|file|dir|list\[\w+\])>", text), text
     usage = text.splitlines()[0]
     assert "{" not in usage and "}" not in usage, usage
-    assert re.fullmatch(r"Usage: vibench [a-z ]+ \[OPTIONS\]( \[?[A-Z_]+\]?(\.\.\.)?)*( COMMAND \[ARGS\]\.\.\.)?",
-                        usage), usage
+    assert re.fullmatch(
+        r"Usage: vibench [a-z ]+ \[OPTIONS\]( \[?[A-Z_]+\]?(\.\.\.)?)*( COMMAND \[ARGS\]\.\.\.)?", usage
+    ), usage
 
 
 def test_help_words_by_kind():
     assert "Usage: vibench eval [OPTIONS] PATH..." in runner.invoke(app, ["eval", "--help"]).stdout
     train = runner.invoke(app, ["train", "--help"], env={"COLUMNS": "120"}).stdout
-    for expected in ("-m, --method NAME", "--epochs N", "--lr NUMBER", "--out PATH",
-                     "--set KEY=VALUE", "--resume  "):
+    for expected in (
+        "-m, --method NAME",
+        "--epochs N",
+        "--lr NUMBER",
+        "--out PATH",
+        "--set KEY=VALUE",
+        "--resume  ",
+    ):
         assert expected in train, expected
     table = runner.invoke(app, ["table", "--help"], env={"COLUMNS": "120"}).stdout
     assert "Usage: vibench table [OPTIONS] RESULTS..." in table

@@ -6,9 +6,9 @@ import importlib
 import os
 import textwrap
 
-import conftest
 import pytest
 
+import conftest
 import vibench.testing as vt
 from vibench import plugins
 
@@ -142,8 +142,11 @@ def test_check_method_passes_a_builtin_and_restores_the_environment(tmp_path, mo
 
 @torch_needed
 def test_check_method_reports_what_is_wrong(bad_plugin):
-    with pytest.raises(AssertionError, match=r"check_method\('nonunit', task='apr'\).*quaternion 0 "
-                                             r"has norm 2"):
+    with pytest.raises(
+        AssertionError,
+        match=r"check_method\('nonunit', task='apr'\).*quaternion 0 "
+        r"has norm 2",
+    ):
         vt.check_method("nonunit", workdir=bad_plugin / "w1")
     with pytest.raises(AssertionError, match="training failed: RuntimeError: my bug"):
         vt.check_method("crashes", workdir=bad_plugin / "w2")

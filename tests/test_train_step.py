@@ -13,15 +13,16 @@ from conftest import TINY_SETS  # noqa: E402
 from vibench.engine import step as engine_step  # noqa: E402
 from vibench.engine.batches import image_channels  # noqa: E402
 from vibench.engine.session import RunRequest, open_session  # noqa: E402
-from vibench.engine.train import epoch_loader, build_training_data, train  # noqa: E402
+from vibench.engine.train import build_training_data, epoch_loader, train  # noqa: E402
 from vibench.errors import UnknownNameError, VibenchError  # noqa: E402
 
 CPU = torch.device("cpu")
 
 
 def _setup(method: str, task: str | None = None):
-    req = RunRequest(method=method, dataset="tiny", task=task, sets=list(TINY_SETS), quiet=True,
-                     evaluate=False)
+    req = RunRequest(
+        method=method, dataset="tiny", task=task, sets=list(TINY_SETS), quiet=True, evaluate=False
+    )
     session = open_session(req)
     train_set, _, stats = build_training_data(session)
     batch = next(iter(epoch_loader(train_set, 4, shuffle=True, seed=0, epoch=0, workers=0, pin=False)))
@@ -50,8 +51,9 @@ def test_channels_last_step_gives_the_loss_of_contiguous(tiny, method, task):
         model.train()
         opt = session.method.configure_optimizer(model, 1e-3)
         torch.manual_seed(1)  # dropout masks alike
-        losses[fmt] = engine_step.train_step(session.method, model, batch, opt, CPU,
-                                             memory_format=fmt)["loss"]
+        losses[fmt] = engine_step.train_step(session.method, model, batch, opt, CPU, memory_format=fmt)[
+            "loss"
+        ]
         grads[fmt] = [p.grad.norm().item() for p in model.parameters() if p.grad is not None]
         conv = next(p for p in model.parameters() if p.dim() == 4)
         assert conv.is_contiguous(memory_format=torch.channels_last) == (fmt == "channels_last")
@@ -90,8 +92,15 @@ def test_amp_is_refused_on_a_cpu_without_native_bf16(tiny, monkeypatch):
     assert engine_step.check_amp(False, CPU) is False
     with pytest.raises(VibenchError, match="no native bf16"):
         engine_step.check_amp(True, CPU)
-    req = RunRequest(method="posenet", dataset="tiny", epochs=1, batch_size=4,
-                     sets=[*TINY_SETS, "amp=true"], out=tiny / "runs", quiet=True)
+    req = RunRequest(
+        method="posenet",
+        dataset="tiny",
+        epochs=1,
+        batch_size=4,
+        sets=[*TINY_SETS, "amp=true"],
+        out=tiny / "runs",
+        quiet=True,
+    )
     with pytest.raises(VibenchError, match="amp=true"):
         train(req)
     assert not (tiny / "runs").exists()  # refused before anything was written
@@ -107,8 +116,9 @@ def test_amp_runs_the_step_in_bf16_and_trains(tiny):
     conv.register_forward_hook(lambda _m, _i, out: seen.append(out.dtype))
     opt = session.method.configure_optimizer(model, 1e-3)
     amp = engine_step.check_amp(True, CPU)
-    losses = [engine_step.train_step(session.method, model, batch, opt, CPU, amp=amp)["loss"]
-              for _ in range(3)]
+    losses = [
+        engine_step.train_step(session.method, model, batch, opt, CPU, amp=amp)["loss"] for _ in range(3)
+    ]
     assert seen == [torch.bfloat16] * 3
     assert all(p.dtype == torch.float32 for p in model.parameters())  # weights stay float32
     assert losses[2] < losses[0]
@@ -121,8 +131,15 @@ def test_amp_runs_the_step_in_bf16_and_trains(tiny):
 def test_train_with_amp_on_cpu_records_it_and_predicts_in_float32(tiny):
     import json
 
-    req = RunRequest(method="posenet", dataset="tiny", epochs=1, batch_size=4,
-                     sets=[*TINY_SETS, "amp=true"], out=tiny / "runs", quiet=True)
+    req = RunRequest(
+        method="posenet",
+        dataset="tiny",
+        epochs=1,
+        batch_size=4,
+        sets=[*TINY_SETS, "amp=true"],
+        out=tiny / "runs",
+        quiet=True,
+    )
     result = train(req)
     config = json.loads((result.run_dir / "config.json").read_text())
     assert config["engine"]["amp"] is True
@@ -136,8 +153,7 @@ def test_train_with_amp_on_cpu_records_it_and_predicts_in_float32(tiny):
 def _method_tasks():
     from vibench import registry
 
-    return [(spec.name, task) for spec in registry.methods().specs()
-            for task in spec.extra["tasks"]]
+    return [(spec.name, task) for spec in registry.methods().specs() for task in spec.extra["tasks"]]
 
 
 @pytest.mark.parametrize("method,task", _method_tasks())
@@ -149,8 +165,9 @@ def test_validation_shares_one_forward_and_gives_the_same_figures(tiny, method, 
 
     from vibench.engine import train as engine_train
 
-    req = RunRequest(method=method, dataset="tiny", task=task, sets=list(TINY_SETS), quiet=True,
-                     evaluate=False)
+    req = RunRequest(
+        method=method, dataset="tiny", task=task, sets=list(TINY_SETS), quiet=True, evaluate=False
+    )
     session = open_session(req)
     _, val, stats = build_training_data(session)
     model = _model(session, stats, image_channels(val), engine_step.MEMORY_FORMAT)
@@ -210,8 +227,9 @@ def test_adam_is_fused_on_cpu_and_steps_as_torch_default_adam():
     net.load_state_dict(ref.state_dict())
     groups = [{"params": net[0].parameters(), "lr": 1e-2}, {"params": net[2].parameters()}]
     fast = adam(groups, 1e-3)  # generators of parameters are fine, as for torch.optim.Adam
-    slow = torch.optim.Adam([{"params": ref[0].parameters(), "lr": 1e-2},
-                             {"params": ref[2].parameters()}], lr=1e-3, foreach=False)
+    slow = torch.optim.Adam(
+        [{"params": ref[0].parameters(), "lr": 1e-2}, {"params": ref[2].parameters()}], lr=1e-3, foreach=False
+    )
     assert fast.defaults["fused"] is True and [g["lr"] for g in fast.param_groups] == [1e-2, 1e-3]
     x, y = torch.randn(64, 8), torch.randn(64, 3)
     start = [p.detach().clone() for p in net.parameters()]
@@ -220,8 +238,10 @@ def test_adam_is_fused_on_cpu_and_steps_as_torch_default_adam():
             opt.zero_grad()
             torch.nn.functional.mse_loss(model(x), y).backward()
             opt.step()
-    assert min((a - b).abs().max() for a, b in zip(net.parameters(), start)) > 1e-3  # it trained
-    for a, b in zip(ref.parameters(), net.parameters()):
+    assert (
+        min((a - b).abs().max() for a, b in zip(net.parameters(), start, strict=False)) > 1e-3
+    )  # it trained
+    for a, b in zip(ref.parameters(), net.parameters(), strict=False):
         assert torch.allclose(a, b, rtol=1e-5, atol=1e-6)  # float32 rounding apart
     assert adam(net.parameters(), 1e-3, fused=False).defaults["fused"] in (None, False)
     # a parameter torch cannot fuse (not floating point) falls back to the default implementation

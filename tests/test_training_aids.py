@@ -53,9 +53,16 @@ def test_engine_runs_the_warp_epochs_first(tiny, monkeypatch):
         return real(self, model, batch, optimizer)
 
     monkeypatch.setattr(FlowNet, "warp_step", spy)
-    req = RunRequest(method="flownet", dataset="tiny", epochs=2, batch_size=8,
-                     sets=[*TINY_SETS, "pretrain_epochs=1"], out=tiny / "runs", quiet=True,
-                     evaluate=False)
+    req = RunRequest(
+        method="flownet",
+        dataset="tiny",
+        epochs=2,
+        batch_size=8,
+        sets=[*TINY_SETS, "pretrain_epochs=1"],
+        out=tiny / "runs",
+        quiet=True,
+        evaluate=False,
+    )
     run = train(req).run_dir
     rows = list(csv.DictReader((run / "metrics.csv").open()))
     assert len(rows) == 2

@@ -48,9 +48,11 @@ def test_euroc_ns_written_back_exactly(tmp_path):
 
 def test_euroc_8_column_variant(tmp_path):
     path = tmp_path / "orb.csv"
-    path.write_text("#timestamp,x,y,z,qw,qx,qy,qz\n"
-                    "1403636580838555136,1.0,2.0,3.0,1.0,0.0,0.0,0.0\n"
-                    "1403636580888555136,1.1,2.0,3.0,0.0,1.0,0.0,0.0\n")
+    path.write_text(
+        "#timestamp,x,y,z,qw,qx,qy,qz\n"
+        "1403636580838555136,1.0,2.0,3.0,1.0,0.0,0.0,0.0\n"
+        "1403636580888555136,1.1,2.0,3.0,0.0,1.0,0.0,0.0\n"
+    )
     traj = read_trajectory(path)
     assert traj.t_ns.tolist() == [1403636580838555136, 1403636580888555136]
     np.testing.assert_allclose(traj.q, [[0, 0, 0, 1], [1, 0, 0, 0]])
@@ -69,9 +71,13 @@ def test_penncosyvio_pose_txt():
     assert len(traj) == 2885
     assert traj.t[0] == pytest.approx(0.018278)
     np.testing.assert_allclose(traj.xyz[0], [44.06245, 1.14887, -0.01198])
-    r = np.array([[0.816794696, -0.048082913, 0.574921262],
-                  [-0.574331985, 0.026669167, 0.818187953],
-                  [-0.054673531, -0.998487250, -0.005832320]])
+    r = np.array(
+        [
+            [0.816794696, -0.048082913, 0.574921262],
+            [-0.574331985, 0.026669167, 0.818187953],
+            [-0.054673531, -0.998487250, -0.005832320],
+        ]
+    )
     np.testing.assert_allclose(geometry.to_matrix(traj.q[0]), r, atol=1e-6)
     assert len(read_trajectory(shared("penncosyvio/as/pose.txt"))) == 4657
 
@@ -88,11 +94,12 @@ def test_kitti_with_and_without_times():
 
 def test_tum_header_metadata_and_comments(tmp_path):
     path = tmp_path / "x.tum"
-    path.write_text("# dataset: euroc\n# sequence: MH_02\n# method: posenet\n# kind: absolute\n"
-                    "1.0 0 0 0 0 0 0 1\n# a comment in the middle\n\n2.0 1 0 0 0 0 0 1\n")
+    path.write_text(
+        "# dataset: euroc\n# sequence: MH_02\n# method: posenet\n# kind: absolute\n"
+        "1.0 0 0 0 0 0 0 1\n# a comment in the middle\n\n2.0 1 0 0 0 0 0 1\n"
+    )
     traj = read_trajectory(path)
-    assert traj.meta == {"dataset": "euroc", "sequence": "MH_02", "method": "posenet",
-                         "kind": "absolute"}
+    assert traj.meta == {"dataset": "euroc", "sequence": "MH_02", "method": "posenet", "kind": "absolute"}
     assert len(traj) == 2 and traj.name == "MH_02"
 
 
@@ -158,14 +165,14 @@ def test_duplicates_first_policy(tmp_path):
 
 def test_duplicates_are_kept_by_default_with_one_warning(tmp_path):
     path = tmp_path / "x.txt"
-    path.write_text("1 0 0 0 0 0 0 1\n1 5 0 0 0 0 0 1\n2 1 0 0 0 0 0 1\n2 2 0 0 0 0 0 1\n"
-                    "3 3 0 0 0 0 0 1\n")
+    path.write_text("1 0 0 0 0 0 0 1\n1 5 0 0 0 0 0 1\n2 1 0 0 0 0 0 1\n2 2 0 0 0 0 0 1\n3 3 0 0 0 0 0 1\n")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         traj = read_trajectory(path)
     assert [str(w.message) for w in caught] == [
         f"{path}: 2 pose(s) repeat the previous pose's timestamp; kept every pose, as evo does "
-        "(`duplicates=first` keeps the first of each, `duplicates=error` refuses)"]
+        "(`duplicates=first` keeps the first of each, `duplicates=error` refuses)"
+    ]
     assert traj.t.tolist() == [1.0, 1.0, 2.0, 2.0, 3.0]
     assert traj.xyz[:, 0].tolist() == [0.0, 5.0, 1.0, 2.0, 3.0]
 
@@ -173,8 +180,11 @@ def test_duplicates_are_kept_by_default_with_one_warning(tmp_path):
 def test_duplicates_error_policy_names_the_line(tmp_path):
     path = tmp_path / "x.txt"
     path.write_text("# h\n1 0 0 0 0 0 0 1\n2 0 0 0 0 0 0 1\n2 0 0 0 0 0 0 1\n")
-    with pytest.raises(InputFileError, match=r"x.txt:4: duplicate timestamp 2.000000000 "
-                       r"\(previous 2.000000000 at line 3\); timestamps must not repeat"):
+    with pytest.raises(
+        InputFileError,
+        match=r"x.txt:4: duplicate timestamp 2.000000000 "
+        r"\(previous 2.000000000 at line 3\); timestamps must not repeat",
+    ):
         read_trajectory(path, duplicates="error")
     with pytest.raises(UnknownNameError, match="did you mean 'first'"):
         read_trajectory(path, duplicates="frist")
@@ -210,8 +220,11 @@ def test_w_first_tum_file_gets_a_warning(tmp_path):
     path = tmp_path / "wfirst.txt"
     rows = np.column_stack([ref.t, ref.xyz, ref.q[:, [3, 0, 1, 2]]])
     np.savetxt(path, rows)
-    with pytest.warns(TrajectoryWarning, match=rf"wfirst.txt: {W_FIRST} \(\|qx\| > 0.9 in 100% "
-                      r".*move the qw column to the end"):
+    with pytest.warns(
+        TrajectoryWarning,
+        match=rf"wfirst.txt: {W_FIRST} \(\|qx\| > 0.9 in 100% "
+        r".*move the qw column to the end",
+    ):
         read_trajectory(path)
     np.savetxt(path, np.column_stack([ref.t, ref.xyz, ref.q]))
     with warnings.catch_warnings():
@@ -219,8 +232,14 @@ def test_w_first_tum_file_gets_a_warning(tmp_path):
         read_trajectory(path)  # the same file in xyzw order: no warning
 
 
-@pytest.mark.parametrize("name", ["euroc/V1_02_medium/V102_groundtruth.csv",
-                                  "tum/freiburg1_xyz-groundtruth.txt", "euroc/V1_02_medium/V102.txt"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "euroc/V1_02_medium/V102_groundtruth.csv",
+        "tum/freiburg1_xyz-groundtruth.txt",
+        "euroc/V1_02_medium/V102.txt",
+    ],
+)
 def test_real_xyzw_files_do_not_look_w_first(tmp_path, name):
     """EuRoC's body frame and TUM fr1 have |qx| as their largest component for long stretches."""
     traj = read_trajectory(shared(name))
@@ -235,11 +254,14 @@ def test_real_xyzw_files_do_not_look_w_first(tmp_path, name):
 ROTATION = r"rotation block is not a rotation"
 
 
-@pytest.mark.parametrize("block,pattern", [
-    ("0 0 0 0 0 0 0 0 0", rf"{ROTATION} \(max \|R\^T R - I\| = 1, det 0; 1 such pose"),
-    ("2 0 0 0 2 0 0 0 2", rf"{ROTATION} \(max \|R\^T R - I\| = 3, det 8;"),
-    ("-1 0 0 0 1 0 0 0 1", rf"{ROTATION} \(max \|R\^T R - I\| = 0, det -1;"),
-])
+@pytest.mark.parametrize(
+    "block,pattern",
+    [
+        ("0 0 0 0 0 0 0 0 0", rf"{ROTATION} \(max \|R\^T R - I\| = 1, det 0; 1 such pose"),
+        ("2 0 0 0 2 0 0 0 2", rf"{ROTATION} \(max \|R\^T R - I\| = 3, det 8;"),
+        ("-1 0 0 0 1 0 0 0 1", rf"{ROTATION} \(max \|R\^T R - I\| = 0, det -1;"),
+    ],
+)
 def test_kitti_blocks_that_are_not_rotations_are_errors(tmp_path, block, pattern):
     r = block.split()
     bad = f"{r[0]} {r[1]} {r[2]} 1 {r[3]} {r[4]} {r[5]} 2 {r[6]} {r[7]} {r[8]} 3"
@@ -256,23 +278,34 @@ def test_kitti_blocks_that_are_not_rotations_are_errors(tmp_path, block, pattern
 
 def test_seconds_in_a_euroc_csv_get_a_unit_hint(tmp_path):
     path = tmp_path / "data.csv"
-    path.write_text("#timestamp,x,y,z,qw,qx,qy,qz\n"
-                    "1403636580.838555,1.0,2.0,3.0,1.0,0.0,0.0,0.0\n"
-                    "1403636580.888555,1.1,2.0,3.0,1.0,0.0,0.0,0.0\n")
-    with pytest.raises(InputFileError, match=r"data.csv:2: timestamp 1403636580.838555 has a "
-                       r"fractional part: EuRoC csv timestamps are integer nanoseconds, these look "
-                       r"like seconds \(multiply them by 1e9\)"):
+    path.write_text(
+        "#timestamp,x,y,z,qw,qx,qy,qz\n"
+        "1403636580.838555,1.0,2.0,3.0,1.0,0.0,0.0,0.0\n"
+        "1403636580.888555,1.1,2.0,3.0,1.0,0.0,0.0,0.0\n"
+    )
+    with pytest.raises(
+        InputFileError,
+        match=r"data.csv:2: timestamp 1403636580.838555 has a "
+        r"fractional part: EuRoC csv timestamps are integer nanoseconds, these look "
+        r"like seconds \(multiply them by 1e9\)",
+    ):
         read_trajectory(path)
 
 
 def test_comma_separated_tum_file_gets_a_format_hint(tmp_path):
     path = tmp_path / "est.txt"
     path.write_text("1.5,0,0,0,0,0,0,1\n1.6,0,0,0,0,0,0,1\n")
-    with pytest.raises(InputFileError, match=r"est.txt:1: timestamp 1.5 has a fractional part.*"
-                       r"must be space-separated, not comma-separated"):
+    with pytest.raises(
+        InputFileError,
+        match=r"est.txt:1: timestamp 1.5 has a fractional part.*"
+        r"must be space-separated, not comma-separated",
+    ):
         read_trajectory(path)  # detected as a EuRoC csv by its commas
-    with pytest.raises(InputFileError, match=r"est.txt:1: expected 8 columns .*found 1; the line "
-                       r"is comma-separated, but this format is space-separated"):
+    with pytest.raises(
+        InputFileError,
+        match=r"est.txt:1: expected 8 columns .*found 1; the line "
+        r"is comma-separated, but this format is space-separated",
+    ):
         read_trajectory(path, "tum")
 
 
@@ -297,19 +330,23 @@ def test_association_is_one_to_one(tmp_path):
     assert len(set(assoc.ref.t.tolist())) == assoc.pairs
 
 
-@pytest.mark.parametrize("body", [
-    "# h: x\n1403636580.838555050 0 0 0 0 0 0 1\n1403636580.888555051\t1 0 0 0 0 0 1\n",
-    "1403636580.838555050 0 0 0 0 0 0 1\r\n1403636580.888555051 1 0 0 0 0 0 1\r\n",
-    "  1403636580.838555050 0 0 0 0 0 0 1\n1403636580.88855505 1 0 0 0 0 0 1\n\n",  # irregular
-    "1403636580.8385551 0 0 0 0 0 0 1\n# mid\n1403636580.8885551 1 0 0 0 0 0 1",
-])
+@pytest.mark.parametrize(
+    "body",
+    [
+        "# h: x\n1403636580.838555050 0 0 0 0 0 0 1\n1403636580.888555051\t1 0 0 0 0 0 1\n",
+        "1403636580.838555050 0 0 0 0 0 0 1\r\n1403636580.888555051 1 0 0 0 0 0 1\r\n",
+        "  1403636580.838555050 0 0 0 0 0 0 1\n1403636580.88855505 1 0 0 0 0 0 1\n\n",  # irregular
+        "1403636580.8385551 0 0 0 0 0 0 1\n# mid\n1403636580.8885551 1 0 0 0 0 0 1",
+    ],
+)
 def test_exact_nanoseconds_from_decimal_seconds(tmp_path, body):
     from vibench.trajectory.readers import _exact_ns
 
     path = tmp_path / "x.tum"
     path.write_bytes(body.encode())
     traj = read_trajectory(path)
-    tokens = np.array([ln.split()[0] for ln in body.splitlines()
-                       if ln.strip() and not ln.strip().startswith("#")])
+    tokens = np.array(
+        [ln.split()[0] for ln in body.splitlines() if ln.strip() and not ln.strip().startswith("#")]
+    )
     np.testing.assert_array_equal(traj.t_ns, _exact_ns(tokens))
     assert traj.t_ns[1] - traj.t_ns[0] in (50_000_000, 50_000_001)

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import TINY_SETS
 from typer.testing import CliRunner
 
+from conftest import TINY_SETS
 from vibench import registry
 from vibench.cli import app
 from vibench.engine import config as cfgmod
@@ -70,8 +70,12 @@ def test_builtin_spaces_cover_the_papers_tuned_parameters():
 
     pgo = space("apr-rpr-pgo")
     for weight in ("gamma", "alpha", "beta"):
-        assert (pgo[weight].kind, pgo[weight].low, pgo[weight].high, pgo[weight].log) == \
-            ("float", 0.1, 10.0, True)
+        assert (pgo[weight].kind, pgo[weight].low, pgo[weight].high, pgo[weight].log) == (
+            "float",
+            0.1,
+            10.0,
+            True,
+        )
     assert pgo["lr"].log and pgo["lr"].low == 1e-5
     assert {"pgo_sigma_abs_t", "pgo_sigma_rel_r", "dropout"} <= set(pgo)
     assert space("ssf")["hard"].choices == (False, True)
@@ -80,24 +84,31 @@ def test_builtin_spaces_cover_the_papers_tuned_parameters():
     assert space("mean-pose") == {}
 
 
-@pytest.mark.parametrize("declared,field,message", [
-    ({"nope": ("float", 0.0, 1.0)}, "nope", "not an engine key or option"),
-    ({"dropuot": ("float", 0.0, 1.0)}, "dropuot", "did you mean 'dropout'"),
-    ({"lr": ("float", 1e-2, 1e-5, True)}, "lr", "must be below high"),
-    ({"lr": ("float", 0.0, 1e-2, True)}, "lr", "log-scale range needs low > 0"),
-    ({"lr": ("int", 1, 5)}, "lr", "is a float parameter"),
-    ({"pgo_window": ("float", 3.0, 9.0)}, "pgo_window", "is an int parameter"),
-    ({"hard": ("float", 0.0, 1.0)}, "hard", "cannot set a bool parameter"),
-    ({"hard": [True]}, "hard", "at least two values"),
-    ({"hard": [True, "yes"]}, "hard", "choice 'yes' is not a bool"),
-    ({"modules": {"choices": ["FFF", "FFF"]}}, "modules", "repeat"),
-    ({"lr": {"low": 1e-5}}, "lr", "needs low and high"),
-    ({"lr": {"low": 1e-5, "high": 1e-2, "scale": "log"}}, "lr", "unknown key(s) scale"),
-    ({"lr": 0.001}, "lr", "expected a range or choices"),
-])
+@pytest.mark.parametrize(
+    "declared,field,message",
+    [
+        ({"nope": ("float", 0.0, 1.0)}, "nope", "not an engine key or option"),
+        ({"dropuot": ("float", 0.0, 1.0)}, "dropuot", "did you mean 'dropout'"),
+        ({"lr": ("float", 1e-2, 1e-5, True)}, "lr", "must be below high"),
+        ({"lr": ("float", 0.0, 1e-2, True)}, "lr", "log-scale range needs low > 0"),
+        ({"lr": ("int", 1, 5)}, "lr", "is a float parameter"),
+        ({"pgo_window": ("float", 3.0, 9.0)}, "pgo_window", "is an int parameter"),
+        ({"hard": ("float", 0.0, 1.0)}, "hard", "cannot set a bool parameter"),
+        ({"hard": [True]}, "hard", "at least two values"),
+        ({"hard": [True, "yes"]}, "hard", "choice 'yes' is not a bool"),
+        ({"modules": {"choices": ["FFF", "FFF"]}}, "modules", "repeat"),
+        ({"lr": {"low": 1e-5}}, "lr", "needs low and high"),
+        ({"lr": {"low": 1e-5, "high": 1e-2, "scale": "log"}}, "lr", "unknown key(s) scale"),
+        ({"lr": 0.001}, "lr", "expected a range or choices"),
+    ],
+)
 def test_bad_space_declarations_name_the_field(declared, field, message):
-    known = {**cfgmod.ENGINE_DEFAULTS, **method_class("apr-rpr-pgo")[1].options, "hard": False,
-             "modules": "FFF"}
+    known = {
+        **cfgmod.ENGINE_DEFAULTS,
+        **method_class("apr-rpr-pgo")[1].options,
+        "hard": False,
+        "modules": "FFF",
+    }
     with pytest.raises(SpaceError) as err:
         parse_space(declared, known)
     assert err.value.field == field and message in str(err.value)
@@ -106,14 +117,21 @@ def test_bad_space_declarations_name_the_field(declared, field, message):
 def test_space_file_mappings_and_errors(tmp_path):
     cls = method_class("apr-rpr-pgo")[1]
     good = tmp_path / "space.yaml"
-    good.write_text("gamma: {low: 0.5, high: 2.0, log: true}\npgo_window: {low: 3, high: 11}\n"
-                    "pgo: {choices: [window, full]}\n")
+    good.write_text(
+        "gamma: {low: 0.5, high: 2.0, log: true}\npgo_window: {low: 3, high: 11}\n"
+        "pgo: {choices: [window, full]}\n"
+    )
     space = read_space_file(good, cls)
-    assert [(p.kind, p.low, p.high, p.log) for p in space.values()][:2] == \
-        [("float", 0.5, 2.0, True), ("int", 3, 11, False)]
+    assert [(p.kind, p.low, p.high, p.log) for p in space.values()][:2] == [
+        ("float", 0.5, 2.0, True),
+        ("int", 3, 11, False),
+    ]
     assert space["pgo"].choices == ("window", "full")
-    for text, message in (("gamma: [\n", "not valid YAML"), ("- gamma\n", "expected a mapping"),
-                          ("gamma: {low: 2, high: 1}\n", "field 'gamma': low (2) must be below")):
+    for text, message in (
+        ("gamma: [\n", "not valid YAML"),
+        ("- gamma\n", "expected a mapping"),
+        ("gamma: {low: 2, high: 1}\n", "field 'gamma': low (2) must be below"),
+    ):
         bad = tmp_path / "bad.yaml"
         bad.write_text(text)
         with pytest.raises(InputFileError) as err:
@@ -128,13 +146,15 @@ def test_set_file_gives_typed_values_and_names_the_file(tmp_path):
     cls = method_class("ssf")[1]
     preset = tmp_path / "best.yaml"
     preset.write_text("# comment\nlr: 0.00123456789012345\nhard: true\ngamma: 2\n")
-    engine, options = cfgmod.resolve(cls, preset="quick", sets=[f"@{preset}", "beta=0.5"],
-                                     task="apr", cli={})
+    engine, options = cfgmod.resolve(cls, preset="quick", sets=[f"@{preset}", "beta=0.5"], task="apr", cli={})
     assert engine["lr"] == 0.00123456789012345 and options["hard"] is True
     assert options["gamma"] == 2.0 and isinstance(options["gamma"], float) and options["beta"] == 0.5
-    for text, message in (("lrr: 0.1\n", "unknown option 'lrr'"), ("- 1\n", "expected a mapping"),
-                          ("lr: [1, 2]\n", "field 'lr': expected a single value"),
-                          ("hard: maybe\n", "expected bool")):
+    for text, message in (
+        ("lrr: 0.1\n", "unknown option 'lrr'"),
+        ("- 1\n", "expected a mapping"),
+        ("lr: [1, 2]\n", "field 'lr': expected a single value"),
+        ("hard: maybe\n", "expected bool"),
+    ):
         preset.write_text(text)
         with pytest.raises(InputFileError) as err:
             cfgmod.resolve(cls, preset="quick", sets=[f"@{preset}"], task="apr", cli={})
@@ -163,35 +183,46 @@ def test_without_optuna_the_command_says_how_to_install_it(tiny, monkeypatch):
     monkeypatch.setitem(sys.modules, "optuna", None)  # import optuna -> ImportError
     res = runner.invoke(app, ["tune", "-m", "imunet", "-d", "tiny"])
     assert res.exit_code == 1
-    assert res.output.strip() == ('error: vibench tune needs Optuna: pip install "vibench[tune]" '
-                                  '(or: pip install optuna)')
+    assert res.output.strip() == (
+        'error: vibench tune needs Optuna: pip install "vibench[tune]" (or: pip install optuna)'
+    )
 
 
 def test_tune_help_imports_neither_optuna_nor_torch():
-    code = ("import sys\nfrom vibench.cli import app\n"
-            "try:\n    app(['tune', '--help'])\nexcept SystemExit:\n    pass\n"
-            "print(sorted(m for m in ('optuna', 'torch') if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
-                         env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=120)
+    code = (
+        "import sys\nfrom vibench.cli import app\n"
+        "try:\n    app(['tune', '--help'])\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in ('optuna', 'torch') if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     assert "vibench tune show STUDY" in out.stdout and out.stdout.strip().endswith("[]")
 
 
-@pytest.mark.parametrize("args,message", [
-    (["--address", "127.0.0.1:6379"], "--address needs --executor ray"),
-    (["--executor", "dask"], "unknown executor 'dask'"),
-    (["--set", "lr=0.01"], "--set lr: fixes a searched parameter"),
-    (["--set", "lrr=0.01"], "unknown option 'lrr'"),
-    (["--trials", "0"], "--trials 0: expected at least 1"),
-    (["--pruner", "hyperband"], "unknown pruner 'hyperband'"),
-    (["--timeout", "soon"], "--timeout soon: expected a duration"),
-    (["--task", "apr"], "does not support task 'apr'"),
-    (["--storage", "nosuchdb://x"], "--storage nosuchdb://x: cannot open (NoSuchModuleError"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--address", "127.0.0.1:6379"], "--address needs --executor ray"),
+        (["--executor", "dask"], "unknown executor 'dask'"),
+        (["--set", "lr=0.01"], "--set lr: fixes a searched parameter"),
+        (["--set", "lrr=0.01"], "unknown option 'lrr'"),
+        (["--trials", "0"], "--trials 0: expected at least 1"),
+        (["--pruner", "hyperband"], "unknown pruner 'hyperband'"),
+        (["--timeout", "soon"], "--timeout soon: expected a duration"),
+        (["--task", "apr"], "does not support task 'apr'"),
+        (["--storage", "nosuchdb://x"], "--storage nosuchdb://x: cannot open (NoSuchModuleError"),
+    ],
+)
 def test_bad_tune_options_are_one_line_errors(tiny, args, message):
     pytest.importorskip("optuna")
-    res = runner.invoke(app, ["tune", "-m", "imunet", "-d", "tiny", "--out", str(tiny / "tune"),
-                              *args])
+    res = runner.invoke(app, ["tune", "-m", "imunet", "-d", "tiny", "--out", str(tiny / "tune"), *args])
     assert res.exit_code == 1 and message in res.output, res.output
     assert len(res.output.strip().splitlines()) == 1
     assert not (tiny / "tune").exists()
@@ -200,8 +231,9 @@ def test_bad_tune_options_are_one_line_errors(tiny, args, message):
 def test_ray_executor_without_ray_says_how_to_install_it(tiny, monkeypatch):
     pytest.importorskip("optuna")
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
-    res = runner.invoke(app, ["tune", "-m", "imunet", "-d", "tiny", "--executor", "ray",
-                              "--out", str(tiny / "tune")])
+    res = runner.invoke(
+        app, ["tune", "-m", "imunet", "-d", "tiny", "--executor", "ray", "--out", str(tiny / "tune")]
+    )
     assert res.exit_code == 1
     assert res.output.strip() == "error: --executor ray needs Ray: pip install 'vibench[ray]'"
     assert not (tiny / "tune").exists()
@@ -211,11 +243,11 @@ def test_bad_space_file_and_spaceless_method(tiny):
     pytest.importorskip("optuna")
     space = tiny / "space.yaml"
     space.write_text("dropout: {low: 0.5, high: 0.1}\n")
-    res = runner.invoke(app, ["tune", "-m", "imunet", "-d", "tiny", "--space", str(space),
-                              "--out", str(tiny / "tune")])
+    res = runner.invoke(
+        app, ["tune", "-m", "imunet", "-d", "tiny", "--space", str(space), "--out", str(tiny / "tune")]
+    )
     assert res.exit_code == 1
-    assert res.output.strip() == (f"error: {space}: field 'dropout': low (0.5) must be below "
-                                  "high (0.1)")
+    assert res.output.strip() == (f"error: {space}: field 'dropout': low (0.5) must be below high (0.1)")
     res = runner.invoke(app, ["tune", "-m", "mean-pose", "-d", "tiny", "--out", str(tiny / "tune")])
     assert res.exit_code == 1 and "method 'mean-pose' declares no search space" in res.output
     res = runner.invoke(app, ["tune", "show", str(tiny / "nowhere")])
@@ -236,12 +268,31 @@ def test_killed_study_resumes_to_its_trial_count_without_the_test_split(tiny):
     optuna = pytest.importorskip("optuna")
     hide_test_split(tiny)
     out = tiny / "tune"
-    cmd = [sys.executable, "-m", "vibench", "tune", "-m", "imunet", "-d", "tiny", "--trials", "4",
-           "--out", str(out), "--heartbeat", "1", "--pruner", "none", "--seed", "3",
-           *(a for s in LONG_TRIAL_SETS for a in ("--set", s))]
+    cmd = [
+        sys.executable,
+        "-m",
+        "vibench",
+        "tune",
+        "-m",
+        "imunet",
+        "-d",
+        "tiny",
+        "--trials",
+        "4",
+        "--out",
+        str(out),
+        "--heartbeat",
+        "1",
+        "--pruner",
+        "none",
+        "--seed",
+        "3",
+        *(a for s in LONG_TRIAL_SETS for a in ("--set", s)),
+    ]
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
-    proc = subprocess.Popen(cmd, cwd=tiny, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)
+    proc = subprocess.Popen(
+        cmd, cwd=tiny, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+    )
     db = out / "imunet-tiny-rpr" / "study.db"
     url = f"sqlite:///{db.resolve()}"
     states: list[str] = []
@@ -254,10 +305,12 @@ def test_killed_study_resumes_to_its_trial_count_without_the_test_split(tiny):
                     states = [r[0] for r in con.execute("SELECT state FROM trials ORDER BY number")]
                     beating = con.execute(
                         "SELECT COUNT(*) FROM trials JOIN trial_heartbeats USING (trial_id) "
-                        "WHERE state = 'RUNNING'").fetchone()[0]
+                        "WHERE state = 'RUNNING'"
+                    ).fetchone()[0]
                     sampled = con.execute(
                         "SELECT COUNT(*) FROM trials JOIN trial_params USING (trial_id) "
-                        "WHERE state = 'RUNNING'").fetchone()[0]
+                        "WHERE state = 'RUNNING'"
+                    ).fetchone()[0]
             except sqlite3.Error:  # not created yet, or the writer holds the lock
                 continue
             # mid-trial, training: Optuna finds a trial stale by its heartbeat, written just
@@ -273,8 +326,9 @@ def test_killed_study_resumes_to_its_trial_count_without_the_test_split(tiny):
     assert states == ["COMPLETE", "COMPLETE", "RUNNING"], (states, proc.stderr.read().decode())
     assert proc.returncode == -signal.SIGKILL
     time.sleep(2.5)  # two heartbeats: the killed trial is stale
-    rerun = subprocess.run([*cmd, "--jobs", "2"], cwd=tiny, env=env, capture_output=True, text=True,
-                           timeout=300)
+    rerun = subprocess.run(
+        [*cmd, "--jobs", "2"], cwd=tiny, env=env, capture_output=True, text=True, timeout=300
+    )
     assert rerun.returncode == 0, rerun.stderr
     assert "study 'imunet-tiny-rpr': 3 of 4 trials finished" in rerun.stderr
 
@@ -301,16 +355,18 @@ def test_killed_study_resumes_to_its_trial_count_without_the_test_split(tiny):
     preset = out / "imunet-tiny-rpr" / "best.yaml"
     assert yaml.safe_load(preset.read_text()) == best.params
     assert f"trial {best.number}, validation error" in preset.read_text()
-    engine, options = cfgmod.resolve(method_class("imunet")[1], preset="paper",
-                                     sets=[f"@{preset}"], task="rpr", cli={})
+    engine, options = cfgmod.resolve(
+        method_class("imunet")[1], preset="paper", sets=[f"@{preset}"], task="rpr", cli={}
+    )
     assert engine["lr"] == best.params["lr"] and options["dropout"] == best.params["dropout"]
 
     res = runner.invoke(app, ["tune", "show", str(out / "imunet-tiny-rpr"), "--json"])
     assert res.exit_code == 0, res.output
     data = json.loads(res.output)
     assert data["counts"] == {"complete": 3, "fail": 1} and data["best"] == best.number
-    assert [h["trial"] for h in data["best_trials"]] == \
-        [t.number for t in sorted(trials, key=lambda t: t.value or 1e9) if t.value is not None]
+    assert [h["trial"] for h in data["best_trials"]] == [
+        t.number for t in sorted(trials, key=lambda t: t.value or 1e9) if t.value is not None
+    ]
     assert set(data["importances"]) == {"lr", "dropout"}
     assert sum(data["importances"].values()) == pytest.approx(1.0)
     assert [h["best_so_far"] for h in data["history"]][-1] == best.value
@@ -323,8 +379,9 @@ def test_killed_study_resumes_to_its_trial_count_without_the_test_split(tiny):
     # the same study with another space is refused
     space = tiny / "space.yaml"
     space.write_text("lr: {low: 1.0e-4, high: 1.0e-2, log: true}\n")
-    other = subprocess.run([*cmd, "--space", str(space)], cwd=tiny, env=env, capture_output=True,
-                           text=True, timeout=300)
+    other = subprocess.run(
+        [*cmd, "--space", str(space)], cwd=tiny, env=env, capture_output=True, text=True, timeout=300
+    )
     assert other.returncode == 1 and "was started with space" in other.stderr
 
 
@@ -342,9 +399,14 @@ def test_failed_trial_is_recorded_pruned_trial_keeps_its_run_folder(tiny):
     study = open_study(plan(req), create=True)
     dist = {"lr_schedule": CategoricalDistribution(["constant", "bogus"])}
     for _ in range(5):  # the median pruner's start-up trials: error 0 at every epoch
-        study.add_trial(optuna.trial.create_trial(params={"lr_schedule": "constant"},
-                                                  distributions=dist, value=0.0,
-                                                  intermediate_values={1: 0.0, 2: 0.0}))
+        study.add_trial(
+            optuna.trial.create_trial(
+                params={"lr_schedule": "constant"},
+                distributions=dist,
+                value=0.0,
+                intermediate_values={1: 0.0, 2: 0.0},
+            )
+        )
     study.enqueue_trial({"lr_schedule": "bogus"})
     study.enqueue_trial({"lr_schedule": "constant"})
     result = tune(req)
@@ -367,8 +429,14 @@ def test_failed_trial_is_recorded_pruned_trial_keeps_its_run_folder(tiny):
 def test_parse_duration():
     from vibench.tune.study import parse_duration
 
-    assert [parse_duration(t) for t in ("90", "90s", "30m", "2h", "1h30m", None)] == \
-        [90, 90, 1800, 7200, 5400, None]
+    assert [parse_duration(t) for t in ("90", "90s", "30m", "2h", "1h30m", None)] == [
+        90,
+        90,
+        1800,
+        7200,
+        5400,
+        None,
+    ]
     with pytest.raises(VibenchError):
         parse_duration("2 days")
 
@@ -379,9 +447,27 @@ def test_parallel_jobs_share_the_study_and_best_yaml_trains(tiny):
     from vibench.engine.threads import threads_per_job
 
     out = tiny / "tune"
-    cmd = [sys.executable, "-m", "vibench", "tune", "-m", "imunet", "-d", "tiny", "--trials", "2",
-           "--jobs", "2", "--out", str(out), "--study", "par", "--pruner", "none",
-           *(a for s in LONG_TRIAL_SETS for a in ("--set", s))]
+    cmd = [
+        sys.executable,
+        "-m",
+        "vibench",
+        "tune",
+        "-m",
+        "imunet",
+        "-d",
+        "tiny",
+        "--trials",
+        "2",
+        "--jobs",
+        "2",
+        "--out",
+        str(out),
+        "--study",
+        "par",
+        "--pruner",
+        "none",
+        *(a for s in LONG_TRIAL_SETS for a in ("--set", s)),
+    ]
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
     proc = subprocess.run(cmd, cwd=tiny, env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
@@ -391,25 +477,40 @@ def test_parallel_jobs_share_the_study_and_best_yaml_trains(tiny):
     assert [t.state.name for t in trials] == ["COMPLETE", "COMPLETE"]  # no more than asked
     assert [t.user_attrs["threads"] for t in trials] == [threads_per_job(2)] * 2
     a, b = trials
-    assert a.datetime_start < b.datetime_complete and b.datetime_start < a.datetime_complete, \
+    assert a.datetime_start < b.datetime_complete and b.datetime_start < a.datetime_complete, (
         "the two trials ran one after the other, not in parallel processes"
+    )
     assert a.params != b.params  # each worker samples its own stream
 
     preset = out / "par" / "best.yaml"
-    res = runner.invoke(app, ["train", "-m", "imunet", "-d", "tiny", "--set", f"@{preset}",
-                              *(a for s in TRIAL_SETS for a in ("--set", s)), "--no-eval", "-q",
-                              "--out", str(tiny / "runs")])
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "-m",
+            "imunet",
+            "-d",
+            "tiny",
+            "--set",
+            f"@{preset}",
+            *(a for s in TRIAL_SETS for a in ("--set", s)),
+            "--no-eval",
+            "-q",
+            "--out",
+            str(tiny / "runs"),
+        ],
+    )
     assert res.exit_code == 0, res.output
-    config = json.loads((tiny / "runs" / "tiny" / "default" / "rpr" / "imunet" / "seed-0" /
-                         "config.json").read_text())
+    config = json.loads(
+        (tiny / "runs" / "tiny" / "default" / "rpr" / "imunet" / "seed-0" / "config.json").read_text()
+    )
     best = min(trials, key=lambda t: t.value)
     assert config["engine"]["lr"] == best.params["lr"]
     assert config["options"]["dropout"] == best.params["dropout"]
 
 
 #: the trials both executors run (enqueued), so their studies can be compared value for value
-RAY_PARAMS = [{"lr": 0.001, "dropout": 0.1}, {"lr": 0.003, "dropout": 0.3},
-              {"lr": 0.0003, "dropout": 0.0}]
+RAY_PARAMS = [{"lr": 0.001, "dropout": 0.1}, {"lr": 0.003, "dropout": 0.3}, {"lr": 0.0003, "dropout": 0.0}]
 
 
 @pytest.mark.slow
@@ -426,11 +527,33 @@ def test_trials_on_a_local_ray_end_like_the_local_executors(tiny):
     studies, presets = {}, {}
     for executor in ("local", "ray"):
         out = tiny / executor
-        args = ["tune", "-m", "imunet", "-d", "tiny", "--trials", "3", "--jobs", "2",
-                "--executor", executor, "--out", str(out), "--study", "s", "--pruner", "none",
-                *(a for s in TRIAL_SETS for a in ("--set", s))]
-        req = TuneRequest(run=RunRequest(method="imunet", dataset="tiny", sets=list(TRIAL_SETS)),
-                          trials=3, study="s", out=str(out), pruner="none")
+        args = [
+            "tune",
+            "-m",
+            "imunet",
+            "-d",
+            "tiny",
+            "--trials",
+            "3",
+            "--jobs",
+            "2",
+            "--executor",
+            executor,
+            "--out",
+            str(out),
+            "--study",
+            "s",
+            "--pruner",
+            "none",
+            *(a for s in TRIAL_SETS for a in ("--set", s)),
+        ]
+        req = TuneRequest(
+            run=RunRequest(method="imunet", dataset="tiny", sets=list(TRIAL_SETS)),
+            trials=3,
+            study="s",
+            out=str(out),
+            pruner="none",
+        )
         study = open_study(plan(req), create=True)
         for params in RAY_PARAMS:
             study.enqueue_trial(params)
@@ -443,17 +566,18 @@ def test_trials_on_a_local_ray_end_like_the_local_executors(tiny):
                 ray.shutdown()
         assert res.exit_code == 0, res.output
         assert "study 's': 3 trials, best trial" in res.output
-        studies[executor] = optuna.load_study(study_name="s",
-                                              storage=f"sqlite:///{out / 's' / 'study.db'}").trials
+        studies[executor] = optuna.load_study(
+            study_name="s", storage=f"sqlite:///{out / 's' / 'study.db'}"
+        ).trials
         presets[executor] = (out / "s" / "best.yaml").read_text()
         if executor == "ray":
-            assert f"ray: 3 trial task(s), {threads_per_job(2)} CPU(s) each, up to 2 at once" \
-                in res.output
+            assert f"ray: 3 trial task(s), {threads_per_job(2)} CPU(s) each, up to 2 at once" in res.output
             assert sum(ln.startswith("trial ") for ln in res.output.splitlines()) == 3
     local, on_ray = studies["local"], studies["ray"]
     assert [t.state.name for t in on_ray] == ["COMPLETE"] * 3
-    assert sorted((t.params["lr"], t.value) for t in on_ray) == \
-        sorted((t.params["lr"], t.value) for t in local)
+    assert sorted((t.params["lr"], t.value) for t in on_ray) == sorted(
+        (t.params["lr"], t.value) for t in local
+    )
     assert [t.user_attrs["threads"] for t in on_ray] == [threads_per_job(2)] * 3
     a, b = sorted(on_ray, key=lambda t: t.datetime_start)[:2]
     assert b.datetime_start < a.datetime_complete, "the Ray trials ran one after the other"

@@ -123,8 +123,10 @@ def test_a_checkpoint_on_a_full_disk_is_one_error_and_the_old_one_stays(tmp_path
     assert str(err.value) == f"{path}: cannot write ({ENOSPC})"
     assert path.read_bytes() == before and _temporaries(tmp_path) == []
     # torch's own message, without the OSError behind it
-    message = ("[enforce fail at inline_container.cc:626] . PytorchStreamWriter failed writing "
-               "file data/0: file write failed")
+    message = (
+        "[enforce fail at inline_container.cc:626] . PytorchStreamWriter failed writing "
+        "file data/0: file write failed"
+    )
 
     def failing_save(obj, fh):
         fh.write(b"PK\x03\x04 half a zip")
@@ -133,9 +135,11 @@ def test_a_checkpoint_on_a_full_disk_is_one_error_and_the_old_one_stays(tmp_path
     monkeypatch.setattr(torch, "save", failing_save)
     with pytest.raises(OutputFileError) as err:
         ckpt.save(path, {"model": {}, "epoch": 3})
-    assert str(err.value) == (f"{path}: cannot write the checkpoint (torch: [enforce fail at "
-                              "inline_container.cc:626] . PytorchStreamWriter failed writing file "
-                              "data/0: file write failed)")
+    assert str(err.value) == (
+        f"{path}: cannot write the checkpoint (torch: [enforce fail at "
+        "inline_container.cc:626] . PytorchStreamWriter failed writing file "
+        "data/0: file write failed)"
+    )
     assert ckpt.load(path)["epoch"] == 1 and _temporaries(tmp_path) == []
 
     def buggy_save(obj, fh):
@@ -164,9 +168,25 @@ def test_train_on_a_full_disk_exits_with_one_line_and_keeps_last_pt(tiny, monkey
         save(path, state)
 
     monkeypatch.setattr(ckpt, "save", fill_before_epoch_2)
-    res = CliRunner().invoke(app, [
-        "train", "-m", "imunet", "-d", "tiny", "--epochs", "2", "--batch-size", "8", "-q",
-        "--no-eval", "--out", str(tiny / "runs"), *sum((["--set", s] for s in TINY_SETS), [])])
+    res = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "-m",
+            "imunet",
+            "-d",
+            "tiny",
+            "--epochs",
+            "2",
+            "--batch-size",
+            "8",
+            "-q",
+            "--no-eval",
+            "--out",
+            str(tiny / "runs"),
+            *sum((["--set", s] for s in TINY_SETS), []),
+        ],
+    )
     assert res.exit_code == 1, res.output
     assert isinstance(res.exception, SystemExit), res.exception  # nothing escaped: no traceback
     ((last, before),) = kept.items()

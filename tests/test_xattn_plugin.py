@@ -70,8 +70,13 @@ def test_xattn_is_registered_lazily(xattn_registered):
     assert spec.extra["tasks"] == ("apr", "rpr") and spec.extra["inputs"] == ("camera", "imu")
     assert registry.methods().get("vibench-xattn:xattn") is spec
     code = "import sys, vibench_xattn; print('TORCH', 'torch' in sys.modules)"
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                          env={**os.environ, "PYTHONPATH": str(SRC)})
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**os.environ, "PYTHONPATH": str(SRC)},
+    )
     assert proc.returncode == 0, proc.stderr
     assert "TORCH False" in proc.stdout
 
@@ -112,8 +117,8 @@ def test_xattn_network_wiring_and_size():
     torch = pytest.importorskip("torch")
     sys.path.insert(0, str(SRC))
     try:
-        from vibench_xattn.method import CrossAttention
         from vibench.nn.model import WithLoss
+        from vibench_xattn.method import CrossAttention
     finally:
         sys.path.remove(str(SRC))
     from vibench.api import ModelContext
@@ -129,11 +134,17 @@ def test_xattn_network_wiring_and_size():
         counts[task] = sum(p.numel() for p in model.parameters())
         model.eval()
         if task == "apr":
-            batch = {"images": torch.randn(2, 2, 1, 32, 32), "gyro": torch.randn(2, 1, 200, 3),
-                     "accel": torch.randn(2, 1, 200, 3)}
+            batch = {
+                "images": torch.randn(2, 2, 1, 32, 32),
+                "gyro": torch.randn(2, 1, 200, 3),
+                "accel": torch.randn(2, 1, 200, 3),
+            }
         else:
-            batch = {"images": torch.randn(2, 2, 1, 32, 32), "gyro": torch.randn(2, 200, 3),
-                     "accel": torch.randn(2, 200, 3)}
+            batch = {
+                "images": torch.randn(2, 2, 1, 32, 32),
+                "gyro": torch.randn(2, 200, 3),
+                "accel": torch.randn(2, 200, 3),
+            }
         with torch.no_grad():
             out = method.predict(model, batch)
             keys = ("p", "q") if task == "apr" else ("dp", "dq")
@@ -186,28 +197,49 @@ def venv(tmp_path_factory):
 
 
 def _env(root: Path, yaml_path: Path, extra_path: Path | None = None, **values: str) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("VIBENCH_LOAD_PLUGINS", "VIBENCH_STRICT_PLUGINS", "PYTHONPATH")}
-    env.update({"VIBENCH_DATASETS": str(yaml_path), "VIBENCH_CACHE": str(root / "cache"),
-                "TERMINAL_WIDTH": "200"})
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("VIBENCH_LOAD_PLUGINS", "VIBENCH_STRICT_PLUGINS", "PYTHONPATH")
+    }
+    env.update(
+        {"VIBENCH_DATASETS": str(yaml_path), "VIBENCH_CACHE": str(root / "cache"), "TERMINAL_WIDTH": "200"}
+    )
     if extra_path is not None:
         env["PYTHONPATH"] = str(extra_path)
     env.update(values)
     return env
 
 
-def _vibench(python: Path, args: list[str], env: dict[str, str], cwd: Path,
-             ok: bool = True) -> subprocess.CompletedProcess[str]:
-    proc = subprocess.run([str(python), "-m", "vibench", *args], capture_output=True, text=True,
-                          env=env, cwd=cwd, timeout=600)
+def _vibench(
+    python: Path, args: list[str], env: dict[str, str], cwd: Path, ok: bool = True
+) -> subprocess.CompletedProcess[str]:
+    proc = subprocess.run(
+        [str(python), "-m", "vibench", *args], capture_output=True, text=True, env=env, cwd=cwd, timeout=600
+    )
     if ok:
         assert proc.returncode == 0, f"vibench {' '.join(args)}:\n{proc.stdout}\n{proc.stderr}"
     return proc
 
 
 def _train_args(method: str, task: str, out: Path) -> list[str]:
-    args = ["train", "--method", method, "--dataset", "tiny", "--task", task, "--epochs", "1",
-            "--batch-size", "4", "--out", str(out), "-q", "--no-eval"]
+    args = [
+        "train",
+        "--method",
+        method,
+        "--dataset",
+        "tiny",
+        "--task",
+        task,
+        "--epochs",
+        "1",
+        "--batch-size",
+        "4",
+        "--out",
+        str(out),
+        "-q",
+        "--no-eval",
+    ]
     for item in TINY_SETS:
         args += ["--set", item]
     return args
@@ -234,8 +266,14 @@ def test_installed_plugin_is_discovered(venv):
     assert methods["xattn"]["source"] == "vibench-xattn" and methods["xattn"]["tasks"] == ["apr", "rpr"]
     assert "xattn" in _vibench(python, ["methods"], env, root).stdout
     # installed, not imported from the source tree
-    where = subprocess.run([str(python), "-c", "import vibench_xattn; print(vibench_xattn.__file__)"],
-                           capture_output=True, text=True, env=env, cwd=root, timeout=60)
+    where = subprocess.run(
+        [str(python), "-c", "import vibench_xattn; print(vibench_xattn.__file__)"],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=root,
+        timeout=60,
+    )
     assert str(root / "venv") in where.stdout, where.stdout + where.stderr
 
 
@@ -283,14 +321,16 @@ def test_name_clash_is_resolved_by_the_qualified_name(venv, tmp_path):
     python, root, yaml_path = venv
     site = tmp_path / "site"
     fake_dist(site, "vibench-other", "2.0.0", "vibench_other_e2e")
-    (site / "vibench_other_e2e.py").write_text(textwrap.dedent('''
+    (site / "vibench_other_e2e.py").write_text(
+        textwrap.dedent("""
         from vibench import hookimpl
 
         @hookimpl
         def register_methods(register):
             register("xattn", "vibench_other_e2e:Nothing", summary="another xattn",
                      tasks=("rpr",), inputs=("imu",))
-        '''))
+        """)
+    )
     env = _env(root, yaml_path, extra_path=site)
     out = root / "runs-rpr"
     res = _vibench(python, _train_args("xattn", "rpr", out), env, root, ok=False)

@@ -126,8 +126,10 @@ class DatasetLoader(ABC):
         if not cfg.root.exists():
             where = f"its root {cfg.root} does not exist"
         else:
-            where = (f"{len(missing)} of {len(cfg.sequences)} sequences are missing under {cfg.root} "
-                     f"(e.g. {missing[0]} -> {self.groundtruth_file(missing[0])})")
+            where = (
+                f"{len(missing)} of {len(cfg.sequences)} sequences are missing under {cfg.root} "
+                f"(e.g. {missing[0]} -> {self.groundtruth_file(missing[0])})"
+            )
         raise DatasetMissingError(
             f"dataset '{cfg.name}' is not on disk: {where}. Put it there, or set VIBENCH_DATA "
             f"(vibench looks in $VIBENCH_DATA/{cfg.name}) or give another data root. "
@@ -232,7 +234,6 @@ class Method(ABC):
 
     def training_step(self, model: Any, batch: dict[str, Any], optimizer: Any) -> dict[str, float]:
         """One optimisation step; override for e.g. bi-level updates."""
-        import torch
 
         optimizer.zero_grad(set_to_none=True)
         loss, logs = self.loss(model, batch)
@@ -258,8 +259,7 @@ class Method(ABC):
         that are reported, on every validation sequence (then ``sequence`` is None)."""
         return outputs
 
-    def calibrate(self, model: Any, outputs: dict[str, Any], labels: dict[str, Any]
-                  ) -> dict[str, float]:
+    def calibrate(self, model: Any, outputs: dict[str, Any], labels: dict[str, Any]) -> dict[str, float]:
         """Fit post-hoc calibration on the validation split (default: nothing, not called).
 
         A method that overrides it is called at every validation with the ``predict`` outputs of
@@ -305,10 +305,10 @@ def adam(params: Any, lr: float, **kwargs: Any) -> Any:
 
     params = [{**g, "params": list(g["params"])} if isinstance(g, dict) else g for g in params]
     if "fused" not in kwargs:
-        tensors = [t for g in params
-                   for t in (g["params"] if isinstance(g, dict) else [g])]
+        tensors = [t for g in params for t in (g["params"] if isinstance(g, dict) else [g])]
         kwargs["fused"] = bool(tensors) and all(
-            t.is_floating_point() and t.device.type in _FUSED_ADAM_DEVICES for t in tensors)
+            t.is_floating_point() and t.device.type in _FUSED_ADAM_DEVICES for t in tensors
+        )
     if not kwargs["fused"]:
         kwargs.pop("fused")
     return torch.optim.Adam(params, lr=lr, **kwargs)

@@ -48,7 +48,7 @@ class _TrimmedLines:
     def write(self, text: str) -> int:
         text = self._pending + text
         body = text.rstrip(" ")
-        self._pending = text[len(body):]
+        self._pending = text[len(body) :]
         self.stream.write("\n".join(line.rstrip(" ") for line in body.split("\n")))
         return len(text)
 
@@ -99,8 +99,7 @@ def console(stderr: bool = False) -> Any:
     # soft_wrap: text lines (messages naming paths) are never broken by rich; tables still fit
     if tty:
         return Console(file=stream, width=width, highlight=False, soft_wrap=True)
-    return _log_console_class()(file=_TrimmedLines(stream), width=width, highlight=False,
-                                soft_wrap=True)
+    return _log_console_class()(file=_TrimmedLines(stream), width=width, highlight=False, soft_wrap=True)
 
 
 def note(message: str) -> None:
@@ -124,9 +123,14 @@ _host: Any = None
 def _progress(out: Any) -> Any:
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    return Progress(TextColumn("{task.description}", markup=False), BarColumn(),
-                    TextColumn("{task.fields[info]}", markup=False), TimeRemainingColumn(),
-                    console=out, transient=True)
+    return Progress(
+        TextColumn("{task.description}", markup=False),
+        BarColumn(),
+        TextColumn("{task.fields[info]}", markup=False),
+        TimeRemainingColumn(),
+        console=out,
+        transient=True,
+    )
 
 
 class Bar:
@@ -205,8 +209,7 @@ class OverallBar:
         self.parts_done = part + 1
         self.advance(part, 1.0)
         if self.live is None:
-            self.out.print(f"{self.label}: {self._info()}, about "
-                           f"{duration_text(self.remaining_s())} left")
+            self.out.print(f"{self.label}: {self._info()}, about {duration_text(self.remaining_s())} left")
 
     def close(self) -> None:
         global _host
@@ -257,8 +260,9 @@ class StepProgress:
         if done >= total:
             self.close()
             if not self.out.is_terminal and stage.startswith("predict"):
-                self.out.print(f"{self.prefix}{stage}: {total} batches, "
-                               f"{time.perf_counter() - self._t0:.1f} s")
+                self.out.print(
+                    f"{self.prefix}{stage}: {total} batches, {time.perf_counter() - self._t0:.1f} s"
+                )
 
     def close(self) -> None:
         if self._bar is not None:
@@ -302,9 +306,11 @@ class EpochProgress(StepProgress):
             return
         err = row.get(key)
         mark = " *" if row.get("best") else ""
-        self.out.print(f"{self.label} epoch {row['epoch']}: loss {row['train_loss']:.4g}, "
-                       f"{key} {err:.4g}{mark}, {row['samples_per_s']:.0f} samples/s, "
-                       f"data wait {100 * row['data_wait_share']:.1f} %, {row['seconds']:.1f} s")
+        self.out.print(
+            f"{self.label} epoch {row['epoch']}: loss {row['train_loss']:.4g}, "
+            f"{key} {err:.4g}{mark}, {row['samples_per_s']:.0f} samples/s, "
+            f"data wait {100 * row['data_wait_share']:.1f} %, {row['seconds']:.1f} s"
+        )
 
 
 # ----------------------------------------------------------------------------- tables
@@ -341,8 +347,7 @@ class _Style:
 
         if self.boxed:
             return Table(**kwargs)
-        return Table(box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, collapse_padding=True,
-                     **kwargs)
+        return Table(box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, collapse_padding=True, **kwargs)
 
 
 #: rich's default box (a bar and a blank each side of every cell), and a compact header-rule-only
@@ -355,8 +360,9 @@ def _natural(col: Column, cells: list[str]) -> int:
     return max([len(col.name), *(len(c) for c in cells)])
 
 
-def column_blocks(columns: Sequence[Column], rows: Sequence[Sequence[str]], width: int,
-                  style: _Style = BOXED) -> list[list[int]]:
+def column_blocks(
+    columns: Sequence[Column], rows: Sequence[Sequence[str]], width: int, style: _Style = BOXED
+) -> list[list[int]]:
     """Indices of the columns of each block: the key columns, then as many others as fit ``width``
     with numeric columns at their full width and text columns at most :data:`TEXT_BUDGET` wide."""
     planned = []
@@ -380,8 +386,14 @@ def column_blocks(columns: Sequence[Column], rows: Sequence[Sequence[str]], widt
     return blocks
 
 
-def print_table(out: Any, columns: Sequence[Column], rows: Sequence[Sequence[Any]], *,
-                title: str | None = None, caption: str | None = None) -> None:
+def print_table(
+    out: Any,
+    columns: Sequence[Column],
+    rows: Sequence[Sequence[Any]],
+    *,
+    title: str | None = None,
+    caption: str | None = None,
+) -> None:
     """Print ``rows`` as rich tables that fit ``out.width`` without breaking a number: boxed when
     it fits in one block, else compact blocks, each repeating the key columns."""
     cells = [["" if v is None else str(v) for v in row] for row in rows]
@@ -391,8 +403,12 @@ def print_table(out: Any, columns: Sequence[Column], rows: Sequence[Sequence[Any
         style = COMPACT
         blocks = column_blocks(columns, cells, out.width, style)
     for n, block in enumerate(blocks):
-        tab = style.table(title=title if n == 0 else None, title_justify="left",
-                          caption=caption if n == len(blocks) - 1 else None, caption_justify="left")
+        tab = style.table(
+            title=title if n == 0 else None,
+            title_justify="left",
+            caption=caption if n == len(blocks) - 1 else None,
+            caption_justify="left",
+        )
         narrowest = []
         for i in block:
             col = columns[i]

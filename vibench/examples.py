@@ -33,14 +33,21 @@ def ground_truth(t0: float, seconds: float = 60.0, rate: float = 200.0, seed: in
     s = np.arange(n) / rate
     f = rng.uniform(0.02, 0.08, 3)
     ph = rng.uniform(0, 2 * np.pi, 3)
-    xyz = np.stack([4 * np.sin(2 * np.pi * f[0] * s + ph[0]),
-                    3 * np.sin(2 * np.pi * f[1] * s + ph[1]),
-                    1.0 + 0.5 * np.sin(2 * np.pi * f[2] * s + ph[2])], axis=1)
+    xyz = np.stack(
+        [
+            4 * np.sin(2 * np.pi * f[0] * s + ph[0]),
+            3 * np.sin(2 * np.pi * f[1] * s + ph[1]),
+            1.0 + 0.5 * np.sin(2 * np.pi * f[2] * s + ph[2]),
+        ],
+        axis=1,
+    )
     yaw = np.unwrap(np.arctan2(np.gradient(xyz[:, 1]), np.gradient(xyz[:, 0])))
     rv = np.stack([0.05 * np.sin(0.3 * s), 0.05 * np.cos(0.2 * s), yaw], axis=1)
-    q = geometry.mul(_rotvec_to_quat(np.stack([0 * s, 0 * s, yaw], 1)),
-                     _rotvec_to_quat(np.stack([rv[:, 0], rv[:, 1], 0 * s], 1)))
-    t_ns = (np.int64(round(t0 * 1e9)) + np.round(s * 1e9).astype(np.int64))
+    q = geometry.mul(
+        _rotvec_to_quat(np.stack([0 * s, 0 * s, yaw], 1)),
+        _rotvec_to_quat(np.stack([rv[:, 0], rv[:, 1], 0 * s], 1)),
+    )
+    t_ns = np.int64(round(t0 * 1e9)) + np.round(s * 1e9).astype(np.int64)
     return Trajectory(t_ns / 1e9, xyz, geometry.canonical(q), t_ns)
 
 
@@ -68,15 +75,24 @@ def write_example(folder: str | Path) -> list[Path]:
     for k, (seq, t0) in enumerate(SEQUENCES.items()):
         gt = ground_truth(t0, seed=k)
         assert gt.t_ns is not None  # ground_truth's stamps are exact nanoseconds
-        header = "#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], q_RS_z []"
-        rows = [f"{ns},{p[0]!r},{p[1]!r},{p[2]!r},{q[3]!r},{q[0]!r},{q[1]!r},{q[2]!r}"
-                for ns, p, q in zip(gt.t_ns.tolist(), gt.xyz.tolist(), gt.q.tolist())]
+        header = (
+            "#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], q_RS_z []"
+        )
+        rows = [
+            f"{ns},{p[0]!r},{p[1]!r},{p[2]!r},{q[3]!r},{q[0]!r},{q[1]!r},{q[2]!r}"
+            for ns, p, q in zip(gt.t_ns.tolist(), gt.xyz.tolist(), gt.q.tolist(), strict=False)
+        ]
         write_text_atomic(folder / "gt" / f"{seq}.csv", "\n".join([header, *rows]) + "\n")
         for method in METHODS:
             for seed in range(3):
                 path = folder / "predictions" / method / f"seed-{seed}" / f"{seq}.tum"
-                meta = {"dataset": "example", "sequence": seq, "method": method, "seed": seed,
-                        "kind": "absolute" if method == "apr" else "odometry"}
+                meta = {
+                    "dataset": "example",
+                    "sequence": seq,
+                    "method": method,
+                    "seed": seed,
+                    "kind": "absolute" if method == "apr" else "odometry",
+                }
                 write_tum(path, _estimate(gt, method, seed, k), meta)
                 written.append(path)
     return written

@@ -25,9 +25,11 @@ from vibench.errors import OutputFileError
 TMP_SUFFIX = ".tmp"
 
 #: errno values of a write the system refuses: reported as the file's error, not a bare OSError.
-REFUSED_WRITES = frozenset(getattr(errno, name) for name in
-                           ("ENOSPC", "EDQUOT", "EROFS", "EACCES", "EPERM", "EFBIG")
-                           if hasattr(errno, name))
+REFUSED_WRITES = frozenset(
+    getattr(errno, name)
+    for name in ("ENOSPC", "EDQUOT", "EROFS", "EACCES", "EPERM", "EFBIG")
+    if hasattr(errno, name)
+)
 
 
 def refused_write(exc: BaseException, *own: str | Path) -> OSError | None:
@@ -39,8 +41,11 @@ def refused_write(exc: BaseException, *own: str | Path) -> OSError | None:
     cause: BaseException | None = exc
     while cause is not None and id(cause) not in seen:
         seen.add(id(cause))
-        if (isinstance(cause, OSError) and cause.errno in REFUSED_WRITES
-                and (cause.filename is None or str(cause.filename) in names)):
+        if (
+            isinstance(cause, OSError)
+            and cause.errno in REFUSED_WRITES
+            and (cause.filename is None or str(cause.filename) in names)
+        ):
             return cause
         cause = cause.__cause__ or cause.__context__
     return None

@@ -137,7 +137,7 @@ def _hook_problem(pm: pluggy.PluginManager, plugin: object) -> str | None:
     if not callers:
         unmarked = _hook_names(plugin)
         if unmarked:
-            return (f"{', '.join(unmarked)} not decorated with @vibench.hookimpl, so never called")
+            return f"{', '.join(unmarked)} not decorated with @vibench.hookimpl, so never called"
         return f"no hook implementations (hooks: {', '.join(HOOK_NAMES)})"
     return None
 

@@ -29,9 +29,15 @@ FUSION_PLAN: tuple[tuple[str, str], ...] = (("ssf", "apr"), ("concat", "rpr"))
 #: whose fp32 matmul ran at :data:`REFERENCE_GFLOPS`, and of generating the dataset
 #: (``("data", "")``); measured with ``vibench quickstart`` on a quiet machine.
 REFERENCE_SECONDS: dict[tuple[str, str], float] = {
-    ("data", ""): 40.0, ("mean-pose", "apr"): 8.0, ("zero-motion", "rpr"): 6.0,
-    ("constant-velocity", "rpr"): 6.0, ("gyro-integration", "rpr"): 6.0, ("posenet", "apr"): 70.0,
-    ("imunet", "rpr"): 45.0, ("flownet", "rpr"): 160.0, ("ssf", "apr"): 60.0,
+    ("data", ""): 40.0,
+    ("mean-pose", "apr"): 8.0,
+    ("zero-motion", "rpr"): 6.0,
+    ("constant-velocity", "rpr"): 6.0,
+    ("gyro-integration", "rpr"): 6.0,
+    ("posenet", "apr"): 70.0,
+    ("imunet", "rpr"): 45.0,
+    ("flownet", "rpr"): 160.0,
+    ("ssf", "apr"): 60.0,
     ("concat", "rpr"): 60.0,
 }
 REFERENCE_GFLOPS = 160.0
@@ -55,8 +61,9 @@ def probe_gflops(seconds: float = 0.5, size: int = 1024) -> float:
     return 2 * size**3 * n / (time.perf_counter() - t0) / 1e9
 
 
-def estimate_seconds(plan: tuple[tuple[str, str], ...], gflops: float,
-                     with_data: bool = False) -> list[float]:
+def estimate_seconds(
+    plan: tuple[tuple[str, str], ...], gflops: float, with_data: bool = False
+) -> list[float]:
     """Rough wall seconds of each run of ``plan`` (and first of generating the dataset, with
     ``with_data``) on a machine of ``gflops``: :data:`REFERENCE_SECONDS` scaled by speed."""
     scale = (REFERENCE_GFLOPS / max(gflops, 1e-3)) ** SPEED_EXPONENT
@@ -87,8 +94,10 @@ def baseline_init_sets(out: Path, seed: int = 0) -> Callable[[str, str], list[st
 
 
 #: The paper's tables: APR reports e_med,p/q and Δe_med,p/q; RPR Δe_med,p/q and the ATE.
-TABLES = {"apr": (("med", "median"), ("rel", "median")),
-          "rpr": (("rel", "median"), ("ate", "rmse"), ("atle", "rmse"))}
+TABLES = {
+    "apr": (("med", "median"), ("rel", "median")),
+    "rpr": (("rel", "median"), ("ate", "rmse"), ("atle", "rmse")),
+}
 
 
 def dataset_present() -> bool:
@@ -100,17 +109,24 @@ def dataset_present() -> bool:
     if not all(loader.is_present(s) for s in loader.config.sequences):
         return False
     # a datasets.yaml may point 'synthetic' at recorded data: only the generator's data go stale
-    return not (isinstance(loader, SyntheticLoader)
-                and synth.stale_sequences(loader.config.root, loader.recipe()))
+    return not (
+        isinstance(loader, SyntheticLoader) and synth.stale_sequences(loader.config.root, loader.recipe())
+    )
 
 
-def run_quickstart(out: Path, *, methods: list[str] | None = None, seed: int = 0,
-                   device: str = "auto", quiet: bool = False,
-                   progress_factory: Callable[[str, Callable[[float], None]], Any] | None = None,
-                   log: Callable[[str], None] = print,
-                   plan: tuple[tuple[str, str], ...] = PLAN,
-                   sets: Callable[[str, str], list[str]] | None = None,
-                   overall: Any = None) -> list[dict[str, Any]]:
+def run_quickstart(
+    out: Path,
+    *,
+    methods: list[str] | None = None,
+    seed: int = 0,
+    device: str = "auto",
+    quiet: bool = False,
+    progress_factory: Callable[[str, Callable[[float], None]], Any] | None = None,
+    log: Callable[[str], None] = print,
+    plan: tuple[tuple[str, str], ...] = PLAN,
+    sets: Callable[[str, str], list[str]] | None = None,
+    overall: Any = None,
+) -> list[dict[str, Any]]:
     """Train and score every (method, task) of ``plan`` on the synthetic dataset with the quick
     preset (``sets(method, task)``: extra ``--set`` values of a run); runs that already have
     results are reused, interrupted ones resumed.
@@ -132,9 +148,17 @@ def run_quickstart(out: Path, *, methods: list[str] | None = None, seed: int = 0
     records: list[dict[str, Any]] = []
     for k, (method, task) in enumerate(plan):
         part = k + offset
-        req = RunRequest(method=method, dataset="synthetic", task=task, preset="quick", seed=seed,
-                         device=device, out=out, quiet=quiet,
-                         sets=sets(method, task) if sets else [])
+        req = RunRequest(
+            method=method,
+            dataset="synthetic",
+            task=task,
+            preset="quick",
+            seed=seed,
+            device=device,
+            out=out,
+            quiet=quiet,
+            sets=sets(method, task) if sets else [],
+        )
         from vibench.engine.session import open_session
 
         run = open_session(req).run

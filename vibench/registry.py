@@ -14,8 +14,16 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from vibench.errors import UnknownNameError, VibenchError
-from vibench.plugins import (PLUGIN_ERRORS, LoadedPlugins, PluginInfo, describe, get_plugins,
-                             mark_broken, normalize_dist_name, strict)
+from vibench.plugins import (
+    PLUGIN_ERRORS,
+    LoadedPlugins,
+    PluginInfo,
+    describe,
+    get_plugins,
+    mark_broken,
+    normalize_dist_name,
+    strict,
+)
 
 KINDS = {"method": "register_methods", "dataset": "register_datasets", "metric": "register_metrics"}
 
@@ -77,16 +85,24 @@ def _callback(kind: str, info: PluginInfo, sink: list[Spec]) -> Callable[..., No
                 f"plugin '{info.name}': {kind} '{name}' target {target!r} is not 'module:Attribute'"
             )
         if not isinstance(target, str) and not callable(target):
-            raise VibenchError(f"plugin '{info.name}': {kind} '{name}' target {target!r} is neither "
-                               "'module:Attribute' nor a class")
+            raise VibenchError(
+                f"plugin '{info.name}': {kind} '{name}' target {target!r} is neither "
+                "'module:Attribute' nor a class"
+            )
         if not isinstance(summary, str):
             raise VibenchError(f"plugin '{info.name}': {kind} '{name}' summary must be a string")
 
     def _names(name: str, field_name: str, value: object, empty_ok: bool = True) -> tuple[str, ...]:
-        if isinstance(value, str) or not isinstance(value, (tuple, list)) \
-                or not all(isinstance(v, str) and v for v in value) or (not value and not empty_ok):
-            raise VibenchError(f"plugin '{info.name}': {kind} '{name}' {field_name} must be a "
-                               f"{'' if empty_ok else 'non-empty '}tuple of names, not {value!r}")
+        if (
+            isinstance(value, str)
+            or not isinstance(value, (tuple, list))
+            or not all(isinstance(v, str) and v for v in value)
+            or (not value and not empty_ok)
+        ):
+            raise VibenchError(
+                f"plugin '{info.name}': {kind} '{name}' {field_name} must be a "
+                f"{'' if empty_ok else 'non-empty '}tuple of names, not {value!r}"
+            )
         return tuple(value)
 
     if kind == "method":
@@ -104,9 +120,11 @@ def _callback(kind: str, info: PluginInfo, sink: list[Spec]) -> Callable[..., No
             _check_common(name, target, summary)
             if not tasks:
                 raise VibenchError(f"plugin '{info.name}': method '{name}' declares no tasks")
-            data = {"tasks": _names(name, "tasks", tasks, empty_ok=False),
-                    "inputs": _names(name, "inputs", inputs),
-                    "aliases": _names(name, "aliases", aliases)}
+            data = {
+                "tasks": _names(name, "tasks", tasks, empty_ok=False),
+                "inputs": _names(name, "inputs", inputs),
+                "aliases": _names(name, "aliases", aliases),
+            }
             data.update(extra)
             sink.append(Spec(kind, name, target, summary, info.name, info.version, data))
 
@@ -132,8 +150,10 @@ def _callback(kind: str, info: PluginInfo, sink: list[Spec]) -> Callable[..., No
         if not isinstance(unit, str):
             raise VibenchError(f"plugin '{info.name}': metric '{name}' unit must be a string")
         if not isinstance(higher_is_better, bool):
-            raise VibenchError(f"plugin '{info.name}': metric '{name}' higher_is_better must be "
-                               f"True or False, not {higher_is_better!r}")
+            raise VibenchError(
+                f"plugin '{info.name}': metric '{name}' higher_is_better must be "
+                f"True or False, not {higher_is_better!r}"
+            )
         data = {"unit": unit, "higher_is_better": higher_is_better}
         data.update(extra)
         sink.append(Spec(kind, name, target, summary, info.name, info.version, data))
@@ -165,9 +185,7 @@ class Registry:
         if ":" in name:
             source, _, bare = name.partition(":")
             found = [
-                s
-                for s in self._matches(bare)
-                if normalize_dist_name(s.source) == normalize_dist_name(source)
+                s for s in self._matches(bare) if normalize_dist_name(s.source) == normalize_dist_name(source)
             ]
             if not found:
                 raise UnknownNameError(self.kind, name, [s.qualified_name for s in self._specs])
@@ -203,8 +221,10 @@ def _collect(kind: str, loaded: LoadedPlugins) -> Registry:
         try:
             returned = impl.function(register=_callback(kind, info, local))
             if returned is not None:
-                raise VibenchError(f"returned {type(returned).__name__} {returned!r:.60}; hooks call "
-                                   "register(...) and return None")
+                raise VibenchError(
+                    f"returned {type(returned).__name__} {returned!r:.60}; hooks call "
+                    "register(...) and return None"
+                )
         except PLUGIN_ERRORS as exc:
             if strict():
                 raise

@@ -46,8 +46,9 @@ TINY_DATASET = "tiny"
 TINY_FRAMES = 80
 
 
-def smooth_trajectory(n: int = 500, rate: float = 20.0, t0: float = 1403715524.0,
-                      seed: int = 0, scale: float = 3.0) -> Any:
+def smooth_trajectory(
+    n: int = 500, rate: float = 20.0, t0: float = 1403715524.0, seed: int = 0, scale: float = 3.0
+) -> Any:
     """A smooth 6-DoF :class:`vibench.trajectory.Trajectory`: a wandering 3-D curve with varying
     orientation (deterministic for a ``seed``)."""
     from scipy.spatial.transform import Rotation
@@ -59,17 +60,27 @@ def smooth_trajectory(n: int = 500, rate: float = 20.0, t0: float = 1403715524.0
     s = np.linspace(0.0, 1.0, n)
     freqs = rng.uniform(0.5, 2.0, size=3)
     phases = rng.uniform(0, 2 * np.pi, size=3)
-    xyz = scale * np.stack([np.sin(2 * np.pi * f * s + p) for f, p in zip(freqs, phases)], axis=1)
+    xyz = scale * np.stack(
+        [np.sin(2 * np.pi * f * s + p) for f, p in zip(freqs, phases, strict=False)], axis=1
+    )
     xyz[:, 2] *= 0.3
     rotvec = np.stack([0.4 * np.sin(3 * s + 1), 0.3 * np.cos(2 * s), 2.5 * np.sin(1.3 * s + 0.2)], 1)
     q = Rotation.from_rotvec(rotvec).as_quat()
     return Trajectory(t, xyz, q)
 
 
-def write_euroc_sequence(root: str | Path, name: str, *, seconds: float = 4.0,
-                         cam_rate: float = 20.0, imu_rate: float = 200.0, gt_offset: float = 0.0,
-                         images: bool = True, drop_image: int | None = None,
-                         imu_noise: float = 0.0) -> Path:
+def write_euroc_sequence(
+    root: str | Path,
+    name: str,
+    *,
+    seconds: float = 4.0,
+    cam_rate: float = 20.0,
+    imu_rate: float = 200.0,
+    gt_offset: float = 0.0,
+    images: bool = True,
+    drop_image: int | None = None,
+    imu_noise: float = 0.0,
+) -> Path:
     """Write sequence ``name`` in EuRoC ASL layout under ``root`` and return its ``mav0`` folder.
 
     Ground truth at 200 Hz (starting 0.1 s before the first camera frame, shifted by
@@ -84,9 +95,11 @@ def write_euroc_sequence(root: str | Path, name: str, *, seconds: float = 4.0,
     gt = smooth_trajectory(n=int(seconds * 200) + 40, rate=200.0)
     gt_ns = t0 - 100_000_000 + int(gt_offset * 1e9) + np.arange(len(gt)) * 5_000_000
     (mav0 / "state_groundtruth_estimate0").mkdir(parents=True)
-    rows = ["#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], "
-            "q_RS_z [], v_x, v_y, v_z, bw_x, bw_y, bw_z, ba_x, ba_y, ba_z"]
-    for ns, p, q in zip(gt_ns.tolist(), gt.xyz.tolist(), gt.q.tolist()):
+    rows = [
+        "#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], "
+        "q_RS_z [], v_x, v_y, v_z, bw_x, bw_y, bw_z, ba_x, ba_y, ba_z"
+    ]
+    for ns, p, q in zip(gt_ns.tolist(), gt.xyz.tolist(), gt.q.tolist(), strict=False):
         rows.append(",".join([str(ns), *map(repr, p), repr(q[3]), *map(repr, q[:3])] + ["0"] * 9))
     (mav0 / "state_groundtruth_estimate0" / "data.csv").write_text("\n".join(rows) + "\n")
     imu_dir = mav0 / "imu0"
@@ -97,7 +110,9 @@ def write_euroc_sequence(root: str | Path, name: str, *, seconds: float = 4.0,
     imu = np.tile([0.1, 0.2, 0.3, 0.0, 0.0, 9.81], (n_imu, 1))
     if imu_noise:
         imu = imu + np.random.default_rng(sum(map(ord, name))).normal(0, imu_noise, imu.shape)
-    lines += [f"{ns}," + ",".join(map(repr, row)) for ns, row in zip(imu_ns.tolist(), imu.tolist())]
+    lines += [
+        f"{ns}," + ",".join(map(repr, row)) for ns, row in zip(imu_ns.tolist(), imu.tolist(), strict=False)
+    ]
     (imu_dir / "data.csv").write_text("\n".join(lines) + "\n")
     (imu_dir / "sensor.yaml").write_text("%YAML:1.0\nsensor_type: imu\nrate_hz: 200\n")
     cam = mav0 / "cam0"
@@ -110,13 +125,18 @@ def write_euroc_sequence(root: str | Path, name: str, *, seconds: float = 4.0,
         if images and k != drop_image:
             cv2.imwrite(str(cam / "data" / f"{ns}.png"), rng.integers(0, 255, (8, 8), dtype=np.uint8))
     (cam / "data.csv").write_text("\n".join(lines) + "\n")
-    (cam / "sensor.yaml").write_text("%YAML:1.0\nrate_hz: 20\nresolution: [8, 8]\n"
-                                     "intrinsics: [8.0, 8.0, 4.0, 4.0]\n")
+    (cam / "sensor.yaml").write_text(
+        "%YAML:1.0\nrate_hz: 20\nresolution: [8, 8]\nintrinsics: [8.0, 8.0, 4.0, 4.0]\n"
+    )
     return mav0
 
 
-def write_tiny_dataset(tmp_path: str | Path, name: str = TINY_DATASET,
-                       sequences: tuple[str, ...] | list[str] = ("s1", "s2"), **kw: Any) -> Path:
+def write_tiny_dataset(
+    tmp_path: str | Path,
+    name: str = TINY_DATASET,
+    sequences: tuple[str, ...] | list[str] = ("s1", "s2"),
+    **kw: Any,
+) -> Path:
     """A tiny EuRoC-layout dataset and a datasets.yaml naming it; returns the yaml path.
 
     All sequences but the last train, the last tests (both tasks, split ``default``). Point
@@ -134,7 +154,8 @@ def write_tiny_dataset(tmp_path: str | Path, name: str = TINY_DATASET,
         "    rates: {camera: 20, imu: 200, groundtruth: 200}\n"
         f"    sequences: {list(sequences)}\n"
         f"    splits:\n      apr: {{default: {{train: {train}, test: {test}}}}}\n"
-        f"      rpr: {{default: {{train: {train}, test: {test}}}}}\n")
+        f"      rpr: {{default: {{train: {train}, test: {test}}}}}\n"
+    )
     return path
 
 
@@ -189,11 +210,13 @@ def _check_tum(path: Path, method: str, task: str, sequence: str) -> dict[str, A
     expected = {"dataset": TINY_DATASET, "sequence": sequence, "method": method, "task": task}
     for key, value in expected.items():
         if meta.get(key) != value:
-            raise _fail(method, task, f"{path.name}: header '# {key}:' is {meta.get(key)!r}, "
-                                      f"expected {value!r}")
+            raise _fail(
+                method, task, f"{path.name}: header '# {key}:' is {meta.get(key)!r}, expected {value!r}"
+            )
     if len(rows) != TINY_FRAMES:
-        raise _fail(method, task, f"{path.name} holds {len(rows)} poses, expected {TINY_FRAMES} "
-                                  "(one per test frame)")
+        raise _fail(
+            method, task, f"{path.name} holds {len(rows)} poses, expected {TINY_FRAMES} (one per test frame)"
+        )
     if not np.isfinite(rows).all():
         bad = int(np.flatnonzero(~np.isfinite(rows).all(axis=1))[0])
         raise _fail(method, task, f"{path.name}: pose {bad} is not finite: {rows[bad].tolist()}")
@@ -206,8 +229,9 @@ def _check_tum(path: Path, method: str, task: str, sequence: str) -> dict[str, A
     return meta
 
 
-def check_method(name: str, task: str | None = None, *,
-                 workdir: str | Path | None = None) -> dict[str, dict[str, Any]]:
+def check_method(
+    name: str, task: str | None = None, *, workdir: str | Path | None = None
+) -> dict[str, dict[str, Any]]:
     """Conformance of registered method ``name`` for each of its tasks (or only ``task``).
 
     Per task: build the model, train one epoch (``batch_size`` 4, :data:`TINY_SETS`), check both
@@ -234,21 +258,24 @@ def check_method(name: str, task: str | None = None, *,
         spec, cls = method_class(name)
     except Exception as exc:
         known = ", ".join(registry.methods().names())
-        raise AssertionError(f"vibench.testing.check_method('{name}'): the method cannot be "
-                             f"loaded: {exc} (registered methods: {known})") from exc
+        raise AssertionError(
+            f"vibench.testing.check_method('{name}'): the method cannot be "
+            f"loaded: {exc} (registered methods: {known})"
+        ) from exc
     if not issubclass(cls, Method):  # method_class checks too; keep the contract explicit
         raise AssertionError(f"method '{name}' is not a vibench.api.Method subclass")
     tasks = method_tasks(spec)
     if task is not None:
         if task not in tasks:
-            raise AssertionError(f"vibench.testing.check_method('{name}'): task '{task}' is not "
-                                 f"one the method registers ({', '.join(tasks)})")
+            raise AssertionError(
+                f"vibench.testing.check_method('{name}'): task '{task}' is not "
+                f"one the method registers ({', '.join(tasks)})"
+            )
         tasks = (task,)
     declared = getattr(cls, "tasks", ())  # a plugin may also declare them on the class
     for t in tasks:
         if declared and t not in declared:
-            raise _fail(name, t, f"registered for task '{t}' but the class declares "
-                                 f"tasks={declared!r}")
+            raise _fail(name, t, f"registered for task '{t}' but the class declares tasks={declared!r}")
 
     with contextlib.ExitStack() as stack:
         if workdir is None:
@@ -259,14 +286,22 @@ def check_method(name: str, task: str | None = None, *,
         yaml_path = work / f"{TINY_DATASET}.yaml"
         if not yaml_path.exists():
             yaml_path = write_tiny_dataset(work)
-        stack.enter_context(environment(VIBENCH_DATASETS=str(yaml_path),
-                                        VIBENCH_CACHE=str(work / "cache")))
+        stack.enter_context(environment(VIBENCH_DATASETS=str(yaml_path), VIBENCH_CACHE=str(work / "cache")))
         out: dict[str, dict[str, Any]] = {}
         for t in tasks:
             (work / "runs").mkdir(exist_ok=True)
             runs = Path(tempfile.mkdtemp(prefix=f"{t}-", dir=work / "runs"))  # fresh per call
-            req = RunRequest(method=name, dataset=TINY_DATASET, task=t, epochs=1, batch_size=4,
-                             sets=list(TINY_SETS), out=runs, quiet=True, evaluate=False)
+            req = RunRequest(
+                method=name,
+                dataset=TINY_DATASET,
+                task=t,
+                epochs=1,
+                batch_size=4,
+                sets=list(TINY_SETS),
+                out=runs,
+                quiet=True,
+                evaluate=False,
+            )
             try:
                 result = train(req)
             except Exception as exc:
@@ -285,25 +320,34 @@ def check_method(name: str, task: str | None = None, *,
                 raise _fail(name, t, f"predict wrote {[str(p) for p in written]}, not {pred}")
             _check_tum(pred, spec.name, t, test_seq)
             try:
-                results = evaluate([pred], None, EvalSettings(metrics=("rel",), sync="interpolate",
-                                                              on_degenerate="nan"))
+                results = evaluate(
+                    [pred], None, EvalSettings(metrics=("rel",), sync="interpolate", on_degenerate="nan")
+                )
                 records = score_run(run)
             except Exception as exc:
                 raise _fail(name, t, f"scoring failed: {type(exc).__name__}: {exc}") from exc
             rel = {r.record["quantity"]: r.record for r in results}
             if not rel or any(r.get("pairs") != TINY_FRAMES for r in rel.values()):
-                raise _fail(name, t, f"rel scored {[(q, r.get('pairs')) for q, r in rel.items()]}, "
-                                     f"expected {TINY_FRAMES} pairs")
+                raise _fail(
+                    name,
+                    t,
+                    f"rel scored {[(q, r.get('pairs')) for q, r in rel.items()]}, "
+                    f"expected {TINY_FRAMES} pairs",
+                )
             saved = json.loads((run / "results.json").read_text())["records"]
             metrics = {r["metric"] for r in saved}
             if not metrics >= {"rel", "ate"}:
                 raise _fail(name, t, f"results.json scores {sorted(metrics)}, expected rel and ate")
             if not all(r["pairs"] == TINY_FRAMES for r in saved):
                 raise _fail(name, t, f"results.json: not every record covers {TINY_FRAMES} poses")
-            out[t] = {"run_dir": run, "trajectory": pred, "best_epoch": result.best_epoch,
-                      "records": records, "rel": rel}
+            out[t] = {
+                "run_dir": run,
+                "trajectory": pred,
+                "best_epoch": result.best_epoch,
+                "records": records,
+                "rel": rel,
+            }
         return out
-
 
 
 # ----------------------------------------------------------------------------- real installs
@@ -329,8 +373,10 @@ def offline_build_problem() -> str | None:
         return "setuptools is not installed (pip install 'setuptools>=70.1')"
     if _version_tuple(version) >= (70, 1) or importlib.util.find_spec("wheel") is not None:
         return None
-    return (f"setuptools {version} < 70.1 without the 'wheel' package cannot build wheels offline "
-            "(invalid command 'bdist_wheel'); pip install 'setuptools>=70.1'")
+    return (
+        f"setuptools {version} < 70.1 without the 'wheel' package cannot build wheels offline "
+        "(invalid command 'bdist_wheel'); pip install 'setuptools>=70.1'"
+    )
 
 
 def make_venv(path: str | Path) -> Path:
@@ -341,13 +387,21 @@ def make_venv(path: str | Path) -> Path:
     would not see), a ``.pth`` file adds its site folders to the new one.
     """
     path = Path(path)
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages",
-                    str(path)], check=True, capture_output=True, timeout=120)
+    subprocess.run(
+        [sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(path)],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
     python = path / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
     if sys.prefix != sys.base_prefix:
         purelib = subprocess.run(
             [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-            check=True, capture_output=True, text=True, timeout=60).stdout.strip()
+            check=True,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        ).stdout.strip()
         lines = [f"import site; site.addsitedir({d!r})" for d in site.getsitepackages()]
         Path(purelib, "_vibench_parent_env.pth").write_text("\n".join(lines) + "\n")
     return python
@@ -362,15 +416,35 @@ def pip_install_offline(python: str | Path, project: str | Path) -> None:
     project = Path(project)
     with tempfile.TemporaryDirectory(prefix="vibench-build-") as tmp:
         copy = Path(tmp) / project.name
-        shutil.copytree(project, copy, ignore=shutil.ignore_patterns(
-            "__pycache__", "*.egg-info", "build", "dist", ".pytest_cache", "runs"))
+        shutil.copytree(
+            project,
+            copy,
+            ignore=shutil.ignore_patterns(
+                "__pycache__", "*.egg-info", "build", "dist", ".pytest_cache", "runs"
+            ),
+        )
         proc = subprocess.run(
-            [str(python), "-m", "pip", "install", "--no-deps", "--no-index", "--no-build-isolation",
-             "--no-cache-dir", "--disable-pip-version-check", "--quiet", str(copy)],
-            capture_output=True, text=True, timeout=600)
+            [
+                str(python),
+                "-m",
+                "pip",
+                "install",
+                "--no-deps",
+                "--no-index",
+                "--no-build-isolation",
+                "--no-cache-dir",
+                "--disable-pip-version-check",
+                "--quiet",
+                str(copy),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
     if proc.returncode != 0:
-        raise AssertionError(f"pip install of {project} failed (exit {proc.returncode}):\n"
-                             f"{proc.stdout}\n{proc.stderr}")
+        raise AssertionError(
+            f"pip install of {project} failed (exit {proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
+        )
 
 
 __all__ = [

@@ -20,8 +20,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS",
-               "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+THREAD_VARS = (
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+)
 
 
 def thread_env(threads: int) -> dict[str, str]:
@@ -53,9 +58,12 @@ class LineProgress:
         pass
 
     def end_epoch(self, row: dict[str, Any], key: str) -> None:
-        print(f"{self.label}: epoch {row['epoch']} loss {row['train_loss']:.4g}, {key} "
-              f"{row.get(key, float('nan')):.4g}{' *' if row.get('best') else ''}, "
-              f"{row['samples_per_s']:.0f} samples/s, {row['seconds']:.1f} s", flush=True)
+        print(
+            f"{self.label}: epoch {row['epoch']} loss {row['train_loss']:.4g}, {key} "
+            f"{row.get(key, float('nan')):.4g}{' *' if row.get('best') else ''}, "
+            f"{row['samples_per_s']:.0f} samples/s, {row['seconds']:.1f} s",
+            flush=True,
+        )
 
 
 def score_corruption(run_path: Path, corruption: str, device: str) -> Path:
@@ -69,9 +77,16 @@ def score_corruption(run_path: Path, corruption: str, device: str) -> Path:
     for rec in records:
         rec["corruption"] = corruption
     cfg = json.loads((run_path / "config.json").read_text())
-    payload = {"run": str(run_path), "method": cfg["method"], "dataset": cfg["dataset"],
-               "split": cfg["split"], "task": cfg["task"], "seed": cfg["seed"],
-               "corruption": corruption, "records": records}
+    payload = {
+        "run": str(run_path),
+        "method": cfg["method"],
+        "dataset": cfg["dataset"],
+        "split": cfg["split"],
+        "task": cfg["task"],
+        "seed": cfg["seed"],
+        "corruption": corruption,
+        "records": records,
+    }
     path = corruption_file(run_path, corruption)
     write_text_atomic(path, json.dumps(payload, indent=2, default=str) + "\n")
     return path
@@ -85,29 +100,41 @@ def run_job(job: dict[str, Any]) -> int:
     path = Path(job["path"])
     label = f"{job['method']} ({job['task']}, seed {job['seed']})"
     t0 = time.perf_counter()
-    trained = (path / "results.json").exists() and config_matches(path, job["config_hash"],
-                                                                  job["seed"])
+    trained = (path / "results.json").exists() and config_matches(path, job["config_hash"], job["seed"])
     if not trained:
-        req = RunRequest(method=job["method"], dataset=job["dataset"], split=job["split"],
-                         task=job["task"], preset=job["preset"], seed=int(job["seed"]),
-                         device=job["device"], out=Path(job["out"]), sets=list(job["sets"]),
-                         resume=(path / "checkpoints" / "last.pt").exists(), quiet=True)
+        req = RunRequest(
+            method=job["method"],
+            dataset=job["dataset"],
+            split=job["split"],
+            task=job["task"],
+            preset=job["preset"],
+            seed=int(job["seed"]),
+            device=job["device"],
+            out=Path(job["out"]),
+            sets=list(job["sets"]),
+            resume=(path / "checkpoints" / "last.pt").exists(),
+            quiet=True,
+        )
         import torch
 
-        print(f"{label}: {'resuming' if req.resume else 'training'} in {path} with "
-              f"{torch.get_num_threads()} thread(s), {torch.get_num_interop_threads()} interop",
-              flush=True)
+        print(
+            f"{label}: {'resuming' if req.resume else 'training'} in {path} with "
+            f"{torch.get_num_threads()} thread(s), {torch.get_num_interop_threads()} interop",
+            flush=True,
+        )
         result = train(req, progress=LineProgress(label))
         if result.interrupted:
-            print(f"{label}: interrupted; checkpoints/last.pt holds the last finished epoch",
-                  flush=True)
+            print(f"{label}: interrupted; checkpoints/last.pt holds the last finished epoch", flush=True)
             return 130
         if Path(result.run_dir).resolve() != path.resolve():
             print(f"error: the run went to {result.run_dir}, not the planned {path}", flush=True)
             return 1
         if not config_matches(path, job["config_hash"], job["seed"]):
-            print(f"error: {path}/config.json does not have the planned configuration "
-                  f"{job['config_hash']} (did the data change while the bench ran?)", flush=True)
+            print(
+                f"error: {path}/config.json does not have the planned configuration "
+                f"{job['config_hash']} (did the data change while the bench ran?)",
+                flush=True,
+            )
             return 1
     for corruption in job.get("corruptions") or ():
         if not corruption_file(path, corruption).exists():

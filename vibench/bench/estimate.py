@@ -56,9 +56,10 @@ class EncoderCost:
 #: over seeds of each baseline's ``metrics.csv``): ``train`` = 1 / training samples/s (PoseNet 68.4,
 #: FlowNet 49.2 pairs/s, IMUNet 92.9 windows/s), ``forward`` = the validation seconds of an epoch
 #: (epoch seconds less samples / rate) over twice the validation samples (when the reproduction
-#: ran, validation predicted and then computed the loss: two forward passes; it shares one now). A quiet-machine probe of the fusion network's
-#: encoders at one thread (inference mode, batches of 32 tuples) gave 5.2, 3.8 and 1.8-1.9 ms per
-#: frame, pair and window: the same to within the reproduction's noise.
+#: ran, validation predicted and then computed the loss: two forward passes; it shares one now).
+#: A quiet-machine probe of the fusion network's encoders at one thread (inference mode, batches
+#: of 32 tuples) gave 5.2, 3.8 and 1.8-1.9 ms per frame, pair and window: the same to within the
+#: reproduction's noise.
 ENCODERS = {
     "googlenet": EncoderCost(train=1 / 68.4, forward=5.6e-3),  # PoseNet's trunk + FC, per image
     "flownet": EncoderCost(train=1 / 49.2, forward=4.0e-3),  # FlowNetS, per image pair
@@ -276,7 +277,7 @@ def wall_seconds(run_path: Path) -> float | None:
     starts = list(_ATTEMPT.finditer(text))
     if not starts:
         return None
-    last = text[starts[-1].end():]
+    last = text[starts[-1].end() :]
     done = _DONE.search(last)
     if done is None or " training in " not in last:
         return None
@@ -287,18 +288,30 @@ def wall_seconds(run_path: Path) -> float | None:
     return wall if child - 1.0 <= wall <= child + 60.0 else child
 
 
-def _shape_of(method: str, task: str, dataset: str, split: str, engine: dict[str, Any],
-              samples: dict[str, Any], options: dict[str, Any]) -> tuple[Any, ...]:
+def _shape_of(
+    method: str,
+    task: str,
+    dataset: str,
+    split: str,
+    engine: dict[str, Any],
+    samples: dict[str, Any],
+    options: dict[str, Any],
+) -> tuple[Any, ...]:
     import json
 
-    return (method, task, dataset, split, *(engine.get(k) for k in _EPOCH_KEYS),
-            json.dumps(samples or {}, sort_keys=True, default=str),
-            *(options.get(k) for k in _COST_OPTIONS))
+    return (
+        method,
+        task,
+        dataset,
+        split,
+        *(engine.get(k) for k in _EPOCH_KEYS),
+        json.dumps(samples or {}, sort_keys=True, default=str),
+        *(options.get(k) for k in _COST_OPTIONS),
+    )
 
 
 def shape(run: Run) -> tuple[Any, ...]:
-    return _shape_of(run.method, run.task, run.dataset, run.split, run.engine, run.samples,
-                     run.options)
+    return _shape_of(run.method, run.task, run.dataset, run.split, run.engine, run.samples, run.options)
 
 
 def measured_runs(out: Path) -> dict[tuple[Any, ...], list[MeasuredRun]]:
@@ -310,8 +323,15 @@ def measured_runs(out: Path) -> dict[tuple[Any, ...], list[MeasuredRun]]:
         folder = cfg_path.parent
         try:
             cfg = json.loads(cfg_path.read_text())
-            key = _shape_of(cfg["method"], cfg["task"], cfg["dataset"], cfg["split"],
-                            cfg["engine"], cfg.get("samples") or {}, cfg.get("options") or {})
+            key = _shape_of(
+                cfg["method"],
+                cfg["task"],
+                cfg["dataset"],
+                cfg["split"],
+                cfg["engine"],
+                cfg.get("samples") or {},
+                cfg.get("options") or {},
+            )
         except (OSError, ValueError, KeyError, TypeError, AttributeError):
             continue
         epochs = state.epoch_seconds(folder)

@@ -58,8 +58,7 @@ def execute(job: dict[str, Any]) -> dict[str, Any]:
     with open(path / state.LOG, "a", encoding="utf-8") as log:
         log.write(f"--- {time.strftime('%Y-%m-%d %H:%M:%S')} {' '.join(cmd)}\n")
         log.flush()
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
-                                stdin=subprocess.DEVNULL)
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=subprocess.DEVNULL)
         with _LOCK:
             _LIVE[proc.pid] = proc
         state.mark_running(path, proc.pid)
@@ -76,8 +75,9 @@ def execute(job: dict[str, Any]) -> dict[str, Any]:
         return {**out, "status": "done", "tail": []}
     if code in (130, -signal.SIGINT):
         return {**out, "status": "interrupted", "tail": state.log_tail(path, 3)}
-    reason = next((ln[len("error: "):] for ln in reversed(state.log_tail(path))
-                   if ln.startswith("error: ")), None)
+    reason = next(
+        (ln[len("error: ") :] for ln in reversed(state.log_tail(path)) if ln.startswith("error: ")), None
+    )
     if reason is None:
         tail = state.log_tail(path, 1)
         reason = tail[0] if tail else f"exit status {code}"
@@ -107,8 +107,14 @@ def interrupt_children() -> None:
 
 
 def skipped(job: dict[str, Any], dep: str) -> dict[str, Any]:
-    return {"key": job["key"], "status": "blocked", "exit": None, "seconds": 0.0, "tail": [],
-            "reason": f"its baseline {dep} failed"}
+    return {
+        "key": job["key"],
+        "status": "blocked",
+        "exit": None,
+        "seconds": 0.0,
+        "tail": [],
+        "reason": f"its baseline {dep} failed",
+    }
 
 
 class LocalExecutor:
@@ -135,8 +141,14 @@ class LocalExecutor:
             if all(s == "done" for s in deps):
                 out.append(job)
             elif any(s in ("failed", "blocked") for s in deps):
-                out.append({**job, "_blocked": job["deps"][deps.index(
-                    next(s for s in deps if s in ("failed", "blocked")))]})
+                out.append(
+                    {
+                        **job,
+                        "_blocked": job["deps"][
+                            deps.index(next(s for s in deps if s in ("failed", "blocked")))
+                        ],
+                    }
+                )
         return out
 
     def poll(self, timeout: float) -> tuple[list[dict[str, Any]], list[str]]:
@@ -166,8 +178,9 @@ class LocalExecutor:
         elif not started and self.waiting:
             # nothing runs and nothing can start: dependencies outside the plan that never ran
             for job in self.waiting:
-                outcomes.append({**skipped(job, ", ".join(job["deps"])),
-                                 "reason": "its baselines are not done"})
+                outcomes.append(
+                    {**skipped(job, ", ".join(job["deps"])), "reason": "its baselines are not done"}
+                )
                 self.finished[job["key"]] = "blocked"
             self.waiting = []
         return outcomes, started
@@ -208,8 +221,11 @@ def start_ray(address: str | None, cpus: int | None = None) -> tuple[Any, bool]:
     ray = require_ray()
     started_here = not ray.is_initialized()
     if started_here:
-        kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                                  "configure_logging": False}
+        kwargs: dict[str, Any] = {
+            "include_dashboard": False,
+            "log_to_driver": False,
+            "configure_logging": False,
+        }
         if address:
             ray.init(address=address, **kwargs)
         else:
@@ -230,8 +246,7 @@ class RayExecutor:
 
     name = "ray"
 
-    def __init__(self, address: str | None, threads: int, gpus: float = 0.0,
-                 cpus: int | None = None) -> None:
+    def __init__(self, address: str | None, threads: int, gpus: float = 0.0, cpus: int | None = None) -> None:
         ray, self.started_here = start_ray(address, cpus)
         self.ray = ray
         self.threads = threads

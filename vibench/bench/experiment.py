@@ -38,13 +38,27 @@ from typing import Any
 from vibench.api import TASKS
 from vibench.errors import InputFileError, VibenchError
 
-TOP_KEYS = ("name", "description", "preset", "seeds", "tasks", "datasets", "set", "corruptions",
-            "device", "methods")
+TOP_KEYS = (
+    "name",
+    "description",
+    "preset",
+    "seeds",
+    "tasks",
+    "datasets",
+    "set",
+    "corruptions",
+    "device",
+    "methods",
+)
 METHOD_KEYS = ("tasks", "preset", "set", "start_from")
 BRANCHES = {"visual": "init_visual", "imu": "init_imu"}
 #: The run a branch starts from by default, per task of the fusion run.
-DEFAULT_START = {("visual", "apr"): ("posenet", "apr"), ("visual", "rpr"): ("flownet", "rpr"),
-                 ("imu", "apr"): ("imunet", "rpr"), ("imu", "rpr"): ("imunet", "rpr")}
+DEFAULT_START = {
+    ("visual", "apr"): ("posenet", "apr"),
+    ("visual", "rpr"): ("flownet", "rpr"),
+    ("imu", "apr"): ("imunet", "rpr"),
+    ("imu", "rpr"): ("imunet", "rpr"),
+}
 
 
 @dataclass(frozen=True)
@@ -87,8 +101,11 @@ def _check_keys(path: Path, where: str, mapping: dict[str, Any], known: tuple[st
         if key not in known:
             close = difflib.get_close_matches(str(key), known, n=1)
             hint = f"; did you mean '{close[0]}'?" if close else ""
-            raise _err(path, f"{where}{'.' if where else ''}{key}",
-                       f"unknown field{hint} (known: {', '.join(known)})")
+            raise _err(
+                path,
+                f"{where}{'.' if where else ''}{key}",
+                f"unknown field{hint} (known: {', '.join(known)})",
+            )
 
 
 def _names(path: Path, where: str, value: Any, what: str) -> tuple[str, ...]:
@@ -130,8 +147,11 @@ def _seeds(path: Path, value: Any) -> tuple[int, ...]:
         if value < 1:
             raise _err(path, "seeds", "a count must be 1 or more")
         return tuple(range(value))
-    if (isinstance(value, list) and value
-            and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value)):
+    if (
+        isinstance(value, list)
+        and value
+        and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value)
+    ):
         if len(set(value)) != len(value):
             raise _err(path, "seeds", "lists a seed twice")
         return tuple(value)
@@ -153,8 +173,7 @@ def _datasets(path: Path, value: Any) -> dict[str, tuple[str, ...] | None]:
 
     known = load_registry()
     if value is None:
-        raise _err(path, "datasets", "missing (name the datasets, e.g. 'datasets: {synthetic: "
-                                     "[default]}')")
+        raise _err(path, "datasets", "missing (name the datasets, e.g. 'datasets: {synthetic: [default]}')")
     if value == "all":
         return {name: None for name in known}
     if isinstance(value, (str, list)):
@@ -175,8 +194,9 @@ def _datasets(path: Path, value: Any) -> dict[str, tuple[str, ...] | None]:
         defined = {s for per_task in known[name].splits.values() for s in per_task}
         for s in splits:
             if s not in defined:
-                raise _err(path, where, f"dataset '{name}' has no split '{s}' "
-                                        f"(it has: {', '.join(sorted(defined))})")
+                raise _err(
+                    path, where, f"dataset '{name}' has no split '{s}' (it has: {', '.join(sorted(defined))})"
+                )
         out[name] = splits
     return out
 
@@ -222,13 +242,23 @@ def _method_entries(path: Path, value: Any) -> tuple[tuple[MethodEntry, ...], bo
         supported = tuple(spec.extra.get("tasks") or ())
         for t in tasks or ():
             if supported and t not in supported:
-                raise _err(path, f"{where}.tasks", f"method '{spec.name}' does not support task "
-                                                   f"'{t}' (it supports: {', '.join(supported)})")
+                raise _err(
+                    path,
+                    f"{where}.tasks",
+                    f"method '{spec.name}' does not support task '{t}' (it supports: {', '.join(supported)})",
+                )
         preset = raw.get("preset")
         if preset is not None and not isinstance(preset, str):
             raise _err(path, f"{where}.preset", "expected a preset name")
-        entries.append(MethodEntry(spec.name, tasks, preset, _sets(path, f"{where}.set", raw.get("set")),
-                                   _start_from(path, f"{where}.start_from", raw.get("start_from"))))
+        entries.append(
+            MethodEntry(
+                spec.name,
+                tasks,
+                preset,
+                _sets(path, f"{where}.set", raw.get("set")),
+                _start_from(path, f"{where}.start_from", raw.get("start_from")),
+            )
+        )
     return tuple(entries), False
 
 
@@ -250,17 +280,17 @@ def load_experiment(path: str | Path) -> Experiment:
         line = mark.line + 1 if mark is not None else None
         raise InputFileError(path, f"not valid YAML ({getattr(exc, 'problem', exc)})", line) from None
     if not isinstance(data, dict):
-        raise InputFileError(path, "expected a mapping of experiment fields "
-                                   f"({', '.join(TOP_KEYS)})")
+        raise InputFileError(path, f"expected a mapping of experiment fields ({', '.join(TOP_KEYS)})")
     _check_keys(path, "", data, TOP_KEYS)
     from vibench.engine.config import PRESETS
 
     preset = data.get("preset")
     method_fields = data.get("methods")
     for where, value in [("preset", preset)] + [
-            (f"methods.{n}.preset", (m or {}).get("preset"))
-            for n, m in (method_fields if isinstance(method_fields, dict) else {}).items()
-            if isinstance(m, dict)]:
+        (f"methods.{n}.preset", (m or {}).get("preset"))
+        for n, m in (method_fields if isinstance(method_fields, dict) else {}).items()
+        if isinstance(m, dict)
+    ]:
         if value is not None and value not in PRESETS:
             raise _err(path, where, f"unknown preset '{value}' (known: {', '.join(PRESETS)})")
     corruptions = data.get("corruptions") or []
@@ -280,8 +310,16 @@ def load_experiment(path: str | Path) -> Experiment:
     if not isinstance(name, str) or not name:
         raise _err(path, "name", "expected a text")
     return Experiment(
-        path=path, name=name, methods=methods, datasets=_datasets(path, data.get("datasets")),
-        tasks=_tasks(path, "tasks", data.get("tasks")) or TASKS, seeds=_seeds(path, data.get("seeds")),
-        preset=preset, sets=_sets(path, "set", data.get("set")), corruptions=corruptions,
-        device=str(device), description=str(data.get("description") or ""),
-        all_methods=all_methods)
+        path=path,
+        name=name,
+        methods=methods,
+        datasets=_datasets(path, data.get("datasets")),
+        tasks=_tasks(path, "tasks", data.get("tasks")) or TASKS,
+        seeds=_seeds(path, data.get("seeds")),
+        preset=preset,
+        sets=_sets(path, "set", data.get("set")),
+        corruptions=corruptions,
+        device=str(device),
+        description=str(data.get("description") or ""),
+        all_methods=all_methods,
+    )

@@ -61,12 +61,24 @@ class Run:
         return f"{self.method} {self.task} {self.dataset}/{self.split} seed {self.seed}"
 
     def as_dict(self) -> dict[str, Any]:
-        return {"key": self.key, "method": self.method, "task": self.task,
-                "dataset": self.dataset, "split": self.split, "seed": self.seed,
-                "preset": self.preset, "sets": list(self.sets),
-                "corruptions": list(self.corruptions), "device": self.device,
-                "config_hash": self.config_hash, "out": str(self.out), "path": str(self.path),
-                "epochs": self.epochs, "deps": list(self.deps), "estimate_s": self.estimate_s}
+        return {
+            "key": self.key,
+            "method": self.method,
+            "task": self.task,
+            "dataset": self.dataset,
+            "split": self.split,
+            "seed": self.seed,
+            "preset": self.preset,
+            "sets": list(self.sets),
+            "corruptions": list(self.corruptions),
+            "device": self.device,
+            "config_hash": self.config_hash,
+            "out": str(self.out),
+            "path": str(self.path),
+            "epochs": self.epochs,
+            "deps": list(self.deps),
+            "estimate_s": self.estimate_s,
+        }
 
 
 def parse_only(items: list[str] | None) -> dict[str, set[str]]:
@@ -136,8 +148,10 @@ class Planner:
         for branch, option in BRANCHES.items():
             if option not in options:
                 if entry.start_from and branch in entry.start_from:
-                    raise self.exp.error(f"methods.{entry.name}.start_from.{branch}",
-                                         f"method '{entry.name}' has no {option} option")
+                    raise self.exp.error(
+                        f"methods.{entry.name}.start_from.{branch}",
+                        f"method '{entry.name}' has no {option} option",
+                    )
                 continue
             if entry.start_from is None:
                 base, base_task = DEFAULT_START[(branch, task)]
@@ -150,13 +164,17 @@ class Planner:
             else:
                 continue
             if base == entry.name:
-                raise self.exp.error(f"methods.{entry.name}.start_from.{branch}",
-                                     "a method cannot start from itself")
+                raise self.exp.error(
+                    f"methods.{entry.name}.start_from.{branch}", "a method cannot start from itself"
+                )
             if base not in self.entries:
                 where = f"methods.{entry.name}" + (".start_from" if entry.start_from else "")
-                raise self.exp.error(where, f"'{entry.name}' ({task}) starts its {branch} branch "
-                                            f"from '{base}' ({option}), which is not a method of "
-                                            "this experiment; add it, or set start_from: none")
+                raise self.exp.error(
+                    where,
+                    f"'{entry.name}' ({task}) starts its {branch} branch "
+                    f"from '{base}' ({option}), which is not a method of "
+                    "this experiment; add it, or set start_from: none",
+                )
             out[branch] = (base, base_task)
         return out
 
@@ -172,12 +190,14 @@ class Planner:
         deps, init_sets = [], []
         for branch, (base, base_task) in self.start_from(entry, task).items():
             if base_task not in self.tasks_of(MethodEntry(base, (base_task,))):
-                raise self.exp.error(f"methods.{method}.start_from.{branch}",
-                                     f"'{base}' does not run task {base_task}")
+                raise self.exp.error(
+                    f"methods.{method}.start_from.{branch}", f"'{base}' does not run task {base_task}"
+                )
             if split not in self.splits_of_all(dataset, base_task):
-                raise self.exp.error(f"methods.{method}.start_from.{branch}",
-                                     f"dataset '{dataset}' has no {base_task} split '{split}' for "
-                                     f"the baseline '{base}'")
+                raise self.exp.error(
+                    f"methods.{method}.start_from.{branch}",
+                    f"dataset '{dataset}' has no {base_task} split '{split}' for the baseline '{base}'",
+                )
             dep = self.resolve(base, base_task, dataset, split, seed)
             deps.append(dep.key)
             init_sets.append(f"{BRANCHES[branch]}={dep.path}")
@@ -193,14 +213,31 @@ class Planner:
 
         return tuple(get_dataset(dataset).splits.get(task, {}))
 
-    def _make(self, method: str, task: str, dataset: str, split: str, seed: int,
-              preset: str | None, sets: tuple[str, ...]) -> Run:
+    def _make(
+        self,
+        method: str,
+        task: str,
+        dataset: str,
+        split: str,
+        seed: int,
+        preset: str | None,
+        sets: tuple[str, ...],
+    ) -> Run:
         from vibench.engine.identity import config_hash
         from vibench.engine.rundir import RunDir
         from vibench.engine.session import RunRequest, open_session
 
-        req = RunRequest(method=method, dataset=dataset, split=split, task=task, preset=preset,
-                         seed=seed, device=self.device, out=self.out, sets=list(sets))
+        req = RunRequest(
+            method=method,
+            dataset=dataset,
+            split=split,
+            task=task,
+            preset=preset,
+            seed=seed,
+            device=self.device,
+            out=self.out,
+            sets=list(sets),
+        )
         try:
             session = open_session(req)
         except InputFileError:
@@ -210,24 +247,42 @@ class Planner:
         config = session.config_record(None)
         digest = config_hash(config)
         out = self.out / f"{_safe(method)}-{digest}"
-        path = RunDir.for_run(out, session.loader.config.name, session.split.name, task,
-                              session.spec.name, seed).path
-        present = all(session.loader.is_present(s) for s in
-                      (*session.split.train, *session.split.val, *session.split.test))
+        path = RunDir.for_run(
+            out, session.loader.config.name, session.split.name, task, session.spec.name, seed
+        ).path
+        present = all(
+            session.loader.is_present(s)
+            for s in (*session.split.train, *session.split.val, *session.split.test)
+        )
         # corruptions are of images: methods that read none have nothing to corrupt
         reads_images = "camera" in session.inputs
-        return Run(method=method, task=task, dataset=dataset, split=split, seed=seed,
-                   preset=str(req.preset), sets=tuple(sets),
-                   corruptions=self.exp.corruptions if reads_images else (),
-                   device=self.device, config_hash=digest, out=out, path=path,
-                   engine=dict(session.engine), options=dict(session.options),
-                   samples={"kind": session.sample_spec.kind,
-                            "options": dict(session.sample_spec.options)},
-                   data_present=present)
+        return Run(
+            method=method,
+            task=task,
+            dataset=dataset,
+            split=split,
+            seed=seed,
+            preset=str(req.preset),
+            sets=tuple(sets),
+            corruptions=self.exp.corruptions if reads_images else (),
+            device=self.device,
+            config_hash=digest,
+            out=out,
+            path=path,
+            engine=dict(session.engine),
+            options=dict(session.options),
+            samples={"kind": session.sample_spec.kind, "options": dict(session.sample_spec.options)},
+            data_present=present,
+        )
 
 
-def expand(experiment: Experiment, out: str | Path, *, only: dict[str, set[str]] | None = None,
-           device: str | None = None) -> list[Run]:
+def expand(
+    experiment: Experiment,
+    out: str | Path,
+    *,
+    only: dict[str, set[str]] | None = None,
+    device: str | None = None,
+) -> list[Run]:
     """Every run of the experiment (those matching ``only``, with the runs they depend on),
     each after its dependencies."""
     planner = Planner(experiment, Path(out), device=device)
@@ -239,8 +294,9 @@ def expand(experiment: Experiment, out: str | Path, *, only: dict[str, set[str]]
                         planner.resolve(entry.name, task, dataset, split, seed)
     runs = list(planner.runs.values())  # dependencies were resolved (inserted) first
     if not runs:
-        raise experiment.error("methods", "the grid is empty: no method runs any task of the "
-                                          "datasets and splits named")
+        raise experiment.error(
+            "methods", "the grid is empty: no method runs any task of the datasets and splits named"
+        )
     if only:
         keep: dict[str, Run] = {}
         by_key = planner.runs

@@ -29,8 +29,14 @@ def duration(seconds: float | None) -> str:
 
 
 class BenchProgress:
-    def __init__(self, runs: list[dict[str, Any]], statuses: dict[str, str], slots: int,
-                 stream: Any = None, live: bool | None = None) -> None:
+    def __init__(
+        self,
+        runs: list[dict[str, Any]],
+        statuses: dict[str, str],
+        slots: int,
+        stream: Any = None,
+        live: bool | None = None,
+    ) -> None:
         self.runs = {r["key"]: r for r in runs}
         self.status = dict(statuses)
         self.slots = max(1, slots)
@@ -68,8 +74,7 @@ class BenchProgress:
 
     def headline(self) -> str:
         c = self.counts()
-        text = (f"{c['done']} done, {c['running']} running, {c['failed']} failed, "
-                f"{c['queued']} queued")
+        text = f"{c['done']} done, {c['running']} running, {c['failed']} failed, {c['queued']} queued"
         if c["blocked"]:
             text += f", {c['blocked']} blocked"
         return text + f"; elapsed {duration(time.time() - self.t0)}, ETA {duration(self.eta())}"
@@ -80,8 +85,9 @@ class BenchProgress:
             from rich.console import Console
             from rich.live import Live
 
-            self._live = Live(self._render(), console=Console(file=self.stream),
-                              refresh_per_second=2, transient=False)
+            self._live = Live(
+                self._render(), console=Console(file=self.stream), refresh_per_second=2, transient=False
+            )
             self._live.start()
         else:
             self._line(f"bench: {self.headline()}")
@@ -98,11 +104,13 @@ class BenchProgress:
         self.status[key] = "queued" if status == "interrupted" else status
         if status == "done":
             self.measured.append((self.runs[key].get("estimate_s") or 0.0, outcome["seconds"]))
-        text = {"done": f"done {self._label(key)} in {duration(outcome['seconds'])}",
-                "failed": f"FAILED {self._label(key)} (exit {outcome.get('exit')}): "
-                          f"{outcome.get('reason', '')}; log: {Path(self.runs[key]['path']) / state.LOG}",
-                "blocked": f"skipped {self._label(key)}: {outcome.get('reason', '')}",
-                "interrupted": f"interrupted {self._label(key)}"}[status]
+        text = {
+            "done": f"done {self._label(key)} in {duration(outcome['seconds'])}",
+            "failed": f"FAILED {self._label(key)} (exit {outcome.get('exit')}): "
+            f"{outcome.get('reason', '')}; log: {Path(self.runs[key]['path']) / state.LOG}",
+            "blocked": f"skipped {self._label(key)}: {outcome.get('reason', '')}",
+            "interrupted": f"interrupted {self._label(key)}",
+        }[status]
         if self._live is not None:
             from rich.text import Text
 
@@ -141,9 +149,12 @@ class BenchProgress:
                 continue
             run = self.runs[key]
             epoch = state.last_epoch(Path(run["path"]))
-            table.add_row(self._label(key), f"{epoch}/{run.get('epochs', '?')}",
-                          duration(time.time() - self.started.get(key, time.time())),
-                          duration(run.get("estimate_s")))
+            table.add_row(
+                self._label(key),
+                f"{epoch}/{run.get('epochs', '?')}",
+                duration(time.time() - self.started.get(key, time.time())),
+                duration(run.get("estimate_s")),
+            )
         return Group(Text(f"vibench bench: {self.headline()}"), table)
 
     def _line(self, text: str) -> None:

@@ -34,9 +34,13 @@ class Summary:
 
 
 def plan_payload(experiment: Any, runs: list[Run], **extra: Any) -> dict[str, Any]:
-    return {"experiment": str(experiment.path), "name": experiment.name,
-            "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **extra,
-            "runs": [r.as_dict() for r in runs]}
+    return {
+        "experiment": str(experiment.path),
+        "name": experiment.name,
+        "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        **extra,
+        "runs": [r.as_dict() for r in runs],
+    }
 
 
 def initial_states(runs: list[Run], retry_failed: bool) -> dict[str, str]:
@@ -54,8 +58,9 @@ def initial_states(runs: list[Run], retry_failed: bool) -> dict[str, str]:
     return out
 
 
-def run_bench(runs: list[Run], executor: Any, *, threads: int, retry_failed: bool = False,
-              progress: Any = None) -> Summary:
+def run_bench(
+    runs: list[Run], executor: Any, *, threads: int, retry_failed: bool = False, progress: Any = None
+) -> Summary:
     from vibench.bench.progress import BenchProgress
 
     t0 = time.time()
@@ -66,11 +71,17 @@ def run_bench(runs: list[Run], executor: Any, *, threads: int, retry_failed: boo
         if s == "done":
             summary.reused.append(run.key)
         elif s == "failed":
-            summary.failed.append({"key": run.key, "status": "failed", **(state.failure(run.path) or {}),
-                                   "before": True})
+            summary.failed.append(
+                {"key": run.key, "status": "failed", **(state.failure(run.path) or {}), "before": True}
+            )
         elif s == "blocked":
-            summary.blocked.append({"key": run.key, "status": "blocked",
-                                    "reason": "a baseline failed before (`retry_failed` retries it)"})
+            summary.blocked.append(
+                {
+                    "key": run.key,
+                    "status": "blocked",
+                    "reason": "a baseline failed before (`retry_failed` retries it)",
+                }
+            )
     jobs = [{**run.as_dict(), "threads": threads} for run in runs if statuses[run.key] == "queued"]
     progress = progress or BenchProgress([r.as_dict() for r in runs], statuses, executor_slots(executor))
     if not jobs:

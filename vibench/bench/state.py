@@ -122,8 +122,10 @@ def log_tail(run_path: Path, lines: int = TAIL_LINES) -> list[str]:
 
 
 def mark_running(run_path: Path, pid: int) -> None:
-    write_text_atomic(Path(run_path) / RUNNING, json.dumps(
-        {"pid": pid, "host": socket.gethostname(), "started": time.time()}) + "\n")
+    write_text_atomic(
+        Path(run_path) / RUNNING,
+        json.dumps({"pid": pid, "host": socket.gethostname(), "started": time.time()}) + "\n",
+    )
 
 
 def clear_running(run_path: Path) -> None:
@@ -131,8 +133,13 @@ def clear_running(run_path: Path) -> None:
 
 
 def mark_failed(run_path: Path, exit_code: int, reason: str, command: list[str]) -> dict[str, Any]:
-    info = {"exit": exit_code, "reason": reason, "tail": log_tail(run_path),
-            "command": command, "when": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    info = {
+        "exit": exit_code,
+        "reason": reason,
+        "tail": log_tail(run_path),
+        "command": command,
+        "when": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
     write_text_atomic(Path(run_path) / FAILED, json.dumps(info, indent=2) + "\n")
     return info
 

@@ -79,8 +79,12 @@ def command_flags(func: Callable[..., Any]) -> dict[str, str]:
         if any(type(m).__name__ == "ArgumentInfo" for m in infos):
             continue
         # in an Annotated typer.Option("--set"), the first flag sits in ``default``
-        names = [n for m in infos for n in (m.default, *(m.param_decls or ()))
-                 if isinstance(n, str) and n.startswith("-")]
+        names = [
+            n
+            for m in infos
+            for n in (m.default, *(m.param_decls or ()))
+            if isinstance(n, str) and n.startswith("-")
+        ]
         decls = [d for n in names for d in n.split("/")]
         longs = [d for d in decls if d.startswith("--") and not d.startswith("--no-")]
         flags[name] = longs[0] if longs else "--" + name.replace("_", "-")
@@ -116,8 +120,9 @@ def cli_errors(func: F) -> F:
 
         from vibench.errors import VibenchError
 
-        def show(message: Any, category: Any, filename: str, lineno: int, file: Any = None,
-                 line: Any = None) -> None:
+        def show(
+            message: Any, category: Any, filename: str, lineno: int, file: Any = None, line: Any = None
+        ) -> None:
             print(f"vibench: warning: {cli_text(str(message), command_flags(func))}", file=sys.stderr)
 
         try:
@@ -133,4 +138,3 @@ def cli_errors(func: F) -> F:
             raise fail("interrupted", code=130) from None
 
     return wrapper  # type: ignore[return-value]
-

@@ -17,23 +17,40 @@ from vibench.cli._common import cli_errors, console, fail
 
 @cli_errors
 def bench_command(
-    target: Annotated[list[str], typer.Argument(
-        metavar="FILE",
-        help="An experiment file (experiments/*.yaml); or the two words `status DIR` for the "
-             "state of a bench folder.",
-        show_default=False)],
-    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Runs at once; each gets max(1, cores // "
-                                      "jobs) threads.")] = 1,
+    target: Annotated[
+        list[str],
+        typer.Argument(
+            metavar="FILE",
+            help="An experiment file (experiments/*.yaml); or the two words `status DIR` for the "
+            "state of a bench folder.",
+            show_default=False,
+        ),
+    ],
+    jobs: Annotated[
+        int, typer.Option("--jobs", "-j", help="Runs at once; each gets max(1, cores // jobs) threads.")
+    ] = 1,
     executor: Annotated[str, typer.Option(help="local | ray.")] = "local",
-    address: Annotated[str | None, typer.Option(help="Ray cluster address (--executor ray); "
-                                                "default: a local Ray for this call.")] = None,
-    only: Annotated[list[str] | None, typer.Option(
-        "--only", help="Only runs with these fields (and their baselines), e.g. "
-                       "method=mmtm,ssf,task=rpr (fields: method task dataset split seed).")] = None,
-    dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the runs, their dependencies, "
-                                          "states and a time estimate; run nothing.")] = False,
-    retry_failed: Annotated[bool, typer.Option("--retry-failed",
-                                               help="Run again the runs that failed before.")] = False,
+    address: Annotated[
+        str | None,
+        typer.Option(help="Ray cluster address (--executor ray); default: a local Ray for this call."),
+    ] = None,
+    only: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--only",
+            help="Only runs with these fields (and their baselines), e.g. "
+            "method=mmtm,ssf,task=rpr (fields: method task dataset split seed).",
+        ),
+    ] = None,
+    dry_run: Annotated[
+        bool,
+        typer.Option(
+            "--dry-run", help="Print the runs, their dependencies, states and a time estimate; run nothing."
+        ),
+    ] = False,
+    retry_failed: Annotated[
+        bool, typer.Option("--retry-failed", help="Run again the runs that failed before.")
+    ] = False,
     out: Annotated[Path | None, typer.Option(help="Bench folder. [default: runs/bench/<name>]")] = None,
     threads: Annotated[int | None, typer.Option(help="Threads per run (default: cores // jobs).")] = None,
     device: Annotated[str | None, typer.Option(help="auto | cpu | cuda (default: the experiment's).")] = None,
@@ -60,14 +77,35 @@ def bench_command(
         raise UnknownNameError("executor", executor, ("local", "ray"))
     if address and executor != "ray":
         raise fail("--address needs --executor ray")
-    _run(Path(target[0]), jobs=jobs, executor=executor, address=address, only=only,
-         dry_run=dry_run, retry_failed=retry_failed, out=out, threads=threads, device=device,
-         plain=plain)
+    _run(
+        Path(target[0]),
+        jobs=jobs,
+        executor=executor,
+        address=address,
+        only=only,
+        dry_run=dry_run,
+        retry_failed=retry_failed,
+        out=out,
+        threads=threads,
+        device=device,
+        plain=plain,
+    )
 
 
-def _run(path: Path, *, jobs: int, executor: str, address: str | None, only: list[str] | None,
-         dry_run: bool, retry_failed: bool, out: Path | None, threads: int | None,
-         device: str | None, plain: bool) -> None:
+def _run(
+    path: Path,
+    *,
+    jobs: int,
+    executor: str,
+    address: str | None,
+    only: list[str] | None,
+    dry_run: bool,
+    retry_failed: bool,
+    out: Path | None,
+    threads: int | None,
+    device: str | None,
+    plain: bool,
+) -> None:
     from vibench.bench import estimate, plan, runner, state
     from vibench.bench.experiment import load_experiment
     from vibench.engine.threads import cores, threads_per_job
@@ -87,8 +125,7 @@ def _run(path: Path, *, jobs: int, executor: str, address: str | None, only: lis
     if dry_run:
         _print_plan(runs, retry_failed, jobs, per_job)
         return
-    state.write_plan(out, runner.plan_payload(exp, runs, jobs=jobs, threads=per_job,
-                                              executor=executor))
+    state.write_plan(out, runner.plan_payload(exp, runs, jobs=jobs, threads=per_job, executor=executor))
     if executor == "ray":
         from vibench.bench.executors import RayExecutor
 
@@ -100,26 +137,33 @@ def _run(path: Path, *, jobs: int, executor: str, address: str | None, only: lis
         ex = LocalExecutor(jobs)
     from vibench.bench.progress import BenchProgress
 
-    progress = BenchProgress([r.as_dict() for r in runs], runner.initial_states(runs, retry_failed),
-                             jobs if executor == "local" else ex.jobs, live=False if plain else None)
+    progress = BenchProgress(
+        [r.as_dict() for r in runs],
+        runner.initial_states(runs, retry_failed),
+        jobs if executor == "local" else ex.jobs,
+        live=False if plain else None,
+    )
     try:
-        summary = runner.run_bench(runs, ex, threads=per_job, retry_failed=retry_failed,
-                                   progress=progress)
+        summary = runner.run_bench(runs, ex, threads=per_job, retry_failed=retry_failed, progress=progress)
     except runner.BenchInterrupted:
-        raise fail(f"interrupted; running runs saved their last epoch. Run the same command again "
-                   f"to continue ({out})", code=130) from None
-    say(f"bench {exp.name}: {len(runs)} runs: {len(summary.done)} run now, "
-              f"{len(summary.reused)} already done, {len(summary.failed)} failed, "
-              f"{len(summary.blocked)} skipped; {summary.seconds:.1f} s ({executor}, "
-              f"{jobs if executor == 'local' else ex.jobs} at once, {per_job} thread(s) each)")
+        raise fail(
+            f"interrupted; running runs saved their last epoch. Run the same command again "
+            f"to continue ({out})",
+            code=130,
+        ) from None
+    say(
+        f"bench {exp.name}: {len(runs)} runs: {len(summary.done)} run now, "
+        f"{len(summary.reused)} already done, {len(summary.failed)} failed, "
+        f"{len(summary.blocked)} skipped; {summary.seconds:.1f} s ({executor}, "
+        f"{jobs if executor == 'local' else ex.jobs} at once, {per_job} thread(s) each)"
+    )
     say(f"tables: vibench table {out}")
     if summary.failed or summary.blocked:
         by_key = {r.key: r for r in runs}
         for item in summary.failed:
             run = by_key[item["key"]]
             when = " (before; --retry-failed retries it)" if item.get("before") else ""
-            say(f"  failed{when}: {run.label}: {item.get('reason', '')} "
-                      f"[{run.path / state.LOG}]")
+            say(f"  failed{when}: {run.label}: {item.get('reason', '')} [{run.path / state.LOG}]")
         for item in summary.blocked:
             say(f"  skipped: {by_key[item['key']].label}: {item.get('reason', '')}")
         raise fail(f"{len(summary.failed)} run(s) failed, {len(summary.blocked)} skipped")
@@ -154,18 +198,26 @@ def _print_plan(runs: list[Any], retry_failed: bool, jobs: int, per_job: int) ->
                 unknown += 1
             else:
                 left += run.estimate_s
-        table.add_row(*_cells(run.key, run.config_hash, s, run.epochs, duration(run.estimate_s),
-                              ", ".join(run.deps) or "-"))
+        table.add_row(
+            *_cells(
+                run.key, run.config_hash, s, run.epochs, duration(run.estimate_s), ", ".join(run.deps) or "-"
+            )
+        )
     out = console()
     out.print(table)
     counts = {s: list(states.values()).count(s) for s in dict.fromkeys(states.values())}
     note = f"; {unknown} run(s) without an estimate (no data on disk, no finished run)" if unknown else ""
-    out.print(f"{len(runs)} runs (" + ", ".join(f"{n} {s}" for s, n in counts.items()) + "); "
-              f"estimated {duration(left)} of runs in all, about {duration(left / jobs)} "
-              f"with --jobs {jobs} ({per_job} thread(s) each){note}", markup=False)
+    out.print(
+        f"{len(runs)} runs (" + ", ".join(f"{n} {s}" for s, n in counts.items()) + "); "
+        f"estimated {duration(left)} of runs in all, about {duration(left / jobs)} "
+        f"with --jobs {jobs} ({per_job} thread(s) each){note}",
+        markup=False,
+    )
     if not all(r.data_present for r in runs):
-        out.print("note: some datasets are not on disk yet; their runs' configuration hashes "
-                  "change once the data is there (the data fingerprint is part of them)")
+        out.print(
+            "note: some datasets are not on disk yet; their runs' configuration hashes "
+            "change once the data is there (the data fingerprint is part of them)"
+        )
 
 
 def _status(out: Path) -> None:
@@ -195,15 +247,18 @@ def _status(out: Path) -> None:
             else:
                 done_share = state.last_epoch(path) / max(1, int(run.get("epochs") or 1))
                 left += est * (1.0 - min(1.0, done_share))
-        table.add_row(*_cells(run["key"], s, f"{state.last_epoch(path)}/{run.get('epochs', '?')}",
-                              note))
+        table.add_row(*_cells(run["key"], s, f"{state.last_epoch(path)}/{run.get('epochs', '?')}", note))
     con = console()
     con.print(table)
     counts = {s: sum(1 for _, x in rows if x == s) for s in state.STATES}
     slots = max(1, int(plan.get("jobs") or 1))
     eta = "?" if unknown else duration(left / slots)
-    con.print(f"{plan.get('name')}: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n)
-              + f"; ETA {eta} at {slots} job(s) at once", markup=False)
+    con.print(
+        f"{plan.get('name')}: "
+        + ", ".join(f"{n} {s}" for s, n in counts.items() if n)
+        + f"; ETA {eta} at {slots} job(s) at once",
+        markup=False,
+    )
     if counts.get("done") and not counts.get("queued") and not counts.get("running"):
         _seed_advice(out)
 
@@ -230,15 +285,25 @@ def _seed_advice(out: Path) -> None:
     if not advice:
         return
     table = Table(box=None, pad_edge=False, title="against the runs each method started from")
-    for col in ("task", "metric", "method", "baseline", "quantity", "gain [95% CI]", "seeds",
-                "seeds needed"):
+    for col in ("task", "metric", "method", "baseline", "quantity", "gain [95% CI]", "seeds", "seeds needed"):
         table.add_column(col)
     for a in advice:
-        table.add_row(a.task, a.metric, a.method, a.baseline, a.quantity, gain_text(a.result, 2),
-                      seeds_text(a.result), needed_text(a.result) or "significant")
+        table.add_row(
+            a.task,
+            a.metric,
+            a.method,
+            a.baseline,
+            a.quantity,
+            gain_text(a.result, 2),
+            seeds_text(a.result),
+            needed_text(a.result) or "significant",
+        )
     con = console()
     con.print(table)
-    con.print(f"seeds needed: per method, to detect the observed gain with {round(POWER * 100)}% "
-              "power at its per-seed spread (paired t, 5% two-sided); n.s. after Holm's "
-              "correction over the methods of each table (vibench table DIR --baseline B "
-              "--min-gain G asks for another gain)", markup=False)
+    con.print(
+        f"seeds needed: per method, to detect the observed gain with {round(POWER * 100)}% "
+        "power at its per-seed spread (paired t, 5% two-sided); n.s. after Holm's "
+        "correction over the methods of each table (vibench table DIR --baseline B "
+        "--min-gain G asks for another gain)",
+        markup=False,
+    )

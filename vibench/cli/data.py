@@ -14,7 +14,6 @@ from vibench.cli.options import DataRoot, DatasetsFile
 app = typer.Typer(help="Check datasets on disk and generate the synthetic one.", no_args_is_help=True)
 
 
-
 def _fmt_rate(v: float | None) -> str:
     return "" if v is None else f"{v:.1f} Hz"
 
@@ -34,7 +33,7 @@ def _status(r: object, inputs: tuple[str, ...] | None) -> str:
         text = "[green]ok[/green]"
     else:
         kinds = [k for k in KINDS if r.usable_by.get(k)]  # type: ignore[attr-defined]
-        text = ("[yellow]ok for " + (", ".join(kinds) if kinds else "no") + " methods[/yellow]")
+        text = "[yellow]ok for " + (", ".join(kinds) if kinds else "no") + " methods[/yellow]"
     if r.warnings:  # type: ignore[attr-defined]
         n = len(r.warnings)  # type: ignore[attr-defined]
         text += f" [yellow]({n} warning{'s' if n > 1 else ''}, below)[/yellow]"
@@ -46,8 +45,10 @@ def _status(r: object, inputs: tuple[str, ...] | None) -> str:
 def check_command(
     name: Annotated[str, typer.Argument(help="Dataset name from datasets.yaml.")],
     sequence: Annotated[list[str] | None, typer.Option("--sequence", "-s", help="Only these.")] = None,
-    method: Annotated[str | None, typer.Option(
-        "--method", "-m", help="Also fail when a sequence lacks the inputs this method needs.")] = None,
+    method: Annotated[
+        str | None,
+        typer.Option("--method", "-m", help="Also fail when a sequence lacks the inputs this method needs."),
+    ] = None,
     data_root: DataRoot = None,
     datasets: DatasetsFile = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
@@ -71,8 +72,7 @@ def check_command(
         from rich.table import Table
 
         tab = Table(title=f"{name} at {loader.config.root}", title_justify="left")
-        for col in ("sequence", "camera", "imu", "ground truth", "duration", "gt covers",
-                    "status"):
+        for col in ("sequence", "camera", "imu", "ground truth", "duration", "gt covers", "status"):
             tab.add_column(col, overflow="fold")
         for r in reports:
             tab.add_row(
@@ -81,8 +81,11 @@ def check_command(
                 f"{r.imu_samples} @ {_fmt_rate(r.imu_rate)}" if r.imu_samples else "-",
                 f"{r.gt_poses} @ {_fmt_rate(r.gt_rate)}" if r.gt_poses else "-",
                 "" if r.duration_s is None else f"{r.duration_s:.1f} s",
-                ", ".join(f"{k} {_fmt_cov(v)}" for k, v in (("cam", r.camera_coverage),
-                                                             ("imu", r.imu_coverage)) if v is not None),
+                ", ".join(
+                    f"{k} {_fmt_cov(v)}"
+                    for k, v in (("cam", r.camera_coverage), ("imu", r.imu_coverage))
+                    if v is not None
+                ),
                 _status(r, inputs),
             )
         out = console()
@@ -94,18 +97,22 @@ def check_command(
     if bad:
         from vibench.cli._common import fail
 
-        raise fail(f"{len(bad)} of {len(reports)} sequences of '{name}' have problems "
-                   f"({', '.join(r.name for r in bad)})")
+        raise fail(
+            f"{len(bad)} of {len(reports)} sequences of '{name}' have problems "
+            f"({', '.join(r.name for r in bad)})"
+        )
     unusable = [r for r in reports if inputs is not None and not r.ok_for(inputs)]
     if unusable:
         from vibench.cli._common import fail
 
         first = unusable[0]
         missing = {k: v for k, v in first.missing_inputs.items() if k in (inputs or ())}
-        raise fail(f"method '{method}' needs {' and '.join(inputs or ())}: "
-                   f"{len(unusable)} of {len(reports)} sequences of '{name}' lack it "
-                   f"({', '.join(r.name for r in unusable)}; e.g. {first.name}: no "
-                   f"{', '.join(missing)} at {', '.join(missing.values())})")
+        raise fail(
+            f"method '{method}' needs {' and '.join(inputs or ())}: "
+            f"{len(unusable)} of {len(reports)} sequences of '{name}' lack it "
+            f"({', '.join(r.name for r in unusable)}; e.g. {first.name}: no "
+            f"{', '.join(missing)} at {', '.join(missing.values())})"
+        )
 
 
 @app.command("synth")
@@ -121,11 +128,15 @@ def synth_command(
     duration: Annotated[float | None, typer.Option(help="Seconds per sequence.")] = None,
     exposure: Annotated[bool | None, typer.Option("--exposure/--no-exposure", help="Exposure drift.")] = None,
     blur: Annotated[bool | None, typer.Option("--blur/--no-blur", help="Motion blur.")] = None,
-    imu_noise: Annotated[bool | None, typer.Option("--imu-noise/--no-imu-noise",
-                                                   help="ADIS16448 noise and bias walk.")] = None,
-    trajectory: Annotated[Path | None, typer.Option(
-        help="Drive the sensors along this ground-truth file (EuRoC csv or TUM).")] = None,
-    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace sequences of another recipe.")] = False,
+    imu_noise: Annotated[
+        bool | None, typer.Option("--imu-noise/--no-imu-noise", help="ADIS16448 noise and bias walk.")
+    ] = None,
+    trajectory: Annotated[
+        Path | None, typer.Option(help="Drive the sensors along this ground-truth file (EuRoC csv or TUM).")
+    ] = None,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Replace sequences of another recipe.")
+    ] = False,
     data_root: DataRoot = None,
     datasets: DatasetsFile = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
@@ -149,10 +160,17 @@ def synth_command(
         overrides.update(width=w, height=h)
     if duration is not None and not duration > 0:  # nan too
         raise VibenchError(f"--duration must be a positive number of seconds, got {duration}")
-    for key, value in (("seed", seed), ("color", color), ("preset", preset), ("pace", pace),
-                       ("duration_s", duration), ("exposure", exposure), ("blur", blur),
-                       ("imu_noise", imu_noise),
-                       ("trajectory", str(trajectory.resolve()) if trajectory else None)):
+    for key, value in (
+        ("seed", seed),
+        ("color", color),
+        ("preset", preset),
+        ("pace", pace),
+        ("duration_s", duration),
+        ("exposure", exposure),
+        ("blur", blur),
+        ("imu_noise", imu_noise),
+        ("trajectory", str(trajectory.resolve()) if trajectory else None),
+    ):
         if value is not None:
             overrides[key] = value
     recipe = synth.recipe_from_config(loader.config)
@@ -160,8 +178,7 @@ def synth_command(
         import dataclasses
 
         overrides["sequences"] = {
-            name: dataclasses.replace(spec, duration_s=duration)
-            for name, spec in recipe.sequences.items()
+            name: dataclasses.replace(spec, duration_s=duration) for name, spec in recipe.sequences.items()
         }
     if overrides:
         recipe = recipe.replace(**overrides)
@@ -176,9 +193,19 @@ def synth_command(
             TimeRemainingColumn,
         )
 
-        with Progress("generating", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                      console=console(stderr=True), transient=True) as bar:
+        with Progress(
+            "generating",
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeRemainingColumn(),
+            console=console(stderr=True),
+            transient=True,
+        ) as bar:
             task = bar.add_task("frames", total=None)
-            written = synth.generate(root, recipe, overwrite=overwrite,
-                                     progress=lambda d, n: bar.update(task, completed=d, total=n))
+            written = synth.generate(
+                root,
+                recipe,
+                overwrite=overwrite,
+                progress=lambda d, n: bar.update(task, completed=d, total=n),
+            )
     print(f"{name}: {len(written)} sequence(s) in {root}")

@@ -21,57 +21,104 @@ _PROGRESS_MIN_FILES = 20
 
 @cli_errors
 def eval_command(
-    paths: Annotated[list[Path], typer.Argument(
-        metavar="PATH", help="Estimate trajectory files or folders of them (searched recursively).",
-        show_default=False)],
-    gt: Annotated[Path | None, typer.Option(
-        "--gt", metavar="PATH",
-        help="Ground truth: a file, or a folder matched by sequence name.")] = None,
-    metric: Annotated[list[str] | None, typer.Option(
-        "--metric", "-m", metavar="NAME",
-        help="Metric name (repeatable); see `vibench metrics`. [default: ate]")] = None,
-    align: Annotated[str | None, typer.Option(
-        metavar="MODE",
-        help="none | origin | se3 | sim3 | scale | posyaw. [default: each metric's own]")] = None,
-    align_frames: Annotated[int | None, typer.Option(
-        metavar="N", help="Estimate the alignment from the first N matched pairs only.")] = None,
-    max_diff: Annotated[float, typer.Option(
-        metavar="SECONDS", help="Association window in seconds (evo: 0.01).")] = 0.01,
-    t_offset: Annotated[float, typer.Option(
-        metavar="SECONDS", help="Seconds added to the estimate's timestamps.")] = 0.0,
+    paths: Annotated[
+        list[Path],
+        typer.Argument(
+            metavar="PATH",
+            help="Estimate trajectory files or folders of them (searched recursively).",
+            show_default=False,
+        ),
+    ],
+    gt: Annotated[
+        Path | None,
+        typer.Option(
+            "--gt", metavar="PATH", help="Ground truth: a file, or a folder matched by sequence name."
+        ),
+    ] = None,
+    metric: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--metric",
+            "-m",
+            metavar="NAME",
+            help="Metric name (repeatable); see `vibench metrics`. [default: ate]",
+        ),
+    ] = None,
+    align: Annotated[
+        str | None,
+        typer.Option(
+            metavar="MODE", help="none | origin | se3 | sim3 | scale | posyaw. [default: each metric's own]"
+        ),
+    ] = None,
+    align_frames: Annotated[
+        int | None,
+        typer.Option(metavar="N", help="Estimate the alignment from the first N matched pairs only."),
+    ] = None,
+    max_diff: Annotated[
+        float, typer.Option(metavar="SECONDS", help="Association window in seconds (evo: 0.01).")
+    ] = 0.01,
+    t_offset: Annotated[
+        float, typer.Option(metavar="SECONDS", help="Seconds added to the estimate's timestamps.")
+    ] = 0.0,
     sync: Annotated[str, typer.Option(metavar="MODE", help="nearest | interpolate.")] = "nearest",
-    delta: Annotated[float | None, typer.Option(
-        metavar="N", help="rpe/rre pair distance. [default: 1]")] = None,
+    delta: Annotated[
+        float | None, typer.Option(metavar="N", help="rpe/rre pair distance. [default: 1]")
+    ] = None,
     delta_unit: Annotated[str, typer.Option(metavar="UNIT", help="frames | m.")] = "frames",
-    delta_tol: Annotated[float, typer.Option(
-        metavar="FRACTION", help="Relative tolerance of metre deltas.")] = 0.1,
-    all_pairs: Annotated[bool, typer.Option(
-        "--all-pairs", help="rpe/rre: all overlapping pairs instead of consecutive ones.")] = False,
-    pairs_from_reference: Annotated[bool, typer.Option(
-        "--pairs-from-reference", help="rpe/rre: select pairs on the reference path.")] = False,
-    est_format: Annotated[str, typer.Option(
-        metavar="FORMAT", help="auto | tum | euroc | kitti | penncosyvio.")] = "auto",
-    gt_format: Annotated[str, typer.Option(
-        metavar="FORMAT", help="auto | tum | euroc | kitti | penncosyvio.")] = "auto",
-    est_times: Annotated[Path | None, typer.Option(
-        metavar="FILE", help="KITTI times file of the estimate.")] = None,
-    gt_times: Annotated[Path | None, typer.Option(
-        metavar="FILE", help="KITTI times file of the ground truth.")] = None,
-    duplicates: Annotated[str, typer.Option(
-        metavar="POLICY", help="Duplicate timestamps: keep (every pose, as evo) | first (the "
-                               "first pose of each) | error.")] = "keep",
-    fmt: Annotated[str, typer.Option(
-        "--format", "-f", metavar="FORMAT", help="table | markdown | latex | csv | json.")] = "table",
-    out: Annotated[Path | None, typer.Option(
-        "--out", "-o", metavar="FILE",
-        help="Also write the results to FILE (.json, .csv, .md or .tex).")] = None,
-    save_results: Annotated[Path | None, typer.Option(
-        "--save-results", metavar="DIR",
-        help="Write evo-compatible result zips (readable by evo_res) into DIR.")] = None,
-    save_trajectories: Annotated[Path | None, typer.Option(
-        "--save-trajectories", metavar="DIR",
-        help="Write each estimate as DIR/<method>-<sequence>-seed<n>.tum and its ground truth as "
-             "DIR/groundtruth/<sequence>.tum, so evo_traj legends tell them apart.")] = None,
+    delta_tol: Annotated[
+        float, typer.Option(metavar="FRACTION", help="Relative tolerance of metre deltas.")
+    ] = 0.1,
+    all_pairs: Annotated[
+        bool, typer.Option("--all-pairs", help="rpe/rre: all overlapping pairs instead of consecutive ones.")
+    ] = False,
+    pairs_from_reference: Annotated[
+        bool, typer.Option("--pairs-from-reference", help="rpe/rre: select pairs on the reference path.")
+    ] = False,
+    est_format: Annotated[
+        str, typer.Option(metavar="FORMAT", help="auto | tum | euroc | kitti | penncosyvio.")
+    ] = "auto",
+    gt_format: Annotated[
+        str, typer.Option(metavar="FORMAT", help="auto | tum | euroc | kitti | penncosyvio.")
+    ] = "auto",
+    est_times: Annotated[
+        Path | None, typer.Option(metavar="FILE", help="KITTI times file of the estimate.")
+    ] = None,
+    gt_times: Annotated[
+        Path | None, typer.Option(metavar="FILE", help="KITTI times file of the ground truth.")
+    ] = None,
+    duplicates: Annotated[
+        str,
+        typer.Option(
+            metavar="POLICY",
+            help="Duplicate timestamps: keep (every pose, as evo) | first (the first pose of each) | error.",
+        ),
+    ] = "keep",
+    fmt: Annotated[
+        str, typer.Option("--format", "-f", metavar="FORMAT", help="table | markdown | latex | csv | json.")
+    ] = "table",
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", "-o", metavar="FILE", help="Also write the results to FILE (.json, .csv, .md or .tex)."
+        ),
+    ] = None,
+    save_results: Annotated[
+        Path | None,
+        typer.Option(
+            "--save-results",
+            metavar="DIR",
+            help="Write evo-compatible result zips (readable by evo_res) into DIR.",
+        ),
+    ] = None,
+    save_trajectories: Annotated[
+        Path | None,
+        typer.Option(
+            "--save-trajectories",
+            metavar="DIR",
+            help="Write each estimate as DIR/<method>-<sequence>-seed<n>.tum and its ground truth as "
+            "DIR/groundtruth/<sequence>.tum, so evo_traj legends tell them apart.",
+        ),
+    ] = None,
     data_root: DataRoot = None,
     datasets: DatasetsFile = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
@@ -119,8 +166,13 @@ def eval_command(
         duplicates=duplicates,
         data_root=str(data_root) if data_root else None,
         datasets_file=str(datasets) if datasets else None,
-        options=MetricOptions(delta=delta, delta_unit=delta_unit, all_pairs=all_pairs,
-                              pairs_from_reference=pairs_from_reference, delta_tol=delta_tol),
+        options=MetricOptions(
+            delta=delta,
+            delta_unit=delta_unit,
+            all_pairs=all_pairs,
+            pairs_from_reference=pairs_from_reference,
+            delta_tol=delta_tol,
+        ),
     )
     with warnings.catch_warnings():
         warnings.simplefilter("always")
@@ -132,12 +184,18 @@ def eval_command(
                 TimeRemainingColumn,
             )
 
-            with Progress("[progress.description]{task.description}", BarColumn(),
-                          MofNCompleteColumn(), TimeRemainingColumn(),
-                          console=console(stderr=True), transient=True) as bar:
+            with Progress(
+                "[progress.description]{task.description}",
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeRemainingColumn(),
+                console=console(stderr=True),
+                transient=True,
+            ) as bar:
                 task = bar.add_task("scoring", total=len(files))
-                results = evaluate_files(files, gt, settings,
-                                   progress=lambda k, n, p: bar.update(task, completed=k))
+                results = evaluate_files(
+                    files, gt, settings, progress=lambda k, n, p: bar.update(task, completed=k)
+                )
         else:
             results = evaluate_files(files, gt, settings)
     records = [r.record for r in results]
@@ -157,8 +215,9 @@ def eval_command(
             )
 
             tums = save_tum(save_trajectories, results, settings)
-            written.append(f"wrote {len(tums)} estimate(s) and their ground truth for evo_traj "
-                           f"to {save_trajectories}")
+            written.append(
+                f"wrote {len(tums)} estimate(s) and their ground truth for evo_traj to {save_trajectories}"
+            )
         if out is not None and out_fmt is not None:
             write_text_atomic(out, report.render(records, out_fmt))
             written.append(f"wrote {len(records)} record(s) to {out}")

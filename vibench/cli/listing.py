@@ -84,12 +84,22 @@ def plugins_command(as_json: JsonOpt = False) -> None:
         print(json.dumps([i.as_dict() for i in infos], indent=2))
         return
     rows = [
-        [i.name, i.version, i.module, "built-in" if i.builtin else "installed",
-         i.status if not i.error else f"error: {i.error}", ", ".join(i.hooks)]
+        [
+            i.name,
+            i.version,
+            i.module,
+            "built-in" if i.builtin else "installed",
+            i.status if not i.error else f"error: {i.error}",
+            ", ".join(i.hooks),
+        ]
         for i in infos
     ]
-    _print_table("vibench plugins", ["plugin", "version", "module", "kind", "status", "hooks"],
-                 rows, "no plugins loaded")
+    _print_table(
+        "vibench plugins",
+        ["plugin", "version", "module", "kind", "status", "hooks"],
+        rows,
+        "no plugins loaded",
+    )
 
 
 def _specs(kind: str) -> list[Any]:
@@ -116,22 +126,34 @@ def _method_detail(name: str, as_json: bool) -> None:
     space = method_space(cls, spec.name)
     options = dict(cls.options)
     names = [*options, *(n for n in space if n not in options)]
-    rows: list[_OptionRow] = [{"name": n, "default": options.get(n, ENGINE_DEFAULTS.get(n)),
-             "engine": n not in options, "search": space[n].describe() if n in space else None}
-            for n in names]
+    rows: list[_OptionRow] = [
+        {
+            "name": n,
+            "default": options.get(n, ENGINE_DEFAULTS.get(n)),
+            "engine": n not in options,
+            "search": space[n].describe() if n in space else None,
+        }
+        for n in names
+    ]
     if as_json:
         print(json.dumps({**spec.as_dict(), "options": rows}, indent=2, default=str))
         return
-    _print_table(f"{spec.name}: options (--set) and search space (vibench tune)",
-                 ["option", "default", "search space"],
-                 [[r["name"] + (" (engine)" if r["engine"] else ""), format_value(r["default"]),
-                   r["search"] or ""] for r in rows], f"method '{spec.name}' has no options")
+    _print_table(
+        f"{spec.name}: options (--set) and search space (vibench tune)",
+        ["option", "default", "search space"],
+        [
+            [r["name"] + (" (engine)" if r["engine"] else ""), format_value(r["default"]), r["search"] or ""]
+            for r in rows
+        ],
+        f"method '{spec.name}' has no options",
+    )
 
 
 @cli_errors
 def methods_command(
-    name: Annotated[str | None, typer.Argument(
-        help="A method: list its options and tune search space.")] = None,
+    name: Annotated[
+        str | None, typer.Argument(help="A method: list its options and tune search space.")
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """List training methods, their tasks (default first), inputs and source plugin; with NAME,
@@ -144,12 +166,21 @@ def methods_command(
         print(json.dumps([s.as_dict() for s in specs], indent=2))
         return
     rows = [
-        [s.name, _tasks_cell(s.extra.get("tasks", ())), ", ".join(s.extra.get("inputs", ())),
-         s.source, s.summary]
+        [
+            s.name,
+            _tasks_cell(s.extra.get("tasks", ())),
+            ", ".join(s.extra.get("inputs", ())),
+            s.source,
+            s.summary,
+        ]
         for s in specs
     ]
-    _print_table("methods", ["method", "tasks (* default)", "inputs", "plugin", "summary"], rows,
-                 "no methods registered yet (install a method plugin, or see `vibench plugins`)")
+    _print_table(
+        "methods",
+        ["method", "tasks (* default)", "inputs", "plugin", "summary"],
+        rows,
+        "no methods registered yet (install a method plugin, or see `vibench plugins`)",
+    )
 
 
 @cli_errors
@@ -169,25 +200,46 @@ def datasets_command(
             status = f"{len(present)}/{len(cfg.sequences)}"
         except Exception as exc:  # an unknown loader is shown, not fatal
             present, status = [], f"error: {exc}"
-        rows.append({
-            "name": name, "loader": cfg.loader, "root": str(cfg.root), "present": status,
-            "sequences": list(cfg.sequences), "present_sequences": present,
-            "splits": {task: list(s) for task, s in cfg.splits.items()},
-            "summary": cfg.summary, "source": cfg.source,
-        })
+        rows.append(
+            {
+                "name": name,
+                "loader": cfg.loader,
+                "root": str(cfg.root),
+                "present": status,
+                "sequences": list(cfg.sequences),
+                "present_sequences": present,
+                "splits": {task: list(s) for task, s in cfg.splits.items()},
+                "summary": cfg.summary,
+                "source": cfg.source,
+            }
+        )
     if as_json:
         print(json.dumps(rows, indent=2))
         return
     table_rows = [
-        [r["name"], r["loader"], r["present"], r["root"], ", ".join(r["sequences"]),
-         "; ".join(f"{t}: {', '.join(n)}" for t, n in r["splits"].items())]
+        [
+            r["name"],
+            r["loader"],
+            r["present"],
+            r["root"],
+            ", ".join(r["sequences"]),
+            "; ".join(f"{t}: {', '.join(n)}" for t, n in r["splits"].items()),
+        ]
         for r in rows
     ]
-    _print_table("datasets", ["dataset", "loader", "on disk", "root", "sequences", "splits"],
-                 table_rows, "no datasets configured")
+    _print_table(
+        "datasets",
+        ["dataset", "loader", "on disk", "root", "sequences", "splits"],
+        table_rows,
+        "no datasets configured",
+    )
     loaders = _specs("dataset")
-    _print_table("dataset loaders", ["loader", "plugin", "summary"],
-                 [[s.name, s.source, s.summary] for s in loaders], "no dataset loaders registered")
+    _print_table(
+        "dataset loaders",
+        ["loader", "plugin", "summary"],
+        [[s.name, s.source, s.summary] for s in loaders],
+        "no dataset loaders registered",
+    )
 
 
 @cli_errors
@@ -209,9 +261,19 @@ def metrics_command(as_json: JsonOpt = False) -> None:
         print(json.dumps(rows, indent=2))
         return
     table_rows = [
-        [r["name"], r.get("unit"), r.get("default_align"), r.get("primary_stat"), r["source"],
-         r.get("error") or r["summary"]]
+        [
+            r["name"],
+            r.get("unit"),
+            r.get("default_align"),
+            r.get("primary_stat"),
+            r["source"],
+            r.get("error") or r["summary"],
+        ]
         for r in rows
     ]
-    _print_table("metrics", ["metric", "unit", "align", "stat", "plugin", "summary"], table_rows,
-                 "no metrics registered")
+    _print_table(
+        "metrics",
+        ["metric", "unit", "align", "stat", "plugin", "summary"],
+        table_rows,
+        "no metrics registered",
+    )

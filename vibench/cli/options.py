@@ -8,10 +8,21 @@ from typing import Annotated
 
 import typer
 
-DatasetsFile = Annotated[Path | None, typer.Option(
-    "--datasets", metavar="FILE", envvar="VIBENCH_DATASETS",
-    help="Extra datasets.yaml merged over the shipped one.")]
-DataRoot = Annotated[Path | None, typer.Option(
-    "--data-root", metavar="DIR",
-    help="Dataset root (overrides datasets.yaml; also where '# dataset:' headers are resolved).")]
+DatasetsFile = Annotated[
+    Path | None,
+    typer.Option(
+        "--datasets",
+        metavar="FILE",
+        envvar="VIBENCH_DATASETS",
+        help="Extra datasets.yaml merged over the shipped one.",
+    ),
+]
+DataRoot = Annotated[
+    Path | None,
+    typer.Option(
+        "--data-root",
+        metavar="DIR",
+        help="Dataset root (overrides datasets.yaml; also where '# dataset:' headers are resolved).",
+    ),
+]
 Device = Annotated[str, typer.Option(help="auto | cpu | cuda.")]

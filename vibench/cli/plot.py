@@ -15,23 +15,36 @@ import typer
 from vibench.cli._common import cli_errors
 from vibench.cli.options import DataRoot
 
-app = typer.Typer(help="Figures from records, run folders and predictions (matplotlib).",
-                  no_args_is_help=True, rich_markup_mode=None)
+app = typer.Typer(
+    help="Figures from records, run folders and predictions (matplotlib).",
+    no_args_is_help=True,
+    rich_markup_mode=None,
+)
 
-Out = Annotated[Path, typer.Option("--out", "-o", help="Figure file: .png, .pdf or .svg.",
-                                   dir_okay=False)]
+Out = Annotated[Path, typer.Option("--out", "-o", help="Figure file: .png, .pdf or .svg.", dir_okay=False)]
 Dpi = Annotated[float | None, typer.Option(help="Resolution of PNGs. [default: 150; paper: 300]")]
 Style = Annotated[str, typer.Option("--style", help="default | paper (one LaTeX column).")]
-Gt = Annotated[Path | None, typer.Option(
-    "--gt", help="Ground truth: a file, or a folder matched by sequence name. "
-                 "[default: from the files' '# dataset:' headers]")]
+Gt = Annotated[
+    Path | None,
+    typer.Option(
+        "--gt",
+        help="Ground truth: a file, or a folder matched by sequence name. "
+        "[default: from the files' '# dataset:' headers]",
+    ),
+]
 Sync = Annotated[str, typer.Option(help="nearest | interpolate (as vibench eval).")]
 MaxDiff = Annotated[float, typer.Option(help="Association window in seconds.")]
-Paths = Annotated[list[Path], typer.Argument(
-    help="Estimate files, folders of them, or run folders.", show_default=False)]
-Results = Annotated[list[Path], typer.Argument(
-    metavar="RESULTS", help="Record files (vibench eval --out, results.json) or folders of them.",
-    show_default=False)]
+Paths = Annotated[
+    list[Path], typer.Argument(help="Estimate files, folders of them, or run folders.", show_default=False)
+]
+Results = Annotated[
+    list[Path],
+    typer.Argument(
+        metavar="RESULTS",
+        help="Record files (vibench eval --out, results.json) or folders of them.",
+        show_default=False,
+    ),
+]
 
 
 def _emit(out: Path, dpi: float | None, style: str, build: Callable[[], Any]) -> None:
@@ -52,8 +65,9 @@ def traj_command(
     paths: Paths,
     out: Out,
     gt: Gt = None,
-    align: Annotated[str, typer.Option(
-        help="se3 | sim3 | posyaw | origin | scale | none (as vibench eval).")] = "se3",
+    align: Annotated[
+        str, typer.Option(help="se3 | sim3 | posyaw | origin | scale | none (as vibench eval).")
+    ] = "se3",
     plane: Annotated[str, typer.Option(help="xy | xz | yz | 3d.")] = "xy",
     sync: Sync = "nearest",
     max_diff: MaxDiff = 0.01,
@@ -68,8 +82,15 @@ def traj_command(
 
     if plane not in tr.PLANES:
         raise UnknownNameError("plane", plane, tr.PLANES)
-    items = tr.score(paths, gt, "ate", align=align, sync=sync, max_diff=max_diff,
-                     data_root=str(data_root) if data_root else None)
+    items = tr.score(
+        paths,
+        gt,
+        "ate",
+        align=align,
+        sync=sync,
+        max_diff=max_diff,
+        data_root=str(data_root) if data_root else None,
+    )
     _emit(out, dpi, style, lambda: tr.trajectory_figure(items, plane, style))
 
 
@@ -79,10 +100,12 @@ def error_command(
     paths: Paths,
     out: Out,
     gt: Gt = None,
-    metric: Annotated[str, typer.Option("--metric", "-m", help="ate | rel | med (or any metric "
-                                                               "of `vibench metrics`).")] = "ate",
-    along: Annotated[bool, typer.Option(
-        "--along", help="The path (x-y) coloured by the error instead of error over time.")] = False,
+    metric: Annotated[
+        str, typer.Option("--metric", "-m", help="ate | rel | med (or any metric of `vibench metrics`).")
+    ] = "ate",
+    along: Annotated[
+        bool, typer.Option("--along", help="The path (x-y) coloured by the error instead of error over time.")
+    ] = False,
     align: Annotated[str | None, typer.Option(help="Alignment. [default: the metric's own]")] = None,
     sync: Sync = "nearest",
     max_diff: MaxDiff = 0.01,
@@ -93,14 +116,23 @@ def error_command(
     """Error of each estimate over time (one panel per quantity), or --along the trajectory."""
     from vibench.plot import trajectories as tr
 
-    items = tr.score(paths, gt, metric, align=align, sync=sync, max_diff=max_diff,
-                     data_root=str(data_root) if data_root else None)
+    items = tr.score(
+        paths,
+        gt,
+        metric,
+        align=align,
+        sync=sync,
+        max_diff=max_diff,
+        data_root=str(data_root) if data_root else None,
+    )
     _emit(out, dpi, style, lambda: tr.error_figure(items, along, style))
 
 
 Metric = Annotated[str, typer.Option("--metric", "-m", help="Metric of the records.")]
-Quantity = Annotated[str | None, typer.Option(help="One quantity of the metric. "
-                                                   "[box: all, one panel each; robustness: the first]")]
+Quantity = Annotated[
+    str | None,
+    typer.Option(help="One quantity of the metric. [box: all, one panel each; robustness: the first]"),
+]
 Stat = Annotated[str | None, typer.Option(help="rmse | mean | median | ... [default: the metric's primary]")]
 
 
@@ -112,8 +144,12 @@ def box_command(
     metric: Metric = "ate",
     quantity: Quantity = None,
     stat: Stat = None,
-    by: Annotated[str, typer.Option(help="none | sequence | dataset | task | split: boxes side "
-                                         "by side per value of this field.")] = "none",
+    by: Annotated[
+        str,
+        typer.Option(
+            help="none | sequence | dataset | task | split: boxes side by side per value of this field."
+        ),
+    ] = "none",
     dpi: Dpi = None,
     style: Style = "default",
 ) -> None:
@@ -127,8 +163,10 @@ def box_command(
 @app.command("curves")
 @cli_errors
 def curves_command(
-    runs: Annotated[list[Path], typer.Argument(metavar="RUN", help="Run folders (or folders "
-                                               "holding runs).", show_default=False)],
+    runs: Annotated[
+        list[Path],
+        typer.Argument(metavar="RUN", help="Run folders (or folders holding runs).", show_default=False),
+    ],
     out: Out,
     dpi: Dpi = None,
     style: Style = "default",
@@ -139,8 +177,9 @@ def curves_command(
 
     found = []
     for path in runs:
-        found.extend(find_runs(path) if path.is_dir() and not (path / "config.json").exists()
-                     else [open_run(path)])
+        found.extend(
+            find_runs(path) if path.is_dir() and not (path / "config.json").exists() else [open_run(path)]
+        )
     if not found:
         from vibench.errors import VibenchError
 
@@ -168,11 +207,12 @@ def uncertainty_command(
 @app.command("gates")
 @cli_errors
 def gates_command(
-    run: Annotated[Path, typer.Argument(help="A fusion run with recorded gates.",
-                                        show_default=False)],
+    run: Annotated[Path, typer.Argument(help="A fusion run with recorded gates.", show_default=False)],
     out: Out,
-    corrupt: Annotated[str | None, typer.Option(
-        help="Only this corruption (its name, e.g. blur). [default: every one recorded]")] = None,
+    corrupt: Annotated[
+        str | None,
+        typer.Option(help="Only this corruption (its name, e.g. blur). [default: every one recorded]"),
+    ] = None,
     dpi: Dpi = None,
     style: Style = "default",
 ) -> None:
@@ -188,9 +228,15 @@ def gates_command(
 @app.command("robustness")
 @cli_errors
 def robustness_command(
-    results: Annotated[list[Path], typer.Argument(
-        metavar="RESULTS", help="Record files or folders; run folders with predictions/corrupt-*/ "
-                                "are scored as vibench predict scores them.", show_default=False)],
+    results: Annotated[
+        list[Path],
+        typer.Argument(
+            metavar="RESULTS",
+            help="Record files or folders; run folders with predictions/corrupt-*/ "
+            "are scored as vibench predict scores them.",
+            show_default=False,
+        ),
+    ],
     out: Out,
     metric: Metric = "ate",
     quantity: Quantity = None,
@@ -208,14 +254,21 @@ def robustness_command(
 @app.command("tune")
 @cli_errors
 def tune_command(
-    study: Annotated[str, typer.Argument(
-        help="Study folder (holding study.db), or a study name (under --studies, or in --storage).",
-        show_default=False)],
+    study: Annotated[
+        str,
+        typer.Argument(
+            help="Study folder (holding study.db), or a study name (under --studies, or in --storage).",
+            show_default=False,
+        ),
+    ],
     out: Out,
-    storage: Annotated[str | None, typer.Option(
-        help="SQLAlchemy URL of the storage. [default: study.db in the study folder]")] = None,
-    studies: Annotated[Path, typer.Option(
-        help="Folder of study folders (vibench tune --out).")] = Path("tune"),
+    storage: Annotated[
+        str | None,
+        typer.Option(help="SQLAlchemy URL of the storage. [default: study.db in the study folder]"),
+    ] = None,
+    studies: Annotated[Path, typer.Option(help="Folder of study folders (vibench tune --out).")] = Path(
+        "tune"
+    ),
     dpi: Dpi = None,
     style: Style = "default",
 ) -> None:
@@ -230,5 +283,6 @@ def tune_command(
     hist = tuning.history(loaded)
     _emit(out, dpi, style, lambda: tuning.tune_figure(hist, style))
     if hist.unfinished:
-        typer.echo(f"note: {hist.unfinished} running or waiting trial(s) of '{hist.study}' not "
-                   "drawn", err=True)
+        typer.echo(
+            f"note: {hist.unfinished} running or waiting trial(s) of '{hist.study}' not drawn", err=True
+        )

@@ -16,15 +16,24 @@ from vibench.cli.options import Device
 @cli_errors
 def quickstart_command(
     out: Annotated[Path, typer.Option(help="Runs folder.")] = Path("runs/quickstart"),
-    method: Annotated[list[str] | None, typer.Option(
-        "--method", "-m", help="Only these methods (repeatable). [default: baselines + references]")] = None,
+    method: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--method", "-m", help="Only these methods (repeatable). [default: baselines + references]"
+        ),
+    ] = None,
     seed: Annotated[int, typer.Option(help="Seed.")] = 0,
     device: Device = "auto",
     fmt: Annotated[str, typer.Option("--format", help="markdown | latex | csv.")] = "markdown",
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress output.")] = False,
-    fusion: Annotated[bool, typer.Option(
-        "--fusion", help="Also fine-tune two fusion methods from the baselines (ssf apr, concat "
-                         "rpr; about 2 more minutes).")] = False,
+    fusion: Annotated[
+        bool,
+        typer.Option(
+            "--fusion",
+            help="Also fine-tune two fusion methods from the baselines (ssf apr, concat "
+            "rpr; about 2 more minutes).",
+        ),
+    ] = False,
 ) -> None:
     """Generate the synthetic dataset if absent, train and score the baselines (quick preset),
     print tables."""
@@ -57,18 +66,27 @@ def quickstart_command(
         generate = not dataset_present()
         estimates = estimate_seconds(plan, gflops, with_data=generate)
         err = console(stderr=True)
-        err.print(f"quickstart: {'generates the synthetic dataset, ' if generate else ''}trains and "
-                  f"scores {', '.join(m for m, _ in plan)} (quick preset) and prints their test "
-                  f"tables; about {duration_text(sum(estimates))} on this machine (fp32 matmul "
-                  f"{gflops:.0f} GFLOP/s)", soft_wrap=True)
+        err.print(
+            f"quickstart: {'generates the synthetic dataset, ' if generate else ''}trains and "
+            f"scores {', '.join(m for m, _ in plan)} (quick preset) and prints their test "
+            f"tables; about {duration_text(sum(estimates))} on this machine (fp32 matmul "
+            f"{gflops:.0f} GFLOP/s)",
+            soft_wrap=True,
+        )
         overall = OverallBar("quickstart", estimates, err)
     try:
         records = run_quickstart(
-            out, methods=method, seed=seed, device=device, quiet=quiet,
-            plan=PLAN + FUSION_PLAN if fusion else PLAN, sets=baseline_init_sets(out, seed),
+            out,
+            methods=method,
+            seed=seed,
+            device=device,
+            quiet=quiet,
+            plan=PLAN + FUSION_PLAN if fusion else PLAN,
+            sets=baseline_init_sets(out, seed),
             progress_factory=lambda m, advance: _run_progress(quiet, m, advance),
             log=(lambda s: None) if quiet else (lambda s: print(f"vibench: {s}", file=sys.stderr)),
-            overall=overall)
+            overall=overall,
+        )
     finally:
         if overall is not None:
             overall.close()

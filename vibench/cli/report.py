@@ -12,17 +12,31 @@ from vibench.cli._common import cli_errors
 
 @cli_errors
 def report_command(
-    folder: Annotated[Path, typer.Argument(
-        help="A runs tree, a bench folder, or any folder of records (results.json).",
-        show_default=False)],
-    out: Annotated[Path, typer.Option("--out", "-o", help="The HTML file to write.",
-                                      dir_okay=False)] = Path("report.html"),
-    metric: Annotated[list[str] | None, typer.Option(
-        "--metric", "-m", help="Metrics of the tables (repeatable). [default: all in the records]")] = None,
+    folder: Annotated[
+        Path,
+        typer.Argument(
+            help="A runs tree, a bench folder, or any folder of records (results.json).", show_default=False
+        ),
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="The HTML file to write.", dir_okay=False)] = Path(
+        "report.html"
+    ),
+    metric: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--metric", "-m", help="Metrics of the tables (repeatable). [default: all in the records]"
+        ),
+    ] = None,
     title: Annotated[str | None, typer.Option(help="Page title. [default: the folder's name]")] = None,
-    baseline: Annotated[list[str] | None, typer.Option(
-        "--baseline", metavar="NAME", help="Compare each task's methods with this one, where the "
-        "task has it (repeatable). [default: posenet for apr; imunet and flownet for rpr]")] = None,
+    baseline: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--baseline",
+            metavar="NAME",
+            help="Compare each task's methods with this one, where the "
+            "task has it (repeatable). [default: posenet for apr; imunet and flownet for rpr]",
+        ),
+    ] = None,
 ) -> None:
     """Tables, trajectories, training curves, box plots, robustness and gate figures, and each
     run's configuration, in one HTML file (figures inlined; no network, no JavaScript).

@@ -38,9 +38,7 @@ def table_command(
     ] = None,
     quantity: Annotated[
         str | None,
-        typer.Option(
-            "--quantity", help="One quantity of the metric (default: all, as sub-columns)."
-        ),
+        typer.Option("--quantity", help="One quantity of the metric (default: all, as sub-columns)."),
     ] = None,
     aggregate: Annotated[
         str,
@@ -68,9 +66,7 @@ def table_command(
         str | None,
         typer.Option("--caption", help="Caption text, put before the generated description."),
     ] = None,
-    label: Annotated[
-        str | None, typer.Option("--label", help="LaTeX \\label of the table.")
-    ] = None,
+    label: Annotated[str | None, typer.Option("--label", help="LaTeX \\label of the table.")] = None,
     higher_is_better: Annotated[
         bool | None,
         typer.Option(
@@ -160,15 +156,15 @@ def table_command(
         records = tables.filter_records(records, only)
     if average is None:
         average = ci is not None or baseline is not None
-    table = tables.pivot(records, rows, cols, metric, stat, quantity, aggregate, ci=ci,
-                         average=average)
+    table = tables.pivot(records, rows, cols, metric, stat, quantity, aggregate, ci=ci, average=average)
     if higher_is_better is None:
         higher_is_better = _registered_higher_is_better(metric)
     text = tables.render(table, fmt, caption, label, decimals, higher_is_better)
     extra = None
     if baseline is not None:
-        comparison = tables.compare(table, baseline, higher_is_better, ci, min_gain=min_gain,
-                                    p_values=p_values)
+        comparison = tables.compare(
+            table, baseline, higher_is_better, ci, min_gain=min_gain, p_values=p_values
+        )
         extra = tables.render_comparison(comparison, fmt, min(decimals, 2))
     if out is None:
         sys.stdout.write(text + ("" if extra is None else "\n" + extra))

@@ -22,7 +22,9 @@ def _print_results(records: list[dict[str, Any]], task: str) -> None:
 def train_command(
     method: Annotated[str, typer.Option("--method", "-m", help="Method name (see `vibench methods`).")],
     dataset: Annotated[str, typer.Option("--dataset", "-d", help="Dataset name (see `vibench datasets`).")],
-    split: Annotated[str | None, typer.Option(help="Split name of datasets.yaml. [default: the first]")] = None,
+    split: Annotated[
+        str | None, typer.Option(help="Split name of datasets.yaml. [default: the first]")
+    ] = None,
     task: Annotated[str | None, typer.Option(help="apr | rpr. [default: the method's first]")] = None,
     preset: Annotated[str | None, typer.Option(help="quick | paper. [default: quick for synthetic]")] = None,
     epochs: Annotated[int | None, typer.Option(help="Epochs (overrides the preset).")] = None,
@@ -33,7 +35,9 @@ def train_command(
     out: Annotated[Path, typer.Option(help="Runs folder.")] = Path("runs"),
     sets: Annotated[list[str] | None, typer.Option("--set", help="key=value (repeatable).")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue from checkpoints/last.pt.")] = False,
-    no_eval: Annotated[bool, typer.Option("--no-eval", help="Skip predicting and scoring the test split.")] = False,
+    no_eval: Annotated[
+        bool, typer.Option("--no-eval", help="Skip predicting and scoring the test split.")
+    ] = False,
     data_root: DataRoot = None,
     datasets: DatasetsFile = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress output.")] = False,
@@ -42,17 +46,34 @@ def train_command(
     from vibench.engine.session import RunRequest
     from vibench.engine.train import train
 
-    req = RunRequest(method=method, dataset=dataset, split=split, task=task, preset=preset,
-                     seed=seed, device=device, out=out, sets=list(sets or []), epochs=epochs,
-                     batch_size=batch_size, lr=lr, resume=resume, evaluate=not no_eval,
-                     quiet=quiet, data_root=str(data_root) if data_root else None,
-                     datasets_file=str(datasets) if datasets else None)
+    req = RunRequest(
+        method=method,
+        dataset=dataset,
+        split=split,
+        task=task,
+        preset=preset,
+        seed=seed,
+        device=device,
+        out=out,
+        sets=list(sets or []),
+        epochs=epochs,
+        batch_size=batch_size,
+        lr=lr,
+        resume=resume,
+        evaluate=not no_eval,
+        quiet=quiet,
+        data_root=str(data_root) if data_root else None,
+        datasets_file=str(datasets) if datasets else None,
+    )
     result = train(req, progress=EpochProgress(quiet, method))
     if result.interrupted:
         from vibench.cli._common import fail
 
-        raise fail(f"interrupted; {result.run_dir}/checkpoints/last.pt holds the last finished "
-                   "epoch, continue with --resume", code=130)
+        raise fail(
+            f"interrupted; {result.run_dir}/checkpoints/last.pt holds the last finished "
+            "epoch, continue with --resume",
+            code=130,
+        )
     if not quiet:
         best = "none" if result.best_epoch is None else f"epoch {result.best_epoch}"
         console(stderr=True).print(f"run: {result.run_dir} (best {best})")
@@ -65,15 +86,24 @@ def predict_command(
     run_dir: Annotated[Path, typer.Argument(help="A run directory (holds config.json).")],
     split: Annotated[str, typer.Option(help="Which part of the split: test | val | train.")] = "test",
     checkpoint: Annotated[str, typer.Option(help="best | last.")] = "best",
-    corrupt: Annotated[str | None, typer.Option(
-        help="Corrupt the images: NAME[:SEVERITY], e.g. blur:3 (see vibench.data.corruptions).")] = None,
-    record_gates: Annotated[bool, typer.Option(
-        "--record-gates", help="Save fusion gates (SSF masks, MMTM excitations) per frame.")] = False,
+    corrupt: Annotated[
+        str | None,
+        typer.Option(help="Corrupt the images: NAME[:SEVERITY], e.g. blur:3 (see vibench.data.corruptions)."),
+    ] = None,
+    record_gates: Annotated[
+        bool,
+        typer.Option("--record-gates", help="Save fusion gates (SSF masks, MMTM excitations) per frame."),
+    ] = False,
     device: Device = "auto",
     score: Annotated[bool, typer.Option(help="Score the predictions against ground truth.")] = True,
-    sets: Annotated[list[str] | None, typer.Option(
-        "--set", help="Method option for this prediction only, e.g. pgo=none (repeatable); "
-                      "writes predictions/set-.../")] = None,
+    sets: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            help="Method option for this prediction only, e.g. pgo=none (repeatable); "
+            "writes predictions/set-.../",
+        ),
+    ] = None,
 ) -> None:
     """Predict a split's sequences with a trained run; write predictions/<sequence>.tum."""
     import contextlib
@@ -84,8 +114,16 @@ def predict_command(
     # one lock over predicting and scoring (predict_run checks the folder before it locks)
     held = run_lock(run_dir) if (run_dir / "config.json").is_file() else contextlib.nullcontext()
     with held:
-        files = predict_run(run_dir, part=split, which=checkpoint, corrupt=corrupt, device=device,
-                            record_gates=record_gates, sets=sets, progress=StepProgress())
+        files = predict_run(
+            run_dir,
+            part=split,
+            which=checkpoint,
+            corrupt=corrupt,
+            device=device,
+            record_gates=record_gates,
+            sets=sets,
+            progress=StepProgress(),
+        )
         console(stderr=True).print(f"wrote {len(files)} predictions to {files[0].parent}")
         records = []
         if score and split == "test":

@@ -24,30 +24,45 @@ app = typer.Typer(
 @cli_errors
 def tune_command(
     ctx: typer.Context,
-    method: Annotated[str | None, typer.Option("--method", "-m", help="Method name (see `vibench methods`).")] = None,
+    method: Annotated[
+        str | None, typer.Option("--method", "-m", help="Method name (see `vibench methods`).")
+    ] = None,
     dataset: Annotated[str | None, typer.Option("--dataset", "-d", help="Dataset name.")] = None,
-    trials: Annotated[int, typer.Option(help="Finished trials the study should hold (a re-run adds "
-                                             "only the missing ones).")] = 20,
+    trials: Annotated[
+        int, typer.Option(help="Finished trials the study should hold (a re-run adds only the missing ones).")
+    ] = 20,
     task: Annotated[str | None, typer.Option(help="apr | rpr. [default: the method's first]")] = None,
-    split: Annotated[str | None, typer.Option(help="Split name of datasets.yaml. [default: the first]")] = None,
+    split: Annotated[
+        str | None, typer.Option(help="Split name of datasets.yaml. [default: the first]")
+    ] = None,
     preset: Annotated[str | None, typer.Option(help="quick | paper. [default: quick for synthetic]")] = None,
     space: Annotated[Path | None, typer.Option(help="Search space YAML (replaces the method's).")] = None,
-    storage: Annotated[str | None, typer.Option(
-        help="SQLAlchemy URL of Optuna's storage. [default: sqlite file study.db in the study folder]")] = None,
+    storage: Annotated[
+        str | None,
+        typer.Option(
+            help="SQLAlchemy URL of Optuna's storage. [default: sqlite file study.db in the study folder]"
+        ),
+    ] = None,
     study: Annotated[str | None, typer.Option(help="Study name. [default: METHOD-DATASET-TASK]")] = None,
     out: Annotated[Path, typer.Option(help="Folder of study folders.")] = Path("tune"),
     jobs: Annotated[int, typer.Option(help="Trials in parallel (processes, cores // N threads each).")] = 1,
-    executor: Annotated[str, typer.Option(help="local (processes) | ray (each trial a Ray task "
-                                               "of cores // jobs CPUs).")] = "local",
-    address: Annotated[str | None, typer.Option(help="Ray cluster address (--executor ray); "
-                                                "default: a local Ray for this call.")] = None,
+    executor: Annotated[
+        str, typer.Option(help="local (processes) | ray (each trial a Ray task of cores // jobs CPUs).")
+    ] = "local",
+    address: Annotated[
+        str | None,
+        typer.Option(help="Ray cluster address (--executor ray); default: a local Ray for this call."),
+    ] = None,
     pruner: Annotated[str, typer.Option(help="median | none (prunes on per-epoch validation).")] = "median",
     timeout: Annotated[str | None, typer.Option(help="Stop starting trials after e.g. 90s, 30m, 2h.")] = None,
     seed: Annotated[int, typer.Option(help="Training seed of every trial; seeds the sampler.")] = 0,
-    heartbeat: Annotated[int, typer.Option(
-        help="Seconds between heartbeats; a trial silent for two is failed and retried.")] = 60,
-    sets: Annotated[list[str] | None, typer.Option(
-        "--set", help="Fixed key=value for every trial, e.g. epochs=3 (repeatable).")] = None,
+    heartbeat: Annotated[
+        int, typer.Option(help="Seconds between heartbeats; a trial silent for two is failed and retried.")
+    ] = 60,
+    sets: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Fixed key=value for every trial, e.g. epochs=3 (repeatable)."),
+    ] = None,
     device: Device = "auto",
     data_root: DataRoot = None,
     datasets: DatasetsFile = None,
@@ -62,29 +77,56 @@ def tune_command(
     from vibench.tune.study import TuneRequest, parse_duration, require_optuna, tune
 
     require_optuna()
-    run = RunRequest(method=method, dataset=dataset, split=split, task=task, preset=preset,
-                     seed=seed, device=device, sets=list(sets or []),
-                     data_root=str(data_root) if data_root else None,
-                     datasets_file=str(datasets) if datasets else None)
-    req = TuneRequest(run=run, trials=trials, space_file=str(space) if space else None,
-                      storage=storage, study=study, out=str(out), jobs=jobs, executor=executor,
-                      address=address, pruner=pruner, timeout=parse_duration(timeout),
-                      heartbeat=heartbeat, quiet=quiet)
+    run = RunRequest(
+        method=method,
+        dataset=dataset,
+        split=split,
+        task=task,
+        preset=preset,
+        seed=seed,
+        device=device,
+        sets=list(sets or []),
+        data_root=str(data_root) if data_root else None,
+        datasets_file=str(datasets) if datasets else None,
+    )
+    req = TuneRequest(
+        run=run,
+        trials=trials,
+        space_file=str(space) if space else None,
+        storage=storage,
+        study=study,
+        out=str(out),
+        jobs=jobs,
+        executor=executor,
+        address=address,
+        pruner=pruner,
+        timeout=parse_duration(timeout),
+        heartbeat=heartbeat,
+        quiet=quiet,
+    )
     result = tune(req)
     err = console(stderr=True)
     if result.best is None:
-        raise fail(f"study '{result.plan.name}': no trial completed ({result.finished} finished); "
-                   f"see `vibench tune show {result.plan.folder}`")
-    err.print(f"study '{result.plan.name}': {result.finished} trials, best trial "
-              f"{result.best.number} with validation error {result.best.value:.6g}")
-    print(f"best parameters: {result.preset_file} (vibench train -m {result.plan.method} "
-          f"-d {dataset} --set @{result.preset_file})")
+        raise fail(
+            f"study '{result.plan.name}': no trial completed ({result.finished} finished); "
+            f"see `vibench tune show {result.plan.folder}`"
+        )
+    err.print(
+        f"study '{result.plan.name}': {result.finished} trials, best trial "
+        f"{result.best.number} with validation error {result.best.value:.6g}"
+    )
+    print(
+        f"best parameters: {result.preset_file} (vibench train -m {result.plan.method} "
+        f"-d {dataset} --set @{result.preset_file})"
+    )
 
 
 @app.command("show")
 @cli_errors
 def show_command(
-    study: Annotated[str, typer.Argument(help="Study folder, or a study name (under --out, or in --storage).")],
+    study: Annotated[
+        str, typer.Argument(help="Study folder, or a study name (under --out, or in --storage).")
+    ],
     storage: Annotated[str | None, typer.Option(help="SQLAlchemy URL of the storage.")] = None,
     out: Annotated[Path, typer.Option(help="Folder of study folders.")] = Path("tune"),
     top: Annotated[int, typer.Option(help="Best trials to list.")] = 5,

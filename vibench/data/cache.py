@@ -108,8 +108,9 @@ def source_fingerprint(paths: Iterable[Path], listed_in: Path | None = None) -> 
 # ----------------------------------------------------------------------------- decoding
 
 
-def decode_image(path: Path, size: int | tuple[int, int], color: str = "gray",
-                 listed_in: Path | None = None) -> np.ndarray:
+def decode_image(
+    path: Path, size: int | tuple[int, int], color: str = "gray", listed_in: Path | None = None
+) -> np.ndarray:
     """One image as uint8 ``(H, W, C)``: ``cv2.imread`` (gray, or colour in RGB order), INTER_AREA."""
     import cv2
 
@@ -177,8 +178,13 @@ class CachedImages:
 class DecodedImages:
     """Images decoded from their files on every access (the uncached path, and the reference)."""
 
-    def __init__(self, paths: list[Path], size: int | tuple[int, int], color: str = "gray",
-                 listed_in: Path | None = None) -> None:
+    def __init__(
+        self,
+        paths: list[Path],
+        size: int | tuple[int, int],
+        color: str = "gray",
+        listed_in: Path | None = None,
+    ) -> None:
         self.paths = [Path(p) for p in paths]
         self.size = as_size(size)
         self.color = check_color(color)
@@ -209,8 +215,9 @@ def _safe(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("_")[:80] or "images"
 
 
-def cache_file(directory: Path, key: str, paths: list[Path], size: Size, color: str,
-               fingerprint: str) -> Path:
+def cache_file(
+    directory: Path, key: str, paths: list[Path], size: Size, color: str, fingerprint: str
+) -> Path:
     """Path of the cache of ``paths``: ``<key>-<folder hash>-<W>x<H>-<colour>-<fingerprint>.npy``."""
     folders = sorted({str(Path(p).parent) for p in paths})
     folder_hash = hashlib.sha256("\n".join(folders).encode()).hexdigest()[:8]
@@ -244,8 +251,15 @@ def _reserve(path: Path) -> None:
         os.close(fd)
 
 
-def _build(path: Path, paths: list[Path], size: Size, color: str, listed_in: Path | None,
-           workers: int | None, progress: Progress | None) -> None:
+def _build(
+    path: Path,
+    paths: list[Path],
+    size: Size,
+    color: str,
+    listed_in: Path | None,
+    workers: int | None,
+    progress: Progress | None,
+) -> None:
     """Decode every image into a temporary file, then rename it into place."""
     shape = (len(paths), size[1], size[0], channels(color))
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -280,9 +294,17 @@ def _remove_superseded(path: Path) -> None:
             old.unlink(missing_ok=True)
 
 
-def cached_images(paths: list[Path], *, key: str, size: int | tuple[int, int], color: str = "gray",
-                  cache_dir: str | Path | None = None, listed_in: Path | None = None,
-                  workers: int | None = None, progress: Progress | None = None) -> CachedImages:
+def cached_images(
+    paths: list[Path],
+    *,
+    key: str,
+    size: int | tuple[int, int],
+    color: str = "gray",
+    cache_dir: str | Path | None = None,
+    listed_in: Path | None = None,
+    workers: int | None = None,
+    progress: Progress | None = None,
+) -> CachedImages:
     """The cache of ``paths`` at ``size`` and ``color``, built now if absent or out of date.
 
     ``key`` names the sequence (e.g. ``"euroc/MH_01_easy"``); ``listed_in`` is the csv that lists
@@ -302,14 +324,30 @@ def cached_images(paths: list[Path], *, key: str, size: int | tuple[int, int], c
     return CachedImages(path, shape)
 
 
-def open_images(paths: list[Path], *, key: str, size: int | tuple[int, int], color: str = "gray",
-                cache: bool = True, cache_dir: str | Path | None = None,
-                listed_in: Path | None = None, workers: int | None = None,
-                progress: Progress | None = None) -> CachedImages | DecodedImages:
+def open_images(
+    paths: list[Path],
+    *,
+    key: str,
+    size: int | tuple[int, int],
+    color: str = "gray",
+    cache: bool = True,
+    cache_dir: str | Path | None = None,
+    listed_in: Path | None = None,
+    workers: int | None = None,
+    progress: Progress | None = None,
+) -> CachedImages | DecodedImages:
     """An image store: the memory-mapped cache (``cache=True``), or decoding on every access."""
     if cache:
-        return cached_images(paths, key=key, size=size, color=color, cache_dir=cache_dir,
-                             listed_in=listed_in, workers=workers, progress=progress)
+        return cached_images(
+            paths,
+            key=key,
+            size=size,
+            color=color,
+            cache_dir=cache_dir,
+            listed_in=listed_in,
+            workers=workers,
+            progress=progress,
+        )
     listed_in = listed_in if listed_in is not None else camera_listing(paths)
     source_fingerprint(paths, listed_in)  # the same clear error for a missing image, up front
     return DecodedImages(paths, size, color, listed_in)

@@ -66,8 +66,7 @@ def _rate(t_ns: np.ndarray) -> float | None:
     return 1e9 / float(np.median(np.diff(t_ns)))
 
 
-def _check_rate(report: SequenceReport, what: str, measured: float | None,
-                declared: float | None) -> None:
+def _check_rate(report: SequenceReport, what: str, measured: float | None, declared: float | None) -> None:
     if measured is None or not declared:
         return
     if abs(measured - declared) > RATE_TOLERANCE * declared:
@@ -144,8 +143,9 @@ def _check_streams(rep: SequenceReport, seq: Any, cfg: Any) -> None:
             where = expected_file(seq, kind)
             rep.missing_inputs[kind] = str(where)
             users = [k for k, inputs in KINDS.items() if kind in inputs]
-            rep.warnings.append(f"no {_LABEL[kind]} (expected {where}): not usable by "
-                                f"{' or '.join(users)} methods")
+            rep.warnings.append(
+                f"no {_LABEL[kind]} (expected {where}): not usable by {' or '.join(users)} methods"
+            )
             continue
         n = len(stream)
         rate = _rate(stream.t_ns)
@@ -155,8 +155,9 @@ def _check_streams(rep: SequenceReport, seq: Any, cfg: Any) -> None:
             rep.camera_frames, rep.camera_rate, rep.camera_coverage = n, rate, coverage
             missing = [p for p in stream.paths if not p.exists()]
             if missing:
-                rep.errors.append(f"{len(missing)} of {n} images listed in data.csv are missing "
-                                  f"(first: {missing[0]})")
+                rep.errors.append(
+                    f"{len(missing)} of {n} images listed in data.csv are missing (first: {missing[0]})"
+                )
             rep.images_decoded, problems = decode_sample(list(stream.paths))
             rep.errors.extend(problems)
         else:
@@ -166,8 +167,9 @@ def _check_streams(rep: SequenceReport, seq: Any, cfg: Any) -> None:
         if n and coverage == 0.0:
             rep.errors.append(f"ground truth does not cover any {label} timestamp")
         elif coverage < 1.0:
-            rep.warnings.append(f"{int((~inside).sum())} {label} stamps outside the ground truth "
-                                "(dropped when loading)")
+            rep.warnings.append(
+                f"{int((~inside).sum())} {label} stamps outside the ground truth (dropped when loading)"
+            )
 
 
 def check_dataset(loader: Any, sequences: list[str] | None = None) -> list[SequenceReport]:

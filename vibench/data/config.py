@@ -18,8 +18,18 @@ from vibench.api import TASKS
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
 
 SHIPPED_REGISTRY = "vibench/datasets.yaml"  # the origin recorded for the shipped entries
-_KNOWN_KEYS = {"loader", "summary", "source", "root", "rates", "sequences", "splits", "validation",
-               "recipe", "options"}
+_KNOWN_KEYS = {
+    "loader",
+    "summary",
+    "source",
+    "root",
+    "rates",
+    "sequences",
+    "splits",
+    "validation",
+    "recipe",
+    "options",
+}
 
 
 @dataclass(frozen=True)
@@ -90,11 +100,15 @@ def path_component(value: str, what: str, origin: str | None = None) -> str:
     """``value`` if it can safely name one file or folder: not empty, no path separator, not
     ``.``/``..``, not absolute, no NUL. Names from datasets.yaml, plugins and file headers become
     parts of paths (run folders, prediction files, ground-truth look-up); none may escape."""
-    bad = (not value or value in (".", "..") or "\0" in value
-           or any(sep in value for sep in _SEPARATORS) or Path(value).is_absolute())
+    bad = (
+        not value
+        or value in (".", "..")
+        or "\0" in value
+        or any(sep in value for sep in _SEPARATORS)
+        or Path(value).is_absolute()
+    )
     if bad:
-        msg = (f"{what} {value!r} cannot name a file or folder (no path separators, '..' or "
-               "absolute paths)")
+        msg = f"{what} {value!r} cannot name a file or folder (no path separators, '..' or absolute paths)"
         raise InputFileError(origin, msg) if origin else VibenchError(msg)
     return value
 
@@ -115,7 +129,8 @@ def _kind(value: Any) -> str:
     if value is None:
         return "nothing"
     return {dict: "a mapping", list: "a list", bool: "true/false", str: f"'{value}'"}.get(
-        type(value), f"{type(value).__name__} {value!r}")
+        type(value), f"{type(value).__name__} {value!r}"
+    )
 
 
 def _mapping(value: Any, origin: str, where: str) -> dict[Any, Any]:
@@ -126,16 +141,27 @@ def _mapping(value: Any, origin: str, where: str) -> dict[Any, Any]:
     return value
 
 
-def _number(value: Any, origin: str, where: str, *, low: float, high: float | None = None,
-            low_open: bool = False, high_open: bool = True) -> float:
+def _number(
+    value: Any,
+    origin: str,
+    where: str,
+    *,
+    low: float,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = True,
+) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise _err(origin, f"{where} must be a number, got {_kind(value)}")
     x = float(value)
     too_low = x <= low if low_open else x < low
     too_high = high is not None and (x >= high if high_open else x > high)
     if not math.isfinite(x) or too_low or too_high:
-        span = (f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
-                if high is not None else f"{'>' if low_open else '>='} {low:g}")
+        span = (
+            f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+            if high is not None
+            else f"{'>' if low_open else '>='} {low:g}"
+        )
         raise _err(origin, f"{where} must be {'in ' if high is not None else ''}{span}, got {value!r}")
     return x
 
@@ -143,8 +169,9 @@ def _number(value: Any, origin: str, where: str, *, low: float, high: float | No
 def _names(value: Any, origin: str, where: str) -> tuple[str, ...]:
     if isinstance(value, str):
         value = [value]
-    if not isinstance(value, list) or not all(isinstance(v, (str, int)) and not isinstance(v, bool)
-                                              for v in value):
+    if not isinstance(value, list) or not all(
+        isinstance(v, (str, int)) and not isinstance(v, bool) for v in value
+    ):
         raise _err(origin, f"{where} must be a list of sequence names, got {_kind(value)}")
     return tuple(str(v) for v in value)
 
@@ -153,25 +180,28 @@ def _sequences(raw: Any, origin: str, where: str) -> dict[str, str]:
     if isinstance(raw, list):
         raw = {s: s for s in raw} if all(not isinstance(s, (dict, list)) for s in raw) else raw
     if not isinstance(raw, dict) or not raw:
-        raise _err(origin, f"{where} must be a non-empty mapping name -> folder (or a list of "
-                           f"names), got {_kind(raw)}")
+        raise _err(
+            origin,
+            f"{where} must be a non-empty mapping name -> folder (or a list of names), got {_kind(raw)}",
+        )
     seqs = {}
     for key, folder in raw.items():
         name = _scalar_text(key, origin, f"{where} (a sequence name)")
         w = f"{where}.{name}"
         path_component(name, f"{w}: sequence name", origin)
-        seqs[name] = path_component(_scalar_text(folder, origin, f"{w} (its folder)"),
-                                    f"{w}: folder", origin)
+        seqs[name] = path_component(_scalar_text(folder, origin, f"{w} (its folder)"), f"{w}: folder", origin)
     return seqs
 
 
 _SPLIT_KEYS = {"train", "test", "val", "val_fraction"}
 
 
-def _split(task: str, split_name: Any, body: Any, seqs: dict[str, str], fraction: float,
-           origin: str, where: str) -> Split:
-    name = path_component(_scalar_text(split_name, origin, f"{where} (a split name)"),
-                          f"{where}: split name", origin)
+def _split(
+    task: str, split_name: Any, body: Any, seqs: dict[str, str], fraction: float, origin: str, where: str
+) -> Split:
+    name = path_component(
+        _scalar_text(split_name, origin, f"{where} (a split name)"), f"{where}: split name", origin
+    )
     sw = f"{where}.{name}"
     if not isinstance(body, dict) or "train" not in body or "test" not in body:
         raise _err(origin, f"{sw} needs 'train' and 'test' lists")
@@ -184,8 +214,9 @@ def _split(task: str, split_name: Any, body: Any, seqs: dict[str, str], fraction
         train=_names(body["train"], origin, f"{sw}.train"),
         test=_names(body["test"], origin, f"{sw}.test"),
         val=_names(body.get("val", []), origin, f"{sw}.val"),
-        val_fraction=_number(body.get("val_fraction", fraction), origin, f"{sw}.val_fraction",
-                             low=0.0, high=1.0),
+        val_fraction=_number(
+            body.get("val_fraction", fraction), origin, f"{sw}.val_fraction", low=0.0, high=1.0
+        ),
     )
     for part in ("train", "test", "val"):
         for seq in getattr(split, part):
@@ -193,8 +224,11 @@ def _split(task: str, split_name: Any, body: Any, seqs: dict[str, str], fraction
                 raise _unknown(origin, f"sequence in {sw}.{part}", seq, seqs)
     overlap = set(split.test) & (set(split.train) | set(split.val))
     if overlap:
-        raise _err(origin, f"{sw}: {', '.join(sorted(overlap))} is in test and in "
-                           "train/val (test sequences are never used for training or selection)")
+        raise _err(
+            origin,
+            f"{sw}: {', '.join(sorted(overlap))} is in test and in "
+            "train/val (test sequences are never used for training or selection)",
+        )
     return split
 
 
@@ -211,14 +245,20 @@ def parse_entry(name: str, raw: Any, origin: str) -> DatasetConfig:
             raise _err(origin, f"{where} lacks the required field '{key}'")
     seqs = _sequences(raw["sequences"], origin, f"{where}.sequences")
     root = raw.get("root")
-    root_text = (_scalar_text(root, origin, f"{where}.root") if root not in (None, "")
-                 else f"${{VIBENCH_DATA}}/{name}")
+    root_text = (
+        _scalar_text(root, origin, f"{where}.root") if root not in (None, "") else f"${{VIBENCH_DATA}}/{name}"
+    )
     val_cfg = _mapping(raw.get("validation"), origin, f"{where}.validation")
     if set(map(str, val_cfg)) - {"fraction"}:
-        raise _unknown(origin, f"field in {where}.validation",
-                       sorted(set(map(str, val_cfg)) - {"fraction"})[0], ("fraction",))
-    fraction = _number(val_cfg.get("fraction", 0.1), origin, f"{where}.validation.fraction",
-                       low=0.0, high=1.0)
+        raise _unknown(
+            origin,
+            f"field in {where}.validation",
+            sorted(set(map(str, val_cfg)) - {"fraction"})[0],
+            ("fraction",),
+        )
+    fraction = _number(
+        val_cfg.get("fraction", 0.1), origin, f"{where}.validation.fraction", low=0.0, high=1.0
+    )
     splits: dict[str, dict[str, Split]] = {}
     for task, named in _mapping(raw.get("splits"), origin, f"{where}.splits").items():
         if task not in TASKS:
@@ -266,7 +306,8 @@ def _unique_key_loader() -> Any:
                 break
             if duplicate:
                 raise yaml.constructor.ConstructorError(
-                    None, None, f"duplicate key {key!r}", key_node.start_mark)
+                    None, None, f"duplicate key {key!r}", key_node.start_mark
+                )
             seen.add(key)
         return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
 
@@ -281,8 +322,9 @@ def _load_file(text: str, origin: str) -> dict[str, DatasetConfig]:
         data = yaml.load(text, Loader=_unique_key_loader()) or {}  # noqa: S506 (a SafeLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        raise InputFileError(origin, f"not valid YAML: {getattr(exc, 'problem', exc)}",
-                             None if mark is None else mark.line + 1) from None
+        raise InputFileError(
+            origin, f"not valid YAML: {getattr(exc, 'problem', exc)}", None if mark is None else mark.line + 1
+        ) from None
     if not isinstance(data, dict) or not isinstance(data.get("datasets", {}), (dict, type(None))):
         raise InputFileError(origin, "expected a top-level 'datasets:' mapping")
     return {str(n): parse_entry(str(n), raw, origin) for n, raw in (data.get("datasets") or {}).items()}
@@ -318,8 +360,9 @@ def load_registry(user_file: str | Path | None = None) -> dict[str, DatasetConfi
     return entries
 
 
-def get_dataset(name: str, *, data_root: str | Path | None = None,
-                user_file: str | Path | None = None) -> DatasetConfig:
+def get_dataset(
+    name: str, *, data_root: str | Path | None = None, user_file: str | Path | None = None
+) -> DatasetConfig:
     entries = load_registry(user_file)
     if name not in entries:
         raise UnknownNameError("dataset", name, entries)

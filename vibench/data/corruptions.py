@@ -59,14 +59,19 @@ class ImagePool(Protocol):
 class ImageCorruption(Protocol):
     """What the datasets accept: a callable of a uint8 image, its key and the sequence's images."""
 
-    def __call__(self, image: np.ndarray, *, key: int = 0,
-                 pool: ImagePool | None = None) -> np.ndarray: ...
+    def __call__(self, image: np.ndarray, *, key: int = 0, pool: ImagePool | None = None) -> np.ndarray: ...
 
 
 class CorruptionFn(Protocol):
-    def __call__(self, image: np.ndarray, severity: Severity = DEFAULT_SEVERITY,
-                 rng: np.random.Generator | int | None = None, *, pool: ImagePool | None = None,
-                 key: int | None = None) -> np.ndarray: ...
+    def __call__(
+        self,
+        image: np.ndarray,
+        severity: Severity = DEFAULT_SEVERITY,
+        rng: np.random.Generator | int | None = None,
+        *,
+        pool: ImagePool | None = None,
+        key: int | None = None,
+    ) -> np.ndarray: ...
 
 
 # ----------------------------------------------------------------------------- severity
@@ -75,17 +80,21 @@ class CorruptionFn(Protocol):
 def severity_level(severity: Severity) -> float:
     """The strength in ``[0, 1]`` of a level 1-5 (int) or a float in ``[0, 1]``."""
     if isinstance(severity, bool) or not isinstance(severity, int | float | np.integer | np.floating):
-        raise VibenchError(f"corruption severity must be a level 1-{LEVELS} or a float in [0, 1], "
-                           f"got {severity!r}")
+        raise VibenchError(
+            f"corruption severity must be a level 1-{LEVELS} or a float in [0, 1], got {severity!r}"
+        )
     if isinstance(severity, int | np.integer):
         if not 1 <= severity <= LEVELS:
-            raise VibenchError(f"corruption severity level must be 1-{LEVELS}, got {severity} "
-                               "(write a float such as 0.5 for a strength in [0, 1])")
+            raise VibenchError(
+                f"corruption severity level must be 1-{LEVELS}, got {severity} "
+                "(write a float such as 0.5 for a strength in [0, 1])"
+            )
         return int(severity) / LEVELS
     value = float(severity)
     if not (math.isfinite(value) and 0.0 <= value <= 1.0):
-        raise VibenchError(f"corruption severity must be a float in [0, 1] or a level 1-{LEVELS}, "
-                           f"got {severity}")
+        raise VibenchError(
+            f"corruption severity must be a float in [0, 1] or a level 1-{LEVELS}, got {severity}"
+        )
     return value
 
 
@@ -96,8 +105,9 @@ def _rng(rng: np.random.Generator | int | None) -> np.random.Generator:
 def _check(image: np.ndarray) -> np.ndarray:
     image = np.asarray(image)
     if image.dtype != np.uint8 or image.ndim not in (2, 3):
-        raise VibenchError(f"corruptions apply to uint8 images (H, W[, C]), got {image.dtype} "
-                           f"array of shape {image.shape}")
+        raise VibenchError(
+            f"corruptions apply to uint8 images (H, W[, C]), got {image.dtype} array of shape {image.shape}"
+        )
     return image
 
 
@@ -108,9 +118,14 @@ def _to_uint8(values: np.ndarray) -> np.ndarray:
 # ----------------------------------------------------------------------------- corruptions
 
 
-def salt_pepper(image: np.ndarray, severity: Severity = DEFAULT_SEVERITY,
-                rng: np.random.Generator | int | None = None, *, pool: ImagePool | None = None,
-                key: int | None = None) -> np.ndarray:
+def salt_pepper(
+    image: np.ndarray,
+    severity: Severity = DEFAULT_SEVERITY,
+    rng: np.random.Generator | int | None = None,
+    *,
+    pool: ImagePool | None = None,
+    key: int | None = None,
+) -> np.ndarray:
     """Salt-and-pepper noise: ``0.25 * s`` of the pixels (all channels) set to 0 or 255."""
     image = _check(image)
     fraction = SALT_PEPPER_MAX_FRACTION * severity_level(severity)
@@ -121,9 +136,14 @@ def salt_pepper(image: np.ndarray, severity: Severity = DEFAULT_SEVERITY,
     return out
 
 
-def blur(image: np.ndarray, severity: Severity = DEFAULT_SEVERITY,
-         rng: np.random.Generator | int | None = None, *, pool: ImagePool | None = None,
-         key: int | None = None) -> np.ndarray:
+def blur(
+    image: np.ndarray,
+    severity: Severity = DEFAULT_SEVERITY,
+    rng: np.random.Generator | int | None = None,
+    *,
+    pool: ImagePool | None = None,
+    key: int | None = None,
+) -> np.ndarray:
     """Gaussian blur with sigma ``0.05 * s * min(H, W)`` pixels (deterministic; ``rng`` unused)."""
     import cv2
 
@@ -131,29 +151,43 @@ def blur(image: np.ndarray, severity: Severity = DEFAULT_SEVERITY,
     sigma = BLUR_MAX_SIGMA_FRACTION * severity_level(severity) * min(image.shape[:2])
     if sigma < 1e-3:
         return image.copy()
-    out = cv2.GaussianBlur(image, (0, 0), sigmaX=sigma, sigmaY=sigma,
-                           borderType=cv2.BORDER_REFLECT_101)
+    out = cv2.GaussianBlur(image, (0, 0), sigmaX=sigma, sigmaY=sigma, borderType=cv2.BORDER_REFLECT_101)
     return out.reshape(image.shape)
 
 
-def noise_blur(image: np.ndarray, severity: Severity = DEFAULT_SEVERITY,
-               rng: np.random.Generator | int | None = None, *, pool: ImagePool | None = None,
-               key: int | None = None) -> np.ndarray:
+def noise_blur(
+    image: np.ndarray,
+    severity: Severity = DEFAULT_SEVERITY,
+    rng: np.random.Generator | int | None = None,
+    *,
+    pool: ImagePool | None = None,
+    key: int | None = None,
+) -> np.ndarray:
     """Blur, then salt-and-pepper noise, both at the same severity."""
     return salt_pepper(blur(image, severity), severity, rng)
 
 
-def occlusion(image: np.ndarray, severity: Severity = DEFAULT_SEVERITY,
-              rng: np.random.Generator | int | None = None, *, pool: ImagePool | None = None,
-              key: int | None = None) -> np.ndarray:
+def occlusion(
+    image: np.ndarray,
+    severity: Severity = DEFAULT_SEVERITY,
+    rng: np.random.Generator | int | None = None,
+    *,
+    pool: ImagePool | None = None,
+    key: int | None = None,
+) -> np.ndarray:
     """Full occlusion: black over the whole image with opacity ``s`` (1: all black)."""
     image = _check(image)
     return _to_uint8(image.astype(np.float32) * (1.0 - severity_level(severity)))
 
 
-def patch(image: np.ndarray, severity: Severity = DEFAULT_SEVERITY,
-          rng: np.random.Generator | int | None = None, *, pool: ImagePool | None = None,
-          key: int | None = None) -> np.ndarray:
+def patch(
+    image: np.ndarray,
+    severity: Severity = DEFAULT_SEVERITY,
+    rng: np.random.Generator | int | None = None,
+    *,
+    pool: ImagePool | None = None,
+    key: int | None = None,
+) -> np.ndarray:
     """Partial occlusion: a black rectangle covering ``0.5 * s`` of the area, at a random place."""
     image = _check(image)
     height, width = image.shape[:2]
@@ -162,13 +196,18 @@ def patch(image: np.ndarray, severity: Severity = DEFAULT_SEVERITY,
     top, left = _rng(rng).random(2)
     y0, x0 = int(top * (height - ph)), int(left * (width - pw))
     out = image.copy()
-    out[y0:y0 + ph, x0:x0 + pw] = 0
+    out[y0 : y0 + ph, x0 : x0 + pw] = 0
     return out
 
 
-def other_image(image: np.ndarray, severity: Severity = DEFAULT_SEVERITY,
-                rng: np.random.Generator | int | None = None, *, pool: ImagePool | None = None,
-                key: int | None = None) -> np.ndarray:
+def other_image(
+    image: np.ndarray,
+    severity: Severity = DEFAULT_SEVERITY,
+    rng: np.random.Generator | int | None = None,
+    *,
+    pool: ImagePool | None = None,
+    key: int | None = None,
+) -> np.ndarray:
     """A random other image of ``pool`` (not row ``key``), blended in with weight ``s``."""
     image = _check(image)
     if pool is None:
@@ -218,8 +257,9 @@ class Corruption:
         """The ``NAME:SEVERITY`` string this corruption parses from."""
         return f"{self.name}:{self.severity}"
 
-    def __call__(self, image: np.ndarray, *, key: int = 0, pool: ImagePool | None = None,
-                 part: int = 0) -> np.ndarray:
+    def __call__(
+        self, image: np.ndarray, *, key: int = 0, pool: ImagePool | None = None, part: int = 0
+    ) -> np.ndarray:
         rng = np.random.default_rng([self.seed, int(key), part])
         return CORRUPTIONS[self.name](image, self.severity, rng, pool=pool, key=key)
 
@@ -234,8 +274,7 @@ class CorruptionChain:
     def spec(self) -> str:
         return "+".join(c.spec for c in self.parts)
 
-    def __call__(self, image: np.ndarray, *, key: int = 0,
-                 pool: ImagePool | None = None) -> np.ndarray:
+    def __call__(self, image: np.ndarray, *, key: int = 0, pool: ImagePool | None = None) -> np.ndarray:
         for i, corruption in enumerate(self.parts):
             image = corruption(image, key=key, pool=pool, part=i)
         return image
@@ -245,8 +284,9 @@ def _parse_severity(text: str, spec: str) -> Severity:
     try:
         value: Severity = float(text) if any(c in text for c in ".eE") else int(text)
     except ValueError:
-        raise VibenchError(f"corruption '{spec}': severity '{text}' is not a level 1-{LEVELS} "
-                           "or a float in [0, 1]") from None
+        raise VibenchError(
+            f"corruption '{spec}': severity '{text}' is not a level 1-{LEVELS} or a float in [0, 1]"
+        ) from None
     try:
         severity_level(value)
     except VibenchError as exc:

@@ -44,8 +44,9 @@ def read_sensor_yaml(path: Path) -> dict[str, Any]:
         data = yaml.safe_load(text) or {}
     except yaml.YAMLError as exc:
         line = getattr(getattr(exc, "problem_mark", None), "line", None)
-        raise InputFileError(path, f"not valid YAML ({exc.__class__.__name__})",
-                             None if line is None else line + 2) from None
+        raise InputFileError(
+            path, f"not valid YAML ({exc.__class__.__name__})", None if line is None else line + 2
+        ) from None
     if not isinstance(data, dict):
         raise InputFileError(path, "expected a mapping of sensor fields")
     return data
@@ -75,21 +76,22 @@ def _csv_table(path: Path, ncols: int, what: str) -> tuple[np.ndarray, list[list
                 continue
             fields = [f.strip() for f in text.split(",")]
             if len(fields) != ncols:
-                raise InputFileError(path, f"expected {ncols} columns ({what}), found {len(fields)}",
-                                     lineno)
+                raise InputFileError(path, f"expected {ncols} columns ({what}), found {len(fields)}", lineno)
             try:
                 stamps.append(int(fields[0]))
             except ValueError:
-                raise InputFileError(path, f"timestamp '{fields[0]}' is not an integer (ns)",
-                                     lineno) from None
+                raise InputFileError(
+                    path, f"timestamp '{fields[0]}' is not an integer (ns)", lineno
+                ) from None
             rest.append(fields[1:])
     if not stamps:
         raise InputFileError(path, "no data rows")
     t = np.asarray(stamps, dtype=np.int64)
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
-        raise InputFileError(path, "timestamps must increase strictly",
-                             line_of_row(path, ",", int(bad[0]) + 1))
+        raise InputFileError(
+            path, "timestamps must increase strictly", line_of_row(path, ",", int(bad[0]) + 1)
+        )
     return t, rest
 
 
@@ -151,8 +153,9 @@ def groundtruth_path(mav0: Path) -> Path:
     return mav0 / "state_groundtruth_estimate0" / "data.csv"
 
 
-def load_sequence(dataset: str, name: str, seq_root: Path, *, camera: str = "cam0",
-                  imu: str = "imu0", color: str = "gray") -> Sequence:
+def load_sequence(
+    dataset: str, name: str, seq_root: Path, *, camera: str = "cam0", imu: str = "imu0", color: str = "gray"
+) -> Sequence:
     """A lazily loaded EuRoC-layout sequence rooted at ``<seq_root>`` (the folder holding ``mav0``)."""
     mav0 = seq_root / "mav0" if (seq_root / "mav0").is_dir() else seq_root
     cam_dir, imu_dir = mav0 / camera, mav0 / imu

@@ -8,7 +8,8 @@ rotation vector of the second-order Magnus expansion,
 
 exact when the rate keeps its axis over the piece; for a rate that turns its axis, the first
 neglected Magnus term is O(dt^5) per piece. Pieces compose by right multiplication,
-``q(t + dt) = q(t) exp(theta)``, since the gyroscope measures the body-frame rate. The result of an interval from ``t_a`` to ``t_b`` is
+``q(t + dt) = q(t) exp(theta)``, since the gyroscope measures the body-frame rate. The result of
+an interval from ``t_a`` to ``t_b`` is
 ``q_a^-1 q_b`` in the frame of ``a`` (vibench's relative-pose convention), when the IMU frame is
 the body frame of the ground truth (EuRoC and the synthetic data: ``T_BS`` = identity).
 
@@ -32,8 +33,9 @@ def rotation_steps(t_s: np.ndarray, rate: np.ndarray) -> np.ndarray:
     return (w0 + w1) * (dt / 2) + np.cross(w0, w1) * (dt**2 / 12)
 
 
-def integrate_gyro(imu_t_ns: np.ndarray, gyro: np.ndarray, t_a_ns: np.ndarray,
-                   t_b_ns: np.ndarray) -> np.ndarray:
+def integrate_gyro(
+    imu_t_ns: np.ndarray, gyro: np.ndarray, t_a_ns: np.ndarray, t_b_ns: np.ndarray
+) -> np.ndarray:
     """Per interval ``(t_a, t_b)`` the rotation ``q_a^-1 q_b`` (xyzw, ``w >= 0``) integrated from
     the raw ``gyro`` samples (rad/s) at ``imu_t_ns``; an empty or reversed interval is the
     identity. Vectorised over intervals: ``(K,)`` stamps -> ``(K, 4)``."""

@@ -14,8 +14,15 @@ from vibench.data import euroc
 from vibench.data.sequence import Sequence
 from vibench.errors import DatasetMissingError, VibenchError
 
-__all__ = ["DatasetMissingError", "EurocLoader", "IndustryVILoader", "PennCosyvioLoader",
-           "SyntheticLoader", "make_loader", "open_dataset"]
+__all__ = [
+    "DatasetMissingError",
+    "EurocLoader",
+    "IndustryVILoader",
+    "PennCosyvioLoader",
+    "SyntheticLoader",
+    "make_loader",
+    "open_dataset",
+]
 
 
 class EurocLoader(DatasetLoader):
@@ -59,8 +66,9 @@ class SyntheticLoader(EurocLoader):
         from vibench.data import synth
 
         recipe = self.recipe()
-        if (all(self.is_present(s) for s in self.config.sequences)
-                and not synth.stale_sequences(self.config.root, recipe)):
+        if all(self.is_present(s) for s in self.config.sequences) and not synth.stale_sequences(
+            self.config.root, recipe
+        ):
             return
         if progress is None:
             progress = _synth_progress(self.config.name)
@@ -97,9 +105,12 @@ class PennCosyvioLoader(DatasetLoader):
     def sequence(self, name: str) -> Sequence:
         from vibench.data import penncosyvio
 
-        return penncosyvio.load_sequence(self.config.name, name, self.config.root,
-                                         self.config.sequences[name] if name in self.config.sequences
-                                         else self.config.folder(name))
+        return penncosyvio.load_sequence(
+            self.config.name,
+            name,
+            self.config.root,
+            self.config.sequences[name] if name in self.config.sequences else self.config.folder(name),
+        )
 
     def groundtruth_file(self, name: str) -> Path:
         from vibench.data import penncosyvio
@@ -115,13 +126,15 @@ def make_loader(config: Any) -> DatasetLoader:
     cls = spec.load()
     loader = cls(config)
     if not isinstance(loader, DatasetLoader):
-        raise VibenchError(f"dataset loader '{spec.name}' from plugin '{spec.source}' is not a "
-                           "vibench.api.DatasetLoader")
+        raise VibenchError(
+            f"dataset loader '{spec.name}' from plugin '{spec.source}' is not a vibench.api.DatasetLoader"
+        )
     return loader
 
 
-def open_dataset(name: str, *, data_root: str | Path | None = None,
-                 user_file: str | Path | None = None) -> DatasetLoader:
+def open_dataset(
+    name: str, *, data_root: str | Path | None = None, user_file: str | Path | None = None
+) -> DatasetLoader:
     from vibench.data.config import get_dataset
 
     return make_loader(get_dataset(name, data_root=data_root, user_file=user_file))

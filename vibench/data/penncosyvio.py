@@ -70,8 +70,9 @@ def read_camera(folder: Path) -> CameraStream:
             if not fields:
                 continue
             if len(fields) > 2:
-                raise InputFileError(stamps, f"expected 't' or 'index t', found {len(fields)} columns",
-                                     lineno)
+                raise InputFileError(
+                    stamps, f"expected 't' or 'index t', found {len(fields)} columns", lineno
+                )
             try:
                 t.append(float(fields[-1]))
             except ValueError:
@@ -82,9 +83,15 @@ def read_camera(folder: Path) -> CameraStream:
     meta = read_sensor_yaml(yaml_path) if yaml_path.exists() else {}
     fx, fy, cx, cy = (float(v) for v in meta.get("intrinsics", [0, 0, 0, 0]))
     w, h = (int(v) for v in meta.get("resolution", [0, 0]))
-    return CameraStream(t_ns=t_ns, paths=paths, intrinsics=(fx, fy, cx, cy), resolution=(w, h),
-                        T_BS=matrix_field(meta, "T_BS", yaml_path),
-                        rate_hz=float(meta.get("rate_hz", 20.0)), color="gray")
+    return CameraStream(
+        t_ns=t_ns,
+        paths=paths,
+        intrinsics=(fx, fy, cx, cy),
+        resolution=(w, h),
+        T_BS=matrix_field(meta, "T_BS", yaml_path),
+        rate_hz=float(meta.get("rate_hz", 20.0)),
+        color="gray",
+    )
 
 
 def load_sequence(dataset: str, name: str, root: Path, folder: str) -> Sequence:

@@ -46,8 +46,9 @@ def load(path: Path) -> dict[str, Any]:
         text = str(exc).splitlines()[0] if str(exc) else ""
         if "Weights only load failed" in text or "weights_only" in text:
             text = "it holds objects a safe load (weights_only=True) refuses, or is not a checkpoint"
-        raise InputFileError(path, f"corrupt or incompatible checkpoint ({type(exc).__name__}: "
-                                   f"{text[:200]})") from None
+        raise InputFileError(
+            path, f"corrupt or incompatible checkpoint ({type(exc).__name__}: {text[:200]})"
+        ) from None
     if not isinstance(state, dict) or "model" not in state:
         raise InputFileError(path, "not a vibench checkpoint (no 'model' entry)")
     return state

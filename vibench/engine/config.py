@@ -60,9 +60,7 @@ def _coerce(key: str, text: str, default: Any) -> Any:
             return kind(p.strip() for p in text.split(",") if p.strip())
         return text
     except ValueError:
-        raise VibenchError(
-            f"option `{key}={text}`: expected {kind.__name__} (default {default!r})"
-        ) from None
+        raise VibenchError(f"option `{key}={text}`: expected {kind.__name__} (default {default!r})") from None
 
 
 def parse_sets(items: list[str] | None, known: dict[str, Any]) -> dict[str, Any]:
@@ -71,7 +69,6 @@ def parse_sets(items: list[str] | None, known: dict[str, Any]) -> dict[str, Any]
     out: dict[str, Any] = {}
     for item in items or []:
         if item.startswith("@"):
-
             out.update(read_preset(item[1:], lambda sets: parse_sets(sets, known)))
             continue
         if "=" not in item:
@@ -121,8 +118,15 @@ def resolve(
 
 
 #: Engine keys that must be whole numbers, with their least allowed value.
-_INT_MIN = {"epochs": 0, "batch_size": 1, "eval_batch_size": 1, "image_size": 1, "num_workers": 0,
-            "max_batches": 0, "samples_per_epoch": 0}
+_INT_MIN = {
+    "epochs": 0,
+    "batch_size": 1,
+    "eval_batch_size": 1,
+    "image_size": 1,
+    "num_workers": 0,
+    "max_batches": 0,
+    "samples_per_epoch": 0,
+}
 
 
 def _is_number(value: Any) -> TypeGuard[float]:
@@ -150,8 +154,7 @@ def check_engine(engine: dict[str, Any]) -> None:
     if engine.get("lr_schedule", "constant") not in LR_SCHEDULES:
         raise UnknownNameError("lr_schedule", str(engine["lr_schedule"]), LR_SCHEDULES)
     warmup, final = engine.get("warmup", 0.0), engine.get("lr_final", 0.05)
-    if not (_is_number(warmup) and _is_number(final) and 0.0 <= warmup < 1.0
-            and 0.0 <= final <= 1.0):
+    if not (_is_number(warmup) and _is_number(final) and 0.0 <= warmup < 1.0 and 0.0 <= final <= 1.0):
         raise VibenchError("option `warmup` must be in [0, 1) and option `lr_final` in [0, 1]")
 
 
@@ -164,8 +167,9 @@ def check_options(options: dict[str, Any], defaults: dict[str, Any]) -> None:
     for key, value in options.items():
         default = defaults.get(key)
         if key in defaults and default is not None and not _same_kind(value, default):
-            raise VibenchError(f"option `{key}` must be {type(default).__name__} (default "
-                               f"{default!r}), got {value!r}")
+            raise VibenchError(
+                f"option `{key}` must be {type(default).__name__} (default {default!r}), got {value!r}"
+            )
         if key == "dropout" or key.endswith("_dropout"):
             if not _is_number(value) or not 0.0 <= value < 1.0:
                 raise VibenchError(f"option `{key}` must be in [0, 1), got {value!r}")

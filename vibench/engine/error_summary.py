@@ -41,8 +41,12 @@ def summarize(parts: list[dict[str, np.ndarray]], prefix: str = "val") -> dict[s
     merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     out = {}
     for key, values in merged.items():
-        name = {"p_err": "p_median", "p_ang": "q_median_deg", "dp_err": "dp_median",
-                "dp_ang": "dq_median_deg"}[key]
+        name = {
+            "p_err": "p_median",
+            "p_ang": "q_median_deg",
+            "dp_err": "dp_median",
+            "dp_ang": "dq_median_deg",
+        }[key]
         out[f"{prefix}_{name}"] = float(np.median(values))
     return out
 

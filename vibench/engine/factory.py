@@ -26,8 +26,10 @@ def method_class(name: str) -> tuple[Spec, type[Method]]:
     spec = registry.methods().get(name)
     cls = spec.load()
     if not (isinstance(cls, type) and issubclass(cls, Method)):
-        raise VibenchError(f"method '{spec.name}' from plugin '{spec.source}' is not a "
-                           f"vibench.api.Method subclass ({spec.target})")
+        raise VibenchError(
+            f"method '{spec.name}' from plugin '{spec.source}' is not a "
+            f"vibench.api.Method subclass ({spec.target})"
+        )
     return spec, cls
 
 
@@ -41,8 +43,9 @@ def method_task(spec: Spec, task: str | None) -> str:
     tasks = method_tasks(spec)
     task = task or tasks[0]
     if task not in tasks:
-        raise VibenchError(f"method '{spec.name}' does not support task '{task}' "
-                           f"(it supports: {', '.join(tasks)})")
+        raise VibenchError(
+            f"method '{spec.name}' does not support task '{task}' (it supports: {', '.join(tasks)})"
+        )
     return task
 
 
@@ -78,8 +81,7 @@ def create_method(
     spec, cls = method_class(name)
     task = method_task(spec, task)
     if options is None:
-        engine, opts = cfgmod.resolve(cls, preset=preset, sets=sets, task=task,
-                                      cli=dict(overrides or {}))
+        engine, opts = cfgmod.resolve(cls, preset=preset, sets=sets, task=task, cli=dict(overrides or {}))
     else:
         cfgmod.check_options(options, getattr(cls, "options", {}))
         engine = {**cfgmod.ENGINE_DEFAULTS, **(overrides or {})}

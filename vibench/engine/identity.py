@@ -26,9 +26,21 @@ from typing import Any
 _SEED_DIR = re.compile(r"([/\\]|^)seed-\d+[/\\]?$")
 
 #: Fields of config.json that make up the identity of a configuration.
-IDENTITY_FIELDS = ("method", "method_source", "dataset", "split", "task", "train_sequences",
-                   "val_sequences", "val_fraction", "test_sequences", "samples", "engine",
-                   "options", "dataset_fingerprint")
+IDENTITY_FIELDS = (
+    "method",
+    "method_source",
+    "dataset",
+    "split",
+    "task",
+    "train_sequences",
+    "val_sequences",
+    "val_fraction",
+    "test_sequences",
+    "samples",
+    "engine",
+    "options",
+    "dataset_fingerprint",
+)
 
 
 def identity(config: dict[str, Any]) -> dict[str, Any]:
@@ -36,8 +48,9 @@ def identity(config: dict[str, Any]) -> dict[str, Any]:
     picked = json.loads(json.dumps({k: config.get(k) for k in IDENTITY_FIELDS}, default=str))
     options = picked.get("options")
     if isinstance(options, dict):
-        picked["options"] = {k: _SEED_DIR.sub(r"\1seed-*", v) if isinstance(v, str) else v
-                             for k, v in options.items()}
+        picked["options"] = {
+            k: _SEED_DIR.sub(r"\1seed-*", v) if isinstance(v, str) else v for k, v in options.items()
+        }
     return picked
 
 
@@ -52,8 +65,12 @@ def flat_values(config: dict[str, Any]) -> dict[str, Any]:
     task, dataset, split and the data fingerprint as ``data``): the values that can tell two
     configurations apart in a label."""
     ident = identity(config)
-    flat: dict[str, Any] = {"task": ident.get("task"), "dataset": ident.get("dataset"),
-                            "split": ident.get("split"), "data": ident.get("dataset_fingerprint")}
+    flat: dict[str, Any] = {
+        "task": ident.get("task"),
+        "dataset": ident.get("dataset"),
+        "split": ident.get("split"),
+        "data": ident.get("dataset_fingerprint"),
+    }
     for part in ("engine", "options"):
         flat.update(ident.get(part) or {})
     return flat

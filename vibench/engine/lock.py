@@ -80,9 +80,11 @@ def _acquire(path: Path, folder: Path, what: str) -> int:
             os.close(fd)
             pid = holder_pid(folder)
             who = f"process {pid}" if pid else "another process"
-            raise RunLockedError(f"{folder}: this {what} is in use by {who} (a vibench train, "
-                                 "a resumed training or predict); wait for it to finish or use "
-                                 "another `out`") from None
+            raise RunLockedError(
+                f"{folder}: this {what} is in use by {who} (a vibench train, "
+                "a resumed training or predict); wait for it to finish or use "
+                "another `out`"
+            ) from None
         try:
             same = os.fstat(fd).st_ino == os.stat(path).st_ino
         except FileNotFoundError:

@@ -26,7 +26,9 @@ from vibench.trajectory import Trajectory, write_tum
 TASK_METRICS = {"apr": ("med", "rel", "ate"), "rpr": ("rel", "ate", "atle")}
 
 
-def integrate(p0: np.ndarray, q0: np.ndarray, dp: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def integrate(
+    p0: np.ndarray, q0: np.ndarray, dp: np.ndarray, dq: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Chain relative poses from (p0, q0): ``p <- p + R(q) dp``, ``q <- q dq`` (normalised)."""
     n = len(dp)
     xyz = np.empty((n + 1, 3))
@@ -39,13 +41,23 @@ def integrate(p0: np.ndarray, q0: np.ndarray, dp: np.ndarray, dq: np.ndarray) ->
     return xyz, q
 
 
-def collect_outputs(session: Any, model: torch.nn.Module, dataset: Any, device: torch.device,
-                    record_gates: bool, progress: Any = None,
-                    stage: str = "predict") -> dict[str, np.ndarray]:
+def collect_outputs(
+    session: Any,
+    model: torch.nn.Module,
+    dataset: Any,
+    device: torch.device,
+    record_gates: bool,
+    progress: Any = None,
+    stage: str = "predict",
+) -> dict[str, np.ndarray]:
     """The method's outputs over ``dataset`` in order, concatenated per key (``t_ns`` added when
     the method gives none; gates only with ``record_gates``)."""
-    loader = DataLoader(dataset, batch_size=int(session.engine["eval_batch_size"]), shuffle=False,
-                        num_workers=int(session.engine["num_workers"]))
+    loader = DataLoader(
+        dataset,
+        batch_size=int(session.engine["eval_batch_size"]),
+        shuffle=False,
+        num_workers=int(session.engine["num_workers"]),
+    )
     parts: dict[str, list[np.ndarray]] = {}
     model.eval()
     with torch.inference_mode():
@@ -56,18 +68,24 @@ def collect_outputs(session: Any, model: torch.nn.Module, dataset: Any, device: 
             out.setdefault("t_ns", batch["t_ns"])
             for k, v in out.items():
                 v = v.detach().cpu()  # integer outputs (stamps, frame indices) keep their type
-                parts.setdefault(k, []).append(v.float().numpy() if v.is_floating_point()
-                                               else v.numpy())
+                parts.setdefault(k, []).append(v.float().numpy() if v.is_floating_point() else v.numpy())
             report_step(progress, stage, b + 1, len(loader))
     return {k: np.concatenate(v) for k, v in parts.items()}
 
 
-def _header(session: Any, seq: Any, kind: str, part: str, which: str,
-            corrupt: str | None) -> dict[str, Any]:
-    meta = {"dataset": session.loader.config.name, "sequence": seq.name,
-            "method": session.spec.name, "task": session.task, "kind": kind,
-            "split": session.split.name, "part": part, "seed": session.request.seed,
-            "checkpoint": which, "vibench": __version__}
+def _header(session: Any, seq: Any, kind: str, part: str, which: str, corrupt: str | None) -> dict[str, Any]:
+    meta = {
+        "dataset": session.loader.config.name,
+        "sequence": seq.name,
+        "method": session.spec.name,
+        "task": session.task,
+        "kind": kind,
+        "split": session.split.name,
+        "part": part,
+        "seed": session.request.seed,
+        "checkpoint": which,
+        "vibench": __version__,
+    }
     if corrupt:
         meta["corruption"] = corrupt
     return meta
@@ -81,23 +99,26 @@ def _drop_zero_intervals(t_ns: np.ndarray, *arrays: np.ndarray) -> tuple[np.ndar
 
 def _write_relative(path: Path, t_ns: np.ndarray, dp: np.ndarray, dq: np.ndarray) -> None:
     rel = np.column_stack([dp, geometry.normalize(dq)])
-    lines = ["# relative poses from frame a to frame b, in frame a",
-             "# t_a_ns t_b_ns dx dy dz qx qy qz qw"]
-    lines += [f"{a} {b} " + " ".join(map(repr, r))
-              for a, b, r in zip(t_ns[:, 0].tolist(), t_ns[:, 1].tolist(), rel.tolist())]
+    lines = ["# relative poses from frame a to frame b, in frame a", "# t_a_ns t_b_ns dx dy dz qx qy qz qw"]
+    lines += [
+        f"{a} {b} " + " ".join(map(repr, r))
+        for a, b, r in zip(t_ns[:, 0].tolist(), t_ns[:, 1].tolist(), rel.tolist(), strict=False)
+    ]
     write_text_atomic(path, "\n".join(lines) + "\n")
 
 
-def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np.ndarray],
-                    meta: dict[str, Any]) -> Path:
+def _write_sequence(
+    out_dir: Path, session: Any, seq: Any, outputs: dict[str, np.ndarray], meta: dict[str, Any]
+) -> Path:
     t_ns = outputs["t_ns"].astype(np.int64)
     if session.method.output_kind() == "absolute":
         stamps = t_ns if t_ns.ndim == 1 else t_ns[:, t_ns.shape[1] // 2]
         traj = Trajectory(stamps / 1e9, outputs["p"], geometry.canonical(outputs["q"]), stamps)
         extra_var = outputs.get("var_p")
         if "rel_dp" in outputs and "rel_t_ns" in outputs:  # a multi-task model's relative head
-            rel_t, dp, dq = _drop_zero_intervals(outputs["rel_t_ns"].astype(np.int64),
-                                                 outputs["rel_dp"], outputs["rel_dq"])
+            rel_t, dp, dq = _drop_zero_intervals(
+                outputs["rel_t_ns"].astype(np.int64), outputs["rel_dp"], outputs["rel_dq"]
+            )
             _write_relative(out_dir / f"{seq.name}.relative.txt", rel_t, dp, dq)
     else:
         if t_ns.ndim != 2 or t_ns.shape[1] != 2:
@@ -117,10 +138,14 @@ def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np
     write_tum(path, traj, meta)
     if extra_var is not None:
         var_stamps = stamps if session.method.output_kind() == "absolute" else t_ns[:, 1]
-        lines = ["# predicted variances per axis (the method's predictive variance), m^2",
-                 "# t_ns var_x var_y var_z"]
-        lines += [f"{t} " + " ".join(map(repr, v))
-                  for t, v in zip(var_stamps.tolist(), np.asarray(extra_var).tolist())]
+        lines = [
+            "# predicted variances per axis (the method's predictive variance), m^2",
+            "# t_ns var_x var_y var_z",
+        ]
+        lines += [
+            f"{t} " + " ".join(map(repr, v))
+            for t, v in zip(var_stamps.tolist(), np.asarray(extra_var).tolist(), strict=False)
+        ]
         write_text_atomic(out_dir / f"{seq.name}.variance.txt", "\n".join(lines) + "\n")
     # values typed Any: mypy also matches a **-unpacked dict against savez's `allow_pickle: bool`
     gates: dict[str, Any] = {k: v for k, v in outputs.items() if k.startswith("gate")}
@@ -130,10 +155,18 @@ def _write_sequence(out_dir: Path, session: Any, seq: Any, outputs: dict[str, np
     return path
 
 
-def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best",
-                corrupt: str | None = None, device: str = "auto", quiet: bool = True,
-                record_gates: bool = False, sets: list[str] | None = None,
-                progress: Any = None) -> list[Path]:
+def predict_run(
+    run_path: str | Path,
+    *,
+    part: str = "test",
+    which: str = "best",
+    corrupt: str | None = None,
+    device: str = "auto",
+    quiet: bool = True,
+    record_gates: bool = False,
+    sets: list[str] | None = None,
+    progress: Any = None,
+) -> list[Path]:
     """Predict every sequence of ``part`` (train | val | test) with checkpoint ``which``.
 
     ``progress`` hears ``step("predict <sequence>", done, total)`` per batch
@@ -153,14 +186,31 @@ def predict_run(run_path: str | Path, *, part: str = "test", which: str = "best"
         raise UnknownNameError("checkpoint", which, ("best", "last"))
     session, cfg = session_from_run(Path(run_path), device=device)
     with run_lock(session.run.path):
-        return _predict_locked(session, cfg, part=part, which=which, corrupt=corrupt,
-                               device=device, record_gates=record_gates, sets=sets,
-                               progress=progress)
+        return _predict_locked(
+            session,
+            cfg,
+            part=part,
+            which=which,
+            corrupt=corrupt,
+            device=device,
+            record_gates=record_gates,
+            sets=sets,
+            progress=progress,
+        )
 
 
-def _predict_locked(session: Any, cfg: dict[str, Any], *, part: str, which: str,
-                    corrupt: str | None, device: str, record_gates: bool,
-                    sets: list[str] | None, progress: Any) -> list[Path]:
+def _predict_locked(
+    session: Any,
+    cfg: dict[str, Any],
+    *,
+    part: str,
+    which: str,
+    corrupt: str | None,
+    device: str,
+    record_gates: bool,
+    sets: list[str] | None,
+    progress: Any,
+) -> list[Path]:
     from vibench.data import samples
 
     if sets:
@@ -193,9 +243,9 @@ def _predict_locked(session: Any, cfg: dict[str, Any], *, part: str, which: str,
     if not seqs:
         raise VibenchError(f"split '{session.split.name}' has no {part} sequences")
     spec = session.sample_spec
-    datasets = samples.sequence_datasets(spec.kind, seqs, stats=stats,
-                                         image=session.image_options(), corruption=corruption,
-                                         **spec.options)
+    datasets = samples.sequence_datasets(
+        spec.kind, seqs, stats=stats, image=session.image_options(), corruption=corruption, **spec.options
+    )
     model = session.method.build(session.model_context(stats, image_channels(datasets[0])))
     ckpt.load_model_state(model, state, path)
     model = prepare_model(model, dev, MEMORY_FORMAT)
@@ -204,12 +254,11 @@ def _predict_locked(session: Any, cfg: dict[str, Any], *, part: str, which: str,
     if corrupt:
         out_dir = out_dir / ("corrupt-" + corrupt.replace(":", "-").replace("+", "_"))
     if sets:
-        out_dir = out_dir / ("set-" + "_".join(sorted(x.replace("=", "-").replace("/", "-")
-                                                      for x in sets)))
+        out_dir = out_dir / ("set-" + "_".join(sorted(x.replace("=", "-").replace("/", "-") for x in sets)))
     if part != "test":
         out_dir = out_dir / part
     written = []
-    for seq, ds in zip(seqs, datasets):
+    for seq, ds in zip(seqs, datasets, strict=False):
         outputs = collect_outputs(session, model, ds, dev, record_gates, progress, f"predict {seq.name}")
         outputs = session.method.postprocess(outputs, seq)
         meta = _header(session, seq, kind, part, which, corrupt)
@@ -260,8 +309,7 @@ def selection_info(run: Any) -> dict[str, Any]:
     baselines, a copy of them)."""
     # the last epoch marked best in metrics.csv is best.pt's (reconciled on resume); reading it
     # spares loading the whole checkpoint again right after prediction did
-    best = next((int(r["epoch"]) for r in reversed(run.read_metrics())
-                 if str(r.get("best")) == "True"), None)
+    best = next((int(r["epoch"]) for r in reversed(run.read_metrics()) if str(r.get("best")) == "True"), None)
     if best is None and run.checkpoint("best").exists():
         # no epoch improved on the start, or none finished (a run stopped by Ctrl-C): best.pt is
         # still the state committed before training -- for a fusion method, its baselines
@@ -286,9 +334,13 @@ def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list
     files = sorted(pred.glob("*.tum"))
     if not files:
         raise VibenchError(f"{pred}: no predictions to score (run `vibench predict` first)")
-    settings = EvalSettings(metrics=TASK_METRICS[session.task], sync="interpolate",
-                            data_root=cfg.get("data_root"),
-                            datasets_file=cfg.get("datasets_file"), on_degenerate="nan")
+    settings = EvalSettings(
+        metrics=TASK_METRICS[session.task],
+        sync="interpolate",
+        data_root=cfg.get("data_root"),
+        datasets_file=cfg.get("datasets_file"),
+        on_degenerate="nan",
+    )
     results = evaluate(files, None, settings)
     records = [r.record for r in results]
     for rec in records:
@@ -310,11 +362,18 @@ def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list
         rec["split"] = session.split.name
         rec["preset"] = cfg.get("preset")
         rec.update(info)
-    payload = {"run": str(session.run.path), "method": cfg["method"], "dataset": cfg["dataset"],
-               "split": cfg["split"], "task": cfg["task"], "seed": cfg["seed"],
-               "preset": cfg.get("preset"), **info, "records": records}
+    payload = {
+        "run": str(session.run.path),
+        "method": cfg["method"],
+        "dataset": cfg["dataset"],
+        "split": cfg["split"],
+        "task": cfg["task"],
+        "seed": cfg["seed"],
+        "preset": cfg.get("preset"),
+        **info,
+        "records": records,
+    }
     if folder is None:
         with run_lock(session.run.path):
-            write_text_atomic(session.run.results_file,
-                              json.dumps(payload, indent=2, default=str) + "\n")
+            write_text_atomic(session.run.results_file, json.dumps(payload, indent=2, default=str) + "\n")
     return records

@@ -22,8 +22,10 @@ class RunDir:
         from vibench.data.config import path_component
 
         safe_method = path_component(method.replace(":", "_"), "method name")
-        parts = [path_component(v, what) for v, what in ((dataset, "dataset name"),
-                                                          (split, "split name"), (task, "task"))]
+        parts = [
+            path_component(v, what)
+            for v, what in ((dataset, "dataset name"), (split, "split name"), (task, "task"))
+        ]
         return cls(Path(out).joinpath(*parts, safe_method, f"seed-{int(seed)}"))
 
     @property
@@ -57,8 +59,12 @@ class RunDir:
 
         path = self.config_file
         if not self.path.is_dir():
-            raise InputFileError(self.path, "no such run folder" if not self.path.exists()
-                                 else "is a file, not a run folder (one holding config.json)")
+            raise InputFileError(
+                self.path,
+                "no such run folder"
+                if not self.path.exists()
+                else "is a file, not a run folder (one holding config.json)",
+            )
         if not path.exists():
             raise InputFileError(path, "no such file: not a vibench run directory")
         if not path.is_file():
@@ -66,8 +72,9 @@ class RunDir:
         try:
             text = path.read_bytes().decode("utf-8")
         except UnicodeDecodeError:
-            raise InputFileError(path, "not a text file (config.json is JSON written by "
-                                       "vibench train)") from None
+            raise InputFileError(
+                path, "not a text file (config.json is JSON written by vibench train)"
+            ) from None
         except OSError as exc:
             raise InputFileError(path, f"cannot be read ({exc.strerror})") from None
         try:
@@ -110,14 +117,20 @@ class RunDir:
 def git_commit() -> str | None:
     here = Path(__file__).resolve().parent
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True,
-                             timeout=5)
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
+        )
     except (OSError, subprocess.SubprocessError):
         return None
     if out.returncode != 0:
         return None
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                           capture_output=True, text=True, timeout=5).stdout.strip()
+    dirty = subprocess.run(
+        ["git", "status", "--porcelain", "--untracked-files=no"],
+        cwd=here,
+        capture_output=True,
+        text=True,
+        timeout=5,
+    ).stdout.strip()
     return out.stdout.strip() + ("-dirty" if dirty else "")
 
 

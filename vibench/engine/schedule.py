@@ -9,8 +9,7 @@ from typing import Any
 BASE_KEY = "vibench_base_lr"
 
 
-def lr_factor(step: int, total: int, schedule: str, *, warmup: float = 0.0,
-              final: float = 0.05) -> float:
+def lr_factor(step: int, total: int, schedule: str, *, warmup: float = 0.0, final: float = 0.05) -> float:
     """The rate of step ``step`` (0-based) of ``total`` as a fraction of the base rate: a linear
     warm-up over the first ``warmup`` share of the steps, then constant or a cosine from 1 down to
     ``final`` at the last step."""

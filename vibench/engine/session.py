@@ -140,16 +140,25 @@ class Session:
             "engine": self.engine,
             "options": self.options,
             "stats": stats.to_dict() if stats is not None else None,
-            "versions": {"vibench": __version__, "torch": torch.__version__,
-                         "python": platform.python_version(), "plugins": plugin_versions()},
+            "versions": {
+                "vibench": __version__,
+                "torch": torch.__version__,
+                "python": platform.python_version(),
+                "plugins": plugin_versions(),
+            },
             "git_commit": git_commit(),
             "dataset_fingerprint": fingerprint(files),
         }
 
     def model_context(self, stats: Any, channels: int) -> ModelContext:
         size = int(self.engine["image_size"])
-        return ModelContext(self.task, channels, (size, size), stats,
-                            {**self.engine, **self.options, "seed": self.request.seed})
+        return ModelContext(
+            self.task,
+            channels,
+            (size, size),
+            stats,
+            {**self.engine, **self.options, "seed": self.request.seed},
+        )
 
 
 def open_session(req: RunRequest) -> Session:
@@ -160,8 +169,13 @@ def open_session(req: RunRequest) -> Session:
     split = loader.config.split(task, req.split)
     preset = req.preset or cfgmod.default_preset(loader.config.name)
     req.preset = preset
-    made = create_method(req.method, task, preset=preset, sets=req.sets,
-                         overrides={"epochs": req.epochs, "batch_size": req.batch_size, "lr": req.lr})
+    made = create_method(
+        req.method,
+        task,
+        preset=preset,
+        sets=req.sets,
+        overrides={"epochs": req.epochs, "batch_size": req.batch_size, "lr": req.lr},
+    )
     spec, method, engine, options = made.spec, made.method, made.engine, made.options
     run = RunDir.for_run(req.out, loader.config.name, split.name, task, spec.name, req.seed)
     return Session(spec, method, loader, split, engine, options, run, req, method.sample_spec())
@@ -169,9 +183,18 @@ def open_session(req: RunRequest) -> Session:
 
 #: config.json fields ``predict`` needs, with their JSON types.
 _RUN_FIELDS: dict[str, tuple[type, ...]] = {
-    "method": (str,), "method_source": (str,), "dataset": (str,), "split": (str,), "task": (str,),
-    "seed": (int,), "engine": (dict,), "options": (dict,), "stats": (dict,),
-    "data_root": (str, type(None)), "datasets_file": (str, type(None)), "preset": (str, type(None)),
+    "method": (str,),
+    "method_source": (str,),
+    "dataset": (str,),
+    "split": (str,),
+    "task": (str,),
+    "seed": (int,),
+    "engine": (dict,),
+    "options": (dict,),
+    "stats": (dict,),
+    "data_root": (str, type(None)),
+    "datasets_file": (str, type(None)),
+    "preset": (str, type(None)),
 }
 _OPTIONAL_RUN_FIELDS = ("data_root", "datasets_file", "preset")
 
@@ -184,13 +207,15 @@ def check_run_config(cfg: dict[str, Any], path: Path) -> None:
         if key not in cfg:
             if key in _OPTIONAL_RUN_FIELDS:
                 continue
-            raise InputFileError(path, f"lacks the field '{key}' (not a complete vibench run "
-                                       "configuration)")
+            raise InputFileError(path, f"lacks the field '{key}' (not a complete vibench run configuration)")
         value = cfg[key]
         if not isinstance(value, kinds) or isinstance(value, bool):
-            names = " or ".join("null" if k is type(None) else
-                                {"str": "text", "dict": "an object", "int": "a whole number"}[k.__name__]
-                                for k in kinds)
+            names = " or ".join(
+                "null"
+                if k is type(None)
+                else {"str": "text", "dict": "an object", "int": "a whole number"}[k.__name__]
+                for k in kinds
+            )
             raise InputFileError(path, f"field '{key}' must be {names}, got {json_kind(value)}")
     if cfg["task"] not in TASKS:
         raise InputFileError(path, f"field 'task' must be one of {', '.join(TASKS)}, got {cfg['task']!r}")
@@ -203,9 +228,16 @@ def check_run_config(cfg: dict[str, Any], path: Path) -> None:
 def json_kind(value: Any) -> str:
     if value is None:
         return "null"
-    return {bool: "true/false", str: "text", dict: "an object", list: "a list", int: "a number",
-            float: "a number"}.get(type(value), type(value).__name__) + (
-        f" {value!r}" if isinstance(value, (int, float, str)) and not isinstance(value, bool) else "")
+    return {
+        bool: "true/false",
+        str: "text",
+        dict: "an object",
+        list: "a list",
+        int: "a number",
+        float: "a number",
+    }.get(type(value), type(value).__name__) + (
+        f" {value!r}" if isinstance(value, (int, float, str)) and not isinstance(value, bool) else ""
+    )
 
 
 def session_from_run(run_path: Path, *, device: str = "auto") -> tuple[Session, dict[str, Any]]:
@@ -223,13 +255,21 @@ def session_from_run(run_path: Path, *, device: str = "auto") -> tuple[Session, 
     except VibenchError as exc:
         raise InputFileError(run.config_file, f"field 'options': {field_text(str(exc))}") from None
     spec, method = made.spec, made.method
-    loader = open_dataset(cfg["dataset"], data_root=cfg.get("data_root"),
-                          user_file=cfg.get("datasets_file"))
+    loader = open_dataset(cfg["dataset"], data_root=cfg.get("data_root"), user_file=cfg.get("datasets_file"))
     split = loader.config.split(cfg["task"], cfg["split"])
-    req = RunRequest(method=cfg["method"], dataset=cfg["dataset"], split=cfg["split"],
-                     task=cfg["task"], preset=cfg.get("preset"), seed=int(cfg["seed"]),
-                     device=device, out=run.path, datasets_file=cfg.get("datasets_file"))
+    req = RunRequest(
+        method=cfg["method"],
+        dataset=cfg["dataset"],
+        split=cfg["split"],
+        task=cfg["task"],
+        preset=cfg.get("preset"),
+        seed=int(cfg["seed"]),
+        device=device,
+        out=run.path,
+        datasets_file=cfg.get("datasets_file"),
+    )
     engine = {**cfgmod.ENGINE_DEFAULTS, **cfg["engine"]}
-    session = Session(spec, method, loader, split, engine, dict(cfg["options"]), run,
-                      req, method.sample_spec())
+    session = Session(
+        spec, method, loader, split, engine, dict(cfg["options"]), run, req, method.sample_spec()
+    )
     return session, cfg

@@ -44,8 +44,10 @@ def check_amp(amp: bool, device: torch.device) -> bool:
     if not amp:
         return False
     if device.type == "cpu" and not cpu_has_bf16():
-        raise VibenchError("option `amp=true`: this CPU has no native bf16 (AVX512-BF16 or AMX), "
-                           "where bf16 autocast is slower than float32; leave amp off")
+        raise VibenchError(
+            "option `amp=true`: this CPU has no native bf16 (AVX512-BF16 or AMX), "
+            "where bf16 autocast is slower than float32; leave amp off"
+        )
     return True
 
 
@@ -62,8 +64,9 @@ def channels_last(memory_format: str) -> bool:
     return memory_format == "channels_last"
 
 
-def prepare_model(model: torch.nn.Module, device: torch.device,
-                  memory_format: str = "contiguous") -> torch.nn.Module:
+def prepare_model(
+    model: torch.nn.Module, device: torch.device, memory_format: str = "contiguous"
+) -> torch.nn.Module:
     """``model`` on ``device``; 4-D weights (convolutions) in channels_last when asked."""
     model = model.to(device)
     if channels_last(memory_format):
@@ -72,20 +75,31 @@ def prepare_model(model: torch.nn.Module, device: torch.device,
     return model
 
 
-def prepare_batch(batch: dict[str, Any], device: torch.device,
-                  memory_format: str = "contiguous") -> dict[str, Any]:
+def prepare_batch(
+    batch: dict[str, Any], device: torch.device, memory_format: str = "contiguous"
+) -> dict[str, Any]:
     """``batch`` on ``device``; 4-D float tensors (image batches) in channels_last when asked."""
     batch = to_device(batch, device)
     if not channels_last(memory_format):
         return batch
-    return {k: v.contiguous(memory_format=torch.channels_last)
-            if isinstance(v, torch.Tensor) and v.dim() == 4 and v.is_floating_point() else v
-            for k, v in batch.items()}
+    return {
+        k: v.contiguous(memory_format=torch.channels_last)
+        if isinstance(v, torch.Tensor) and v.dim() == 4 and v.is_floating_point()
+        else v
+        for k, v in batch.items()
+    }
 
 
-def train_step(method: Any, model: torch.nn.Module, batch: dict[str, Any], optimizer: Any,
-               device: torch.device, *, amp: bool = False,
-               memory_format: str = "contiguous") -> dict[str, float]:
+def train_step(
+    method: Any,
+    model: torch.nn.Module,
+    batch: dict[str, Any],
+    optimizer: Any,
+    device: torch.device,
+    *,
+    amp: bool = False,
+    memory_format: str = "contiguous",
+) -> dict[str, float]:
     """The engine's step: the batch to the device, the method's ``training_step`` (under
     autocast when ``amp``). Returns the method's logs (``loss`` first)."""
     batch = prepare_batch(batch, device, memory_format)
@@ -133,13 +147,17 @@ class shared_forward:  # noqa: N801 - used as a context manager, like torch.infe
         self._key = self._out = None
 
 
-def _same_call(key: tuple[tuple[Any, ...], dict[str, Any]], args: tuple[Any, ...],
-               kwargs: dict[str, Any]) -> bool:
+def _same_call(
+    key: tuple[tuple[Any, ...], dict[str, Any]], args: tuple[Any, ...], kwargs: dict[str, Any]
+) -> bool:
     """The same argument objects (``is``), positionally and by keyword."""
     old_args, old_kwargs = key
-    return (len(args) == len(old_args) and all(a is b for a, b in zip(args, old_args))
-            and kwargs.keys() == old_kwargs.keys()
-            and all(kwargs[k] is old_kwargs[k] for k in kwargs))
+    return (
+        len(args) == len(old_args)
+        and all(a is b for a, b in zip(args, old_args, strict=False))
+        and kwargs.keys() == old_kwargs.keys()
+        and all(kwargs[k] is old_kwargs[k] for k in kwargs)
+    )
 
 
 def _fresh(out: Any) -> Any:

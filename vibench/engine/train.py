@@ -38,8 +38,18 @@ from vibench.engine.step import (
 from vibench.errors import InputFileError, VibenchError
 
 #: Values that must match for --resume to continue a run (engine and options key by key).
-_RESUME_KEYS = ("method", "dataset", "split", "task", "seed", "train_sequences", "val_sequences",
-                "test_sequences", "engine", "options")
+_RESUME_KEYS = (
+    "method",
+    "dataset",
+    "split",
+    "task",
+    "seed",
+    "train_sequences",
+    "val_sequences",
+    "test_sequences",
+    "engine",
+    "options",
+)
 #: Engine keys --resume may change: they do not change what is computed.
 _RESUME_FREE = ("num_workers",)
 
@@ -64,22 +74,45 @@ def build_training_data(session: Session) -> Any:
     if session.split.val:
         data = samples.load_data(spec.kind, train_seqs, image=session.image_options())
         ranges = [range(0, len(d)) for d in data]
-        stats = samples.compute_stats(data, ranges, opts.get("window", samples.IMU_WINDOW),
-                                      opts.get("imu_window", samples.DEFAULT_IMU_WINDOW))
-        train = samples.concat([samples.make_dataset(spec.kind, d, r, stats=stats, **opts)
-                                for d, r in zip(data, ranges)])
-        val = samples.concat(samples.sequence_datasets(
-            spec.kind, session.sequences("val"), stats=stats, image=session.image_options(),
-            **opts))
+        stats = samples.compute_stats(
+            data,
+            ranges,
+            opts.get("window", samples.IMU_WINDOW),
+            opts.get("imu_window", samples.DEFAULT_IMU_WINDOW),
+        )
+        train = samples.concat(
+            [
+                samples.make_dataset(spec.kind, d, r, stats=stats, **opts)
+                for d, r in zip(data, ranges, strict=False)
+            ]
+        )
+        val = samples.concat(
+            samples.sequence_datasets(
+                spec.kind, session.sequences("val"), stats=stats, image=session.image_options(), **opts
+            )
+        )
         return train, val, stats
-    out = samples.training_datasets(spec.kind, train_seqs,
-                                    val_fraction=float(session.engine["val_fraction"]),
-                                    image=session.image_options(), **opts)
+    out = samples.training_datasets(
+        spec.kind,
+        train_seqs,
+        val_fraction=float(session.engine["val_fraction"]),
+        image=session.image_options(),
+        **opts,
+    )
     return out.train, out.val, out.stats
 
 
-def epoch_loader(dataset: Any, batch_size: int, *, shuffle: bool, seed: int, epoch: int,
-                 workers: int, pin: bool, samples: int = 0) -> DataLoader:
+def epoch_loader(
+    dataset: Any,
+    batch_size: int,
+    *,
+    shuffle: bool,
+    seed: int,
+    epoch: int,
+    workers: int,
+    pin: bool,
+    samples: int = 0,
+) -> DataLoader:
     """The loader of one epoch (``samples`` > 0: that many drawn without replacement); seeded by
     (seed, epoch) only, so a resumed run draws the same batches."""
     gen = torch.Generator()
@@ -92,9 +125,15 @@ def epoch_loader(dataset: Any, batch_size: int, *, shuffle: bool, seed: int, epo
             order = order[:samples]
         sampler = order.tolist()
         n = len(sampler)
-    return DataLoader(dataset, batch_size=batch_size, sampler=sampler, num_workers=workers,
-                      pin_memory=pin, drop_last=shuffle and n > batch_size,
-                      persistent_workers=False)
+    return DataLoader(
+        dataset,
+        batch_size=batch_size,
+        sampler=sampler,
+        num_workers=workers,
+        pin_memory=pin,
+        drop_last=shuffle and n > batch_size,
+        persistent_workers=False,
+    )
 
 
 def _postprocesses(method: Any) -> bool:
@@ -118,8 +157,9 @@ def _ends_epochs(method: Any) -> bool:
 _LABEL_KEYS = ("p", "q", "dp", "dq", "t_ns")
 
 
-def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.device,
-             progress: Any = None) -> dict[str, float]:
+def validate(
+    session: Session, model: torch.nn.Module, val: Any, device: torch.device, progress: Any = None
+) -> dict[str, float]:
     """Validation errors of the poses the method reports: for a method that post-processes whole
     sequences (PGO), each validation sequence is predicted, post-processed, then scored. A method
     that calibrates (:meth:`~vibench.api.Method.calibrate`) then sees the whole split's outputs.
@@ -131,10 +171,18 @@ def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.d
     cal_out: dict[str, list[torch.Tensor]] = {}
     cal_labels: dict[str, list[torch.Tensor]] = {}
     parts, losses = [], []
-    loaders = [epoch_loader(ds, int(session.engine["eval_batch_size"]), shuffle=False, seed=0,
-                       epoch=0, workers=int(session.engine["num_workers"]),
-                       pin=device.type == "cuda")
-               for ds in (val.datasets if per_sequence else [val])]
+    loaders = [
+        epoch_loader(
+            ds,
+            int(session.engine["eval_batch_size"]),
+            shuffle=False,
+            seed=0,
+            epoch=0,
+            workers=int(session.engine["num_workers"]),
+            pin=device.type == "cuda",
+        )
+        for ds in (val.datasets if per_sequence else [val])
+    ]
     total, done = sum(len(ld) for ld in loaders), 0
     # predict and loss share one forward pass per batch (shared_forward: same inputs, eval mode)
     with torch.inference_mode(), shared_forward(model):
@@ -170,8 +218,13 @@ def validate(session: Session, model: torch.nn.Module, val: Any, device: torch.d
     out = summarize(parts)
     out["val_loss"] = float(np.mean(losses)) if losses else math.nan
     if cal_out:
-        out.update(method.calibrate(model, {k: torch.cat(v) for k, v in cal_out.items()},
-                                    {k: torch.cat(v) for k, v in cal_labels.items()}))
+        out.update(
+            method.calibrate(
+                model,
+                {k: torch.cat(v) for k, v in cal_out.items()},
+                {k: torch.cat(v) for k, v in cal_labels.items()},
+            )
+        )
     return out
 
 
@@ -196,9 +249,12 @@ def _check_resume(session: Session, saved: dict[str, Any], path: Path) -> None:
         raise InputFileError(path, "its recorded configuration is not valid JSON") from None
     diffs = _resume_differences(old if isinstance(old, dict) else {}, now)
     if diffs:
-        raise InputFileError(path, "`resume` continues a run with the settings it was started with; "
-                                   f"this command changes {'; '.join(diffs)} (pass the run's "
-                                   "settings, see its config.json, or train into another `out`)")
+        raise InputFileError(
+            path,
+            "`resume` continues a run with the settings it was started with; "
+            f"this command changes {'; '.join(diffs)} (pass the run's "
+            "settings, see its config.json, or train into another `out`)",
+        )
 
 
 def _check_out(out: Path, run_path: Path) -> None:
@@ -293,8 +349,9 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     device = pick_device(req.device)
     check_amp(bool(session.engine["amp"]), device)
     # without evaluation (tuning) the test split is never opened, so it need not be on disk
-    if req.evaluate or not all(session.loader.is_present(n)
-                               for n in (*session.split.train, *session.split.val)):
+    if req.evaluate or not all(
+        session.loader.is_present(n) for n in (*session.split.train, *session.split.val)
+    ):
         session.loader.prepare(progress=None)
     session.check_data(test=req.evaluate)
     created = _first_missing(run.path)
@@ -304,8 +361,11 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
             return _train_locked(session, device, progress)
         except BaseException as exc:
             # the folder this call created goes, unless an epoch was finished (read from disk)
-            if created is not None and not isinstance(exc, KeyboardInterrupt) \
-                    and not _holds_finished_run(run):
+            if (
+                created is not None
+                and not isinstance(exc, KeyboardInterrupt)
+                and not _holds_finished_run(run)
+            ):
                 _remove_created(run.path, created)
             raise
 
@@ -315,8 +375,9 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
     last_path = run.checkpoint("last")
     resuming = req.resume and last_path.exists()
     if not req.resume and _holds_finished_run(run):
-        raise VibenchError(f"{run.path} already holds a run; continue it with `resume`, or give "
-                           "another `out` for a new one")
+        raise VibenchError(
+            f"{run.path} already holds a run; continue it with `resume`, or give another `out` for a new one"
+        )
     run.remove_stale_temporaries()
     if not resuming:
         _discard_unfinished(run)
@@ -324,12 +385,13 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
     np.random.seed(req.seed % 2**32)
     train_set, val_set, stats = build_training_data(session)
     if len(train_set) == 0 or len(val_set) == 0:
-        raise VibenchError(f"no training or validation samples for {session.spec.name} on "
-                           f"{session.loader.config.name}/{session.split.name}")
+        raise VibenchError(
+            f"no training or validation samples for {session.spec.name} on "
+            f"{session.loader.config.name}/{session.split.name}"
+        )
     channels = image_channels(train_set)
     method = session.method
-    model = prepare_model(method.build(session.model_context(stats, channels)), device,
-                          MEMORY_FORMAT)
+    model = prepare_model(method.build(session.model_context(stats, channels)), device, MEMORY_FORMAT)
     preflight(session, model, val_set, device)
     optimizer = method.configure_optimizer(model, float(session.engine["lr"]))
     config = session.config_record(stats)
@@ -361,9 +423,15 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
     def state(epoch: int) -> dict[str, Any]:
         # the metrics history travels inside the checkpoint: last.pt is the commit point of an
         # epoch, and metrics.csv / best.pt are rebuilt from it after a crash (ckpt.reconcile)
-        return {"model": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch,
-                "best_error": best_error, "best_epoch": best_epoch,
-                "config_json": json.dumps(config, default=str), "metrics": list(rows)}
+        return {
+            "model": model.state_dict(),
+            "optimizer": optimizer.state_dict(),
+            "epoch": epoch,
+            "best_error": best_error,
+            "best_epoch": best_epoch,
+            "config_json": json.dumps(config, default=str),
+            "metrics": list(rows),
+        }
 
     if start_epoch == 0:
         if method.initialised():
@@ -376,9 +444,18 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
             error = val.get(key, math.nan)
             if epochs == 0 and math.isfinite(error):
                 best_error, best_epoch = error, 0
-            rows.append({"epoch": 0, "train_loss": math.nan, **val, "samples_per_s": math.nan,
-                         "data_wait_share": math.nan, "seconds": time.perf_counter() - t0,
-                         "lr": float(optimizer.param_groups[0]["lr"]), "best": best_epoch == 0})
+            rows.append(
+                {
+                    "epoch": 0,
+                    "train_loss": math.nan,
+                    **val,
+                    "samples_per_s": math.nan,
+                    "data_wait_share": math.nan,
+                    "seconds": time.perf_counter() - t0,
+                    "lr": float(optimizer.param_groups[0]["lr"]),
+                    "best": best_epoch == 0,
+                }
+            )
         # epochs=0 still gives a usable checkpoint, and Ctrl-C in the first epoch leaves last.pt
         ckpt.commit_epoch(run, state(0), best=True)
     try:
@@ -387,10 +464,16 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
             torch.manual_seed(req.seed * 100_003 + epoch)
             method.epoch = epoch
             model.train()
-            loader = epoch_loader(train_set, bs, shuffle=True, seed=req.seed, epoch=epoch,
-                                  workers=int(session.engine["num_workers"]),
-                                  pin=device.type == "cuda",
-                                  samples=int(session.engine["samples_per_epoch"]))
+            loader = epoch_loader(
+                train_set,
+                bs,
+                shuffle=True,
+                seed=req.seed,
+                epoch=epoch,
+                workers=int(session.engine["num_workers"]),
+                pin=device.type == "cuda",
+                samples=int(session.engine["samples_per_epoch"]),
+            )
             n_batches = len(loader) if not max_batches else min(max_batches, len(loader))
             if progress is not None:
                 progress.start_epoch(epoch + 1, epochs, n_batches)
@@ -403,15 +486,24 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
                 if b >= n_batches:
                     break
                 wait += time.perf_counter() - t_ready
-                apply_lr(optimizer, lr_factor(epoch * n_batches + b, epochs * n_batches,
-                                              session.engine["lr_schedule"],
-                                              warmup=float(session.engine["warmup"]),
-                                              final=float(session.engine["lr_final"])))
-                logs = train_step(method, model, batch, optimizer, device, amp=amp,
-                                  memory_format=MEMORY_FORMAT)
+                apply_lr(
+                    optimizer,
+                    lr_factor(
+                        epoch * n_batches + b,
+                        epochs * n_batches,
+                        session.engine["lr_schedule"],
+                        warmup=float(session.engine["warmup"]),
+                        final=float(session.engine["lr_final"]),
+                    ),
+                )
+                logs = train_step(
+                    method, model, batch, optimizer, device, amp=amp, memory_format=MEMORY_FORMAT
+                )
                 if not math.isfinite(logs["loss"]):
-                    raise VibenchError(f"training diverged at epoch {epoch + 1}, batch {b + 1} "
-                                       f"(loss {logs['loss']}); lower `lr`")
+                    raise VibenchError(
+                        f"training diverged at epoch {epoch + 1}, batch {b + 1} "
+                        f"(loss {logs['loss']}); lower `lr`"
+                    )
                 losses.append(logs["loss"])
                 seen += len(next(v for v in batch.values() if isinstance(v, torch.Tensor)))
                 if progress is not None:
@@ -428,10 +520,16 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
             improved = math.isfinite(error) and error < best_error
             if improved:
                 best_error, best_epoch = error, epoch + 1
-            row = {"epoch": epoch + 1, "train_loss": float(np.mean(losses)) if losses else math.nan,
-                   **val, "samples_per_s": seen / max(train_s, 1e-9),
-                   "data_wait_share": wait / max(train_s, 1e-9), "seconds": seconds,
-                   "lr": float(optimizer.param_groups[0]["lr"]), "best": improved}
+            row = {
+                "epoch": epoch + 1,
+                "train_loss": float(np.mean(losses)) if losses else math.nan,
+                **val,
+                "samples_per_s": seen / max(train_s, 1e-9),
+                "data_wait_share": wait / max(train_s, 1e-9),
+                "seconds": seconds,
+                "lr": float(optimizer.param_groups[0]["lr"]),
+                "best": improved,
+            }
             rows.append(row)
             ckpt.commit_epoch(run, state(epoch + 1), best=improved)
             if progress is not None:
@@ -444,6 +542,4 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
 
         predict_run(run.path, device=req.device, quiet=req.quiet, progress=progress)
         records = score_run(run.path)
-    return TrainResult(run.path, best_epoch, None if best_epoch is None else best_error, records,
-                       interrupted)
-
+    return TrainResult(run.path, best_epoch, None if best_epoch is None else best_error, records, interrupted)

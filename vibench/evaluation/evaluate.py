@@ -36,8 +36,12 @@ class EvaluationWarning(UserWarning):
 def is_trajectory_name(name: str) -> bool:
     """Whether a file found in a folder is scored: trajectory suffix, not hidden, not a side file."""
     low = name.lower()
-    return (low.endswith(TRAJECTORY_SUFFIXES) and not low.startswith(".")
-            and not low.endswith(SIDE_FILES) and low not in NOT_TRAJECTORIES)
+    return (
+        low.endswith(TRAJECTORY_SUFFIXES)
+        and not low.startswith(".")
+        and not low.endswith(SIDE_FILES)
+        and low not in NOT_TRAJECTORIES
+    )
 
 
 def _is_run_folder(folder: Path) -> bool:
@@ -98,8 +102,14 @@ class EvalSettings:
         from vibench.errors import UnknownNameError
         from vibench.trajectory import DUPLICATE_POLICIES, FORMATS, SYNC_MODES
 
-        def number(name: str, value: float, *, positive: bool = False,
-                   non_negative: bool = False, finite: bool = False) -> None:
+        def number(
+            name: str,
+            value: float,
+            *,
+            positive: bool = False,
+            non_negative: bool = False,
+            finite: bool = False,
+        ) -> None:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
                 raise VibenchError(f"`{name}` must be a number, got {value!r}")
             if finite and math.isinf(value):
@@ -122,9 +132,11 @@ class EvalSettings:
             raise UnknownNameError("on_degenerate", self.on_degenerate, ("nan", "error"))
         number("max_diff", self.max_diff, non_negative=True)
         number("t_offset", self.t_offset, finite=True)
-        if self.align_frames is not None and (isinstance(self.align_frames, bool)
-                                              or int(self.align_frames) != self.align_frames
-                                              or self.align_frames < 1):
+        if self.align_frames is not None and (
+            isinstance(self.align_frames, bool)
+            or int(self.align_frames) != self.align_frames
+            or self.align_frames < 1
+        ):
             raise VibenchError(f"`align_frames` must be at least 1, got {self.align_frames}")
         opts = self.options
         if opts.delta_unit not in ("frames", "m"):
@@ -190,8 +202,9 @@ def _reference_candidates(gt_dir: Path, name: str) -> list[Path]:
     return hits
 
 
-def sequence_folders(sequence: str, dataset: str | None = None,
-                     datasets_file: str | None = None) -> list[str]:
+def sequence_folders(
+    sequence: str, dataset: str | None = None, datasets_file: str | None = None
+) -> list[str]:
     """The folder names datasets.yaml maps ``sequence`` to (``V1_02`` -> ``V1_02_medium``): of
     ``dataset`` when known, else of every dataset that has the sequence."""
     from vibench.data.config import load_registry
@@ -203,8 +216,9 @@ def sequence_folders(sequence: str, dataset: str | None = None,
     return [f for f in dict.fromkeys(folders) if f != sequence and "/" not in f and ".." not in f]
 
 
-def find_reference(gt_dir: Path, sequence: str, dataset: str | None = None,
-                   datasets_file: str | None = None) -> Path:
+def find_reference(
+    gt_dir: Path, sequence: str, dataset: str | None = None, datasets_file: str | None = None
+) -> Path:
     """The ground-truth file for ``sequence`` in a folder (by file stem or sub-folder name; a
     sequence's folder name from datasets.yaml, e.g. ``V1_02_medium`` for ``V1_02``, also counts)."""
     from vibench.data.config import path_component
@@ -251,8 +265,7 @@ def load_metric(name: str) -> tuple[str, Metric, dict[str, Any]]:
     metric = target() if isinstance(target, type) else target
     if not isinstance(metric, Metric):
         raise VibenchError(
-            f"metric '{spec.name}' from plugin '{spec.source}' is not a vibench.api.Metric "
-            f"({spec.target})"
+            f"metric '{spec.name}' from plugin '{spec.source}' is not a vibench.api.Metric ({spec.target})"
         )
     return spec.name, metric, spec.extra
 
@@ -281,8 +294,11 @@ class Evaluator:
     def resolve_reference(self, est_path: Path, est: Trajectory, gt: Path | None) -> Path:
         sequence = est.meta.get("sequence") or est_path.stem
         if sequence in (".", "..") or any(c in sequence for c in "/\\") or "\0" in sequence:
-            raise InputFileError(est_path, f"header 'sequence: {sequence}' is not a plain name "
-                                 "(no path separators, '.' or '..'): it names a ground-truth file")
+            raise InputFileError(
+                est_path,
+                f"header 'sequence: {sequence}' is not a plain name "
+                "(no path separators, '.' or '..'): it names a ground-truth file",
+            )
         if gt is None and est.meta.get("dataset") and est.meta.get("sequence"):
             return self.reference_from_dataset(est_path, est.meta["dataset"], sequence)
         rpg = est_path.parent / RPG_GROUNDTRUTH
@@ -305,14 +321,16 @@ class Evaluator:
 
         key = (dataset, self.settings.data_root, self.settings.datasets_file)
         if key not in self._loaders:
-            self._loaders[key] = open_dataset(dataset, data_root=self.settings.data_root,
-                                              user_file=self.settings.datasets_file)
+            self._loaders[key] = open_dataset(
+                dataset, data_root=self.settings.data_root, user_file=self.settings.datasets_file
+            )
         loader = self._loaders[key]
         if sequence not in loader.config.sequences:
             from vibench.errors import UnknownNameError
 
-            raise UnknownNameError(f"sequence of dataset '{dataset}' (header of {est_path})",
-                                   sequence, loader.config.sequences)
+            raise UnknownNameError(
+                f"sequence of dataset '{dataset}' (header of {est_path})", sequence, loader.config.sequences
+            )
         path = Path(loader.groundtruth_file(sequence))
         if not path.exists():
             loader.prepare()
@@ -326,9 +344,7 @@ class Evaluator:
         assoc = associate(ref, est, max_diff=s.max_diff, t_offset=s.t_offset, sync=s.sync)
         return self.evaluate_association(assoc, est_path, ref_path)
 
-    def evaluate_association(
-        self, assoc: Association, est_path: Path, ref_path: Path
-    ) -> list[EvalResult]:
+    def evaluate_association(self, assoc: Association, est_path: Path, ref_path: Path) -> list[EvalResult]:
         s = self.settings
         # mode -> (alignment, aligned pair, note): a degenerate mode is tried (and reported) once
         aligned: dict[str, tuple[alignment.Alignment, AlignedPair, str | None]] = {}
@@ -341,13 +357,15 @@ class Evaluator:
                 except alignment.AlignmentError as exc:
                     if s.on_degenerate != "nan":
                         raise VibenchError(f"{est_path}: {exc}") from None
-                    warnings.warn(f"{est_path}: {exc}; its {mode}-aligned records are NaN",
-                                  EvaluationWarning, stacklevel=2)
+                    warnings.warn(
+                        f"{est_path}: {exc}; its {mode}-aligned records are NaN",
+                        EvaluationWarning,
+                        stacklevel=2,
+                    )
                     al = replace(alignment.estimate(assoc, "none"), mode=mode)
                     aligned[mode] = (al, AlignedPair(assoc, al), str(exc))
                 else:
-                    aligned[mode] = (al, AlignedPair(replace(assoc, est=al.apply(assoc.est)), al),
-                                     None)
+                    aligned[mode] = (al, AlignedPair(replace(assoc, est=al.apply(assoc.est)), al), None)
             al, pair, note = aligned[mode]
             for value in metric.compute(pair, s.options):
                 rec = self._record(est_path, ref_path, assoc, name, metric, al, value)
@@ -399,9 +417,7 @@ class Evaluator:
             "delta": (1.0 if opts.delta is None else float(opts.delta)) if relative else None,
             "delta_unit": opts.delta_unit if relative else None,
             "all_pairs": bool(opts.all_pairs) if relative else None,
-            "pairs_from": ("reference" if opts.pairs_from_reference else "estimate")
-            if relative
-            else None,
+            "pairs_from": ("reference" if opts.pairs_from_reference else "estimate") if relative else None,
         }
         rec.update(statistics(value.errors))
         rec["tool"] = f"vibench {__version__}"

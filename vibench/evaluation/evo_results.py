@@ -125,8 +125,7 @@ def save_all(folder: str | Path, results: list[Any]) -> list[Path]:
         name = zip_name(res.record)
         name = unique_name(name[:-4], used_files, "{name}-{k}") + ".zip"
         key = (res.record["metric"], res.record["quantity"])
-        est_name = unique_name(estimate_name(res.record), used_names.setdefault(key, set()),
-                           "{name} ({k})")
+        est_name = unique_name(estimate_name(res.record), used_names.setdefault(key, set()), "{name} ({k})")
         write_zip(folder / name, res, est_name)
         written.append(folder / name)
     return written

@@ -54,16 +54,17 @@ def save_trajectories(folder: str | Path, results: list[Any], settings: Any) -> 
     with warnings.catch_warnings():  # vibench eval showed the warnings of these files already
         warnings.simplefilter("ignore")
         for est_path, rec in firsts.items():
-            est = read_trajectory(est_path, settings.est_format, settings.est_times,
-                                  settings.duplicates)
+            est = read_trajectory(est_path, settings.est_format, settings.est_times, settings.duplicates)
             path = folder / (unique_name(trajectory_stem(rec), used, "{name}-{k}") + ".tum")
             write_tum(path, est)
             written.append(path)
             ref_key = str(Path(rec["reference"]).resolve())
             if ref_key not in gt_names:
-                gt_names[ref_key] = unique_name(file_safe(str(rec["sequence"])).strip("_") or "_",
-                                                used_gt, "{name}-{k}")
-                ref = read_trajectory(rec["reference"], settings.gt_format, settings.gt_times,
-                                      settings.duplicates)
+                gt_names[ref_key] = unique_name(
+                    file_safe(str(rec["sequence"])).strip("_") or "_", used_gt, "{name}-{k}"
+                )
+                ref = read_trajectory(
+                    rec["reference"], settings.gt_format, settings.gt_times, settings.duplicates
+                )
                 write_tum(folder / GROUNDTRUTH / f"{gt_names[ref_key]}.tum", ref)
     return written

@@ -157,8 +157,9 @@ class _RelativeBase(Metric):
                 raise VibenchError(f"`delta` must be an integer number of frames, got {delta}")
             i, j = pairs_by_frames(len(source), int(delta), options.all_pairs)
         elif options.delta_unit == "m":
-            i, j = pairs_by_path(source.xyz, float(delta), float(delta) * options.delta_tol,
-                                 options.all_pairs)
+            i, j = pairs_by_path(
+                source.xyz, float(delta), float(delta) * options.delta_tol, options.all_pairs
+            )
         else:
             from vibench.errors import UnknownNameError
 
@@ -257,9 +258,7 @@ class KITTI(Metric):
                 f"kitti needs a reference path longer than {KITTI_LENGTHS[0]:.0f} m; this one is "
                 f"{pair.ref.path_length():.1f} m"
             )
-        t_err, r_err = relative_errors(
-            pair.ref.xyz, pair.ref.q, pair.est.xyz, pair.est.q, first, last
-        )
+        t_err, r_err = relative_errors(pair.ref.xyz, pair.ref.q, pair.est.xyz, pair.est.q, first, last)
         stamps = pair.est.t[first]
         extra = {"segments": int(len(first))}
         return [

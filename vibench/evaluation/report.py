@@ -9,11 +9,24 @@ from typing import Any
 from vibench.errors import UnknownNameError
 from vibench.results.records import STAT_KEYS
 
-FLAT_COLUMNS = ("label", "metric", "quantity", "unit", "align", "pairs",
-                *(k for k in STAT_KEYS if k != "sse"))
+FLAT_COLUMNS = (
+    "label",
+    "metric",
+    "quantity",
+    "unit",
+    "align",
+    "pairs",
+    *(k for k in STAT_KEYS if k != "sse"),
+)
 OUTPUT_FORMATS = ("table", "markdown", "latex", "csv", "json")
-SUFFIX_FORMATS = {".json": "json", ".csv": "csv", ".md": "markdown", ".markdown": "markdown",
-                  ".tex": "latex", ".txt": "markdown"}
+SUFFIX_FORMATS = {
+    ".json": "json",
+    ".csv": "csv",
+    ".md": "markdown",
+    ".markdown": "markdown",
+    ".tex": "latex",
+    ".txt": "markdown",
+}
 
 
 def _fmt(value: Any) -> str:
@@ -40,14 +53,29 @@ def caption(records: list[dict[str, Any]]) -> str:
 
 def to_markdown(records: list[dict[str, Any]]) -> str:
     head = "| " + " | ".join(FLAT_COLUMNS) + " |"
-    rule = "|" + "|".join("---" if c in ("label", "metric", "quantity", "unit", "align") else "---:"
-                          for c in FLAT_COLUMNS) + "|"
+    rule = (
+        "|"
+        + "|".join(
+            "---" if c in ("label", "metric", "quantity", "unit", "align") else "---:" for c in FLAT_COLUMNS
+        )
+        + "|"
+    )
     rows = ["| " + " | ".join(_fmt(r.get(c)) for c in FLAT_COLUMNS) + " |" for r in records]
     return "\n".join([head, rule, *rows, "", f"_{caption(records)}_"]) + "\n"
 
 
-_TEX = {"\\": r"\textbackslash{}", "_": r"\_", "%": r"\%", "&": r"\&", "#": r"\#",
-        "$": r"\$", "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\^{}"}
+_TEX = {
+    "\\": r"\textbackslash{}",
+    "_": r"\_",
+    "%": r"\%",
+    "&": r"\&",
+    "#": r"\#",
+    "$": r"\$",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\^{}",
+}
 
 
 def _tex(text: str) -> str:
@@ -109,8 +137,13 @@ def print_rich(records: list[dict[str, Any]], out: Any) -> None:
     from vibench.console import Column, print_table
 
     columns = [Column("estimate", key=True)]
-    columns += [Column(c, key=c in ("metric", "quantity"), numeric=c not in FLAT_COLUMNS[:5])
-                for c in FLAT_COLUMNS[1:]]
-    rows = [[display_name(r)] + [f"{v:.4g}" if isinstance(v := r.get(c), float) else _fmt(v)
-                                 for c in FLAT_COLUMNS[1:]] for r in records]
+    columns += [
+        Column(c, key=c in ("metric", "quantity"), numeric=c not in FLAT_COLUMNS[:5])
+        for c in FLAT_COLUMNS[1:]
+    ]
+    rows = [
+        [display_name(r)]
+        + [f"{v:.4g}" if isinstance(v := r.get(c), float) else _fmt(v) for c in FLAT_COLUMNS[1:]]
+        for r in records
+    ]
     print_table(out, columns, rows, caption=caption(records))

@@ -55,8 +55,13 @@ def load_state_dict_file(path: str | Path) -> dict[str, torch.Tensor]:
     return {k.removeprefix("module."): v for k, v in data.items()}
 
 
-def load_into(module: torch.nn.Module, state: dict[str, Any], path: str | Path, what: str,
-              skip_prefixes: tuple[str, ...] = ()) -> int:
+def load_into(
+    module: torch.nn.Module,
+    state: dict[str, Any],
+    path: str | Path,
+    what: str,
+    skip_prefixes: tuple[str, ...] = (),
+) -> int:
     """Copy matching tensors into ``module``; error when nothing or something mismatched fits."""
     own = module.state_dict()
     picked = {k: v for k, v in state.items() if not k.startswith(skip_prefixes)}
@@ -64,12 +69,16 @@ def load_into(module: torch.nn.Module, state: dict[str, Any], path: str | Path, 
     shape_bad = [k for k, v in picked.items() if k in own and own[k].shape != v.shape]
     if shape_bad:
         k = shape_bad[0]
-        raise InputFileError(path, f"{what}: tensor '{k}' has shape {tuple(picked[k].shape)}, "
-                                   f"expected {tuple(own[k].shape)}")
+        raise InputFileError(
+            path, f"{what}: tensor '{k}' has shape {tuple(picked[k].shape)}, expected {tuple(own[k].shape)}"
+        )
     usable = {k: v for k, v in picked.items() if k in own}
     if not usable or missing:
-        raise InputFileError(path, f"not a {what} state dict ({len(missing)} of {len(own)} tensors "
-                                   f"missing, e.g. '{missing[0] if missing else '?'}')")
+        raise InputFileError(
+            path,
+            f"not a {what} state dict ({len(missing)} of {len(own)} tensors "
+            f"missing, e.g. '{missing[0] if missing else '?'}')",
+        )
     module.load_state_dict(usable, strict=False)
     return len(usable)
 
@@ -80,18 +89,25 @@ def require(batch: dict[str, Any], *keys: str) -> None:
             raise VibenchError(f"batch lacks '{k}' (wrong sample kind for this method)")
 
 
-def load_branch(module: torch.nn.Module, state: dict[str, torch.Tensor], path: str | Path,
-                prefixes: tuple[str, ...], what: str, optional: bool = False) -> int:
+def load_branch(
+    module: torch.nn.Module,
+    state: dict[str, torch.Tensor],
+    path: str | Path,
+    prefixes: tuple[str, ...],
+    what: str,
+    optional: bool = False,
+) -> int:
     """Initialise ``module`` from the tensors of ``state`` (read from ``path`` by
     :func:`load_state_dict_file`) under the first of ``prefixes`` that has them all (e.g.
     ``net.trunk.`` of a PoseNet run, ``""`` for a bare state dict); ``optional``: return 0
     instead of raising when no prefix has them."""
     own = [k for k in module.state_dict() if not k.endswith("num_batches_tracked")]
     for prefix in prefixes:
-        picked = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+        picked = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
         if all(k in picked for k in own):
             return load_into(module, picked, path, what)
     if optional:
         return 0
-    raise InputFileError(path, f"holds no {what} weights (looked for keys under "
-                               f"{', '.join(repr(p) for p in prefixes)})")
+    raise InputFileError(
+        path, f"holds no {what} weights (looked for keys under {', '.join(repr(p) for p in prefixes)})"
+    )

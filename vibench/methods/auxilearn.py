@@ -74,21 +74,30 @@ def _aux_step(model: FusionModel[VIFusionNet]) -> torch.Tensor:
 
 
 def _subset(batch: dict[str, Any], mask: torch.Tensor) -> dict[str, Any]:
-    return {k: v[mask] if isinstance(v, torch.Tensor) and len(v) == len(mask) else v
-            for k, v in batch.items()}
+    return {
+        k: v[mask] if isinstance(v, torch.Tensor) and len(v) == len(mask) else v for k, v in batch.items()
+    }
 
 
 class AuxiLearn(SSFBiLSTM):
     """APR_V main task with the RPR_I auxiliary task, learned auxiliary loss (bi-level)."""
 
     #: the auxiliary network combines the losses, so the fixed weights ``gamma``/``beta`` are not options
-    options = {**{k: v for k, v in SSFBiLSTM.options.items() if k not in ("gamma", "beta")},
-               "auxnet": "nonlinear", "hypergrad_every": 10,
-               "aux_every": 20, "meta_lr": 1e-3, "hpo_lr": 1e-4, "neumann": 3}
+    options = {
+        **{k: v for k, v in SSFBiLSTM.options.items() if k not in ("gamma", "beta")},
+        "auxnet": "nonlinear",
+        "hypergrad_every": 10,
+        "aux_every": 20,
+        "meta_lr": 1e-3,
+        "hpo_lr": 1e-4,
+        "neumann": 3,
+    }
     presets = {**SSFBiLSTM.presets, "paper": {"hypergrad_every": 50}}
-    search_space = {**{k: v for k, v in SSFBiLSTM.search_space.items()
-                       if k not in ("gamma", "beta")},
-                    "meta_lr": ("float", 1e-5, 1e-2, True), "hpo_lr": ("float", 1e-6, 1e-3, True)}
+    search_space = {
+        **{k: v for k, v in SSFBiLSTM.search_space.items() if k not in ("gamma", "beta")},
+        "meta_lr": ("float", 1e-5, 1e-2, True),
+        "hpo_lr": ("float", 1e-6, 1e-3, True),
+    }
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         super().__init__(task, options)
@@ -107,8 +116,9 @@ class AuxiLearn(SSFBiLSTM):
 
     def configure_optimizer(self, model: FusionModel[VIFusionNet], lr: float) -> OptimizerPair:
         primary = adam(self.param_groups(model, lr), lr)  # excludes the auxiliary net
-        meta = torch.optim.SGD(_auxnet(model).parameters(), lr=float(self.opts["meta_lr"]),
-                               momentum=0.9, weight_decay=1e-4)
+        meta = torch.optim.SGD(
+            _auxnet(model).parameters(), lr=float(self.opts["meta_lr"]), momentum=0.9, weight_decay=1e-4
+        )
         return OptimizerPair(primary, meta)
 
     # -- losses
@@ -125,17 +135,18 @@ class AuxiLearn(SSFBiLSTM):
         middle = batch["index"][:, batch["index"].shape[1] // 2]
         return middle % int(self.opts["aux_every"]) == 0
 
-    def loss(self, model: FusionModel[VIFusionNet], batch: dict[str, Any]
-             ) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(
+        self, model: FusionModel[VIFusionNet], batch: dict[str, Any]
+    ) -> tuple[torch.Tensor, dict[str, float]]:
         losses = self.sample_losses(model, batch)
         total = _auxnet(model)(losses)
         mean = losses.detach().mean(0)
-        return total, {"loss_apr": float(mean[0]), "loss_dp": float(mean[1]),
-                       "loss_dq": float(mean[2])}
+        return total, {"loss_apr": float(mean[0]), "loss_dp": float(mean[1]), "loss_dq": float(mean[2])}
 
     # -- bi-level step
-    def training_step(self, model: FusionModel[VIFusionNet], batch: dict[str, Any],
-                      optimizer: Any) -> dict[str, float]:
+    def training_step(
+        self, model: FusionModel[VIFusionNet], batch: dict[str, Any], optimizer: Any
+    ) -> dict[str, float]:
         aux = self.aux_mask(batch)
         train_part = _subset(batch, ~aux) if (~aux).any() else batch
         optimizer.primary.zero_grad(set_to_none=True)
@@ -144,35 +155,42 @@ class AuxiLearn(SSFBiLSTM):
         aux_step = _aux_step(model)
         aux_step.add_(1)  # in place: the model's buffer
         if int(aux_step) % int(self.opts["hypergrad_every"]) == 0 and aux.any():
-            logs["hypergrad_norm"] = self.hypergrad_step(model, train_part, _subset(batch, aux),
-                                                         optimizer.meta)
+            logs["hypergrad_norm"] = self.hypergrad_step(
+                model, train_part, _subset(batch, aux), optimizer.meta
+            )
         return {"loss": float(loss.detach()), **logs}
 
-    def hypergrad_step(self, model: FusionModel[VIFusionNet], train_batch: dict[str, Any],
-                       aux_batch: dict[str, Any], meta: torch.optim.Optimizer) -> float:
-        weights = [p for n, p in model.named_parameters()
-                   if not n.startswith("auxnet.") and p.requires_grad]
+    def hypergrad_step(
+        self,
+        model: FusionModel[VIFusionNet],
+        train_batch: dict[str, Any],
+        aux_batch: dict[str, Any],
+        meta: torch.optim.Optimizer,
+    ) -> float:
+        weights = [p for n, p in model.named_parameters() if not n.startswith("auxnet.") and p.requires_grad]
         auxnet = _auxnet(model)
         phi = list(auxnet.parameters())
         loss_aux = self.sample_losses(model, aux_batch)[:, 0].mean()
         loss_train = auxnet(self.sample_losses(model, train_batch))
         v1 = torch.autograd.grad(loss_aux, weights, allow_unused=True)
         d_train = torch.autograd.grad(loss_train, weights, create_graph=True, allow_unused=True)
-        used = [k for k, (a, b) in enumerate(zip(v1, d_train))
-                if a is not None and b is not None and b.requires_grad]
+        used = [
+            k
+            for k, (a, b) in enumerate(zip(v1, d_train, strict=False))
+            if a is not None and b is not None and b.requires_grad
+        ]
         w_used = [weights[k] for k in used]
         dt = [d_train[k] for k in used]
         v = [v1[k].detach() for k in used]
         p = [x.clone() for x in v]
         lr = float(self.opts["hpo_lr"])
         for _ in range(int(self.opts["neumann"])):
-            hv = torch.autograd.grad(dt, w_used, grad_outputs=v, retain_graph=True,
-                                     allow_unused=True)
-            v = [x - lr * (h if h is not None else 0.0) for x, h in zip(v, hv)]
-            p = [a + b for a, b in zip(p, v)]
+            hv = torch.autograd.grad(dt, w_used, grad_outputs=v, retain_graph=True, allow_unused=True)
+            v = [x - lr * (h if h is not None else 0.0) for x, h in zip(v, hv, strict=False)]
+            p = [a + b for a, b in zip(p, v, strict=False)]
         g = torch.autograd.grad(dt, phi, grad_outputs=p, allow_unused=True)
         meta.zero_grad(set_to_none=True)
-        for param, grad in zip(phi, g):
+        for param, grad in zip(phi, g, strict=False):
             param.grad = -grad if grad is not None else torch.zeros_like(param)
         norm = float(torch.nn.utils.clip_grad_norm_(phi, 25.0))
         meta.step()
@@ -180,4 +198,3 @@ class AuxiLearn(SSFBiLSTM):
         for param in weights:  # the hypergradient's backward passes leave no trace on W
             param.grad = None
         return norm
-

@@ -65,14 +65,16 @@ class PoseNet(Method):
 
     def build(self, context: ModelContext) -> nn.Module:
         self.context = context
-        model = WithLoss(PoseNetNet(self.opts["dropout"]),
-                         HomoscedasticLoss(self.opts["s_x"], self.opts["s_q"]))
+        model = WithLoss(
+            PoseNetNet(self.opts["dropout"]), HomoscedasticLoss(self.opts["s_x"], self.opts["s_q"])
+        )
         if self.opts["weights"]:
             self.load_weights(model, self.opts["weights"])
         return model
 
-    def loss(self, model: WithLoss[PoseNetNet, HomoscedasticLoss], batch: dict[str, Any]
-             ) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(
+        self, model: WithLoss[PoseNetNet, HomoscedasticLoss], batch: dict[str, Any]
+    ) -> tuple[torch.Tensor, dict[str, float]]:
         p, q = model(batch["image"])
         lp = position_distance(p, normalize_position(batch["p"], built_context(self).stats))
         lq = quaternion_distance(q, batch["q"])
@@ -85,8 +87,9 @@ class PoseNet(Method):
     def load_weights(self, model: WithLoss[PoseNetNet, HomoscedasticLoss], path: str) -> None:
         """torchvision GoogLeNet (ImageNet) state dict: the trunk; its classifier is skipped."""
         state = load_state_dict_file(path)
-        load_into(model.net.trunk, state, path, "torchvision GoogLeNet",
-                  skip_prefixes=("fc.", "aux1.", "aux2."))
+        load_into(
+            model.net.trunk, state, path, "torchvision GoogLeNet", skip_prefixes=("fc.", "aux1.", "aux2.")
+        )
 
 
 class IMUNetNet(nn.Module):
@@ -109,9 +112,9 @@ class IMUNetNet(nn.Module):
 class _Relative(Method):
     """Shared loss and prediction of the relative-pose baselines (IMUNet's learned weighting)."""
 
-
-    def loss(self, model: WithLoss[Any, HomoscedasticLoss], batch: dict[str, Any]
-             ) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(
+        self, model: WithLoss[Any, HomoscedasticLoss], batch: dict[str, Any]
+    ) -> tuple[torch.Tensor, dict[str, float]]:
         dp, dq = self.forward(model, batch)
         lp = (dp - batch["dp"]).abs().mean()
         lq = quaternion_multiplicative_error(dq, batch["dq"])
@@ -163,8 +166,7 @@ class FlowNetNet(nn.Module):
 WARP_RANGE = (2.0, 1.5, 0.03)
 
 
-def warped_pairs(images: torch.Tensor, u: torch.Tensor | None = None
-                 ) -> tuple[torch.Tensor, torch.Tensor]:
+def warped_pairs(images: torch.Tensor, u: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """(B, C, H, W) images -> pairs (B, 2, C, H, W) of each image and a copy warped by a random
     similarity transform (shift up to 2 px, rotation up to 1.5 degrees, scale within 3 %), and
     the transforms' parameters scaled to [-1, 1] (B, 4: shift x, shift y, rotation, log-scale;
@@ -177,11 +179,17 @@ def warped_pairs(images: torch.Tensor, u: torch.Tensor | None = None
     tx, ty = u[:, 0] * shift * 2 / w, u[:, 1] * shift * 2 / h  # normalised grid units
     r = torch.deg2rad(u[:, 2] * rot)
     s = torch.exp(u[:, 3] * log_s)
-    theta = torch.stack([torch.stack([s * torch.cos(r), -s * torch.sin(r), tx], dim=1),
-                         torch.stack([s * torch.sin(r), s * torch.cos(r), ty], dim=1)], dim=1)
+    theta = torch.stack(
+        [
+            torch.stack([s * torch.cos(r), -s * torch.sin(r), tx], dim=1),
+            torch.stack([s * torch.sin(r), s * torch.cos(r), ty], dim=1),
+        ],
+        dim=1,
+    )
     grid = nn.functional.affine_grid(theta, list(images.shape), align_corners=False)
-    warped = nn.functional.grid_sample(images, grid, mode="bilinear", padding_mode="border",
-                                       align_corners=False)
+    warped = nn.functional.grid_sample(
+        images, grid, mode="bilinear", padding_mode="border", align_corners=False
+    )
     return torch.stack([images, warped], dim=1), u
 
 
@@ -206,8 +214,9 @@ class FlowNet(_Relative):
         """Warp pre-training runs from scratch only: a weights file brings its own."""
         return int(self.opts["pretrain_epochs"]) > 0 and not self.opts["weights"]
 
-    def training_step(self, model: WithLoss[FlowNetNet, HomoscedasticLoss], batch: dict[str, Any],
-                      optimizer: Any) -> dict[str, float]:
+    def training_step(
+        self, model: WithLoss[FlowNetNet, HomoscedasticLoss], batch: dict[str, Any], optimizer: Any
+    ) -> dict[str, float]:
         if self.pretrains and self.epoch < int(self.opts["pretrain_epochs"]):
             return self.warp_step(model, batch, optimizer)
         return super().training_step(model, batch, optimizer)
@@ -227,8 +236,9 @@ class FlowNet(_Relative):
     def forward(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
         return model(batch["images"])
 
-    def warp_step(self, model: WithLoss[FlowNetNet, HomoscedasticLoss], batch: dict[str, Any],
-                  optimizer: Any) -> dict[str, float]:
+    def warp_step(
+        self, model: WithLoss[FlowNetNet, HomoscedasticLoss], batch: dict[str, Any], optimizer: Any
+    ) -> dict[str, float]:
         """One step of the motion pre-training: pairs of a training image and a randomly warped
         copy, the warp's parameters regressed from the FC 2048 feature (see ``pretrain_epochs``)."""
         pairs, target = warped_pairs(batch["images"][:, 0])

@@ -43,16 +43,26 @@ from vibench.nn.inputs import normalize_position
 #: attenuated loss let Δp's NLL (variances of ~1e-5 m²) dominate the shared features: validation
 #: Δe_med,q of rpr 0.32° (3 seeds) against 0.22° for ssf-bilstm, the same network without the
 #: variance, and 0.26° for IMUNet.
-BNN_OPTIONS = {"mc_samples": 0, "calibrate": True, "var_temper": True, "var_lr_mult": 10.0,
-               "var_detach": True, "var_fit": True, "var_fit_samples": 1024, "var_fit_l2": 1e-4,
-               "attenuate": False, "var_fit_corrupt": "salt-pepper,occlusion",
-               "var_fit_corrupt_weight": 0.25}
+BNN_OPTIONS = {
+    "mc_samples": 0,
+    "calibrate": True,
+    "var_temper": True,
+    "var_lr_mult": 10.0,
+    "var_detach": True,
+    "var_fit": True,
+    "var_fit_samples": 1024,
+    "var_fit_l2": 1e-4,
+    "attenuate": False,
+    "var_fit_corrupt": "salt-pepper,occlusion",
+    "var_fit_corrupt_weight": 0.25,
+}
 #: corruptions ``var_fit_corrupt`` may name (those that need no other image of the sequence)
 FIT_CORRUPTIONS = ("salt_pepper", "blur", "noise_blur", "occlusion", "patch")
 
 
-def corrupt_images(images: torch.Tensor, stats: Any, names: tuple[str, ...], levels: np.ndarray,
-                   keys: np.ndarray, seed: int) -> torch.Tensor:
+def corrupt_images(
+    images: torch.Tensor, stats: Any, names: tuple[str, ...], levels: np.ndarray, keys: np.ndarray, seed: int
+) -> torch.Tensor:
     """Normalised image tuples (B, S, C, H, W) corrupted as ``vibench predict --corrupt`` would
     corrupt the uint8 images they were made from: sample ``b`` by ``names[b % len(names)]`` at
     level ``levels[b]`` (1-5), keyed by ``keys[b]`` (its frame rows), seeded by ``seed``."""
@@ -115,43 +125,53 @@ class BNN(SSFBiLSTM):
     options = {**SSFBiLSTM.options, **BNN_OPTIONS}
     #: ``paper``: the paper's loss (attenuated by the predicted variance) and no fit of the head
     #: (a 1000-epoch training has the steps to train it); ``quick`` keeps the defaults above.
-    presets = {**SSFBiLSTM.presets,
-               "paper": {**SSFBiLSTM.presets.get("paper", {}), "attenuate": True, "var_fit": False}}
+    presets = {
+        **SSFBiLSTM.presets,
+        "paper": {**SSFBiLSTM.presets.get("paper", {}), "attenuate": True, "var_fit": False},
+    }
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         super().__init__(task, options)
         passes = int(self.opts["mc_samples"])
         if passes < 0 or passes == 1:
-            raise VibenchError(f"option `mc_samples={passes}`: 0 (aleatoric variance only) or at "
-                               "least 2 Monte-Carlo dropout passes")
+            raise VibenchError(
+                f"option `mc_samples={passes}`: 0 (aleatoric variance only) or at "
+                "least 2 Monte-Carlo dropout passes"
+            )
         if not float(self.opts["var_lr_mult"]) > 0:
             raise VibenchError(f"option `var_lr_mult={self.opts['var_lr_mult']}`: must be > 0")
         self.fit_corruptions()  # an unknown name is refused before anything runs
         if self.opts["var_fit"] and not self.opts["var_detach"]:
-            raise VibenchError("option `var_fit=true` needs option `var_detach=true` (the fit replaces the "
-                               "head, which would otherwise shape the shared features)")
+            raise VibenchError(
+                "option `var_fit=true` needs option `var_detach=true` (the fit replaces the "
+                "head, which would otherwise shape the shared features)"
+            )
         if int(self.opts["var_fit_samples"]) < 2 or not float(self.opts["var_fit_l2"]) >= 0:
-            raise VibenchError("option `var_fit_samples` must be >= 2 and option `var_fit_l2` >= 0 (got "
-                               f"{self.opts['var_fit_samples']}, {self.opts['var_fit_l2']})")
+            raise VibenchError(
+                "option `var_fit_samples` must be >= 2 and option `var_fit_l2` >= 0 (got "
+                f"{self.opts['var_fit_samples']}, {self.opts['var_fit_l2']})"
+            )
         if not float(self.opts["var_fit_corrupt_weight"]) >= 0:
-            raise VibenchError("option `var_fit_corrupt_weight="
-                               f"{self.opts['var_fit_corrupt_weight']}`: must be >= 0")
+            raise VibenchError(
+                f"option `var_fit_corrupt_weight={self.opts['var_fit_corrupt_weight']}`: must be >= 0"
+            )
 
-    def predictive_variance(self, model: FusionModel[VIFusionNet], batch: dict[str, Any],
-                            out: dict[str, Any], m: int) -> torch.Tensor:
+    def predictive_variance(
+        self, model: FusionModel[VIFusionNet], batch: dict[str, Any], out: dict[str, Any], m: int
+    ) -> torch.Tensor:
         """Per-axis *uncalibrated* variance of step ``m``'s position (apr, m²) or Δp (rpr, m²),
         (B, 3); :meth:`~vibench.nn.heads.VarianceHead.calibrated` gives the written one."""
         var = torch.exp(out["log_var"][:, m])
         if int(self.opts["mc_samples"]):
             var = var + self.dropout_variance(model, batch, m)
         if self.task == "apr":  # normalised units -> metres
-            std = torch.as_tensor(built_context(self).stats.position_std, dtype=var.dtype,
-                                  device=var.device)
+            std = torch.as_tensor(built_context(self).stats.position_std, dtype=var.dtype, device=var.device)
             var = var * std**2
         return var
 
-    def end_epoch(self, model: FusionModel[VIFusionNet], train: Any, device: torch.device
-                  ) -> dict[str, float]:
+    def end_epoch(
+        self, model: FusionModel[VIFusionNet], train: Any, device: torch.device
+    ) -> dict[str, float]:
         """``var_fit``: fit the log-variance head to convergence on the training split.
 
         ``var_fit_samples`` training samples, evenly spaced (the same every epoch), run through
@@ -194,16 +214,14 @@ class BNN(SSFBiLSTM):
                 return out
             b = batch["images"].shape[0]
             for k, name in enumerate(corrupt):
-                out.append((self.corrupted(batch, name, levels[k, first:first + b], seed),
-                            weight_corrupt))
+                out.append((self.corrupted(batch, name, levels[k, first : first + b], seed), weight_corrupt))
             return out
 
         try:
             with torch.inference_mode():
                 first = 0
                 for clean in DataLoader(Subset(train, index), batch_size=128, shuffle=False):
-                    clean = {k: v.to(device) if isinstance(v, torch.Tensor) else v
-                             for k, v in clean.items()}
+                    clean = {k: v.to(device) if isinstance(v, torch.Tensor) else v for k, v in clean.items()}
                     for batch, weight in passes(clean, first):
                         seen.clear()
                         f, sq = self.fit_pair(self.forward(model, batch), batch, seen[-1])
@@ -213,22 +231,25 @@ class BNN(SSFBiLSTM):
                     first += clean["images"].shape[0]
         finally:
             hook.remove()
-        return fit_log_variance(head, torch.cat(feats), torch.cat(errs),
-                                float(self.opts["var_fit_l2"]), weight=torch.cat(weights))
+        return fit_log_variance(
+            head, torch.cat(feats), torch.cat(errs), float(self.opts["var_fit_l2"]), weight=torch.cat(weights)
+        )
 
-    def corrupted(self, batch: dict[str, Any], name: str, levels: np.ndarray,
-                  seed: int) -> dict[str, Any]:
+    def corrupted(self, batch: dict[str, Any], name: str, levels: np.ndarray, seed: int) -> dict[str, Any]:
         """``batch`` with its images corrupted by ``name`` at ``levels`` (one per sample, 1-5),
         keyed by their frame rows, as :func:`corrupt_images` does."""
         images = batch["images"]
         b = images.shape[0]
         keys = batch["index"].cpu().numpy() if "index" in batch else np.zeros((b, 1), int)
         keys = np.broadcast_to(keys, images.shape[:2])
-        return {**batch, "images": corrupt_images(images, built_context(self).stats, (name,),
-                                                  levels, keys, seed)}
+        return {
+            **batch,
+            "images": corrupt_images(images, built_context(self).stats, (name,), levels, keys, seed),
+        }
 
-    def fit_pair(self, out: dict[str, Any], batch: dict[str, Any], f: torch.Tensor
-                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    def fit_pair(
+        self, out: dict[str, Any], batch: dict[str, Any], f: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """The head's features at the predicted step and their squared errors, in the loss's
         units (normalised positions for apr, metres of Δp for rpr; rpr's empty intervals left out)."""
         if self.task == "apr":
@@ -241,8 +262,11 @@ class BNN(SSFBiLSTM):
 
     def fit_corruptions(self) -> tuple[str, ...]:
         """``var_fit_corrupt``: comma-separated corruption names, or empty."""
-        names = tuple(n.strip().lower().replace("-", "_")
-                      for n in str(self.opts["var_fit_corrupt"]).split(",") if n.strip())
+        names = tuple(
+            n.strip().lower().replace("-", "_")
+            for n in str(self.opts["var_fit_corrupt"]).split(",")
+            if n.strip()
+        )
         for name in names:
             if name not in FIT_CORRUPTIONS:
                 from vibench.errors import UnknownNameError
@@ -250,20 +274,26 @@ class BNN(SSFBiLSTM):
                 raise UnknownNameError("var_fit_corrupt corruption", name, FIT_CORRUPTIONS)
         return names
 
-    def dropout_variance(self, model: FusionModel[VIFusionNet], batch: dict[str, Any], m: int
-                         ) -> torch.Tensor:
+    def dropout_variance(
+        self, model: FusionModel[VIFusionNet], batch: dict[str, Any], m: int
+    ) -> torch.Tensor:
         """Variance over ``mc_samples`` dropout passes of step ``m``'s position output, (B, 3)."""
         images = batch["images"]
         seed = int(built_context(self).config.get("seed", 0)) * 1_000_003 + int(batch["index"][0, 0])
         with torch.random.fork_rng(devices=[images.device] if images.is_cuda else []):
             torch.manual_seed(seed)
-            passes = model.net.dropout_samples(images, batch["gyro"], batch["accel"],
-                                               int(self.opts["mc_samples"]))
+            passes = model.net.dropout_samples(
+                images, batch["gyro"], batch["accel"], int(self.opts["mc_samples"])
+            )
         key: Literal["p", "dp"] = "p" if self.task == "apr" else "dp"
         return torch.stack([o[key][:, m] for o in passes]).var(0)
 
-    def calibrate(self, model: FusionModel[VIFusionNet], outputs: dict[str, torch.Tensor],
-                  labels: dict[str, torch.Tensor]) -> dict[str, float]:
+    def calibrate(
+        self,
+        model: FusionModel[VIFusionNet],
+        outputs: dict[str, torch.Tensor],
+        labels: dict[str, torch.Tensor],
+    ) -> dict[str, float]:
         """Fit the variance's calibration on the validation predictions (``calibrate``: a scale
         per axis and, with ``var_temper``, a temperature) and report the validation NLL, rank
         correlation, scale and temperature."""
@@ -281,7 +311,9 @@ class BNN(SSFBiLSTM):
             head.fit_calibration(sq, raw, temper=bool(self.opts["var_temper"]))
         var = head.calibrated(raw)
         scale = head.calib.detach().cpu().tolist()
-        return {"val_nll": gaussian_nll(sq, var),
-                "val_var_rho": rank_correlation(var.sum(1), sq.sum(1)),
-                **{f"var_scale_{axis}": float(v) for axis, v in zip("xyz", scale)},
-                "var_temper": float(head.temper)}
+        return {
+            "val_nll": gaussian_nll(sq, var),
+            "val_var_rho": rank_correlation(var.sum(1), sq.sum(1)),
+            **{f"var_scale_{axis}": float(v) for axis, v in zip("xyz", scale, strict=False)},
+            "var_temper": float(head.temper),
+        }

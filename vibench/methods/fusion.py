@@ -19,7 +19,8 @@ method              tasks      network
 
 Samples: tuples of ``steps`` consecutive frames (``fusion`` samples). For apr every frame has an
 IMU window (``--set imu_window=centred``, the default: past and future readings around the frame,
-as the paper and the IMUNet reference; ``causal``: ending at the frame) and an absolute label; the prediction of a test frame is
+as the paper and the IMUNet reference; ``causal``: ending at the frame) and an absolute label;
+the prediction of a test frame is
 the middle frame of the tuple centred on it. For rpr every interval of the tuple has a relative
 label; the prediction of an interval ``(k, k+1)`` comes from the tuple centred on ``k`` (its interval
 ``(steps - 1) // 2``). ``steps`` defaults to 3 with a BiLSTM (so it has context) and to 2 without
@@ -80,8 +81,7 @@ from vibench.nn.quaternions import normalize_quat, same_hemisphere, sign_continu
 #: validation: at a constant 3e-4 with no warm-up, Adam's first full-size steps threw the fine-tuned
 #: PoseNet trunk off its optimum (apr validation e_med,p 0.97 m at the start, 1.37-1.80 m after each
 #: epoch). From scratch, train longer (``--epochs``).
-FUSION_QUICK = {**QUICK, "epochs": 3, "batch_size": 16, "samples_per_epoch": 480, "lr": 1e-4,
-                "warmup": 0.1}
+FUSION_QUICK = {**QUICK, "epochs": 3, "batch_size": 16, "samples_per_epoch": 480, "lr": 1e-4, "warmup": 0.1}
 #: The quick architecture variant: residual single-modality heads, so a fine-tune from trained
 #: baselines starts at their accuracy instead of from a random readout.
 FUSION_QUICK_OPTIONS = {"residual": True}
@@ -109,9 +109,9 @@ def interval_mask(t_ns: torch.Tensor) -> torch.Tensor:
     return t_ns[:, 1:] != t_ns[:, :-1]
 
 
-def simple_difference_terms(p: torch.Tensor, q: torch.Tensor, target_p: torch.Tensor,
-                            target_q: torch.Tensor, t_ns: torch.Tensor
-                            ) -> tuple[torch.Tensor, torch.Tensor]:
+def simple_difference_terms(
+    p: torch.Tensor, q: torch.Tensor, target_p: torch.Tensor, target_q: torch.Tensor, t_ns: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The paper's (and MapNet's) relative-from-absolute loss v_ij: simple differences of
     consecutive predicted poses (positions in normalised units, normalised quaternions) against
     those of the labels, averaged over the tuple's non-degenerate intervals. Labels are made
@@ -125,13 +125,17 @@ def simple_difference_terms(p: torch.Tensor, q: torch.Tensor, target_p: torch.Te
     return masked_mean(lp, valid), masked_mean(lq, valid)
 
 
-def pgo_outputs(dp: torch.Tensor, dq: torch.Tensor, batch: dict[str, Any], m: int
-                ) -> dict[str, torch.Tensor]:
+def pgo_outputs(dp: torch.Tensor, dq: torch.Tensor, batch: dict[str, Any], m: int) -> dict[str, torch.Tensor]:
     """The relative prediction of the interval ``(m-1, m)`` ending at the tuple's middle frame
     ``m``: written as ``<sequence>.relative.txt`` (with both ends' stamps ``rel_t_ns``) and read by
     :class:`PGOInference` (with both ends' frame indices ``rel_index``)."""
-    return {"rel_dp": dp, "rel_dq": normalize_quat(dq), "rel_t_ns": batch["t_ns"][:, m - 1:m + 1],
-            "rel_index": batch["index"][:, m - 1:m + 1], "node": batch["index"][:, m]}
+    return {
+        "rel_dp": dp,
+        "rel_dq": normalize_quat(dq),
+        "rel_t_ns": batch["t_ns"][:, m - 1 : m + 1],
+        "rel_index": batch["index"][:, m - 1 : m + 1],
+        "node": batch["index"][:, m],
+    }
 
 
 class FusionModel(nn.Module, Generic[NetT]):
@@ -174,14 +178,32 @@ class FusionMethod(Method):
     variance: ClassVar[bool] = False
     #: Option defaults are the paper's architecture (``residual`` off, nothing frozen); ``gamma`` and
     #: ``beta`` weight the absolute and relative losses (apr: both; rpr: only the relative one).
-    options = {"steps": 0, "dropout": 0.25, "init_visual": "", "init_imu": "", "head_lr_mult": 1.0,
-               "imu_window": DEFAULT_IMU_WINDOW, "residual": False, "freeze_visual": False,
-               "gamma": 1.0, "beta": 1.0}
+    options = {
+        "steps": 0,
+        "dropout": 0.25,
+        "init_visual": "",
+        "init_imu": "",
+        "head_lr_mult": 1.0,
+        "imu_window": DEFAULT_IMU_WINDOW,
+        "residual": False,
+        "freeze_visual": False,
+        "gamma": 1.0,
+        "beta": 1.0,
+    }
     #: loss weights on a log scale around 1 (the paper tunes them with Optuna)
-    search_space = {**TUNE_LR, **TUNE_DROPOUT, "gamma": ("float", 0.1, 10.0, True),
-                    "beta": ("float", 0.1, 10.0, True), "head_lr_mult": ("float", 0.1, 10.0, True)}
-    presets = {"quick": {**FUSION_QUICK, **FUSION_QUICK_OPTIONS}, "quick:apr": FUSION_QUICK_APR,
-               "quick:rpr": FUSION_QUICK_RPR, "paper": {}}
+    search_space = {
+        **TUNE_LR,
+        **TUNE_DROPOUT,
+        "gamma": ("float", 0.1, 10.0, True),
+        "beta": ("float", 0.1, 10.0, True),
+        "head_lr_mult": ("float", 0.1, 10.0, True),
+    }
+    presets = {
+        "quick": {**FUSION_QUICK, **FUSION_QUICK_OPTIONS},
+        "quick:apr": FUSION_QUICK_APR,
+        "quick:rpr": FUSION_QUICK_RPR,
+        "paper": {},
+    }
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         super().__init__(task, options)
@@ -189,19 +211,24 @@ class FusionMethod(Method):
         if steps < 2:
             raise VibenchError(f"option `steps={steps}`: fusion tuples need at least 2 frames")
         self.steps = steps
-        self.modules = (parse_modules(self.opts["modules"]) if self.uses_mmtm
-                        else (False, False, False))
+        self.modules = parse_modules(self.opts["modules"]) if self.uses_mmtm else (False, False, False)
 
     # -- configuration
     def config(self) -> FusionConfig:
         fusion = self.fusion
         if fusion == "ssf" and self.opts.get("hard"):
             fusion = "ssf-hard"
-        return FusionConfig(task=self.task, fusion=fusion, bilstm=self.bilstm, mmtm=self.modules,
-                            relative_head=True, variance=self.variance,
-                            variance_detach=bool(self.opts.get("var_detach", False)),
-                            dropout=float(self.opts["dropout"]),
-                            residual=bool(self.opts["residual"]))
+        return FusionConfig(
+            task=self.task,
+            fusion=fusion,
+            bilstm=self.bilstm,
+            mmtm=self.modules,
+            relative_head=True,
+            variance=self.variance,
+            variance_detach=bool(self.opts.get("var_detach", False)),
+            dropout=float(self.opts["dropout"]),
+            residual=bool(self.opts["residual"]),
+        )
 
     def loss_weights(self) -> dict[str, tuple[float, float]]:
         if self.task == "rpr":
@@ -209,8 +236,10 @@ class FusionMethod(Method):
         return {"abs": (0.0, -3.0), "rel": (0.0, 0.0)}
 
     def sample_spec(self) -> SampleSpec:
-        return SampleSpec("fusion", {"steps": self.steps, "imu_per_frame": self.task == "apr",
-                                     "imu_window": self.opts["imu_window"]})
+        return SampleSpec(
+            "fusion",
+            {"steps": self.steps, "imu_per_frame": self.task == "apr", "imu_window": self.opts["imu_window"]},
+        )
 
     def build(self, context: ModelContext) -> FusionModel[VIFusionNet]:
         self.context = context
@@ -229,9 +258,16 @@ class FusionMethod(Method):
         return adam(self.param_groups(model, lr), lr)
 
     def param_groups(self, model: nn.Module, lr: float) -> list[dict[str, Any]]:
-        encoder_names = ("net.visual.", "net.visual_fc.", "net.inertial.", "net.mmtm.",
-                         "net.base_abs.", "net.base_rel.",
-                         "net.posenet.trunk.", "net.posenet.head.fc.")
+        encoder_names = (
+            "net.visual.",
+            "net.visual_fc.",
+            "net.inertial.",
+            "net.mmtm.",
+            "net.base_abs.",
+            "net.base_rel.",
+            "net.posenet.trunk.",
+            "net.posenet.head.fc.",
+        )
         enc: list[nn.Parameter] = []
         rest: list[nn.Parameter] = []
         var: list[nn.Parameter] = []
@@ -242,11 +278,11 @@ class FusionMethod(Method):
                 var.append(p)
             else:
                 (enc if name.startswith(encoder_names) else rest).append(p)
-        groups = [{"params": enc, "lr": lr},
-                  {"params": rest, "lr": lr * float(self.opts["head_lr_mult"])}]
+        groups = [{"params": enc, "lr": lr}, {"params": rest, "lr": lr * float(self.opts["head_lr_mult"])}]
         if var:  # BNN's log-variance head: ``var_lr_mult`` times the encoders' rate
-            groups.append({"params": var, "lr": lr * float(self.opts.get(
-                "var_lr_mult", self.opts["head_lr_mult"]))})
+            groups.append(
+                {"params": var, "lr": lr * float(self.opts.get("var_lr_mult", self.opts["head_lr_mult"]))}
+            )
         return groups
 
     def init_branches(self, net: VIFusionNet) -> None:
@@ -257,23 +293,41 @@ class FusionMethod(Method):
         if self.opts["init_visual"]:
             path = self.opts["init_visual"]
             state = load_state_dict_file(path)
-            load_branch(net.visual, state, path,
-                        ("net.trunk.", "net.encoder.", "net.net.visual.", ""),
-                        "GoogLeNet trunk" if self.task == "apr" else "FlowNetS-BN encoder")
+            load_branch(
+                net.visual,
+                state,
+                path,
+                ("net.trunk.", "net.encoder.", "net.net.visual.", ""),
+                "GoogLeNet trunk" if self.task == "apr" else "FlowNetS-BN encoder",
+            )
             # the baseline's FC 2048 too, when the file has it (not in ImageNet/FlyingChairs files)
-            load_branch(net.visual_fc, state, path, ("net.head.fc.", "net.net.visual_fc."),
-                        "FC 2048", optional=True)
+            load_branch(
+                net.visual_fc, state, path, ("net.head.fc.", "net.net.visual_fc."), "FC 2048", optional=True
+            )
             if net.base_abs is not None:  # PoseNet's position and orientation FCs
-                load_branch(net.base_abs, state, path, ("net.head.", "net.net.base_abs."),
-                            "PoseNet head", optional=True)
+                load_branch(
+                    net.base_abs,
+                    state,
+                    path,
+                    ("net.head.", "net.net.base_abs."),
+                    "PoseNet head",
+                    optional=True,
+                )
         if self.opts["init_imu"]:
             path = self.opts["init_imu"]
             state = load_state_dict_file(path)
-            load_branch(net.inertial, state, path, ("net.encoder.", "net.net.inertial.", ""),
-                        "IMUNet encoder")
+            load_branch(
+                net.inertial, state, path, ("net.encoder.", "net.net.inertial.", ""), "IMUNet encoder"
+            )
             if net.base_rel is not None:  # IMUNet's Δp and Δq FCs
-                load_branch(net.base_rel, state, path, ("net.head.", "net.net.base_rel."),
-                            "IMUNet head", optional=True)
+                load_branch(
+                    net.base_rel,
+                    state,
+                    path,
+                    ("net.head.", "net.net.base_rel."),
+                    "IMUNet head",
+                    optional=True,
+                )
 
     def initialised(self) -> bool:
         return bool(self.opts["init_visual"] or self.opts["init_imu"])
@@ -282,8 +336,9 @@ class FusionMethod(Method):
     def forward(self, model: FusionModel[VIFusionNet], batch: dict[str, Any]) -> dict[str, Any]:
         return model(batch["images"], batch["gyro"], batch["accel"])
 
-    def absolute_terms(self, model: FusionModel[VIFusionNet], out: dict[str, Any], batch: dict[str, Any]
-                       ) -> tuple[torch.Tensor, torch.Tensor]:
+    def absolute_terms(
+        self, model: FusionModel[VIFusionNet], out: dict[str, Any], batch: dict[str, Any]
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-sample position and orientation losses over the tuple's frames (B,)."""
         target = normalize_position(batch["p"], built_context(self).stats)
         if self.variance and self.opts.get("attenuate", True):
@@ -293,12 +348,12 @@ class FusionMethod(Method):
             lp = position_errors(out["p"], target)
             if self.variance:  # the log-variance learns on the detached mean (variance_terms)
                 self.observe_errors(model, (out["p"] - target) ** 2)
-                self.variance_terms.append(
-                    aleatoric_loss(out["p"].detach(), target, out["log_var"]).mean())
+                self.variance_terms.append(aleatoric_loss(out["p"].detach(), target, out["log_var"]).mean())
         return lp.mean(1), quaternion_errors(out["q"], batch["q"]).mean(1)
 
-    def relative_terms(self, model: FusionModel[VIFusionNet], out: dict[str, Any], batch: dict[str, Any]
-                       ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def relative_terms(
+        self, model: FusionModel[VIFusionNet], out: dict[str, Any], batch: dict[str, Any]
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Per-interval Δp (L1, or aleatoric for BNN) and QME, and the valid mask (B, S-1)."""
         dp, dq = out["dp"], out["dq"]
         if self.task == "apr":  # the head at frame i predicts the interval (i-1, i)
@@ -312,8 +367,9 @@ class FusionMethod(Method):
             lp = (dp - batch["dp"]).abs().mean(-1)
             if bnn:  # the log-variance learns on the detached mean (variance_terms)
                 self.observe_errors(model, ((dp - batch["dp"]) ** 2)[valid])
-                self.variance_terms.append(masked_mean(
-                    aleatoric_loss(dp.detach(), batch["dp"], out["log_var"]), valid))
+                self.variance_terms.append(
+                    masked_mean(aleatoric_loss(dp.detach(), batch["dp"], out["log_var"]), valid)
+                )
         return lp, quaternion_multiplicative_errors(dq, batch["dq"]), valid
 
     @staticmethod
@@ -324,8 +380,9 @@ class FusionMethod(Method):
             raise VibenchError("the fusion network has no variance head (FusionConfig.variance)")
         return head
 
-    def predictive_variance(self, model: FusionModel[VIFusionNet], batch: dict[str, Any],
-                            out: dict[str, Any], m: int) -> torch.Tensor:
+    def predictive_variance(
+        self, model: FusionModel[VIFusionNet], batch: dict[str, Any], out: dict[str, Any], m: int
+    ) -> torch.Tensor:
         """The predicted variance of step ``m``, (B, 3): a ``variance`` method's (``bnn``)."""
         raise NotImplementedError(f"{type(self).__name__} predicts no variance")
 
@@ -339,8 +396,9 @@ class FusionMethod(Method):
     #: outside the learned task weighting (their gradient reaches the variance head only)
     variance_terms: list[torch.Tensor]
 
-    def loss(self, model: FusionModel[VIFusionNet], batch: dict[str, Any]
-             ) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(
+        self, model: FusionModel[VIFusionNet], batch: dict[str, Any]
+    ) -> tuple[torch.Tensor, dict[str, float]]:
         self.variance_terms = []
         out = self.forward(model, batch)
         logs: dict[str, float] = {}
@@ -370,19 +428,25 @@ class FusionMethod(Method):
 
     def vo_terms(self, out: dict[str, Any], batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
         """Relative-from-absolute: :func:`simple_difference_terms`."""
-        return simple_difference_terms(out["p"], out["q"],
-                                       normalize_position(batch["p"], built_context(self).stats),
-                                       batch["q"], batch["t_ns"])
+        return simple_difference_terms(
+            out["p"],
+            out["q"],
+            normalize_position(batch["p"], built_context(self).stats),
+            batch["q"],
+            batch["t_ns"],
+        )
 
     # -- prediction
-    def predict(self, model: FusionModel[VIFusionNet], batch: dict[str, Any]
-                ) -> dict[str, torch.Tensor]:
+    def predict(self, model: FusionModel[VIFusionNet], batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         out = self.forward(model, batch)
         gates = out["gates"]
         if self.task == "apr":
             m = batch["images"].shape[1] // 2
-            res = {"p": denormalize_position(out["p"][:, m], built_context(self).stats),
-                   "q": normalize_quat(out["q"][:, m]), "t_ns": batch["t_ns"][:, m]}
+            res = {
+                "p": denormalize_position(out["p"][:, m], built_context(self).stats),
+                "q": normalize_quat(out["q"][:, m]),
+                "t_ns": batch["t_ns"][:, m],
+            }
             if self.variance:
                 res["var_p_raw"] = self.predictive_variance(model, batch, out, m)
                 res["var_p"] = self.variance_head(model).calibrated(res["var_p_raw"])
@@ -390,8 +454,11 @@ class FusionMethod(Method):
                 res.update(pgo_outputs(out["dp"][:, m], out["dq"][:, m], batch, m))
         else:
             m = (batch["images"].shape[1] - 1) // 2
-            res = {"dp": out["dp"][:, m], "dq": normalize_quat(out["dq"][:, m]),
-                   "t_ns": batch["t_ns"][:, m:m + 2]}
+            res = {
+                "dp": out["dp"][:, m],
+                "dq": normalize_quat(out["dq"][:, m]),
+                "t_ns": batch["t_ns"][:, m : m + 2],
+            }
             if self.variance:
                 res["var_dp_raw"] = self.predictive_variance(model, batch, out, m)
                 res["var_dp"] = self.variance_head(model).calibrated(res["var_dp_raw"])
@@ -432,8 +499,7 @@ class MMTMFusion(FusionMethod):
     bilstm = True
     uses_mmtm = True
     options = {**FusionMethod.options, "modules": "FFF"}
-    search_space = {**FusionMethod.search_space,
-                    "modules": ["FFF", "FF-", "F-F", "-FF", "F--", "-F-", "--F"]}
+    search_space = {**FusionMethod.search_space, "modules": ["FFF", "FF-", "F-F", "-FF", "F--", "-F-", "--F"]}
 
 
 class AprRprPGO(PGOInference, FusionMethod):
@@ -444,8 +510,11 @@ class AprRprPGO(PGOInference, FusionMethod):
 
     bilstm = True
     options = {**FusionMethod.options, "alpha": 1.0, **PGOInference.pgo_options}
-    search_space = {**FusionMethod.search_space, "alpha": ("float", 0.1, 10.0, True),
-                    **PGOInference.pgo_space}
+    search_space = {
+        **FusionMethod.search_space,
+        "alpha": ("float", 0.1, 10.0, True),
+        **PGOInference.pgo_space,
+    }
 
     def __init__(self, task: str, options: dict[str, Any]) -> None:
         super().__init__(task, options)

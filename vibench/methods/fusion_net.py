@@ -13,7 +13,8 @@ Streams, time-distributed over the ``T`` steps of a sample (the batch is flatten
 
 Late fusion: the pooled visual feature (1024) goes through the baselines' FC 2048 (ReLU, dropout
 0.5; PoseNet's localisation feature, FlowNet's motion feature), then it and the inertial feature
-(256) go through ``Linear`` + ReLU to ``a_V`` and ``a_I`` channels (128 + 128 for apr, 64 + 64 for rpr, the widths the paper's
+(256) go through ``Linear`` + ReLU to ``a_V`` and ``a_I`` channels (128 + 128 for apr, 64 + 64
+for rpr, the widths the paper's
 SSF counts imply), are concatenated (``D = a_V + a_I``) and optionally re-weighted by SSF's soft or
 hard mask. An optional two-layer bidirectional LSTM(D, 128) runs over the ``T`` steps
 (``LSTM(128, 128, 2, bidirectional)`` for rpr, as the paper's appendix). Linear heads give, per
@@ -97,10 +98,13 @@ class VIFusionNet(nn.Module):
         self.visual = GoogLeNetTrunk(3) if cfg.task == "apr" else FlowNetSEncoder(6)
         self.inertial = IMUEncoder(128, cfg.dropout)
         taps = list(self.visual.taps.items())
-        self.mmtm = nn.ModuleDict({
-            f"mmtm{k + 1}": MMTM(channels, IMUEncoder.taps[IMU_STAGES[k]])
-            for k, (_, channels) in enumerate(taps) if cfg.mmtm[k]
-        })
+        self.mmtm = nn.ModuleDict(
+            {
+                f"mmtm{k + 1}": MMTM(channels, IMUEncoder.taps[IMU_STAGES[k]])
+                for k, (_, channels) in enumerate(taps)
+                if cfg.mmtm[k]
+            }
+        )
         self.tap_names = [name for name, _ in taps]
         # the baselines' FC 2048 (PoseNet's localisation feature, FlowNet's motion feature)
         self.visual_fc = nn.Linear(self.visual.out_channels, 2048)
@@ -113,8 +117,11 @@ class VIFusionNet(nn.Module):
             self.mask = SoftMask(dim)
         elif cfg.fusion == "ssf-hard":
             self.mask = HardMask(dim)
-        self.lstm = nn.LSTM(dim, 128, num_layers=2, batch_first=True, bidirectional=True,
-                            dropout=cfg.dropout) if cfg.bilstm else None
+        self.lstm = (
+            nn.LSTM(dim, 128, num_layers=2, batch_first=True, bidirectional=True, dropout=cfg.dropout)
+            if cfg.bilstm
+            else None
+        )
         width = 256 if cfg.bilstm else dim
         self.dropout = nn.Dropout(cfg.dropout)
         self.abs_head = PoseHead(width, None) if cfg.task == "apr" and cfg.absolute_head else None
@@ -141,8 +148,9 @@ class VIFusionNet(nn.Module):
         pairs = torch.cat([images[:, :-1], images[:, 1:]], dim=2)  # (B, S-1, 6, H, W)
         return pairs.flatten(0, 1)
 
-    def encode(self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor
-               ) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+    def encode(
+        self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """Both streams over the flattened steps, MMTMs in between: (N, 1024), (N, 256), gates."""
         x = self._visual_input(images)
         g, a = gyro.flatten(0, 1), accel.flatten(0, 1)
@@ -166,13 +174,13 @@ class VIFusionNet(nn.Module):
         v = torch.flatten(nn.functional.adaptive_avg_pool2d(x, 1), 1)
         return v, self.inertial.pool(imu), gates
 
-    def forward(self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor
-                ) -> FusionOutputs:
+    def forward(self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor) -> FusionOutputs:
         v, i, gates = self.encode(images, gyro, accel)
         return self.fuse(images.shape[0], v, i, gates)
 
-    def dropout_samples(self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor,
-                        passes: int) -> list[FusionOutputs]:
+    def dropout_samples(
+        self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor, passes: int
+    ) -> list[FusionOutputs]:
         """``passes`` outputs with the training-time dropout of the layers after the encoders on
         (Monte-Carlo dropout, Gal & Ghahramani 2016): the dropout of the visual FC 2048 feature,
         of the fusion BiLSTM and before the heads. The encoders run once, as in evaluation (the
@@ -181,19 +189,17 @@ class VIFusionNet(nn.Module):
         generator."""
         v, i, gates = self.encode(images, gyro, accel)
         encoders = {id(m) for enc in (self.visual, self.inertial, self.mmtm) for m in enc.modules()}
-        layers = [m for m in self.modules()
-                  if isinstance(m, (nn.Dropout, nn.LSTM)) and id(m) not in encoders]
+        layers = [m for m in self.modules() if isinstance(m, (nn.Dropout, nn.LSTM)) and id(m) not in encoders]
         modes = [m.training for m in layers]
         try:
             for m in layers:
                 m.train()
             return [self.fuse(images.shape[0], v, i, dict(gates)) for _ in range(passes)]
         finally:
-            for m, mode in zip(layers, modes):
+            for m, mode in zip(layers, modes, strict=False):
                 m.train(mode)
 
-    def fuse(self, b: int, v: torch.Tensor, i: torch.Tensor, gates: dict[str, torch.Tensor]
-             ) -> FusionOutputs:
+    def fuse(self, b: int, v: torch.Tensor, i: torch.Tensor, gates: dict[str, torch.Tensor]) -> FusionOutputs:
         """The layers after the encoders on the flattened steps' features: (N, 1024), (N, 256)."""
         v = self.visual_dropout(torch.relu(self.visual_fc(v)))
         f = torch.cat([torch.relu(self.proj_v(v)), torch.relu(self.proj_i(i))], dim=1)
@@ -217,6 +223,5 @@ class VIFusionNet(nn.Module):
                 bp, bq = self.base_rel(i.unflatten(0, (b, -1)))
                 out["dp"], out["dq"] = out["dp"] + bp, out["dq"] + bq
         if self.var_head is not None:
-            out["log_var"] = self.var_head(shared.detach() if self.cfg.variance_detach
-                                           else shared)
+            out["log_var"] = self.var_head(shared.detach() if self.cfg.variance_detach else shared)
         return out

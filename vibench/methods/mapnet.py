@@ -90,19 +90,25 @@ class MapNet(Method):
     def initialised(self) -> bool:
         return bool(self.opts["init_visual"])
 
-    def loss(self, model: FusionModel[MapNetNet], batch: dict[str, Any]
-             ) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(
+        self, model: FusionModel[MapNetNet], batch: dict[str, Any]
+    ) -> tuple[torch.Tensor, dict[str, float]]:
         out = model(batch["images"])
         target = normalize_position(batch["p"], built_context(self).stats)
         lp = position_distance(out["p"], target)
         lq = quaternion_distance(out["q"], batch["q"])
         vp, vq = simple_difference_terms(out["p"], out["q"], target, batch["q"], batch["t_ns"])
         total = model.criteria["abs"](lp, lq) + model.criteria["vo"](vp, vq)
-        logs = {"loss_p": float(lp.detach()), "loss_q": float(lq.detach()),
-                "loss_vo_p": float(vp.detach()), "loss_vo_q": float(vq.detach())}
+        logs = {
+            "loss_p": float(lp.detach()),
+            "loss_q": float(lq.detach()),
+            "loss_vo_p": float(vp.detach()),
+            "loss_vo_q": float(vq.detach()),
+        }
         if self.vo_head:
-            dp, dq = relative_pose(batch["p"][:, :-1], batch["q"][:, :-1], batch["p"][:, 1:],
-                                   batch["q"][:, 1:])
+            dp, dq = relative_pose(
+                batch["p"][:, :-1], batch["q"][:, :-1], batch["p"][:, 1:], batch["q"][:, 1:]
+            )
             valid = interval_mask(batch["t_ns"])
             rp = masked_mean((out["dp"] - dp).abs().mean(-1), valid)
             rq = masked_mean(quaternion_multiplicative_errors(out["dq"], dq), valid)
@@ -110,12 +116,14 @@ class MapNet(Method):
             logs.update(loss_dp=float(rp.detach()), loss_dq=float(rq.detach()))
         return total, logs
 
-    def predict(self, model: FusionModel[MapNetNet], batch: dict[str, Any]
-                ) -> dict[str, torch.Tensor]:
+    def predict(self, model: FusionModel[MapNetNet], batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         out = model(batch["images"])
         m = batch["images"].shape[1] // 2
-        res = {"p": denormalize_position(out["p"][:, m], built_context(self).stats),
-               "q": normalize_quat(out["q"][:, m]), "t_ns": batch["t_ns"][:, m]}
+        res = {
+            "p": denormalize_position(out["p"][:, m], built_context(self).stats),
+            "q": normalize_quat(out["q"][:, m]),
+            "t_ns": batch["t_ns"][:, m],
+        }
         if self.vo_head and m > 0:  # the VO head's interval m-1 is (m-1, m)
             res.update(pgo_outputs(out["dp"][:, m - 1], out["dq"][:, m - 1], batch, m))
         return res

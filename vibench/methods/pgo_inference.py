@@ -27,13 +27,19 @@ class PGOInference:
     """
 
     pgo_options: ClassVar[dict[str, Any]] = {
-        "pgo": "window", "pgo_window": 7, "pgo_sigma_abs_t": 1.0, "pgo_sigma_abs_r": 0.1,
-        "pgo_sigma_rel_t": 0.05, "pgo_sigma_rel_r": 0.02,
+        "pgo": "window",
+        "pgo_window": 7,
+        "pgo_sigma_abs_t": 1.0,
+        "pgo_sigma_abs_r": 0.1,
+        "pgo_sigma_rel_t": 0.05,
+        "pgo_sigma_rel_r": 0.02,
     }
     #: PGO standard deviations, a decade either side of the defaults
     pgo_space: ClassVar[dict[str, Any]] = {
-        "pgo_sigma_abs_t": ("float", 0.1, 10.0, True), "pgo_sigma_abs_r": ("float", 0.01, 1.0, True),
-        "pgo_sigma_rel_t": ("float", 0.005, 0.5, True), "pgo_sigma_rel_r": ("float", 0.002, 0.2, True),
+        "pgo_sigma_abs_t": ("float", 0.1, 10.0, True),
+        "pgo_sigma_abs_r": ("float", 0.01, 1.0, True),
+        "pgo_sigma_rel_t": ("float", 0.005, 0.5, True),
+        "pgo_sigma_rel_r": ("float", 0.002, 0.2, True),
     }
     opts: dict[str, Any]
 
@@ -69,8 +75,7 @@ class PGOInference:
         if self.opts["pgo"] == "full" or len(p) < 3:
             res = pgo.optimize(p, q, rel_pairs, dp, dq, **sig)
         else:
-            res = pgo.optimize_windows(p, q, rel_pairs, dp, dq, window=int(self.opts["pgo_window"]),
-                                       **sig)
+            res = pgo.optimize_windows(p, q, rel_pairs, dp, dq, window=int(self.opts["pgo_window"]), **sig)
         out = {k: v for k, v in outputs.items() if k not in graph_keys}
         out["p"], out["q"] = res.p, res.q
         return out

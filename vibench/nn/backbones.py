@@ -36,15 +36,18 @@ class MaxPool2d(nn.MaxPool2d):
     layout: ClassVar[str] = "channels_last"
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if (self.layout == "channels_last" and x.device.type == "cpu" and x.dim() == 4
-                and not x.is_contiguous(memory_format=torch.channels_last)):
+        if (
+            self.layout == "channels_last"
+            and x.device.type == "cpu"
+            and x.dim() == 4
+            and not x.is_contiguous(memory_format=torch.channels_last)
+        ):
             return super().forward(x.contiguous(memory_format=torch.channels_last)).contiguous()
         return super().forward(x)
 
 
 class BasicConv2d(nn.Module):
-    def __init__(self, cin: int, cout: int, kernel_size: int, stride: int = 1,
-                 padding: int = 0) -> None:
+    def __init__(self, cin: int, cout: int, kernel_size: int, stride: int = 1, padding: int = 0) -> None:
         super().__init__()
         self.conv = nn.Conv2d(cin, cout, kernel_size, stride=stride, padding=padding, bias=False)
         self.bn = nn.BatchNorm2d(cout, eps=0.001)
@@ -57,13 +60,16 @@ class Inception(nn.Module):
     def __init__(self, cin: int, ch1: int, ch3r: int, ch3: int, ch5r: int, ch5: int, pool: int) -> None:
         super().__init__()
         self.branch1 = BasicConv2d(cin, ch1, kernel_size=1)
-        self.branch2 = nn.Sequential(BasicConv2d(cin, ch3r, kernel_size=1),
-                                     BasicConv2d(ch3r, ch3, kernel_size=3, padding=1))
+        self.branch2 = nn.Sequential(
+            BasicConv2d(cin, ch3r, kernel_size=1), BasicConv2d(ch3r, ch3, kernel_size=3, padding=1)
+        )
         # torchvision's GoogLeNet uses a 3x3 kernel here (the paper's parameter count confirms it)
-        self.branch3 = nn.Sequential(BasicConv2d(cin, ch5r, kernel_size=1),
-                                     BasicConv2d(ch5r, ch5, kernel_size=3, padding=1))
-        self.branch4 = nn.Sequential(MaxPool2d(3, stride=1, padding=1, ceil_mode=True),
-                                     BasicConv2d(cin, pool, kernel_size=1))
+        self.branch3 = nn.Sequential(
+            BasicConv2d(cin, ch5r, kernel_size=1), BasicConv2d(ch5r, ch5, kernel_size=3, padding=1)
+        )
+        self.branch4 = nn.Sequential(
+            MaxPool2d(3, stride=1, padding=1, ceil_mode=True), BasicConv2d(cin, pool, kernel_size=1)
+        )
         self.out_channels = ch1 + ch3 + ch5 + pool
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -133,8 +139,14 @@ class FlowNetSEncoder(TappedEncoder):
     out_channels = 1024
     taps = {"conv5": 512, "conv5_1": 512, "conv6": 1024}
     LAYERS = (
-        ("conv1", 64, 7, 2), ("conv2", 128, 5, 2), ("conv3", 256, 5, 2), ("conv3_1", 256, 3, 1),
-        ("conv4", 512, 3, 2), ("conv4_1", 512, 3, 1), ("conv5", 512, 3, 2), ("conv5_1", 512, 3, 1),
+        ("conv1", 64, 7, 2),
+        ("conv2", 128, 5, 2),
+        ("conv3", 256, 5, 2),
+        ("conv3_1", 256, 3, 1),
+        ("conv4", 512, 3, 2),
+        ("conv4_1", 512, 3, 1),
+        ("conv5", 512, 3, 2),
+        ("conv5_1", 512, 3, 1),
         ("conv6", 1024, 3, 2),
     )
 

@@ -95,8 +95,9 @@ class MMTM(nn.Module):
     def _excite(x: torch.Tensor, gate: torch.Tensor) -> torch.Tensor:
         return x * gate.view(*gate.shape, *([1] * (x.dim() - 2)))
 
-    def forward(self, a: torch.Tensor, b: torch.Tensor
-                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    def forward(
+        self, a: torch.Tensor, b: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Re-weighted ``a`` and ``b`` and their gates (B, C_A), (B, C_B) in (0, 2)."""
         z = torch.relu(self.fc_squeeze(torch.cat([self.squeeze(a), self.squeeze(b)], dim=1)))
         gate_a = 2.0 * torch.sigmoid(self.fc_a(z))
@@ -118,7 +119,8 @@ def parse_modules(text: str, points: int = 3) -> tuple[bool, ...]:
     if len(chars) != points or any(c not in "F-" for c in chars) or "F" not in chars:
         raise VibenchError(
             f"option `modules={text}`: expected {points} characters of F (MMTM) or - (none) with at "
-            f"least one F, one per insertion point, e.g. FFF, F-F, --F")
+            f"least one F, one per insertion point, e.g. FFF, F-F, --F"
+        )
     return tuple(c == "F" for c in chars)
 
 
@@ -175,8 +177,13 @@ class ConvAuxNet(nn.Module):
 
     def __init__(self, n_losses: int = 3, main: int = 0) -> None:
         super().__init__()
-        self.net = nn.Sequential(nn.Conv1d(1, 6, 2), nn.Softplus(), nn.Conv1d(6, 9, 3, padding=1),
-                                 nn.Softplus(), nn.Conv1d(9, 1, 1, bias=False))
+        self.net = nn.Sequential(
+            nn.Conv1d(1, 6, 2),
+            nn.Softplus(),
+            nn.Conv1d(6, 9, 3, padding=1),
+            nn.Softplus(),
+            nn.Conv1d(9, 1, 1, bias=False),
+        )
         with torch.no_grad():
             for m in self.net:
                 if isinstance(m, nn.Conv1d):

@@ -91,8 +91,9 @@ class VarianceHead(nn.Module):
         self.register_buffer("temper", torch.ones(()))
         self.register_buffer("centre", torch.zeros(dims))
 
-    def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any,
-                              **kwargs: Any) -> None:
+    def _load_from_state_dict(
+        self, state_dict: dict[str, Any], prefix: str, *args: Any, **kwargs: Any
+    ) -> None:
         # checkpoints written before the temperature existed: the plain scale (temper 1)
         state_dict.setdefault(prefix + "temper", torch.ones(()))
         state_dict.setdefault(prefix + "centre", torch.zeros_like(self.centre))
@@ -134,8 +135,9 @@ class VarianceHead(nn.Module):
         return self.calib.to(var) * torch.exp(centre + self.temper.to(log) * (log - centre))
 
     @torch.no_grad()
-    def fit_calibration(self, sq_err: torch.Tensor, var: torch.Tensor,
-                        temper: bool = True) -> dict[str, float]:
+    def fit_calibration(
+        self, sq_err: torch.Tensor, var: torch.Tensor, temper: bool = True
+    ) -> dict[str, float]:
         """Fit the calibration to held-out squared errors ``sq_err`` (N, dims) of the mean
         prediction and their *uncalibrated* variances ``var`` (N, dims): the temperature of least
         Gaussian negative log-likelihood among :attr:`TEMPERS` (``temper=False``: kept at 1), and
@@ -149,7 +151,7 @@ class VarianceHead(nn.Module):
             return {}
         centre = log.mean(0)
         best: tuple[float, float, torch.Tensor] | None = None
-        for t in (self.TEMPERS if temper else (1.0,)):
+        for t in self.TEMPERS if temper else (1.0,):
             v = torch.exp(centre + t * (log - centre))
             scale = (e / v).mean(0).clamp_min(1e-300)
             nll = gaussian_nll(e, v * scale)
@@ -163,11 +165,17 @@ class VarianceHead(nn.Module):
         return {"temper": t, "nll": nll, **{f"scale_{k}": float(x) for k, x in enumerate(scale)}}
 
 
-def fit_log_variance(head: VarianceHead, features: torch.Tensor, sq_err: torch.Tensor,
-                     l2: float, max_iter: int = 200, weight: torch.Tensor | None = None
-                     ) -> dict[str, float]:
+def fit_log_variance(
+    head: VarianceHead,
+    features: torch.Tensor,
+    sq_err: torch.Tensor,
+    l2: float,
+    max_iter: int = 200,
+    weight: torch.Tensor | None = None,
+) -> dict[str, float]:
     """Fit ``head``'s linear layer to convergence: the per-axis log-variance
-    ``log s² + bounded(W f + b)`` (:meth:`VarianceHead.forward`) of least Gaussian negative log-likelihood of the squared errors
+    ``log s² + bounded(W f + b)`` (:meth:`VarianceHead.forward`) of least Gaussian negative
+    log-likelihood of the squared errors
     ``sq_err`` (N, dims) given the features ``features`` (N, D), with an L2 penalty ``l2`` on the
     weights of the standardised features (L-BFGS; the loss is convex in ``W`` and ``b``).
 
@@ -180,8 +188,11 @@ def fit_log_variance(head: VarianceHead, features: torch.Tensor, sq_err: torch.T
     with torch.inference_mode(False), torch.enable_grad():
         x = features.detach().clone().double()
         e = sq_err.detach().clone().double().clamp_min(0)
-        wt = (torch.ones(len(x), dtype=x.dtype, device=x.device) if weight is None
-              else weight.detach().clone().to(x))
+        wt = (
+            torch.ones(len(x), dtype=x.dtype, device=x.device)
+            if weight is None
+            else weight.detach().clone().to(x)
+        )
         keep = torch.isfinite(x).all(1) & torch.isfinite(e).all(1) & (wt > 0)
         x, e, wt = x[keep], e[keep], wt[keep] / wt[keep].mean()
         if len(x) < 2:

@@ -36,12 +36,15 @@ def same_hemisphere(q: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
 def quat_mul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     ax, ay, az, aw = a.unbind(-1)
     bx, by, bz, bw = b.unbind(-1)
-    return torch.stack((
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ), dim=-1)
+    return torch.stack(
+        (
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ),
+        dim=-1,
+    )
 
 
 def quat_conj(q: torch.Tensor) -> torch.Tensor:
@@ -55,8 +58,9 @@ def quat_rotate(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
     return v + w * t + torch.cross(u, t, dim=-1)
 
 
-def relative_pose(p_a: torch.Tensor, q_a: torch.Tensor, p_b: torch.Tensor,
-                  q_b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def relative_pose(
+    p_a: torch.Tensor, q_a: torch.Tensor, p_b: torch.Tensor, q_b: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Pose of b in frame a: ``dp = R_a^T (p_b - p_a)``, ``dq = q_a^-1 q_b`` (canonical, w >= 0)."""
     qa = normalize_quat(q_a)
     dp = quat_rotate(quat_conj(qa), p_b - p_a)

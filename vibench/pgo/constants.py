@@ -20,7 +20,6 @@ MAX_BANDED_ENTRIES = 4_000_000  # ... or if the band storage is this small; else
 TRIL_A, TRIL_B = np.tril_indices(6)
 
 
-
 @dataclass(frozen=True)
 class PGOResult:
     """Optimised poses and solver summary.

@@ -18,8 +18,6 @@ from vibench.pgo.solver import solve
 Array = np.ndarray
 
 
-
-
 def optimize(
     abs_p: Array,
     abs_q: Array,
@@ -48,8 +46,20 @@ def optimize(
     radians), scalars or per-factor arrays (see the module docstring). Without unary factors the
     first node stays at its initial value. Raises :class:`VibenchError` on bad input.
     """
-    pr = prepare(abs_p, abs_q, rel_pairs, rel_dp, rel_dq, sigma_abs_t, sigma_abs_r, sigma_rel_t,
-                  sigma_rel_r, unary_mask, init_p, init_q)
+    pr = prepare(
+        abs_p,
+        abs_q,
+        rel_pairs,
+        rel_dp,
+        rel_dq,
+        sigma_abs_t,
+        sigma_abs_r,
+        sigma_rel_t,
+        sigma_rel_r,
+        unary_mask,
+        init_p,
+        init_q,
+    )
     if len(pr.u_idx) == 0:
         pr.fixed[0] = True
     return solve(pr, max_iter, tol, ftol)
@@ -99,8 +109,20 @@ def optimize_windows(
     together as one block-banded system (disjoint copies), so the cost is linear in the number of
     frames. ``cost_initial``/``cost_final`` are summed over the windows solved.
     """
-    pr = prepare(abs_p, abs_q, rel_pairs, rel_dp, rel_dq, sigma_abs_t, sigma_abs_r, sigma_rel_t,
-                  sigma_rel_r, unary_mask, init_p, init_q)
+    pr = prepare(
+        abs_p,
+        abs_q,
+        rel_pairs,
+        rel_dp,
+        rel_dq,
+        sigma_abs_t,
+        sigma_abs_r,
+        sigma_rel_t,
+        sigma_rel_r,
+        unary_mask,
+        init_p,
+        init_q,
+    )
     n = pr.n
     if int(window) != window or window < 2:
         raise pgo_error(f"window must be an integer >= 2, got {window}")
@@ -133,14 +155,29 @@ def optimize_windows(
     fixed = np.zeros(nw * w, dtype=bool)
     fixed[np.flatnonzero(~has_unary) * w] = True
     sp = Problem(
-        n=nw * w, p0=pr.p0[orig], q0=pr.q0[orig], u_idx=su_nodes, u_p=pr.u_p[su],
-        u_qinv=pr.u_qinv[su], u_w=pr.u_w[su], b_i=base + pr.b_i[fac], b_j=base + pr.b_j[fac],
-        b_dp=pr.b_dp[fac], b_dqinv=pr.b_dqinv[fac], b_w=pr.b_w[fac], fixed=fixed,
+        n=nw * w,
+        p0=pr.p0[orig],
+        q0=pr.q0[orig],
+        u_idx=su_nodes,
+        u_p=pr.u_p[su],
+        u_qinv=pr.u_qinv[su],
+        u_w=pr.u_w[su],
+        b_i=base + pr.b_i[fac],
+        b_j=base + pr.b_j[fac],
+        b_dp=pr.b_dp[fac],
+        b_dqinv=pr.b_dqinv[fac],
+        b_w=pr.b_w[fac],
+        fixed=fixed,
     )
     res = solve(sp, max_iter, tol, ftol, orig, w)
     frames = np.arange(n)
     blk = frames // stride
     node = block_win[blk] * w + frames - starts[block_win[blk]]
-    return PGOResult(p=res.p[node], q=res.q[node], cost_initial=res.cost_initial,
-                     cost_final=res.cost_final, iterations=res.iterations,
-                     converged=res.converged)
+    return PGOResult(
+        p=res.p[node],
+        q=res.q[node],
+        cost_initial=res.cost_initial,
+        cost_final=res.cost_final,
+        iterations=res.iterations,
+        converged=res.converged,
+    )

@@ -18,8 +18,6 @@ from vibench.errors import VibenchError
 Array = np.ndarray
 
 
-
-
 @dataclass
 class Problem:
     n: int
@@ -75,19 +73,29 @@ def factor_weights(sigma_t: Any, sigma_r: Any, k: int, name: str) -> Array:
         if s.ndim == 1:
             s = s[:, None]
         if s.ndim > 2 or (s.ndim == 2 and (s.shape[0] != k or s.shape[1] not in (1, 3))):
-            raise pgo_error(f"sigma_{name}_{label} must be a scalar, ({k},) or ({k}, 3); "
-                        f"got shape {np.shape(sigma)}")
+            raise pgo_error(
+                f"sigma_{name}_{label} must be a scalar, ({k},) or ({k}, 3); got shape {np.shape(sigma)}"
+            )
         if not (np.isfinite(s).all() and (s > 0).all()):
             raise pgo_error(f"sigma_{name}_{label} must be positive and finite")
         out[:, cols] = 1.0 / s
     return out
 
 
-def prepare(abs_p: npt.ArrayLike, abs_q: npt.ArrayLike, rel_pairs: npt.ArrayLike | None,
-            rel_dp: npt.ArrayLike, rel_dq: npt.ArrayLike, sigma_abs_t: npt.ArrayLike,
-            sigma_abs_r: npt.ArrayLike, sigma_rel_t: npt.ArrayLike, sigma_rel_r: npt.ArrayLike,
-            unary_mask: npt.ArrayLike | None, init_p: npt.ArrayLike | None,
-            init_q: npt.ArrayLike | None) -> Problem:
+def prepare(
+    abs_p: npt.ArrayLike,
+    abs_q: npt.ArrayLike,
+    rel_pairs: npt.ArrayLike | None,
+    rel_dp: npt.ArrayLike,
+    rel_dq: npt.ArrayLike,
+    sigma_abs_t: npt.ArrayLike,
+    sigma_abs_r: npt.ArrayLike,
+    sigma_rel_t: npt.ArrayLike,
+    sigma_rel_r: npt.ArrayLike,
+    unary_mask: npt.ArrayLike | None,
+    init_p: npt.ArrayLike | None,
+    init_q: npt.ArrayLike | None,
+) -> Problem:
     p = as_array(abs_p, "abs_p", 3)
     q = as_array(abs_q, "abs_q", 4)
     n = len(p)
@@ -113,8 +121,7 @@ def prepare(abs_p: npt.ArrayLike, abs_q: npt.ArrayLike, rel_pairs: npt.ArrayLike
     p0 = p if init_p is None else as_array(init_p, "init_p", 3)
     q0 = q if init_q is None else as_array(init_q, "init_q", 4)
     if len(p0) != n or len(q0) != n:
-        raise pgo_error(f"initial estimate has {len(p0)} positions and {len(q0)} rotations "
-                    f"for {n} nodes")
+        raise pgo_error(f"initial estimate has {len(p0)} positions and {len(q0)} rotations for {n} nodes")
     check_finite(np.concatenate([p0, q0], axis=1), "initial pose at node")
     q0 = unit_quaternions(q0, "the initial pose at node")
     uq = unit_quaternions(q[u_idx], "abs_q at node")
@@ -123,10 +130,14 @@ def prepare(abs_p: npt.ArrayLike, abs_q: npt.ArrayLike, rel_pairs: npt.ArrayLike
         pairs = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1)
     else:
         pairs = np.asarray(rel_pairs)
-        if pairs.ndim != 2 or pairs.shape[1] != 2 or (pairs.size and not
-                                                      np.issubdtype(pairs.dtype, np.integer)):
-            raise pgo_error(f"rel_pairs must be integer pairs of shape (M, 2), got {pairs.shape} "
-                        f"{pairs.dtype}")
+        if (
+            pairs.ndim != 2
+            or pairs.shape[1] != 2
+            or (pairs.size and not np.issubdtype(pairs.dtype, np.integer))
+        ):
+            raise pgo_error(
+                f"rel_pairs must be integer pairs of shape (M, 2), got {pairs.shape} {pairs.dtype}"
+            )
         pairs = pairs.astype(np.int64)
     m = len(pairs)
     dp = as_array(rel_dp, "rel_dp", 3) if m or np.size(rel_dp) else np.zeros((0, 3))
@@ -145,10 +156,18 @@ def prepare(abs_p: npt.ArrayLike, abs_q: npt.ArrayLike, rel_pairs: npt.ArrayLike
         check_finite(np.concatenate([dp, dq], axis=1), "relative pose of pair")
         dq = unit_quaternions(dq, "rel_dq of pair")
     return Problem(
-        n=n, p0=p0.copy(), q0=q0, u_idx=u_idx, u_p=p[u_idx].copy(), u_qinv=geometry.conj(uq),
+        n=n,
+        p0=p0.copy(),
+        q0=q0,
+        u_idx=u_idx,
+        u_p=p[u_idx].copy(),
+        u_qinv=geometry.conj(uq),
         u_w=factor_weights(sigma_abs_t, sigma_abs_r, len(u_idx), "abs"),
-        b_i=pairs[:, 0].copy(), b_j=pairs[:, 1].copy(), b_dp=dp.copy(),
-        b_dqinv=geometry.conj(dq), b_w=factor_weights(sigma_rel_t, sigma_rel_r, m, "rel"),
+        b_i=pairs[:, 0].copy(),
+        b_j=pairs[:, 1].copy(),
+        b_dp=dp.copy(),
+        b_dqinv=geometry.conj(dq),
+        b_w=factor_weights(sigma_rel_t, sigma_rel_r, m, "rel"),
         fixed=np.zeros(n, dtype=bool),
     )
 
@@ -171,5 +190,7 @@ def check_gauge(pr: Problem, orig: Array | None = None, window: int = 0) -> None
             where = f"node {int(orig[k])} (in the window of frames {s}..{s + window - 1})"
             more = len(np.unique(orig[loose])) - 1
         more_txt = f" (and {more} more nodes)" if more else ""
-        raise pgo_error(f"{where}{more_txt} is linked to no absolute pose factor by relative factors: "
-                    "the problem is under-determined")
+        raise pgo_error(
+            f"{where}{more_txt} is linked to no absolute pose factor by relative factors: "
+            "the problem is under-determined"
+        )

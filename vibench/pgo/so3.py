@@ -11,8 +11,6 @@ from vibench.pgo.constants import SMALL
 Array = np.ndarray
 
 
-
-
 def so3_exp(phi: Array) -> Array:
     """Unit quaternions (xyzw) of rotation vectors ``phi`` (..., 3)."""
     phi = np.asarray(phi, dtype=float)
@@ -32,8 +30,7 @@ def so3_log(q: Array) -> Array:
     small = n < SMALL
     safe_n = np.where(small, 1.0, n)
     safe_w = np.where(small, w, 1.0)  # w ~ 1 where n is small
-    k = np.where(small, 2.0 / safe_w * (1.0 - n**2 / (3.0 * safe_w**2)),
-                 2.0 * np.arctan2(n, w) / safe_n)
+    k = np.where(small, 2.0 / safe_w * (1.0 - n**2 / (3.0 * safe_w**2)), 2.0 * np.arctan2(n, w) / safe_n)
     return k * v
 
 
@@ -51,8 +48,7 @@ def jr_inv(phi: Array) -> Array:
     theta = np.linalg.norm(phi, axis=-1)
     small = theta < 1e-4
     t = np.where(small, 1.0, theta)
-    c = np.where(small, 1.0 / 12.0 + theta**2 / 720.0,
-                 1.0 / t**2 - (1.0 + np.cos(t)) / (2.0 * t * np.sin(t)))
+    c = np.where(small, 1.0 / 12.0 + theta**2 / 720.0, 1.0 / t**2 - (1.0 + np.cos(t)) / (2.0 * t * np.sin(t)))
     k = skew(phi)
     return np.eye(3) + 0.5 * k + c[:, None, None] * mm_product(k, k)
 

@@ -59,7 +59,6 @@ def residuals(pr: Problem, p: Array, q: Array) -> tuple[float, dict[str, Array]]
     return cost, {"ru": ru, "rb": rb, "ru_w": ru_w, "rb_w": rb_w, "rot": rot, "rit": rit, "u": u}
 
 
-
 def block_matrix(a11: Array, a12: Array, a21: Array | None, a22: Array) -> Array:
     """Batched 6x6 matrices from 3x3 blocks (``a21 = None``: zero)."""
     out = np.empty((len(a11), 6, 6))
@@ -77,38 +76,47 @@ def structure(pr: Problem, banded: bool, gap: int) -> Structure:
     lo = np.minimum(pr.b_i, pr.b_j)
     hi = np.maximum(pr.b_i, pr.b_j)
     st: Structure = {
-        "g_idx": np.concatenate([(6 * pr.u_idx[:, None] + six).ravel(),
-                                 (6 * pr.b_i[:, None] + six).ravel(),
-                                 (6 * pr.b_j[:, None] + six).ravel()]),
+        "g_idx": np.concatenate(
+            [
+                (6 * pr.u_idx[:, None] + six).ravel(),
+                (6 * pr.b_i[:, None] + six).ravel(),
+                (6 * pr.b_j[:, None] + six).ravel(),
+            ]
+        ),
         "fixed_cols": (6 * np.flatnonzero(pr.fixed)[:, None] + six).ravel(),
         "i_lt_j": pr.b_i < pr.b_j,
-        "fixed_u": pr.fixed[pr.u_idx], "fixed_i": pr.fixed[pr.b_i], "fixed_j": pr.fixed[pr.b_j],
+        "fixed_u": pr.fixed[pr.u_idx],
+        "fixed_i": pr.fixed[pr.b_i],
+        "fixed_j": pr.fixed[pr.b_j],
     }
     oa, ob = np.divmod(np.arange(36), 6)
     if banded:
         ncol = 6 * n
         ta, tb = TRIL_A, TRIL_B
         dflat = (ta - tb)[None, :] * ncol + tb[None, :]  # diagonal blocks: ab[a - b, 6 i + b]
-        st["h_idx"] = np.concatenate([
-            (dflat + 6 * pr.u_idx[:, None]).ravel(),
-            (dflat + 6 * pr.b_i[:, None]).ravel(),
-            (dflat + 6 * pr.b_j[:, None]).ravel(),
-            ((6 * (hi - lo)[:, None] + oa - ob) * ncol + 6 * lo[:, None] + ob).ravel(),
-        ])
+        st["h_idx"] = np.concatenate(
+            [
+                (dflat + 6 * pr.u_idx[:, None]).ravel(),
+                (dflat + 6 * pr.b_i[:, None]).ravel(),
+                (dflat + 6 * pr.b_j[:, None]).ravel(),
+                ((6 * (hi - lo)[:, None] + oa - ob) * ncol + 6 * lo[:, None] + ob).ravel(),
+            ]
+        )
         st["shape"] = (6 * gap + 6, ncol)
     else:
+
         def rc(r_nodes: Array, c_nodes: Array) -> tuple[Array, Array]:
             return (6 * r_nodes[:, None] + oa).ravel(), (6 * c_nodes[:, None] + ob).ravel()
 
-        parts = [rc(pr.u_idx, pr.u_idx), rc(pr.b_i, pr.b_i), rc(pr.b_j, pr.b_j), rc(hi, lo),
-                 rc(lo, hi)]
+        parts = [rc(pr.u_idx, pr.u_idx), rc(pr.b_i, pr.b_i), rc(pr.b_j, pr.b_j), rc(hi, lo), rc(lo, hi)]
         st["rows"] = np.concatenate([x[0] for x in parts] + [st["fixed_cols"]])
         st["cols"] = np.concatenate([x[1] for x in parts] + [st["fixed_cols"]])
     return st
 
 
-def normal_equations(pr: Problem, c: dict[str, Array], st: Structure,
-                     banded: bool) -> tuple[Array | scipy.sparse.csc_matrix, Array]:
+def normal_equations(
+    pr: Problem, c: dict[str, Array], st: Structure, banded: bool
+) -> tuple[Array | scipy.sparse.csc_matrix, Array]:
     """``H = Jᵀ J`` (banded lower storage, or sparse CSC) and ``g = Jᵀ r``, vectorised.
 
     Weighted Jacobian blocks, 3x3 (rows scaled by ``1/σ``): unary ``[[W_t, 0], [0, W_r Jr⁻¹(r)]]``;
@@ -159,19 +167,29 @@ def normal_equations(pr: Problem, c: dict[str, Array], st: Structure,
 
     ga = np.concatenate([tv(at, rt), tv(a_s, rt) + tv(am, rr)], axis=1)
     gb = np.concatenate([tv(bt, rt), tv(bj, rr)], axis=1)
-    g = np.bincount(st["g_idx"], weights=np.concatenate([gu.ravel(), ga.ravel(), gb.ravel()]),
-                    minlength=6 * n)
+    g = np.bincount(
+        st["g_idx"], weights=np.concatenate([gu.ravel(), ga.ravel(), gb.ravel()]), minlength=6 * n
+    )
     fixed_cols = st["fixed_cols"]
     if banded:
         ta, tb = TRIL_A, TRIL_B
-        w = np.concatenate([huu[:, ta, tb].ravel(), haa[:, ta, tb].ravel(),
-                            hbb[:, ta, tb].ravel(), hlo.reshape(-1)])
+        w = np.concatenate(
+            [huu[:, ta, tb].ravel(), haa[:, ta, tb].ravel(), hbb[:, ta, tb].ravel(), hlo.reshape(-1)]
+        )
         shape = st["shape"]
         ab = np.bincount(st["h_idx"], weights=w, minlength=shape[0] * shape[1]).reshape(shape)
         ab[0, fixed_cols] += 1.0
         return ab, g
-    vals = np.concatenate([huu.reshape(-1), haa.reshape(-1), hbb.reshape(-1), hlo.reshape(-1),
-                           np.swapaxes(hlo, 1, 2).reshape(-1), np.ones(len(fixed_cols))])
+    vals = np.concatenate(
+        [
+            huu.reshape(-1),
+            haa.reshape(-1),
+            hbb.reshape(-1),
+            hlo.reshape(-1),
+            np.swapaxes(hlo, 1, 2).reshape(-1),
+            np.ones(len(fixed_cols)),
+        ]
+    )
     h = scipy.sparse.csc_matrix((vals, (st["rows"], st["cols"])), shape=(6 * n, 6 * n))
     return h, g
 
@@ -190,8 +208,9 @@ def solve_damped(h: Array | scipy.sparse.csc_matrix, g: Array, lam: float, bande
     return x if np.isfinite(x).all() else None
 
 
-def solve(pr: Problem, max_iter: int, tol: float, ftol: float, orig: Array | None = None,
-         window: int = 0) -> PGOResult:
+def solve(
+    pr: Problem, max_iter: int, tol: float, ftol: float, orig: Array | None = None, window: int = 0
+) -> PGOResult:
     if int(max_iter) != max_iter or max_iter < 0:
         raise pgo_error(f"max_iter must be an integer >= 0, got {max_iter}")
     check_gauge(pr, orig, window)
@@ -228,5 +247,11 @@ def solve(pr: Problem, max_iter: int, tol: float, ftol: float, orig: Array | Non
         lam = max(lam / 10.0, 1e-12)
         if step <= tol or decrease <= ftol * cost_new or cost == 0.0:
             converged = True
-    return PGOResult(p=p, q=geometry.canonical(q), cost_initial=cost0, cost_final=cost,
-                     iterations=iterations, converged=converged)
+    return PGOResult(
+        p=p,
+        q=geometry.canonical(q),
+        cost_initial=cost0,
+        cost_final=cost,
+        iterations=iterations,
+        converged=converged,
+    )

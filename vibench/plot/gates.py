@@ -16,7 +16,7 @@ import numpy as np
 
 from vibench.errors import VibenchError
 from vibench.plot import style as st
-from vibench.plot.inputs import GateSet, Run, module_of, modalities, run_gates
+from vibench.plot.inputs import GateSet, Run, modalities, module_of, run_gates
 
 MODALITY_STYLE = {"visual": ("#CC6677", "-", "o"), "inertial": ("#332288", "--", "s")}
 
@@ -33,7 +33,8 @@ def gate_summary(sets: list[GateSet]) -> dict[tuple[str, str], dict[str, list[tu
                 for modality, channels in modalities(name, gate).items():
                     per_frame = channels.mean(axis=1)
                     out.setdefault((module_of(name), corruption), {}).setdefault(modality, []).append(
-                        (g.condition.severity, float(per_frame.mean()), float(per_frame.std())))
+                        (g.condition.severity, float(per_frame.mean()), float(per_frame.std()))
+                    )
     for panel in out.values():
         for series in panel.values():
             series.sort()
@@ -46,7 +47,8 @@ def gates_figure(run: Run, corrupt: str | None = None, plot_style: str = "defaul
         raise VibenchError(
             f"{run.path}: no gates recorded (no predictions/*.gates.npz); predict the run with "
             "gates recorded (`record_gates`, also under corruptions) first; only fusion "
-            "methods with gates (ssf, ssf-bilstm, mmtm) record them")
+            "methods with gates (ssf, ssf-bilstm, mmtm) record them"
+        )
     if corrupt is not None:
         known = sorted({g.condition.name for g in sets if g.condition.name})
         if corrupt not in known:
@@ -58,16 +60,16 @@ def gates_figure(run: Run, corrupt: str | None = None, plot_style: str = "defaul
     panels = list(summary)
     modules = list(dict.fromkeys(m for m, _ in panels))
     corruptions = list(dict.fromkeys(c for _, c in panels))
-    fig, axes = st.figure(plot_style, len(modules), len(corruptions),
-                          aspect=0.8 if len(corruptions) > 1 else 0.55, sharey="row")
+    fig, axes = st.figure(
+        plot_style, len(modules), len(corruptions), aspect=0.8 if len(corruptions) > 1 else 0.55, sharey="row"
+    )
     handles: dict[str, Any] = {}
     for (module, corruption), series in summary.items():
         ax = axes[modules.index(module)][corruptions.index(corruption)]
         for modality, points in series.items():
-            sev, mean, std = (np.asarray(x) for x in zip(*points))
+            sev, mean, std = (np.asarray(x) for x in zip(*points, strict=False))
             colour, ls, marker = MODALITY_STYLE.get(modality, ("0.3", "-", "o"))
-            (h,) = ax.plot(sev, mean, color=colour, ls=ls, marker=marker, markersize=3,
-                           label=modality)
+            (h,) = ax.plot(sev, mean, color=colour, ls=ls, marker=marker, markersize=3, label=modality)
             ax.fill_between(sev, mean - std, mean + std, color=colour, alpha=0.15, lw=0)
             handles.setdefault(modality, h)
         ax.set_title(f"{module}: {corruption}")

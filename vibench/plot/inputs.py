@@ -90,8 +90,11 @@ def find_runs(root: str | Path) -> list[Run]:
     root = Path(root)
     if is_run(root):
         return [open_run(root)]
-    found = sorted(p.parent for p in root.rglob("config.json")
-                   if not any(part.startswith(".") for part in p.relative_to(root).parts))
+    found = sorted(
+        p.parent
+        for p in root.rglob("config.json")
+        if not any(part.startswith(".") for part in p.relative_to(root).parts)
+    )
     return [open_run(p) for p in found if is_run(p)]
 
 
@@ -249,7 +252,7 @@ def prediction_folders(run: Run) -> list[tuple[Condition, Path]]:
             if not folder.is_dir() or not files:
                 continue
             meta = read_trajectory(files[0]).meta
-            text = meta.get("corruption") or folder.name[len(CORRUPT_PREFIX):]
+            text = meta.get("corruption") or folder.name[len(CORRUPT_PREFIX) :]
             out.append((parse_condition(text), folder))
     return out
 
@@ -279,12 +282,13 @@ def read_gates(folder: Path, condition: Condition) -> GateSet | None:
                         continue
                     arr = np.asarray(data[key], dtype=float)
                     arr = arr.reshape(len(arr), -1)
-                    name = key[len("gate_"):]
+                    name = key[len("gate_") :]
                     prev = out.gates.get(name)
                     out.gates[name] = arr if prev is None else np.concatenate([prev, arr])
         except (OSError, ValueError) as exc:
-            raise InputFileError(path, f"not a gates file written by vibench predict "
-                                       f"with `record_gates` ({exc})") from None
+            raise InputFileError(
+                path, f"not a gates file written by vibench predict with `record_gates` ({exc})"
+            ) from None
     return out
 
 
@@ -306,4 +310,3 @@ def modalities(name: str, gate: np.ndarray) -> dict[str, np.ndarray]:
 
 def module_of(name: str) -> str:
     return name.rsplit("_", 1)[0] if name.endswith(("_visual", "_imu")) else name
-

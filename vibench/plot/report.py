@@ -78,18 +78,20 @@ class Page:
         except VibenchError as exc:
             self.note(f"{caption}: not drawn ({exc})")
             return False
-        svg = svg[svg.index("<svg"):]
+        svg = svg[svg.index("<svg") :]
         self.parts.append(f"<figure>{svg}<figcaption>{_e(caption)}</figcaption></figure>")
         return True
 
     def html(self) -> str:
         nav = " ".join(f'<a href="#{a}">{_e(h)}</a>' for a, h in self.toc)
         stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-        return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-                f"<meta name=\"generator\" content=\"vibench {__version__}\">"
-                f"<title>{_e(self.title)}</title><style>{_CSS}</style></head><body>"
-                f"<h1>{_e(self.title)}</h1><p>vibench {__version__}, {stamp}</p>"
-                f"<nav>{nav}</nav>" + "\n".join(self.parts) + "</body></html>\n")
+        return (
+            '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+            f'<meta name="generator" content="vibench {__version__}">'
+            f"<title>{_e(self.title)}</title><style>{_CSS}</style></head><body>"
+            f"<h1>{_e(self.title)}</h1><p>vibench {__version__}, {stamp}</p>"
+            f"<nav>{nav}</nav>" + "\n".join(self.parts) + "</body></html>\n"
+        )
 
 
 def _e(text: Any) -> str:
@@ -110,13 +112,20 @@ def table_html(table: Any, decimals: int = 3, higher_is_better: bool = False) ->
     from vibench.results import formats as tables
 
     single = len(table.quantities) == 1
-    avg = (lambda col: ' class="avg"' if col == table.average else "")
-    head = "".join(f"<th{avg(c)}>{_e(c if single else f'{c} {tables.quantity_header(table, q)}')}"
-                   "</th>" for c, q in table.columns)
+
+    def avg(col: str) -> str:
+        return ' class="avg"' if col == table.average else ""
+
+    head = "".join(
+        f"<th{avg(c)}>{_e(c if single else f'{c} {tables.quantity_header(table, q)}')}</th>"
+        for c, q in table.columns
+    )
     better = "highest" if higher_is_better else "lowest"
     caption = f"{tables.describe(table)} Bold: best ({better}) per column; italics: worst."
-    out = [f'<p class="caption">{_e(caption)}</p><table><thead><tr><th>{_e(table.rows)}</th>'
-           f"{head}</tr></thead><tbody>"]
+    out = [
+        f'<p class="caption">{_e(caption)}</p><table><thead><tr><th>{_e(table.rows)}</th>'
+        f"{head}</tr></thead><tbody>"
+    ]
     best, worst = tables.table_marks(table, decimals, higher_is_better)
     for row in table.row_labels:
         cells = [f"<th>{_e(tables.method_label(table, row))}</th>"]
@@ -138,17 +147,23 @@ def comparison_html(comp: Any, decimals: int = 2) -> str:
     from vibench.results import comparison as tables
 
     qs = comp.table.quantities
-    head = "".join(f"<th>{_e(('' if len(qs) == 1 else f'{q} ') + h)}</th>" for q in qs
-                   for h in tables.comparison_headers(comp))
-    out = [f'<p class="caption">{_e(tables.comparison_caption(comp))}</p><table><thead><tr>'
-           f"<th>method</th>{head}</tr></thead><tbody>"]
+    head = "".join(
+        f"<th>{_e(('' if len(qs) == 1 else f'{q} ') + h)}</th>"
+        for q in qs
+        for h in tables.comparison_headers(comp)
+    )
+    out = [
+        f'<p class="caption">{_e(tables.comparison_caption(comp))}</p><table><thead><tr>'
+        f"<th>method</th>{head}</tr></thead><tbody>"
+    ]
     for m in comp.methods:
         cells = [f"<th>{_e(m)}</th>"]
         for q in qs:
             paired = comp.results[(m, q)]
             ns = " ns" if paired.seeds and not paired.significant else ""
-            cells += [f'<td class="num{ns}">{_e(t)}</td>'
-                      for t in tables.comparison_cells(comp, m, q, decimals)]
+            cells += [
+                f'<td class="num{ns}">{_e(t)}</td>' for t in tables.comparison_cells(comp, m, q, decimals)
+            ]
         out.append("<tr>" + "".join(cells) + "</tr>")
     out.append("</tbody></table>")
     return "".join(out)
@@ -214,8 +229,12 @@ def _trajectory_choices(
 # ----------------------------------------------------------------------------- the page
 
 
-def build_report(folder: str | Path, metrics: Sequence[str] | None = None,
-                 title: str | None = None, baselines: Sequence[str] | None = None) -> str:
+def build_report(
+    folder: str | Path,
+    metrics: Sequence[str] | None = None,
+    title: str | None = None,
+    baselines: Sequence[str] | None = None,
+) -> str:
     """The HTML page of ``folder``; raises :class:`VibenchError` when it holds nothing to show.
 
     ``baselines``: the methods every task's methods are compared with, where a task has them
@@ -224,18 +243,18 @@ def build_report(folder: str | Path, metrics: Sequence[str] | None = None,
     if not folder.exists():
         raise InputFileError(folder, "no such folder")
     if not folder.is_dir():
-        raise InputFileError(folder, "not a folder (vibench report reads a runs tree or a folder "
-                                     "of records)")
+        raise InputFileError(folder, "not a folder (vibench report reads a runs tree or a folder of records)")
     runs = find_runs(folder)
     records = _records(folder)
     if not runs and not records:
-        raise VibenchError(f"{folder}: no runs (config.json) and no result records "
-                           "(results.json, written by vibench eval) to report")
+        raise VibenchError(
+            f"{folder}: no runs (config.json) and no result records "
+            "(results.json, written by vibench eval) to report"
+        )
     if baselines:
         _check_baselines(records, baselines)
     page = Page(title or f"vibench report: {folder.resolve().name}")
-    page.add(f"<p>{len(runs)} run(s), {len(records)} result record(s) under "
-             f"<code>{_e(folder)}</code>.</p>")
+    page.add(f"<p>{len(runs)} run(s), {len(records)} result record(s) under <code>{_e(folder)}</code>.</p>")
     if records:
         _tables(page, records, metrics, baselines or None)
         _trajectories(page, records)
@@ -284,12 +303,12 @@ def _stats_table(records: list[dict[str, Any]], metric: str) -> Any:
     table = tables.pivot(records, "method", "sequence", metric)
     if not table.aggregated:
         return table
-    return tables.pivot(records, "method", "sequence", metric, ci=CI_LEVEL,
-                        average=len(table.col_labels) > 1)
+    return tables.pivot(records, "method", "sequence", metric, ci=CI_LEVEL, average=len(table.col_labels) > 1)
 
 
-def _tables(page: Page, records: list[dict[str, Any]], wanted: Sequence[str] | None,
-            baselines: Sequence[str] | None) -> None:
+def _tables(
+    page: Page, records: list[dict[str, Any]], wanted: Sequence[str] | None, baselines: Sequence[str] | None
+) -> None:
     page.section("tables", "Tables")
     for (dataset, task), group in _by(records, _group_key).items():
         page.add(f"<h3>{_e(dataset)} · {_e(task)}</h3>")
@@ -316,8 +335,9 @@ def _comparison(page: Page, table: Any, name: str, higher_is_better: bool) -> No
     if not any(_is_method(m, name) for m in labels) or len(labels) < 2:
         return
     if table.ci is None:
-        page.note(f"{table.metric}: no paired comparison with {name}: one run per cell (it "
-                  "needs several seeds)")
+        page.note(
+            f"{table.metric}: no paired comparison with {name}: one run per cell (it needs several seeds)"
+        )
         return
     try:
         comp = tables.compare(table, name, higher_is_better, table.ci)
@@ -332,8 +352,16 @@ def _trajectory_figure(files: list[str], ref: str, first: dict[str, Any]) -> Any
     association settings."""
     from vibench.plot import trajectories as tr
 
-    return tr.trajectory_figure(tr.score(files, ref, "ate", sync=str(first.get("sync") or "nearest"),
-                                         max_diff=float(first.get("max_diff") or 0.01)), "xy")
+    return tr.trajectory_figure(
+        tr.score(
+            files,
+            ref,
+            "ate",
+            sync=str(first.get("sync") or "nearest"),
+            max_diff=float(first.get("max_diff") or 0.01),
+        ),
+        "xy",
+    )
 
 
 def _trajectories(page: Page, records: list[dict[str, Any]]) -> None:
@@ -347,9 +375,10 @@ def _trajectories(page: Page, records: list[dict[str, Any]]) -> None:
             page.note(f"{dataset} {sequence}: the estimate files of the records are not there")
             continue
         first = recs[0]
-        page.figure(f"{dataset} / {sequence}: each method's first seed against ground truth "
-                    f"(aligned se3, as ATE)",
-                    functools.partial(_trajectory_figure, files, ref, first))
+        page.figure(
+            f"{dataset} / {sequence}: each method's first seed against ground truth (aligned se3, as ATE)",
+            functools.partial(_trajectory_figure, files, ref, first),
+        )
 
 
 def _boxes(page: Page, records: list[dict[str, Any]], wanted: Sequence[str] | None) -> None:
@@ -358,16 +387,19 @@ def _boxes(page: Page, records: list[dict[str, Any]], wanted: Sequence[str] | No
     drawn = False
     for (dataset, task), group in _by(records, _group_key).items():
         clean = [r for r in group if not r.get("corruption")]
-        per_method = _by(clean, lambda r: (st.base_method(str(r.get("method"))), r.get("metric"),
-                                           r.get("quantity")))
+        per_method = _by(
+            clean, lambda r: (st.base_method(str(r.get("method"))), r.get("metric"), r.get("quantity"))
+        )
         if not any(len(v) > 1 for v in per_method.values()):
             continue  # one value per method: the table says it all
         for metric in _metrics_of(clean, wanted):
             if not drawn:
                 page.section("boxes", "Distributions over seeds and sequences")
                 drawn = True
-            page.figure(f"{dataset} · {task}: {metric} per method over seeds and sequences",
-                        functools.partial(results.box_figure, clean, metric))
+            page.figure(
+                f"{dataset} · {task}: {metric} per method over seeds and sequences",
+                functools.partial(results.box_figure, clean, metric),
+            )
 
 
 def _curves(page: Page, runs: list[Run]) -> None:
@@ -378,8 +410,10 @@ def _curves(page: Page, runs: list[Run]) -> None:
         return
     page.section("curves", "Training curves")
     for group, rs in _by(with_metrics, lambda r: r.group).items():
-        page.figure(f"{' / '.join(group)}: training and validation curves (star: best epoch)",
-                    functools.partial(training.curves_figure, rs))
+        page.figure(
+            f"{' / '.join(group)}: training and validation curves (star: best epoch)",
+            functools.partial(training.curves_figure, rs),
+        )
 
 
 def _robustness(page: Page, records: list[dict[str, Any]], runs: list[Run]) -> None:
@@ -398,8 +432,10 @@ def _robustness(page: Page, records: list[dict[str, Any]], runs: list[Run]) -> N
     page.section("robustness", "Robustness to image corruption")
     for (dataset, task), group in groups.items():
         if any(r.get("corruption") for r in group):
-            page.figure(f"{dataset} · {task}: {metric} against corruption severity",
-                        functools.partial(results.robustness_figure, group, metric))
+            page.figure(
+                f"{dataset} · {task}: {metric} against corruption severity",
+                functools.partial(results.robustness_figure, group, metric),
+            )
 
 
 def _gates(page: Page, runs: list[Run]) -> None:
@@ -411,8 +447,10 @@ def _gates(page: Page, runs: list[Run]) -> None:
         return
     page.section("gates", "Fusion gates")
     for run in with_gates:
-        page.figure(f"{run.label} ({'/'.join(run.group)}): mean gate per modality against "
-                    "corruption severity", functools.partial(gates.gates_figure, run))
+        page.figure(
+            f"{run.label} ({'/'.join(run.group)}): mean gate per modality against corruption severity",
+            functools.partial(gates.gates_figure, run),
+        )
 
 
 def _uncertainty(page: Page, runs: list[Run]) -> None:
@@ -423,8 +461,10 @@ def _uncertainty(page: Page, runs: list[Run]) -> None:
         return
     page.section("uncertainty", "Predicted uncertainty")
     for run in with_var:
-        page.figure(f"{run.label} ({'/'.join(run.group)}): predicted σ and actual error",
-                    functools.partial(uncertainty.uncertainty_figure, run))
+        page.figure(
+            f"{run.label} ({'/'.join(run.group)}): predicted σ and actual error",
+            functools.partial(uncertainty.uncertainty_figure, run),
+        )
 
 
 def _configs(page: Page, runs: list[Run], root: Path) -> None:
@@ -435,5 +475,7 @@ def _configs(page: Page, runs: list[Run], root: Path) -> None:
         except ValueError:
             where = run.path
         text = json.dumps(run.config, indent=2, default=str)
-        page.add(f"<details><summary>{_e(run.label)} · {_e('/'.join(run.group))} · "
-                 f"<code>{_e(where)}</code></summary><pre>{_e(text)}</pre></details>")
+        page.add(
+            f"<details><summary>{_e(run.label)} · {_e('/'.join(run.group))} · "
+            f"<code>{_e(where)}</code></summary><pre>{_e(text)}</pre></details>"
+        )

@@ -27,8 +27,9 @@ def _value(rec: dict[str, Any], stat: str | None) -> float:
     return float(v) if isinstance(v, int | float) and math.isfinite(v) else math.nan
 
 
-def select(records: list[dict[str, Any]], metric: str, quantity: str | None) -> tuple[
-        list[dict[str, Any]], list[tuple[str, str]]]:
+def select(
+    records: list[dict[str, Any]], metric: str, quantity: str | None
+) -> tuple[list[dict[str, Any]], list[tuple[str, str]]]:
     """The records of ``metric`` (and ``quantity``) and the (quantity, unit) pairs, in order."""
     from vibench.results import NotInResultsError
 
@@ -36,13 +37,17 @@ def select(records: list[dict[str, Any]], metric: str, quantity: str | None) -> 
     chosen = [r for r in records if r.get("metric") == metric]
     if not chosen:
         raise NotInResultsError("metric", metric, present)
-    quantities = list(dict.fromkeys((str(r.get("quantity")), str(r.get("unit") or ""))
-                                    for r in chosen))
+    quantities = list(dict.fromkeys((str(r.get("quantity")), str(r.get("unit") or "")) for r in chosen))
     if quantity is not None:
         quantities = [q for q in quantities if q[0] == quantity]
         if not quantities:
-            raise NotInResultsError("quantity", quantity, [str(r.get("quantity")) for r in chosen],
-                                    scope=f"{metric} records", plural="quantities")
+            raise NotInResultsError(
+                "quantity",
+                quantity,
+                [str(r.get("quantity")) for r in chosen],
+                scope=f"{metric} records",
+                plural="quantities",
+            )
         chosen = [r for r in chosen if r.get("quantity") == quantity]
     return chosen, quantities
 
@@ -57,8 +62,14 @@ def _method(rec: dict[str, Any]) -> str:
     return st.base_method(str(rec.get("method") or rec.get("label")))
 
 
-def box_figure(records: list[dict[str, Any]], metric: str, quantity: str | None = None,
-               stat: str | None = None, by: str = "none", plot_style: str = "default") -> Any:
+def box_figure(
+    records: list[dict[str, Any]],
+    metric: str,
+    quantity: str | None = None,
+    stat: str | None = None,
+    by: str = "none",
+    plot_style: str = "default",
+) -> Any:
     """One box per method (its values over seeds and sequences), one panel per quantity; with
     ``by`` (e.g. ``sequence``) the boxes of each value of that field side by side (rpg style)."""
     if by not in GROUP_FIELDS:
@@ -77,18 +88,28 @@ def box_figure(records: list[dict[str, Any]], metric: str, quantity: str | None 
         ax = axes[row][0]
         for gi, group in enumerate(groups):
             for mi, method in enumerate(methods):
-                vals = [_value(r, stat) for r in chosen if r.get("quantity") == q
-                        and _method(r) == method
-                        and (by == "none" or str(r.get(by)) == group)]
+                vals = [
+                    _value(r, stat)
+                    for r in chosen
+                    if r.get("quantity") == q
+                    and _method(r) == method
+                    and (by == "none" or str(r.get(by)) == group)
+                ]
                 vals = [v for v in vals if math.isfinite(v)]
                 if not vals:
                     continue
                 pos = gi + (mi - (len(methods) - 1) / 2) * width
                 colour = styles[method].color
-                bp = ax.boxplot([vals], positions=[pos], widths=width * 0.85, patch_artist=True,
-                                showfliers=True, manage_ticks=False,
-                                medianprops={"color": "black", "lw": 1.0},
-                                flierprops={"marker": ".", "markersize": 3})
+                bp = ax.boxplot(
+                    [vals],
+                    positions=[pos],
+                    widths=width * 0.85,
+                    patch_artist=True,
+                    showfliers=True,
+                    manage_ticks=False,
+                    medianprops={"color": "black", "lw": 1.0},
+                    flierprops={"marker": ".", "markersize": 3},
+                )
                 for patch in bp["boxes"]:
                     patch.set_facecolor(colour)
                     patch.set_alpha(0.8)
@@ -108,8 +129,13 @@ def box_figure(records: list[dict[str, Any]], metric: str, quantity: str | None 
     return fig
 
 
-def robustness_figure(records: list[dict[str, Any]], metric: str, quantity: str | None = None,
-                      stat: str | None = None, plot_style: str = "default") -> Any:
+def robustness_figure(
+    records: list[dict[str, Any]],
+    metric: str,
+    quantity: str | None = None,
+    stat: str | None = None,
+    plot_style: str = "default",
+) -> Any:
     """Error against corruption severity per method, one panel per corruption (severity 0: the
     clean records); each point the mean over seeds and sequences, bars the std."""
     chosen, quantities = select(records, metric, quantity)
@@ -122,7 +148,8 @@ def robustness_figure(records: list[dict[str, Any]], metric: str, quantity: str 
             f"no {metric} records of corrupted predictions: predict the runs under corruptions "
             "(vibench predict's `corrupt`, NAME:SEVERITY) and score them with vibench eval into "
             "a records file, "
-            "or pass run folders that hold predictions/corrupt-*/")
+            "or pass run folders that hold predictions/corrupt-*/"
+        )
     methods = list(dict.fromkeys(_method(r) for _, r in conds))
     rows, cols = (1, len(names)) if len(names) <= 3 else (-(-len(names) // 3), 3)
     fig, axes = st.figure(plot_style, rows, cols, aspect=0.8 if cols > 1 else 0.6, sharey=True)
@@ -142,8 +169,9 @@ def robustness_figure(records: list[dict[str, Any]], metric: str, quantity: str 
             sev = sorted(by_sev)
             mean = [float(np.mean(by_sev[s])) for s in sev]
             std = [float(np.std(by_sev[s])) for s in sev]
-            h = ax.errorbar(sev, mean, yerr=std, marker="o", markersize=3, capsize=2,
-                            **styles[method].kw(), label=method)
+            h = ax.errorbar(
+                sev, mean, yerr=std, marker="o", markersize=3, capsize=2, **styles[method].kw(), label=method
+            )
             handles.setdefault(method, h)
         ax.set_title(name)
         ax.set_xlabel("severity (0: clean)")
@@ -168,8 +196,9 @@ def corruption_records(run: Any, metric: str) -> list[dict[str, Any]]:
     folders = prediction_folders(run)
     if len(folders) < 2:
         return out
-    settings = EvalSettings(metrics=[metric], sync="interpolate", data_root=run.data_root,
-                            on_degenerate="nan")
+    settings = EvalSettings(
+        metrics=[metric], sync="interpolate", data_root=run.data_root, on_degenerate="nan"
+    )
     for _cond, folder in folders:
         files = run.prediction_files(folder)
         if files:
@@ -197,4 +226,3 @@ def records_of(paths: Sequence[str | Path], metric: str) -> list[dict[str, Any]]
     if not records:
         raise VibenchError("no result records in " + ", ".join(str(p) for p in paths))
     return records
-

@@ -39,27 +39,77 @@ if TYPE_CHECKING:
 #: the muted scheme's own (olive and sand). The vivid ones go to the fusion methods most often
 #: drawn beside the baselines (apr-rpr-pgo red, mapnet-pgo blue), dark olive and maroon to the
 #: references mean-pose and zero-motion.
-PALETTE = ("#332288", "#88CCEE", "#44AA99", "#117733", "#999933", "#DDCC77", "#CC6677",
-           "#882255", "#AA4499",
-           "#F1932D", "#EE3377", "#1965B0", "#DC050C", "#666633", "#72190E", "#90C987",
-           "#EE8866", "#D1BBD7", "#AE76A3", "#BBCC33")
+PALETTE = (
+    "#332288",
+    "#88CCEE",
+    "#44AA99",
+    "#117733",
+    "#999933",
+    "#DDCC77",
+    "#CC6677",
+    "#882255",
+    "#AA4499",
+    "#F1932D",
+    "#EE3377",
+    "#1965B0",
+    "#DC050C",
+    "#666633",
+    "#72190E",
+    "#90C987",
+    "#EE8866",
+    "#D1BBD7",
+    "#AE76A3",
+    "#BBCC33",
+)
 LINESTYLES = ("-", "--", ":", "-.")
 GT_COLOUR = "#000000"
 #: Built-in methods in a fixed order: method k has ``PALETTE[k]``, the same in every figure.
-KNOWN_METHODS = ("posenet", "imunet", "flownet", "concat", "ssf", "mmtm", "bnn", "auxilearn",
-                 "mapnet", "concat-bilstm", "ssf-bilstm", "mapnet-pgo", "apr-rpr-pgo",
-                 "mean-pose", "zero-motion", "constant-velocity")
+KNOWN_METHODS = (
+    "posenet",
+    "imunet",
+    "flownet",
+    "concat",
+    "ssf",
+    "mmtm",
+    "bnn",
+    "auxilearn",
+    "mapnet",
+    "concat-bilstm",
+    "ssf-bilstm",
+    "mapnet-pgo",
+    "apr-rpr-pgo",
+    "mean-pose",
+    "zero-motion",
+    "constant-velocity",
+)
 #: The colours of other names (plugins): those no built-in method has.
-OTHER_COLOURS = PALETTE[len(KNOWN_METHODS):]
+OTHER_COLOURS = PALETTE[len(KNOWN_METHODS) :]
 STYLES = ("default", "paper")
 FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
 
 _RC: dict[str, dict[RcKeyType, Any]] = {
-    "default": {"font.size": 10, "axes.titlesize": 10, "axes.labelsize": 10, "legend.fontsize": 8,
-                "lines.linewidth": 1.4, "figure.dpi": 100, "savefig.dpi": 150},
-    "paper": {"font.size": 8, "axes.titlesize": 8, "axes.labelsize": 8, "legend.fontsize": 6,
-              "xtick.labelsize": 7, "ytick.labelsize": 7, "lines.linewidth": 0.9,
-              "axes.linewidth": 0.6, "figure.dpi": 100, "savefig.dpi": 300, "font.family": "serif"},
+    "default": {
+        "font.size": 10,
+        "axes.titlesize": 10,
+        "axes.labelsize": 10,
+        "legend.fontsize": 8,
+        "lines.linewidth": 1.4,
+        "figure.dpi": 100,
+        "savefig.dpi": 150,
+    },
+    "paper": {
+        "font.size": 8,
+        "axes.titlesize": 8,
+        "axes.labelsize": 8,
+        "legend.fontsize": 6,
+        "xtick.labelsize": 7,
+        "ytick.labelsize": 7,
+        "lines.linewidth": 0.9,
+        "axes.linewidth": 0.6,
+        "figure.dpi": 100,
+        "savefig.dpi": 300,
+        "font.family": "serif",
+    },
 }
 _WIDTH = {"default": 6.4, "paper": 3.4}
 
@@ -103,9 +153,13 @@ def distinct_styles(names: list[str]) -> dict[str, LineStyle]:
         if base not in KNOWN_METHODS:
             if style.color in taken:
                 free = [c for c in spare if c not in taken]
-                style = (LineStyle(free[0], "-") if free else
-                         LineStyle(PALETTE[k % len(PALETTE)],
-                                   LINESTYLES[(k // len(PALETTE) + 1) % len(LINESTYLES)]))
+                style = (
+                    LineStyle(free[0], "-")
+                    if free
+                    else LineStyle(
+                        PALETTE[k % len(PALETTE)], LINESTYLES[(k // len(PALETTE) + 1) % len(LINESTYLES)]
+                    )
+                )
             taken.add(style.color)
         of_method[base] = style
     out: dict[str, LineStyle] = {}
@@ -127,15 +181,28 @@ def check_style(style: str) -> None:
         raise UnknownNameError("plot style", style, STYLES)
 
 
-def figure(style: str, rows: int = 1, cols: int = 1, *, aspect: float = 0.75,
-           projection: str | None = None, **kw: Any) -> tuple[Any, Any]:
+def figure(
+    style: str,
+    rows: int = 1,
+    cols: int = 1,
+    *,
+    aspect: float = 0.75,
+    projection: str | None = None,
+    **kw: Any,
+) -> tuple[Any, Any]:
     """A figure ``_WIDTH[style]`` wide with ``rows x cols`` axes (a 2-D array, squeeze=False);
     each axes ``aspect`` times as high as wide. Draw inside :func:`rc` of the same style."""
     check_style(style)
     width = _WIDTH[style]
     height = width * aspect * rows / cols
-    fig, axes = plt.subplots(rows, cols, figsize=(width, max(height, 1.6)), squeeze=False,
-                             subplot_kw={"projection": projection} if projection else None, **kw)
+    fig, axes = plt.subplots(
+        rows,
+        cols,
+        figsize=(width, max(height, 1.6)),
+        squeeze=False,
+        subplot_kw={"projection": projection} if projection else None,
+        **kw,
+    )
     fig.set_layout_engine("constrained")
     return fig, axes
 
@@ -151,8 +218,14 @@ def legend(fig: Any, handles: list[Any], labels: list[str], style: str) -> None:
     if not handles:
         return
     ncol = min(len(labels), 3 if style == "paper" else 4)  # 10+ entries: a block of rows
-    fig.legend(handles, labels, loc="outside lower center", ncol=ncol, frameon=False,
-               fontsize=_RC[style]["legend.fontsize"])
+    fig.legend(
+        handles,
+        labels,
+        loc="outside lower center",
+        ncol=ncol,
+        frameon=False,
+        fontsize=_RC[style]["legend.fontsize"],
+    )
 
 
 def format_of(path: str | Path) -> str:

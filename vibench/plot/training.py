@@ -14,8 +14,7 @@ import numpy as np
 from vibench.plot import style as st
 from vibench.plot.inputs import Run, best_epoch, read_metrics
 
-_UNITS = {"val_p_median": "m", "val_q_median_deg": "deg", "val_dp_median": "m",
-          "val_dq_median_deg": "deg"}
+_UNITS = {"val_p_median": "m", "val_q_median_deg": "deg", "val_dp_median": "m", "val_dq_median_deg": "deg"}
 
 
 def selection_key(metrics: dict[str, np.ndarray]) -> str | None:
@@ -31,29 +30,38 @@ def curves_figure(runs: list[Run], plot_style: str = "default") -> Any:
     loss_ax, err_ax = axes[0]
     handles: dict[str, Any] = {}
     err_keys = []
-    for (run, m), label in zip(data, labels):
+    for (_run, m), label in zip(data, labels, strict=False):
         colour = styles[label].color
         epoch = m["epoch"]
         best = best_epoch(m)
         for key, ls in (("train_loss", "-"), ("val_loss", "--")):
             if key in m and np.isfinite(m[key]).any():
                 ok = np.isfinite(m[key])
-                (h,) = loss_ax.plot(epoch[ok], m[key][ok], color=colour, ls=ls, marker=".",
-                                    markersize=3)
+                (h,) = loss_ax.plot(epoch[ok], m[key][ok], color=colour, ls=ls, marker=".", markersize=3)
                 if key == "train_loss" or label not in handles:
                     handles[label] = h
         err_key = selection_key(m)
         if err_key is not None:
             err_keys.append(err_key)
             ok = np.isfinite(m[err_key])
-            err_ax.plot(epoch[ok], m[err_key][ok], color=colour, ls=styles[label].linestyle,
-                        marker=".", markersize=3)
+            err_ax.plot(
+                epoch[ok], m[err_key][ok], color=colour, ls=styles[label].linestyle, marker=".", markersize=3
+            )
         if best is not None:
             row = int(np.flatnonzero(epoch == best)[0])
             for ax, k in ((loss_ax, "val_loss"), (err_ax, err_key)):
                 if k and k in m and np.isfinite(m[k][row]):
-                    ax.plot([best], [m[k][row]], marker="*", markersize=9, color=colour,
-                            markeredgecolor="black", markeredgewidth=0.5, ls="none", zorder=5)
+                    ax.plot(
+                        [best],
+                        [m[k][row]],
+                        marker="*",
+                        markersize=9,
+                        color=colour,
+                        markeredgecolor="black",
+                        markeredgewidth=0.5,
+                        ls="none",
+                        zorder=5,
+                    )
     loss_ax.set_xlabel("epoch")
     loss_ax.set_ylabel("loss")
     loss_ax.set_title("loss (— train, - - val.)")
@@ -67,8 +75,7 @@ def curves_figure(runs: list[Run], plot_style: str = "default") -> Any:
         _log_if_spread(ax)
     from matplotlib.lines import Line2D
 
-    star = Line2D([], [], marker="*", color="0.4", markeredgecolor="black", ls="none",
-                  markersize=8)
+    star = Line2D([], [], marker="*", color="0.4", markeredgecolor="black", ls="none", markersize=8)
     st.legend(fig, [*handles.values(), star], [*handles, "best epoch"], plot_style)
     return fig
 

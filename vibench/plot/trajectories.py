@@ -35,15 +35,23 @@ class Scored:
     values: list[Any]  # MetricValue per quantity
 
 
-def score(paths: Sequence[str | Path], gt: str | Path | None, metric: str, *,
-          align: str | None = None, sync: str = "nearest", max_diff: float = 0.01,
-          data_root: str | None = None) -> list[Scored]:
+def score(
+    paths: Sequence[str | Path],
+    gt: str | Path | None,
+    metric: str,
+    *,
+    align: str | None = None,
+    sync: str = "nearest",
+    max_diff: float = 0.01,
+    data_root: str | None = None,
+) -> list[Scored]:
     """Score every estimate with ``metric``; one :class:`Scored` per estimate file."""
     from vibench.evaluation.evaluate import EvalSettings, evaluate
 
     est = expand_estimates(paths)
-    settings = EvalSettings(metrics=[metric], align=align, sync=sync, max_diff=max_diff,
-                            data_root=data_root or est.data_root)
+    settings = EvalSettings(
+        metrics=[metric], align=align, sync=sync, max_diff=max_diff, data_root=data_root or est.data_root
+    )
     results = evaluate(est.files, gt, settings)
     by_file: dict[str, list[Any]] = {}
     for res in results:
@@ -53,9 +61,16 @@ def score(paths: Sequence[str | Path], gt: str | Path | None, metric: str, *,
     for rs in by_file.values():
         first = rs[0]
         assoc = first.association  # the estimate in it is already aligned, as the metric saw it
-        out.append(Scored(estimate_label(first.record, len(sequences) > 1),
-                          str(first.record.get("sequence")), first.record, assoc.ref,
-                          assoc.est, [r.value for r in rs]))
+        out.append(
+            Scored(
+                estimate_label(first.record, len(sequences) > 1),
+                str(first.record.get("sequence")),
+                first.record,
+                assoc.ref,
+                assoc.est,
+                [r.value for r in rs],
+            )
+        )
     return out
 
 
@@ -92,27 +107,30 @@ def trajectory_figure(items: list[Scored], plane: str = "xy", plot_style: str = 
     _unique_labels(items)
     groups = _by_sequence(items)
     rows, cols = _grid(len(groups))
-    fig, axes = st.figure(plot_style, rows, cols, aspect=0.8,
-                          projection="3d" if plane == "3d" else None)
+    fig, axes = st.figure(plot_style, rows, cols, aspect=0.8, projection="3d" if plane == "3d" else None)
     styles = st.distinct_styles([it.label for it in items])
     handles: dict[str, Any] = {}
     for k, (seq, group) in enumerate(groups.items()):
         ax = axes[k // cols][k % cols]
         ref = max((g.ref for g in group), key=len)  # the longest associated reference
         dims = [0, 1, 2] if plane == "3d" else [_AXIS[plane[0]], _AXIS[plane[1]]]
-        (h,) = ax.plot(*(ref.xyz[:, d] for d in dims), color=st.GT_COLOUR, lw=1.0,
-                       label="ground truth")
+        (h,) = ax.plot(*(ref.xyz[:, d] for d in dims), color=st.GT_COLOUR, lw=1.0, label="ground truth")
         handles.setdefault("ground truth", h)
         for it in group:
-            (h,) = ax.plot(*(it.est.xyz[:, d] for d in dims), **styles[it.label].kw(),
-                           label=it.label)
+            (h,) = ax.plot(*(it.est.xyz[:, d] for d in dims), **styles[it.label].kw(), label=it.label)
             handles.setdefault(it.label, h)
         for points, colour, size in [(ref.xyz, st.GT_COLOUR, 28)] + [
-                (it.est.xyz, styles[it.label].color, 18) for it in group]:
-            h1 = ax.scatter(*(points[0, d] for d in dims), marker="o", s=size,
-                            facecolors="none", edgecolors=colour, zorder=5)
-            h2 = ax.scatter(*(points[-1, d] for d in dims), marker="x", s=size, color=colour,
-                            zorder=5)
+            (it.est.xyz, styles[it.label].color, 18) for it in group
+        ]:
+            h1 = ax.scatter(
+                *(points[0, d] for d in dims),
+                marker="o",
+                s=size,
+                facecolors="none",
+                edgecolors=colour,
+                zorder=5,
+            )
+            h2 = ax.scatter(*(points[-1, d] for d in dims), marker="x", s=size, color=colour, zorder=5)
             if colour == st.GT_COLOUR:
                 handles.setdefault("start", h1)
                 handles.setdefault("end", h2)
@@ -141,8 +159,9 @@ def error_figure(items: list[Scored], along: bool = False, plot_style: str = "de
     if along:
         return _along_figure(items, metric, plot_style)
     quantities = [(v.quantity, v.unit) for v in items[0].values]
-    fig, axes = st.figure(plot_style, len(quantities), 1,
-                          aspect=0.62 if len(quantities) == 1 else 0.42, sharex=True)
+    fig, axes = st.figure(
+        plot_style, len(quantities), 1, aspect=0.62 if len(quantities) == 1 else 0.42, sharex=True
+    )
     styles = st.distinct_styles([it.label for it in items])
     handles: dict[str, Any] = {}
     for row, (quantity, unit) in enumerate(quantities):
@@ -173,7 +192,7 @@ def _along_figure(items: list[Scored], metric: str, plot_style: str) -> Any:
     vmax = float(finite.max()) if finite.size else 1.0
     norm_max = vmax if vmax > 0 else 1.0
     mappable = None
-    for k, (it, err) in enumerate(zip(items, errs)):
+    for k, (it, err) in enumerate(zip(items, errs, strict=False)):
         ax = axes[k // cols][k % cols]
         ax.plot(it.est.xyz[:, 0], it.est.xyz[:, 1], color="0.55", lw=0.8, ls="--")
         xy = _error_points(it, len(err))
@@ -191,8 +210,7 @@ def _along_figure(items: list[Scored], metric: str, plot_style: str) -> Any:
     for k in range(len(items), rows * cols):
         axes[k // cols][k % cols].set_visible(False)
     if mappable is not None:
-        fig.colorbar(mappable, ax=axes.ravel().tolist(),
-                     label=f"{metric} {value0.quantity} [{value0.unit}]")
+        fig.colorbar(mappable, ax=axes.ravel().tolist(), label=f"{metric} {value0.quantity} [{value0.unit}]")
     return fig
 
 

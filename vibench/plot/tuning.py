@@ -75,8 +75,10 @@ def history(study: Any) -> TuneHistory:
     from vibench.tune.report import importances
 
     if len(study.directions) != 1:
-        raise VibenchError(f"study '{study.study_name}' has {len(study.directions)} objectives; "
-                           "vibench plot tune draws single-objective studies (vibench tune's)")
+        raise VibenchError(
+            f"study '{study.study_name}' has {len(study.directions)} objectives; "
+            "vibench plot tune draws single-objective studies (vibench tune's)"
+        )
     identity = study.user_attrs.get("vibench") or {}
     complete, pruned, failed, unfinished = [], [], [], 0
     for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number):
@@ -86,8 +88,7 @@ def history(study: Any) -> TuneHistory:
         elif state == "PRUNED":
             steps = sorted(t.intermediate_values)
             last = t.intermediate_values[steps[-1]] if steps else None
-            pruned.append((t.number, float(last) if last is not None and math.isfinite(last)
-                           else None))
+            pruned.append((t.number, float(last) if last is not None and math.isfinite(last) else None))
         elif state == "FAIL":
             failed.append(t.number)
         else:
@@ -96,10 +97,20 @@ def history(study: Any) -> TuneHistory:
     best = study.best_trial if complete else None
     imp, why = importances(study)
     objective, unit = objective_of(identity)
-    return TuneHistory(study.study_name, minimise, objective, unit, identity, complete, pruned,
-                       failed, unfinished,
-                       None if best is None else (best.number, float(best.value), dict(best.params)),
-                       imp, why)
+    return TuneHistory(
+        study.study_name,
+        minimise,
+        objective,
+        unit,
+        identity,
+        complete,
+        pruned,
+        failed,
+        unfinished,
+        None if best is None else (best.number, float(best.value), dict(best.params)),
+        imp,
+        why,
+    )
 
 
 def best_text(h: TuneHistory, width: int) -> str:
@@ -110,8 +121,7 @@ def best_text(h: TuneHistory, width: int) -> str:
     assert h.best is not None
     number, value, params = h.best
     parts = [f"best: trial {number}, {value:.4g}" + (f" {h.unit}" if h.unit else "")]
-    parts += [f"{k} = {f'{v:.3g}' if isinstance(v, float) else format_value(v)}"
-              for k, v in params.items()]
+    parts += [f"{k} = {f'{v:.3g}' if isinstance(v, float) else format_value(v)}" for k, v in params.items()]
     lines = [parts[0]]
     for k, part in enumerate(parts[1:]):
         sep = "; " if k == 0 else ", "
@@ -142,7 +152,7 @@ def _headroom(ax: Any, values: list[float], box: Any) -> None:
     free = min(0.6, box_h / max(ax.get_window_extent().height, 1.0))
     bottom = lo - 0.08 * span
     top = bottom + (hi - bottom + 0.04 * span) / (1 - free)
-    ax.set_ylim(*((10 ** bottom, 10 ** top) if log else (bottom, top)))
+    ax.set_ylim(*((10**bottom, 10**top) if log else (bottom, top)))
 
 
 def tune_figure(h: TuneHistory, plot_style: str = "default") -> Any:
@@ -152,8 +162,9 @@ def tune_figure(h: TuneHistory, plot_style: str = "default") -> Any:
     from matplotlib.lines import Line2D
 
     n_params = max(len(h.importances), 1)
-    fig, axes = st.figure(plot_style, 2, 1, aspect=0.42,
-                          gridspec_kw={"height_ratios": [3, min(3.0, 1.0 + 0.3 * n_params)]})
+    fig, axes = st.figure(
+        plot_style, 2, 1, aspect=0.42, gridspec_kw={"height_ratios": [3, min(3.0, 1.0 + 0.3 * n_params)]}
+    )
     hist_ax, imp_ax = axes[0][0], axes[1][0]
     small = FontProperties(size="small").get_size_in_points()  # the style's font size, smaller
     handles, labels = [], []
@@ -161,50 +172,101 @@ def tune_figure(h: TuneHistory, plot_style: str = "default") -> Any:
     if h.complete:
         xs = [n for n, _ in h.complete]
         ys = [v for _, v in h.complete]
-        handles.append(hist_ax.scatter(xs, ys, s=14, color=COMPLETE_COLOUR, zorder=3,
-                                       label="complete"))
+        handles.append(hist_ax.scatter(xs, ys, s=14, color=COMPLETE_COLOUR, zorder=3, label="complete"))
         labels.append(f"complete ({len(xs)})")
         running = h.running_best()
         last = max([xs[-1], *(n for n, _ in h.pruned), *h.failed])
-        (line,) = hist_ax.step([*xs, last], [*running, running[-1]], where="post",
-                               color=BEST_COLOUR, label="best so far", zorder=2)
+        (line,) = hist_ax.step(
+            [*xs, last],
+            [*running, running[-1]],
+            where="post",
+            color=BEST_COLOUR,
+            label="best so far",
+            zorder=2,
+        )
         handles.append(line)
         labels.append("best so far")
     reported = [(n, v) for n, v in h.pruned if v is not None]
     if reported:
-        hist_ax.scatter([n for n, _ in reported], [v for _, v in reported], s=18, marker="x",
-                        color=PRUNED_COLOUR, zorder=3, label="pruned")
+        hist_ax.scatter(
+            [n for n, _ in reported],
+            [v for _, v in reported],
+            s=18,
+            marker="x",
+            color=PRUNED_COLOUR,
+            zorder=3,
+            label="pruned",
+        )
     unreported = [n for n, v in h.pruned if v is None]
     if unreported:  # pruned before any report: on the axis, like failed trials
-        hist_ax.plot(unreported, [0.0] * len(unreported), marker="x", ls="none",
-                     color=PRUNED_COLOUR, transform=hist_ax.get_xaxis_transform(), clip_on=False,
-                     zorder=4, label="pruned (no report)")
+        hist_ax.plot(
+            unreported,
+            [0.0] * len(unreported),
+            marker="x",
+            ls="none",
+            color=PRUNED_COLOUR,
+            transform=hist_ax.get_xaxis_transform(),
+            clip_on=False,
+            zorder=4,
+            label="pruned (no report)",
+        )
     if h.pruned:
         handles.append(Line2D([], [], marker="x", color=PRUNED_COLOUR, ls="none"))
         labels.append(f"pruned ({len(h.pruned)}; last report)")
     if h.failed:
-        hist_ax.plot(h.failed, [0.0] * len(h.failed), marker="|", markersize=10, ls="none",
-                     color=FAILED_COLOUR, transform=hist_ax.get_xaxis_transform(), clip_on=False,
-                     zorder=4, label="failed")
+        hist_ax.plot(
+            h.failed,
+            [0.0] * len(h.failed),
+            marker="|",
+            markersize=10,
+            ls="none",
+            color=FAILED_COLOUR,
+            transform=hist_ax.get_xaxis_transform(),
+            clip_on=False,
+            zorder=4,
+            label="failed",
+        )
         handles.append(Line2D([], [], marker="|", markersize=10, color=FAILED_COLOUR, ls="none"))
         labels.append(f"failed ({len(h.failed)}; on the axis)")
     if h.best is not None:
         number, value, _ = h.best
-        (star,) = hist_ax.plot([number], [value], marker="*", markersize=10, ls="none",
-                               color=st.PALETTE[5], markeredgecolor="black",
-                               markeredgewidth=0.5, zorder=5, label="best trial")
+        (star,) = hist_ax.plot(
+            [number],
+            [value],
+            marker="*",
+            markersize=10,
+            ls="none",
+            color=st.PALETTE[5],
+            markeredgecolor="black",
+            markeredgewidth=0.5,
+            zorder=5,
+            label="best trial",
+        )
         handles.append(star)
         labels.append("best trial")
         # characters of the box's width: about half an em each, over 90 % of the axes
         width_pt = hist_ax.get_position().width * fig.get_size_inches()[0] * 72
         box = hist_ax.annotate(
-            best_text(h, max(24, int(0.9 * width_pt / (0.55 * small)))), xy=(number, value),
-            xytext=(0.02, 0.97), textcoords="axes fraction", ha="left", va="top",
-            fontsize=small, arrowprops={"arrowstyle": "->", "lw": 0.6, "color": "0.3"},
-            bbox={"boxstyle": "round,pad=0.3", "fc": "white", "ec": "0.7", "lw": 0.5})
+            best_text(h, max(24, int(0.9 * width_pt / (0.55 * small)))),
+            xy=(number, value),
+            xytext=(0.02, 0.97),
+            textcoords="axes fraction",
+            ha="left",
+            va="top",
+            fontsize=small,
+            arrowprops={"arrowstyle": "->", "lw": 0.6, "color": "0.3"},
+            bbox={"boxstyle": "round,pad=0.3", "fc": "white", "ec": "0.7", "lw": 0.5},
+        )
     if not (h.complete or reported):
-        hist_ax.text(0.5, 0.5, "no complete or reported trials yet", ha="center", va="center",
-                     transform=hist_ax.transAxes, fontsize=small)
+        hist_ax.text(
+            0.5,
+            0.5,
+            "no complete or reported trials yet",
+            ha="center",
+            va="center",
+            transform=hist_ax.transAxes,
+            fontsize=small,
+        )
     goal = "minimised" if h.minimise else "maximised"
     hist_ax.set_title(f"{h.study}: validation {h.objective}, {goal}")
     hist_ax.set_xlabel("trial")
@@ -222,8 +284,15 @@ def tune_figure(h: TuneHistory, plot_style: str = "default") -> Any:
         imp_ax.grid(True, axis="x", lw=0.3, alpha=0.5)
     else:
         imp_ax.set_axis_off()
-        imp_ax.text(0.5, 0.5, f"parameter importances: {h.importances_note}", ha="center",
-                    va="center", transform=imp_ax.transAxes, fontsize=small)
+        imp_ax.text(
+            0.5,
+            0.5,
+            f"parameter importances: {h.importances_note}",
+            ha="center",
+            va="center",
+            transform=imp_ax.transAxes,
+            fontsize=small,
+        )
     imp_ax.set_title("parameter importances")
     st.legend(fig, handles, labels, plot_style)
     if h.best is not None:

@@ -35,8 +35,10 @@ class SigmaSeries:
 
         if len(self.sigma) < 3 or np.ptp(self.sigma) == 0 or np.ptp(self.error) == 0:
             return float("nan"), float("nan")
-        return (float(stats.pearsonr(self.sigma, self.error)[0]),
-                float(stats.spearmanr(self.sigma, self.error)[0]))
+        return (
+            float(stats.pearsonr(self.sigma, self.error)[0]),
+            float(stats.spearmanr(self.sigma, self.error)[0]),
+        )
 
 
 def sigma_series(run: Run) -> list[SigmaSeries]:
@@ -48,12 +50,14 @@ def sigma_series(run: Run) -> list[SigmaSeries]:
         raise VibenchError(
             f"{run.path}: no predicted variances (predictions/<sequence>.variance.txt): "
             f"'{run.method}' is not a bnn run; `vibench plot uncertainty` needs a run of a method "
-            "that predicts its variance (bnn)")
+            "that predicts its variance (bnn)"
+        )
     if not files:
         raise InputFileError(run.predictions, "no predictions (*.tum)")
     metric = "rel" if run.config.get("task") == "rpr" else "med"
-    settings = EvalSettings(metrics=[metric], sync="interpolate", data_root=run.data_root,
-                            on_degenerate="nan")
+    settings = EvalSettings(
+        metrics=[metric], sync="interpolate", data_root=run.data_root, on_degenerate="nan"
+    )
     out = []
     for res in evaluate([f for f in files if f.stem in var_files], None, settings):
         if res.value.quantity != "position":
@@ -66,14 +70,21 @@ def sigma_series(run: Run) -> list[SigmaSeries]:
         near = np.where(np.abs(t_err[idx - 1] - t_var) <= np.abs(t_err[idx] - t_var), idx - 1, idx)
         ok = np.abs(t_err[near] - t_var) <= _MATCH_S
         if not ok.any():
-            raise InputFileError(var_files[res.record["label"]],
-                                 "no variance stamp matches a scored pose of the prediction")
+            raise InputFileError(
+                var_files[res.record["label"]], "no variance stamp matches a scored pose of the prediction"
+            )
         k = near[ok]
         est_t = res.association.est.t  # the ground truth was associated pose by pose with these
         ref_idx = np.clip(np.searchsorted(est_t, t_err[k] - 1e-9), 0, len(est_t) - 1)
-        out.append(SigmaSeries(str(seq), t_err[k] - t_err[k][0], np.sqrt(var[ok].sum(axis=1)),
-                               np.asarray(res.value.errors)[k],
-                               res.association.ref.xyz[ref_idx, :2]))
+        out.append(
+            SigmaSeries(
+                str(seq),
+                t_err[k] - t_err[k][0],
+                np.sqrt(var[ok].sum(axis=1)),
+                np.asarray(res.value.errors)[k],
+                res.association.ref.xyz[ref_idx, :2],
+            )
+        )
     if not out:
         raise VibenchError(f"{run.path}: no prediction has a variance file beside it")
     return out

@@ -43,8 +43,9 @@ class Grids:
     gain: float
 
 
-def _draw(rng: np.random.Generator, grids: int, sequences: int, seeds: int, rho: float,
-          noise: str) -> np.ndarray:
+def _draw(
+    rng: np.random.Generator, grids: int, sequences: int, seeds: int, rho: float, noise: str
+) -> np.ndarray:
     mu = 2.0 ** np.linspace(-1.0, 1.0, sequences) if sequences > 1 else np.ones(1)
     u = rng.standard_normal((grids, 1, seeds))
     w = rng.standard_normal((grids, sequences, seeds))
@@ -59,8 +60,16 @@ def _draw(rng: np.random.Generator, grids: int, sequences: int, seeds: int, rho:
     return mu[None, :, None] * factor
 
 
-def simulate(grids: int, sequences: int, seeds: int, rho: float, noise: str = "normal", *,
-             gain: float = 1.0, seed: int = 0) -> Grids:
+def simulate(
+    grids: int,
+    sequences: int,
+    seeds: int,
+    rho: float,
+    noise: str = "normal",
+    *,
+    gain: float = 1.0,
+    seed: int = 0,
+) -> Grids:
     """``grids`` grids of one method and one baseline (see the module text); errors, lower is
     better, so the method's values are the baseline's kind divided by ``gain``."""
     rng = np.random.default_rng(seed)
@@ -89,8 +98,9 @@ def t_rule(g: Grids, level: float = 95.0, paired: bool = True) -> tuple[np.ndarr
     return np.exp(mean - half), np.exp(mean + half)
 
 
-def bootstrap_rule(g: Grids, level: float = 95.0, n_boot: int = 1000, seed: int = 0,
-                   chunk: int = 100) -> tuple[np.ndarray, np.ndarray]:
+def bootstrap_rule(
+    g: Grids, level: float = 95.0, n_boot: int = 1000, seed: int = 0, chunk: int = 100
+) -> tuple[np.ndarray, np.ndarray]:
     """(low, high) by the old percentile bootstrap: the ratio of the mean over sequences of the
     baseline's and the method's means over seeds, seeds resampled (pairs kept together)
     independently within each sequence."""
@@ -99,7 +109,7 @@ def bootstrap_rule(g: Grids, level: float = 95.0, n_boot: int = 1000, seed: int 
     tail = (100.0 - level) / 2.0
     lows, highs = [], []
     for start in range(0, n_grids, chunk):
-        m, b = g.method[start:start + chunk], g.baseline[start:start + chunk]
+        m, b = g.method[start : start + chunk], g.baseline[start : start + chunk]
         idx = rng.integers(0, n, size=(m.shape[0], n_boot, k, n))
         gi = np.arange(m.shape[0])[:, None, None, None]
         ki = np.arange(k)[None, None, :, None]
@@ -122,8 +132,15 @@ def coverage(low: np.ndarray, high: np.ndarray, gain: float) -> float:
     return float(np.mean((low <= gain) & (gain <= high)))
 
 
-def mean_interval_coverage(grids: int, seeds: int, noise: str, level: float = 95.0,
-                           seed: int = 0, rule: str = "t", n_boot: int = 1000) -> float:
+def mean_interval_coverage(
+    grids: int,
+    seeds: int,
+    noise: str,
+    level: float = 95.0,
+    seed: int = 0,
+    rule: str = "t",
+    n_boot: int = 1000,
+) -> float:
     """Coverage of the interval of a cell's mean over ``seeds`` runs of one sequence (the
     ``--ci`` of a table's cells): the share of cells whose interval holds the true mean. ``rule``:
     ``t`` (Student's t, n - 1 degrees of freedom, as tables compute it) or ``bootstrap`` (the

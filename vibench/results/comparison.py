@@ -88,32 +88,50 @@ def per_seed(cells: list[Cell]) -> dict[Any, float] | None:
 
 def paired(table: Table, method: str, baseline: str) -> bool:
     """Whether one of the two started from the other's runs (its seeds pair with theirs)."""
-    return (method_name(baseline) in table.starts.get(method, frozenset())
-            or method_name(method) in table.starts.get(baseline, frozenset()))
+    return method_name(baseline) in table.starts.get(method, frozenset()) or method_name(
+        method
+    ) in table.starts.get(baseline, frozenset())
 
 
-def compare_one(table: Table, method: str, baseline: str, quantity: str, *,
-                higher_is_better: bool = False, level: float = 95.0) -> Any:
+def compare_one(
+    table: Table,
+    method: str,
+    baseline: str,
+    quantity: str,
+    *,
+    higher_is_better: bool = False,
+    level: float = 95.0,
+) -> Any:
     """One method against the baseline on one quantity (a :class:`~vibench.results.stats.Gain`)
     over the sequences both have, before any correction."""
     from vibench.results import stats
 
-    places = [o for o in table.other_labels
-              if table.method_cell(method, o, quantity).n
-              and table.method_cell(baseline, o, quantity).n]
+    places = [
+        o
+        for o in table.other_labels
+        if table.method_cell(method, o, quantity).n and table.method_cell(baseline, o, quantity).n
+    ]
     m = per_seed([table.method_cell(method, o, quantity) for o in places]) or {}
     b = per_seed([table.method_cell(baseline, o, quantity) for o in places]) or {}
     if paired(table, method, baseline):
         common = sorted(set(m) & set(b), key=str)
-        return stats.paired_gain([m[s] for s in common], [b[s] for s in common],
-                                 higher_is_better=higher_is_better, level=level)
-    return stats.unpaired_gain(list(m.values()), list(b.values()),
-                               higher_is_better=higher_is_better, level=level)
+        return stats.paired_gain(
+            [m[s] for s in common], [b[s] for s in common], higher_is_better=higher_is_better, level=level
+        )
+    return stats.unpaired_gain(
+        list(m.values()), list(b.values()), higher_is_better=higher_is_better, level=level
+    )
 
 
-def compare(table: Table, baseline: str, higher_is_better: bool = False,
-            level: float | None = None, *, min_gain: float | None = None,
-            p_values: bool = False) -> Comparison:
+def compare(
+    table: Table,
+    baseline: str,
+    higher_is_better: bool = False,
+    level: float | None = None,
+    *,
+    min_gain: float | None = None,
+    p_values: bool = False,
+) -> Comparison:
     """Each method against ``baseline`` per quantity: the gain (> 1: better) and its t-interval,
     significance after Holm's correction over the methods of each quantity, the exact p, and for
     rows that are not significant the seeds needed (for ``min_gain``, else the observed gain).
@@ -127,8 +145,10 @@ def compare(table: Table, baseline: str, higher_is_better: bool = False,
     methods = tuple(m for m in table.method_labels if m != base)
     results: dict[tuple[str, str], Any] = {}
     for q in table.quantities:
-        column = {(m, q): compare_one(table, m, base, q, higher_is_better=higher_is_better,
-                                      level=level) for m in methods}
+        column = {
+            (m, q): compare_one(table, m, base, q, higher_is_better=higher_is_better, level=level)
+            for m in methods
+        }
         for key, result in stats.adjust(column).items():
             results[key] = stats.with_seeds_needed(result, min_gain, POWER)
     return Comparison(table, base, methods, results, higher_is_better, level, min_gain, p_values)
@@ -199,8 +219,7 @@ def comparison_cells(comp: Comparison, method: str, quantity: str, decimals: int
     r = comp.results[(method, quantity)]
     if not r.seeds or not r.baseline_seeds:
         return [MISSING] * len(comparison_headers(comp))
-    cells = [gain_text(r, decimals), p_text(r.p_exact), f"{r.wins}/{r.trials}", seeds_text(r),
-             needed_text(r)]
+    cells = [gain_text(r, decimals), p_text(r.p_exact), f"{r.wins}/{r.trials}", seeds_text(r), needed_text(r)]
     return cells + ([p_text(r.p), p_text(r.p_adjusted)] if comp.p_values else [])
 
 
@@ -215,12 +234,13 @@ def comparison_caption(comp: Comparison) -> str:
     designs = {r.design for r in comp.results.values() if r.seeds}
     how = []
     if "paired" in designs:
-        how.append("paired t-test (n - 1 degrees of freedom) where the method's runs started from "
-                   f"{comp.baseline}'s runs of the same seeds ('paired')")
+        how.append(
+            "paired t-test (n - 1 degrees of freedom) where the method's runs started from "
+            f"{comp.baseline}'s runs of the same seeds ('paired')"
+        )
     if "welch" in designs:
         how.append("Welch's t-test where the runs are independent ('n vs m' seeds)")
-    target = (f"a gain of {number_text(comp.min_gain)}x" if comp.min_gain is not None
-              else "its observed gain")
+    target = f"a gain of {number_text(comp.min_gain)}x" if comp.min_gain is not None else "its observed gain"
     return (
         f"Comparison with {comp.baseline} on {what} ({stats_used}) over seeds, the unit of "
         f"replication: each seed's value is the mean over the {over}s; gain = {ratio} "
@@ -243,8 +263,12 @@ def comparison_markdown(comp: Comparison, decimals: int = 2) -> str:
     for q in qs:
         prefix = "" if len(qs) == 1 else f"{q} "
         header += [f"{prefix}{h}" for h in comparison_headers(comp)]
-    lines = [md_escape(comparison_caption(comp)), "", md_row(header),
-             "|" + "|".join([":---"] + ["---:"] * (len(header) - 1)) + "|"]
+    lines = [
+        md_escape(comparison_caption(comp)),
+        "",
+        md_row(header),
+        "|" + "|".join([":---"] + ["---:"] * (len(header) - 1)) + "|",
+    ]
     for m in comp.methods:
         cells = [md_escape(m)]
         for q in qs:
@@ -257,12 +281,17 @@ def comparison_latex(comp: Comparison, decimals: int = 2) -> str:
     qs = comp.table.quantities
     width = len(comparison_headers(comp))
     n = width * len(qs)
-    lines = [r"\begin{table}[t]", r"\centering",
-             r"\caption{" + latex_escape(comparison_caption(comp)) + "}",
-             rf"\begin{{tabular}}{{l{'r' * n}}}", r"\toprule"]
+    lines = [
+        r"\begin{table}[t]",
+        r"\centering",
+        r"\caption{" + latex_escape(comparison_caption(comp)) + "}",
+        rf"\begin{{tabular}}{{l{'r' * n}}}",
+        r"\toprule",
+    ]
     if len(qs) > 1:
-        lines.append(" & " + " & ".join(rf"\multicolumn{{{width}}}{{c}}{{{latex_escape(q)}}}"
-                                        for q in qs) + r" \\")
+        lines.append(
+            " & " + " & ".join(rf"\multicolumn{{{width}}}{{c}}{{{latex_escape(q)}}}" for q in qs) + r" \\"
+        )
     sub = comparison_headers(comp) * len(qs)
     lines += [" & ".join(["method", *map(latex_escape, sub)]) + r" \\", r"\midrule"]
     for m in comp.methods:
@@ -275,10 +304,21 @@ def comparison_latex(comp: Comparison, decimals: int = 2) -> str:
 
 
 #: the CSV's fields per quantity: (column suffix, attribute of the result)
-CSV_FIELDS = (("gain", "gain"), ("low", "low"), ("high", "high"), ("p", "p"),
-              ("p_holm", "p_adjusted"), ("p_exact", "p_exact"), ("design", "design"),
-              ("seeds", "seeds"), ("baseline_seeds", "baseline_seeds"), ("wins", "wins"),
-              ("trials", "trials"), ("seeds_needed", "needed"), ("significant", "significant"))
+CSV_FIELDS = (
+    ("gain", "gain"),
+    ("low", "low"),
+    ("high", "high"),
+    ("p", "p"),
+    ("p_holm", "p_adjusted"),
+    ("p_exact", "p_exact"),
+    ("design", "design"),
+    ("seeds", "seeds"),
+    ("baseline_seeds", "baseline_seeds"),
+    ("wins", "wins"),
+    ("trials", "trials"),
+    ("seeds_needed", "needed"),
+    ("significant", "significant"),
+)
 
 
 def comparison_csv(comp: Comparison) -> str:
@@ -320,8 +360,9 @@ class SeedAdvice:
 MAIN_METRIC = {"apr": ("med", "median"), "rpr": ("rel", "median")}
 
 
-def seed_advice(records: list[dict[str, Any]], min_gain: float | None = None,
-                level: float = 95.0) -> list[SeedAdvice]:
+def seed_advice(
+    records: list[dict[str, Any]], min_gain: float | None = None, level: float = 95.0
+) -> list[SeedAdvice]:
     """For each task's main metric (:data:`MAIN_METRIC`) on the clean test split, every method
     against each method its runs started from (a fusion method against its baselines), per
     quantity: the comparison of :func:`compare` with its seeds needed. Tasks or metrics the
@@ -330,13 +371,18 @@ def seed_advice(records: list[dict[str, Any]], min_gain: float | None = None,
 
     out: list[SeedAdvice] = []
     for task, (metric, stat) in MAIN_METRIC.items():
-        recs = [r for r in records if r.get("task") == task and r.get("metric") == metric
-                and not r.get("corruption")]  # the clean test split: what the runs were for
+        recs = [
+            r
+            for r in records
+            if r.get("task") == task and r.get("metric") == metric and not r.get("corruption")
+        ]  # the clean test split: what the runs were for
         if not recs:
             continue
         table = pivot(recs, metric=metric, stat=stat, average=True)
-        bases = sorted({b for m in table.method_labels for b in table.starts.get(m, ())}
-                       & set(map(method_name, table.method_labels)))
+        bases = sorted(
+            {b for m in table.method_labels for b in table.starts.get(m, ())}
+            & set(map(method_name, table.method_labels))
+        )
         for base in bases:
             comp = compare(table, base, level=level, min_gain=min_gain)
             for (m, q), result in comp.results.items():

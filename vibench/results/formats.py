@@ -89,9 +89,7 @@ def _best_worst(ranked: dict[str, float], higher_is_better: bool) -> tuple[set[s
     return {r for r, v in ranked.items() if v == best}, {r for r, v in ranked.items() if v == worst}
 
 
-def table_marks(
-    table: Table, decimals: int, higher_is_better: bool = False
-) -> tuple[set[Key], set[Key]]:
+def table_marks(table: Table, decimals: int, higher_is_better: bool = False) -> tuple[set[Key], set[Key]]:
     """Cells (row, col, quantity) of the best and of the worst method, compared along the method
     axis: within each column when methods are rows, within each row (per quantity) when methods
     are columns. Same rules as :func:`marks`."""
@@ -169,16 +167,18 @@ def describe(table: Table) -> str:
     window = ", ".join(f"{number_text(v)} s" for v in proto["max_diff"]) or "unknown"
     text += f"; alignment {align}; association {sync}, max_diff {window}."
     if table.ci is not None:
-        text += (f" [{number_text(table.ci)}% t-interval of the mean over runs, n - 1 degrees of"
-                 " freedom" + ("; for the average, over its per-seed averages]." if table.average
-                              else "]."))
+        text += f" [{number_text(table.ci)}% t-interval of the mean over runs, n - 1 degrees of freedom" + (
+            "; for the average, over its per-seed averages]." if table.average else "]."
+        )
     if table.average:
         text += f" {table.average.capitalize()}: the mean over them per seed, then over seeds."
     if table.fewer:
         text += f" {FEWER_MARK}: fewer runs than the other methods in some cell."
     if table.start:
-        text += (f" {START_MARK}: selected epoch 0 = start, the reported model is the run's"
-                 " initialisation (e.g. its baselines), not a trained one.")
+        text += (
+            f" {START_MARK}: selected epoch 0 = start, the reported model is the run's"
+            " initialisation (e.g. its baselines), not a trained one."
+        )
     if table.presets:
         text += f" Preset: {', '.join(map(str, table.presets))}."
     return text
@@ -225,8 +225,7 @@ def to_markdown(
     single = len(table.quantities) == 1
     by_col = table.method_axis == "cols"
     header = [table.rows] + [
-        (method_label(table, c) if by_col else c)
-        + ("" if single else f" {quantity_header(table, q)}")
+        (method_label(table, c) if by_col else c) + ("" if single else f" {quantity_header(table, q)}")
         for c, q in table.columns
     ]
     lines = [
@@ -292,9 +291,7 @@ def to_latex(
         r"% needs \usepackage{booktabs} and \usepackage[normalem]{ulem} (\dotuline: worst value)",
         r"\begin{table}[t]",
         r"\centering",
-        r"\caption{"
-        + _caption(table, caption, higher_is_better, r"\dotuline{dotted}", latex_escape)
-        + "}",
+        r"\caption{" + _caption(table, caption, higher_is_better, r"\dotuline{dotted}", latex_escape) + "}",
     ]
     if label:
         lines.append(rf"\label{{{label}}}")
@@ -304,16 +301,10 @@ def to_latex(
     for row in table.row_labels:
         cells = [latex_escape(row if by_col else method_label(table, row))]
         for col, q in table.columns:
-            text = latex_escape(
-                cell_text(table.cell(row, col, q), table.aggregate, decimals, table.ci)
-            )
+            text = latex_escape(cell_text(table.cell(row, col, q), table.aggregate, decimals, table.ci))
             key = (row, col, q)
             cells.append(
-                rf"\textbf{{{text}}}"
-                if key in best
-                else rf"\dotuline{{{text}}}"
-                if key in worst
-                else text
+                rf"\textbf{{{text}}}" if key in best else rf"\dotuline{{{text}}}" if key in worst else text
             )
         lines.append(" & ".join(cells) + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
@@ -374,7 +365,6 @@ def to_csv(table: Table) -> str:
 
 
 RENDERERS = {"markdown": to_markdown, "latex": to_latex, "csv": to_csv}
-
 
 
 def render(

@@ -64,8 +64,12 @@ def label_configurations(records: list[dict[str, Any]], other: str) -> list[dict
         if method not in collide:
             continue
         keys = list(dict.fromkeys(k for v in configs.values() for k in v))
-        differing = [k for k in keys if k != "data" and len({
-            json.dumps(v.get(k), sort_keys=True, default=str) for v in configs.values()}) > 1]
+        differing = [
+            k
+            for k in keys
+            if k != "data"
+            and len({json.dumps(v.get(k), sort_keys=True, default=str) for v in configs.values()}) > 1
+        ]
         for config, values in configs.items():
             if differing and len(differing) <= 3:
                 text = ", ".join(f"{k}={_short(values.get(k))}" for k in differing)

@@ -82,8 +82,10 @@ def _clean(value: Any) -> Any:
 
 
 def to_json(records: Iterable[dict[str, Any]]) -> str:
-    rows = [{k: _clean(r.get(k)) for k in FIELDS} | {k: v for k, v in r.items() if k not in FIELDS}
-            for r in records]
+    rows = [
+        {k: _clean(r.get(k)) for k in FIELDS} | {k: v for k, v in r.items() if k not in FIELDS}
+        for r in records
+    ]
     return json.dumps(rows, indent=2) + "\n"
 
 
@@ -97,8 +99,7 @@ def load_records(path: str | Path) -> list[dict[str, Any]]:
     except json.JSONDecodeError as exc:
         raise InputFileError(path, f"not valid JSON ({exc.msg})", line=exc.lineno) from None
     except UnicodeDecodeError:
-        raise InputFileError(path, "not a text file (binary, or not UTF-8); expected JSON "
-                                   "records") from None
+        raise InputFileError(path, "not a text file (binary, or not UTF-8); expected JSON records") from None
     except IsADirectoryError:
         raise InputFileError(path, "is a folder, not a JSON record file") from None
     if isinstance(data, dict) and isinstance(data.get("records"), list):
@@ -141,7 +142,6 @@ class NotInResultsError(UnknownNameError):
         listing = ", ".join(self.known) if self.known else "none"
         plural = plural or f"{kind}s"
         self.args = (f"no {scope} have {kind} '{name}'{hint} ({plural} present: {listing})",)
-
 
 
 def find_record_files(paths: Sequence[str | Path]) -> list[tuple[Path, bool]]:
@@ -239,8 +239,7 @@ def filter_records(records: list[dict[str, Any]], where: Sequence[str]) -> list[
         field_name, sep, values = item.partition("=")
         if not sep or not field_name.strip() or not values.strip():
             raise VibenchError(f"`only` expects FIELD=VALUE[,VALUE...], got '{item}'")
-        wanted.setdefault(field_name.strip(), set()).update(
-            v.strip() for v in values.split(",") if v.strip())
+        wanted.setdefault(field_name.strip(), set()).update(v.strip() for v in values.split(",") if v.strip())
     present = {k for r in records for k in r}
     for name in wanted:
         if name not in present:
@@ -249,5 +248,3 @@ def filter_records(records: list[dict[str, Any]], where: Sequence[str]) -> list[
     if not kept:
         raise VibenchError("`only` " + " ".join(where) + ": no record matches")
     return kept
-
-

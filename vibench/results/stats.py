@@ -52,8 +52,7 @@ UNPAIRED = "welch"
 def check_level(level: float) -> float:
     """``level`` (a confidence level in percent) as a float, or an error naming the setting."""
     if not 0.0 < level < 100.0:
-        raise VibenchError(f"ci: a confidence level is in percent, between 0 and 100, not "
-                           f"{level:g}")
+        raise VibenchError(f"ci: a confidence level is in percent, between 0 and 100, not {level:g}")
     return float(level)
 
 
@@ -184,8 +183,9 @@ def _logs(values: Sequence[float]) -> np.ndarray | None:
     return np.log(v)
 
 
-def paired_gain(method: Sequence[float], baseline: Sequence[float], *,
-                higher_is_better: bool = False, level: float = 95.0) -> Gain:
+def paired_gain(
+    method: Sequence[float], baseline: Sequence[float], *, higher_is_better: bool = False, level: float = 95.0
+) -> Gain:
     """``method[i]`` and ``baseline[i]`` are the per-seed values (means over sequences) of the
     same seed *i*. Paired t on the per-seed log gains, with the exact sign-flip p beside it.
 
@@ -203,8 +203,9 @@ def paired_gain(method: Sequence[float], baseline: Sequence[float], *,
     sd = float(np.std(d, ddof=1)) if n > 1 else math.nan
     p_exact = sign_flip_p(d)
     if n < 2:
-        return Gain(math.exp(mean), math.nan, math.nan, math.nan, p_exact, PAIRED, n, n, wins, n,
-                    sd, sd, level)
+        return Gain(
+            math.exp(mean), math.nan, math.nan, math.nan, p_exact, PAIRED, n, n, wins, n, sd, sd, level
+        )
     low, high, p = _t_result(mean, sd / math.sqrt(n), n - 1, level)
     return Gain(math.exp(mean), low, high, p, p_exact, PAIRED, n, n, wins, n, sd, sd, level)
 
@@ -226,8 +227,9 @@ def welch_df(var_a: float, n_a: int, var_b: float, n_b: int) -> float:
     return (va + vb) ** 2 / denom if denom > 0 else float(n_a + n_b - 2)
 
 
-def unpaired_gain(method: Sequence[float], baseline: Sequence[float], *,
-                  higher_is_better: bool = False, level: float = 95.0) -> Gain:
+def unpaired_gain(
+    method: Sequence[float], baseline: Sequence[float], *, higher_is_better: bool = False, level: float = 95.0
+) -> Gain:
     """Per-seed values of independent runs (any seeds): Welch's t on the log values, with the
     exact permutation p beside it. Each side needs two seeds for an interval."""
     level = check_level(level)
@@ -242,12 +244,24 @@ def unpaired_gain(method: Sequence[float], baseline: Sequence[float], *,
     sb = float(np.std(lb, ddof=1)) if nb > 1 else math.nan
     p_exact = permutation_p(lm, lb)
     if nm < 2 or nb < 2:
-        return Gain(math.exp(mean), math.nan, math.nan, math.nan, p_exact, UNPAIRED, nm, nb, wins,
-                    nm * nb, sm, sb, level)
+        return Gain(
+            math.exp(mean),
+            math.nan,
+            math.nan,
+            math.nan,
+            p_exact,
+            UNPAIRED,
+            nm,
+            nb,
+            wins,
+            nm * nb,
+            sm,
+            sb,
+            level,
+        )
     se = math.sqrt(sm * sm / nm + sb * sb / nb)
     low, high, p = _t_result(mean, se, welch_df(sm * sm, nm, sb * sb, nb), level)
-    return Gain(math.exp(mean), low, high, p, p_exact, UNPAIRED, nm, nb, wins, nm * nb, sm, sb,
-                level)
+    return Gain(math.exp(mean), low, high, p, p_exact, UNPAIRED, nm, nb, wins, nm * nb, sm, sb, level)
 
 
 def holm(p_values: Sequence[float]) -> list[float]:
@@ -264,8 +278,7 @@ def holm(p_values: Sequence[float]) -> list[float]:
     return out.tolist()
 
 
-def _power(n: int, log_gain: float, spread: float, baseline_spread: float | None,
-           alpha: float) -> float:
+def _power(n: int, log_gain: float, spread: float, baseline_spread: float | None, alpha: float) -> float:
     """Power of the two-sided t-test at ``n`` seeds (per method): paired when
     ``baseline_spread`` is None, else Welch with ``n`` seeds on each side."""
     from scipy import stats
@@ -274,14 +287,20 @@ def _power(n: int, log_gain: float, spread: float, baseline_spread: float | None
         df, se = n - 1.0, spread / math.sqrt(n)
     else:
         var = spread * spread + baseline_spread * baseline_spread
-        df, se = welch_df(spread * spread, n, baseline_spread ** 2, n), math.sqrt(var / n)
+        df, se = welch_df(spread * spread, n, baseline_spread**2, n), math.sqrt(var / n)
     nc = abs(log_gain) / se
     crit = float(stats.t.ppf(1.0 - alpha / 2.0, df))
     return float(stats.nct.sf(crit, df, nc) + stats.nct.cdf(-crit, df, nc))
 
 
-def seeds_needed(log_gain: float, spread: float, *, baseline_spread: float | None = None,
-                 alpha: float = 0.05, power: float = 0.8) -> int | None:
+def seeds_needed(
+    log_gain: float,
+    spread: float,
+    *,
+    baseline_spread: float | None = None,
+    alpha: float = 0.05,
+    power: float = 0.8,
+) -> int | None:
     """The fewest seeds (per method) at which the two-sided t-test at ``alpha`` detects a true
     log gain ``log_gain`` with probability ``power``, when the per-seed log values spread by
     ``spread`` (paired: of the differences; unpaired: of the method, ``baseline_spread`` of the
@@ -313,8 +332,13 @@ def with_seeds_needed(result: Gain, min_gain: float | None = None, power: float 
         return result
     target = math.log(min_gain) if min_gain is not None else result.log_gain
     paired = result.design == PAIRED
-    needed = seeds_needed(target, result.spread, baseline_spread=None if paired else
-                          result.baseline_spread, alpha=result.alpha, power=power)
+    needed = seeds_needed(
+        target,
+        result.spread,
+        baseline_spread=None if paired else result.baseline_spread,
+        alpha=result.alpha,
+        power=power,
+    )
     return replace(result, needed=needed)
 
 

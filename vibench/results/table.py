@@ -197,11 +197,8 @@ class Table:
                 data[(col, q, "ci_high")] = [b[1] for b in bounds]
         index = pd.Index(list(self.row_labels), name=self.rows)
         frame = pd.DataFrame(data, index=index)
-        frame.columns = pd.MultiIndex.from_tuples(
-            list(data), names=[self.cols, "quantity", "field"]
-        )
+        frame.columns = pd.MultiIndex.from_tuples(list(data), names=[self.cols, "quantity", "field"])
         return frame
-
 
 
 # --------------------------------------------------------------------------------------------
@@ -274,8 +271,11 @@ def pivot(
         fewer=_fewer(cells, row_labels, columns, axis),
         average=average_label,
         presets=_distinct(r.get("preset") for r in selected if r.get("preset")),
-        start=frozenset(str(r.get(rows if axis == "rows" else cols)) for r in selected
-                        if r.get("selected") == START_SELECTED),
+        start=frozenset(
+            str(r.get(rows if axis == "rows" else cols))
+            for r in selected
+            if r.get("selected") == START_SELECTED
+        ),
         starts=run_starts(selected, rows if axis == "rows" else cols),
     )
 
@@ -310,8 +310,7 @@ def _add_average(
                 continue
             by_seed = [c.by_seed() for c in line]
             per_seed = [p for p in by_seed if p is not None]
-            common = (set.intersection(*(set(p) for p in per_seed))
-                      if len(per_seed) == len(by_seed) else set())
+            common = set.intersection(*(set(p) for p in per_seed)) if len(per_seed) == len(by_seed) else set()
             if common:
                 order = sorted(common, key=str)
                 values = tuple(pystats.fmean(p[s] for p in per_seed) for s in order)
@@ -357,9 +356,7 @@ def _check_fields(records: list[dict[str, Any]], rows: str, cols: str) -> None:
         raise VibenchError(f"`rows` and `cols` are both '{rows}'; pick two different fields")
 
 
-def _select(
-    records: list[dict[str, Any]], metric: str, quantity: str | None
-) -> list[dict[str, Any]]:
+def _select(records: list[dict[str, Any]], metric: str, quantity: str | None) -> list[dict[str, Any]]:
     of_metric = [r for r in records if r.get("metric") == metric]
     if not of_metric:
         raise NotInResultsError("metric", metric, (str(r.get("metric")) for r in records))
@@ -433,9 +430,7 @@ def _check_protocol(records: list[dict[str, Any]], rows: str, cols: str) -> None
                 )
 
 
-def _per_quantity(
-    records: list[dict[str, Any]], get: Callable[[dict[str, Any]], str]
-) -> dict[str, str]:
+def _per_quantity(records: list[dict[str, Any]], get: Callable[[dict[str, Any]], str]) -> dict[str, str]:
     out: dict[str, dict[str, None]] = {}
     for rec in records:
         out.setdefault(str(rec["quantity"]), {}).setdefault(get(rec))
@@ -444,4 +439,3 @@ def _per_quantity(
 
 def _distinct(values: Iterable[Any]) -> tuple[Any, ...]:
     return tuple(dict.fromkeys(v for v in values if v is not None))
-

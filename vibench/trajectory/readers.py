@@ -27,7 +27,6 @@ with that stamp's partner, as evo's does, so the numbers equal evo's. ``first`` 
 pose of each stamp; ``error`` refuses the file.
 """
 
-
 from __future__ import annotations
 
 import re
@@ -126,8 +125,10 @@ def _finish(
             i = int(bad[0]) + 1
             kind = "duplicate" if steps[bad[0]] == 0 else "decreasing"
             if kind == "duplicate":
-                hint = ("; timestamps must not repeat with `duplicates=error` (the default, keep, "
-                        "keeps every pose as evo does; first keeps the first of each)")
+                hint = (
+                    "; timestamps must not repeat with `duplicates=error` (the default, keep, "
+                    "keeps every pose as evo does; first keeps the first of each)"
+                )
             else:
                 hint = "; timestamps must not decrease"
             raise InputFileError(
@@ -139,8 +140,7 @@ def _finish(
         repeated = int(np.sum(steps == 0))
         if repeated and duplicates == "first":
             warnings.warn(
-                f"{path}: dropped {repeated} pose(s) with a duplicate timestamp "
-                "(kept the first of each)",
+                f"{path}: dropped {repeated} pose(s) with a duplicate timestamp (kept the first of each)",
                 TrajectoryWarning,
                 stacklevel=3,
             )
@@ -153,8 +153,6 @@ def _finish(
                 stacklevel=3,
             )
     return traj
-
-
 
 
 _NS_TEXT = re.compile(r"^\d+\.\d{7,9}$")
@@ -193,7 +191,7 @@ def _exact_ns_fixed_width(path: Path, rows: int) -> np.ndarray | None:
     starts = starts[(first != ord("#")) & (first != 10) & (first != 13)]
     if len(starts) != rows:
         return None  # blank-with-spaces lines, comments after data, ...: let pandas decide
-    head = raw[starts[0]: starts[0] + 40].tobytes().split(maxsplit=1)[0]
+    head = raw[starts[0] : starts[0] + 40].tobytes().split(maxsplit=1)[0]
     width, dot = len(head), head.find(b".")
     if dot <= 0 or dot > 10 or width - dot - 1 > 9:  # more than 10 integer digits: int64 overflow
         return None
@@ -229,8 +227,14 @@ def read_tum(path: str | Path, duplicates: str = "keep") -> Trajectory:
             t_ns = _exact_ns(col[0].to_numpy())
     meta = header_meta(path)
     traj = _finish(
-        path, mat[:, 0], mat[:, 1:4], mat[:, 4:8], None,
-        t_ns=t_ns, meta=meta, duplicates=duplicates,
+        path,
+        mat[:, 0],
+        mat[:, 1:4],
+        mat[:, 4:8],
+        None,
+        t_ns=t_ns,
+        meta=meta,
+        duplicates=duplicates,
     )
     _warn_if_w_first(path, traj.q, meta)
     return traj
@@ -243,9 +247,11 @@ def read_euroc(path: str | Path, duplicates: str = "keep") -> Trajectory:
     path = Path(path)
     what = "EuRoC csv: t[ns], p_x, p_y, p_z, q_w, q_x, q_y, q_z[, ...]"
     mat = read_matrix(path, ",", (17, 8), what)
-    stamps = pd.read_csv(
-        path, sep=",", comment="#", header=None, usecols=[0], dtype=str, skipinitialspace=True
-    )[0].to_numpy().astype(str)
+    stamps = (
+        pd.read_csv(path, sep=",", comment="#", header=None, usecols=[0], dtype=str, skipinitialspace=True)[0]
+        .to_numpy()
+        .astype(str)
+    )
     stamps = np.char.strip(stamps)
     if np.char.isdigit(stamps).all():
         t_ns = stamps.astype(np.int64)
@@ -273,9 +279,7 @@ def find_times_file(path: Path) -> Path | None:
     return None
 
 
-def read_kitti(
-    path: str | Path, times: str | Path | None = None, duplicates: str = "keep"
-) -> Trajectory:
+def read_kitti(path: str | Path, times: str | Path | None = None, duplicates: str = "keep") -> Trajectory:
     """Read KITTI poses (3x4 row-major per line), with timestamps from a times file if any."""
     path = Path(path)
     mat = read_matrix(path, None, (12,), "KITTI: 3x4 pose matrix, row-major")
@@ -290,9 +294,7 @@ def read_kitti(
         return _finish(path, t, xyz, q, None, meta=meta, stamped=False)
     tmat = read_matrix(times_path, None, (1,), "KITTI times: one timestamp per line")
     if len(tmat) != len(mat):
-        raise InputFileError(
-            times_path, f"has {len(tmat)} timestamps but {path} has {len(mat)} poses"
-        )
+        raise InputFileError(times_path, f"has {len(tmat)} timestamps but {path} has {len(mat)} poses")
     meta["times"] = str(times_path)
     return _finish(path, tmat[:, 0], xyz, q, None, meta=meta, duplicates=duplicates)
 
@@ -305,8 +307,13 @@ def read_penncosyvio(path: str | Path, duplicates: str = "keep") -> Trajectory:
     check_rotations(path, rot, None)
     xyz = mat[:, [4, 8, 12]]
     return _finish(
-        path, mat[:, 0], xyz, geometry.from_matrix(rot), None,
-        meta=header_meta(path), duplicates=duplicates,
+        path,
+        mat[:, 0],
+        xyz,
+        geometry.from_matrix(rot),
+        None,
+        meta=header_meta(path),
+        duplicates=duplicates,
     )
 
 

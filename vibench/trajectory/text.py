@@ -48,8 +48,10 @@ def _diagnose(path: Path, delimiter: str | None, ncols: tuple[int, ...], what: s
             want = " or ".join(str(n) for n in ncols)
             hint = ""
             if delimiter is None and any("," in f for f in fields):
-                hint = ("; the line is comma-separated, but this format is space-separated "
-                        "(convert the commas to spaces, or name the format with `est_format`/`gt_format`)")
+                hint = (
+                    "; the line is comma-separated, but this format is space-separated "
+                    "(convert the commas to spaces, or name the format with `est_format`/`gt_format`)"
+                )
             return InputFileError(
                 path, f"expected {want} columns ({what}), found {len(fields)}{hint}", lineno
             )
@@ -96,6 +98,7 @@ def read_matrix(path: Path, delimiter: str | None, ncols: tuple[int, ...], what:
     if mat.ndim != 2 or mat.shape[0] == 0 or mat.shape[1] not in ncols or not np.isfinite(mat).all():
         raise _diagnose(path, delimiter, ncols, what)
     return mat
+
 
 def header_meta(path: Path) -> dict[str, str]:
     """``# key: value`` lines at the top of a file."""

@@ -23,7 +23,7 @@ def format_tum(traj: Trajectory, meta: dict[str, Any] | None = None) -> str:
         stamps = [f"{s:.9f}" for s in traj.t.tolist()]
     body = np.column_stack((traj.xyz, traj.q))
     # repr() is the shortest text that reads back to the same float: no precision is lost.
-    rows = [" ".join([st, *map(repr, row)]) for st, row in zip(stamps, body.tolist())]
+    rows = [" ".join([st, *map(repr, row)]) for st, row in zip(stamps, body.tolist(), strict=False)]
     return "\n".join(lines + rows) + "\n"
 
 

@@ -34,7 +34,7 @@ def _absolute_sqlite(url: str) -> str:
     """``sqlite:///rel/path.db`` (relative to this process's folder) made absolute: a Ray
     worker's current folder is not the driver's."""
     prefix = "sqlite:///"
-    rest = url[len(prefix):] if url.startswith(prefix) else ""
+    rest = url[len(prefix) :] if url.startswith(prefix) else ""
     if rest and not rest.startswith(("/", ":memory:")):
         return prefix + str(Path(rest).resolve())
     return url
@@ -45,12 +45,17 @@ def absolute_plan(p: Plan) -> Plan:
     file, sqlite storage; ``--space`` was read already), no per-trial lines (the driver prints
     them)."""
     run = p.request.run
-    run = replace(run,
-                  data_root=str(Path(run.data_root).resolve()) if run.data_root else None,
-                  datasets_file=str(Path(run.datasets_file).resolve()) if run.datasets_file
-                  else None)
-    return replace(p, request=replace(p.request, run=run, quiet=True), folder=p.folder.resolve(),
-                   storage_url=_absolute_sqlite(p.storage_url))
+    run = replace(
+        run,
+        data_root=str(Path(run.data_root).resolve()) if run.data_root else None,
+        datasets_file=str(Path(run.datasets_file).resolve()) if run.datasets_file else None,
+    )
+    return replace(
+        p,
+        request=replace(p.request, run=run, quiet=True),
+        folder=p.folder.resolve(),
+        storage_url=_absolute_sqlite(p.storage_url),
+    )
 
 
 def _say(p: Plan, text: str) -> None:
@@ -58,9 +63,14 @@ def _say(p: Plan, text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
 
-def run_on_ray(p: Plan, missing: int, threads: int, cores: int,
-               task: Callable[[Plan, int, int, float | None], dict[str, Any]],
-               report: Callable[[list[int]], None]) -> None:
+def run_on_ray(
+    p: Plan,
+    missing: int,
+    threads: int,
+    cores: int,
+    task: Callable[[Plan, int, int, float | None], dict[str, Any]],
+    report: Callable[[list[int]], None],
+) -> None:
     """Submit ``missing`` tasks ``task(plan, index, threads, deadline)`` of ``threads`` CPUs
     each; ``report`` gets the trial numbers of each task that ends. A local Ray gets ``cores``
     CPUs. Ctrl-C cancels the tasks (their trials are recorded failed, as with local workers)."""
@@ -68,15 +78,20 @@ def run_on_ray(p: Plan, missing: int, threads: int, cores: int,
 
     req = p.request
     if req.address and p.storage_url.startswith("sqlite"):
-        _say(p, f"note: sqlite storage on a Ray cluster: every node must reach {p.storage_url}; "
-                "across machines use a database server (`storage=postgresql://...`)")
+        _say(
+            p,
+            f"note: sqlite storage on a Ray cluster: every node must reach {p.storage_url}; "
+            "across machines use a database server (`storage=postgresql://...`)",
+        )
     ray, started_here = start_ray(req.address, None if req.address else cores)
     try:
         nodes = [n.get("Resources", {}).get("CPU", 0) for n in ray.nodes() if n.get("Alive")]
         if nodes and threads > max(nodes):
-            raise VibenchError(f"`jobs={req.jobs}`: a trial asks for {threads} CPUs (cores // "
-                               f"jobs on this machine) but the largest Ray node has "
-                               f"{max(nodes):g}; raise `jobs`")
+            raise VibenchError(
+                f"`jobs={req.jobs}`: a trial asks for {threads} CPUs (cores // "
+                f"jobs on this machine) but the largest Ray node has "
+                f"{max(nodes):g}; raise `jobs`"
+            )
         gpus = 1.0 if str(req.run.device).startswith("cuda") else 0.0
         remote = ray.remote(num_cpus=threads, num_gpus=gpus, max_retries=0)(task)
         at_once = max(1, int(ray.cluster_resources().get("CPU", 1)) // threads)

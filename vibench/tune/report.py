@@ -10,8 +10,9 @@ from vibench.errors import VibenchError
 from vibench.tune.study import best_trial, require_optuna, sqlite_url, storage
 
 
-def load(study: str, *, storage_url: str | None = None, out: str = "tune",
-         heartbeat: int = 60) -> tuple[Any, str]:
+def load(
+    study: str, *, storage_url: str | None = None, out: str = "tune", heartbeat: int = 60
+) -> tuple[Any, str]:
     """The study named by a folder (holding ``study.db``) or by its name (under ``out``, or in
     ``storage_url``). Returns (study, storage URL)."""
     optuna = require_optuna()
@@ -19,15 +20,18 @@ def load(study: str, *, storage_url: str | None = None, out: str = "tune",
     name = folder.name
     if storage_url is None:
         if not (folder / "study.db").is_file():
-            raise VibenchError(f"no study at {folder} (no study.db there); pass the study folder, "
-                               "or the `storage` URL of a study kept elsewhere")
+            raise VibenchError(
+                f"no study at {folder} (no study.db there); pass the study folder, "
+                "or the `storage` URL of a study kept elsewhere"
+            )
         storage_url = sqlite_url(folder)
     try:
         return optuna.load_study(study_name=name, storage=storage(storage_url, heartbeat)), storage_url
     except KeyError:
         names = [s.study_name for s in optuna.get_all_study_summaries(storage_url)]
-        raise VibenchError(f"no study named '{name}' in {storage_url} (studies there: "
-                           f"{', '.join(names) or 'none'})") from None
+        raise VibenchError(
+            f"no study named '{name}' in {storage_url} (studies there: {', '.join(names) or 'none'})"
+        ) from None
 
 
 def importances(study: Any) -> tuple[dict[str, float], str | None]:
@@ -50,24 +54,41 @@ def summary(study: Any, top: int = 5) -> dict[str, Any]:
         value = t.value if t.state.name == "COMPLETE" else None
         if value is not None:
             best_so_far = min(best_so_far, value)
-        seconds = ((t.datetime_complete - t.datetime_start).total_seconds()
-                   if t.datetime_complete and t.datetime_start else None)
+        seconds = (
+            (t.datetime_complete - t.datetime_start).total_seconds()
+            if t.datetime_complete and t.datetime_start
+            else None
+        )
         last_epoch = max(t.intermediate_values) if t.intermediate_values else None
-        history.append({"trial": t.number, "state": t.state.name.lower(), "value": value,
-                        "best_so_far": None if math.isinf(best_so_far) else best_so_far,
-                        "epochs": last_epoch, "seconds": seconds, "params": dict(t.params),
-                        "run_dir": t.user_attrs.get("run_dir") or t.user_attrs.get("trial_dir"),
-                        "error": t.user_attrs.get("error")})
+        history.append(
+            {
+                "trial": t.number,
+                "state": t.state.name.lower(),
+                "value": value,
+                "best_so_far": None if math.isinf(best_so_far) else best_so_far,
+                "epochs": last_epoch,
+                "seconds": seconds,
+                "params": dict(t.params),
+                "run_dir": t.user_attrs.get("run_dir") or t.user_attrs.get("trial_dir"),
+                "error": t.user_attrs.get("error"),
+            }
+        )
     complete = sorted((h for h in history if h["value"] is not None), key=lambda h: h["value"])
     counts: dict[str, int] = {}
     for h in history:
         counts[h["state"]] = counts.get(h["state"], 0) + 1
     imp, why = importances(study)
     best = best_trial(study)
-    return {"study": study.study_name, "identity": study.user_attrs.get("vibench", {}),
-            "counts": counts, "best": None if best is None else best.number,
-            "best_trials": complete[:top], "importances": imp, "importances_note": why,
-            "history": history}
+    return {
+        "study": study.study_name,
+        "identity": study.user_attrs.get("vibench", {}),
+        "counts": counts,
+        "best": None if best is None else best.number,
+        "best_trials": complete[:top],
+        "importances": imp,
+        "importances_note": why,
+        "history": history,
+    }
 
 
 def print_summary(data: dict[str, Any], out: Any) -> None:
@@ -77,16 +98,22 @@ def print_summary(data: dict[str, Any], out: Any) -> None:
 
     ident = data["identity"]
     states = ", ".join(f"{n} {s}" for s, n in sorted(data["counts"].items())) or "no trials"
-    out.print(f"study {data['study']}: {ident.get('method')} on {ident.get('dataset')} "
-              f"({ident.get('task')}), {states}; objective: validation error of the best epoch")
+    out.print(
+        f"study {data['study']}: {ident.get('method')} on {ident.get('dataset')} "
+        f"({ident.get('task')}), {states}; objective: validation error of the best epoch"
+    )
     params = list(ident.get("space", {}))
     tab = Table(title="best trials", title_justify="left")
     for col in ["trial", "value", "epochs", *params, "run"]:
         tab.add_column(col, overflow="fold")
     for h in data["best_trials"]:
-        tab.add_row(str(h["trial"]), f"{h['value']:.6g}", str(h["epochs"]),
-                    *(format_value(h["params"][p]) if p in h["params"] else "" for p in params),
-                    str(h["run_dir"] or ""))
+        tab.add_row(
+            str(h["trial"]),
+            f"{h['value']:.6g}",
+            str(h["epochs"]),
+            *(format_value(h["params"][p]) if p in h["params"] else "" for p in params),
+            str(h["run_dir"] or ""),
+        )
     out.print(tab if data["best_trials"] else "no complete trials yet")
     if data["importances"]:
         imp = Table(title="parameter importances (optuna.importance)", title_justify="left")
@@ -101,9 +128,12 @@ def print_summary(data: dict[str, Any], out: Any) -> None:
     for col in ("trial", "state", "value", "best so far", "epochs", "seconds"):
         hist.add_column(col)
     for h in data["history"]:
-        hist.add_row(str(h["trial"]), h["state"] + (f" ({h['error']})" if h["error"] else ""),
-                     "" if h["value"] is None else f"{h['value']:.6g}",
-                     "" if h["best_so_far"] is None else f"{h['best_so_far']:.6g}",
-                     "" if h["epochs"] is None else str(h["epochs"]),
-                     "" if h["seconds"] is None else f"{h['seconds']:.1f}")
+        hist.add_row(
+            str(h["trial"]),
+            h["state"] + (f" ({h['error']})" if h["error"] else ""),
+            "" if h["value"] is None else f"{h['value']:.6g}",
+            "" if h["best_so_far"] is None else f"{h['best_so_far']:.6g}",
+            "" if h["epochs"] is None else str(h["epochs"]),
+            "" if h["seconds"] is None else f"{h['seconds']:.1f}",
+        )
     out.print(hist)

@@ -93,14 +93,17 @@ def _range(name: str, kind: str, low: Any, high: Any, log: Any, default: Any) ->
     if log and low <= 0:
         raise SpaceError(name, f"a log-scale range needs low > 0, got {low}")
     if isinstance(default, bool) or not _is_number(default):
-        raise SpaceError(name, f"a range cannot set a {type(default).__name__} parameter "
-                               f"(default {default!r}); use choices")
+        raise SpaceError(
+            name,
+            f"a range cannot set a {type(default).__name__} parameter (default {default!r}); use choices",
+        )
     if kind == "float" and not isinstance(default, float):
         raise SpaceError(name, f"is an int parameter (default {default!r}); use type: int")
     if kind == "int" and not isinstance(default, int):
         raise SpaceError(name, f"is a float parameter (default {default!r}); use a float range")
-    return Param(name, kind, float(low) if kind == "float" else low,
-                 float(high) if kind == "float" else high, log)
+    return Param(
+        name, kind, float(low) if kind == "float" else low, float(high) if kind == "float" else high, log
+    )
 
 
 def _choices(name: str, choices: Any, default: Any) -> Param:
@@ -108,8 +111,9 @@ def _choices(name: str, choices: Any, default: Any) -> Param:
         raise SpaceError(name, f"choices must be a list of at least two values, got {choices!r}")
     for c in choices:
         if not _same_type(c, default):
-            raise SpaceError(name, f"choice {c!r} is not a {type(default).__name__} like the "
-                                   f"default {default!r}")
+            raise SpaceError(
+                name, f"choice {c!r} is not a {type(default).__name__} like the default {default!r}"
+            )
     if len(set(choices)) != len(choices):
         raise SpaceError(name, f"choices repeat a value: {list(choices)!r}")
     return Param(name, "categorical", choices=tuple(choices))
@@ -120,23 +124,26 @@ def parse_param(name: str, value: Any, default: Any) -> Param:
     if isinstance(value, tuple):
         if len(value) not in (3, 4):
             raise SpaceError(name, f"a range is (kind, low, high[, log]), got {value!r}")
-        return _range(name, value[0], value[1], value[2], value[3] if len(value) == 4 else False,
-                      default)
+        return _range(name, value[0], value[1], value[2], value[3] if len(value) == 4 else False, default)
     if isinstance(value, list):
         return _choices(name, value, default)
     if isinstance(value, dict):
         unknown = set(value) - {"type", "low", "high", "log", "choices"}
         if unknown:
-            raise SpaceError(name, f"unknown key(s) {', '.join(sorted(map(str, unknown)))} "
-                                   "(expected low, high, log, type or choices)")
+            raise SpaceError(
+                name,
+                f"unknown key(s) {', '.join(sorted(map(str, unknown)))} "
+                "(expected low, high, log, type or choices)",
+            )
         if "choices" in value:
             if set(value) - {"choices"}:
                 raise SpaceError(name, "choices cannot be combined with low/high/log/type")
             return _choices(name, value["choices"], default)
         if "low" not in value or "high" not in value:
             raise SpaceError(name, "needs low and high (a range) or choices")
-        kind = value.get("type", "int" if isinstance(default, int) and
-                         not isinstance(default, bool) else "float")
+        kind = value.get(
+            "type", "int" if isinstance(default, int) and not isinstance(default, bool) else "float"
+        )
         return _range(name, kind, value["low"], value["high"], value.get("log", False), default)
     raise SpaceError(name, f"expected a range or choices, got {value!r}")
 
@@ -167,8 +174,7 @@ def settable(method_cls: Any) -> dict[str, Any]:
 def method_space(method_cls: Any, name: str) -> dict[str, Param]:
     """The space a method declares; a bad declaration is the plugin's error, named."""
     try:
-        return parse_space(dict(getattr(method_cls, "search_space", {}) or {}),
-                           settable(method_cls))
+        return parse_space(dict(getattr(method_cls, "search_space", {}) or {}), settable(method_cls))
     except SpaceError as exc:
         raise VibenchError(f"method '{name}' declares a bad search_space: {exc}") from None
 

@@ -60,8 +60,7 @@ def parse_duration(text: str | None) -> float | None:
     """``"90"``, ``"90s"``, ``"30m"``, ``"2h"``, ``"1h30m"`` -> seconds."""
     if text is None:
         return None
-    m = re.fullmatch(r"\s*(?:(\d+(?:\.\d+)?)h)?\s*(?:(\d+(?:\.\d+)?)m)?\s*(?:(\d+(?:\.\d+)?)s?)?\s*",
-                     text)
+    m = re.fullmatch(r"\s*(?:(\d+(?:\.\d+)?)h)?\s*(?:(\d+(?:\.\d+)?)m)?\s*(?:(\d+(?:\.\d+)?)s?)?\s*", text)
     if not m or not any(m.groups()):
         raise VibenchError(f"`timeout={text}`: expected a duration such as 90, 30m, 2h or 1h30m")
     h, mi, s = (float(g) if g else 0.0 for g in m.groups())
@@ -110,8 +109,10 @@ class Plan:
 
 
 def _space_record(space: dict[str, Param]) -> dict[str, Any]:
-    return {n: {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(p).items()
-                if k != "name"} for n, p in space.items()}
+    return {
+        n: {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(p).items() if k != "name"}
+        for n, p in space.items()
+    }
 
 
 def sqlite_url(folder: Path) -> str:
@@ -149,25 +150,34 @@ def plan(req: TuneRequest) -> Plan:
     task = method_task(spec, run.task)
     space = read_space_file(req.space_file, cls) if req.space_file else method_space(cls, spec.name)
     if not space:
-        raise VibenchError(f"method '{spec.name}' declares no search space; give one in a `space` "
-                           "file (vibench methods NAME lists its options)")
+        raise VibenchError(
+            f"method '{spec.name}' declares no search space; give one in a `space` "
+            "file (vibench methods NAME lists its options)"
+        )
     preset = run.preset or cfgmod.default_preset(run.dataset)
     cfgmod.resolve(cls, preset=preset, sets=run.sets, task=task, cli={})  # bad --set fails now
-    fixed = sorted({s.partition("=")[0].strip() for s in run.sets if not s.startswith("@")}
-                   & set(space))
+    fixed = sorted({s.partition("=")[0].strip() for s in run.sets if not s.startswith("@")} & set(space))
     if fixed:
         named = ", ".join(f"option `{k}`" for k in fixed)
-        raise VibenchError(f"{named}: fixes a searched parameter; drop it from "
-                           "the fixed options or from the search space (`space`)")
+        raise VibenchError(
+            f"{named}: fixes a searched parameter; drop it from "
+            "the fixed options or from the search space (`space`)"
+        )
     name = req.study or f"{spec.name.replace(':', '_')}-{run.dataset}-{task}"
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name):
         raise VibenchError(f"`study={name}`: use letters, digits, '.', '_' and '-'")
     folder = Path(req.out) / name
-    identity = {"method": spec.name, "dataset": run.dataset, "split": run.split, "task": task,
-                "preset": preset, "seed": run.seed, "sets": list(run.sets),
-                "space": _space_record(space)}
-    return Plan(req, spec.name, task, name, folder, req.storage or sqlite_url(folder), space,
-                identity)
+    identity = {
+        "method": spec.name,
+        "dataset": run.dataset,
+        "split": run.split,
+        "task": task,
+        "preset": preset,
+        "seed": run.seed,
+        "sets": list(run.sets),
+        "space": _space_record(space),
+    }
+    return Plan(req, spec.name, task, name, folder, req.storage or sqlite_url(folder), space, identity)
 
 
 def storage(url: str, heartbeat: int) -> Any:
@@ -179,7 +189,8 @@ def storage(url: str, heartbeat: int) -> Any:
 
         # the keyword differs between Optuna versions: passed on as **retry
         retry: dict[str, Any] = {
-            "heartbeat_stale_trial_callback": RetryHeartbeatStaleTrialCallback(max_retry=1)}
+            "heartbeat_stale_trial_callback": RetryHeartbeatStaleTrialCallback(max_retry=1)
+        }
     except ImportError:
         from optuna.storages import RetryFailedTrialCallback
 
@@ -190,13 +201,15 @@ def storage(url: str, heartbeat: int) -> Any:
         kwargs["connect_args"] = {"timeout": 60}  # parallel workers wait for the file lock
         cls = _sqlite_storage_class()
     try:
-        return cls(url, engine_kwargs=kwargs, heartbeat_interval=heartbeat,
-                   grace_period=2 * heartbeat, **retry)
+        return cls(
+            url, engine_kwargs=kwargs, heartbeat_interval=heartbeat, grace_period=2 * heartbeat, **retry
+        )
     except (optuna.exceptions.OptunaError, ImportError, ValueError) as exc:
         raise VibenchError(f"`storage={url}`: cannot open ({str(exc).splitlines()[0]})") from None
     except Exception as exc:  # SQLAlchemy's errors: bad URL, missing driver, no server
-        raise VibenchError(f"`storage={url}`: cannot open ({type(exc).__name__}: "
-                           f"{str(exc).splitlines()[0]})") from None
+        raise VibenchError(
+            f"`storage={url}`: cannot open ({type(exc).__name__}: {str(exc).splitlines()[0]})"
+        ) from None
 
 
 def _sqlite_storage_class() -> type[RDBStorage]:
@@ -213,7 +226,7 @@ def _sqlite_storage_class() -> type[RDBStorage]:
     class LockedSqliteStorage(RDBStorage):
         def __init__(self, url: str, **kw: Any) -> None:
             super().__init__(url, **kw)
-            path = url[len("sqlite:///"):] if url.startswith("sqlite:///") else ""
+            path = url[len("sqlite:///") :] if url.startswith("sqlite:///") else ""
             self._claim_lock = f"{path}.claim.lock" if path and path != ":memory:" else None
 
         def set_trial_state_values(self, trial_id: int, state: Any, values: Any = None) -> bool:
@@ -244,12 +257,18 @@ def open_study(p: Plan, *, create: bool, sampler_seed: int = 0) -> Any:
     store = storage(p.storage_url, p.request.heartbeat)
     sampler = optuna.samplers.TPESampler(seed=sampler_seed)
     if create:
-        study = optuna.create_study(storage=store, study_name=p.name, direction="minimize",
-                                    sampler=sampler, pruner=pruner(p.request.pruner),
-                                    load_if_exists=True)
+        study = optuna.create_study(
+            storage=store,
+            study_name=p.name,
+            direction="minimize",
+            sampler=sampler,
+            pruner=pruner(p.request.pruner),
+            load_if_exists=True,
+        )
     else:
-        study = optuna.load_study(storage=store, study_name=p.name, sampler=sampler,
-                                  pruner=pruner(p.request.pruner))
+        study = optuna.load_study(
+            storage=store, study_name=p.name, sampler=sampler, pruner=pruner(p.request.pruner)
+        )
     old = study.user_attrs.get("vibench")
     if old is None:
         study.set_user_attr("vibench", p.identity)
@@ -259,7 +278,8 @@ def open_study(p: Plan, *, create: bool, sampler_seed: int = 0) -> Any:
                 raise VibenchError(
                     f"study '{p.name}' in {p.storage_url} was started with {key} "
                     f"{json.dumps(old.get(key))}, this run asks for {json.dumps(value)}; "
-                    "name another `study` for a new study")
+                    "name another `study` for a new study"
+                )
     return study
 
 
@@ -301,9 +321,17 @@ def trial_request(p: Plan, number: int, params: dict[str, Any]) -> RunRequest:
     """The run of trial ``number``: the template, its parameters as ``--set`` values, its own
     folder, and no evaluation (the test split is never opened)."""
     run = p.request.run
-    return replace(run, method=p.method, task=p.task, preset=p.identity["preset"],
-                   out=p.trial_dir(number), evaluate=False, quiet=True, resume=False,
-                   sets=[*run.sets, *(f"{k}={format_value(v)}" for k, v in params.items())])
+    return replace(
+        run,
+        method=p.method,
+        task=p.task,
+        preset=p.identity["preset"],
+        out=p.trial_dir(number),
+        evaluate=False,
+        quiet=True,
+        resume=False,
+        sets=[*run.sets, *(f"{k}={format_value(v)}" for k, v in params.items())],
+    )
 
 
 def objective(p: Plan) -> Any:
@@ -365,8 +393,7 @@ def run_worker(p: Plan, worker: int, threads: int | None, share: int) -> list[in
     study = open_study(p, create=True)
     done = count_finished(study)
     # a different sampler stream per worker and per re-run, so no one repeats earlier samples
-    study.sampler = optuna.samplers.TPESampler(seed=p.request.run.seed * 1_000_003 + done * 101
-                                               + worker)
+    study.sampler = optuna.samplers.TPESampler(seed=p.request.run.seed * 1_000_003 + done * 101 + worker)
     if share <= 0 or done >= p.request.trials:
         return []
     cb = optuna.study.MaxTrialsCallback(p.request.trials, states=finished_states())
@@ -376,8 +403,9 @@ def run_worker(p: Plan, worker: int, threads: int | None, share: int) -> list[in
         numbers.append(trial.number)
         _say(p, trial_line(trial))
 
-    study.optimize(objective(p), n_trials=share, timeout=p.request.timeout,
-                   catch=(Exception,), callbacks=[cb, report])
+    study.optimize(
+        objective(p), n_trials=share, timeout=p.request.timeout, catch=(Exception,), callbacks=[cb, report]
+    )
     return numbers
 
 
@@ -430,8 +458,7 @@ def tune(req: TuneRequest) -> TuneResult:
     p = plan(req)
     optuna = require_optuna()
     study = open_study(p, create=True)  # checks the identity once, before any worker starts
-    running = {t.number for t in study.get_trials(deepcopy=False,
-                                                  states=(optuna.trial.TrialState.RUNNING,))}
+    running = {t.number for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))}
     optuna.storages.fail_stale_trials(study)  # a killed process's running trial: failed, retried
     for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.FAIL,)):
         if t.number in running:
@@ -450,8 +477,11 @@ def tune(req: TuneRequest) -> TuneResult:
 
         ctx = mp.get_context("spawn")
         threads = threads_per_job(req.jobs)
-        procs = [ctx.Process(target=_child, args=(p, i, threads, share), daemon=False)
-                 for i, share in enumerate(shares) if share]
+        procs = [
+            ctx.Process(target=_child, args=(p, i, threads, share), daemon=False)
+            for i, share in enumerate(shares)
+            if share
+        ]
         for proc in procs:
             proc.start()
         for proc in procs:

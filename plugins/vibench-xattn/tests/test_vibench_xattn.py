@@ -10,8 +10,9 @@ import pytest
 try:
     importlib.metadata.distribution("vibench-xattn")
 except importlib.metadata.PackageNotFoundError:
-    pytest.skip("vibench-xattn is not installed (pip install -e plugins/vibench-xattn)",
-                allow_module_level=True)
+    pytest.skip(
+        "vibench-xattn is not installed (pip install -e plugins/vibench-xattn)", allow_module_level=True
+    )
 
 
 @pytest.fixture(autouse=True)

@@ -93,11 +93,11 @@ from vibench.data.samples.clock import (
     FrameClock,
     check_imu_window,
     frame_clock,
+    imu_window_starts,
     tuple_indices,
     virtual_stamps,
     window_ends,
     window_indices,
-    imu_window_starts,
 )
 from vibench.data.samples.constants import (
     DEFAULT_IMU_WINDOW,

@@ -83,8 +83,13 @@ def check_imu_window(mode: str) -> str:
     return mode
 
 
-def imu_window_starts(imu_t_ns: np.ndarray, t_a_ns: np.ndarray | int, t_b_ns: np.ndarray | int,
-                  window: int = IMU_WINDOW, mode: str = DEFAULT_IMU_WINDOW) -> np.ndarray:
+def imu_window_starts(
+    imu_t_ns: np.ndarray,
+    t_a_ns: np.ndarray | int,
+    t_b_ns: np.ndarray | int,
+    window: int = IMU_WINDOW,
+    mode: str = DEFAULT_IMU_WINDOW,
+) -> np.ndarray:
     """Index of the first IMU sample of the window of each interval ``(t_a, t_b)`` (may lie
     before 0 or leave the stream at its end; :func:`window_indices` clamps)."""
     t_a, t_b = np.asarray(t_a_ns, dtype=np.int64), np.asarray(t_b_ns, dtype=np.int64)
@@ -93,8 +98,9 @@ def imu_window_starts(imu_t_ns: np.ndarray, t_a_ns: np.ndarray | int, t_b_ns: np
     return window_ends(imu_t_ns, t_a + (t_b - t_a) // 2) - (window - 1) // 2
 
 
-def window_indices(start: int, window: int = IMU_WINDOW,
-                   n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def window_indices(
+    start: int, window: int = IMU_WINDOW, n: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Samples ``start .. start + window - 1`` clamped to ``[0, n)``, and the mask of the
     unclamped ones (``n`` None: no upper bound)."""
     idx = np.arange(start, start + window, dtype=np.int64)

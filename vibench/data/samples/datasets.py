@@ -42,9 +42,17 @@ class SampleDataset(Dataset[Sample]):
     needs_images: ClassVar[bool] = False
     needs_imu: ClassVar[bool] = False
 
-    def __init__(self, data: SequenceData, frames: range | None = None, *, stats: NormStats,
-                 corruption: ImageCorruption | str | None = None, corrupt: str = "all",
-                 window: int = IMU_WINDOW, imu_window: str = DEFAULT_IMU_WINDOW) -> None:
+    def __init__(
+        self,
+        data: SequenceData,
+        frames: range | None = None,
+        *,
+        stats: NormStats,
+        corruption: ImageCorruption | str | None = None,
+        corrupt: str = "all",
+        window: int = IMU_WINDOW,
+        imu_window: str = DEFAULT_IMU_WINDOW,
+    ) -> None:
         self.data = data
         self.frames = _check_range(frames, len(data), data.name)
         self.stats = stats
@@ -74,11 +82,14 @@ class SampleDataset(Dataset[Sample]):
 
     def _require(self) -> None:
         if self.needs_images and not self.data.has_images:
-            raise VibenchError(f"{self.data.name}: '{self.kind}' samples need camera images, and "
-                               "this sequence has none (or images were not loaded)")
+            raise VibenchError(
+                f"{self.data.name}: '{self.kind}' samples need camera images, and "
+                "this sequence has none (or images were not loaded)"
+            )
         if self.uses_imu and not self.data.has_imu:
-            raise VibenchError(f"{self.data.name}: '{self.kind}' samples need IMU data, and this "
-                               "sequence has none")
+            raise VibenchError(
+                f"{self.data.name}: '{self.kind}' samples need IMU data, and this sequence has none"
+            )
 
     # -- parts of a sample
     def _image(self, k: int, corrupt: bool) -> np.ndarray:
@@ -90,8 +101,7 @@ class SampleDataset(Dataset[Sample]):
 
     def _images(self, ks: np.ndarray) -> np.ndarray:
         last = len(ks) - 1
-        return np.stack([self._image(int(k), self.corrupt == "all" or i == last)
-                         for i, k in enumerate(ks)])
+        return np.stack([self._image(int(k), self.corrupt == "all" or i == last) for i, k in enumerate(ks)])
 
     def _imu(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The window of the interval from frame ``a`` to ``b``: gyro, accel, valid mask."""
@@ -113,10 +123,12 @@ class SampleDataset(Dataset[Sample]):
 
     def _window_sample(self, starts: np.ndarray, ends: np.ndarray) -> Sample:
         """Windows of the intervals ``starts[j] -> ends[j]``, stacked."""
-        parts = [self._imu(int(a), int(b)) for a, b in zip(starts, ends)]
-        return {"gyro": _tensor(np.stack([p[0] for p in parts])),
-                "accel": _tensor(np.stack([p[1] for p in parts])),
-                "imu_valid": torch.from_numpy(np.stack([p[2] for p in parts]))}
+        parts = [self._imu(int(a), int(b)) for a, b in zip(starts, ends, strict=False)]
+        return {
+            "gyro": _tensor(np.stack([p[0] for p in parts])),
+            "accel": _tensor(np.stack([p[1] for p in parts])),
+            "imu_valid": torch.from_numpy(np.stack([p[2] for p in parts])),
+        }
 
 
 class AprSamples(SampleDataset):
@@ -125,8 +137,16 @@ class AprSamples(SampleDataset):
     kind = "apr"
     needs_images = True
 
-    def __init__(self, data: SequenceData, frames: range | None = None, *, stats: NormStats,
-                 steps: int | None = None, gap: int = 1, **options: Any) -> None:
+    def __init__(
+        self,
+        data: SequenceData,
+        frames: range | None = None,
+        *,
+        stats: NormStats,
+        steps: int | None = None,
+        gap: int = 1,
+        **options: Any,
+    ) -> None:
         super().__init__(data, frames, stats=stats, **options)
         if steps is not None:
             tuple_indices(0, steps, gap, 0, 1)  # validates steps and gap
@@ -174,8 +194,15 @@ class RprVisualSamples(_PairSamples):
     kind = "rpr_v"
     needs_images = True
 
-    def __init__(self, data: SequenceData, frames: range | None = None, *, stats: NormStats,
-                 with_imu: bool = False, **options: Any) -> None:
+    def __init__(
+        self,
+        data: SequenceData,
+        frames: range | None = None,
+        *,
+        stats: NormStats,
+        with_imu: bool = False,
+        **options: Any,
+    ) -> None:
         self.with_imu = with_imu
         super().__init__(data, frames, stats=stats, **options)
 
@@ -199,8 +226,15 @@ class RprInertialSamples(_PairSamples):
     kind = "rpr_i"
     needs_imu = True
 
-    def __init__(self, data: SequenceData, frames: range | None = None, *, stats: NormStats,
-                 gyro_rotation: bool = False, **options: Any) -> None:
+    def __init__(
+        self,
+        data: SequenceData,
+        frames: range | None = None,
+        *,
+        stats: NormStats,
+        gyro_rotation: bool = False,
+        **options: Any,
+    ) -> None:
         super().__init__(data, frames, stats=stats, **options)
         self.gyro_rotation = gyro_rotation
 
@@ -219,9 +253,17 @@ class FusionSamples(AprSamples):
     kind = "fusion"
     needs_imu = True
 
-    def __init__(self, data: SequenceData, frames: range | None = None, *, stats: NormStats,
-                 steps: int = 3, gap: int = 1, imu_per_frame: bool = False,
-                 **options: Any) -> None:
+    def __init__(
+        self,
+        data: SequenceData,
+        frames: range | None = None,
+        *,
+        stats: NormStats,
+        steps: int = 3,
+        gap: int = 1,
+        imu_per_frame: bool = False,
+        **options: Any,
+    ) -> None:
         if steps is None or steps < 2:
             raise VibenchError(f"fusion samples need steps >= 2 frames, got {steps}")
         super().__init__(data, frames, stats=stats, steps=steps, gap=gap, **options)
@@ -232,9 +274,15 @@ class FusionSamples(AprSamples):
         p, q = self._absolute(ks)
         dp, dq = self._relative(ks[:-1], ks[1:])
         starts, ends = (ks, ks) if self.imu_per_frame else (ks[:-1], ks[1:])
-        return {"images": _tensor(self._images(ks)), "p": _tensor(p), "q": _tensor(q),
-                "dp": _tensor(dp), "dq": _tensor(dq), **self._window_sample(starts, ends),
-                **self._stamps(ks)}
+        return {
+            "images": _tensor(self._images(ks)),
+            "p": _tensor(p),
+            "q": _tensor(q),
+            "dp": _tensor(dp),
+            "dq": _tensor(dq),
+            **self._window_sample(starts, ends),
+            **self._stamps(ks),
+        }
 
 
 def _item(idx: int, n: int) -> int:

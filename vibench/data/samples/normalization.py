@@ -46,16 +46,21 @@ class NormStats:
     n_frames: int = 0
 
     FIELDS: ClassVar[tuple[str, ...]] = (
-        "image_mean", "image_std", "gyro_mean", "gyro_std", "accel_mean", "accel_std",
-        "position_mean", "position_std",
+        "image_mean",
+        "image_std",
+        "gyro_mean",
+        "gyro_std",
+        "accel_mean",
+        "accel_std",
+        "position_mean",
+        "position_std",
     )
 
     @classmethod
     def identity(cls, image_channels: int = 1) -> NormStats:
         """No-op statistics (mean 0, std 1): images only scaled to [0, 1], IMU and poses raw."""
         zeros, ones = (0.0,) * image_channels, (1.0,) * image_channels
-        return cls(zeros, ones, (0.0,) * 3, (1.0,) * 3, (0.0,) * 3, (1.0,) * 3, (0.0,) * 3,
-                   (1.0,) * 3)
+        return cls(zeros, ones, (0.0,) * 3, (1.0,) * 3, (0.0,) * 3, (1.0,) * 3, (0.0,) * 3, (1.0,) * 3)
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {name: list(getattr(self, name)) for name in self.FIELDS}
@@ -84,8 +89,9 @@ class NormStats:
         """``(scale, offset)`` float32 per channel with ``(x / 255 - mean) / std = x * scale - offset``."""
         mean, std = self._pair("image", "image statistics")
         if image_channels != len(mean):
-            raise VibenchError(f"images have {image_channels} channels but the normalisation "
-                               f"statistics {len(mean)}")
+            raise VibenchError(
+                f"images have {image_channels} channels but the normalisation statistics {len(mean)}"
+            )
         return (1.0 / (255.0 * std)).astype(np.float32), (mean / std).astype(np.float32)
 
     def normalize_image(self, image: np.ndarray) -> np.ndarray:
@@ -151,13 +157,22 @@ def _image_moments(data: SequenceData, frames: range, chunk: int = 256) -> Momen
     """Per-channel moments of the pixels (on the [0, 1] scale) of ``frames``."""
     assert data.images is not None and data.clock.image_rows is not None
     c = data.images.frame_shape[2]
-    rows = data.clock.image_rows[frames.start:frames.stop]
-    return _merge_all((Moments.of(data.images.read(rows[i:i + chunk]).reshape(-1, c) / 255.0)
-                       for i in range(0, len(rows), chunk)), c)
+    rows = data.clock.image_rows[frames.start : frames.stop]
+    return _merge_all(
+        (
+            Moments.of(data.images.read(rows[i : i + chunk]).reshape(-1, c) / 255.0)
+            for i in range(0, len(rows), chunk)
+        ),
+        c,
+    )
 
 
-def compute_stats(data: list[SequenceData], frames: list[range], window: int = IMU_WINDOW,
-                  imu_window: str = DEFAULT_IMU_WINDOW) -> NormStats:
+def compute_stats(
+    data: list[SequenceData],
+    frames: list[range],
+    window: int = IMU_WINDOW,
+    imu_window: str = DEFAULT_IMU_WINDOW,
+) -> NormStats:
     """Statistics of the training split only: ``frames[i]`` of ``data[i]``.
 
     Images: every pixel of the (uncorrupted) training frames. IMU: the samples the training
@@ -168,13 +183,20 @@ def compute_stats(data: list[SequenceData], frames: list[range], window: int = I
     image_channels = {d.images.frame_shape[2] for d in data if d.images is not None}
     if len(image_channels) > 1:
         raise VibenchError("training sequences mix gray and colour images")
-    with_images = [(d, f) for d, f in zip(data, frames) if d.has_images and len(f)]
-    spans = [d.imu_span(f, window, imu_window) for d, f in zip(data, frames)]
-    image = _merge_all((_image_moments(d, f) for d, f in with_images),
-                       image_channels.pop() if image_channels else 1)
-    gyro = _merge_all((Moments.of(d.gyro[s.start:s.stop]) for d, s in zip(data, spans)), 3)
-    accel = _merge_all((Moments.of(d.accel[s.start:s.stop]) for d, s in zip(data, spans)), 3)
-    pos = _merge_all((Moments.of(d.clock.p[f.start:f.stop]) for d, f in zip(data, frames)), 3)
-    return NormStats(*image.mean_std(), *gyro.mean_std(), *accel.mean_std(), *pos.mean_std(),
-                     n_images=sum(len(f) for _, f in with_images), n_imu=gyro.count,
-                     n_frames=pos.count)
+    with_images = [(d, f) for d, f in zip(data, frames, strict=False) if d.has_images and len(f)]
+    spans = [d.imu_span(f, window, imu_window) for d, f in zip(data, frames, strict=False)]
+    image = _merge_all(
+        (_image_moments(d, f) for d, f in with_images), image_channels.pop() if image_channels else 1
+    )
+    gyro = _merge_all((Moments.of(d.gyro[s.start : s.stop]) for d, s in zip(data, spans, strict=False)), 3)
+    accel = _merge_all((Moments.of(d.accel[s.start : s.stop]) for d, s in zip(data, spans, strict=False)), 3)
+    pos = _merge_all((Moments.of(d.clock.p[f.start : f.stop]) for d, f in zip(data, frames, strict=False)), 3)
+    return NormStats(
+        *image.mean_std(),
+        *gyro.mean_std(),
+        *accel.mean_std(),
+        *pos.mean_std(),
+        n_images=sum(len(f) for _, f in with_images),
+        n_imu=gyro.count,
+        n_frames=pos.count,
+    )

@@ -38,8 +38,14 @@ class SequenceData:
     no images whatever the options.
     """
 
-    def __init__(self, seq: Sequence, *, images: ImageOptions | None = ImageOptions(),
-                 virtual_rate_hz: float = VIRTUAL_RATE_HZ, progress: Progress | None = None) -> None:
+    def __init__(
+        self,
+        seq: Sequence,
+        *,
+        images: ImageOptions | None = ImageOptions(),
+        virtual_rate_hz: float = VIRTUAL_RATE_HZ,
+        progress: Progress | None = None,
+    ) -> None:
         self.name = f"{seq.dataset}/{seq.name}"
         self.clock = frame_clock(seq, virtual_rate_hz)
         self.images: ImageStore | None = None
@@ -47,10 +53,16 @@ class SequenceData:
         camera = seq.camera if seq.has_camera else None
         if images is not None and camera is not None:
             self.color = check_color(images.color or camera.color)
-            self.images = open_images(camera.paths, key=self.name, size=as_size(images.size),
-                                      color=self.color, cache=images.cache,
-                                      cache_dir=images.cache_dir, workers=images.workers,
-                                      progress=progress)
+            self.images = open_images(
+                camera.paths,
+                key=self.name,
+                size=as_size(images.size),
+                color=self.color,
+                cache=images.cache,
+                cache_dir=images.cache_dir,
+                workers=images.workers,
+                progress=progress,
+            )
         imu = seq.imu if seq.has_imu else None
         self.imu_t_ns = imu.t_ns if imu is not None else np.zeros(0, dtype=np.int64)
         self.gyro = imu.gyro if imu is not None else np.zeros((0, 3))
@@ -74,14 +86,18 @@ class SequenceData:
         dp, dq = geometry.relative(c.p[:-1], c.q[:-1], c.p[1:], c.q[1:])
         return dp, geometry.canonical(geometry.normalize(dq))
 
-    def imu_window_starts(self, a: np.ndarray | int, b: np.ndarray | int, window: int = IMU_WINDOW,
-                      mode: str = DEFAULT_IMU_WINDOW) -> np.ndarray:
+    def imu_window_starts(
+        self,
+        a: np.ndarray | int,
+        b: np.ndarray | int,
+        window: int = IMU_WINDOW,
+        mode: str = DEFAULT_IMU_WINDOW,
+    ) -> np.ndarray:
         """First IMU sample of the window of the interval from frame ``a`` to frame ``b``."""
         t = self.clock.t_ns
         return imu_window_starts(self.imu_t_ns, t[a], t[b], window, mode)
 
-    def imu_span(self, frames: range, window: int = IMU_WINDOW,
-                 mode: str = DEFAULT_IMU_WINDOW) -> range:
+    def imu_span(self, frames: range, window: int = IMU_WINDOW, mode: str = DEFAULT_IMU_WINDOW) -> range:
         """IMU sample indices read by the windows of the intervals inside ``frames``."""
         if len(frames) < 2 or not self.has_imu:
             return range(0)

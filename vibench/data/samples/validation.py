@@ -30,13 +30,19 @@ def carve_validation(n_frames: int, fraction: float = VAL_FRACTION) -> tuple[ran
     if fraction > 0 and n_val == 0:
         n_val = 1
     if n_val >= n_frames:
-        raise VibenchError(f"cannot carve {fraction:.0%} validation frames out of {n_frames} "
-                           "frames: nothing left to train on")
+        raise VibenchError(
+            f"cannot carve {fraction:.0%} validation frames out of {n_frames} "
+            "frames: nothing left to train on"
+        )
     return range(n_frames - n_val), range(n_frames - n_val, n_frames)
 
 
-def split_validation(sequences: Iterable[Sequence | SequenceData], fraction: float = VAL_FRACTION,
-                     *, virtual_rate_hz: float = VIRTUAL_RATE_HZ) -> list[SplitRanges]:
+def split_validation(
+    sequences: Iterable[Sequence | SequenceData],
+    fraction: float = VAL_FRACTION,
+    *,
+    virtual_rate_hz: float = VIRTUAL_RATE_HZ,
+) -> list[SplitRanges]:
     """Train/val frame ranges per training sequence (the last ``fraction`` of each, in time)."""
     out = []
     for item in sequences:

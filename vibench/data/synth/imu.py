@@ -90,8 +90,14 @@ def device_bias(value: float | tuple[float, float, float], rng: np.random.Genera
     return float(v) * direction / np.linalg.norm(direction)
 
 
-def bias_walk(n: int, rate_hz: float, random_walk: float, init_std: float,
-              rng: np.random.Generator, device: np.ndarray | None = None) -> np.ndarray:
+def bias_walk(
+    n: int,
+    rate_hz: float,
+    random_walk: float,
+    init_std: float,
+    rng: np.random.Generator,
+    device: np.ndarray | None = None,
+) -> np.ndarray:
     """``(n, 3)`` bias random walk sampled at ``rate_hz``, starting from the ``device`` bias (zero
     if None) plus a turn-on offset ``N(0, init_std^2)`` per axis."""
     b0 = rng.standard_normal(3) * init_std + (0.0 if device is None else np.asarray(device))
@@ -100,15 +106,22 @@ def bias_walk(n: int, rate_hz: float, random_walk: float, init_std: float,
     return b0 + np.cumsum(steps, axis=0)
 
 
-def simulate(state: MotionState, rate_hz: float, noise: ImuNoise, rng: np.random.Generator,
-             biases: tuple[np.ndarray, np.ndarray] | None = None) -> ImuSamples:
+def simulate(
+    state: MotionState,
+    rate_hz: float,
+    noise: ImuNoise,
+    rng: np.random.Generator,
+    biases: tuple[np.ndarray, np.ndarray] | None = None,
+) -> ImuSamples:
     """Measurements at the states' times (sampled at ``rate_hz``). ``biases`` (gyro, accel),
     ``(N, 3)`` each, replace the internally drawn random walks (to share them with ground truth)."""
     n = len(state.t)
     gyro, accel = ideal(state)
     if biases is None:
-        biases = (bias_walk(n, rate_hz, noise.gyroscope_random_walk, noise.gyroscope_bias_init, rng),
-                  bias_walk(n, rate_hz, noise.accelerometer_random_walk, noise.accelerometer_bias_init, rng))
+        biases = (
+            bias_walk(n, rate_hz, noise.gyroscope_random_walk, noise.gyroscope_bias_init, rng),
+            bias_walk(n, rate_hz, noise.accelerometer_random_walk, noise.accelerometer_bias_init, rng),
+        )
     bg, ba = biases
     sg = noise.gyroscope_noise_density * np.sqrt(rate_hz)
     sa = noise.accelerometer_noise_density * np.sqrt(rate_hz)
@@ -117,8 +130,9 @@ def simulate(state: MotionState, rate_hz: float, noise: ImuNoise, rng: np.random
     return ImuSamples(gyro, accel, bg, ba)
 
 
-def integrate(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, p0: np.ndarray, v0: np.ndarray,
-              q0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def integrate(
+    t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, p0: np.ndarray, v0: np.ndarray, q0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Strapdown integration of bias-free IMU samples from an initial state (world z up).
 
     Rotation: per step the rotation vector ``(w_k + w_k+1) dt / 2 + (w_k x w_k+1) dt^2 / 12``

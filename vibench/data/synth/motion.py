@@ -73,8 +73,9 @@ class Sinusoids:
     phase: np.ndarray
 
     @classmethod
-    def random(cls, rng: np.random.Generator, amplitude: float, periods: tuple[float, float],
-               n: int = 3) -> Sinusoids:
+    def random(
+        cls, rng: np.random.Generator, amplitude: float, periods: tuple[float, float], n: int = 3
+    ) -> Sinusoids:
         """``n`` terms with periods drawn log-uniformly in ``periods`` (s); amplitudes sum to
         ``amplitude`` (so ``|f| <= amplitude``)."""
         w = rng.uniform(0.5, 1.0, n)
@@ -91,8 +92,11 @@ class Sinusoids:
         return cls(np.array([amplitude]), np.array([2 * np.pi * freq_hz]), np.array([phase]))
 
     def __add__(self, other: Sinusoids) -> Sinusoids:
-        return Sinusoids(np.concatenate([self.amp, other.amp]), np.concatenate([self.omega, other.omega]),
-                         np.concatenate([self.phase, other.phase]))
+        return Sinusoids(
+            np.concatenate([self.amp, other.amp]),
+            np.concatenate([self.omega, other.omega]),
+            np.concatenate([self.phase, other.phase]),
+        )
 
     def scaled(self, factor: float) -> Sinusoids:
         return Sinusoids(self.amp * factor, self.omega, self.phase)
@@ -109,8 +113,11 @@ class Sinusoids:
         return -(np.cos(arg) @ (self.amp * self.omega**3))
 
 
-def euler_zyx(yaw: tuple[np.ndarray, np.ndarray], pitch: tuple[np.ndarray, np.ndarray],
-              roll: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+def euler_zyx(
+    yaw: tuple[np.ndarray, np.ndarray],
+    pitch: tuple[np.ndarray, np.ndarray],
+    roll: tuple[np.ndarray, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
     """Quaternions (xyzw, ``w >= 0``) and body angular rates of ZYX Euler angles ``(value, rate)``."""
     (psi, dpsi), (th, dth), (ph, dph) = yaw, pitch, roll
     q = geometry.canonical(Rotation.from_euler("ZYX", np.stack([psi, th, ph], axis=-1)).as_quat())
@@ -140,8 +147,15 @@ class Route:
         return self.spline(np.arange(0.0, self.length, step))
 
 
-def make_route(seed: int, room_lo: np.ndarray, room_hi: np.ndarray, *, preset: str = "mav",
-               wall_margin: float = 1.6, n_points: int = 12) -> Route:
+def make_route(
+    seed: int,
+    room_lo: np.ndarray,
+    room_hi: np.ndarray,
+    *,
+    preset: str = "mav",
+    wall_margin: float = 1.6,
+    n_points: int = 12,
+) -> Route:
     """A seeded loop around the middle of the room, ``wall_margin`` metres inside the walls."""
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5017E]))
     lo, hi = np.asarray(room_lo, float), np.asarray(room_hi, float)
@@ -192,17 +206,53 @@ class Preset:
 
 
 PRESETS: dict[str, Preset] = {
-    "mav": Preset(speed=0.9, speed_mod=0.9, base_height=1.55, height_jitter=0.1, height_dev=0.25,
-                  lateral_dev=0.3, yaw_dev=0.3, pitch_dev=0.0, roll_dev=0.0, pitch_bias=0.0,
-                  drag=0.35),
-    "handheld-slow": Preset(speed=0.8, speed_mod=0.15, base_height=1.45, height_jitter=0.05,
-                            height_dev=0.03, lateral_dev=0.25, yaw_dev=0.2, pitch_dev=0.04,
-                            roll_dev=0.025, pitch_bias=0.05, step_hz=1.7, bob=0.012, sway=0.015,
-                            surge=0.06, gait_tilt=0.012),
-    "handheld-fast": Preset(speed=1.4, speed_mod=0.12, base_height=1.45, height_jitter=0.05,
-                            height_dev=0.03, lateral_dev=0.25, yaw_dev=0.15, pitch_dev=0.04,
-                            roll_dev=0.03, pitch_bias=0.05, step_hz=2.1, bob=0.02, sway=0.02,
-                            surge=0.08, gait_tilt=0.02),
+    "mav": Preset(
+        speed=0.9,
+        speed_mod=0.9,
+        base_height=1.55,
+        height_jitter=0.1,
+        height_dev=0.25,
+        lateral_dev=0.3,
+        yaw_dev=0.3,
+        pitch_dev=0.0,
+        roll_dev=0.0,
+        pitch_bias=0.0,
+        drag=0.35,
+    ),
+    "handheld-slow": Preset(
+        speed=0.8,
+        speed_mod=0.15,
+        base_height=1.45,
+        height_jitter=0.05,
+        height_dev=0.03,
+        lateral_dev=0.25,
+        yaw_dev=0.2,
+        pitch_dev=0.04,
+        roll_dev=0.025,
+        pitch_bias=0.05,
+        step_hz=1.7,
+        bob=0.012,
+        sway=0.015,
+        surge=0.06,
+        gait_tilt=0.012,
+    ),
+    "handheld-fast": Preset(
+        speed=1.4,
+        speed_mod=0.12,
+        base_height=1.45,
+        height_jitter=0.05,
+        height_dev=0.03,
+        lateral_dev=0.25,
+        yaw_dev=0.15,
+        pitch_dev=0.04,
+        roll_dev=0.03,
+        pitch_bias=0.05,
+        step_hz=2.1,
+        bob=0.02,
+        sway=0.02,
+        surge=0.08,
+        gait_tilt=0.02,
+    ),
 }
 
 
@@ -229,8 +279,15 @@ class RouteMotion:
 
     span: tuple[float, float] | None = None
 
-    def __init__(self, route: Route, preset: Preset, rng: np.random.Generator, *,
-                 floor_z: float = 0.0, deviation: float = 1.0) -> None:
+    def __init__(
+        self,
+        route: Route,
+        preset: Preset,
+        rng: np.random.Generator,
+        *,
+        floor_z: float = 0.0,
+        deviation: float = 1.0,
+    ) -> None:
         self.route, self.preset = route, preset
         k = deviation
         self.s0 = rng.uniform(0.0, route.length)
@@ -280,8 +337,13 @@ class RouteMotion:
         # horizontal: route point plus a lateral offset along the route's normal
         p_xy = r[:, :2] + lat[:, None] * normal
         v_xy = r1[:, :2] * ds[:, None] + dlat[:, None] * normal - (lat * dh)[:, None] * tangent
-        a_xy = (r2[:, :2] * (ds**2)[:, None] + r1[:, :2] * dds[:, None] + ddlat[:, None] * normal
-                - (2 * dlat * dh + lat * ddh)[:, None] * tangent - (lat * dh**2)[:, None] * normal)
+        a_xy = (
+            r2[:, :2] * (ds**2)[:, None]
+            + r1[:, :2] * dds[:, None]
+            + ddlat[:, None] * normal
+            - (2 * dlat * dh + lat * ddh)[:, None] * tangent
+            - (lat * dh**2)[:, None] * normal
+        )
         z, dz, ddz = self.z_dev(t)
         p_z = self.height + r[:, 2] + z
         v_z = r1[:, 2] * ds + dz
@@ -289,10 +351,18 @@ class RouteMotion:
         yd, dyd, _ = self.yaw_dev(t)
         pitch, dpitch, _ = self.pitch(t)
         roll, droll, _ = self.roll(t)
-        return {"t": t, "p": np.column_stack([p_xy, p_z]), "v": np.column_stack([v_xy, v_z]),
-                "a": np.column_stack([a_xy, a_z]), "yaw": heading + r[:, 3] + yd,
-                "dyaw": dh + r1[:, 3] * ds + dyd, "pitch": self.pitch0 + pitch,
-                "dpitch": dpitch, "roll": roll, "droll": droll}
+        return {
+            "t": t,
+            "p": np.column_stack([p_xy, p_z]),
+            "v": np.column_stack([v_xy, v_z]),
+            "a": np.column_stack([a_xy, a_z]),
+            "yaw": heading + r[:, 3] + yd,
+            "dyaw": dh + r1[:, 3] * ds + dyd,
+            "pitch": self.pitch0 + pitch,
+            "dpitch": dpitch,
+            "roll": roll,
+            "droll": droll,
+        }
 
     def _thrust_attitude(self, k: dict[str, np.ndarray]) -> np.ndarray:
         """Multirotor attitude (xyzw): body z along the thrust, which supplies the acceleration
@@ -310,8 +380,7 @@ class RouteMotion:
     def state(self, t: np.ndarray) -> MotionState:
         k = self._kinematics(t)
         if self.preset.drag <= 0:
-            q, w = euler_zyx((k["yaw"], k["dyaw"]), (k["pitch"], k["dpitch"]),
-                             (k["roll"], k["droll"]))
+            q, w = euler_zyx((k["yaw"], k["dyaw"]), (k["pitch"], k["dpitch"]), (k["roll"], k["droll"]))
             return MotionState(k["t"], k["p"], k["v"], k["a"], q, w)
         # A multirotor accelerates by tilting its thrust (differential flatness): its attitude
         # follows from the acceleration, the rotor drag and the heading, so the accelerometer
@@ -336,8 +405,7 @@ class TrajectoryMotion:
     :func:`scipy.interpolate.make_smoothing_spline`, for noisy motion capture.
     """
 
-    def __init__(self, t: np.ndarray, xyz: np.ndarray, q: np.ndarray,
-                 smoothing: float | None = None) -> None:
+    def __init__(self, t: np.ndarray, xyz: np.ndarray, q: np.ndarray, smoothing: float | None = None) -> None:
         t = np.asarray(t, dtype=float)
         if len(t) < 4:
             raise ValueError("a trajectory needs at least 4 poses to drive the generator")
@@ -388,5 +456,11 @@ class LinearMotion:
     def state(self, t: np.ndarray) -> MotionState:
         t = np.asarray(t, dtype=float)
         n = len(t)
-        return MotionState(t, self.p0 + t[:, None] * self.v, np.tile(self.v, (n, 1)), np.zeros((n, 3)),
-                           np.tile(self.q, (n, 1)), np.zeros((n, 3)))
+        return MotionState(
+            t,
+            self.p0 + t[:, None] * self.v,
+            np.tile(self.v, (n, 1)),
+            np.zeros((n, 3)),
+            np.tile(self.q, (n, 1)),
+            np.zeros((n, 3)),
+        )

@@ -79,8 +79,10 @@ class SequenceSpec:
         if isinstance(value, SequenceSpec):
             return value
         if isinstance(value, bool) or not isinstance(value, (int, dict)):
-            raise VibenchError(f"synthetic recipe: sequence '{name}' must be a seed (int) or a "
-                               f"mapping of {', '.join(f.name for f in dataclasses.fields(cls))}")
+            raise VibenchError(
+                f"synthetic recipe: sequence '{name}' must be a seed (int) or a "
+                f"mapping of {', '.join(f.name for f in dataclasses.fields(cls))}"
+            )
         if isinstance(value, int):
             return cls(seed=value)
         _check_keys(value, cls, f"sequence '{name}'")
@@ -150,14 +152,18 @@ class SynthRecipe:
         checks = [
             (self.width >= 8 and self.height >= 8, "width and height must be at least 8 pixels"),
             (10.0 <= self.hfov_deg <= 150.0, "hfov_deg must be in [10, 150]"),
-            (self.camera_rate_hz > 0 and self.imu_rate_hz > 0 and self.groundtruth_rate_hz > 0,
-             "rates must be positive"),
+            (
+                self.camera_rate_hz > 0 and self.imu_rate_hz > 0 and self.groundtruth_rate_hz > 0,
+                "rates must be positive",
+            ),
             (self.duration_s is None or self.duration_s > 0, "duration_s must be positive"),
             (all(x >= 3.0 for x in self.room), "room sides must be at least 3 m"),
             (self.blur_samples >= 2, "blur_samples must be at least 2"),
             (0.0 <= self.vignette < 1.0, "vignette must be in [0, 1)"),
-            (self.image_noise >= 0 and self.exposure_time_s > 0 and self.deviation >= 0,
-             "image_noise, exposure_time_s and deviation must not be negative"),
+            (
+                self.image_noise >= 0 and self.exposure_time_s > 0 and self.deviation >= 0,
+                "image_noise, exposure_time_s and deviation must not be negative",
+            ),
         ]
         for ok, message in checks:
             if not ok:
@@ -193,8 +199,10 @@ class SynthRecipe:
     def to_mapping(self) -> dict[str, Any]:
         """Plain data (JSON/YAML-safe); ``from_mapping(to_mapping())`` is the same recipe."""
         out = dataclasses.asdict(self)
-        out["sequences"] = {k: ({"seed": v.seed, **v.overrides()} if v.overrides() else v.seed)
-                            for k, v in self.sequences.items()}
+        out["sequences"] = {
+            k: ({"seed": v.seed, **v.overrides()} if v.overrides() else v.seed)
+            for k, v in self.sequences.items()
+        }
         out["room"] = list(self.room)
         for key in ("gyro_bias", "accel_bias"):
             if isinstance(out[key], tuple):
@@ -227,6 +235,7 @@ def _coerce_numbers(obj: Any) -> None:
 
 def _bias_value(key: str, value: Any) -> float | tuple[float, float, float]:
     """A bias length (a number >= 0) or a vector of three numbers."""
+
     def number(x: Any) -> bool:
         return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
@@ -234,8 +243,7 @@ def _bias_value(key: str, value: Any) -> float | tuple[float, float, float]:
         return float(value)
     if isinstance(value, (list, tuple)) and len(value) == 3 and all(number(x) for x in value):
         return (float(value[0]), float(value[1]), float(value[2]))
-    raise VibenchError(f"synthetic recipe: {key} must be a length >= 0 or a vector [x, y, z], "
-                       f"not {value!r}")
+    raise VibenchError(f"synthetic recipe: {key} must be a length >= 0 or a vector [x, y, z], not {value!r}")
 
 
 def _check_keys(mapping: Any, cls: type, what: str) -> None:
@@ -251,10 +259,12 @@ def default_recipe(preset: str = "mav", pace: str = "slow") -> SynthRecipe:
     """The ``synthetic`` dataset: four 60 s training passes and two 30 s test passes along one
     route, 64x64 gray at 20 Hz, IMU and ground truth at 200 Hz -- sized for a 2-core CPU
     (6,000 frames, about 10 s to generate)."""
-    sequences: dict[str, Any] = {name: {"seed": i + 1, "duration_s": 60.0}
-                                 for i, name in enumerate(DEFAULT_SPLITS["train"])}
-    sequences.update({name: {"seed": 101 + i, "duration_s": 30.0}
-                      for i, name in enumerate(DEFAULT_SPLITS["test"])})
+    sequences: dict[str, Any] = {
+        name: {"seed": i + 1, "duration_s": 60.0} for i, name in enumerate(DEFAULT_SPLITS["train"])
+    }
+    sequences.update(
+        {name: {"seed": 101 + i, "duration_s": 30.0} for i, name in enumerate(DEFAULT_SPLITS["test"])}
+    )
     return SynthRecipe(seed=0, sequences=sequences, preset=preset, pace=pace)
 
 
@@ -273,8 +283,11 @@ def recipe_from_config(config: Any) -> SynthRecipe:
             f: base.sequences.get(f, SequenceSpec(seed=i + 1)) for i, f in enumerate(folders)
         }
     rates = dict(getattr(config, "rates", None) or {})
-    for key, rate in (("camera_rate_hz", "camera"), ("imu_rate_hz", "imu"),
-                      ("groundtruth_rate_hz", "groundtruth")):
+    for key, rate in (
+        ("camera_rate_hz", "camera"),
+        ("imu_rate_hz", "imu"),
+        ("groundtruth_rate_hz", "groundtruth"),
+    ):
         if key not in mapping and rate in rates:
             mapping[key] = float(rates[rate])
     return SynthRecipe.from_mapping(mapping)

@@ -56,12 +56,20 @@ class Camera:
     T_BC: np.ndarray = field(default_factory=default_T_BC)
 
     @classmethod
-    def from_fov(cls, width: int, height: int, hfov_deg: float = 80.0,
-                 T_BC: np.ndarray | None = None) -> Camera:
+    def from_fov(
+        cls, width: int, height: int, hfov_deg: float = 80.0, T_BC: np.ndarray | None = None
+    ) -> Camera:
         """Square pixels, centred principal point, horizontal field of view ``hfov_deg``."""
         f = (width / 2.0) / np.tan(np.radians(hfov_deg) / 2.0)
-        return cls(width, height, float(f), float(f), (width - 1) / 2.0, (height - 1) / 2.0,
-                   default_T_BC() if T_BC is None else np.asarray(T_BC, dtype=float))
+        return cls(
+            width,
+            height,
+            float(f),
+            float(f),
+            (width - 1) / 2.0,
+            (height - 1) / 2.0,
+            default_T_BC() if T_BC is None else np.asarray(T_BC, dtype=float),
+        )
 
     @property
     def intrinsics(self) -> tuple[float, float, float, float]:
@@ -70,8 +78,9 @@ class Camera:
     def rays(self) -> np.ndarray:
         """Ray directions ``(H * W, 3)`` in the camera frame (``z = 1``), row-major pixels."""
         u, v = np.meshgrid(np.arange(self.width), np.arange(self.height))
-        return np.stack([(u.ravel() - self.cx) / self.fx, (v.ravel() - self.cy) / self.fy,
-                         np.ones(u.size)], axis=1)
+        return np.stack(
+            [(u.ravel() - self.cx) / self.fx, (v.ravel() - self.cy) / self.fy, np.ones(u.size)], axis=1
+        )
 
     def texture_density(self) -> float:
         """Texels per metre that match one pixel at 1.5 m (clipped to 16..96)."""
@@ -81,8 +90,7 @@ class Camera:
 class Renderer:
     """Renders a :class:`Scene` through a :class:`Camera`, in gray (``H, W``) or RGB (``H, W, 3``)."""
 
-    def __init__(self, scene: Scene, camera: Camera, color: str = "gray",
-                 atlas: Atlas | None = None) -> None:
+    def __init__(self, scene: Scene, camera: Camera, color: str = "gray", atlas: Atlas | None = None) -> None:
         if color not in ("gray", "rgb"):
             raise ValueError(f"color must be 'gray' or 'rgb', not {color!r}")
         self.scene, self.camera, self.color = scene, camera, color
@@ -133,7 +141,7 @@ class Renderer:
         for i in range(0, n, step):
             for r0 in range(0, h, band):
                 rows = slice(r0, min(r0 + band, h))
-                out[i:i + step, rows] = self._render_batch(centres[i:i + step], R_WC[i:i + step], rows)
+                out[i : i + step, rows] = self._render_batch(centres[i : i + step], R_WC[i : i + step], rows)
         return out
 
     def _render_batch(self, c: np.ndarray, R: np.ndarray, rows: slice) -> np.ndarray:
@@ -142,15 +150,21 @@ class Renderer:
         h, w = ry.shape[1], self.camera.width
         # World ray directions, one (n, h, W) array per axis. A camera ray is (rx[u], ry[v], 1),
         # so d_k = R[k, 0] rx[u] + R[k, 1] ry[v] + R[k, 2] is one broadcast add per axis.
-        d = [(R[:, k, 0, None, None] * self._rx + (R[:, k, 1, None, None] * ry
-              + R[:, k, 2, None, None])).reshape(n, -1) for k in range(3)]
+        d = [
+            (
+                R[:, k, 0, None, None] * self._rx + (R[:, k, 1, None, None] * ry + R[:, k, 2, None, None])
+            ).reshape(n, -1)
+            for k in range(3)
+        ]
         for dk in d:
             np.copyto(dk, np.float32(1e-7), where=np.abs(dk) < 1e-7)
         inv = [np.float32(1.0) / dk for dk in d]
         cc = [c[:, k, None] for k in range(3)]  # (n, 1) per axis
         # Room: the camera is inside; the ray leaves through the nearest of the far planes.
-        t_axis = [np.maximum((self._room_lo[k] - cc[k]) * inv[k], (self._room_hi[k] - cc[k]) * inv[k])
-                  for k in range(3)]
+        t_axis = [
+            np.maximum((self._room_lo[k] - cc[k]) * inv[k], (self._room_hi[k] - cc[k]) * inv[k])
+            for k in range(3)
+        ]
         t_best = np.minimum(np.minimum(t_axis[0], t_axis[1]), t_axis[2])
         is_x = t_axis[0] == t_best
         is_y = (t_axis[1] == t_best) & ~is_x
@@ -183,12 +197,18 @@ class Renderer:
         for k in range(3):
             col += np.take(self._affine_col[k], f) * p[k]
             row += np.take(self._affine_row[k], f) * p[k]
-        img = cv2.remap(self._texture, col.reshape(n * h, w), row.reshape(n * h, w),
-                        cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        img = cv2.remap(
+            self._texture,
+            col.reshape(n * h, w),
+            row.reshape(n * h, w),
+            cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        )
         return img.reshape(n, h, *self.frame_shape()[1:])
 
-    def _box_faces(self, face: np.ndarray, obj: np.ndarray, cc: list[np.ndarray],
-                   d: list[np.ndarray]) -> np.ndarray:
+    def _box_faces(
+        self, face: np.ndarray, obj: np.ndarray, cc: list[np.ndarray], d: list[np.ndarray]
+    ) -> np.ndarray:
         """Face index of the rays that hit a box: the slab whose entry is the latest."""
         frame, pix = np.nonzero(obj)
         if len(frame) == 0:
@@ -212,8 +232,13 @@ def vignette(camera: Camera, strength: float) -> np.ndarray:
     return (1.0 - strength * (1.0 - falloff) / max(1.0 - falloff.min(), 1e-9)).astype(np.float32)
 
 
-def photometric(frames: np.ndarray, gain: np.ndarray, vig: np.ndarray | None, noise_std: float,
-                rng: np.random.Generator | None) -> np.ndarray:
+def photometric(
+    frames: np.ndarray,
+    gain: np.ndarray,
+    vig: np.ndarray | None,
+    noise_std: float,
+    rng: np.random.Generator | None,
+) -> np.ndarray:
     """Radiance ``(N, H, W[, C])`` (uint8 or float) times ``gain (N,)`` and vignette, plus read
     noise of ``noise_std`` grey levels; rounded to uint8."""
     img = frames.astype(np.float32)

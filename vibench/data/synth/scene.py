@@ -109,11 +109,20 @@ class Scene:
         box_hues = style.random(len(self.boxes))
         out: list[np.ndarray] = []
         wall_no = 0
-        for surf, seq in zip(surfaces, children[1:]):
+        for surf, seq in zip(surfaces, children[1:], strict=False):
             rng = np.random.default_rng(seq)
             if surf.kind == "wall":
-                out.append(textures.wall(rng, surf.width_m, surf.height_m, density,
-                                         hues[wall_no], values[wall_no], rng.uniform(0.85, 1.05)))
+                out.append(
+                    textures.wall(
+                        rng,
+                        surf.width_m,
+                        surf.height_m,
+                        density,
+                        hues[wall_no],
+                        values[wall_no],
+                        rng.uniform(0.85, 1.05),
+                    )
+                )
                 wall_no += 1
             elif surf.kind == "floor":
                 out.append(textures.floor(rng, surf.width_m, surf.height_m, density))
@@ -147,13 +156,21 @@ def _surface(obj: int, axis: int, side: int, lo: np.ndarray, hi: np.ndarray) -> 
         kind = "wall" if axis < 2 else ("floor" if side == 0 else "ceiling")
     else:
         kind = "box"
-    return Surface(6 * obj + 2 * axis + side, kind, origin, u, v,
-                   float(hi[ju] - lo[ju]), float(hi[jv] - lo[jv]))
+    return Surface(
+        6 * obj + 2 * axis + side, kind, origin, u, v, float(hi[ju] - lo[ju]), float(hi[jv] - lo[jv])
+    )
 
 
-def build_scene(seed: int, room_lo: np.ndarray, room_hi: np.ndarray, *,
-                keep_out: np.ndarray | None = None, clearance: float = 1.0,
-                n_boxes: int = 5, attempts: int = 400) -> Scene:
+def build_scene(
+    seed: int,
+    room_lo: np.ndarray,
+    room_hi: np.ndarray,
+    *,
+    keep_out: np.ndarray | None = None,
+    clearance: float = 1.0,
+    n_boxes: int = 5,
+    attempts: int = 400,
+) -> Scene:
     """A room with up to ``n_boxes`` boxes standing on the floor, none within ``clearance`` metres
     (horizontally) of any ``keep_out`` point ``(N, 2 or 3)``, none overlapping another. Half of
     them are tried near the middle of the room first (the island a loop route goes around)."""
@@ -164,8 +181,9 @@ def build_scene(seed: int, room_lo: np.ndarray, room_hi: np.ndarray, *,
     for _ in range(attempts):
         if len(boxes) >= n_boxes:
             break
-        size = np.array([rng.uniform(0.5, 1.6), rng.uniform(0.5, 1.6),
-                         rng.uniform(0.5, min(2.2, 0.6 * (hi[2] - lo[2])))])
+        size = np.array(
+            [rng.uniform(0.5, 1.6), rng.uniform(0.5, 1.6), rng.uniform(0.5, min(2.2, 0.6 * (hi[2] - lo[2])))]
+        )
         if np.any(size[:2] > hi[:2] - lo[:2]):
             continue
         if len(boxes) < n_boxes // 2:  # the first ones near the middle (inside a loop route)
@@ -211,19 +229,27 @@ class Atlas:
     def build(cls, scene: Scene, density: float) -> Atlas:
         texs = scene.textures(density)
         surfs = scene.surfaces
-        padded = [cv2.copyMakeBorder(np.clip(t * 255.0 + 0.5, 0, 255).astype(np.uint8),
-                                     ATLAS_PAD, ATLAS_PAD, ATLAS_PAD, ATLAS_PAD, cv2.BORDER_REPLICATE)
-                  for t in texs]
+        padded = [
+            cv2.copyMakeBorder(
+                np.clip(t * 255.0 + 0.5, 0, 255).astype(np.uint8),
+                ATLAS_PAD,
+                ATLAS_PAD,
+                ATLAS_PAD,
+                ATLAS_PAD,
+                cv2.BORDER_REPLICATE,
+            )
+            for t in texs
+        ]
         places = _pack([p.shape[:2] for p in padded])
-        height = max(y + p.shape[0] for (x, y), p in zip(places, padded))
-        width = max(x + p.shape[1] for (x, y), p in zip(places, padded))
+        height = max(y + p.shape[0] for (x, y), p in zip(places, padded, strict=False))
+        width = max(x + p.shape[1] for (x, y), p in zip(places, padded, strict=False))
         if max(height, width) >= _MAX_SIDE:
             raise ValueError(f"texture atlas {width}x{height} too large for cv2.remap; lower the density")
         rgb = np.zeros((height, width, 3), np.uint8)
         affine = np.zeros((len(surfs), 3, 2), np.float32)
         offset = np.zeros((len(surfs), 2), np.float32)
-        for s, ((x, y), img, tex, surf) in enumerate(zip(places, padded, texs, surfs)):
-            rgb[y:y + img.shape[0], x:x + img.shape[1]] = img
+        for s, ((x, y), img, tex, surf) in enumerate(zip(places, padded, texs, surfs, strict=False)):
+            rgb[y : y + img.shape[0], x : x + img.shape[1]] = img
             du = tex.shape[1] / surf.width_m
             dv = tex.shape[0] / surf.height_m
             affine[s, :, 0] = surf.u * du

@@ -91,14 +91,15 @@ class Canvas:
 
     def region(self, a0: float, b0: float, a1: float, b1: float) -> np.ndarray:
         x0, y0, x1, y1 = self.px(a0), self.px(b0), self.px(a1), self.px(b1)
-        return self.img[max(y0, 0):max(y1, 0), max(x0, 0):max(x1, 0)]
+        return self.img[max(y0, 0) : max(y1, 0), max(x0, 0) : max(x1, 0)]
 
     def rect(self, a0: float, b0: float, a1: float, b1: float, color: Color, thick_m: float = -1) -> None:
         t = -1 if thick_m < 0 else max(1, self.px(thick_m))
         cv2.rectangle(self.img, self.pt(a0, b0), self.pt(a1, b1), _c8(color), t, cv2.LINE_AA)
 
-    def ellipse(self, a: float, b: float, ra: float, rb: float, angle_deg: float, color: Color,
-                thick_m: float = -1) -> None:
+    def ellipse(
+        self, a: float, b: float, ra: float, rb: float, angle_deg: float, color: Color, thick_m: float = -1
+    ) -> None:
         t = -1 if thick_m < 0 else max(1, self.px(thick_m))
         axes = (max(1, self.px(ra)), max(1, self.px(rb)))
         cv2.ellipse(self.img, self.pt(a, b), axes, angle_deg, 0, 360, _c8(color), t, cv2.LINE_AA)
@@ -107,8 +108,16 @@ class Canvas:
         pts = np.round(np.asarray(pts_m) * self.density).astype(np.int32).reshape(-1, 1, 2)
         cv2.polylines(self.img, [pts], False, _c8(color), max(1, self.px(thick_m)), cv2.LINE_AA)
 
-    def text(self, text: str, a0: float, b0: float, a1: float, b1: float, color: Color,
-             font: int = cv2.FONT_HERSHEY_SIMPLEX) -> None:
+    def text(
+        self,
+        text: str,
+        a0: float,
+        b0: float,
+        a1: float,
+        b1: float,
+        color: Color,
+        font: int = cv2.FONT_HERSHEY_SIMPLEX,
+    ) -> None:
         """``text`` centred in the box, as large as fits."""
         box_w, box_h = self.px(a1 - a0), self.px(b1 - b0)
         (tw, th), base = cv2.getTextSize(text, font, 1.0, 1)
@@ -118,8 +127,9 @@ class Canvas:
         org = (self.px(a0) + (box_w - tw) // 2, self.px(b0) + (box_h + th) // 2)
         cv2.putText(self.img, text, org, font, scale, _c8(color), thick, cv2.LINE_AA)
 
-    def paint(self, a0: float, b0: float, a1: float, b1: float,
-              fn: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> None:
+    def paint(
+        self, a0: float, b0: float, a1: float, b1: float, fn: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    ) -> None:
         """Fill a region with ``fn(a, b) -> (h, w, 3)`` float RGB in [0, 1] (metric coordinates)."""
         reg = self.region(a0, b0, a1, b1)
         if reg.size == 0:
@@ -144,8 +154,14 @@ def value_noise(rng: np.random.Generator, canvas: Canvas, cell_m: float) -> np.n
     return big[:h, :w] * np.float32(0.5)
 
 
-def fill_base(rng: np.random.Generator, canvas: Canvas, color: Color, gradient: float = 0.25,
-              cloud: float = 0.12, cloud_m: float = 2.0) -> None:
+def fill_base(
+    rng: np.random.Generator,
+    canvas: Canvas,
+    color: Color,
+    gradient: float = 0.25,
+    cloud: float = 0.12,
+    cloud_m: float = 2.0,
+) -> None:
     """Base colour with a linear brightness gradient and large soft clouds."""
     h, w = canvas.shape
     ang = rng.uniform(0, 2 * np.pi)
@@ -170,18 +186,26 @@ def finish(rng: np.random.Generator, canvas: Canvas, grain: float = 0.05, shadin
 # ----------------------------------------------------------------------------- posters
 
 
-def _poster_blobs(rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float,
-                  bg: Color) -> None:
+def _poster_blobs(
+    rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float, bg: Color
+) -> None:
     cv.rect(a0, b0, a1, b1, bg)
     w, h = a1 - a0, b1 - b0
     for _ in range(int(rng.integers(5, 12))):
         col = hsv(rng.random(), 0.5 + 0.5 * rng.random(), 0.2 + 0.8 * rng.random())
-        cv.ellipse(a0 + w * rng.uniform(0.1, 0.9), b0 + h * rng.uniform(0.1, 0.9),
-                   w * rng.uniform(0.05, 0.3), h * rng.uniform(0.05, 0.3), rng.uniform(0, 180), col)
+        cv.ellipse(
+            a0 + w * rng.uniform(0.1, 0.9),
+            b0 + h * rng.uniform(0.1, 0.9),
+            w * rng.uniform(0.05, 0.3),
+            h * rng.uniform(0.05, 0.3),
+            rng.uniform(0, 180),
+            col,
+        )
 
 
-def _poster_checker(rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float,
-                    bg: Color) -> None:
+def _poster_checker(
+    rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float, bg: Color
+) -> None:
     c1 = np.asarray(bg, np.float32)
     c2 = np.asarray(contrasting(rng, bg), np.float32)
     cell = min(a1 - a0, b1 - b0) / float(rng.integers(3, 10))
@@ -193,8 +217,9 @@ def _poster_checker(rng: np.random.Generator, cv: Canvas, a0: float, b0: float, 
     cv.paint(a0, b0, a1, b1, fn)
 
 
-def _poster_stripes(rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float,
-                    bg: Color) -> None:
+def _poster_stripes(
+    rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float, bg: Color
+) -> None:
     c1 = np.asarray(bg, np.float32)
     c2 = np.asarray(contrasting(rng, bg), np.float32)
     ang = rng.uniform(0, np.pi)
@@ -209,8 +234,9 @@ def _poster_stripes(rng: np.random.Generator, cv: Canvas, a0: float, b0: float, 
     cv.paint(a0, b0, a1, b1, fn)
 
 
-def _poster_rings(rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float,
-                  bg: Color) -> None:
+def _poster_rings(
+    rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float, bg: Color
+) -> None:
     c1 = np.asarray(bg, np.float32)
     c2 = np.asarray(contrasting(rng, bg), np.float32)
     ca, cb = rng.uniform(a0, a1), rng.uniform(b0, b1)
@@ -223,8 +249,9 @@ def _poster_rings(rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1
     cv.paint(a0, b0, a1, b1, fn)
 
 
-def _poster_label(rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float,
-                  bg: Color) -> None:
+def _poster_label(
+    rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float, bg: Color
+) -> None:
     cv.rect(a0, b0, a1, b1, bg)
     n = int(rng.integers(1, 4))
     text = "".join(_GLYPHS[int(i)] for i in rng.integers(0, len(_GLYPHS), n))
@@ -232,8 +259,9 @@ def _poster_label(rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1
     cv.text(text, a0, b0, a1, b1, contrasting(rng, bg), font)
 
 
-def _poster_tiles(rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float,
-                  bg: Color) -> None:
+def _poster_tiles(
+    rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float, bg: Color
+) -> None:
     """A grid of numbered tiles (each number appears once in the whole hall, almost surely)."""
     nx, ny = int(rng.integers(2, 4)), int(rng.integers(2, 4))
     w, h = (a1 - a0) / nx, (b1 - b0) / ny
@@ -246,8 +274,9 @@ def _poster_tiles(rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1
             cv.text(str(start + j * nx + i), x0, y0, x0 + w, y0 + h, contrasting(rng, col))
 
 
-def _poster_gradient(rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float,
-                     bg: Color) -> None:
+def _poster_gradient(
+    rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float, bg: Color
+) -> None:
     c1 = np.asarray(bg, np.float32)
     c2 = np.asarray(contrasting(rng, bg), np.float32)
     ang = rng.uniform(0, 2 * np.pi)
@@ -261,8 +290,15 @@ def _poster_gradient(rng: np.random.Generator, cv: Canvas, a0: float, b0: float,
     cv.paint(a0, b0, a1, b1, fn)
 
 
-POSTERS = (_poster_blobs, _poster_checker, _poster_stripes, _poster_rings, _poster_label,
-           _poster_tiles, _poster_gradient)
+POSTERS = (
+    _poster_blobs,
+    _poster_checker,
+    _poster_stripes,
+    _poster_rings,
+    _poster_label,
+    _poster_tiles,
+    _poster_gradient,
+)
 
 
 def poster(rng: np.random.Generator, cv: Canvas, a0: float, b0: float, a1: float, b1: float) -> None:
@@ -299,7 +335,7 @@ def _band_bricks(rng: np.random.Generator, cv: Canvas, top: float, bottom: float
     def fn(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         row = np.floor((b - top) / bh)
         u = ((a / bw + 0.5 * (row % 2)) % 1.0) * bw
-        v = ((b - top) % bh)
+        v = (b - top) % bh
         on = ((u > 0.025) & (v > 0.025)).astype(np.float32)[..., None]
         return brick * on + mortar * (1 - on)
 
@@ -339,15 +375,24 @@ BANDS = (_band_bricks, _band_panels, _band_diamonds)
 # ----------------------------------------------------------------------------- faces
 
 
-def wall(rng: np.random.Generator, width_m: float, height_m: float, density: float, hue: float,
-         value: float, shading: float) -> np.ndarray:
+def wall(
+    rng: np.random.Generator,
+    width_m: float,
+    height_m: float,
+    density: float,
+    hue: float,
+    value: float,
+    shading: float,
+) -> np.ndarray:
     """A wall: tinted base, repetitive lower band, posters with a bare stretch, spray strokes."""
     cv = Canvas.blank(width_m, height_m, draw_density(density))
     base = hsv(hue, rng.uniform(0.25, 0.55), value)
     fill_base(rng, cv, base, gradient=0.35, cloud=0.15, cloud_m=rng.uniform(1.5, 3.0))
     band_h = rng.uniform(0.7, 1.2)
     band = BANDS[int(rng.integers(0, len(BANDS)))]
-    band(rng, cv, height_m - band_h, height_m, hsv(hue + rng.uniform(-0.1, 0.1), 0.5, 0.3 + 0.5 * rng.random()))
+    band(
+        rng, cv, height_m - band_h, height_m, hsv(hue + rng.uniform(-0.1, 0.1), 0.5, 0.3 + 0.5 * rng.random())
+    )
     cv.rect(0.0, height_m - band_h - 0.06, width_m, height_m - band_h, hsv(hue, 0.2, 0.15), -1)
     # posters along the wall, leaving one bare stretch (texture-poor region)
     bare_w = rng.uniform(0.2, 0.35) * width_m
@@ -414,8 +459,14 @@ def floor(rng: np.random.Generator, width_m: float, height_m: float, density: fl
         x, y = rng.uniform(0, width_m - s), rng.uniform(0, height_m - s)
         cv.text(str(int(rng.integers(1, 100))), x, y, x + s, y + s, (0.92, 0.92, 0.9))
     for _ in range(int(rng.integers(3, 8))):  # stains
-        cv.ellipse(rng.uniform(0, width_m), rng.uniform(0, height_m), rng.uniform(0.1, 0.5),
-                   rng.uniform(0.1, 0.4), rng.uniform(0, 180), hsv(0.08, 0.4, 0.2))
+        cv.ellipse(
+            rng.uniform(0, width_m),
+            rng.uniform(0, height_m),
+            rng.uniform(0.1, 0.5),
+            rng.uniform(0.1, 0.4),
+            rng.uniform(0, 180),
+            hsv(0.08, 0.4, 0.2),
+        )
     return _reduce(finish(rng, cv, grain=0.08, shading=0.85), density)
 
 
@@ -434,8 +485,9 @@ def ceiling(rng: np.random.Generator, width_m: float, height_m: float, density: 
     return _reduce(finish(rng, cv, grain=0.03, shading=1.0), density)
 
 
-def crate(rng: np.random.Generator, width_m: float, height_m: float, density: float, color: Color,
-          label: str) -> np.ndarray:
+def crate(
+    rng: np.random.Generator, width_m: float, height_m: float, density: float, color: Color, label: str
+) -> np.ndarray:
     """A face of an obstacle: planks or metal panels, a frame and a stencilled label."""
     cv = Canvas.blank(width_m, height_m, draw_density(density))
     fill_base(rng, cv, color, gradient=0.2, cloud=0.1, cloud_m=0.8)
@@ -453,15 +505,27 @@ def crate(rng: np.random.Generator, width_m: float, height_m: float, density: fl
         period = rng.uniform(0.05, 0.1)
 
         def fn(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-            vent = ((b > 0.1) & (b < 0.1 + 6 * period) & ((b % period) < period / 2)
-                    & (a > 0.1) & (a < width_m - 0.1)).astype(np.float32)
+            vent = (
+                (b > 0.1)
+                & (b < 0.1 + 6 * period)
+                & ((b % period) < period / 2)
+                & (a > 0.1)
+                & (a < width_m - 0.1)
+            ).astype(np.float32)
             return c * (1.0 - 0.5 * vent + 0.05 * np.cos(a * 3))[..., None]
 
     cv.paint(0.0, 0.0, width_m, height_m, fn)
     cv.rect(0.0, 0.0, width_m, height_m, hsv(0.1, 0.3, 0.15), 0.05)
     s = 0.6 * min(width_m, height_m)
-    cv.text(label, (width_m - s) / 2, (height_m - s) / 2, (width_m + s) / 2, (height_m + s) / 2,
-            contrasting(rng, color), cv2.FONT_HERSHEY_DUPLEX)
+    cv.text(
+        label,
+        (width_m - s) / 2,
+        (height_m - s) / 2,
+        (width_m + s) / 2,
+        (height_m + s) / 2,
+        contrasting(rng, color),
+        cv2.FONT_HERSHEY_DUPLEX,
+    )
     return _reduce(finish(rng, cv, grain=0.06, shading=rng.uniform(0.8, 1.1)), density)
 
 

@@ -109,8 +109,10 @@ def build_world(recipe: SynthRecipe) -> World:
     named = {n: recipe.trajectory_of(n) for n in recipe.sequences}
     files = {n: f for n, f in named.items() if f}
     if files and len(files) != len(named):
-        raise VibenchError("synthetic recipe: either every sequence follows a trajectory file or none "
-                           f"does (without one: {', '.join(sorted(set(named) - set(files)))})")
+        raise VibenchError(
+            "synthetic recipe: either every sequence follows a trajectory file or none "
+            f"does (without one: {', '.join(sorted(set(named) - set(files)))})"
+        )
     trajectories: dict[str, TrajectoryMotion] = {}
     t0_ns: dict[str, int] = {}
     route = None
@@ -125,16 +127,23 @@ def build_world(recipe: SynthRecipe) -> World:
         lo = pts.min(axis=0) - np.array([1.5, 1.5, 1.2])
         hi = pts.max(axis=0) + np.array([1.5, 1.5, 1.5])
         grow = np.maximum(np.array([6.0, 6.0, 3.0]) - (hi - lo), 0.0) / 2
-        scene = build_scene(recipe.seed, lo - grow, hi + grow, keep_out=pts, clearance=0.8,
-                            n_boxes=recipe.n_boxes)
+        scene = build_scene(
+            recipe.seed, lo - grow, hi + grow, keep_out=pts, clearance=0.8, n_boxes=recipe.n_boxes
+        )
     else:
         lo, hi = np.zeros(3), np.asarray(recipe.room, dtype=float)
         route = make_route(recipe.seed, lo, hi, preset=recipe.preset)
         # obstacles keep clear of the widest pass the recipe-level settings allow (either pace);
         # a sequence overriding ``deviation`` beyond that is checked frame by frame instead
         worst = max(max_lateral(preset_for(recipe.preset, pace), recipe.deviation) for pace in PACES)
-        scene = build_scene(recipe.seed, lo, hi, keep_out=route.samples()[:, :2],
-                            clearance=worst + BOX_MARGIN, n_boxes=recipe.n_boxes)
+        scene = build_scene(
+            recipe.seed,
+            lo,
+            hi,
+            keep_out=route.samples()[:, :2],
+            clearance=worst + BOX_MARGIN,
+            n_boxes=recipe.n_boxes,
+        )
     renderer = Renderer(scene, camera_of(recipe), recipe.color)
     return World(scene, renderer, route, trajectories, t0_ns)
 
@@ -165,8 +174,9 @@ def timeline(recipe: SynthRecipe, world: World, name: str) -> Timeline:
         span = world.trajectories[name].span
         duration = recipe.duration(name, span[1] - span[0] - 2 * GT_PAD_S)
         if duration <= 0:
-            raise VibenchError(f"synthetic sequence '{name}': its trajectory is shorter than "
-                               f"{2 * GT_PAD_S:.1f} s")
+            raise VibenchError(
+                f"synthetic sequence '{name}': its trajectory is shorter than {2 * GT_PAD_S:.1f} s"
+            )
         t0 = world.trajectory_t0_ns[name]
         motion_t0 = span[0] + GT_PAD_S
         start = t0 + round(motion_t0 * 1e9)
@@ -194,8 +204,13 @@ def motion_of(recipe: SynthRecipe, world: World, name: str) -> Motion:
         return world.trajectories[name]
     assert world.route is not None
     preset = preset_for(recipe.preset, recipe.setting(name, "pace"))
-    return RouteMotion(world.route, preset, _rng(recipe, name, _MOTION),
-                       floor_z=float(world.scene.room_lo[2]), deviation=recipe.setting(name, "deviation"))
+    return RouteMotion(
+        world.route,
+        preset,
+        _rng(recipe, name, _MOTION),
+        floor_z=float(world.scene.room_lo[2]),
+        deviation=recipe.setting(name, "deviation"),
+    )
 
 
 # ----------------------------------------------------------------------------- fingerprints
@@ -215,8 +230,12 @@ def provenance(recipe: SynthRecipe, name: str) -> dict[str, Any]:
     mapping = recipe.to_mapping()
     mapping["sequences"] = {name: mapping["sequences"][name]}
     files = sorted({f for f in (recipe.trajectory_of(n) for n in recipe.sequences) if f})
-    info: dict[str, Any] = {"generator": "vibench.data.synth", "version": GENERATOR_VERSION,
-                            "sequence": name, "recipe": mapping}
+    info: dict[str, Any] = {
+        "generator": "vibench.data.synth",
+        "version": GENERATOR_VERSION,
+        "sequence": name,
+        "recipe": mapping,
+    }
     if files:
         info["trajectory_sha256"] = {f: _file_digest(f) for f in files}
     text = json.dumps(info, sort_keys=True, separators=(",", ":"))
@@ -243,7 +262,9 @@ def stored_fingerprint(folder: Path) -> str | None:
 def _csv(header: str, stamps: np.ndarray, values: np.ndarray) -> str:
     """Rows ``ns,v1,v2,...``; floats as their shortest round-trip text (repr)."""
     lines = [header]
-    lines += [",".join([str(s), *map(repr, row)]) for s, row in zip(stamps.tolist(), values.tolist())]
+    lines += [
+        ",".join([str(s), *map(repr, row)]) for s, row in zip(stamps.tolist(), values.tolist(), strict=False)
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -276,7 +297,8 @@ def imu_yaml(recipe: SynthRecipe, noise: imu_model.ImuNoise) -> str:
     lines = [
         "# General sensor definitions.",
         "sensor_type: imu",
-        "comment: vibench synthetic IMU (ADIS16448-like noise)" if recipe.imu_noise
+        "comment: vibench synthetic IMU (ADIS16448-like noise)"
+        if recipe.imu_noise
         else "comment: vibench synthetic IMU (noise-free)",
         "",
         "# Sensor extrinsics wrt. the body-frame.",
@@ -295,12 +317,16 @@ BODY_YAML = (
     "comment: body frame = imu0 frame; cam0/sensor.yaml T_BS is the camera-to-body extrinsic\n"
 )
 
-IMU_HEADER = ("#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],"
-              "a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]")
-GT_HEADER = ("#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], "
-             "q_RS_z [], v_RS_R_x [m s^-1], v_RS_R_y [m s^-1], v_RS_R_z [m s^-1], "
-             "b_w_RS_S_x [rad s^-1], b_w_RS_S_y [rad s^-1], b_w_RS_S_z [rad s^-1], "
-             "b_a_RS_S_x [m s^-2], b_a_RS_S_y [m s^-2], b_a_RS_S_z [m s^-2]")
+IMU_HEADER = (
+    "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],"
+    "a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]"
+)
+GT_HEADER = (
+    "#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], "
+    "q_RS_z [], v_RS_R_x [m s^-1], v_RS_R_y [m s^-1], v_RS_R_z [m s^-1], "
+    "b_w_RS_S_x [rad s^-1], b_w_RS_S_y [rad s^-1], b_w_RS_S_z [rad s^-1], "
+    "b_a_RS_S_x [m s^-2], b_a_RS_S_y [m s^-2], b_a_RS_S_z [m s^-2]"
+)
 
 
 # ----------------------------------------------------------------------------- one sequence
@@ -317,8 +343,9 @@ def _check_clearance(scene: Scene, points: np.ndarray, name: str, what: str) -> 
         )
 
 
-def imu_and_groundtruth(recipe: SynthRecipe, name: str, motion: Motion,
-                        tl: Timeline) -> tuple[imu_model.ImuSamples, MotionState, np.ndarray, np.ndarray]:
+def imu_and_groundtruth(
+    recipe: SynthRecipe, name: str, motion: Motion, tl: Timeline
+) -> tuple[imu_model.ImuSamples, MotionState, np.ndarray, np.ndarray]:
     """IMU samples at ``tl.imu_ns`` and ground-truth states and biases at ``tl.groundtruth_ns``.
 
     The biases start from the recipe's device biases plus this sequence's turn-on offsets; their
@@ -333,10 +360,12 @@ def imu_and_groundtruth(recipe: SynthRecipe, name: str, motion: Motion,
     ext_ns = _stamps(tl.start_ns, recipe.imu_rate_hz, first, last - first + 1)
     n = len(ext_ns)
     device_g, device_a = device_biases(recipe)
-    bg = imu_model.bias_walk(n, recipe.imu_rate_hz, noise.gyroscope_random_walk,
-                             noise.gyroscope_bias_init, rng, device_g)
-    ba = imu_model.bias_walk(n, recipe.imu_rate_hz, noise.accelerometer_random_walk,
-                             noise.accelerometer_bias_init, rng, device_a)
+    bg = imu_model.bias_walk(
+        n, recipe.imu_rate_hz, noise.gyroscope_random_walk, noise.gyroscope_bias_init, rng, device_g
+    )
+    ba = imu_model.bias_walk(
+        n, recipe.imu_rate_hz, noise.accelerometer_random_walk, noise.accelerometer_bias_init, rng, device_a
+    )
     sel = slice(-first, -first + len(tl.imu_ns))
     state = motion.state(tl.motion_time(tl.imu_ns))
     samples = imu_model.simulate(state, recipe.imu_rate_hz, noise, rng, (bg[sel], ba[sel]))
@@ -348,8 +377,14 @@ def imu_and_groundtruth(recipe: SynthRecipe, name: str, motion: Motion,
     return samples, gt, gt_bg, gt_ba
 
 
-def render_frames(recipe: SynthRecipe, world: World, name: str, motion: Motion, tl: Timeline,
-                  progress: Callable[[int], None] | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def render_frames(
+    recipe: SynthRecipe,
+    world: World,
+    name: str,
+    motion: Motion,
+    tl: Timeline,
+    progress: Callable[[int], None] | None = None,
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """Yield ``(stamps, images)`` blocks of the sequence's camera frames, photometric effects applied."""
     renderer, camera = world.renderer, world.renderer.camera
     blur = bool(recipe.setting(name, "blur"))
@@ -359,7 +394,7 @@ def render_frames(recipe: SynthRecipe, world: World, name: str, motion: Motion, 
     pixel_rng = _rng(recipe, name, _PIXELS)
     vig = vignette(camera, recipe.vignette) if recipe.vignette > 0 else None
     for i in range(0, len(tl.camera_ns), _BLOCK):
-        stamps = tl.camera_ns[i:i + _BLOCK]
+        stamps = tl.camera_ns[i : i + _BLOCK]
         t = tl.motion_time(stamps)
         sub_t = (t[:, None] + offsets[None, :]).ravel()
         st = motion.state(sub_t)
@@ -374,8 +409,9 @@ def render_frames(recipe: SynthRecipe, world: World, name: str, motion: Motion, 
             progress(len(stamps))
 
 
-def write_sequence(folder: Path, recipe: SynthRecipe, world: World, name: str,
-                   progress: Callable[[int], None] | None = None) -> None:
+def write_sequence(
+    folder: Path, recipe: SynthRecipe, world: World, name: str, progress: Callable[[int], None] | None = None
+) -> None:
     """Write sequence ``name`` into ``folder`` (which must not exist yet)."""
     import yaml
 
@@ -391,14 +427,16 @@ def write_sequence(folder: Path, recipe: SynthRecipe, world: World, name: str,
     q_wfirst = geometry.canonical(gt.q)[:, [3, 0, 1, 2]]
     (gt_dir / "data.csv").write_text(
         _csv(GT_HEADER, tl.groundtruth_ns, np.column_stack([gt.p, q_wfirst, gt.v, gt_bg, gt_ba])),
-        encoding="utf-8")
+        encoding="utf-8",
+    )
     (imu_dir / "data.csv").write_text(
-        _csv(IMU_HEADER, tl.imu_ns, np.column_stack([samples.gyro, samples.accel])), encoding="utf-8")
+        _csv(IMU_HEADER, tl.imu_ns, np.column_stack([samples.gyro, samples.accel])), encoding="utf-8"
+    )
     (imu_dir / "sensor.yaml").write_text(imu_yaml(recipe, noise), encoding="utf-8")
     (cam_dir / "sensor.yaml").write_text(camera_yaml(recipe, world.renderer.camera), encoding="utf-8")
     rows = ["#timestamp [ns],filename"]
     for stamps, images in render_frames(recipe, world, name, motion, tl, progress):
-        for ns, img in zip(stamps.tolist(), images):
+        for ns, img in zip(stamps.tolist(), images, strict=False):
             if img.ndim == 3:
                 img = cv2.cvtColor(img, cv2.COLOR_RGB2BGR)
             ok, buf = cv2.imencode(".png", img, _PNG)
@@ -411,7 +449,9 @@ def write_sequence(folder: Path, recipe: SynthRecipe, world: World, name: str,
     (mav0 / "synth.yaml").write_text(
         "# Generated by vibench's synthetic generator; the fingerprint covers everything that\n"
         "# shaped these files (same fingerprint -> same bytes).\n"
-        + yaml.safe_dump(provenance(recipe, name), sort_keys=True), encoding="utf-8")
+        + yaml.safe_dump(provenance(recipe, name), sort_keys=True),
+        encoding="utf-8",
+    )
 
 
 def frame_count(recipe: SynthRecipe, name: str, world: World | None) -> int:
@@ -443,8 +483,14 @@ def stale_sequences(out_root: str | Path, recipe: SynthRecipe) -> list[str]:
     return out
 
 
-def generate(out_root: str | Path, recipe: SynthRecipe, progress: Progress | None = None, *,
-             overwrite: bool = False, regenerate: bool = False) -> list[Path]:
+def generate(
+    out_root: str | Path,
+    recipe: SynthRecipe,
+    progress: Progress | None = None,
+    *,
+    overwrite: bool = False,
+    regenerate: bool = False,
+) -> list[Path]:
     """Write every sequence of ``recipe`` under ``out_root``; returns their folders in recipe order.
 
     Sequences already present with the same fingerprint are skipped (and counted as done in
@@ -470,8 +516,10 @@ def generate(out_root: str | Path, recipe: SynthRecipe, progress: Progress | Non
         todo.append(name)
     world = build_world(recipe) if todo else None  # reads --trajectory: fails before any write
     out_root.mkdir(parents=True, exist_ok=True)
-    counts = {n: frame_count(recipe, n, world) if n in todo else _written_frames(out_root / n)
-              for n in recipe.sequences}
+    counts = {
+        n: frame_count(recipe, n, world) if n in todo else _written_frames(out_root / n)
+        for n in recipe.sequences
+    }
     total = sum(counts.values())
     done = total - sum(counts[n] for n in todo)
     if progress is not None:

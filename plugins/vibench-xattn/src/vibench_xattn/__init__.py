@@ -15,7 +15,11 @@ __version__ = "0.1.0"
 
 @hookimpl
 def register_methods(register: Any) -> None:
-    register("xattn", "vibench_xattn.method:CrossAttention", tasks=("apr", "rpr"),
-             inputs=("camera", "imu"),
-             summary="VI fusion: bidirectional cross-attention between visual cells and IMU "
-                     "conv features (apr: GoogLeNet, rpr: FlowNetS)")
+    register(
+        "xattn",
+        "vibench_xattn.method:CrossAttention",
+        tasks=("apr", "rpr"),
+        inputs=("camera", "imu"),
+        summary="VI fusion: bidirectional cross-attention between visual cells and IMU "
+        "conv features (apr: GoogLeNet, rpr: FlowNetS)",
+    )

@@ -57,12 +57,13 @@ from vibench.nn.quaternions import normalize_quat
 def sinusoid(positions: torch.Tensor, dim: int) -> torch.Tensor:
     """Transformer sinusoids of (N,) positions: (N, dim), sin in even, cos in odd channels."""
     half = dim // 2
-    freq = torch.exp(-math.log(10000.0) * torch.arange(half, dtype=torch.float32,
-                                                       device=positions.device) / half)
+    freq = torch.exp(
+        -math.log(10000.0) * torch.arange(half, dtype=torch.float32, device=positions.device) / half
+    )
     angle = positions.float()[:, None] * freq[None]
     out = torch.zeros(len(positions), dim, device=positions.device)
-    out[:, 0:2 * half:2] = torch.sin(angle)
-    out[:, 1:2 * half:2] = torch.cos(angle)
+    out[:, 0 : 2 * half : 2] = torch.sin(angle)
+    out[:, 1 : 2 * half : 2] = torch.cos(angle)
     return out
 
 
@@ -100,15 +101,14 @@ class CrossBlock(nn.Module):
         self.v_from_i = nn.MultiheadAttention(width, heads, dropout=dropout, batch_first=True)
         self.i_from_v = nn.MultiheadAttention(width, heads, dropout=dropout, batch_first=True)
         self.norm_v1, self.norm_i1 = nn.LayerNorm(width), nn.LayerNorm(width)
-        self.ff_v = nn.Sequential(nn.Linear(width, ff), nn.GELU(), nn.Dropout(dropout),
-                                  nn.Linear(ff, width))
-        self.ff_i = nn.Sequential(nn.Linear(width, ff), nn.GELU(), nn.Dropout(dropout),
-                                  nn.Linear(ff, width))
+        self.ff_v = nn.Sequential(nn.Linear(width, ff), nn.GELU(), nn.Dropout(dropout), nn.Linear(ff, width))
+        self.ff_i = nn.Sequential(nn.Linear(width, ff), nn.GELU(), nn.Dropout(dropout), nn.Linear(ff, width))
         self.norm_v2, self.norm_i2 = nn.LayerNorm(width), nn.LayerNorm(width)
         self.drop = nn.Dropout(dropout)
 
-    def forward(self, v: torch.Tensor, i: torch.Tensor, pos_v: torch.Tensor,
-                pos_i: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(
+        self, v: torch.Tensor, i: torch.Tensor, pos_v: torch.Tensor, pos_i: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         qv, qi = v + pos_v, i + pos_i
         dv, _ = self.v_from_i(qv, qi, i, need_weights=False)  # visual queries, inertial keys
         di, _ = self.i_from_v(qi, qv, v, need_weights=False)  # inertial queries, visual keys
@@ -122,8 +122,16 @@ class CrossBlock(nn.Module):
 class CrossModalFusion(nn.Module):
     """Visual (B, Cv, h, w) and inertial (B, Ci, T) maps -> fused feature (B, 2 * width)."""
 
-    def __init__(self, visual_channels: int, inertial_channels: int, width: int = 128,
-                 heads: int = 4, layers: int = 2, ff: int = 512, dropout: float = 0.1) -> None:
+    def __init__(
+        self,
+        visual_channels: int,
+        inertial_channels: int,
+        width: int = 128,
+        heads: int = 4,
+        layers: int = 2,
+        ff: int = 512,
+        dropout: float = 0.1,
+    ) -> None:
         super().__init__()
         self.width = width
         self.proj_v = nn.Sequential(nn.Linear(visual_channels, width), nn.LayerNorm(width))
@@ -138,8 +146,9 @@ class CrossModalFusion(nn.Module):
         v = self.proj_v(visual.flatten(2).transpose(1, 2))  # (B, h*w, width)
         i = self.proj_i(inertial.transpose(1, 2))  # (B, T, width)
         pos_v = (grid_encoding(h, w, self.width, v.device) + self.modality[0]).to(v.dtype)[None]
-        pos_i = (sinusoid(torch.arange(i.shape[1], device=i.device), self.width)
-                 + self.modality[1]).to(i.dtype)[None]
+        pos_i = (sinusoid(torch.arange(i.shape[1], device=i.device), self.width) + self.modality[1]).to(
+            i.dtype
+        )[None]
         for block in self.blocks:
             v, i = block(v, i, pos_v, pos_i)
         return torch.cat([v.mean(1), i.mean(1)], dim=1)
@@ -158,10 +167,15 @@ class XAttnNet(nn.Module):
             self.visual = FlowNetSEncoder(6)
             self.tap = "conv6"
         self.inertial = InertialConv()
-        self.fusion = CrossModalFusion(self.visual.taps[self.tap], InertialConv.out_channels,
-                                       width=opts["width"], heads=opts["heads"],
-                                       layers=opts["layers"], ff=opts["ff"],
-                                       dropout=opts["attn_dropout"])
+        self.fusion = CrossModalFusion(
+            self.visual.taps[self.tap],
+            InertialConv.out_channels,
+            width=opts["width"],
+            heads=opts["heads"],
+            layers=opts["layers"],
+            ff=opts["ff"],
+            dropout=opts["attn_dropout"],
+        )
         dim = self.fusion.out_channels
         self.head = PoseHead(dim, opts["hidden"], opts["dropout"])
         if task == "rpr":
@@ -170,8 +184,9 @@ class XAttnNet(nn.Module):
         else:
             self.rel_head = identity_bias_(PoseHead(dim, None))
 
-    def forward(self, images: torch.Tensor, gyro: torch.Tensor,
-                accel: torch.Tensor) -> dict[str, torch.Tensor]:
+    def forward(
+        self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
         if self.task == "apr":
             x = as_rgb(images[:, -1])  # the last frame of the tuple
         else:
@@ -188,8 +203,18 @@ class XAttnNet(nn.Module):
 class CrossAttention(Method):
     """VI fusion by bidirectional cross-attention (see the module docstring)."""
 
-    options = {"width": 128, "heads": 4, "layers": 2, "ff": 512, "attn_dropout": 0.1,
-               "hidden": 2048, "dropout": 0.5, "s_x": 0.0, "s_q": -3.0, "rel_weight": 0.5}
+    options = {
+        "width": 128,
+        "heads": 4,
+        "layers": 2,
+        "ff": 512,
+        "attn_dropout": 0.1,
+        "hidden": 2048,
+        "dropout": 0.5,
+        "s_x": 0.0,
+        "s_q": -3.0,
+        "rel_weight": 0.5,
+    }
     #: trained from scratch, it keeps a constant rate in ``quick`` (vibench's quick preset decays
     #: by a cosine, sized for its baselines; over xattn's 4 epochs that left rpr at 0.0237 m on
     #: validation where the constant rate reached 0.017 m)
@@ -205,8 +230,9 @@ class CrossAttention(Method):
         if self.opts["width"] % self.opts["heads"]:
             from vibench.errors import VibenchError
 
-            raise VibenchError(f"xattn: width {self.opts['width']} is not divisible by heads "
-                               f"{self.opts['heads']}")
+            raise VibenchError(
+                f"xattn: width {self.opts['width']} is not divisible by heads {self.opts['heads']}"
+            )
         if self.task == "apr":
             criterion = HomoscedasticLoss(self.opts["s_x"], self.opts["s_q"])
         else:
@@ -233,8 +259,12 @@ class CrossAttention(Method):
             ldp = (out["dp"] - batch["dp"][:, -1]).abs().mean()
             ldq = quaternion_multiplicative_error(out["dq"], batch["dq"][:, -1])
             loss = loss + float(self.opts["rel_weight"]) * (ldp + ldq)
-            return loss, {"loss_p": float(lp.detach()), "loss_q": float(lq.detach()),
-                          "loss_dp": float(ldp.detach()), "loss_dq": float(ldq.detach())}
+            return loss, {
+                "loss_p": float(lp.detach()),
+                "loss_q": float(lq.detach()),
+                "loss_dp": float(ldp.detach()),
+                "loss_dq": float(ldq.detach()),
+            }
         lp = (out["p"] - batch["dp"]).abs().mean()
         lq = quaternion_multiplicative_error(out["q"], batch["dq"])
         return model.criterion(lp, lq), {"loss_p": float(lp.detach()), "loss_q": float(lq.detach())}
@@ -244,6 +274,5 @@ class CrossAttention(Method):
         if self.task == "apr":
             # t_ns of fusion samples is (B, 2): vibench stamps absolute tuples by frame S // 2 = 1,
             # the last frame, whose pose this is.
-            return {"p": denormalize_position(out["p"], self.context.stats),
-                    "q": normalize_quat(out["q"])}
+            return {"p": denormalize_position(out["p"], self.context.stats), "q": normalize_quat(out["q"])}
         return {"dp": out["p"], "dq": normalize_quat(out["q"])}
