@@ -391,7 +391,7 @@ def _yaw_quats(yaw):
 
 
 def test_simple_differences_have_no_jump_at_180_degrees_yaw():
-    from vibench.methods.fusion import simple_difference_terms
+    from vibench.methods.fusion_terms import simple_difference_terms
 
     def loss(yaw_deg, offset_deg=0.0, flip=(1.0, 1.0, 1.0)):
         """The orientation term of a tuple at ``yaw_deg`` whose predictions are off by a

@@ -25,6 +25,7 @@ def _block_after(heading: str) -> str:
     return m.group(1).strip()
 
 
+@pytest.mark.slow
 @pytest.mark.e2e
 def test_readme_main_job_runs(tmp_path):
     """The README's main command, on a fresh data folder. The full job trains three networks for

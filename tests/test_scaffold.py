@@ -85,6 +85,7 @@ def test_bare_plugins_still_lists():
     assert res.exit_code == 0 and "vibench.default_plugins.methods" in res.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.e2e
 def test_generated_plugin_installs_is_discovered_and_passes_its_tests(tmp_path):
     problem = offline_build_problem()

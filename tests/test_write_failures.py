@@ -70,6 +70,7 @@ def test_a_refused_fsync_or_temporary_names_the_file_not_the_temporary(tmp_path,
     def refuse_fsync(fd):
         raise OSError(code, os.strerror(code))
 
+    monkeypatch.setenv("VIBENCH_FSYNC", "1")  # the suite turns fsync off; this test needs it
     with monkeypatch.context() as mp:
         mp.setattr(os, "fsync", refuse_fsync)
         with pytest.raises(OutputFileError) as err:
@@ -219,3 +220,15 @@ def test_an_image_cache_on_a_full_disk_is_one_error_not_a_sigbus(tiny, monkeypat
     assert list(folder.iterdir()) == []  # no temporary file, no cache
     store = cached_images(images, key="tiny/s1", size=32, cache_dir=folder)
     assert store.path == Path(name) and store.array.shape == (80, 32, 32, 1)
+
+
+def test_fsync_can_be_turned_off_and_the_rename_stays_atomic(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(os, "fsync", lambda fd: calls.append(fd))
+    monkeypatch.setenv("VIBENCH_FSYNC", "1")
+    write_text_atomic(tmp_path / "a.txt", "a\n")
+    assert len(calls) == 2  # the file, then its folder
+    monkeypatch.setenv("VIBENCH_FSYNC", "0")
+    write_text_atomic(tmp_path / "b.txt", "b\n")
+    assert len(calls) == 2 and (tmp_path / "b.txt").read_text() == "b\n"
+    assert _temporaries(tmp_path) == []

@@ -316,6 +316,7 @@ def test_broken_plugin_and_load_plugins_selection(venv, tmp_path):
     assert {r["name"] for r in json.loads(res.stdout)} == {"vibench", "vibench-xattn"}
 
 
+@pytest.mark.slow
 @pytest.mark.e2e
 def test_name_clash_is_resolved_by_the_qualified_name(venv, tmp_path):
     python, root, yaml_path = venv

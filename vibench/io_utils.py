@@ -3,6 +3,8 @@
 The temporary file is created with mode 0666 minus the umask (as ``open`` would), so results on a
 shared filesystem are as readable as any other file the user writes. The data is fsync'ed before
 the rename and the folder after it, so a crash leaves either the old file or the new one.
+``VIBENCH_FSYNC=0`` skips the fsyncs (the renames stay atomic, but a power cut may lose the last
+writes): for scratch runs on slow disks, and the test suite, whose folders live for seconds.
 
 A write the system refuses (no space left, a quota, a read-only or forbidden folder) raises
 :class:`vibench.errors.OutputFileError` naming the file and the cause, after the temporary file is
@@ -60,8 +62,15 @@ def raise_if_refused(exc: BaseException, path: str | Path, *own: str | Path) -> 
         raise OutputFileError(path, f"cannot write ({refused.strerror or refused})") from None
 
 
+def durable() -> bool:
+    """Whether writes are fsync'ed (``VIBENCH_FSYNC`` is not ``0``)."""
+    return os.environ.get("VIBENCH_FSYNC", "1").strip() != "0"
+
+
 def fsync_dir(folder: str | Path) -> None:
     """Make a rename or unlink in ``folder`` durable (best effort where folders cannot be opened)."""
+    if not durable():
+        return
     try:
         fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
     except OSError:
@@ -121,7 +130,8 @@ def atomic_open(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
         with fh:
             yield fh
             fh.flush()
-            os.fsync(fh.fileno())
+            if durable():
+                os.fsync(fh.fileno())
     except BaseException as exc:
         _drop_temp(tmp, path, exc)
         raise

@@ -74,7 +74,8 @@ def tune_command(
     if method is None or dataset is None:
         raise fail("vibench tune needs --method and --dataset (or: vibench tune show STUDY)")
     from vibench.engine.session import RunRequest
-    from vibench.tune.study import TuneRequest, parse_duration, require_optuna, tune
+    from vibench.tune.storage import require_optuna
+    from vibench.tune.study import TuneRequest, parse_duration, tune
 
     require_optuna()
     run = RunRequest(

@@ -19,6 +19,14 @@ from vibench.engine import checkpoint as ckpt
 from vibench.engine.batches import image_channels
 from vibench.engine.error_summary import errors_of, main_error_key, summarize
 from vibench.engine.lock import run_lock
+from vibench.engine.run_lifecycle import (
+    check_out,
+    check_resume,
+    discard_unfinished,
+    first_missing,
+    holds_finished_run,
+    remove_created,
+)
 from vibench.engine.schedule import apply_lr, lr_factor
 from vibench.engine.session import (
     RunRequest,
@@ -37,23 +45,8 @@ from vibench.engine.step import (
 )
 from vibench.errors import InputFileError, VibenchError
 
+
 #: Values that must match for --resume to continue a run (engine and options key by key).
-_RESUME_KEYS = (
-    "method",
-    "dataset",
-    "split",
-    "task",
-    "seed",
-    "train_sequences",
-    "val_sequences",
-    "test_sequences",
-    "engine",
-    "options",
-)
-#: Engine keys --resume may change: they do not change what is computed.
-_RESUME_FREE = ("num_workers",)
-
-
 @dataclass
 class TrainResult:
     run_dir: Path
@@ -228,94 +221,6 @@ def validate(
     return out
 
 
-def _resume_differences(old: dict[str, Any], now: dict[str, Any]) -> list[str]:
-    diffs = []
-    for key in _RESUME_KEYS:
-        a, b = old.get(key), now.get(key)
-        if isinstance(a, dict) and isinstance(b, dict):
-            for k in sorted(set(a) | set(b)):
-                if k not in _RESUME_FREE and a.get(k, "(unset)") != b.get(k, "(unset)"):
-                    diffs.append(f"{key}.{k} {a.get(k, '(unset)')!r} -> {b.get(k, '(unset)')!r}")
-        elif a != b:
-            diffs.append(f"{key} {a!r} -> {b!r}")
-    return diffs
-
-
-def _check_resume(session: Session, saved: dict[str, Any], path: Path) -> None:
-    now = json.loads(json.dumps(session.config_record(None), default=str))
-    try:
-        old = json.loads(saved.get("config_json", "{}"))
-    except (TypeError, ValueError):
-        raise InputFileError(path, "its recorded configuration is not valid JSON") from None
-    diffs = _resume_differences(old if isinstance(old, dict) else {}, now)
-    if diffs:
-        raise InputFileError(
-            path,
-            "`resume` continues a run with the settings it was started with; "
-            f"this command changes {'; '.join(diffs)} (pass the run's "
-            "settings, see its config.json, or train into another `out`)",
-        )
-
-
-def _check_out(out: Path, run_path: Path) -> None:
-    """``--out`` and every folder down to the run folder are folders (or do not exist yet)."""
-    for folder in (run_path, *run_path.parents):
-        if folder.exists():
-            if not folder.is_dir():
-                what = "`out`" if folder == Path(out) else "a folder of the run path"
-                raise VibenchError(f"{folder}: {what} names an existing file, not a folder")
-            return
-
-
-def _first_missing(path: Path) -> Path | None:
-    """The topmost folder of ``path`` that does not exist yet (what ``mkdir -p`` would create)."""
-    missing = None
-    for folder in (path, *path.parents):
-        if folder.exists():
-            break
-        missing = folder
-    return missing
-
-
-def _remove_created(run_path: Path, created: Path) -> None:
-    """Remove the run folder, then the parents this call created while they are empty (another
-    process may be training into a sibling folder meanwhile)."""
-    import shutil
-
-    shutil.rmtree(run_path, ignore_errors=True)
-    for folder in run_path.parents:
-        if not folder.is_relative_to(created):
-            break
-        try:
-            folder.rmdir()
-        except OSError:
-            break
-
-
-def _holds_finished_run(run: Any) -> bool:
-    """A run folder with a finished epoch (or scored results): only a resume may continue it."""
-    last = run.checkpoint("last")
-    if run.results_file.exists():
-        return True
-    if not last.exists():
-        return False
-    try:
-        return int(ckpt.load(last).get("epoch", 0)) > 0
-    except (InputFileError, TypeError, ValueError):
-        return True  # unreadable: never overwrite it silently
-
-
-def _discard_unfinished(run: Any) -> None:
-    """A previous attempt that stopped before its first finished epoch: start afresh."""
-    import shutil
-
-    for path in (run.checkpoints, run.predictions):
-        if path.is_dir():
-            shutil.rmtree(path)
-    for path in (run.metrics_file, run.results_file):
-        path.unlink(missing_ok=True)
-
-
 def preflight(session: Session, model: torch.nn.Module, dataset: Any, device: torch.device) -> None:
     """One sample through the network before anything is written: an image size the network
     cannot take is an error naming ``image_size``, not a traceback deep inside the first epoch."""
@@ -345,7 +250,7 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     behind (when this call created it)."""
     session = open_session(req)
     run = session.run
-    _check_out(req.out, run.path)
+    check_out(req.out, run.path)
     device = pick_device(req.device)
     check_amp(bool(session.engine["amp"]), device)
     # without evaluation (tuning) the test split is never opened, so it need not be on disk
@@ -354,19 +259,15 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     ):
         session.loader.prepare(progress=None)
     session.check_data(test=req.evaluate)
-    created = _first_missing(run.path)
+    created = first_missing(run.path)
     run.path.mkdir(parents=True, exist_ok=True)
     with run_lock(run.path):
         try:
             return _train_locked(session, device, progress)
         except BaseException as exc:
             # the folder this call created goes, unless an epoch was finished (read from disk)
-            if (
-                created is not None
-                and not isinstance(exc, KeyboardInterrupt)
-                and not _holds_finished_run(run)
-            ):
-                _remove_created(run.path, created)
+            if created is not None and not isinstance(exc, KeyboardInterrupt) and not holds_finished_run(run):
+                remove_created(run.path, created)
             raise
 
 
@@ -374,13 +275,13 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
     req, run = session.request, session.run
     last_path = run.checkpoint("last")
     resuming = req.resume and last_path.exists()
-    if not req.resume and _holds_finished_run(run):
+    if not req.resume and holds_finished_run(run):
         raise VibenchError(
             f"{run.path} already holds a run; continue it with `resume`, or give another `out` for a new one"
         )
     run.remove_stale_temporaries()
     if not resuming:
-        _discard_unfinished(run)
+        discard_unfinished(run)
     torch.manual_seed(req.seed)
     np.random.seed(req.seed % 2**32)
     train_set, val_set, stats = build_training_data(session)
@@ -399,7 +300,7 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
     start_epoch, best_error, best_epoch = 0, math.inf, None
     if resuming:
         saved = ckpt.reconcile(run)
-        _check_resume(session, saved, last_path)
+        check_resume(session, saved, last_path)
         ckpt.load_model_state(model, saved, last_path)
         try:
             optimizer.load_state_dict(saved["optimizer"])

@@ -12,8 +12,9 @@ import torch
 
 from vibench.errors import VibenchError
 from vibench.methods._common import built_context
-from vibench.methods.fusion import FusionModel, SSFBiLSTM, interval_mask
+from vibench.methods.fusion import FusionModel, SSFBiLSTM
 from vibench.methods.fusion_net import VIFusionNet
+from vibench.methods.fusion_terms import interval_mask
 from vibench.nn.heads import gaussian_nll
 from vibench.nn.inputs import normalize_position
 

@@ -61,6 +61,7 @@ from vibench.errors import VibenchError
 from vibench.methods._common import OptimizerLike, built_context, load_branch, load_state_dict_file
 from vibench.methods.baselines import QUICK, TUNE_DROPOUT, TUNE_LR
 from vibench.methods.fusion_net import FusionConfig, VIFusionNet
+from vibench.methods.fusion_terms import interval_mask, masked_mean, pgo_outputs, simple_difference_terms
 from vibench.methods.pgo_inference import PGOInference
 from vibench.nn.fusion import parse_modules
 from vibench.nn.heads import VarianceHead
@@ -73,7 +74,7 @@ from vibench.nn.losses import (
     quaternion_multiplicative_errors,
 )
 from vibench.nn.model import NetT
-from vibench.nn.quaternions import normalize_quat, same_hemisphere, sign_continuous
+from vibench.nn.quaternions import normalize_quat
 
 #: CPU-sized engine values: an apr tuple costs ``steps`` images, so fewer samples per epoch than
 #: PoseNet's. Sized for fine-tuning from trained baselines (``init_visual``/``init_imu``): a linear
@@ -91,51 +92,6 @@ FUSION_QUICK_OPTIONS = {"residual": True}
 #: fell); frozen, validation went 0.97 -> 0.89 m in two thirds of the time.
 FUSION_QUICK_APR = {"lr": 1e-3, "freeze_visual": True}
 FUSION_QUICK_RPR = {"epochs": 3, "samples_per_epoch": 800}
-
-
-# ----------------------------------------------------------------------------- per-sample terms
-
-
-def masked_mean(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
-    if mask is None:
-        return x.mean()
-    m = mask.to(x.dtype)
-    return (x * m).sum() / m.sum().clamp_min(1.0)
-
-
-def interval_mask(t_ns: torch.Tensor) -> torch.Tensor:
-    """(B, S) frame stamps -> (B, S-1): True where the interval has length (tuples repeat their
-    end frames; such intervals carry no label information)."""
-    return t_ns[:, 1:] != t_ns[:, :-1]
-
-
-def simple_difference_terms(
-    p: torch.Tensor, q: torch.Tensor, target_p: torch.Tensor, target_q: torch.Tensor, t_ns: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """The paper's (and MapNet's) relative-from-absolute loss v_ij: simple differences of
-    consecutive predicted poses (positions in normalised units, normalised quaternions) against
-    those of the labels, averaged over the tuple's non-degenerate intervals. Labels are made
-    sign-continuous along the tuple and each predicted quaternion takes its label's sign (the
-    absolute loss is sign-blind), so a yaw through 180 degrees is no jump."""
-    target_q = sign_continuous(target_q)
-    q = same_hemisphere(normalize_quat(q), target_q)
-    lp = position_errors(p[:, 1:] - p[:, :-1], target_p[:, 1:] - target_p[:, :-1])
-    lq = (q[:, 1:] - q[:, :-1] - (target_q[:, 1:] - target_q[:, :-1])).norm(dim=-1)
-    valid = interval_mask(t_ns)
-    return masked_mean(lp, valid), masked_mean(lq, valid)
-
-
-def pgo_outputs(dp: torch.Tensor, dq: torch.Tensor, batch: dict[str, Any], m: int) -> dict[str, torch.Tensor]:
-    """The relative prediction of the interval ``(m-1, m)`` ending at the tuple's middle frame
-    ``m``: written as ``<sequence>.relative.txt`` (with both ends' stamps ``rel_t_ns``) and read by
-    :class:`PGOInference` (with both ends' frame indices ``rel_index``)."""
-    return {
-        "rel_dp": dp,
-        "rel_dq": normalize_quat(dq),
-        "rel_t_ns": batch["t_ns"][:, m - 1 : m + 1],
-        "rel_index": batch["index"][:, m - 1 : m + 1],
-        "node": batch["index"][:, m],
-    }
 
 
 class FusionModel(nn.Module, Generic[NetT]):

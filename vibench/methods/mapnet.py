@@ -26,14 +26,8 @@ from torch import nn
 from vibench.api import Method, ModelContext, SampleSpec
 from vibench.methods._common import built_context, load_branch, load_state_dict_file
 from vibench.methods.baselines import TUNE_DROPOUT, TUNE_LR, PoseNetNet
-from vibench.methods.fusion import (
-    FUSION_QUICK,
-    FusionModel,
-    interval_mask,
-    masked_mean,
-    pgo_outputs,
-    simple_difference_terms,
-)
+from vibench.methods.fusion import FUSION_QUICK, FusionModel
+from vibench.methods.fusion_terms import interval_mask, masked_mean, pgo_outputs, simple_difference_terms
 from vibench.methods.pgo_inference import PGOInference
 from vibench.nn.heads import PoseHead, identity_bias_
 from vibench.nn.inputs import as_rgb, denormalize_position, normalize_position

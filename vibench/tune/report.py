@@ -7,7 +7,8 @@ from pathlib import Path
 from typing import Any
 
 from vibench.errors import VibenchError
-from vibench.tune.study import best_trial, require_optuna, sqlite_url, storage
+from vibench.tune.storage import require_optuna, sqlite_url, storage
+from vibench.tune.study import best_trial
 
 
 def load(

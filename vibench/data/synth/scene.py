@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from vibench.data.synth import textures
+from vibench.data.synth import faces, textures
 
 ATLAS_PAD = 2  # replicated border texels around each face texture (bilinear lookups stay inside)
 _MAX_SIDE = 32000  # cv2.remap refuses images with a side >= 32767
@@ -113,7 +113,7 @@ class Scene:
             rng = np.random.default_rng(seq)
             if surf.kind == "wall":
                 out.append(
-                    textures.wall(
+                    faces.wall(
                         rng,
                         surf.width_m,
                         surf.height_m,
@@ -125,14 +125,14 @@ class Scene:
                 )
                 wall_no += 1
             elif surf.kind == "floor":
-                out.append(textures.floor(rng, surf.width_m, surf.height_m, density))
+                out.append(faces.floor(rng, surf.width_m, surf.height_m, density))
             elif surf.kind == "ceiling":
-                out.append(textures.ceiling(rng, surf.width_m, surf.height_m, density))
+                out.append(faces.ceiling(rng, surf.width_m, surf.height_m, density))
             else:
                 b = surf.index // 6 - 1
                 color = textures.hsv(box_hues[b], 0.5, 0.45 + 0.4 * ((b * 0.37) % 1.0))
                 label = f"{chr(ord('A') + b % 26)}{surf.index % 6 + 1}"
-                out.append(textures.crate(rng, surf.width_m, surf.height_m, density, color, label))
+                out.append(faces.crate(rng, surf.width_m, surf.height_m, density, color, label))
         return out
 
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from vibench import geometry
 from vibench.data.synth import imu as imu_model
+from vibench.data.synth.asl_files import BODY_YAML, GT_HEADER, IMU_HEADER, camera_yaml, csv_text, imu_yaml
 from vibench.data.synth.motion import (
     Motion,
     MotionState,
@@ -256,79 +257,6 @@ def stored_fingerprint(folder: Path) -> str | None:
     return data.get("fingerprint") if isinstance(data, dict) else None
 
 
-# ----------------------------------------------------------------------------- text formats
-
-
-def _csv(header: str, stamps: np.ndarray, values: np.ndarray) -> str:
-    """Rows ``ns,v1,v2,...``; floats as their shortest round-trip text (repr)."""
-    lines = [header]
-    lines += [
-        ",".join([str(s), *map(repr, row)]) for s, row in zip(stamps.tolist(), values.tolist(), strict=False)
-    ]
-    return "\n".join(lines) + "\n"
-
-
-def _matrix_yaml(m: np.ndarray) -> str:
-    rows = [", ".join(repr(float(x)) for x in row) for row in np.asarray(m, dtype=float)]
-    data = (",\n         ").join(rows)
-    return f"T_BS:\n  cols: 4\n  rows: 4\n  data: [{data}]\n"
-
-
-def camera_yaml(recipe: SynthRecipe, camera: Camera) -> str:
-    fx, fy, cx, cy = camera.intrinsics
-    return (
-        "# General sensor definitions.\n"
-        "sensor_type: camera\n"
-        "comment: vibench synthetic pinhole camera (ray-cast hall, no lens distortion)\n\n"
-        "# Sensor extrinsics wrt. the body-frame.\n"
-        f"{_matrix_yaml(camera.T_BC)}\n"
-        "# Camera specific definitions.\n"
-        f"rate_hz: {recipe.camera_rate_hz!r}\n"
-        f"resolution: [{camera.width}, {camera.height}]\n"
-        "camera_model: pinhole\n"
-        f"intrinsics: [{fx!r}, {fy!r}, {cx!r}, {cy!r}] #fu, fv, cu, cv\n"
-        "distortion_model: none\n"
-        "distortion_coefficients: []\n"
-        f"color: {recipe.color}\n"
-    )
-
-
-def imu_yaml(recipe: SynthRecipe, noise: imu_model.ImuNoise) -> str:
-    lines = [
-        "# General sensor definitions.",
-        "sensor_type: imu",
-        "comment: vibench synthetic IMU (ADIS16448-like noise)"
-        if recipe.imu_noise
-        else "comment: vibench synthetic IMU (noise-free)",
-        "",
-        "# Sensor extrinsics wrt. the body-frame.",
-        _matrix_yaml(np.eye(4)).rstrip("\n"),
-        f"rate_hz: {recipe.imu_rate_hz!r}",
-        "",
-        "# inertial sensor noise model parameters (static)",
-    ]
-    lines += [f"{k}: {v!r}" for k, v in noise.sensor_yaml().items()]
-    return "\n".join(lines) + "\n"
-
-
-BODY_YAML = (
-    "# vibench synthetic body frame = the IMU frame (x forward, y left, z up).\n"
-    "# World frame: z up, gravity (0, 0, -9.81); the floor of the hall is z = 0.\n"
-    "comment: body frame = imu0 frame; cam0/sensor.yaml T_BS is the camera-to-body extrinsic\n"
-)
-
-IMU_HEADER = (
-    "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],"
-    "a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]"
-)
-GT_HEADER = (
-    "#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], "
-    "q_RS_z [], v_RS_R_x [m s^-1], v_RS_R_y [m s^-1], v_RS_R_z [m s^-1], "
-    "b_w_RS_S_x [rad s^-1], b_w_RS_S_y [rad s^-1], b_w_RS_S_z [rad s^-1], "
-    "b_a_RS_S_x [m s^-2], b_a_RS_S_y [m s^-2], b_a_RS_S_z [m s^-2]"
-)
-
-
 # ----------------------------------------------------------------------------- one sequence
 
 
@@ -426,11 +354,11 @@ def write_sequence(
     noise = imu_model.ImuNoise() if recipe.imu_noise else imu_model.ImuNoise.none()
     q_wfirst = geometry.canonical(gt.q)[:, [3, 0, 1, 2]]
     (gt_dir / "data.csv").write_text(
-        _csv(GT_HEADER, tl.groundtruth_ns, np.column_stack([gt.p, q_wfirst, gt.v, gt_bg, gt_ba])),
+        csv_text(GT_HEADER, tl.groundtruth_ns, np.column_stack([gt.p, q_wfirst, gt.v, gt_bg, gt_ba])),
         encoding="utf-8",
     )
     (imu_dir / "data.csv").write_text(
-        _csv(IMU_HEADER, tl.imu_ns, np.column_stack([samples.gyro, samples.accel])), encoding="utf-8"
+        csv_text(IMU_HEADER, tl.imu_ns, np.column_stack([samples.gyro, samples.accel])), encoding="utf-8"
     )
     (imu_dir / "sensor.yaml").write_text(imu_yaml(recipe, noise), encoding="utf-8")
     (cam_dir / "sensor.yaml").write_text(camera_yaml(recipe, world.renderer.camera), encoding="utf-8")
