@@ -6,6 +6,6 @@ pluggy ``hookimpl`` marker that plugin authors decorate their registration hooks
 
 from vibench.hookspecs import hookimpl
 
-__version__ = "0.1.0"
+__version__ = "0.3.0"
 
 __all__ = ["__version__", "hookimpl"]
