@@ -64,3 +64,28 @@ def test_fusion_runs_start_from_the_quickstart_baselines(tmp_path):
     planned = [m for m, _ in PLAN]
     assert all(m not in planned for m, _ in FUSION_PLAN)
     assert {"posenet", "imunet", "flownet"} <= set(planned)
+
+
+def test_the_first_line_estimates_the_time_and_the_overall_bar_reports_in_logs(tmp_path, monkeypatch):
+    """Not quiet: the first line names what will run and about how long on this machine (the
+    probe scales the measured run times); in a log the overall progress is a line per part."""
+    from vibench.quickstart import PLAN, REFERENCE_GFLOPS, REFERENCE_SECONDS, estimate_seconds
+
+    fast = estimate_seconds(PLAN, REFERENCE_GFLOPS)
+    assert fast == [REFERENCE_SECONDS[p] for p in PLAN]
+    slow = estimate_seconds(PLAN, REFERENCE_GFLOPS / 2, with_data=True)
+    assert len(slow) == len(PLAN) + 1 and slow[1] > fast[0]  # a slower machine takes longer
+    user = tmp_path / "datasets.yaml"
+    user.write_text(SMALL.format(root=tmp_path / "synthetic"))
+    monkeypatch.setenv("VIBENCH_DATASETS", str(user))
+    monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
+    res = CliRunner().invoke(app, ["quickstart", "--out", str(tmp_path / "runs"), "-m", "mean-pose",
+                                   "-m", "constant-velocity"])
+    assert res.exit_code == 0, res.output
+    lines = res.stderr.splitlines()
+    assert lines[0].startswith("quickstart: generates the synthetic dataset, trains and scores "
+                               "mean-pose, constant-velocity (quick preset)")
+    assert "on this machine (fp32 matmul" in lines[0] and "GFLOP/s)" in lines[0]
+    done = [ln for ln in lines if ln.startswith("quickstart: ") and " done, about " in ln]
+    assert [d.split(",")[0] for d in done] == ["quickstart: 1/3 done", "quickstart: 2/3 done",
+                                              "quickstart: 3/3 done"]
