@@ -25,22 +25,24 @@ PLAN: tuple[tuple[str, str], ...] = (
 #: ``vibench quickstart --fusion`` adds these (about 2 more minutes), fine-tuned from the baselines.
 FUSION_PLAN: tuple[tuple[str, str], ...] = (("ssf", "apr"), ("concat", "rpr"))
 
-#: Wall seconds of each run of the plan (quick preset, synthetic dataset, 2 threads) on the machine
-#: whose fp32 matmul ran at :data:`REFERENCE_GFLOPS`, and of generating the dataset
-#: (``("data", "")``); measured with ``vibench quickstart`` on a quiet machine.
+#: Wall seconds of each run of the plan (quick preset, synthetic dataset, 2 threads) measured by
+#: ``vibench quickstart`` on a 2-core machine whose fp32 matmul probe gave
+#: :data:`REFERENCE_GFLOPS` (2026-12-18: 491 s in all, FlowNet's 16 epochs 347 s of it). The
+#: dataset's generation (``("data", "")``) and the two ``--fusion`` runs were not measured there:
+#: their figures are rough guesses.
 REFERENCE_SECONDS: dict[tuple[str, str], float] = {
     ("data", ""): 40.0,
-    ("mean-pose", "apr"): 8.0,
-    ("zero-motion", "rpr"): 6.0,
-    ("constant-velocity", "rpr"): 6.0,
-    ("gyro-integration", "rpr"): 6.0,
-    ("posenet", "apr"): 70.0,
-    ("imunet", "rpr"): 45.0,
-    ("flownet", "rpr"): 160.0,
+    ("mean-pose", "apr"): 4.0,
+    ("zero-motion", "rpr"): 2.0,
+    ("constant-velocity", "rpr"): 2.0,
+    ("gyro-integration", "rpr"): 2.0,
+    ("posenet", "apr"): 64.0,
+    ("imunet", "rpr"): 69.0,
+    ("flownet", "rpr"): 347.0,
     ("ssf", "apr"): 60.0,
     ("concat", "rpr"): 60.0,
 }
-REFERENCE_GFLOPS = 160.0
+REFERENCE_GFLOPS = 149.0
 #: Wall time scales as (rate ratio) ** SPEED_EXPONENT: measured quickstarts took 1,251 s at
 #: 43 GFLOP/s and 322 s at 310 GFLOP/s (3.9x for 7.2x), since data loading, image decoding and
 #: the references do not speed up with matmul.
