@@ -22,7 +22,7 @@ PLAN: tuple[tuple[str, str], ...] = (
     ("flownet", "rpr"),
 )
 
-#: ``vibench quickstart --fusion`` adds these (about 2 more minutes), fine-tuned from the baselines.
+#: ``vibench quickstart --fusion`` adds these, fine-tuned from the baselines.
 FUSION_PLAN: tuple[tuple[str, str], ...] = (("ssf", "apr"), ("concat", "rpr"))
 
 #: Wall seconds of each run of the plan (quick preset, synthetic dataset, 2 threads) measured by

@@ -31,7 +31,7 @@ def quickstart_command(
         typer.Option(
             "--fusion",
             help="Also fine-tune two fusion methods from the baselines (ssf apr, concat "
-            "rpr; about 2 more minutes).",
+            "rpr; the first line says how long).",
         ),
     ] = False,
 ) -> None:
