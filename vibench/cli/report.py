@@ -41,10 +41,10 @@ def report_command(
     """Tables, trajectories, training curves, box plots, robustness and gate figures, and each
     run's configuration, in one HTML file (figures inlined; no network, no JavaScript).
 
-    Where runs of several seeds share a cell, the tables show the 95 % bootstrap interval of
-    each cell and the average over sequences, and each task's methods are compared with its
-    baselines (gain, interval, "n.s.", probability of improvement), as vibench table --ci 95
-    --average --baseline NAME shows them."""
+    Where runs of several seeds share a cell, the tables show the 95 % t-interval of each
+    cell's mean and the average over sequences, and each task's methods are compared with its
+    baselines over seeds (gain, interval, Holm-corrected significance or "n.s.", seeds needed),
+    as vibench table --ci 95 --average --baseline NAME shows them."""
     from vibench.io_utils import write_text_atomic
     from vibench.plot.report import build_report
 

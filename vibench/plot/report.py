@@ -3,8 +3,8 @@ of records (``results.json``, ``vibench eval --out``), with the estimates they s
 
 The page holds the tables of ``vibench table`` (:func:`vibench.results.pivot`, its cell texts and
 best/worst marks, rendered as HTML) with the statistics of ``vibench table --ci 95 --average
---baseline NAME`` where runs of several seeds share a cell: the 95 % bootstrap interval of each
-cell, the average over sequences, and per task a paired comparison with the single-modality
+--baseline NAME`` where runs of several seeds share a cell: the 95 % t-interval of each cell's
+mean, the average over sequences, and per task a paired comparison with the single-modality
 baselines in the records (:data:`DEFAULT_BASELINES`, or those asked for). Then trajectory
 figures per dataset and sequence (the estimates of the records, aligned as they were scored),
 training curves, box plots, robustness, gate and uncertainty figures where the data exist, and
@@ -33,7 +33,7 @@ from vibench.plot.inputs import Run, find_runs
 
 #: Estimates per trajectory figure: the first seed of each method, at most this many methods.
 MAX_TRAJECTORIES = 12
-#: Level (percent) of the bootstrap intervals, shown where a cell aggregates several runs.
+#: Level (percent) of the t-intervals, shown where a cell aggregates several runs.
 CI_LEVEL = 95.0
 #: The single-modality baselines each task's methods are compared with, where their records are.
 DEFAULT_BASELINES = {"apr": ("posenet",), "rpr": ("imunet", "flownet")}
@@ -296,8 +296,8 @@ def _is_method(label: str, name: str) -> bool:
 
 
 def _stats_table(records: list[dict[str, Any]], metric: str) -> Any:
-    """The table of ``vibench table``; where a cell aggregates several runs, with the bootstrap
-    intervals and (over two or more sequences) the average over sequences."""
+    """The table of ``vibench table``; where a cell aggregates several runs, with the
+    t-intervals and (over two or more sequences) the average over sequences."""
     from vibench import results as tables
 
     table = tables.pivot(records, "method", "sequence", metric)
