@@ -79,13 +79,19 @@ def test_the_first_line_estimates_the_time_and_the_overall_bar_reports_in_logs(t
     user.write_text(SMALL.format(root=tmp_path / "synthetic"))
     monkeypatch.setenv("VIBENCH_DATASETS", str(user))
     monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
-    res = CliRunner().invoke(app, ["quickstart", "--out", str(tmp_path / "runs"), "-m", "mean-pose",
-                                   "-m", "constant-velocity"])
+    res = CliRunner().invoke(
+        app, ["quickstart", "--out", str(tmp_path / "runs"), "-m", "mean-pose", "-m", "constant-velocity"]
+    )
     assert res.exit_code == 0, res.output
     lines = res.stderr.splitlines()
-    assert lines[0].startswith("quickstart: generates the synthetic dataset, trains and scores "
-                               "mean-pose, constant-velocity (quick preset)")
+    assert lines[0].startswith(
+        "quickstart: generates the synthetic dataset, trains and scores "
+        "mean-pose, constant-velocity (quick preset)"
+    )
     assert "on this machine (fp32 matmul" in lines[0] and "GFLOP/s)" in lines[0]
     done = [ln for ln in lines if ln.startswith("quickstart: ") and " done, about " in ln]
-    assert [d.split(",")[0] for d in done] == ["quickstart: 1/3 done", "quickstart: 2/3 done",
-                                              "quickstart: 3/3 done"]
+    assert [d.split(",")[0] for d in done] == [
+        "quickstart: 1/3 done",
+        "quickstart: 2/3 done",
+        "quickstart: 3/3 done",
+    ]
