@@ -91,11 +91,28 @@ datasets:
 TINY_SETS = ["image_size=32", "max_batches=2", "eval_batch_size=16"]
 
 
+@pytest.fixture(scope="session")
+def _tiny_template(tmp_path_factory):
+    """The tiny dataset, generated once per session; each test gets its own copy."""
+    base = tmp_path_factory.mktemp("tiny-template")
+    write_tiny_dataset(base)
+    return base
+
+
 @pytest.fixture
-def tiny(tmp_path, monkeypatch):
+def tiny(tmp_path, monkeypatch, _tiny_template):
     """A tiny synthetic-style dataset ``tiny`` (sequences s1 train, s2 test, 80 frames each) as
-    the active datasets file, with its own image cache."""
-    path = write_tiny_dataset(tmp_path)
+    the active datasets file, with its own image cache. A copy of the session's template (tests
+    may damage their copy): copying takes ~20 ms where generating took ~0.4 s."""
+    import shutil
+
+    shutil.copytree(_tiny_template / "tiny", tmp_path / "tiny")
+    path = tmp_path / "tiny.yaml"
+    path.write_text(
+        (_tiny_template / "tiny.yaml")
+        .read_text()
+        .replace(str(_tiny_template / "tiny"), str(tmp_path / "tiny"))
+    )
     monkeypatch.setenv("VIBENCH_DATASETS", str(path))
     monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
     return tmp_path

@@ -125,6 +125,7 @@ def test_the_readme_shows_every_command():
     assert names - shown == set(), f"commands without an example in README.md: {names - shown}"
 
 
+@pytest.mark.slow
 def test_readme_commands_run(tmp_path, monkeypatch):
     from typer.testing import CliRunner
 

@@ -150,10 +150,18 @@ def test_train_with_amp_on_cpu_records_it_and_predicts_in_float32(tiny):
     assert any(abs(v - float(torch.tensor(v).bfloat16())) > 0 for v in values)
 
 
+#: the two cases that took 13-18 s each (MMTM and SSF on apr tuples): run with -m slow
+_SLOW_CASES = {("mmtm", "apr"), ("ssf", "apr")}
+
+
 def _method_tasks():
     from vibench import registry
 
-    return [(spec.name, task) for spec in registry.methods().specs() for task in spec.extra["tasks"]]
+    return [
+        pytest.param(spec.name, task, marks=[pytest.mark.slow] if (spec.name, task) in _SLOW_CASES else [])
+        for spec in registry.methods().specs()
+        for task in spec.extra["tasks"]
+    ]
 
 
 @pytest.mark.parametrize("method,task", _method_tasks())
