@@ -57,10 +57,12 @@ class DatasetMissingError(VibenchError):
     """Sequences of a dataset are not where its datasets.yaml entry (or the data root) says."""
 
 
-_SETTING = re.compile(r"(?:option )?`([a-z][a-z0-9_]*(?:=[^`\s]*)?)`")
+#: How messages name a setting (see the module docstring): ```name``` or ```name=value```, after
+#: "option " for an engine or method option. Groups: "option ", the name, "=value".
+SETTING = re.compile(r"(option )?`([a-z][a-z0-9_]*)(=[^`\s]*)?`")
 
 
 def field_text(message: str) -> str:
     """A settings message reworded for a field of a file (a run's config.json): the names of
     settings plain, as the file spells them (option `image_size` -> image_size)."""
-    return _SETTING.sub(r"\1", message)
+    return SETTING.sub(lambda m: m.group(2) + (m.group(3) or ""), message)

@@ -104,16 +104,13 @@ TABLES = {
 
 def dataset_present() -> bool:
     """Whether the synthetic dataset is on disk and current (else quickstart generates it)."""
-    from vibench.data import synth
     from vibench.data.loaders import SyntheticLoader, open_dataset
 
     loader = open_dataset("synthetic")
-    if not all(loader.is_present(s) for s in loader.config.sequences):
-        return False
     # a datasets.yaml may point 'synthetic' at recorded data: only the generator's data go stale
-    return not (
-        isinstance(loader, SyntheticLoader) and synth.stale_sequences(loader.config.root, loader.recipe())
-    )
+    if isinstance(loader, SyntheticLoader):
+        return loader.is_current()
+    return all(loader.is_present(s) for s in loader.config.sequences)
 
 
 def run_quickstart(

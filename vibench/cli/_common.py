@@ -57,11 +57,7 @@ def check_output_folder(path: Path, option: str, what: str = "the output") -> No
         raise VibenchError(f"{option} {path}: {blocker} is a file, not a folder")
 
 
-#: How library messages name settings (see :mod:`vibench.errors`): `name` or `name=value` in
-#: backticks, and "option `name`" for an engine or method option.
-_SETTING = re.compile(r"(option )?`([a-z][a-z0-9_]*)(=[^`\s]*)?`")
-
-
+@functools.cache
 def command_flags(func: Callable[..., Any]) -> dict[str, str]:
     """A command function's options by parameter name, from its typer annotations:
     ``{"est_format": "--est-format", "sets": "--set", ...}`` (arguments are left out)."""
@@ -107,7 +103,9 @@ def cli_text(message: str, flags: dict[str, str]) -> str:
             return flags[name] + (f" {value[1:]}" if value else "")
         return match.group(0)
 
-    return _SETTING.sub(render, message)
+    from vibench.errors import SETTING
+
+    return SETTING.sub(render, message)
 
 
 def cli_errors(func: F) -> F:

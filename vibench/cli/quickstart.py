@@ -11,6 +11,7 @@ import typer
 
 from vibench.cli._common import check_output_folder, cli_errors, console
 from vibench.cli.options import Device
+from vibench.console import EpochProgress
 
 
 @cli_errors
@@ -77,13 +78,12 @@ def quickstart_command(
     try:
         records = run_quickstart(
             out,
-            methods=method,
             seed=seed,
             device=device,
             quiet=quiet,
-            plan=PLAN + FUSION_PLAN if fusion else PLAN,
+            plan=plan,  # selected above
             sets=baseline_init_sets(out, seed),
-            progress_factory=lambda m, advance: _run_progress(quiet, m, advance),
+            progress_factory=lambda m, advance: _RunProgress(quiet, m, advance),
             log=(lambda s: None) if quiet else (lambda s: print(f"vibench: {s}", file=sys.stderr)),
             overall=overall,
         )
@@ -95,30 +95,21 @@ def quickstart_command(
         console(stderr=True).print(f"quickstart: {time.perf_counter() - t0:.0f} s; runs in {out}")
 
 
-def _progress_class() -> type:
-    from vibench.cli.train import EpochProgress
+class _RunProgress(EpochProgress):
+    """A run's epoch display that also moves the overall quickstart bar (``advance(fraction)``)."""
 
-    class RunProgress(EpochProgress):
-        """A run's epoch display that also moves the overall quickstart bar."""
+    def __init__(self, quiet: bool, label: str, advance: Callable[[float], None]) -> None:
+        super().__init__(quiet, label)
+        self.advance, self.epoch, self.epochs, self.batches = advance, 0, 1, 1
 
-        def __init__(self, quiet: bool, label: str, advance: Callable[[float], None]) -> None:
-            super().__init__(quiet, label)
-            self.advance, self.epoch, self.epochs, self.batches = advance, 0, 1, 1
+    def start_epoch(self, epoch: int, epochs: int, batches: int) -> None:
+        self.epoch, self.epochs, self.batches = epoch, max(epochs, 1), max(batches, 1)
+        super().start_epoch(epoch, epochs, batches)
 
-        def start_epoch(self, epoch: int, epochs: int, batches: int) -> None:
-            self.epoch, self.epochs, self.batches = epoch, max(epochs, 1), max(batches, 1)
-            super().start_epoch(epoch, epochs, batches)
+    def batch(self, done: int, loss: float, rate: float) -> None:
+        super().batch(done, loss, rate)
+        self.advance((self.epoch - 1 + done / self.batches) / self.epochs)
 
-        def batch(self, done: int, loss: float, rate: float) -> None:
-            super().batch(done, loss, rate)
-            self.advance((self.epoch - 1 + done / self.batches) / self.epochs)
-
-        def end_epoch(self, row: dict[str, Any], key: str) -> None:
-            super().end_epoch(row, key)
-            self.advance(int(row.get("epoch", self.epoch)) / self.epochs)
-
-    return RunProgress
-
-
-def _run_progress(quiet: bool, label: str, advance: Callable[[float], None]) -> Any:
-    return _progress_class()(quiet, label, advance)
+    def end_epoch(self, row: dict[str, Any], key: str) -> None:
+        super().end_epoch(row, key)
+        self.advance(int(row.get("epoch", self.epoch)) / self.epochs)

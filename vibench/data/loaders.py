@@ -60,16 +60,22 @@ class SyntheticLoader(EurocLoader):
 
         return synth.recipe_from_config(self.config)
 
+    def is_current(self) -> bool:
+        """Every sequence on disk and written by this generator version from this recipe."""
+        from vibench.data import synth
+
+        return all(self.is_present(s) for s in self.config.sequences) and not synth.stale_sequences(
+            self.config.root, self.recipe()
+        )
+
     def prepare(self, progress: Any = None) -> None:
         """Generate missing sequences, and regenerate those an older generator version (or
         another recipe) wrote."""
         from vibench.data import synth
 
-        recipe = self.recipe()
-        if all(self.is_present(s) for s in self.config.sequences) and not synth.stale_sequences(
-            self.config.root, recipe
-        ):
+        if self.is_current():
             return
+        recipe = self.recipe()
         if progress is None:
             progress = _synth_progress(self.config.name)
         synth.generate(self.config.root, recipe, progress=progress, regenerate=True)
