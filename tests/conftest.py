@@ -90,6 +90,19 @@ datasets:
 #: ``--set`` values that make a training run take a second: small images, two batches per epoch.
 TINY_SETS = ["image_size=32", "max_batches=2", "eval_batch_size=16"]
 
+#: The visual encoders' width multiplier of the suite's training runs: a quarter of the channels,
+#: 1/16 of the parameters, so that the checkpoints are megabytes, not the paper networks' 100-220 MB
+#: (the paper-size networks are pinned by tests/test_paper_counts.py, which builds them).
+TINY_WIDTH = "width=0.25"
+
+
+def tiny_sets(method: str, *extra: str) -> list[str]:
+    """TINY_SETS, plus ``width=0.25`` where ``method`` has a visual encoder (a ``width`` option)."""
+    from vibench.registry import methods
+
+    has_width = "width" in getattr(methods().get(method).load(), "options", {})
+    return [*TINY_SETS, *([TINY_WIDTH] if has_width else []), *extra]
+
 
 @pytest.fixture(scope="session")
 def _tiny_template(tmp_path_factory):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from conftest import TINY_SETS, write_tiny_dataset
+from conftest import tiny_sets, write_tiny_dataset
 from vibench.cli import app
 
 runner = CliRunner()
@@ -61,7 +61,7 @@ def make_runs(root: Path, mp: pytest.MonkeyPatch) -> dict[str, Path]:
     out = root / "runs"
     runs = {}
     for method in ("bnn", "ssf", "imunet"):
-        req = RunRequest(method=method, dataset="tiny", epochs=1, sets=list(TINY_SETS), out=out, quiet=True)
+        req = RunRequest(method=method, dataset="tiny", epochs=1, sets=tiny_sets(method), out=out, quiet=True)
         runs[method] = train(req).run_dir
     for corrupt in (None, "blur:2", "blur:4"):
         predict_run(runs["ssf"], corrupt=corrupt, record_gates=True)

@@ -12,7 +12,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from conftest import TINY_SETS  # noqa: E402
+from conftest import tiny_sets  # noqa: E402
 from vibench.engine.session import RunRequest  # noqa: E402
 from vibench.engine.train import train  # noqa: E402
 from vibench.errors import VibenchError  # noqa: E402
@@ -25,7 +25,7 @@ def run(tiny, task, *sets, out="runs"):
         task=task,
         epochs=1,
         batch_size=4,
-        sets=[*TINY_SETS, "max_batches=6", *sets],
+        sets=tiny_sets("bnn", "max_batches=6", *sets),
         out=tiny / out,
         quiet=True,
     )

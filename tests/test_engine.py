@@ -15,7 +15,7 @@ torch = pytest.importorskip("torch")
 
 from typer.testing import CliRunner  # noqa: E402
 
-from conftest import TINY_SETS, write_tiny_dataset  # noqa: E402
+from conftest import TINY_SETS, tiny_sets, write_tiny_dataset  # noqa: E402
 from vibench import registry  # noqa: E402
 from vibench.cli import app  # noqa: E402
 from vibench.engine.session import RunRequest  # noqa: E402
@@ -43,7 +43,7 @@ def test_every_method_trains_predicts_and_scores(tiny, method, task):
         task=task,
         epochs=1,
         batch_size=4,
-        sets=list(TINY),
+        sets=tiny_sets(method),
         out=tiny / "runs",
         quiet=True,
     )
@@ -266,7 +266,7 @@ def test_cli_train_and_predict_with_corruption(tiny):
             str(tiny / "runs"),
             "--batch-size",
             "4",
-            *sum((["--set", s] for s in TINY), []),
+            *sum((["--set", s] for s in tiny_sets("posenet")), []),
         ],
     )
     assert res.exit_code == 0, res.output

@@ -12,7 +12,7 @@ torch = pytest.importorskip("torch")
 
 from typer.testing import CliRunner  # noqa: E402
 
-from conftest import TINY_SETS  # noqa: E402
+from conftest import tiny_sets  # noqa: E402
 from vibench.cli import app  # noqa: E402
 from vibench.engine.session import RunRequest  # noqa: E402
 from vibench.engine.train import train  # noqa: E402
@@ -29,7 +29,7 @@ def run(tiny, method, task, *sets, out="runs"):
         task=task,
         epochs=1,
         batch_size=4,
-        sets=[*TINY_SETS, *sets],
+        sets=tiny_sets(method, *sets),
         out=tiny / out,
         quiet=True,
     )
@@ -128,7 +128,7 @@ def test_auxilearn_hypergradient_updates_the_auxiliary_network(tiny):
         task="apr",
         epochs=1,
         batch_size=8,
-        sets=[*TINY_SETS, "hypergrad_every=1", "aux_every=2"],
+        sets=tiny_sets("auxilearn", "hypergrad_every=1", "aux_every=2"),
         out=tiny / "runs",
         quiet=True,
     )
@@ -258,7 +258,8 @@ def test_fusion_branches_start_from_trained_baselines(tiny):
 
     posenet = run(tiny, "posenet", "apr", out="p")
     imunet = run(tiny, "imunet", "rpr", out="i")
-    method = SSF("apr", {"init_visual": str(posenet), "init_imu": str(imunet / "checkpoints" / "best.pt")})
+    init = {"init_visual": str(posenet), "init_imu": str(imunet / "checkpoints" / "best.pt")}
+    method = SSF("apr", {**init, "width": 0.25})  # the width the suite trains PoseNet at
     ctx = type("Ctx", (), {"stats": None})()
     model = method.build(ctx)
     p_state = ckpt.load(posenet / "checkpoints" / "best.pt")["model"]
@@ -266,6 +267,9 @@ def test_fusion_branches_start_from_trained_baselines(tiny):
     assert torch.equal(model.net.visual.conv1.conv.weight, p_state["net.trunk.conv1.conv.weight"])
     assert torch.equal(model.net.visual_fc.weight, p_state["net.head.fc.weight"])
     assert torch.equal(model.net.inertial.lstm2.weight_hh_l0, i_state["net.encoder.lstm2.weight_hh_l0"])
+    shapes = r"conv1.conv.weight' has shape \(16, 3, 7, 7\), expected \(64, 3, 7, 7\)"
+    with pytest.raises(VibenchError, match=shapes + r" \(another architecture or `width`\?\)"):
+        SSF("apr", init).build(ctx)  # the paper's width
     with pytest.raises(VibenchError, match="no GoogLeNet trunk weights"):
         SSF("apr", {"init_visual": str(imunet)}).build(ctx)
     with pytest.raises(VibenchError, match="no such weights file"):

@@ -13,7 +13,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from conftest import TINY_SETS  # noqa: E402
+from conftest import tiny_sets  # noqa: E402
 from vibench.engine.session import RunRequest  # noqa: E402
 from vibench.engine.train import train  # noqa: E402
 
@@ -25,7 +25,7 @@ def run(tiny, method, task, *sets, out="runs", epochs=1):
         task=task,
         epochs=epochs,
         batch_size=4,
-        sets=[*TINY_SETS, *sets],
+        sets=tiny_sets(method, *sets),
         out=tiny / out,
         quiet=True,
     )
@@ -87,7 +87,7 @@ def test_a_fusion_run_stopped_before_its_first_epoch_reports_its_start_as_such(t
         task="rpr",
         epochs=2,
         batch_size=4,
-        sets=[*TINY_SETS, f"init_imu={imunet}", "residual=true"],
+        sets=tiny_sets("concat", f"init_imu={imunet}", "residual=true"),
         out=tiny / "c",
         quiet=True,
     )
@@ -240,7 +240,7 @@ def test_both_modalities_change_the_outputs_of_a_trained_fusion_model(tiny_imu, 
 
 
 def test_mmtm_excitations_vary_over_a_sequence(tiny_imu):
-    method, model, batch, _ = _trained_model(tiny_imu, "mmtm", "rpr", "modules=F-F")
+    method, model, batch, _ = _trained_model(tiny_imu, "mmtm", "rpr", "modules=F-F", "width=0.5")
     with torch.no_grad():
         out = method.predict(model, batch)
     for name in ("gate_mmtm1_visual", "gate_mmtm1_imu", "gate_mmtm3_visual", "gate_mmtm3_imu"):

@@ -45,6 +45,44 @@ def test_feature_taps_have_the_mmtm_channel_counts():
     assert i["conv"].shape[2] == 60  # 200 -> 190 -> 180 -> 60
 
 
+@pytest.mark.parametrize("width", [0.25, 0.5, 2.0])
+def test_width_scales_every_encoders_channels_and_the_taps_follow(width):
+    """``width`` multiplies every convolution's channels (and the IMU LSTMs'): the parameters
+    scale as width squared (the input layers only linearly), the maps keep their resolution."""
+    encoders = {
+        "googlenet": (GoogLeNetTrunk, (3,), 5_599_904, torch.zeros(1, 3, 64, 64)),
+        "flownet": (FlowNetSEncoder, (6,), 14_616_320, torch.zeros(1, 6, 64, 64)),
+    }
+    for cls, args, full, x in encoders.values():
+        narrow, wide = cls(*args, width=width).eval(), cls(*args).eval()
+        ratio = count_parameters(narrow) / full
+        assert 0.8 * width**2 < ratio < 1.25 * width**2, (cls.__name__, ratio)
+        got, ref = narrow.forward_features(x), wide.forward_features(x)
+        assert list(got) == list(ref)
+        for name in got:
+            assert got[name].shape[1] == narrow.taps[name] == round(ref[name].shape[1] * width)
+            assert got[name].shape[2:] == ref[name].shape[2:]
+        assert narrow(x).shape == (1, narrow.out_channels) == (1, round(1024 * width))
+    imu = IMUEncoder(width=width)
+    i = imu.forward_features(torch.zeros(1, 200, 3), torch.zeros(1, 200, 3))
+    assert [v.shape[1] for v in i.values()] == [round(256 * width)] * 3 == list(imu.taps.values())
+    assert imu(torch.zeros(1, 200, 3), torch.zeros(1, 200, 3)).shape == (1, imu.out_channels)
+    assert 0.8 * width**2 < count_parameters(imu) / 1_159_936 < 1.25 * width**2
+
+
+@pytest.mark.parametrize("width", [0, -1.0, 4.5, True, "wide"])
+def test_a_width_outside_0_to_4_is_refused_naming_the_option(width):
+    from vibench.engine.config import resolve
+    from vibench.errors import VibenchError
+    from vibench.methods.baselines import PoseNet
+
+    with pytest.raises(VibenchError, match=r"option `width` must be a number in \(0, 4\]"):
+        GoogLeNetTrunk(3, width=width)
+    if not isinstance(width, (bool, str)):
+        with pytest.raises(VibenchError, match=r"option `width` must be a number in \(0, 4\]"):
+            resolve(PoseNet, preset="paper", cli={}, sets=[f"width={width}"], task="apr")
+
+
 @pytest.mark.parametrize("kernel, stride, padding", [(3, 2, 0), (3, 1, 1), (2, 2, 0)])
 def test_channels_last_pooling_gives_torchs_maxima_and_gradients(kernel, stride, padding):
     """GoogLeNet's pools run in channels_last on CPU (faster there); outputs, layout and the

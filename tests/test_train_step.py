@@ -9,7 +9,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from conftest import TINY_SETS  # noqa: E402
+from conftest import tiny_sets  # noqa: E402
 from vibench.engine import step as engine_step  # noqa: E402
 from vibench.engine.batches import image_channels  # noqa: E402
 from vibench.engine.session import RunRequest, open_session  # noqa: E402
@@ -21,7 +21,7 @@ CPU = torch.device("cpu")
 
 def _setup(method: str, task: str | None = None):
     req = RunRequest(
-        method=method, dataset="tiny", task=task, sets=list(TINY_SETS), quiet=True, evaluate=False
+        method=method, dataset="tiny", task=task, sets=tiny_sets(method), quiet=True, evaluate=False
     )
     session = open_session(req)
     train_set, _, stats = build_training_data(session)
@@ -97,7 +97,7 @@ def test_amp_is_refused_on_a_cpu_without_native_bf16(tiny, monkeypatch):
         dataset="tiny",
         epochs=1,
         batch_size=4,
-        sets=[*TINY_SETS, "amp=true"],
+        sets=tiny_sets("posenet", "amp=true"),
         out=tiny / "runs",
         quiet=True,
     )
@@ -136,7 +136,7 @@ def test_train_with_amp_on_cpu_records_it_and_predicts_in_float32(tiny):
         dataset="tiny",
         epochs=1,
         batch_size=4,
-        sets=[*TINY_SETS, "amp=true"],
+        sets=tiny_sets("posenet", "amp=true"),
         out=tiny / "runs",
         quiet=True,
     )
@@ -174,7 +174,7 @@ def test_validation_shares_one_forward_and_gives_the_same_figures(tiny, method, 
     from vibench.engine import train as engine_train
 
     req = RunRequest(
-        method=method, dataset="tiny", task=task, sets=list(TINY_SETS), quiet=True, evaluate=False
+        method=method, dataset="tiny", task=task, sets=tiny_sets(method), quiet=True, evaluate=False
     )
     session = open_session(req)
     _, val, stats = build_training_data(session)

@@ -8,7 +8,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from conftest import TINY_SETS  # noqa: E402
+from conftest import tiny_sets  # noqa: E402
 from vibench.engine.session import RunRequest  # noqa: E402
 from vibench.engine.train import train  # noqa: E402
 from vibench.methods.baselines import WARP_RANGE, FlowNet, warped_pairs  # noqa: E402
@@ -58,7 +58,7 @@ def test_engine_runs_the_warp_epochs_first(tiny, monkeypatch):
         dataset="tiny",
         epochs=2,
         batch_size=8,
-        sets=[*TINY_SETS, "pretrain_epochs=1"],
+        sets=tiny_sets("flownet", "pretrain_epochs=1"),
         out=tiny / "runs",
         quiet=True,
         evaluate=False,

@@ -70,7 +70,9 @@ def load_into(
     if shape_bad:
         k = shape_bad[0]
         raise InputFileError(
-            path, f"{what}: tensor '{k}' has shape {tuple(picked[k].shape)}, expected {tuple(own[k].shape)}"
+            path,
+            f"{what}: tensor '{k}' has shape {tuple(picked[k].shape)}, expected {tuple(own[k].shape)} "
+            "(another architecture or `width`?)",
         )
     usable = {k: v for k, v in picked.items() if k in own}
     if not usable or missing:

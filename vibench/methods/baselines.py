@@ -37,13 +37,13 @@ TUNE_DROPOUT = {"dropout": ("float", 0.0, 0.6, False)}
 class PoseNetNet(nn.Module):
     """GoogLeNet trunk -> global pooling -> FC 2048 -> position (3) and quaternion (4).
 
-    7,713,447 parameters for 3-channel input (the paper's appendix count).
+    7,713,447 parameters for 3-channel input (the paper's appendix count) at ``width`` 1.
     """
 
-    def __init__(self, dropout: float = 0.5) -> None:
+    def __init__(self, dropout: float = 0.5, width: float = 1.0) -> None:
         super().__init__()
-        self.trunk = GoogLeNetTrunk(3)
-        self.head = PoseHead(1024, 2048, dropout)
+        self.trunk = GoogLeNetTrunk(3, width)
+        self.head = PoseHead(self.trunk.out_channels, 2048, dropout)
 
     def forward(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.head(self.trunk(as_rgb(image)))
@@ -56,7 +56,7 @@ class PoseNet(Method):
     mean and std) and de-normalised in ``predict``.
     """
 
-    options = {"dropout": 0.5, "s_x": 0.0, "s_q": -3.0, "weights": ""}
+    options = {"dropout": 0.5, "s_x": 0.0, "s_q": -3.0, "weights": "", "width": 1.0}
     search_space = {**TUNE_LR, **TUNE_DROPOUT, "s_q": ("float", -6.0, 0.0, False)}
     presets = {"quick": QUICK, "paper": {}}
 
@@ -66,7 +66,8 @@ class PoseNet(Method):
     def build(self, context: ModelContext) -> nn.Module:
         self.context = context
         model = WithLoss(
-            PoseNetNet(self.opts["dropout"]), HomoscedasticLoss(self.opts["s_x"], self.opts["s_q"])
+            PoseNetNet(self.opts["dropout"], self.opts["width"]),
+            HomoscedasticLoss(self.opts["s_x"], self.opts["s_q"]),
         )
         if self.opts["weights"]:
             self.load_weights(model, self.opts["weights"])
@@ -100,10 +101,10 @@ class IMUNetNet(nn.Module):
     described network.
     """
 
-    def __init__(self, dropout: float = 0.25) -> None:
+    def __init__(self, dropout: float = 0.25, width: float = 1.0) -> None:
         super().__init__()
-        self.encoder = IMUEncoder(128, dropout)
-        self.head = identity_bias_(PoseHead(256, None))
+        self.encoder = IMUEncoder(128, dropout, width)
+        self.head = identity_bias_(PoseHead(self.encoder.out_channels, None))
 
     def forward(self, gyro: torch.Tensor, accel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.head(self.encoder(gyro, accel))
@@ -132,7 +133,7 @@ class IMUNet(_Relative):
     """RPR_I: relative pose between two frames from a 200-sample IMU window, centred on the
     interval as the paper's (``--set imu_window=causal``: ending at the second frame)."""
 
-    options = {"dropout": 0.25, "imu_window": DEFAULT_IMU_WINDOW}
+    options = {"dropout": 0.25, "imu_window": DEFAULT_IMU_WINDOW, "width": 1.0}
     search_space = {**TUNE_LR, **TUNE_DROPOUT}
     presets = {"quick": {**QUICK, "epochs": 6, "lr": 1e-3}, "paper": {}}
 
@@ -141,7 +142,7 @@ class IMUNet(_Relative):
 
     def build(self, context: ModelContext) -> nn.Module:
         self.context = context
-        return WithLoss(IMUNetNet(self.opts["dropout"]), HomoscedasticLoss(0.0, 0.0))
+        return WithLoss(IMUNetNet(self.opts["dropout"], self.opts["width"]), HomoscedasticLoss(0.0, 0.0))
 
     def forward(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
         return model(batch["gyro"], batch["accel"])
@@ -150,13 +151,14 @@ class IMUNet(_Relative):
 class FlowNetNet(nn.Module):
     """FlowNetS-BN encoder (conv1..conv6) -> global pooling (1024) -> FC 2048 -> Δp, Δq.
 
-    Encoder + FC 2048 = 16,715,520 parameters (the paper's count, which excludes the 3/4 heads).
+    Encoder + FC 2048 = 16,715,520 parameters (the paper's count, which excludes the 3/4 heads)
+    at ``width`` 1.
     """
 
-    def __init__(self, dropout: float = 0.5) -> None:
+    def __init__(self, dropout: float = 0.5, width: float = 1.0) -> None:
         super().__init__()
-        self.encoder = FlowNetSEncoder(6)
-        self.head = identity_bias_(PoseHead(1024, 2048, dropout))
+        self.encoder = FlowNetSEncoder(6, width)
+        self.head = identity_bias_(PoseHead(self.encoder.out_channels, 2048, dropout))
 
     def forward(self, pair: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.head(self.encoder(stack_pair(pair)))
@@ -205,7 +207,7 @@ class FlowNet(_Relative):
     #: (0.022-0.026 m, 0.86-1.47 deg over 5 epochs) while the training loss kept falling; with 8
     #: warp epochs before 8 pose epochs, validation Δq ends at 0.35-0.64 deg (the reproduction's
     #: six FlowNet runs, synthetic generator v3, seeds 0-2; constant velocity 1.02 deg).
-    options = {"dropout": 0.5, "weights": "", "pretrain_epochs": 0}
+    options = {"dropout": 0.5, "weights": "", "pretrain_epochs": 0, "width": 1.0}
     search_space = {**TUNE_LR, **TUNE_DROPOUT}
     presets = {"quick": {**QUICK, "lr": 3e-4, "epochs": 16, "pretrain_epochs": 8}, "paper": {}}
 
@@ -226,7 +228,7 @@ class FlowNet(_Relative):
 
     def build(self, context: ModelContext) -> nn.Module:
         self.context = context
-        model = WithLoss(FlowNetNet(self.opts["dropout"]), HomoscedasticLoss(0.0, 0.0))
+        model = WithLoss(FlowNetNet(self.opts["dropout"], self.opts["width"]), HomoscedasticLoss(0.0, 0.0))
         if self.pretrains:
             model.net.warp_head = nn.Linear(2048, 4)
         if self.opts["weights"]:

@@ -145,6 +145,7 @@ class FusionMethod(Method):
         "freeze_visual": False,
         "gamma": 1.0,
         "beta": 1.0,
+        "width": 1.0,
     }
     #: loss weights on a log scale around 1 (the paper tunes them with Optuna)
     search_space = {
@@ -184,6 +185,7 @@ class FusionMethod(Method):
             variance_detach=bool(self.opts.get("var_detach", False)),
             dropout=float(self.opts["dropout"]),
             residual=bool(self.opts["residual"]),
+            width=float(self.opts["width"]),
         )
 
     def loss_weights(self) -> dict[str, tuple[float, float]]:

@@ -72,6 +72,7 @@ class FusionConfig:
     variance_detach: bool = False  # the log-variance head reads the fused feature detached
     dropout: float = 0.25
     residual: bool = False  # outputs = single-modality head + a zero-initialised fused correction
+    width: float = 1.0  # channel multiplier of the encoders (1: the paper's)
 
     @property
     def widths(self) -> tuple[int, int]:
@@ -95,12 +96,14 @@ class VIFusionNet(nn.Module):
         super().__init__()
         self.cfg = cfg
         a_v, a_i = cfg.widths
-        self.visual = GoogLeNetTrunk(3) if cfg.task == "apr" else FlowNetSEncoder(6)
-        self.inertial = IMUEncoder(128, cfg.dropout)
+        self.visual: GoogLeNetTrunk | FlowNetSEncoder = (
+            GoogLeNetTrunk(3, cfg.width) if cfg.task == "apr" else FlowNetSEncoder(6, cfg.width)
+        )
+        self.inertial = IMUEncoder(128, cfg.dropout, cfg.width)
         taps = list(self.visual.taps.items())
         self.mmtm = nn.ModuleDict(
             {
-                f"mmtm{k + 1}": MMTM(channels, IMUEncoder.taps[IMU_STAGES[k]])
+                f"mmtm{k + 1}": MMTM(channels, self.inertial.taps[IMU_STAGES[k]])
                 for k, (_, channels) in enumerate(taps)
                 if cfg.mmtm[k]
             }
@@ -110,7 +113,7 @@ class VIFusionNet(nn.Module):
         self.visual_fc = nn.Linear(self.visual.out_channels, 2048)
         self.visual_dropout = nn.Dropout(0.5)
         self.proj_v = nn.Linear(2048, a_v)
-        self.proj_i = nn.Linear(IMUEncoder.out_channels, a_i)
+        self.proj_i = nn.Linear(self.inertial.out_channels, a_i)
         dim = a_v + a_i
         self.mask: nn.Module | None = None
         if cfg.fusion == "ssf":
@@ -137,7 +140,7 @@ class VIFusionNet(nn.Module):
                 self.base_abs = PoseHead(2048, None)
                 _zero_(self.abs_head)
             if self.rel_head is not None:
-                self.base_rel = identity_bias_(PoseHead(IMUEncoder.out_channels, None))
+                self.base_rel = identity_bias_(PoseHead(self.inertial.out_channels, None))
                 _zero_(self.rel_head)
 
     # -- streams

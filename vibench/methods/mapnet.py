@@ -42,9 +42,9 @@ from vibench.nn.quaternions import normalize_quat, relative_pose
 class MapNetNet(nn.Module):
     """Time-distributed PoseNet, optionally with the VO head of ``mapnet-pgo``."""
 
-    def __init__(self, dropout: float = 0.5, vo_head: bool = False) -> None:
+    def __init__(self, dropout: float = 0.5, vo_head: bool = False, width: float = 1.0) -> None:
         super().__init__()
-        self.posenet = PoseNetNet(dropout)
+        self.posenet = PoseNetNet(dropout, width)
         self.vo = identity_bias_(PoseHead(4096, 256, dropout)) if vo_head else None
 
     def forward(self, images: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -63,7 +63,7 @@ class MapNet(Method):
     """Time-distributed PoseNet with MapNet's relative-pose loss between predicted poses."""
 
     vo_head: ClassVar[bool] = False
-    options = {"steps": 3, "gap": 1, "dropout": 0.5, "init_visual": ""}
+    options = {"steps": 3, "gap": 1, "dropout": 0.5, "init_visual": "", "width": 1.0}
     search_space = {**TUNE_LR, **TUNE_DROPOUT}
     presets = {"quick": FUSION_QUICK, "paper": {}}
 
@@ -75,7 +75,8 @@ class MapNet(Method):
         weights = {"abs": (0.0, -3.0), "vo": (0.0, -3.0)}
         if self.vo_head:
             weights["rel"] = (0.0, 0.0)
-        model = FusionModel(MapNetNet(float(self.opts["dropout"]), self.vo_head), weights)
+        net = MapNetNet(float(self.opts["dropout"]), self.vo_head, float(self.opts["width"]))
+        model = FusionModel(net, weights)
         path = self.opts["init_visual"]
         if path:  # a trained PoseNet run: MapNet fine-tunes PoseNet
             load_branch(model.net.posenet, load_state_dict_file(path), path, ("net.", ""), "PoseNet")

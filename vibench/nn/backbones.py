@@ -13,6 +13,11 @@
 Each exposes ``forward_features`` returning the named intermediate maps the fusion methods tap
 (GoogLeNet ``inception4e``, ``inception5a``, ``inception5b``; FlowNet ``conv5``, ``conv5_1``,
 ``conv6``; IMU ``conv``, ``lstm1``, ``lstm2``) and ``stages`` to run stage by stage.
+
+The three encoders take a ``width``: a channel multiplier (MobileNet's) applied to every
+convolution (and the IMU encoder's LSTMs), 1 being the paper's network. A narrower encoder trains
+faster and writes smaller checkpoints (0.25 has about 1/16 of the parameters); its
+``out_channels`` and ``taps`` follow.
 """
 
 from __future__ import annotations
@@ -22,6 +27,8 @@ from typing import ClassVar
 
 import torch
 from torch import nn
+
+from vibench.nn.widths import check_width, scaled
 
 
 class MaxPool2d(nn.MaxPool2d):
@@ -80,7 +87,8 @@ class TappedEncoder(nn.Module):
     """An encoder run stage by stage (its children in order); ``taps`` names the stages whose
     outputs ``forward_features`` returns; ``forward`` pools the last map to a vector."""
 
-    taps: dict[str, int] = {}
+    taps: dict[str, int]  # stage name -> channels
+    out_channels: int
 
     def stages(self) -> list[tuple[str, nn.Module]]:
         return list(self.named_children())
@@ -100,29 +108,47 @@ class TappedEncoder(nn.Module):
 
 
 class GoogLeNetTrunk(TappedEncoder):
-    """GoogLeNet up to inception5b; ``forward`` returns the globally pooled 1024-d feature."""
+    """GoogLeNet up to inception5b; ``forward`` returns the globally pooled 1024-d feature (at
+    width 1; ``out_channels`` in general)."""
 
-    out_channels = 1024
-    taps = {"inception4e": 832, "inception5a": 832, "inception5b": 1024}
+    #: the paper's inception blocks: (name, ch1, ch3 reduce, ch3, "ch5" reduce, "ch5", pool proj)
+    INCEPTIONS = (
+        ("inception3a", 64, 96, 128, 16, 32, 32),
+        ("inception3b", 128, 128, 192, 32, 96, 64),
+        ("maxpool3", 0, 0, 0, 0, 0, 0),
+        ("inception4a", 192, 96, 208, 16, 48, 64),
+        ("inception4b", 160, 112, 224, 24, 64, 64),
+        ("inception4c", 128, 128, 256, 24, 64, 64),
+        ("inception4d", 112, 144, 288, 32, 64, 64),
+        ("inception4e", 256, 160, 320, 32, 128, 128),
+        ("maxpool4", 0, 0, 0, 0, 0, 0),
+        ("inception5a", 256, 160, 320, 32, 128, 128),
+        ("inception5b", 384, 192, 384, 48, 128, 128),
+    )
+    TAPS = ("inception4e", "inception5a", "inception5b")
 
-    def __init__(self, in_channels: int = 3) -> None:
+    def __init__(self, in_channels: int = 3, width: float = 1.0) -> None:
         super().__init__()
-        self.conv1 = BasicConv2d(in_channels, 64, kernel_size=7, stride=2, padding=3)
+        w = check_width(width)
+        c1, c3 = scaled(64, w), scaled(192, w)
+        self.conv1 = BasicConv2d(in_channels, c1, kernel_size=7, stride=2, padding=3)
         self.maxpool1 = MaxPool2d(3, stride=2, ceil_mode=True)
-        self.conv2 = BasicConv2d(64, 64, kernel_size=1)
-        self.conv3 = BasicConv2d(64, 192, kernel_size=3, padding=1)
+        self.conv2 = BasicConv2d(c1, c1, kernel_size=1)
+        self.conv3 = BasicConv2d(c1, c3, kernel_size=3, padding=1)
         self.maxpool2 = MaxPool2d(3, stride=2, ceil_mode=True)
-        self.inception3a = Inception(192, 64, 96, 128, 16, 32, 32)
-        self.inception3b = Inception(256, 128, 128, 192, 32, 96, 64)
-        self.maxpool3 = MaxPool2d(3, stride=2, ceil_mode=True)
-        self.inception4a = Inception(480, 192, 96, 208, 16, 48, 64)
-        self.inception4b = Inception(512, 160, 112, 224, 24, 64, 64)
-        self.inception4c = Inception(512, 128, 128, 256, 24, 64, 64)
-        self.inception4d = Inception(512, 112, 144, 288, 32, 64, 64)
-        self.inception4e = Inception(528, 256, 160, 320, 32, 128, 128)
-        self.maxpool4 = MaxPool2d(2, stride=2, ceil_mode=True)
-        self.inception5a = Inception(832, 256, 160, 320, 32, 128, 128)
-        self.inception5b = Inception(832, 384, 192, 384, 48, 128, 128)
+        cin, self.taps = c3, {}
+        for name, *channels in self.INCEPTIONS:
+            if name == "maxpool3":
+                self.maxpool3 = MaxPool2d(3, stride=2, ceil_mode=True)
+            elif name == "maxpool4":
+                self.maxpool4 = MaxPool2d(2, stride=2, ceil_mode=True)
+            else:
+                block = Inception(cin, *(scaled(c, w) for c in channels))
+                self.add_module(name, block)
+                cin = block.out_channels
+                if name in self.TAPS:
+                    self.taps[name] = cin
+        self.out_channels = cin
 
 
 def _flownet_conv(cin: int, cout: int, k: int, s: int) -> nn.Sequential:
@@ -134,10 +160,10 @@ def _flownet_conv(cin: int, cout: int, k: int, s: int) -> nn.Sequential:
 
 
 class FlowNetSEncoder(TappedEncoder):
-    """FlowNetS-BN conv1..conv6 on a channel-stacked image pair; ``forward`` pools conv6 to 1024."""
+    """FlowNetS-BN conv1..conv6 on a channel-stacked image pair; ``forward`` pools conv6 to 1024
+    (at width 1; ``out_channels`` in general)."""
 
-    out_channels = 1024
-    taps = {"conv5": 512, "conv5_1": 512, "conv6": 1024}
+    TAPS = ("conv5", "conv5_1", "conv6")
     LAYERS = (
         ("conv1", 64, 7, 2),
         ("conv2", 128, 5, 2),
@@ -150,12 +176,17 @@ class FlowNetSEncoder(TappedEncoder):
         ("conv6", 1024, 3, 2),
     )
 
-    def __init__(self, in_channels: int = 6) -> None:
+    def __init__(self, in_channels: int = 6, width: float = 1.0) -> None:
         super().__init__()
-        cin = in_channels
-        for name, cout, k, s in self.LAYERS:
+        w = check_width(width)
+        cin, self.taps = in_channels, {}
+        for name, channels, k, s in self.LAYERS:
+            cout = scaled(channels, w)
             self.add_module(name, _flownet_conv(cin, cout, k, s))
             cin = cout
+            if name in self.TAPS:
+                self.taps[name] = cout
+        self.out_channels = cin
 
 
 class IMUBranch(nn.Module):
@@ -170,24 +201,26 @@ class IMUBranch(nn.Module):
 
 
 class IMUEncoder(nn.Module):
-    """IMUNet: gyro and accel branches -> concat (256 ch) -> BiLSTM(128) -> BiLSTM(128).
+    """IMUNet: gyro and accel branches -> concat (256 ch) -> BiLSTM(128) -> BiLSTM(128) (at
+    ``width`` 1: the channels and the LSTMs' hidden size scale with it).
 
     Input ``gyro`` and ``accel`` of shape (B, T, 3) (T = 200 by default). ``forward`` returns the
     256-d last output of the second BiLSTM (Keras' last step: forward final state, backward state
     after the whole reversed sequence).
     """
 
-    out_channels = 256
-    taps = {"conv": 256, "lstm1": 256, "lstm2": 256}
-
-    def __init__(self, hidden: int = 128, dropout: float = 0.25) -> None:
+    def __init__(self, hidden: int = 128, dropout: float = 0.25, width: float = 1.0) -> None:
         super().__init__()
-        self.gyro = IMUBranch()
-        self.accel = IMUBranch()
-        self.lstm1 = nn.LSTM(256, hidden, batch_first=True, bidirectional=True)
+        w = check_width(width)
+        channels, hidden = scaled(128, w), scaled(hidden, w)
+        self.gyro = IMUBranch(channels)
+        self.accel = IMUBranch(channels)
+        self.lstm1 = nn.LSTM(2 * channels, hidden, batch_first=True, bidirectional=True)
         self.lstm2 = nn.LSTM(2 * hidden, hidden, batch_first=True, bidirectional=True)
         self.dropout = nn.Dropout(dropout)
         self.hidden = hidden
+        self.out_channels = 2 * hidden
+        self.taps = {"conv": 2 * channels, "lstm1": 2 * hidden, "lstm2": 2 * hidden}
 
     def conv_features(self, gyro: torch.Tensor, accel: torch.Tensor) -> torch.Tensor:
         """(B, 256, T') channel-first convolutional features."""
