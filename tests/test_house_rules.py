@@ -27,10 +27,24 @@ def _name(path: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def _imports(tree: ast.AST) -> list[tuple[int, str]]:
-    """Every module imported anywhere in the file (lazy imports inside functions included)."""
-    found = []
+def _type_only(tree: ast.AST) -> set[int]:
+    """ids of the import nodes under ``if TYPE_CHECKING:``: names for annotations, never imported
+    when the module runs (the contracts name the types they hand over, e.g. ``Sequence``)."""
+    ids = set()
     for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            ids |= {id(n) for stmt in node.body for n in ast.walk(stmt)}
+    return ids
+
+
+def _imports(tree: ast.AST) -> list[tuple[int, str]]:
+    """Every module imported anywhere in the file when it runs (lazy imports inside functions
+    included; imports for type checking only left out)."""
+    found = []
+    skip = _type_only(tree)
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.Import):
             found += [(node.lineno, alias.name) for alias in node.names]
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:

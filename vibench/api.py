@@ -19,14 +19,20 @@ import (they are imported where a method needs them).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar, Generic, Protocol, TypeAlias, TypeVar
 
-if TYPE_CHECKING:  # keep `import vibench.api` free of numpy for the CLI start-up
+if TYPE_CHECKING:  # types only: `import vibench.api` stays free of numpy, torch and the loaders
     import numpy as np
+    import torch
 
+    from vibench.data.config import DatasetConfig
+    from vibench.data.samples import NormStats
+    from vibench.data.sequence import Sequence
     from vibench.evaluation.align import Alignment
-    from vibench.trajectory import Association
+    from vibench.trajectory import Association, Trajectory
 
 #: The tasks a method can learn: absolute pose regression (``apr``: the pose of each frame) and
 #: relative pose regression (``rpr``: the motion between consecutive frames, i.e. odometry).
@@ -63,11 +69,11 @@ class AlignedPair:
     alignment: Alignment
 
     @property
-    def ref(self) -> Any:
+    def ref(self) -> Trajectory:
         return self.association.ref
 
     @property
-    def est(self) -> Any:
+    def est(self) -> Trajectory:
         return self.association.est
 
 
@@ -86,6 +92,10 @@ class Metric(ABC):
         """Per-sample errors for each quantity of the metric."""
 
 
+#: A progress callback: ``progress(done, total)``.
+Progress: TypeAlias = Callable[[int, int], None]
+
+
 class DatasetLoader(ABC):
     """Reads one dataset (an entry of ``datasets.yaml``) from disk.
 
@@ -93,24 +103,22 @@ class DatasetLoader(ABC):
     :class:`vibench.data.config.DatasetConfig` (root, sequences, rates, splits, recipe).
     """
 
-    def __init__(self, config: Any) -> None:
+    def __init__(self, config: DatasetConfig) -> None:
         self.config = config
 
     @abstractmethod
-    def sequence(self, name: str) -> Any:
+    def sequence(self, name: str) -> Sequence:
         """The lazily loaded :class:`vibench.data.sequence.Sequence` ``name``."""
 
     @abstractmethod
-    def groundtruth_file(self, name: str) -> Any:
+    def groundtruth_file(self, name: str) -> Path:
         """Path of the ground-truth trajectory file of sequence ``name`` (for ``vibench eval``)."""
 
     def is_present(self, name: str) -> bool:
         """Whether sequence ``name`` is on disk."""
-        from pathlib import Path
-
         return Path(self.groundtruth_file(name)).exists()
 
-    def prepare(self, progress: Any = None) -> None:
+    def prepare(self, progress: Progress | None = None) -> None:
         """Make the data available, or raise a clear error saying how (synthetic data generates)."""
         self.require_present()
 
@@ -160,11 +168,35 @@ class ModelContext:
     task: str
     image_channels: int  # channels of one image as the samples deliver it (1 gray, 3 rgb)
     image_size: tuple[int, int]  # (width, height)
-    stats: Any  # vibench.data.samples.NormStats of the training split
+    stats: NormStats  # of the training split
     config: dict[str, Any]  # the resolved run configuration (engine keys and method options)
 
 
-class Method(ABC):
+#: A batch as the engine hands it to a method: the sample dataset's fields, collated to tensors
+#: (``images``, ``gyro``, ``accel``, ``p``, ``q``, ``dp``, ``dq``, ``t_ns``, ``index``, ...).
+Batch: TypeAlias = "dict[str, torch.Tensor]"
+
+#: The model type a method builds (a ``torch.nn.Module``); ``Method[MyModel]`` types its hooks.
+ModelT = TypeVar("ModelT", bound="torch.nn.Module")
+
+
+class OptimizerLike(Protocol):
+    """What the engine uses of a method's optimiser (``configure_optimizer``): a
+    ``torch.optim.Optimizer``, or an object with the same members (AuxiLearn's pair)."""
+
+    @property
+    def param_groups(self) -> list[dict[str, Any]]: ...
+
+    def zero_grad(self, set_to_none: bool = True) -> None: ...
+
+    def step(self) -> Any: ...
+
+    def state_dict(self) -> dict[str, Any]: ...
+
+    def load_state_dict(self, state: dict[str, Any], /) -> None: ...
+
+
+class Method(ABC, Generic[ModelT]):
     """Base class of training methods, registered through ``register_methods``.
 
     The method owns its model, its loss and the meaning of its outputs; the engine owns loops,
@@ -221,18 +253,18 @@ class Method(ABC):
         """The samples of :mod:`vibench.data.samples` this method trains and predicts on."""
 
     @abstractmethod
-    def build(self, context: ModelContext) -> Any:
+    def build(self, context: ModelContext) -> ModelT:
         """Create the ``torch.nn.Module``; keep ``context`` (``self.context = context``)."""
 
     @abstractmethod
-    def loss(self, model: Any, batch: dict[str, Any]) -> tuple[Any, dict[str, float]]:
+    def loss(self, model: ModelT, batch: Batch) -> tuple[torch.Tensor, dict[str, float]]:
         """Training loss (a scalar tensor) and values to log."""
 
     @abstractmethod
-    def predict(self, model: Any, batch: dict[str, Any]) -> dict[str, Any]:
+    def predict(self, model: ModelT, batch: Batch) -> dict[str, torch.Tensor]:
         """Metric-unit outputs for a batch (see the class docstring)."""
 
-    def training_step(self, model: Any, batch: dict[str, Any], optimizer: Any) -> dict[str, float]:
+    def training_step(self, model: ModelT, batch: Batch, optimizer: OptimizerLike) -> dict[str, float]:
         """One optimisation step; override for e.g. bi-level updates."""
 
         optimizer.zero_grad(set_to_none=True)
@@ -240,7 +272,7 @@ class Method(ABC):
         self.optimise(model, loss, optimizer)
         return {"loss": float(loss.detach()), **logs}
 
-    def optimise(self, model: Any, loss: Any, optimizer: Any) -> None:
+    def optimise(self, model: ModelT, loss: torch.Tensor, optimizer: OptimizerLike) -> None:
         """Back-propagate ``loss`` (gradients zeroed by the caller), clip by ``grad_clip``, step."""
         import torch
 
@@ -249,17 +281,19 @@ class Method(ABC):
             torch.nn.utils.clip_grad_norm_(model.parameters(), self.grad_clip)
         optimizer.step()
 
-    def configure_optimizer(self, model: Any, lr: float) -> Any:
+    def configure_optimizer(self, model: ModelT, lr: float) -> OptimizerLike:
         return adam(model.parameters(), lr)
 
-    def postprocess(self, outputs: dict[str, Any], sequence: Any) -> dict[str, Any]:
+    def postprocess(self, outputs: dict[str, np.ndarray], sequence: Sequence | None) -> dict[str, np.ndarray]:
         """Refine the predictions of one whole sequence (numpy arrays); default: unchanged.
 
         The engine calls it on every test sequence and, so that model selection scores the poses
         that are reported, on every validation sequence (then ``sequence`` is None)."""
         return outputs
 
-    def calibrate(self, model: Any, outputs: dict[str, Any], labels: dict[str, Any]) -> dict[str, float]:
+    def calibrate(
+        self, model: ModelT, outputs: dict[str, torch.Tensor], labels: dict[str, torch.Tensor]
+    ) -> dict[str, float]:
         """Fit post-hoc calibration on the validation split (default: nothing, not called).
 
         A method that overrides it is called at every validation with the ``predict`` outputs of
@@ -269,7 +303,9 @@ class Method(ABC):
         row. Only validation data reaches it, never the test split."""
         return {}
 
-    def end_epoch(self, model: Any, train: Any, device: Any) -> dict[str, float]:
+    def end_epoch(
+        self, model: ModelT, train: torch.utils.data.Dataset[Any], device: torch.device
+    ) -> dict[str, float]:
         """Fit what the epoch's gradient steps do not (default: nothing, not called).
 
         A method that overrides it is called after every training epoch, before that epoch's
@@ -280,7 +316,7 @@ class Method(ABC):
         epoch's ``metrics.csv`` row. Only training data reaches it."""
         return {}
 
-    def load_weights(self, model: Any, path: str) -> None:
+    def load_weights(self, model: ModelT, path: str) -> None:
         """Initialise from a local weights file (``--set weights=PATH``)."""
         from vibench.errors import VibenchError
 
@@ -291,7 +327,9 @@ class Method(ABC):
 _FUSED_ADAM_DEVICES = ("cpu", "cuda")
 
 
-def adam(params: Any, lr: float, **kwargs: Any) -> Any:
+def adam(
+    params: Iterable[torch.nn.Parameter] | Iterable[dict[str, Any]], lr: float, **kwargs: Any
+) -> torch.optim.Adam:
     """``torch.optim.Adam(params, lr=lr, **kwargs)``, fused where every parameter allows it
     (floating point, on a CPU or CUDA device), else torch's default implementation.
 
@@ -303,12 +341,12 @@ def adam(params: Any, lr: float, **kwargs: Any) -> Any:
     """
     import torch
 
-    params = [{**g, "params": list(g["params"])} if isinstance(g, dict) else g for g in params]
+    groups: list[Any] = [{**g, "params": list(g["params"])} if isinstance(g, dict) else g for g in params]
     if "fused" not in kwargs:
-        tensors = [t for g in params for t in (g["params"] if isinstance(g, dict) else [g])]
+        tensors = [t for g in groups for t in (g["params"] if isinstance(g, dict) else [g])]
         kwargs["fused"] = bool(tensors) and all(
             t.is_floating_point() and t.device.type in _FUSED_ADAM_DEVICES for t in tensors
         )
     if not kwargs["fused"]:
         kwargs.pop("fused")
-    return torch.optim.Adam(params, lr=lr, **kwargs)
+    return torch.optim.Adam(groups, lr=lr, **kwargs)

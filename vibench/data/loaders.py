@@ -115,7 +115,7 @@ class PennCosyvioLoader(DatasetLoader):
             self.config.name,
             name,
             self.config.root,
-            self.config.sequences[name] if name in self.config.sequences else self.config.folder(name),
+            str(self.config.sequences[name] if name in self.config.sequences else self.config.folder(name)),
         )
 
     def groundtruth_file(self, name: str) -> Path:

@@ -5,15 +5,23 @@ from __future__ import annotations
 import platform
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from vibench import __version__
-from vibench.api import TASKS, Method, ModelContext, SampleSpec
+from vibench.api import TASKS, DatasetLoader, Method, ModelContext, SampleSpec
 from vibench.data.config import SHIPPED_REGISTRY
 from vibench.engine import config as cfgmod
 from vibench.engine.factory import create_method, method_class, method_task
 from vibench.engine.rundir import RunDir, fingerprint, git_commit, plugin_versions
 from vibench.errors import VibenchError, field_text
+from vibench.registry import Spec
+
+if TYPE_CHECKING:
+    import torch
+
+    from vibench.data.config import Split
+    from vibench.data.samples import ImageOptions, NormStats
+    from vibench.data.sequence import Sequence
 
 
 @dataclass
@@ -37,7 +45,7 @@ class RunRequest:
     datasets_file: str | None = None
 
 
-def pick_device(name: str) -> Any:
+def pick_device(name: str) -> torch.device:
     import torch
 
     if name == "auto":
@@ -51,7 +59,7 @@ def pick_device(name: str) -> Any:
     return torch.device(name)
 
 
-def check_inputs(method_name: str, inputs: tuple[str, ...], sequence: Any) -> None:
+def check_inputs(method_name: str, inputs: tuple[str, ...], sequence: Sequence) -> None:
     need = {"camera": sequence.has_camera, "imu": sequence.has_imu}
     for modality in inputs:
         if modality in need and not need[modality]:
@@ -66,22 +74,22 @@ def check_inputs(method_name: str, inputs: tuple[str, ...], sequence: Any) -> No
 class Session:
     """A resolved run: what ``train`` and ``predict`` operate on."""
 
-    spec: Any
-    method: Method
-    loader: Any
-    split: Any
+    spec: Spec
+    method: Method[Any]
+    loader: DatasetLoader
+    split: Split
     engine: dict[str, Any]
     options: dict[str, Any]
     run: RunDir
     request: RunRequest
     sample_spec: SampleSpec
-    _opened: dict[str, Any] = field(default_factory=dict, repr=False)
+    _opened: dict[str, Sequence] = field(default_factory=dict, repr=False)
 
     @property
     def task(self) -> str:
         return self.method.task
 
-    def sequences(self, part: str) -> list[Any]:
+    def sequences(self, part: str) -> list[Sequence]:
         names = {"train": self.split.train, "test": self.split.test, "val": self.split.val}[part]
         for n in names:
             if n not in self._opened:
@@ -110,12 +118,12 @@ class Session:
             return None
         return str(Path(origin).resolve())
 
-    def image_options(self) -> Any:
+    def image_options(self) -> ImageOptions:
         from vibench.data.samples import ImageOptions
 
         return ImageOptions(size=int(self.engine["image_size"]))
 
-    def config_record(self, stats: Any) -> dict[str, Any]:
+    def config_record(self, stats: NormStats | None) -> dict[str, Any]:
         import torch
 
         files = []
@@ -150,7 +158,7 @@ class Session:
             "dataset_fingerprint": fingerprint(files),
         }
 
-    def model_context(self, stats: Any, channels: int) -> ModelContext:
+    def model_context(self, stats: NormStats, channels: int) -> ModelContext:
         size = int(self.engine["image_size"])
         return ModelContext(
             self.task,

@@ -4,7 +4,7 @@ in :mod:`vibench.nn.inputs`)."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import torch
 
@@ -17,22 +17,6 @@ def built_context(method: Method) -> ModelContext:
     if method.context is None:
         raise VibenchError(f"method {type(method).__name__}: its model is not built (no context)")
     return method.context
-
-
-class OptimizerLike(Protocol):
-    """What the engine uses of a method's optimiser (``configure_optimizer``): a
-    ``torch.optim.Optimizer``, or an object with the same members (AuxiLearn's pair)."""
-
-    @property
-    def param_groups(self) -> list[dict[str, Any]]: ...
-
-    def zero_grad(self, set_to_none: bool = True) -> None: ...
-
-    def step(self) -> Any: ...
-
-    def state_dict(self) -> dict[str, Any]: ...
-
-    def load_state_dict(self, state: dict[str, Any], /) -> None: ...
 
 
 def load_state_dict_file(path: str | Path) -> dict[str, torch.Tensor]:

@@ -29,7 +29,7 @@ from typing import Any, cast
 
 import torch
 
-from vibench.api import adam
+from vibench.api import Batch, ModelContext, OptimizerLike, adam
 from vibench.errors import UnknownNameError
 from vibench.methods.fusion import FusionModel, SSFBiLSTM
 from vibench.methods.fusion_net import VIFusionNet
@@ -73,7 +73,7 @@ def _aux_step(model: FusionModel[VIFusionNet]) -> torch.Tensor:
     return cast(torch.Tensor, model.aux_step)
 
 
-def _subset(batch: dict[str, Any], mask: torch.Tensor) -> dict[str, Any]:
+def _subset(batch: Batch, mask: torch.Tensor) -> dict[str, Any]:
     return {
         k: v[mask] if isinstance(v, torch.Tensor) and len(v) == len(mask) else v for k, v in batch.items()
     }
@@ -108,7 +108,7 @@ class AuxiLearn(SSFBiLSTM):
 
             raise VibenchError("option `aux_every` must be >= 2 and option `hypergrad_every` >= 1")
 
-    def build(self, context: Any) -> FusionModel[VIFusionNet]:
+    def build(self, context: ModelContext) -> FusionModel[VIFusionNet]:
         model = super().build(context)
         model.auxnet = AUXNETS[self.opts["auxnet"]](3)
         model.register_buffer("aux_step", torch.zeros((), dtype=torch.int64))
@@ -122,7 +122,7 @@ class AuxiLearn(SSFBiLSTM):
         return OptimizerPair(primary, meta)
 
     # -- losses
-    def sample_losses(self, model: FusionModel[VIFusionNet], batch: dict[str, Any]) -> torch.Tensor:
+    def sample_losses(self, model: FusionModel[VIFusionNet], batch: Batch) -> torch.Tensor:
         """(B, 3): the main task's weighted absolute loss, the auxiliary Δp and Δq losses."""
         out = self.forward(model, batch)
         main = model.criteria["abs"](*self.absolute_terms(model, out, batch))
@@ -131,13 +131,11 @@ class AuxiLearn(SSFBiLSTM):
         count = m.sum(1).clamp_min(1.0)
         return torch.stack([main, (rp * m).sum(1) / count, (rq * m).sum(1) / count], dim=1)
 
-    def aux_mask(self, batch: dict[str, Any]) -> torch.Tensor:
+    def aux_mask(self, batch: Batch) -> torch.Tensor:
         middle = batch["index"][:, batch["index"].shape[1] // 2]
         return middle % int(self.opts["aux_every"]) == 0
 
-    def loss(
-        self, model: FusionModel[VIFusionNet], batch: dict[str, Any]
-    ) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, model: FusionModel[VIFusionNet], batch: Batch) -> tuple[torch.Tensor, dict[str, float]]:
         losses = self.sample_losses(model, batch)
         total = _auxnet(model)(losses)
         mean = losses.detach().mean(0)
@@ -145,26 +143,25 @@ class AuxiLearn(SSFBiLSTM):
 
     # -- bi-level step
     def training_step(
-        self, model: FusionModel[VIFusionNet], batch: dict[str, Any], optimizer: Any
+        self, model: FusionModel[VIFusionNet], batch: Batch, optimizer: OptimizerLike
     ) -> dict[str, float]:
+        pair = cast(OptimizerPair, optimizer)  # configure_optimizer's
         aux = self.aux_mask(batch)
         train_part = _subset(batch, ~aux) if (~aux).any() else batch
-        optimizer.primary.zero_grad(set_to_none=True)
+        pair.primary.zero_grad(set_to_none=True)
         loss, logs = self.loss(model, train_part)
-        self.optimise(model, loss, optimizer.primary)
+        self.optimise(model, loss, pair.primary)
         aux_step = _aux_step(model)
         aux_step.add_(1)  # in place: the model's buffer
         if int(aux_step) % int(self.opts["hypergrad_every"]) == 0 and aux.any():
-            logs["hypergrad_norm"] = self.hypergrad_step(
-                model, train_part, _subset(batch, aux), optimizer.meta
-            )
+            logs["hypergrad_norm"] = self.hypergrad_step(model, train_part, _subset(batch, aux), pair.meta)
         return {"loss": float(loss.detach()), **logs}
 
     def hypergrad_step(
         self,
         model: FusionModel[VIFusionNet],
-        train_batch: dict[str, Any],
-        aux_batch: dict[str, Any],
+        train_batch: Batch,
+        aux_batch: Batch,
         meta: torch.optim.Optimizer,
     ) -> float:
         weights = [p for n, p in model.named_parameters() if not n.startswith("auxnet.") and p.requires_grad]

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any, cast
+from typing import Any, TypeVar, cast
 
 import torch
 from torch import nn
 
-from vibench.api import Method, ModelContext, SampleSpec
+from vibench.api import Batch, Method, ModelContext, OptimizerLike, SampleSpec
 from vibench.data.samples import DEFAULT_IMU_WINDOW
 from vibench.methods._common import built_context, load_into, load_state_dict_file
 from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder
@@ -49,7 +49,10 @@ class PoseNetNet(nn.Module):
         return self.head(self.trunk(as_rgb(image)))
 
 
-class PoseNet(Method):
+PoseNetModel = WithLoss[PoseNetNet, HomoscedasticLoss]
+
+
+class PoseNet(Method[PoseNetModel]):
     """APR_V: absolute pose from one image (Kendall & Cipolla's learned loss weighting).
 
     Positions are regressed in units of the training split's position spread (normalised by its
@@ -63,7 +66,7 @@ class PoseNet(Method):
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("apr")
 
-    def build(self, context: ModelContext) -> nn.Module:
+    def build(self, context: ModelContext) -> PoseNetModel:
         self.context = context
         model = WithLoss(
             PoseNetNet(self.opts["dropout"], self.opts["width"]),
@@ -73,19 +76,17 @@ class PoseNet(Method):
             self.load_weights(model, self.opts["weights"])
         return model
 
-    def loss(
-        self, model: WithLoss[PoseNetNet, HomoscedasticLoss], batch: dict[str, Any]
-    ) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, model: PoseNetModel, batch: Batch) -> tuple[torch.Tensor, dict[str, float]]:
         p, q = model(batch["image"])
         lp = position_distance(p, normalize_position(batch["p"], built_context(self).stats))
         lq = quaternion_distance(q, batch["q"])
         return model.criterion(lp, lq), {"loss_p": float(lp.detach()), "loss_q": float(lq.detach())}
 
-    def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: PoseNetModel, batch: Batch) -> dict[str, torch.Tensor]:
         p, q = model(batch["image"])
         return {"p": denormalize_position(p, built_context(self).stats), "q": normalize_quat(q)}
 
-    def load_weights(self, model: WithLoss[PoseNetNet, HomoscedasticLoss], path: str) -> None:
+    def load_weights(self, model: PoseNetModel, path: str) -> None:
         """torchvision GoogLeNet (ImageNet) state dict: the trunk; its classifier is skipped."""
         state = load_state_dict_file(path)
         load_into(
@@ -110,26 +111,31 @@ class IMUNetNet(nn.Module):
         return self.head(self.encoder(gyro, accel))
 
 
-class _Relative(Method):
+#: the model of a relative-pose baseline: its network and IMUNet's learned weighting
+RelModel = TypeVar("RelModel", bound=WithLoss[Any, HomoscedasticLoss])
+
+
+class _Relative(Method[RelModel]):
     """Shared loss and prediction of the relative-pose baselines (IMUNet's learned weighting)."""
 
-    def loss(
-        self, model: WithLoss[Any, HomoscedasticLoss], batch: dict[str, Any]
-    ) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, model: RelModel, batch: Batch) -> tuple[torch.Tensor, dict[str, float]]:
         dp, dq = self.forward(model, batch)
         lp = (dp - batch["dp"]).abs().mean()
         lq = quaternion_multiplicative_error(dq, batch["dq"])
         return model.criterion(lp, lq), {"loss_p": float(lp.detach()), "loss_q": float(lq.detach())}
 
-    def predict(self, model: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: RelModel, batch: Batch) -> dict[str, torch.Tensor]:
         dp, dq = self.forward(model, batch)
         return {"dp": dp, "dq": normalize_quat(dq)}
 
-    def forward(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, model: RelModel, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
         raise NotImplementedError
 
 
-class IMUNet(_Relative):
+IMUNetModel = WithLoss[IMUNetNet, HomoscedasticLoss]
+
+
+class IMUNet(_Relative[IMUNetModel]):
     """RPR_I: relative pose between two frames from a 200-sample IMU window, centred on the
     interval as the paper's (``--set imu_window=causal``: ending at the second frame)."""
 
@@ -140,11 +146,11 @@ class IMUNet(_Relative):
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("rpr_i", {"imu_window": self.opts["imu_window"]})
 
-    def build(self, context: ModelContext) -> nn.Module:
+    def build(self, context: ModelContext) -> IMUNetModel:
         self.context = context
         return WithLoss(IMUNetNet(self.opts["dropout"], self.opts["width"]), HomoscedasticLoss(0.0, 0.0))
 
-    def forward(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, model: IMUNetModel, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
         return model(batch["gyro"], batch["accel"])
 
 
@@ -195,7 +201,10 @@ def warped_pairs(images: torch.Tensor, u: torch.Tensor | None = None) -> tuple[t
     return torch.stack([images, warped], dim=1), u
 
 
-class FlowNet(_Relative):
+FlowNetModel = WithLoss[FlowNetNet, HomoscedasticLoss]
+
+
+class FlowNet(_Relative[FlowNetModel]):
     """RPR_V: relative pose from two consecutive images stacked on channels."""
 
     #: ``pretrain_epochs``: the first epochs train on pairs of a training image and a randomly
@@ -216,9 +225,7 @@ class FlowNet(_Relative):
         """Warp pre-training runs from scratch only: a weights file brings its own."""
         return int(self.opts["pretrain_epochs"]) > 0 and not self.opts["weights"]
 
-    def training_step(
-        self, model: WithLoss[FlowNetNet, HomoscedasticLoss], batch: dict[str, Any], optimizer: Any
-    ) -> dict[str, float]:
+    def training_step(self, model: FlowNetModel, batch: Batch, optimizer: OptimizerLike) -> dict[str, float]:
         if self.pretrains and self.epoch < int(self.opts["pretrain_epochs"]):
             return self.warp_step(model, batch, optimizer)
         return super().training_step(model, batch, optimizer)
@@ -226,7 +233,7 @@ class FlowNet(_Relative):
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("rpr_v")
 
-    def build(self, context: ModelContext) -> nn.Module:
+    def build(self, context: ModelContext) -> FlowNetModel:
         self.context = context
         model = WithLoss(FlowNetNet(self.opts["dropout"], self.opts["width"]), HomoscedasticLoss(0.0, 0.0))
         if self.pretrains:
@@ -235,12 +242,10 @@ class FlowNet(_Relative):
             self.load_weights(model, self.opts["weights"])
         return model
 
-    def forward(self, model: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, model: FlowNetModel, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
         return model(batch["images"])
 
-    def warp_step(
-        self, model: WithLoss[FlowNetNet, HomoscedasticLoss], batch: dict[str, Any], optimizer: Any
-    ) -> dict[str, float]:
+    def warp_step(self, model: FlowNetModel, batch: Batch, optimizer: OptimizerLike) -> dict[str, float]:
         """One step of the motion pre-training: pairs of a training image and a randomly warped
         copy, the warp's parameters regressed from the FC 2048 feature (see ``pretrain_epochs``)."""
         pairs, target = warped_pairs(batch["images"][:, 0])
@@ -252,7 +257,7 @@ class FlowNet(_Relative):
         self.optimise(model, loss, optimizer)
         return {"loss": float(loss.detach()), "loss_warp": float(loss.detach())}
 
-    def load_weights(self, model: WithLoss[FlowNetNet, HomoscedasticLoss], path: str) -> None:
+    def load_weights(self, model: FlowNetModel, path: str) -> None:
         """FlowNetS-BN checkpoint (ClementPinard/FlowNetPytorch ``flownets_bn``): conv1..conv6."""
         state = load_state_dict_file(path)
         load_into(model.net.encoder, state, path, "FlowNetS-BN")

@@ -5,11 +5,13 @@ calibrated on validation."""
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from collections.abc import Sized
+from typing import Any, Literal, cast
 
 import numpy as np
 import torch
 
+from vibench.api import Batch
 from vibench.errors import VibenchError
 from vibench.methods._common import built_context
 from vibench.methods.fusion import FusionModel, SSFBiLSTM
@@ -158,7 +160,7 @@ class BNN(SSFBiLSTM):
             )
 
     def predictive_variance(
-        self, model: FusionModel[VIFusionNet], batch: dict[str, Any], out: dict[str, Any], m: int
+        self, model: FusionModel[VIFusionNet], batch: Batch, out: dict[str, Any], m: int
     ) -> torch.Tensor:
         """Per-axis *uncalibrated* variance of step ``m``'s position (apr, m²) or Δp (rpr, m²),
         (B, 3); :meth:`~vibench.nn.heads.VarianceHead.calibrated` gives the written one."""
@@ -171,7 +173,7 @@ class BNN(SSFBiLSTM):
         return var
 
     def end_epoch(
-        self, model: FusionModel[VIFusionNet], train: Any, device: torch.device
+        self, model: FusionModel[VIFusionNet], train: torch.utils.data.Dataset[Any], device: torch.device
     ) -> dict[str, float]:
         """``var_fit``: fit the log-variance head to convergence on the training split.
 
@@ -195,20 +197,21 @@ class BNN(SSFBiLSTM):
 
         from vibench.nn.heads import fit_log_variance
 
-        n = min(int(self.opts["var_fit_samples"]), len(train))
+        size = len(cast(Sized, train))  # the engine's sample datasets are map-style
+        n = min(int(self.opts["var_fit_samples"]), size)
         if n < 2:
             return {}
         corrupt = self.fit_corruptions()
         weight_corrupt = float(self.opts["var_fit_corrupt_weight"])
         seed = int(self.context.config.get("seed", 0)) if self.context is not None else 0
         levels = np.random.default_rng([seed, 5]).integers(1, 6, size=(max(len(corrupt), 1), n))
-        index = np.linspace(0, len(train) - 1, n).round().astype(int).tolist()
+        index = np.linspace(0, size - 1, n).round().astype(int).tolist()
         head = self.variance_head(model)
         seen: list[torch.Tensor] = []
         hook = head.register_forward_hook(lambda _m, inputs, _o: seen.append(inputs[0]))
         feats, errs, weights = [], [], []
 
-        def passes(batch: dict[str, Any], first: int) -> list[tuple[dict[str, Any], float]]:
+        def passes(batch: Batch, first: int) -> list[tuple[dict[str, Any], float]]:
             """The clean batch (weight 1), then a copy per corruption of ``var_fit_corrupt``."""
             out = [(batch, 1.0)]
             if not corrupt or weight_corrupt == 0:
@@ -236,7 +239,7 @@ class BNN(SSFBiLSTM):
             head, torch.cat(feats), torch.cat(errs), float(self.opts["var_fit_l2"]), weight=torch.cat(weights)
         )
 
-    def corrupted(self, batch: dict[str, Any], name: str, levels: np.ndarray, seed: int) -> dict[str, Any]:
+    def corrupted(self, batch: Batch, name: str, levels: np.ndarray, seed: int) -> dict[str, Any]:
         """``batch`` with its images corrupted by ``name`` at ``levels`` (one per sample, 1-5),
         keyed by their frame rows, as :func:`corrupt_images` does."""
         images = batch["images"]
@@ -249,7 +252,7 @@ class BNN(SSFBiLSTM):
         }
 
     def fit_pair(
-        self, out: dict[str, Any], batch: dict[str, Any], f: torch.Tensor
+        self, out: dict[str, Any], batch: Batch, f: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """The head's features at the predicted step and their squared errors, in the loss's
         units (normalised positions for apr, metres of Δp for rpr; rpr's empty intervals left out)."""
@@ -275,9 +278,7 @@ class BNN(SSFBiLSTM):
                 raise UnknownNameError("var_fit_corrupt corruption", name, FIT_CORRUPTIONS)
         return names
 
-    def dropout_variance(
-        self, model: FusionModel[VIFusionNet], batch: dict[str, Any], m: int
-    ) -> torch.Tensor:
+    def dropout_variance(self, model: FusionModel[VIFusionNet], batch: Batch, m: int) -> torch.Tensor:
         """Variance over ``mc_samples`` dropout passes of step ``m``'s position output, (B, 3)."""
         images = batch["images"]
         seed = int(built_context(self).config.get("seed", 0)) * 1_000_003 + int(batch["index"][0, 0])

@@ -55,10 +55,10 @@ from typing import Any, ClassVar, Generic
 import torch
 from torch import nn
 
-from vibench.api import Method, ModelContext, SampleSpec, adam
+from vibench.api import Batch, Method, ModelContext, OptimizerLike, SampleSpec, adam
 from vibench.data.samples import DEFAULT_IMU_WINDOW
 from vibench.errors import VibenchError
-from vibench.methods._common import OptimizerLike, built_context, load_branch, load_state_dict_file
+from vibench.methods._common import built_context, load_branch, load_state_dict_file
 from vibench.methods.baselines import QUICK, TUNE_DROPOUT, TUNE_LR
 from vibench.methods.fusion_net import FusionConfig, VIFusionNet
 from vibench.methods.fusion_terms import interval_mask, masked_mean, pgo_outputs, simple_difference_terms
@@ -125,7 +125,7 @@ class FusionModel(nn.Module, Generic[NetT]):
 # ----------------------------------------------------------------------------- methods
 
 
-class FusionMethod(Method):
+class FusionMethod(Method[FusionModel[VIFusionNet]]):
     """Base of the VIFusionNet methods; subclasses fix the network through class attributes."""
 
     fusion: ClassVar[str] = "concat"
@@ -291,11 +291,11 @@ class FusionMethod(Method):
         return bool(self.opts["init_visual"] or self.opts["init_imu"])
 
     # -- loss
-    def forward(self, model: FusionModel[VIFusionNet], batch: dict[str, Any]) -> dict[str, Any]:
+    def forward(self, model: FusionModel[VIFusionNet], batch: Batch) -> dict[str, Any]:
         return model(batch["images"], batch["gyro"], batch["accel"])
 
     def absolute_terms(
-        self, model: FusionModel[VIFusionNet], out: dict[str, Any], batch: dict[str, Any]
+        self, model: FusionModel[VIFusionNet], out: dict[str, Any], batch: Batch
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-sample position and orientation losses over the tuple's frames (B,)."""
         target = normalize_position(batch["p"], built_context(self).stats)
@@ -310,7 +310,7 @@ class FusionMethod(Method):
         return lp.mean(1), quaternion_errors(out["q"], batch["q"]).mean(1)
 
     def relative_terms(
-        self, model: FusionModel[VIFusionNet], out: dict[str, Any], batch: dict[str, Any]
+        self, model: FusionModel[VIFusionNet], out: dict[str, Any], batch: Batch
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Per-interval Δp (L1, or aleatoric for BNN) and QME, and the valid mask (B, S-1)."""
         dp, dq = out["dp"], out["dq"]
@@ -339,7 +339,7 @@ class FusionMethod(Method):
         return head
 
     def predictive_variance(
-        self, model: FusionModel[VIFusionNet], batch: dict[str, Any], out: dict[str, Any], m: int
+        self, model: FusionModel[VIFusionNet], batch: Batch, out: dict[str, Any], m: int
     ) -> torch.Tensor:
         """The predicted variance of step ``m``, (B, 3): a ``variance`` method's (``bnn``)."""
         raise NotImplementedError(f"{type(self).__name__} predicts no variance")
@@ -354,9 +354,7 @@ class FusionMethod(Method):
     #: outside the learned task weighting (their gradient reaches the variance head only)
     variance_terms: list[torch.Tensor]
 
-    def loss(
-        self, model: FusionModel[VIFusionNet], batch: dict[str, Any]
-    ) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, model: FusionModel[VIFusionNet], batch: Batch) -> tuple[torch.Tensor, dict[str, float]]:
         self.variance_terms = []
         out = self.forward(model, batch)
         logs: dict[str, float] = {}
@@ -384,7 +382,7 @@ class FusionMethod(Method):
     def weight(self, name: str) -> float:
         return float(self.opts.get(name, 1.0))
 
-    def vo_terms(self, out: dict[str, Any], batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+    def vo_terms(self, out: dict[str, Any], batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
         """Relative-from-absolute: :func:`simple_difference_terms`."""
         return simple_difference_terms(
             out["p"],
@@ -395,7 +393,7 @@ class FusionMethod(Method):
         )
 
     # -- prediction
-    def predict(self, model: FusionModel[VIFusionNet], batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: FusionModel[VIFusionNet], batch: Batch) -> dict[str, torch.Tensor]:
         out = self.forward(model, batch)
         gates = out["gates"]
         if self.task == "apr":

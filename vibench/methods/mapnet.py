@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 import torch
 from torch import nn
 
-from vibench.api import Method, ModelContext, SampleSpec
+from vibench.api import Batch, Method, ModelContext, SampleSpec
 from vibench.methods._common import built_context, load_branch, load_state_dict_file
 from vibench.methods.baselines import TUNE_DROPOUT, TUNE_LR, PoseNetNet
 from vibench.methods.fusion import FUSION_QUICK, FusionModel
@@ -59,7 +59,7 @@ class MapNetNet(nn.Module):
         return out
 
 
-class MapNet(Method):
+class MapNet(Method[FusionModel[MapNetNet]]):
     """Time-distributed PoseNet with MapNet's relative-pose loss between predicted poses."""
 
     vo_head: ClassVar[bool] = False
@@ -85,9 +85,7 @@ class MapNet(Method):
     def initialised(self) -> bool:
         return bool(self.opts["init_visual"])
 
-    def loss(
-        self, model: FusionModel[MapNetNet], batch: dict[str, Any]
-    ) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, model: FusionModel[MapNetNet], batch: Batch) -> tuple[torch.Tensor, dict[str, float]]:
         out = model(batch["images"])
         target = normalize_position(batch["p"], built_context(self).stats)
         lp = position_distance(out["p"], target)
@@ -111,7 +109,7 @@ class MapNet(Method):
             logs.update(loss_dp=float(rp.detach()), loss_dq=float(rq.detach()))
         return total, logs
 
-    def predict(self, model: FusionModel[MapNetNet], batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: FusionModel[MapNetNet], batch: Batch) -> dict[str, torch.Tensor]:
         out = model(batch["images"])
         m = batch["images"].shape[1] // 2
         res = {

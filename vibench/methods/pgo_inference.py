@@ -3,9 +3,12 @@ relative poses from an independent head (``apr-rpr-pgo``, ``mapnet-pgo``)."""
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, TypedDict
+from typing import TYPE_CHECKING, Any, ClassVar, TypedDict
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from vibench.data.sequence import Sequence
 
 
 class _Sigmas(TypedDict):
@@ -49,7 +52,7 @@ class PGOInference:
 
             raise UnknownNameError("option pgo mode", self.opts["pgo"], ("window", "full", "none"))
 
-    def postprocess(self, outputs: dict[str, Any], sequence: Any) -> dict[str, Any]:
+    def postprocess(self, outputs: dict[str, np.ndarray], sequence: Sequence | None) -> dict[str, np.ndarray]:
         from vibench import pgo
 
         graph_keys = ("rel_index", "node")  # the relative poses themselves are written too

@@ -22,7 +22,7 @@ from typing import Any, ClassVar
 import torch
 from torch import nn
 
-from vibench.api import Method, ModelContext, SampleSpec
+from vibench.api import Batch, Method, ModelContext, OptimizerLike, SampleSpec
 
 
 class Averager(nn.Module):
@@ -55,26 +55,26 @@ class Averager(nn.Module):
         return p.float(), (q / q.norm().clamp_min(1e-12)).float()
 
 
-class _Reference(Method):
+class _Reference(Method[Averager]):
     options: ClassVar[dict[str, Any]] = {}
     presets = {"quick": {"epochs": 1}, "paper": {"epochs": 1}}
     labels = ("p", "q")
 
-    def build(self, context: ModelContext) -> nn.Module:
+    def build(self, context: ModelContext) -> Averager:
         self.context = context
         return Averager()
 
-    def training_step(self, model: Averager, batch: dict[str, Any], optimizer: Any) -> dict[str, float]:
+    def training_step(self, model: Averager, batch: Batch, optimizer: OptimizerLike) -> dict[str, float]:
         kp, kq = self.labels
         if model.training:
             with torch.no_grad():
                 model.add(batch[kp].reshape(-1, 3), batch[kq].reshape(-1, 4))
         return {"loss": 0.0}
 
-    def loss(self, model: Averager, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, model: Averager, batch: Batch) -> tuple[torch.Tensor, dict[str, float]]:
         return model.dummy * 0.0, {}
 
-    def _repeat(self, model: Averager, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+    def _repeat(self, model: Averager, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
         n = len(batch["t_ns"])
         p, q = model.mean()
         device = batch["t_ns"].device
@@ -85,7 +85,7 @@ class MeanPose(_Reference):
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("apr")
 
-    def predict(self, model: Averager, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: Averager, batch: Batch) -> dict[str, torch.Tensor]:
         p, q = self._repeat(model, batch)
         return {"p": p, "q": q}
 
@@ -96,13 +96,13 @@ class ConstantVelocity(_Reference):
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("rpr_i")
 
-    def predict(self, model: Averager, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: Averager, batch: Batch) -> dict[str, torch.Tensor]:
         dp, dq = self._repeat(model, batch)
         return {"dp": dp, "dq": dq}
 
 
 class ZeroMotion(ConstantVelocity):
-    def predict(self, model: Averager, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: Averager, batch: Batch) -> dict[str, torch.Tensor]:
         n = len(batch["t_ns"])
         device = batch["t_ns"].device
         dq = torch.tensor([0.0, 0.0, 0.0, 1.0], device=device).expand(n, 4)
@@ -115,6 +115,6 @@ class GyroIntegration(ConstantVelocity):
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("rpr_i", {"gyro_rotation": True})
 
-    def predict(self, model: Averager, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def predict(self, model: Averager, batch: Batch) -> dict[str, torch.Tensor]:
         dp, _ = self._repeat(model, batch)
         return {"dp": dp, "dq": batch["gyro_dq"].to(dp.dtype)}
