@@ -219,7 +219,7 @@ def main() -> int:
     ap.add_argument("--skip-throughput", action="store_true")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    records = run_quickstart(args.out / "quick", log=lambda s: print(s, file=sys.stderr))
+    records = run_quickstart(args.out / "quick", log=lambda s: print(s, file=sys.stderr), budget=False)
     print(
         "## Baselines vs trivial references (synthetic test split, quick preset, mean of 2 test sequences)\n"
     )

@@ -208,13 +208,13 @@ def main() -> None:
         if "rpr" in tasks:
             plan.append(("flownet", "rpr"))
         base = args.baselines or args.out
-        run_quickstart(base, plan=tuple(plan), quiet=True)
+        run_quickstart(base, plan=tuple(plan), quiet=True, budget=False)
         init = baseline_init_sets(base)
 
         def sets(method: str, task: str) -> list[str]:
             return [*init(method, task), *args.sets]
 
-        run_quickstart(args.out, plan=tuple(("bnn", t) for t in tasks), sets=sets, quiet=True)
+        run_quickstart(args.out, plan=tuple(("bnn", t) for t in tasks), sets=sets, quiet=True, budget=False)
         runs = {}
         for task in tasks:
             req = RunRequest(

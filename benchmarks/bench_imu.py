@@ -106,7 +106,7 @@ def windows(out: Path, seed: int) -> list[str]:
     log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
     rows = []
     plan = tuple((m, "rpr") for m in (*REFERENCES, "imunet"))
-    records = run_quickstart(out / "centred", plan=plan, seed=seed, quiet=True, log=log)
+    records = run_quickstart(out / "centred", plan=plan, seed=seed, quiet=True, log=log, budget=False)
     causal = run_quickstart(
         out / "causal",
         plan=(("imunet", "rpr"),),
@@ -114,6 +114,7 @@ def windows(out: Path, seed: int) -> list[str]:
         quiet=True,
         log=log,
         sets=lambda m, t: ["imu_window=causal"],
+        budget=False,
     )
     runs = {m: out / "centred" / "synthetic" / "default" / "rpr" / m / f"seed-{seed}" for m, _ in plan}
     entries = [(m, "-" if m in REFERENCES else "centred", runs[m], records) for m, _ in plan]

@@ -86,7 +86,7 @@ def test_the_first_line_estimates_the_time_and_the_overall_bar_reports_in_logs(t
     lines = res.stderr.splitlines()
     assert lines[0].startswith(
         "quickstart: generates the synthetic dataset, trains and scores "
-        "mean-pose, constant-velocity (quick preset)"
+        "mean-pose, constant-velocity (quick preset, on the quickstart's short budget)"
     )
     assert "on this machine (fp32 matmul" in lines[0] and "GFLOP/s)" in lines[0]
     done = [ln for ln in lines if ln.startswith("quickstart: ") and " done, about " in ln]
@@ -95,3 +95,35 @@ def test_the_first_line_estimates_the_time_and_the_overall_bar_reports_in_logs(t
         "quickstart: 2/3 done",
         "quickstart: 3/3 done",
     ]
+
+
+def test_the_budget_reaches_the_runs_and_only_camera_runs_get_small_images(tmp_path, monkeypatch):
+    """The quickstart's budget (chosen on validation) is a set of --set values on top of quick:
+    48 px images for the camera methods, PoseNet 2 and FlowNet 8 epochs (2 of warps); the
+    baseline initialisation of the fusion runs comes after it."""
+    import vibench.engine.train as engine_train
+    from vibench.quickstart import FUSION_PLAN, PLAN, budget_sets, run_quickstart
+
+    assert budget_sets("flownet") == ["image_size=48", "epochs=8", "pretrain_epochs=2"]
+    assert budget_sets("posenet") == ["image_size=48", "epochs=2"]
+    assert budget_sets("ssf") == budget_sets("concat") == ["image_size=48"]
+    assert budget_sets("imunet") == budget_sets("gyro-integration") == []
+    user = tmp_path / "datasets.yaml"
+    user.write_text(SMALL.format(root=tmp_path / "synthetic"))
+    monkeypatch.setenv("VIBENCH_DATASETS", str(user))
+    monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
+    seen = {}
+
+    def fake_train(req, progress=None):
+        seen[req.method] = (req.preset, list(req.sets))
+        raise KeyboardInterrupt  # stop before any training
+
+    monkeypatch.setattr(engine_train, "train", fake_train)
+    for method, task in PLAN + FUSION_PLAN:
+        with pytest.raises(KeyboardInterrupt):
+            run_quickstart(
+                tmp_path / "runs", plan=((method, task),), quiet=True, sets=lambda m, t: ["max_batches=1"]
+            )
+    assert seen["flownet"] == ("quick", ["image_size=48", "epochs=8", "pretrain_epochs=2", "max_batches=1"])
+    assert seen["imunet"] == ("quick", ["max_batches=1"])
+    assert seen["concat"] == ("quick", ["image_size=48", "max_batches=1"])

@@ -25,28 +25,55 @@ PLAN: tuple[tuple[str, str], ...] = (
 #: ``vibench quickstart --fusion`` adds these, fine-tuned from the baselines.
 FUSION_PLAN: tuple[tuple[str, str], ...] = (("ssf", "apr"), ("concat", "rpr"))
 
-#: Wall seconds of each run of the plan (quick preset, synthetic dataset, 2 threads) measured by
-#: ``vibench quickstart`` on a 2-core machine whose fp32 matmul probe gave
-#: :data:`REFERENCE_GFLOPS` (2026-12-18: 491 s in all, FlowNet's 16 epochs 347 s of it). The
-#: dataset's generation (``("data", "")``) and the two ``--fusion`` runs were not measured there:
-#: their figures are rough guesses.
-REFERENCE_SECONDS: dict[tuple[str, str], float] = {
-    ("data", ""): 40.0,
-    ("mean-pose", "apr"): 4.0,
-    ("zero-motion", "rpr"): 2.0,
-    ("constant-velocity", "rpr"): 2.0,
-    ("gyro-integration", "rpr"): 2.0,
-    ("posenet", "apr"): 64.0,
-    ("imunet", "rpr"): 69.0,
-    ("flownet", "rpr"): 347.0,
-    ("ssf", "apr"): 60.0,
-    ("concat", "rpr"): 60.0,
+#: The quickstart's budget: ``--set`` values on top of the ``quick`` preset, so that the tour ends
+#: in about 10 minutes on a 2-core machine whose fp32 matmul runs at 43 GFLOP/s (``quick`` alone
+#: took 1,251 s there, FlowNet's 16 epochs most of it). Images of 48 px for every camera run,
+#: PoseNet 2 epochs (of 4), FlowNet 8 epochs with 2 of warp pre-training (of 16 with 8). Chosen on
+#: validation (synthetic dataset, seeds 0 and 1), never on test: FlowNet's validation Δp/Δq
+#: 0.0189 m/0.71 deg and 0.0214 m/0.93 deg (``quick``: 0.0194/0.41 and 0.0224/0.55; constant
+#: velocity 0.0226/1.02), PoseNet's position error 1.35 m (``quick``: 1.15; mean pose 2.72). Fewer
+#: warp epochs lost nothing on Δp; 600 or 1,000 samples per epoch, 40 px images or 6 epochs did
+#: (Δp 0.0205-0.0220 or Δq 0.87-1.20 deg). IMUNet keeps its 6 epochs: at 4 or 5 its Δq rose from
+#: 0.23 to 0.33 deg. ``vibench bench`` and ``vibench train --preset quick`` keep ``quick`` as it is.
+BUDGET: dict[str, tuple[str, ...]] = {
+    "posenet": ("epochs=2",),
+    "flownet": ("epochs=8", "pretrain_epochs=2"),
 }
-REFERENCE_GFLOPS = 149.0
-#: Wall time scales as (rate ratio) ** SPEED_EXPONENT: measured quickstarts took 1,251 s at
-#: 43 GFLOP/s and 322 s at 310 GFLOP/s (3.9x for 7.2x), since data loading, image decoding and
-#: the references do not speed up with matmul.
-SPEED_EXPONENT = 0.69
+BUDGET_IMAGE_SIZE = 48
+
+
+def budget_sets(method: str) -> list[str]:
+    """The quickstart's ``--set`` values of ``method`` (:data:`BUDGET`; 48 px images where the
+    method reads the camera)."""
+    from vibench import registry
+
+    camera = "camera" in registry.methods().get(method).extra.get("inputs", ())
+    return [*([f"image_size={BUDGET_IMAGE_SIZE}"] if camera else []), *BUDGET.get(method, ())]
+
+
+#: Wall seconds of each part (the dataset's generation, then each run; quick preset and
+#: :data:`BUDGET`, synthetic dataset, 2 threads) measured by ``vibench quickstart`` (and
+#: ``--fusion``) on a 2-core machine whose fp32 matmul probe gave :data:`REFERENCE_GFLOPS`
+#: (2026-12-24: 78 s in all, and 48 s for the two fusion runs).
+REFERENCE_SECONDS: dict[tuple[str, str], float] = {
+    ("data", ""): 4.0,
+    ("mean-pose", "apr"): 2.0,
+    ("zero-motion", "rpr"): 1.0,
+    ("constant-velocity", "rpr"): 1.0,
+    ("gyro-integration", "rpr"): 1.0,
+    ("posenet", "apr"): 9.0,
+    ("imunet", "rpr"): 22.0,
+    ("flownet", "rpr"): 38.0,
+    ("ssf", "apr"): 23.0,
+    ("concat", "rpr"): 23.0,
+}
+REFERENCE_GFLOPS = 232.0
+#: Wall time scales as (rate ratio) ** SPEED_EXPONENT, fitted to two quickstarts of the same plan
+#: before :data:`BUDGET`: 1,251 s at 43 GFLOP/s and 171 s at 232 GFLOP/s (7.3x for 5.4x: the
+#: slower machine also had slower memory and caches). An estimate, not a promise: the probe is a
+#: matmul, training is convolutions, LSTMs and image decoding (another 310 GFLOP/s machine once
+#: took 322 s).
+SPEED_EXPONENT = 1.18
 
 
 def probe_gflops(seconds: float = 0.5, size: int = 1024) -> float:
@@ -125,10 +152,12 @@ def run_quickstart(
     plan: tuple[tuple[str, str], ...] = PLAN,
     sets: Callable[[str, str], list[str]] | None = None,
     overall: Any = None,
+    budget: bool = True,
 ) -> list[dict[str, Any]]:
     """Train and score every (method, task) of ``plan`` on the synthetic dataset with the quick
-    preset (``sets(method, task)``: extra ``--set`` values of a run); runs that already have
-    results are reused, interrupted ones resumed.
+    preset and (unless ``budget`` is False: the ``quick`` preset alone) the quickstart's
+    :data:`BUDGET`; ``sets(method, task)``: extra ``--set`` values of a run. Runs that already
+    have results are reused, interrupted ones resumed.
 
     ``progress_factory(method, advance)`` gives a run's progress display, which calls
     ``advance(fraction)`` as the run proceeds; ``overall`` (an :class:`vibench.console.OverallBar`
@@ -156,7 +185,7 @@ def run_quickstart(
             device=device,
             out=out,
             quiet=quiet,
-            sets=sets(method, task) if sets else [],
+            sets=[*(budget_sets(method) if budget else []), *(sets(method, task) if sets else [])],
         )
         from vibench.engine.session import open_session
 

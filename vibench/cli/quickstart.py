@@ -36,8 +36,8 @@ def quickstart_command(
         ),
     ] = False,
 ) -> None:
-    """Generate the synthetic dataset if absent, train and score the baselines (quick preset),
-    print tables."""
+    """Generate the synthetic dataset if absent, train and score the baselines (quick preset on
+    the quickstart's short budget), print tables."""
     import sys
 
     from vibench.console import OverallBar, duration_text
@@ -69,7 +69,8 @@ def quickstart_command(
         err = console(stderr=True)
         err.print(
             f"quickstart: {'generates the synthetic dataset, ' if generate else ''}trains and "
-            f"scores {', '.join(m for m, _ in plan)} (quick preset) and prints their test "
+            f"scores {', '.join(m for m, _ in plan)} (quick preset, on the quickstart's short "
+            f"budget) and prints their test "
             f"tables; about {duration_text(sum(estimates))} on this machine (fp32 matmul "
             f"{gflops:.0f} GFLOP/s)",
             soft_wrap=True,
