@@ -51,8 +51,9 @@ def test_record_gates_writes_ssf_masks_and_mmtm_excitations(tiny, task):
         "gate_mmtm3_imu",
     }
     rows = 80 if task == "apr" else 79
-    assert gates["gate_mmtm3_visual"].shape == (rows, 1024)
-    assert gates["gate_mmtm1_imu"].shape == (rows, 256)
+    # the channels of the taps at the suite's width 0.25 (the paper's 1024 and 256)
+    assert gates["gate_mmtm3_visual"].shape == (rows, 256)
+    assert gates["gate_mmtm1_imu"].shape == (rows, 64)
     # written per test frame as predicted: not constant over the sequence
     assert gates["gate_mmtm1_visual"].std(0).mean() > 0  # the identity start would be exactly 1
     d = run(tiny, "ssf", task, "hard=true", out="hard")

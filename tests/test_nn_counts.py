@@ -72,15 +72,14 @@ def test_width_scales_every_encoders_channels_and_the_taps_follow(width):
 
 @pytest.mark.parametrize("width", [0, -1.0, 4.5, True, "wide"])
 def test_a_width_outside_0_to_4_is_refused_naming_the_option(width):
-    from vibench.engine.config import resolve
+    from vibench.engine.factory import create_method
     from vibench.errors import VibenchError
-    from vibench.methods.baselines import PoseNet
 
     with pytest.raises(VibenchError, match=r"option `width` must be a number in \(0, 4\]"):
         GoogLeNetTrunk(3, width=width)
     if not isinstance(width, (bool, str)):
         with pytest.raises(VibenchError, match=r"option `width` must be a number in \(0, 4\]"):
-            resolve(PoseNet, preset="paper", cli={}, sets=[f"width={width}"], task="apr")
+            create_method("posenet", "apr", preset="paper", sets=[f"width={width}"])
 
 
 @pytest.mark.parametrize("kernel, stride, padding", [(3, 2, 0), (3, 1, 1), (2, 2, 0)])

@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any, TypeGuard
 
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
-from vibench.nn.widths import check_width
 
 #: Engine keys, their defaults and meaning (``vibench train --set`` accepts these and the method's).
 ENGINE_DEFAULTS: dict[str, Any] = {
@@ -164,8 +163,7 @@ def _flag(key: str) -> str:
 
 
 def check_options(options: dict[str, Any], defaults: dict[str, Any]) -> None:
-    """Method options have their default's type; dropout rates are probabilities in [0, 1); an
-    encoder ``width`` multiplier is in (0, 4]."""
+    """Method options have their default's type; dropout rates are probabilities in [0, 1)."""
     for key, value in options.items():
         default = defaults.get(key)
         if key in defaults and default is not None and not _same_kind(value, default):
@@ -175,8 +173,6 @@ def check_options(options: dict[str, Any], defaults: dict[str, Any]) -> None:
         if key == "dropout" or key.endswith("_dropout"):
             if not _is_number(value) or not 0.0 <= value < 1.0:
                 raise VibenchError(f"option `{key}` must be in [0, 1), got {value!r}")
-        if key == "width" and "width" in defaults:
-            check_width(value)
 
 
 def _same_kind(value: Any, default: Any) -> bool:

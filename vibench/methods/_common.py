@@ -10,6 +10,19 @@ import torch
 
 from vibench.api import Method, ModelContext
 from vibench.errors import InputFileError, VibenchError
+from vibench.nn.widths import check_width
+
+
+class EncoderWidth:
+    """A method whose encoders take option ``width`` (:mod:`vibench.nn.widths`): the value is
+    checked when the method is created, before a run folder exists. Listed before ``Method``
+    in the bases, so that its ``__init__`` runs ``Method``'s first."""
+
+    opts: dict[str, Any]
+
+    def __init__(self, task: str, options: dict[str, Any]) -> None:
+        super().__init__(task, options)  # type: ignore[call-arg]  # Method's, next in the MRO
+        check_width(self.opts["width"])
 
 
 def built_context(method: Method) -> ModelContext:

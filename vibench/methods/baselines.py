@@ -9,7 +9,7 @@ from torch import nn
 
 from vibench.api import Batch, Method, ModelContext, OptimizerLike, SampleSpec
 from vibench.data.samples import DEFAULT_IMU_WINDOW
-from vibench.methods._common import built_context, load_into, load_state_dict_file
+from vibench.methods._common import EncoderWidth, built_context, load_into, load_state_dict_file
 from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder
 from vibench.nn.heads import PoseHead, identity_bias_
 from vibench.nn.inputs import (
@@ -52,7 +52,7 @@ class PoseNetNet(nn.Module):
 PoseNetModel = WithLoss[PoseNetNet, HomoscedasticLoss]
 
 
-class PoseNet(Method[PoseNetModel]):
+class PoseNet(EncoderWidth, Method[PoseNetModel]):
     """APR_V: absolute pose from one image (Kendall & Cipolla's learned loss weighting).
 
     Positions are regressed in units of the training split's position spread (normalised by its
@@ -115,7 +115,7 @@ class IMUNetNet(nn.Module):
 RelModel = TypeVar("RelModel", bound=WithLoss[Any, HomoscedasticLoss])
 
 
-class _Relative(Method[RelModel]):
+class _Relative(EncoderWidth, Method[RelModel]):
     """Shared loss and prediction of the relative-pose baselines (IMUNet's learned weighting)."""
 
     def loss(self, model: RelModel, batch: Batch) -> tuple[torch.Tensor, dict[str, float]]:

@@ -58,7 +58,7 @@ from torch import nn
 from vibench.api import Batch, Method, ModelContext, OptimizerLike, SampleSpec, adam
 from vibench.data.samples import DEFAULT_IMU_WINDOW
 from vibench.errors import VibenchError
-from vibench.methods._common import built_context, load_branch, load_state_dict_file
+from vibench.methods._common import EncoderWidth, built_context, load_branch, load_state_dict_file
 from vibench.methods.baselines import QUICK, TUNE_DROPOUT, TUNE_LR
 from vibench.methods.fusion_net import FusionConfig, VIFusionNet
 from vibench.methods.fusion_terms import interval_mask, masked_mean, pgo_outputs, simple_difference_terms
@@ -125,7 +125,7 @@ class FusionModel(nn.Module, Generic[NetT]):
 # ----------------------------------------------------------------------------- methods
 
 
-class FusionMethod(Method[FusionModel[VIFusionNet]]):
+class FusionMethod(EncoderWidth, Method[FusionModel[VIFusionNet]]):
     """Base of the VIFusionNet methods; subclasses fix the network through class attributes."""
 
     fusion: ClassVar[str] = "concat"

@@ -24,7 +24,7 @@ import torch
 from torch import nn
 
 from vibench.api import Batch, Method, ModelContext, SampleSpec
-from vibench.methods._common import built_context, load_branch, load_state_dict_file
+from vibench.methods._common import EncoderWidth, built_context, load_branch, load_state_dict_file
 from vibench.methods.baselines import TUNE_DROPOUT, TUNE_LR, PoseNetNet
 from vibench.methods.fusion import FUSION_QUICK, FusionModel
 from vibench.methods.fusion_terms import interval_mask, masked_mean, pgo_outputs, simple_difference_terms
@@ -59,7 +59,7 @@ class MapNetNet(nn.Module):
         return out
 
 
-class MapNet(Method[FusionModel[MapNetNet]]):
+class MapNet(EncoderWidth, Method[FusionModel[MapNetNet]]):
     """Time-distributed PoseNet with MapNet's relative-pose loss between predicted poses."""
 
     vo_head: ClassVar[bool] = False
