@@ -47,7 +47,7 @@ def _median(records, method, metric, quantity, stat):
 
 def honest(records):
     rows = []
-    rpr_refs = ("zero-motion", "constant-velocity", "gyro-integration")
+    rpr_refs = ("zero-motion", "constant-velocity", "gyro-integration", "gyro-calibrated")
     refs = {"posenet": ("mean-pose",), "imunet": rpr_refs, "flownet": rpr_refs}
     checks = {
         "apr": (

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-REFERENCES = ("zero-motion", "constant-velocity", "gyro-integration")
+REFERENCES = ("zero-motion", "constant-velocity", "gyro-integration", "gyro-calibrated")
 EUROC_GT = (
     Path(__file__).resolve().parents[2]
     / "shared"

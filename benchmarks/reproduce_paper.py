@@ -84,7 +84,7 @@ NOTES = {"bnn": "bnn (poses = ssf-bilstm's, by construction)"}
 TABLES = {"apr": (("med", "median"), ("rel", "median")), "rpr": (("rel", "median"), ("ate", "rmse"))}
 BASELINES = {
     "apr": ("posenet", "mean-pose"),
-    "rpr": ("imunet", "flownet", "constant-velocity", "gyro-integration"),
+    "rpr": ("imunet", "flownet", "constant-velocity", "gyro-integration", "gyro-calibrated"),
 }
 
 

@@ -1,6 +1,7 @@
-"""The physics reference ``gyro-integration``: gyroscope integration on hand-built IMU streams
-(exact where the rate is linear between samples; degraded by exactly the bias it does not know),
-on the generator's noise-free and biased IMU, and end to end through ``vibench train``."""
+"""The physics references ``gyro-integration`` and ``gyro-calibrated``: gyroscope integration on
+hand-built IMU streams (exact where the rate is linear between samples; degraded by exactly the
+bias it does not know), its bias Jacobian and the least-squares bias fit, on the generator's
+noise-free and biased IMU, on real EuRoC samples, and end to end through ``vibench train``."""
 
 from __future__ import annotations
 
@@ -11,11 +12,18 @@ import pytest
 from scipy.spatial.transform import Rotation
 from typer.testing import CliRunner
 
-from conftest import SMALL_SYNTHETIC
+from conftest import SMALL_SYNTHETIC, shared
 from vibench import geometry
 from vibench.data import samples as S
 from vibench.data.euroc import load_sequence
-from vibench.data.inertial import integrate_gyro
+from vibench.data.inertial import (
+    apply_bias,
+    bias_normal_equations,
+    integrate_gyro,
+    integrate_gyro_jacobian,
+    rotvec,
+    solve_bias,
+)
 from vibench.data.synth import SynthRecipe, generate
 
 T0 = 1_403_715_524_000_000_000  # EuRoC-like ns clock (beyond float64 integer precision)
@@ -82,6 +90,47 @@ def test_an_unknown_gyro_bias_costs_its_integral():
     np.testing.assert_allclose(geometry.angle(still), np.linalg.norm(bias) * dt, rtol=1e-12)
 
 
+def test_the_bias_jacobian_is_the_first_order_change_and_the_fit_recovers_the_bias():
+    """A turning body (rates of ~1 rad/s whose axis wanders): subtracting V1_01's bias (0.08
+    rad/s) from the samples changes each interval's rotation by exp(J b) to 4e-7 rad (the change
+    itself is 4e-3 rad), and the normal equations over the intervals give the bias back."""
+    rng = np.random.default_rng(0)
+    imu_t = _stream(2000)
+    rate = np.cumsum(rng.normal(0, 0.05, (2000, 3)), axis=0) + np.array([0.5, -0.3, 0.8])
+    t_a = T0 + 2_300_000 + 50_000_000 * np.arange(180, dtype=np.int64)
+    t_b = t_a + 50_000_000
+    q0, jac = integrate_gyro_jacobian(imu_t, rate, t_a, t_b)
+    np.testing.assert_allclose(q0, integrate_gyro(imu_t, rate, t_a, t_b))
+    bias = np.array([-0.0022, 0.0215, 0.077])  # V1_01's ground-truth gyroscope bias
+    exact = integrate_gyro(imu_t, rate - bias, t_a, t_b)
+    moved = np.abs(rotvec(geometry.mul(geometry.conj(exact), q0))).max()
+    first_order = np.abs(rotvec(geometry.mul(geometry.conj(exact), apply_bias(q0, jac, bias)))).max()
+    assert moved > 3e-3 and first_order < 1e-6, (moved, first_order)
+    # without rotation J is -dt I; the turning body makes it differ by O(rate * dt)
+    assert np.abs(jac + 0.05 * np.eye(3)).max() > 1e-4
+    jtj, jtr = bias_normal_equations(q0, jac, exact)
+    np.testing.assert_allclose(solve_bias(jtj, jtr), bias, atol=1e-5)  # one Gauss-Newton step
+
+
+def test_the_calibrated_reference_recovers_the_real_euroc_bias():
+    """The real first 4.7 s of EuRoC V1_01 (ADIS16448 at 200 Hz, 20 Hz frames): the bias fitted
+    to the ground-truth rotations of its frame intervals is the ground-truth file's own estimate
+    (columns b_w) to a few mrad/s, and removing it cuts the integration error several-fold."""
+    seq = load_sequence("euroc", "V1_01_easy_micro", shared("euroc/V1_01_easy_micro"))
+    data = S.SequenceData(seq, images=None)
+    q_int, jac = data.gyro_preintegration
+    _, dq = data.consecutive
+    jtj, jtr = bias_normal_equations(q_int, jac, dq)
+    fitted = solve_bias(jtj, jtr)
+    gt = np.loadtxt(shared("euroc/V1_01_easy_micro/mav0/state_groundtruth_estimate0/data.csv"), delimiter=",")
+    b_w = gt[:, 11:14].mean(axis=0)
+    assert np.linalg.norm(b_w) > 0.07  # the bias is large: 0.08 rad/s, 0.23 degrees per frame
+    assert np.abs(fitted - b_w).max() < 5e-3, (fitted, b_w)
+    raw = np.degrees(geometry.angle_between(q_int, dq))
+    calibrated = np.degrees(geometry.angle_between(apply_bias(q_int, jac, fitted), dq))
+    assert np.median(calibrated) < 0.2 * np.median(raw), (np.median(calibrated), np.median(raw))
+
+
 @pytest.fixture(scope="module")
 def synthetic(tmp_path_factory):
     """One 6 s synthetic pass twice: with a perfect IMU and with the default (biased) IMU."""
@@ -130,6 +179,8 @@ def _records(run) -> dict[tuple[str, str], float]:
 
 @pytest.mark.parametrize("noise", [False, True])
 def test_gyro_integration_end_to_end(tmp_path, monkeypatch, noise):
+    import csv
+
     from vibench.cli import app
 
     user = tmp_path / "datasets.yaml"
@@ -140,22 +191,45 @@ def test_gyro_integration_end_to_end(tmp_path, monkeypatch, noise):
     monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
     runs = tmp_path / "runs"
     folder = runs / "synthetic" / "default" / "rpr"
-    for method in ("gyro-integration", "constant-velocity"):
+    methods = ("gyro-integration", "gyro-calibrated", "constant-velocity")
+    for method in methods:
         res = CliRunner().invoke(
             app,
             ["train", "-m", method, "-d", "synthetic", "-q", "--out", str(runs), "--set", "image_size=16"],
         )
         assert res.exit_code == 0, res.output
-    gyro, cv = (_records(folder / m / "seed-0") for m in ("gyro-integration", "constant-velocity"))
+    gyro, calibrated, cv = (_records(folder / m / "seed-0") for m in methods)
+    fitted = np.array(
+        [float(list(csv.DictReader(open(folder / "gyro-calibrated" / "seed-0" / "metrics.csv")))[-1][k])
+         for k in ("gyro_bias_x", "gyro_bias_y", "gyro_bias_z")]
+    )  # fmt: skip
+    config = json.loads((folder / "gyro-calibrated" / "seed-0" / "config.json").read_text())
+    assert config["options"]["bias"] == "train"
     if noise:  # the unknown bias costs 0.0786 rad/s * 50 ms = 0.225 degrees per interval
         assert gyro[("rel", "orientation")] == pytest.approx(0.225, rel=0.1)
+        # the fitted bias is the training pass's (device bias + its turn-on offset); the test
+        # pass has its own offset (2e-3 rad/s std) and white noise: 10x less error, not zero
+        gt = np.loadtxt(
+            tmp_path / "synthetic" / "train_0" / "mav0" / "state_groundtruth_estimate0" / "data.csv",
+            delimiter=",",
+        )
+        np.testing.assert_allclose(fitted, gt[:, 11:14].mean(axis=0), atol=1e-3)
+        assert calibrated[("rel", "orientation")] < 0.1 * gyro[("rel", "orientation")]
     else:
         assert gyro[("rel", "orientation")] < 1e-3
+        assert np.abs(fitted).max() < 1e-4  # a perfect IMU has no bias to find
+        assert calibrated[("rel", "orientation")] < 1e-3
     assert cv[("rel", "orientation")] > 0.5
     # Δp is constant velocity's: the same training mean for every interval
-    rel = {
-        m: np.loadtxt(folder / m / "seed-0" / "predictions" / "test_0.relative.txt")
-        for m in ("gyro-integration", "constant-velocity")
-    }
+    rel = {m: np.loadtxt(folder / m / "seed-0" / "predictions" / "test_0.relative.txt") for m in methods}
     np.testing.assert_allclose(rel["gyro-integration"][:, 2:5], rel["constant-velocity"][:, 2:5])
+    np.testing.assert_allclose(rel["gyro-calibrated"][:, 2:5], rel["constant-velocity"][:, 2:5])
     assert gyro[("rel", "position")] == pytest.approx(cv[("rel", "position")])
+
+
+def test_an_unknown_bias_mode_is_refused_naming_the_option():
+    from vibench.engine.factory import create_method
+    from vibench.errors import VibenchError
+
+    with pytest.raises(VibenchError, match="option `bias`"):
+        create_method("gyro-integration", "rpr", preset="paper", sets=["bias=fitted"])

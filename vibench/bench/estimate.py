@@ -73,7 +73,9 @@ _IMAGE_ENCODERS = ("googlenet", "flownet")
 #: above, 1.6-1.9 % each.
 MC_PASS_SHARE = 0.018
 #: The trivial references fit nothing (measured 15,000-35,000 samples/s): only START_S counts.
-REFERENCES = frozenset({"mean-pose", "zero-motion", "constant-velocity", "gyro-integration"})
+REFERENCES = frozenset(
+    {"mean-pose", "zero-motion", "constant-velocity", "gyro-integration", "gyro-calibrated"}
+)
 #: Wall time of a reference run (measured 4.8 s in the reproduction: the child's interpreter and
 #: imports, loading the data, predicting and scoring): the start-up every run pays.
 START_S = 5.0

@@ -15,6 +15,14 @@ the body frame of the ground truth (EuRoC and the synthetic data: ``T_BS`` = ide
 
 Stamps are int64 nanoseconds; they are made relative to the first IMU stamp as integers before
 any float arithmetic, so EuRoC's 1.4e18 ns clocks lose no precision.
+
+A constant gyroscope bias ``b`` (subtracted from every sample) changes an interval's rotation to
+first order as ``q(b) = q(0) exp(J b)`` (right perturbation, Forster et al. 2017's
+preintegration): :func:`integrate_gyro_jacobian` gives ``J`` with the rotation, and
+:func:`bias_normal_equations` / :func:`solve_bias` fit the bias that best explains ground-truth
+rotations by linear least squares (VINS-Mono's gyroscope-bias initialisation, over a whole
+training split). The first-order model is exact to O((b dt)^2): 1e-6 rad for EuRoC-size biases
+(0.02 rad/s) over 20 Hz frame intervals.
 """
 
 from __future__ import annotations
@@ -33,18 +41,16 @@ def rotation_steps(t_s: np.ndarray, rate: np.ndarray) -> np.ndarray:
     return (w0 + w1) * (dt / 2) + np.cross(w0, w1) * (dt**2 / 12)
 
 
-def integrate_gyro(
+def _pieces(
     imu_t_ns: np.ndarray, gyro: np.ndarray, t_a_ns: np.ndarray, t_b_ns: np.ndarray
-) -> np.ndarray:
-    """Per interval ``(t_a, t_b)`` the rotation ``q_a^-1 q_b`` (xyzw, ``w >= 0``) integrated from
-    the raw ``gyro`` samples (rad/s) at ``imu_t_ns``; an empty or reversed interval is the
-    identity. Vectorised over intervals: ``(K,)`` stamps -> ``(K, 4)``."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """The Magnus pieces of each interval: rotation vectors ``(K, P, 3)`` and durations ``(K, P)``
+    in seconds (zero-length pieces pad the shorter intervals)."""
     imu_t_ns = np.asarray(imu_t_ns, dtype=np.int64)
     t_a = np.atleast_1d(np.asarray(t_a_ns, dtype=np.int64))
     t_b = np.maximum(np.atleast_1d(np.asarray(t_b_ns, dtype=np.int64)), t_a)
-    out = np.tile([0.0, 0.0, 0.0, 1.0], (len(t_a), 1))
     if len(imu_t_ns) == 0 or len(t_a) == 0:
-        return out
+        return np.zeros((len(t_a), 0, 3)), np.zeros((len(t_a), 0))
     ref = imu_t_ns[0]
     first = np.searchsorted(imu_t_ns, t_a, side="right")  # first sample after t_a
     stop = np.searchsorted(imu_t_ns, t_b, side="left")  # first sample at or after t_b
@@ -58,8 +64,91 @@ def integrate_gyro(
     x = (imu_t_ns - ref).astype(np.float64)
     t_s = nodes.astype(np.float64)
     rate = np.stack([np.interp(t_s, x, gyro[:, k]) for k in range(3)], axis=-1)
-    steps = rotation_steps(t_s * 1e-9, rate)
-    quats = Rotation.from_rotvec(steps.reshape(-1, 3)).as_quat().reshape(len(t_a), width - 1, 4)
-    for k in range(width - 1):  # few pieces per interval; vectorised over the intervals
+    return rotation_steps(t_s * 1e-9, rate), np.diff(t_s, axis=-1) * 1e-9
+
+
+def integrate_gyro(
+    imu_t_ns: np.ndarray, gyro: np.ndarray, t_a_ns: np.ndarray, t_b_ns: np.ndarray
+) -> np.ndarray:
+    """Per interval ``(t_a, t_b)`` the rotation ``q_a^-1 q_b`` (xyzw, ``w >= 0``) integrated from
+    the raw ``gyro`` samples (rad/s) at ``imu_t_ns``; an empty or reversed interval is the
+    identity. Vectorised over intervals: ``(K,)`` stamps -> ``(K, 4)``."""
+    return integrate_gyro_jacobian(imu_t_ns, gyro, t_a_ns, t_b_ns, jacobian=False)[0]
+
+
+def integrate_gyro_jacobian(
+    imu_t_ns: np.ndarray,
+    gyro: np.ndarray,
+    t_a_ns: np.ndarray,
+    t_b_ns: np.ndarray,
+    *,
+    jacobian: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`integrate_gyro`'s rotations ``(K, 4)`` and their bias Jacobians ``(K, 3, 3)``: the
+    rotation of the samples minus a bias ``b`` is ``q exp(J b)`` to first order. For piece ``k``
+    of rotation ``theta_k`` and duration ``dt_k``, ``J = -sum_k R_after(k)^T J_r(theta_k) dt_k``,
+    ``R_after(k)`` the rotation of the pieces after ``k`` and ``J_r`` SO(3)'s right Jacobian."""
+    steps, dt = _pieces(imu_t_ns, gyro, t_a_ns, t_b_ns)
+    k_int, width = steps.shape[:2]
+    out = np.tile([0.0, 0.0, 0.0, 1.0], (k_int, 1))
+    jac = np.zeros((k_int, 3, 3))
+    if width == 0:
+        return out, jac
+    rot = Rotation.from_rotvec(steps.reshape(-1, 3))
+    quats = rot.as_quat().reshape(k_int, width, 4)
+    for k in range(width):  # few pieces per interval; vectorised over the intervals
         out = geometry.mul(out, quats[:, k])
-    return geometry.canonical(geometry.normalize(out))
+    if jacobian:
+        mats = rot.as_matrix().reshape(k_int, width, 3, 3)
+        after = np.tile(np.eye(3), (k_int, 1, 1))
+        for k in reversed(range(width)):
+            jr = right_jacobian(steps[:, k])
+            jac -= np.einsum("kji,kjl->kil", after, jr) * dt[:, k, None, None]
+            after = mats[:, k] @ after
+    return geometry.canonical(geometry.normalize(out)), jac
+
+
+def _hat(v: np.ndarray) -> np.ndarray:
+    z = np.zeros(v.shape[:-1])
+    x, y, w = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2)
+
+
+def right_jacobian(theta: np.ndarray) -> np.ndarray:
+    """SO(3)'s right Jacobian ``(..., 3, 3)`` of rotation vectors ``(..., 3)``:
+    ``exp(theta + d) = exp(theta) exp(J_r(theta) d)`` to first order in ``d``."""
+    angle = np.linalg.norm(theta, axis=-1)[..., None, None]
+    small = angle < 1e-6
+    a = np.where(small, 1.0, angle)
+    c1 = np.where(small, 0.5, (1 - np.cos(a)) / a**2)
+    c2 = np.where(small, 1.0 / 6.0, (a - np.sin(a)) / a**3)
+    h = _hat(theta)
+    return np.eye(3) - c1 * h + c2 * (h @ h)
+
+
+def rotvec(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors ``(..., 3)`` of quaternions ``(..., 4)`` (xyzw), angle in [0, pi]."""
+    q = geometry.canonical(geometry.normalize(np.asarray(q, dtype=np.float64)))
+    return Rotation.from_quat(q.reshape(-1, 4)).as_rotvec().reshape(q.shape[:-1] + (3,))
+
+
+def bias_normal_equations(
+    q_int: np.ndarray, jac: np.ndarray, q_true: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(J^T J, J^T r)`` summed over intervals, ``r = log(q_int^-1 q_true)``: the normal equations
+    of the constant bias that best explains the true rotations ``q_true`` of intervals whose raw
+    integration is ``q_int`` with bias Jacobians ``jac`` (add them up over batches, then
+    :func:`solve_bias`)."""
+    r = rotvec(geometry.mul(geometry.conj(q_int), q_true))
+    return np.einsum("kji,kjl->il", jac, jac), np.einsum("kji,kj->i", jac, r)
+
+
+def solve_bias(jtj: np.ndarray, jtr: np.ndarray) -> np.ndarray:
+    """The least-squares bias ``(3,)`` rad/s from summed normal equations."""
+    return np.linalg.solve(jtj, jtr)
+
+
+def apply_bias(q_int: np.ndarray, jac: np.ndarray, bias: np.ndarray) -> np.ndarray:
+    """The rotations of the samples minus ``bias``, to first order: ``q_int exp(J bias)``."""
+    delta = Rotation.from_rotvec(np.einsum("kij,j->ki", jac, bias)).as_quat()
+    return geometry.canonical(geometry.normalize(geometry.mul(q_int, delta)))

@@ -65,6 +65,14 @@ def register_methods(register: Any) -> None:
         summary="physics reference: Δq from the integrated raw gyroscope, Δp constant velocity",
     )
     register(
+        "gyro-calibrated",
+        f"{_R}:GyroCalibrated",
+        tasks=("rpr",),
+        inputs=("imu",),
+        summary="physics reference: Δq from the gyroscope minus its bias fitted on the training "
+        "split's ground truth, Δp constant velocity",
+    )
+    register(
         "mapnet",
         f"{_M}:MapNet",
         tasks=("apr",),

@@ -10,6 +10,12 @@
   integration of the samples, linearly interpolated at the two stamps), with no knowledge of the
   gyroscope's bias; Δp is constant velocity's (the training mean). A learned IMU model that loses
   to it on Δq has learned less than the physics.
+- ``gyro-calibrated`` (rpr): the same integration with the gyroscope's constant bias removed: the
+  bias (one per device, shared by the training sequences) that best explains the training split's
+  ground-truth rotations, fitted by linear least squares on the preintegrated rotations' bias
+  Jacobians (VINS-Mono's gyroscope-bias initialisation, over the whole training split). It uses
+  the training split's ground truth only; the fitted bias is in ``metrics.csv`` and the
+  checkpoint. ``gyro-integration --set bias=train`` is the same reference.
 
 They "train" by averaging the training labels during the engine's normal epoch loop (no gradient
 steps), so they run through exactly the same engine, checkpoints and scoring as the real methods.
@@ -17,7 +23,7 @@ steps), so they run through exactly the same engine, checkpoints and scoring as 
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import torch
 from torch import nn
@@ -109,12 +115,96 @@ class ZeroMotion(ConstantVelocity):
         return {"dp": torch.zeros(n, 3, device=device), "dq": dq}
 
 
+class BiasFit(Averager):
+    """The averager of constant velocity plus the normal equations of a constant gyroscope bias
+    (float64 buffers, saved in checkpoints)."""
+
+    jtj: torch.Tensor
+    jtr: torch.Tensor
+    intervals: torch.Tensor
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.register_buffer("jtj", torch.zeros(3, 3, dtype=torch.float64))
+        self.register_buffer("jtr", torch.zeros(3, dtype=torch.float64))
+        self.register_buffer("intervals", torch.zeros((), dtype=torch.float64))
+
+    def add_rotations(self, q_int: torch.Tensor, jac: torch.Tensor, q_true: torch.Tensor) -> None:
+        from vibench.data.inertial import bias_normal_equations
+
+        jtj, jtr = bias_normal_equations(*(x.detach().double().cpu().numpy() for x in (q_int, jac, q_true)))
+        self.jtj += torch.from_numpy(jtj).to(self.jtj.device)
+        self.jtr += torch.from_numpy(jtr).to(self.jtr.device)
+        self.intervals += len(q_int)
+
+    def bias(self) -> torch.Tensor:
+        """The least-squares bias (rad/s) of the intervals seen in training; zero before any."""
+        if self.intervals <= 0:
+            return torch.zeros(3, dtype=torch.float64, device=self.jtj.device)
+        return torch.linalg.solve(self.jtj, self.jtr)
+
+
+BIAS_MODES = ("none", "train")
+
+
 class GyroIntegration(ConstantVelocity):
-    """Δq from the integrated raw gyroscope (no bias knowledge), Δp from constant velocity."""
+    """Δq from the integrated gyroscope, Δp from constant velocity. ``bias``: ``none`` (the raw
+    samples, no bias knowledge) or ``train`` (minus the constant bias fitted on the training
+    split's ground-truth rotations)."""
+
+    options: ClassVar[dict[str, Any]] = {"bias": "none"}
+
+    def __init__(self, task: str, options: dict[str, Any]) -> None:
+        super().__init__(task, options)
+        if self.opts["bias"] not in BIAS_MODES:
+            from vibench.errors import UnknownNameError
+
+            raise UnknownNameError("gyroscope bias mode (option `bias`)", str(self.opts["bias"]), BIAS_MODES)
+
+    @property
+    def calibrated(self) -> bool:
+        return self.opts["bias"] == "train"
 
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("rpr_i", {"gyro_rotation": True})
 
+    def build(self, context: ModelContext) -> Averager:
+        self.context = context
+        return BiasFit() if self.calibrated else Averager()
+
+    def training_step(self, model: Averager, batch: Batch, optimizer: OptimizerLike) -> dict[str, float]:
+        logs = super().training_step(model, batch, optimizer)
+        if self.calibrated and model.training:
+            cast(BiasFit, model).add_rotations(batch["gyro_dq"], batch["gyro_dq_jac"], batch["dq"])
+        return logs
+
+    def end_epoch(
+        self, model: Averager, train: torch.utils.data.Dataset[Any], device: torch.device
+    ) -> dict[str, float]:
+        """The fitted bias, for the epoch's ``metrics.csv`` row (rad/s)."""
+        if not self.calibrated:
+            return {}
+        fit = cast(BiasFit, model)
+        if fit.intervals <= 0:
+            from vibench.errors import VibenchError
+
+            raise VibenchError("gyro-calibrated: the training split has no frame intervals to fit a bias on")
+        return {f"gyro_bias_{axis}": float(v) for axis, v in zip("xyz", fit.bias(), strict=True)}
+
     def predict(self, model: Averager, batch: Batch) -> dict[str, torch.Tensor]:
         dp, _ = self._repeat(model, batch)
-        return {"dp": dp, "dq": batch["gyro_dq"].to(dp.dtype)}
+        dq = batch["gyro_dq"]
+        if self.calibrated:
+            from vibench.data.inertial import apply_bias
+
+            bias = cast(BiasFit, model).bias().cpu().numpy()
+            fixed = apply_bias(dq.double().cpu().numpy(), batch["gyro_dq_jac"].double().cpu().numpy(), bias)
+            dq = torch.from_numpy(fixed).to(dq.device)
+        return {"dp": dp, "dq": dq.to(dp.dtype)}
+
+
+class GyroCalibrated(GyroIntegration):
+    """``gyro-integration`` with ``bias=train``: the gyroscope's constant bias, fitted on the
+    training split's ground truth, removed before integration."""
+
+    options: ClassVar[dict[str, Any]] = {"bias": "train"}

@@ -26,6 +26,8 @@ kind        key            shape                  meaning
             ``gyro_dq``    (4,)                   only with ``gyro_rotation=True``: the raw
                                                   gyroscope integrated from ``t_i`` to
                                                   ``t_{i+1}`` (:mod:`vibench.data.inertial`)
+            ``gyro_dq_jac`` (3, 3)                with it: that rotation's Jacobian in a
+                                                  constant gyroscope bias
 ``fusion``  ``images``     (S, C, H, W_img)       frames :func:`tuple_indices` (``S >= 2``)
             ``p``, ``q``   (S, 3), (S, 4)         absolute poses of the S frames
             ``dp``, ``dq`` (S-1, 3), (S-1, 4)     relative poses between consecutive frames

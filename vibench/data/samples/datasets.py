@@ -220,8 +220,8 @@ class RprVisualSamples(_PairSamples):
 
 class RprInertialSamples(_PairSamples):
     """RPR_I: the IMU window of the interval ``(i, i+1)``; ``gyro_rotation=True`` adds
-    ``gyro_dq``, the raw gyroscope integrated over the interval (the ``gyro-integration``
-    reference)."""
+    ``gyro_dq``, the raw gyroscope integrated over the interval, and ``gyro_dq_jac``, its
+    Jacobian in a constant gyroscope bias (the gyro-integration references)."""
 
     kind = "rpr_i"
     needs_imu = True
@@ -243,7 +243,9 @@ class RprInertialSamples(_PairSamples):
         window = {k: v[0] for k, v in self._window_sample(ks[:1], ks[1:]).items()}
         sample = {**window, **self._pair_labels(ks)}
         if self.gyro_rotation:
-            sample["gyro_dq"] = _tensor(self.data.gyro_rotations[int(ks[0])])
+            q, jac = self.data.gyro_preintegration
+            sample["gyro_dq"] = _tensor(q[int(ks[0])])
+            sample["gyro_dq_jac"] = _tensor(jac[int(ks[0])])
         return sample
 
 

@@ -108,9 +108,16 @@ class SequenceData:
         return range(first, max(stop, first))
 
     @cached_property
-    def gyro_rotations(self) -> np.ndarray:
-        """``(K-1, 4)``: the raw gyroscope integrated over each consecutive frame interval."""
-        from vibench.data.inertial import integrate_gyro
+    def gyro_preintegration(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(K-1, 4)`` and ``(K-1, 3, 3)``: the raw gyroscope integrated over each consecutive
+        frame interval, and that rotation's Jacobian in a constant gyroscope bias
+        (:func:`vibench.data.inertial.integrate_gyro_jacobian`)."""
+        from vibench.data.inertial import integrate_gyro_jacobian
 
         t = self.clock.t_ns
-        return integrate_gyro(self.imu_t_ns, self.gyro, t[:-1], t[1:])
+        return integrate_gyro_jacobian(self.imu_t_ns, self.gyro, t[:-1], t[1:])
+
+    @property
+    def gyro_rotations(self) -> np.ndarray:
+        """``(K-1, 4)``: the raw gyroscope integrated over each consecutive frame interval."""
+        return self.gyro_preintegration[0]
