@@ -582,3 +582,23 @@ def test_finished_runs_of_the_same_shape_replace_the_cold_model(small):
         "concat: resuming in x\nconcat: done in 5.0 s\n"
     )
     assert est.wall_seconds(other.path) is None
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "experiments").glob("*.yaml")), ids=lambda p: p.name)
+def test_every_shipped_experiment_file_expands(path, tmp_path):
+    """Each file of experiments/ loads and expands to runs of registered methods (a renamed
+    method or option would make it fail here, not an hour into a bench)."""
+    from vibench.bench.experiment import load_experiment
+    from vibench.bench.plan import expand
+
+    runs = expand(load_experiment(path), tmp_path / "out")
+    assert runs
+    if path.name == "inertial.yaml":  # the inertial branch against the physics, 5 seeds
+        assert {r.method for r in runs} == {
+            "imunet",
+            "imunet-residual",
+            "gyro-integration",
+            "gyro-calibrated",
+            "constant-velocity",
+        }
+        assert {r.seed for r in runs} == set(range(5))

@@ -10,6 +10,7 @@ _B = "vibench.methods.baselines"
 _R = "vibench.methods.references"
 _F = "vibench.methods.fusion"
 _M = "vibench.methods.mapnet"
+_I = "vibench.methods.inertial"
 _VI = ("camera", "imu")
 
 
@@ -28,6 +29,14 @@ def register_methods(register: Any) -> None:
         tasks=("rpr",),
         inputs=("imu",),
         summary="RPR_I baseline: Conv1d branches + 2 BiLSTM, relative pose from an IMU window",
+    )
+    register(
+        "imunet-residual",
+        f"{_I}:IMUNetResidual",
+        tasks=("rpr",),
+        inputs=("imu",),
+        summary="RPR_I on the physics: IMUNet's Δp; Δq the integrated gyroscope with a learned "
+        "bias and residual rotation (untrained: gyro integration; not the paper's)",
     )
     register(
         "flownet",

@@ -115,7 +115,7 @@ class IMUNetNet(nn.Module):
 RelModel = TypeVar("RelModel", bound=WithLoss[Any, HomoscedasticLoss])
 
 
-class _Relative(EncoderWidth, Method[RelModel]):
+class RelativeBaseline(EncoderWidth, Method[RelModel]):
     """Shared loss and prediction of the relative-pose baselines (IMUNet's learned weighting)."""
 
     def loss(self, model: RelModel, batch: Batch) -> tuple[torch.Tensor, dict[str, float]]:
@@ -135,7 +135,7 @@ class _Relative(EncoderWidth, Method[RelModel]):
 IMUNetModel = WithLoss[IMUNetNet, HomoscedasticLoss]
 
 
-class IMUNet(_Relative[IMUNetModel]):
+class IMUNet(RelativeBaseline[IMUNetModel]):
     """RPR_I: relative pose between two frames from a 200-sample IMU window, centred on the
     interval as the paper's (``--set imu_window=causal``: ending at the second frame)."""
 
@@ -204,7 +204,7 @@ def warped_pairs(images: torch.Tensor, u: torch.Tensor | None = None) -> tuple[t
 FlowNetModel = WithLoss[FlowNetNet, HomoscedasticLoss]
 
 
-class FlowNet(_Relative[FlowNetModel]):
+class FlowNet(RelativeBaseline[FlowNetModel]):
     """RPR_V: relative pose from two consecutive images stacked on channels."""
 
     #: ``pretrain_epochs``: the first epochs train on pairs of a training image and a randomly

@@ -65,3 +65,11 @@ def relative_pose(
     qa = normalize_quat(q_a)
     dp = quat_rotate(quat_conj(qa), p_b - p_a)
     return dp, canonical_quat(quat_mul(quat_conj(qa), normalize_quat(q_b)))
+
+
+def quat_exp(v: torch.Tensor) -> torch.Tensor:
+    """Unit quaternions (..., 4 xyzw) of rotation vectors (..., 3): ``exp`` of SO(3),
+    differentiable at zero (the identity)."""
+    angle = torch.sqrt((v * v).sum(-1, keepdim=True) + 1e-24)
+    half = 0.5 * angle
+    return torch.cat([v * (torch.sin(half) / angle), torch.cos(half)], dim=-1)
