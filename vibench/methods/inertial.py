@@ -12,8 +12,10 @@ predicts) corrected twice, through the rotation's bias Jacobian ``J`` (``gyro_dq
 learned residual rotation, a linear head on IMUNet's feature of the window. Both start at zero,
 so the untrained model *is* gyro integration and training can only add to it (Brossard et al.
 2020 learn a gyro correction the same way, for attitude; TLIO learns displacement on top of
-integrated rotation). Where it departs from the paper: the paper's IMUNet regresses Δq from the
-window alone; this model is not the paper's and is a row of its own.
+integrated rotation). Within the ``quick`` budget ``b`` moves little: at a fixed frame rate the
+residual head's constant term is the same correction and learns it faster (benchmarks/README.md,
+``experiments/inertial.yaml``). Where it departs from the paper: the paper's IMUNet regresses Δq
+from the window alone; this model is not the paper's and is a row of its own.
 """
 
 from __future__ import annotations
