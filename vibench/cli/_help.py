@@ -22,6 +22,7 @@ NAMED = {
     "sequence": "NAME",
     "name": "NAME",
     "corrupt": "NAME[:SEVERITY]",
+    "perturb": "NAME=VALUE",
     "paths": "PATH",
     "datasets": "FILE",
     "rows": "FIELD",

@@ -104,6 +104,14 @@ def predict_command(
             "writes predictions/set-.../",
         ),
     ] = None,
+    perturb: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--perturb",
+            help="Perturb the IMU samples: gyro_bias=RAD_S or accel_bias=M_S2, added to each axis "
+            "(repeatable); writes predictions/perturb-.../",
+        ),
+    ] = None,
 ) -> None:
     """Predict a split's sequences with a trained run; write predictions/<sequence>.tum."""
     import contextlib
@@ -123,10 +131,12 @@ def predict_command(
             record_gates=record_gates,
             sets=sets,
             progress=StepProgress(),
+            perturb=perturb,
         )
         console(stderr=True).print(f"wrote {len(files)} predictions to {files[0].parent}")
         records = []
         if score and split == "test":
-            records = score_run(run_dir, folder=files[0].parent if (corrupt or sets) else None)
+            folder = files[0].parent if (corrupt or sets or perturb) else None
+            records = score_run(run_dir, folder=folder)
     if records:
         _print_results(records, "")

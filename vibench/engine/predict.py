@@ -166,8 +166,13 @@ def predict_run(
     record_gates: bool = False,
     sets: list[str] | None = None,
     progress: Any = None,
+    perturb: list[str] | None = None,
 ) -> list[Path]:
     """Predict every sequence of ``part`` (train | val | test) with checkpoint ``which``.
+
+    ``perturb``: IMU perturbations of the predicted sequences (``["gyro_bias=0.05"]``,
+    :mod:`vibench.data.perturbations`); the predictions then go to
+    ``predictions/perturb-<name>-<value>/``.
 
     ``progress`` hears ``step("predict <sequence>", done, total)`` per batch
     (:func:`vibench.console.report_step`).
@@ -196,6 +201,7 @@ def predict_run(
             record_gates=record_gates,
             sets=sets,
             progress=progress,
+            perturb=perturb,
         )
 
 
@@ -210,8 +216,12 @@ def _predict_locked(
     record_gates: bool,
     sets: list[str] | None,
     progress: Any,
+    perturb: list[str] | None = None,
 ) -> list[Path]:
     from vibench.data import samples
+    from vibench.data.perturbations import parse_perturbations, perturb_sequence
+
+    perturbation = parse_perturbations(perturb or [])
 
     if sets:
         from vibench.engine.config import check_options, parse_sets
@@ -239,7 +249,7 @@ def _predict_locked(
         except VibenchError:
             pass  # an unreadable last.pt says nothing about best.pt, which is loaded next
     state = ckpt.load(path)
-    seqs = session.sequences(part)
+    seqs = [perturb_sequence(seq, perturbation) for seq in session.sequences(part)]
     if not seqs:
         raise VibenchError(f"split '{session.split.name}' has no {part} sequences")
     spec = session.sample_spec
@@ -255,6 +265,8 @@ def _predict_locked(
         out_dir = out_dir / ("corrupt-" + corrupt.replace(":", "-").replace("+", "_"))
     if sets:
         out_dir = out_dir / ("set-" + "_".join(sorted(x.replace("=", "-").replace("/", "-") for x in sets)))
+    if perturbation.label != "none":
+        out_dir = out_dir / f"perturb-{perturbation.label}"
     if part != "test":
         out_dir = out_dir / part
     written = []
@@ -264,6 +276,8 @@ def _predict_locked(
         meta = _header(session, seq, kind, part, which, corrupt)
         if sets:
             meta["options"] = ", ".join(sets)
+        if perturbation.label != "none":
+            meta["perturbation"] = perturbation.label
         written.append(_write_sequence(out_dir, session, seq, outputs, meta))
     return written
 
