@@ -233,3 +233,23 @@ def test_an_unknown_bias_mode_is_refused_naming_the_option():
 
     with pytest.raises(VibenchError, match="option `bias`"):
         create_method("gyro-integration", "rpr", preset="paper", sets=["bias=fitted"])
+
+
+def test_the_first_order_bias_model_holds_over_the_whole_real_v1_01_imu_stream():
+    """The whole real V1_01 IMU recording (ADIS16448, 200 Hz, 145 s of a flying MAV): over every
+    20 Hz interval of it, removing V1_01's bias through the Jacobian agrees with integrating the
+    corrected samples to 1e-6 rad, where the bias itself turns each interval by 4e-3 rad; and the
+    normal equations against the corrected integration return that bias."""
+    from vibench.data.euroc import read_imu
+
+    imu = read_imu(shared("euroc/V1_01_easy_imu/mav0/imu0"))
+    assert len(imu) == 29120 and imu.rate_hz == pytest.approx(200.0, rel=0.01)
+    t_a = np.arange(imu.t_ns[0] + 1_000_000, imu.t_ns[-1] - 50_000_000, 50_000_000, dtype=np.int64)
+    t_b = t_a + 50_000_000
+    q0, jac = integrate_gyro_jacobian(imu.t_ns, imu.gyro, t_a, t_b)
+    bias = np.array([-0.0022, 0.0215, 0.077])
+    exact = integrate_gyro(imu.t_ns, imu.gyro - bias, t_a, t_b)
+    moved = np.abs(rotvec(geometry.mul(geometry.conj(exact), q0))).max()
+    first_order = np.abs(rotvec(geometry.mul(geometry.conj(exact), apply_bias(q0, jac, bias)))).max()
+    assert len(t_a) > 2800 and moved > 3e-3 and first_order < 1e-6, (len(t_a), moved, first_order)
+    np.testing.assert_allclose(solve_bias(*bias_normal_equations(q0, jac, exact)), bias, atol=2e-5)
