@@ -21,7 +21,6 @@ from vibench.data.inertial import (
     bias_normal_equations,
     integrate_gyro,
     integrate_gyro_jacobian,
-    rotvec,
     solve_bias,
 )
 from vibench.data.synth import SynthRecipe, generate
@@ -90,6 +89,11 @@ def test_an_unknown_gyro_bias_costs_its_integral():
     np.testing.assert_allclose(geometry.angle(still), np.linalg.norm(bias) * dt, rtol=1e-12)
 
 
+def _largest_angle(q1: np.ndarray, q2: np.ndarray) -> float:
+    """The largest rotation-vector component of ``q1^-1 q2`` over the intervals (rad)."""
+    return float(np.abs(geometry.so3_log(geometry.mul(geometry.conj(q1), q2))).max())
+
+
 def test_the_bias_jacobian_is_the_first_order_change_and_the_fit_recovers_the_bias():
     """A turning body (rates of ~1 rad/s whose axis wanders): subtracting V1_01's bias (0.08
     rad/s) from the samples changes each interval's rotation by exp(J b) to 4e-7 rad (the change
@@ -103,8 +107,7 @@ def test_the_bias_jacobian_is_the_first_order_change_and_the_fit_recovers_the_bi
     np.testing.assert_allclose(q0, integrate_gyro(imu_t, rate, t_a, t_b))
     bias = np.array([-0.0022, 0.0215, 0.077])  # V1_01's ground-truth gyroscope bias
     exact = integrate_gyro(imu_t, rate - bias, t_a, t_b)
-    moved = np.abs(rotvec(geometry.mul(geometry.conj(exact), q0))).max()
-    first_order = np.abs(rotvec(geometry.mul(geometry.conj(exact), apply_bias(q0, jac, bias)))).max()
+    moved, first_order = _largest_angle(exact, q0), _largest_angle(exact, apply_bias(q0, jac, bias))
     assert moved > 3e-3 and first_order < 1e-6, (moved, first_order)
     # without rotation J is -dt I; the turning body makes it differ by O(rate * dt)
     assert np.abs(jac + 0.05 * np.eye(3)).max() > 1e-4
@@ -249,7 +252,6 @@ def test_the_first_order_bias_model_holds_over_the_whole_real_v1_01_imu_stream()
     q0, jac = integrate_gyro_jacobian(imu.t_ns, imu.gyro, t_a, t_b)
     bias = np.array([-0.0022, 0.0215, 0.077])
     exact = integrate_gyro(imu.t_ns, imu.gyro - bias, t_a, t_b)
-    moved = np.abs(rotvec(geometry.mul(geometry.conj(exact), q0))).max()
-    first_order = np.abs(rotvec(geometry.mul(geometry.conj(exact), apply_bias(q0, jac, bias)))).max()
+    moved, first_order = _largest_angle(exact, q0), _largest_angle(exact, apply_bias(q0, jac, bias))
     assert len(t_a) > 2800 and moved > 3e-3 and first_order < 1e-6, (len(t_a), moved, first_order)
     np.testing.assert_allclose(solve_bias(*bias_normal_equations(q0, jac, exact)), bias, atol=2e-5)

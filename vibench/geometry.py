@@ -146,6 +146,55 @@ def from_matrix(r: Array) -> Array:
     return canonical(normalize(q)).reshape(*r.shape[:-2], 4)
 
 
+#: angle (rad) below which the SO(3) maps use their series expansions
+SO3_SMALL = 1e-6
+
+
+def so3_exp(phi: Array) -> Array:
+    """Unit quaternions (xyzw) of rotation vectors ``phi`` (..., 3)."""
+    phi = np.asarray(phi, dtype=float)
+    theta = np.linalg.norm(phi, axis=-1, keepdims=True)
+    small = theta < SO3_SMALL
+    safe = np.where(small, 1.0, theta)
+    k = np.where(small, 0.5 - theta**2 / 48.0, np.sin(0.5 * theta) / safe)
+    return np.concatenate([k * phi, np.cos(0.5 * theta)], axis=-1)
+
+
+def so3_log(q: Array) -> Array:
+    """Rotation vectors (..., 3) of unit quaternions (xyzw), angle in ``[0, pi]`` (sign-safe)."""
+    q = canonical(q)
+    v = q[..., :3]
+    w = q[..., 3:4]
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    small = n < SO3_SMALL
+    safe_n = np.where(small, 1.0, n)
+    safe_w = np.where(small, w, 1.0)  # w ~ 1 where n is small
+    k = np.where(small, 2.0 / safe_w * (1.0 - n**2 / (3.0 * safe_w**2)), 2.0 * np.arctan2(n, w) / safe_n)
+    return k * v
+
+
+def skew(v: Array) -> Array:
+    """The cross-product matrices ``(..., 3, 3)`` of vectors ``(..., 3)``: ``skew(a) b = a x b``."""
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    out[..., 0, 1], out[..., 0, 2] = -z, y
+    out[..., 1, 0], out[..., 1, 2] = z, -x
+    out[..., 2, 0], out[..., 2, 1] = -y, x
+    return out
+
+
+def right_jacobian(phi: Array) -> Array:
+    """SO(3)'s right Jacobian ``(..., 3, 3)`` of rotation vectors ``(..., 3)``:
+    ``Exp(phi + d) = Exp(phi) Exp(J_r(phi) d)`` to first order in ``d``."""
+    theta = np.linalg.norm(phi, axis=-1)[..., None, None]
+    small = theta < SO3_SMALL
+    t = np.where(small, 1.0, theta)
+    c1 = np.where(small, 0.5, (1 - np.cos(t)) / t**2)
+    c2 = np.where(small, 1.0 / 6.0, (t - np.sin(t)) / t**3)
+    k = skew(phi)
+    return np.eye(3) - c1 * k + c2 * (k @ k)
+
+
 def angle(q: Array) -> Array:
     """Rotation angle in radians of unit quaternions, in ``[0, pi]``."""
     q = np.asarray(q, dtype=float)

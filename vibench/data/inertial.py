@@ -21,8 +21,8 @@ first order as ``q(b) = q(0) exp(J b)`` (right perturbation, Forster et al. 2017
 preintegration): :func:`integrate_gyro_jacobian` gives ``J`` with the rotation, and
 :func:`bias_normal_equations` / :func:`solve_bias` fit the bias that best explains ground-truth
 rotations by linear least squares (VINS-Mono's gyroscope-bias initialisation, over a whole
-training split). The first-order model is exact to O((b dt)^2): 1e-6 rad for EuRoC-size biases
-(0.02 rad/s) over 20 Hz frame intervals.
+training split). The first-order model is exact to O((b dt)^2): 4e-7 rad for V1_01's 0.08 rad/s
+bias over 20 Hz frame intervals (tests/test_references.py).
 """
 
 from __future__ import annotations
@@ -102,34 +102,10 @@ def integrate_gyro_jacobian(
         mats = rot.as_matrix().reshape(k_int, width, 3, 3)
         after = np.tile(np.eye(3), (k_int, 1, 1))
         for k in reversed(range(width)):
-            jr = right_jacobian(steps[:, k])
+            jr = geometry.right_jacobian(steps[:, k])
             jac -= np.einsum("kji,kjl->kil", after, jr) * dt[:, k, None, None]
             after = mats[:, k] @ after
     return geometry.canonical(geometry.normalize(out)), jac
-
-
-def _hat(v: np.ndarray) -> np.ndarray:
-    z = np.zeros(v.shape[:-1])
-    x, y, w = v[..., 0], v[..., 1], v[..., 2]
-    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2)
-
-
-def right_jacobian(theta: np.ndarray) -> np.ndarray:
-    """SO(3)'s right Jacobian ``(..., 3, 3)`` of rotation vectors ``(..., 3)``:
-    ``exp(theta + d) = exp(theta) exp(J_r(theta) d)`` to first order in ``d``."""
-    angle = np.linalg.norm(theta, axis=-1)[..., None, None]
-    small = angle < 1e-6
-    a = np.where(small, 1.0, angle)
-    c1 = np.where(small, 0.5, (1 - np.cos(a)) / a**2)
-    c2 = np.where(small, 1.0 / 6.0, (a - np.sin(a)) / a**3)
-    h = _hat(theta)
-    return np.eye(3) - c1 * h + c2 * (h @ h)
-
-
-def rotvec(q: np.ndarray) -> np.ndarray:
-    """Rotation vectors ``(..., 3)`` of quaternions ``(..., 4)`` (xyzw), angle in [0, pi]."""
-    q = geometry.canonical(geometry.normalize(np.asarray(q, dtype=np.float64)))
-    return Rotation.from_quat(q.reshape(-1, 4)).as_rotvec().reshape(q.shape[:-1] + (3,))
 
 
 def bias_normal_equations(
@@ -139,7 +115,7 @@ def bias_normal_equations(
     of the constant bias that best explains the true rotations ``q_true`` of intervals whose raw
     integration is ``q_int`` with bias Jacobians ``jac`` (add them up over batches, then
     :func:`solve_bias`)."""
-    r = rotvec(geometry.mul(geometry.conj(q_int), q_true))
+    r = geometry.so3_log(geometry.mul(geometry.conj(q_int), q_true))
     return np.einsum("kji,kjl->il", jac, jac), np.einsum("kji,kj->i", jac, r)
 
 
@@ -150,5 +126,10 @@ def solve_bias(jtj: np.ndarray, jtr: np.ndarray) -> np.ndarray:
 
 def apply_bias(q_int: np.ndarray, jac: np.ndarray, bias: np.ndarray) -> np.ndarray:
     """The rotations of the samples minus ``bias``, to first order: ``q_int exp(J bias)``."""
-    delta = Rotation.from_rotvec(np.einsum("kij,j->ki", jac, bias)).as_quat()
+    delta = geometry.so3_exp(np.einsum("kij,j->ki", jac, bias))
     return geometry.canonical(geometry.normalize(geometry.mul(q_int, delta)))
+
+
+def bias_columns(bias: np.ndarray) -> dict[str, float]:
+    """A gyroscope bias ``(3,)`` rad/s as the ``metrics.csv`` columns ``gyro_bias_x/y/z``."""
+    return {f"gyro_bias_{axis}": float(v) for axis, v in zip("xyz", bias, strict=True)}

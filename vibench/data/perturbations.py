@@ -17,8 +17,8 @@ import numpy as np
 from vibench.data.sequence import ImuStream, Sequence
 from vibench.errors import UnknownNameError, VibenchError
 
-#: name -> (ImuStream field, unit)
-KINDS = {"gyro_bias": ("gyro", "rad/s"), "accel_bias": ("accel", "m/s^2")}
+#: the perturbations, fields of :class:`ImuPerturbation`
+KINDS = ("gyro_bias", "accel_bias")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -27,6 +27,10 @@ class ImuPerturbation:
 
     gyro_bias: float = 0.0
     accel_bias: float = 0.0
+
+    @property
+    def active(self) -> bool:
+        return any(getattr(self, k) for k in KINDS)
 
     @property
     def label(self) -> str:
@@ -45,7 +49,7 @@ def parse_perturbations(items: Iterable[str]) -> ImuPerturbation:
         if not sep:
             raise VibenchError(f"a perturbation is NAME=VALUE (e.g. gyro_bias=0.05), got '{item}'")
         if key not in KINDS:
-            raise UnknownNameError("perturbation", key, tuple(KINDS))
+            raise UnknownNameError("perturbation", key, KINDS)
         try:
             value = float(raw)
         except ValueError:
@@ -59,7 +63,7 @@ def parse_perturbations(items: Iterable[str]) -> ImuPerturbation:
 def perturb_sequence(seq: Sequence, perturbation: ImuPerturbation) -> Sequence:
     """``seq`` with ``perturbation`` added to its IMU samples (read when first used); a sequence
     without IMU is refused."""
-    if not perturbation.gyro_bias and not perturbation.accel_bias:
+    if not perturbation.active:
         return seq
 
     def load_imu() -> ImuStream:

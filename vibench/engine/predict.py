@@ -265,7 +265,7 @@ def _predict_locked(
         out_dir = out_dir / ("corrupt-" + corrupt.replace(":", "-").replace("+", "_"))
     if sets:
         out_dir = out_dir / ("set-" + "_".join(sorted(x.replace("=", "-").replace("/", "-") for x in sets)))
-    if perturbation.label != "none":
+    if perturbation.active:
         out_dir = out_dir / f"perturb-{perturbation.label}"
     if part != "test":
         out_dir = out_dir / part
@@ -276,7 +276,7 @@ def _predict_locked(
         meta = _header(session, seq, kind, part, which, corrupt)
         if sets:
             meta["options"] = ", ".join(sets)
-        if perturbation.label != "none":
+        if perturbation.active:
             meta["perturbation"] = perturbation.label
         written.append(_write_sequence(out_dir, session, seq, outputs, meta))
     return written

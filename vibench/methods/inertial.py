@@ -26,8 +26,8 @@ import torch
 from torch import nn
 
 from vibench.api import Batch, ModelContext, SampleSpec
-from vibench.data.samples import DEFAULT_IMU_WINDOW
-from vibench.methods.baselines import QUICK, TUNE_DROPOUT, TUNE_LR, RelativeBaseline
+from vibench.data.inertial import bias_columns
+from vibench.methods.baselines import IMUNet, RelativeBaseline
 from vibench.nn.backbones import IMUEncoder
 from vibench.nn.losses import HomoscedasticLoss
 from vibench.nn.model import WithLoss
@@ -62,9 +62,10 @@ class IMUNetResidual(RelativeBaseline[ResidualIMUNetModel]):
     """RPR_I on the physics: IMUNet's Δp; Δq the integrated gyroscope with a learned bias and a
     learned residual rotation (see the module docstring)."""
 
-    options = {"dropout": 0.25, "imu_window": DEFAULT_IMU_WINDOW, "width": 1.0}
-    search_space = {**TUNE_LR, **TUNE_DROPOUT}
-    presets = {"quick": {**QUICK, "epochs": 6, "lr": 1e-3}, "paper": {}}
+    # IMUNet's options, search space and presets: the same training, only the model differs
+    options = IMUNet.options
+    search_space = IMUNet.search_space
+    presets = IMUNet.presets
 
     def sample_spec(self) -> SampleSpec:
         return SampleSpec("rpr_i", {"imu_window": self.opts["imu_window"], "gyro_rotation": True})
@@ -81,5 +82,4 @@ class IMUNetResidual(RelativeBaseline[ResidualIMUNetModel]):
         self, model: ResidualIMUNetModel, train: torch.utils.data.Dataset[Any], device: torch.device
     ) -> dict[str, float]:
         """The learned gyroscope bias, for the epoch's ``metrics.csv`` row (rad/s)."""
-        bias = model.net.gyro_bias.detach().cpu()
-        return {f"gyro_bias_{axis}": float(v) for axis, v in zip("xyz", bias, strict=True)}
+        return bias_columns(model.net.gyro_bias.detach().cpu().numpy())

@@ -189,7 +189,9 @@ class GyroIntegration(ConstantVelocity):
             from vibench.errors import VibenchError
 
             raise VibenchError("gyro-calibrated: the training split has no frame intervals to fit a bias on")
-        return {f"gyro_bias_{axis}": float(v) for axis, v in zip("xyz", fit.bias(), strict=True)}
+        from vibench.data.inertial import bias_columns
+
+        return bias_columns(fit.bias().cpu().numpy())
 
     def predict(self, model: Averager, batch: Batch) -> dict[str, torch.Tensor]:
         dp, _ = self._repeat(model, batch)

@@ -14,7 +14,6 @@ SIGMA_ABS_R = 0.1
 SIGMA_REL_T = 0.05
 SIGMA_REL_R = 0.02
 
-SMALL = 1e-6  # angle (rad) below which series expansions are used
 MAX_BANDED_GAP = 16  # banded Cholesky if no pair spans more nodes than this ...
 MAX_BANDED_ENTRIES = 4_000_000  # ... or if the band storage is this small; else sparse LU
 TRIL_A, TRIL_B = np.tril_indices(6)

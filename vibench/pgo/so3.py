@@ -1,46 +1,15 @@
-"""SO(3) helpers of the solver: exponential and logarithm maps (rotation vectors, radians, xyzw
-quaternions), the skew matrix and the inverse right Jacobian."""
+"""SO(3) helpers of the solver: the inverse right Jacobian and batched small-matrix products; the
+exponential and logarithm maps and the skew matrix are :mod:`vibench.geometry`'s."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from vibench import geometry
-from vibench.pgo.constants import SMALL
+from vibench.geometry import skew, so3_exp, so3_log
+
+__all__ = ["jr_inv", "mm_product", "skew", "so3_exp", "so3_log", "tt_product"]
 
 Array = np.ndarray
-
-
-def so3_exp(phi: Array) -> Array:
-    """Unit quaternions (xyzw) of rotation vectors ``phi`` (..., 3)."""
-    phi = np.asarray(phi, dtype=float)
-    theta = np.linalg.norm(phi, axis=-1, keepdims=True)
-    small = theta < SMALL
-    safe = np.where(small, 1.0, theta)
-    k = np.where(small, 0.5 - theta**2 / 48.0, np.sin(0.5 * theta) / safe)
-    return np.concatenate([k * phi, np.cos(0.5 * theta)], axis=-1)
-
-
-def so3_log(q: Array) -> Array:
-    """Rotation vectors (..., 3) of unit quaternions (xyzw), angle in ``[0, pi]`` (sign-safe)."""
-    q = geometry.canonical(q)
-    v = q[..., :3]
-    w = q[..., 3:4]
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    small = n < SMALL
-    safe_n = np.where(small, 1.0, n)
-    safe_w = np.where(small, w, 1.0)  # w ~ 1 where n is small
-    k = np.where(small, 2.0 / safe_w * (1.0 - n**2 / (3.0 * safe_w**2)), 2.0 * np.arctan2(n, w) / safe_n)
-    return k * v
-
-
-def skew(v: Array) -> Array:
-    out = np.zeros(v.shape[:-1] + (3, 3))
-    x, y, z = v[..., 0], v[..., 1], v[..., 2]
-    out[..., 0, 1], out[..., 0, 2] = -z, y
-    out[..., 1, 0], out[..., 1, 2] = z, -x
-    out[..., 2, 0], out[..., 2, 1] = -y, x
-    return out
 
 
 def jr_inv(phi: Array) -> Array:
