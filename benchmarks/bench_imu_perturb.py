@@ -14,9 +14,11 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import time
 from pathlib import Path
 
 from vibench.engine.predict import predict_run, score_run
+from vibench.quickstart import probe_gflops
 
 METHODS = ("gyro-integration", "gyro-calibrated", "imunet", "imunet-residual")
 BIASES = (0.0, 0.005, 0.01, 0.02, 0.04)
@@ -44,6 +46,7 @@ def main() -> None:
     ap.add_argument("bench", type=Path, help="the out folder of `vibench bench experiments/inertial.yaml`")
     ap.add_argument("--figure", type=Path, default=None, help="write the figure here (PNG)")
     args = ap.parse_args()
+    gflops, t0 = probe_gflops(2.0), time.perf_counter()
     runs = runs_of(args.bench)
     table: dict[str, list[tuple[float, float, int]]] = {}
     for method, folders in runs.items():
@@ -61,6 +64,7 @@ def main() -> None:
     for method, cells in table.items():
         row = " | ".join(f"{m:.4f} ± {s:.4f}" for m, s, _ in cells)
         print(f"| {method} | {cells[0][2]} | {row} |")
+    print(f"\n{time.perf_counter() - t0:.0f} s on this machine (fp32 matmul {gflops:.0f} GFLOP/s)")
     if args.figure:
         import matplotlib
 

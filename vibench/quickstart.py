@@ -33,10 +33,10 @@ FUSION_PLAN: tuple[tuple[str, str], ...] = (("ssf", "apr"), ("concat", "rpr"))
 #: validation (synthetic dataset, seeds 0 and 1), never on test: FlowNet's validation Δp/Δq
 #: 0.0189 m/0.71 deg and 0.0214 m/0.93 deg (``quick``: 0.0194/0.41 and 0.0224/0.55; constant
 #: velocity 0.0226/1.02), PoseNet's position error 1.35/1.31 m (``quick``: 1.15/0.88; mean pose
-#: 2.71). Fewer
-#: warp epochs lost nothing on Δp; 600 or 1,000 samples per epoch, 40 px images or 6 epochs did
-#: (Δp 0.0205-0.0220 or Δq 0.87-1.20 deg). IMUNet keeps its 6 epochs: at 4 or 5 its Δq rose from
-#: 0.23 to 0.33 deg. ``vibench bench`` and ``vibench train --preset quick`` keep ``quick`` as it is.
+#: 2.71). Fewer warp epochs lost nothing on Δp; 600 or 1,000 samples per epoch, 40 px images or 6
+#: epochs did (Δp 0.0205-0.0220 or Δq 0.87-1.20 deg). IMUNet keeps its 6 epochs: at 4 or 5 its Δq
+#: rose from 0.23 to 0.33 deg. ``vibench bench`` and ``vibench train --preset quick`` keep
+#: ``quick`` as it is.
 BUDGET: dict[str, tuple[str, ...]] = {
     "posenet": ("epochs=2",),
     "flownet": ("epochs=8", "pretrain_epochs=2"),
