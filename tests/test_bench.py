@@ -212,6 +212,85 @@ def test_only_keeps_the_runs_asked_for_and_their_baselines(small):
         expand(load_experiment(SMOKE), small / "out", only={"method": {"flownet"}})
 
 
+VARIANTS = """
+datasets: [synthetic]
+tasks: [rpr]
+seeds: 2
+set: {epochs: 1, samples_per_epoch: 16, batch_size: 8}
+methods:
+  imunet:
+    variants:
+      short: {}
+      long: {set: {epochs: 2}}
+  mmtm:
+    start_from: {visual: flownet, imu: imunet@short}
+    set: {width: 0.25}
+    variants:
+      F--: {set: {modules: F--}}
+      FFF: {}
+      long-imu: {start_from: {visual: flownet, imu: imunet@long}}
+  flownet: {}
+"""
+
+
+def test_variants_run_one_method_in_several_configurations(small):
+    runs = expand(load_experiment(experiment(small, VARIANTS)), small / "out")
+    by_key = {r.key: r for r in runs}
+    assert len(runs) == 2 * (2 + 3 + 1)
+    f1 = by_key["synthetic/default/rpr/mmtm@F--/seed-1"]
+    assert (f1.method, f1.variant, f1.entry) == ("mmtm", "F--", "mmtm@F--")
+    assert f1.options["modules"] == "F--" and f1.options["width"] == 0.25  # the method's set + its own
+    assert by_key["synthetic/default/rpr/mmtm@FFF/seed-1"].options["modules"] == "FFF"
+    # each variant starts from the baseline variant it names, of the same seed
+    assert f1.deps == ("synthetic/default/rpr/flownet/seed-1", "synthetic/default/rpr/imunet@short/seed-1")
+    long = by_key["synthetic/default/rpr/mmtm@long-imu/seed-1"]
+    assert long.deps[1] == "synthetic/default/rpr/imunet@long/seed-1"
+    assert long.options["init_imu"] == str(by_key[long.deps[1]].path)
+    assert by_key[long.deps[1]].engine["epochs"] == 2
+    # every configuration has its own folder, named by the entry; seeds of one share it
+    assert len({r.out for r in runs}) == 6 and f1.out.name.startswith("mmtm@F---")
+    assert by_key["synthetic/default/rpr/mmtm@F--/seed-0"].out == f1.out
+    # --only: a method's every variant, or one of them (with its baselines)
+    only = expand(
+        load_experiment(experiment(small, VARIANTS)), small / "out", only={"method": {"mmtm"}, "seed": {"0"}}
+    )
+    assert sum(r.method == "mmtm" for r in only) == 3
+    one = expand(
+        load_experiment(experiment(small, VARIANTS)),
+        small / "out",
+        only={"method": {"imunet@long"}, "seed": {"0"}},
+    )
+    assert [r.key for r in one] == ["synthetic/default/rpr/imunet@long/seed-0"]
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (
+            ("long: {set: {epochs: 2}}", "long: {sets: {epochs: 2}}"),
+            "methods.imunet.variants.long.sets: unknown field",
+        ),
+        (("long: {set: {epochs: 2}}", "lo/ng: {}"), "methods.imunet.variants.lo/ng: a variant's name takes"),
+        (
+            ("long: {set: {epochs: 2}}", "long: {preset: fast}"),
+            "methods.imunet.variants.long.preset: unknown preset",
+        ),
+        (
+            ("imu: imunet@short", "imu: imunet"),
+            "starts its imu branch from 'imunet' (init_imu), which is not a method "
+            "of this experiment (it has variants: name one, e.g. 'imunet@short')",
+        ),
+        (("F--: {set: {modules: F--}}", "F--: {set: {modules: F-}}"), "methods.mmtm.variants.F--: rpr on"),
+    ],
+)
+def test_variant_errors_name_the_variant_field(small, edit, message):
+    text = VARIANTS.replace(*edit)
+    assert text != VARIANTS
+    with pytest.raises(InputFileError) as err:
+        expand(load_experiment(experiment(small, text)), small / "out")
+    assert message in str(err.value)
+
+
 def test_dry_run_prints_runs_dependencies_and_an_estimate(small):
     res = bench(str(SMOKE), "--dry-run", "--out", str(small / "out"), "--jobs", "2")
     assert res.exit_code == 0, res.output

@@ -539,6 +539,25 @@ def test_runs_of_different_configurations_are_separate_rows(tmp_path: Path) -> N
     assert "| A (lr=0.01) † |" in text and "†: fewer runs than the other methods" in text
 
 
+def test_configurations_named_by_their_bench_variant_are_labelled_by_it(tmp_path: Path) -> None:
+    # vibench bench records an experiment's variant in config.json (outside the identity)
+    for name, lr, variant in (("a-lr3", 3e-4, "slow"), ("a-lr2", 1e-2, "fast")):
+        for seed in (0, 1):
+            cfg = _run_folder(tmp_path, name, seed, lr, {"S1": lr * 100 + seed}) / "config.json"
+            cfg.write_text(json.dumps({**json.loads(cfg.read_text()), "variant": variant}))
+    records = record_files.collect_records([tmp_path])
+    assert {r["variant"] for r in records} == {"slow", "fast"}
+    assert len({r["config"] for r in records}) == 2  # the name is not part of the identity
+    table = tab.pivot(records)
+    assert set(table.row_labels) == {"A@slow", "A@fast"}
+    assert table.cell("A@fast", "S1", "translation").values == (1.0, 2.0)
+    # one configuration without a name: the labels fall back to the differing values
+    cfg = tmp_path / "a-lr2" / "seed-0" / "config.json"
+    cfg.write_text(json.dumps({**json.loads(cfg.read_text()), "variant": None}))
+    labels = set(tab.pivot(record_files.collect_records([tmp_path])).row_labels)
+    assert labels == {"A (lr=0.01)", "A (lr=0.0003)"}
+
+
 def test_average_over_sequences_per_seed_and_its_interval(tmp_path: Path) -> None:
     _run_folder(tmp_path, "a", 0, 3e-4, {"S1": 0.1, "S2": 0.3})
     _run_folder(tmp_path, "a", 1, 3e-4, {"S1": 0.2, "S2": 0.5})

@@ -114,6 +114,7 @@ def run_job(job: dict[str, Any]) -> int:
             sets=list(job["sets"]),
             resume=(path / "checkpoints" / "last.pt").exists(),
             quiet=True,
+            variant=str(job.get("variant") or ""),
         )
         import torch
 

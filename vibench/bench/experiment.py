@@ -20,18 +20,30 @@
         preset: quick
         set: {epochs: 1}
         start_from: {visual: flownet, imu: imunet}    # or none
+      mmtm:                        # variants: several configurations of one method, each its
+        tasks: [apr]               # own rows (mmtm@F--, mmtm@FFF); a variant's settings add to
+        variants:                  # (set) or replace (tasks, preset, start_from) the method's
+          F--: {set: {modules: F--}}
+          FFF: {}
 
 ``start_from`` names the runs a fusion method starts from (``init_visual``/``init_imu``, the
 paper's pretrained single-modality networks): by default PoseNet (apr) or FlowNet (rpr) for the
 visual branch and IMUNet for the IMU branch, of the same dataset, split and seed. Those baselines
-must be methods of the experiment; ``start_from: none`` trains from scratch.
+must be methods of the experiment; ``start_from: none`` trains from scratch. A baseline with
+variants is named with its variant (``start_from: {imu: imunet@long}``).
+
+``variants`` (name -> settings, the keys above but ``variants``) runs one method in several
+configurations side by side: each variant is an entry ``method@variant`` of the plan (``--only
+method=mmtm`` selects all of them, ``method=mmtm@F--`` one), in a run folder of its own; tables
+label the configurations by the options in which they differ.
 
 Every error names the file and the field (``experiments/x.yaml: methods.concat.set: ...``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -50,7 +62,10 @@ TOP_KEYS = (
     "device",
     "methods",
 )
-METHOD_KEYS = ("tasks", "preset", "set", "start_from")
+METHOD_KEYS = ("tasks", "preset", "set", "start_from", "variants")
+VARIANT_KEYS = ("tasks", "preset", "set", "start_from")
+#: a variant's name: letters, digits and ``-_.+`` (it goes into keys and folder names)
+VARIANT_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 BRANCHES = {"visual": "init_visual", "imu": "init_imu"}
 #: The run a branch starts from by default, per task of the fusion run.
 DEFAULT_START = {
@@ -67,8 +82,14 @@ class MethodEntry:
     tasks: tuple[str, ...] | None = None  # None: the experiment's tasks
     preset: str | None = None
     sets: tuple[str, ...] = ()
-    #: branch -> baseline method name; None: the defaults; {} (start_from: none): none
+    #: branch -> baseline entry key; None: the defaults; {} (start_from: none): none
     start_from: dict[str, str] | None = None
+    variant: str = ""  # the variant's name ("" for a method without variants)
+
+    @property
+    def key(self) -> str:
+        """The entry's name in the plan: ``method`` or ``method@variant``."""
+        return f"{self.name}@{self.variant}" if self.variant else self.name
 
 
 @dataclass(frozen=True)
@@ -215,6 +236,33 @@ def _start_from(path: Path, where: str, value: Any) -> dict[str, str] | None:
     return dict(value)
 
 
+def _entry(path: Path, where: str, name: str, raw: dict[str, Any], supported: tuple[str, ...]) -> MethodEntry:
+    """One entry's settings (a method's, or one of its variants')."""
+    tasks = _tasks(path, f"{where}.tasks", raw.get("tasks"))
+    for t in tasks or ():
+        if supported and t not in supported:
+            raise _err(
+                path,
+                f"{where}.tasks",
+                f"method '{name}' does not support task '{t}' (it supports: {', '.join(supported)})",
+            )
+    preset = raw.get("preset")
+    if preset is not None:
+        from vibench.engine.config import PRESETS
+
+        if not isinstance(preset, str):
+            raise _err(path, f"{where}.preset", "expected a preset name")
+        if preset not in PRESETS:
+            raise _err(path, f"{where}.preset", f"unknown preset '{preset}' (known: {', '.join(PRESETS)})")
+    return MethodEntry(
+        name,
+        tasks,
+        preset,
+        _sets(path, f"{where}.set", raw.get("set")),
+        _start_from(path, f"{where}.start_from", raw.get("start_from")),
+    )
+
+
 def _method_entries(path: Path, value: Any) -> tuple[tuple[MethodEntry, ...], bool]:
     from vibench import registry
 
@@ -238,27 +286,33 @@ def _method_entries(path: Path, value: Any) -> tuple[tuple[MethodEntry, ...], bo
         if not isinstance(raw, dict):
             raise _err(path, where, f"expected settings ({', '.join(METHOD_KEYS)}) or nothing")
         _check_keys(path, where, raw, METHOD_KEYS)
-        tasks = _tasks(path, f"{where}.tasks", raw.get("tasks"))
         supported = tuple(spec.extra.get("tasks") or ())
-        for t in tasks or ():
-            if supported and t not in supported:
-                raise _err(
-                    path,
-                    f"{where}.tasks",
-                    f"method '{spec.name}' does not support task '{t}' (it supports: {', '.join(supported)})",
+        entry = _entry(path, where, spec.name, raw, supported)
+        variants = raw.get("variants")
+        if variants is None:
+            entries.append(entry)
+            continue
+        if not isinstance(variants, dict) or not variants:
+            raise _err(path, f"{where}.variants", "expected variant: settings pairs (at least one)")
+        for vname, vraw in variants.items():
+            vwhere = f"{where}.variants.{vname}"
+            if not isinstance(vname, str) or not VARIANT_NAME.match(vname):
+                raise _err(path, vwhere, "a variant's name takes letters, digits and -_.+ only")
+            vraw = {} if vraw is None else vraw
+            if not isinstance(vraw, dict):
+                raise _err(path, vwhere, f"expected settings ({', '.join(VARIANT_KEYS)}) or nothing")
+            _check_keys(path, vwhere, vraw, VARIANT_KEYS)
+            own = _entry(path, vwhere, spec.name, vraw, supported)
+            entries.append(
+                replace(
+                    entry,
+                    tasks=own.tasks if "tasks" in vraw else entry.tasks,
+                    preset=own.preset if "preset" in vraw else entry.preset,
+                    sets=(*entry.sets, *own.sets),
+                    start_from=own.start_from if "start_from" in vraw else entry.start_from,
+                    variant=vname,
                 )
-        preset = raw.get("preset")
-        if preset is not None and not isinstance(preset, str):
-            raise _err(path, f"{where}.preset", "expected a preset name")
-        entries.append(
-            MethodEntry(
-                spec.name,
-                tasks,
-                preset,
-                _sets(path, f"{where}.set", raw.get("set")),
-                _start_from(path, f"{where}.start_from", raw.get("start_from")),
             )
-        )
     return tuple(entries), False
 
 
@@ -285,14 +339,8 @@ def load_experiment(path: str | Path) -> Experiment:
     from vibench.engine.config import PRESETS
 
     preset = data.get("preset")
-    method_fields = data.get("methods")
-    for where, value in [("preset", preset)] + [
-        (f"methods.{n}.preset", (m or {}).get("preset"))
-        for n, m in (method_fields if isinstance(method_fields, dict) else {}).items()
-        if isinstance(m, dict)
-    ]:
-        if value is not None and value not in PRESETS:
-            raise _err(path, where, f"unknown preset '{value}' (known: {', '.join(PRESETS)})")
+    if preset is not None and preset not in PRESETS:
+        raise _err(path, "preset", f"unknown preset '{preset}' (known: {', '.join(PRESETS)})")
     corruptions = data.get("corruptions") or []
     corruptions = _names(path, "corruptions", corruptions, "corruption") if corruptions else ()
     for c in corruptions:

@@ -47,10 +47,16 @@ class Run:
     samples: dict[str, Any] = field(default_factory=dict)  # the sample spec: kind, options
     data_present: bool = True
     estimate_s: float | None = None
+    variant: str = ""  # the experiment's variant of the method ("" for none)
+
+    @property
+    def entry(self) -> str:
+        """The experiment's entry this run is of: ``method`` or ``method@variant``."""
+        return f"{self.method}@{self.variant}" if self.variant else self.method
 
     @property
     def key(self) -> str:
-        return f"{self.dataset}/{self.split}/{self.task}/{self.method}/seed-{self.seed}"
+        return f"{self.dataset}/{self.split}/{self.task}/{self.entry}/seed-{self.seed}"
 
     @property
     def epochs(self) -> int:
@@ -58,12 +64,13 @@ class Run:
 
     @property
     def label(self) -> str:
-        return f"{self.method} {self.task} {self.dataset}/{self.split} seed {self.seed}"
+        return f"{self.entry} {self.task} {self.dataset}/{self.split} seed {self.seed}"
 
     def as_dict(self) -> dict[str, Any]:
         return {
             "key": self.key,
             "method": self.method,
+            "variant": self.variant,
             "task": self.task,
             "dataset": self.dataset,
             "split": self.split,
@@ -106,7 +113,16 @@ def parse_only(items: list[str] | None) -> dict[str, set[str]]:
 
 
 def _matches(run: Run, only: dict[str, set[str]]) -> bool:
-    return all(str(getattr(run, k)) in values for k, values in only.items())
+    """``method=`` matches a method's every variant, or one by ``method@variant``."""
+    return all(
+        bool({run.method, run.entry} & values) if k == "method" else str(getattr(run, k)) in values
+        for k, values in only.items()
+    )
+
+
+def _where(entry: MethodEntry) -> str:
+    """The experiment file's field of an entry: ``methods.NAME`` or ``methods.NAME.variants.V``."""
+    return f"methods.{entry.name}" + (f".variants.{entry.variant}" if entry.variant else "")
 
 
 def _safe(name: str) -> str:
@@ -122,7 +138,7 @@ class Planner:
         self.exp = experiment
         self.out = Path(out).resolve()
         self.device = device or experiment.device
-        self.entries = {e.name: e for e in experiment.methods}
+        self.entries = {e.key: e for e in experiment.methods}
         self.specs = {e.name: registry.methods().get(e.name) for e in experiment.methods}
         self.runs: dict[str, Run] = {}
         self._resolving: set[str] = set()
@@ -149,7 +165,7 @@ class Planner:
             if option not in options:
                 if entry.start_from and branch in entry.start_from:
                     raise self.exp.error(
-                        f"methods.{entry.name}.start_from.{branch}",
+                        f"{_where(entry)}.start_from.{branch}",
                         f"method '{entry.name}' has no {option} option",
                     )
                 continue
@@ -158,22 +174,30 @@ class Planner:
             elif branch in entry.start_from:
                 base = entry.start_from[branch]
                 default_base, base_task = DEFAULT_START[(branch, task)]
-                supported = tuple(self.specs[base].extra.get("tasks") or ()) if base in self.specs else ()
+                supported = (
+                    tuple(self.specs[self.entries[base].name].extra.get("tasks") or ())
+                    if base in self.entries
+                    else ()
+                )
                 if supported and base_task not in supported:
                     base_task = supported[0]
             else:
                 continue
-            if base == entry.name:
+            if base == entry.key:
                 raise self.exp.error(
-                    f"methods.{entry.name}.start_from.{branch}", "a method cannot start from itself"
+                    f"{_where(entry)}.start_from.{branch}", "a method cannot start from itself"
                 )
             if base not in self.entries:
-                where = f"methods.{entry.name}" + (".start_from" if entry.start_from else "")
+                where = f"{_where(entry)}" + (".start_from" if entry.start_from else "")
+                hint = ""
+                variants = [k for k in self.entries if k.startswith(f"{base}@")]
+                if variants:
+                    hint = f" (it has variants: name one, e.g. '{variants[0]}')"
                 raise self.exp.error(
                     where,
-                    f"'{entry.name}' ({task}) starts its {branch} branch "
+                    f"'{entry.key}' ({task}) starts its {branch} branch "
                     f"from '{base}' ({option}), which is not a method of "
-                    "this experiment; add it, or set start_from: none",
+                    f"this experiment{hint}; add it, or set start_from: none",
                 )
             out[branch] = (base, base_task)
         return out
@@ -184,25 +208,26 @@ class Planner:
         if key in self.runs:
             return self.runs[key]
         if key in self._resolving:
-            raise self.exp.error(f"methods.{method}.start_from", "the baselines form a cycle")
+            raise self.exp.error(f"{_where(self.entries[method])}.start_from", "the baselines form a cycle")
         self._resolving.add(key)
         entry = self.entries[method]
         deps, init_sets = [], []
         for branch, (base, base_task) in self.start_from(entry, task).items():
-            if base_task not in self.tasks_of(MethodEntry(base, (base_task,))):
+            base_entry = self.entries[base]
+            if base_task not in self.tasks_of(MethodEntry(base_entry.name, (base_task,))):
                 raise self.exp.error(
-                    f"methods.{method}.start_from.{branch}", f"'{base}' does not run task {base_task}"
+                    f"{_where(entry)}.start_from.{branch}", f"'{base}' does not run task {base_task}"
                 )
             if split not in self.splits_of_all(dataset, base_task):
                 raise self.exp.error(
-                    f"methods.{method}.start_from.{branch}",
+                    f"{_where(entry)}.start_from.{branch}",
                     f"dataset '{dataset}' has no {base_task} split '{split}' for the baseline '{base}'",
                 )
             dep = self.resolve(base, base_task, dataset, split, seed)
             deps.append(dep.key)
             init_sets.append(f"{BRANCHES[branch]}={dep.path}")
         sets = (*self.exp.sets, *entry.sets, *init_sets)
-        run = self._make(method, task, dataset, split, seed, entry.preset or self.exp.preset, sets)
+        run = self._make(entry, task, dataset, split, seed, entry.preset or self.exp.preset, sets)
         run.deps = tuple(deps)
         self._resolving.discard(key)
         self.runs[key] = run
@@ -215,7 +240,7 @@ class Planner:
 
     def _make(
         self,
-        method: str,
+        entry: MethodEntry,
         task: str,
         dataset: str,
         split: str,
@@ -227,6 +252,7 @@ class Planner:
         from vibench.engine.rundir import RunDir
         from vibench.engine.session import RunRequest, open_session
 
+        method = entry.name
         req = RunRequest(
             method=method,
             dataset=dataset,
@@ -243,10 +269,10 @@ class Planner:
         except InputFileError:
             raise
         except VibenchError as exc:
-            raise self.exp.error(f"methods.{method}", f"{task} on {dataset}/{split}: {exc}") from None
+            raise self.exp.error(_where(entry), f"{task} on {dataset}/{split}: {exc}") from None
         config = session.config_record(None)
         digest = config_hash(config)
-        out = self.out / f"{_safe(method)}-{digest}"
+        out = self.out / f"{_safe(entry.key)}-{digest}"
         path = RunDir.for_run(
             out, session.loader.config.name, session.split.name, task, session.spec.name, seed
         ).path
@@ -273,6 +299,7 @@ class Planner:
             options=dict(session.options),
             samples={"kind": session.sample_spec.kind, "options": dict(session.sample_spec.options)},
             data_present=present,
+            variant=entry.variant,
         )
 
 
@@ -291,7 +318,7 @@ def expand(
             for task in planner.tasks_of(entry):
                 for split in planner.splits_of(dataset, task):
                     for seed in experiment.seeds:
-                        planner.resolve(entry.name, task, dataset, split, seed)
+                        planner.resolve(entry.key, task, dataset, split, seed)
     runs = list(planner.runs.values())  # dependencies were resolved (inserted) first
     if not runs:
         raise experiment.error(

@@ -134,7 +134,8 @@ class BenchProgress:
     # -- rendering
     def _label(self, key: str) -> str:
         r = self.runs[key]
-        return f"{r['method']} {r['task']} {r['dataset']}/{r['split']} seed {r['seed']}"
+        entry = f"{r['method']}@{r['variant']}" if r.get("variant") else r["method"]
+        return f"{entry} {r['task']} {r['dataset']}/{r['split']} seed {r['seed']}"
 
     def _render(self) -> Any:
         from rich.console import Group

@@ -43,6 +43,9 @@ class RunRequest:
     quiet: bool = False
     data_root: str | None = None
     datasets_file: str | None = None
+    #: a name for the configuration (``vibench bench``: the experiment's variant), recorded in
+    #: config.json outside the identity; tables label configurations by it
+    variant: str = ""
 
 
 def pick_device(name: str) -> torch.device:
@@ -140,6 +143,7 @@ class Session:
             "task": self.task,
             "seed": self.request.seed,
             "preset": self.request.preset,
+            "variant": self.request.variant or None,
             "train_sequences": list(self.split.train),
             "val_sequences": list(self.split.val),
             "val_fraction": self.engine["val_fraction"] if not self.split.val else None,

@@ -8,7 +8,8 @@ import torch
 from torch import nn
 
 from vibench.api import Batch, Method, ModelContext, OptimizerLike, SampleSpec
-from vibench.data.samples import DEFAULT_IMU_WINDOW
+from vibench.data.samples import DEFAULT_IMU_WINDOW, IMU_WINDOW
+from vibench.errors import VibenchError
 from vibench.methods._common import EncoderWidth, built_context, load_into, load_state_dict_file
 from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder
 from vibench.nn.heads import PoseHead, identity_bias_
@@ -135,16 +136,43 @@ class RelativeBaseline(EncoderWidth, Method[RelModel]):
 IMUNetModel = WithLoss[IMUNetNet, HomoscedasticLoss]
 
 
-class IMUNet(RelativeBaseline[IMUNetModel]):
-    """RPR_I: relative pose between two frames from a 200-sample IMU window, centred on the
-    interval as the paper's (``--set imu_window=causal``: ending at the second frame)."""
+#: the shortest IMU window the encoder reads: two convolutions of kernel 11, a pooling of 3
+MIN_IMU_WINDOW = 23
 
-    options = {"dropout": 0.25, "imu_window": DEFAULT_IMU_WINDOW, "width": 1.0}
+
+class IMUWindow:
+    """A method reading IMUNet's window: options ``imu_window`` (placement) and ``window`` (its
+    length, checked when the method is created). Listed before ``Method`` in the bases."""
+
+    opts: dict[str, Any]
+
+    def __init__(self, task: str, options: dict[str, Any]) -> None:
+        super().__init__(task, options)  # type: ignore[call-arg]  # Method's, next in the MRO
+        window = self.opts["window"]
+        if isinstance(window, bool) or not isinstance(window, int) or window < MIN_IMU_WINDOW:
+            raise VibenchError(
+                f"option `window={window}`: IMUNet reads at least {MIN_IMU_WINDOW} IMU samples"
+            )
+
+    def window_options(self) -> dict[str, Any]:
+        """The sample options of the IMU window (``window`` only where it is not the paper's)."""
+        out: dict[str, Any] = {"imu_window": self.opts["imu_window"]}
+        if self.opts["window"] != IMU_WINDOW:
+            out["window"] = int(self.opts["window"])
+        return out
+
+
+class IMUNet(IMUWindow, RelativeBaseline[IMUNetModel]):
+    """RPR_I: relative pose between two frames from a 200-sample IMU window, centred on the
+    interval as the paper's (``--set imu_window=causal``: ending at the second frame;
+    ``--set window=N``: N samples instead of the paper's 200)."""
+
+    options = {"dropout": 0.25, "imu_window": DEFAULT_IMU_WINDOW, "width": 1.0, "window": IMU_WINDOW}
     search_space = {**TUNE_LR, **TUNE_DROPOUT}
     presets = {"quick": {**QUICK, "epochs": 6, "lr": 1e-3}, "paper": {}}
 
     def sample_spec(self) -> SampleSpec:
-        return SampleSpec("rpr_i", {"imu_window": self.opts["imu_window"]})
+        return SampleSpec("rpr_i", self.window_options())
 
     def build(self, context: ModelContext) -> IMUNetModel:
         self.context = context

@@ -285,7 +285,12 @@ class BNN(SSFBiLSTM):
         with torch.random.fork_rng(devices=[images.device] if images.is_cuda else []):
             torch.manual_seed(seed)
             passes = model.net.dropout_samples(
-                images, batch["gyro"], batch["accel"], int(self.opts["mc_samples"])
+                images,
+                batch["gyro"],
+                batch["accel"],
+                int(self.opts["mc_samples"]),
+                batch.get("gyro_dq"),
+                batch.get("gyro_dq_jac"),
             )
         key: Literal["p", "dp"] = "p" if self.task == "apr" else "dp"
         return torch.stack([o[key][:, m] for o in passes]).var(0)

@@ -40,6 +40,14 @@ learned weights (init 0, 0), over the tuple's non-degenerate intervals. The rela
 term of ``apr-rpr-pgo`` is the paper's (and MapNet's) simple differences of consecutive predicted
 absolute poses against those of the labels (quaternions made sign-continuous along the tuple).
 
+The inertial branch on the physics (``--set gyro_residual=true``, off by default; not the paper's
+networks, whose RPR_I regresses Δq from the IMU window alone): the relative head's Δq is the
+interval's integrated raw gyroscope corrected by a learned constant bias and the fused features'
+rotation vector, both zero at the start (``imunet-residual``'s model inside the fusion network,
+:mod:`vibench.methods.fusion_net`), so an untrained network's rotation is gyro integration.
+``init_imu`` may then be an ``imunet-residual`` run (its encoder, Δp head, residual rotation head
+and bias) or an IMUNet run (its encoder and Δp head; the rotation starts at the integration).
+
 Presets. ``paper`` is the paper's network and optimisation: plain fused heads (no residual
 single-modality heads), nothing frozen, Adam at the paper's constant rate. ``quick`` is a
 CPU-budget variant for fine-tuning from trained baselines (``init_visual``/``init_imu``): residual
@@ -146,6 +154,7 @@ class FusionMethod(EncoderWidth, Method[FusionModel[VIFusionNet]]):
         "gamma": 1.0,
         "beta": 1.0,
         "width": 1.0,
+        "gyro_residual": False,
     }
     #: loss weights on a log scale around 1 (the paper tunes them with Optuna)
     search_space = {
@@ -186,6 +195,7 @@ class FusionMethod(EncoderWidth, Method[FusionModel[VIFusionNet]]):
             dropout=float(self.opts["dropout"]),
             residual=bool(self.opts["residual"]),
             width=float(self.opts["width"]),
+            gyro_residual=bool(self.opts["gyro_residual"]),
         )
 
     def loss_weights(self) -> dict[str, tuple[float, float]]:
@@ -194,10 +204,14 @@ class FusionMethod(EncoderWidth, Method[FusionModel[VIFusionNet]]):
         return {"abs": (0.0, -3.0), "rel": (0.0, 0.0)}
 
     def sample_spec(self) -> SampleSpec:
-        return SampleSpec(
-            "fusion",
-            {"steps": self.steps, "imu_per_frame": self.task == "apr", "imu_window": self.opts["imu_window"]},
-        )
+        options = {
+            "steps": self.steps,
+            "imu_per_frame": self.task == "apr",
+            "imu_window": self.opts["imu_window"],
+        }
+        if self.opts["gyro_residual"]:
+            options["gyro_rotation"] = True
+        return SampleSpec("fusion", options)
 
     def build(self, context: ModelContext) -> FusionModel[VIFusionNet]:
         self.context = context
@@ -277,7 +291,9 @@ class FusionMethod(EncoderWidth, Method[FusionModel[VIFusionNet]]):
             load_branch(
                 net.inertial, state, path, ("net.encoder.", "net.net.inertial.", ""), "IMUNet encoder"
             )
-            if net.base_rel is not None:  # IMUNet's Δp and Δq FCs
+            if net.base_rel is not None and self.opts["gyro_residual"]:
+                self.init_gyro_branch(net, state, path)
+            elif net.base_rel is not None:  # IMUNet's Δp and Δq FCs
                 load_branch(
                     net.base_rel,
                     state,
@@ -287,11 +303,43 @@ class FusionMethod(EncoderWidth, Method[FusionModel[VIFusionNet]]):
                     optional=True,
                 )
 
+    @staticmethod
+    def init_gyro_branch(net: VIFusionNet, state: dict[str, torch.Tensor], path: str) -> None:
+        """``gyro_residual`` with ``residual``: the inertial base head from an ``imunet-residual``
+        run (Δp head, residual rotation head, learned bias) or an IMUNet run (its Δp head only:
+        its Δq head regresses a quaternion, not a correction of the integration)."""
+        assert net.base_rel is not None and net.gyro_bias is not None
+        load_branch(
+            net.base_rel.fc_p,
+            state,
+            path,
+            ("net.fc_p.", "net.head.fc_p.", "net.net.base_rel.fc_p."),
+            "IMU Δp head",
+            optional=True,
+        )
+        load_branch(
+            net.base_rel.fc_q,
+            state,
+            path,
+            ("net.fc_r.", "net.net.base_rel.fc_q."),
+            "residual rotation head",
+            optional=True,
+        )
+        for key in ("net.gyro_bias", "net.net.gyro_bias"):
+            if key in state and state[key].shape == net.gyro_bias.shape:
+                with torch.no_grad():
+                    net.gyro_bias.copy_(state[key])
+                break
+
     def initialised(self) -> bool:
         return bool(self.opts["init_visual"] or self.opts["init_imu"])
 
     # -- loss
     def forward(self, model: FusionModel[VIFusionNet], batch: Batch) -> dict[str, Any]:
+        if self.opts["gyro_residual"]:
+            return model(
+                batch["images"], batch["gyro"], batch["accel"], batch["gyro_dq"], batch["gyro_dq_jac"]
+            )
         return model(batch["images"], batch["gyro"], batch["accel"])
 
     def absolute_terms(

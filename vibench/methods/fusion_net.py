@@ -28,6 +28,13 @@ which starts at zero: fusion learns a correction of what each sensor alone predi
 fine-tune from trained baselines (``init_visual``/``init_imu``) starts at their accuracy instead of
 from a random readout.
 
+With ``gyro_residual`` (off by default; not the paper's network) the relative head's rotation is
+the interval's integrated raw gyroscope corrected, as in ``imunet-residual``: the head's rotation
+output is a 3-vector ``r`` (zero at the start) and ``Δq = gyro_dq ⊗ exp(J b + r)``, with ``J`` the
+rotation's bias Jacobian and ``b`` a learned constant gyroscope bias -- so the untrained network's
+Δq is gyro integration and the fused features only add corrections. With ``residual`` the inertial
+base head's rotation output is such a 3-vector too (an ``imunet-residual`` run initialises it).
+
 Intermediate fusion (MMTM): modules between the visual maps at the paper's three insertion points
 (apr: inception4e, inception5a, inception5b; rpr: conv5, conv5_1, conv6) and the inertial maps at
 the same depth (``conv``, ``lstm1``, ``lstm2``; 256 channels each); the re-weighted maps continue
@@ -46,10 +53,12 @@ from typing import TypedDict
 import torch
 from torch import nn
 
+from vibench.errors import VibenchError
 from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder
 from vibench.nn.fusion import MMTM, HardMask, SoftMask
 from vibench.nn.heads import PoseHead, VarianceHead, identity_bias_
 from vibench.nn.inputs import as_rgb
+from vibench.nn.quaternions import quat_exp, quat_mul
 
 IMU_STAGES = ("conv", "lstm1", "lstm2")
 
@@ -58,6 +67,15 @@ def _zero_(head: PoseHead) -> None:
     for layer in (head.fc_p, head.fc_q):
         nn.init.zeros_(layer.weight)
         nn.init.zeros_(layer.bias)
+
+
+def _rotation_vector_(head: PoseHead) -> PoseHead:
+    """The head's rotation output as a rotation vector (3), zero at the start: a correction of
+    the integrated gyroscope (``gyro_residual``)."""
+    head.fc_q = nn.Linear(head.fc_q.in_features, 3)
+    nn.init.zeros_(head.fc_q.weight)
+    nn.init.zeros_(head.fc_q.bias)
+    return head
 
 
 @dataclass(frozen=True)
@@ -72,6 +90,7 @@ class FusionConfig:
     variance_detach: bool = False  # the log-variance head reads the fused feature detached
     dropout: float = 0.25
     residual: bool = False  # outputs = single-modality head + a zero-initialised fused correction
+    gyro_residual: bool = False  # Δq = integrated gyroscope ⊗ exp(J b + learned correction)
     width: float = 1.0  # channel multiplier of the encoders (1: the paper's)
 
     @property
@@ -142,6 +161,14 @@ class VIFusionNet(nn.Module):
             if self.rel_head is not None:
                 self.base_rel = identity_bias_(PoseHead(self.inertial.out_channels, None))
                 _zero_(self.rel_head)
+        self.gyro_bias: nn.Parameter | None = None
+        if cfg.gyro_residual:
+            if self.rel_head is None:
+                raise VibenchError("gyro_residual needs the relative head")
+            _rotation_vector_(self.rel_head)
+            if self.base_rel is not None:
+                _rotation_vector_(self.base_rel)
+            self.gyro_bias = nn.Parameter(torch.zeros(3))  # rad/s
 
     # -- streams
     def _visual_input(self, images: torch.Tensor) -> torch.Tensor:
@@ -177,12 +204,46 @@ class VIFusionNet(nn.Module):
         v = torch.flatten(nn.functional.adaptive_avg_pool2d(x, 1), 1)
         return v, self.inertial.pool(imu), gates
 
-    def forward(self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor) -> FusionOutputs:
+    def forward(
+        self,
+        images: torch.Tensor,
+        gyro: torch.Tensor,
+        accel: torch.Tensor,
+        gyro_dq: torch.Tensor | None = None,
+        gyro_dq_jac: torch.Tensor | None = None,
+    ) -> FusionOutputs:
+        """``gyro_dq`` (B, T, 4) and ``gyro_dq_jac`` (B, T, 3, 3): the integrated gyroscope of
+        each step's interval and its bias Jacobian, which ``gyro_residual`` needs."""
         v, i, gates = self.encode(images, gyro, accel)
-        return self.fuse(images.shape[0], v, i, gates)
+        return self.fuse(images.shape[0], v, i, gates, self._gyro(gyro_dq, gyro_dq_jac))
+
+    def _gyro(
+        self, gyro_dq: torch.Tensor | None, gyro_dq_jac: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor] | None:
+        if not self.cfg.gyro_residual:
+            return None
+        if gyro_dq is None or gyro_dq_jac is None:
+            raise VibenchError(
+                "gyro_residual: the batch has no gyro_dq / gyro_dq_jac (sample option gyro_rotation)"
+            )
+        return gyro_dq, gyro_dq_jac
+
+    def on_gyro(self, r: torch.Tensor, gyro: tuple[torch.Tensor, torch.Tensor] | None) -> torch.Tensor:
+        """``gyro_dq ⊗ exp(J b + r)``: the integrated gyroscope corrected by the learned bias and
+        the heads' rotation vector ``r`` (B, T, 3)."""
+        assert gyro is not None and self.gyro_bias is not None
+        gyro_dq, jac = gyro
+        correction = jac @ self.gyro_bias.to(jac.dtype) + r
+        return quat_mul(gyro_dq, quat_exp(correction))
 
     def dropout_samples(
-        self, images: torch.Tensor, gyro: torch.Tensor, accel: torch.Tensor, passes: int
+        self,
+        images: torch.Tensor,
+        gyro: torch.Tensor,
+        accel: torch.Tensor,
+        passes: int,
+        gyro_dq: torch.Tensor | None = None,
+        gyro_dq_jac: torch.Tensor | None = None,
     ) -> list[FusionOutputs]:
         """``passes`` outputs with the training-time dropout of the layers after the encoders on
         (Monte-Carlo dropout, Gal & Ghahramani 2016): the dropout of the visual FC 2048 feature,
@@ -191,19 +252,28 @@ class VIFusionNet(nn.Module):
         multiply the prediction's cost), so the passes cost little. The caller seeds the random
         generator."""
         v, i, gates = self.encode(images, gyro, accel)
+        rotation = self._gyro(gyro_dq, gyro_dq_jac)
         encoders = {id(m) for enc in (self.visual, self.inertial, self.mmtm) for m in enc.modules()}
         layers = [m for m in self.modules() if isinstance(m, (nn.Dropout, nn.LSTM)) and id(m) not in encoders]
         modes = [m.training for m in layers]
         try:
             for m in layers:
                 m.train()
-            return [self.fuse(images.shape[0], v, i, dict(gates)) for _ in range(passes)]
+            return [self.fuse(images.shape[0], v, i, dict(gates), rotation) for _ in range(passes)]
         finally:
             for m, mode in zip(layers, modes, strict=False):
                 m.train(mode)
 
-    def fuse(self, b: int, v: torch.Tensor, i: torch.Tensor, gates: dict[str, torch.Tensor]) -> FusionOutputs:
-        """The layers after the encoders on the flattened steps' features: (N, 1024), (N, 256)."""
+    def fuse(
+        self,
+        b: int,
+        v: torch.Tensor,
+        i: torch.Tensor,
+        gates: dict[str, torch.Tensor],
+        gyro: tuple[torch.Tensor, torch.Tensor] | None = None,
+    ) -> FusionOutputs:
+        """The layers after the encoders on the flattened steps' features: (N, 1024), (N, 256);
+        ``gyro``: ``(gyro_dq, gyro_dq_jac)`` for ``gyro_residual``."""
         v = self.visual_dropout(torch.relu(self.visual_fc(v)))
         f = torch.cat([torch.relu(self.proj_v(v)), torch.relu(self.proj_i(i))], dim=1)
         if self.mask is not None:
@@ -221,10 +291,11 @@ class VIFusionNet(nn.Module):
                 bp, bq = self.base_abs(v.unflatten(0, (b, -1)))
                 out["p"], out["q"] = out["p"] + bp, out["q"] + bq
         if self.rel_head is not None:
-            out["dp"], out["dq"] = self.rel_head(f)
+            dp, dq = self.rel_head(f)
             if self.base_rel is not None:
                 bp, bq = self.base_rel(i.unflatten(0, (b, -1)))
-                out["dp"], out["dq"] = out["dp"] + bp, out["dq"] + bq
+                dp, dq = dp + bp, dq + bq
+            out["dp"], out["dq"] = dp, (self.on_gyro(dq, gyro) if self.cfg.gyro_residual else dq)
         if self.var_head is not None:
             out["log_var"] = self.var_head(shared.detach() if self.cfg.variance_detach else shared)
         return out

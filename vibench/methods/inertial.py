@@ -27,7 +27,7 @@ from torch import nn
 
 from vibench.api import Batch, ModelContext, SampleSpec
 from vibench.data.inertial import bias_columns
-from vibench.methods.baselines import IMUNet, RelativeBaseline
+from vibench.methods.baselines import IMUNet, IMUWindow, RelativeBaseline
 from vibench.nn.backbones import IMUEncoder
 from vibench.nn.losses import HomoscedasticLoss
 from vibench.nn.model import WithLoss
@@ -58,7 +58,7 @@ class ResidualIMUNetNet(nn.Module):
 ResidualIMUNetModel = WithLoss[ResidualIMUNetNet, HomoscedasticLoss]
 
 
-class IMUNetResidual(RelativeBaseline[ResidualIMUNetModel]):
+class IMUNetResidual(IMUWindow, RelativeBaseline[ResidualIMUNetModel]):
     """RPR_I on the physics: IMUNet's Δp; Δq the integrated gyroscope with a learned bias and a
     learned residual rotation (see the module docstring)."""
 
@@ -68,7 +68,7 @@ class IMUNetResidual(RelativeBaseline[ResidualIMUNetModel]):
     presets = IMUNet.presets
 
     def sample_spec(self) -> SampleSpec:
-        return SampleSpec("rpr_i", {"imu_window": self.opts["imu_window"], "gyro_rotation": True})
+        return SampleSpec("rpr_i", {**self.window_options(), "gyro_rotation": True})
 
     def build(self, context: ModelContext) -> ResidualIMUNetModel:
         self.context = context

@@ -66,8 +66,9 @@ def find_method(table: Table, name: str) -> str:
 
 
 def method_name(label: str) -> str:
-    """The method a label of the method axis names (``posenet (lr=0.001) [blur:3]`` -> posenet)."""
-    return label.split(" (")[0].split(" [")[0]
+    """The method a label of the method axis names (``posenet (lr=0.001) [blur:3]`` -> posenet,
+    ``mmtm@F--`` -> mmtm)."""
+    return label.split(" (")[0].split(" [")[0].split("@")[0]
 
 
 def per_seed(cells: list[Cell]) -> dict[Any, float] | None:

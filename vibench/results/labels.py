@@ -45,23 +45,32 @@ def label_configurations(records: list[dict[str, Any]], other: str) -> list[dict
 
     A method keeps its name unless records of several of its configurations would share a cell
     (the same value of ``other``, the field of the other axis, and quantity). Then each label
-    names the values that differ (``posenet (lr=0.0003)``; the task first when it differs, up to
-    three values, else the configuration hash), so runs of different settings are never averaged
-    together. Records of a corrupted test split whose method does not name the corruption yet
-    add ``[blur:3]``.
+    is the configuration's variant where every configuration has a name of its own (``mmtm@F--``,
+    a ``vibench bench`` experiment's variants), else names the values that differ (``posenet
+    (lr=0.0003)``; the task first when it differs, up to three values, else the configuration
+    hash), so runs of different settings are never averaged together. Records of a corrupted
+    test split whose method does not name the corruption yet add ``[blur:3]``.
     """
     variants: dict[str, dict[Any, dict[str, Any]]] = {}
+    named: dict[str, dict[Any, set[str]]] = {}  # method -> config -> its variant names
     cells: dict[tuple[str, str, str], set[Any]] = {}
     for rec in records:
         method = str(rec.get("method"))
         values = rec.get("config_values") or {}
         variants.setdefault(method, {}).setdefault(rec.get("config"), values)
+        named.setdefault(method, {}).setdefault(rec.get("config"), set()).add(str(rec.get("variant") or ""))
         cell = (method, _label(rec.get(other)), str(rec.get("quantity")))
         cells.setdefault(cell, set()).add(rec.get("config"))
     collide = {m for (m, _, _), configs in cells.items() if len(configs) > 1}
     names: dict[tuple[str, Any], str] = {}
     for method, configs in variants.items():
         if method not in collide:
+            continue
+        names_of = named[method]
+        own = [next(iter(n)) for n in names_of.values() if len(n) == 1 and "" not in n]
+        if len(own) == len(configs) and len(set(own)) == len(own):
+            for config, n in names_of.items():
+                names[(method, config)] = f"{method}@{next(iter(n))}"
             continue
         keys = list(dict.fromkeys(k for v in configs.values() for k in v))
         differing = [

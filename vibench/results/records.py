@@ -180,9 +180,10 @@ def _looks_like_records(path: Path) -> bool:
     return isinstance(data, list) and all(isinstance(r, dict) and "metric" in r for r in data)
 
 
-def _run_config(path: Path) -> tuple[str, dict[str, Any]] | None:
-    """(configuration hash, its values) of the run whose results file ``path`` is, from the
-    ``config.json`` beside it (see :mod:`vibench.engine.identity`); None outside a run folder."""
+def _run_config(path: Path) -> tuple[str, dict[str, Any], str] | None:
+    """(configuration hash, its values, its variant name or "") of the run whose results file
+    ``path`` is, from the ``config.json`` beside it (see :mod:`vibench.engine.identity`); None
+    outside a run folder."""
     if not (path.name == "results.json" or path.name.startswith("results.")):
         return None
     cfg_path = path.parent / "config.json"
@@ -196,7 +197,7 @@ def _run_config(path: Path) -> tuple[str, dict[str, Any]] | None:
         return None
     from vibench.engine.identity import config_hash, flat_values
 
-    return config_hash(cfg), flat_values(cfg)
+    return config_hash(cfg), flat_values(cfg), str(cfg.get("variant") or "")
 
 
 def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
@@ -205,7 +206,8 @@ def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
     Files named explicitly must be record files; in folders, ``results.json`` must be one, and
     other JSON files that are not record lists (``config.json`` of a run) are skipped. Records of
     a run folder get ``config`` (the hash of its resolved configuration) and ``config_values``
-    (its engine values and options), so that :func:`pivot` keeps configurations apart.
+    (its engine values and options), so that :func:`pivot` keeps configurations apart, and
+    ``variant`` where the run names one (a ``vibench bench`` experiment's variant).
     """
     files = find_record_files(paths)
     if not files:
@@ -224,6 +226,8 @@ def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
                 seen.add(fingerprint)
                 if config is not None:
                     rec = {**rec, "config": config[0], "config_values": config[1]}
+                    if config[2]:
+                        rec["variant"] = config[2]
                 records.append(rec)
     if not records:
         note = f" ({skipped} JSON file(s) there are not record lists)" if skipped else ""

@@ -35,6 +35,10 @@ kind        key            shape                  meaning
                                                   ``imu_per_frame=True``: (S, W, 3), the window
                                                   of each frame (the interval ``(k, k)``;
                                                   APR_V-RPR_I fusion)
+            ``gyro_dq`` ... (S-1, 4), (S-1, 3, 3)  only with ``gyro_rotation=True``: as
+                                                  ``rpr_i``, per interval (``imu_per_frame``:
+                                                  (S, ...), the interval ending at each frame,
+                                                  the first the identity)
 all         ``index``      () or (S,) int64       frame-clock indices of the frames used
             ``t_ns``       () or (S,) int64       their stamps (ns)
 =========== ============== ====================== ===========================================

@@ -121,6 +121,19 @@ class SampleDataset(Dataset[Sample]):
         ks = np.asarray(ks, dtype=np.int64)
         return {"index": _tensor(ks, np.int64), "t_ns": _tensor(self.data.clock.t_ns[ks], np.int64)}
 
+    def _gyro_intervals(self, starts: np.ndarray, ends: np.ndarray) -> Sample:
+        """``gyro_dq`` (n, 4) and ``gyro_dq_jac`` (n, 3, 3) of the intervals ``starts[j] ->
+        ends[j]``, each of one frame step or none (a repeated frame: identity, zero Jacobian)."""
+        q, jac = self.data.gyro_preintegration
+        starts, ends = np.asarray(starts, dtype=np.int64), np.asarray(ends, dtype=np.int64)
+        step = ends == starts + 1
+        if np.any(~step & (ends != starts)):
+            raise VibenchError("gyro_rotation: intervals must be consecutive frames (gap 1)")
+        out_q = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (len(starts), 1))
+        out_j = np.zeros((len(starts), 3, 3))
+        out_q[step], out_j[step] = q[starts[step]], jac[starts[step]]
+        return {"gyro_dq": _tensor(out_q), "gyro_dq_jac": _tensor(out_j)}
+
     def _window_sample(self, starts: np.ndarray, ends: np.ndarray) -> Sample:
         """Windows of the intervals ``starts[j] -> ends[j]``, stacked."""
         parts = [self._imu(int(a), int(b)) for a, b in zip(starts, ends, strict=False)]
@@ -243,14 +256,15 @@ class RprInertialSamples(_PairSamples):
         window = {k: v[0] for k, v in self._window_sample(ks[:1], ks[1:]).items()}
         sample = {**window, **self._pair_labels(ks)}
         if self.gyro_rotation:
-            q, jac = self.data.gyro_preintegration
-            sample["gyro_dq"] = _tensor(q[int(ks[0])])
-            sample["gyro_dq_jac"] = _tensor(jac[int(ks[0])])
+            sample.update({k: v[0] for k, v in self._gyro_intervals(ks[:1], ks[1:]).items()})
         return sample
 
 
 class FusionSamples(AprSamples):
-    """VI fusion: a tuple of ``steps >= 2`` frames, the windows between them, both label kinds."""
+    """VI fusion: a tuple of ``steps >= 2`` frames, the windows between them, both label kinds;
+    ``gyro_rotation=True`` adds the integrated raw gyroscope of each step's interval and its
+    bias Jacobian (``gyro_dq``, ``gyro_dq_jac``; with ``imu_per_frame`` the interval ending at
+    each frame, the first frame's the identity), for the fusion methods' ``gyro_residual``."""
 
     kind = "fusion"
     needs_imu = True
@@ -264,19 +278,23 @@ class FusionSamples(AprSamples):
         steps: int = 3,
         gap: int = 1,
         imu_per_frame: bool = False,
+        gyro_rotation: bool = False,
         **options: Any,
     ) -> None:
         if steps is None or steps < 2:
             raise VibenchError(f"fusion samples need steps >= 2 frames, got {steps}")
+        if gyro_rotation and gap != 1:
+            raise VibenchError(f"gyro_rotation needs consecutive frames (gap 1), got gap {gap}")
         super().__init__(data, frames, stats=stats, steps=steps, gap=gap, **options)
         self.imu_per_frame = imu_per_frame
+        self.gyro_rotation = gyro_rotation
 
     def __getitem__(self, idx: int) -> Sample:
         ks = self.frames_of(idx)
         p, q = self._absolute(ks)
         dp, dq = self._relative(ks[:-1], ks[1:])
         starts, ends = (ks, ks) if self.imu_per_frame else (ks[:-1], ks[1:])
-        return {
+        sample = {
             "images": _tensor(self._images(ks)),
             "p": _tensor(p),
             "q": _tensor(q),
@@ -285,6 +303,10 @@ class FusionSamples(AprSamples):
             **self._window_sample(starts, ends),
             **self._stamps(ks),
         }
+        if self.gyro_rotation:  # apr: the interval ending at each frame (the relative head's)
+            a, b = (np.concatenate([ks[:1], ks[:-1]]), ks) if self.imu_per_frame else (ks[:-1], ks[1:])
+            sample.update(self._gyro_intervals(a, b))
+        return sample
 
 
 def _item(idx: int, n: int) -> int:
