@@ -247,8 +247,8 @@ def test_variants_run_one_method_in_several_configurations(small):
     assert long.deps[1] == "synthetic/default/rpr/imunet@long/seed-1"
     assert long.options["init_imu"] == str(by_key[long.deps[1]].path)
     assert by_key[long.deps[1]].engine["epochs"] == 2
-    # every configuration has its own folder, named by the entry; seeds of one share it
-    assert len({r.out for r in runs}) == 6 and f1.out.name.startswith("mmtm@F---")
+    # every configuration has its own folder, named by the method; seeds of one share it
+    assert len({r.out for r in runs}) == 6 and f1.out.name == f"mmtm-{f1.config_hash}"
     assert by_key["synthetic/default/rpr/mmtm@F--/seed-0"].out == f1.out
     # --only: a method's every variant, or one of them (with its baselines)
     only = expand(
@@ -261,6 +261,55 @@ def test_variants_run_one_method_in_several_configurations(small):
         only={"method": {"imunet@long"}, "seed": {"0"}},
     )
     assert [r.key for r in one] == ["synthetic/default/rpr/imunet@long/seed-0"]
+
+
+def test_include_joins_experiment_files_and_plans_a_shared_run_once(small):
+    experiment(small, VARIANTS, "variants.yaml")
+    experiment(
+        small,
+        "datasets: [synthetic]\ntasks: [rpr]\nseeds: 2\n"
+        "set: {epochs: 1, samples_per_epoch: 16, batch_size: 8}\n"
+        "methods:\n  imunet: {}\n  gyro-calibrated: {}\n",
+        "other.yaml",
+    )
+    top = experiment(small, "include: [variants.yaml, other.yaml]\n", "top.yaml")
+    exp = load_experiment(top)
+    assert [p.path.name for p in exp.parts()] == ["variants.yaml", "other.yaml"] and exp.methods == ()
+    runs = expand(exp, small / "out")
+    alone = expand(load_experiment(small / "variants.yaml"), small / "out")
+    # other.yaml's imunet is variants.yaml's imunet@short (the same configuration): one run
+    assert len(runs) == len(alone) + 2 and len({r.path for r in runs}) == len(runs)
+    by_key = {r.key: r for r in runs}
+    assert "synthetic/default/rpr/gyro-calibrated/seed-1" in by_key
+    assert "synthetic/default/rpr/imunet/seed-1" not in by_key  # planned as imunet@short first
+    # errors name the including file: a missing file, a cycle
+    bad = experiment(small, "include: [nope.yaml]\n", "bad.yaml")
+    with pytest.raises(InputFileError, match="bad.yaml: include: no such experiment file 'nope.yaml'"):
+        load_experiment(bad)
+    experiment(small, "include: [loop-b.yaml]\n", "loop-a.yaml")
+    experiment(small, "include: [loop-a.yaml]\n", "loop-b.yaml")
+    with pytest.raises(InputFileError, match="includes itself"):
+        load_experiment(small / "loop-a.yaml")
+
+
+def test_split_patterns_and_generated_cross_validation_splits(small):
+    from vibench.data.config import load_registry
+
+    euroc = load_registry()["euroc"]
+    swapped = euroc.splits["rpr"]["default-swapped"]
+    default = euroc.splits["rpr"]["default"]
+    assert (swapped.train, swapped.test) == (default.test, default.train)
+    loo = [s for s in euroc.splits["rpr"] if s.startswith("loo-")]
+    assert len(loo) == 11 and euroc.splits["rpr"]["loo-V1_01"].test == ("V1_01",)
+    assert len(euroc.splits["rpr"]["loo-V1_01"].train) == 10
+    tested = {seq for name in ("default", "default-swapped") for seq in euroc.splits["rpr"][name].test}
+    assert tested == set(euroc.sequences)  # two folds test every sequence once
+    exp = load_experiment(
+        experiment(small, "datasets: {euroc: [default, 'loo-V1*']}\nmethods: [imunet]\n", "cv.yaml")
+    )
+    assert exp.datasets["euroc"] == ("default", "loo-V1_01", "loo-V1_02", "loo-V1_03")
+    with pytest.raises(InputFileError, match="has no split 'loo-X\\*'"):
+        load_experiment(experiment(small, "datasets: {euroc: ['loo-X*']}\nmethods: [imunet]\n", "cv2.yaml"))
 
 
 @pytest.mark.parametrize(

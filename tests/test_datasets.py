@@ -413,3 +413,38 @@ def test_data_synth_cli_writes_a_dataset_that_passes_check(tmp_path):
     assert res.exit_code == 1 and "--size expects WxH" in res.stderr
     res = runner.invoke(app, ["data", "synth", "euroc"])
     assert res.exit_code == 1 and "not 'synthetic'" in res.stderr
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        ("[leave-one-in]", "datasets.d.cross_validation.rpr: unknown generator 'leave-one-in'"),
+        ("[swap other]", "swap names split 'other', which rpr does not have (it has: default)"),
+        ("[swap default, swap default]", None),
+        ("{a: 1}", "expected a list of generators"),
+    ],
+)
+def test_cross_validation_generators_are_checked(spec, message):
+    import yaml
+
+    from vibench.data.config import parse_entry
+
+    raw = yaml.safe_load(
+        "loader: euroc\nsequences: {a: a, b: b, c: c}\n"
+        f"splits: {{rpr: {{default: {{train: [a, b], test: [c]}}}}}}\ncross_validation: {{rpr: {spec}}}\n"
+    )
+    if message is None:  # the same generator twice makes the same split: harmless
+        cfg = parse_entry("d", raw, "mine.yaml")
+        assert set(cfg.splits["rpr"]) == {"default", "default-swapped"}
+        assert cfg.splits["rpr"]["default-swapped"].train == ("c",)
+        return
+    with pytest.raises(InputFileError, match="mine.yaml") as err:
+        parse_entry("d", raw, "mine.yaml")
+    assert message in str(err.value)
+
+
+def test_vibench_datasets_lists_the_generated_splits():
+    res = CliRunner().invoke(app, ["datasets", "--json"])
+    assert res.exit_code == 0, res.output
+    (euroc,) = [d for d in json.loads(res.stdout) if d["name"] == "euroc"]
+    assert "default-swapped" in json.dumps(euroc) and "loo-V2_03" in json.dumps(euroc)

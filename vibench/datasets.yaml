@@ -41,6 +41,13 @@ datasets:
         default:
           train: [MH_01, MH_03, MH_05, V1_02, V2_01, V2_03]
           test: [MH_02, MH_04, V1_01, V1_03, V2_02]
+    # The paper's ATE table (table_results6) is "cross-validated and evaluated on all testing
+    # sequences" without saying how; two readings are generated (vibench/data/cross_validation.py):
+    # default-swapped (two folds with default: each sequence tested once, 5-6 training
+    # sequences as in the paper's split) and loo-<sequence> (leave one sequence out: 10 training
+    # sequences). experiments/paper-euroc-cv.yaml runs the two-fold reading.
+    cross_validation:
+      rpr: [swap default, leave-one-out]
     validation: {fraction: 0.1}
 
   penncosyvio:
@@ -88,5 +95,7 @@ datasets:
         default: {train: [train_0, train_1, train_2, train_3], test: [test_0, test_1]}
       rpr:
         default: {train: [train_0, train_1, train_2, train_3], test: [test_0, test_1]}
+    cross_validation:  # the synthetic counterpart of the paper's cross-validated ATE table
+      rpr: [swap default]
     validation: {fraction: 0.1}
     recipe: {}   # SynthRecipe fields; empty means vibench's default recipe

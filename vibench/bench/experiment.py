@@ -3,11 +3,13 @@
 ::
 
     name: smoke                    # optional; default: the file's stem
+    include: [other.yaml]          # optional: experiment files whose grids join this one (each
+                                   # with its own settings; a file may hold only includes)
     preset: quick                  # optional; default: per dataset (quick for synthetic, else paper)
     seeds: [0, 1, 2]               # a list, or a count (3 -> 0, 1, 2); default [0]
     tasks: [apr, rpr]              # or all (default): each method runs the tasks it supports
     datasets:                      # name: [splits] | all;  or a list of names;  or all
-      synthetic: [default]
+      synthetic: [default]         # split names may be patterns: euroc: ["loo-*"]
     set: {epochs: 2}               # --set values of every run (engine keys or shared options)
     corruptions: [blur:3]          # also predict and score the test split corrupted like this
                                    # (methods that read images; results.corrupt-<name>.json)
@@ -42,6 +44,7 @@ Every error names the file and the field (``experiments/x.yaml: methods.concat.s
 
 from __future__ import annotations
 
+import fnmatch
 import re
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -51,6 +54,7 @@ from vibench.api import TASKS
 from vibench.errors import InputFileError, VibenchError
 
 TOP_KEYS = (
+    "include",
     "name",
     "description",
     "preset",
@@ -106,6 +110,17 @@ class Experiment:
     device: str = "auto"
     description: str = ""
     all_methods: bool = False
+    includes: tuple[Experiment, ...] = ()  # the files named by ``include``, loaded
+
+    def parts(self) -> list[Experiment]:
+        """The experiments whose grids make up this one: itself (where it names methods) and,
+        in order, the parts of every file it includes."""
+        own = [self] if self.methods else []
+        return own + [p for inc in self.includes for p in inc.parts()]
+
+    def all_datasets(self) -> list[str]:
+        """The datasets of every part, each once."""
+        return list(dict.fromkeys(d for p in self.parts() for d in p.datasets))
 
     def error(self, where: str, message: str) -> InputFileError:
         return InputFileError(self.path, f"{where}: {message}")
@@ -212,13 +227,18 @@ def _datasets(path: Path, value: Any) -> dict[str, tuple[str, ...] | None]:
             out[name] = None
             continue
         splits = _names(path, where, splits, "split")
-        defined = {s for per_task in known[name].splits.values() for s in per_task}
+        defined = list(dict.fromkeys(s for per_task in known[name].splits.values() for s in per_task))
+        chosen: list[str] = []
         for s in splits:
-            if s not in defined:
+            matched = (
+                fnmatch.filter(defined, s) if any(c in s for c in "*?[") else [s] if s in defined else []
+            )
+            if not matched:
                 raise _err(
                     path, where, f"dataset '{name}' has no split '{s}' (it has: {', '.join(sorted(defined))})"
                 )
-        out[name] = splits
+            chosen.extend(m for m in matched if m not in chosen)
+        out[name] = tuple(chosen)
     return out
 
 
@@ -316,8 +336,9 @@ def _method_entries(path: Path, value: Any) -> tuple[tuple[MethodEntry, ...], bo
     return tuple(entries), False
 
 
-def load_experiment(path: str | Path) -> Experiment:
-    """Read and check an experiment file; errors name the file and the field."""
+def load_experiment(path: str | Path, _including: tuple[Path, ...] = ()) -> Experiment:
+    """Read and check an experiment file (and the files it includes); errors name the file and
+    the field."""
     import yaml
 
     path = Path(path)
@@ -353,7 +374,14 @@ def load_experiment(path: str | Path) -> Experiment:
     device = data.get("device", "auto")
     if device not in ("auto", "cpu", "cuda") and not str(device).startswith("cuda:"):
         raise _err(path, "device", f"unknown device '{device}' (known: auto, cpu, cuda)")
-    methods, all_methods = _method_entries(path, data.get("methods"))
+    includes = _includes(path, data.get("include"), _including)
+    methods: tuple[MethodEntry, ...] = ()
+    all_methods = False
+    if includes and "methods" not in data:  # a file of parts only
+        datasets: dict[str, tuple[str, ...] | None] = {}
+    else:
+        methods, all_methods = _method_entries(path, data.get("methods"))
+        datasets = _datasets(path, data.get("datasets"))
     name = data.get("name", path.stem)
     if not isinstance(name, str) or not name:
         raise _err(path, "name", "expected a text")
@@ -361,7 +389,7 @@ def load_experiment(path: str | Path) -> Experiment:
         path=path,
         name=name,
         methods=methods,
-        datasets=_datasets(path, data.get("datasets")),
+        datasets=datasets,
         tasks=_tasks(path, "tasks", data.get("tasks")) or TASKS,
         seeds=_seeds(path, data.get("seeds")),
         preset=preset,
@@ -370,4 +398,23 @@ def load_experiment(path: str | Path) -> Experiment:
         device=str(device),
         description=str(data.get("description") or ""),
         all_methods=all_methods,
+        includes=includes,
     )
+
+
+def _includes(path: Path, value: Any, including: tuple[Path, ...]) -> tuple[Experiment, ...]:
+    """``include: [a.yaml, b.yaml]``: experiment files (relative to this one's folder) whose
+    grids join this one's; a run that several parts plan is planned once."""
+    if value is None:
+        return ()
+    names = _names(path, "include", value, "experiment file")
+    here = path.resolve()
+    out = []
+    for name in names:
+        target = (path.parent / name).resolve()
+        if target == here or target in including:
+            raise _err(path, "include", f"'{name}' includes itself (a cycle)")
+        if not target.exists():
+            raise _err(path, "include", f"no such experiment file '{name}' (looked at {target})")
+        out.append(load_experiment(target, (*including, here)))
+    return tuple(out)

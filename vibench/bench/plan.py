@@ -130,9 +130,19 @@ def _safe(name: str) -> str:
 
 
 class Planner:
-    """Resolves runs once each (memoised by key), dependencies first."""
+    """Resolves runs once each (memoised by key, and by folder: two entries of the same
+    configuration -- variants, or parts of an experiment -- are one run), dependencies first.
+    The parts of one experiment share ``runs`` and ``by_path``."""
 
-    def __init__(self, experiment: Experiment, out: Path, *, device: str | None = None) -> None:
+    def __init__(
+        self,
+        experiment: Experiment,
+        out: Path,
+        *,
+        device: str | None = None,
+        runs: dict[str, Run] | None = None,
+        by_path: dict[Path, Run] | None = None,
+    ) -> None:
         from vibench import registry
 
         self.exp = experiment
@@ -140,7 +150,8 @@ class Planner:
         self.device = device or experiment.device
         self.entries = {e.key: e for e in experiment.methods}
         self.specs = {e.name: registry.methods().get(e.name) for e in experiment.methods}
-        self.runs: dict[str, Run] = {}
+        self.runs: dict[str, Run] = {} if runs is None else runs
+        self.by_path: dict[Path, Run] = {} if by_path is None else by_path
         self._resolving: set[str] = set()
 
     # -- what to run
@@ -230,6 +241,7 @@ class Planner:
         run = self._make(entry, task, dataset, split, seed, entry.preset or self.exp.preset, sets)
         run.deps = tuple(deps)
         self._resolving.discard(key)
+        run = self.by_path.setdefault(run.path, run)  # the same configuration: the same run
         self.runs[key] = run
         return run
 
@@ -272,7 +284,7 @@ class Planner:
             raise self.exp.error(_where(entry), f"{task} on {dataset}/{split}: {exc}") from None
         config = session.config_record(None)
         digest = config_hash(config)
-        out = self.out / f"{_safe(entry.key)}-{digest}"
+        out = self.out / f"{_safe(method)}-{digest}"
         path = RunDir.for_run(
             out, session.loader.config.name, session.split.name, task, session.spec.name, seed
         ).path
@@ -312,21 +324,25 @@ def expand(
 ) -> list[Run]:
     """Every run of the experiment (those matching ``only``, with the runs they depend on),
     each after its dependencies."""
-    planner = Planner(experiment, Path(out), device=device)
-    for dataset in experiment.datasets:
-        for entry in experiment.methods:
-            for task in planner.tasks_of(entry):
-                for split in planner.splits_of(dataset, task):
-                    for seed in experiment.seeds:
-                        planner.resolve(entry.key, task, dataset, split, seed)
-    runs = list(planner.runs.values())  # dependencies were resolved (inserted) first
+    planned: dict[str, Run] = {}
+    by_path: dict[Path, Run] = {}
+    for part in experiment.parts():
+        planner = Planner(part, Path(out), device=device, runs=planned, by_path=by_path)
+        for dataset in part.datasets:
+            for entry in part.methods:
+                for task in planner.tasks_of(entry):
+                    for split in planner.splits_of(dataset, task):
+                        for seed in part.seeds:
+                            planner.resolve(entry.key, task, dataset, split, seed)
+    # dependencies were resolved (inserted) first; a run planned under several keys counts once
+    runs = list({id(r): r for r in planned.values()}.values())
     if not runs:
         raise experiment.error(
             "methods", "the grid is empty: no method runs any task of the datasets and splits named"
         )
     if only:
         keep: dict[str, Run] = {}
-        by_key = planner.runs
+        by_key = planned
 
         def add(run: Run) -> None:
             for dep in run.deps:
@@ -338,7 +354,7 @@ def expand(
                 add(run)
         if not keep:
             raise VibenchError("`only` matches no run of " + str(experiment.path))
-        order = {k: i for i, k in enumerate(by_key)}
+        order = {r.key: i for i, r in enumerate(runs)}
         runs = sorted(keep.values(), key=lambda r: order[r.key])
     return runs
 

@@ -116,7 +116,7 @@ def _run(
     if not dry_run:
         from vibench.data.loaders import open_dataset
 
-        for name in exp.datasets:
+        for name in exp.all_datasets():
             open_dataset(name).prepare()
     runs = plan.expand(exp, out, only=filters, device=device)
     per_job = threads_per_job(jobs, threads)

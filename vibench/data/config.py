@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from vibench.api import TASKS
+from vibench.data.splits import Split
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
 
 SHIPPED_REGISTRY = "vibench/datasets.yaml"  # the origin recorded for the shipped entries
@@ -29,17 +30,8 @@ _KNOWN_KEYS = {
     "validation",
     "recipe",
     "options",
+    "cross_validation",
 }
-
-
-@dataclass(frozen=True)
-class Split:
-    name: str
-    task: str
-    train: tuple[str, ...]
-    test: tuple[str, ...]
-    val: tuple[str, ...] = ()  # empty: carve val_fraction out of every training sequence
-    val_fraction: float = 0.1
 
 
 @dataclass
@@ -269,6 +261,17 @@ def parse_entry(name: str, raw: Any, origin: str) -> DatasetConfig:
         for split_name, body in named.items():
             split = _split(task, split_name, body, seqs, fraction, origin, f"{where}.splits.{task}")
             splits[task][split.name] = split
+    for task, spec in _mapping(raw.get("cross_validation"), origin, f"{where}.cross_validation").items():
+        from vibench.data.cross_validation import generate_splits
+
+        if task not in TASKS:
+            raise _unknown(origin, f"task in {where}.cross_validation", str(task), TASKS)
+        typed = splits.setdefault(str(task), {})
+        typed.update(
+            generate_splits(
+                str(task), spec, list(seqs), typed, fraction, origin, f"{where}.cross_validation.{task}"
+            )
+        )
     rates = {}
     for key, value in _mapping(raw.get("rates"), origin, f"{where}.rates").items():
         label = _scalar_text(key, origin, f"{where}.rates (a stream name)")

@@ -66,8 +66,9 @@ from torch import nn
 from vibench.api import Batch, Method, ModelContext, OptimizerLike, SampleSpec, adam
 from vibench.data.samples import DEFAULT_IMU_WINDOW
 from vibench.errors import VibenchError
-from vibench.methods._common import EncoderWidth, built_context, load_branch, load_state_dict_file
+from vibench.methods._common import EncoderWidth, built_context
 from vibench.methods.baselines import QUICK, TUNE_DROPOUT, TUNE_LR
+from vibench.methods.fusion_init import init_branches
 from vibench.methods.fusion_net import FusionConfig, VIFusionNet
 from vibench.methods.fusion_terms import interval_mask, masked_mean, pgo_outputs, simple_difference_terms
 from vibench.methods.pgo_inference import PGOInference
@@ -258,78 +259,10 @@ class FusionMethod(EncoderWidth, Method[FusionModel[VIFusionNet]]):
         return groups
 
     def init_branches(self, net: VIFusionNet) -> None:
-        """``--set init_visual=RUN`` / ``init_imu=RUN``: start the visual encoder from a trained
-        PoseNet (apr) or FlowNet (rpr) run, the IMU encoder from an IMUNet run (a run directory,
-        a checkpoint, or a bare state dict of the encoder), as the paper starts from pretrained
-        single-modality networks."""
-        if self.opts["init_visual"]:
-            path = self.opts["init_visual"]
-            state = load_state_dict_file(path)
-            load_branch(
-                net.visual,
-                state,
-                path,
-                ("net.trunk.", "net.encoder.", "net.net.visual.", ""),
-                "GoogLeNet trunk" if self.task == "apr" else "FlowNetS-BN encoder",
-            )
-            # the baseline's FC 2048 too, when the file has it (not in ImageNet/FlyingChairs files)
-            load_branch(
-                net.visual_fc, state, path, ("net.head.fc.", "net.net.visual_fc."), "FC 2048", optional=True
-            )
-            if net.base_abs is not None:  # PoseNet's position and orientation FCs
-                load_branch(
-                    net.base_abs,
-                    state,
-                    path,
-                    ("net.head.", "net.net.base_abs."),
-                    "PoseNet head",
-                    optional=True,
-                )
-        if self.opts["init_imu"]:
-            path = self.opts["init_imu"]
-            state = load_state_dict_file(path)
-            load_branch(
-                net.inertial, state, path, ("net.encoder.", "net.net.inertial.", ""), "IMUNet encoder"
-            )
-            if net.base_rel is not None and self.opts["gyro_residual"]:
-                self.init_gyro_branch(net, state, path)
-            elif net.base_rel is not None:  # IMUNet's Δp and Δq FCs
-                load_branch(
-                    net.base_rel,
-                    state,
-                    path,
-                    ("net.head.", "net.net.base_rel."),
-                    "IMUNet head",
-                    optional=True,
-                )
-
-    @staticmethod
-    def init_gyro_branch(net: VIFusionNet, state: dict[str, torch.Tensor], path: str) -> None:
-        """``gyro_residual`` with ``residual``: the inertial base head from an ``imunet-residual``
-        run (Δp head, residual rotation head, learned bias) or an IMUNet run (its Δp head only:
-        its Δq head regresses a quaternion, not a correction of the integration)."""
-        assert net.base_rel is not None and net.gyro_bias is not None
-        load_branch(
-            net.base_rel.fc_p,
-            state,
-            path,
-            ("net.fc_p.", "net.head.fc_p.", "net.net.base_rel.fc_p."),
-            "IMU Δp head",
-            optional=True,
-        )
-        load_branch(
-            net.base_rel.fc_q,
-            state,
-            path,
-            ("net.fc_r.", "net.net.base_rel.fc_q."),
-            "residual rotation head",
-            optional=True,
-        )
-        for key in ("net.gyro_bias", "net.net.gyro_bias"):
-            if key in state and state[key].shape == net.gyro_bias.shape:
-                with torch.no_grad():
-                    net.gyro_bias.copy_(state[key])
-                break
+        """``--set init_visual=RUN`` / ``init_imu=RUN``: :func:`~vibench.methods.fusion_init.
+        init_branches` (the visual encoder from a PoseNet/FlowNet run, the IMU encoder from an
+        IMUNet or ``imunet-residual`` run)."""
+        init_branches(net, self.opts, self.task)
 
     def initialised(self) -> bool:
         return bool(self.opts["init_visual"] or self.opts["init_imu"])
