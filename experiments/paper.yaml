@@ -1,15 +1,15 @@
-# The paper's grid: every method for each task it supports on EuRoC, PennCOSYVIO (fast, slow)
-# and IndustryVI (its four train/test pairs), with the paper's training set-up (`paper`
-# preset: 1000 epochs, batch 50, 224x224; GPU-sized: use --device cuda, or --executor ray on a
-# cluster). The datasets must be on disk (see README, "Datasets").
+# The paper, every table and figure: its experiments on EuRoC, PennCOSYVIO (fast, slow) and
+# IndustryVI (its four train/test pairs), with the paper's training set-up (`paper` preset: 1000
+# epochs, batch 50, 224x224; GPU-sized: use --device cuda, or --executor ray on a cluster). Each
+# part is an experiment file of its own; a run two parts share is one run. The datasets must be on
+# disk (see README, "Datasets").
 #   vibench bench experiments/paper.yaml --dry-run
 #   vibench bench experiments/paper.yaml --executor ray --address auto --device cuda --out /shared/runs/paper
+#   vibench report /shared/runs/paper --paper         # every table of the paper, published values beside
 name: paper
-preset: paper
-seeds: 3
-datasets:
-  euroc: all
-  penncosyvio: all
-  industryvi: all
-methods: all
-device: auto
+include:
+  - paper-tables.yaml          # table_results1-4: every method, every dataset
+  - paper-auxilearn.yaml       # AuxiLearn's convolutional variant, a row of tables 1-3
+  - paper-mmtm-modules.yaml    # table_results_mmtm_modules: the seven MMTM placements (apr, EuRoC)
+  - paper-euroc-cv.yaml        # table_results6: the EuRoC ATE of all 11 sequences, cross-validated
+  - paper-gates.yaml           # the gate analysis figure: MMTM gates under image corruptions

@@ -730,3 +730,36 @@ def test_every_shipped_experiment_file_expands(path, tmp_path):
             "constant-velocity",
         }
         assert {r.seed for r in runs} == set(range(5))
+
+
+def test_record_gates_plans_for_image_methods_and_is_done_only_with_gates(small, tmp_path):
+    import numpy as np
+
+    exp = experiment(
+        small,
+        "datasets: [synthetic]\ntasks: [rpr]\nrecord_gates: true\ncorruptions: [blur:3]\n"
+        "methods:\n  imunet: {}\n  flownet: {}\n",
+        "gates.yaml",
+    )
+    runs = {r.method: r for r in expand(load_experiment(exp), small / "out")}
+    assert runs["flownet"].record_gates and not runs["imunet"].record_gates
+    assert runs["flownet"].as_dict()["record_gates"] is True
+    with pytest.raises(InputFileError, match="record_gates: expected true or false"):
+        load_experiment(
+            experiment(small, "datasets: [synthetic]\nrecord_gates: yes please\nmethods: [imunet]\n")
+        )
+    # a finished run is done only once its gates are recorded, clean and under each corruption
+    run = tmp_path / "run"
+    (run / "predictions" / "corrupt-blur-3").mkdir(parents=True)
+    (run / "results.json").write_text("{}")
+    state.corruption_file(run, "blur:3").write_text("{}")
+    (run / "config.json").write_text(json.dumps({"seed": 0}))
+    from vibench.engine.identity import config_hash
+
+    digest = config_hash({"seed": 0})
+    assert state.is_done(run, digest, 0, ("blur:3",))
+    assert not state.is_done(run, digest, 0, ("blur:3",), record_gates=True)
+    np.savez(run / "predictions" / "s.gates.npz", gate_mmtm3_visual=np.zeros((2, 3)))
+    assert not state.is_done(run, digest, 0, ("blur:3",), record_gates=True)
+    state.mark_gates_recorded(run, "blur:3")  # the method wrote no gates there: marked
+    assert state.is_done(run, digest, 0, ("blur:3",), record_gates=True)

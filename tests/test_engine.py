@@ -67,8 +67,17 @@ def test_every_method_trains_predicts_and_scores(tiny, method, task):
         rows = [ln for ln in relative.read_text().splitlines() if not ln.startswith("#")]
         assert len(rows) == 79  # every interval of the 80 test frames
     for r in records:
-        want = "relative head" if multitask and r["metric"] == "rel" else "trajectory"
-        assert r["scored"] == want, (r["metric"], r["scored"])
+        if multitask and r["metric"] == "rel":
+            assert r["scored"] == "relative head"
+        elif multitask:  # the chained relative head has its own ATE and ATLE beside the trajectory's
+            assert r["scored"] in ("relative head", "trajectory"), r["scored"]
+        else:
+            assert r["scored"] == "trajectory", (r["metric"], r["scored"])
+    if multitask:
+        head = {(r["metric"], r["quantity"]) for r in records if r["scored"] == "relative head"}
+        assert {"ate", "atle"} <= {m for m, _ in head}
+    if task == "apr":  # the paper's MMTM table: e_ATE and e_ATLE of the absolute trajectory
+        assert {"ate", "atle"} <= {r["metric"] for r in records if r["scored"] == "trajectory"}
         assert r["best_epoch"] == 1 and r["selected"] == "epoch 1" and r["preset"] == "paper"
     # alignment-free metrics: trivial references predict static trajectories
     res = runner.invoke(app, ["eval", str(pred), "--format", "json", "-m", "rel", "-m", "atle"])

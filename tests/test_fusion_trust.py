@@ -105,10 +105,13 @@ def test_apr_fusion_is_multitask_and_its_relative_error_scores_its_relative_head
     rows = relative_rows(rel)
     assert rows.shape == (79, 7)  # every interval of the 80 test frames
     records = json.loads((d / "results.json").read_text())["records"]
-    by_metric = {r["metric"]: r for r in records}
-    assert by_metric["rel"]["scored"] == "relative head"
-    assert by_metric["rel"]["estimate"].endswith("s2.relative.txt")
-    assert by_metric["med"]["scored"] == by_metric["ate"]["scored"] == "trajectory"
+    by_metric = {(r["metric"], r["scored"]): r for r in records}
+    assert ("rel", "trajectory") not in by_metric  # the relative error is the head's only
+    assert by_metric[("rel", "relative head")]["estimate"].endswith("s2.relative.txt")
+    assert {("med", "trajectory"), ("ate", "trajectory"), ("atle", "trajectory")} <= set(by_metric)
+    # the chained relative head has an ATE and ATLE of its own (the paper's MMTM module table)
+    for metric in ("ate", "atle"):
+        assert by_metric[(metric, "relative head")]["estimate"].endswith("s2.relative.txt")
     assert len([r for r in records if r["metric"] == "rel"]) == len(
         [r for r in records if r["metric"] == "med"]
     )

@@ -14,14 +14,14 @@ tables:
     task: apr
     split: default
     columns:
-      - {sequence: MH_02, metric: med, quantity: translation, unit: m, header: "e_med,p"}
-      - {sequence: MH_02, metric: med, quantity: rotation, unit: deg, header: "e_med,q"}
-      - {sequence: MH_02, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {sequence: MH_02, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {sequence: MH_04, metric: med, quantity: translation, unit: m, header: "e_med,p"}
-      - {sequence: MH_04, metric: med, quantity: rotation, unit: deg, header: "e_med,q"}
-      - {sequence: MH_04, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {sequence: MH_04, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
+      - {sequence: MH_02, metric: med, quantity: position, unit: m, header: "e_med,p"}
+      - {sequence: MH_02, metric: med, quantity: orientation, unit: deg, header: "e_med,q"}
+      - {sequence: MH_02, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {sequence: MH_02, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {sequence: MH_04, metric: med, quantity: position, unit: m, header: "e_med,p"}
+      - {sequence: MH_04, metric: med, quantity: orientation, unit: deg, header: "e_med,q"}
+      - {sequence: MH_04, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {sequence: MH_04, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
     rows:
       - {label: "APR_V: PoseNet", method: posenet, values: [0.9249, 3.1718, null, null, 0.9405, 3.1086, null, null]}
       - {label: "RPR_I: IMUNet", method: imunet, task: rpr, values: [null, null, 0.0276, 0.0741, null, null, 0.031, 0.1073]}
@@ -41,14 +41,14 @@ tables:
     dataset: penncosyvio
     task: apr
     columns:
-      - {split: fast, sequence: bf, metric: med, quantity: translation, unit: m, header: "e_med,p"}
-      - {split: fast, sequence: bf, metric: med, quantity: rotation, unit: deg, header: "e_med,q"}
-      - {split: fast, sequence: bf, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {split: fast, sequence: bf, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {split: slow, sequence: bs, metric: med, quantity: translation, unit: m, header: "e_med,p"}
-      - {split: slow, sequence: bs, metric: med, quantity: rotation, unit: deg, header: "e_med,q"}
-      - {split: slow, sequence: bs, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {split: slow, sequence: bs, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
+      - {split: fast, sequence: bf, metric: med, quantity: position, unit: m, header: "e_med,p"}
+      - {split: fast, sequence: bf, metric: med, quantity: orientation, unit: deg, header: "e_med,q"}
+      - {split: fast, sequence: bf, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {split: fast, sequence: bf, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {split: slow, sequence: bs, metric: med, quantity: position, unit: m, header: "e_med,p"}
+      - {split: slow, sequence: bs, metric: med, quantity: orientation, unit: deg, header: "e_med,q"}
+      - {split: slow, sequence: bs, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {split: slow, sequence: bs, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
     rows:
       - {label: "APR_V: PoseNet", method: posenet, values: [1.821, 3.1129, null, null, 1.4125, 3.1411, null, null]}
       - {label: "RPR_I: IMUNet", method: imunet, task: rpr, values: [null, null, 0.1091, 1.0573, null, null, 0.0393, 0.5714]}
@@ -69,22 +69,22 @@ tables:
     task: apr
     notes: "each column group is one train/test pair (split); the sequence is its test sequence"
     columns:
-      - {split: train1-test1, sequence: test1, metric: med, quantity: translation, unit: m, header: "e_med,p"}
-      - {split: train1-test1, sequence: test1, metric: med, quantity: rotation, unit: deg, header: "e_med,q"}
-      - {split: train1-test1, sequence: test1, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {split: train1-test1, sequence: test1, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {split: train1-test2, sequence: test2, metric: med, quantity: translation, unit: m, header: "e_med,p"}
-      - {split: train1-test2, sequence: test2, metric: med, quantity: rotation, unit: deg, header: "e_med,q"}
-      - {split: train1-test2, sequence: test2, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {split: train1-test2, sequence: test2, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {split: train2-test1, sequence: test1, metric: med, quantity: translation, unit: m, header: "e_med,p"}
-      - {split: train2-test1, sequence: test1, metric: med, quantity: rotation, unit: deg, header: "e_med,q"}
-      - {split: train2-test1, sequence: test1, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {split: train2-test1, sequence: test1, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {split: train2-test2, sequence: test2, metric: med, quantity: translation, unit: m, header: "e_med,p"}
-      - {split: train2-test2, sequence: test2, metric: med, quantity: rotation, unit: deg, header: "e_med,q"}
-      - {split: train2-test2, sequence: test2, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {split: train2-test2, sequence: test2, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
+      - {split: train1-test1, sequence: test1, metric: med, quantity: position, unit: m, header: "e_med,p"}
+      - {split: train1-test1, sequence: test1, metric: med, quantity: orientation, unit: deg, header: "e_med,q"}
+      - {split: train1-test1, sequence: test1, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {split: train1-test1, sequence: test1, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {split: train1-test2, sequence: test2, metric: med, quantity: position, unit: m, header: "e_med,p"}
+      - {split: train1-test2, sequence: test2, metric: med, quantity: orientation, unit: deg, header: "e_med,q"}
+      - {split: train1-test2, sequence: test2, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {split: train1-test2, sequence: test2, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {split: train2-test1, sequence: test1, metric: med, quantity: position, unit: m, header: "e_med,p"}
+      - {split: train2-test1, sequence: test1, metric: med, quantity: orientation, unit: deg, header: "e_med,q"}
+      - {split: train2-test1, sequence: test1, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {split: train2-test1, sequence: test1, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {split: train2-test2, sequence: test2, metric: med, quantity: position, unit: m, header: "e_med,p"}
+      - {split: train2-test2, sequence: test2, metric: med, quantity: orientation, unit: deg, header: "e_med,q"}
+      - {split: train2-test2, sequence: test2, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {split: train2-test2, sequence: test2, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
     rows:
       - {label: "APR_V: PoseNet", method: posenet, values: [1.8231, 9.6742, null, null, 1.6429, 7.8564, null, null, 1.9345, 6.2314, null, null, 1.6438, 7.3452, null, null]}
       - {label: "RPR_I: IMUNet", method: imunet, task: rpr, values: [null, null, 0.03, 0.8867, null, null, 0.0295, 0.7743, null, null, 0.0278, 0.6134, null, null, 0.0265, 0.9641]}
@@ -106,22 +106,22 @@ tables:
     split: default
     notes: "the columns under the relative pose group (predictions: relative) score the trajectory chained from the relative head's predictions"
     columns:
-      - {sequence: MH_02, metric: med, quantity: translation, unit: m, header: "e_med,p"}
+      - {sequence: MH_02, metric: med, quantity: position, unit: m, header: "e_med,p"}
       - {sequence: MH_02, metric: ate, quantity: translation, unit: m, header: "e_ATE"}
       - {sequence: MH_02, metric: atle, quantity: translation, unit: m, header: "e_ATLE"}
-      - {sequence: MH_02, metric: med, quantity: rotation, unit: deg, header: "e_med,q"}
-      - {sequence: MH_02, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
+      - {sequence: MH_02, metric: med, quantity: orientation, unit: deg, header: "e_med,q"}
+      - {sequence: MH_02, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
       - {sequence: MH_02, metric: ate, quantity: translation, unit: m, header: "e_ATE", predictions: relative}
       - {sequence: MH_02, metric: atle, quantity: translation, unit: m, header: "e_ATLE", predictions: relative}
-      - {sequence: MH_02, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {sequence: MH_04, metric: med, quantity: translation, unit: m, header: "e_med,p"}
+      - {sequence: MH_02, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {sequence: MH_04, metric: med, quantity: position, unit: m, header: "e_med,p"}
       - {sequence: MH_04, metric: ate, quantity: translation, unit: m, header: "e_ATE"}
       - {sequence: MH_04, metric: atle, quantity: translation, unit: m, header: "e_ATLE"}
-      - {sequence: MH_04, metric: med, quantity: rotation, unit: deg, header: "e_med,q"}
-      - {sequence: MH_04, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
+      - {sequence: MH_04, metric: med, quantity: orientation, unit: deg, header: "e_med,q"}
+      - {sequence: MH_04, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
       - {sequence: MH_04, metric: ate, quantity: translation, unit: m, header: "e_ATE", predictions: relative}
       - {sequence: MH_04, metric: atle, quantity: translation, unit: m, header: "e_ATLE", predictions: relative}
-      - {sequence: MH_04, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
+      - {sequence: MH_04, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
     rows:
       - {label: "(F - -)", method: mmtm, options: {modules: F--}, values: [0.8399, 3.2603, 0.3111, 3.198, 0.0205, 1.7572, 0.0691, 0.0661, 1.1084, 3.9618, 0.4497, 3.1156, 0.0249, 3.7785, 0.0661, 0.0818]}
       - {label: "(- F -)", method: mmtm, options: {modules: -F-}, values: [0.9512, 3.2789, 0.3114, 3.194, 0.0219, 2.0637, 0.0705, 0.0645, 1.1098, 4.3766, 0.4439, 3.1937, 0.0253, 3.2841, 0.0649, 0.0751]}
@@ -135,24 +135,24 @@ tables:
     task: rpr
     notes: "datasets per column; the paper does not say which IndustryVI training sequence its Test 1 / Test 2 columns were trained on (no split: any split testing that sequence)"
     columns:
-      - {dataset: euroc, sequence: MH_02, split: default, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {dataset: euroc, sequence: MH_02, split: default, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {dataset: euroc, sequence: MH_04, split: default, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {dataset: euroc, sequence: MH_04, split: default, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {dataset: euroc, sequence: V1_03, split: default, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {dataset: euroc, sequence: V1_03, split: default, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {dataset: euroc, sequence: V2_02, split: default, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {dataset: euroc, sequence: V2_02, split: default, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {dataset: euroc, sequence: V1_01, split: default, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {dataset: euroc, sequence: V1_01, split: default, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {dataset: penncosyvio, sequence: bf, split: fast, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {dataset: penncosyvio, sequence: bf, split: fast, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {dataset: penncosyvio, sequence: bs, split: slow, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {dataset: penncosyvio, sequence: bs, split: slow, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {dataset: industryvi, sequence: test1, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {dataset: industryvi, sequence: test1, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
-      - {dataset: industryvi, sequence: test2, metric: rel, quantity: translation, unit: m, header: "Δe_med,p"}
-      - {dataset: industryvi, sequence: test2, metric: rel, quantity: rotation, unit: deg, header: "Δe_med,q"}
+      - {dataset: euroc, sequence: MH_02, split: default, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {dataset: euroc, sequence: MH_02, split: default, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {dataset: euroc, sequence: MH_04, split: default, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {dataset: euroc, sequence: MH_04, split: default, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {dataset: euroc, sequence: V1_03, split: default, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {dataset: euroc, sequence: V1_03, split: default, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {dataset: euroc, sequence: V2_02, split: default, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {dataset: euroc, sequence: V2_02, split: default, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {dataset: euroc, sequence: V1_01, split: default, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {dataset: euroc, sequence: V1_01, split: default, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {dataset: penncosyvio, sequence: bf, split: fast, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {dataset: penncosyvio, sequence: bf, split: fast, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {dataset: penncosyvio, sequence: bs, split: slow, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {dataset: penncosyvio, sequence: bs, split: slow, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {dataset: industryvi, sequence: test1, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {dataset: industryvi, sequence: test1, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {dataset: industryvi, sequence: test2, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
+      - {dataset: industryvi, sequence: test2, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
     rows:
       - {label: "RPR_V: FlowNet", method: flownet, values: [0.0155, 0.013, 0.0223, 0.114, 0.0289, 0.359, 0.0277, 0.36, 0.0171, 0.215, 0.0256, 0.336, 0.0322, 0.505, 0.0261, 0.801, 0.0254, 0.864]}
       - {label: "RPR_I: IMUNet", method: imunet, values: [0.0222, 0.069, 0.0261, 0.084, 0.0306, 0.145, 0.032, 0.14, 0.0212, 0.082, 0.1091, 1.057, 0.0393, 0.571, 0.0295, 0.81, 0.029, 0.861]}

@@ -66,13 +66,14 @@ class LineProgress:
         )
 
 
-def score_corruption(run_path: Path, corruption: str, device: str) -> Path:
-    """Predict and score the test split corrupted by ``corruption``; write its results file."""
+def score_corruption(run_path: Path, corruption: str, device: str, record_gates: bool = False) -> Path:
+    """Predict and score the test split corrupted by ``corruption`` (with the fusion gates
+    recorded, ``record_gates``); write its results file."""
     from vibench.bench.state import corruption_file
     from vibench.engine.predict import predict_run, score_run
     from vibench.io_utils import write_text_atomic
 
-    files = predict_run(run_path, corrupt=corruption, device=device)
+    files = predict_run(run_path, corrupt=corruption, device=device, record_gates=record_gates)
     records = score_run(run_path, folder=files[0].parent)
     for rec in records:
         rec["corruption"] = corruption
@@ -93,7 +94,7 @@ def score_corruption(run_path: Path, corruption: str, device: str) -> Path:
 
 
 def run_job(job: dict[str, Any]) -> int:
-    from vibench.bench.state import config_matches, corruption_file
+    from vibench.bench.state import config_matches, corruption_file, gates_recorded, mark_gates_recorded
     from vibench.engine.session import RunRequest
     from vibench.engine.train import train
 
@@ -137,10 +138,19 @@ def run_job(job: dict[str, Any]) -> int:
                 flush=True,
             )
             return 1
+    gates = bool(job.get("record_gates"))
+    if gates and not gates_recorded(path):
+        from vibench.engine.predict import predict_run
+
+        print(f"{label}: predicting the test split with the fusion gates recorded", flush=True)
+        predict_run(path, device=job["device"], record_gates=True)
+        mark_gates_recorded(path)
     for corruption in job.get("corruptions") or ():
-        if not corruption_file(path, corruption).exists():
+        if not corruption_file(path, corruption).exists() or (gates and not gates_recorded(path, corruption)):
             print(f"{label}: predicting and scoring the test split with {corruption}", flush=True)
-            score_corruption(path, corruption, job["device"])
+            score_corruption(path, corruption, job["device"], gates)
+            if gates:
+                mark_gates_recorded(path, corruption)
     print(f"{label}: done in {time.perf_counter() - t0:.1f} s", flush=True)
     return 0
 

@@ -13,6 +13,7 @@
     set: {epochs: 2}               # --set values of every run (engine keys or shared options)
     corruptions: [blur:3]          # also predict and score the test split corrupted like this
                                    # (methods that read images; results.corrupt-<name>.json)
+    record_gates: true             # predict with the fusion gates recorded (clean, corrupted)
     device: auto                   # auto | cpu | cuda
     methods:                       # a list of names, all, or name -> settings
       mean-pose: {}
@@ -63,13 +64,14 @@ TOP_KEYS = (
     "datasets",
     "set",
     "corruptions",
+    "record_gates",
     "device",
     "methods",
 )
 METHOD_KEYS = ("tasks", "preset", "set", "start_from", "variants")
 VARIANT_KEYS = ("tasks", "preset", "set", "start_from")
 #: a variant's name: letters, digits and ``-_.+`` (it goes into keys and folder names)
-VARIANT_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
+VARIANT_NAME = re.compile(r"^(?!\.\.?$)[A-Za-z0-9_.+-]+$")
 BRANCHES = {"visual": "init_visual", "imu": "init_imu"}
 #: The run a branch starts from by default, per task of the fusion run.
 DEFAULT_START = {
@@ -107,6 +109,7 @@ class Experiment:
     preset: str | None = None
     sets: tuple[str, ...] = ()
     corruptions: tuple[str, ...] = ()
+    record_gates: bool = False
     device: str = "auto"
     description: str = ""
     all_methods: bool = False
@@ -174,6 +177,12 @@ def _sets(path: Path, where: str, value: Any) -> tuple[str, ...]:
             text = str(val)
         out.append(f"{key}={text}")
     return tuple(out)
+
+
+def _flag(path: Path, where: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise _err(path, where, f"expected true or false, not {value!r}")
+    return value
 
 
 def _seeds(path: Path, value: Any) -> tuple[int, ...]:
@@ -395,6 +404,7 @@ def load_experiment(path: str | Path, _including: tuple[Path, ...] = ()) -> Expe
         preset=preset,
         sets=_sets(path, "set", data.get("set")),
         corruptions=corruptions,
+        record_gates=_flag(path, "record_gates", data.get("record_gates", False)),
         device=str(device),
         description=str(data.get("description") or ""),
         all_methods=all_methods,

@@ -48,6 +48,7 @@ class Run:
     data_present: bool = True
     estimate_s: float | None = None
     variant: str = ""  # the experiment's variant of the method ("" for none)
+    record_gates: bool = False  # predict (clean and corrupted) with the fusion gates recorded
 
     @property
     def entry(self) -> str:
@@ -71,6 +72,7 @@ class Run:
             "key": self.key,
             "method": self.method,
             "variant": self.variant,
+            "record_gates": self.record_gates,
             "task": self.task,
             "dataset": self.dataset,
             "split": self.split,
@@ -132,7 +134,9 @@ def _safe(name: str) -> str:
 class Planner:
     """Resolves runs once each (memoised by key, and by folder: two entries of the same
     configuration -- variants, or parts of an experiment -- are one run), dependencies first.
-    The parts of one experiment share ``runs`` and ``by_path``."""
+    The parts of one experiment share ``planned`` (every run by its key) and ``by_path``; each
+    part memoises its own keys (``runs``), so a part never takes another part's run of the same
+    key for its own: the same key with another configuration is an error."""
 
     def __init__(
         self,
@@ -140,7 +144,7 @@ class Planner:
         out: Path,
         *,
         device: str | None = None,
-        runs: dict[str, Run] | None = None,
+        planned: dict[str, Run] | None = None,
         by_path: dict[Path, Run] | None = None,
     ) -> None:
         from vibench import registry
@@ -150,7 +154,8 @@ class Planner:
         self.device = device or experiment.device
         self.entries = {e.key: e for e in experiment.methods}
         self.specs = {e.name: registry.methods().get(e.name) for e in experiment.methods}
-        self.runs: dict[str, Run] = {} if runs is None else runs
+        self.runs: dict[str, Run] = {}
+        self.planned: dict[str, Run] = {} if planned is None else planned
         self.by_path: dict[Path, Run] = {} if by_path is None else by_path
         self._resolving: set[str] = set()
 
@@ -241,7 +246,20 @@ class Planner:
         run = self._make(entry, task, dataset, split, seed, entry.preset or self.exp.preset, sets)
         run.deps = tuple(deps)
         self._resolving.discard(key)
-        run = self.by_path.setdefault(run.path, run)  # the same configuration: the same run
+        known = self.by_path.get(run.path)  # the same configuration: the same run
+        if known is not None:  # planned again (a variant, another part): it does what both ask
+            known.corruptions = tuple(dict.fromkeys((*known.corruptions, *run.corruptions)))
+            known.record_gates = known.record_gates or run.record_gates
+            run = known
+        else:
+            other = self.planned.get(run.key)
+            if other is not None:
+                raise self.exp.error(
+                    _where(entry),
+                    f"{run.label} is also planned by another part with another configuration "
+                    f"({other.config_hash}, not {run.config_hash}); make one of them a variant",
+                )
+            self.by_path[run.path] = self.planned[run.key] = run
         self.runs[key] = run
         return run
 
@@ -312,6 +330,7 @@ class Planner:
             samples={"kind": session.sample_spec.kind, "options": dict(session.sample_spec.options)},
             data_present=present,
             variant=entry.variant,
+            record_gates=self.exp.record_gates and reads_images,
         )
 
 
@@ -327,15 +346,14 @@ def expand(
     planned: dict[str, Run] = {}
     by_path: dict[Path, Run] = {}
     for part in experiment.parts():
-        planner = Planner(part, Path(out), device=device, runs=planned, by_path=by_path)
+        planner = Planner(part, Path(out), device=device, planned=planned, by_path=by_path)
         for dataset in part.datasets:
             for entry in part.methods:
                 for task in planner.tasks_of(entry):
                     for split in planner.splits_of(dataset, task):
                         for seed in part.seeds:
                             planner.resolve(entry.key, task, dataset, split, seed)
-    # dependencies were resolved (inserted) first; a run planned under several keys counts once
-    runs = list({id(r): r for r in planned.values()}.values())
+    runs = list(planned.values())  # dependencies were resolved (inserted) first
     if not runs:
         raise experiment.error(
             "methods", "the grid is empty: no method runs any task of the datasets and splits named"

@@ -47,7 +47,7 @@ def initial_states(runs: list[Run], retry_failed: bool) -> dict[str, str]:
     """done | failed | blocked | queued of every run before the bench starts."""
     out: dict[str, str] = {}
     for run in runs:
-        if state.is_done(run.path, run.config_hash, run.seed, run.corruptions):
+        if state.is_done(run.path, run.config_hash, run.seed, run.corruptions, run.record_gates):
             out[run.key] = "done"
         elif state.failure(run.path) is not None and not retry_failed:
             out[run.key] = "failed"

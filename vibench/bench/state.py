@@ -57,11 +57,49 @@ def config_matches(run_path: Path, config_hash: str, seed: int) -> bool:
     return cfg is not None and hash_of(cfg) == config_hash and cfg.get("seed") == seed
 
 
-def is_done(run_path: Path, config_hash: str, seed: int, corruptions: tuple[str, ...] = ()) -> bool:
+#: written where a prediction with gates recorded found none (a method without fusion gates)
+NO_GATES = "gates-none"
+
+
+def gate_folder(run_path: Path, corruption: str | None = None) -> Path:
+    """The run's clean test predictions, or those under ``corruption``."""
+    folder = Path(run_path) / "predictions"
+    if corruption is not None:
+        from vibench.engine.predict import corrupt_folder_name
+
+        folder = folder / corrupt_folder_name(corruption)
+    return folder
+
+
+def gates_recorded(run_path: Path, corruption: str | None = None) -> bool:
+    """Whether the predictions were made with the gates recorded: they hold gates, or the
+    method has none (:data:`NO_GATES`)."""
+    folder = gate_folder(run_path, corruption)
+    return (folder / NO_GATES).exists() or any(folder.glob("*.gates.npz"))
+
+
+def mark_gates_recorded(run_path: Path, corruption: str | None = None) -> None:
+    """After a prediction with gates recorded: mark a folder where the method wrote none."""
+    folder = gate_folder(run_path, corruption)
+    if folder.is_dir() and not any(folder.glob("*.gates.npz")):
+        (folder / NO_GATES).touch()
+
+
+def is_done(
+    run_path: Path,
+    config_hash: str,
+    seed: int,
+    corruptions: tuple[str, ...] = (),
+    record_gates: bool = False,
+) -> bool:
+    """Trained and scored with this configuration, under every corruption; with
+    ``record_gates``, the gates recorded too (clean and under every corruption)."""
     run_path = Path(run_path)
     if not (run_path / "results.json").exists():
         return False
     if not all(corruption_file(run_path, c).exists() for c in corruptions):
+        return False
+    if record_gates and not all(gates_recorded(run_path, c) for c in (None, *corruptions)):
         return False
     return config_matches(run_path, config_hash, seed)
 
@@ -167,7 +205,8 @@ def read_plan(out: Path) -> dict[str, Any]:
 def state_of(run: dict[str, Any], failed_keys: set[str] | None = None) -> str:
     """done | running | failed | blocked | queued for a run of a plan (a :meth:`Run.as_dict`)."""
     path = Path(run["path"])
-    if is_done(path, run["config_hash"], int(run["seed"]), tuple(run.get("corruptions") or ())):
+    corruptions = tuple(run.get("corruptions") or ())
+    if is_done(path, run["config_hash"], int(run["seed"]), corruptions, bool(run.get("record_gates"))):
         return "done"
     if running(path) is not None:
         return "running"

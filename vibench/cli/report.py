@@ -37,6 +37,14 @@ def report_command(
             "task has it (repeatable). [default: posenet for apr; imunet and flownet for rpr]",
         ),
     ] = None,
+    paper: Annotated[
+        bool,
+        typer.Option(
+            "--paper",
+            help="First the paper's tables (measured beside published, what was not run listed) "
+            "and its gate analysis; also written as OUT.paper.md and OUT.paper.tex.",
+        ),
+    ] = False,
 ) -> None:
     """Tables, trajectories, training curves, box plots, robustness and gate figures, and each
     run's configuration, in one HTML file (figures inlined; no network, no JavaScript).
@@ -48,6 +56,9 @@ def report_command(
     from vibench.io_utils import write_text_atomic
     from vibench.plot.report import build_report
 
-    html = build_report(folder, metrics=metric, title=title, baselines=baseline)
+    html = build_report(folder, metrics=metric, title=title, baselines=baseline, paper=paper, out=out)
     write_text_atomic(out, html)
     typer.echo(f"wrote {out}", err=True)
+    if paper:
+        for suffix in (".md", ".tex"):
+            typer.echo(f"wrote {out.with_name(f'{out.stem}.paper{suffix}')}", err=True)

@@ -121,6 +121,24 @@ def table_command(
             show_default=False,
         ),
     ] = None,
+    paper: Annotated[
+        bool,
+        typer.Option(
+            "--paper",
+            help="The paper's tables in its layout, measured values beside the published ones "
+            "(every table the records have runs for; --paper-table for others).",
+        ),
+    ] = False,
+    paper_table: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--paper-table",
+            metavar="LABEL",
+            help="With --paper: this table of the paper (its label, e.g. table_results4), run or "
+            "not (repeatable).",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Render result records (vibench eval --format json, results.json of runs) as a table.
 
@@ -141,6 +159,9 @@ def table_command(
     from vibench import results as tables
 
     fmt = fmt or (tables.format_for(out) if out is not None else "markdown")
+    if paper or paper_table:
+        _paper(results, only, fmt, out, paper_table, decimals)
+        return
     if fmt not in tables.FORMATS:
         from vibench.errors import UnknownNameError
 
@@ -175,6 +196,31 @@ def table_command(
         typer.echo(f"wrote {side}", err=True)
     elif extra is not None:
         text += "\n" + extra
+    write_text_atomic(out, text)
+    typer.echo(f"wrote {out}", err=True)
+
+
+def _paper(
+    results: list[Path],
+    only: list[str] | None,
+    fmt: str,
+    out: Path | None,
+    labels: list[str] | None,
+    decimals: int,
+) -> None:
+    """``--paper``: the published tables with the records' measured values."""
+    from vibench import results as tables
+    from vibench.results.paper_tables import paper_text
+
+    if fmt not in ("markdown", "latex"):
+        raise fail(f"--paper renders markdown or latex, not {fmt}")
+    records = tables.collect_records(results)
+    if only:
+        records = tables.filter_records(records, only)
+    text = paper_text(records, fmt, labels, decimals)
+    if out is None:
+        sys.stdout.write(text)
+        return
     write_text_atomic(out, text)
     typer.echo(f"wrote {out}", err=True)
 

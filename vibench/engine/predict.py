@@ -23,7 +23,15 @@ from vibench.errors import VibenchError
 from vibench.io_utils import atomic_open, write_text_atomic
 from vibench.trajectory import Trajectory, write_tum
 
-TASK_METRICS = {"apr": ("med", "rel", "ate"), "rpr": ("rel", "ate", "atle")}
+TASK_METRICS = {"apr": ("med", "rel", "ate", "atle"), "rpr": ("rel", "ate", "atle")}
+#: what the relative head of a multi-task apr model is scored with, on its chained poses (the
+#: paper's MMTM module table reports e_ATE and e_ATLE of both the absolute and relative outputs)
+RELATIVE_HEAD_METRICS = ("rel", "ate", "atle")
+
+
+def corrupt_folder_name(corruption: str) -> str:
+    """The folder under ``predictions/`` of the test split predicted under ``corruption``."""
+    return "corrupt-" + corruption.replace(":", "-").replace("+", "_")
 
 
 def integrate(
@@ -262,7 +270,7 @@ def _predict_locked(
     kind = "absolute" if session.method.output_kind() == "absolute" else "integrated-relative"
     out_dir = session.run.predictions
     if corrupt:
-        out_dir = out_dir / ("corrupt-" + corrupt.replace(":", "-").replace("+", "_"))
+        out_dir = out_dir / corrupt_folder_name(corrupt)
     if sets:
         out_dir = out_dir / ("set-" + "_".join(sorted(x.replace("=", "-").replace("/", "-") for x in sets)))
     if perturbation.active:
@@ -339,8 +347,9 @@ def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list
 
     Every record says what it scored (``scored``): the written ``trajectory``, or, for the
     relative error of an apr model with a relative head, the ``relative head``'s own poses
-    (``<sequence>.relative.txt``); and what model selection chose (``best_epoch``, ``selected``)
-    and the ``preset``."""
+    (``<sequence>.relative.txt``; its chained poses are also scored with ATE and ATLE, records
+    ``scored: relative head`` beside the trajectory's); and what model selection chose
+    (``best_epoch``, ``selected``) and the ``preset``."""
     from vibench.evaluation.evaluate import EvalSettings, Evaluator, evaluate
 
     session, cfg = session_from_run(Path(run_path))
@@ -360,7 +369,7 @@ def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list
     for rec in records:
         rec["scored"] = "trajectory"
     if session.task == "apr":
-        rel_settings = replace(settings, metrics=("rel",))
+        rel_settings = replace(settings, metrics=RELATIVE_HEAD_METRICS)
         evaluator = Evaluator(rel_settings)
         for tum in files:
             rel_path = tum.with_name(tum.stem + ".relative.txt")

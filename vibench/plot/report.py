@@ -234,11 +234,15 @@ def build_report(
     metrics: Sequence[str] | None = None,
     title: str | None = None,
     baselines: Sequence[str] | None = None,
+    paper: bool = False,
+    out: Path | None = None,
 ) -> str:
     """The HTML page of ``folder``; raises :class:`VibenchError` when it holds nothing to show.
 
     ``baselines``: the methods every task's methods are compared with, where a task has them
-    (default: :data:`DEFAULT_BASELINES`); a name no record has is an error."""
+    (default: :data:`DEFAULT_BASELINES`); a name no record has is an error. ``paper``: the
+    paper's tables and gate analysis first (:mod:`vibench.plot.report_paper`), and with ``out``
+    their Markdown and LaTeX beside it."""
     folder = Path(folder)
     if not folder.exists():
         raise InputFileError(folder, "no such folder")
@@ -255,6 +259,10 @@ def build_report(
         _check_baselines(records, baselines)
     page = Page(title or f"vibench report: {folder.resolve().name}")
     page.add(f"<p>{len(runs)} run(s), {len(records)} result record(s) under <code>{_e(folder)}</code>.</p>")
+    if paper:
+        from vibench.plot.report_paper import paper_section
+
+        paper_section(page, records, runs, out)
     if records:
         _tables(page, records, metrics, baselines or None)
         _trajectories(page, records)

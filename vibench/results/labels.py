@@ -10,7 +10,7 @@ from typing import Any
 from vibench.results.records import label as _label
 
 #: a run folder given as an option: ``.../<task>/<method>/seed-*`` (seed folded by the identity)
-_RUN_FOLDER = re.compile(r"([^/\\]+)[/\\]seed-(\d+|\*)[/\\]?$")
+RUN_FOLDER = re.compile(r"([^/\\]+)[/\\]seed-(\d+|\*)[/\\]?$")
 
 
 def run_starts(records: list[dict[str, Any]], field_name: str) -> dict[str, frozenset[str]]:
@@ -20,11 +20,15 @@ def run_starts(records: list[dict[str, Any]], field_name: str) -> dict[str, froz
     for rec in records:
         found = out.setdefault(str(rec.get(field_name)), set())
         for value in (rec.get("config_values") or {}).values():
-            match = _RUN_FOLDER.search(value) if isinstance(value, str) else None
+            match = RUN_FOLDER.search(value) if isinstance(value, str) else None
             if match:
                 found.add(match.group(1))
     return {k: frozenset(v) for k, v in out.items()}
 
+
+#: ``scored`` of the records of an apr model's relative head (``vibench predict``); its relative
+#: error is the model's, its ATE/ATLE rows of their own (``method [relative head]``)
+RELATIVE_HEAD = "relative head"
 
 #: Record fields that name methods: the axis along which best and worst are marked.
 METHOD_FIELDS = ("method", "label", "estimate")
@@ -49,7 +53,8 @@ def label_configurations(records: list[dict[str, Any]], other: str) -> list[dict
     a ``vibench bench`` experiment's variants), else names the values that differ (``posenet
     (lr=0.0003)``; the task first when it differs, up to three values, else the configuration
     hash), so runs of different settings are never averaged together. Records of a corrupted
-    test split whose method does not name the corruption yet add ``[blur:3]``.
+    test split whose method does not name the corruption yet add ``[blur:3]``; the ATE and ATLE
+    records of an apr model's relative head ``[relative head]``.
     """
     variants: dict[str, dict[Any, dict[str, Any]]] = {}
     named: dict[str, dict[Any, set[str]]] = {}  # method -> config -> its variant names
@@ -94,5 +99,7 @@ def label_configurations(records: list[dict[str, Any]], other: str) -> list[dict
         corruption = rec.get("corruption")
         if corruption and str(corruption) not in method:  # eval names it already: "m (blur:3)"
             label += f" [{corruption}]"
+        if rec.get("scored") == RELATIVE_HEAD and rec.get("metric") != "rel":
+            label += f" [{RELATIVE_HEAD}]"  # an apr model's relative head, chained: its own row
         out.append({**rec, "method": label})
     return out

@@ -19,7 +19,7 @@ from vibench.errors import InputFileError
 
 SHIPPED = "vibench/published.yaml"  # the origin named in errors about the shipped file
 METRICS = ("med", "rel", "ate", "atle")
-QUANTITIES = ("translation", "rotation")
+QUANTITIES = ("position", "orientation", "translation")
 
 
 @dataclass(frozen=True)
@@ -28,7 +28,7 @@ class PublishedColumn:
     split: str | None  # None: any split that tests ``sequence`` (the paper does not say which)
     sequence: str
     metric: str  # med | rel | ate | atle
-    quantity: str  # translation | rotation
+    quantity: str  # position | orientation (med, rel) | translation (ate, atle)
     unit: str
     header: str  # the paper's column header (e_med,p, Δe_med,q, e_ATE, ...)
     predictions: str = ""  # "relative": scored on the trajectory of the relative head

@@ -1,0 +1,199 @@
+"""The paper's tables laid over vibench's runs (``vibench table --paper``, ``vibench report
+--paper``): which runs fill which published cell, what is listed as not run, the marks, and the
+gate analysis counts."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from vibench.cli import app
+from vibench.results import collect_records
+from vibench.results.paper_tables import paper_markdown, paper_tables
+
+
+def _record(method, task, seq, metric, quantity, value, seed, scored="trajectory", split="default"):
+    stat = "median" if metric in ("med", "rel") else "rmse"
+    return {
+        "method": method,
+        "task": task,
+        "dataset": "euroc",
+        "split": split,
+        "sequence": seq,
+        "metric": metric,
+        "quantity": quantity,
+        "primary_stat": stat,
+        stat: value,
+        "seed": seed,
+        "scored": scored,
+        "corruption": None,
+    }
+
+
+def _run(root: Path, name: str, method: str, task: str, seed: int, options: dict, records: list) -> Path:
+    run = root / name / f"seed-{seed}"
+    run.mkdir(parents=True)
+    config = {
+        "method": method,
+        "method_source": "vibench",
+        "dataset": "euroc",
+        "split": records[0]["split"],
+        "task": task,
+        "seed": seed,
+        "engine": {"epochs": 2},
+        "options": options,
+        "dataset_fingerprint": "abc",
+    }
+    (run / "config.json").write_text(json.dumps(config))
+    records = [{**r, "estimate": f"{run}/predictions/{r['sequence']}.tum"} for r in records]
+    (run / "results.json").write_text(json.dumps({"records": records}))
+    return run
+
+
+@pytest.fixture
+def bench(tmp_path):
+    """PoseNet (2 seeds) and MMTM F-- / FFF (apr, EuRoC default), FlowNet rpr on both folds."""
+    for seed, med in ((0, 0.8), (1, 1.0)):
+        recs = [
+            _record("posenet", "apr", s, "med", "position", med + k, seed)
+            for k, s in enumerate(("MH_02", "MH_04"))
+        ]
+        recs += [_record("posenet", "apr", "MH_02", "med", "orientation", 3.0, seed)]
+        _run(tmp_path, "posenet-a", "posenet", "apr", seed, {}, recs)
+    for modules, base in (("F--", 0.7), ("FFF", 0.6)):
+        for seed in (0, 1):
+            recs = [
+                _record("mmtm", "apr", "MH_02", "med", "position", base + 0.01 * seed, seed),
+                _record("mmtm", "apr", "MH_02", "ate", "translation", 3.0 + seed, seed),
+                _record("mmtm", "apr", "MH_02", "ate", "translation", 1.5, seed, scored="relative head"),
+                _record("mmtm", "apr", "MH_02", "rel", "position", 0.02, seed, scored="relative head"),
+            ]
+            _run(tmp_path, f"mmtm-{modules}", "mmtm", "apr", seed, {"modules": modules}, recs)
+    for split, seqs in (("default", ("MH_02", "V1_01")), ("default-swapped", ("MH_01", "V2_03"))):
+        recs = [_record("flownet", "rpr", s, "ate", "translation", 2.0, 0, split=split) for s in seqs]
+        recs += [_record("flownet", "rpr", s, "rel", "position", 0.016, 0, split=split) for s in seqs]
+        _run(tmp_path, f"flownet-{split}", "flownet", "rpr", 0, {}, recs)
+    return tmp_path
+
+
+def test_runs_fill_the_cells_of_their_method_options_split_and_scoring(bench):
+    tables = {t.label: t for t in paper_tables(collect_records([bench]))}
+    t1 = tables["table_results1"]
+    posenet = t1.rows[0]
+    assert posenet.label == "APR_V: PoseNet"
+    assert posenet.measured[0].values == (0.8, 1.0) and posenet.measured[4].values == (1.8, 2.0)
+    assert posenet.measured[0].mean == pytest.approx(0.9) and posenet.measured[2] is None  # no Δ for PoseNet
+    # MMTM (3 modules) is the FFF configuration, never the F-- one
+    mmtm = t1.row_of("MMTM (3 modules)")
+    assert mmtm.measured[0].values == (0.6, 0.61) and mmtm.measured[2].values == (0.02, 0.02)
+    assert "MapNet" in t1.not_run and "APR_V: PoseNet" not in t1.not_run
+    # the module table: absolute ATE from the trajectory, the relative ATE from the relative head
+    modules = tables["table_results_mmtm_modules"]
+    first = modules.row_of("(F - -)")
+    assert first.measured[0].values == (0.7, 0.71)
+    assert first.measured[1].values == (3.0, 4.0) and first.measured[5].values == (1.5, 1.5)
+    assert modules.row_of("(- F -)").measured[0] is None
+    # the cross-validated ATE table takes each sequence from the split that tests it
+    cv = tables["table_results6"]
+    flownet = cv.row_of("FlowNet")
+    seqs = [c.sequence for c in cv.source.columns]
+    assert flownet.measured[seqs.index("MH_01")].values == (2.0,)
+    assert flownet.measured[seqs.index("MH_02")].values == (2.0,)
+    assert flownet.measured[seqs.index("MH_03")] is None
+    assert not tables["table_results2"].measured  # no PennCOSYVIO run
+
+
+def test_markdown_marks_best_and_second_and_says_when_the_lead_is_not_significant(bench):
+    tables = {t.label: t for t in paper_tables(collect_records([bench]))}
+    text = paper_markdown(tables["table_results1"])
+    # FFF 0.605 ± 0.007 beats PoseNet 0.900 ± 0.141 on MH_02 e_med,p: significant over 2 seeds?
+    assert "**0.605 ± 0.007**" in text and "<u>0.900 ± 0.141</u> / 0.9249" in text
+    assert "Not run here: RPR_I: IMUNet; MapNet;" in text
+    assert "| APR_V: PoseNet | <u>0.900 ± 0.141</u> / 0.9249 |" in text
+    best, second, loose = tables["table_results1"].marks()
+    assert (
+        tables["table_results1"].rows.index(tables["table_results1"].row_of("MMTM (3 modules)")),
+        0,
+    ) in best
+
+
+def test_table_paper_cli_renders_the_tables_run_and_names_the_others(bench):
+    res = CliRunner().invoke(app, ["table", str(bench), "--paper"])
+    assert res.exit_code == 0, res.output
+    out = res.stdout
+    assert "### table_results1:" in out and "### table_results6:" in out
+    assert "### table_results2:" not in out
+    assert "not run): table_results2, table_results3" in out
+    # a table asked for is rendered even when nothing ran: every cell says so
+    res = CliRunner().invoke(app, ["table", str(bench), "--paper-table", "table_results2"])
+    assert res.exit_code == 0 and "not run / 1.8210" in res.stdout
+    res = CliRunner().invoke(app, ["table", str(bench), "--paper", "--format", "latex"])
+    assert res.exit_code == 0 and r"\begin{table*}" in res.stdout and r"\textbf{" in res.stdout
+    res = CliRunner().invoke(app, ["table", str(bench), "--paper-table", "table_results9"])
+    assert res.exit_code == 1 and "unknown table of the paper 'table_results9'" in res.stderr
+    res = CliRunner().invoke(app, ["table", str(bench), "--paper", "--format", "csv"])
+    assert res.exit_code == 1 and "--paper renders markdown or latex" in res.stderr
+
+
+def _gates_run(
+    root: Path, name: str, task: str, seed: int, visual: float, inertial: float, corrupt: bool = True
+) -> Path:
+    run = root / name / f"seed-{seed}"
+    pred = run / "predictions"
+    pred.mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps({"method": "mmtm", "task": task, "seed": seed}))
+    rng = np.random.default_rng(seed)
+    for folder, shift in ((pred, 0.0), (pred / "corrupt-blur-3", 0.3))[: 2 if corrupt else 1]:
+        folder.mkdir(exist_ok=True)
+        (folder / "s.tum").write_text(
+            ("# corruption: blur:3\n" if shift else "") + "0.0 0 0 0 0 0 0 1\n0.05 0 0 0 0 0 0 1\n"
+        )
+        frames = 50
+        v = rng.uniform(0, 1, (frames, 8)) < visual - shift  # shares of gates above 0.5
+        i = rng.uniform(0, 1, (frames, 8)) < inertial + shift
+        np.savez(
+            folder / "s.gates.npz",
+            t_ns=np.arange(frames),
+            gate_mmtm3_visual=np.where(v, 0.9, 0.1),
+            gate_mmtm3_imu=np.where(i, 0.9, 0.1),
+            gate_mmtm1_visual=np.full((frames, 8), 0.9),
+        )
+    return run
+
+
+def test_gate_counts_count_the_third_modules_gates_above_a_half(tmp_path):
+    from vibench.plot.gate_counts import gate_counts, gate_counts_markdown
+    from vibench.plot.inputs import find_runs
+
+    for seed in (0, 1):
+        _gates_run(tmp_path, "mmtm-apr", "apr", seed, visual=0.75, inertial=0.25)
+    runs = find_runs(tmp_path)
+    counts = {(c.task, c.condition, c.modality): c for c in gate_counts(runs)}
+    assert set(counts) == {
+        (t, cond, m) for t in ("apr",) for cond in ("clean", "blur:3") for m in ("visual", "inertial")
+    }
+    clean_v, blur_v = counts[("apr", "clean", "visual")], counts[("apr", "blur:3", "visual")]
+    assert clean_v.channels == 8 and len(clean_v.per_run) == 2
+    assert clean_v.mean == pytest.approx(6.0, abs=0.6)  # 0.75 of 8 channels
+    assert blur_v.mean == pytest.approx(3.6, abs=0.6)  # 0.45 of 8 under blur
+    assert counts[("apr", "blur:3", "inertial")].mean > counts[("apr", "clean", "inertial")].mean
+    text = gate_counts_markdown(runs)
+    assert "| apr | clean |" in text and "/ 8 | 2 |" in text
+
+
+def test_report_paper_adds_the_tables_and_writes_markdown_and_latex(bench, tmp_path):
+    _gates_run(bench, "mmtm-gates", "rpr", 0, visual=0.6, inertial=0.4, corrupt=False)
+    out = tmp_path / "out" / "report.html"
+    out.parent.mkdir()
+    res = CliRunner().invoke(app, ["report", str(bench), "--out", str(out), "--paper"])
+    assert res.exit_code == 0, res.output
+    page = out.read_text()
+    assert "The paper&#x27;s tables" in page and "table_results_mmtm_modules" in page
+    assert "Gate analysis" in page and "<svg" in page
+    md = (tmp_path / "out" / "report.paper.md").read_text()
+    assert "### table_results1:" in md and "| rpr | clean |" in md
+    assert r"\begin{table*}" in (tmp_path / "out" / "report.paper.tex").read_text()
