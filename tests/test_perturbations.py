@@ -35,6 +35,18 @@ def test_a_perturbation_adds_to_every_axis_and_leaves_the_original_alone():
     assert perturb_sequence(seq, parse_perturbations([])) is seq
 
 
+def test_gravity_tilt_rotates_the_accelerometer_and_keeps_its_norm():
+    p = parse_perturbations(["gravity_tilt=10", "accel_bias=0.0"])
+    assert p.label == "gravity_tilt-10"
+    seq = _sequence()  # accel (9.81, 9.81, 9.81)
+    a = perturb_sequence(seq, p).imu.accel
+    np.testing.assert_allclose(np.linalg.norm(a, axis=1), np.linalg.norm(seq.imu.accel, axis=1))
+    np.testing.assert_allclose(a[:, 0], 9.81)  # about x: x unchanged
+    cos = np.dot(a[0, 1:], seq.imu.accel[0, 1:]) / np.linalg.norm(a[0, 1:]) ** 2
+    assert np.degrees(np.arccos(cos)) == pytest.approx(10.0)
+    np.testing.assert_allclose(perturb_sequence(seq, p).imu.gyro, 1.0)  # the gyroscope untouched
+
+
 @pytest.mark.parametrize(
     ("item", "message"),
     [

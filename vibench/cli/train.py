@@ -108,8 +108,9 @@ def predict_command(
         list[str] | None,
         typer.Option(
             "--perturb",
-            help="Perturb the IMU samples: gyro_bias=RAD_S or accel_bias=M_S2, added to each axis "
-            "(repeatable); writes predictions/perturb-.../",
+            help="Perturb the IMU samples: gyro_bias=RAD_S or accel_bias=M_S2 (added to each "
+            "axis), gravity_tilt=DEG (the accelerometer rotated about its x axis; repeatable); "
+            "writes predictions/perturb-.../",
         ),
     ] = None,
 ) -> None:

@@ -3,8 +3,11 @@ gyroscope or accelerometer bias added to every sample of the test sequences' IMU
 shows how each inertial method degrades as the bias drifts from the one it was trained with.
 
 ``gyro_bias=B`` adds ``B`` rad/s to each gyroscope axis, ``accel_bias=A`` adds ``A`` m/s^2 to each
-accelerometer axis (a bias of norm ``sqrt(3) B``). Several perturbations combine. The images and
-the ground truth are unchanged."""
+accelerometer axis (a bias of norm ``sqrt(3) B``); ``gravity_tilt=D`` rotates every accelerometer
+sample by ``D`` degrees about the sensor's x axis, so that gravity (and every acceleration)
+appears tilted by ``D`` -- an accelerometer mounted or calibrated off by that angle, the
+sensor-frame counterpart of TLIO's gravity-direction perturbation (applied after the bias).
+Several perturbations combine. The images and the ground truth are unchanged."""
 
 from __future__ import annotations
 
@@ -18,15 +21,16 @@ from vibench.data.sequence import ImuStream, Sequence
 from vibench.errors import UnknownNameError, VibenchError
 
 #: the perturbations, fields of :class:`ImuPerturbation`
-KINDS = ("gyro_bias", "accel_bias")
+KINDS = ("gyro_bias", "accel_bias", "gravity_tilt")
 
 
 @dataclasses.dataclass(frozen=True)
 class ImuPerturbation:
-    """Per-axis offsets added to the IMU samples (rad/s, m/s^2)."""
+    """Per-axis offsets added to the IMU samples (rad/s, m/s^2) and the accelerometer's tilt (deg)."""
 
     gyro_bias: float = 0.0
     accel_bias: float = 0.0
+    gravity_tilt: float = 0.0
 
     @property
     def active(self) -> bool:
@@ -70,10 +74,15 @@ def perturb_sequence(seq: Sequence, perturbation: ImuPerturbation) -> Sequence:
         imu = seq.imu
         if imu is None:
             raise VibenchError(f"sequence '{seq.name}' of dataset '{seq.dataset}' has no IMU to perturb")
+        accel = np.asarray(imu.accel, dtype=np.float64) + perturbation.accel_bias
+        if perturbation.gravity_tilt:
+            a = math.radians(perturbation.gravity_tilt)
+            rot = np.array(
+                [[1.0, 0.0, 0.0], [0.0, math.cos(a), -math.sin(a)], [0.0, math.sin(a), math.cos(a)]]
+            )
+            accel = accel @ rot.T
         return dataclasses.replace(
-            imu,
-            gyro=np.asarray(imu.gyro, dtype=np.float64) + perturbation.gyro_bias,
-            accel=np.asarray(imu.accel, dtype=np.float64) + perturbation.accel_bias,
+            imu, gyro=np.asarray(imu.gyro, dtype=np.float64) + perturbation.gyro_bias, accel=accel
         )
 
     meta = {**seq.meta, "perturbation": perturbation.label}
