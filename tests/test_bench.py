@@ -763,3 +763,74 @@ def test_record_gates_plans_for_image_methods_and_is_done_only_with_gates(small,
     assert not state.is_done(run, digest, 0, ("blur:3",), record_gates=True)
     state.mark_gates_recorded(run, "blur:3")  # the method wrote no gates there: marked
     assert state.is_done(run, digest, 0, ("blur:3",), record_gates=True)
+
+
+PAPER_PARTS_DATA = SMALL.replace(
+    "    validation: {{fraction: 0.2}}\n",
+    "    cross_validation: {{rpr: [swap default]}}\n    validation: {{fraction: 0.2}}\n",
+)
+
+TINY_RUN = (
+    "{epochs: 1, samples_per_epoch: 16, batch_size: 8, image_size: 32, eval_batch_size: 64, width: 0.25}"
+)
+
+
+@pytest.mark.slow
+def test_the_papers_missing_experiments_run_smoke_sized_and_report(small, tmp_path, monkeypatch):
+    """MMTM placements as variants with gates recorded under a corruption, and a two-fold
+    cross-validation, as parts of one experiment; then the report's paper section."""
+    from vibench.data.loaders import open_dataset
+
+    user = small / "datasets-cv.yaml"
+    user.write_text(PAPER_PARTS_DATA.format(root=small / "synthetic"))
+    monkeypatch.setenv("VIBENCH_DATASETS", str(user))
+    experiment(
+        small,
+        "tasks: [apr]\ndatasets: {synthetic: [default]}\ncorruptions: [blur:1]\nrecord_gates: true\n"
+        f"methods:\n  posenet: {{set: {TINY_RUN}}}\n  imunet: {{tasks: [rpr], set: {TINY_RUN}}}\n"
+        f"  mmtm:\n    set: {TINY_RUN}\n    variants:\n"
+        "      F--: {set: {modules: F--}}\n      FFF: {}\n",
+        "modules.yaml",
+    )
+    experiment(
+        small,
+        "tasks: [rpr]\ndatasets: {synthetic: [default, default-swapped]}\n"
+        f"methods:\n  imunet: {{set: {TINY_RUN}}}\n  constant-velocity: {{}}\n",
+        "cv.yaml",
+    )
+    top = experiment(small, "include: [modules.yaml, cv.yaml]\n", "paper-parts.yaml")
+    open_dataset("synthetic").prepare()
+    out = small / "out"
+    res = bench(str(top), "--out", str(out), "--plain")
+    assert res.exit_code == 0, res.output
+    runs = {r.key: r for r in expand(load_experiment(top), out)}
+    # the two MMTM placements are two runs; the imunet rpr default run is shared by both parts
+    f1, fff = runs["synthetic/default/apr/mmtm@F--/seed-0"], runs["synthetic/default/apr/mmtm@FFF/seed-0"]
+    assert f1.path != fff.path and len([k for k in runs if "/rpr/imunet" in k]) == 2
+    for run in (f1, fff):
+        assert state.gates_recorded(run.path) and state.gates_recorded(run.path, "blur:1")
+        assert json.loads((run.path / "config.json").read_text())["variant"] in ("F--", "FFF")
+        recs = json.loads((run.path / "results.json").read_text())["records"]
+        assert {(r["metric"], r["scored"]) for r in recs} >= {
+            ("atle", "trajectory"),
+            ("ate", "relative head"),
+            ("rel", "relative head"),
+        }
+    # a placement without modules at the third point records no mmtm3 gates; FFF does
+    import numpy as np
+
+    with np.load(next((fff.path / "predictions").glob("*.gates.npz"))) as data:
+        assert "gate_mmtm3_visual" in data.files and "gate_mmtm3_imu" in data.files
+    with np.load(next((f1.path / "predictions").glob("*.gates.npz"))) as data:
+        assert "gate_mmtm1_visual" in data.files and "gate_mmtm3_visual" not in data.files
+    # every sequence tested once over the two folds
+    swapped = runs["synthetic/default-swapped/rpr/imunet/seed-0"]
+    tested = {r["sequence"] for r in json.loads((swapped.path / "results.json").read_text())["records"]}
+    assert tested == {"train_0"}
+    table = CliRunner().invoke(app, ["table", str(out), "--only", "task=apr", "--metric", "med"])
+    assert table.exit_code == 0 and "| mmtm@F-- |" in table.stdout and "| mmtm@FFF |" in table.stdout
+    report = small / "report.html"
+    res = CliRunner().invoke(app, ["report", str(out), "--paper", "--out", str(report)])
+    assert res.exit_code == 0, res.output
+    md = (small / "report.paper.md").read_text()
+    assert "not run" in md and "| apr | clean |" in md and "| apr | blur:1 |" in md

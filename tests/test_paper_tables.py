@@ -5,6 +5,7 @@ gate analysis counts."""
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,7 @@ from typer.testing import CliRunner
 from vibench.cli import app
 from vibench.results import collect_records
 from vibench.results.paper_tables import paper_markdown, paper_tables
+from vibench.results.published import published_tables
 
 
 def _record(method, task, seq, metric, quantity, value, seed, scored="trajectory", split="default"):
@@ -197,3 +199,27 @@ def test_report_paper_adds_the_tables_and_writes_markdown_and_latex(bench, tmp_p
     md = (tmp_path / "out" / "report.paper.md").read_text()
     assert "### table_results1:" in md and "| rpr | clean |" in md
     assert r"\begin{table*}" in (tmp_path / "out" / "report.paper.tex").read_text()
+
+
+@pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex is not installed")
+def test_the_papers_tables_in_latex_compile(bench, tmp_path):
+    import subprocess
+
+    from vibench.results.paper_tables import paper_text
+
+    body = paper_text(collect_records([bench]), "latex", sorted(published_tables()))
+    doc = tmp_path / "paper.tex"
+    doc.write_text(
+        "\\documentclass{article}\n\\usepackage{booktabs}\n\\usepackage[normalem]{ulem}\n"
+        "\\usepackage[margin=1cm,landscape]{geometry}\n\\begin{document}\n" + body + "\\end{document}\n",
+        encoding="utf-8",
+    )
+    proc = subprocess.run(
+        ["pdflatex", "-interaction=nonstopmode", "-halt-on-error", doc.name],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    assert (tmp_path / "paper.pdf").stat().st_size > 0

@@ -266,11 +266,17 @@ _LATEX_SPECIAL = {
     "±": r"$\pm$",
     "†": r"$^\dagger$",
     "‡": r"$^\ddagger$",
+    "Δ": r"$\Delta$",
+    "×": r"$\times$",
+    "°": r"$^\circ$",
+    "≥": r"$\geq$",
+    "≤": r"$\leq$",
 }
 
 
 def latex_escape(text: str) -> str:
-    """Escape LaTeX's specials (``& % $ # _ { } ~ ^ \\``) and write ``±`` as ``$\\pm$``."""
+    """Escape LaTeX's specials (``& % $ # _ { } ~ ^ \\``) and write ``±``, ``Δ``, ``×``, ``°``
+    and the daggers in math mode (pdflatex's default fonts have no such characters)."""
     return "".join(_LATEX_SPECIAL.get(ch, ch) for ch in text)
 
 
