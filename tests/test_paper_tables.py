@@ -155,14 +155,14 @@ def _gates_run(
             ("# corruption: blur:3\n" if shift else "") + "0.0 0 0 0 0 0 0 1\n0.05 0 0 0 0 0 0 1\n"
         )
         frames = 50
-        v = rng.uniform(0, 1, (frames, 8)) < visual - shift  # shares of gates above 0.5
+        v = rng.uniform(0, 1, (frames, 8)) < visual - shift  # shares of sigmoids above 0.5
         i = rng.uniform(0, 1, (frames, 8)) < inertial + shift
-        np.savez(
+        np.savez(  # MMTM's gates are 2 sigmoid: 1.8 is a sigmoid of 0.9, 0.9 one of 0.45
             folder / "s.gates.npz",
             t_ns=np.arange(frames),
-            gate_mmtm3_visual=np.where(v, 0.9, 0.1),
-            gate_mmtm3_imu=np.where(i, 0.9, 0.1),
-            gate_mmtm1_visual=np.full((frames, 8), 0.9),
+            gate_mmtm3_visual=np.where(v, 1.8, 0.9),
+            gate_mmtm3_imu=np.where(i, 1.8, 0.9),
+            gate_mmtm1_visual=np.full((frames, 8), 1.8),
         )
     return run
 

@@ -4,7 +4,9 @@ visual and the inertial branch, on clean test images and under each image corrup
 The paper (its "Network Activation Mask Evaluation" figure) counts, for the third MMTM module,
 the sigmoid activations higher than 0.5 of the visual (APR_V / RPR_V) and the inertial (RPR_I)
 excitation, per image corruption, for apr and rpr fusion: the inertial count rising as the images
-degrade means the network leans on the IMU. Counts here are per frame -- the mean over test frames
+degrade means the network leans on the IMU. MMTM's gates are ``2 sigmoid(.)`` (MMTM's
+excitation, in (0, 2), 1 at the identity), so the sigmoid counted is the gate halved: above
+0.5 means a channel the module amplifies. Counts here are per frame -- the mean over test frames
 of the number of channels above the threshold (out of the module's channels) -- so that sequences
 of different lengths compare; over several runs (seeds) the mean and its spread.
 
@@ -56,7 +58,8 @@ def gate_counts(runs: list[Run], module: str = "mmtm3", threshold: float = THRES
             for name, gate in gate_set.gates.items():
                 if module_of(name) != module:
                     continue
-                for modality, values in modalities(name, gate).items():
+                sigmoid = gate / 2.0 if name.startswith("mmtm") else gate  # MMTM: 2 sigmoid(.)
+                for modality, values in modalities(name, sigmoid).items():
                     key = (task, condition, modality)
                     found.setdefault(key, []).append(float((values > threshold).sum(axis=1).mean()))
                     channels[key] = values.shape[1]
@@ -88,7 +91,7 @@ def gate_counts_figure(runs: list[Run], module: str = "mmtm3", plot_style: str =
             )
         ax.set_xticks(x, conditions, rotation=30, ha="right")
         total = max(c.channels for c in mine)
-        ax.set_ylabel(f"gates > {THRESHOLD:g} per frame (of {total})")
+        ax.set_ylabel(f"sigmoid > {THRESHOLD:g} per frame (of {total})")
         ax.set_title(f"{task}: {module}")
         ax.grid(True, axis="y", lw=0.3, alpha=0.5)
     handles, labels = axes[0][0].get_legend_handles_labels()
@@ -103,7 +106,7 @@ def gate_counts_markdown(runs: list[Run], module: str = "mmtm3", decimals: int =
     for c in counts:
         rows.setdefault((c.task, c.condition), {})[c.modality] = c
     lines = [
-        f"| task | condition | visual gates > {THRESHOLD:g} | inertial gates > {THRESHOLD:g} | runs |",
+        f"| task | condition | visual sigmoid > {THRESHOLD:g} | inertial sigmoid > {THRESHOLD:g} | runs |",
         "|---|---|---:|---:|---:|",
     ]
     for (task, condition), by in rows.items():
