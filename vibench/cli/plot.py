@@ -225,6 +225,26 @@ def gates_command(
     _emit(out, dpi, style, lambda: gates.gates_figure(r, corrupt, style))
 
 
+@app.command("gate-counts")
+@cli_errors
+def gate_counts_command(
+    folder: Annotated[
+        Path, typer.Argument(help="A bench folder or runs tree with MMTM runs.", show_default=False)
+    ],
+    out: Out,
+    module: Annotated[str, typer.Option(help="The MMTM module counted (mmtm1, mmtm2, mmtm3).")] = "mmtm3",
+    dpi: Dpi = None,
+    style: Style = "default",
+) -> None:
+    """The paper's gate analysis: per task, the channels of an MMTM module whose sigmoid is above
+    0.5 per test frame, visual and inertial, clean and under each recorded corruption."""
+    from vibench.plot import gate_counts
+    from vibench.plot.inputs import find_runs
+
+    runs = [r for r in find_runs(folder) if r.method == "mmtm"]
+    _emit(out, dpi, style, lambda: gate_counts.gate_counts_figure(runs, module, style))
+
+
 @app.command("robustness")
 @cli_errors
 def robustness_command(

@@ -68,7 +68,8 @@ def gate_counts(runs: list[Run], module: str = "mmtm3", threshold: float = THRES
 
 
 def gate_counts_figure(runs: list[Run], module: str = "mmtm3", plot_style: str = "default") -> Any:
-    """Bars of the visual and inertial counts per condition, one panel per task."""
+    """Bars of the visual and inertial counts per condition, one panel per task, as shares of
+    each branch's channels (the visual and inertial maps have different widths)."""
     counts = gate_counts(runs, module)
     if not counts:
         raise VibenchError(
@@ -77,22 +78,24 @@ def gate_counts_figure(runs: list[Run], module: str = "mmtm3", plot_style: str =
             "record_gates: true)"
         )
     tasks = list(dict.fromkeys(c.task for c in counts))
-    fig, axes = st.figure(plot_style, 1, len(tasks), aspect=0.6)
+    fig, axes = st.figure(plot_style, 1, len(tasks), aspect=0.9)
     for ax, task in zip(axes[0], tasks, strict=False):
         mine = [c for c in counts if c.task == task]
         conditions = list(dict.fromkeys(c.condition for c in mine))
         x = np.arange(len(conditions))
         for k, modality in enumerate(("visual", "inertial")):
             bars = {c.condition: c for c in mine if c.modality == modality}
-            means = [bars[c].mean if c in bars else np.nan for c in conditions]
-            errs = [bars[c].std if c in bars else np.nan for c in conditions]
+            means = [100 * bars[c].mean / bars[c].channels if c in bars else np.nan for c in conditions]
+            errs = [100 * bars[c].std / bars[c].channels if c in bars else np.nan for c in conditions]
             ax.bar(
                 x + (k - 0.5) * 0.4, means, 0.4, yerr=errs, color=MODALITY_COLOURS[modality], label=modality
             )
         ax.set_xticks(x, conditions, rotation=30, ha="right")
-        total = max(c.channels for c in mine)
-        ax.set_ylabel(f"sigmoid > {THRESHOLD:g} per frame (of {total})")
-        ax.set_title(f"{task}: {module}")
+        width = {c.modality: c.channels for c in mine}
+        ax.set_ylabel(f"sigmoid > {THRESHOLD:g} [% of channels]")
+        ax.set_title(
+            f"{task}: {module} ({width.get('visual', '?')} visual, {width.get('inertial', '?')} inertial)"
+        )
         ax.grid(True, axis="y", lw=0.3, alpha=0.5)
     handles, labels = axes[0][0].get_legend_handles_labels()
     st.legend(fig, handles, labels, plot_style)
