@@ -952,6 +952,7 @@ if _has("plot"):
         ("curves-missing-run", ["curves", "{d}/norun"], "norun"),
         ("uncertainty-missing-run", ["uncertainty", "{d}/norun"], "norun"),
         ("gates-missing-run", ["gates", "{d}/norun"], "norun"),
+        ("activations-missing-folder", ["activations", "{d}/norun"], "norun"),
     ]:
         if _has("plot", _name.split("-")[0]):
             case(f"plot-{_name}")(_figure(*_args, names=_names))

@@ -185,14 +185,14 @@ def test_gate_counts_count_the_third_modules_gates_above_a_half(tmp_path):
     assert counts[("apr", "blur:3", "inertial")].mean > counts[("apr", "clean", "inertial")].mean
     text = gate_counts_markdown(runs)
     assert "| apr | clean |" in text and "/ 8 | 2 |" in text
-    res = CliRunner().invoke(app, ["plot", "gate-counts", str(tmp_path), "--out", str(tmp_path / "g.png")])
+    res = CliRunner().invoke(app, ["plot", "activations", str(tmp_path), "--out", str(tmp_path / "g.png")])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "g.png").read_bytes()[:4] == b"\x89PNG"
     res = CliRunner().invoke(
         app,
         [
             "plot",
-            "gate-counts",
+            "activations",
             str(tmp_path / "mmtm-apr"),
             "--module",
             "mmtm2",

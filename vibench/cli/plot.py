@@ -225,9 +225,9 @@ def gates_command(
     _emit(out, dpi, style, lambda: gates.gates_figure(r, corrupt, style))
 
 
-@app.command("gate-counts")
+@app.command("activations")
 @cli_errors
-def gate_counts_command(
+def activations_command(
     folder: Annotated[
         Path, typer.Argument(help="A bench folder or runs tree with MMTM runs.", show_default=False)
     ],
@@ -236,12 +236,18 @@ def gate_counts_command(
     dpi: Dpi = None,
     style: Style = "default",
 ) -> None:
-    """The paper's gate analysis: per task, the channels of an MMTM module whose sigmoid is above
-    0.5 per test frame, visual and inertial, clean and under each recorded corruption."""
+    """The paper's gate analysis (its activation masks): per task, the share of an MMTM module's
+    channels whose sigmoid is above 0.5 per test frame, visual and inertial, clean and under
+    each recorded corruption."""
+    from vibench.errors import InputFileError
     from vibench.plot import gate_counts
     from vibench.plot.inputs import find_runs
 
+    if not folder.exists():
+        raise InputFileError(folder, "no such folder")
     runs = [r for r in find_runs(folder) if r.method == "mmtm"]
+    if not runs:
+        raise InputFileError(folder, "no MMTM run here (a run folder whose config.json names mmtm)")
     _emit(out, dpi, style, lambda: gate_counts.gate_counts_figure(runs, module, style))
 
 
