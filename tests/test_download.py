@@ -1,0 +1,140 @@
+"""Resumable, verified downloads (``vibench.data.download``) against a local HTTP server on
+127.0.0.1 that honours Range requests and can be told to drop the connection midway or to serve
+other bytes."""
+
+from __future__ import annotations
+
+import hashlib
+import http.server
+import threading
+
+import pytest
+
+from vibench.data.download import download
+from vibench.errors import InputFileError, VibenchError
+
+PAYLOAD = bytes(range(256)) * 4096  # 1 MiB, not compressible by accident
+
+
+class _Server:
+    def __init__(self) -> None:
+        self.files: dict[str, bytes] = {"/V1_01_easy.zip": PAYLOAD}
+        self.drop_after: int | None = None  # body bytes sent before the connection drops
+        self.ignore_range = False
+        self.ranges: list[str | None] = []
+        owner = self
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def log_message(self, *args: object) -> None:
+                pass
+
+            def do_GET(self) -> None:  # noqa: N802 -- http.server's name
+                body = owner.files.get(self.path)
+                rng = self.headers.get("Range")
+                owner.ranges.append(rng)
+                if body is None:
+                    self.send_error(404)
+                    return
+                start = 0
+                if rng and not owner.ignore_range:
+                    start = int(rng.split("=")[1].split("-")[0])
+                    if start >= len(body):
+                        self.send_error(416)
+                        return
+                    self.send_response(206)
+                    self.send_header("Content-Range", f"bytes {start}-{len(body) - 1}/{len(body)}")
+                else:
+                    self.send_response(200)
+                chunk = body[start:]
+                self.send_header("Content-Length", str(len(chunk)))
+                self.end_headers()
+                if owner.drop_after is not None:
+                    chunk = chunk[: owner.drop_after]
+                    owner.drop_after = None
+                    self.wfile.write(chunk)
+                    self.wfile.flush()
+                    self.connection.shutdown(2)  # the server goes away midway
+                    return
+                self.wfile.write(chunk)
+
+        self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}"
+        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
+        self.thread.start()
+
+    def close(self) -> None:
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+
+@pytest.fixture
+def server():
+    s = _Server()
+    yield s
+    s.close()
+
+
+SHA = hashlib.sha256(PAYLOAD).hexdigest()
+
+
+def test_a_download_is_verified_and_lands_whole(server, tmp_path):
+    seen = []
+    got = download(
+        f"{server.url}/V1_01_easy.zip",
+        tmp_path / "V1_01_easy.zip",
+        size=len(PAYLOAD),
+        sha256=SHA,
+        progress=lambda done, total: seen.append((done, total)),
+    )
+    assert got.path.read_bytes() == PAYLOAD and got.sha256 == SHA and got.resumed_from == 0
+    assert seen[-1] == (len(PAYLOAD), len(PAYLOAD)) and not (tmp_path / "V1_01_easy.zip.part").exists()
+    # present and verified: not fetched again
+    again = download(f"{server.url}/V1_01_easy.zip", tmp_path / "V1_01_easy.zip", sha256=SHA)
+    assert again.size == len(PAYLOAD) and len(server.ranges) == 1
+
+
+def test_an_interrupted_download_resumes_where_it_stopped(server, tmp_path):
+    dest = tmp_path / "V1_01_easy.zip"
+    server.drop_after = 300_000
+    with pytest.raises(VibenchError, match="the same command continues from there"):
+        download(f"{server.url}/V1_01_easy.zip", dest, size=len(PAYLOAD), sha256=SHA)
+    part = tmp_path / "V1_01_easy.zip.part"
+    assert not dest.exists() and part.stat().st_size == 300_000  # no half file where the whole one goes
+    got = download(f"{server.url}/V1_01_easy.zip", dest, size=len(PAYLOAD), sha256=SHA)
+    assert server.ranges == [None, "bytes=300000-"]  # the bytes on disk were not fetched again
+    assert got.resumed_from == 300_000 and dest.read_bytes() == PAYLOAD and not part.exists()
+
+
+def test_a_server_that_ignores_range_restarts_the_part(server, tmp_path):
+    dest = tmp_path / "V1_01_easy.zip"
+    (tmp_path / "V1_01_easy.zip.part").write_bytes(PAYLOAD[:1000])
+    server.ignore_range = True
+    got = download(f"{server.url}/V1_01_easy.zip", dest, sha256=SHA)
+    assert dest.read_bytes() == PAYLOAD and got.size == len(PAYLOAD)
+
+
+def test_wrong_bytes_are_refused_and_kept_aside(server, tmp_path):
+    server.files["/V1_01_easy.zip"] = PAYLOAD[:-1] + b"\x00"
+    dest = tmp_path / "V1_01_easy.zip"
+    with pytest.raises(InputFileError) as err:
+        download(f"{server.url}/V1_01_easy.zip", dest, size=len(PAYLOAD), sha256=SHA)
+    message = str(err.value)
+    assert "V1_01_easy.zip.bad" in message and "sha256" in message and "not used" in message
+    assert not dest.exists() and (tmp_path / "V1_01_easy.zip.bad").exists()
+    # the publisher's md5 where that is all there is
+    server.files["/V1_01_easy.zip"] = PAYLOAD
+    with pytest.raises(InputFileError, match="md5"):
+        download(f"{server.url}/V1_01_easy.zip", tmp_path / "b.zip", md5="0" * 32)
+
+
+def test_unknown_checksums_return_the_files_sha256_and_errors_name_the_url(server, tmp_path):
+    got = download(f"{server.url}/V1_01_easy.zip", tmp_path / "a.zip")
+    assert got.sha256 == SHA  # for the caller to record (trust on first use)
+    with pytest.raises(VibenchError, match="answered 404"):
+        download(f"{server.url}/nothing.zip", tmp_path / "n.zip")
+    with pytest.raises(VibenchError, match="only http, https and file URLs"):
+        download("ftp://example.org/x.zip", tmp_path / "x.zip")
+    local = tmp_path / "copy" / "V1_01_easy.zip"
+    local.parent.mkdir()
+    local.write_bytes(PAYLOAD)
+    assert download(local.as_uri(), tmp_path / "from-file.zip", sha256=SHA).size == len(PAYLOAD)

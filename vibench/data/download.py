@@ -1,0 +1,140 @@
+"""Resumable, verified downloads: the transfer under ``vibench data fetch`` (issue: real datasets
+in one command).
+
+:func:`download` fetches a URL (``http``, ``https`` or ``file``) into ``dest`` through
+``dest.part``: an interrupted transfer leaves its bytes there, and the next call asks the server
+for the rest (HTTP ``Range: bytes=N-``; a server that answers 200 instead of 206 sends the whole
+file again, and the part restarts). Only a complete file whose size and checksum (sha256, or the
+publisher's md5 where that is all there is) match is renamed to ``dest``; one that does not is
+moved aside to ``dest.bad`` -- never used, never unpacked -- and the error names it. Without a
+known checksum, the file's sha256 is returned for the caller to record (trust on first use).
+
+Standard library only (urllib, hashlib); no third-party transfer code runs here.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import urllib.error
+import urllib.request
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from vibench.errors import InputFileError, VibenchError
+
+CHUNK = 1 << 20  # bytes per read
+TIMEOUT_S = 60.0
+
+
+@dataclass(frozen=True)
+class Fetched:
+    path: Path
+    size: int
+    sha256: str
+    resumed_from: int  # bytes that were on disk before this call (0: a fresh transfer)
+
+
+def _digest(path: Path, algorithm: str) -> str:
+    h = hashlib.new(algorithm)
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(CHUNK), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _open(url: str, start: int) -> tuple[object, bool, int | None]:
+    """(response, whether it continues at ``start``, the total size if the server says)."""
+    req = urllib.request.Request(url, headers={"Range": f"bytes={start}-"} if start else {})
+    try:
+        resp = urllib.request.urlopen(req, timeout=TIMEOUT_S)  # noqa: S310 -- http(s)/file only, checked
+    except urllib.error.HTTPError as exc:
+        if exc.code == 416 and start:  # nothing left to send: the part is complete (or too long)
+            return None, True, None
+        raise VibenchError(f"{url}: the server answered {exc.code} {exc.reason}") from None
+    except (urllib.error.URLError, OSError) as exc:
+        raise VibenchError(f"{url}: cannot download ({getattr(exc, 'reason', exc)})") from None
+    status = getattr(resp, "status", None) or 200
+    continues = bool(start) and status == 206
+    length = resp.headers.get("Content-Length") if hasattr(resp, "headers") else None
+    total = None
+    if length is not None and length.isdigit():
+        total = int(length) + (start if continues else 0)
+    return resp, continues, total
+
+
+def download(
+    url: str,
+    dest: str | Path,
+    *,
+    size: int | None = None,
+    sha256: str | None = None,
+    md5: str | None = None,
+    progress: Callable[[int, int | None], None] | None = None,
+) -> Fetched:
+    """Fetch ``url`` to ``dest`` (see the module docstring); ``progress(done, total)`` after each
+    chunk. A ``dest`` that already exists is verified and kept, not fetched again."""
+    dest = Path(dest)
+    scheme = url.split(":", 1)[0].lower()
+    if scheme not in ("http", "https", "file"):
+        raise VibenchError(f"{url}: only http, https and file URLs are fetched")
+    if dest.exists():
+        return _verified(dest, dest, size, sha256, md5, 0)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    part = dest.with_name(dest.name + ".part")
+    start = part.stat().st_size if part.exists() else 0
+    if size is not None and start > size:  # longer than the file can be: not a prefix of it
+        part.unlink()
+        start = 0
+    resp, continues, total = _open(url, start)
+    if resp is not None:
+        mode = "ab" if continues else "wb"
+        done = start if continues else 0
+        total = total if total is not None else size
+        with resp, open(part, mode) as fh:  # type: ignore[attr-defined]
+            while True:
+                try:
+                    block = resp.read(CHUNK)  # type: ignore[attr-defined]
+                except (OSError, urllib.error.URLError) as exc:
+                    raise VibenchError(
+                        f"{url}: the transfer stopped after {done} bytes ({exc}); {part} keeps them, "
+                        "and the same command continues from there"
+                    ) from None
+                if not block:
+                    break
+                fh.write(block)
+                done += len(block)
+                if progress is not None:
+                    progress(done, total)
+            fh.flush()
+            os.fsync(fh.fileno())
+        if total is not None and done < total:
+            raise VibenchError(
+                f"{url}: the transfer stopped after {done} of {total} bytes; {part} keeps them, and "
+                "the same command continues from there"
+            )
+    return _verified(part, dest, size, sha256, md5, start)
+
+
+def _verified(
+    path: Path, dest: Path, size: int | None, sha256: str | None, md5: str | None, start: int
+) -> Fetched:
+    """Check ``path``'s size and checksum; rename it to ``dest`` (a part), or move it aside."""
+    actual = path.stat().st_size
+    problem = None
+    if size is not None and actual != size:
+        problem = f"{actual} bytes, expected {size}"
+    digest = _digest(path, "sha256")
+    if problem is None and sha256 is not None and digest != sha256.lower():
+        problem = f"sha256 {digest}, expected {sha256.lower()}"
+    if problem is None and md5 is not None and (got := _digest(path, "md5")) != md5.lower():
+        problem = f"md5 {got}, expected {md5.lower()}"
+    if problem is not None:
+        bad = dest.with_name(dest.name + ".bad")
+        shutil.move(str(path), bad)
+        raise InputFileError(bad, f"does not match its registry entry ({problem}); kept aside, not used")
+    if path != dest:
+        os.replace(path, dest)
+    return Fetched(dest, actual, digest, start)
