@@ -307,6 +307,20 @@ def _parse_one(spec: str, seed: int) -> Corruption:
     return Corruption(name, value, seed)
 
 
+#: the folder under a run's ``predictions/`` of a corrupted test split: ``corrupt-<slug>``
+CORRUPT_PREFIX = "corrupt-"
+
+
+def corruption_slug(text: str) -> str:
+    """A corruption's name in file and folder names: ``blur:3+patch:2`` -> ``blur-3_patch-2``."""
+    return text.replace(":", "-").replace("+", "_")
+
+
+def corrupt_folder_name(text: str) -> str:
+    """The folder under ``predictions/`` of the test split predicted under corruption ``text``."""
+    return CORRUPT_PREFIX + corruption_slug(text)
+
+
 def parse_corruption(text: str, *, seed: int = 0) -> Corruption | CorruptionChain:
     """``NAME[:SEVERITY]`` (or several joined by ``+``) as a corruption seeded by ``seed``."""
     parts = [p for p in text.split("+")]

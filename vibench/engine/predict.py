@@ -14,6 +14,7 @@ from torch.utils.data import DataLoader
 
 from vibench import __version__, geometry
 from vibench.console import report_step
+from vibench.data.corruptions import corrupt_folder_name
 from vibench.engine import checkpoint as ckpt
 from vibench.engine.batches import image_channels
 from vibench.engine.lock import run_lock
@@ -27,11 +28,6 @@ TASK_METRICS = {"apr": ("med", "rel", "ate", "atle"), "rpr": ("rel", "ate", "atl
 #: what the relative head of a multi-task apr model is scored with, on its chained poses (the
 #: paper's MMTM module table reports e_ATE and e_ATLE of both the absolute and relative outputs)
 RELATIVE_HEAD_METRICS = ("rel", "ate", "atle")
-
-
-def corrupt_folder_name(corruption: str) -> str:
-    """The folder under ``predictions/`` of the test split predicted under ``corruption``."""
-    return "corrupt-" + corruption.replace(":", "-").replace("+", "_")
 
 
 def integrate(

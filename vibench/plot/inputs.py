@@ -18,10 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from vibench.data.corruptions import CORRUPT_PREFIX
 from vibench.errors import InputFileError, VibenchError
-
-CORRUPT_PREFIX = "corrupt-"
-
 
 # ----------------------------------------------------------------------------- runs
 
