@@ -144,3 +144,30 @@ def pair_files(tmp_path):
 
 
 os.environ.setdefault("VIBENCH_LOAD_PLUGINS", "")
+
+
+def compile_latex(body: str, folder: Path, preamble: str = "") -> Path:
+    """``body`` in an article with booktabs and ulem (and ``preamble``), compiled by pdflatex in
+    ``folder``: the PDF, or a failed assertion with pdflatex's last output."""
+    import subprocess
+
+    doc = folder / "doc.tex"
+    doc.write_text(
+        "\\documentclass{article}\n\\usepackage{booktabs}\n\\usepackage[normalem]{ulem}\n"
+        + preamble
+        + "\\begin{document}\n"
+        + body
+        + "\\end{document}\n",
+        encoding="utf-8",
+    )
+    proc = subprocess.run(
+        ["pdflatex", "-interaction=nonstopmode", "-halt-on-error", doc.name],
+        cwd=folder,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    pdf = folder / "doc.pdf"
+    assert pdf.stat().st_size > 0
+    return pdf

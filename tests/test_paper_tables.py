@@ -221,23 +221,8 @@ def test_report_paper_adds_the_tables_and_writes_markdown_and_latex(bench, tmp_p
 
 @pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex is not installed")
 def test_the_papers_tables_in_latex_compile(bench, tmp_path):
-    import subprocess
-
+    from conftest import compile_latex
     from vibench.results.paper_tables import paper_text
 
     body = paper_text(collect_records([bench]), "latex", sorted(published_tables()))
-    doc = tmp_path / "paper.tex"
-    doc.write_text(
-        "\\documentclass{article}\n\\usepackage{booktabs}\n\\usepackage[normalem]{ulem}\n"
-        "\\usepackage[margin=1cm,landscape]{geometry}\n\\begin{document}\n" + body + "\\end{document}\n",
-        encoding="utf-8",
-    )
-    proc = subprocess.run(
-        ["pdflatex", "-interaction=nonstopmode", "-halt-on-error", doc.name],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 0, proc.stdout[-3000:]
-    assert (tmp_path / "paper.pdf").stat().st_size > 0
+    compile_latex(body, tmp_path, "\\usepackage[margin=1cm,landscape]{geometry}\n")

@@ -13,6 +13,7 @@ from typing import Any
 
 import pytest
 
+from conftest import compile_latex
 from vibench.errors import UnknownNameError, VibenchError
 from vibench.results import comparison, formats
 from vibench.results import records as record_files
@@ -270,21 +271,7 @@ def test_latex_compiles(records: list[dict[str, Any]], tmp_path: Path) -> None:
     records += [record("X_1 & 50% #2 ~^", "MH_02", "translation", 0.9)]
     body = formats.to_latex(tab.pivot(records, aggregate="rpg"), caption="Odd {caption} \\ 5%", label="t")
     body += formats.to_latex(tab.pivot(records))
-    doc = tmp_path / "doc.tex"
-    doc.write_text(
-        "\\documentclass{article}\n\\usepackage{booktabs}\n\\usepackage[normalem]{ulem}\n"
-        "\\begin{document}\n" + body + "\\end{document}\n",
-        encoding="utf-8",
-    )
-    proc = subprocess.run(
-        ["pdflatex", "-interaction=nonstopmode", "-halt-on-error", doc.name],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 0, proc.stdout[-3000:]
-    assert (tmp_path / "doc.pdf").stat().st_size > 0
+    compile_latex(body, tmp_path)
 
 
 # --------------------------------------------------------------------------------------------

@@ -22,6 +22,7 @@ import urllib.request
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from vibench.errors import InputFileError, VibenchError
 
@@ -45,7 +46,7 @@ def _digest(path: Path, algorithm: str) -> str:
     return h.hexdigest()
 
 
-def _open(url: str, start: int) -> tuple[object, bool, int | None]:
+def _open(url: str, start: int) -> tuple[Any, bool, int | None]:
     """(response, whether it continues at ``start``, the total size if the server says)."""
     req = urllib.request.Request(url, headers={"Range": f"bytes={start}-"} if start else {})
     try:
@@ -58,7 +59,7 @@ def _open(url: str, start: int) -> tuple[object, bool, int | None]:
         raise VibenchError(f"{url}: cannot download ({getattr(exc, 'reason', exc)})") from None
     status = getattr(resp, "status", None) or 200
     continues = bool(start) and status == 206
-    length = resp.headers.get("Content-Length") if hasattr(resp, "headers") else None
+    length = resp.headers.get("Content-Length")
     total = None
     if length is not None and length.isdigit():
         total = int(length) + (start if continues else 0)
@@ -93,10 +94,10 @@ def download(
         mode = "ab" if continues else "wb"
         done = start if continues else 0
         total = total if total is not None else size
-        with resp, open(part, mode) as fh:  # type: ignore[attr-defined]
+        with resp, open(part, mode) as fh:
             while True:
                 try:
-                    block = resp.read(CHUNK)  # type: ignore[attr-defined]
+                    block = resp.read(CHUNK)
                 except (OSError, urllib.error.URLError) as exc:
                     raise VibenchError(
                         f"{url}: the transfer stopped after {done} bytes ({exc}); {part} keeps them, "

@@ -77,6 +77,11 @@ def gate_counts_figure(runs: list[Run], module: str = "mmtm3", plot_style: str =
             "(`record_gates`, clean and under each corruption; in an experiment file, "
             "record_gates: true)"
         )
+    return counts_figure(counts, module, plot_style)
+
+
+def counts_figure(counts: list[GateCount], module: str = "mmtm3", plot_style: str = "default") -> Any:
+    """:func:`gate_counts_figure` of counts already made."""
     tasks = list(dict.fromkeys(c.task for c in counts))
     fig, axes = st.figure(plot_style, 1, len(tasks), aspect=0.9)
     for ax, task in zip(axes[0], tasks, strict=False):
@@ -104,7 +109,11 @@ def gate_counts_figure(runs: list[Run], module: str = "mmtm3", plot_style: str =
 
 def gate_counts_markdown(runs: list[Run], module: str = "mmtm3", decimals: int = 1) -> str:
     """The counts as a Markdown table: task, condition, visual and inertial (mean ± std, runs)."""
-    counts = gate_counts(runs, module)
+    return counts_markdown(gate_counts(runs, module), decimals)
+
+
+def counts_markdown(counts: list[GateCount], decimals: int = 1) -> str:
+    """:func:`gate_counts_markdown` of counts already made."""
     rows: dict[tuple[str, str], dict[str, GateCount]] = {}
     for c in counts:
         rows.setdefault((c.task, c.condition), {})[c.modality] = c

@@ -18,30 +18,23 @@ def paper_table_html(table: Any, decimals: int = 3) -> str:
     """A :class:`~vibench.results.paper_tables.PaperTable` as HTML: per cell the measured value
     (best bold, second underlined, "n.s." where the best's lead is not significant) and the
     published one."""
-    from vibench.results.paper_tables import caption, cell_texts, column_header
+    from vibench.results.paper_tables import caption, column_header, marked_cells, render_cell, row_label
 
     cols = table.source.columns
-    best, second, loose = table.marks()
     head = "".join(f"<th>{_e(column_header(table, c))}</th>" for c in cols)
     out = [
         f"<h3>{_e(table.label)}: {_e(table.source.title)}</h3>",
         f'<p class="caption">{_e(caption(table))}</p>',
         f"<table><thead><tr><th>method</th>{head}</tr></thead><tbody>",
     ]
-    for i, row in enumerate(table.rows):
-        cells = [f"<th>{_e(row.label + (' (literature)' if row.source.literature else ''))}</th>"]
-        for j in range(len(cols)):
-            ours, theirs = cell_texts(row.measured[j], row.source.values[j], decimals)
-            if row.source.literature:
-                cells.append(f'<td class="num">{_e(theirs)}</td>')
-                continue
-            text = _e(ours)
-            if row.measured[j] is not None and (i, j) in best:
-                text = f"<b>{text}</b>" + (" n.s." if (i, j) in loose else "")
-            elif row.measured[j] is not None and (i, j) in second:
-                text = f"<u>{text}</u>"
-            cells.append(f'<td class="num">{text} / {_e(theirs)}</td>')
-        out.append("<tr>" + "".join(cells) + "</tr>")
+    for row, cells in zip(table.rows, marked_cells(table, decimals), strict=True):
+        lit = row.source.literature
+        texts = [render_cell(_e(o), _e(t), m, lit, "<b>{}</b>", "<u>{}</u>") for o, t, m in cells]
+        out.append(
+            f"<tr><th>{_e(row_label(row))}</th>"
+            + "".join(f'<td class="num">{t}</td>' for t in texts)
+            + "</tr>"
+        )
     out.append("</tbody></table>")
     return "".join(out)
 
@@ -50,8 +43,8 @@ def paper_section(page: Any, records: list[dict[str, Any]], runs: list[Any], out
     """The section, first on the page; with ``out``, ``<out>.paper.md`` and ``.paper.tex`` too."""
     import functools
 
-    from vibench.plot.gate_counts import gate_counts, gate_counts_figure, gate_counts_markdown
-    from vibench.results.paper_tables import paper_tables, paper_text
+    from vibench.plot.gate_counts import counts_figure, counts_markdown, gate_counts
+    from vibench.results.paper_tables import paper_tables, render_paper
 
     page.section("paper", "The paper's tables")
     built = paper_tables(records)
@@ -63,14 +56,13 @@ def paper_section(page: Any, records: list[dict[str, Any]], runs: list[Any], out
     missing = [f"{t.label} ({t.source.title})" for t in built if not t.measured]
     if missing:
         page.add(f"<p>Not run here: {_e('; '.join(missing))}.</p>")
-    mmtm = [r for r in runs if r.method == "mmtm"]
-    has_counts = bool(mmtm) and bool(gate_counts(mmtm))
-    if has_counts:
+    counts = gate_counts([r for r in runs if r.method == "mmtm"])
+    if counts:
         page.add("<h3>Gate analysis: MMTM gates above 0.5 (third module)</h3>")
         page.figure(
             "MMTM's third module: channels with a sigmoid gate above 0.5 per test frame, visual and "
             "inertial branch, clean and under each image corruption (mean over runs; bars: std)",
-            functools.partial(gate_counts_figure, mmtm),
+            functools.partial(counts_figure, counts, "mmtm3"),
         )
     else:
         page.note(
@@ -79,9 +71,9 @@ def paper_section(page: Any, records: list[dict[str, Any]], runs: list[Any], out
     if out is None:
         return
     for fmt, suffix in (("markdown", ".md"), ("latex", ".tex")):
-        text = paper_text(records, fmt)
-        if has_counts and fmt == "markdown":
+        text = render_paper(built, fmt)
+        if counts and fmt == "markdown":
             text += "\n### Gate analysis: MMTM gates above 0.5 (third module, per test frame)\n\n"
-            text += gate_counts_markdown(mmtm)
+            text += counts_markdown(counts)
         path = out.with_name(f"{out.stem}.paper{suffix}")
         write_text_atomic(path, text)

@@ -125,20 +125,36 @@ def _options_match(rec: dict[str, Any], options: dict[str, Any]) -> bool:
     return all(str(values.get(k)).lower() == str(v).lower() for k, v in options.items())
 
 
-def _matches(rec: dict[str, Any], table: PublishedTable, row: PublishedRow, col: PublishedColumn) -> bool:
-    task = row.task or table.task
-    return (
-        rec.get("method") == row.method
-        and rec.get("task") == task
-        and rec.get("dataset") == col.dataset
-        and rec.get("sequence") == col.sequence
-        and (col.split is None or rec.get("split") == col.split)
-        and rec.get("metric") == col.metric
-        and rec.get("quantity") == col.quantity
-        and not rec.get("corruption")
-        and (rec.get("scored") or "trajectory") in _scored_as(col)
-        and _options_match(rec, row.options)
-    )
+#: (method, task, dataset, sequence, metric, quantity): a record's cell, a column's for a row
+CellKey = tuple[Any, Any, Any, Any, Any, Any]
+_KEY_FIELDS = ("method", "task", "dataset", "sequence", "metric", "quantity")
+
+
+class _Index:
+    """The clean (uncorrupted) records by method, task, dataset, sequence, metric and quantity,
+    each with its row setting (:func:`_setting`) computed once."""
+
+    def __init__(self, records: list[dict[str, Any]]) -> None:
+        self.cells: dict[CellKey, list[dict[str, Any]]] = {}
+        self.settings: dict[int, str | None] = {}
+        for rec in records:
+            if rec.get("corruption"):
+                continue
+            key: CellKey = tuple(rec.get(k) for k in _KEY_FIELDS)  # type: ignore[assignment]
+            self.cells.setdefault(key, []).append(rec)
+            self.settings[id(rec)] = _setting(rec)
+
+    def matching(
+        self, table: PublishedTable, row: PublishedRow, col: PublishedColumn
+    ) -> list[dict[str, Any]]:
+        key = (row.method, row.task or table.task, col.dataset, col.sequence, col.metric, col.quantity)
+        return [
+            r
+            for r in self.cells.get(key, ())
+            if (col.split is None or r.get("split") == col.split)
+            and (r.get("scored") or "trajectory") in _scored_as(col)
+            and _options_match(r, row.options)
+        ]
 
 
 def _value(rec: dict[str, Any]) -> float | None:
@@ -184,22 +200,22 @@ def _setting(rec: dict[str, Any]) -> str | None:
     return json.dumps(kept, sort_keys=True, default=str)
 
 
-def _row(table: PublishedTable, row: PublishedRow, records: list[dict[str, Any]]) -> PaperRow:
+def _row(table: PublishedTable, row: PublishedRow, index: _Index) -> PaperRow:
     if row.literature:
         return PaperRow(row, [None] * len(table.columns))
-    matched = [[r for r in records if _matches(r, table, row, col)] for col in table.columns]
+    matched = [index.matching(table, row, col) for col in table.columns]
     settings: dict[str | None, int] = {}
     hashes: dict[str | None, str] = {}
     for cell in matched:
         for r in cell:
-            key = _setting(r)
+            key = index.settings[id(r)]
             settings[key] = settings.get(key, 0) + 1
             hashes.setdefault(key, str(r.get("config")))
     if not settings:
         return PaperRow(row, [None] * len(table.columns))
     shown = max(settings, key=lambda c: settings[c])
     others = [hashes[c] for c in settings if c != shown]
-    cells = [_measure([r for r in cell if _setting(r) == shown]) for cell in matched]
+    cells = [_measure([r for r in cell if index.settings[id(r)] == shown]) for cell in matched]
     return PaperRow(row, cells, hashes[shown], others)
 
 
@@ -207,7 +223,8 @@ def paper_tables(records: list[dict[str, Any]], labels: list[str] | None = None)
     """Every published table (or those of ``labels``) with the records' measured values."""
     tables = published_tables()
     chosen = labels if labels is not None else list(tables)
-    return [PaperTable(tables[k], [_row(tables[k], r, records) for r in tables[k].rows]) for k in chosen]
+    index = _Index(records)
+    return [PaperTable(tables[k], [_row(tables[k], r, index) for r in tables[k].rows]) for k in chosen]
 
 
 # --------------------------------------------------------------------------------------------
@@ -216,6 +233,41 @@ def paper_tables(records: list[dict[str, Any]], labels: list[str] | None = None)
 
 def _number(v: float | None, decimals: int) -> str:
     return "-" if v is None else f"{v:.{decimals}f}"
+
+
+def marked_cells(table: PaperTable, decimals: int) -> list[list[tuple[str, str, str]]]:
+    """Per row, per column: (measured text, published text, mark), the mark ``best``,
+    ``best n.s.``, ``second`` or ``""``; the renderers only wrap them."""
+    best, second, loose = table.marks()
+    out = []
+    for i, row in enumerate(table.rows):
+        cells = []
+        for j, measured in enumerate(row.measured):
+            ours, theirs = cell_texts(measured, row.source.values[j], decimals)
+            mark = ""
+            if measured is not None and (i, j) in best:
+                mark = "best n.s." if (i, j) in loose else "best"
+            elif measured is not None and (i, j) in second:
+                mark = "second"
+            cells.append((ours, theirs, mark))
+        out.append(cells)
+    return out
+
+
+def render_cell(ours: str, theirs: str, mark: str, literature: bool, bold: str, under: str) -> str:
+    """``ours / theirs`` with the mark as ``bold`` / ``under`` format strings ({} the text);
+    a literature row shows the published value only."""
+    if literature:
+        return theirs
+    if mark.startswith("best"):
+        ours = bold.format(ours) + (" n.s." if mark == "best n.s." else "")
+    elif mark == "second":
+        ours = under.format(ours)
+    return f"{ours} / {theirs}"
+
+
+def row_label(row: PaperRow) -> str:
+    return row.label + (" (literature)" if row.source.literature else "")
 
 
 def cell_texts(m: Measured | None, published: float | None, decimals: int) -> tuple[str, str]:
@@ -258,7 +310,6 @@ def paper_markdown(table: PaperTable, decimals: int = 3) -> str:
     from vibench.results.formats import md_escape
 
     cols = table.source.columns
-    best, second, loose = table.marks()
     header = ["method"] + [column_header(table, c) for c in cols]
     lines = [
         f"### {md_escape(table.label)}: {md_escape(table.source.title)}",
@@ -268,16 +319,10 @@ def paper_markdown(table: PaperTable, decimals: int = 3) -> str:
         "| " + " | ".join(md_escape(h) for h in header) + " |",
         "|" + "|".join([":---"] + ["---:"] * len(cols)) + "|",
     ]
-    for i, row in enumerate(table.rows):
-        cells = [md_escape(row.label + (" (literature)" if row.source.literature else ""))]
-        for j in range(len(cols)):
-            ours, theirs = cell_texts(row.measured[j], row.source.values[j], decimals)
-            if row.measured[j] is not None and (i, j) in best:
-                ours = f"**{ours}**" + (" n.s." if (i, j) in loose else "")
-            elif row.measured[j] is not None and (i, j) in second:
-                ours = f"<u>{ours}</u>"
-            cells.append(theirs if row.source.literature else f"{ours} / {theirs}")
-        lines.append("| " + " | ".join(cells) + " |")
+    for row, cells in zip(table.rows, marked_cells(table, decimals), strict=True):
+        lit = row.source.literature
+        texts = [render_cell(o, t, m, lit, "**{}**", "<u>{}</u>") for o, t, m in cells]
+        lines.append("| " + " | ".join([md_escape(row_label(row)), *texts]) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -293,7 +338,6 @@ def paper_latex(table: PaperTable, decimals: int = 3) -> str:
     from vibench.results.formats import latex_escape
 
     cols = table.source.columns
-    best, second, loose = table.marks()
     lines = [
         r"% needs \usepackage{booktabs} and \usepackage[normalem]{ulem}",
         r"\begin{table*}[t]",
@@ -306,18 +350,13 @@ def paper_latex(table: PaperTable, decimals: int = 3) -> str:
         " & ".join(["method"] + [latex_escape(column_header(table, c)) for c in cols]) + r" \\",
         r"\midrule",
     ]
-    for i, row in enumerate(table.rows):
-        cells = [latex_escape(row.label + (" (literature)" if row.source.literature else ""))]
-        for j in range(len(cols)):
-            ours, theirs = (
-                latex_escape(t) for t in cell_texts(row.measured[j], row.source.values[j], decimals)
-            )
-            if row.measured[j] is not None and (i, j) in best:
-                ours = rf"\textbf{{{ours}}}" + (" n.s." if (i, j) in loose else "")
-            elif row.measured[j] is not None and (i, j) in second:
-                ours = rf"\uline{{{ours}}}"
-            cells.append(theirs if row.source.literature else f"{ours} / {theirs}")
-        lines.append(" & ".join(cells) + r" \\")
+    for row, cells in zip(table.rows, marked_cells(table, decimals), strict=True):
+        lit = row.source.literature
+        texts = [
+            render_cell(latex_escape(o), latex_escape(t), m, lit, r"\textbf{{{}}}", r"\uline{{{}}}")
+            for o, t, m in cells
+        ]
+        lines.append(" & ".join([latex_escape(row_label(row)), *texts]) + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}", r"\end{table*}"]
     return "\n".join(lines) + "\n"
 
@@ -333,8 +372,13 @@ def paper_text(
     for label in labels or ():
         if label not in known:
             raise UnknownNameError("table of the paper", label, known)
-    built = paper_tables(records, list(labels) if labels else None)
-    shown = built if labels else [t for t in built if t.measured]
+    return render_paper(paper_tables(records, list(labels) if labels else None), fmt, bool(labels), decimals)
+
+
+def render_paper(built: list[PaperTable], fmt: str, every: bool = False, decimals: int = 3) -> str:
+    """Markdown or LaTeX of built tables: all of them (``every``), else those with a measured
+    cell, then a line naming the others."""
+    shown = built if every else [t for t in built if t.measured]
     render = paper_markdown if fmt == "markdown" else paper_latex
     parts = [render(t, decimals) for t in shown]
     missing = [t.label for t in built if not t.measured and t not in shown]
