@@ -278,6 +278,28 @@ def _(w, d):
     return _eval(w, _text(d / "poses.txt", "1 0 0 0 0 1 0\n"), "--est-format", "kitti")
 
 
+@case("eval-scored-against-itself")
+def _(w, d):
+    est = shutil.copy(w.est, d / "est.tum")
+    out = d / "results.json"
+    return Bad(["eval", str(est), "--gt", str(d), "--out", str(out)], "est.tum", [out])
+
+
+@case("info-missing-file")
+def _(w, d):
+    return Bad(["info", str(w.gt), str(d / "absent.tum")], "absent.tum")
+
+
+@case("info-garbage-line")
+def _(w, d):
+    return Bad(["info", str(_text(d / "bad.tum", "1 2 3 4 5 6 7 x\n"))], "bad.tum")
+
+
+@case("info-unknown-output-format")
+def _(w, d):
+    return Bad(["info", str(w.gt), "--format", "html"], "html")
+
+
 @case("eval-no-ground-truth")
 def _(w, d):
     est = shutil.copy(w.est, d / "est.tum")

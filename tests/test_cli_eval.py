@@ -57,7 +57,7 @@ def test_eval_json_records(pair_files):
 
 @pytest.mark.parametrize(
     "fmt,marker",
-    [("markdown", "| label |"), ("latex", "\\toprule"), ("csv", "estimate,reference"), ("table", "rmse")],
+    [("markdown", "| estimate |"), ("latex", "\\toprule"), ("csv", "estimate,reference"), ("table", "rmse")],
 )
 def test_eval_formats(pair_files, fmt, marker):
     ref, est = pair_files
@@ -72,7 +72,7 @@ def test_eval_out_file_format_from_suffix(pair_files, tmp_path):
         ("r.json", lambda t: json.loads(t)[0]["metric"] == "ate"),
         ("r.csv", lambda t: t.startswith("estimate,")),
         ("r.tex", lambda t: "\\bottomrule" in t),
-        ("r.md", lambda t: t.startswith("| label")),
+        ("r.md", lambda t: t.startswith("| estimate")),
     ):
         res = run("eval", est, "--gt", ref, "--out", tmp_path / name, "--quiet")
         assert res.exit_code == 0, res.output

@@ -11,7 +11,7 @@ import pytest
 pytest.importorskip("matplotlib")
 pytest.importorskip("torch")
 
-from conftest import perturb, smooth_trajectory, write  # noqa: E402
+from conftest import perturb, shared, smooth_trajectory, write  # noqa: E402
 
 pytest.register_assert_rewrite("plot_fixtures")
 from plot_fixtures import assert_non_trivial_png, one_line_error, pixels, run  # noqa: E402
@@ -161,6 +161,34 @@ def test_error_along_the_path_coloured_by_the_error(shifted, tmp_path):
     assert segs[1].get_array().max() <= ev["max"] + 1e-12
     assert segs[1].get_array().max() > 0.5 * ev["max"]
     st.plt.close(fig)
+
+
+def test_error_along_in_another_plane(tmp_path):
+    """KITTI drives in x-z: drawn in x-y its path collapses to a line, in x-z it is the track."""
+    from matplotlib.collections import LineCollection
+
+    from vibench.plot import style as st
+    from vibench.plot import trajectories as tr
+
+    gt = shared("kitti/KITTI_00_gt.txt")
+    est = shared("kitti/KITTI_00_ORB.txt")
+    out = tmp_path / "along.png"
+    assert run("plot", "error", est, "--gt", gt, "--along", "--plane", "xz", "--out", out).exit_code == 0
+    items = tr.score([est], gt, "ate")
+    spans = {}
+    for plane in ("xy", "xz"):
+        with st.rc("default"):
+            fig = tr.error_figure(items, along=True, plane=plane)
+        (lc,) = [c for c in fig.axes[0].collections if isinstance(c, LineCollection)]
+        points = np.concatenate([seg for seg in lc.get_segments()])
+        spans[plane] = np.ptp(points, axis=0)
+        assert fig.axes[0].get_ylabel() == f"{plane[1]} [m]"
+        st.plt.close(fig)
+    assert spans["xz"][1] > 400 and spans["xy"][1] < 30  # KITTI 00: 496 m in z, 26 m in y
+    one_line_error(
+        run("plot", "error", est, "--gt", gt, "--along", "--plane", "3d", "--out", tmp_path / "e.png"),
+        "3d",
+    )
 
 
 def test_error_bad_metric(shifted, tmp_path):
@@ -539,3 +567,14 @@ def test_gates_of_mmtm_modules_from_written_files(tmp_path):
         fig = gates.gates_figure(open_run(run_dir))
     assert [ax.get_title() for ax in fig.axes] == ["mmtm1: occlusion", "mmtm3: occlusion"]
     st.plt.close(fig)
+
+
+def test_hints_name_options_the_command_has(tmp_path):
+    """The duplicate-stamp warning of plot traj names `--duplicates`, and plot traj has it."""
+    est = shared("euroc/V1_02_medium/V102.txt")
+    gt = shared("euroc/V1_02_medium/V102_groundtruth.csv")
+    res = run("plot", "traj", est, "--gt", gt, "--out", tmp_path / "t.png")
+    assert res.exit_code == 0, res.output
+    assert "--duplicates first keeps the first of each" in res.stderr
+    res = run("plot", "traj", est, "--gt", gt, "--out", tmp_path / "t.png", "--duplicates", "first")
+    assert res.exit_code == 0 and "dropped 4 pose(s)" in res.stderr

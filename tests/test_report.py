@@ -305,3 +305,18 @@ def test_report_of_single_runs_has_no_intervals(bench_folder, tmp_path):
     ) in part  # seed 0 alone
     assert "no paired comparison with posenet: one run per cell (it needs several seeds)" in part
     assert "gain vs" not in part
+
+
+def test_one_note_per_cause_naming_its_subjects():
+    from vibench.plot.report import Page
+
+    page = Page("t")
+    for metric in ("ate", "are", "med"):
+        page.note("no paired comparison with posenet: one run per cell (it needs several seeds)", metric)
+    page.note("the estimate files of the records are not there", "synthetic S1")
+    page.note("plain")
+    text = page.html()
+    assert text.count('class="note"') == 3
+    assert "ate, are, med: no paired comparison with posenet: one run per cell" in text
+    assert "synthetic S1: the estimate files of the records are not there" in text
+    assert "max-width:min(1800px,96vw)" in text  # the page uses a wide screen's width

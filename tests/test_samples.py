@@ -500,6 +500,34 @@ def test_corruption_at_load_time_is_deterministic(tiny):
     assert matches and 6 not in matches
 
 
+def test_each_frame_is_corrupted_once_and_as_a_direct_call_would(tiny):
+    """Neighbouring samples share frames (a fusion window of 3 shares 2 with the next one): the
+    corruption runs once per camera row, and every sample equals the uncached corruption's."""
+    data = data_of(tiny)
+    parsed = parse_corruption("blur:3")
+    calls: list[int] = []
+
+    def counting(image, *, key=0, pool=None):
+        calls.append(key)
+        return parsed(image, key=key, pool=pool)
+
+    ds = S.FusionSamples(data, stats=IDENTITY, steps=3, gap=1, corruption=counting)
+    items = [ds[i] for i in range(len(ds))]
+    assert sorted(calls) == sorted(set(calls)) and len(set(calls)) == N_FRAMES  # once per frame
+    from vibench.data.samples.datasets import CorruptedFrames
+    from vibench.data.samples.normalization import normalize_image
+
+    for i in (0, 5, N_FRAMES - 1):
+        rows = [int(ds._rows[int(k)]) for k in items[i]["index"].numpy()]
+        direct = [parsed(ds._store[r], key=r, pool=ds._store) for r in rows]
+        expected = np.stack([normalize_image(im, ds._scale, ds._offset) for im in direct])
+        np.testing.assert_array_equal(items[i]["images"].numpy(), expected)
+    tight = CorruptedFrames(counting, None, budget=1)  # a budget below one frame keeps one
+    image = ds._store[0]
+    tight(0, image), tight(1, image), tight(0, image)
+    assert len(tight.frames) == 1 and tight.misses == 3
+
+
 # ----------------------------------------------------------------------------- cache
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import json
 import re
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -36,6 +37,8 @@ def _records(n: int = 3) -> list[dict]:
             "unit": "m",
             "align": "se3",
             "pairs": 600,
+            "count": 600,
+            "primary_stat": "rmse",
             **stats,
             "min": -0.0009999 if k == 1 else 1971.0,
             "max_diff": 0.01,
@@ -58,21 +61,36 @@ def _render(width: int, records: list[dict]) -> str:
 def test_result_numbers_never_wrap_and_tables_fit(width):
     text = _render(width, _records())
     cells = [c for line in text.splitlines() for c in re.split(r"[\s│┃]+", line) if c]
-    for number in NUMBERS:
-        assert number in cells, (number, text)  # each number whole on one line
-    # nothing is lost: every statistic of every record is shown
-    assert sum(cells.count(n) for n in ("2.814", "0.6227", "4.306")) == 9
-    if width >= 60:  # a numeric column plus the folded key columns fits from here on
+    hidden_line = next((ln for ln in text.splitlines() if ln.startswith("not shown at")), "")
+    hidden = set(re.findall(r"\b(mean|median|std|min|max)\b", hidden_line))
+    assert "rmse" not in hidden_line  # the primary statistic is never left out
+    assert "2.814" in cells  # rmse, the primary statistic, whole on one line
+    shown = {"mean": "0.05213", "median": "1.234e-05", "std": "0.6227", "max": "4.306"}
+    for stat, number in shown.items():
+        # each statistic is shown whole for every record, or named once as not shown
+        assert (cells.count(number) == 3) != (stat in hidden), (stat, text)
+    if width >= 60:  # from here on the table fits the terminal in one block
         assert max(len(line) for line in text.splitlines()) <= width, text
+        assert len([ln for ln in text.splitlines() if "estimate" in ln and "metric" in ln]) == 1, text
+    if width >= 160:
+        assert not hidden
 
 
 def test_wide_tables_continue_in_blocks_that_repeat_the_keys():
-    text = _render(80, _records(2))
+    text = _render(50, _records(2))
     headers = [line for line in text.splitlines() if line.lstrip().startswith("estimate")]
-    assert len(headers) >= 2  # the columns continue below, each block names its rows again
+    assert len(headers) >= 2  # what cannot fit continues below, each block names its rows again
     assert all("metric" in h and "quantity" in h for h in headers)
     one = _render(200, _records(2))
     assert len([ln for ln in one.splitlines() if "estimate" in ln]) == 1
+
+
+def test_paths_are_shortened_from_the_left_and_the_primary_statistic_leads():
+    text = _render(80, _records(1))
+    rows = [ln for ln in text.splitlines() if "…" in ln]
+    assert rows and rows[0].startswith("…") and rows[0].split()[0].endswith("long-sequence-name"), text
+    header = next(ln for ln in text.splitlines() if ln.startswith("estimate"))
+    assert header.split()[5:7] == ["pairs", "rmse*"], header
 
 
 def test_column_blocks_keep_keys_and_order():
@@ -121,6 +139,7 @@ def test_progress_in_logs_prints_lines_without_blanks_or_padding(capsys):
                 "samples_per_s": 100.0,
                 "data_wait_share": 0.1,
                 "seconds": 1.0,
+                **({"train_seconds": 0.25, "val_seconds": 0.75} if epoch == 2 else {}),
             },
             "val_p_median",
         )
@@ -132,6 +151,7 @@ def test_progress_in_logs_prints_lines_without_blanks_or_padding(capsys):
         "posenet epoch 1: loss 0.5, val_p_median 0.25 *, 100 samples/s, data wait 10.0 %, 1.0 s"
     )
     assert lines[1].startswith("posenet epoch 2: loss 0.5, val_p_median 0.25, ")
+    assert lines[1].endswith("data wait 10.0 %, train 0.2 s + validation 0.8 s")  # apart, not summed
     assert re.fullmatch(r"posenet predict s2: 4 batches, \d+\.\d s", lines[2])
     assert len(lines) == 3 and err.endswith("\n") and "\x1b" not in err
 
@@ -290,3 +310,41 @@ def test_metric_letter_is_the_same_in_eval_and_table(tmp_path, pair_files):
     assert a.exit_code == 0, a.output
     b = runner.invoke(app, ["table", str(tmp_path / "r.json"), "--metric", "rpe"])
     assert (tmp_path / "t.md").read_text() == b.stdout and b.stdout.startswith("RPE translation")
+
+
+def _help_texts():
+    import typer
+
+    root = typer.main.get_command(app)
+    yield ["--help"]
+    for name, cmd in root.commands.items():
+        if getattr(cmd, "commands", None):
+            yield [name, "--help"]
+
+
+def test_help_summaries_are_whole_at_80_columns():
+    for args in _help_texts():
+        res = runner.invoke(app, args, env={"TERMINAL_WIDTH": "80", "COLUMNS": "80"}, terminal_width=80)
+        assert res.exit_code == 0, res.output
+        commands = res.stdout.split("Commands:", 1)[1]
+        assert "..." not in commands, (args, commands)  # click's cut at 45 characters
+        assert max(len(ln) for ln in res.stdout.splitlines()) <= 80, res.stdout
+
+
+def test_eval_at_80_columns_matches_its_snapshot():
+    """The V1_02 estimate scored as evo does, printed at 80 columns: one block, the primary
+    statistic first and marked, the scale, evo's pair counts. tests/snapshots/ holds the text."""
+    from conftest import shared
+
+    est, gt = shared("euroc/V1_02_medium/V102.txt"), shared("euroc/V1_02_medium/V102_groundtruth.csv")
+    res = runner.invoke(
+        app,
+        ["eval", str(est), "--gt", str(gt), "-m", "ate", "-m", "rpe", "-m", "med", "-as"],
+        env={"TERMINAL_WIDTH": "80"},
+    )
+    assert res.exit_code == 0, res.output
+    snapshot = Path(__file__).parent / "snapshots" / "eval-v102-80.txt"
+    assert res.stdout == snapshot.read_text(), res.stdout
+    lines = res.stdout.splitlines()
+    assert max(len(ln) for ln in lines) <= 80
+    assert len([ln for ln in lines if ln.startswith("estimate")]) == 1  # not split

@@ -590,3 +590,23 @@ def test_trials_on_a_local_ray_end_like_the_local_executors(tiny):
     assert presets["ray"] == presets["local"].replace(str(tiny / "local"), str(tiny / "ray"))
     best = min(on_ray, key=lambda t: t.value)
     assert yaml.safe_load(presets["ray"]) == best.params
+
+
+def test_trial_lines_show_values_as_people_read_them():
+    """Printed trials show 4 significant digits; the preset keeps the exact value (format_value)."""
+    from types import SimpleNamespace
+
+    from vibench.tune.space import format_value, shown_value
+    from vibench.tune.study import trial_line
+
+    lr = 0.00031622776601683794
+    trial = SimpleNamespace(
+        number=3,
+        params={"lr": lr, "dropout": 0.5, "fusion": "ssf", "amp": True},
+        state=SimpleNamespace(name="COMPLETE"),
+        value=0.012345678901234,
+        user_attrs={"best_epoch": 7},
+    )
+    line = trial_line(trial)
+    assert line == "trial 3: 0.0123457 (epoch 7); lr=0.0003162, dropout=0.5, fusion=ssf, amp=true"
+    assert shown_value(lr) == "0.0003162" and float(format_value(lr)) == lr

@@ -15,6 +15,7 @@ from vibench.cli import (
     bench,
     data,
     example,
+    info,
     listing,
     plot,
     quickstart,
@@ -60,6 +61,7 @@ app.command("predict", rich_help_panel="Train")(train.predict_command)
 app.command("bench", rich_help_panel="Train")(bench.bench_command)
 app.command("eval", rich_help_panel="Evaluate")(eval_cmd.eval_command)
 app.command("table", rich_help_panel="Evaluate")(table.table_command)
+app.command("info", rich_help_panel="Evaluate")(info.info_command)
 app.command("example", rich_help_panel="Evaluate")(example.example_command)
 app.add_typer(data.app, name="data", rich_help_panel="Data", cls=ReadableGroup)
 app.add_typer(tune.app, name="tune", rich_help_panel="Train", cls=ReadableGroup)

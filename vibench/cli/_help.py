@@ -92,8 +92,30 @@ class ReadableCommand(TyperCommand):
                 formatter.write_dl(opts)
 
 
+def summary(cmd: Any) -> str:
+    """A command's summary in a command list: the first sentence of its help, whole (click cuts
+    it at 45 characters with "..."; the list wraps it at the terminal's width instead)."""
+    if cmd.short_help:
+        return str(cmd.short_help)
+    text = " ".join((cmd.help or "").split("\n\n")[0].split())
+    end = text.find(". ")
+    return text if end < 0 else text[: end + 1]
+
+
 class ReadableGroup(TyperGroup):
-    """A command group whose commands (and sub-groups) get readable help."""
+    """A command group whose commands (and sub-groups) get readable help; its command list
+    shows each command's whole first sentence (:func:`summary`)."""
+
+    def format_commands(self, ctx: Any, formatter: Any) -> None:
+        rows = []
+        for name in self.list_commands(ctx):
+            cmd = self.get_command(ctx, name)
+            if cmd is None or cmd.hidden:
+                continue
+            rows.append((name, summary(cmd)))
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
 
     def get_command(self, ctx: Any, cmd_name: str) -> Any:
         cmd = super().get_command(ctx, cmd_name)

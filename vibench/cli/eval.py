@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import warnings
 from pathlib import Path
 from typing import Annotated
@@ -122,8 +123,35 @@ def eval_command(
     data_root: DataRoot = None,
     datasets: DatasetsFile = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    verbose: Annotated[
+        bool,
+        typer.Option(
+            "--verbose",
+            "-v",
+            help="Also print each estimate's association and alignment (pairs, scale, ...).",
+        ),
+    ] = False,
+    evo_align: Annotated[
+        bool, typer.Option("-a", help="As evo's -a: align SE(3) (with -s: Sim(3)); the same as --align se3.")
+    ] = False,
+    correct_scale: Annotated[
+        bool,
+        typer.Option("--correct-scale", "-s", help="As evo's -s: correct the scale (with -a: --align sim3)."),
+    ] = False,
+    plot: Annotated[
+        Path | None,
+        typer.Option(
+            "--plot",
+            metavar="FILE",
+            help="Also draw the aligned estimates over the ground truth (as plot traj): .png, .pdf, .svg.",
+        ),
+    ] = None,
+    plane: Annotated[str, typer.Option(metavar="PLANE", help="--plot's plane: xy | xz | yz | 3d.")] = "xy",
 ) -> None:
-    """Score estimate trajectories against ground truth with evo-compatible numbers."""
+    """Score estimate trajectories against ground truth with evo-compatible numbers.
+
+    evo's order also works: `vibench eval [tum|euroc|kitti] REF EST` (two files, no --gt)
+    scores EST against REF."""
     from vibench.api import MetricOptions
     from vibench.errors import UnknownNameError, VibenchError
     from vibench.evaluation import report
@@ -136,6 +164,16 @@ def eval_command(
 
     if fmt not in report.OUTPUT_FORMATS:
         raise UnknownNameError("format", fmt, report.OUTPUT_FORMATS)
+    align = _evo_alignment(align, evo_align, correct_scale)
+    paths, gt = _evo_order(paths, gt)
+    if plot is not None:
+        from vibench.plot import style as st
+        from vibench.plot import trajectories as tr
+
+        check_output_file(plot, "--plot", "a figure file (.png, .pdf or .svg)")
+        st.format_of(plot)
+        if plane not in tr.PLANES:
+            raise UnknownNameError("plane", plane, tr.PLANES)
     if out is not None:
         check_output_file(out, "--out", "a file (.json, .csv, .md or .tex)")
     out_fmt = None
@@ -200,8 +238,6 @@ def eval_command(
             results = evaluate_files(files, gt, settings)
     records = [r.record for r in results]
     # All computed: only now write anything, so a failure never leaves partial output.
-    import sys
-
     written: list[str] = []
     try:
         if save_results is not None:
@@ -221,14 +257,59 @@ def eval_command(
         if out is not None and out_fmt is not None:
             write_text_atomic(out, report.render(records, out_fmt))
             written.append(f"wrote {len(records)} record(s) to {out}")
+        if plot is not None:
+            from vibench.plot import style as st
+            from vibench.plot import trajectories as tr
+
+            with st.rc("default"):
+                st.save(tr.trajectory_figure(tr.scored(results), plane), plot, None, "default")
+            written.append(f"wrote {plot}")
     except OSError as exc:
         from vibench.errors import VibenchError
 
         where = exc.filename or out or save_results or save_trajectories
         raise VibenchError(f"{where}: cannot write ({exc.strerror or exc})") from None
+    if verbose:
+        from vibench.evaluation.detail import detail_lines
+
+        for line in detail_lines(results):
+            print(line, file=sys.stderr)
     if fmt == "table":
         report.print_rich(records, console())
     else:
         print(report.render(records, fmt), end="")
     for line in written:
         print(f"vibench: {line}", file=sys.stderr)
+
+
+_EVO_FORMATS = ("tum", "euroc", "kitti")
+
+
+def _evo_alignment(align: str | None, evo_align: bool, correct_scale: bool) -> str | None:
+    """evo's -a / -s (and -as) as an alignment mode; one way of asking at a time."""
+    from vibench.errors import VibenchError
+
+    if not (evo_align or correct_scale):
+        return align
+    if align is not None:
+        raise VibenchError("give either --align MODE or evo's -a/-s, not both")
+    return "sim3" if evo_align and correct_scale else "se3" if evo_align else "scale"
+
+
+def _evo_order(paths: list[Path], gt: Path | None) -> tuple[list[Path], Path | None]:
+    """``[tum|euroc|kitti] REF EST`` as evo users type it: with no --gt, a leading format word
+    (not a file) is dropped (formats are detected), and two files are reference then estimate,
+    as evo reads them -- unless the first names its own ground truth (a ``# dataset:`` header)."""
+    if paths and str(paths[0]) in _EVO_FORMATS and not paths[0].exists():
+        paths = paths[1:]
+    if gt is not None or len(paths) != 2 or not all(p.is_file() for p in paths):
+        return paths, gt
+    from vibench.trajectory.text import header_meta
+
+    if any(header_meta(p).get("dataset") for p in paths):
+        return paths, gt
+    print(
+        f"vibench: scoring {paths[1]} against {paths[0]} (evo's order: reference first; --gt names it)",
+        file=sys.stderr,
+    )
+    return [paths[1]], paths[0]

@@ -34,6 +34,12 @@ Gt = Annotated[
 ]
 Sync = Annotated[str, typer.Option(help="nearest | interpolate (as vibench eval).")]
 MaxDiff = Annotated[float, typer.Option(help="Association window in seconds.")]
+Duplicates = Annotated[
+    str,
+    typer.Option(
+        metavar="POLICY", help="Duplicate timestamps: keep (as evo) | first | error (as vibench eval)."
+    ),
+]
 Paths = Annotated[
     list[Path], typer.Argument(help="Estimate files, folders of them, or run folders.", show_default=False)
 ]
@@ -71,6 +77,7 @@ def traj_command(
     plane: Annotated[str, typer.Option(help="xy | xz | yz | 3d.")] = "xy",
     sync: Sync = "nearest",
     max_diff: MaxDiff = 0.01,
+    duplicates: Duplicates = "keep",
     data_root: DataRoot = None,
     dpi: Dpi = None,
     style: Style = "default",
@@ -90,6 +97,7 @@ def traj_command(
         sync=sync,
         max_diff=max_diff,
         data_root=str(data_root) if data_root else None,
+        duplicates=duplicates,
     )
     _emit(out, dpi, style, lambda: tr.trajectory_figure(items, plane, style))
 
@@ -104,11 +112,13 @@ def error_command(
         str, typer.Option("--metric", "-m", help="ate | rel | med (or any metric of `vibench metrics`).")
     ] = "ate",
     along: Annotated[
-        bool, typer.Option("--along", help="The path (x-y) coloured by the error instead of error over time.")
+        bool, typer.Option("--along", help="The path coloured by the error instead of error over time.")
     ] = False,
+    plane: Annotated[str, typer.Option(help="With --along: xy | xz | yz (KITTI: xz).")] = "xy",
     align: Annotated[str | None, typer.Option(help="Alignment. [default: the metric's own]")] = None,
     sync: Sync = "nearest",
     max_diff: MaxDiff = 0.01,
+    duplicates: Duplicates = "keep",
     data_root: DataRoot = None,
     dpi: Dpi = None,
     style: Style = "default",
@@ -116,6 +126,7 @@ def error_command(
     """Error of each estimate over time (one panel per quantity), or --along the trajectory."""
     from vibench.plot import trajectories as tr
 
+    tr.check_plane(plane, along)
     items = tr.score(
         paths,
         gt,
@@ -124,8 +135,9 @@ def error_command(
         sync=sync,
         max_diff=max_diff,
         data_root=str(data_root) if data_root else None,
+        duplicates=duplicates,
     )
-    _emit(out, dpi, style, lambda: tr.error_figure(items, along, style))
+    _emit(out, dpi, style, lambda: tr.error_figure(items, along, style, plane))
 
 
 Metric = Annotated[str, typer.Option("--metric", "-m", help="Metric of the records.")]

@@ -428,6 +428,8 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
                 "samples_per_s": seen / max(train_s, 1e-9),
                 "data_wait_share": wait / max(train_s, 1e-9),
                 "seconds": seconds,
+                "train_seconds": train_s,
+                "val_seconds": seconds - train_s,
                 "lr": float(optimizer.param_groups[0]["lr"]),
                 "best": improved,
             }

@@ -51,9 +51,11 @@ def _is_run_folder(folder: Path) -> bool:
 
 def _trajectory_files(folder: Path, gt: Path | None) -> list[Path]:
     """The estimates in a folder tree: in vibench run folders only ``predictions/`` is searched;
-    side files, ``metrics.csv`` and the reference itself (``--gt`` FILE, or rpg's
-    ``stamped_groundtruth.txt`` when it is its folder's reference) are skipped."""
+    side files, ``metrics.csv`` and the references themselves (``--gt`` FILE, files of the ``--gt``
+    folder named as ground truth, e.g. ``x_gt.txt``, or rpg's ``stamped_groundtruth.txt`` when it
+    is its folder's reference) are skipped."""
     gt_file = gt.resolve() if gt is not None and gt.is_file() else None
+    gt_dir = gt.resolve() if gt is not None and gt.is_dir() else None
     found: list[Path] = []
     for root, dirs, files in os.walk(folder):
         here = Path(root)
@@ -67,6 +69,8 @@ def _trajectory_files(folder: Path, gt: Path | None) -> list[Path]:
                 continue
             if gt_file is not None and path.resolve() == gt_file:
                 continue
+            if gt_dir is not None and here.resolve() == gt_dir and _is_reference_name(path.stem):
+                continue  # a reference of the --gt folder that the estimates' folder also holds
             if name == RPG_GROUNDTRUTH and gt is None:
                 continue
             found.append(path)
@@ -203,6 +207,26 @@ def _reference_candidates(gt_dir: Path, name: str) -> list[Path]:
     return hits
 
 
+def _is_reference_name(stem: str) -> bool:
+    """``x_gt``, ``x-groundtruth``, ...: a file its name marks as ground truth."""
+    return any(stem.endswith(suffix) and len(stem) > len(suffix) for suffix in _GT_SUFFIXES if suffix)
+
+
+def _named_references(gt_dir: Path, sequence: str) -> list[Path]:
+    """Ground-truth files named for a prefix of ``sequence`` at a ``-``/``_`` boundary
+    (``freiburg1_xyz-groundtruth.txt`` for the estimate ``freiburg1_xyz-rgbdslam``), longest
+    prefix first: how evo users name an estimate beside its reference."""
+    found: list[tuple[int, Path]] = []
+    for suffix in _GT_SUFFIXES[1:]:
+        for ext in TRAJECTORY_SUFFIXES:
+            for cand in gt_dir.glob(f"*{suffix}{ext}"):
+                base = cand.name[: -len(suffix + ext)]
+                if base and sequence.startswith(base) and sequence[len(base) : len(base) + 1] in "-_":
+                    if sequence != base and cand.is_file():
+                        found.append((len(base), cand))
+    return [p for _, p in sorted(found, key=lambda x: (-x[0], str(x[1])))]
+
+
 def sequence_folders(
     sequence: str, dataset: str | None = None, datasets_file: str | None = None
 ) -> list[str]:
@@ -217,11 +241,35 @@ def sequence_folders(
     return [f for f in dict.fromkeys(folders) if f != sequence and "/" not in f and ".." not in f]
 
 
+def same_file(a: Path, b: Path) -> bool:
+    """Whether two paths are one file, or two files with the same bytes (an estimate copied into
+    the ground-truth folder): such a pair is never scored against itself."""
+    try:
+        if a.resolve() == b.resolve() or os.path.samefile(a, b):
+            return True
+        if a.stat().st_size != b.stat().st_size:
+            return False
+        with a.open("rb") as fa, b.open("rb") as fb:
+            while True:
+                block_a, block_b = fa.read(1 << 20), fb.read(1 << 20)
+                if block_a != block_b:
+                    return False
+                if not block_a:
+                    return True
+    except OSError:
+        return False
+
+
 def find_reference(
-    gt_dir: Path, sequence: str, dataset: str | None = None, datasets_file: str | None = None
+    gt_dir: Path,
+    sequence: str,
+    dataset: str | None = None,
+    datasets_file: str | None = None,
+    estimate: Path | None = None,
 ) -> Path:
     """The ground-truth file for ``sequence`` in a folder (by file stem or sub-folder name; a
-    sequence's folder name from datasets.yaml, e.g. ``V1_02_medium`` for ``V1_02``, also counts)."""
+    sequence's folder name from datasets.yaml, e.g. ``V1_02_medium`` for ``V1_02``, also counts).
+    A candidate that is the ``estimate`` itself (same file or same bytes) is never chosen."""
     from vibench.data.config import path_component
 
     path_component(sequence, "sequence name (a '# sequence:' header or the file name)")
@@ -231,6 +279,17 @@ def find_reference(
         folders = sequence_folders(sequence, dataset, datasets_file)
         for folder in folders:
             hits.extend(_reference_candidates(gt_dir, folder))
+    if estimate is not None:
+        others = [h for h in hits if not same_file(h, estimate)]
+        if not others:
+            others = [h for h in _named_references(gt_dir, sequence) if not same_file(h, estimate)]
+        if not others and hits:
+            raise InputFileError(
+                estimate,
+                f"the only ground truth for sequence '{sequence}' in {gt_dir} is this estimate "
+                f"itself ({hits[0].name}); name the reference file with `gt`",
+            )
+        hits = others
     if not hits:
         also = "".join(f", {f}/mav0/..." for f in folders)
         raise InputFileError(
@@ -311,9 +370,15 @@ class Evaluator:
                 f"(sequence '{sequence}'), or give the file '# dataset:' and '# sequence:' header lines"
             )
         if gt.is_dir():
-            return find_reference(gt, sequence, est.meta.get("dataset"), self.settings.datasets_file)
+            return find_reference(
+                gt, sequence, est.meta.get("dataset"), self.settings.datasets_file, estimate=est_path
+            )
         if not gt.exists():
             raise InputFileError(gt, "no such file")
+        if same_file(gt, est_path):
+            raise InputFileError(
+                est_path, f"is its own ground truth ({gt}): an estimate is never scored against itself"
+            )
         return gt
 
     def reference_from_dataset(self, est_path: Path, dataset: str, sequence: str) -> Path:

@@ -40,7 +40,7 @@ DEFAULT_BASELINES = {"apr": ("posenet",), "rpr": ("imunet", "flownet")}
 
 _CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",Helvetica,Arial,sans-serif;margin:2em auto;
-max-width:1100px;padding:0 1em;color:#222;line-height:1.4}
+max-width:min(1800px,96vw);padding:0 1em;color:#222;line-height:1.4}
 h1{font-size:1.6em}h2{font-size:1.3em;border-bottom:1px solid #ccc;margin-top:2em}
 h3{font-size:1.05em;margin-top:1.5em}
 table{border-collapse:collapse;margin:.5em 0 1.5em;font-size:.9em}
@@ -49,15 +49,28 @@ th{background:#f3f3f3}td.best{font-weight:bold}td.worst{font-style:italic;color:
 .avg{border-left:2px solid #888}td.ns{color:#777}
 p.caption{color:#555;font-size:.9em;margin-bottom:.2em}
 figure{margin:1em 0}figure svg{max-width:100%;height:auto}figcaption{color:#555;font-size:.9em}
+@media (min-width:1300px){figure{display:inline-block;vertical-align:top;width:calc(50% - 1.5em);
+margin-right:1em}}
 details{margin:.3em 0}summary{cursor:pointer}pre{background:#f7f7f7;padding:.6em;overflow:auto;
 font-size:.8em}p.note{color:#8a5a00}nav a{margin-right:1em}
 """
 
 
 @dataclass
+class _Note:
+    """One cause and the subjects it holds for, rendered as one note."""
+
+    cause: str
+    subjects: list[str]
+
+    def __str__(self) -> str:
+        return f'<p class="note">{_e(", ".join(dict.fromkeys(self.subjects)))}: {_e(self.cause)}</p>'
+
+
+@dataclass
 class Page:
     title: str
-    parts: list[str] = field(default_factory=list)
+    parts: list[str | _Note] = field(default_factory=list)
     toc: list[tuple[str, str]] = field(default_factory=list)
 
     def section(self, anchor: str, heading: str) -> None:
@@ -67,8 +80,17 @@ class Page:
     def add(self, text: str) -> None:
         self.parts.append(text)
 
-    def note(self, text: str) -> None:
-        self.parts.append(f'<p class="note">{_e(text)}</p>')
+    def note(self, text: str, subject: str | None = None) -> None:
+        """A note; notes of one cause for several subjects (``ate: ...``, ``are: ...``) become one
+        note naming them all, where the first stood."""
+        if subject is None:
+            self.parts.append(f'<p class="note">{_e(text)}</p>')
+            return
+        for part in self.parts:
+            if isinstance(part, _Note) and part.cause == text:
+                part.subjects.append(subject)
+                return
+        self.parts.append(_Note(text, [subject]))
 
     def figure(self, caption: str, build: Callable[[], Any]) -> bool:
         """Draw and inline a figure; a figure that cannot be drawn becomes a note."""
@@ -90,7 +112,7 @@ class Page:
             f'<meta name="generator" content="vibench {__version__}">'
             f"<title>{_e(self.title)}</title><style>{_CSS}</style></head><body>"
             f"<h1>{_e(self.title)}</h1><p>vibench {__version__}, {stamp}</p>"
-            f"<nav>{nav}</nav>" + "\n".join(self.parts) + "</body></html>\n"
+            f"<nav>{nav}</nav>" + "\n".join(str(p) for p in self.parts) + "</body></html>\n"
         )
 
 
@@ -344,13 +366,13 @@ def _comparison(page: Page, table: Any, name: str, higher_is_better: bool) -> No
         return
     if table.ci is None:
         page.note(
-            f"{table.metric}: no paired comparison with {name}: one run per cell (it needs several seeds)"
+            f"no paired comparison with {name}: one run per cell (it needs several seeds)", table.metric
         )
         return
     try:
         comp = tables.compare(table, name, higher_is_better, table.ci)
     except VibenchError as exc:
-        page.note(f"{table.metric}: no paired comparison with {name} ({exc})")
+        page.note(f"no paired comparison with {name} ({exc})", table.metric)
         return
     page.add(comparison_html(comp))
 
@@ -380,7 +402,7 @@ def _trajectories(page: Page, records: list[dict[str, Any]]) -> None:
     for (dataset, sequence, ref), recs in choices.items():
         files = [r["estimate"] for r in recs if Path(r["estimate"]).is_file()]
         if not files:
-            page.note(f"{dataset} {sequence}: the estimate files of the records are not there")
+            page.note("the estimate files of the records are not there", f"{dataset} {sequence}")
             continue
         first = recs[0]
         page.figure(

@@ -44,15 +44,26 @@ def score(
     sync: str = "nearest",
     max_diff: float = 0.01,
     data_root: str | None = None,
+    duplicates: str = "keep",
 ) -> list[Scored]:
     """Score every estimate with ``metric``; one :class:`Scored` per estimate file."""
     from vibench.evaluation.evaluate import EvalSettings, evaluate
 
     est = expand_estimates(paths)
     settings = EvalSettings(
-        metrics=[metric], align=align, sync=sync, max_diff=max_diff, data_root=data_root or est.data_root
+        metrics=[metric],
+        align=align,
+        sync=sync,
+        max_diff=max_diff,
+        data_root=data_root or est.data_root,
+        duplicates=duplicates,
     )
-    results = evaluate(est.files, gt, settings)
+    return scored(evaluate(est.files, gt, settings))
+
+
+def scored(results: Sequence[Any]) -> list[Scored]:
+    """One :class:`Scored` per estimate file of ``vibench.evaluation`` results (the first
+    metric's association and alignment), for the figures."""
     by_file: dict[str, list[Any]] = {}
     for res in results:
         by_file.setdefault(res.record["estimate"], []).append(res)
@@ -150,14 +161,29 @@ def trajectory_figure(items: list[Scored], plane: str = "xy", plot_style: str = 
     return fig
 
 
-def error_figure(items: list[Scored], along: bool = False, plot_style: str = "default") -> Any:
+def _plane_dims(plane: str) -> tuple[int, int]:
+    """The two axes of a plane (``xz``: x and z; KITTI's ground plane)."""
+    if plane not in PLANES or plane == "3d":
+        raise UnknownNameError("plane", plane, tuple(p for p in PLANES if p != "3d"))
+    return _AXIS[plane[0]], _AXIS[plane[1]]
+
+
+def check_plane(plane: str, along: bool = True) -> None:
+    """Refuse a plane the error figure cannot draw (before any scoring)."""
+    if along:
+        _plane_dims(plane)
+
+
+def error_figure(
+    items: list[Scored], along: bool = False, plot_style: str = "default", plane: str = "xy"
+) -> Any:
     """Error over time (one panel per quantity of the metric, every estimate overlaid), or with
-    ``along``: the ground-truth path (x-y) coloured by each estimate's error there, the aligned
-    estimate dashed, one panel per estimate."""
+    ``along``: the ground-truth path in ``plane`` coloured by each estimate's error there, the
+    aligned estimate dashed, one panel per estimate."""
     _unique_labels(items)
     metric = items[0].record["metric"]
     if along:
-        return _along_figure(items, metric, plot_style)
+        return _along_figure(items, metric, plot_style, _plane_dims(plane))
     quantities = [(v.quantity, v.unit) for v in items[0].values]
     fig, axes = st.figure(
         plot_style, len(quantities), 1, aspect=0.62 if len(quantities) == 1 else 0.42, sharex=True
@@ -181,7 +207,7 @@ def error_figure(items: list[Scored], along: bool = False, plot_style: str = "de
     return fig
 
 
-def _along_figure(items: list[Scored], metric: str, plot_style: str) -> Any:
+def _along_figure(items: list[Scored], metric: str, plot_style: str, dims: tuple[int, int]) -> Any:
     from matplotlib.collections import LineCollection
 
     value0 = items[0].values[0]
@@ -194,8 +220,8 @@ def _along_figure(items: list[Scored], metric: str, plot_style: str) -> Any:
     mappable = None
     for k, (it, err) in enumerate(zip(items, errs, strict=False)):
         ax = axes[k // cols][k % cols]
-        ax.plot(it.est.xyz[:, 0], it.est.xyz[:, 1], color="0.55", lw=0.8, ls="--")
-        xy = _error_points(it, len(err))
+        ax.plot(it.est.xyz[:, dims[0]], it.est.xyz[:, dims[1]], color="0.55", lw=0.8, ls="--")
+        xy = _error_points(it, len(err), dims)
         segs = np.stack([xy[:-1], xy[1:]], axis=1)
         lc = LineCollection(list(segs), cmap="viridis", linewidths=2.0)  # a (2, 2) array per segment
         lc.set_array(0.5 * (err[:-1] + err[1:]) if len(err) > 1 else err)
@@ -203,8 +229,8 @@ def _along_figure(items: list[Scored], metric: str, plot_style: str) -> Any:
         ax.add_collection(lc)
         ax.autoscale_view()
         ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
+        ax.set_xlabel(_xyz_label("xyz"[dims[0]]))
+        ax.set_ylabel(_xyz_label("xyz"[dims[1]]))
         ax.set_title(it.label)
         mappable = lc
     for k in range(len(items), rows * cols):
@@ -214,11 +240,11 @@ def _along_figure(items: list[Scored], metric: str, plot_style: str) -> Any:
     return fig
 
 
-def _error_points(it: Scored, n: int) -> np.ndarray:
+def _error_points(it: Scored, n: int, dims: tuple[int, int] = (0, 1)) -> np.ndarray:
     """Reference positions at which the ``n`` errors were measured (relative metrics measure the
     pair (i, j) at pose j); the path stays readable however far the estimate is off."""
     ts = it.values[0].timestamps
     if ts is not None and len(ts) == n:
         idx = np.clip(np.searchsorted(it.est.t, np.asarray(ts)), 0, len(it.ref) - 1)
-        return it.ref.xyz[idx, :2]
-    return it.ref.xyz[-n:, :2]
+        return it.ref.xyz[idx][:, list(dims)]
+    return it.ref.xyz[-n:][:, list(dims)]

@@ -95,7 +95,7 @@ def summary(study: Any, top: int = 5) -> dict[str, Any]:
 def print_summary(data: dict[str, Any], out: Any) -> None:
     from rich.table import Table
 
-    from vibench.tune.space import format_value
+    from vibench.tune.space import shown_value
 
     ident = data["identity"]
     states = ", ".join(f"{n} {s}" for s, n in sorted(data["counts"].items())) or "no trials"
@@ -112,7 +112,7 @@ def print_summary(data: dict[str, Any], out: Any) -> None:
             str(h["trial"]),
             f"{h['value']:.6g}",
             str(h["epochs"]),
-            *(format_value(h["params"][p]) if p in h["params"] else "" for p in params),
+            *(shown_value(h["params"][p]) if p in h["params"] else "" for p in params),
             str(h["run_dir"] or ""),
         )
     out.print(tab if data["best_trials"] else "no complete trials yet")

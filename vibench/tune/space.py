@@ -27,6 +27,15 @@ from typing import Any
 from vibench.engine.config import format_value
 from vibench.errors import InputFileError, VibenchError
 
+
+def shown_value(value: Any) -> str:
+    """A sampled value as people read it (``0.0003162``, not ``0.00031622776601683794``); the
+    preset file and ``--set`` keep the exact :func:`format_value`."""
+    if isinstance(value, float) and not isinstance(value, bool):
+        return f"{value:.4g}"
+    return format_value(value)
+
+
 KINDS = ("float", "int", "categorical")
 
 

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 from vibench.engine.session import RunRequest
 from vibench.engine.threads import cores, threads_per_job
 from vibench.errors import VibenchError
-from vibench.tune.space import Param, format_value
+from vibench.tune.space import Param, format_value, shown_value
 from vibench.tune.storage import require_optuna, sqlite_url, storage
 
 if TYPE_CHECKING:
@@ -289,7 +289,7 @@ def _say(p: Plan, text: str) -> None:
 
 
 def trial_line(t: Any) -> str:
-    params = ", ".join(f"{k}={format_value(v)}" for k, v in t.params.items())
+    params = ", ".join(f"{k}={shown_value(v)}" for k, v in t.params.items())
     state = t.state.name.lower()
     if state == "complete":
         what = f"{t.value:.6g} (epoch {t.user_attrs.get('best_epoch')})"

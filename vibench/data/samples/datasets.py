@@ -35,6 +35,38 @@ def _as_corruption(corruption: ImageCorruption | str | None) -> ImageCorruption 
     return parse_corruption(corruption) if isinstance(corruption, str) else corruption
 
 
+#: Memory the corrupted frames of one dataset (per loader worker) are kept in: a corruption is
+#: deterministic per camera row, and neighbouring samples share frames (a pair shares one, a
+#: fusion window of ``steps`` frames shares ``steps - 1``), so each frame is corrupted once.
+CORRUPTED_CACHE_BYTES = 128 * 2**20
+
+
+class CorruptedFrames:
+    """A least-recently-used store of corrupted frames by camera row, bounded in bytes."""
+
+    def __init__(self, corruption: ImageCorruption, pool: Any, budget: int = CORRUPTED_CACHE_BYTES) -> None:
+        from collections import OrderedDict
+
+        self.corruption, self.pool, self.budget = corruption, pool, budget
+        self.frames: OrderedDict[int, np.ndarray] = OrderedDict()
+        self.bytes = 0
+        self.misses = 0
+
+    def __call__(self, row: int, image: np.ndarray) -> np.ndarray:
+        hit = self.frames.get(row)
+        if hit is not None:
+            self.frames.move_to_end(row)
+            return hit
+        self.misses += 1
+        out = self.corruption(image, key=row, pool=self.pool)
+        self.frames[row] = out
+        self.bytes += out.nbytes
+        while self.bytes > self.budget and len(self.frames) > 1:
+            _, old = self.frames.popitem(last=False)
+            self.bytes -= old.nbytes
+        return out
+
+
 class SampleDataset(Dataset[Sample]):
     """Base of the sample types: one sequence's frames ``frames`` (default: all)."""
 
@@ -79,6 +111,7 @@ class SampleDataset(Dataset[Sample]):
         self._store: ImageStore = store
         self._rows: np.ndarray = rows
         self._scale, self._offset = self.stats.image_affine(store.frame_shape[2])
+        self._corrupted = None if self.corruption is None else CorruptedFrames(self.corruption, store)
 
     def _require(self) -> None:
         if self.needs_images and not self.data.has_images:
@@ -95,8 +128,8 @@ class SampleDataset(Dataset[Sample]):
     def _image(self, k: int, corrupt: bool) -> np.ndarray:
         row = int(self._rows[k])
         image = self._store[row]
-        if corrupt and self.corruption is not None:
-            image = self.corruption(image, key=row, pool=self._store)
+        if corrupt and self._corrupted is not None:
+            image = self._corrupted(row, image)
         return normalize_image(image, self._scale, self._offset)
 
     def _images(self, ks: np.ndarray) -> np.ndarray:
