@@ -139,9 +139,10 @@ def test_a_full_disk_midway_is_one_line_and_the_bytes_written_are_kept(server, t
     assert "V1_01_easy.zip.part" in str(err.value) and "continues from there" in str(err.value)
     assert len(server.ranges) == 1  # a full disk is not retried
     monkeypatch.undo()
-    assert (tmp_path / "V1_01_easy.zip.part").stat().st_size == 300_000 and not dest.exists()
+    kept = (tmp_path / "V1_01_easy.zip.part").stat().st_size  # the blocks written before the disk filled
+    assert 200_000 < kept <= 300_000 and not dest.exists()  # (reads take what arrived: any block size)
     got = download(f"{server.url}/V1_01_easy.zip", dest, sha256=SHA)
-    assert got.resumed_from == 300_000 and dest.read_bytes() == PAYLOAD
+    assert got.resumed_from == kept and dest.read_bytes() == PAYLOAD
 
 
 def test_a_file_changed_on_the_server_since_the_part_restarts_rather_than_splices(server, tmp_path):

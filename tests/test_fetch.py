@@ -385,8 +385,10 @@ def test_a_first_download_that_does_not_unpack_is_not_trusted(server, micro_zip,
     one_line_error(res, "V1_01_easy.zip", "neither a zip nor a tar")
     record = root / "vibench-fetch.json"
     assert not record.exists() or "V1_01/V1_01_easy.zip" not in json.loads(record.read_text())["files"]
-    (root / ".vibench-fetch" / "downloads" / "V1_01" / "V1_01_easy.zip").unlink()
-    server.files["/V1_01_easy.zip"] = micro_zip
+    bad = root / ".vibench-fetch" / "downloads" / "V1_01" / "V1_01_easy.zip.bad"
+    assert bad.read_bytes() == b"<html>503 Service Unavailable</html>"  # set aside, named in the error
+    assert str(bad) in res.stderr and not bad.with_suffix("").exists()
+    server.files["/V1_01_easy.zip"] = micro_zip  # nothing deleted by hand: the same command again
     res = _fetch(root, server)
     assert res.exit_code == 0, res.output
     assert json.loads(record.read_text())["files"]["V1_01/V1_01_easy.zip"]["sha256"] == _sha(micro_zip)

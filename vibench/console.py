@@ -103,8 +103,11 @@ def console(stderr: bool = False) -> Any:
 
 
 def note(message: str) -> None:
-    """One line on stderr, e.g. about work that takes a while."""
-    print(f"vibench: {message}", file=sys.stderr)
+    """One line on stderr, e.g. about work that takes a while (any control character from outside
+    escaped: :func:`vibench.untrusted.printable`)."""
+    from vibench.untrusted import printable
+
+    print(f"vibench: {printable(message)}", file=sys.stderr)
 
 
 def warn(message: str) -> None:

@@ -22,8 +22,11 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def fail(message: str, code: int = 1) -> typer.Exit:
-    """Print one error line on stderr and return the Exit to raise."""
-    print(f"error: {message}", file=sys.stderr)
+    """Print one error line on stderr (any control character from outside escaped) and return the
+    Exit to raise."""
+    from vibench.untrusted import printable
+
+    print(f"error: {printable(message)}", file=sys.stderr)
     return typer.Exit(code)
 
 
@@ -121,7 +124,9 @@ def cli_errors(func: F) -> F:
         def show(
             message: Any, category: Any, filename: str, lineno: int, file: Any = None, line: Any = None
         ) -> None:
-            print(f"vibench: warning: {cli_text(str(message), command_flags(func))}", file=sys.stderr)
+            from vibench.console import warn
+
+            warn(cli_text(str(message), command_flags(func)))
 
         try:
             with warnings.catch_warnings():

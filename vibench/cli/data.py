@@ -23,11 +23,20 @@ def _fmt_cov(v: float | None) -> str:
     return "" if v is None else f"{100 * v:.1f} %"
 
 
+def _shown(text: str) -> str:
+    """A report's text (it quotes files) as rich markup: printable, its brackets escaped."""
+    from rich.markup import escape
+
+    from vibench.untrusted import printable
+
+    return escape(printable(text))
+
+
 def _status(r: object, inputs: tuple[str, ...] | None) -> str:
     from vibench.data.check import KINDS
 
     if not r.ok:  # type: ignore[attr-defined]
-        text = "[red]" + "; ".join(r.errors) + "[/red]"  # type: ignore[attr-defined]
+        text = "[red]" + _shown("; ".join(r.errors)) + "[/red]"  # type: ignore[attr-defined]
     elif inputs is not None and not r.ok_for(inputs):  # type: ignore[attr-defined]
         text = "[red]not usable by this method[/red]"
     elif all(r.usable_by.values()):  # type: ignore[attr-defined]
@@ -93,7 +102,7 @@ def check_command(
         out.print(tab)
         for r in reports:
             for w in r.warnings:
-                out.print(f"[yellow]warning[/yellow]: {r.name}: {w}", soft_wrap=True)
+                out.print(f"[yellow]warning[/yellow]: {r.name}: {_shown(w)}", soft_wrap=True)
     bad = [r for r in reports if not r.ok]
     if bad:
         from vibench.cli._common import fail
@@ -286,6 +295,16 @@ def fetch_command(
             help="Tries again after a dropped connection or a busy server, from where it stopped.",
         ),
     ] = 3,
+    timeout: Annotated[
+        float,
+        typer.Option(
+            "--timeout",
+            min=0.1,
+            metavar="SECONDS",
+            help="Stop a transfer that brings less than 1 kB/s over this many seconds (or nothing at "
+            "all), keeping its part: tried again as a dropped connection is (--retries), else one line.",
+        ),
+    ] = 60.0,
     whole_bundles: Annotated[
         bool,
         typer.Option(
@@ -318,6 +337,7 @@ def fetch_command(
         say=lambda line: note(cli_text(line, command_flags(fetch_command))),
         bar=lambda label, total: Bar(label, total or 0, counts=_byte_counts),
         retries=retries,
+        timeout_s=timeout,
     )
     note(f"{len(fetched)} sequence(s) fetched into {loader.config.root}; checking them")
     check_command(

@@ -102,7 +102,10 @@ def decode_sample(paths: list[Path], count: int = IMAGE_SAMPLE) -> tuple[int, li
     return decoded, problems
 
 
-def check_sequence(loader: Any, name: str) -> SequenceReport:
+def check_sequence(loader: Any, name: str, whole_only: bool = False) -> SequenceReport:
+    """The report on one sequence. ``whole_only``: only what makes it whole -- present, its ground
+    truth and streams readable, the images its data.csv lists there -- not rates, coverage or the
+    decoding of images (what ``vibench data fetch`` checks in staging, before placing it)."""
     cfg = loader.config
     rep = SequenceReport(name)
     if not loader.is_present(name):
@@ -113,7 +116,7 @@ def check_sequence(loader: Any, name: str) -> SequenceReport:
     seq = loader.sequence(name)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        _check_streams(rep, seq, cfg)
+        _check_streams(rep, seq, cfg, whole_only)
     for w in caught:
         text = str(w.message)
         if text not in rep.warnings and not any(text in e for e in rep.errors):
@@ -122,7 +125,7 @@ def check_sequence(loader: Any, name: str) -> SequenceReport:
     return rep
 
 
-def _check_streams(rep: SequenceReport, seq: Any, cfg: Any) -> None:
+def _check_streams(rep: SequenceReport, seq: Any, cfg: Any, whole_only: bool = False) -> None:
     try:
         gt = seq.groundtruth
         rep.gt_poses = len(gt)
@@ -134,7 +137,8 @@ def _check_streams(rep: SequenceReport, seq: Any, cfg: Any) -> None:
         return
     declared_gt = cfg.rates.get("groundtruth")
     if (
-        rep.gt_rate is not None
+        not whole_only
+        and rep.gt_rate is not None
         and declared_gt
         and abs(rep.gt_rate - declared_gt) > RATE_TOLERANCE * declared_gt
     ):
@@ -169,10 +173,14 @@ def _check_streams(rep: SequenceReport, seq: Any, cfg: Any) -> None:
                 rep.errors.append(
                     f"{len(missing)} of {n} images listed in data.csv are missing (first: {missing[0]})"
                 )
+            if whole_only:
+                continue
             rep.images_decoded, problems = decode_sample(list(stream.paths))
             rep.errors.extend(problems)
         else:
             rep.imu_samples, rep.imu_rate, rep.imu_coverage = n, rate, coverage
+            if whole_only:
+                continue
         label = "camera" if kind == "camera" else "IMU"
         _check_rate(rep, label, rate, cfg.rates.get(kind) or stream.rate_hz)
         if n and coverage == 0.0:

@@ -9,6 +9,14 @@ publisher's md5 where that is all there is) match is renamed to ``dest``; one th
 moved aside to ``dest.bad`` -- never used, never unpacked -- and the error names it. Without a
 known checksum, the file's sha256 is returned for the caller to record (trust on first use).
 
+Beside the part (and then beside the file) ``<name>.json`` records where its bytes came from (the
+URL, the byte span, the version the server named): a part of another source (another ``--from``,
+another URL) is started afresh, never resumed, and a complete file without a checksum to check is
+only reused for the source it came from. A transfer slower than ``MIN_RATE`` over a window
+(``timeout_s``, also each read's socket timeout) stops, keeping its part, as a dropped connection
+does; reads take what has arrived (``read1``) rather than waiting to fill a block. Without a
+length from the server or the registry, no more than the free space is written.
+
 Standard library only (urllib, hashlib); no third-party transfer code runs here.
 """
 
@@ -16,7 +24,6 @@ from __future__ import annotations
 
 import hashlib
 import http.client
-import json
 import os
 import re
 import shutil
@@ -29,9 +36,11 @@ from pathlib import Path
 from typing import Any
 
 from vibench.errors import InputFileError, VibenchError
+from vibench.untrusted import printable
 
 CHUNK = 1 << 20  # bytes per read
-TIMEOUT_S = 60.0
+TIMEOUT_S = 60.0  # the default window of the rate check, and each read's socket timeout
+MIN_RATE = 1000  # bytes per second, over a window: a transfer slower than this is stopped
 SPACE_MARGIN = 64 << 20  # bytes kept free beyond what a transfer or an unpack needs
 
 
@@ -43,13 +52,18 @@ def size_text(n: float) -> str:
     return f"{int(n)} B"
 
 
-def ensure_space(folder: Path, need: int, what: str) -> None:
-    """Refuse, before writing, when ``folder``'s file system has less than ``need`` bytes (plus
-    a margin) free: a full disk is found before a transfer or an unpack, not in the middle."""
+def free_bytes(folder: Path) -> int:
+    """The free bytes of the file system ``folder`` is (or will be) on."""
     probe = folder
     while not probe.exists() and probe != probe.parent:
         probe = probe.parent
-    free = shutil.disk_usage(probe).free
+    return int(shutil.disk_usage(probe).free)
+
+
+def ensure_space(folder: Path, need: int, what: str) -> None:
+    """Refuse, before writing, when ``folder``'s file system has less than ``need`` bytes (plus
+    a margin) free: a full disk is found before a transfer or an unpack, not in the middle."""
+    free = free_bytes(folder)
     if free < need + SPACE_MARGIN:
         raise VibenchError(
             f"{folder}: not enough free space for {what} (needs {size_text(need + SPACE_MARGIN)}, "
@@ -98,6 +112,52 @@ def _retry_after(headers: Any) -> float | None:
     return float(value) if str(value).strip().isdigit() else None
 
 
+class RateWatch:
+    """Stops a transfer slower than ``min_rate`` bytes per second over each window of
+    ``window_s``: a server that sends a byte now and then never trips a read's timeout."""
+
+    def __init__(self, what: str, min_rate: float, window_s: float, then: str) -> None:
+        self.what, self.min_rate, self.window_s, self.then = what, min_rate, window_s, then
+        self.since, self.got = time.monotonic(), 0
+
+    def seen(self, n: int, done: int) -> None:
+        """``n`` more bytes arrived (``done`` in all); raises a :class:`TransientError` when the
+        window that just ended brought fewer than its share."""
+        self.got += n
+        now = time.monotonic()
+        if now - self.since < self.window_s:
+            return
+        if self.got < self.min_rate * (now - self.since):
+            raise TransientError(
+                f"{self.what} brought {self.got} bytes in {now - self.since:.0f} s, slower than "
+                f"{size_text(self.min_rate)}/s (`timeout` sets how long it may be), after {done} "
+                f"bytes in all; {self.then}"
+            )
+        self.since, self.got = now, 0
+
+
+def read_some(resp: Any, n: int) -> bytes:
+    """Up to ``n`` bytes of ``resp``, as many as have arrived (one read of the socket), rather
+    than waiting to fill ``n``; b"" at the end."""
+    read1 = getattr(resp, "read1", None)
+    return bytes(read1(n) if read1 is not None else resp.read(n))
+
+
+def read_upto(resp: Any, n: int, what: str, window_s: float = TIMEOUT_S) -> bytes:
+    """Up to ``n`` bytes of a short answer (a ``.md5``, a directory range), at ``MIN_RATE``."""
+    watch = RateWatch(what, MIN_RATE, window_s, "stopped")
+    chunks: list[bytes] = []
+    got = 0
+    while got < n:
+        block = read_some(resp, n - got)
+        if not block:
+            break
+        chunks.append(block)
+        got += len(block)
+        watch.seen(len(block), got)
+    return b"".join(chunks)
+
+
 @dataclass(frozen=True)
 class Fetched:
     path: Path
@@ -116,9 +176,16 @@ def _digests(path: Path, *algorithms: str) -> dict[str, str]:
     return {a: h.hexdigest() for a, h in hashes.items()}
 
 
-def open_url(url: str, first: int = 0, last: int | None = None, if_range: str | None = None) -> Any:
+def open_url(
+    url: str,
+    first: int = 0,
+    last: int | None = None,
+    if_range: str | None = None,
+    timeout_s: float = TIMEOUT_S,
+) -> Any:
     """Open ``url`` asking for bytes ``first``..``last`` (inclusive; None: to the end) where a
-    range is asked; HTTP errors become one line naming the URL (416 returns None)."""
+    range is asked; HTTP errors become one line naming the URL (416 returns None), the server's
+    words in it made printable."""
     from vibench import __version__
 
     # a named client: some hosts refuse default user agents (the ETH Research Collection: curl's)
@@ -129,11 +196,17 @@ def open_url(url: str, first: int = 0, last: int | None = None, if_range: str | 
             headers["If-Range"] = if_range
     req = urllib.request.Request(url, headers=headers)
     try:
-        return urllib.request.urlopen(req, timeout=TIMEOUT_S)  # noqa: S310 -- http(s)/file only, checked
+        return urllib.request.urlopen(req, timeout=timeout_s)  # noqa: S310 -- http(s)/file only, checked
     except urllib.error.HTTPError as exc:
         if exc.code == 416 and first:  # nothing left to send: the part is complete (or too long)
             return None
-        message = f"{url}: the server answered {exc.code} {exc.reason}"
+        if 300 <= exc.code < 400:  # urllib gave up following: a loop, or too many redirects
+            last_reason = str(exc.reason).rsplit("\n", 1)[-1]
+            raise VibenchError(
+                f"{url}: the server redirects in a loop (or too often; the last answer: {exc.code} "
+                f"{printable(last_reason)})"
+            ) from None
+        message = f"{url}: the server answered {exc.code} {printable(exc.reason)}"
         if exc.code in RETRY_STATUS:
             raise TransientError(message, _retry_after(exc.headers)) from None
         raise (NotFoundError if exc.code == 404 else VibenchError)(message) from None
@@ -141,8 +214,10 @@ def open_url(url: str, first: int = 0, last: int | None = None, if_range: str | 
         reason = getattr(exc, "reason", exc)
         if url.startswith("file:"):
             missing = isinstance(reason, FileNotFoundError) or isinstance(exc, FileNotFoundError)
-            raise (NotFoundError if missing else VibenchError)(f"{url}: cannot download ({reason})") from None
-        raise TransientError(f"{url}: cannot download ({reason})") from None
+            raise (NotFoundError if missing else VibenchError)(
+                f"{url}: cannot download ({printable(reason)})"
+            ) from None
+        raise TransientError(f"{url}: cannot download ({printable(reason)})") from None
 
 
 def _length(resp: Any) -> int | None:
@@ -170,30 +245,35 @@ def _validator(resp: Any) -> str | None:
 
 
 def _open(
-    url: str, start: int, span: tuple[int, int] | None, validator: str | None = None
+    url: str,
+    start: int,
+    span: tuple[int, int] | None,
+    validator: str | None = None,
+    timeout_s: float = TIMEOUT_S,
 ) -> tuple[Any, int, int | None]:
     """(response, where its bytes start in the file or ``span``, the total size): of the whole
     file, or of ``span`` = (offset, length) -- a part of the file (a member of a remote zip) --
     which only a server answering byte ranges can send. A resume names the version of the part on
     disk (``validator``, If-Range): a file changed since is sent from byte 0, never spliced."""
     if span is None:
-        resp = open_url(url, start, if_range=validator if start else None)
+        resp = open_url(url, start, if_range=validator if start else None, timeout_s=timeout_s)
         if resp is None:
             return None, start, None
         at = start if start and _ranged(resp) and _range_start(resp) == start else 0
         if start and _ranged(resp) and at == 0:  # a range other than the one asked for
             resp.close()
-            resp = open_url(url)
+            resp = open_url(url, timeout_s=timeout_s)
         length = _length(resp)
         return resp, at, None if length is None else length + at
     offset, length = span
     if start >= length:
         return None, start, length
-    resp = open_url(url, offset + start, offset + length - 1, if_range=validator if start else None)
+    last = offset + length - 1
+    resp = open_url(url, offset + start, last, if_range=validator if start else None, timeout_s=timeout_s)
     if resp is not None and start and not (_ranged(resp) and _range_start(resp) == offset + start):
         resp.close()  # changed since the part was fetched (If-Range failed): from its start again
         start = 0
-        resp = open_url(url, offset, offset + length - 1)
+        resp = open_url(url, offset, last, timeout_s=timeout_s)
     if resp is None or not _ranged(resp) or _range_start(resp) != offset + start:
         if resp is not None:
             resp.close()
@@ -217,30 +297,39 @@ def download(
     retries: int = 0,
     wait_s: float = 2.0,
     on_retry: Callable[[str], None] | None = None,
+    timeout_s: float = TIMEOUT_S,
 ) -> Fetched:
     """Fetch ``url`` to ``dest`` (see the module docstring); ``progress(done, total)`` after each
-    chunk. A ``dest`` that already exists is verified and kept, not fetched again.
-    ``expected_from`` says where the size and checksums come from, for the error. ``span`` =
-    (offset, length) fetches only those bytes of the URL (HTTP Range), resumable the same way.
-    A dropped connection, a timeout or HTTP 429/5xx is tried again ``retries`` times, from where
+    chunk. A ``dest`` that already exists is verified and kept, not fetched again (without a
+    checksum, only when it came from ``url``). ``expected_from`` says where the size and checksums
+    come from, for the error. ``span`` = (offset, length) fetches only those bytes of the URL
+    (HTTP Range), resumable the same way. A dropped connection, a timeout, a transfer slower than
+    ``MIN_RATE`` over ``timeout_s`` or HTTP 429/5xx is tried again ``retries`` times, from where
     it stopped, after the server's Retry-After or ``wait_s`` doubling each time (at most 60 s);
     ``on_retry`` hears why."""
+    from vibench.data.download_source import discard, same_source
+
     dest = Path(dest)
     scheme = url.split(":", 1)[0].lower()
     if scheme not in ("http", "https", "file"):
         raise VibenchError(f"{url}: only http, https and file URLs are fetched")
-    if dest.exists():
+    if dest.exists() and (sha256 is not None or md5 is not None or same_source(dest, url, span)):
         return _verified(dest, dest, size, sha256, md5, 0, expected_from)
+    discard(dest)  # of another source, and nothing to check it against: fetched again
     dest.parent.mkdir(parents=True, exist_ok=True)
     part = dest.with_name(dest.name + ".part")
-    start = part.stat().st_size if part.exists() else 0
     if span is not None:
         size = span[1]
-    if size is not None and start > size:  # longer than the file can be: not a prefix of it
-        part.unlink()
-        start = 0
+    if part.exists() and (
+        (size is not None and part.stat().st_size > size)  # longer than the file: not a prefix of it
+        or not same_source(part, url, span)  # bytes of another source: never spliced onto
+    ):
+        discard(part)
+    start = part.stat().st_size if part.exists() else 0
     with_retries(
-        lambda: _transfer(url, part, dest, part.stat().st_size if part.exists() else 0, size, span, progress),
+        lambda: _transfer(
+            url, part, dest, part.stat().st_size if part.exists() else 0, size, span, progress, timeout_s
+        ),
         retries,
         wait_s,
         on_retry,
@@ -256,23 +345,20 @@ def _transfer(
     size: int | None,
     span: tuple[int, int] | None,
     progress: Callable[[int, int | None], None] | None,
+    timeout_s: float = TIMEOUT_S,
 ) -> None:
-    """Append the rest of ``url`` (from byte ``start``) to ``part``; ``<part>.json`` keeps the
-    version of the file the part holds (for If-Range), written when a transfer starts afresh."""
-    side = part.with_name(part.name + ".json")
-    validator = None
-    if start and side.exists():
-        try:
-            meta = json.loads(side.read_text(encoding="utf-8"))
-            validator = meta.get("validator") if meta.get("url") == url else None
-        except (OSError, ValueError):
-            validator = None
-    resp, done, total = _open(url, start, span, validator)
+    """Append the rest of ``url`` (from byte ``start``) to ``part``; its source record keeps the
+    URL, the span and the version of the file the part holds (for If-Range), written when a
+    transfer starts afresh."""
+    from vibench.data.download_source import discard, record_source, source_of
+
+    validator = source_of(part).get("validator") if start else None
+    resp, done, total = _open(url, start, span, validator, timeout_s)
     if resp is None:
         return
     mode = "ab" if done else "wb"
     if not done:
-        side.write_text(json.dumps({"url": url, "validator": _validator(resp)}), encoding="utf-8")
+        record_source(part, url, span, _validator(resp))
     total = total if total is not None else size
     if total is not None:
         try:
@@ -280,17 +366,26 @@ def _transfer(
         except VibenchError:
             resp.close()
             raise
+    room = free_bytes(dest.parent) - SPACE_MARGIN if total is None else None  # no length: the disk's
+    keeps = f"{part} keeps them, and the same command continues from there"
+    watch = RateWatch(f"{url}: the transfer", MIN_RATE, timeout_s, keeps)
     with resp, open(part, mode) as fh:
         while total is None or done < total:  # never past the length asked for
             try:
-                block = resp.read(CHUNK if total is None else min(CHUNK, total - done))
+                block = read_some(resp, CHUNK if total is None else min(CHUNK, total - done))
             except (OSError, urllib.error.URLError, http.client.HTTPException) as exc:
                 raise TransientError(
-                    f"{url}: the transfer stopped after {done} bytes ({exc}); {part} keeps them, "
-                    "and the same command continues from there"
+                    f"{url}: the transfer stopped after {done} bytes ({printable(exc)}); {keeps}"
                 ) from None
             if not block:
                 break
+            if room is not None and done + len(block) > room:
+                fh.close()
+                discard(part)
+                raise VibenchError(
+                    f"{url}: sent more than the {size_text(room)} free beside {dest.name} without "
+                    "saying its size (and the registry gives none); stopped, nothing kept"
+                )
             try:
                 fh.write(block)
             except OSError as exc:
@@ -299,15 +394,13 @@ def _transfer(
                     "them, and the same command continues from there once that is fixed"
                 ) from None
             done += len(block)
+            watch.seen(len(block), done)
             if progress is not None:
                 progress(done, total)
         fh.flush()
         os.fsync(fh.fileno())
     if total is not None and done < total:
-        raise TransientError(
-            f"{url}: the transfer stopped after {done} of {total} bytes; {part} keeps them, and "
-            "the same command continues from there"
-        )
+        raise TransientError(f"{url}: the transfer stopped after {done} of {total} bytes; {keeps}")
 
 
 def _verified(
@@ -331,11 +424,12 @@ def _verified(
     if problem is None and md5 is not None and digests["md5"] != md5.lower():
         problem = f"md5 {digests['md5']}, expected {md5.lower()}"
     if problem is not None:
-        bad = dest.with_name(dest.name + ".bad")
-        shutil.move(str(path), bad)
-        path.with_name(path.name + ".json").unlink(missing_ok=True)
+        from vibench.data.download_source import set_aside
+
+        bad = set_aside(path, dest)
         raise InputFileError(bad, f"does not match {expected_from} ({problem}); kept aside, not used")
     if path != dest:
-        os.replace(path, dest)
-        path.with_name(path.name + ".json").unlink(missing_ok=True)
+        from vibench.data.download_source import move
+
+        move(path, dest)
     return Fetched(dest, actual, digest, start)

@@ -10,9 +10,19 @@ import shutil
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from vibench.data.download import NotFoundError, download, ensure_space, open_url, size_text, with_retries
+from vibench.data.download import (
+    TIMEOUT_S,
+    NotFoundError,
+    download,
+    ensure_space,
+    open_url,
+    read_upto,
+    size_text,
+    with_retries,
+)
 from vibench.data.fetch_plan import RECORD, FilePlan
-from vibench.errors import InputFileError, VibenchError
+from vibench.errors import VibenchError
+from vibench.untrusted import printable
 
 Say = Callable[[str], None]
 
@@ -24,18 +34,18 @@ def _recorded_hint(fp: FilePlan) -> str:
     )
 
 
-def publisher_md5(url: str, say: Say, retries: int = 3) -> str | None:
+def publisher_md5(url: str, say: Say, retries: int = 3, timeout_s: float = TIMEOUT_S) -> str | None:
     """The md5 in the publisher's ``<url>.md5`` (``<hex>  <name>``); None only where there is no
     such file (HTTP 404, or no file beside a local copy); other failures are errors."""
     import re
 
     try:
-        resp = with_retries(lambda: open_url(url + ".md5"), retries, on_retry=say)
+        resp = with_retries(lambda: open_url(url + ".md5", timeout_s=timeout_s), retries, on_retry=say)
     except NotFoundError:
         say(f"no {url.rsplit('/', 1)[-1]}.md5 beside it; its sha256 is recorded instead (trust on first use)")
         return None
     with resp:
-        text = resp.read(4096).decode("ascii", "replace")
+        text = read_upto(resp, 4096, f"{url}.md5", timeout_s).decode("ascii", "replace")
     m = re.search(r"\b[0-9a-fA-F]{32}\b", text)
     if m is None:
         raise VibenchError(f"{url}.md5: holds no md5 (32 hex digits)")
@@ -59,6 +69,8 @@ def take_out(fp: FilePlan, say: Say) -> None:
     """Copy ``fp``'s file out of its (verified) bundle zip; zipfile checks the member's CRC."""
     import zipfile
 
+    from vibench.data.unpack import RefusedArchiveError
+
     path = fp.file.path.strip("/")
     part = fp.archive.with_name(fp.archive.name + ".part")
     try:
@@ -68,26 +80,28 @@ def take_out(fp: FilePlan, say: Say) -> None:
                 path if path in names else next((n for n in names if n.endswith("/" + fp.file.name)), None)
             )
             if member is None:
-                raise InputFileError(fp.download, f"holds no {path} (nor any */{fp.file.name})")
+                raise RefusedArchiveError(fp.download, f"holds no {path} (nor any */{fp.file.name})")
             ensure_space(
                 fp.archive.parent, zf.getinfo(member).file_size, f"{fp.file.name} from {fp.download.name}"
             )
             fp.archive.parent.mkdir(parents=True, exist_ok=True)
             with zf.open(member) as src, open(part, "wb") as out:
                 shutil.copyfileobj(src, out, 1 << 20)
-    except zipfile.BadZipFile as exc:
+    except (zipfile.BadZipFile, RuntimeError, NotImplementedError) as exc:  # a CRC, a password, a method
         part.unlink(missing_ok=True)
-        raise InputFileError(fp.download, f"is corrupted ({exc}); nothing unpacked") from None
+        raise RefusedArchiveError(fp.download, f"is corrupted ({printable(exc)}); nothing unpacked") from None
     part.replace(fp.archive)
     say(f"{fp.file.name}: taken out of {fp.download.name} (CRC checked)")
 
 
-def download_file(fp: FilePlan, say: Say, bar: Any, retries: int = 3) -> tuple[str, dict[str, Any]]:
+def download_file(
+    fp: FilePlan, say: Say, bar: Any, retries: int = 3, timeout_s: float = TIMEOUT_S
+) -> tuple[str, dict[str, Any]]:
     f = fp.file
     name = fp.download.name
     md5 = fp.md5
     if md5 is None and fp.sha256 is None and f.md5_file:
-        md5 = publisher_md5(fp.url, say, retries)
+        md5 = publisher_md5(fp.url, say, retries, timeout_s)
     have = "" if not fp.on_disk else f" ({size_text(fp.on_disk)} already on disk)"
     held = "" if fp.bundle is None else f", which holds {f.name}"
     sized = "" if fp.size is None else f" ({size_text(fp.size)})"
@@ -114,6 +128,7 @@ def download_file(fp: FilePlan, say: Say, bar: Any, retries: int = 3) -> tuple[s
             expected_from=expected_from,
             retries=retries,
             on_retry=say,
+            timeout_s=timeout_s,
         )
     if not how:
         how = "no published checksum: sha256 recorded (trust on first use)"
@@ -133,12 +148,15 @@ def download_file(fp: FilePlan, say: Say, bar: Any, retries: int = 3) -> tuple[s
     return fp.key, entry
 
 
-def download_member(fp: FilePlan, say: Say, bar: Any, retries: int = 3) -> tuple[str, dict[str, Any]]:
+def download_member(
+    fp: FilePlan, say: Say, bar: Any, retries: int = 3, timeout_s: float = TIMEOUT_S
+) -> tuple[str, dict[str, Any]]:
     """Fetch only ``fp``'s bytes out of its remote zip bundle, then check their CRC-32."""
+    from vibench.data.download_source import side
     from vibench.data.remote_zip import extract, find_member
 
     assert fp.bundle is not None
-    member = find_member(fp.url, fp.file.path)
+    member = find_member(fp.url, fp.file.path, timeout_s)
     have = "" if not fp.on_disk else f" ({size_text(fp.on_disk)} already on disk)"
     say(
         f"fetching {fp.file.name} ({size_text(member.compress_size)}) out of {fp.bundle.name} at {fp.url}"
@@ -152,8 +170,10 @@ def download_member(fp: FilePlan, say: Say, bar: Any, retries: int = 3) -> tuple
             progress=progress,
             retries=retries,
             on_retry=say,
+            timeout_s=timeout_s,
         )
     sha = extract(fp.download, member, fp.archive, fp.sha256, _recorded_hint(fp) if fp.sha256 else "")
+    side(fp.download).unlink(missing_ok=True)  # the ranged bytes are the file now, or set aside
     how = f"CRC-32 matches {fp.bundle.name}'s directory"
     if fp.sha256:
         how += "; sha256 matches the one recorded at the first fetch"

@@ -74,10 +74,18 @@ def spec_of(loader: Any) -> DownloadSpec:
     return cfg.download
 
 
-def _on_disk(path: Path, final: Path | None = None) -> int:
+def _on_disk(path: Path, final: Path | None = None, url: str | None = None) -> int:
+    """Bytes of ``final`` (else of ``path``'s part) there; a part of another source than ``url``
+    counts none (it is not resumed)."""
+    from vibench.data.download_source import source_of
+
     part = path.with_name(path.name + ".part")
     final = final or path
-    return final.stat().st_size if final.exists() else part.stat().st_size if part.exists() else 0
+    if final.exists():
+        return final.stat().st_size
+    if not part.exists() or (url is not None and source_of(part).get("url") != url):
+        return 0
+    return part.stat().st_size
 
 
 def plan(
@@ -152,7 +160,7 @@ def plan(
                     url,
                     target,
                     own,
-                    _on_disk(target),
+                    _on_disk(target, url=url),
                     published.size,
                     published.sha256 or recorded,
                     published.md5,

@@ -19,8 +19,9 @@ import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from vibench.data.download import CHUNK, open_url
+from vibench.data.download import CHUNK, TIMEOUT_S, open_url, read_upto
 from vibench.errors import InputFileError, VibenchError
+from vibench.untrusted import printable
 
 BLOCK = 1 << 16  # bytes per ranged read of the directory
 
@@ -35,9 +36,9 @@ class RemoteMember:
     method: int  # zipfile.ZIP_STORED or ZIP_DEFLATED
 
 
-def remote_size(url: str) -> int:
+def remote_size(url: str, timeout_s: float = TIMEOUT_S) -> int:
     """The size of ``url`` from a one-byte range request; refuses a server without ranges."""
-    resp = open_url(url, 0, 0)
+    resp = open_url(url, 0, 0, timeout_s=timeout_s)
     if resp is None:
         raise VibenchError(f"{url}: the server answered 416 to a one-byte range; is the archive empty?")
     with resp:
@@ -54,8 +55,8 @@ def remote_size(url: str) -> int:
 class RangeReader(io.RawIOBase):
     """A read-only, seekable file over HTTP Range requests (reads ahead ``BLOCK`` bytes)."""
 
-    def __init__(self, url: str, size: int) -> None:
-        self.url, self.size, self.pos = url, size, 0
+    def __init__(self, url: str, size: int, timeout_s: float = TIMEOUT_S) -> None:
+        self.url, self.size, self.pos, self.timeout_s = url, size, 0, timeout_s
         self._buf_start, self._buf = 0, b""
         self.requests = 0
 
@@ -81,7 +82,7 @@ class RangeReader(io.RawIOBase):
         if not (self._buf_start <= self.pos and self.pos + want <= end):
             first = self.pos
             last = min(self.size, first + max(want, BLOCK)) - 1
-            resp = open_url(self.url, first, last)
+            resp = open_url(self.url, first, last, timeout_s=self.timeout_s)
             if resp is None or (getattr(resp, "status", None) or 200) != 206:
                 if resp is not None:
                     resp.close()
@@ -90,7 +91,8 @@ class RangeReader(io.RawIOBase):
                     "fetch the whole archive instead (`whole_bundles`)"
                 )
             with resp:
-                self._buf, self._buf_start = resp.read(last - first + 1), first
+                self._buf = read_upto(resp, last - first + 1, f"{self.url}: bytes {first}-", self.timeout_s)
+                self._buf_start = first
             self.requests += 1
         i = self.pos - self._buf_start
         chunk = self._buf[i : i + want]
@@ -99,10 +101,10 @@ class RangeReader(io.RawIOBase):
         return len(chunk)
 
 
-def find_member(url: str, path: str) -> RemoteMember:
+def find_member(url: str, path: str, timeout_s: float = TIMEOUT_S) -> RemoteMember:
     """The member ``path`` of the zip at ``url`` (or the one whose name ends with ``/<name>``)."""
     name = path.strip("/").rsplit("/", 1)[-1]
-    reader = RangeReader(url, remote_size(url))
+    reader = RangeReader(url, remote_size(url, timeout_s), timeout_s)
     try:
         with zipfile.ZipFile(io.BufferedReader(reader, BLOCK)) as zf:
             names = zf.namelist()
@@ -113,15 +115,18 @@ def find_member(url: str, path: str) -> RemoteMember:
                 raise VibenchError(f"{url}: the archive holds no {path} (nor any */{name})")
             info = zf.getinfo(member)
     except zipfile.BadZipFile as exc:
-        raise VibenchError(f"{url}: not a readable zip ({exc})") from None
+        raise VibenchError(f"{url}: not a readable zip ({printable(exc)})") from None
+    if info.flag_bits & 0x1:
+        raise VibenchError(f"{url}: {printable(member)} is encrypted (needs a password); refused")
     if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
         raise VibenchError(
-            f"{url}: {member} is compressed with method {info.compress_type}, not stored or deflated"
+            f"{url}: {printable(member)} is compressed with method {info.compress_type}, not stored or "
+            "deflated"
         )
     reader.seek(info.header_offset)
     header = reader.read(30)
     if len(header) != 30 or header[:4] != b"PK\x03\x04":
-        raise VibenchError(f"{url}: no local header for {member} at byte {info.header_offset}")
+        raise VibenchError(f"{url}: no local header for {printable(member)} at byte {info.header_offset}")
     name_len, extra_len = struct.unpack("<HH", header[26:30])
     return RemoteMember(
         name=member,

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from vibench.errors import InputFileError, VibenchError
+from vibench.untrusted import printable, quoted
 
 POSE_TOPICS = ("/vicon/firefly_sbx/firefly_sbx", "vicon/firefly_sbx/firefly_sbx")
 POSITION_TOPICS = ("/leica/position",)
@@ -50,19 +51,37 @@ def _stamp(msg: Any) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
-def _image(msg: Any, bag: Path) -> np.ndarray:
+def _image(msg: Any, bag: Path, where: str = "an image message") -> np.ndarray:
+    """The image of a sensor_msgs/Image ``msg`` (``where`` names it in an error: topic, number,
+    stamp); one whose data does not hold ``height`` rows of ``step`` bytes is refused."""
     enc = str(msg.encoding).lower()
     if enc not in _ENCODINGS:
-        raise InputFileError(bag, f"image encoding '{msg.encoding}' is not one of {', '.join(_ENCODINGS)}")
+        raise InputFileError(
+            bag, f"{where}: image encoding {quoted(msg.encoding)} is not one of {', '.join(_ENCODINGS)}"
+        )
     dtype, channels = _ENCODINGS[enc]
+    itemsize = np.dtype(dtype).itemsize
+    raw = bytes(msg.data)
+    height, width, step = int(msg.height), int(msg.width), int(msg.step)
+    if step < width * channels * itemsize or step % itemsize or len(raw) < height * step:
+        raise InputFileError(
+            bag,
+            f"{where}: its data holds {len(raw)} bytes, not {height} rows of {step} bytes (height x step) "
+            f"of a {width}-pixel-wide {enc} image; the bag is truncated or corrupted",
+        )
     data = np.frombuffer(
-        bytes(msg.data), dtype=np.dtype(dtype).newbyteorder(">" if msg.is_bigendian else "<")
+        raw[: height * step], dtype=np.dtype(dtype).newbyteorder(">" if msg.is_bigendian else "<")
     )
-    rows = data.reshape(msg.height, msg.step // np.dtype(dtype).itemsize)
+    rows = data.reshape(height, step // itemsize)
     image = rows[:, : msg.width * channels].reshape(msg.height, msg.width, channels)
     if enc == "rgb8":
         image = image[..., ::-1]  # cv2 writes BGR
     return np.ascontiguousarray(image.astype(dtype))
+
+
+def _listed(topics: dict[str, Any]) -> str:
+    """The bag's topic names for a message (they come from the file: shown printable)."""
+    return ", ".join(printable(t) for t in sorted(topics))
 
 
 def _quat_wxyz_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -129,10 +148,10 @@ def convert_bag(
             wanted = [t for t in (camera_topic, imu_topic, pose, position) if t and t in topics]
             if imu_topic not in topics and camera_topic not in topics:
                 raise InputFileError(
-                    bag, f"has neither {camera_topic} nor {imu_topic} (topics: {', '.join(sorted(topics))})"
+                    bag, f"has neither {camera_topic} nor {imu_topic} (topics: {_listed(topics)})"
                 )
             if pose_topic and pose_topic not in topics:
-                raise InputFileError(bag, f"has no topic {pose_topic} (topics: {', '.join(sorted(topics))})")
+                raise InputFileError(bag, f"has no topic {pose_topic} (topics: {_listed(topics)})")
             kinds = {
                 camera_topic: ("sensor_msgs/msg/Image",),
                 imu_topic: ("sensor_msgs/msg/Imu",),
@@ -142,7 +161,9 @@ def convert_bag(
             for topic in wanted:
                 if topics[topic].msgtype not in kinds[topic]:
                     raise InputFileError(
-                        bag, f"topic {topic} holds {topics[topic].msgtype}, not {' or '.join(kinds[topic])}"
+                        bag,
+                        f"topic {printable(topic)} holds {printable(topics[topic].msgtype)}, not "
+                        f"{' or '.join(kinds[topic])}",
                     )
             conns = [topics[t] for t in wanted]
             total = sum(c.msgcount for c in conns)
@@ -152,7 +173,8 @@ def convert_bag(
                 t = _stamp(msg)
                 if conn.topic == camera_topic:
                     name = f"{t}.png"
-                    if not cv2.imwrite(str(mav0 / "cam0" / "data" / name), _image(msg, bag)):
+                    where = f"message {len(cam_rows) + 1} on {printable(camera_topic)} (stamp {t} ns)"
+                    if not cv2.imwrite(str(mav0 / "cam0" / "data" / name), _image(msg, bag, where)):
                         raise VibenchError(f"{mav0 / 'cam0' / 'data' / name}: cannot be written")
                     cam_rows.append(f"{t},{name}")
                 elif conn.topic == imu_topic:
