@@ -26,6 +26,11 @@ class RangeServer:
         self.sent = 0
         self.busy = 0  # answer this many requests with 429 Too Many Requests (Retry-After: 0)
         self.if_ranges: list[str | None] = []  # each request's If-Range (a file's ETag is its hash)
+        self.trickle_s = 0.0  # > 0: the next response sends one byte per trickle_s (at most 40)
+        self.status: tuple[int, str] | None = None  # answer every request with this code and reason
+        self.raw_status: bytes | None = None  # send this line instead of an HTTP status line
+        self.redirect_loop = False  # answer 302 to the same URL (with ``status``'s reason if set)
+        self.endless = False  # no Content-Length: the body, then zeros until the client goes (64 MiB at most)
         owner = self
 
         class Handler(http.server.BaseHTTPRequestHandler):
@@ -36,6 +41,25 @@ class RangeServer:
                 body = owner.files.get(self.path)
                 rng = self.headers.get("Range")
                 owner.ranges.append(rng)
+                if owner.raw_status is not None:
+                    self.wfile.write(owner.raw_status)
+                    return
+                if owner.redirect_loop:
+                    self.send_response(302, owner.status[1] if owner.status else None)
+                    self.send_header("Location", self.path)
+                    self.send_header("Content-Length", "0")
+                    self.end_headers()
+                    return
+                if owner.status is not None:
+                    self.send_response(*owner.status)
+                    self.send_header("Content-Length", "0")
+                    self.end_headers()
+                    return
+                if body is not None and owner.endless:
+                    self.send_response(200)
+                    self.end_headers()
+                    self._send_endless(body)
+                    return
                 if body is None:
                     self.send_error(404)
                     return
@@ -68,6 +92,10 @@ class RangeServer:
                 owner.sent += len(chunk)
                 self.send_header("Content-Length", str(len(chunk)))
                 self.end_headers()
+                if owner.trickle_s:
+                    every, owner.trickle_s = owner.trickle_s, 0.0  # this response only
+                    self._trickle(chunk[:40], every)
+                    return
                 if owner.drop_after is not None and len(chunk) > owner.drop_after:
                     chunk = chunk[: owner.drop_after]
                     owner.drop_after = None
@@ -82,6 +110,24 @@ class RangeServer:
                         self.wfile.write(chunk[i : i + owner.CHUNK])
                     except (BrokenPipeError, ConnectionResetError):
                         return
+
+            def _trickle(self, data: bytes, every_s: float) -> None:
+                for i in range(len(data)):  # bounded: the client gives up long before
+                    time.sleep(every_s)
+                    try:
+                        self.wfile.write(data[i : i + 1])
+                        self.wfile.flush()
+                    except OSError:
+                        return
+
+            def _send_endless(self, body: bytes) -> None:
+                block = bytes(owner.CHUNK)
+                try:
+                    self.wfile.write(body)
+                    for _ in range((64 << 20) // owner.CHUNK):
+                        self.wfile.write(block)
+                except OSError:
+                    return
 
         self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
         self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}"

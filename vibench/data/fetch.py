@@ -36,7 +36,7 @@ from vibench.data.download import TIMEOUT_S, ensure_space
 from vibench.data.download_source import discard, set_aside
 from vibench.data.fetch_files import download_file, download_member, progress_of, take_out
 from vibench.data.fetch_plan import WORK, FilePlan, SequencePlan, is_zip, plan, read_record, write_record
-from vibench.data.fetch_state import check_state, clear, prune
+from vibench.data.fetch_state import check_state, clear, prune, tidy
 from vibench.data.unpack import RefusedArchiveError
 from vibench.errors import VibenchError
 
@@ -68,10 +68,18 @@ def fetch(
     from vibench.locks import run_lock
 
     root: Path = loader.config.root
+    made = not root.exists()
     root.mkdir(parents=True, exist_ok=True)
-    with run_lock(root, "dataset root", "(another vibench data fetch); wait for it to finish"):
-        check_state(root)
-        return _fetch_all(loader, plans, keep_archives, say, bar, retries, timeout_s)
+    try:
+        with run_lock(root, "dataset root", "(another vibench data fetch); wait for it to finish"):
+            check_state(root)
+            try:
+                return _fetch_all(loader, plans, keep_archives, say, bar, retries, timeout_s)
+            finally:
+                tidy(root)  # what is left is a kept file: a part, a .bad, an archive kept
+    finally:
+        if made and root.is_dir() and not any(root.iterdir()):
+            root.rmdir()  # a refusal leaves the root as it was: here, not there
 
 
 def _fetch_all(
@@ -99,11 +107,6 @@ def _fetch_all(
         for path in pending:  # bundles: once every sequence they hold for this fetch is in place
             discard(path)
         clear(root / WORK / "staging")
-        downloads = root / WORK / "downloads"
-        for folder in list(downloads.iterdir()) if downloads.is_dir() else ():
-            if folder.is_dir():
-                prune(folder, downloads)  # a sequence's own downloads, all used
-        prune(downloads, root)
     return fetched
 
 

@@ -73,3 +73,16 @@ def prune(folder: Path, stop: Path) -> None:
     while folder != stop and folder.is_relative_to(stop) and folder.is_dir() and not any(folder.iterdir()):
         folder.rmdir()
         folder = folder.parent
+
+
+def tidy(root: Path) -> None:
+    """Remove the state folders left empty (a sequence's downloads, all used; staging; the state
+    folder itself), so that a fetch that placed or refused everything leaves no trace of them."""
+    work = root / WORK
+    downloads = work / "downloads"
+    for folder in list(_entries(downloads)):
+        if folder.is_dir() and not folder.is_symlink():
+            prune(folder, downloads)
+    for folder in (work / "staging", downloads):
+        if folder.is_dir() and not folder.is_symlink():
+            prune(folder, root)
