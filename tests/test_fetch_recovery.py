@@ -390,30 +390,29 @@ def test_a_256_mib_file_of_zeros_is_refused_from_its_first_bytes(tmp_path, monke
     reads: list[int] = []
     real_open = open
 
+    class Counted:  # the zeros' file, counting what is read of it
+        def __init__(self, fh):
+            self.fh = fh
+
+        def read(self, n=-1):
+            reads.append(n)
+            return self.fh.read(n)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.fh.close()
+
     def counting_open(path, mode="r", *args, **kwargs):
         fh = real_open(path, mode, *args, **kwargs)
-        if "b" in mode and os.fspath(path) == os.fspath(zeros):
-            read = fh.read
-            fh_read = lambda n=-1: (reads.append(n), read(n))[1]  # noqa: E731
-            return _Reader(fh, fh_read)
-        return fh
+        return Counted(fh) if os.fspath(path) == os.fspath(zeros) else fh
 
     monkeypatch.setattr(unpack_module, "open", counting_open, raising=False)
     with pytest.raises(unpack_module.RefusedArchiveError, match="first 512 bytes are zeros"):
         unpack_module.unpack(zeros, tmp_path / "out")
     assert reads == [512]  # decided from one read of 512 bytes
     assert not (tmp_path / "out").exists()
-
-
-class _Reader:
-    def __init__(self, fh, read):
-        self.fh, self.read = fh, read
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.fh.close()
 
 
 @pytest.mark.parametrize(
