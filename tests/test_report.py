@@ -308,7 +308,7 @@ def test_report_of_single_runs_has_no_intervals(bench_folder, tmp_path):
 
 
 def test_one_note_per_cause_naming_its_subjects():
-    from vibench.plot.report import Page
+    from vibench.plot.page import Page
 
     page = Page("t")
     for metric in ("ate", "are", "med"):

@@ -610,7 +610,7 @@ def test_names_from_datasets_yaml_cannot_escape(tmp_path, entry, what):
 
 
 def test_method_names_and_headers_cannot_escape(tmp_path):
-    from vibench.evaluation.evaluate import find_reference
+    from vibench.evaluation.references import find_reference
 
     for bad in ("../evil", "a/b", "/abs", ".."):
         with pytest.raises(VibenchError, match="method name .* cannot name a file or folder"):

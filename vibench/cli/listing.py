@@ -10,9 +10,7 @@ from typing import Annotated, Any, TypedDict
 import typer
 
 from vibench.cli._common import check_output_folder, cli_errors, console
-from vibench.cli.options import DatasetsFile
-
-JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
+from vibench.cli.options import DatasetsFile, JsonAlias, ListFormat, list_format
 
 
 class _OptionRow(TypedDict):
@@ -48,10 +46,10 @@ plugins_app = typer.Typer(
 
 
 @plugins_app.callback(invoke_without_command=True)
-def plugins_group(ctx: typer.Context, as_json: JsonOpt = False) -> None:
+def plugins_group(ctx: typer.Context, fmt: ListFormat = "table", as_json: JsonAlias = False) -> None:
     """List loaded plugins (built-in and installed), their versions, hooks and load errors."""
     if ctx.invoked_subcommand is None:
-        plugins_command(as_json)
+        plugins_command(fmt, as_json)
 
 
 @plugins_app.command("new")
@@ -71,9 +69,11 @@ def new_command(
 
 
 @cli_errors
-def plugins_command(as_json: JsonOpt = False) -> None:
+def plugins_command(fmt: ListFormat = "table", as_json: JsonAlias = False) -> None:
     """List loaded plugins (built-in and installed), their versions, hooks and load errors."""
     from vibench import registry
+
+    as_json = list_format(fmt, as_json)
     from vibench.plugins import get_plugins
 
     loaded = get_plugins()
@@ -154,10 +154,12 @@ def methods_command(
     name: Annotated[
         str | None, typer.Argument(help="A method: list its options and tune search space.")
     ] = None,
-    as_json: JsonOpt = False,
+    fmt: ListFormat = "table",
+    as_json: JsonAlias = False,
 ) -> None:
     """List training methods, their tasks (default first), inputs and source plugin; with NAME,
     that method's options and search space."""
+    as_json = list_format(fmt, as_json)
     if name is not None:
         _method_detail(name, as_json)
         return
@@ -185,11 +187,14 @@ def methods_command(
 
 @cli_errors
 def datasets_command(
-    as_json: JsonOpt = False,
+    fmt: ListFormat = "table",
+    as_json: JsonAlias = False,
     datasets: DatasetsFile = None,
 ) -> None:
     """List the datasets of datasets.yaml: loader, whether present on disk, sequences and splits."""
     from vibench.data.config import load_registry
+
+    as_json = list_format(fmt, as_json)
     from vibench.data.loaders import make_loader
 
     rows: list[dict[str, Any]] = []
@@ -244,8 +249,9 @@ def datasets_command(
 
 
 @cli_errors
-def metrics_command(as_json: JsonOpt = False) -> None:
+def metrics_command(fmt: ListFormat = "table", as_json: JsonAlias = False) -> None:
     """List metrics with their unit, default alignment and reported statistic."""
+    as_json = list_format(fmt, as_json)
     specs = _specs("metric")
     rows: list[dict[str, Any]] = []
     for s in specs:
