@@ -741,7 +741,7 @@ def _(w, d):
 
 for _name, _extra, _names in [
     ("unknown-checkpoint", ["--checkpoint", "worst"], "worst"),
-    ("unknown-split", ["--split", "holdout"], "holdout"),
+    ("unknown-part", ["--part", "holdout"], "holdout"),
     ("unknown-corruption", ["--corrupt", "fog"], "fog"),
     ("corruption-severity", ["--corrupt", "blur:99"], "blur"),
     ("corruption-severity-text", ["--corrupt", "blur:hard"], "blur"),

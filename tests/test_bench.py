@@ -834,3 +834,23 @@ def test_the_papers_missing_experiments_run_smoke_sized_and_report(small, tmp_pa
     assert res.exit_code == 0, res.output
     md = (small / "report.paper.md").read_text()
     assert "not run" in md and "| apr | clean |" in md and "| apr | blur:1 |" in md
+
+
+def test_only_has_one_grammar_in_bench_and_table():
+    """`--only method=a,b,task=rpr` and `--only method=a,b --only task=rpr` select the same, in
+    the bench's planner and in the table's records alike."""
+    from vibench.results.records import filter_records
+
+    one, two = (
+        parse_only(["method=concat,mean-pose,task=rpr"]),
+        parse_only(["method=concat,mean-pose", "task=rpr"]),
+    )
+    assert one == two == {"method": {"concat", "mean-pose"}, "task": {"rpr"}}
+    records = [
+        {"method": m, "task": t, "metric": "ate"}
+        for m in ("concat", "mean-pose", "posenet")
+        for t in ("apr", "rpr")
+    ]
+    for form in (["method=concat,mean-pose,task=rpr"], ["method=concat,mean-pose", "task=rpr"]):
+        kept = filter_records(records, form)
+        assert sorted((r["method"], r["task"]) for r in kept) == [("concat", "rpr"), ("mean-pose", "rpr")]

@@ -224,7 +224,7 @@ def test_missing_ground_truth_is_explained(pair_files):
 
 
 def test_metrics_listing_json():
-    res = run("metrics", "--json")
+    res = run("metrics", "-f", "json")
     assert res.exit_code == 0
     rows = {r["name"]: r for r in json.loads(res.stdout)}
     assert set(rows) == {"ate", "are", "med", "rel", "rpe", "rre", "atle", "kitti"}

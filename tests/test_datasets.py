@@ -234,7 +234,7 @@ datasets:
 
 
 def test_data_check_passes_on_a_good_dataset(tiny):
-    res = runner.invoke(app, ["data", "check", "tiny", "--json"])
+    res = runner.invoke(app, ["data", "check", "tiny", "-f", "json"])
     assert res.exit_code == 0, res.output
     reports = json.loads(res.stdout)
     assert [r["ok"] for r in reports] == [True, True]
@@ -264,7 +264,7 @@ def test_data_check_says_which_method_kinds_a_sequence_can_feed(tiny):
     for seq in ("s1", "s2"):
         shutil.rmtree(tiny / seq / "mav0" / "imu0")
     expected = tiny / "s1" / "mav0" / "imu0" / "data.csv"
-    res = runner.invoke(app, ["data", "check", "tiny", "--json"])
+    res = runner.invoke(app, ["data", "check", "tiny", "-f", "json"])
     assert res.exit_code == 0, res.output
     rep = json.loads(res.stdout)[0]
     assert rep["usable_by"] == {"visual": True, "inertial": False, "visual-inertial": False}
@@ -283,7 +283,7 @@ def test_data_check_says_which_method_kinds_a_sequence_can_feed(tiny):
     ]
     assert runner.invoke(app, ["data", "check", "tiny", "--method", "posenet"]).exit_code == 0
     shutil.rmtree(tiny / "s2" / "mav0" / "cam0")
-    res = runner.invoke(app, ["data", "check", "tiny", "--method", "ssf", "--json"])
+    res = runner.invoke(app, ["data", "check", "tiny", "--method", "ssf", "-f", "json"])
     assert res.exit_code == 1 and "needs camera and imu" in res.stderr
     assert json.loads(res.stdout)[1]["usable_by"] == {
         "visual": False,
@@ -295,7 +295,7 @@ def test_data_check_says_which_method_kinds_a_sequence_can_feed(tiny):
 def test_data_check_decodes_a_sample_of_the_images(tiny):
     frames = sorted((tiny / "s2" / "mav0" / "cam0" / "data").iterdir())
     frames[-1].write_bytes(b"\x89PNG\r\n\x1a\n but then nothing")
-    res = runner.invoke(app, ["data", "check", "tiny", "--json"])
+    res = runner.invoke(app, ["data", "check", "tiny", "-f", "json"])
     assert res.exit_code == 1
     reports = json.loads(res.stdout)
     assert reports[0]["ok"] and reports[0]["images_decoded"] == 5
@@ -405,7 +405,7 @@ def test_data_synth_cli_writes_a_dataset_that_passes_check(tmp_path):
     res = runner.invoke(app, ["data", "synth", "--out", str(out), "--size", "16x16", "--duration", "2", "-q"])
     assert res.exit_code == 0, res.output
     assert "6 sequence(s)" in res.stdout
-    res = runner.invoke(app, ["data", "check", "synthetic", "--data-root", str(out), "--json"])
+    res = runner.invoke(app, ["data", "check", "synthetic", "--data-root", str(out), "-f", "json"])
     assert res.exit_code == 0, res.output
     reports = json.loads(res.stdout)
     assert all(r["ok"] for r in reports) and reports[0]["camera_frames"] == 40
@@ -444,7 +444,7 @@ def test_cross_validation_generators_are_checked(spec, message):
 
 
 def test_vibench_datasets_lists_the_generated_splits():
-    res = CliRunner().invoke(app, ["datasets", "--json"])
+    res = CliRunner().invoke(app, ["datasets", "-f", "json"])
     assert res.exit_code == 0, res.output
     (euroc,) = [d for d in json.loads(res.stdout) if d["name"] == "euroc"]
     assert "default-swapped" in json.dumps(euroc) and "loo-V2_03" in json.dumps(euroc)

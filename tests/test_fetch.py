@@ -63,9 +63,7 @@ def one_line_error(res, *fragments: str) -> None:
 
 
 def _fetch(root: Path, server: RangeServer, *extra: str):
-    return run(
-        "data", "fetch", "euroc", "--sequences", "V1_01", "--root", root, "--from", server.url + "/", *extra
-    )
+    return run("data", "fetch", "euroc", "-s", "V1_01", "--root", root, "--from", server.url + "/", *extra)
 
 
 @pytest.fixture(autouse=True)
@@ -75,7 +73,7 @@ def _data_home(tmp_path, monkeypatch):
 
 def _present(root: Path) -> list[str]:
     assert root.parent == Path(os.environ["VIBENCH_DATA"])
-    res = run("datasets", "--json")
+    res = run("datasets", "-f", "json")
     assert res.exit_code == 0, res.output
     return next(d for d in json.loads(res.stdout) if d["name"] == "euroc")["present_sequences"]
 

@@ -38,7 +38,7 @@ def tree(root: Path, allowed: tuple[str, ...] = ()) -> set[str]:
 
 
 def assert_root_as_before(root: Path, before: set[str], *allowed: str) -> None:
-    check = run("data", "check", "euroc", "-s", "V1_01", "--data-root", root, "--json")
+    check = run("data", "check", "euroc", "-s", "V1_01", "--data-root", root, "-f", "json")
     assert check.exit_code != 0, check.output  # `data check` agrees: not there
     if not before and not root.exists():  # the root the refused command made is gone again
         assert "is not on disk" in check.stderr and "does not exist" in check.stderr

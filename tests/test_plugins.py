@@ -110,7 +110,7 @@ def test_plugin_metric_is_used_by_eval(site, pair_files):
 
 def test_broken_plugin_does_not_break_the_cli(site):
     make_dist(site, "vibench-broken", "vibench_broken", "raise ImportError('no module named torchx')\n")
-    res = runner.invoke(app, ["plugins", "--json"])
+    res = runner.invoke(app, ["plugins", "-f", "json"])
     assert res.exit_code == 0, res.output
     rows = {r["name"]: r for r in json.loads(res.stdout)}
     assert rows["vibench-broken"]["status"] == "error"
@@ -313,7 +313,7 @@ def register_metrics(register):
 
 #: Commands that must still work with each hostile plugin installed, and what their output shows.
 COMMANDS = [
-    (["plugins", "--json"], '"name": "vibench"'),
+    (["plugins", "-f", "json"], '"name": "vibench"'),
     (["methods"], "posenet"),
     (["metrics"], "ate"),
     (["datasets"], "synthetic"),
@@ -398,7 +398,7 @@ def test_hostile_plugin_is_skipped_with_one_warning_and_every_command_works(tmp_
     assert named in rows[f"vibench-{case}"]["error"]
     assert rows["vibench"]["status"] == "ok"
     # and a real process start (`python -m vibench`) says the same
-    proc = run_vibench(tmp_path, ["plugins", "--json"])
+    proc = run_vibench(tmp_path, ["plugins", "-f", "json"])
     assert proc.returncode == 0, proc.stderr
     assert len([ln for ln in proc.stderr.splitlines() if f"vibench-{case}" in ln]) == 1, proc.stderr
     assert json.loads(proc.stdout) == json.loads(results[0]["stdout"])

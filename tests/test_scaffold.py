@@ -78,7 +78,7 @@ def test_templates_use_the_public_api_only():
 
 
 def test_bare_plugins_still_lists():
-    res = runner.invoke(app, ["plugins", "--json"])
+    res = runner.invoke(app, ["plugins", "-f", "json"])
     assert res.exit_code == 0, res.output
     assert {r["name"] for r in json.loads(res.stdout)} == {"vibench"}
     res = runner.invoke(app, ["plugins"])
@@ -116,9 +116,9 @@ def test_generated_plugin_installs_is_discovered_and_passes_its_tests(tmp_path):
         assert proc.returncode == 0, proc.stderr
         return proc.stdout
 
-    rows = {r["name"]: r for r in json.loads(vibench("plugins", "--json"))}
+    rows = {r["name"]: r for r in json.loads(vibench("plugins", "-f", "json"))}
     assert rows["vibench-demo"]["version"] == "0.1.0" and rows["vibench-demo"]["status"] == "ok"
-    methods = {m["name"]: m for m in json.loads(vibench("methods", "--json"))}
+    methods = {m["name"]: m for m in json.loads(vibench("methods", "-f", "json"))}
     assert methods["demo"]["source"] == "vibench-demo" and methods["demo"]["tasks"] == ["rpr"]
     # the generated tests, with the venv's pytest, against the installed plugin
     proc = subprocess.run(

@@ -172,7 +172,7 @@ def test_methods_name_lists_options_and_space():
     line = next(ln for ln in res.output.splitlines() if " alpha " in ln)
     assert "1.0" in line and "float in [0.1, 10.0], log scale" in line
     assert "lr (engine)" in res.output
-    data = json.loads(runner.invoke(app, ["methods", "ssf", "--json"]).output)
+    data = json.loads(runner.invoke(app, ["methods", "ssf", "-f", "json"]).output)
     rows = {r["name"]: r for r in data["options"]}
     assert rows["hard"]["search"] == "one of false, true" and rows["steps"]["search"] is None
     res = runner.invoke(app, ["methods", "nope"])
@@ -360,7 +360,7 @@ def test_killed_study_resumes_to_its_trial_count_without_the_test_split(tiny):
     )
     assert engine["lr"] == best.params["lr"] and options["dropout"] == best.params["dropout"]
 
-    res = runner.invoke(app, ["tune", "show", str(out / "imunet-tiny-rpr"), "--json"])
+    res = runner.invoke(app, ["tune", "show", str(out / "imunet-tiny-rpr"), "-f", "json"])
     assert res.exit_code == 0, res.output
     data = json.loads(res.output)
     assert data["counts"] == {"complete": 3, "fail": 1} and data["best"] == best.number

@@ -259,10 +259,12 @@ def _predict_and_eval(python: Path, run: Path, env: dict[str, str], cwd: Path) -
 def test_installed_plugin_is_discovered(venv):
     python, root, yaml_path = venv
     env = _env(root, yaml_path)
-    rows = {r["name"]: r for r in json.loads(_vibench(python, ["plugins", "--json"], env, root).stdout)}
+    rows = {r["name"]: r for r in json.loads(_vibench(python, ["plugins", "-f", "json"], env, root).stdout)}
     assert rows["vibench-xattn"]["version"] == "0.1.0"
     assert rows["vibench-xattn"]["status"] == "ok" and not rows["vibench-xattn"]["builtin"]
-    methods = {m["name"]: m for m in json.loads(_vibench(python, ["methods", "--json"], env, root).stdout)}
+    methods = {
+        m["name"]: m for m in json.loads(_vibench(python, ["methods", "-f", "json"], env, root).stdout)
+    }
     assert methods["xattn"]["source"] == "vibench-xattn" and methods["xattn"]["tasks"] == ["apr", "rpr"]
     assert "xattn" in _vibench(python, ["methods"], env, root).stdout
     # installed, not imported from the source tree
@@ -301,18 +303,18 @@ def test_broken_plugin_and_load_plugins_selection(venv, tmp_path):
     res = _vibench(python, ["methods"], env, root)
     assert "xattn" in res.stdout and "posenet" in res.stdout
     assert "vibench-broken" in res.stderr and "failed to load" in res.stderr
-    rows = {r["name"]: r for r in json.loads(_vibench(python, ["plugins", "--json"], env, root).stdout)}
+    rows = {r["name"]: r for r in json.loads(_vibench(python, ["plugins", "-f", "json"], env, root).stdout)}
     assert rows["vibench-broken"]["status"] == "error"
     assert "no module named torchx" in rows["vibench-broken"]["error"]
     assert rows["vibench-xattn"]["status"] == "ok"
     hidden = _env(root, yaml_path, extra_path=site, VIBENCH_LOAD_PLUGINS="")
-    res = _vibench(python, ["plugins", "--json"], hidden, root)
+    res = _vibench(python, ["plugins", "-f", "json"], hidden, root)
     assert {r["name"] for r in json.loads(res.stdout)} == {"vibench"}
     assert "vibench-broken" not in res.stderr
-    names = {m["name"] for m in json.loads(_vibench(python, ["methods", "--json"], hidden, root).stdout)}
+    names = {m["name"] for m in json.loads(_vibench(python, ["methods", "-f", "json"], hidden, root).stdout)}
     assert "xattn" not in names and "posenet" in names
     only = _env(root, yaml_path, extra_path=site, VIBENCH_LOAD_PLUGINS="vibench-xattn")
-    res = _vibench(python, ["plugins", "--json"], only, root)
+    res = _vibench(python, ["plugins", "-f", "json"], only, root)
     assert {r["name"] for r in json.loads(res.stdout)} == {"vibench", "vibench-xattn"}
 
 

@@ -201,7 +201,7 @@ def test_plugin_is_installed():
 
     from vibench.cli import app
 
-    res = CliRunner().invoke(app, ["plugins", "--json"])
+    res = CliRunner().invoke(app, ["plugins", "-f", "json"])
     assert res.exit_code == 0, res.output
     rows = {{r["name"]: r for r in json.loads(res.stdout)}}
     assert rows["{distribution}"]["status"] == "ok", rows["{distribution}"]["error"]

@@ -91,26 +91,16 @@ class Run:
 
 
 def parse_only(items: list[str] | None) -> dict[str, set[str]]:
-    """``["method=mmtm,ssf,task=rpr"]`` -> ``{"method": {"mmtm", "ssf"}, "task": {"rpr"}}``: a
-    part without ``=`` adds a value to the key before it."""
-    out: dict[str, set[str]] = {}
-    for item in items or []:
-        key = None
-        for part in (p.strip() for p in item.split(",")):
-            if not part:
-                continue
-            if "=" in part:
-                key, _, value = part.partition("=")
-                key = key.strip()
-                if key not in ONLY_KEYS:
-                    from vibench.errors import UnknownNameError
+    """``--only`` in the grammar of :func:`vibench.results.records.parse_only` (the same as
+    ``vibench table``'s), its fields those of a run (:data:`ONLY_KEYS`)."""
+    from vibench.results.records import parse_only as parse
 
-                    raise UnknownNameError("`only` field", key, ONLY_KEYS)
-            elif key is None:
-                raise VibenchError(f"`only` expects field=value[,value][,field=value], got '{item}'")
-            else:
-                value = part
-            out.setdefault(key, set()).add(value.strip())
+    out = parse(items)
+    for key in out:
+        if key not in ONLY_KEYS:
+            from vibench.errors import UnknownNameError
+
+            raise UnknownNameError("`only` field", key, ONLY_KEYS)
     return out
 
 

@@ -28,6 +28,14 @@ NAMED = {
     "rows": "FIELD",
     "cols": "FIELD",
     "fmt": "FORMAT",
+    "align": "MODE",
+    "sync": "MODE",
+    "baseline": "NAME",
+    "max_diff": "SECONDS",
+    "storage": "URL",
+    "timeout": "DURATION",
+    "old_split": "PART",
+    "old_sequences": "NAME[,NAME...]",
 }
 
 

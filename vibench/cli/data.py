@@ -10,7 +10,16 @@ import typer
 
 from vibench.cli._common import cli_errors, cli_text, command_flags, console
 from vibench.cli._help import ReadableGroup
-from vibench.cli.options import DataRoot, DatasetsFile
+from vibench.cli.options import (
+    DataRoot,
+    DatasetsFile,
+    JsonAlias,
+    ListFormat,
+    Sequences,
+    deprecated,
+    list_format,
+    sequence_names,
+)
 
 app = typer.Typer(help="Fetch, convert and check datasets; generate the synthetic one.", no_args_is_help=True)
 
@@ -54,19 +63,23 @@ def _status(r: object, inputs: tuple[str, ...] | None) -> str:
 @cli_errors
 def check_command(
     name: Annotated[str, typer.Argument(help="Dataset name from datasets.yaml.")],
-    sequence: Annotated[list[str] | None, typer.Option("--sequence", "-s", help="Only these.")] = None,
+    sequence: Sequences = None,
     method: Annotated[
         str | None,
         typer.Option("--method", "-m", help="Also fail when a sequence lacks the inputs this method needs."),
     ] = None,
     data_root: DataRoot = None,
     datasets: DatasetsFile = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    fmt: ListFormat = "table",
+    as_json: JsonAlias = False,
 ) -> None:
     """Validate a dataset on disk: files present, images decode, monotonic timestamps, rates,
     ground-truth coverage, and which method kinds (visual, inertial, visual-inertial) it can feed."""
     from vibench.data.check import check_dataset
     from vibench.data.loaders import open_dataset
+
+    as_json = list_format(fmt, as_json)
+    sequence = sequence_names(sequence)
 
     inputs: tuple[str, ...] | None = None
     if method:
@@ -133,7 +146,8 @@ def synth_command(
     seed: Annotated[int | None, typer.Option(help="Scene and route seed.")] = None,
     size: Annotated[str | None, typer.Option(help="Image size WxH, e.g. 640x480.")] = None,
     color: Annotated[str | None, typer.Option(help="gray | rgb.")] = None,
-    preset: Annotated[str | None, typer.Option(help="Motion: mav | handheld.")] = None,
+    motion: Annotated[str | None, typer.Option(metavar="NAME", help="Motion: mav | handheld.")] = None,
+    preset: Annotated[str | None, typer.Option(hidden=True, help="Deprecated: --motion.")] = None,
     pace: Annotated[str | None, typer.Option(help="handheld pace: slow | fast.")] = None,
     duration: Annotated[float | None, typer.Option(help="Seconds per sequence.")] = None,
     exposure: Annotated[bool | None, typer.Option("--exposure/--no-exposure", help="Exposure drift.")] = None,
@@ -170,10 +184,13 @@ def synth_command(
         overrides.update(width=w, height=h)
     if duration is not None and not duration > 0:  # nan too
         raise VibenchError(f"--duration must be a positive number of seconds, got {duration}")
+    if preset is not None:
+        deprecated("--preset", "--motion")
+        motion = motion or preset
     for key, value in (
         ("seed", seed),
         ("color", color),
-        ("preset", preset),
+        ("preset", motion),
         ("pace", pace),
         ("duration_s", duration),
         ("exposure", exposure),
@@ -266,8 +283,9 @@ def _print_plan(name: str, root: Path, plans: list[Any]) -> None:
 @cli_errors
 def fetch_command(
     name: Annotated[str, typer.Argument(help="Dataset name from datasets.yaml.")],
-    sequences: Annotated[
-        str | None, typer.Option("--sequences", "-s", help="Comma-separated sequences (default: all).")
+    sequence: Sequences = None,
+    old_sequences: Annotated[
+        str | None, typer.Option("--sequences", hidden=True, help="Deprecated: -s/--sequence.")
     ] = None,
     root: Annotated[
         Path | None,
@@ -322,7 +340,9 @@ def fetch_command(
     from vibench.data.loaders import open_dataset
 
     loader = open_dataset(name, data_root=root, user_file=datasets)
-    wanted = [s.strip() for s in sequences.split(",") if s.strip()] if sequences else None
+    if old_sequences is not None:
+        deprecated("--sequences", "-s/--sequence")
+    wanted = sequence_names([*(sequence or []), *([old_sequences] if old_sequences else [])])
     plans = fetch.plan(loader, wanted, mirror, whole_bundles)
     if dry_run:
         _print_plan(name, loader.config.root, plans)

@@ -84,7 +84,10 @@ def train_command(
 @cli_errors
 def predict_command(
     run_dir: Annotated[Path, typer.Argument(help="A run directory (holds config.json).")],
-    split: Annotated[str, typer.Option(help="Which part of the split: test | val | train.")] = "test",
+    part: Annotated[
+        str, typer.Option(metavar="PART", help="Which part of the run's split: test | val | train.")
+    ] = "test",
+    old_split: Annotated[str | None, typer.Option("--split", hidden=True, help="Deprecated: --part.")] = None,
     checkpoint: Annotated[str, typer.Option(help="best | last.")] = "best",
     corrupt: Annotated[
         str | None,
@@ -120,12 +123,17 @@ def predict_command(
     from vibench.engine.predict import predict_run, score_run
     from vibench.locks import run_lock
 
+    if old_split is not None:
+        from vibench.cli.options import deprecated
+
+        deprecated("--split (of predict)", "--part: --split names a dataset split, as in train")
+        part = old_split
     # one lock over predicting and scoring (predict_run checks the folder before it locks)
     held = run_lock(run_dir) if (run_dir / "config.json").is_file() else contextlib.nullcontext()
     with held:
         files = predict_run(
             run_dir,
-            part=split,
+            part=part,
             which=checkpoint,
             corrupt=corrupt,
             device=device,
@@ -136,7 +144,7 @@ def predict_command(
         )
         console(stderr=True).print(f"wrote {len(files)} predictions to {files[0].parent}")
         records = []
-        if score and split == "test":
+        if score and part == "test":
             folder = files[0].parent if (corrupt or sets or perturb) else None
             records = score_run(run_dir, folder=folder)
     if records:

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from vibench.cli._common import cli_errors, console, fail
-from vibench.cli.options import DataRoot, DatasetsFile, Device
+from vibench.cli.options import DataRoot, DatasetsFile, Device, JsonAlias, ListFormat, list_format
 
 app = typer.Typer(
     help="Tune a method's hyperparameters with Optuna on the validation split (never the test "
@@ -45,7 +45,9 @@ def tune_command(
     ] = None,
     study: Annotated[str | None, typer.Option(help="Study name. [default: METHOD-DATASET-TASK]")] = None,
     out: Annotated[Path, typer.Option(help="Folder of study folders.")] = Path("tune"),
-    jobs: Annotated[int, typer.Option(help="Trials in parallel (processes, cores // N threads each).")] = 1,
+    jobs: Annotated[
+        int, typer.Option("--jobs", "-j", help="Trials in parallel (processes, cores // N threads each).")
+    ] = 1,
     executor: Annotated[
         str, typer.Option(help="local (processes) | ray (each trial a Ray task of cores // jobs CPUs).")
     ] = "local",
@@ -131,11 +133,13 @@ def show_command(
     storage: Annotated[str | None, typer.Option(help="SQLAlchemy URL of the storage.")] = None,
     out: Annotated[Path, typer.Option(help="Folder of study folders.")] = Path("tune"),
     top: Annotated[int, typer.Option(help="Best trials to list.")] = 5,
-    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of tables.")] = False,
+    fmt: ListFormat = "table",
+    as_json: JsonAlias = False,
 ) -> None:
     """Print a study's best trials, parameter importances (optuna.importance) and history."""
     from vibench.tune.report import load, print_summary, summary
 
+    as_json = list_format(fmt, as_json)
     loaded, _ = load(study, storage_url=storage, out=str(out))
     data = summary(loaded, top=top)
     if as_json:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import random
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -282,6 +283,7 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
     run.remove_stale_temporaries()
     if not resuming:
         discard_unfinished(run)
+    random.seed(req.seed)  # python's own, as --seed says (samplers or plugins may use it)
     torch.manual_seed(req.seed)
     np.random.seed(req.seed % 2**32)
     train_set, val_set, stats = build_training_data(session)

@@ -235,15 +235,37 @@ def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
     return records
 
 
+def parse_only(items: Sequence[str] | None) -> dict[str, set[str]]:
+    """The one selection grammar of ``--only`` (``vibench table``, ``report``, ``bench``):
+    ``FIELD=VALUE[,VALUE...][,FIELD=VALUE...]``, repeatable -- ``["method=mmtm,ssf,task=rpr"]``
+    and ``["method=mmtm,ssf", "task=rpr"]`` both give ``{"method": {"mmtm", "ssf"}, "task":
+    {"rpr"}}``: a part without ``=`` adds a value to the field before it. Several values of a
+    field: any of them; several fields: all of them."""
+    out: dict[str, set[str]] = {}
+    for item in items or []:
+        key: str | None = None
+        for part in (p.strip() for p in item.split(",")):
+            if not part:
+                continue
+            if "=" in part:
+                key, _, value = part.partition("=")
+                key, value = key.strip(), value.strip()
+                if not key or not value:
+                    raise VibenchError(
+                        f"`only` expects FIELD=VALUE[,VALUE...][,FIELD=VALUE...], got '{item}'"
+                    )
+            elif key is None:
+                raise VibenchError(f"`only` expects FIELD=VALUE[,VALUE...][,FIELD=VALUE...], got '{item}'")
+            else:
+                value = part
+            out.setdefault(key, set()).add(value)
+    return out
+
+
 def filter_records(records: list[dict[str, Any]], where: Sequence[str]) -> list[dict[str, Any]]:
-    """Records whose fields have the values given: ``["task=apr", "sequence=MH_02,MH_04"]``
-    (several values of one field: any of them; several fields: all of them)."""
-    wanted: dict[str, set[str]] = {}
-    for item in where:
-        field_name, sep, values = item.partition("=")
-        if not sep or not field_name.strip() or not values.strip():
-            raise VibenchError(f"`only` expects FIELD=VALUE[,VALUE...], got '{item}'")
-        wanted.setdefault(field_name.strip(), set()).update(v.strip() for v in values.split(",") if v.strip())
+    """Records whose fields have the values given (:func:`parse_only`'s grammar:
+    ``["task=apr", "sequence=MH_02,MH_04"]`` or ``["task=apr,sequence=MH_02,MH_04"]``)."""
+    wanted = parse_only(where)
     present = {k for r in records for k in r}
     for name in wanted:
         if name not in present:

@@ -31,7 +31,7 @@ def test_plugin_is_installed():
 
     from vibench.cli import app
 
-    res = CliRunner().invoke(app, ["plugins", "--json"])
+    res = CliRunner().invoke(app, ["plugins", "-f", "json"])
     assert res.exit_code == 0, res.output
     rows = {r["name"]: r for r in json.loads(res.stdout)}
     assert rows["vibench-xattn"]["status"] == "ok", rows["vibench-xattn"]["error"]
