@@ -103,16 +103,16 @@ def run_job(job: dict[str, Any]) -> int:
     t0 = time.perf_counter()
     trained = (path / "results.json").exists() and config_matches(path, job["config_hash"], job["seed"])
     if not trained:
-        req = RunRequest(
-            method=job["method"],
-            dataset=job["dataset"],
+        req = RunRequest.of(
+            job["method"],
+            job["dataset"],
             split=job["split"],
             task=job["task"],
             preset=job["preset"],
-            seed=int(job["seed"]),
+            seed=job["seed"],
             device=job["device"],
-            out=Path(job["out"]),
-            sets=list(job["sets"]),
+            out=job["out"],
+            sets=job["sets"],
             resume=(path / "checkpoints" / "last.pt").exists(),
             quiet=True,
             variant=str(job.get("variant") or ""),

@@ -273,16 +273,16 @@ class Planner:
         from vibench.engine.session import RunRequest, open_session
 
         method = entry.name
-        req = RunRequest(
-            method=method,
-            dataset=dataset,
+        req = RunRequest.of(
+            method,
+            dataset,
             split=split,
             task=task,
             preset=preset,
             seed=seed,
             device=self.device,
             out=self.out,
-            sets=list(sets),
+            sets=sets,
         )
         try:
             session = open_session(req)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 import warnings
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -152,20 +152,93 @@ def eval_command(
 
     evo's order also works: `vibench eval [tum|euroc|kitti] REF EST` (two files, no --gt)
     scores EST against REF."""
-    from vibench.api import MetricOptions
-    from vibench.errors import UnknownNameError, VibenchError
+    from vibench.errors import UnknownNameError
     from vibench.evaluation import report
-    from vibench.evaluation.evaluate import (
-        EvalSettings,
-        evaluate_files,
-        expand_estimates,
-    )
-    from vibench.io_utils import write_text_atomic
+    from vibench.evaluation.scoring import score
 
     if fmt not in report.OUTPUT_FORMATS:
         raise UnknownNameError("format", fmt, report.OUTPUT_FORMATS)
-    align = _evo_alignment(align, evo_align, correct_scale)
     paths, gt = _evo_order(paths, gt)
+    _check_outputs(out, save_results, save_trajectories, plot, plane)
+    bar = _ScoringBar(quiet)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        scores = score(
+            paths,
+            gt,
+            metrics=metric or ["ate"],
+            align=_evo_alignment(align, evo_align, correct_scale),
+            align_frames=align_frames,
+            max_diff=max_diff,
+            t_offset=t_offset,
+            sync=sync,
+            est_format=est_format,
+            gt_format=gt_format,
+            est_times=str(est_times) if est_times else None,
+            gt_times=str(gt_times) if gt_times else None,
+            duplicates=duplicates,
+            data_root=str(data_root) if data_root else None,
+            datasets_file=str(datasets) if datasets else None,
+            delta=delta,
+            delta_unit=delta_unit,
+            all_pairs=all_pairs,
+            pairs_from_reference=pairs_from_reference,
+            delta_tol=delta_tol,
+            progress=bar.update,
+        )
+    bar.close()
+    # all computed: only now is anything written, so a failure never leaves partial output
+    written = scores.save(out, results_dir=save_results, trajectories_dir=save_trajectories)
+    if plot is not None:
+        written.append(_plot(scores, plot, plane))
+    for line in scores.detail() if verbose else []:
+        print(line, file=sys.stderr)
+    if fmt == "table":
+        report.print_rich(scores.records, console())
+    else:
+        print(scores.table(fmt), end="")
+    for line in written:
+        print(f"vibench: {line}", file=sys.stderr)
+
+
+class _ScoringBar:
+    """The progress of a batch of 20 estimates or more (console.Bar; none when quiet)."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet = quiet
+        self.bar: Any = None
+
+    def update(self, done: int, total: int, path: Path) -> None:
+        from vibench.console import Bar
+
+        if self.quiet or total < _PROGRESS_MIN_FILES:
+            return
+        if self.bar is None:
+            self.bar = Bar("scoring", total)
+        self.bar.update(done)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _check_outputs(
+    out: Path | None, results: Path | None, trajectories: Path | None, plot: Path | None, plane: str
+) -> None:
+    """Every output named can be written, before any scoring."""
+    from vibench.errors import UnknownNameError, VibenchError
+    from vibench.evaluation import report
+
+    if out is not None:
+        check_output_file(out, "--out", "a file (.json, .csv, .md or .tex)")
+        try:
+            report.format_from_suffix(str(out))
+        except VibenchError as exc:
+            raise VibenchError(f"--out {out}: {exc}") from None
+    if results is not None:
+        check_output_folder(results, "--save-results", "the result zips")
+    if trajectories is not None:
+        check_output_folder(trajectories, "--save-trajectories", "the trajectory files")
     if plot is not None:
         from vibench.plot import style as st
         from vibench.plot import trajectories as tr
@@ -174,112 +247,16 @@ def eval_command(
         st.format_of(plot)
         if plane not in tr.PLANES:
             raise UnknownNameError("plane", plane, tr.PLANES)
-    if out is not None:
-        check_output_file(out, "--out", "a file (.json, .csv, .md or .tex)")
-    out_fmt = None
-    if out is not None:
-        try:
-            out_fmt = report.format_from_suffix(str(out))
-        except VibenchError as exc:
-            raise VibenchError(f"--out {out}: {exc}") from None
-    if save_results is not None:
-        check_output_folder(save_results, "--save-results", "the result zips")
-    if save_trajectories is not None:
-        check_output_folder(save_trajectories, "--save-trajectories", "the trajectory files")
-    files = expand_estimates(paths, gt)
-    settings = EvalSettings(
-        # one file asked for is one file failed (as evo refuses it); a batch goes on with NaN
-        # records and a warning per degenerate file
-        on_degenerate="error" if len(files) == 1 else "nan",
-        metrics=metric or ["ate"],
-        align=align,
-        align_frames=align_frames,
-        max_diff=max_diff,
-        t_offset=t_offset,
-        sync=sync,
-        est_format=est_format,
-        gt_format=gt_format,
-        est_times=str(est_times) if est_times else None,
-        gt_times=str(gt_times) if gt_times else None,
-        duplicates=duplicates,
-        data_root=str(data_root) if data_root else None,
-        datasets_file=str(datasets) if datasets else None,
-        options=MetricOptions(
-            delta=delta,
-            delta_unit=delta_unit,
-            all_pairs=all_pairs,
-            pairs_from_reference=pairs_from_reference,
-            delta_tol=delta_tol,
-        ),
-    )
-    with warnings.catch_warnings():
-        warnings.simplefilter("always")
-        if len(files) >= _PROGRESS_MIN_FILES and not quiet:
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TimeRemainingColumn,
-            )
 
-            with Progress(
-                "[progress.description]{task.description}",
-                BarColumn(),
-                MofNCompleteColumn(),
-                TimeRemainingColumn(),
-                console=console(stderr=True),
-                transient=True,
-            ) as bar:
-                task = bar.add_task("scoring", total=len(files))
-                results = evaluate_files(
-                    files, gt, settings, progress=lambda k, n, p: bar.update(task, completed=k)
-                )
-        else:
-            results = evaluate_files(files, gt, settings)
-    records = [r.record for r in results]
-    # All computed: only now write anything, so a failure never leaves partial output.
-    written: list[str] = []
-    try:
-        if save_results is not None:
-            from vibench.evaluation.evo_results import save_all
 
-            zips = save_all(save_results, results)
-            written.append(f"wrote {len(zips)} evo result zip(s) to {save_results}")
-        if save_trajectories is not None:
-            from vibench.evaluation.evo_trajectories import (
-                save_trajectories as save_tum,
-            )
+def _plot(scores: Any, plot: Path, plane: str) -> str:
+    """The aligned estimates over their ground truth, as `vibench plot traj` draws them."""
+    from vibench.plot import style as st
+    from vibench.plot import trajectories as tr
 
-            tums = save_tum(save_trajectories, results, settings)
-            written.append(
-                f"wrote {len(tums)} estimate(s) and their ground truth for evo_traj to {save_trajectories}"
-            )
-        if out is not None and out_fmt is not None:
-            write_text_atomic(out, report.render(records, out_fmt))
-            written.append(f"wrote {len(records)} record(s) to {out}")
-        if plot is not None:
-            from vibench.plot import style as st
-            from vibench.plot import trajectories as tr
-
-            with st.rc("default"):
-                st.save(tr.trajectory_figure(tr.scored(results), plane), plot, None, "default")
-            written.append(f"wrote {plot}")
-    except OSError as exc:
-        from vibench.errors import VibenchError
-
-        where = exc.filename or out or save_results or save_trajectories
-        raise VibenchError(f"{where}: cannot write ({exc.strerror or exc})") from None
-    if verbose:
-        from vibench.evaluation.detail import detail_lines
-
-        for line in detail_lines(results):
-            print(line, file=sys.stderr)
-    if fmt == "table":
-        report.print_rich(records, console())
-    else:
-        print(report.render(records, fmt), end="")
-    for line in written:
-        print(f"vibench: {line}", file=sys.stderr)
+    with st.rc("default"):
+        st.save(tr.trajectory_figure(tr.scored(scores.results), plane), plot, None, "default")
+    return f"wrote {plot}"
 
 
 _EVO_FORMATS = ("tum", "euroc", "kitti")

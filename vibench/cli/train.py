@@ -46,24 +46,24 @@ def train_command(
     from vibench.engine.session import RunRequest
     from vibench.engine.train import train
 
-    req = RunRequest(
-        method=method,
-        dataset=dataset,
+    req = RunRequest.of(
+        method,
+        dataset,
         split=split,
         task=task,
         preset=preset,
         seed=seed,
         device=device,
         out=out,
-        sets=list(sets or []),
+        sets=sets,
         epochs=epochs,
         batch_size=batch_size,
         lr=lr,
         resume=resume,
         evaluate=not no_eval,
         quiet=quiet,
-        data_root=str(data_root) if data_root else None,
-        datasets_file=str(datasets) if datasets else None,
+        data_root=data_root,
+        datasets_file=datasets,
     )
     result = train(req, progress=EpochProgress(quiet, method))
     if result.interrupted:

@@ -80,17 +80,17 @@ def tune_command(
     from vibench.tune.study import TuneRequest, parse_duration, tune
 
     require_optuna()
-    run = RunRequest(
-        method=method,
-        dataset=dataset,
+    run = RunRequest.of(
+        method,
+        dataset,
         split=split,
         task=task,
         preset=preset,
         seed=seed,
         device=device,
-        sets=list(sets or []),
-        data_root=str(data_root) if data_root else None,
-        datasets_file=str(datasets) if datasets else None,
+        sets=sets,
+        data_root=data_root,
+        datasets_file=datasets,
     )
     req = TuneRequest(
         run=run,

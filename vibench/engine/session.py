@@ -47,6 +47,31 @@ class RunRequest:
     #: config.json outside the identity; tables label configurations by it
     variant: str = ""
 
+    @classmethod
+    def of(cls, method: str, dataset: str, **settings: Any) -> RunRequest:
+        """The one way a request is made (the CLI's train and tune, the bench, the Python API):
+        settings by name, paths as paths or strings, ``None`` for "not given"; an unknown name is
+        a one-line error listing the known ones."""
+        import dataclasses
+
+        known = {f.name for f in dataclasses.fields(cls)} - {"method", "dataset"}
+        unknown = sorted(set(settings) - known)
+        if unknown:
+            from vibench.errors import UnknownNameError
+
+            raise UnknownNameError("training setting", unknown[0], sorted(known))
+        values = {k: v for k, v in settings.items() if v is not None}
+        for key in ("data_root", "datasets_file"):
+            if key in values:
+                values[key] = str(values[key])
+        if "out" in values:
+            values["out"] = Path(values["out"])
+        if "sets" in values:
+            values["sets"] = list(values["sets"])
+        if "seed" in values:
+            values["seed"] = int(values["seed"])
+        return cls(method=method, dataset=dataset, **values)
+
 
 def pick_device(name: str) -> torch.device:
     import torch

@@ -25,6 +25,7 @@ from vibench.evaluation.references import (
 from vibench.evaluation.summary import statistics
 from vibench.results.records import STAT_KEYS
 from vibench.trajectory import Association, Trajectory, associate, read_trajectory
+from vibench.trajectory.bag import is_bag_spec
 
 #: Files in prediction folders that are not trajectories (written beside vibench's predictions).
 SIDE_FILES = (".relative.txt", ".variance.txt", "_times.txt")
@@ -133,8 +134,8 @@ class EvalSettings:
         if self.duplicates not in DUPLICATE_POLICIES:
             raise UnknownNameError("duplicates policy", self.duplicates, DUPLICATE_POLICIES)
         for name in ("est_format", "gt_format"):
-            if getattr(self, name) not in (*FORMATS, "auto"):
-                raise UnknownNameError("trajectory format", getattr(self, name), (*FORMATS, "auto"))
+            if getattr(self, name) not in (*FORMATS, "bag", "auto"):
+                raise UnknownNameError("trajectory format", getattr(self, name), (*FORMATS, "bag", "auto"))
         if self.align is not None and self.align not in alignment.ALIGN_MODES:
             raise UnknownNameError("alignment", self.align, alignment.ALIGN_MODES)
         if self.on_degenerate not in ("nan", "error"):
@@ -180,6 +181,8 @@ def expand_estimates(paths: Iterable[str | Path], gt: str | Path | None = None) 
             if not found:
                 raise InputFileError(p, "folder holds no trajectory files (*.tum, *.txt, *.csv)")
             out.extend(found)
+        elif is_bag_spec(p):
+            out.append(p)  # a ROS bag's topic, BAG:/TOPIC
         elif not p.exists():
             raise InputFileError(p, "no such file")
         else:
@@ -259,7 +262,7 @@ class Evaluator:
             return find_reference(
                 gt, sequence, est.meta.get("dataset"), self.settings.datasets_file, estimate=est_path
             )
-        if not gt.exists():
+        if not gt.exists() and not is_bag_spec(gt):
             raise InputFileError(gt, "no such file")
         if same_file(gt, est_path):
             raise InputFileError(

@@ -63,8 +63,8 @@ def estimate_name(record: dict[str, Any]) -> str:
     return ", ".join(parts).replace("/", "-")
 
 
-def write_zip(path: str | Path, result: Any, est_name: str | None = None) -> None:
-    """Write one :class:`~vibench.evaluation.evaluate.EvalResult` as an evo result zip."""
+def _parts(result: Any, est_name: str | None) -> tuple[dict[str, str], dict[str, Any], dict[str, np.ndarray]]:
+    """The info, stats and arrays of an evo result for one EvalResult."""
     rec = result.record
     label_kind = "RPE" if rec["metric"] in ("rpe", "rre", "rel", "kitti") else "APE"
     info = {
@@ -80,6 +80,27 @@ def write_zip(path: str | Path, result: Any, est_name: str | None = None) -> Non
         arrays["timestamps"] = stamps
         arrays["seconds_from_start"] = stamps - result.association.est.t[0]
     arrays["alignment_transformation_sim3"] = result.alignment.matrix()
+    return info, stats, arrays
+
+
+def to_evo_result(result: Any, est_name: str | None = None) -> Any:
+    """One :class:`~vibench.evaluation.evaluate.EvalResult` as evo's ``evo.core.result.Result``
+    (the object ``evo_res`` and ``evo.tools.file_interface.save_res_file`` work with)."""
+    from evo.core.result import Result
+
+    info, stats, arrays = _parts(result, est_name)
+    out = Result()
+    out.add_info(info)
+    out.add_stats({k: v for k, v in stats.items() if v is not None})
+    for name, array in arrays.items():
+        out.add_np_array(name, array)
+    return out
+
+
+def write_zip(path: str | Path, result: Any, est_name: str | None = None) -> None:
+    """Write one :class:`~vibench.evaluation.evaluate.EvalResult` as an evo result zip."""
+    rec = result.record
+    info, stats, arrays = _parts(result, est_name)
     with atomic_open(path, "wb") as fh, zipfile.ZipFile(fh, "w") as archive:
         archive.writestr("info.json", json.dumps(info))
         archive.writestr("stats.json", json.dumps(stats))

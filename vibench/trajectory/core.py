@@ -64,6 +64,26 @@ class Trajectory:
     def with_poses(self, xyz: np.ndarray, q: np.ndarray) -> Trajectory:
         return Trajectory(self.t, xyz, q, self.t_ns, dict(self.meta), self.path, self.stamped)
 
+    def to_evo(self) -> Any:
+        """This trajectory as evo's ``PoseTrajectory3D`` (positions, orientations scalar-first as
+        evo stores them, timestamps in seconds); see :mod:`vibench.trajectory.evo_interop`."""
+        from vibench.trajectory.evo_interop import to_evo
+
+        return to_evo(self)
+
+    @classmethod
+    def from_evo(cls, traj: Any, meta: dict[str, str] | None = None) -> Trajectory:
+        """A trajectory from evo's ``PoseTrajectory3D`` (or ``PosePath3D``: poses by index)."""
+        from vibench.trajectory.evo_interop import from_evo
+
+        return from_evo(traj, meta)
+
+    def __repr__(self) -> str:
+        if not len(self):
+            return f"Trajectory({self.name!r}, 0 poses)"
+        span = f", {self.t[-1] - self.t[0]:.3f} s" if self.stamped else ", no timestamps"
+        return f"Trajectory({self.name!r}, {len(self)} poses{span}, path {self.path_length():.3f} m)"
+
     def path_length(self) -> float:
         return float(np.sum(np.linalg.norm(np.diff(self.xyz, axis=0), axis=1)))
 

@@ -90,7 +90,7 @@ def _warn_if_w_first(path: Path, q: np.ndarray, meta: dict[str, str]) -> None:
         )
 
 
-def _finish(
+def finish(
     path: Path,
     t: np.ndarray,
     xyz: np.ndarray,
@@ -226,7 +226,7 @@ def read_tum(path: str | Path, duplicates: str = "keep") -> Trajectory:
             col = pd.read_csv(path, sep=r"\s+", comment="#", header=None, usecols=[0], dtype=str)
             t_ns = _exact_ns(col[0].to_numpy())
     meta = header_meta(path)
-    traj = _finish(
+    traj = finish(
         path,
         mat[:, 0],
         mat[:, 1:4],
@@ -269,7 +269,7 @@ def read_euroc(path: str | Path, duplicates: str = "keep") -> Trajectory:
         t_ns = np.round(mat[:, 0]).astype(np.int64)
     t = t_ns / 1e9
     q = mat[:, [5, 6, 7, 4]]  # w,x,y,z -> x,y,z,w
-    return _finish(path, t, mat[:, 1:4], q, ",", t_ns=t_ns, meta=header_meta(path), duplicates=duplicates)
+    return finish(path, t, mat[:, 1:4], q, ",", t_ns=t_ns, meta=header_meta(path), duplicates=duplicates)
 
 
 def find_times_file(path: Path) -> Path | None:
@@ -291,12 +291,12 @@ def read_kitti(path: str | Path, times: str | Path | None = None, duplicates: st
     meta = header_meta(path)
     if times_path is None:
         t = np.arange(len(mat), dtype=np.float64)
-        return _finish(path, t, xyz, q, None, meta=meta, stamped=False)
+        return finish(path, t, xyz, q, None, meta=meta, stamped=False)
     tmat = read_matrix(times_path, None, (1,), "KITTI times: one timestamp per line")
     if len(tmat) != len(mat):
         raise InputFileError(times_path, f"has {len(tmat)} timestamps but {path} has {len(mat)} poses")
     meta["times"] = str(times_path)
-    return _finish(path, tmat[:, 0], xyz, q, None, meta=meta, duplicates=duplicates)
+    return finish(path, tmat[:, 0], xyz, q, None, meta=meta, duplicates=duplicates)
 
 
 def read_penncosyvio(path: str | Path, duplicates: str = "keep") -> Trajectory:
@@ -306,7 +306,7 @@ def read_penncosyvio(path: str | Path, duplicates: str = "keep") -> Trajectory:
     rot = mat[:, [1, 2, 3, 5, 6, 7, 9, 10, 11]].reshape(-1, 3, 3)
     check_rotations(path, rot, None)
     xyz = mat[:, [4, 8, 12]]
-    return _finish(
+    return finish(
         path,
         mat[:, 0],
         xyz,
@@ -361,6 +361,12 @@ def read_trajectory(
     """
     if duplicates not in DUPLICATE_POLICIES:
         raise UnknownNameError("duplicates policy", duplicates, DUPLICATE_POLICIES)
+    from vibench.trajectory.bag import is_bag_spec, read_bag
+
+    if fmt in ("auto", "bag") and is_bag_spec(path):
+        return read_bag(path, duplicates)
+    if fmt == "bag":
+        raise InputFileError(Path(path), "is not BAG:/TOPIC (a ROS bag file or folder, then its topic)")
     if fmt == "auto":
         fmt = detect_format(path)
     if fmt == "tum":
@@ -371,4 +377,4 @@ def read_trajectory(
         return read_kitti(path, times, duplicates)
     if fmt == "penncosyvio":
         return read_penncosyvio(path, duplicates)
-    raise UnknownNameError("trajectory format", fmt, (*FORMATS, "auto"))
+    raise UnknownNameError("trajectory format", fmt, (*FORMATS, "bag", "auto"))

@@ -68,7 +68,10 @@ def _diagnose(path: Path, delimiter: str | None, ncols: tuple[int, ...], what: s
 
 
 def line_of_row(path: Path, delimiter: str | None, row: int) -> int | None:
-    """The 1-based line number of data row ``row`` (comments and blank lines skipped)."""
+    """The 1-based line number of data row ``row`` (comments and blank lines skipped); None for
+    what is not a text file (a bag's topic)."""
+    if not path.is_file():
+        return None
     for i, (lineno, _) in enumerate(data_lines(path, delimiter)):
         if i == row:
             return lineno
