@@ -15,20 +15,25 @@ another URL) is started afresh, never resumed, and a complete file without a che
 only reused for the source it came from. A transfer slower than ``MIN_RATE`` over a window
 (``timeout_s``, also each read's socket timeout) stops, keeping its part, as a dropped connection
 does; reads take what has arrived (``read1``) rather than waiting to fill a block. Without a
-length from the server or the registry, no more than the free space is written.
+length from the server or the registry, no more than the free space is written. A host that
+cannot be reached at all (no name, a refused connection, no route) is :class:`UnreachableError`
+and is not tried again (see :func:`_unreachable`).
 
 Standard library only (urllib, hashlib); no third-party transfer code runs here.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import http.client
 import os
 import re
 import shutil
+import socket
 import time
 import urllib.error
+import urllib.parse
 import urllib.request
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -81,6 +86,42 @@ class TransientError(VibenchError):
 
 class NotFoundError(VibenchError):
     """The URL names nothing: HTTP 404, or no such local file."""
+
+
+class UnreachableError(VibenchError):
+    """The host of a URL cannot be reached at all: its name does not resolve, it refuses the
+    connection, or there is no route to it. ``host`` is the URL's host (and port)."""
+
+    def __init__(self, message: str, host: str) -> None:
+        super().__init__(message)
+        self.host = host
+
+
+#: Why a connection never opened, by errno: these are not retried (see :func:`_unreachable`).
+_NO_CONNECTION = {
+    errno.ECONNREFUSED: "connection refused",
+    errno.ENETUNREACH: "network unreachable",
+    errno.EHOSTUNREACH: "host unreachable",
+}
+
+
+def _unreachable(url: str, reason: object) -> UnreachableError | None:
+    """The error for a connection that never opened (None for any other failure).
+
+    A name that does not resolve, a refused connection or no route to the host is not retried,
+    for every dataset alike: unlike a dropped transfer or a busy server, nothing has started that
+    another try could continue, and the cause (no network, a wrong or dead host, a mirror that is
+    not running) lasts longer than the 2 + 4 + 8 s of retries would wait -- it only delays the
+    one line that says to fetch from a local copy. Running the same command again is the retry."""
+    if isinstance(reason, socket.gaierror):
+        why = "name not resolved"
+    elif isinstance(reason, OSError) and reason.errno in _NO_CONNECTION:
+        why = _NO_CONNECTION[reason.errno]
+    else:
+        return None
+    parts = urllib.parse.urlsplit(url)
+    host = printable(parts.netloc.rpartition("@")[2] or url)
+    return UnreachableError(f"cannot reach {host} ({why}) for {url}", host)
 
 
 RETRY_STATUS = {429, 500, 502, 503, 504}
@@ -217,6 +258,9 @@ def open_url(
             raise (NotFoundError if missing else VibenchError)(
                 f"{url}: cannot download ({printable(reason)})"
             ) from None
+        unreachable = _unreachable(url, reason)
+        if unreachable is not None:
+            raise unreachable from None
         raise TransientError(f"{url}: cannot download ({printable(reason)})") from None
 
 
@@ -306,7 +350,7 @@ def download(
     (HTTP Range), resumable the same way. A dropped connection, a timeout, a transfer slower than
     ``MIN_RATE`` over ``timeout_s`` or HTTP 429/5xx is tried again ``retries`` times, from where
     it stopped, after the server's Retry-After or ``wait_s`` doubling each time (at most 60 s);
-    ``on_retry`` hears why."""
+    ``on_retry`` hears why. A host that cannot be reached raises :class:`UnreachableError` at once."""
     from vibench.data.download_source import discard, same_source
 
     dest = Path(dest)

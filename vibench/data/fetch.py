@@ -21,7 +21,9 @@ A file refused after its download (an unsafe or corrupted archive, an error page
 is not whole) is moved aside to ``<name>.bad`` and never used again, and its staging is deleted:
 the root is left as it was, and the same command with a good source goes on from there. The state
 folders under ``.vibench-fetch/`` are checked to be vibench's own (:mod:`vibench.data.fetch_state`)
-before anything is written.
+before anything is written. A host that cannot be reached (no name, a refused connection, no
+route: :class:`~vibench.data.download.UnreachableError`) stops the fetch at once, not retried,
+with one line naming the host and how to fetch the sequences left from a local copy (`mirror`).
 """
 
 from __future__ import annotations
@@ -32,10 +34,19 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from vibench.data.download import TIMEOUT_S, ensure_space
+from vibench.data.download import TIMEOUT_S, UnreachableError, ensure_space
 from vibench.data.download_source import discard, set_aside
 from vibench.data.fetch_files import download_file, download_member, progress_of, take_out
-from vibench.data.fetch_plan import WORK, FilePlan, SequencePlan, is_zip, plan, read_record, write_record
+from vibench.data.fetch_plan import (
+    WORK,
+    FilePlan,
+    SequencePlan,
+    is_zip,
+    plan,
+    read_record,
+    spec_of,
+    write_record,
+)
 from vibench.data.fetch_state import check_state, clear, prune, tidy
 from vibench.data.unpack import RefusedArchiveError
 from vibench.errors import VibenchError
@@ -97,11 +108,19 @@ def _fetch_all(
     if need:
         ensure_space(root, need, f"the download of {sum(not p.present for p in plans)} sequence(s)")
     fetched = []
-    for sp in plans:
+    for i, sp in enumerate(plans):
         if sp.present:
             say(f"{sp.sequence}: present ({loader.groundtruth_file(sp.sequence)}); not fetched again")
             continue
-        _fetch_sequence(loader, sp, keep_archives, say, bar, retries, timeout_s)
+        try:
+            _fetch_sequence(loader, sp, keep_archives, say, bar, retries, timeout_s)
+        except UnreachableError as exc:
+            left = [p.sequence for p in plans[i:] if not p.present]
+            which = "" if set(left) == set(spec_of(loader).files) else f" -s {','.join(left)}"
+            raise VibenchError(
+                f"{exc}; no network, or the host is down? fetch from a local copy: vibench data fetch "
+                f"{loader.config.name}{which} `mirror=DIR` (a folder or a URL with the published files)"
+            ) from None
         fetched.append(sp.sequence)
     if fetched and not keep_archives:
         for path in pending:  # bundles: once every sequence they hold for this fetch is in place
