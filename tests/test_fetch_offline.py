@@ -1,7 +1,8 @@
 """Issue #32, "Offline and slow paths": `vibench data fetch` without a network. For every dataset
 with a ``download:`` section, a host whose name does not resolve and a host that refuses the
 connection stop the fetch at once (no retries, no waits) with one line that names the host and
-the command to fetch from a local copy (``--from``), and the root is left as it was.
+the command to fetch from a local copy (``--from``), and the root is left as it was; the dry run
+shows the registry's sizes and every URL whole.
 
 No test here reaches the network: names are answered by a stub resolver (``nonexistent.invalid``
 never resolves, RFC 6761, and so is every name but 127.0.0.1's here), and a refused connection is
@@ -167,3 +168,58 @@ def test_the_transfer_calls_do_not_retry_an_unreachable_host(offline, closed_por
             find_member(url, "a/b.zip")
     assert said == [] and offline[1] == []
     assert not any(tmp_path.iterdir())  # not even a part
+
+
+# ----------------------------------------------------------------------------- the dry run
+
+
+def _size_text(n: int) -> str:
+    from vibench.data.download import size_text
+
+    return size_text(n)
+
+
+@pytest.mark.parametrize("dataset", FETCHABLE)
+def test_the_dry_run_shows_the_registrys_sizes_and_whole_urls_at_80_columns(
+    dataset, offline, tmp_path, monkeypatch
+):
+    monkeypatch.setenv("TERMINAL_WIDTH", "80")
+    res = run("data", "fetch", dataset, "--dry-run", "--root", tmp_path / dataset)
+    assert res.exit_code == 0, res.output
+    asked, _ = offline
+    assert asked == []  # a dry run touches no network: the sizes are the registry's
+    lines = res.stdout.splitlines()
+    table = [line for line in lines if line[:1] in "┏┃┡│└"]
+    assert table and all(len(line) <= 80 for line in table)
+    spec = SHIPPED[dataset]["download"]
+    bundles = spec.get("bundles") or {}
+    cells = [c.strip() for line in table for c in line.split("│")]
+    unsized = 0
+    for files in spec["files"].values():
+        for f in files if isinstance(files, list) else [files]:
+            f = f if isinstance(f, dict) else {"path": f}
+            bundle = bundles.get(f.get("in"), {})
+            size = f.get("size") or bundle.get("size")
+            if size:
+                assert _size_text(size) in res.stdout
+            else:
+                unsized += 1
+            url = f.get("url") or spec["base"] + (bundle.get("path") or f["path"])
+            numbered = [line for line in lines if line.endswith(f"] {url}")]
+            assert len(numbered) == 1, url  # whole, on a line of its own, once
+            ref = numbered[0].split(" ", 1)[0]  # "[n]", as the table's file names it
+            assert any(line.rstrip(" │").endswith(ref) or f" {ref} " in line for line in table)
+    assert cells.count("unknown") == unsized  # only what the registry gives no size for
+    if unsized:
+        assert "unknown: the registry gives no size" in res.stdout
+    assert "would fetch" in lines[-1]
+
+
+def test_the_dry_run_of_euroc_says_each_file_is_part_of_its_room_zip(offline, tmp_path, monkeypatch):
+    monkeypatch.setenv("TERMINAL_WIDTH", "80")
+    res = run("data", "fetch", "euroc", "-s", "MH_01,V1_01", "--dry-run", "--root", tmp_path / "e")
+    assert res.exit_code == 0, res.output
+    assert "part of 12.68 GB" in res.stdout and "part of 6.04 GB" in res.stdout
+    assert "unknown" not in res.stdout  # the room zips' sizes are in the registry
+    summary = "would fetch 2 file(s) for 2 sequence(s), 2 out of remote zips (sized when fetched); 0 present"
+    assert summary in res.stdout

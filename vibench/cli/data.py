@@ -23,6 +23,12 @@ def _fmt_cov(v: float | None) -> str:
     return "" if v is None else f"{100 * v:.1f} %"
 
 
+def _printable(text: str) -> str:
+    from vibench.untrusted import printable
+
+    return printable(text)
+
+
 def _shown(text: str) -> str:
     """A report's text (it quotes files) as rich markup: printable, its brackets escaped."""
     from rich.markup import escape
@@ -227,36 +233,70 @@ def _byte_counts(done: int, total: int | None) -> str:
     return size_text(done) + ("" if not total else f" / {size_text(total)}")
 
 
+def _planned_size(fp: Any) -> str:
+    """A planned download's size as the registry gives it: its own, else (a file fetched alone
+    out of a remote zip) "part of" the zip's, else unknown."""
+    from vibench.data.download import size_text
+
+    if fp.size is not None:
+        return size_text(fp.size)
+    if fp.ranged and fp.bundle is not None and fp.bundle.size is not None:
+        return f"part of {size_text(fp.bundle.size)}"
+    return "unknown"
+
+
 def _print_plan(name: str, root: Path, plans: list[Any]) -> None:
+    """The dry run: a table of the files (no network: sizes are the registry's), then each URL
+    whole on a line of its own, numbered as the table's files name it (``[1]``), so that no URL is
+    broken across lines: each can be copied (or fetched by hand into a ``--from`` folder)."""
     from rich.table import Table
 
     from vibench.data.download import size_text
 
-    tab = Table(title=f"{name} into {root}", title_justify="left")
-    for col in ("sequence", "file", "download", "on disk", "verified by", "from"):
-        tab.add_column(col, overflow="fold")
+    rows: list[tuple[str, str, str, str, str]] = []
+    urls: dict[str, int] = {}
     pending: dict[Path, int | None] = {}
     for sp in plans:
         for fp in sp.files:
             if not sp.present:
                 pending[fp.download] = fp.remaining
-            tab.add_row(
-                sp.sequence,
-                fp.file.name
-                if fp.bundle is None
-                else f"{fp.file.name if fp.file.is_archive else fp.file.path + '/'} in {fp.bundle.name}",
-                "unknown" if fp.size is None else size_text(fp.size),
-                "present" if sp.present else size_text(fp.on_disk) if fp.on_disk else "-",
-                fp.check,
-                fp.url,
-            )
+            what = fp.file.name if fp.bundle is None or fp.file.is_archive else fp.file.path + "/"
+            held = "" if fp.bundle is None else f" in {fp.bundle.name}"
+            ref = urls.setdefault(fp.url, len(urls) + 1)
+            disk = "present" if sp.present else size_text(fp.on_disk) if fp.on_disk else "-"
+            rows.append((sp.sequence, f"{what}{held} [{ref}]", _planned_size(fp), disk, fp.check))
+    with_disk = any(row[3] != "-" for row in rows)  # a column of dashes says nothing
+    tab = Table(title=_shown(f"{name} into {root}"), title_justify="left")
+    for col in ("sequence", "file", "size", *(("on disk",) if with_disk else ()), "verified by"):
+        tab.add_column(col, no_wrap=col in ("sequence", "size", "on disk"), overflow="fold")
+    for row in rows:
+        tab.add_row(*(_shown(cell) for i, cell in enumerate(row) if with_disk or i != 3))
     out = console()
     out.print(tab)
+    for url, n in urls.items():  # whole, never wrapped: a terminal shows a long one on two rows
+        out.print(f"[{n}] {_printable(url)}", soft_wrap=True, markup=False, highlight=False)
+    sizes = {row[2].split(" ", 1)[0] for row in rows}
+    if "part" in sizes:
+        out.print(
+            "part of: only the file's bytes are fetched out of that zip; its own size is read from "
+            "the zip's directory when fetching (--whole-bundles downloads the whole zip)",
+            markup=False,
+        )
+    if "unknown" in sizes:
+        out.print("unknown: the registry gives no size for that file", markup=False)
     todo = [sp for sp in plans if not sp.present]
-    sizes = list(pending.values())
-    left = "of unknown size" if any(s is None for s in sizes) else size_text(sum(s or 0 for s in sizes))
+    known = sum(s for s in pending.values() if s is not None)
+    parts = sum(pending[fp.download] is None for sp in todo for fp in sp.files if fp.ranged)
+    unsized = sum(s is None for s in pending.values()) - parts
+    left = []
+    if known or not (unsized or parts):
+        left.append(f"{size_text(known)} left to download")
+    if unsized:
+        left.append(f"{unsized} of unknown size")
+    if parts:
+        left.append(f"{parts} out of remote zips (sized when fetched)")
     out.print(
-        f"would fetch {len(pending)} file(s) for {len(todo)} sequence(s), {left} left to download; "
+        f"would fetch {len(pending)} file(s) for {len(todo)} sequence(s), {' and '.join(left)}; "
         f"{len(plans) - len(todo)} present",
         markup=False,
     )
