@@ -2,7 +2,8 @@
 with a ``download:`` section, a host whose name does not resolve and a host that refuses the
 connection stop the fetch at once (no retries, no waits) with one line that names the host and
 the command to fetch from a local copy (``--from``), and the root is left as it was; the dry run
-shows the registry's sizes and every URL whole.
+shows the registry's sizes and every URL whole; `vibench data check` says how to fetch an absent
+sequence.
 
 No test here reaches the network: names are answered by a stub resolver (``nonexistent.invalid``
 never resolves, RFC 6761, and so is every name but 127.0.0.1's here), and a refused connection is
@@ -10,14 +11,16 @@ a closed port on 127.0.0.1."""
 
 from __future__ import annotations
 
+import shutil
 import socket
 from pathlib import Path
 from typing import Any
 
 import pytest
 import yaml
-from test_fetch import one_line_error
+from test_fetch import MICRO, one_line_error
 
+from conftest import shared
 from plot_fixtures import run
 
 REGISTRY = Path(__file__).resolve().parents[1] / "vibench" / "datasets.yaml"
@@ -223,3 +226,46 @@ def test_the_dry_run_of_euroc_says_each_file_is_part_of_its_room_zip(offline, tm
     assert "unknown" not in res.stdout  # the room zips' sizes are in the registry
     summary = "would fetch 2 file(s) for 2 sequence(s), 2 out of remote zips (sized when fetched); 0 present"
     assert summary in res.stdout
+
+
+# ----------------------------------------------------------------------------- data check
+
+
+@pytest.mark.parametrize("dataset", FETCHABLE)
+def test_data_check_says_how_to_fetch_an_absent_sequence(dataset, tmp_path, monkeypatch):
+    monkeypatch.setenv("TERMINAL_WIDTH", "80")
+    root = tmp_path / "root"
+    root.mkdir()
+    first, second = list(SHIPPED[dataset]["download"]["files"])[:2]
+    res = run("data", "check", dataset, "-s", first, "-s", second, "--data-root", root)
+    assert res.exit_code == 1
+    lines = res.stdout.splitlines()
+    for seq in (first, second):
+        assert f"{seq}: not downloaded: vibench data fetch {dataset} -s {seq} --data-root {root}" in lines
+    assert "data.csv" not in res.stdout and "pose.txt" not in res.stdout  # no wrapped csv path
+    assert res.stderr.strip().splitlines() == [
+        f"error: 2 of 2 sequences of '{dataset}' are not on disk ({first}, {second}; see above)"
+    ]
+
+
+def test_data_check_without_a_download_section_says_where_it_looked(tmp_path):
+    root = tmp_path / "mine"
+    root.mkdir()
+    user = tmp_path / "d.yaml"
+    user.write_text(f"datasets:\n  mine:\n    loader: euroc\n    root: {root}\n    sequences: {{a: a_x}}\n")
+    res = run("data", "check", "mine", "--datasets", user)
+    assert res.exit_code == 1
+    assert f"a: not present under {root}" in res.stdout.splitlines()
+    assert "vibench data fetch" not in res.output
+
+
+def test_data_check_tables_the_present_and_lists_the_absent(tmp_path, monkeypatch):
+    monkeypatch.setenv("TERMINAL_WIDTH", "80")
+    root = tmp_path / "euroc"
+    shutil.copytree(shared(MICRO), root / "V1_01_easy")
+    res = run("data", "check", "euroc", "-s", "V1_01", "-s", "V1_02", "--data-root", root)
+    assert res.exit_code == 1
+    table = [line for line in res.stdout.splitlines() if line.startswith("│")]
+    assert any("V1_01" in line for line in table) and not any("V1_02" in line for line in table)
+    assert f"V1_02: not downloaded: vibench data fetch euroc -s V1_02 --data-root {root}" in res.stdout
+    assert "1 of 2 sequences of 'euroc' are not on disk (V1_02; see above)" in res.stderr

@@ -56,6 +56,70 @@ def _status(r: object, inputs: tuple[str, ...] | None) -> str:
     return text
 
 
+def _absent(loader: Any, sequence: str, data_root: Path | None, datasets: Path | None) -> str:
+    """What to do about a sequence that is not on disk: the fetch command that gets it, where the
+    dataset's registry entry says where it is published."""
+    import shlex
+
+    cfg = loader.config
+    if cfg.download is None or sequence not in cfg.download.files:
+        return f"not present under {cfg.root}"
+    where = "".join(
+        f" {flag} {shlex.quote(str(value))}"
+        for flag, value in (("--data-root", data_root), ("--datasets", datasets))
+        if value is not None
+    )
+    return f"not downloaded: vibench data fetch {cfg.name} -s {sequence}{where}"
+
+
+def _print_reports(
+    loader: Any,
+    reports: list[Any],
+    inputs: tuple[str, ...] | None,
+    data_root: Path | None,
+    datasets: Path | None,
+) -> None:
+    """The sequences on disk as a table, then one line per sequence that is not (how to fetch it:
+    a line of its own, never folded into a table cell), then the warnings."""
+    from rich.table import Table
+
+    out = console()
+    title = _shown(f"{loader.config.name} at {loader.config.root}")
+    present = [r for r in reports if r.present]
+    if present:
+        tab = Table(title=title, title_justify="left")
+        for col in ("sequence", "camera", "imu", "ground truth", "duration", "gt covers", "status"):
+            tab.add_column(col, overflow="fold")
+        for r in present:
+            tab.add_row(
+                r.name,
+                f"{r.camera_frames} @ {_fmt_rate(r.camera_rate)}" if r.camera_frames else "-",
+                f"{r.imu_samples} @ {_fmt_rate(r.imu_rate)}" if r.imu_samples else "-",
+                f"{r.gt_poses} @ {_fmt_rate(r.gt_rate)}" if r.gt_poses else "-",
+                "" if r.duration_s is None else f"{r.duration_s:.1f} s",
+                ", ".join(
+                    f"{k} {_fmt_cov(v)}"
+                    for k, v in (("cam", r.camera_coverage), ("imu", r.imu_coverage))
+                    if v is not None
+                ),
+                _status(r, inputs),
+            )
+        out.print(tab)
+    else:
+        out.print(title)
+    for r in reports:
+        if not r.present:
+            out.print(
+                _printable(f"{r.name}: {_absent(loader, r.name, data_root, datasets)}"),
+                soft_wrap=True,
+                markup=False,
+                highlight=False,
+            )
+    for r in reports:
+        for w in r.warnings:
+            out.print(f"[yellow]warning[/yellow]: {r.name}: {_shown(w)}", soft_wrap=True)
+
+
 @app.command("check")
 @cli_errors
 def check_command(
@@ -85,38 +149,18 @@ def check_command(
     if as_json:
         print(json.dumps([r.as_dict() for r in reports], indent=2))
     else:
-        from rich.table import Table
-
-        tab = Table(title=f"{name} at {loader.config.root}", title_justify="left")
-        for col in ("sequence", "camera", "imu", "ground truth", "duration", "gt covers", "status"):
-            tab.add_column(col, overflow="fold")
-        for r in reports:
-            tab.add_row(
-                r.name,
-                f"{r.camera_frames} @ {_fmt_rate(r.camera_rate)}" if r.camera_frames else "-",
-                f"{r.imu_samples} @ {_fmt_rate(r.imu_rate)}" if r.imu_samples else "-",
-                f"{r.gt_poses} @ {_fmt_rate(r.gt_rate)}" if r.gt_poses else "-",
-                "" if r.duration_s is None else f"{r.duration_s:.1f} s",
-                ", ".join(
-                    f"{k} {_fmt_cov(v)}"
-                    for k, v in (("cam", r.camera_coverage), ("imu", r.imu_coverage))
-                    if v is not None
-                ),
-                _status(r, inputs),
-            )
-        out = console()
-        out.print(tab)
-        for r in reports:
-            for w in r.warnings:
-                out.print(f"[yellow]warning[/yellow]: {r.name}: {_shown(w)}", soft_wrap=True)
-    bad = [r for r in reports if not r.ok]
-    if bad:
+        _print_reports(loader, reports, inputs, data_root, datasets)
+    bad = [r for r in reports if r.present and not r.ok]
+    absent = [r for r in reports if not r.present]
+    if bad or absent:
         from vibench.cli._common import fail
 
-        raise fail(
-            f"{len(bad)} of {len(reports)} sequences of '{name}' have problems "
-            f"({', '.join(r.name for r in bad)})"
-        )
+        of = f"{len(reports)} sequences of '{name}'"
+        said = [f"{len(bad)} of {of} have problems ({', '.join(r.name for r in bad)})"] if bad else []
+        if absent:
+            names = ", ".join(r.name for r in absent)
+            said.append(f"{len(absent)} {'are' if bad else f'of {of} are'} not on disk ({names}; see above)")
+        raise fail(" and ".join(said))
     unusable = [r for r in reports if inputs is not None and not r.ok_for(inputs)]
     if unusable:
         from vibench.cli._common import fail
