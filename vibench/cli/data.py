@@ -32,6 +32,12 @@ def _fmt_cov(v: float | None) -> str:
     return "" if v is None else f"{100 * v:.1f} %"
 
 
+def _printable(text: str) -> str:
+    from vibench.untrusted import printable
+
+    return printable(text)
+
+
 def _shown(text: str) -> str:
     """A report's text (it quotes files) as rich markup: printable, its brackets escaped."""
     from rich.markup import escape
@@ -57,6 +63,70 @@ def _status(r: object, inputs: tuple[str, ...] | None) -> str:
         n = len(r.warnings)  # type: ignore[attr-defined]
         text += f" [yellow]({n} warning{'s' if n > 1 else ''}, below)[/yellow]"
     return text
+
+
+def _absent(loader: Any, sequence: str, data_root: Path | None, datasets: Path | None) -> str:
+    """What to do about a sequence that is not on disk: the fetch command that gets it, where the
+    dataset's registry entry says where it is published."""
+    import shlex
+
+    cfg = loader.config
+    if cfg.download is None or sequence not in cfg.download.files:
+        return f"not present under {cfg.root}"
+    where = "".join(
+        f" {flag} {shlex.quote(str(value))}"
+        for flag, value in (("--data-root", data_root), ("--datasets", datasets))
+        if value is not None
+    )
+    return f"not downloaded: vibench data fetch {cfg.name} -s {sequence}{where}"
+
+
+def _print_reports(
+    loader: Any,
+    reports: list[Any],
+    inputs: tuple[str, ...] | None,
+    data_root: Path | None,
+    datasets: Path | None,
+) -> None:
+    """The sequences on disk as a table, then one line per sequence that is not (how to fetch it:
+    a line of its own, never folded into a table cell), then the warnings."""
+    from rich.table import Table
+
+    out = console()
+    title = _shown(f"{loader.config.name} at {loader.config.root}")
+    present = [r for r in reports if r.present]
+    if present:
+        tab = Table(title=title, title_justify="left")
+        for col in ("sequence", "camera", "imu", "ground truth", "duration", "gt covers", "status"):
+            tab.add_column(col, overflow="fold")
+        for r in present:
+            tab.add_row(
+                r.name,
+                f"{r.camera_frames} @ {_fmt_rate(r.camera_rate)}" if r.camera_frames else "-",
+                f"{r.imu_samples} @ {_fmt_rate(r.imu_rate)}" if r.imu_samples else "-",
+                f"{r.gt_poses} @ {_fmt_rate(r.gt_rate)}" if r.gt_poses else "-",
+                "" if r.duration_s is None else f"{r.duration_s:.1f} s",
+                ", ".join(
+                    f"{k} {_fmt_cov(v)}"
+                    for k, v in (("cam", r.camera_coverage), ("imu", r.imu_coverage))
+                    if v is not None
+                ),
+                _status(r, inputs),
+            )
+        out.print(tab)
+    else:
+        out.print(title)
+    for r in reports:
+        if not r.present:
+            out.print(
+                _printable(f"{r.name}: {_absent(loader, r.name, data_root, datasets)}"),
+                soft_wrap=True,
+                markup=False,
+                highlight=False,
+            )
+    for r in reports:
+        for w in r.warnings:
+            out.print(f"[yellow]warning[/yellow]: {r.name}: {_shown(w)}", soft_wrap=True)
 
 
 @app.command("check")
@@ -92,38 +162,18 @@ def check_command(
     if as_json:
         print(json.dumps([r.as_dict() for r in reports], indent=2))
     else:
-        from rich.table import Table
-
-        tab = Table(title=f"{name} at {loader.config.root}", title_justify="left")
-        for col in ("sequence", "camera", "imu", "ground truth", "duration", "gt covers", "status"):
-            tab.add_column(col, overflow="fold")
-        for r in reports:
-            tab.add_row(
-                r.name,
-                f"{r.camera_frames} @ {_fmt_rate(r.camera_rate)}" if r.camera_frames else "-",
-                f"{r.imu_samples} @ {_fmt_rate(r.imu_rate)}" if r.imu_samples else "-",
-                f"{r.gt_poses} @ {_fmt_rate(r.gt_rate)}" if r.gt_poses else "-",
-                "" if r.duration_s is None else f"{r.duration_s:.1f} s",
-                ", ".join(
-                    f"{k} {_fmt_cov(v)}"
-                    for k, v in (("cam", r.camera_coverage), ("imu", r.imu_coverage))
-                    if v is not None
-                ),
-                _status(r, inputs),
-            )
-        out = console()
-        out.print(tab)
-        for r in reports:
-            for w in r.warnings:
-                out.print(f"[yellow]warning[/yellow]: {r.name}: {_shown(w)}", soft_wrap=True)
-    bad = [r for r in reports if not r.ok]
-    if bad:
+        _print_reports(loader, reports, inputs, data_root, datasets)
+    bad = [r for r in reports if r.present and not r.ok]
+    absent = [r for r in reports if not r.present]
+    if bad or absent:
         from vibench.cli._common import fail
 
-        raise fail(
-            f"{len(bad)} of {len(reports)} sequences of '{name}' have problems "
-            f"({', '.join(r.name for r in bad)})"
-        )
+        of = f"{len(reports)} sequences of '{name}'"
+        said = [f"{len(bad)} of {of} have problems ({', '.join(r.name for r in bad)})"] if bad else []
+        if absent:
+            names = ", ".join(r.name for r in absent)
+            said.append(f"{len(absent)} {'are' if bad else f'of {of} are'} not on disk ({names}; see above)")
+        raise fail(" and ".join(said))
     unusable = [r for r in reports if inputs is not None and not r.ok_for(inputs)]
     if unusable:
         from vibench.cli._common import fail
@@ -244,36 +294,70 @@ def _byte_counts(done: int, total: int | None) -> str:
     return size_text(done) + ("" if not total else f" / {size_text(total)}")
 
 
+def _planned_size(fp: Any) -> str:
+    """A planned download's size as the registry gives it: its own, else (a file fetched alone
+    out of a remote zip) "part of" the zip's, else unknown."""
+    from vibench.data.download import size_text
+
+    if fp.size is not None:
+        return size_text(fp.size)
+    if fp.ranged and fp.bundle is not None and fp.bundle.size is not None:
+        return f"part of {size_text(fp.bundle.size)}"
+    return "unknown"
+
+
 def _print_plan(name: str, root: Path, plans: list[Any]) -> None:
+    """The dry run: a table of the files (no network: sizes are the registry's), then each URL
+    whole on a line of its own, numbered as the table's files name it (``[1]``), so that no URL is
+    broken across lines: each can be copied (or fetched by hand into a ``--from`` folder)."""
     from rich.table import Table
 
     from vibench.data.download import size_text
 
-    tab = Table(title=f"{name} into {root}", title_justify="left")
-    for col in ("sequence", "file", "download", "on disk", "verified by", "from"):
-        tab.add_column(col, overflow="fold")
+    rows: list[tuple[str, str, str, str, str]] = []
+    urls: dict[str, int] = {}
     pending: dict[Path, int | None] = {}
     for sp in plans:
         for fp in sp.files:
             if not sp.present:
                 pending[fp.download] = fp.remaining
-            tab.add_row(
-                sp.sequence,
-                fp.file.name
-                if fp.bundle is None
-                else f"{fp.file.name if fp.file.is_archive else fp.file.path + '/'} in {fp.bundle.name}",
-                "unknown" if fp.size is None else size_text(fp.size),
-                "present" if sp.present else size_text(fp.on_disk) if fp.on_disk else "-",
-                fp.check,
-                fp.url,
-            )
+            what = fp.file.name if fp.bundle is None or fp.file.is_archive else fp.file.path + "/"
+            held = "" if fp.bundle is None else f" in {fp.bundle.name}"
+            ref = urls.setdefault(fp.url, len(urls) + 1)
+            disk = "present" if sp.present else size_text(fp.on_disk) if fp.on_disk else "-"
+            rows.append((sp.sequence, f"{what}{held} [{ref}]", _planned_size(fp), disk, fp.check))
+    with_disk = any(row[3] != "-" for row in rows)  # a column of dashes says nothing
+    tab = Table(title=_shown(f"{name} into {root}"), title_justify="left")
+    for col in ("sequence", "file", "size", *(("on disk",) if with_disk else ()), "verified by"):
+        tab.add_column(col, no_wrap=col in ("sequence", "size", "on disk"), overflow="fold")
+    for row in rows:
+        tab.add_row(*(_shown(cell) for i, cell in enumerate(row) if with_disk or i != 3))
     out = console()
     out.print(tab)
+    for url, n in urls.items():  # whole, never wrapped: a terminal shows a long one on two rows
+        out.print(f"[{n}] {_printable(url)}", soft_wrap=True, markup=False, highlight=False)
+    sizes = {row[2].split(" ", 1)[0] for row in rows}
+    if "part" in sizes:
+        out.print(
+            "part of: only the file's bytes are fetched out of that zip; its own size is read from "
+            "the zip's directory when fetching (--whole-bundles downloads the whole zip)",
+            markup=False,
+        )
+    if "unknown" in sizes:
+        out.print("unknown: the registry gives no size for that file", markup=False)
     todo = [sp for sp in plans if not sp.present]
-    sizes = list(pending.values())
-    left = "of unknown size" if any(s is None for s in sizes) else size_text(sum(s or 0 for s in sizes))
+    known = sum(s for s in pending.values() if s is not None)
+    parts = sum(pending[fp.download] is None for sp in todo for fp in sp.files if fp.ranged)
+    unsized = sum(s is None for s in pending.values()) - parts
+    left = []
+    if known or not (unsized or parts):
+        left.append(f"{size_text(known)} left to download")
+    if unsized:
+        left.append(f"{unsized} of unknown size")
+    if parts:
+        left.append(f"{parts} out of remote zips (sized when fetched)")
     out.print(
-        f"would fetch {len(pending)} file(s) for {len(todo)} sequence(s), {left} left to download; "
+        f"would fetch {len(pending)} file(s) for {len(todo)} sequence(s), {' and '.join(left)}; "
         f"{len(plans) - len(todo)} present",
         markup=False,
     )
