@@ -124,7 +124,7 @@ class Scores:
         return self.table()
 
 
-def _settings(metrics: str | Sequence[str], options: Any, values: dict[str, Any]) -> EvalSettings:
+def _check_names(values: dict[str, Any]) -> None:
     from vibench.api import MetricOptions
 
     unknown = sorted(set(values) - set(SETTING_NAMES) - set(fields_of(MetricOptions)))
@@ -132,6 +132,11 @@ def _settings(metrics: str | Sequence[str], options: Any, values: dict[str, Any]
         from vibench.errors import UnknownNameError
 
         raise UnknownNameError("setting", unknown[0], (*SETTING_NAMES, *fields_of(MetricOptions)))
+
+
+def _settings(metrics: str | Sequence[str], options: Any, values: dict[str, Any]) -> EvalSettings:
+    from vibench.api import MetricOptions
+
     metric_opts = {k: values.pop(k) for k in list(values) if k in fields_of(MetricOptions)}
     if options is None:
         options = MetricOptions(**metric_opts)
@@ -162,6 +167,7 @@ def score(
     ``delta_unit``, ``all_pairs``, ...). Raises a :class:`~vibench.errors.VibenchError` naming
     the first bad input; warnings (duplicate stamps, degenerate alignments) are collected in
     ``Scores.warnings`` and shown as Python warnings."""
+    _check_names(settings)
     items = [estimates] if isinstance(estimates, (str, Path, Trajectory)) else list(estimates)
     in_memory = [e for e in items if isinstance(e, Trajectory)]
     if in_memory and len(in_memory) != len(items):
