@@ -199,7 +199,7 @@ def test_bad_inputs_give_one_line_and_no_output_file(pair_files, tmp_path):
     assert "did you mean 'json'" in _bad("eval", est, "--gt", ref, "--format", "jsn")
     assert "did you mean 'interpolate'" in _bad("eval", est, "--gt", ref, "--sync", "interp")
     msg = _bad("eval", est, "--gt", ref, "--align-frames", "2", "--out", out)
-    assert "--align-frames 2: se3 alignment needs at least 3 pose pairs" in msg
+    assert "--align-frames 2: an alignment is estimated from at least 3 pose pairs" in msg
     # a batch where the second file is bad writes nothing at all
     assert "bad.txt" in _bad("eval", est, bad, "--gt", ref, "--out", out, "--save-results", tmp_path / "zips")
     assert not out.exists() and not (tmp_path / "zips").exists()
@@ -476,7 +476,8 @@ def test_bad_options_and_output_paths_are_one_line_errors(pair_files, tmp_path):
         ("--t-offset", "nan"): "--t-offset must be a number, got nan",
         ("--t-offset", "inf"): "--t-offset must be finite, got inf",
         ("--delta", "0"): "--delta must be greater than 0, got 0",
-        ("--align-frames", "0"): "--align-frames must be at least 1, got 0",
+        ("--align-frames", "0"): "--align-frames 0: an alignment is estimated from at least 3 pose pairs",
+        ("--align-frames", "1"): "--align-frames 1: an alignment is estimated from at least 3 pose pairs",
         ("--out", str(tmp_path)): f"--out {tmp_path}: is a folder; name a file",
         ("--out", str(a_file / "r.json")): f"--out {a_file / 'r.json'}: {a_file} is a file, not a folder",
         ("-o", str(tmp_path / "r.xyz")): "unknown output file suffix '.xyz'",

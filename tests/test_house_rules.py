@@ -1,5 +1,5 @@
-"""The house rules of DESIGN.md that a grep can check: rooms of one size, layers that import
-downwards, no private name crossing rooms, and a library that speaks no CLI."""
+"""The house rules of docs/architecture.md that a grep can check: rooms of one size, layers that
+import downwards, no private name crossing rooms, and a library that speaks no CLI."""
 
 from __future__ import annotations
 

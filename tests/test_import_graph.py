@@ -1,6 +1,6 @@
 """The package's import graph (every import statement, also those inside functions) has no
-circles, and nothing outside ``vibench.cli`` imports the command line (DESIGN.md, "What may import
-what")."""
+circles, and nothing outside ``vibench.cli`` imports the command line (docs/architecture.md,
+"What may import what")."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Quaternion and rigid-body operations, vectorised over leading axes (numpy only).
 
-Conventions (DESIGN.md §4):
+Conventions (docs/architecture.md, "Conventions"):
 
 - Quaternions are scalar-last ``(x, y, z, w)``, as in TUM files and scipy. Readers convert at the
   boundary (EuRoC stores ``w`` first).

@@ -1,6 +1,6 @@
 """The :class:`Sequence` a dataset loader returns: camera, IMU and ground truth of one recording.
 
-Conventions (DESIGN.md §4): timestamps are int64 nanoseconds (``t_ns``), never passed through float64
+Conventions (docs/architecture.md, "Conventions"): timestamps are int64 nanoseconds (``t_ns``), never passed through float64
 before differencing; quaternions are xyzw; poses are body-to-world ``T_WB``; ``T_BS`` is the
 sensor-to-body extrinsic (EuRoC ``sensor.yaml``: a point in the sensor frame maps to the body frame).
 

@@ -109,10 +109,24 @@ def posyaw(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return r, mean_y - r @ mean_x
 
 
+#: The fewest pose pairs an alignment is estimated from (Umeyama and posyaw; origin uses one).
+MIN_PAIRS = 3
+
+
+def check_settings(mode: str | None, frames: int | None) -> None:
+    """The one check of the alignment settings (``align``, ``align_frames``), wherever they come
+    from: a known mode (None: each metric's own), and at least :data:`MIN_PAIRS` frames."""
+    if mode is not None and mode not in ALIGN_MODES:
+        raise UnknownNameError("alignment", mode, ALIGN_MODES)
+    if frames is not None and (isinstance(frames, bool) or int(frames) != frames or frames < MIN_PAIRS):
+        raise VibenchError(
+            f"`align_frames={frames}`: an alignment is estimated from at least {MIN_PAIRS} pose pairs"
+        )
+
+
 def estimate(assoc: Association, mode: str, frames: int | None = None) -> Alignment:
     """The alignment of ``mode`` mapping the estimate onto the reference."""
-    if mode not in ALIGN_MODES:
-        raise UnknownNameError("alignment", mode, ALIGN_MODES)
+    check_settings(mode, frames)
     if mode == "none":
         return _identity(mode)
     ref, est = assoc.ref, assoc.est
@@ -120,9 +134,7 @@ def estimate(assoc: Association, mode: str, frames: int | None = None) -> Alignm
         r = geometry.to_matrix(ref.q[0]) @ geometry.to_matrix(est.q[0]).T
         return Alignment(mode, r, ref.xyz[0] - r @ est.xyz[0], 1.0, 1)
     n = len(est) if frames is None else min(int(frames), len(est))
-    if frames is not None and frames < 3:  # the option, not the data: an error for every file
-        raise VibenchError(f"`align_frames={frames}`: {mode} alignment needs at least 3 pose pairs")
-    if n < 3:
+    if n < MIN_PAIRS:
         raise AlignmentError(
             f"{mode} alignment needs at least 3 matched pose pairs, got {n}"
             f" between {est.path or 'estimate'} and {ref.path or 'reference'}"

@@ -136,18 +136,11 @@ class EvalSettings:
         for name in ("est_format", "gt_format"):
             if getattr(self, name) not in (*FORMATS, "bag", "auto"):
                 raise UnknownNameError("trajectory format", getattr(self, name), (*FORMATS, "bag", "auto"))
-        if self.align is not None and self.align not in alignment.ALIGN_MODES:
-            raise UnknownNameError("alignment", self.align, alignment.ALIGN_MODES)
+        alignment.check_settings(self.align, self.align_frames)
         if self.on_degenerate not in ("nan", "error"):
             raise UnknownNameError("on_degenerate", self.on_degenerate, ("nan", "error"))
         number("max_diff", self.max_diff, non_negative=True)
         number("t_offset", self.t_offset, finite=True)
-        if self.align_frames is not None and (
-            isinstance(self.align_frames, bool)
-            or int(self.align_frames) != self.align_frames
-            or self.align_frames < 1
-        ):
-            raise VibenchError(f"`align_frames` must be at least 1, got {self.align_frames}")
         opts = self.options
         if opts.delta_unit not in ("frames", "m"):
             raise UnknownNameError("delta unit", opts.delta_unit, ("frames", "m"))
@@ -225,10 +218,6 @@ class Evaluator:
     def __init__(self, settings: EvalSettings) -> None:
         self.settings = settings
         self.metrics = [load_metric(name) for name in settings.metrics]
-        if settings.align is not None and settings.align not in alignment.ALIGN_MODES:
-            from vibench.errors import UnknownNameError
-
-            raise UnknownNameError("alignment", settings.align, alignment.ALIGN_MODES)
         self._refs: dict[tuple[str, str | None], Trajectory] = {}
         self._loaders: dict[tuple[Any, ...], Any] = {}
 
