@@ -1,4 +1,5 @@
-"""Run directories: ``runs/<dataset>/<split>/<task>/<method>/seed-<n>/`` (docs/architecture.md, "Files vibench writes")."""
+"""Run directories: ``runs/<dataset>/<split>/<task>/<method>/seed-<n>/`` (docs/architecture.md,
+"Files vibench writes")."""
 
 from __future__ import annotations
 
