@@ -2,7 +2,8 @@
 
 Conventions (docs/architecture.md, "Conventions"): timestamps are int64 nanoseconds (``t_ns``),
 never passed through float64 before differencing; quaternions are xyzw; poses are body-to-world
-``T_WB``; ``T_BS`` is the sensor-to-body extrinsic (EuRoC ``sensor.yaml``: a point in the sensor frame maps to the body frame).
+``T_WB``; ``T_BS`` is the sensor-to-body extrinsic (EuRoC ``sensor.yaml``: a point in the sensor
+frame maps to the body frame).
 
 Streams are loaded lazily: constructing a Sequence reads nothing; the first access to ``camera``,
 ``imu`` or ``groundtruth`` reads the files once and caches them.
