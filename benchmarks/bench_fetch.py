@@ -7,7 +7,7 @@ The server is ``python -m http.server`` in its own process on 127.0.0.1 (one cor
 each client downloads the same file into a fresh folder:
 
 - ``curl``: ``curl -sS -o FILE URL`` (the transfer alone);
-- ``vibench download``: :func:`vibench.data.download.download` -- the transfer through a
+- ``vibench download``: :func:`vibench.data.fetch.download.download` -- the transfer through a
   ``.part``, fsync, then the sha256 of the whole file read back and checked, then the rename;
 - ``vibench download + md5``: the same with the publisher's md5 checked as well (TUM-VI, EuRoC).
 
@@ -34,7 +34,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vibench.data.download import download  # noqa: E402
+from vibench.data.fetch.download import download  # noqa: E402
 from vibench.quickstart import probe_gflops  # noqa: E402
 
 MICRO = ROOT.parent / "shared" / "data" / "euroc" / "V1_01_easy_micro"

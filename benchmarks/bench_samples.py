@@ -37,7 +37,7 @@ sys.path.insert(0, str(ROOT))
 import cv2  # noqa: E402 - after the sys.path entry above
 import torch  # noqa: E402
 
-from vibench.data import samples as S  # noqa: E402
+from vibench import samples as S  # noqa: E402
 from vibench.data.euroc import load_sequence  # noqa: E402
 
 POSENET_IMAGES_PER_S = 140.0  # methods.md §11, 64x64, batch 50

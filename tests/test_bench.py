@@ -293,7 +293,7 @@ def test_include_joins_experiment_files_and_plans_a_shared_run_once(small):
 
 
 def test_split_patterns_and_generated_cross_validation_splits(small):
-    from vibench.data.config import load_registry
+    from vibench.data.registry import load_registry
 
     euroc = load_registry()["euroc"]
     swapped = euroc.splits["rpr"]["default-swapped"]

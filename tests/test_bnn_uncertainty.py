@@ -38,7 +38,7 @@ def variances(path):
 
 
 def _model_and_batch(d):
-    from vibench.data import samples
+    from vibench import samples
     from vibench.engine import checkpoint as ckpt
     from vibench.engine.session import session_from_run
     from vibench.engine.train import image_channels
@@ -314,9 +314,9 @@ def test_without_attenuation_the_mean_trains_on_the_fusion_loss_and_the_variance
 
 
 def test_corrupted_fit_samples_are_the_corruptions_of_their_uint8_images():
-    from vibench.data.corruptions import Corruption
-    from vibench.data.samples import NormStats
     from vibench.methods.bnn import corrupt_images
+    from vibench.samples import NormStats
+    from vibench.samples.corruptions import Corruption
 
     stats = NormStats(image_mean=(0.4,), image_std=(0.2,))
     gen = np.random.default_rng(0)

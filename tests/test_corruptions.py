@@ -7,8 +7,8 @@ from itertools import pairwise
 import numpy as np
 import pytest
 
-from vibench.data import corruptions as C
 from vibench.errors import UnknownNameError, VibenchError
+from vibench.samples import corruptions as C
 
 RANDOM = ("salt_pepper", "noise_blur", "patch", "other_image")
 

@@ -11,8 +11,8 @@ from typer.testing import CliRunner
 
 from conftest import shared, write_euroc_sequence
 from vibench.cli import app
-from vibench.data.config import get_dataset, load_registry
 from vibench.data.loaders import DatasetMissingError, make_loader, open_dataset
+from vibench.data.registry import get_dataset, load_registry
 from vibench.data.sequence import SequenceWarning
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
 
@@ -427,7 +427,7 @@ def test_data_synth_cli_writes_a_dataset_that_passes_check(tmp_path):
 def test_cross_validation_generators_are_checked(spec, message):
     import yaml
 
-    from vibench.data.config import parse_entry
+    from vibench.data.registry import parse_entry
 
     raw = yaml.safe_load(
         "loader: euroc\nsequences: {a: a, b: b, c: c}\n"

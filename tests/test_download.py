@@ -1,4 +1,4 @@
-"""Resumable, verified downloads (``vibench.data.download``) against a local HTTP server on
+"""Resumable, verified downloads (``vibench.data.fetch.download``) against a local HTTP server on
 127.0.0.1 that honours Range requests and can be told to drop the connection midway or to serve
 other bytes."""
 
@@ -9,7 +9,7 @@ import hashlib
 import pytest
 from local_server import RangeServer
 
-from vibench.data.download import download
+from vibench.data.fetch.download import download
 from vibench.errors import InputFileError, VibenchError
 
 PAYLOAD = bytes(range(256)) * 4096  # 1 MiB, not compressible by accident
@@ -108,7 +108,7 @@ def test_a_full_disk_midway_is_one_line_and_the_bytes_written_are_kept(server, t
     import builtins
     import errno
 
-    import vibench.data.download as dl
+    import vibench.data.fetch.download as dl
 
     class Full:
         """A file whose disk fills after 300 000 bytes."""

@@ -353,7 +353,7 @@ def test_whole_bundles_are_checked_against_the_publishers_md5(bundle_server, tmp
 def test_an_interrupted_unpack_leaves_nothing_in_place_and_the_next_run_finishes(
     server, tmp_path, monkeypatch
 ):
-    import vibench.data.unpack as unpack_module
+    import vibench.data.fetch.unpack as unpack_module
 
     real = unpack_module.unpack
 

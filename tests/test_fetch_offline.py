@@ -49,7 +49,7 @@ def offline(monkeypatch):
         raise socket.gaierror(socket.EAI_NONAME, "Name or service not known")
 
     monkeypatch.setattr(socket, "getaddrinfo", getaddrinfo)
-    import vibench.data.download as dl
+    import vibench.data.fetch.download as dl
 
     monkeypatch.setattr(dl.time, "sleep", slept.append)
     return asked, slept
@@ -156,9 +156,9 @@ def test_a_mirror_that_refuses_is_the_same_one_line(dataset, offline, closed_por
 
 
 def test_the_transfer_calls_do_not_retry_an_unreachable_host(offline, closed_port, tmp_path):
-    from vibench.data.download import TransientError, UnreachableError, download
-    from vibench.data.fetch_files import publisher_md5
-    from vibench.data.remote_zip import find_member
+    from vibench.data.fetch.download import TransientError, UnreachableError, download
+    from vibench.data.fetch.remote_zip import find_member
+    from vibench.data.fetch.transfers import publisher_md5
 
     said: list[str] = []
     for url in (f"http://{NOWHERE}/a.zip", f"http://127.0.0.1:{closed_port}/a.zip"):
@@ -177,7 +177,7 @@ def test_the_transfer_calls_do_not_retry_an_unreachable_host(offline, closed_por
 
 
 def _size_text(n: int) -> str:
-    from vibench.data.download import size_text
+    from vibench.data.fetch.download import size_text
 
     return size_text(n)
 

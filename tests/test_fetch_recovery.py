@@ -168,7 +168,7 @@ def test_a_server_that_sends_a_byte_now_and_then_is_stopped_and_the_part_resumes
 
 
 def test_a_slow_transfer_is_tried_again_from_where_it_stopped(server, micro_zip, tmp_path):  # noqa: F811
-    from vibench.data.download import download
+    from vibench.data.fetch.download import download
 
     server.trickle_s = 0.25
     retried: list[str] = []
@@ -192,7 +192,7 @@ def test_without_a_length_no_more_than_the_registry_size_or_the_free_space_is_wr
 ):
     from collections import namedtuple
 
-    import vibench.data.download as dl
+    import vibench.data.fetch.download as dl
     from vibench.errors import VibenchError
 
     server.endless = True  # no Content-Length, and zeros after the file until the client goes
@@ -246,7 +246,7 @@ def test_an_encrypted_or_unsupported_member_is_one_line_then_a_good_source_works
 
 def test_the_unpacker_names_an_encrypted_member_even_when_only_its_bytes_say_so(tmp_path, monkeypatch):
     """Past the directory's checks (a member zipfile still cannot open): one line, not a traceback."""
-    from vibench.data import unpack as unpack_module
+    from vibench.data.fetch import unpack as unpack_module
 
     archive = tmp_path / "a.zip"
     with zipfile.ZipFile(archive, "w") as zf:
@@ -376,7 +376,7 @@ def test_a_link_in_the_roots_own_state_is_refused_and_nothing_is_written_through
 
 
 def test_a_256_mib_file_of_zeros_is_refused_from_its_first_bytes(tmp_path, monkeypatch):
-    from vibench.data import unpack as unpack_module
+    from vibench.data.fetch import unpack as unpack_module
 
     def never(*args, **kwargs):
         raise AssertionError("tarfile tried to open the zeros")
@@ -427,7 +427,7 @@ def test_a_256_mib_file_of_zeros_is_refused_from_its_first_bytes(tmp_path, monke
 def test_the_format_is_decided_once_from_the_name_and_the_first_bytes(tmp_path, name, data, says):
     import gzip
 
-    from vibench.data.unpack import RefusedArchiveError, archive_format, unpack
+    from vibench.data.fetch.unpack import RefusedArchiveError, archive_format, unpack
 
     path = tmp_path / name
     if data is None:

@@ -127,7 +127,7 @@ APR_FUSION = ("concat", "concat-bilstm", "ssf", "ssf-bilstm", "mmtm", "bnn")
 
 
 def _apr_batch(steps, b=2, size=32):
-    from vibench.data.samples import NormStats
+    from vibench.samples import NormStats
 
     g = torch.Generator().manual_seed(0)
     q = torch.nn.functional.normalize(torch.randn(b, steps, 4, generator=g), dim=-1)
@@ -195,7 +195,7 @@ def tiny_imu(tmp_path, monkeypatch):
 
 
 def _trained_model(tiny, method, task, *sets, out=None):
-    from vibench.data import samples
+    from vibench import samples
     from vibench.engine import checkpoint as ckpt
     from vibench.engine.session import session_from_run
     from vibench.engine.train import image_channels

@@ -163,8 +163,8 @@ LAYERS = [
             "vibench.engine.train",
             "vibench.engine.predict",
             "vibench.engine.session",
-            "vibench.data.samples",
-            "vibench.data.cache",
+            "vibench.samples",
+            "vibench.samples.cache",
         ),
         "the evaluation core never touches torch (run identity, engine.identity, is torch-free)",
     ),
@@ -172,6 +172,11 @@ LAYERS = [
         ("vibench.nn",),
         ("vibench.data", "vibench.engine", "vibench.cli", "vibench.bench"),
         "nn/ knows torch and nothing about files or datasets",
+    ),
+    (
+        ("vibench.data", "vibench.inertial"),
+        ("torch", "vibench.samples", "vibench.nn", "vibench.engine", "vibench.methods"),
+        "the data wing reads and writes files; its torch-facing side is samples/, a room above it",
     ),
 ]
 

@@ -11,7 +11,7 @@ torch = pytest.importorskip("torch")
 
 from conftest import shared  # noqa: E402
 from vibench import geometry  # noqa: E402
-from vibench.data import samples as S  # noqa: E402
+from vibench import samples as S  # noqa: E402
 from vibench.data.euroc import load_sequence  # noqa: E402
 from vibench.engine.factory import create_method  # noqa: E402
 

@@ -81,8 +81,8 @@ def test_posenet_and_flownet_train_predict_and_score_on_real_euroc_images(tmp_pa
     assert check.exit_code == 0, check.output
 
     # decode, channels, resize: the loader's image is cv2's INTER_AREA resize of the real file
-    from vibench.data.cache import decode_image
     from vibench.data.loaders import open_dataset
+    from vibench.samples.cache import decode_image
 
     seq = open_dataset("micro").sequence("early")
     cam = seq.camera

@@ -14,16 +14,16 @@ from typer.testing import CliRunner
 
 from conftest import SMALL_SYNTHETIC, shared
 from vibench import geometry
-from vibench.data import samples as S
+from vibench import samples as S
 from vibench.data.euroc import load_sequence
-from vibench.data.inertial import (
+from vibench.data.synth import SynthRecipe, generate
+from vibench.inertial import (
     apply_bias,
     bias_normal_equations,
     integrate_gyro,
     integrate_gyro_jacobian,
     solve_bias,
 )
-from vibench.data.synth import SynthRecipe, generate
 
 T0 = 1_403_715_524_000_000_000  # EuRoC-like ns clock (beyond float64 integer precision)
 PERIOD = 5_000_000  # 200 Hz

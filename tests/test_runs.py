@@ -597,7 +597,7 @@ def test_datasets_file_is_recorded_for_predict_and_scoring(tiny, monkeypatch):
     ],
 )
 def test_names_from_datasets_yaml_cannot_escape(tmp_path, entry, what):
-    from vibench.data.config import load_registry
+    from vibench.data.registry import load_registry
 
     path = tmp_path / "d.yaml"
     path.write_text(f"datasets:\n  x: {entry}\n")

@@ -17,11 +17,11 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from vibench import geometry
-from vibench.data import cache as cache_mod
-from vibench.data import samples as S
-from vibench.data.corruptions import parse_corruption
+from vibench import samples as S
 from vibench.data.euroc import load_sequence
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
+from vibench.samples import cache as cache_mod
+from vibench.samples.corruptions import parse_corruption
 
 T0 = 1_403_715_524_000_000_000  # ns; beyond float64 integer precision, as EuRoC stamps
 IMU_PERIOD = 5_000_000  # 200 Hz
@@ -514,8 +514,8 @@ def test_each_frame_is_corrupted_once_and_as_a_direct_call_would(tiny):
     ds = S.FusionSamples(data, stats=IDENTITY, steps=3, gap=1, corruption=counting)
     items = [ds[i] for i in range(len(ds))]
     assert sorted(calls) == sorted(set(calls)) and len(set(calls)) == N_FRAMES  # once per frame
-    from vibench.data.samples.datasets import CorruptedFrames
-    from vibench.data.samples.normalization import normalize_image
+    from vibench.samples.datasets import CorruptedFrames
+    from vibench.samples.normalization import normalize_image
 
     for i in (0, 5, N_FRAMES - 1):
         rows = [int(ds._rows[int(k)]) for k in items[i]["index"].numpy()]

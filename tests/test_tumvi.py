@@ -77,8 +77,8 @@ def test_tumvi_fetch_checks_the_publishers_md5_and_reads_16_bit_images(tar_and_f
         assert "room2" in res.stdout and "ok" in res.stdout  # `vibench data check`
         assert (root / NAME / "mav0" / "mocap0" / "data.csv").exists() and (root / NAME / "dso").is_dir()
 
-        from vibench.data.cache import decode_image
         from vibench.data.loaders import open_dataset
+        from vibench.samples.cache import decode_image
 
         seq = open_dataset("tumvi", data_root=root).sequence("room2")
         cam = seq.camera
@@ -102,7 +102,7 @@ def test_tumvi_fetch_checks_the_publishers_md5_and_reads_16_bit_images(tar_and_f
 
 
 def test_tumvi_registers_only_sequences_with_full_ground_truth():
-    from vibench.data.config import get_dataset
+    from vibench.data.registry import get_dataset
 
     cfg = get_dataset("tumvi")
     assert list(cfg.sequences) == [f"room{i}" for i in range(1, 7)]

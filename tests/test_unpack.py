@@ -1,4 +1,4 @@
-"""Safe unpacking (``vibench.data.unpack``): every member is checked before anything is written."""
+"""Safe unpacking (``vibench.data.fetch.unpack``): every member is checked before anything is written."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import zipfile
 
 import pytest
 
-from vibench.data.unpack import scan, unpack
+from vibench.data.fetch.unpack import scan, unpack
 from vibench.errors import InputFileError
 
 

@@ -201,7 +201,7 @@ def test_train_on_a_full_disk_exits_with_one_line_and_keeps_last_pt(tiny, monkey
 
 
 def test_an_image_cache_on_a_full_disk_is_one_error_not_a_sigbus(tiny, monkeypatch):
-    from vibench.data.cache import cached_images
+    from vibench.samples.cache import cached_images
 
     if not hasattr(os, "posix_fallocate"):
         pytest.skip("no posix_fallocate on this system: the cache cannot reserve its space")

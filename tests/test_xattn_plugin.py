@@ -122,7 +122,7 @@ def test_xattn_network_wiring_and_size():
     finally:
         sys.path.remove(str(SRC))
     from vibench.api import ModelContext
-    from vibench.data.samples import NormStats
+    from vibench.samples import NormStats
 
     counts = {}
     torch.manual_seed(0)

@@ -28,10 +28,10 @@ if TYPE_CHECKING:  # types only: `import vibench.api` stays free of numpy, torch
     import numpy as np
     import torch
 
-    from vibench.data.config import DatasetConfig
-    from vibench.data.samples import NormStats
+    from vibench.data.registry import DatasetConfig
     from vibench.data.sequence import Sequence
     from vibench.evaluation.align import Alignment
+    from vibench.samples import NormStats
     from vibench.trajectory import Association, Trajectory
 
 #: The tasks a method can learn: absolute pose regression (``apr``: the pose of each frame) and
@@ -100,7 +100,7 @@ class DatasetLoader(ABC):
     """Reads one dataset (an entry of ``datasets.yaml``) from disk.
 
     Registered through ``register_datasets``; the entry's ``loader:`` names it. ``config`` is a
-    :class:`vibench.data.config.DatasetConfig` (root, sequences, rates, splits, recipe).
+    :class:`vibench.data.registry.DatasetConfig` (root, sequences, rates, splits, recipe).
     """
 
     def __init__(self, config: DatasetConfig) -> None:
@@ -155,7 +155,7 @@ class DatasetLoader(ABC):
 
 @dataclass(frozen=True)
 class SampleSpec:
-    """Which training samples a method consumes (see :mod:`vibench.data.samples`).
+    """Which training samples a method consumes (see :mod:`vibench.samples`).
 
     ``kind`` is ``"apr"`` (one image or a tuple), ``"rpr_v"`` (image pairs), ``"rpr_i"`` (IMU
     windows) or ``"fusion"`` (frame tuples with IMU windows); ``options`` go to the sample dataset
@@ -255,7 +255,7 @@ class Method(ABC, Generic[ModelT]):
 
     @abstractmethod
     def sample_spec(self) -> SampleSpec:
-        """The samples of :mod:`vibench.data.samples` this method trains and predicts on."""
+        """The samples of :mod:`vibench.samples` this method trains and predicts on."""
 
     @abstractmethod
     def build(self, context: ModelContext) -> ModelT:

@@ -109,7 +109,7 @@ METHOD = '''\
 """`{method}`: relative pose between consecutive frames from the IMU window (an MLP).
 
 Replace the network and keep the contract (vibench.api.Method): ``sample_spec`` names the samples
-(see vibench.data.samples: ``rpr_i`` gives ``gyro``/``accel`` (B, 200, 3) and labels ``dp``/``dq``),
+(see vibench.samples: ``rpr_i`` gives ``gyro``/``accel`` (B, 200, 3) and labels ``dp``/``dq``),
 ``build`` returns the torch module, ``loss`` a scalar and values to log, ``predict`` metric-unit
 outputs (``dp`` (B, 3) in metres, ``dq`` (B, 4) unit quaternions xyzw).
 """
@@ -122,7 +122,7 @@ import torch
 from torch import nn
 
 from vibench.api import Method, ModelContext, SampleSpec
-from vibench.data.samples import IMU_WINDOW
+from vibench.samples import IMU_WINDOW
 from vibench.nn.heads import PoseHead, identity_bias_
 from vibench.nn.losses import HomoscedasticLoss, normalize_quat, quaternion_multiplicative_error
 

@@ -214,7 +214,7 @@ def _tasks(path: Path, where: str, value: Any) -> tuple[str, ...] | None:
 
 
 def _datasets(path: Path, value: Any) -> dict[str, tuple[str, ...] | None]:
-    from vibench.data.config import load_registry
+    from vibench.data.registry import load_registry
 
     known = load_registry()
     if value is None:
@@ -374,7 +374,7 @@ def load_experiment(path: str | Path, _including: tuple[Path, ...] = ()) -> Expe
     corruptions = data.get("corruptions") or []
     corruptions = _names(path, "corruptions", corruptions, "corruption") if corruptions else ()
     for c in corruptions:
-        from vibench.data.corruptions import parse_corruption
+        from vibench.samples.corruptions import parse_corruption
 
         try:
             parse_corruption(c, seed=0)

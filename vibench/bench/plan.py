@@ -156,7 +156,7 @@ class Planner:
         return tuple(t for t in wanted if t in supported)
 
     def splits_of(self, dataset: str, task: str) -> tuple[str, ...]:
-        from vibench.data.config import get_dataset
+        from vibench.data.registry import get_dataset
 
         cfg = get_dataset(dataset)
         defined = tuple(cfg.splits.get(task, {}))
@@ -254,7 +254,7 @@ class Planner:
         return run
 
     def splits_of_all(self, dataset: str, task: str) -> tuple[str, ...]:
-        from vibench.data.config import get_dataset
+        from vibench.data.registry import get_dataset
 
         return tuple(get_dataset(dataset).splits.get(task, {}))
 

@@ -38,7 +38,7 @@ STATES = ("done", "running", "failed", "blocked", "queued")
 
 
 def corruption_file(run_path: Path, corruption: str) -> Path:
-    from vibench.data.corruptions import corruption_slug
+    from vibench.samples.corruptions import corruption_slug
 
     return Path(run_path) / f"results.corrupt-{corruption_slug(corruption)}.json"
 
@@ -66,7 +66,7 @@ def gate_folder(run_path: Path, corruption: str | None = None) -> Path:
     """The run's clean test predictions, or those under ``corruption``."""
     folder = Path(run_path) / "predictions"
     if corruption is not None:
-        from vibench.data.corruptions import corrupt_folder_name
+        from vibench.samples.corruptions import corrupt_folder_name
 
         folder = folder / corrupt_folder_name(corruption)
     return folder

@@ -215,7 +215,7 @@ def _print_plan(runs: list[Any], retry_failed: bool, jobs: int, per_job: int) ->
     )
     absent = sorted({r.dataset for r in runs if not r.data_present})
     if absent:
-        from vibench.data.config import load_registry
+        from vibench.data.registry import load_registry
 
         registry = load_registry()
         fetchable = [n for n in absent if n in registry and registry[n].download is not None]

@@ -192,7 +192,7 @@ def datasets_command(
     datasets: DatasetsFile = None,
 ) -> None:
     """List the datasets of datasets.yaml: loader, whether present on disk, sequences and splits."""
-    from vibench.data.config import load_registry
+    from vibench.data.registry import load_registry
 
     as_json = list_format(fmt, as_json)
     from vibench.data.loaders import make_loader

@@ -91,7 +91,9 @@ def predict_command(
     checkpoint: Annotated[str, typer.Option(help="best | last.")] = "best",
     corrupt: Annotated[
         str | None,
-        typer.Option(help="Corrupt the images: NAME[:SEVERITY], e.g. blur:3 (see vibench.data.corruptions)."),
+        typer.Option(
+            help="Corrupt the images: NAME[:SEVERITY], e.g. blur:3 (see vibench.samples.corruptions)."
+        ),
     ] = None,
     record_gates: Annotated[
         bool,

@@ -154,6 +154,6 @@ def make_loader(config: Any) -> DatasetLoader:
 def open_dataset(
     name: str, *, data_root: str | Path | None = None, user_file: str | Path | None = None
 ) -> DatasetLoader:
-    from vibench.data.config import get_dataset
+    from vibench.data.registry import get_dataset
 
     return make_loader(get_dataset(name, data_root=data_root, user_file=user_file))

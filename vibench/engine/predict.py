@@ -14,7 +14,6 @@ from torch.utils.data import DataLoader
 
 from vibench import __version__, geometry
 from vibench.console import report_step
-from vibench.data.corruptions import corrupt_folder_name
 from vibench.engine import checkpoint as ckpt
 from vibench.engine.batches import image_channels
 from vibench.engine.session import pick_device, session_from_run
@@ -22,6 +21,7 @@ from vibench.engine.step import MEMORY_FORMAT, prepare_batch, prepare_model
 from vibench.errors import VibenchError
 from vibench.io_utils import atomic_open, write_text_atomic
 from vibench.locks import run_lock
+from vibench.samples.corruptions import corrupt_folder_name
 from vibench.trajectory import Trajectory, write_tum
 
 TASK_METRICS = {"apr": ("med", "rel", "ate", "atle"), "rpr": ("rel", "ate", "atle")}
@@ -175,7 +175,7 @@ def predict_run(
     """Predict every sequence of ``part`` (train | val | test) with checkpoint ``which``.
 
     ``perturb``: IMU perturbations of the predicted sequences (``["gyro_bias=0.05"]``,
-    :mod:`vibench.data.perturbations`); the predictions then go to
+    :mod:`vibench.samples.perturbations`); the predictions then go to
     ``predictions/perturb-<name>-<value>/``.
 
     ``progress`` hears ``step("predict <sequence>", done, total)`` per batch
@@ -222,8 +222,8 @@ def _predict_locked(
     progress: Any,
     perturb: list[str] | None = None,
 ) -> list[Path]:
-    from vibench.data import samples
-    from vibench.data.perturbations import parse_perturbations, perturb_sequence
+    from vibench import samples
+    from vibench.samples.perturbations import parse_perturbations, perturb_sequence
 
     perturbation = parse_perturbations(perturb or [])
 
@@ -237,7 +237,7 @@ def _predict_locked(
     dev = pick_device(device)
     corruption = None
     if corrupt:
-        from vibench.data.corruptions import parse_corruption
+        from vibench.samples.corruptions import parse_corruption
 
         corruption = parse_corruption(corrupt, seed=session.request.seed)
     try:

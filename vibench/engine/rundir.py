@@ -20,7 +20,7 @@ class RunDir:
 
     @classmethod
     def for_run(cls, out: Path, dataset: str, split: str, task: str, method: str, seed: int) -> RunDir:
-        from vibench.data.config import path_component
+        from vibench.data.registry import path_component
 
         safe_method = path_component(method.replace(":", "_"), "method name")
         parts = [

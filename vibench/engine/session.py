@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 from vibench import __version__
 from vibench.api import TASKS, DatasetLoader, Method, ModelContext, SampleSpec
-from vibench.data.config import SHIPPED_REGISTRY
+from vibench.data.registry import SHIPPED_REGISTRY
 from vibench.engine import config as cfgmod
 from vibench.engine.factory import create_method, method_class, method_task
 from vibench.engine.rundir import RunDir, fingerprint, git_commit, plugin_versions
@@ -19,9 +19,9 @@ from vibench.registry import Spec
 if TYPE_CHECKING:
     import torch
 
-    from vibench.data.config import Split
-    from vibench.data.samples import ImageOptions, NormStats
+    from vibench.data.registry import Split
     from vibench.data.sequence import Sequence
+    from vibench.samples import ImageOptions, NormStats
 
 
 @dataclass
@@ -147,7 +147,7 @@ class Session:
         return str(Path(origin).resolve())
 
     def image_options(self) -> ImageOptions:
-        from vibench.data.samples import ImageOptions
+        from vibench.samples import ImageOptions
 
         return ImageOptions(size=int(self.engine["image_size"]))
 

@@ -58,7 +58,7 @@ class TrainResult:
 
 
 def build_training_data(session: Session) -> Any:
-    from vibench.data import samples
+    from vibench import samples
 
     spec = session.sample_spec
     train_seqs = session.sequences("train")

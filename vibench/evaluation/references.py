@@ -62,7 +62,7 @@ def sequence_folders(
 ) -> list[str]:
     """The folder names datasets.yaml maps ``sequence`` to (``V1_02`` -> ``V1_02_medium``): of
     ``dataset`` when known, else of every dataset that has the sequence."""
-    from vibench.data.config import load_registry
+    from vibench.data.registry import load_registry
 
     entries = load_registry(datasets_file)
     if dataset in entries:
@@ -100,7 +100,7 @@ def find_reference(
     """The ground-truth file for ``sequence`` in a folder (by file stem or sub-folder name; a
     sequence's folder name from datasets.yaml, e.g. ``V1_02_medium`` for ``V1_02``, also counts).
     A candidate that is the ``estimate`` itself (same file or same bytes) is never chosen."""
-    from vibench.data.config import path_component
+    from vibench.data.registry import path_component
 
     path_component(sequence, "sequence name (a '# sequence:' header or the file name)")
     hits = _reference_candidates(gt_dir, sequence)

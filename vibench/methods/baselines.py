@@ -8,7 +8,6 @@ import torch
 from torch import nn
 
 from vibench.api import Batch, Method, ModelContext, OptimizerLike, SampleSpec
-from vibench.data.samples import DEFAULT_IMU_WINDOW, IMU_WINDOW
 from vibench.errors import VibenchError
 from vibench.methods._common import EncoderWidth, built_context, load_into, load_state_dict_file
 from vibench.nn.backbones import FlowNetSEncoder, GoogLeNetTrunk, IMUEncoder
@@ -27,6 +26,7 @@ from vibench.nn.losses import (
 )
 from vibench.nn.model import WithLoss
 from vibench.nn.quaternions import normalize_quat
+from vibench.samples import DEFAULT_IMU_WINDOW, IMU_WINDOW
 
 #: CPU-sized training: the architectures unchanged, 64x64 input, a fixed sample budget per epoch.
 QUICK = {"epochs": 4, "batch_size": 32, "lr": 3e-4, "image_size": 64, "samples_per_epoch": 1200}

@@ -69,7 +69,7 @@ def corrupt_images(
     """Normalised image tuples (B, S, C, H, W) corrupted as ``vibench predict --corrupt`` would
     corrupt the uint8 images they were made from: sample ``b`` by ``names[b % len(names)]`` at
     level ``levels[b]`` (1-5), keyed by ``keys[b]`` (its frame rows), seeded by ``seed``."""
-    from vibench.data.corruptions import Corruption
+    from vibench.samples.corruptions import Corruption
 
     mean = torch.as_tensor(stats.image_mean, dtype=images.dtype).view(-1, 1, 1)
     std = torch.as_tensor(stats.image_std, dtype=images.dtype).view(-1, 1, 1)
@@ -184,7 +184,7 @@ class BNN(SSFBiLSTM):
         fit_log_variance`. The head reads detached features (``var_detach``), so the fit changes
         no prediction of the pose, only its variance.
 
-        ``var_fit_corrupt`` (comma-separated names of :mod:`vibench.data.corruptions`; default
+        ``var_fit_corrupt`` (comma-separated names of :mod:`vibench.samples.corruptions`; default
         ``salt-pepper,occlusion``, empty for none): each fit sample also enters corrupted by each
         of those corruptions, at a level 1-5 drawn per sample and corruption once per run seed,
         weighted ``var_fit_corrupt_weight`` against its clean copy's 1, so the head sees what

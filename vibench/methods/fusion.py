@@ -64,7 +64,6 @@ import torch
 from torch import nn
 
 from vibench.api import Batch, Method, ModelContext, OptimizerLike, SampleSpec, adam
-from vibench.data.samples import DEFAULT_IMU_WINDOW
 from vibench.errors import VibenchError
 from vibench.methods._common import EncoderWidth, built_context
 from vibench.methods.baselines import QUICK, TUNE_DROPOUT, TUNE_LR
@@ -84,6 +83,7 @@ from vibench.nn.losses import (
 )
 from vibench.nn.model import NetT
 from vibench.nn.quaternions import normalize_quat
+from vibench.samples import DEFAULT_IMU_WINDOW
 
 #: CPU-sized engine values: an apr tuple costs ``steps`` images, so fewer samples per epoch than
 #: PoseNet's. Sized for fine-tuning from trained baselines (``init_visual``/``init_imu``): a linear

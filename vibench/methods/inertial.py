@@ -26,7 +26,7 @@ import torch
 from torch import nn
 
 from vibench.api import Batch, ModelContext, SampleSpec
-from vibench.data.inertial import bias_columns
+from vibench.inertial import bias_columns
 from vibench.methods.baselines import IMUNet, IMUWindow, RelativeBaseline
 from vibench.nn.backbones import IMUEncoder
 from vibench.nn.losses import HomoscedasticLoss

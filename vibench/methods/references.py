@@ -6,7 +6,7 @@
 - ``constant-velocity`` (rpr): predicts the training split's mean relative pose between consecutive
   frames (a constant body-frame velocity and turn rate).
 - ``gyro-integration`` (rpr): the physics reference. Δq is the raw gyroscope integrated from one
-  frame's stamp to the next (:func:`vibench.data.inertial.integrate_gyro`: exact quaternion
+  frame's stamp to the next (:func:`vibench.inertial.integrate_gyro`: exact quaternion
   integration of the samples, linearly interpolated at the two stamps), with no knowledge of the
   gyroscope's bias; Δp is constant velocity's (the training mean). A learned IMU model that loses
   to it on Δq has learned less than the physics.
@@ -130,7 +130,7 @@ class BiasFit(Averager):
         self.register_buffer("intervals", torch.zeros((), dtype=torch.float64))
 
     def add_rotations(self, q_int: torch.Tensor, jac: torch.Tensor, q_true: torch.Tensor) -> None:
-        from vibench.data.inertial import bias_normal_equations
+        from vibench.inertial import bias_normal_equations
 
         jtj, jtr = bias_normal_equations(*(x.detach().double().cpu().numpy() for x in (q_int, jac, q_true)))
         self.jtj += torch.from_numpy(jtj).to(self.jtj.device)
@@ -189,7 +189,7 @@ class GyroIntegration(ConstantVelocity):
             from vibench.errors import VibenchError
 
             raise VibenchError("gyro-calibrated: the training split has no frame intervals to fit a bias on")
-        from vibench.data.inertial import bias_columns
+        from vibench.inertial import bias_columns
 
         return bias_columns(fit.bias().cpu().numpy())
 
@@ -197,7 +197,7 @@ class GyroIntegration(ConstantVelocity):
         dp, _ = self._repeat(model, batch)
         dq = batch["gyro_dq"]
         if self.calibrated:
-            from vibench.data.inertial import apply_bias
+            from vibench.inertial import apply_bias
 
             bias = cast(BiasFit, model).bias().cpu().numpy()
             fixed = apply_bias(dq.double().cpu().numpy(), batch["gyro_dq_jac"].double().cpu().numpy(), bias)

@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from vibench.data.corruptions import CORRUPT_PREFIX
 from vibench.errors import InputFileError, VibenchError
+from vibench.samples.corruptions import CORRUPT_PREFIX
 
 # ----------------------------------------------------------------------------- runs
 
@@ -219,7 +219,7 @@ class Condition:
 def parse_condition(text: str | None) -> Condition:
     """``None``/``""`` -> clean; ``"blur:3"`` -> (blur, 3); ``"blur"`` -> (blur, 3, the default);
     chains (``"blur:3+patch:2"``) are one name at severity 1 (their own panel)."""
-    from vibench.data.corruptions import DEFAULT_SEVERITY
+    from vibench.samples.corruptions import DEFAULT_SEVERITY
 
     if not text:
         return Condition(None, 0.0)
@@ -231,7 +231,7 @@ def parse_condition(text: str | None) -> Condition:
     name, sev = m.group(1), m.group(2)
     severity = float(sev) if sev else float(DEFAULT_SEVERITY)
     if sev and "." in sev:  # a float in [0, 1] is a fraction of level 5
-        from vibench.data.corruptions import LEVELS
+        from vibench.samples.corruptions import LEVELS
 
         severity = severity * LEVELS
     return Condition(name, severity, text)

@@ -13,13 +13,13 @@ naming the bag and listing what it holds.
 from __future__ import annotations
 
 import contextlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from vibench.errors import InputFileError, VibenchError
-from vibench.trajectory.core import Trajectory
 from vibench.untrusted import printable
 
 #: Message types that carry one pose each, and where the pose is in them.
@@ -70,8 +70,20 @@ def _listed(topics: dict[str, str]) -> str:
     return ", ".join(f"{printable(t)} ({printable(k.rsplit('/', 1)[-1])})" for t, k in sorted(topics.items()))
 
 
-def read_bag(spec: str | Path, duplicates: str = "keep") -> Trajectory:
-    """The trajectory of ``BAG:/TOPIC`` (module docstring)."""
+@dataclass
+class BagPoses:
+    """The poses of one topic, in stamp order, before the checks every reader's output gets."""
+
+    where: Path  # BAG:/TOPIC, as files are named in messages
+    t_ns: np.ndarray
+    xyz: np.ndarray
+    q: np.ndarray  # x y z w
+    meta: dict[str, str]
+
+
+def read_bag(spec: str | Path) -> BagPoses:
+    """The poses of ``BAG:/TOPIC`` (module docstring); :func:`vibench.trajectory.read_trajectory`
+    makes them a Trajectory."""
     found = split_spec(spec)
     if found is None:
         raise InputFileError(Path(str(spec).split(":/", 1)[0]), "no such bag file or folder")
@@ -132,18 +144,7 @@ def read_bag(spec: str | Path, duplicates: str = "keep") -> Trajectory:
             else "no messages"
         )
         raise InputFileError(bag, f"{printable(topic)}: {what}")
-    return _trajectory(bag, topic, np.array(stamps, dtype=np.int64), np.array(xyz), np.array(q), duplicates)
-
-
-def _trajectory(
-    bag: Path, topic: str, t_ns: np.ndarray, xyz: np.ndarray, q: np.ndarray, duplicates: str
-) -> Trajectory:
-    """Poses in stamp order (bags are in receive order), validated as the file readers do."""
-    from vibench.trajectory.readers import finish
-
-    order = np.argsort(t_ns, kind="stable")
-    t_ns, xyz, q = t_ns[order], xyz[order], q[order]
+    t_ns = np.array(stamps, dtype=np.int64)
+    order = np.argsort(t_ns, kind="stable")  # bags are in receive order
     meta = {"bag": str(bag), "topic": topic}
-    return finish(
-        Path(f"{bag}:{topic}"), t_ns / 1e9, xyz, q, None, t_ns=t_ns, meta=meta, duplicates=duplicates
-    )
+    return BagPoses(Path(f"{bag}:{topic}"), t_ns[order], np.array(xyz)[order], np.array(q)[order], meta)

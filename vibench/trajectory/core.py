@@ -64,19 +64,38 @@ class Trajectory:
     def with_poses(self, xyz: np.ndarray, q: np.ndarray) -> Trajectory:
         return Trajectory(self.t, xyz, q, self.t_ns, dict(self.meta), self.path, self.stamped)
 
-    def to_evo(self) -> Any:
-        """This trajectory as evo's ``PoseTrajectory3D`` (positions, orientations scalar-first as
-        evo stores them, timestamps in seconds); see :mod:`vibench.trajectory.evo_interop`."""
-        from vibench.trajectory.evo_interop import to_evo
+    # -- evo interop, exact both ways. evo keeps orientations scalar-first (w x y z) and float
+    # seconds; vibench scalar-last (TUM's order) with the int64 nanoseconds where the source
+    # had them: from_evo(to_evo(t)) has t's positions, quaternions and float stamps bit for bit,
+    # and its nanoseconds where the float stamps round back to them.
 
-        return to_evo(self)
+    def to_evo(self) -> Any:
+        """This trajectory as evo's ``PoseTrajectory3D`` (``PosePath3D`` without stamps)."""
+        from evo.core.trajectory import PosePath3D, PoseTrajectory3D
+
+        wxyz = np.ascontiguousarray(self.q[:, [3, 0, 1, 2]])
+        xyz = np.ascontiguousarray(self.xyz)
+        if not self.stamped:
+            return PosePath3D(positions_xyz=xyz, orientations_quat_wxyz=wxyz)
+        out = PoseTrajectory3D(positions_xyz=xyz, orientations_quat_wxyz=wxyz, timestamps=self.t.copy())
+        out.meta.update(self.meta)
+        return out
 
     @classmethod
     def from_evo(cls, traj: Any, meta: dict[str, str] | None = None) -> Trajectory:
-        """A trajectory from evo's ``PoseTrajectory3D`` (or ``PosePath3D``: poses by index)."""
-        from vibench.trajectory.evo_interop import from_evo
-
-        return from_evo(traj, meta)
+        """A trajectory of evo's ``PoseTrajectory3D`` (its stamps) or ``PosePath3D`` (poses by
+        index, ``stamped=False``)."""
+        xyz = np.asarray(traj.positions_xyz, dtype=np.float64)
+        q = np.asarray(traj.orientations_quat_wxyz, dtype=np.float64)[:, [1, 2, 3, 0]]
+        stamps = getattr(traj, "timestamps", None)
+        info = {str(k): str(v) for k, v in (getattr(traj, "meta", None) or {}).items()}
+        info.update(meta or {})
+        if stamps is None:
+            return cls(np.arange(len(xyz), dtype=np.float64), xyz, q, meta=info, stamped=False)
+        t = np.asarray(stamps, dtype=np.float64)
+        ns = np.round(t * 1e9).astype(np.int64)
+        t_ns = ns if np.array_equal(ns.astype(np.float64) / 1e9, t) else None
+        return cls(t, xyz, q, t_ns, info)
 
     def __repr__(self) -> str:
         if not len(self):

@@ -37,6 +37,7 @@ import numpy as np
 
 from vibench import geometry
 from vibench.errors import InputFileError, UnknownNameError
+from vibench.trajectory.bag import is_bag_spec, read_bag
 from vibench.trajectory.core import Trajectory, TrajectoryWarning
 from vibench.trajectory.text import (
     check_file,
@@ -361,10 +362,18 @@ def read_trajectory(
     """
     if duplicates not in DUPLICATE_POLICIES:
         raise UnknownNameError("duplicates policy", duplicates, DUPLICATE_POLICIES)
-    from vibench.trajectory.bag import is_bag_spec, read_bag
-
     if fmt in ("auto", "bag") and is_bag_spec(path):
-        return read_bag(path, duplicates)
+        poses = read_bag(path)
+        return finish(
+            poses.where,
+            poses.t_ns / 1e9,
+            poses.xyz,
+            poses.q,
+            None,
+            t_ns=poses.t_ns,
+            meta=poses.meta,
+            duplicates=duplicates,
+        )
     if fmt == "bag":
         raise InputFileError(Path(path), "is not BAG:/TOPIC (a ROS bag file or folder, then its topic)")
     if fmt == "auto":

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from vibench import geometry
-from vibench.data.inertial import rotation_steps
 from vibench.data.synth.motion import MotionState
+from vibench.inertial import rotation_steps
 
 GRAVITY = 9.81
 GRAVITY_W = np.array([0.0, 0.0, -GRAVITY])
@@ -136,7 +136,7 @@ def integrate(
     """Strapdown integration of bias-free IMU samples from an initial state (world z up).
 
     Rotation: per step the rotation vector ``(w_k + w_k+1) dt / 2 + (w_k x w_k+1) dt^2 / 12``
-    (second-order Magnus expansion, :func:`vibench.data.inertial.rotation_steps`); velocity and
+    (second-order Magnus expansion, :func:`vibench.inertial.rotation_steps`); velocity and
     position: trapezoid on the world acceleration, ``p += v dt + (2 a_k + a_k+1) dt^2 / 6`` (exact
     for linearly varying acceleration). Returns positions, velocities, quaternions (xyzw).
     """

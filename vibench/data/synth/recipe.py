@@ -269,7 +269,7 @@ def default_recipe(preset: str = "mav", pace: str = "slow") -> SynthRecipe:
 
 
 def recipe_from_config(config: Any) -> SynthRecipe:
-    """The recipe of a ``datasets.yaml`` entry (:class:`vibench.data.config.DatasetConfig`).
+    """The recipe of a ``datasets.yaml`` entry (:class:`vibench.data.registry.DatasetConfig`).
 
     An empty ``recipe:`` means :func:`default_recipe`. Without ``sequences`` in the recipe, the
     entry's sequence folders are generated: the default recipe's specs for its names, otherwise

@@ -9,9 +9,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from vibench.data.samples.constants import DEFAULT_IMU_WINDOW, IMU_WINDOW, STD_FLOOR
-from vibench.data.samples.sequence_data import SequenceData
 from vibench.errors import VibenchError
+from vibench.samples.constants import DEFAULT_IMU_WINDOW, IMU_WINDOW, STD_FLOOR
+from vibench.samples.sequence_data import SequenceData
 
 
 def _floats(values: Iterable[float]) -> tuple[float, ...]:

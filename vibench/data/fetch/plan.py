@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vibench.data.sources import Bundle, DownloadSpec, RemoteFile
+from vibench.data.fetch.sources import Bundle, DownloadSpec, RemoteFile
 from vibench.errors import VibenchError
 
 RECORD = "vibench-fetch.json"
@@ -77,7 +77,7 @@ def spec_of(loader: Any) -> DownloadSpec:
 def _on_disk(path: Path, final: Path | None = None, url: str | None = None) -> int:
     """Bytes of ``final`` (else of ``path``'s part) there; a part of another source than ``url``
     counts none (it is not resumed)."""
-    from vibench.data.download_source import source_of
+    from vibench.data.fetch.source_record import source_of
 
     part = path.with_name(path.name + ".part")
     final = final or path

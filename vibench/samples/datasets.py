@@ -10,13 +10,13 @@ import torch
 from torch.utils.data import Dataset
 
 from vibench import geometry
-from vibench.data.cache import ImageStore
-from vibench.data.corruptions import ImageCorruption, parse_corruption
-from vibench.data.samples.clock import check_imu_window, tuple_indices, window_indices
-from vibench.data.samples.constants import DEFAULT_IMU_WINDOW, IMU_WINDOW, Sample
-from vibench.data.samples.normalization import NormStats, normalize_image
-from vibench.data.samples.sequence_data import SequenceData
 from vibench.errors import UnknownNameError, VibenchError
+from vibench.samples.cache import ImageStore
+from vibench.samples.clock import check_imu_window, tuple_indices, window_indices
+from vibench.samples.constants import DEFAULT_IMU_WINDOW, IMU_WINDOW, Sample
+from vibench.samples.corruptions import ImageCorruption, parse_corruption
+from vibench.samples.normalization import NormStats, normalize_image
+from vibench.samples.sequence_data import SequenceData
 
 
 def _tensor(array: np.ndarray, dtype: npt.DTypeLike = np.float32) -> torch.Tensor:

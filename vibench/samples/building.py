@@ -9,25 +9,25 @@ from typing import Any
 
 from torch.utils.data import ConcatDataset
 
-from vibench.data.samples.constants import (
+from vibench.data.sequence import Sequence
+from vibench.errors import UnknownNameError, VibenchError
+from vibench.samples.constants import (
     DEFAULT_IMU_WINDOW,
     IMU_WINDOW,
     VAL_FRACTION,
     VIRTUAL_RATE_HZ,
     Sample,
 )
-from vibench.data.samples.datasets import (
+from vibench.samples.datasets import (
     AprSamples,
     FusionSamples,
     RprInertialSamples,
     RprVisualSamples,
     SampleDataset,
 )
-from vibench.data.samples.normalization import NormStats, compute_stats
-from vibench.data.samples.sequence_data import ImageOptions, SequenceData
-from vibench.data.samples.validation import SplitRanges, split_validation
-from vibench.data.sequence import Sequence
-from vibench.errors import UnknownNameError, VibenchError
+from vibench.samples.normalization import NormStats, compute_stats
+from vibench.samples.sequence_data import ImageOptions, SequenceData
+from vibench.samples.validation import SplitRanges, split_validation
 
 SAMPLE_TYPES: dict[str, type[SampleDataset]] = {
     "apr": AprSamples,

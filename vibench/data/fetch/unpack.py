@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from vibench.data.download import CHUNK, ensure_space
+from vibench.data.fetch.download import CHUNK, ensure_space
 from vibench.errors import InputFileError
 from vibench.untrusted import printable, quoted
 

@@ -15,7 +15,7 @@ import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
-from vibench.data.fetch_plan import WORK
+from vibench.data.fetch.plan import WORK
 from vibench.errors import VibenchError
 from vibench.untrusted import quoted
 

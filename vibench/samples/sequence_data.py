@@ -9,14 +9,14 @@ from pathlib import Path
 import numpy as np
 
 from vibench import geometry
-from vibench.data.cache import ImageStore, Progress, as_size, check_color, open_images
-from vibench.data.samples.clock import frame_clock, imu_window_starts
-from vibench.data.samples.constants import (
+from vibench.data.sequence import Sequence
+from vibench.samples.cache import ImageStore, Progress, as_size, check_color, open_images
+from vibench.samples.clock import frame_clock, imu_window_starts
+from vibench.samples.constants import (
     DEFAULT_IMU_WINDOW,
     IMU_WINDOW,
     VIRTUAL_RATE_HZ,
 )
-from vibench.data.sequence import Sequence
 
 
 @dataclass(frozen=True)
@@ -111,8 +111,8 @@ class SequenceData:
     def gyro_preintegration(self) -> tuple[np.ndarray, np.ndarray]:
         """``(K-1, 4)`` and ``(K-1, 3, 3)``: the raw gyroscope integrated over each consecutive
         frame interval, and that rotation's Jacobian in a constant gyroscope bias
-        (:func:`vibench.data.inertial.integrate_gyro_jacobian`)."""
-        from vibench.data.inertial import integrate_gyro_jacobian
+        (:func:`vibench.inertial.integrate_gyro_jacobian`)."""
+        from vibench.inertial import integrate_gyro_jacobian
 
         t = self.clock.t_ns
         return integrate_gyro_jacobian(self.imu_t_ns, self.gyro, t[:-1], t[1:])

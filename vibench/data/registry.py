@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from vibench.api import TASKS
+from vibench.data.fetch.sources import DownloadSpec, parse_download
 from vibench.data.names import path_component
-from vibench.data.sources import DownloadSpec, parse_download
 from vibench.data.splits import Split
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
 

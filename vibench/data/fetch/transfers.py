@@ -10,7 +10,7 @@ import shutil
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from vibench.data.download import (
+from vibench.data.fetch.download import (
     TIMEOUT_S,
     NotFoundError,
     download,
@@ -20,7 +20,7 @@ from vibench.data.download import (
     size_text,
     with_retries,
 )
-from vibench.data.fetch_plan import RECORD, FilePlan
+from vibench.data.fetch.plan import RECORD, FilePlan
 from vibench.errors import VibenchError
 from vibench.untrusted import printable
 
@@ -69,7 +69,7 @@ def take_out(fp: FilePlan, say: Say) -> None:
     """Copy ``fp``'s file out of its (verified) bundle zip; zipfile checks the member's CRC."""
     import zipfile
 
-    from vibench.data.unpack import RefusedArchiveError
+    from vibench.data.fetch.unpack import RefusedArchiveError
 
     path = fp.file.path.strip("/")
     part = fp.archive.with_name(fp.archive.name + ".part")
@@ -152,8 +152,8 @@ def download_member(
     fp: FilePlan, say: Say, bar: Any, retries: int = 3, timeout_s: float = TIMEOUT_S
 ) -> tuple[str, dict[str, Any]]:
     """Fetch only ``fp``'s bytes out of its remote zip bundle, then check their CRC-32."""
-    from vibench.data.download_source import side
-    from vibench.data.remote_zip import extract, find_member
+    from vibench.data.fetch.remote_zip import extract, find_member
+    from vibench.data.fetch.source_record import side
 
     assert fp.bundle is not None
     member = find_member(fp.url, fp.file.path, timeout_s)

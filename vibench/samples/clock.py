@@ -8,14 +8,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from vibench import geometry
-from vibench.data.samples.constants import (
+from vibench.data.sequence import Sequence
+from vibench.errors import UnknownNameError, VibenchError
+from vibench.samples.constants import (
     DEFAULT_IMU_WINDOW,
     IMU_WINDOW,
     IMU_WINDOWS,
     VIRTUAL_RATE_HZ,
 )
-from vibench.data.sequence import Sequence
-from vibench.errors import UnknownNameError, VibenchError
 
 
 @dataclass(frozen=True)

@@ -351,7 +351,7 @@ def download(
     ``MIN_RATE`` over ``timeout_s`` or HTTP 429/5xx is tried again ``retries`` times, from where
     it stopped, after the server's Retry-After or ``wait_s`` doubling each time (at most 60 s);
     ``on_retry`` hears why. A host that cannot be reached raises :class:`UnreachableError` at once."""
-    from vibench.data.download_source import discard, same_source
+    from vibench.data.fetch.source_record import discard, same_source
 
     dest = Path(dest)
     scheme = url.split(":", 1)[0].lower()
@@ -394,7 +394,7 @@ def _transfer(
     """Append the rest of ``url`` (from byte ``start``) to ``part``; its source record keeps the
     URL, the span and the version of the file the part holds (for If-Range), written when a
     transfer starts afresh."""
-    from vibench.data.download_source import discard, record_source, source_of
+    from vibench.data.fetch.source_record import discard, record_source, source_of
 
     validator = source_of(part).get("validator") if start else None
     resp, done, total = _open(url, start, span, validator, timeout_s)
@@ -468,12 +468,12 @@ def _verified(
     if problem is None and md5 is not None and digests["md5"] != md5.lower():
         problem = f"md5 {digests['md5']}, expected {md5.lower()}"
     if problem is not None:
-        from vibench.data.download_source import set_aside
+        from vibench.data.fetch.source_record import set_aside
 
         bad = set_aside(path, dest)
         raise InputFileError(bad, f"does not match {expected_from} ({problem}); kept aside, not used")
     if path != dest:
-        from vibench.data.download_source import move
+        from vibench.data.fetch.source_record import move
 
         move(path, dest)
     return Fetched(dest, actual, digest, start)

@@ -25,7 +25,7 @@ kind        key            shape                  meaning
             ``dp``, ``dq`` (3,), (4,)             relative pose from ``i`` to ``i+1``
             ``gyro_dq``    (4,)                   only with ``gyro_rotation=True``: the raw
                                                   gyroscope integrated from ``t_i`` to
-                                                  ``t_{i+1}`` (:mod:`vibench.data.inertial`)
+                                                  ``t_{i+1}`` (:mod:`vibench.inertial`)
             ``gyro_dq_jac`` (3, 3)                with it: that rotation's Jacobian in a
                                                   constant gyroscope bias
 ``fusion``  ``images``     (S, C, H, W_img)       frames :func:`tuple_indices` (``S >= 2``)
@@ -47,8 +47,8 @@ Labels are float32: positions in metres (world frame; :class:`NormStats` has the
 position mean/std for methods that normalise), quaternions xyzw with ``w >= 0``; relative poses
 from frame a to b in frame a, ``dp = R_a^T (p_b - p_a)``, ``dq = q_a^-1 q_b`` (geometry.relative).
 
-Images: uint8 from the image store (:mod:`vibench.data.cache`), optionally corrupted
-(:mod:`vibench.data.corruptions`, keyed by the camera row), then ``(x / 255 - mean) / std`` per
+Images: uint8 from the image store (:mod:`vibench.samples.cache`), optionally corrupted
+(:mod:`vibench.samples.corruptions`, keyed by the camera row), then ``(x / 255 - mean) / std`` per
 channel with the training-split :class:`NormStats`, as float32 ``C x H x W``.
 
 IMU windows (IMUNet's 200 samples, separate gyro and accelerometer branches; raw sensor-frame
@@ -85,7 +85,7 @@ training intervals read up to ``W / 2`` samples (0.5 s) of the validation span.
 
 from __future__ import annotations
 
-from vibench.data.samples.building import (
+from vibench.samples.building import (
     SAMPLE_TYPES,
     TrainingSamples,
     concat,
@@ -95,7 +95,7 @@ from vibench.data.samples.building import (
     sequence_datasets,
     training_datasets,
 )
-from vibench.data.samples.clock import (
+from vibench.samples.clock import (
     FrameClock,
     check_imu_window,
     frame_clock,
@@ -105,7 +105,7 @@ from vibench.data.samples.clock import (
     window_ends,
     window_indices,
 )
-from vibench.data.samples.constants import (
+from vibench.samples.constants import (
     DEFAULT_IMU_WINDOW,
     IMU_WINDOW,
     IMU_WINDOWS,
@@ -114,24 +114,24 @@ from vibench.data.samples.constants import (
     VIRTUAL_RATE_HZ,
     Sample,
 )
-from vibench.data.samples.datasets import (
+from vibench.samples.datasets import (
     AprSamples,
     FusionSamples,
     RprInertialSamples,
     RprVisualSamples,
     SampleDataset,
 )
-from vibench.data.samples.normalization import (
+from vibench.samples.normalization import (
     Moments,
     NormStats,
     compute_stats,
     normalize_image,
 )
-from vibench.data.samples.sequence_data import (
+from vibench.samples.sequence_data import (
     ImageOptions,
     SequenceData,
 )
-from vibench.data.samples.validation import (
+from vibench.samples.validation import (
     SplitRanges,
     carve_validation,
     split_validation,

@@ -1,15 +1,15 @@
 """``vibench data fetch``: a dataset's published files, downloaded, verified, unpacked, in place.
 
-Per sequence (the files of its ``download:`` entry, :mod:`vibench.data.sources`):
+Per sequence (the files of its ``download:`` entry, :mod:`vibench.data.fetch.sources`):
 
 1. each file is downloaded to ``<root>/.vibench-fetch/downloads/<sequence>/<name>`` (a bundle
    to ``downloads/<name>``) through a ``.part``
-   (resumed with HTTP Range after an interruption, :mod:`vibench.data.download`), and checked
+   (resumed with HTTP Range after an interruption, :mod:`vibench.data.fetch.download`), and checked
    against the registry's sha256/md5, else the publisher's ``<file>.md5``, else the sha256
    recorded when this root first fetched it; with none of these, its sha256 is recorded once
    the sequence is in place (trust on first use) and the output says so;
 2. archives are checked member by member and unpacked into ``<root>/.vibench-fetch/staging/``
-   (:mod:`vibench.data.unpack`), other files copied there; the staged sequence is checked whole
+   (:mod:`vibench.data.fetch.unpack`), other files copied there; the staged sequence is checked whole
    there (its ground truth and streams readable, the images it lists present: what ``vibench data
    check`` needs), before anything is placed or recorded;
 3. the staged folders are renamed into place, the one holding the ground truth last, so the
@@ -20,9 +20,9 @@ Per sequence (the files of its ``download:`` entry, :mod:`vibench.data.sources`)
 A file refused after its download (an unsafe or corrupted archive, an error page, a sequence that
 is not whole) is moved aside to ``<name>.bad`` and never used again, and its staging is deleted:
 the root is left as it was, and the same command with a good source goes on from there. The state
-folders under ``.vibench-fetch/`` are checked to be vibench's own (:mod:`vibench.data.fetch_state`)
+folders under ``.vibench-fetch/`` are checked to be vibench's own (:mod:`vibench.data.fetch.state`)
 before anything is written. A host that cannot be reached (no name, a refused connection, no
-route: :class:`~vibench.data.download.UnreachableError`) stops the fetch at once, not retried,
+route: :class:`~vibench.data.fetch.download.UnreachableError`) stops the fetch at once, not retried,
 with one line naming the host and how to fetch the sequences left from a local copy (`mirror`).
 """
 
@@ -34,10 +34,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from vibench.data.download import TIMEOUT_S, UnreachableError, ensure_space
-from vibench.data.download_source import discard, set_aside
-from vibench.data.fetch_files import download_file, download_member, progress_of, take_out
-from vibench.data.fetch_plan import (
+from vibench.data.fetch.download import TIMEOUT_S, UnreachableError, ensure_space
+from vibench.data.fetch.plan import (
     WORK,
     FilePlan,
     SequencePlan,
@@ -47,8 +45,10 @@ from vibench.data.fetch_plan import (
     spec_of,
     write_record,
 )
-from vibench.data.fetch_state import check_state, clear, prune, tidy
-from vibench.data.unpack import RefusedArchiveError
+from vibench.data.fetch.source_record import discard, set_aside
+from vibench.data.fetch.state import check_state, clear, prune, tidy
+from vibench.data.fetch.transfers import download_file, download_member, progress_of, take_out
+from vibench.data.fetch.unpack import RefusedArchiveError
 from vibench.errors import VibenchError
 
 __all__ = ["fetch", "plan"]
@@ -73,7 +73,7 @@ def fetch(
 ) -> list[str]:
     """Carry out ``plans`` (see the module docstring); the sequences fetched. ``bar(label,
     total)`` makes a progress object with ``update(done, total)`` and ``close()``; a dropped
-    connection, a busy server or a transfer slower than :data:`~vibench.data.download.MIN_RATE`
+    connection, a busy server or a transfer slower than :data:`~vibench.data.fetch.download.MIN_RATE`
     over ``timeout_s`` is tried again ``retries`` times, from where it stopped. One fetch at a
     time writes into a root (a lock; a second one stops at once, naming the first's pid)."""
     from vibench.locks import run_lock
@@ -208,7 +208,7 @@ def _next(loader: Any, sp: SequencePlan) -> str:
 
 def _stage(sp: SequencePlan, staging: Path, done: set[str], say: Say, bar: Any) -> None:
     """Unpack (or copy) each verified file into ``staging``, mirroring the root's folders."""
-    from vibench.data.unpack import unpack
+    from vibench.data.fetch.unpack import unpack
 
     clear(staging)  # what an interrupted unpack left
     for fp in sp.files:

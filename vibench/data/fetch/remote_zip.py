@@ -4,7 +4,7 @@ EuRoC's host ships one zip per room (6-13 GB, each sequence's own zip inside, st
 central directory sits at its end: :func:`find_member` reads it with a few HTTP Range requests
 (``zipfile`` itself parses it, zip64 included, through :class:`RangeReader`), then the member's
 local header, and returns where its bytes lie. :mod:`vibench.data.fetch` downloads just those
-(resumable, :func:`vibench.data.download.download` with ``span``) and checks the CRC-32 the
+(resumable, :func:`vibench.data.fetch.download.download` with ``span``) and checks the CRC-32 the
 directory gives; :func:`extract` turns the downloaded bytes into the member's file.
 """
 
@@ -19,7 +19,7 @@ import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from vibench.data.download import CHUNK, TIMEOUT_S, open_url, read_upto
+from vibench.data.fetch.download import CHUNK, TIMEOUT_S, open_url, read_upto
 from vibench.errors import InputFileError, VibenchError
 from vibench.untrusted import printable
 
