@@ -12,4 +12,5 @@ include:
   - paper-auxilearn.yaml       # AuxiLearn's convolutional variant, a row of tables 1-3
   - paper-mmtm-modules.yaml    # table_results_mmtm_modules: the seven MMTM placements (apr, EuRoC)
   - paper-euroc-cv.yaml        # table_results6: the EuRoC ATE of all 11 sequences, cross-validated
+  - paper-imunet-apr.yaml      # table_results1's IMUNet row: the apr setting's sequences (machine-hall)
   - paper-gates.yaml           # the gate analysis figure: MMTM gates under image corruptions

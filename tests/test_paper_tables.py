@@ -36,7 +36,39 @@ def _record(method, task, seq, metric, quantity, value, seed, scored="trajectory
     }
 
 
-def _run(root: Path, name: str, method: str, task: str, seed: int, options: dict, records: list) -> Path:
+#: the paper preset's engine values, as a run trained with it records them
+PAPER_ENGINE = {
+    "epochs": 1000,
+    "batch_size": 50,
+    "lr": 1e-4,
+    "image_size": 224,
+    "max_batches": 0,
+    "samples_per_epoch": 0,
+}
+QUICK_ENGINE = {
+    **PAPER_ENGINE,
+    "epochs": 3,
+    "batch_size": 16,
+    "lr": 1e-3,
+    "image_size": 64,
+    "samples_per_epoch": 480,
+}
+
+
+def _run(
+    root: Path,
+    name: str,
+    method: str,
+    task: str,
+    seed: int,
+    options: dict,
+    records: list,
+    preset: str = "paper",
+    engine: dict | None = None,
+    paper_options: dict | None = None,
+) -> Path:
+    """A run folder: config.json (trained with ``preset``; by default the paper's values) and
+    results.json holding ``records``."""
     run = root / name / f"seed-{seed}"
     run.mkdir(parents=True)
     config = {
@@ -46,8 +78,10 @@ def _run(root: Path, name: str, method: str, task: str, seed: int, options: dict
         "split": records[0]["split"],
         "task": task,
         "seed": seed,
-        "engine": {"epochs": 2},
+        "preset": preset,
+        "engine": engine or (PAPER_ENGINE if preset == "paper" else QUICK_ENGINE),
         "options": options,
+        "paper_setup": {**PAPER_ENGINE, **(paper_options or {})},
         "dataset_fingerprint": "abc",
     }
     (run / "config.json").write_text(json.dumps(config))
@@ -226,3 +260,148 @@ def test_the_papers_tables_in_latex_compile(bench, tmp_path):
 
     body = paper_text(collect_records([bench]), "latex", sorted(published_tables()))
     compile_latex(body, tmp_path, "\\usepackage[margin=1cm,landscape]{geometry}\n")
+
+
+# --------------------------------------------------------------------------------------------
+# which runs may fill a cell: trained the paper's way, the row's own split, reproducible cells
+
+
+def _posenet(root: Path, name: str, seed: int, value: float, **run: object) -> Path:
+    recs = [_record("posenet", "apr", "MH_02", "med", "position", value, seed)]
+    return _run(root, name, "posenet", "apr", seed, {}, recs, **run)  # type: ignore[arg-type]
+
+
+def test_a_quick_run_never_fills_a_paper_cell_silently(tmp_path):
+    _posenet(tmp_path, "posenet-paper", 0, 0.9)
+    _posenet(tmp_path, "posenet-quick", 1, 0.5, preset="quick")  # a quick run: 3 epochs, 64 px
+    recs = [_record("mmtm", "apr", "MH_02", "med", "position", 0.7, 0)]
+    _run(tmp_path, "mmtm-quick", "mmtm", "apr", 0, {"modules": "FFF"}, recs, preset="quick")
+    records = collect_records([tmp_path])
+    with pytest.warns(UserWarning, match="2 row"):
+        t1 = paper_tables(records, ["table_results1"])[0]
+    # the paper-preset run alone fills PoseNet's cell; the quick MMTM run fills nothing
+    assert t1.row_of("APR_V: PoseNet").measured[0].values == (0.9,)
+    mmtm = t1.row_of("MMTM (3 modules)")
+    assert mmtm.measured[0] is None and mmtm.left_out == ["preset quick, 3 epochs, 64 px input"]
+    assert "MMTM (3 modules)" not in t1.not_run  # it was run, not the paper's way
+    text = paper_markdown(t1)
+    assert (
+        "Left out, not trained the paper's way: APR_V: PoseNet (preset quick, 3 epochs, 64 px input)" in text
+    )
+    assert "MMTM (3 modules) (preset quick, 3 epochs, 64 px input)" in text
+    assert "| MMTM (3 modules) | not run / 0.8356 |" in text
+    assert "Every measured cell's runs were trained the paper's way (preset paper: 1000 epochs" in text
+    assert "§" not in text.split("\n\n", 2)[2]  # no cell is marked
+
+
+def test_any_preset_shows_the_other_runs_marked_and_names_their_setup(tmp_path):
+    _posenet(tmp_path, "posenet-paper", 0, 0.9)
+    recs = [_record("mmtm", "apr", "MH_02", "med", "position", 0.7, 0)]
+    _run(tmp_path, "mmtm-quick", "mmtm", "apr", 0, {"modules": "FFF"}, recs, preset="quick")
+    t1 = paper_tables(collect_records([tmp_path]), ["table_results1"], any_preset=True)[0]
+    mmtm = t1.row_of("MMTM (3 modules)")
+    assert mmtm.measured[0].values == (0.7,) and not mmtm.setups[0].paper
+    assert t1.row_of("APR_V: PoseNet").setups[0].paper
+    text = paper_markdown(t1)
+    assert "| MMTM (3 modules) | **0.700 §** n.s. / 0.8356 |" in text
+    assert "| APR_V: PoseNet | <u>0.900</u> / 0.9249 |" in text  # the paper's run: no mark
+    assert "§: not trained the paper's way" in text
+    assert "MMTM (3 modules): preset quick, 3 epochs, 64 px input." in text
+    res = CliRunner().invoke(app, ["table", str(tmp_path), "--paper", "--any-preset"])
+    assert res.exit_code == 0 and "0.700 §" in res.stdout
+    # without the flag the command says what it left out, in its own words
+    res = CliRunner().invoke(app, ["table", str(tmp_path), "--paper"])
+    assert res.exit_code == 0 and "(--any-preset shows them, marked)" in res.stderr
+    assert "0.700" not in res.stdout
+
+
+def test_a_cell_of_runs_of_different_setups_is_refused(tmp_path):
+    _posenet(tmp_path, "posenet-paper", 0, 0.9)
+    _posenet(tmp_path, "posenet-quick", 1, 0.5, preset="quick")
+    from vibench.results.paper_setup import MixedSetupError
+
+    records = collect_records([tmp_path])
+    with pytest.raises(MixedSetupError, match=r"table_results1, row 'APR_V: PoseNet', column MH_02 e_med,p"):
+        paper_tables(records, ["table_results1"], any_preset=True)
+    res = CliRunner().invoke(app, ["table", str(tmp_path), "--paper", "--any-preset"])
+    assert res.exit_code == 1 and len(res.stderr.strip().splitlines()) == 1
+    assert "2 training set-ups in one cell" in res.stderr and "--only preset=paper" in res.stderr
+    # the paper's run alone, selected by the record field the message names
+    res = CliRunner().invoke(
+        app, ["table", str(tmp_path), "--paper", "--any-preset", "--only", "preset=paper"]
+    )
+    assert res.exit_code == 0 and "| APR_V: PoseNet | 0.900 / 0.9249 |" in res.stdout
+
+
+def test_the_methods_paper_options_decide_too(tmp_path):
+    """bnn in the paper preset but without the paper's aleatoric loss is not the paper's run."""
+    recs = [_record("bnn", "apr", "MH_02", "med", "position", 0.8, 0)]
+    options = {"attenuate": False, "var_fit": False}
+    _run(tmp_path, "bnn", "bnn", "apr", 0, options, recs, paper_options={"attenuate": True, "var_fit": False})
+    with pytest.warns(UserWarning):
+        t1 = paper_tables(collect_records([tmp_path]), ["table_results1"])[0]
+    assert t1.row_of("BNN + Late Fusion").left_out == [
+        "preset paper, 1000 epochs, 224 px input; attenuate=false (paper: true)"
+    ]
+    # a run without paper_setup in its config.json (older than the field) is not taken on trust
+    old = tmp_path / "old"
+    run = _posenet(old, "posenet", 0, 0.9)
+    cfg = json.loads((run / "config.json").read_text())
+    del cfg["paper_setup"]
+    (run / "config.json").write_text(json.dumps(cfg))
+    with pytest.warns(UserWarning):
+        t1 = paper_tables(collect_records([old]), ["table_results1"])[0]
+    assert t1.row_of("APR_V: PoseNet").measured[0] is None
+    assert "not recorded" in t1.row_of("APR_V: PoseNet").left_out[0]
+
+
+def test_table1s_imunet_is_the_machine_hall_run_not_table4s(tmp_path):
+    for split, value in (("default", 0.022), ("machine-hall", 0.028)):
+        recs = [_record("imunet", "rpr", "MH_02", "rel", "position", value, 0, split=split)]
+        _run(tmp_path, f"imunet-{split}", "imunet", "rpr", 0, {}, recs)
+    t1, t4 = paper_tables(collect_records([tmp_path]), ["table_results1", "table_results4"])
+    assert t1.row_of("RPR_I: IMUNet").measured[2].values == (0.028,)
+    assert t4.row_of("RPR_I: IMUNet").measured[0].values == (0.022,)
+    assert "trained on the machine hall's MH_01, MH_03, MH_05" in paper_markdown(t1)
+
+
+def test_unreproducible_columns_and_ambiguous_splits_say_so(tmp_path):
+    recs = [_record("imunet", "rpr", "test1", "rel", "position", 0.03, 0, split="train1-test1")]
+    recs = [{**r, "dataset": "industryvi"} for r in recs]
+    _run(tmp_path, "imunet-ivi", "imunet", "rpr", 0, {}, recs)
+    for split in ("default", "loo-MH_02"):  # two readings of the cross-validated table test MH_02
+        recs = [_record("flownet", "rpr", "MH_02", "ate", "translation", 2.0, 0, split=split)]
+        _run(tmp_path, f"flownet-{split}", "flownet", "rpr", 0, {}, recs)
+    recs = [_record("flownet", "rpr", "MH_01", "ate", "translation", 2.5, 0, split="default-swapped")]
+    _run(tmp_path, "flownet-swapped", "flownet", "rpr", 0, {}, recs)
+    t4, t6 = paper_tables(collect_records([tmp_path]), ["table_results4", "table_results6"])
+    imunet = t4.row_of("RPR_I: IMUNet")
+    assert imunet.measured[14] is None  # industryvi test1 Δe_med,p: the run exists, the cell is n/r
+    text = paper_markdown(t4)
+    assert "| n/r / 0.0295 |" in text.replace(" | n/r / 0.8100", "")
+    assert "Not reproducible (n/r): industryvi test1 Δe_med,p [m]: the paper does not say" in text
+    flownet = t6.row_of("FlowNet")
+    seqs = [c.sequence for c in t6.source.columns]
+    assert flownet.measured[seqs.index("MH_02")] is None and flownet.ambiguous == [
+        "MH_02 (default, loo-MH_02)"
+    ]
+    assert flownet.measured[seqs.index("MH_01")].values == (2.5,)
+    assert "Left blank, runs of several splits test the sequence" in paper_markdown(t6)
+
+
+def test_runs_on_other_data_say_so(tmp_path):
+    """A synthetic run relabelled as EuRoC fills a cell, and the caption says what it is."""
+    run = _posenet(tmp_path, "posenet", 0, 0.9)
+    cfg = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps({**cfg, "dataset": "synthetic"}))
+    t1 = paper_tables(collect_records([tmp_path]), ["table_results1"])[0]
+    assert "The runs were trained on synthetic, not on the paper's euroc" in paper_markdown(t1)
+    # records on a dataset of no table: the output says nothing here is comparable
+    plain = tmp_path / "synthetic"
+    recs = [{**_record("posenet", "apr", "test_0", "med", "position", 0.9, 0), "dataset": "synthetic"}]
+    _run(plain, "posenet", "posenet", "apr", 0, {}, recs, preset="quick")
+    res = CliRunner().invoke(app, ["table", str(plain), "--paper"])
+    assert res.exit_code == 0
+    assert (
+        "Their runs are on synthetic; the paper's tables are on euroc, industryvi, penncosyvio" in res.stdout
+    )

@@ -41,6 +41,8 @@ datasets:
         default:
           train: [MH_01, MH_03, MH_05, V1_02, V2_01, V2_03]
           test: [MH_02, MH_04, V1_01, V1_03, V2_02]
+        # the apr setting's sequences, for the IMUNet row of the paper's Table 1 (table_results1)
+        machine-hall: {train: [MH_01, MH_03, MH_05], test: [MH_02, MH_04]}
     # The paper's ATE table (table_results6) is "cross-validated and evaluated on all testing
     # sequences" without saying how; two readings are generated (vibench/data/cross_validation.py):
     # default-swapped (two folds with default: each sequence tested once, 5-6 training

@@ -5,6 +5,12 @@
 # the other works the paper quotes); a row's `values` are the paper's numbers in column order,
 # null where it prints '-' or nothing. tests/test_published.py parses the .tex and checks every
 # number here against it. Units: m and deg; relative errors per frame interval (Δm, Δdeg).
+# A row's `split` is its own where it differs from its columns'; `reproducible: false` with a
+# `reason` marks a row or column the paper does not describe well enough to make its runs; a
+# row's `notes` keep what the paper itself prints inconsistently; a table's `splits` are the
+# splits (patterns) that may fill its columns that name none. Every row was checked once for
+# which runs it is (the paper's text on each table's training sequences), and the tables of
+# `vibench table --paper` show all of these in their captions.
 paper: "Benchmarking Visual-Inertial Deep Multimodal Fusion for Relative Pose Regression and Odometry-aided Absolute Pose Regression"
 source: ../shared/paper/benchmark-paper.tex
 tables:
@@ -24,15 +30,18 @@ tables:
       - {sequence: MH_04, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
     rows:
       - {label: "APR_V: PoseNet", method: posenet, values: [0.9249, 3.1718, null, null, 0.9405, 3.1086, null, null]}
-      - {label: "RPR_I: IMUNet", method: imunet, task: rpr, values: [null, null, 0.0276, 0.0741, null, null, 0.031, 0.1073]}
+      - {label: "RPR_I: IMUNet", method: imunet, task: rpr, split: machine-hall, values: [null, null, 0.0276, 0.0741, null, null, 0.031, 0.1073],
+         notes: "the apr setting's IMUNet, trained on the machine hall's MH_01, MH_03, MH_05 as this table's other rows (hence not table_results4's IMUNet, trained on the machine hall and the Vicon rooms: 0.0222 against 0.0276 m on MH_02); vibench's rpr split machine-hall"}
       - {label: "MapNet", method: mapnet, values: [0.9859, 3.1879, null, null, 0.9905, 3.1898, null, null]}
       - {label: "MapNet+PGO", method: mapnet-pgo, values: [0.9435, 3.1656, null, null, 0.969, 3.1156, null, null]}
-      - {label: "APR_V-RPR_I+PGO", method: apr-rpr-pgo, values: [0.6914, 3.105, 0.035, 0.4124, 0.7211, 3.1532, 0.0352, 0.4111]}
+      - {label: "APR_V-RPR_I+PGO", method: apr-rpr-pgo, values: [0.6914, 3.105, 0.035, 0.4124, 0.7211, 3.1532, 0.0352, 0.4111],
+         notes: "the text fuses with soft fusion, the appendix's parameter count (7,304,238) is concatenation + BiLSTM's; vibench follows the count"}
       - {label: "Late Fusion (concat)", method: concat, values: [0.9079, 3.1232, 0.0381, 0.6801, 0.9777, 3.1134, 0.0483, 0.5832]}
       - {label: "Late Fusion (concat) + BiLSTM", method: concat-bilstm, values: [0.7902, 3.1452, 0.0299, 0.5062, 0.8391, 3.1164, 0.0471, 0.5604]}
       - {label: "Late Fusion (SSF)", method: ssf, values: [0.9739, 3.1744, 0.0567, 0.685, 0.9254, 3.1164, 0.0453, 0.9805]}
       - {label: "Late Fusion (SSF) + BiLSTM", method: ssf-bilstm, values: [0.8114, 3.1538, 0.0296, 0.567, 0.7862, 3.1277, 0.024, 0.569]}
-      - {label: "MMTM (3 modules)", method: mmtm, options: {modules: FFF}, values: [0.8356, 3.1782, 0.0194, 0.0601, 1.1218, 3.1207, 0.0202, 0.08]}
+      - {label: "MMTM (3 modules)", method: mmtm, options: {modules: FFF}, values: [0.8356, 3.1782, 0.0194, 0.0601, 1.1218, 3.1207, 0.0202, 0.08],
+         notes: "the same model as the (F F F) row of table_results_mmtm_modules, but three cells differ there: MH_02 e_med,q 3.1782 against 3.1812, MH_04 e_med,p 1.1218 against 1.0997, MH_04 e_med,q 3.1207 against 3.1607"}
       - {label: "AuxiLearn (non-linear)", method: auxilearn, options: {auxnet: nonlinear}, values: [0.8612, 3.0266, 0.0371, 0.5671, 0.7979, 3.0996, 0.0631, 0.5851]}
       - {label: "AuxiLearn (convolutional)", method: auxilearn, options: {auxnet: conv}, values: [0.905, 3.1984, 0.0371, 0.5561, 0.8711, 3.1047, 0.0612, 0.5873]}
       - {label: "BNN + Late Fusion", method: bnn, values: [0.7925, 3.1878, null, null, 0.8523, 3.0285, null, null]}
@@ -51,7 +60,8 @@ tables:
       - {split: slow, sequence: bs, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
     rows:
       - {label: "APR_V: PoseNet", method: posenet, values: [1.821, 3.1129, null, null, 1.4125, 3.1411, null, null]}
-      - {label: "RPR_I: IMUNet", method: imunet, task: rpr, values: [null, null, 0.1091, 1.0573, null, null, 0.0393, 0.5714]}
+      - {label: "RPR_I: IMUNet", method: imunet, task: rpr, values: [null, null, 0.1091, 1.0573, null, null, 0.0393, 0.5714],
+         notes: "the same numbers as table_results4's PennCOSYVIO IMUNet (rounded there): one run per split serves both"}
       - {label: "MapNet", method: mapnet, values: [3.3017, 3.1146, null, null, 3.2557, 3.1317, null, null]}
       - {label: "MapNet+PGO", method: mapnet-pgo, values: [3.413, 3.1211, null, null, 3.8911, 3.1412, null, null]}
       - {label: "APR_V-RPR_I+PGO", method: apr-rpr-pgo, values: [2.5563, 3.1016, 0.0402, 0.7134, 2.3142, 3.136, 0.02, 0.7099]}
@@ -87,7 +97,8 @@ tables:
       - {split: train2-test2, sequence: test2, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
     rows:
       - {label: "APR_V: PoseNet", method: posenet, values: [1.8231, 9.6742, null, null, 1.6429, 7.8564, null, null, 1.9345, 6.2314, null, null, 1.6438, 7.3452, null, null]}
-      - {label: "RPR_I: IMUNet", method: imunet, task: rpr, values: [null, null, 0.03, 0.8867, null, null, 0.0295, 0.7743, null, null, 0.0278, 0.6134, null, null, 0.0265, 0.9641]}
+      - {label: "RPR_I: IMUNet", method: imunet, task: rpr, values: [null, null, 0.03, 0.8867, null, null, 0.0295, 0.7743, null, null, 0.0278, 0.6134, null, null, 0.0265, 0.9641],
+         notes: "none of its four train/test pairs gives table_results4's IndustryVI IMUNet numbers (Test 1: 0.0295 m / 0.81 deg, Test 2: 0.029 / 0.861)"}
       - {label: "MapNet", method: mapnet, values: [1.9012, 10.12, null, null, 1.899, 8.1803, null, null, 1.9019, 6.9678, null, null, 1.6891, 8.4012, null, null]}
       - {label: "MapNet+PGO", method: mapnet-pgo, values: [1.8865, 9.9905, null, null, 1.8126, 7.9078, null, null, 1.8991, 6.912, null, null, 1.6694, 8.1021, null, null]}
       - {label: "APR_V-RPR_I+PGO", method: apr-rpr-pgo, values: [1.8681, 9.8901, 0.0481, 0.9841, 1.7106, 7.1193, 0.0458, 0.7925, 1.8379, 6.2731, 0.0419, 0.9251, 1.6234, 7.8351, 0.0413, 0.9811]}
@@ -127,13 +138,15 @@ tables:
       - {label: "(- F -)", method: mmtm, options: {modules: -F-}, values: [0.9512, 3.2789, 0.3114, 3.194, 0.0219, 2.0637, 0.0705, 0.0645, 1.1098, 4.3766, 0.4439, 3.1937, 0.0253, 3.2841, 0.0649, 0.0751]}
       - {label: "(- - F)", method: mmtm, options: {modules: --F}, values: [0.8743, 2.5593, 0.5797, 3.1795, 0.0207, 2.0813, 0.0693, 0.0708, 1.0619, 3.8419, 0.7398, 3.1047, 0.0244, 3.669, 0.0658, 0.0686]}
       - {label: "(F F -)", method: mmtm, options: {modules: FF-}, values: [0.9199, 3.3279, 0.2792, 3.1689, 0.0213, 1.3248, 0.0696, 0.0661, 1.0592, 4.1632, 0.4205, 3.14, 0.025, 3.4385, 0.0661, 0.0782]}
-      - {label: "(F - F)", method: mmtm, options: {modules: F-F}, values: [0.9601, 3.3041, 0.309, 3.1483, 0.0204, 1.5077, 0.071, 0.0648, 1.0994, 4.342, 0.3548, 3.1468, 0.0227, 4.342, 0.0658, 0.0771]}
-      - {label: "(- F F)", method: mmtm, options: {modules: -FF}, values: [0.8609, 3.3352, 0.2897, 3.1997, 0.021, 1.8346, 0.0699, 0.0644, 1.0996, 3.4948, 0.3714, 3.1664, 0.0243, 3.4948, 0.0638, 0.0707]}
-      - {label: "(F F F)", method: mmtm, options: {modules: FFF}, values: [0.8356, 2.9978, 0.5182, 3.1812, 0.0194, 1.9925, 0.068, 0.0601, 1.0997, 3.5267, 0.756, 3.1607, 0.0202, 2.9733, 0.0642, 0.08]}
+      - {label: "(F - F)", method: mmtm, options: {modules: F-F}, values: [0.9601, 3.3041, 0.309, 3.1483, 0.0204, 1.5077, 0.071, 0.0648, 1.0994, 4.342, 0.3548, 3.1468, 0.0227, 4.342, 0.0658, 0.0771],
+         notes: "its MH_04 e_ATE of the absolute trajectory and of the relative head are the same number (4.342), in no other row: one is likely copied from the other"}
+      - {label: "(- F F)", method: mmtm, options: {modules: -FF}, values: [0.8609, 3.3352, 0.2897, 3.1997, 0.021, 1.8346, 0.0699, 0.0644, 1.0996, 3.4948, 0.3714, 3.1664, 0.0243, 3.4948, 0.0638, 0.0707],
+         notes: "its MH_04 e_ATE of the absolute trajectory and of the relative head are the same number (3.4948), as in (F - F): one is likely copied from the other"}
+      - {label: "(F F F)", method: mmtm, options: {modules: FFF}, notes: "table_results1's MMTM (3 modules) row, the same model, differs in three cells (MH_02 e_med,q, MH_04 e_med,p and e_med,q)", values: [0.8356, 2.9978, 0.5182, 3.1812, 0.0194, 1.9925, 0.068, 0.0601, 1.0997, 3.5267, 0.756, 3.1607, 0.0202, 2.9733, 0.0642, 0.08]}
   - label: table_results4
     title: "RPR_V-RPR_I fusion: median relative errors on EuRoC MAV, PennCOSYVIO and IndustryVI"
     task: rpr
-    notes: "datasets per column; the paper does not say which IndustryVI training sequence its Test 1 / Test 2 columns were trained on (no split: any split testing that sequence)"
+    notes: "datasets per column; EuRoC trains on MH_01, MH_03, MH_05, V1_02, V2_01, V2_03 (the paper's text; vibench's rpr split default)"
     columns:
       - {dataset: euroc, sequence: MH_02, split: default, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
       - {dataset: euroc, sequence: MH_02, split: default, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
@@ -149,10 +162,10 @@ tables:
       - {dataset: penncosyvio, sequence: bf, split: fast, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
       - {dataset: penncosyvio, sequence: bs, split: slow, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
       - {dataset: penncosyvio, sequence: bs, split: slow, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
-      - {dataset: industryvi, sequence: test1, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
-      - {dataset: industryvi, sequence: test1, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
-      - {dataset: industryvi, sequence: test2, metric: rel, quantity: position, unit: m, header: "Δe_med,p"}
-      - {dataset: industryvi, sequence: test2, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q"}
+      - {dataset: industryvi, sequence: test1, metric: rel, quantity: position, unit: m, header: "Δe_med,p", reproducible: false, reason: "the paper does not say which IndustryVI sequence trained its Test 1 / Test 2 columns (its IMUNet numbers match none of table_results3's train/test pairs)"}
+      - {dataset: industryvi, sequence: test1, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q", reproducible: false, reason: "the paper does not say which IndustryVI sequence trained its Test 1 / Test 2 columns (its IMUNet numbers match none of table_results3's train/test pairs)"}
+      - {dataset: industryvi, sequence: test2, metric: rel, quantity: position, unit: m, header: "Δe_med,p", reproducible: false, reason: "the paper does not say which IndustryVI sequence trained its Test 1 / Test 2 columns (its IMUNet numbers match none of table_results3's train/test pairs)"}
+      - {dataset: industryvi, sequence: test2, metric: rel, quantity: orientation, unit: deg, header: "Δe_med,q", reproducible: false, reason: "the paper does not say which IndustryVI sequence trained its Test 1 / Test 2 columns (its IMUNet numbers match none of table_results3's train/test pairs)"}
     rows:
       - {label: "RPR_V: FlowNet", method: flownet, values: [0.0155, 0.013, 0.0223, 0.114, 0.0289, 0.359, 0.0277, 0.36, 0.0171, 0.215, 0.0256, 0.336, 0.0322, 0.505, 0.0261, 0.801, 0.0254, 0.864]}
       - {label: "RPR_I: IMUNet", method: imunet, values: [0.0222, 0.069, 0.0261, 0.084, 0.0306, 0.145, 0.032, 0.14, 0.0212, 0.082, 0.1091, 1.057, 0.0393, 0.571, 0.0295, 0.81, 0.029, 0.861]}
@@ -165,7 +178,8 @@ tables:
     title: "EuRoC MAV ATE of every sequence (cross-validated), against the literature"
     dataset: euroc
     task: rpr
-    notes: "the paper's rows are cross-validated over the 11 sequences (each column: a split testing that sequence); literature rows are the cited works' published values"
+    notes: "the paper's rows are cross-validated over the 11 sequences (each column: a split testing that sequence: the default split and its swap, or leave-one-out; the paper does not say which); literature rows are the cited works' published values"
+    splits: [default, default-swapped, "loo-*"]
     columns:
       - {sequence: MH_01, metric: ate, quantity: translation, unit: m, header: "e_ATE,p"}
       - {sequence: MH_02, metric: ate, quantity: translation, unit: m, header: "e_ATE,p"}

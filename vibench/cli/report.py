@@ -45,6 +45,14 @@ def report_command(
             "and its gate analysis; also written as OUT.paper.md and OUT.paper.tex.",
         ),
     ] = False,
+    any_preset: Annotated[
+        bool,
+        typer.Option(
+            "--any-preset",
+            help="With --paper: also runs not trained the paper's way, each such cell marked § and "
+            "its set-up in the caption.",
+        ),
+    ] = False,
 ) -> None:
     """Tables, trajectories, training curves, box plots, robustness and gate figures, and each
     run's configuration, in one HTML file (figures inlined; no network, no JavaScript).
@@ -56,7 +64,9 @@ def report_command(
     from vibench.io_utils import write_text_atomic
     from vibench.plot.report import build_report
 
-    html = build_report(folder, metrics=metric, title=title, baselines=baseline, paper=paper, out=out)
+    html = build_report(
+        folder, metrics=metric, title=title, baselines=baseline, paper=paper, out=out, any_preset=any_preset
+    )
     write_text_atomic(out, html)
     typer.echo(f"wrote {out}", err=True)
     if paper:

@@ -129,6 +129,14 @@ def table_command(
             "(every table the records have runs for; --paper-table for others).",
         ),
     ] = False,
+    any_preset: Annotated[
+        bool,
+        typer.Option(
+            "--any-preset",
+            help="With --paper: also runs not trained the paper's way (preset, epochs, input size, "
+            "the method's paper options), each such cell marked § and its set-up in the caption.",
+        ),
+    ] = False,
     paper_table: Annotated[
         list[str] | None,
         typer.Option(
@@ -160,7 +168,7 @@ def table_command(
 
     fmt = fmt or (tables.format_for(out) if out is not None else "markdown")
     if paper or paper_table:
-        _paper(results, only, fmt, out, paper_table, decimals)
+        _paper(results, only, fmt, out, paper_table, decimals, any_preset)
         return
     if fmt not in tables.FORMATS:
         from vibench.errors import UnknownNameError
@@ -207,6 +215,7 @@ def _paper(
     out: Path | None,
     labels: list[str] | None,
     decimals: int,
+    any_preset: bool = False,
 ) -> None:
     """``--paper``: the published tables with the records' measured values."""
     from vibench import results as tables
@@ -217,7 +226,7 @@ def _paper(
     records = tables.collect_records(results)
     if only:
         records = tables.filter_records(records, only)
-    text = paper_text(records, fmt, labels, decimals)
+    text = paper_text(records, fmt, labels, decimals, any_preset)
     if out is None:
         sys.stdout.write(text)
         return

@@ -37,6 +37,21 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
+#: Engine values of the paper's budget beside its preset: every training sample of every epoch.
+PAPER_BUDGET: dict[str, Any] = {"max_batches": 0, "samples_per_epoch": 0}
+
+
+def paper_setup(method_cls: Any, task: str) -> dict[str, Any]:
+    """The values a run of ``method_cls`` for ``task`` holds when it is trained the paper's way:
+    the ``paper`` preset's engine values (epochs, batch size, rate, input size), the full budget
+    and the method's own ``paper`` preset values (``attenuate=true`` for bnn). A run's
+    ``config.json`` keeps them (``paper_setup``), so that a table of the paper's numbers can tell
+    the runs made the paper's way from the others without importing the method."""
+    presets = getattr(method_cls, "presets", {})
+    own = {**presets.get("paper", {}), **presets.get(f"paper:{task}", {})}
+    return {**PRESETS["paper"], **PAPER_BUDGET, **own}
+
+
 def default_preset(dataset: str) -> str:
     return "quick" if dataset == "synthetic" else "paper"
 

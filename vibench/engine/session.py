@@ -143,6 +143,7 @@ class Session:
             "task": self.task,
             "seed": self.request.seed,
             "preset": self.request.preset,
+            "paper_setup": cfgmod.paper_setup(type(self.method), self.task),
             "variant": self.request.variant or None,
             "train_sequences": list(self.split.train),
             "val_sequences": list(self.split.val),

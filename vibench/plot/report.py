@@ -236,13 +236,15 @@ def build_report(
     baselines: Sequence[str] | None = None,
     paper: bool = False,
     out: Path | None = None,
+    any_preset: bool = False,
 ) -> str:
     """The HTML page of ``folder``; raises :class:`VibenchError` when it holds nothing to show.
 
     ``baselines``: the methods every task's methods are compared with, where a task has them
     (default: :data:`DEFAULT_BASELINES`); a name no record has is an error. ``paper``: the
     paper's tables and gate analysis first (:mod:`vibench.plot.report_paper`), and with ``out``
-    their Markdown and LaTeX beside it."""
+    their Markdown and LaTeX beside it; ``any_preset``: runs not trained the paper's way too,
+    marked (see :mod:`vibench.results.paper_tables`)."""
     folder = Path(folder)
     if not folder.exists():
         raise InputFileError(folder, "no such folder")
@@ -262,7 +264,7 @@ def build_report(
     if paper:
         from vibench.plot.report_paper import paper_section
 
-        paper_section(page, records, runs, out)
+        paper_section(page, records, runs, out, any_preset)
     if records:
         _tables(page, records, metrics, baselines or None)
         _trajectories(page, records)

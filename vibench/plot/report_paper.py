@@ -39,21 +39,29 @@ def paper_table_html(table: Any, decimals: int = 3) -> str:
     return "".join(out)
 
 
-def paper_section(page: Any, records: list[dict[str, Any]], runs: list[Any], out: Path | None) -> None:
+def paper_section(
+    page: Any, records: list[dict[str, Any]], runs: list[Any], out: Path | None, any_preset: bool = False
+) -> None:
     """The section, first on the page; with ``out``, ``<out>.paper.md`` and ``.paper.tex`` too."""
     import functools
 
     from vibench.plot.gate_counts import counts_figure, counts_markdown, gate_counts
-    from vibench.results.paper_tables import paper_tables, render_paper
+    from vibench.results.paper_tables import data_note, paper_tables, render_paper
 
     page.section("paper", "The paper's tables")
-    built = paper_tables(records)
+    built = paper_tables(records, any_preset=any_preset)
     measured = [t for t in built if t.measured]
     if not measured:
-        page.note("No run here matches a table of the paper (its datasets, splits, methods and options).")
+        page.note(
+            "No run here matches a table of the paper (its datasets, splits, methods and options, "
+            "trained the paper's way)." + data_note(built, records)
+        )
     for table in measured:
         page.add(paper_table_html(table))
-    missing = [f"{t.label} ({t.source.title})" for t in built if not t.measured]
+    left = [f"{t.label} ({t.source.title})" for t in built if not t.measured and t.left_out]
+    if left:
+        page.add(f"<p>Runs left out, not trained the paper's way: {_e('; '.join(left))}.</p>")
+    missing = [f"{t.label} ({t.source.title})" for t in built if not t.measured and not t.left_out]
     if missing:
         page.add(f"<p>Not run here: {_e('; '.join(missing))}.</p>")
     counts = gate_counts([r for r in runs if r.method == "mmtm"])
@@ -71,7 +79,7 @@ def paper_section(page: Any, records: list[dict[str, Any]], runs: list[Any], out
     if out is None:
         return
     for fmt, suffix in (("markdown", ".md"), ("latex", ".tex")):
-        text = render_paper(built, fmt)
+        text = render_paper(built, fmt, records=records)
         if counts and fmt == "markdown":
             text += "\n### Gate analysis: MMTM gates above 0.5 (third module, per test frame)\n\n"
             text += counts_markdown(counts)

@@ -11,6 +11,15 @@ for the MMTM table's relative ATE/ATLE). What a table lacks is listed (:attr:`Pa
 never left silently blank. Where several configurations of a method match, the one with the
 most runs is shown and the others named.
 
+A cell holds only runs trained the paper's way (:mod:`vibench.results.paper_setup`: preset
+``paper``, its epochs, input size and budget, the method's paper options); the others are left
+out and the caption says so. With ``any_preset`` they are shown, each such cell marked ``§`` and
+the caption naming the preset, epochs and input size of its runs; runs of different set-ups in
+one cell are refused (:class:`~vibench.results.paper_setup.MixedSetupError`). A row or column the
+paper does not describe well enough (``reproducible: false`` in the published file) shows
+``n/r`` and its reason; a column that names no split is left blank where runs of several splits
+test its sequence (the paper does not say which), and the caption says which.
+
 Best and second (lowest mean over seeds, per column, among measured rows) are marked as the paper
 marks them; a best whose lead over the second is not significant (Welch's t on the log values
 over seeds, 5 %) carries "n.s." -- with a few seeds, a ranking is often not a finding.
@@ -26,7 +35,18 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from vibench.results.labels import RELATIVE_HEAD
+from vibench.results.paper_captions import caption, column_header, row_label
+from vibench.results.paper_setup import (
+    NOT_REPRODUCIBLE,
+    OFF_PAPER,
+    MixedSetupError,
+    Setup,
+    paper_budget_text,
+    setup_of,
+)
 from vibench.results.published import PublishedColumn, PublishedRow, PublishedTable, published_tables
+
+__all__ = ["caption", "column_header", "row_label"]  # rendered here, written in paper_captions
 
 
 @dataclass(frozen=True)
@@ -55,6 +75,9 @@ class PaperRow:
     measured: list[Measured | None]
     config: str | None = None  # the configuration hash shown, where records name one
     others: list[str] = field(default_factory=list)  # other matching configurations, not shown
+    setups: list[Setup | None] = field(default_factory=list)  # per column: its runs' set-up
+    left_out: list[str] = field(default_factory=list)  # set-ups of runs left out (not the paper's)
+    ambiguous: list[str] = field(default_factory=list)  # "MH_02 (default, loo-MH_02)": left blank
 
     @property
     def label(self) -> str:
@@ -65,6 +88,7 @@ class PaperRow:
 class PaperTable:
     source: PublishedTable
     rows: list[PaperRow]
+    any_preset: bool = False  # runs not trained the paper's way are shown (marked), not left out
 
     @property
     def label(self) -> str:
@@ -83,8 +107,21 @@ class PaperTable:
 
     @property
     def not_run(self) -> list[str]:
-        """The paper's rows (with a vibench method) that have no measured cell here."""
-        return [r.label for r in self.rows if not r.source.literature and all(m is None for m in r.measured)]
+        """The paper's rows (with a vibench method, reproducible) that have no measured cell here
+        and no run left out."""
+        return [
+            r.label
+            for r in self.rows
+            if not r.source.literature
+            and r.source.reproducible
+            and not r.left_out
+            and all(m is None for m in r.measured)
+        ]
+
+    @property
+    def left_out(self) -> list[PaperRow]:
+        """The rows some of whose runs were left out, not trained the paper's way."""
+        return [r for r in self.rows if r.left_out]
 
     def marks(self) -> tuple[set[tuple[int, int]], set[tuple[int, int]], set[tuple[int, int]]]:
         """(best, second, best-not-significant) as (row index, column index) of measured cells."""
@@ -144,14 +181,25 @@ class _Index:
             self.cells.setdefault(key, []).append(rec)
             self.settings[id(rec)] = _setting(rec)
 
+        self.setups: dict[int, Setup] = {id(r): setup_of(r) for rs in self.cells.values() for r in rs}
+
     def matching(
         self, table: PublishedTable, row: PublishedRow, col: PublishedColumn
     ) -> list[dict[str, Any]]:
+        import fnmatch
+
         key = (row.method, row.task or table.task, col.dataset, col.sequence, col.metric, col.quantity)
+        split = row.split or col.split
+
+        def split_ok(name: Any) -> bool:
+            if split is not None:
+                return name == split
+            return not table.splits or any(fnmatch.fnmatchcase(str(name), p) for p in table.splits)
+
         return [
             r
             for r in self.cells.get(key, ())
-            if (col.split is None or r.get("split") == col.split)
+            if split_ok(r.get("split"))
             and (r.get("scored") or "trajectory") in _scored_as(col)
             and _options_match(r, row.options)
         ]
@@ -200,10 +248,42 @@ def _setting(rec: dict[str, Any]) -> str | None:
     return json.dumps(kept, sort_keys=True, default=str)
 
 
-def _row(table: PublishedTable, row: PublishedRow, index: _Index) -> PaperRow:
-    if row.literature:
-        return PaperRow(row, [None] * len(table.columns))
-    matched = [index.matching(table, row, col) for col in table.columns]
+def _cells(
+    table: PublishedTable, row: PublishedRow, index: _Index, any_preset: bool
+) -> tuple[list[list[dict[str, Any]]], list[str], list[str]]:
+    """Per column the records that may fill the row's cell, the set-ups left out (runs not
+    trained the paper's way, unless ``any_preset``) and the columns left blank because runs of
+    several splits test their sequence."""
+    left_out: dict[str, None] = {}
+    ambiguous: list[str] = []
+    cells: list[list[dict[str, Any]]] = []
+    for col in table.columns:
+        cell = index.matching(table, row, col) if col.reproducible else []
+        if not any_preset:
+            for r in cell:
+                if not index.setups[id(r)].paper:
+                    left_out[index.setups[id(r)].text()] = None
+            cell = [r for r in cell if index.setups[id(r)].paper]
+        setups = sorted({index.setups[id(r)].text() for r in cell})
+        if len(setups) > 1:
+            raise MixedSetupError(
+                f"{table.label}, row '{row.label}', column {col.sequence} {col.header}: runs of "
+                f"{len(setups)} training set-ups in one cell ({' | '.join(setups)}); keep one with "
+                "`only=preset=paper` (or another preset)"
+            )
+        splits = sorted({str(r.get("split")) for r in cell})
+        if row.split is None and col.split is None and len(splits) > 1:
+            ambiguous.append(f"{col.sequence} ({', '.join(splits)})")
+            cell = []
+        cells.append(cell)
+    return cells, list(left_out), list(dict.fromkeys(ambiguous))
+
+
+def _row(table: PublishedTable, row: PublishedRow, index: _Index, any_preset: bool = False) -> PaperRow:
+    empty: list[Measured | None] = [None] * len(table.columns)
+    if row.literature or not row.reproducible:
+        return PaperRow(row, empty)
+    matched, left_out, ambiguous = _cells(table, row, index, any_preset)
     settings: dict[str | None, int] = {}
     hashes: dict[str | None, str] = {}
     for cell in matched:
@@ -212,19 +292,38 @@ def _row(table: PublishedTable, row: PublishedRow, index: _Index) -> PaperRow:
             settings[key] = settings.get(key, 0) + 1
             hashes.setdefault(key, str(r.get("config")))
     if not settings:
-        return PaperRow(row, [None] * len(table.columns))
+        return PaperRow(row, empty, left_out=left_out, ambiguous=ambiguous)
     shown = max(settings, key=lambda c: settings[c])
     others = [hashes[c] for c in settings if c != shown]
-    cells = [_measure([r for r in cell if index.settings[id(r)] == shown]) for cell in matched]
-    return PaperRow(row, cells, hashes[shown], others)
+    kept = [[r for r in cell if index.settings[id(r)] == shown] for cell in matched]
+    setups = [index.setups[id(cell[0])] if cell else None for cell in kept]
+    return PaperRow(
+        row, [_measure(cell) for cell in kept], hashes[shown], others, setups, left_out, ambiguous
+    )
 
 
-def paper_tables(records: list[dict[str, Any]], labels: list[str] | None = None) -> list[PaperTable]:
-    """Every published table (or those of ``labels``) with the records' measured values."""
+def paper_tables(
+    records: list[dict[str, Any]], labels: list[str] | None = None, any_preset: bool = False
+) -> list[PaperTable]:
+    """Every published table (or those of ``labels``) with the records' measured values: only
+    runs trained the paper's way, unless ``any_preset`` (then marked)."""
+    import warnings
+
     tables = published_tables()
     chosen = labels if labels is not None else list(tables)
     index = _Index(records)
-    return [PaperTable(tables[k], [_row(tables[k], r, index) for r in tables[k].rows]) for k in chosen]
+    built = [
+        PaperTable(tables[k], [_row(tables[k], r, index, any_preset) for r in tables[k].rows], any_preset)
+        for k in chosen
+    ]
+    left = sum(len(t.left_out) for t in built)
+    if left:
+        warnings.warn(
+            f"{left} row(s) of the paper's tables have runs not trained the paper's way, left out "
+            "(`any_preset` shows them, marked)",
+            stacklevel=2,
+        )
+    return built
 
 
 # --------------------------------------------------------------------------------------------
@@ -244,6 +343,11 @@ def marked_cells(table: PaperTable, decimals: int) -> list[list[tuple[str, str, 
         cells = []
         for j, measured in enumerate(row.measured):
             ours, theirs = cell_texts(measured, row.source.values[j], decimals)
+            if not (row.source.reproducible and table.source.columns[j].reproducible):
+                ours = NOT_REPRODUCIBLE
+            setup = row.setups[j] if row.setups else None
+            if measured is not None and setup is not None and not setup.paper:
+                ours += f" {OFF_PAPER}"
             mark = ""
             if measured is not None and (i, j) in best:
                 mark = "best n.s." if (i, j) in loose else "best"
@@ -266,10 +370,6 @@ def render_cell(ours: str, theirs: str, mark: str, literature: bool, bold: str, 
     return f"{ours} / {theirs}"
 
 
-def row_label(row: PaperRow) -> str:
-    return row.label + (" (literature)" if row.source.literature else "")
-
-
 def cell_texts(m: Measured | None, published: float | None, decimals: int) -> tuple[str, str]:
     """(measured text, published text)."""
     if m is None:
@@ -279,31 +379,6 @@ def cell_texts(m: Measured | None, published: float | None, decimals: int) -> tu
     else:
         ours = f"{m.mean:.{decimals}f}"
     return ours, _number(published, decimals + 1)
-
-
-def caption(table: PaperTable) -> str:
-    counts = sorted({len(m.values) for r in table.rows for m in r.measured if m is not None})
-    seed_text = ""
-    if counts:
-        seed_text = f"{counts[0]}-{counts[-1]} seeds" if len(counts) > 1 else f"{counts[0]} seed(s)"
-    parts = [
-        f"{table.source.title} (the paper's {table.label}).",
-        "Each cell: measured here (mean ± std over "
-        + (seed_text or "seeds")
-        + "; the run's median for e_med/Δe_med, RMSE for ATE/ATLE) / the paper's published value.",
-        "Bold: best measured, underlined: second; n.s.: the best's lead over the second is not "
-        "significant (Welch's t on log values over seeds, 5 %).",
-    ]
-    if table.source.notes:
-        parts.append(table.source.notes[0].upper() + table.source.notes[1:] + ".")
-    if table.not_run:
-        parts.append("Not run here: " + "; ".join(table.not_run) + ".")
-    several = [
-        f"{r.label} ({len(r.others) + 1} configurations; shown {r.config})" for r in table.rows if r.others
-    ]
-    if several:
-        parts.append("Several configurations matched: " + "; ".join(several) + ".")
-    return " ".join(parts)
 
 
 def paper_markdown(table: PaperTable, decimals: int = 3) -> str:
@@ -324,13 +399,6 @@ def paper_markdown(table: PaperTable, decimals: int = 3) -> str:
         texts = [render_cell(o, t, m, lit, "**{}**", "<u>{}</u>") for o, t, m in cells]
         lines.append("| " + " | ".join([md_escape(row_label(row)), *texts]) + " |")
     return "\n".join(lines) + "\n"
-
-
-def column_header(table: PaperTable, col: PublishedColumn) -> str:
-    datasets = {c.dataset for c in table.source.columns}
-    where = col.sequence if len(datasets) == 1 else f"{col.dataset} {col.sequence}"
-    extra = " rel. head" if col.predictions == "relative" else ""
-    return f"{where} {col.header}{extra} [{col.unit}]"
 
 
 def paper_latex(table: PaperTable, decimals: int = 3) -> str:
@@ -362,31 +430,69 @@ def paper_latex(table: PaperTable, decimals: int = 3) -> str:
 
 
 def paper_text(
-    records: list[dict[str, Any]], fmt: str, labels: list[str] | None = None, decimals: int = 3
+    records: list[dict[str, Any]],
+    fmt: str,
+    labels: list[str] | None = None,
+    decimals: int = 3,
+    any_preset: bool = False,
 ) -> str:
     """Markdown or LaTeX of the paper's tables: those of ``labels`` (run or not), else every
     table with a measured cell, then a line naming the tables with none."""
+    return render_paper(build_paper(records, labels, any_preset), fmt, bool(labels), decimals, records)
+
+
+def build_paper(
+    records: list[dict[str, Any]], labels: list[str] | None = None, any_preset: bool = False
+) -> list[PaperTable]:
+    """:func:`paper_tables` of the labels given (each checked), else of every table."""
     from vibench.errors import UnknownNameError
 
     known = published_tables()
     for label in labels or ():
         if label not in known:
             raise UnknownNameError("table of the paper", label, known)
-    return render_paper(paper_tables(records, list(labels) if labels else None), fmt, bool(labels), decimals)
+    return paper_tables(records, list(labels) if labels else None, any_preset)
 
 
-def render_paper(built: list[PaperTable], fmt: str, every: bool = False, decimals: int = 3) -> str:
+def render_paper(
+    built: list[PaperTable],
+    fmt: str,
+    every: bool = False,
+    decimals: int = 3,
+    records: list[dict[str, Any]] | None = None,
+) -> str:
     """Markdown or LaTeX of built tables: all of them (``every``), else those with a measured
-    cell, then a line naming the others."""
+    cell, then a line naming the others (and the datasets of ``records`` where none matched)."""
     shown = built if every else [t for t in built if t.measured]
     render = paper_markdown if fmt == "markdown" else paper_latex
     parts = [render(t, decimals) for t in shown]
-    missing = [t.label for t in built if not t.measured and t not in shown]
-    if missing:
-        note = "The paper's tables with no runs in these records (not run): " + ", ".join(missing) + "."
-        parts.append(note + "\n" if fmt == "markdown" else f"% {note}\n")
-    if not shown:
-        parts.insert(
-            0, "No run in these records matches a table of the paper.\n" if fmt == "markdown" else ""
+    lines = []
+    left = [t.label for t in built if not t.measured and t not in shown and t.left_out]
+    if left:
+        lines.append(
+            "The paper's tables whose runs here were all left out, not trained the paper's way "
+            f"({paper_budget_text()}): " + ", ".join(left) + "."
         )
+    missing = [t.label for t in built if not t.measured and t not in shown and not t.left_out]
+    if missing:
+        lines.append(
+            "The paper's tables with no runs in these records (not run): " + ", ".join(missing) + "."
+        )
+    if not shown:
+        lines.insert(0, "No run in these records matches a table of the paper." + data_note(built, records))
+    for note in lines:
+        parts.append(note + "\n" if fmt == "markdown" else f"% {note}\n")
     return "\n".join(parts)
+
+
+def data_note(built: list[PaperTable], records: list[dict[str, Any]] | None) -> str:
+    """Where records are on datasets none of the paper's tables is: say so."""
+    mine = sorted({str(r.get("dataset")) for r in records or () if r.get("dataset")})
+    paper = sorted({c.dataset for t in built for c in t.source.columns})
+    others = [d for d in mine if d not in paper]
+    if not others:
+        return ""
+    return (
+        f" Their runs are on {', '.join(others)}; the paper's tables are on {', '.join(paper)}, "
+        "so nothing here reproduces a published number."
+    )

@@ -3,9 +3,11 @@ vibench's own runs, never computed by vibench.
 
 The file holds, per table of the paper (by its LaTeX label), the columns -- dataset, split and
 sequence, the vibench metric and quantity, unit, the paper's header -- and the rows: the paper's
-row label and the vibench method (with options) that reproduces it, or ``literature`` for the
-other works the paper quotes. :func:`published_tables` reads and checks it; a row's value at a
-column is :meth:`PublishedRow.value`. Plain Python and PyYAML (``yaml.safe_load``).
+row label and the vibench method (with options, and the split where the row's own differs from
+its table's) that reproduces it, or ``literature`` for the other works the paper quotes. A row or
+a column the paper does not describe well enough to reproduce says so (``reproducible: false``
+and its ``reason``); ``notes`` keep what the paper itself gets inconsistent. :func:`published_tables`
+reads and checks it. Plain Python and PyYAML (``yaml.safe_load``).
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ class PublishedColumn:
     unit: str
     header: str  # the paper's column header (e_med,p, Δe_med,q, e_ATE, ...)
     predictions: str = ""  # "relative": scored on the trajectory of the relative head
+    reproducible: bool = True  # False: the paper does not say enough to make its runs
+    reason: str = ""  # why not reproducible
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,10 @@ class PublishedRow:
     method: str | None = None  # the vibench method; None for a literature row
     task: str | None = None  # where it differs from the table's (IMUNet's rpr row in an apr table)
     options: dict[str, Any] = field(default_factory=dict)
+    split: str | None = None  # the row's own split, where it is not its columns' (Table 1's IMUNet)
+    reproducible: bool = True  # False: the paper does not say enough to make its runs
+    reason: str = ""  # why not reproducible
+    notes: str = ""  # the paper's own inconsistencies about this row
 
     @property
     def literature(self) -> bool:
@@ -55,6 +63,8 @@ class PublishedTable:
     columns: tuple[PublishedColumn, ...]
     rows: tuple[PublishedRow, ...]
     notes: str = ""
+    #: for columns that name no split: the splits (fnmatch patterns) that may fill them; () any
+    splits: tuple[str, ...] = ()
 
     def row(self, label: str) -> PublishedRow:
         for r in self.rows:
@@ -91,7 +101,19 @@ def _column(raw: Any, table: dict[str, Any], where: str, origin: str) -> Publish
         unit=raw["unit"],
         header=raw["header"],
         predictions=str(raw.get("predictions") or ""),
+        **_reproducible(raw, where, origin),
     )
+
+
+def _reproducible(raw: dict[str, Any], where: str, origin: str) -> dict[str, Any]:
+    """``reproducible`` (default true) and its ``reason``, which a false one must give."""
+    flag = raw.get("reproducible", True)
+    if not isinstance(flag, bool):
+        raise _fail(f"{where}.reproducible", "expected true or false", origin)
+    reason = raw.get("reason") or ""
+    if not flag and not (isinstance(reason, str) and reason.strip()):
+        raise _fail(f"{where}.reason", "a row or column that is not reproducible says why", origin)
+    return {"reproducible": flag, "reason": str(reason)}
 
 
 def _row(raw: Any, n: int, where: str, origin: str) -> PublishedRow:
@@ -109,12 +131,18 @@ def _row(raw: Any, n: int, where: str, origin: str) -> PublishedRow:
     options = raw.get("options") or {}
     if not isinstance(options, dict):
         raise _fail(f"{where}.options", "expected a mapping", origin)
+    for key in ("split", "notes"):
+        if raw.get(key) is not None and not isinstance(raw[key], str):
+            raise _fail(f"{where}.{key}", "expected a text", origin)
     return PublishedRow(
         label=raw["label"],
         values=tuple(None if v is None else float(v) for v in values),
         method=None if literature else method,
         task=raw.get("task"),
         options=dict(options),
+        split=raw.get("split"),
+        notes=str(raw.get("notes") or ""),
+        **_reproducible(raw, where, origin),
     )
 
 
@@ -149,6 +177,7 @@ def parse_published(text: str, origin: str = SHIPPED) -> dict[str, PublishedTabl
             columns=columns,
             rows=rows,
             notes=str(raw.get("notes") or ""),
+            splits=tuple(str(p) for p in raw.get("splits") or ()),
         )
     return out
 

@@ -180,10 +180,10 @@ def _looks_like_records(path: Path) -> bool:
     return isinstance(data, list) and all(isinstance(r, dict) and "metric" in r for r in data)
 
 
-def _run_config(path: Path) -> tuple[str, dict[str, Any], str] | None:
-    """(configuration hash, its values, its variant name or "") of the run whose results file
-    ``path`` is, from the ``config.json`` beside it (see :mod:`vibench.engine.identity`); None
-    outside a run folder."""
+def _run_config(path: Path) -> dict[str, Any] | None:
+    """The fields the records of the run whose results file ``path`` is get from the
+    ``config.json`` beside it (see :mod:`vibench.engine.identity` and :func:`collect_records`);
+    None outside a run folder."""
     if not (path.name == "results.json" or path.name.startswith("results.")):
         return None
     cfg_path = path.parent / "config.json"
@@ -197,7 +197,16 @@ def _run_config(path: Path) -> tuple[str, dict[str, Any], str] | None:
         return None
     from vibench.engine.identity import config_hash, flat_values
 
-    return config_hash(cfg), flat_values(cfg), str(cfg.get("variant") or "")
+    fields: dict[str, Any] = {
+        "config": config_hash(cfg),
+        "config_values": flat_values(cfg),
+        "paper_setup": cfg.get("paper_setup") if isinstance(cfg.get("paper_setup"), dict) else None,
+    }
+    if cfg.get("preset"):
+        fields["preset"] = str(cfg["preset"])
+    if cfg.get("variant"):
+        fields["variant"] = str(cfg["variant"])
+    return fields
 
 
 def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
@@ -206,8 +215,11 @@ def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
     Files named explicitly must be record files; in folders, ``results.json`` must be one, and
     other JSON files that are not record lists (``config.json`` of a run) are skipped. Records of
     a run folder get ``config`` (the hash of its resolved configuration) and ``config_values``
-    (its engine values and options), so that :func:`pivot` keeps configurations apart, and
-    ``variant`` where the run names one (a ``vibench bench`` experiment's variant).
+    (its engine values and options), so that :func:`pivot` keeps configurations apart,
+    ``preset`` (the preset it was trained with) and ``paper_setup`` (the values a run of its
+    method holds when trained the paper's way, :func:`vibench.engine.config.paper_setup`; null
+    for runs older than that field), and ``variant`` where the run names one (a ``vibench
+    bench`` experiment's variant).
     """
     files = find_record_files(paths)
     if not files:
@@ -225,9 +237,7 @@ def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
             if fingerprint not in seen:
                 seen.add(fingerprint)
                 if config is not None:
-                    rec = {**rec, "config": config[0], "config_values": config[1]}
-                    if config[2]:
-                        rec["variant"] = config[2]
+                    rec = {**rec, **config}
                 records.append(rec)
     if not records:
         note = f" ({skipped} JSON file(s) there are not record lists)" if skipped else ""
