@@ -398,6 +398,14 @@ def test_penncosyvio_layout(tmp_path):
     assert seq.imu.rate_hz == pytest.approx(200.0)
     assert len(seq.camera) == 40 and seq.camera.paths[1].name == "frame_0002.png"
     assert seq.camera.t_ns[1] == 50_000_000
+    np.testing.assert_array_equal(seq.imu.T_BS, np.eye(4))  # no imu.yaml: the identity
+    # imu.yaml beside imu.txt gives the VI sensor's IMU -> rig extrinsic (the ground truth's frame)
+    (vi / "imu.yaml").write_text(
+        "T_BS:\n  cols: 4\n  rows: 4\n  data: [0, -1, 0, 0.1, 1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]\n"
+    )
+    seq = open_dataset("penncosyvio", data_root=root).sequence("af")
+    np.testing.assert_array_equal(seq.imu.T_BS[:3, :3], [[0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    assert seq.imu.T_BS[0, 3] == 0.1
 
 
 def test_data_synth_cli_writes_a_dataset_that_passes_check(tmp_path):

@@ -161,6 +161,51 @@ def test_noise_free_synthetic_imu_recovers_the_relative_rotation(synthetic):
     assert "gyro_dq" not in S.RprInertialSamples(data, stats=S.NormStats.identity())[17]
 
 
+def _mounted(seq, R_BS: np.ndarray, applied: bool):
+    """``seq`` with its IMU turned by ``R_BS`` on the body: the rates it measures are
+    ``w_S = R_BS^T w_B``; its ``T_BS`` says so (``applied``) or is left at the identity."""
+    import dataclasses
+
+    imu = seq.imu
+    T_BS = np.eye(4)
+    if applied:
+        T_BS[:3, :3] = R_BS
+    turned = dataclasses.replace(imu, gyro=imu.gyro @ R_BS, accel=imu.accel @ R_BS, T_BS=T_BS)
+    return dataclasses.replace(seq, load_imu=lambda: turned)
+
+
+def test_the_imu_extrinsic_turns_the_gyro_integration_into_the_groundtruth_frame(synthetic):
+    """An IMU mounted at 90 deg about x and 30 deg about z (not the identity): with its T_BS the
+    integration is the ground truth's rotation again; without, it is the analytic conjugate
+    ``q_BS^-1 dq q_BS``, degrees away from the labels."""
+    seq = load_sequence("synthetic", "a", synthetic[False])
+    R_BS = Rotation.from_euler("xz", [90.0, 30.0], degrees=True)
+    q_BS = R_BS.as_quat()
+    applied = S.SequenceData(_mounted(seq, R_BS.as_matrix(), True), images=None)
+    _, dq = applied.consecutive
+    err = np.degrees(geometry.angle_between(applied.gyro_rotations, dq))
+    assert np.median(err) < 5e-5 and err.max() < 5e-4  # as good as the IMU in the body frame
+    raw = S.SequenceData(_mounted(seq, R_BS.as_matrix(), False), images=None)
+    wrong = np.degrees(geometry.angle_between(raw.gyro_rotations, dq))
+    assert np.median(wrong) > 0.5  # the frames differ: the body turns 1.7 deg a frame
+    conj = geometry.mul(geometry.mul(np.tile(geometry.conj(q_BS[None]), (len(dq), 1)), dq), q_BS[None])
+    np.testing.assert_allclose(np.degrees(geometry.angle_between(raw.gyro_rotations, conj)), 0.0, atol=5e-4)
+    # the references' samples carry the applied integration
+    item = S.RprInertialSamples(applied, stats=S.NormStats.identity(), gyro_rotation=True)[17]
+    assert geometry.angle_between(item["gyro_dq"].double().numpy(), dq[17]) < 1e-5
+
+
+def test_body_rates_rotate_by_the_extrinsic_and_leave_the_identity_alone():
+    from vibench.data.inertial import body_rates
+
+    w = np.array([[0.0, 0.0, 1.0], [0.5, 0.0, 0.0]])
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("x", 90, degrees=True).as_matrix()  # sensor z -> body -y
+    np.testing.assert_allclose(body_rates(w, T), [[0.0, -1.0, 0.0], [0.5, 0.0, 0.0]], atol=1e-15)
+    assert np.array_equal(body_rates(w, np.eye(4)), w)
+    assert np.array_equal(body_rates(w, None), w)
+
+
 def test_biased_synthetic_imu_degrades_by_the_groundtruth_bias(synthetic):
     seq = load_sequence("synthetic", "a", synthetic[True])
     data = S.SequenceData(seq, images=None)

@@ -10,8 +10,18 @@ exact when the rate keeps its axis over the piece; for a rate that turns its axi
 neglected Magnus term is O(dt^5) per piece. Pieces compose by right multiplication,
 ``q(t + dt) = q(t) exp(theta)``, since the gyroscope measures the body-frame rate. The result of
 an interval from ``t_a`` to ``t_b`` is
-``q_a^-1 q_b`` in the frame of ``a`` (vibench's relative-pose convention), when the IMU frame is
-the body frame of the ground truth (EuRoC and the synthetic data: ``T_BS`` = identity).
+``q_a^-1 q_b`` in the frame of the samples at ``a`` (vibench's relative-pose convention).
+
+Frames. The gyroscope measures in its own frame S; the ground truth is the pose of a body frame B
+(``T_WB``), and the IMU's ``T_BS`` (``imu0/sensor.yaml``) maps S to B. The rotation of B over an
+interval is the sensor's conjugated by the extrinsic, ``dR_B = R_BS dR_S R_BS^T``, which is what
+integrating the rates rotated into the body frame, ``w_B = R_BS w_S``, gives exactly (the Magnus
+terms are equivariant under a constant rotation): :func:`body_rates` does that before every
+comparison with ground truth (:attr:`vibench.data.samples.SequenceData.gyro_preintegration`), so
+the references and the gyro-residual models compare rotations of one frame. EuRoC, TUM-VI and the
+synthetic data have ``T_BS`` = identity for the IMU (their ground truth is the IMU's pose);
+PennCOSYVIO's ground truth is the rig's, and its IMU extrinsic is applied where ``imu.yaml`` gives it
+(docs/datasets.md).
 
 Stamps are int64 nanoseconds; they are made relative to the first IMU stamp as integers before
 any float arithmetic, so EuRoC's 1.4e18 ns clocks lose no precision.
@@ -31,6 +41,19 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from vibench import geometry
+
+
+def body_rates(gyro: np.ndarray, T_BS: np.ndarray | None) -> np.ndarray:
+    """Angular rates ``(N, 3)`` measured in the sensor frame, expressed in the body frame:
+    ``w_B = R_BS w_S`` with ``R_BS`` the rotation of the sensor-to-body extrinsic ``T_BS``
+    (4x4; None or the identity: the rates as they are)."""
+    gyro = np.asarray(gyro, dtype=np.float64)
+    if T_BS is None:
+        return gyro
+    R_BS = np.asarray(T_BS, dtype=np.float64)[:3, :3]
+    if np.array_equal(R_BS, np.eye(3)):
+        return gyro
+    return gyro @ R_BS.T
 
 
 def rotation_steps(t_s: np.ndarray, rate: np.ndarray) -> np.ndarray:

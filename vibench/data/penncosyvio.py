@@ -13,11 +13,16 @@ where the release layout is uncertain, vibench reads exactly this (per sequence 
     <root>/visensor/<seq>/left_cam_frames/          frame_0001.png, frame_0002.png, ... in frame order
     <root>/visensor/<seq>/camera.yaml               optional: EuRoC sensor.yaml keys (intrinsics,
                                                     resolution, T_BS camera -> body, rate_hz)
+    <root>/visensor/<seq>/imu.yaml                  optional: EuRoC sensor.yaml keys (T_BS IMU -> body)
 
 A flat layout ``<root>/<seq>/{pose.txt, imu.txt, timestamps_cameras.txt, left_cam_frames/}`` is read as
 well. All PennCOSYVIO clocks count seconds from the start of the sequence; vibench stores them as int64
-nanoseconds from that start. The body frame is the rig (centre GoPro C2); without ``camera.yaml`` the
-VI-sensor extrinsic is taken as identity (PennCOSYVIO's extrinsic_calib page gives the real one).
+nanoseconds from that start. The body frame of the ground truth is the rig's (centre GoPro C2), not
+the VI sensor's: without ``camera.yaml`` and ``imu.yaml`` the VI sensor's extrinsics are taken as
+identity (PennCOSYVIO's extrinsic_calib page gives the real ones; vibench ships none), and then the
+gyroscope's rotations (``gyro-integration``, ``gyro_residual``) are the VI sensor's, compared with
+the rig's. With ``imu.yaml`` its ``T_BS`` turns the rates into the rig's frame
+(:func:`vibench.data.inertial.body_rates`).
 """
 
 from __future__ import annotations
@@ -50,13 +55,23 @@ def _seconds_to_ns(t: np.ndarray) -> np.ndarray:
 
 
 def read_imu(path: Path) -> ImuStream:
+    """``imu.txt`` (accelerometer first), with the IMU -> rig extrinsic of ``imu.yaml`` beside it
+    where there is one (else identity)."""
     mat = read_matrix(path, None, (7,), "PennCOSYVIO imu.txt: t acc_x acc_y acc_z gyro_x gyro_y gyro_z")
+    yaml_path = path.with_name("imu.yaml")
+    meta = read_sensor_yaml(yaml_path) if yaml_path.exists() else {}
     t_ns = _seconds_to_ns(mat[:, 0])
     bad = np.flatnonzero(np.diff(t_ns) <= 0)
     if bad.size:
         raise InputFileError(path, "timestamps must increase strictly", int(bad[0]) + 2)
     rate = 1e9 / float(np.median(np.diff(t_ns))) if len(t_ns) > 1 else 200.0
-    return ImuStream(t_ns=t_ns, gyro=mat[:, 4:7], accel=mat[:, 1:4], rate_hz=rate)
+    return ImuStream(
+        t_ns=t_ns,
+        gyro=mat[:, 4:7],
+        accel=mat[:, 1:4],
+        T_BS=matrix_field(meta, "T_BS", yaml_path),
+        rate_hz=rate,
+    )
 
 
 def read_camera(folder: Path) -> CameraStream:

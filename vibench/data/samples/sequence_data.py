@@ -66,6 +66,7 @@ class SequenceData:
         imu = seq.imu if seq.has_imu else None
         self.imu_t_ns = imu.t_ns if imu is not None else np.zeros(0, dtype=np.int64)
         self.gyro = imu.gyro if imu is not None else np.zeros((0, 3))
+        self.imu_T_BS = np.asarray(imu.T_BS) if imu is not None else np.eye(4)  # IMU -> body
         self.accel = imu.accel if imu is not None else np.zeros((0, 3))
 
     def __len__(self) -> int:
@@ -111,11 +112,14 @@ class SequenceData:
     def gyro_preintegration(self) -> tuple[np.ndarray, np.ndarray]:
         """``(K-1, 4)`` and ``(K-1, 3, 3)``: the raw gyroscope integrated over each consecutive
         frame interval, and that rotation's Jacobian in a constant gyroscope bias
-        (:func:`vibench.data.inertial.integrate_gyro_jacobian`)."""
-        from vibench.data.inertial import integrate_gyro_jacobian
+        (:func:`vibench.data.inertial.integrate_gyro_jacobian`), in the ground truth's body frame:
+        the rates are rotated by the IMU's extrinsic ``T_BS`` first
+        (:func:`vibench.data.inertial.body_rates`), so the rotation compares with the labels' and
+        the bias is the body frame's."""
+        from vibench.data.inertial import body_rates, integrate_gyro_jacobian
 
         t = self.clock.t_ns
-        return integrate_gyro_jacobian(self.imu_t_ns, self.gyro, t[:-1], t[1:])
+        return integrate_gyro_jacobian(self.imu_t_ns, body_rates(self.gyro, self.imu_T_BS), t[:-1], t[1:])
 
     @property
     def gyro_rotations(self) -> np.ndarray:
