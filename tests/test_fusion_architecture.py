@@ -128,15 +128,48 @@ def test_fusion_net_outputs_and_gates(task):
     assert gates["mmtm3_visual"].shape == (2, t, 1024) and gates["mmtm1_imu"].shape == (2, t, 256)
 
 
-def test_mmtm_starts_as_the_identity_and_then_learns():
+def test_mmtm_starts_as_its_authors_do_and_identity_on_request():
+    """The default is haamoon/mmtm's: every Linear keeps PyTorch's default init (uniform in
+    +-1/sqrt(fan_in), weights and biases), so the gates start spread around 1 (sigmoid 0.5),
+    per channel and per sample; ``init="identity"`` zeroes the two excitation layers."""
+    import math
+
     torch.manual_seed(0)
     m = MMTM(8, 4)
     a, b = torch.randn(3, 8, 5, 5), torch.randn(3, 4, 7)
     a2, b2, ga, gb = m(a, b)
     assert ga.shape == (3, 8) and gb.shape == (3, 4)  # one gate per channel and sample
-    # as constructed, with no weights zeroed by hand: the module is the identity
+    for fc in (m.fc_squeeze, m.fc_a, m.fc_b):
+        bound = 1 / math.sqrt(fc.in_features)
+        assert fc.weight.abs().max() <= bound and fc.weight.abs().max() > 0.5 * bound
+        assert fc.bias.abs().max() <= bound and fc.bias.abs().max() > 0
+    assert (ga - 1).abs().min() > 0 and (gb - 1).abs().min() > 0  # no gate exactly at the start
+    assert ga.std(0).mean() > 0  # the gates depend on the input
+    assert not torch.equal(a2, a)
+    # the identity start: every gate exactly 1, the maps unchanged; the gates still learn
+    torch.manual_seed(0)
+    ident = MMTM(8, 4, init="identity")
+    a2, b2, ga, gb = ident(a, b)
     assert torch.equal(ga, torch.ones_like(ga)) and torch.equal(gb, torch.ones_like(gb))
     assert torch.equal(a2, a) and torch.equal(b2, b)
-    # the zero excitation layers still get gradients, so the gates move after a step
     (a2.sum() + b2.pow(2).sum()).backward()
-    assert m.fc_a.weight.grad.abs().sum() > 0 and m.fc_b.weight.grad.abs().sum() > 0
+    assert ident.fc_a.weight.grad.abs().sum() > 0 and ident.fc_b.weight.grad.abs().sum() > 0
+    # both starts have the paper's parameter count
+    n = sum(p.numel() for p in m.parameters())
+    assert n == sum(p.numel() for p in ident.parameters()) == mmtm_parameters(8, 4)
+    with pytest.raises(VibenchError, match="mmtm_init=zero"):
+        MMTM(8, 4, init="zero")
+
+
+def test_the_mmtm_method_passes_its_init_option_to_every_module():
+    from vibench.methods.fusion import MMTMFusion
+
+    assert MMTMFusion.options["mmtm_init"] == "authors"
+    for init, identity in (("authors", False), ("identity", True)):
+        net = VIFusionNet(
+            FusionConfig(task="rpr", bilstm=True, mmtm=(True, False, True), mmtm_init=init, width=0.25)
+        )
+        zero = [bool(torch.all(mod.fc_a.weight == 0)) for mod in net.mmtm.values()]
+        assert zero == [identity, identity]
+    with pytest.raises(VibenchError, match="option `mmtm_init=zero`"):
+        MMTMFusion("apr", {"mmtm_init": "zero"})

@@ -217,8 +217,12 @@ def test_gate_counts_count_the_third_modules_gates_above_a_half(tmp_path):
     assert clean_v.mean == pytest.approx(6.0, abs=0.6)  # 0.75 of 8 channels
     assert blur_v.mean == pytest.approx(3.6, abs=0.6)  # 0.45 of 8 under blur
     assert counts[("apr", "blur:3", "inertial")].mean > counts[("apr", "clean", "inertial")].mean
+    # how far the gates are from 0.5: sigmoids of 0.9 (0.4 away) and 0.45 (0.05 away)
+    assert clean_v.margin == pytest.approx(0.75 * 0.4 + 0.25 * 0.05, abs=0.03)
+    assert counts[("apr", "clean", "inertial")].margin == pytest.approx(0.25 * 0.4 + 0.75 * 0.05, abs=0.03)
     text = gate_counts_markdown(runs)
-    assert "| apr | clean |" in text and "/ 8 | 2 |" in text
+    assert "| apr | clean |" in text and " | 2 |" in text and "/ 8 |" in text
+    assert f"| {clean_v.margin:.3f} |" in text
     res = CliRunner().invoke(app, ["plot", "activations", str(tmp_path), "--out", str(tmp_path / "g.png")])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "g.png").read_bytes()[:4] == b"\x89PNG"

@@ -72,7 +72,7 @@ from vibench.methods.fusion_init import init_branches
 from vibench.methods.fusion_net import FusionConfig, VIFusionNet
 from vibench.methods.fusion_terms import interval_mask, masked_mean, pgo_outputs, simple_difference_terms
 from vibench.methods.pgo_inference import PGOInference
-from vibench.nn.fusion import parse_modules
+from vibench.nn.fusion import MMTM, parse_modules
 from vibench.nn.heads import VarianceHead
 from vibench.nn.inputs import denormalize_position, normalize_position
 from vibench.nn.losses import (
@@ -190,6 +190,7 @@ class FusionMethod(EncoderWidth, Method[FusionModel[VIFusionNet]]):
             fusion=fusion,
             bilstm=self.bilstm,
             mmtm=self.modules,
+            mmtm_init=str(self.opts.get("mmtm_init", "authors")),
             relative_head=True,
             variance=self.variance,
             variance_detach=bool(self.opts.get("var_detach", False)),
@@ -431,12 +432,25 @@ class SSFBiLSTM(SSF):
 
 class MMTMFusion(FusionMethod):
     """MMTM intermediate fusion at the three insertion points (``--set modules=FFF``, any of the
-    seven combinations such as ``F-F``), on the late concatenation + BiLSTM base model."""
+    seven combinations such as ``F-F``), on the late concatenation + BiLSTM base model.
+
+    ``mmtm_init`` (:class:`~vibench.nn.fusion.MMTM`): ``authors`` by default, the MMTM authors'
+    initialisation (PyTorch's default ``Linear`` init, haamoon/mmtm's ``mmtm.py``), so the gates
+    start spread around 1 rather than exactly at the 0.5 sigmoid the gate analysis counts
+    against; ``identity`` zeroes the excitation layers (every gate 1 at the start: a module
+    between trained streams leaves them as they were)."""
 
     bilstm = True
     uses_mmtm = True
-    options = {**FusionMethod.options, "modules": "FFF"}
+    options = {**FusionMethod.options, "modules": "FFF", "mmtm_init": "authors"}
     search_space = {**FusionMethod.search_space, "modules": ["FFF", "FF-", "F-F", "-FF", "F--", "-F-", "--F"]}
+
+    def __init__(self, task: str, options: dict[str, Any]) -> None:
+        super().__init__(task, options)
+        if self.opts["mmtm_init"] not in MMTM.INITS:
+            raise VibenchError(
+                f"option `mmtm_init={self.opts['mmtm_init']}`: expected one of {', '.join(MMTM.INITS)}"
+            )
 
 
 class AprRprPGO(PGOInference, FusionMethod):

@@ -84,6 +84,7 @@ class FusionConfig:
     fusion: str = "concat"  # "concat" | "ssf" | "ssf-hard"
     bilstm: bool = False
     mmtm: tuple[bool, ...] = (False, False, False)  # per insertion point (three)
+    mmtm_init: str = "authors"  # "authors" (PyTorch's default, as haamoon/mmtm) | "identity"
     absolute_head: bool = True  # apr only
     relative_head: bool = True  # apr: an RPR_I-style head per frame (multi-task); rpr: always
     variance: bool = False  # a log-variance head for the position output (BNN)
@@ -122,7 +123,7 @@ class VIFusionNet(nn.Module):
         taps = list(self.visual.taps.items())
         self.mmtm = nn.ModuleDict(
             {
-                f"mmtm{k + 1}": MMTM(channels, self.inertial.taps[IMU_STAGES[k]])
+                f"mmtm{k + 1}": MMTM(channels, self.inertial.taps[IMU_STAGES[k]], init=cfg.mmtm_init)
                 for k, (_, channels) in enumerate(taps)
                 if cfg.mmtm[k]
             }

@@ -9,7 +9,8 @@
 - :class:`MMTM` -- multimodal transfer module (Joze et al.): squeeze both maps by the mean over
   every non-channel dimension, a joint ``Linear(C_A + C_B, 2 (C_A + C_B) / ratio)`` with ReLU, one
   excitation ``Linear`` per stream and the gate ``2 sigmoid(E)`` (identity at zero), multiplied
-  channel-wise. ``2 d (2 d / ratio) + 2 d / ratio + d`` parameters, ``d = C_A + C_B``.
+  channel-wise. ``2 d (2 d / ratio) + 2 d / ratio + d`` parameters, ``d = C_A + C_B``. Initialised
+  as its authors' code does (PyTorch's default ``Linear`` init), or zero excitation on request.
 - :func:`parse_modules` -- ``"F-F"``-style MMTM combinations (one character per insertion point).
 - :class:`MonoNonlinearAuxNet`, :class:`ConvAuxNet` -- AuxiLearn's auxiliary networks, which map
   the per-sample losses of the tasks to one training loss.
@@ -72,20 +73,36 @@ class HardMask(nn.Module):
 
 
 class MMTM(nn.Module):
-    """Multimodal transfer module between a map ``a`` (B, C_A, ...) and a map ``b`` (B, C_B, ...)."""
+    """Multimodal transfer module between a map ``a`` (B, C_A, ...) and a map ``b`` (B, C_B, ...).
 
-    def __init__(self, channels_a: int, channels_b: int, ratio: int = 4) -> None:
+    ``init`` says how the excitation layers start:
+
+    - ``"authors"`` (the default): as the MMTM authors' code does -- haamoon/mmtm @ 1c81cfe,
+      ``mmtm.py``, whose ``init_weights`` only prints the layers, so ``fc_squeeze``,
+      ``fc_visual`` and ``fc_skeleton`` keep PyTorch's default ``nn.Linear`` initialisation
+      (weights and biases uniform in ``±1/sqrt(fan_in)``; Joze et al., CVPR 2020, name no other).
+      The gates start spread around 1 (sigmoid around 0.5), different per channel and sample.
+    - ``"identity"``: the two excitation layers zero, so every gate starts at exactly
+      ``2 sigmoid(0) = 1`` (sigmoid 0.5) and a module inserted between trained streams leaves
+      their features unchanged; the squeeze layer keeps the default init, so the gates still get
+      gradients and move after the first step. vibench's own variant, not the authors'.
+    """
+
+    INITS = ("authors", "identity")
+
+    def __init__(self, channels_a: int, channels_b: int, ratio: int = 4, init: str = "authors") -> None:
         super().__init__()
+        if init not in self.INITS:
+            raise VibenchError(f"option `mmtm_init={init}`: expected one of {', '.join(self.INITS)}")
         dim = channels_a + channels_b
         hidden = int(2 * dim / ratio)
         self.fc_squeeze = nn.Linear(dim, hidden)
         self.fc_a = nn.Linear(hidden, channels_a)
         self.fc_b = nn.Linear(hidden, channels_b)
-        # the excitation FCs start at zero: every gate is 2 * sigmoid(0) = 1, so a module inserted
-        # between trained streams starts as the identity and leaves their features unchanged
-        for fc in (self.fc_a, self.fc_b):
-            nn.init.zeros_(fc.weight)
-            nn.init.zeros_(fc.bias)
+        if init == "identity":
+            for fc in (self.fc_a, self.fc_b):
+                nn.init.zeros_(fc.weight)
+                nn.init.zeros_(fc.bias)
 
     @staticmethod
     def squeeze(x: torch.Tensor) -> torch.Tensor:

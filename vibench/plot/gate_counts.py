@@ -8,7 +8,11 @@ degrade means the network leans on the IMU. MMTM's gates are ``2 sigmoid(.)`` (M
 excitation, in (0, 2), 1 at the identity), so the sigmoid counted is the gate halved: above
 0.5 means a channel the module amplifies. Counts here are per frame -- the mean over test frames
 of the number of channels above the threshold (out of the module's channels) -- so that sequences
-of different lengths compare; over several runs (seeds) the mean and its spread.
+of different lengths compare; over several runs (seeds) the mean and its spread. Beside each count,
+how far the gates are from the threshold, the mean over frames and channels of ``|sigmoid - 0.5|``
+(:attr:`GateCount.margin`): gates that have hardly left 0.5 make a count that measures the sign of
+tiny drifts, not what the module learned (an identity-started MMTM has every gate at 0.5 before
+training).
 
 Gates come from predictions with gates recorded (``vibench predict --record-gates``, also with
 ``--corrupt``; ``record_gates: true`` in an experiment file makes ``vibench bench`` record them).
@@ -36,6 +40,12 @@ class GateCount:
     modality: str  # visual | inertial
     per_run: tuple[float, ...]  # mean channels above the threshold per frame, one per run
     channels: int
+    margins: tuple[float, ...] = ()  # mean |sigmoid - threshold| over frames and channels, per run
+
+    @property
+    def margin(self) -> float:
+        """How far the gates are from the threshold: the mean over runs of :attr:`margins`."""
+        return float(np.mean(self.margins)) if self.margins else float("nan")
 
     @property
     def mean(self) -> float:
@@ -50,6 +60,7 @@ def gate_counts(runs: list[Run], module: str = "mmtm3", threshold: float = THRES
     """Per (task, condition, modality): the counts of ``module``'s gates above ``threshold``
     over the runs that recorded them (clean first, then the corruptions in recorded order)."""
     found: dict[tuple[str, str, str], list[float]] = {}
+    margins: dict[tuple[str, str, str], list[float]] = {}
     channels: dict[tuple[str, str, str], int] = {}
     for run in runs:
         task = str(run.config.get("task", "?"))
@@ -62,9 +73,10 @@ def gate_counts(runs: list[Run], module: str = "mmtm3", threshold: float = THRES
                 for modality, values in modalities(name, sigmoid).items():
                     key = (task, condition, modality)
                     found.setdefault(key, []).append(float((values > threshold).sum(axis=1).mean()))
+                    margins.setdefault(key, []).append(float(np.abs(values - threshold).mean()))
                     channels[key] = values.shape[1]
     ordered = sorted(found, key=lambda k: (k[0], k[1] != "clean", list(found).index(k)))
-    return [GateCount(*k, tuple(found[k]), channels[k]) for k in ordered]
+    return [GateCount(*k, tuple(found[k]), channels[k], tuple(margins[k])) for k in ordered]
 
 
 def gate_counts_figure(runs: list[Run], module: str = "mmtm3", plot_style: str = "default") -> Any:
@@ -118,18 +130,21 @@ def counts_markdown(counts: list[GateCount], decimals: int = 1) -> str:
     for c in counts:
         rows.setdefault((c.task, c.condition), {})[c.modality] = c
     lines = [
-        f"| task | condition | visual sigmoid > {THRESHOLD:g} | inertial sigmoid > {THRESHOLD:g} | runs |",
-        "|---|---|---:|---:|---:|",
+        f"| task | condition | visual sigmoid > {THRESHOLD:g} | inertial sigmoid > {THRESHOLD:g} "
+        f"| visual mean abs(sigmoid - {THRESHOLD:g}) | inertial mean abs(sigmoid - {THRESHOLD:g}) | runs |",
+        "|---|---|---:|---:|---:|---:|---:|",
     ]
     for (task, condition), by in rows.items():
-        cells = []
+        cells, moved = [], []
         for modality in ("visual", "inertial"):
             got = by.get(modality)
             if got is None:
                 cells.append("-")
+                moved.append("-")
                 continue
             spread = "" if np.isnan(got.std) else f" ± {got.std:.{decimals}f}"
             cells.append(f"{got.mean:.{decimals}f}{spread} / {got.channels}")
+            moved.append(f"{got.margin:.3f}")
         n = max(len(g.per_run) for g in by.values())
-        lines.append(f"| {task} | {condition} | {cells[0]} | {cells[1]} | {n} |")
+        lines.append(f"| {task} | {condition} | {cells[0]} | {cells[1]} | {moved[0]} | {moved[1]} | {n} |")
     return "\n".join(lines) + "\n"
