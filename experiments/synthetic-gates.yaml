@@ -1,6 +1,10 @@
-# The synthetic counterpart of the paper's gate analysis: MMTM apr and rpr fusion (the runs of the
-# other parts, one run each) predicted under the paper's image corruptions with the gates
-# recorded. Part of experiments/synthetic-paper.yaml.
+# The synthetic counterpart of the paper's gate analysis: MMTM apr and rpr fusion predicted under
+# the paper's image corruptions with the gates recorded. The MMTM runs are trained for 10 epochs,
+# not the quick preset's 3: after 3 epochs the third module's gates are still close to where they
+# started (mean |sigmoid - 0.5| 0.06 visual, 0.10 inertial, from 0.024 at the start), after 10
+# they have left it (0.13, 0.28) -- benchmarks/bench_mmtm_init.py, a small synthetic set, 3 seeds
+# -- so that the counts above 0.5 say what the module learned, not the sign of small drifts.
+# Part of experiments/synthetic-paper.yaml.
 #   vibench report runs/bench/synthetic-paper --paper
 name: synthetic-gates
 preset: quick
@@ -13,4 +17,6 @@ methods:
   posenet: {}
   flownet: {}
   imunet: {tasks: [rpr]}
-  mmtm: {}
+  mmtm:                      # runs of their own (mmtm@gates), not the other parts' 3-epoch ones
+    variants:
+      gates: {set: {epochs: 10}}

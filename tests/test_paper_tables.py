@@ -339,6 +339,12 @@ def test_a_cell_of_runs_of_different_setups_is_refused(tmp_path):
 
 def test_the_methods_paper_options_decide_too(tmp_path):
     """bnn in the paper preset but without the paper's aleatoric loss is not the paper's run."""
+    from vibench.engine.config import paper_setup
+    from vibench.registry import methods
+
+    bnn = paper_setup(methods().get("bnn").load(), "apr")
+    assert bnn["attenuate"] is True and bnn["epochs"] == 1000 and bnn["image_size"] == 224
+    assert "attenuate" not in paper_setup(methods().get("mmtm").load(), "apr")
     recs = [_record("bnn", "apr", "MH_02", "med", "position", 0.8, 0)]
     options = {"attenuate": False, "var_fit": False}
     _run(tmp_path, "bnn", "bnn", "apr", 0, options, recs, paper_options={"attenuate": True, "var_fit": False})

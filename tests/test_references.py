@@ -253,6 +253,10 @@ def test_gyro_integration_end_to_end(tmp_path, monkeypatch, noise):
     )  # fmt: skip
     config = json.loads((folder / "gyro-calibrated" / "seed-0" / "config.json").read_text())
     assert config["options"]["bias"] == "train"
+    # the run says what training the paper's way would have been (its method's paper preset:
+    # one "epoch" of averaging), for the paper's tables to tell its set-up from the paper's
+    assert config["preset"] == "quick" and config["paper_setup"]["epochs"] == 1
+    assert config["paper_setup"]["image_size"] == 224 and config["engine"]["image_size"] == 16
     if noise:  # the unknown bias costs 0.0786 rad/s * 50 ms = 0.225 degrees per interval
         assert gyro[("rel", "orientation")] == pytest.approx(0.225, rel=0.1)
         # the fitted bias is the training pass's (device bias + its turn-on offset); the test
