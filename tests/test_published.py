@@ -65,6 +65,26 @@ def test_the_file_covers_the_papers_result_tables_and_names_methods():
     assert tables["table_results3"].row("MapNet").values[1] == 10.12  # printed 10.120
 
 
+def test_each_row_names_its_own_runs_or_why_not_and_the_papers_inconsistencies():
+    tables = published_tables()
+    t1, t4 = tables["table_results1"], tables["table_results4"]
+    # Table 1's IMUNet trains on the apr setting's machine hall, Table 4's on MH and the V rooms
+    assert t1.row("RPR_I: IMUNet").split == "machine-hall" and t4.row("RPR_I: IMUNet").split is None
+    assert t1.row("RPR_I: IMUNet").values[2] == 0.0276 and t4.row("RPR_I: IMUNet").values[0] == 0.0222
+    # the paper's own inconsistencies, as the values show them
+    mmtm, fff = t1.row("MMTM (3 modules)"), tables["table_results_mmtm_modules"].row("(F F F)")
+    assert (mmtm.values[1], fff.values[3]) == (3.1782, 3.1812) and "3.1782 against 3.1812" in mmtm.notes
+    for label in ("(F - F)", "(- F F)"):
+        row = tables["table_results_mmtm_modules"].row(label)
+        assert row.values[9] == row.values[13] and str(row.values[9]) in row.notes  # MH_04 ATE twice
+    # IndustryVI in Table 4: the paper does not say what trained it
+    industry = [c for c in t4.columns if c.dataset == "industryvi"]
+    assert len(industry) == 4 and not any(c.reproducible for c in industry)
+    assert all("does not say" in c.reason for c in industry)
+    assert all(c.reproducible for c in t4.columns if c.dataset != "industryvi")
+    assert tables["table_results6"].splits == ("default", "default-swapped", "loo-*")
+
+
 @pytest.mark.parametrize(
     ("text", "message"),
     [
@@ -84,6 +104,12 @@ def test_the_file_covers_the_papers_result_tables_and_names_methods():
             "tables:\n  - {label: t, task: apr, dataset: euroc, columns: [{sequence: MH_02, metric: med, "
             "quantity: translation, unit: m, header: e}], rows: [{label: A, values: [1]}]}\n",
             "tables.t.rows[0]: a row names its vibench method or says literature: true",
+        ),
+        (
+            "tables:\n  - {label: t, task: apr, dataset: euroc, columns: [{sequence: MH_02, metric: med, "
+            "quantity: position, unit: m, header: e}], "
+            "rows: [{label: A, method: posenet, reproducible: false, values: [1]}]}\n",
+            "tables.t.rows[0].reason: a row or column that is not reproducible says why",
         ),
     ],
 )

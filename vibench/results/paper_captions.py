@@ -97,5 +97,9 @@ def _provenance(table: PaperTable) -> list[str]:
         parts.append(f"Not reproducible ({NOT_REPRODUCIBLE}): " + "; ".join(rows + cols) + ".")
     notes = [f"{r.label}: {r.source.notes}" for r in table.rows if r.source.notes]
     if notes:
-        parts.append("The paper's own inconsistencies: " + "; ".join(notes) + ".")
+        parts.append(
+            "Notes on the rows (which runs they are; the paper's own inconsistencies): "
+            + "; ".join(notes)
+            + "."
+        )
     return parts
