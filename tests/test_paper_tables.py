@@ -252,6 +252,7 @@ def test_report_paper_adds_the_tables_and_writes_markdown_and_latex(bench, tmp_p
     page = out.read_text()
     assert "The paper&#x27;s tables" in page and "table_results_mmtm_modules" in page
     assert "Gate analysis" in page and "<svg" in page
+    assert "How far the gates are from 0.5 on clean test frames" in page and "rpr visual 0." in page
     md = (tmp_path / "out" / "report.paper.md").read_text()
     assert "### table_results1:" in md and "| rpr | clean |" in md
     assert r"\begin{table*}" in (tmp_path / "out" / "report.paper.tex").read_text()

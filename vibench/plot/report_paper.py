@@ -72,6 +72,13 @@ def paper_section(
             "inertial branch, clean and under each image corruption (mean over runs; bars: std)",
             functools.partial(counts_figure, counts, "mmtm3"),
         )
+        moved = [
+            f"{c.task} {c.modality} {c.margin:.3f}" for c in counts if c.condition == "clean" and c.margins
+        ]
+        page.add(
+            "<p>How far the gates are from 0.5 on clean test frames (mean |sigmoid - 0.5| over frames "
+            f"and channels; 0 is an identity-started module before training): {_e(', '.join(moved))}.</p>"
+        )
     else:
         page.note(
             "Gate analysis: no MMTM run here recorded its gates (record_gates: true in the experiment)."
