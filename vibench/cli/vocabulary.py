@@ -23,6 +23,9 @@ class Term:
 
 #: Names more than one command takes.
 TERMS: dict[str, Term] = {
+    "--any-preset": Term(
+        "with --paper: runs not trained the paper's way too, each such cell marked", ("flag",)
+    ),
     "--address": Term("the Ray cluster to run on (with `--executor ray`)", ("ADDRESS",)),
     "--align": Term("alignment of estimate to reference: none, origin, se3, sim3, scale, posyaw", ("MODE",)),
     "--baseline": Term("the method the others are compared with, over seeds", ("NAME",)),
