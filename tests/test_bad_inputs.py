@@ -589,6 +589,7 @@ for _name, _extra, _names in [
     ("unknown-task", ["--task", "vo"], "vo"),
     ("unknown-preset", ["--preset", "huge"], "huge"),
     ("unknown-device", ["--device", "tpu"], "tpu"),
+    ("unknown-logger", ["--log", "csv,tensorbord"], "tensorbord"),
 ]:
     case(f"train-{_name}")(lambda w, d, _extra=_extra, _names=_names: _train(d, *_extra, names=_names))
 
@@ -1045,6 +1046,15 @@ if _has("tune"):
                 str(d / "tune"),
             ],
             "space.yaml",
+            [d / "tune"],
+        )
+
+    @case("tune-unknown-logger")
+    def _(w, d):
+        return Bad(
+            ["tune", "-m", "imunet", "-d", "tiny", "--log", "mlflo", "--trials", "1"]
+            + ["--out", str(d / "tune")],
+            "mlflo",
             [d / "tune"],
         )
 

@@ -26,6 +26,18 @@ DataRoot = Annotated[
     ),
 ]
 Device = Annotated[str, typer.Option(help="auto | cpu | cuda.")]
+#: ``--log`` of the commands that train (``train``, ``tune``): loggers besides metrics.csv,
+#: repeatable and comma-separated like every list.
+Loggers = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--log",
+        metavar="LOGGER[,LOGGER...]",
+        help="Also log the epochs to: tensorboard (<run>/tensorboard/; the tensorboard extra) or csv "
+        "(metrics.csv, always written). Repeatable, or comma-separated.",
+        show_default=False,
+    ),
+]
 
 #: ``-f/--format`` of the listing commands (``methods``, ``datasets``, ``metrics``, ``plugins``,
 #: ``data check``, ``tune show``): a table, or JSON.

@@ -8,7 +8,7 @@ from typing import Annotated, Any
 import typer
 
 from vibench.cli._common import cli_errors, console
-from vibench.cli.options import DataRoot, DatasetsFile, Device
+from vibench.cli.options import DataRoot, DatasetsFile, Device, Loggers
 from vibench.console import EpochProgress, StepProgress
 
 
@@ -40,6 +40,7 @@ def train_command(
     ] = False,
     data_root: DataRoot = None,
     datasets: DatasetsFile = None,
+    log: Loggers = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress output.")] = False,
 ) -> None:
     """Train a method on a dataset split, select the best epoch on validation, score the test split."""
@@ -64,6 +65,7 @@ def train_command(
         quiet=quiet,
         data_root=data_root,
         datasets_file=datasets,
+        log=log,
     )
     result = train(req, progress=EpochProgress(quiet, method))
     if result.interrupted:

@@ -9,7 +9,15 @@ from typing import Annotated
 import typer
 
 from vibench.cli._common import cli_errors, console, fail
-from vibench.cli.options import DataRoot, DatasetsFile, Device, JsonAlias, ListFormat, list_format
+from vibench.cli.options import (
+    DataRoot,
+    DatasetsFile,
+    Device,
+    JsonAlias,
+    ListFormat,
+    Loggers,
+    list_format,
+)
 
 app = typer.Typer(
     help="Tune a method's hyperparameters with Optuna on the validation split (never the test "
@@ -68,6 +76,7 @@ def tune_command(
     device: Device = "auto",
     data_root: DataRoot = None,
     datasets: DatasetsFile = None,
+    log: Loggers = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No per-trial lines.")] = False,
 ) -> None:
     """Search a method's hyperparameters; every trial is a run folder under the study folder."""
@@ -91,6 +100,7 @@ def tune_command(
         sets=sets,
         data_root=data_root,
         datasets_file=datasets,
+        log=log,
     )
     req = TuneRequest(
         run=run,

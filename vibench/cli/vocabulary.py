@@ -44,6 +44,11 @@ TERMS: dict[str, Term] = {
     ),
     "--gt": Term("ground truth: a file, or a folder matched by sequence name", ("PATH",)),
     "--jobs": Term("jobs at once (runs, trials); each gets cores // jobs threads", ("N",)),
+    "--log": Term(
+        "where training also logs its epochs: tensorboard, csv (metrics.csv, always written); "
+        "repeatable, or comma-separated",
+        ("LOGGER[,LOGGER...]",),
+    ),
     "--max-diff": Term("association window in seconds (evo: 0.01)", ("SECONDS",)),
     "--method": Term("a method of `vibench methods`", ("NAME",)),
     "--metric": Term("a metric of `vibench metrics`", ("NAME",)),

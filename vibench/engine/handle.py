@@ -98,7 +98,8 @@ def train(
     validation, predict and score the test split unless ``evaluate=False``). ``settings`` are
     :class:`~vibench.engine.session.RunRequest`'s: ``split``, ``task``, ``preset``, ``seed``,
     ``device``, ``out``, ``sets`` (``["lr=1e-4"]``), ``epochs``, ``batch_size``, ``lr``,
-    ``resume``, ``data_root``, ``datasets_file``. Interrupted (Ctrl-C): a
+    ``resume``, ``data_root``, ``datasets_file``, ``log`` (``["tensorboard"]``: loggers besides
+    metrics.csv, :mod:`vibench.engine.loggers`). Interrupted (Ctrl-C): a
     :class:`~vibench.errors.VibenchError` saying how to resume."""
     from vibench.engine.session import RunRequest
     from vibench.engine.train import train as run_training

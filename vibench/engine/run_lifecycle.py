@@ -112,7 +112,9 @@ def discard_unfinished(run: Any) -> None:
     """A previous attempt that stopped before its first finished epoch: start afresh."""
     import shutil
 
-    for path in (run.checkpoints, run.predictions):
+    from vibench.engine.loggers import TENSORBOARD_DIR
+
+    for path in (run.checkpoints, run.predictions, run.path / TENSORBOARD_DIR):
         if path.is_dir():
             shutil.rmtree(path)
     for path in (run.metrics_file, run.results_file):

@@ -43,6 +43,9 @@ class RunRequest:
     quiet: bool = False
     data_root: str | None = None
     datasets_file: str | None = None
+    #: where epoch rows go besides metrics.csv (:mod:`vibench.engine.loggers`: csv, tensorboard);
+    #: not part of the configuration (config.json, its hash, what a resume must match)
+    log: list[str] = field(default_factory=list)
     #: a name for the configuration (``vibench bench``: the experiment's variant), recorded in
     #: config.json outside the identity; tables label configurations by it
     variant: str = ""
@@ -66,8 +69,9 @@ class RunRequest:
                 values[key] = str(values[key])
         if "out" in values:
             values["out"] = Path(values["out"])
-        if "sets" in values:
-            values["sets"] = list(values["sets"])
+        for key in ("sets", "log"):
+            if key in values:
+                values[key] = [values[key]] if isinstance(values[key], str) else list(values[key])
         if "seed" in values:
             values["seed"] = int(values["seed"])
         return cls(method=method, dataset=dataset, **values)

@@ -19,6 +19,7 @@ from vibench.console import report_step
 from vibench.engine import checkpoint as ckpt
 from vibench.engine.batches import image_channels
 from vibench.engine.error_summary import errors_of, main_error_key, summarize
+from vibench.engine.loggers import Loggers, RunInfo, settings_of
 from vibench.engine.run_lifecycle import (
     check_out,
     check_resume,
@@ -250,6 +251,7 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     is locked while this runs; a run that fails before its first finished epoch leaves no folder
     behind (when this call created it)."""
     session = open_session(req)
+    loggers = Loggers.of(req.log)  # unknown loggers and missing packages before anything is written
     run = session.run
     check_out(req.out, run.path)
     device = pick_device(req.device)
@@ -262,17 +264,18 @@ def train(req: RunRequest, progress: Any = None) -> TrainResult:
     session.check_data(test=req.evaluate)
     created = first_missing(run.path)
     run.path.mkdir(parents=True, exist_ok=True)
-    with run_lock(run.path):
+    with run_lock(run.path), loggers:
         try:
-            return _train_locked(session, device, progress)
+            return _train_locked(session, device, progress, loggers)
         except BaseException as exc:
+            loggers.close()
             # the folder this call created goes, unless an epoch was finished (read from disk)
             if created is not None and not isinstance(exc, KeyboardInterrupt) and not holds_finished_run(run):
                 remove_created(run.path, created)
             raise
 
 
-def _train_locked(session: Session, device: torch.device, progress: Any) -> TrainResult:
+def _train_locked(session: Session, device: torch.device, progress: Any, loggers: Loggers) -> TrainResult:
     req, run = session.request, session.run
     last_path = run.checkpoint("last")
     resuming = req.resume and last_path.exists()
@@ -316,6 +319,8 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
 
     kind = method.output_kind()
     key = main_error_key(kind)
+    # the loggers hear each epoch after its commit (last.pt); a resumed run's rows first
+    loggers.start(RunInfo(run.path, settings_of(config), key, tuple(rows)))
     epochs = int(session.engine["epochs"])
     bs = int(session.engine["batch_size"])
     max_batches = int(session.engine["max_batches"])
@@ -361,6 +366,8 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
             )
         # epochs=0 still gives a usable checkpoint, and Ctrl-C in the first epoch leaves last.pt
         ckpt.commit_epoch(run, state(0), best=True)
+        if method.initialised():
+            loggers.epoch(rows[-1])
     try:
         for epoch in range(start_epoch, epochs):
             # Every epoch's randomness depends only on (seed, epoch): resuming is exact.
@@ -437,10 +444,12 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
             }
             rows.append(row)
             ckpt.commit_epoch(run, state(epoch + 1), best=improved)
+            loggers.epoch(row)
             if progress is not None:
                 progress.end_epoch(row, key)
     except KeyboardInterrupt:
         interrupted = True
+    loggers.close()
     records: list[dict[str, Any]] = []
     if not interrupted and req.evaluate:
         from vibench.engine.predict import predict_run, score_run

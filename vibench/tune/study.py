@@ -129,6 +129,9 @@ def plan(req: TuneRequest) -> Plan:
     if req.heartbeat < 1:
         raise VibenchError(f"`heartbeat={req.heartbeat}`: expected at least 1 second")
     run = req.run
+    from vibench.engine.loggers import require
+
+    require(run.log)  # every trial logs the same: an unknown logger or a missing package fails now
     spec, cls = method_class(run.method)
     task = method_task(spec, run.task)
     space = read_space_file(req.space_file, cls) if req.space_file else method_space(cls, spec.name)
