@@ -20,7 +20,7 @@ from vibench.cli import app  # noqa: E402
 from vibench.engine import loggers  # noqa: E402
 from vibench.engine.session import RunRequest  # noqa: E402
 from vibench.engine.train import train  # noqa: E402
-from vibench.errors import VibenchError  # noqa: E402
+from vibench.errors import InputFileError, VibenchError  # noqa: E402
 
 runner = CliRunner()
 RUN = Path("tiny/default/rpr/imunet/seed-0")
@@ -226,6 +226,37 @@ def test_an_unknown_logger_suggests_the_closest():
 )
 def test_columns_become_grouped_tags(column, tag):
     assert loggers.tag(column) == tag
+
+
+def test_experiment_files_name_loggers_for_every_run(tiny, monkeypatch):
+    from vibench.bench import child
+    from vibench.bench.experiment import load_experiment
+    from vibench.bench.plan import expand
+
+    exp = tiny / "exp.yaml"
+    body = (
+        "datasets: [tiny]\ntasks: [rpr]\nseeds: [0]\nmethods: [imunet]\n"
+        "set: {epochs: 1, batch_size: 8, image_size: 32, max_batches: 2, eval_batch_size: 16}\n"
+    )
+    exp.write_text(body + "log: [tensorboard]\n")
+    (run,) = expand(load_experiment(exp), tiny / "bench")
+    assert run.as_dict()["log"] == ["tensorboard"]
+    assert child.run_job({**run.as_dict(), "threads": 1}) == 0
+    assert any((run.path / "tensorboard").glob("events.out.tfevents.*"))
+    # the logger is not part of the configuration: the same run folder without it
+    exp.write_text(body)
+    (plain,) = expand(load_experiment(exp), tiny / "bench")
+    assert plain.path == run.path and plain.as_dict()["log"] == []
+    exp.write_text(body + "log: tensorbord\n")
+    with pytest.raises(InputFileError, match=r"exp.yaml: log: unknown logger 'tensorbord'"):
+        load_experiment(exp)
+    exp.write_text(body + "log: {tensorboard: true}\n")
+    with pytest.raises(InputFileError, match=r"exp.yaml: log: expected a logger name"):
+        load_experiment(exp)
+    monkeypatch.setitem(sys.modules, "tensorboard", None)
+    exp.write_text(body + "log: [tensorboard]\n")
+    with pytest.raises(InputFileError, match=r"log: tensorboard needs the tensorboard package: pip install"):
+        load_experiment(exp)
 
 
 def test_tune_trials_keep_the_loggers():

@@ -116,6 +116,7 @@ def run_job(job: dict[str, Any]) -> int:
             resume=(path / "checkpoints" / "last.pt").exists(),
             quiet=True,
             variant=str(job.get("variant") or ""),
+            log=list(job.get("log") or ()),
         )
         import torch
 

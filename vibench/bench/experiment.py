@@ -14,6 +14,7 @@
     corruptions: [blur:3]          # also predict and score the test split corrupted like this
                                    # (methods that read images; results.corrupt-<name>.json)
     record_gates: true             # predict with the fusion gates recorded (clean, corrupted)
+    log: [tensorboard]             # loggers of every run besides metrics.csv (vibench train --log)
     device: auto                   # auto | cpu | cuda
     methods:                       # a list of names, all, or name -> settings
       mean-pose: {}
@@ -65,6 +66,7 @@ TOP_KEYS = (
     "set",
     "corruptions",
     "record_gates",
+    "log",
     "device",
     "methods",
 )
@@ -110,6 +112,7 @@ class Experiment:
     sets: tuple[str, ...] = ()
     corruptions: tuple[str, ...] = ()
     record_gates: bool = False
+    log: tuple[str, ...] = ()  # loggers besides metrics.csv (vibench.engine.loggers)
     device: str = "auto"
     description: str = ""
     all_methods: bool = False
@@ -183,6 +186,26 @@ def _flag(path: Path, where: str, value: Any) -> bool:
     if not isinstance(value, bool):
         raise _err(path, where, f"expected true or false, not {value!r}")
     return value
+
+
+def _loggers(path: Path, value: Any) -> tuple[str, ...]:
+    """``log: tensorboard`` or ``log: [tensorboard, csv]``: checked, and their packages there."""
+    from vibench.engine.loggers import TENSORBOARD_HINT, logger_names, summary_writer
+
+    if value is None:
+        return ()
+    if not isinstance(value, (str, list)):
+        raise _err(path, "log", "expected a logger name or a list of them (csv, tensorboard)")
+    try:
+        names = logger_names(value)
+    except VibenchError as exc:
+        raise _err(path, "log", str(exc)) from None
+    if "tensorboard" in names:
+        try:
+            summary_writer()
+        except VibenchError:
+            raise _err(path, "log", f"tensorboard {TENSORBOARD_HINT}") from None
+    return names
 
 
 def _seeds(path: Path, value: Any) -> tuple[int, ...]:
@@ -405,6 +428,7 @@ def load_experiment(path: str | Path, _including: tuple[Path, ...] = ()) -> Expe
         sets=_sets(path, "set", data.get("set")),
         corruptions=corruptions,
         record_gates=_flag(path, "record_gates", data.get("record_gates", False)),
+        log=_loggers(path, data.get("log")),
         device=str(device),
         description=str(data.get("description") or ""),
         all_methods=all_methods,

@@ -49,6 +49,7 @@ class Run:
     estimate_s: float | None = None
     variant: str = ""  # the experiment's variant of the method ("" for none)
     record_gates: bool = False  # predict (clean and corrupted) with the fusion gates recorded
+    log: tuple[str, ...] = ()  # loggers besides metrics.csv (not part of the configuration)
 
     @property
     def entry(self) -> str:
@@ -73,6 +74,7 @@ class Run:
             "method": self.method,
             "variant": self.variant,
             "record_gates": self.record_gates,
+            "log": list(self.log),
             "task": self.task,
             "dataset": self.dataset,
             "split": self.split,
@@ -240,6 +242,7 @@ class Planner:
         if known is not None:  # planned again (a variant, another part): it does what both ask
             known.corruptions = tuple(dict.fromkeys((*known.corruptions, *run.corruptions)))
             known.record_gates = known.record_gates or run.record_gates
+            known.log = tuple(dict.fromkeys((*known.log, *run.log)))
             run = known
         else:
             other = self.planned.get(run.key)
@@ -321,6 +324,7 @@ class Planner:
             data_present=present,
             variant=entry.variant,
             record_gates=self.exp.record_gates and reads_images,
+            log=self.exp.log,
         )
 
 
