@@ -91,9 +91,7 @@ def write_bags(tmp_path, traj: Trajectory):
     """One ROS 1 bag and one ROS 2 bag folder, each with a topic per pose type and /tf."""
     from rosbags.rosbag1 import Writer as Writer1
     from rosbags.rosbag2 import Writer as Writer2
-    from rosbags.typesys import Stores, get_typestore
-
-    from rosbags.typesys import get_types_from_msg
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     ros1, ros2 = tmp_path / "run.bag", tmp_path / "run_ros2"
     ts1, ts2 = get_typestore(Stores.ROS1_NOETIC), get_typestore(Stores.ROS2_HUMBLE)
