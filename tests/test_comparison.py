@@ -252,3 +252,38 @@ def test_cli_baseline_p_values_min_gain_and_ci(cli: Any, tmp_path: Path) -> None
     assert bad.exit_code == 1 and "--ci must be a confidence level" in bad.stderr
     text = formats.describe(pivot(recs, ci=95))
     assert "t-interval" in text and "bootstrap" not in text
+
+
+def test_seeds_needed_are_at_the_level_of_the_verdict_holms() -> None:
+    """A row significant on its own (p < 5 %) but n.s. after Holm over its column needs more
+    seeds than it has: seeds needed are computed at the level Holm holds that row to, not at
+    5 %, and printed as an integer (also in the CSV)."""
+    rng = np.random.default_rng(0)
+    base = {s: tuple(rng.lognormal(0.0, 0.1, 5) * mu) for s, mu in (("S1", 1.0), ("S2", 2.0))}
+    recs = seeded("base", base)
+    for name in ("a", "b", "c", "d"):
+        noisy = {s: tuple(v / 1.12 * rng.lognormal(0.0, 0.1) for v in vals) for s, vals in base.items()}
+        recs += seeded(name, noisy)
+    comp = comparison.compare(pivot(recs), "base")
+    res = {m: comp.results[(m, "translation")] for m in comp.methods}
+    k = sum(math.isfinite(r.p) for r in res.values())
+    order = sorted(res, key=lambda m: res[m].p)
+    torn = [m for m in res if res[m].p < 0.05 and not res[m].significant]
+    assert torn, {m: (r.p, r.p_adjusted) for m, r in res.items()}  # the case of the issue
+    old = []
+    for m in torn:
+        r = res[m]
+        assert r.holm_alpha == pytest.approx(0.05 / (k - order.index(m)))
+        spreads = {"baseline_spread": r.baseline_spread}
+        assert r.needed == stats.seeds_needed(r.log_gain, r.spread, **spreads, alpha=r.holm_alpha)
+        assert isinstance(r.needed, int)
+        assert r.needed > r.seeds  # n.s. with these seeds: the answer is never "the seeds it has"
+        unadjusted = stats.seeds_needed(r.log_gain, r.spread, **spreads)
+        assert unadjusted is not None and unadjusted < r.needed
+        old.append(unadjusted <= r.seeds)
+    assert any(old)  # the old rule: "n.s." with 5 seeds, and "seeds needed 5"
+    csv = comparison.render_comparison(comp, "csv").splitlines()
+    col = csv[0].split(",").index("translation/seeds_needed")
+    printed = [line.split(",")[col] for line in csv[1:]]
+    assert all(p == "" or p.isdigit() for p in printed) and any(p.isdigit() for p in printed)
+    assert "the level Holm's correction holds the row to" in comparison.render_comparison(comp)

@@ -175,6 +175,37 @@ def test_exact_relative_poses_reduce_absolute_error():
     assert np.median(np.linalg.norm(win.p - p, axis=1)) < e_before / 1.5
 
 
+def test_pgo_full_is_the_whole_graph_and_differs_from_the_window():
+    """A method's ``pgo: full`` solves the whole trajectory as one graph, ``window`` MapNet's
+    7-frame windows: with exact relative poses and noisy absolute ones, the whole graph averages
+    all 80 absolutes and a window only 7, so the two must differ, and full must be the better
+    (a ``full`` that ran the window fails here)."""
+    from vibench.methods.pgo_inference import PGOInference
+
+    n = 80
+    p, q = truth(n, seed=5)
+    ap, aq = noisy(p, q, np.random.default_rng(2), 0.3, 0.1)
+    pairs = chain_pairs(n)
+    dp, dq = rel(p, q, pairs)
+    outputs = {"p": ap, "q": aq, "rel_dp": dp, "rel_dq": dq, "rel_index": pairs, "node": np.arange(n)}
+
+    def run(mode):
+        m = PGOInference()
+        m.opts = {**PGOInference.pgo_options, "pgo": mode}
+        return m.postprocess(dict(outputs), None)
+
+    full, window = run("full"), run("window")
+    sig = {k.removeprefix("pgo_"): v for k, v in PGOInference.pgo_options.items() if "sigma" in k}
+    whole = pgo.optimize(ap, aq, pairs, dp, dq, **sig)
+    windows = pgo.optimize_windows(ap, aq, pairs, dp, dq, window=7, **sig)
+    np.testing.assert_allclose(full["p"], whole.p, atol=1e-9)
+    np.testing.assert_allclose(window["p"], windows.p, atol=1e-9)
+    assert np.abs(full["p"] - window["p"]).max() > 0.05  # they must differ, by far more than noise
+    err_full = np.linalg.norm(full["p"] - p, axis=1).mean()
+    err_window = np.linalg.norm(window["p"] - p, axis=1).mean()
+    assert err_full < 0.7 * err_window, (err_full, err_window)
+
+
 def integrate(p0, q0, dp, dq):
     ps, qs = [np.asarray(p0)], [np.asarray(q0)]
     for k in range(len(dp)):

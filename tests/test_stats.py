@@ -123,6 +123,31 @@ def test_calibration_false_positives_and_coverage_in_every_cell(paired: bool) ->
     assert worst_fp > 0.03 and worst_cover < 0.97  # the rates are measured, not degenerate
 
 
+@pytest.mark.parametrize("paired", [True, False], ids=["paired-t", "welch"])
+def test_the_calibrated_rule_is_the_one_a_table_runs(paired: bool) -> None:
+    """calibration.t_rule gives, grid for grid, the interval ``vibench table --baseline`` prints
+    (records -> pivot -> comparison.compare): the calibration above judges the shipped rule, so
+    a halved standard error or normal quantiles in stats.py fail it, not a copy of the rule."""
+    from vibench.results import comparison
+    from vibench.results.table import pivot
+
+    g = calibration.simulate(12, 3, 4, 0.5, "lognormal", gain=1.05, seed=3)
+    low, high = calibration.t_rule(g, paired=paired)
+    for i in range(g.method.shape[0]):
+        recs = []
+        for j in range(g.method.shape[1]):
+            for s in range(g.method.shape[2]):
+                for name, grid in (("base", g.baseline), ("m", g.method)):
+                    rec = {"method": name, "sequence": f"S{j}", "metric": "ate", "quantity": "translation"}
+                    rec |= {"unit": "m", "primary_stat": "rmse", "rmse": float(grid[i, j, s]), "seed": s}
+                    if paired and name == "m":  # started from the baseline's run of its seed
+                        rec["config_values"] = {"init_visual": f"/runs/synthetic/default/apr/base/seed-{s}"}
+                    recs.append(rec)
+        result = comparison.compare(pivot(recs), "base").results[("m", "translation")]
+        assert result.design == ("paired" if paired else "welch")
+        assert (result.low, result.high) == (pytest.approx(low[i]), pytest.approx(high[i]))
+
+
 def test_the_calibration_check_fails_on_the_old_percentile_bootstrap() -> None:
     """The check can fail: vibench's former rule calls ~25 % of null grids significant at
     3 seeds x 2 sequences."""

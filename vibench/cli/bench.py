@@ -309,8 +309,9 @@ def _seed_advice(out: Path) -> None:
     con.print(table)
     con.print(
         f"seeds needed: per method, to detect the observed gain with {round(POWER * 100)}% "
-        "power at its per-seed spread (paired t, 5% two-sided); n.s. after Holm's "
-        "correction over the methods of each table (vibench table DIR --baseline B "
+        "power at its per-seed spread (paired t, two-sided at the level Holm's correction "
+        "holds the row to, as its verdict); n.s. after Holm's correction over the methods "
+        "of each table (vibench table DIR --baseline B "
         "--min-gain G asks for another gain)",
         markup=False,
     )

@@ -13,8 +13,8 @@ true gain (1: the null, where any "significant" call is a false positive).
 
 The rules, each on arrays of grids:
 
-* :func:`t_rule` -- :mod:`vibench.results.stats`: per-seed means over sequences, log gains, a
-  paired t or Welch t-interval;
+* :func:`t_rule` -- the functions of :mod:`vibench.results.stats` that a table's comparison
+  runs: per-seed means over sequences, log gains, a paired t or Welch t-interval;
 * :func:`bootstrap_rule` -- the percentile bootstrap vibench used before (seeds resampled
   independently within each sequence, ``n_boot`` resamples), kept so that the calibration test
   is seen to fail on it.
@@ -79,23 +79,18 @@ def simulate(
 
 
 def t_rule(g: Grids, level: float = 95.0, paired: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) gain intervals of every grid by the rules of :mod:`vibench.results.stats`."""
-    from scipy import stats
+    """(low, high) gain intervals of every grid by the functions a table's comparison runs
+    (:func:`vibench.results.stats.paired_t` / :func:`~vibench.results.stats.welch_t`, then
+    :func:`~vibench.results.stats.t_bounds`), on each seed's mean over the sequences, as
+    :func:`vibench.results.comparison.per_seed` reduces a table's cells: the calibration is of
+    the shipped rule, not of a copy of it."""
+    from vibench.results import stats
 
     lm = np.log(g.method.mean(axis=1))  # (grids, seeds): per-seed means over sequences
     lb = np.log(g.baseline.mean(axis=1))
-    n = lm.shape[1]
-    q = 0.5 + level / 200.0
-    if paired:
-        d = lb - lm
-        mean = d.mean(axis=1)
-        half = stats.t.ppf(q, n - 1) * d.std(axis=1, ddof=1) / np.sqrt(n)
-    else:
-        mean = lb.mean(axis=1) - lm.mean(axis=1)
-        va, vb = lm.var(axis=1, ddof=1) / n, lb.var(axis=1, ddof=1) / n
-        df = (va + vb) ** 2 / (va * va / (n - 1) + vb * vb / (n - 1))
-        half = stats.t.ppf(q, df) * np.sqrt(va + vb)
-    return np.exp(mean - half), np.exp(mean + half)
+    t = stats.paired_t(lb - lm) if paired else stats.welch_t(lb, lm)
+    low, high, _ = stats.t_bounds(*t, level)
+    return low, high
 
 
 def bootstrap_rule(
@@ -145,7 +140,7 @@ def mean_interval_coverage(
     ``--ci`` of a table's cells): the share of cells whose interval holds the true mean. ``rule``:
     ``t`` (Student's t, n - 1 degrees of freedom, as tables compute it) or ``bootstrap`` (the
     percentile bootstrap they used before)."""
-    from scipy import stats
+    from vibench.results import stats
 
     values = _draw(np.random.default_rng(seed), grids, 1, seeds, 0.0, noise)[:, 0, :]
     truth = 1.0 if noise == "normal" else float(np.exp(NOISE_SCALE[noise] ** 2 / 2.0))
@@ -156,5 +151,5 @@ def mean_interval_coverage(
         low, high = np.percentile(means, [tail, 100.0 - tail], axis=1)
         return coverage(low, high, truth)
     mean = values.mean(axis=1)
-    half = stats.t.ppf(0.5 + level / 200.0, seeds - 1) * values.std(axis=1, ddof=1) / np.sqrt(seeds)
+    half = stats.t_half_width(values, level)
     return coverage(mean - half, mean + half, truth)

@@ -253,8 +253,9 @@ def comparison_caption(comp: Comparison) -> str:
         "no normality but cannot be below 2/2^n (0.25 at 3 paired seeds, 0.0625 at 5), so it is a "
         "check beside the t-test, not the rule. wins: seeds (paired) or seed pairs where the "
         f"method is better. seeds needed: per method, to detect {target} with "
-        f"{round(POWER * 100)}% power at the row's per-seed spread ({alpha}% two-sided, one "
-        "comparison)."
+        f"{round(POWER * 100)}% power at the row's per-seed spread, two-sided at the level "
+        f"Holm's correction holds the row to ({alpha}% / (rows - the row's rank by p)), the "
+        "level of its verdict."
     )
 
 
@@ -325,10 +326,12 @@ CSV_FIELDS = (
 def comparison_csv(comp: Comparison) -> str:
     import pandas as pd
 
-    data: dict[str, list[Any]] = {}
+    data: dict[str, Any] = {}
     for q in comp.table.quantities:
         for name, attr in CSV_FIELDS:
             data[f"{q}/{name}"] = [getattr(comp.results[(m, q)], attr) for m in comp.methods]
+        # a count: an integer column with empty cells where unknown, never "5.0"
+        data[f"{q}/seeds_needed"] = pd.array(data[f"{q}/seeds_needed"], dtype="Int64")
     frame = pd.DataFrame(data, index=pd.Index(list(comp.methods), name="method"))
     return str(frame.to_csv(lineterminator="\n"))
 

@@ -21,7 +21,8 @@ sequences of that seed's values, and then works on those numbers. Conventions:
 * *Significant* means the two-sided t p-value is below ``1 - level/100``, equivalently the
   interval excludes 1; over the rows of one table, after Holm's correction (:func:`holm`).
 * *Seeds needed* (:func:`seeds_needed`): the fewest seeds per method at which the t-test detects
-  a given log gain with the given power, at the observed per-seed spread (noncentral t).
+  a given log gain with the given power, at the observed per-seed spread (noncentral t), at the
+  level the verdict holds the row to (Holm's, :func:`holm_levels`).
 
 :mod:`vibench.results.calibration` simulates null grids and shows these rules hold their level at
 3 seeds, where the percentile bootstrap this module replaced did not.
@@ -65,27 +66,30 @@ def mean_std(values: Sequence[float]) -> tuple[float, float, int]:
     return float(np.mean(v)), std, int(v.size)
 
 
-def _t_quantile(level: float, df: float) -> float:
+def _t_quantile(level: float, df: Any) -> Any:
+    """Student's t quantile of a two-sided ``level`` % interval (elementwise over ``df``)."""
     from scipy import stats
 
-    return float(stats.t.ppf(0.5 + level / 200.0, df))
+    return stats.t.ppf(0.5 + level / 200.0, df)
+
+
+def t_half_width(values: np.ndarray, level: float = 95.0) -> np.ndarray:
+    """Half the width of Student's t interval (``n - 1`` degrees of freedom) of the mean of
+    ``values`` along the last axis: the ``--ci`` of a table's cells, for one cell or many."""
+    v = np.asarray(values, dtype=float)
+    n = v.shape[-1]
+    return np.asarray(_t_quantile(level, n - 1) * np.std(v, axis=-1, ddof=1) / np.sqrt(n))
 
 
 def t_interval(values: Sequence[float], level: float = 95.0) -> tuple[float, float]:
     """Student's t interval of the mean of ``values`` (independent runs), ``n - 1`` degrees of
     freedom; NaN for fewer than two values, zero width when they are all equal."""
     level = check_level(level)
-    mean, std, n = mean_std(values)
+    mean, _, n = mean_std(values)
     if n < 2:
         return math.nan, math.nan
-    half = _t_quantile(level, n - 1) * std / math.sqrt(n)
+    half = float(t_half_width(np.asarray(values, dtype=float), level))
     return mean - half, mean + half
-
-
-def _t_p(t: float, df: float) -> float:
-    from scipy import stats
-
-    return float(2.0 * stats.t.sf(abs(t), df))
 
 
 def sign_flip_p(d: Sequence[float]) -> float:
@@ -155,10 +159,19 @@ class Gain:
     p_adjusted: float = math.nan
     #: seeds per method that would detect the gain asked about with 80 % power (None: unknown)
     needed: int | None = None
+    #: the level Holm's step-down holds this row's own p to (``alpha / (k - rank)`` among the
+    #: ``k`` rows with a p, :func:`adjust`); NaN: not corrected
+    holm_alpha: float = math.nan
 
     @property
     def alpha(self) -> float:
         return 1.0 - self.level / 100.0
+
+    @property
+    def verdict_alpha(self) -> float:
+        """The level the verdict holds the row's own t p-value to: Holm's for the row where the
+        p-values were corrected, else ``1 - level/100``."""
+        return self.holm_alpha if math.isfinite(self.holm_alpha) else self.alpha
 
     @property
     def log_gain(self) -> float:
@@ -181,6 +194,47 @@ def _logs(values: Sequence[float]) -> np.ndarray | None:
     if not np.all(np.isfinite(v)) or np.any(v <= 0):
         return None
     return np.log(v)
+
+
+def paired_t(d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(mean, standard error, degrees of freedom) of the paired t-test of ``mean(d) = 0`` along
+    the last axis of the per-seed log gains ``d`` (any leading axes: many grids at once)."""
+    d = np.asarray(d, dtype=float)
+    n = d.shape[-1]
+    se = np.std(d, axis=-1, ddof=1) / np.sqrt(n)
+    return d.mean(axis=-1), se, np.full(se.shape, n - 1.0)
+
+
+def welch_t(better: np.ndarray, worse: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(mean, standard error, Welch–Satterthwaite degrees of freedom) of ``mean(better) -
+    mean(worse)``, two independent samples along the last axis (any leading axes)."""
+    a, b = np.asarray(better, dtype=float), np.asarray(worse, dtype=float)
+    na, nb = a.shape[-1], b.shape[-1]
+    va, vb = np.var(a, axis=-1, ddof=1), np.var(b, axis=-1, ddof=1)
+    return a.mean(axis=-1) - b.mean(axis=-1), np.sqrt(va / na + vb / nb), welch_df(va, na, vb, nb)
+
+
+def t_bounds(
+    mean: np.ndarray, se: np.ndarray, df: np.ndarray, level: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(low, high) in the gain scale and the two-sided p of the t statistics ``mean / se`` with
+    ``df`` degrees of freedom, elementwise. No spread at all (``se == 0``): the difference is
+    exact, a zero-width interval, p 0 (or 1 for no difference). The one rule of every interval and
+    p-value of a comparison: :func:`paired_gain`, :func:`unpaired_gain` and
+    :func:`vibench.results.calibration.t_rule` all end here."""
+    from scipy import stats
+
+    mean, se, df = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (mean, se, df)))
+    exact = se == 0.0
+    safe = np.where(exact, 1.0, se)
+    half = np.where(exact, 0.0, _t_quantile(level, df) * safe)
+    p = np.where(exact, np.where(mean == 0.0, 1.0, 0.0), 2.0 * stats.t.sf(np.abs(mean / safe), df))
+    return np.exp(mean - half), np.exp(mean + half), p
+
+
+def _t_result(mean: float, se: float, df: float, level: float) -> tuple[float, float, float]:
+    low, high, p = t_bounds(np.float64(mean), np.float64(se), np.float64(df), level)
+    return float(low), float(high), float(p)
 
 
 def paired_gain(
@@ -206,25 +260,21 @@ def paired_gain(
         return Gain(
             math.exp(mean), math.nan, math.nan, math.nan, p_exact, PAIRED, n, n, wins, n, sd, sd, level
         )
-    low, high, p = _t_result(mean, sd / math.sqrt(n), n - 1, level)
+    t_mean, se, df = paired_t(d)
+    low, high, p = _t_result(float(t_mean), float(se), float(df), level)
     return Gain(math.exp(mean), low, high, p, p_exact, PAIRED, n, n, wins, n, sd, sd, level)
 
 
-def _t_result(mean: float, se: float, df: float, level: float) -> tuple[float, float, float]:
-    """(low, high) in the gain scale and the two-sided p of a t statistic ``mean / se``."""
-    if se == 0.0:  # no spread at all: the difference is exact
-        return math.exp(mean), math.exp(mean), (1.0 if mean == 0.0 else 0.0)
-    half = _t_quantile(level, df) * se
-    return math.exp(mean - half), math.exp(mean + half), _t_p(mean / se, df)
-
-
-def welch_df(var_a: float, n_a: int, var_b: float, n_b: int) -> float:
-    """Welch–Satterthwaite degrees of freedom of the difference of two means."""
-    va, vb = var_a / n_a, var_b / n_b
-    if va + vb == 0.0:
-        return float(n_a + n_b - 2)
+def welch_df(var_a: Any, n_a: int, var_b: Any, n_b: int) -> Any:
+    """Welch–Satterthwaite degrees of freedom of the difference of two means (elementwise over
+    arrays of variances; ``n_a + n_b - 2`` where neither side varies)."""
+    va, vb = np.asarray(var_a, dtype=float) / n_a, np.asarray(var_b, dtype=float) / n_b
     denom = (va * va / (n_a - 1) if n_a > 1 else 0.0) + (vb * vb / (n_b - 1) if n_b > 1 else 0.0)
-    return (va + vb) ** 2 / denom if denom > 0 else float(n_a + n_b - 2)
+    denom = np.asarray(denom, dtype=float)
+    fallback = float(n_a + n_b - 2)
+    ok = (va + vb > 0.0) & (denom > 0.0)
+    df = np.where(ok, (va + vb) ** 2 / np.where(ok, denom, 1.0), fallback)
+    return float(df) if df.ndim == 0 else df
 
 
 def unpaired_gain(
@@ -259,23 +309,30 @@ def unpaired_gain(
             sb,
             level,
         )
-    se = math.sqrt(sm * sm / nm + sb * sb / nb)
-    low, high, p = _t_result(mean, se, welch_df(sm * sm, nm, sb * sb, nb), level)
+    t_mean, se, df = welch_t(lm, lb) if higher_is_better else welch_t(lb, lm)
+    low, high, p = _t_result(float(t_mean), float(se), float(df), level)
     return Gain(math.exp(mean), low, high, p, p_exact, UNPAIRED, nm, nb, wins, nm * nb, sm, sb, level)
 
 
 def holm(p_values: Sequence[float]) -> list[float]:
     """Holm's step-down adjusted p-values (family-wise error over the finite ones; NaN stays)."""
+    return holm_levels(p_values)[0]
+
+
+def holm_levels(p_values: Sequence[float], alpha: float = 0.05) -> tuple[list[float], list[float]]:
+    """Holm's adjusted p-values, and the level Holm holds each row's own p to: ``alpha / (k -
+    r)`` for the row of rank ``r`` (0: the smallest p) among the ``k`` finite ones (NaN stays)."""
     p = np.asarray(p_values, dtype=float)
-    out = np.full(p.shape, math.nan)
+    out, levels = np.full(p.shape, math.nan), np.full(p.shape, math.nan)
     idx = np.flatnonzero(np.isfinite(p))
     k = idx.size
     if k == 0:
-        return out.tolist()
+        return out.tolist(), levels.tolist()
     order = idx[np.argsort(p[idx], kind="stable")]
     adjusted = np.minimum(1.0, np.maximum.accumulate((k - np.arange(k)) * p[order]))
     out[order] = adjusted
-    return out.tolist()
+    levels[order] = alpha / (k - np.arange(k))
+    return out.tolist(), levels.tolist()
 
 
 def _power(n: int, log_gain: float, spread: float, baseline_spread: float | None, alpha: float) -> float:
@@ -327,7 +384,9 @@ def seeds_needed(
 
 def with_seeds_needed(result: Gain, min_gain: float | None = None, power: float = 0.8) -> Gain:
     """``result`` with :attr:`Gain.needed`: for a gain that is not significant, the seeds that
-    would detect its observed gain (or ``min_gain``) at its observed spread; None otherwise."""
+    would detect its observed gain (or ``min_gain``) at its observed spread, at the level its
+    verdict uses (:attr:`Gain.verdict_alpha`: Holm's for the row, where corrected); None
+    otherwise."""
     if result.significant or not math.isfinite(result.gain):
         return result
     target = math.log(min_gain) if min_gain is not None else result.log_gain
@@ -336,7 +395,7 @@ def with_seeds_needed(result: Gain, min_gain: float | None = None, power: float 
         target,
         result.spread,
         baseline_spread=None if paired else result.baseline_spread,
-        alpha=result.alpha,
+        alpha=result.verdict_alpha,
         power=power,
     )
     return replace(result, needed=needed)
@@ -345,5 +404,9 @@ def with_seeds_needed(result: Gain, min_gain: float | None = None, power: float 
 def adjust(results: Mapping[Any, Gain]) -> dict[Any, Gain]:
     """The results with Holm-adjusted p-values over all of them (one family)."""
     keys = list(results)
-    adjusted = holm([results[k].p for k in keys])
-    return {k: replace(results[k], p_adjusted=a) for k, a in zip(keys, adjusted, strict=True)}
+    alpha = results[keys[0]].alpha if keys else 0.05
+    adjusted, levels = holm_levels([results[k].p for k in keys], alpha)
+    return {
+        k: replace(results[k], p_adjusted=a, holm_alpha=lv)
+        for k, a, lv in zip(keys, adjusted, levels, strict=True)
+    }
