@@ -197,7 +197,8 @@ def readme_table(
                 r = comp.results[(m, q)]
                 cells += [comparison.gain_text(r, 2), comparison.needed_text(r)]
         lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+    note = formats.undefined_note(table)  # why a row has no number (e.g. zero motion's ATE)
+    return "\n".join(lines) + "\n" + (f"\n{formats.md_escape(note)}\n" if note else "")
 
 
 def readme_tables(records_dir: Path = RECORDS) -> str:

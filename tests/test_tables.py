@@ -638,3 +638,34 @@ def test_rows_that_report_a_runs_start_are_marked_and_the_preset_is_named():
     assert r"bnn $^\ddagger$" in to_latex(table)
     clean = pivot(records[:2], metric="ate")
     assert "‡" not in to_markdown(clean)
+
+
+def test_a_row_whose_every_value_is_nan_says_why() -> None:
+    """Zero motion's ATE: every run's alignment is degenerate, so every value is NaN. The row is
+    not a silent "-": its cells read "n/a §" and the caption (and LaTeX) says why."""
+    note = (
+        "degenerate alignment: the matched positions are static or collinear (singular values "
+        "3.41e-28, 3.52e-30, 6.76e-31); use --align none/origin or more/different poses"
+    )
+    recs = []
+    for seed in (0, 1):
+        for seq, v in (("S1", 0.5), ("S2", 0.7)):
+            recs.append(record("posenet", seq, "translation", v + seed / 10, seed=seed))
+            recs.append(record("zero-motion", seq, "translation", math.nan, seed=seed, note=note))
+    recs.append(record("partial", "S1", "translation", 0.4, seed=0))  # absent at S2: plain "-"
+    table = tab.pivot(recs, average=True)
+    assert table.undefined_reasons == (
+        "degenerate alignment: the matched positions are static or collinear; use --align "
+        "none/origin or more/different poses",
+    )
+    md = formats.to_markdown(table)
+    row = next(line for line in md.splitlines() if line.startswith("| zero-motion"))
+    assert row == "| zero-motion | n/a § | n/a § | n/a § |"  # the average too
+    partial = next(line for line in md.splitlines() if line.startswith("| partial"))
+    assert "§" not in partial and partial.endswith("| - | - |")
+    assert "§ n/a: runs without a number (NaN): degenerate alignment: the matched positions" in md
+    assert "singular values" not in md
+    latex = formats.to_latex(table)
+    assert r"n/a \S{}" in latex and r"\S{} n/a: runs without a number" in latex
+    # a table without such a row has no footnote
+    assert "§" not in formats.to_markdown(tab.pivot([r for r in recs if r["method"] != "zero-motion"]))

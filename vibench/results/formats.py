@@ -46,7 +46,7 @@ def cell_text(cell: Cell, aggregate: str, decimals: int, ci: float | None = None
     with ``ci`` (a level in percent) the t-interval of the mean after it, ``[low, high]``.
     """
     if cell.n == 0:
-        return MISSING
+        return f"n/a {UNDEFINED_MARK}" if cell.undefined else MISSING
     interval = ""
     if ci is not None and cell.n > 1:
         low_ci, high_ci = cell.interval(ci)
@@ -116,6 +116,16 @@ def table_marks(table: Table, decimals: int, higher_is_better: bool = False) -> 
 
 FEWER_MARK = "†"
 START_MARK = "‡"
+#: a cell whose runs all have no number (NaN), with the reason in the caption
+UNDEFINED_MARK = "§"
+
+
+def undefined_note(table: Table) -> str:
+    """The footnote of :data:`UNDEFINED_MARK` (empty when no cell needs it)."""
+    reasons = table.undefined_reasons
+    if not reasons:
+        return ""
+    return f"{UNDEFINED_MARK} n/a: runs without a number (NaN): " + "; or ".join(reasons) + "."
 
 
 def method_label(table: Table, label: str) -> str:
@@ -179,6 +189,8 @@ def describe(table: Table) -> str:
             f" {START_MARK}: selected epoch 0 = start, the reported model is the run's"
             " initialisation (e.g. its baselines), not a trained one."
         )
+    if table.undefined_reasons:
+        text += " " + undefined_note(table)
     if table.presets:
         text += f" Preset: {', '.join(map(str, table.presets))}."
     return text
@@ -271,6 +283,7 @@ _LATEX_SPECIAL = {
     "°": r"$^\circ$",
     "≥": r"$\geq$",
     "≤": r"$\leq$",
+    "§": r"\S{}",
 }
 
 

@@ -22,6 +22,7 @@ This module imports neither numpy nor pandas at import time, and never torch.
 from __future__ import annotations
 
 import math
+import re
 import statistics as pystats
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -59,6 +60,9 @@ class Cell:
     values: tuple[float, ...]
     #: the seed of each value (None where unknown), in the same order
     seeds: tuple[Any, ...] = ()
+    #: why the runs of this cell without a number have none (a record's NaN, e.g. zero motion's
+    #: ATE: a degenerate alignment): one reason per such run, from the record's ``note``
+    undefined: tuple[str, ...] = ()
 
     @property
     def n(self) -> int:
@@ -172,6 +176,12 @@ class Table:
     def aggregated(self) -> bool:
         """Whether any cell holds more than one run."""
         return any(cell.n > 1 for cell in self.cells.values())
+
+    @property
+    def undefined_reasons(self) -> tuple[str, ...]:
+        """The distinct reasons of the cells that have runs but no number (each cell's runs all
+        NaN), in order: the footnote of their mark."""
+        return tuple(dict.fromkeys(r for c in self.cells.values() if c.n == 0 for r in c.undefined))
 
     def cell(self, row: str, col: str, quantity: str) -> Cell:
         return self.cells.get((row, col, quantity), Cell(()))
@@ -306,7 +316,13 @@ def _add_average(
         for q in quantities:
             keys = {o: (m, o, q) if axis == "rows" else (o, m, q) for o in others}
             line = [cells[keys[o]] for o in others if keys[o] in cells]
-            if len(line) != len(others) or any(c.n == 0 for c in line):
+            if len(line) != len(others):
+                continue
+            key = (m, label, q) if axis == "rows" else (label, m, q)
+            if any(c.n == 0 for c in line):
+                reasons = tuple(r for c in line if c.n == 0 for r in c.undefined)
+                if all(c.n == 0 and c.undefined for c in line):  # no value anywhere: say why
+                    cells[key] = Cell((), (), reasons)
                 continue
             by_seed = [c.by_seed() for c in line]
             per_seed = [p for p in by_seed if p is not None]
@@ -317,7 +333,7 @@ def _add_average(
                 seeds: tuple[Any, ...] = tuple(order)
             else:
                 values, seeds = (pystats.fmean(c.mean for c in line),), ()
-            cells[(m, label, q) if axis == "rows" else (label, m, q)] = Cell(values, seeds)
+            cells[key] = Cell(values, seeds)
     if axis == "rows":
         columns = columns + [(label, q) for q in quantities]
     else:
@@ -388,12 +404,20 @@ def _value(record: dict[str, Any], stat: str | None) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
+def undefined_reason(record: dict[str, Any]) -> str:
+    """Why a record has no number: its ``note`` without the figures in brackets (``degenerate
+    alignment: the matched positions are static or collinear; use --align none/origin ...``)."""
+    note = str(record.get("note") or "").strip()
+    return re.sub(r" \([^()]*\)", "", note) if note else "the record's value is not a number"
+
+
 def _group(
     records: list[dict[str, Any]], rows: str, cols: str, stat: str | None
 ) -> tuple[dict[Key, Cell], list[str], list[tuple[str, str]]]:
     """Cells keyed by (row, col, quantity); labels in order of first appearance."""
     values: dict[Key, list[float]] = {}
     seeds: dict[Key, list[Any]] = {}
+    undefined: dict[Key, list[str]] = {}
     row_labels: dict[str, None] = {}
     col_labels: dict[str, None] = {}
     quantities: dict[str, None] = {}
@@ -408,7 +432,9 @@ def _group(
         if value is not None:
             bucket.append(value)
             seed_bucket.append(rec.get("seed"))
-    cells = {k: Cell(tuple(v), tuple(seeds[k])) for k, v in values.items()}
+        else:
+            undefined.setdefault(key, []).append(undefined_reason(rec))
+    cells = {k: Cell(tuple(v), tuple(seeds[k]), tuple(undefined.get(k, ()))) for k, v in values.items()}
     present = {(c, q) for _, c, q in cells}
     columns = [(c, q) for c in col_labels for q in quantities if (c, q) in present]
     return cells, list(row_labels), columns
