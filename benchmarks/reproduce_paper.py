@@ -125,23 +125,84 @@ def render_tables(out: Path) -> list[Path]:
     return written
 
 
-def save_records(bench: Path, dest: Path = RECORDS, seconds: float | None = None) -> int:
+class DirtyRecords(Exception):
+    """The runs of a bench came from code with uncommitted changes (or from unknown code)."""
+
+
+def portable(value: Any, roots: dict[str, Path]) -> Any:
+    """``value`` (JSON) with every absolute path under one of ``roots`` written relative to it
+    (``.`` for the root itself), so that committed records hold no machine's paths."""
+    if isinstance(value, dict):
+        return {k: portable(v, roots) for k, v in value.items()}
+    if isinstance(value, list):
+        return [portable(v, roots) for v in value]
+    if isinstance(value, str) and value.startswith("/"):
+        for root in roots.values():
+            try:
+                return Path(value).relative_to(root).as_posix() or "."
+            except ValueError:
+                continue
+    return value
+
+
+def _commit_of(config: dict[str, Any]) -> dict[str, Any]:
+    """{commit, dirty} of a run's config.json (``code.vibench``, else its ``git_commit``)."""
+    code = (config.get("code") or {}).get("vibench") or {}
+    if code.get("commit"):
+        return {"commit": code["commit"], "dirty": code.get("dirty")}
+    text = str(config.get("git_commit") or "")
+    if not text:
+        return {"commit": None, "dirty": None}
+    return {"commit": text.removesuffix("-dirty"), "dirty": text.endswith("-dirty")}
+
+
+def save_records(
+    bench: Path, dest: Path = RECORDS, seconds: float | None = None, *, allow_dirty: bool = False
+) -> int:
     """Copy each finished run's results.json and config.json of ``bench`` into ``dest`` (same
-    relative paths; the old copy replaced), with provenance.json; returns the runs copied."""
+    relative paths; the old copy replaced), with provenance.json; returns the runs copied.
+
+    Paths are written relative to the bench folder (``run``, ``estimate``, the run folders a
+    fusion run started from) and to the dataset's data root (``reference``, ``data_root``), as
+    provenance.json says. The runs must come from a clean commit (a worktree of it): code with
+    uncommitted changes, or unknown code, raises :class:`DirtyRecords` unless ``allow_dirty``;
+    provenance.json says which (``clean``, and ``code``: each commit with its dirty flag)."""
+    bench = Path(bench).resolve()
     runs = sorted(p.parent for p in bench.rglob("results.json") if (p.parent / "config.json").exists())
+    configs = {run: json.loads((run / "config.json").read_text()) for run in runs}
+    code = sorted({json.dumps(_commit_of(c), sort_keys=True) for c in configs.values()}, key=str)
+    commits = [json.loads(c) for c in code]
+    clean = bool(commits) and all(c["commit"] and c["dirty"] is False for c in commits)
+    if not clean and not allow_dirty:
+        shown = ", ".join(f"{c['commit'] or 'unknown'}{'-dirty' if c['dirty'] else ''}" for c in commits)
+        raise DirtyRecords(
+            f"{bench}: the runs come from code with uncommitted changes or unknown code ({shown}); "
+            "run the bench from a clean worktree (git worktree add ../wt HEAD; PYTHONPATH=../wt "
+            "vibench bench ...), or pass --allow-dirty to commit them marked as such"
+        )
     if dest.exists():
         shutil.rmtree(dest)
     for run in runs:
         target = dest / run.relative_to(bench)
         target.mkdir(parents=True)
+        cfg = configs[run]
+        roots = {"bench": bench}
+        if cfg.get("data_root"):
+            roots["data"] = Path(str(cfg["data_root"]))
         for name in ("results.json", "config.json"):
-            shutil.copy2(run / name, target / name)
-    commits = sorted({json.loads((r / "config.json").read_text()).get("git_commit") or "?" for r in runs})
+            data = json.loads((run / name).read_text()) if name == "results.json" else cfg
+            (target / name).write_text(json.dumps(portable(data, roots), indent=2) + "\n")
     plan = json.loads((bench / "bench.json").read_text()) if (bench / "bench.json").exists() else {}
     provenance = {
         "experiment": str(EXPERIMENT.relative_to(ROOT)),
         "experiment_text": EXPERIMENT.read_text(),
-        "code_commits": commits,
+        "code_commits": [f"{c['commit'] or '?'}{'-dirty' if c['dirty'] else ''}" for c in commits],
+        "code": commits,
+        "clean": clean,
+        "paths": {
+            "run, estimate, init_visual, init_imu": "relative to the bench folder (this folder)",
+            "reference, data_root": "relative to the dataset's data root",
+        },
         "command": "vibench bench experiments/synthetic.yaml --jobs 2",
         "runs": len(runs),
         "planned_runs": len(plan.get("runs", [])),
@@ -149,6 +210,12 @@ def save_records(bench: Path, dest: Path = RECORDS, seconds: float | None = None
     }
     (dest / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
     return len(runs)
+
+
+def _code_text(commit: str) -> str:
+    """A commit of provenance.json's ``code_commits`` as the README says it."""
+    sha = commit.removesuffix("-dirty")
+    return sha[:10] + (" with uncommitted changes (dirty)" if commit.endswith("-dirty") else "")
 
 
 def _label(table: Any, method: str) -> str:
@@ -211,7 +278,7 @@ def readme_tables(records_dir: Path = RECORDS) -> str:
         BEGIN,
         "",
         f"From {prov['runs']} runs' records in `benchmarks/results/synthetic/` (experiment "
-        f"`{prov['experiment']}`, code {', '.join(c[:10] for c in prov['code_commits'])}). "
+        f"`{prov['experiment']}`, code {', '.join(map(_code_text, prov['code_commits']))}). "
         "Every number is on the test split; each row's mean ± std is over its seeds of the "
         'mean over the two test sequences, with its 95 % t-interval; "vs B" is the gain '
         "over B (> 1: better) with its 95 % t-interval, paired where the method started from "
@@ -251,6 +318,11 @@ def main() -> int:
     )
     ap.add_argument("--wall", type=float, help="with --save: the grid's wall time in seconds")
     ap.add_argument(
+        "--allow-dirty",
+        action="store_true",
+        help="with --save: copy records of code with uncommitted changes (provenance says so)",
+    )
+    ap.add_argument(
         "--readme",
         action="store_true",
         help="regenerate benchmarks/README.md's tables from the committed records",
@@ -262,7 +334,12 @@ def main() -> int:
     )
     args = ap.parse_args()
     if args.save:
-        print(f"saved {save_records(args.save, seconds=args.wall)} runs' records to {RECORDS}")
+        try:
+            saved = save_records(args.save, seconds=args.wall, allow_dirty=args.allow_dirty)
+        except DirtyRecords as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+        print(f"saved {saved} runs' records to {RECORDS}")
         return 0
     if args.readme or args.check:
         if args.check:

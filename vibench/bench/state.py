@@ -9,8 +9,12 @@ In a run folder (besides what ``vibench train`` writes):
 
 A run is **done** when its folder holds ``results.json`` and a ``config.json`` whose identity hash
 is the planned one (the same resolved configuration and data), with the results of every
-corruption of the experiment (``results.corrupt-<name>.json``). A folder with checkpoints but no
-results is resumed from ``checkpoints/last.pt``.
+corruption of the experiment (``results.corrupt-<name>.json``), made by the code importable now
+(``config.json``'s ``code``, :mod:`vibench.engine.code_identity`); a finished run made by other
+code is **stale**: the bench refuses to reuse it, naming the difference, unless told to accept
+it (``bench-stale-accepted.json`` then says so in the folder, for ``bench status`` and tables)
+or to train it again (its files move to ``.stale-<n>/`` in the folder first). A folder with
+checkpoints but no results is resumed from ``checkpoints/last.pt``.
 
 The bench folder holds ``bench.json``: the experiment, the planned runs and their dependencies
 (``vibench bench status DIR`` reads it).
@@ -26,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from vibench.io_utils import write_text_atomic
+from vibench.results.records import STALE_ACCEPTED
 
 JOB = "bench-job.json"
 LOG = "bench.log"
@@ -35,6 +40,8 @@ PLAN = "bench.json"
 TAIL_LINES = 20
 
 STATES = ("done", "running", "failed", "blocked", "queued")
+#: what ``bench status`` reports: a stale run (finished, by other code) is not done
+STATUS_STATES = ("done", "stale", "running", "failed", "blocked", "queued")
 
 
 def corruption_file(run_path: Path, corruption: str) -> Path:
@@ -103,6 +110,50 @@ def is_done(
     if record_gates and not all(gates_recorded(run_path, c) for c in (None, *corruptions)):
         return False
     return config_matches(run_path, config_hash, seed)
+
+
+def run_code(run_path: Path) -> dict[str, Any] | None:
+    """The ``code`` a run's config.json records (None: not recorded)."""
+    cfg = _read_json(Path(run_path) / "config.json")
+    code = cfg.get("code") if cfg else None
+    return code if isinstance(code, dict) else None
+
+
+def code_differences(run_path: Path) -> list[str]:
+    """How the code that made a finished run differs from the code importable now (empty: the
+    same code)."""
+    from vibench.engine.code_identity import differences
+
+    return differences(run_code(run_path))
+
+
+def accept_stale(run_path: Path, diffs: list[str]) -> None:
+    """Record in the folder that a stale run was reused on purpose, and why it is stale."""
+    info = {"differences": diffs, "when": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    write_text_atomic(Path(run_path) / STALE_ACCEPTED, json.dumps(info, indent=2) + "\n")
+
+
+def stale_accepted(run_path: Path) -> dict[str, Any] | None:
+    return _read_json(Path(run_path) / STALE_ACCEPTED)
+
+
+#: what a run folder holds of a finished run (moved aside before a stale run trains again)
+RUN_FILES = ("config.json", "metrics.csv", "checkpoints", "predictions", "results.json", STALE_ACCEPTED)
+
+
+def set_aside(run_path: Path) -> Path:
+    """Move a stale run's files into ``.stale-<n>/`` of its folder (hidden from record
+    collection), so that it trains again from scratch and nothing is lost; returns the folder."""
+    run_path = Path(run_path)
+    n = 1
+    while (run_path / f".stale-{n}").exists():
+        n += 1
+    dest = run_path / f".stale-{n}"
+    dest.mkdir()
+    for p in sorted(run_path.iterdir()):
+        if p.name in RUN_FILES or p.name.startswith("results."):
+            p.rename(dest / p.name)
+    return dest
 
 
 def failure(run_path: Path) -> dict[str, Any] | None:
@@ -204,10 +255,13 @@ def read_plan(out: Path) -> dict[str, Any]:
 
 
 def state_of(run: dict[str, Any], failed_keys: set[str] | None = None) -> str:
-    """done | running | failed | blocked | queued for a run of a plan (a :meth:`Run.as_dict`)."""
+    """done | stale | running | failed | blocked | queued for a run of a plan (a
+    :meth:`Run.as_dict`); a stale run reused on purpose (:data:`STALE_ACCEPTED`) is done."""
     path = Path(run["path"])
     corruptions = tuple(run.get("corruptions") or ())
     if is_done(path, run["config_hash"], int(run["seed"]), corruptions, bool(run.get("record_gates"))):
+        if code_differences(path) and stale_accepted(path) is None:
+            return "stale"
         return "done"
     if running(path) is not None:
         return "running"

@@ -55,6 +55,22 @@ def bench_command(
     threads: Annotated[int | None, typer.Option(help="Threads per run (default: cores // jobs).")] = None,
     device: Annotated[str | None, typer.Option(help="auto | cpu | cuda (default: the experiment's).")] = None,
     plain: Annotated[bool, typer.Option("--plain", help="Plain progress lines even on a terminal.")] = False,
+    accept_stale: Annotated[
+        bool,
+        typer.Option(
+            "--accept-stale",
+            help="Reuse finished runs made by other code than now (the output, bench status and "
+            "tables say so). Without it or --rerun-stale the bench refuses, naming the difference.",
+        ),
+    ] = False,
+    rerun_stale: Annotated[
+        bool,
+        typer.Option(
+            "--rerun-stale",
+            help="Train again the finished runs made by other code (their old files are kept "
+            "in .stale-<n>/ of each run folder).",
+        ),
+    ] = False,
 ) -> None:
     """Run an experiment file's grid: every (method, task, dataset, split, seed), baselines before
     the fusion runs that start from them; finished runs are reused, interrupted ones resumed, a
@@ -77,6 +93,8 @@ def bench_command(
         raise UnknownNameError("executor", executor, ("local", "ray"))
     if address and executor != "ray":
         raise fail("--address needs --executor ray")
+    if accept_stale and rerun_stale:
+        raise fail("--accept-stale and --rerun-stale exclude each other")
     _run(
         Path(target[0]),
         jobs=jobs,
@@ -89,6 +107,7 @@ def bench_command(
         threads=threads,
         device=device,
         plain=plain,
+        stale="accept" if accept_stale else "rerun" if rerun_stale else "refuse",
     )
 
 
@@ -105,6 +124,7 @@ def _run(
     threads: int | None,
     device: str | None,
     plain: bool,
+    stale: str = "refuse",
 ) -> None:
     from vibench.bench import estimate, plan, runner, state
     from vibench.bench.experiment import load_experiment
@@ -137,14 +157,22 @@ def _run(
         ex = LocalExecutor(jobs)
     from vibench.bench.progress import BenchProgress
 
+    try:
+        left, settled = runner.settle_stale(runs, stale)
+    except runner.StaleRunsError as exc:
+        raise fail(
+            str(exc).replace("`accept_stale`", "--accept-stale").replace("`rerun_stale`", "--rerun-stale")
+        ) from None
     progress = BenchProgress(
         [r.as_dict() for r in runs],
-        runner.initial_states(runs, retry_failed),
+        runner.initial_states(runs, retry_failed, left),
         jobs if executor == "local" else ex.jobs,
         live=False if plain else None,
     )
     try:
-        summary = runner.run_bench(runs, ex, threads=per_job, retry_failed=retry_failed, progress=progress)
+        summary = runner.run_bench(
+            runs, ex, threads=per_job, retry_failed=retry_failed, progress=progress, stale=stale
+        )
     except runner.BenchInterrupted:
         raise fail(
             f"interrupted; running runs saved their last epoch. Run the same command again "
@@ -157,6 +185,7 @@ def _run(
         f"{len(summary.blocked)} skipped; {summary.seconds:.1f} s ({executor}, "
         f"{jobs if executor == 'local' else ex.jobs} at once, {per_job} thread(s) each)"
     )
+    _say_code(settled, summary)
     say(f"tables: vibench table {out}")
     if summary.failed or summary.blocked:
         by_key = {r.key: r for r in runs}
@@ -167,6 +196,16 @@ def _run(
         for item in summary.blocked:
             say(f"  skipped: {by_key[item['key']].label}: {item.get('reason', '')}")
         raise fail(f"{len(summary.failed)} run(s) failed, {len(summary.blocked)} skipped")
+
+
+def _say_code(settled: Any, summary: Any) -> None:
+    """The stale runs accepted or trained again, and runs whose code changed while they ran."""
+    for key, diffs in settled.stale_accepted.items():
+        say(f"  stale, reused (--accept-stale): {key}: made by other code ({', '.join(diffs)})")
+    for key, diffs in settled.stale_rerun.items():
+        say(f"  stale, trained again (--rerun-stale): {key}: {', '.join(diffs)}")
+    for key, diffs in summary.changed_during.items():
+        say(f"  code changed while the bench ran: {key}: {', '.join(diffs)} (bench status shows it stale)")
 
 
 def say(text: str) -> None:
@@ -235,14 +274,22 @@ def _status(out: Path) -> None:
     from vibench.bench.runner import folder_status
 
     plan, rows = folder_status(out)
+    from vibench.engine.code_identity import code_text
+
     table = Table(box=None, pad_edge=False)
-    for col in ("run", "state", "epoch", "note"):
+    for col in ("run", "state", "epoch", "code", "note"):
         table.add_column(col)
     left, unknown = 0.0, 0
     for run, s in rows:
         path = Path(run["path"])
         note = ""
-        if s == "failed":
+        code = code_text(state.run_code(path)) if (path / "config.json").exists() else "-"
+        accepted = state.stale_accepted(path) if s == "done" else None
+        if s == "stale":
+            note = "made by other code: " + ", ".join(state.code_differences(path))
+        elif accepted is not None:
+            note = "stale, reused (--accept-stale): " + ", ".join(accepted.get("differences") or ())
+        elif s == "failed":
             info = state.failure(path) or {}
             note = f"exit {info.get('exit')}: {info.get('reason', '')} [{path / state.LOG}]"
         elif s == "blocked":
@@ -254,10 +301,11 @@ def _status(out: Path) -> None:
             else:
                 done_share = state.last_epoch(path) / max(1, int(run.get("epochs") or 1))
                 left += est * (1.0 - min(1.0, done_share))
-        table.add_row(*_cells(run["key"], s, f"{state.last_epoch(path)}/{run.get('epochs', '?')}", note))
+        epoch = f"{state.last_epoch(path)}/{run.get('epochs', '?')}"
+        table.add_row(*_cells(run["key"], s, epoch, code, note))
     con = console()
     con.print(table)
-    counts = {s: sum(1 for _, x in rows if x == s) for s in state.STATES}
+    counts = {s: sum(1 for _, x in rows if x == s) for s in state.STATUS_STATES}
     slots = max(1, int(plan.get("jobs") or 1))
     eta = "?" if unknown else duration(left / slots)
     con.print(

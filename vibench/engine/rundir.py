@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -115,23 +114,11 @@ class RunDir:
 
 
 def git_commit() -> str | None:
-    here = Path(__file__).resolve().parent
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if out.returncode != 0:
-        return None
-    dirty = subprocess.run(
-        ["git", "status", "--porcelain", "--untracked-files=no"],
-        cwd=here,
-        capture_output=True,
-        text=True,
-        timeout=5,
-    ).stdout.strip()
-    return out.stdout.strip() + ("-dirty" if dirty else "")
+    """vibench's git commit, ``-dirty`` where its files differ from it
+    (:func:`vibench.engine.code_identity.git_state`); None outside a checkout."""
+    from vibench.engine.code_identity import commit_text, git_state
+
+    return commit_text(*git_state())
 
 
 def fingerprint(files: list[Path]) -> str:

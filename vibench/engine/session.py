@@ -11,6 +11,7 @@ from vibench import __version__
 from vibench.api import TASKS, DatasetLoader, Method, ModelContext, SampleSpec
 from vibench.data.config import SHIPPED_REGISTRY
 from vibench.engine import config as cfgmod
+from vibench.engine.code_identity import code_record
 from vibench.engine.factory import create_method, method_class, method_task
 from vibench.engine.rundir import RunDir, fingerprint, git_commit, plugin_versions
 from vibench.errors import VibenchError, field_text
@@ -184,6 +185,8 @@ class Session:
                 "plugins": plugin_versions(),
             },
             "git_commit": git_commit(),
+            # the code that made the run, beside (never inside) its configuration hash
+            "code": code_record(self.spec, type(self.method)),
             "dataset_fingerprint": fingerprint(files),
         }
 

@@ -118,6 +118,8 @@ FEWER_MARK = "†"
 START_MARK = "‡"
 #: a cell whose runs all have no number (NaN), with the reason in the caption
 UNDEFINED_MARK = "§"
+#: a method with a run made by other code than now, reused with ``vibench bench --accept-stale``
+STALE_MARK = "(stale code)"
 
 
 def undefined_note(table: Table) -> str:
@@ -133,8 +135,11 @@ def method_label(table: Table, label: str) -> str:
     run reports its start (epoch 0) instead of a trained model."""
     if label in table.fewer:
         label = f"{label} {FEWER_MARK}"
-    if label.split(f" {FEWER_MARK}")[0] in table.start:
+    bare = label.split(f" {FEWER_MARK}")[0]
+    if bare in table.start:
         label = f"{label} {START_MARK}"
+    if bare in table.stale:
+        label = f"{label} {STALE_MARK}"
     return label
 
 
@@ -188,6 +193,11 @@ def describe(table: Table) -> str:
         text += (
             f" {START_MARK}: selected epoch 0 = start, the reported model is the run's"
             " initialisation (e.g. its baselines), not a trained one."
+        )
+    if table.stale:
+        text += (
+            f" {STALE_MARK}: some runs were made by other code than the bench's current code and"
+            " reused with --accept-stale (vibench bench status names the difference)."
         )
     if table.undefined_reasons:
         text += " " + undefined_note(table)

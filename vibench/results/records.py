@@ -180,6 +180,20 @@ def _looks_like_records(path: Path) -> bool:
     return isinstance(data, list) and all(isinstance(r, dict) and "metric" in r for r in data)
 
 
+#: in a run folder: the bench reused this run although other code made it (vibench.bench.state)
+STALE_ACCEPTED = "bench-stale-accepted.json"
+
+
+def _stale_note(run: Path) -> str | None:
+    """The differences of a stale run the bench reused on purpose (None: not such a run)."""
+    try:
+        info = json.loads((run / STALE_ACCEPTED).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    diffs = info.get("differences") if isinstance(info, dict) else None
+    return ", ".join(map(str, diffs)) if isinstance(diffs, list) and diffs else "other code"
+
+
 def _run_config(path: Path) -> tuple[str, dict[str, Any], str] | None:
     """(configuration hash, its values, its variant name or "") of the run whose results file
     ``path`` is, from the ``config.json`` beside it (see :mod:`vibench.engine.identity`); None
@@ -228,6 +242,9 @@ def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
                     rec = {**rec, "config": config[0], "config_values": config[1]}
                     if config[2]:
                         rec["variant"] = config[2]
+                    stale = _stale_note(path.parent)
+                    if stale:
+                        rec["code_stale"] = stale
                 records.append(rec)
     if not records:
         note = f" ({skipped} JSON file(s) there are not record lists)" if skipped else ""

@@ -146,6 +146,9 @@ class Table:
     #: per label on the method axis, the methods its runs started from (a fusion method's
     #: baselines, from the run folders in its options): its seeds pair with theirs
     starts: dict[str, frozenset[str]] = field(default_factory=dict)
+    #: labels on the method axis with a run made by other code than the bench's current code,
+    #: reused on purpose (``vibench bench --accept-stale``; the record's ``code_stale``)
+    stale: frozenset[str] = frozenset()
 
     @property
     def method_labels(self) -> tuple[str, ...]:
@@ -287,6 +290,9 @@ def pivot(
             if r.get("selected") == START_SELECTED
         ),
         starts=run_starts(selected, rows if axis == "rows" else cols),
+        stale=frozenset(
+            str(r.get(rows if axis == "rows" else cols)) for r in selected if r.get("code_stale")
+        ),
     )
 
 
