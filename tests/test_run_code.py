@@ -18,6 +18,7 @@ pytest.importorskip("torch")
 
 from typer.testing import CliRunner  # noqa: E402
 
+from conftest import SMALL_SYNTHETIC  # noqa: E402
 from vibench import plugins  # noqa: E402
 from vibench.bench import state  # noqa: E402
 from vibench.cli import app  # noqa: E402
@@ -25,25 +26,6 @@ from vibench.engine import code_identity  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DIST, HOOKS, IMPL = "vibench-stalecheck", "vibench_stalecheck", "vibench_stalecheck_impl"
-
-SMALL = """
-datasets:
-  synthetic:
-    loader: synthetic
-    root: {root}
-    rates: {{camera: 20, imu: 200, groundtruth: 200}}
-    sequences: {{train_0: train_0, test_0: test_0}}
-    splits:
-      apr:
-        default: {{train: [train_0], test: [test_0]}}
-    validation: {{fraction: 0.2}}
-    recipe:
-      width: 16
-      height: 16
-      sequences:
-        train_0: {{seed: 1, duration_s: 3.0}}
-        test_0: {{seed: 2, duration_s: 2.0}}
-"""
 
 GRID = """
 name: code
@@ -92,7 +74,7 @@ def plugin_bench(tmp_path, monkeypatch):
     monkeypatch.setenv("PYTHONPATH", f"{site}:{ROOT}")  # the children import the same code
     monkeypatch.setenv("VIBENCH_LOAD_PLUGINS", DIST)
     user = tmp_path / "datasets.yaml"
-    user.write_text(SMALL.format(root=tmp_path / "synthetic"))
+    user.write_text(SMALL_SYNTHETIC.format(root=tmp_path / "synthetic"))
     monkeypatch.setenv("VIBENCH_DATASETS", str(user))
     monkeypatch.setenv("VIBENCH_CACHE", str(tmp_path / "cache"))
     importlib.invalidate_caches()
