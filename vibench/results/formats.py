@@ -46,7 +46,7 @@ def cell_text(cell: Cell, aggregate: str, decimals: int, ci: float | None = None
     with ``ci`` (a level in percent) the t-interval of the mean after it, ``[low, high]``.
     """
     if cell.n == 0:
-        return MISSING
+        return f"n/a {UNDEFINED_MARK}" if cell.undefined else MISSING
     interval = ""
     if ci is not None and cell.n > 1:
         low_ci, high_ci = cell.interval(ci)
@@ -116,6 +116,18 @@ def table_marks(table: Table, decimals: int, higher_is_better: bool = False) -> 
 
 FEWER_MARK = "†"
 START_MARK = "‡"
+#: a cell whose runs all have no number (NaN), with the reason in the caption
+UNDEFINED_MARK = "§"
+#: a method with a run made by other code than now, reused with ``vibench bench --accept-stale``
+STALE_MARK = "(stale code)"
+
+
+def undefined_note(table: Table) -> str:
+    """The footnote of :data:`UNDEFINED_MARK` (empty when no cell needs it)."""
+    reasons = table.undefined_reasons
+    if not reasons:
+        return ""
+    return f"{UNDEFINED_MARK} n/a: runs without a number (NaN): " + "; or ".join(reasons) + "."
 
 
 def method_label(table: Table, label: str) -> str:
@@ -123,8 +135,11 @@ def method_label(table: Table, label: str) -> str:
     run reports its start (epoch 0) instead of a trained model."""
     if label in table.fewer:
         label = f"{label} {FEWER_MARK}"
-    if label.split(f" {FEWER_MARK}")[0] in table.start:
+    bare = label.split(f" {FEWER_MARK}")[0]
+    if bare in table.start:
         label = f"{label} {START_MARK}"
+    if bare in table.stale:
+        label = f"{label} {STALE_MARK}"
     return label
 
 
@@ -179,6 +194,13 @@ def describe(table: Table) -> str:
             f" {START_MARK}: selected epoch 0 = start, the reported model is the run's"
             " initialisation (e.g. its baselines), not a trained one."
         )
+    if table.stale:
+        text += (
+            f" {STALE_MARK}: some runs were made by other code than the bench's current code and"
+            " reused with --accept-stale (vibench bench status names the difference)."
+        )
+    if table.undefined_reasons:
+        text += " " + undefined_note(table)
     if table.presets:
         text += f" Preset: {', '.join(map(str, table.presets))}."
     return text
@@ -271,6 +293,7 @@ _LATEX_SPECIAL = {
     "°": r"$^\circ$",
     "≥": r"$\geq$",
     "≤": r"$\leq$",
+    "§": r"\S{}",
 }
 
 

@@ -180,6 +180,20 @@ def _looks_like_records(path: Path) -> bool:
     return isinstance(data, list) and all(isinstance(r, dict) and "metric" in r for r in data)
 
 
+#: in a run folder: the bench reused this run although other code made it (vibench.bench.state)
+STALE_ACCEPTED = "bench-stale-accepted.json"
+
+
+def _stale_note(run: Path) -> str | None:
+    """The differences of a stale run the bench reused on purpose (None: not such a run)."""
+    try:
+        info = json.loads((run / STALE_ACCEPTED).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    diffs = info.get("differences") if isinstance(info, dict) else None
+    return ", ".join(map(str, diffs)) if isinstance(diffs, list) and diffs else "other code"
+
+
 def _run_config(path: Path) -> dict[str, Any] | None:
     """The fields the records of the run whose results file ``path`` is get from the
     ``config.json`` beside it (see :mod:`vibench.engine.identity` and :func:`collect_records`);
@@ -238,6 +252,9 @@ def collect_records(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
                 seen.add(fingerprint)
                 if config is not None:
                     rec = {**rec, **config}
+                    stale = _stale_note(path.parent)
+                    if stale:
+                        rec["code_stale"] = stale
                 records.append(rec)
     if not records:
         note = f" ({skipped} JSON file(s) there are not record lists)" if skipped else ""
