@@ -1,5 +1,5 @@
 """Read the result tables of the paper's LaTeX source back into numbers (for the transcription
-test of ``vibench/published.yaml``): per table label, its data rows as (label, values), the
+test of ``vibench/results/paper/published.yaml``): per table label, its data rows as (label, values), the
 values ``None`` where the paper prints ``-`` or nothing."""
 
 from __future__ import annotations

@@ -754,7 +754,7 @@ def test_record_gates_plans_for_image_methods_and_is_done_only_with_gates(small,
     (run / "results.json").write_text("{}")
     state.corruption_file(run, "blur:3").write_text("{}")
     (run / "config.json").write_text(json.dumps({"seed": 0}))
-    from vibench.engine.identity import config_hash
+    from vibench.identity import config_hash
 
     digest = config_hash({"seed": 0})
     assert state.is_done(run, digest, 0, ("blur:3",))

@@ -201,7 +201,7 @@ def test_the_evaluation_core_loads_without_torch():
 
     code = (
         "import sys; import vibench.geometry, vibench.trajectory, vibench.evaluation.evaluate, "
-        "vibench.results, vibench.pgo, vibench.results.comparison, vibench.engine.identity; "
+        "vibench.results, vibench.pgo, vibench.results.comparison, vibench.identity; "
         "print('torch' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -14,8 +14,8 @@ from typer.testing import CliRunner
 
 from vibench.cli import app
 from vibench.results import collect_records
-from vibench.results.paper_tables import paper_markdown, paper_tables
-from vibench.results.published import published_tables
+from vibench.results.paper.published import published_tables
+from vibench.results.paper.tables import paper_markdown, paper_tables
 
 
 def _record(method, task, seq, metric, quantity, value, seed, scored="trajectory", split="default"):
@@ -261,7 +261,7 @@ def test_report_paper_adds_the_tables_and_writes_markdown_and_latex(bench, tmp_p
 @pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex is not installed")
 def test_the_papers_tables_in_latex_compile(bench, tmp_path):
     from conftest import compile_latex
-    from vibench.results.paper_tables import paper_text
+    from vibench.results.paper.tables import paper_text
 
     body = paper_text(collect_records([bench]), "latex", sorted(published_tables()))
     compile_latex(body, tmp_path, "\\usepackage[margin=1cm,landscape]{geometry}\n")
@@ -323,7 +323,7 @@ def test_any_preset_shows_the_other_runs_marked_and_names_their_setup(tmp_path):
 def test_a_cell_of_runs_of_different_setups_is_refused(tmp_path):
     _posenet(tmp_path, "posenet-paper", 0, 0.9)
     _posenet(tmp_path, "posenet-quick", 1, 0.5, preset="quick")
-    from vibench.results.paper_setup import MixedSetupError
+    from vibench.results.paper.setup import MixedSetupError
 
     records = collect_records([tmp_path])
     with pytest.raises(MixedSetupError, match=r"table_results1, row 'APR_V: PoseNet', column MH_02 e_med,p"):

@@ -1,4 +1,4 @@
-"""The paper's published numbers (``vibench/published.yaml``) against the paper's LaTeX source:
+"""The paper's published numbers (``vibench/results/paper/published.yaml``) against the paper's LaTeX source:
 every table's rows, in order, with every value, parsed back from the .tex."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ from paper_tex import table_rows
 
 from conftest import SHARED_DATA
 from vibench.errors import InputFileError
-from vibench.results.published import parse_published, published_tables
+from vibench.results.paper.published import parse_published, published_tables
 
 TEX = SHARED_DATA.parent / "paper" / "benchmark-paper.tex"
 

@@ -2,7 +2,7 @@
 
 A run is one (method, task, dataset, split, seed). Its configuration is resolved exactly as
 ``vibench train`` resolves it (:func:`vibench.engine.session.open_session`: defaults, preset,
-method presets, ``--set``), and the hash of its identity (:mod:`vibench.engine.identity`) names
+method presets, ``--set``), and the hash of its identity (:mod:`vibench.identity`) names
 its folder::
 
     OUT/<method>-<hash>/<dataset>/<split>/<task>/<method>/seed-<n>/
@@ -271,9 +271,9 @@ class Planner:
         preset: str | None,
         sets: tuple[str, ...],
     ) -> Run:
-        from vibench.engine.identity import config_hash
         from vibench.engine.rundir import RunDir
         from vibench.engine.session import RunRequest, open_session
+        from vibench.identity import config_hash
 
         method = entry.name
         req = RunRequest.of(

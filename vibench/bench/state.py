@@ -59,7 +59,7 @@ def _read_json(path: Path) -> dict[str, Any] | None:
 
 
 def config_matches(run_path: Path, config_hash: str, seed: int) -> bool:
-    from vibench.engine.identity import config_hash as hash_of
+    from vibench.identity import config_hash as hash_of
 
     cfg = _read_json(Path(run_path) / "config.json")
     return cfg is not None and hash_of(cfg) == config_hash and cfg.get("seed") == seed

@@ -219,7 +219,7 @@ def _paper(
 ) -> None:
     """``--paper``: the published tables with the records' measured values."""
     from vibench import results as tables
-    from vibench.results.paper_tables import paper_text
+    from vibench.results.paper.tables import paper_text
 
     if fmt not in ("markdown", "latex"):
         raise fail(f"--paper renders markdown or latex, not {fmt}")

@@ -1,6 +1,6 @@
 """The code that made a run, recorded beside its configuration (``config.json``'s ``code``).
 
-A run's configuration hash (:mod:`vibench.engine.identity`) says *what* was run; this module
+A run's configuration hash (:mod:`vibench.identity`) says *what* was run; this module
 says *with which code*: vibench's version and git commit with a dirty flag, the method's plugin
 distribution and version, and a hash of every source module of vibench and of the method's
 package the run had imported when it started training (``modules``: module name -> hash of its

@@ -183,7 +183,7 @@ def build_report(
     (default: :data:`DEFAULT_BASELINES`); a name no record has is an error. ``paper``: the
     paper's tables and gate analysis first (:mod:`vibench.plot.report_paper`), and with ``out``
     their Markdown and LaTeX beside it; ``any_preset``: runs not trained the paper's way too,
-    marked (see :mod:`vibench.results.paper_tables`)."""
+    marked (see :mod:`vibench.results.paper.tables`)."""
     folder = Path(folder)
     if not folder.exists():
         raise InputFileError(folder, "no such folder")

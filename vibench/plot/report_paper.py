@@ -15,10 +15,10 @@ def _e(text: Any) -> str:
 
 
 def paper_table_html(table: Any, decimals: int = 3) -> str:
-    """A :class:`~vibench.results.paper_tables.PaperTable` as HTML: per cell the measured value
+    """A :class:`~vibench.results.paper.tables.PaperTable` as HTML: per cell the measured value
     (best bold, second underlined, "n.s." where the best's lead is not significant) and the
     published one."""
-    from vibench.results.paper_tables import caption, column_header, marked_cells, render_cell, row_label
+    from vibench.results.paper.tables import caption, column_header, marked_cells, render_cell, row_label
 
     cols = table.source.columns
     head = "".join(f"<th>{_e(column_header(table, c))}</th>" for c in cols)
@@ -46,7 +46,7 @@ def paper_section(
     import functools
 
     from vibench.plot.gate_counts import counts_figure, counts_markdown, gate_counts
-    from vibench.results.paper_tables import data_note, paper_tables, render_paper
+    from vibench.results.paper.tables import data_note, paper_tables, render_paper
 
     page.section("paper", "The paper's tables")
     built = paper_tables(records, any_preset=any_preset)

@@ -196,7 +196,7 @@ def _stale_note(run: Path) -> str | None:
 
 def _run_config(path: Path) -> dict[str, Any] | None:
     """The fields the records of the run whose results file ``path`` is get from the
-    ``config.json`` beside it (see :mod:`vibench.engine.identity` and :func:`collect_records`);
+    ``config.json`` beside it (see :mod:`vibench.identity` and :func:`collect_records`);
     None outside a run folder."""
     if not (path.name == "results.json" or path.name.startswith("results.")):
         return None
@@ -209,7 +209,7 @@ def _run_config(path: Path) -> dict[str, Any] | None:
         return None
     if not isinstance(cfg, dict):
         return None
-    from vibench.engine.identity import config_hash, flat_values
+    from vibench.identity import config_hash, flat_values
 
     fields: dict[str, Any] = {
         "config": config_hash(cfg),

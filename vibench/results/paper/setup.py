@@ -94,7 +94,7 @@ def setup_of(rec: dict[str, Any]) -> Setup:
 
 def paper_budget_text() -> str:
     """The paper's set-up in words, for captions (the engine's ``paper`` preset; plain Python)."""
-    from vibench.engine.config import PRESETS
+    from vibench.presets import PRESETS
 
     p = PRESETS[PAPER_PRESET]
     return (

@@ -1,8 +1,8 @@
 """The paper's tables from vibench's records, with the published values beside them.
 
 :func:`paper_tables` lays the records of a bench folder (or any records) into every table of
-``vibench/published.yaml`` (:mod:`vibench.results.published`): the paper's rows and columns, and
-per cell the measured value -- the run's primary statistic (median for ``med``/``rel``, RMSE for
+``published.yaml`` beside it (:mod:`vibench.results.paper.published`): the paper's rows and
+columns, and per cell the measured value -- the run's primary statistic (median for ``med``/``rel``, RMSE for
 ``ate``/``atle``), its mean and spread over seeds -- beside the paper's number. A row is measured
 where the records have its method with the row's options (``modules=F--``, ``auxnet=conv``) for
 the column's task, dataset, split (any split testing the sequence where the paper names none),
@@ -11,11 +11,11 @@ for the MMTM table's relative ATE/ATLE). What a table lacks is listed (:attr:`Pa
 never left silently blank. Where several configurations of a method match, the one with the
 most runs is shown and the others named.
 
-A cell holds only runs trained the paper's way (:mod:`vibench.results.paper_setup`: preset
+A cell holds only runs trained the paper's way (:mod:`vibench.results.paper.setup`: preset
 ``paper``, its epochs, input size and budget, the method's paper options); the others are left
 out and the caption says so. With ``any_preset`` they are shown, each such cell marked ``§`` and
 the caption naming the preset, epochs and input size of its runs; runs of different set-ups in
-one cell are refused (:class:`~vibench.results.paper_setup.MixedSetupError`). A row or column the
+one cell are refused (:class:`~vibench.results.paper.setup.MixedSetupError`). A row or column the
 paper does not describe well enough (``reproducible: false`` in the published file) shows
 ``n/r`` and its reason; a column that names no split is left blank where runs of several splits
 test its sequence (the paper does not say which), and the caption says which.
@@ -35,8 +35,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from vibench.results.labels import RELATIVE_HEAD
-from vibench.results.paper_captions import caption, column_header, row_label
-from vibench.results.paper_setup import (
+from vibench.results.paper.captions import caption, column_header, row_label
+from vibench.results.paper.published import PublishedColumn, PublishedRow, PublishedTable, published_tables
+from vibench.results.paper.setup import (
     NOT_REPRODUCIBLE,
     OFF_PAPER,
     MixedSetupError,
@@ -44,7 +45,6 @@ from vibench.results.paper_setup import (
     paper_budget_text,
     setup_of,
 )
-from vibench.results.published import PublishedColumn, PublishedRow, PublishedTable, published_tables
 
 __all__ = ["caption", "column_header", "row_label"]  # rendered here, written in paper_captions
 

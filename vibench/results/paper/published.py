@@ -1,5 +1,5 @@
-"""The paper's published results (``vibench/published.yaml``): reference values to lay beside
-vibench's own runs, never computed by vibench.
+"""The paper's published results (``published.yaml`` beside this module): reference values to
+lay beside vibench's own runs, never computed by vibench.
 
 The file holds, per table of the paper (by its LaTeX label), the columns -- dataset, split and
 sequence, the vibench metric and quantity, unit, the paper's header -- and the rows: the paper's
@@ -19,9 +19,15 @@ from typing import Any
 
 from vibench.errors import InputFileError
 
-SHIPPED = "vibench/published.yaml"  # the origin named in errors about the shipped file
-METRICS = ("med", "rel", "ate", "atle")
+SHIPPED = "vibench/results/paper/published.yaml"  # the origin named in errors about the shipped file
 QUANTITIES = ("position", "orientation", "translation")
+
+
+def _metric_names() -> list[str]:
+    """The metrics a column may name: those registered (``vibench metrics``), not a copy."""
+    from vibench import registry
+
+    return registry.metrics().names()
 
 
 @dataclass(frozen=True)
@@ -86,9 +92,10 @@ def _column(raw: Any, table: dict[str, Any], where: str, origin: str) -> Publish
             raise _fail(f"{where}.{key}", "missing (a text)", origin)
     if not isinstance(values["dataset"], str):
         raise _fail(f"{where}.dataset", "missing, in the column or its table", origin)
-    if raw["metric"] not in METRICS:
+    known = _metric_names()
+    if raw["metric"] not in known:
         raise _fail(
-            f"{where}.metric", f"unknown metric '{raw['metric']}' (known: {', '.join(METRICS)})", origin
+            f"{where}.metric", f"unknown metric '{raw['metric']}' (known: {', '.join(known)})", origin
         )
     if raw["quantity"] not in QUANTITIES:
         raise _fail(f"{where}.quantity", f"expected one of {', '.join(QUANTITIES)}", origin)
@@ -187,5 +194,5 @@ def published_tables() -> dict[str, PublishedTable]:
     """The shipped file's tables, by the paper's labels (read once)."""
     from importlib import resources
 
-    text = resources.files("vibench").joinpath("published.yaml").read_text(encoding="utf-8")
+    text = resources.files("vibench.results.paper").joinpath("published.yaml").read_text(encoding="utf-8")
     return parse_published(text)

@@ -1,4 +1,4 @@
-"""The captions of the paper's tables (:mod:`vibench.results.paper_tables`): what a cell holds,
+"""The captions of the paper's tables (:mod:`vibench.results.paper.tables`): what a cell holds,
 how its runs were trained and on which data, what was left out or cannot be reproduced, and the
 paper's own inconsistencies -- so that a reader of the table never takes a number for more than
 it is. Plain Python."""
@@ -7,11 +7,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from vibench.results.paper_setup import NOT_REPRODUCIBLE, OFF_PAPER, paper_budget_text
-from vibench.results.published import PublishedColumn
+from vibench.results.paper.published import PublishedColumn
+from vibench.results.paper.setup import NOT_REPRODUCIBLE, OFF_PAPER, paper_budget_text
 
 if TYPE_CHECKING:
-    from vibench.results.paper_tables import PaperRow, PaperTable
+    from vibench.results.paper.tables import PaperRow, PaperTable
 
 
 def row_label(row: PaperRow) -> str:
