@@ -233,6 +233,14 @@ class Method(ABC, Generic[ModelT]):
     #: :mod:`vibench.tune.space`; ``vibench methods NAME`` lists a method's space.
     search_space: ClassVar[dict[str, Any]] = {}
 
+    #: Whether the untrained model (after :meth:`fit_start`) *is* a physics reference, e.g. the
+    #: integrated gyroscope with a correction that starts at zero. The engine then validates it
+    #: before training (epoch 0) and makes it a selection candidate: when no trained epoch beats
+    #: it on validation, the start is the run's model and the records say
+    #: ``selected: epoch 0 = physics start``. Not for a start from trained weights
+    #: (:meth:`initialised`): such a start is validated but never selected.
+    physics_start: ClassVar[bool] = False
+
     #: Gradient-norm clipping of ``training_step`` (> 0), set by the engine from ``grad_clip``.
     grad_clip: float = 0.0
     #: The 0-based epoch being trained, set by the engine before each epoch (for curricula).
@@ -319,6 +327,18 @@ class Method(ABC, Generic[ModelT]):
         ``torch.utils.data.DataLoader``) and the training device. It may update the model's
         parameters and buffers (saved with the epoch's checkpoint); it returns values for that
         epoch's ``metrics.csv`` row. Only training data reaches it."""
+        return {}
+
+    def fit_start(
+        self, model: ModelT, train: torch.utils.data.Dataset[Any], device: torch.device
+    ) -> dict[str, float]:
+        """Fit the start on the training split, once, before the first epoch (default: nothing,
+        not called).
+
+        A method that overrides it is called before training (not on resume) with the model in
+        eval mode, the training split's dataset and the device, e.g. to set a physics start's
+        constants (a gyroscope bias fitted by least squares). It returns values for epoch 0's
+        ``metrics.csv`` row. Only training data reaches it."""
         return {}
 
     def load_weights(self, model: ModelT, path: str) -> None:

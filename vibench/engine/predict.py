@@ -320,11 +320,14 @@ def relative_head_results(evaluator: Any, tum: Path, rel_path: Path) -> list[Any
     return evaluator.evaluate_association(assoc, rel_path, ref_path)
 
 
-def selection_info(run: Any) -> dict[str, Any]:
-    """What model selection chose: ``best_epoch`` and ``selected`` ("epoch N", or "epoch 0 =
-    start" when the reported model is the run's initialisation: ``--epochs 0``, or no finished
-    epoch improved on it -- for a run that started from trained weights, e.g. a fusion method's
-    baselines, a copy of them)."""
+def selection_info(run: Any, role: str | None = None) -> dict[str, Any]:
+    """What model selection chose: ``best_epoch`` and ``selected`` ("epoch N", or for epoch 0
+    "epoch 0 = start" when the reported model is the run's initialisation: ``--epochs 0``, or no
+    finished epoch -- for a run that started from trained weights, e.g. a fusion method's
+    baselines, a copy of them -- and "epoch 0 = physics start" when ``role`` is a physics start
+    (:mod:`vibench.engine.selection`) that no trained epoch beat on validation)."""
+    from vibench.engine.selection import selection_label
+
     # the last epoch marked best in metrics.csv is best.pt's (reconciled on resume); reading it
     # spares loading the whole checkpoint again right after prediction did
     best = next((int(r["epoch"]) for r in reversed(run.read_metrics()) if str(r.get("best")) == "True"), None)
@@ -332,10 +335,7 @@ def selection_info(run: Any) -> dict[str, Any]:
         # no epoch improved on the start, or none finished (a run stopped by Ctrl-C): best.pt is
         # still the state committed before training -- for a fusion method, its baselines
         best = 0
-    from vibench.results.records import START_SELECTED
-
-    label = None if best is None else (START_SELECTED if best == 0 else f"epoch {best}")
-    return {"best_epoch": best, "selected": label}
+    return {"best_epoch": best, "selected": selection_label(best, role)}
 
 
 def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list[dict[str, Any]]:
@@ -376,7 +376,9 @@ def score_run(run_path: str | Path, *, folder: str | Path | None = None) -> list
                 rec["scored"] = "relative head"
             records = [r for r in records if not (r["estimate"] == str(tum) and r["metric"] == "rel")]
             records.extend(head)
-    info = selection_info(session.run)
+    from vibench.engine.selection import start_role
+
+    info = selection_info(session.run, start_role(session.method))
     for rec in records:
         rec["split"] = session.split.name
         rec["preset"] = cfg.get("preset")

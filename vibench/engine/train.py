@@ -28,6 +28,7 @@ from vibench.engine.run_lifecycle import (
     remove_created,
 )
 from vibench.engine.schedule import apply_lr, lr_factor
+from vibench.engine.selection import PHYSICS, fit_start, start_role, start_selectable
 from vibench.engine.session import (
     RunRequest,
     Session,
@@ -337,15 +338,18 @@ def _train_locked(session: Session, device: torch.device, progress: Any) -> Trai
         }
 
     if start_epoch == 0:
-        if method.initialised():
-            # a model that starts from trained weights (a fusion method from its baselines) is
-            # validated and recorded as epoch 0, but it is not a selection candidate: the run
-            # reports a trained model of its own, never a silent copy of its start. Only with
-            # --epochs 0 is the start the result, and the records then say "epoch 0 = start".
+        role = start_role(method)
+        if role is not None:
+            # a start from trained weights (a fusion method from its baselines) is validated and
+            # recorded as epoch 0, but it is not a selection candidate: the run reports a trained
+            # model of its own, never a silent copy of its start (only with --epochs 0 is the start
+            # the result: "epoch 0 = start"). A physics start is a candidate like any epoch: a
+            # trained epoch must beat it on validation ("epoch 0 = physics start" otherwise).
             t0 = time.perf_counter()
-            val = validate(session, model, val_set, device, progress)
+            start_fit = fit_start(method, model, train_set, device) if role == PHYSICS else {}
+            val = {**start_fit, **validate(session, model, val_set, device, progress)}
             error = val.get(key, math.nan)
-            if epochs == 0 and math.isfinite(error):
+            if start_selectable(role, epochs) and math.isfinite(error):
                 best_error, best_epoch = error, 0
             rows.append(
                 {

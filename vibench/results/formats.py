@@ -174,10 +174,16 @@ def describe(table: Table) -> str:
         text += f" {table.average.capitalize()}: the mean over them per seed, then over seeds."
     if table.fewer:
         text += f" {FEWER_MARK}: fewer runs than the other methods in some cell."
-    if table.start:
+    if table.start - table.physics_start:
         text += (
             f" {START_MARK}: selected epoch 0 = start, the reported model is the run's"
             " initialisation (e.g. its baselines), not a trained one."
+        )
+    if table.physics_start:
+        text += (
+            f" {START_MARK} on {', '.join(sorted(table.physics_start))}: selected epoch 0 = physics"
+            " start in some runs: no trained epoch beat the untrained model, a physics reference,"
+            " on validation, so it is the reported model."
         )
     if table.presets:
         text += f" Preset: {', '.join(map(str, table.presets))}."

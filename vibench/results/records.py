@@ -122,6 +122,9 @@ def load_records(path: str | Path) -> list[dict[str, Any]]:
 PROTOCOL_KEYS = ("align", "sync", "max_diff")
 #: ``selected`` of a record whose run reports its initialisation (see vibench.engine.predict)
 START_SELECTED = "epoch 0 = start"
+#: ``selected`` of a record whose run reports its untrained model, a physics reference: no trained
+#: epoch beat it on validation (:attr:`vibench.api.Method.physics_start`)
+PHYSICS_START_SELECTED = "epoch 0 = physics start"
 MISSING = "-"
 
 

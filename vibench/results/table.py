@@ -34,6 +34,7 @@ from vibench.results.labels import (
     run_starts,
 )
 from vibench.results.records import (
+    PHYSICS_START_SELECTED,
     PROTOCOL_KEYS,
     START_SELECTED,
     STAT_KEYS,
@@ -139,6 +140,9 @@ class Table:
     #: labels on the method axis with a run whose reported model is its start (epoch 0 selected,
     #: e.g. a fusion run with ``--epochs 0``: the numbers are its initialisation's)
     start: frozenset[str] = frozenset()
+    #: those of :attr:`start` whose runs' start is a physics reference that no trained epoch beat
+    #: on validation (``selected: epoch 0 = physics start``)
+    physics_start: frozenset[str] = frozenset()
     #: per label on the method axis, the methods its runs started from (a fusion method's
     #: baselines, from the run folders in its options): its seeds pair with theirs
     starts: dict[str, frozenset[str]] = field(default_factory=dict)
@@ -274,7 +278,12 @@ def pivot(
         start=frozenset(
             str(r.get(rows if axis == "rows" else cols))
             for r in selected
-            if r.get("selected") == START_SELECTED
+            if r.get("selected") in (START_SELECTED, PHYSICS_START_SELECTED)
+        ),
+        physics_start=frozenset(
+            str(r.get(rows if axis == "rows" else cols))
+            for r in selected
+            if r.get("selected") == PHYSICS_START_SELECTED
         ),
         starts=run_starts(selected, rows if axis == "rows" else cols),
     )
