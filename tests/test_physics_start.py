@@ -128,8 +128,7 @@ def test_selection_labels_and_roles():
     assert selection_label(0, TRAINED) == "epoch 0 = start" and selection_label(3, PHYSICS) == "epoch 3"
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("seed", range(5))  # about 2 s each on 2 cores: in the default suite
 def test_imunet_residual_is_never_worse_than_its_physics_start_on_validation(tmp_path, monkeypatch, seed):
     """Synthetic data with the generator's EuRoC-size gyroscope bias (0.0786 rad/s), a small
     budget: on the validation-selected epoch, Δp and Δq are no worse than the start's
