@@ -174,6 +174,12 @@ LAYERS = [
         "nn/ knows torch and nothing about files or datasets",
     ),
     (
+        ("vibench.results", "vibench.identity", "vibench.presets"),
+        ("vibench.engine", "vibench.bench", "vibench.evaluation"),
+        "results read what runs wrote: run identity and presets sit below both (no engine -> "
+        "evaluation -> results -> engine loop); the record has one owner, results.record",
+    ),
+    (
         ("vibench.data", "vibench.inertial"),
         ("torch", "vibench.samples", "vibench.nn", "vibench.engine", "vibench.methods"),
         "the data wing reads and writes files; its torch-facing side is samples/, a room above it",
@@ -244,3 +250,21 @@ def test_the_cli_renders_settings_as_its_flags():
         "--est-format/--gt-format; `path` and `unknown` stay; continue with --resume"
     )
     assert cli_text(message, {}) == message  # the library's words
+
+
+def test_the_record_has_one_typed_owner():
+    """Evaluation builds records only through results.record.make_record, whose fields are the
+    typed Record's; a misspelt or missing field fails where the record is made."""
+    from vibench.results.record import FIELDS, STAT_KEYS, Record, make_record
+
+    stats = dict.fromkeys(STAT_KEYS, 0.0)
+    base = dict(estimate="e", reference="r", label="l", sequence="s", method="m", metric="ate")
+    rec = make_record(stats, {"note": "x"}, **base, quantity="translation", unit="m")
+    assert rec["note"] == "x" and set(FIELDS) >= {k for k in rec if k != "note"} - {"corruption"}
+    with pytest.raises(TypeError, match="unknown fields \\['quantiy'\\]"):
+        make_record(stats, **base, quantiy="translation", unit="m")  # type: ignore[call-arg]
+    with pytest.raises(TypeError, match="missing \\['quantity'\\]"):
+        make_record(stats, **base, unit="m")
+    assert set(Record.__annotations__) >= set(FIELDS)
+    source = (LIBRARY / "evaluation" / "evaluate.py").read_text()
+    assert "make_record(" in source and '"estimate": str(' not in source

@@ -34,9 +34,7 @@ if TYPE_CHECKING:  # types only: `import vibench.api` stays free of numpy, torch
     from vibench.samples import NormStats
     from vibench.trajectory import Association, Trajectory
 
-#: The tasks a method can learn: absolute pose regression (``apr``: the pose of each frame) and
-#: relative pose regression (``rpr``: the motion between consecutive frames, i.e. odometry).
-TASKS = ("apr", "rpr")
+from vibench.tasks import TASKS as TASKS  # the tasks (apr, rpr), plain data below the rooms
 
 
 @dataclass

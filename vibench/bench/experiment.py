@@ -52,8 +52,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from vibench.api import TASKS
 from vibench.errors import InputFileError, VibenchError
+from vibench.tasks import TASKS
 
 TOP_KEYS = (
     "include",

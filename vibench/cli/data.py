@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from vibench.cli._common import cli_errors, console
+from vibench.cli._common import cli_errors
 from vibench.cli._help import ReadableGroup
 from vibench.cli.data_check import check_command
 from vibench.cli.data_fetch import fetch_command
@@ -96,31 +96,19 @@ def synth_command(
     if overrides:
         recipe = recipe.replace(**overrides)
     root = out or loader.config.root
-    if quiet:
-        written = synth.generate(root, recipe, overwrite=overwrite)
-    else:
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TimeRemainingColumn,
-        )
+    from vibench.console import Bar
 
-        with Progress(
-            "generating",
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeRemainingColumn(),
-            console=console(stderr=True),
-            transient=True,
-        ) as bar:
-            task = bar.add_task("frames", total=None)
-            written = synth.generate(
-                root,
-                recipe,
-                overwrite=overwrite,
-                progress=lambda d, n: bar.update(task, completed=d, total=n),
-            )
+    bar = None if quiet else Bar("generating frames", 0)
+    try:
+        written = synth.generate(
+            root,
+            recipe,
+            overwrite=overwrite,
+            progress=None if bar is None else (lambda d, n: bar.update(d, n)),
+        )
+    finally:
+        if bar is not None:
+            bar.close()
     print(f"{name}: {len(written)} sequence(s) in {root}")
 
 

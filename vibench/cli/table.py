@@ -165,6 +165,7 @@ def table_command(
     would detect the gain (or --min-gain) with 80 % power. A † marks a method with fewer runs.
     """
     from vibench import results as tables
+    from vibench.results import views
 
     fmt = fmt or (tables.format_for(out) if out is not None else "markdown")
     if paper or paper_table:
@@ -174,27 +175,32 @@ def table_command(
         from vibench.errors import UnknownNameError
 
         raise UnknownNameError("format", fmt, tables.FORMATS)
-    if ci is not None and not 0.0 < ci < 100.0:
-        raise fail(f"--ci must be a confidence level in percent, between 0 and 100, not {ci:g}")
-    if min_gain is not None and not (min_gain > 0 and min_gain != 1):
-        raise fail(f"--min-gain must be a ratio above 0 other than 1, not {min_gain:g}")
     if baseline is None and (p_values or min_gain is not None):
         raise fail("--p-values and --min-gain need --baseline")
-    records = tables.collect_records(results)
-    if only:
-        records = tables.filter_records(records, only)
-    if average is None:
-        average = ci is not None or baseline is not None
-    table = tables.pivot(records, rows, cols, metric, stat, quantity, aggregate, ci=ci, average=average)
-    if higher_is_better is None:
-        higher_is_better = _registered_higher_is_better(metric)
-    text = tables.render(table, fmt, caption, label, decimals, higher_is_better)
+    view = views.table(
+        tables.collect_records(results),
+        metric,
+        rows=rows,
+        cols=cols,
+        stat=stat,
+        quantity=quantity,
+        aggregate=aggregate,
+        ci=ci,
+        average=(ci is not None or baseline is not None) if average is None else average,
+        only=only,
+        decimals=decimals,
+        higher_is_better=higher_is_better,
+    )
+    text = view.render(fmt, caption, label)
     extra = None
     if baseline is not None:
-        comparison = tables.compare(
-            table, baseline, higher_is_better, ci, min_gain=min_gain, p_values=p_values
-        )
-        extra = tables.render_comparison(comparison, fmt, min(decimals, 2))
+        comparison = views.compare(view, baseline, level=ci, min_gain=min_gain, p_values=p_values)
+        extra = comparison.render(fmt, min(decimals, 2))
+    _write(text, extra, fmt, out, baseline)
+
+
+def _write(text: str, extra: str | None, fmt: str, out: Path | None, baseline: str | None) -> None:
+    """The table (and its comparison) on stdout, or into ``out`` (a CSV comparison beside it)."""
     if out is None:
         sys.stdout.write(text + ("" if extra is None else "\n" + extra))
         return
@@ -227,20 +233,4 @@ def _paper(
     if only:
         records = tables.filter_records(records, only)
     text = paper_text(records, fmt, labels, decimals, any_preset)
-    if out is None:
-        sys.stdout.write(text)
-        return
-    write_text_atomic(out, text)
-    typer.echo(f"wrote {out}", err=True)
-
-
-def _registered_higher_is_better(metric: str) -> bool:
-    """Whether the registered metric of that name is better when higher; False if not registered."""
-    from vibench.errors import VibenchError
-
-    try:
-        from vibench.registry import metrics
-
-        return bool(metrics().get(metric).extra.get("higher_is_better", False))
-    except VibenchError:
-        return False
+    _write(text, None, fmt, out, None)

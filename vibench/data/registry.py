@@ -14,11 +14,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from vibench.api import TASKS
 from vibench.data.fetch.sources import DownloadSpec, parse_download
 from vibench.data.names import path_component
 from vibench.data.splits import Split
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
+from vibench.tasks import TASKS
 
 SHIPPED_REGISTRY = "vibench/datasets.yaml"  # the origin recorded for the shipped entries
 _KNOWN_KEYS = {

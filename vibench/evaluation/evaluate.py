@@ -23,7 +23,7 @@ from vibench.evaluation.references import (
     same_file,
 )
 from vibench.evaluation.summary import statistics
-from vibench.results.records import STAT_KEYS
+from vibench.results.record import STAT_KEYS, make_record
 from vibench.trajectory import Association, Trajectory, associate, read_trajectory
 from vibench.trajectory.bag import is_bag_spec
 
@@ -334,39 +334,38 @@ class Evaluator:
         label = est_path.stem
         relative = metric.relative
         opts = s.options
-        rec: dict[str, Any] = {
-            "estimate": str(est_path),
-            "reference": str(ref_path),
-            "label": label,
-            "sequence": meta.get("sequence") or assoc.ref.meta.get("sequence") or label,
+        return make_record(
+            statistics(value.errors),
+            value.extra,
+            estimate=str(est_path),
+            reference=str(ref_path),
+            label=label,
+            sequence=meta.get("sequence") or assoc.ref.meta.get("sequence") or label,
             # corrupted-input predictions are their own rows in tables, e.g. "posenet (blur:3)"
-            "method": (meta.get("method") or label)
+            method=(meta.get("method") or label)
             + (f" ({meta['corruption']})" if meta.get("corruption") else ""),
-            "corruption": meta.get("corruption"),
-            "dataset": meta.get("dataset"),
-            "task": meta.get("task"),
-            "seed": _seed_of(est_path, meta),
-            "metric": metric_name,
-            "quantity": value.quantity,
-            "unit": value.unit,
-            "primary_stat": metric.primary_stat,
-            "align": al.mode,
-            "align_frames": al.frames if al.mode not in ("none", "origin") else None,
-            "scale": float(al.scale),
-            "pairs": int(assoc.pairs),
-            "count": int(np.size(value.errors)),
-            "sync": assoc.sync,
-            "max_diff": float(s.max_diff),
-            "t_offset": float(s.t_offset),
-            "delta": (1.0 if opts.delta is None else float(opts.delta)) if relative else None,
-            "delta_unit": opts.delta_unit if relative else None,
-            "all_pairs": bool(opts.all_pairs) if relative else None,
-            "pairs_from": ("reference" if opts.pairs_from_reference else "estimate") if relative else None,
-        }
-        rec.update(statistics(value.errors))
-        rec["tool"] = f"vibench {__version__}"
-        rec.update(value.extra)
-        return rec
+            corruption=meta.get("corruption"),
+            dataset=meta.get("dataset"),
+            task=meta.get("task"),
+            seed=_seed_of(est_path, meta),
+            metric=metric_name,
+            quantity=value.quantity,
+            unit=value.unit,
+            primary_stat=metric.primary_stat,
+            align=al.mode,
+            align_frames=al.frames if al.mode not in ("none", "origin") else None,
+            scale=float(al.scale),
+            pairs=int(assoc.pairs),
+            count=int(np.size(value.errors)),
+            sync=assoc.sync,
+            max_diff=float(s.max_diff),
+            t_offset=float(s.t_offset),
+            delta=(1.0 if opts.delta is None else float(opts.delta)) if relative else None,
+            delta_unit=opts.delta_unit if relative else None,
+            all_pairs=bool(opts.all_pairs) if relative else None,
+            pairs_from=("reference" if opts.pairs_from_reference else "estimate") if relative else None,
+            tool=f"vibench {__version__}",
+        )
 
 
 def evaluate(

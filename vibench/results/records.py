@@ -42,37 +42,8 @@ from pathlib import Path
 from typing import Any
 
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
-
-STAT_KEYS = ("rmse", "mean", "median", "std", "min", "max", "sse")
-
-FIELDS = (
-    "estimate",
-    "reference",
-    "label",
-    "sequence",
-    "method",
-    "dataset",
-    "task",
-    "seed",
-    "metric",
-    "quantity",
-    "unit",
-    "primary_stat",
-    "align",
-    "align_frames",
-    "scale",
-    "pairs",
-    "count",
-    "sync",
-    "max_diff",
-    "t_offset",
-    "delta",
-    "delta_unit",
-    "all_pairs",
-    "pairs_from",
-    *STAT_KEYS,
-    "tool",
-)
+from vibench.results.record import FIELDS as FIELDS
+from vibench.results.record import STAT_KEYS as STAT_KEYS
 
 
 def _clean(value: Any) -> Any:

@@ -101,6 +101,7 @@ class ComparisonView:
     comparison: Any
 
     def render(self, fmt: str = "markdown", decimals: int = 2) -> str:
+        """Markdown, LaTeX or CSV, as ``vibench table --baseline`` writes it."""
         from vibench.results.comparison import render_comparison
 
         return render_comparison(self.comparison, fmt, decimals)
@@ -126,6 +127,7 @@ def table(
     average: bool | None = None,
     only: Sequence[str] | None = None,
     decimals: int = 3,
+    higher_is_better: bool | None = None,
 ) -> TableView:
     """The table ``vibench table`` renders, of records in any form :func:`_records_of` takes:
     one metric, ``rows`` x ``cols``, each cell the runs there summarised by ``aggregate``;
@@ -133,13 +135,16 @@ def table(
     from vibench.results.records import filter_records
     from vibench.results.table import pivot
 
+    if ci is not None and not 0.0 < ci < 100.0:
+        raise VibenchError(f"`ci` must be a confidence level in percent, between 0 and 100, not {ci:g}")
     records = _records_of(data)
     if only:
         records = filter_records(records, only)
     if average is None:
         average = ci is not None
     pivoted = pivot(records, rows, cols, metric, stat, quantity, aggregate, ci=ci, average=average)
-    return TableView(pivoted, _higher_is_better(metric), decimals)
+    better = _higher_is_better(metric) if higher_is_better is None else higher_is_better
+    return TableView(pivoted, better, decimals)
 
 
 def compare(
@@ -147,7 +152,7 @@ def compare(
     baseline: str,
     *,
     metric: str = "ate",
-    level: float = 95.0,
+    level: float | None = None,
     min_gain: float | None = None,
     p_values: bool = False,
     **table_options: Any,
@@ -157,7 +162,12 @@ def compare(
     ``data``: a :func:`table` result, or records in any form (tabled with ``table_options``)."""
     from vibench.results.comparison import compare as compare_table
 
-    view = data if isinstance(data, TableView) else table(data, metric, ci=level, **table_options)
+    if min_gain is not None and not (min_gain > 0 and min_gain != 1):
+        raise VibenchError(f"`min_gain` must be a ratio above 0 other than 1, not {min_gain:g}")
+    if isinstance(data, TableView):
+        view = data
+    else:
+        view = table(data, metric, ci=95.0 if level is None else level, **table_options)
     comp = compare_table(
         view.table, baseline, view.higher_is_better, level, min_gain=min_gain, p_values=p_values
     )
