@@ -232,7 +232,7 @@ KILLER = textwrap.dedent("""
     app()
 """)
 
-TIMING = {"seconds", "samples_per_s", "data_wait_share"}
+TIMING = {"seconds", "train_seconds", "val_seconds", "samples_per_s", "data_wait_share"}
 
 
 def _train_args(out: Path) -> list[str]:

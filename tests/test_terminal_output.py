@@ -218,9 +218,11 @@ def test_train_and_predict_logs_show_progress_and_read_clean(tiny, monkeypatch):
     assert out and max(len(ln) for ln in out) <= 80 and all(ln == ln.rstrip() for ln in out)
     run = tiny / "runs" / "tiny" / "default" / "apr" / "posenet" / "seed-0"
     records = json.loads((run / "results.json").read_text())["records"]
-    shown = {c for ln in out for c in ln.split()}
-    for rec in records:  # every score is printed whole, as print_rich formats it
-        assert f"{rec['rmse']:.4g}" in shown and f"{rec['max']:.4g}" in shown
+    shown = {c.rstrip("*") for ln in out for c in ln.split()}
+    head, rows = report.flat_table(records, report.TERMINAL_DIGITS)
+    first = len(head) - len(report.STAT_COLUMNS)  # the statistics start with the primary ones
+    for row in rows:  # every record's primary score is printed whole, as print_rich formats it
+        assert row[first].rstrip("*") in shown, (row, out)
     res = runner.invoke(app, ["predict", str(run), "--no-score"])
     assert res.exit_code == 0, res.output
     assert re.fullmatch(r"predict s2: \d+ batches, \d+\.\d s", res.stderr.splitlines()[0])
