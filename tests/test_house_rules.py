@@ -147,44 +147,22 @@ def test_registered_summaries_speak_no_cli():
             assert not FLAG.search(spec.summary or ""), (spec.name, spec.summary)
 
 
-#: (rooms, modules they must not import, why)
-LAYERS = [
-    (
-        ("vibench.api",),
-        ("vibench.data", "vibench.engine", "vibench.cli", "vibench.methods"),
-        "the contracts import no loader, engine or CLI module",
-    ),
-    (
-        ("vibench.geometry", "vibench.trajectory", "vibench.evaluation", "vibench.results", "vibench.pgo"),
-        (
-            "torch",
-            "vibench.nn",
-            "vibench.methods",
-            "vibench.engine.train",
-            "vibench.engine.predict",
-            "vibench.engine.session",
-            "vibench.samples",
-            "vibench.samples.cache",
-        ),
-        "the evaluation core never touches torch (run identity, engine.identity, is torch-free)",
-    ),
-    (
-        ("vibench.nn",),
-        ("vibench.data", "vibench.engine", "vibench.cli", "vibench.bench"),
-        "nn/ knows torch and nothing about files or datasets",
-    ),
-    (
-        ("vibench.results", "vibench.identity", "vibench.presets"),
-        ("vibench.engine", "vibench.bench", "vibench.evaluation"),
-        "results read what runs wrote: run identity and presets sit below both (no engine -> "
-        "evaluation -> results -> engine loop); the record has one owner, results.record",
-    ),
-    (
-        ("vibench.data", "vibench.inertial"),
-        ("torch", "vibench.samples", "vibench.nn", "vibench.engine", "vibench.methods"),
-        "the data wing reads and writes files; its torch-facing side is samples/, a room above it",
-    ),
-]
+def _layers() -> list[tuple[tuple[str, ...], tuple[str, ...], str]]:
+    """(rooms, modules they must not import, why): the table of docs/architecture.md's "What may
+    import what", so the page and this test hold one set of rules."""
+    text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    section = text.split("## What may import what", 1)[1].split("\n## ", 1)[0]
+    rules = []
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 3 and cells[0].startswith("`vibench"):
+            names = [tuple(re.findall(r"`([\w.]+)`", c)) for c in cells[:2]]
+            rules.append((names[0], names[1], cells[2]))
+    assert len(rules) >= 5, "docs/architecture.md lost its table of import rules"
+    return rules
+
+
+LAYERS = _layers()
 
 
 @pytest.mark.parametrize(("rooms", "banned", "why"), LAYERS, ids=[w for *_, w in LAYERS])

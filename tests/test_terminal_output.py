@@ -350,3 +350,29 @@ def test_eval_at_80_columns_matches_its_snapshot():
     lines = res.stdout.splitlines()
     assert max(len(ln) for ln in lines) <= 80
     assert len([ln for ln in lines if ln.startswith("estimate")]) == 1  # not split
+
+
+def test_table_at_80_columns_matches_its_snapshot(tmp_path):
+    """`vibench table` of the example at 80 columns: the caption wrapped as Markdown reads it the
+    same, the rows whole. tests/snapshots/ holds the text; the file written with --out keeps the
+    caption on one line."""
+    assert runner.invoke(app, ["example", str(tmp_path / "demo")]).exit_code == 0
+    demo = tmp_path / "demo"
+    res = runner.invoke(
+        app, ["eval", str(demo / "predictions"), "--gt", str(demo / "gt"), "--out", str(demo / "r.json")]
+    )
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["table", str(demo / "r.json"), "--metric", "ate"], env={"TERMINAL_WIDTH": "80"})
+    assert res.exit_code == 0, res.output
+    snapshot = Path(__file__).parent / "snapshots" / "table-example-80.txt"
+    assert res.stdout == snapshot.read_text(), res.stdout
+    prose = [ln for ln in res.stdout.splitlines() if ln and not ln.startswith("|")]
+    assert prose and max(len(ln) for ln in prose) <= 80
+    assert (
+        runner.invoke(
+            app, ["table", str(demo / "r.json"), "--metric", "ate", "--out", str(demo / "t.md")]
+        ).exit_code
+        == 0
+    )
+    written = (demo / "t.md").read_text()
+    assert " ".join(" ".join(prose).split()) in " ".join(written.split())  # the same words

@@ -20,133 +20,153 @@ from vibench.cli.options import DataRoot, DatasetsFile
 _PROGRESS_MIN_FILES = 20
 
 
+PathsOpt = Annotated[
+    list[Path],
+    typer.Argument(
+        metavar="PATH",
+        help="Estimate trajectory files or folders of them (searched recursively).",
+        show_default=False,
+    ),
+]
+GtOpt = Annotated[
+    Path | None,
+    typer.Option("--gt", metavar="PATH", help="Ground truth: a file, or a folder matched by sequence name."),
+]
+MetricOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--metric",
+        "-m",
+        metavar="NAME",
+        help="Metric name (repeatable); see `vibench metrics`. [default: ate]",
+    ),
+]
+AlignOpt = Annotated[
+    str | None,
+    typer.Option(
+        metavar="MODE", help="none | origin | se3 | sim3 | scale | posyaw. [default: each metric's own]"
+    ),
+]
+AlignFramesOpt = Annotated[
+    int | None,
+    typer.Option(metavar="N", help="Estimate the alignment from the first N matched pairs only."),
+]
+MaxDiffOpt = Annotated[
+    float, typer.Option(metavar="SECONDS", help="Association window in seconds (evo: 0.01).")
+]
+TOffsetOpt = Annotated[
+    float, typer.Option(metavar="SECONDS", help="Seconds added to the estimate's timestamps.")
+]
+SyncOpt = Annotated[str, typer.Option(metavar="MODE", help="nearest | interpolate.")]
+DeltaOpt = Annotated[float | None, typer.Option(metavar="N", help="rpe/rre pair distance. [default: 1]")]
+DeltaUnitOpt = Annotated[str, typer.Option(metavar="UNIT", help="frames | m.")]
+DeltaTolOpt = Annotated[float, typer.Option(metavar="FRACTION", help="Relative tolerance of metre deltas.")]
+AllPairsOpt = Annotated[
+    bool, typer.Option("--all-pairs", help="rpe/rre: all overlapping pairs instead of consecutive ones.")
+]
+PairsFromReferenceOpt = Annotated[
+    bool, typer.Option("--pairs-from-reference", help="rpe/rre: select pairs on the reference path.")
+]
+EstFormatOpt = Annotated[
+    str, typer.Option(metavar="FORMAT", help="auto | tum | euroc | kitti | penncosyvio.")
+]
+GtFormatOpt = Annotated[str, typer.Option(metavar="FORMAT", help="auto | tum | euroc | kitti | penncosyvio.")]
+EstTimesOpt = Annotated[Path | None, typer.Option(metavar="FILE", help="KITTI times file of the estimate.")]
+GtTimesOpt = Annotated[
+    Path | None, typer.Option(metavar="FILE", help="KITTI times file of the ground truth.")
+]
+DuplicatesOpt = Annotated[
+    str,
+    typer.Option(
+        metavar="POLICY",
+        help="Duplicate timestamps: keep (every pose, as evo) | first (the first pose of each) | error.",
+    ),
+]
+FmtOpt = Annotated[
+    str, typer.Option("--format", "-f", metavar="FORMAT", help="table | markdown | latex | csv | json.")
+]
+OutOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--out", "-o", metavar="FILE", help="Also write the results to FILE (.json, .csv, .md or .tex)."
+    ),
+]
+SaveResultsOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--save-results",
+        metavar="DIR",
+        help="Write evo-compatible result zips (readable by evo_res) into DIR.",
+    ),
+]
+SaveTrajectoriesOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--save-trajectories",
+        metavar="DIR",
+        help="Write each estimate as DIR/<method>-<sequence>-seed<n>.tum and its ground truth as "
+        "DIR/groundtruth/<sequence>.tum, so evo_traj legends tell them apart.",
+    ),
+]
+QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")]
+VerboseOpt = Annotated[
+    bool,
+    typer.Option(
+        "--verbose",
+        "-v",
+        help="Also print each estimate's association and alignment (pairs, scale, ...).",
+    ),
+]
+EvoAlignOpt = Annotated[
+    bool, typer.Option("-a", help="As evo's -a: align SE(3) (with -s: Sim(3)); the same as --align se3.")
+]
+CorrectScaleOpt = Annotated[
+    bool,
+    typer.Option("--correct-scale", "-s", help="As evo's -s: correct the scale (with -a: --align sim3)."),
+]
+PlotOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--plot",
+        metavar="FILE",
+        help="Also draw the aligned estimates over the ground truth (as plot traj): .png, .pdf, .svg.",
+    ),
+]
+PlaneOpt = Annotated[str, typer.Option(metavar="PLANE", help="--plot's plane: xy | xz | yz | 3d.")]
+
+
 @cli_errors
 def eval_command(
-    paths: Annotated[
-        list[Path],
-        typer.Argument(
-            metavar="PATH",
-            help="Estimate trajectory files or folders of them (searched recursively).",
-            show_default=False,
-        ),
-    ],
-    gt: Annotated[
-        Path | None,
-        typer.Option(
-            "--gt", metavar="PATH", help="Ground truth: a file, or a folder matched by sequence name."
-        ),
-    ] = None,
-    metric: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--metric",
-            "-m",
-            metavar="NAME",
-            help="Metric name (repeatable); see `vibench metrics`. [default: ate]",
-        ),
-    ] = None,
-    align: Annotated[
-        str | None,
-        typer.Option(
-            metavar="MODE", help="none | origin | se3 | sim3 | scale | posyaw. [default: each metric's own]"
-        ),
-    ] = None,
-    align_frames: Annotated[
-        int | None,
-        typer.Option(metavar="N", help="Estimate the alignment from the first N matched pairs only."),
-    ] = None,
-    max_diff: Annotated[
-        float, typer.Option(metavar="SECONDS", help="Association window in seconds (evo: 0.01).")
-    ] = 0.01,
-    t_offset: Annotated[
-        float, typer.Option(metavar="SECONDS", help="Seconds added to the estimate's timestamps.")
-    ] = 0.0,
-    sync: Annotated[str, typer.Option(metavar="MODE", help="nearest | interpolate.")] = "nearest",
-    delta: Annotated[
-        float | None, typer.Option(metavar="N", help="rpe/rre pair distance. [default: 1]")
-    ] = None,
-    delta_unit: Annotated[str, typer.Option(metavar="UNIT", help="frames | m.")] = "frames",
-    delta_tol: Annotated[
-        float, typer.Option(metavar="FRACTION", help="Relative tolerance of metre deltas.")
-    ] = 0.1,
-    all_pairs: Annotated[
-        bool, typer.Option("--all-pairs", help="rpe/rre: all overlapping pairs instead of consecutive ones.")
-    ] = False,
-    pairs_from_reference: Annotated[
-        bool, typer.Option("--pairs-from-reference", help="rpe/rre: select pairs on the reference path.")
-    ] = False,
-    est_format: Annotated[
-        str, typer.Option(metavar="FORMAT", help="auto | tum | euroc | kitti | penncosyvio.")
-    ] = "auto",
-    gt_format: Annotated[
-        str, typer.Option(metavar="FORMAT", help="auto | tum | euroc | kitti | penncosyvio.")
-    ] = "auto",
-    est_times: Annotated[
-        Path | None, typer.Option(metavar="FILE", help="KITTI times file of the estimate.")
-    ] = None,
-    gt_times: Annotated[
-        Path | None, typer.Option(metavar="FILE", help="KITTI times file of the ground truth.")
-    ] = None,
-    duplicates: Annotated[
-        str,
-        typer.Option(
-            metavar="POLICY",
-            help="Duplicate timestamps: keep (every pose, as evo) | first (the first pose of each) | error.",
-        ),
-    ] = "keep",
-    fmt: Annotated[
-        str, typer.Option("--format", "-f", metavar="FORMAT", help="table | markdown | latex | csv | json.")
-    ] = "table",
-    out: Annotated[
-        Path | None,
-        typer.Option(
-            "--out", "-o", metavar="FILE", help="Also write the results to FILE (.json, .csv, .md or .tex)."
-        ),
-    ] = None,
-    save_results: Annotated[
-        Path | None,
-        typer.Option(
-            "--save-results",
-            metavar="DIR",
-            help="Write evo-compatible result zips (readable by evo_res) into DIR.",
-        ),
-    ] = None,
-    save_trajectories: Annotated[
-        Path | None,
-        typer.Option(
-            "--save-trajectories",
-            metavar="DIR",
-            help="Write each estimate as DIR/<method>-<sequence>-seed<n>.tum and its ground truth as "
-            "DIR/groundtruth/<sequence>.tum, so evo_traj legends tell them apart.",
-        ),
-    ] = None,
+    paths: PathsOpt,
+    gt: GtOpt = None,
+    metric: MetricOpt = None,
+    align: AlignOpt = None,
+    align_frames: AlignFramesOpt = None,
+    max_diff: MaxDiffOpt = 0.01,
+    t_offset: TOffsetOpt = 0.0,
+    sync: SyncOpt = "nearest",
+    delta: DeltaOpt = None,
+    delta_unit: DeltaUnitOpt = "frames",
+    delta_tol: DeltaTolOpt = 0.1,
+    all_pairs: AllPairsOpt = False,
+    pairs_from_reference: PairsFromReferenceOpt = False,
+    est_format: EstFormatOpt = "auto",
+    gt_format: GtFormatOpt = "auto",
+    est_times: EstTimesOpt = None,
+    gt_times: GtTimesOpt = None,
+    duplicates: DuplicatesOpt = "keep",
+    fmt: FmtOpt = "table",
+    out: OutOpt = None,
+    save_results: SaveResultsOpt = None,
+    save_trajectories: SaveTrajectoriesOpt = None,
     data_root: DataRoot = None,
     datasets: DatasetsFile = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
-    verbose: Annotated[
-        bool,
-        typer.Option(
-            "--verbose",
-            "-v",
-            help="Also print each estimate's association and alignment (pairs, scale, ...).",
-        ),
-    ] = False,
-    evo_align: Annotated[
-        bool, typer.Option("-a", help="As evo's -a: align SE(3) (with -s: Sim(3)); the same as --align se3.")
-    ] = False,
-    correct_scale: Annotated[
-        bool,
-        typer.Option("--correct-scale", "-s", help="As evo's -s: correct the scale (with -a: --align sim3)."),
-    ] = False,
-    plot: Annotated[
-        Path | None,
-        typer.Option(
-            "--plot",
-            metavar="FILE",
-            help="Also draw the aligned estimates over the ground truth (as plot traj): .png, .pdf, .svg.",
-        ),
-    ] = None,
-    plane: Annotated[str, typer.Option(metavar="PLANE", help="--plot's plane: xy | xz | yz | 3d.")] = "xy",
+    quiet: QuietOpt = False,
+    verbose: VerboseOpt = False,
+    evo_align: EvoAlignOpt = False,
+    correct_scale: CorrectScaleOpt = False,
+    plot: PlotOpt = None,
+    plane: PlaneOpt = "xy",
 ) -> None:
     """Score estimate trajectories against ground truth with evo-compatible numbers.
 

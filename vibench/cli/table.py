@@ -12,141 +12,162 @@ from typing import Annotated
 
 import typer
 
-from vibench.cli._common import cli_errors, fail
+from vibench.cli._common import cli_errors, console, fail
 from vibench.io_utils import write_text_atomic
+
+ResultsOpt = Annotated[
+    list[Path],
+    typer.Argument(
+        metavar="RESULTS",
+        help="JSON record files, or folders searched recursively for results.json / *.json.",
+        show_default=False,
+    ),
+]
+RowsOpt = Annotated[str, typer.Option("--rows", help="Record field of the rows.")]
+ColsOpt = Annotated[str, typer.Option("--cols", help="Record field of the columns.")]
+MetricOpt = Annotated[str, typer.Option("--metric", "-m", help="Metric to tabulate.")]
+StatOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--stat",
+        help="rmse, mean, median, std, min, max or sse (default: the metric's primary).",
+    ),
+]
+QuantityOpt = Annotated[
+    str | None,
+    typer.Option("--quantity", help="One quantity of the metric (default: all, as sub-columns)."),
+]
+AggregateOpt = Annotated[
+    str,
+    typer.Option(
+        "--aggregate",
+        help="Runs in one cell: mean-std, rpg ('mean, median (min, max)') or median.",
+    ),
+]
+DecimalsOpt = Annotated[int, typer.Option("--decimals", help="Decimals of the values shown.")]
+FmtOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--format",
+        "-f",
+        help="markdown, latex or csv (default: from --out's suffix, else markdown).",
+    ),
+]
+OutOpt = Annotated[
+    Path | None,
+    typer.Option("--out", "-o", help="Write to this file (atomically) instead of stdout.", dir_okay=False),
+]
+CaptionOpt = Annotated[
+    str | None,
+    typer.Option("--caption", help="Caption text, put before the generated description."),
+]
+LabelOpt = Annotated[str | None, typer.Option("--label", help="LaTeX \\label of the table.")]
+HigherIsBetterOpt = Annotated[
+    bool | None,
+    typer.Option(
+        "--higher-is-better/--lower-is-better",
+        help="Which way is best (default: as the metric is registered, else lower).",
+        show_default=False,
+    ),
+]
+CiOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--ci",
+        help="Add t-intervals of the mean of this level (percent, e.g. 95) to the cells.",
+        show_default=False,
+    ),
+]
+BaselineOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--baseline",
+        help="Add a comparison of every method with this one over seeds: gain, t-interval, "
+        "significance after Holm's correction, exact p, wins, seeds needed.",
+        show_default=False,
+    ),
+]
+OnlyOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--only",
+        help="Only records with FIELD=VALUE[,VALUE...] (repeatable), e.g. task=apr.",
+        show_default=False,
+    ),
+]
+PValuesOpt = Annotated[
+    bool,
+    typer.Option("--p-values", help="With --baseline: also the raw and Holm-adjusted t p."),
+]
+MinGainOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--min-gain",
+        help="With --baseline: seeds needed to detect this gain (e.g. 1.05) instead of each "
+        "row's observed gain.",
+        show_default=False,
+    ),
+]
+AverageOpt = Annotated[
+    bool | None,
+    typer.Option(
+        "--average/--no-average",
+        help="Add the average over sequences (default: with --ci or --baseline).",
+        show_default=False,
+    ),
+]
+PaperOpt = Annotated[
+    bool,
+    typer.Option(
+        "--paper",
+        help="The paper's tables in its layout, measured values beside the published ones "
+        "(every table the records have runs for; --paper-table for others).",
+    ),
+]
+AnyPresetOpt = Annotated[
+    bool,
+    typer.Option(
+        "--any-preset",
+        help="With --paper: also runs not trained the paper's way (preset, epochs, input size, "
+        "the method's paper options), each such cell marked § and its set-up in the caption.",
+    ),
+]
+PaperTableOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--paper-table",
+        metavar="LABEL",
+        help="With --paper: this table of the paper (its label, e.g. table_results4), run or "
+        "not (repeatable).",
+        show_default=False,
+    ),
+]
 
 
 @cli_errors
 def table_command(
-    results: Annotated[
-        list[Path],
-        typer.Argument(
-            metavar="RESULTS",
-            help="JSON record files, or folders searched recursively for results.json / *.json.",
-            show_default=False,
-        ),
-    ],
-    rows: Annotated[str, typer.Option("--rows", help="Record field of the rows.")] = "method",
-    cols: Annotated[str, typer.Option("--cols", help="Record field of the columns.")] = "sequence",
-    metric: Annotated[str, typer.Option("--metric", "-m", help="Metric to tabulate.")] = "ate",
-    stat: Annotated[
-        str | None,
-        typer.Option(
-            "--stat",
-            help="rmse, mean, median, std, min, max or sse (default: the metric's primary).",
-        ),
-    ] = None,
-    quantity: Annotated[
-        str | None,
-        typer.Option("--quantity", help="One quantity of the metric (default: all, as sub-columns)."),
-    ] = None,
-    aggregate: Annotated[
-        str,
-        typer.Option(
-            "--aggregate",
-            help="Runs in one cell: mean-std, rpg ('mean, median (min, max)') or median.",
-        ),
-    ] = "mean-std",
-    decimals: Annotated[int, typer.Option("--decimals", help="Decimals of the values shown.")] = 3,
-    fmt: Annotated[
-        str | None,
-        typer.Option(
-            "--format",
-            "-f",
-            help="markdown, latex or csv (default: from --out's suffix, else markdown).",
-        ),
-    ] = None,
-    out: Annotated[
-        Path | None,
-        typer.Option(
-            "--out", "-o", help="Write to this file (atomically) instead of stdout.", dir_okay=False
-        ),
-    ] = None,
-    caption: Annotated[
-        str | None,
-        typer.Option("--caption", help="Caption text, put before the generated description."),
-    ] = None,
-    label: Annotated[str | None, typer.Option("--label", help="LaTeX \\label of the table.")] = None,
-    higher_is_better: Annotated[
-        bool | None,
-        typer.Option(
-            "--higher-is-better/--lower-is-better",
-            help="Which way is best (default: as the metric is registered, else lower).",
-            show_default=False,
-        ),
-    ] = None,
-    ci: Annotated[
-        float | None,
-        typer.Option(
-            "--ci",
-            help="Add t-intervals of the mean of this level (percent, e.g. 95) to the cells.",
-            show_default=False,
-        ),
-    ] = None,
-    baseline: Annotated[
-        str | None,
-        typer.Option(
-            "--baseline",
-            help="Add a comparison of every method with this one over seeds: gain, t-interval, "
-            "significance after Holm's correction, exact p, wins, seeds needed.",
-            show_default=False,
-        ),
-    ] = None,
-    only: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--only",
-            help="Only records with FIELD=VALUE[,VALUE...] (repeatable), e.g. task=apr.",
-            show_default=False,
-        ),
-    ] = None,
-    p_values: Annotated[
-        bool,
-        typer.Option("--p-values", help="With --baseline: also the raw and Holm-adjusted t p."),
-    ] = False,
-    min_gain: Annotated[
-        float | None,
-        typer.Option(
-            "--min-gain",
-            help="With --baseline: seeds needed to detect this gain (e.g. 1.05) instead of each "
-            "row's observed gain.",
-            show_default=False,
-        ),
-    ] = None,
-    average: Annotated[
-        bool | None,
-        typer.Option(
-            "--average/--no-average",
-            help="Add the average over sequences (default: with --ci or --baseline).",
-            show_default=False,
-        ),
-    ] = None,
-    paper: Annotated[
-        bool,
-        typer.Option(
-            "--paper",
-            help="The paper's tables in its layout, measured values beside the published ones "
-            "(every table the records have runs for; --paper-table for others).",
-        ),
-    ] = False,
-    any_preset: Annotated[
-        bool,
-        typer.Option(
-            "--any-preset",
-            help="With --paper: also runs not trained the paper's way (preset, epochs, input size, "
-            "the method's paper options), each such cell marked § and its set-up in the caption.",
-        ),
-    ] = False,
-    paper_table: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--paper-table",
-            metavar="LABEL",
-            help="With --paper: this table of the paper (its label, e.g. table_results4), run or "
-            "not (repeatable).",
-            show_default=False,
-        ),
-    ] = None,
+    results: ResultsOpt,
+    rows: RowsOpt = "method",
+    cols: ColsOpt = "sequence",
+    metric: MetricOpt = "ate",
+    stat: StatOpt = None,
+    quantity: QuantityOpt = None,
+    aggregate: AggregateOpt = "mean-std",
+    decimals: DecimalsOpt = 3,
+    fmt: FmtOpt = None,
+    out: OutOpt = None,
+    caption: CaptionOpt = None,
+    label: LabelOpt = None,
+    higher_is_better: HigherIsBetterOpt = None,
+    ci: CiOpt = None,
+    baseline: BaselineOpt = None,
+    only: OnlyOpt = None,
+    p_values: PValuesOpt = False,
+    min_gain: MinGainOpt = None,
+    average: AverageOpt = None,
+    paper: PaperOpt = False,
+    any_preset: AnyPresetOpt = False,
+    paper_table: PaperTableOpt = None,
 ) -> None:
     """Render result records (vibench eval --format json, results.json of runs) as a table.
 
@@ -199,9 +220,24 @@ def table_command(
     _write(text, extra, fmt, out, baseline)
 
 
+def _wrapped(text: str, width: int) -> str:
+    """Markdown's prose lines (captions, notes) wrapped at the terminal's width, as Markdown
+    reads them the same; table rows (``|``) and headings are left whole."""
+    import textwrap
+
+    lines = []
+    for line in text.split("\n"):
+        wrap = line and not line.startswith(("|", "#", "    ")) and len(line) > width
+        lines.append(textwrap.fill(line, width, break_on_hyphens=False) if wrap else line)
+    return "\n".join(lines)
+
+
 def _write(text: str, extra: str | None, fmt: str, out: Path | None, baseline: str | None) -> None:
     """The table (and its comparison) on stdout, or into ``out`` (a CSV comparison beside it)."""
     if out is None:
+        if fmt == "markdown":
+            width = console().width
+            text, extra = _wrapped(text, width), None if extra is None else _wrapped(extra, width)
         sys.stdout.write(text + ("" if extra is None else "\n" + extra))
         return
     if extra is not None and fmt == "csv":
