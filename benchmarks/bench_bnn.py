@@ -77,8 +77,8 @@ def validation_errors(run: Path, passes: list[int]) -> tuple[np.ndarray, dict[in
     import torch
 
     from vibench import geometry
-    from vibench.engine import checkpoint as ckpt
     from vibench.engine.predict import collect_outputs
+    from vibench.engine.runs import checkpoint as ckpt
     from vibench.engine.session import pick_device, session_from_run
     from vibench.engine.train import build_training_data, image_channels
 

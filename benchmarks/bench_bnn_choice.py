@@ -40,7 +40,7 @@ def features(run: Path, samples: int, names: list[str]) -> dict[str, tuple]:
     import torch
     from torch.utils.data import DataLoader, Subset
 
-    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.runs import checkpoint as ckpt
     from vibench.engine.session import session_from_run
     from vibench.engine.train import build_training_data, image_channels
 

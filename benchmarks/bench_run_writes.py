@@ -5,7 +5,7 @@
 
 Per epoch the engine writes ``last.pt`` (weights, Adam state, the metrics history), ``best.pt``
 when the epoch improved, and ``metrics.csv``, each atomically with fsync of the file and of its
-folder (``vibench.engine.checkpoint.commit_epoch``). The reference is the same three writes with
+folder (``vibench.engine.runs.checkpoint.commit_epoch``). The reference is the same three writes with
 ``os.fsync`` disabled (atomic renames only: what vibench did before), and a bare ``torch.save`` of
 the state into an open file. The states are the real ones of IMUNet (small) and PoseNet
 (GoogLeNet trunk, the largest baseline), after one Adam step so the optimizer holds its moments.
@@ -29,8 +29,8 @@ sys.path.insert(0, str(ROOT))
 
 import torch  # noqa: E402
 
-from vibench.engine import checkpoint as ckpt  # noqa: E402
-from vibench.engine.rundir import RunDir  # noqa: E402
+from vibench.engine.runs import checkpoint as ckpt  # noqa: E402
+from vibench.engine.runs.folder import RunDir  # noqa: E402
 from vibench.methods.baselines import IMUNetNet, PoseNetNet  # noqa: E402
 
 

@@ -54,7 +54,7 @@ def bench(path: Path, out: Path, jobs: int) -> list:
 
 def scores(run_dir: Path) -> tuple[float, float]:
     """(validation e_med,p of the selected epoch, test e_med,p averaged over the test sequences)."""
-    from vibench.engine.rundir import RunDir
+    from vibench.engine.runs.folder import RunDir
 
     rows = RunDir(run_dir).read_metrics()
     val = min(float(r["val_p_median"]) for r in rows if r.get("best") == "True")

@@ -13,7 +13,7 @@ from vibench.trajectory import Trajectory, write_tum
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 # The suite's run folders live for seconds (pytest removes a passed test's tmp_path at once):
-# without fsync most of their checkpoints never reach the disk (vibench.io_utils.durable). Set
+# without fsync most of their checkpoints never reach the disk (vibench.files.atomic.durable). Set
 # here, before any test, so that the CLI processes the tests start inherit it too.
 os.environ.setdefault("VIBENCH_FSYNC", "0")
 

@@ -39,7 +39,7 @@ def variances(path):
 
 def _model_and_batch(d):
     from vibench import samples
-    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.runs import checkpoint as ckpt
     from vibench.engine.session import session_from_run
     from vibench.engine.train import image_channels
 
@@ -166,8 +166,8 @@ def test_rank_correlation_is_spearmans():
 
 
 def check_calibration_is_fitted_on_validation_and_recorded(d):
-    from vibench.engine import checkpoint as ckpt
     from vibench.engine.predict import predict_run
+    from vibench.engine.runs import checkpoint as ckpt
 
     rows = list(csv.DictReader(open(d / "metrics.csv")))
     last = rows[-1]
@@ -192,7 +192,7 @@ def check_calibration_is_fitted_on_validation_and_recorded(d):
 
 @pytest.mark.slow
 def test_calibration_off_keeps_the_scale_at_one(tiny):
-    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.runs import checkpoint as ckpt
 
     d = run(tiny, "rpr", "calibrate=false")
     state = ckpt.load(d / "checkpoints" / "best.pt")["model"]

@@ -393,7 +393,7 @@ def test_a_first_download_that_does_not_unpack_is_not_trusted(server, micro_zip,
 
 
 def test_a_second_fetch_into_the_same_root_stops_at_once(server, tmp_path):
-    from vibench.locks import run_lock
+    from vibench.files.locks import run_lock
 
     root = tmp_path / "euroc"
     root.mkdir()

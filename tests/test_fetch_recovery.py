@@ -335,7 +335,7 @@ def test_archive_member_names_and_bag_topics_reach_the_terminal_escaped(server, 
 
 
 def test_the_helper_escapes_control_characters_once_and_keeps_text():
-    from vibench.untrusted import printable
+    from vibench.terminal.untrusted import printable
 
     text = "é ok\r\x1b[31m\u202e\n\x7f\x85\t"
     shown = printable(text)

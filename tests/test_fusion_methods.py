@@ -254,7 +254,7 @@ def test_fusion_bad_input(tiny):
 
 
 def test_fusion_branches_start_from_trained_baselines(tiny):
-    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.runs import checkpoint as ckpt
     from vibench.methods.fusion import SSF
 
     posenet = run(tiny, "posenet", "apr", out="p")
@@ -278,7 +278,7 @@ def test_fusion_branches_start_from_trained_baselines(tiny):
 
 
 def test_freeze_visual_keeps_the_posenet_branch_and_trains_the_fusion(tiny):
-    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.runs import checkpoint as ckpt
 
     posenet = run(tiny, "posenet", "apr", out="p")
     imunet = run(tiny, "imunet", "rpr", out="i")

@@ -115,7 +115,7 @@ def test_apr_fusion_is_multitask_and_its_relative_error_scores_its_relative_head
     assert len([r for r in records if r["metric"] == "rel"]) == len(
         [r for r in records if r["metric"] == "med"]
     )
-    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.runs import checkpoint as ckpt
 
     state = ckpt.load(d / "checkpoints" / "last.pt")["model"]
     assert "criteria.rel.s_x" in state and "net.rel_head.fc_p.weight" in state
@@ -196,7 +196,7 @@ def tiny_imu(tmp_path, monkeypatch):
 
 def _trained_model(tiny, method, task, *sets, out=None):
     from vibench import samples
-    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.runs import checkpoint as ckpt
     from vibench.engine.session import session_from_run
     from vibench.engine.train import image_channels
 
@@ -298,7 +298,7 @@ def test_bnn_variance_file_is_calibrated_to_the_scale_of_the_errors(tiny, task):
     ]
     var = np.array([[float(x) for x in ln.split()[1:]] for ln in lines])
     assert var.shape == ((80, 3) if task == "apr" else (79, 3))
-    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.runs import checkpoint as ckpt
 
     state = ckpt.load(d / "checkpoints" / "last.pt")["model"]
     assert bool(state["net.var_head.observed"])

@@ -152,4 +152,4 @@ def test_only_the_cli_imports_the_cli():
         if not name.startswith("vibench.cli") and name not in CLI_ENTRY_POINTS
     }
     offenders = {k: v for k, v in offenders.items() if v}
-    assert offenders == {}, f"modules importing the CLI (use vibench.console): {offenders}"
+    assert offenders == {}, f"modules importing the CLI (use vibench.terminal.console): {offenders}"

@@ -22,7 +22,7 @@ from conftest import SMALL_SYNTHETIC  # noqa: E402
 from vibench import plugins  # noqa: E402
 from vibench.bench import state  # noqa: E402
 from vibench.cli import app  # noqa: E402
-from vibench.engine import code_identity  # noqa: E402
+from vibench.engine.runs import code as code_identity  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DIST, HOOKS, IMPL = "vibench-stalecheck", "vibench_stalecheck", "vibench_stalecheck_impl"

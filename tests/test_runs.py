@@ -22,7 +22,7 @@ from typer.testing import CliRunner  # noqa: E402
 
 from conftest import TINY_SETS  # noqa: E402
 from vibench.cli import app  # noqa: E402
-from vibench.engine.rundir import RunDir  # noqa: E402
+from vibench.engine.runs.folder import RunDir  # noqa: E402
 from vibench.engine.session import RunRequest  # noqa: E402
 from vibench.engine.train import train  # noqa: E402
 from vibench.errors import InputFileError, VibenchError  # noqa: E402
@@ -81,7 +81,7 @@ def _train_cli(tiny: Path, *extra: str, out: str = "runs"):
 HOLD = textwrap.dedent("""
     import sys, time
     from pathlib import Path
-    from vibench.locks import run_lock
+    from vibench.files.locks import run_lock
     with run_lock(Path(sys.argv[1])):
         print("held", flush=True)
         time.sleep(120)
@@ -156,12 +156,12 @@ def test_two_trainings_into_one_folder(tiny):
 
 
 def test_lock_is_reentrant_in_one_process(tmp_path):
-    from vibench.locks import RunLockedError, holder_pid, run_lock
+    from vibench.files.locks import RunLockedError, holder_pid, run_lock
 
     with run_lock(tmp_path):
         with run_lock(tmp_path):  # train predicting its own test split
             assert holder_pid(tmp_path) == os.getpid()
-        code = f"from vibench.locks import run_lock\nwith run_lock({str(tmp_path)!r}): pass"
+        code = f"from vibench.files.locks import run_lock\nwith run_lock({str(tmp_path)!r}): pass"
         out = subprocess.run(
             [sys.executable, "-c", code],
             capture_output=True,
@@ -175,7 +175,7 @@ def test_lock_is_reentrant_in_one_process(tmp_path):
 
 
 def test_a_failure_inside_the_lock_leaves_no_lock_file(tmp_path):
-    from vibench.locks import run_lock
+    from vibench.files.locks import run_lock
 
     with pytest.raises(RuntimeError), run_lock(tmp_path):
         assert (tmp_path / ".lock").read_text().strip() == str(os.getpid())
@@ -191,9 +191,9 @@ def test_a_failure_inside_the_lock_leaves_no_lock_file(tmp_path):
 #: (the checkpoint renamed), ``after-metrics``, or ``in-last`` (temporary file written, not renamed).
 KILLER = textwrap.dedent("""
     import os, signal, sys
-    import vibench.engine.checkpoint as ck
-    import vibench.io_utils as io
-    from vibench.engine.rundir import RunDir
+    import vibench.engine.runs.checkpoint as ck
+    import vibench.files.atomic as io
+    from vibench.engine.runs.folder import RunDir
 
     point, epoch = os.environ["KILL_AT"].split("@")
     epoch = int(epoch)
@@ -317,7 +317,7 @@ def test_kill_between_writes_then_resume_matches_an_uninterrupted_run(kill_lab, 
 @pytest.mark.slow
 def test_resume_reconciles_a_kill_after_last_pt(tiny, monkeypatch):
     """In-process version of the kill point after last.pt (fast): best.pt and metrics.csv follow."""
-    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.runs import checkpoint as ckpt
 
     req = dict(
         method="imunet",
@@ -342,7 +342,7 @@ def test_resume_reconciles_a_kill_after_last_pt(tiny, monkeypatch):
 
 
 def test_best_pt_shares_last_pt_until_a_worse_epoch_replaces_last_pt(tmp_path, monkeypatch):
-    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.runs import checkpoint as ckpt
 
     run = RunDir(tmp_path / "run")
     state = {"model": {"w": torch.arange(4.0)}, "epoch": 1, "best_epoch": 1}
@@ -391,7 +391,7 @@ def test_outputs_honour_the_umask(tiny):
     assert {oct(p.stat().st_mode & 0o777) for p in files} == {oct(0o644)}
     os.umask(0o077)
     try:
-        from vibench.io_utils import write_text_atomic
+        from vibench.files.atomic import write_text_atomic
 
         write_text_atomic(tiny / "private.txt", "x")
     finally:

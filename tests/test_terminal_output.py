@@ -12,9 +12,9 @@ import pytest
 from typer.testing import CliRunner
 
 from conftest import TINY_SETS
-from vibench import console as vc
 from vibench.cli import app
 from vibench.evaluation import report
+from vibench.terminal import console as vc
 
 runner = CliRunner()
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from vibench.errors import OutputFileError
-from vibench.io_utils import atomic_open, write_text_atomic
+from vibench.files.atomic import atomic_open, write_text_atomic
 
 ENOSPC = os.strerror(errno.ENOSPC)  # "No space left on device"
 
@@ -112,7 +112,7 @@ def test_other_errors_pass_unchanged(tmp_path):
 
 def test_a_checkpoint_on_a_full_disk_is_one_error_and_the_old_one_stays(tmp_path, monkeypatch):
     torch = pytest.importorskip("torch")
-    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.runs import checkpoint as ckpt
 
     path = tmp_path / "last.pt"
     ckpt.save(path, {"model": {"w": torch.zeros(3)}, "epoch": 1})
@@ -157,7 +157,7 @@ def test_train_on_a_full_disk_exits_with_one_line_and_keeps_last_pt(tiny, monkey
 
     from conftest import TINY_SETS
     from vibench.cli import app
-    from vibench.engine import checkpoint as ckpt
+    from vibench.engine.runs import checkpoint as ckpt
 
     kept = {}
     save = ckpt.save

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from vibench import geometry
-from vibench.io_utils import write_text_atomic
+from vibench.files.atomic import write_text_atomic
 from vibench.trajectory import Trajectory, write_tum
 
 SEQUENCES = {"MH_02": 1403636859.0, "MH_04": 1403638129.0}

@@ -30,7 +30,7 @@ from typing import Any
 import pluggy
 
 from vibench import hookspecs
-from vibench.console import warn
+from vibench.terminal.console import warn
 
 #: What a plugin may raise at import without taking the command line down: SystemExit (sys.exit)
 #: and KeyboardInterrupt raised by the plugin's own code are reported like any other error.

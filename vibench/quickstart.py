@@ -163,7 +163,7 @@ def run_quickstart(
     have results are reused, interrupted ones resumed.
 
     ``progress_factory(method, advance)`` gives a run's progress display, which calls
-    ``advance(fraction)`` as the run proceeds; ``overall`` (an :class:`vibench.console.OverallBar`
+    ``advance(fraction)`` as the run proceeds; ``overall`` (an :class:`vibench.terminal.console.OverallBar`
     over the generation of the dataset, when absent, and the runs) hears of every part."""
     from vibench.data.loaders import open_dataset
     from vibench.engine.train import train

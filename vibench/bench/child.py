@@ -71,7 +71,7 @@ def score_corruption(run_path: Path, corruption: str, device: str, record_gates:
     recorded, ``record_gates``); write its results file."""
     from vibench.bench.state import corruption_file
     from vibench.engine.predict import predict_run, score_run
-    from vibench.io_utils import write_text_atomic
+    from vibench.files.atomic import write_text_atomic
 
     files = predict_run(run_path, corrupt=corruption, device=device, record_gates=record_gates)
     records = score_run(run_path, folder=files[0].parent)

@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from vibench.bench import state
-from vibench.io_utils import write_text_atomic
+from vibench.files.atomic import write_text_atomic
 
 #: Children alive in this process, so that Ctrl-C can be passed on to them.
 _LIVE: dict[int, subprocess.Popen] = {}

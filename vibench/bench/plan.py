@@ -271,7 +271,7 @@ class Planner:
         preset: str | None,
         sets: tuple[str, ...],
     ) -> Run:
-        from vibench.engine.rundir import RunDir
+        from vibench.engine.runs.folder import RunDir
         from vibench.engine.session import RunRequest, open_session
         from vibench.identity import config_hash
 

@@ -77,7 +77,7 @@ def stale_runs(runs: list[Run], *, accepted_too: bool = False) -> dict[str, list
     """Finished runs made by other code than now and not accepted as they are: key ->
     differences. A run accepted earlier stays accepted while its differences are the same
     (``accepted_too``: listed all the same)."""
-    from vibench.engine.code_identity import forget
+    from vibench.engine.runs.code import forget
 
     forget()
     out = {}
@@ -198,7 +198,7 @@ def run_bench(
     summary.seconds = time.time() - t0
     if interrupted:
         raise BenchInterrupted()
-    from vibench.engine.code_identity import forget
+    from vibench.engine.runs.code import forget
 
     forget()  # code edited while the bench ran: its runs say so
     by_key = {r.key: r for r in runs}

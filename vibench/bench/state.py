@@ -10,7 +10,7 @@ In a run folder (besides what ``vibench train`` writes):
 A run is **done** when its folder holds ``results.json`` and a ``config.json`` whose identity hash
 is the planned one (the same resolved configuration and data), with the results of every
 corruption of the experiment (``results.corrupt-<name>.json``), made by the code importable now
-(``config.json``'s ``code``, :mod:`vibench.engine.code_identity`); a finished run made by other
+(``config.json``'s ``code``, :mod:`vibench.engine.runs.code`); a finished run made by other
 code is **stale**: the bench refuses to reuse it, naming the difference, unless told to accept
 it (``bench-stale-accepted.json`` then says so in the folder, for ``bench status`` and tables)
 or to train it again (its files move to ``.stale-<n>/`` in the folder first). A folder with
@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from vibench.io_utils import write_text_atomic
+from vibench.files.atomic import write_text_atomic
 from vibench.results.records import STALE_ACCEPTED
 
 JOB = "bench-job.json"
@@ -122,7 +122,7 @@ def run_code(run_path: Path) -> dict[str, Any] | None:
 def code_differences(run_path: Path) -> list[str]:
     """How the code that made a finished run differs from the code importable now (empty: the
     same code)."""
-    from vibench.engine.code_identity import differences
+    from vibench.engine.runs.code import differences
 
     return differences(run_code(run_path))
 

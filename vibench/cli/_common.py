@@ -1,7 +1,7 @@
 """Shared helpers of the command modules: error reporting, consoles, atomic output.
 
 Kept import-light: rich is imported lazily, numpy never. Consoles and progress displays live in
-:mod:`vibench.console`, which the library uses too; they are re-exported here for the commands.
+:mod:`vibench.terminal.console`, which the library uses too; they are re-exported here for the commands.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from typing import Any, TypeVar
 
 import typer
 
-from vibench.console import console  # noqa: F401  (re-exported for the commands)
-from vibench.io_utils import write_text_atomic  # noqa: F401  (re-exported for the commands)
+from vibench.files.atomic import write_text_atomic  # noqa: F401  (re-exported for the commands)
+from vibench.terminal.console import console  # noqa: F401  (re-exported for the commands)
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -24,7 +24,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 def fail(message: str, code: int = 1) -> typer.Exit:
     """Print one error line on stderr (any control character from outside escaped) and return the
     Exit to raise."""
-    from vibench.untrusted import printable
+    from vibench.terminal.untrusted import printable
 
     print(f"error: {printable(message)}", file=sys.stderr)
     return typer.Exit(code)
@@ -124,7 +124,7 @@ def cli_errors(func: F) -> F:
         def show(
             message: Any, category: Any, filename: str, lineno: int, file: Any = None, line: Any = None
         ) -> None:
-            from vibench.console import warn
+            from vibench.terminal.console import warn
 
             warn(cli_text(str(message), command_flags(func)))
 

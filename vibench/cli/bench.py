@@ -274,7 +274,7 @@ def _status(out: Path) -> None:
     from vibench.bench.runner import folder_status
 
     plan, rows = folder_status(out)
-    from vibench.engine.code_identity import code_text
+    from vibench.engine.runs.code import code_text
 
     table = Table(box=None, pad_edge=False)
     for col in ("run", "state", "epoch", "code", "note"):

@@ -229,7 +229,7 @@ class _ScoringBar:
         self.bar: Any = None
 
     def update(self, done: int, total: int, path: Path) -> None:
-        from vibench.console import Bar
+        from vibench.terminal.console import Bar
 
         if self.quiet or total < _PROGRESS_MIN_FILES:
             return

@@ -82,7 +82,7 @@ def info_command(
             doc["overlap"] = pair.to_dict()
         print(json.dumps(doc, indent=2))
         return
-    from vibench.console import Column, print_table
+    from vibench.terminal.console import Column, print_table
 
     out = console()
     facts = [_facts(i) for i in infos]

@@ -11,7 +11,7 @@ import typer
 
 from vibench.cli._common import check_output_folder, cli_errors, console
 from vibench.cli.options import Device
-from vibench.console import EpochProgress
+from vibench.terminal.console import EpochProgress
 
 
 @cli_errors
@@ -40,7 +40,6 @@ def quickstart_command(
     the quickstart's short budget), print tables."""
     import sys
 
-    from vibench.console import OverallBar, duration_text
     from vibench.quickstart import (
         FUSION_PLAN,
         PLAN,
@@ -53,6 +52,7 @@ def quickstart_command(
         tables,
     )
     from vibench.results import formats as table_formats
+    from vibench.terminal.console import OverallBar, duration_text
 
     if fmt not in table_formats.FORMATS:  # before minutes of training, not after
         from vibench.errors import UnknownNameError

@@ -61,7 +61,7 @@ def report_command(
     cell's mean and the average over sequences, and each task's methods are compared with its
     baselines over seeds (gain, interval, Holm-corrected significance or "n.s.", seeds needed),
     as vibench table --ci 95 --average --baseline NAME shows them."""
-    from vibench.io_utils import write_text_atomic
+    from vibench.files.atomic import write_text_atomic
     from vibench.plot.report import build_report
 
     html = build_report(

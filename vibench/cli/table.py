@@ -13,7 +13,7 @@ from typing import Annotated
 import typer
 
 from vibench.cli._common import cli_errors, console, fail
-from vibench.io_utils import write_text_atomic
+from vibench.files.atomic import write_text_atomic
 
 ResultsOpt = Annotated[
     list[Path],

@@ -9,7 +9,7 @@ import typer
 
 from vibench.cli._common import cli_errors, console
 from vibench.cli.options import DataRoot, DatasetsFile, Device, Loggers
-from vibench.console import EpochProgress, StepProgress
+from vibench.terminal.console import EpochProgress, StepProgress
 
 
 def _print_results(records: list[dict[str, Any]], task: str) -> None:
@@ -125,7 +125,7 @@ def predict_command(
     import contextlib
 
     from vibench.engine.predict import predict_run, score_run
-    from vibench.locks import run_lock
+    from vibench.files.locks import run_lock
 
     if old_split is not None:
         from vibench.cli.options import deprecated

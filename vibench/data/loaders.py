@@ -103,7 +103,7 @@ class SyntheticLoader(EurocLoader):
 
 def _synth_progress(name: str) -> Any:
     """A progress callback for generating: a line on stderr, then a bar on terminals."""
-    from vibench.console import Bar, note
+    from vibench.terminal.console import Bar, note
 
     state: dict[str, Bar] = {}
 

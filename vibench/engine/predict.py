@@ -13,15 +13,15 @@ import torch
 from torch.utils.data import DataLoader
 
 from vibench import __version__, geometry
-from vibench.console import report_step
-from vibench.engine import checkpoint as ckpt
 from vibench.engine.batches import image_channels
+from vibench.engine.runs import checkpoint as ckpt
 from vibench.engine.session import pick_device, session_from_run
 from vibench.engine.step import MEMORY_FORMAT, prepare_batch, prepare_model
 from vibench.errors import VibenchError
-from vibench.io_utils import atomic_open, write_text_atomic
-from vibench.locks import run_lock
+from vibench.files.atomic import atomic_open, write_text_atomic
+from vibench.files.locks import run_lock
 from vibench.samples.corruptions import corrupt_folder_name
+from vibench.terminal.console import report_step
 from vibench.trajectory import Trajectory, write_tum
 
 TASK_METRICS = {"apr": ("med", "rel", "ate", "atle"), "rpr": ("rel", "ate", "atle")}
@@ -179,7 +179,7 @@ def predict_run(
     ``predictions/perturb-<name>-<value>/``.
 
     ``progress`` hears ``step("predict <sequence>", done, total)`` per batch
-    (:func:`vibench.console.report_step`).
+    (:func:`vibench.terminal.console.report_step`).
 
     ``sets``: method options changed for this prediction only (``["pgo=none"]``, PGO sigmas...);
     the predictions then go to ``predictions/set-<key>-<value>.../`` and the run is unchanged.

@@ -11,9 +11,9 @@ from vibench import __version__
 from vibench.api import TASKS, DatasetLoader, Method, ModelContext, SampleSpec
 from vibench.data.registry import SHIPPED_REGISTRY
 from vibench.engine import config as cfgmod
-from vibench.engine.code_identity import code_record
 from vibench.engine.factory import create_method, method_class, method_task
-from vibench.engine.rundir import RunDir, fingerprint, git_commit, plugin_versions
+from vibench.engine.runs.code import code_record
+from vibench.engine.runs.folder import RunDir, fingerprint, git_commit, plugin_versions
 from vibench.errors import VibenchError, field_text
 from vibench.registry import Spec
 

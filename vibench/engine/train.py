@@ -15,12 +15,11 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-from vibench.console import report_step
-from vibench.engine import checkpoint as ckpt
 from vibench.engine.batches import image_channels
 from vibench.engine.error_summary import errors_of, main_error_key, summarize
 from vibench.engine.loggers import Loggers, RunInfo, settings_of
-from vibench.engine.run_lifecycle import (
+from vibench.engine.runs import checkpoint as ckpt
+from vibench.engine.runs.lifecycle import (
     check_out,
     check_resume,
     discard_unfinished,
@@ -46,7 +45,8 @@ from vibench.engine.step import (
     train_step,
 )
 from vibench.errors import InputFileError, VibenchError
-from vibench.locks import run_lock
+from vibench.files.locks import run_lock
+from vibench.terminal.console import report_step
 
 
 #: Values that must match for --resume to continue a run (engine and options key by key).

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from vibench.io_utils import atomic_open
+from vibench.files.atomic import atomic_open
 from vibench.results.records import STAT_KEYS
 
 _TITLES = {

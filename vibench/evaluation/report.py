@@ -232,7 +232,7 @@ def print_rich(records: list[dict[str, Any]], out: Any) -> None:
     """The records as a terminal table that fits the console: numbers never wrap, estimate names
     are shortened from the left, and where even that does not fit, the statistics other than the
     primary ones are left out from the right (the caption names them) before the table splits."""
-    from vibench.console import Column, print_table
+    from vibench.terminal.console import Column, print_table
 
     head, rows = flat_table(records, TERMINAL_DIGITS)
     lead = {r.get("primary_stat") for r in records}

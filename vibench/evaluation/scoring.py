@@ -84,7 +84,7 @@ class Scores:
         result zips to ``results_dir`` and evo-friendly trajectory copies to
         ``trajectories_dir``; each file atomically. Returns one line per thing written."""
         from vibench.evaluation import report
-        from vibench.io_utils import write_text_atomic
+        from vibench.files.atomic import write_text_atomic
 
         out_fmt = None
         if out is not None:

@@ -7,7 +7,7 @@ import html
 from pathlib import Path
 from typing import Any
 
-from vibench.io_utils import write_text_atomic
+from vibench.files.atomic import write_text_atomic
 
 
 def _e(text: Any) -> str:

@@ -28,7 +28,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from vibench.errors import UnknownNameError, VibenchError  # noqa: E402
-from vibench.io_utils import atomic_open  # noqa: E402
+from vibench.files.atomic import atomic_open  # noqa: E402
 
 if TYPE_CHECKING:
     from matplotlib.typing import RcKeyType

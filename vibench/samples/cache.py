@@ -41,7 +41,7 @@ from typing import Protocol
 import numpy as np
 
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
-from vibench.io_utils import raise_if_refused
+from vibench.files.atomic import raise_if_refused
 
 #: Bumped when the cache layout or the decoding changes; part of every key.
 CACHE_FORMAT = 1

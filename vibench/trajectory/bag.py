@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from vibench.errors import InputFileError, VibenchError
-from vibench.untrusted import printable
+from vibench.terminal.untrusted import printable
 
 #: Message types that carry one pose each, and where the pose is in them.
 POSE_TYPES = {

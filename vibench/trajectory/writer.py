@@ -29,6 +29,6 @@ def format_tum(traj: Trajectory, meta: dict[str, Any] | None = None) -> str:
 
 def write_tum(path: str | Path, traj: Trajectory, meta: dict[str, Any] | None = None) -> None:
     """Write a TUM file atomically (temporary file + rename)."""
-    from vibench.io_utils import write_text_atomic
+    from vibench.files.atomic import write_text_atomic
 
     write_text_atomic(path, format_tum(traj, meta))

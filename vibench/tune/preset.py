@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from vibench.engine.config import format_value, read_preset  # noqa: F401 (re-exported)
-from vibench.io_utils import write_text_atomic
+from vibench.files.atomic import write_text_atomic
 
 
 def write_preset(path: Path, params: dict[str, Any], comments: list[str]) -> None:

@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import Any
 
 from vibench.errors import InputFileError, VibenchError
-from vibench.untrusted import printable
+from vibench.terminal.untrusted import printable
 
 CHUNK = 1 << 20  # bytes per read
 TIMEOUT_S = 60.0  # the default window of the rate check, and each read's socket timeout

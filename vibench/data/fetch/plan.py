@@ -59,7 +59,7 @@ def read_record(root: Path) -> dict[str, Any]:
 
 
 def write_record(root: Path, record: dict[str, Any]) -> None:
-    from vibench.io_utils import write_text_atomic
+    from vibench.files.atomic import write_text_atomic
 
     write_text_atomic(root / RECORD, json.dumps(record, indent=2, sort_keys=True) + "\n")
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from vibench.data.fetch.download import CHUNK, TIMEOUT_S, open_url, read_upto
 from vibench.errors import InputFileError, VibenchError
-from vibench.untrusted import printable
+from vibench.terminal.untrusted import printable
 
 BLOCK = 1 << 16  # bytes per ranged read of the directory
 

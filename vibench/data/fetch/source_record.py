@@ -20,7 +20,7 @@ def side(path: Path) -> Path:
 
 def record_source(path: Path, url: str, span: tuple[int, int] | None, validator: str | None) -> None:
     """Record that ``path``'s bytes are ``url``'s (its ``span``, of version ``validator``)."""
-    from vibench.io_utils import write_text_atomic
+    from vibench.files.atomic import write_text_atomic
 
     meta = {"url": url, "span": list(span) if span else None, "validator": validator}
     write_text_atomic(side(path), json.dumps(meta) + "\n")

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from vibench.data.fetch.plan import WORK
 from vibench.errors import VibenchError
-from vibench.untrusted import quoted
+from vibench.terminal.untrusted import quoted
 
 
 class StateFolderError(VibenchError):

@@ -76,7 +76,7 @@ def fetch(
     connection, a busy server or a transfer slower than :data:`~vibench.data.fetch.download.MIN_RATE`
     over ``timeout_s`` is tried again ``retries`` times, from where it stopped. One fetch at a
     time writes into a root (a lock; a second one stops at once, naming the first's pid)."""
-    from vibench.locks import run_lock
+    from vibench.files.locks import run_lock
 
     root: Path = loader.config.root
     made = not root.exists()

@@ -22,7 +22,7 @@ from vibench.data.fetch.download import (
 )
 from vibench.data.fetch.plan import RECORD, FilePlan
 from vibench.errors import VibenchError
-from vibench.untrusted import printable
+from vibench.terminal.untrusted import printable
 
 Say = Callable[[str], None]
 

@@ -9,7 +9,7 @@ files are streamed out member by member (never ``extractall``). ``strip`` drops 
 compressed with a method zipfile cannot undo is an error naming it; the caller unpacks into a
 staging folder, so nothing half-unpacked ever stands where the data goes. Every refusal of the
 archive itself is a :class:`RefusedArchiveError` (the caller sets such a file aside, never to use it
-again); member names are shown through :func:`vibench.untrusted.quoted`.
+again); member names are shown through :func:`vibench.terminal.untrusted.quoted`.
 
 The format is decided once, before anything is parsed (:func:`archive_format`): from the name
 (``.zip``, ``.tar``, ``.tar.gz``/``.tgz``) and the first bytes (``PK``, gzip's ``1f 8b``, a tar
@@ -34,7 +34,7 @@ from typing import Any
 
 from vibench.data.fetch.download import CHUNK, ensure_space
 from vibench.errors import InputFileError
-from vibench.untrusted import printable, quoted
+from vibench.terminal.untrusted import printable, quoted
 
 #: zip compression methods zipfile can undo (with the standard library's bz2 and lzma)
 ZIP_METHODS = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflate", zipfile.ZIP_BZIP2: "bzip2"}

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from vibench.errors import InputFileError, VibenchError
-from vibench.untrusted import printable, quoted
+from vibench.terminal.untrusted import printable, quoted
 
 POSE_TOPICS = ("/vicon/firefly_sbx/firefly_sbx", "vicon/firefly_sbx/firefly_sbx")
 POSITION_TOPICS = ("/leica/position",)

@@ -12,7 +12,7 @@ from typing import Any
 import torch
 
 from vibench.errors import InputFileError, OutputFileError
-from vibench.io_utils import atomic_open, link_atomic
+from vibench.files.atomic import atomic_open, link_atomic
 
 #: Marks of torch's own message for a write of its zip container that failed.
 TORCH_WRITE_FAILED = ("inline_container", "PytorchStreamWriter", "file write failed")

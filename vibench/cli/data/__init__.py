@@ -10,8 +10,8 @@ import typer
 
 from vibench.cli._common import cli_errors
 from vibench.cli._help import ReadableGroup
-from vibench.cli.data_check import check_command
-from vibench.cli.data_fetch import fetch_command
+from vibench.cli.data.check import check_command
+from vibench.cli.data.fetch import fetch_command
 from vibench.cli.options import (
     DataRoot,
     DatasetsFile,
@@ -96,7 +96,7 @@ def synth_command(
     if overrides:
         recipe = recipe.replace(**overrides)
     root = out or loader.config.root
-    from vibench.console import Bar
+    from vibench.terminal.console import Bar
 
     bar = None if quiet else Bar("generating frames", 0)
     try:
@@ -165,7 +165,7 @@ def convert_rosbag_command(
         f"{out}: {res.frames} camera frames, {res.imu} IMU samples, {res.poses} ground-truth poses"
         + (f", {res.positions} positions" if res.positions else "")
     )
-    from vibench.console import note
+    from vibench.terminal.console import note
 
     for line in res.notes:
         note(line)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vibench.io_utils import TMP_SUFFIX, atomic_open, fsync_dir, write_text_atomic
+from vibench.files.atomic import TMP_SUFFIX, atomic_open, fsync_dir, write_text_atomic
 
 
 @dataclass
@@ -116,8 +116,8 @@ class RunDir:
 
 def git_commit() -> str | None:
     """vibench's git commit, ``-dirty`` where its files differ from it
-    (:func:`vibench.engine.code_identity.git_state`); None outside a checkout."""
-    from vibench.engine.code_identity import commit_text, git_state
+    (:func:`vibench.engine.runs.code.git_state`); None outside a checkout."""
+    from vibench.engine.runs.code import commit_text, git_state
 
     return commit_text(*git_state())
 

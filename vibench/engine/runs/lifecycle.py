@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from vibench.engine import checkpoint as ckpt
+from vibench.engine.runs import checkpoint as ckpt
 from vibench.engine.session import (
     Session,
 )

@@ -102,8 +102,8 @@ def console(stderr: bool = False) -> Any:
 
 def note(message: str) -> None:
     """One line on stderr, e.g. about work that takes a while (any control character from outside
-    escaped: :func:`vibench.untrusted.printable`)."""
-    from vibench.untrusted import printable
+    escaped: :func:`vibench.terminal.untrusted.printable`)."""
+    from vibench.terminal.untrusted import printable
 
     print(f"vibench: {printable(message)}", file=sys.stderr)
 
@@ -330,8 +330,8 @@ def _epoch_time(row: dict[str, Any]) -> str:
 
 
 # ----------------------------------------------------------------------------- tables
-# Tables live in vibench.terminal_table; re-exported here, where the commands look for them.
-from vibench.terminal_table import (  # noqa: E402, F401  (re-exported)
+# Tables live in vibench.terminal.tables; re-exported here, where the commands look for them.
+from vibench.terminal.tables import (  # noqa: E402, F401  (re-exported)
     BOXED,
     COMPACT,
     TEXT_BUDGET,

@@ -9,7 +9,7 @@ from typing import Annotated, Any
 import typer
 
 from vibench.cli._common import cli_errors, cli_text, command_flags, console
-from vibench.cli.data_check import _printable, _shown, check_command
+from vibench.cli.data.check import _printable, _shown, check_command
 from vibench.cli.options import DatasetsFile, Sequences, deprecated, sequence_names
 
 
@@ -143,9 +143,9 @@ def fetch_command(
 ) -> None:
     """Download a dataset's published files, verify their size and checksum, unpack them safely
     into its root, then check it. Interrupted downloads resume where they stopped."""
-    from vibench.console import Bar, note
     from vibench.data import fetch
     from vibench.data.loaders import open_dataset
+    from vibench.terminal.console import Bar, note
 
     loader = open_dataset(name, data_root=root, user_file=datasets)
     if old_sequences is not None:

@@ -29,7 +29,7 @@ def _fmt_cov(v: float | None) -> str:
 
 
 def _printable(text: str) -> str:
-    from vibench.untrusted import printable
+    from vibench.terminal.untrusted import printable
 
     return printable(text)
 
@@ -38,7 +38,7 @@ def _shown(text: str) -> str:
     """A report's text (it quotes files) as rich markup: printable, its brackets escaped."""
     from rich.markup import escape
 
-    from vibench.untrusted import printable
+    from vibench.terminal.untrusted import printable
 
     return escape(printable(text))
 

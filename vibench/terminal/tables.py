@@ -1,6 +1,6 @@
 """Terminal tables that fit the console: numbers never wrap, names are shortened from the left,
 optional columns are left out before a table splits into blocks (issue #14, #32; the rules are in
-:mod:`vibench.console`'s docstring and docs/terminal.md).
+:mod:`vibench.terminal.console`'s docstring and docs/terminal.md).
 
 Kept import-light: rich is imported inside the functions, numpy never.
 """
