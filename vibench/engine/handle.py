@@ -50,9 +50,9 @@ class Run:
         return predict_run(self.path, part=part, which=checkpoint, **options)
 
     def evaluate(self, folder: str | Path | None = None) -> Any:
-        """Score the test predictions (``folder``: another predictions folder of this run, e.g.
-        a corrupted one); writes ``results.json`` and gives its records as
-        :class:`~vibench.evaluation.scoring.Scores`-like records (a list of dicts)."""
+        """Score the test predictions (predicting them first if there are none; ``folder``:
+        another predictions folder of this run, e.g. a corrupted one); writes ``results.json``
+        and returns its records (a list of dicts)."""
         from vibench.engine.predict import score_run
 
         if not any((Path(folder) if folder else self.path / "predictions").glob("*.tum")):
@@ -72,9 +72,9 @@ class Run:
 
     def frame(self) -> Any:
         """The run's records as a pandas DataFrame."""
-        import pandas as pd
+        from vibench.results.views import records_frame
 
-        return pd.DataFrame(self.records)
+        return records_frame(self.records)
 
     def __repr__(self) -> str:
         try:

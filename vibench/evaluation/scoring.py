@@ -47,13 +47,9 @@ class Scores:
 
     def to_frame(self) -> Any:
         """The records as a pandas DataFrame (one row each, the record's fields as columns)."""
-        import pandas as pd
+        from vibench.results.views import records_frame
 
-        from vibench.results.records import FIELDS
-
-        frame = pd.DataFrame(self.records)
-        ordered = [c for c in FIELDS if c in frame.columns]
-        return frame[ordered + [c for c in frame.columns if c not in ordered]]
+        return records_frame(self.records)
 
     def table(self, fmt: str = "markdown") -> str:
         """The flat table of ``vibench eval --format`` (markdown, latex, csv or json)."""

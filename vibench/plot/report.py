@@ -28,6 +28,7 @@ from vibench.plot import style as st
 from vibench.plot.inputs import Run, find_runs
 from vibench.plot.page import Page
 from vibench.plot.page import escape as _e
+from vibench.results.views import metric_higher_is_better
 
 #: Estimates per trajectory figure: the first seed of each method, at most this many methods.
 MAX_TRAJECTORIES = 12
@@ -106,15 +107,6 @@ def comparison_html(comp: Any, decimals: int = 2) -> str:
         out.append("<tr>" + "".join(cells) + "</tr>")
     out.append("</tbody></table>")
     return "".join(out)
-
-
-def _higher_is_better(metric: str) -> bool:
-    try:
-        from vibench.registry import metrics
-
-        return bool(metrics().get(metric).extra.get("higher_is_better", False))
-    except VibenchError:
-        return False
 
 
 # ----------------------------------------------------------------------------- inputs
@@ -268,7 +260,7 @@ def _tables(
             except VibenchError as exc:
                 page.note(f"{metric}: no table ({exc})")
                 continue
-            higher = _higher_is_better(metric)
+            higher = metric_higher_is_better(metric)
             page.add(table_html(table, higher_is_better=higher))
             for name in names:
                 _comparison(page, table, name, higher)

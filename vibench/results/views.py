@@ -43,20 +43,28 @@ def load_records(paths: str | Path | Sequence[str | Path], only: Sequence[str] |
     """Every record under ``paths`` (record files, run folders, bench folders -- what ``vibench
     table`` reads) as a pandas DataFrame, one row per record; ``only``: ``--only``'s selection
     (``["task=apr", "method=posenet,mmtm"]``)."""
-    import pandas as pd
-
-    from vibench.results.records import FIELDS, collect_records, filter_records
+    from vibench.results.records import collect_records, filter_records
 
     items = [paths] if isinstance(paths, (str, Path)) else list(paths)
     records = collect_records([Path(p) for p in items])
     if only:
         records = filter_records(records, only)
-    frame = pd.DataFrame(records)
+    return records_frame(records)
+
+
+def records_frame(records: Sequence[dict[str, Any]]) -> Any:
+    """Records as a pandas DataFrame, one row each, the record's fields first in their order."""
+    import pandas as pd
+
+    from vibench.results.records import FIELDS
+
+    frame = pd.DataFrame(list(records))
     ordered = [c for c in FIELDS if c in frame.columns]
     return frame[ordered + [c for c in frame.columns if c not in ordered]]
 
 
-def _higher_is_better(metric: str) -> bool:
+def metric_higher_is_better(metric: str) -> bool:
+    """Whether the registered metric is better when higher (False for one not registered)."""
     from vibench import registry
 
     try:
@@ -143,7 +151,7 @@ def table(
     if average is None:
         average = ci is not None
     pivoted = pivot(records, rows, cols, metric, stat, quantity, aggregate, ci=ci, average=average)
-    better = _higher_is_better(metric) if higher_is_better is None else higher_is_better
+    better = metric_higher_is_better(metric) if higher_is_better is None else higher_is_better
     return TableView(pivoted, better, decimals)
 
 
