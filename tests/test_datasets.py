@@ -13,8 +13,8 @@ from conftest import shared, write_euroc_sequence
 from vibench.cli import app
 from vibench.data.loaders import DatasetMissingError, make_loader, open_dataset
 from vibench.data.registry import get_dataset, load_registry
-from vibench.data.sequence import SequenceWarning
 from vibench.errors import InputFileError, UnknownNameError, VibenchError
+from vibench.trajectory.sequence import SequenceWarning
 
 runner = CliRunner()
 

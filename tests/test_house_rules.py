@@ -246,3 +246,80 @@ def test_the_record_has_one_typed_owner():
     assert set(Record.__annotations__) >= set(FIELDS)
     source = (LIBRARY / "evaluation" / "evaluate.py").read_text()
     assert "make_record(" in source and '"estimate": str(' not in source
+
+
+def _room(module: str) -> str:
+    """The room of a module: its package below ``vibench`` (``vibench.data.fetch.plan`` ->
+    ``vibench.data``), or the module itself at the package root (``vibench.api``)."""
+    return ".".join(module.split(".")[:2])
+
+
+def _room_graph() -> dict[str, dict[str, str]]:
+    """room -> {room it imports: the first ``file:line`` that does}, imports for type checking
+    included: a type named under TYPE_CHECKING is still a dependency of the room that names it."""
+    graph: dict[str, dict[str, str]] = {}
+    for path in _modules(LIBRARY):
+        here = _room(_name(path))
+        if here == "vibench":  # the package's lazy front door re-exports every room
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [f"vibench.{a.name}" for a in node.names] if node.module == "vibench" else []
+                targets = names or [node.module]
+            else:
+                continue
+            for target in targets:
+                there = _room(target)
+                if target.startswith("vibench.") and there != here:
+                    graph.setdefault(here, {}).setdefault(there, f"{path.relative_to(ROOT)}:{node.lineno}")
+    return graph
+
+
+def _circles(graph: dict[str, dict[str, str]]) -> list[list[str]]:
+    """One circle through each strongly connected group of rooms (Tarjan), as the edges that close it."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    groups: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph.get(v, {}):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while (w := stack.pop()) != v:
+                group.append(w)
+            groups.append([v, *group])
+
+    for v in list(graph):
+        if v not in index:
+            visit(v)
+    return [g for g in groups if len(g) > 1]
+
+
+def test_no_circle_between_rooms_even_for_types():
+    """Rooms import in one direction, type-only imports included (docs/architecture.md): the
+    contracts (`vibench.api`) name only types of the rooms below them."""
+    graph = _room_graph()
+    found = [
+        ", ".join(f"{a} -> {b} ({graph[a][b]})" for a in g for b in g if b in graph.get(a, {}))
+        for g in _circles(graph)
+    ]
+    assert not found, "rooms that import each other:\n" + "\n".join(found)
+
+
+def test_the_circle_check_finds_a_circle():
+    """The check above is not vacuous: a type-only import of the data room from the contracts
+    (as `vibench.api` once had) closes a circle it reports."""
+    graph = _room_graph()
+    assert "vibench.api" in graph.get("vibench.data", {})  # loaders implement the contract
+    graph.setdefault("vibench.api", {})["vibench.data"] = "vibench/api.py:1"
+    assert [sorted(g) for g in _circles(graph)] == [["vibench.api", "vibench.data"]]

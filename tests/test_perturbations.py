@@ -10,9 +10,9 @@ import pytest
 from typer.testing import CliRunner
 
 from conftest import SMALL_SYNTHETIC
-from vibench.data.sequence import ImuStream, Sequence
 from vibench.errors import VibenchError
 from vibench.samples.perturbations import ImuPerturbation, parse_perturbations, perturb_sequence
+from vibench.trajectory.sequence import ImuStream, Sequence
 
 runner = CliRunner()
 

@@ -165,4 +165,4 @@ def test_posenet_and_flownet_train_predict_and_score_on_real_euroc_images(tmp_pa
     assert "posenet" in table.stdout and "flownet" in table.stdout
 
 
-pytestmark = pytest.mark.filterwarnings("ignore::vibench.data.sequence.SequenceWarning")
+pytestmark = pytest.mark.filterwarnings("ignore::vibench.trajectory.sequence.SequenceWarning")

@@ -28,11 +28,9 @@ if TYPE_CHECKING:  # types only: `import vibench.api` stays free of numpy, torch
     import numpy as np
     import torch
 
-    from vibench.data.registry import DatasetConfig
-    from vibench.data.sequence import Sequence
-    from vibench.evaluation.align import Alignment
-    from vibench.samples import NormStats
     from vibench.trajectory import Association, Trajectory
+    from vibench.trajectory.alignment import Alignment
+    from vibench.trajectory.sequence import Sequence
 
 from vibench.tasks import TASKS as TASKS  # the tasks (apr, rpr), plain data below the rooms
 
@@ -94,19 +92,63 @@ class Metric(ABC):
 Progress: TypeAlias = Callable[[int, int], None]
 
 
+class DatasetEntry(Protocol):
+    """What a loader reads of its ``datasets.yaml`` entry. vibench passes a
+    :class:`vibench.data.registry.DatasetConfig` (which also holds splits and the download); the
+    contract names only the fields a loader needs, so it imports nothing of the data room."""
+
+    name: str
+    loader: str
+    root: Path  # the dataset's folder on disk
+    sequences: dict[str, str]  # vibench name -> folder below root
+    rates: dict[str, float]  # sensor -> Hz, as the entry states them
+    recipe: dict[str, Any]  # generator settings (synthetic datasets)
+    options: dict[str, Any]  # the loader's own options
+    source: str  # where the data comes from, for messages
+
+    def folder(self, sequence: str) -> Path:
+        """The folder of ``sequence``; an unknown name is a clear error."""
+        ...
+
+
+class TrainingStats(Protocol):
+    """Normalisation statistics of the training split, as a method reads them (vibench passes a
+    :class:`vibench.samples.NormStats`): image mean/std per channel on the ``[0, 1]`` scale, gyro
+    (rad/s), accel (m/s^2) and position (m) mean/std per axis; ``()`` where not computed."""
+
+    @property
+    def image_mean(self) -> tuple[float, ...]: ...
+    @property
+    def image_std(self) -> tuple[float, ...]: ...
+    @property
+    def gyro_mean(self) -> tuple[float, ...]: ...
+    @property
+    def gyro_std(self) -> tuple[float, ...]: ...
+    @property
+    def accel_mean(self) -> tuple[float, ...]: ...
+    @property
+    def accel_std(self) -> tuple[float, ...]: ...
+    @property
+    def position_mean(self) -> tuple[float, ...]: ...
+    @property
+    def position_std(self) -> tuple[float, ...]: ...
+    def normalize_position(self, p: np.ndarray) -> np.ndarray: ...
+    def denormalize_position(self, p: np.ndarray) -> np.ndarray: ...
+
+
 class DatasetLoader(ABC):
     """Reads one dataset (an entry of ``datasets.yaml``) from disk.
 
     Registered through ``register_datasets``; the entry's ``loader:`` names it. ``config`` is a
-    :class:`vibench.data.registry.DatasetConfig` (root, sequences, rates, splits, recipe).
+    :class:`DatasetEntry` (vibench passes a :class:`vibench.data.registry.DatasetConfig`).
     """
 
-    def __init__(self, config: DatasetConfig) -> None:
+    def __init__(self, config: DatasetEntry) -> None:
         self.config = config
 
     @abstractmethod
     def sequence(self, name: str) -> Sequence:
-        """The lazily loaded :class:`vibench.data.sequence.Sequence` ``name``."""
+        """The lazily loaded :class:`vibench.trajectory.sequence.Sequence` ``name``."""
 
     @abstractmethod
     def groundtruth_file(self, name: str) -> Path:
@@ -171,7 +213,7 @@ class ModelContext:
     task: str
     image_channels: int  # channels of one image as the samples deliver it (1 gray, 3 rgb)
     image_size: tuple[int, int]  # (width, height)
-    stats: NormStats  # of the training split
+    stats: TrainingStats  # of the training split (a vibench.samples.NormStats)
     config: dict[str, Any]  # the resolved run configuration (engine keys and method options)
 
 

@@ -185,10 +185,10 @@ def split_frames(run: Run, cache: dict[tuple[str, str, str, float], Frames | Non
     key = (run.dataset, run.split, run.task, fraction)
     if key not in cache:
         try:
-            from vibench.data.loaders import open_dataset
+            from vibench.data.loaders import config_of, open_dataset
 
             loader = open_dataset(run.dataset)
-            split = loader.config.split(run.task, run.split)
+            split = config_of(loader).split(run.task, run.split)
             train = _count(loader, split.train)
             if split.val:
                 val = _count(loader, split.val)

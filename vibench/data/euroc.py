@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from vibench.data.sequence import CameraStream, ImuStream, Sequence
 from vibench.errors import InputFileError
 from vibench.trajectory import read_euroc
+from vibench.trajectory.sequence import CameraStream, ImuStream, Sequence
 from vibench.trajectory.text import line_of_row
 
 IMU_NOISE_KEYS = (

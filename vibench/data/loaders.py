@@ -7,12 +7,15 @@ Presence is part of the loader contract (:meth:`vibench.api.DatasetLoader.requir
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 from vibench.api import DatasetLoader
 from vibench.data import euroc
-from vibench.data.sequence import Sequence
 from vibench.errors import DatasetMissingError, VibenchError
+from vibench.trajectory.sequence import Sequence
+
+if TYPE_CHECKING:
+    from vibench.data.registry import DatasetConfig
 
 __all__ = [
     "DatasetMissingError",
@@ -149,6 +152,12 @@ def make_loader(config: Any) -> DatasetLoader:
             f"dataset loader '{spec.name}' from plugin '{spec.source}' is not a vibench.api.DatasetLoader"
         )
     return loader
+
+
+def config_of(loader: DatasetLoader) -> DatasetConfig:
+    """The whole registry entry a loader was made from (splits, download): the contract shows a
+    loader only its :class:`~vibench.api.DatasetEntry`; vibench always passes a DatasetConfig."""
+    return cast("DatasetConfig", loader.config)
 
 
 def open_dataset(

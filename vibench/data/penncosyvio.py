@@ -32,9 +32,9 @@ from pathlib import Path
 import numpy as np
 
 from vibench.data.euroc import matrix_field, read_sensor_yaml
-from vibench.data.sequence import CameraStream, ImuStream, Sequence
 from vibench.errors import InputFileError
 from vibench.trajectory import read_penncosyvio
+from vibench.trajectory.sequence import CameraStream, ImuStream, Sequence
 from vibench.trajectory.text import read_matrix
 
 

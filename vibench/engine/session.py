@@ -21,8 +21,8 @@ if TYPE_CHECKING:
     import torch
 
     from vibench.data.registry import Split
-    from vibench.data.sequence import Sequence
     from vibench.samples import ImageOptions, NormStats
+    from vibench.trajectory.sequence import Sequence
 
 
 @dataclass
@@ -207,11 +207,11 @@ class Session:
 
 
 def open_session(req: RunRequest) -> Session:
-    from vibench.data.loaders import open_dataset
+    from vibench.data.loaders import config_of, open_dataset
 
     task = method_task(method_class(req.method)[0], req.task)  # an unknown task fails before data
     loader = open_dataset(req.dataset, data_root=req.data_root, user_file=req.datasets_file)
-    split = loader.config.split(task, req.split)
+    split = config_of(loader).split(task, req.split)
     preset = req.preset or cfgmod.default_preset(loader.config.name)
     req.preset = preset
     made = create_method(
@@ -287,7 +287,7 @@ def json_kind(value: Any) -> str:
 
 def session_from_run(run_path: Path, *, device: str = "auto") -> tuple[Session, dict[str, Any]]:
     """Rebuild the session of an existing run directory from its ``config.json``."""
-    from vibench.data.loaders import open_dataset
+    from vibench.data.loaders import config_of, open_dataset
     from vibench.errors import InputFileError
 
     run = RunDir(Path(run_path))
@@ -301,7 +301,7 @@ def session_from_run(run_path: Path, *, device: str = "auto") -> tuple[Session, 
         raise InputFileError(run.config_file, f"field 'options': {field_text(str(exc))}") from None
     spec, method = made.spec, made.method
     loader = open_dataset(cfg["dataset"], data_root=cfg.get("data_root"), user_file=cfg.get("datasets_file"))
-    split = loader.config.split(cfg["task"], cfg["split"])
+    split = config_of(loader).split(cfg["task"], cfg["split"])
     req = RunRequest(
         method=cfg["method"],
         dataset=cfg["dataset"],

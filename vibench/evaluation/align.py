@@ -19,40 +19,18 @@ rpg ``align_num_frames``); it is then applied to all poses.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from vibench import geometry
 from vibench.errors import UnknownNameError, VibenchError
-from vibench.trajectory import Association, Trajectory
+from vibench.trajectory import Association
+from vibench.trajectory.alignment import Alignment as Alignment  # plain data, with trajectories
 
 ALIGN_MODES = ("none", "origin", "se3", "sim3", "scale", "posyaw")
 
 
 class AlignmentError(VibenchError):
     """The matched poses cannot determine the requested alignment."""
-
-
-@dataclass(frozen=True)
-class Alignment:
-    mode: str
-    rotation: np.ndarray  # 3x3
-    translation: np.ndarray  # (3,)
-    scale: float
-    frames: int | None  # pairs the transform was estimated from (None: all)
-
-    def matrix(self) -> np.ndarray:
-        """4x4 Sim(3) matrix ``[[sR, t], [0, 1]]`` (evo's ``alignment_transformation_sim3``)."""
-        return geometry.se3_matrix(self.rotation, self.translation, self.scale)
-
-    def apply(self, traj: Trajectory) -> Trajectory:
-        if self.mode == "none":
-            return traj
-        xyz = self.scale * (traj.xyz @ self.rotation.T) + self.translation
-        q_align = geometry.from_matrix(self.rotation)
-        q = geometry.mul(q_align[None, :], traj.q) if self.mode != "scale" else traj.q
-        return traj.with_poses(xyz, q)
 
 
 def _identity(mode: str, frames: int | None = None, scale: float = 1.0) -> Alignment:

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, TypedDict
 import numpy as np
 
 if TYPE_CHECKING:
-    from vibench.data.sequence import Sequence
+    from vibench.trajectory.sequence import Sequence
 
 
 class _Sigmas(TypedDict):

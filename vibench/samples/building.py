@@ -9,7 +9,6 @@ from typing import Any
 
 from torch.utils.data import ConcatDataset
 
-from vibench.data.sequence import Sequence
 from vibench.errors import UnknownNameError, VibenchError
 from vibench.samples.constants import (
     DEFAULT_IMU_WINDOW,
@@ -28,6 +27,7 @@ from vibench.samples.datasets import (
 from vibench.samples.normalization import NormStats, compute_stats
 from vibench.samples.sequence_data import ImageOptions, SequenceData
 from vibench.samples.validation import SplitRanges, split_validation
+from vibench.trajectory.sequence import Sequence
 
 SAMPLE_TYPES: dict[str, type[SampleDataset]] = {
     "apr": AprSamples,

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from vibench import geometry
-from vibench.data.sequence import Sequence
 from vibench.errors import UnknownNameError, VibenchError
 from vibench.samples.constants import (
     DEFAULT_IMU_WINDOW,
@@ -16,6 +15,7 @@ from vibench.samples.constants import (
     IMU_WINDOWS,
     VIRTUAL_RATE_HZ,
 )
+from vibench.trajectory.sequence import Sequence
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,8 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from vibench.data.sequence import ImuStream, Sequence
 from vibench.errors import UnknownNameError, VibenchError
+from vibench.trajectory.sequence import ImuStream, Sequence
 
 #: the perturbations, fields of :class:`ImuPerturbation`
 KINDS = ("gyro_bias", "accel_bias", "gravity_tilt")

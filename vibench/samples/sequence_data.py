@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 
 from vibench import geometry
-from vibench.data.sequence import Sequence
 from vibench.samples.cache import ImageStore, Progress, as_size, check_color, open_images
 from vibench.samples.clock import frame_clock, imu_window_starts
 from vibench.samples.constants import (
@@ -17,6 +16,7 @@ from vibench.samples.constants import (
     IMU_WINDOW,
     VIRTUAL_RATE_HZ,
 )
+from vibench.trajectory.sequence import Sequence
 
 
 @dataclass(frozen=True)

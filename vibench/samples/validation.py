@@ -6,11 +6,11 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from vibench.data.sequence import Sequence
 from vibench.errors import VibenchError
 from vibench.samples.clock import frame_clock
 from vibench.samples.constants import VAL_FRACTION, VIRTUAL_RATE_HZ
 from vibench.samples.sequence_data import SequenceData
+from vibench.trajectory.sequence import Sequence
 
 
 @dataclass(frozen=True)

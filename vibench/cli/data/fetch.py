@@ -144,7 +144,7 @@ def fetch_command(
     """Download a dataset's published files, verify their size and checksum, unpack them safely
     into its root, then check it. Interrupted downloads resume where they stopped."""
     from vibench.data import fetch
-    from vibench.data.loaders import open_dataset
+    from vibench.data.loaders import config_of, open_dataset
     from vibench.terminal.console import Bar, note
 
     loader = open_dataset(name, data_root=root, user_file=datasets)
@@ -155,7 +155,7 @@ def fetch_command(
     if dry_run:
         _print_plan(name, loader.config.root, plans)
         return
-    spec = loader.config.download
+    spec = config_of(loader).download
     if spec is not None and spec.about:
         note(f"{name}: {spec.about}")
     fetched = fetch.fetch(
