@@ -1,6 +1,17 @@
 """The bench's time estimates against what its runs took, per run and per method.
 
     python benchmarks/bench_estimate.py [--bench runs/bench/synthetic] [--runs]
+    python benchmarks/bench_estimate.py --cold-check [--out runs/bench-estimate-check] [--jobs 1]
+
+``--cold-check`` is the check of ``vibench bench FILE --dry-run``'s CPU estimate from nothing
+(issue #37): a measured subset (:data:`CHECK`, the synthetic dataset: a reference, PoseNet,
+IMUNet, FlowNet and a fusion run started from two of them, ``quick`` preset, sized for about 8
+minutes on 2 cores) predicted cold -- no finished run used, the encoders timed here as the
+dry run times them (``vibench.bench.costs.Calibration``), with the fp32 matmul rate of the same
+call -- then run by ``vibench bench`` into an emptied ``--out``; per run and in all, predicted
+against the measured wall time (``bench.log``), the target within 1.5x either way.
+
+Without it:
 
 For every run folder of a bench folder (``bench-job.json`` + ``config.json``) it prints:
 
@@ -76,11 +87,107 @@ def _fmt(x: float | None, spec: str = ".0f") -> str:
     return "-" if x is None else format(x, spec)
 
 
+#: The measured subset of ``--cold-check``: every layer family the paper's grid trains (GoogLeNet,
+#: FlowNetS, IMUNet's convolutions and LSTMs) and a fusion run, at the quick preset's 64 px.
+CHECK = """
+name: estimate-check
+preset: quick
+seeds: [0]
+datasets:
+  synthetic: [default]
+set: {epochs: 2, samples_per_epoch: 320}
+methods:
+  mean-pose: {}
+  posenet: {}
+  imunet: {}
+  flownet: {set: {pretrain_epochs: 1}}
+  concat: {tasks: [apr]}
+"""
+
+
+def cold_check(out: Path, jobs: int) -> int:
+    import shutil
+    import subprocess
+    import time
+
+    from vibench.bench import estimate as est
+    from vibench.bench import plan
+    from vibench.bench.costs import Calibration
+    from vibench.bench.experiment import load_experiment
+    from vibench.data.loaders import open_dataset
+    from vibench.engine.threads import threads_per_job
+
+    shutil.rmtree(out, ignore_errors=True)
+    out.mkdir(parents=True)
+    path = out.parent / f"{out.name}.yaml"
+    path.write_text(CHECK)
+    open_dataset("synthetic").prepare()  # its generation is not part of the runs
+    threads = threads_per_job(jobs, None)
+    load0 = os.getloadavg()
+    t0 = time.perf_counter()
+    runs = plan.expand(load_experiment(path), out)
+    cal = Calibration(threads=threads)
+    estimator = est.Estimator(threads=threads, calibration=cal)  # no measured runs: cold
+    predicted = {r.key: estimator.seconds(r) for r in runs}
+    dry_s = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    cmd = [
+        sys.executable,
+        "-m",
+        "vibench",
+        "bench",
+        str(path),
+        "--out",
+        str(out),
+        "--jobs",
+        str(jobs),
+        "--plain",
+    ]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t1
+    load1 = os.getloadavg()
+    if res.returncode:
+        print(res.stderr[-3000:], file=sys.stderr)
+        return res.returncode
+    print(
+        f"## Cold CPU estimate against a measured subset ({len(runs)} runs, --jobs {jobs}, "
+        f"{threads} thread(s) per run; fp32 matmul {cal.matmul:.0f} GFLOP/s in this call)\n"
+    )
+    print("| run | epochs | predicted [s] | measured [s] | predicted / measured |")
+    print("|---|---:|---:|---:|---:|")
+    tp = tm = 0.0
+    for run in runs:
+        p, m = predicted[run.key], est.wall_seconds(run.path)
+        tp += p or 0.0
+        tm += m or 0.0
+        print(f"| {run.key} | {run.epochs} | {_fmt(p)} | {_fmt(m)} | {_fmt(_ratio(p, m), '.2f')} |")
+    print(f"| **all runs** | | **{tp:.0f}** | **{tm:.0f}** | **{tp / tm:.2f}** |")
+    rates = ", ".join(
+        f"{n}{f' {z} px' if z else ''} {g:.0f} GFLOP/s ({sh:.0%})" for n, z, g, sh in cal.rates()
+    )
+    print(
+        f"\ntimed steps (training GFLOP/s, share of the fp32 matmul rate): {rates}; the dry "
+        f"run's estimate took {dry_s:.1f} s ({cal.timed_s:.1f} s timing steps); the bench "
+        f"{wall:.0f} s in all; load average {load0[0]:.2f} before, {load1[0]:.2f} after "
+        f"({os.cpu_count()} CPUs)"
+    )
+    worst = max(
+        max(r, 1 / r) for r in (_ratio(predicted[k.key], est.wall_seconds(k.path)) for k in runs) if r
+    )
+    print(f"worst run off by {worst:.2f}x; all runs {max(tp / tm, tm / tp):.2f}x (target: within 1.5x)")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--bench", type=Path, default=Path("runs/bench/synthetic"))
     ap.add_argument("--runs", action="store_true", help="print every run, not only the summary")
+    ap.add_argument("--cold-check", action="store_true", help="predict a measured subset cold, run it")
+    ap.add_argument("--out", type=Path, default=Path("runs/bench-estimate-check"))
+    ap.add_argument("--jobs", type=int, default=1)
     args = ap.parse_args()
+    if args.cold_check:
+        return cold_check(args.out, args.jobs)
     folders = run_folders(args.bench)
     if not folders:
         sys.exit(f"error: {args.bench}: no run folders with bench-job.json and config.json")

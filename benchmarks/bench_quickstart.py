@@ -2,8 +2,10 @@
 
 1. ``vibench quickstart``'s parts (the dataset's generation when absent, then each run) timed on
    this machine beside the estimate its first line gives (``vibench.quickstart.REFERENCE_SECONDS``
-   scaled by the fp32 matmul probe), and the estimate for a 2-core machine at 43 GFLOP/s, where
-   the ``quick`` preset alone took 1,251 s (target: within 10 minutes).
+   scaled by how much slower the encoders' timed steps are here than
+   ``REFERENCE_STEP_S``: ``probe_speed``), the steps' seconds (what ``REFERENCE_STEP_S`` records,
+   with ``REFERENCE_SECONDS``, from one run of this script), and the fp32 matmul rate; target:
+   the estimate within 1.5x of the measured time.
 2. ``--choice``: the budget's choice, on validation only. FlowNet and PoseNet trained with the
    ``quick`` preset and with the quickstart's budget, seeds 0 and 1: the best epoch's validation
    errors (what model selection sees) and each run's wall time, beside the validation errors of
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import shutil
 import sys
 import time
@@ -27,23 +30,24 @@ from pathlib import Path
 from vibench.quickstart import (
     BUDGET,
     PLAN,
-    REFERENCE_GFLOPS,
     REFERENCE_SECONDS,
+    REFERENCE_STEP_S,
     budget_sets,
     dataset_present,
     estimate_seconds,
     probe_gflops,
+    probe_speed,
     run_quickstart,
 )
 
-SLOW_GFLOPS = 43.0
 VAL_KEYS = {"apr": ("val_p_median", "val_q_median_deg"), "rpr": ("val_dp_median", "val_dq_median_deg")}
 
 
 def timed_quickstart(out: Path, gflops: float) -> None:
     generate = not dataset_present()
     parts = ([("data", "")] if generate else []) + list(PLAN)
-    estimates = estimate_seconds(PLAN, gflops, with_data=generate)
+    slowdown = probe_speed()
+    estimates = estimate_seconds(PLAN, slowdown, with_data=generate)
     times: list[float] = []
     t0 = time.perf_counter()
 
@@ -58,17 +62,20 @@ def timed_quickstart(out: Path, gflops: float) -> None:
 
     run_quickstart(out, quiet=True, overall=Overall(), log=lambda s: None)
     print(f"## The quickstart on this machine (fp32 matmul {gflops:.0f} GFLOP/s)\n")
-    print(f"| part | seconds | estimate here | reference (at {REFERENCE_GFLOPS:.0f} GFLOP/s) |")
+    print("| part | seconds | estimate here | reference |")
     print("|---|---:|---:|---:|")
     for (method, task), took, est in zip(parts, times, estimates, strict=True):
         name = "generate the dataset" if method == "data" else f"{method} ({task})"
-        print(f"| {name} | {took:.0f} | {est:.0f} | {REFERENCE_SECONDS[(method, task)]:.0f} |")
+        print(f"| {name} | {took:.1f} | {est:.1f} | {REFERENCE_SECONDS[(method, task)]:.0f} |")
     total = sum(times)
-    slow = sum(estimate_seconds(PLAN, SLOW_GFLOPS, with_data=True))
     print(f"| **total** | **{total:.0f}** | {sum(estimates):.0f} | |")
+    steps = {k: f * REFERENCE_STEP_S[k] for k, f in slowdown.items()}
     print(
-        f"\nEstimated at {SLOW_GFLOPS:.0f} GFLOP/s (dataset included): {slow:.0f} s "
-        f"(target 600 s; the `quick` preset alone took 1,251 s there)."
+        f"\nestimate / measured: {sum(estimates) / total:.2f} (target within 1.5x); timed steps here "
+        + ", ".join(
+            f"{k} {1e3 * v:.2f} ms/sample ({slowdown[k]:.2f}x the reference)" for k, v in steps.items()
+        )
+        + f"; load average {os.getloadavg()[0]:.2f}"
     )
 
 

@@ -69,12 +69,19 @@ def test_fusion_runs_start_from_the_quickstart_baselines(tmp_path):
 def test_the_first_line_estimates_the_time_and_the_overall_bar_reports_in_logs(tmp_path, monkeypatch):
     """Not quiet: the first line names what will run and about how long on this machine (the
     probe scales the measured run times); in a log the overall progress is a line per part."""
-    from vibench.quickstart import PLAN, REFERENCE_GFLOPS, REFERENCE_SECONDS, estimate_seconds
+    from vibench.quickstart import PLAN, REFERENCE_SECONDS, estimate_seconds
 
-    fast = estimate_seconds(PLAN, REFERENCE_GFLOPS)
-    assert fast == [REFERENCE_SECONDS[p] for p in PLAN]
-    slow = estimate_seconds(PLAN, REFERENCE_GFLOPS / 2, with_data=True)
-    assert len(slow) == len(PLAN) + 1 and slow[1] > fast[0]  # a slower machine takes longer
+    same = estimate_seconds(PLAN, 1.0)
+    assert same == [REFERENCE_SECONDS[p] for p in PLAN]
+    slow = estimate_seconds(PLAN, 2.0, with_data=True)
+    assert len(slow) == len(PLAN) + 1 and slow[1:] == [2 * s for s in same]  # twice as slow
+    # each learned part by its own encoders' factor; the references by the median factor
+    mixed = dict(
+        zip(PLAN, estimate_seconds(PLAN, {"googlenet": 3.0, "flownet": 1.0, "imu": 2.0}), strict=True)
+    )
+    assert mixed[("posenet", "apr")] == 3 * REFERENCE_SECONDS[("posenet", "apr")]
+    assert mixed[("flownet", "rpr")] == REFERENCE_SECONDS[("flownet", "rpr")]
+    assert mixed[("mean-pose", "apr")] == 2 * REFERENCE_SECONDS[("mean-pose", "apr")]
     user = tmp_path / "datasets.yaml"
     user.write_text(SMALL.format(root=tmp_path / "synthetic"))
     monkeypatch.setenv("VIBENCH_DATASETS", str(user))
@@ -88,7 +95,7 @@ def test_the_first_line_estimates_the_time_and_the_overall_bar_reports_in_logs(t
         "quickstart: generates the synthetic dataset, trains and scores "
         "mean-pose, constant-velocity (quick preset, on the quickstart's short budget)"
     )
-    assert "on this machine (fp32 matmul" in lines[0] and "GFLOP/s)" in lines[0]
+    assert "on this machine (its training steps " in lines[0] and "the reference machine's)" in lines[0]
     done = [ln for ln in lines if ln.startswith("quickstart: ") and " done, about " in ln]
     assert [d.split(",")[0] for d in done] == [
         "quickstart: 1/3 done",
@@ -127,3 +134,63 @@ def test_the_budget_reaches_the_runs_and_only_camera_runs_get_small_images(tmp_p
     assert seen["flownet"] == ("quick", ["image_size=48", "epochs=8", "pretrain_epochs=2", "max_batches=1"])
     assert seen["imunet"] == ("quick", ["max_batches=1"])
     assert seen["concat"] == ("quick", ["image_size=48", "max_batches=1"])
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def _bar(estimates, clock):
+    import io
+
+    from rich.console import Console
+
+    from vibench.terminal.console import OverallBar
+
+    return OverallBar("q", estimates, Console(file=io.StringIO()), clock=clock)
+
+
+def test_time_left_only_falls_while_the_speed_holds():
+    """Parts whose estimates are a little off (here 1.3x over and under, in turn) and epochs that
+    finish in bursts move the time left no more than a countdown: it never rises."""
+    clock = _Clock()
+    bar = _bar([100.0] * 6, clock)
+    shown, measured = [bar.remaining_s()], [bar.measured_s()]
+    assert shown[0] == 600.0  # nothing done: the estimate
+    for part in range(6):
+        took = 130.0 if part % 2 == 0 else 70.0
+        for k in range(1, 6):  # five epochs per part, each reported at its end
+            clock.t += took / 5
+            bar.advance(part, k / 5)
+            measured.append(bar.measured_s())
+            shown.append(bar.remaining_s())
+        bar.part_done(part)
+    assert all(b <= a + 1e-9 for a, b in zip(shown, shown[1:], strict=False)), shown
+    assert shown[-1] == 0.0
+    # the figure before (the estimate left times elapsed / done) went up and down
+    assert any(b > a for a, b in zip(measured, measured[1:], strict=False))
+
+
+def test_time_left_rises_when_the_machine_really_slows_down():
+    """The machine gets 3x slower halfway (another job): once the work's speed is more than 1.5x
+    below what the figure shown assumed, the time left rises to the new speed's, and falls again."""
+    from vibench.terminal.console import ETA_RISE
+
+    clock = _Clock()
+    bar = _bar([100.0] * 4, clock)
+    shown = []
+    for part in range(4):
+        took = 100.0 if part < 2 else 300.0
+        for k in range(1, 11):
+            clock.t += took / 10
+            bar.advance(part, k / 10)
+            shown.append(bar.remaining_s())
+    rises = [i for i in range(1, len(shown)) if shown[i] > shown[i - 1]]
+    # only in the slow half, each above 1.5x the countdown (30 s a step in the slow half)
+    assert rises and all(i > 20 and shown[i] > ETA_RISE * (shown[i - 1] - 30.0) for i in rises), shown
+    assert len(rises) <= 3 and shown[-1] == 0.0
+    assert all(b <= a + 1e-9 for a, b in zip(shown[:21], shown[1:21], strict=False))  # steady half

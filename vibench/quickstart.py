@@ -54,9 +54,9 @@ def budget_sets(method: str) -> list[str]:
 
 
 #: Wall seconds of each part (the dataset's generation, then each run; quick preset and
-#: :data:`BUDGET`, synthetic dataset, 2 threads) measured by ``vibench quickstart`` (and
-#: ``--fusion``) on a 2-core machine whose fp32 matmul probe gave :data:`REFERENCE_GFLOPS`
-#: (2026-12-24: 78 s in all, and 48 s for the two fusion runs).
+#: :data:`BUDGET`, synthetic dataset, 2 threads) measured by ``benchmarks/bench_quickstart.py``
+#: (and ``--fusion``) on a 2-core machine, whose timed encoder steps in the same call gave
+#: :data:`REFERENCE_STEP_S` (2026-12-24: 78 s in all, and 48 s for the two fusion runs).
 REFERENCE_SECONDS: dict[tuple[str, str], float] = {
     ("data", ""): 4.0,
     ("mean-pose", "apr"): 2.0,
@@ -71,12 +71,21 @@ REFERENCE_SECONDS: dict[tuple[str, str], float] = {
     ("concat", "rpr"): 23.0,
 }
 REFERENCE_GFLOPS = 232.0
-#: Wall time scales as (rate ratio) ** SPEED_EXPONENT, fitted to two quickstarts of the same plan
-#: before :data:`BUDGET`: 1,251 s at 43 GFLOP/s and 171 s at 232 GFLOP/s (7.3x for 5.4x: the
-#: slower machine also had slower memory and caches). An estimate, not a promise: the probe is a
-#: matmul, training is convolutions, LSTMs and image decoding (another 310 GFLOP/s machine once
-#: took 322 s).
-SPEED_EXPONENT = 1.18
+#: Seconds per training sample of the encoders at the quickstart's 48 px images
+#: (:func:`vibench.bench.costs.time_encoder`, 2 threads) on the machine of
+#: :data:`REFERENCE_SECONDS`, timed in the same call. The first line's estimate scales each part
+#: by how much slower the same steps are here (:func:`probe_speed`): the workload itself, not a
+#: matrix product, whose rate says little about convolutions and LSTMs (a probe of 51 GFLOP/s
+#: against 232 once predicted 8 min for a quickstart of 192 s).
+REFERENCE_STEP_S: dict[str, float] = {"googlenet": 2.0e-3, "flownet": 4.0e-3, "imu": 5.0e-3}
+#: the encoders each learned part trains (the references and the data: none, the median factor)
+PART_ENCODERS: dict[str, tuple[str, ...]] = {
+    "posenet": ("googlenet",),
+    "flownet": ("flownet",),
+    "imunet": ("imu",),
+    "ssf": ("googlenet", "imu"),
+    "concat": ("flownet", "imu"),
+}
 
 
 def probe_gflops(seconds: float = 0.5, size: int = 1024) -> float:
@@ -93,14 +102,34 @@ def probe_gflops(seconds: float = 0.5, size: int = 1024) -> float:
     return 2 * size**3 * n / (time.perf_counter() - t0) / 1e9
 
 
+def probe_speed(steps: int = 2) -> dict[str, float]:
+    """How many times slower than on the reference machine each encoder's training step is here
+    (:data:`REFERENCE_STEP_S`; a few timed steps at 48 px on torch's threads, about a second)."""
+    from vibench.bench.costs import time_encoder
+
+    return {
+        name: time_encoder(name, BUDGET_IMAGE_SIZE, steps=steps).train / ref
+        for name, ref in REFERENCE_STEP_S.items()
+    }
+
+
 def estimate_seconds(
-    plan: tuple[tuple[str, str], ...], gflops: float, with_data: bool = False
+    plan: tuple[tuple[str, str], ...], slowdown: dict[str, float] | float, with_data: bool = False
 ) -> list[float]:
-    """Rough wall seconds of each run of ``plan`` (and first of generating the dataset, with
-    ``with_data``) on a machine of ``gflops``: :data:`REFERENCE_SECONDS` scaled by speed."""
-    scale = (REFERENCE_GFLOPS / max(gflops, 1e-3)) ** SPEED_EXPONENT
+    """Wall seconds of each run of ``plan`` (and first of generating the dataset, with
+    ``with_data``) on a machine ``slowdown`` times slower than the reference per encoder
+    (:func:`probe_speed`; a number: the same for all): :data:`REFERENCE_SECONDS`, each learned
+    part scaled by its encoders' mean factor, the others by the median factor."""
+    import statistics
+
+    factors = slowdown if isinstance(slowdown, dict) else dict.fromkeys(REFERENCE_STEP_S, float(slowdown))
+    middle = statistics.median(factors.values())
     parts = ([("data", "")] if with_data else []) + list(plan)
-    return [REFERENCE_SECONDS.get(part, 60.0) * scale for part in parts]
+    out = []
+    for method, task in parts:
+        encs = [factors[e] for e in PART_ENCODERS.get(method, ()) if e in factors]
+        out.append(REFERENCE_SECONDS.get((method, task), 60.0) * (statistics.fmean(encs) if encs else middle))
+    return out
 
 
 def baseline_init_sets(out: Path, seed: int = 0) -> Callable[[str, str], list[str]]:

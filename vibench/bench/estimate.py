@@ -16,18 +16,25 @@ Both parts come, in order, from:
    ``mc_samples``, ``modules``), whatever their epochs or other options: the median of their
    ``metrics.csv`` epoch times, and of their wall time (``bench.log``) less those epochs; scaled
    from the measured runs' threads to this run's;
-2. **cold** (nothing of that shape ran yet): per-sample costs of the networks the method runs
-   (:data:`ENCODERS`), summed over the branches and the frames of a sample (a fusion method runs
-   its visual AND its inertial encoder on every frame of its tuple), counted over the training
-   samples, the validation pass of every epoch (each validation batch is predicted and its loss
-   computed on one shared forward pass, :class:`vibench.engine.step.shared_forward`; BNN's
-   prediction adds its Monte-Carlo dropout passes) and the
-   prediction of the test split (again per corruption), and divided by the speed-up of the run's
-   threads (:func:`thread_speedup`; ``--jobs N`` gives each run ``cores // N`` threads).
+2. **cold** (nothing of that shape ran yet): per-sample costs of the networks the method runs,
+   summed over the branches and the frames of a sample (a fusion method runs its visual AND its
+   inertial encoder on every frame of its tuple), counted over the training samples (and an
+   optimiser step per batch), the validation pass of every epoch (each validation batch is
+   predicted and its loss computed on one shared forward pass,
+   :class:`vibench.engine.step.shared_forward`; BNN's prediction adds its Monte-Carlo dropout
+   passes) and the prediction of the test split (again per corruption). The per-sample seconds
+   come from a :class:`vibench.bench.costs.Calibration` -- the encoders' training steps and
+   forward passes timed on this machine at the run's input size and threads, as ``bench`` and
+   ``bench --dry-run`` do -- or, without one, from :data:`ENCODERS`, constants measured on a
+   2-core machine at one thread and 64 px, scaled by the pixels and by :func:`thread_speedup`
+   (3-6x pessimistic elsewhere: the reason the calibration replaced them).
 
-The cold figures are measured on 2-core x86_64 CPUs at one thread per run (see the constants'
-comments and ``benchmarks/bench_estimate.py``); on another machine only the measured kind is
-right, which is why finished runs of the folder replace it.
+The frames of a split come from the data on disk, else from :data:`NOMINAL_FRAMES` (the paper's
+datasets' published counts), so the paper's grid has an estimate before it is fetched.
+
+The same samples at their encoders' FLOPs (:func:`run_flops`; :mod:`vibench.bench.costs`) give
+the GPU estimate (:func:`gpu_parts`: FLOPs over a stated peak times a stated achieved share) and,
+scheduled over N GPUs with the plan's dependencies (:func:`totals`), the makespan of a cluster.
 """
 
 from __future__ import annotations
@@ -107,11 +114,13 @@ def thread_speedup(threads: int) -> float:
 
 @dataclass(frozen=True)
 class SampleCost:
-    """Seconds of one sample on one thread: training, a prediction, a validation sample."""
+    """One sample's cost (seconds on one thread, or FLOPs): training, a prediction, a validation
+    sample; and seconds per optimiser step (per batch, whatever its size)."""
 
     train: float
     predict: float
     validate: float
+    step: float = 0.0
 
 
 def branches(run: Run, inputs: tuple[str, ...]) -> list[tuple[str, int, bool]] | None:
@@ -140,47 +149,111 @@ def branches(run: Run, inputs: tuple[str, ...]) -> list[tuple[str, int, bool]] |
     return None
 
 
-def sample_cost(run: Run, inputs: tuple[str, ...]) -> SampleCost | None:
-    """Per-sample seconds at one thread of a learned run (None: a sample kind not modelled)."""
+def _reference_cost(name: str, size: int) -> tuple[float, float, float]:
+    """(train, forward, optimiser step) seconds of :data:`ENCODERS` at ``size`` px, one thread."""
+    cost = ENCODERS[name]
+    s = (size / 64.0) ** 2 if name in _IMAGE_ENCODERS else 1.0
+    return cost.train * s, cost.forward * s, 0.0
+
+
+def sample_cost(run: Run, inputs: tuple[str, ...], encoder: Any = None) -> SampleCost | None:
+    """Per-sample cost of a learned run (None: a sample kind not modelled), from ``encoder(name,
+    size)`` = (train, forward, optimiser step) of one pass of each encoder: seconds at one thread
+    of :data:`ENCODERS` by default; :func:`calibrated_cost` (seconds on this machine) or
+    :func:`flops_cost` (FLOPs) give the others."""
     parts = branches(run, inputs)
     if parts is None:
         return None
-    scale = (float(run.engine.get("image_size", 64) or 64) / 64.0) ** 2
-    train = forward = 0.0
+    encoder = encoder or _reference_cost
+    size = int(run.engine.get("image_size", 64) or 64)
+    train = forward = step = 0.0
     for name, n, trained in parts:
-        cost = ENCODERS[name]
-        s = scale if name in _IMAGE_ENCODERS else 1.0
-        forward += n * cost.forward * s
+        tr, fw, opt = encoder(name, size)
+        forward += n * fw
         # a frozen branch (quick apr's PoseNet) only runs forward: no gradient flows into it
-        train += n * (cost.train if trained else cost.forward) * s
+        train += n * (tr if trained else fw)
+        step += opt if trained else 0.0
     passes = int(run.options.get("mc_samples", 0) or 0)
     # BNN's prediction: the encoders once more for its dropout passes, then the passes
     predict = forward * (1.0 + (1.0 + passes * MC_PASS_SHARE if passes else 0.0))
-    # validation predicts and takes the loss on one forward pass (engine.step.shared_forward)
-    return SampleCost(train=train, predict=predict, validate=predict)
+    # validation predicts and takes the loss on one shared forward pass (engine.step.shared_forward)
+    return SampleCost(train=train, predict=predict, validate=predict, step=step)
+
+
+def calibrated_cost(calibration: Any) -> Any:
+    """``encoder(name, size)`` of :func:`sample_cost` from a :class:`vibench.bench.costs.Calibration`:
+    seconds on this machine at the calibration's threads."""
+
+    def encoder(name: str, size: int) -> tuple[float, float, float]:
+        s = calibration.seconds(name, size)
+        return s.train, s.forward, s.optimizer_step
+
+    return encoder
+
+
+def flops_cost(name: str, size: int) -> tuple[float, float, float]:
+    """``encoder(name, size)`` of :func:`sample_cost` in FLOPs (:func:`vibench.bench.costs.encoder_flops`)."""
+    from vibench.bench.costs import encoder_flops
+
+    f = encoder_flops(name, size)
+    return f.train, f.forward, 0.0
 
 
 @dataclass(frozen=True)
 class Frames:
-    """Samples of a run's split: training (before samples_per_epoch), validation, test."""
+    """Samples of a run's split: training (before samples_per_epoch), validation, test;
+    ``nominal``: counted from :data:`NOMINAL_FRAMES`, the data not on disk."""
 
     train: int
     val: int
     test: int
+    nominal: bool = False
 
 
-def _count(loader: Any, names: tuple[str, ...] | list[str]) -> int:
-    total = 0
+#: Camera frames of the paper's sequences, for estimates before the data are on disk. EuRoC: cam0
+#: images per sequence (the ASL zips' mav0/cam0/data.csv); the paper's Sec. 4 counts agree: 14,566
+#: training and 12,481 test images for the rpr split (these give 14,567 and 12,482).
+#: PennCOSYVIO: the paper's 5,035 training (af + as) and 5,369 test (bf + bs) images, shared in
+#: proportion to each sequence's ground-truth length (pose.txt: af 2,885 and as 4,657 rows at
+#: 30 Hz; bf and bs by their files' sizes, 568 and 936 kB against af's 539 kB). IndustryVI: the
+#: paper's 55,973 training and 13,990 test images, half per sequence (the paper gives no split).
+NOMINAL_FRAMES: dict[str, dict[str, int]] = {
+    "euroc": {
+        "MH_01": 3682,
+        "MH_02": 3040,
+        "MH_03": 2700,
+        "MH_04": 2033,
+        "MH_05": 2273,
+        "V1_01": 2912,
+        "V1_02": 1710,
+        "V1_03": 2149,
+        "V2_01": 2280,
+        "V2_02": 2348,
+        "V2_03": 1922,
+    },
+    "penncosyvio": {"af": 1926, "as": 3109, "bf": 2029, "bs": 3340},
+    "industryvi": {"train1": 27987, "train2": 27986, "test1": 6995, "test2": 6995},
+}
+
+
+def _count(loader: Any, dataset: str, names: tuple[str, ...] | list[str]) -> tuple[int, bool]:
+    """Frames of ``names`` and whether any came from :data:`NOMINAL_FRAMES`."""
+    total, nominal = 0, False
     for name in names:
         if not loader.is_present(name):
-            raise FileNotFoundError(name)
+            if name not in NOMINAL_FRAMES.get(dataset, {}):
+                raise FileNotFoundError(name)
+            total += NOMINAL_FRAMES[dataset][name]
+            nominal = True
+            continue
         seq = loader.sequence(name)
         total += len(seq.camera) if seq.camera is not None else len(seq.frame_index())
-    return total
+    return total, nominal
 
 
 def split_frames(run: Run, cache: dict[tuple[str, str, str, float], Frames | None]) -> Frames | None:
-    """Frames of the run's training, validation and test sequences (None: data not on disk)."""
+    """Frames of the run's training, validation and test sequences (None: data neither on disk
+    nor in :data:`NOMINAL_FRAMES`)."""
     fraction = float(run.engine.get("val_fraction", 0.1))
     key = (run.dataset, run.split, run.task, fraction)
     if key not in cache:
@@ -189,13 +262,15 @@ def split_frames(run: Run, cache: dict[tuple[str, str, str, float], Frames | Non
 
             loader = open_dataset(run.dataset)
             split = config_of(loader).split(run.task, run.split)
-            train = _count(loader, split.train)
+            train, n1 = _count(loader, run.dataset, split.train)
+            n2 = False
             if split.val:
-                val = _count(loader, split.val)
+                val, n2 = _count(loader, run.dataset, split.val)
             else:
                 val = int(train * fraction + 0.5)
                 train -= val
-            cache[key] = Frames(train, val, _count(loader, split.test))
+            test, n3 = _count(loader, run.dataset, split.test)
+            cache[key] = Frames(train, val, test, nominal=n1 or n2 or n3)
         except Exception:  # absent or unreadable data: no estimate from frames
             cache[key] = None
     return cache[key]
@@ -221,26 +296,82 @@ class Parts:
         return self.fixed + epochs * self.epoch
 
 
-def cold_parts(run: Run, frames: Frames | None, threads: int) -> Parts | None:
-    """The cold model's fixed and per-epoch seconds of ``run`` at ``threads`` threads."""
+@dataclass(frozen=True)
+class Work:
+    """The samples a run goes through: per epoch ``train`` (in ``batches`` optimiser steps) and
+    ``val``; once ``fixed_val`` (the validation of a start from trained baselines) and
+    ``predict`` (the test split, clean and per corruption)."""
+
+    train: int
+    batches: int
+    val: int
+    fixed_val: int
+    predict: int
+
+
+def work(run: Run, frames: Frames) -> Work:
+    samples = int(run.engine.get("samples_per_epoch", 0) or 0)
+    train = min(samples, frames.train) if samples else frames.train
+    batch = max(1, int(run.engine.get("batch_size", 1) or 1))
+    if int(run.engine.get("max_batches", 0) or 0):
+        train = min(train, int(run.engine["max_batches"]) * batch)
+    initialised = any(run.options.get(k) for k in _INIT_OPTIONS)
+    return Work(
+        train=train,
+        batches=-(-train // batch),
+        val=frames.val,
+        fixed_val=frames.val if initialised else 0,
+        predict=frames.test * (1 + len(run.corruptions)),
+    )
+
+
+def cold_parts(run: Run, frames: Frames | None, threads: int, calibration: Any = None) -> Parts | None:
+    """The cold model's fixed and per-epoch seconds of ``run`` at ``threads`` threads: from the
+    per-sample seconds of :data:`ENCODERS` and the threads' speed-up, or, with ``calibration``
+    (:class:`vibench.bench.costs.Calibration`, timed at ``threads``), from this machine's."""
     if run.method in REFERENCES:
         return Parts(START_S, 0.0)
     if frames is None:
         return None
-    cost = sample_cost(run, _inputs(run.method))
+    encoder = calibrated_cost(calibration) if calibration is not None else None
+    cost = sample_cost(run, _inputs(run.method), encoder)
     if cost is None:
         return None
-    speed = thread_speedup(threads)
-    samples = int(run.engine.get("samples_per_epoch", 0) or 0)
-    train = min(samples, frames.train) if samples else frames.train
-    if int(run.engine.get("max_batches", 0) or 0):
-        train = min(train, int(run.engine["max_batches"]) * int(run.engine["batch_size"]))
-    val_s = frames.val * cost.validate
-    epoch = (train * cost.train + val_s) / speed + CHECKPOINT_S
-    initialised = any(run.options.get(k) for k in _INIT_OPTIONS)
-    predict_s = frames.test * cost.predict * (1 + len(run.corruptions))
-    fixed = START_S + ((val_s if initialised else 0.0) + predict_s) / speed
+    speed = thread_speedup(threads) if calibration is None else 1.0
+    w = work(run, frames)
+    compute = w.train * cost.train + w.batches * cost.step + w.val * cost.validate
+    epoch = compute / speed + CHECKPOINT_S
+    fixed = START_S + (w.fixed_val * cost.validate + w.predict * cost.predict) / speed
     return Parts(fixed, epoch)
+
+
+def run_flops(run: Run, frames: Frames | None) -> tuple[float, float] | None:
+    """(fixed, per epoch) FLOPs of ``run``: the same samples as :func:`cold_parts`, each at its
+    encoders' FLOPs (:func:`flops_cost`); (0, 0) for a reference; None where unknown."""
+    if run.method in REFERENCES:
+        return 0.0, 0.0
+    if frames is None:
+        return None
+    cost = sample_cost(run, _inputs(run.method), flops_cost)
+    if cost is None:
+        return None
+    w = work(run, frames)
+    return (
+        w.fixed_val * cost.validate + w.predict * cost.predict,
+        w.train * cost.train + w.val * cost.validate,
+    )
+
+
+def gpu_parts(run: Run, frames: Frames | None, gpu: Any) -> Parts | None:
+    """Seconds of ``run`` on one GPU of ``gpu`` (:class:`vibench.bench.costs.GpuSpec`): its FLOPs
+    over the GPU's achieved rate, with the run's start and checkpoint writes as on a CPU."""
+    flops = run_flops(run, frames)
+    if flops is None:
+        return None
+    if run.method in REFERENCES:
+        return Parts(START_S, 0.0)
+    rate = gpu.achieved_flops
+    return Parts(START_S + flops[0] / rate, flops[1] / rate + CHECKPOINT_S)
 
 
 # ----------------------------------------------------------------------------- measured runs
@@ -364,25 +495,95 @@ def measured_parts(seen: list[MeasuredRun], threads: int, cold: Parts | None) ->
 
 @dataclass
 class Estimator:
-    """Estimates of runs of one bench folder at ``threads`` threads per run."""
+    """Estimates of runs of one bench folder at ``threads`` threads per run; ``calibration``
+    (:class:`vibench.bench.costs.Calibration`): the cold model from this machine's timed steps
+    instead of :data:`ENCODERS`."""
 
     threads: int = 1
     measured: dict[tuple[Any, ...], list[MeasuredRun]] = field(default_factory=dict)
     frames: dict[tuple[str, str, str, float], Frames | None] = field(default_factory=dict)
+    calibration: Any = None
 
     def parts(self, run: Run) -> Parts | None:
-        cold = cold_parts(run, split_frames(run, self.frames), self.threads)
+        frames = split_frames(run, self.frames)
         seen = self.measured.get(shape(run))
-        return measured_parts(seen, self.threads, cold) if seen else cold
+        if seen:
+            return measured_parts(seen, self.threads, cold_parts(run, frames, self.threads))
+        return cold_parts(run, frames, self.threads, self.calibration)
 
     def seconds(self, run: Run) -> float | None:
         parts = self.parts(run)
         return None if parts is None else parts.total(run.epochs)
 
+    def flops(self, run: Run) -> float | None:
+        f = run_flops(run, split_frames(run, self.frames))
+        return None if f is None else f[0] + run.epochs * f[1]
 
-def estimate(runs: list[Run], out: Path, *, threads: int = 1) -> None:
+    def gpu_seconds(self, run: Run, gpu: Any) -> float | None:
+        parts = gpu_parts(run, split_frames(run, self.frames), gpu)
+        return None if parts is None else parts.total(run.epochs)
+
+    def nominal(self, run: Run) -> bool:
+        frames = split_frames(run, self.frames)
+        return frames is not None and frames.nominal
+
+
+def estimate(runs: list[Run], out: Path, *, threads: int = 1, calibration: Any = None) -> Estimator:
     """Set ``estimate_s`` of each run (None where neither source gives a figure), for runs of
-    ``threads`` threads each."""
-    est = Estimator(threads=threads, measured=measured_runs(out))
+    ``threads`` threads each; the estimator used is returned."""
+    est = Estimator(threads=threads, measured=measured_runs(out), calibration=calibration)
     for run in runs:
         run.estimate_s = est.seconds(run)
+    return est
+
+
+@dataclass
+class Totals:
+    """A grid's estimate: on this machine, on one GPU, and on ``gpus`` GPUs at once."""
+
+    cpu_s: float  # the runs' seconds one after the other, this machine
+    cpu_makespan_s: float  # with --jobs, dependencies respected
+    unknown: int  # runs without a CPU estimate
+    flops: float
+    gpu_s: float  # GPU-seconds: the runs one after the other on one GPU
+    gpu_makespan_s: float  # on `gpus` GPUs, dependencies respected
+    gpu_unknown: int
+    nominal: list[str]  # datasets counted from NOMINAL_FRAMES
+
+
+def totals(runs: list[Run], todo: set[str], est: Estimator, *, jobs: int, gpus: int, gpu: Any) -> Totals:
+    """The estimates of the runs of ``todo`` (keys; the others are done: no time), in the plan's
+    order; the makespans schedule the runs over ``jobs`` processes / ``gpus`` GPUs, each run
+    after the runs it starts from (:func:`vibench.bench.costs.makespan`)."""
+    from vibench.bench.costs import makespan
+
+    cpu: list[tuple[str, float, tuple[str, ...]]] = []
+    gpu_jobs: list[tuple[str, float, tuple[str, ...]]] = []
+    cpu_s = gpu_s = flops = 0.0
+    unknown = gpu_unknown = 0
+    nominal: set[str] = set()
+    for run in runs:
+        if run.key not in todo:
+            continue
+        c = run.estimate_s
+        g = est.gpu_seconds(run, gpu)
+        f = est.flops(run)
+        unknown += c is None
+        gpu_unknown += g is None
+        cpu_s += c or 0.0
+        gpu_s += g or 0.0
+        flops += f or 0.0
+        if est.nominal(run):
+            nominal.add(run.dataset)
+        cpu.append((run.key, c or 0.0, run.deps))
+        gpu_jobs.append((run.key, g or 0.0, run.deps))
+    return Totals(
+        cpu_s=cpu_s,
+        cpu_makespan_s=makespan(cpu, jobs),
+        unknown=unknown,
+        flops=flops,
+        gpu_s=gpu_s,
+        gpu_makespan_s=makespan(gpu_jobs, gpus),
+        gpu_unknown=gpu_unknown,
+        nominal=sorted(nominal),
+    )

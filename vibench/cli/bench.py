@@ -7,6 +7,7 @@ the methods, rich, Ray) is imported inside the command body.
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -71,6 +72,32 @@ def bench_command(
             "in .stale-<n>/ of each run folder).",
         ),
     ] = False,
+    gpus: Annotated[
+        int,
+        typer.Option(
+            "--gpus",
+            metavar="N",
+            help="With --dry-run: also estimate the grid on N GPUs at once (Ray).",
+        ),
+    ] = 8,
+    gpu_peak: Annotated[
+        float,
+        typer.Option(
+            "--gpu-peak",
+            metavar="TFLOPS",
+            help="With --dry-run: the GPU's dense peak in the training's precision (default: "
+            "H100 SXM, bf16).",
+        ),
+    ] = 989.0,
+    gpu_util: Annotated[
+        float,
+        typer.Option(
+            "--gpu-util",
+            metavar="SHARE",
+            help="With --dry-run: the share of --gpu-peak a training achieves (0-1; "
+            "benchmarks/gpu_check.py measures it).",
+        ),
+    ] = 0.05,
 ) -> None:
     """Run an experiment file's grid: every (method, task, dataset, split, seed), baselines before
     the fusion runs that start from them; finished runs are reused, interrupted ones resumed, a
@@ -95,6 +122,12 @@ def bench_command(
         raise fail("--address needs --executor ray")
     if accept_stale and rerun_stale:
         raise fail("--accept-stale and --rerun-stale exclude each other")
+    if gpus < 1:
+        raise fail("--gpus must be 1 or more")
+    if gpu_peak <= 0 or not 0 < gpu_util <= 1:
+        raise fail("--gpu-peak must be positive and --gpu-util in (0, 1]")
+    from vibench.bench.costs import GpuSpec
+
     _run(
         Path(target[0]),
         jobs=jobs,
@@ -108,6 +141,8 @@ def bench_command(
         device=device,
         plain=plain,
         stale="accept" if accept_stale else "rerun" if rerun_stale else "refuse",
+        gpus=gpus,
+        gpu=GpuSpec(gpu_peak, gpu_util),
     )
 
 
@@ -125,8 +160,11 @@ def _run(
     device: str | None,
     plain: bool,
     stale: str = "refuse",
+    gpus: int = 8,
+    gpu: Any = None,
 ) -> None:
     from vibench.bench import estimate, plan, runner, state
+    from vibench.bench.costs import Calibration, GpuSpec
     from vibench.bench.experiment import load_experiment
     from vibench.engine.threads import cores, threads_per_job
 
@@ -140,17 +178,25 @@ def _run(
             open_dataset(name).prepare()
     runs = plan.expand(exp, out, only=filters, device=device)
     per_job = threads_per_job(jobs, threads)
-    estimate.estimate(runs, out, threads=per_job)
+    t_est = time.perf_counter()
+    # the dry run times the encoders here (seconds); a bench that runs corrects the constants'
+    # estimates by its finished runs (vibench.bench.progress)
+    calibration = Calibration(threads=per_job) if dry_run else None
+    est = estimate.estimate(runs, out, threads=per_job, calibration=calibration)
     runs = plan.cheap_first(runs)
     if dry_run:
         _print_plan(runs, retry_failed, jobs, per_job)
+        _print_estimates(
+            runs, retry_failed, est, jobs=jobs, per_job=per_job, gpus=gpus, gpu=gpu or GpuSpec(),
+            seconds=time.perf_counter() - t_est,
+        )  # fmt: skip
         return
     state.write_plan(out, runner.plan_payload(exp, runs, jobs=jobs, threads=per_job, executor=executor))
     if executor == "ray":
         from vibench.bench.executors import RayExecutor
 
-        gpus = 1.0 if str(device or exp.device).startswith("cuda") else 0.0
-        ex: Any = RayExecutor(address, per_job, gpus=gpus, cpus=None if address else cores())
+        ray_gpus = 1.0 if str(device or exp.device).startswith("cuda") else 0.0
+        ex: Any = RayExecutor(address, per_job, gpus=ray_gpus, cpus=None if address else cores())
     else:
         from vibench.bench.executors import LocalExecutor
 
@@ -248,8 +294,7 @@ def _print_plan(runs: list[Any], retry_failed: bool, jobs: int, per_job: int) ->
     note = f"; {unknown} run(s) without an estimate (no data on disk, no finished run)" if unknown else ""
     out.print(
         f"{len(runs)} runs (" + ", ".join(f"{n} {s}" for s, n in counts.items()) + "); "
-        f"estimated {duration(left)} of runs in all, about {duration(left / jobs)} "
-        f"with --jobs {jobs} ({per_job} thread(s) each){note}",
+        f"estimated {duration(left)} of runs in all on this machine{note}",
         markup=False,
     )
     absent = sorted({r.dataset for r in runs if not r.data_present})
@@ -264,6 +309,69 @@ def _print_plan(runs: list[Any], retry_failed: bool, jobs: int, per_job: int) ->
             "change once the data is there (the data fingerprint is part of them)",
             markup=False,
         )
+
+
+def _hours(seconds: float) -> str:
+    """Hours: ``1,191.6`` (10 and more), ``0.0123`` (three significant digits below)."""
+    h = seconds / 3600
+    return f"{h:,.1f}" if h >= 10 else f"{h:.3g}"
+
+
+def _print_estimates(
+    runs: list[Any],
+    retry_failed: bool,
+    est: Any,
+    *,
+    jobs: int,
+    per_job: int,
+    gpus: int,
+    gpu: Any,
+    seconds: float,
+) -> None:
+    """The three estimates of the queued runs: this machine (CPU, from timed steps or finished
+    runs), one GPU and ``gpus`` GPUs (from FLOPs), each with its assumptions."""
+    from vibench.bench import estimate
+    from vibench.bench.progress import duration
+    from vibench.bench.runner import initial_states
+
+    states = initial_states(runs, retry_failed)
+    todo = {k for k, s in states.items() if s == "queued"}
+    t = estimate.totals(runs, todo, est, jobs=jobs, gpus=gpus, gpu=gpu)
+    cal = est.calibration
+    rates = ", ".join(
+        f"{name}{f' {size} px' if size else ''} {g:.0f} GFLOP/s ({share:.0%})"
+        for name, size, g, share in (cal.rates() if cal is not None else [])
+    )
+    basis = (
+        f"timed steps here at {per_job} thread(s): {rates}, of fp32 matmul {cal.matmul:.0f} GFLOP/s"
+        if cal is not None and cal.matmul
+        else "finished runs of the folder"
+    )
+    missing = f"; {t.unknown} run(s) without an estimate" if t.unknown else ""
+    print(
+        f"estimate, this machine (CPU): {duration(t.cpu_s)} of runs in all, about "
+        f"{duration(t.cpu_makespan_s)} with --jobs {jobs} ({per_job} thread(s) each; finished "
+        f"runs of the same shape, else {basis}){missing}"
+    )
+    pflop = f"{t.flops / 1e15:,.1f} PFLOP" if t.flops >= 1e16 else f"{t.flops / 1e12:.3g} TFLOP"
+    gmiss = f"; {t.gpu_unknown} run(s) without an estimate" if t.gpu_unknown else ""
+    print(
+        f"estimate, one GPU: {_hours(t.gpu_s)} GPU-hours ({pflop} at "
+        f"{gpu.describe()} (--gpu-peak, --gpu-util), plus {estimate.START_S:.0f} s per run and "
+        f"{estimate.CHECKPOINT_S:.0f} s per epoch of start-up and checkpoints){gmiss}"
+    )
+    print(
+        f"estimate, {gpus} GPUs (--gpus {gpus}, --executor ray; each run after the runs it starts "
+        f"from): {duration(t.gpu_makespan_s)} wall ({_hours(t.gpu_makespan_s)} h; "
+        f"{_hours(t.gpu_s / gpus)} h if the GPU-hours split evenly)"
+    )
+    nominal = (
+        f"; frames of {', '.join(t.nominal)} from the published counts (estimate.NOMINAL_FRAMES)"
+        if t.nominal
+        else ""
+    )
+    timed = f", {cal.timed_s:.1f} s of it timing steps" if cal is not None else ""
+    print(f"estimated in {seconds:.1f} s{timed}{nominal}")
 
 
 def _status(out: Path) -> None:

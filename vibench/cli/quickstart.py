@@ -46,7 +46,7 @@ def quickstart_command(
         baseline_init_sets,
         dataset_present,
         estimate_seconds,
-        probe_gflops,
+        probe_speed,
         run_quickstart,
         select,
         tables,
@@ -63,16 +63,16 @@ def quickstart_command(
     t0 = time.perf_counter()
     overall = None
     if not quiet:
-        gflops = probe_gflops()
+        slowdown = probe_speed()
         generate = not dataset_present()
-        estimates = estimate_seconds(plan, gflops, with_data=generate)
+        estimates = estimate_seconds(plan, slowdown, with_data=generate)
         err = console(stderr=True)
         err.print(
             f"quickstart: {'generates the synthetic dataset, ' if generate else ''}trains and "
             f"scores {', '.join(m for m, _ in plan)} (quick preset, on the quickstart's short "
             f"budget) and prints their test "
-            f"tables; about {duration_text(sum(estimates))} on this machine (fp32 matmul "
-            f"{gflops:.0f} GFLOP/s)",
+            f"tables; about {duration_text(sum(estimates))} on this machine (its training steps "
+            f"{_speed_words(slowdown)} the reference machine's)",
             soft_wrap=True,
         )
         overall = OverallBar("quickstart", estimates, err)
@@ -94,6 +94,14 @@ def quickstart_command(
     print(tables(records, fmt))
     if not quiet:
         console(stderr=True).print(f"quickstart: {time.perf_counter() - t0:.0f} s; runs in {out}")
+
+
+def _speed_words(slowdown: dict[str, float]) -> str:
+    """``1.8x as slow as`` / ``1.3x as fast as``: the median of the encoders' factors."""
+    import statistics
+
+    f = statistics.median(slowdown.values())
+    return f"{f:.1f}x as slow as" if f >= 1 else f"{1 / f:.1f}x as fast as"
 
 
 class _RunProgress(EpochProgress):

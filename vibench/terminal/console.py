@@ -123,12 +123,22 @@ _host: Any = None
 
 def _progress(out: Any) -> Any:
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+    from rich.text import Text
+
+    class Remaining(TimeRemainingColumn):
+        """rich's time left, or the one of an :class:`OverallBar` (its task's ``left`` field)."""
+
+        def render(self, task: Any) -> Any:
+            left = task.fields.get("left")
+            if left is None:
+                return super().render(task)
+            return Text(f"about {duration_text(left)} left", style="progress.remaining")
 
     return Progress(
         TextColumn("{task.description}", markup=False),
         BarColumn(),
         TextColumn("{task.fields[info]}", markup=False),
-        TimeRemainingColumn(),
+        Remaining(),
         console=out,
         transient=True,
     )
@@ -179,40 +189,64 @@ class Bar:
 class OverallBar:
     """The progress of a whole job made of parts of estimated length (seconds), with the time
     left; on terminals a bar that stays above the bars of the parts, in logs one line per part
-    done (``label: 3/7 done, about 4 min left``). The time left is the estimate of what remains,
-    scaled by how the finished work compared with its estimate."""
+    done (``label: 3/7 done, about 4 min left``).
 
-    def __init__(self, label: str, estimates: Sequence[float], out: Any = None) -> None:
+    The time left (:meth:`remaining_s`) is the estimated work left over a speed (estimated
+    seconds of work per second): the speed measured since the start (1 before 5 % is done), but
+    kept at the figure last used unless it is faster, or slower by more than :data:`ETA_RISE`.
+    So the time left falls as the work gets done and does not rise with the bursts of a part's
+    epochs or parts whose estimates are a little off; it rises only when the work really went
+    that much slower than assumed (a busier machine, a part far longer than its estimate)."""
+
+    def __init__(
+        self,
+        label: str,
+        estimates: Sequence[float],
+        out: Any = None,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
         global _host
         self.out = out if out is not None else console(stderr=True)
         self.label, self.estimates = label, [max(float(e), 1e-9) for e in estimates]
         self.total = sum(self.estimates)
-        self.t0 = time.perf_counter()
+        self.clock = clock
+        self.t0 = clock()
         self.parts_done = 0
         self.done_s = 0.0  # estimated seconds of the work finished
+        self._speed: float | None = None  # the speed the time left was last given at
         self.live: Any = None
         if self.out.is_terminal and _host is None:
             self.live = _progress(self.out)
             self.live.start()
-            self.task = self.live.add_task(label, total=self.total, info=self._info())
+            self.task = self.live.add_task(label, total=self.total, info=self._info(), left=self.total)
             _host = self.live
 
     def _info(self) -> str:
         return f"{self.parts_done}/{len(self.estimates)} done"
 
+    def speed(self) -> float:
+        """Estimated seconds of work done per second since the start (1 before 5 % is done)."""
+        elapsed = self.clock() - self.t0
+        return self.done_s / elapsed if self.done_s > 0.05 * self.total and elapsed > 0 else 1.0
+
+    def measured_s(self) -> float:
+        """Seconds left at the speed measured so far (not kept monotone)."""
+        return max(0.0, self.total - self.done_s) / max(self.speed(), 1e-9)
+
     def remaining_s(self) -> float:
-        """Seconds left: the estimate of the remaining work times the measured/estimated ratio so
-        far (1 before anything finished)."""
-        elapsed = time.perf_counter() - self.t0
-        ratio = elapsed / self.done_s if self.done_s > 0.05 * self.total else 1.0
-        return max(0.0, (self.total - self.done_s) * ratio)
+        """Seconds left: the work left over the speed last used, which follows the measured
+        speed up at once and down only when it fell more than :data:`ETA_RISE` times."""
+        speed = self.speed()
+        if self._speed is None or speed > self._speed or speed * ETA_RISE < self._speed:
+            self._speed = speed
+        return max(0.0, self.total - self.done_s) / max(self._speed, 1e-9)
 
     def advance(self, part: int, fraction: float) -> None:
         """Part ``part`` (0-based) is ``fraction`` (0..1) done."""
         done = sum(self.estimates[:part]) + self.estimates[part] * min(max(fraction, 0.0), 1.0)
         self.done_s = max(self.done_s, done)
         if self.live is not None:
-            self.live.update(self.task, completed=self.done_s, info=self._info())
+            self.live.update(self.task, completed=self.done_s, info=self._info(), left=self.remaining_s())
 
     def part_done(self, part: int) -> None:
         self.parts_done = part + 1
@@ -227,6 +261,11 @@ class OverallBar:
             if _host is self.live:
                 _host = None
             self.live = None
+
+
+#: How much higher than the time left shown (counted down since) a new figure must be for the
+#: overall bar to show it: below that, a rise is the noise of a measured speed, not a change.
+ETA_RISE = 1.5
 
 
 def duration_text(seconds: float) -> str:
