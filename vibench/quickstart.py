@@ -55,29 +55,30 @@ def budget_sets(method: str) -> list[str]:
 
 #: Wall seconds of each part (the dataset's generation, then each run; quick preset and
 #: :data:`BUDGET`, synthetic dataset, 2 threads) measured by ``benchmarks/bench_quickstart.py``
-#: (and ``--fusion``) on a 2-core machine, whose timed encoder steps in the same call gave
-#: :data:`REFERENCE_STEP_S` (2026-12-24: 78 s in all, and 48 s for the two fusion runs).
+#: on a 2-core machine shared with other jobs (load 1-2; fp32 matmul 70 GFLOP/s), whose timed
+#: encoder steps in the same call gave :data:`REFERENCE_STEP_S` (2026-12-25: 484 s without the
+#: dataset's generation; that, and the two fusion runs of ``--fusion``, from a quickstart on
+#: 2026-12-24 at 232 GFLOP/s, scaled by the median step factor between the two machines, 7.1).
 REFERENCE_SECONDS: dict[tuple[str, str], float] = {
-    ("data", ""): 4.0,
-    ("mean-pose", "apr"): 2.0,
-    ("zero-motion", "rpr"): 1.0,
-    ("constant-velocity", "rpr"): 1.0,
-    ("gyro-integration", "rpr"): 1.0,
-    ("gyro-calibrated", "rpr"): 1.0,
-    ("posenet", "apr"): 9.0,
-    ("imunet", "rpr"): 22.0,
-    ("flownet", "rpr"): 38.0,
-    ("ssf", "apr"): 23.0,
-    ("concat", "rpr"): 23.0,
+    ("data", ""): 28.0,
+    ("mean-pose", "apr"): 4.1,
+    ("zero-motion", "rpr"): 2.7,
+    ("constant-velocity", "rpr"): 2.7,
+    ("gyro-integration", "rpr"): 4.3,
+    ("gyro-calibrated", "rpr"): 3.5,
+    ("posenet", "apr"): 49.4,
+    ("imunet", "rpr"): 138.1,
+    ("flownet", "rpr"): 279.2,
+    ("ssf", "apr"): 164.0,
+    ("concat", "rpr"): 164.0,
 }
-REFERENCE_GFLOPS = 232.0
 #: Seconds per training sample of the encoders at the quickstart's 48 px images
-#: (:func:`vibench.bench.costs.time_encoder`, 2 threads) on the machine of
+#: (:func:`vibench.bench.costs.time_encoder`, 2 threads, the fastest of 2 steps) on the machine of
 #: :data:`REFERENCE_SECONDS`, timed in the same call. The first line's estimate scales each part
 #: by how much slower the same steps are here (:func:`probe_speed`): the workload itself, not a
 #: matrix product, whose rate says little about convolutions and LSTMs (a probe of 51 GFLOP/s
 #: against 232 once predicted 8 min for a quickstart of 192 s).
-REFERENCE_STEP_S: dict[str, float] = {"googlenet": 2.0e-3, "flownet": 4.0e-3, "imu": 5.0e-3}
+REFERENCE_STEP_S: dict[str, float] = {"googlenet": 30.28e-3, "flownet": 28.50e-3, "imu": 14.32e-3}
 #: the encoders each learned part trains (the references and the data: none, the median factor)
 PART_ENCODERS: dict[str, tuple[str, ...]] = {
     "posenet": ("googlenet",),
