@@ -180,19 +180,19 @@ def test_dry_run_prints_this_machine_one_gpu_and_n_gpus(tmp_path, monkeypatch):
         return lines
 
     # a slow "GPU" (1 GFLOP/s peak), so that compute, not start-up, fills its hours
-    lines = dry("--gpus", "2", "--gpu-peak", "0.001", "--gpu-util", "0.5")
+    lines = dry("--gpus", "8", "--gpu-peak", "0.001", "--gpu-util", "0.5")
     assert "estimate, this machine (CPU)" in lines["CPU"] and "timed steps here" in lines["CPU"]
     assert "googlenet 32 px" in lines["CPU"] and "of fp32 matmul" in lines["CPU"]
     assert "0.001 TFLOP/s peak x 50% achieved = 0.0005 TFLOP/s" in lines["one GPU"]
-    assert "estimate, 2 GPUs (--gpus 2" in lines["GPUs ("]
+    assert "estimate, 8 GPUs (--gpus 8" in lines["GPUs ("]
     one = _numbers(lines["one GPU"], r"one GPU: ([0-9.,e-]+) GPU-hours")
     two = _numbers(lines["GPUs ("], r"wall \(([0-9.,e-]+) h")
-    # 8 runs over two GPUs: the fusion runs after their baselines, more than half the sum
-    assert one / 2 <= two < one
+    # 8 runs on 8 GPUs: each fusion run after its baselines, well above an eighth of the sum
+    assert 1.5 * one / 8 < two < one
     assert not out.exists()  # a dry run writes nothing
     # a GPU at twice the share: the compute halves, start-up and checkpoints stay
     faster = _numbers(
-        dry("--gpus", "2", "--gpu-peak", "0.001", "--gpu-util", "1")["one GPU"], r"GPU: ([0-9.,e-]+)"
+        dry("--gpus", "8", "--gpu-peak", "0.001", "--gpu-util", "1")["one GPU"], r"GPU: ([0-9.,e-]+)"
     )
     fixed = (8 * est.START_S + 6 * 2 * est.CHECKPOINT_S) / 3600  # 8 runs, 6 learned of 2 epochs
     assert faster - fixed == pytest.approx((one - fixed) / 2, rel=0.02)
