@@ -21,7 +21,7 @@ runner = CliRunner()
 
 def test_shipped_splits_follow_the_paper():
     reg = load_registry()
-    assert set(reg) == {"euroc", "tumvi", "penncosyvio", "industryvi", "synthetic"}
+    assert set(reg) == {"euroc", "tumvi", "penncosyvio", "industryvi", "synthetic", "synthetic-euroc"}
     apr = reg["euroc"].split("apr")
     assert apr.train == ("MH_01", "MH_03", "MH_05") and apr.test == ("MH_02", "MH_04")
     rpr = reg["euroc"].split("rpr")

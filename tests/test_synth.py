@@ -467,3 +467,94 @@ def test_default_recipe_passes_share_the_route():
         speed = np.linalg.norm(st.v, axis=1)
         assert 0.3 < speed.mean() < 1.1  # ... at MAV speeds
         assert world.scene.clearance(st.p).min() > 0.5  # and away from walls and boxes
+
+
+# ----------------------------------------------------------------------------- back and forth
+
+
+def _dense_curve_motion(seconds: float = 6.0):
+    from vibench.data.synth.motion import TrajectoryMotion
+
+    t = np.arange(0, int(seconds * 200) + 1) / 200.0
+    xyz, q = _curve(t)
+    return TrajectoryMotion(t, xyz, q)
+
+
+def test_back_and_forth_turns_smoothly_at_the_ends_of_its_trajectory():
+    from vibench.data.synth.motion import BackAndForth
+
+    inner = _dense_curve_motion(6.0)
+    motion = BackAndForth(inner, 30.0, start_s=2.0, turn_s=1.0)
+    t = np.arange(0, 30.0, 0.001)
+    phi, dphi, ddphi = motion.clock(t)
+    reach = 0.5 * (1 - 2 / np.pi)  # a turn of 1 s stops this far from the file's end
+    assert phi.min() == pytest.approx(reach, abs=1e-3) and phi.max() == pytest.approx(6 - reach, abs=1e-3)
+    assert phi[0] == pytest.approx(2.0)  # start_s: where on the file the sequence starts
+    assert np.abs(np.diff(phi)).max() <= 0.001 + 1e-9  # continuous, never faster than the file
+    assert np.abs(np.diff(dphi)).max() < 0.0032  # the clock's rate turns (pi / turn_s at most), it never jumps
+    assert np.allclose(np.gradient(phi, t)[1:-1], dphi[1:-1], atol=2e-3)
+    assert np.abs(ddphi).max() == pytest.approx(np.pi, abs=1e-3)  # pi / turn_s at a turn's middle
+    assert np.abs(np.diff(ddphi)).max() < 0.01  # and continuous: no step in the acceleration
+    assert ((dphi > 0)[1:] != (dphi > 0)[:-1]).sum() == 5  # 30 s along a 6 s file: 5 turns
+    state = motion.state(t)
+    # the chain rule keeps velocity, acceleration and angular rate those of the poses
+    assert np.abs(np.gradient(state.p, t, axis=0) - state.v)[1:-1].max() < 1e-3
+    assert np.abs(np.gradient(state.v, t, axis=0) - state.a)[1:-1].max() < 0.05
+    yaw_rate = state.w[:, 2]
+    assert np.allclose(yaw_rate, 0.4 * dphi, atol=1e-3)  # the curve turns at 0.4 rad/s
+    # a turn adds pi |v| / turn_s at most, |v| the speed near the file's ends
+    speed = np.linalg.norm(inner.state(np.array([reach, 0.5, 5.5, 6 - reach])).v, axis=1).max()
+    inner_acc = np.linalg.norm(inner.state(np.arange(reach, 6 - reach, 0.001)).a, axis=1).max()
+    assert np.linalg.norm(state.a, axis=1).max() < inner_acc + np.pi * speed
+
+
+def test_a_back_and_forth_imu_integrates_to_its_groundtruth_through_the_turns(tmp_path):
+    t = np.arange(0, 801) / 200.0  # a 4 s file, driven for 9 s: two turns
+    write_tum(tmp_path / "w.tum", Trajectory(t, *_curve(t)))
+    recipe = tiny(
+        sequences={"s": {"seed": 2, "duration_s": 9.0, "start_s": 1.0}},
+        trajectory=str(tmp_path / "w.tum"),
+        back_and_forth=True,
+        imu_noise=False,
+    )
+    seq_dir = generate(tmp_path / "out", recipe)[0]
+    seq = load_sequence("synthetic", "s", seq_dir)
+    assert len(seq.camera) == 180  # 9 s at 20 Hz: longer than its file
+    imu = seq.imu
+    gt_ns, gt = read_gt(seq_dir)
+    i0 = int(np.flatnonzero(gt_ns == imu.t_ns[0])[0])
+    p0, q0, v0 = gt[i0, 0:3], gt[i0, [4, 5, 6, 3]], gt[i0, 7:10]
+    ti = (imu.t_ns - imu.t_ns[0]) / 1e9
+    p, _v, q = integrate(ti, imu.gyro, imu.accel, p0, v0, q0)
+    k = int(np.flatnonzero(ti >= 8.5)[0])
+    ref = seq.poses_at(imu.t_ns[k : k + 1])
+    assert np.linalg.norm(p[k] - ref.xyz[0]) < 0.01
+    assert np.degrees(geometry.angle_between(q[k], ref.q[0])) < 0.1
+    file_t = np.arange(1.1, 3.5, 0.05)  # forward from start_s (+ the 0.1 s ground-truth pad) ...
+    poses = seq.frame_poses
+    assert np.abs(poses.xyz[: len(file_t)] - _curve(file_t)[0]).max() < 1e-3
+    assert np.abs(poses.xyz[-1] - poses.xyz[0]).max() < 3.0  # ... and back along the same path
+
+
+def test_start_s_needs_back_and_forth():
+    with pytest.raises(VibenchError, match="start_s needs back_and_forth"):
+        tiny(sequences={"a": {"seed": 1, "start_s": 3.0}})
+    with pytest.raises(VibenchError, match="must not be negative"):
+        tiny(sequences={"a": {"seed": 1, "start_s": -1.0}}, back_and_forth=True)
+
+
+def test_the_euroc_sized_entry_has_euroc_shape(monkeypatch, tmp_path):
+    from vibench.data.registry import get_dataset
+
+    monkeypatch.setenv("VIBENCH_DATA", str(tmp_path))
+    entry, euroc = get_dataset("synthetic-euroc"), get_dataset("euroc")
+    assert list(entry.sequences) == list(euroc.sequences)
+    assert entry.splits == euroc.splits
+    recipe = recipe_from_config(entry)
+    assert (recipe.width, recipe.height, recipe.color, recipe.camera_rate_hz) == (752, 480, "gray", 20.0)
+    assert recipe.imu_rate_hz == 200.0 and recipe.imu_noise and recipe.back_and_forth
+    frames = sum(int(np.floor(recipe.duration(n) * 20 + 1e-9)) for n in recipe.sequences)
+    assert frames == 27040  # EuRoC's ~27,000 camera frames
+    assert recipe.trajectory == str(tmp_path / "euroc/V1_02_medium/mav0/state_groundtruth_estimate0/data.csv")
+    with pytest.raises(VibenchError, match="no such file.*vibench data fetch euroc"):
+        build_world(recipe)

@@ -75,7 +75,10 @@ def default_data_home() -> Path:
     return Path(os.environ.get("VIBENCH_DATA") or Path.home() / ".vibench" / "data").expanduser()
 
 
-def _expand(text: str, name: str) -> Path:
+def expand_path(text: str) -> Path:
+    """A path as datasets.yaml writes it: ``$VAR`` / ``${VAR}`` from the environment
+    (``VIBENCH_DATA``: the data home, set or not) and ``~``; unknown variables stay as written."""
+
     def sub(m: re.Match[str]) -> str:
         var = m.group(1) or m.group(2)
         if var == "VIBENCH_DATA":
@@ -263,7 +266,7 @@ def parse_entry(name: str, raw: Any, origin: str) -> DatasetConfig:
     return DatasetConfig(
         name=name,
         loader=_scalar_text(raw["loader"], origin, f"{where}.loader"),
-        root=_expand(root_text, name),
+        root=expand_path(root_text),
         sequences=seqs,
         rates=rates,
         splits=splits,

@@ -36,10 +36,15 @@ Recipe fields (also the ``recipe:`` keys in ``datasets.yaml``; every one is opti
                          PennCOSYVIO, read by :func:`vibench.trajectory.read_trajectory`) instead
                          of the route; the hall is sized around it (None)
 ``trajectory_smoothing`` ``lam`` of a smoothing spline through the file's poses (None: exact)
+``back_and_forth``       drive each sequence back and forth along its trajectory (turning at its
+                         ends over 1 s) for its whole ``duration_s``, which may then exceed the
+                         file's span; a sequence's ``start_s`` says where on that clock it starts
+                         (False)
 ``T_BC``                 camera-to-body extrinsic, 4x4 (None: forward-looking, 5 cm ahead)
 
 A :class:`SequenceSpec` may override ``duration_s``, ``pace``, ``deviation``, ``exposure``,
-``blur`` and ``trajectory`` for one sequence.
+``blur`` and ``trajectory`` for one sequence, and give its ``start_s`` (seconds along the
+back-and-forth clock, 0).
 """
 
 from __future__ import annotations
@@ -49,6 +54,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from vibench.data.registry import expand_path
 from vibench.data.synth.imu import EUROC_ACCEL_BIAS, EUROC_GYRO_BIAS
 from vibench.errors import UnknownNameError, VibenchError
 
@@ -70,6 +76,7 @@ class SequenceSpec:
     exposure: bool | None = None
     blur: bool | None = None
     trajectory: str | None = None
+    start_s: float | None = None
 
     def __post_init__(self) -> None:
         _coerce_numbers(self)
@@ -124,6 +131,7 @@ class SynthRecipe:
     accel_bias: float | tuple[float, float, float] = EUROC_ACCEL_BIAS
     trajectory: str | None = None
     trajectory_smoothing: float | None = None
+    back_and_forth: bool = False
     T_BC: tuple[tuple[float, ...], ...] | None = None
 
     def __post_init__(self) -> None:
@@ -157,6 +165,14 @@ class SynthRecipe:
                 "rates must be positive",
             ),
             (self.duration_s is None or self.duration_s > 0, "duration_s must be positive"),
+            (
+                all((q.start_s or 0.0) >= 0 for q in self.sequences.values()),
+                "a sequence's start_s must not be negative",
+            ),
+            (
+                self.back_and_forth or all(q.start_s is None for q in self.sequences.values()),
+                "start_s needs back_and_forth: true (it places a sequence on the back-and-forth clock)",
+            ),
             (all(x >= 3.0 for x in self.room), "room sides must be at least 3 m"),
             (self.blur_samples >= 2, "blur_samples must be at least 2"),
             (0.0 <= self.vignette < 1.0, "vignette must be in [0, 1)"),
@@ -290,4 +306,6 @@ def recipe_from_config(config: Any) -> SynthRecipe:
     ):
         if key not in mapping and rate in rates:
             mapping[key] = float(rates[rate])
+    if isinstance(mapping.get("trajectory"), str):  # ${VIBENCH_DATA}/euroc/...: as roots expand
+        mapping["trajectory"] = str(expand_path(mapping["trajectory"]))
     return SynthRecipe.from_mapping(mapping)

@@ -40,6 +40,7 @@ from vibench import geometry
 from vibench.data.synth import imu as imu_model
 from vibench.data.synth.asl_files import BODY_YAML, GT_HEADER, IMU_HEADER, camera_yaml, csv_text, imu_yaml
 from vibench.data.synth.motion import (
+    BackAndForth,
     Motion,
     MotionState,
     Route,
@@ -53,13 +54,15 @@ from vibench.data.synth.motion import (
 from vibench.data.synth.recipe import SynthRecipe
 from vibench.data.synth.render import Camera, Renderer, photometric, vignette
 from vibench.data.synth.scene import Scene, build_scene
-from vibench.errors import VibenchError
+from vibench.errors import InputFileError, VibenchError
 
 # 2: multirotor attitude (thrust tilt, rotor drag), quintic routes; 3: a device bias of EuRoC's
 # magnitude shared by the sequences, plus per-sequence turn-on offsets
 GENERATOR_VERSION = 3
 EPOCH_NS = 1_400_000_000_000_000_000
 GT_PAD_S = 0.1
+#: seconds a back-and-forth sequence takes to turn at a trajectory's end
+TURN_S = 1.0
 _EPOCH_LIKE_NS = 10**17  # clocks starting later than 1973 are kept as they are
 MIN_CLEARANCE = 0.15  # the camera never comes closer than this to a wall or box (m)
 BOX_MARGIN = 0.7  # obstacles stand this far beyond the widest deviation from the route (m)
@@ -81,7 +84,7 @@ class World:
     scene: Scene
     renderer: Renderer
     route: Route | None
-    trajectories: dict[str, TrajectoryMotion]
+    trajectories: dict[str, Motion]
     trajectory_t0_ns: dict[str, int]
 
 
@@ -114,14 +117,28 @@ def build_world(recipe: SynthRecipe) -> World:
             "synthetic recipe: either every sequence follows a trajectory file or none "
             f"does (without one: {', '.join(sorted(set(named) - set(files)))})"
         )
-    trajectories: dict[str, TrajectoryMotion] = {}
+    trajectories: dict[str, Motion] = {}
     t0_ns: dict[str, int] = {}
     route = None
     if files:
         points = []
         for name, path in files.items():
+            if not Path(path).is_file():
+                raise InputFileError(
+                    path,
+                    "no such file: the ground truth the synthetic recipe drives its sensors along "
+                    "(`trajectory`); EuRoC's come with `vibench data fetch euroc -s V1_02`",
+                )
             traj = read_trajectory(path)
-            trajectories[name] = TrajectoryMotion.from_trajectory(traj, recipe.trajectory_smoothing)
+            motion: Motion = TrajectoryMotion.from_trajectory(traj, recipe.trajectory_smoothing)
+            if recipe.back_and_forth:
+                assert motion.span is not None
+                length = recipe.duration(name, motion.span[1] - motion.span[0] - 2 * GT_PAD_S)
+                if recipe.setting(name, "duration_s") is not None:
+                    length = float(recipe.setting(name, "duration_s"))
+                start = recipe.sequences[name].start_s or 0.0
+                motion = BackAndForth(motion, length + 2 * GT_PAD_S, start_s=start, turn_s=TURN_S)
+            trajectories[name] = motion
             t0_ns[name] = int(traj.t_ns[0]) if traj.t_ns is not None else round(traj.t[0] * 1e9)
             points.append(traj.xyz)
         pts = np.vstack(points)
@@ -173,6 +190,7 @@ def _stamps(start_ns: int, rate_hz: float, first: int, count: int) -> np.ndarray
 def timeline(recipe: SynthRecipe, world: World, name: str) -> Timeline:
     if name in world.trajectories:
         span = world.trajectories[name].span
+        assert span is not None  # a trajectory's motion is bounded
         duration = recipe.duration(name, span[1] - span[0] - 2 * GT_PAD_S)
         if duration <= 0:
             raise VibenchError(
