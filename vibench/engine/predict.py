@@ -16,7 +16,7 @@ from vibench import __version__, geometry
 from vibench.engine.batches import image_channels
 from vibench.engine.runs import checkpoint as ckpt
 from vibench.engine.session import pick_device, session_from_run
-from vibench.engine.step import MEMORY_FORMAT, prepare_batch, prepare_model
+from vibench.engine.step import MEMORY_FORMAT, images_on_device, prepare_batch, prepare_model
 from vibench.errors import VibenchError
 from vibench.files.atomic import atomic_open, write_text_atomic
 from vibench.files.locks import run_lock
@@ -56,6 +56,10 @@ def collect_outputs(
 ) -> dict[str, np.ndarray]:
     """The method's outputs over ``dataset`` in order, concatenated per key (``t_ns`` added when
     the method gives none; gates only with ``record_gates``)."""
+    if images_on_device(device):
+        from vibench.samples.device_images import raw_images
+
+        dataset = raw_images(dataset)
     loader = DataLoader(
         dataset,
         batch_size=int(session.engine["eval_batch_size"]),

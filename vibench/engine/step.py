@@ -10,6 +10,10 @@ rate of the engine's loop. What is fixed here and what is a setting:
   with native bf16 (AVX512-BF16 or AMX; :func:`check_amp` refuses others). It changes the numbers,
   so it is off unless asked for. Validation and prediction stay float32: poses regressed in bf16
   keep 8 bits of mantissa (centimetres at a few metres).
+- Images on the device (:func:`images_on_device`): on an accelerator the loader sends uint8
+  pixels and :func:`prepare_batch` normalises the whole batch there
+  (:mod:`vibench.samples.device_images`: the same float32 numbers, a quarter of the bytes, and
+  no float conversion on the loader's workers); on the CPU the workers normalise, as before.
 """
 
 from __future__ import annotations
@@ -75,11 +79,20 @@ def prepare_model(
     return model
 
 
+def images_on_device(device: torch.device) -> bool:
+    """Whether the loaders of a run on ``device`` deliver uint8 images for :func:`prepare_batch`
+    to normalise there: on an accelerator, where it is free and a quarter of the bytes travel."""
+    return device.type != "cpu"
+
+
 def prepare_batch(
     batch: dict[str, Any], device: torch.device, memory_format: str = "contiguous"
 ) -> dict[str, Any]:
-    """``batch`` on ``device``; 4-D float tensors (image batches) in channels_last when asked."""
-    batch = to_device(batch, device)
+    """``batch`` on ``device``, its uint8 images (a loader of :func:`images_on_device`)
+    normalised there; 4-D float tensors (image batches) in channels_last when asked."""
+    from vibench.samples.device_images import normalize_batch
+
+    batch = normalize_batch(to_device(batch, device))
     if not channels_last(memory_format):
         return batch
     return {

@@ -39,6 +39,7 @@ from vibench.engine.session import (
 from vibench.engine.step import (
     MEMORY_FORMAT,
     check_amp,
+    images_on_device,
     prepare_batch,
     prepare_model,
     shared_forward,
@@ -108,9 +109,15 @@ def epoch_loader(
     workers: int,
     pin: bool,
     samples: int = 0,
+    device_images: bool = False,
 ) -> DataLoader:
     """The loader of one epoch (``samples`` > 0: that many drawn without replacement); seeded by
-    (seed, epoch) only, so a resumed run draws the same batches."""
+    (seed, epoch) only, so a resumed run draws the same batches. ``device_images``: uint8 images
+    for :func:`~vibench.engine.step.prepare_batch` to normalise on the device."""
+    if device_images:
+        from vibench.samples.device_images import raw_images
+
+        dataset = raw_images(dataset)
     gen = torch.Generator()
     gen.manual_seed(seed * 7919 + epoch)
     sampler = None
@@ -176,6 +183,7 @@ def validate(
             epoch=0,
             workers=int(session.engine["num_workers"]),
             pin=device.type == "cuda",
+            device_images=images_on_device(device),
         )
         for ds in (val.datasets if per_sequence else [val])
     ]
@@ -387,6 +395,7 @@ def _train_locked(session: Session, device: torch.device, progress: Any, loggers
                 workers=int(session.engine["num_workers"]),
                 pin=device.type == "cuda",
                 samples=int(session.engine["samples_per_epoch"]),
+                device_images=images_on_device(device),
             )
             n_batches = len(loader) if not max_batches else min(max_batches, len(loader))
             if progress is not None:

@@ -73,6 +73,9 @@ class SampleDataset(Dataset[Sample]):
     kind: ClassVar[str] = ""
     needs_images: ClassVar[bool] = False
     needs_imu: ClassVar[bool] = False
+    #: images as the cache holds them, uint8 ``(..., H, W, C)``, normalised later by whole batches
+    #: on the device (:mod:`vibench.samples.device_images`); set on a copy, never on the original
+    raw_images: bool = False
 
     def __init__(
         self,
@@ -130,7 +133,13 @@ class SampleDataset(Dataset[Sample]):
         image = self._store[row]
         if corrupt and self._corrupted is not None:
             image = self._corrupted(row, image)
+        if self.raw_images:
+            return image
         return normalize_image(image, self._scale, self._offset)
+
+    def _pixels(self, images: np.ndarray) -> torch.Tensor:
+        """Images of a sample as a tensor: float32 normalised, or uint8 as read (raw_images)."""
+        return torch.from_numpy(np.ascontiguousarray(images)) if self.raw_images else _tensor(images)
 
     def _images(self, ks: np.ndarray) -> np.ndarray:
         last = len(ks) - 1
@@ -212,9 +221,9 @@ class AprSamples(SampleDataset):
         ks = self.frames_of(idx)
         p, q = self._absolute(ks)
         if self.steps is None:
-            images = {"image": _tensor(self._image(int(ks), corrupt=True))}
+            images = {"image": self._pixels(self._image(int(ks), corrupt=True))}
         else:
-            images = {"images": _tensor(self._images(ks))}
+            images = {"images": self._pixels(self._images(ks))}
         return {**images, "p": _tensor(p), "q": _tensor(q), **self._stamps(ks)}
 
 
@@ -258,7 +267,7 @@ class RprVisualSamples(_PairSamples):
 
     def __getitem__(self, idx: int) -> Sample:
         ks = self.frames_of(idx)
-        sample = {"images": _tensor(self._images(ks)), **self._pair_labels(ks)}
+        sample = {"images": self._pixels(self._images(ks)), **self._pair_labels(ks)}
         if self.with_imu:
             sample.update({k: v[0] for k, v in self._window_sample(ks[:1], ks[1:]).items()})
         return sample
@@ -328,7 +337,7 @@ class FusionSamples(AprSamples):
         dp, dq = self._relative(ks[:-1], ks[1:])
         starts, ends = (ks, ks) if self.imu_per_frame else (ks[:-1], ks[1:])
         sample = {
-            "images": _tensor(self._images(ks)),
+            "images": self._pixels(self._images(ks)),
             "p": _tensor(p),
             "q": _tensor(q),
             "dp": _tensor(dp),

@@ -445,13 +445,13 @@ class TrajectoryMotion:
 
 class BackAndForth:
     """A bounded motion driven back and forth along its span for as long as a sequence needs:
-    forward to the end, back to the start, forward again, each turn eased over ``turn_s`` seconds
-    (the clock's rate goes from 1 to -1 along a half sine, so the body slows to rest and turns
-    with a continuous acceleration: the turn adds at most ``pi |v| / turn_s`` at the turning
-    point's speed, which is small where a trajectory starts and ends near rest, as EuRoC's do). ``start_s`` is where
-    on this clock the sequence starts (sequences along one file then differ), ``length_s`` how long
-    the motion must last. Positions, velocities and accelerations follow the chain rule through
-    the clock map, so the IMU the generator derives stays consistent with the poses.
+    forward to the end, back to the start, forward again. Each turn takes ``turn_s`` seconds, the
+    clock's rate going from 1 to -1 along a half sine, so the body slows to rest and turns with a
+    continuous acceleration: a turn adds at most ``pi |v| / turn_s``, ``|v|`` the speed near the
+    file's ends (small where a trajectory starts and ends near rest, as EuRoC's do). ``start_s`` is
+    where on this clock the sequence starts (sequences along one file then differ), ``length_s``
+    how long the motion must last. Positions, velocities and accelerations follow the chain rule
+    through the clock map, so the IMU the generator derives stays consistent with the poses.
     """
 
     def __init__(self, inner: Motion, length_s: float, start_s: float = 0.0, turn_s: float = 1.0) -> None:

@@ -1,0 +1,104 @@
+"""Images normalised on the device: uint8 samples and a batch-wise normalisation that give the
+per-sample path's numbers exactly, for every sample kind, and a run that trains and predicts the
+same through either path."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from torch.utils.data import default_collate  # noqa: E402
+
+from conftest import tiny_sets  # noqa: E402
+from vibench import samples  # noqa: E402
+from vibench.data.loaders import open_dataset  # noqa: E402
+from vibench.engine import predict as engine_predict  # noqa: E402
+from vibench.engine import train as engine_train  # noqa: E402
+from vibench.engine.session import RunRequest  # noqa: E402
+from vibench.engine.step import images_on_device, prepare_batch  # noqa: E402
+from vibench.samples.device_images import normalize_batch, raw_images  # noqa: E402
+
+KINDS = [
+    ("apr", {}),
+    ("apr", {"steps": 3, "gap": 2}),
+    ("rpr_v", {}),
+    ("rpr_v", {"with_imu": True}),
+    ("rpr_i", {}),
+    ("fusion", {"steps": 3}),
+    ("apr", {"corruption": "blur:3"}),
+]
+
+
+@pytest.fixture
+def tiny_sequences(tiny):
+    loader = open_dataset("tiny")
+    return [loader.sequence(s) for s in loader.config.sequences]
+
+
+@pytest.mark.parametrize(("kind", "options"), KINDS, ids=[f"{k}{o or ''}" for k, o in KINDS])
+def test_raw_batches_normalised_on_the_device_equal_the_per_sample_path(tiny_sequences, kind, options):
+    built = samples.training_datasets(
+        kind, tiny_sequences[:1], image=samples.ImageOptions(size=24), **options
+    )
+    ds = built.train
+    picks = [0, 5, len(ds) - 1, 3]
+    normal = default_collate([ds[i] for i in picks])
+    raw = default_collate([raw_images(ds)[i] for i in picks])
+    images = [k for k in ("image", "images") if k in normal]
+    assert bool(images) == (kind != "rpr_i")
+    for key in images:
+        assert raw[key].dtype == torch.uint8 and raw[key].shape[-1] == 1  # (..., H, W, C) pixels
+        assert raw[key].numel() == normal[key].numel()
+    out = normalize_batch(raw)
+    assert set(out) == set(normal)  # the affine keys are consumed
+    for key, value in normal.items():
+        assert out[key].dtype == value.dtype and torch.equal(out[key], value), key
+    # the original dataset keeps normalising: other readers (BNN's calibration pass) see floats
+    assert ds[0][images[0]].dtype == torch.float32 if images else True
+
+
+def test_prepare_batch_normalises_and_lays_out_uint8_images(tiny_sequences):
+    ds = samples.training_datasets("apr", tiny_sequences[:1], image=samples.ImageOptions(size=24)).train
+    normal = default_collate([ds[i] for i in range(4)])
+    raw = default_collate([raw_images(ds)[i] for i in range(4)])
+    cpu = torch.device("cpu")
+    for fmt in ("contiguous", "channels_last"):
+        want, got = prepare_batch(normal, cpu, fmt), prepare_batch(raw, cpu, fmt)
+        assert torch.equal(got["image"], want["image"])
+        assert got["image"].stride() == want["image"].stride(), fmt
+    assert not images_on_device(cpu) and images_on_device(torch.device("meta"))
+
+
+def test_a_run_through_device_images_trains_and_predicts_the_same(tiny, monkeypatch):
+    """The engine's loaders in device mode (forced on the CPU) give the same run, number for number:
+    the same weights, predictions and scores."""
+
+    def run(name: str) -> tuple[dict, str, list]:
+        req = RunRequest(
+            method="posenet",
+            dataset="tiny",
+            epochs=2,
+            batch_size=4,
+            sets=tiny_sets("posenet"),
+            out=tiny / name,
+            quiet=True,
+        )
+        run_dir = engine_train.train(req).run_dir
+        weights = torch.load(run_dir / "checkpoints" / "last.pt", weights_only=True)["model"]
+        records = json.loads((run_dir / "results.json").read_text())["records"]
+        values = [(r["metric"], r["quantity"], r["rmse"], r["median"], r["max"]) for r in records]
+        return weights, (run_dir / "predictions" / "s2.tum").read_text(), values
+
+    plain = run("plain")
+    calls = []
+    monkeypatch.setattr(engine_train, "images_on_device", lambda device: calls.append("train") or True)
+    monkeypatch.setattr(engine_predict, "images_on_device", lambda device: calls.append("predict") or True)
+    device = run("device")
+    assert {"train", "predict"} <= set(calls), "the engine never asked for uint8 images"
+    assert plain[0].keys() == device[0].keys()
+    assert all(torch.equal(plain[0][k], device[0][k]) for k in plain[0])
+    assert plain[1] == device[1]  # predictions, byte for byte
+    assert plain[2] == device[2]

@@ -1,0 +1,72 @@
+"""Images normalised on the device, by whole batches: samples carry uint8 pixels as the image cache
+holds them, and :func:`normalize_batch` turns a batch's images into the float32 ``(..., C, H, W)``
+the per-sample path gives (``x * scale - offset`` per channel, the same two float32 operations, so
+the numbers are the same) after the batch is on the device.
+
+Why: at the paper's size a float32 image is four times the bytes of its uint8 pixels, and turning
+pixels into floats is most of a sample's cost on a loader worker (bench_scale.py measures both);
+on a GPU the conversion costs nothing and the host sends a quarter of the bytes.
+
+:func:`raw_images` makes the uint8 view of a dataset (a copy; the original keeps normalising, for
+every other reader of it), each sample with its ``image_scale`` and ``image_offset`` (the training
+split's statistics, float32 per channel); :func:`normalize_batch` consumes those two keys.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import torch
+from torch.utils.data import ConcatDataset, Dataset, Subset
+
+from vibench.samples.datasets import SampleDataset
+
+#: the keys of a sample that hold images
+IMAGE_KEYS = ("image", "images")
+AFFINE_KEYS = ("image_scale", "image_offset")
+
+
+class _WithAffine(Dataset[dict[str, Any]]):
+    """A sample dataset in raw mode whose samples also carry their normalisation."""
+
+    def __init__(self, inner: Any) -> None:  # a SampleDataset in raw mode
+        self.inner = inner
+        scale, offset = inner._scale, inner._offset
+        self.scale, self.offset = torch.from_numpy(scale.copy()), torch.from_numpy(offset.copy())
+
+    def __len__(self) -> int:
+        return len(self.inner)
+
+    def __getitem__(self, idx: int) -> dict[str, Any]:
+        sample = self.inner[idx]
+        sample["image_scale"], sample["image_offset"] = self.scale, self.offset
+        return sample
+
+
+def raw_images(dataset: Any) -> Any:
+    """``dataset`` with uint8 images and their affine in each sample (concatenations and subsets
+    of sample datasets too); a dataset without images is returned as it is."""
+    if isinstance(dataset, ConcatDataset):
+        return ConcatDataset([raw_images(d) for d in dataset.datasets])
+    if isinstance(dataset, Subset):
+        return Subset(raw_images(dataset.dataset), dataset.indices)
+    if isinstance(dataset, SampleDataset) and dataset.needs_images:
+        raw = copy.copy(dataset)
+        raw.raw_images = True
+        return _WithAffine(raw)
+    return dataset
+
+
+def normalize_batch(batch: dict[str, Any]) -> dict[str, Any]:
+    """A collated batch (on its device) with uint8 ``(..., H, W, C)`` images as float32
+    ``(..., C, H, W)``, ``x * scale - offset``; a batch without the affine keys is returned as it is."""
+    if "image_scale" not in batch:
+        return batch
+    out = {k: v for k, v in batch.items() if k not in AFFINE_KEYS}
+    scale, offset = batch["image_scale"][0], batch["image_offset"][0]  # one split's statistics
+    for key in IMAGE_KEYS:
+        if key in out and out[key].dtype == torch.uint8:
+            pixels = out[key].float() * scale - offset  # (..., H, W, C), per-channel affine
+            out[key] = pixels.movedim(-1, -3).clone(memory_format=torch.contiguous_format)
+    return out
