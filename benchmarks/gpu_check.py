@@ -279,6 +279,7 @@ class Setup:
                 workers=self.workers,
                 pin=device.type == "cuda",
                 samples=int(self.session.engine["samples_per_epoch"]),
+                device_images=engine_step.images_on_device(device),  # uint8 to a GPU, as the engine
             )
             epoch += 1
 

@@ -139,7 +139,10 @@ class SampleDataset(Dataset[Sample]):
 
     def _pixels(self, images: np.ndarray) -> torch.Tensor:
         """Images of a sample as a tensor: float32 normalised, or uint8 as read (raw_images)."""
-        return torch.from_numpy(np.ascontiguousarray(images)) if self.raw_images else _tensor(images)
+        if not self.raw_images:
+            return _tensor(images)
+        images = np.ascontiguousarray(images)  # a cache row is a read-only view of the memory map
+        return torch.from_numpy(images if images.flags.writeable else images.copy())
 
     def _images(self, ks: np.ndarray) -> np.ndarray:
         last = len(ks) - 1
