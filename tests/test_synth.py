@@ -481,7 +481,7 @@ def _dense_curve_motion(seconds: float = 6.0):
 
 
 def test_back_and_forth_turns_smoothly_at_the_ends_of_its_trajectory():
-    from vibench.data.synth.motion import BackAndForth
+    from vibench.data.synth.back_and_forth import BackAndForth
 
     inner = _dense_curve_motion(6.0)
     motion = BackAndForth(inner, 30.0, start_s=2.0, turn_s=1.0)
@@ -491,7 +491,9 @@ def test_back_and_forth_turns_smoothly_at_the_ends_of_its_trajectory():
     assert phi.min() == pytest.approx(reach, abs=1e-3) and phi.max() == pytest.approx(6 - reach, abs=1e-3)
     assert phi[0] == pytest.approx(2.0)  # start_s: where on the file the sequence starts
     assert np.abs(np.diff(phi)).max() <= 0.001 + 1e-9  # continuous, never faster than the file
-    assert np.abs(np.diff(dphi)).max() < 0.0032  # the clock's rate turns (pi / turn_s at most), it never jumps
+    assert (
+        np.abs(np.diff(dphi)).max() < 0.0032
+    )  # the clock's rate turns (pi / turn_s at most), it never jumps
     assert np.allclose(np.gradient(phi, t)[1:-1], dphi[1:-1], atol=2e-3)
     assert np.abs(ddphi).max() == pytest.approx(np.pi, abs=1e-3)  # pi / turn_s at a turn's middle
     assert np.abs(np.diff(ddphi)).max() < 0.01  # and continuous: no step in the acceleration

@@ -30,7 +30,8 @@ The recipe fields (the ``recipe:`` keys of a ``datasets.yaml`` entry) are docume
 
 Modules: :mod:`.scene` (hall geometry, texture atlas), :mod:`.textures` (procedural textures),
 :mod:`.render` (pinhole ray casting, photometric effects), :mod:`.motion` (routes, presets,
-trajectory splines), :mod:`.imu` (IMU model, strapdown integration), :mod:`.recipe` (recipes),
+trajectory splines), :mod:`.back_and_forth` (a sequence longer than its trajectory file),
+:mod:`.imu` (IMU model, strapdown integration), :mod:`.recipe` (recipes),
 :mod:`.writer` (EuRoC files, atomic per-sequence writing).
 """
 

@@ -39,8 +39,8 @@ import numpy as np
 from vibench import geometry
 from vibench.data.synth import imu as imu_model
 from vibench.data.synth.asl_files import BODY_YAML, GT_HEADER, IMU_HEADER, camera_yaml, csv_text, imu_yaml
+from vibench.data.synth.back_and_forth import BackAndForth
 from vibench.data.synth.motion import (
-    BackAndForth,
     Motion,
     MotionState,
     Route,
