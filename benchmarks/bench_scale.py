@@ -144,12 +144,20 @@ def touch(batch: dict[str, Any]) -> None:
             value.reshape(-1)[:1].sum()
 
 
-def loader_rate(dataset: Any, workers: int, batches: int) -> float:
+def loader_rate(dataset: Any, workers: int, batches: int, device_images: bool = False) -> float:
     from vibench.engine.train import epoch_loader
 
     total = min(batches + 2, len(dataset) // BATCH)  # a tiny test dataset has fewer
     loader = epoch_loader(
-        dataset, BATCH, shuffle=True, seed=0, epoch=0, workers=workers, pin=False, samples=BATCH * total
+        dataset,
+        BATCH,
+        shuffle=True,
+        seed=0,
+        epoch=0,
+        workers=workers,
+        pin=False,
+        samples=BATCH * total,
+        device_images=device_images,
     )
     it = iter(loader)
     for _ in range(min(2, total - 1)):  # worker start-up and first batches are not the steady rate
@@ -192,7 +200,7 @@ def stage_growth(args: argparse.Namespace) -> dict[str, Any]:
             )
             for w in [0, *args.workers]:
                 out[f"{label}_cpu_w{w}"] = loader_rate(built.train, w, args.batches)
-                out[f"{label}_dev_w{w}"] = loader_rate(raw_images(built.train), w, args.batches)
+                out[f"{label}_dev_w{w}"] = loader_rate(built.train, w, args.batches, device_images=True)
                 anon_rss_mb()
         out["rss_mb"] = peak_rss_mb()
         out["anon_mb"] = anon_rss_mb()

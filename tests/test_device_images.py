@@ -60,6 +60,56 @@ def test_raw_batches_normalised_on_the_device_equal_the_per_sample_path(tiny_seq
     assert ds[0][images[0]].dtype == torch.float32 if images else True
 
 
+@pytest.mark.parametrize(("kind", "options"), KINDS, ids=[f"{k}{o or ''}" for k, o in KINDS])
+def test_the_engine_loader_in_device_mode_gives_the_per_sample_batches(tiny_sequences, kind, options):
+    """Through epoch_loader (shuffled, over two sequences: a batch spans both), fetched a batch at
+    a time (one gather per batch where the kind has one), normalised on the device: the same
+    batches, in the same order, as the per-sample loader's."""
+    image = samples.ImageOptions(size=24)
+    ds = samples.training_datasets(kind, tiny_sequences, image=image, **options).train
+    assert len(ds.datasets) == 2
+
+    def batches(device_images: bool) -> list[dict]:
+        loader = engine_train.epoch_loader(
+            ds, 7, shuffle=True, seed=3, epoch=1, workers=0, pin=False, device_images=device_images
+        )
+        return list(loader)
+
+    normal, raw = batches(False), batches(True)
+    assert len(normal) == len(raw) > 2
+    first = len(ds.datasets[0])  # a batch holding both sequences' samples is put back in order
+    order = torch.randperm(len(ds), generator=torch.Generator().manual_seed(3 * 7919 + 1)).tolist()
+    assert any(min(b) < first <= max(b) for b in (order[i : i + 7] for i in range(0, len(order), 7)))
+    for want, got in zip(normal, raw, strict=True):
+        got = prepare_batch(got, torch.device("cpu"))
+        assert set(got) == set(want)
+        for key, value in want.items():
+            assert got[key].dtype == value.dtype and torch.equal(got[key], value), key
+
+
+def test_image_kinds_fetch_a_whole_batch_with_one_gather(tiny_sequences, monkeypatch):
+    from vibench.samples.cache import CachedImages
+
+    reads, gets = [], []
+    real_read, real_get = CachedImages.read, CachedImages.__getitem__
+    monkeypatch.setattr(
+        CachedImages, "read", lambda self, rows: reads.append(len(rows)) or real_read(self, rows)
+    )
+    monkeypatch.setattr(
+        CachedImages, "__getitem__", lambda self, row: gets.append(row) or real_get(self, row)
+    )
+    image = samples.ImageOptions(size=24)
+    for kind, per_sample in (("apr", 1), ("rpr_v", 2)):
+        ds = samples.training_datasets(kind, tiny_sequences[:1], image=image).train
+        reads.clear(), gets.clear()
+        raw_images(ds).__getitems__(list(range(10)))
+        assert reads == [10 * per_sample] and not gets, kind  # one gather, no per-sample reads
+    ds = samples.training_datasets("apr", tiny_sequences[:1], image=image, corruption="blur:3").train
+    reads.clear(), gets.clear()
+    raw_images(ds).__getitems__(list(range(10)))
+    assert not reads and len(gets) == 10  # a corrupted kind is fetched sample by sample
+
+
 def test_prepare_batch_normalises_and_lays_out_uint8_images(tiny_sequences):
     ds = samples.training_datasets("apr", tiny_sequences[:1], image=samples.ImageOptions(size=24)).train
     normal = default_collate([ds[i] for i in range(4)])

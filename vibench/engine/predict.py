@@ -56,15 +56,17 @@ def collect_outputs(
 ) -> dict[str, np.ndarray]:
     """The method's outputs over ``dataset`` in order, concatenated per key (``t_ns`` added when
     the method gives none; gates only with ``record_gates``)."""
+    collate_fn = None
     if images_on_device(device):
-        from vibench.samples.device_images import raw_images
+        from vibench.samples.device_images import collate, raw_images
 
-        dataset = raw_images(dataset)
+        dataset, collate_fn = raw_images(dataset), collate
     loader = DataLoader(
         dataset,
         batch_size=int(session.engine["eval_batch_size"]),
         shuffle=False,
         num_workers=int(session.engine["num_workers"]),
+        collate_fn=collate_fn,
     )
     parts: dict[str, list[np.ndarray]] = {}
     model.eval()

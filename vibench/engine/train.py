@@ -114,10 +114,11 @@ def epoch_loader(
     """The loader of one epoch (``samples`` > 0: that many drawn without replacement); seeded by
     (seed, epoch) only, so a resumed run draws the same batches. ``device_images``: uint8 images
     for :func:`~vibench.engine.step.prepare_batch` to normalise on the device."""
+    collate_fn = None
     if device_images:
-        from vibench.samples.device_images import raw_images
+        from vibench.samples.device_images import collate, raw_images
 
-        dataset = raw_images(dataset)
+        dataset, collate_fn = raw_images(dataset), collate
     gen = torch.Generator()
     gen.manual_seed(seed * 7919 + epoch)
     sampler = None
@@ -136,6 +137,7 @@ def epoch_loader(
         pin_memory=pin,
         drop_last=shuffle and n > batch_size,
         persistent_workers=False,
+        collate_fn=collate_fn,
     )
 
 

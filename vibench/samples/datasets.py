@@ -137,6 +137,11 @@ class SampleDataset(Dataset[Sample]):
             return image
         return normalize_image(image, self._scale, self._offset)
 
+    def raw_batch(self, idx: np.ndarray) -> Sample | None:
+        """Samples ``idx`` collated at once, uint8 images gathered by one index of the image store
+        (``raw_images`` only); None where this kind has no batch path (then sample by sample)."""
+        return None
+
     def _pixels(self, images: np.ndarray) -> torch.Tensor:
         """Images of a sample as a tensor: float32 normalised, or uint8 as read (raw_images)."""
         if not self.raw_images:
@@ -220,6 +225,15 @@ class AprSamples(SampleDataset):
             return np.asarray(k, dtype=np.int64)
         return tuple_indices(k, self.steps, self.gap, self.frames.start, self.frames.stop)
 
+    def raw_batch(self, idx: np.ndarray) -> Sample | None:
+        if not self.raw_images or self.steps is not None or self._corrupted is not None:
+            return None
+        ks = self.frames.start + np.asarray(idx, dtype=np.int64)
+        p, q = self._absolute(ks)
+        image = torch.from_numpy(self._store.read(self._rows[ks]))
+        # stamps (B, 1): a sample's 0-d index is a 1-vector (np.ascontiguousarray), kept so
+        return {"image": image, "p": _tensor(p), "q": _tensor(q), **self._stamps(ks[:, None])}
+
     def __getitem__(self, idx: int) -> Sample:
         ks = self.frames_of(idx)
         p, q = self._absolute(ks)
@@ -267,6 +281,16 @@ class RprVisualSamples(_PairSamples):
     @property
     def uses_imu(self) -> bool:
         return self.with_imu
+
+    def raw_batch(self, idx: np.ndarray) -> Sample | None:
+        if not self.raw_images or self.with_imu or self._corrupted is not None:
+            return None
+        a = self.frames.start + np.asarray(idx, dtype=np.int64)
+        ks = np.stack([a, a + 1], axis=1)
+        pixels = self._store.read(self._rows[ks].ravel())
+        dp, dq = self.data.consecutive
+        images = torch.from_numpy(pixels.reshape(len(a), 2, *pixels.shape[1:]))
+        return {"images": images, "dp": _tensor(dp[a]), "dq": _tensor(dq[a]), **self._stamps(ks)}
 
     def __getitem__(self, idx: int) -> Sample:
         ks = self.frames_of(idx)

@@ -9,16 +9,20 @@ on a GPU the conversion costs nothing and the host sends a quarter of the bytes.
 
 :func:`raw_images` makes the uint8 view of a dataset (a copy; the original keeps normalising, for
 every other reader of it), each sample with its ``image_scale`` and ``image_offset`` (the training
-split's statistics, float32 per channel); :func:`normalize_batch` consumes those two keys.
+split's statistics, float32 per channel); :func:`normalize_batch` consumes those two keys. It is
+fetched a batch at a time (``__getitems__``; a loader over it takes :func:`collate`): one gather of
+the image store per batch where the kind has a batch path, so no per-sample Python either.
 """
 
 from __future__ import annotations
 
 import copy
+from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
 import torch
-from torch.utils.data import ConcatDataset, Dataset, Subset
+from torch.utils.data import ConcatDataset, Dataset, Subset, default_collate
 
 from vibench.samples.datasets import SampleDataset
 
@@ -43,12 +47,49 @@ class _WithAffine(Dataset[dict[str, Any]]):
         sample["image_scale"], sample["image_offset"] = self.scale, self.offset
         return sample
 
+    def __getitems__(self, indices: Sequence[int]) -> dict[str, Any]:
+        """A whole batch, collated: one gather of the image store where the kind has a batch
+        path (apr single images, rpr_v pairs), else sample by sample."""
+        batch = self.inner.raw_batch(np.asarray(indices, dtype=np.int64))
+        if batch is None:
+            return default_collate([self[i] for i in indices])
+        n = len(indices)
+        batch["image_scale"] = self.scale.expand(n, -1)
+        batch["image_offset"] = self.offset.expand(n, -1)
+        return batch
+
+
+class _RawConcat(ConcatDataset):
+    """Raw sample datasets end to end, fetched a batch at a time: each part's samples at once,
+    put back in the order asked for."""
+
+    def __getitems__(self, indices: Sequence[int]) -> dict[str, Any]:
+        idx = np.asarray(indices, dtype=np.int64)
+        part = np.searchsorted(self.cumulative_sizes, idx, side="right")
+        batches, order = [], []
+        for d in np.unique(part):
+            sel = np.flatnonzero(part == d)
+            start = self.cumulative_sizes[d - 1] if d > 0 else 0
+            batches.append(self.datasets[d].__getitems__((idx[sel] - start).tolist()))
+            order.append(sel)
+        if len(batches) == 1:
+            return batches[0]
+        where = torch.from_numpy(np.argsort(np.concatenate(order), kind="stable"))
+        return {k: torch.cat([b[k] for b in batches])[where] for k in batches[0]}
+
+
+def collate(data: Any) -> Any:
+    """The collate function of a loader over :func:`raw_images`: its batches come collated."""
+    return data if isinstance(data, dict) else default_collate(data)
+
 
 def raw_images(dataset: Any) -> Any:
     """``dataset`` with uint8 images and their affine in each sample (concatenations and subsets
     of sample datasets too); a dataset without images is returned as it is."""
     if isinstance(dataset, ConcatDataset):
-        return ConcatDataset([raw_images(d) for d in dataset.datasets])
+        parts = [raw_images(d) for d in dataset.datasets]
+        whole = all(isinstance(d, (_WithAffine, _RawConcat)) for d in parts)
+        return _RawConcat(parts) if whole else ConcatDataset(parts)
     if isinstance(dataset, Subset):
         return Subset(raw_images(dataset.dataset), dataset.indices)
     if isinstance(dataset, SampleDataset) and dataset.needs_images:
