@@ -16,7 +16,7 @@ from vibench import __version__, geometry
 from vibench.engine.batches import image_channels
 from vibench.engine.runs import checkpoint as ckpt
 from vibench.engine.session import pick_device, session_from_run
-from vibench.engine.step import MEMORY_FORMAT, prepare_batch, prepare_model
+from vibench.engine.step import MEMORY_FORMAT, images_on_device, prepare_batch, prepare_model
 from vibench.errors import VibenchError
 from vibench.files.atomic import atomic_open, write_text_atomic
 from vibench.files.locks import run_lock
@@ -56,11 +56,17 @@ def collect_outputs(
 ) -> dict[str, np.ndarray]:
     """The method's outputs over ``dataset`` in order, concatenated per key (``t_ns`` added when
     the method gives none; gates only with ``record_gates``)."""
+    collate_fn = None
+    if images_on_device(device):
+        from vibench.samples.device_images import collate, raw_images
+
+        dataset, collate_fn = raw_images(dataset), collate
     loader = DataLoader(
         dataset,
         batch_size=int(session.engine["eval_batch_size"]),
         shuffle=False,
         num_workers=int(session.engine["num_workers"]),
+        collate_fn=collate_fn,
     )
     parts: dict[str, list[np.ndarray]] = {}
     model.eval()

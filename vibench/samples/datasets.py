@@ -73,6 +73,9 @@ class SampleDataset(Dataset[Sample]):
     kind: ClassVar[str] = ""
     needs_images: ClassVar[bool] = False
     needs_imu: ClassVar[bool] = False
+    #: images as the cache holds them, uint8 ``(..., H, W, C)``, normalised later by whole batches
+    #: on the device (:mod:`vibench.samples.device_images`); set on a copy, never on the original
+    raw_images: bool = False
 
     def __init__(
         self,
@@ -130,7 +133,21 @@ class SampleDataset(Dataset[Sample]):
         image = self._store[row]
         if corrupt and self._corrupted is not None:
             image = self._corrupted(row, image)
+        if self.raw_images:
+            return image
         return normalize_image(image, self._scale, self._offset)
+
+    def raw_batch(self, idx: np.ndarray) -> Sample | None:
+        """Samples ``idx`` collated at once, uint8 images gathered by one index of the image store
+        (``raw_images`` only); None where this kind has no batch path (then sample by sample)."""
+        return None
+
+    def _pixels(self, images: np.ndarray) -> torch.Tensor:
+        """Images of a sample as a tensor: float32 normalised, or uint8 as read (raw_images)."""
+        if not self.raw_images:
+            return _tensor(images)
+        images = np.ascontiguousarray(images)  # a cache row is a read-only view of the memory map
+        return torch.from_numpy(images if images.flags.writeable else images.copy())
 
     def _images(self, ks: np.ndarray) -> np.ndarray:
         last = len(ks) - 1
@@ -208,13 +225,22 @@ class AprSamples(SampleDataset):
             return np.asarray(k, dtype=np.int64)
         return tuple_indices(k, self.steps, self.gap, self.frames.start, self.frames.stop)
 
+    def raw_batch(self, idx: np.ndarray) -> Sample | None:
+        if not self.raw_images or self.steps is not None or self._corrupted is not None:
+            return None
+        ks = self.frames.start + np.asarray(idx, dtype=np.int64)
+        p, q = self._absolute(ks)
+        image = torch.from_numpy(self._store.read(self._rows[ks]))
+        # stamps (B, 1): a sample's 0-d index is a 1-vector (np.ascontiguousarray), kept so
+        return {"image": image, "p": _tensor(p), "q": _tensor(q), **self._stamps(ks[:, None])}
+
     def __getitem__(self, idx: int) -> Sample:
         ks = self.frames_of(idx)
         p, q = self._absolute(ks)
         if self.steps is None:
-            images = {"image": _tensor(self._image(int(ks), corrupt=True))}
+            images = {"image": self._pixels(self._image(int(ks), corrupt=True))}
         else:
-            images = {"images": _tensor(self._images(ks))}
+            images = {"images": self._pixels(self._images(ks))}
         return {**images, "p": _tensor(p), "q": _tensor(q), **self._stamps(ks)}
 
 
@@ -256,9 +282,19 @@ class RprVisualSamples(_PairSamples):
     def uses_imu(self) -> bool:
         return self.with_imu
 
+    def raw_batch(self, idx: np.ndarray) -> Sample | None:
+        if not self.raw_images or self.with_imu or self._corrupted is not None:
+            return None
+        a = self.frames.start + np.asarray(idx, dtype=np.int64)
+        ks = np.stack([a, a + 1], axis=1)
+        pixels = self._store.read(self._rows[ks].ravel())
+        dp, dq = self.data.consecutive
+        images = torch.from_numpy(pixels.reshape(len(a), 2, *pixels.shape[1:]))
+        return {"images": images, "dp": _tensor(dp[a]), "dq": _tensor(dq[a]), **self._stamps(ks)}
+
     def __getitem__(self, idx: int) -> Sample:
         ks = self.frames_of(idx)
-        sample = {"images": _tensor(self._images(ks)), **self._pair_labels(ks)}
+        sample = {"images": self._pixels(self._images(ks)), **self._pair_labels(ks)}
         if self.with_imu:
             sample.update({k: v[0] for k, v in self._window_sample(ks[:1], ks[1:]).items()})
         return sample
@@ -328,7 +364,7 @@ class FusionSamples(AprSamples):
         dp, dq = self._relative(ks[:-1], ks[1:])
         starts, ends = (ks, ks) if self.imu_per_frame else (ks[:-1], ks[1:])
         sample = {
-            "images": _tensor(self._images(ks)),
+            "images": self._pixels(self._images(ks)),
             "p": _tensor(p),
             "q": _tensor(q),
             "dp": _tensor(dp),
