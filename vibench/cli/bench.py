@@ -15,6 +15,32 @@ import typer
 
 from vibench.cli._common import cli_errors, console, fail
 
+GpuCount = Annotated[
+    int,
+    typer.Option(
+        "--gpus",
+        metavar="N",
+        help="With --dry-run: also estimate the grid on N GPUs at once (Ray).",
+    ),
+]
+GpuPeak = Annotated[
+    float,
+    typer.Option(
+        "--gpu-peak",
+        metavar="TFLOPS",
+        help="With --dry-run: the GPU's dense peak in the training's precision (default: H100 SXM, bf16).",
+    ),
+]
+GpuUtil = Annotated[
+    float,
+    typer.Option(
+        "--gpu-util",
+        metavar="SHARE",
+        help="With --dry-run: the share of --gpu-peak a training achieves (0-1; "
+        "benchmarks/gpu_check.py measures it).",
+    ),
+]
+
 
 @cli_errors
 def bench_command(
@@ -72,32 +98,9 @@ def bench_command(
             "in .stale-<n>/ of each run folder).",
         ),
     ] = False,
-    gpus: Annotated[
-        int,
-        typer.Option(
-            "--gpus",
-            metavar="N",
-            help="With --dry-run: also estimate the grid on N GPUs at once (Ray).",
-        ),
-    ] = 8,
-    gpu_peak: Annotated[
-        float,
-        typer.Option(
-            "--gpu-peak",
-            metavar="TFLOPS",
-            help="With --dry-run: the GPU's dense peak in the training's precision (default: "
-            "H100 SXM, bf16).",
-        ),
-    ] = 989.0,
-    gpu_util: Annotated[
-        float,
-        typer.Option(
-            "--gpu-util",
-            metavar="SHARE",
-            help="With --dry-run: the share of --gpu-peak a training achieves (0-1; "
-            "benchmarks/gpu_check.py measures it).",
-        ),
-    ] = 0.05,
+    gpus: GpuCount = 8,
+    gpu_peak: GpuPeak = 989.0,
+    gpu_util: GpuUtil = 0.05,
 ) -> None:
     """Run an experiment file's grid: every (method, task, dataset, split, seed), baselines before
     the fusion runs that start from them; finished runs are reused, interrupted ones resumed, a
