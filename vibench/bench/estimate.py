@@ -39,15 +39,16 @@ scheduled over N GPUs with the plan's dependencies (:func:`totals`), the makespa
 
 from __future__ import annotations
 
-import re
 import statistics
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from vibench.bench import state
+from vibench.bench.frames import NOMINAL_FRAMES as NOMINAL_FRAMES
+from vibench.bench.frames import Frames, split_frames
 from vibench.bench.plan import Run
+from vibench.bench.state import wall_seconds as wall_seconds
 
 
 @dataclass(frozen=True)
@@ -199,83 +200,6 @@ def flops_cost(name: str, size: int) -> tuple[float, float, float]:
     return f.train, f.forward, 0.0
 
 
-@dataclass(frozen=True)
-class Frames:
-    """Samples of a run's split: training (before samples_per_epoch), validation, test;
-    ``nominal``: counted from :data:`NOMINAL_FRAMES`, the data not on disk."""
-
-    train: int
-    val: int
-    test: int
-    nominal: bool = False
-
-
-#: Camera frames of the paper's sequences, for estimates before the data are on disk. EuRoC: cam0
-#: images per sequence (the ASL zips' mav0/cam0/data.csv); the paper's Sec. 4 counts agree: 14,566
-#: training and 12,481 test images for the rpr split (these give 14,567 and 12,482).
-#: PennCOSYVIO: the paper's 5,035 training (af + as) and 5,369 test (bf + bs) images, shared in
-#: proportion to each sequence's ground-truth length (pose.txt: af 2,885 and as 4,657 rows at
-#: 30 Hz; bf and bs by their files' sizes, 568 and 936 kB against af's 539 kB). IndustryVI: the
-#: paper's 55,973 training and 13,990 test images, half per sequence (the paper gives no split).
-NOMINAL_FRAMES: dict[str, dict[str, int]] = {
-    "euroc": {
-        "MH_01": 3682,
-        "MH_02": 3040,
-        "MH_03": 2700,
-        "MH_04": 2033,
-        "MH_05": 2273,
-        "V1_01": 2912,
-        "V1_02": 1710,
-        "V1_03": 2149,
-        "V2_01": 2280,
-        "V2_02": 2348,
-        "V2_03": 1922,
-    },
-    "penncosyvio": {"af": 1926, "as": 3109, "bf": 2029, "bs": 3340},
-    "industryvi": {"train1": 27987, "train2": 27986, "test1": 6995, "test2": 6995},
-}
-
-
-def _count(loader: Any, dataset: str, names: tuple[str, ...] | list[str]) -> tuple[int, bool]:
-    """Frames of ``names`` and whether any came from :data:`NOMINAL_FRAMES`."""
-    total, nominal = 0, False
-    for name in names:
-        if not loader.is_present(name):
-            if name not in NOMINAL_FRAMES.get(dataset, {}):
-                raise FileNotFoundError(name)
-            total += NOMINAL_FRAMES[dataset][name]
-            nominal = True
-            continue
-        seq = loader.sequence(name)
-        total += len(seq.camera) if seq.camera is not None else len(seq.frame_index())
-    return total, nominal
-
-
-def split_frames(run: Run, cache: dict[tuple[str, str, str, float], Frames | None]) -> Frames | None:
-    """Frames of the run's training, validation and test sequences (None: data neither on disk
-    nor in :data:`NOMINAL_FRAMES`)."""
-    fraction = float(run.engine.get("val_fraction", 0.1))
-    key = (run.dataset, run.split, run.task, fraction)
-    if key not in cache:
-        try:
-            from vibench.data.loaders import config_of, open_dataset
-
-            loader = open_dataset(run.dataset)
-            split = config_of(loader).split(run.task, run.split)
-            train, n1 = _count(loader, run.dataset, split.train)
-            n2 = False
-            if split.val:
-                val, n2 = _count(loader, run.dataset, split.val)
-            else:
-                val = int(train * fraction + 0.5)
-                train -= val
-            test, n3 = _count(loader, run.dataset, split.test)
-            cache[key] = Frames(train, val, test, nominal=n1 or n2 or n3)
-        except Exception:  # absent or unreadable data: no estimate from frames
-            cache[key] = None
-    return cache[key]
-
-
 def _inputs(method: str) -> tuple[str, ...]:
     from vibench import registry
 
@@ -389,36 +313,6 @@ class MeasuredRun:
     @property
     def fixed_s(self) -> float | None:
         return None if self.wall_s is None else max(0.0, self.wall_s - sum(self.epoch_s))
-
-
-_ATTEMPT = re.compile(r"^--- (\d{4}-\d\d-\d\d \d\d:\d\d:\d\d) ", re.M)
-_DONE = re.compile(r": done in ([0-9.]+) s$", re.M)
-
-
-def wall_seconds(run_path: Path) -> float | None:
-    """Wall time of a run from its ``bench.log``: the last attempt's start line (written by the
-    parent before the child starts) to the log's last write, when that attempt trained from
-    scratch and finished ("done in"); else None (a resumed or unfinished run). The child's own
-    "done in" figure, which leaves out its interpreter start, is the fallback for a log whose
-    modification time was not kept."""
-    log = Path(run_path) / state.LOG
-    try:
-        text = log.read_text(encoding="utf-8", errors="replace")
-        mtime = log.stat().st_mtime
-    except OSError:
-        return None
-    starts = list(_ATTEMPT.finditer(text))
-    if not starts:
-        return None
-    last = text[starts[-1].end() :]
-    done = _DONE.search(last)
-    if done is None or " training in " not in last:
-        return None
-    child = float(done.group(1))
-    began = time.mktime(time.strptime(starts[-1].group(1), "%Y-%m-%d %H:%M:%S"))
-    wall = mtime - began
-    # the start stamp has whole seconds; a copied log loses its modification time
-    return wall if child - 1.0 <= wall <= child + 60.0 else child
 
 
 def _shape_of(

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import socket
 import time
 from pathlib import Path
@@ -270,3 +271,33 @@ def state_of(run: dict[str, Any], failed_keys: set[str] | None = None) -> str:
     if failed_keys and any(d in failed_keys for d in run.get("deps") or ()):
         return "blocked"
     return "queued"
+
+
+_ATTEMPT = re.compile(r"^--- (\d{4}-\d\d-\d\d \d\d:\d\d:\d\d) ", re.M)
+_DONE = re.compile(r": done in ([0-9.]+) s$", re.M)
+
+
+def wall_seconds(run_path: Path) -> float | None:
+    """Wall time of a run from its ``bench.log``: the last attempt's start line (written by the
+    parent before the child starts) to the log's last write, when that attempt trained from
+    scratch and finished ("done in"); else None (a resumed or unfinished run). The child's own
+    "done in" figure, which leaves out its interpreter start, is the fallback for a log whose
+    modification time was not kept."""
+    log = Path(run_path) / LOG
+    try:
+        text = log.read_text(encoding="utf-8", errors="replace")
+        mtime = log.stat().st_mtime
+    except OSError:
+        return None
+    starts = list(_ATTEMPT.finditer(text))
+    if not starts:
+        return None
+    last = text[starts[-1].end() :]
+    done = _DONE.search(last)
+    if done is None or " training in " not in last:
+        return None
+    child = float(done.group(1))
+    began = time.mktime(time.strptime(starts[-1].group(1), "%Y-%m-%d %H:%M:%S"))
+    wall = mtime - began
+    # the start stamp has whole seconds; a copied log loses its modification time
+    return wall if child - 1.0 <= wall <= child + 60.0 else child
