@@ -12,6 +12,10 @@ image cache folder, its own peak RSS). In one run it measures:
 - **decode limit**: ``cv2.imread`` + ``INTER_AREA`` resize to the paper's 224x224 of the same
   PNGs in a tight loop on a thread pool of every core (OpenCV releases the GIL) -- the fastest a
   cache build could go;
+- **transfer limit**: samples/s of batches that come already collated (the paper's apr shape,
+  uint8) through 1 and 2 worker processes -- what the DataLoader's passing of a batch from a
+  worker costs, with no sample code; and **first touch**: rows/s of random batches of a cache
+  file read for the first time and once mapped (a page fault's cost on this machine);
 - **image cache build** at 1, 3 and 11 sequences: frames/s against that limit, bytes per frame on
   disk, peak RSS of the process that built it;
 - **input pipeline**: samples/s the engine's loader (``vibench.engine.train.epoch_loader``, the
@@ -134,6 +138,57 @@ def decode_limit(seqs: list[Any], frames: int, threads: int) -> float:
     return len(paths) / (time.perf_counter() - t0)
 
 
+class _Collated:
+    """A dataset whose every batch comes collated and fresh, of the paper's apr shape: what a
+    worker process sends, without any sample code (the transfer limit)."""
+
+    def __len__(self) -> int:
+        return 10**6
+
+    def __getitems__(self, indices: list[int]) -> dict[str, Any]:
+        import torch
+
+        n = len(indices)
+        return {
+            "image": torch.zeros(n, SIZE, SIZE, 1, dtype=torch.uint8),
+            "p": torch.zeros(n, 3),
+            "q": torch.zeros(n, 4),
+            "t_ns": torch.zeros(n, 1, dtype=torch.int64),
+        }
+
+
+def transfer_limit(workers: int, batches: int) -> float:
+    """samples/s of already-collated batches through ``workers`` worker processes."""
+    from torch.utils.data import DataLoader
+
+    from vibench.samples.device_images import collate
+
+    sampler = range(BATCH * (batches + 2))
+    loader = iter(
+        DataLoader(_Collated(), batch_size=BATCH, num_workers=workers, sampler=sampler, collate_fn=collate)
+    )  # type: ignore[arg-type]
+    next(loader), next(loader)
+    t0 = time.perf_counter()
+    n = sum(1 for _ in loader)
+    return n * BATCH / (time.perf_counter() - t0)
+
+
+def first_touch(path: Path, batches: int = 40) -> tuple[float, float]:
+    """rows/s of random batches of a cache file read for the first time, and read again."""
+    import numpy as np
+
+    array = np.load(path, mmap_mode="r")
+    rng = np.random.default_rng(0)
+    picks = [np.sort(rng.integers(0, len(array), BATCH)) for _ in range(batches)]
+    rates = []
+    for _ in range(2):
+        t0 = time.perf_counter()
+        for rows in picks:
+            np.asarray(array[rows])
+        rates.append(len(picks) * BATCH / (time.perf_counter() - t0))
+    return rates[0], rates[1]
+
+
 # ----------------------------------------------------------------------------- one growth size
 
 
@@ -187,6 +242,7 @@ def stage_growth(args: argparse.Namespace) -> dict[str, Any]:
         out["cache_s"] = time.perf_counter() - t0
         out["cache_bytes"] = sum(p.stat().st_size for p in cache.rglob("*.npy"))
         out["rss_after_cache_mb"] = peak_rss_mb()
+        out["first_touch"], out["mapped"] = first_touch(sorted(cache.rglob("*.npy"))[0])
         anon_rss_mb()
         from vibench.samples.device_images import raw_images
 
@@ -301,7 +357,18 @@ def report(args: argparse.Namespace) -> None:
     limit = decode_limit(seqs, args.decode_frames, cores)
     print(f"decode limit: {limit:.0f} frames/s (cv2.imread + INTER_AREA to {SIZE}x{SIZE}, {cores} threads)")
 
+    transfer = {w: transfer_limit(w, args.batches) for w in args.workers}
+    print(
+        "transfer limit: "
+        + ", ".join(f"{r:,.0f} samples/s with {w} worker(s)" for w, r in transfer.items())
+        + f" (collated {BATCH}x{SIZE}x{SIZE} uint8 batches, no sample code)"
+    )
     grown = [child("growth", args, "--n", str(n)) for n in args.growth]
+    g0 = grown[0]
+    print(
+        f"cache rows read for the first time: {g0['first_touch']:,.0f} rows/s; once mapped: "
+        f"{g0['mapped']:,.0f} rows/s ({BATCH}-row random batches of one sequence's cache file)"
+    )
     print("\n## Image cache build, by size\n")
     print("| sequences | frames | cache frames/s | of decode limit | KB/frame | peak RSS MB |")
     print("|---:|---:|---:|---:|---:|---:|")
@@ -351,7 +418,9 @@ def report(args: argparse.Namespace) -> None:
         f"uint8/s, {w} w",
         f"{TARGET_CORES} cores (extrap.)",
     ]
-    head += ["margin", "host bytes/s", f"CPU train/s (batch {args.cpu_batch})", "CPU predict/s"]
+    head += ["margin", "margin at the transfer limit", "host bytes/s"]
+    head += [f"CPU train/s (batch {args.cpu_batch})", "CPU predict/s"]
+    cap = max(transfer.values())
     print("| " + " | ".join(head) + " |")
     print("|---|---|" + "---:|" * (len(head) - 2))
     for label, method, task in KINDS:
@@ -367,14 +436,15 @@ def report(args: argparse.Namespace) -> None:
             f"{here:,.0f}",
             f"{there:,.0f}",
         ]
-        row += [f"{there / consumes:.2f}x", f"{there * last[f'{label}_bytes'] / 1e9:.1f} GB/s"]
+        row += [f"{there / consumes:.2f}x", f"{min(there, cap) / consumes:.2f}x"]
+        row += [f"{there * last[f'{label}_bytes'] / 1e9:.1f} GB/s"]
         row += [f"{m['train_per_s']:.1f}", f"{m['predict_per_s']:.1f}"]
         print("| " + " | ".join(row) + " |")
     for key, m in models.items():  # methods beyond one per kind (MMTM rpr)
         if key in {f"{me}:{t}" for _, me, t in KINDS} or not isinstance(m, dict):
             continue
         consumes = GPU_TFLOPS * 1e12 / m["flops"]
-        row = [key.replace(":", " "), "", f"{m['flops'] / 1e9:.2f}", f"{consumes:,.0f}", "", "", "", ""]
+        row = [key.replace(":", " "), "", f"{m['flops'] / 1e9:.2f}", f"{consumes:,.0f}", "", "", "", "", ""]
         print("| " + " | ".join([*row, f"{m['train_per_s']:.1f}", f"{m['predict_per_s']:.1f}"]) + " |")
     print(f"\ntraining and prediction peak RSS: {models['rss_mb']:.0f} MB (all methods in one process)")
     after = matmul_rate()

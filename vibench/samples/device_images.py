@@ -74,8 +74,14 @@ class _RawConcat(ConcatDataset):
             order.append(sel)
         if len(batches) == 1:
             return batches[0]
-        where = torch.from_numpy(np.argsort(np.concatenate(order), kind="stable"))
-        return {k: torch.cat([b[k] for b in batches])[where] for k in batches[0]}
+        out = {}
+        for key, first in batches[0].items():  # each part's rows written where they were asked for
+            whole = torch.empty((len(idx), *first.shape[1:]), dtype=first.dtype)
+            rows = whole.numpy()  # numpy's row copies: torch's gather of uint8 images is slower
+            for batch, sel in zip(batches, order, strict=True):
+                rows[sel] = np.asarray(batch[key])
+            out[key] = whole
+        return out
 
 
 def collate(data: Any) -> Any:
