@@ -143,7 +143,8 @@ def test_killed_midway_the_same_command_resumes(server, micro_zip, tmp_path):
 
 def test_ctrl_c_during_the_download_keeps_the_part_and_the_next_run_resumes(server, micro_zip, tmp_path):
     root = tmp_path / "euroc"
-    server.delay_s = 0.01  # 64 KiB per 10 ms: a few seconds for the whole file
+    server.delay_s = 0.02  # 64 KiB per 20 ms: about ten seconds for the whole file, so the
+    # interrupt lands mid-download (at 10 ms a full-suite run once saw the fetch end with 0 first)
     part = root / ".vibench-fetch" / "downloads" / "V1_01" / "V1_01_easy.zip.part"
     cmd = [
         sys.executable,
@@ -161,7 +162,7 @@ def test_ctrl_c_during_the_download_keeps_the_part_and_the_next_run_resumes(serv
     ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
-    while not (part.exists() and part.stat().st_size > 2_000_000):
+    while not (part.exists() and part.stat().st_size > 1_000_000):
         assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
@@ -169,7 +170,7 @@ def test_ctrl_c_during_the_download_keeps_the_part_and_the_next_run_resumes(serv
     assert proc.returncode == 130, err
     assert "Traceback" not in err and err.strip().splitlines()[-1] == "error: interrupted"
     kept = part.stat().st_size
-    assert 2_000_000 < kept < len(micro_zip) and not (root / "V1_01_easy").exists()
+    assert 1_000_000 < kept < len(micro_zip) and not (root / "V1_01_easy").exists()
     server.delay_s = 0.0
     res = _fetch(root, server)
     assert res.exit_code == 0, res.output
