@@ -160,7 +160,16 @@ def test_ctrl_c_during_the_download_keeps_the_part_and_the_next_run_resumes(serv
         "--from",
         server.url,
     ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the child hears Ctrl-C whatever this process's disposition: a child started while SIGINT is
+    # ignored (as it is here after some earlier tests of the suite) inherits that, and Python then
+    # installs no KeyboardInterrupt handler
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.monotonic() + 60
     while not (part.exists() and part.stat().st_size > 1_000_000):
         assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()
