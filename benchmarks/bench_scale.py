@@ -245,18 +245,25 @@ def stage_growth(args: argparse.Namespace) -> dict[str, Any]:
         out["first_touch"], out["mapped"] = first_touch(sorted(cache.rglob("*.npy"))[0])
         anon_rss_mb()
         from vibench.samples.device_images import raw_images
+        from vibench.samples.resident import resident
 
         for label, method, task in KINDS:
             spec = open_session(method, task, args.data_root).sample_spec
             built = samples.training_datasets(spec.kind, seqs, image=image, **dict(spec.options))
             out[f"{label}_samples"] = len(built.train)
-            first = raw_images(built.train)[0]
+            first = built.train[0]  # a sample's bytes as they cross: uint8 images
+            first = raw_images(built.train)[0] if "image" in first or "images" in first else first
             out[f"{label}_bytes"] = sum(
                 v.numel() * v.element_size() for v in first.values() if hasattr(v, "numel")
             )
+            on_device = resident(built.train, torch.device("cpu")) is not None
+            out[f"{label}_resident"] = on_device
             for w in [0, *args.workers]:
                 out[f"{label}_cpu_w{w}"] = loader_rate(built.train, w, args.batches)
-                out[f"{label}_dev_w{w}"] = loader_rate(built.train, w, args.batches, device_images=True)
+                if on_device and w:  # resident: no workers; the gather's rate is the one at 0
+                    out[f"{label}_dev_w{w}"] = out[f"{label}_dev_w0"]
+                else:
+                    out[f"{label}_dev_w{w}"] = loader_rate(built.train, w, args.batches, device_images=True)
                 anon_rss_mb()
         out["rss_mb"] = peak_rss_mb()
         out["anon_mb"] = anon_rss_mb()
@@ -386,15 +393,24 @@ def report(args: argparse.Namespace) -> None:
         "kind",
         "samples",
         *[f"normalised, {w} w" for w in ws],
-        *[f"uint8, {w} w" for w in ws],
+        *[f"device path, {w} w" for w in ws],
     ]
     print("| " + " | ".join(head) + " |")
     print("|---:|---|" + "---:|" * (len(head) - 2))
     for g in grown:
         for label, *_ in KINDS:
             rates = [g[f"{label}_{mode}_w{w}"] for mode in ("cpu", "dev") for w in ws]
-            row = [g["sequences"], label, g[f"{label}_samples"], *(f"{r:,.0f}" for r in rates)]
+            cells = [f"{r:,.0f}" for r in rates]
+            if g[f"{label}_resident"]:  # one gather in the measuring process, whatever the workers
+                cells[len(ws) :] = [f"{rates[len(ws)]:,.0f} †"] + ["†"] * (len(ws) - 1)
+            row = [g["sequences"], label, g[f"{label}_samples"], *cells]
             print("| " + " | ".join(map(str, row)) + " |")
+    print(
+        "\ndevice path: what the engine's loader gives on an accelerator (forced here on the CPU): "
+        "uint8 images fetched a batch at a time, normalised on the device; † rpr_i samples resident "
+        "on the device, each batch gathered there by index (vibench.samples.resident), no loader "
+        "workers: the rate is this CPU's gather on one thread"
+    )
     first, last = grown[0], grown[-1]
     per_frame = (last["cache_s"] / last["frames"]) / (first["cache_s"] / first["frames"])
     w = ws[-1]
@@ -403,7 +419,7 @@ def report(args: argparse.Namespace) -> None:
     )
     print(
         f"\ngrowth {first['sequences']} -> {last['sequences']} sequences: cache time per frame "
-        f"x{per_frame:.2f}; time per sample (uint8, {w} workers) {ratios}; "
+        f"x{per_frame:.2f}; time per sample (device path, {w} workers) {ratios}; "
         f"peak RSS {first['rss_mb']:.0f} -> {last['rss_mb']:.0f} MB (anonymous, the measuring process: "
         f"{first['anon_mb']:.0f} -> {last['anon_mb']:.0f} MB; the rest is pages of the memory-mapped caches)"
     )
@@ -415,7 +431,7 @@ def report(args: argparse.Namespace) -> None:
         "kind",
         "GFLOP/sample",
         "GPU consumes/s",
-        f"uint8/s, {w} w",
+        f"device path/s, {w} w",
         f"{TARGET_CORES} cores (extrap.)",
     ]
     head += ["margin", "margin at the transfer limit", "host bytes/s"]
@@ -427,7 +443,8 @@ def report(args: argparse.Namespace) -> None:
         m = models[f"{method}:{task}"]
         consumes = GPU_TFLOPS * 1e12 / m["flops"]
         here = last[f"{label}_dev_w{w}"]
-        there = here / w * TARGET_CORES
+        on_device = last[f"{label}_resident"]  # nothing crosses per batch; no cores to scale
+        there = here if on_device else here / w * TARGET_CORES
         row = [
             f"{method} {task}",
             label,
@@ -436,8 +453,8 @@ def report(args: argparse.Namespace) -> None:
             f"{here:,.0f}",
             f"{there:,.0f}",
         ]
-        row += [f"{there / consumes:.2f}x", f"{min(there, cap) / consumes:.2f}x"]
-        row += [f"{there * last[f'{label}_bytes'] / 1e9:.1f} GB/s"]
+        row += [f"{there / consumes:.2f}x", f"{(there if on_device else min(there, cap)) / consumes:.2f}x"]
+        row += ["0 (resident)" if on_device else f"{there * last[f'{label}_bytes'] / 1e9:.1f} GB/s"]
         row += [f"{m['train_per_s']:.1f}", f"{m['predict_per_s']:.1f}"]
         print("| " + " | ".join(row) + " |")
     for key, m in models.items():  # methods beyond one per kind (MMTM rpr)

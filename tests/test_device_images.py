@@ -20,6 +20,7 @@ from vibench.engine import train as engine_train  # noqa: E402
 from vibench.engine.session import RunRequest  # noqa: E402
 from vibench.engine.step import images_on_device, prepare_batch  # noqa: E402
 from vibench.samples.device_images import normalize_batch, raw_images  # noqa: E402
+from vibench.samples.resident import ResidentLoader, resident  # noqa: E402
 
 KINDS = [
     ("apr", {}),
@@ -27,7 +28,10 @@ KINDS = [
     ("rpr_v", {}),
     ("rpr_v", {"with_imu": True}),
     ("rpr_i", {}),
+    ("rpr_i", {"gyro_rotation": True, "imu_window": "causal"}),
     ("fusion", {"steps": 3}),
+    ("fusion", {"steps": 4, "imu_per_frame": True, "gyro_rotation": True}),
+    ("fusion", {"steps": 3, "gap": 2, "window": 40}),
     ("apr", {"corruption": "blur:3"}),
 ]
 
@@ -76,6 +80,10 @@ def test_the_engine_loader_in_device_mode_gives_the_per_sample_batches(tiny_sequ
         return list(loader)
 
     normal, raw = batches(False), batches(True)
+    resident = engine_train.epoch_loader(
+        ds, 7, shuffle=True, seed=3, epoch=1, workers=0, pin=False, device_images=True
+    )
+    assert isinstance(resident, ResidentLoader) == (kind == "rpr_i")  # inertial: on the device
     assert len(normal) == len(raw) > 2
     first = len(ds.datasets[0])  # a batch holding both sequences' samples is put back in order
     order = torch.randperm(len(ds), generator=torch.Generator().manual_seed(3 * 7919 + 1)).tolist()
@@ -85,6 +93,45 @@ def test_the_engine_loader_in_device_mode_gives_the_per_sample_batches(tiny_sequ
         assert set(got) == set(want)
         for key, value in want.items():
             assert got[key].dtype == value.dtype and torch.equal(got[key], value), key
+
+
+@pytest.mark.parametrize(("kind", "options"), KINDS, ids=[f"{k}{o or ''}" for k, o in KINDS])
+def test_a_batch_fetched_at_once_equals_the_per_sample_batch(tiny_sequences, kind, options):
+    """The batch path (images and IMU windows each gathered by one index) against the per-sample
+    path, on samples at both ends of the range (tuples and windows clamped there)."""
+    ds = samples.training_datasets(
+        kind, tiny_sequences[:1], image=samples.ImageOptions(size=24), **options
+    ).train
+    picks = [0, 1, len(ds) // 2, len(ds) - 2, len(ds) - 1, 0]
+    want = default_collate([ds[i] for i in picks])
+    got = normalize_batch(raw_images(ds).__getitems__(picks))
+    assert set(got) == set(want)
+    for key, value in want.items():
+        assert got[key].dtype == value.dtype and got[key].shape == value.shape, key
+        assert torch.equal(got[key], value), key
+    if "imu_valid" in want:  # the ends clamp: some windows leave the stream there
+        assert not bool(want["imu_valid"].all()) or kind == "fusion"
+
+
+def test_resident_samples_of_a_subset_and_in_sequence_equal_the_per_sample_path(tiny_sequences):
+    from torch.utils.data import ConcatDataset, Subset
+
+    ds = samples.training_datasets("rpr_i", tiny_sequences, gyro_rotation=True).train
+    picks = [len(ds) - 1, 0, 3, len(ds.datasets[0]), 5]  # across both sequences, out of order
+    sub = Subset(ds, picks)
+    want = default_collate([sub[i] for i in range(len(sub))])
+    got = next(iter(ResidentLoader(resident(sub, torch.device("cpu")), batch_size=len(sub))))
+    assert set(got) == set(want)
+    for key, value in want.items():
+        assert got[key].dtype == value.dtype and torch.equal(got[key], value), key
+    loader = ResidentLoader(resident(ds, torch.device("cpu")), batch_size=9)  # in sequence, short last
+    assert len(loader) == -(-len(ds) // 9)
+    last = list(loader)[-1]
+    tail = default_collate([ds[i] for i in range(9 * (len(loader) - 1), len(ds))])
+    assert all(torch.equal(last[k], v) for k, v in tail.items())
+    assert resident(ConcatDataset([ds, raw_images(ds)]), torch.device("cpu")) is None  # not all rpr_i samples
+    images = samples.training_datasets("rpr_v", tiny_sequences[:1], image=samples.ImageOptions(size=24))
+    assert resident(images.train, torch.device("cpu")) is None
 
 
 def test_image_kinds_fetch_a_whole_batch_with_one_gather(tiny_sequences, monkeypatch):
@@ -99,8 +146,14 @@ def test_image_kinds_fetch_a_whole_batch_with_one_gather(tiny_sequences, monkeyp
         CachedImages, "__getitem__", lambda self, row: gets.append(row) or real_get(self, row)
     )
     image = samples.ImageOptions(size=24)
-    for kind, per_sample in (("apr", 1), ("rpr_v", 2)):
-        ds = samples.training_datasets(kind, tiny_sequences[:1], image=image).train
+    for kind, per_sample, options in (
+        ("apr", 1, {}),
+        ("rpr_v", 2, {}),
+        ("rpr_v", 2, {"with_imu": True}),
+        ("apr", 3, {"steps": 3}),
+        ("fusion", 3, {"steps": 3}),
+    ):
+        ds = samples.training_datasets(kind, tiny_sequences[:1], image=image, **options).train
         reads.clear(), gets.clear()
         raw_images(ds).__getitems__(list(range(10)))
         assert reads == [10 * per_sample] and not gets, kind  # one gather, no per-sample reads
@@ -122,17 +175,19 @@ def test_prepare_batch_normalises_and_lays_out_uint8_images(tiny_sequences):
     assert not images_on_device(cpu) and images_on_device(torch.device("meta"))
 
 
-def test_a_run_through_device_images_trains_and_predicts_the_same(tiny, monkeypatch):
-    """The engine's loaders in device mode (forced on the CPU) give the same run, number for number:
-    the same weights, predictions and scores."""
+@pytest.mark.parametrize("method", ["posenet", "imunet"])
+def test_a_run_through_device_images_trains_and_predicts_the_same(tiny, monkeypatch, method):
+    """The engine's loaders in device mode (forced on the CPU: uint8 images for PoseNet, samples
+    resident on the device for IMUNet) give the same run, number for number: the same weights,
+    predictions and scores."""
 
     def run(name: str) -> tuple[dict, str, list]:
         req = RunRequest(
-            method="posenet",
+            method=method,
             dataset="tiny",
             epochs=2,
             batch_size=4,
-            sets=tiny_sets("posenet"),
+            sets=tiny_sets(method),
             out=tiny / name,
             quiet=True,
         )

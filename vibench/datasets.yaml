@@ -246,11 +246,13 @@ datasets:
     splits:
       apr:
         default: {train: [MH_01, MH_03, MH_05], test: [MH_02, MH_04]}
+        short: {train: [MH_01, MH_03, MH_05], test: [MH_04]}  # experiments/scale.yaml
       rpr:
         default:
           train: [MH_01, MH_03, MH_05, V1_02, V2_01, V2_03]
           test: [MH_02, MH_04, V1_01, V1_03, V2_02]
         machine-hall: {train: [MH_01, MH_03, MH_05], test: [MH_02, MH_04]}
+        short: {train: [MH_01, MH_03, MH_05], test: [MH_04]}
     cross_validation:
       rpr: [swap default, leave-one-out]
     validation: {fraction: 0.1}

@@ -57,17 +57,28 @@ def collect_outputs(
     """The method's outputs over ``dataset`` in order, concatenated per key (``t_ns`` added when
     the method gives none; gates only with ``record_gates``)."""
     collate_fn = None
-    if images_on_device(device):
+    batch_size = int(session.engine["eval_batch_size"])
+    on_device = None
+    if images_on_device(device):  # inertial samples resident there, else uint8 images
         from vibench.samples.device_images import collate, raw_images
+        from vibench.samples.resident import resident
 
-        dataset, collate_fn = raw_images(dataset), collate
-    loader = DataLoader(
-        dataset,
-        batch_size=int(session.engine["eval_batch_size"]),
-        shuffle=False,
-        num_workers=int(session.engine["num_workers"]),
-        collate_fn=collate_fn,
-    )
+        on_device = resident(dataset, device)
+        if on_device is None:
+            dataset, collate_fn = raw_images(dataset), collate
+    loader: Any
+    if on_device is not None:
+        from vibench.samples.resident import ResidentLoader
+
+        loader = ResidentLoader(on_device, batch_size)
+    else:
+        loader = DataLoader(
+            dataset,
+            batch_size=batch_size,
+            shuffle=False,
+            num_workers=int(session.engine["num_workers"]),
+            collate_fn=collate_fn,
+        )
     parts: dict[str, list[np.ndarray]] = {}
     model.eval()
     with torch.inference_mode():

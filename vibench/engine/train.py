@@ -9,7 +9,7 @@ import random
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -48,6 +48,9 @@ from vibench.engine.step import (
 from vibench.errors import InputFileError, VibenchError
 from vibench.files.locks import run_lock
 from vibench.terminal.console import report_step
+
+if TYPE_CHECKING:
+    from vibench.samples.resident import ResidentLoader
 
 
 #: Values that must match for --resume to continue a run (engine and options key by key).
@@ -110,15 +113,22 @@ def epoch_loader(
     pin: bool,
     samples: int = 0,
     device_images: bool = False,
-) -> DataLoader:
+    device: torch.device | None = None,
+) -> DataLoader | ResidentLoader:
     """The loader of one epoch (``samples`` > 0: that many drawn without replacement); seeded by
-    (seed, epoch) only, so a resumed run draws the same batches. ``device_images``: uint8 images
-    for :func:`~vibench.engine.step.prepare_batch` to normalise on the device."""
+    (seed, epoch) only, so a resumed run draws the same batches. ``device_images``: batches for
+    ``device`` (an accelerator): inertial samples resident there and gathered by index
+    (:mod:`vibench.samples.resident`), others fetched a batch at a time with uint8 images for
+    :func:`~vibench.engine.step.prepare_batch` to normalise there."""
     collate_fn = None
+    on_device = None
     if device_images:
         from vibench.samples.device_images import collate, raw_images
+        from vibench.samples.resident import resident
 
-        dataset, collate_fn = raw_images(dataset), collate
+        on_device = resident(dataset, device or torch.device("cpu"))
+        if on_device is None:
+            dataset, collate_fn = raw_images(dataset), collate
     gen = torch.Generator()
     gen.manual_seed(seed * 7919 + epoch)
     sampler = None
@@ -129,6 +139,10 @@ def epoch_loader(
             order = order[:samples]
         sampler = order.tolist()
         n = len(sampler)
+    if on_device is not None:
+        from vibench.samples.resident import ResidentLoader
+
+        return ResidentLoader(on_device, batch_size, sampler, drop_last=shuffle and n > batch_size)
     return DataLoader(
         dataset,
         batch_size=batch_size,
@@ -186,6 +200,7 @@ def validate(
             workers=int(session.engine["num_workers"]),
             pin=device.type == "cuda",
             device_images=images_on_device(device),
+            device=device,
         )
         for ds in (val.datasets if per_sequence else [val])
     ]
@@ -398,6 +413,7 @@ def _train_locked(session: Session, device: torch.device, progress: Any, loggers
                 pin=device.type == "cuda",
                 samples=int(session.engine["samples_per_epoch"]),
                 device_images=images_on_device(device),
+                device=device,
             )
             n_batches = len(loader) if not max_batches else min(max_batches, len(loader))
             if progress is not None:

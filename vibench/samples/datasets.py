@@ -137,10 +137,38 @@ class SampleDataset(Dataset[Sample]):
             return image
         return normalize_image(image, self._scale, self._offset)
 
-    def raw_batch(self, idx: np.ndarray) -> Sample | None:
-        """Samples ``idx`` collated at once, uint8 images gathered by one index of the image store
-        (``raw_images`` only); None where this kind has no batch path (then sample by sample)."""
+    def batch_of(self, idx: np.ndarray) -> Sample | None:
+        """Samples ``idx`` collated at once, the per-sample path's numbers: IMU windows gathered by
+        one index of the stream, uint8 images (``raw_images`` only, uncorrupted) by one index of
+        the image store; None where this kind has no batch path here (then sample by sample)."""
         return None
+
+    def window_starts(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """First IMU sample of each interval's window (may lie outside the stream: clamped)."""
+        return np.asarray(self.data.imu_window_starts(a, b, self.window, self.imu_window), dtype=np.int64)
+
+    def _windows(self, a: np.ndarray, b: np.ndarray) -> Sample:
+        """Windows of the intervals ``a -> b`` (frame arrays of one shape), ``(..., W, 3)``,
+        gathered by one index of the stream (clamped to it, ``imu_valid`` False outside)."""
+        n = len(self.data.imu_t_ns)
+        idx = self.window_starts(a, b)[..., None] + np.arange(self.window, dtype=np.int64)
+        valid = (idx >= 0) & (idx < n)
+        idx = np.clip(idx, 0, max(n - 1, 0))
+        return {
+            "gyro": _tensor(self._gyro[idx]),
+            "accel": _tensor(self._accel[idx]),
+            "imu_valid": torch.from_numpy(valid),
+        }
+
+    def _read_images(self, ks: np.ndarray) -> torch.Tensor:
+        """uint8 images of frames ``ks`` (any shape), ``(*ks.shape, H, W, C)``, by one gather."""
+        pixels = self._store.read(self._rows[ks].ravel())
+        return torch.from_numpy(pixels.reshape(*ks.shape, *pixels.shape[1:]))
+
+    def _gyro_interval_batch(self, a: np.ndarray, b: np.ndarray) -> Sample:
+        """:meth:`_gyro_intervals` of frame arrays ``a -> b`` of any shape, in that shape."""
+        out = self._gyro_intervals(a.ravel(), b.ravel())
+        return {k: v.reshape(*a.shape, *v.shape[1:]) for k, v in out.items()}
 
     def _pixels(self, images: np.ndarray) -> torch.Tensor:
         """Images of a sample as a tensor: float32 normalised, or uint8 as read (raw_images)."""
@@ -225,14 +253,22 @@ class AprSamples(SampleDataset):
             return np.asarray(k, dtype=np.int64)
         return tuple_indices(k, self.steps, self.gap, self.frames.start, self.frames.stop)
 
-    def raw_batch(self, idx: np.ndarray) -> Sample | None:
-        if not self.raw_images or self.steps is not None or self._corrupted is not None:
+    def _batch_frames(self, idx: np.ndarray) -> np.ndarray:
+        """Frame-clock indices of samples ``idx``: ``(B,)``, or ``(B, S)`` for tuples."""
+        k = self.frames.start + np.asarray(idx, dtype=np.int64)
+        if self.steps is None:
+            return k
+        return tuple_indices(k, self.steps, self.gap, self.frames.start, self.frames.stop)
+
+    def batch_of(self, idx: np.ndarray) -> Sample | None:
+        if not self.raw_images or self._corrupted is not None:
             return None
-        ks = self.frames.start + np.asarray(idx, dtype=np.int64)
+        ks = self._batch_frames(idx)
         p, q = self._absolute(ks)
-        image = torch.from_numpy(self._store.read(self._rows[ks]))
-        # stamps (B, 1): a sample's 0-d index is a 1-vector (np.ascontiguousarray), kept so
-        return {"image": image, "p": _tensor(p), "q": _tensor(q), **self._stamps(ks[:, None])}
+        images = {"image" if self.steps is None else "images": self._read_images(ks)}
+        # stamps (B, 1) of one image: a sample's 0-d index is a 1-vector (np.ascontiguousarray)
+        stamps = self._stamps(ks[:, None] if self.steps is None else ks)
+        return {**images, "p": _tensor(p), "q": _tensor(q), **stamps}
 
     def __getitem__(self, idx: int) -> Sample:
         ks = self.frames_of(idx)
@@ -253,6 +289,11 @@ class _PairSamples(SampleDataset):
     def frames_of(self, idx: int) -> np.ndarray:
         i = self.frames.start + _item(idx, len(self))
         return np.array([i, i + 1], dtype=np.int64)
+
+    def _pair_batch(self, a: np.ndarray) -> Sample:
+        """Labels and stamps of the pairs starting at frames ``a`` (``(B,)``)."""
+        dp, dq = self.data.consecutive
+        return {"dp": _tensor(dp[a]), "dq": _tensor(dq[a]), **self._stamps(np.stack([a, a + 1], axis=1))}
 
     def _pair_labels(self, ks: np.ndarray) -> Sample:
         dp, dq = self.data.consecutive
@@ -282,15 +323,14 @@ class RprVisualSamples(_PairSamples):
     def uses_imu(self) -> bool:
         return self.with_imu
 
-    def raw_batch(self, idx: np.ndarray) -> Sample | None:
-        if not self.raw_images or self.with_imu or self._corrupted is not None:
+    def batch_of(self, idx: np.ndarray) -> Sample | None:
+        if not self.raw_images or self._corrupted is not None:
             return None
         a = self.frames.start + np.asarray(idx, dtype=np.int64)
-        ks = np.stack([a, a + 1], axis=1)
-        pixels = self._store.read(self._rows[ks].ravel())
-        dp, dq = self.data.consecutive
-        images = torch.from_numpy(pixels.reshape(len(a), 2, *pixels.shape[1:]))
-        return {"images": images, "dp": _tensor(dp[a]), "dq": _tensor(dq[a]), **self._stamps(ks)}
+        out = {"images": self._read_images(np.stack([a, a + 1], axis=1)), **self._pair_batch(a)}
+        if self.with_imu:
+            out.update(self._windows(a, a + 1))
+        return out
 
     def __getitem__(self, idx: int) -> Sample:
         ks = self.frames_of(idx)
@@ -319,6 +359,17 @@ class RprInertialSamples(_PairSamples):
     ) -> None:
         super().__init__(data, frames, stats=stats, **options)
         self.gyro_rotation = gyro_rotation
+
+    def batch_of(self, idx: np.ndarray, *, windows: bool = True) -> Sample:
+        """Samples ``idx`` collated (any mode: no images); ``windows=False``: without the IMU
+        windows (:mod:`vibench.samples.resident` gathers them on the device)."""
+        a = self.frames.start + np.asarray(idx, dtype=np.int64)
+        out = self._pair_batch(a)
+        if windows:
+            out.update(self._windows(a, a + 1))
+        if self.gyro_rotation:
+            out.update(self._gyro_intervals(a, a + 1))
+        return out
 
     def __getitem__(self, idx: int) -> Sample:
         ks = self.frames_of(idx)
@@ -376,6 +427,28 @@ class FusionSamples(AprSamples):
             a, b = (np.concatenate([ks[:1], ks[:-1]]), ks) if self.imu_per_frame else (ks[:-1], ks[1:])
             sample.update(self._gyro_intervals(a, b))
         return sample
+
+    def batch_of(self, idx: np.ndarray) -> Sample | None:
+        if not self.raw_images or self._corrupted is not None:
+            return None
+        ks = self._batch_frames(idx)  # (B, S)
+        p, q = self._absolute(ks)
+        dp, dq = self._relative(ks[:, :-1], ks[:, 1:])
+        starts, ends = (ks, ks) if self.imu_per_frame else (ks[:, :-1], ks[:, 1:])
+        out = {
+            "images": self._read_images(ks),
+            "p": _tensor(p),
+            "q": _tensor(q),
+            "dp": _tensor(dp),
+            "dq": _tensor(dq),
+            **self._windows(starts, ends),
+            **self._stamps(ks),
+        }
+        if self.gyro_rotation:
+            first = np.concatenate([ks[:, :1], ks[:, :-1]], axis=1)
+            a, b = (first, ks) if self.imu_per_frame else (ks[:, :-1], ks[:, 1:])
+            out.update(self._gyro_interval_batch(a, b))
+        return out
 
 
 def _item(idx: int, n: int) -> int:

@@ -11,7 +11,8 @@ on a GPU the conversion costs nothing and the host sends a quarter of the bytes.
 every other reader of it), each sample with its ``image_scale`` and ``image_offset`` (the training
 split's statistics, float32 per channel); :func:`normalize_batch` consumes those two keys. It is
 fetched a batch at a time (``__getitems__``; a loader over it takes :func:`collate`): one gather of
-the image store per batch where the kind has a batch path, so no per-sample Python either.
+the image store and one of the IMU stream per batch where the kind has a batch path (every kind
+but corrupted images), so no per-sample Python either.
 """
 
 from __future__ import annotations
@@ -31,31 +32,36 @@ IMAGE_KEYS = ("image", "images")
 AFFINE_KEYS = ("image_scale", "image_offset")
 
 
-class _WithAffine(Dataset[dict[str, Any]]):
-    """A sample dataset in raw mode whose samples also carry their normalisation."""
+class _Batched(Dataset[dict[str, Any]]):
+    """A sample dataset fetched a batch at a time; in raw mode (``affine``) its samples also carry
+    their images' normalisation."""
 
-    def __init__(self, inner: Any) -> None:  # a SampleDataset in raw mode
+    def __init__(self, inner: Any, affine: bool) -> None:  # a SampleDataset (raw mode: affine)
         self.inner = inner
-        scale, offset = inner._scale, inner._offset
-        self.scale, self.offset = torch.from_numpy(scale.copy()), torch.from_numpy(offset.copy())
+        self.affine = None
+        if affine:
+            scale, offset = inner._scale, inner._offset
+            self.affine = torch.from_numpy(scale.copy()), torch.from_numpy(offset.copy())
 
     def __len__(self) -> int:
         return len(self.inner)
 
     def __getitem__(self, idx: int) -> dict[str, Any]:
         sample = self.inner[idx]
-        sample["image_scale"], sample["image_offset"] = self.scale, self.offset
+        if self.affine is not None:
+            sample["image_scale"], sample["image_offset"] = self.affine
         return sample
 
     def __getitems__(self, indices: Sequence[int]) -> dict[str, Any]:
-        """A whole batch, collated: one gather of the image store where the kind has a batch
-        path (apr single images, rpr_v pairs), else sample by sample."""
-        batch = self.inner.raw_batch(np.asarray(indices, dtype=np.int64))
+        """A whole batch, collated: one gather of the image store and of the IMU stream where the
+        kind has a batch path (:meth:`SampleDataset.batch_of`), else sample by sample."""
+        batch = self.inner.batch_of(np.asarray(indices, dtype=np.int64))
         if batch is None:
             return default_collate([self[i] for i in indices])
-        n = len(indices)
-        batch["image_scale"] = self.scale.expand(n, -1)
-        batch["image_offset"] = self.offset.expand(n, -1)
+        if self.affine is not None:
+            n = len(indices)
+            batch["image_scale"] = self.affine[0].expand(n, -1)
+            batch["image_offset"] = self.affine[1].expand(n, -1)
         return batch
 
 
@@ -90,18 +96,21 @@ def collate(data: Any) -> Any:
 
 
 def raw_images(dataset: Any) -> Any:
-    """``dataset`` with uint8 images and their affine in each sample (concatenations and subsets
-    of sample datasets too); a dataset without images is returned as it is."""
+    """``dataset`` fetched a batch at a time (:func:`collate`), with uint8 images and their
+    affine in each sample (concatenations and subsets of sample datasets too); a dataset that
+    is not made of sample datasets is returned as it is."""
     if isinstance(dataset, ConcatDataset):
         parts = [raw_images(d) for d in dataset.datasets]
-        whole = all(isinstance(d, (_WithAffine, _RawConcat)) for d in parts)
+        whole = all(isinstance(d, (_Batched, _RawConcat)) for d in parts)
         return _RawConcat(parts) if whole else ConcatDataset(parts)
     if isinstance(dataset, Subset):
         return Subset(raw_images(dataset.dataset), dataset.indices)
     if isinstance(dataset, SampleDataset) and dataset.needs_images:
         raw = copy.copy(dataset)
         raw.raw_images = True
-        return _WithAffine(raw)
+        return _Batched(raw, affine=True)
+    if isinstance(dataset, SampleDataset):
+        return _Batched(dataset, affine=False)
     return dataset
 
 
