@@ -280,6 +280,7 @@ class Setup:
                 pin=device.type == "cuda",
                 samples=int(self.session.engine["samples_per_epoch"]),
                 device_images=engine_step.images_on_device(device),  # uint8 to a GPU, as the engine
+                device=device,  # IMU samples resident there
             )
             epoch += 1
 
