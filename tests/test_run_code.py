@@ -176,3 +176,41 @@ def test_git_state_says_dirty_for_changed_and_untracked_files(tmp_path):
     (pkg / "new_module.py").write_text("x = 1\n")  # untracked code runs too
     assert code_identity.git_state(pkg) == (commit, True)
     assert code_identity.commit_text(commit, True) == commit + "-dirty"
+
+
+def test_the_record_leaves_out_only_modules_that_do_not_decide_numbers():
+    """A change to how records are rendered or data fetched must not make finished runs stale; a
+    change to samples, models or evaluation must."""
+    import importlib
+
+    from vibench.engine.runs import code
+
+    for name in (
+        "vibench.data.fetch.download",
+        "vibench.results.table",
+        "vibench.results.stats",
+        "vibench.samples.datasets",
+        "vibench.results.record",
+        "vibench.evaluation.evaluate",
+        "vibench.terminal.untrusted",
+        "vibench.engine.runs.code",
+    ):
+        importlib.import_module(name)
+    recorded = code.loaded_modules(("vibench",))
+    for left_out in (
+        "vibench.data.fetch.download",
+        "vibench.results.table",
+        "vibench.results.stats",
+        "vibench.engine.runs.code",
+        "vibench.terminal.untrusted",
+    ):
+        assert left_out not in recorded, left_out
+    for kept in (
+        "vibench.samples.datasets",
+        "vibench.results.record",
+        "vibench.evaluation.evaluate",
+        "vibench.nn.model",
+        "vibench.engine.train",
+    ):
+        importlib.import_module(kept)
+        assert kept in code.loaded_modules(("vibench",)), kept

@@ -28,17 +28,29 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-#: vibench modules that do not decide a run's numbers: never recorded, never a difference
+#: vibench modules that do not decide a run's numbers: never recorded, never a difference --
+#: the command line and the bench's driver, plots, tuning, terminal output, downloads (a fetched
+#: file is checked by its checksum, not by the code that fetched it), what renders and compares
+#: finished runs' records (tables, formats, labels, statistics), and this record itself
 NOT_NUMBERS = (
     "vibench.cli",
     "vibench.bench",
     "vibench.plot",
     "vibench.tune",
-    "vibench.terminal.console",
-    "vibench.terminal.tables",
+    "vibench.terminal",
     "vibench.scaffold",
     "vibench.quickstart",
     "vibench.testing",
+    "vibench.data.fetch",
+    "vibench.results.table",
+    "vibench.results.formats",
+    "vibench.results.labels",
+    "vibench.results.comparison",
+    "vibench.results.views",
+    "vibench.results.stats",
+    "vibench.results.calibration",
+    "vibench.results.paper",
+    "vibench.engine.runs.code",
 )
 #: built-in methods' own code (their ``source_hash``)
 BUILTIN_METHOD_CODE = ("vibench.methods", "vibench.nn")
