@@ -22,7 +22,9 @@ image cache folder, its own peak RSS). In one run it measures:
   paper's batch of 50, shuffled) delivers for each sample kind the methods train on -- ``apr``
   (PoseNet: one image), ``rpr_v`` (FlowNet: an image pair), ``rpr_i`` (IMUNet: two 200-sample IMU
   windows) and ``fusion`` (MMTM apr: an image tuple with IMU windows) -- with the model replaced by
-  nothing (each batch is only touched), at 1 and 2 worker processes, and at each growth size;
+  nothing (each batch is only touched), at 1 and 2 worker processes, and at each growth size,
+  normalised on the loader (the CPU path) and through the device path (uint8 batches; rpr_i
+  samples resident on the device, gathered by index in the measuring process);
 - **what a GPU would consume**: FLOPs per training sample of one engine training step
   (``FlopCounterMode``, as bench_throughput.py counts them) at the paper's size, divided into an
   assumed 400 TFLOP/s (an H100's dense bf16 peak is 989; 400 is a well-fed convolutional
