@@ -243,6 +243,37 @@ def test_gate_counts_count_the_third_modules_gates_above_a_half(tmp_path):
     )
 
 
+def test_gate_counts_of_runs_merged_from_each_runs_own(tmp_path):
+    """benchmarks/ keeps each run's gate counts beside its committed records: merged, they are
+    the counts of all the runs together (values in run order, the conditions in that order)."""
+    from dataclasses import asdict
+
+    from vibench.plot.gate_counts import GateCount, counts_markdown, gate_counts, merge_counts
+    from vibench.plot.inputs import find_runs
+
+    _gates_run(tmp_path, "a-rpr", "rpr", 0, visual=0.6, inertial=0.4, corrupt=False)
+    _gates_run(tmp_path, "b-apr", "apr", 0, visual=0.75, inertial=0.25)
+    _gates_run(tmp_path, "b-apr", "apr", 1, visual=0.7, inertial=0.3)
+    _gates_run(tmp_path, "c-rpr", "rpr", 1, visual=0.5, inertial=0.5)
+    runs = find_runs(tmp_path)
+    for module in ("mmtm3", "mmtm1"):
+        whole = gate_counts(runs, module)
+        # each run's counts as JSON keeps them (tuples become lists), and back
+        kept = [[asdict(c) for c in gate_counts([r], module)] for r in runs]
+        back = [
+            [GateCount(**{**c, "per_run": tuple(c["per_run"]), "margins": tuple(c["margins"])}) for c in k]
+            for k in kept
+        ]
+        assert merge_counts(back) == whole
+        assert counts_markdown(merge_counts(back)) == counts_markdown(whole)
+    assert [(c.task, c.condition) for c in gate_counts(runs)][::2] == [
+        ("apr", "clean"),
+        ("apr", "blur:3"),
+        ("rpr", "clean"),
+        ("rpr", "blur:3"),
+    ]
+
+
 def test_report_paper_adds_the_tables_and_writes_markdown_and_latex(bench, tmp_path):
     _gates_run(bench, "mmtm-gates", "rpr", 0, visual=0.6, inertial=0.4, corrupt=False)
     out = tmp_path / "out" / "report.html"

@@ -20,6 +20,7 @@ Gates come from predictions with gates recorded (``vibench predict --record-gate
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -77,6 +78,26 @@ def gate_counts(runs: list[Run], module: str = "mmtm3", threshold: float = THRES
                     channels[key] = values.shape[1]
     ordered = sorted(found, key=lambda k: (k[0], k[1] != "clean", list(found).index(k)))
     return [GateCount(*k, tuple(found[k]), channels[k], tuple(margins[k])) for k in ordered]
+
+
+def merge_counts(per_run: Iterable[list[GateCount]]) -> list[GateCount]:
+    """The counts :func:`gate_counts` gives for several runs, from each run's own counts
+    (``gate_counts([run])``, e.g. kept as JSON beside committed records): the runs' values of
+    each (task, condition, modality) joined in run order, in :func:`gate_counts`'s order."""
+    found: dict[tuple[str, str, str], list[GateCount]] = {}
+    for counts in per_run:
+        for c in counts:
+            found.setdefault((c.task, c.condition, c.modality), []).append(c)
+    ordered = sorted(found, key=lambda k: (k[0], k[1] != "clean", list(found).index(k)))
+    return [
+        GateCount(
+            *k,
+            tuple(v for c in found[k] for v in c.per_run),
+            found[k][0].channels,
+            tuple(v for c in found[k] for v in c.margins),
+        )
+        for k in ordered
+    ]
 
 
 def gate_counts_figure(runs: list[Run], module: str = "mmtm3", plot_style: str = "default") -> Any:
