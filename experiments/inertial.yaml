@@ -4,6 +4,7 @@
 #   vibench bench experiments/inertial.yaml --out runs/bench/inertial
 #   vibench table runs/bench/inertial --metric rel --stat median --baseline gyro-integration --ci 95
 #   vibench table runs/bench/inertial --metric rel --stat median --baseline gyro-calibrated --ci 95
+#   vibench table runs/bench/inertial --metric ate --baseline constant-velocity --ci 95
 name: inertial
 preset: quick
 seeds: 5

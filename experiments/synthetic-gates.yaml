@@ -8,7 +8,7 @@
 #   vibench report runs/bench/synthetic-paper --paper
 name: synthetic-gates
 preset: quick
-seeds: 2
+seeds: 5
 datasets:
   synthetic: [default]
 corruptions: [salt_pepper:3, blur:3, occlusion:5, patch:3, other_image:5, noise_blur:3]
