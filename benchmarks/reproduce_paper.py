@@ -1,85 +1,44 @@
 """Reproduce the paper's comparison on the synthetic dataset: ``vibench bench
 experiments/synthetic.yaml`` (every method, each task it supports, ``quick`` preset, 5 seeds),
 then the paper's tables by ``vibench table`` with 95% t-intervals and the comparison over seeds
-of every method with its single-modality baseline and the trivial and physics references.
+of every method with its single-modality baseline and the trivial and physics references; and
+the commands that keep benchmarks/README.md's accuracy tables the committed records' own.
 
     python benchmarks/reproduce_paper.py [--out DIR] [--jobs N] [--only FIELD=VALUE,...]
                                          [--tables-only]
-    python benchmarks/reproduce_paper.py --save DIR      # copy a bench's records into the repo
-    python benchmarks/reproduce_paper.py --readme        # regenerate benchmarks/README.md's tables
-    python benchmarks/reproduce_paper.py --check         # exit 1 if they are stale
+    python benchmarks/reproduce_paper.py --save EXPERIMENT --from BENCH_DIR [--wall S] [--allow-dirty]
+    python benchmarks/reproduce_paper.py --readme        # regenerate every generated block
+    python benchmarks/reproduce_paper.py --check         # exit 1 if one is stale or prose differs
 
 The bench reuses finished runs and resumes interrupted ones, so the script can be stopped and
 restarted; ``--only`` is the bench's (e.g. ``method=mmtm,task=rpr``, baselines included).
 Writes ``DIR/tables/<task>-<metric>-vs-<baseline>.md`` and prints them.
 
-The reproduction's records -- each run's ``results.json`` and ``config.json``, no checkpoints --
-are committed under ``benchmarks/results/synthetic/`` (``--save``), with ``provenance.json``
-(experiment file, code commit, command, wall time). The tables between the markers in
-``benchmarks/README.md`` are generated from them (``--readme``); ``tests/test_benchmark_tables.py``
-regenerates them and fails when the README differs.
+``--save`` copies a finished bench folder of any experiment (``experiments/EXPERIMENT.yaml``)
+into ``benchmarks/results/EXPERIMENT/`` -- each run's ``results*.json``, ``config.json``,
+``metrics.csv`` and gate counts, no checkpoints, paths relative, with ``provenance.json``; it
+refuses runs of code with uncommitted changes unless ``--allow-dirty`` (:mod:`readme_records`).
+``--readme`` regenerates every block of benchmarks/README.md that :mod:`readme_specs` lists
+from those records (a block whose records are absent stays pending, its hand-copied text
+kept); ``tests/test_benchmark_tables.py`` regenerates them and fails when the README differs
+or when a number in a generated section's prose is none of the generated ones.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import shutil
 import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any
+
+import readme_blocks as blocks
+import readme_prose as prose_check
+import readme_records as records
+import readme_specs as specs
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENT = ROOT / "experiments" / "synthetic.yaml"
-RECORDS = ROOT / "benchmarks" / "results" / "synthetic"
-README = ROOT / "benchmarks" / "README.md"
-BEGIN = (
-    "<!-- reproduction tables: generated from benchmarks/results/synthetic by "
-    "`python benchmarks/reproduce_paper.py --readme`; do not edit by hand -->"
-)
-END = "<!-- end of the generated reproduction tables -->"
-#: The README's tables: (title, task, metric, statistic, {quantity: baselines compared with}).
-README_TABLES = (
-    (
-        "apr: e_med,p [m] and e_med,q [deg] against PoseNet",
-        "apr",
-        "med",
-        "median",
-        {"position": ("posenet",), "orientation": ("posenet",)},
-    ),
-    (
-        "apr: Δe_med,p [m] and Δe_med,q [deg] against PoseNet (the fusion methods' own relative heads)",
-        "apr",
-        "rel",
-        "median",
-        {"position": ("posenet",), "orientation": ("posenet",)},
-    ),
-    (
-        "rpr: Δe_med,p [m] and Δe_med,q [deg] against IMUNet",
-        "rpr",
-        "rel",
-        "median",
-        {"position": ("imunet",), "orientation": ("imunet",)},
-    ),
-    (
-        "rpr: the same against the references (FlowNet on Δp, gyroscope integration on Δq)",
-        "rpr",
-        "rel",
-        "median",
-        {"position": ("flownet",), "orientation": ("gyro-integration",)},
-    ),
-    (
-        "rpr: ATE [m] (RMSE, SE(3)-aligned) against IMUNet and constant velocity",
-        "rpr",
-        "ate",
-        "rmse",
-        {"translation": ("imunet", "constant-velocity")},
-    ),
-)
-#: What a row's label must say beside the method's name.
-NOTES = {"bnn": "bnn (poses = ssf-bilstm's, by construction)"}
 #: (metric, stat) of the paper's tables per task, and the methods each table compares with
 TABLES = {"apr": (("med", "median"), ("rel", "median")), "rpr": (("rel", "median"), ("ate", "rmse"))}
 BASELINES = {
@@ -125,183 +84,23 @@ def render_tables(out: Path) -> list[Path]:
     return written
 
 
-class DirtyRecords(Exception):
-    """The runs of a bench came from code with uncommitted changes (or from unknown code)."""
-
-
-def portable(value: Any, roots: dict[str, Path]) -> Any:
-    """``value`` (JSON) with every absolute path under one of ``roots`` written relative to it
-    (``.`` for the root itself), so that committed records hold no machine's paths."""
-    if isinstance(value, dict):
-        return {k: portable(v, roots) for k, v in value.items()}
-    if isinstance(value, list):
-        return [portable(v, roots) for v in value]
-    if isinstance(value, str) and value.startswith("/"):
-        for root in roots.values():
-            try:
-                return Path(value).relative_to(root).as_posix() or "."
-            except ValueError:
-                continue
-    return value
-
-
-def _commit_of(config: dict[str, Any]) -> dict[str, Any]:
-    """{commit, dirty} of a run's config.json (``code.vibench``, else its ``git_commit``)."""
-    code = (config.get("code") or {}).get("vibench") or {}
-    if code.get("commit"):
-        return {"commit": code["commit"], "dirty": code.get("dirty")}
-    text = str(config.get("git_commit") or "")
-    if not text:
-        return {"commit": None, "dirty": None}
-    return {"commit": text.removesuffix("-dirty"), "dirty": text.endswith("-dirty")}
-
-
-def save_records(
-    bench: Path, dest: Path = RECORDS, seconds: float | None = None, *, allow_dirty: bool = False
-) -> int:
-    """Copy each finished run's results.json and config.json of ``bench`` into ``dest`` (same
-    relative paths; the old copy replaced), with provenance.json; returns the runs copied.
-
-    Paths are written relative to the bench folder (``run``, ``estimate``, the run folders a
-    fusion run started from) and to the dataset's data root (``reference``, ``data_root``), as
-    provenance.json says. The runs must come from a clean commit (a worktree of it): code with
-    uncommitted changes, or unknown code, raises :class:`DirtyRecords` unless ``allow_dirty``;
-    provenance.json says which (``clean``, and ``code``: each commit with its dirty flag)."""
-    bench = Path(bench).resolve()
-    runs = sorted(p.parent for p in bench.rglob("results.json") if (p.parent / "config.json").exists())
-    configs = {run: json.loads((run / "config.json").read_text()) for run in runs}
-    code = sorted({json.dumps(_commit_of(c), sort_keys=True) for c in configs.values()}, key=str)
-    commits = [json.loads(c) for c in code]
-    clean = bool(commits) and all(c["commit"] and c["dirty"] is False for c in commits)
-    if not clean and not allow_dirty:
-        shown = ", ".join(f"{c['commit'] or 'unknown'}{'-dirty' if c['dirty'] else ''}" for c in commits)
-        raise DirtyRecords(
-            f"{bench}: the runs come from code with uncommitted changes or unknown code ({shown}); "
-            "run the bench from a clean worktree (git worktree add ../wt HEAD; PYTHONPATH=../wt "
-            "vibench bench ...), or pass --allow-dirty to commit them marked as such"
-        )
-    if dest.exists():
-        shutil.rmtree(dest)
-    for run in runs:
-        target = dest / run.relative_to(bench)
-        target.mkdir(parents=True)
-        cfg = configs[run]
-        roots = {"bench": bench}
-        if cfg.get("data_root"):
-            roots["data"] = Path(str(cfg["data_root"]))
-        for name in ("results.json", "config.json"):
-            data = json.loads((run / name).read_text()) if name == "results.json" else cfg
-            (target / name).write_text(json.dumps(portable(data, roots), indent=2) + "\n")
-    plan = json.loads((bench / "bench.json").read_text()) if (bench / "bench.json").exists() else {}
-    provenance = {
-        "experiment": str(EXPERIMENT.relative_to(ROOT)),
-        "experiment_text": EXPERIMENT.read_text(),
-        "code_commits": [f"{c['commit'] or '?'}{'-dirty' if c['dirty'] else ''}" for c in commits],
-        "code": commits,
-        "clean": clean,
-        "paths": {
-            "run, estimate, init_visual, init_imu": "relative to the bench folder (this folder)",
-            "reference, data_root": "relative to the dataset's data root",
-        },
-        "command": "vibench bench experiments/synthetic.yaml --jobs 2",
-        "runs": len(runs),
-        "planned_runs": len(plan.get("runs", [])),
-        "wall_seconds": seconds,
-    }
-    (dest / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
-    return len(runs)
-
-
-def _code_text(commit: str) -> str:
-    """A commit of provenance.json's ``code_commits`` as the README says it."""
-    sha = commit.removesuffix("-dirty")
-    return sha[:10] + (" with uncommitted changes (dirty)" if commit.endswith("-dirty") else "")
-
-
-def _label(table: Any, method: str) -> str:
-    """The row's label as ``vibench table`` marks it (†, ‡), with the note it must carry."""
-    from vibench.results.comparison import method_name
-    from vibench.results.formats import method_label
-
-    label, name = method_label(table, method), method_name(method)
-    return label.replace(name, NOTES[name], 1) if name in NOTES else label
-
-
-def readme_table(
-    records: list[dict[str, Any]], task: str, metric: str, stat: str, baselines: dict[str, tuple[str, ...]]
-) -> str:
-    """One README table: per method, the average over test sequences (mean ± std over seeds
-    [95% t-interval]) of each quantity, its gain over each baseline (Holm over the rows) and
-    the seeds a gain that is not significant would need."""
-    from vibench.results import comparison, formats
-    from vibench.results.table import pivot
-
-    recs = [r for r in records if r.get("task") == task and r.get("quantity") in baselines]
-    table = pivot(recs, metric=metric, stat=stat, ci=95.0, average=True)
-    avg = table.average
-    comps = {
-        (q, b): comparison.compare(table, b, level=95.0) for q, bases in baselines.items() for b in bases
-    }
-    best, worst = formats.table_marks(table, 4)
-    header = ["method", "seeds"]
-    for q, bases in baselines.items():
-        header.append(f"{q}: mean ± std [95% CI]")
-        for b in bases:
-            header += [f"vs {b}", "seeds needed"]
-    lines = ["| " + " | ".join(header) + " |", "|:---|" + "|".join(["---:"] * (len(header) - 1)) + "|"]
-    for m in sorted(table.method_labels):
-        seeds = max((table.cell(m, avg, q).n for q in baselines), default=0)
-        cells = [formats.md_escape(_label(table, m)), str(seeds)]
-        for q, bases in baselines.items():
-            text = formats.cell_text(table.cell(m, avg, q), table.aggregate, 4, table.ci)
-            key = (m, avg, q)
-            cells.append(f"**{text}**" if key in best else f"_{text}_" if key in worst else text)
-            for b in bases:
-                comp = comps[(q, b)]
-                if m == comp.baseline:
-                    cells += ["1 (baseline)", ""]
-                    continue
-                r = comp.results[(m, q)]
-                cells += [comparison.gain_text(r, 2), comparison.needed_text(r)]
-        lines.append("| " + " | ".join(cells) + " |")
-    note = formats.undefined_note(table)  # why a row has no number (e.g. zero motion's ATE)
-    return "\n".join(lines) + "\n" + (f"\n{formats.md_escape(note)}\n" if note else "")
-
-
-def readme_tables(records_dir: Path = RECORDS) -> str:
-    """Every README table, with its heading and the line that says where it comes from."""
-    from vibench.results import collect_records
-
-    records = collect_records([records_dir])
-    prov = json.loads((records_dir / "provenance.json").read_text())
-    parts = [
-        BEGIN,
-        "",
-        f"From {prov['runs']} runs' records in `benchmarks/results/synthetic/` (experiment "
-        f"`{prov['experiment']}`, code {', '.join(map(_code_text, prov['code_commits']))}). "
-        "Every number is on the test split; each row's mean ± std is over its seeds of the "
-        'mean over the two test sequences, with its 95 % t-interval; "vs B" is the gain '
-        "over B (> 1: better) with its 95 % t-interval, paired where the method started from "
-        "B's runs of the same seeds, else Welch; n.s.: not significant after Holm's "
-        "correction over the rows of that column; seeds needed: per method, to detect the "
-        "observed gain with 80 % power at its per-seed spread.",
-        "",
-    ]
-    for title, task, metric, stat, baselines in README_TABLES:
-        parts += [f"### {title}", "", readme_table(records, task, metric, stat, baselines)]
-    return "\n".join(parts).rstrip() + "\n" + END + "\n"
-
-
-def readme_with_tables(text: str, tables: str) -> str:
-    """``text`` (the README) with the block between the markers replaced by ``tables``."""
-    start, end = text.index(BEGIN), text.index(END) + len(END) + 1
-    return text[:start] + tables + text[end:]
-
-
-def stale(readme: Path = README, records_dir: Path = RECORDS) -> bool:
-    """Whether ``readme``'s generated block differs from what the records give."""
+def problems(readme: Path = blocks.README, results_root: Path = records.RESULTS) -> list[str]:
+    """Why benchmarks/README.md is not what the committed records give: stale blocks, and
+    numbers of a generated section's prose that are not the generated ones (none: it is)."""
     text = readme.read_text(encoding="utf-8")
-    return readme_with_tables(text, readme_tables(records_dir)) != text
+    out = [
+        f"block '{name}' is not what benchmarks/results/{specs.block(name).records} gives"
+        for name in blocks.stale_blocks(text, specs.BLOCKS, results_root)
+    ]
+    for prose in specs.PROSE:
+        mine = [specs.block(n) for n in prose.blocks]
+        if not all(b.present(results_root) for b in mine):
+            continue  # pending: the prose is checked once the records are committed
+        contexts = {b.records: blocks.Context(b.records, results_root) for b in mine}
+        generated = "".join(blocks.generate(b, results_root, contexts[b.records]) for b in mine)
+        names = set().union(*(c.names for c in contexts.values()))
+        out += prose_check.prose_problems(text, prose, specs.BLOCKS, generated, names)
+    return out
 
 
 def main() -> int:
@@ -312,9 +111,12 @@ def main() -> int:
     ap.add_argument("--tables-only", action="store_true", help="only render existing results")
     ap.add_argument(
         "--save",
-        type=Path,
-        metavar="BENCH",
-        help="copy BENCH's records into benchmarks/results/synthetic and stop",
+        metavar="EXPERIMENT",
+        help="copy the records of a finished bench of experiments/EXPERIMENT.yaml (--from) into "
+        "benchmarks/results/EXPERIMENT and stop",
+    )
+    ap.add_argument(
+        "--from", dest="bench", type=Path, metavar="BENCH_DIR", help="with --save: the bench folder"
     )
     ap.add_argument("--wall", type=float, help="with --save: the grid's wall time in seconds")
     ap.add_argument(
@@ -325,35 +127,41 @@ def main() -> int:
     ap.add_argument(
         "--readme",
         action="store_true",
-        help="regenerate benchmarks/README.md's tables from the committed records",
+        help="regenerate benchmarks/README.md's generated blocks from the committed records",
     )
     ap.add_argument(
         "--check",
         action="store_true",
-        help="exit 1 when benchmarks/README.md's tables are not the generated ones",
+        help="exit 1 when a generated block is stale or a generated section's prose quotes other numbers",
     )
     args = ap.parse_args()
     if args.save:
+        if args.bench is None:
+            ap.error("--save EXPERIMENT needs --from BENCH_DIR (the bench folder of that experiment)")
         try:
-            saved = save_records(args.save, seconds=args.wall, allow_dirty=args.allow_dirty)
-        except DirtyRecords as exc:
+            saved = records.save_records(
+                args.save, args.bench, seconds=args.wall, allow_dirty=args.allow_dirty
+            )
+        except (records.DirtyRecords, records.NotABench) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 1
-        print(f"saved {saved} runs' records to {RECORDS}")
+        print(f"saved {saved} runs' records to {records.RESULTS / args.save}")
         return 0
-    if args.readme or args.check:
-        if args.check:
-            if stale():
-                print(
-                    "benchmarks/README.md: the reproduction tables are stale; run "
-                    "python benchmarks/reproduce_paper.py --readme",
-                    file=sys.stderr,
-                )
-                return 1
-            return 0
-        text = README.read_text(encoding="utf-8")
-        README.write_text(readme_with_tables(text, readme_tables()), encoding="utf-8")
-        print(f"wrote {README}")
+    if args.check:
+        found = problems()
+        for line in found:
+            print(f"benchmarks/README.md: {line}", file=sys.stderr)
+        if found:
+            print("run python benchmarks/reproduce_paper.py --readme, then fix the prose", file=sys.stderr)
+        return 1 if found else 0
+    if args.readme:
+        text = blocks.README.read_text(encoding="utf-8")
+        blocks.README.write_text(blocks.regenerated(text, specs.BLOCKS), encoding="utf-8")
+        pending = [b.name for b in specs.BLOCKS if not b.present()]
+        print(
+            f"wrote {blocks.README}"
+            + (f" (pending, records absent: {', '.join(pending)})" if pending else "")
+        )
         return 0
     t0 = time.perf_counter()
     if not args.tables_only:
