@@ -551,7 +551,12 @@ def test_the_euroc_sized_entry_has_euroc_shape(monkeypatch, tmp_path):
     monkeypatch.setenv("VIBENCH_DATA", str(tmp_path))
     entry, euroc = get_dataset("synthetic-euroc"), get_dataset("euroc")
     assert list(entry.sequences) == list(euroc.sequences)
-    assert entry.splits == euroc.splits
+    extra = {"short"}  # experiments/scale.yaml's split: one test sequence, the others EuRoC's
+    assert {
+        t: {k: v for k, v in s.items() if k not in extra} for t, s in entry.splits.items()
+    } == euroc.splits
+    short = {t: s["short"] for t, s in entry.splits.items()}
+    assert all(set(s.test) <= set(euroc.splits[t]["default"].test) for t, s in short.items())
     recipe = recipe_from_config(entry)
     assert (recipe.width, recipe.height, recipe.color, recipe.camera_rate_hz) == (752, 480, "gray", 20.0)
     assert recipe.imu_rate_hz == 200.0 and recipe.imu_noise and recipe.back_and_forth

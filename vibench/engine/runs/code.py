@@ -159,9 +159,11 @@ def _current_hash(name: str) -> str | None:
 
 
 def forget() -> None:
-    """Drop the cached look-ups (the files may have changed since)."""
+    """Drop the cached look-ups (the files, and the installed distributions, may have changed
+    since)."""
     _current_file.cache_clear()
     _current_hash.cache_clear()
+    _current_versions.cache_clear()
 
 
 @cache
